@@ -1,0 +1,123 @@
+"""The case as written: an immutable, validated record of the case file."""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Iterable, Mapping
+from dataclasses import dataclass
+from types import MappingProxyType
+from typing import Any
+
+Row = Mapping[str, Any]
+
+
+def freeze(value: Any) -> Any:
+    """Deep read-only copy: dicts become mapping proxies, lists become tuples."""
+    if isinstance(value, Mapping):
+        return MappingProxyType({k: freeze(v) for k, v in value.items()})
+    if isinstance(value, (list, tuple)):
+        return tuple(freeze(v) for v in value)
+    return value
+
+
+def thaw(value: Any) -> Any:
+    """Plain dicts and lists again, for writing or editing a copy."""
+    if isinstance(value, Mapping):
+        return {k: thaw(v) for k, v in value.items()}
+    if isinstance(value, tuple):
+        return [thaw(v) for v in value]
+    return value
+
+
+def _prune(value: Any) -> Any:
+    """Drop absent (None) keys so that a written case reads back the same."""
+    if isinstance(value, Mapping):
+        return {k: _prune(v) for k, v in value.items() if v is not None}
+    if isinstance(value, (list, tuple)):
+        return [_prune(v) for v in value]
+    return value
+
+
+@dataclass(frozen=True)
+class Case:
+    """A validated case. Build it with ``mgflow.load_case`` or ``Case.from_dict``."""
+
+    data: Row
+    source: str = "<memory>"
+    notes: tuple[str, ...] = ()  # what an import left out or changed
+
+    @classmethod
+    def from_dict(cls, data: Mapping[str, Any], source: str = "<memory>") -> Case:
+        from mgflow.case.reader import coerce_case
+        from mgflow.case.validate import validate
+
+        checked = coerce_case(data, source)
+        validate(checked, source)
+        return cls(freeze(checked), source)
+
+    @property
+    def name(self) -> str:
+        return str(self.data["name"])
+
+    @property
+    def base(self) -> Row:
+        return self.data["base"]
+
+    @property
+    def omega_nom_rad_s(self) -> float:
+        return 2.0 * math.pi * float(self.base["f_hz"])
+
+    def table(self, name: str) -> tuple[Row, ...]:
+        rows = self.data.get(name)
+        return tuple(rows) if rows else ()
+
+    @property
+    def buses(self) -> tuple[Row, ...]:
+        return self.table("buses")
+
+    @property
+    def lines(self) -> tuple[Row, ...]:
+        return self.table("lines")
+
+    @property
+    def loads(self) -> tuple[Row, ...]:
+        return self.table("loads")
+
+    @property
+    def sources(self) -> tuple[Row, ...]:
+        return self.table("sources")
+
+    @property
+    def dgs(self) -> tuple[Row, ...]:
+        return self.table("dgs")
+
+    @property
+    def secondary(self) -> Row | None:
+        return self.data.get("secondary")
+
+    @property
+    def opf(self) -> Row | None:
+        return self.data.get("opf")
+
+    def to_dict(self) -> dict[str, Any]:
+        """The case as plain YAML-ready data (defaults filled in, absent keys left out)."""
+        result: dict[str, Any] = _prune(thaw(self.data))
+        return result
+
+    def with_values(self, values: Iterable[tuple[str, str, Any]]) -> Case:
+        """A new case with ``(element id, key, value)`` set, validated again."""
+        data = thaw(self.data)
+        index = {
+            row["id"]: row for table in ("buses", "lines", "loads", "sources", "dgs") for row in data.get(table) or []
+        }
+        for element_id, key, value in values:
+            if element_id not in index:
+                from mgflow.errors import CaseError
+
+                raise CaseError(f"no element with id {element_id!r}", self.source, key=key)
+            target = index[element_id]
+            *groups, last = key.split(".")
+            for group in groups:
+                target = target.setdefault(group, {}) or {}
+            target[last] = value
+        return Case.from_dict(_prune(data), self.source)

@@ -1,0 +1,215 @@
+"""Reading case files: YAML with optional CSV tables, checked key by key against the schema."""
+
+from __future__ import annotations
+
+import csv
+import difflib
+import math
+from collections.abc import Mapping
+from pathlib import Path
+from typing import Any
+
+import yaml
+
+from mgflow.case import schema
+from mgflow.case.model import Case
+from mgflow.case.schema import GROUP, NUMBER, PAIR, ROWS, STRING, STRING_LIST, Key
+from mgflow.errors import CaseError
+
+
+def load_case(path: str | Path) -> Case:
+    """Read and validate a case: a YAML case file, or a MATPOWER ``.m`` file."""
+    path = Path(path)
+    if path.suffix.lower() == ".m":
+        from mgflow.case.matpower import read_matpower
+
+        return read_matpower(path)
+    source = str(path)
+    try:
+        text = path.read_text(encoding="utf-8")
+    except OSError as exc:
+        raise CaseError(f"cannot read the case file: {exc.strerror or exc}", source) from None
+    try:
+        data = yaml.safe_load(text)
+    except yaml.YAMLError as exc:
+        mark = getattr(exc, "problem_mark", None)
+        where = f" at line {mark.line + 1}, column {mark.column + 1}" if mark else ""
+        raise CaseError(f"not valid YAML{where}: {getattr(exc, 'problem', exc)}", source) from None
+    if not isinstance(data, Mapping):
+        raise CaseError("a case file must be a YAML mapping (key: value) at the top level", source)
+    data = dict(data)
+    for name in schema.CSV_TABLES:
+        if isinstance(data.get(name), str):
+            data[name] = read_csv_table(path.parent / data[name], name, source)
+    return Case.from_dict(data, source)
+
+
+def read_csv_table(path: Path, table: str, case_source: str) -> list[dict[str, Any]]:
+    """Rows of a CSV table; nested keys are flattened with a dot, empty cells are absent."""
+    try:
+        with path.open(newline="", encoding="utf-8") as handle:
+            rows = list(csv.reader(_skip_comments(handle)))
+    except OSError as exc:
+        raise CaseError(f"cannot read the CSV file {path}: {exc.strerror or exc}", case_source, table) from None
+    if not rows:
+        raise CaseError(f"CSV file {path} is empty: it needs a header row", case_source, table)
+    header = [cell.strip() for cell in rows[0]]
+    result: list[dict[str, Any]] = []
+    for number, cells in enumerate(rows[1:], start=2):
+        if not any(cell.strip() for cell in cells):
+            continue
+        if len(cells) != len(header):
+            raise CaseError(
+                f"{path} line {number}: {len(cells)} cells, the header has {len(header)}",
+                case_source,
+                table,
+            )
+        row: dict[str, Any] = {}
+        for column, cell in zip(header, cells, strict=True):
+            if cell.strip() == "":
+                continue
+            target = row
+            *groups, last = column.split(".")
+            for group in groups:
+                target = target.setdefault(group, {})
+            target[last] = cell.strip()
+        result.append(row)
+    return result
+
+
+def _skip_comments(lines: Any) -> Any:
+    """CSV tables may carry '#' comment lines (a header saying where numbers come from)."""
+    return (line for line in lines if not line.lstrip().startswith("#"))
+
+
+class _Context:
+    def __init__(self, source: str, table: str | None = None, row: str | None = None, prefix: str = "") -> None:
+        self.source = source
+        self.table = table
+        self.row = row
+        self.prefix = prefix
+
+    def error(self, key: str, message: str) -> CaseError:
+        return CaseError(message, self.source, self.table, self.row, self.prefix + key)
+
+    def nested(self, key: str) -> _Context:
+        if self.table is None:
+            return _Context(self.source, key, None, "")
+        return _Context(self.source, self.table, self.row, f"{self.prefix}{key}.")
+
+
+def coerce_case(data: Mapping[str, Any], source: str) -> dict[str, Any]:
+    """Check every key of the case against the schema and fill defaults."""
+    checked = _coerce_group(data, schema.CASE, _Context(source))
+    if checked["mgflow"] != 1:
+        raise CaseError(f"format version {checked['mgflow']!r} is not supported; write mgflow: 1", source, key="mgflow")
+    return checked
+
+
+def _coerce_group(data: Any, group: Key, ctx: _Context) -> dict[str, Any]:
+    if not isinstance(data, Mapping):
+        raise CaseError(f"expected a mapping of keys, got {_describe(data)}", ctx.source, ctx.table, ctx.row, ctx.prefix.rstrip(".") or None)
+    allowed = {key.name: key for key in group.keys}
+    for name in data:
+        if name not in allowed:
+            raise ctx.error(str(name), _unknown_key_message(str(name), list(allowed)))
+    result: dict[str, Any] = {}
+    for name, key in allowed.items():
+        value = data.get(name)
+        if value is None:
+            if key.required:
+                raise ctx.error(name, f"required key missing ({key.doc})")
+            result[name] = None if key.kind in (GROUP, ROWS) else key.default
+            continue
+        result[name] = _coerce_value(value, key, ctx)
+    return result
+
+
+def _coerce_value(value: Any, key: Key, ctx: _Context) -> Any:
+    if key.kind == GROUP:
+        return _coerce_group(value, key, ctx.nested(key.name))
+    if key.kind == ROWS:
+        return _coerce_rows(value, key, ctx.nested(key.name))
+    if key.kind == NUMBER:
+        return _number(value, key, ctx)
+    if key.kind == STRING:
+        if isinstance(value, bool) or not isinstance(value, (str, int, float)):
+            raise ctx.error(key.name, f"expected text, got {_describe(value)}")
+        text = str(value)
+        if key.choices and text not in key.choices:
+            raise ctx.error(key.name, f"expected one of {', '.join(key.choices)}, got {text!r}")
+        if key.name == "id" and not text.strip():
+            raise ctx.error(key.name, "an id must not be empty")
+        return text
+    if key.kind == STRING_LIST:
+        if isinstance(value, str):
+            value = [part.strip() for part in value.split(";") if part.strip()]
+        if not isinstance(value, (list, tuple)) or not all(isinstance(v, (str, int)) and not isinstance(v, bool) for v in value):
+            raise ctx.error(key.name, f"expected a list of ids, got {_describe(value)}")
+        return [str(v) for v in value]
+    if key.kind == PAIR:
+        if not isinstance(value, (list, tuple)) or len(value) != 2:
+            raise ctx.error(key.name, f"expected [low, high], got {_describe(value)}")
+        low, high = (_number(v, key, ctx) for v in value)
+        if low > high:
+            raise ctx.error(key.name, f"low {low} is above high {high}")
+        return [low, high]
+    raise AssertionError(f"schema kind {key.kind!r} has no reader")
+
+
+def _coerce_rows(value: Any, table: Key, ctx: _Context) -> list[dict[str, Any]]:
+    if not isinstance(value, (list, tuple)):
+        raise CaseError(f"expected a list of rows (or a CSV file name), got {_describe(value)}", ctx.source, ctx.table)
+    rows = []
+    for position, raw in enumerate(value, start=1):
+        label = f"#{position}"
+        if isinstance(raw, Mapping):
+            for name in ("id", "bus"):
+                if isinstance(raw.get(name), (str, int)) and table.sub(name) is not None:
+                    label = str(raw[name])
+                    break
+        row_ctx = _Context(ctx.source, ctx.table, label)
+        if not isinstance(raw, Mapping):
+            raise CaseError(f"expected a mapping of keys, got {_describe(raw)}", ctx.source, ctx.table, label)
+        rows.append(_coerce_group(raw, table, row_ctx))
+    return rows
+
+
+def _number(value: Any, key: Key, ctx: _Context) -> float:
+    if isinstance(value, bool):
+        raise ctx.error(key.name, f"expected a number{_unit(key)}, got {value!r}")
+    if isinstance(value, str):
+        try:
+            # YAML 1.1 reads 1e-3 (no dot) as text, CSV cells are text: both mean the number.
+            number = float(value.strip())
+        except ValueError:
+            raise ctx.error(key.name, f"expected a number{_unit(key)}, got {value!r}") from None
+    elif isinstance(value, (int, float)):
+        number = float(value)
+    else:
+        raise ctx.error(key.name, f"expected a number{_unit(key)}, got {_describe(value)}")
+    if not math.isfinite(number):
+        raise ctx.error(key.name, f"expected a finite number{_unit(key)}, got {number}")
+    if key.sign == schema.POSITIVE and number <= 0:
+        raise ctx.error(key.name, f"must be > 0{_unit(key)}, got {number:g}")
+    if key.sign == schema.NONNEGATIVE and number < 0:
+        raise ctx.error(key.name, f"must be >= 0{_unit(key)}, got {number:g}")
+    return number
+
+
+def _unit(key: Key) -> str:
+    return f" in {key.unit}" if key.unit and key.unit != "1" else ""
+
+
+def _describe(value: Any) -> str:
+    if isinstance(value, Mapping):
+        return "a mapping"
+    if isinstance(value, (list, tuple)):
+        return "a list"
+    return f"{type(value).__name__} {value!r}"
+
+
+def _unknown_key_message(name: str, allowed: list[str]) -> str:
+    close = difflib.get_close_matches(name, allowed, n=1)
+    hint = f"; did you mean {close[0]!r}?" if close else ""
+    return f"unknown key{hint} (allowed: {', '.join(allowed)})"

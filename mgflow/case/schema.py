@@ -1,0 +1,409 @@
+"""The one declarative schema of the case format.
+
+Every key's type, unit, default and meaning lives here. The reader validates against it,
+fills defaults from it, rejects keys it does not list, and ``mgflow.case.docs`` renders
+the format reference from it. Cross-key rules that a single key cannot express are
+stated in ``Table.rules`` (for the docs) and enforced in ``mgflow.case.validate``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Final
+
+
+class _Required:
+    def __repr__(self) -> str:
+        return "required"
+
+
+REQUIRED: Final = _Required()
+
+# Kinds of value a key can hold.
+NUMBER = "number"  # finite float
+STRING = "string"
+STRING_LIST = "string list"
+PAIR = "[low, high]"  # two finite floats, low <= high
+GROUP = "group"  # nested mapping of keys
+ROWS = "rows"  # list of mappings, each with an id or a bus
+
+# Sign checks on numbers.
+ANY = "any"
+POSITIVE = "> 0"
+NONNEGATIVE = ">= 0"
+
+
+@dataclass(frozen=True)
+class Key:
+    name: str
+    kind: str
+    doc: str
+    unit: str = ""
+    default: object = None  # None: optional and absent; REQUIRED: must be given
+    sign: str = ANY
+    choices: tuple[str, ...] = ()
+    keys: tuple[Key, ...] = ()  # for GROUP and ROWS
+    refers_to: str = ""  # "bus", "dg": the id must name such an element
+    rules: tuple[str, ...] = ()  # cross-key rules, for the docs
+
+    @property
+    def required(self) -> bool:
+        return self.default is REQUIRED
+
+    def sub(self, name: str) -> Key | None:
+        for key in self.keys:
+            if key.name == name:
+                return key
+        return None
+
+
+def _impedance_keys(what: str) -> tuple[Key, ...]:
+    return (
+        Key("r_ohm", NUMBER, f"{what} series resistance per phase", "ohm", sign=NONNEGATIVE),
+        Key(
+            "l_mh",
+            NUMBER,
+            f"{what} series inductance per phase; its reactance follows the frequency",
+            "mH",
+            sign=NONNEGATIVE,
+        ),
+        Key(
+            "x_ohm",
+            NUMBER,
+            f"{what} series reactance per phase at f* (L = x / omega*)",
+            "ohm",
+            sign=NONNEGATIVE,
+        ),
+        Key("r_pu", NUMBER, f"{what} series resistance, instead of r_ohm", "p.u."),
+        Key(
+            "x_pu",
+            NUMBER,
+            f"{what} series reactance at f*, instead of l_mh/x_ohm; follows the frequency",
+            "p.u.",
+        ),
+        Key(
+            "c_uf",
+            NUMBER,
+            "total shunt capacitance per phase, half at each end",
+            "uF",
+            sign=NONNEGATIVE,
+        ),
+    )
+
+
+_IMPEDANCE_RULES = (
+    "Give the resistance as r_ohm or r_pu (not both; absent means 0) and the reactance as "
+    "one of l_mh, x_ohm, x_pu (absent means 0); the series impedance must not be zero.",
+    "Values in ohm and mH are physical elements and must be >= 0; r_pu and x_pu may be "
+    "negative (network equivalents, as in MATPOWER cases).",
+)
+
+BASE = Key(
+    "base",
+    GROUP,
+    "per-unit bases",
+    default=REQUIRED,
+    keys=(
+        Key("s_kva", NUMBER, "three-phase power base", "kVA", REQUIRED, POSITIVE),
+        Key("v_kv", NUMBER, "line-to-line RMS voltage base", "kV", REQUIRED, POSITIVE),
+        Key("f_hz", NUMBER, "nominal frequency f*, omega* = 2 pi f*", "Hz", 50.0, POSITIVE),
+    ),
+)
+
+BUSES = Key(
+    "buses",
+    ROWS,
+    "network buses",
+    default=REQUIRED,
+    keys=(
+        Key("id", STRING, "unique id (unique across all tables)", default=REQUIRED),
+        Key("vmin_pu", NUMBER, "lower voltage limit (reported)", "p.u.", sign=POSITIVE),
+        Key("vmax_pu", NUMBER, "upper voltage limit (reported)", "p.u.", sign=POSITIVE),
+        Key(
+            "v_base_kv",
+            NUMBER,
+            "voltage base of this bus when it differs from base.v_kv (multi-voltage cases)",
+            "kV",
+            sign=POSITIVE,
+        ),
+        Key("gs_kw", NUMBER, "shunt conductance, as the power it draws at 1 p.u.", "kW"),
+        Key(
+            "bs_kvar",
+            NUMBER,
+            "shunt susceptance, as the reactive power it injects at 1 p.u. and f* "
+            "(> 0 capacitive); follows the frequency",
+            "kvar",
+        ),
+    ),
+    rules=("Every bus must be connected to something (a line, feeder, load, source or unit).",),
+)
+
+LINES = Key(
+    "lines",
+    ROWS,
+    "series branches between two buses",
+    keys=(
+        Key("id", STRING, "unique id", default=REQUIRED),
+        Key("from", STRING, "from bus", default=REQUIRED, refers_to="bus"),
+        Key("to", STRING, "to bus", default=REQUIRED, refers_to="bus"),
+        *_impedance_keys("line"),
+        Key("b_pu", NUMBER, "total shunt susceptance at f*, half at each end", "p.u."),
+        Key("s_max_kva", NUMBER, "thermal limit (reported)", "kVA", sign=POSITIVE),
+        Key(
+            "tap_ratio",
+            NUMBER,
+            "off-nominal turns ratio at the from end (transformer)",
+            "p.u.",
+            1.0,
+            POSITIVE,
+        ),
+        Key("shift_deg", NUMBER, "phase shift of the from end (transformer)", "deg", 0.0),
+    ),
+    rules=(*_IMPEDANCE_RULES, "from and to must differ; give c_uf or b_pu, not both."),
+)
+
+LOADS = Key(
+    "loads",
+    ROWS,
+    "loads: power loads (p_kw/q_kvar) or impedance loads (r_ohm/l_mh/x_ohm)",
+    keys=(
+        Key("id", STRING, "unique id", default=REQUIRED),
+        Key("bus", STRING, "bus the load is on", default=REQUIRED, refers_to="bus"),
+        Key("p_kw", NUMBER, "active power at 1 p.u. and f*", "kW"),
+        Key("q_kvar", NUMBER, "reactive power at 1 p.u. and f*", "kvar"),
+        Key("alpha", NUMBER, "voltage exponent of P: P = p_kw V^alpha (1 + kpf df)", "", 0.0),
+        Key("beta", NUMBER, "voltage exponent of Q: Q = q_kvar V^beta (1 + kqf df)", "", 0.0),
+        Key("kpf", NUMBER, "frequency sensitivity of P, per p.u. of (f - f*)/f*", "", 0.0),
+        Key("kqf", NUMBER, "frequency sensitivity of Q, per p.u. of (f - f*)/f*", "", 0.0),
+        Key("r_ohm", NUMBER, "impedance load: resistance per phase, wye", "ohm", sign=NONNEGATIVE),
+        Key(
+            "l_mh",
+            NUMBER,
+            "impedance load: inductance per phase, wye, in series with r_ohm",
+            "mH",
+            sign=NONNEGATIVE,
+        ),
+        Key(
+            "x_ohm",
+            NUMBER,
+            "impedance load: reactance per phase at f*, instead of l_mh",
+            "ohm",
+            sign=NONNEGATIVE,
+        ),
+    ),
+    rules=(
+        "A load is either a power load (p_kw and/or q_kvar, with alpha, beta, kpf, kqf) or an "
+        "impedance load (r_ohm and/or one of l_mh, x_ohm), never both; its impedance must "
+        "not be zero.",
+    ),
+)
+
+SOURCES = Key(
+    "sources",
+    ROWS,
+    "sources that are not grid-forming inverter units",
+    keys=(
+        Key("id", STRING, "unique id", default=REQUIRED),
+        Key("bus", STRING, "bus of the source", default=REQUIRED, refers_to="bus"),
+        Key(
+            "kind",
+            STRING,
+            "slack fixes |V| and angle; pv fixes P and |V|; pq injects fixed P and Q",
+            default=REQUIRED,
+            choices=("slack", "pv", "pq"),
+        ),
+        Key("v_pu", NUMBER, "voltage magnitude (slack: default 1; pv: required)", "p.u.", sign=POSITIVE),
+        Key("angle_deg", NUMBER, "voltage angle (slack only; default 0)", "deg"),
+        Key("p_kw", NUMBER, "injected active power (pv, pq)", "kW"),
+        Key("q_kvar", NUMBER, "injected reactive power (pq)", "kvar"),
+        Key("q_min_kvar", NUMBER, "reactive limit (pv, reported)", "kvar"),
+        Key("q_max_kvar", NUMBER, "reactive limit (pv, reported)", "kvar"),
+    ),
+    rules=(
+        "slack takes v_pu and angle_deg; pv takes p_kw and v_pu (both required) and "
+        "q_min_kvar/q_max_kvar; pq takes p_kw and q_kvar (both required). Other keys are "
+        "errors.",
+        "Two slack or pv sources on one bus must ask for the same v_pu (and angle); a bus "
+        "with a pv or slack source cannot be a voltage-restoration bus.",
+    ),
+)
+
+_FILTER = Key(
+    "filter",
+    GROUP,
+    "LC output filter (time-domain models only)",
+    keys=(
+        Key("r_ohm", NUMBER, "filter inductor resistance", "ohm", sign=NONNEGATIVE),
+        Key("l_mh", NUMBER, "filter inductance", "mH", sign=POSITIVE),
+        Key("c_uf", NUMBER, "filter capacitance", "uF", sign=POSITIVE),
+    ),
+)
+
+_FEEDER = Key(
+    "feeder",
+    GROUP,
+    "impedance from the filter capacitor node <dg id>.c to bus",
+    keys=_impedance_keys("feeder"),
+    rules=_IMPEDANCE_RULES,
+)
+
+_EFFICIENCY = Key(
+    "efficiency",
+    GROUP,
+    "inverter efficiency eta = (a1 P_in + a0) / (P_in^2 + b1 P_in + b0), P_in in kW",
+    keys=(
+        Key("a1", NUMBER, "numerator slope", "1", REQUIRED),
+        Key("a0", NUMBER, "numerator constant", "kW", REQUIRED),
+        Key("b1", NUMBER, "denominator slope", "kW", REQUIRED),
+        Key("b0", NUMBER, "denominator constant", "kW^2", REQUIRED),
+    ),
+)
+
+DGS = Key(
+    "dgs",
+    ROWS,
+    "grid-forming inverter-based DG units",
+    keys=(
+        Key("id", STRING, "unique id", default=REQUIRED),
+        Key("bus", STRING, "network bus at the end of the feeder", default=REQUIRED, refers_to="bus"),
+        Key(
+            "control",
+            STRING,
+            "droop: P-omega and Q-V droop, frequency free; hierarchical: droop plus "
+            "secondary frequency and voltage restoration",
+            default=REQUIRED,
+            choices=("droop", "hierarchical"),
+        ),
+        Key(
+            "kp",
+            NUMBER,
+            "P-omega droop: omega = omega* - kp (P - p_set)",
+            "rad/s/W",
+            REQUIRED,
+            POSITIVE,
+        ),
+        Key(
+            "kq",
+            NUMBER,
+            "Q-V droop: V = V* - kq (Q - q_set), V line-to-line RMS volts",
+            "V/var",
+            REQUIRED,
+            POSITIVE,
+        ),
+        Key("v_set_pu", NUMBER, "droop voltage reference V*", "p.u.", 1.0, POSITIVE),
+        Key("p_set_kw", NUMBER, "droop active-power offset", "kW", 0.0),
+        Key("q_set_kvar", NUMBER, "droop reactive-power offset", "kvar", 0.0),
+        Key("s_max_kva", NUMBER, "capacity", "kVA", sign=POSITIVE),
+        _FILTER,
+        _FEEDER,
+        _EFFICIENCY,
+    ),
+    rules=(
+        "The controlled voltage and the measured P, Q are those of the filter capacitor "
+        "node: <dg id>.c when a feeder is given, else bus.",
+    ),
+)
+
+SECONDARY = Key(
+    "secondary",
+    GROUP,
+    "secondary frequency and voltage restoration (for control: hierarchical units)",
+    keys=(
+        Key(
+            "frequency",
+            GROUP,
+            "frequency restoration: u_w = -ki (delta_m - delta_m0) in steady state",
+            default=REQUIRED,
+            keys=(
+                Key("bus", STRING, "bus whose angle delta_m is measured", default=REQUIRED, refers_to="bus"),
+                Key("kp", NUMBER, "proportional gain (time domain only)", "", 0.0, NONNEGATIVE),
+                Key("ki", NUMBER, "integral gain", "1/s", REQUIRED, POSITIVE),
+                Key(
+                    "angle0_deg",
+                    NUMBER,
+                    "delta_m0; 90 when the PLL locks on the q-axis voltage (thesis cases)",
+                    "deg",
+                    0.0,
+                ),
+            ),
+        ),
+        Key(
+            "voltage",
+            ROWS,
+            "voltage-restoration controllers; each holds |V_bus| = v_ref_pu with one common u_v",
+            keys=(
+                Key("bus", STRING, "restored bus", default=REQUIRED, refers_to="bus"),
+                Key("v_ref_pu", NUMBER, "restored voltage", "p.u.", REQUIRED, POSITIVE),
+                Key("kp", NUMBER, "proportional gain (time domain only)", "", 0.0, NONNEGATIVE),
+                Key("ki", NUMBER, "integral gain (time domain only)", "1/s", 0.0, NONNEGATIVE),
+                Key("dgs", STRING_LIST, "hierarchical units it drives", default=REQUIRED, refers_to="dg"),
+            ),
+        ),
+    ),
+    rules=(
+        "Required when a unit has control: hierarchical, an error otherwise. A unit may be "
+        "driven by one voltage controller at most, a bus restored by one at most; a "
+        "hierarchical unit in no controller has u_v = 0. No slack source with hierarchical "
+        "units.",
+    ),
+)
+
+OPF = Key(
+    "opf",
+    GROUP,
+    "extended optimal power flow (thesis ch. 3); read by mgflow opf",
+    keys=(
+        Key(
+            "weights",
+            GROUP,
+            "weights of the objective, eq. 3.8",
+            keys=(
+                Key("efficiency", NUMBER, "alpha: weight of sum (P_in - P_out)^2", "1/kW^2", 1.0, NONNEGATIVE),
+                Key("voltage", NUMBER, "beta: weight of sum (|V| - v_ref)^2", "1/p.u.^2", 1.0, NONNEGATIVE),
+            ),
+        ),
+        Key("pcc", STRING_LIST, "buses in F_V (eq. 3.6)", refers_to="bus"),
+        Key("v_ref_pu", NUMBER, "voltage reference of F_V", "p.u.", 1.0, POSITIVE),
+        Key(
+            "bounds",
+            GROUP,
+            "box bounds on the decisions",
+            keys=(
+                Key("kp", PAIR, "bounds on kp", "rad/s/W"),
+                Key("kq", PAIR, "bounds on kq", "V/var"),
+                Key("v_set_pu", PAIR, "bounds on v_set_pu", "p.u."),
+            ),
+        ),
+        Key("f_hz", PAIR, "optional frequency band", "Hz"),
+    ),
+)
+
+CASE = Key(
+    "case",
+    GROUP,
+    "a case file",
+    keys=(
+        Key("mgflow", NUMBER, "format version; must be 1", default=REQUIRED),
+        Key("name", STRING, "free text", default=""),
+        BASE,
+        BUSES,
+        LINES,
+        LOADS,
+        SOURCES,
+        DGS,
+        SECONDARY,
+        OPF,
+    ),
+)
+
+# Tables that may be given as the name of a CSV file instead of a YAML list.
+CSV_TABLES: Final = ("buses", "lines", "loads", "sources", "dgs")
+# Tables whose rows carry an id, unique across all of them.
+ID_TABLES: Final = CSV_TABLES
+
+
+def table(name: str) -> Key:
+    key = CASE.sub(name)
+    if key is None or key.kind != ROWS:
+        raise KeyError(name)
+    return key

@@ -1,0 +1,257 @@
+"""Rules across keys and rows that the per-key schema cannot state (see Key.rules)."""
+
+from __future__ import annotations
+
+from collections import defaultdict
+from collections.abc import Callable, Iterator, Mapping
+from typing import Any
+
+from mgflow.case.schema import ID_TABLES
+from mgflow.errors import CaseError
+
+Data = Mapping[str, Any]
+Rule = Callable[[Data, str], Iterator[CaseError]]
+
+
+def validate(data: Data, source: str) -> None:
+    """Raise the first problem found, with every other one attached to it."""
+    errors = [error for rule in RULES for error in rule(data, source)]
+    if errors:
+        first = errors[0]
+        first.also = errors[1:]
+        raise first
+
+
+def rows(data: Data, table: str) -> list[Mapping[str, Any]]:
+    return list(data.get(table) or [])
+
+
+def internal_node_id(dg_id: str) -> str:
+    """The filter-capacitor node of a unit that has a feeder."""
+    return f"{dg_id}.c"
+
+
+def control_node(dg: Mapping[str, Any]) -> str:
+    return internal_node_id(dg["id"]) if dg.get("feeder") else str(dg["bus"])
+
+
+def _ids(data: Data, source: str) -> Iterator[CaseError]:
+    seen: dict[str, str] = {}
+    for table in ID_TABLES:
+        for row in rows(data, table):
+            other = seen.get(row["id"])
+            if other is not None:
+                yield CaseError(f"duplicate id; {row['id']!r} is already used in {other}", source, table, row["id"], "id")
+            seen[row["id"]] = table
+    for dg in rows(data, "dgs"):
+        node = internal_node_id(dg["id"])
+        if dg.get("feeder") and node in seen:
+            yield CaseError(
+                f"the unit's internal node {node!r} clashes with the id of a row in {seen[node]}",
+                source,
+                "dgs",
+                dg["id"],
+                "id",
+            )
+
+
+def _references(data: Data, source: str) -> Iterator[CaseError]:
+    buses = {row["id"] for row in rows(data, "buses")}
+    for table, keys in (("lines", ("from", "to")), ("loads", ("bus",)), ("sources", ("bus",)), ("dgs", ("bus",))):
+        for row in rows(data, table):
+            for key in keys:
+                if row[key] not in buses:
+                    yield CaseError(f"unknown bus {row[key]!r}", source, table, row["id"], key)
+    for line in rows(data, "lines"):
+        if line["from"] == line["to"]:
+            yield CaseError(f"a line must join two different buses; both ends are {line['from']!r}", source, "lines", line["id"], "to")
+
+
+def _impedance(row: Mapping[str, Any], source: str, table: str, row_id: str, prefix: str = "") -> Iterator[CaseError]:
+    def error(key: str, message: str) -> CaseError:
+        return CaseError(message, source, table, row_id, prefix + key)
+
+    if row.get("r_ohm") is not None and row.get("r_pu") is not None:
+        yield error("r_pu", "give r_ohm or r_pu, not both")
+    given_x = [k for k in ("l_mh", "x_ohm", "x_pu") if row.get(k) is not None]
+    if len(given_x) > 1:
+        yield error(given_x[1], f"give one of l_mh, x_ohm, x_pu, not {' and '.join(given_x)}")
+    r = row.get("r_ohm") or row.get("r_pu") or 0.0
+    x = sum(row.get(k) or 0.0 for k in ("l_mh", "x_ohm", "x_pu"))
+    if r == 0.0 and x == 0.0:
+        yield error("r_ohm", "the series impedance is zero: give a resistance or a reactance")
+    if row.get("c_uf") is not None and row.get("b_pu") is not None:
+        yield error("b_pu", "give c_uf or b_pu, not both")
+
+
+def _lines(data: Data, source: str) -> Iterator[CaseError]:
+    for line in rows(data, "lines"):
+        yield from _impedance(line, source, "lines", line["id"])
+    for dg in rows(data, "dgs"):
+        if dg.get("feeder"):
+            yield from _impedance(dg["feeder"], source, "dgs", dg["id"], "feeder.")
+
+
+def _loads(data: Data, source: str) -> Iterator[CaseError]:
+    for load in rows(data, "loads"):
+        power = [k for k in ("p_kw", "q_kvar") if load.get(k) is not None]
+        impedance = [k for k in ("r_ohm", "l_mh", "x_ohm") if load.get(k) is not None]
+        if power and impedance:
+            yield CaseError(
+                f"a load is a power load or an impedance load, not both ({power[0]} and {impedance[0]} given)",
+                source,
+                "loads",
+                load["id"],
+                impedance[0],
+            )
+        elif not power and not impedance:
+            yield CaseError("give p_kw/q_kvar (power load) or r_ohm/l_mh/x_ohm (impedance load)", source, "loads", load["id"], "p_kw")
+        elif impedance:
+            if load.get("l_mh") is not None and load.get("x_ohm") is not None:
+                yield CaseError("give l_mh or x_ohm, not both", source, "loads", load["id"], "x_ohm")
+            if sum(load.get(k) or 0.0 for k in impedance) == 0.0:
+                yield CaseError("the load impedance is zero (a short circuit)", source, "loads", load["id"], impedance[0])
+            for key in ("alpha", "beta", "kpf", "kqf"):
+                if load[key] != 0.0:
+                    yield CaseError(f"{key} applies to power loads only", source, "loads", load["id"], key)
+
+
+_SOURCE_KEYS = {
+    "slack": ({"v_pu", "angle_deg"}, set()),
+    "pv": ({"p_kw", "v_pu", "q_min_kvar", "q_max_kvar"}, {"p_kw", "v_pu"}),
+    "pq": ({"p_kw", "q_kvar"}, {"p_kw", "q_kvar"}),
+}
+
+
+def _sources(data: Data, source: str) -> Iterator[CaseError]:
+    fixed_v: dict[str, tuple[float, float | None, str]] = {}
+    for src in rows(data, "sources"):
+        allowed, required = _SOURCE_KEYS[src["kind"]]
+        for key in ("v_pu", "angle_deg", "p_kw", "q_kvar", "q_min_kvar", "q_max_kvar"):
+            if src.get(key) is not None and key not in allowed:
+                yield CaseError(f"{key} does not apply to a {src['kind']} source", source, "sources", src["id"], key)
+            if src.get(key) is None and key in required:
+                yield CaseError(f"a {src['kind']} source needs {key}", source, "sources", src["id"], key)
+        q_min, q_max = src.get("q_min_kvar"), src.get("q_max_kvar")
+        if q_min is not None and q_max is not None and q_min > q_max:
+            yield CaseError(f"q_min_kvar {q_min:g} is above q_max_kvar {q_max:g}", source, "sources", src["id"], "q_min_kvar")
+        if src["kind"] in ("slack", "pv"):
+            v = src.get("v_pu") or 1.0
+            angle = (src.get("angle_deg") or 0.0) if src["kind"] == "slack" else None
+            other = fixed_v.get(src["bus"])
+            if other is not None and (other[0] != v or (angle is not None and other[1] is not None and other[1] != angle)):
+                yield CaseError(
+                    f"bus {src['bus']!r} already has its voltage fixed by {other[2]} at another value",
+                    source,
+                    "sources",
+                    src["id"],
+                    "v_pu",
+                )
+            fixed_v[src["bus"]] = (v, angle if angle is not None else (other[1] if other else None), src["id"])
+
+
+def _connected(data: Data, source: str) -> Iterator[CaseError]:
+    used = {line[k] for line in rows(data, "lines") for k in ("from", "to")}
+    used |= {row["bus"] for t in ("loads", "sources", "dgs") for row in rows(data, t)}
+    for bus in rows(data, "buses"):
+        if bus["id"] not in used:
+            yield CaseError("the bus is connected to nothing (no line, load, source or unit)", source, "buses", bus["id"], "id")
+
+
+def islands(data: Data) -> list[list[str]]:
+    """Bus ids of each connected part of the network, in bus order."""
+    parent = {bus["id"]: bus["id"] for bus in rows(data, "buses")}
+
+    def find(node: str) -> str:
+        while parent[node] != node:
+            parent[node] = parent[parent[node]]
+            node = parent[node]
+        return node
+
+    for line in rows(data, "lines"):
+        if line["from"] in parent and line["to"] in parent:
+            parent[find(line["from"])] = find(line["to"])
+    groups: dict[str, list[str]] = defaultdict(list)
+    for bus in parent:
+        groups[find(bus)].append(bus)
+    return list(groups.values())
+
+
+def _islands(data: Data, source: str) -> Iterator[CaseError]:
+    forming = {dg["bus"] for dg in rows(data, "dgs")}
+    forming |= {src["bus"] for src in rows(data, "sources") if src["kind"] == "slack"}
+    parts = islands(data)
+    for part in parts:
+        if not forming & set(part):
+            shown = ", ".join(part[:8]) + (" ..." if len(part) > 8 else "")
+            yield CaseError(
+                f"island without a grid-forming unit or slack source (buses {shown}): nothing sets its voltage and frequency",
+                source,
+                "buses",
+                part[0],
+            )
+    if len(parts) > 1 and all(forming & set(part) for part in parts):
+        yield CaseError(
+            f"the network falls into {len(parts)} islands (first buses: {', '.join(p[0] for p in parts)}); "
+            "mgflow solves one synchronous network per case: split it into one case per island",
+            source,
+            "lines",
+        )
+
+
+def _hierarchical(data: Data, source: str) -> Iterator[CaseError]:
+    dgs = {dg["id"]: dg for dg in rows(data, "dgs")}
+    hierarchical = [dg["id"] for dg in dgs.values() if dg["control"] == "hierarchical"]
+    secondary = data.get("secondary")
+    slacks = [src["id"] for src in rows(data, "sources") if src["kind"] == "slack"]
+    if hierarchical and slacks:
+        yield CaseError(
+            f"a slack source cannot be combined with hierarchical units ({', '.join(hierarchical)}): "
+            "the secondary control sets the angle reference and the frequency",
+            source,
+            "sources",
+            slacks[0],
+            "kind",
+        )
+    if hierarchical and secondary is None:
+        yield CaseError(
+            f"units {', '.join(hierarchical)} have control: hierarchical but the case has no secondary section",
+            source,
+            "dgs",
+            hierarchical[0],
+            "control",
+        )
+    if secondary is None:
+        return
+    if not hierarchical:
+        yield CaseError("a secondary section needs at least one unit with control: hierarchical", source, "secondary")
+    buses = {row["id"] for row in rows(data, "buses")}
+    frequency = secondary["frequency"]
+    if frequency["bus"] not in buses:
+        yield CaseError(f"unknown bus {frequency['bus']!r}", source, "secondary", "frequency", "bus")
+    fixed = {src["bus"] for src in rows(data, "sources") if src["kind"] in ("slack", "pv")}
+    driven: dict[str, str] = {}
+    restored: set[str] = set()
+    for controller in secondary.get("voltage") or []:
+        bus = controller["bus"]
+        if bus not in buses:
+            yield CaseError(f"unknown bus {bus!r}", source, "secondary.voltage", bus, "bus")
+        if bus in restored:
+            yield CaseError("this bus is already restored by another voltage controller", source, "secondary.voltage", bus, "bus")
+        if bus in fixed:
+            yield CaseError("a pv or slack source already fixes this bus voltage", source, "secondary.voltage", bus, "bus")
+        restored.add(bus)
+        if not controller["dgs"]:
+            yield CaseError("a voltage controller must drive at least one unit", source, "secondary.voltage", bus, "dgs")
+        for dg_id in controller["dgs"]:
+            if dg_id not in dgs:
+                yield CaseError(f"unknown unit {dg_id!r}", source, "secondary.voltage", bus, "dgs")
+            elif dgs[dg_id]["control"] != "hierarchical":
+                yield CaseError(f"unit {dg_id!r} has control: droop; only hierarchical units take u_v", source, "secondary.voltage", bus, "dgs")
+            elif dg_id in driven:
+                yield CaseError(f"unit {dg_id!r} is already driven by the controller of bus {driven[dg_id]!r}", source, "secondary.voltage", bus, "dgs")
+            else:
+                driven[dg_id] = bus
+
+
+RULES: tuple[Rule, ...] = (_ids, _references, _lines, _loads, _sources, _connected, _islands, _hierarchical)

@@ -1,0 +1,73 @@
+"""Device laws in per unit, written once for every formulation.
+
+Each law is plain arithmetic on its arguments, so the same function evaluates numpy arrays
+(Newton power flow, where the derivatives are the gains below) and symbolic CasADi
+expressions (optimal power flow, where CasADi differentiates it).
+
+Droop gains are turned into per-unit sensitivities:
+  frequency gain  g_f = omega* / (kp S_base)      p.u. power per p.u. frequency
+  angle gain      g_a = ki_w / (kp S_base)        p.u. power per radian of delta_m
+  voltage gain    g_q = V_base / (kq S_base)      p.u. reactive power per p.u. voltage
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+
+def frequency_gain_pu(kp_rad_s_w: Any, omega_nom_rad_s: float, s_base_va: float) -> Any:
+    return omega_nom_rad_s / (kp_rad_s_w * s_base_va)
+
+
+def angle_gain_pu(kp_rad_s_w: Any, ki_w: float, s_base_va: float) -> Any:
+    return ki_w / (kp_rad_s_w * s_base_va)
+
+
+def voltage_gain_pu(kq_v_var: Any, v_base_v: Any, s_base_va: float) -> Any:
+    return v_base_v / (kq_v_var * s_base_va)
+
+
+def droop_p_pu(nu: Any, p_set_pu: Any, g_f: Any) -> Any:
+    """Thesis eq. 2.30: P = p_set + (omega* - omega) / kp."""
+    return p_set_pu + g_f * (1.0 - nu)
+
+
+def hierarchical_p_pu(delta_m_rad: Any, angle0_rad: float, p_set_pu: Any, g_a: Any) -> Any:
+    """Thesis eq. 2.39: P = p_set + u_w / kp with u_w = -ki_w (delta_m - delta_m0)."""
+    return p_set_pu - g_a * (delta_m_rad - angle0_rad)
+
+
+def droop_q_pu(v_pu: Any, v_set_pu: Any, u_v_pu: Any, q_set_pu: Any, g_q: Any) -> Any:
+    """Thesis eq. 2.31 / 2.41: Q = q_set + (V* - |V| + u_v) V_base / kq (u_v = 0 for droop)."""
+    return q_set_pu + g_q * (v_set_pu - v_pu + u_v_pu)
+
+
+def secondary_u_w_rad_s(delta_m_rad: Any, angle0_rad: float, ki_w: float) -> Any:
+    """Thesis eq. 2.37: the frequency-restoration integrator output in steady state."""
+    return -ki_w * (delta_m_rad - angle0_rad)
+
+
+def power_load_pu(
+    v_pu: Any, nu: Any, p_pu: Any, q_pu: Any, alpha: Any, beta: Any, kpf: Any, kqf: Any
+) -> tuple[Any, Any]:
+    """Exponential and frequency-dependent loads, thesis eq. 2.50-2.51."""
+    return p_pu * v_pu**alpha * (1.0 + kpf * (nu - 1.0)), q_pu * v_pu**beta * (1.0 + kqf * (nu - 1.0))
+
+
+def power_load_derivatives(
+    v_pu: Any, nu: Any, p_pu: Any, q_pu: Any, alpha: Any, beta: Any, kpf: Any, kqf: Any
+) -> tuple[Any, Any, Any, Any]:
+    """(dP/dV, dQ/dV, dP/dnu, dQ/dnu) of ``power_load_pu``."""
+    fp = 1.0 + kpf * (nu - 1.0)
+    fq = 1.0 + kqf * (nu - 1.0)
+    return (
+        p_pu * alpha * v_pu ** (alpha - 1.0) * fp,
+        q_pu * beta * v_pu ** (beta - 1.0) * fq,
+        p_pu * v_pu**alpha * kpf,
+        q_pu * v_pu**beta * kqf,
+    )
+
+
+def efficiency(p_in_kw: Any, a1: float, a0: float, b1: float, b0: float) -> Any:
+    """Thesis eq. 3.3: eta = (a1 P_in + a0) / (P_in^2 + b1 P_in + b0), P_in in kW."""
+    return (a1 * p_in_kw + a0) / (p_in_kw**2 + b1 * p_in_kw + b0)

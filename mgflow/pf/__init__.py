@@ -1,0 +1,1 @@
+"""Newton-Raphson power flow with droop and hierarchically controlled units."""

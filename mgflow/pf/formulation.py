@@ -1,0 +1,273 @@
+"""Unknowns, mismatch equations and analytic sparse Jacobian of the extended power flow.
+
+State: angle and magnitude of every node, nu = omega / omega*, and u_v of every
+voltage-restoration controller. Which of them are unknown follows the case:
+
+- a slack source fixes its node's |V| and angle and holds nu = 1 (stiff grid);
+- a pv source fixes its node's |V|;
+- with hierarchical units the secondary frequency control holds nu = 1 and no angle is
+  fixed: the frequency restoration (eq. 2.39) sets the angle reference;
+- otherwise (droop units only) nu is unknown and the angle of the first droop unit's node
+  is fixed at 0 (eq. 2.33).
+
+Equations: the active-power balance of every node without a slack, the reactive-power
+balance of every node without a fixed |V|, and |V| = v_ref at every restored bus (which
+determines that controller's u_v, eq. 2.40-2.41). Mismatch = network injection + loads -
+generation, in per unit.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import scipy.sparse as sp
+
+from mgflow import devices
+from mgflow.network import DROOP, HIERARCHICAL, Admittance, ComplexArray, FloatArray, IntArray, Network
+from mgflow.network import accumulate as _accumulate
+
+
+@dataclass
+class State:
+    theta_rad: FloatArray
+    vm_pu: FloatArray
+    nu: float
+    u_v_pu: FloatArray
+
+    def copy(self) -> State:
+        return State(self.theta_rad.copy(), self.vm_pu.copy(), self.nu, self.u_v_pu.copy())
+
+
+@dataclass(frozen=True)
+class Layout:
+    theta: IntArray  # nodes whose angle is unknown
+    vm: IntArray  # nodes whose magnitude is unknown
+    has_nu: bool
+    n_uv: int
+    p_rows: IntArray  # nodes with an active-power equation
+    q_rows: IntArray  # nodes with a reactive-power equation
+    restore: IntArray  # restored nodes, one equation each
+    reference_node: int | None  # node whose angle is fixed at 0 (droop-only islands)
+
+    @property
+    def size(self) -> int:
+        return len(self.theta) + len(self.vm) + int(self.has_nu) + self.n_uv
+
+
+def _layout(net: Network) -> Layout:
+    n = net.n_node
+    src = net.sources
+    slack = np.zeros(n, dtype=bool)
+    fixed_v = np.zeros(n, dtype=bool)
+    for node, kind in zip(src.node, src.kind, strict=True):
+        slack[node] |= kind == "slack"
+        fixed_v[node] |= kind in ("slack", "pv")
+    reference = None
+    if not net.frequency_fixed:
+        reference = int(net.units.node[0])
+    free_angle = ~slack
+    if reference is not None:
+        free_angle[reference] = False
+    n_uv = 0 if net.secondary is None else len(net.secondary.restore_node)
+    return Layout(
+        theta=np.flatnonzero(free_angle),
+        vm=np.flatnonzero(~fixed_v),
+        has_nu=not net.frequency_fixed,
+        n_uv=n_uv,
+        p_rows=np.flatnonzero(~slack),
+        q_rows=np.flatnonzero(~fixed_v),
+        restore=np.zeros(0, dtype=np.int64) if net.secondary is None else net.secondary.restore_node,
+        reference_node=reference,
+    )
+
+
+class Formulation:
+    """The power-flow equations of one compiled network."""
+
+    def __init__(self, net: Network) -> None:
+        self.net = net
+        self.layout = _layout(net)
+        self.admittance = Admittance(net)
+        units = net.units
+        s_base = net.s_base_va
+        self.g_f = devices.frequency_gain_pu(units.kp_rad_s_w, net.omega_nom_rad_s, s_base)
+        ki = net.secondary.ki if net.secondary else 0.0
+        self.g_a = devices.angle_gain_pu(units.kp_rad_s_w, ki, s_base)
+        self.g_q = devices.voltage_gain_pu(units.kq_v_var, units.v_base_v, s_base)
+        self._droop = units.control == DROOP
+        self._hier = units.control == HIERARCHICAL
+        self._m = net.secondary.node if net.secondary else 0
+        self._angle0 = net.secondary.angle0_rad if net.secondary else 0.0
+        src = net.sources
+        self._pq = np.array([k == "pq" for k in src.kind], dtype=bool)
+        self._pv = np.array([k == "pv" for k in src.kind], dtype=bool)
+        n = net.n_node
+        fixed = np.zeros(n, dtype=complex)
+        np.add.at(fixed, src.node[self._pq], src.p_pu[self._pq] + 1j * src.q_pu[self._pq])
+        np.add.at(fixed, src.node[self._pv], src.p_pu[self._pv])
+        self.fixed_injection_pu = fixed
+        self._restore_ref = net.secondary.v_ref_pu if net.secondary else np.zeros(0)
+        n_th, n_vm = len(self.layout.theta), len(self.layout.vm)
+        self._slices = (slice(0, n_th), slice(n_th, n_th + n_vm))
+        # Restoration rows: d|V_k|/d|V| picks the restored node's magnitude column.
+        vm_col = np.full(n, -1)
+        vm_col[self.layout.vm] = np.arange(n_vm)
+        self._restore_cols = vm_col[self.layout.restore]
+
+    # ---- state <-> unknown vector -------------------------------------------------
+    def initial_state(self) -> State:
+        """Flat start: |V| = 1 (fixed values where fixed), angles 0 or angle0, nu = 1."""
+        net = self.net
+        src = net.sources
+        slack = np.array([k == "slack" for k in src.kind], dtype=bool)
+        if slack.any():
+            theta0 = float(np.mean(src.angle_rad[slack]))
+        else:
+            theta0 = self._angle0 if net.secondary is not None else 0.0
+        theta = np.full(net.n_node, theta0)
+        vm = np.ones(net.n_node)
+        fixed_v = ~np.isnan(src.v_pu)
+        vm[src.node[fixed_v]] = src.v_pu[fixed_v]
+        theta[src.node[slack]] = src.angle_rad[slack]
+        return State(theta, vm, 1.0, np.zeros(self.layout.n_uv))
+
+    def pack(self, state: State) -> FloatArray:
+        lay = self.layout
+        parts = [state.theta_rad[lay.theta], state.vm_pu[lay.vm]]
+        if lay.has_nu:
+            parts.append(np.array([state.nu]))
+        parts.append(state.u_v_pu)
+        return np.concatenate(parts)
+
+    def unpack(self, x: FloatArray, like: State) -> State:
+        lay = self.layout
+        state = like.copy()
+        th, vm = self._slices
+        state.theta_rad[lay.theta] = x[th]
+        state.vm_pu[lay.vm] = x[vm]
+        pos = vm.stop
+        if lay.has_nu:
+            state.nu = float(x[pos])
+            pos += 1
+        state.u_v_pu = x[pos : pos + lay.n_uv].copy()
+        return state
+
+    # ---- device injections ----------------------------------------------------------
+    def unit_injection(self, state: State) -> tuple[FloatArray, FloatArray]:
+        """(P, Q) in p.u. of every grid-forming unit."""
+        units = self.net.units
+        delta_m = state.theta_rad[self._m]
+        p = np.where(
+            self._hier,
+            devices.hierarchical_p_pu(delta_m, self._angle0, units.p_set_pu, self.g_a),
+            devices.droop_p_pu(state.nu, units.p_set_pu, self.g_f),
+        )
+        u = np.zeros(len(units.ids))
+        driven = units.controller >= 0
+        u[driven] = state.u_v_pu[units.controller[driven]]
+        q = devices.droop_q_pu(state.vm_pu[units.node], units.v_set_pu, u, units.q_set_pu, self.g_q)
+        return p, q
+
+    def power_loads(self, state: State) -> tuple[FloatArray, FloatArray]:
+        pl = self.net.power_loads
+        v = state.vm_pu[pl.node]
+        return devices.power_load_pu(v, state.nu, pl.p_pu, pl.q_pu, pl.alpha, pl.beta, pl.kpf, pl.kqf)
+
+    # ---- equations ------------------------------------------------------------------
+    def _complex_mismatch(self, state: State) -> tuple[ComplexArray, ComplexArray, ComplexArray]:
+        n = self.net.n_node
+        y, _ = self.admittance.at(state.nu)
+        v = state.vm_pu * np.exp(1j * state.theta_rad)
+        current = y @ v
+        s_net = v * current.conj()
+        p_load, q_load = self.power_loads(state)
+        s_load = _accumulate(self.net.power_loads.node, p_load + 1j * q_load, n)
+        p_dg, q_dg = self.unit_injection(state)
+        s_gen = self.fixed_injection_pu + _accumulate(self.net.units.node, p_dg + 1j * q_dg, n)
+        return s_net + s_load - s_gen, v, current
+
+    def residual(self, state: State) -> FloatArray:
+        mismatch, _, _ = self._complex_mismatch(state)
+        return self._stack(mismatch, state)
+
+    def _stack(self, mismatch: ComplexArray, state: State) -> FloatArray:
+        lay = self.layout
+        return np.concatenate(
+            [mismatch.real[lay.p_rows], mismatch.imag[lay.q_rows], state.vm_pu[lay.restore] - self._restore_ref]
+        )
+
+    def jacobian(self, state: State) -> sp.csc_array:
+        net, lay = self.net, self.layout
+        n = net.n_node
+        y, dy = self.admittance.at(state.nu)
+        v = state.vm_pu * np.exp(1j * state.theta_rad)
+        current = y @ v
+
+        # Network part, MATPOWER's dSbus_dV in polar form.
+        diag_v = sp.diags_array(v, format="csr")
+        v_norm = v / state.vm_pu
+        ds_dth = 1j * diag_v @ (sp.diags_array(current, format="csr") - y @ diag_v).conj()
+        ds_dvm = diag_v @ (y @ sp.diags_array(v_norm, format="csr")).conj() + sp.diags_array(
+            current.conj() * v_norm, format="csr"
+        )
+        ds_dnu = v * (dy @ v).conj()
+
+        # Loads.
+        pl = net.power_loads
+        dp_dv, dq_dv, dp_dnu, dq_dnu = devices.power_load_derivatives(
+            state.vm_pu[pl.node], state.nu, pl.p_pu, pl.q_pu, pl.alpha, pl.beta, pl.kpf, pl.kqf
+        )
+        load_dv = _accumulate(pl.node, dp_dv + 1j * dq_dv, n)
+        ds_dnu = ds_dnu + _accumulate(pl.node, dp_dnu + 1j * dq_dnu, n)
+
+        # Units: mismatch = ... - generation, so each gain enters with the sign of -dGen.
+        units = net.units
+        unit_dv = _accumulate(units.node, 1j * self.g_q, n)
+        ds_dvm = ds_dvm + sp.diags_array(load_dv + unit_dv, format="csr")
+        ds_dnu = ds_dnu + _accumulate(units.node[self._droop], self.g_f[self._droop].astype(complex), n)
+        if self._hier.any():
+            hier_term = sp.csr_array(
+                (self.g_a[self._hier].astype(complex), (units.node[self._hier], np.full(self._hier.sum(), self._m))),
+                shape=(n, n),
+            )
+            ds_dth = ds_dth + hier_term
+        driven = units.controller >= 0
+        ds_du = sp.csr_array(
+            (-1j * self.g_q[driven], (units.node[driven], units.controller[driven])), shape=(n, lay.n_uv)
+        )
+
+        blocks_p = [ds_dth.real, ds_dvm.real]
+        blocks_q = [ds_dth.imag, ds_dvm.imag]
+        p_rows = _rows(lay.p_rows, n)
+        q_rows = _rows(lay.q_rows, n)
+        top = [(p_rows @ blocks_p[0])[:, lay.theta], (p_rows @ blocks_p[1])[:, lay.vm]]
+        mid = [(q_rows @ blocks_q[0])[:, lay.theta], (q_rows @ blocks_q[1])[:, lay.vm]]
+        if lay.has_nu:
+            top.append(sp.csr_array(ds_dnu.real[lay.p_rows].reshape(-1, 1)))
+            mid.append(sp.csr_array(ds_dnu.imag[lay.q_rows].reshape(-1, 1)))
+        if lay.n_uv:
+            top.append(p_rows @ ds_du.real)
+            mid.append(q_rows @ ds_du.imag)
+        n_restore = len(lay.restore)
+        restore = sp.csr_array(
+            (np.ones(n_restore), (np.arange(n_restore), len(lay.theta) + self._restore_cols)),
+            shape=(n_restore, lay.size),
+        )
+        return sp.vstack([sp.hstack(top), sp.hstack(mid), restore], format="csc")
+
+    def equation_label(self, row: int) -> str:
+        lay, ids = self.layout, self.net.node_ids
+        n_p, n_q = len(lay.p_rows), len(lay.q_rows)
+        if row < n_p:
+            return f"P balance at {ids[lay.p_rows[row]]}"
+        if row < n_p + n_q:
+            return f"Q balance at {ids[lay.q_rows[row - n_p]]}"
+        return f"|V| restoration at {ids[lay.restore[row - n_p - n_q]]}"
+
+
+def _rows(index: IntArray, n: int) -> sp.csr_array:
+    """Selection matrix that picks rows ``index`` of an n-row matrix."""
+    return sp.csr_array((np.ones(len(index)), (np.arange(len(index)), index)), shape=(len(index), n))
+
+
