@@ -1,0 +1,3 @@
+from mgflow.cli import main
+
+main()

@@ -1,0 +1,28 @@
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+CASES = ROOT / "cases"
+SHIPPED = ["lab_3dg.yaml", "hierarchical_12bus.yaml", "droop_12bus.yaml", "grid_feeder.yaml", "case14.m"]
+
+sys.path.insert(0, str(Path(__file__).parent))
+
+
+@pytest.fixture(params=SHIPPED)
+def shipped_case(request):
+    import mgflow
+
+    return mgflow.load_case(CASES / request.param)
+
+
+def make_case(**tables):
+    """A case from in-memory tables, with the 400 V / 10 kVA / 50 Hz base of the thesis."""
+    import mgflow
+
+    data = {"mgflow": 1, "name": "test", "base": {"s_kva": 10, "v_kv": 0.4, "f_hz": 50}}
+    data.update(tables)
+    return mgflow.Case.from_dict(data)
