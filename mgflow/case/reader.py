@@ -83,24 +83,40 @@ def _skip_comments(lines: Any) -> Any:
 
 
 class _Context:
-    def __init__(self, source: str, table: str | None = None, row: str | None = None, prefix: str = "") -> None:
+    def __init__(
+        self,
+        source: str,
+        table: str | None = None,
+        row: str | None = None,
+        prefix: str = "",
+        errors: list[CaseError] | None = None,
+    ) -> None:
         self.source = source
         self.table = table
         self.row = row
         self.prefix = prefix
+        self.errors: list[CaseError] = [] if errors is None else errors  # shared by nested contexts
 
     def error(self, key: str, message: str) -> CaseError:
         return CaseError(message, self.source, self.table, self.row, self.prefix + key)
 
     def nested(self, key: str) -> _Context:
         if self.table is None:
-            return _Context(self.source, key, None, "")
-        return _Context(self.source, self.table, self.row, f"{self.prefix}{key}.")
+            return _Context(self.source, key, None, "", self.errors)
+        return _Context(self.source, self.table, self.row, f"{self.prefix}{key}.", self.errors)
+
+    def row_context(self, label: str) -> _Context:
+        return _Context(self.source, self.table, label, "", self.errors)
 
 
 def coerce_case(data: Mapping[str, Any], source: str) -> dict[str, Any]:
     """Check every key of the case against the schema and fill defaults."""
-    checked = _coerce_group(data, schema.CASE, _Context(source))
+    ctx = _Context(source)
+    checked = _coerce_group(data, schema.CASE, ctx)
+    if ctx.errors:
+        first, *others = ctx.errors
+        first.also = others
+        raise first
     if checked["mgflow"] != 1:
         raise CaseError(f"format version {checked['mgflow']!r} is not supported; write mgflow: 1", source, key="mgflow")
     return checked
@@ -112,16 +128,19 @@ def _coerce_group(data: Any, group: Key, ctx: _Context) -> dict[str, Any]:
     allowed = {key.name: key for key in group.keys}
     for name in data:
         if name not in allowed:
-            raise ctx.error(str(name), _unknown_key_message(str(name), list(allowed)))
+            ctx.errors.append(ctx.error(str(name), _unknown_key_message(str(name), list(allowed))))
     result: dict[str, Any] = {}
     for name, key in allowed.items():
         value = data.get(name)
+        result[name] = None if key.kind in (GROUP, ROWS) else key.default
         if value is None:
             if key.required:
-                raise ctx.error(name, f"required key missing ({key.doc})")
-            result[name] = None if key.kind in (GROUP, ROWS) else key.default
+                ctx.errors.append(ctx.error(name, f"required key missing ({key.doc})"))
             continue
-        result[name] = _coerce_value(value, key, ctx)
+        try:
+            result[name] = _coerce_value(value, key, ctx)
+        except CaseError as error:
+            ctx.errors.append(error)
     return result
 
 
@@ -168,7 +187,7 @@ def _coerce_rows(value: Any, table: Key, ctx: _Context) -> list[dict[str, Any]]:
                 if isinstance(raw.get(name), (str, int)) and table.sub(name) is not None:
                     label = str(raw[name])
                     break
-        row_ctx = _Context(ctx.source, ctx.table, label)
+        row_ctx = ctx.row_context(label)
         if not isinstance(raw, Mapping):
             raise CaseError(f"expected a mapping of keys, got {_describe(raw)}", ctx.source, ctx.table, label)
         rows.append(_coerce_group(raw, table, row_ctx))

@@ -43,7 +43,10 @@ def solve(
     def jacobian(x: np.ndarray):  # type: ignore[no-untyped-def]
         return form.jacobian(form.unpack(x, guess))
 
-    outcome = newton(residual, jacobian, form.pack(guess), tol, max_iter, on_iteration)
+    # A diverging iterate may overflow or leave the domain of V^alpha; the Newton loop
+    # sees the non-finite mismatch and reports it, so the warnings say nothing more.
+    with np.errstate(all="ignore"):
+        outcome = newton(residual, jacobian, form.pack(guess), tol, max_iter, on_iteration)
     solved = time.perf_counter()
     if not outcome.converged:
         worst = int(np.nanargmax(np.abs(outcome.residual))) if np.isfinite(outcome.residual).any() else 0

@@ -1,0 +1,68 @@
+"""Property: no mutation of a valid case ever ends in a traceback (exit 0, 1 or 2 only)."""
+
+from __future__ import annotations
+
+import copy
+import math
+
+import yaml
+from click.testing import CliRunner
+from conftest import CASES
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+
+import mgflow
+from mgflow.cli import main
+
+BASES = [mgflow.load_case(CASES / name).to_dict() for name in ("lab_3dg.yaml", "hierarchical_12bus.yaml", "grid_feeder.yaml")]
+
+ODD_VALUES = st.sampled_from(
+    [None, "", "abc", "ZZZ", -1.0, 0, 0.0, -1e-9, 1e300, -1e300, math.nan, math.inf, True, [], {}, [1, 2], {"x": 1}]
+)
+VALUES = st.one_of(ODD_VALUES, st.floats(allow_nan=True, allow_infinity=True), st.integers(-10, 10), st.text(max_size=5))
+
+
+def _paths(data, prefix=()):
+    """Every (container, key) in the case, nested groups and list rows included."""
+    if isinstance(data, dict):
+        for key, value in data.items():
+            yield prefix + (key,)
+            yield from _paths(value, prefix + (key,))
+    elif isinstance(data, list):
+        for index, value in enumerate(data):
+            yield prefix + (index,)
+            yield from _paths(value, prefix + (index,))
+
+
+def _apply(data, path, action, value):
+    target = data
+    for step in path[:-1]:
+        target = target[step]
+    last = path[-1]
+    if action == "delete":
+        del target[last]
+    else:
+        target[last] = value
+
+
+@st.composite
+def mutated_cases(draw):
+    data = copy.deepcopy(draw(st.sampled_from(BASES)))
+    for _ in range(draw(st.integers(1, 3))):
+        paths = list(_paths(data))
+        if not paths:
+            break
+        path = draw(st.sampled_from(paths))
+        _apply(data, path, draw(st.sampled_from(["delete", "set"])), draw(VALUES))
+    return data
+
+
+@settings(max_examples=300, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture, HealthCheck.too_slow])
+@given(mutated_cases())
+def test_mutated_cases_never_give_a_traceback(tmp_path, data):
+    path = tmp_path / "case.yaml"
+    path.write_text(yaml.safe_dump(data, sort_keys=False))
+    result = CliRunner().invoke(main, ["solve", str(path), "--json"])
+    assert result.exception is None or isinstance(result.exception, SystemExit), result.output
+    assert result.exit_code in (0, 1, 2)
+    assert "Traceback" not in result.output
