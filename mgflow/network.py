@@ -8,7 +8,8 @@ at f* and scale with nu = omega / omega*; resistances and conductances do not.
 from __future__ import annotations
 
 import math
-from collections.abc import Mapping
+import operator
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any
 
@@ -131,123 +132,138 @@ class Network:
         return self.node_ids.index(node_id)
 
 
-def _nan(value: Any) -> float:
-    return math.nan if value is None else float(value)
+def _columns(rows: Sequence[Mapping[str, Any]], *keys: str) -> FloatArray:
+    """The numeric keys of every row as a (rows, keys) array; absent keys are nan.
+
+    Validated rows of one table carry the same schema keys (None when absent), so plain
+    item access works for the keys the schema gives that table.
+    """
+    result = np.full((len(rows), len(keys)), math.nan)
+    present = [k for k, key in enumerate(keys) if rows and key in rows[0]]
+    if present:
+        get = operator.itemgetter(*(keys[k] for k in present))
+        values = [get(row) for row in rows]
+        result[:, present] = np.array(values if len(present) > 1 else [[v] for v in values], dtype=float)
+    return result
 
 
-def _impedance_pu(row: Mapping[str, Any], z_base_ohm: float, omega_nom: float) -> tuple[float, float, float]:
-    """(r, x at f*, total shunt b at f*) in p.u. from the ohm/mH/uF or p.u. keys."""
-    r = row["r_pu"] if row.get("r_pu") is not None else (row.get("r_ohm") or 0.0) / z_base_ohm
-    if row.get("x_pu") is not None:
-        x = row["x_pu"]
-    elif row.get("x_ohm") is not None:
-        x = row["x_ohm"] / z_base_ohm
-    else:
-        x = omega_nom * (row.get("l_mh") or 0.0) * 1e-3 / z_base_ohm
-    if row.get("b_pu") is not None:
-        b = row["b_pu"]
-    else:
-        b = omega_nom * (row.get("c_uf") or 0.0) * 1e-6 * z_base_ohm
-    return float(r), float(x), float(b)
+def _given(values: FloatArray, default: float = 0.0) -> FloatArray:
+    return np.where(np.isnan(values), default, values)
+
+
+def _is_power_load(load: Mapping[str, Any]) -> bool:
+    return load.get("p_kw") is not None or load.get("q_kvar") is not None
+
+
+_IMPEDANCE_KEYS = ("r_pu", "r_ohm", "x_pu", "x_ohm", "l_mh", "b_pu", "c_uf")
+
+
+def _impedances_pu(rows: Sequence[Mapping[str, Any]], z_base_ohm: FloatArray, omega_nom: float) -> FloatArray:
+    """(r, x at f*, total shunt b at f*) in p.u. per row, from the ohm/mH/uF or p.u. keys."""
+    r_pu, r_ohm, x_pu, x_ohm, l_mh, b_pu, c_uf = _columns(rows, *_IMPEDANCE_KEYS).T if rows else np.zeros((7, 0))
+    r = np.where(np.isnan(r_pu), _given(r_ohm) / z_base_ohm, r_pu)
+    x_from_l = omega_nom * _given(l_mh) * 1e-3 / z_base_ohm
+    x = np.where(np.isnan(x_pu), np.where(np.isnan(x_ohm), x_from_l, x_ohm / z_base_ohm), x_pu)
+    b = np.where(np.isnan(b_pu), omega_nom * _given(c_uf) * 1e-6 * z_base_ohm, b_pu)
+    return np.stack([r, x, b]) if len(rows) else np.zeros((3, 0))
 
 
 def compile_network(case: Case) -> Network:
     base = case.base
     s_base_va = float(base["s_kva"]) * 1e3
+    kw = 1e3 / s_base_va  # p.u. per kW
     omega = case.omega_nom_rad_s
-    bus_v_kv = {bus["id"]: float(bus.get("v_base_kv") or base["v_kv"]) for bus in case.buses}
-    node_ids = [bus["id"] for bus in case.buses]
-    node_kv = [bus_v_kv[b] for b in node_ids]
-    for dg in case.dgs:
-        if dg.get("feeder"):
-            node_ids.append(internal_node_id(dg["id"]))
-            node_kv.append(bus_v_kv[dg["bus"]])
+    buses, dgs = case.buses, case.dgs
+    bus_v_kv = _given(_columns(buses, "v_base_kv")[:, 0], float(base["v_kv"]))
+    node_ids = [bus["id"] for bus in buses]
     index = {node: i for i, node in enumerate(node_ids)}
-    v_kv = np.array(node_kv)
+    with_feeder = [dg for dg in dgs if dg.get("feeder")]
+    node_ids += [internal_node_id(dg["id"]) for dg in with_feeder]
+    index.update({node: i for i, node in enumerate(node_ids) if i >= len(buses)})
+    v_kv = np.concatenate([bus_v_kv, bus_v_kv[[index[dg["bus"]] for dg in with_feeder]]])
     z_base = v_kv**2 / (s_base_va * 1e-6)
-
     n = len(node_ids)
-    g_sh = np.zeros(n)
-    b_sh = np.zeros(n)
-    for i, bus in enumerate(case.buses):
-        g_sh[i] = (bus.get("gs_kw") or 0.0) * 1e3 / s_base_va
-        b_sh[i] = (bus.get("bs_kvar") or 0.0) * 1e3 / s_base_va
 
-    branch_rows: list[tuple[str, int, int, Mapping[str, Any]]] = [
-        (line["id"], index[line["from"]], index[line["to"]], line) for line in case.lines
-    ]
-    branch_rows += [
-        (f"{dg['id']}.feeder", index[internal_node_id(dg["id"])], index[dg["bus"]], dg["feeder"])
-        for dg in case.dgs
-        if dg.get("feeder")
-    ]
-    imp = [_impedance_pu(row, z_base[f], omega) for _, f, _, row in branch_rows]
+    shunts = _given(_columns(buses, "gs_kw", "bs_kvar")) * kw
+    limits = _columns(buses, "vmin_pu", "vmax_pu")
+
+    lines = case.lines
+    line_f = np.array([index[line["from"]] for line in lines], dtype=np.int64)
+    line_t = np.array([index[line["to"]] for line in lines], dtype=np.int64)
+    feeder_f = np.array([index[internal_node_id(dg["id"])] for dg in with_feeder], dtype=np.int64)
+    feeder_t = np.array([index[dg["bus"]] for dg in with_feeder], dtype=np.int64)
+    feeders = [dg["feeder"] for dg in with_feeder]
+    line_imp = _impedances_pu(lines, z_base[line_f], omega)
+    feeder_imp = _impedances_pu(feeders, z_base[feeder_f], omega)
+    ratio, shift_deg, line_s_max = _columns(lines, "tap_ratio", "shift_deg", "s_max_kva").T if lines else np.zeros((3, 0))
+    n_feeder = len(feeders)
     branches = Branches(
-        ids=tuple(b[0] for b in branch_rows),
-        f=np.array([b[1] for b in branch_rows], dtype=np.int64),
-        t=np.array([b[2] for b in branch_rows], dtype=np.int64),
-        r_pu=np.array([z[0] for z in imp], dtype=float),
-        x_pu=np.array([z[1] for z in imp], dtype=float),
-        b_pu=np.array([z[2] for z in imp], dtype=float),
-        tap=np.array(
-            [
-                (row.get("tap_ratio") or 1.0) * np.exp(1j * math.radians(row.get("shift_deg") or 0.0))
-                for _, _, _, row in branch_rows
-            ],
-            dtype=complex,
-        ),
-        s_max_pu=np.array([_nan(row.get("s_max_kva")) * 1e3 / s_base_va for _, _, _, row in branch_rows]),
-        n_lines=len(case.lines),
+        ids=tuple(line["id"] for line in lines) + tuple(f"{dg['id']}.feeder" for dg in with_feeder),
+        f=np.concatenate([line_f, feeder_f]),
+        t=np.concatenate([line_t, feeder_t]),
+        r_pu=np.concatenate([line_imp[0], feeder_imp[0]]),
+        x_pu=np.concatenate([line_imp[1], feeder_imp[1]]),
+        b_pu=np.concatenate([line_imp[2], feeder_imp[2]]),
+        tap=np.concatenate([ratio * np.exp(1j * np.radians(shift_deg)), np.ones(n_feeder)]).astype(complex),
+        s_max_pu=np.concatenate([line_s_max * kw, np.full(n_feeder, math.nan)]),
+        n_lines=len(lines),
     )
 
-    power = [load for load in case.loads if load.get("p_kw") is not None or load.get("q_kvar") is not None]
+    power = [load for load in case.loads if _is_power_load(load)]
+    p, q, alpha, beta, kpf, kqf = _columns(power, "p_kw", "q_kvar", "alpha", "beta", "kpf", "kqf").T if power else np.zeros((6, 0))
     power_loads = PowerLoads(
         ids=tuple(load["id"] for load in power),
         node=np.array([index[load["bus"]] for load in power], dtype=np.int64),
-        p_pu=np.array([(load.get("p_kw") or 0.0) * 1e3 / s_base_va for load in power]),
-        q_pu=np.array([(load.get("q_kvar") or 0.0) * 1e3 / s_base_va for load in power]),
-        alpha=np.array([load["alpha"] for load in power], dtype=float),
-        beta=np.array([load["beta"] for load in power], dtype=float),
-        kpf=np.array([load["kpf"] for load in power], dtype=float),
-        kqf=np.array([load["kqf"] for load in power], dtype=float),
+        p_pu=_given(p) * kw,
+        q_pu=_given(q) * kw,
+        alpha=alpha,
+        beta=beta,
+        kpf=kpf,
+        kqf=kqf,
     )
-    impedance = [load for load in case.loads if load not in power]
-    imp_z = [_impedance_pu(load, z_base[index[load["bus"]]], omega) for load in impedance]
+    impedance = [load for load in case.loads if not _is_power_load(load)]
+    imp_node = np.array([index[load["bus"]] for load in impedance], dtype=np.int64)
+    imp_z = _impedances_pu(impedance, z_base[imp_node], omega)
     impedance_loads = ImpedanceLoads(
-        ids=tuple(load["id"] for load in impedance),
-        node=np.array([index[load["bus"]] for load in impedance], dtype=np.int64),
-        r_pu=np.array([z[0] for z in imp_z], dtype=float),
-        x_pu=np.array([z[1] for z in imp_z], dtype=float),
+        ids=tuple(load["id"] for load in impedance), node=imp_node, r_pu=imp_z[0], x_pu=imp_z[1]
     )
 
     srcs = case.sources
+    kinds = tuple(src["kind"] for src in srcs)
+    is_slack = np.array([k == "slack" for k in kinds], dtype=bool)
+    v_src, angle_deg, p_src, q_src, q_min, q_max = (
+        _columns(srcs, "v_pu", "angle_deg", "p_kw", "q_kvar", "q_min_kvar", "q_max_kvar").T if srcs else np.zeros((6, 0))
+    )
+    is_pq = np.array([k == "pq" for k in kinds], dtype=bool)
     sources = Sources(
-        ids=tuple(s["id"] for s in srcs),
-        node=np.array([index[s["bus"]] for s in srcs], dtype=np.int64),
-        kind=tuple(s["kind"] for s in srcs),
-        p_pu=np.array([_nan(s.get("p_kw")) * 1e3 / s_base_va for s in srcs]),
-        q_pu=np.array([_nan(s.get("q_kvar")) * 1e3 / s_base_va for s in srcs]),
-        v_pu=np.array([s.get("v_pu") or 1.0 if s["kind"] != "pq" else math.nan for s in srcs]),
-        angle_rad=np.array([math.radians(s.get("angle_deg") or 0.0) if s["kind"] == "slack" else math.nan for s in srcs]),
-        q_min_pu=np.array([_nan(s.get("q_min_kvar")) * 1e3 / s_base_va for s in srcs]),
-        q_max_pu=np.array([_nan(s.get("q_max_kvar")) * 1e3 / s_base_va for s in srcs]),
+        ids=tuple(src["id"] for src in srcs),
+        node=np.array([index[src["bus"]] for src in srcs], dtype=np.int64),
+        kind=kinds,
+        p_pu=p_src * kw,
+        q_pu=q_src * kw,
+        v_pu=np.where(is_pq, math.nan, _given(v_src, 1.0)),
+        angle_rad=np.where(is_slack, np.radians(_given(angle_deg)), math.nan),
+        q_min_pu=q_min * kw,
+        q_max_pu=q_max * kw,
     )
 
     secondary = case.secondary
     controllers = list(secondary.get("voltage") or []) if secondary else []
     driver = {dg_id: k for k, c in enumerate(controllers) for dg_id in c["dgs"]}
-    dgs = case.dgs
+    kp, kq, v_set, p_set, q_set, s_max = (
+        _columns(dgs, "kp", "kq", "v_set_pu", "p_set_kw", "q_set_kvar", "s_max_kva").T if dgs else np.zeros((6, 0))
+    )
     units = Units(
         ids=tuple(dg["id"] for dg in dgs),
         node=np.array([index[control_node(dg)] for dg in dgs], dtype=np.int64),
         control=np.array([HIERARCHICAL if dg["control"] == "hierarchical" else DROOP for dg in dgs], dtype=np.int64),
-        kp_rad_s_w=np.array([dg["kp"] for dg in dgs], dtype=float),
-        kq_v_var=np.array([dg["kq"] for dg in dgs], dtype=float),
-        v_set_pu=np.array([dg["v_set_pu"] for dg in dgs], dtype=float),
-        p_set_pu=np.array([dg["p_set_kw"] * 1e3 / s_base_va for dg in dgs], dtype=float),
-        q_set_pu=np.array([dg["q_set_kvar"] * 1e3 / s_base_va for dg in dgs], dtype=float),
-        s_max_pu=np.array([_nan(dg.get("s_max_kva")) * 1e3 / s_base_va for dg in dgs]),
-        v_base_v=np.array([bus_v_kv[dg["bus"]] * 1e3 for dg in dgs], dtype=float),
+        kp_rad_s_w=kp,
+        kq_v_var=kq,
+        v_set_pu=v_set,
+        p_set_pu=p_set * kw,
+        q_set_pu=q_set * kw,
+        s_max_pu=s_max * kw,
+        v_base_v=bus_v_kv[[index[dg["bus"]] for dg in dgs]] * 1e3 if dgs else np.zeros(0),
         controller=np.array([driver.get(dg["id"], -1) for dg in dgs], dtype=np.int64),
     )
     sec = None
@@ -261,28 +277,24 @@ def compile_network(case: Case) -> Network:
             v_ref_pu=np.array([c["v_ref_pu"] for c in controllers], dtype=float),
             restore_ids=tuple(c["bus"] for c in controllers),
         )
-    vmin = np.full(n, math.nan)
-    vmax = np.full(n, math.nan)
-    for i, bus in enumerate(case.buses):
-        vmin[i] = _nan(bus.get("vmin_pu"))
-        vmax[i] = _nan(bus.get("vmax_pu"))
+    internal = n - len(buses)
     return Network(
         case=case,
         node_ids=tuple(node_ids),
-        n_bus=len(case.buses),
+        n_bus=len(buses),
         s_base_va=s_base_va,
         omega_nom_rad_s=omega,
         node_v_base_kv=v_kv,
-        g_shunt_pu=g_sh,
-        b_shunt_pu=b_sh,
+        g_shunt_pu=np.concatenate([shunts[:, 0], np.zeros(internal)]),
+        b_shunt_pu=np.concatenate([shunts[:, 1], np.zeros(internal)]),
         branches=branches,
         power_loads=power_loads,
         impedance_loads=impedance_loads,
         sources=sources,
         units=units,
         secondary=sec,
-        vmin_pu=vmin,
-        vmax_pu=vmax,
+        vmin_pu=np.concatenate([limits[:, 0], np.full(internal, math.nan)]),
+        vmax_pu=np.concatenate([limits[:, 1], np.full(internal, math.nan)]),
     )
 
 
@@ -324,6 +336,10 @@ class Admittance:
         self._n = n
         self._nnz = len(unique)
         self._indices = (unique % n).astype(np.int32)
+        # The pattern, in the order of Y.data, for formulations that work entry by entry.
+        self.pattern_rows: IntArray = (unique // n).astype(np.int64)
+        self.pattern_cols: IntArray = (unique % n).astype(np.int64)
+        self.diagonal_slot: IntArray = np.searchsorted(unique, nodes * n + nodes).astype(np.int64)
         counts = np.bincount(unique // n, minlength=n)
         self._indptr = np.concatenate([[0], np.cumsum(counts)]).astype(np.int32)
         self._net = net

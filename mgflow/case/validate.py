@@ -36,6 +36,8 @@ def control_node(dg: Mapping[str, Any]) -> str:
 
 
 def _ids(data: Data, source: str) -> Iterator[CaseError]:
+    if not rows(data, "buses"):
+        yield CaseError("a case needs at least one bus", source, "buses")
     seen: dict[str, str] = {}
     for table in ID_TABLES:
         for row in rows(data, table):

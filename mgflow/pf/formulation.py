@@ -114,6 +114,7 @@ class Formulation:
         vm_col = np.full(n, -1)
         vm_col[self.layout.vm] = np.arange(n_vm)
         self._restore_cols = vm_col[self.layout.restore]
+        self.pattern = JacobianPattern(self)
 
     # ---- state <-> unknown vector -------------------------------------------------
     def initial_state(self) -> State:
@@ -198,63 +199,34 @@ class Formulation:
         )
 
     def jacobian(self, state: State) -> sp.csc_array:
-        net, lay = self.net, self.layout
+        """The analytic Jacobian on its fixed sparsity pattern (see JacobianPattern)."""
+        net = self.net
         n = net.n_node
         y, dy = self.admittance.at(state.nu)
         v = state.vm_pu * np.exp(1j * state.theta_rad)
         current = y @ v
+        rows, cols = self.admittance.pattern_rows, self.admittance.pattern_cols
+        diag = self.admittance.diagonal_slot
 
-        # Network part, MATPOWER's dSbus_dV in polar form.
-        diag_v = sp.diags_array(v, format="csr")
-        v_norm = v / state.vm_pu
-        ds_dth = 1j * diag_v @ (sp.diags_array(current, format="csr") - y @ diag_v).conj()
-        ds_dvm = diag_v @ (y @ sp.diags_array(v_norm, format="csr")).conj() + sp.diags_array(
-            current.conj() * v_norm, format="csr"
-        )
+        # Network part, MATPOWER's dSbus_dV in polar form, entry by entry on Y's pattern:
+        # dS/dtheta = j diag(V) conj(diag(I) - Y diag(V)), dS/d|V| = diag(V) conj(Y diag(V/|V|)) + conj(diag(I)) diag(V/|V|).
+        a = v[rows] * (y.data * v[cols]).conj()
+        ds_dth = -1j * a
+        ds_dvm = a / state.vm_pu[cols]
+        ds_dth[diag] += 1j * v * current.conj()
+        ds_dvm[diag] += current.conj() * v / state.vm_pu
         ds_dnu = v * (dy @ v).conj()
 
-        # Loads.
-        pl = net.power_loads
+        # Loads and units on the diagonal; mismatch = ... - generation, so a unit's gain
+        # enters with the sign of -dGen.
+        pl, units = net.power_loads, net.units
         dp_dv, dq_dv, dp_dnu, dq_dnu = devices.power_load_derivatives(
             state.vm_pu[pl.node], state.nu, pl.p_pu, pl.q_pu, pl.alpha, pl.beta, pl.kpf, pl.kqf
         )
-        load_dv = _accumulate(pl.node, dp_dv + 1j * dq_dv, n)
+        ds_dvm[diag] += _accumulate(pl.node, dp_dv + 1j * dq_dv, n) + _accumulate(units.node, 1j * self.g_q, n)
         ds_dnu = ds_dnu + _accumulate(pl.node, dp_dnu + 1j * dq_dnu, n)
-
-        # Units: mismatch = ... - generation, so each gain enters with the sign of -dGen.
-        units = net.units
-        unit_dv = _accumulate(units.node, 1j * self.g_q, n)
-        ds_dvm = ds_dvm + sp.diags_array(load_dv + unit_dv, format="csr")
         ds_dnu = ds_dnu + _accumulate(units.node[self._droop], self.g_f[self._droop].astype(complex), n)
-        if self._hier.any():
-            hier_term = sp.csr_array(
-                (self.g_a[self._hier].astype(complex), (units.node[self._hier], np.full(self._hier.sum(), self._m))),
-                shape=(n, n),
-            )
-            ds_dth = ds_dth + hier_term
-        driven = units.controller >= 0
-        ds_du = sp.csr_array(
-            (-1j * self.g_q[driven], (units.node[driven], units.controller[driven])), shape=(n, lay.n_uv)
-        )
-
-        blocks_p = [ds_dth.real, ds_dvm.real]
-        blocks_q = [ds_dth.imag, ds_dvm.imag]
-        p_rows = _rows(lay.p_rows, n)
-        q_rows = _rows(lay.q_rows, n)
-        top = [(p_rows @ blocks_p[0])[:, lay.theta], (p_rows @ blocks_p[1])[:, lay.vm]]
-        mid = [(q_rows @ blocks_q[0])[:, lay.theta], (q_rows @ blocks_q[1])[:, lay.vm]]
-        if lay.has_nu:
-            top.append(sp.csr_array(ds_dnu.real[lay.p_rows].reshape(-1, 1)))
-            mid.append(sp.csr_array(ds_dnu.imag[lay.q_rows].reshape(-1, 1)))
-        if lay.n_uv:
-            top.append(p_rows @ ds_du.real)
-            mid.append(q_rows @ ds_du.imag)
-        n_restore = len(lay.restore)
-        restore = sp.csr_array(
-            (np.ones(n_restore), (np.arange(n_restore), len(lay.theta) + self._restore_cols)),
-            shape=(n_restore, lay.size),
-        )
-        return sp.vstack([sp.hstack(top), sp.hstack(mid), restore], format="csc")
+        return self.pattern.assemble(ds_dth, ds_dvm, ds_dnu, self.g_a[self._hier], -self.g_q[units.controller >= 0])
 
     def equation_label(self, row: int) -> str:
         lay, ids = self.layout, self.net.node_ids
@@ -266,8 +238,90 @@ class Formulation:
         return f"|V| restoration at {ids[lay.restore[row - n_p - n_q]]}"
 
 
-def _rows(index: IntArray, n: int) -> sp.csr_array:
-    """Selection matrix that picks rows ``index`` of an n-row matrix."""
-    return sp.csr_array((np.ones(len(index)), (np.arange(len(index)), index)), shape=(len(index), n))
+def _position(index: IntArray, n: int, offset: int = 0) -> IntArray:
+    """Map node -> row (or column) of the Jacobian, -1 where the node has none."""
+    where = np.full(n, -1, dtype=np.int64)
+    where[index] = offset + np.arange(len(index))
+    return where
+
+
+class JacobianPattern:
+    """Where every Jacobian entry goes, fixed once per network so that each iteration
+    only computes values and drops them into place (no sparse-matrix arithmetic).
+
+    Entries come in two groups. The first never repeats a position: the four network
+    blocks on Y's pattern (device terms already added to their diagonal), the nu column
+    and the restoration rows; they are placed by one permutation. The second may land on
+    a taken position (the hierarchical dP/d delta_m term, two units of one controller on
+    one node) and is added.
+    """
+
+    def __init__(self, form: Formulation) -> None:
+        net, lay = form.net, form.layout
+        n = net.n_node
+        n_p, n_q, n_th, n_vm = len(lay.p_rows), len(lay.q_rows), len(lay.theta), len(lay.vm)
+        p_row = _position(lay.p_rows, n)
+        q_row = _position(lay.q_rows, n, n_p)
+        th_col = _position(lay.theta, n)
+        vm_col = _position(lay.vm, n, n_th)
+        rows, cols = form.admittance.pattern_rows, form.admittance.pattern_cols
+        nu_col = n_th + n_vm
+        uv_col = nu_col + int(lay.has_nu)
+        blocks = [
+            (p_row[rows], th_col[cols]),
+            (p_row[rows], vm_col[cols]),
+            (q_row[rows], th_col[cols]),
+            (q_row[rows], vm_col[cols]),
+        ]
+        self._keep = [(r >= 0) & (c >= 0) for r, c in blocks]
+        all_rows = [r[k] for (r, _), k in zip(blocks, self._keep, strict=True)]
+        all_cols = [c[k] for (_, c), k in zip(blocks, self._keep, strict=True)]
+        self._has_nu = lay.has_nu
+        if lay.has_nu:
+            all_rows += [p_row[lay.p_rows], q_row[lay.q_rows]]
+            all_cols += [np.full(n_p + n_q, nu_col)]
+        n_restore = len(lay.restore)
+        all_rows.append(n_p + n_q + np.arange(n_restore))
+        all_cols.append(form._restore_cols + n_th)
+        units = net.units
+        hier = units.control == HIERARCHICAL
+        driven = units.controller >= 0
+        extra_rows = np.concatenate([p_row[units.node[hier]], q_row[units.node[driven]]])
+        extra_cols = np.concatenate([np.full(int(hier.sum()), th_col[form._m]), uv_col + units.controller[driven]])
+        self._extra_keep = (extra_rows >= 0) & (extra_cols >= 0)
+        self._n_hier = int(hier.sum())
+        self._p_rows, self._q_rows = lay.p_rows, lay.q_rows
+        self._n_restore = n_restore
+
+        size = lay.size
+        main_rows, main_cols = np.concatenate(all_rows), np.concatenate(all_cols)
+        linear = np.concatenate([main_cols * size + main_rows, (extra_cols * size + extra_rows)[self._extra_keep]])
+        unique, slot = np.unique(linear, return_inverse=True)
+        self._main_slot = slot[: len(main_rows)]
+        self._extra_slot = slot[len(main_rows) :]
+        self._indices = (unique % size).astype(np.int32)
+        self._indptr = np.concatenate([[0], np.cumsum(np.bincount(unique // size, minlength=size))]).astype(np.int32)
+        self._nnz = len(unique)
+        self._size = size
+
+    def assemble(
+        self,
+        ds_dth: ComplexArray,
+        ds_dvm: ComplexArray,
+        ds_dnu: ComplexArray,
+        g_angle: FloatArray,
+        du_q: FloatArray,
+    ) -> sp.csc_array:
+        """The Jacobian from dS/dtheta and dS/d|V| on Y's pattern, dS/dnu per node, the
+        hierarchical angle gains and the dQ/du_v of every driven unit."""
+        keep = self._keep
+        parts = [ds_dth.real[keep[0]], ds_dvm.real[keep[1]], ds_dth.imag[keep[2]], ds_dvm.imag[keep[3]]]
+        if self._has_nu:
+            parts += [ds_dnu.real[self._p_rows], ds_dnu.imag[self._q_rows]]
+        parts.append(np.ones(self._n_restore))
+        data = np.zeros(self._nnz)
+        data[self._main_slot] = np.concatenate(parts)
+        np.add.at(data, self._extra_slot, np.concatenate([g_angle, du_q])[self._extra_keep])
+        return sp.csc_array((data, self._indices, self._indptr), shape=(self._size, self._size))
 
 

@@ -7,9 +7,9 @@ from dataclasses import dataclass, field
 
 import numpy as np
 import scipy.sparse as sp
-import scipy.sparse.linalg as spla
 
 from mgflow.network import FloatArray
+from mgflow.pf.linear import ReusedOrderingSolver
 
 # Past this mismatch (p.u.) the iteration is diverging; going on only wastes time.
 DIVERGED_PU = 1e8
@@ -35,6 +35,7 @@ def newton(
 ) -> NewtonOutcome:
     """Iterate x <- x - J(x)^-1 F(x) until max|F| <= tol; never raises on failure."""
     x = x0.copy()
+    linear = ReusedOrderingSolver()
     f = residual(x)
     history = [float(np.max(np.abs(f), initial=0.0))]
     if on_iteration:
@@ -43,7 +44,7 @@ def newton(
         if history[-1] <= tol:
             return NewtonOutcome(x, f, True, iteration - 1, history)
         try:
-            step = spla.splu(jacobian(x), permc_spec="COLAMD").solve(-f)
+            step = linear.solve(jacobian(x), -f)
         except RuntimeError as exc:  # SuperLU: "Factor is exactly singular"
             return NewtonOutcome(x, f, False, iteration - 1, history, f"singular Jacobian ({exc})")
         x = x + step

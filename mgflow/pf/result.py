@@ -2,23 +2,41 @@
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from mgflow import devices
-from mgflow.network import accumulate, branch_admittances
+from numpy.typing import NDArray
+
+from mgflow.network import HIERARCHICAL, FloatArray, accumulate, branch_admittances
 from mgflow.pf.formulation import Formulation, State
 
 if TYPE_CHECKING:
     import pandas as pd
 
 
+Columns = dict[str, Any]  # column name -> numpy array or sequence, all of one length
+
+TABLES = ("buses", "dgs", "sources", "loads", "lines", "feeders")
+
+
+def records(columns: Columns) -> list[dict[str, Any]]:
+    """Rows from equal-length columns (numpy arrays become plain Python values)."""
+    names = list(columns)
+    values = [c.tolist() if isinstance(c, np.ndarray) else list(c) for c in columns.values()]
+    return [dict(zip(names, row, strict=True)) for row in zip(*values, strict=True)]
+
+
 @dataclass(frozen=True)
 class PowerFlowResult:
-    """Everything ``mgflow solve`` reports; ``to_dict`` is the JSON of ``--json``."""
+    """Everything ``mgflow solve`` reports; ``to_dict`` is the JSON of ``--json``.
+
+    The tables are kept as columns of arrays; ``buses``, ``dgs``, ... give them as lists
+    of row dicts, built on first use (a 10,000-bus result need not pay for dicts it never
+    reads).
+    """
 
     case_name: str
     converged: bool
@@ -26,33 +44,59 @@ class PowerFlowResult:
     mismatch_history: list[float]
     tolerance: float
     frequency_hz: float
-    buses: list[dict[str, Any]]
-    dgs: list[dict[str, Any]]
-    sources: list[dict[str, Any]]
-    loads: list[dict[str, Any]]
-    lines: list[dict[str, Any]]
-    feeders: list[dict[str, Any]]
+    columns: dict[str, Columns]
     totals: dict[str, float]
     secondary: dict[str, Any] | None
     warnings: list[str]
     timings_s: dict[str, float] = field(default_factory=dict)
     state: State | None = field(default=None, repr=False, compare=False)
 
+    def table(self, name: str) -> list[dict[str, Any]]:
+        cache = self.__dict__.setdefault("_records", {})
+        if name not in cache:
+            cache[name] = records(self.columns[name])
+        rows: list[dict[str, Any]] = cache[name]
+        return rows
+
+    @property
+    def buses(self) -> list[dict[str, Any]]:
+        return self.table("buses")
+
+    @property
+    def dgs(self) -> list[dict[str, Any]]:
+        return self.table("dgs")
+
+    @property
+    def sources(self) -> list[dict[str, Any]]:
+        return self.table("sources")
+
+    @property
+    def loads(self) -> list[dict[str, Any]]:
+        return self.table("loads")
+
+    @property
+    def lines(self) -> list[dict[str, Any]]:
+        return self.table("lines")
+
+    @property
+    def feeders(self) -> list[dict[str, Any]]:
+        return self.table("feeders")
+
     @property
     def loss_kw(self) -> float:
         return self.totals["loss_kw"]
 
+    def _row(self, name: str, element_id: str) -> dict[str, Any]:
+        ids = list(self.columns[name]["id"])
+        if element_id not in ids:
+            raise KeyError(element_id)
+        return self.table(name)[ids.index(element_id)]
+
     def bus(self, bus_id: str) -> dict[str, Any]:
-        for bus in self.buses:
-            if bus["id"] == bus_id:
-                return bus
-        raise KeyError(bus_id)
+        return self._row("buses", bus_id)
 
     def dg(self, dg_id: str) -> dict[str, Any]:
-        for dg in self.dgs:
-            if dg["id"] == dg_id:
-                return dg
-        raise KeyError(dg_id)
+        return self._row("dgs", dg_id)
 
     def to_dict(self) -> dict[str, Any]:
         return {
@@ -62,12 +106,7 @@ class PowerFlowResult:
             "mismatch_history": self.mismatch_history,
             "tolerance": self.tolerance,
             "frequency_hz": self.frequency_hz,
-            "buses": self.buses,
-            "dgs": self.dgs,
-            "sources": self.sources,
-            "loads": self.loads,
-            "lines": self.lines,
-            "feeders": self.feeders,
+            **{name: self.table(name) for name in TABLES},
             "totals": self.totals,
             "loss_kw": self.loss_kw,
             "secondary": self.secondary,
@@ -79,23 +118,17 @@ class PowerFlowResult:
         """One pandas DataFrame per table, indexed by id."""
         import pandas as pd
 
-        tables = {
-            "buses": self.buses,
-            "dgs": self.dgs,
-            "sources": self.sources,
-            "loads": self.loads,
-            "lines": self.lines,
-            "feeders": self.feeders,
-        }
-        frames = {name: pd.DataFrame(rows).set_index("id") if rows else pd.DataFrame() for name, rows in tables.items()}
+        frames = {name: pd.DataFrame(self.columns[name]).set_index("id") for name in TABLES}
         frames["convergence"] = pd.DataFrame(
             {"iteration": range(len(self.mismatch_history)), "mismatch_pu": self.mismatch_history}
         ).set_index("iteration")
         return frames
 
 
-def _kw(value_pu: float, s_base_va: float) -> float:
-    return float(value_pu) * s_base_va / 1e3
+def _outside(value: FloatArray, low: FloatArray, high: FloatArray) -> NDArray[np.bool_]:
+    """Where value leaves [low, high]; a nan limit is no limit."""
+    with np.errstate(invalid="ignore"):
+        return (value < low - 1e-9) | (value > high + 1e-9)
 
 
 def build_result(
@@ -106,122 +139,107 @@ def build_result(
     timings: dict[str, float],
 ) -> PowerFlowResult:
     net = form.net
-    s_base = net.s_base_va
+    kw = net.s_base_va / 1e3  # kW (kvar, kVA) per p.u.
     n = net.n_node
     y, _ = form.admittance.at(state.nu)
     v = state.vm_pu * np.exp(1j * state.theta_rad)
     s_net = v * (y @ v).conj()
-    vmag, vang = state.vm_pu, np.degrees(state.theta_rad)
+    vmag = state.vm_pu
+    ids = np.array(net.node_ids, dtype=object)
     warnings: list[str] = []
 
-    buses = []
-    for i, node in enumerate(net.node_ids):
-        row: dict[str, Any] = {"id": node, "v_pu": float(vmag[i]), "angle_deg": float(vang[i])}
-        row["v_kv"] = float(vmag[i] * net.node_v_base_kv[i])
-        buses.append(row)
-        lo, hi = net.vmin_pu[i], net.vmax_pu[i]
-        if (not math.isnan(lo) and vmag[i] < lo - 1e-9) or (not math.isnan(hi) and vmag[i] > hi + 1e-9):
-            warnings.append(f"bus {node}: |V| = {vmag[i]:.4f} p.u. outside [{lo:g}, {hi:g}]")
+    buses = {"id": net.node_ids, "v_pu": vmag, "angle_deg": np.degrees(state.theta_rad), "v_kv": vmag * net.node_v_base_kv}
+    for i in np.flatnonzero(_outside(vmag, net.vmin_pu, net.vmax_pu)):
+        warnings.append(f"bus {ids[i]}: |V| = {vmag[i]:.4f} p.u. outside [{net.vmin_pu[i]:g}, {net.vmax_pu[i]:g}]")
 
     p_dg, q_dg = form.unit_injection(state)
     units = net.units
-    dgs = []
-    for k, dg_id in enumerate(units.ids):
-        s_kva = math.hypot(p_dg[k], q_dg[k]) * s_base / 1e3
-        s_max = float(units.s_max_pu[k]) * s_base / 1e3
-        loading = float(100.0 * s_kva / s_max) if not math.isnan(s_max) else None
-        dgs.append(
-            {
-                "id": dg_id,
-                "control": "hierarchical" if units.control[k] else "droop",
-                "node": net.node_ids[units.node[k]],
-                "p_kw": _kw(p_dg[k], s_base),
-                "q_kvar": _kw(q_dg[k], s_base),
-                "s_kva": s_kva,
-                "v_pu": float(vmag[units.node[k]]),
-                "loading_pct": loading,
-            }
+    s_dg = np.hypot(p_dg, q_dg)
+    loading = 100.0 * s_dg / units.s_max_pu
+    dgs = {
+            "id": units.ids,
+            "control": np.where(units.control == HIERARCHICAL, "hierarchical", "droop"),
+            "node": ids[units.node],
+            "p_kw": p_dg * kw,
+            "q_kvar": q_dg * kw,
+            "s_kva": s_dg * kw,
+            "v_pu": vmag[units.node],
+            "loading_pct": np.where(np.isnan(loading), None, loading),
+    }
+    for k in np.flatnonzero(_outside(s_dg, np.full_like(s_dg, np.nan), units.s_max_pu)):
+        warnings.append(
+            f"unit {units.ids[k]}: S = {s_dg[k] * kw:.3f} kVA exceeds s_max_kva {units.s_max_pu[k] * kw:g} ({loading[k]:.1f} %)"
         )
-        if loading is not None and loading > 100.0 + 1e-9:
-            warnings.append(f"unit {dg_id}: S = {s_kva:.3f} kVA exceeds s_max_kva {s_max:g} ({loading:.1f} %)")
 
     p_load, q_load = form.power_loads(state)
     pl, il = net.power_loads, net.impedance_loads
-    loads = [
-        {"id": pl.ids[k], "bus": net.node_ids[pl.node[k]], "p_kw": _kw(p_load[k], s_base), "q_kvar": _kw(q_load[k], s_base)}
-        for k in range(len(pl.ids))
-    ]
-    y_imp = 1.0 / (il.r_pu + 1j * state.nu * il.x_pu)
-    s_imp = vmag[il.node] ** 2 * y_imp.conj()
-    loads += [
-        {"id": il.ids[k], "bus": net.node_ids[il.node[k]], "p_kw": _kw(s_imp[k].real, s_base), "q_kvar": _kw(s_imp[k].imag, s_base)}
-        for k in range(len(il.ids))
-    ]
-    order = {load["id"]: i for i, load in enumerate(net.case.loads)}
-    loads.sort(key=lambda row: order[row["id"]])
+    s_imp = vmag[il.node] ** 2 * (1.0 / (il.r_pu + 1j * state.nu * il.x_pu)).conj()
+    # In case order: power loads and impedance loads are kept apart in the network.
+    position = {load["id"]: i for i, load in enumerate(net.case.loads)}
+    order = np.argsort([position[load_id] for load_id in pl.ids + il.ids], kind="stable")
+    loads = {
+        "id": np.array(pl.ids + il.ids, dtype=object)[order],
+        "bus": np.concatenate([ids[pl.node], ids[il.node]])[order],
+        "p_kw": np.concatenate([p_load, s_imp.real])[order] * kw,
+        "q_kvar": np.concatenate([q_load, s_imp.imag])[order] * kw,
+    }
 
-    # What slack and pv sources inject is what the node balance leaves over.
-    s_load_node = accumulate(pl.node, p_load + 1j * q_load, n)
-    s_known = form.fixed_injection_pu + accumulate(units.node, p_dg + 1j * q_dg, n)
-    leftover = s_net + s_load_node - s_known
+    # What slack and pv sources inject is what the node balance leaves over, shared
+    # equally by the slack and pv sources of a node.
     src = net.sources
-    sources = []
-    for k, src_id in enumerate(src.ids):
-        node, kind = src.node[k], src.kind[k]
-        sharers = [j for j in range(len(src.ids)) if src.node[j] == node and src.kind[j] in ("slack", "pv")]
-        share = leftover[node] / len(sharers) if sharers else 0.0
-        p = src.p_pu[k] if kind in ("pv", "pq") else share.real
-        q = src.q_pu[k] if kind == "pq" else share.imag
-        sources.append({"id": src_id, "kind": kind, "bus": net.node_ids[node], "p_kw": _kw(p, s_base), "q_kvar": _kw(q, s_base)})
-        if kind == "pv":
-            q_min, q_max = src.q_min_pu[k], src.q_max_pu[k]
-            if (not math.isnan(q_min) and q < q_min - 1e-9) or (not math.isnan(q_max) and q > q_max + 1e-9):
-                warnings.append(f"source {src_id}: Q = {_kw(q, s_base):.3f} kvar outside its limits")
+    leftover = (
+        s_net
+        + accumulate(pl.node, p_load + 1j * q_load, n)
+        - form.fixed_injection_pu
+        - accumulate(units.node, p_dg + 1j * q_dg, n)
+    )
+    kind = np.array(src.kind, dtype=object)
+    free = (kind == "slack") | (kind == "pv")
+    sharers = np.bincount(src.node[free], minlength=n)
+    share = leftover[src.node] / np.maximum(sharers[src.node], 1)
+    p_src = np.where(kind == "slack", share.real, src.p_pu)
+    q_src = np.where(kind == "pq", src.q_pu, share.imag)
+    sources = {"id": src.ids, "kind": src.kind, "bus": ids[src.node], "p_kw": p_src * kw, "q_kvar": q_src * kw}
+    for k in np.flatnonzero((kind == "pv") & _outside(q_src, src.q_min_pu, src.q_max_pu)):
+        warnings.append(f"source {src.ids[k]}: Q = {q_src[k] * kw:.3f} kvar outside its limits")
 
     br = net.branches
     parts, _ = branch_admittances(br, state.nu)
     vf, vt = v[br.f], v[br.t]
     s_from = vf * (parts.yff * vf + parts.yft * vt).conj()
     s_to = vt * (parts.ytf * vf + parts.ytt * vt).conj()
-    flows = []
-    for k, br_id in enumerate(br.ids):
-        row = {
-            "id": br_id if k < br.n_lines else br_id.removesuffix(".feeder"),
-            "from": net.node_ids[br.f[k]],
-            "to": net.node_ids[br.t[k]],
-            "p_from_kw": _kw(s_from[k].real, s_base),
-            "q_from_kvar": _kw(s_from[k].imag, s_base),
-            "p_to_kw": _kw(s_to[k].real, s_base),
-            "q_to_kvar": _kw(s_to[k].imag, s_base),
-            "loss_kw": _kw(s_from[k].real + s_to[k].real, s_base),
-        }
-        s_max = br.s_max_pu[k]
-        if not math.isnan(s_max):
-            loading = float(100.0 * max(abs(s_from[k]), abs(s_to[k])) / s_max)
-            row["loading_pct"] = loading
-            if loading > 100.0 + 1e-9:
-                warnings.append(f"line {br_id}: loading {loading:.1f} % of s_max_kva")
-        flows.append(row)
+    line_loading = 100.0 * np.maximum(np.abs(s_from), np.abs(s_to)) / br.s_max_pu
+    columns = {
+        "id": [b.removesuffix(".feeder") if k >= br.n_lines else b for k, b in enumerate(br.ids)],
+        "from": ids[br.f],
+        "to": ids[br.t],
+        "p_from_kw": s_from.real * kw,
+        "q_from_kvar": s_from.imag * kw,
+        "p_to_kw": s_to.real * kw,
+        "q_to_kvar": s_to.imag * kw,
+        "loss_kw": (s_from.real + s_to.real) * kw,
+    }
+    if not np.isnan(br.s_max_pu).all():
+        columns["loading_pct"] = np.where(np.isnan(line_loading), None, line_loading)
+    lines = {name: values[: br.n_lines] for name, values in columns.items()}
+    feeders = {name: values[br.n_lines :] for name, values in columns.items()}
+    for k in np.flatnonzero(line_loading > 100.0 + 1e-9):
+        warnings.append(f"line {br.ids[k]}: loading {line_loading[k]:.1f} % of s_max_kva")
 
-    loss = float(np.sum(s_from.real + s_to.real))
-    generation = sum(d["p_kw"] for d in dgs) + sum(s["p_kw"] for s in sources)
-    demand = sum(load["p_kw"] for load in loads)
-    shunt_kw = _kw(float(np.sum(net.g_shunt_pu * vmag**2)), s_base)
     totals = {
-        "generation_kw": generation,
-        "load_kw": demand,
-        "shunt_kw": shunt_kw,
-        "loss_kw": _kw(loss, s_base),
-        "generation_kvar": sum(d["q_kvar"] for d in dgs) + sum(s["q_kvar"] for s in sources),
-        "load_kvar": sum(load["q_kvar"] for load in loads),
+        "generation_kw": float((p_dg.sum() + p_src.sum()) * kw),
+        "load_kw": float((p_load.sum() + s_imp.real.sum()) * kw),
+        "shunt_kw": float(np.sum(net.g_shunt_pu * vmag**2) * kw),
+        "loss_kw": float(np.sum(s_from.real + s_to.real) * kw),
+        "generation_kvar": float((q_dg.sum() + q_src.sum()) * kw),
+        "load_kvar": float((q_load.sum() + s_imp.imag.sum()) * kw),
     }
 
     secondary = None
     if net.secondary is not None:
         sec = net.secondary
-        delta_m = state.theta_rad[sec.node]
         secondary = {
-            "u_w": float(devices.secondary_u_w_rad_s(delta_m, sec.angle0_rad, sec.ki)),
+            "u_w": float(devices.secondary_u_w_rad_s(state.theta_rad[sec.node], sec.angle0_rad, sec.ki)),
             "u_v": {bus: float(state.u_v_pu[k]) for k, bus in enumerate(sec.restore_ids)},
             "frequency_bus": net.node_ids[sec.node],
         }
@@ -233,12 +251,7 @@ def build_result(
         mismatch_history=history,
         tolerance=tolerance,
         frequency_hz=float(state.nu * net.case.base["f_hz"]),
-        buses=buses,
-        dgs=dgs,
-        sources=sources,
-        loads=loads,
-        lines=[row for k, row in enumerate(flows) if k < br.n_lines],
-        feeders=[row for k, row in enumerate(flows) if k >= br.n_lines],
+        columns={"buses": buses, "dgs": dgs, "sources": sources, "loads": loads, "lines": lines, "feeders": feeders},
         totals=totals,
         secondary=secondary,
         warnings=warnings,

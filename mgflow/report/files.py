@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import csv
 import json
+import math
 from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
@@ -17,8 +18,19 @@ def _plain(value: Any) -> Any:
     raise TypeError(f"cannot write {type(value).__name__} as JSON")
 
 
+def _null_non_finite(value: Any) -> Any:
+    """JSON has no NaN or infinity (a diverged iteration has them): write null."""
+    if isinstance(value, float | np.floating):
+        return float(value) if math.isfinite(value) else None
+    if isinstance(value, Mapping):
+        return {k: _null_non_finite(v) for k, v in value.items()}
+    if isinstance(value, list | tuple):
+        return [_null_non_finite(v) for v in value]
+    return value
+
+
 def to_json(data: Mapping[str, Any]) -> str:
-    return json.dumps(data, indent=2, default=_plain, allow_nan=False)
+    return json.dumps(_null_non_finite(data), indent=2, default=_plain, allow_nan=False)
 
 
 def write_csv(path: Path, rows: Sequence[Mapping[str, Any]]) -> None:

@@ -1,0 +1,78 @@
+"""Cases made by program: a synthetic islanded droop microgrid of any size."""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import numpy as np
+
+from mgflow.case.model import Case
+
+
+def synthetic(n_bus: int, n_dg: int, seed: int = 0) -> Case:
+    """An islanded 11 kV droop microgrid: radial feeders with a few meshes, random loads.
+
+    Buses join a random one of the buses before them (random recursive tree, so feeders
+    stay a few tens of buses deep), one extra line per 50 buses closes a mesh. About 70 %
+    of the buses carry a load of 20-120 kW at power factor 0.90-0.99, one in five of them
+    an impedance load. The units sit on distinct random buses behind a feeder; their
+    capacities add up to 1.4 times the load, kp gives 0.5 Hz at full capacity and kq 5 %
+    voltage at full capacity.
+    """
+    if n_bus < 2 or not 1 <= n_dg <= n_bus:
+        raise ValueError("synthetic needs n_bus >= 2 and 1 <= n_dg <= n_bus")
+    rng = np.random.default_rng(seed)
+    v_kv, s_kva, f_hz = 11.0, 1000.0, 50.0
+    buses: list[dict[str, Any]] = [{"id": f"N{i}"} for i in range(n_bus)]
+    lines: list[dict[str, Any]] = []
+    parents = [int(rng.integers(0, i)) for i in range(1, n_bus)]
+    for i, parent in enumerate(parents, start=1):
+        lines.append(_cable(f"L{i}", parent, i, rng))
+    for k in range(n_bus // 50):
+        a, b = (int(v) for v in rng.choice(n_bus, size=2, replace=False))
+        lines.append(_cable(f"M{k}", a, b, rng))
+
+    loads: list[dict[str, Any]] = []
+    total_kw = 0.0
+    for i in np.flatnonzero(rng.random(n_bus) < 0.7):
+        p_kw = float(rng.uniform(20, 120))
+        pf = float(rng.uniform(0.90, 0.99))
+        q_kvar = p_kw * math.tan(math.acos(pf))
+        total_kw += p_kw
+        if rng.random() < 0.2:
+            # The same power at 1 p.u. as a wye RL impedance.
+            s_va = complex(p_kw, q_kvar) * 1e3
+            z_ohm = (v_kv * 1e3) ** 2 / s_va.conjugate()
+            loads.append({"id": f"Z{i}", "bus": f"N{i}", "r_ohm": z_ohm.real, "x_ohm": z_ohm.imag})
+        else:
+            loads.append({"id": f"P{i}", "bus": f"N{i}", "p_kw": p_kw, "q_kvar": q_kvar})
+
+    s_max_kva = 1.4 * max(total_kw, 1.0) / n_dg
+    dgs = [
+        {
+            "id": f"DG{k}",
+            "bus": f"N{int(at)}",
+            "control": "droop",
+            "kp": 2 * math.pi * 0.5 / (s_max_kva * 1e3),
+            "kq": 0.05 * v_kv * 1e3 / (s_max_kva * 1e3),
+            "s_max_kva": s_max_kva,
+            "feeder": {"r_ohm": 0.05, "x_ohm": 0.5},
+        }
+        for k, at in enumerate(rng.choice(n_bus, size=n_dg, replace=False))
+    ]
+    data = {
+        "mgflow": 1,
+        "name": f"synthetic-{n_bus}bus-{n_dg}dg-seed{seed}",
+        "base": {"s_kva": s_kva, "v_kv": v_kv, "f_hz": f_hz},
+        "buses": buses,
+        "lines": lines,
+        "loads": loads,
+        "dgs": dgs,
+    }
+    return Case.from_dict(data, f"<synthetic {n_bus} buses>")
+
+
+def _cable(line_id: str, a: int, b: int, rng: np.random.Generator) -> dict[str, Any]:
+    length_km = float(rng.uniform(0.1, 0.6))
+    return {"id": line_id, "from": f"N{a}", "to": f"N{b}", "r_ohm": 0.16 * length_km, "x_ohm": 0.11 * length_km}
