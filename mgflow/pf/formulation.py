@@ -26,6 +26,7 @@ import scipy.sparse as sp
 from mgflow import devices
 from mgflow.network import DROOP, HIERARCHICAL, Admittance, ComplexArray, FloatArray, IntArray, Network
 from mgflow.network import accumulate as _accumulate
+from mgflow.pf.linear import graph_order
 
 
 @dataclass
@@ -115,6 +116,7 @@ class Formulation:
         vm_col[self.layout.vm] = np.arange(n_vm)
         self._restore_cols = vm_col[self.layout.restore]
         self.pattern = JacobianPattern(self)
+        self._order: tuple[IntArray, IntArray] | None = None
 
     # ---- state <-> unknown vector -------------------------------------------------
     def initial_state(self) -> State:
@@ -227,6 +229,23 @@ class Formulation:
         ds_dnu = ds_dnu + _accumulate(pl.node, dp_dnu + 1j * dq_dnu, n)
         ds_dnu = ds_dnu + _accumulate(units.node[self._droop], self.g_f[self._droop].astype(complex), n)
         return self.pattern.assemble(ds_dth, ds_dvm, ds_dnu, self.g_a[self._hier], -self.g_q[units.controller >= 0])
+
+    def elimination_order(self) -> tuple[IntArray, IntArray]:
+        """(rows, columns) of the Jacobian in a fill-reducing order: node by node in the
+        minimum-degree order of the network graph, each node's P and Q rows and angle and
+        magnitude columns together, the restoration rows and the nu and u_v columns last.
+        Computed once per network."""
+        if self._order is None:
+            lay = self.layout
+            n = self.net.n_node
+            nodes = graph_order(self.admittance.pattern_rows, self.admittance.pattern_cols, n)
+            n_p, n_q, n_th, n_vm = len(lay.p_rows), len(lay.q_rows), len(lay.theta), len(lay.vm)
+            pairs_r = np.stack([_position(lay.p_rows, n)[nodes], _position(lay.q_rows, n, n_p)[nodes]], axis=1).ravel()
+            pairs_c = np.stack([_position(lay.theta, n)[nodes], _position(lay.vm, n, n_th)[nodes]], axis=1).ravel()
+            rows = np.concatenate([pairs_r[pairs_r >= 0], n_p + n_q + np.arange(len(lay.restore))])
+            cols = np.concatenate([pairs_c[pairs_c >= 0], np.arange(n_th + n_vm, lay.size)])
+            self._order = (rows, cols)
+        return self._order
 
     def equation_label(self, row: int) -> str:
         lay, ids = self.layout, self.net.node_ids

@@ -9,7 +9,6 @@ import numpy as np
 import scipy.sparse as sp
 
 from mgflow.network import FloatArray
-from mgflow.pf.linear import ReusedOrderingSolver
 
 # Past this mismatch (p.u.) the iteration is diverging; going on only wastes time.
 DIVERGED_PU = 1e8
@@ -29,13 +28,13 @@ def newton(
     residual: Callable[[FloatArray], FloatArray],
     jacobian: Callable[[FloatArray], sp.csc_array],
     x0: FloatArray,
+    linear_solve: Callable[[sp.csc_array, FloatArray], FloatArray],
     tol: float,
     max_iter: int,
     on_iteration: Callable[[int, float], None] | None = None,
 ) -> NewtonOutcome:
     """Iterate x <- x - J(x)^-1 F(x) until max|F| <= tol; never raises on failure."""
     x = x0.copy()
-    linear = ReusedOrderingSolver()
     f = residual(x)
     history = [float(np.max(np.abs(f), initial=0.0))]
     if on_iteration:
@@ -44,7 +43,7 @@ def newton(
         if history[-1] <= tol:
             return NewtonOutcome(x, f, True, iteration - 1, history)
         try:
-            step = linear.solve(jacobian(x), -f)
+            step = linear_solve(jacobian(x), -f)
         except RuntimeError as exc:  # SuperLU: "Factor is exactly singular"
             return NewtonOutcome(x, f, False, iteration - 1, history, f"singular Jacobian ({exc})")
         x = x + step

@@ -11,6 +11,7 @@ from mgflow.case.model import Case
 from mgflow.errors import ConvergenceError
 from mgflow.network import compile_network
 from mgflow.pf.formulation import Formulation, State
+from mgflow.pf.linear import OrderedSolver
 from mgflow.pf.newton import newton
 from mgflow.pf.result import PowerFlowResult, build_result
 
@@ -46,7 +47,8 @@ def solve(
     # A diverging iterate may overflow or leave the domain of V^alpha; the Newton loop
     # sees the non-finite mismatch and reports it, so the warnings say nothing more.
     with np.errstate(all="ignore"):
-        outcome = newton(residual, jacobian, form.pack(guess), tol, max_iter, on_iteration)
+        solver = OrderedSolver(*form.elimination_order())
+        outcome = newton(residual, jacobian, form.pack(guess), solver.solve, tol, max_iter, on_iteration)
     solved = time.perf_counter()
     if not outcome.converged:
         worst = int(np.nanargmax(np.abs(outcome.residual))) if np.isfinite(outcome.residual).any() else 0

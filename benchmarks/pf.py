@@ -1,0 +1,139 @@
+"""Power-flow benchmarks (issue: foundation, section 7). Prints a table; asserts nothing.
+
+    python benchmarks/pf.py            # everything (pandapower rows need mgflow[bench])
+    python benchmarks/pf.py --quick    # fewer repetitions
+
+Each row: the measured median, the target, and where the same process can run one, an
+anchor and the ratio measured / anchor.
+"""
+
+from __future__ import annotations
+
+import argparse
+import statistics
+import subprocess
+import sys
+import time
+import warnings
+from collections.abc import Callable
+from pathlib import Path
+
+import numpy as np
+
+import mgflow
+from mgflow.cases import synthetic
+
+ROOT = Path(__file__).resolve().parents[1]
+ROWS: list[tuple[str, str, str, str, str]] = []
+
+
+def median_time(fn: Callable[[], object], repeat: int) -> float:
+    fn()  # warm caches and imports
+    times = []
+    for _ in range(repeat):
+        start = time.perf_counter()
+        fn()
+        times.append(time.perf_counter() - start)
+    return statistics.median(times)
+
+
+def seconds(value: float) -> str:
+    return f"{value * 1e3:.2f} ms" if value < 1 else f"{value:.3f} s"
+
+
+def row(name: str, measured: float, target: str, anchor: str = "-", ratio: str = "-") -> None:
+    ROWS.append((name, seconds(measured), target, anchor, ratio))
+    print(f"  {name}: {seconds(measured)}", file=sys.stderr)
+
+
+def bench_12bus(repeat: int) -> None:
+    case = mgflow.load_case(ROOT / "cases" / "hierarchical_12bus.yaml")
+    measured = median_time(lambda: mgflow.solve(case), repeat)
+    # The thesis's MATLAB figure (0.145 s) is a published anchor, not run here.
+    row("hierarchical_12bus, loaded case -> result", measured, "<= 1 ms", "thesis MATLAB 145 ms", f"{measured / 0.145:.4f}")
+
+
+def bench_cli(repeat: int) -> None:
+    cmd = [sys.executable, "-m", "mgflow", "solve", str(ROOT / "cases" / "hierarchical_12bus.yaml")]
+    bare = [sys.executable, "-c", "pass"]
+    measured = median_time(lambda: subprocess.run(cmd, check=True, capture_output=True), repeat)
+    interpreter = median_time(lambda: subprocess.run(bare, check=True, capture_output=True), repeat)
+    row("mgflow solve hierarchical_12bus, whole process", measured, "<= 0.5 s", f"python -c pass {seconds(interpreter)}", f"{measured / interpreter:.2f}")
+
+
+def bench_synthetic(repeat: int) -> None:
+    for n_bus, n_dg in ((100, 10), (1000, 50), (10000, 300)):
+        case = synthetic(n_bus, n_dg, seed=1)
+        measured = median_time(lambda case=case: mgflow.solve(case), repeat if n_bus < 10000 else max(3, repeat // 4))
+        target = "<= 0.2 s" if n_bus == 10000 else "-"
+        row(f"synthetic droop island, {n_bus} buses / {n_dg} units", measured, target)
+
+
+def bench_pegase(repeat: int) -> None:
+    try:
+        import pandapower as pp
+        import pandapower.networks as pn
+        from pandapower.converter.matpower.to_mpc import to_mpc
+    except ImportError:
+        ROWS.append(("case9241pegase", "skipped", "ratio <= 0.8", "pandapower not installed (pip install mgflow[bench])", "-"))
+        return
+    from mgflow.case.matpower import case_from_matpower
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        net = pn.case9241pegase()
+        mpc = to_mpc(net, init="flat")
+    mpc = mpc.get("mpc", mpc)
+    case = case_from_matpower(mpc["baseMVA"], mpc["bus"], mpc["gen"], mpc["branch"], name="case9241pegase")
+    result = mgflow.solve(case)
+    ours = median_time(lambda: mgflow.solve(case), repeat)
+
+    def runpp(**options: object) -> None:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            pp.runpp(net, **options)
+
+    theirs = median_time(lambda: runpp(numba=True, lightsim2grid=False), repeat)
+    v_ref = net.res_bus.vm_pu.to_numpy()
+    a_ref = net.res_bus.va_degree.to_numpy()
+    by_id = {b["id"]: b for b in result.buses}
+    order = [str(int(i)) for i in mpc["bus"][:, 0]]
+    dv = max(abs(by_id[i]["v_pu"] - v) for i, v in zip(order, v_ref, strict=True))
+    da = max(abs(np.radians(by_id[i]["angle_deg"] - a)) for i, a in zip(order, a_ref, strict=True))
+    agree = f"max |dV| {dv:.1e} p.u., max |d angle| {da:.1e} rad"
+    print(f"  case9241pegase agreement with pandapower: {agree}", file=sys.stderr)
+    row(
+        f"case9241pegase, loaded case -> result ({result.iterations} iterations; {agree})",
+        ours,
+        "ratio <= 0.8",
+        f"pandapower runpp numba {seconds(theirs)}",
+        f"{ours / theirs:.2f}",
+    )
+    try:
+        import lightsim2grid  # noqa: F401
+    except ImportError:
+        ROWS.append(("case9241pegase vs lightsim2grid", "-", "record ~21 ms", "lightsim2grid not installed", "-"))
+        return
+    ls = median_time(lambda: runpp(lightsim2grid=True), repeat)
+    ROWS.append(("case9241pegase vs lightsim2grid (KLU)", seconds(ours), "record to approach", f"runpp lightsim2grid {seconds(ls)}", f"{ours / ls:.2f}"))
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__)
+    parser.add_argument("--quick", action="store_true", help="fewer repetitions")
+    args = parser.parse_args()
+    many, few = (50, 5) if args.quick else (500, 15)
+    bench_12bus(many)
+    bench_cli(few)
+    bench_synthetic(few)
+    bench_pegase(few)
+    headers = ("benchmark", "median", "target", "anchor (same run)", "ratio")
+    widths = [max(len(h), *(len(r[i]) for r in ROWS)) for i, h in enumerate(headers)]
+    print(" | ".join(h.ljust(w) for h, w in zip(headers, widths, strict=True)))
+    print("-|-".join("-" * w for w in widths))
+    for r in ROWS:
+        print(" | ".join(c.ljust(w) for c, w in zip(r, widths, strict=True)))
+
+
+if __name__ == "__main__":
+    main()
