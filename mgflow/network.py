@@ -11,6 +11,7 @@ import math
 import operator
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
+from functools import cached_property
 from typing import Any
 
 import numpy as np
@@ -38,6 +39,11 @@ class Branches:
     tap: ComplexArray  # ratio * exp(j shift) at the from end
     s_max_pu: FloatArray  # nan where not given
     n_lines: int  # the first n_lines are lines, the rest feeders
+
+    @property
+    def element_ids(self) -> list[str]:
+        """The id of the line, or of the unit whose feeder it is."""
+        return [b.removesuffix(".feeder") if k >= self.n_lines else b for k, b in enumerate(self.ids)]
 
 
 @dataclass(frozen=True)
@@ -118,6 +124,11 @@ class Network:
     secondary: Secondary | None
     vmin_pu: FloatArray
     vmax_pu: FloatArray
+    load_order: IntArray  # power loads then impedance loads -> case order
+
+    @cached_property
+    def node_id_array(self) -> NDArray[np.object_]:
+        return np.array(self.node_ids, dtype=object)
 
     @property
     def n_node(self) -> int:
@@ -136,15 +147,17 @@ def _columns(rows: Sequence[Mapping[str, Any]], *keys: str) -> FloatArray:
     """The numeric keys of every row as a (rows, keys) array; absent keys are nan.
 
     Validated rows of one table carry the same schema keys (None when absent), so plain
-    item access works for the keys the schema gives that table.
+    item access works whenever the schema gives that table all of ``keys``.
     """
-    result = np.full((len(rows), len(keys)), math.nan)
-    present = [k for k, key in enumerate(keys) if rows and key in rows[0]]
-    if present:
-        get = operator.itemgetter(*(keys[k] for k in present))
+    if not rows:
+        return np.zeros((0, len(keys)))
+    first = rows[0]
+    if all(key in first for key in keys):
+        get = operator.itemgetter(*keys)
         values = [get(row) for row in rows]
-        result[:, present] = np.array(values if len(present) > 1 else [[v] for v in values], dtype=float)
-    return result
+    else:
+        values = [tuple(row.get(key) for key in keys) for row in rows]
+    return np.array(values, dtype=float).reshape(len(rows), len(keys))
 
 
 def _given(values: FloatArray, default: float = 0.0) -> FloatArray:
@@ -158,14 +171,14 @@ def _is_power_load(load: Mapping[str, Any]) -> bool:
 _IMPEDANCE_KEYS = ("r_pu", "r_ohm", "x_pu", "x_ohm", "l_mh", "b_pu", "c_uf")
 
 
-def _impedances_pu(rows: Sequence[Mapping[str, Any]], z_base_ohm: FloatArray, omega_nom: float) -> FloatArray:
-    """(r, x at f*, total shunt b at f*) in p.u. per row, from the ohm/mH/uF or p.u. keys."""
-    r_pu, r_ohm, x_pu, x_ohm, l_mh, b_pu, c_uf = _columns(rows, *_IMPEDANCE_KEYS).T if rows else np.zeros((7, 0))
-    r = np.where(np.isnan(r_pu), _given(r_ohm) / z_base_ohm, r_pu)
-    x_from_l = omega_nom * _given(l_mh) * 1e-3 / z_base_ohm
-    x = np.where(np.isnan(x_pu), np.where(np.isnan(x_ohm), x_from_l, x_ohm / z_base_ohm), x_pu)
-    b = np.where(np.isnan(b_pu), omega_nom * _given(c_uf) * 1e-6 * z_base_ohm, b_pu)
-    return np.stack([r, x, b]) if len(rows) else np.zeros((3, 0))
+def _impedances_pu(columns: FloatArray, z_base_ohm: FloatArray, omega_nom: float) -> FloatArray:
+    """(r, x at f*, total shunt b at f*) in p.u. per row, from the columns of _IMPEDANCE_KEYS."""
+    r_pu, r_ohm, x_pu, x_ohm, l_mh, b_pu, c_uf = columns.T[:7]
+    # One key of each kind is given (validation): the others are nan and drop out.
+    r = np.fmax(r_pu, r_ohm / z_base_ohm)
+    x = np.fmax(np.fmax(x_pu, x_ohm / z_base_ohm), omega_nom * 1e-3 * l_mh / z_base_ohm)
+    b = np.fmax(b_pu, omega_nom * 1e-6 * c_uf * z_base_ohm)
+    return _given(np.stack([r, x, b]))
 
 
 def compile_network(case: Case) -> Network:
@@ -174,18 +187,19 @@ def compile_network(case: Case) -> Network:
     kw = 1e3 / s_base_va  # p.u. per kW
     omega = case.omega_nom_rad_s
     buses, dgs = case.buses, case.dgs
-    bus_v_kv = _given(_columns(buses, "v_base_kv")[:, 0], float(base["v_kv"]))
+    bus_cols = _columns(buses, "v_base_kv", "gs_kw", "bs_kvar", "vmin_pu", "vmax_pu")
+    bus_v_kv = _given(bus_cols[:, 0], float(base["v_kv"]))
     node_ids = [bus["id"] for bus in buses]
     index = {node: i for i, node in enumerate(node_ids)}
     with_feeder = [dg for dg in dgs if dg.get("feeder")]
     node_ids += [internal_node_id(dg["id"]) for dg in with_feeder]
     index.update({node: i for i, node in enumerate(node_ids) if i >= len(buses)})
-    v_kv = np.concatenate([bus_v_kv, bus_v_kv[[index[dg["bus"]] for dg in with_feeder]]])
+    v_kv = np.concatenate([bus_v_kv, bus_v_kv[np.array([index[dg["bus"]] for dg in with_feeder], dtype=np.int64)]])
     z_base = v_kv**2 / (s_base_va * 1e-6)
     n = len(node_ids)
 
-    shunts = _given(_columns(buses, "gs_kw", "bs_kvar")) * kw
-    limits = _columns(buses, "vmin_pu", "vmax_pu")
+    shunts = _given(bus_cols[:, 1:3]) * kw
+    limits = bus_cols[:, 3:5]
 
     lines = case.lines
     line_f = np.array([index[line["from"]] for line in lines], dtype=np.int64)
@@ -193,9 +207,10 @@ def compile_network(case: Case) -> Network:
     feeder_f = np.array([index[internal_node_id(dg["id"])] for dg in with_feeder], dtype=np.int64)
     feeder_t = np.array([index[dg["bus"]] for dg in with_feeder], dtype=np.int64)
     feeders = [dg["feeder"] for dg in with_feeder]
-    line_imp = _impedances_pu(lines, z_base[line_f], omega)
-    feeder_imp = _impedances_pu(feeders, z_base[feeder_f], omega)
-    ratio, shift_deg, line_s_max = _columns(lines, "tap_ratio", "shift_deg", "s_max_kva").T if lines else np.zeros((3, 0))
+    line_cols = _columns(lines, *_IMPEDANCE_KEYS, "tap_ratio", "shift_deg", "s_max_kva")
+    line_imp = _impedances_pu(line_cols, z_base[line_f], omega)
+    feeder_imp = _impedances_pu(_columns(feeders, *_IMPEDANCE_KEYS), z_base[feeder_f], omega)
+    ratio, shift_deg, line_s_max = line_cols[:, 7:].T
     n_feeder = len(feeders)
     branches = Branches(
         ids=tuple(line["id"] for line in lines) + tuple(f"{dg['id']}.feeder" for dg in with_feeder),
@@ -209,8 +224,9 @@ def compile_network(case: Case) -> Network:
         n_lines=len(lines),
     )
 
+    position = {load["id"]: i for i, load in enumerate(case.loads)}
     power = [load for load in case.loads if _is_power_load(load)]
-    p, q, alpha, beta, kpf, kqf = _columns(power, "p_kw", "q_kvar", "alpha", "beta", "kpf", "kqf").T if power else np.zeros((6, 0))
+    p, q, alpha, beta, kpf, kqf = _columns(power, "p_kw", "q_kvar", "alpha", "beta", "kpf", "kqf").T
     power_loads = PowerLoads(
         ids=tuple(load["id"] for load in power),
         node=np.array([index[load["bus"]] for load in power], dtype=np.int64),
@@ -223,7 +239,7 @@ def compile_network(case: Case) -> Network:
     )
     impedance = [load for load in case.loads if not _is_power_load(load)]
     imp_node = np.array([index[load["bus"]] for load in impedance], dtype=np.int64)
-    imp_z = _impedances_pu(impedance, z_base[imp_node], omega)
+    imp_z = _impedances_pu(_columns(impedance, *_IMPEDANCE_KEYS), z_base[imp_node], omega)
     impedance_loads = ImpedanceLoads(
         ids=tuple(load["id"] for load in impedance), node=imp_node, r_pu=imp_z[0], x_pu=imp_z[1]
     )
@@ -231,9 +247,9 @@ def compile_network(case: Case) -> Network:
     srcs = case.sources
     kinds = tuple(src["kind"] for src in srcs)
     is_slack = np.array([k == "slack" for k in kinds], dtype=bool)
-    v_src, angle_deg, p_src, q_src, q_min, q_max = (
-        _columns(srcs, "v_pu", "angle_deg", "p_kw", "q_kvar", "q_min_kvar", "q_max_kvar").T if srcs else np.zeros((6, 0))
-    )
+    v_src, angle_deg, p_src, q_src, q_min, q_max = _columns(
+        srcs, "v_pu", "angle_deg", "p_kw", "q_kvar", "q_min_kvar", "q_max_kvar"
+    ).T
     is_pq = np.array([k == "pq" for k in kinds], dtype=bool)
     sources = Sources(
         ids=tuple(src["id"] for src in srcs),
@@ -250,9 +266,7 @@ def compile_network(case: Case) -> Network:
     secondary = case.secondary
     controllers = list(secondary.get("voltage") or []) if secondary else []
     driver = {dg_id: k for k, c in enumerate(controllers) for dg_id in c["dgs"]}
-    kp, kq, v_set, p_set, q_set, s_max = (
-        _columns(dgs, "kp", "kq", "v_set_pu", "p_set_kw", "q_set_kvar", "s_max_kva").T if dgs else np.zeros((6, 0))
-    )
+    kp, kq, v_set, p_set, q_set, s_max = _columns(dgs, "kp", "kq", "v_set_pu", "p_set_kw", "q_set_kvar", "s_max_kva").T
     units = Units(
         ids=tuple(dg["id"] for dg in dgs),
         node=np.array([index[control_node(dg)] for dg in dgs], dtype=np.int64),
@@ -263,7 +277,7 @@ def compile_network(case: Case) -> Network:
         p_set_pu=p_set * kw,
         q_set_pu=q_set * kw,
         s_max_pu=s_max * kw,
-        v_base_v=bus_v_kv[[index[dg["bus"]] for dg in dgs]] * 1e3 if dgs else np.zeros(0),
+        v_base_v=bus_v_kv[np.array([index[dg["bus"]] for dg in dgs], dtype=np.int64)] * 1e3,
         controller=np.array([driver.get(dg["id"], -1) for dg in dgs], dtype=np.int64),
     )
     sec = None
@@ -295,6 +309,7 @@ def compile_network(case: Case) -> Network:
         secondary=sec,
         vmin_pu=np.concatenate([limits[:, 0], np.full(internal, math.nan)]),
         vmax_pu=np.concatenate([limits[:, 1], np.full(internal, math.nan)]),
+        load_order=np.argsort([position[load["id"]] for load in power + impedance], kind="stable"),
     )
 
 
@@ -344,35 +359,42 @@ class Admittance:
         self._indptr = np.concatenate([[0], np.cumsum(counts)]).astype(np.int32)
         self._net = net
         self._il_node = il.node
-        self._cache: dict[float, tuple[sp.csr_matrix, sp.csr_matrix]] = {}
+        self._matrices: dict[bool, sp.csr_matrix] = {}
+        self._filled_at: dict[bool, float] = {}
 
-    def _shunt(self, nu: float) -> tuple[ComplexArray, ComplexArray]:
+    def _shunt(self, nu: float, derivative: bool) -> ComplexArray:
+        """Bus shunts and impedance loads at each node, or their d/dnu."""
         net = self._net
         il = net.impedance_loads
         y_load = 1.0 / (il.r_pu + 1j * nu * il.x_pu)
-        dy_load = -1j * il.x_pu * y_load**2
-        n = self._n
-        shunt = net.g_shunt_pu + 1j * nu * net.b_shunt_pu + accumulate(il.node, y_load, n)
-        dshunt = 1j * net.b_shunt_pu + accumulate(il.node, dy_load, n)
-        return shunt, dshunt
+        if derivative:
+            return 1j * net.b_shunt_pu + accumulate(il.node, -1j * il.x_pu * y_load**2, self._n)
+        return net.g_shunt_pu + 1j * nu * net.b_shunt_pu + accumulate(il.node, y_load, self._n)
 
-    def _matrix(self, parts: BranchAdmittances, shunt: ComplexArray) -> sp.csr_matrix:
-        values = np.concatenate([parts.yff, parts.yft, parts.ytf, parts.ytt, shunt])
-        data = np.bincount(self._slot, weights=values.real, minlength=self._nnz) + 1j * np.bincount(
-            self._slot, weights=values.imag, minlength=self._nnz
-        )
-        return sp.csr_matrix((data, self._indices, self._indptr), shape=(self._n, self._n))
+    def _at(self, nu: float, derivative: bool) -> sp.csr_matrix:
+        # One matrix object each for Y and dY/dnu, refilled when the frequency changes:
+        # building a scipy matrix costs more than a small network's whole iteration.
+        if derivative not in self._matrices:
+            self._matrices[derivative] = sp.csr_matrix(
+                (np.zeros(self._nnz, dtype=complex), self._indices, self._indptr), shape=(self._n, self._n)
+            )
+        matrix = self._matrices[derivative]
+        if self._filled_at.get(derivative) != nu:
+            value, deriv = branch_admittances(self._net.branches, nu)
+            parts = deriv if derivative else value
+            values = np.concatenate([parts.yff, parts.yft, parts.ytf, parts.ytt, self._shunt(nu, derivative)])
+            matrix.data[:] = np.bincount(self._slot, weights=values.real, minlength=self._nnz)
+            matrix.data += 1j * np.bincount(self._slot, weights=values.imag, minlength=self._nnz)
+            self._filled_at[derivative] = nu
+        return matrix
 
-    def at(self, nu: float) -> tuple[sp.csr_matrix, sp.csr_matrix]:
-        """(Y, dY/dnu) at nu; the last frequency asked for is kept."""
-        cached = self._cache.get(nu)
-        if cached is not None:
-            return cached
-        value, deriv = branch_admittances(self._net.branches, nu)
-        shunt, dshunt = self._shunt(nu)
-        result = (self._matrix(value, shunt), self._matrix(deriv, dshunt))
-        self._cache = {nu: result}
-        return result
+    def at(self, nu: float) -> sp.csr_matrix:
+        """Y at nu = omega / omega*; valid until Y is asked for at another frequency."""
+        return self._at(nu, derivative=False)
+
+    def derivative_at(self, nu: float) -> sp.csr_matrix:
+        """dY/dnu at nu; valid until it is asked for at another frequency."""
+        return self._at(nu, derivative=True)
 
 
 def accumulate(index: IntArray, values: ComplexArray, n: int) -> ComplexArray:

@@ -18,7 +18,7 @@ generation, in per unit.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 import scipy.sparse as sp
@@ -35,6 +35,9 @@ class State:
     vm_pu: FloatArray
     nu: float
     u_v_pu: FloatArray
+    # Node voltages and currents at this state, computed once for the residual and the
+    # Jacobian (a state is not changed after it is evaluated).
+    _network: tuple[ComplexArray, ComplexArray] | None = field(default=None, repr=False, compare=False)
 
     def copy(self) -> State:
         return State(self.theta_rad.copy(), self.vm_pu.copy(), self.nu, self.u_v_pu.copy())
@@ -104,10 +107,8 @@ class Formulation:
         self._pq = np.array([k == "pq" for k in src.kind], dtype=bool)
         self._pv = np.array([k == "pv" for k in src.kind], dtype=bool)
         n = net.n_node
-        fixed = np.zeros(n, dtype=complex)
-        np.add.at(fixed, src.node[self._pq], src.p_pu[self._pq] + 1j * src.q_pu[self._pq])
-        np.add.at(fixed, src.node[self._pv], src.p_pu[self._pv])
-        self.fixed_injection_pu = fixed
+        fixed = np.where(self._pq, src.p_pu + 1j * src.q_pu, np.where(self._pv, src.p_pu, 0.0))
+        self.fixed_injection_pu = _accumulate(src.node, fixed, n)
         self._restore_ref = net.secondary.v_ref_pu if net.secondary else np.zeros(0)
         n_th, n_vm = len(self.layout.theta), len(self.layout.vm)
         self._slices = (slice(0, n_th), slice(n_th, n_th + n_vm))
@@ -116,6 +117,10 @@ class Formulation:
         vm_col[self.layout.vm] = np.arange(n_vm)
         self._restore_cols = vm_col[self.layout.restore]
         self.pattern = JacobianPattern(self)
+        self._load_and_unit_nodes = np.concatenate([net.power_loads.node, units.node])
+        # The units' share of the Jacobian is constant.
+        self._unit_dvm = _accumulate(units.node, 1j * self.g_q, n)
+        self._unit_dnu = _accumulate(units.node[self._droop], self.g_f[self._droop].astype(complex), n)
         self._order: tuple[IntArray, IntArray] | None = None
 
     # ---- state <-> unknown vector -------------------------------------------------
@@ -178,17 +183,21 @@ class Formulation:
         return devices.power_load_pu(v, state.nu, pl.p_pu, pl.q_pu, pl.alpha, pl.beta, pl.kpf, pl.kqf)
 
     # ---- equations ------------------------------------------------------------------
+    def _voltages_and_currents(self, state: State) -> tuple[ComplexArray, ComplexArray]:
+        if state._network is None:
+            v = state.vm_pu * np.exp(1j * state.theta_rad)
+            state._network = (v, self.admittance.at(state.nu) @ v)
+        return state._network
+
     def _complex_mismatch(self, state: State) -> tuple[ComplexArray, ComplexArray, ComplexArray]:
         n = self.net.n_node
-        y, _ = self.admittance.at(state.nu)
-        v = state.vm_pu * np.exp(1j * state.theta_rad)
-        current = y @ v
+        v, current = self._voltages_and_currents(state)
         s_net = v * current.conj()
         p_load, q_load = self.power_loads(state)
-        s_load = _accumulate(self.net.power_loads.node, p_load + 1j * q_load, n)
         p_dg, q_dg = self.unit_injection(state)
-        s_gen = self.fixed_injection_pu + _accumulate(self.net.units.node, p_dg + 1j * q_dg, n)
-        return s_net + s_load - s_gen, v, current
+        # Loads draw, units inject: one accumulation over both.
+        devices_s = _accumulate(self._load_and_unit_nodes, np.concatenate([p_load + 1j * q_load, -p_dg - 1j * q_dg]), n)
+        return s_net + devices_s - self.fixed_injection_pu, v, current
 
     def residual(self, state: State) -> FloatArray:
         mismatch, _, _ = self._complex_mismatch(state)
@@ -201,12 +210,15 @@ class Formulation:
         )
 
     def jacobian(self, state: State) -> sp.csc_array:
-        """The analytic Jacobian on its fixed sparsity pattern (see JacobianPattern)."""
+        """The analytic Jacobian as a sparse matrix."""
+        return self.pattern.to_sparse(self.jacobian_values(state))
+
+    def jacobian_values(self, state: State) -> FloatArray:
+        """The analytic Jacobian's entries, in the order of its fixed pattern (JacobianPattern)."""
         net = self.net
         n = net.n_node
-        y, dy = self.admittance.at(state.nu)
-        v = state.vm_pu * np.exp(1j * state.theta_rad)
-        current = y @ v
+        y = self.admittance.at(state.nu)
+        v, current = self._voltages_and_currents(state)
         rows, cols = self.admittance.pattern_rows, self.admittance.pattern_cols
         diag = self.admittance.diagonal_slot
 
@@ -217,7 +229,8 @@ class Formulation:
         ds_dvm = a / state.vm_pu[cols]
         ds_dth[diag] += 1j * v * current.conj()
         ds_dvm[diag] += current.conj() * v / state.vm_pu
-        ds_dnu = v * (dy @ v).conj()
+        has_nu = self.layout.has_nu
+        ds_dnu = v * (self.admittance.derivative_at(state.nu) @ v).conj() if has_nu else np.zeros(n, dtype=complex)
 
         # Loads and units on the diagonal; mismatch = ... - generation, so a unit's gain
         # enters with the sign of -dGen.
@@ -225,10 +238,10 @@ class Formulation:
         dp_dv, dq_dv, dp_dnu, dq_dnu = devices.power_load_derivatives(
             state.vm_pu[pl.node], state.nu, pl.p_pu, pl.q_pu, pl.alpha, pl.beta, pl.kpf, pl.kqf
         )
-        ds_dvm[diag] += _accumulate(pl.node, dp_dv + 1j * dq_dv, n) + _accumulate(units.node, 1j * self.g_q, n)
-        ds_dnu = ds_dnu + _accumulate(pl.node, dp_dnu + 1j * dq_dnu, n)
-        ds_dnu = ds_dnu + _accumulate(units.node[self._droop], self.g_f[self._droop].astype(complex), n)
-        return self.pattern.assemble(ds_dth, ds_dvm, ds_dnu, self.g_a[self._hier], -self.g_q[units.controller >= 0])
+        ds_dvm[diag] += _accumulate(pl.node, dp_dv + 1j * dq_dv, n) + self._unit_dvm
+        if has_nu:
+            ds_dnu += _accumulate(pl.node, dp_dnu + 1j * dq_dnu, n) + self._unit_dnu
+        return self.pattern.values(ds_dth, ds_dvm, ds_dnu, self.g_a[self._hier], -self.g_q[units.controller >= 0])
 
     def elimination_order(self) -> tuple[IntArray, IntArray]:
         """(rows, columns) of the Jacobian in a fill-reducing order: node by node in the
@@ -318,29 +331,39 @@ class JacobianPattern:
         unique, slot = np.unique(linear, return_inverse=True)
         self._main_slot = slot[: len(main_rows)]
         self._extra_slot = slot[len(main_rows) :]
-        self._indices = (unique % size).astype(np.int32)
-        self._indptr = np.concatenate([[0], np.cumsum(np.bincount(unique // size, minlength=size))]).astype(np.int32)
-        self._nnz = len(unique)
-        self._size = size
+        self.slot_rows: IntArray = unique % size
+        self.slot_cols: IntArray = unique // size
+        self.indices = self.slot_rows.astype(np.int32)
+        self.indptr = np.concatenate([[0], np.cumsum(np.bincount(self.slot_cols, minlength=size))]).astype(np.int32)
+        self.nnz = len(unique)
+        self.size = size
 
-    def assemble(
+    def to_sparse(self, data: FloatArray) -> sp.csc_array:
+        return sp.csc_array((data, self.indices, self.indptr), shape=(self.size, self.size))
+
+    def to_dense(self, data: FloatArray) -> FloatArray:
+        matrix = np.zeros((self.size, self.size))
+        matrix[self.slot_rows, self.slot_cols] = data
+        return matrix
+
+    def values(
         self,
         ds_dth: ComplexArray,
         ds_dvm: ComplexArray,
         ds_dnu: ComplexArray,
         g_angle: FloatArray,
         du_q: FloatArray,
-    ) -> sp.csc_array:
-        """The Jacobian from dS/dtheta and dS/d|V| on Y's pattern, dS/dnu per node, the
-        hierarchical angle gains and the dQ/du_v of every driven unit."""
+    ) -> FloatArray:
+        """The Jacobian's entries from dS/dtheta and dS/d|V| on Y's pattern, dS/dnu per
+        node, the hierarchical angle gains and the dQ/du_v of every driven unit."""
         keep = self._keep
         parts = [ds_dth.real[keep[0]], ds_dvm.real[keep[1]], ds_dth.imag[keep[2]], ds_dvm.imag[keep[3]]]
         if self._has_nu:
             parts += [ds_dnu.real[self._p_rows], ds_dnu.imag[self._q_rows]]
         parts.append(np.ones(self._n_restore))
-        data = np.zeros(self._nnz)
+        data = np.zeros(self.nnz)
         data[self._main_slot] = np.concatenate(parts)
         np.add.at(data, self._extra_slot, np.concatenate([g_angle, du_q])[self._extra_keep])
-        return sp.csc_array((data, self._indices, self._indptr), shape=(self._size, self._size))
+        return data
 
 

@@ -1,15 +1,20 @@
-"""Sparse LU solves for a Newton iteration whose Jacobian keeps one sparsity pattern.
+"""Linear solves for a Newton iteration whose Jacobian keeps one sparsity pattern.
 
-SuperLU spends about half of each factorization choosing a fill-reducing ordering, and
-on some networks its minimum-degree ordering of the whole Jacobian fills in badly. The
-power-flow Jacobian has the structure of the network graph in 2x2 blocks, so the order
-is chosen once on the graph (minimum degree on Y's pattern), each node's P and Q rows
-and angle and magnitude columns taken together, the few network-wide unknowns (nu,
-u_v) last. Each iteration then permutes the matrix by a stored index into its data and
-factors it in that order, threshold pivoting preferring the diagonal.
+Large systems: SuperLU spends about half of each factorization choosing a fill-reducing
+ordering, and on some networks its minimum-degree ordering of the whole Jacobian fills
+in badly. The power-flow Jacobian has the structure of the network graph in 2x2 blocks,
+so the order is chosen once on the graph (minimum degree on Y's pattern), each node's
+P and Q rows and angle and magnitude columns together, the few network-wide unknowns
+(nu, u_v) last. Each iteration permutes the entries by a stored index and factors in
+that order, threshold pivoting preferring the diagonal.
+
+Small systems: below a few hundred unknowns a dense LU is faster than any sparse
+bookkeeping.
 """
 
 from __future__ import annotations
+
+from typing import Protocol
 
 import numpy as np
 import scipy.sparse as sp
@@ -17,8 +22,24 @@ import scipy.sparse.linalg as spla
 
 from mgflow.network import FloatArray, IntArray
 
+DENSE_MAX_SIZE = 200
 _PIVOT_THRESHOLD = 0.01  # take the diagonal unless it is 100 times below the column's largest entry
 _OPTIONS = {"SymmetricMode": True}
+
+
+class SingularMatrixError(RuntimeError):
+    pass
+
+
+class Pattern(Protocol):
+    size: int
+    nnz: int
+    indices: IntArray
+    indptr: IntArray
+    slot_rows: IntArray
+    slot_cols: IntArray
+
+    def to_dense(self, data: FloatArray) -> FloatArray: ...
 
 
 def graph_order(pattern_rows: IntArray, pattern_cols: IntArray, n: int) -> IntArray:
@@ -39,40 +60,38 @@ def graph_order(pattern_rows: IntArray, pattern_cols: IntArray, n: int) -> IntAr
     return order
 
 
-class OrderedSolver:
-    """Solves J x = b with rows taken in ``row_order`` and columns in ``col_order``."""
+class DenseSolver:
+    def __init__(self, pattern: Pattern) -> None:
+        self._pattern = pattern
 
-    def __init__(self, row_order: IntArray, col_order: IntArray) -> None:
-        self._rows = row_order
-        self._cols = col_order
-        self._pattern: tuple[IntArray, IntArray] | None = None
-        self._data_index: IntArray = np.zeros(0, dtype=np.int64)
-        self._permuted: sp.csc_array | None = None
-
-    def solve(self, matrix: sp.csc_array, rhs: FloatArray) -> FloatArray:
-        """x with matrix @ x = rhs; raises RuntimeError when the matrix is singular."""
-        if not self._same_pattern(matrix):
-            self._prepare(matrix)
-        assert self._permuted is not None
-        self._permuted.data = matrix.data[self._data_index]
-        lu = spla.splu(self._permuted, permc_spec="NATURAL", diag_pivot_thresh=_PIVOT_THRESHOLD, options=_OPTIONS)
-        x = np.empty_like(rhs)
-        x[self._cols] = lu.solve(rhs[self._rows])
+    def solve(self, data: FloatArray, rhs: FloatArray) -> FloatArray:
+        try:
+            x: FloatArray = np.linalg.solve(self._pattern.to_dense(data), rhs)
+        except np.linalg.LinAlgError as exc:  # LAPACK met an exactly zero pivot
+            raise SingularMatrixError(str(exc)) from None
         return x
 
-    def _same_pattern(self, matrix: sp.csc_array) -> bool:
-        if self._pattern is None:
-            return False
-        indptr, indices = self._pattern
-        return np.array_equal(matrix.indptr, indptr) and np.array_equal(matrix.indices, indices)
 
-    def _prepare(self, matrix: sp.csc_array) -> None:
-        """Where each entry of a matrix with this pattern lands after the permutation."""
+class OrderedSparseSolver:
+    """Solves J x = b with rows taken in ``row_order`` and columns in ``col_order``."""
+
+    def __init__(self, pattern: Pattern, row_order: IntArray, col_order: IntArray) -> None:
+        self._rows = row_order
+        self._cols = col_order
         numbered = sp.csc_array(
-            (np.arange(1, matrix.nnz + 1, dtype=float), matrix.indices, matrix.indptr), shape=matrix.shape
+            (np.arange(1, pattern.nnz + 1, dtype=float), pattern.indices, pattern.indptr), shape=(pattern.size, pattern.size)
         )
-        permuted = sp.csc_array(numbered[self._rows][:, self._cols])
+        permuted = sp.csc_array(numbered[row_order][:, col_order])
         permuted.sort_indices()
         self._data_index = permuted.data.astype(np.int64) - 1
         self._permuted = permuted
-        self._pattern = (matrix.indptr.copy(), matrix.indices.copy())
+
+    def solve(self, data: FloatArray, rhs: FloatArray) -> FloatArray:
+        self._permuted.data = data[self._data_index]
+        try:
+            lu = spla.splu(self._permuted, permc_spec="NATURAL", diag_pivot_thresh=_PIVOT_THRESHOLD, options=_OPTIONS)
+        except RuntimeError as exc:  # SuperLU: "Factor is exactly singular"
+            raise SingularMatrixError(str(exc)) from None
+        x = np.empty_like(rhs)
+        x[self._cols] = lu.solve(rhs[self._rows])
+        return x

@@ -4,11 +4,14 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from dataclasses import dataclass, field
+from typing import TypeVar
 
 import numpy as np
-import scipy.sparse as sp
 
 from mgflow.network import FloatArray
+from mgflow.pf.linear import SingularMatrixError
+
+J = TypeVar("J")  # the Jacobian in whatever form linear_solve takes
 
 # Past this mismatch (p.u.) the iteration is diverging; going on only wastes time.
 DIVERGED_PU = 1e8
@@ -26,9 +29,9 @@ class NewtonOutcome:
 
 def newton(
     residual: Callable[[FloatArray], FloatArray],
-    jacobian: Callable[[FloatArray], sp.csc_array],
+    jacobian: Callable[[FloatArray], J],
     x0: FloatArray,
-    linear_solve: Callable[[sp.csc_array, FloatArray], FloatArray],
+    linear_solve: Callable[[J, FloatArray], FloatArray],
     tol: float,
     max_iter: int,
     on_iteration: Callable[[int, float], None] | None = None,
@@ -44,7 +47,7 @@ def newton(
             return NewtonOutcome(x, f, True, iteration - 1, history)
         try:
             step = linear_solve(jacobian(x), -f)
-        except RuntimeError as exc:  # SuperLU: "Factor is exactly singular"
+        except SingularMatrixError as exc:
             return NewtonOutcome(x, f, False, iteration - 1, history, f"singular Jacobian ({exc})")
         x = x + step
         f = residual(x)

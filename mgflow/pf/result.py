@@ -10,7 +10,7 @@ import numpy as np
 from mgflow import devices
 from numpy.typing import NDArray
 
-from mgflow.network import HIERARCHICAL, FloatArray, accumulate, branch_admittances
+from mgflow.network import HIERARCHICAL, FloatArray, branch_admittances
 from mgflow.pf.formulation import Formulation, State
 
 if TYPE_CHECKING:
@@ -126,9 +126,8 @@ class PowerFlowResult:
 
 
 def _outside(value: FloatArray, low: FloatArray, high: FloatArray) -> NDArray[np.bool_]:
-    """Where value leaves [low, high]; a nan limit is no limit."""
-    with np.errstate(invalid="ignore"):
-        return (value < low - 1e-9) | (value > high + 1e-9)
+    """Where value leaves [low, high]; a nan limit is no limit (comparisons with nan are False)."""
+    return (value < low - 1e-9) | (value > high + 1e-9)
 
 
 def build_result(
@@ -141,11 +140,10 @@ def build_result(
     net = form.net
     kw = net.s_base_va / 1e3  # kW (kvar, kVA) per p.u.
     n = net.n_node
-    y, _ = form.admittance.at(state.nu)
-    v = state.vm_pu * np.exp(1j * state.theta_rad)
-    s_net = v * (y @ v).conj()
+    # At slack and pv nodes the mismatch is what those sources must inject.
+    leftover, v, _ = form._complex_mismatch(state)
     vmag = state.vm_pu
-    ids = np.array(net.node_ids, dtype=object)
+    ids = net.node_id_array
     warnings: list[str] = []
 
     buses = {"id": net.node_ids, "v_pu": vmag, "angle_deg": np.degrees(state.theta_rad), "v_kv": vmag * net.node_v_base_kv}
@@ -164,9 +162,9 @@ def build_result(
             "q_kvar": q_dg * kw,
             "s_kva": s_dg * kw,
             "v_pu": vmag[units.node],
-            "loading_pct": np.where(np.isnan(loading), None, loading),
+            "loading_pct": loading,  # nan without s_max_kva (null in JSON)
     }
-    for k in np.flatnonzero(_outside(s_dg, np.full_like(s_dg, np.nan), units.s_max_pu)):
+    for k in np.flatnonzero(s_dg > units.s_max_pu + 1e-9):
         warnings.append(
             f"unit {units.ids[k]}: S = {s_dg[k] * kw:.3f} kVA exceeds s_max_kva {units.s_max_pu[k] * kw:g} ({loading[k]:.1f} %)"
         )
@@ -174,9 +172,7 @@ def build_result(
     p_load, q_load = form.power_loads(state)
     pl, il = net.power_loads, net.impedance_loads
     s_imp = vmag[il.node] ** 2 * (1.0 / (il.r_pu + 1j * state.nu * il.x_pu)).conj()
-    # In case order: power loads and impedance loads are kept apart in the network.
-    position = {load["id"]: i for i, load in enumerate(net.case.loads)}
-    order = np.argsort([position[load_id] for load_id in pl.ids + il.ids], kind="stable")
+    order = net.load_order
     loads = {
         "id": np.array(pl.ids + il.ids, dtype=object)[order],
         "bus": np.concatenate([ids[pl.node], ids[il.node]])[order],
@@ -184,18 +180,10 @@ def build_result(
         "q_kvar": np.concatenate([q_load, s_imp.imag])[order] * kw,
     }
 
-    # What slack and pv sources inject is what the node balance leaves over, shared
-    # equally by the slack and pv sources of a node.
+    # The slack and pv sources of a node share what it leaves over equally.
     src = net.sources
-    leftover = (
-        s_net
-        + accumulate(pl.node, p_load + 1j * q_load, n)
-        - form.fixed_injection_pu
-        - accumulate(units.node, p_dg + 1j * q_dg, n)
-    )
     kind = np.array(src.kind, dtype=object)
-    free = (kind == "slack") | (kind == "pv")
-    sharers = np.bincount(src.node[free], minlength=n)
+    sharers = np.bincount(src.node[(kind == "slack") | (kind == "pv")], minlength=n)
     share = leftover[src.node] / np.maximum(sharers[src.node], 1)
     p_src = np.where(kind == "slack", share.real, src.p_pu)
     q_src = np.where(kind == "pq", src.q_pu, share.imag)
@@ -210,7 +198,7 @@ def build_result(
     s_to = vt * (parts.ytf * vf + parts.ytt * vt).conj()
     line_loading = 100.0 * np.maximum(np.abs(s_from), np.abs(s_to)) / br.s_max_pu
     columns = {
-        "id": [b.removesuffix(".feeder") if k >= br.n_lines else b for k, b in enumerate(br.ids)],
+        "id": br.element_ids,
         "from": ids[br.f],
         "to": ids[br.t],
         "p_from_kw": s_from.real * kw,
@@ -220,7 +208,7 @@ def build_result(
         "loss_kw": (s_from.real + s_to.real) * kw,
     }
     if not np.isnan(br.s_max_pu).all():
-        columns["loading_pct"] = np.where(np.isnan(line_loading), None, line_loading)
+        columns["loading_pct"] = line_loading
     lines = {name: values[: br.n_lines] for name, values in columns.items()}
     feeders = {name: values[br.n_lines :] for name, values in columns.items()}
     for k in np.flatnonzero(line_loading > 100.0 + 1e-9):

@@ -11,12 +11,18 @@ from mgflow.case.model import Case
 from mgflow.errors import ConvergenceError
 from mgflow.network import compile_network
 from mgflow.pf.formulation import Formulation, State
-from mgflow.pf.linear import OrderedSolver
+from mgflow.pf.linear import DENSE_MAX_SIZE, DenseSolver, OrderedSparseSolver
 from mgflow.pf.newton import newton
 from mgflow.pf.result import PowerFlowResult, build_result
 
 DEFAULT_TOL_PU = 1e-8
 DEFAULT_MAX_ITER = 30
+
+
+def linear_solver(form: Formulation) -> DenseSolver | OrderedSparseSolver:
+    if form.layout.size <= DENSE_MAX_SIZE:
+        return DenseSolver(form.pattern)
+    return OrderedSparseSolver(form.pattern, *form.elimination_order())
 
 
 def solve(
@@ -38,16 +44,24 @@ def solve(
     built = time.perf_counter()
     guess = initial.copy() if initial is not None else form.initial_state()
 
-    def residual(x: np.ndarray) -> np.ndarray:
-        return form.residual(form.unpack(x, guess))
+    last: list[tuple[np.ndarray, State]] = []
 
-    def jacobian(x: np.ndarray):  # type: ignore[no-untyped-def]
-        return form.jacobian(form.unpack(x, guess))
+    def state_at(x: np.ndarray) -> State:
+        # Newton asks for the Jacobian at the point whose residual it just took.
+        if not last or last[0][0] is not x:
+            last[:] = [(x, form.unpack(x, guess))]
+        return last[0][1]
+
+    def residual(x: np.ndarray) -> np.ndarray:
+        return form.residual(state_at(x))
+
+    def jacobian(x: np.ndarray) -> np.ndarray:
+        return form.jacobian_values(state_at(x))
 
     # A diverging iterate may overflow or leave the domain of V^alpha; the Newton loop
     # sees the non-finite mismatch and reports it, so the warnings say nothing more.
     with np.errstate(all="ignore"):
-        solver = OrderedSolver(*form.elimination_order())
+        solver = linear_solver(form)
         outcome = newton(residual, jacobian, form.pack(guess), solver.solve, tol, max_iter, on_iteration)
     solved = time.perf_counter()
     if not outcome.converged:

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 from collections.abc import Iterable, Sequence
 from typing import Any
 
@@ -21,7 +22,7 @@ def table(headers: Sequence[str], rows: Iterable[Sequence[Any]], formats: Sequen
 
 
 def _cell(value: Any, fmt: str) -> str:
-    if value is None:
+    if value is None or (isinstance(value, float) and math.isnan(value)):
         return "-"
     return format(value, fmt)
 
