@@ -50,7 +50,13 @@ def bench_12bus(repeat: int) -> None:
     case = mgflow.load_case(ROOT / "cases" / "hierarchical_12bus.yaml")
     measured = median_time(lambda: mgflow.solve(case), repeat)
     # The thesis's MATLAB figure (0.145 s) is a published anchor, not run here.
-    row("hierarchical_12bus, loaded case -> result", measured, "<= 1 ms", "thesis MATLAB 145 ms", f"{measured / 0.145:.4f}")
+    row(
+        "hierarchical_12bus, loaded case -> result",
+        measured,
+        "<= 1 ms",
+        "thesis MATLAB 145 ms",
+        f"{measured / 0.145:.4f}",
+    )
 
 
 def bench_cli(repeat: int) -> None:
@@ -58,7 +64,13 @@ def bench_cli(repeat: int) -> None:
     bare = [sys.executable, "-c", "pass"]
     measured = median_time(lambda: subprocess.run(cmd, check=True, capture_output=True), repeat)
     interpreter = median_time(lambda: subprocess.run(bare, check=True, capture_output=True), repeat)
-    row("mgflow solve hierarchical_12bus, whole process", measured, "<= 0.5 s", f"python -c pass {seconds(interpreter)}", f"{measured / interpreter:.2f}")
+    row(
+        "mgflow solve hierarchical_12bus, whole process",
+        measured,
+        "<= 0.5 s",
+        f"python -c pass {seconds(interpreter)}",
+        f"{measured / interpreter:.2f}",
+    )
 
 
 def bench_synthetic(repeat: int) -> None:
@@ -75,7 +87,9 @@ def bench_pegase(repeat: int) -> None:
         import pandapower.networks as pn
         from pandapower.converter.matpower.to_mpc import to_mpc
     except ImportError:
-        ROWS.append(("case9241pegase", "skipped", "ratio <= 0.8", "pandapower not installed (pip install mgflow[bench])", "-"))
+        ROWS.append(
+            ("case9241pegase", "skipped", "ratio <= 0.8", "pandapower not installed (pip install mgflow[bench])", "-")
+        )
         return
     from mgflow.case.matpower import case_from_matpower
 
@@ -115,7 +129,15 @@ def bench_pegase(repeat: int) -> None:
         ROWS.append(("case9241pegase vs lightsim2grid", "-", "record ~21 ms", "lightsim2grid not installed", "-"))
         return
     ls = median_time(lambda: runpp(lightsim2grid=True), repeat)
-    ROWS.append(("case9241pegase vs lightsim2grid (KLU)", seconds(ours), "record to approach", f"runpp lightsim2grid {seconds(ls)}", f"{ours / ls:.2f}"))
+    ROWS.append(
+        (
+            "case9241pegase vs lightsim2grid (KLU)",
+            seconds(ours),
+            "record to approach",
+            f"runpp lightsim2grid {seconds(ls)}",
+            f"{ours / ls:.2f}",
+        )
+    )
 
 
 def main() -> None:

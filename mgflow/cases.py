@@ -35,7 +35,7 @@ def synthetic(n_bus: int, n_dg: int, seed: int = 0) -> Case:
 
     loads: list[dict[str, Any]] = []
     total_kw = 0.0
-    for i in np.flatnonzero(rng.random(n_bus) < 0.7):
+    for i in np.flatnonzero(rng.random(n_bus) < 0.7).tolist():
         p_kw = float(rng.uniform(20, 120))
         pf = float(rng.uniform(0.90, 0.99))
         q_kvar = p_kw * math.tan(math.acos(pf))

@@ -44,8 +44,16 @@ def main() -> None:
 @main.command()
 @click.argument("case_path", metavar="CASE", type=click.Path(dir_okay=False, path_type=Path))
 @click.option("--json", "as_json", is_flag=True, help="Print one JSON object on stdout instead of the summary.")
-@click.option("--out", "out_dir", type=click.Path(file_okay=False, path_type=Path), help="Write result.json and CSV tables here.")
-@click.option("--tol", type=click.FloatRange(min=0, min_open=True), default=1e-8, show_default=True, help="Tolerance on max |mismatch|, p.u.")
+@click.option(
+    "--out", "out_dir", type=click.Path(file_okay=False, path_type=Path), help="Write result.json and CSV tables here."
+)
+@click.option(
+    "--tol",
+    type=click.FloatRange(min=0, min_open=True),
+    default=1e-8,
+    show_default=True,
+    help="Tolerance on max |mismatch|, p.u.",
+)
 @click.option("--max-iter", type=click.IntRange(min=1), default=30, show_default=True, help="Newton iteration limit.")
 @click.option("-v", "--verbose", is_flag=True, help="Print the mismatch of each iteration as it is computed (stderr).")
 @_report_errors

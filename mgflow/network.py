@@ -23,7 +23,8 @@ from mgflow.case.validate import control_node, internal_node_id
 
 FloatArray = NDArray[np.float64]
 IntArray = NDArray[np.int64]
-ComplexArray = NDArray[np.complex128]
+# numpy's stubs lose complex dtypes through arithmetic (1 / z is "float64" to mypy).
+ComplexArray = NDArray[Any]
 
 DROOP, HIERARCHICAL = 0, 1
 
@@ -398,4 +399,6 @@ class Admittance:
 
 
 def accumulate(index: IntArray, values: ComplexArray, n: int) -> ComplexArray:
-    return np.bincount(index, weights=values.real, minlength=n) + 1j * np.bincount(index, weights=values.imag, minlength=n)
+    return np.bincount(index, weights=values.real, minlength=n) + 1j * np.bincount(
+        index, weights=values.imag, minlength=n
+    )

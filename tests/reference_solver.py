@@ -62,7 +62,9 @@ def solve_reference(case: Case, start: Reference | None = None) -> Reference:
     branches = []  # (f, t, r, x, b, tap)
     for line in d.get("lines") or []:
         r, x, b = _series(line, zb[line["from"]], w0)
-        tap = (line.get("tap_ratio") or 1.0) * complex(math.cos(math.radians(line.get("shift_deg") or 0.0)), math.sin(math.radians(line.get("shift_deg") or 0.0)))
+        tap = (line.get("tap_ratio") or 1.0) * complex(
+            math.cos(math.radians(line.get("shift_deg") or 0.0)), math.sin(math.radians(line.get("shift_deg") or 0.0))
+        )
         branches.append((idx[line["from"]], idx[line["to"]], r, x, b, tap))
     for dg in dgs:
         if dg.get("feeder"):
@@ -72,7 +74,6 @@ def solve_reference(case: Case, start: Reference | None = None) -> Reference:
     sources = list(d.get("sources") or [])
     slack_nodes = {idx[s["bus"]]: s for s in sources if s["kind"] == "slack"}
     pv_nodes = {idx[s["bus"]]: s for s in sources if s["kind"] == "pv"}
-    hier = [dg for dg in dgs if dg["control"] == "hierarchical"]
     sec = d.get("secondary")
     controllers = list(sec.get("voltage") or []) if sec else []
     freq_free = not slack_nodes and sec is None

@@ -32,7 +32,17 @@ def test_json_has_the_documented_keys_and_agrees_with_the_api():
     result = invoke("solve", CASES / "lab_3dg.yaml", "--json")
     assert result.exit_code == 0, result.output
     data = json.loads(result.output)
-    for key in ("converged", "iterations", "mismatch_history", "frequency_hz", "buses", "dgs", "lines", "secondary", "timings_s"):
+    for key in (
+        "converged",
+        "iterations",
+        "mismatch_history",
+        "frequency_hz",
+        "buses",
+        "dgs",
+        "lines",
+        "secondary",
+        "timings_s",
+    ):
         assert key in data
     assert data["converged"] is True
     assert {"id", "v_pu", "angle_deg"} <= set(data["buses"][0])

@@ -106,7 +106,10 @@ def test_pq_source_and_exponential_load():
         buses=[{"id": "S"}, {"id": "B"}],
         lines=[{"id": "L", "from": "S", "to": "B", "r_ohm": r_ohm}],
         loads=[{"id": "E", "bus": "B", "p_kw": p_kw, "alpha": alpha}],
-        sources=[{"id": "GRID", "bus": "S", "kind": "slack"}, {"id": "PV", "bus": "B", "kind": "pq", "p_kw": p_src, "q_kvar": 0}],
+        sources=[
+            {"id": "GRID", "bus": "S", "kind": "slack"},
+            {"id": "PV", "bus": "B", "kind": "pq", "p_kw": p_src, "q_kvar": 0},
+        ],
     )
     r, p, ps = r_ohm / Z_BASE, p_kw / 10, p_src / 10
     v = brentq(lambda v: (1 - v) * v / r - p * v**alpha + ps, 0.5, 1.0, xtol=1e-15)

@@ -14,24 +14,28 @@ from hypothesis import strategies as st
 import mgflow
 from mgflow.cli import main
 
-BASES = [mgflow.load_case(CASES / name).to_dict() for name in ("lab_3dg.yaml", "hierarchical_12bus.yaml", "grid_feeder.yaml")]
+BASES = [
+    mgflow.load_case(CASES / name).to_dict() for name in ("lab_3dg.yaml", "hierarchical_12bus.yaml", "grid_feeder.yaml")
+]
 
 ODD_VALUES = st.sampled_from(
     [None, "", "abc", "ZZZ", -1.0, 0, 0.0, -1e-9, 1e300, -1e300, math.nan, math.inf, True, [], {}, [1, 2], {"x": 1}]
 )
-VALUES = st.one_of(ODD_VALUES, st.floats(allow_nan=True, allow_infinity=True), st.integers(-10, 10), st.text(max_size=5))
+VALUES = st.one_of(
+    ODD_VALUES, st.floats(allow_nan=True, allow_infinity=True), st.integers(-10, 10), st.text(max_size=5)
+)
 
 
 def _paths(data, prefix=()):
     """Every (container, key) in the case, nested groups and list rows included."""
     if isinstance(data, dict):
         for key, value in data.items():
-            yield prefix + (key,)
-            yield from _paths(value, prefix + (key,))
+            yield (*prefix, key)
+            yield from _paths(value, (*prefix, key))
     elif isinstance(data, list):
         for index, value in enumerate(data):
-            yield prefix + (index,)
-            yield from _paths(value, prefix + (index,))
+            yield (*prefix, index)
+            yield from _paths(value, (*prefix, index))
 
 
 def _apply(data, path, action, value):
@@ -57,7 +61,9 @@ def mutated_cases(draw):
     return data
 
 
-@settings(max_examples=300, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture, HealthCheck.too_slow])
+@settings(
+    max_examples=300, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture, HealthCheck.too_slow]
+)
 @given(mutated_cases())
 def test_mutated_cases_never_give_a_traceback(tmp_path, data):
     path = tmp_path / "case.yaml"

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import itertools
+
 import numpy as np
 import pytest
 from conftest import CASES
@@ -70,7 +72,7 @@ def test_mismatch_converges_quadratically(name):
     # In the quadratic regime e_{k+1} <= C e_k^2 with a modest C (thesis Table 2.7 has
     # C of 2 to 4); a linearly converging iteration breaks any fixed C as e_k shrinks.
     # Steps ending below 1e-12 are at round-off and are left out.
-    steps = [(a, b) for a, b in zip(history, history[1:], strict=False) if a < 1e-2 and b > 1e-12]
+    steps = [(a, b) for a, b in itertools.pairwise(history) if a < 1e-2 and b > 1e-12]
     assert steps, history
     for a, b in steps:
         assert b <= 10.0 * a**2, history

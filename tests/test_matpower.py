@@ -18,7 +18,9 @@ def test_case14_voltages_equal_pandapowers():
     result = mgflow.solve(mgflow.load_case(CASES / "case14.m"), tol=1e-11)
     ours = {b["id"]: b for b in result.buses}
     for index, row in net.res_bus.iterrows():
-        bus = ours[str(int(net.bus.at[index, "name"]))] if net.bus.at[index, "name"] is not None else ours[str(index + 1)]
+        bus = (
+            ours[str(int(net.bus.at[index, "name"]))] if net.bus.at[index, "name"] is not None else ours[str(index + 1)]
+        )
         assert abs(bus["v_pu"] - row.vm_pu) < 1e-6
         assert abs(np.radians(bus["angle_deg"] - row.va_degree)) < 1e-6
 
@@ -45,7 +47,11 @@ def test_a_file_without_version_2_is_rejected(tmp_path):
 
 
 def test_ragged_matrix_rows_are_named(tmp_path):
-    text = (CASES / "case14.m").read_text().replace("\t2\t2\t21.7\t12.7\t0\t0\t1\t1.045\t-4.98\t0\t1\t1.06\t0.94;", "\t2\t2\t21.7;")
+    text = (
+        (CASES / "case14.m")
+        .read_text()
+        .replace("\t2\t2\t21.7\t12.7\t0\t0\t1\t1.045\t-4.98\t0\t1\t1.06\t0.94;", "\t2\t2\t21.7;")
+    )
     with pytest.raises(CaseError) as info:
         mgflow.load_case(_write(tmp_path, text))
     assert info.value.table == "bus" and info.value.row == "2"

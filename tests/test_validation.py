@@ -73,7 +73,11 @@ RULES = {
     "missing required key": (lambda d: d["dgs"][0].pop("kq"), ["dgs[G1].kq", "required"]),
     "bus connected to nothing": (lambda d: d["buses"].append({"id": "C"}), ["buses[C]", "connected to nothing"]),
     "island without grid-forming unit": (
-        lambda d: (d["buses"].extend([{"id": "C"}, {"id": "D"}]), d["lines"].append({"id": "L2", "from": "C", "to": "D", "r_ohm": 1}), d["loads"].append({"id": "LC", "bus": "D", "p_kw": 1})),
+        lambda d: (
+            d["buses"].extend([{"id": "C"}, {"id": "D"}]),
+            d["lines"].append({"id": "L2", "from": "C", "to": "D", "r_ohm": 1}),
+            d["loads"].append({"id": "LC", "bus": "D", "p_kw": 1}),
+        ),
         ["island without a grid-forming unit", "buses C, D"],
     ),
     "slack with hierarchical units": (

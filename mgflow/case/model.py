@@ -61,7 +61,8 @@ class Case:
 
     @property
     def base(self) -> Row:
-        return self.data["base"]
+        base: Row = self.data["base"]
+        return base
 
     @property
     def omega_nom_rad_s(self) -> float:

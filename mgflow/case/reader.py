@@ -124,7 +124,13 @@ def coerce_case(data: Mapping[str, Any], source: str) -> dict[str, Any]:
 
 def _coerce_group(data: Any, group: Key, ctx: _Context) -> dict[str, Any]:
     if not isinstance(data, Mapping):
-        raise CaseError(f"expected a mapping of keys, got {_describe(data)}", ctx.source, ctx.table, ctx.row, ctx.prefix.rstrip(".") or None)
+        raise CaseError(
+            f"expected a mapping of keys, got {_describe(data)}",
+            ctx.source,
+            ctx.table,
+            ctx.row,
+            ctx.prefix.rstrip(".") or None,
+        )
     allowed = {key.name: key for key in group.keys}
     for name in data:
         if name not in allowed:
@@ -163,7 +169,9 @@ def _coerce_value(value: Any, key: Key, ctx: _Context) -> Any:
     if key.kind == STRING_LIST:
         if isinstance(value, str):
             value = [part.strip() for part in value.split(";") if part.strip()]
-        if not isinstance(value, (list, tuple)) or not all(isinstance(v, (str, int)) and not isinstance(v, bool) for v in value):
+        if not isinstance(value, (list, tuple)) or not all(
+            isinstance(v, (str, int)) and not isinstance(v, bool) for v in value
+        ):
             raise ctx.error(key.name, f"expected a list of ids, got {_describe(value)}")
         return [str(v) for v in value]
     if key.kind == PAIR:

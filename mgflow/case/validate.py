@@ -43,7 +43,9 @@ def _ids(data: Data, source: str) -> Iterator[CaseError]:
         for row in rows(data, table):
             other = seen.get(row["id"])
             if other is not None:
-                yield CaseError(f"duplicate id; {row['id']!r} is already used in {other}", source, table, row["id"], "id")
+                yield CaseError(
+                    f"duplicate id; {row['id']!r} is already used in {other}", source, table, row["id"], "id"
+                )
             seen[row["id"]] = table
     for dg in rows(data, "dgs"):
         node = internal_node_id(dg["id"])
@@ -66,7 +68,13 @@ def _references(data: Data, source: str) -> Iterator[CaseError]:
                     yield CaseError(f"unknown bus {row[key]!r}", source, table, row["id"], key)
     for line in rows(data, "lines"):
         if line["from"] == line["to"]:
-            yield CaseError(f"a line must join two different buses; both ends are {line['from']!r}", source, "lines", line["id"], "to")
+            yield CaseError(
+                f"a line must join two different buses; both ends are {line['from']!r}",
+                source,
+                "lines",
+                line["id"],
+                "to",
+            )
 
 
 def _impedance(row: Mapping[str, Any], source: str, table: str, row_id: str, prefix: str = "") -> Iterator[CaseError]:
@@ -107,12 +115,20 @@ def _loads(data: Data, source: str) -> Iterator[CaseError]:
                 impedance[0],
             )
         elif not power and not impedance:
-            yield CaseError("give p_kw/q_kvar (power load) or r_ohm/l_mh/x_ohm (impedance load)", source, "loads", load["id"], "p_kw")
+            yield CaseError(
+                "give p_kw/q_kvar (power load) or r_ohm/l_mh/x_ohm (impedance load)",
+                source,
+                "loads",
+                load["id"],
+                "p_kw",
+            )
         elif impedance:
             if load.get("l_mh") is not None and load.get("x_ohm") is not None:
                 yield CaseError("give l_mh or x_ohm, not both", source, "loads", load["id"], "x_ohm")
             if sum(load.get(k) or 0.0 for k in impedance) == 0.0:
-                yield CaseError("the load impedance is zero (a short circuit)", source, "loads", load["id"], impedance[0])
+                yield CaseError(
+                    "the load impedance is zero (a short circuit)", source, "loads", load["id"], impedance[0]
+                )
             for key in ("alpha", "beta", "kpf", "kqf"):
                 if load[key] != 0.0:
                     yield CaseError(f"{key} applies to power loads only", source, "loads", load["id"], key)
@@ -136,12 +152,16 @@ def _sources(data: Data, source: str) -> Iterator[CaseError]:
                 yield CaseError(f"a {src['kind']} source needs {key}", source, "sources", src["id"], key)
         q_min, q_max = src.get("q_min_kvar"), src.get("q_max_kvar")
         if q_min is not None and q_max is not None and q_min > q_max:
-            yield CaseError(f"q_min_kvar {q_min:g} is above q_max_kvar {q_max:g}", source, "sources", src["id"], "q_min_kvar")
+            yield CaseError(
+                f"q_min_kvar {q_min:g} is above q_max_kvar {q_max:g}", source, "sources", src["id"], "q_min_kvar"
+            )
         if src["kind"] in ("slack", "pv"):
             v = src.get("v_pu") or 1.0
             angle = (src.get("angle_deg") or 0.0) if src["kind"] == "slack" else None
             other = fixed_v.get(src["bus"])
-            if other is not None and (other[0] != v or (angle is not None and other[1] is not None and other[1] != angle)):
+            if other is not None and (
+                other[0] != v or (angle is not None and other[1] is not None and other[1] != angle)
+            ):
                 yield CaseError(
                     f"bus {src['bus']!r} already has its voltage fixed by {other[2]} at another value",
                     source,
@@ -157,7 +177,9 @@ def _connected(data: Data, source: str) -> Iterator[CaseError]:
     used |= {row["bus"] for t in ("loads", "sources", "dgs") for row in rows(data, t)}
     for bus in rows(data, "buses"):
         if bus["id"] not in used:
-            yield CaseError("the bus is connected to nothing (no line, load, source or unit)", source, "buses", bus["id"], "id")
+            yield CaseError(
+                "the bus is connected to nothing (no line, load, source or unit)", source, "buses", bus["id"], "id"
+            )
 
 
 def islands(data: Data) -> list[list[str]]:
@@ -187,7 +209,8 @@ def _islands(data: Data, source: str) -> Iterator[CaseError]:
         if not forming & set(part):
             shown = ", ".join(part[:8]) + (" ..." if len(part) > 8 else "")
             yield CaseError(
-                f"island without a grid-forming unit or slack source (buses {shown}): nothing sets its voltage and frequency",
+                f"island without a grid-forming unit or slack source (buses {shown}): "
+                "nothing sets its voltage and frequency",
                 source,
                 "buses",
                 part[0],
@@ -239,19 +262,37 @@ def _hierarchical(data: Data, source: str) -> Iterator[CaseError]:
         if bus not in buses:
             yield CaseError(f"unknown bus {bus!r}", source, "secondary.voltage", bus, "bus")
         if bus in restored:
-            yield CaseError("this bus is already restored by another voltage controller", source, "secondary.voltage", bus, "bus")
+            yield CaseError(
+                "this bus is already restored by another voltage controller", source, "secondary.voltage", bus, "bus"
+            )
         if bus in fixed:
-            yield CaseError("a pv or slack source already fixes this bus voltage", source, "secondary.voltage", bus, "bus")
+            yield CaseError(
+                "a pv or slack source already fixes this bus voltage", source, "secondary.voltage", bus, "bus"
+            )
         restored.add(bus)
         if not controller["dgs"]:
-            yield CaseError("a voltage controller must drive at least one unit", source, "secondary.voltage", bus, "dgs")
+            yield CaseError(
+                "a voltage controller must drive at least one unit", source, "secondary.voltage", bus, "dgs"
+            )
         for dg_id in controller["dgs"]:
             if dg_id not in dgs:
                 yield CaseError(f"unknown unit {dg_id!r}", source, "secondary.voltage", bus, "dgs")
             elif dgs[dg_id]["control"] != "hierarchical":
-                yield CaseError(f"unit {dg_id!r} has control: droop; only hierarchical units take u_v", source, "secondary.voltage", bus, "dgs")
+                yield CaseError(
+                    f"unit {dg_id!r} has control: droop; only hierarchical units take u_v",
+                    source,
+                    "secondary.voltage",
+                    bus,
+                    "dgs",
+                )
             elif dg_id in driven:
-                yield CaseError(f"unit {dg_id!r} is already driven by the controller of bus {driven[dg_id]!r}", source, "secondary.voltage", bus, "dgs")
+                yield CaseError(
+                    f"unit {dg_id!r} is already driven by the controller of bus {driven[dg_id]!r}",
+                    source,
+                    "secondary.voltage",
+                    bus,
+                    "dgs",
+                )
             else:
                 driven[dg_id] = bus
 

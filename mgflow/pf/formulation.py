@@ -223,7 +223,8 @@ class Formulation:
         diag = self.admittance.diagonal_slot
 
         # Network part, MATPOWER's dSbus_dV in polar form, entry by entry on Y's pattern:
-        # dS/dtheta = j diag(V) conj(diag(I) - Y diag(V)), dS/d|V| = diag(V) conj(Y diag(V/|V|)) + conj(diag(I)) diag(V/|V|).
+        #   dS/dtheta = j diag(V) conj(diag(I) - Y diag(V)),
+        #   dS/d|V|   = diag(V) conj(Y diag(V/|V|)) + conj(diag(I)) diag(V/|V|).
         a = v[rows] * (y.data * v[cols]).conj()
         ds_dth = -1j * a
         ds_dvm = a / state.vm_pu[cols]
@@ -365,5 +366,3 @@ class JacobianPattern:
         data[self._main_slot] = np.concatenate(parts)
         np.add.at(data, self._extra_slot, np.concatenate([g_angle, du_q])[self._extra_keep])
         return data
-
-

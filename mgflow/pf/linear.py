@@ -14,13 +14,16 @@ bookkeeping.
 
 from __future__ import annotations
 
-from typing import Protocol
+from typing import TYPE_CHECKING
 
 import numpy as np
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
 from mgflow.network import FloatArray, IntArray
+
+if TYPE_CHECKING:
+    from mgflow.pf.formulation import JacobianPattern
 
 DENSE_MAX_SIZE = 200
 _PIVOT_THRESHOLD = 0.01  # take the diagonal unless it is 100 times below the column's largest entry
@@ -29,17 +32,6 @@ _OPTIONS = {"SymmetricMode": True}
 
 class SingularMatrixError(RuntimeError):
     pass
-
-
-class Pattern(Protocol):
-    size: int
-    nnz: int
-    indices: IntArray
-    indptr: IntArray
-    slot_rows: IntArray
-    slot_cols: IntArray
-
-    def to_dense(self, data: FloatArray) -> FloatArray: ...
 
 
 def graph_order(pattern_rows: IntArray, pattern_cols: IntArray, n: int) -> IntArray:
@@ -61,12 +53,12 @@ def graph_order(pattern_rows: IntArray, pattern_cols: IntArray, n: int) -> IntAr
 
 
 class DenseSolver:
-    def __init__(self, pattern: Pattern) -> None:
+    def __init__(self, pattern: JacobianPattern) -> None:
         self._pattern = pattern
 
     def solve(self, data: FloatArray, rhs: FloatArray) -> FloatArray:
         try:
-            x: FloatArray = np.linalg.solve(self._pattern.to_dense(data), rhs)
+            x: FloatArray = np.linalg.solve(self._pattern.to_dense(data), rhs).astype(np.float64, copy=False)
         except np.linalg.LinAlgError as exc:  # LAPACK met an exactly zero pivot
             raise SingularMatrixError(str(exc)) from None
         return x
@@ -75,11 +67,12 @@ class DenseSolver:
 class OrderedSparseSolver:
     """Solves J x = b with rows taken in ``row_order`` and columns in ``col_order``."""
 
-    def __init__(self, pattern: Pattern, row_order: IntArray, col_order: IntArray) -> None:
+    def __init__(self, pattern: JacobianPattern, row_order: IntArray, col_order: IntArray) -> None:
         self._rows = row_order
         self._cols = col_order
         numbered = sp.csc_array(
-            (np.arange(1, pattern.nnz + 1, dtype=float), pattern.indices, pattern.indptr), shape=(pattern.size, pattern.size)
+            (np.arange(1, pattern.nnz + 1, dtype=float), pattern.indices, pattern.indptr),
+            shape=(pattern.size, pattern.size),
         )
         permuted = sp.csc_array(numbered[row_order][:, col_order])
         permuted.sort_indices()

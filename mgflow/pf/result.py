@@ -6,10 +6,9 @@ from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
-
-from mgflow import devices
 from numpy.typing import NDArray
 
+from mgflow import devices
 from mgflow.network import HIERARCHICAL, FloatArray, branch_admittances
 from mgflow.pf.formulation import Formulation, State
 
@@ -146,7 +145,12 @@ def build_result(
     ids = net.node_id_array
     warnings: list[str] = []
 
-    buses = {"id": net.node_ids, "v_pu": vmag, "angle_deg": np.degrees(state.theta_rad), "v_kv": vmag * net.node_v_base_kv}
+    buses = {
+        "id": net.node_ids,
+        "v_pu": vmag,
+        "angle_deg": np.degrees(state.theta_rad),
+        "v_kv": vmag * net.node_v_base_kv,
+    }
     for i in np.flatnonzero(_outside(vmag, net.vmin_pu, net.vmax_pu)):
         warnings.append(f"bus {ids[i]}: |V| = {vmag[i]:.4f} p.u. outside [{net.vmin_pu[i]:g}, {net.vmax_pu[i]:g}]")
 
@@ -155,18 +159,19 @@ def build_result(
     s_dg = np.hypot(p_dg, q_dg)
     loading = 100.0 * s_dg / units.s_max_pu
     dgs = {
-            "id": units.ids,
-            "control": np.where(units.control == HIERARCHICAL, "hierarchical", "droop"),
-            "node": ids[units.node],
-            "p_kw": p_dg * kw,
-            "q_kvar": q_dg * kw,
-            "s_kva": s_dg * kw,
-            "v_pu": vmag[units.node],
-            "loading_pct": loading,  # nan without s_max_kva (null in JSON)
+        "id": units.ids,
+        "control": np.where(units.control == HIERARCHICAL, "hierarchical", "droop"),
+        "node": ids[units.node],
+        "p_kw": p_dg * kw,
+        "q_kvar": q_dg * kw,
+        "s_kva": s_dg * kw,
+        "v_pu": vmag[units.node],
+        "loading_pct": loading,  # nan without s_max_kva (null in JSON)
     }
     for k in np.flatnonzero(s_dg > units.s_max_pu + 1e-9):
         warnings.append(
-            f"unit {units.ids[k]}: S = {s_dg[k] * kw:.3f} kVA exceeds s_max_kva {units.s_max_pu[k] * kw:g} ({loading[k]:.1f} %)"
+            f"unit {units.ids[k]}: S = {s_dg[k] * kw:.3f} kVA exceeds s_max_kva "
+            f"{units.s_max_pu[k] * kw:g} ({loading[k]:.1f} %)"
         )
 
     p_load, q_load = form.power_loads(state)
@@ -197,7 +202,7 @@ def build_result(
     s_from = vf * (parts.yff * vf + parts.yft * vt).conj()
     s_to = vt * (parts.ytf * vf + parts.ytt * vt).conj()
     line_loading = 100.0 * np.maximum(np.abs(s_from), np.abs(s_to)) / br.s_max_pu
-    columns = {
+    columns: Columns = {
         "id": br.element_ids,
         "from": ids[br.f],
         "to": ids[br.t],

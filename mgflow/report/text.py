@@ -16,7 +16,9 @@ def table(headers: Sequence[str], rows: Iterable[Sequence[Any]], formats: Sequen
     left = [fmt == "s" for fmt in formats]
 
     def line(values: Sequence[str]) -> str:
-        return "  ".join(v.ljust(w) if lf else v.rjust(w) for v, w, lf in zip(values, widths, left, strict=True)).rstrip()
+        return "  ".join(
+            v.ljust(w) if lf else v.rjust(w) for v, w, lf in zip(values, widths, left, strict=True)
+        ).rstrip()
 
     return "\n".join([line(headers), line(["-" * w for w in widths]), *(line(r) for r in cells)])
 
@@ -68,7 +70,16 @@ def summary(result: PowerFlowResult, source: str) -> str:
             table(
                 ["line", "from", "to", "P from kW", "Q from kvar", "P to kW", "Q to kvar", "loss kW"],
                 (
-                    (ln["id"], ln["from"], ln["to"], ln["p_from_kw"], ln["q_from_kvar"], ln["p_to_kw"], ln["q_to_kvar"], ln["loss_kw"])
+                    (
+                        ln["id"],
+                        ln["from"],
+                        ln["to"],
+                        ln["p_from_kw"],
+                        ln["q_from_kvar"],
+                        ln["p_to_kw"],
+                        ln["q_to_kvar"],
+                        ln["loss_kw"],
+                    )
                     for ln in result.lines
                 ),
                 ["s", "s", "s", ".4f", ".4f", ".4f", ".4f", ".4f"],
