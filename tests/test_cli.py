@@ -124,3 +124,16 @@ def test_solve_path_does_not_import_heavy_packages():
     )
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout
     assert out.strip() == "[]"
+
+
+def test_with_values_sets_nested_keys_and_revalidates():
+    case = mgflow.load_case(CASES / "lab_3dg.yaml")
+    changed = case.with_values([("DG1", "feeder.r_ohm", 0.3), ("V2", "p_kw", 2.0)])
+    assert changed.dgs[0]["feeder"]["r_ohm"] == 0.3 and changed.loads[1]["p_kw"] == 2.0
+    assert case.dgs[0]["feeder"]["r_ohm"] == 0.1  # the original is untouched
+    bare = mgflow.load_case(CASES / "hierarchical_12bus.yaml").with_values([("AC10", "q_min_kvar", -5.0)])
+    assert bare.sources[0]["q_min_kvar"] == -5.0
+    with pytest.raises(mgflow.CaseError, match="must be > 0"):
+        case.with_values([("DG2", "kp", -1.0)])
+    with pytest.raises(mgflow.CaseError, match="no element"):
+        case.with_values([("NOPE", "p_kw", 1.0)])

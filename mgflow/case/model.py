@@ -119,6 +119,8 @@ class Case:
             target = index[element_id]
             *groups, last = key.split(".")
             for group in groups:
-                target = target.setdefault(group, {}) or {}
+                if target.get(group) is None:
+                    target[group] = {}
+                target = target[group]
             target[last] = value
         return Case.from_dict(_prune(data), self.source)
