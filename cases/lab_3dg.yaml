@@ -60,7 +60,8 @@ dgs:
     efficiency: {a1: 8.249, a0: -0.113, b1: 5.45, b0: 2.15}
 
 opf:
-  weights: {efficiency: 1.0, voltage: 1.0}
+  weights: {efficiency: 1.0, voltage: 100.0}   # the thesis does not give its weights: chosen so
+                                             # that PCC voltages stay within 0.01 p.u. of nominal
   pcc: [PCC1, PCC2, PCC3]
   v_ref_pu: 1.0
   bounds:

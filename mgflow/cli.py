@@ -108,3 +108,89 @@ def format_reference() -> None:
     from mgflow.case.docs import reference
 
     click.echo(reference())
+
+
+EXIT_INFEASIBLE = 3
+
+
+@main.command()
+@click.argument("case_path", metavar="CASE", type=click.Path(dir_okay=False, path_type=Path))
+@click.option("--profile", "profile_path", type=click.Path(dir_okay=False, path_type=Path), help="CSV of loads and capacities per step.")
+@click.option("--out", "out_dir", type=click.Path(file_okay=False, path_type=Path), help="Write JSON and CSV results here.")
+@click.option("--json", "as_json", is_flag=True, help="Print one JSON object on stdout instead of the summary.")
+@click.option("--plot", "plot_dir", type=click.Path(file_okay=False, path_type=Path), help="Write PNG figures here.")
+@_report_errors
+def opf(case_path: Path, profile_path: Path | None, out_dir: Path | None, as_json: bool, plot_dir: Path | None) -> None:
+    """Extended optimal power flow: droop gains and set-points of every droop unit.
+
+    Exit codes: 0 optimal (every step of a profile); 3 infeasible or solver failure; 2 bad input.
+    """
+    from mgflow.case.reader import load_case
+    from mgflow.opf.run import run_profile
+    from mgflow.report.files import to_json, write_csv, write_tables
+    from mgflow.report.text import opf_summary, profile_summary
+    from mgflow.studies.profile import Step, read_profile
+
+    case = load_case(case_path)
+    steps = read_profile(profile_path, case) if profile_path else [Step("case", ())]
+    if profile_path is None:
+        run = run_profile(case, steps)
+    else:
+        with click.progressbar(length=len(steps), label="EOPF steps", file=sys.stderr, show_pos=True) as bar:
+            run = run_profile(case, steps, on_step=lambda index, label: bar.update(1))
+    ok = run.summary["optimal"] == run.summary["steps"]
+    if profile_path is None:
+        result = run.results[0]
+        assert result is not None
+        data = result.to_dict()
+        data["baseline"] = {k.removeprefix("baseline."): v for k, v in run.rows[0].items() if k.startswith("baseline.")}
+        if out_dir is not None:
+            write_tables(out_dir, data, ("dgs", "buses"), "result.json")
+        text = to_json(data) if as_json else opf_summary(case, result, run.rows[0], str(case_path))
+    else:
+        data = {"summary": run.summary, "steps": run.rows}
+        if out_dir is not None:
+            out_dir.mkdir(parents=True, exist_ok=True)
+            write_csv(out_dir / "profile.csv", run.rows)
+            (out_dir / "summary.json").write_text(to_json(run.summary) + "\n", encoding="utf-8")
+        text = to_json(data) if as_json else profile_summary(run, str(case_path), str(profile_path))
+    if plot_dir is not None:
+        from mgflow.report.plots import plot_profile
+
+        for path in plot_profile(case, run, plot_dir):
+            click.echo(f"wrote {path}", err=True)
+    click.echo(text)
+    if not ok:
+        for failed in run.summary["failed"]:
+            click.echo(f"step {failed['step']}: {failed['status']}: {failed['message']}", err=True)
+        sys.exit(EXIT_INFEASIBLE)
+
+
+@main.command()
+@click.argument("result_path", metavar="RESULT.json", type=click.Path(dir_okay=False, path_type=Path))
+@click.argument("case_path", metavar="CASE", type=click.Path(dir_okay=False, path_type=Path))
+@_report_errors
+def check(result_path: Path, case_path: Path) -> None:
+    """Recompute an EOPF result's operating point, constraints and objective with the
+    Newton power flow. Exit 0 when it holds to 1e-6 p.u., 1 when it does not."""
+    import json
+
+    from mgflow.case.reader import load_case
+    from mgflow.opf.optimize import check_result
+    from mgflow.report.files import to_json
+
+    try:
+        reported = json.loads(result_path.read_text(encoding="utf-8"))
+    except (OSError, ValueError) as exc:
+        raise CaseError(f"cannot read the result: {exc}", str(result_path)) from None
+    missing = [k for k in ("dgs", "buses", "objective", "frequency_hz") if not isinstance(reported, dict) or k not in reported]
+    if missing:
+        raise CaseError(f"not an EOPF result (missing {', '.join(missing)})", str(result_path))
+    case = load_case(case_path)
+    known = {dg["id"] for dg in case.dgs}
+    for dg in reported["dgs"]:
+        if dg.get("id") not in known:
+            raise CaseError(f"unit {dg.get('id')!r} is not in the case", str(result_path), "dgs")
+    report = check_result(reported, case)
+    click.echo(to_json(report))
+    sys.exit(EXIT_OK if report["passed"] else EXIT_NOT_CONVERGED)

@@ -71,3 +71,11 @@ def power_load_derivatives(
 def efficiency(p_in_kw: Any, a1: float, a0: float, b1: float, b0: float) -> Any:
     """Thesis eq. 3.3: eta = (a1 P_in + a0) / (P_in^2 + b1 P_in + b0), P_in in kW."""
     return (a1 * p_in_kw + a0) / (p_in_kw**2 + b1 * p_in_kw + b0)
+
+
+def efficiency_from_output(p_out_kw: Any, a1: float, a0: float, b1: float, b0: float) -> Any:
+    """Thesis eq. 3.4: eta for a given P_out, the larger root of
+    eta^2 + eta (b1/b0 P_out - a0/b0) + P_out^2/b0 - a1/b0 P_out = 0."""
+    b = b1 / b0 * p_out_kw - a0 / b0
+    c = p_out_kw**2 / b0 - a1 / b0 * p_out_kw
+    return (-b + (b**2 - 4.0 * c) ** 0.5) / 2.0

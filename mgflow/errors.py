@@ -59,3 +59,17 @@ class ConvergenceError(MgflowError):
         if self.worst_equation is not None and self.worst_mismatch is not None:
             text += f"; worst equation: {self.worst_equation}, mismatch {self.worst_mismatch:.3e} p.u."
         return text
+
+
+@dataclass
+class InfeasibleError(MgflowError):
+    """The optimal power flow has no solution, or its solver failed."""
+
+    message: str
+    status: str = "infeasible"
+
+    def __post_init__(self) -> None:
+        super().__init__(str(self))
+
+    def __str__(self) -> str:
+        return self.message

@@ -4,9 +4,14 @@ from __future__ import annotations
 
 import math
 from collections.abc import Iterable, Sequence
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
+from mgflow.case.model import Case
 from mgflow.pf.result import PowerFlowResult
+
+if TYPE_CHECKING:
+    from mgflow.opf.optimize import OpfResult
+    from mgflow.opf.run import ProfileRun
 
 
 def table(headers: Sequence[str], rows: Iterable[Sequence[Any]], formats: Sequence[str]) -> str:
@@ -100,4 +105,96 @@ def summary(result: PowerFlowResult, source: str) -> str:
         parts += [f"secondary control: u_w {sec['u_w']:.6f} rad/s (at {sec['frequency_bus']}); u_v p.u.: {u_v}"]
     if result.warnings:
         parts += ["", "warnings:", *(f"  {w}" for w in result.warnings)]
+    return "\n".join(parts)
+
+
+def opf_summary(case: Case, result: OpfResult, row: dict[str, Any], source: str) -> str:
+    """One EOPF solve beside the case's own droop settings."""
+    solver = result.solver
+    parts = [
+        f"mgflow opf: {case.name or source} ({source})",
+        f"status {result.status}: {result.message} (IPOPT {solver['return_status']}, "
+        f"{solver['iterations']} iterations, {solver['time_s'] * 1e3:.1f} ms)",
+        f"objective {result.objective:.6g} = alpha F_eta {result.f_eta:.6g} kW^2 + beta F_V {result.f_v:.6g}",
+        f"frequency {result.frequency_hz:.6f} Hz",
+        "",
+        table(
+            ["unit", "kp rad/s/W", "kq V/var", "V* p.u.", "P kW", "Q kvar", "S kVA", "S max", "eta", "eta droop"],
+            (
+                (
+                    d["id"],
+                    d["kp"],
+                    d["kq"],
+                    d["v_set_pu"],
+                    d["p_kw"],
+                    d["q_kvar"],
+                    d["s_kva"],
+                    d["s_max_kva"],
+                    d["efficiency"],
+                    row.get(f"baseline.{d['id']}.efficiency"),
+                )
+                for d in result.dgs
+            ),
+            ["s", ".4e", ".4e", ".5f", ".4f", ".4f", ".4f", ".3f", ".4f", ".4f"],
+        ),
+        "",
+        table(
+            ["bus", "|V| p.u.", "angle deg", "|V| droop"],
+            ((b["id"], b["v_pu"], b["angle_deg"], row.get(f"baseline.{b['id']}.v_pu")) for b in result.buses),
+            ["s", ".6f", ".6f", ".6f"],
+        ),
+    ]
+    if row.get("baseline.system_efficiency") is not None and row.get("system_efficiency") is not None:
+        parts += [
+            "",
+            f"system efficiency {row['system_efficiency']:.4f} (conventional droop {row['baseline.system_efficiency']:.4f}); "
+            f"worst PCC |V| {row['worst_pcc_v_pu']:.4f} (droop {row['baseline.worst_pcc_v_pu']:.4f})",
+        ]
+    if result.check:
+        check = result.check
+        err = check.get("max_error", {})
+        parts += [
+            f"Newton re-check: {'passed' if check['passed'] else 'FAILED'}"
+            + (f" (max |dV| {err['v_pu']:.1e} p.u., capacity excess {check['capacity_excess_pu']:.1e} p.u.)" if err else "")
+        ]
+        parts += [f"  {p}" for p in check["problems"]]
+    return "\n".join(parts)
+
+
+def profile_summary(run: ProfileRun, source: str, profile: str) -> str:
+    s = run.summary
+    eopf, base = s["eopf"], s["baseline"]
+
+    def fmt(value: Any, spec: str) -> str:
+        return "-" if value is None else format(value, spec)
+
+    parts = [
+        f"mgflow opf: {source} along {profile}: {s['optimal']} of {s['steps']} steps optimal, {s['time_s']:.3f} s",
+        "",
+        table(
+            ["step", "status", "objective", "eta sys", "eta droop", "worst |V|", "|V| droop", "IPOPT it", "ms"],
+            (
+                (
+                    r["step"],
+                    r["status"],
+                    r["objective"],
+                    r.get("system_efficiency"),
+                    r.get("baseline.system_efficiency"),
+                    r.get("worst_pcc_v_pu"),
+                    r.get("baseline.worst_pcc_v_pu"),
+                    r.get("iterations"),
+                    (r.get("solve_time_s") or 0.0) * 1e3,
+                )
+                for r in run.rows
+            ),
+            ["s", "s", ".5g", ".4f", ".4f", ".4f", ".4f", "d", ".1f"],
+        ),
+        "",
+        f"over the {s['compared_steps']} steps both solved: system efficiency EOPF {fmt(eopf['system_efficiency'], '.4f')}, "
+        f"conventional droop {fmt(base['system_efficiency'], '.4f')} (gain {fmt(s['efficiency_gain_pct'], '.2f')} points)",
+        f"worst unit efficiency EOPF {fmt(eopf['worst_unit_efficiency'], '.4f')}, droop {fmt(base['worst_unit_efficiency'], '.4f')}; "
+        f"worst PCC |V| EOPF {fmt(eopf['worst_pcc_v_pu'], '.4f')}, droop {fmt(base['worst_pcc_v_pu'], '.4f')} p.u.",
+    ]
+    if s["failed"]:
+        parts += ["", "failed steps:", *(f"  {f['step']}: {f['status']}: {f['message']}" for f in s["failed"])]
     return "\n".join(parts)

@@ -1,0 +1,338 @@
+"""The extended optimal power flow (thesis ch. 3, eq. 3.1-3.8) as one CasADi NLP per case.
+
+Decisions: kp, kq and v_set of every droop unit (kp and kq scaled by a reference so that
+IPOPT sees numbers near one). State: node angles and magnitudes and, in an island, the
+frequency deviation. Equality constraints: the droop power flow, with the device laws of
+``mgflow.devices`` (the same functions the Newton power flow evaluates), branch flows
+with reactances that follow the frequency, and P_out = eta(P_in) P_in (eq. 3.3) with the
+input power P_in of each unit with an efficiency curve as a variable. Inequalities:
+S_n^2 <= S_max^2. Bounds: the decision box, bus voltage limits, the frequency band.
+
+Loads (p_kw, q_kvar of every power load) and capacities (s_max_kva of every unit) are
+parameters, so a profile re-solves one NLP with warm starts.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Any
+
+import casadi as ca
+import numpy as np
+
+from mgflow import devices
+from mgflow.case.model import Case
+from mgflow.errors import CaseError
+from mgflow.network import DROOP, FloatArray, IntArray, Network, compile_network
+
+NO_LIMIT_PU = 1e6  # a capacity that never binds, for units without s_max_kva
+_IPOPT_OPTIONS = {
+    "ipopt.print_level": 0,
+    "ipopt.sb": "yes",
+    "print_time": 0,
+    "ipopt.tol": 1e-10,
+    "ipopt.constr_viol_tol": 1e-10,
+    "ipopt.max_iter": 500,
+    "ipopt.linear_solver": "mumps",
+}
+_WARM_OPTIONS = {
+    "ipopt.warm_start_init_point": "yes",
+    "ipopt.warm_start_bound_push": 1e-9,
+    "ipopt.warm_start_mult_bound_push": 1e-9,
+    "ipopt.mu_init": 1e-6,
+}
+
+
+@dataclass(frozen=True)
+class Layout:
+    """Where each group of variables sits in x."""
+
+    theta: IntArray  # nodes with a free angle
+    vm: IntArray  # nodes with a free magnitude
+    has_dw: bool
+    n_droop: int
+    n_eff: int
+
+    def slices(self) -> dict[str, slice]:
+        sizes = [
+            ("theta", len(self.theta)),
+            ("vm", len(self.vm)),
+            ("dw", int(self.has_dw)),
+            ("kp", self.n_droop),
+            ("kq", self.n_droop),
+            ("v_set", self.n_droop),
+            ("p_in", self.n_eff),
+        ]
+        out, pos = {}, 0
+        for name, size in sizes:
+            out[name] = slice(pos, pos + size)
+            pos += size
+        return out
+
+
+@dataclass
+class OpfProblem:
+    case: Case
+    net: Network
+    layout: Layout
+    slices: dict[str, slice]
+    solver: Any  # casadi.Function (cold start)
+    warm_solver: Any  # the same NLP with IPOPT's warm-start options
+    lbx: FloatArray
+    ubx: FloatArray
+    lbg: FloatArray
+    ubg: FloatArray
+    kp_ref: FloatArray
+    kq_ref: FloatArray
+    eff_units: IntArray  # unit index of each P_in variable
+    eff_coeffs: FloatArray  # (n_eff, 4): a1, a0, b1, b0
+    pcc_nodes: IntArray
+    v_ref_pu: float
+    weights: tuple[float, float]
+    g_labels: list[str]
+    outputs: Any  # casadi.Function x, p -> (vm, theta, nu, p_unit, q_unit, f_eta, f_v)
+    n_pl: int
+
+    def parameters(self, net: Network) -> FloatArray:
+        """p for the loads and capacities of ``net`` (a network of the same case)."""
+        s_max = np.where(np.isnan(net.units.s_max_pu), NO_LIMIT_PU, net.units.s_max_pu)
+        return np.concatenate([net.power_loads.p_pu, net.power_loads.q_pu, s_max])
+
+
+def decision_box(case: Case, key: str, nominal: FloatArray) -> tuple[FloatArray, FloatArray]:
+    """opf.bounds[key] when given; else kp and kq within a factor 10 of the case's value
+    and v_set_pu in [0.9, 1.1]."""
+    given = ((case.opf or {}).get("bounds") or {}).get(key)
+    if given is not None:
+        return np.full(len(nominal), given[0]), np.full(len(nominal), given[1])
+    if key == "v_set_pu":
+        return np.full(len(nominal), 0.9), np.full(len(nominal), 1.1)
+    return nominal / 10.0, nominal * 10.0
+
+
+def _check_supported(case: Case, net: Network) -> None:
+    if (net.units.control != DROOP).any():
+        bad = [u for u, c in zip(net.units.ids, net.units.control, strict=True) if c != DROOP]
+        raise CaseError(
+            f"the EOPF chooses droop settings; units {', '.join(bad)} are hierarchical (switch them to droop)",
+            case.source,
+            "dgs",
+            bad[0],
+            "control",
+        )
+    if not len(net.units.ids):
+        raise CaseError("the EOPF needs at least one droop unit", case.source, "dgs")
+    opf = case.opf or {}
+    nodes = set(net.node_ids[: net.n_bus])
+    for bus in opf.get("pcc") or []:
+        if bus not in nodes:
+            raise CaseError(f"unknown bus {bus!r}", case.source, "opf", None, "pcc")
+
+
+def build(case: Case) -> OpfProblem:
+    """Build the NLP of ``case`` once; solve it with ``mgflow.opf.optimize``."""
+    net = compile_network(case)
+    _check_supported(case, net)
+    n = net.n_node
+    src = net.sources
+    slack = np.zeros(n, dtype=bool)
+    fixed_v = np.zeros(n, dtype=bool)
+    for node, kind in zip(src.node, src.kind, strict=True):
+        slack[node] |= kind == "slack"
+        fixed_v[node] |= kind in ("slack", "pv")
+    island = not slack.any()
+    free_angle = ~slack
+    if island:
+        free_angle[net.units.node[0]] = False  # the reference angle, as in the power flow
+    units = net.units
+    n_droop = len(units.ids)
+    dgs = case.dgs
+    eff_units = np.array([k for k, dg in enumerate(dgs) if dg.get("efficiency")], dtype=np.int64)
+    eff_coeffs = np.array(
+        [[dgs[k]["efficiency"][c] for c in ("a1", "a0", "b1", "b0")] for k in eff_units], dtype=float
+    ).reshape(-1, 4)
+    layout = Layout(np.flatnonzero(free_angle), np.flatnonzero(~fixed_v), island, n_droop, len(eff_units))
+    sl = layout.slices()
+    size = sl["p_in"].stop
+    x = ca.SX.sym("x", size)
+    n_pl = len(net.power_loads.ids)
+    p = ca.SX.sym("p", 2 * n_pl + n_droop)
+
+    # Node voltages: fixed where a source fixes them.
+    theta = ca.SX(np.where(np.isnan(_fixed_angles(net)), 0.0, _fixed_angles(net)))
+    vm = ca.SX(_fixed_magnitudes(net))
+    for k, node in enumerate(layout.theta):
+        theta[int(node)] = x[sl["theta"].start + k]
+    for k, node in enumerate(layout.vm):
+        vm[int(node)] = x[sl["vm"].start + k]
+    omega = net.omega_nom_rad_s
+    nu = 1.0 + x[sl["dw"].start] / omega if island else ca.SX(1.0)
+
+    # Scale kp and kq by the geometric middle of their box, so IPOPT sees numbers near 1.
+    kp_ref = np.sqrt(np.prod(decision_box(case, "kp", units.kp_rad_s_w), axis=0))
+    kq_ref = np.sqrt(np.prod(decision_box(case, "kq", units.kq_v_var), axis=0))
+    kp = x[sl["kp"]] * ca.DM(kp_ref)
+    kq = x[sl["kq"]] * ca.DM(kq_ref)
+    v_set = x[sl["v_set"]]
+
+    p_net, q_net = _network_injections(net, vm, theta, nu)
+    pl = net.power_loads
+    p_load, q_load = devices.power_load_pu(
+        vm[pl.node.tolist()], nu, p[:n_pl], p[n_pl : 2 * n_pl], ca.DM(pl.alpha), ca.DM(pl.beta), ca.DM(pl.kpf), ca.DM(pl.kqf)
+    )
+    g_f = devices.frequency_gain_pu(kp, omega, net.s_base_va)
+    g_q = devices.voltage_gain_pu(kq, ca.DM(units.v_base_v), net.s_base_va)
+    p_unit = devices.droop_p_pu(nu, ca.DM(units.p_set_pu), g_f)
+    q_unit = devices.droop_q_pu(vm[units.node.tolist()], v_set, 0.0, ca.DM(units.q_set_pu), g_q)
+
+    fixed_p = np.where([k in ("pv", "pq") for k in src.kind], src.p_pu, 0.0)
+    fixed_q = np.where([k == "pq" for k in src.kind], src.q_pu, 0.0)
+    to_node_pl = _incidence(pl.node, n)
+    to_node_units = _incidence(units.node, n)
+    to_node_src = _incidence(src.node, n)
+    p_mis = p_net + ca.mtimes(to_node_pl, p_load) - ca.mtimes(to_node_units, p_unit) - ca.mtimes(to_node_src, ca.DM(fixed_p))
+    q_mis = q_net + ca.mtimes(to_node_pl, q_load) - ca.mtimes(to_node_units, q_unit) - ca.mtimes(to_node_src, ca.DM(fixed_q))
+    p_rows = np.flatnonzero(~slack)
+    q_rows = np.flatnonzero(~fixed_v)
+
+    kw = net.s_base_va / 1e3
+    p_in = x[sl["p_in"]]
+    p_out_kw = p_unit[eff_units.tolist()] * kw if len(eff_units) else ca.SX(0, 1)
+    eff_residual = []
+    for k in range(len(eff_units)):
+        a1, a0, b1, b0 = eff_coeffs[k]
+        # P_out (P_in^2 + b1 P_in + b0) = (a1 P_in + a0) P_in, eq. 3.3 times its denominator.
+        eff_residual.append(p_out_kw[k] * (p_in[k] ** 2 + b1 * p_in[k] + b0) - (a1 * p_in[k] + a0) * p_in[k])
+    s_max = p[2 * n_pl :]
+    capacity = p_unit**2 + q_unit**2 - s_max**2
+
+    g = ca.vertcat(p_mis[p_rows.tolist()], q_mis[q_rows.tolist()], *eff_residual, capacity)
+    labels = (
+        [f"P balance at {net.node_ids[i]}" for i in p_rows]
+        + [f"Q balance at {net.node_ids[i]}" for i in q_rows]
+        + [f"efficiency curve of {units.ids[k]}" for k in eff_units]
+        + [f"capacity of {u}" for u in units.ids]
+    )
+    n_eq = len(p_rows) + len(q_rows) + len(eff_units)
+    lbg = np.concatenate([np.zeros(n_eq), np.full(n_droop, -np.inf)])
+    ubg = np.zeros(n_eq + n_droop)
+
+    opf = case.opf or {}
+    weights = opf.get("weights") or {"efficiency": 1.0, "voltage": 1.0}
+    alpha, beta = float(weights["efficiency"]), float(weights["voltage"])
+    v_ref = float(opf.get("v_ref_pu", 1.0))
+    pcc = opf.get("pcc")
+    pcc_nodes = np.array([net.node_ids.index(b) for b in pcc] if pcc else range(net.n_bus), dtype=np.int64)
+    f_eta = ca.sumsqr(p_in - p_out_kw) if len(eff_units) else ca.SX(0.0)
+    f_v = ca.sumsqr(vm[pcc_nodes.tolist()] - v_ref)
+    objective = alpha * f_eta + beta * f_v
+
+    lbx, ubx = _variable_bounds(case, net, layout, sl, kp_ref, kq_ref, size)
+    nlp = {"x": x, "p": p, "f": objective, "g": g}
+    solver = ca.nlpsol("eopf", "ipopt", nlp, _IPOPT_OPTIONS)
+    warm_solver = ca.nlpsol("eopf_warm", "ipopt", nlp, {**_IPOPT_OPTIONS, **_WARM_OPTIONS})
+    outputs = ca.Function("outputs", [x, p], [vm, theta, nu, p_unit, q_unit, f_eta, f_v])
+    return OpfProblem(
+        case=case,
+        net=net,
+        layout=layout,
+        slices=sl,
+        solver=solver,
+        warm_solver=warm_solver,
+        lbx=lbx,
+        ubx=ubx,
+        lbg=lbg,
+        ubg=ubg,
+        kp_ref=kp_ref,
+        kq_ref=kq_ref,
+        eff_units=eff_units,
+        eff_coeffs=eff_coeffs,
+        pcc_nodes=pcc_nodes,
+        v_ref_pu=v_ref,
+        weights=(alpha, beta),
+        g_labels=labels,
+        outputs=outputs,
+        n_pl=n_pl,
+    )
+
+
+def _fixed_angles(net: Network) -> FloatArray:
+    angles = np.full(net.n_node, math.nan)
+    src = net.sources
+    slack = np.array([k == "slack" for k in src.kind], dtype=bool)
+    angles[src.node[slack]] = src.angle_rad[slack]
+    return angles
+
+
+def _fixed_magnitudes(net: Network) -> FloatArray:
+    vm = np.ones(net.n_node)
+    src = net.sources
+    fixed = ~np.isnan(src.v_pu)
+    vm[src.node[fixed]] = src.v_pu[fixed]
+    return vm
+
+
+def _incidence(nodes: IntArray, n: int) -> ca.DM:
+    """Sparse n x len(nodes) matrix that sums element values into their nodes."""
+    m = len(nodes)
+    return ca.DM.triplet(nodes.tolist(), list(range(m)), ca.DM.ones(m), n, m) if m else ca.DM(n, 0)
+
+
+def _network_injections(net: Network, vm: Any, theta: Any, nu: Any) -> tuple[Any, Any]:
+    """P and Q flowing from each node into the network (branches, shunts, impedance loads),
+    in real arithmetic: S_f = conj(y_ff) V_f^2 + conj(y_ft) V_f V_t e^{j(theta_f - theta_t)}."""
+    br = net.branches
+    n = net.n_node
+    r, x, b = ca.DM(br.r_pu), ca.DM(br.x_pu), ca.DM(br.b_pu)
+    denom = r**2 + (nu * x) ** 2
+    gs, bs = r / denom, -nu * x / denom  # y_s = 1 / (r + j nu x)
+    ratio, shift = np.abs(br.tap), np.angle(br.tap)
+    tap2 = ca.DM(ratio**2)
+    c, s = ca.DM(np.cos(shift) / ratio), ca.DM(np.sin(shift) / ratio)
+    half_b = 0.5 * nu * b
+    # y_ff = (y_s + j b/2) / |t|^2, y_tt = y_s + j b/2, y_ft = -y_s / conj(t), y_tf = -y_s / t
+    g_ff, b_ff = gs / tap2, (bs + half_b) / tap2
+    g_tt, b_tt = gs, bs + half_b
+    g_ft, b_ft = -(gs * c - bs * s), -(gs * s + bs * c)
+    g_tf, b_tf = -(gs * c + bs * s), -(bs * c - gs * s)
+    f, t = br.f.tolist(), br.t.tolist()
+    vf, vt = vm[f], vm[t]
+    dth = theta[f] - theta[t]
+    cos_d, sin_d = ca.cos(dth), ca.sin(dth)
+    p_f = g_ff * vf**2 + vf * vt * (g_ft * cos_d + b_ft * sin_d)
+    q_f = -b_ff * vf**2 + vf * vt * (g_ft * sin_d - b_ft * cos_d)
+    p_t = g_tt * vt**2 + vf * vt * (g_tf * cos_d - b_tf * sin_d)
+    q_t = -b_tt * vt**2 + vf * vt * (-g_tf * sin_d - b_tf * cos_d)
+    cf, ct = _incidence(br.f, n), _incidence(br.t, n)
+    il = net.impedance_loads
+    il_den = ca.DM(il.r_pu) ** 2 + (nu * ca.DM(il.x_pu)) ** 2
+    g_il, b_il = ca.DM(il.r_pu) / il_den, -nu * ca.DM(il.x_pu) / il_den
+    to_node_il = _incidence(il.node, n)
+    g_sh = ca.DM(net.g_shunt_pu) + ca.mtimes(to_node_il, g_il)
+    b_sh = nu * ca.DM(net.b_shunt_pu) + ca.mtimes(to_node_il, b_il)
+    p_net = ca.mtimes(cf, p_f) + ca.mtimes(ct, p_t) + g_sh * vm**2
+    q_net = ca.mtimes(cf, q_f) + ca.mtimes(ct, q_t) - b_sh * vm**2
+    return p_net, q_net
+
+
+def _variable_bounds(
+    case: Case, net: Network, layout: Layout, sl: dict[str, slice], kp_ref: FloatArray, kq_ref: FloatArray, size: int
+) -> tuple[FloatArray, FloatArray]:
+    lbx, ubx = np.full(size, -np.inf), np.full(size, np.inf)
+    vmin = np.where(np.isnan(net.vmin_pu), 0.5, net.vmin_pu)[layout.vm]
+    vmax = np.where(np.isnan(net.vmax_pu), 1.5, net.vmax_pu)[layout.vm]
+    lbx[sl["vm"]], ubx[sl["vm"]] = vmin, vmax
+    opf = case.opf or {}
+    band = opf.get("f_hz")
+    if layout.has_dw and band is not None:
+        f0 = float(case.base["f_hz"])
+        lbx[sl["dw"]], ubx[sl["dw"]] = 2 * math.pi * (band[0] - f0), 2 * math.pi * (band[1] - f0)
+    units = net.units
+    lo, hi = decision_box(case, "kp", units.kp_rad_s_w)
+    lbx[sl["kp"]], ubx[sl["kp"]] = lo / kp_ref, hi / kp_ref
+    lo, hi = decision_box(case, "kq", units.kq_v_var)
+    lbx[sl["kq"]], ubx[sl["kq"]] = lo / kq_ref, hi / kq_ref
+    lbx[sl["v_set"]], ubx[sl["v_set"]] = decision_box(case, "v_set_pu", units.v_set_pu)
+    lbx[sl["p_in"]] = 0.0
+    return lbx, ubx

@@ -1,0 +1,158 @@
+"""The EOPF along a profile, against the case's own droop settings (the thesis's
+"conventional droop" baseline)."""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+from typing import Any
+
+from mgflow.case.model import Case
+from mgflow.errors import ConvergenceError
+from mgflow.opf.model import OpfProblem, build
+from mgflow.opf.optimize import OpfResult, objective_terms, optimize
+from mgflow.pf.result import PowerFlowResult
+from mgflow.pf.solve import solve
+from mgflow.studies.profile import Step, apply_step, columns_of, element_tables, parametrized
+
+# What the NLP takes as parameters; a profile that sets anything else rebuilds it per step.
+PARAMETERS = {("loads", "p_kw"), ("loads", "q_kvar"), ("dgs", "s_max_kva")}
+
+
+@dataclass
+class ProfileRun:
+    rows: list[dict[str, Any]]
+    summary: dict[str, Any]
+    inputs: list[str]  # the profile's columns
+    results: list[OpfResult | None] = field(default_factory=list, repr=False)
+    baselines: list[PowerFlowResult | None] = field(default_factory=list, repr=False)
+
+
+def pcc_buses(case: Case) -> list[str]:
+    return list((case.opf or {}).get("pcc") or [b["id"] for b in case.buses])
+
+
+def _operating_columns(
+    case: Case, prefix: str, p: dict[str, float], q: dict[str, float], eta: dict[str, float | None], v: dict[str, float]
+) -> dict[str, Any]:
+    row: dict[str, Any] = {}
+    for dg in case.dgs:
+        row[f"{prefix}{dg['id']}.p_kw"] = p[dg["id"]]
+        row[f"{prefix}{dg['id']}.q_kvar"] = q[dg["id"]]
+        row[f"{prefix}{dg['id']}.efficiency"] = eta[dg["id"]]
+    for bus in pcc_buses(case):
+        row[f"{prefix}{bus}.v_pu"] = v[bus]
+    with_eta = [dg["id"] for dg in case.dgs if eta[dg["id"]]]
+    p_out = sum(p[u] for u in with_eta)
+    p_in = sum(p[u] / eta[u] for u in with_eta if eta[u])  # type: ignore[operator]
+    row[f"{prefix}p_out_kw"] = p_out
+    row[f"{prefix}p_in_kw"] = p_in
+    row[f"{prefix}system_efficiency"] = p_out / p_in if p_in else None
+    row[f"{prefix}worst_unit_efficiency"] = min((eta[u] for u in with_eta), default=None)  # type: ignore[type-var]
+    row[f"{prefix}worst_pcc_v_pu"] = max(v.values(), key=lambda x: abs(x - 1.0))
+    return row
+
+
+def _eopf_row(case: Case, result: OpfResult) -> dict[str, Any]:
+    row: dict[str, Any] = {
+        "status": result.status,
+        "message": result.message,
+        "objective": result.objective,
+        "f_eta": result.f_eta,
+        "f_v": result.f_v,
+        "frequency_hz": result.frequency_hz,
+        "iterations": result.solver.get("iterations"),
+        "solve_time_s": result.solver.get("time_s"),
+    }
+    for d in result.dgs:
+        for key in ("kp", "kq", "v_set_pu", "s_kva"):
+            row[f"{d['id']}.{key}"] = d[key]
+    buses = {b["id"]: b["v_pu"] for b in result.buses}
+    row |= _operating_columns(
+        case,
+        "",
+        {d["id"]: d["p_kw"] for d in result.dgs},
+        {d["id"]: d["q_kvar"] for d in result.dgs},
+        {d["id"]: d["efficiency"] for d in result.dgs},
+        {b: buses[b] for b in pcc_buses(case)},
+    )
+    return row
+
+
+def _baseline_row(case: Case, pf: PowerFlowResult) -> dict[str, Any]:
+    f_eta, f_v, eta, _ = objective_terms(case, pf)
+    row: dict[str, Any] = {"baseline.status": "converged", "baseline.f_eta": f_eta, "baseline.f_v": f_v}
+    row["baseline.frequency_hz"] = pf.frequency_hz
+    row |= _operating_columns(
+        case,
+        "baseline.",
+        {d["id"]: d["p_kw"] for d in pf.dgs},
+        {d["id"]: d["q_kvar"] for d in pf.dgs},
+        eta,
+        {b: pf.bus(b)["v_pu"] for b in pcc_buses(case)},
+    )
+    return row
+
+
+def run_profile(case: Case, steps: Sequence[Step], on_step: Callable[[int, str], None] | None = None) -> ProfileRun:
+    """EOPF and baseline for every step; a failed step is recorded and the run goes on."""
+    start = time.perf_counter()
+    reuse = parametrized(steps, PARAMETERS, element_tables(case))
+    shared: OpfProblem | None = build(case) if reuse else None
+    warm = None
+    rows, results, baselines = [], [], []
+    for index, step in enumerate(steps):
+        step_case = apply_step(case, step)
+        row: dict[str, Any] = {"step": step.label, **{f"{e}.{k}": v for e, k, v in step.values}}
+        result = optimize(step_case, problem=shared, warm=warm)
+        row |= _eopf_row(step_case, result)
+        if result.optimal and shared is not None:
+            warm = result.warm
+        results.append(result)
+        try:
+            pf: PowerFlowResult | None = solve(step_case)
+        except ConvergenceError as error:
+            pf = None
+            row |= {"baseline.status": "not converged", "baseline.message": str(error)}
+        if pf is not None:
+            row |= _baseline_row(step_case, pf)
+        if result.optimal and pf is not None and row["system_efficiency"] and row["baseline.system_efficiency"]:
+            row["efficiency_gain_pct"] = 100.0 * (row["system_efficiency"] - row["baseline.system_efficiency"])
+        baselines.append(pf)
+        rows.append(row)
+        if on_step:
+            on_step(index, step.label)
+    return ProfileRun(rows, _summary(rows, time.perf_counter() - start), list(columns_of(steps)), results, baselines)
+
+
+def _summary(rows: list[dict[str, Any]], elapsed_s: float) -> dict[str, Any]:
+    failed = [{"step": r["step"], "status": r["status"], "message": r["message"]} for r in rows if r["status"] != "optimal"]
+    both = [r for r in rows if r["status"] == "optimal" and r.get("baseline.status") == "converged"]
+
+    def overall(prefix: str) -> dict[str, Any]:
+        p_out = sum(r[f"{prefix}p_out_kw"] for r in both)
+        p_in = sum(r[f"{prefix}p_in_kw"] for r in both)
+        worst_eta = [r[f"{prefix}worst_unit_efficiency"] for r in both if r[f"{prefix}worst_unit_efficiency"] is not None]
+        worst_v = [r[f"{prefix}worst_pcc_v_pu"] for r in both]
+        return {
+            "system_efficiency": p_out / p_in if p_in else None,
+            "worst_unit_efficiency": min(worst_eta, default=None),
+            "worst_pcc_v_pu": max(worst_v, key=lambda v: abs(v - 1.0), default=None),
+            "f_eta_kw2": sum(r[f"{prefix}f_eta"] for r in both),
+        }
+
+    eopf, baseline = overall(""), overall("baseline.")
+    gain = None
+    if eopf["system_efficiency"] and baseline["system_efficiency"]:
+        gain = 100.0 * (eopf["system_efficiency"] - baseline["system_efficiency"])
+    return {
+        "steps": len(rows),
+        "optimal": sum(r["status"] == "optimal" for r in rows),
+        "failed": failed,
+        "compared_steps": len(both),
+        "eopf": eopf,
+        "baseline": baseline,
+        "efficiency_gain_pct": gain,
+        "time_s": elapsed_s,
+    }

@@ -1,0 +1,1 @@
+"""Studies on top of the power flow: profiles, sweeps, batches."""

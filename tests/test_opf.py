@@ -1,0 +1,232 @@
+"""The extended optimal power flow, each result against an independent truth."""
+
+from __future__ import annotations
+
+import json
+import math
+
+import numpy as np
+import pytest
+from click.testing import CliRunner
+from conftest import CASES, make_case
+from scipy.optimize import minimize
+
+import mgflow
+from mgflow import devices
+from mgflow.cli import main
+from mgflow.errors import CaseError
+from mgflow.opf.model import build, decision_box
+from mgflow.opf.optimize import objective_terms, optimize
+from mgflow.studies.profile import read_profile
+
+pytest.importorskip("casadi")
+
+TABLE_3_3 = {"eta1": (7.317, -0.081, 5.85, 0.77), "eta2": (5.072, -0.037, 4.4, 0.18), "eta3": (8.249, -0.113, 5.45, 2.15)}
+
+
+@pytest.mark.parametrize("curve", list(TABLE_3_3))
+@pytest.mark.parametrize("p_in_kw", [0.25, 1.0, 2.0])
+def test_efficiency_curves_of_table_3_3(curve, p_in_kw):
+    a1, a0, b1, b0 = TABLE_3_3[curve]
+    eta = (a1 * p_in_kw + a0) / (p_in_kw**2 + b1 * p_in_kw + b0)  # eq. 3.3 by hand
+    assert devices.efficiency(p_in_kw, a1, a0, b1, b0) == pytest.approx(eta, rel=1e-15)
+    # eq. 3.4 recovers the same efficiency from the output power alone
+    assert devices.efficiency_from_output(eta * p_in_kw, a1, a0, b1, b0) == pytest.approx(eta, rel=1e-12)
+
+
+def test_table_3_3_value_at_one_kilowatt():
+    # eta_1(1 kW) = (7.317 - 0.081) / (1 + 5.85 + 0.77)
+    assert devices.efficiency(1.0, *TABLE_3_3["eta1"]) == pytest.approx(7.236 / 7.62, rel=1e-12)
+
+
+def _symmetric_case(**dg_overrides):
+    unit = {
+        "control": "droop",
+        "kp": 1.25e-5,
+        "kq": 1e-3,
+        "s_max_kva": 2.5,
+        "feeder": {"r_ohm": 0.1, "l_mh": 1.25},
+        "efficiency": {"a1": 7.317, "a0": -0.081, "b1": 5.85, "b0": 0.77},
+    }
+    return make_case(
+        buses=[{"id": "A"}, {"id": "M"}, {"id": "B"}],
+        lines=[
+            {"id": "L1", "from": "A", "to": "M", "r_ohm": 0.45, "l_mh": 1.45},
+            {"id": "L2", "from": "M", "to": "B", "r_ohm": 0.45, "l_mh": 1.45},
+        ],
+        loads=[{"id": "LM", "bus": "M", "p_kw": 2.5, "q_kvar": 1.0}],
+        dgs=[{"id": "G1", "bus": "A", **unit}, {"id": "G2", "bus": "B", **unit, **dg_overrides}],
+        opf={"weights": {"efficiency": 1.0, "voltage": 10.0}, "pcc": ["A", "M", "B"]},
+    )
+
+
+def test_two_identical_units_share_equally():
+    result = optimize(_symmetric_case())
+    assert result.optimal, result.message
+    g1, g2 = result.dg("G1"), result.dg("G2")
+    assert g1["p_kw"] == pytest.approx(g2["p_kw"], abs=1e-6)
+    assert g1["q_kvar"] == pytest.approx(g2["q_kvar"], abs=1e-6)
+
+
+def test_a_binding_capacity_holds_its_unit_at_s_max():
+    case = mgflow.load_case(CASES / "lab_3dg.yaml").with_values([("DG3", "s_max_kva", 1.0)])
+    free = optimize(mgflow.load_case(CASES / "lab_3dg.yaml"))
+    assert free.dg("DG3")["s_kva"] > 1.2  # unconstrained, DG3 would take more
+    result = optimize(case)
+    assert result.optimal, result.message
+    assert result.dg("DG3")["s_kva"] == pytest.approx(1.0, abs=1e-6)
+    # and the Newton power flow with the chosen settings agrees
+    pf = mgflow.solve(case.with_values(result.settings()))
+    assert pf.dg("DG3")["s_kva"] <= 1.0 + 1e-6
+
+
+def test_every_optimum_is_rechecked_by_the_newton_power_flow():
+    result = optimize(mgflow.load_case(CASES / "lab_3dg.yaml"))
+    assert result.check["passed"], result.check
+    assert result.check["max_error"]["v_pu"] < 1e-6
+
+
+def test_independent_slsqp_over_the_newton_power_flow_finds_the_same_optimum():
+    case = mgflow.load_case(CASES / "lab_3dg.yaml")
+    eopf = optimize(case)
+    assert eopf.optimal
+    ids = [dg["id"] for dg in case.dgs]
+    nominal = {key: np.array([dg[key] for dg in case.dgs], dtype=float) for key in ("kp", "kq", "v_set_pu")}
+    boxes = {key: decision_box(case, key, nominal[key]) for key in nominal}
+    scale = {key: np.sqrt(lo * hi) if key != "v_set_pu" else np.ones(3) for key, (lo, hi) in boxes.items()}
+    weights = case.opf["weights"]
+    s_max = np.array([dg["s_max_kva"] for dg in case.dgs])
+
+    def settings(z):
+        parts = np.split(z, 3)
+        return [(u, key, float(parts[j][k] * scale[key][k])) for j, key in enumerate(nominal) for k, u in enumerate(ids)]
+
+    def power_flow(z):
+        return mgflow.solve(case.with_values(settings(z)), tol=1e-12)
+
+    def objective(z):
+        f_eta, f_v, _, _ = objective_terms(case, power_flow(z))
+        return weights["efficiency"] * f_eta + weights["voltage"] * f_v
+
+    def capacity(z):
+        pf = power_flow(z)
+        return s_max - np.array([pf.dg(u)["s_kva"] for u in ids])
+
+    z0 = np.concatenate([nominal[key] / scale[key] for key in nominal])
+    bounds = [(lo / s, hi / s) for key in nominal for lo, hi, s in zip(*boxes[key], scale[key], strict=True)]
+    found = minimize(
+        objective, z0, method="SLSQP", bounds=bounds, constraints=[{"type": "ineq", "fun": capacity}],
+        options={"ftol": 1e-14, "maxiter": 500},
+    )
+    assert found.success, found.message
+    assert found.fun == pytest.approx(eopf.objective, rel=1e-5)
+
+
+def test_capacity_below_the_load_is_infeasible_with_a_clear_message(tmp_path):
+    case = mgflow.load_case(CASES / "lab_3dg.yaml").with_values([(f"DG{k}", "s_max_kva", 0.8) for k in (1, 2, 3)])
+    result = optimize(case)
+    assert result.status == "infeasible"
+    assert "capacity" in result.message and "below the load" in result.message
+    path = tmp_path / "small.yaml"
+    data = case.to_dict()
+    import yaml
+
+    path.write_text(yaml.safe_dump(data))
+    cli = CliRunner().invoke(main, ["opf", str(path)])
+    assert cli.exit_code == 3, cli.output
+    assert "below the load" in cli.output and "Traceback" not in cli.output
+
+
+def test_hierarchical_units_are_refused_with_the_unit_named():
+    with pytest.raises(CaseError, match="hierarchical") as info:
+        build(mgflow.load_case(CASES / "hierarchical_12bus.yaml"))
+    assert info.value.row == "DG1"
+
+
+def _profile(tmp_path, text):
+    path = tmp_path / "p.csv"
+    path.write_text(text)
+    return path
+
+
+@pytest.mark.parametrize(
+    ("text", "fragments"),
+    [
+        ("hour,V9.p_kw\n0,1\n", ["V9.p_kw", "no element"]),
+        ("hour,V2.p_kv\n0,1\n", ["V2.p_kv", "not a numeric key"]),
+        ("hour,V2.p_kw\n0,1\n1,nan\n", ["profile[1].V2.p_kw", "finite"]),
+        ("hour,V2.p_kw\n0,1\n1,-2\n", ["profile[1].V2.p_kw", "negative"]),
+        ("hour,V2.p_kw\n0,abc\n", ["profile[0].V2.p_kw", "expected a number"]),
+        ("hour,DG1.s_max_kva\n0,-1\n", ["profile[0].s_max_kva", "> 0"]),
+    ],
+)
+def test_bad_profiles_name_the_row_and_column(tmp_path, text, fragments):
+    case = mgflow.load_case(CASES / "lab_3dg.yaml")
+    with pytest.raises(CaseError) as info:
+        read_profile(_profile(tmp_path, text), case)
+    message = str(info.value)
+    for fragment in fragments:
+        assert fragment in message, message
+    cli = CliRunner().invoke(main, ["opf", str(CASES / "lab_3dg.yaml"), "--profile", str(_profile(tmp_path, text))])
+    assert cli.exit_code == 2 and "Traceback" not in cli.output
+
+
+def test_lab_day_profile_runs_every_step_with_its_baseline(tmp_path):
+    result = CliRunner().invoke(
+        main,
+        ["opf", str(CASES / "lab_3dg.yaml"), "--profile", str(CASES / "profiles" / "lab_day.csv"), "--out", str(tmp_path), "--json"],
+    )
+    assert result.exit_code == 0, result.output
+    data = json.loads(result.output[result.output.index("{") :])
+    summary = data["summary"]
+    assert summary["steps"] == summary["optimal"] == 24
+    # The EOPF minimises the very losses the baseline is measured by.
+    for row in data["steps"]:
+        assert row["f_eta"] <= row["baseline.f_eta"] + 1e-9
+    assert summary["eopf"]["system_efficiency"] > summary["baseline"]["system_efficiency"]
+    assert (tmp_path / "profile.csv").exists() and (tmp_path / "summary.json").exists()
+
+
+def test_a_failing_step_is_recorded_and_the_run_goes_on(tmp_path):
+    text = "hour,DG1.s_max_kva,DG2.s_max_kva,DG3.s_max_kva\n0,2.5,2.5,2.5\n1,0.5,0.5,0.5\n2,2.5,2.5,2.5\n"
+    result = CliRunner().invoke(main, ["opf", str(CASES / "lab_3dg.yaml"), "--profile", str(_profile(tmp_path, text))])
+    assert result.exit_code == 3
+    assert "step 1: infeasible" in result.output
+    assert "2 of 3 steps optimal" in result.output
+
+
+def test_check_command_passes_a_true_result_and_fails_a_tampered_one(tmp_path):
+    out = CliRunner().invoke(main, ["opf", str(CASES / "lab_3dg.yaml"), "--json"])
+    assert out.exit_code == 0
+    data = json.loads(out.output)
+    good = tmp_path / "good.json"
+    good.write_text(json.dumps(data))
+    ok = CliRunner().invoke(main, ["check", str(good), str(CASES / "lab_3dg.yaml")])
+    assert ok.exit_code == 0, ok.output
+    data["buses"][1]["v_pu"] += 1e-4
+    data["objective"] *= 1.01
+    bad = tmp_path / "bad.json"
+    bad.write_text(json.dumps(data))
+    failed = CliRunner().invoke(main, ["check", str(bad), str(CASES / "lab_3dg.yaml")])
+    assert failed.exit_code == 1
+    report = json.loads(failed.output)
+    assert not report["passed"] and len(report["problems"]) == 2
+
+
+def test_opf_json_has_the_documented_keys():
+    data = json.loads(CliRunner().invoke(main, ["opf", str(CASES / "lab_3dg.yaml"), "--json"]).output)
+    for key in ("status", "objective", "f_eta", "f_v", "frequency_hz", "dgs", "buses", "solver"):
+        assert key in data
+    assert {"id", "kp", "kq", "v_set_pu", "p_kw", "q_kvar", "s_kva", "efficiency"} <= set(data["dgs"][0])
+    assert {"iterations", "time_s"} <= set(data["solver"])
+    assert math.isclose(data["objective"], data["f_eta"] + 100.0 * data["f_v"], rel_tol=1e-12)
+
+
+def test_plots_are_written(tmp_path):
+    result = CliRunner().invoke(
+        main, ["opf", str(CASES / "lab_3dg.yaml"), "--profile", str(CASES / "profiles" / "lab_day.csv"), "--plot", str(tmp_path)]
+    )
+    assert result.exit_code == 0
+    names = {p.name for p in tmp_path.iterdir()}
+    assert {"units_p_kw.png", "units_q_kvar.png", "units_efficiency.png", "pcc_voltages.png", "inputs.png"} <= names
+    assert all((tmp_path / n).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" for n in names)
