@@ -10,12 +10,9 @@ anchor and the ratio measured / anchor.
 from __future__ import annotations
 
 import argparse
-import statistics
 import subprocess
 import sys
-import time
 import warnings
-from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
@@ -23,27 +20,12 @@ import numpy as np
 import mgflow
 from mgflow.cases import synthetic
 
+sys.path.insert(0, str(Path(__file__).parent))
+from common import Table, median_time, seconds
+
 ROOT = Path(__file__).resolve().parents[1]
-ROWS: list[tuple[str, str, str, str, str]] = []
-
-
-def median_time(fn: Callable[[], object], repeat: int) -> float:
-    fn()  # warm caches and imports
-    times = []
-    for _ in range(repeat):
-        start = time.perf_counter()
-        fn()
-        times.append(time.perf_counter() - start)
-    return statistics.median(times)
-
-
-def seconds(value: float) -> str:
-    return f"{value * 1e3:.2f} ms" if value < 1 else f"{value:.3f} s"
-
-
-def row(name: str, measured: float, target: str, anchor: str = "-", ratio: str = "-") -> None:
-    ROWS.append((name, seconds(measured), target, anchor, ratio))
-    print(f"  {name}: {seconds(measured)}", file=sys.stderr)
+TABLE = Table()
+row = TABLE.add
 
 
 def bench_12bus(repeat: int) -> None:
@@ -87,9 +69,7 @@ def bench_pegase(repeat: int) -> None:
         import pandapower.networks as pn
         from pandapower.converter.matpower.to_mpc import to_mpc
     except ImportError:
-        ROWS.append(
-            ("case9241pegase", "skipped", "ratio <= 0.8", "pandapower not installed (pip install mgflow[bench])", "-")
-        )
+        row("case9241pegase", "skipped", "ratio <= 0.8", "pandapower not installed (pip install mgflow[bench])")
         return
     from mgflow.case.matpower import case_from_matpower
 
@@ -126,17 +106,15 @@ def bench_pegase(repeat: int) -> None:
     try:
         import lightsim2grid  # noqa: F401
     except ImportError:
-        ROWS.append(("case9241pegase vs lightsim2grid", "-", "record ~21 ms", "lightsim2grid not installed", "-"))
+        row("case9241pegase vs lightsim2grid", "-", "record ~21 ms", "lightsim2grid not installed")
         return
     ls = median_time(lambda: runpp(lightsim2grid=True), repeat)
-    ROWS.append(
-        (
-            "case9241pegase vs lightsim2grid (KLU)",
-            seconds(ours),
-            "record to approach",
-            f"runpp lightsim2grid {seconds(ls)}",
-            f"{ours / ls:.2f}",
-        )
+    row(
+        "case9241pegase vs lightsim2grid (KLU)",
+        ours,
+        "record to approach",
+        f"runpp lightsim2grid {seconds(ls)}",
+        f"{ours / ls:.2f}",
     )
 
 
@@ -149,12 +127,7 @@ def main() -> None:
     bench_cli(few)
     bench_synthetic(few)
     bench_pegase(few)
-    headers = ("benchmark", "median", "target", "anchor (same run)", "ratio")
-    widths = [max(len(h), *(len(r[i]) for r in ROWS)) for i, h in enumerate(headers)]
-    print(" | ".join(h.ljust(w) for h, w in zip(headers, widths, strict=True)))
-    print("-|-".join("-" * w for w in widths))
-    for r in ROWS:
-        print(" | ".join(c.ljust(w) for c, w in zip(r, widths, strict=True)))
+    TABLE.print()
 
 
 if __name__ == "__main__":

@@ -18,7 +18,7 @@ def synthetic(n_bus: int, n_dg: int, seed: int = 0) -> Case:
     of the buses carry a load of 20-120 kW at power factor 0.90-0.99, one in five of them
     an impedance load. The units sit on distinct random buses behind a feeder; their
     capacities add up to 1.4 times the load, kp gives 0.5 Hz at full capacity and kq 5 %
-    voltage at full capacity.
+    voltage at full capacity; each has thesis Table 3.3's eta_1 curve scaled to its size.
     """
     if n_bus < 2 or not 1 <= n_dg <= n_bus:
         raise ValueError("synthetic needs n_bus >= 2 and 1 <= n_dg <= n_bus")
@@ -49,6 +49,10 @@ def synthetic(n_bus: int, n_dg: int, seed: int = 0) -> Case:
             loads.append({"id": f"P{i}", "bus": f"N{i}", "p_kw": p_kw, "q_kvar": q_kvar})
 
     s_max_kva = 1.4 * max(total_kw, 1.0) / n_dg
+    # The efficiency curve eta_1 of thesis Table 3.3 (a 2.5 kVA unit) stretched to this size:
+    # eta(P) = eta_1(P / s) with s = s_max / 2.5 kVA.
+    s = s_max_kva / 2.5
+    efficiency = {"a1": 7.317 * s, "a0": -0.081 * s**2, "b1": 5.85 * s, "b0": 0.77 * s**2}
     dgs = [
         {
             "id": f"DG{k}",
@@ -58,6 +62,7 @@ def synthetic(n_bus: int, n_dg: int, seed: int = 0) -> Case:
             "kq": 0.05 * v_kv * 1e3 / (s_max_kva * 1e3),
             "s_max_kva": s_max_kva,
             "feeder": {"r_ohm": 0.05, "x_ohm": 0.5},
+            "efficiency": efficiency,
         }
         for k, at in enumerate(rng.choice(n_bus, size=n_dg, replace=False))
     ]

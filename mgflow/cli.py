@@ -115,8 +115,15 @@ EXIT_INFEASIBLE = 3
 
 @main.command()
 @click.argument("case_path", metavar="CASE", type=click.Path(dir_okay=False, path_type=Path))
-@click.option("--profile", "profile_path", type=click.Path(dir_okay=False, path_type=Path), help="CSV of loads and capacities per step.")
-@click.option("--out", "out_dir", type=click.Path(file_okay=False, path_type=Path), help="Write JSON and CSV results here.")
+@click.option(
+    "--profile",
+    "profile_path",
+    type=click.Path(dir_okay=False, path_type=Path),
+    help="CSV of loads and capacities per step.",
+)
+@click.option(
+    "--out", "out_dir", type=click.Path(file_okay=False, path_type=Path), help="Write JSON and CSV results here."
+)
 @click.option("--json", "as_json", is_flag=True, help="Print one JSON object on stdout instead of the summary.")
 @click.option("--plot", "plot_dir", type=click.Path(file_okay=False, path_type=Path), help="Write PNG figures here.")
 @_report_errors
@@ -183,7 +190,9 @@ def check(result_path: Path, case_path: Path) -> None:
         reported = json.loads(result_path.read_text(encoding="utf-8"))
     except (OSError, ValueError) as exc:
         raise CaseError(f"cannot read the result: {exc}", str(result_path)) from None
-    missing = [k for k in ("dgs", "buses", "objective", "frequency_hz") if not isinstance(reported, dict) or k not in reported]
+    missing = [
+        k for k in ("dgs", "buses", "objective", "frequency_hz") if not isinstance(reported, dict) or k not in reported
+    ]
     if missing:
         raise CaseError(f"not an EOPF result (missing {', '.join(missing)})", str(result_path))
     case = load_case(case_path)

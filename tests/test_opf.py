@@ -5,23 +5,26 @@ from __future__ import annotations
 import json
 import math
 
-import numpy as np
 import pytest
 from click.testing import CliRunner
 from conftest import CASES, make_case
-from scipy.optimize import minimize
 
 import mgflow
 from mgflow import devices
 from mgflow.cli import main
 from mgflow.errors import CaseError
-from mgflow.opf.model import build, decision_box
-from mgflow.opf.optimize import objective_terms, optimize
+from mgflow.opf.model import build
+from mgflow.opf.optimize import optimize
+from mgflow.opf.reference import optimize_slsqp
 from mgflow.studies.profile import read_profile
 
 pytest.importorskip("casadi")
 
-TABLE_3_3 = {"eta1": (7.317, -0.081, 5.85, 0.77), "eta2": (5.072, -0.037, 4.4, 0.18), "eta3": (8.249, -0.113, 5.45, 2.15)}
+TABLE_3_3 = {
+    "eta1": (7.317, -0.081, 5.85, 0.77),
+    "eta2": (5.072, -0.037, 4.4, 0.18),
+    "eta3": (8.249, -0.113, 5.45, 2.15),
+}
 
 
 @pytest.mark.parametrize("curve", list(TABLE_3_3))
@@ -89,37 +92,9 @@ def test_every_optimum_is_rechecked_by_the_newton_power_flow():
 def test_independent_slsqp_over_the_newton_power_flow_finds_the_same_optimum():
     case = mgflow.load_case(CASES / "lab_3dg.yaml")
     eopf = optimize(case)
-    assert eopf.optimal
-    ids = [dg["id"] for dg in case.dgs]
-    nominal = {key: np.array([dg[key] for dg in case.dgs], dtype=float) for key in ("kp", "kq", "v_set_pu")}
-    boxes = {key: decision_box(case, key, nominal[key]) for key in nominal}
-    scale = {key: np.sqrt(lo * hi) if key != "v_set_pu" else np.ones(3) for key, (lo, hi) in boxes.items()}
-    weights = case.opf["weights"]
-    s_max = np.array([dg["s_max_kva"] for dg in case.dgs])
-
-    def settings(z):
-        parts = np.split(z, 3)
-        return [(u, key, float(parts[j][k] * scale[key][k])) for j, key in enumerate(nominal) for k, u in enumerate(ids)]
-
-    def power_flow(z):
-        return mgflow.solve(case.with_values(settings(z)), tol=1e-12)
-
-    def objective(z):
-        f_eta, f_v, _, _ = objective_terms(case, power_flow(z))
-        return weights["efficiency"] * f_eta + weights["voltage"] * f_v
-
-    def capacity(z):
-        pf = power_flow(z)
-        return s_max - np.array([pf.dg(u)["s_kva"] for u in ids])
-
-    z0 = np.concatenate([nominal[key] / scale[key] for key in nominal])
-    bounds = [(lo / s, hi / s) for key in nominal for lo, hi, s in zip(*boxes[key], scale[key], strict=True)]
-    found = minimize(
-        objective, z0, method="SLSQP", bounds=bounds, constraints=[{"type": "ineq", "fun": capacity}],
-        options={"ftol": 1e-14, "maxiter": 500},
-    )
-    assert found.success, found.message
-    assert found.fun == pytest.approx(eopf.objective, rel=1e-5)
+    reference = optimize_slsqp(case)
+    assert eopf.optimal and reference.success, reference.message
+    assert reference.objective == pytest.approx(eopf.objective, rel=1e-5)
 
 
 def test_capacity_below_the_load_is_infeasible_with_a_clear_message(tmp_path):
@@ -174,7 +149,15 @@ def test_bad_profiles_name_the_row_and_column(tmp_path, text, fragments):
 def test_lab_day_profile_runs_every_step_with_its_baseline(tmp_path):
     result = CliRunner().invoke(
         main,
-        ["opf", str(CASES / "lab_3dg.yaml"), "--profile", str(CASES / "profiles" / "lab_day.csv"), "--out", str(tmp_path), "--json"],
+        [
+            "opf",
+            str(CASES / "lab_3dg.yaml"),
+            "--profile",
+            str(CASES / "profiles" / "lab_day.csv"),
+            "--out",
+            str(tmp_path),
+            "--json",
+        ],
     )
     assert result.exit_code == 0, result.output
     data = json.loads(result.output[result.output.index("{") :])
@@ -224,7 +207,15 @@ def test_opf_json_has_the_documented_keys():
 
 def test_plots_are_written(tmp_path):
     result = CliRunner().invoke(
-        main, ["opf", str(CASES / "lab_3dg.yaml"), "--profile", str(CASES / "profiles" / "lab_day.csv"), "--plot", str(tmp_path)]
+        main,
+        [
+            "opf",
+            str(CASES / "lab_3dg.yaml"),
+            "--profile",
+            str(CASES / "profiles" / "lab_day.csv"),
+            "--plot",
+            str(tmp_path),
+        ],
     )
     assert result.exit_code == 0
     names = {p.name for p in tmp_path.iterdir()}

@@ -27,7 +27,7 @@ from mgflow.errors import CaseError
 from mgflow.network import DROOP, FloatArray, IntArray, Network, compile_network
 
 NO_LIMIT_PU = 1e6  # a capacity that never binds, for units without s_max_kva
-_IPOPT_OPTIONS = {
+_IPOPT_OPTIONS: dict[str, Any] = {
     "ipopt.print_level": 0,
     "ipopt.sb": "yes",
     "print_time": 0,
@@ -36,7 +36,7 @@ _IPOPT_OPTIONS = {
     "ipopt.max_iter": 500,
     "ipopt.linear_solver": "mumps",
 }
-_WARM_OPTIONS = {
+_WARM_OPTIONS: dict[str, Any] = {
     "ipopt.warm_start_init_point": "yes",
     "ipopt.warm_start_bound_push": 1e-9,
     "ipopt.warm_start_mult_bound_push": 1e-9,
@@ -77,8 +77,8 @@ class OpfProblem:
     net: Network
     layout: Layout
     slices: dict[str, slice]
+    nlp: dict[str, Any]
     solver: Any  # casadi.Function (cold start)
-    warm_solver: Any  # the same NLP with IPOPT's warm-start options
     lbx: FloatArray
     ubx: FloatArray
     lbg: FloatArray
@@ -93,6 +93,15 @@ class OpfProblem:
     g_labels: list[str]
     outputs: Any  # casadi.Function x, p -> (vm, theta, nu, p_unit, q_unit, f_eta, f_v)
     n_pl: int
+
+    _warm: Any = None
+
+    @property
+    def warm_solver(self) -> Any:
+        """The same NLP with IPOPT's warm-start options, made on first use."""
+        if self._warm is None:
+            self._warm = ca.nlpsol("eopf_warm", "ipopt", self.nlp, {**_IPOPT_OPTIONS, **_WARM_OPTIONS})
+        return self._warm
 
     def parameters(self, net: Network) -> FloatArray:
         """p for the loads and capacities of ``net`` (a network of the same case)."""
@@ -179,7 +188,14 @@ def build(case: Case) -> OpfProblem:
     p_net, q_net = _network_injections(net, vm, theta, nu)
     pl = net.power_loads
     p_load, q_load = devices.power_load_pu(
-        vm[pl.node.tolist()], nu, p[:n_pl], p[n_pl : 2 * n_pl], ca.DM(pl.alpha), ca.DM(pl.beta), ca.DM(pl.kpf), ca.DM(pl.kqf)
+        vm[pl.node.tolist()],
+        nu,
+        p[:n_pl],
+        p[n_pl : 2 * n_pl],
+        ca.DM(pl.alpha),
+        ca.DM(pl.beta),
+        ca.DM(pl.kpf),
+        ca.DM(pl.kqf),
     )
     g_f = devices.frequency_gain_pu(kp, omega, net.s_base_va)
     g_q = devices.voltage_gain_pu(kq, ca.DM(units.v_base_v), net.s_base_va)
@@ -191,8 +207,18 @@ def build(case: Case) -> OpfProblem:
     to_node_pl = _incidence(pl.node, n)
     to_node_units = _incidence(units.node, n)
     to_node_src = _incidence(src.node, n)
-    p_mis = p_net + ca.mtimes(to_node_pl, p_load) - ca.mtimes(to_node_units, p_unit) - ca.mtimes(to_node_src, ca.DM(fixed_p))
-    q_mis = q_net + ca.mtimes(to_node_pl, q_load) - ca.mtimes(to_node_units, q_unit) - ca.mtimes(to_node_src, ca.DM(fixed_q))
+    p_mis = (
+        p_net
+        + ca.mtimes(to_node_pl, p_load)
+        - ca.mtimes(to_node_units, p_unit)
+        - ca.mtimes(to_node_src, ca.DM(fixed_p))
+    )
+    q_mis = (
+        q_net
+        + ca.mtimes(to_node_pl, q_load)
+        - ca.mtimes(to_node_units, q_unit)
+        - ca.mtimes(to_node_src, ca.DM(fixed_q))
+    )
     p_rows = np.flatnonzero(~slack)
     q_rows = np.flatnonzero(~fixed_v)
 
@@ -231,15 +257,14 @@ def build(case: Case) -> OpfProblem:
     lbx, ubx = _variable_bounds(case, net, layout, sl, kp_ref, kq_ref, size)
     nlp = {"x": x, "p": p, "f": objective, "g": g}
     solver = ca.nlpsol("eopf", "ipopt", nlp, _IPOPT_OPTIONS)
-    warm_solver = ca.nlpsol("eopf_warm", "ipopt", nlp, {**_IPOPT_OPTIONS, **_WARM_OPTIONS})
     outputs = ca.Function("outputs", [x, p], [vm, theta, nu, p_unit, q_unit, f_eta, f_v])
     return OpfProblem(
         case=case,
         net=net,
         layout=layout,
         slices=sl,
+        nlp=nlp,
         solver=solver,
-        warm_solver=warm_solver,
         lbx=lbx,
         ubx=ubx,
         lbg=lbg,

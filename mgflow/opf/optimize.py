@@ -158,7 +158,10 @@ def optimize(
     if check and result.optimal:
         result.check = check_result(result.to_dict(), case)
         if not result.check["passed"]:
-            result.status, result.message = "failed", f"the optimum does not survive the Newton re-check: {result.check['problems']}"
+            result.status, result.message = (
+                "failed",
+                f"the optimum does not survive the Newton re-check: {result.check['problems']}",
+            )
     return result
 
 
@@ -171,12 +174,19 @@ def _infeasibility_message(problem: OpfProblem, net: Network, violation: FloatAr
         load += float(np.sum(il.r_pu / (il.r_pu**2 + il.x_pu**2)) * kw)  # at 1 p.u.
         capacity = float(s_max.sum() * kw)
         if capacity < load:
-            return f"infeasible: the units' total capacity {capacity:.3f} kVA is below the load {load:.3f} kW (at 1 p.u.)"
+            return (
+                f"infeasible: the units' total capacity {capacity:.3f} kVA is below the load {load:.3f} kW (at 1 p.u.)"
+            )
     worst = int(np.argmax(violation))
-    return f"infeasible ({status_text}): the {problem.g_labels[worst]} constraint is violated by {violation[worst]:.3e} p.u."
+    return (
+        f"infeasible ({status_text}): the {problem.g_labels[worst]} constraint is violated "
+        f"by {violation[worst]:.3e} p.u."
+    )
 
 
-def _result(problem: OpfProblem, net: Network, x: FloatArray, params: FloatArray, status: str, message: str) -> OpfResult:
+def _result(
+    problem: OpfProblem, net: Network, x: FloatArray, params: FloatArray, status: str, message: str
+) -> OpfResult:
     vm, theta, nu, p_unit, q_unit, f_eta, f_v = (np.array(v).ravel() for v in problem.outputs(x, params))
     sl = problem.slices
     kw = net.s_base_va / 1e3
@@ -203,7 +213,8 @@ def _result(problem: OpfProblem, net: Network, x: FloatArray, params: FloatArray
         dgs.append(entry)
     alpha, beta = problem.weights
     buses = [
-        {"id": node, "v_pu": float(vm[i]), "angle_deg": float(np.degrees(theta[i]))} for i, node in enumerate(net.node_ids)
+        {"id": node, "v_pu": float(vm[i]), "angle_deg": float(np.degrees(theta[i]))}
+        for i, node in enumerate(net.node_ids)
     ]
     return OpfResult(
         status=status,
@@ -259,7 +270,9 @@ def check_result(reported: dict[str, Any], case: Case, tol_pu: float = CHECK_TOL
     objective = weights["efficiency"] * f_eta + weights["voltage"] * f_v
     d_obj = abs(objective - reported["objective"]) / max(1.0, abs(objective))
     if d_obj > 1e-6:
-        problems.append(f"the objective recomputed from the power flow is {objective:.9g}, reported {reported['objective']:.9g}")
+        problems.append(
+            f"the objective recomputed from the power flow is {objective:.9g}, reported {reported['objective']:.9g}"
+        )
     return {
         "passed": not problems,
         "problems": problems,

@@ -43,13 +43,13 @@ def _operating_columns(
         row[f"{prefix}{dg['id']}.efficiency"] = eta[dg["id"]]
     for bus in pcc_buses(case):
         row[f"{prefix}{bus}.v_pu"] = v[bus]
-    with_eta = [dg["id"] for dg in case.dgs if eta[dg["id"]]]
-    p_out = sum(p[u] for u in with_eta)
-    p_in = sum(p[u] / eta[u] for u in with_eta if eta[u])  # type: ignore[operator]
+    known = {u: e for u, e in eta.items() if e}  # units with an efficiency curve
+    p_out = sum(p[u] for u in known)
+    p_in = sum(p[u] / e for u, e in known.items())
     row[f"{prefix}p_out_kw"] = p_out
     row[f"{prefix}p_in_kw"] = p_in
     row[f"{prefix}system_efficiency"] = p_out / p_in if p_in else None
-    row[f"{prefix}worst_unit_efficiency"] = min((eta[u] for u in with_eta), default=None)  # type: ignore[type-var]
+    row[f"{prefix}worst_unit_efficiency"] = min(known.values(), default=None)
     row[f"{prefix}worst_pcc_v_pu"] = max(v.values(), key=lambda x: abs(x - 1.0))
     return row
 
@@ -101,7 +101,9 @@ def run_profile(case: Case, steps: Sequence[Step], on_step: Callable[[int, str],
     reuse = parametrized(steps, PARAMETERS, element_tables(case))
     shared: OpfProblem | None = build(case) if reuse else None
     warm = None
-    rows, results, baselines = [], [], []
+    rows: list[dict[str, Any]] = []
+    results: list[OpfResult | None] = []
+    baselines: list[PowerFlowResult | None] = []
     for index, step in enumerate(steps):
         step_case = apply_step(case, step)
         row: dict[str, Any] = {"step": step.label, **{f"{e}.{k}": v for e, k, v in step.values}}
@@ -127,13 +129,17 @@ def run_profile(case: Case, steps: Sequence[Step], on_step: Callable[[int, str],
 
 
 def _summary(rows: list[dict[str, Any]], elapsed_s: float) -> dict[str, Any]:
-    failed = [{"step": r["step"], "status": r["status"], "message": r["message"]} for r in rows if r["status"] != "optimal"]
+    failed = [
+        {"step": r["step"], "status": r["status"], "message": r["message"]} for r in rows if r["status"] != "optimal"
+    ]
     both = [r for r in rows if r["status"] == "optimal" and r.get("baseline.status") == "converged"]
 
     def overall(prefix: str) -> dict[str, Any]:
         p_out = sum(r[f"{prefix}p_out_kw"] for r in both)
         p_in = sum(r[f"{prefix}p_in_kw"] for r in both)
-        worst_eta = [r[f"{prefix}worst_unit_efficiency"] for r in both if r[f"{prefix}worst_unit_efficiency"] is not None]
+        worst_eta = [
+            r[f"{prefix}worst_unit_efficiency"] for r in both if r[f"{prefix}worst_unit_efficiency"] is not None
+        ]
         worst_v = [r[f"{prefix}worst_pcc_v_pu"] for r in both]
         return {
             "system_efficiency": p_out / p_in if p_in else None,

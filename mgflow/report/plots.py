@@ -24,7 +24,7 @@ def _figure(title: str, ylabel: str) -> Any:
     return fig, ax
 
 
-def _series(rows: Sequence[dict[str, Any]], column: str) -> list[float]:
+def _series(rows: Sequence[dict[str, Any]], column: str) -> list[Any]:
     return [row.get(column) if row.get(column) is not None else float("nan") for row in rows]
 
 

@@ -147,7 +147,8 @@ def opf_summary(case: Case, result: OpfResult, row: dict[str, Any], source: str)
     if row.get("baseline.system_efficiency") is not None and row.get("system_efficiency") is not None:
         parts += [
             "",
-            f"system efficiency {row['system_efficiency']:.4f} (conventional droop {row['baseline.system_efficiency']:.4f}); "
+            f"system efficiency {row['system_efficiency']:.4f} "
+            f"(conventional droop {row['baseline.system_efficiency']:.4f}); "
             f"worst PCC |V| {row['worst_pcc_v_pu']:.4f} (droop {row['baseline.worst_pcc_v_pu']:.4f})",
         ]
     if result.check:
@@ -155,7 +156,11 @@ def opf_summary(case: Case, result: OpfResult, row: dict[str, Any], source: str)
         err = check.get("max_error", {})
         parts += [
             f"Newton re-check: {'passed' if check['passed'] else 'FAILED'}"
-            + (f" (max |dV| {err['v_pu']:.1e} p.u., capacity excess {check['capacity_excess_pu']:.1e} p.u.)" if err else "")
+            + (
+                f" (max |dV| {err['v_pu']:.1e} p.u., capacity excess {check['capacity_excess_pu']:.1e} p.u.)"
+                if err
+                else ""
+            )
         ]
         parts += [f"  {p}" for p in check["problems"]]
     return "\n".join(parts)
@@ -190,9 +195,11 @@ def profile_summary(run: ProfileRun, source: str, profile: str) -> str:
             ["s", "s", ".5g", ".4f", ".4f", ".4f", ".4f", "d", ".1f"],
         ),
         "",
-        f"over the {s['compared_steps']} steps both solved: system efficiency EOPF {fmt(eopf['system_efficiency'], '.4f')}, "
-        f"conventional droop {fmt(base['system_efficiency'], '.4f')} (gain {fmt(s['efficiency_gain_pct'], '.2f')} points)",
-        f"worst unit efficiency EOPF {fmt(eopf['worst_unit_efficiency'], '.4f')}, droop {fmt(base['worst_unit_efficiency'], '.4f')}; "
+        f"over the {s['compared_steps']} steps both solved: system efficiency "
+        f"EOPF {fmt(eopf['system_efficiency'], '.4f')}, conventional droop {fmt(base['system_efficiency'], '.4f')} "
+        f"(gain {fmt(s['efficiency_gain_pct'], '.2f')} points)",
+        f"worst unit efficiency EOPF {fmt(eopf['worst_unit_efficiency'], '.4f')}, "
+        f"droop {fmt(base['worst_unit_efficiency'], '.4f')}; "
         f"worst PCC |V| EOPF {fmt(eopf['worst_pcc_v_pu'], '.4f')}, droop {fmt(base['worst_pcc_v_pu'], '.4f')} p.u.",
     ]
     if s["failed"]:

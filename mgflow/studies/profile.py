@@ -59,7 +59,9 @@ def read_profile(path: str | Path, case: Case) -> list[Step]:
     for column in header[1:]:
         element, _, key = column.partition(".")
         if element not in tables:
-            raise CaseError(f"column {column!r}: no element with id {element!r} in the case", source, "profile", None, column)
+            raise CaseError(
+                f"column {column!r}: no element with id {element!r} in the case", source, "profile", None, column
+            )
         if not key or not _numeric_key(tables[element], key):
             raise CaseError(
                 f"column {column!r}: {key!r} is not a numeric key of {tables[element]} (see mgflow format)",
