@@ -203,3 +203,195 @@ def check(result_path: Path, case_path: Path) -> None:
     report = check_result(reported, case)
     click.echo(to_json(report))
     sys.exit(EXIT_OK if report["passed"] else EXIT_NOT_CONVERGED)
+
+
+EXIT_LIMITS = 4
+
+
+def _lambdas(text: str) -> list[float]:
+    try:
+        start, stop, step = (float(v) for v in text.split(":"))
+    except ValueError:
+        raise click.BadParameter("expected START:STOP:STEP, e.g. 0:1:0.05") from None
+    if step <= 0 or stop < start:
+        raise click.BadParameter("STEP must be > 0 and STOP >= START")
+    count = round((stop - start) / step) + 1
+    return [start + k * step for k in range(count) if start + k * step <= stop + 1e-12 * max(1.0, abs(stop))]
+
+
+@main.command()
+@click.argument("case_path", metavar="CASE", type=click.Path(dir_okay=False, path_type=Path))
+@click.option("--load", "loads", help="Loads to scale, comma-separated ids.")
+@click.option("--all-loads", is_flag=True, help="Scale every load.")
+@click.option("--lambda", "lam", required=True, help="START:STOP:STEP of the loading factor: P = P0 (1 + lambda).")
+@click.option("--compare", type=click.Choice(["droop"]), help="Also sweep with hierarchical units on plain droop.")
+@click.option("--to-limit", is_flag=True, help="Continue past the last point to the loadability limit (nose).")
+@click.option("--pv-buses", help="Buses of the P-V plot, comma-separated (default: every network bus).")
+@click.option("--fail-on", type=click.Choice(["limits"]), help="Exit 4 if a point leaves a limit or does not converge.")
+@click.option(
+    "--out", "out_dir", type=click.Path(file_okay=False, path_type=Path), help="Write sweep.csv and friends here."
+)
+@click.option("--plot", "plot_dir", type=click.Path(file_okay=False, path_type=Path), help="Write PNG figures here.")
+@click.option(
+    "--tol", type=click.FloatRange(min=0, min_open=True), default=1e-8, show_default=True, help="Newton tolerance, p.u."
+)
+@_report_errors
+def sweep(
+    case_path: Path,
+    loads: str | None,
+    all_loads: bool,
+    lam: str,
+    compare: str | None,
+    to_limit: bool,
+    pv_buses: str | None,
+    fail_on: str | None,
+    out_dir: Path | None,
+    plot_dir: Path | None,
+    tol: float,
+) -> None:
+    """Load sweep (thesis eq. 2.48-2.49), optionally against droop control and to the limit.
+
+    Exit codes: 0 done; 4 with --fail-on limits when a limit is crossed; 2 bad input.
+    """
+    from mgflow.case.reader import load_case
+    from mgflow.report.files import to_json, write_csv
+    from mgflow.studies.sweep import difference_row, droop_only, first_violations, point_row
+    from mgflow.studies.sweep import sweep as run_sweep
+
+    if bool(loads) == all_loads:
+        raise click.UsageError("give either --load ID[,ID...] or --all-loads")
+    case = load_case(case_path)
+    load_ids = None if all_loads else [s.strip() for s in (loads or "").split(",") if s.strip()]
+    lambdas = _lambdas(lam)
+    cases = {"hierarchical" if compare else "case": case}
+    if compare:
+        cases["droop"] = droop_only(case)
+    points = {}
+    for label, which in cases.items():
+        with click.progressbar(length=len(lambdas), label=f"sweep ({label})", file=sys.stderr, show_pos=True) as bar:
+            points[label] = run_sweep(which, lambdas, load_ids, tol=tol, on_point=lambda index, point: bar.update(1))
+    main_points = next(iter(points.values()))
+    violations = first_violations(case, main_points)
+    summary: dict[str, Any] = {
+        "points": len(lambdas),
+        "converged": sum(p.converged for p in main_points),
+        "violations": [vars(v) for v in violations],
+    }
+    limit = None
+    if to_limit:
+        limit = _loadability(case, load_ids, main_points)
+        summary["lambda_max"] = limit.lambda_max
+    if out_dir is not None:
+        out_dir.mkdir(parents=True, exist_ok=True)
+        write_csv(out_dir / "sweep.csv", [point_row(p) for p in main_points])
+        if compare:
+            write_csv(out_dir / "sweep_droop.csv", [point_row(p) for p in points["droop"]])
+            rows = [difference_row(a, b) for a, b in zip(points["hierarchical"], points["droop"], strict=True)]
+            write_csv(out_dir / "compare.csv", rows)
+        if limit is not None:
+            write_csv(out_dir / "pv.csv", _pv_rows(limit, case))
+        (out_dir / "summary.json").write_text(to_json(summary) + "\n", encoding="utf-8")
+    if plot_dir is not None:
+        from mgflow.report.plots import plot_comparison, plot_pv
+
+        written = []
+        if compare:
+            written += plot_comparison(points["hierarchical"], points["droop"], plot_dir)
+        if limit is not None:
+            buses = pv_buses.split(",") if pv_buses else [b["id"] for b in case.buses]
+            unknown = [b for b in buses if b not in {row["id"] for row in case.buses}]
+            if unknown:
+                raise CaseError(f"--pv-buses: unknown bus {unknown[0]!r}", case.source, "buses", unknown[0])
+            written.append(plot_pv(limit, buses, [b["id"] for b in case.buses], plot_dir))
+        for path in written:
+            click.echo(f"wrote {path}", err=True)
+    converged = summary["converged"]
+    click.echo(f"mgflow sweep: {case.name or case_path}: {converged} of {len(lambdas)} points converged")
+    if limit is not None:
+        click.echo(f"loadability limit (nose point): lambda_max = {limit.lambda_max:.6f}")
+    for v in violations:
+        where = f"{v.element}: " if v.element else ""
+        click.echo(f"  lambda {v.lam:g}: {where}{v.kind}: {v.detail}")
+    if fail_on == "limits" and violations:
+        click.echo(f"limits crossed: {len(violations)} (first at lambda {violations[0].lam:g})", err=True)
+        sys.exit(EXIT_LIMITS)
+
+
+def _loadability(case: Any, load_ids: list[str] | None, points: list[Any]) -> Any:
+    from mgflow.studies.continuation import loadability
+    from mgflow.studies.sweep import LoadScaling
+
+    last = next((p for p in reversed(points) if p.converged), None)
+    if last is None:
+        raise CaseError("no point of the sweep converged: the continuation has nowhere to start", case.source)
+    scaling = LoadScaling(case, load_ids)
+    step = max(0.01, (points[-1].lam - points[0].lam) / max(1, len(points) - 1)) if len(points) > 1 else 0.05
+    try:
+        return loadability(scaling, last.result.state, last.lam, step=step)
+    except ConvergenceError as error:
+        raise CaseError(f"continuation failed: {error}", case.source) from None
+
+
+def _pv_rows(limit: Any, case: Any) -> list[dict[str, Any]]:
+    net_ids = [b["id"] for b in case.buses]
+    rows = []
+    for lam, state, upper in zip(limit.curve.lam, limit.curve.states, limit.curve.upper, strict=True):
+        row: dict[str, Any] = {"lambda": lam, "branch": "upper" if upper else "lower"}
+        row |= {f"{bus}.v_pu": float(state.vm_pu[k]) for k, bus in enumerate(net_ids)}
+        rows.append(row)
+    return rows
+
+
+@main.command()
+@click.argument("case_path", metavar="CASE", type=click.Path(dir_okay=False, path_type=Path))
+@click.option(
+    "--scenarios",
+    "scenarios_path",
+    required=True,
+    type=click.Path(dir_okay=False, path_type=Path),
+    help="CSV, a scenario a row.",
+)
+@click.option(
+    "--out",
+    "out_path",
+    required=True,
+    type=click.Path(dir_okay=False, path_type=Path),
+    help="Results CSV (appended as they finish).",
+)
+@click.option("--workers", type=click.IntRange(min=1), default=1, show_default=True, help="Local worker processes.")
+@click.option("--scheduler", help="Address of a Dask distributed scheduler (tcp://host:port).")
+@click.option("--opf", "use_opf", is_flag=True, help="EOPF per scenario instead of a power flow.")
+@click.option("--resume", is_flag=True, help="Skip the scenarios already in --out.")
+@_report_errors
+def batch(
+    case_path: Path,
+    scenarios_path: Path,
+    out_path: Path,
+    workers: int,
+    scheduler: str | None,
+    use_opf: bool,
+    resume: bool,
+) -> None:
+    """Power flow (or EOPF) of every scenario of a CSV, locally or on a Dask cluster.
+
+    Exit codes: 0 every scenario solved; 1 some failed (recorded in --out); 2 bad input.
+    """
+    from mgflow.case.reader import load_case
+    from mgflow.studies.batch import done_scenarios, run_batch
+    from mgflow.studies.profile import read_profile
+
+    case = load_case(case_path)
+    steps = read_profile(scenarios_path, case, check_steps=False)
+    already = len(done_scenarios(out_path)) if resume else 0
+    with click.progressbar(length=len(steps), label="batch", file=sys.stderr, show_pos=True) as bar:
+        bar.update(already)
+        summary = run_batch(
+            case, steps, out_path, opf=use_opf, workers=workers, scheduler=scheduler, resume=resume, on_rows=bar.update
+        )
+    failed = sum(summary.failed.values())
+    click.echo(
+        f"mgflow batch: {summary.done} scenarios solved now, {summary.skipped} already done, {failed} failed in all "
+        f"({', '.join(f'{n} {s}' for s, n in summary.failed.items()) or 'none'}); results in {summary.output}"
+    )
+    if failed:
+        sys.exit(EXIT_NOT_CONVERGED)

@@ -362,15 +362,28 @@ class Admittance:
         self._il_node = il.node
         self._matrices: dict[bool, sp.csr_matrix] = {}
         self._filled_at: dict[bool, float] = {}
+        self.impedance_scale: FloatArray = np.ones(len(net.impedance_loads.ids))
+
+    def scale_impedance_loads(self, factor: FloatArray) -> None:
+        """Multiply each impedance load's admittance (its power at a given voltage)."""
+        self.impedance_scale = np.asarray(factor, dtype=float)
+        self._filled_at.clear()
+
+    def impedance_load_admittance(self, nu: float) -> ComplexArray:
+        """The admittance of each impedance load at nu, in p.u."""
+        il = self._net.impedance_loads
+        return self.impedance_scale / (il.r_pu + 1j * nu * il.x_pu)
 
     def _shunt(self, nu: float, derivative: bool) -> ComplexArray:
         """Bus shunts and impedance loads at each node, or their d/dnu."""
         net = self._net
         il = net.impedance_loads
-        y_load = 1.0 / (il.r_pu + 1j * nu * il.x_pu)
         if derivative:
-            return 1j * net.b_shunt_pu + accumulate(il.node, -1j * il.x_pu * y_load**2, self._n)
-        return net.g_shunt_pu + 1j * nu * net.b_shunt_pu + accumulate(il.node, y_load, self._n)
+            d_load = -1j * il.x_pu * self.impedance_scale / (il.r_pu + 1j * nu * il.x_pu) ** 2
+            return 1j * net.b_shunt_pu + accumulate(il.node, d_load, self._n)
+        return (
+            net.g_shunt_pu + 1j * nu * net.b_shunt_pu + accumulate(il.node, self.impedance_load_admittance(nu), self._n)
+        )
 
     def _at(self, nu: float, derivative: bool) -> sp.csr_matrix:
         # One matrix object each for Y and dY/dnu, refilled when the frequency changes:

@@ -118,10 +118,21 @@ class Formulation:
         self._restore_cols = vm_col[self.layout.restore]
         self.pattern = JacobianPattern(self)
         self._load_and_unit_nodes = np.concatenate([net.power_loads.node, units.node])
+        self.p_load_pu = net.power_loads.p_pu
+        self.q_load_pu = net.power_loads.q_pu
         # The units' share of the Jacobian is constant.
         self._unit_dvm = _accumulate(units.node, 1j * self.g_q, n)
         self._unit_dnu = _accumulate(units.node[self._droop], self.g_f[self._droop].astype(complex), n)
         self._order: tuple[IntArray, IntArray] | None = None
+
+    def scale_loads(self, power: FloatArray, impedance: FloatArray) -> None:
+        """Every load's power at a given voltage and frequency times a factor: ``power`` for
+        the power loads, ``impedance`` for the impedance loads (thesis eq. 2.48-2.49: the
+        power factor stays). Factors apply to the case's values, not cumulatively."""
+        pl = self.net.power_loads
+        self.p_load_pu = pl.p_pu * power
+        self.q_load_pu = pl.q_pu * power
+        self.admittance.scale_impedance_loads(impedance)
 
     # ---- state <-> unknown vector -------------------------------------------------
     def initial_state(self) -> State:
@@ -180,7 +191,7 @@ class Formulation:
     def power_loads(self, state: State) -> tuple[FloatArray, FloatArray]:
         pl = self.net.power_loads
         v = state.vm_pu[pl.node]
-        return devices.power_load_pu(v, state.nu, pl.p_pu, pl.q_pu, pl.alpha, pl.beta, pl.kpf, pl.kqf)
+        return devices.power_load_pu(v, state.nu, self.p_load_pu, self.q_load_pu, pl.alpha, pl.beta, pl.kpf, pl.kqf)
 
     # ---- equations ------------------------------------------------------------------
     def _voltages_and_currents(self, state: State) -> tuple[ComplexArray, ComplexArray]:
@@ -237,7 +248,7 @@ class Formulation:
         # enters with the sign of -dGen.
         pl, units = net.power_loads, net.units
         dp_dv, dq_dv, dp_dnu, dq_dnu = devices.power_load_derivatives(
-            state.vm_pu[pl.node], state.nu, pl.p_pu, pl.q_pu, pl.alpha, pl.beta, pl.kpf, pl.kqf
+            state.vm_pu[pl.node], state.nu, self.p_load_pu, self.q_load_pu, pl.alpha, pl.beta, pl.kpf, pl.kqf
         )
         ds_dvm[diag] += _accumulate(pl.node, dp_dv + 1j * dq_dv, n) + self._unit_dvm
         if has_nu:

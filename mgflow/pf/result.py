@@ -176,7 +176,7 @@ def build_result(
 
     p_load, q_load = form.power_loads(state)
     pl, il = net.power_loads, net.impedance_loads
-    s_imp = vmag[il.node] ** 2 * (1.0 / (il.r_pu + 1j * state.nu * il.x_pu)).conj()
+    s_imp = vmag[il.node] ** 2 * form.admittance.impedance_load_admittance(state.nu).conj()
     order = net.load_order
     loads = {
         "id": np.array(pl.ids + il.ids, dtype=object)[order],

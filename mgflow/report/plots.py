@@ -1,4 +1,5 @@
-"""PNG figures of an EOPF profile run, like thesis Fig. 3.8/3.9 (EOPF against baseline)."""
+"""PNG figures a report would carry: an EOPF profile against its baseline (thesis Fig.
+3.8/3.9), hierarchical-minus-droop sweep differences (Fig. 2.13/2.14), P-V curves."""
 
 from __future__ import annotations
 
@@ -8,9 +9,11 @@ from typing import Any
 
 from mgflow.case.model import Case
 from mgflow.opf.run import ProfileRun, pcc_buses
+from mgflow.studies.continuation import Loadability
+from mgflow.studies.sweep import SweepPoint, difference_row
 
 
-def _figure(title: str, ylabel: str) -> Any:
+def _figure(title: str, ylabel: str, xlabel: str = "step") -> Any:
     import matplotlib
 
     matplotlib.use("Agg")
@@ -19,7 +22,7 @@ def _figure(title: str, ylabel: str) -> Any:
     fig, ax = plt.subplots(figsize=(8, 4), dpi=120)
     ax.set_title(title)
     ax.set_ylabel(ylabel)
-    ax.set_xlabel("step")
+    ax.set_xlabel(xlabel)
     ax.grid(True, alpha=0.3)
     return fig, ax
 
@@ -28,9 +31,10 @@ def _series(rows: Sequence[dict[str, Any]], column: str) -> list[Any]:
     return [row.get(column) if row.get(column) is not None else float("nan") for row in rows]
 
 
-def _save(fig: Any, ax: Any, labels: list[str], path: Path) -> Path:
-    step = max(1, len(labels) // 12)
-    ax.set_xticks(range(0, len(labels), step), labels[::step], rotation=45, ha="right")
+def _save(fig: Any, ax: Any, labels: list[str] | None, path: Path) -> Path:
+    if labels is not None:
+        step = max(1, len(labels) // 12)
+        ax.set_xticks(range(0, len(labels), step), labels[::step], rotation=45, ha="right")
     ax.legend(fontsize=8, ncol=2)
     fig.tight_layout()
     fig.savefig(path)
@@ -72,3 +76,38 @@ def plot_profile(case: Case, run: ProfileRun, directory: Path) -> list[Path]:
     ax.plot(x, _series(rows, "baseline.system_efficiency"), "--", label="conventional droop")
     written.append(_save(fig, ax, labels, directory / "system_efficiency.png"))
     return written
+
+
+def plot_comparison(hier: Sequence[SweepPoint], droop: Sequence[SweepPoint], directory: Path) -> list[Path]:
+    """Hierarchical minus droop along a sweep: |V|, angle, P and Q (thesis Fig. 2.13/2.14)."""
+    directory.mkdir(parents=True, exist_ok=True)
+    rows = [difference_row(a, b) for a, b in zip(hier, droop, strict=True)]
+    lam = [r["lambda"] for r in rows]
+    first = next((p.result for p in hier if p.result is not None), None)
+    if first is None:
+        return []
+    written = []
+    figures = (
+        ("v_pu", "|V| hierarchical - |V| droop", "p.u.", [b["id"] for b in first.buses]),
+        ("angle_deg", "angle hierarchical - angle droop", "deg", [b["id"] for b in first.buses]),
+        ("p_kw", "P hierarchical - P droop", "kW", [d["id"] for d in first.dgs]),
+        ("q_kvar", "Q hierarchical - Q droop", "kvar", [d["id"] for d in first.dgs]),
+    )
+    for key, title, unit, elements in figures:
+        fig, ax = _figure(title, unit, "lambda")
+        for k, element in enumerate(elements):
+            ax.plot(lam, _series(rows, f"{element}.{key}.diff"), color=f"C{k % 10}", label=element)
+        written.append(_save(fig, ax, None, directory / f"compare_{key}.png"))
+    return written
+
+
+def plot_pv(limit: Loadability, buses: Sequence[str], node_ids: Sequence[str], directory: Path) -> Path:
+    """P-V curves through the nose point."""
+    directory.mkdir(parents=True, exist_ok=True)
+    fig, ax = _figure(f"P-V curves, loadability limit lambda_max = {limit.lambda_max:.4f}", "|V| (p.u.)", "lambda")
+    curve = limit.curve
+    for k, bus in enumerate(buses):
+        index = list(node_ids).index(bus)
+        ax.plot(curve.lam, [s.vm_pu[index] for s in curve.states], "-", color=f"C{k % 10}", label=bus)
+    ax.axvline(limit.lambda_max, color="grey", linestyle=":", label="nose")
+    return _save(fig, ax, None, directory / "pv_curves.png")

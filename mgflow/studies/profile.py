@@ -42,8 +42,11 @@ def _numeric_key(table: str, key: str) -> bool:
     return node.kind == schema.NUMBER
 
 
-def read_profile(path: str | Path, case: Case) -> list[Step]:
-    """The steps of a profile CSV, every cell checked (file, row label and column named)."""
+def read_profile(path: str | Path, case: Case, *, check_steps: bool = True) -> list[Step]:
+    """The steps of a profile CSV, every cell checked (file, row label and column named).
+
+    ``check_steps`` also validates the case each step makes; a batch leaves that to each
+    scenario (an invalid one is recorded, not fatal)."""
     path = Path(path)
     source = str(path)
     try:
@@ -91,8 +94,9 @@ def read_profile(path: str | Path, case: Case) -> list[Step]:
                 raise CaseError(f"a load cannot be negative, got {value:g}", source, "profile", label, column)
             values.append((element, key, value))
         steps.append(Step(label, tuple(values)))
-    for step in steps:
-        apply_step(case, step, source)  # every step must make a valid case
+    if check_steps:
+        for step in steps:
+            apply_step(case, step, source)
     return steps
 
 

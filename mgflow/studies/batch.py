@@ -1,0 +1,195 @@
+"""Batches of scenarios (rows of a profile-format CSV), each a power flow or an EOPF, on
+this process, on local worker processes or on a Dask distributed cluster.
+
+Every scenario starts from the case and a flat start, so its numbers do not depend on
+the executor or on the order of completion. Rows are appended to the output CSV as
+chunks finish; ``resume`` skips scenarios already in the file. A scenario that fails
+(invalid values, no convergence, infeasible, any error) is a row with its status and
+message; the batch goes on.
+"""
+
+from __future__ import annotations
+
+import csv
+import traceback
+from collections.abc import Callable, Iterator, Sequence
+from concurrent.futures import ProcessPoolExecutor, as_completed
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from mgflow.case.model import Case
+from mgflow.errors import CaseError, ConvergenceError
+from mgflow.studies.profile import Step, apply_step
+
+CHUNK = 50  # scenarios per task: enough to hide the cost of sending one
+
+
+def columns(case: Case, opf: bool) -> list[str]:
+    """The output header, fixed by the case so that rows can stream."""
+    nodes = [b["id"] for b in case.buses] + [f"{dg['id']}.c" for dg in case.dgs if dg.get("feeder")]
+    head = ["scenario", "status", "message"]
+    if opf:
+        head += ["objective", "f_eta", "f_v", "frequency_hz"]
+        head += [f"{dg['id']}.{k}" for dg in case.dgs for k in ("kp", "kq", "v_set_pu", "p_kw", "q_kvar", "s_kva")]
+        return head + [f"{n}.v_pu" for n in nodes]
+    head += ["iterations", "frequency_hz", "loss_kw"]
+    head += [f"{n}.{k}" for n in nodes for k in ("v_pu", "angle_deg")]
+    return head + [f"{dg['id']}.{k}" for dg in case.dgs for k in ("p_kw", "q_kvar")]
+
+
+def evaluate(case: Case, step: Step, opf: bool) -> dict[str, Any]:
+    """One scenario's row; never raises."""
+    row: dict[str, Any] = {"scenario": step.label}
+    try:
+        scenario = apply_step(case, step)
+        if opf:
+            from mgflow.opf.optimize import optimize
+
+            result = optimize(scenario)
+            row |= {"status": result.status, "message": result.message, "objective": result.objective}
+            row |= {"f_eta": result.f_eta, "f_v": result.f_v, "frequency_hz": result.frequency_hz}
+            for d in result.dgs:
+                row |= {f"{d['id']}.{k}": d[k] for k in ("kp", "kq", "v_set_pu", "p_kw", "q_kvar", "s_kva")}
+            row |= {f"{b['id']}.v_pu": b["v_pu"] for b in result.buses}
+            return row
+        from mgflow.pf.solve import solve
+
+        pf = solve(scenario)
+        row |= {"status": "converged", "message": "", "iterations": pf.iterations}
+        row |= {"frequency_hz": pf.frequency_hz, "loss_kw": pf.loss_kw}
+        for b in pf.buses:
+            row |= {f"{b['id']}.v_pu": b["v_pu"], f"{b['id']}.angle_deg": b["angle_deg"]}
+        row |= {f"{d['id']}.{k}": d[k] for d in pf.dgs for k in ("p_kw", "q_kvar")}
+    except CaseError as error:
+        row |= {"status": "invalid", "message": str(error)}
+    except ConvergenceError as error:
+        row |= {"status": "not converged", "message": str(error)}
+    except Exception as error:  # a bug must not end a batch of thousands: record it
+        last = traceback.extract_tb(error.__traceback__)[-1]
+        row |= {"status": "error", "message": f"{type(error).__name__}: {error} ({last.filename}:{last.lineno})"}
+    return row
+
+
+# ---- workers: the case travels once per worker, as plain data -------------------------
+_WORKER_CASE: Case | None = None
+_WORKER_DATA: object = None  # the data _WORKER_CASE was built from
+
+
+def _init_worker(case_data: dict[str, Any], source: str) -> None:
+    global _WORKER_CASE, _WORKER_DATA
+    _WORKER_CASE, _WORKER_DATA = Case.from_dict(case_data, source), case_data
+
+
+def _run_chunk(steps: Sequence[Step], opf: bool) -> list[dict[str, Any]]:
+    assert _WORKER_CASE is not None
+    return [evaluate(_WORKER_CASE, step, opf) for step in steps]
+
+
+def _run_chunk_with(case_data: dict[str, Any], source: str, steps: Sequence[Step], opf: bool) -> list[dict[str, Any]]:
+    """For Dask: the case comes as a scattered argument, cached per worker process."""
+    if _WORKER_DATA is not case_data:  # a scattered object is the same object on a worker
+        _init_worker(case_data, source)
+    return _run_chunk(steps, opf)
+
+
+def _chunks(steps: Sequence[Step], size: int) -> Iterator[list[Step]]:
+    for start in range(0, len(steps), size):
+        yield list(steps[start : start + size])
+
+
+@dataclass(frozen=True)
+class BatchSummary:
+    total: int
+    skipped: int  # already in the output file (resume)
+    done: int
+    failed: dict[str, int]  # status -> count in the output file, other than converged/optimal
+    output: Path
+
+
+def done_scenarios(path: Path) -> dict[str, str]:
+    """Scenario -> status of the rows already in an output file."""
+    if not path.exists():
+        return {}
+    with path.open(newline="", encoding="utf-8") as handle:
+        return {row["scenario"]: row.get("status") or "" for row in csv.DictReader(handle) if row.get("scenario")}
+
+
+def run_batch(
+    case: Case,
+    steps: Sequence[Step],
+    output: Path,
+    *,
+    opf: bool = False,
+    workers: int = 1,
+    scheduler: str | None = None,
+    resume: bool = False,
+    on_rows: Callable[[int], None] | None = None,
+) -> BatchSummary:
+    header = columns(case, opf)
+    labels = [s.label for s in steps]
+    if len(set(labels)) != len(labels):
+        duplicate = next(label for label in labels if labels.count(label) > 1)
+        raise CaseError(f"scenario labels must be unique; {duplicate!r} repeats", "scenarios", "scenarios", duplicate)
+    if output.exists() and not resume:
+        raise CaseError(f"{output} exists: pass --resume to finish it, or remove it", str(output))
+    done = done_scenarios(output) if resume else {}
+    todo = [s for s in steps if s.label not in done]
+    fresh = not output.exists()
+    failed: dict[str, int] = {}  # over the whole file, resumed rows included
+    for status in done.values():
+        if status not in ("converged", "optimal"):
+            failed[status] = failed.get(status, 0) + 1
+    output.parent.mkdir(parents=True, exist_ok=True)
+    with output.open("a", newline="", encoding="utf-8") as handle:
+        writer = csv.DictWriter(handle, fieldnames=header, extrasaction="ignore")
+        if fresh:
+            writer.writeheader()
+        for rows in _execute(case, todo, opf, workers, scheduler):
+            for row in rows:
+                writer.writerow(row)
+                if row["status"] not in ("converged", "optimal"):
+                    failed[row["status"]] = failed.get(row["status"], 0) + 1
+            handle.flush()
+            if on_rows:
+                on_rows(len(rows))
+    return BatchSummary(len(steps), len(steps) - len(todo), len(todo), failed, output)
+
+
+def _execute(
+    case: Case, steps: list[Step], opf: bool, workers: int, scheduler: str | None
+) -> Iterator[list[dict[str, Any]]]:
+    data = case.to_dict()
+    if scheduler is not None:
+        yield from _execute_dask(data, case.source, steps, opf, scheduler)
+    elif workers <= 1:
+        for chunk in _chunks(steps, CHUNK):
+            yield [evaluate(case, step, opf) for step in chunk]
+    else:
+        with ProcessPoolExecutor(max_workers=workers, initializer=_init_worker, initargs=(data, case.source)) as pool:
+            futures = [pool.submit(_run_chunk, chunk, opf) for chunk in _chunks(steps, CHUNK)]
+            for future in as_completed(futures):
+                yield future.result()
+
+
+def _execute_dask(
+    data: dict[str, Any], source: str, steps: list[Step], opf: bool, scheduler: str
+) -> Iterator[list[dict[str, Any]]]:
+    try:
+        from dask.distributed import Client
+        from dask.distributed import as_completed as dask_completed
+    except ImportError:
+        raise CaseError("--scheduler needs dask.distributed: pip install 'mgflow[dask]'", "--scheduler") from None
+    try:
+        client = Client(scheduler, timeout="10s")
+    except OSError as exc:
+        raise CaseError(f"cannot reach the Dask scheduler at {scheduler}: {exc}", "--scheduler") from None
+    try:
+        shared = client.scatter(data, broadcast=True)
+        futures = [
+            client.submit(_run_chunk_with, shared, source, chunk, opf, pure=False) for chunk in _chunks(steps, CHUNK)
+        ]
+        for future in dask_completed(futures):
+            yield future.result()
+    finally:
+        client.close()

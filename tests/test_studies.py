@@ -1,0 +1,238 @@
+"""Load sweeps, the loadability limit and batches."""
+
+from __future__ import annotations
+
+import csv
+import itertools
+import json
+
+import numpy as np
+import pytest
+from click.testing import CliRunner
+from conftest import CASES, make_case
+
+import mgflow
+from mgflow.cli import main
+from mgflow.studies.batch import run_batch
+from mgflow.studies.continuation import loadability
+from mgflow.studies.profile import read_profile
+from mgflow.studies.sweep import LoadScaling, sweep
+
+
+def _read(path):
+    with path.open() as handle:
+        return list(csv.DictReader(handle))
+
+
+def test_hierarchical_vs_droop_sweep_holds_what_must_hold(tmp_path):
+    case = mgflow.load_case(CASES / "hierarchical_12bus.yaml")
+    result = CliRunner().invoke(
+        main,
+        [
+            "sweep",
+            str(CASES / "hierarchical_12bus.yaml"),
+            "--load",
+            "L4",
+            "--lambda",
+            "0:1:0.1",
+            "--compare",
+            "droop",
+            "--out",
+            str(tmp_path),
+            "--tol",
+            "1e-12",
+        ],
+    )
+    assert result.exit_code == 0, result.output
+    hier, droop = _read(tmp_path / "sweep.csv"), _read(tmp_path / "sweep_droop.csv")
+    assert len(hier) == len(droop) == 11
+    scaling = LoadScaling(case, ["L4"])
+    for row in hier:
+        assert float(row["frequency_hz"]) == 50.0
+        for controller in case.secondary["voltage"]:
+            assert abs(float(row[f"{controller['bus']}.v_pu"]) - controller["v_ref_pu"]) < 1e-8
+        # every point equals a separate solve of the same load, from a flat start
+        alone = mgflow.solve(scaling.scaled_case(float(row["lambda"])), tol=1e-12)
+        for bus in alone.buses:
+            assert abs(float(row[f"{bus['id']}.v_pu"]) - bus["v_pu"]) < 1e-9
+            assert abs(float(row[f"{bus['id']}.angle_deg"]) - bus["angle_deg"]) < 1e-7
+    frequencies = [float(r["frequency_hz"]) for r in droop]
+    assert all(a > b for a, b in itertools.pairwise(frequencies))  # droop frequency falls with the load
+    for h, d in zip(hier, droop, strict=False):
+        for bus in ("B3", "B4", "B6", "B9", "B11", "B12"):
+            assert float(h[f"{bus}.v_pu"]) > float(d[f"{bus}.v_pu"])  # droop voltages are lower
+    compare = _read(tmp_path / "compare.csv")
+    assert float(compare[-1]["B4.v_pu.diff"]) == pytest.approx(float(hier[-1]["B4.v_pu"]) - float(droop[-1]["B4.v_pu"]))
+
+
+def test_nose_point_of_a_resistive_feeder_matches_the_closed_form():
+    # V (1 - V) / r = P0 (1 + lambda) has its nose at P = 1 / (4 r), V = 1/2.
+    r_ohm, p_kw = 0.8, 12.0
+    case = make_case(
+        buses=[{"id": "S"}, {"id": "B"}],
+        lines=[{"id": "L", "from": "S", "to": "B", "r_ohm": r_ohm}],
+        loads=[{"id": "P", "bus": "B", "p_kw": p_kw}],
+        sources=[{"id": "G", "bus": "S", "kind": "slack"}],
+    )
+    r, p = r_ohm / 16.0, p_kw / 10.0
+    points = sweep(case, [0.0, 0.5, 1.0])
+    scaling = LoadScaling(case, None)
+    limit = loadability(scaling, points[-1].result.state, 1.0, step=0.2)
+    assert limit.lambda_max == pytest.approx(1 / (4 * r * p) - 1, abs=1e-4)
+    nose = int(np.argmax(limit.curve.lam))
+    assert limit.curve.states[nose].vm_pu[1] == pytest.approx(0.5, abs=1e-2)
+    assert not all(limit.curve.upper)  # the curve goes on past the nose
+
+
+def test_to_limit_from_the_command_line_reports_and_plots(tmp_path):
+    result = CliRunner().invoke(
+        main,
+        [
+            "sweep",
+            str(CASES / "lab_3dg.yaml"),
+            "--all-loads",
+            "--lambda",
+            "0:2:0.5",
+            "--to-limit",
+            "--out",
+            str(tmp_path),
+            "--plot",
+            str(tmp_path / "plots"),
+            "--pv-buses",
+            "PCC2",
+        ],
+    )
+    assert result.exit_code == 0, result.output
+    summary = json.loads((tmp_path / "summary.json").read_text())
+    assert summary["lambda_max"] > 2.0
+    assert "lambda_max" in result.output
+    pv = _read(tmp_path / "pv.csv")
+    assert {r["branch"] for r in pv} == {"upper", "lower"}
+    assert (tmp_path / "plots" / "pv_curves.png").exists()
+
+
+def test_fail_on_limits_exits_4_and_names_the_point_and_element(tmp_path):
+    args = ["sweep", str(CASES / "hierarchical_12bus.yaml"), "--load", "L4", "--lambda", "0:1:0.25"]
+    crossing = CliRunner().invoke(main, [*args, "--fail-on", "limits"])
+    assert crossing.exit_code == 4
+    assert "DG3: capacity" in crossing.output and "lambda 0.5" in crossing.output
+    quiet = CliRunner().invoke(
+        main,
+        [
+            "sweep",
+            str(CASES / "hierarchical_12bus.yaml"),
+            "--load",
+            "L4",
+            "--lambda",
+            "0:0.25:0.25",
+            "--fail-on",
+            "limits",
+        ],
+    )
+    assert quiet.exit_code == 0, quiet.output
+
+
+def test_sweep_input_errors():
+    base = ["sweep", str(CASES / "lab_3dg.yaml"), "--lambda", "0:1:0.5"]
+    assert CliRunner().invoke(main, base).exit_code == 2  # neither --load nor --all-loads
+    unknown = CliRunner().invoke(main, [*base, "--load", "NOPE"])
+    assert unknown.exit_code == 2 and "NOPE" in unknown.output
+    assert (
+        CliRunner().invoke(main, ["sweep", str(CASES / "lab_3dg.yaml"), "--all-loads", "--lambda", "1:0:0.1"]).exit_code
+        == 2
+    )
+
+
+def _scenarios(tmp_path, n=120, bad=("7",)):
+    rng = np.random.default_rng(3)
+    lines = ["scenario,L4.p_kw,L12.p_kw,AC10.p_kw"]
+    for k in range(n):
+        p4 = "5000" if str(k) in bad else f"{rng.uniform(5, 25):.4f}"  # 5000 kW: no solution
+        lines.append(f"{k},{p4},{rng.uniform(2, 8):.4f},{rng.uniform(0, 10):.4f}")
+    path = tmp_path / "scenarios.csv"
+    path.write_text("\n".join(lines) + "\n")
+    return path
+
+
+def _rows_by_scenario(path):
+    return {r["scenario"]: r for r in _read(path)}
+
+
+def test_batches_give_identical_results_on_every_executor(tmp_path):
+    case = mgflow.load_case(CASES / "hierarchical_12bus.yaml")
+    steps = read_profile(_scenarios(tmp_path, bad=()), case)
+    run_batch(case, steps, tmp_path / "serial.csv")
+    run_batch(case, steps, tmp_path / "pool.csv", workers=2)
+    serial, pool = _rows_by_scenario(tmp_path / "serial.csv"), _rows_by_scenario(tmp_path / "pool.csv")
+    assert len(serial) == 120 and serial == pool
+    # and each row is the power flow of its scenario
+    alone = mgflow.solve(case.with_values(steps[5].values))
+    assert float(serial["5"]["B12.v_pu"]) == alone.bus("B12")["v_pu"]
+
+
+def test_dask_local_cluster_gives_the_same_results(tmp_path):
+    distributed = pytest.importorskip("dask.distributed")
+    case = mgflow.load_case(CASES / "lab_3dg.yaml")
+    path = tmp_path / "s.csv"
+    path.write_text(
+        "s,V2.p_kw,V2.q_kvar\n" + "".join(f"{k},{0.5 + 0.05 * k:.3f},{0.2 + 0.01 * k:.3f}\n" for k in range(60))
+    )
+    steps = read_profile(path, case)
+    with distributed.LocalCluster(
+        n_workers=2, threads_per_worker=1, processes=True, host="127.0.0.1", dashboard_address=None
+    ) as cluster:
+        run_batch(case, steps, tmp_path / "dask.csv", scheduler=cluster.scheduler_address)
+    run_batch(case, steps, tmp_path / "serial.csv")
+    assert _rows_by_scenario(tmp_path / "dask.csv") == _rows_by_scenario(tmp_path / "serial.csv")
+
+
+def test_a_failing_scenario_is_recorded_and_an_interrupted_batch_resumes(tmp_path):
+    scenarios = _scenarios(tmp_path, n=60)
+    out = tmp_path / "out.csv"
+    # An interrupted run: only the first 20 scenarios made it to the file.
+    head = "\n".join(scenarios.read_text().splitlines()[:21]) + "\n"
+    (tmp_path / "head.csv").write_text(head)
+    first = CliRunner().invoke(
+        main,
+        ["batch", str(CASES / "hierarchical_12bus.yaml"), "--scenarios", str(tmp_path / "head.csv"), "--out", str(out)],
+    )
+    assert first.exit_code == 1  # scenario 7 has no solution
+    refused = CliRunner().invoke(
+        main, ["batch", str(CASES / "hierarchical_12bus.yaml"), "--scenarios", str(scenarios), "--out", str(out)]
+    )
+    assert refused.exit_code == 2 and "--resume" in refused.output
+    resumed = CliRunner().invoke(
+        main,
+        [
+            "batch",
+            str(CASES / "hierarchical_12bus.yaml"),
+            "--scenarios",
+            str(scenarios),
+            "--out",
+            str(out),
+            "--resume",
+            "--workers",
+            "2",
+        ],
+    )
+    assert resumed.exit_code == 1, resumed.output
+    assert "40 scenarios solved now, 20 already done, 1 failed in all" in resumed.output
+    rows = _rows_by_scenario(out)
+    assert len(rows) == 60
+    assert rows["7"]["status"] == "not converged" and "did not converge" in rows["7"]["message"]
+    assert all(r["status"] == "converged" for k, r in rows.items() if k != "7")
+
+
+def test_batch_with_opf(tmp_path):
+    path = tmp_path / "s.csv"
+    path.write_text(
+        "s,V2.p_kw,DG1.s_max_kva,DG2.s_max_kva,DG3.s_max_kva\n0,1.0,2.5,2.5,2.5\n1,2.0,2.0,2.5,2.5\n2,1.5,0.5,0.5,0.5\n"
+    )
+    out = tmp_path / "o.csv"
+    result = CliRunner().invoke(
+        main, ["batch", str(CASES / "lab_3dg.yaml"), "--scenarios", str(path), "--out", str(out), "--opf"]
+    )
+    rows = _rows_by_scenario(out)
+    assert rows["0"]["status"] == "optimal" and rows["1"]["status"] == "optimal"
+    assert rows["2"]["status"] == "infeasible" and "below the load" in rows["2"]["message"]
+    assert result.exit_code == 1
