@@ -143,6 +143,38 @@ class Network:
     def node_index(self, node_id: str) -> int:
         return self.node_ids.index(node_id)
 
+    @cached_property
+    def roles(self) -> NodeRoles:
+        """Which node quantities the sources and the control mode fix."""
+        src = self.sources
+        slack = np.zeros(self.n_node, dtype=bool)
+        fixed_v = np.zeros(self.n_node, dtype=bool)
+        for node, kind in zip(src.node, src.kind, strict=True):
+            slack[node] |= kind == "slack"
+            fixed_v[node] |= kind in ("slack", "pv")
+        # Droop units alone leave the frequency free and fix the first unit's angle (eq. 2.33).
+        reference = None if self.frequency_fixed else int(self.units.node[0])
+        free_angle = ~slack
+        if reference is not None:
+            free_angle[reference] = False
+        vm = np.ones(self.n_node)
+        given = ~np.isnan(src.v_pu)
+        vm[src.node[given]] = src.v_pu[given]
+        theta = np.zeros(self.n_node)
+        is_slack = np.array([k == "slack" for k in src.kind], dtype=bool)
+        theta[src.node[is_slack]] = src.angle_rad[is_slack]
+        return NodeRoles(slack, fixed_v, free_angle, reference, vm, theta)
+
+
+@dataclass(frozen=True)
+class NodeRoles:
+    slack: NDArray[np.bool_]  # |V| and angle fixed by a slack source
+    fixed_v: NDArray[np.bool_]  # |V| fixed by a slack or pv source
+    free_angle: NDArray[np.bool_]  # angle unknown
+    reference: int | None  # the node whose angle is held at 0, in a droop-only island
+    vm_pu: FloatArray  # the fixed magnitudes (1 elsewhere)
+    theta_rad: FloatArray  # the fixed angles (0 elsewhere)
+
 
 def _columns(rows: Sequence[Mapping[str, Any]], *keys: str) -> FloatArray:
     """The numeric keys of every row as a (rows, keys) array; absent keys are nan.

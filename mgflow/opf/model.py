@@ -145,15 +145,9 @@ def build(case: Case) -> OpfProblem:
     _check_supported(case, net)
     n = net.n_node
     src = net.sources
-    slack = np.zeros(n, dtype=bool)
-    fixed_v = np.zeros(n, dtype=bool)
-    for node, kind in zip(src.node, src.kind, strict=True):
-        slack[node] |= kind == "slack"
-        fixed_v[node] |= kind in ("slack", "pv")
-    island = not slack.any()
-    free_angle = ~slack
-    if island:
-        free_angle[net.units.node[0]] = False  # the reference angle, as in the power flow
+    roles = net.roles  # the same fixed and free quantities as the power flow
+    slack, fixed_v = roles.slack, roles.fixed_v
+    island = roles.reference is not None
     units = net.units
     n_droop = len(units.ids)
     dgs = case.dgs
@@ -161,7 +155,7 @@ def build(case: Case) -> OpfProblem:
     eff_coeffs = np.array(
         [[dgs[k]["efficiency"][c] for c in ("a1", "a0", "b1", "b0")] for k in eff_units], dtype=float
     ).reshape(-1, 4)
-    layout = Layout(np.flatnonzero(free_angle), np.flatnonzero(~fixed_v), island, n_droop, len(eff_units))
+    layout = Layout(np.flatnonzero(roles.free_angle), np.flatnonzero(~fixed_v), island, n_droop, len(eff_units))
     sl = layout.slices()
     size = sl["p_in"].stop
     x = ca.SX.sym("x", size)
@@ -169,8 +163,8 @@ def build(case: Case) -> OpfProblem:
     p = ca.SX.sym("p", 2 * n_pl + n_droop)
 
     # Node voltages: fixed where a source fixes them.
-    theta = ca.SX(np.where(np.isnan(_fixed_angles(net)), 0.0, _fixed_angles(net)))
-    vm = ca.SX(_fixed_magnitudes(net))
+    theta = ca.SX(roles.theta_rad)
+    vm = ca.SX(roles.vm_pu)
     for k, node in enumerate(layout.theta):
         theta[int(node)] = x[sl["theta"].start + k]
     for k, node in enumerate(layout.vm):
@@ -280,22 +274,6 @@ def build(case: Case) -> OpfProblem:
         outputs=outputs,
         n_pl=n_pl,
     )
-
-
-def _fixed_angles(net: Network) -> FloatArray:
-    angles = np.full(net.n_node, math.nan)
-    src = net.sources
-    slack = np.array([k == "slack" for k in src.kind], dtype=bool)
-    angles[src.node[slack]] = src.angle_rad[slack]
-    return angles
-
-
-def _fixed_magnitudes(net: Network) -> FloatArray:
-    vm = np.ones(net.n_node)
-    src = net.sources
-    fixed = ~np.isnan(src.v_pu)
-    vm[src.node[fixed]] = src.v_pu[fixed]
-    return vm
 
 
 def _incidence(nodes: IntArray, n: int) -> ca.DM:

@@ -60,29 +60,17 @@ class Layout:
 
 
 def _layout(net: Network) -> Layout:
-    n = net.n_node
-    src = net.sources
-    slack = np.zeros(n, dtype=bool)
-    fixed_v = np.zeros(n, dtype=bool)
-    for node, kind in zip(src.node, src.kind, strict=True):
-        slack[node] |= kind == "slack"
-        fixed_v[node] |= kind in ("slack", "pv")
-    reference = None
-    if not net.frequency_fixed:
-        reference = int(net.units.node[0])
-    free_angle = ~slack
-    if reference is not None:
-        free_angle[reference] = False
+    roles = net.roles
     n_uv = 0 if net.secondary is None else len(net.secondary.restore_node)
     return Layout(
-        theta=np.flatnonzero(free_angle),
-        vm=np.flatnonzero(~fixed_v),
+        theta=np.flatnonzero(roles.free_angle),
+        vm=np.flatnonzero(~roles.fixed_v),
         has_nu=not net.frequency_fixed,
         n_uv=n_uv,
-        p_rows=np.flatnonzero(~slack),
-        q_rows=np.flatnonzero(~fixed_v),
+        p_rows=np.flatnonzero(~roles.slack),
+        q_rows=np.flatnonzero(~roles.fixed_v),
         restore=np.zeros(0, dtype=np.int64) if net.secondary is None else net.secondary.restore_node,
-        reference_node=reference,
+        reference_node=roles.reference,
     )
 
 
@@ -138,18 +126,13 @@ class Formulation:
     def initial_state(self) -> State:
         """Flat start: |V| = 1 (fixed values where fixed), angles 0 or angle0, nu = 1."""
         net = self.net
-        src = net.sources
-        slack = np.array([k == "slack" for k in src.kind], dtype=bool)
-        if slack.any():
-            theta0 = float(np.mean(src.angle_rad[slack]))
+        roles = net.roles
+        if roles.slack.any():
+            theta0 = float(np.mean(roles.theta_rad[roles.slack]))
         else:
             theta0 = self._angle0 if net.secondary is not None else 0.0
-        theta = np.full(net.n_node, theta0)
-        vm = np.ones(net.n_node)
-        fixed_v = ~np.isnan(src.v_pu)
-        vm[src.node[fixed_v]] = src.v_pu[fixed_v]
-        theta[src.node[slack]] = src.angle_rad[slack]
-        return State(theta, vm, 1.0, np.zeros(self.layout.n_uv))
+        theta = np.where(roles.slack, roles.theta_rad, theta0)
+        return State(theta, roles.vm_pu.copy(), 1.0, np.zeros(self.layout.n_uv))
 
     def pack(self, state: State) -> FloatArray:
         lay = self.layout
