@@ -240,9 +240,13 @@ def compile_network(case: Case) -> Network:
     feeder_f = np.array([index[internal_node_id(dg["id"])] for dg in with_feeder], dtype=np.int64)
     feeder_t = np.array([index[dg["bus"]] for dg in with_feeder], dtype=np.int64)
     feeders = [dg["feeder"] for dg in with_feeder]
+    impedance = [load for load in case.loads if not _is_power_load(load)]
+    imp_node = np.array([index[load["bus"]] for load in impedance], dtype=np.int64)
     line_cols = _columns(lines, *_IMPEDANCE_KEYS, "tap_ratio", "shift_deg", "s_max_kva")
-    line_imp = _impedances_pu(line_cols, z_base[line_f], omega)
-    feeder_imp = _impedances_pu(_columns(feeders, *_IMPEDANCE_KEYS), z_base[feeder_f], omega)
+    # Lines, feeders and impedance loads in one pass, each on the base of its (from) node.
+    parts = (line_cols[:, :7], _columns(feeders, *_IMPEDANCE_KEYS), _columns(impedance, *_IMPEDANCE_KEYS))
+    z_all = _impedances_pu(np.vstack(parts), z_base[np.concatenate([line_f, feeder_f, imp_node])], omega)
+    line_imp, feeder_imp, imp_z = np.split(z_all, np.cumsum([len(p) for p in parts[:2]]), axis=1)
     ratio, shift_deg, line_s_max = line_cols[:, 7:].T
     n_feeder = len(feeders)
     branches = Branches(
@@ -270,9 +274,6 @@ def compile_network(case: Case) -> Network:
         kpf=kpf,
         kqf=kqf,
     )
-    impedance = [load for load in case.loads if not _is_power_load(load)]
-    imp_node = np.array([index[load["bus"]] for load in impedance], dtype=np.int64)
-    imp_z = _impedances_pu(_columns(impedance, *_IMPEDANCE_KEYS), z_base[imp_node], omega)
     impedance_loads = ImpedanceLoads(
         ids=tuple(load["id"] for load in impedance), node=imp_node, r_pu=imp_z[0], x_pu=imp_z[1]
     )

@@ -19,6 +19,7 @@ generation, in per unit.
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 import scipy.sparse as sp
@@ -35,9 +36,9 @@ class State:
     vm_pu: FloatArray
     nu: float
     u_v_pu: FloatArray
-    # Node voltages and currents at this state, computed once for the residual and the
-    # Jacobian (a state is not changed after it is evaluated).
-    _network: tuple[ComplexArray, ComplexArray] | None = field(default=None, repr=False, compare=False)
+    # What the residual, the Jacobian and the report share at this state, computed once
+    # (a state is not changed after it is evaluated; copy() starts afresh).
+    _derived: dict[str, Any] = field(default_factory=dict, repr=False, compare=False)
 
     def copy(self) -> State:
         return State(self.theta_rad.copy(), self.vm_pu.copy(), self.nu, self.u_v_pu.copy())
@@ -158,6 +159,12 @@ class Formulation:
     # ---- device injections ----------------------------------------------------------
     def unit_injection(self, state: State) -> tuple[FloatArray, FloatArray]:
         """(P, Q) in p.u. of every grid-forming unit."""
+        if "units" not in state._derived:
+            state._derived["units"] = self._unit_injection(state)
+        injection: tuple[FloatArray, FloatArray] = state._derived["units"]
+        return injection
+
+    def _unit_injection(self, state: State) -> tuple[FloatArray, FloatArray]:
         units = self.net.units
         delta_m = state.theta_rad[self._m]
         p = np.where(
@@ -172,16 +179,24 @@ class Formulation:
         return p, q
 
     def power_loads(self, state: State) -> tuple[FloatArray, FloatArray]:
+        """(P, Q) in p.u. drawn by every power load."""
+        if "loads" not in state._derived:
+            state._derived["loads"] = self._power_loads(state)
+        drawn: tuple[FloatArray, FloatArray] = state._derived["loads"]
+        return drawn
+
+    def _power_loads(self, state: State) -> tuple[FloatArray, FloatArray]:
         pl = self.net.power_loads
         v = state.vm_pu[pl.node]
         return devices.power_load_pu(v, state.nu, self.p_load_pu, self.q_load_pu, pl.alpha, pl.beta, pl.kpf, pl.kqf)
 
     # ---- equations ------------------------------------------------------------------
     def _voltages_and_currents(self, state: State) -> tuple[ComplexArray, ComplexArray]:
-        if state._network is None:
+        if "network" not in state._derived:
             v = state.vm_pu * np.exp(1j * state.theta_rad)
-            state._network = (v, self.admittance.at(state.nu) @ v)
-        return state._network
+            state._derived["network"] = (v, self.admittance.at(state.nu) @ v)
+        network: tuple[ComplexArray, ComplexArray] = state._derived["network"]
+        return network
 
     def _complex_mismatch(self, state: State) -> tuple[ComplexArray, ComplexArray, ComplexArray]:
         n = self.net.n_node

@@ -73,7 +73,7 @@ def solve(
             worst_equation=form.equation_label(worst),
             worst_mismatch=float(abs(outcome.residual[worst])),
         )
-    state = form.unpack(outcome.x, guess)
+    state = state_at(outcome.x)  # the state of the last residual, with what it computed
     timings = {"build": built - start, "solve": solved - built}
     result = build_result(form, state, outcome.history, tol, timings)
     timings["report"] = time.perf_counter() - solved
