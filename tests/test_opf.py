@@ -221,3 +221,18 @@ def test_plots_are_written(tmp_path):
     names = {p.name for p in tmp_path.iterdir()}
     assert {"units_p_kw.png", "units_q_kvar.png", "units_efficiency.png", "pcc_voltages.png", "inputs.png"} <= names
     assert all((tmp_path / n).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" for n in names)
+
+
+def test_frequency_band_and_bus_voltage_limits_bind():
+    case = mgflow.load_case(CASES / "lab_3dg.yaml")
+    free = optimize(case)
+    # f >= 49.9997 Hz is reachable (kp >= 1e-6 allows 4.2 kW at 2.2e-4 Hz below f*)
+    assert free.frequency_hz < 49.9997 and free.buses[1]["v_pu"] < 0.9998
+    data = case.to_dict()
+    data["opf"]["f_hz"] = [49.9997, 50.2]
+    data["buses"][1]["vmin_pu"] = 0.9998
+    bound = optimize(mgflow.Case.from_dict(data))
+    assert bound.optimal, bound.message
+    assert bound.frequency_hz == pytest.approx(49.9997, abs=1e-8)
+    assert bound.buses[1]["v_pu"] == pytest.approx(0.9998, abs=1e-8)
+    assert bound.objective > free.objective

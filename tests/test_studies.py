@@ -236,3 +236,15 @@ def test_batch_with_opf(tmp_path):
     assert rows["0"]["status"] == "optimal" and rows["1"]["status"] == "optimal"
     assert rows["2"]["status"] == "infeasible" and "below the load" in rows["2"]["message"]
     assert result.exit_code == 1
+
+
+def test_a_line_above_its_thermal_limit_is_reported():
+    case = mgflow.load_case(CASES / "grid_feeder.yaml")
+    points = sweep(case, [0.0, 0.5, 1.0, 1.5])
+    from mgflow.studies.sweep import first_violations
+
+    lines = [v for v in first_violations(case, points) if v.kind == "line"]
+    assert lines and lines[0].element == "L01"
+    loading = [p.result.lines[0]["loading_pct"] for p in points]
+    first = next(p.lam for p, x in zip(points, loading, strict=True) if x > 100)
+    assert lines[0].lam == first
