@@ -246,7 +246,8 @@ def compile_network(case: Case) -> Network:
     # Lines, feeders and impedance loads in one pass, each on the base of its (from) node.
     parts = (line_cols[:, :7], _columns(feeders, *_IMPEDANCE_KEYS), _columns(impedance, *_IMPEDANCE_KEYS))
     z_all = _impedances_pu(np.vstack(parts), z_base[np.concatenate([line_f, feeder_f, imp_node])], omega)
-    line_imp, feeder_imp, imp_z = np.split(z_all, np.cumsum([len(p) for p in parts[:2]]), axis=1)
+    n_line, n_feed = len(lines), len(feeders)
+    line_imp, feeder_imp, imp_z = z_all[:, :n_line], z_all[:, n_line : n_line + n_feed], z_all[:, n_line + n_feed :]
     ratio, shift_deg, line_s_max = line_cols[:, 7:].T
     n_feeder = len(feeders)
     branches = Branches(
