@@ -4,8 +4,17 @@ from mgflow.case.model import Case
 from mgflow.case.reader import load_case
 from mgflow.errors import CaseError, ConvergenceError, MgflowError
 from mgflow.pf.result import PowerFlowResult
-from mgflow.pf.solve import solve
+from mgflow.pf.solve import solve, solve_with_q_limits
 
 __version__ = "0.1.0"
 
-__all__ = ["Case", "CaseError", "ConvergenceError", "MgflowError", "PowerFlowResult", "load_case", "solve"]
+__all__ = [
+    "Case",
+    "CaseError",
+    "ConvergenceError",
+    "MgflowError",
+    "PowerFlowResult",
+    "load_case",
+    "solve",
+    "solve_with_q_limits",
+]

@@ -56,11 +56,15 @@ def main() -> None:
 )
 @click.option("--max-iter", type=click.IntRange(min=1), default=30, show_default=True, help="Newton iteration limit.")
 @click.option("-v", "--verbose", is_flag=True, help="Print the mismatch of each iteration as it is computed (stderr).")
+@click.option("--enforce-q-lims", is_flag=True, help="Hold pv sources at q_min/q_max_kvar when they would leave them.")
 @_report_errors
-def solve(case_path: Path, as_json: bool, out_dir: Path | None, tol: float, max_iter: int, verbose: bool) -> None:
+def solve(
+    case_path: Path, as_json: bool, out_dir: Path | None, tol: float, max_iter: int, verbose: bool, enforce_q_lims: bool
+) -> None:
     """Newton-Raphson power flow of CASE (a YAML case or a MATPOWER .m file)."""
     from mgflow.case.reader import load_case
-    from mgflow.pf.solve import solve as solve_case
+    from mgflow.pf.solve import solve as plain_solve
+    from mgflow.pf.solve import solve_with_q_limits
     from mgflow.report.files import to_json, write_tables
     from mgflow.report.text import summary
 
@@ -74,6 +78,7 @@ def solve(case_path: Path, as_json: bool, out_dir: Path | None, tol: float, max_
         click.echo(f"iteration {iteration:3d}  max mismatch {mismatch:.3e} p.u.", err=True)
 
     try:
+        solve_case = solve_with_q_limits if enforce_q_lims else plain_solve
         result = solve_case(case, tol=tol, max_iter=max_iter, on_iteration=progress if verbose else None)
     except ConvergenceError as error:
         if as_json:

@@ -173,3 +173,33 @@ def test_line_shunt_capacitance_at_no_load():
     result = mgflow.solve(case, tol=1e-12)
     assert result.bus("B")["v_pu"] == pytest.approx(abs(v2), abs=1e-12)
     assert math.radians(result.bus("B")["angle_deg"]) == pytest.approx(math.atan2(v2.imag, v2.real), abs=1e-12)
+
+
+def test_enforced_reactive_limit_holds_a_pv_source_and_lets_its_voltage_go():
+    # Behind a reactance from a 1 p.u. slack, a pv source asking for 1.02 p.u. needs
+    # Q = (V^2 - V cos d) / X; capped at q_max it becomes a pq source at q_max.
+    x_ohm, p_kw, q_max = 0.4, 20.0, 5.0
+    case = make_case(
+        buses=[{"id": "S"}, {"id": "B"}],
+        lines=[{"id": "L", "from": "S", "to": "B", "x_ohm": x_ohm}],
+        sources=[
+            {"id": "GRID", "bus": "S", "kind": "slack"},
+            {"id": "GEN", "bus": "B", "kind": "pv", "p_kw": p_kw, "v_pu": 1.02, "q_max_kvar": q_max},
+        ],
+    )
+    free = mgflow.solve(case, tol=1e-12)
+    assert free.sources[1]["q_kvar"] > q_max and any("outside its limits" in w for w in free.warnings)
+    held = mgflow.solve_with_q_limits(case, tol=1e-12)
+    assert held.sources[1]["q_kvar"] == pytest.approx(q_max, abs=1e-9)
+    assert held.bus("B")["v_pu"] < 1.02
+    assert any("held at its reactive limit" in w for w in held.warnings)
+    # and the held point is the pq case written by hand
+    pq = make_case(
+        buses=[{"id": "S"}, {"id": "B"}],
+        lines=[{"id": "L", "from": "S", "to": "B", "x_ohm": x_ohm}],
+        sources=[
+            {"id": "GRID", "bus": "S", "kind": "slack"},
+            {"id": "GEN", "bus": "B", "kind": "pq", "p_kw": p_kw, "q_kvar": q_max},
+        ],
+    )
+    assert held.bus("B")["v_pu"] == pytest.approx(mgflow.solve(pq, tol=1e-12).bus("B")["v_pu"], abs=1e-12)

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import time
 from collections.abc import Callable
+from typing import Any
 
 import numpy as np
 
@@ -78,3 +79,38 @@ def solve(
     result = build_result(form, state, outcome.history, tol, timings)
     timings["report"] = time.perf_counter() - solved
     return result
+
+
+def solve_with_q_limits(case: Case, **options: Any) -> PowerFlowResult:
+    """The power flow with the reactive limits of pv sources enforced, as MATPOWER's
+    ``enforce_q_lims``: every pv source whose Q leaves [q_min_kvar, q_max_kvar] becomes a
+    pq source held at the violated limit, and the case is solved again, until none does.
+    The result's warnings name every source so held."""
+    current = case
+    held: list[str] = []
+    for _ in range(len(case.sources) + 1):
+        result = solve(current, **options)
+        limits = {
+            src["id"]: (src.get("q_min_kvar"), src.get("q_max_kvar")) for src in current.sources if src["kind"] == "pv"
+        }
+        over: dict[str, float] = {}
+        for src in result.sources:
+            if src["id"] in limits:
+                low, high = limits[src["id"]]
+                if high is not None and src["q_kvar"] > high + 1e-9:
+                    over[src["id"]] = high
+                elif low is not None and src["q_kvar"] < low - 1e-9:
+                    over[src["id"]] = low
+        if not over:
+            result.warnings.extend(held)
+            return result
+        data = current.to_dict()
+        for src in data["sources"]:
+            if src["id"] in over:
+                q = over[src["id"]]
+                held.append(f"source {src['id']}: held at its reactive limit {q:g} kvar (pv -> pq)")
+                for key in ("v_pu", "q_min_kvar", "q_max_kvar"):
+                    src.pop(key, None)
+                src.update(kind="pq", q_kvar=q)
+        current = Case.from_dict(data, case.source)
+    raise AssertionError("every pv source was switched and a limit is still violated")
