@@ -254,7 +254,9 @@ def sweep(
     plot_dir: Path | None,
     tol: float,
 ) -> None:
-    """Load sweep (thesis eq. 2.48-2.49), optionally against droop control and to the limit.
+    """Load sweep, optionally against droop control and up to the loadability limit.
+
+    P = P0 (1 + lambda) at the load's power factor (thesis eq. 2.48-2.49).
 
     Exit codes: 0 done; 4 with --fail-on limits when a limit is crossed; 2 bad input.
     """

@@ -24,3 +24,18 @@ def test_every_schema_key_is_documented():
 
     for top in schema.CASE.keys:
         walk(top, "")
+
+
+def test_the_readme_example_case_solves_as_described():
+    import re
+
+    import yaml
+
+    import mgflow
+
+    text = (ROOT / "README.md").read_text()
+    block = re.search(r"```yaml\n(mgflow: 1\n.*?)```", text, re.S)
+    assert block, "the README's example case"
+    result = mgflow.solve(mgflow.Case.from_dict(yaml.safe_load(block.group(1))))
+    assert result.frequency_hz == 50.0  # hierarchical: restored
+    assert abs(result.bus("PCC1")["v_pu"] - 1.0) < 1e-8  # the voltage-restoration bus
