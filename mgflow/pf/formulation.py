@@ -172,9 +172,8 @@ class Formulation:
             devices.hierarchical_p_pu(delta_m, self._angle0, units.p_set_pu, self.g_a),
             devices.droop_p_pu(state.nu, units.p_set_pu, self.g_f),
         )
-        u = np.zeros(len(units.ids))
-        driven = units.controller >= 0
-        u[driven] = state.u_v_pu[units.controller[driven]]
+        # u_v of each unit's controller; a unit in none takes the appended 0.
+        u = np.append(state.u_v_pu, 0.0)[units.controller]
         q = devices.droop_q_pu(state.vm_pu[units.node], units.v_set_pu, u, units.q_set_pu, self.g_q)
         return p, q
 

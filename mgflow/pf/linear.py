@@ -19,6 +19,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
+from scipy.linalg.lapack import dgesv
 
 from mgflow.network import FloatArray, IntArray
 
@@ -57,11 +58,12 @@ class DenseSolver:
         self._pattern = pattern
 
     def solve(self, data: FloatArray, rhs: FloatArray) -> FloatArray:
-        try:
-            x: FloatArray = np.linalg.solve(self._pattern.to_dense(data), rhs).astype(np.float64, copy=False)
-        except np.linalg.LinAlgError as exc:  # LAPACK met an exactly zero pivot
-            raise SingularMatrixError(str(exc)) from None
-        return x
+        # LAPACK's gesv itself: the numpy and scipy wrappers cost more than a small solve.
+        _, _, x, info = dgesv(self._pattern.to_dense(data), rhs)
+        if info != 0:
+            raise SingularMatrixError(f"exactly singular (LAPACK dgesv info {info})")
+        solution: FloatArray = x
+        return solution
 
 
 class OrderedSparseSolver:
