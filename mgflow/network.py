@@ -140,9 +140,6 @@ class Network:
         """A slack (stiff grid) or the secondary frequency control holds omega = omega*."""
         return self.secondary is not None or "slack" in self.sources.kind
 
-    def node_index(self, node_id: str) -> int:
-        return self.node_ids.index(node_id)
-
     @cached_property
     def roles(self) -> NodeRoles:
         """Which node quantities the sources and the control mode fix."""

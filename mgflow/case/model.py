@@ -8,6 +8,8 @@ from dataclasses import dataclass
 from types import MappingProxyType
 from typing import Any
 
+from mgflow.errors import CaseError
+
 Row = Mapping[str, Any]
 
 
@@ -113,8 +115,6 @@ class Case:
         }
         for element_id, key, value in values:
             if element_id not in index:
-                from mgflow.errors import CaseError
-
                 raise CaseError(f"no element with id {element_id!r}", self.source, key=key)
             target = index[element_id]
             *groups, last = key.split(".")

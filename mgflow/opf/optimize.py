@@ -13,7 +13,7 @@ from mgflow import devices
 from mgflow.case.model import Case
 from mgflow.errors import ConvergenceError
 from mgflow.network import FloatArray, Network, compile_network
-from mgflow.opf.model import NO_LIMIT_PU, OpfProblem, build
+from mgflow.opf.model import NO_LIMIT_PU, OpfProblem, build, decision_box
 from mgflow.pf.result import PowerFlowResult
 from mgflow.pf.solve import solve
 
@@ -258,10 +258,7 @@ def check_result(reported: dict[str, Any], case: Case, tol_pu: float = CHECK_TOL
             if excess > tol_pu:
                 problems.append(f"unit {d['id']} exceeds its capacity by {excess:.2e} p.u.")
     for key in ("kp", "kq", "v_set_pu"):
-        dgs = case.dgs
-        from mgflow.opf.model import decision_box
-
-        lo, hi = decision_box(case, key, np.array([dg[key] for dg in dgs], dtype=float))
+        lo, hi = decision_box(case, key, np.array([dg[key] for dg in case.dgs], dtype=float))
         for k, d in enumerate(reported["dgs"]):
             if not lo[k] * (1 - 1e-9) <= d[key] <= hi[k] * (1 + 1e-9):
                 problems.append(f"unit {d['id']}: {key} {d[key]:g} outside [{lo[k]:g}, {hi[k]:g}]")

@@ -12,7 +12,6 @@ import math
 from collections.abc import Iterator, Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
 
 from mgflow.case import schema
 from mgflow.case.model import Case
@@ -120,7 +119,3 @@ def columns_of(steps: Sequence[Step]) -> Iterator[str]:
         for element, key, _ in step.values:
             seen.setdefault(f"{element}.{key}")
     yield from seen
-
-
-def value_table(steps: Sequence[Step]) -> list[dict[str, Any]]:
-    return [{"step": s.label, **{f"{e}.{k}": v for e, k, v in s.values}} for s in steps]
