@@ -18,6 +18,7 @@ generation, in per unit.
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -42,6 +43,12 @@ class State:
 
     def copy(self) -> State:
         return State(self.theta_rad.copy(), self.vm_pu.copy(), self.nu, self.u_v_pu.copy())
+
+    def derived(self, key: str, compute: Callable[[State], Any]) -> Any:
+        """``compute(self)``, once per state."""
+        if key not in self._derived:
+            self._derived[key] = compute(self)
+        return self._derived[key]
 
 
 @dataclass(frozen=True)
@@ -159,9 +166,7 @@ class Formulation:
     # ---- device injections ----------------------------------------------------------
     def unit_injection(self, state: State) -> tuple[FloatArray, FloatArray]:
         """(P, Q) in p.u. of every grid-forming unit."""
-        if "units" not in state._derived:
-            state._derived["units"] = self._unit_injection(state)
-        injection: tuple[FloatArray, FloatArray] = state._derived["units"]
+        injection: tuple[FloatArray, FloatArray] = state.derived("units", self._unit_injection)
         return injection
 
     def _unit_injection(self, state: State) -> tuple[FloatArray, FloatArray]:
@@ -179,9 +184,7 @@ class Formulation:
 
     def power_loads(self, state: State) -> tuple[FloatArray, FloatArray]:
         """(P, Q) in p.u. drawn by every power load."""
-        if "loads" not in state._derived:
-            state._derived["loads"] = self._power_loads(state)
-        drawn: tuple[FloatArray, FloatArray] = state._derived["loads"]
+        drawn: tuple[FloatArray, FloatArray] = state.derived("loads", self._power_loads)
         return drawn
 
     def _power_loads(self, state: State) -> tuple[FloatArray, FloatArray]:
@@ -191,11 +194,12 @@ class Formulation:
 
     # ---- equations ------------------------------------------------------------------
     def _voltages_and_currents(self, state: State) -> tuple[ComplexArray, ComplexArray]:
-        if "network" not in state._derived:
-            v = state.vm_pu * np.exp(1j * state.theta_rad)
-            state._derived["network"] = (v, self.admittance.at(state.nu) @ v)
-        network: tuple[ComplexArray, ComplexArray] = state._derived["network"]
+        network: tuple[ComplexArray, ComplexArray] = state.derived("network", self._network)
         return network
+
+    def _network(self, state: State) -> tuple[ComplexArray, ComplexArray]:
+        v = state.vm_pu * np.exp(1j * state.theta_rad)
+        return v, self.admittance.at(state.nu) @ v
 
     def _complex_mismatch(self, state: State) -> tuple[ComplexArray, ComplexArray, ComplexArray]:
         n = self.net.n_node
