@@ -268,6 +268,11 @@ def sweep(
     if bool(loads) == all_loads:
         raise click.UsageError("give either --load ID[,ID...] or --all-loads")
     case = load_case(case_path)
+    bus_ids = [b["id"] for b in case.buses]
+    pv_plot = pv_buses.split(",") if pv_buses else bus_ids
+    for bus in pv_plot:
+        if bus not in bus_ids:
+            raise CaseError(f"--pv-buses: unknown bus {bus!r}", case.source, "buses", bus)
     load_ids = None if all_loads else [s.strip() for s in (loads or "").split(",") if s.strip()]
     lambdas = _lambdas(lam)
     cases = {"hierarchical" if compare else "case": case}
@@ -286,7 +291,13 @@ def sweep(
     }
     limit = None
     if to_limit:
-        limit = _loadability(case, load_ids, main_points)
+        from mgflow.studies.continuation import loadability_after
+
+        try:
+            limit = loadability_after(case, load_ids, main_points)
+        except ConvergenceError as error:
+            click.echo(f"loadability limit not found: {error}", err=True)
+            sys.exit(EXIT_NOT_CONVERGED)
         summary["lambda_max"] = limit.lambda_max
     if out_dir is not None:
         out_dir.mkdir(parents=True, exist_ok=True)
@@ -296,7 +307,7 @@ def sweep(
             rows = [difference_row(a, b) for a, b in zip(points["hierarchical"], points["droop"], strict=True)]
             write_csv(out_dir / "compare.csv", rows)
         if limit is not None:
-            write_csv(out_dir / "pv.csv", _pv_rows(limit, case))
+            write_csv(out_dir / "pv.csv", limit.rows(bus_ids))
         (out_dir / "summary.json").write_text(to_json(summary) + "\n", encoding="utf-8")
     if plot_dir is not None:
         from mgflow.report.plots import plot_comparison, plot_pv
@@ -305,11 +316,7 @@ def sweep(
         if compare:
             written += plot_comparison(points["hierarchical"], points["droop"], plot_dir)
         if limit is not None:
-            buses = pv_buses.split(",") if pv_buses else [b["id"] for b in case.buses]
-            unknown = [b for b in buses if b not in {row["id"] for row in case.buses}]
-            if unknown:
-                raise CaseError(f"--pv-buses: unknown bus {unknown[0]!r}", case.source, "buses", unknown[0])
-            written.append(plot_pv(limit, buses, [b["id"] for b in case.buses], plot_dir))
+            written.append(plot_pv(limit, pv_plot, bus_ids, plot_dir))
         for path in written:
             click.echo(f"wrote {path}", err=True)
     converged = summary["converged"]
@@ -322,31 +329,6 @@ def sweep(
     if fail_on == "limits" and violations:
         click.echo(f"limits crossed: {len(violations)} (first at lambda {violations[0].lam:g})", err=True)
         sys.exit(EXIT_LIMITS)
-
-
-def _loadability(case: Any, load_ids: list[str] | None, points: list[Any]) -> Any:
-    from mgflow.studies.continuation import loadability
-    from mgflow.studies.sweep import LoadScaling
-
-    last = next((p for p in reversed(points) if p.converged), None)
-    if last is None:
-        raise CaseError("no point of the sweep converged: the continuation has nowhere to start", case.source)
-    scaling = LoadScaling(case, load_ids)
-    step = max(0.01, (points[-1].lam - points[0].lam) / max(1, len(points) - 1)) if len(points) > 1 else 0.05
-    try:
-        return loadability(scaling, last.result.state, last.lam, step=step)
-    except ConvergenceError as error:
-        raise CaseError(f"continuation failed: {error}", case.source) from None
-
-
-def _pv_rows(limit: Any, case: Any) -> list[dict[str, Any]]:
-    net_ids = [b["id"] for b in case.buses]
-    rows = []
-    for lam, state, upper in zip(limit.curve.lam, limit.curve.states, limit.curve.upper, strict=True):
-        row: dict[str, Any] = {"lambda": lam, "branch": "upper" if upper else "lower"}
-        row |= {f"{bus}.v_pu": float(state.vm_pu[k]) for k, bus in enumerate(net_ids)}
-        rows.append(row)
-    return rows
 
 
 @main.command()

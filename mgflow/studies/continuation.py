@@ -9,16 +9,19 @@ until lambda_max is bracketed to the tolerance.
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
+from mgflow.case.model import Case
 from mgflow.errors import ConvergenceError
 from mgflow.network import FloatArray
 from mgflow.pf.formulation import State
-from mgflow.studies.sweep import LoadScaling
+from mgflow.studies.sweep import LoadScaling, SweepPoint
 
 
 @dataclass
@@ -38,6 +41,16 @@ class Loadability:
     lambda_max: float
     curve: Curve
     steps: int
+
+    def rows(self, bus_ids: Sequence[str]) -> list[dict[str, Any]]:
+        """The P-V curve, a row per point: lambda, branch (upper/lower), |V| of each bus
+        (the network buses come first among the nodes)."""
+        out = []
+        for lam, state, upper in zip(self.curve.lam, self.curve.states, self.curve.upper, strict=True):
+            row: dict[str, Any] = {"lambda": lam, "branch": "upper" if upper else "lower"}
+            row |= {f"{bus}.v_pu": float(state.vm_pu[k]) for k, bus in enumerate(bus_ids)}
+            out.append(row)
+        return out
 
 
 class _Augmented:
@@ -146,3 +159,13 @@ def loadability(
     if not nose_found:
         raise ConvergenceError(f"no nose point found in {max_steps} continuation steps (lambda reached {best:.6f})")
     return Loadability(best, curve, steps)
+
+
+def loadability_after(case: Case, load_ids: Sequence[str] | None, points: Sequence[SweepPoint]) -> Loadability:
+    """The loadability limit past a sweep, from its last converged point, stepping as the
+    sweep did."""
+    last = next((p for p in reversed(points) if p.result is not None), None)
+    if last is None or last.result is None or last.result.state is None:
+        raise ConvergenceError("no point of the sweep converged: the continuation has nowhere to start")
+    step = (points[-1].lam - points[0].lam) / (len(points) - 1) if len(points) > 1 else 0.05
+    return loadability(LoadScaling(case, load_ids), last.result.state, last.lam, step=max(0.01, step))
