@@ -120,6 +120,16 @@ def test_each_rule_names_the_row_and_the_key(tmp_path, rule):
     _expect_error(tmp_path, mutate(change), "case.yaml", *fragments)
 
 
+def test_yaml_exponents_without_a_dot_are_numbers(tmp_path):
+    # YAML 1.1 reads 1e-3 as text; it is still the number 0.001.
+    path = tmp_path / "case.yaml"
+    text = yaml.safe_dump(_base_case(), sort_keys=False).replace("kq: 0.001", "kq: 1e-3")
+    assert "kq: 1e-3" in text
+    path.write_text(text)
+    result = CliRunner().invoke(main, ["solve", str(path), "--json"])
+    assert result.exit_code == 0, result.output
+
+
 def test_all_key_problems_are_reported_at_once(tmp_path):
     def two(d):
         d["lines"][0]["l_mh"] = -1
