@@ -11,6 +11,7 @@ message; the batch goes on.
 from __future__ import annotations
 
 import csv
+import itertools
 import traceback
 from collections.abc import Callable, Iterator, Sequence
 from concurrent.futures import ProcessPoolExecutor, as_completed
@@ -141,11 +142,13 @@ def run_batch(
         if status not in ("converged", "optimal"):
             failed[status] = failed.get(status, 0) + 1
     output.parent.mkdir(parents=True, exist_ok=True)
+    results = _execute(case, todo, opf, workers, scheduler)
+    first = next(results, [])  # reach the executor (a scheduler may be down) before writing
     with output.open("a", newline="", encoding="utf-8") as handle:
         writer = csv.DictWriter(handle, fieldnames=header, extrasaction="ignore")
         if fresh:
             writer.writeheader()
-        for rows in _execute(case, todo, opf, workers, scheduler):
+        for rows in itertools.chain([first], results):
             for row in rows:
                 writer.writerow(row)
                 if row["status"] not in ("converged", "optimal"):
