@@ -80,17 +80,19 @@ def test_slack_feeding_a_constant_power_load_through_a_resistor():
     assert result.sources[0]["p_kw"] == pytest.approx(v_s * (v_s - v2) / r * S_BASE_VA / 1e3, abs=1e-8)
 
 
+def _behind_reactance(x_ohm, **generator):
+    """A 1 p.u. slack at S, a reactance x_ohm to B, and the source GEN at B."""
+    return make_case(
+        buses=[{"id": "S"}, {"id": "B"}],
+        lines=[{"id": "L", "from": "S", "to": "B", "x_ohm": x_ohm}],
+        sources=[{"id": "GRID", "bus": "S", "kind": "slack"}, {"id": "GEN", "bus": "B", **generator}],
+    )
+
+
 def test_pv_source_behind_a_reactance():
     # P = Vs V sin(delta) / X  and  Q_pv = (V^2 - Vs V cos(delta)) / X.
     x_ohm, p_kw, v_pv = 0.4, 20.0, 1.01
-    case = make_case(
-        buses=[{"id": "S"}, {"id": "B"}],
-        lines=[{"id": "L", "from": "S", "to": "B", "x_ohm": x_ohm}],
-        sources=[
-            {"id": "GRID", "bus": "S", "kind": "slack"},
-            {"id": "GEN", "bus": "B", "kind": "pv", "p_kw": p_kw, "v_pu": v_pv},
-        ],
-    )
+    case = _behind_reactance(x_ohm, kind="pv", p_kw=p_kw, v_pu=v_pv)
     x, p = x_ohm / Z_BASE, p_kw * 1e3 / S_BASE_VA
     delta = math.asin(p * x / v_pv)
     q = (v_pv**2 - v_pv * math.cos(delta)) / x
@@ -179,14 +181,7 @@ def test_enforced_reactive_limit_holds_a_pv_source_and_lets_its_voltage_go():
     # Behind a reactance from a 1 p.u. slack, a pv source asking for 1.02 p.u. needs
     # Q = (V^2 - V cos d) / X; capped at q_max it becomes a pq source at q_max.
     x_ohm, p_kw, q_max = 0.4, 20.0, 5.0
-    case = make_case(
-        buses=[{"id": "S"}, {"id": "B"}],
-        lines=[{"id": "L", "from": "S", "to": "B", "x_ohm": x_ohm}],
-        sources=[
-            {"id": "GRID", "bus": "S", "kind": "slack"},
-            {"id": "GEN", "bus": "B", "kind": "pv", "p_kw": p_kw, "v_pu": 1.02, "q_max_kvar": q_max},
-        ],
-    )
+    case = _behind_reactance(x_ohm, kind="pv", p_kw=p_kw, v_pu=1.02, q_max_kvar=q_max)
     free = mgflow.solve(case, tol=1e-12)
     assert free.sources[1]["q_kvar"] > q_max and any("outside its limits" in w for w in free.warnings)
     held = mgflow.solve_with_q_limits(case, tol=1e-12)
@@ -194,12 +189,5 @@ def test_enforced_reactive_limit_holds_a_pv_source_and_lets_its_voltage_go():
     assert held.bus("B")["v_pu"] < 1.02
     assert any("held at its reactive limit" in w for w in held.warnings)
     # and the held point is the pq case written by hand
-    pq = make_case(
-        buses=[{"id": "S"}, {"id": "B"}],
-        lines=[{"id": "L", "from": "S", "to": "B", "x_ohm": x_ohm}],
-        sources=[
-            {"id": "GRID", "bus": "S", "kind": "slack"},
-            {"id": "GEN", "bus": "B", "kind": "pq", "p_kw": p_kw, "q_kvar": q_max},
-        ],
-    )
+    pq = _behind_reactance(x_ohm, kind="pq", p_kw=p_kw, q_kvar=q_max)
     assert held.bus("B")["v_pu"] == pytest.approx(mgflow.solve(pq, tol=1e-12).bus("B")["v_pu"], abs=1e-12)

@@ -20,6 +20,15 @@ from mgflow.studies.profile import read_profile
 
 pytest.importorskip("casadi")
 
+LAB = CASES / "lab_3dg.yaml"
+LAB_DAY = CASES / "profiles" / "lab_day.csv"
+
+
+def lab_opf(*args):
+    """``mgflow opf`` on the lab microgrid with these further arguments."""
+    return CliRunner().invoke(main, ["opf", str(LAB), *(str(a) for a in args)])
+
+
 TABLE_3_3 = {
     "eta1": (7.317, -0.081, 5.85, 0.77),
     "eta2": (5.072, -0.037, 4.4, 0.18),
@@ -142,23 +151,12 @@ def test_bad_profiles_name_the_row_and_column(tmp_path, text, fragments):
     message = str(info.value)
     for fragment in fragments:
         assert fragment in message, message
-    cli = CliRunner().invoke(main, ["opf", str(CASES / "lab_3dg.yaml"), "--profile", str(_profile(tmp_path, text))])
+    cli = lab_opf("--profile", _profile(tmp_path, text))
     assert cli.exit_code == 2 and "Traceback" not in cli.output
 
 
 def test_lab_day_profile_runs_every_step_with_its_baseline(tmp_path):
-    result = CliRunner().invoke(
-        main,
-        [
-            "opf",
-            str(CASES / "lab_3dg.yaml"),
-            "--profile",
-            str(CASES / "profiles" / "lab_day.csv"),
-            "--out",
-            str(tmp_path),
-            "--json",
-        ],
-    )
+    result = lab_opf("--profile", LAB_DAY, "--out", tmp_path, "--json")
     assert result.exit_code == 0, result.output
     data = json.loads(result.output[result.output.index("{") :])
     summary = data["summary"]
@@ -172,14 +170,14 @@ def test_lab_day_profile_runs_every_step_with_its_baseline(tmp_path):
 
 def test_a_failing_step_is_recorded_and_the_run_goes_on(tmp_path):
     text = "hour,DG1.s_max_kva,DG2.s_max_kva,DG3.s_max_kva\n0,2.5,2.5,2.5\n1,0.5,0.5,0.5\n2,2.5,2.5,2.5\n"
-    result = CliRunner().invoke(main, ["opf", str(CASES / "lab_3dg.yaml"), "--profile", str(_profile(tmp_path, text))])
+    result = lab_opf("--profile", _profile(tmp_path, text))
     assert result.exit_code == 3
     assert "step 1: infeasible" in result.output
     assert "2 of 3 steps optimal" in result.output
 
 
 def test_check_command_passes_a_true_result_and_fails_a_tampered_one(tmp_path):
-    out = CliRunner().invoke(main, ["opf", str(CASES / "lab_3dg.yaml"), "--json"])
+    out = lab_opf("--json")
     assert out.exit_code == 0
     data = json.loads(out.output)
     good = tmp_path / "good.json"
@@ -197,7 +195,7 @@ def test_check_command_passes_a_true_result_and_fails_a_tampered_one(tmp_path):
 
 
 def test_opf_json_has_the_documented_keys():
-    data = json.loads(CliRunner().invoke(main, ["opf", str(CASES / "lab_3dg.yaml"), "--json"]).output)
+    data = json.loads(lab_opf("--json").output)
     for key in ("status", "objective", "f_eta", "f_v", "frequency_hz", "dgs", "buses", "solver"):
         assert key in data
     assert {"id", "kp", "kq", "v_set_pu", "p_kw", "q_kvar", "s_kva", "efficiency"} <= set(data["dgs"][0])
@@ -206,17 +204,7 @@ def test_opf_json_has_the_documented_keys():
 
 
 def test_plots_are_written(tmp_path):
-    result = CliRunner().invoke(
-        main,
-        [
-            "opf",
-            str(CASES / "lab_3dg.yaml"),
-            "--profile",
-            str(CASES / "profiles" / "lab_day.csv"),
-            "--plot",
-            str(tmp_path),
-        ],
-    )
+    result = lab_opf("--profile", LAB_DAY, "--plot", tmp_path)
     assert result.exit_code == 0
     names = {p.name for p in tmp_path.iterdir()}
     assert {"units_p_kw.png", "units_q_kvar.png", "units_efficiency.png", "pcc_voltages.png", "inputs.png"} <= names

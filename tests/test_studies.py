@@ -18,6 +18,13 @@ from mgflow.studies.continuation import loadability
 from mgflow.studies.profile import read_profile
 from mgflow.studies.sweep import LoadScaling, sweep
 
+H12 = CASES / "hierarchical_12bus.yaml"
+
+
+def cli(*args):
+    """The mgflow command line with these arguments (paths allowed)."""
+    return CliRunner().invoke(main, [str(a) for a in args])
+
 
 def _read(path):
     with path.open() as handle:
@@ -26,22 +33,8 @@ def _read(path):
 
 def test_hierarchical_vs_droop_sweep_holds_what_must_hold(tmp_path):
     case = mgflow.load_case(CASES / "hierarchical_12bus.yaml")
-    result = CliRunner().invoke(
-        main,
-        [
-            "sweep",
-            str(CASES / "hierarchical_12bus.yaml"),
-            "--load",
-            "L4",
-            "--lambda",
-            "0:1:0.1",
-            "--compare",
-            "droop",
-            "--out",
-            str(tmp_path),
-            "--tol",
-            "1e-12",
-        ],
+    result = cli(
+        "sweep", H12, "--load", "L4", "--lambda", "0:1:0.1", "--compare", "droop", "--out", tmp_path, "--tol", "1e-12"
     )
     assert result.exit_code == 0, result.output
     hier, droop = _read(tmp_path / "sweep.csv"), _read(tmp_path / "sweep_droop.csv")
@@ -85,22 +78,19 @@ def test_nose_point_of_a_resistive_feeder_matches_the_closed_form():
 
 
 def test_to_limit_from_the_command_line_reports_and_plots(tmp_path):
-    result = CliRunner().invoke(
-        main,
-        [
-            "sweep",
-            str(CASES / "lab_3dg.yaml"),
-            "--all-loads",
-            "--lambda",
-            "0:2:0.5",
-            "--to-limit",
-            "--out",
-            str(tmp_path),
-            "--plot",
-            str(tmp_path / "plots"),
-            "--pv-buses",
-            "PCC2",
-        ],
+    result = cli(
+        "sweep",
+        CASES / "lab_3dg.yaml",
+        "--all-loads",
+        "--lambda",
+        "0:2:0.5",
+        "--to-limit",
+        "--out",
+        tmp_path,
+        "--plot",
+        tmp_path / "plots",
+        "--pv-buses",
+        "PCC2",
     )
     assert result.exit_code == 0, result.output
     summary = json.loads((tmp_path / "summary.json").read_text())
@@ -116,19 +106,7 @@ def test_fail_on_limits_exits_4_and_names_the_point_and_element(tmp_path):
     crossing = CliRunner().invoke(main, [*args, "--fail-on", "limits"])
     assert crossing.exit_code == 4
     assert "DG3: capacity" in crossing.output and "lambda 0.5" in crossing.output
-    quiet = CliRunner().invoke(
-        main,
-        [
-            "sweep",
-            str(CASES / "hierarchical_12bus.yaml"),
-            "--load",
-            "L4",
-            "--lambda",
-            "0:0.25:0.25",
-            "--fail-on",
-            "limits",
-        ],
-    )
+    quiet = cli("sweep", H12, "--load", "L4", "--lambda", "0:0.25:0.25", "--fail-on", "limits")
     assert quiet.exit_code == 0, quiet.output
 
 
@@ -192,29 +170,11 @@ def test_a_failing_scenario_is_recorded_and_an_interrupted_batch_resumes(tmp_pat
     # An interrupted run: only the first 20 scenarios made it to the file.
     head = "\n".join(scenarios.read_text().splitlines()[:21]) + "\n"
     (tmp_path / "head.csv").write_text(head)
-    first = CliRunner().invoke(
-        main,
-        ["batch", str(CASES / "hierarchical_12bus.yaml"), "--scenarios", str(tmp_path / "head.csv"), "--out", str(out)],
-    )
+    first = cli("batch", H12, "--scenarios", tmp_path / "head.csv", "--out", out)
     assert first.exit_code == 1  # scenario 7 has no solution
-    refused = CliRunner().invoke(
-        main, ["batch", str(CASES / "hierarchical_12bus.yaml"), "--scenarios", str(scenarios), "--out", str(out)]
-    )
+    refused = cli("batch", H12, "--scenarios", scenarios, "--out", out)
     assert refused.exit_code == 2 and "--resume" in refused.output
-    resumed = CliRunner().invoke(
-        main,
-        [
-            "batch",
-            str(CASES / "hierarchical_12bus.yaml"),
-            "--scenarios",
-            str(scenarios),
-            "--out",
-            str(out),
-            "--resume",
-            "--workers",
-            "2",
-        ],
-    )
+    resumed = cli("batch", H12, "--scenarios", scenarios, "--out", out, "--resume", "--workers", "2")
     assert resumed.exit_code == 1, resumed.output
     assert "40 scenarios solved now, 20 already done, 1 failed in all" in resumed.output
     rows = _rows_by_scenario(out)
@@ -229,9 +189,7 @@ def test_batch_with_opf(tmp_path):
         "s,V2.p_kw,DG1.s_max_kva,DG2.s_max_kva,DG3.s_max_kva\n0,1.0,2.5,2.5,2.5\n1,2.0,2.0,2.5,2.5\n2,1.5,0.5,0.5,0.5\n"
     )
     out = tmp_path / "o.csv"
-    result = CliRunner().invoke(
-        main, ["batch", str(CASES / "lab_3dg.yaml"), "--scenarios", str(path), "--out", str(out), "--opf"]
-    )
+    result = cli("batch", CASES / "lab_3dg.yaml", "--scenarios", path, "--out", out, "--opf")
     rows = _rows_by_scenario(out)
     assert rows["0"]["status"] == "optimal" and rows["1"]["status"] == "optimal"
     assert rows["2"]["status"] == "infeasible" and "below the load" in rows["2"]["message"]
