@@ -175,6 +175,14 @@ LOADS = Key(
         Key("beta", NUMBER, "voltage exponent of Q: Q = q_kvar V^beta (1 + kqf df)", "", 0.0),
         Key("kpf", NUMBER, "frequency sensitivity of P, per p.u. of (f - f*)/f*", "", 0.0),
         Key("kqf", NUMBER, "frequency sensitivity of Q, per p.u. of (f - f*)/f*", "", 0.0),
+        Key(
+            "time_constant_s",
+            NUMBER,
+            "power loads, time-domain models: the load is an admittance that follows P and Q with "
+            "this lag, an impedance to fast changes (default 0.02, chosen by mgflow)",
+            "s",
+            sign=POSITIVE,
+        ),
         Key("r_ohm", NUMBER, "impedance load: resistance per phase, wye", "ohm", sign=NONNEGATIVE),
         Key(
             "l_mh",
@@ -218,10 +226,28 @@ SOURCES = Key(
         Key("q_kvar", NUMBER, "injected reactive power (pq)", "kvar"),
         Key("q_min_kvar", NUMBER, "reactive limit (pv, reported)", "kvar"),
         Key("q_max_kvar", NUMBER, "reactive limit (pv, reported)", "kvar"),
+        Key(
+            "time_constant_s",
+            NUMBER,
+            "pq only, time-domain models: the injection is an admittance that follows P and Q "
+            "with this lag (default 0.02, chosen by mgflow)",
+            "s",
+            sign=POSITIVE,
+        ),
+        Key(
+            "p_control",
+            GROUP,
+            "pv only, time-domain models: the source is an ideal voltage source at v_pu whose "
+            "frequency follows omega* + kp (p_kw - P) + ki * integral(p_kw - P); chosen by mgflow",
+            keys=(
+                Key("kp", NUMBER, "proportional gain", "rad/s per p.u. power", 1.0, NONNEGATIVE),
+                Key("ki", NUMBER, "integral gain", "rad/s^2 per p.u. power", 5.0, POSITIVE),
+            ),
+        ),
     ),
     rules=(
-        "slack takes v_pu and angle_deg; pv takes p_kw and v_pu (both required) and "
-        "q_min_kvar/q_max_kvar; pq takes p_kw and q_kvar (both required). Other keys are "
+        "slack takes v_pu and angle_deg; pv takes p_kw and v_pu (both required), "
+        "q_min_kvar/q_max_kvar and p_control; pq takes p_kw and q_kvar (both required). Other keys are "
         "errors.",
         "Two slack or pv sources on one bus must ask for the same v_pu (and angle); a bus "
         "with a pv or slack source cannot be a voltage-restoration bus.",
@@ -256,6 +282,28 @@ _EFFICIENCY = Key(
         Key("a0", NUMBER, "numerator constant", "kW", REQUIRED),
         Key("b1", NUMBER, "denominator slope", "kW", REQUIRED),
         Key("b0", NUMBER, "denominator constant", "kW^2", REQUIRED),
+    ),
+)
+
+_GAINS = Key(
+    "gains",
+    GROUP,
+    "inner control loops in dq (time-domain models); defaults from thesis Table 2.5, per phase in SI units",
+    keys=(
+        Key("kpc", NUMBER, "current loop proportional gain", "V/A", 20.0, POSITIVE),
+        Key("kic", NUMBER, "current loop integral gain", "V/(A s)", 40.0, POSITIVE),
+        Key("kpv", NUMBER, "voltage loop proportional gain", "A/V", 2.4e-2, POSITIVE),
+        Key("kiv", NUMBER, "voltage loop integral gain", "A/(V s)", 4.5, POSITIVE),
+        Key(
+            "kff",
+            NUMBER,
+            "feed-forward of the output current into the current reference; the thesis does not give "
+            "it: 1 (full) by default, since with Pogaku's 0.75 and these gains two units on one bus "
+            "swing against each other (a mode at 0.3 +- 9j 1/s in droop_12bus)",
+            "1",
+            1.0,
+            NONNEGATIVE,
+        ),
     ),
 )
 
@@ -297,6 +345,16 @@ DGS = Key(
         _FILTER,
         _FEEDER,
         _EFFICIENCY,
+        _GAINS,
+        Key(
+            "power_filter_hz",
+            NUMBER,
+            "cut-off of the first-order low-pass filter on the measured P and Q (time-domain "
+            "models; the thesis does not give it, 5 Hz as in Pogaku et al. 2007)",
+            "Hz",
+            5.0,
+            POSITIVE,
+        ),
     ),
     rules=(
         "The controlled voltage and the measured P, Q are those of the filter capacitor "
@@ -324,6 +382,17 @@ SECONDARY = Key(
                     "delta_m0; 90 when the PLL locks on the q-axis voltage (thesis cases)",
                     "deg",
                     0.0,
+                ),
+                Key(
+                    "pll",
+                    GROUP,
+                    "SRF-PLL measuring the frequency at bus (time-domain models): omega_m = "
+                    "omega* + kp v_q + ki * integral(v_q), v_q in p.u.; defaults chosen by mgflow "
+                    "(natural frequency 10 Hz, damping 0.7)",
+                    keys=(
+                        Key("kp", NUMBER, "proportional gain", "rad/s per p.u.", 88.0, POSITIVE),
+                        Key("ki", NUMBER, "integral gain", "rad/s^2 per p.u.", 3950.0, POSITIVE),
+                    ),
                 ),
             ),
         ),

@@ -129,6 +129,10 @@ def _loads(data: Data, source: str) -> Iterator[CaseError]:
                 yield CaseError(
                     "the load impedance is zero (a short circuit)", source, "loads", load["id"], impedance[0]
                 )
+            if load.get("time_constant_s") is not None:
+                yield CaseError(
+                    "time_constant_s applies to power loads only", source, "loads", load["id"], "time_constant_s"
+                )
             for key in ("alpha", "beta", "kpf", "kqf"):
                 if load[key] != 0.0:
                     yield CaseError(f"{key} applies to power loads only", source, "loads", load["id"], key)
@@ -136,8 +140,8 @@ def _loads(data: Data, source: str) -> Iterator[CaseError]:
 
 _SOURCE_KEYS = {
     "slack": ({"v_pu", "angle_deg"}, set()),
-    "pv": ({"p_kw", "v_pu", "q_min_kvar", "q_max_kvar"}, {"p_kw", "v_pu"}),
-    "pq": ({"p_kw", "q_kvar"}, {"p_kw", "q_kvar"}),
+    "pv": ({"p_kw", "v_pu", "q_min_kvar", "q_max_kvar", "p_control"}, {"p_kw", "v_pu"}),
+    "pq": ({"p_kw", "q_kvar", "time_constant_s"}, {"p_kw", "q_kvar"}),
 }
 
 
@@ -145,7 +149,7 @@ def _sources(data: Data, source: str) -> Iterator[CaseError]:
     fixed_v: dict[str, tuple[float, float | None, str]] = {}
     for src in rows(data, "sources"):
         allowed, required = _SOURCE_KEYS[src["kind"]]
-        for key in ("v_pu", "angle_deg", "p_kw", "q_kvar", "q_min_kvar", "q_max_kvar"):
+        for key in ("v_pu", "angle_deg", "p_kw", "q_kvar", "q_min_kvar", "q_max_kvar", "p_control", "time_constant_s"):
             if src.get(key) is not None and key not in allowed:
                 yield CaseError(f"{key} does not apply to a {src['kind']} source", source, "sources", src["id"], key)
             if src.get(key) is None and key in required:

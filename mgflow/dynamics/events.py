@@ -1,0 +1,146 @@
+"""Events of a simulation, read from YAML and applied to the model's parameters and states.
+
+```yaml
+events:
+  - {t_s: 0.5, load: L4, p_kw: 20, q_kvar: 10}   # a power load's new P and/or Q
+  - {t_s: 0.5, load: L6, scale: 1.5}             # any load scaled (impedance: its admittance)
+  - {t_s: 1.0, disconnect: DG5}                  # the unit trips: its breaker opens
+  - {t_s: 1.5, secondary: off}                   # secondary control off (or on)
+```
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import yaml
+
+from mgflow.dynamics.model import Model, project_invariants
+from mgflow.errors import CaseError
+from mgflow.network import FloatArray
+
+_KEYS = {
+    "load": {"t_s", "load", "p_kw", "q_kvar", "scale"},
+    "disconnect": {"t_s", "disconnect"},
+    "secondary": {"t_s", "secondary"},
+}
+
+
+@dataclass(frozen=True)
+class Event:
+    t_s: float
+    kind: str  # load, disconnect, secondary
+    target: str  # load id, unit id, or "on"/"off"
+    values: dict[str, float] = field(default_factory=dict)
+
+    def describe(self) -> str:
+        if self.kind == "load":
+            what = ", ".join(f"{k} {v:g}" for k, v in self.values.items())
+            return f"t = {self.t_s:g} s: load {self.target} -> {what}"
+        if self.kind == "disconnect":
+            return f"t = {self.t_s:g} s: unit {self.target} disconnected"
+        return f"t = {self.t_s:g} s: secondary control {self.target}"
+
+
+def read_events(path: str | Path) -> list[Event]:
+    source = str(path)
+    try:
+        data = yaml.safe_load(Path(path).read_text())
+    except (OSError, yaml.YAMLError) as error:
+        raise CaseError(f"cannot read the events: {error}", source) from error
+    rows = data.get("events") if isinstance(data, Mapping) else data
+    if not isinstance(rows, Sequence) or isinstance(rows, str):
+        raise CaseError("expected a list of events under 'events:'", source, "events")
+    return [_event(row, f"#{k}", source) for k, row in enumerate(rows, start=1)]
+
+
+def _event(row: Any, label: str, source: str) -> Event:
+    if not isinstance(row, Mapping):
+        raise CaseError("expected a mapping such as {t_s: 0.5, load: L4, p_kw: 20}", source, "events", label)
+    kinds = [kind for kind in _KEYS if kind in row]
+    if len(kinds) != 1:
+        raise CaseError("an event needs exactly one of load, disconnect, secondary", source, "events", label)
+    kind = kinds[0]
+    unknown = sorted(set(map(str, row)) - _KEYS[kind])
+    if unknown:
+        raise CaseError(
+            f"unknown key for a {kind} event (expected {', '.join(sorted(_KEYS[kind]))})", source, "events", label,
+            unknown[0],
+        )  # fmt: skip
+    t = _number(row, "t_s", label, source)
+    if t < 0.0:
+        raise CaseError("the event time must be >= 0", source, "events", label, "t_s")
+    target = str(row[kind])
+    values: dict[str, float] = {}
+    if kind == "load":
+        values = {key: _number(row, key, label, source) for key in ("p_kw", "q_kvar", "scale") if key in row}
+        if not values:
+            raise CaseError("a load event needs p_kw, q_kvar or scale", source, "events", label)
+        if "scale" in values and len(values) > 1:
+            raise CaseError("give either scale or p_kw/q_kvar", source, "events", label, "scale")
+    if kind == "secondary" and target not in ("on", "off"):
+        if isinstance(row[kind], bool):
+            target = "on" if row[kind] else "off"
+        else:
+            raise CaseError(f"expected on or off, got {target!r}", source, "events", label, "secondary")
+    return Event(t, kind, target, values)
+
+
+def _number(row: Mapping[str, Any], key: str, label: str, source: str) -> float:
+    value = row.get(key)
+    if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(float(value)):
+        raise CaseError(f"expected a finite number, got {value!r}", source, "events", label, key)
+    return float(value)
+
+
+def check_events(model: Model, events: Sequence[Event], source: str = "events") -> None:
+    """Every event names an element the model has, with a change that applies to it."""
+    net = model.net
+    power, impedance = set(net.power_loads.ids), set(net.impedance_loads.ids)
+    for k, event in enumerate(events, start=1):
+        label = f"#{k}"
+        if event.kind == "load":
+            if event.target not in power | impedance:
+                raise CaseError(f"no load {event.target!r} in the case", source, "events", label, "load")
+            if event.target in impedance and "scale" not in event.values:
+                raise CaseError(
+                    f"{event.target} is an impedance load: give scale (its admittance factor)", source, "events", label
+                )
+        if event.kind == "disconnect" and event.target not in net.units.ids:
+            raise CaseError(f"no unit {event.target!r} in the case", source, "events", label, "disconnect")
+        if event.kind == "secondary" and net.secondary is None:
+            raise CaseError("the case has no secondary control", source, "events", label, "secondary")
+
+
+def apply_event(model: Model, event: Event, x: FloatArray, p: FloatArray) -> tuple[FloatArray, FloatArray]:
+    """(x, p) just after the event."""
+    x, p = x.copy(), p.copy()
+    pi = model.parameter_index
+    kw = 1e3 / model.net.s_base_va
+    if event.kind == "load":
+        if "scale" in event.values:
+            for key in (f"{event.target}.p_pu", f"{event.target}.q_pu", f"{event.target}.scale"):
+                if key in pi:
+                    p[pi[key]] *= event.values["scale"]
+        for key, name in (("p_kw", "p_pu"), ("q_kvar", "q_pu")):
+            if key in event.values:
+                p[pi[f"{event.target}.{name}"]] = event.values[key] * kw
+    elif event.kind == "disconnect":
+        u = model.net.units.ids.index(event.target)
+        p[pi[f"{event.target}.connected"]] = 0.0
+        currents = model.unit_current_states[u]
+        before = model.invariant_matrix() @ x
+        x[currents] = 0.0
+        # The inductors' flux redistributes so that Kirchhoff's law still holds where only
+        # inductive branches meet.
+        kcl = np.array([not inv.label.startswith("secondary") for inv in model.invariants], dtype=bool)
+        target = np.where(kcl, 0.0, before)
+        x = project_invariants(model, x, model.unit_states[u], target)
+    else:
+        p[pi["secondary.on"]] = 1.0 if event.target == "on" else 0.0
+    return x, p

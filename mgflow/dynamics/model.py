@@ -1,0 +1,715 @@
+"""The averaged time-domain model of a case: one semi-explicit DAE, built once in CasADi.
+
+Everything is per unit with time in seconds, in one synchronous dq frame. The frame turns at
+omega* when a slack source or the secondary control holds the frequency, else with the first
+unit (the power flow's reference), whose angle is then zero by definition.
+
+- Grid-forming units (Pogaku, Prodanovic, Green 2007; thesis Fig. 1.3, 1.11): low-pass
+  filtered P and Q at the filter capacitor, P-omega and Q-V droop with the secondary inputs,
+  voltage PI and current PI loops with decoupling and output-current feed-forward in the
+  unit's own frame, an ideal averaged inverter, the LC filter.
+- The secondary control: an SRF-PLL at the frequency-restoration bus feeding the frequency
+  PI, one PI per voltage-restoration controller.
+- The network: RL lines, feeders and RL loads are current states; a node with capacitance
+  (filter, line or shunt) is a voltage state; any other node voltage is algebraic. Where a
+  node has algebraic currents (power loads, resistive loads, pq sources) its equation is
+  Kirchhoff's current law; where only inductive branches meet, the law is imposed on the
+  currents' derivatives (its time derivative), which keeps the DAE of index one without a
+  virtual element, and the law itself becomes an invariant that the integrator keeps.
+- A pv source is an ideal voltage source at v_pu whose frequency follows a PI on its P; a
+  slack is a stiff source at omega*; a pq source injects its power as a current.
+
+Every equilibrium of this model is a solution of the power flow of the case: the
+integrators of the voltage loops, of the secondary control and of the pv sources close
+exactly the equations the power flow writes.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from functools import cached_property
+from typing import Any
+
+import casadi as ca
+import numpy as np
+import scipy.sparse
+import scipy.sparse.linalg
+
+from mgflow import devices
+from mgflow.case.model import Case
+from mgflow.dynamics.complex_sx import ZERO, Cx
+from mgflow.dynamics.parameters import Dynamics, compile_dynamics
+from mgflow.errors import CaseError
+from mgflow.network import (
+    HIERARCHICAL,
+    Admittance,
+    ComplexArray,
+    FloatArray,
+    IntArray,
+    Network,
+    accumulate,
+    compile_network,
+)
+
+
+class _Symbols:
+    """Named scalar symbols of one kind (states, algebraic variables or parameters)."""
+
+    def __init__(self, prefix: str) -> None:
+        self.prefix = prefix
+        self.names: list[str] = []
+        self.symbols: list[Any] = []
+
+    def add(self, name: str) -> Any:
+        symbol = ca.SX.sym(f"{self.prefix}{len(self.names)}")
+        self.names.append(name)
+        self.symbols.append(symbol)
+        return symbol
+
+    def add_complex(self, name: str) -> Cx:
+        return Cx(self.add(f"{name}.d"), self.add(f"{name}.q"))
+
+    def vector(self) -> Any:
+        return ca.vertcat(*self.symbols) if self.symbols else ca.SX(0, 1)
+
+    def index(self) -> dict[str, int]:
+        return {name: i for i, name in enumerate(self.names)}
+
+
+@dataclass(frozen=True)
+class Invariant:
+    """A linear combination of states that the model keeps constant (row of C)."""
+
+    label: str
+    columns: IntArray
+    weights: FloatArray
+
+
+@dataclass
+class Model:
+    """The compiled DAE x' = f(x, z, p), 0 = g(x, z, p) and what reading it needs."""
+
+    net: Network
+    dynamics: Dynamics
+    state_names: list[str]
+    algebraic_names: list[str]
+    parameter_names: list[str]
+    p_nominal: FloatArray
+    dae: dict[str, Any]
+    outputs: ca.Function  # (x, z, p) -> output vector, see output_names
+    output_names: list[str]
+    frame_fixed: bool  # the frame turns at omega*
+    invariants: list[Invariant]  # conserved combinations (KCL at inductive nodes, secondary angle)
+    rotation_symmetric: bool  # an island under secondary control: the angle reference is a state
+    inductance_pu: FloatArray  # per state: the series reactance of a current state (0 elsewhere)
+    node_kind: list[str]  # per node: source, capacitive, algebraic, inductive
+    unit_states: list[IntArray]  # per unit: the states frozen when it is disconnected
+    unit_current_states: list[IntArray]  # per unit: the currents it forces to zero when disconnected
+    _functions: dict[str, ca.Function] = field(default_factory=dict, repr=False)
+
+    @cached_property
+    def state_index(self) -> dict[str, int]:
+        return {name: i for i, name in enumerate(self.state_names)}
+
+    @cached_property
+    def algebraic_index(self) -> dict[str, int]:
+        return {name: i for i, name in enumerate(self.algebraic_names)}
+
+    @cached_property
+    def parameter_index(self) -> dict[str, int]:
+        return {name: i for i, name in enumerate(self.parameter_names)}
+
+    @property
+    def n_x(self) -> int:
+        return len(self.state_names)
+
+    @property
+    def n_z(self) -> int:
+        return len(self.algebraic_names)
+
+    def function(self, name: str) -> ca.Function:
+        """f, g and their Jacobians as numeric functions of (x, z, p), built once."""
+        if name not in self._functions:
+            x, z, p = self.dae["x"], self.dae["z"], self.dae["p"]
+            f, g = self.dae["ode"], self.dae["alg"]
+            expressions = {
+                "f": f,
+                "g": g,
+                "jac": ca.vertcat(
+                    ca.horzcat(ca.jacobian(f, x), ca.jacobian(f, z)), ca.horzcat(ca.jacobian(g, x), ca.jacobian(g, z))
+                ),
+            }
+            self._functions[name] = ca.Function(f"dae_{name}", [x, z, p], [expressions[name]])
+        return self._functions[name]
+
+    def derivatives(self, x: FloatArray, z: FloatArray, p: FloatArray) -> tuple[FloatArray, FloatArray]:
+        """(f, g) at a point."""
+        return (
+            np.asarray(self.function("f")(x, z, p), dtype=float).ravel(),
+            np.asarray(self.function("g")(x, z, p), dtype=float).ravel(),
+        )
+
+    def jacobian(self, x: FloatArray, z: FloatArray, p: FloatArray) -> FloatArray:
+        """d(f, g)/d(x, z), dense."""
+        return np.asarray(self.function("jac")(x, z, p), dtype=float)
+
+    def solve_algebraic(self, x: FloatArray, z: FloatArray, p: FloatArray, tol: float = 1e-13) -> FloatArray:
+        """The algebraic variables consistent with x (Newton on g from z)."""
+        z = z.copy()
+        for _ in range(30):
+            _, g = self.derivatives(x, z, p)
+            if not self.n_z or np.max(np.abs(g)) < tol:
+                return z
+            jac = self.jacobian(x, z, p)[self.n_x :, self.n_x :]
+            z -= np.linalg.solve(jac, g)
+        if np.max(np.abs(self.derivatives(x, z, p)[1])) > 1e-9:
+            raise ArithmeticError("the network's algebraic equations have no solution at this state")
+        return z
+
+    def output_values(self, x: FloatArray, z: FloatArray, p: FloatArray) -> FloatArray:
+        return np.asarray(self.outputs(x, z, p), dtype=float)
+
+    def invariant_matrix(self) -> FloatArray:
+        c = np.zeros((len(self.invariants), self.n_x))
+        for row, inv in enumerate(self.invariants):
+            c[row, inv.columns] = inv.weights
+        return c
+
+
+def _check_supported(case: Case, net: Network) -> None:
+    seen: dict[int, str] = {}
+    for src_id, node, kind in zip(net.sources.ids, net.sources.node, net.sources.kind, strict=True):
+        if kind == "pq":
+            continue
+        if int(node) in seen:
+            raise CaseError(
+                f"the time-domain model takes one slack or pv source per bus; {seen[int(node)]} is already "
+                f"at {net.node_ids[node]}",
+                case.source,
+                "sources",
+                src_id,
+                "bus",
+            )
+        seen[int(node)] = src_id
+    control_nodes: dict[int, str] = {}
+    for dg_id, node in zip(net.units.ids, net.units.node, strict=True):
+        if int(node) in control_nodes or int(node) in seen:
+            other = control_nodes.get(int(node)) or seen[int(node)]
+            raise CaseError(
+                f"unit {dg_id} and {other} hold the voltage of the same node {net.node_ids[node]}: give the "
+                "unit a feeder for the time-domain model",
+                case.source,
+                "dgs",
+                dg_id,
+                "feeder",
+            )
+        control_nodes[int(node)] = dg_id
+
+
+def _node_capacitance(net: Network) -> FloatArray:
+    """Susceptance at f* of every node's capacitors: lines (half each end), shunts, filters."""
+    br = net.branches
+    half = 0.5 * br.b_pu
+    ends = np.bincount(br.f, weights=half, minlength=net.n_node) + np.bincount(br.t, weights=half, minlength=net.n_node)
+    return np.asarray(ends + np.maximum(net.b_shunt_pu, 0.0), dtype=float)
+
+
+def build_model(case: Case, net: Network | None = None) -> Model:
+    net = net if net is not None else compile_network(case)
+    dyn = compile_dynamics(net)
+    _check_supported(case, net)
+    n = net.n_node
+    omega = net.omega_nom_rad_s
+    units, br, pl, il, src = net.units, net.branches, net.power_loads, net.impedance_loads, net.sources
+    frame_fixed = net.frequency_fixed
+    x, z, par = _Symbols("x"), _Symbols("z"), _Symbols("p")
+    rhs: dict[str, Any] = {}
+    nominal: list[float] = []
+
+    def parameter(name: str, value: float) -> Any:
+        nominal.append(float(value))
+        return par.add(name)
+
+    # Parameters: what events and studies change without rebuilding.
+    load_p = [parameter(f"{i}.p_pu", v) for i, v in zip(pl.ids, pl.p_pu, strict=True)]
+    load_q = [parameter(f"{i}.q_pu", v) for i, v in zip(pl.ids, pl.q_pu, strict=True)]
+    imp_scale = [parameter(f"{i}.scale", 1.0) for i in il.ids]
+    mp = units.kp_rad_s_w * net.s_base_va / omega  # p.u. frequency per p.u. power
+    nq = units.kq_v_var * net.s_base_va / units.v_base_v  # p.u. voltage per p.u. reactive power
+    unit_on = [parameter(f"{i}.connected", 1.0) for i in units.ids]
+    unit_mp = [parameter(f"{i}.mp_pu", v) for i, v in zip(units.ids, mp, strict=True)]
+    unit_nq = [parameter(f"{i}.nq_pu", v) for i, v in zip(units.ids, nq, strict=True)]
+    unit_vset = [parameter(f"{i}.v_set_pu", v) for i, v in zip(units.ids, units.v_set_pu, strict=True)]
+    sec = net.secondary
+    sec_on = parameter("secondary.on", 1.0) if sec is not None else 0.0
+
+    kinds = _node_kinds(case, net)
+    b_node = _node_capacitance(net)
+    b_node[units.node] += dyn.units.b_f_pu
+    src_at = {int(node): k for k, node in enumerate(src.node) if src.kind[k] != "pq"}
+    rotation_symmetric = frame_fixed and "slack" not in src.kind
+
+    # Node voltages.
+    v: list[Cx] = []
+    src_delta: dict[int, Any] = {}
+    for k in range(n):
+        node_id = net.node_ids[k]
+        if kinds[k] == "source":
+            s = src_at[k]
+            if src.kind[s] == "slack":
+                v.append(Cx.of(src.v_pu[s] * np.exp(1j * src.angle_rad[s])))
+            else:
+                src_delta[s] = x.add(f"{src.ids[s]}.delta")
+                v.append(Cx(src.v_pu[s] * ca.cos(src_delta[s]), src.v_pu[s] * ca.sin(src_delta[s])))
+        elif kinds[k] == "capacitive":
+            v.append(x.add_complex(f"{node_id}.v"))
+        else:
+            v.append(z.add_complex(f"{node_id}.v"))
+
+    # Unit states, then the frame frequency (the first unit's, in a droop island).
+    unit_x: list[dict[str, Any]] = []
+    for u, dg_id in enumerate(units.ids):
+        delta = 0.0 if (not frame_fixed and u == 0) else x.add(f"{dg_id}.delta")
+        unit_x.append(
+            {
+                "delta": delta,
+                "p": x.add(f"{dg_id}.p_pu"),
+                "q": x.add(f"{dg_id}.q_pu"),
+                "phi": x.add_complex(f"{dg_id}.phi"),
+                "gamma": x.add_complex(f"{dg_id}.gamma"),
+                "il": x.add_complex(f"{dg_id}.i_l"),
+            }
+        )
+
+    u_w: Any = 0.0
+    u_v: list[Any] = []
+    if sec is not None:
+        theta = x.add("pll.theta")
+        eta = x.add("pll.eta")
+        xi_w = x.add("secondary.xi_w")
+        xi_v = [x.add(f"secondary.xi_v.{bus}") for bus in sec.restore_ids]
+
+    def unit_nu(u: int) -> Any:
+        nu = 1.0 - unit_mp[u] * (unit_x[u]["p"] - units.p_set_pu[u])
+        if units.control[u] == HIERARCHICAL:
+            nu = nu + u_w / omega
+        return nu
+
+    if sec is not None:
+        vm = v[sec.node]
+        v_q_pll = vm.im * ca.cos(theta) - vm.re * ca.sin(theta)
+        omega_pll = omega + dyn.pll_kp * v_q_pll + dyn.pll_ki * eta
+    nu_frame: Any = 1.0 if frame_fixed else None
+    if sec is not None:
+        rhs["pll.theta"] = omega_pll - omega * 1.0
+        rhs["pll.eta"] = v_q_pll
+        rhs["secondary.xi_w"] = sec_on * (omega - omega_pll)
+        u_w = sec_on * (dyn.kp_w * (omega - omega_pll) + sec.ki * xi_w)
+        for c, bus in enumerate(sec.restore_ids):
+            err = sec.v_ref_pu[c] - v[sec.restore_node[c]].abs()
+            rhs[f"secondary.xi_v.{bus}"] = sec_on * err
+            u_v.append(sec_on * (dyn.kp_v[c] * err + dyn.ki_v[c] * xi_v[c]))
+    if nu_frame is None:
+        nu_frame = unit_nu(0)
+
+    # Branch currents, leaving and entering each node.
+    outflow: list[Cx] = [ZERO] * n
+    branch_derivative: dict[int, Cx] = {}  # dynamic branch -> di/dt
+    current_terms: dict[int, list[tuple[int, complex]]] = {k: [] for k in range(n)}  # node -> (state, coefficient)
+    inductance = np.zeros(0)
+    inductance_of: dict[str, float] = {}
+    feeder_unit = {br.n_lines + k: u for k, u in enumerate(_units_with_feeder(case))}
+    for b in range(len(br.ids)):
+        f, t = int(br.f[b]), int(br.t[b])
+        tap = complex(br.tap[b])
+        drive = v[f] * (1.0 / tap) - v[t]
+        if br.x_pu[b] > 0.0:
+            name = f"{br.ids[b]}.i"
+            i = x.add_complex(name)
+            on = unit_on[feeder_unit[b]] if b in feeder_unit else 1.0
+            di = (drive - i * br.r_pu[b]) * (omega / br.x_pu[b]) - i.j() * (nu_frame * omega)
+            rhs[f"{name}.d"], rhs[f"{name}.q"] = on * di.re, on * di.im
+            branch_derivative[b] = di * on
+            inductance_of[f"{name}.d"] = inductance_of[f"{name}.q"] = br.x_pu[b]
+            current_terms[f].append((len(x.names) - 2, 1.0 / tap.conjugate()))
+            current_terms[t].append((len(x.names) - 2, -1.0))
+        else:
+            i = drive * (1.0 / br.r_pu[b])
+        outflow[f] = outflow[f] + i * (1.0 / tap.conjugate())
+        outflow[t] = outflow[t] - i
+    for k_load in range(len(il.ids)):
+        node = int(il.node[k_load])
+        s = imp_scale[k_load]
+        if il.x_pu[k_load] > 0.0:
+            name = f"{il.ids[k_load]}.i"
+            i = x.add_complex(name)
+            di = (v[node] * s - i * il.r_pu[k_load]) * (omega / il.x_pu[k_load]) - i.j() * (nu_frame * omega)
+            rhs[f"{name}.d"], rhs[f"{name}.q"] = di.re, di.im
+            branch_derivative[-1 - k_load] = di
+            inductance_of[f"{name}.d"] = inductance_of[f"{name}.q"] = il.x_pu[k_load]
+            current_terms[node].append((len(x.names) - 2, 1.0))
+        else:
+            i = v[node] * (s / il.r_pu[k_load])
+        outflow[node] = outflow[node] + i
+    # Power loads and pq sources: an admittance that follows the power with a lag, so that
+    # they act as impedances to fast changes (a constant-power load fed through inductors
+    # alone is unstable) and draw exactly their power in steady state.
+    for k_load in range(len(pl.ids)):
+        node = int(pl.node[k_load])
+        p_load, q_load = devices.power_load_pu(
+            v[node].abs(), nu_frame, load_p[k_load], load_q[k_load], pl.alpha[k_load], pl.beta[k_load],
+            pl.kpf[k_load], pl.kqf[k_load],
+        )  # fmt: skip
+        y = _lagged_admittance(x, rhs, pl.ids[k_load], v[node], p_load, q_load, dyn.load_time_constant_s[k_load])
+        outflow[node] = outflow[node] + v[node] * y
+    for s_k in range(len(src.ids)):
+        if src.kind[s_k] == "pq":
+            node = int(src.node[s_k])
+            y = _lagged_admittance(
+                x, rhs, src.ids[s_k], v[node], -src.p_pu[s_k], -src.q_pu[s_k], dyn.source_time_constant_s[s_k]
+            )
+            outflow[node] = outflow[node] + v[node] * y
+    for k in range(n):
+        shunt = complex(net.g_shunt_pu[k], min(net.b_shunt_pu[k], 0.0))
+        if kinds[k] == "source":
+            shunt += 1j * b_node[k]  # a stiff source carries its node's capacitors quasi-statically
+        if shunt != 0:
+            admittance = Cx(shunt.real, shunt.imag * nu_frame)
+            outflow[k] = outflow[k] + v[k] * admittance
+
+    # Units.
+    injection: list[Cx] = [ZERO] * n
+    unit_p, unit_q, unit_frequency = [], [], []
+    ud = dyn.units
+    for u, dg_id in enumerate(units.ids):
+        own = unit_x[u]
+        node = int(units.node[u])
+        on = unit_on[u]
+        delta = own["delta"]
+        v_o = v[node].rotated(-delta)
+        i_o = outflow[node].rotated(-delta)
+        p_meas, q_meas = v[node].power_with(outflow[node])
+        unit_p.append(p_meas)
+        unit_q.append(q_meas)
+        nu_u = unit_nu(u)
+        unit_frequency.append(nu_u)
+        v_ref = unit_vset[u] - unit_nq[u] * (own["q"] - units.q_set_pu[u])
+        if units.control[u] == HIERARCHICAL and units.controller[u] >= 0:
+            v_ref = v_ref + u_v[units.controller[u]]
+        if not isinstance(delta, float):
+            rhs[f"{dg_id}.delta"] = on * omega * (nu_u - nu_frame)
+        rhs[f"{dg_id}.p_pu"] = on * ud.power_filter_rad_s[u] * (p_meas - own["p"])
+        rhs[f"{dg_id}.q_pu"] = on * ud.power_filter_rad_s[u] * (q_meas - own["q"])
+        e_v = Cx(v_ref - v_o.re, -v_o.im)
+        rhs[f"{dg_id}.phi.d"], rhs[f"{dg_id}.phi.q"] = on * e_v.re, on * e_v.im
+        il_ref = i_o * ud.kff[u] + v_o.j() * ud.b_f_pu[u] + e_v * ud.kpv_pu[u] + own["phi"] * ud.kiv_pu_s[u]
+        e_i = il_ref - own["il"]
+        rhs[f"{dg_id}.gamma.d"], rhs[f"{dg_id}.gamma.q"] = on * e_i.re, on * e_i.im
+        v_inv = own["il"].j() * ud.x_f_pu[u] + e_i * ud.kpc_pu[u] + own["gamma"] * ud.kic_pu_s[u]
+        di_l = (v_inv - v_o - own["il"] * ud.r_f_pu[u]) * (omega / ud.x_f_pu[u]) - own["il"].j() * (nu_u * omega)
+        rhs[f"{dg_id}.i_l.d"], rhs[f"{dg_id}.i_l.q"] = on * di_l.re, on * di_l.im
+        injection[node] = injection[node] + own["il"].rotated(delta) * on
+        inductance_of[f"{dg_id}.i_l.d"] = inductance_of[f"{dg_id}.i_l.q"] = ud.x_f_pu[u]
+
+    # Sources.
+    src_p, src_q = [], []
+    for s_k in range(len(src.ids)):
+        node = int(src.node[s_k])
+        if src.kind[s_k] == "pq":
+            src_p.append(src.p_pu[s_k])
+            src_q.append(src.q_pu[s_k])
+            continue
+        p_s, q_s = v[node].power_with(outflow[node])
+        src_p.append(p_s)
+        src_q.append(q_s)
+        if src.kind[s_k] == "pv":
+            xi_s = x.add(f"{src.ids[s_k]}.xi")
+            error = src.p_pu[s_k] - p_s
+            omega_s = omega + dyn.source_kp[s_k] * error + dyn.source_ki[s_k] * xi_s
+            rhs[f"{src.ids[s_k]}.delta"] = omega_s - omega * nu_frame
+            rhs[f"{src.ids[s_k]}.xi"] = error
+
+    # Node equations.
+    alg: list[Any] = []
+    unit_at = {int(node): u for u, node in enumerate(units.node)}
+    for k in range(n):
+        node_id = net.node_ids[k]
+        if kinds[k] == "capacitive":
+            dv = (injection[k] - outflow[k]) * (omega / b_node[k]) - v[k].j() * (nu_frame * omega)
+            on = unit_on[unit_at[k]] if k >= net.n_bus and k in unit_at else 1.0
+            rhs[f"{node_id}.v.d"], rhs[f"{node_id}.v.q"] = on * dv.re, on * dv.im
+        elif kinds[k] == "algebraic":
+            alg += [outflow[k].re, outflow[k].im]
+        elif kinds[k] == "inductive":
+            total = ZERO
+            for b, di in branch_derivative.items():
+                if b >= 0 and int(br.f[b]) == k:
+                    total = total + di * (1.0 / complex(br.tap[b]).conjugate())
+                if b >= 0 and int(br.t[b]) == k:
+                    total = total - di
+                if b < 0 and int(il.node[-1 - b]) == k:
+                    total = total + di
+            alg += [total.re, total.im]
+
+    ode = [rhs[name] for name in x.names]
+    on_sum = sum(unit_on) if units.ids else 1.0
+    mean_nu = sum(unit_on[u] * unit_frequency[u] for u in range(len(units.ids))) / on_sum if units.ids else nu_frame
+    out = [c.re for c in v] + [c.im for c in v] + unit_p + unit_q + unit_frequency + [mean_nu] + src_p + src_q
+    output_names = (
+        [f"{i}.v_d" for i in net.node_ids]
+        + [f"{i}.v_q" for i in net.node_ids]
+        + [f"{i}.p_pu" for i in units.ids]
+        + [f"{i}.q_pu" for i in units.ids]
+        + [f"{i}.nu" for i in units.ids]
+        + ["nu"]
+        + [f"{i}.p_pu" for i in src.ids]
+        + [f"{i}.q_pu" for i in src.ids]
+    )
+    dae = {"x": x.vector(), "z": z.vector(), "p": par.vector(), "ode": ca.vertcat(*ode), "alg": ca.vertcat(*alg)}
+    if not alg:
+        dae["z"] = ca.SX(0, 1)
+        dae["alg"] = ca.SX(0, 1)
+    outputs = ca.Function("outputs", [dae["x"], dae["z"], dae["p"]], [ca.vertcat(*out)])
+
+    index = x.index()
+    invariants = []
+    for k in range(n):
+        if kinds[k] != "inductive":
+            continue
+        cols = np.array([c for c, _ in current_terms[k]], dtype=np.int64)
+        coef = np.array([w for _, w in current_terms[k]], dtype=complex)
+        # Re(sum a i) = sum Re(a) i_d - Im(a) i_q ; Im(sum a i) = sum Im(a) i_d + Re(a) i_q
+        invariants.append(
+            Invariant(
+                f"KCL {net.node_ids[k]} d", np.concatenate([cols, cols + 1]), np.concatenate([coef.real, -coef.imag])
+            )
+        )
+        invariants.append(
+            Invariant(
+                f"KCL {net.node_ids[k]} q", np.concatenate([cols, cols + 1]), np.concatenate([coef.imag, coef.real])
+            )
+        )
+    if sec is not None:
+        invariants.append(
+            Invariant(
+                "secondary angle reference",
+                np.array([index["secondary.xi_w"], index["pll.theta"]], dtype=np.int64),
+                np.array([1.0, 1.0]),
+            )
+        )
+    inductance = np.array([inductance_of.get(name, 0.0) for name in x.names], dtype=float)
+    unit_states, unit_currents = [], []
+    for u, dg_id in enumerate(units.ids):
+        frozen = [i for name, i in index.items() if name.startswith(f"{dg_id}.")]
+        node_id = net.node_ids[units.node[u]]
+        currents = [index[f"{dg_id}.i_l.d"], index[f"{dg_id}.i_l.q"]]
+        if units.node[u] >= net.n_bus:
+            frozen += [index[f"{node_id}.v.d"], index[f"{node_id}.v.q"]]
+            currents = [index[f"{dg_id}.feeder.i.d"], index[f"{dg_id}.feeder.i.q"], *currents]
+        unit_states.append(np.array(sorted(frozen), dtype=np.int64))
+        unit_currents.append(np.array(currents, dtype=np.int64))
+    return Model(
+        net=net,
+        dynamics=dyn,
+        state_names=x.names,
+        algebraic_names=z.names,
+        parameter_names=par.names,
+        p_nominal=np.array(nominal, dtype=float),
+        dae=dae,
+        outputs=outputs,
+        output_names=output_names,
+        frame_fixed=frame_fixed,
+        invariants=invariants,
+        rotation_symmetric=rotation_symmetric,
+        inductance_pu=inductance,
+        node_kind=kinds,
+        unit_states=unit_states,
+        unit_current_states=unit_currents,
+    )
+
+
+def _units_with_feeder(case: Case) -> list[int]:
+    return [u for u, dg in enumerate(case.dgs) if dg.get("feeder")]
+
+
+def _lagged_admittance(
+    x: _Symbols, rhs: dict[str, Any], element_id: str, v: Cx, p: Any, q: Any, time_constant_s: float
+) -> Cx:
+    """Admittance states G + jB driven towards (P - jQ) / |V|^2 with the time constant."""
+    y = Cx(x.add(f"{element_id}.g_pu"), x.add(f"{element_id}.b_pu"))
+    scale = 1.0 / v.abs2()
+    rhs[f"{element_id}.g_pu"] = (p * scale - y.re) / time_constant_s
+    rhs[f"{element_id}.b_pu"] = (-q * scale - y.im) / time_constant_s
+    return y
+
+
+def _node_kinds(case: Case, net: Network) -> list[str]:
+    """source, capacitive, algebraic (Kirchhoff's law solvable for V) or inductive."""
+    kinds = []
+    b_node = _node_capacitance(net)
+    b_node[net.units.node] = 1.0
+    fixed = {int(node) for node, kind in zip(net.sources.node, net.sources.kind, strict=True) if kind != "pq"}
+    br, il, pl, src = net.branches, net.impedance_loads, net.power_loads, net.sources
+    for k in range(net.n_node):
+        if k in fixed:
+            kinds.append("source")
+            continue
+        if b_node[k] > 0.0:
+            kinds.append("capacitive")
+            continue
+        linear = (
+            net.g_shunt_pu[k] != 0.0
+            or net.b_shunt_pu[k] < 0.0
+            or bool(np.any((il.node == k) & (il.x_pu == 0.0)))
+            or bool(np.any(((br.f == k) | (br.t == k)) & (br.x_pu == 0.0)))
+        )
+        at = pl.node == k
+        pq = (src.node == k) & (np.array(src.kind) == "pq")
+        powered = bool(
+            np.any(np.hypot(pl.p_pu[at], pl.q_pu[at]) > 0.0) or np.any(np.hypot(src.p_pu[pq], src.q_pu[pq]) > 0.0)
+        )
+        if linear or powered:
+            kinds.append("algebraic")
+        elif at.any() or pq.any():
+            raise CaseError(
+                f"bus {net.node_ids[k]}: its loads draw no power and only inductive branches meet there, which "
+                "leaves its voltage undetermined in the time-domain model; give the bus a shunt (bs_kvar) "
+                "or its lines a capacitance (c_uf)",
+                case.source,
+                "buses",
+                net.node_ids[k],
+            )
+        else:
+            kinds.append("inductive")
+    return kinds
+
+
+def power_flow_point(model: Model, pf: Any) -> tuple[FloatArray, FloatArray]:
+    """(x, z) of the model at a power-flow solution: the equilibrium it must keep."""
+    state = pf.state
+    v = state.vm_pu * np.exp(1j * state.theta_rad)
+    return phasor_point(model, v, float(state.nu), np.asarray(state.u_v_pu, dtype=float))
+
+
+def flat_point(model: Model) -> tuple[FloatArray, FloatArray]:
+    """The network energised at nominal frequency with every unit holding v_set at angle 0 and
+    the sources at their set-points; loads taken as their admittance at 1 p.u.: not an
+    equilibrium (the power is not shared as the droops ask), the start of a transient."""
+    net = model.net
+    y_lil = Admittance(net).at(1.0).tolil()
+    pl, src = net.power_loads, net.sources
+    for k in range(len(pl.ids)):
+        y_lil[pl.node[k], pl.node[k]] += pl.p_pu[k] - 1j * pl.q_pu[k]
+    fixed = np.zeros(net.n_node, dtype=bool)
+    v = np.ones(net.n_node, dtype=complex)
+    for s_k, kind in enumerate(src.kind):
+        node = src.node[s_k]
+        if kind == "pq":
+            y_lil[node, node] -= src.p_pu[s_k] - 1j * src.q_pu[s_k]
+        else:
+            fixed[node] = True
+            v[node] = src.v_pu[s_k] * np.exp(1j * (src.angle_rad[s_k] if kind == "slack" else 0.0))
+    fixed[net.units.node] = True
+    v[net.units.node] = net.units.v_set_pu
+    y = y_lil.tocsr()
+    free = ~fixed
+    if free.any():
+        v[free] = scipy.sparse.linalg.spsolve(y[free][:, free].tocsc(), -(y[free][:, fixed] @ v[fixed]))
+    u_v = np.zeros(len(net.secondary.restore_ids) if net.secondary is not None else 0)
+    x, z = phasor_point(model, v, 1.0, u_v)
+    if net.secondary is not None:
+        x[model.state_index["secondary.xi_w"]] = net.secondary.angle0_rad - np.angle(v[net.secondary.node])
+    return x, z
+
+
+def phasor_point(model: Model, v: ComplexArray, nu: float, u_v: FloatArray) -> tuple[FloatArray, FloatArray]:
+    """The states in sinusoidal steady state at node voltages v and frequency nu: currents from
+    the branch impedances, load admittances from their laws, each unit's filter and integrators
+    as they are when its loops have settled, u_v the voltage-restoration outputs."""
+    net, dyn = model.net, model.dynamics
+    omega = net.omega_nom_rad_s
+    xs, zs = np.zeros(model.n_x), np.zeros(model.n_z)
+    xi, zi = model.state_index, model.algebraic_index
+
+    def put(name: str, value: complex) -> None:
+        target, idx = (xs, xi) if f"{name}.d" in xi else (zs, zi)
+        target[idx[f"{name}.d"]] = value.real
+        target[idx[f"{name}.q"]] = value.imag
+
+    for k, node_id in enumerate(net.node_ids):
+        if model.node_kind[k] != "source":
+            put(f"{node_id}.v", complex(v[k]))
+    vmag = np.abs(v)
+    outflow = np.zeros(net.n_node, dtype=complex)
+    br = net.branches
+    currents = (v[br.f] / br.tap - v[br.t]) / (br.r_pu + 1j * nu * br.x_pu)
+    outflow += accumulate(br.f, currents / br.tap.conj(), net.n_node) - accumulate(br.t, currents, net.n_node)
+    for b, name in enumerate(br.ids):
+        if f"{name}.i.d" in xi:
+            put(f"{name}.i", complex(currents[b]))
+    il = net.impedance_loads
+    i_imp = v[il.node] * Admittance(net).impedance_load_admittance(nu)
+    outflow += accumulate(il.node, i_imp, net.n_node)
+    for k, name in enumerate(il.ids):
+        if f"{name}.i.d" in xi:
+            put(f"{name}.i", complex(i_imp[k]))
+    pl = net.power_loads
+    p_load, q_load = devices.power_load_pu(vmag[pl.node], nu, pl.p_pu, pl.q_pu, pl.alpha, pl.beta, pl.kpf, pl.kqf)
+    y_load = (p_load - 1j * q_load) / vmag[pl.node] ** 2
+    outflow += accumulate(pl.node, y_load * v[pl.node], net.n_node)
+    src = net.sources
+    pq = np.array([kind == "pq" for kind in src.kind], dtype=bool)
+    y_src = -(src.p_pu - 1j * src.q_pu) / vmag[src.node] ** 2
+    outflow += accumulate(src.node[pq], (y_src * v[src.node])[pq], net.n_node)
+    outflow += (net.g_shunt_pu + 1j * nu * np.minimum(net.b_shunt_pu, 0.0)) * v
+    for name, y in (*zip(pl.ids, y_load, strict=True), *zip(np.array(src.ids)[pq], y_src[pq], strict=True)):
+        xs[xi[f"{name}.g_pu"]] = y.real
+        xs[xi[f"{name}.b_pu"]] = y.imag
+    units, ud = net.units, dyn.units
+    for u, dg_id in enumerate(units.ids):
+        node = units.node[u]
+        vc, i_o = complex(v[node]), complex(outflow[node])
+        delta = float(np.angle(vc))
+        if f"{dg_id}.delta" in xi:
+            xs[xi[f"{dg_id}.delta"]] = delta
+        s_out = vc * np.conj(i_o)
+        xs[xi[f"{dg_id}.p_pu"]] = s_out.real
+        xs[xi[f"{dg_id}.q_pu"]] = s_out.imag
+        i_l = i_o + 1j * nu * ud.b_f_pu[u] * vc
+        rot = np.exp(-1j * delta)
+        v_o, i_ol, i_ll = vc * rot, i_o * rot, i_l * rot
+        v_inv = v_o + (ud.r_f_pu[u] + 1j * nu * ud.x_f_pu[u]) * i_ll
+        put(f"{dg_id}.i_l", complex(i_ll))
+        put(f"{dg_id}.gamma", complex((v_inv - 1j * ud.x_f_pu[u] * i_ll) / ud.kic_pu_s[u]))
+        put(f"{dg_id}.phi", complex((i_ll - ud.kff[u] * i_ol - 1j * ud.b_f_pu[u] * v_o) / ud.kiv_pu_s[u]))
+    sec = net.secondary
+    if sec is not None:
+        theta = float(np.angle(v[sec.node]))
+        xs[xi["pll.theta"]] = theta
+        xs[xi["pll.eta"]] = omega * (nu - 1.0) / dyn.pll_ki
+        xs[xi["secondary.xi_w"]] = sec.angle0_rad - theta
+        for c, bus in enumerate(sec.restore_ids):
+            xs[xi[f"secondary.xi_v.{bus}"]] = u_v[c] / dyn.ki_v[c]
+    for s_k, src_id in enumerate(src.ids):
+        if src.kind[s_k] == "pv":
+            xs[xi[f"{src_id}.delta"]] = float(np.angle(v[src.node[s_k]]))
+            xs[xi[f"{src_id}.xi"]] = omega * (nu - 1.0) / dyn.source_ki[s_k]
+    return xs, zs
+
+
+def project_invariants(model: Model, x: FloatArray, held: IntArray, target: FloatArray) -> FloatArray:
+    """The currents nearest to x (in magnetic energy) that satisfy the invariants C x = target,
+    leaving the ``held`` states alone: what the flux of the inductors does when a switch opens."""
+    c = model.invariant_matrix()
+    kcl = np.array([not inv.label.startswith("secondary") for inv in model.invariants], dtype=bool)
+    if not kcl.any():
+        return x
+    c = c[kcl]
+    weight = np.where(
+        model.inductance_pu > 0.0, 1.0 / np.where(model.inductance_pu > 0.0, model.inductance_pu, 1.0), 0.0
+    )
+    weight[held] = 0.0
+    residual = c @ x - target[kcl]
+    cw = c * weight
+    correction = cw.T @ np.linalg.solve(cw @ c.T, residual)
+    return np.asarray(x - correction, dtype=float)

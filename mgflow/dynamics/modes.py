@@ -1,0 +1,100 @@
+"""Small-signal modes of the averaged model at an operating point.
+
+A = f_x - f_z g_z^-1 g_x, with the algebraic network voltages eliminated. The model keeps
+some linear combinations of states constant (Kirchhoff's law at the nodes where only
+inductive branches meet; in an island under secondary control, the sum of the frequency
+integrator and the PLL angle, which fixes the angle reference). Each gives a structural zero
+eigenvalue that says nothing about stability: A is restricted to the subspace where those
+combinations do not change, by eliminating one state per combination.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import scipy.linalg
+
+from mgflow.dynamics.model import Model
+from mgflow.network import FloatArray, IntArray
+
+DEFAULT_STABILITY_TOL = 1e-6  # 1/s: real parts within this of zero count as marginal
+
+
+@dataclass(frozen=True)
+class Reduction:
+    kept: IntArray  # states that stay
+    basis: FloatArray  # x = basis @ x_kept for states that respect the invariants
+
+
+def state_matrix(model: Model, x: FloatArray, z: FloatArray, p: FloatArray) -> FloatArray:
+    jac = model.jacobian(x, z, p)
+    n = model.n_x
+    fx, fz, gx, gz = jac[:n, :n], jac[:n, n:], jac[n:, :n], jac[n:, n:]
+    if not model.n_z:
+        return np.asarray(fx, dtype=float)
+    return np.asarray(fx - fz @ np.linalg.solve(gz, gx), dtype=float)
+
+
+def reduction(model: Model) -> Reduction:
+    c = model.invariant_matrix()
+    n = model.n_x
+    if not len(c):
+        return Reduction(np.arange(n, dtype=np.int64), np.eye(n))
+    # Column-pivoted QR picks, for each invariant, a state it can be solved for.
+    _, _, perm = scipy.linalg.qr(c, pivoting=True)
+    pivots = np.sort(perm[: len(c)])
+    kept = np.setdiff1d(np.arange(n), pivots).astype(np.int64)
+    basis = np.zeros((n, len(kept)))
+    basis[kept, np.arange(len(kept))] = 1.0
+    basis[pivots] = -np.linalg.solve(c[:, pivots], c[:, kept])
+    return Reduction(kept, basis)
+
+
+@dataclass(frozen=True)
+class Modes:
+    eigenvalues: np.ndarray  # complex, sorted by real part, largest first
+    participation: FloatArray  # (state, mode), each column sums to one
+    state_names: list[str]
+    n_structural: int  # structural zeros removed
+
+    @property
+    def damping_ratio(self) -> FloatArray:
+        magnitude = np.abs(self.eigenvalues)
+        return np.where(magnitude > 0.0, -self.eigenvalues.real / np.where(magnitude > 0, magnitude, 1.0), 1.0)
+
+    @property
+    def frequency_hz(self) -> FloatArray:
+        return np.asarray(np.abs(self.eigenvalues.imag) / (2.0 * np.pi), dtype=float)
+
+    @property
+    def max_real_part(self) -> float:
+        return float(self.eigenvalues.real.max())
+
+    def stable(self, tol: float = DEFAULT_STABILITY_TOL) -> bool:
+        return self.max_real_part < -tol
+
+    def dominant(self, count: int) -> list[int]:
+        """The ``count`` rightmost modes, one of each conjugate pair."""
+        chosen = [k for k, lam in enumerate(self.eigenvalues) if lam.imag >= 0.0]
+        return chosen[:count]
+
+    def top_states(self, mode: int, count: int = 3) -> list[tuple[str, float]]:
+        order = np.argsort(-self.participation[:, mode])[:count]
+        return [(self.state_names[i], float(self.participation[i, mode])) for i in order]
+
+
+def modes_at(model: Model, x: FloatArray, z: FloatArray, p: FloatArray) -> Modes:
+    a = state_matrix(model, x, z, p)
+    red = reduction(model)
+    a_r = a[red.kept] @ red.basis
+    values, left, right = scipy.linalg.eig(a_r, left=True, right=True)  # type: ignore[misc]
+    weights = np.abs(left.conj() * right)
+    weights /= np.where(weights.sum(axis=0) > 0, weights.sum(axis=0), 1.0)
+    order = np.lexsort((-values.imag, -values.real))
+    return Modes(
+        eigenvalues=values[order],
+        participation=weights[:, order],
+        state_names=[model.state_names[i] for i in red.kept],
+        n_structural=model.n_x - len(red.kept),
+    )

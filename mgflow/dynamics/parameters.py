@@ -1,0 +1,129 @@
+"""The time-domain data of a case in per unit: filters, inner-loop gains, PLL, source controls.
+
+Gains are given per phase in SI units (thesis Table 2.5) and turned into per unit on the
+base impedance of the unit's bus; times stay in seconds.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from mgflow.case import schema
+from mgflow.errors import CaseError
+from mgflow.network import FloatArray, Network
+
+
+def group_values(row: Mapping[str, Any], table: schema.Key, group: str) -> dict[str, float]:
+    """The keys of a group of ``row``, with the schema's defaults where the group is absent."""
+    key = table.sub(group)
+    assert key is not None, group
+    given = row.get(group) or {}
+    return {sub.name: float(given.get(sub.name, sub.default)) for sub in key.keys}
+
+
+@dataclass(frozen=True)
+class UnitDynamics:
+    r_f_pu: FloatArray
+    x_f_pu: FloatArray  # at f*
+    b_f_pu: FloatArray  # at f*
+    kpc_pu: FloatArray
+    kic_pu_s: FloatArray  # 1/s
+    kpv_pu: FloatArray
+    kiv_pu_s: FloatArray
+    kff: FloatArray
+    power_filter_rad_s: FloatArray
+
+
+@dataclass(frozen=True)
+class Dynamics:
+    units: UnitDynamics
+    pll_kp: float  # rad/s per p.u. v_q
+    pll_ki: float
+    kp_w: float  # frequency restoration, proportional (rad/s per rad/s)
+    kp_v: FloatArray  # voltage restoration, one per controller
+    ki_v: FloatArray
+    source_kp: FloatArray  # rad/s per p.u. power, pv sources (nan for others)
+    source_ki: FloatArray
+    load_time_constant_s: FloatArray  # power loads, in network order
+    source_time_constant_s: FloatArray  # pq sources (nan for others)
+
+
+LOAD_TIME_CONSTANT_S = 0.02
+
+
+def _or_default(value: float | None) -> float:
+    return LOAD_TIME_CONSTANT_S if value is None else float(value)
+
+
+def compile_dynamics(net: Network) -> Dynamics:
+    case = net.case
+    omega = net.omega_nom_rad_s
+    z_base = net.node_v_base_kv[net.units.node] ** 2 / (net.s_base_va * 1e-6)
+    filters, gains, cutoff = [], [], []
+    for dg in case.dgs:
+        flt = dg.get("filter") or {}
+        missing = [key for key in ("l_mh", "c_uf") if flt.get(key) is None]
+        if missing:
+            raise CaseError(
+                f"the time-domain model needs the unit's LC filter: give filter.{' and filter.'.join(missing)}",
+                case.source,
+                "dgs",
+                dg["id"],
+                f"filter.{missing[0]}",
+            )
+        filters.append((flt.get("r_ohm") or 0.0, omega * 1e-3 * flt["l_mh"], omega * 1e-6 * flt["c_uf"]))
+        gains.append(group_values(dg, schema.DGS, "gains"))
+        cutoff.append(2.0 * math.pi * float(dg["power_filter_hz"]))
+    r_ohm, x_ohm, b_s = np.array(filters, dtype=float).reshape(-1, 3).T
+    g = {name: np.array([row[name] for row in gains], dtype=float) for name in ("kpc", "kic", "kpv", "kiv", "kff")}
+    units = UnitDynamics(
+        r_f_pu=r_ohm / z_base,
+        x_f_pu=x_ohm / z_base,
+        b_f_pu=b_s * z_base,
+        kpc_pu=g["kpc"] / z_base,
+        kic_pu_s=g["kic"] / z_base,
+        kpv_pu=g["kpv"] * z_base,
+        kiv_pu_s=g["kiv"] * z_base,
+        kff=g["kff"],
+        power_filter_rad_s=np.array(cutoff, dtype=float),
+    )
+
+    secondary = case.secondary or {}
+    freq = secondary.get("frequency") or {}
+    pll = group_values(freq, schema.SECONDARY.sub("frequency") or schema.SECONDARY, "pll") if freq else {}
+    controllers = list(secondary.get("voltage") or [])
+    for c in controllers:
+        if c["ki"] <= 0.0:
+            raise CaseError(
+                "the time-domain model needs the voltage-restoration integrator that the power flow "
+                "assumes: give ki > 0",
+                case.source,
+                "secondary.voltage",
+                c["bus"],
+                "ki",
+            )
+    src_kp, src_ki = [], []
+    for src in case.sources:
+        control = group_values(src, schema.SOURCES, "p_control") if src["kind"] == "pv" else {}
+        src_kp.append(control.get("kp", math.nan))
+        src_ki.append(control.get("ki", math.nan))
+    by_id = {load["id"]: load for load in case.loads}
+    load_tau = [_or_default(by_id[i].get("time_constant_s")) for i in net.power_loads.ids]
+    source_tau = [_or_default(src.get("time_constant_s")) if src["kind"] == "pq" else math.nan for src in case.sources]
+    return Dynamics(
+        units=units,
+        pll_kp=pll.get("kp", 0.0),
+        pll_ki=pll.get("ki", 0.0),
+        kp_w=float(freq.get("kp", 0.0)),
+        kp_v=np.array([c["kp"] for c in controllers], dtype=float),
+        ki_v=np.array([c["ki"] for c in controllers], dtype=float),
+        source_kp=np.array(src_kp, dtype=float),
+        source_ki=np.array(src_ki, dtype=float),
+        load_time_constant_s=np.array(load_tau, dtype=float),
+        source_time_constant_s=np.array(source_tau, dtype=float),
+    )

@@ -1,0 +1,145 @@
+"""Integrate the averaged model with IDAS (variable-order BDF, exact Jacobian) across events."""
+
+from __future__ import annotations
+
+import itertools
+import time
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+from typing import Any
+
+import casadi as ca
+import numpy as np
+
+from mgflow.case.model import Case
+from mgflow.dynamics.events import Event, apply_event, check_events
+from mgflow.dynamics.model import Model, build_model, flat_point, power_flow_point
+from mgflow.errors import ConvergenceError
+from mgflow.network import FloatArray
+from mgflow.pf.solve import solve
+
+INIT_PF_TOL_PU = 1e-12  # the power flow an equilibrium start is taken from
+DEFAULT_RTOL = 1e-8
+DEFAULT_ATOL = 1e-10
+# BDF2 is A-stable; at orders 3-5 lightly damped fast modes went numerically unstable once
+# the steps grew at steady state (seen after 30 s of hierarchical_12bus).
+MAX_ORDER = 2
+
+
+@dataclass
+class Simulation:
+    model: Model
+    time_s: FloatArray
+    outputs: FloatArray  # (time, output)
+    x: FloatArray  # last state
+    z: FloatArray
+    p: FloatArray  # last parameters
+    steps: int
+    wall_s: float
+    events: list[Event] = field(default_factory=list)
+
+    def column(self, name: str) -> FloatArray:
+        return self.outputs[:, self.model.output_names.index(name)]
+
+    def table(self) -> dict[str, FloatArray]:
+        """The time series in the units of the case: frequency in Hz, voltages in p.u. and
+        degrees (the power flow's reference), unit and source powers in kW and kvar."""
+        net = self.model.net
+        kw = net.s_base_va / 1e3
+        f_hz = float(net.case.base["f_hz"])
+        columns: dict[str, FloatArray] = {"time_s": self.time_s, "frequency_hz": self.column("nu") * f_hz}
+        for node in net.node_ids:
+            v = self.column(f"{node}.v_d") + 1j * self.column(f"{node}.v_q")
+            columns[f"{node}.v_pu"] = np.abs(v)
+            columns[f"{node}.angle_deg"] = np.degrees(np.angle(v))
+        for element in (*net.units.ids, *net.sources.ids):
+            columns[f"{element}.p_kw"] = self.column(f"{element}.p_pu") * kw
+            columns[f"{element}.q_kvar"] = self.column(f"{element}.q_pu") * kw
+        return columns
+
+
+def initial_point(model: Model, init: str) -> tuple[FloatArray, FloatArray]:
+    if init == "pf":
+        return power_flow_point(model, solve(model.net.case, tol=INIT_PF_TOL_PU))
+    if init == "flat":
+        x, z = flat_point(model)
+        return x, model.solve_algebraic(x, z, model.p_nominal)
+    raise ValueError(f"init must be pf or flat, got {init!r}")
+
+
+def _integrator(model: Model, grid: FloatArray, xdot: FloatArray, rtol: float, atol: float, max_steps: int) -> Any:
+    # The algebraic variables are made consistent beforehand (Model.solve_algebraic), so
+    # IDAS starts from the exact derivatives instead of its own, fragile, IDACalcIC.
+    options: dict[str, Any] = {
+        "abstol": atol,
+        "reltol": rtol,
+        "max_num_steps": max_steps,
+        "calc_ic": False,
+        "max_order": MAX_ORDER,
+        "init_xdot": [float(v) for v in xdot],
+    }
+    return ca.integrator("sim", "idas", model.dae, float(grid[0]), grid, options)
+
+
+def simulate(
+    case_or_model: Case | Model,
+    t_end_s: float,
+    *,
+    events: Sequence[Event] = (),
+    init: str = "pf",
+    x0: FloatArray | None = None,
+    z0: FloatArray | None = None,
+    p0: FloatArray | None = None,
+    dt_out_s: float = 1e-3,
+    rtol: float = DEFAULT_RTOL,
+    atol: float = DEFAULT_ATOL,
+    max_steps: int = 200_000,
+    on_progress: Callable[[float], None] | None = None,
+) -> Simulation:
+    """Simulate from t = 0 to t_end_s. Outputs every dt_out_s and at every event."""
+    start = time.perf_counter()
+    model = case_or_model if isinstance(case_or_model, Model) else build_model(case_or_model)
+    check_events(model, events)
+    if x0 is None:
+        x, z = initial_point(model, init)
+    else:
+        x, z = x0.copy(), (z0.copy() if z0 is not None else np.zeros(model.n_z))
+    p = (p0 if p0 is not None else model.p_nominal).copy()
+    ordered = sorted((e for e in events if e.t_s < t_end_s), key=lambda e: e.t_s)
+    bounds = sorted({0.0, t_end_s, *(e.t_s for e in ordered)})
+    times: list[FloatArray] = []
+    outs: list[FloatArray] = []
+    steps = 0
+    pending = list(ordered)
+    for t0, t1 in itertools.pairwise(bounds):
+        while pending and pending[0].t_s <= t0:
+            x, p = apply_event(model, pending.pop(0), x, p)
+        z = model.solve_algebraic(x, z, p)
+        count = max(round((t1 - t0) / dt_out_s), 1)
+        grid = np.linspace(t0, t1, count + 1)
+        integrator = _integrator(model, grid, model.derivatives(x, z, p)[0], rtol, atol, max_steps)
+        try:
+            result = integrator(x0=x, z0=z, p=p)
+        except RuntimeError as error:
+            raise ConvergenceError(f"the simulation failed between t = {t0:g} s and {t1:g} s: {error}") from error
+        steps += int(integrator.stats()["nsteps"])
+        xs = np.asarray(result["xf"], dtype=float)
+        zs = np.asarray(result["zf"], dtype=float) if model.n_z else np.zeros((0, count + 1))
+        xs = np.hstack([x[:, None], xs[:, 1:]])
+        zs = np.hstack([z[:, None], zs[:, 1:]]) if model.n_z else zs
+        outs.append(np.asarray(model.outputs.map(count + 1)(xs, zs, p), dtype=float).T)
+        times.append(grid)
+        x, z = xs[:, -1].copy(), zs[:, -1].copy()
+        if on_progress is not None:
+            on_progress(t1)
+    return Simulation(
+        model=model,
+        time_s=np.concatenate(times),
+        outputs=np.vstack(outs),
+        x=x,
+        z=z,
+        p=p,
+        steps=steps,
+        wall_s=time.perf_counter() - start,
+        events=ordered,
+    )
