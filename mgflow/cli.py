@@ -1,6 +1,7 @@
 """The ``mgflow`` command. The only place that turns errors into exit codes and messages.
 
-Exit codes: 0 success, 1 no convergence, 2 bad input.
+Exit codes: 0 success, 1 no convergence (or a failed check), 2 bad input, 3 OPF infeasible,
+4 sweep limits crossed, 5 unstable operating point (modes).
 """
 
 from __future__ import annotations
@@ -384,3 +385,176 @@ def batch(
     )
     if failed:
         sys.exit(EXIT_NOT_CONVERGED)
+
+
+EXIT_UNSTABLE = 5
+
+
+def _simulation_columns(columns: dict[str, Any]) -> tuple[list[str], Any]:
+    import numpy as np
+
+    names = list(columns)
+    return names, np.column_stack([columns[name] for name in names])
+
+
+@main.command()
+@click.argument("case_path", metavar="CASE", type=click.Path(exists=True, dir_okay=False, path_type=Path))
+@click.option("--t-end", "t_end", type=click.FloatRange(min=0, min_open=True), required=True, help="End time, s.")
+@click.option(
+    "--events", "events_path", type=click.Path(exists=True, dir_okay=False, path_type=Path), help="Events (YAML)."
+)
+@click.option(
+    "--init",
+    type=click.Choice(["pf", "flat"]),
+    default="pf",
+    show_default=True,
+    help="Start at the power-flow solution (an equilibrium) or at the energised flat point.",
+)
+@click.option(
+    "--dt-out", type=click.FloatRange(min=0, min_open=True), default=1e-3, show_default=True, help="Output step, s."
+)
+@click.option("--rtol", type=click.FloatRange(min=0, min_open=True), default=1e-8, show_default=True)
+@click.option("--out", "out_dir", type=click.Path(file_okay=False, path_type=Path), help="Write timeseries.csv here.")
+@click.option("--plot", "plot_dir", type=click.Path(file_okay=False, path_type=Path), help="Write PNG figures here.")
+@_report_errors
+def simulate(
+    case_path: Path,
+    t_end: float,
+    events_path: Path | None,
+    init: str,
+    dt_out: float,
+    rtol: float,
+    out_dir: Path | None,
+    plot_dir: Path | None,
+) -> None:
+    """Time-domain simulation of the averaged model of CASE (IDAS, BDF with exact Jacobian).
+
+    Exit codes: 0 done, 1 the integration failed, 2 bad input."""
+    import numpy as np
+
+    from mgflow.case.reader import load_case
+    from mgflow.dynamics.events import read_events
+    from mgflow.dynamics.simulate import simulate as run_simulation
+
+    case = load_case(case_path)
+    events = read_events(events_path) if events_path is not None else []
+
+    def progress(t: float, steps: int) -> None:
+        click.echo(f"t = {t:8.3f} s of {t_end:g}  ({steps} steps)", err=True)
+
+    try:
+        sim = run_simulation(case, t_end, events=events, init=init, dt_out_s=dt_out, rtol=rtol, on_progress=progress)
+    except ConvergenceError as error:
+        click.echo(f"failed: {error}", err=True)
+        sys.exit(EXIT_NOT_CONVERGED)
+    columns = sim.table()
+    model = sim.model
+    f, _ = model.derivatives(sim.x, sim.z, sim.p)
+    lines = [
+        f"mgflow simulate: {case.name or case_path} ({case_path}), {t_end:g} s from the {init} start",
+        f"{sim.steps} steps, {sim.wall_s:.3f} s wall, {model.n_x} states, {model.n_z} algebraic variables",
+        *(f"event {e.describe()}" for e in sim.events),
+        f"frequency: min {np.min(columns['frequency_hz']):.6f} Hz, max {np.max(columns['frequency_hz']):.6f} Hz, "
+        f"final {columns['frequency_hz'][-1]:.6f} Hz",
+        f"max |dx/dt| at the end: {np.max(np.abs(f)):.2e} p.u./s",
+    ]
+    for dg in model.net.units.ids:
+        lines.append(f"{dg}: final P {columns[f'{dg}.p_kw'][-1]:.4f} kW, Q {columns[f'{dg}.q_kvar'][-1]:.4f} kvar")
+    click.echo("\n".join(lines))
+    if out_dir is not None:
+        out_dir.mkdir(parents=True, exist_ok=True)
+        names, data = _simulation_columns(columns)
+        path = out_dir / "timeseries.csv"
+        np.savetxt(path, data, delimiter=",", header=",".join(names), comments="", fmt="%.10g")
+        click.echo(f"wrote {path}", err=True)
+    if plot_dir is not None:
+        from mgflow.report.plots import plot_simulation
+
+        net = model.net
+        buses = list((case.opf or {}).get("pcc") or net.node_ids[: net.n_bus])
+        written = plot_simulation(columns, buses, list(net.units.ids), plot_dir)
+        click.echo(f"wrote {', '.join(str(p) for p in written)}", err=True)
+
+
+@main.command()
+@click.argument("case_path", metavar="CASE", type=click.Path(exists=True, dir_okay=False, path_type=Path))
+@click.option("--json", "as_json", is_flag=True, help="Print one JSON object on stdout instead of the table.")
+@click.option(
+    "--t-max", type=click.FloatRange(min=0, min_open=True), default=120.0, show_default=True, help="Give up after, s."
+)
+@_report_errors
+def validate(case_path: Path, as_json: bool, t_max: float) -> None:
+    """The power flow of CASE against the steady state of its simulated averaged model.
+
+    Exit codes: 0 within the tolerances, 1 not within them or no steady state, 2 bad input."""
+    from mgflow.case.reader import load_case
+    from mgflow.dynamics.validate import validate as run_validation
+    from mgflow.report.files import to_json
+    from mgflow.report.text import validation_summary
+
+    case = load_case(case_path)
+    try:
+        result = run_validation(case, t_max_s=t_max)
+    except ConvergenceError as error:
+        click.echo(f"failed: {error}", err=True)
+        sys.exit(EXIT_NOT_CONVERGED)
+    click.echo(to_json(result.to_dict()) if as_json else validation_summary(result, str(case_path)))
+    sys.exit(EXIT_OK if result.passed else EXIT_NOT_CONVERGED)
+
+
+@main.command()
+@click.argument("case_path", metavar="CASE", type=click.Path(exists=True, dir_okay=False, path_type=Path))
+@click.option("--count", type=click.IntRange(min=1), default=10, show_default=True, help="Modes to list.")
+@click.option("--json", "as_json", is_flag=True, help="Print one JSON object on stdout instead of the table.")
+@click.option(
+    "--plot", "plot_dir", type=click.Path(file_okay=False, path_type=Path), help="Write eigenvalues.png here."
+)
+@_report_errors
+def modes(case_path: Path, count: int, as_json: bool, plot_dir: Path | None) -> None:
+    """Small-signal modes of CASE at its power-flow operating point.
+
+    Exit codes: 0 stable, 5 unstable, 1 no power-flow solution, 2 bad input."""
+    from mgflow.case.reader import load_case
+    from mgflow.dynamics.model import build_model
+    from mgflow.dynamics.modes import operating_point_modes
+    from mgflow.report.files import to_json
+    from mgflow.report.text import modes_summary
+
+    case = load_case(case_path)
+    try:
+        result = operating_point_modes(build_model(case))
+    except ConvergenceError as error:
+        click.echo(f"not converged: {error}", err=True)
+        sys.exit(EXIT_NOT_CONVERGED)
+    if as_json:
+        listed = result.dominant(count)
+        click.echo(
+            to_json(
+                {
+                    "case": case.name,
+                    "stable": result.stable(),
+                    "max_real_part": result.max_real_part,
+                    "structural_zeros_removed": result.n_structural,
+                    "modes": [
+                        {
+                            "real": float(result.eigenvalues[k].real),
+                            "imag": float(abs(result.eigenvalues[k].imag)),
+                            "frequency_hz": float(result.frequency_hz[k]),
+                            "damping_ratio": float(result.damping_ratio[k]),
+                            "participation": dict(result.top_states(k, 5)),
+                        }
+                        for k in listed
+                    ],
+                }
+            )
+        )
+    else:
+        click.echo(modes_summary(result, case.name, str(case_path), count))
+    if plot_dir is not None:
+        from mgflow.report.plots import plot_eigenvalues
+
+        path = plot_eigenvalues(
+            result.eigenvalues, f"Eigenvalues of {case.name or case_path}", plot_dir / "eigenvalues.png"
+        )
+        click.echo(f"wrote {path}", err=True)
+    sys.exit(EXIT_OK if result.stable() else EXIT_UNSTABLE)

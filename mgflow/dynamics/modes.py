@@ -98,3 +98,14 @@ def modes_at(model: Model, x: FloatArray, z: FloatArray, p: FloatArray) -> Modes
         state_names=[model.state_names[i] for i in red.kept],
         n_structural=model.n_x - len(red.kept),
     )
+
+
+def operating_point_modes(model: Model, p: FloatArray | None = None) -> Modes:
+    """The modes at the power-flow solution of the model's case (with parameters p)."""
+    from mgflow.dynamics.model import power_flow_point
+    from mgflow.dynamics.simulate import INIT_PF_TOL_PU
+    from mgflow.pf.solve import solve
+
+    pf = solve(model.net.case, tol=INIT_PF_TOL_PU)
+    x, z = power_flow_point(model, pf)
+    return modes_at(model, x, z, model.p_nominal if p is None else p)

@@ -94,9 +94,12 @@ def simulate(
     rtol: float = DEFAULT_RTOL,
     atol: float = DEFAULT_ATOL,
     max_steps: int = 200_000,
-    on_progress: Callable[[float], None] | None = None,
+    segment_s: float = 1.0,
+    on_progress: Callable[[float, int], None] | None = None,
 ) -> Simulation:
-    """Simulate from t = 0 to t_end_s. Outputs every dt_out_s and at every event."""
+    """Simulate from t = 0 to t_end_s. Outputs every dt_out_s and on both sides of every event
+    (two rows at the event time). The integration restarts at every event and every
+    ``segment_s``, where ``on_progress(t, steps so far)`` is called."""
     start = time.perf_counter()
     model = case_or_model if isinstance(case_or_model, Model) else build_model(case_or_model)
     check_events(model, events)
@@ -106,7 +109,8 @@ def simulate(
         x, z = x0.copy(), (z0.copy() if z0 is not None else np.zeros(model.n_z))
     p = (p0 if p0 is not None else model.p_nominal).copy()
     ordered = sorted((e for e in events if e.t_s < t_end_s), key=lambda e: e.t_s)
-    bounds = sorted({0.0, t_end_s, *(e.t_s for e in ordered)})
+    marks: list[float] = list(np.arange(segment_s, t_end_s, segment_s)) if segment_s > 0 else []
+    bounds = sorted({0.0, t_end_s, *(e.t_s for e in ordered), *(float(t) for t in marks)})
     times: list[FloatArray] = []
     outs: list[FloatArray] = []
     steps = 0
@@ -129,9 +133,12 @@ def simulate(
         zs = np.hstack([z[:, None], zs[:, 1:]]) if model.n_z else zs
         outs.append(np.asarray(model.outputs.map(count + 1)(xs, zs, p), dtype=float).T)
         times.append(grid)
+        if times and len(times) > 1 and not any(abs(e.t_s - t0) < 1e-15 for e in ordered):
+            # A restart that is no event: its first row repeats the last one.
+            times[-1], outs[-1] = times[-1][1:], outs[-1][1:]
         x, z = xs[:, -1].copy(), zs[:, -1].copy()
         if on_progress is not None:
-            on_progress(t1)
+            on_progress(t1, steps)
     return Simulation(
         model=model,
         time_s=np.concatenate(times),

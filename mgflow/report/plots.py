@@ -111,3 +111,72 @@ def plot_pv(limit: Loadability, buses: Sequence[str], node_ids: Sequence[str], d
         ax.plot(curve.lam, [s.vm_pu[index] for s in curve.states], "-", color=f"C{k % 10}", label=bus)
     ax.axvline(limit.lambda_max, color="grey", linestyle=":", label="nose")
     return _save(fig, ax, None, directory / "pv_curves.png")
+
+
+def plot_simulation(columns: dict[str, Any], buses: Sequence[str], units: Sequence[str], directory: Path) -> list[Path]:
+    """Frequency, bus voltages and unit P and Q against time (thesis Fig. 1.5)."""
+    directory.mkdir(parents=True, exist_ok=True)
+    t = columns["time_s"]
+    figures = (
+        ("frequency", "System frequency", "f (Hz)", [("frequency_hz", "f")]),
+        ("voltages", "Bus voltages", "|V| (p.u.)", [(f"{b}.v_pu", b) for b in buses]),
+        ("units_p", "Active power of the units", "P (kW)", [(f"{u}.p_kw", u) for u in units]),
+        ("units_q", "Reactive power of the units", "Q (kvar)", [(f"{u}.q_kvar", u) for u in units]),
+    )
+    written = []
+    for name, title, unit, series in figures:
+        fig, ax = _figure(title, unit, "time (s)")
+        for k, (column, label) in enumerate(series):
+            ax.plot(t, columns[column], color=f"C{k % 10}", label=label)
+        written.append(_save(fig, ax, None, directory / f"{name}.png"))
+    return written
+
+
+def plot_eigenvalues(eigenvalues: Any, title: str, path: Path, zoom_count: int = 12) -> Path:
+    """The eigenvalues in the complex plane: all of them (symmetric-log real axis) and the
+    rightmost ``zoom_count`` with the 5 % damping lines."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    import numpy as np
+
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig, axes = plt.subplots(1, 2, figsize=(11, 4.5), dpi=120)
+    unstable = eigenvalues.real >= 0.0
+    right = np.sort(eigenvalues.real)[::-1][: min(zoom_count, len(eigenvalues))]
+    left_edge = 1.3 * float(min(right.min(), -1e-3))
+    for ax, zoom in zip(axes, (False, True), strict=True):
+        shown = eigenvalues.real >= left_edge if zoom else np.ones(len(eigenvalues), dtype=bool)
+        ax.scatter(
+            eigenvalues.real[shown & ~unstable], eigenvalues.imag[shown & ~unstable], s=14, marker="x", label="stable"
+        )
+        if (shown & unstable).any():
+            ax.scatter(
+                eigenvalues.real[shown & unstable],
+                eigenvalues.imag[shown & unstable],
+                s=30,
+                color="red",
+                marker="x",
+                label="unstable",
+            )
+        ax.axvline(0.0, color="grey", linewidth=0.8)
+        ax.grid(True, alpha=0.3)
+        ax.set_xlabel("real part (1/s)")
+        ax.set_ylabel("imaginary part (rad/s)")
+        if zoom:
+            reach = float(max(np.abs(eigenvalues.imag[shown]).max(initial=0.0), 1.0))
+            slope = (1.0 - 0.05**2) ** 0.5 / 0.05  # |imag| / -real on the 5 % damping line
+            ax.plot([-reach / slope, 0.0, -reach / slope], [-reach, 0.0, reach], ":", color="grey", label="5 % damping")
+            ax.set_xlim(left_edge, max(0.1 * -left_edge, 1.2 * float(eigenvalues.real.max())))
+            ax.set_title(f"the {int(shown.sum())} rightmost")
+        else:
+            ax.set_xscale("symlog", linthresh=10.0)
+            ax.set_xlim(right=max(10.0, 2.0 * float(eigenvalues.real.max())))
+            ax.set_title("all")
+        ax.legend(fontsize=8)
+    fig.suptitle(title)
+    fig.tight_layout()
+    fig.savefig(path)
+    plt.close(fig)
+    return path

@@ -1,4 +1,4 @@
-"""The readable summary that ``mgflow solve`` prints."""
+"""The readable summaries the commands print."""
 
 from __future__ import annotations
 
@@ -10,6 +10,8 @@ from mgflow.case.model import Case
 from mgflow.pf.result import PowerFlowResult
 
 if TYPE_CHECKING:
+    from mgflow.dynamics.modes import Modes
+    from mgflow.dynamics.validate import Validation
     from mgflow.opf.optimize import OpfResult
     from mgflow.opf.run import ProfileRun
 
@@ -205,3 +207,83 @@ def profile_summary(run: ProfileRun, source: str, profile: str) -> str:
     if s["failed"]:
         parts += ["", "failed steps:", *(f"  {f['step']}: {f['status']}: {f['message']}" for f in s["failed"])]
     return "\n".join(parts)
+
+
+def validation_summary(validation: Validation, source: str) -> str:
+    """Power flow against the simulated steady state, per bus and per unit (thesis Table 2.6)."""
+    v = validation
+    parts = [
+        f"mgflow validate: {v.case_name or source} ({source})",
+        f"simulation from the flat start: {v.simulated_s:g} s simulated in {v.steps} steps, {v.wall_s:.2f} s; "
+        f"max |dx/dt| at the end {v.max_derivative:.1e} p.u./s",
+        f"frequency: power flow {v.frequency_hz[0]:.9f} Hz, simulation {v.frequency_hz[1]:.9f} Hz",
+        "",
+        table(
+            ["bus", "|V| PF", "angle PF", "|V| sim", "angle sim", "error |V|", "error angle"],
+            [
+                (
+                    b["id"],
+                    b["v_pu_pf"],
+                    b["angle_deg_pf"],
+                    b["v_pu_sim"],
+                    b["angle_deg_sim"],
+                    b["v_error_pu"],
+                    b["angle_error_deg"],
+                )
+                for b in v.buses
+            ],
+            ["s", ".7f", ".6f", ".7f", ".6f", ".2e", ".2e"],
+        ),
+        "",
+        table(
+            ["unit", "P PF kW", "Q PF kvar", "P sim kW", "Q sim kvar", "error P pu", "error Q pu"],
+            [
+                (
+                    u["id"],
+                    u["p_kw_pf"],
+                    u["q_kvar_pf"],
+                    u["p_kw_sim"],
+                    u["q_kvar_sim"],
+                    u["p_error_pu"],
+                    u["q_error_pu"],
+                )
+                for u in v.units
+            ],
+            ["s", ".6f", ".6f", ".6f", ".6f", ".2e", ".2e"],
+        ),
+        "",
+        "max error: " + ", ".join(f"{key} {value:.2e}" for key, value in v.max_error.items()),
+        "passed" if v.passed else "FAILED: " + "; ".join(v.failures()),
+    ]
+    return "\n".join(parts)
+
+
+def modes_summary(modes: Modes, case_name: str, source: str, count: int) -> str:
+    dominant = modes.dominant(count)
+    rows: list[tuple[Any, ...]] = []
+    for k in dominant:
+        lam = modes.eigenvalues[k]
+        states = ", ".join(f"{name} {share:.2f}" for name, share in modes.top_states(k))
+        rows.append((len(rows) + 1, lam.real, abs(lam.imag), modes.frequency_hz[k], modes.damping_ratio[k], states))
+    verdict = (
+        f"stable: every eigenvalue has a real part <= {modes.max_real_part:.4g} 1/s"
+        if modes.stable()
+        else f"UNSTABLE: the rightmost eigenvalue has a real part of {modes.max_real_part:.4g} 1/s"
+    )
+    worst = min(range(len(modes.eigenvalues)), key=lambda k: modes.damping_ratio[k])
+    return "\n".join(
+        [
+            f"mgflow modes: {case_name or source} ({source})",
+            f"{len(modes.eigenvalues)} modes ({modes.n_structural} structural zeros of the invariants removed)",
+            verdict,
+            f"least damped: {modes.eigenvalues[worst].real:.4g} +- {abs(modes.eigenvalues[worst].imag):.4g}j, "
+            f"damping ratio {modes.damping_ratio[worst]:.4f}",
+            "",
+            f"the {len(rows)} rightmost modes (one of each conjugate pair):",
+            table(
+                ["#", "real 1/s", "imag rad/s", "f Hz", "damping", "largest participation"],
+                rows,
+                ["d", ".4f", ".4f", ".3f", ".4f", "s"],
+            ),
+        ]
+    )
