@@ -39,7 +39,7 @@ from mgflow import devices
 from mgflow.case.model import Case
 from mgflow.dynamics.complex_sx import ZERO, Cx
 from mgflow.dynamics.parameters import Dynamics, compile_dynamics
-from mgflow.errors import CaseError
+from mgflow.errors import CaseError, ConvergenceError
 from mgflow.network import (
     HIERARCHICAL,
     Admittance,
@@ -50,6 +50,8 @@ from mgflow.network import (
     accumulate,
     compile_network,
 )
+from mgflow.pf.result import PowerFlowResult
+from mgflow.pf.solve import solve
 
 
 class _Symbols:
@@ -584,9 +586,27 @@ def _node_kinds(case: Case, net: Network) -> list[str]:
     return kinds
 
 
-def power_flow_point(model: Model, pf: Any) -> tuple[FloatArray, FloatArray]:
+# The model's derivatives scale the power mismatch by up to omega* / x of a filter (~1e4),
+# so an equilibrium start wants the power flow near round-off; where large droop gains make
+# 1e-12 unreachable, 1e-10 is taken.
+ACCURATE_PF_TOL_PU = (1e-12, 1e-10)
+
+
+def accurate_power_flow(case: Case) -> PowerFlowResult:
+    """The power flow of ``case`` solved as tightly as round-off lets it."""
+    tight, loose = ACCURATE_PF_TOL_PU
+    try:
+        return solve(case, tol=tight)
+    except ConvergenceError as error:
+        if error.worst_mismatch is None or error.worst_mismatch > loose:
+            raise
+        return solve(case, tol=loose)
+
+
+def power_flow_point(model: Model, pf: PowerFlowResult) -> tuple[FloatArray, FloatArray]:
     """(x, z) of the model at a power-flow solution: the equilibrium it must keep."""
     state = pf.state
+    assert state is not None, "a solved power flow carries its state"
     v = state.vm_pu * np.exp(1j * state.theta_rad)
     return phasor_point(model, v, float(state.nu), np.asarray(state.u_v_pu, dtype=float))
 

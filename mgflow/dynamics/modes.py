@@ -102,10 +102,7 @@ def modes_at(model: Model, x: FloatArray, z: FloatArray, p: FloatArray) -> Modes
 
 def operating_point_modes(model: Model, p: FloatArray | None = None) -> Modes:
     """The modes at the power-flow solution of the model's case (with parameters p)."""
-    from mgflow.dynamics.model import power_flow_point
-    from mgflow.dynamics.simulate import INIT_PF_TOL_PU
-    from mgflow.pf.solve import solve
+    from mgflow.dynamics.model import accurate_power_flow, power_flow_point
 
-    pf = solve(model.net.case, tol=INIT_PF_TOL_PU)
-    x, z = power_flow_point(model, pf)
+    x, z = power_flow_point(model, accurate_power_flow(model.net.case))
     return modes_at(model, x, z, model.p_nominal if p is None else p)

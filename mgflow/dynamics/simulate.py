@@ -13,12 +13,10 @@ import numpy as np
 
 from mgflow.case.model import Case
 from mgflow.dynamics.events import Event, apply_event, check_events
-from mgflow.dynamics.model import Model, build_model, flat_point, power_flow_point
+from mgflow.dynamics.model import Model, accurate_power_flow, build_model, flat_point, power_flow_point
 from mgflow.errors import ConvergenceError
 from mgflow.network import FloatArray
-from mgflow.pf.solve import solve
 
-INIT_PF_TOL_PU = 1e-12  # the power flow an equilibrium start is taken from
 DEFAULT_RTOL = 1e-8
 DEFAULT_ATOL = 1e-10
 # BDF2 is A-stable; at orders 3-5 lightly damped fast modes went numerically unstable once
@@ -60,7 +58,7 @@ class Simulation:
 
 def initial_point(model: Model, init: str) -> tuple[FloatArray, FloatArray]:
     if init == "pf":
-        return power_flow_point(model, solve(model.net.case, tol=INIT_PF_TOL_PU))
+        return power_flow_point(model, accurate_power_flow(model.net.case))
     if init == "flat":
         x, z = flat_point(model)
         return x, model.solve_algebraic(x, z, model.p_nominal)

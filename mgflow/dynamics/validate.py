@@ -12,10 +12,9 @@ from typing import Any
 import numpy as np
 
 from mgflow.case.model import Case
-from mgflow.dynamics.model import Model, build_model
+from mgflow.dynamics.model import Model, accurate_power_flow, build_model
 from mgflow.dynamics.simulate import initial_point, simulate
 from mgflow.errors import ConvergenceError
-from mgflow.pf.solve import solve
 
 # What the issue asks of the averaged model against the power flow.
 TOLERANCES = {"v_pu": 1e-5, "angle_deg": 1e-3, "frequency_pu": 1e-6, "pq_pu": 1e-5}
@@ -69,7 +68,7 @@ def _angle_difference_deg(a: float, b: float) -> float:
 
 def validate(case: Case, *, t_max_s: float = 120.0, model: Model | None = None) -> Validation:
     model = model if model is not None else build_model(case)
-    pf = solve(case, tol=1e-12)
+    pf = accurate_power_flow(case)
     x, z = initial_point(model, "flat")
     p = model.p_nominal
     elapsed, steps, wall = 0.0, 0, 0.0

@@ -1,0 +1,230 @@
+"""The averaged time-domain model against the power flow, a finite-difference linearisation,
+and its own physics (equilibrium, invariants, events that end in another power flow)."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+from click.testing import CliRunner
+from conftest import CASES
+
+import mgflow
+from mgflow.cli import main
+from mgflow.dynamics.events import Event, read_events
+from mgflow.dynamics.model import build_model
+from mgflow.dynamics.modes import modes_at, operating_point_modes, reduction
+from mgflow.dynamics.simulate import initial_point, simulate
+from mgflow.dynamics.validate import TOLERANCES, validate
+
+VALIDATED = ["hierarchical_12bus.yaml", "droop_12bus.yaml", "lab_3dg.yaml"]
+
+
+def invoke(*args):
+    return CliRunner().invoke(main, [str(a) for a in args])
+
+
+@pytest.fixture(scope="module")
+def hierarchical():
+    return build_model(mgflow.load_case(CASES / "hierarchical_12bus.yaml"))
+
+
+@pytest.mark.parametrize("name", VALIDATED)
+def test_the_power_flow_solution_is_an_equilibrium(name):
+    model = build_model(mgflow.load_case(CASES / name))
+    x, z = initial_point(model, "pf")
+    f, g = model.derivatives(x, z, model.p_nominal)
+    assert np.max(np.abs(f)) <= 1e-8
+    assert np.max(np.abs(g)) <= 1e-10
+    run = simulate(model, 0.5)
+    assert np.max(np.abs(run.x - x)) <= 1e-8
+    assert np.max(np.abs(model.derivatives(run.x, run.z, run.p)[0])) <= 1e-8
+
+
+@pytest.mark.parametrize("name", VALIDATED)
+def test_the_simulated_steady_state_from_the_flat_start_is_the_power_flow(name):
+    result = validate(mgflow.load_case(CASES / name))
+    for key, tol in TOLERANCES.items():
+        assert result.max_error[key] <= tol, key
+    # It is a transient, not a copy: the start is far from the answer.
+    assert result.simulated_s >= 10.0
+
+
+def test_validate_command_prints_the_table_and_json_gives_the_worst_errors():
+    out = invoke("validate", CASES / "lab_3dg.yaml")
+    assert out.exit_code == 0, out.output
+    assert "error |V|" in out.output and "passed" in out.output
+    data = json.loads(invoke("validate", CASES / "droop_12bus.yaml", "--json").output)
+    assert set(data["max_error"]) == {"v_pu", "angle_deg", "frequency_pu", "pq_pu"}
+    assert data["passed"] and len(data["buses"]) == 12 and len(data["dgs"]) == 6
+
+
+def _fd_state_matrix(model, x, z, p, h=1e-6):
+    """Central differences of the ODE with the algebraic variables solved at each point."""
+    a = np.zeros((model.n_x, model.n_x))
+    for j in range(model.n_x):
+        step = np.zeros(model.n_x)
+        step[j] = h
+        up = model.derivatives(x + step, model.solve_algebraic(x + step, z, p), p)[0]
+        down = model.derivatives(x - step, model.solve_algebraic(x - step, z, p), p)[0]
+        a[:, j] = (up - down) / (2 * h)
+    return a
+
+
+@pytest.mark.parametrize("name", ["hierarchical_12bus.yaml", "lab_3dg.yaml"])
+def test_eigenvalues_match_a_finite_difference_linearisation(name):
+    model = build_model(mgflow.load_case(CASES / name))
+    x, z = initial_point(model, "pf")
+    p = model.p_nominal
+    modes = modes_at(model, x, z, p)
+    red = reduction(model)
+    fd = np.linalg.eigvals(_fd_state_matrix(model, x, z, p)[red.kept] @ red.basis)
+    fd = fd[np.lexsort((-fd.imag, -fd.real))]
+    # The slow modes that decide stability, each to 1e-4 of its magnitude.
+    for lam in modes.eigenvalues[:20]:
+        nearest = fd[np.argmin(np.abs(fd - lam))]
+        assert abs(nearest - lam) <= 1e-4 * max(abs(lam), 1.0)
+
+
+def test_the_structural_zeros_are_exactly_the_invariants(hierarchical):
+    x, z = initial_point(hierarchical, "pf")
+    # Three nodes where only inductors meet (two equations each) and the angle reference.
+    assert len(hierarchical.invariants) == 7
+    c = hierarchical.invariant_matrix()
+    from mgflow.dynamics.modes import state_matrix
+
+    a = state_matrix(hierarchical, x, z, hierarchical.p_nominal)
+    assert np.max(np.abs(c @ a)) <= 1e-9 * np.max(np.abs(a))
+    assert np.min(np.abs(operating_point_modes(hierarchical).eigenvalues)) > 1e-3
+
+
+def _droop_gain_scaled(factor):
+    case = mgflow.load_case(CASES / "droop_12bus.yaml")
+    return case.with_values([(dg["id"], "kp", dg["kp"] * factor) for dg in case.dgs])
+
+
+def test_a_large_droop_gain_makes_the_case_unstable_and_the_simulation_grows(tmp_path):
+    stable = build_model(_droop_gain_scaled(1.0))
+    unstable = build_model(_droop_gain_scaled(100.0))
+    assert operating_point_modes(stable).stable()
+    modes = operating_point_modes(unstable)
+    assert not modes.stable()
+    growth = modes.max_real_part
+
+    def deviation(model, t_end):
+        x, z = initial_point(model, "pf")
+        kick = x.copy()
+        kick[model.state_index["DG1.p_pu"]] += 1e-4
+        run = simulate(model, t_end, x0=kick, z0=z, dt_out_s=t_end)
+        return np.max(np.abs(run.x - x))
+
+    t_end = 8.0 / growth
+    assert deviation(unstable, t_end) >= 100 * 1e-4  # e^8 ~ 3000 times the kick in theory
+    assert deviation(stable, 2.0) <= 1e-4
+
+    path = tmp_path / "unstable.yaml"
+    case = _droop_gain_scaled(100.0).to_dict()
+    import yaml
+
+    path.write_text(yaml.safe_dump(case))
+    (tmp_path / "12bus").symlink_to(CASES / "12bus")
+    out = invoke("modes", path)
+    assert out.exit_code == 5 and "UNSTABLE" in out.output
+    out = invoke("modes", CASES / "droop_12bus.yaml")
+    assert out.exit_code == 0 and "stable" in out.output
+
+
+def _steady(model, events, t_end):
+    run = simulate(model, t_end, events=events, rtol=1e-10, atol=1e-12, dt_out_s=0.5)
+    table = run.table()
+    # Settled: magnitudes, powers and frequency no longer move (angles turn in the omega*
+    # frame when the frequency is off-nominal).
+    for name, values in table.items():
+        if name != "time_s" and not name.endswith("angle_deg"):
+            assert abs(values[-1] - values[-2]) <= 1e-8, name
+    return table
+
+
+def _assert_matches(table, pf, tol=1e-6):
+    for bus in pf.buses:
+        assert abs(table[f"{bus['id']}.v_pu"][-1] - bus["v_pu"]) <= tol
+    for dg in pf.dgs:
+        assert abs(table[f"{dg['id']}.p_kw"][-1] - dg["p_kw"]) <= tol * 10
+    assert abs(table["frequency_hz"][-1] - pf.frequency_hz) <= tol * 50
+
+
+def test_after_a_load_step_the_model_settles_at_the_power_flow_of_the_new_load():
+    case = mgflow.load_case(CASES / "hierarchical_12bus.yaml")
+    model = build_model(case)
+    table = _steady(model, [Event(0.2, "load", "L4", {"p_kw": 20.0, "q_kvar": 10.0})], 40.0)
+    _assert_matches(table, mgflow.solve(case.with_values([("L4", "p_kw", 20.0), ("L4", "q_kvar", 10.0)])))
+
+
+def test_a_tripped_unit_leaves_the_power_flow_without_it_and_kirchhoff_holds():
+    case = mgflow.load_case(CASES / "droop_12bus.yaml")
+    model = build_model(case)
+    run = simulate(model, 0.3, events=[Event(0.1, "disconnect", "DG5")])
+    c = model.invariant_matrix()
+    assert np.max(np.abs(c @ run.x)) <= 1e-10  # the flux redistributed, no current lost at B9
+    table = _steady(model, [Event(0.1, "disconnect", "DG5")], 40.0)
+    data = case.to_dict()
+    data["dgs"] = [dg for dg in data["dgs"] if dg["id"] != "DG5"]
+    without = mgflow.solve(mgflow.Case.from_dict(data, case.source))
+    _assert_matches(table, without)
+    assert abs(table["DG5.p_kw"][-1]) <= 1e-12
+
+
+def test_with_the_secondary_off_the_units_fall_back_to_droop():
+    hier = mgflow.load_case(CASES / "hierarchical_12bus.yaml")
+    table = _steady(build_model(hier), [Event(0.0, "secondary", "off")], 40.0)
+    droop = mgflow.solve(mgflow.load_case(CASES / "droop_12bus.yaml"))
+    _assert_matches(table, droop)
+    assert table["frequency_hz"][-1] < 50.0 - 1e-3
+
+
+def test_simulate_command_writes_the_documented_columns_and_plots(tmp_path):
+    out = invoke(
+        "simulate", CASES / "hierarchical_12bus.yaml", "--t-end", "1", "--events",
+        CASES / "events" / "load_step_12bus.yaml", "--out", tmp_path, "--plot", tmp_path, "--dt-out", "0.01",
+    )  # fmt: skip
+    assert out.exit_code == 0, out.output
+    header = (tmp_path / "timeseries.csv").read_text().splitlines()[0].split(",")
+    assert header[:2] == ["time_s", "frequency_hz"]
+    assert {"B4.v_pu", "B4.angle_deg", "DG1.c.v_pu", "DG3.p_kw", "DG3.q_kvar"} <= set(header)
+    data = np.loadtxt(tmp_path / "timeseries.csv", delimiter=",", skiprows=1)
+    assert data[0, 0] == 0.0 and data[-1, 0] == 1.0
+    pf = mgflow.solve(mgflow.load_case(CASES / "hierarchical_12bus.yaml"))
+    first = dict(zip(header, data[0], strict=True))
+    # Row 0 is the power flow, in its reference and units.
+    assert abs(first["B4.angle_deg"] - pf.bus("B4")["angle_deg"]) <= 1e-6
+    assert abs(first["DG3.p_kw"] - pf.dg("DG3")["p_kw"]) <= 1e-6
+    for png in ("frequency", "voltages", "units_p", "units_q"):
+        assert (tmp_path / f"{png}.png").stat().st_size > 10_000
+
+
+def test_bad_events_and_cases_without_filters_are_named(tmp_path):
+    bad = tmp_path / "events.yaml"
+    bad.write_text("events:\n  - {t_s: 0.5, load: L4, p_kw: 2}\n  - {t_s: 1, lode: L4}\n")
+    with pytest.raises(mgflow.CaseError, match=r"events\[#2\]"):
+        read_events(bad)
+    bad.write_text("events:\n  - {t_s: 0.5, load: NOPE, p_kw: 2}\n")
+    out = invoke("simulate", CASES / "lab_3dg.yaml", "--t-end", "1", "--events", bad)
+    assert out.exit_code == 2 and "no load 'NOPE'" in out.output
+    bad.write_text("events:\n  - {t_s: 0.5, load: R1, p_kw: 2}\n")
+    out = invoke("simulate", CASES / "lab_3dg.yaml", "--t-end", "1", "--events", bad)
+    assert out.exit_code == 2 and "impedance load" in out.output
+    out = invoke("modes", CASES / "grid_feeder.yaml")
+    assert out.exit_code == 2 and "dgs[DG5].filter.l_mh" in out.output
+
+
+def test_modes_command_lists_damping_and_participation_and_plots(tmp_path):
+    out = invoke("modes", CASES / "hierarchical_12bus.yaml", "--count", "5", "--plot", tmp_path)
+    assert out.exit_code == 0, out.output
+    assert "damping" in out.output and "largest participation" in out.output
+    assert (tmp_path / "eigenvalues.png").stat().st_size > 10_000
+    data = json.loads(invoke("modes", CASES / "lab_3dg.yaml", "--json").output)
+    assert data["stable"] and len(data["modes"]) == 10
+    for mode in data["modes"]:
+        assert 0.0 < sum(mode["participation"].values()) <= 1.0 + 1e-9  # the five largest of shares summing to one
+        assert mode["real"] <= data["max_real_part"] + 1e-12
