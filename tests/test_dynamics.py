@@ -228,3 +228,32 @@ def test_modes_command_lists_damping_and_participation_and_plots(tmp_path):
     for mode in data["modes"]:
         assert 0.0 < sum(mode["participation"].values()) <= 1.0 + 1e-9  # the five largest of shares summing to one
         assert mode["real"] <= data["max_real_part"] + 1e-12
+
+
+def _with_margin(margin):
+    case = mgflow.load_case(CASES / "lab_3dg.yaml")
+    data = case.to_dict()
+    data["opf"]["min_damping_per_s"] = margin
+    return mgflow.Case.from_dict(data, case.source)
+
+
+def test_the_eopf_stability_margin_binds_and_the_chosen_gains_are_stable():
+    from mgflow.opf.optimize import optimize
+
+    free = optimize(mgflow.load_case(CASES / "lab_3dg.yaml"))
+    case = _with_margin(1.0)
+    unconstrained = operating_point_modes(build_model(case.with_values(free.settings())))
+    assert unconstrained.max_real_part > -1.0  # the plain optimum is slower than the margin asks
+    result = optimize(case)
+    assert result.optimal and result.stability["met"]
+    # Independently: the modes of the case run with the chosen settings.
+    assert operating_point_modes(build_model(case.with_values(result.settings()))).max_real_part <= -1.0
+    assert result.objective >= free.objective - 1e-9 * max(1.0, free.objective)
+    assert result.check["passed"]
+
+
+def test_an_unreachable_margin_is_reported_infeasible():
+    from mgflow.opf.optimize import optimize
+
+    result = optimize(_with_margin(2.5))
+    assert result.status == "infeasible" and "stability margin" in result.message

@@ -444,6 +444,14 @@ OPF = Key(
             ),
         ),
         Key("f_hz", PAIR, "optional frequency band", "Hz"),
+        Key(
+            "min_damping_per_s",
+            NUMBER,
+            "optional small-signal margin: every mode of the averaged time-domain model at the "
+            "optimum has a real part <= -min_damping_per_s (needs the units' filters)",
+            "1/s",
+            sign=POSITIVE,
+        ),
     ),
 )
 

@@ -27,6 +27,7 @@ from mgflow.errors import CaseError
 from mgflow.network import DROOP, FloatArray, IntArray, Network, compile_network
 
 NO_LIMIT_PU = 1e6  # a capacity that never binds, for units without s_max_kva
+MAX_STABILITY_CUTS = 8
 _IPOPT_OPTIONS: dict[str, Any] = {
     "ipopt.print_level": 0,
     "ipopt.sb": "yes",
@@ -93,6 +94,7 @@ class OpfProblem:
     g_labels: list[str]
     outputs: Any  # casadi.Function x, p -> (vm, theta, nu, p_unit, q_unit, f_eta, f_v)
     n_pl: int
+    n_cuts: int  # slots for linear stability cuts a . d <= b on the decisions d (opf.min_damping_per_s)
 
     _warm: Any = None
 
@@ -103,10 +105,21 @@ class OpfProblem:
             self._warm = ca.nlpsol("eopf_warm", "ipopt", self.nlp, {**_IPOPT_OPTIONS, **_WARM_OPTIONS})
         return self._warm
 
-    def parameters(self, net: Network) -> FloatArray:
-        """p for the loads and capacities of ``net`` (a network of the same case)."""
+    @property
+    def decision_slice(self) -> slice:
+        """kp, kq and v_set (scaled) are contiguous in x."""
+        return slice(self.slices["kp"].start, self.slices["v_set"].stop)
+
+    def parameters(self, net: Network, cuts: FloatArray | None = None) -> FloatArray:
+        """p for the loads and capacities of ``net`` (a network of the same case) and the
+        stability cuts, rows (a, b) of a . d <= b; unused slots hold 0 . d <= 1."""
         s_max = np.where(np.isnan(net.units.s_max_pu), NO_LIMIT_PU, net.units.s_max_pu)
-        return np.concatenate([net.power_loads.p_pu, net.power_loads.q_pu, s_max])
+        n_dec = self.decision_slice.stop - self.decision_slice.start
+        slots = np.zeros((self.n_cuts, n_dec + 1))
+        slots[:, -1] = 1.0
+        if cuts is not None and len(cuts):
+            slots[: len(cuts)] = cuts
+        return np.concatenate([net.power_loads.p_pu, net.power_loads.q_pu, s_max, slots.ravel()])
 
 
 def decision_box(case: Case, key: str, nominal: FloatArray) -> tuple[FloatArray, FloatArray]:
@@ -160,7 +173,9 @@ def build(case: Case) -> OpfProblem:
     size = sl["p_in"].stop
     x = ca.SX.sym("x", size)
     n_pl = len(net.power_loads.ids)
-    p = ca.SX.sym("p", 2 * n_pl + n_droop)
+    n_cuts = MAX_STABILITY_CUTS if (case.opf or {}).get("min_damping_per_s") is not None else 0
+    n_dec = 3 * n_droop
+    p = ca.SX.sym("p", 2 * n_pl + n_droop + n_cuts * (n_dec + 1))
 
     # Node voltages: fixed where a source fixes them.
     theta = ca.SX(roles.theta_rad)
@@ -224,19 +239,23 @@ def build(case: Case) -> OpfProblem:
         a1, a0, b1, b0 = eff_coeffs[k]
         # P_out (P_in^2 + b1 P_in + b0) = (a1 P_in + a0) P_in, eq. 3.3 times its denominator.
         eff_residual.append(p_out_kw[k] * (p_in[k] ** 2 + b1 * p_in[k] + b0) - (a1 * p_in[k] + a0) * p_in[k])
-    s_max = p[2 * n_pl :]
+    s_max = p[2 * n_pl : 2 * n_pl + n_droop]
     capacity = p_unit**2 + q_unit**2 - s_max**2
+    decisions = x[sl["kp"].start : sl["v_set"].stop]
+    cut_rows = ca.reshape(p[2 * n_pl + n_droop :], n_dec + 1, n_cuts).T if n_cuts else ca.SX(0, n_dec + 1)
+    cuts = ca.mtimes(cut_rows[:, :n_dec], decisions) - cut_rows[:, n_dec] if n_cuts else ca.SX(0, 1)
 
-    g = ca.vertcat(p_mis[p_rows.tolist()], q_mis[q_rows.tolist()], *eff_residual, capacity)
+    g = ca.vertcat(p_mis[p_rows.tolist()], q_mis[q_rows.tolist()], *eff_residual, capacity, cuts)
     labels = (
         [f"P balance at {net.node_ids[i]}" for i in p_rows]
         + [f"Q balance at {net.node_ids[i]}" for i in q_rows]
         + [f"efficiency curve of {units.ids[k]}" for k in eff_units]
         + [f"capacity of {u}" for u in units.ids]
+        + [f"stability cut {k + 1}" for k in range(n_cuts)]
     )
     n_eq = len(p_rows) + len(q_rows) + len(eff_units)
-    lbg = np.concatenate([np.zeros(n_eq), np.full(n_droop, -np.inf)])
-    ubg = np.zeros(n_eq + n_droop)
+    lbg = np.concatenate([np.zeros(n_eq), np.full(n_droop + n_cuts, -np.inf)])
+    ubg = np.zeros(n_eq + n_droop + n_cuts)
 
     opf = case.opf or {}
     weights = opf.get("weights") or {"efficiency": 1.0, "voltage": 1.0}
@@ -273,6 +292,7 @@ def build(case: Case) -> OpfProblem:
         g_labels=labels,
         outputs=outputs,
         n_pl=n_pl,
+        n_cuts=n_cuts,
     )
 
 

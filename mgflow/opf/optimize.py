@@ -36,6 +36,7 @@ class OpfResult:
     buses: list[dict[str, Any]]
     solver: dict[str, Any]
     check: dict[str, Any] = field(default_factory=dict)
+    stability: dict[str, Any] | None = None  # with opf.min_damping_per_s: the modes at the optimum
     warm: dict[str, FloatArray] = field(default_factory=dict, repr=False)
 
     @property
@@ -61,6 +62,7 @@ class OpfResult:
             "buses": self.buses,
             "solver": self.solver,
             "check": self.check,
+            "stability": self.stability,
         }
 
 
@@ -120,12 +122,34 @@ def optimize(
     """The EOPF of ``case``. ``problem`` reuses an NLP built for this case's network (its
     loads and capacities may differ: they are parameters); ``warm`` is the ``warm`` of an
     earlier result, to start from. Infeasibility and failure come back as a status, never
-    as an exception: a profile goes on past them."""
+    as an exception: a profile goes on past them. With ``opf.min_damping_per_s`` the
+    optimum is made small-signal stable with that margin (``mgflow.opf.stability``)."""
     start = time.perf_counter()
     problem = problem if problem is not None else build(case)
+    build_s = time.perf_counter() - start
+    result = solve_once(case, problem, warm, check)
+    result.solver["build_s"] = build_s
+    margin = (case.opf or {}).get("min_damping_per_s")
+    if margin is None or not result.optimal:
+        return result
+    from mgflow.opf.stability import enforce_damping
+
+    return enforce_damping(
+        case, problem, result, float(margin), lambda cuts, w: solve_once(case, problem, w, check, cuts)
+    )
+
+
+def solve_once(
+    case: Case,
+    problem: OpfProblem,
+    warm: dict[str, FloatArray] | None,
+    check: bool,
+    cuts: FloatArray | None = None,
+) -> OpfResult:
+    """One IPOPT solve of the NLP with the loads, capacities and stability cuts given."""
     built = time.perf_counter()
     net = compile_network(case) if problem.case is not case else problem.net
-    params = problem.parameters(net)
+    params = problem.parameters(net, cuts)
     bounds = {"lbx": problem.lbx, "ubx": problem.ubx, "lbg": problem.lbg, "ubg": problem.ubg}
     if warm:
         solver = problem.warm_solver
@@ -151,7 +175,7 @@ def optimize(
         "return_status": status_text,
         "iterations": int(stats["iter_count"]),
         "time_s": solved - built,
-        "build_s": built - start,
+        "build_s": 0.0,
         "warm_start": bool(warm),
     }
     result.warm = {"x": x, "lam_x": np.array(raw["lam_x"]).ravel(), "lam_g": np.array(raw["lam_g"]).ravel()}
@@ -194,7 +218,7 @@ def _result(
     kq = x[sl["kq"]] * problem.kq_ref
     v_set = x[sl["v_set"]]
     p_in = dict(zip(problem.eff_units.tolist(), x[sl["p_in"]].tolist(), strict=True))
-    s_max = params[2 * problem.n_pl :]
+    s_max = params[2 * problem.n_pl : 2 * problem.n_pl + len(net.units.ids)]
     dgs = []
     for k, dg_id in enumerate(net.units.ids):
         p_kw = float(p_unit[k] * kw)

@@ -153,6 +153,13 @@ def opf_summary(case: Case, result: OpfResult, row: dict[str, Any], source: str)
             f"(conventional droop {row['baseline.system_efficiency']:.4f}); "
             f"worst PCC |V| {row['worst_pcc_v_pu']:.4f} (droop {row['baseline.worst_pcc_v_pu']:.4f})",
         ]
+    if result.stability is not None:
+        st = result.stability
+        parts += [
+            "",
+            f"small-signal margin: rightmost mode at {st['max_real_part']:.4g} 1/s, required <= "
+            f"-{st['min_damping_per_s']:g} ({'met' if st['met'] else 'NOT met'}, {st['cuts']} stability cuts)",
+        ]
     if result.check:
         check = result.check
         err = check.get("max_error", {})
