@@ -51,6 +51,24 @@ def test_the_simulated_steady_state_from_the_flat_start_is_the_power_flow(name):
     assert result.simulated_s >= 10.0
 
 
+def _grid_feeder_with_filter():
+    case = mgflow.load_case(CASES / "grid_feeder.yaml")
+    return case.with_values([("DG5", "filter.r_ohm", 0.01), ("DG5", "filter.l_mh", 0.3), ("DG5", "filter.c_uf", 50.0)])
+
+
+def test_a_grid_connected_case_with_every_source_kind_validates_and_keeps_kirchhoff():
+    """Slack, pv and pq sources, a line capacitance, exponential and frequency-dependent
+    loads, an RL load at a node where only inductors and the pq source's current meet."""
+    case = _grid_feeder_with_filter()
+    model = build_model(case)
+    assert model.node_kind.count("inductive") == 1 and "source" in model.node_kind
+    result = validate(case)
+    for key, tol in TOLERANCES.items():
+        assert result.max_error[key] <= tol, key
+    run = simulate(model, 0.5, events=[Event(0.1, "load", "LD5", {"scale": 1.5})])
+    assert np.max(np.abs(model.invariant_matrix() @ run.x)) <= 1e-10
+
+
 def test_validate_command_prints_the_table_and_json_gives_the_worst_errors():
     out = invoke("validate", CASES / "lab_3dg.yaml")
     assert out.exit_code == 0, out.output

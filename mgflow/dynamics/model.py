@@ -316,9 +316,9 @@ def build_model(case: Case, net: Network | None = None) -> Model:
 
     # Branch currents, leaving and entering each node.
     outflow: list[Cx] = [ZERO] * n
-    branch_derivative: dict[int, Cx] = {}  # dynamic branch -> di/dt
-    current_terms: dict[int, list[tuple[int, complex]]] = {k: [] for k in range(n)}  # node -> (state, coefficient)
-    inductance = np.zeros(0)
+    # Per node, the current states that leave it: (column of the .d state, its coefficient in
+    # the current leaving, d(state)/dt).
+    leaving: dict[int, list[tuple[int, complex, Cx]]] = {k: [] for k in range(n)}
     inductance_of: dict[str, float] = {}
     feeder_unit = {br.n_lines + k: u for k, u in enumerate(_units_with_feeder(case))}
     for b in range(len(br.ids)):
@@ -331,10 +331,9 @@ def build_model(case: Case, net: Network | None = None) -> Model:
             on = unit_on[feeder_unit[b]] if b in feeder_unit else 1.0
             di = (drive - i * br.r_pu[b]) * (omega / br.x_pu[b]) - i.j() * (nu_frame * omega)
             rhs[f"{name}.d"], rhs[f"{name}.q"] = on * di.re, on * di.im
-            branch_derivative[b] = di * on
             inductance_of[f"{name}.d"] = inductance_of[f"{name}.q"] = br.x_pu[b]
-            current_terms[f].append((len(x.names) - 2, 1.0 / tap.conjugate()))
-            current_terms[t].append((len(x.names) - 2, -1.0))
+            leaving[f].append((len(x.names) - 2, 1.0 / tap.conjugate(), di * on))
+            leaving[t].append((len(x.names) - 2, -1.0, di * on))
         else:
             i = drive * (1.0 / br.r_pu[b])
         outflow[f] = outflow[f] + i * (1.0 / tap.conjugate())
@@ -347,15 +346,14 @@ def build_model(case: Case, net: Network | None = None) -> Model:
             i = x.add_complex(name)
             di = (v[node] * s - i * il.r_pu[k_load]) * (omega / il.x_pu[k_load]) - i.j() * (nu_frame * omega)
             rhs[f"{name}.d"], rhs[f"{name}.q"] = di.re, di.im
-            branch_derivative[-1 - k_load] = di
             inductance_of[f"{name}.d"] = inductance_of[f"{name}.q"] = il.x_pu[k_load]
-            current_terms[node].append((len(x.names) - 2, 1.0))
+            leaving[node].append((len(x.names) - 2, 1.0, di))
         else:
             i = v[node] * (s / il.r_pu[k_load])
         outflow[node] = outflow[node] + i
-    # Power loads and pq sources: an admittance that follows the power with a lag, so that
-    # they act as impedances to fast changes (a constant-power load fed through inductors
-    # alone is unstable) and draw exactly their power in steady state.
+    # Power loads: an admittance that follows the power with a lag, so that they act as
+    # impedances to fast changes (a constant-power load fed through inductors alone is
+    # unstable) and draw exactly their power in steady state.
     for k_load in range(len(pl.ids)):
         node = int(pl.node[k_load])
         p_load, q_load = devices.power_load_pu(
@@ -364,13 +362,18 @@ def build_model(case: Case, net: Network | None = None) -> Model:
         )  # fmt: skip
         y = _lagged_admittance(x, rhs, pl.ids[k_load], v[node], p_load, q_load, dyn.load_time_constant_s[k_load])
         outflow[node] = outflow[node] + v[node] * y
+    # A pq source (grid-feeding inverter) is a current source whose current follows
+    # conj(S / V) with a lag: as an admittance it would be a negative resistance.
     for s_k in range(len(src.ids)):
         if src.kind[s_k] == "pq":
             node = int(src.node[s_k])
-            y = _lagged_admittance(
-                x, rhs, src.ids[s_k], v[node], -src.p_pu[s_k], -src.q_pu[s_k], dyn.source_time_constant_s[s_k]
-            )
-            outflow[node] = outflow[node] + v[node] * y
+            name = f"{src.ids[s_k]}.i"
+            i = x.add_complex(name)
+            target = _power_current(v[node], src.p_pu[s_k], src.q_pu[s_k])
+            di = (target - i) * (1.0 / dyn.source_time_constant_s[s_k])
+            rhs[f"{name}.d"], rhs[f"{name}.q"] = di.re, di.im
+            leaving[node].append((len(x.names) - 2, -1.0, di))
+            outflow[node] = outflow[node] - i
     for k in range(n):
         shunt = complex(net.g_shunt_pu[k], min(net.b_shunt_pu[k], 0.0))
         if kinds[k] == "source":
@@ -444,13 +447,8 @@ def build_model(case: Case, net: Network | None = None) -> Model:
             alg += [outflow[k].re, outflow[k].im]
         elif kinds[k] == "inductive":
             total = ZERO
-            for b, di in branch_derivative.items():
-                if b >= 0 and int(br.f[b]) == k:
-                    total = total + di * (1.0 / complex(br.tap[b]).conjugate())
-                if b >= 0 and int(br.t[b]) == k:
-                    total = total - di
-                if b < 0 and int(il.node[-1 - b]) == k:
-                    total = total + di
+            for _, coefficient, di in leaving[k]:
+                total = total + di * coefficient
             alg += [total.re, total.im]
 
     ode = [rhs[name] for name in x.names]
@@ -478,8 +476,8 @@ def build_model(case: Case, net: Network | None = None) -> Model:
     for k in range(n):
         if kinds[k] != "inductive":
             continue
-        cols = np.array([c for c, _ in current_terms[k]], dtype=np.int64)
-        coef = np.array([w for _, w in current_terms[k]], dtype=complex)
+        cols = np.array([c for c, _, _ in leaving[k]], dtype=np.int64)
+        coef = np.array([w for _, w, _ in leaving[k]], dtype=complex)
         # Re(sum a i) = sum Re(a) i_d - Im(a) i_q ; Im(sum a i) = sum Im(a) i_d + Re(a) i_q
         invariants.append(
             Invariant(
@@ -545,13 +543,19 @@ def _lagged_admittance(
     return y
 
 
+def _power_current(v: Cx, p: Any, q: Any) -> Cx:
+    """The current that carries P + jQ at voltage v: (P - jQ) v / |v|^2."""
+    scale = 1.0 / v.abs2()
+    return Cx((p * v.re + q * v.im) * scale, (p * v.im - q * v.re) * scale)
+
+
 def _node_kinds(case: Case, net: Network) -> list[str]:
     """source, capacitive, algebraic (Kirchhoff's law solvable for V) or inductive."""
     kinds = []
     b_node = _node_capacitance(net)
     b_node[net.units.node] = 1.0
     fixed = {int(node) for node, kind in zip(net.sources.node, net.sources.kind, strict=True) if kind != "pq"}
-    br, il, pl, src = net.branches, net.impedance_loads, net.power_loads, net.sources
+    br, il, pl = net.branches, net.impedance_loads, net.power_loads
     for k in range(net.n_node):
         if k in fixed:
             kinds.append("source")
@@ -566,13 +570,9 @@ def _node_kinds(case: Case, net: Network) -> list[str]:
             or bool(np.any(((br.f == k) | (br.t == k)) & (br.x_pu == 0.0)))
         )
         at = pl.node == k
-        pq = (src.node == k) & (np.array(src.kind) == "pq")
-        powered = bool(
-            np.any(np.hypot(pl.p_pu[at], pl.q_pu[at]) > 0.0) or np.any(np.hypot(src.p_pu[pq], src.q_pu[pq]) > 0.0)
-        )
-        if linear or powered:
+        if linear or bool(np.any(np.hypot(pl.p_pu[at], pl.q_pu[at]) > 0.0)):
             kinds.append("algebraic")
-        elif at.any() or pq.any():
+        elif at.any():
             raise CaseError(
                 f"bus {net.node_ids[k]}: its loads draw no power and only inductive branches meet there, which "
                 "leaves its voltage undetermined in the time-domain model; give the bus a shunt (bs_kvar) "
@@ -639,7 +639,10 @@ def flat_point(model: Model) -> tuple[FloatArray, FloatArray]:
     x, z = phasor_point(model, v, 1.0, u_v)
     if net.secondary is not None:
         x[model.state_index["secondary.xi_w"]] = net.secondary.angle0_rad - np.angle(v[net.secondary.node])
-    return x, z
+    # The linear solve took the pq sources as admittances: where only inductors meet, their
+    # currents must still sum to zero, or the model would keep the difference for ever.
+    none = np.zeros(0, dtype=np.int64)
+    return project_invariants(model, x, none, np.zeros(len(model.invariants))), z
 
 
 def phasor_point(model: Model, v: ComplexArray, nu: float, u_v: FloatArray) -> tuple[FloatArray, FloatArray]:
@@ -679,10 +682,12 @@ def phasor_point(model: Model, v: ComplexArray, nu: float, u_v: FloatArray) -> t
     outflow += accumulate(pl.node, y_load * v[pl.node], net.n_node)
     src = net.sources
     pq = np.array([kind == "pq" for kind in src.kind], dtype=bool)
-    y_src = -(src.p_pu - 1j * src.q_pu) / vmag[src.node] ** 2
-    outflow += accumulate(src.node[pq], (y_src * v[src.node])[pq], net.n_node)
+    i_src = (src.p_pu - 1j * src.q_pu) * v[src.node] / vmag[src.node] ** 2
+    outflow -= accumulate(src.node[pq], i_src[pq], net.n_node)
+    for pq_k in np.flatnonzero(pq):
+        put(f"{src.ids[pq_k]}.i", complex(i_src[pq_k]))
     outflow += (net.g_shunt_pu + 1j * nu * np.minimum(net.b_shunt_pu, 0.0)) * v
-    for name, y in (*zip(pl.ids, y_load, strict=True), *zip(np.array(src.ids)[pq], y_src[pq], strict=True)):
+    for name, y in zip(pl.ids, y_load, strict=True):
         xs[xi[f"{name}.g_pu"]] = y.real
         xs[xi[f"{name}.b_pu"]] = y.imag
     units, ud = net.units, dyn.units
