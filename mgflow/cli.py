@@ -438,6 +438,9 @@ def simulate(
 
     case = load_case(case_path)
     events = read_events(events_path) if events_path is not None else []
+    for event in events:
+        if event.t_s >= t_end:
+            click.echo(f"note: not applied, after --t-end: {event.describe()}", err=True)
 
     def progress(t: float, steps: int) -> None:
         click.echo(f"t = {t:8.3f} s of {t_end:g}  ({steps} steps)", err=True)

@@ -267,7 +267,12 @@ def test_the_eopf_stability_margin_binds_and_the_chosen_gains_are_stable():
     # Independently: the modes of the case run with the chosen settings.
     assert operating_point_modes(build_model(case.with_values(result.settings()))).max_real_part <= -1.0
     assert result.objective >= free.objective - 1e-9 * max(1.0, free.objective)
-    assert result.check["passed"]
+    assert result.check["passed"] and result.check["max_real_part"] <= -1.0
+    # mgflow check recomputes the modes: the plain optimum fails the margin.
+    from mgflow.opf.optimize import check_result
+
+    report = check_result(free.to_dict(), case)
+    assert not report["passed"] and "rightmost mode" in report["problems"][0]
 
 
 def test_an_unreachable_margin_is_reported_infeasible():

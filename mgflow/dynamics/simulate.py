@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import itertools
+import re
 import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
@@ -17,6 +18,11 @@ from mgflow.dynamics.model import Model, accurate_power_flow, build_model, flat_
 from mgflow.errors import ConvergenceError
 from mgflow.network import FloatArray
 
+_IDAS_FLAGS = {
+    "IDA_CONV_FAIL": "IDA_CONV_FAIL: the Newton corrector failed at the smallest step",
+    "IDA_ERR_FAIL": "IDA_ERR_FAIL: the error test failed at the smallest step",
+    "IDA_TOO_MUCH_WORK": "IDA_TOO_MUCH_WORK: max_steps reached",
+}
 DEFAULT_RTOL = 1e-8
 DEFAULT_ATOL = 1e-10
 # BDF2 is A-stable; at orders 3-5 lightly damped fast modes went numerically unstable once
@@ -123,7 +129,12 @@ def simulate(
         try:
             result = integrator(x0=x, z0=z, p=p)
         except RuntimeError as error:
-            raise ConvergenceError(f"the simulation failed between t = {t0:g} s and {t1:g} s: {error}") from error
+            flag = re.search(r'returned "(\w+)"', str(error))
+            reason = _IDAS_FLAGS.get(flag.group(1), flag.group(1)) if flag else str(error)
+            raise ConvergenceError(
+                f"the integrator gave up between t = {t0:g} s and {t1:g} s ({reason}); a solution that grows "
+                "without bound ends this way: see mgflow modes"
+            ) from error
         steps += int(integrator.stats()["nsteps"])
         xs = np.asarray(result["xf"], dtype=float)
         zs = np.asarray(result["zf"], dtype=float) if model.n_z else np.zeros((0, count + 1))

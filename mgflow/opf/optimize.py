@@ -127,23 +127,30 @@ def optimize(
     start = time.perf_counter()
     problem = problem if problem is not None else build(case)
     build_s = time.perf_counter() - start
-    result = solve_once(case, problem, warm, check)
-    result.solver["build_s"] = build_s
     margin = (case.opf or {}).get("min_damping_per_s")
-    if margin is None or not result.optimal:
-        return result
-    from mgflow.opf.stability import enforce_damping
+    result = solve_once(case, problem, warm)
+    result.solver["build_s"] = build_s
+    if margin is not None and result.optimal:
+        from mgflow.opf.stability import enforce_damping
 
-    return enforce_damping(
-        case, problem, result, float(margin), lambda cuts, w: solve_once(case, problem, w, check, cuts)
-    )
+        def with_cuts(cuts: FloatArray, start: dict[str, FloatArray]) -> OpfResult:
+            return solve_once(case, problem, start, cuts)
+
+        result = enforce_damping(case, problem, result, float(margin), with_cuts)
+    if check and result.optimal:
+        result.check = check_result(result.to_dict(), case)
+        if not result.check["passed"]:
+            result.status, result.message = (
+                "failed",
+                f"the optimum does not survive the Newton re-check: {result.check['problems']}",
+            )
+    return result
 
 
 def solve_once(
     case: Case,
     problem: OpfProblem,
     warm: dict[str, FloatArray] | None,
-    check: bool,
     cuts: FloatArray | None = None,
 ) -> OpfResult:
     """One IPOPT solve of the NLP with the loads, capacities and stability cuts given."""
@@ -179,13 +186,6 @@ def solve_once(
         "warm_start": bool(warm),
     }
     result.warm = {"x": x, "lam_x": np.array(raw["lam_x"]).ravel(), "lam_g": np.array(raw["lam_g"]).ravel()}
-    if check and result.optimal:
-        result.check = check_result(result.to_dict(), case)
-        if not result.check["passed"]:
-            result.status, result.message = (
-                "failed",
-                f"the optimum does not survive the Newton re-check: {result.check['problems']}",
-            )
     return result
 
 
@@ -294,10 +294,21 @@ def check_result(reported: dict[str, Any], case: Case, tol_pu: float = CHECK_TOL
         problems.append(
             f"the objective recomputed from the power flow is {objective:.9g}, reported {reported['objective']:.9g}"
         )
-    return {
+    report: dict[str, Any] = {
         "passed": not problems,
         "problems": problems,
         "max_error": {"v_pu": dv, "angle_rad": da, "frequency_pu": df, "pq_pu": dpq},
         "capacity_excess_pu": capacity_excess,
         "objective_recomputed": objective,
     }
+    margin = (case.opf or {}).get("min_damping_per_s")
+    if margin is not None:
+        from mgflow.dynamics.model import build_model
+        from mgflow.dynamics.modes import operating_point_modes
+
+        sigma = operating_point_modes(build_model(case.with_values(settings))).max_real_part
+        report["max_real_part"] = sigma
+        if sigma > -float(margin) * (1.0 - 1e-6):
+            problems.append(f"the rightmost mode has a real part of {sigma:.4g} 1/s, above -{margin:g}")
+        report["passed"] = not problems
+    return report
