@@ -244,8 +244,26 @@ def test_modes_command_lists_damping_and_participation_and_plots(tmp_path):
     data = json.loads(invoke("modes", CASES / "lab_3dg.yaml", "--json").output)
     assert data["stable"] and len(data["modes"]) == 10
     for mode in data["modes"]:
-        assert 0.0 < sum(mode["participation"].values()) <= 1.0 + 1e-9  # the five largest of shares summing to one
         assert mode["real"] <= data["max_real_part"] + 1e-12
+
+
+def test_participation_factors_are_the_eigenvalue_sensitivities_to_the_diagonal(hierarchical):
+    from mgflow.dynamics.modes import state_matrix
+
+    x, z = initial_point(hierarchical, "pf")
+    modes = modes_at(hierarchical, x, z, hierarchical.p_nominal)
+    red = reduction(hierarchical)
+    a = state_matrix(hierarchical, x, z, hierarchical.p_nominal)[red.kept] @ red.basis
+    for mode in modes.dominant(4):
+        lam = modes.eigenvalues[mode]
+        for name, _ in modes.top_states(mode, 2):
+            k = modes.state_names.index(name)
+            h = 1e-7 * max(1.0, abs(a[k, k]))
+            shifted = a.copy()
+            shifted[k, k] += h
+            moved = np.linalg.eigvals(shifted)
+            sensitivity = (moved[np.argmin(np.abs(moved - lam))] - lam) / h
+            assert abs(sensitivity - modes.participation[k, mode]) <= 1e-4
 
 
 def _with_margin(margin):

@@ -102,7 +102,6 @@ class Model:
     output_names: list[str]
     frame_fixed: bool  # the frame turns at omega*
     invariants: list[Invariant]  # conserved combinations (KCL at inductive nodes, secondary angle)
-    rotation_symmetric: bool  # an island under secondary control: the angle reference is a state
     inductance_pu: FloatArray  # per state: the series reactance of a current state (0 elsewhere)
     node_kind: list[str]  # per node: source, capacitive, algebraic, inductive
     unit_states: list[IntArray]  # per unit: the states frozen when it is disconnected
@@ -217,330 +216,386 @@ def _node_capacitance(net: Network) -> FloatArray:
 
 
 def build_model(case: Case, net: Network | None = None) -> Model:
-    net = net if net is not None else compile_network(case)
-    dyn = compile_dynamics(net)
-    _check_supported(case, net)
-    n = net.n_node
-    omega = net.omega_nom_rad_s
-    units, br, pl, il, src = net.units, net.branches, net.power_loads, net.impedance_loads, net.sources
-    frame_fixed = net.frequency_fixed
-    x, z, par = _Symbols("x"), _Symbols("z"), _Symbols("p")
-    rhs: dict[str, Any] = {}
-    nominal: list[float] = []
+    """The averaged model of ``case`` (optionally on its already compiled network)."""
+    return _Builder(case, net if net is not None else compile_network(case)).model()
 
-    def parameter(name: str, value: float) -> Any:
-        nominal.append(float(value))
-        return par.add(name)
 
-    # Parameters: what events and studies change without rebuilding.
-    load_p = [parameter(f"{i}.p_pu", v) for i, v in zip(pl.ids, pl.p_pu, strict=True)]
-    load_q = [parameter(f"{i}.q_pu", v) for i, v in zip(pl.ids, pl.q_pu, strict=True)]
-    imp_scale = [parameter(f"{i}.scale", 1.0) for i in il.ids]
-    mp = units.kp_rad_s_w * net.s_base_va / omega  # p.u. frequency per p.u. power
-    nq = units.kq_v_var * net.s_base_va / units.v_base_v  # p.u. voltage per p.u. reactive power
-    unit_on = [parameter(f"{i}.connected", 1.0) for i in units.ids]
-    unit_mp = [parameter(f"{i}.mp_pu", v) for i, v in zip(units.ids, mp, strict=True)]
-    unit_nq = [parameter(f"{i}.nq_pu", v) for i, v in zip(units.ids, nq, strict=True)]
-    unit_vset = [parameter(f"{i}.v_set_pu", v) for i, v in zip(units.ids, units.v_set_pu, strict=True)]
-    sec = net.secondary
-    sec_on = parameter("secondary.on", 1.0) if sec is not None else 0.0
+class _Builder:
+    """Writes the model's equations, one group of elements per method, into shared tables:
+    the states and their derivatives, each node's voltage, the current leaving it and the
+    current the units inject into it."""
 
-    kinds = _node_kinds(case, net)
-    b_node = _node_capacitance(net)
-    b_node[units.node] += dyn.units.b_f_pu
-    src_at = {int(node): k for k, node in enumerate(src.node) if src.kind[k] != "pq"}
-    rotation_symmetric = frame_fixed and "slack" not in src.kind
+    def __init__(self, case: Case, net: Network) -> None:
+        self.case, self.net = case, net
+        self.dyn = compile_dynamics(net)
+        _check_supported(case, net)
+        self.omega = net.omega_nom_rad_s
+        self.x, self.z, self.par = _Symbols("x"), _Symbols("z"), _Symbols("p")
+        self.rhs: dict[str, Any] = {}
+        self.nominal: list[float] = []
+        self.kinds = _node_kinds(case, net)
+        self.b_node = _node_capacitance(net)
+        self.b_node[net.units.node] += self.dyn.units.b_f_pu
+        n = net.n_node
+        self.outflow: list[Cx] = [ZERO] * n
+        self.injection: list[Cx] = [ZERO] * n
+        # Per node, the current states that leave it: (column of the .d state, its coefficient
+        # in the current leaving, d(state)/dt).
+        self.leaving: dict[int, list[tuple[int, complex, Cx]]] = {k: [] for k in range(n)}
+        self.inductance_of: dict[str, float] = {}
+        self.u_w: Any = 0.0
+        self.u_v: list[Any] = []
 
-    # Node voltages.
-    v: list[Cx] = []
-    src_delta: dict[int, Any] = {}
-    for k in range(n):
-        node_id = net.node_ids[k]
-        if kinds[k] == "source":
-            s = src_at[k]
-            if src.kind[s] == "slack":
-                v.append(Cx.of(src.v_pu[s] * np.exp(1j * src.angle_rad[s])))
-            else:
-                src_delta[s] = x.add(f"{src.ids[s]}.delta")
-                v.append(Cx(src.v_pu[s] * ca.cos(src_delta[s]), src.v_pu[s] * ca.sin(src_delta[s])))
-        elif kinds[k] == "capacitive":
-            v.append(x.add_complex(f"{node_id}.v"))
+    def parameter(self, name: str, value: float) -> Any:
+        self.nominal.append(float(value))
+        return self.par.add(name)
+
+    def set_rhs(self, name: str, value: Cx | Any) -> None:
+        if isinstance(value, Cx):
+            self.rhs[f"{name}.d"], self.rhs[f"{name}.q"] = value.re, value.im
         else:
-            v.append(z.add_complex(f"{node_id}.v"))
+            self.rhs[name] = value
 
-    # Unit states, then the frame frequency (the first unit's, in a droop island).
-    unit_x: list[dict[str, Any]] = []
-    for u, dg_id in enumerate(units.ids):
-        delta = 0.0 if (not frame_fixed and u == 0) else x.add(f"{dg_id}.delta")
-        unit_x.append(
-            {
-                "delta": delta,
-                "p": x.add(f"{dg_id}.p_pu"),
-                "q": x.add(f"{dg_id}.q_pu"),
-                "phi": x.add_complex(f"{dg_id}.phi"),
-                "gamma": x.add_complex(f"{dg_id}.gamma"),
-                "il": x.add_complex(f"{dg_id}.i_l"),
-            }
-        )
+    def current_state(self, name: str, reactance_pu: float) -> Cx:
+        self.inductance_of[f"{name}.d"] = self.inductance_of[f"{name}.q"] = reactance_pu
+        return self.x.add_complex(name)
 
-    u_w: Any = 0.0
-    u_v: list[Any] = []
-    if sec is not None:
-        theta = x.add("pll.theta")
-        eta = x.add("pll.eta")
-        xi_w = x.add("secondary.xi_w")
-        xi_v = [x.add(f"secondary.xi_v.{bus}") for bus in sec.restore_ids]
+    def model(self) -> Model:
+        self.parameters()
+        self.node_voltages()
+        self.unit_states()
+        self.secondary()
+        self.frame = 1.0 if self.net.frequency_fixed else self.unit_nu(0)
+        self.branches()
+        self.impedance_loads()
+        self.power_loads()
+        self.pq_sources()
+        self.shunts()
+        unit_out = self.units()
+        source_out = self.stiff_sources()
+        alg = self.node_equations()
+        return self.assemble(alg, unit_out, source_out)
 
-    def unit_nu(u: int) -> Any:
-        nu = 1.0 - unit_mp[u] * (unit_x[u]["p"] - units.p_set_pu[u])
+    def parameters(self) -> None:
+        """What events and studies change without rebuilding."""
+        net, omega = self.net, self.omega
+        units, pl, il = net.units, net.power_loads, net.impedance_loads
+        self.load_p = [self.parameter(f"{i}.p_pu", v) for i, v in zip(pl.ids, pl.p_pu, strict=True)]
+        self.load_q = [self.parameter(f"{i}.q_pu", v) for i, v in zip(pl.ids, pl.q_pu, strict=True)]
+        self.imp_scale = [self.parameter(f"{i}.scale", 1.0) for i in il.ids]
+        mp = units.kp_rad_s_w * net.s_base_va / omega  # p.u. frequency per p.u. power
+        nq = units.kq_v_var * net.s_base_va / units.v_base_v  # p.u. voltage per p.u. reactive power
+        self.unit_on = [self.parameter(f"{i}.connected", 1.0) for i in units.ids]
+        self.unit_mp = [self.parameter(f"{i}.mp_pu", v) for i, v in zip(units.ids, mp, strict=True)]
+        self.unit_nq = [self.parameter(f"{i}.nq_pu", v) for i, v in zip(units.ids, nq, strict=True)]
+        self.unit_vset = [self.parameter(f"{i}.v_set_pu", v) for i, v in zip(units.ids, units.v_set_pu, strict=True)]
+        self.sec_on = self.parameter("secondary.on", 1.0) if net.secondary is not None else 0.0
+
+    def node_voltages(self) -> None:
+        net, src = self.net, self.net.sources
+        src_at = {int(node): k for k, node in enumerate(src.node) if src.kind[k] != "pq"}
+        self.v: list[Cx] = []
+        for k, node_id in enumerate(net.node_ids):
+            if self.kinds[k] == "source":
+                s = src_at[k]
+                if src.kind[s] == "slack":
+                    self.v.append(Cx.of(src.v_pu[s] * np.exp(1j * src.angle_rad[s])))
+                else:
+                    delta = self.x.add(f"{src.ids[s]}.delta")
+                    self.v.append(Cx(src.v_pu[s] * ca.cos(delta), src.v_pu[s] * ca.sin(delta)))
+            elif self.kinds[k] == "capacitive":
+                self.v.append(self.x.add_complex(f"{node_id}.v"))
+            else:
+                self.v.append(self.z.add_complex(f"{node_id}.v"))
+
+    def unit_states(self) -> None:
+        """The first unit of a droop island turns with the frame: its angle is zero."""
+        frame_unit = not self.net.frequency_fixed
+        self.unit_x: list[dict[str, Any]] = []
+        for u, dg_id in enumerate(self.net.units.ids):
+            x = self.x
+            self.unit_x.append(
+                {
+                    "delta": 0.0 if (frame_unit and u == 0) else x.add(f"{dg_id}.delta"),
+                    "p": x.add(f"{dg_id}.p_pu"),
+                    "q": x.add(f"{dg_id}.q_pu"),
+                    "phi": x.add_complex(f"{dg_id}.phi"),
+                    "gamma": x.add_complex(f"{dg_id}.gamma"),
+                    "il": self.current_state(f"{dg_id}.i_l", float(self.dyn.units.x_f_pu[u])),
+                }
+            )
+
+    def unit_nu(self, u: int) -> Any:
+        """The unit's frequency (p.u.): droop plus the frequency restoration (eq. 1.9)."""
+        units = self.net.units
+        nu = 1.0 - self.unit_mp[u] * (self.unit_x[u]["p"] - units.p_set_pu[u])
         if units.control[u] == HIERARCHICAL:
-            nu = nu + u_w / omega
+            nu = nu + self.u_w / self.omega
         return nu
 
-    if sec is not None:
-        vm = v[sec.node]
-        v_q_pll = vm.im * ca.cos(theta) - vm.re * ca.sin(theta)
-        omega_pll = omega + dyn.pll_kp * v_q_pll + dyn.pll_ki * eta
-    nu_frame: Any = 1.0 if frame_fixed else None
-    if sec is not None:
-        rhs["pll.theta"] = omega_pll - omega * 1.0
-        rhs["pll.eta"] = v_q_pll
-        rhs["secondary.xi_w"] = sec_on * (omega - omega_pll)
-        u_w = sec_on * (dyn.kp_w * (omega - omega_pll) + sec.ki * xi_w)
+    def secondary(self) -> None:
+        """The SRF-PLL at the frequency-restoration bus and the restoration PIs (eq. 1.7-1.8);
+        the frame turns at omega* here."""
+        sec, dyn, omega = self.net.secondary, self.dyn, self.omega
+        if sec is None:
+            return
+        x = self.x
+        theta, eta, xi_w = x.add("pll.theta"), x.add("pll.eta"), x.add("secondary.xi_w")
+        vm = self.v[sec.node]
+        v_q = vm.im * ca.cos(theta) - vm.re * ca.sin(theta)
+        omega_pll = omega + dyn.pll_kp * v_q + dyn.pll_ki * eta
+        self.set_rhs("pll.theta", omega_pll - omega)
+        self.set_rhs("pll.eta", v_q)
+        self.set_rhs("secondary.xi_w", self.sec_on * (omega - omega_pll))
+        self.u_w = self.sec_on * (dyn.kp_w * (omega - omega_pll) + sec.ki * xi_w)
         for c, bus in enumerate(sec.restore_ids):
-            err = sec.v_ref_pu[c] - v[sec.restore_node[c]].abs()
-            rhs[f"secondary.xi_v.{bus}"] = sec_on * err
-            u_v.append(sec_on * (dyn.kp_v[c] * err + dyn.ki_v[c] * xi_v[c]))
-    if nu_frame is None:
-        nu_frame = unit_nu(0)
+            xi_v = x.add(f"secondary.xi_v.{bus}")
+            err = sec.v_ref_pu[c] - self.v[sec.restore_node[c]].abs()
+            self.set_rhs(f"secondary.xi_v.{bus}", self.sec_on * err)
+            self.u_v.append(self.sec_on * (dyn.kp_v[c] * err + dyn.ki_v[c] * xi_v))
 
-    # Branch currents, leaving and entering each node.
-    outflow: list[Cx] = [ZERO] * n
-    # Per node, the current states that leave it: (column of the .d state, its coefficient in
-    # the current leaving, d(state)/dt).
-    leaving: dict[int, list[tuple[int, complex, Cx]]] = {k: [] for k in range(n)}
-    inductance_of: dict[str, float] = {}
-    feeder_unit = {br.n_lines + k: u for k, u in enumerate(_units_with_feeder(case))}
-    for b in range(len(br.ids)):
-        f, t = int(br.f[b]), int(br.t[b])
-        tap = complex(br.tap[b])
-        drive = v[f] * (1.0 / tap) - v[t]
-        if br.x_pu[b] > 0.0:
-            name = f"{br.ids[b]}.i"
-            i = x.add_complex(name)
-            on = unit_on[feeder_unit[b]] if b in feeder_unit else 1.0
-            di = (drive - i * br.r_pu[b]) * (omega / br.x_pu[b]) - i.j() * (nu_frame * omega)
-            rhs[f"{name}.d"], rhs[f"{name}.q"] = on * di.re, on * di.im
-            inductance_of[f"{name}.d"] = inductance_of[f"{name}.q"] = br.x_pu[b]
-            leaving[f].append((len(x.names) - 2, 1.0 / tap.conjugate(), di * on))
-            leaving[t].append((len(x.names) - 2, -1.0, di * on))
-        else:
-            i = drive * (1.0 / br.r_pu[b])
-        outflow[f] = outflow[f] + i * (1.0 / tap.conjugate())
-        outflow[t] = outflow[t] - i
-    for k_load in range(len(il.ids)):
-        node = int(il.node[k_load])
-        s = imp_scale[k_load]
-        if il.x_pu[k_load] > 0.0:
-            name = f"{il.ids[k_load]}.i"
-            i = x.add_complex(name)
-            di = (v[node] * s - i * il.r_pu[k_load]) * (omega / il.x_pu[k_load]) - i.j() * (nu_frame * omega)
-            rhs[f"{name}.d"], rhs[f"{name}.q"] = di.re, di.im
-            inductance_of[f"{name}.d"] = inductance_of[f"{name}.q"] = il.x_pu[k_load]
-            leaving[node].append((len(x.names) - 2, 1.0, di))
-        else:
-            i = v[node] * (s / il.r_pu[k_load])
-        outflow[node] = outflow[node] + i
-    # Power loads: an admittance that follows the power with a lag, so that they act as
-    # impedances to fast changes (a constant-power load fed through inductors alone is
-    # unstable) and draw exactly their power in steady state.
-    for k_load in range(len(pl.ids)):
-        node = int(pl.node[k_load])
-        p_load, q_load = devices.power_load_pu(
-            v[node].abs(), nu_frame, load_p[k_load], load_q[k_load], pl.alpha[k_load], pl.beta[k_load],
-            pl.kpf[k_load], pl.kqf[k_load],
-        )  # fmt: skip
-        y = _lagged_admittance(x, rhs, pl.ids[k_load], v[node], p_load, q_load, dyn.load_time_constant_s[k_load])
-        outflow[node] = outflow[node] + v[node] * y
-    # A pq source (grid-feeding inverter) is a current source whose current follows
-    # conj(S / V) with a lag: as an admittance it would be a negative resistance.
-    for s_k in range(len(src.ids)):
-        if src.kind[s_k] == "pq":
+    def inductor(self, i: Cx, drive: Cx, r_pu: float, x_pu: float) -> Cx:
+        """di/dt of an RL branch driven by ``drive`` in the frame (reactance at the frame's
+        frequency)."""
+        return (drive - i * r_pu) * (self.omega / x_pu) - i.j() * (self.frame * self.omega)
+
+    def branches(self) -> None:
+        """Lines and feeders (MATPOWER's model: the tap at the from end)."""
+        br, v = self.net.branches, self.v
+        feeder_unit = {br.n_lines + k: u for k, u in enumerate(_units_with_feeder(self.case))}
+        for b in range(len(br.ids)):
+            f, t = int(br.f[b]), int(br.t[b])
+            tap = complex(br.tap[b])
+            drive = v[f] * (1.0 / tap) - v[t]
+            if br.x_pu[b] > 0.0:
+                i = self.current_state(f"{br.ids[b]}.i", float(br.x_pu[b]))
+                on = self.unit_on[feeder_unit[b]] if b in feeder_unit else 1.0
+                di = self.inductor(i, drive, float(br.r_pu[b]), float(br.x_pu[b])) * on
+                self.set_rhs(f"{br.ids[b]}.i", di)
+                column = len(self.x.names) - 2
+                self.leaving[f].append((column, 1.0 / tap.conjugate(), di))
+                self.leaving[t].append((column, -1.0, di))
+            else:
+                i = drive * (1.0 / br.r_pu[b])
+            self.outflow[f] = self.outflow[f] + i * (1.0 / tap.conjugate())
+            self.outflow[t] = self.outflow[t] - i
+
+    def impedance_loads(self) -> None:
+        il = self.net.impedance_loads
+        for k, load_id in enumerate(il.ids):
+            node = int(il.node[k])
+            s = self.imp_scale[k]
+            if il.x_pu[k] > 0.0:
+                i = self.current_state(f"{load_id}.i", float(il.x_pu[k]))
+                # The admittance scaled by s: drive s v through r and x.
+                di = self.inductor(i, self.v[node] * s, float(il.r_pu[k]), float(il.x_pu[k]))
+                self.set_rhs(f"{load_id}.i", di)
+                self.leaving[node].append((len(self.x.names) - 2, 1.0, di))
+            else:
+                i = self.v[node] * (s / il.r_pu[k])
+            self.outflow[node] = self.outflow[node] + i
+
+    def power_loads(self) -> None:
+        """An admittance that follows the power with a lag, so that a power load acts as an
+        impedance to fast changes (a constant-power load fed through inductors alone is
+        unstable) and draws exactly its power in steady state."""
+        pl = self.net.power_loads
+        for k, load_id in enumerate(pl.ids):
+            node = int(pl.node[k])
+            v = self.v[node]
+            p_load, q_load = devices.power_load_pu(
+                v.abs(), self.frame, self.load_p[k], self.load_q[k], pl.alpha[k], pl.beta[k], pl.kpf[k], pl.kqf[k]
+            )
+            y = Cx(self.x.add(f"{load_id}.g_pu"), self.x.add(f"{load_id}.b_pu"))
+            scale = 1.0 / v.abs2()
+            tau = self.dyn.load_time_constant_s[k]
+            self.set_rhs(f"{load_id}.g_pu", (p_load * scale - y.re) / tau)
+            self.set_rhs(f"{load_id}.b_pu", (-q_load * scale - y.im) / tau)
+            self.outflow[node] = self.outflow[node] + v * y
+
+    def pq_sources(self) -> None:
+        """A grid-feeding inverter: a current source whose current follows conj(S / V) with a
+        lag (as an admittance it would be a negative resistance)."""
+        src = self.net.sources
+        for s_k, src_id in enumerate(src.ids):
+            if src.kind[s_k] != "pq":
+                continue
             node = int(src.node[s_k])
-            name = f"{src.ids[s_k]}.i"
-            i = x.add_complex(name)
-            target = _power_current(v[node], src.p_pu[s_k], src.q_pu[s_k])
-            di = (target - i) * (1.0 / dyn.source_time_constant_s[s_k])
-            rhs[f"{name}.d"], rhs[f"{name}.q"] = di.re, di.im
-            leaving[node].append((len(x.names) - 2, -1.0, di))
-            outflow[node] = outflow[node] - i
-    for k in range(n):
-        shunt = complex(net.g_shunt_pu[k], min(net.b_shunt_pu[k], 0.0))
-        if kinds[k] == "source":
-            shunt += 1j * b_node[k]  # a stiff source carries its node's capacitors quasi-statically
-        if shunt != 0:
-            admittance = Cx(shunt.real, shunt.imag * nu_frame)
-            outflow[k] = outflow[k] + v[k] * admittance
+            i = self.x.add_complex(f"{src_id}.i")
+            target = _power_current(self.v[node], src.p_pu[s_k], src.q_pu[s_k])
+            di = (target - i) * (1.0 / self.dyn.source_time_constant_s[s_k])
+            self.set_rhs(f"{src_id}.i", di)
+            self.leaving[node].append((len(self.x.names) - 2, -1.0, di))
+            self.outflow[node] = self.outflow[node] - i
 
-    # Units.
-    injection: list[Cx] = [ZERO] * n
-    unit_p, unit_q, unit_frequency = [], [], []
-    ud = dyn.units
-    for u, dg_id in enumerate(units.ids):
-        own = unit_x[u]
-        node = int(units.node[u])
-        on = unit_on[u]
-        delta = own["delta"]
-        v_o = v[node].rotated(-delta)
-        i_o = outflow[node].rotated(-delta)
-        p_meas, q_meas = v[node].power_with(outflow[node])
-        unit_p.append(p_meas)
-        unit_q.append(q_meas)
-        nu_u = unit_nu(u)
-        unit_frequency.append(nu_u)
-        v_ref = unit_vset[u] - unit_nq[u] * (own["q"] - units.q_set_pu[u])
-        if units.control[u] == HIERARCHICAL and units.controller[u] >= 0:
-            v_ref = v_ref + u_v[units.controller[u]]
-        if not isinstance(delta, float):
-            rhs[f"{dg_id}.delta"] = on * omega * (nu_u - nu_frame)
-        rhs[f"{dg_id}.p_pu"] = on * ud.power_filter_rad_s[u] * (p_meas - own["p"])
-        rhs[f"{dg_id}.q_pu"] = on * ud.power_filter_rad_s[u] * (q_meas - own["q"])
-        e_v = Cx(v_ref - v_o.re, -v_o.im)
-        rhs[f"{dg_id}.phi.d"], rhs[f"{dg_id}.phi.q"] = on * e_v.re, on * e_v.im
-        il_ref = i_o * ud.kff[u] + v_o.j() * ud.b_f_pu[u] + e_v * ud.kpv_pu[u] + own["phi"] * ud.kiv_pu_s[u]
-        e_i = il_ref - own["il"]
-        rhs[f"{dg_id}.gamma.d"], rhs[f"{dg_id}.gamma.q"] = on * e_i.re, on * e_i.im
-        v_inv = own["il"].j() * ud.x_f_pu[u] + e_i * ud.kpc_pu[u] + own["gamma"] * ud.kic_pu_s[u]
-        di_l = (v_inv - v_o - own["il"] * ud.r_f_pu[u]) * (omega / ud.x_f_pu[u]) - own["il"].j() * (nu_u * omega)
-        rhs[f"{dg_id}.i_l.d"], rhs[f"{dg_id}.i_l.q"] = on * di_l.re, on * di_l.im
-        injection[node] = injection[node] + own["il"].rotated(delta) * on
-        inductance_of[f"{dg_id}.i_l.d"] = inductance_of[f"{dg_id}.i_l.q"] = ud.x_f_pu[u]
+    def shunts(self) -> None:
+        """Bus conductances and reactors; capacitors are node states, except at a stiff source,
+        which carries them quasi-statically."""
+        net = self.net
+        for k in range(net.n_node):
+            shunt = complex(net.g_shunt_pu[k], min(net.b_shunt_pu[k], 0.0))
+            if self.kinds[k] == "source":
+                shunt += 1j * self.b_node[k]
+            if shunt != 0:
+                self.outflow[k] = self.outflow[k] + self.v[k] * Cx(shunt.real, shunt.imag * self.frame)
 
-    # Sources.
-    src_p, src_q = [], []
-    for s_k in range(len(src.ids)):
-        node = int(src.node[s_k])
-        if src.kind[s_k] == "pq":
-            src_p.append(src.p_pu[s_k])
-            src_q.append(src.q_pu[s_k])
-            continue
-        p_s, q_s = v[node].power_with(outflow[node])
-        src_p.append(p_s)
-        src_q.append(q_s)
-        if src.kind[s_k] == "pv":
-            xi_s = x.add(f"{src.ids[s_k]}.xi")
-            error = src.p_pu[s_k] - p_s
-            omega_s = omega + dyn.source_kp[s_k] * error + dyn.source_ki[s_k] * xi_s
-            rhs[f"{src.ids[s_k]}.delta"] = omega_s - omega * nu_frame
-            rhs[f"{src.ids[s_k]}.xi"] = error
+    def units(self) -> tuple[list[Any], list[Any], list[Any]]:
+        """Each unit in its own frame: power filter, droop, voltage and current PI loops with
+        decoupling and feed-forward, averaged inverter, filter inductor (Pogaku et al. 2007)."""
+        units, ud, omega = self.net.units, self.dyn.units, self.omega
+        p_out, q_out, nu_out = [], [], []
+        for u, dg_id in enumerate(units.ids):
+            own, on = self.unit_x[u], self.unit_on[u]
+            node = int(units.node[u])
+            delta = own["delta"]
+            v_o = self.v[node].rotated(-delta)
+            i_o = self.outflow[node].rotated(-delta)
+            p_meas, q_meas = self.v[node].power_with(self.outflow[node])
+            nu_u = self.unit_nu(u)
+            p_out.append(p_meas)
+            q_out.append(q_meas)
+            nu_out.append(nu_u)
+            v_ref = self.unit_vset[u] - self.unit_nq[u] * (own["q"] - units.q_set_pu[u])
+            if units.control[u] == HIERARCHICAL and units.controller[u] >= 0:
+                v_ref = v_ref + self.u_v[units.controller[u]]
+            if not isinstance(delta, float):
+                self.set_rhs(f"{dg_id}.delta", on * omega * (nu_u - self.frame))
+            self.set_rhs(f"{dg_id}.p_pu", on * ud.power_filter_rad_s[u] * (p_meas - own["p"]))
+            self.set_rhs(f"{dg_id}.q_pu", on * ud.power_filter_rad_s[u] * (q_meas - own["q"]))
+            e_v = Cx(v_ref - v_o.re, -v_o.im)
+            self.set_rhs(f"{dg_id}.phi", e_v * on)
+            il_ref = i_o * ud.kff[u] + v_o.j() * ud.b_f_pu[u] + e_v * ud.kpv_pu[u] + own["phi"] * ud.kiv_pu_s[u]
+            e_i = il_ref - own["il"]
+            self.set_rhs(f"{dg_id}.gamma", e_i * on)
+            v_inv = own["il"].j() * ud.x_f_pu[u] + e_i * ud.kpc_pu[u] + own["gamma"] * ud.kic_pu_s[u]
+            drive = v_inv - v_o - own["il"] * ud.r_f_pu[u]
+            di_l = drive * (omega / ud.x_f_pu[u]) - own["il"].j() * (nu_u * omega)  # in the unit's frame
+            self.set_rhs(f"{dg_id}.i_l", di_l * on)
+            self.injection[node] = self.injection[node] + own["il"].rotated(delta) * on
+        return p_out, q_out, nu_out
 
-    # Node equations.
-    alg: list[Any] = []
-    unit_at = {int(node): u for u, node in enumerate(units.node)}
-    for k in range(n):
-        node_id = net.node_ids[k]
-        if kinds[k] == "capacitive":
-            dv = (injection[k] - outflow[k]) * (omega / b_node[k]) - v[k].j() * (nu_frame * omega)
-            on = unit_on[unit_at[k]] if k >= net.n_bus and k in unit_at else 1.0
-            rhs[f"{node_id}.v.d"], rhs[f"{node_id}.v.q"] = on * dv.re, on * dv.im
-        elif kinds[k] == "algebraic":
-            alg += [outflow[k].re, outflow[k].im]
-        elif kinds[k] == "inductive":
-            total = ZERO
-            for _, coefficient, di in leaving[k]:
-                total = total + di * coefficient
-            alg += [total.re, total.im]
+    def stiff_sources(self) -> tuple[list[Any], list[Any]]:
+        """The power of every source; a pv source's frequency follows a PI on its P."""
+        src, dyn, omega = self.net.sources, self.dyn, self.omega
+        p_out: list[Any] = []
+        q_out: list[Any] = []
+        for s_k, src_id in enumerate(src.ids):
+            node = int(src.node[s_k])
+            if src.kind[s_k] == "pq":
+                p_out.append(src.p_pu[s_k])
+                q_out.append(src.q_pu[s_k])
+                continue
+            p_s, q_s = self.v[node].power_with(self.outflow[node])
+            p_out.append(p_s)
+            q_out.append(q_s)
+            if src.kind[s_k] == "pv":
+                xi_s = self.x.add(f"{src_id}.xi")
+                error = src.p_pu[s_k] - p_s
+                omega_s = omega + dyn.source_kp[s_k] * error + dyn.source_ki[s_k] * xi_s
+                self.set_rhs(f"{src_id}.delta", omega_s - omega * self.frame)
+                self.set_rhs(f"{src_id}.xi", error)
+        return p_out, q_out
 
-    ode = [rhs[name] for name in x.names]
-    on_sum = sum(unit_on) if units.ids else 1.0
-    mean_nu = sum(unit_on[u] * unit_frequency[u] for u in range(len(units.ids))) / on_sum if units.ids else nu_frame
-    out = [c.re for c in v] + [c.im for c in v] + unit_p + unit_q + unit_frequency + [mean_nu] + src_p + src_q
-    output_names = (
-        [f"{i}.v_d" for i in net.node_ids]
-        + [f"{i}.v_q" for i in net.node_ids]
-        + [f"{i}.p_pu" for i in units.ids]
-        + [f"{i}.q_pu" for i in units.ids]
-        + [f"{i}.nu" for i in units.ids]
-        + ["nu"]
-        + [f"{i}.p_pu" for i in src.ids]
-        + [f"{i}.q_pu" for i in src.ids]
-    )
-    dae = {"x": x.vector(), "z": z.vector(), "p": par.vector(), "ode": ca.vertcat(*ode), "alg": ca.vertcat(*alg)}
-    if not alg:
-        dae["z"] = ca.SX(0, 1)
-        dae["alg"] = ca.SX(0, 1)
-    outputs = ca.Function("outputs", [dae["x"], dae["z"], dae["p"]], [ca.vertcat(*out)])
+    def node_equations(self) -> list[Any]:
+        """Capacitor voltages as states; Kirchhoff's law where the node has algebraic
+        currents; its derivative where only current states meet."""
+        net, omega = self.net, self.omega
+        alg: list[Any] = []
+        unit_at = {int(node): u for u, node in enumerate(net.units.node)}
+        for k, node_id in enumerate(net.node_ids):
+            kind = self.kinds[k]
+            if kind == "capacitive":
+                net_current = self.injection[k] - self.outflow[k]
+                dv = net_current * (omega / self.b_node[k]) - self.v[k].j() * (self.frame * omega)
+                # The filter capacitor of a disconnected unit (behind its feeder) is frozen too.
+                on = self.unit_on[unit_at[k]] if k >= net.n_bus and k in unit_at else 1.0
+                self.set_rhs(f"{node_id}.v", dv * on)
+            elif kind == "algebraic":
+                alg += [self.outflow[k].re, self.outflow[k].im]
+            elif kind == "inductive":
+                total = ZERO
+                for _, coefficient, di in self.leaving[k]:
+                    total = total + di * coefficient
+                alg += [total.re, total.im]
+        return alg
 
-    index = x.index()
-    invariants = []
-    for k in range(n):
-        if kinds[k] != "inductive":
-            continue
-        cols = np.array([c for c, _, _ in leaving[k]], dtype=np.int64)
-        coef = np.array([w for _, w, _ in leaving[k]], dtype=complex)
-        # Re(sum a i) = sum Re(a) i_d - Im(a) i_q ; Im(sum a i) = sum Im(a) i_d + Re(a) i_q
-        invariants.append(
-            Invariant(
-                f"KCL {net.node_ids[k]} d", np.concatenate([cols, cols + 1]), np.concatenate([coef.real, -coef.imag])
-            )
+    def invariants(self) -> list[Invariant]:
+        net, index = self.net, self.x.index()
+        found = []
+        for k, node_id in enumerate(net.node_ids):
+            if self.kinds[k] != "inductive":
+                continue
+            cols = np.array([c for c, _, _ in self.leaving[k]], dtype=np.int64)
+            coef = np.array([w for _, w, _ in self.leaving[k]], dtype=complex)
+            both = np.concatenate([cols, cols + 1])
+            # Re(sum a i) = sum Re(a) i_d - Im(a) i_q ; Im(sum a i) = sum Im(a) i_d + Re(a) i_q
+            found.append(Invariant(f"KCL {node_id} d", both, np.concatenate([coef.real, -coef.imag])))
+            found.append(Invariant(f"KCL {node_id} q", both, np.concatenate([coef.imag, coef.real])))
+        if net.secondary is not None:
+            columns = np.array([index["secondary.xi_w"], index["pll.theta"]], dtype=np.int64)
+            found.append(Invariant("secondary angle reference", columns, np.array([1.0, 1.0])))
+        return found
+
+    def disconnection_sets(self) -> tuple[list[IntArray], list[IntArray]]:
+        """Per unit, the states frozen when it is disconnected and the currents set to zero."""
+        net, index = self.net, self.x.index()
+        frozen_sets, current_sets = [], []
+        for u, dg_id in enumerate(net.units.ids):
+            frozen = [i for name, i in index.items() if name.startswith(f"{dg_id}.")]
+            node_id = net.node_ids[net.units.node[u]]
+            currents = [index[f"{dg_id}.i_l.d"], index[f"{dg_id}.i_l.q"]]
+            if net.units.node[u] >= net.n_bus:
+                frozen += [index[f"{node_id}.v.d"], index[f"{node_id}.v.q"]]
+                currents = [index[f"{dg_id}.feeder.i.d"], index[f"{dg_id}.feeder.i.q"], *currents]
+            frozen_sets.append(np.array(sorted(frozen), dtype=np.int64))
+            current_sets.append(np.array(currents, dtype=np.int64))
+        return frozen_sets, current_sets
+
+    def assemble(
+        self, alg: list[Any], unit_out: tuple[list[Any], list[Any], list[Any]], source_out: tuple[list[Any], list[Any]]
+    ) -> Model:
+        net, x, units = self.net, self.x, self.net.units
+        unit_p, unit_q, unit_nu = unit_out
+        on_sum = sum(self.unit_on) if units.ids else 1.0
+        mean_nu = sum(on * nu for on, nu in zip(self.unit_on, unit_nu, strict=True)) / on_sum if units.ids else 1.0
+        out = [c.re for c in self.v] + [c.im for c in self.v] + unit_p + unit_q + unit_nu + [mean_nu]
+        out += source_out[0] + source_out[1]
+        output_names = (
+            [f"{i}.v_d" for i in net.node_ids]
+            + [f"{i}.v_q" for i in net.node_ids]
+            + [f"{i}.p_pu" for i in units.ids]
+            + [f"{i}.q_pu" for i in units.ids]
+            + [f"{i}.nu" for i in units.ids]
+            + ["nu"]
+            + [f"{i}.p_pu" for i in net.sources.ids]
+            + [f"{i}.q_pu" for i in net.sources.ids]
         )
-        invariants.append(
-            Invariant(
-                f"KCL {net.node_ids[k]} q", np.concatenate([cols, cols + 1]), np.concatenate([coef.imag, coef.real])
-            )
+        ode = ca.vertcat(*[self.rhs[name] for name in x.names])
+        dae = {"x": x.vector(), "z": self.z.vector(), "p": self.par.vector(), "ode": ode}
+        dae["alg"] = ca.vertcat(*alg) if alg else ca.SX(0, 1)
+        outputs = ca.Function("outputs", [dae["x"], dae["z"], dae["p"]], [ca.vertcat(*out)])
+        frozen, currents = self.disconnection_sets()
+        return Model(
+            net=net,
+            dynamics=self.dyn,
+            state_names=x.names,
+            algebraic_names=self.z.names,
+            parameter_names=self.par.names,
+            p_nominal=np.array(self.nominal, dtype=float),
+            dae=dae,
+            outputs=outputs,
+            output_names=output_names,
+            frame_fixed=net.frequency_fixed,
+            invariants=self.invariants(),
+            inductance_pu=np.array([self.inductance_of.get(name, 0.0) for name in x.names], dtype=float),
+            node_kind=self.kinds,
+            unit_states=frozen,
+            unit_current_states=currents,
         )
-    if sec is not None:
-        invariants.append(
-            Invariant(
-                "secondary angle reference",
-                np.array([index["secondary.xi_w"], index["pll.theta"]], dtype=np.int64),
-                np.array([1.0, 1.0]),
-            )
-        )
-    inductance = np.array([inductance_of.get(name, 0.0) for name in x.names], dtype=float)
-    unit_states, unit_currents = [], []
-    for u, dg_id in enumerate(units.ids):
-        frozen = [i for name, i in index.items() if name.startswith(f"{dg_id}.")]
-        node_id = net.node_ids[units.node[u]]
-        currents = [index[f"{dg_id}.i_l.d"], index[f"{dg_id}.i_l.q"]]
-        if units.node[u] >= net.n_bus:
-            frozen += [index[f"{node_id}.v.d"], index[f"{node_id}.v.q"]]
-            currents = [index[f"{dg_id}.feeder.i.d"], index[f"{dg_id}.feeder.i.q"], *currents]
-        unit_states.append(np.array(sorted(frozen), dtype=np.int64))
-        unit_currents.append(np.array(currents, dtype=np.int64))
-    return Model(
-        net=net,
-        dynamics=dyn,
-        state_names=x.names,
-        algebraic_names=z.names,
-        parameter_names=par.names,
-        p_nominal=np.array(nominal, dtype=float),
-        dae=dae,
-        outputs=outputs,
-        output_names=output_names,
-        frame_fixed=frame_fixed,
-        invariants=invariants,
-        rotation_symmetric=rotation_symmetric,
-        inductance_pu=inductance,
-        node_kind=kinds,
-        unit_states=unit_states,
-        unit_current_states=unit_currents,
-    )
 
 
 def _units_with_feeder(case: Case) -> list[int]:
     return [u for u, dg in enumerate(case.dgs) if dg.get("feeder")]
-
-
-def _lagged_admittance(
-    x: _Symbols, rhs: dict[str, Any], element_id: str, v: Cx, p: Any, q: Any, time_constant_s: float
-) -> Cx:
-    """Admittance states G + jB driven towards (P - jQ) / |V|^2 with the time constant."""
-    y = Cx(x.add(f"{element_id}.g_pu"), x.add(f"{element_id}.b_pu"))
-    scale = 1.0 / v.abs2()
-    rhs[f"{element_id}.g_pu"] = (p * scale - y.re) / time_constant_s
-    rhs[f"{element_id}.b_pu"] = (-q * scale - y.im) / time_constant_s
-    return y
 
 
 def _power_current(v: Cx, p: Any, q: Any) -> Cx:

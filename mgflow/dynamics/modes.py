@@ -54,7 +54,7 @@ def reduction(model: Model) -> Reduction:
 @dataclass(frozen=True)
 class Modes:
     eigenvalues: np.ndarray  # complex, sorted by real part, largest first
-    participation: FloatArray  # (state, mode), each column sums to one
+    participation: np.ndarray  # complex (state, mode): d lambda / d a_kk, each column sums to one
     state_names: list[str]
     n_structural: int  # structural zeros removed
 
@@ -80,8 +80,10 @@ class Modes:
         return chosen[:count]
 
     def top_states(self, mode: int, count: int = 3) -> list[tuple[str, float]]:
-        order = np.argsort(-self.participation[:, mode])[:count]
-        return [(self.state_names[i], float(self.participation[i, mode])) for i in order]
+        """The states with the largest participation magnitudes |p_ki| in a mode."""
+        magnitude = np.abs(self.participation[:, mode])
+        order = np.argsort(-magnitude)[:count]
+        return [(self.state_names[i], float(magnitude[i])) for i in order]
 
 
 def modes_at(model: Model, x: FloatArray, z: FloatArray, p: FloatArray) -> Modes:
@@ -89,12 +91,13 @@ def modes_at(model: Model, x: FloatArray, z: FloatArray, p: FloatArray) -> Modes
     red = reduction(model)
     a_r = a[red.kept] @ red.basis
     values, left, right = scipy.linalg.eig(a_r, left=True, right=True)  # type: ignore[misc]
-    weights = np.abs(left.conj() * right)
-    weights /= np.where(weights.sum(axis=0) > 0, weights.sum(axis=0), 1.0)
+    # p_ki = w_ki v_ki / (w_i . v_i) = d lambda_i / d a_kk; each mode's factors sum to one.
+    products = left.conj() * right
+    participation = products / products.sum(axis=0)
     order = np.lexsort((-values.imag, -values.real))
     return Modes(
         eigenvalues=values[order],
-        participation=weights[:, order],
+        participation=participation[:, order],
         state_names=[model.state_names[i] for i in red.kept],
         n_structural=model.n_x - len(red.kept),
     )
