@@ -298,3 +298,31 @@ def test_an_unreachable_margin_is_reported_infeasible():
 
     result = optimize(_with_margin(2.5))
     assert result.status == "infeasible" and "stability margin" in result.message
+
+
+def test_a_series_rl_circuit_follows_its_closed_form_after_a_load_step():
+    """Stiff source -> RL line -> RL load, the load's admittance doubled at t = 0: one
+    current, i(t) = i_inf + (i_0 - i_inf) exp(lambda t), lambda = -R/L - j omega* (dq frame)."""
+    from conftest import make_case
+
+    case = make_case(
+        buses=[{"id": "B0"}, {"id": "B1"}],
+        lines=[{"id": "L01", "from": "B0", "to": "B1", "r_ohm": 0.1, "l_mh": 1.0}],
+        loads=[{"id": "RL", "bus": "B1", "r_ohm": 16.0, "l_mh": 20.0}],
+        sources=[{"id": "GRID", "bus": "B0", "kind": "slack", "v_pu": 1.0}],
+    )
+    model = build_model(case)
+    assert model.node_kind == ["source", "inductive"]
+    omega, z_base = 2 * np.pi * 50, 16.0
+    z_line = (0.1 + 1j * omega * 1e-3) / z_base
+    z_load = (16.0 + 1j * omega * 20e-3) / z_base
+    i_0, i_inf = 1.0 / (z_line + z_load), 1.0 / (z_line + z_load / 2)
+    resistance = (0.1 + 16.0 / 2) / z_base
+    inductance_s = (1e-3 + 20e-3 / 2) / z_base  # p.u. reactance per omega, in s
+    lam = -resistance / inductance_s - 1j * omega
+    i_line = model.state_index["L01.i.d"]
+    for t in (2e-4, 1e-3, 5e-3, 2e-2):
+        run = simulate(model, t, events=[Event(0.0, "load", "RL", {"scale": 2.0})], rtol=1e-11, atol=1e-13, dt_out_s=t)
+        expected = i_inf + (i_0 - i_inf) * np.exp(lam * t)
+        got = run.x[i_line] + 1j * run.x[i_line + 1]
+        assert abs(got - expected) <= 1e-7 * abs(i_inf)

@@ -72,3 +72,15 @@ def test_mutated_cases_never_give_a_traceback(tmp_path, data):
     assert result.exception is None or isinstance(result.exception, SystemExit), result.output
     assert result.exit_code in (0, 1, 2)
     assert "Traceback" not in result.output
+
+
+@settings(
+    max_examples=80, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture, HealthCheck.too_slow]
+)
+@given(mutated_cases())
+def test_mutated_cases_never_give_a_traceback_in_the_time_domain(tmp_path, data):
+    path = tmp_path / "case.yaml"
+    path.write_text(yaml.safe_dump(data, sort_keys=False))
+    result = CliRunner().invoke(main, ["modes", str(path), "--count", "3"])
+    assert result.exception is None or isinstance(result.exception, SystemExit), result.output
+    assert result.exit_code in (0, 1, 2, 5)

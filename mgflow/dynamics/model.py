@@ -367,16 +367,16 @@ class _Builder:
             f, t = int(br.f[b]), int(br.t[b])
             tap = complex(br.tap[b])
             drive = v[f] * (1.0 / tap) - v[t]
+            on = self.unit_on[feeder_unit[b]] if b in feeder_unit else 1.0
             if br.x_pu[b] > 0.0:
                 i = self.current_state(f"{br.ids[b]}.i", float(br.x_pu[b]))
-                on = self.unit_on[feeder_unit[b]] if b in feeder_unit else 1.0
                 di = self.inductor(i, drive, float(br.r_pu[b]), float(br.x_pu[b])) * on
                 self.set_rhs(f"{br.ids[b]}.i", di)
                 column = len(self.x.names) - 2
                 self.leaving[f].append((column, 1.0 / tap.conjugate(), di))
                 self.leaving[t].append((column, -1.0, di))
             else:
-                i = drive * (1.0 / br.r_pu[b])
+                i = drive * (on / br.r_pu[b])
             self.outflow[f] = self.outflow[f] + i * (1.0 / tap.conjugate())
             self.outflow[t] = self.outflow[t] - i
 
@@ -546,7 +546,8 @@ class _Builder:
             currents = [index[f"{dg_id}.i_l.d"], index[f"{dg_id}.i_l.q"]]
             if net.units.node[u] >= net.n_bus:
                 frozen += [index[f"{node_id}.v.d"], index[f"{node_id}.v.q"]]
-                currents = [index[f"{dg_id}.feeder.i.d"], index[f"{dg_id}.feeder.i.q"], *currents]
+                if f"{dg_id}.feeder.i.d" in index:  # a resistive feeder carries no state
+                    currents = [index[f"{dg_id}.feeder.i.d"], index[f"{dg_id}.feeder.i.q"], *currents]
             frozen_sets.append(np.array(sorted(frozen), dtype=np.int64))
             current_sets.append(np.array(currents, dtype=np.int64))
         return frozen_sets, current_sets
