@@ -66,11 +66,15 @@ def mutated_cases(draw):
 )
 @given(mutated_cases())
 def test_mutated_cases_never_give_a_traceback(tmp_path, data):
+    _assert_clean_exit(tmp_path, data, ["solve", "--json"], (0, 1, 2))
+
+
+def _assert_clean_exit(tmp_path, data, command, codes):
     path = tmp_path / "case.yaml"
     path.write_text(yaml.safe_dump(data, sort_keys=False))
-    result = CliRunner().invoke(main, ["solve", str(path), "--json"])
+    result = CliRunner().invoke(main, [command[0], str(path), *command[1:]])
     assert result.exception is None or isinstance(result.exception, SystemExit), result.output
-    assert result.exit_code in (0, 1, 2)
+    assert result.exit_code in codes
     assert "Traceback" not in result.output
 
 
@@ -79,8 +83,4 @@ def test_mutated_cases_never_give_a_traceback(tmp_path, data):
 )
 @given(mutated_cases())
 def test_mutated_cases_never_give_a_traceback_in_the_time_domain(tmp_path, data):
-    path = tmp_path / "case.yaml"
-    path.write_text(yaml.safe_dump(data, sort_keys=False))
-    result = CliRunner().invoke(main, ["modes", str(path), "--count", "3"])
-    assert result.exception is None or isinstance(result.exception, SystemExit), result.output
-    assert result.exit_code in (0, 1, 2, 5)
+    _assert_clean_exit(tmp_path, data, ["modes", "--count", "3"], (0, 1, 2, 5))

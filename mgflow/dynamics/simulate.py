@@ -142,7 +142,7 @@ def simulate(
         zs = np.hstack([z[:, None], zs[:, 1:]]) if model.n_z else zs
         outs.append(np.asarray(model.outputs.map(count + 1)(xs, zs, p), dtype=float).T)
         times.append(grid)
-        if times and len(times) > 1 and not any(abs(e.t_s - t0) < 1e-15 for e in ordered):
+        if len(times) > 1 and not any(abs(e.t_s - t0) < 1e-15 for e in ordered):
             # A restart that is no event: its first row repeats the last one.
             times[-1], outs[-1] = times[-1][1:], outs[-1][1:]
         x, z = xs[:, -1].copy(), zs[:, -1].copy()
