@@ -39,7 +39,7 @@ def scipy_bdf(model, x0, z0, p, t_end_s):
     z_last = [z0]
 
     def reduced(x):
-        z_last[0] = model.solve_algebraic(x, z_last[0], p, tol=1e-12)
+        z_last[0] = model.solve_algebraic(x, z_last[0], p)
         return z_last[0]
 
     def rhs(_t, x):

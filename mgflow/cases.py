@@ -18,7 +18,9 @@ def synthetic(n_bus: int, n_dg: int, seed: int = 0) -> Case:
     of the buses carry a load of 20-120 kW at power factor 0.90-0.99, one in five of them
     an impedance load. The units sit on distinct random buses behind a feeder; their
     capacities add up to 1.4 times the load, kp gives 0.5 Hz at full capacity and kq 5 %
-    voltage at full capacity; each has thesis Table 3.3's eta_1 curve scaled to its size.
+    voltage at full capacity; each has thesis Table 3.3's eta_1 curve scaled to its size, and
+    the LC filter and inner-loop gains of thesis Table 2.5 scaled to its rating (the same
+    values in per unit of the unit's own impedance base as there, 16 ohm for 10 kVA at 0.4 kV).
     """
     if n_bus < 2 or not 1 <= n_dg <= n_bus:
         raise ValueError("synthetic needs n_bus >= 2 and 1 <= n_dg <= n_bus")
@@ -53,6 +55,9 @@ def synthetic(n_bus: int, n_dg: int, seed: int = 0) -> Case:
     # eta(P) = eta_1(P / s) with s = s_max / 2.5 kVA.
     s = s_max_kva / 2.5
     efficiency = {"a1": 7.317 * s, "a0": -0.081 * s**2, "b1": 5.85 * s, "b0": 0.77 * s**2}
+    z = (v_kv * 1e3) ** 2 / (s_max_kva * 1e3) / 16.0  # unit impedance base / Table 2.5's
+    lc_filter = {"r_ohm": 0.1 * z, "l_mh": 1.8 * z, "c_uf": 27.0 / z}
+    gains = {"kpc": 20.0 * z, "kic": 40.0 * z, "kpv": 0.024 / z, "kiv": 4.5 / z}
     dgs = [
         {
             "id": f"DG{k}",
@@ -63,6 +68,8 @@ def synthetic(n_bus: int, n_dg: int, seed: int = 0) -> Case:
             "s_max_kva": s_max_kva,
             "feeder": {"r_ohm": 0.05, "x_ohm": 0.5},
             "efficiency": efficiency,
+            "filter": lc_filter,
+            "gains": gains,
         }
         for k, at in enumerate(rng.choice(n_bus, size=n_dg, replace=False))
     ]

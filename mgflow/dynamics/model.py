@@ -129,18 +129,17 @@ class Model:
         return len(self.algebraic_names)
 
     def function(self, name: str) -> ca.Function:
-        """f, g and their Jacobians as numeric functions of (x, z, p), built once."""
+        """f, g and the blocks of their Jacobian as numeric functions of (x, z, p), built once."""
         if name not in self._functions:
             x, z, p = self.dae["x"], self.dae["z"], self.dae["p"]
             f, g = self.dae["ode"], self.dae["alg"]
-            expressions = {
-                "f": f,
-                "g": g,
-                "jac": ca.vertcat(
-                    ca.horzcat(ca.jacobian(f, x), ca.jacobian(f, z)), ca.horzcat(ca.jacobian(g, x), ca.jacobian(g, z))
-                ),
+            outputs = {
+                "f": [f],
+                "g": [g],
+                "blocks": [ca.jacobian(f, x), ca.jacobian(f, z), ca.jacobian(g, x), ca.jacobian(g, z)],
+                "gz": [ca.jacobian(g, z)],
             }
-            self._functions[name] = ca.Function(f"dae_{name}", [x, z, p], [expressions[name]])
+            self._functions[name] = ca.Function(f"dae_{name}", [x, z, p], outputs[name])
         return self._functions[name]
 
     def derivatives(self, x: FloatArray, z: FloatArray, p: FloatArray) -> tuple[FloatArray, FloatArray]:
@@ -150,21 +149,33 @@ class Model:
             np.asarray(self.function("g")(x, z, p), dtype=float).ravel(),
         )
 
-    def jacobian(self, x: FloatArray, z: FloatArray, p: FloatArray) -> FloatArray:
-        """d(f, g)/d(x, z), dense."""
-        return np.asarray(self.function("jac")(x, z, p), dtype=float)
+    def jacobian_blocks(
+        self, x: FloatArray, z: FloatArray, p: FloatArray
+    ) -> tuple[scipy.sparse.csc_matrix, scipy.sparse.csc_matrix, scipy.sparse.csc_matrix, scipy.sparse.csc_matrix]:
+        """(f_x, f_z, g_x, g_z), sparse."""
+        fx, fz, gx, gz = (_to_scipy(block) for block in self.function("blocks")(x, z, p))
+        return fx, fz, gx, gz
 
-    def solve_algebraic(self, x: FloatArray, z: FloatArray, p: FloatArray, tol: float = 1e-13) -> FloatArray:
-        """The algebraic variables consistent with x (Newton on g from z)."""
+    def solve_algebraic(self, x: FloatArray, z: FloatArray, p: FloatArray) -> FloatArray:
+        """The algebraic variables consistent with x (Newton on g from z, until round-off)."""
         z = z.copy()
+        if not self.n_z:
+            return z
+        g = self.derivatives(x, z, p)[1]
         for _ in range(30):
-            _, g = self.derivatives(x, z, p)
-            if not self.n_z or np.max(np.abs(g)) < tol:
-                return z
-            jac = self.jacobian(x, z, p)[self.n_x :, self.n_x :]
-            z -= np.linalg.solve(jac, g)
-        if np.max(np.abs(self.derivatives(x, z, p)[1])) > 1e-9:
-            raise ArithmeticError("the network's algebraic equations have no solution at this state")
+            if np.max(np.abs(g)) < 1e-14:
+                break
+            gz = _to_scipy(self.function("gz")(x, z, p))
+            step = scipy.sparse.linalg.splu(gz).solve(g)
+            trial = z - step
+            g_trial = self.derivatives(x, trial, p)[1]
+            if np.max(np.abs(g_trial)) >= np.max(np.abs(g)) and np.max(np.abs(step)) < 1e-12:
+                break  # round-off: no further progress
+            z, g = trial, g_trial
+        if not np.all(np.isfinite(g)) or np.max(np.abs(g)) > 1e-9:
+            raise ConvergenceError(
+                f"the network's algebraic equations have no solution at this state (max |g| = {np.max(np.abs(g)):.2e})"
+            )
         return z
 
     def output_values(self, x: FloatArray, z: FloatArray, p: FloatArray) -> FloatArray:
@@ -175,6 +186,11 @@ class Model:
         for row, inv in enumerate(self.invariants):
             c[row, inv.columns] = inv.weights
         return c
+
+
+def _to_scipy(matrix: ca.DM) -> scipy.sparse.csc_matrix:
+    colind, row = matrix.sparsity().get_ccs()
+    return scipy.sparse.csc_matrix((np.array(matrix.nonzeros(), dtype=float), row, colind), shape=matrix.shape)
 
 
 def _check_supported(case: Case, net: Network) -> None:

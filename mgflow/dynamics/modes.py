@@ -14,6 +14,7 @@ from dataclasses import dataclass
 
 import numpy as np
 import scipy.linalg
+import scipy.sparse.linalg
 
 from mgflow.dynamics.model import Model
 from mgflow.network import FloatArray, IntArray
@@ -28,12 +29,12 @@ class Reduction:
 
 
 def state_matrix(model: Model, x: FloatArray, z: FloatArray, p: FloatArray) -> FloatArray:
-    jac = model.jacobian(x, z, p)
-    n = model.n_x
-    fx, fz, gx, gz = jac[:n, :n], jac[:n, n:], jac[n:, :n], jac[n:, n:]
+    """A = f_x - f_z g_z^-1 g_x, dense."""
+    fx, fz, gx, gz = model.jacobian_blocks(x, z, p)
     if not model.n_z:
-        return np.asarray(fx, dtype=float)
-    return np.asarray(fx - fz @ np.linalg.solve(gz, gx), dtype=float)
+        return np.asarray(fx.toarray(), dtype=float)
+    eliminated = scipy.sparse.linalg.splu(gz).solve(gx.toarray())
+    return np.asarray(fx.toarray() - fz @ eliminated, dtype=float)
 
 
 def reduction(model: Model) -> Reduction:
