@@ -100,7 +100,6 @@ class Model:
     dae: dict[str, Any]
     outputs: ca.Function  # (x, z, p) -> output vector, see output_names
     output_names: list[str]
-    frame_fixed: bool  # the frame turns at omega*
     invariants: list[Invariant]  # conserved combinations (KCL at inductive nodes, secondary angle)
     inductance_pu: FloatArray  # per state: the series reactance of a current state (0 elsewhere)
     node_kind: list[str]  # per node: source, capacitive, algebraic, inductive
@@ -178,14 +177,32 @@ class Model:
             )
         return z
 
-    def output_values(self, x: FloatArray, z: FloatArray, p: FloatArray) -> FloatArray:
-        return np.asarray(self.outputs(x, z, p), dtype=float)
+    def with_droop(
+        self, p: FloatArray, kp_rad_s_w: FloatArray, kq_v_var: FloatArray, v_set_pu: FloatArray
+    ) -> FloatArray:
+        """The parameters p with every unit's droop settings replaced."""
+        p = p.copy()
+        mp, nq = droop_slopes_pu(self.net, kp_rad_s_w, kq_v_var)
+        index = self.parameter_index
+        for u, unit_id in enumerate(self.net.units.ids):
+            p[index[f"{unit_id}.mp_pu"]] = mp[u]
+            p[index[f"{unit_id}.nq_pu"]] = nq[u]
+            p[index[f"{unit_id}.v_set_pu"]] = v_set_pu[u]
+        return p
 
     def invariant_matrix(self) -> FloatArray:
         c = np.zeros((len(self.invariants), self.n_x))
         for row, inv in enumerate(self.invariants):
             c[row, inv.columns] = inv.weights
         return c
+
+
+def droop_slopes_pu(net: Network, kp_rad_s_w: FloatArray, kq_v_var: FloatArray) -> tuple[FloatArray, FloatArray]:
+    """(p.u. frequency per p.u. power, p.u. voltage per p.u. reactive power): the inverses of
+    the power-flow gains of ``mgflow.devices``."""
+    g_f = devices.frequency_gain_pu(kp_rad_s_w, net.omega_nom_rad_s, net.s_base_va)
+    g_q = devices.voltage_gain_pu(kq_v_var, net.units.v_base_v, net.s_base_va)
+    return np.asarray(1.0 / g_f, dtype=float), np.asarray(1.0 / g_q, dtype=float)
 
 
 def _to_scipy(matrix: ca.DM) -> scipy.sparse.csc_matrix:
@@ -294,13 +311,12 @@ class _Builder:
 
     def parameters(self) -> None:
         """What events and studies change without rebuilding."""
-        net, omega = self.net, self.omega
+        net = self.net
         units, pl, il = net.units, net.power_loads, net.impedance_loads
         self.load_p = [self.parameter(f"{i}.p_pu", v) for i, v in zip(pl.ids, pl.p_pu, strict=True)]
         self.load_q = [self.parameter(f"{i}.q_pu", v) for i, v in zip(pl.ids, pl.q_pu, strict=True)]
         self.imp_scale = [self.parameter(f"{i}.scale", 1.0) for i in il.ids]
-        mp = units.kp_rad_s_w * net.s_base_va / omega  # p.u. frequency per p.u. power
-        nq = units.kq_v_var * net.s_base_va / units.v_base_v  # p.u. voltage per p.u. reactive power
+        mp, nq = droop_slopes_pu(net, units.kp_rad_s_w, units.kq_v_var)
         self.unit_on = [self.parameter(f"{i}.connected", 1.0) for i in units.ids]
         self.unit_mp = [self.parameter(f"{i}.mp_pu", v) for i, v in zip(units.ids, mp, strict=True)]
         self.unit_nq = [self.parameter(f"{i}.nq_pu", v) for i, v in zip(units.ids, nq, strict=True)]
@@ -602,7 +618,6 @@ class _Builder:
             dae=dae,
             outputs=outputs,
             output_names=output_names,
-            frame_fixed=net.frequency_fixed,
             invariants=self.invariants(),
             inductance_pu=np.array([self.inductance_of.get(name, 0.0) for name in x.names], dtype=float),
             node_kind=self.kinds,

@@ -29,37 +29,24 @@ GRADIENT_STEP = 1e-5  # in the scaled decisions (kp / kp_ref, kq / kq_ref, v_set
 OVERSHOOT = 1.02  # each cut asks for 2 % more margin than required, so the iteration ends
 
 
-def _settings(problem: OpfProblem, d: FloatArray) -> list[tuple[str, str, float]]:
+def _decisions(problem: OpfProblem, d: FloatArray) -> tuple[FloatArray, FloatArray, FloatArray]:
+    """(kp, kq, v_set) of every unit from the scaled decision vector."""
     n = len(problem.net.units.ids)
-    kp, kq, v_set = d[:n] * problem.kp_ref, d[n : 2 * n] * problem.kq_ref, d[2 * n :]
-    ids = problem.net.units.ids
-    return [
-        *((i, "kp", float(v)) for i, v in zip(ids, kp, strict=True)),
-        *((i, "kq", float(v)) for i, v in zip(ids, kq, strict=True)),
-        *((i, "v_set_pu", float(v)) for i, v in zip(ids, v_set, strict=True)),
-    ]
+    return d[:n] * problem.kp_ref, d[n : 2 * n] * problem.kq_ref, d[2 * n :]
 
 
 def spectral_abscissa(case: Case, model: Model, problem: OpfProblem, d: FloatArray) -> float:
     """The largest real part of the modes of ``case`` run with the decisions d; ``model`` is
     the averaged model of ``case`` (its droop settings are parameters)."""
-    settings = _settings(problem, d)
-    tuned = case.with_values(settings)
-    pf = accurate_power_flow(tuned)
-    x, z = power_flow_point(model, pf)
-    p = model.p_nominal.copy()
-    index = model.parameter_index
-    units = problem.net.units
-    omega, s_base = problem.net.omega_nom_rad_s, problem.net.s_base_va
-    for unit_id, key, value in settings:
-        u = units.ids.index(unit_id)
-        if key == "kp":
-            p[index[f"{unit_id}.mp_pu"]] = value * s_base / omega
-        elif key == "kq":
-            p[index[f"{unit_id}.nq_pu"]] = value * s_base / units.v_base_v[u]
-        else:
-            p[index[f"{unit_id}.v_set_pu"]] = value
-    return modes_at(model, x, z, p).max_real_part
+    kp, kq, v_set = _decisions(problem, d)
+    ids = problem.net.units.ids
+    settings = [
+        (i, key, float(v))
+        for key, values in (("kp", kp), ("kq", kq), ("v_set_pu", v_set))
+        for i, v in zip(ids, values, strict=True)
+    ]
+    x, z = power_flow_point(model, accurate_power_flow(case.with_values(settings)))
+    return modes_at(model, x, z, model.with_droop(model.p_nominal, kp, kq, v_set)).max_real_part
 
 
 def enforce_damping(
