@@ -388,6 +388,7 @@ def batch(
 
 
 EXIT_UNSTABLE = 5
+MODES_CHECK_MAX_STATES = 2000  # simulate checks the stability of its start below this size
 
 
 def _simulation_columns(columns: dict[str, Any]) -> tuple[list[str], Any]:
@@ -434,24 +435,42 @@ def simulate(
 
     from mgflow.case.reader import load_case
     from mgflow.dynamics.events import read_events
+    from mgflow.dynamics.model import build_model
+    from mgflow.dynamics.modes import operating_point_modes
     from mgflow.dynamics.simulate import simulate as run_simulation
 
     case = load_case(case_path)
     events = read_events(events_path) if events_path is not None else []
+    model = build_model(case)
+    net = model.net
     for event in events:
         if event.t_s >= t_end:
             click.echo(f"note: not applied, after --t-end: {event.describe()}", err=True)
+        if event.kind == "disconnect" and not net.frequency_fixed and event.target == net.units.ids[0]:
+            click.echo(
+                f"note: {event.target} carries the frame of this droop island; after it trips the angles turn "
+                "at the difference of the frequencies",
+                err=True,
+            )
 
     def progress(t: float, steps: int) -> None:
         click.echo(f"t = {t:8.3f} s of {t_end:g}  ({steps} steps)", err=True)
 
     try:
-        sim = run_simulation(case, t_end, events=events, init=init, dt_out_s=dt_out, rtol=rtol, on_progress=progress)
+        if init == "pf" and model.n_x <= MODES_CHECK_MAX_STATES:
+            # An integrator keeps an exact equilibrium even when it is unstable, until disturbed.
+            modes = operating_point_modes(model)
+            if not modes.stable():
+                click.echo(
+                    f"note: the operating point is unstable (rightmost mode {modes.max_real_part:.4g} 1/s): the "
+                    "simulation stays there only until an event disturbs it",
+                    err=True,
+                )
+        sim = run_simulation(model, t_end, events=events, init=init, dt_out_s=dt_out, rtol=rtol, on_progress=progress)
     except ConvergenceError as error:
         click.echo(f"failed: {error}", err=True)
         sys.exit(EXIT_NOT_CONVERGED)
     columns = sim.table()
-    model = sim.model
     f, _ = model.derivatives(sim.x, sim.z, sim.p)
     lines = [
         f"mgflow simulate: {case.name or case_path} ({case_path}), {t_end:g} s from the {init} start",
@@ -473,7 +492,6 @@ def simulate(
     if plot_dir is not None:
         from mgflow.report.plots import plot_simulation
 
-        net = model.net
         buses = list((case.opf or {}).get("pcc") or net.node_ids[: net.n_bus])
         written = plot_simulation(columns, buses, list(net.units.ids), plot_dir)
         click.echo(f"wrote {', '.join(str(p) for p in written)}", err=True)

@@ -149,6 +149,8 @@ def test_a_large_droop_gain_makes_the_case_unstable_and_the_simulation_grows(tmp
     (tmp_path / "12bus").symlink_to(CASES / "12bus")
     out = invoke("modes", path)
     assert out.exit_code == 5 and "UNSTABLE" in out.output
+    out = invoke("simulate", path, "--t-end", "0.1")
+    assert out.exit_code == 0 and "the operating point is unstable" in out.output
     out = invoke("modes", CASES / "droop_12bus.yaml")
     assert out.exit_code == 0 and "stable" in out.output
 
