@@ -118,22 +118,24 @@ def test_the_structural_zeros_are_exactly_the_invariants(hierarchical):
 
 
 def _droop_gain_scaled(factor):
+    """droop_12bus with unit DG3's P-omega droop gain multiplied by factor."""
     case = mgflow.load_case(CASES / "droop_12bus.yaml")
-    return case.with_values([(dg["id"], "kp", dg["kp"] * factor) for dg in case.dgs])
+    return case.with_values([("DG3", "kp", case.dgs[2]["kp"] * factor)])
 
 
 def test_a_large_droop_gain_makes_the_case_unstable_and_the_simulation_grows(tmp_path):
-    stable = build_model(_droop_gain_scaled(1.0))
-    unstable = build_model(_droop_gain_scaled(100.0))
+    stable = build_model(_droop_gain_scaled(100.0))
+    unstable = build_model(_droop_gain_scaled(300.0))
     assert operating_point_modes(stable).stable()
     modes = operating_point_modes(unstable)
     assert not modes.stable()
+    assert modes.top_states(0, 1)[0][0].startswith("DG3.")  # the unit's own mode
     growth = modes.max_real_part
 
     def deviation(model, t_end):
         x, z = initial_point(model, "pf")
         kick = x.copy()
-        kick[model.state_index["DG1.p_pu"]] += 1e-4
+        kick[model.state_index["DG3.p_pu"]] += 1e-4
         run = simulate(model, t_end, x0=kick, z0=z, dt_out_s=t_end)
         return np.max(np.abs(run.x - x))
 
@@ -142,7 +144,7 @@ def test_a_large_droop_gain_makes_the_case_unstable_and_the_simulation_grows(tmp
     assert deviation(stable, 2.0) <= 1e-4
 
     path = tmp_path / "unstable.yaml"
-    case = _droop_gain_scaled(100.0).to_dict()
+    case = _droop_gain_scaled(300.0).to_dict()
     import yaml
 
     path.write_text(yaml.safe_dump(case))
