@@ -69,6 +69,38 @@ def test_a_grid_connected_case_with_every_source_kind_validates_and_keeps_kirchh
     assert np.max(np.abs(model.invariant_matrix() @ run.x)) <= 1e-10
 
 
+def _variant(name):
+    if name == "mixed control":  # hierarchical_12bus with DG4 and DG5 on plain droop
+        data = mgflow.load_case(CASES / "hierarchical_12bus.yaml").to_dict()
+        for dg in data["dgs"][3:]:
+            dg["control"] = "droop"
+        data["secondary"]["voltage"] = data["secondary"]["voltage"][:2]
+    else:  # lab_3dg with the filter capacitors on the network buses
+        data = mgflow.load_case(CASES / "lab_3dg.yaml").to_dict()
+        for dg in data["dgs"]:
+            dg.pop("feeder")
+    return mgflow.Case.from_dict(data, name)
+
+
+@pytest.mark.parametrize("name", ["mixed control", "no feeders"])
+def test_variants_validate(name):
+    result = validate(_variant(name))
+    for key, tol in TOLERANCES.items():
+        assert result.max_error[key] <= tol, key
+
+
+def test_a_unit_without_feeder_trips_and_leaves_its_filter_capacitor_on_the_bus():
+    case = _variant("no feeders")
+    model = build_model(case)
+    table = _steady(model, [Event(0.1, "disconnect", "DG2")], 30.0)
+    data = case.to_dict()
+    c_uf = data["dgs"][1]["filter"]["c_uf"]
+    data["dgs"] = [dg for dg in data["dgs"] if dg["id"] != "DG2"]
+    # The capacitor as a bus shunt: B = omega* C, in kvar at 1 p.u. (0.4 kV line to line).
+    data["buses"][1]["bs_kvar"] = 2 * np.pi * 50 * c_uf * 1e-6 * 400.0**2 / 1e3
+    _assert_matches(table, mgflow.solve(mgflow.Case.from_dict(data, case.source)))
+
+
 def test_validate_command_prints_the_table_and_json_gives_the_worst_errors():
     out = invoke("validate", CASES / "lab_3dg.yaml")
     assert out.exit_code == 0, out.output
