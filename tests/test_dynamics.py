@@ -362,3 +362,21 @@ def test_a_series_rl_circuit_follows_its_closed_form_after_a_load_step():
         expected = i_inf + (i_0 - i_inf) * np.exp(lam * t)
         got = run.x[i_line] + 1j * run.x[i_line + 1]
         assert abs(got - expected) <= 1e-7 * abs(i_inf)
+
+
+def test_time_domain_keys_are_refused_where_they_do_not_apply():
+    lab = mgflow.load_case(CASES / "lab_3dg.yaml")
+    grid = mgflow.load_case(CASES / "grid_feeder.yaml")
+    with pytest.raises(mgflow.CaseError, match=r"loads\[R1\]\.time_constant_s: .*power loads only"):
+        lab.with_values([("R1", "time_constant_s", 0.1)])
+    with pytest.raises(mgflow.CaseError, match=r"sources\[GRID\]\.p_control: .*slack"):
+        grid.with_values([("GRID", "p_control.kp", 1.0)])
+    with pytest.raises(mgflow.CaseError, match=r"sources\[BAT3\]\.time_constant_s: .*pv"):
+        grid.with_values([("BAT3", "time_constant_s", 0.1)])
+    with pytest.raises(mgflow.CaseError, match=r"dgs\[DG1\]\.gains\.kiv: must be > 0"):
+        lab.with_values([("DG1", "gains.kiv", 0.0)])
+    # A voltage-restoration controller without integral action cannot hold what the power flow assumes.
+    hier = mgflow.load_case(CASES / "hierarchical_12bus.yaml").to_dict()
+    hier["secondary"]["voltage"][0]["ki"] = 0.0
+    with pytest.raises(mgflow.CaseError, match=r"secondary.voltage\[B3\]\.ki"):
+        build_model(mgflow.Case.from_dict(hier, "no-integrator"))
