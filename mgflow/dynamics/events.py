@@ -17,7 +17,6 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-import numpy as np
 import yaml
 
 from mgflow.dynamics.model import Model, project_invariants
@@ -134,13 +133,10 @@ def apply_event(model: Model, event: Event, x: FloatArray, p: FloatArray) -> tup
         u = model.net.units.ids.index(event.target)
         p[pi[f"{event.target}.connected"]] = 0.0
         currents = model.unit_current_states[u]
-        before = model.invariant_matrix() @ x
         x[currents] = 0.0
         # The inductors' flux redistributes so that Kirchhoff's law still holds where only
         # inductive branches meet.
-        kcl = np.array([not inv.label.startswith("secondary") for inv in model.invariants], dtype=bool)
-        target = np.where(kcl, 0.0, before)
-        x = project_invariants(model, x, model.unit_states[u], target)
+        x = project_invariants(model, x, model.unit_states[u])
     else:
         p[pi["secondary.on"]] = 1.0 if event.target == "on" else 0.0
     return x, p

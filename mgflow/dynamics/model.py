@@ -729,7 +729,7 @@ def flat_point(model: Model) -> tuple[FloatArray, FloatArray]:
     # The linear solve took the pq sources as admittances: where only inductors meet, their
     # currents must still sum to zero, or the model would keep the difference for ever.
     none = np.zeros(0, dtype=np.int64)
-    return project_invariants(model, x, none, np.zeros(len(model.invariants))), z
+    return project_invariants(model, x, none), z
 
 
 def phasor_point(model: Model, v: ComplexArray, nu: float, u_v: FloatArray) -> tuple[FloatArray, FloatArray]:
@@ -809,9 +809,10 @@ def phasor_point(model: Model, v: ComplexArray, nu: float, u_v: FloatArray) -> t
     return xs, zs
 
 
-def project_invariants(model: Model, x: FloatArray, held: IntArray, target: FloatArray) -> FloatArray:
-    """The currents nearest to x (in magnetic energy) that satisfy the invariants C x = target,
-    leaving the ``held`` states alone: what the flux of the inductors does when a switch opens."""
+def project_invariants(model: Model, x: FloatArray, held: IntArray) -> FloatArray:
+    """The currents nearest to x (in magnetic energy) for which Kirchhoff's law holds where only
+    current states meet, leaving the ``held`` states alone: what the flux of the inductors does
+    when a switch opens."""
     c = model.invariant_matrix()
     kcl = np.array([not inv.label.startswith("secondary") for inv in model.invariants], dtype=bool)
     if not kcl.any():
@@ -821,7 +822,7 @@ def project_invariants(model: Model, x: FloatArray, held: IntArray, target: Floa
         model.inductance_pu > 0.0, 1.0 / np.where(model.inductance_pu > 0.0, model.inductance_pu, 1.0), 0.0
     )
     weight[held] = 0.0
-    residual = c @ x - target[kcl]
+    residual = c @ x
     cw = c * weight
     correction = cw.T @ np.linalg.solve(cw @ c.T, residual)
     return np.asarray(x - correction, dtype=float)

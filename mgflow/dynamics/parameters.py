@@ -95,7 +95,9 @@ def compile_dynamics(net: Network) -> Dynamics:
 
     secondary = case.secondary or {}
     freq = secondary.get("frequency") or {}
-    pll = group_values(freq, schema.SECONDARY.sub("frequency") or schema.SECONDARY, "pll") if freq else {}
+    frequency_key = schema.SECONDARY.sub("frequency")
+    assert frequency_key is not None
+    pll = group_values(freq, frequency_key, "pll") if freq else {}
     controllers = list(secondary.get("voltage") or [])
     for c in controllers:
         if c["ki"] <= 0.0:
