@@ -19,7 +19,7 @@ import scipy.sparse as sp
 from numpy.typing import NDArray
 
 from mgflow.case.model import Case
-from mgflow.case.validate import control_node, internal_node_id
+from mgflow.case.validate import control_node, internal_node_id, one_network
 
 FloatArray = NDArray[np.float64]
 IntArray = NDArray[np.int64]
@@ -212,6 +212,7 @@ def _impedances_pu(columns: FloatArray, z_base_ohm: FloatArray, omega_nom: float
 
 
 def compile_network(case: Case) -> Network:
+    one_network(case.data, case.source, "this study")
     base = case.base
     s_base_va = float(base["s_kva"]) * 1e3
     kw = 1e3 / s_base_va  # p.u. per kW

@@ -97,14 +97,14 @@ def test_matpower_details_taps_shifts_shunts_several_gens_isolated_buses(tmp_pat
     }
     kinds = {s["id"]: s["kind"] for s in case.sources}
     assert kinds == {"G1": "slack", "G2": "pv", "G3": "pv", "G4": "pq"}
-    # MATPOWER holds a pv bus at its first generator's set-point
-    assert {s["v_pu"] for s in case.sources if s["bus"] == "2"} == {1.02}
+    # MATPOWER's runpf holds a pv bus at its last generator's set-point: V0(gbus) = gen(on, VG)
+    assert {s["v_pu"] for s in case.sources if s["bus"] == "2"} == {1.03}
     bus3 = next(b for b in case.buses if b["id"] == "3")
     assert bus3["v_base_kv"] == 0.4 and bus3["gs_kw"] == 100.0
     line = next(row for row in case.lines if row["id"] == "BR2")
     assert line["tap_ratio"] == 0.98 and line["shift_deg"] == 2.5
     result = mgflow.solve(case, tol=1e-11)
-    assert result.bus("2")["v_pu"] == pytest.approx(1.02, abs=1e-12)
+    assert result.bus("2")["v_pu"] == pytest.approx(1.03, abs=1e-12)
     # the two pv generators of bus 2 share its reactive power equally, and P is as given
     g2, g3 = (next(s for s in result.sources if s["id"] == g) for g in ("G2", "G3"))
     assert g2["q_kvar"] == pytest.approx(g3["q_kvar"]) and g2["p_kw"] == 1000.0

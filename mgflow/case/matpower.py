@@ -1,21 +1,31 @@
 """MATPOWER case format version 2 (.m files): baseMVA, bus, gen and branch.
 
-Other fields (gencost, bus names, areas) do not enter a power flow and are not read.
-Out-of-service branches and generators and isolated (type 4) buses are left out, and the
-case's ``notes`` say how many.
+The file is evaluated as MATPOWER would run it (``mgflow.case.matlab``), so statements
+after the matrices (ohm -> p.u., kW -> MW, power factors) take effect. Other fields
+(gencost, bus names, areas) do not enter a power flow and are not read. The conversion
+follows MATPOWER's ``bustypes`` and ``runpf``: a pv or reference bus with no generator in
+service is a pq bus; an island without a reference bus takes its first pv bus; a bus
+with several generators is held at the last one's VG; the start is the file's VM, VA
+with VG at the voltage-controlled buses. Inf limits mean no limit. Out-of-service
+branches and generators, isolated (type 4) buses and islands with no generator are left
+out, and the case's ``notes`` say how many.
 """
 
 from __future__ import annotations
 
-import re
+import math
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
 
+from mgflow.case.matlab import evaluate
 from mgflow.case.model import Case
+from mgflow.case.text import read_text
 from mgflow.errors import CaseError
+
+FloatMatrix = NDArray[np.float64]
 
 # Columns, 0-based, of MATPOWER's bus, gen and branch matrices.
 BUS_I, BUS_TYPE, PD, QD, GS, BS, VM, VA, BASE_KV, VMAX, VMIN = 0, 1, 2, 3, 4, 5, 7, 8, 9, 11, 12
@@ -26,128 +36,288 @@ _MIN_COLUMNS = {"bus": 13, "gen": 8, "branch": 11}
 
 
 def read_matpower(path: Path) -> Case:
+    """A Case from a MATPOWER .m file, evaluated statement by statement."""
     source = str(path)
-    try:
-        text = path.read_text(encoding="utf-8", errors="replace")
-    except OSError as exc:
-        raise CaseError(f"cannot read the MATPOWER file: {exc.strerror or exc}", source) from None
-    text = "\n".join(line.split("%", 1)[0] for line in text.splitlines())
-    version = re.search(r"mpc\.version\s*=\s*'(\d+)'", text)
-    if version is None or version.group(1) != "2":
+    evaluated = evaluate(read_text(path, "the MATPOWER file", source), source)
+    mpc = evaluated.fields
+    version = mpc.get("version")
+    if version != "2":
         raise CaseError("only MATPOWER case format version 2 is read (mpc.version = '2')", source, key="version")
-    base = re.search(r"mpc\.baseMVA\s*=\s*([-+0-9.eE]+)\s*;", text)
-    if base is None:
+    if "baseMVA" not in mpc:
         raise CaseError("no mpc.baseMVA", source, key="baseMVA")
-    matrices = {name: _matrix(text, name, source) for name in ("bus", "gen", "branch")}
-    name = re.search(r"function\s+\w+\s*=\s*(\w+)", text)
+    base = mpc["baseMVA"]
+    if not isinstance(base, np.ndarray) or base.size != 1 or not math.isfinite(float(base.flat[0])):
+        raise CaseError(f"mpc.baseMVA must be one finite number, got {_describe(base)}", source, key="baseMVA")
+    if float(base.flat[0]) <= 0:
+        raise CaseError(f"mpc.baseMVA must be > 0, got {float(base.flat[0]):g}", source, key="baseMVA")
+    matrices = {name: _table(mpc, name, source) for name in ("bus", "gen", "branch")}
     return case_from_matpower(
-        float(base.group(1)),
+        float(base.flat[0]),
         matrices["bus"],
         matrices["gen"],
         matrices["branch"],
         source=source,
-        name=name.group(1) if name else path.stem,
+        name=evaluated.function_name or path.stem,
     )
 
 
-def _matrix(text: str, name: str, source: str) -> NDArray[np.float64]:
-    found = re.search(rf"mpc\.{name}\s*=\s*\[(.*?)\]\s*;", text, flags=re.S)
-    if found is None:
+def _describe(value: Any) -> str:
+    if isinstance(value, np.ndarray):
+        return f"a {value.shape[0]}x{value.shape[1]} matrix" if value.size != 1 else f"{float(value.flat[0]):g}"
+    return type(value).__name__
+
+
+def _table(mpc: dict[str, Any], name: str, source: str) -> FloatMatrix:
+    value = mpc.get(name)
+    if value is None:
         raise CaseError(f"no mpc.{name} matrix", source, name)
-    rows = [row.replace(",", " ").split() for row in re.split(r"[;\n]", found.group(1))]
-    rows = [row for row in rows if row]
-    if not rows:
+    if not isinstance(value, np.ndarray):
+        raise CaseError(f"mpc.{name} must be a matrix, got {_describe(value)}", source, name)
+    if name != "gen" and value.size == 0:
         raise CaseError(f"mpc.{name} is empty", source, name)
-    width = len(rows[0])
-    for number, row in enumerate(rows, start=1):
-        if len(row) != width:
-            raise CaseError(f"row {number} has {len(row)} columns, the first row {width}", source, name, str(number))
-    if width < _MIN_COLUMNS[name]:
-        raise CaseError(f"{width} columns, at least {_MIN_COLUMNS[name]} expected", source, name)
-    try:
-        return np.array(rows, dtype=float)
-    except ValueError as exc:
-        raise CaseError(f"not a number: {exc}", source, name) from None
+    if value.size and value.shape[1] < _MIN_COLUMNS[name]:
+        raise CaseError(f"{value.shape[1]} columns, at least {_MIN_COLUMNS[name]} expected", source, name)
+    if value.size == 0:
+        return np.zeros((0, _MIN_COLUMNS[name]))
+    return value.astype(float)
+
+
+def _bus_numbers(column: FloatMatrix, source: str, table: str, key: str) -> list[int]:
+    """Bus numbers as MATPOWER needs them: positive whole numbers."""
+    numbers: list[int] = []
+    for row, value in enumerate(column, start=1):
+        if not math.isfinite(value) or value != round(value) or value < 1:
+            raise CaseError(
+                f"a bus number must be a positive whole number, got {value:g}", source, table, str(row), key
+            )
+        numbers.append(int(value))
+    return numbers
+
+
+def _limit(value: float) -> float | None:
+    """MATPOWER writes +-Inf for 'no limit'."""
+    return None if math.isinf(value) else value
 
 
 def case_from_matpower(
     base_mva: float,
-    bus: NDArray[np.float64],
-    gen: NDArray[np.float64],
-    branch: NDArray[np.float64],
+    bus: FloatMatrix,
+    gen: FloatMatrix,
+    branch: FloatMatrix,
     *,
     source: str = "<matpower>",
     name: str = "matpower",
 ) -> Case:
     """A Case from MATPOWER's arrays (also what pandapower's converters give)."""
     notes: list[str] = []
-    isolated = {int(b) for b in bus[bus[:, BUS_TYPE] == NONE, BUS_I]}
+    numbers = _bus_numbers(bus[:, BUS_I], source, "bus", "BUS_I")
+    seen: dict[int, int] = {}
+    for row, number in enumerate(numbers, start=1):
+        if number in seen:
+            raise CaseError(f"bus {number} is also row {seen[number]}", source, "bus", str(row), "BUS_I")
+        seen[number] = row
+    gen_bus = _bus_numbers(gen[:, GEN_BUS], source, "gen", "GEN_BUS")
+    f_bus = _bus_numbers(branch[:, F_BUS], source, "branch", "F_BUS")
+    t_bus = _bus_numbers(branch[:, T_BUS], source, "branch", "T_BUS")
+    for table, key, ends in (("gen", "GEN_BUS", gen_bus), ("branch", "F_BUS", f_bus), ("branch", "T_BUS", t_bus)):
+        for row, number in enumerate(ends, start=1):
+            if number not in seen:
+                raise CaseError(f"bus {number} is not in mpc.bus", source, table, str(row), key)
+    for row, values in enumerate(bus, start=1):
+        for column, key in (
+            (BUS_TYPE, "BUS_TYPE"),
+            (PD, "PD"),
+            (QD, "QD"),
+            (GS, "GS"),
+            (BS, "BS"),
+            (VM, "VM"),
+            (VA, "VA"),
+            (BASE_KV, "BASE_KV"),
+        ):
+            if not math.isfinite(values[column]):
+                raise CaseError(f"expected a finite number, got {values[column]:g}", source, "bus", str(row), key)
+        if values[BUS_TYPE] not in (PQ, PV, REF, NONE):
+            raise CaseError(
+                f"bus type must be 1, 2, 3 or 4, got {values[BUS_TYPE]:g}", source, "bus", str(row), "BUS_TYPE"
+            )
+
+    on_gen = gen[:, GEN_STATUS] > 0 if len(gen) else np.zeros(0, dtype=bool)
+    bus_type = {number: int(bus[row, BUS_TYPE]) for row, number in enumerate(numbers)}
+    isolated = {number for number, kind in bus_type.items() if kind == NONE}
+    # bustypes: a pv or reference bus needs a generator in service, else it is pq.
+    generating = {gen_bus[k] for k in np.flatnonzero(on_gen)}
+    demoted = [n for n, kind in bus_type.items() if kind in (PV, REF) and n not in generating]
+    for number in demoted:
+        bus_type[number] = PQ
+    if demoted:
+        notes.append(f"{len(demoted)} pv or reference buses without a generator in service solved as pq buses")
+
+    branch_on = (branch[:, BR_STATUS] > 0) & np.array(
+        [f not in isolated and t not in isolated for f, t in zip(f_bus, t_bus, strict=True)], dtype=bool
+    )
+    parts = _islands(
+        [n for n in numbers if n not in isolated], [(f_bus[k], t_bus[k]) for k in np.flatnonzero(branch_on)]
+    )
+    dead: set[int] = set()
+    for part in parts:
+        if not generating & set(part):
+            dead |= set(part)
+            continue
+        if not any(bus_type[n] == REF for n in part):
+            first_pv = next((n for n in part if bus_type[n] == PV), None)
+            if first_pv is not None:
+                bus_type[first_pv] = REF
+                notes.append(
+                    f"island of bus {part[0]}: no reference bus; bus {first_pv} (its first pv bus) is the reference"
+                )
     if isolated:
         notes.append(f"{len(isolated)} isolated (type 4) buses left out")
-    kept = bus[bus[:, BUS_TYPE] != NONE]
-    base_kv = next((float(kv) for kv in kept[:, BASE_KV] if kv > 0), 1.0)
+    if dead:
+        notes.append(f"{len(dead)} buses in islands without a generator in service left out (de-energised)")
+    left_out = isolated | dead
+
+    # runpf: V0 = VM at VA, with VG at voltage-controlled buses (the last generator wins).
+    vg: dict[int, float] = {}
+    for k in np.flatnonzero(on_gen):
+        if bus_type[gen_bus[k]] in (PV, REF):
+            vg[gen_bus[k]] = float(gen[k, VG])
+    base_kv = next(
+        (float(kv) for n, kv in zip(numbers, bus[:, BASE_KV], strict=True) if kv > 0 and n not in left_out), None
+    )
+    buses, loads = _buses(bus, numbers, left_out, vg, base_kv)
+    sources = _sources(gen, gen_bus, on_gen, bus_type, left_out, vg, bus, seen, notes, source)
+    lines = _branches(branch, f_bus, t_bus, branch_on, left_out, notes, source)
+    data = {
+        "mgflow": 1,
+        "name": name,
+        "base": {"s_kva": base_mva * 1e3, "v_kv": base_kv or 1.0, "f_hz": 50.0},
+        "buses": buses,
+        "lines": lines,
+        "loads": loads,
+        "sources": sources,
+    }
+    case = Case.from_dict(data, source)
+    return Case(case.data, case.source, tuple(notes))
+
+
+def _islands(numbers: list[int], edges: list[tuple[int, int]]) -> list[list[int]]:
+    parent = {n: n for n in numbers}
+
+    def find(node: int) -> int:
+        while parent[node] != node:
+            parent[node] = parent[parent[node]]
+            node = parent[node]
+        return node
+
+    for f, t in edges:
+        parent[find(f)] = find(t)
+    groups: dict[int, list[int]] = {}
+    for n in numbers:
+        groups.setdefault(find(n), []).append(n)
+    return list(groups.values())
+
+
+def _buses(
+    bus: FloatMatrix, numbers: list[int], left_out: set[int], vg: dict[int, float], base_kv: float | None
+) -> tuple[list[dict[str, Any]], list[dict[str, Any]]]:
     buses: list[dict[str, Any]] = []
     loads: list[dict[str, Any]] = []
-    bus_type = {}
-    bus_va = {}
-    for row in kept:
-        bid = str(int(row[BUS_I]))
-        bus_type[int(row[BUS_I])] = int(row[BUS_TYPE])
-        bus_va[int(row[BUS_I])] = float(row[VA])
-        entry: dict[str, Any] = {"id": bid, "vmax_pu": float(row[VMAX]), "vmin_pu": float(row[VMIN])}
-        if row[BASE_KV] > 0 and row[BASE_KV] != base_kv:
+    for row, number in zip(bus, numbers, strict=True):
+        if number in left_out:
+            continue
+        bid = str(number)
+        entry: dict[str, Any] = {
+            "id": bid,
+            "v_start_pu": vg.get(number, float(row[VM])),
+            "angle_start_deg": float(row[VA]),
+        }
+        if row[VMAX] > 0 and row[VMIN] > 0 and math.isfinite(row[VMAX]) and math.isfinite(row[VMIN]):
+            entry["vmin_pu"], entry["vmax_pu"] = float(row[VMIN]), float(row[VMAX])
+        if base_kv is not None and row[BASE_KV] > 0 and row[BASE_KV] != base_kv:
             entry["v_base_kv"] = float(row[BASE_KV])
         if row[GS] != 0:
             entry["gs_kw"] = float(row[GS]) * 1e3
         if row[BS] != 0:
             entry["bs_kvar"] = float(row[BS]) * 1e3
-        if not (entry["vmin_pu"] > 0 and entry["vmax_pu"] > 0):
-            del entry["vmin_pu"], entry["vmax_pu"]
+        if not entry["v_start_pu"] > 0:
+            del entry["v_start_pu"]
         buses.append(entry)
         if row[PD] != 0 or row[QD] != 0:
             loads.append({"id": f"LD{bid}", "bus": bid, "p_kw": float(row[PD]) * 1e3, "q_kvar": float(row[QD]) * 1e3})
+    return buses, loads
 
-    sources: list[dict[str, Any]] = []
-    off = int(np.sum(gen[:, GEN_STATUS] <= 0)) if len(gen) else 0
+
+def _sources(
+    gen: FloatMatrix,
+    gen_bus: list[int],
+    on_gen: NDArray[np.bool_],
+    bus_type: dict[int, int],
+    left_out: set[int],
+    vg: dict[int, float],
+    bus: FloatMatrix,
+    row_of: dict[int, int],
+    notes: list[str],
+    source: str,
+) -> list[dict[str, Any]]:
+    off = int(np.sum(~on_gen))
     if off:
         notes.append(f"{off} out-of-service generators left out")
-    first_vg: dict[int, float] = {}
-    for k, row in enumerate(gen, start=1):
-        at = int(row[GEN_BUS])
-        if row[GEN_STATUS] <= 0 or at in isolated:
+    sources: list[dict[str, Any]] = []
+    for k, row in enumerate(gen):
+        at = gen_bus[k]
+        if not on_gen[k] or at in left_out:
             continue
-        kind = {REF: "slack", PV: "pv"}.get(bus_type.get(at, PQ), "pq")
-        src: dict[str, Any] = {"id": f"G{k}", "bus": str(at), "kind": kind}
+        for column, key in ((PG, "PG"), (QG, "QG"), (VG, "VG")):
+            if not math.isfinite(row[column]):
+                raise CaseError(f"expected a finite number, got {row[column]:g}", source, "gen", str(k + 1), key)
+        kind = {REF: "slack", PV: "pv"}.get(bus_type[at], "pq")
+        src: dict[str, Any] = {"id": f"G{k + 1}", "bus": str(at), "kind": kind}
         if kind in ("slack", "pv"):
-            # MATPOWER holds a bus at the set-point of its first generator.
-            src["v_pu"] = first_vg.setdefault(at, float(row[VG]))
+            src["v_pu"] = vg[at]
         if kind == "slack":
-            src["angle_deg"] = bus_va[at]
+            src["angle_deg"] = float(bus[row_of[at] - 1, VA])
         else:
             src["p_kw"] = float(row[PG]) * 1e3
         if kind == "pv":
-            src["q_min_kvar"] = float(row[QMIN]) * 1e3
-            src["q_max_kvar"] = max(float(row[QMAX]), float(row[QMIN])) * 1e3
+            low, high = _limit(float(row[QMIN])), _limit(float(row[QMAX]))
+            if low is not None and high is not None and high < low:
+                high = low
+            src["q_min_kvar"] = None if low is None else low * 1e3
+            src["q_max_kvar"] = None if high is None else high * 1e3
         if kind == "pq":
             src["q_kvar"] = float(row[QG]) * 1e3
         sources.append(src)
+    return sources
 
+
+def _branches(
+    branch: FloatMatrix,
+    f_bus: list[int],
+    t_bus: list[int],
+    branch_on: NDArray[np.bool_],
+    left_out: set[int],
+    notes: list[str],
+    source: str,
+) -> list[dict[str, Any]]:
     lines: list[dict[str, Any]] = []
     off = 0
-    for k, row in enumerate(branch, start=1):
-        if row[BR_STATUS] <= 0 or int(row[F_BUS]) in isolated or int(row[T_BUS]) in isolated:
-            off += 1
+    for k, row in enumerate(branch):
+        if not branch_on[k] or f_bus[k] in left_out or t_bus[k] in left_out:
+            off += int(not branch_on[k])
             continue
+        for column, key in ((BR_R, "BR_R"), (BR_X, "BR_X"), (BR_B, "BR_B"), (TAP, "TAP"), (SHIFT, "SHIFT")):
+            if not math.isfinite(row[column]):
+                raise CaseError(f"expected a finite number, got {row[column]:g}", source, "branch", str(k + 1), key)
         line: dict[str, Any] = {
-            "id": f"BR{k}",
-            "from": str(int(row[F_BUS])),
-            "to": str(int(row[T_BUS])),
+            "id": f"BR{k + 1}",
+            "from": str(f_bus[k]),
+            "to": str(t_bus[k]),
             "r_pu": float(row[BR_R]),
             "x_pu": float(row[BR_X]),
         }
         if row[BR_B] != 0:
             line["b_pu"] = float(row[BR_B])
-        if row[RATE_A] > 0:
+        if row[RATE_A] > 0 and math.isfinite(row[RATE_A]):
             line["s_max_kva"] = float(row[RATE_A]) * 1e3
         if row[TAP] not in (0.0, 1.0):
             line["tap_ratio"] = float(row[TAP])
@@ -156,15 +326,4 @@ def case_from_matpower(
         lines.append(line)
     if off:
         notes.append(f"{off} out-of-service branches left out")
-
-    data = {
-        "mgflow": 1,
-        "name": name,
-        "base": {"s_kva": base_mva * 1e3, "v_kv": base_kv, "f_hz": 50.0},
-        "buses": buses,
-        "lines": lines,
-        "loads": loads,
-        "sources": sources,
-    }
-    case = Case.from_dict(data, source)
-    return Case(case.data, case.source, tuple(notes))
+    return lines

@@ -126,6 +126,19 @@ BUSES = Key(
             "kV",
             sign=POSITIVE,
         ),
+        Key(
+            "v_start_pu",
+            NUMBER,
+            "start of the Newton iteration with --init file (MATPOWER's VM); absent: 1",
+            "p.u.",
+            sign=POSITIVE,
+        ),
+        Key(
+            "angle_start_deg",
+            NUMBER,
+            "start of the Newton iteration with --init file (MATPOWER's VA); absent: the flat start's",
+            "deg",
+        ),
         Key("gs_kw", NUMBER, "shunt conductance, as the power it draws at 1 p.u.", "kW"),
         Key(
             "bs_kvar",

@@ -186,6 +186,19 @@ def _connected(data: Data, source: str) -> Iterator[CaseError]:
             )
 
 
+def one_network(data: Data, source: str, what: str) -> None:
+    """Refuse a case of several islands where ``what`` takes one synchronous network."""
+    parts = islands(data)
+    if len(parts) > 1:
+        raise CaseError(
+            f"the network falls into {len(parts)} islands (first buses: {', '.join(p[0] for p in parts)}); "
+            f"{what} takes one synchronous network: split it into one case per island "
+            "(only the power flow, mgflow solve, solves each island on its own)",
+            source,
+            "lines",
+        )
+
+
 def islands(data: Data) -> list[list[str]]:
     """Bus ids of each connected part of the network, in bus order."""
     parent = {bus["id"]: bus["id"] for bus in rows(data, "buses")}
@@ -219,13 +232,6 @@ def _islands(data: Data, source: str) -> Iterator[CaseError]:
                 "buses",
                 part[0],
             )
-    if len(parts) > 1 and all(forming & set(part) for part in parts):
-        yield CaseError(
-            f"the network falls into {len(parts)} islands (first buses: {', '.join(p[0] for p in parts)}); "
-            "mgflow solves one synchronous network per case: split it into one case per island",
-            source,
-            "lines",
-        )
 
 
 def _hierarchical(data: Data, source: str) -> Iterator[CaseError]:

@@ -35,8 +35,13 @@ def newton(
     tol: float,
     max_iter: int,
     on_iteration: Callable[[int, float], None] | None = None,
+    floor: float = 0.0,
 ) -> NewtonOutcome:
-    """Iterate x <- x - J(x)^-1 F(x) until max|F| <= tol; never raises on failure."""
+    """Iterate x <- x - J(x)^-1 F(x) until max|F| <= tol; never raises on failure.
+
+    Below ``floor`` (the mismatch that rounding alone can leave) an iteration that no
+    longer halves the mismatch has converged as far as floating point allows: it stops
+    there, converged, rather than spin to max_iter."""
     x = x0.copy()
     f = residual(x)
     history = [float(np.max(np.abs(f), initial=0.0))]
@@ -57,6 +62,8 @@ def newton(
             on_iteration(iteration, norm)
         if not np.isfinite(norm) or norm > DIVERGED_PU:
             return NewtonOutcome(x, f, False, iteration, history, "the iteration diverged")
+        if tol < norm <= floor and norm > 0.5 * history[-2]:
+            return NewtonOutcome(x, f, True, iteration, history, "stalled at the rounding floor")
     converged = history[-1] <= tol
     reason = "" if converged else f"no convergence in {max_iter} iterations"
     return NewtonOutcome(x, f, converged, max_iter, history, reason)

@@ -49,6 +49,7 @@ class PowerFlowResult:
     warnings: list[str]
     timings_s: dict[str, float] = field(default_factory=dict)
     state: State | None = field(default=None, repr=False, compare=False)
+    islands: list[dict[str, Any]] = field(default_factory=list)  # one entry per island, when several
 
     def table(self, name: str) -> list[dict[str, Any]]:
         cache = self.__dict__.setdefault("_records", {})
@@ -111,6 +112,7 @@ class PowerFlowResult:
             "secondary": self.secondary,
             "warnings": self.warnings,
             "timings_s": self.timings_s,
+            **({"islands": self.islands} if self.islands else {}),
         }
 
     def to_frames(self) -> dict[str, pd.DataFrame]:

@@ -12,9 +12,15 @@ from mgflow.case.model import Case
 from mgflow.errors import ConvergenceError
 from mgflow.network import compile_network
 from mgflow.pf.formulation import Formulation, State
+from mgflow.pf.islands import merge, split_islands
 from mgflow.pf.linear import DENSE_MAX_SIZE, DenseSolver, OrderedSparseSolver
 from mgflow.pf.newton import newton
 from mgflow.pf.result import PowerFlowResult, build_result
+from mgflow.pf.start import start_state
+
+# Below this |V| a solution is far from any operating point a network is run at: most
+# likely the low-voltage solution of the power-flow equations, reached from a poor start.
+IMPLAUSIBLE_V_PU = 0.5
 
 DEFAULT_TOL_PU = 1e-8
 DEFAULT_MAX_ITER = 30
@@ -26,6 +32,14 @@ def linear_solver(form: Formulation) -> DenseSolver | OrderedSparseSolver:
     return OrderedSparseSolver(form.pattern, *form.elimination_order())
 
 
+def rounding_floor_pu(form: Formulation) -> float:
+    """The smallest mismatch that floating point can resolve on this network: branches of
+    near-zero impedance (case16am's x = 1e-8 ohm) make Y V the difference of huge terms."""
+    y = form.admittance.at(1.0)
+    row_sums = np.asarray(abs(y).sum(axis=1)).ravel()
+    return float(np.finfo(float).eps * np.max(row_sums, initial=0.0))
+
+
 def solve(
     case: Case,
     *,
@@ -34,16 +48,25 @@ def solve(
     initial: State | None = None,
     on_iteration: Callable[[int, float], None] | None = None,
     formulation: Formulation | None = None,
+    init: str = "file",
 ) -> PowerFlowResult:
     """Newton-Raphson power flow of ``case``; raises ConvergenceError when it fails.
 
-    ``initial`` warm-starts from an earlier state of the same network (a sweep's previous
-    point); ``formulation`` reuses an already compiled network.
+    ``init`` is where the iteration starts (``mgflow.pf.start``: the case's start values,
+    flat, or DC angles); ``initial`` warm-starts from an earlier state of the same network
+    instead (a sweep's previous point); ``formulation`` reuses an already compiled
+    network. A case of several energised islands is solved island by island.
     """
+    if formulation is None and initial is None:
+        parts = split_islands(case)
+        if len(parts) > 1:
+            results = [solve(part, tol=tol, max_iter=max_iter, on_iteration=on_iteration, init=init) for part in parts]
+            return merge(case, parts, results)
     start = time.perf_counter()
     form = formulation if formulation is not None else Formulation(compile_network(case))
     built = time.perf_counter()
-    guess = initial.copy() if initial is not None else form.initial_state()
+    guess = initial.copy() if initial is not None else start_state(form, init)
+    floor = rounding_floor_pu(form)
 
     last: list[tuple[np.ndarray, State]] = []
 
@@ -63,7 +86,7 @@ def solve(
     # sees the non-finite mismatch and reports it, so the warnings say nothing more.
     with np.errstate(all="ignore"):
         solver = linear_solver(form)
-        outcome = newton(residual, jacobian, form.pack(guess), solver.solve, tol, max_iter, on_iteration)
+        outcome = newton(residual, jacobian, form.pack(guess), solver.solve, tol, max_iter, on_iteration, floor)
     solved = time.perf_counter()
     if not outcome.converged:
         worst = int(np.nanargmax(np.abs(outcome.residual))) if np.isfinite(outcome.residual).any() else 0
@@ -77,6 +100,20 @@ def solve(
     state = state_at(outcome.x)  # the state of the last residual, with what it computed
     timings = {"build": built - start, "solve": solved - built}
     result = build_result(form, state, outcome.history, tol, timings)
+    if outcome.history[-1] > tol:
+        result.warnings.append(
+            f"converged to {outcome.history[-1]:.3g} p.u., not the tolerance {tol:g} p.u.: the mismatch stopped "
+            f"falling at the rounding floor of this network ({floor:.3g} p.u.: its largest admittance row sums "
+            f"to {floor / np.finfo(float).eps:.3g} p.u., a near-zero impedance, and Y V cannot be computed "
+            "more exactly than machine precision times that)"
+        )
+    lowest = int(np.argmin(state.vm_pu))
+    if state.vm_pu[lowest] < IMPLAUSIBLE_V_PU:
+        result.warnings.append(
+            f"bus {form.net.node_ids[lowest]}: |V| = {state.vm_pu[lowest]:.4f} p.u., far below any plausible "
+            f"operating point (< {IMPLAUSIBLE_V_PU:g}): most likely a low-voltage solution of the power-flow "
+            "equations; try another start (--init file, flat or dc)"
+        )
     timings["report"] = time.perf_counter() - solved
     return result
 
