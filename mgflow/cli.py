@@ -58,9 +58,24 @@ def main() -> None:
 @click.option("--max-iter", type=click.IntRange(min=1), default=30, show_default=True, help="Newton iteration limit.")
 @click.option("-v", "--verbose", is_flag=True, help="Print the mismatch of each iteration as it is computed (stderr).")
 @click.option("--enforce-q-lims", is_flag=True, help="Hold pv sources at q_min/q_max_kvar when they would leave them.")
+@click.option(
+    "--init",
+    type=click.Choice(["file", "flat", "dc"]),
+    default="file",
+    show_default=True,
+    help="Start of the iteration: the buses' v_start_pu/angle_start_deg (a MATPOWER file's VM, VA; flat where "
+    "absent), a flat start, or the DC power flow's angles.",
+)
 @_report_errors
 def solve(
-    case_path: Path, as_json: bool, out_dir: Path | None, tol: float, max_iter: int, verbose: bool, enforce_q_lims: bool
+    case_path: Path,
+    as_json: bool,
+    out_dir: Path | None,
+    tol: float,
+    max_iter: int,
+    verbose: bool,
+    enforce_q_lims: bool,
+    init: str,
 ) -> None:
     """Newton-Raphson power flow of CASE (a YAML case or a MATPOWER .m file)."""
     from mgflow.case.reader import load_case
@@ -80,7 +95,7 @@ def solve(
 
     try:
         solve_case = solve_with_q_limits if enforce_q_lims else plain_solve
-        result = solve_case(case, tol=tol, max_iter=max_iter, on_iteration=progress if verbose else None)
+        result = solve_case(case, tol=tol, max_iter=max_iter, on_iteration=progress if verbose else None, init=init)
     except ConvergenceError as error:
         if as_json:
             click.echo(

@@ -109,10 +109,11 @@ def solve(
         )
     lowest = int(np.argmin(state.vm_pu))
     if state.vm_pu[lowest] < IMPLAUSIBLE_V_PU:
-        result.warnings.append(
+        result.warnings.insert(
+            0,
             f"bus {form.net.node_ids[lowest]}: |V| = {state.vm_pu[lowest]:.4f} p.u., far below any plausible "
             f"operating point (< {IMPLAUSIBLE_V_PU:g}): most likely a low-voltage solution of the power-flow "
-            "equations; try another start (--init file, flat or dc)"
+            "equations; try another start (--init file, flat or dc)",
         )
     timings["report"] = time.perf_counter() - solved
     return result

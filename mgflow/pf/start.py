@@ -9,6 +9,7 @@ no stored voltages.
 
 from __future__ import annotations
 
+import warnings
 from typing import Final
 
 import numpy as np
@@ -63,8 +64,9 @@ def dc_state(form: Formulation) -> State:
     cols = np.concatenate([br.f, br.t, br.t, br.f])
     values = np.concatenate([b, b, -b, -b])
     matrix = sp.csc_array((values, (rows, cols)), shape=(n, n))
-    # A phase shifter pushes b * shift out of its from end (MATPOWER's makeBdc).
-    p = accumulate(br.f, -b * shift, n).real + accumulate(br.t, b * shift, n).real
+    # A phase shifter's flow b (theta_f - theta_t - shift) moves b * shift to the
+    # injections: into its from end, out of its to end (MATPOWER's makeBdc).
+    p = accumulate(br.f, (b * shift).astype(complex), n).real - accumulate(br.t, (b * shift).astype(complex), n).real
     p += form.fixed_injection_pu.real
     pl, il = net.power_loads, net.impedance_loads
     p -= accumulate(pl.node, pl.p_pu.astype(complex), n).real
@@ -91,11 +93,13 @@ def dc_state(form: Formulation) -> State:
     if len(free):
         reduced = matrix[free][:, free].tocsc()
         rhs = p[free] - matrix[free][:, fixed] @ theta[fixed]
-        try:
-            with np.errstate(all="ignore"):
+        # A singular B' (a part joined by zero reactances only) leaves the flat angles.
+        with warnings.catch_warnings(), np.errstate(all="ignore"):
+            warnings.simplefilter("ignore", spla.MatrixRankWarning)
+            try:
                 solved = spla.spsolve(reduced, rhs)
-        except RuntimeError:
-            solved = np.full(len(free), np.nan)
+            except RuntimeError:
+                solved = np.full(len(free), np.nan)
         if np.all(np.isfinite(solved)):
             theta[free] = solved
     state.theta_rad[roles.free_angle] = theta[roles.free_angle]

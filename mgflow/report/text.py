@@ -36,6 +36,30 @@ def _cell(value: Any, fmt: str) -> str:
     return format(value, fmt)
 
 
+def _frequency_lines(result: PowerFlowResult) -> list[str]:
+    if not result.islands:
+        return [f"frequency  {result.frequency_hz:.6f} Hz"]
+    return [
+        f"{len(result.islands)} islands, each solved as its own synchronous network:",
+        table(
+            ["island", "buses", "first bus", "frequency Hz", "iterations", "generation kW", "load kW"],
+            (
+                (
+                    i["island"],
+                    i["buses"],
+                    i["first_bus"],
+                    i["frequency_hz"],
+                    i["iterations"],
+                    i["generation_kw"],
+                    i["load_kw"],
+                )
+                for i in result.islands
+            ),
+            ["d", "d", "s", ".6f", "d", ".4f", ".4f"],
+        ),
+    ]
+
+
 def summary(result: PowerFlowResult, source: str) -> str:
     history = result.mismatch_history
     parts = [
@@ -45,7 +69,7 @@ def summary(result: PowerFlowResult, source: str) -> str:
         "",
         table(["iteration", "max mismatch p.u."], enumerate(history), ["d", ".3e"]),
         "",
-        f"frequency  {result.frequency_hz:.6f} Hz",
+        *_frequency_lines(result),
         "",
         table(
             ["bus", "|V| p.u.", "angle deg", "|V| kV"],
