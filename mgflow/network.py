@@ -219,7 +219,8 @@ def compile_network(case: Case) -> Network:
     omega = case.omega_nom_rad_s
     buses, dgs = case.buses, case.dgs
     bus_cols = _columns(buses, "v_base_kv", "gs_kw", "bs_kvar", "vmin_pu", "vmax_pu")
-    bus_v_kv = _given(bus_cols[:, 0], float(base["v_kv"]))
+    # Without a voltage base (a p.u.-only MATPOWER case) kV is nan: not reported.
+    bus_v_kv = _given(bus_cols[:, 0], float(base["v_kv"]) if base.get("v_kv") is not None else math.nan)
     node_ids = [bus["id"] for bus in buses]
     index = {node: i for i, node in enumerate(node_ids)}
     with_feeder = [dg for dg in dgs if dg.get("feeder")]

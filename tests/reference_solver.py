@@ -57,7 +57,8 @@ def solve_reference(case: Case, start: Reference | None = None) -> Reference:
         cap[dg["id"]] = dg["id"] + ".c" if dg.get("feeder") else dg["bus"]
     idx = {n: i for i, n in enumerate(nodes)}
     n = len(nodes)
-    zb = {node: kv[node] ** 2 * 1000.0 / s_base for node in nodes}  # kV^2 / MVA
+    # kV^2 / MVA; a bus without a voltage base has only p.u. values: its z base is unused
+    zb = {node: (kv[node] ** 2 * 1000.0 / s_base if kv[node] else 1.0) for node in nodes}
 
     branches = []  # (f, t, r, x, b, tap)
     for line in d.get("lines") or []:

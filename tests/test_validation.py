@@ -193,3 +193,31 @@ def test_base_case_is_not_changed_by_mutations():
     before = copy.deepcopy(_base_case())
     mutate(lambda d: d["dgs"][0].update(kp=0))
     assert _base_case() == before
+
+
+def test_values_in_ohm_and_units_need_a_voltage_base(tmp_path):
+    data = _base_case()
+    del data["base"]["v_kv"]
+    result = run(tmp_path, data)
+    assert result.exit_code == 2
+    assert "lines[L1].r_ohm: r_ohm needs the voltage base of bus 'A'" in result.output
+    assert "dgs[G1].bus" in result.output
+
+
+def test_a_case_without_voltage_base_reports_no_kv(tmp_path):
+    import json
+
+    data = {
+        "mgflow": 1,
+        "name": "pu",
+        "base": {"s_kva": 100, "f_hz": 50},
+        "buses": [{"id": "A"}, {"id": "B", "v_base_kv": 11}],
+        "lines": [{"id": "L1", "from": "A", "to": "B", "r_pu": 0.01, "x_pu": 0.05}],
+        "loads": [{"id": "LD", "bus": "B", "p_kw": 3, "q_kvar": 1}],
+        "sources": [{"id": "S", "bus": "A", "kind": "slack", "v_pu": 1.0}],
+    }
+    result = run(tmp_path, data, "--json")
+    assert result.exit_code == 0, result.output
+    buses = {b["id"]: b for b in json.loads(result.output)["buses"]}
+    assert buses["A"]["v_kv"] is None
+    assert buses["B"]["v_kv"] == 11 * buses["B"]["v_pu"]

@@ -181,16 +181,17 @@ def case_from_matpower(
     for k in np.flatnonzero(on_gen):
         if bus_type[gen_bus[k]] in (PV, REF):
             vg[gen_bus[k]] = float(gen[k, VG])
-    base_kv = next(
-        (float(kv) for n, kv in zip(numbers, bus[:, BASE_KV], strict=True) if kv > 0 and n not in left_out), None
-    )
+    # A bus with baseKV 0 has no voltage base: then the case has none, and every bus that
+    # has one carries it.
+    kept_kv = [float(kv) for n, kv in zip(numbers, bus[:, BASE_KV], strict=True) if n not in left_out]
+    base_kv = kept_kv[0] if kept_kv and min(kept_kv) > 0 else None
     buses, loads = _buses(bus, numbers, left_out, vg, base_kv)
     sources = _sources(gen, gen_bus, on_gen, bus_type, left_out, vg, bus, seen, notes, source)
     lines = _branches(branch, f_bus, t_bus, branch_on, left_out, notes, source)
     data = {
         "mgflow": 1,
         "name": name,
-        "base": {"s_kva": base_mva * 1e3, "v_kv": base_kv or 1.0, "f_hz": 50.0},
+        "base": {"s_kva": base_mva * 1e3, "v_kv": base_kv, "f_hz": 50.0},
         "buses": buses,
         "lines": lines,
         "loads": loads,
@@ -233,7 +234,7 @@ def _buses(
         }
         if row[VMAX] > 0 and row[VMIN] > 0 and math.isfinite(row[VMAX]) and math.isfinite(row[VMIN]):
             entry["vmin_pu"], entry["vmax_pu"] = float(row[VMIN]), float(row[VMAX])
-        if base_kv is not None and row[BASE_KV] > 0 and row[BASE_KV] != base_kv:
+        if row[BASE_KV] > 0 and row[BASE_KV] != base_kv:
             entry["v_base_kv"] = float(row[BASE_KV])
         if row[GS] != 0:
             entry["gs_kw"] = float(row[GS]) * 1e3

@@ -105,7 +105,14 @@ BASE = Key(
     default=REQUIRED,
     keys=(
         Key("s_kva", NUMBER, "three-phase power base", "kVA", REQUIRED, POSITIVE),
-        Key("v_kv", NUMBER, "line-to-line RMS voltage base", "kV", REQUIRED, POSITIVE),
+        Key(
+            "v_kv",
+            NUMBER,
+            "line-to-line RMS voltage base; may be absent only where nothing needs it (values all in p.u., "
+            "no units): kV is then not reported",
+            "kV",
+            sign=POSITIVE,
+        ),
         Key("f_hz", NUMBER, "nominal frequency f*, omega* = 2 pi f*", "Hz", 50.0, POSITIVE),
     ),
 )

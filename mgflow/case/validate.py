@@ -307,4 +307,46 @@ def _hierarchical(data: Data, source: str) -> Iterator[CaseError]:
                 driven[dg_id] = bus
 
 
-RULES: tuple[Rule, ...] = (_ids, _references, _lines, _loads, _sources, _connected, _islands, _hierarchical)
+_PHYSICAL_KEYS = ("r_ohm", "l_mh", "x_ohm", "c_uf")
+
+
+def _voltage_base(data: Data, source: str) -> Iterator[CaseError]:
+    """Ohm, mH and uF values, and the units' volts, need the voltage base of their bus."""
+    if data["base"].get("v_kv") is not None:
+        return
+    based = {bus["id"] for bus in rows(data, "buses") if bus.get("v_base_kv") is not None}
+
+    def error(table: str, row_id: str, key: str, bus: str) -> CaseError:
+        return CaseError(
+            f"{key} needs the voltage base of bus {bus!r}: give base.v_kv (or that bus's v_base_kv)",
+            source,
+            table,
+            row_id,
+            key,
+        )
+
+    for line in rows(data, "lines"):
+        for key in _PHYSICAL_KEYS:
+            bus = next((line[end] for end in ("from", "to") if line[end] not in based), None)
+            if line.get(key) is not None and bus is not None:
+                yield error("lines", line["id"], key, bus)
+    for load in rows(data, "loads"):
+        for key in _PHYSICAL_KEYS[:3]:
+            if load.get(key) is not None and load["bus"] not in based:
+                yield error("loads", load["id"], key, load["bus"])
+    for dg in rows(data, "dgs"):
+        if dg["bus"] not in based:
+            yield error("dgs", dg["id"], "bus", dg["bus"])
+
+
+RULES: tuple[Rule, ...] = (
+    _ids,
+    _references,
+    _voltage_base,
+    _lines,
+    _loads,
+    _sources,
+    _connected,
+    _islands,
+    _hierarchical,
+)
