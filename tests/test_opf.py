@@ -141,7 +141,7 @@ def _profile(tmp_path, text):
         ("hour,V2.p_kw\n0,1\n1,nan\n", ["profile[1].V2.p_kw", "finite"]),
         ("hour,V2.p_kw\n0,1\n1,-2\n", ["profile[1].V2.p_kw", "negative"]),
         ("hour,V2.p_kw\n0,abc\n", ["profile[0].V2.p_kw", "expected a number"]),
-        ("hour,DG1.s_max_kva\n0,-1\n", ["profile[0].s_max_kva", "> 0"]),
+        ("hour,DG1.s_max_kva\n0,-1\n", ["profile[0].DG1.s_max_kva", "> 0"]),
     ],
 )
 def test_bad_profiles_name_the_row_and_column(tmp_path, text, fragments):

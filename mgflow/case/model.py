@@ -40,6 +40,18 @@ def _prune(value: Any) -> Any:
     return value
 
 
+# Keys whose value is a power drawn by a load: a negative value set by a profile, a
+# scenario or a sweep is a typo, not a generator (a case file may still hold one).
+_NON_NEGATIVE = {("loads", "p_kw"), ("loads", "q_kvar")}
+
+
+def value_problem(table: str, key: str, value: float) -> str | None:
+    """Why a value set on a case's element (profile, scenario, with_values) is refused."""
+    if (table, key) in _NON_NEGATIVE and value < 0:
+        return f"a load cannot be negative, got {value:g}"
+    return None
+
+
 @dataclass(frozen=True)
 class Case:
     """A validated case. Build it with ``mgflow.load_case`` or ``Case.from_dict``."""
@@ -111,12 +123,17 @@ class Case:
         """A new case with ``(element id, key, value)`` set, validated again."""
         data = thaw(self.data)
         index = {
-            row["id"]: row for table in ("buses", "lines", "loads", "sources", "dgs") for row in data.get(table) or []
+            row["id"]: (table, row)
+            for table in ("buses", "lines", "loads", "sources", "dgs")
+            for row in data.get(table) or []
         }
         for element_id, key, value in values:
             if element_id not in index:
                 raise CaseError(f"no element with id {element_id!r}", self.source, key=key)
-            target = index[element_id]
+            table, target = index[element_id]
+            problem = value_problem(table, key, value) if isinstance(value, (int, float)) else None
+            if problem:
+                raise CaseError(problem, self.source, table, element_id, key)
             *groups, last = key.split(".")
             for group in groups:
                 if target.get(group) is None:

@@ -5,15 +5,16 @@ from __future__ import annotations
 import csv
 import difflib
 import math
+import re
 from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
-import yaml
-
 from mgflow.case import schema
 from mgflow.case.model import Case
 from mgflow.case.schema import GROUP, NUMBER, PAIR, ROWS, STRING, STRING_LIST, Key
+from mgflow.case.text import read_text
+from mgflow.case.yamlfile import load_yaml
 from mgflow.errors import CaseError
 
 
@@ -25,16 +26,7 @@ def load_case(path: str | Path) -> Case:
 
         return read_matpower(path)
     source = str(path)
-    try:
-        text = path.read_text(encoding="utf-8")
-    except OSError as exc:
-        raise CaseError(f"cannot read the case file: {exc.strerror or exc}", source) from None
-    try:
-        data = yaml.safe_load(text)
-    except yaml.YAMLError as exc:
-        mark = getattr(exc, "problem_mark", None)
-        where = f" at line {mark.line + 1}, column {mark.column + 1}" if mark else ""
-        raise CaseError(f"not valid YAML{where}: {getattr(exc, 'problem', exc)}", source) from None
+    data = load_yaml(path, "the case file", source)
     if not isinstance(data, Mapping):
         raise CaseError("a case file must be a YAML mapping (key: value) at the top level", source)
     data = dict(data)
@@ -45,17 +37,23 @@ def load_case(path: str | Path) -> Case:
 
 
 def read_csv_table(path: Path, table: str, case_source: str) -> list[dict[str, Any]]:
-    """Rows of a CSV table; nested keys are flattened with a dot, empty cells are absent."""
-    try:
-        with path.open(newline="", encoding="utf-8") as handle:
-            rows = list(csv.reader(_skip_comments(handle)))
-    except OSError as exc:
-        raise CaseError(f"cannot read the CSV file {path}: {exc.strerror or exc}", case_source, table) from None
-    if not rows:
+    """Rows of a CSV table; nested keys are flattened with a dot, empty cells are absent.
+    Lines starting with '#' are comments (a header saying where numbers come from);
+    messages give the file's own line numbers."""
+    lines = read_text(path, "the CSV file", case_source, table).splitlines()
+    numbered = [(k, line) for k, line in enumerate(lines, start=1) if not line.lstrip().startswith("#")]
+    parsed = _csv_rows(path, numbered, case_source, table)
+    if not parsed:
         raise CaseError(f"CSV file {path} is empty: it needs a header row", case_source, table)
-    header = [cell.strip() for cell in rows[0]]
+    header_line, header_cells = parsed[0]
+    header = [cell.strip() for cell in header_cells]
+    for k, name in enumerate(header):
+        if name in header[:k]:
+            raise CaseError(f"{path} line {header_line}: column {name!r} appears twice", case_source, table)
+        if not name:
+            raise CaseError(f"{path} line {header_line}: column {k + 1} has no name", case_source, table)
     result: list[dict[str, Any]] = []
-    for number, cells in enumerate(rows[1:], start=2):
+    for number, cells in parsed[1:]:
         if not any(cell.strip() for cell in cells):
             continue
         if len(cells) != len(header):
@@ -77,9 +75,17 @@ def read_csv_table(path: Path, table: str, case_source: str) -> list[dict[str, A
     return result
 
 
-def _skip_comments(lines: Any) -> Any:
-    """CSV tables may carry '#' comment lines (a header saying where numbers come from)."""
-    return (line for line in lines if not line.lstrip().startswith("#"))
+def _csv_rows(path: Path, numbered: list[tuple[int, str]], case_source: str, table: str) -> list[tuple[int, list[str]]]:
+    """(line number, cells) of each CSV record; a quoted cell may span lines."""
+    records: list[tuple[int, list[str]]] = []
+    reader = csv.reader(line for _, line in numbered)
+    try:
+        for cells in reader:
+            records.append((numbered[max(reader.line_num - 1, 0)][0] if numbered else 1, cells))
+    except csv.Error as exc:
+        line = numbered[min(reader.line_num, len(numbered)) - 1][0] if numbered else 1
+        raise CaseError(f"{path} line {line}: not valid CSV ({exc})", case_source, table) from None
+    return records
 
 
 class _Context:
@@ -165,6 +171,10 @@ def _coerce_value(value: Any, key: Key, ctx: _Context) -> Any:
             raise ctx.error(key.name, f"expected one of {', '.join(key.choices)}, got {text!r}")
         if key.name == "id" and not text.strip():
             raise ctx.error(key.name, "an id must not be empty")
+        if key.name == "id" and "." in text:
+            raise ctx.error(
+                key.name, f"an id must not contain '.' (profile and scenario columns are <id>.<key>), got {text!r}"
+            )
         return text
     if key.kind == STRING_LIST:
         if isinstance(value, str):
@@ -203,18 +213,10 @@ def _coerce_rows(value: Any, table: Key, ctx: _Context) -> list[dict[str, Any]]:
 
 
 def _number(value: Any, key: Key, ctx: _Context) -> float:
-    if isinstance(value, bool):
-        raise ctx.error(key.name, f"expected a number{_unit(key)}, got {value!r}")
-    if isinstance(value, str):
-        try:
-            # YAML 1.1 reads 1e-3 (no dot) as text, CSV cells are text: both mean the number.
-            number = float(value.strip())
-        except ValueError:
-            raise ctx.error(key.name, f"expected a number{_unit(key)}, got {value!r}") from None
-    elif isinstance(value, (int, float)):
-        number = float(value)
-    else:
-        raise ctx.error(key.name, f"expected a number{_unit(key)}, got {_describe(value)}")
+    number = parse_number(value)
+    if number is None:
+        shown = repr(value) if isinstance(value, (str, bool)) else _describe(value)
+        raise ctx.error(key.name, f"expected a number{_unit(key)}, got {shown}")
     if not math.isfinite(number):
         raise ctx.error(key.name, f"expected a finite number{_unit(key)}, got {number}")
     if key.sign == schema.POSITIVE and number <= 0:
@@ -222,6 +224,27 @@ def _number(value: Any, key: Key, ctx: _Context) -> float:
     if key.sign == schema.NONNEGATIVE and number < 0:
         raise ctx.error(key.name, f"must be >= 0{_unit(key)}, got {number:g}")
     return number
+
+
+_DECIMAL = re.compile(r"[-+]?(?:\d+(?:\.\d*)?|\.\d+)(?:[eE][-+]?\d+)?")
+_NOT_FINITE = {"inf": math.inf, "infinity": math.inf, ".inf": math.inf, "nan": math.nan, ".nan": math.nan}
+
+
+def parse_number(value: Any) -> float | None:
+    """A number as written in YAML or CSV: decimal digits with an optional exponent (no
+    '1_5', '0x10', '1:30'); inf and nan are read so that the message can say 'finite'."""
+    if isinstance(value, bool):
+        return None
+    if isinstance(value, (int, float)):
+        return float(value)
+    if not isinstance(value, str):
+        return None
+    text = value.strip()
+    if _DECIMAL.fullmatch(text):
+        return float(text)
+    sign = -1.0 if text.startswith("-") else 1.0
+    special = _NOT_FINITE.get(text.lstrip("+-").lower())
+    return None if special is None else sign * special
 
 
 def _unit(key: Key) -> str:

@@ -17,8 +17,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-import yaml
-
+from mgflow.case.reader import parse_number
+from mgflow.case.yamlfile import load_yaml
 from mgflow.dynamics.model import Model, project_invariants
 from mgflow.errors import CaseError
 from mgflow.network import FloatArray
@@ -36,6 +36,7 @@ class Event:
     kind: str  # load, disconnect, secondary
     target: str  # load id, unit id, or "on"/"off"
     values: dict[str, float] = field(default_factory=dict)
+    source: str = "<memory>"  # the events file, for messages
 
     def describe(self) -> str:
         if self.kind == "load":
@@ -48,10 +49,7 @@ class Event:
 
 def read_events(path: str | Path) -> list[Event]:
     source = str(path)
-    try:
-        data = yaml.safe_load(Path(path).read_text())
-    except (OSError, yaml.YAMLError) as error:
-        raise CaseError(f"cannot read the events: {error}", source) from error
+    data = load_yaml(Path(path), "the events file", source)
     rows = data.get("events") if isinstance(data, Mapping) else data
     if not isinstance(rows, Sequence) or isinstance(rows, str):
         raise CaseError("expected a list of events under 'events:'", source, "events")
@@ -83,26 +81,24 @@ def _event(row: Any, label: str, source: str) -> Event:
         if "scale" in values and len(values) > 1:
             raise CaseError("give either scale or p_kw/q_kvar", source, "events", label, "scale")
     if kind == "secondary" and target not in ("on", "off"):
-        if isinstance(row[kind], bool):
-            target = "on" if row[kind] else "off"
-        else:
-            raise CaseError(f"expected on or off, got {target!r}", source, "events", label, "secondary")
-    return Event(t, kind, target, values)
+        raise CaseError(f"expected on or off, got {target!r}", source, "events", label, "secondary")
+    return Event(t, kind, target, values, source)
 
 
 def _number(row: Mapping[str, Any], key: str, label: str, source: str) -> float:
-    value = row.get(key)
-    if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(float(value)):
-        raise CaseError(f"expected a finite number, got {value!r}", source, "events", label, key)
-    return float(value)
+    value = parse_number(row.get(key))
+    if value is None or not math.isfinite(value):
+        raise CaseError(f"expected a finite number, got {row.get(key)!r}", source, "events", label, key)
+    return value
 
 
-def check_events(model: Model, events: Sequence[Event], source: str = "events") -> None:
+def check_events(model: Model, events: Sequence[Event]) -> None:
     """Every event names an element the model has, with a change that applies to it."""
     net = model.net
     power, impedance = set(net.power_loads.ids), set(net.impedance_loads.ids)
     for k, event in enumerate(events, start=1):
         label = f"#{k}"
+        source = event.source
         if event.kind == "load":
             if event.target not in power | impedance:
                 raise CaseError(f"no load {event.target!r} in the case", source, "events", label, "load")

@@ -128,10 +128,13 @@ def run_batch(
     on_rows: Callable[[int], None] | None = None,
 ) -> BatchSummary:
     header = columns(case, opf)
-    labels = [s.label for s in steps]
-    if len(set(labels)) != len(labels):
-        duplicate = next(label for label in labels if labels.count(label) > 1)
-        raise CaseError(f"scenario labels must be unique; {duplicate!r} repeats", "scenarios", "scenarios", duplicate)
+    seen: set[str] = set()
+    for step in steps:
+        if step.label in seen:
+            raise CaseError(
+                f"scenario labels must be unique; {step.label!r} repeats", "scenarios", "scenarios", step.label
+            )
+        seen.add(step.label)
     if output.exists() and not resume:
         raise CaseError(f"{output} exists: pass --resume to finish it, or remove it", str(output))
     done = done_scenarios(output) if resume else {}

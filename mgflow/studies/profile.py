@@ -8,17 +8,17 @@ that element for that row; an empty cell keeps the case value.
 from __future__ import annotations
 
 import csv
+import difflib
 import math
 from collections.abc import Iterator, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
 from mgflow.case import schema
-from mgflow.case.model import Case
+from mgflow.case.model import Case, value_problem
+from mgflow.case.reader import parse_number
+from mgflow.case.text import read_text
 from mgflow.errors import CaseError
-
-# Keys whose value is a power drawn by a load: a negative value is a typo, not a generator.
-_NON_NEGATIVE = {("loads", "p_kw"), ("loads", "q_kvar")}
 
 
 @dataclass(frozen=True)
@@ -42,39 +42,26 @@ def _numeric_key(table: str, key: str) -> bool:
 
 
 def read_profile(path: str | Path, case: Case, *, check_steps: bool = True) -> list[Step]:
-    """The steps of a profile CSV, every cell checked (file, row label and column named).
+    """The steps of a profile CSV, every cell checked (file, line, row label and column named).
 
     ``check_steps`` also validates the case each step makes; a batch leaves that to each
     scenario (an invalid one is recorded, not fatal)."""
     path = Path(path)
     source = str(path)
-    try:
-        with path.open(newline="", encoding="utf-8") as handle:
-            rows = [row for row in csv.reader(handle) if row and not row[0].lstrip().startswith("#")]
-    except OSError as exc:
-        raise CaseError(f"cannot read the profile: {exc.strerror or exc}", source) from None
+    lines = read_text(path, "the profile", source).splitlines()
+    # one record a line: a profile's cells are numbers and labels, never multi-line text
+    rows = [
+        (number, next(csv.reader([line])))
+        for number, line in enumerate(lines, start=1)
+        if line.strip() and not line.lstrip().startswith("#")
+    ]
     if len(rows) < 2:
         raise CaseError("a profile needs a header row and at least one step", source)
-    header = [cell.strip() for cell in rows[0]]
+    header = [cell.strip() for cell in rows[0][1]]
     tables = element_tables(case)
-    columns: list[tuple[str, str, str]] = []
-    for column in header[1:]:
-        element, _, key = column.partition(".")
-        if element not in tables:
-            raise CaseError(
-                f"column {column!r}: no element with id {element!r} in the case", source, "profile", None, column
-            )
-        if not key or not _numeric_key(tables[element], key):
-            raise CaseError(
-                f"column {column!r}: {key!r} is not a numeric key of {tables[element]} (see mgflow format)",
-                source,
-                "profile",
-                None,
-                column,
-            )
-        columns.append((element, key, tables[element]))
+    columns = _columns(header, tables, case, source)
     steps = []
-    for number, cells in enumerate(rows[1:], start=2):
+    for number, cells in rows[1:]:
         label = cells[0].strip() or f"line {number}"
         if len(cells) != len(header):
             raise CaseError(f"line {number} has {len(cells)} cells, the header {len(header)}", source, "profile", label)
@@ -83,14 +70,13 @@ def read_profile(path: str | Path, case: Case, *, check_steps: bool = True) -> l
             column = f"{element}.{key}"
             if not cell.strip():
                 continue
-            try:
-                value = float(cell)
-            except ValueError:
-                raise CaseError(f"expected a number, got {cell!r}", source, "profile", label, column) from None
-            if not math.isfinite(value):
-                raise CaseError(f"expected a finite number, got {cell!r}", source, "profile", label, column)
-            if (table, key) in _NON_NEGATIVE and value < 0:
-                raise CaseError(f"a load cannot be negative, got {value:g}", source, "profile", label, column)
+            value = parse_number(cell)
+            if value is None or not math.isfinite(value):
+                what = "a number" if value is None else "a finite number"
+                raise CaseError(f"line {number}: expected {what}, got {cell!r}", source, "profile", label, column)
+            problem = value_problem(table, key, value)
+            if problem:
+                raise CaseError(f"line {number}: {problem}", source, "profile", label, column)
             values.append((element, key, value))
         steps.append(Step(label, tuple(values)))
     if check_steps:
@@ -99,12 +85,71 @@ def read_profile(path: str | Path, case: Case, *, check_steps: bool = True) -> l
     return steps
 
 
+def _columns(header: list[str], tables: dict[str, str], case: Case, source: str) -> list[tuple[str, str, str]]:
+    """(element, key, table) of every column after the label column."""
+    if len(header) == 1 and ";" in header[0]:
+        raise CaseError(
+            f"the header {header[0]!r} is one column: columns are separated by commas, not ';'", source, "profile"
+        )
+    if len(header) < 2:
+        raise CaseError("a profile needs a label column and at least one <id>.<key> column", source, "profile")
+    label, _, label_key = header[0].partition(".")
+    if label in tables and label_key:
+        raise CaseError(
+            f"the first column is the step label, but {header[0]!r} is an element key: put a label column "
+            "(a time or a name for each step) first",
+            source,
+            "profile",
+            None,
+            header[0],
+        )
+    columns: list[tuple[str, str, str]] = []
+    for k, column in enumerate(header[1:], start=1):
+        if column in header[:k]:
+            raise CaseError(f"column {column!r} appears twice", source, "profile", None, column)
+        element, _, key = column.rpartition(".")
+        if element not in tables:
+            close = difflib.get_close_matches(element, list(tables), n=1)
+            hint = f"; did you mean {close[0]!r}?" if close else ""
+            raise CaseError(
+                f"column {column!r}: no element with id {element!r} in the case{hint}",
+                source,
+                "profile",
+                None,
+                column,
+            )
+        if not key or not _numeric_key(tables[element], key):
+            close = difflib.get_close_matches(key, _numeric_keys(tables[element]), n=1)
+            hint = f"; did you mean {element}.{close[0]}?" if close else " (see mgflow format)"
+            raise CaseError(
+                f"column {column!r}: {key!r} is not a numeric key of {tables[element]}{hint}",
+                source,
+                "profile",
+                None,
+                column,
+            )
+        columns.append((element, key, tables[element]))
+    return columns
+
+
+def _numeric_keys(table: str, node: schema.Key | None = None, prefix: str = "") -> list[str]:
+    node = node or schema.table(table)
+    found: list[str] = []
+    for key in node.keys:
+        if key.kind == schema.NUMBER:
+            found.append(prefix + key.name)
+        elif key.kind == schema.GROUP:
+            found += _numeric_keys(table, key, f"{prefix}{key.name}.")
+    return found
+
+
 def apply_step(case: Case, step: Step, source: str = "profile") -> Case:
     try:
         return case.with_values(step.values)
     except CaseError as error:
+        column = f"{error.row}.{error.key}" if error.row and error.key else error.key
         raise CaseError(
-            f"this step makes the case invalid: {error.message}", source, "profile", step.label, error.key
+            f"this step makes the case invalid: {error.message}", source, "profile", step.label, column
         ) from None
 
 
