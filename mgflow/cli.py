@@ -1,11 +1,14 @@
 """The ``mgflow`` command. The only place that turns errors into exit codes and messages.
 
-Exit codes: 0 success, 1 no convergence (or a failed check), 2 bad input, 3 OPF infeasible,
-4 sweep limits crossed, 5 unstable operating point (modes).
+Exit codes (every command's --help lists its own): 0 success; 1 no convergence, a failed
+check or a failed integration; 2 bad input; 3 OPF infeasible; 4 sweep limits crossed;
+5 unstable operating point (modes); 6 an environment fault (an output path that cannot
+be written, a full disk, an unreachable scheduler, a missing optional dependency).
 """
 
 from __future__ import annotations
 
+import math
 import sys
 import time
 from collections.abc import Callable
@@ -15,9 +18,18 @@ from typing import Any, TypeVar
 
 import click
 
-from mgflow.errors import CaseError, ConvergenceError
+from mgflow.errors import CaseError, ConvergenceError, EnvironmentFaultError, InfeasibleError, MgflowError
 
-EXIT_OK, EXIT_NOT_CONVERGED, EXIT_BAD_INPUT = 0, 1, 2
+EXIT_OK, EXIT_NOT_CONVERGED, EXIT_BAD_INPUT, EXIT_INFEASIBLE, EXIT_LIMITS, EXIT_UNSTABLE, EXIT_ENVIRONMENT = range(7)
+
+# Every typed error's exit code and the word its message starts with, most specific first.
+ERROR_TABLE: tuple[tuple[type[MgflowError], int, str], ...] = (
+    (CaseError, EXIT_BAD_INPUT, "error"),
+    (ConvergenceError, EXIT_NOT_CONVERGED, "not converged"),
+    (InfeasibleError, EXIT_INFEASIBLE, "infeasible"),
+    (EnvironmentFaultError, EXIT_ENVIRONMENT, "error"),
+    (MgflowError, EXIT_NOT_CONVERGED, "failed"),
+)
 
 F = TypeVar("F", bound=Callable[..., Any])
 
@@ -27,13 +39,56 @@ def _report_errors(command: F) -> F:
     def wrapper(*args: Any, **kwargs: Any) -> Any:
         try:
             return command(*args, **kwargs)
-        except CaseError as error:
-            click.echo(f"error: {error}", err=True)
-            for other in error.also:
-                click.echo(f"error: {other}", err=True)
-            sys.exit(EXIT_BAD_INPUT)
+        except MgflowError as error:
+            code, word = next((code, word) for kind, code, word in ERROR_TABLE if isinstance(error, kind))
+            click.echo(f"{word}: {error}", err=True)
+            for other in getattr(error, "also", []):
+                click.echo(f"{word}: {other}", err=True)
+            sys.exit(code)
 
     return wrapper  # type: ignore[return-value]
+
+
+class Finite(click.ParamType):  # type: ignore[type-arg]
+    """A finite number, optionally bounded: click's FloatRange lets nan and inf through."""
+
+    name = "number"
+
+    def __init__(self, low: float | None = None, *, open_low: bool = False, high: float | None = None) -> None:
+        self.low, self.open_low, self.high = low, open_low, high
+
+    def convert(self, value: Any, param: click.Parameter | None, ctx: click.Context | None) -> float:
+        try:
+            number = float(value)
+        except (TypeError, ValueError):
+            self.fail(f"{value!r} is not a number", param, ctx)
+        if not math.isfinite(number):
+            self.fail(f"{value!r} is not a finite number", param, ctx)
+        if self.low is not None and (number < self.low or (self.open_low and number == self.low)):
+            self.fail(f"{value} must be {'>' if self.open_low else '>='} {self.low:g}", param, ctx)
+        if self.high is not None and number > self.high:
+            self.fail(f"{value} must be <= {self.high:g}", param, ctx)
+        return number
+
+
+POSITIVE = Finite(0.0, open_low=True)
+
+
+def _output(path: Path | None, option: str, command: str, force: bool) -> Any:
+    """The checked output directory of ``option``, before any work is done."""
+    from mgflow.report.output import OutputDir
+
+    return None if path is None else OutputDir(path, option, command, force=force)
+
+
+def _finish(*outputs: Any) -> None:
+    for out in outputs:
+        if out is not None:
+            written = out.finish()
+            click.echo(f"wrote {', '.join(str(p) for p in written)}", err=True)
+
+
+_FORCE = click.option("--force", is_flag=True, help="Write into a non-empty --out/--plot directory all the same.")
 
 
 @click.group(context_settings={"help_option_names": ["-h", "--help"]})
@@ -50,7 +105,7 @@ def main() -> None:
 )
 @click.option(
     "--tol",
-    type=click.FloatRange(min=0, min_open=True),
+    type=POSITIVE,
     default=1e-8,
     show_default=True,
     help="Tolerance on max |mismatch|, p.u.",
@@ -66,6 +121,7 @@ def main() -> None:
     help="Start of the iteration: the buses' v_start_pu/angle_start_deg (a MATPOWER file's VM, VA; flat where "
     "absent), a flat start, or the DC power flow's angles.",
 )
+@_FORCE
 @_report_errors
 def solve(
     case_path: Path,
@@ -76,8 +132,15 @@ def solve(
     verbose: bool,
     enforce_q_lims: bool,
     init: str,
+    force: bool,
 ) -> None:
-    """Newton-Raphson power flow of CASE (a YAML case or a MATPOWER .m file)."""
+    """Newton-Raphson power flow of CASE (a YAML case or a MATPOWER .m file).
+
+    Exit codes: 0 converged; 1 not converged (the worst equation named); 2 bad input;
+    6 --out cannot be written.
+
+    Example: mgflow solve cases/hierarchical_12bus.yaml --out run
+    """
     from mgflow.case.reader import load_case
     from mgflow.pf.solve import solve as plain_solve
     from mgflow.pf.solve import solve_with_q_limits
@@ -86,6 +149,7 @@ def solve(
 
     start = time.perf_counter()
     case = load_case(case_path)
+    out = _output(out_dir, "--out", "solve", force)
     loaded = time.perf_counter()
     for note in case.notes:
         click.echo(f"note: {note}", err=True)
@@ -114,13 +178,10 @@ def solve(
         sys.exit(EXIT_NOT_CONVERGED)
     result.timings_s["load"] = loaded - start
     data = result.to_dict()
-    if out_dir is not None:
-        written = write_tables(out_dir, data, ("buses", "dgs", "sources", "loads", "lines", "feeders"), "result.json")
-        click.echo(f"wrote {', '.join(str(p) for p in written)}", err=True)
-    if as_json:
-        click.echo(to_json(data))
-    else:
-        click.echo(summary(result, str(case_path)))
+    click.echo(to_json(data) if as_json else summary(result, str(case_path)))
+    if out is not None:
+        write_tables(out, data, ("buses", "dgs", "sources", "loads", "lines", "feeders"), "result.json")
+    _finish(out)
 
 
 @main.command("format")
@@ -129,9 +190,6 @@ def format_reference() -> None:
     from mgflow.case.docs import reference
 
     click.echo(reference())
-
-
-EXIT_INFEASIBLE = 3
 
 
 @main.command()
@@ -147,19 +205,30 @@ EXIT_INFEASIBLE = 3
 )
 @click.option("--json", "as_json", is_flag=True, help="Print one JSON object on stdout instead of the summary.")
 @click.option("--plot", "plot_dir", type=click.Path(file_okay=False, path_type=Path), help="Write PNG figures here.")
+@_FORCE
 @_report_errors
-def opf(case_path: Path, profile_path: Path | None, out_dir: Path | None, as_json: bool, plot_dir: Path | None) -> None:
+def opf(
+    case_path: Path, profile_path: Path | None, out_dir: Path | None, as_json: bool, plot_dir: Path | None, force: bool
+) -> None:
     """Extended optimal power flow: droop gains and set-points of every droop unit.
 
-    Exit codes: 0 optimal (every step of a profile); 3 infeasible or solver failure; 2 bad input.
+    With --profile, one EOPF per row of the CSV (a step label column, then <id>.<key>
+    columns of loads and capacities), each warm-started from the last.
+
+    Exit codes: 0 optimal (every step of a profile); 3 infeasible or solver failure;
+    2 bad input; 6 --out/--plot cannot be written.
+
+    Example: mgflow opf cases/lab_3dg.yaml --profile cases/profiles/lab_day.csv --out day
     """
     from mgflow.case.reader import load_case
     from mgflow.opf.run import run_profile
-    from mgflow.report.files import to_json, write_csv, write_tables
+    from mgflow.report.files import csv_writer, to_json, write_tables
     from mgflow.report.text import opf_summary, profile_summary
     from mgflow.studies.profile import Step, read_profile
 
     case = load_case(case_path)
+    out = _output(out_dir, "--out", "opf", force)
+    plots = _output(plot_dir, "--plot", "opf", force)
     steps = read_profile(profile_path, case) if profile_path else [Step("case", ())]
     if profile_path is None:
         run = run_profile(case, steps)
@@ -172,22 +241,21 @@ def opf(case_path: Path, profile_path: Path | None, out_dir: Path | None, as_jso
         assert result is not None
         data = result.to_dict()
         data["baseline"] = {k.removeprefix("baseline."): v for k, v in run.rows[0].items() if k.startswith("baseline.")}
-        if out_dir is not None:
-            write_tables(out_dir, data, ("dgs", "buses"), "result.json")
+        if out is not None:
+            write_tables(out, data, ("dgs", "buses"), "result.json")
         text = to_json(data) if as_json else opf_summary(case, result, run.rows[0], str(case_path))
     else:
         data = {"summary": run.summary, "steps": run.rows}
-        if out_dir is not None:
-            out_dir.mkdir(parents=True, exist_ok=True)
-            write_csv(out_dir / "profile.csv", run.rows)
-            (out_dir / "summary.json").write_text(to_json(run.summary) + "\n", encoding="utf-8")
+        if out is not None:
+            out.write("profile.csv", csv_writer(run.rows))
+            out.write_text("summary.json", to_json(run.summary) + "\n")
         text = to_json(data) if as_json else profile_summary(run, str(case_path), str(profile_path))
-    if plot_dir is not None:
+    click.echo(text)
+    if plots is not None:
         from mgflow.report.plots import plot_profile
 
-        for path in plot_profile(case, run, plot_dir):
-            click.echo(f"wrote {path}", err=True)
-    click.echo(text)
+        plot_profile(case, run, plots)
+    _finish(out, plots)
     if not ok:
         for failed in run.summary["failed"]:
             click.echo(f"step {failed['step']}: {failed['status']}: {failed['message']}", err=True)
@@ -197,47 +265,28 @@ def opf(case_path: Path, profile_path: Path | None, out_dir: Path | None, as_jso
 @main.command()
 @click.argument("result_path", metavar="RESULT.json", type=click.Path(dir_okay=False, path_type=Path))
 @click.argument("case_path", metavar="CASE", type=click.Path(dir_okay=False, path_type=Path))
+@click.option("--json", "as_json", is_flag=True, help="Print one JSON object on stdout instead of the summary.")
 @_report_errors
-def check(result_path: Path, case_path: Path) -> None:
+def check(result_path: Path, case_path: Path, as_json: bool) -> None:
     """Recompute an EOPF result's operating point, constraints and objective with the
-    Newton power flow. Exit 0 when it holds to 1e-6 p.u., 1 when it does not."""
-    import json
+    Newton power flow.
 
+    Exit codes: 0 it holds to 1e-6 p.u.; 1 it does not; 2 bad input (the result file or
+    the case, named).
+
+    Example: mgflow opf cases/lab_3dg.yaml --out r && mgflow check r/result.json cases/lab_3dg.yaml
+    """
     from mgflow.case.reader import load_case
     from mgflow.opf.optimize import check_result
+    from mgflow.opf.result_file import load_result
     from mgflow.report.files import to_json
+    from mgflow.report.text import check_summary
 
-    try:
-        reported = json.loads(result_path.read_text(encoding="utf-8"))
-    except (OSError, ValueError) as exc:
-        raise CaseError(f"cannot read the result: {exc}", str(result_path)) from None
-    missing = [
-        k for k in ("dgs", "buses", "objective", "frequency_hz") if not isinstance(reported, dict) or k not in reported
-    ]
-    if missing:
-        raise CaseError(f"not an EOPF result (missing {', '.join(missing)})", str(result_path))
     case = load_case(case_path)
-    known = {dg["id"] for dg in case.dgs}
-    for dg in reported["dgs"]:
-        if dg.get("id") not in known:
-            raise CaseError(f"unit {dg.get('id')!r} is not in the case", str(result_path), "dgs")
+    reported = load_result(result_path, case)
     report = check_result(reported, case)
-    click.echo(to_json(report))
+    click.echo(to_json(report) if as_json else check_summary(report, str(result_path), str(case_path)))
     sys.exit(EXIT_OK if report["passed"] else EXIT_NOT_CONVERGED)
-
-
-EXIT_LIMITS = 4
-
-
-def _lambdas(text: str) -> list[float]:
-    try:
-        start, stop, step = (float(v) for v in text.split(":"))
-    except ValueError:
-        raise click.BadParameter("expected START:STOP:STEP, e.g. 0:1:0.05") from None
-    if step <= 0 or stop < start:
-        raise click.BadParameter("STEP must be > 0 and STOP >= START")
-    count = round((stop - start) / step) + 1
-    return [start + k * step for k in range(count) if start + k * step <= stop + 1e-12 * max(1.0, abs(stop))]
 
 
 @main.command()
@@ -253,9 +302,12 @@ def _lambdas(text: str) -> list[float]:
     "--out", "out_dir", type=click.Path(file_okay=False, path_type=Path), help="Write sweep.csv and friends here."
 )
 @click.option("--plot", "plot_dir", type=click.Path(file_okay=False, path_type=Path), help="Write PNG figures here.")
+@click.option("--tol", type=POSITIVE, default=1e-8, show_default=True, help="Newton tolerance, p.u.")
 @click.option(
-    "--tol", type=click.FloatRange(min=0, min_open=True), default=1e-8, show_default=True, help="Newton tolerance, p.u."
+    "--max-points", type=click.IntRange(min=1), default=100_000, show_default=True, help="Refuse longer sweeps."
 )
+@click.option("--json", "as_json", is_flag=True, help="Print one JSON object (summary and points) on stdout.")
+@_FORCE
 @_report_errors
 def sweep(
     case_path: Path,
@@ -269,82 +321,88 @@ def sweep(
     out_dir: Path | None,
     plot_dir: Path | None,
     tol: float,
+    max_points: int,
+    as_json: bool,
+    force: bool,
 ) -> None:
     """Load sweep, optionally against droop control and up to the loadability limit.
 
     P = P0 (1 + lambda) at the load's power factor (thesis eq. 2.48-2.49).
 
-    Exit codes: 0 done; 4 with --fail-on limits when a limit is crossed; 2 bad input.
+    Exit codes: 0 done; 1 --to-limit found no nose (the sweep's outputs are still
+    written); 4 with --fail-on limits when a limit is crossed; 2 bad input; 6 --out/--plot
+    cannot be written.
+
+    Example: mgflow sweep cases/hierarchical_12bus.yaml --all-loads --lambda 0:1:0.1 --to-limit
     """
     from mgflow.case.reader import load_case
-    from mgflow.report.files import to_json, write_csv
-    from mgflow.studies.sweep import difference_row, droop_only, first_violations, point_row
-    from mgflow.studies.sweep import sweep as run_sweep
+    from mgflow.report.files import csv_writer, to_json
+    from mgflow.report.text import sweep_summary
+    from mgflow.studies.sweep import difference_row, point_row
+    from mgflow.studies.sweep_study import parse_lambdas, run_sweep_study
 
     if bool(loads) == all_loads:
         raise click.UsageError("give either --load ID[,ID...] or --all-loads")
+    lambdas = parse_lambdas(lam, max_points)
     case = load_case(case_path)
     bus_ids = [b["id"] for b in case.buses]
-    pv_plot = pv_buses.split(",") if pv_buses else bus_ids
+    pv_plot = [b.strip() for b in pv_buses.split(",")] if pv_buses else bus_ids
     for bus in pv_plot:
         if bus not in bus_ids:
             raise CaseError(f"--pv-buses: unknown bus {bus!r}", case.source, "buses", bus)
+    if pv_buses and not to_limit:
+        click.echo("note: --pv-buses is ignored without --to-limit (it chooses the buses of the P-V plot)", err=True)
+    out = _output(out_dir, "--out", "sweep", force)
+    plots = _output(plot_dir, "--plot", "sweep", force)
     load_ids = None if all_loads else [s.strip() for s in (loads or "").split(",") if s.strip()]
-    lambdas = _lambdas(lam)
-    cases = {"hierarchical" if compare else "case": case}
-    if compare:
-        cases["droop"] = droop_only(case)
-    points = {}
-    for label, which in cases.items():
-        with click.progressbar(length=len(lambdas), label=f"sweep ({label})", file=sys.stderr, show_pos=True) as bar:
-            points[label] = run_sweep(which, lambdas, load_ids, tol=tol, on_point=lambda index, point: bar.update(1))
-    main_points = next(iter(points.values()))
-    violations = first_violations(case, main_points)
-    summary: dict[str, Any] = {
-        "points": len(lambdas),
-        "converged": sum(p.converged for p in main_points),
-        "violations": [vars(v) for v in violations],
+    labels = ["hierarchical", "droop"] if compare else ["case"]
+    bars = {
+        label: click.progressbar(length=len(lambdas), label=f"sweep ({label})", file=sys.stderr, show_pos=True)
+        for label in labels
     }
-    limit = None
-    if to_limit:
-        from mgflow.studies.continuation import loadability_after
-
-        try:
-            limit = loadability_after(case, load_ids, main_points)
-        except ConvergenceError as error:
-            click.echo(f"loadability limit not found: {error}", err=True)
-            sys.exit(EXIT_NOT_CONVERGED)
-        summary["lambda_max"] = limit.lambda_max
-    if out_dir is not None:
-        out_dir.mkdir(parents=True, exist_ok=True)
-        write_csv(out_dir / "sweep.csv", [point_row(p) for p in main_points])
+    study = run_sweep_study(
+        case,
+        lambdas,
+        load_ids,
+        compare=bool(compare),
+        to_limit=to_limit,
+        tol=tol,
+        on_point=lambda label, index, point: bars[label].update(1),
+    )
+    for bar in bars.values():
+        bar.render_finish()
+    summary = study.summary()
+    rows = [point_row(p) for p in study.main]
+    if as_json:
+        click.echo(to_json({"summary": summary, "points": rows}))
+    else:
+        click.echo(sweep_summary(study, str(case_path)))
+    if study.limit_error is not None:
+        click.echo(f"warning: loadability limit not found: {study.limit_error}", err=True)
+    if out is not None:
+        out.write("sweep.csv", csv_writer(rows))
         if compare:
-            write_csv(out_dir / "sweep_droop.csv", [point_row(p) for p in points["droop"]])
-            rows = [difference_row(a, b) for a, b in zip(points["hierarchical"], points["droop"], strict=True)]
-            write_csv(out_dir / "compare.csv", rows)
-        if limit is not None:
-            write_csv(out_dir / "pv.csv", limit.rows(bus_ids))
-        (out_dir / "summary.json").write_text(to_json(summary) + "\n", encoding="utf-8")
-    if plot_dir is not None:
-        from mgflow.report.plots import plot_comparison, plot_pv
+            out.write("sweep_droop.csv", csv_writer([point_row(p) for p in study.points["droop"]]))
+            pairs = zip(study.points["hierarchical"], study.points["droop"], strict=True)
+            out.write("compare.csv", csv_writer([difference_row(a, b) for a, b in pairs]))
+        if study.limit is not None:
+            out.write("pv.csv", csv_writer(study.limit.rows(bus_ids)))
+        out.write_text("summary.json", to_json(summary) + "\n")
+    if plots is not None:
+        from mgflow.report.plots import plot_comparison, plot_pv, plot_sweep
 
-        written = []
+        plot_sweep(study.main, pv_plot, plots)
         if compare:
-            written += plot_comparison(points["hierarchical"], points["droop"], plot_dir)
-        if limit is not None:
-            written.append(plot_pv(limit, pv_plot, bus_ids, plot_dir))
-        for path in written:
-            click.echo(f"wrote {path}", err=True)
-    converged = summary["converged"]
-    click.echo(f"mgflow sweep: {case.name or case_path}: {converged} of {len(lambdas)} points converged")
-    if limit is not None:
-        click.echo(f"loadability limit (nose point): lambda_max = {limit.lambda_max:.6f}")
-    for v in violations:
-        where = f"{v.element}: " if v.element else ""
-        click.echo(f"  lambda {v.lam:g}: {where}{v.kind}: {v.detail}")
-    if fail_on == "limits" and violations:
-        click.echo(f"limits crossed: {len(violations)} (first at lambda {violations[0].lam:g})", err=True)
+            plot_comparison(study.points["hierarchical"], study.points["droop"], plots)
+        if study.limit is not None:
+            plot_pv(study.limit, pv_plot, bus_ids, plots)
+    _finish(out, plots)
+    if fail_on == "limits" and study.violations:
+        first = study.violations[0]
+        click.echo(f"limits crossed: {len(study.violations)} (first at lambda {first.lam:g})", err=True)
         sys.exit(EXIT_LIMITS)
+    if study.limit_error is not None:
+        sys.exit(EXIT_NOT_CONVERGED)
 
 
 @main.command()
@@ -402,7 +460,6 @@ def batch(
         sys.exit(EXIT_NOT_CONVERGED)
 
 
-EXIT_UNSTABLE = 5
 MODES_CHECK_MAX_STATES = 2000  # simulate checks the stability of its start below this size
 
 
@@ -415,7 +472,7 @@ def _simulation_columns(columns: dict[str, Any]) -> tuple[list[str], Any]:
 
 @main.command()
 @click.argument("case_path", metavar="CASE", type=click.Path(exists=True, dir_okay=False, path_type=Path))
-@click.option("--t-end", "t_end", type=click.FloatRange(min=0, min_open=True), required=True, help="End time, s.")
+@click.option("--t-end", "t_end", type=POSITIVE, required=True, help="End time, s.")
 @click.option(
     "--events", "events_path", type=click.Path(exists=True, dir_okay=False, path_type=Path), help="Events (YAML)."
 )
@@ -426,12 +483,25 @@ def _simulation_columns(columns: dict[str, Any]) -> tuple[list[str], Any]:
     show_default=True,
     help="Start at the power-flow solution (an equilibrium) or at the energised flat point.",
 )
+@click.option("--dt-out", type=POSITIVE, default=1e-3, show_default=True, help="Output step, s.")
 @click.option(
-    "--dt-out", type=click.FloatRange(min=0, min_open=True), default=1e-3, show_default=True, help="Output step, s."
+    "--rtol",
+    type=POSITIVE,
+    default=1e-8,
+    show_default=True,
+    help="Relative tolerance of the integrator (IDAS); the absolute one is 1e-10 p.u.",
 )
-@click.option("--rtol", type=click.FloatRange(min=0, min_open=True), default=1e-8, show_default=True)
 @click.option("--out", "out_dir", type=click.Path(file_okay=False, path_type=Path), help="Write timeseries.csv here.")
 @click.option("--plot", "plot_dir", type=click.Path(file_okay=False, path_type=Path), help="Write PNG figures here.")
+@click.option(
+    "--max-rows",
+    type=click.IntRange(min=1),
+    default=10_000_000,
+    show_default=True,
+    help="Refuse runs whose output would have more rows (t-end / dt-out).",
+)
+@click.option("--json", "as_json", is_flag=True, help="Print one JSON object (the summary) on stdout.")
+@_FORCE
 @_report_errors
 def simulate(
     case_path: Path,
@@ -442,10 +512,17 @@ def simulate(
     rtol: float,
     out_dir: Path | None,
     plot_dir: Path | None,
+    max_rows: int,
+    as_json: bool,
+    force: bool,
 ) -> None:
     """Time-domain simulation of the averaged model of CASE (IDAS, BDF with exact Jacobian).
 
-    Exit codes: 0 done, 1 the integration failed, 2 bad input."""
+    Exit codes: 0 done; 1 the integration failed; 2 bad input; 6 --out/--plot cannot be
+    written.
+
+    Example: mgflow simulate cases/hierarchical_12bus.yaml --t-end 2 --events cases/events/load_step.yaml --plot fig
+    """
     import numpy as np
 
     from mgflow.case.reader import load_case
@@ -454,8 +531,16 @@ def simulate(
     from mgflow.dynamics.modes import operating_point_modes
     from mgflow.dynamics.simulate import simulate as run_simulation
 
+    rows = t_end / dt_out
+    if rows > max_rows:
+        raise CaseError(
+            f"--t-end {t_end:g} s at --dt-out {dt_out:g} s makes {rows:.3g} output rows, more than --max-rows "
+            f"{max_rows}: a larger --dt-out, or raise --max-rows"
+        )
     case = load_case(case_path)
     events = read_events(events_path) if events_path is not None else []
+    out = _output(out_dir, "--out", "simulate", force)
+    plots = _output(plot_dir, "--plot", "simulate", force)
     model = build_model(case)
     net = model.net
     for event in events:
@@ -469,71 +554,95 @@ def simulate(
             )
 
     def progress(t: float, steps: int) -> None:
-        click.echo(f"t = {t:8.3f} s of {t_end:g}  ({steps} steps)", err=True)
+        if sys.stderr.isatty():
+            click.echo(f"t = {t:8.3f} s of {t_end:g}  ({steps} steps)", err=True)
 
-    try:
-        if init == "pf" and model.n_x <= MODES_CHECK_MAX_STATES:
-            # An integrator keeps an exact equilibrium even when it is unstable, until disturbed.
-            modes = operating_point_modes(model)
-            if not modes.stable():
-                click.echo(
-                    f"note: the operating point is unstable (rightmost mode {modes.max_real_part:.4g} 1/s): the "
-                    "simulation stays there only until an event disturbs it",
-                    err=True,
-                )
-        sim = run_simulation(model, t_end, events=events, init=init, dt_out_s=dt_out, rtol=rtol, on_progress=progress)
-    except ConvergenceError as error:
-        click.echo(f"failed: {error}", err=True)
-        sys.exit(EXIT_NOT_CONVERGED)
+    if init == "pf" and model.n_x <= MODES_CHECK_MAX_STATES:
+        # An integrator keeps an exact equilibrium even when it is unstable, until disturbed.
+        modes = operating_point_modes(model)
+        if not modes.stable():
+            click.echo(
+                f"note: the operating point is unstable (rightmost mode {modes.max_real_part:.4g} 1/s): the "
+                "simulation stays there only until an event disturbs it",
+                err=True,
+            )
+    sim = run_simulation(model, t_end, events=events, init=init, dt_out_s=dt_out, rtol=rtol, on_progress=progress)
     columns = sim.table()
     f, _ = model.derivatives(sim.x, sim.z, sim.p)
-    lines = [
-        f"mgflow simulate: {case.name or case_path} ({case_path}), {t_end:g} s from the {init} start",
-        f"{sim.steps} steps, {sim.wall_s:.3f} s wall, {model.n_x} states, {model.n_z} algebraic variables",
-        *(f"event {e.describe()}" for e in sim.events),
-        f"frequency: min {np.min(columns['frequency_hz']):.6f} Hz, max {np.max(columns['frequency_hz']):.6f} Hz, "
-        f"final {columns['frequency_hz'][-1]:.6f} Hz",
-        f"max |dx/dt| at the end: {np.max(np.abs(f)):.2e} p.u./s",
-    ]
-    for dg in model.net.units.ids:
-        lines.append(f"{dg}: final P {columns[f'{dg}.p_kw'][-1]:.4f} kW, Q {columns[f'{dg}.q_kvar'][-1]:.4f} kvar")
-    click.echo("\n".join(lines))
-    if out_dir is not None:
-        out_dir.mkdir(parents=True, exist_ok=True)
+    summary: dict[str, Any] = {
+        "case": case.name,
+        "t_end_s": t_end,
+        "init": init,
+        "steps": sim.steps,
+        "wall_s": sim.wall_s,
+        "states": model.n_x,
+        "algebraic": model.n_z,
+        "events": [e.describe() for e in sim.events],
+        "frequency_hz": {
+            "min": float(np.min(columns["frequency_hz"])),
+            "max": float(np.max(columns["frequency_hz"])),
+            "final": float(columns["frequency_hz"][-1]),
+        },
+        "max_derivative_pu_s": float(np.max(np.abs(f))),
+        "units": {
+            dg: {"p_kw": float(columns[f"{dg}.p_kw"][-1]), "q_kvar": float(columns[f"{dg}.q_kvar"][-1])}
+            for dg in net.units.ids
+        },
+    }
+    if as_json:
+        from mgflow.report.files import to_json
+
+        click.echo(to_json(summary))
+    else:
+        frequency = summary["frequency_hz"]
+        lines = [
+            f"mgflow simulate: {case.name or case_path} ({case_path}), {t_end:g} s from the {init} start",
+            f"{sim.steps} steps, {sim.wall_s:.3f} s wall, {model.n_x} states, {model.n_z} algebraic variables",
+            *(f"event {e}" for e in summary["events"]),
+            f"frequency: min {frequency['min']:.6f} Hz, max {frequency['max']:.6f} Hz, "
+            f"final {frequency['final']:.6f} Hz",
+            f"max |dx/dt| at the end: {summary['max_derivative_pu_s']:.2e} p.u./s",
+        ]
+        for dg, final in summary["units"].items():
+            lines.append(f"{dg}: final P {final['p_kw']:.4f} kW, Q {final['q_kvar']:.4f} kvar")
+        click.echo("\n".join(lines))
+    if out is not None:
         names, data = _simulation_columns(columns)
-        path = out_dir / "timeseries.csv"
-        np.savetxt(path, data, delimiter=",", header=",".join(names), comments="", fmt="%.10g")
-        click.echo(f"wrote {path}", err=True)
-    if plot_dir is not None:
+        out.write("timeseries.csv", lambda handle: _write_matrix(handle, names, data))
+    if plots is not None:
         from mgflow.report.plots import plot_simulation
 
         buses = list((case.opf or {}).get("pcc") or net.node_ids[: net.n_bus])
-        written = plot_simulation(columns, buses, list(net.units.ids), plot_dir)
-        click.echo(f"wrote {', '.join(str(p) for p in written)}", err=True)
+        marks = [(e.t_s, e.describe().split(": ", 1)[-1]) for e in sim.events]
+        plot_simulation(columns, buses, list(net.units.ids), plots, marks)
+    _finish(out, plots)
+
+
+def _write_matrix(handle: Any, names: list[str], data: Any) -> None:
+    import numpy as np
+
+    np.savetxt(handle, data, delimiter=",", header=",".join(names), comments="", fmt="%.10g")
 
 
 @main.command()
 @click.argument("case_path", metavar="CASE", type=click.Path(exists=True, dir_okay=False, path_type=Path))
 @click.option("--json", "as_json", is_flag=True, help="Print one JSON object on stdout instead of the table.")
-@click.option(
-    "--t-max", type=click.FloatRange(min=0, min_open=True), default=120.0, show_default=True, help="Give up after, s."
-)
+@click.option("--t-max", type=POSITIVE, default=120.0, show_default=True, help="Give up after, s.")
 @_report_errors
 def validate(case_path: Path, as_json: bool, t_max: float) -> None:
     """The power flow of CASE against the steady state of its simulated averaged model.
 
-    Exit codes: 0 within the tolerances, 1 not within them or no steady state, 2 bad input."""
+    Exit codes: 0 within the tolerances; 1 not within them or no steady state; 2 bad input.
+
+    Example: mgflow validate cases/lab_3dg.yaml --json
+    """
     from mgflow.case.reader import load_case
     from mgflow.dynamics.validate import validate as run_validation
     from mgflow.report.files import to_json
     from mgflow.report.text import validation_summary
 
     case = load_case(case_path)
-    try:
-        result = run_validation(case, t_max_s=t_max)
-    except ConvergenceError as error:
-        click.echo(f"failed: {error}", err=True)
-        sys.exit(EXIT_NOT_CONVERGED)
+    result = run_validation(case, t_max_s=t_max)
     click.echo(to_json(result.to_dict()) if as_json else validation_summary(result, str(case_path)))
     sys.exit(EXIT_OK if result.passed else EXIT_NOT_CONVERGED)
 
@@ -545,11 +654,16 @@ def validate(case_path: Path, as_json: bool, t_max: float) -> None:
 @click.option(
     "--plot", "plot_dir", type=click.Path(file_okay=False, path_type=Path), help="Write eigenvalues.png here."
 )
+@_FORCE
 @_report_errors
-def modes(case_path: Path, count: int, as_json: bool, plot_dir: Path | None) -> None:
+def modes(case_path: Path, count: int, as_json: bool, plot_dir: Path | None, force: bool) -> None:
     """Small-signal modes of CASE at its power-flow operating point.
 
-    Exit codes: 0 stable, 5 unstable, 1 no power-flow solution, 2 bad input."""
+    Exit codes: 0 stable; 5 unstable; 1 no power-flow solution; 2 bad input; 6 --plot
+    cannot be written.
+
+    Example: mgflow modes cases/droop_12bus.yaml --count 5 --plot fig
+    """
     from mgflow.case.reader import load_case
     from mgflow.dynamics.model import build_model
     from mgflow.dynamics.modes import operating_point_modes
@@ -557,11 +671,8 @@ def modes(case_path: Path, count: int, as_json: bool, plot_dir: Path | None) -> 
     from mgflow.report.text import modes_summary
 
     case = load_case(case_path)
-    try:
-        result = operating_point_modes(build_model(case))
-    except ConvergenceError as error:
-        click.echo(f"not converged: {error}", err=True)
-        sys.exit(EXIT_NOT_CONVERGED)
+    plots = _output(plot_dir, "--plot", "modes", force)
+    result = operating_point_modes(build_model(case))
     if as_json:
         listed = result.dominant(count)
         click.echo(
@@ -586,11 +697,9 @@ def modes(case_path: Path, count: int, as_json: bool, plot_dir: Path | None) -> 
         )
     else:
         click.echo(modes_summary(result, case.name, str(case_path), count))
-    if plot_dir is not None:
+    if plots is not None:
         from mgflow.report.plots import plot_eigenvalues
 
-        path = plot_eigenvalues(
-            result.eigenvalues, f"Eigenvalues of {case.name or case_path}", plot_dir / "eigenvalues.png"
-        )
-        click.echo(f"wrote {path}", err=True)
+        plot_eigenvalues(result.eigenvalues, f"Eigenvalues of {case.name or case_path}", plots)
+    _finish(plots)
     sys.exit(EXIT_OK if result.stable() else EXIT_UNSTABLE)

@@ -73,3 +73,17 @@ class InfeasibleError(MgflowError):
 
     def __str__(self) -> str:
         return self.message
+
+
+@dataclass
+class EnvironmentFaultError(MgflowError):
+    """Not the input but the machine: an output path that cannot be written, a full disk,
+    an unreachable scheduler, a missing optional dependency."""
+
+    message: str
+
+    def __post_init__(self) -> None:
+        super().__init__(str(self))
+
+    def __str__(self) -> str:
+        return self.message

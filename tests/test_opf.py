@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import re
 import math
 
 import pytest
@@ -158,7 +159,7 @@ def test_bad_profiles_name_the_row_and_column(tmp_path, text, fragments):
 def test_lab_day_profile_runs_every_step_with_its_baseline(tmp_path):
     result = lab_opf("--profile", LAB_DAY, "--out", tmp_path, "--json")
     assert result.exit_code == 0, result.output
-    data = json.loads(result.output[result.output.index("{") :])
+    data = json.loads(result.stdout)
     summary = data["summary"]
     assert summary["steps"] == summary["optimal"] == 24
     # The EOPF minimises the very losses the baseline is measured by.
@@ -188,10 +189,34 @@ def test_check_command_passes_a_true_result_and_fails_a_tampered_one(tmp_path):
     data["objective"] *= 1.01
     bad = tmp_path / "bad.json"
     bad.write_text(json.dumps(data))
-    failed = CliRunner().invoke(main, ["check", str(bad), str(CASES / "lab_3dg.yaml")])
+    failed = CliRunner().invoke(main, ["check", str(bad), str(CASES / "lab_3dg.yaml"), "--json"])
     assert failed.exit_code == 1
     report = json.loads(failed.output)
     assert not report["passed"] and len(report["problems"]) == 2
+    text = CliRunner().invoke(main, ["check", str(bad), str(CASES / "lab_3dg.yaml")])
+    assert "FAILED" in text.output and "angle deg" in text.output
+
+
+@pytest.mark.parametrize(
+    ("tamper", "words"),
+    [
+        (lambda d: d.pop("dgs"), "missing dgs"),
+        (lambda d: d["dgs"].pop(0), "no row for the case's units DG1"),
+        (lambda d: d["dgs"][0].update(kp="x"), r"dgs\[DG1\]\.kp: expected a finite number"),
+        (lambda d: d["dgs"][0].pop("kq"), r"dgs\[DG1\]\.kq: missing"),
+        (lambda d: d["buses"].append({"id": "B99", "v_pu": 1, "angle_deg": 0}), "a result of another case"),
+        (lambda d: d.update(objective=None), "objective: expected a finite number"),
+        (lambda d: d["buses"].__setitem__(0, 5), r"buses\[#1\]\.id"),
+    ],
+)
+def test_check_blames_a_bad_result_file_on_itself(tmp_path, tamper, words):
+    data = json.loads(lab_opf("--json").output)
+    tamper(data)
+    path = tmp_path / "r.json"
+    path.write_text(json.dumps(data))
+    result = CliRunner().invoke(main, ["check", str(path), str(CASES / "lab_3dg.yaml")])
+    assert result.exit_code == 2, result.output
+    assert re.search(words, result.output) and "r.json" in result.output
 
 
 def test_opf_json_has_the_documented_keys():
@@ -207,8 +232,9 @@ def test_plots_are_written(tmp_path):
     result = lab_opf("--profile", LAB_DAY, "--plot", tmp_path)
     assert result.exit_code == 0
     names = {p.name for p in tmp_path.iterdir()}
-    assert {"units_p_kw.png", "units_q_kvar.png", "units_efficiency.png", "pcc_voltages.png", "inputs.png"} <= names
-    assert all((tmp_path / n).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" for n in names)
+    pngs = {"units_p_kw.png", "units_q_kvar.png", "units_efficiency.png", "pcc_voltages.png"}
+    assert pngs | {"inputs_kW.png", "inputs_kVA.png", "mgflow-manifest.json"} <= names
+    assert all((tmp_path / n).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" for n in names if n.endswith(".png"))
 
 
 def test_frequency_band_and_bus_voltage_limits_bind():

@@ -297,7 +297,7 @@ def check_result(reported: dict[str, Any], case: Case, tol_pu: float = CHECK_TOL
     report: dict[str, Any] = {
         "passed": not problems,
         "problems": problems,
-        "max_error": {"v_pu": dv, "angle_rad": da, "frequency_pu": df, "pq_pu": dpq},
+        "max_error": {"v_pu": dv, "angle_deg": math.degrees(da), "frequency_pu": df, "pq_pu": dpq},
         "capacity_excess_pu": capacity_excess,
         "objective_recomputed": objective,
     }

@@ -5,11 +5,12 @@ from __future__ import annotations
 import csv
 import json
 import math
-from collections.abc import Mapping, Sequence
-from pathlib import Path
-from typing import Any
+from collections.abc import Callable, Mapping, Sequence
+from typing import IO, Any
 
 import numpy as np
+
+from mgflow.report.output import OutputDir
 
 
 def _plain(value: Any) -> Any:
@@ -33,25 +34,24 @@ def to_json(data: Mapping[str, Any]) -> str:
     return json.dumps(_null_non_finite(data), indent=2, default=_plain, allow_nan=False)
 
 
-def write_csv(path: Path, rows: Sequence[Mapping[str, Any]]) -> None:
+def csv_writer(rows: Sequence[Mapping[str, Any]]) -> Callable[[IO[Any]], None]:
+    """What writes ``rows`` (dicts; the header is the union of their keys) as CSV."""
     columns: list[str] = []
     for row in rows:
         columns += [key for key in row if key not in columns]
-    with path.open("w", newline="", encoding="utf-8") as handle:
+
+    def write(handle: IO[Any]) -> None:
         writer = csv.DictWriter(handle, fieldnames=columns)
         writer.writeheader()
         writer.writerows(rows)
 
+    return write
 
-def write_tables(directory: Path, data: Mapping[str, Any], tables: Sequence[str], json_name: str) -> list[Path]:
+
+def write_tables(out: OutputDir, data: Mapping[str, Any], tables: Sequence[str], json_name: str) -> None:
     """``data`` as ``json_name`` plus one CSV per list-of-rows entry named in ``tables``."""
-    directory.mkdir(parents=True, exist_ok=True)
-    written = [directory / json_name]
-    written[0].write_text(to_json(data) + "\n", encoding="utf-8")
+    out.write_text(json_name, to_json(data) + "\n")
     for name in tables:
         rows = data.get(name)
         if rows:
-            path = directory / f"{name}.csv"
-            write_csv(path, rows)
-            written.append(path)
-    return written
+            out.write(f"{name}.csv", csv_writer(rows))

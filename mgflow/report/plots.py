@@ -9,6 +9,7 @@ from typing import Any
 
 from mgflow.case.model import Case
 from mgflow.opf.run import ProfileRun, pcc_buses
+from mgflow.report.output import OutputDir
 from mgflow.studies.continuation import Loadability
 from mgflow.studies.sweep import SweepPoint, difference_row
 
@@ -31,21 +32,33 @@ def _series(rows: Sequence[dict[str, Any]], column: str) -> list[Any]:
     return [row.get(column) if row.get(column) is not None else float("nan") for row in rows]
 
 
-def _save(fig: Any, ax: Any, labels: list[str] | None, path: Path) -> Path:
+def _style(k: int) -> dict[str, Any]:
+    """The k-th line's colour and dash: ten colours, then the next dash, so that no two
+    of up to forty lines look alike."""
+    return {"color": f"C{k % 10}", "linestyle": ("-", "--", ":", "-.")[(k // 10) % 4]}
+
+
+def _save(fig: Any, ax: Any, labels: list[str] | None, out: OutputDir, name: str) -> Path:
     if labels is not None:
         step = max(1, len(labels) // 12)
         ax.set_xticks(range(0, len(labels), step), labels[::step], rotation=45, ha="right")
-    ax.legend(fontsize=8, ncol=2)
+    entries = len(ax.get_legend_handles_labels()[1])
+    if entries > 1:
+        # beside the axes, never over the data
+        ax.legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.01, 1.0), ncol=1 + entries // 18, borderaxespad=0)
     fig.tight_layout()
-    fig.savefig(path)
+    return _write_png(fig, out, name)
+
+
+def _write_png(fig: Any, out: OutputDir, name: str) -> Path:
     import matplotlib.pyplot as plt
 
+    path = out.write(name, lambda handle: fig.savefig(handle, format="png"), "wb")
     plt.close(fig)
     return path
 
 
-def plot_profile(case: Case, run: ProfileRun, directory: Path) -> list[Path]:
-    directory.mkdir(parents=True, exist_ok=True)
+def plot_profile(case: Case, run: ProfileRun, out: OutputDir) -> list[Path]:
     rows = run.rows
     labels = [str(r["step"]) for r in rows]
     x = range(len(rows))
@@ -58,29 +71,44 @@ def plot_profile(case: Case, run: ProfileRun, directory: Path) -> list[Path]:
     ):
         fig, ax = _figure(f"{title}: EOPF (solid) and conventional droop (dashed)", unit)
         for k, dg in enumerate(units):
-            color = f"C{k}"
+            color = f"C{k % 10}"
             ax.plot(x, _series(rows, f"{dg}.{key}"), "-o", ms=3, color=color, label=f"{dg} EOPF")
             ax.plot(x, _series(rows, f"baseline.{dg}.{key}"), "--", color=color, label=f"{dg} droop")
-        written.append(_save(fig, ax, labels, directory / f"units_{key}.png"))
+        written.append(_save(fig, ax, labels, out, f"units_{key}.png"))
     fig, ax = _figure("PCC voltages: EOPF (solid) and conventional droop (dashed)", "|V| (p.u.)")
     for k, bus in enumerate(pcc_buses(case)):
-        ax.plot(x, _series(rows, f"{bus}.v_pu"), "-o", ms=3, color=f"C{k}", label=f"{bus} EOPF")
-        ax.plot(x, _series(rows, f"baseline.{bus}.v_pu"), "--", color=f"C{k}", label=f"{bus} droop")
-    written.append(_save(fig, ax, labels, directory / "pcc_voltages.png"))
-    fig, ax = _figure("Profile inputs", "kW, kvar, kVA")
-    for k, column in enumerate(run.inputs):
-        ax.plot(x, _series(rows, column), "-", color=f"C{k}", label=column)
-    written.append(_save(fig, ax, labels, directory / "inputs.png"))
+        ax.plot(x, _series(rows, f"{bus}.v_pu"), "-o", ms=3, color=f"C{k % 10}", label=f"{bus} EOPF")
+        ax.plot(x, _series(rows, f"baseline.{bus}.v_pu"), "--", color=f"C{k % 10}", label=f"{bus} droop")
+    written.append(_save(fig, ax, labels, out, "pcc_voltages.png"))
+    by_unit: dict[str, list[str]] = {}
+    for column in run.inputs:
+        by_unit.setdefault(_unit_of(column), []).append(column)
+    for unit, columns in by_unit.items():
+        fig, ax = _figure(f"Profile inputs in {unit}", unit)
+        for k, column in enumerate(columns):
+            ax.plot(x, _series(rows, column), **_style(k), label=column)
+        name = "inputs.png" if len(by_unit) == 1 else f"inputs_{unit.replace('.', '')}.png"
+        written.append(_save(fig, ax, labels, out, name))
     fig, ax = _figure("System efficiency of the units", "sum P_out / sum P_in")
     ax.plot(x, _series(rows, "system_efficiency"), "-o", ms=3, label="EOPF")
     ax.plot(x, _series(rows, "baseline.system_efficiency"), "--", label="conventional droop")
-    written.append(_save(fig, ax, labels, directory / "system_efficiency.png"))
+    written.append(_save(fig, ax, labels, out, "system_efficiency.png"))
     return written
 
 
-def plot_comparison(hier: Sequence[SweepPoint], droop: Sequence[SweepPoint], directory: Path) -> list[Path]:
-    """Hierarchical minus droop along a sweep: |V|, angle, P and Q (thesis Fig. 2.13/2.14)."""
-    directory.mkdir(parents=True, exist_ok=True)
+_UNITS = {"kw": "kW", "kvar": "kvar", "kva": "kVA", "ohm": "ohm", "mh": "mH", "uf": "uF", "pu": "p.u."}
+
+
+def _unit_of(column: str) -> str:
+    """The unit a column's key names (``V2.p_kw`` -> kW), as the case format writes keys."""
+    suffix = column.rsplit(".", 1)[-1].rsplit("_", 1)[-1].lower()
+    return _UNITS.get(suffix, suffix)
+
+
+def plot_comparison(hier: Sequence[SweepPoint], droop: Sequence[SweepPoint], out: OutputDir) -> list[Path]:
+    """Hierarchical minus droop along a sweep: |V|, angle, P and Q (thesis Fig. 2.13/2.14).
+    The two cases have different angle references (the secondary control's angle0 and
+    the first droop unit), so angles are compared relative to the first bus."""
     rows = [difference_row(a, b) for a, b in zip(hier, droop, strict=True)]
     lam = [r["lambda"] for r in rows]
     first = next((p.result for p in hier if p.result is not None), None)
@@ -89,33 +117,61 @@ def plot_comparison(hier: Sequence[SweepPoint], droop: Sequence[SweepPoint], dir
     written = []
     figures = (
         ("v_pu", "|V| hierarchical - |V| droop", "p.u.", [b["id"] for b in first.buses]),
-        ("angle_deg", "angle hierarchical - angle droop", "deg", [b["id"] for b in first.buses]),
+        (
+            "angle_deg",
+            "angle hierarchical - angle droop, relative to the first bus",
+            "deg",
+            [b["id"] for b in first.buses],
+        ),
         ("p_kw", "P hierarchical - P droop", "kW", [d["id"] for d in first.dgs]),
         ("q_kvar", "Q hierarchical - Q droop", "kvar", [d["id"] for d in first.dgs]),
     )
+    reference = first.buses[0]["id"]
     for key, title, unit, elements in figures:
         fig, ax = _figure(title, unit, "lambda")
+        offset = _series(rows, f"{reference}.{key}.diff") if key == "angle_deg" else [0.0] * len(rows)
         for k, element in enumerate(elements):
-            ax.plot(lam, _series(rows, f"{element}.{key}.diff"), color=f"C{k % 10}", label=element)
-        written.append(_save(fig, ax, None, directory / f"compare_{key}.png"))
+            values = [v - o for v, o in zip(_series(rows, f"{element}.{key}.diff"), offset, strict=True)]
+            ax.plot(lam, values, **_style(k), label=element)
+        written.append(_save(fig, ax, None, out, f"compare_{key}.png"))
     return written
 
 
-def plot_pv(limit: Loadability, buses: Sequence[str], node_ids: Sequence[str], directory: Path) -> Path:
+def plot_sweep(points: Sequence[SweepPoint], buses: Sequence[str], out: OutputDir) -> list[Path]:
+    """|V| of the chosen buses and the frequency against the loading factor."""
+    converged = [p for p in points if p.result is not None]
+    lam = [p.lam for p in converged]
+    fig, ax = _figure("Bus voltages along the sweep", "|V| (p.u.)", "lambda")
+    for k, bus in enumerate(buses):
+        ax.plot(lam, [p.result.bus(bus)["v_pu"] for p in converged if p.result], **_style(k), label=bus)
+    written = [_save(fig, ax, None, out, "sweep_voltages.png")]
+    fig, ax = _figure("Frequency along the sweep", "f (Hz)", "lambda")
+    ax.plot(lam, [p.result.frequency_hz for p in converged if p.result], color="C0", label="frequency")
+    ax.ticklabel_format(axis="y", useOffset=False)
+    written.append(_save(fig, ax, None, out, "sweep_frequency.png"))
+    return written
+
+
+def plot_pv(limit: Loadability, buses: Sequence[str], node_ids: Sequence[str], out: OutputDir) -> Path:
     """P-V curves through the nose point."""
-    directory.mkdir(parents=True, exist_ok=True)
     fig, ax = _figure(f"P-V curves, loadability limit lambda_max = {limit.lambda_max:.4f}", "|V| (p.u.)", "lambda")
     curve = limit.curve
     for k, bus in enumerate(buses):
         index = list(node_ids).index(bus)
-        ax.plot(curve.lam, [s.vm_pu[index] for s in curve.states], "-", color=f"C{k % 10}", label=bus)
+        ax.plot(curve.lam, [s.vm_pu[index] for s in curve.states], **_style(k), label=bus)
     ax.axvline(limit.lambda_max, color="grey", linestyle=":", label="nose")
-    return _save(fig, ax, None, directory / "pv_curves.png")
+    return _save(fig, ax, None, out, "pv_curves.png")
 
 
-def plot_simulation(columns: dict[str, Any], buses: Sequence[str], units: Sequence[str], directory: Path) -> list[Path]:
-    """Frequency, bus voltages and unit P and Q against time (thesis Fig. 1.5)."""
-    directory.mkdir(parents=True, exist_ok=True)
+def plot_simulation(
+    columns: dict[str, Any],
+    buses: Sequence[str],
+    units: Sequence[str],
+    out: OutputDir,
+    events: Sequence[tuple[float, str]] = (),
+) -> list[Path]:
+    """Frequency, bus voltages and unit P and Q against time (thesis Fig. 1.5), with a
+    dotted line at every event."""
     t = columns["time_s"]
     figures = (
         ("frequency", "System frequency", "f (Hz)", [("frequency_hz", "f")]),
@@ -127,25 +183,35 @@ def plot_simulation(columns: dict[str, Any], buses: Sequence[str], units: Sequen
     for name, title, unit, series in figures:
         fig, ax = _figure(title, unit, "time (s)")
         for k, (column, label) in enumerate(series):
-            ax.plot(t, columns[column], color=f"C{k % 10}", label=label)
-        written.append(_save(fig, ax, None, directory / f"{name}.png"))
+            ax.plot(t, columns[column], **_style(k), label=label)
+        ax.ticklabel_format(axis="y", useOffset=False)
+        for when, what in events:
+            ax.axvline(when, color="grey", linestyle=":", linewidth=0.8)
+            ax.annotate(what, (when, 1.0), xycoords=("data", "axes fraction"), fontsize=6, rotation=90,
+                        va="top", ha="right", color="grey")  # fmt: skip
+        written.append(_save(fig, ax, None, out, f"{name}.png"))
     return written
 
 
-def plot_eigenvalues(eigenvalues: Any, title: str, path: Path, zoom_count: int = 12) -> Path:
-    """The eigenvalues in the complex plane: all of them (symmetric-log real axis) and the
-    rightmost ``zoom_count`` with the 5 % damping lines."""
+def plot_eigenvalues(eigenvalues: Any, title: str, out: OutputDir, zoom_count: int = 12) -> Path:
+    """The eigenvalues in the complex plane: all of them (symmetric-log real axis) and a
+    zoom on the rightmost ``zoom_count`` and the least damped oscillatory pair, with the
+    5 % damping lines."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
     import numpy as np
 
-    path.parent.mkdir(parents=True, exist_ok=True)
     fig, axes = plt.subplots(1, 2, figsize=(11, 4.5), dpi=120)
     unstable = eigenvalues.real >= 0.0
     right = np.sort(eigenvalues.real)[::-1][: min(zoom_count, len(eigenvalues))]
     left_edge = 1.3 * float(min(right.min(), -1e-3))
+    oscillatory = np.abs(eigenvalues.imag) > 1e-6
+    if oscillatory.any():
+        damping = -eigenvalues.real[oscillatory] / np.abs(eigenvalues[oscillatory])
+        least = eigenvalues[oscillatory][int(np.argmin(damping))]
+        left_edge = min(left_edge, 1.3 * float(min(least.real, -1e-3)))
     for ax, zoom in zip(axes, (False, True), strict=True):
         shown = eigenvalues.real >= left_edge if zoom else np.ones(len(eigenvalues), dtype=bool)
         ax.scatter(
@@ -177,6 +243,4 @@ def plot_eigenvalues(eigenvalues: Any, title: str, path: Path, zoom_count: int =
         ax.legend(fontsize=8)
     fig.suptitle(title)
     fig.tight_layout()
-    fig.savefig(path)
-    plt.close(fig)
-    return path
+    return _write_png(fig, out, "eigenvalues.png")

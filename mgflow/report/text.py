@@ -14,6 +14,7 @@ if TYPE_CHECKING:
     from mgflow.dynamics.validate import Validation
     from mgflow.opf.optimize import OpfResult
     from mgflow.opf.run import ProfileRun
+    from mgflow.studies.sweep_study import SweepStudy
 
 
 def table(headers: Sequence[str], rows: Iterable[Sequence[Any]], formats: Sequence[str]) -> str:
@@ -318,3 +319,79 @@ def modes_summary(modes: Modes, case_name: str, source: str, count: int) -> str:
             ),
         ]
     )
+
+
+def check_summary(report: dict[str, Any], result_path: str, case_path: str) -> str:
+    errors = report.get("max_error") or {}
+    lines = [
+        f"mgflow check: {result_path} against {case_path}: {'PASSED' if report['passed'] else 'FAILED'}",
+    ]
+    if errors:
+        lines += [
+            "",
+            table(
+                ["quantity", "largest difference to the Newton power flow"],
+                [
+                    ("|V| p.u.", f"{errors['v_pu']:.3e}"),
+                    ("angle deg", f"{errors['angle_deg']:.3e}"),
+                    ("frequency p.u.", f"{errors['frequency_pu']:.3e}"),
+                    ("unit P, Q p.u.", f"{errors['pq_pu']:.3e}"),
+                ],
+                ["s", "s"],
+            ),
+            f"capacity excess {report['capacity_excess_pu']:.3e} p.u.; "
+            f"objective recomputed {report['objective_recomputed']:.9g}",
+        ]
+    if "max_real_part" in report:
+        lines.append(f"rightmost mode {report['max_real_part']:.4g} 1/s")
+    lines += [f"problem: {p}" for p in report["problems"]]
+    return "\n".join(lines)
+
+
+def sweep_summary(study: SweepStudy, source: str) -> str:
+    """A row per loading factor: frequency, the lowest |V| and where, the most loaded unit."""
+    case = study.case
+    lines = [f"mgflow sweep: {case.name or source} ({source})", ""]
+    for label, points in study.points.items():
+        if len(study.points) > 1:
+            lines.append(f"{label}:")
+        rows: list[tuple[Any, ...]] = []
+        for point in points:
+            result = point.result
+            if result is None:
+                rows.append((point.lam, "no", None, None, "", None, ""))
+                continue
+            buses = result.columns["buses"]
+            k = min(range(len(buses["id"])), key=lambda i: buses["v_pu"][i])
+            units = [d for d in result.dgs if d["loading_pct"] is not None and d["loading_pct"] == d["loading_pct"]]
+            top = max(units, key=lambda d: d["loading_pct"]) if units else None
+            rows.append(
+                (
+                    point.lam,
+                    "yes",
+                    result.frequency_hz,
+                    buses["v_pu"][k],
+                    str(buses["id"][k]),
+                    top["loading_pct"] if top else None,
+                    top["id"] if top else "",
+                )
+            )
+        lines += [
+            table(
+                ["lambda", "converged", "frequency Hz", "lowest |V| p.u.", "at", "highest loading %", "unit"],
+                rows,
+                ["g", "s", ".6f", ".6f", "s", ".1f", "s"],
+            ),
+            "",
+        ]
+    converged = sum(p.converged for p in study.main)
+    if study.limit is not None:
+        lines.append(f"loadability limit (nose point): lambda_max = {study.limit.lambda_max:.6f}")
+    if study.limit_error is not None:
+        lines.append(f"loadability limit not found: {study.limit_error}")
+    for v in study.violations:
+        where = f"{v.element}: " if v.element else ""
+        lines.append(f"  lambda {v.lam:g}: {where}{v.kind}: {v.detail}")
+    first = f"; first limit crossed at lambda {study.violations[0].lam:g}" if study.violations else "; no limit crossed"
+    lines.append(f"{converged} of {len(study.lambdas)} points converged{first}")
+    return "\n".join(lines)

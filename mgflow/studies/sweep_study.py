@@ -1,0 +1,101 @@
+"""``mgflow sweep`` as a function: the loading factors checked, the sweep (and its droop
+comparison), the first limit crossed, the loadability limit past it; the command only
+parses, prints and writes."""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+from typing import Any
+
+from mgflow.case.model import Case
+from mgflow.errors import CaseError, ConvergenceError
+from mgflow.studies.continuation import Loadability, loadability_after
+from mgflow.studies.sweep import SweepPoint, Violation, droop_only, first_violations, sweep
+
+# More points than this is a typo (a step of 1e-9) that would fill the memory: refused
+# unless asked for.
+MAX_POINTS = 100_000
+
+
+def parse_lambdas(text: str, max_points: int = MAX_POINTS) -> list[float]:
+    """START:STOP:STEP as the list of loading factors, every bound checked."""
+    parts = text.split(":")
+    try:
+        start, stop, step = (float(v) for v in parts)
+    except ValueError:
+        raise CaseError(f"--lambda: expected START:STOP:STEP, e.g. 0:1:0.05, got {text!r}") from None
+    if not all(math.isfinite(v) for v in (start, stop, step)):
+        raise CaseError(f"--lambda: START, STOP and STEP must be finite numbers, got {text!r}")
+    if step <= 0 or stop < start:
+        raise CaseError(f"--lambda: STEP must be > 0 and STOP >= START, got {text!r}")
+    if start < -1.0:
+        raise CaseError(
+            f"--lambda: START {start:g} is below -1: P = P0 (1 + lambda) would turn the loads into generators"
+        )
+    count = math.floor((stop - start) / step + 1e-9) + 1
+    if count > max_points:
+        raise CaseError(
+            f"--lambda {text} makes {count} points, more than --max-points {max_points}: a larger STEP, "
+            "or raise --max-points"
+        )
+    return [start + k * step for k in range(count)]
+
+
+@dataclass
+class SweepStudy:
+    case: Case
+    lambdas: list[float]
+    points: dict[str, list[SweepPoint]]  # "case", or "hierarchical" and "droop"
+    violations: list[Violation]
+    limit: Loadability | None = None
+    limit_error: str | None = None  # why --to-limit found no nose
+    notes: list[str] = field(default_factory=list)
+
+    @property
+    def main(self) -> list[SweepPoint]:
+        return next(iter(self.points.values()))
+
+    def summary(self) -> dict[str, Any]:
+        data: dict[str, Any] = {
+            "points": len(self.lambdas),
+            "converged": sum(p.converged for p in self.main),
+            "violations": [vars(v) for v in self.violations],
+        }
+        if self.limit is not None:
+            data["lambda_max"] = self.limit.lambda_max
+        if self.limit_error is not None:
+            data["limit_not_found"] = self.limit_error
+        return data
+
+
+def run_sweep_study(
+    case: Case,
+    lambdas: Sequence[float],
+    load_ids: Sequence[str] | None,
+    *,
+    compare: bool = False,
+    to_limit: bool = False,
+    tol: float = 1e-8,
+    on_point: Callable[[str, int, SweepPoint], None] | None = None,
+) -> SweepStudy:
+    if load_ids is not None and not load_ids:
+        raise CaseError("--load: no load id given (ids separated by commas)", case.source, "loads")
+    cases = {"hierarchical": case, "droop": droop_only(case)} if compare else {"case": case}
+    points: dict[str, list[SweepPoint]] = {}
+    for label, which in cases.items():
+
+        def progress(index: int, point: SweepPoint, label: str = label) -> None:
+            if on_point:
+                on_point(label, index, point)
+
+        points[label] = sweep(which, list(lambdas), load_ids, tol=tol, on_point=progress)
+    study = SweepStudy(case, list(lambdas), points, [])
+    study.violations = first_violations(case, study.main)
+    if to_limit:
+        try:
+            study.limit = loadability_after(case, load_ids, study.main)
+        except ConvergenceError as error:
+            study.limit_error = str(error)
+    return study
