@@ -67,6 +67,7 @@ class OutputDir:
         self.command = command
         self.written: list[str] = []
         self.failed: list[str] = []
+        self.reasons: list[str] = []
         check_writable(path, option)
         self.previous = _manifest_files(path)
         others = [p.name for p in path.iterdir() if not p.name.startswith(".") and p.name != MANIFEST]
@@ -84,7 +85,8 @@ class OutputDir:
             with atomic_file(target, mode) as handle:
                 writer(handle)
         except OSError as exc:
-            self.failed.append(f"{name} ({exc.strerror or exc})")
+            self.failed.append(name)
+            self.reasons.append(f"{name} ({exc.strerror or exc})")
         else:
             self.written.append(name)
         return target
@@ -98,7 +100,8 @@ class OutputDir:
     def finish(self) -> list[Path]:
         """Write the manifest, remove the stale files of an earlier run, and raise an
         EnvironmentFaultError naming every file that could not be written."""
-        stale = [name for name in self.previous or [] if name not in self.written]
+        # a file that failed now keeps its earlier version (written atomically, it is whole)
+        stale = [name for name in self.previous or [] if name not in self.written and name not in self.failed]
         for name in stale:
             (self.path / name).unlink(missing_ok=True)
         if not self.failed:
@@ -106,7 +109,7 @@ class OutputDir:
             self.write_text(MANIFEST, json.dumps(manifest, indent=2) + "\n")
         if self.failed:
             raise EnvironmentFaultError(
-                f"{self.option} {self.path}: not written: {', '.join(self.failed)}"
+                f"{self.option} {self.path}: not written: {', '.join(self.reasons)}"
                 + (f"; written: {', '.join(self.written)}" if self.written else "")
             )
         return [self.path / name for name in self.written]
