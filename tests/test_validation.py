@@ -221,3 +221,49 @@ def test_a_case_without_voltage_base_reports_no_kv(tmp_path):
     buses = {b["id"]: b for b in json.loads(result.output)["buses"]}
     assert buses["A"]["v_kv"] is None
     assert buses["B"]["v_kv"] == 11 * buses["B"]["v_pu"]
+
+
+@pytest.mark.parametrize(
+    ("change", "words"),
+    [
+        (lambda d: d["buses"][0].update(vmin_pu=1.1, vmax_pu=0.9), "buses[A].vmin_pu: vmin_pu 1.1 is above vmax_pu"),
+        (
+            lambda d: d["dgs"][0].update(efficiency={"a1": 7.3, "a0": -0.08, "b1": 5.85, "b0": 0}),
+            "dgs[G1].efficiency.b0: b0 must be > 0",
+        ),
+        (
+            lambda d: d["dgs"][0].update(efficiency={"a1": 9.0, "a0": 0.5, "b1": 0.1, "b0": 0.3}),
+            "dgs[G1].efficiency: eta = ",
+        ),
+        (lambda d: d.update(opf={"bounds": {"kp": [0, 1e-4]}}), "opf[bounds].kp: the lower bound must be > 0"),
+        (lambda d: d.update(opf={"f_hz": [60, 61]}), "is far from the case's f* = 50 Hz"),
+    ],
+)
+def test_settings_no_unit_can_have(tmp_path, change, words):
+    data = _base_case()
+    data["dgs"][0]["s_max_kva"] = 5
+    change(data)
+    result = run(tmp_path, data)
+    assert result.exit_code == 2
+    assert words in result.output
+
+
+def test_opf_of_one_bus_without_branches(tmp_path):
+    data = {
+        "mgflow": 1,
+        "name": "one",
+        "base": {"s_kva": 10, "v_kv": 0.4, "f_hz": 50},
+        "buses": [{"id": "A"}],
+        "loads": [{"id": "L", "bus": "A", "p_kw": 2, "q_kvar": 1}],
+        "dgs": [{"id": "G", "bus": "A", "control": "droop", "kp": 1.25e-5, "kq": 1e-3, "s_max_kva": 5}],
+    }
+    path = tmp_path / "one.yaml"
+    path.write_text(yaml.safe_dump(data))
+    result = CliRunner().invoke(main, ["opf", str(path), "--json"])
+    assert result.exit_code == 0, result.output
+    import json
+
+    solved = json.loads(result.stdout)
+    # one unit feeds the load alone: P = 2 kW, Q = 1 kvar whatever its settings
+    assert solved["dgs"][0]["p_kw"] == pytest.approx(2.0, abs=1e-6)
+    assert solved["dgs"][0]["q_kvar"] == pytest.approx(1.0, abs=1e-6)

@@ -339,6 +339,72 @@ def _voltage_base(data: Data, source: str) -> Iterator[CaseError]:
             yield error("dgs", dg["id"], "bus", dg["bus"])
 
 
+def _voltage_limits(data: Data, source: str) -> Iterator[CaseError]:
+    for bus in rows(data, "buses"):
+        low, high = bus.get("vmin_pu"), bus.get("vmax_pu")
+        if low is not None and high is not None and low > high:
+            yield CaseError(f"vmin_pu {low:g} is above vmax_pu {high:g}", source, "buses", bus["id"], "vmin_pu")
+
+
+def _efficiency(data: Data, source: str) -> Iterator[CaseError]:
+    """eq. 3.3 must be an efficiency over the unit's range: 0 < eta <= 1 wherever it
+    delivers power, and a denominator that never vanishes (b0 = 0 divides eq. 3.4 by 0)."""
+    s_kva = float(data["base"]["s_kva"])
+    for dg in rows(data, "dgs"):
+        curve = dg.get("efficiency")
+        if not curve:
+            continue
+        a1, a0, b1, b0 = (float(curve[k]) for k in ("a1", "a0", "b1", "b0"))
+        if b0 <= 0:
+            yield CaseError(
+                f"b0 must be > 0 (the denominator P_in^2 + b1 P_in + b0 at no load), got {b0:g}",
+                source,
+                "dgs",
+                dg["id"],
+                "efficiency.b0",
+            )
+            continue
+        top = 1.5 * float(dg.get("s_max_kva") or s_kva)
+        for k in range(1, 401):
+            p_in = top * k / 400
+            denominator = p_in**2 + b1 * p_in + b0
+            if denominator <= 0:
+                yield CaseError(
+                    f"the denominator of eta vanishes at P_in = {p_in:.4g} kW", source, "dgs", dg["id"], "efficiency"
+                )
+                break
+            eta = (a1 * p_in + a0) / denominator
+            if eta > 1.0:
+                yield CaseError(
+                    f"eta = {eta:.4f} > 1 at P_in = {p_in:.4g} kW (within 1.5 s_max): the curve would create power",
+                    source,
+                    "dgs",
+                    dg["id"],
+                    "efficiency",
+                )
+                break
+
+
+def _opf_settings(data: Data, source: str) -> Iterator[CaseError]:
+    opf = data.get("opf")
+    if not opf:
+        return
+    for key in ("kp", "kq", "v_set_pu"):
+        pair = (opf.get("bounds") or {}).get(key)
+        if pair is not None and pair[0] <= 0:
+            yield CaseError(f"the lower bound must be > 0, got {pair[0]:g}", source, "opf", "bounds", key)
+    band = opf.get("f_hz")
+    f_nom = float(data["base"]["f_hz"])
+    if band is not None and (band[1] < 0.9 * f_nom or band[0] > 1.1 * f_nom):
+        yield CaseError(
+            f"the band [{band[0]:g}, {band[1]:g}] Hz is far from the case's f* = {f_nom:g} Hz (base.f_hz)",
+            source,
+            "opf",
+            None,
+            "f_hz",
+        )
+
+
 RULES: tuple[Rule, ...] = (
     _ids,
     _references,
@@ -349,4 +415,7 @@ RULES: tuple[Rule, ...] = (
     _connected,
     _islands,
     _hierarchical,
+    _voltage_limits,
+    _efficiency,
+    _opf_settings,
 )

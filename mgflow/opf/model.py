@@ -302,17 +302,28 @@ def _incidence(nodes: IntArray, n: int) -> ca.DM:
     return ca.DM.triplet(nodes.tolist(), list(range(m)), ca.DM.ones(m), n, m) if m else ca.DM(n, 0)
 
 
+def _pick(vector: Any, index: list[int]) -> Any:
+    """``vector[index]`` as a column; CasADi makes a 1x0 row of a 1x1 indexed by []."""
+    return vector[index] if index else ca.SX(0, 1)
+
+
+def _column(values: Any) -> Any:
+    """A column vector, also when empty (a network without branches or impedance loads):
+    CasADi reads an empty array as 1x0, which no column can be multiplied with."""
+    return ca.DM(np.asarray(values, dtype=float).reshape(-1, 1))
+
+
 def _network_injections(net: Network, vm: Any, theta: Any, nu: Any) -> tuple[Any, Any]:
     """P and Q flowing from each node into the network (branches, shunts, impedance loads),
     in real arithmetic: S_f = conj(y_ff) V_f^2 + conj(y_ft) V_f V_t e^{j(theta_f - theta_t)}."""
     br = net.branches
     n = net.n_node
-    r, x, b = ca.DM(br.r_pu), ca.DM(br.x_pu), ca.DM(br.b_pu)
+    r, x, b = _column(br.r_pu), _column(br.x_pu), _column(br.b_pu)
     denom = r**2 + (nu * x) ** 2
     gs, bs = r / denom, -nu * x / denom  # y_s = 1 / (r + j nu x)
     ratio, shift = np.abs(br.tap), np.angle(br.tap)
-    tap2 = ca.DM(ratio**2)
-    c, s = ca.DM(np.cos(shift) / ratio), ca.DM(np.sin(shift) / ratio)
+    tap2 = _column(ratio**2)
+    c, s = _column(np.cos(shift) / ratio), _column(np.sin(shift) / ratio)
     half_b = 0.5 * nu * b
     # y_ff = (y_s + j b/2) / |t|^2, y_tt = y_s + j b/2, y_ft = -y_s / conj(t), y_tf = -y_s / t
     g_ff, b_ff = gs / tap2, (bs + half_b) / tap2
@@ -320,8 +331,8 @@ def _network_injections(net: Network, vm: Any, theta: Any, nu: Any) -> tuple[Any
     g_ft, b_ft = -(gs * c - bs * s), -(gs * s + bs * c)
     g_tf, b_tf = -(gs * c + bs * s), -(bs * c - gs * s)
     f, t = br.f.tolist(), br.t.tolist()
-    vf, vt = vm[f], vm[t]
-    dth = theta[f] - theta[t]
+    vf, vt = _pick(vm, f), _pick(vm, t)
+    dth = _pick(theta, f) - _pick(theta, t)
     cos_d, sin_d = ca.cos(dth), ca.sin(dth)
     p_f = g_ff * vf**2 + vf * vt * (g_ft * cos_d + b_ft * sin_d)
     q_f = -b_ff * vf**2 + vf * vt * (g_ft * sin_d - b_ft * cos_d)
@@ -329,11 +340,11 @@ def _network_injections(net: Network, vm: Any, theta: Any, nu: Any) -> tuple[Any
     q_t = -b_tt * vt**2 + vf * vt * (-g_tf * sin_d - b_tf * cos_d)
     cf, ct = _incidence(br.f, n), _incidence(br.t, n)
     il = net.impedance_loads
-    il_den = ca.DM(il.r_pu) ** 2 + (nu * ca.DM(il.x_pu)) ** 2
-    g_il, b_il = ca.DM(il.r_pu) / il_den, -nu * ca.DM(il.x_pu) / il_den
+    il_den = _column(il.r_pu) ** 2 + (nu * _column(il.x_pu)) ** 2
+    g_il, b_il = _column(il.r_pu) / il_den, -nu * _column(il.x_pu) / il_den
     to_node_il = _incidence(il.node, n)
-    g_sh = ca.DM(net.g_shunt_pu) + ca.mtimes(to_node_il, g_il)
-    b_sh = nu * ca.DM(net.b_shunt_pu) + ca.mtimes(to_node_il, b_il)
+    g_sh = _column(net.g_shunt_pu) + ca.mtimes(to_node_il, g_il)
+    b_sh = nu * _column(net.b_shunt_pu) + ca.mtimes(to_node_il, b_il)
     p_net = ca.mtimes(cf, p_f) + ca.mtimes(ct, p_t) + g_sh * vm**2
     q_net = ca.mtimes(cf, q_f) + ca.mtimes(ct, q_t) - b_sh * vm**2
     return p_net, q_net
