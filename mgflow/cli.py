@@ -205,10 +205,31 @@ def format_reference() -> None:
 )
 @click.option("--json", "as_json", is_flag=True, help="Print one JSON object on stdout instead of the summary.")
 @click.option("--plot", "plot_dir", type=click.Path(file_okay=False, path_type=Path), help="Write PNG figures here.")
+@click.option(
+    "--write-case",
+    "case_out",
+    type=click.Path(dir_okay=False, path_type=Path),
+    help="Write the case with the optimal settings (YAML, ready for simulate, modes).",
+)
+@click.option(
+    "--write-cases",
+    "cases_dir",
+    type=click.Path(file_okay=False, path_type=Path),
+    help="With --profile: one case with each step's optimal settings, <step>.yaml.",
+)
+@click.option("--no-stability-check", is_flag=True, help="Do not compute the rightmost mode of each optimum.")
 @_FORCE
 @_report_errors
 def opf(
-    case_path: Path, profile_path: Path | None, out_dir: Path | None, as_json: bool, plot_dir: Path | None, force: bool
+    case_path: Path,
+    profile_path: Path | None,
+    out_dir: Path | None,
+    as_json: bool,
+    plot_dir: Path | None,
+    case_out: Path | None,
+    cases_dir: Path | None,
+    no_stability_check: bool,
+    force: bool,
 ) -> None:
     """Extended optimal power flow: droop gains and set-points of every droop unit.
 
@@ -226,15 +247,22 @@ def opf(
     from mgflow.report.text import opf_summary, profile_summary
     from mgflow.studies.profile import Step, read_profile
 
+    if cases_dir is not None and profile_path is None:
+        raise click.UsageError("--write-cases writes one case per step of a --profile; for one case: --write-case")
+    if case_out is not None and profile_path is not None:
+        raise click.UsageError("with --profile, --write-cases DIR writes one case per step")
     case = load_case(case_path)
     out = _output(out_dir, "--out", "opf", force)
     plots = _output(plot_dir, "--plot", "opf", force)
+    written_cases = _output(cases_dir, "--write-cases", "opf", force)
+    if case_out is not None:
+        from mgflow.report.output import check_writable
+
+        check_writable(case_out.parent, "--write-case")
     steps = read_profile(profile_path, case) if profile_path else [Step("case", ())]
-    if profile_path is None:
-        run = run_profile(case, steps)
-    else:
-        with click.progressbar(length=len(steps), label="EOPF steps", file=sys.stderr, show_pos=True) as bar:
-            run = run_profile(case, steps, on_step=lambda index, label: bar.update(1))
+    check = not no_stability_check
+    with _progress(len(steps) if profile_path else 0, "EOPF steps") as bar:
+        run = run_profile(case, steps, on_step=lambda index, label: bar.update(1), stability_check=check)
     ok = run.summary["optimal"] == run.summary["steps"]
     if profile_path is None:
         result = run.results[0]
@@ -251,11 +279,16 @@ def opf(
             out.write_text("summary.json", to_json(run.summary) + "\n")
         text = to_json(data) if as_json else profile_summary(run, str(case_path), str(profile_path))
     click.echo(text)
+    for index, result in enumerate(run.results):
+        for warning in result.warnings if result is not None else []:
+            click.echo(f"warning: {'' if profile_path is None else f'step {steps[index].label}: '}{warning}", err=True)
     if plots is not None:
         from mgflow.report.plots import plot_profile
 
         plot_profile(case, run, plots)
-    _finish(out, plots)
+    if case_out is not None or written_cases is not None:
+        _write_optimal_cases(case, steps, run.results, case_out, written_cases)
+    _finish(out, plots, written_cases)
     if not ok:
         for failed in run.summary["failed"]:
             click.echo(f"step {failed['step']}: {failed['status']}: {failed['message']}", err=True)
@@ -356,21 +389,19 @@ def sweep(
     plots = _output(plot_dir, "--plot", "sweep", force)
     load_ids = None if all_loads else [s.strip() for s in (loads or "").split(",") if s.strip()]
     labels = ["hierarchical", "droop"] if compare else ["case"]
-    bars = {
-        label: click.progressbar(length=len(lambdas), label=f"sweep ({label})", file=sys.stderr, show_pos=True)
-        for label in labels
-    }
-    study = run_sweep_study(
-        case,
-        lambdas,
-        load_ids,
-        compare=bool(compare),
-        to_limit=to_limit,
-        tol=tol,
-        on_point=lambda label, index, point: bars[label].update(1),
-    )
-    for bar in bars.values():
-        bar.render_finish()
+    import contextlib
+
+    with contextlib.ExitStack() as stack:
+        bars = {label: stack.enter_context(_progress(len(lambdas), f"sweep ({label})")) for label in labels}
+        study = run_sweep_study(
+            case,
+            lambdas,
+            load_ids,
+            compare=bool(compare),
+            to_limit=to_limit,
+            tol=tol,
+            on_point=lambda label, index, point: bars[label].update(1),
+        )
     summary = study.summary()
     rows = [point_row(p) for p in study.main]
     if as_json:
@@ -446,7 +477,7 @@ def batch(
     case = load_case(case_path)
     steps = read_profile(scenarios_path, case, check_steps=False)
     already = len(done_scenarios(out_path)) if resume else 0
-    with click.progressbar(length=len(steps), label="batch", file=sys.stderr, show_pos=True) as bar:
+    with _progress(len(steps), "batch") as bar:
         bar.update(already)
         summary = run_batch(
             case, steps, out_path, opf=use_opf, workers=workers, scheduler=scheduler, resume=resume, on_rows=bar.update
@@ -616,6 +647,45 @@ def simulate(
         marks = [(e.t_s, e.describe().split(": ", 1)[-1]) for e in sim.events]
         plot_simulation(columns, buses, list(net.units.ids), plots, marks)
     _finish(out, plots)
+
+
+def _write_optimal_cases(case: Any, steps: Any, results: Any, case_out: Path | None, directory: Any) -> None:
+    """The case (each step's, with --profile) with the optimal droop settings, as YAML."""
+    import re
+
+    import yaml
+
+    from mgflow.report.output import atomic_file
+    from mgflow.studies.profile import apply_step
+
+    for step, result in zip(steps, results, strict=True):
+        if result is None or not result.optimal:
+            continue
+        data = apply_step(case, step).with_values(result.settings()).to_dict()
+        text = f"# {case.name} with the EOPF's optimal settings (mgflow opf)\n" + yaml.safe_dump(data, sort_keys=False)
+        if directory is not None:
+            directory.write_text(re.sub(r"[^A-Za-z0-9_.-]", "_", step.label) + ".yaml", text)
+        elif case_out is not None:
+            try:
+                with atomic_file(case_out) as handle:
+                    handle.write(text)
+            except OSError as exc:
+                raise EnvironmentFaultError(f"--write-case {case_out}: not written: {exc.strerror or exc}") from None
+            click.echo(f"wrote {case_out}", err=True)
+
+
+def _progress(length: int, label: str) -> Any:
+    """A progress bar on a terminal only (piped output stays clean), and none for one step."""
+    import contextlib
+
+    if length > 1 and sys.stderr.isatty():
+        return click.progressbar(length=length, label=label, file=sys.stderr, show_pos=True)
+    return contextlib.nullcontext(_NoBar())
+
+
+class _NoBar:
+    def update(self, count: int) -> None:
+        """Nothing to show."""
 
 
 def _write_matrix(handle: Any, names: list[str], data: Any) -> None:

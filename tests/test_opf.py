@@ -7,6 +7,7 @@ import math
 import re
 
 import pytest
+import yaml
 from click.testing import CliRunner
 from conftest import CASES, make_case
 
@@ -180,7 +181,7 @@ def test_a_failing_step_is_recorded_and_the_run_goes_on(tmp_path):
 def test_check_command_passes_a_true_result_and_fails_a_tampered_one(tmp_path):
     out = lab_opf("--json")
     assert out.exit_code == 0
-    data = json.loads(out.output)
+    data = json.loads(out.stdout)
     good = tmp_path / "good.json"
     good.write_text(json.dumps(data))
     ok = CliRunner().invoke(main, ["check", str(good), str(CASES / "lab_3dg.yaml")])
@@ -191,7 +192,7 @@ def test_check_command_passes_a_true_result_and_fails_a_tampered_one(tmp_path):
     bad.write_text(json.dumps(data))
     failed = CliRunner().invoke(main, ["check", str(bad), str(CASES / "lab_3dg.yaml"), "--json"])
     assert failed.exit_code == 1
-    report = json.loads(failed.output)
+    report = json.loads(failed.stdout)
     assert not report["passed"] and len(report["problems"]) == 2
     text = CliRunner().invoke(main, ["check", str(bad), str(CASES / "lab_3dg.yaml")])
     assert "FAILED" in text.output and "angle deg" in text.output
@@ -210,7 +211,7 @@ def test_check_command_passes_a_true_result_and_fails_a_tampered_one(tmp_path):
     ],
 )
 def test_check_blames_a_bad_result_file_on_itself(tmp_path, tamper, words):
-    data = json.loads(lab_opf("--json").output)
+    data = json.loads(lab_opf("--json").stdout)
     tamper(data)
     path = tmp_path / "r.json"
     path.write_text(json.dumps(data))
@@ -220,7 +221,7 @@ def test_check_blames_a_bad_result_file_on_itself(tmp_path, tamper, words):
 
 
 def test_opf_json_has_the_documented_keys():
-    data = json.loads(lab_opf("--json").output)
+    data = json.loads(lab_opf("--json").stdout)
     for key in ("status", "objective", "f_eta", "f_v", "frequency_hz", "dgs", "buses", "solver"):
         assert key in data
     assert {"id", "kp", "kq", "v_set_pu", "p_kw", "q_kvar", "s_kva", "efficiency"} <= set(data["dgs"][0])
@@ -250,3 +251,71 @@ def test_frequency_band_and_bus_voltage_limits_bind():
     assert bound.frequency_hz == pytest.approx(49.9997, abs=1e-8)
     assert bound.buses[1]["v_pu"] == pytest.approx(0.9998, abs=1e-8)
     assert bound.objective > free.objective
+
+
+def test_write_case_holds_the_optimum_and_its_stability_flag_matches_mgflow_modes(tmp_path):
+    """The written case, read and linearised anew by ``mgflow modes``, has the settings the
+    EOPF chose and the rightmost mode the EOPF's stability check reported."""
+    written = tmp_path / "best.yaml"
+    result = lab_opf("--json", "--write-case", written)
+    assert result.exit_code == 0, result.output
+    data = json.loads(result.stdout)
+    best = mgflow.load_case(written)
+    for unit in data["dgs"]:
+        row = next(dg for dg in best.dgs if dg["id"] == unit["id"])
+        assert (row["kp"], row["kq"], row["v_set_pu"]) == (unit["kp"], unit["kq"], unit["v_set_pu"])
+    modes = CliRunner().invoke(main, ["modes", str(written), "--json"])
+    reported = json.loads(modes.stdout)
+    assert data["stability"]["checked"] and data["stability"]["stable"] == reported["stable"]
+    assert data["stability"]["max_real_part"] == pytest.approx(reported["max_real_part"], rel=1e-6)
+    skipped = lab_opf("--json", "--no-stability-check")
+    assert json.loads(skipped.stdout)["stability"] is None
+
+
+def test_write_cases_writes_one_case_per_optimal_step(tmp_path):
+    result = lab_opf("--profile", LAB_DAY, "--write-cases", tmp_path)
+    assert result.exit_code == 0, result.output
+    written = sorted(p.name for p in tmp_path.glob("*.yaml"))
+    assert len(written) == 24 and "01_00.yaml" in written
+    mgflow.load_case(tmp_path / "01_00.yaml")
+
+
+def test_decisions_on_their_bounds_and_a_voltage_only_objective_are_said(tmp_path):
+    data = mgflow.load_case(LAB).to_dict()
+    for dg in data["dgs"]:
+        dg.pop("efficiency")
+    path = tmp_path / "no_eta.yaml"
+    path.write_text(yaml.safe_dump(data))
+    result = CliRunner().invoke(main, ["opf", str(path), "--json"])
+    warnings = json.loads(result.stdout)["warnings"]
+    assert any("the objective is the PCC voltage term alone" in w for w in warnings)
+    on_bounds = json.loads(lab_opf("--json").stdout)["warnings"]
+    # the plain lab optimum puts kp at its lower bound (closing note of the stability margin)
+    assert any("kp at its lower bound" in w for w in on_bounds)
+
+
+def test_a_margin_the_case_itself_meets_never_ends_infeasible(monkeypatch):
+    """When the cutting planes fail, the result is a point that meets the margin and is at
+    least as good as the case's own settings (both measured without the NLP: the Newton
+    power flow's objective and the modes of the written settings)."""
+    from mgflow.opf import stability
+    from mgflow.opf.optimize import objective_terms, optimize
+
+    def failing(case, model, problem, first, margin, resolve):
+        first.status, first.message = "infeasible", "the cut excluded every point"
+        return first
+
+    monkeypatch.setattr(stability, "_cutting_planes", failing)
+    case = mgflow.load_case(LAB)
+    data = case.to_dict()
+    data["opf"]["min_damping_per_s"] = 1.0
+    with_margin = mgflow.Case.from_dict(data, case.source)
+    own_sigma = stability.stability_at(with_margin, [])["max_real_part"]
+    assert own_sigma <= -1.0  # the case's own settings meet the margin
+    result = optimize(with_margin)
+    assert result.optimal and result.stability["fallback"]
+    weights = data["opf"]["weights"]
+    f_eta, f_v, _, _ = objective_terms(with_margin, mgflow.solve(with_margin))
+    own_objective = weights["efficiency"] * f_eta + weights["voltage"] * f_v
+    assert result.objective <= own_objective + 1e-9
+    assert stability.stability_at(with_margin, result.settings())["max_real_part"] <= -1.0 + 1e-9

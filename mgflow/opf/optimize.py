@@ -20,6 +20,7 @@ from mgflow.pf.solve import solve
 # IPOPT's statuses that mean the problem has no solution, as opposed to a solver failure.
 _INFEASIBLE = {"Infeasible_Problem_Detected", "Local_Infeasibility"}
 CHECK_TOL_PU = 1e-6
+BOUND_SHARE = 0.02  # a decision this close to a bound (relative) is reported as on it
 
 
 @dataclass
@@ -36,7 +37,8 @@ class OpfResult:
     buses: list[dict[str, Any]]
     solver: dict[str, Any]
     check: dict[str, Any] = field(default_factory=dict)
-    stability: dict[str, Any] | None = None  # with opf.min_damping_per_s: the modes at the optimum
+    stability: dict[str, Any] | None = None  # the rightmost mode at the optimum, where checked
+    warnings: list[str] = field(default_factory=list)
     warm: dict[str, FloatArray] = field(default_factory=dict, repr=False)
 
     @property
@@ -63,6 +65,7 @@ class OpfResult:
             "solver": self.solver,
             "check": self.check,
             "stability": self.stability,
+            "warnings": self.warnings,
         }
 
 
@@ -118,12 +121,15 @@ def optimize(
     problem: OpfProblem | None = None,
     warm: dict[str, FloatArray] | None = None,
     check: bool = True,
+    stability_check: bool = True,
 ) -> OpfResult:
     """The EOPF of ``case``. ``problem`` reuses an NLP built for this case's network (its
     loads and capacities may differ: they are parameters); ``warm`` is the ``warm`` of an
     earlier result, to start from. Infeasibility and failure come back as a status, never
     as an exception: a profile goes on past them. With ``opf.min_damping_per_s`` the
-    optimum is made small-signal stable with that margin (``mgflow.opf.stability``)."""
+    optimum is made small-signal stable with that margin (``mgflow.opf.stability``);
+    without it, ``stability_check`` computes the rightmost mode of the optimum where the
+    units have filters, and warns when it is unstable."""
     start = time.perf_counter()
     problem = problem if problem is not None else build(case)
     build_s = time.perf_counter() - start
@@ -136,7 +142,21 @@ def optimize(
         def with_cuts(cuts: FloatArray, start: dict[str, FloatArray]) -> OpfResult:
             return solve_once(case, problem, start, cuts)
 
-        result = enforce_damping(case, problem, result, float(margin), with_cuts)
+        def pinned(decisions: FloatArray) -> OpfResult:
+            return solve_once(case, problem, None, decisions=decisions)
+
+        result = enforce_damping(case, problem, result, float(margin), with_cuts, pinned)
+    elif stability_check and result.optimal:
+        from mgflow.opf.stability import stability_at
+
+        result.stability = stability_at(case, result.settings())
+        if result.stability is not None and not result.stability["stable"]:
+            result.warnings.append(
+                f"the optimum is small-signal UNSTABLE: rightmost mode {result.stability['max_real_part']:.4g} 1/s "
+                "(mgflow modes on the optimal case shows it); set opf.min_damping_per_s to require a margin"
+            )
+    if result.optimal:
+        result.warnings += _advice(case, problem, result)
     if check and result.optimal:
         result.check = check_result(result.to_dict(), case)
         if not result.check["passed"]:
@@ -147,23 +167,53 @@ def optimize(
     return result
 
 
+def _advice(case: Case, problem: OpfProblem, result: OpfResult) -> list[str]:
+    """What a user should know of an optimum: decisions held by their bounds, and an
+    objective with nothing but voltages in it."""
+    notes = []
+    if not any(dg.get("efficiency") for dg in case.dgs):
+        notes.append("no unit has an efficiency curve: the objective is the PCC voltage term alone")
+    on_bounds = []
+    for key in ("kp", "kq", "v_set_pu"):
+        low, high = decision_box(case, key, np.array([dg[key] for dg in case.dgs], dtype=float))
+        for k, dg in enumerate(result.dgs):
+            # IPOPT stays a little inside a bound that the objective hardly feels
+            if abs(dg[key] - high[k]) <= BOUND_SHARE * abs(high[k]):
+                on_bounds.append(f"{dg['id']}.{key} at its upper bound {high[k]:g}")
+            elif abs(dg[key] - low[k]) <= BOUND_SHARE * abs(low[k]):
+                on_bounds.append(f"{dg['id']}.{key} at its lower bound {low[k]:g}")
+    if on_bounds:
+        notes.append(
+            f"decisions at (within {100 * BOUND_SHARE:g} % of) their bounds, opf.bounds: " + ", ".join(on_bounds)
+        )
+    return notes
+
+
 def solve_once(
     case: Case,
     problem: OpfProblem,
     warm: dict[str, FloatArray] | None,
     cuts: FloatArray | None = None,
+    decisions: FloatArray | None = None,
 ) -> OpfResult:
-    """One IPOPT solve of the NLP with the loads, capacities and stability cuts given."""
+    """One IPOPT solve of the NLP with the loads, capacities and stability cuts given;
+    ``decisions`` (scaled kp, kq, v_set) pins them: the operating point of those settings
+    with every constraint checked."""
     built = time.perf_counter()
     net = compile_network(case) if problem.case is not case else problem.net
     params = problem.parameters(net, cuts)
-    bounds = {"lbx": problem.lbx, "ubx": problem.ubx, "lbg": problem.lbg, "ubg": problem.ubg}
+    lbx, ubx = problem.lbx, problem.ubx
+    if decisions is not None:
+        lbx, ubx = lbx.copy(), ubx.copy()
+        lbx[problem.decision_slice] = ubx[problem.decision_slice] = decisions
+    bounds = {"lbx": lbx, "ubx": ubx, "lbg": problem.lbg, "ubg": problem.ubg}
     if warm:
         solver = problem.warm_solver
         raw = solver(x0=warm["x"], lam_x0=warm["lam_x"], lam_g0=warm["lam_g"], p=params, **bounds)
     else:
         solver = problem.solver
-        raw = solver(x0=_initial_guess(problem, case), p=params, **bounds)
+        x0 = _initial_guess(problem, case)
+        raw = solver(x0=np.clip(x0, lbx, ubx), p=params, **bounds)
     solved = time.perf_counter()
     stats = solver.stats()
     x = np.array(raw["x"]).ravel()

@@ -95,7 +95,13 @@ def _baseline_row(case: Case, pf: PowerFlowResult) -> dict[str, Any]:
     return row
 
 
-def run_profile(case: Case, steps: Sequence[Step], on_step: Callable[[int, str], None] | None = None) -> ProfileRun:
+def run_profile(
+    case: Case,
+    steps: Sequence[Step],
+    on_step: Callable[[int, str], None] | None = None,
+    *,
+    stability_check: bool = True,
+) -> ProfileRun:
     """EOPF and baseline for every step; a failed step is recorded and the run goes on."""
     start = time.perf_counter()
     reuse = parametrized(steps, PARAMETERS, element_tables(case))
@@ -107,7 +113,7 @@ def run_profile(case: Case, steps: Sequence[Step], on_step: Callable[[int, str],
     for index, step in enumerate(steps):
         step_case = apply_step(case, step)
         row: dict[str, Any] = {"step": step.label, **{f"{e}.{k}": v for e, k, v in step.values}}
-        result = optimize(step_case, problem=shared, warm=warm)
+        result = optimize(step_case, problem=shared, warm=warm, stability_check=stability_check)
         row |= _eopf_row(step_case, result)
         if result.optimal and shared is not None:
             warm = result.warm

@@ -14,12 +14,13 @@ optimum, until the margin holds or the slots run out.
 from __future__ import annotations
 
 from collections.abc import Callable
+from typing import Any
 
 import numpy as np
 
 from mgflow.case.model import Case
 from mgflow.dynamics.model import Model, accurate_power_flow, build_model, power_flow_point
-from mgflow.dynamics.modes import modes_at
+from mgflow.dynamics.modes import modes_at, operating_point_modes
 from mgflow.errors import CaseError, ConvergenceError
 from mgflow.network import FloatArray
 from mgflow.opf.model import OpfProblem
@@ -49,14 +50,39 @@ def spectral_abscissa(case: Case, model: Model, problem: OpfProblem, d: FloatArr
     return modes_at(model, x, z, model.with_droop(model.p_nominal, kp, kq, v_set)).max_real_part
 
 
+BISECTIONS = 8  # steps of the fallback search between a stable point and the optimum
+
+
+def stability_at(case: Case, settings: list[tuple[str, str, float]]) -> dict[str, Any] | None:
+    """The rightmost mode of ``case`` run with these droop settings, or None where the
+    units have no filters (no time-domain model to take modes of)."""
+    try:
+        model = build_model(case.with_values(settings))
+    except CaseError:
+        return None
+    try:
+        sigma = operating_point_modes(model).max_real_part
+    except ConvergenceError as error:
+        return {"checked": False, "message": f"no power flow to take the modes at: {error}"}
+    return {"checked": True, "max_real_part": sigma, "stable": bool(sigma < 0.0)}
+
+
 def enforce_damping(
     case: Case,
     problem: OpfProblem,
     first: OpfResult,
     margin: float,
     resolve: Callable[[FloatArray, dict[str, FloatArray]], OpfResult],
+    pinned: Callable[[FloatArray], OpfResult],
 ) -> OpfResult:
-    """The EOPF optimum with the stability margin, by cutting planes from ``first``."""
+    """The EOPF optimum with the stability margin, by cutting planes from ``first``.
+
+    Cutting planes linearise sigma at an optimum that may lie far from the stable region
+    (an unstable optimum at +53 1/s): their cut can exclude every point. When they end
+    without a result that meets the margin and the case's own settings meet it (with every
+    other constraint), the best point found on the segment from those settings towards
+    the first optimum is returned instead: never worse than the case's own settings, and
+    never "infeasible" when a known point is feasible."""
     try:
         model = build_model(case)
     except CaseError as error:
@@ -64,10 +90,65 @@ def enforce_damping(
             f"opf.min_damping_per_s needs the time-domain model: {error.message}", *_where(error)
         ) from error
     try:
-        return _cutting_planes(case, model, problem, first, margin, resolve)
+        result = _cutting_planes(case, model, problem, first, margin, resolve)
+        if result.optimal and result.stability and result.stability["met"]:
+            return result
+        return _fallback(case, model, problem, first, result, margin, pinned)
     except ConvergenceError as error:
         first.status, first.message = "failed", f"the stability check needs a power flow that failed: {error}"
         return first
+
+
+def _fallback(
+    case: Case,
+    model: Model,
+    problem: OpfProblem,
+    first: OpfResult,
+    failed: OpfResult,
+    margin: float,
+    pinned: Callable[[FloatArray], OpfResult],
+) -> OpfResult:
+    own = _own_decisions(problem)
+    sigma_own = spectral_abscissa(case, model, problem, own)
+    if sigma_own > -margin:
+        return failed
+    start = pinned(own)
+    if not start.optimal:
+        return failed
+    target = first.warm["x"][problem.decision_slice]
+    low, high = 0.0, 1.0  # the fraction of the way to the first optimum known to meet the margin
+    for _ in range(BISECTIONS):
+        middle = 0.5 * (low + high)
+        if spectral_abscissa(case, model, problem, own + middle * (target - own)) <= -margin:
+            low = middle
+        else:
+            high = middle
+    best, best_t, best_sigma = start, 0.0, sigma_own
+    if low > 0.0:
+        candidate = pinned(own + low * (target - own))
+        if candidate.optimal and candidate.objective < best.objective:
+            best, best_t = candidate, low
+            best_sigma = spectral_abscissa(case, model, problem, own + low * (target - own))
+    best.message = (
+        f"the cutting planes ended without meeting the margin ({failed.message}); returned the best point on the "
+        f"way from the case's own settings (rightmost mode {sigma_own:.4g} 1/s) to the unconstrained optimum, "
+        f"{100 * best_t:.1f} % of the way"
+    )
+    best.stability = {
+        "min_damping_per_s": margin,
+        "max_real_part": best_sigma,
+        "met": True,
+        "cuts": (failed.stability or {}).get("cuts", 0),
+        "fallback": True,
+        "fraction_to_optimum": best_t,
+    }
+    best.warnings.append(best.message)
+    return best
+
+
+def _own_decisions(problem: OpfProblem) -> FloatArray:
+    units = problem.net.units
+    return np.concatenate([units.kp_rad_s_w / problem.kp_ref, units.kq_v_var / problem.kq_ref, units.v_set_pu])
 
 
 def _cutting_planes(
