@@ -5,6 +5,7 @@ from __future__ import annotations
 import csv
 import itertools
 import json
+import os
 
 import numpy as np
 import pytest
@@ -206,3 +207,143 @@ def test_a_line_above_its_thermal_limit_is_reported():
     loading = [p.result.lines[0]["loading_pct"] for p in points]
     first = next(p.lam for p, x in zip(points, loading, strict=True) if x > 100)
     assert lines[0].lam == first
+
+
+def test_resume_drops_a_row_cut_off_by_a_kill_and_solves_it_again(tmp_path):
+    scenarios = _scenarios(tmp_path, n=30, bad=())
+    out = tmp_path / "out.csv"
+    assert cli("batch", H12, "--scenarios", scenarios, "--out", out).exit_code == 0
+    whole = _rows_by_scenario(out)
+    text = out.read_text()
+    lines = text.splitlines(keepends=True)
+    # killed in the middle of row 11 (a partial last line, as a kill or a full disk leaves)
+    out.write_text("".join(lines[:11]) + lines[11][: len(lines[11]) // 2])
+    resumed = cli("batch", H12, "--scenarios", scenarios, "--out", out, "--resume")
+    assert resumed.exit_code == 0, resumed.output
+    assert "20 scenarios solved now, 10 already done" in resumed.output
+    again = _rows_by_scenario(out)
+    assert again == whole  # every row whole, none twice, the cut one solved again
+    assert len(out.read_text().splitlines()) == 31
+
+
+def test_resume_refuses_a_file_of_other_columns(tmp_path):
+    path = tmp_path / "s.csv"
+    path.write_text("s,V2.p_kw\n0,1.0\n1,1.2\n")
+    out = tmp_path / "o.csv"
+    assert cli("batch", CASES / "lab_3dg.yaml", "--scenarios", path, "--out", out).exit_code == 0
+    before = out.read_text()
+    refused = cli("batch", CASES / "lab_3dg.yaml", "--scenarios", path, "--out", out, "--resume", "--opf")
+    assert refused.exit_code == 2 and "written with other columns" in refused.output
+    assert out.read_text() == before
+
+
+def test_two_batches_cannot_write_one_file(tmp_path):
+    import fcntl
+
+    path = tmp_path / "s.csv"
+    path.write_text("s,V2.p_kw\n0,1.0\n")
+    out = tmp_path / "o.csv"
+    out.write_text("")
+    with out.open("a") as held:
+        fcntl.flock(held.fileno(), fcntl.LOCK_EX | fcntl.LOCK_NB)  # another batch holds it
+        refused = cli("batch", CASES / "lab_3dg.yaml", "--scenarios", path, "--out", out, "--resume")
+    assert refused.exit_code == 2 and "another mgflow batch is writing" in refused.output
+
+
+@pytest.mark.parametrize("address", ["foo", "", "http://127.0.0.1:8786", "tcp://host"])
+def test_a_scheduler_address_is_checked(tmp_path, address):
+    path = tmp_path / "s.csv"
+    path.write_text("s,V2.p_kw\n0,1.0\n")
+    out = tmp_path / "o.csv"
+    result = cli("batch", CASES / "lab_3dg.yaml", "--scenarios", path, "--out", out, "--scheduler", address)
+    assert result.exit_code == 2 and "tcp://host:port" in result.output
+    assert not out.exists()
+
+
+def test_a_port_that_is_not_dask_fails_within_the_bound(tmp_path, monkeypatch):
+    import http.server
+    import threading
+    import time
+
+    pytest.importorskip("dask.distributed")
+    from mgflow.studies import batch
+
+    monkeypatch.setattr(batch, "CONNECT_S", 2.0)
+
+    class Quiet(http.server.SimpleHTTPRequestHandler):
+        def log_message(self, *args):
+            """Not a word from the stand-in server."""
+
+    server = http.server.ThreadingHTTPServer(("127.0.0.1", 0), Quiet)
+    threading.Thread(target=server.serve_forever, daemon=True).start()
+    try:
+        path = tmp_path / "s.csv"
+        path.write_text("s,V2.p_kw\n0,1.0\n")
+        out = tmp_path / "o.csv"
+        start = time.monotonic()
+        address = f"tcp://127.0.0.1:{server.server_address[1]}"
+        result = cli("batch", CASES / "lab_3dg.yaml", "--scenarios", path, "--out", out, "--scheduler", address)
+        assert time.monotonic() - start < 15.0
+        assert result.exit_code == 6 and "cannot reach the Dask scheduler" in result.output
+        assert not out.exists()
+    finally:
+        server.shutdown()
+
+
+def test_batch_opf_on_a_case_the_eopf_cannot_take_fails_once(tmp_path):
+    path = tmp_path / "s.csv"
+    path.write_text("s,L4.p_kw\n0,10\n1,12\n")
+    out = tmp_path / "o.csv"
+    result = cli("batch", H12, "--scenarios", path, "--out", out, "--opf")
+    assert result.exit_code == 2 and "hierarchical" in result.output
+    assert not out.exists()
+
+
+def test_workers_are_capped_at_the_chunks_and_end_with_their_parent(tmp_path):
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    scenarios = _scenarios(tmp_path, n=400, bad=())
+    out = tmp_path / "o.csv"
+    code = (
+        "import sys; from mgflow.cli import main; "
+        f"sys.argv = ['mgflow', 'batch', {str(H12)!r}, '--scenarios', {str(scenarios)!r}, '--out', {str(out)!r}, "
+        "'--workers', '50']; main()"
+    )
+    parent = subprocess.Popen([sys.executable, "-c", code])
+    children: set[int] = set()
+    for _ in range(200):
+        time.sleep(0.05)
+        children = {int(p) for p in _children(parent.pid)}
+        if out.exists() and out.stat().st_size > 0 and children:
+            break
+    assert 0 < len(children) <= 8  # 400 scenarios are 8 chunks of 50: at most 8 workers, not 50
+    os.kill(parent.pid, signal.SIGKILL)
+    parent.wait()
+    deadline = time.monotonic() + 10.0
+    while time.monotonic() < deadline and any(_alive(pid) for pid in children):
+        time.sleep(0.2)
+    assert not any(_alive(pid) for pid in children)
+
+
+def _children(pid):
+    found = []
+    for entry in os.listdir("/proc"):
+        if entry.isdigit():
+            try:
+                with open(f"/proc/{entry}/stat") as handle:
+                    if int(handle.read().rsplit(")", 1)[1].split()[1]) == pid:
+                        found.append(entry)
+            except OSError:
+                continue
+    return found
+
+
+def _alive(pid):
+    try:
+        with open(f"/proc/{pid}/stat") as handle:
+            return handle.read().split()[2] != "Z"
+    except OSError:
+        return False

@@ -11,16 +11,22 @@ message; the batch goes on.
 from __future__ import annotations
 
 import csv
+import fcntl
 import itertools
+import os
+import re
+import threading
+import time
 import traceback
 from collections.abc import Callable, Iterator, Sequence
 from concurrent.futures import ProcessPoolExecutor, as_completed
+from contextlib import contextmanager
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import IO, Any
 
 from mgflow.case.model import Case
-from mgflow.errors import CaseError, ConvergenceError
+from mgflow.errors import CaseError, ConvergenceError, EnvironmentFaultError
 from mgflow.studies.profile import Step, apply_step
 
 CHUNK = 50  # scenarios per task: enough to hide the cost of sending one
@@ -77,9 +83,19 @@ _WORKER_CASE: Case | None = None
 _WORKER_DATA: object = None  # the data _WORKER_CASE was built from
 
 
-def _init_worker(case_data: dict[str, Any], source: str) -> None:
+def _init_worker(case_data: dict[str, Any], source: str, parent_pid: int | None = None) -> None:
     global _WORKER_CASE, _WORKER_DATA
     _WORKER_CASE, _WORKER_DATA = Case.from_dict(case_data, source), case_data
+    if parent_pid is not None:
+        threading.Thread(target=_exit_with_parent, args=(parent_pid,), daemon=True).start()
+
+
+def _exit_with_parent(parent_pid: int) -> None:
+    """A worker whose parent was killed (SIGKILL leaves no chance to stop the pool) would
+    otherwise wait on its queue for ever: it ends within a second of the parent."""
+    while os.getppid() == parent_pid:
+        time.sleep(1.0)
+    os._exit(1)
 
 
 def _run_chunk(steps: Sequence[Step], opf: bool) -> list[dict[str, Any]]:
@@ -109,11 +125,58 @@ class BatchSummary:
 
 
 def done_scenarios(path: Path) -> dict[str, str]:
-    """Scenario -> status of the rows already in an output file."""
+    """Scenario -> status of the complete rows already in an output file."""
     if not path.exists():
         return {}
-    with path.open(newline="", encoding="utf-8") as handle:
-        return {row["scenario"]: row.get("status") or "" for row in csv.DictReader(handle) if row.get("scenario")}
+    text = path.read_text(encoding="utf-8")
+    complete = text[: text.rfind("\n") + 1]
+    return {
+        row["scenario"]: row.get("status") or "" for row in csv.DictReader(complete.splitlines()) if row.get("scenario")
+    }
+
+
+def _prepare_resume(handle: IO[str], output: Path, header: list[str]) -> dict[str, str]:
+    """The scenarios an interrupted run finished. A row cut off by a kill or a full disk
+    is dropped (the file is cut back to its last complete line), and a file written with
+    other columns (another case, or power flows resumed as EOPFs) is refused."""
+    handle.seek(0)
+    text = handle.read()
+    if not text:
+        return {}
+    last = text.rfind("\n")
+    if last < len(text) - 1:
+        handle.truncate(last + 1)
+        text = text[: last + 1]
+    lines = text.splitlines()
+    written = next(csv.reader(lines[:1]), [])
+    if written != header:
+        extra = [c for c in written if c not in header][:3]
+        missing = [c for c in header if c not in written][:3]
+        raise CaseError(
+            f"{output} was written with other columns (not here: {', '.join(extra) or '-'}; missing: "
+            f"{', '.join(missing) or '-'}): another case, or the other of --opf and the power flow; use another --out",
+            str(output),
+        )
+    return {row["scenario"]: row.get("status") or "" for row in csv.DictReader(lines) if row.get("scenario")}
+
+
+@contextmanager
+def _locked(output: Path) -> Iterator[IO[str]]:
+    """The output file, open for appending and held by this run alone."""
+    fresh = not output.exists()
+    handle = output.open("a+", newline="", encoding="utf-8")
+    try:
+        try:
+            fcntl.flock(handle.fileno(), fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except OSError:
+            raise CaseError(f"another mgflow batch is writing {output}: wait for it or use another --out") from None
+        yield handle
+    except BaseException:
+        handle.close()
+        if fresh and output.exists() and output.stat().st_size == 0:
+            output.unlink()  # nothing was written: leave nothing behind
+        raise
+    handle.close()
 
 
 def run_batch(
@@ -127,6 +190,7 @@ def run_batch(
     resume: bool = False,
     on_rows: Callable[[int], None] | None = None,
 ) -> BatchSummary:
+    """Every scenario's row appended to ``output`` as its chunk finishes."""
     header = columns(case, opf)
     seen: set[str] = set()
     for step in steps:
@@ -137,19 +201,24 @@ def run_batch(
         seen.add(step.label)
     if output.exists() and not resume:
         raise CaseError(f"{output} exists: pass --resume to finish it, or remove it", str(output))
-    done = done_scenarios(output) if resume else {}
-    todo = [s for s in steps if s.label not in done]
-    fresh = not output.exists()
-    failed: dict[str, int] = {}  # over the whole file, resumed rows included
-    for status in done.values():
-        if status not in ("converged", "optimal"):
-            failed[status] = failed.get(status, 0) + 1
+    if opf:
+        from mgflow.opf.model import build
+
+        build(case)  # a case the EOPF cannot take fails here once, not in every row
+    if scheduler is not None:
+        check_scheduler_address(scheduler)
     output.parent.mkdir(parents=True, exist_ok=True)
-    results = _execute(case, todo, opf, workers, scheduler)
-    first = next(results, [])  # reach the executor (a scheduler may be down) before writing
-    with output.open("a", newline="", encoding="utf-8") as handle:
+    with _locked(output) as handle:
+        done = _prepare_resume(handle, output, header) if resume else {}
+        todo = [s for s in steps if s.label not in done]
+        failed: dict[str, int] = {}  # over the whole file, resumed rows included
+        for status in done.values():
+            if status not in ("converged", "optimal"):
+                failed[status] = failed.get(status, 0) + 1
+        results = _execute(case, todo, opf, workers, scheduler)
+        first = next(results, [])  # reach the executor (a scheduler may be down) before writing
         writer = csv.DictWriter(handle, fieldnames=header, extrasaction="ignore")
-        if fresh:
+        if not done and handle.tell() == 0:
             writer.writeheader()
         for rows in itertools.chain([first], results):
             for row in rows:
@@ -162,6 +231,15 @@ def run_batch(
     return BatchSummary(len(steps), len(steps) - len(todo), len(todo), failed, output)
 
 
+_ADDRESS = re.compile(r"(tcp|tls|ucx)://[^\s/:]+:\d{1,5}")
+CONNECT_S = 15.0  # the longest wait for a scheduler's answer
+
+
+def check_scheduler_address(address: str) -> None:
+    if not _ADDRESS.fullmatch(address):
+        raise CaseError(f"--scheduler: expected tcp://host:port (a Dask scheduler's address), got {address!r}")
+
+
 def _execute(
     case: Case, steps: list[Step], opf: bool, workers: int, scheduler: str | None
 ) -> Iterator[list[dict[str, Any]]]:
@@ -172,8 +250,11 @@ def _execute(
         for chunk in _chunks(steps, CHUNK):
             yield [evaluate(case, step, opf) for step in chunk]
     else:
-        with ProcessPoolExecutor(max_workers=workers, initializer=_init_worker, initargs=(data, case.source)) as pool:
-            futures = [pool.submit(_run_chunk, chunk, opf) for chunk in _chunks(steps, CHUNK)]
+        chunks = list(_chunks(steps, CHUNK))
+        processes = max(1, min(workers, len(chunks)))  # no idle process beyond one per chunk
+        initargs = (data, case.source, os.getpid())
+        with ProcessPoolExecutor(max_workers=processes, initializer=_init_worker, initargs=initargs) as pool:
+            futures = [pool.submit(_run_chunk, chunk, opf) for chunk in chunks]
             for future in as_completed(futures):
                 yield future.result()
 
@@ -185,11 +266,8 @@ def _execute_dask(
         from dask.distributed import Client
         from dask.distributed import as_completed as dask_completed
     except ImportError:
-        raise CaseError("--scheduler needs dask.distributed: pip install 'mgflow[dask]'", "--scheduler") from None
-    try:
-        client = Client(scheduler, timeout="10s")
-    except OSError as exc:
-        raise CaseError(f"cannot reach the Dask scheduler at {scheduler}: {exc}", "--scheduler") from None
+        raise EnvironmentFaultError("--scheduler needs dask.distributed: pip install 'mgflow[dask]'") from None
+    client = _connect(Client, scheduler)
     try:
         shared = client.scatter(data, broadcast=True)
         futures = [
@@ -199,3 +277,24 @@ def _execute_dask(
             yield future.result()
     finally:
         client.close()
+
+
+def _connect(client_class: Any, scheduler: str) -> Any:
+    """A Dask client, or an EnvironmentFaultError within CONNECT_S: Dask's own timeout
+    does not bound the handshake, and a port served by something else (an HTTP server)
+    would hang it for ever."""
+    outcome: dict[str, Any] = {}
+
+    def attempt() -> None:
+        try:
+            outcome["client"] = client_class(scheduler, timeout=f"{CONNECT_S:g}s")
+        except Exception as exc:  # whatever the connection raised is reported, not re-raised in a thread
+            outcome["error"] = exc
+
+    thread = threading.Thread(target=attempt, daemon=True)
+    thread.start()
+    thread.join(CONNECT_S + 5.0)
+    if "client" in outcome:
+        return outcome["client"]
+    reason = str(outcome["error"]) if "error" in outcome else f"no Dask handshake within {CONNECT_S + 5.0:g} s"
+    raise EnvironmentFaultError(f"cannot reach the Dask scheduler at {scheduler}: {reason}")
