@@ -81,8 +81,16 @@ def _output(path: Path | None, option: str, command: str, force: bool) -> Any:
     return None if path is None else OutputDir(path, option, command, force=force)
 
 
+def _outputs(out_dir: Path | None, plot_dir: Path | None, command: str, force: bool) -> tuple[Any, Any]:
+    """The --out and --plot directories; one and the same when both name one path."""
+    out = _output(out_dir, "--out", command, force)
+    if plot_dir is not None and out_dir is not None and plot_dir.resolve() == out_dir.resolve():
+        return out, out
+    return out, _output(plot_dir, "--plot", command, force)
+
+
 def _finish(*outputs: Any) -> None:
-    for out in outputs:
+    for out in dict.fromkeys(o for o in outputs if o is not None):
         if out is not None:
             written = out.finish()
             click.echo(f"wrote {', '.join(str(p) for p in written)}", err=True)
@@ -252,8 +260,7 @@ def opf(
     if case_out is not None and profile_path is not None:
         raise click.UsageError("with --profile, --write-cases DIR writes one case per step")
     case = load_case(case_path)
-    out = _output(out_dir, "--out", "opf", force)
-    plots = _output(plot_dir, "--plot", "opf", force)
+    out, plots = _outputs(out_dir, plot_dir, "opf", force)
     written_cases = _output(cases_dir, "--write-cases", "opf", force)
     if case_out is not None:
         from mgflow.report.output import check_writable
@@ -385,8 +392,7 @@ def sweep(
             raise CaseError(f"--pv-buses: unknown bus {bus!r}", case.source, "buses", bus)
     if pv_buses and not to_limit:
         click.echo("note: --pv-buses is ignored without --to-limit (it chooses the buses of the P-V plot)", err=True)
-    out = _output(out_dir, "--out", "sweep", force)
-    plots = _output(plot_dir, "--plot", "sweep", force)
+    out, plots = _outputs(out_dir, plot_dir, "sweep", force)
     load_ids = None if all_loads else [s.strip() for s in (loads or "").split(",") if s.strip()]
     labels = ["hierarchical", "droop"] if compare else ["case"]
     import contextlib
@@ -570,8 +576,7 @@ def simulate(
         )
     case = load_case(case_path)
     events = read_events(events_path) if events_path is not None else []
-    out = _output(out_dir, "--out", "simulate", force)
-    plots = _output(plot_dir, "--plot", "simulate", force)
+    out, plots = _outputs(out_dir, plot_dir, "simulate", force)
     model = build_model(case)
     net = model.net
     for event in events:

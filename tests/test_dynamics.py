@@ -380,3 +380,32 @@ def test_time_domain_keys_are_refused_where_they_do_not_apply():
     hier["secondary"]["voltage"][0]["ki"] = 0.0
     with pytest.raises(mgflow.CaseError, match=r"secondary.voltage\[B3\]\.ki"):
         build_model(mgflow.Case.from_dict(hier, "no-integrator"))
+
+
+def test_units_tripped_one_after_another_stay_off_and_the_rest_is_the_power_flow_without_them():
+    case = mgflow.load_case(CASES / "droop_12bus.yaml")
+    model = build_model(case)
+    events = [Event(0.1, "disconnect", "DG4"), Event(0.3, "disconnect", "DG5")]
+    table = _steady(model, events, 40.0)
+    after = table["time_s"] > 0.1
+    assert np.max(np.abs(table["DG4.p_kw"][after])) <= 1e-9  # not woken by the second trip
+    assert np.max(np.abs(table["DG4.q_kvar"][after])) <= 1e-9
+    data = case.to_dict()
+    data["dgs"] = [dg for dg in data["dgs"] if dg["id"] not in ("DG4", "DG5")]
+    _assert_matches(table, mgflow.solve(mgflow.Case.from_dict(data, case.source)))
+
+
+def test_tripping_every_unit_of_an_island_is_refused_before_the_run(tmp_path):
+    events = tmp_path / "all.yaml"
+    events.write_text("events:\n" + "".join(f"  - {{t_s: {0.1 * k}, disconnect: DG{k}}}\n" for k in range(1, 6)))
+    result = invoke("simulate", CASES / "droop_12bus.yaml", "--t-end", "1", "--events", events)
+    assert result.exit_code == 2
+    assert "no grid-forming unit or slack/pv source is left" in result.output and "all.yaml" in result.output
+
+
+def test_with_every_unit_off_a_pv_source_holds_the_frequency():
+    case = mgflow.load_case(CASES / "hierarchical_12bus.yaml")
+    model = build_model(case)
+    run = simulate(model, 0.6, events=[Event(0.05 * k, "disconnect", f"DG{k}") for k in range(1, 6)])
+    frequency = run.table()["frequency_hz"]
+    assert np.all(np.isfinite(frequency))

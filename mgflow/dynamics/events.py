@@ -17,6 +17,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+import numpy as np
+
 from mgflow.case.reader import parse_number
 from mgflow.case.yamlfile import load_yaml
 from mgflow.dynamics.model import Model, project_invariants
@@ -93,8 +95,23 @@ def _number(row: Mapping[str, Any], key: str, label: str, source: str) -> float:
 
 
 def check_events(model: Model, events: Sequence[Event]) -> None:
-    """Every event names an element the model has, with a change that applies to it."""
+    """Every event names an element the model has, with a change that applies to it, and
+    something is left to set the voltage and frequency after the last trip."""
     net = model.net
+    forming = {k for k, kind in zip(net.sources.ids, net.sources.kind, strict=True) if kind in ("slack", "pv")}
+    tripped: set[str] = set()
+    for event in sorted(events, key=lambda e: e.t_s):
+        if event.kind == "disconnect":
+            tripped.add(event.target)
+            if not forming and set(net.units.ids) <= tripped:
+                raise CaseError(
+                    f"t = {event.t_s:g} s: with {event.target} disconnected no grid-forming unit or slack/pv source "
+                    "is left: nothing would set the network's voltage and frequency",
+                    event.source,
+                    "events",
+                    None,
+                    "disconnect",
+                )
     power, impedance = set(net.power_loads.ids), set(net.impedance_loads.ids)
     for k, event in enumerate(events, start=1):
         label = f"#{k}"
@@ -126,13 +143,15 @@ def apply_event(model: Model, event: Event, x: FloatArray, p: FloatArray) -> tup
             if key in event.values:
                 p[pi[f"{event.target}.{name}"]] = event.values[key] * kw
     elif event.kind == "disconnect":
-        u = model.net.units.ids.index(event.target)
+        units = model.net.units.ids
+        u = units.index(event.target)
         p[pi[f"{event.target}.connected"]] = 0.0
-        currents = model.unit_current_states[u]
-        x[currents] = 0.0
+        x[model.unit_current_states[u]] = 0.0
         # The inductors' flux redistributes so that Kirchhoff's law still holds where only
-        # inductive branches meet.
-        x = project_invariants(model, x, model.unit_states[u])
+        # inductive branches meet; every unit already off keeps its zeros.
+        off = [k for k, unit in enumerate(units) if p[pi[f"{unit}.connected"]] == 0.0]
+        held = np.concatenate([model.unit_states[k] for k in off])
+        x = project_invariants(model, x, held)
     else:
         p[pi["secondary.on"]] = 1.0 if event.target == "on" else 0.0
     return x, p

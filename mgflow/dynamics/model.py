@@ -506,11 +506,13 @@ class _Builder:
             self.injection[node] = self.injection[node] + own["il"].rotated(delta) * on
         return p_out, q_out, nu_out
 
-    def stiff_sources(self) -> tuple[list[Any], list[Any]]:
-        """The power of every source; a pv source's frequency follows a PI on its P."""
+    def stiff_sources(self) -> tuple[list[Any], list[Any], list[Any]]:
+        """The power of every source, and the frequency (p.u.) of each slack and pv source;
+        a pv source's frequency follows a PI on its P."""
         src, dyn, omega = self.net.sources, self.dyn, self.omega
         p_out: list[Any] = []
         q_out: list[Any] = []
+        nu_out: list[Any] = []
         for s_k, src_id in enumerate(src.ids):
             node = int(src.node[s_k])
             if src.kind[s_k] == "pq":
@@ -520,13 +522,15 @@ class _Builder:
             p_s, q_s = self.v[node].power_with(self.outflow[node])
             p_out.append(p_s)
             q_out.append(q_s)
+            nu_out.append(ca.SX(1.0))
             if src.kind[s_k] == "pv":
                 xi_s = self.x.add(f"{src_id}.xi")
                 error = src.p_pu[s_k] - p_s
                 omega_s = omega + dyn.source_kp[s_k] * error + dyn.source_ki[s_k] * xi_s
                 self.set_rhs(f"{src_id}.delta", omega_s - omega * self.frame)
                 self.set_rhs(f"{src_id}.xi", error)
-        return p_out, q_out
+                nu_out[-1] = omega_s / omega
+        return p_out, q_out, nu_out
 
     def node_equations(self) -> list[Any]:
         """Capacitor voltages as states; Kirchhoff's law where the node has algebraic
@@ -585,12 +589,22 @@ class _Builder:
         return frozen_sets, current_sets
 
     def assemble(
-        self, alg: list[Any], unit_out: tuple[list[Any], list[Any], list[Any]], source_out: tuple[list[Any], list[Any]]
+        self,
+        alg: list[Any],
+        unit_out: tuple[list[Any], list[Any], list[Any]],
+        source_out: tuple[list[Any], list[Any], list[Any]],
     ) -> Model:
         net, x, units = self.net, self.x, self.net.units
         unit_p, unit_q, unit_nu = unit_out
-        on_sum = sum(self.unit_on) if units.ids else 1.0
-        mean_nu = sum(on * nu for on, nu in zip(self.unit_on, unit_nu, strict=True)) / on_sum if units.ids else 1.0
+        # The system frequency: the mean of the connected units'; once every unit is off,
+        # that of the slack and pv sources that hold the network.
+        source_nu = sum(source_out[2]) / len(source_out[2]) if source_out[2] else ca.SX(1.0)
+        if units.ids:
+            on_sum = sum(self.unit_on)
+            unit_mean = sum(on * nu for on, nu in zip(self.unit_on, unit_nu, strict=True)) / ca.fmax(on_sum, 1e-9)
+            mean_nu = ca.if_else(on_sum > 0.5, unit_mean, source_nu)
+        else:
+            mean_nu = source_nu
         out = [c.re for c in self.v] + [c.im for c in self.v] + unit_p + unit_q + unit_nu + [mean_nu]
         out += source_out[0] + source_out[1]
         output_names = (
