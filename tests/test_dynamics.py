@@ -397,8 +397,8 @@ def test_units_tripped_one_after_another_stay_off_and_the_rest_is_the_power_flow
 
 def test_tripping_every_unit_of_an_island_is_refused_before_the_run(tmp_path):
     events = tmp_path / "all.yaml"
-    events.write_text("events:\n" + "".join(f"  - {{t_s: {0.1 * k}, disconnect: DG{k}}}\n" for k in range(1, 6)))
-    result = invoke("simulate", CASES / "droop_12bus.yaml", "--t-end", "1", "--events", events)
+    events.write_text("events:\n" + "".join(f"  - {{t_s: {0.1 * k}, disconnect: DG{k}}}\n" for k in range(1, 4)))
+    result = invoke("simulate", CASES / "lab_3dg.yaml", "--t-end", "1", "--events", events)
     assert result.exit_code == 2
     assert "no grid-forming unit or slack/pv source is left" in result.output and "all.yaml" in result.output
 
