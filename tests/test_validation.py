@@ -267,3 +267,39 @@ def test_opf_of_one_bus_without_branches(tmp_path):
     # one unit feeds the load alone: P = 2 kW, Q = 1 kvar whatever its settings
     assert solved["dgs"][0]["p_kw"] == pytest.approx(2.0, abs=1e-6)
     assert solved["dgs"][0]["q_kvar"] == pytest.approx(1.0, abs=1e-6)
+
+
+def test_nested_tables_are_named_by_their_full_path(tmp_path):
+    data = _base_case()
+    data["secondary"]["voltage"] = 5
+    result = run(tmp_path, data)
+    assert "secondary.voltage: expected a list of rows" in result.output
+    data = _base_case()
+    data["secondary"]["voltage"][0]["v_ref"] = 1.0
+    result = run(tmp_path, data)
+    assert "secondary.voltage[B].v_ref: unknown key; did you mean 'v_ref_pu'?" in result.output
+
+
+def test_a_huge_number_is_shown_short(tmp_path):
+    data = _base_case()
+    data["loads"][0]["p_kw"] = 1e308
+    result = run(tmp_path, data)
+    assert result.exit_code == 1
+    assert max(len(word) for word in result.output.split()) < 60
+
+
+@pytest.mark.parametrize(
+    ("old", "new", "words"),
+    [
+        ("v_kv: 0.4", "v_kv: 400", "is base.v_kv in kV (400 V is 0.4)"),
+        ("p_kw: 1.5, q_kvar: 0.8", "p_kw: 150, q_kvar: 80", "times the units' capacity 7.5 kVA"),
+    ],
+)
+def test_a_divergence_says_what_is_implausible(tmp_path, old, new, words):
+    text = (CASES / "lab_3dg.yaml").read_text()
+    assert old in text
+    path = tmp_path / "case.yaml"
+    path.write_text(text.replace(old, new))
+    result = CliRunner().invoke(main, ["solve", str(path)])
+    assert result.exit_code == 1
+    assert "implausible: " in result.output and words in result.output

@@ -111,6 +111,13 @@ class _Context:
             return _Context(self.source, key, None, "", self.errors)
         return _Context(self.source, self.table, self.row, f"{self.prefix}{key}.", self.errors)
 
+    def table_context(self, key: str) -> _Context:
+        """The rows of a table named ``key`` here: ``secondary.voltage`` inside ``secondary``."""
+        if self.table is None:
+            return _Context(self.source, key, None, "", self.errors)
+        row = f"[{self.row}]" if self.row is not None else ""
+        return _Context(self.source, f"{self.table}{row}.{self.prefix}{key}", None, "", self.errors)
+
     def row_context(self, label: str) -> _Context:
         return _Context(self.source, self.table, label, "", self.errors)
 
@@ -160,7 +167,7 @@ def _coerce_value(value: Any, key: Key, ctx: _Context) -> Any:
     if key.kind == GROUP:
         return _coerce_group(value, key, ctx.nested(key.name))
     if key.kind == ROWS:
-        return _coerce_rows(value, key, ctx.nested(key.name))
+        return _coerce_rows(value, key, ctx.table_context(key.name))
     if key.kind == NUMBER:
         return _number(value, key, ctx)
     if key.kind == STRING:

@@ -248,14 +248,9 @@ def _infeasibility_message(problem: OpfProblem, net: Network, violation: FloatAr
         load += float(np.sum(il.r_pu / (il.r_pu**2 + il.x_pu**2)) * kw)  # at 1 p.u.
         capacity = float(s_max.sum() * kw)
         if capacity < load:
-            return (
-                f"infeasible: the units' total capacity {capacity:.3f} kVA is below the load {load:.3f} kW (at 1 p.u.)"
-            )
+            return f"the units' total capacity {capacity:.3f} kVA is below the load {load:.3f} kW (at 1 p.u.)"
     worst = int(np.argmax(violation))
-    return (
-        f"infeasible ({status_text}): the {problem.g_labels[worst]} constraint is violated "
-        f"by {violation[worst]:.3e} p.u."
-    )
+    return f"the {problem.g_labels[worst]} constraint is violated by {violation[worst]:.3e} p.u. (IPOPT: {status_text})"
 
 
 def _result(

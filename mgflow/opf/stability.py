@@ -179,7 +179,7 @@ def _cutting_planes(
         if not result.optimal:
             if result.status == "infeasible":
                 result.message = (
-                    f"infeasible: no droop settings within the bounds reach the stability margin; the rightmost "
+                    f"no droop settings within the bounds reach the stability margin; the rightmost "
                     f"mode of the last optimum is at {sigma:.4g} 1/s, -{margin:g} is required"
                 )
             break

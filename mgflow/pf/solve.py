@@ -11,6 +11,7 @@ import numpy as np
 from mgflow.case.model import Case
 from mgflow.errors import ConvergenceError
 from mgflow.network import compile_network
+from mgflow.pf.diagnose import implausible
 from mgflow.pf.formulation import Formulation, State
 from mgflow.pf.islands import merge, split_islands
 from mgflow.pf.linear import DENSE_MAX_SIZE, DenseSolver, OrderedSparseSolver
@@ -90,8 +91,10 @@ def solve(
     solved = time.perf_counter()
     if not outcome.converged:
         worst = int(np.nanargmax(np.abs(outcome.residual))) if np.isfinite(outcome.residual).any() else 0
+        hints = implausible(form.net)
         raise ConvergenceError(
-            f"the power flow of {case.name or case.source} did not converge: {outcome.reason}",
+            f"the power flow of {case.name or case.source} did not converge: {outcome.reason}"
+            + "".join(f"; implausible: {hint}" for hint in hints),
             iterations=outcome.iterations,
             mismatch_history=outcome.history,
             worst_equation=form.equation_label(worst),

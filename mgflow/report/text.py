@@ -34,6 +34,8 @@ def table(headers: Sequence[str], rows: Iterable[Sequence[Any]], formats: Sequen
 def _cell(value: Any, fmt: str) -> str:
     if value is None or (isinstance(value, float) and math.isnan(value)):
         return "-"
+    if fmt.endswith("f") and isinstance(value, float) and abs(value) >= 1e9:
+        return format(value, ".4e")  # not 300 digits for a value of 1e308
     return format(value, fmt)
 
 
@@ -140,7 +142,8 @@ def opf_summary(case: Case, result: OpfResult, row: dict[str, Any], source: str)
     solver = result.solver
     parts = [
         f"mgflow opf: {case.name or source} ({source})",
-        f"status {result.status}: {result.message} (IPOPT {solver['return_status']}, "
+        f"status {result.status}{'' if result.message == result.status else ': ' + result.message} "
+        f"(IPOPT {solver['return_status']}, "
         f"{solver['iterations']} iterations, {solver['time_s'] * 1e3:.1f} ms)",
         f"objective {result.objective:.6g} = alpha F_eta {result.f_eta:.6g} kW^2 + beta F_V {result.f_v:.6g}",
         f"frequency {result.frequency_hz:.6f} Hz",
