@@ -87,7 +87,13 @@ def bench_pegase(repeat: int) -> None:
             warnings.simplefilter("ignore")
             pp.runpp(net, **options)
 
-    theirs = median_time(lambda: runpp(numba=True, lightsim2grid=False), repeat)
+    try:
+        import numba  # noqa: F401
+
+        jit = True
+    except ImportError:
+        jit = False  # pandapower falls back to plain Python: say so in the anchor's name
+    theirs = median_time(lambda: runpp(numba=jit, lightsim2grid=False), repeat)
     v_ref = net.res_bus.vm_pu.to_numpy()
     a_ref = net.res_bus.va_degree.to_numpy()
     by_id = {b["id"]: b for b in result.buses}
@@ -100,7 +106,7 @@ def bench_pegase(repeat: int) -> None:
         f"case9241pegase, loaded case -> result ({result.iterations} iterations; {agree})",
         ours,
         "ratio <= 0.8",
-        f"pandapower runpp numba {seconds(theirs)}",
+        f"pandapower runpp {'numba' if jit else 'without numba'} {seconds(theirs)}",
         f"{ours / theirs:.2f}",
     )
     try:

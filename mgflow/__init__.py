@@ -1,5 +1,6 @@
 """mgflow: steady state of AC microgrids with droop and hierarchically controlled units."""
 
+from mgflow import cases
 from mgflow.case.model import Case
 from mgflow.case.reader import load_case
 from mgflow.errors import CaseError, ConvergenceError, MgflowError
@@ -14,6 +15,7 @@ __all__ = [
     "ConvergenceError",
     "MgflowError",
     "PowerFlowResult",
+    "cases",
     "load_case",
     "solve",
     "solve_with_q_limits",

@@ -36,6 +36,16 @@ def test_the_readme_example_case_solves_as_described():
     text = (ROOT / "README.md").read_text()
     block = re.search(r"```yaml\n(mgflow: 1\n.*?)```", text, re.S)
     assert block, "the README's example case"
-    result = mgflow.solve(mgflow.Case.from_dict(yaml.safe_load(block.group(1))))
+    case = mgflow.Case.from_dict(yaml.safe_load(block.group(1)))
+    result = mgflow.solve(case)
     assert result.frequency_hz == 50.0  # hierarchical: restored
     assert abs(result.bus("PCC1")["v_pu"] - 1.0) < 1e-8  # the voltage-restoration bus
+    # complete for the time domain too: its simulated steady state is that power flow
+    from mgflow.dynamics.validate import validate
+
+    assert validate(case, t_max_s=60.0).passed
+
+
+def test_the_docs_point_to_nothing_outside_the_repository():
+    for path in [ROOT / "README.md", *sorted((ROOT / "docs").glob("*.md"))]:
+        assert "case-format.md" not in path.read_text(), path

@@ -8,15 +8,16 @@ from mgflow.case.schema import GROUP, REQUIRED, ROWS, Key
 HEADER = """# mgflow case-format reference
 
 Generated from `mgflow/case/schema.py` by `python -m mgflow.case.docs` (also printed by
-`mgflow format`); a test keeps it in step with the schema. The contract it implements is
-`case-format.md` (format version 1); keys marked *(mgflow)* are additions of mgflow.
+`mgflow format`); a test keeps it in step with the schema. Format version 1 is a
+contract: keys are added, never changed in meaning; keys marked *(mgflow)* are
+additions of mgflow to the original contract.
 A key with no default is optional and absent unless given. Unknown keys are errors.
 Tables marked CSV may be given as the name of a CSV file (relative to the YAML file)
 whose columns are the keys, nested keys flattened with a dot (`feeder.r_ohm`); empty
 cells are absent keys; lines starting with `#` are comments.
 """
 
-# Keys of the contract (case-format.md); every other key is an addition.
+# Keys of the original contract beside those the docs mark as mgflow's; every other key is an addition.
 _CONTRACT_EXTRA = {
     "buses.v_base_kv",
     "buses.gs_kw",

@@ -345,7 +345,7 @@ DGS = Key(
         Key(
             "kp",
             NUMBER,
-            "P-omega droop: omega = omega* - kp (P - p_set)",
+            "P-omega droop: omega = omega* - kp (P - p_set), P the unit's three-phase power",
             "rad/s/W",
             REQUIRED,
             POSITIVE,
@@ -353,7 +353,7 @@ DGS = Key(
         Key(
             "kq",
             NUMBER,
-            "Q-V droop: V = V* - kq (Q - q_set), V line-to-line RMS volts",
+            "Q-V droop: V = V* - kq (Q - q_set), Q three-phase, V line-to-line RMS volts",
             "V/var",
             REQUIRED,
             POSITIVE,
@@ -424,7 +424,14 @@ SECONDARY = Key(
                 Key("bus", STRING, "restored bus", default=REQUIRED, refers_to="bus"),
                 Key("v_ref_pu", NUMBER, "restored voltage", "p.u.", REQUIRED, POSITIVE),
                 Key("kp", NUMBER, "proportional gain (time domain only)", "", 0.0, NONNEGATIVE),
-                Key("ki", NUMBER, "integral gain (time domain only)", "1/s", 0.0, NONNEGATIVE),
+                Key(
+                    "ki",
+                    NUMBER,
+                    "integral gain (time domain only; thesis Table 2.5's kiv)",
+                    "1/s",
+                    4.0,
+                    NONNEGATIVE,
+                ),
                 Key("dgs", STRING_LIST, "hierarchical units it drives", default=REQUIRED, refers_to="dg"),
             ),
         ),
@@ -451,7 +458,7 @@ OPF = Key(
                 Key("voltage", NUMBER, "beta: weight of sum (|V| - v_ref)^2", "1/p.u.^2", 1.0, NONNEGATIVE),
             ),
         ),
-        Key("pcc", STRING_LIST, "buses in F_V (eq. 3.6)", refers_to="bus"),
+        Key("pcc", STRING_LIST, "buses in F_V (eq. 3.6); absent: every bus", refers_to="bus"),
         Key("v_ref_pu", NUMBER, "voltage reference of F_V", "p.u.", 1.0, POSITIVE),
         Key(
             "bounds",

@@ -121,6 +121,26 @@ def summary(result: PowerFlowResult, source: str) -> str:
         ]
     elif result.lines:
         parts += ["", f"({len(result.lines)} lines: see --json or --out for the flows)"]
+    if result.feeders:
+        parts += [
+            "",
+            table(
+                ["feeder", "from", "to", "P from kW", "Q from kvar", "loss kW"],
+                ((f["id"], f["from"], f["to"], f["p_from_kw"], f["q_from_kvar"], f["loss_kw"]) for f in result.feeders),
+                ["s", "s", "s", ".4f", ".4f", ".4f"],
+            ),
+        ]
+    if result.loads and len(result.loads) <= 200:
+        parts += [
+            "",
+            table(
+                ["load", "bus", "P kW", "Q kvar"],
+                ((ld["id"], ld["bus"], ld["p_kw"], ld["q_kvar"]) for ld in result.loads),
+                ["s", "s", ".4f", ".4f"],
+            ),
+        ]
+    elif result.loads:
+        parts += ["", f"({len(result.loads)} loads: see --json or --out for what each draws)"]
     totals = result.totals
     parts += [
         "",
@@ -149,7 +169,7 @@ def opf_summary(case: Case, result: OpfResult, row: dict[str, Any], source: str)
         f"frequency {result.frequency_hz:.6f} Hz",
         "",
         table(
-            ["unit", "kp rad/s/W", "kq V/var", "V* p.u.", "P kW", "Q kvar", "S kVA", "S max", "eta", "eta droop"],
+            ["unit", "kp rad/s/W", "kq V/var", "V* p.u.", "P kW", "Q kvar", "S kVA", "S max kVA", "eta", "eta droop"],
             (
                 (
                     d["id"],
@@ -169,7 +189,7 @@ def opf_summary(case: Case, result: OpfResult, row: dict[str, Any], source: str)
         ),
         "",
         table(
-            ["bus", "|V| p.u.", "angle deg", "|V| droop"],
+            ["bus", "|V| p.u.", "angle deg", "|V| droop p.u."],
             ((b["id"], b["v_pu"], b["angle_deg"], row.get(f"baseline.{b['id']}.v_pu")) for b in result.buses),
             ["s", ".6f", ".6f", ".6f"],
         ),
@@ -214,7 +234,17 @@ def profile_summary(run: ProfileRun, source: str, profile: str) -> str:
         f"mgflow opf: {source} along {profile}: {s['optimal']} of {s['steps']} steps optimal, {s['time_s']:.3f} s",
         "",
         table(
-            ["step", "status", "objective", "eta sys", "eta droop", "worst |V|", "|V| droop", "IPOPT it", "ms"],
+            [
+                "step",
+                "status",
+                "objective",
+                "eta sys",
+                "eta sys droop",
+                "worst |V| p.u.",
+                "droop p.u.",
+                "IPOPT it",
+                "ms",
+            ],
             (
                 (
                     r["step"],
