@@ -8,6 +8,7 @@ be written, a full disk, an unreachable scheduler, a missing optional dependency
 
 from __future__ import annotations
 
+import contextlib
 import math
 import sys
 import time
@@ -194,7 +195,12 @@ def solve(
 
 @main.command("format")
 def format_reference() -> None:
-    """Print the case-format reference (derived from the schema)."""
+    """Print the case-format reference (derived from the schema).
+
+    Exit code: 0.
+
+    Example: mgflow format > case-reference.md
+    """
     from mgflow.case.docs import reference
 
     click.echo(reference())
@@ -226,6 +232,7 @@ def format_reference() -> None:
     help="With --profile: one case with each step's optimal settings, <step>.yaml.",
 )
 @click.option("--no-stability-check", is_flag=True, help="Do not compute the rightmost mode of each optimum.")
+@click.option("--resume", is_flag=True, help="With --profile and --out: keep the steps already in profile.csv.")
 @_FORCE
 @_report_errors
 def opf(
@@ -237,12 +244,15 @@ def opf(
     case_out: Path | None,
     cases_dir: Path | None,
     no_stability_check: bool,
+    resume: bool,
     force: bool,
 ) -> None:
     """Extended optimal power flow: droop gains and set-points of every droop unit.
 
     With --profile, one EOPF per row of the CSV (a step label column, then <id>.<key>
-    columns of loads and capacities), each warm-started from the last.
+    columns of loads and capacities), each warm-started from the last; with --out each
+    step's row is appended to profile.csv as it is solved, and --resume finishes a run
+    that was killed.
 
     Exit codes: 0 optimal (every step of a profile); 3 infeasible or solver failure;
     2 bad input; 6 --out/--plot cannot be written.
@@ -251,7 +261,7 @@ def opf(
     """
     from mgflow.case.reader import load_case
     from mgflow.opf.run import run_profile
-    from mgflow.report.files import csv_writer, to_json, write_tables
+    from mgflow.report.files import to_json, write_tables
     from mgflow.report.text import opf_summary, profile_summary
     from mgflow.studies.profile import Step, read_profile
 
@@ -259,6 +269,10 @@ def opf(
         raise click.UsageError("--write-cases writes one case per step of a --profile; for one case: --write-case")
     if case_out is not None and profile_path is not None:
         raise click.UsageError("with --profile, --write-cases DIR writes one case per step")
+    if resume and (profile_path is None or out_dir is None):
+        raise click.UsageError(
+            "--resume finishes the profile.csv of an earlier --profile run: give --profile and --out"
+        )
     case = load_case(case_path)
     out, plots = _outputs(out_dir, plot_dir, "opf", force)
     written_cases = _output(cases_dir, "--write-cases", "opf", force)
@@ -268,8 +282,15 @@ def opf(
         check_writable(case_out.parent, "--write-case")
     steps = read_profile(profile_path, case) if profile_path else [Step("case", ())]
     check = not no_stability_check
-    with _progress(len(steps) if profile_path else 0, "EOPF steps") as bar:
-        run = run_profile(case, steps, on_step=lambda index, label: bar.update(1), stability_check=check)
+    with contextlib.ExitStack() as stack:
+        bar = stack.enter_context(_progress(len(steps) if profile_path else 0, "EOPF steps"))
+        done: dict[str, Any] = {}
+        on_row = None
+        if out is not None and profile_path is not None:
+            done, on_row = _stream_profile(stack, out, case, steps, resume)
+        run = run_profile(
+            case, steps, on_step=lambda i, label: bar.update(1), stability_check=check, done=done, on_row=on_row
+        )
     ok = run.summary["optimal"] == run.summary["steps"]
     if profile_path is None:
         result = run.results[0]
@@ -282,7 +303,6 @@ def opf(
     else:
         data = {"summary": run.summary, "steps": run.rows}
         if out is not None:
-            out.write("profile.csv", csv_writer(run.rows))
             out.write_text("summary.json", to_json(run.summary) + "\n")
         text = to_json(data) if as_json else profile_summary(run, str(case_path), str(profile_path))
     click.echo(text)
@@ -395,8 +415,6 @@ def sweep(
     out, plots = _outputs(out_dir, plot_dir, "sweep", force)
     load_ids = None if all_loads else [s.strip() for s in (loads or "").split(",") if s.strip()]
     labels = ["hierarchical", "droop"] if compare else ["case"]
-    import contextlib
-
     with contextlib.ExitStack() as stack:
         bars = {label: stack.enter_context(_progress(len(lambdas), f"sweep ({label})")) for label in labels}
         study = run_sweep_study(
@@ -456,12 +474,13 @@ def sweep(
     "out_path",
     required=True,
     type=click.Path(dir_okay=False, path_type=Path),
-    help="Results CSV (appended as they finish).",
+    help="Results CSV: a file, not a directory (rows appended as they finish).",
 )
 @click.option("--workers", type=click.IntRange(min=1), default=1, show_default=True, help="Local worker processes.")
 @click.option("--scheduler", help="Address of a Dask distributed scheduler (tcp://host:port).")
 @click.option("--opf", "use_opf", is_flag=True, help="EOPF per scenario instead of a power flow.")
 @click.option("--resume", is_flag=True, help="Skip the scenarios already in --out.")
+@click.option("--json", "as_json", is_flag=True, help="Print the summary as one JSON object on stdout.")
 @_report_errors
 def batch(
     case_path: Path,
@@ -471,28 +490,43 @@ def batch(
     scheduler: str | None,
     use_opf: bool,
     resume: bool,
+    as_json: bool,
 ) -> None:
     """Power flow (or EOPF) of every scenario of a CSV, locally or on a Dask cluster.
 
-    Exit codes: 0 every scenario solved; 1 some failed (recorded in --out); 2 bad input.
+    Exit codes: 0 every scenario solved; 1 some failed (recorded in --out); 2 bad input
+    (also: --out is being written by another batch); 6 the scheduler cannot be reached
+    or dask is not installed.
+
+    Example: mgflow batch cases/lab_3dg.yaml --scenarios cases/profiles/lab_day.csv --out lab.csv --workers 2
     """
     from mgflow.case.reader import load_case
-    from mgflow.studies.batch import done_scenarios, run_batch
+    from mgflow.studies.batch import run_batch
     from mgflow.studies.profile import read_profile
 
     case = load_case(case_path)
     steps = read_profile(scenarios_path, case, check_steps=False)
-    already = len(done_scenarios(out_path)) if resume else 0
     with _progress(len(steps), "batch") as bar:
-        bar.update(already)
         summary = run_batch(
             case, steps, out_path, opf=use_opf, workers=workers, scheduler=scheduler, resume=resume, on_rows=bar.update
         )
     failed = sum(summary.failed.values())
-    click.echo(
-        f"mgflow batch: {summary.done} scenarios solved now, {summary.skipped} already done, {failed} failed in all "
-        f"({', '.join(f'{n} {s}' for s, n in summary.failed.items()) or 'none'}); results in {summary.output}"
-    )
+    if as_json:
+        from mgflow.report.files import to_json
+
+        data = {
+            "scenarios": summary.total,
+            "solved_now": summary.done,
+            "already_done": summary.skipped,
+            "failed": summary.failed,
+            "output": str(summary.output),
+        }
+        click.echo(to_json(data))
+    else:
+        click.echo(
+            f"mgflow batch: {summary.done} scenarios solved now, {summary.skipped} already done, {failed} failed in "
+            f"all ({', '.join(f'{n} {s}' for s, n in summary.failed.items()) or 'none'}); results in {summary.output}"
+        )
     if failed:
         sys.exit(EXIT_NOT_CONVERGED)
 
@@ -654,6 +688,31 @@ def simulate(
     _finish(out, plots)
 
 
+def _stream_profile(stack: Any, out: Any, case: Any, steps: Any, resume: bool) -> tuple[Any, Any]:
+    """profile.csv under --out, locked and appended row by row; the rows an earlier run
+    finished, when resumed."""
+    import csv
+
+    from mgflow.opf.run import profile_columns
+    from mgflow.report.stream import locked_csv, read_finished
+
+    path = out.stream("profile.csv")
+    if path.exists() and path.stat().st_size and not resume:
+        raise CaseError(f"{path} holds an earlier run: pass --resume to finish it, or choose another --out", str(path))
+    header = profile_columns(case, steps)
+    handle = stack.enter_context(locked_csv(path))
+    done = read_finished(handle, path, header, "step") if resume else {}
+    writer = csv.DictWriter(handle, fieldnames=header, extrasaction="ignore")
+    if handle.tell() == 0:
+        writer.writeheader()
+
+    def on_row(row: dict[str, Any]) -> None:
+        writer.writerow(row)
+        handle.flush()
+
+    return done, on_row
+
+
 def _write_optimal_cases(case: Any, steps: Any, results: Any, case_out: Path | None, directory: Any) -> None:
     """The case (each step's, with --profile) with the optimal droop settings, as YAML."""
     import re
@@ -681,8 +740,6 @@ def _write_optimal_cases(case: Any, steps: Any, results: Any, case_out: Path | N
 
 def _progress(length: int, label: str) -> Any:
     """A progress bar on a terminal only (piped output stays clean), and none for one step."""
-    import contextlib
-
     if length > 1 and sys.stderr.isatty():
         return click.progressbar(length=length, label=label, file=sys.stderr, show_pos=True)
     return contextlib.nullcontext(_NoBar())

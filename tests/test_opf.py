@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import csv
 import json
 import math
 import re
@@ -319,3 +320,26 @@ def test_a_margin_the_case_itself_meets_never_ends_infeasible(monkeypatch):
     own_objective = weights["efficiency"] * f_eta + weights["voltage"] * f_v
     assert result.objective <= own_objective + 1e-9
     assert stability.stability_at(with_margin, result.settings())["max_real_part"] <= -1.0 + 1e-9
+
+
+def test_a_profile_streams_its_rows_and_a_killed_run_resumes(tmp_path):
+    full = tmp_path / "full"
+    assert lab_opf("--profile", LAB_DAY, "--out", full).exit_code == 0
+    whole = list(csv.DictReader((full / "profile.csv").read_text().splitlines()))
+    assert len(whole) == 24
+    cut = tmp_path / "cut"
+    cut.mkdir()
+    lines = (full / "profile.csv").read_text().splitlines(keepends=True)
+    (cut / "profile.csv").write_text("".join(lines[:11]) + lines[11][:40])  # killed in row 11
+    (cut / "mgflow-manifest.json").write_text((full / "mgflow-manifest.json").read_text())
+    refused = lab_opf("--profile", LAB_DAY, "--out", cut)
+    assert refused.exit_code == 2 and "--resume" in refused.output
+    resumed = lab_opf("--profile", LAB_DAY, "--out", cut, "--resume")
+    assert resumed.exit_code == 0, resumed.output
+    again = list(csv.DictReader((cut / "profile.csv").read_text().splitlines()))
+    assert [r["step"] for r in again] == [r["step"] for r in whole]
+    for a, b in zip(again, whole, strict=True):
+        assert a["status"] == b["status"] == "optimal"
+        assert float(a["objective"]) == pytest.approx(float(b["objective"]), rel=1e-6)
+    summary = json.loads((cut / "summary.json").read_text())
+    assert summary["steps"] == summary["optimal"] == 24

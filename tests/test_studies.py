@@ -247,7 +247,7 @@ def test_two_batches_cannot_write_one_file(tmp_path):
     with out.open("a") as held:
         fcntl.flock(held.fileno(), fcntl.LOCK_EX | fcntl.LOCK_NB)  # another batch holds it
         refused = cli("batch", CASES / "lab_3dg.yaml", "--scenarios", path, "--out", out, "--resume")
-    assert refused.exit_code == 2 and "another mgflow batch is writing" in refused.output
+    assert refused.exit_code == 2 and "another mgflow run is writing" in refused.output
 
 
 @pytest.mark.parametrize("address", ["foo", "", "http://127.0.0.1:8786", "tcp://host"])

@@ -4,11 +4,12 @@
 from __future__ import annotations
 
 import time
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
 from mgflow.case.model import Case
+from mgflow.case.reader import parse_number
 from mgflow.errors import ConvergenceError
 from mgflow.opf.model import OpfProblem, build
 from mgflow.opf.optimize import OpfResult, objective_terms, optimize
@@ -54,19 +55,39 @@ def _operating_columns(
     return row
 
 
+_EOPF_SCALARS = ("status", "message", "objective", "f_eta", "f_v", "frequency_hz", "iterations", "solve_time_s")
+_UNIT_DECISIONS = ("kp", "kq", "v_set_pu", "s_kva")
+_BASELINE_SCALARS = ("baseline.status", "baseline.message", "baseline.f_eta", "baseline.f_v", "baseline.frequency_hz")
+
+
+def profile_columns(case: Case, steps: Sequence[Step]) -> list[str]:
+    """The header of a profile's rows, fixed before the first step so that rows can
+    stream to a file: the keys of the rows below, in their order."""
+    units = [dg["id"] for dg in case.dgs]
+    zero = dict.fromkeys(units, 0.0)
+    no_eta: dict[str, float | None] = dict.fromkeys(units)
+    flat = dict.fromkeys(pcc_buses(case), 1.0)
+    head = ["step", *columns_of(steps), *_EOPF_SCALARS]
+    head += [f"{unit}.{key}" for unit in units for key in _UNIT_DECISIONS]
+    head += list(_operating_columns(case, "", zero, zero, no_eta, flat))
+    head += [*_BASELINE_SCALARS, *_operating_columns(case, "baseline.", zero, zero, no_eta, flat)]
+    return [*head, "efficiency_gain_pct"]
+
+
 def _eopf_row(case: Case, result: OpfResult) -> dict[str, Any]:
-    row: dict[str, Any] = {
-        "status": result.status,
-        "message": result.message,
-        "objective": result.objective,
-        "f_eta": result.f_eta,
-        "f_v": result.f_v,
-        "frequency_hz": result.frequency_hz,
-        "iterations": result.solver.get("iterations"),
-        "solve_time_s": result.solver.get("time_s"),
-    }
+    values = (
+        result.status,
+        result.message,
+        result.objective,
+        result.f_eta,
+        result.f_v,
+        result.frequency_hz,
+        result.solver.get("iterations"),
+        result.solver.get("time_s"),
+    )
+    row: dict[str, Any] = dict(zip(_EOPF_SCALARS, values, strict=True))
     for d in result.dgs:
-        for key in ("kp", "kq", "v_set_pu", "s_kva"):
+        for key in _UNIT_DECISIONS:
             row[f"{d['id']}.{key}"] = d[key]
     buses = {b["id"]: b["v_pu"] for b in result.buses}
     row |= _operating_columns(
@@ -82,8 +103,7 @@ def _eopf_row(case: Case, result: OpfResult) -> dict[str, Any]:
 
 def _baseline_row(case: Case, pf: PowerFlowResult) -> dict[str, Any]:
     f_eta, f_v, eta, _ = objective_terms(case, pf)
-    row: dict[str, Any] = {"baseline.status": "converged", "baseline.f_eta": f_eta, "baseline.f_v": f_v}
-    row["baseline.frequency_hz"] = pf.frequency_hz
+    row: dict[str, Any] = dict(zip(_BASELINE_SCALARS, ("converged", "", f_eta, f_v, pf.frequency_hz), strict=True))
     row |= _operating_columns(
         case,
         "baseline.",
@@ -101,8 +121,13 @@ def run_profile(
     on_step: Callable[[int, str], None] | None = None,
     *,
     stability_check: bool = True,
+    done: Mapping[str, dict[str, Any]] | None = None,
+    on_row: Callable[[dict[str, Any]], None] | None = None,
 ) -> ProfileRun:
-    """EOPF and baseline for every step; a failed step is recorded and the run goes on."""
+    """EOPF and baseline for every step; a failed step is recorded and the run goes on.
+    ``done`` holds the rows of steps an interrupted run finished (read back from its
+    file): they are kept, not solved again. ``on_row`` receives each new row as soon as
+    it is complete (to stream it)."""
     start = time.perf_counter()
     reuse = parametrized(steps, PARAMETERS, element_tables(case))
     shared: OpfProblem | None = build(case) if reuse else None
@@ -111,6 +136,14 @@ def run_profile(
     results: list[OpfResult | None] = []
     baselines: list[PowerFlowResult | None] = []
     for index, step in enumerate(steps):
+        if done and step.label in done:
+            rows.append(typed_row(done[step.label]))
+            results.append(None)
+            baselines.append(None)
+            warm = None  # the next solved step starts cold
+            if on_step:
+                on_step(index, step.label)
+            continue
         step_case = apply_step(case, step)
         row: dict[str, Any] = {"step": step.label, **{f"{e}.{k}": v for e, k, v in step.values}}
         result = optimize(step_case, problem=shared, warm=warm, stability_check=stability_check)
@@ -129,9 +162,26 @@ def run_profile(
             row["efficiency_gain_pct"] = 100.0 * (row["system_efficiency"] - row["baseline.system_efficiency"])
         baselines.append(pf)
         rows.append(row)
+        if on_row:
+            on_row(row)
         if on_step:
             on_step(index, step.label)
     return ProfileRun(rows, _summary(rows, time.perf_counter() - start), list(columns_of(steps)), results, baselines)
+
+
+def typed_row(row: Mapping[str, str]) -> dict[str, Any]:
+    """A row read back from a CSV: whole numbers as ints, other numbers as floats, empty
+    cells as None, the rest as text."""
+    typed: dict[str, Any] = {}
+    for key, text in row.items():
+        number = parse_number(text) if text else None
+        if not text:
+            typed[key] = None
+        elif text.lstrip("-").isdigit():
+            typed[key] = int(text)
+        else:
+            typed[key] = number if number is not None else text
+    return typed
 
 
 def _summary(rows: list[dict[str, Any]], elapsed_s: float) -> dict[str, Any]:

@@ -91,6 +91,17 @@ class OutputDir:
             self.written.append(name)
         return target
 
+    def stream(self, name: str) -> Path:
+        """A file the command appends to as it goes (it cannot be written atomically):
+        listed in the manifest at once, so that a killed run's directory is still known
+        as mgflow's and can be resumed."""
+        self.written.append(name)
+        listed = sorted(set(self.previous or []) | set(self.written))
+        manifest = {"command": self.command, "files": listed}
+        with atomic_file(self.path / MANIFEST) as handle:
+            handle.write(json.dumps(manifest, indent=2) + "\n")
+        return self.path / name
+
     def write_text(self, name: str, text: str) -> Path:
         def put(handle: IO[Any]) -> None:
             handle.write(text)

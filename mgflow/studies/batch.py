@@ -11,7 +11,6 @@ message; the batch goes on.
 from __future__ import annotations
 
 import csv
-import fcntl
 import itertools
 import os
 import re
@@ -20,13 +19,13 @@ import time
 import traceback
 from collections.abc import Callable, Iterator, Sequence
 from concurrent.futures import ProcessPoolExecutor, as_completed
-from contextlib import contextmanager
 from dataclasses import dataclass
 from pathlib import Path
-from typing import IO, Any
+from typing import Any
 
 from mgflow.case.model import Case
 from mgflow.errors import CaseError, ConvergenceError, EnvironmentFaultError
+from mgflow.report.stream import locked_csv, read_finished
 from mgflow.studies.profile import Step, apply_step
 
 CHUNK = 50  # scenarios per task: enough to hide the cost of sending one
@@ -124,61 +123,6 @@ class BatchSummary:
     output: Path
 
 
-def done_scenarios(path: Path) -> dict[str, str]:
-    """Scenario -> status of the complete rows already in an output file."""
-    if not path.exists():
-        return {}
-    text = path.read_text(encoding="utf-8")
-    complete = text[: text.rfind("\n") + 1]
-    return {
-        row["scenario"]: row.get("status") or "" for row in csv.DictReader(complete.splitlines()) if row.get("scenario")
-    }
-
-
-def _prepare_resume(handle: IO[str], output: Path, header: list[str]) -> dict[str, str]:
-    """The scenarios an interrupted run finished. A row cut off by a kill or a full disk
-    is dropped (the file is cut back to its last complete line), and a file written with
-    other columns (another case, or power flows resumed as EOPFs) is refused."""
-    handle.seek(0)
-    text = handle.read()
-    if not text:
-        return {}
-    last = text.rfind("\n")
-    if last < len(text) - 1:
-        handle.truncate(last + 1)
-        text = text[: last + 1]
-    lines = text.splitlines()
-    written = next(csv.reader(lines[:1]), [])
-    if written != header:
-        extra = [c for c in written if c not in header][:3]
-        missing = [c for c in header if c not in written][:3]
-        raise CaseError(
-            f"{output} was written with other columns (not here: {', '.join(extra) or '-'}; missing: "
-            f"{', '.join(missing) or '-'}): another case, or the other of --opf and the power flow; use another --out",
-            str(output),
-        )
-    return {row["scenario"]: row.get("status") or "" for row in csv.DictReader(lines) if row.get("scenario")}
-
-
-@contextmanager
-def _locked(output: Path) -> Iterator[IO[str]]:
-    """The output file, open for appending and held by this run alone."""
-    fresh = not output.exists()
-    handle = output.open("a+", newline="", encoding="utf-8")
-    try:
-        try:
-            fcntl.flock(handle.fileno(), fcntl.LOCK_EX | fcntl.LOCK_NB)
-        except OSError:
-            raise CaseError(f"another mgflow batch is writing {output}: wait for it or use another --out") from None
-        yield handle
-    except BaseException:
-        handle.close()
-        if fresh and output.exists() and output.stat().st_size == 0:
-            output.unlink()  # nothing was written: leave nothing behind
-        raise
-    handle.close()
-
-
 def run_batch(
     case: Case,
     steps: Sequence[Step],
@@ -208,11 +152,13 @@ def run_batch(
     if scheduler is not None:
         check_scheduler_address(scheduler)
     output.parent.mkdir(parents=True, exist_ok=True)
-    with _locked(output) as handle:
-        done = _prepare_resume(handle, output, header) if resume else {}
+    with locked_csv(output) as handle:
+        done = read_finished(handle, output, header, "scenario") if resume else {}
         todo = [s for s in steps if s.label not in done]
+        if on_rows and done:
+            on_rows(len(steps) - len(todo))
         failed: dict[str, int] = {}  # over the whole file, resumed rows included
-        for status in done.values():
+        for status in (row.get("status") or "" for row in done.values()):
             if status not in ("converged", "optimal"):
                 failed[status] = failed.get(status, 0) + 1
         results = _execute(case, todo, opf, workers, scheduler)
