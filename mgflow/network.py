@@ -125,6 +125,8 @@ class Network:
     secondary: Secondary | None
     vmin_pu: FloatArray
     vmax_pu: FloatArray
+    start_v_pu: FloatArray  # the case's start values (--init file), nan where not given
+    start_angle_rad: FloatArray
     load_order: IntArray  # power loads then impedance loads -> case order
 
     @cached_property
@@ -212,13 +214,13 @@ def _impedances_pu(columns: FloatArray, z_base_ohm: FloatArray, omega_nom: float
 
 
 def compile_network(case: Case) -> Network:
-    one_network(case.data, case.source, "this study")
+    one_network(case.islands, case.source, "this study")
     base = case.base
     s_base_va = float(base["s_kva"]) * 1e3
     kw = 1e3 / s_base_va  # p.u. per kW
     omega = case.omega_nom_rad_s
     buses, dgs = case.buses, case.dgs
-    bus_cols = _columns(buses, "v_base_kv", "gs_kw", "bs_kvar", "vmin_pu", "vmax_pu")
+    bus_cols = _columns(buses, "v_base_kv", "gs_kw", "bs_kvar", "vmin_pu", "vmax_pu", "v_start_pu", "angle_start_deg")
     # Without a voltage base (a p.u.-only MATPOWER case) kV is nan: not reported.
     bus_v_kv = _given(bus_cols[:, 0], float(base["v_kv"]) if base.get("v_kv") is not None else math.nan)
     node_ids = [bus["id"] for bus in buses]
@@ -343,6 +345,8 @@ def compile_network(case: Case) -> Network:
         secondary=sec,
         vmin_pu=np.concatenate([limits[:, 0], np.full(internal, math.nan)]),
         vmax_pu=np.concatenate([limits[:, 1], np.full(internal, math.nan)]),
+        start_v_pu=np.concatenate([bus_cols[:, 5], np.full(internal, math.nan)]),
+        start_angle_rad=np.radians(np.concatenate([bus_cols[:, 6], np.full(internal, math.nan)])),
         load_order=np.argsort([position[load["id"]] for load in power + impedance], kind="stable"),
     )
 

@@ -5,6 +5,7 @@ from __future__ import annotations
 import math
 from collections.abc import Iterable, Mapping
 from dataclasses import dataclass
+from functools import cached_property
 from types import MappingProxyType
 from typing import Any
 
@@ -68,6 +69,13 @@ class Case:
         checked = coerce_case(data, source)
         validate(checked, source)
         return cls(freeze(checked), source)
+
+    @cached_property
+    def islands(self) -> list[list[str]]:
+        """Bus ids of each connected part of the network (computed once per case)."""
+        from mgflow.case.validate import islands
+
+        return islands(self.data)
 
     @property
     def name(self) -> str:

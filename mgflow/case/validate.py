@@ -186,9 +186,8 @@ def _connected(data: Data, source: str) -> Iterator[CaseError]:
             )
 
 
-def one_network(data: Data, source: str, what: str) -> None:
+def one_network(parts: list[list[str]], source: str, what: str) -> None:
     """Refuse a case of several islands where ``what`` takes one synchronous network."""
-    parts = islands(data)
     if len(parts) > 1:
         raise CaseError(
             f"the network falls into {len(parts)} islands (first buses: {', '.join(p[0] for p in parts)}); "

@@ -13,14 +13,13 @@ from typing import Any
 import numpy as np
 
 from mgflow.case.model import Case, thaw
-from mgflow.case.validate import islands
 from mgflow.errors import CaseError
 from mgflow.pf.result import TABLES, PowerFlowResult
 
 
 def split_islands(case: Case) -> list[Case]:
     """One case per island; ``[case]`` when the network is connected."""
-    parts = islands(case.data)
+    parts = case.islands
     if len(parts) < 2:
         return [case]
     data = thaw(case.data)

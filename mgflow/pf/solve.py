@@ -10,7 +10,7 @@ import numpy as np
 
 from mgflow.case.model import Case
 from mgflow.errors import ConvergenceError
-from mgflow.network import compile_network
+from mgflow.network import branch_admittances, compile_network
 from mgflow.pf.diagnose import implausible
 from mgflow.pf.formulation import Formulation, State
 from mgflow.pf.islands import merge, split_islands
@@ -35,10 +35,17 @@ def linear_solver(form: Formulation) -> DenseSolver | OrderedSparseSolver:
 
 def rounding_floor_pu(form: Formulation) -> float:
     """The smallest mismatch that floating point can resolve on this network: branches of
-    near-zero impedance (case16am's x = 1e-8 ohm) make Y V the difference of huge terms."""
-    y = form.admittance.at(1.0)
-    row_sums = np.asarray(abs(y).sum(axis=1)).ravel()
-    return float(np.finfo(float).eps * np.max(row_sums, initial=0.0))
+    near-zero impedance (case16am's x = 1e-8 ohm) make Y V the difference of huge terms.
+    Machine epsilon times the largest row sum of |Y| (bounded by its parts' sums)."""
+    net = form.net
+    br, il = net.branches, net.impedance_loads
+    parts, _ = branch_admittances(br, 1.0)
+    n = net.n_node
+    rows = np.abs(net.g_shunt_pu + 1j * net.b_shunt_pu)  # float even with no branch at all
+    rows += np.bincount(br.f, np.abs(parts.yff) + np.abs(parts.yft), n)
+    rows += np.bincount(br.t, np.abs(parts.ytf) + np.abs(parts.ytt), n)
+    rows += np.bincount(il.node, 1.0 / np.abs(il.r_pu + 1j * il.x_pu), n)
+    return float(np.finfo(float).eps * np.max(rows, initial=0.0))
 
 
 def solve(

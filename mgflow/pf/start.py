@@ -38,13 +38,10 @@ def file_state(form: Formulation) -> State:
     state = form.initial_state()
     net = form.net
     roles = net.roles
-    index = {bus_id: k for k, bus_id in enumerate(net.node_ids)}
-    for bus in net.case.buses:
-        k = index[bus["id"]]
-        if bus.get("v_start_pu") is not None and not roles.fixed_v[k]:
-            state.vm_pu[k] = float(bus["v_start_pu"])
-        if bus.get("angle_start_deg") is not None and roles.free_angle[k]:
-            state.theta_rad[k] = np.radians(float(bus["angle_start_deg"]))
+    v = ~np.isnan(net.start_v_pu) & ~roles.fixed_v
+    state.vm_pu[v] = net.start_v_pu[v]
+    angle = ~np.isnan(net.start_angle_rad) & roles.free_angle
+    state.theta_rad[angle] = net.start_angle_rad[angle]
     return state
 
 
