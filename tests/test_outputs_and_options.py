@@ -117,3 +117,15 @@ def test_the_summary_is_printed_before_files_fail(tmp_path, monkeypatch):
     result = invoke("solve", LAB, "--out", tmp_path)
     assert result.exit_code == 6
     assert "converged in" in result.output and "not written: buses.csv" in result.output
+
+
+def test_another_commands_files_stay_beside_a_new_run(tmp_path):
+    # the README's path: a simulation's files and then the modes' plot in one folder
+    simulated = invoke("simulate", LAB, "--t-end", "0.1", "--out", tmp_path, "--plot", tmp_path)
+    assert simulated.exit_code == 0, simulated.output
+    modes = invoke("modes", LAB, "--plot", tmp_path)
+    assert modes.exit_code == 0, modes.output
+    names = {p.name for p in tmp_path.iterdir()}
+    assert {"timeseries.csv", "frequency.png", "eigenvalues.png"} <= names
+    listed = json.loads((tmp_path / MANIFEST).read_text())["files"]
+    assert listed["timeseries.csv"] == "simulate" and listed["eigenvalues.png"] == "modes"

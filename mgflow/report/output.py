@@ -2,9 +2,10 @@
 with a manifest of what a run wrote.
 
 A directory that holds files of no mgflow run is refused (unless forced) so that a run
-never mixes its files with another's; the files an earlier run listed in its manifest
-and this run does not write again are removed, so no stale file of another case stays
-beside the new ones. Every file is written under a temporary name and renamed: a full
+never mixes its files with another's. The manifest names the command that wrote each
+file: the files an earlier run of the same command wrote and this run does not write
+again are removed, so no stale file of another case stays beside the new ones, while
+another command's files (a simulation beside its modes) stay. Every file is written under a temporary name and renamed: a full
 disk or a killed run leaves the previous file or none, never half of one.
 """
 
@@ -69,7 +70,7 @@ class OutputDir:
         self.failed: list[str] = []
         self.reasons: list[str] = []
         check_writable(path, option)
-        self.previous = _manifest_files(path)
+        self.previous = _manifest_files(path)  # file -> the command that wrote it
         others = [p.name for p in path.iterdir() if not p.name.startswith(".") and p.name != MANIFEST]
         if others and self.previous is None and not force:
             raise CaseError(
@@ -96,11 +97,13 @@ class OutputDir:
         listed in the manifest at once, so that a killed run's directory is still known
         as mgflow's and can be resumed."""
         self.written.append(name)
-        listed = sorted(set(self.previous or []) | set(self.written))
-        manifest = {"command": self.command, "files": listed}
         with atomic_file(self.path / MANIFEST) as handle:
-            handle.write(json.dumps(manifest, indent=2) + "\n")
+            handle.write(self._manifest())
         return self.path / name
+
+    def _manifest(self) -> str:
+        files = dict(self.previous or {}) | dict.fromkeys(self.written, self.command)
+        return json.dumps({"files": dict(sorted(files.items()))}, indent=2) + "\n"
 
     def write_text(self, name: str, text: str) -> Path:
         def put(handle: IO[Any]) -> None:
@@ -112,12 +115,17 @@ class OutputDir:
         """Write the manifest, remove the stale files of an earlier run, and raise an
         EnvironmentFaultError naming every file that could not be written."""
         # a file that failed now keeps its earlier version (written atomically, it is whole)
-        stale = [name for name in self.previous or [] if name not in self.written and name not in self.failed]
+        previous = self.previous or {}
+        stale = [
+            name
+            for name, command in previous.items()
+            if command == self.command and name not in self.written and name not in self.failed
+        ]
         for name in stale:
             (self.path / name).unlink(missing_ok=True)
+            del previous[name]
         if not self.failed:
-            manifest = {"command": self.command, "files": self.written}
-            self.write_text(MANIFEST, json.dumps(manifest, indent=2) + "\n")
+            self.write_text(MANIFEST, self._manifest())
         if self.failed:
             raise EnvironmentFaultError(
                 f"{self.option} {self.path}: not written: {', '.join(self.reasons)}"
@@ -126,7 +134,8 @@ class OutputDir:
         return [self.path / name for name in self.written]
 
 
-def _manifest_files(path: Path) -> list[str] | None:
+def _manifest_files(path: Path) -> dict[str, str] | None:
+    """File name -> the command that wrote it, from a directory's manifest."""
     manifest = path / MANIFEST
     if not manifest.is_file():
         return None
@@ -134,6 +143,6 @@ def _manifest_files(path: Path) -> list[str] | None:
         files = json.loads(manifest.read_text(encoding="utf-8")).get("files")
     except (OSError, ValueError, AttributeError):
         return None
-    return (
-        [str(name) for name in files if isinstance(name, str) and "/" not in name] if isinstance(files, list) else None
-    )
+    if not isinstance(files, dict):
+        return None
+    return {str(name): str(command) for name, command in files.items() if "/" not in str(name)}
