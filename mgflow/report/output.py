@@ -5,8 +5,9 @@ A directory that holds files of no mgflow run is refused (unless forced) so that
 never mixes its files with another's. The manifest names the command that wrote each
 file: the files an earlier run of the same command wrote and this run does not write
 again are removed, so no stale file of another case stays beside the new ones, while
-another command's files (a simulation beside its modes) stay. Every file is written under a temporary name and renamed: a full
-disk or a killed run leaves the previous file or none, never half of one.
+another command's files (a simulation beside its modes) stay. Every file is written
+under a temporary name and renamed: a full disk or a killed run leaves the previous
+file or none, never half of one.
 """
 
 from __future__ import annotations
