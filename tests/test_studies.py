@@ -347,3 +347,26 @@ def _alive(pid):
             return handle.read().split()[2] != "Z"
     except OSError:
         return False
+
+
+def test_a_sweep_without_a_nose_keeps_its_outputs_and_says_so(tmp_path):
+    out, plots = tmp_path / "out", tmp_path / "plots"
+    result = cli(
+        "sweep", CASES / "lab_3dg.yaml", "--all-loads", "--lambda", "300:301:1", "--to-limit",
+        "--out", out, "--plot", plots,
+    )  # fmt: skip
+    assert result.exit_code == 1
+    assert "loadability limit not found" in result.output
+    assert (out / "sweep.csv").exists() and "limit_not_found" in json.loads((out / "summary.json").read_text())
+
+
+def test_sweep_text_plots_and_ignored_options(tmp_path):
+    result = cli(
+        "sweep", H12, "--all-loads", "--lambda", "0:0.2:0.1", "--plot", tmp_path, "--pv-buses", "B4",
+    )  # fmt: skip
+    assert result.exit_code == 0, result.output
+    assert "--pv-buses is ignored without --to-limit" in result.output
+    assert "lowest |V| p.u." in result.output and "3 of 3 points converged" in result.output
+    assert {"sweep_voltages.png", "sweep_frequency.png"} <= {p.name for p in tmp_path.iterdir()}
+    data = json.loads(cli("sweep", H12, "--all-loads", "--lambda", "0:0.2:0.1", "--json").stdout)
+    assert data["summary"]["points"] == 3 and len(data["points"]) == 3
