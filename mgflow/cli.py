@@ -19,7 +19,17 @@ from typing import Any, TypeVar
 
 import click
 
-from mgflow.errors import CaseError, ConvergenceError, EnvironmentFaultError, InfeasibleError, MgflowError
+from mgflow.errors import (
+    CaseError,
+    CheckFailedError,
+    ConvergenceError,
+    EnvironmentFaultError,
+    InfeasibleError,
+    LimitsCrossedError,
+    MgflowError,
+    SingularMatrixError,
+    UnstableError,
+)
 
 EXIT_OK, EXIT_NOT_CONVERGED, EXIT_BAD_INPUT, EXIT_INFEASIBLE, EXIT_LIMITS, EXIT_UNSTABLE, EXIT_ENVIRONMENT = range(7)
 
@@ -27,7 +37,11 @@ EXIT_OK, EXIT_NOT_CONVERGED, EXIT_BAD_INPUT, EXIT_INFEASIBLE, EXIT_LIMITS, EXIT_
 ERROR_TABLE: tuple[tuple[type[MgflowError], int, str], ...] = (
     (CaseError, EXIT_BAD_INPUT, "error"),
     (ConvergenceError, EXIT_NOT_CONVERGED, "not converged"),
+    (SingularMatrixError, EXIT_NOT_CONVERGED, "not converged"),
     (InfeasibleError, EXIT_INFEASIBLE, "infeasible"),
+    (CheckFailedError, EXIT_NOT_CONVERGED, "failed"),
+    (LimitsCrossedError, EXIT_LIMITS, "limits crossed"),
+    (UnstableError, EXIT_UNSTABLE, "unstable"),
     (EnvironmentFaultError, EXIT_ENVIRONMENT, "error"),
     (MgflowError, EXIT_NOT_CONVERGED, "failed"),
 )
@@ -183,8 +197,7 @@ def solve(
                     }
                 )
             )
-        click.echo(f"not converged: {error}", err=True)
-        sys.exit(EXIT_NOT_CONVERGED)
+        raise
     result.timings_s["load"] = loaded - start
     data = result.to_dict()
     click.echo(to_json(data) if as_json else summary(result, str(case_path)))
@@ -317,9 +330,11 @@ def opf(
         _write_optimal_cases(case, steps, run.results, case_out, written_cases)
     _finish(out, plots, written_cases)
     if not ok:
-        for failed in run.summary["failed"]:
-            click.echo(f"step {failed['step']}: {failed['status']}: {failed['message']}", err=True)
-        sys.exit(EXIT_INFEASIBLE)
+        failed = run.summary["failed"]
+        raise InfeasibleError(
+            "; ".join(f"step {f['step']}: {f['status']}: {f['message']}" for f in failed[:5])
+            + (f"; and {len(failed) - 5} more steps" if len(failed) > 5 else "")
+        )
 
 
 @main.command()
@@ -346,7 +361,8 @@ def check(result_path: Path, case_path: Path, as_json: bool) -> None:
     reported = load_result(result_path, case)
     report = check_result(reported, case)
     click.echo(to_json(report) if as_json else check_summary(report, str(result_path), str(case_path)))
-    sys.exit(EXIT_OK if report["passed"] else EXIT_NOT_CONVERGED)
+    if not report["passed"]:
+        raise CheckFailedError(f"{result_path} does not hold: {'; '.join(report['problems'])}")
 
 
 @main.command()
@@ -432,8 +448,6 @@ def sweep(
         click.echo(to_json({"summary": summary, "points": rows}))
     else:
         click.echo(sweep_summary(study, str(case_path)))
-    if study.limit_error is not None:
-        click.echo(f"warning: loadability limit not found: {study.limit_error}", err=True)
     if out is not None:
         out.write("sweep.csv", csv_writer(rows))
         if compare:
@@ -454,10 +468,9 @@ def sweep(
     _finish(out, plots)
     if fail_on == "limits" and study.violations:
         first = study.violations[0]
-        click.echo(f"limits crossed: {len(study.violations)} (first at lambda {first.lam:g})", err=True)
-        sys.exit(EXIT_LIMITS)
+        raise LimitsCrossedError(f"{len(study.violations)} (first at lambda {first.lam:g})")
     if study.limit_error is not None:
-        sys.exit(EXIT_NOT_CONVERGED)
+        raise ConvergenceError(f"loadability limit not found: {study.limit_error}")
 
 
 @main.command()
@@ -528,7 +541,7 @@ def batch(
             f"all ({', '.join(f'{n} {s}' for s, n in summary.failed.items()) or 'none'}); results in {summary.output}"
         )
     if failed:
-        sys.exit(EXIT_NOT_CONVERGED)
+        raise CheckFailedError(f"{failed} scenarios did not solve; their rows in {summary.output} say why")
 
 
 MODES_CHECK_MAX_STATES = 2000  # simulate checks the stability of its start below this size
@@ -776,7 +789,8 @@ def validate(case_path: Path, as_json: bool, t_max: float) -> None:
     case = load_case(case_path)
     result = run_validation(case, t_max_s=t_max)
     click.echo(to_json(result.to_dict()) if as_json else validation_summary(result, str(case_path)))
-    sys.exit(EXIT_OK if result.passed else EXIT_NOT_CONVERGED)
+    if not result.passed:
+        raise CheckFailedError("the power flow and the simulated steady state differ beyond the tolerances")
 
 
 @main.command()
@@ -834,4 +848,5 @@ def modes(case_path: Path, count: int, as_json: bool, plot_dir: Path | None, for
 
         plot_eigenvalues(result.eigenvalues, f"Eigenvalues of {case.name or case_path}", plots)
     _finish(plots)
-    sys.exit(EXIT_OK if result.stable() else EXIT_UNSTABLE)
+    if not result.stable():
+        raise UnstableError(f"the rightmost mode has a real part of {result.max_real_part:.4g} 1/s")

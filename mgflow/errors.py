@@ -87,3 +87,33 @@ class EnvironmentFaultError(MgflowError):
 
     def __str__(self) -> str:
         return self.message
+
+
+@dataclass
+class _OutcomeError(MgflowError):
+    """A computation that ran and gave a verdict the exit code reports."""
+
+    message: str
+
+    def __post_init__(self) -> None:
+        super().__init__(str(self))
+
+    def __str__(self) -> str:
+        return self.message
+
+
+class CheckFailedError(_OutcomeError):
+    """A result that does not hold when recomputed (mgflow check, mgflow validate), or a
+    batch with failed scenarios."""
+
+
+class LimitsCrossedError(_OutcomeError):
+    """A sweep crossed a limit that --fail-on asked to fail on."""
+
+
+class UnstableError(_OutcomeError):
+    """An operating point whose small-signal model has a mode in the right half-plane."""
+
+
+class SingularMatrixError(MgflowError):
+    """A linear solve met a singular matrix (a Newton step has no direction)."""

@@ -137,3 +137,15 @@ def test_with_values_sets_nested_keys_and_revalidates():
         case.with_values([("DG2", "kp", -1.0)])
     with pytest.raises(mgflow.CaseError, match="no element"):
         case.with_values([("NOPE", "p_kw", 1.0)])
+
+
+def test_every_kind_of_error_has_its_exit_code_in_the_one_table():
+    from mgflow import errors
+    from mgflow.cli import ERROR_TABLE
+
+    kinds = [k for k in vars(errors).values() if isinstance(k, type) and issubclass(k, errors.MgflowError)]
+    public = [k for k in kinds if not k.__name__.startswith("_") and k is not errors.MgflowError]
+    listed = {kind for kind, _, _ in ERROR_TABLE}
+    assert set(public) <= listed
+    codes = {kind.__name__: code for kind, code, _ in ERROR_TABLE}
+    assert codes["CaseError"] == 2 and codes["EnvironmentFaultError"] == 6 and codes["UnstableError"] == 5

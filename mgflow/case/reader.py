@@ -198,7 +198,7 @@ def _coerce_value(value: Any, key: Key, ctx: _Context) -> Any:
         if low > high:
             raise ctx.error(key.name, f"low {low} is above high {high}")
         return [low, high]
-    raise AssertionError(f"schema kind {key.kind!r} has no reader")
+    raise KeyError(f"schema kind {key.kind!r} has no reader")
 
 
 def _coerce_rows(value: Any, table: Key, ctx: _Context) -> list[dict[str, Any]]:

@@ -56,6 +56,13 @@ class Key:
                 return key
         return None
 
+    def child(self, name: str) -> Key:
+        """The sub-key the code knows is there (a KeyError names a schema that lost it)."""
+        key = self.sub(name)
+        if key is None:
+            raise KeyError(f"{self.name}.{name} is not in the schema")
+        return key
+
 
 def _impedance_keys(what: str) -> tuple[Key, ...]:
     return (

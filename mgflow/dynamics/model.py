@@ -706,8 +706,7 @@ def accurate_power_flow(case: Case) -> PowerFlowResult:
 
 def power_flow_point(model: Model, pf: PowerFlowResult) -> tuple[FloatArray, FloatArray]:
     """(x, z) of the model at a power-flow solution: the equilibrium it must keep."""
-    state = pf.state
-    assert state is not None, "a solved power flow carries its state"
+    state = pf.single_state()
     v = state.vm_pu * np.exp(1j * state.theta_rad)
     return phasor_point(model, v, float(state.nu), np.asarray(state.u_v_pu, dtype=float))
 

@@ -20,8 +20,7 @@ from mgflow.network import FloatArray, Network
 
 def group_values(row: Mapping[str, Any], table: schema.Key, group: str) -> dict[str, float]:
     """The keys of a group of ``row``, with the schema's defaults where the group is absent."""
-    key = table.sub(group)
-    assert key is not None, group
+    key = table.child(group)
     given = row.get(group) or {}
     return {sub.name: float(given.get(sub.name, sub.default)) for sub in key.keys}
 
@@ -95,8 +94,7 @@ def compile_dynamics(net: Network) -> Dynamics:
 
     secondary = case.secondary or {}
     freq = secondary.get("frequency") or {}
-    frequency_key = schema.SECONDARY.sub("frequency")
-    assert frequency_key is not None
+    frequency_key = schema.SECONDARY.child("frequency")
     pll = group_values(freq, frequency_key, "pll") if freq else {}
     controllers = list(secondary.get("voltage") or [])
     for c in controllers:

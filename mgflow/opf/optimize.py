@@ -105,11 +105,11 @@ def _initial_guess(problem: OpfProblem, case: Case) -> FloatArray:
     except ConvergenceError:
         x0[sl["p_in"]] = 1.0
         return np.clip(x0, problem.lbx, problem.ubx)
-    assert pf.state is not None
-    x0[sl["theta"]] = pf.state.theta_rad[lay.theta]
-    x0[sl["vm"]] = pf.state.vm_pu[lay.vm]
+    state = pf.single_state()
+    x0[sl["theta"]] = state.theta_rad[lay.theta]
+    x0[sl["vm"]] = state.vm_pu[lay.vm]
     if lay.has_dw:
-        x0[sl["dw"]] = (pf.state.nu - 1.0) * net.omega_nom_rad_s
+        x0[sl["dw"]] = (state.nu - 1.0) * net.omega_nom_rad_s
     _, _, _, p_in = objective_terms(case, pf)
     x0[sl["p_in"]] = [p_in.get(net.units.ids[k], 1.0) for k in problem.eff_units]
     return np.clip(np.nan_to_num(x0, nan=1.0), problem.lbx, problem.ubx)

@@ -21,6 +21,7 @@ import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 from scipy.linalg.lapack import dgesv
 
+from mgflow.errors import SingularMatrixError
 from mgflow.network import FloatArray, IntArray
 
 if TYPE_CHECKING:
@@ -29,10 +30,6 @@ if TYPE_CHECKING:
 DENSE_MAX_SIZE = 200
 _PIVOT_THRESHOLD = 0.01  # take the diagonal unless it is 100 times below the column's largest entry
 _OPTIONS = {"SymmetricMode": True}
-
-
-class SingularMatrixError(RuntimeError):
-    pass
 
 
 def graph_order(pattern_rows: IntArray, pattern_cols: IntArray, n: int) -> IntArray:

@@ -8,8 +8,8 @@ from typing import TypeVar
 
 import numpy as np
 
+from mgflow.errors import SingularMatrixError
 from mgflow.network import FloatArray
-from mgflow.pf.linear import SingularMatrixError
 
 J = TypeVar("J")  # the Jacobian in whatever form linear_solve takes
 

@@ -9,6 +9,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from mgflow import devices
+from mgflow.errors import CaseError
 from mgflow.network import HIERARCHICAL, FloatArray, branch_admittances
 from mgflow.pf.formulation import Formulation, State
 
@@ -50,6 +51,16 @@ class PowerFlowResult:
     timings_s: dict[str, float] = field(default_factory=dict)
     state: State | None = field(default=None, repr=False, compare=False)
     islands: list[dict[str, Any]] = field(default_factory=list)  # one entry per island, when several
+
+    def single_state(self) -> State:
+        """The Newton state of a one-network result; several islands have one each and
+        no study past the power flow takes them."""
+        if self.state is None:
+            raise CaseError(
+                f"{self.case_name}: the network has {len(self.islands)} islands; this study takes one synchronous "
+                "network (only mgflow solve solves islands)"
+            )
+        return self.state
 
     def table(self, name: str) -> list[dict[str, Any]]:
         cache = self.__dict__.setdefault("_records", {})

@@ -161,4 +161,7 @@ def solve_with_q_limits(case: Case, **options: Any) -> PowerFlowResult:
                     src.pop(key, None)
                 src.update(kind="pq", q_kvar=q)
         current = Case.from_dict(data, case.source)
-    raise AssertionError("every pv source was switched and a limit is still violated")
+    raise ConvergenceError(
+        f"the reactive limits of {case.name or case.source} did not settle: every pv source was held at a limit "
+        "and one is still violated"
+    )

@@ -98,7 +98,8 @@ def _exit_with_parent(parent_pid: int) -> None:
 
 
 def _run_chunk(steps: Sequence[Step], opf: bool) -> list[dict[str, Any]]:
-    assert _WORKER_CASE is not None
+    if _WORKER_CASE is None:
+        raise EnvironmentFaultError("a batch worker was started without its case")
     return [evaluate(_WORKER_CASE, step, opf) for step in steps]
 
 
