@@ -44,6 +44,23 @@ def columns(case: Case, opf: bool) -> list[str]:
     return head + [f"{dg['id']}.{k}" for dg in case.dgs for k in ("p_kw", "q_kvar")]
 
 
+_SHARED_NLP: list[Any] = []  # [(case, its NLP)]: built once per process, re-solved per scenario
+
+
+def _shared_nlp(case: Case, step: Step) -> Any:
+    """The EOPF's NLP of ``case``, when the scenario sets only what it takes as parameters
+    (loads and capacities, as a profile does); else None (the scenario builds its own)."""
+    from mgflow.opf.model import build
+    from mgflow.opf.run import PARAMETERS
+    from mgflow.studies.profile import element_tables, parametrized
+
+    if not parametrized([step], PARAMETERS, element_tables(case)):
+        return None
+    if not _SHARED_NLP or _SHARED_NLP[0][0] is not case:
+        _SHARED_NLP[:] = [(case, build(case))]
+    return _SHARED_NLP[0][1]
+
+
 def evaluate(case: Case, step: Step, opf: bool) -> dict[str, Any]:
     """One scenario's row; never raises."""
     row: dict[str, Any] = {"scenario": step.label}
@@ -52,7 +69,7 @@ def evaluate(case: Case, step: Step, opf: bool) -> dict[str, Any]:
         if opf:
             from mgflow.opf.optimize import optimize
 
-            result = optimize(scenario)
+            result = optimize(scenario, problem=_shared_nlp(case, step))
             row |= {"status": result.status, "message": result.message, "objective": result.objective}
             row |= {"f_eta": result.f_eta, "f_v": result.f_v, "frequency_hz": result.frequency_hz}
             for d in result.dgs:
