@@ -544,9 +544,6 @@ def batch(
         raise CheckFailedError(f"{failed} scenarios did not solve; their rows in {summary.output} say why")
 
 
-MODES_CHECK_MAX_STATES = 2000  # simulate checks the stability of its start below this size
-
-
 def _simulation_columns(columns: dict[str, Any]) -> tuple[list[str], Any]:
     import numpy as np
 
@@ -612,8 +609,8 @@ def simulate(
     from mgflow.case.reader import load_case
     from mgflow.dynamics.events import read_events
     from mgflow.dynamics.model import build_model
-    from mgflow.dynamics.modes import operating_point_modes
     from mgflow.dynamics.simulate import simulate as run_simulation
+    from mgflow.dynamics.simulate import simulation_notes
 
     rows = t_end / dt_out
     if rows > max_rows:
@@ -626,29 +623,13 @@ def simulate(
     out, plots = _outputs(out_dir, plot_dir, "simulate", force)
     model = build_model(case)
     net = model.net
-    for event in events:
-        if event.t_s >= t_end:
-            click.echo(f"note: not applied, after --t-end: {event.describe()}", err=True)
-        if event.kind == "disconnect" and not net.frequency_fixed and event.target == net.units.ids[0]:
-            click.echo(
-                f"note: {event.target} carries the frame of this droop island; after it trips the angles turn "
-                "at the difference of the frequencies",
-                err=True,
-            )
+    for note in simulation_notes(model, events, t_end, init):
+        click.echo(f"note: {note}", err=True)
 
     def progress(t: float, steps: int) -> None:
         if sys.stderr.isatty():
             click.echo(f"t = {t:8.3f} s of {t_end:g}  ({steps} steps)", err=True)
 
-    if init == "pf" and model.n_x <= MODES_CHECK_MAX_STATES:
-        # An integrator keeps an exact equilibrium even when it is unstable, until disturbed.
-        modes = operating_point_modes(model)
-        if not modes.stable():
-            click.echo(
-                f"note: the operating point is unstable (rightmost mode {modes.max_real_part:.4g} 1/s): the "
-                "simulation stays there only until an event disturbs it",
-                err=True,
-            )
     sim = run_simulation(model, t_end, events=events, init=init, dt_out_s=dt_out, rtol=rtol, on_progress=progress)
     columns = sim.table()
     f, _ = model.derivatives(sim.x, sim.z, sim.p)

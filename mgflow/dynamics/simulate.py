@@ -85,6 +85,35 @@ def _integrator(model: Model, grid: FloatArray, xdot: FloatArray, rtol: float, a
     return ca.integrator("sim", "idas", model.dae, float(grid[0]), grid, options)
 
 
+MODES_CHECK_MAX_STATES = 2000  # the stability of a power-flow start is checked below this size
+
+
+def simulation_notes(model: Model, events: Sequence[Event], t_end_s: float, init: str) -> list[str]:
+    """What a user should know before a run: events past its end, a trip of the unit that
+    carries a droop island's frame, and an unstable start (an integrator keeps an exact
+    equilibrium, even an unstable one, until an event disturbs it)."""
+    from mgflow.dynamics.modes import operating_point_modes
+
+    net = model.net
+    notes = []
+    for event in events:
+        if event.t_s >= t_end_s:
+            notes.append(f"not applied, after --t-end: {event.describe()}")
+        if event.kind == "disconnect" and not net.frequency_fixed and event.target == net.units.ids[0]:
+            notes.append(
+                f"{event.target} carries the frame of this droop island; after it trips the angles turn at the "
+                "difference of the frequencies"
+            )
+    if init == "pf" and model.n_x <= MODES_CHECK_MAX_STATES:
+        modes = operating_point_modes(model)
+        if not modes.stable():
+            notes.append(
+                f"the operating point is unstable (rightmost mode {modes.max_real_part:.4g} 1/s): the simulation "
+                "stays there only until an event disturbs it"
+            )
+    return notes
+
+
 def simulate(
     case_or_model: Case | Model,
     t_end_s: float,
