@@ -110,7 +110,7 @@ def main() -> None:
     data = lab.to_dict()
     data["opf"]["min_damping_per_s"] = 1.0
     margin_case = mgflow.Case.from_dict(data, lab.source)
-    plain = median_time(lambda: optimize(lab), few)
+    plain = median_time(lambda: optimize(lab, stability_check=False), few)
     with_margin = median_time(lambda: optimize(margin_case), few)
     table.add(
         "lab_3dg EOPF with opf.min_damping_per_s 1.0 (cold, cutting planes)",

@@ -3,7 +3,9 @@
     python benchmarks/opf.py [--quick]
 
 Anchor in the same run: scipy SLSQP over the Newton power flow (mgflow.opf.reference),
-the approach of the thesis (fmincon, 1.58 s per optimisation there).
+the approach of the thesis (fmincon, 1.58 s per optimisation there). The rows measure the
+optimisation as before the small-signal check of each optimum became the default; the
+rows marked "with the stability check" measure what `mgflow opf` does by default.
 """
 
 from __future__ import annotations
@@ -37,7 +39,7 @@ def main() -> None:
     case = mgflow.load_case(ROOT / "cases" / "lab_3dg.yaml")
     anchor = median_time(lambda: optimize_slsqp(case), max(1, few // 3))
     anchor_text = f"SLSQP over Newton {seconds(anchor)}"
-    cold = median_time(lambda: optimize(case), few)
+    cold = median_time(lambda: optimize(case, stability_check=False), few)
     table.add(
         "lab_3dg, one EOPF cold (NLP build + solve + Newton re-check)",
         cold,
@@ -45,18 +47,22 @@ def main() -> None:
         anchor_text,
         f"{cold / anchor:.3f}",
     )
+    checked = median_time(lambda: optimize(case), few)
+    table.add("lab_3dg, one EOPF cold, with the stability check", checked, "-", anchor_text, f"{checked / anchor:.3f}")
 
     problem = build(case)
-    first = optimize(case, problem=problem)
-    warm = median_time(lambda: optimize(case, problem=problem, warm=first.warm, check=False), many)
+    first = optimize(case, problem=problem, stability_check=False)
+    warm = median_time(
+        lambda: optimize(case, problem=problem, warm=first.warm, check=False, stability_check=False), many
+    )
     table.add("lab_3dg, warm re-solve, same point (no re-check)", warm, "<= 5 ms", anchor_text, f"{warm / anchor:.4f}")
-    warm_checked = median_time(lambda: optimize(case, problem=problem, warm=first.warm), many)
+    warm_checked = median_time(lambda: optimize(case, problem=problem, warm=first.warm, stability_check=False), many)
     table.add(
         "lab_3dg, warm re-solve with Newton re-check", warm_checked, "-", anchor_text, f"{warm_checked / anchor:.4f}"
     )
 
     steps = read_profile(ROOT / "cases" / "profiles" / "lab_day.csv", case)
-    run = run_profile(case, steps)
+    run = run_profile(case, steps, stability_check=False)
     per_step = sorted(r["solve_time_s"] for r in run.rows[1:])
     table.add(
         "lab_day, IPOPT time per warm-started profile step (median)",
@@ -64,16 +70,24 @@ def main() -> None:
         "-",
         f"iterations {sorted(r['iterations'] for r in run.rows[1:])[len(per_step) // 2]} median",
     )
-    profile = median_time(lambda: run_profile(case, steps), few)
+    profile = median_time(lambda: run_profile(case, steps, stability_check=False), few)
     table.add(
         "lab_day 24 steps end to end, baseline included", profile, "<= 0.3 s", anchor_text, f"{profile / anchor:.3f}"
+    )
+    profile_checked = median_time(lambda: run_profile(case, steps), few)
+    table.add(
+        "lab_day 24 steps end to end, with the stability check",
+        profile_checked,
+        "-",
+        anchor_text,
+        f"{profile_checked / anchor:.3f}",
     )
 
     big = synthetic(1000, 100, seed=1)
     start = time.perf_counter()
     big_problem = build(big)
     built = time.perf_counter()
-    result = optimize(big, problem=big_problem)
+    result = optimize(big, problem=big_problem, stability_check=False)
     done = time.perf_counter()
     table.add(
         f"synthetic 1000 buses / 100 droop units, one EOPF ({result.status}, {result.solver['iterations']} it)",

@@ -42,6 +42,18 @@ def droop_q_pu(v_pu: Any, v_set_pu: Any, u_v_pu: Any, q_set_pu: Any, g_q: Any) -
     return q_set_pu + g_q * (v_set_pu - v_pu + u_v_pu)
 
 
+def droop_frequency_pu(p_pu: Any, p_set_pu: Any, slope_pu: Any) -> Any:
+    """eq. 2.30 solved for the frequency, as a unit's controller computes it from the
+    measured P: nu = 1 - slope (P - p_set), slope = 1 / g_f."""
+    return 1.0 - slope_pu * (p_pu - p_set_pu)
+
+
+def droop_voltage_reference_pu(q_pu: Any, v_set_pu: Any, q_set_pu: Any, slope_pu: Any, u_v_pu: Any = 0.0) -> Any:
+    """eq. 2.31 / 2.41 solved for the voltage, as a unit's controller computes its
+    reference from the measured Q: V = V* + u_v - slope (Q - q_set), slope = 1 / g_q."""
+    return v_set_pu + u_v_pu - slope_pu * (q_pu - q_set_pu)
+
+
 def secondary_u_w_rad_s(delta_m_rad: Any, angle0_rad: float, ki_w: float) -> Any:
     """Thesis eq. 2.37: the frequency-restoration integrator output in steady state."""
     return -ki_w * (delta_m_rad - angle0_rad)
@@ -71,6 +83,12 @@ def power_load_derivatives(
 def efficiency(p_in_kw: Any, a1: float, a0: float, b1: float, b0: float) -> Any:
     """Thesis eq. 3.3: eta = (a1 P_in + a0) / (P_in^2 + b1 P_in + b0), P_in in kW."""
     return (a1 * p_in_kw + a0) / (p_in_kw**2 + b1 * p_in_kw + b0)
+
+
+def efficiency_residual(p_in_kw: Any, p_out_kw: Any, a1: float, a0: float, b1: float, b0: float) -> Any:
+    """eq. 3.3 multiplied by its denominator, zero where P_out = eta(P_in) P_in:
+    P_out (P_in^2 + b1 P_in + b0) - (a1 P_in + a0) P_in (a polynomial: no division in an NLP)."""
+    return p_out_kw * (p_in_kw**2 + b1 * p_in_kw + b0) - (a1 * p_in_kw + a0) * p_in_kw
 
 
 def efficiency_from_output(p_out_kw: Any, a1: float, a0: float, b1: float, b0: float) -> Any:

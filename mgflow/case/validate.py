@@ -338,6 +338,31 @@ def _voltage_base(data: Data, source: str) -> Iterator[CaseError]:
             yield error("dgs", dg["id"], "bus", dg["bus"])
 
 
+Z_BASE_RANGE_OHM = (1e-12, 1e12)  # far outside any network; past it per-unit values under/overflow
+
+
+def _bases(data: Data, source: str) -> Iterator[CaseError]:
+    """Bases whose impedance base v^2 / s is so small or large that the per-unit values
+    would underflow or overflow (a typo: kVA given in VA times a million)."""
+    s_mva = float(data["base"]["s_kva"]) / 1e3
+    low, high = Z_BASE_RANGE_OHM
+    places = [("base", None, "v_kv", data["base"].get("v_kv"))]
+    places += [("buses", bus["id"], "v_base_kv", bus.get("v_base_kv")) for bus in rows(data, "buses")]
+    for table, row, key, v_kv in places:
+        if v_kv is None:
+            continue
+        z_base = float(v_kv) ** 2 / s_mva
+        if not low <= z_base <= high:
+            yield CaseError(
+                f"the impedance base {v_kv:g}^2 kV^2 / {s_mva:g} MVA = {z_base:.3g} ohm is outside "
+                f"[{low:g}, {high:g}]: check the units of base.s_kva (kVA) and {key} (kV)",
+                source,
+                table,
+                row,
+                key,
+            )
+
+
 def _voltage_limits(data: Data, source: str) -> Iterator[CaseError]:
     for bus in rows(data, "buses"):
         low, high = bus.get("vmin_pu"), bus.get("vmax_pu")
@@ -405,6 +430,7 @@ def _opf_settings(data: Data, source: str) -> Iterator[CaseError]:
 
 
 RULES: tuple[Rule, ...] = (
+    _bases,
     _ids,
     _references,
     _voltage_base,

@@ -360,7 +360,7 @@ class _Builder:
     def unit_nu(self, u: int) -> Any:
         """The unit's frequency (p.u.): droop plus the frequency restoration (eq. 1.9)."""
         units = self.net.units
-        nu = 1.0 - self.unit_mp[u] * (self.unit_x[u]["p"] - units.p_set_pu[u])
+        nu = devices.droop_frequency_pu(self.unit_x[u]["p"], units.p_set_pu[u], self.unit_mp[u])
         if units.control[u] == HIERARCHICAL:
             nu = nu + self.u_w / self.omega
         return nu
@@ -487,9 +487,11 @@ class _Builder:
             p_out.append(p_meas)
             q_out.append(q_meas)
             nu_out.append(nu_u)
-            v_ref = self.unit_vset[u] - self.unit_nq[u] * (own["q"] - units.q_set_pu[u])
-            if units.control[u] == HIERARCHICAL and units.controller[u] >= 0:
-                v_ref = v_ref + self.u_v[units.controller[u]]
+            restoring = units.control[u] == HIERARCHICAL and units.controller[u] >= 0
+            u_v = self.u_v[units.controller[u]] if restoring else 0.0
+            v_ref = devices.droop_voltage_reference_pu(
+                own["q"], self.unit_vset[u], units.q_set_pu[u], self.unit_nq[u], u_v
+            )
             if not isinstance(delta, float):
                 self.set_rhs(f"{dg_id}.delta", on * omega * (nu_u - self.frame))
             self.set_rhs(f"{dg_id}.p_pu", on * ud.power_filter_rad_s[u] * (p_meas - own["p"]))

@@ -104,6 +104,14 @@ def modes_at(model: Model, x: FloatArray, z: FloatArray, p: FloatArray) -> Modes
     )
 
 
+def rightmost_real_part(model: Model, x: FloatArray, z: FloatArray, p: FloatArray) -> float:
+    """The spectral abscissa at (x, z, p): the eigenvalues alone, without the vectors that
+    participation factors need."""
+    a = state_matrix(model, x, z, p)
+    red = reduction(model)
+    return float(np.max(scipy.linalg.eigvals(a[red.kept] @ red.basis).real))
+
+
 def operating_point_modes(model: Model, p: FloatArray | None = None) -> Modes:
     """The modes at the power-flow solution of the model's case (with parameters p)."""
     from mgflow.dynamics.model import accurate_power_flow, power_flow_point

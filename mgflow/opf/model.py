@@ -237,8 +237,7 @@ def build(case: Case) -> OpfProblem:
     eff_residual = []
     for k in range(len(eff_units)):
         a1, a0, b1, b0 = eff_coeffs[k]
-        # P_out (P_in^2 + b1 P_in + b0) = (a1 P_in + a0) P_in, eq. 3.3 times its denominator.
-        eff_residual.append(p_out_kw[k] * (p_in[k] ** 2 + b1 * p_in[k] + b0) - (a1 * p_in[k] + a0) * p_in[k])
+        eff_residual.append(devices.efficiency_residual(p_in[k], p_out_kw[k], a1, a0, b1, b0))
     s_max = p[2 * n_pl : 2 * n_pl + n_droop]
     capacity = p_unit**2 + q_unit**2 - s_max**2
     decisions = x[sl["kp"].start : sl["v_set"].stop]

@@ -122,6 +122,7 @@ def optimize(
     warm: dict[str, FloatArray] | None = None,
     check: bool = True,
     stability_check: bool = True,
+    stability: Any = None,
 ) -> OpfResult:
     """The EOPF of ``case``. ``problem`` reuses an NLP built for this case's network (its
     loads and capacities may differ: they are parameters); ``warm`` is the ``warm`` of an
@@ -129,7 +130,9 @@ def optimize(
     as an exception: a profile goes on past them. With ``opf.min_damping_per_s`` the
     optimum is made small-signal stable with that margin (``mgflow.opf.stability``);
     without it, ``stability_check`` computes the rightmost mode of the optimum where the
-    units have filters, and warns when it is unstable."""
+    units have filters, and warns when it is unstable; ``stability`` (a
+    ``mgflow.opf.stability.StabilityCheck`` of this case's family) reuses a model built
+    once."""
     start = time.perf_counter()
     problem = problem if problem is not None else build(case)
     build_s = time.perf_counter() - start
@@ -147,10 +150,13 @@ def optimize(
 
         result = enforce_damping(case, problem, result, float(margin), with_cuts, pinned)
     elif stability_check and result.optimal:
-        from mgflow.opf.stability import stability_at
+        from mgflow.opf.stability import StabilityCheck
 
-        result.stability = stability_at(case, result.settings())
-        if result.stability is not None and not result.stability["stable"]:
+        checker = stability if stability is not None else StabilityCheck(case)
+        result.stability = checker.at(case, result.settings())
+        if result.stability is not None and not result.stability["checked"]:
+            result.warnings.append(f"small-signal stability {result.stability['message']}")
+        elif result.stability is not None and not result.stability["stable"]:
             result.warnings.append(
                 f"the optimum is small-signal UNSTABLE: rightmost mode {result.stability['max_real_part']:.4g} 1/s "
                 "(mgflow modes on the optimal case shows it); set opf.min_damping_per_s to require a margin"

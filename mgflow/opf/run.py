@@ -13,6 +13,7 @@ from mgflow.case.reader import parse_number
 from mgflow.errors import ConvergenceError
 from mgflow.opf.model import OpfProblem, build
 from mgflow.opf.optimize import OpfResult, objective_terms, optimize
+from mgflow.opf.stability import StabilityCheck
 from mgflow.pf.result import PowerFlowResult
 from mgflow.pf.solve import solve
 from mgflow.studies.profile import Step, apply_step, columns_of, element_tables, parametrized
@@ -131,6 +132,7 @@ def run_profile(
     start = time.perf_counter()
     reuse = parametrized(steps, PARAMETERS, element_tables(case))
     shared: OpfProblem | None = build(case) if reuse else None
+    checker = StabilityCheck(case) if reuse and stability_check else None
     warm = None
     rows: list[dict[str, Any]] = []
     results: list[OpfResult | None] = []
@@ -146,7 +148,7 @@ def run_profile(
             continue
         step_case = apply_step(case, step)
         row: dict[str, Any] = {"step": step.label, **{f"{e}.{k}": v for e, k, v in step.values}}
-        result = optimize(step_case, problem=shared, warm=warm, stability_check=stability_check)
+        result = optimize(step_case, problem=shared, warm=warm, stability_check=stability_check, stability=checker)
         row |= _eopf_row(step_case, result)
         if result.optimal and shared is not None:
             warm = result.warm

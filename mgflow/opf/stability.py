@@ -20,7 +20,8 @@ import numpy as np
 
 from mgflow.case.model import Case
 from mgflow.dynamics.model import Model, accurate_power_flow, build_model, power_flow_point
-from mgflow.dynamics.modes import modes_at, operating_point_modes
+from mgflow.dynamics.modes import modes_at, rightmost_real_part
+from mgflow.dynamics.simulate import MODES_CHECK_MAX_STATES
 from mgflow.errors import CaseError, ConvergenceError
 from mgflow.network import FloatArray
 from mgflow.opf.model import OpfProblem
@@ -53,18 +54,56 @@ def spectral_abscissa(case: Case, model: Model, problem: OpfProblem, d: FloatArr
 BISECTIONS = 8  # steps of the fallback search between a stable point and the optimum
 
 
+class StabilityCheck:
+    """The rightmost mode at optima of one case as its loads and droop settings change
+    (a profile's or a batch's steps), on one averaged model built once: the loads and the
+    droop settings are parameters of the model. None where the units have no filters."""
+
+    def __init__(self, case: Case) -> None:
+        try:
+            self.model: Model | None = build_model(case)
+        except CaseError:
+            self.model = None
+
+    def at(self, case: Case, settings: list[tuple[str, str, float]]) -> dict[str, Any] | None:
+        model = self.model
+        if model is None:
+            return None
+        if model.n_x > MODES_CHECK_MAX_STATES:
+            return {
+                "checked": False,
+                "message": f"not checked: {model.n_x} states, above {MODES_CHECK_MAX_STATES}; run mgflow modes on "
+                "the optimal case (--write-case)",
+            }
+        chosen = case.with_values(settings)
+        try:
+            x, z = power_flow_point(model, accurate_power_flow(chosen))
+        except ConvergenceError as error:
+            return {"checked": False, "message": f"no power flow to take the modes at: {error}"}
+        sigma = rightmost_real_part(model, x, z, _parameters(model, chosen))
+        return {"checked": True, "max_real_part": sigma, "stable": bool(sigma < 0.0)}
+
+
+def _parameters(model: Model, case: Case) -> FloatArray:
+    """The model's parameters for ``case``: its power loads and its droop settings."""
+    p = model.p_nominal.copy()
+    index = model.parameter_index
+    kw = 1e3 / model.net.s_base_va
+    for load in case.loads:
+        if f"{load['id']}.p_pu" in index:
+            p[index[f"{load['id']}.p_pu"]] = float(load.get("p_kw") or 0.0) * kw
+            p[index[f"{load['id']}.q_pu"]] = float(load.get("q_kvar") or 0.0) * kw
+    units = {dg["id"]: dg for dg in case.dgs}
+    ids = model.net.units.ids
+    kp = np.array([units[i]["kp"] for i in ids], dtype=float)
+    kq = np.array([units[i]["kq"] for i in ids], dtype=float)
+    v_set = np.array([units[i]["v_set_pu"] for i in ids], dtype=float)
+    return model.with_droop(p, kp, kq, v_set)
+
+
 def stability_at(case: Case, settings: list[tuple[str, str, float]]) -> dict[str, Any] | None:
-    """The rightmost mode of ``case`` run with these droop settings, or None where the
-    units have no filters (no time-domain model to take modes of)."""
-    try:
-        model = build_model(case.with_values(settings))
-    except CaseError:
-        return None
-    try:
-        sigma = operating_point_modes(model).max_real_part
-    except ConvergenceError as error:
-        return {"checked": False, "message": f"no power flow to take the modes at: {error}"}
-    return {"checked": True, "max_real_part": sigma, "stable": bool(sigma < 0.0)}
+    """The rightmost mode of ``case`` run with these droop settings (a model built for it)."""
+    return StabilityCheck(case).at(case, settings)
 
 
 def enforce_damping(

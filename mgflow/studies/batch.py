@@ -47,18 +47,22 @@ def columns(case: Case, opf: bool) -> list[str]:
 _SHARED_NLP: list[Any] = []  # [(case, its NLP)]: built once per process, re-solved per scenario
 
 
-def _shared_nlp(case: Case, step: Step) -> Any:
-    """The EOPF's NLP of ``case``, when the scenario sets only what it takes as parameters
-    (loads and capacities, as a profile does); else None (the scenario builds its own)."""
+def _shared_nlp(case: Case, step: Step) -> tuple[Any, Any]:
+    """The EOPF's NLP of ``case`` and the stability check of its optima, when the scenario
+    sets only what they take as parameters (loads and capacities, as a profile does); else
+    (None, None): the scenario builds its own."""
     from mgflow.opf.model import build
     from mgflow.opf.run import PARAMETERS
     from mgflow.studies.profile import element_tables, parametrized
 
     if not parametrized([step], PARAMETERS, element_tables(case)):
-        return None
+        return None, None
     if not _SHARED_NLP or _SHARED_NLP[0][0] is not case:
-        _SHARED_NLP[:] = [(case, build(case))]
-    return _SHARED_NLP[0][1]
+        from mgflow.opf.stability import StabilityCheck
+
+        _SHARED_NLP[:] = [(case, build(case), StabilityCheck(case))]
+    _, problem, stability = _SHARED_NLP[0]
+    return problem, stability
 
 
 def evaluate(case: Case, step: Step, opf: bool) -> dict[str, Any]:
@@ -69,7 +73,8 @@ def evaluate(case: Case, step: Step, opf: bool) -> dict[str, Any]:
         if opf:
             from mgflow.opf.optimize import optimize
 
-            result = optimize(scenario, problem=_shared_nlp(case, step))
+            problem, stability = _shared_nlp(case, step)
+            result = optimize(scenario, problem=problem, stability=stability)
             row |= {"status": result.status, "message": result.message, "objective": result.objective}
             row |= {"f_eta": result.f_eta, "f_v": result.f_v, "frequency_hz": result.frequency_hz}
             for d in result.dgs:
