@@ -18,6 +18,7 @@ import numpy as np
 import scipy.sparse as sp
 from numpy.typing import NDArray
 
+from mgflow import elements
 from mgflow.case.model import Case
 from mgflow.case.validate import control_node, internal_node_id, one_network
 
@@ -362,16 +363,14 @@ class BranchAdmittances:
 
 
 def branch_admittances(br: Branches, nu: float) -> tuple[BranchAdmittances, BranchAdmittances]:
-    """MATPOWER's branch model (tap at the from end), reactances scaled by nu."""
-    z = br.r_pu + 1j * nu * br.x_pu
-    ys = 1.0 / z
-    dys = -1j * br.x_pu * ys**2
-    tap = br.tap
-    tap2 = (tap * tap.conj()).real
-    ytt = ys + 0.5j * nu * br.b_pu
+    """MATPOWER's branch model (``mgflow.elements.branch_two_port``) at nu, and its
+    derivative in nu (the Newton Jacobian's, written by hand)."""
+    parts = elements.branch_two_port(br.r_pu, br.x_pu, br.b_pu, br.tap.real, br.tap.imag, nu)
+    value = BranchAdmittances(*(re + 1j * im for re, im in parts))
+    g_s, b_s = elements.series_admittance(br.r_pu, br.x_pu, nu)
+    dys = -1j * br.x_pu * (g_s + 1j * b_s) ** 2  # d/dnu of 1 / (r + j nu x)
     dytt = dys + 0.5j * br.b_pu
-    value = BranchAdmittances(ytt / tap2, -ys / tap.conj(), -ys / tap, ytt)
-    deriv = BranchAdmittances(dytt / tap2, -dys / tap.conj(), -dys / tap, dytt)
+    deriv = BranchAdmittances(dytt / np.abs(br.tap) ** 2, -dys / br.tap.conj(), -dys / br.tap, dytt)
     return value, deriv
 
 
@@ -409,7 +408,8 @@ class Admittance:
     def impedance_load_admittance(self, nu: float) -> ComplexArray:
         """The admittance of each impedance load at nu, in p.u."""
         il = self._net.impedance_loads
-        return self.impedance_scale / (il.r_pu + 1j * nu * il.x_pu)
+        g, b = elements.series_admittance(il.r_pu, il.x_pu, nu)
+        return np.asarray(self.impedance_scale * (g + 1j * b))
 
     def _shunt(self, nu: float, derivative: bool) -> ComplexArray:
         """Bus shunts and impedance loads at each node, or their d/dnu."""
@@ -418,9 +418,8 @@ class Admittance:
         if derivative:
             d_load = -1j * il.x_pu * self.impedance_scale / (il.r_pu + 1j * nu * il.x_pu) ** 2
             return 1j * net.b_shunt_pu + accumulate(il.node, d_load, self._n)
-        return (
-            net.g_shunt_pu + 1j * nu * net.b_shunt_pu + accumulate(il.node, self.impedance_load_admittance(nu), self._n)
-        )
+        g, b = elements.shunt_admittance(net.g_shunt_pu, net.b_shunt_pu, nu)
+        return np.asarray(g + 1j * b + accumulate(il.node, self.impedance_load_admittance(nu), self._n))
 
     def _at(self, nu: float, derivative: bool) -> sp.csr_matrix:
         # One matrix object each for Y and dY/dnu, refilled when the frequency changes:

@@ -35,7 +35,7 @@ import numpy as np
 import scipy.sparse
 import scipy.sparse.linalg
 
-from mgflow import devices
+from mgflow import devices, elements
 from mgflow.case.model import Case
 from mgflow.dynamics.complex_sx import ZERO, Cx
 from mgflow.dynamics.parameters import Dynamics, compile_dynamics
@@ -387,9 +387,10 @@ class _Builder:
             self.u_v.append(self.sec_on * (dyn.kp_v[c] * err + dyn.ki_v[c] * xi_v))
 
     def inductor(self, i: Cx, drive: Cx, r_pu: float, x_pu: float) -> Cx:
-        """di/dt of an RL branch driven by ``drive`` in the frame (reactance at the frame's
-        frequency)."""
-        return (drive - i * r_pu) * (self.omega / x_pu) - i.j() * (self.frame * self.omega)
+        """di/dt of an RL branch driven by ``drive``: L di/dt = drive - Z(frame) i, the
+        element's impedance at the frame's speed (its steady state is the phasor law)."""
+        z = Cx(*elements.series_impedance(r_pu, x_pu, self.frame))
+        return (drive - i * z) * (self.omega / x_pu)
 
     def branches(self) -> None:
         """Lines and feeders (MATPOWER's model: the tap at the from end)."""
@@ -465,11 +466,10 @@ class _Builder:
         which carries them quasi-statically."""
         net = self.net
         for k in range(net.n_node):
-            shunt = complex(net.g_shunt_pu[k], min(net.b_shunt_pu[k], 0.0))
-            if self.kinds[k] == "source":
-                shunt += 1j * self.b_node[k]
-            if shunt != 0:
-                self.outflow[k] = self.outflow[k] + self.v[k] * Cx(shunt.real, shunt.imag * self.frame)
+            b = min(net.b_shunt_pu[k], 0.0) + (self.b_node[k] if self.kinds[k] == "source" else 0.0)
+            if net.g_shunt_pu[k] != 0 or b != 0:
+                y = Cx(*elements.shunt_admittance(float(net.g_shunt_pu[k]), b, self.frame))
+                self.outflow[k] = self.outflow[k] + self.v[k] * y
 
     def units(self) -> tuple[list[Any], list[Any], list[Any]]:
         """Each unit in its own frame: power filter, droop, voltage and current PI loops with
@@ -544,7 +544,9 @@ class _Builder:
             kind = self.kinds[k]
             if kind == "capacitive":
                 net_current = self.injection[k] - self.outflow[k]
-                dv = net_current * (omega / self.b_node[k]) - self.v[k].j() * (self.frame * omega)
+                # C dv/dt = i - Y_C(frame) v: the capacitor's admittance at the frame's speed
+                y_c = Cx(*elements.shunt_admittance(0.0, self.b_node[k], self.frame))
+                dv = (net_current - self.v[k] * y_c) * (omega / self.b_node[k])
                 # The filter capacitor of a disconnected unit (behind its feeder) is frozen too.
                 on = self.unit_on[unit_at[k]] if k >= net.n_bus and k in unit_at else 1.0
                 self.set_rhs(f"{node_id}.v", dv * on)
@@ -647,9 +649,8 @@ def _units_with_feeder(case: Case) -> list[int]:
 
 
 def _power_current(v: Cx, p: Any, q: Any) -> Cx:
-    """The current that carries P + jQ at voltage v: (P - jQ) v / |v|^2."""
-    scale = 1.0 / v.abs2()
-    return Cx((p * v.re + q * v.im) * scale, (p * v.im - q * v.re) * scale)
+    """The current that carries P + jQ at voltage v (``mgflow.elements.power_current``)."""
+    return Cx(*elements.power_current(v.re, v.im, p, q))
 
 
 def _node_kinds(case: Case, net: Network) -> list[str]:
@@ -767,7 +768,8 @@ def phasor_point(model: Model, v: ComplexArray, nu: float, u_v: FloatArray) -> t
     vmag = np.abs(v)
     outflow = np.zeros(net.n_node, dtype=complex)
     br = net.branches
-    currents = (v[br.f] / br.tap - v[br.t]) / (br.r_pu + 1j * nu * br.x_pu)
+    g_s, b_s = elements.series_admittance(br.r_pu, br.x_pu, nu)
+    currents = (v[br.f] / br.tap - v[br.t]) * (g_s + 1j * b_s)
     outflow += accumulate(br.f, currents / br.tap.conj(), net.n_node) - accumulate(br.t, currents, net.n_node)
     for b, name in enumerate(br.ids):
         if f"{name}.i.d" in xi:
@@ -784,11 +786,13 @@ def phasor_point(model: Model, v: ComplexArray, nu: float, u_v: FloatArray) -> t
     outflow += accumulate(pl.node, y_load * v[pl.node], net.n_node)
     src = net.sources
     pq = np.array([kind == "pq" for kind in src.kind], dtype=bool)
-    i_src = (src.p_pu - 1j * src.q_pu) * v[src.node] / vmag[src.node] ** 2
+    i_re, i_im = elements.power_current(v[src.node].real, v[src.node].imag, src.p_pu, src.q_pu)
+    i_src = i_re + 1j * i_im
     outflow -= accumulate(src.node[pq], i_src[pq], net.n_node)
     for pq_k in np.flatnonzero(pq):
         put(f"{src.ids[pq_k]}.i", complex(i_src[pq_k]))
-    outflow += (net.g_shunt_pu + 1j * nu * np.minimum(net.b_shunt_pu, 0.0)) * v
+    g_sh, b_sh = elements.shunt_admittance(net.g_shunt_pu, np.minimum(net.b_shunt_pu, 0.0), nu)
+    outflow += (g_sh + 1j * b_sh) * v
     for name, y in zip(pl.ids, y_load, strict=True):
         xs[xi[f"{name}.g_pu"]] = y.real
         xs[xi[f"{name}.b_pu"]] = y.imag

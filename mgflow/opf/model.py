@@ -21,7 +21,7 @@ from typing import Any
 import casadi as ca
 import numpy as np
 
-from mgflow import devices
+from mgflow import devices, elements
 from mgflow.case.model import Case
 from mgflow.errors import CaseError
 from mgflow.network import DROOP, FloatArray, IntArray, Network, compile_network
@@ -313,22 +313,14 @@ def _column(values: Any) -> Any:
 
 
 def _network_injections(net: Network, vm: Any, theta: Any, nu: Any) -> tuple[Any, Any]:
-    """P and Q flowing from each node into the network (branches, shunts, impedance loads),
-    in real arithmetic: S_f = conj(y_ff) V_f^2 + conj(y_ft) V_f V_t e^{j(theta_f - theta_t)}."""
+    """P and Q flowing from each node into the network (branches, shunts, impedance loads)
+    by the element laws of ``mgflow.elements``, in real arithmetic:
+    S_f = conj(y_ff) V_f^2 + conj(y_ft) V_f V_t e^{j(theta_f - theta_t)}."""
     br = net.branches
     n = net.n_node
-    r, x, b = _column(br.r_pu), _column(br.x_pu), _column(br.b_pu)
-    denom = r**2 + (nu * x) ** 2
-    gs, bs = r / denom, -nu * x / denom  # y_s = 1 / (r + j nu x)
-    ratio, shift = np.abs(br.tap), np.angle(br.tap)
-    tap2 = _column(ratio**2)
-    c, s = _column(np.cos(shift) / ratio), _column(np.sin(shift) / ratio)
-    half_b = 0.5 * nu * b
-    # y_ff = (y_s + j b/2) / |t|^2, y_tt = y_s + j b/2, y_ft = -y_s / conj(t), y_tf = -y_s / t
-    g_ff, b_ff = gs / tap2, (bs + half_b) / tap2
-    g_tt, b_tt = gs, bs + half_b
-    g_ft, b_ft = -(gs * c - bs * s), -(gs * s + bs * c)
-    g_tf, b_tf = -(gs * c + bs * s), -(bs * c - gs * s)
+    (g_ff, b_ff), (g_ft, b_ft), (g_tf, b_tf), (g_tt, b_tt) = elements.branch_two_port(
+        _column(br.r_pu), _column(br.x_pu), _column(br.b_pu), _column(br.tap.real), _column(br.tap.imag), nu
+    )
     f, t = br.f.tolist(), br.t.tolist()
     vf, vt = _pick(vm, f), _pick(vm, t)
     dth = _pick(theta, f) - _pick(theta, t)
@@ -339,11 +331,11 @@ def _network_injections(net: Network, vm: Any, theta: Any, nu: Any) -> tuple[Any
     q_t = -b_tt * vt**2 + vf * vt * (-g_tf * sin_d - b_tf * cos_d)
     cf, ct = _incidence(br.f, n), _incidence(br.t, n)
     il = net.impedance_loads
-    il_den = _column(il.r_pu) ** 2 + (nu * _column(il.x_pu)) ** 2
-    g_il, b_il = _column(il.r_pu) / il_den, -nu * _column(il.x_pu) / il_den
+    g_il, b_il = elements.series_admittance(_column(il.r_pu), _column(il.x_pu), nu)
+    g_bus, b_bus = elements.shunt_admittance(_column(net.g_shunt_pu), _column(net.b_shunt_pu), nu)
     to_node_il = _incidence(il.node, n)
-    g_sh = _column(net.g_shunt_pu) + ca.mtimes(to_node_il, g_il)
-    b_sh = nu * _column(net.b_shunt_pu) + ca.mtimes(to_node_il, b_il)
+    g_sh = g_bus + ca.mtimes(to_node_il, g_il)
+    b_sh = b_bus + ca.mtimes(to_node_il, b_il)
     p_net = ca.mtimes(cf, p_f) + ca.mtimes(ct, p_t) + g_sh * vm**2
     q_net = ca.mtimes(cf, q_f) + ca.mtimes(ct, q_t) - b_sh * vm**2
     return p_net, q_net
