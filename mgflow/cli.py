@@ -676,7 +676,7 @@ def simulate(
     if plots is not None:
         from mgflow.report.plots import plot_simulation
 
-        buses = list((case.opf or {}).get("pcc") or net.node_ids[: net.n_bus])
+        buses = list(case.opf_settings["pcc"])
         marks = [(e.t_s, e.describe().split(": ", 1)[-1]) for e in sim.events]
         plot_simulation(columns, buses, list(net.units.ids), plots, marks)
     _finish(out, plots)

@@ -25,8 +25,11 @@ def series_impedance(r_pu: Any, x_pu: Any, w_pu: Any) -> Pair:
 def series_admittance(r_pu: Any, x_pu: Any, w_pu: Any) -> Pair:
     """Y = 1 / Z of a series RL element (an impedance load: 1 / (r + j nu x))."""
     re, im = series_impedance(r_pu, x_pu, w_pu)
-    d = re * re + im * im
-    return re / d, -im / d
+    # |Z|^2 / scale, which cannot overflow where |Z|^2 would (an impedance of 1e300); the
+    # scale cancels, so the value and every derivative are those of re / |Z|^2.
+    scale = abs(re) + abs(im)
+    d = re * (re / scale) + im * (im / scale)
+    return re / scale / d, -im / scale / d
 
 
 def shunt_admittance(g_pu: Any, b_pu: Any, w_pu: Any) -> Pair:

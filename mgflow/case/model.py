@@ -122,6 +122,17 @@ class Case:
     def opf(self) -> Row | None:
         return self.data.get("opf")
 
+    @cached_property
+    def opf_settings(self) -> dict[str, Any]:
+        """The opf group as the EOPF reads it: the schema's defaults wherever the case is
+        silent (weights 1 and 1, v_ref_pu 1), the PCC buses every bus unless given."""
+        from mgflow.case import schema
+
+        settings: dict[str, Any] = schema.OPF.filled(self.opf)
+        given = settings.get("pcc")
+        settings["pcc"] = list(given) if isinstance(given, (list, tuple)) and given else [b["id"] for b in self.buses]
+        return settings
+
     def to_dict(self) -> dict[str, Any]:
         """The case as plain YAML-ready data (defaults filled in, absent keys left out)."""
         result: dict[str, Any] = _prune(thaw(self.data))

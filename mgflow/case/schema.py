@@ -8,6 +8,7 @@ stated in ``Table.rules`` (for the docs) and enforced in ``mgflow.case.validate`
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from dataclasses import dataclass
 from typing import Final
 
@@ -33,6 +34,11 @@ POSITIVE = "> 0"
 NONNEGATIVE = ">= 0"
 
 
+# The lag of power loads and pq sources in the time-domain models, chosen by mgflow: the
+# default of their time_constant_s (absent there, as it applies to power loads only).
+POWER_LAG_S: Final = 0.02
+
+
 @dataclass(frozen=True)
 class Key:
     name: str
@@ -55,6 +61,17 @@ class Key:
             if key.name == name:
                 return key
         return None
+
+    def filled(self, given: object) -> dict[str, object]:
+        """A group's values with the schema's defaults wherever a key or a sub-group is
+        absent (the settings a study reads, whether the case wrote them or not)."""
+        values = dict(given) if isinstance(given, Mapping) else {}
+        for key in self.keys:
+            if key.kind == GROUP:
+                values[key.name] = key.filled(values.get(key.name))
+            elif values.get(key.name) is None and key.default is not REQUIRED:
+                values[key.name] = key.default
+        return values
 
     def child(self, name: str) -> Key:
         """The sub-key the code knows is there (a KeyError names a schema that lost it)."""
@@ -206,7 +223,7 @@ LOADS = Key(
             "time_constant_s",
             NUMBER,
             "power loads, time-domain models: the load is an admittance that follows P and Q with "
-            "this lag, an impedance to fast changes (default 0.02, chosen by mgflow)",
+            f"this lag, an impedance to fast changes (default {POWER_LAG_S:g}, chosen by mgflow)",
             "s",
             sign=POSITIVE,
         ),
@@ -257,7 +274,7 @@ SOURCES = Key(
             "time_constant_s",
             NUMBER,
             "pq only, time-domain models: the injection is an admittance that follows P and Q "
-            "with this lag (default 0.02, chosen by mgflow)",
+            f"with this lag (default {POWER_LAG_S:g}, chosen by mgflow)",
             "s",
             sign=POSITIVE,
         ),

@@ -351,7 +351,7 @@ def _bases(data: Data, source: str) -> Iterator[CaseError]:
     for table, row, key, v_kv in places:
         if v_kv is None:
             continue
-        z_base = float(v_kv) ** 2 / s_mva
+        z_base = float(v_kv) * float(v_kv) / s_mva  # * not **: an overflow is inf, not an error
         if not low <= z_base <= high:
             yield CaseError(
                 f"the impedance base {v_kv:g}^2 kV^2 / {s_mva:g} MVA = {z_base:.3g} ohm is outside "
@@ -391,7 +391,7 @@ def _efficiency(data: Data, source: str) -> Iterator[CaseError]:
         top = 1.5 * float(dg.get("s_max_kva") or s_kva)
         for k in range(1, 401):
             p_in = top * k / 400
-            denominator = p_in**2 + b1 * p_in + b0
+            denominator = p_in * p_in + b1 * p_in + b0
             if denominator <= 0:
                 yield CaseError(
                     f"the denominator of eta vanishes at P_in = {p_in:.4g} kW", source, "dgs", dg["id"], "efficiency"

@@ -52,11 +52,8 @@ class Dynamics:
     source_time_constant_s: FloatArray  # pq sources (nan for others)
 
 
-LOAD_TIME_CONSTANT_S = 0.02
-
-
 def _or_default(value: float | None) -> float:
-    return LOAD_TIME_CONSTANT_S if value is None else float(value)
+    return schema.POWER_LAG_S if value is None else float(value)
 
 
 def compile_dynamics(net: Network) -> Dynamics:

@@ -256,12 +256,10 @@ def build(case: Case) -> OpfProblem:
     lbg = np.concatenate([np.zeros(n_eq), np.full(n_droop + n_cuts, -np.inf)])
     ubg = np.zeros(n_eq + n_droop + n_cuts)
 
-    opf = case.opf or {}
-    weights = opf.get("weights") or {"efficiency": 1.0, "voltage": 1.0}
-    alpha, beta = float(weights["efficiency"]), float(weights["voltage"])
-    v_ref = float(opf.get("v_ref_pu", 1.0))
-    pcc = opf.get("pcc")
-    pcc_nodes = np.array([net.node_ids.index(b) for b in pcc] if pcc else range(net.n_bus), dtype=np.int64)
+    opf = case.opf_settings
+    alpha, beta = float(opf["weights"]["efficiency"]), float(opf["weights"]["voltage"])
+    v_ref = float(opf["v_ref_pu"])
+    pcc_nodes = np.array([net.node_ids.index(b) for b in opf["pcc"]], dtype=np.int64)
     f_eta = ca.sumsqr(p_in - p_out_kw) if len(eff_units) else ca.SX(0.0)
     f_v = ca.sumsqr(vm[pcc_nodes.tolist()] - v_ref)
     objective = alpha * f_eta + beta * f_v

@@ -72,10 +72,8 @@ class OpfResult:
 def objective_terms(case: Case, pf: PowerFlowResult) -> tuple[float, float, dict[str, float | None], dict[str, float]]:
     """(F_eta in kW^2, F_V, efficiency and P_in of each unit) of a power-flow solution,
     P_in from eq. 3.4: the objective of eq. 3.8 evaluated without the NLP."""
-    opf = case.opf or {}
-    v_ref = float(opf.get("v_ref_pu", 1.0))
-    pcc = opf.get("pcc") or [b["id"] for b in case.buses]
-    f_v = sum((pf.bus(b)["v_pu"] - v_ref) ** 2 for b in pcc)
+    opf = case.opf_settings
+    f_v = sum((pf.bus(b)["v_pu"] - float(opf["v_ref_pu"])) ** 2 for b in opf["pcc"])
     f_eta = 0.0
     eta: dict[str, float | None] = {}
     p_in: dict[str, float] = {}
@@ -338,7 +336,7 @@ def check_result(reported: dict[str, Any], case: Case, tol_pu: float = CHECK_TOL
             if not lo[k] * (1 - 1e-9) <= d[key] <= hi[k] * (1 + 1e-9):
                 problems.append(f"unit {d['id']}: {key} {d[key]:g} outside [{lo[k]:g}, {hi[k]:g}]")
     f_eta, f_v, _, _ = objective_terms(case, pf)
-    weights = (case.opf or {}).get("weights") or {"efficiency": 1.0, "voltage": 1.0}
+    weights = case.opf_settings["weights"]
     objective = weights["efficiency"] * f_eta + weights["voltage"] * f_v
     d_obj = abs(objective - reported["objective"]) / max(1.0, abs(objective))
     if d_obj > 1e-6:

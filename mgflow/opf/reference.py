@@ -35,7 +35,7 @@ def optimize_slsqp(case: Case, ftol: float = 1e-14) -> ReferenceOptimum:
     boxes = {key: decision_box(case, key, nominal[key]) for key in KEYS}
     # kp and kq scaled to the geometric middle of their box, as the NLP does.
     scale = {key: np.sqrt(lo * hi) if key != "v_set_pu" else np.ones(len(ids)) for key, (lo, hi) in boxes.items()}
-    weights = (case.opf or {}).get("weights") or {"efficiency": 1.0, "voltage": 1.0}
+    weights = case.opf_settings["weights"]
     s_max = np.array([dg.get("s_max_kva") or np.inf for dg in case.dgs], dtype=float)
     cache: dict[bytes, PowerFlowResult] = {}
 

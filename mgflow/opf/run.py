@@ -31,10 +31,6 @@ class ProfileRun:
     baselines: list[PowerFlowResult | None] = field(default_factory=list, repr=False)
 
 
-def pcc_buses(case: Case) -> list[str]:
-    return list((case.opf or {}).get("pcc") or [b["id"] for b in case.buses])
-
-
 def _operating_columns(
     case: Case, prefix: str, p: dict[str, float], q: dict[str, float], eta: dict[str, float | None], v: dict[str, float]
 ) -> dict[str, Any]:
@@ -43,7 +39,7 @@ def _operating_columns(
         row[f"{prefix}{dg['id']}.p_kw"] = p[dg["id"]]
         row[f"{prefix}{dg['id']}.q_kvar"] = q[dg["id"]]
         row[f"{prefix}{dg['id']}.efficiency"] = eta[dg["id"]]
-    for bus in pcc_buses(case):
+    for bus in case.opf_settings["pcc"]:
         row[f"{prefix}{bus}.v_pu"] = v[bus]
     known = {u: e for u, e in eta.items() if e}  # units with an efficiency curve
     p_out = sum(p[u] for u in known)
@@ -67,7 +63,7 @@ def profile_columns(case: Case, steps: Sequence[Step]) -> list[str]:
     units = [dg["id"] for dg in case.dgs]
     zero = dict.fromkeys(units, 0.0)
     no_eta: dict[str, float | None] = dict.fromkeys(units)
-    flat = dict.fromkeys(pcc_buses(case), 1.0)
+    flat = dict.fromkeys(case.opf_settings["pcc"], 1.0)
     head = ["step", *columns_of(steps), *_EOPF_SCALARS]
     head += [f"{unit}.{key}" for unit in units for key in _UNIT_DECISIONS]
     head += list(_operating_columns(case, "", zero, zero, no_eta, flat))
@@ -97,7 +93,7 @@ def _eopf_row(case: Case, result: OpfResult) -> dict[str, Any]:
         {d["id"]: d["p_kw"] for d in result.dgs},
         {d["id"]: d["q_kvar"] for d in result.dgs},
         {d["id"]: d["efficiency"] for d in result.dgs},
-        {b: buses[b] for b in pcc_buses(case)},
+        {b: buses[b] for b in case.opf_settings["pcc"]},
     )
     return row
 
@@ -111,7 +107,7 @@ def _baseline_row(case: Case, pf: PowerFlowResult) -> dict[str, Any]:
         {d["id"]: d["p_kw"] for d in pf.dgs},
         {d["id"]: d["q_kvar"] for d in pf.dgs},
         eta,
-        {b: pf.bus(b)["v_pu"] for b in pcc_buses(case)},
+        {b: pf.bus(b)["v_pu"] for b in case.opf_settings["pcc"]},
     )
     return row
 

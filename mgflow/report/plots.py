@@ -8,7 +8,7 @@ from pathlib import Path
 from typing import Any
 
 from mgflow.case.model import Case
-from mgflow.opf.run import ProfileRun, pcc_buses
+from mgflow.opf.run import ProfileRun
 from mgflow.report.output import OutputDir
 from mgflow.studies.continuation import Loadability
 from mgflow.studies.sweep import SweepPoint, difference_row
@@ -76,7 +76,7 @@ def plot_profile(case: Case, run: ProfileRun, out: OutputDir) -> list[Path]:
             ax.plot(x, _series(rows, f"baseline.{dg}.{key}"), "--", color=color, label=f"{dg} droop")
         written.append(_save(fig, ax, labels, out, f"units_{key}.png"))
     fig, ax = _figure("PCC voltages: EOPF (solid) and conventional droop (dashed)", "|V| (p.u.)")
-    for k, bus in enumerate(pcc_buses(case)):
+    for k, bus in enumerate(case.opf_settings["pcc"]):
         ax.plot(x, _series(rows, f"{bus}.v_pu"), "-o", ms=3, color=f"C{k % 10}", label=f"{bus} EOPF")
         ax.plot(x, _series(rows, f"baseline.{bus}.v_pu"), "--", color=f"C{k % 10}", label=f"{bus} droop")
     written.append(_save(fig, ax, labels, out, "pcc_voltages.png"))
