@@ -806,10 +806,12 @@ def phasor_point(model: Model, v: ComplexArray, nu: float, u_v: FloatArray) -> t
         s_out = vc * np.conj(i_o)
         xs[xi[f"{dg_id}.p_pu"]] = s_out.real
         xs[xi[f"{dg_id}.q_pu"]] = s_out.imag
-        i_l = i_o + 1j * nu * ud.b_f_pu[u] * vc
+        g_c, b_c = elements.shunt_admittance(0.0, ud.b_f_pu[u], nu)  # the filter capacitor
+        i_l = i_o + (g_c + 1j * b_c) * vc
         rot = np.exp(-1j * delta)
         v_o, i_ol, i_ll = vc * rot, i_o * rot, i_l * rot
-        v_inv = v_o + (ud.r_f_pu[u] + 1j * nu * ud.x_f_pu[u]) * i_ll
+        z_re, z_im = elements.series_impedance(ud.r_f_pu[u], ud.x_f_pu[u], nu)  # the filter inductor
+        v_inv = v_o + (z_re + 1j * z_im) * i_ll
         put(f"{dg_id}.i_l", complex(i_ll))
         put(f"{dg_id}.gamma", complex((v_inv - 1j * ud.x_f_pu[u] * i_ll) / ud.kic_pu_s[u]))
         put(f"{dg_id}.phi", complex((i_ll - ud.kff[u] * i_ol - 1j * ud.b_f_pu[u] * v_o) / ud.kiv_pu_s[u]))

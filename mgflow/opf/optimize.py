@@ -9,7 +9,7 @@ from typing import Any
 
 import numpy as np
 
-from mgflow import devices
+from mgflow import devices, elements
 from mgflow.case.model import Case
 from mgflow.errors import ConvergenceError
 from mgflow.network import FloatArray, Network, compile_network
@@ -249,7 +249,7 @@ def _infeasibility_message(problem: OpfProblem, net: Network, violation: FloatAr
     if not np.isnan(s_max).any():
         load = float(net.power_loads.p_pu.sum() * kw)
         il = net.impedance_loads
-        load += float(np.sum(il.r_pu / (il.r_pu**2 + il.x_pu**2)) * kw)  # at 1 p.u.
+        load += float(np.sum(elements.series_admittance(il.r_pu, il.x_pu, 1.0)[0]) * kw)  # at 1 p.u.
         capacity = float(s_max.sum() * kw)
         if capacity < load:
             return f"the units' total capacity {capacity:.3f} kVA is below the load {load:.3f} kW (at 1 p.u.)"

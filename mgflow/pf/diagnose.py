@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from mgflow import elements
 from mgflow.network import Network
 
 # A load times the line impedance it flows through, in p.u.: the voltage drop. Past about
@@ -30,7 +31,7 @@ def implausible(net: Network) -> list[str]:
             )
     pl, il = net.power_loads, net.impedance_loads
     load_pu = float(np.sum(np.abs(pl.p_pu + 1j * pl.q_pu)))
-    load_pu += float(np.sum(1.0 / np.abs(il.r_pu + 1j * il.x_pu)))
+    load_pu += float(np.sum(np.hypot(*elements.series_admittance(il.r_pu, il.x_pu, 1.0))))
     if len(z) and load_pu * float(np.median(z)) > DROP_LIMIT_PU:
         hints.append(
             f"the loads, {load_pu * kw:.4g} kVA, through lines of median impedance {float(np.median(z)):.3g} p.u. "

@@ -8,6 +8,7 @@ from typing import Any
 
 import numpy as np
 
+from mgflow import elements
 from mgflow.case.model import Case
 from mgflow.errors import ConvergenceError
 from mgflow.network import branch_admittances, compile_network
@@ -44,7 +45,7 @@ def rounding_floor_pu(form: Formulation) -> float:
     rows = np.abs(net.g_shunt_pu + 1j * net.b_shunt_pu)  # float even with no branch at all
     rows += np.bincount(br.f, np.abs(parts.yff) + np.abs(parts.yft), n)
     rows += np.bincount(br.t, np.abs(parts.ytf) + np.abs(parts.ytt), n)
-    rows += np.bincount(il.node, 1.0 / np.abs(il.r_pu + 1j * il.x_pu), n)
+    rows += np.bincount(il.node, np.hypot(*elements.series_admittance(il.r_pu, il.x_pu, 1.0)), n)
     return float(np.finfo(float).eps * np.max(rows, initial=0.0))
 
 
