@@ -215,6 +215,11 @@ def _impedances_pu(columns: FloatArray, z_base_ohm: FloatArray, omega_nom: float
 
 
 def compile_network(case: Case) -> Network:
+    """The case as per-unit arrays: nodes (the buses, then each unit's filter-capacitor
+    node behind its feeder), branches (lines, then feeders) with their impedances at f*,
+    loads, sources, units with their droop settings, and the secondary control. Every
+    formulation (Newton, EOPF, time domain) starts from this; a network of several
+    islands is refused here (``mgflow.pf.islands`` splits it for the power flow)."""
     one_network(case.islands, case.source, "this study")
     base = case.base
     s_base_va = float(base["s_kva"]) * 1e3

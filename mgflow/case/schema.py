@@ -3,7 +3,7 @@
 Every key's type, unit, default and meaning lives here. The reader validates against it,
 fills defaults from it, rejects keys it does not list, and ``mgflow.case.docs`` renders
 the format reference from it. Cross-key rules that a single key cannot express are
-stated in ``Table.rules`` (for the docs) and enforced in ``mgflow.case.validate``.
+stated in ``Key.rules`` (for the docs) and enforced in ``mgflow.case.validate``.
 """
 
 from __future__ import annotations

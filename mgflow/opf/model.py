@@ -46,7 +46,7 @@ _WARM_OPTIONS: dict[str, Any] = {
 
 
 @dataclass(frozen=True)
-class Layout:
+class NlpLayout:
     """Where each group of variables sits in x."""
 
     theta: IntArray  # nodes with a free angle
@@ -76,7 +76,7 @@ class Layout:
 class OpfProblem:
     case: Case
     net: Network
-    layout: Layout
+    layout: NlpLayout
     slices: dict[str, slice]
     nlp: dict[str, Any]
     solver: Any  # casadi.Function (cold start)
@@ -168,7 +168,7 @@ def build(case: Case) -> OpfProblem:
     eff_coeffs = np.array(
         [[dgs[k]["efficiency"][c] for c in ("a1", "a0", "b1", "b0")] for k in eff_units], dtype=float
     ).reshape(-1, 4)
-    layout = Layout(np.flatnonzero(roles.free_angle), np.flatnonzero(~fixed_v), island, n_droop, len(eff_units))
+    layout = NlpLayout(np.flatnonzero(roles.free_angle), np.flatnonzero(~fixed_v), island, n_droop, len(eff_units))
     sl = layout.slices()
     size = sl["p_in"].stop
     x = ca.SX.sym("x", size)
@@ -340,7 +340,7 @@ def _network_injections(net: Network, vm: Any, theta: Any, nu: Any) -> tuple[Any
 
 
 def _variable_bounds(
-    case: Case, net: Network, layout: Layout, sl: dict[str, slice], kp_ref: FloatArray, kq_ref: FloatArray, size: int
+    case: Case, net: Network, layout: NlpLayout, sl: dict[str, slice], kp_ref: FloatArray, kq_ref: FloatArray, size: int
 ) -> tuple[FloatArray, FloatArray]:
     lbx, ubx = np.full(size, -np.inf), np.full(size, np.inf)
     vmin = np.where(np.isnan(net.vmin_pu), 0.5, net.vmin_pu)[layout.vm]

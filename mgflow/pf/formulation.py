@@ -52,7 +52,7 @@ class State:
 
 
 @dataclass(frozen=True)
-class Layout:
+class UnknownLayout:
     theta: IntArray  # nodes whose angle is unknown
     vm: IntArray  # nodes whose magnitude is unknown
     has_nu: bool
@@ -67,10 +67,10 @@ class Layout:
         return len(self.theta) + len(self.vm) + int(self.has_nu) + self.n_uv
 
 
-def _layout(net: Network) -> Layout:
+def _layout(net: Network) -> UnknownLayout:
     roles = net.roles
     n_uv = 0 if net.secondary is None else len(net.secondary.restore_node)
-    return Layout(
+    return UnknownLayout(
         theta=np.flatnonzero(roles.free_angle),
         vm=np.flatnonzero(~roles.fixed_v),
         has_nu=not net.frequency_fixed,

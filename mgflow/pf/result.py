@@ -149,6 +149,10 @@ def build_result(
     tolerance: float,
     timings: dict[str, float],
 ) -> PowerFlowResult:
+    """The report of a converged state in the case's units: bus voltages, each unit's and
+    source's P and Q (slack and pv sources share what their node leaves over), load
+    draws, branch flows and losses, totals, the secondary-control outputs, and a warning
+    for every limit left."""
     net = form.net
     kw = net.s_base_va / 1e3  # kW (kvar, kVA) per p.u.
     n = net.n_node
