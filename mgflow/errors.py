@@ -62,11 +62,10 @@ class ConvergenceError(MgflowError):
 
 
 @dataclass
-class InfeasibleError(MgflowError):
-    """The optimal power flow has no solution, or its solver failed."""
+class _MessageError(MgflowError):
+    """An error that is its message."""
 
     message: str
-    status: str = "infeasible"
 
     def __post_init__(self) -> None:
         super().__init__(str(self))
@@ -76,42 +75,27 @@ class InfeasibleError(MgflowError):
 
 
 @dataclass
-class EnvironmentFaultError(MgflowError):
+class InfeasibleError(_MessageError):
+    """The optimal power flow has no solution, or its solver failed."""
+
+    status: str = "infeasible"
+
+
+class EnvironmentFaultError(_MessageError):
     """Not the input but the machine: an output path that cannot be written, a full disk,
     an unreachable scheduler, a missing optional dependency."""
 
-    message: str
 
-    def __post_init__(self) -> None:
-        super().__init__(str(self))
-
-    def __str__(self) -> str:
-        return self.message
-
-
-@dataclass
-class _OutcomeError(MgflowError):
-    """A computation that ran and gave a verdict the exit code reports."""
-
-    message: str
-
-    def __post_init__(self) -> None:
-        super().__init__(str(self))
-
-    def __str__(self) -> str:
-        return self.message
-
-
-class CheckFailedError(_OutcomeError):
+class CheckFailedError(_MessageError):
     """A result that does not hold when recomputed (mgflow check, mgflow validate), or a
     batch with failed scenarios."""
 
 
-class LimitsCrossedError(_OutcomeError):
+class LimitsCrossedError(_MessageError):
     """A sweep crossed a limit that --fail-on asked to fail on."""
 
 
-class UnstableError(_OutcomeError):
+class UnstableError(_MessageError):
     """An operating point whose small-signal model has a mode in the right half-plane."""
 
 
