@@ -161,3 +161,12 @@ def test_shipped_cases_read_the_same_as_yaml_1_1_would(shipped_case):
         data = yaml.safe_load(handle)
     assert shipped_case.name == str(data["name"])
     assert shipped_case.base["s_kva"] == float(data["base"]["s_kva"])
+
+
+@pytest.mark.parametrize("value", ["1e16", "-2e300", "1.3407807929942597e+154", "1.1e-236", "-3e-16"])
+def test_numbers_beyond_any_network_are_refused(tmp_path, value):
+    text = _case_text().replace("p_kw: 1.5,", f"p_kw: {value},")
+    path = tmp_path / "case.yaml"
+    path.write_text(text)
+    with pytest.raises(CaseError, match="beyond any microgrid or power system"):
+        mgflow.load_case(path)

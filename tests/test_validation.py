@@ -284,8 +284,8 @@ def test_a_huge_number_is_shown_short(tmp_path):
     data = _base_case()
     data["loads"][0]["p_kw"] = 1e308
     result = run(tmp_path, data)
-    assert result.exit_code == 1
-    assert max(len(word) for word in result.output.split()) < 60
+    assert result.exit_code == 2 and "beyond any microgrid" in result.output
+    assert max(len(word) for word in result.output.split() if "/" not in word) < 60
 
 
 @pytest.mark.parametrize(

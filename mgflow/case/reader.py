@@ -226,12 +226,23 @@ def _number(value: Any, key: Key, ctx: _Context) -> float:
         raise ctx.error(key.name, f"expected a number{_unit(key)}, got {shown}")
     if not math.isfinite(number):
         raise ctx.error(key.name, f"expected a finite number{_unit(key)}, got {number}")
+    if abs(number) > MAX_MAGNITUDE or 0.0 < abs(number) < 1.0 / MAX_MAGNITUDE:
+        raise ctx.error(
+            key.name,
+            f"{number:.4g}{_unit(key)} is beyond any microgrid or power system "
+            f"({1.0 / MAX_MAGNITUDE:g} <= |x| <= {MAX_MAGNITUDE:g}, or 0)",
+        )
     if key.sign == schema.POSITIVE and number <= 0:
         raise ctx.error(key.name, f"must be > 0{_unit(key)}, got {number:g}")
     if key.sign == schema.NONNEGATIVE and number < 0:
         raise ctx.error(key.name, f"must be >= 0{_unit(key)}, got {number:g}")
     return number
 
+
+# Past this (or below its inverse) a number is a typo or a sentinel (1e308 for "no
+# limit"), and per-unit arithmetic on it would overflow or underflow: refused, so that no
+# formulation meets an inf or a division by zero.
+MAX_MAGNITUDE = 1e15
 
 _DECIMAL = re.compile(r"[-+]?(?:\d+(?:\.\d*)?|\.\d+)(?:[eE][-+]?\d+)?")
 _NOT_FINITE = {"inf": math.inf, "infinity": math.inf, ".inf": math.inf, "nan": math.nan, ".nan": math.nan}
