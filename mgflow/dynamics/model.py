@@ -119,6 +119,10 @@ class Model:
     def parameter_index(self) -> dict[str, int]:
         return {name: i for i, name in enumerate(self.parameter_names)}
 
+    @cached_property
+    def output_index(self) -> dict[str, int]:
+        return {name: i for i, name in enumerate(self.output_names)}
+
     @property
     def n_x(self) -> int:
         return len(self.state_names)

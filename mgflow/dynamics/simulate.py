@@ -43,7 +43,7 @@ class Simulation:
     events: list[Event] = field(default_factory=list)
 
     def column(self, name: str) -> FloatArray:
-        return self.outputs[:, self.model.output_names.index(name)]
+        return self.outputs[:, self.model.output_index[name]]
 
     def table(self) -> dict[str, FloatArray]:
         """The time series in the units of the case: frequency in Hz, voltages in p.u. and

@@ -98,10 +98,11 @@ class PowerFlowResult:
         return self.totals["loss_kw"]
 
     def _row(self, name: str, element_id: str) -> dict[str, Any]:
-        ids = list(self.columns[name]["id"])
-        if element_id not in ids:
-            raise KeyError(element_id)
-        return self.table(name)[ids.index(element_id)]
+        # An id -> position index per table, built on first use: a lookup is O(1), not a scan.
+        indexes = self.__dict__.setdefault("_index", {})
+        if name not in indexes:
+            indexes[name] = {element: k for k, element in enumerate(self.columns[name]["id"])}
+        return self.table(name)[indexes[name][element_id]]
 
     def bus(self, bus_id: str) -> dict[str, Any]:
         return self._row("buses", bus_id)
