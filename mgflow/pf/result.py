@@ -99,7 +99,7 @@ class PowerFlowResult:
 
     def _row(self, name: str, element_id: str) -> dict[str, Any]:
         # An id -> position index per table, built on first use: a lookup is O(1), not a scan.
-        indexes = self.__dict__.setdefault("_index", {})
+        indexes: dict[str, dict[str, int]] = self.__dict__.setdefault("_index", {})
         if name not in indexes:
             indexes[name] = {element: k for k, element in enumerate(self.columns[name]["id"])}
         return self.table(name)[indexes[name][element_id]]
