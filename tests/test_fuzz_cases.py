@@ -20,6 +20,8 @@ BASES = [
 
 ODD_VALUES = st.sampled_from(
     [None, "", "abc", "ZZZ", -1.0, 0, 0.0, -1e-9, 1e300, -1e300, math.nan, math.inf, True, [], {}, [1, 2], {"x": 1}]
+    # magnitudes at and past the bounds numbers are read within (1e-15 to 1e15)
+    + [1e15, -1e15, 1e-15, 1.000001e15, 0.999999e-15, 5e-324, 1.7976931348623157e308, 1e154, 1e-154]
 )
 VALUES = st.one_of(
     ODD_VALUES, st.floats(allow_nan=True, allow_infinity=True), st.integers(-10, 10), st.text(max_size=5)
@@ -84,3 +86,34 @@ def _assert_clean_exit(tmp_path, data, command, codes):
 @given(mutated_cases())
 def test_mutated_cases_never_give_a_traceback_in_the_time_domain(tmp_path, data):
     _assert_clean_exit(tmp_path, data, ["modes", "--count", "3"], (0, 1, 2, 5))
+
+
+def _numeric_leaves(data, prefix=()):
+    if isinstance(data, dict):
+        for key, value in data.items():
+            yield from _numeric_leaves(value, (*prefix, key))
+    elif isinstance(data, list):
+        for k, value in enumerate(data):
+            yield from _numeric_leaves(value, (*prefix, k))
+    elif isinstance(data, float) and not isinstance(data, bool):
+        yield prefix
+
+
+def _set(data, path, value):
+    target = data
+    for step in path[:-1]:
+        target = target[step]
+    target[path[-1]] = value
+
+
+def test_every_number_at_the_edges_of_what_is_read(tmp_path):
+    """Each numeric key of lab_3dg at 1e15 and 1e-15 (inside the bounds numbers are read
+    within): solve, opf and modes end with an exit code, never a traceback or a warning."""
+    base = BASES[0]
+    for path in _numeric_leaves(base):
+        for value in (1e15, 1e-15):
+            data = copy.deepcopy(base)
+            _set(data, path, value)
+            _assert_clean_exit(tmp_path, data, ["solve", "--json"], (0, 1, 2))
+            _assert_clean_exit(tmp_path, data, ["opf", "--no-stability-check"], (0, 1, 2, 3))
+            _assert_clean_exit(tmp_path, data, ["modes", "--count", "3"], (0, 1, 2, 5))
