@@ -18,10 +18,29 @@ BASES = [
     mgflow.load_case(CASES / name).to_dict() for name in ("lab_3dg.yaml", "hierarchical_12bus.yaml", "grid_feeder.yaml")
 ]
 
+# magnitudes at and past the bounds numbers are read within (1e-15 to 1e15)
+EDGES = [1e15, -1e15, 1e-15, 1.000001e15, 0.999999e-15, 5e-324, 1.7976931348623157e308, 1e154, 1e-154]
 ODD_VALUES = st.sampled_from(
-    [None, "", "abc", "ZZZ", -1.0, 0, 0.0, -1e-9, 1e300, -1e300, math.nan, math.inf, True, [], {}, [1, 2], {"x": 1}]
-    # magnitudes at and past the bounds numbers are read within (1e-15 to 1e15)
-    + [1e15, -1e15, 1e-15, 1.000001e15, 0.999999e-15, 5e-324, 1.7976931348623157e308, 1e154, 1e-154]
+    [
+        None,
+        "",
+        "abc",
+        "ZZZ",
+        -1.0,
+        0,
+        0.0,
+        -1e-9,
+        1e300,
+        -1e300,
+        math.nan,
+        math.inf,
+        True,
+        [],
+        {},
+        [1, 2],
+        {"x": 1},
+        *EDGES,
+    ]
 )
 VALUES = st.one_of(
     ODD_VALUES, st.floats(allow_nan=True, allow_infinity=True), st.integers(-10, 10), st.text(max_size=5)
