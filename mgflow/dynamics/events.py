@@ -21,7 +21,8 @@ import numpy as np
 
 from mgflow.case.reader import parse_number
 from mgflow.case.yamlfile import load_yaml
-from mgflow.dynamics.model import Model, project_invariants
+from mgflow.dynamics.model import Model
+from mgflow.dynamics.operating_point import project_invariants
 from mgflow.errors import CaseError
 from mgflow.network import FloatArray
 

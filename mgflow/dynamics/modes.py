@@ -114,7 +114,7 @@ def rightmost_real_part(model: Model, x: FloatArray, z: FloatArray, p: FloatArra
 
 def operating_point_modes(model: Model, p: FloatArray | None = None) -> Modes:
     """The modes at the power-flow solution of the model's case (with parameters p)."""
-    from mgflow.dynamics.model import accurate_power_flow, power_flow_point
+    from mgflow.dynamics.operating_point import accurate_power_flow, power_flow_point
 
     x, z = power_flow_point(model, accurate_power_flow(model.net.case))
     return modes_at(model, x, z, model.p_nominal if p is None else p)

@@ -14,7 +14,8 @@ import numpy as np
 
 from mgflow.case.model import Case
 from mgflow.dynamics.events import Event, apply_event, check_events
-from mgflow.dynamics.model import Model, accurate_power_flow, build_model, flat_point, power_flow_point
+from mgflow.dynamics.model import Model, build_model
+from mgflow.dynamics.operating_point import accurate_power_flow, flat_point, power_flow_point
 from mgflow.errors import ConvergenceError
 from mgflow.network import FloatArray
 

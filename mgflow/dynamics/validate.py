@@ -12,7 +12,8 @@ from typing import Any
 import numpy as np
 
 from mgflow.case.model import Case
-from mgflow.dynamics.model import Model, accurate_power_flow, build_model
+from mgflow.dynamics.model import Model, build_model
+from mgflow.dynamics.operating_point import accurate_power_flow
 from mgflow.dynamics.simulate import initial_point, simulate
 from mgflow.errors import ConvergenceError
 

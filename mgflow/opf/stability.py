@@ -19,8 +19,9 @@ from typing import Any
 import numpy as np
 
 from mgflow.case.model import Case
-from mgflow.dynamics.model import Model, accurate_power_flow, build_model, power_flow_point
+from mgflow.dynamics.model import Model, build_model
 from mgflow.dynamics.modes import modes_at, rightmost_real_part
+from mgflow.dynamics.operating_point import accurate_power_flow, power_flow_point
 from mgflow.dynamics.simulate import MODES_CHECK_MAX_STATES
 from mgflow.errors import CaseError, ConvergenceError
 from mgflow.network import FloatArray
