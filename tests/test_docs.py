@@ -49,3 +49,17 @@ def test_the_readme_example_case_solves_as_described():
 def test_the_docs_point_to_nothing_outside_the_repository():
     for path in [ROOT / "README.md", *sorted((ROOT / "docs").glob("*.md"))]:
         assert "case-format.md" not in path.read_text(), path
+
+
+def test_the_readme_python_api_runs_as_written(monkeypatch):
+    import re
+
+    text = (ROOT / "README.md").read_text()
+    block = re.search(r"```python\n(import mgflow\nfrom mgflow\.dynamics\.events.*?)```", text, re.S)
+    assert block, "the README's Python API of the studies"
+    monkeypatch.chdir(ROOT)
+    namespace: dict = {}
+    exec(compile(block.group(1), "README.md", "exec"), namespace)
+    assert namespace["best"].status == "optimal"
+    assert abs(namespace["study"].limit.lambda_max - 9.193) < 1e-3  # the figure the README quotes
+    assert abs(namespace["day"].summary["efficiency_gain_pct"] - 3.82) < 5e-3
