@@ -13,7 +13,7 @@ from __future__ import annotations
 import math
 import re
 from collections.abc import Callable
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
@@ -436,10 +436,9 @@ CONSTANTS = {
 
 @dataclass
 class Evaluated:
-    """What a case file left in its output struct, and the line where each field was set."""
+    """What a case file left in its output struct, and the function's name."""
 
     fields: dict[str, Any]
-    lines: dict[str, int] = field(default_factory=dict)
     function_name: str | None = None
 
 
@@ -450,7 +449,6 @@ class _Interpreter:
         self.variables: dict[str, Any] = {}
         self.output = "mpc"
         self.function_name: str | None = None
-        self.field_lines: dict[str, int] = {}
         self.in_matrix = [False]  # whitespace separates elements inside [ ] and { }
         self.index_size: list[int] = []  # what 'end' means inside an index
 
@@ -482,7 +480,7 @@ class _Interpreter:
         struct = self.variables.get(self.output)
         if not isinstance(struct, dict):
             raise _RefusedError(f"the file never assigns its output {self.output!r}", self.peek().line)
-        return Evaluated(struct, self.field_lines, self.function_name)
+        return Evaluated(struct, self.function_name)
 
     def function_header(self) -> None:
         line = self.take().line
@@ -658,8 +656,6 @@ class _Interpreter:
         if not isinstance(struct, dict):
             raise _RefusedError(f"{name} is {_what(struct)}, not a struct", line)
         struct[field_name] = value
-        if name == self.output:
-            self.field_lines[field_name] = line
 
     def lookup(self, name: str, field_name: str | None, line: int) -> Any:
         if name not in self.variables:
