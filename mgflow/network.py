@@ -214,34 +214,40 @@ def _impedances_pu(columns: FloatArray, z_base_ohm: FloatArray, omega_nom: float
     return _given(np.stack([r, x, b]))
 
 
-def compile_network(case: Case) -> Network:
-    """The case as per-unit arrays: nodes (the buses, then each unit's filter-capacitor
-    node behind its feeder), branches (lines, then feeders) with their impedances at f*,
-    loads, sources, units with their droop settings, and the secondary control. Every
-    formulation (Newton, EOPF, time domain) starts from this; a network of several
-    islands is refused here (``mgflow.pf.islands`` splits it for the power flow)."""
-    one_network(case.islands, case.source, "this study")
-    base = case.base
-    s_base_va = float(base["s_kva"]) * 1e3
-    kw = 1e3 / s_base_va  # p.u. per kW
-    omega = case.omega_nom_rad_s
-    buses, dgs = case.buses, case.dgs
-    bus_cols = _columns(buses, "v_base_kv", "gs_kw", "bs_kvar", "vmin_pu", "vmax_pu", "v_start_pu", "angle_start_deg")
-    # Without a voltage base (a p.u.-only MATPOWER case) kV is nan: not reported.
-    bus_v_kv = _given(bus_cols[:, 0], float(base["v_kv"]) if base.get("v_kv") is not None else math.nan)
-    node_ids = [bus["id"] for bus in buses]
-    index = {node: i for i, node in enumerate(node_ids)}
-    with_feeder = [dg for dg in dgs if dg.get("feeder")]
-    node_ids += [internal_node_id(dg["id"]) for dg in with_feeder]
-    index.update({node: i for i, node in enumerate(node_ids) if i >= len(buses)})
-    v_kv = np.concatenate([bus_v_kv, bus_v_kv[np.array([index[dg["bus"]] for dg in with_feeder], dtype=np.int64)]])
-    z_base = v_kv**2 / (s_base_va * 1e-6)
-    n = len(node_ids)
+@dataclass(frozen=True)
+class _Nodes:
+    """The nodes of a case: its buses, then each unit's filter-capacitor node behind a feeder."""
 
-    shunts = _given(bus_cols[:, 1:3]) * kw
-    limits = bus_cols[:, 3:5]
+    ids: list[str]
+    index: dict[str, int]
+    n_bus: int
+    bus_v_kv: FloatArray  # the buses' voltage bases (nan where none)
+    v_kv: FloatArray  # every node's
+    z_base_ohm: FloatArray
+    with_feeder: list[Mapping[str, Any]]  # the units behind a feeder, in case order
 
-    lines = case.lines
+
+def _nodes(case: Case, s_base_va: float) -> _Nodes:
+    base, buses = case.base, case.buses
+    bus_v_kv = _given(
+        _columns(buses, "v_base_kv")[:, 0],
+        # Without a voltage base (a p.u.-only MATPOWER case) kV is nan: not reported.
+        float(base["v_kv"]) if base.get("v_kv") is not None else math.nan,
+    )
+    ids = [bus["id"] for bus in buses]
+    with_feeder = [dg for dg in case.dgs if dg.get("feeder")]
+    ids += [internal_node_id(dg["id"]) for dg in with_feeder]
+    index = {node: i for i, node in enumerate(ids)}
+    behind = np.array([index[dg["bus"]] for dg in with_feeder], dtype=np.int64)
+    v_kv = np.concatenate([bus_v_kv, bus_v_kv[behind]])
+    return _Nodes(ids, index, len(buses), bus_v_kv, v_kv, v_kv**2 / (s_base_va * 1e-6), with_feeder)
+
+
+def _branches_and_impedance_loads(case: Case, nodes: _Nodes, kw: float) -> tuple[Branches, ImpedanceLoads]:
+    """Lines and feeders (MATPOWER's branch: a tap at the from end; feeders have none) and
+    the impedance loads, converted in one pass, each on the base of its (from) node."""
+    index = nodes.index
+    lines, with_feeder = case.lines, nodes.with_feeder
     line_f = np.array([index[line["from"]] for line in lines], dtype=np.int64)
     line_t = np.array([index[line["to"]] for line in lines], dtype=np.int64)
     feeder_f = np.array([index[internal_node_id(dg["id"])] for dg in with_feeder], dtype=np.int64)
@@ -250,13 +256,13 @@ def compile_network(case: Case) -> Network:
     impedance = [load for load in case.loads if not _is_power_load(load)]
     imp_node = np.array([index[load["bus"]] for load in impedance], dtype=np.int64)
     line_cols = _columns(lines, *_IMPEDANCE_KEYS, "tap_ratio", "shift_deg", "s_max_kva")
-    # Lines, feeders and impedance loads in one pass, each on the base of its (from) node.
     parts = (line_cols[:, :7], _columns(feeders, *_IMPEDANCE_KEYS), _columns(impedance, *_IMPEDANCE_KEYS))
-    z_all = _impedances_pu(np.vstack(parts), z_base[np.concatenate([line_f, feeder_f, imp_node])], omega)
-    n_line, n_feed = len(lines), len(feeders)
-    line_imp, feeder_imp, imp_z = z_all[:, :n_line], z_all[:, n_line : n_line + n_feed], z_all[:, n_line + n_feed :]
+    z_all = _impedances_pu(
+        np.vstack(parts), nodes.z_base_ohm[np.concatenate([line_f, feeder_f, imp_node])], case.omega_nom_rad_s
+    )
+    n_line, n_feeder = len(lines), len(feeders)
+    line_imp, feeder_imp, imp_z = z_all[:, :n_line], z_all[:, n_line : n_line + n_feeder], z_all[:, n_line + n_feeder :]
     ratio, shift_deg, line_s_max = line_cols[:, 7:].T
-    n_feeder = len(feeders)
     branches = Branches(
         ids=tuple(line["id"] for line in lines) + tuple(f"{dg['id']}.feeder" for dg in with_feeder),
         f=np.concatenate([line_f, feeder_f]),
@@ -266,13 +272,16 @@ def compile_network(case: Case) -> Network:
         b_pu=np.concatenate([line_imp[2], feeder_imp[2]]),
         tap=np.concatenate([ratio * np.exp(1j * np.radians(shift_deg)), np.ones(n_feeder)]).astype(complex),
         s_max_pu=np.concatenate([line_s_max * kw, np.full(n_feeder, math.nan)]),
-        n_lines=len(lines),
+        n_lines=n_line,
     )
+    loads = ImpedanceLoads(ids=tuple(load["id"] for load in impedance), node=imp_node, r_pu=imp_z[0], x_pu=imp_z[1])
+    return branches, loads
 
-    position = {load["id"]: i for i, load in enumerate(case.loads)}
+
+def _power_loads(case: Case, index: dict[str, int], kw: float) -> PowerLoads:
     power = [load for load in case.loads if _is_power_load(load)]
     p, q, alpha, beta, kpf, kqf = _columns(power, "p_kw", "q_kvar", "alpha", "beta", "kpf", "kqf").T
-    power_loads = PowerLoads(
+    return PowerLoads(
         ids=tuple(load["id"] for load in power),
         node=np.array([index[load["bus"]] for load in power], dtype=np.int64),
         p_pu=_given(p) * kw,
@@ -282,18 +291,17 @@ def compile_network(case: Case) -> Network:
         kpf=kpf,
         kqf=kqf,
     )
-    impedance_loads = ImpedanceLoads(
-        ids=tuple(load["id"] for load in impedance), node=imp_node, r_pu=imp_z[0], x_pu=imp_z[1]
-    )
 
+
+def _sources(case: Case, index: dict[str, int], kw: float) -> Sources:
     srcs = case.sources
     kinds = tuple(src["kind"] for src in srcs)
     is_slack = np.array([k == "slack" for k in kinds], dtype=bool)
+    is_pq = np.array([k == "pq" for k in kinds], dtype=bool)
     v_src, angle_deg, p_src, q_src, q_min, q_max = _columns(
         srcs, "v_pu", "angle_deg", "p_kw", "q_kvar", "q_min_kvar", "q_max_kvar"
     ).T
-    is_pq = np.array([k == "pq" for k in kinds], dtype=bool)
-    sources = Sources(
+    return Sources(
         ids=tuple(src["id"] for src in srcs),
         node=np.array([index[src["bus"]] for src in srcs], dtype=np.int64),
         kind=kinds,
@@ -305,11 +313,17 @@ def compile_network(case: Case) -> Network:
         q_max_pu=q_max * kw,
     )
 
+
+def _voltage_controllers(case: Case) -> list[Mapping[str, Any]]:
     secondary = case.secondary
-    controllers = list(secondary.get("voltage") or []) if secondary else []
-    driver = {dg_id: k for k, c in enumerate(controllers) for dg_id in c["dgs"]}
+    return list(secondary.get("voltage") or []) if secondary else []
+
+
+def _units(case: Case, nodes: _Nodes, kw: float) -> Units:
+    dgs, index = case.dgs, nodes.index
+    driver = {dg_id: k for k, c in enumerate(_voltage_controllers(case)) for dg_id in c["dgs"]}
     kp, kq, v_set, p_set, q_set, s_max = _columns(dgs, "kp", "kq", "v_set_pu", "p_set_kw", "q_set_kvar", "s_max_kva").T
-    units = Units(
+    return Units(
         ids=tuple(dg["id"] for dg in dgs),
         node=np.array([index[control_node(dg)] for dg in dgs], dtype=np.int64),
         control=np.array([HIERARCHICAL if dg["control"] == "hierarchical" else DROOP for dg in dgs], dtype=np.int64),
@@ -319,41 +333,66 @@ def compile_network(case: Case) -> Network:
         p_set_pu=p_set * kw,
         q_set_pu=q_set * kw,
         s_max_pu=s_max * kw,
-        v_base_v=bus_v_kv[np.array([index[dg["bus"]] for dg in dgs], dtype=np.int64)] * 1e3,
+        v_base_v=nodes.bus_v_kv[np.array([index[dg["bus"]] for dg in dgs], dtype=np.int64)] * 1e3,
         controller=np.array([driver.get(dg["id"], -1) for dg in dgs], dtype=np.int64),
     )
-    sec = None
-    if secondary:
-        freq = secondary["frequency"]
-        sec = Secondary(
-            node=index[freq["bus"]],
-            ki=float(freq["ki"]),
-            angle0_rad=math.radians(freq["angle0_deg"]),
-            restore_node=np.array([index[c["bus"]] for c in controllers], dtype=np.int64),
-            v_ref_pu=np.array([c["v_ref_pu"] for c in controllers], dtype=float),
-            restore_ids=tuple(c["bus"] for c in controllers),
-        )
-    internal = n - len(buses)
+
+
+def _secondary(case: Case, index: dict[str, int]) -> Secondary | None:
+    if not case.secondary:
+        return None
+    freq = case.secondary["frequency"]
+    controllers = _voltage_controllers(case)
+    return Secondary(
+        node=index[freq["bus"]],
+        ki=float(freq["ki"]),
+        angle0_rad=math.radians(freq["angle0_deg"]),
+        restore_node=np.array([index[c["bus"]] for c in controllers], dtype=np.int64),
+        v_ref_pu=np.array([c["v_ref_pu"] for c in controllers], dtype=float),
+        restore_ids=tuple(c["bus"] for c in controllers),
+    )
+
+
+def compile_network(case: Case) -> Network:
+    """The case as per-unit arrays: nodes (the buses, then each unit's filter-capacitor
+    node behind its feeder), branches (lines, then feeders) with their impedances at f*,
+    loads, sources, units with their droop settings, and the secondary control. Every
+    formulation (Newton, EOPF, time domain) starts from this; a network of several
+    islands is refused here (``mgflow.pf.islands`` splits it for the power flow)."""
+    one_network(case.islands, case.source, "this study")
+    s_base_va = float(case.base["s_kva"]) * 1e3
+    kw = 1e3 / s_base_va  # p.u. per kW
+    nodes = _nodes(case, s_base_va)
+    bus_cols = _columns(case.buses, "gs_kw", "bs_kvar", "vmin_pu", "vmax_pu", "v_start_pu", "angle_start_deg")
+    shunts = _given(bus_cols[:, 0:2]) * kw
+    branches, impedance_loads = _branches_and_impedance_loads(case, nodes, kw)
+    power_loads = _power_loads(case, nodes.index, kw)
+    internal = len(nodes.ids) - nodes.n_bus
+
+    def per_node(values: FloatArray, internal_value: float) -> FloatArray:
+        return np.concatenate([values, np.full(internal, internal_value)])
+
+    position = {load["id"]: i for i, load in enumerate(case.loads)}
     return Network(
         case=case,
-        node_ids=tuple(node_ids),
-        n_bus=len(buses),
+        node_ids=tuple(nodes.ids),
+        n_bus=nodes.n_bus,
         s_base_va=s_base_va,
-        omega_nom_rad_s=omega,
-        node_v_base_kv=v_kv,
-        g_shunt_pu=np.concatenate([shunts[:, 0], np.zeros(internal)]),
-        b_shunt_pu=np.concatenate([shunts[:, 1], np.zeros(internal)]),
+        omega_nom_rad_s=case.omega_nom_rad_s,
+        node_v_base_kv=nodes.v_kv,
+        g_shunt_pu=per_node(shunts[:, 0], 0.0),
+        b_shunt_pu=per_node(shunts[:, 1], 0.0),
         branches=branches,
         power_loads=power_loads,
         impedance_loads=impedance_loads,
-        sources=sources,
-        units=units,
-        secondary=sec,
-        vmin_pu=np.concatenate([limits[:, 0], np.full(internal, math.nan)]),
-        vmax_pu=np.concatenate([limits[:, 1], np.full(internal, math.nan)]),
-        start_v_pu=np.concatenate([bus_cols[:, 5], np.full(internal, math.nan)]),
-        start_angle_rad=np.radians(np.concatenate([bus_cols[:, 6], np.full(internal, math.nan)])),
-        load_order=np.argsort([position[load["id"]] for load in power + impedance], kind="stable"),
+        sources=_sources(case, nodes.index, kw),
+        units=_units(case, nodes, kw),
+        secondary=_secondary(case, nodes.index),
+        vmin_pu=per_node(bus_cols[:, 2], math.nan),
+        vmax_pu=per_node(bus_cols[:, 3], math.nan),
+        start_v_pu=per_node(bus_cols[:, 4], math.nan),
+        start_angle_rad=np.radians(per_node(bus_cols[:, 5], math.nan)),
+        load_order=np.argsort([position[load_id] for load_id in power_loads.ids + impedance_loads.ids], kind="stable"),
     )
 
 
