@@ -152,31 +152,46 @@ def _check_supported(case: Case, net: Network) -> None:
             raise CaseError(f"unknown bus {bus!r}", case.source, "opf", None, "pcc")
 
 
-def build(case: Case) -> OpfProblem:
-    """Build the NLP of ``case`` once; solve it with ``mgflow.opf.optimize``."""
-    net = compile_network(case)
-    _check_supported(case, net)
-    n = net.n_node
-    src = net.sources
-    roles = net.roles  # the same fixed and free quantities as the power flow
-    slack, fixed_v = roles.slack, roles.fixed_v
+@dataclass(frozen=True)
+class _Variables:
+    """The NLP's symbols: x (angles, magnitudes, the frequency deviation of an island, the
+    scaled decisions, the units' input powers) and p (loads, capacities, stability cuts),
+    and the network quantities they make."""
+
+    layout: NlpLayout
+    slices: dict[str, slice]
+    x: Any
+    p: Any
+    theta: Any
+    vm: Any
+    nu: Any
+    kp: Any
+    kq: Any
+    v_set: Any
+    kp_ref: FloatArray
+    kq_ref: FloatArray
+    eff_units: IntArray
+    eff_coeffs: FloatArray  # (n_eff, 4): a1, a0, b1, b0
+    n_pl: int
+    n_cuts: int
+
+
+def _variables(case: Case, net: Network) -> _Variables:
+    roles, units, dgs = net.roles, net.units, case.dgs  # the power flow's fixed and free quantities
     island = roles.reference is not None
-    units = net.units
-    n_droop = len(units.ids)
-    dgs = case.dgs
     eff_units = np.array([k for k, dg in enumerate(dgs) if dg.get("efficiency")], dtype=np.int64)
     eff_coeffs = np.array(
         [[dgs[k]["efficiency"][c] for c in ("a1", "a0", "b1", "b0")] for k in eff_units], dtype=float
     ).reshape(-1, 4)
-    layout = NlpLayout(np.flatnonzero(roles.free_angle), np.flatnonzero(~fixed_v), island, n_droop, len(eff_units))
+    n_droop = len(units.ids)
+    layout = NlpLayout(
+        np.flatnonzero(roles.free_angle), np.flatnonzero(~roles.fixed_v), island, n_droop, len(eff_units)
+    )
     sl = layout.slices()
-    size = sl["p_in"].stop
-    x = ca.SX.sym("x", size)
+    x = ca.SX.sym("x", sl["p_in"].stop)
     n_pl = len(net.power_loads.ids)
-    n_cuts = MAX_STABILITY_CUTS if (case.opf or {}).get("min_damping_per_s") is not None else 0
-    n_dec = 3 * n_droop
-    p = ca.SX.sym("p", 2 * n_pl + n_droop + n_cuts * (n_dec + 1))
-
+    n_cuts = MAX_STABILITY_CUTS if case.opf_settings.get("min_damping_per_s") is not None else 0
+    p = ca.SX.sym("p", 2 * n_pl + n_droop + n_cuts * (3 * n_droop + 1))
     # Node voltages: fixed where a source fixes them.
     theta = ca.SX(roles.theta_rad)
     vm = ca.SX(roles.vm_pu)
@@ -184,112 +199,143 @@ def build(case: Case) -> OpfProblem:
         theta[int(node)] = x[sl["theta"].start + k]
     for k, node in enumerate(layout.vm):
         vm[int(node)] = x[sl["vm"].start + k]
-    omega = net.omega_nom_rad_s
-    nu = 1.0 + x[sl["dw"].start] / omega if island else ca.SX(1.0)
-
+    nu = 1.0 + x[sl["dw"].start] / net.omega_nom_rad_s if island else ca.SX(1.0)
     # Scale kp and kq by the geometric middle of their box, so IPOPT sees numbers near 1.
     kp_ref = np.sqrt(np.prod(decision_box(case, "kp", units.kp_rad_s_w), axis=0))
     kq_ref = np.sqrt(np.prod(decision_box(case, "kq", units.kq_v_var), axis=0))
-    kp = x[sl["kp"]] * ca.DM(kp_ref)
-    kq = x[sl["kq"]] * ca.DM(kq_ref)
-    v_set = x[sl["v_set"]]
+    return _Variables(
+        layout=layout,
+        slices=sl,
+        x=x,
+        p=p,
+        theta=theta,
+        vm=vm,
+        nu=nu,
+        kp=x[sl["kp"]] * ca.DM(kp_ref),
+        kq=x[sl["kq"]] * ca.DM(kq_ref),
+        v_set=x[sl["v_set"]],
+        kp_ref=kp_ref,
+        kq_ref=kq_ref,
+        eff_units=eff_units,
+        eff_coeffs=eff_coeffs,
+        n_pl=n_pl,
+        n_cuts=n_cuts,
+    )
 
-    p_net, q_net = _network_injections(net, vm, theta, nu)
-    pl = net.power_loads
+
+def _unit_powers(net: Network, v: _Variables) -> tuple[Any, Any]:
+    """Each droop unit's P and Q (p.u.) by the laws of ``mgflow.devices``."""
+    units = net.units
+    g_f = devices.frequency_gain_pu(v.kp, net.omega_nom_rad_s, net.s_base_va)
+    g_q = devices.voltage_gain_pu(v.kq, ca.DM(units.v_base_v), net.s_base_va)
+    p_unit = devices.droop_p_pu(v.nu, ca.DM(units.p_set_pu), g_f)
+    q_unit = devices.droop_q_pu(v.vm[units.node.tolist()], v.v_set, 0.0, ca.DM(units.q_set_pu), g_q)
+    return p_unit, q_unit
+
+
+def _balance(net: Network, v: _Variables, p_unit: Any, q_unit: Any) -> tuple[Any, Any]:
+    """The P and Q mismatch at every node: what flows into the network and the loads less
+    what the units and the fixed sources inject."""
+    n, src, pl, units = net.n_node, net.sources, net.power_loads, net.units
+    p_net, q_net = _network_injections(net, v.vm, v.theta, v.nu)
     p_load, q_load = devices.power_load_pu(
-        vm[pl.node.tolist()],
-        nu,
-        p[:n_pl],
-        p[n_pl : 2 * n_pl],
+        v.vm[pl.node.tolist()],
+        v.nu,
+        v.p[: v.n_pl],
+        v.p[v.n_pl : 2 * v.n_pl],
         ca.DM(pl.alpha),
         ca.DM(pl.beta),
         ca.DM(pl.kpf),
         ca.DM(pl.kqf),
     )
-    g_f = devices.frequency_gain_pu(kp, omega, net.s_base_va)
-    g_q = devices.voltage_gain_pu(kq, ca.DM(units.v_base_v), net.s_base_va)
-    p_unit = devices.droop_p_pu(nu, ca.DM(units.p_set_pu), g_f)
-    q_unit = devices.droop_q_pu(vm[units.node.tolist()], v_set, 0.0, ca.DM(units.q_set_pu), g_q)
-
     fixed_p = np.where([k in ("pv", "pq") for k in src.kind], src.p_pu, 0.0)
     fixed_q = np.where([k == "pq" for k in src.kind], src.q_pu, 0.0)
-    to_node_pl = _incidence(pl.node, n)
-    to_node_units = _incidence(units.node, n)
-    to_node_src = _incidence(src.node, n)
-    p_mis = (
-        p_net
-        + ca.mtimes(to_node_pl, p_load)
-        - ca.mtimes(to_node_units, p_unit)
-        - ca.mtimes(to_node_src, ca.DM(fixed_p))
-    )
-    q_mis = (
-        q_net
-        + ca.mtimes(to_node_pl, q_load)
-        - ca.mtimes(to_node_units, q_unit)
-        - ca.mtimes(to_node_src, ca.DM(fixed_q))
-    )
-    p_rows = np.flatnonzero(~slack)
-    q_rows = np.flatnonzero(~fixed_v)
+    to_pl, to_units, to_src = _incidence(pl.node, n), _incidence(units.node, n), _incidence(src.node, n)
+    p_mis = p_net + ca.mtimes(to_pl, p_load) - ca.mtimes(to_units, p_unit) - ca.mtimes(to_src, ca.DM(fixed_p))
+    q_mis = q_net + ca.mtimes(to_pl, q_load) - ca.mtimes(to_units, q_unit) - ca.mtimes(to_src, ca.DM(fixed_q))
+    return p_mis, q_mis
 
-    kw = net.s_base_va / 1e3
-    p_in = x[sl["p_in"]]
-    p_out_kw = p_unit[eff_units.tolist()] * kw if len(eff_units) else ca.SX(0, 1)
-    eff_residual = []
-    for k in range(len(eff_units)):
-        a1, a0, b1, b0 = eff_coeffs[k]
-        eff_residual.append(devices.efficiency_residual(p_in[k], p_out_kw[k], a1, a0, b1, b0))
-    s_max = p[2 * n_pl : 2 * n_pl + n_droop]
+
+def _constraints(
+    net: Network, v: _Variables, p_unit: Any, q_unit: Any, p_out_kw: Any
+) -> tuple[Any, list[str], FloatArray, FloatArray]:
+    """(g, labels, lbg, ubg): the power balance where the power flow writes it, eq. 3.3 per
+    unit with a curve, S <= S_max, and the stability cuts (slots, filled as parameters)."""
+    roles, units = net.roles, net.units
+    n_droop, n_dec = len(units.ids), 3 * len(units.ids)
+    p_mis, q_mis = _balance(net, v, p_unit, q_unit)
+    p_rows, q_rows = np.flatnonzero(~roles.slack), np.flatnonzero(~roles.fixed_v)
+    p_in = v.x[v.slices["p_in"]]
+    eff_residual = [
+        devices.efficiency_residual(p_in[k], p_out_kw[k], *v.eff_coeffs[k]) for k in range(len(v.eff_units))
+    ]
+    s_max = v.p[2 * v.n_pl : 2 * v.n_pl + n_droop]
     capacity = p_unit**2 + q_unit**2 - s_max**2
-    decisions = x[sl["kp"].start : sl["v_set"].stop]
-    cut_rows = ca.reshape(p[2 * n_pl + n_droop :], n_dec + 1, n_cuts).T if n_cuts else ca.SX(0, n_dec + 1)
+    decisions = v.x[v.slices["kp"].start : v.slices["v_set"].stop]
+    n_cuts = v.n_cuts
+    cut_rows = ca.reshape(v.p[2 * v.n_pl + n_droop :], n_dec + 1, n_cuts).T if n_cuts else ca.SX(0, n_dec + 1)
     cuts = ca.mtimes(cut_rows[:, :n_dec], decisions) - cut_rows[:, n_dec] if n_cuts else ca.SX(0, 1)
-
     g = ca.vertcat(p_mis[p_rows.tolist()], q_mis[q_rows.tolist()], *eff_residual, capacity, cuts)
     labels = (
         [f"P balance at {net.node_ids[i]}" for i in p_rows]
         + [f"Q balance at {net.node_ids[i]}" for i in q_rows]
-        + [f"efficiency curve of {units.ids[k]}" for k in eff_units]
+        + [f"efficiency curve of {units.ids[k]}" for k in v.eff_units]
         + [f"capacity of {u}" for u in units.ids]
         + [f"stability cut {k + 1}" for k in range(n_cuts)]
     )
-    n_eq = len(p_rows) + len(q_rows) + len(eff_units)
+    n_eq = len(p_rows) + len(q_rows) + len(v.eff_units)
     lbg = np.concatenate([np.zeros(n_eq), np.full(n_droop + n_cuts, -np.inf)])
-    ubg = np.zeros(n_eq + n_droop + n_cuts)
+    return g, labels, lbg, np.zeros(n_eq + n_droop + n_cuts)
 
+
+def _objective(case: Case, net: Network, v: _Variables, p_out_kw: Any) -> tuple[Any, Any, Any, IntArray]:
+    """Eq. 3.8: alpha sum (P_in - P_out)^2 [kW^2] + beta sum_pcc (|V| - v_ref)^2, as
+    (objective, F_eta, F_V, the PCC nodes)."""
     opf = case.opf_settings
     alpha, beta = float(opf["weights"]["efficiency"]), float(opf["weights"]["voltage"])
-    v_ref = float(opf["v_ref_pu"])
     pcc_nodes = np.array([net.node_ids.index(b) for b in opf["pcc"]], dtype=np.int64)
-    f_eta = ca.sumsqr(p_in - p_out_kw) if len(eff_units) else ca.SX(0.0)
-    f_v = ca.sumsqr(vm[pcc_nodes.tolist()] - v_ref)
-    objective = alpha * f_eta + beta * f_v
+    p_in = v.x[v.slices["p_in"]]
+    f_eta = ca.sumsqr(p_in - p_out_kw) if len(v.eff_units) else ca.SX(0.0)
+    f_v = ca.sumsqr(v.vm[pcc_nodes.tolist()] - float(opf["v_ref_pu"]))
+    return alpha * f_eta + beta * f_v, f_eta, f_v, pcc_nodes
 
-    lbx, ubx = _variable_bounds(case, net, layout, sl, kp_ref, kq_ref, size)
-    nlp = {"x": x, "p": p, "f": objective, "g": g}
-    solver = ca.nlpsol("eopf", "ipopt", nlp, _IPOPT_OPTIONS)
-    outputs = ca.Function("outputs", [x, p], [vm, theta, nu, p_unit, q_unit, f_eta, f_v])
+
+def build(case: Case) -> OpfProblem:
+    """Build the NLP of ``case`` once (variables, constraints, objective, IPOPT); solve it
+    with ``mgflow.opf.optimize``."""
+    net = compile_network(case)
+    _check_supported(case, net)
+    v = _variables(case, net)
+    p_unit, q_unit = _unit_powers(net, v)
+    kw = net.s_base_va / 1e3
+    p_out_kw = p_unit[v.eff_units.tolist()] * kw if len(v.eff_units) else ca.SX(0, 1)
+    g, labels, lbg, ubg = _constraints(net, v, p_unit, q_unit, p_out_kw)
+    objective, f_eta, f_v, pcc_nodes = _objective(case, net, v, p_out_kw)
+    opf = case.opf_settings
+    lbx, ubx = _variable_bounds(case, net, v.layout, v.slices, v.kp_ref, v.kq_ref, v.slices["p_in"].stop)
+    nlp = {"x": v.x, "p": v.p, "f": objective, "g": g}
     return OpfProblem(
         case=case,
         net=net,
-        layout=layout,
-        slices=sl,
+        layout=v.layout,
+        slices=v.slices,
         nlp=nlp,
-        solver=solver,
+        solver=ca.nlpsol("eopf", "ipopt", nlp, _IPOPT_OPTIONS),
         lbx=lbx,
         ubx=ubx,
         lbg=lbg,
         ubg=ubg,
-        kp_ref=kp_ref,
-        kq_ref=kq_ref,
-        eff_units=eff_units,
-        eff_coeffs=eff_coeffs,
+        kp_ref=v.kp_ref,
+        kq_ref=v.kq_ref,
+        eff_units=v.eff_units,
+        eff_coeffs=v.eff_coeffs,
         pcc_nodes=pcc_nodes,
-        v_ref_pu=v_ref,
-        weights=(alpha, beta),
+        v_ref_pu=float(opf["v_ref_pu"]),
+        weights=(float(opf["weights"]["efficiency"]), float(opf["weights"]["voltage"])),
         g_labels=labels,
-        outputs=outputs,
-        n_pl=n_pl,
-        n_cuts=n_cuts,
+        outputs=ca.Function("outputs", [v.x, v.p], [v.vm, v.theta, v.nu, p_unit, q_unit, f_eta, f_v]),
+        n_pl=v.n_pl,
+        n_cuts=v.n_cuts,
     )
 
 
