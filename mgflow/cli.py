@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import contextlib
 import math
+import re
 import sys
 import time
 from collections.abc import Callable
@@ -300,7 +301,10 @@ def opf(
         done: dict[str, Any] = {}
         on_row = None
         if out is not None and profile_path is not None:
-            done, on_row = _stream_profile(stack, out, case, steps, resume)
+            from mgflow.opf.run import profile_columns
+            from mgflow.report.stream import append_rows
+
+            done, on_row = append_rows(stack, out.stream("profile.csv"), profile_columns(case, steps), "step", resume)
         run = run_profile(
             case, steps, on_step=lambda i, label: bar.update(1), stability_check=check, done=done, on_row=on_row
         )
@@ -327,7 +331,15 @@ def opf(
 
         plot_profile(case, run, plots)
     if case_out is not None or written_cases is not None:
-        _write_optimal_cases(case, steps, run.results, case_out, written_cases)
+        from mgflow.opf.run import optimal_cases
+        from mgflow.report.output import write_file
+
+        for label, text in optimal_cases(case, steps, run.results):
+            if written_cases is not None:
+                written_cases.write_text(re.sub(r"[^A-Za-z0-9_.-]", "_", label) + ".yaml", text)
+            elif case_out is not None:
+                write_file(case_out, text, "--write-case")
+                click.echo(f"wrote {case_out}", err=True)
     _finish(out, plots, written_cases)
     if not ok:
         failed = run.summary["failed"]
@@ -680,56 +692,6 @@ def simulate(
         marks = [(e.t_s, e.describe().split(": ", 1)[-1]) for e in sim.events]
         plot_simulation(columns, buses, list(net.units.ids), plots, marks)
     _finish(out, plots)
-
-
-def _stream_profile(stack: Any, out: Any, case: Any, steps: Any, resume: bool) -> tuple[Any, Any]:
-    """profile.csv under --out, locked and appended row by row; the rows an earlier run
-    finished, when resumed."""
-    import csv
-
-    from mgflow.opf.run import profile_columns
-    from mgflow.report.stream import locked_csv, read_finished
-
-    path = out.stream("profile.csv")
-    if path.exists() and path.stat().st_size and not resume:
-        raise CaseError(f"{path} holds an earlier run: pass --resume to finish it, or choose another --out", str(path))
-    header = profile_columns(case, steps)
-    handle = stack.enter_context(locked_csv(path))
-    done = read_finished(handle, path, header, "step") if resume else {}
-    writer = csv.DictWriter(handle, fieldnames=header, extrasaction="ignore")
-    if handle.tell() == 0:
-        writer.writeheader()
-
-    def on_row(row: dict[str, Any]) -> None:
-        writer.writerow(row)
-        handle.flush()
-
-    return done, on_row
-
-
-def _write_optimal_cases(case: Any, steps: Any, results: Any, case_out: Path | None, directory: Any) -> None:
-    """The case (each step's, with --profile) with the optimal droop settings, as YAML."""
-    import re
-
-    import yaml
-
-    from mgflow.report.output import atomic_file
-    from mgflow.studies.profile import apply_step
-
-    for step, result in zip(steps, results, strict=True):
-        if result is None or not result.optimal:
-            continue
-        data = apply_step(case, step).with_values(result.settings()).to_dict()
-        text = f"# {case.name} with the EOPF's optimal settings (mgflow opf)\n" + yaml.safe_dump(data, sort_keys=False)
-        if directory is not None:
-            directory.write_text(re.sub(r"[^A-Za-z0-9_.-]", "_", step.label) + ".yaml", text)
-        elif case_out is not None:
-            try:
-                with atomic_file(case_out) as handle:
-                    handle.write(text)
-            except OSError as exc:
-                raise EnvironmentFaultError(f"--write-case {case_out}: not written: {exc.strerror or exc}") from None
-            click.echo(f"wrote {case_out}", err=True)
 
 
 def _progress(length: int, label: str) -> Any:

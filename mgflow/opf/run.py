@@ -216,3 +216,17 @@ def _summary(rows: list[dict[str, Any]], elapsed_s: float) -> dict[str, Any]:
         "efficiency_gain_pct": gain,
         "time_s": elapsed_s,
     }
+
+
+def optimal_cases(case: Case, steps: Sequence[Step], results: Sequence[OpfResult | None]) -> list[tuple[str, str]]:
+    """(step label, YAML text) of the case of each optimal step with the EOPF's settings,
+    ready for simulate and modes."""
+    import yaml
+
+    written = []
+    for step, result in zip(steps, results, strict=True):
+        if result is not None and result.optimal:
+            data = apply_step(case, step).with_values(result.settings()).to_dict()
+            header = f"# {case.name} with the EOPF's optimal settings (mgflow opf)\n"
+            written.append((step.label, header + yaml.safe_dump(data, sort_keys=False)))
+    return written

@@ -60,6 +60,15 @@ def atomic_file(path: Path, mode: str = "w") -> Iterator[IO[Any]]:
         raise
 
 
+def write_file(path: Path, text: str, option: str) -> None:
+    """One file written atomically, or an EnvironmentFaultError that says it was not."""
+    try:
+        with atomic_file(path) as handle:
+            handle.write(text)
+    except OSError as exc:
+        raise EnvironmentFaultError(f"{option} {path}: not written: {exc.strerror or exc}") from None
+
+
 class OutputDir:
     """A directory one command writes; ``finish`` writes the manifest."""
 

@@ -6,10 +6,10 @@ from __future__ import annotations
 
 import csv
 import fcntl
-from collections.abc import Iterator
-from contextlib import contextmanager
+from collections.abc import Callable, Iterator
+from contextlib import ExitStack, contextmanager
 from pathlib import Path
-from typing import IO
+from typing import IO, Any
 
 from mgflow.errors import CaseError
 
@@ -56,3 +56,24 @@ def locked_csv(output: Path) -> Iterator[IO[str]]:
             output.unlink()  # nothing was written: leave nothing behind
         raise
     handle.close()
+
+
+def append_rows(
+    stack: ExitStack, path: Path, header: list[str], key: str, resume: bool
+) -> tuple[dict[str, dict[str, str]], Callable[[dict[str, Any]], None]]:
+    """``path`` locked for the rest of ``stack`` and ready to take rows one by one: (the
+    rows an earlier run finished, by ``key``, when resumed; what appends and flushes a
+    row). A file with rows of an earlier run is refused without ``resume``."""
+    if path.exists() and path.stat().st_size and not resume:
+        raise CaseError(f"{path} holds an earlier run: pass --resume to finish it, or choose another --out", str(path))
+    handle = stack.enter_context(locked_csv(path))
+    done = read_finished(handle, path, header, key) if resume else {}
+    writer = csv.DictWriter(handle, fieldnames=header, extrasaction="ignore")
+    if handle.tell() == 0:
+        writer.writeheader()
+
+    def append(row: dict[str, Any]) -> None:
+        writer.writerow(row)
+        handle.flush()
+
+    return done, append
