@@ -118,6 +118,7 @@ def test_csv_columns_must_be_unique_and_lines_are_the_files_own(tmp_path):
         ("hour,V2.p_kv\n0,1\n", "did you mean V2.p_kw"),
         ("hour,V2.p_kw\n# note\n0,1_0\n", "line 3: expected a number"),
         ("hour,DG1.s_max_kva\n0,-1\n", r"profile\[0\]\.DG1\.s_max_kva"),
+        ("hour,V2.p_kw\n0,1\n1,2\n0,3\n", r"'0' labels data rows 1 and 3"),
     ],
 )
 def test_profiles_need_a_label_column_and_known_columns(tmp_path, text, words):

@@ -79,10 +79,25 @@ def read_profile(path: str | Path, case: Case, *, check_steps: bool = True) -> l
                 raise CaseError(f"line {number}: {problem}", source, "profile", label, column)
             values.append((element, key, value))
         steps.append(Step(label, tuple(values)))
+    check_unique_labels(steps, source)
     if check_steps:
         for step in steps:
             apply_step(case, step, source)
     return steps
+
+
+def check_unique_labels(steps: Sequence[Step], source: str) -> None:
+    """Each step's label names it in the output and on resume: they must differ."""
+    seen: dict[str, int] = {}
+    for position, step in enumerate(steps, start=1):
+        if step.label in seen:
+            raise CaseError(
+                f"step labels must be unique: {step.label!r} labels data rows {seen[step.label]} and {position}",
+                source,
+                "profile",
+                step.label,
+            )
+        seen[step.label] = position
 
 
 def _columns(header: list[str], tables: dict[str, str], case: Case, source: str) -> list[tuple[str, str, str]]:
