@@ -14,6 +14,7 @@ import re
 import sys
 import time
 from collections.abc import Callable
+from dataclasses import replace
 from functools import wraps
 from pathlib import Path
 from typing import Any, TypeVar
@@ -168,8 +169,9 @@ def solve(
     from mgflow.case.reader import load_case
     from mgflow.pf.solve import solve as plain_solve
     from mgflow.pf.solve import solve_with_q_limits
-    from mgflow.report.files import to_json, write_tables
+    from mgflow.report.files import write_tables
     from mgflow.report.text import summary
+    from mgflow.results import to_json
 
     start = time.perf_counter()
     case = load_case(case_path)
@@ -199,7 +201,7 @@ def solve(
                 )
             )
         raise
-    result.timings_s["load"] = loaded - start
+    result = replace(result, timings_s={"load": loaded - start, **result.timings_s})
     data = result.to_dict()
     click.echo(to_json(data) if as_json else summary(result, str(case_path)))
     if out is not None:
@@ -275,8 +277,9 @@ def opf(
     """
     from mgflow.case.reader import load_case
     from mgflow.opf.run import run_profile
-    from mgflow.report.files import to_json, write_tables
+    from mgflow.report.files import write_tables
     from mgflow.report.text import opf_summary, profile_summary
+    from mgflow.results import to_json
     from mgflow.studies.profile import Step, read_profile
 
     if cases_dir is not None and profile_path is None:
@@ -308,23 +311,22 @@ def opf(
         run = run_profile(
             case, steps, on_step=lambda i, label: bar.update(1), stability_check=check, done=done, on_row=on_row
         )
-    ok = run.summary["optimal"] == run.summary["steps"]
+    ok = run.status == "completed"
     if profile_path is None:
-        result = run.results[0]
-        assert result is not None
+        result = run.single()
         data = result.to_dict()
         data["baseline"] = {k.removeprefix("baseline."): v for k, v in run.rows[0].items() if k.startswith("baseline.")}
         if out is not None:
             write_tables(out, data, ("dgs", "buses"), "result.json")
         text = to_json(data) if as_json else opf_summary(case, result, run.rows[0], str(case_path))
     else:
-        data = {"summary": run.summary, "steps": run.rows}
+        data = run.to_dict()
         if out is not None:
-            out.write_text("summary.json", to_json(run.summary) + "\n")
+            out.write_text("summary.json", to_json(data["summary"]) + "\n")
         text = to_json(data) if as_json else profile_summary(run, str(case_path), str(profile_path))
     click.echo(text)
-    for index, result in enumerate(run.results):
-        for warning in result.warnings if result is not None else []:
+    for index, step_result in enumerate(run.results):
+        for warning in step_result.warnings if step_result is not None else ():
             click.echo(f"warning: {'' if profile_path is None else f'step {steps[index].label}: '}{warning}", err=True)
     if plots is not None:
         from mgflow.report.plots import plot_profile
@@ -366,8 +368,8 @@ def check(result_path: Path, case_path: Path, as_json: bool) -> None:
     from mgflow.case.reader import load_case
     from mgflow.opf.optimize import check_result
     from mgflow.opf.result_file import load_result
-    from mgflow.report.files import to_json
     from mgflow.report.text import check_summary
+    from mgflow.results import to_json
 
     case = load_case(case_path)
     reported = load_result(result_path, case)
@@ -424,9 +426,9 @@ def sweep(
     Example: mgflow sweep cases/hierarchical_12bus.yaml --all-loads --lambda 0:1:0.1 --to-limit
     """
     from mgflow.case.reader import load_case
-    from mgflow.report.files import csv_writer, to_json
+    from mgflow.report.files import csv_writer
     from mgflow.report.text import sweep_summary
-    from mgflow.studies.sweep import difference_row, point_row
+    from mgflow.results import to_json
     from mgflow.studies.sweep_study import parse_lambdas, run_sweep_study
 
     if bool(loads) == all_loads:
@@ -455,17 +457,16 @@ def sweep(
             on_point=lambda label, index, point: bars[label].update(1),
         )
     summary = study.summary()
-    rows = [point_row(p) for p in study.main]
+    tables = study.tables()
     if as_json:
-        click.echo(to_json({"summary": summary, "points": rows}))
+        click.echo(to_json(study.to_dict()))
     else:
         click.echo(sweep_summary(study, str(case_path)))
     if out is not None:
-        out.write("sweep.csv", csv_writer(rows))
+        out.write("sweep.csv", csv_writer(tables["points"].records()))
         if compare:
-            out.write("sweep_droop.csv", csv_writer([point_row(p) for p in study.points["droop"]]))
-            pairs = zip(study.points["hierarchical"], study.points["droop"], strict=True)
-            out.write("compare.csv", csv_writer([difference_row(a, b) for a, b in pairs]))
+            out.write("sweep_droop.csv", csv_writer(tables["droop_points"].records()))
+            out.write("compare.csv", csv_writer(tables["compare"].records()))
         if study.limit is not None:
             out.write("pv.csv", csv_writer(study.limit.rows(bus_ids)))
         out.write_text("summary.json", to_json(summary) + "\n")
@@ -537,16 +538,9 @@ def batch(
         )
     failed = sum(summary.failed.values())
     if as_json:
-        from mgflow.report.files import to_json
+        from mgflow.results import to_json
 
-        data = {
-            "scenarios": summary.total,
-            "solved_now": summary.done,
-            "already_done": summary.skipped,
-            "failed": summary.failed,
-            "output": str(summary.output),
-        }
-        click.echo(to_json(data))
+        click.echo(to_json(summary.to_dict()))
     else:
         click.echo(
             f"mgflow batch: {summary.done} scenarios solved now, {summary.skipped} already done, {failed} failed in "
@@ -616,7 +610,6 @@ def simulate(
 
     Example: mgflow simulate cases/hierarchical_12bus.yaml --t-end 2 --events cases/events/load_step.yaml --plot fig
     """
-    import numpy as np
 
     from mgflow.case.reader import load_case
     from mgflow.dynamics.events import read_events
@@ -643,30 +636,10 @@ def simulate(
             click.echo(f"t = {t:8.3f} s of {t_end:g}  ({steps} steps)", err=True)
 
     sim = run_simulation(model, t_end, events=events, init=init, dt_out_s=dt_out, rtol=rtol, on_progress=progress)
-    columns = sim.table()
-    f, _ = model.derivatives(sim.x, sim.z, sim.p)
-    summary: dict[str, Any] = {
-        "case": case.name,
-        "t_end_s": t_end,
-        "init": init,
-        "steps": sim.steps,
-        "wall_s": sim.wall_s,
-        "states": model.n_x,
-        "algebraic": model.n_z,
-        "events": [e.describe() for e in sim.events],
-        "frequency_hz": {
-            "min": float(np.min(columns["frequency_hz"])),
-            "max": float(np.max(columns["frequency_hz"])),
-            "final": float(columns["frequency_hz"][-1]),
-        },
-        "max_derivative_pu_s": float(np.max(np.abs(f))),
-        "units": {
-            dg: {"p_kw": float(columns[f"{dg}.p_kw"][-1]), "q_kvar": float(columns[f"{dg}.q_kvar"][-1])}
-            for dg in net.units.ids
-        },
-    }
+    columns = sim.series()
+    summary = sim.to_dict()
     if as_json:
-        from mgflow.report.files import to_json
+        from mgflow.results import to_json
 
         click.echo(to_json(summary))
     else:
@@ -726,8 +699,8 @@ def validate(case_path: Path, as_json: bool, t_max: float) -> None:
     """
     from mgflow.case.reader import load_case
     from mgflow.dynamics.validate import validate as run_validation
-    from mgflow.report.files import to_json
     from mgflow.report.text import validation_summary
+    from mgflow.results import to_json
 
     case = load_case(case_path)
     result = run_validation(case, t_max_s=t_max)
@@ -756,34 +729,14 @@ def modes(case_path: Path, count: int, as_json: bool, plot_dir: Path | None, for
     from mgflow.case.reader import load_case
     from mgflow.dynamics.model import build_model
     from mgflow.dynamics.modes import operating_point_modes
-    from mgflow.report.files import to_json
     from mgflow.report.text import modes_summary
+    from mgflow.results import to_json
 
     case = load_case(case_path)
     plots = _output(plot_dir, "--plot", "modes", force)
     result = operating_point_modes(build_model(case))
     if as_json:
-        listed = result.dominant(count)
-        click.echo(
-            to_json(
-                {
-                    "case": case.name,
-                    "stable": result.stable(),
-                    "max_real_part": result.max_real_part,
-                    "structural_zeros_removed": result.n_structural,
-                    "modes": [
-                        {
-                            "real": float(result.eigenvalues[k].real),
-                            "imag": float(abs(result.eigenvalues[k].imag)),
-                            "frequency_hz": float(result.frequency_hz[k]),
-                            "damping_ratio": float(result.damping_ratio[k]),
-                            "participation": dict(result.top_states(k, 5)),
-                        }
-                        for k in listed
-                    ],
-                }
-            )
-        )
+        click.echo(to_json(result.to_dict(count)))
     else:
         click.echo(modes_summary(result, case.name, str(case_path), count))
     if plots is not None:

@@ -25,10 +25,10 @@ def test_droop_unit_feeding_a_resistor_through_a_resistive_line():
     )
     result = mgflow.solve(case, tol=1e-12)
     p_w = (v_set * V_BASE_V) ** 2 / (r_line + r_load)
-    assert result.dg("G")["p_kw"] == pytest.approx(p_w / 1e3, abs=1e-9)
-    assert result.dg("G")["q_kvar"] == pytest.approx(0.0, abs=1e-9)
-    assert result.bus("A")["v_pu"] == pytest.approx(v_set, abs=1e-10)
-    assert result.bus("B")["v_pu"] == pytest.approx(v_set * r_load / (r_line + r_load), abs=1e-10)
+    assert result.dgs["G"]["p_kw"] == pytest.approx(p_w / 1e3, abs=1e-9)
+    assert result.dgs["G"]["q_kvar"] == pytest.approx(0.0, abs=1e-9)
+    assert result.buses["A"]["v_pu"] == pytest.approx(v_set, abs=1e-10)
+    assert result.buses["B"]["v_pu"] == pytest.approx(v_set * r_load / (r_line + r_load), abs=1e-10)
     # omega = omega* - kp P
     assert result.frequency_hz == pytest.approx((W0 - kp * p_w) / (2 * math.pi), abs=1e-9)
 
@@ -60,7 +60,7 @@ def test_droop_unit_feeding_an_rl_load_through_an_rl_line_follows_the_frequency(
     omega = brentq(p_balance, W0 - 2.0, W0, xtol=1e-14)
     result = mgflow.solve(case, tol=1e-12)
     assert result.frequency_hz == pytest.approx(omega / (2 * math.pi), abs=1e-9)
-    assert result.bus("A")["v_pu"] == pytest.approx(volts(omega) / V_BASE_V, abs=1e-10)
+    assert result.buses["A"]["v_pu"] == pytest.approx(volts(omega) / V_BASE_V, abs=1e-10)
 
 
 def test_slack_feeding_a_constant_power_load_through_a_resistor():
@@ -75,9 +75,9 @@ def test_slack_feeding_a_constant_power_load_through_a_resistor():
     r, p = r_ohm / Z_BASE, p_kw * 1e3 / S_BASE_VA
     v2 = (v_s + math.sqrt(v_s**2 - 4 * r * p)) / 2
     result = mgflow.solve(case, tol=1e-12)
-    assert result.bus("B")["v_pu"] == pytest.approx(v2, abs=1e-10)
-    assert result.bus("B")["angle_deg"] == pytest.approx(0.0, abs=1e-10)
-    assert result.sources[0]["p_kw"] == pytest.approx(v_s * (v_s - v2) / r * S_BASE_VA / 1e3, abs=1e-8)
+    assert result.buses["B"]["v_pu"] == pytest.approx(v2, abs=1e-10)
+    assert result.buses["B"]["angle_deg"] == pytest.approx(0.0, abs=1e-10)
+    assert result.sources["GRID"]["p_kw"] == pytest.approx(v_s * (v_s - v2) / r * S_BASE_VA / 1e3, abs=1e-8)
 
 
 def _behind_reactance(x_ohm, **generator):
@@ -97,8 +97,8 @@ def test_pv_source_behind_a_reactance():
     delta = math.asin(p * x / v_pv)
     q = (v_pv**2 - v_pv * math.cos(delta)) / x
     result = mgflow.solve(case, tol=1e-12)
-    assert math.radians(result.bus("B")["angle_deg"]) == pytest.approx(delta, abs=1e-10)
-    assert result.sources[1]["q_kvar"] == pytest.approx(q * S_BASE_VA / 1e3, abs=1e-8)
+    assert math.radians(result.buses["B"]["angle_deg"]) == pytest.approx(delta, abs=1e-10)
+    assert result.sources["GEN"]["q_kvar"] == pytest.approx(q * S_BASE_VA / 1e3, abs=1e-8)
 
 
 def test_pq_source_and_exponential_load():
@@ -115,7 +115,7 @@ def test_pq_source_and_exponential_load():
     )
     r, p, ps = r_ohm / Z_BASE, p_kw / 10, p_src / 10
     v = brentq(lambda v: (1 - v) * v / r - p * v**alpha + ps, 0.5, 1.0, xtol=1e-15)
-    assert mgflow.solve(case, tol=1e-12).bus("B")["v_pu"] == pytest.approx(v, abs=1e-10)
+    assert mgflow.solve(case, tol=1e-12).buses["B"]["v_pu"] == pytest.approx(v, abs=1e-10)
 
 
 def test_droop_unit_with_a_frequency_dependent_load_on_its_own_bus():
@@ -133,7 +133,7 @@ def test_droop_unit_with_a_frequency_dependent_load_on_its_own_bus():
     v = 1.0 - q * (1 + kqf * (nu - 1)) / g_q
     result = mgflow.solve(case, tol=1e-12)
     assert result.frequency_hz == pytest.approx(50 * nu, abs=1e-10)
-    assert result.bus("A")["v_pu"] == pytest.approx(v, abs=1e-12)
+    assert result.buses["A"]["v_pu"] == pytest.approx(v, abs=1e-12)
 
 
 def test_hierarchical_unit_restores_its_bus_and_the_frequency():
@@ -152,11 +152,11 @@ def test_hierarchical_unit_restores_its_bus_and_the_frequency():
     p_w = (v_ref * V_BASE_V) ** 2 / r_load
     result = mgflow.solve(case, tol=1e-12)
     assert result.frequency_hz == 50.0
-    assert result.bus("A")["v_pu"] == pytest.approx(v_ref, abs=1e-12)
-    assert result.bus("A")["angle_deg"] == pytest.approx(angle0 - math.degrees(kp * p_w / ki), abs=1e-9)
+    assert result.buses["A"]["v_pu"] == pytest.approx(v_ref, abs=1e-12)
+    assert result.buses["A"]["angle_deg"] == pytest.approx(angle0 - math.degrees(kp * p_w / ki), abs=1e-9)
     assert result.secondary["u_w"] == pytest.approx(kp * p_w, abs=1e-9)
     assert result.secondary["u_v"]["A"] == pytest.approx(v_ref - 1.0, abs=1e-10)
-    assert result.dg("G")["p_kw"] == pytest.approx(p_w / 1e3, abs=1e-9)
+    assert result.dgs["G"]["p_kw"] == pytest.approx(p_w / 1e3, abs=1e-9)
 
 
 def test_line_shunt_capacitance_at_no_load():
@@ -173,8 +173,8 @@ def test_line_shunt_capacitance_at_no_load():
     r, b = r_ohm / Z_BASE, W0 * c_uf * 1e-6 * Z_BASE
     v2 = 1.0 / (1 + 1j * r * b / 2)
     result = mgflow.solve(case, tol=1e-12)
-    assert result.bus("B")["v_pu"] == pytest.approx(abs(v2), abs=1e-12)
-    assert math.radians(result.bus("B")["angle_deg"]) == pytest.approx(math.atan2(v2.imag, v2.real), abs=1e-12)
+    assert result.buses["B"]["v_pu"] == pytest.approx(abs(v2), abs=1e-12)
+    assert math.radians(result.buses["B"]["angle_deg"]) == pytest.approx(math.atan2(v2.imag, v2.real), abs=1e-12)
 
 
 def test_enforced_reactive_limit_holds_a_pv_source_and_lets_its_voltage_go():
@@ -183,11 +183,11 @@ def test_enforced_reactive_limit_holds_a_pv_source_and_lets_its_voltage_go():
     x_ohm, p_kw, q_max = 0.4, 20.0, 5.0
     case = _behind_reactance(x_ohm, kind="pv", p_kw=p_kw, v_pu=1.02, q_max_kvar=q_max)
     free = mgflow.solve(case, tol=1e-12)
-    assert free.sources[1]["q_kvar"] > q_max and any("outside its limits" in w for w in free.warnings)
+    assert free.sources["GEN"]["q_kvar"] > q_max and any("outside its limits" in w for w in free.warnings)
     held = mgflow.solve_with_q_limits(case, tol=1e-12)
-    assert held.sources[1]["q_kvar"] == pytest.approx(q_max, abs=1e-9)
-    assert held.bus("B")["v_pu"] < 1.02
+    assert held.sources["GEN"]["q_kvar"] == pytest.approx(q_max, abs=1e-9)
+    assert held.buses["B"]["v_pu"] < 1.02
     assert any("held at its reactive limit" in w for w in held.warnings)
     # and the held point is the pq case written by hand
     pq = _behind_reactance(x_ohm, kind="pq", p_kw=p_kw, q_kvar=q_max)
-    assert held.bus("B")["v_pu"] == pytest.approx(mgflow.solve(pq, tol=1e-12).bus("B")["v_pu"], abs=1e-12)
+    assert held.buses["B"]["v_pu"] == pytest.approx(mgflow.solve(pq, tol=1e-12).buses["B"]["v_pu"], abs=1e-12)

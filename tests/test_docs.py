@@ -39,7 +39,7 @@ def test_the_readme_example_case_solves_as_described():
     case = mgflow.Case.from_dict(yaml.safe_load(block.group(1)))
     result = mgflow.solve(case)
     assert result.frequency_hz == 50.0  # hierarchical: restored
-    assert abs(result.bus("PCC1")["v_pu"] - 1.0) < 1e-8  # the voltage-restoration bus
+    assert abs(result.buses["PCC1"]["v_pu"] - 1.0) < 1e-8  # the voltage-restoration bus
     # complete for the time domain too: its simulated steady state is that power flow
     from mgflow.dynamics.validate import validate
 

@@ -191,7 +191,7 @@ def test_a_large_droop_gain_makes_the_case_unstable_and_the_simulation_grows(tmp
 
 def _steady(model, events, t_end):
     run = simulate(model, t_end, events=events, rtol=1e-10, atol=1e-12, dt_out_s=0.5)
-    table = run.table()
+    table = run.series()
     # Settled: magnitudes, powers and frequency no longer move (angles turn in the omega*
     # frame when the frequency is off-nominal).
     for name, values in table.items():
@@ -251,8 +251,8 @@ def test_simulate_command_writes_the_documented_columns_and_plots(tmp_path):
     pf = mgflow.solve(mgflow.load_case(CASES / "hierarchical_12bus.yaml"))
     first = dict(zip(header, data[0], strict=True))
     # Row 0 is the power flow, in its reference and units.
-    assert abs(first["B4.angle_deg"] - pf.bus("B4")["angle_deg"]) <= 1e-6
-    assert abs(first["DG3.p_kw"] - pf.dg("DG3")["p_kw"]) <= 1e-6
+    assert abs(first["B4.angle_deg"] - pf.buses["B4"]["angle_deg"]) <= 1e-6
+    assert abs(first["DG3.p_kw"] - pf.dgs["DG3"]["p_kw"]) <= 1e-6
     for png in ("frequency", "voltages", "units_p", "units_q"):
         assert (tmp_path / f"{png}.png").stat().st_size > 10_000
 
@@ -407,5 +407,5 @@ def test_with_every_unit_off_a_pv_source_holds_the_frequency():
     case = mgflow.load_case(CASES / "hierarchical_12bus.yaml")
     model = build_model(case)
     run = simulate(model, 0.6, events=[Event(0.05 * k, "disconnect", f"DG{k}") for k in range(1, 6)])
-    frequency = run.table()["frequency_hz"]
+    frequency = run.series()["frequency_hz"]
     assert np.all(np.isfinite(frequency))

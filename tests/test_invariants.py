@@ -50,7 +50,7 @@ def test_hierarchical_control_restores_the_frequency_and_the_pcc_voltages():
     result = mgflow.solve(case)
     assert result.frequency_hz == case.base["f_hz"]
     for controller in case.secondary["voltage"]:
-        assert result.bus(controller["bus"])["v_pu"] == pytest.approx(controller["v_ref_pu"], abs=1e-8)
+        assert result.buses[controller["bus"]]["v_pu"] == pytest.approx(controller["v_ref_pu"], abs=1e-8)
 
 
 def test_droop_control_lowers_the_frequency_and_the_voltages():
@@ -58,12 +58,12 @@ def test_droop_control_lowers_the_frequency_and_the_voltages():
     droop = mgflow.solve(mgflow.load_case(CASES / "droop_12bus.yaml"))
     assert droop.frequency_hz < 50.0
     for bus in ("B3", "B4", "B6", "B9", "B11", "B12"):
-        assert droop.bus(bus)["v_pu"] < hier.bus(bus)["v_pu"]
+        assert droop.buses[bus]["v_pu"] < hier.buses[bus]["v_pu"]
     # The pv bus holds its voltage either way.
-    assert droop.bus("B10")["v_pu"] == pytest.approx(hier.bus("B10")["v_pu"], abs=1e-12)
+    assert droop.buses["B10"]["v_pu"] == pytest.approx(hier.buses["B10"]["v_pu"], abs=1e-12)
 
 
 def test_identical_units_on_one_bus_share_equally():
     result = mgflow.solve(mgflow.load_case(CASES / "hierarchical_12bus.yaml"))
-    assert result.dg("DG1")["q_kvar"] == pytest.approx(result.dg("DG2")["q_kvar"], rel=1e-12)
-    assert result.bus("DG4.c")["v_pu"] == pytest.approx(result.bus("DG5.c")["v_pu"], rel=1e-12)
+    assert result.dgs["DG1"]["q_kvar"] == pytest.approx(result.dgs["DG2"]["q_kvar"], rel=1e-12)
+    assert result.buses["DG4.c"]["v_pu"] == pytest.approx(result.buses["DG5.c"]["v_pu"], rel=1e-12)

@@ -42,7 +42,7 @@ def test_each_droop_island_runs_at_its_own_frequency():
         assert island["generation_kw"] == pytest.approx(p_w / 1e3, abs=1e-9)
     assert math.isnan(result.frequency_hz)  # no one frequency for the case
     assert [b["id"] for b in result.buses] == ["A1", "B1", "A2", "B2"]  # the case's order
-    assert result.dg("G2")["p_kw"] == pytest.approx(V_BASE_V**2 / 40.5 / 1e3, abs=1e-9)
+    assert result.dgs["G2"]["p_kw"] == pytest.approx(V_BASE_V**2 / 40.5 / 1e3, abs=1e-9)
 
 
 def test_islands_are_reported_by_the_command(tmp_path):
@@ -89,7 +89,7 @@ def test_file_start_takes_the_case_values_and_flat_ignores_them():
     flat = start_state(form, "flat")
     assert flat.vm_pu[1] == 1.0 and flat.theta_rad[1] == 0.0
     # every start reaches the same solution of this case
-    solutions = [mgflow.solve(_two_bus(), init=init, tol=1e-12).bus("B")["v_pu"] for init in ("file", "flat", "dc")]
+    solutions = [mgflow.solve(_two_bus(), init=init, tol=1e-12).buses["B"]["v_pu"] for init in ("file", "flat", "dc")]
     assert max(solutions) - min(solutions) < 1e-12
 
 
@@ -107,8 +107,8 @@ def test_a_low_voltage_solution_is_warned():
     # P = V sin(delta) / x with cos(delta) = V: V^2 (1 - V^2) = (P x)^2, two positive roots
     px = 0.2 * 0.5
     roots = sorted(math.sqrt((1 + s * math.sqrt(1 - 4 * px**2)) / 2) for s in (-1, 1))
-    assert low.bus("B")["v_pu"] == pytest.approx(roots[0], abs=1e-9)
-    assert high.bus("B")["v_pu"] == pytest.approx(roots[1], abs=1e-9)
+    assert low.buses["B"]["v_pu"] == pytest.approx(roots[0], abs=1e-9)
+    assert high.buses["B"]["v_pu"] == pytest.approx(roots[1], abs=1e-9)
     assert "low-voltage solution" in low.warnings[0]
     assert not any("low-voltage" in w for w in high.warnings)
 
@@ -124,7 +124,10 @@ def test_a_near_zero_impedance_converges_at_its_rounding_floor():
         sources=[{"id": "S", "bus": "A", "kind": "slack", "v_pu": 1.0}],
     )
     result = mgflow.solve(case, tol=1e-12)
-    b, c = result.bus("B"), result.bus("C")
+    b, c = result.buses["B"], result.buses["C"]
     assert abs(b["v_pu"] - c["v_pu"]) < 1e-9  # the two buses are one node in all but name
     assert result.mismatch_history[-1] <= np.finfo(float).eps * 2 / 1e-13
     assert result.mismatch_history[-1] <= 1e-12 or "rounding floor" in " ".join(result.warnings)
+    # converged says whether the tolerance was met; the status says where it stopped instead
+    assert result.converged == (result.mismatch_history[-1] <= 1e-12)
+    assert result.status == ("converged" if result.converged else "rounding_floor")

@@ -104,7 +104,7 @@ def test_matpower_details_taps_shifts_shunts_several_gens_isolated_buses(tmp_pat
     line = next(row for row in case.lines if row["id"] == "BR2")
     assert line["tap_ratio"] == 0.98 and line["shift_deg"] == 2.5
     result = mgflow.solve(case, tol=1e-11)
-    assert result.bus("2")["v_pu"] == pytest.approx(1.03, abs=1e-12)
+    assert result.buses["2"]["v_pu"] == pytest.approx(1.03, abs=1e-12)
     # the two pv generators of bus 2 share its reactive power equally, and P is as given
     g2, g3 = (next(s for s in result.sources if s["id"] == g) for g in ("G2", "G3"))
     assert g2["q_kvar"] == pytest.approx(g3["q_kvar"]) and g2["p_kw"] == 1000.0

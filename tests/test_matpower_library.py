@@ -34,7 +34,7 @@ def test_library_case_solves_matpowers_equations(name):
         return
     result = mgflow.solve(mgflow.load_case(path))
     mpc = evaluate(path.read_text(encoding="utf-8"), str(path)).fields
-    buses = result.columns["buses"]
+    buses = result.buses.columns
     v = {int(b): float(x) for b, x in zip(buses["id"], buses["v_pu"], strict=True) if "." not in str(b)}
     angle = {int(b): float(x) for b, x in zip(buses["id"], buses["angle_deg"], strict=True) if "." not in str(b)}
     worst, _, solved = mismatch_pu(float(mpc["baseMVA"][0, 0]), mpc["bus"], mpc["gen"], mpc["branch"], v, angle)

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import csv
+import dataclasses
 import json
 import math
 import re
@@ -78,7 +79,7 @@ def _symmetric_case(**dg_overrides):
 def test_two_identical_units_share_equally():
     result = optimize(_symmetric_case())
     assert result.optimal, result.message
-    g1, g2 = result.dg("G1"), result.dg("G2")
+    g1, g2 = result.dgs["G1"], result.dgs["G2"]
     assert g1["p_kw"] == pytest.approx(g2["p_kw"], abs=1e-6)
     assert g1["q_kvar"] == pytest.approx(g2["q_kvar"], abs=1e-6)
 
@@ -86,13 +87,13 @@ def test_two_identical_units_share_equally():
 def test_a_binding_capacity_holds_its_unit_at_s_max():
     case = mgflow.load_case(CASES / "lab_3dg.yaml").with_values([("DG3", "s_max_kva", 1.0)])
     free = optimize(mgflow.load_case(CASES / "lab_3dg.yaml"))
-    assert free.dg("DG3")["s_kva"] > 1.2  # unconstrained, DG3 would take more
+    assert free.dgs["DG3"]["s_kva"] > 1.2  # unconstrained, DG3 would take more
     result = optimize(case)
     assert result.optimal, result.message
-    assert result.dg("DG3")["s_kva"] == pytest.approx(1.0, abs=1e-6)
+    assert result.dgs["DG3"]["s_kva"] == pytest.approx(1.0, abs=1e-6)
     # and the Newton power flow with the chosen settings agrees
     pf = mgflow.solve(case.with_values(result.settings()))
-    assert pf.dg("DG3")["s_kva"] <= 1.0 + 1e-6
+    assert pf.dgs["DG3"]["s_kva"] <= 1.0 + 1e-6
 
 
 def test_every_optimum_is_rechecked_by_the_newton_power_flow():
@@ -243,14 +244,15 @@ def test_frequency_band_and_bus_voltage_limits_bind():
     case = mgflow.load_case(CASES / "lab_3dg.yaml")
     free = optimize(case)
     # f >= 49.9997 Hz is reachable (kp >= 1e-6 allows 4.2 kW at 2.2e-4 Hz below f*)
-    assert free.frequency_hz < 49.9997 and free.buses[1]["v_pu"] < 0.9998
+    second = case.buses[1]["id"]
+    assert free.frequency_hz < 49.9997 and free.buses[second]["v_pu"] < 0.9998
     data = case.to_dict()
     data["opf"]["f_hz"] = [49.9997, 50.2]
     data["buses"][1]["vmin_pu"] = 0.9998
     bound = optimize(mgflow.Case.from_dict(data))
     assert bound.optimal, bound.message
     assert bound.frequency_hz == pytest.approx(49.9997, abs=1e-8)
-    assert bound.buses[1]["v_pu"] == pytest.approx(0.9998, abs=1e-8)
+    assert bound.buses[second]["v_pu"] == pytest.approx(0.9998, abs=1e-8)
     assert bound.objective > free.objective
 
 
@@ -303,8 +305,7 @@ def test_a_margin_the_case_itself_meets_never_ends_infeasible(monkeypatch):
     from mgflow.opf.optimize import objective_terms, optimize
 
     def failing(case, model, problem, first, margin, resolve):
-        first.status, first.message = "infeasible", "the cut excluded every point"
-        return first
+        return dataclasses.replace(first, status="infeasible", message="the cut excluded every point")
 
     monkeypatch.setattr(stability, "_cutting_planes", failing)
     case = mgflow.load_case(LAB)

@@ -146,7 +146,7 @@ def test_batches_give_identical_results_on_every_executor(tmp_path):
     assert len(serial) == 120 and serial == pool
     # and each row is the power flow of its scenario
     alone = mgflow.solve(case.with_values(steps[5].values))
-    assert float(serial["5"]["B12.v_pu"]) == alone.bus("B12")["v_pu"]
+    assert float(serial["5"]["B12.v_pu"]) == alone.buses["B12"]["v_pu"]
 
 
 def test_dask_local_cluster_gives_the_same_results(tmp_path):
@@ -204,7 +204,7 @@ def test_a_line_above_its_thermal_limit_is_reported():
 
     lines = [v for v in first_violations(case, points) if v.kind == "line"]
     assert lines and lines[0].element == "L01"
-    loading = [p.result.lines[0]["loading_pct"] for p in points]
+    loading = [p.result.lines["L01"]["loading_pct"] for p in points]
     first = next(p.lam for p, x in zip(points, loading, strict=True) if x > 100)
     assert lines[0].lam == first
 

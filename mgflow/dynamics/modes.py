@@ -10,7 +10,10 @@ combinations do not change, by eliminating one state per combination.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+import time
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 import scipy.linalg
@@ -18,6 +21,7 @@ import scipy.sparse.linalg
 
 from mgflow.dynamics.model import Model
 from mgflow.network import FloatArray, IntArray
+from mgflow.results import KeyedTable, ResultMethods
 
 DEFAULT_STABILITY_TOL = 1e-6  # 1/s: real parts within this of zero count as marginal
 
@@ -53,11 +57,20 @@ def reduction(model: Model) -> Reduction:
 
 
 @dataclass(frozen=True)
-class Modes:
+class Modes(ResultMethods):
+    """The eigenvalues of the reduced state matrix with their participation factors; the
+    ``modes`` table lists one of each conjugate pair, rightmost first, keyed by its rank."""
+
     eigenvalues: np.ndarray  # complex, sorted by real part, largest first
     participation: np.ndarray  # complex (state, mode): d lambda / d a_kk, each column sums to one
     state_names: list[str]
     n_structural: int  # structural zeros removed
+    case_name: str = ""
+    timings_s: Mapping[str, float] = field(default_factory=dict)
+
+    @property
+    def status(self) -> str:
+        return "stable" if self.stable() else "unstable"
 
     @property
     def damping_ratio(self) -> FloatArray:
@@ -86,8 +99,41 @@ class Modes:
         order = np.argsort(-magnitude)[:count]
         return [(self.state_names[i], float(magnitude[i])) for i in order]
 
+    def table(self, count: int | None = None) -> KeyedTable:
+        """The ``count`` rightmost modes (all by default), one of each pair, keyed by rank
+        from 1, with the five states that take the largest part in each."""
+        listed = self.dominant(len(self.eigenvalues) if count is None else count)
+        rows = [
+            {
+                "mode": rank,
+                "real": float(self.eigenvalues[k].real),
+                "imag": float(abs(self.eigenvalues[k].imag)),
+                "frequency_hz": float(self.frequency_hz[k]),
+                "damping_ratio": float(self.damping_ratio[k]),
+                "participation": dict(self.top_states(k, 5)),
+            }
+            for rank, k in enumerate(listed, start=1)
+        ]
+        return KeyedTable.from_rows(rows, key="mode")
+
+    def tables(self) -> Mapping[str, KeyedTable]:
+        return {"modes": self.table()}
+
+    def to_dict(self, count: int | None = None) -> dict[str, Any]:
+        """What ``mgflow modes --json`` prints: the ``count`` rightmost modes."""
+        return {
+            "case": self.case_name,
+            "status": self.status,
+            "stable": self.stable(),
+            "max_real_part": self.max_real_part,
+            "structural_zeros_removed": self.n_structural,
+            "modes": self.table(count).records(),
+            "timings_s": dict(self.timings_s),
+        }
+
 
 def modes_at(model: Model, x: FloatArray, z: FloatArray, p: FloatArray) -> Modes:
+    start = time.perf_counter()
     a = state_matrix(model, x, z, p)
     red = reduction(model)
     a_r = a[red.kept] @ red.basis
@@ -101,6 +147,8 @@ def modes_at(model: Model, x: FloatArray, z: FloatArray, p: FloatArray) -> Modes
         participation=participation[:, order],
         state_names=[model.state_names[i] for i in red.kept],
         n_structural=model.n_x - len(red.kept),
+        case_name=model.net.case.name,
+        timings_s={"eigenvalues": time.perf_counter() - start},
     )
 
 

@@ -5,9 +5,9 @@ from __future__ import annotations
 import itertools
 import re
 import time
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import casadi as ca
 import numpy as np
@@ -18,6 +18,10 @@ from mgflow.dynamics.model import Model, build_model
 from mgflow.dynamics.operating_point import accurate_power_flow, flat_point, power_flow_point
 from mgflow.errors import ConvergenceError
 from mgflow.network import FloatArray
+from mgflow.results import KeyedTable, ResultMethods
+
+if TYPE_CHECKING:
+    import pandas as pd
 
 _IDAS_FLAGS = {
     "IDA_CONV_FAIL": "IDA_CONV_FAIL: the Newton corrector failed at the smallest step",
@@ -31,22 +35,37 @@ DEFAULT_ATOL = 1e-10
 MAX_ORDER = 2
 
 
-@dataclass
-class Simulation:
+@dataclass(frozen=True)
+class Simulation(ResultMethods):
+    """A completed run (a failed one raises ``ConvergenceError``): ``series()`` is the time
+    series of timeseries.csv, the ``units`` table the final P and Q of every unit and
+    source, ``x``, ``z``, ``p`` the last state, algebraic variables and parameters."""
+
     model: Model
     time_s: FloatArray
     outputs: FloatArray  # (time, output)
-    x: FloatArray  # last state
+    x: FloatArray
     z: FloatArray
-    p: FloatArray  # last parameters
+    p: FloatArray
     steps: int
-    wall_s: float
-    events: list[Event] = field(default_factory=list)
+    init: str  # pf | flat | given
+    events: tuple[Event, ...] = ()
+    timings_s: Mapping[str, float] = field(default_factory=dict)
+
+    status = "completed"
+
+    @property
+    def wall_s(self) -> float:
+        return sum(self.timings_s.values())
+
+    @property
+    def t_end_s(self) -> float:
+        return float(self.time_s[-1])
 
     def column(self, name: str) -> FloatArray:
         return self.outputs[:, self.model.output_index[name]]
 
-    def table(self) -> dict[str, FloatArray]:
+    def series(self) -> dict[str, FloatArray]:
         """The time series in the units of the case: frequency in Hz, voltages in p.u. and
         degrees (the power flow's reference), unit and source powers in kW and kvar."""
         net = self.model.net
@@ -61,6 +80,52 @@ class Simulation:
             columns[f"{element}.p_kw"] = self.column(f"{element}.p_pu") * kw
             columns[f"{element}.q_kvar"] = self.column(f"{element}.q_pu") * kw
         return columns
+
+    def units(self) -> KeyedTable:
+        """The final P and Q of every unit and source."""
+        net = self.model.net
+        kw = net.s_base_va / 1e3
+        ids = [*net.units.ids, *net.sources.ids]
+        return KeyedTable(
+            {
+                "id": ids,
+                "p_kw": [float(self.column(f"{e}.p_pu")[-1] * kw) for e in ids],
+                "q_kvar": [float(self.column(f"{e}.q_pu")[-1] * kw) for e in ids],
+            }
+        )
+
+    def tables(self) -> Mapping[str, KeyedTable]:
+        return {"units": self.units()}
+
+    def to_dict(self) -> dict[str, Any]:
+        """What ``mgflow simulate --json`` prints."""
+        model = self.model
+        frequency = self.column("nu") * float(model.net.case.base["f_hz"])
+        final = self.units()
+        return {
+            "case": model.net.case.name,
+            "status": self.status,
+            "t_end_s": self.t_end_s,
+            "init": self.init,
+            "steps": self.steps,
+            "wall_s": self.wall_s,
+            "states": model.n_x,
+            "algebraic": model.n_z,
+            "events": [e.describe() for e in self.events],
+            "frequency_hz": {
+                "min": float(np.min(frequency)),
+                "max": float(np.max(frequency)),
+                "final": float(frequency[-1]),
+            },
+            "max_derivative_pu_s": float(np.max(np.abs(model.derivatives(self.x, self.z, self.p)[0]))),
+            "units": {dg: {"p_kw": final[dg]["p_kw"], "q_kvar": final[dg]["q_kvar"]} for dg in model.net.units.ids},
+            "timings_s": dict(self.timings_s),
+        }
+
+    def to_frames(self) -> dict[str, pd.DataFrame]:
+        import pandas as pd
+
+        return {**super().to_frames(), "timeseries": pd.DataFrame(self.series())}
 
 
 def initial_point(model: Model, init: str) -> tuple[FloatArray, FloatArray]:
@@ -141,6 +206,8 @@ def simulate(
         x, z = initial_point(model, init)
     else:
         x, z = x0.copy(), (z0.copy() if z0 is not None else np.zeros(model.n_z))
+        init = "given"
+    prepared = time.perf_counter()
     p = (p0 if p0 is not None else model.p_nominal).copy()
     ordered = sorted((e for e in events if e.t_s < t_end_s), key=lambda e: e.t_s)
     marks: list[float] = list(np.arange(segment_s, t_end_s, segment_s)) if segment_s > 0 else []
@@ -186,6 +253,7 @@ def simulate(
         z=z,
         p=p,
         steps=steps,
-        wall_s=time.perf_counter() - start,
-        events=ordered,
+        init=init,
+        events=tuple(ordered),
+        timings_s={"model_and_start": prepared - start, "integrate": time.perf_counter() - prepared},
     )

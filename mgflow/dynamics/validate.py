@@ -6,7 +6,9 @@ compared with the Newton power flow of the same case.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+import time
+from collections.abc import Mapping
+from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
@@ -16,6 +18,7 @@ from mgflow.dynamics.model import Model, build_model
 from mgflow.dynamics.operating_point import accurate_power_flow
 from mgflow.dynamics.simulate import initial_point, simulate
 from mgflow.errors import ConvergenceError
+from mgflow.results import KeyedTable, ResultMethods
 
 # What the issue asks of the averaged model against the power flow.
 TOLERANCES = {"v_pu": 1e-5, "angle_deg": 1e-3, "frequency_pu": 1e-6, "pq_pu": 1e-5}
@@ -24,21 +27,35 @@ CHUNK_S = 5.0
 VALIDATE_RTOL, VALIDATE_ATOL = 1e-10, 1e-12
 
 
-@dataclass
-class Validation:
+@dataclass(frozen=True)
+class Validation(ResultMethods):
+    """The power flow against the simulated steady state; ``buses`` and ``units`` (the
+    DGs and the sources) are tables keyed by id with both values and their difference."""
+
     case_name: str
-    buses: list[dict[str, Any]]
-    units: list[dict[str, Any]]
+    buses: KeyedTable
+    units: KeyedTable
     frequency_hz: tuple[float, float]  # power flow, simulation
-    max_error: dict[str, float]
+    max_error: Mapping[str, float]
     simulated_s: float
     steps: int
-    wall_s: float
     max_derivative: float
+    timings_s: Mapping[str, float] = field(default_factory=dict)
 
     @property
     def passed(self) -> bool:
         return all(self.max_error[key] <= tol for key, tol in TOLERANCES.items())
+
+    @property
+    def status(self) -> str:
+        return "passed" if self.passed else "failed"
+
+    @property
+    def wall_s(self) -> float:
+        return sum(self.timings_s.values())
+
+    def tables(self) -> Mapping[str, KeyedTable]:
+        return {"buses": self.buses, "dgs": self.units}
 
     def failures(self) -> list[str]:
         return [
@@ -50,16 +67,18 @@ class Validation:
     def to_dict(self) -> dict[str, Any]:
         return {
             "case": self.case_name,
+            "status": self.status,
             "passed": self.passed,
             "tolerances": TOLERANCES,
-            "max_error": self.max_error,
+            "max_error": dict(self.max_error),
             "frequency_hz": {"power_flow": self.frequency_hz[0], "simulation": self.frequency_hz[1]},
             "simulated_s": self.simulated_s,
             "steps": self.steps,
             "wall_s": self.wall_s,
             "max_derivative": self.max_derivative,
-            "buses": self.buses,
-            "dgs": self.units,
+            "buses": self.buses.records(),
+            "dgs": self.units.records(),
+            "timings_s": dict(self.timings_s),
         }
 
 
@@ -68,8 +87,10 @@ def _angle_difference_deg(a: float, b: float) -> float:
 
 
 def validate(case: Case, *, t_max_s: float = 120.0, model: Model | None = None) -> Validation:
+    start = time.perf_counter()
     model = model if model is not None else build_model(case)
     pf = accurate_power_flow(case)
+    prepared = time.perf_counter()
     x, z = initial_point(model, "flat")
     p = model.p_nominal
     elapsed, steps, wall = 0.0, 0, 0.0
@@ -88,7 +109,7 @@ def validate(case: Case, *, t_max_s: float = 120.0, model: Model | None = None) 
             f"the simulation of {case.name or case.source} did not reach a steady state in {t_max_s:g} s "
             f"(max |dx/dt| = {derivative:.2e} p.u./s)"
         )
-    table = run.table()
+    table = run.series()
     kw = model.net.s_base_va / 1e3
     buses = []
     for row in pf.buses:
@@ -130,12 +151,12 @@ def validate(case: Case, *, t_max_s: float = 120.0, model: Model | None = None) 
     }
     return Validation(
         case_name=case.name,
-        buses=buses,
-        units=units,
+        buses=KeyedTable.from_rows(buses),
+        units=KeyedTable.from_rows(units),
         frequency_hz=(pf.frequency_hz, f_sim),
         max_error=max_error,
         simulated_s=elapsed,
         steps=steps,
-        wall_s=wall,
         max_derivative=derivative,
+        timings_s={"model_and_power_flow": prepared - start, "simulate": wall},
     )

@@ -4,7 +4,8 @@ from __future__ import annotations
 
 import math
 import time
-from dataclasses import dataclass, field
+from collections.abc import Mapping
+from dataclasses import dataclass, field, replace
 from typing import Any
 
 import numpy as np
@@ -16,6 +17,7 @@ from mgflow.network import FloatArray, Network, compile_network
 from mgflow.opf.model import NO_LIMIT_PU, OpfProblem, build, decision_box
 from mgflow.pf.result import PowerFlowResult
 from mgflow.pf.solve import solve
+from mgflow.results import KeyedTable, ResultMethods
 
 # IPOPT's statuses that mean the problem has no solution, as opposed to a solver failure.
 _INFEASIBLE = {"Infeasible_Problem_Detected", "Local_Infeasibility"}
@@ -23,9 +25,10 @@ CHECK_TOL_PU = 1e-6
 BOUND_SHARE = 0.02  # a decision this close to a bound (relative) is reported as on it
 
 
-@dataclass
-class OpfResult:
-    """One EOPF solve; ``to_dict`` is the JSON of ``mgflow opf --json``."""
+@dataclass(frozen=True)
+class OpfResult(ResultMethods):
+    """One EOPF solve; ``to_dict`` is the JSON of ``mgflow opf --json``. ``dgs`` and
+    ``buses`` are tables keyed by id (``result.dgs["DG1"]["kp"]``)."""
 
     status: str  # optimal | infeasible | failed
     message: str
@@ -33,24 +36,28 @@ class OpfResult:
     f_eta: float
     f_v: float
     frequency_hz: float
-    dgs: list[dict[str, Any]]
-    buses: list[dict[str, Any]]
-    solver: dict[str, Any]
-    check: dict[str, Any] = field(default_factory=dict)
-    stability: dict[str, Any] | None = None  # the rightmost mode at the optimum, where checked
-    warnings: list[str] = field(default_factory=list)
-    warm: dict[str, FloatArray] = field(default_factory=dict, repr=False)
+    dgs: KeyedTable
+    buses: KeyedTable
+    solver: Mapping[str, Any]
+    check: Mapping[str, Any] = field(default_factory=dict)
+    stability: Mapping[str, Any] | None = None  # the rightmost mode at the optimum, where checked
+    warnings: tuple[str, ...] = ()
+    timings_s: Mapping[str, float] = field(default_factory=dict)
+    warm: Mapping[str, FloatArray] = field(default_factory=dict, repr=False, compare=False)
 
     @property
     def optimal(self) -> bool:
         return self.status == "optimal"
 
-    def dg(self, dg_id: str) -> dict[str, Any]:
-        return next(d for d in self.dgs if d["id"] == dg_id)
+    def tables(self) -> Mapping[str, KeyedTable]:
+        return {"dgs": self.dgs, "buses": self.buses}
 
     def settings(self) -> list[tuple[str, str, float]]:
         """The chosen (unit, key, value) triples, ready for ``Case.with_values``."""
         return [(d["id"], key, d[key]) for d in self.dgs for key in ("kp", "kq", "v_set_pu")]
+
+    def warned(self, *notes: str) -> OpfResult:
+        return replace(self, warnings=(*self.warnings, *notes))
 
     def to_dict(self) -> dict[str, Any]:
         return {
@@ -60,12 +67,13 @@ class OpfResult:
             "f_eta": self.f_eta,
             "f_v": self.f_v,
             "frequency_hz": self.frequency_hz,
-            "dgs": self.dgs,
-            "buses": self.buses,
-            "solver": self.solver,
-            "check": self.check,
-            "stability": self.stability,
-            "warnings": self.warnings,
+            "dgs": self.dgs.records(),
+            "buses": self.buses.records(),
+            "solver": dict(self.solver),
+            "check": dict(self.check),
+            "stability": None if self.stability is None else dict(self.stability),
+            "warnings": list(self.warnings),
+            "timings_s": dict(self.timings_s),
         }
 
 
@@ -73,13 +81,13 @@ def objective_terms(case: Case, pf: PowerFlowResult) -> tuple[float, float, dict
     """(F_eta in kW^2, F_V, efficiency and P_in of each unit) of a power-flow solution,
     P_in from eq. 3.4: the objective of eq. 3.8 evaluated without the NLP."""
     opf = case.opf_settings
-    f_v = sum((pf.bus(b)["v_pu"] - float(opf["v_ref_pu"])) ** 2 for b in opf["pcc"])
+    f_v = sum((pf.buses[b]["v_pu"] - float(opf["v_ref_pu"])) ** 2 for b in opf["pcc"])
     f_eta = 0.0
     eta: dict[str, float | None] = {}
     p_in: dict[str, float] = {}
     for dg in case.dgs:
         curve = dg.get("efficiency")
-        p_out = pf.dg(dg["id"])["p_kw"]
+        p_out = pf.dgs[dg["id"]]["p_kw"]
         if not curve:
             eta[dg["id"]] = None
             continue
@@ -117,7 +125,7 @@ def optimize(
     case: Case,
     *,
     problem: OpfProblem | None = None,
-    warm: dict[str, FloatArray] | None = None,
+    warm: Mapping[str, FloatArray] | None = None,
     check: bool = True,
     stability_check: bool = True,
     stability: Any = None,
@@ -136,11 +144,11 @@ def optimize(
     build_s = time.perf_counter() - start
     margin = (case.opf or {}).get("min_damping_per_s")
     result = solve_once(case, problem, warm)
-    result.solver["build_s"] = build_s
+    result = replace(result, solver={**result.solver, "build_s": build_s})
     if margin is not None and result.optimal:
         from mgflow.opf.stability import enforce_damping
 
-        def with_cuts(cuts: FloatArray, start: dict[str, FloatArray]) -> OpfResult:
+        def with_cuts(cuts: FloatArray, start: Mapping[str, FloatArray]) -> OpfResult:
             return solve_once(case, problem, start, cuts)
 
         def pinned(decisions: FloatArray) -> OpfResult:
@@ -151,23 +159,30 @@ def optimize(
         from mgflow.opf.stability import StabilityCheck
 
         checker = stability if stability is not None else StabilityCheck(case)
-        result.stability = checker.at(case, result.settings())
-        if result.stability is not None and not result.stability["checked"]:
-            result.warnings.append(f"small-signal stability {result.stability['message']}")
-        elif result.stability is not None and not result.stability["stable"]:
-            result.warnings.append(
-                f"the optimum is small-signal UNSTABLE: rightmost mode {result.stability['max_real_part']:.4g} 1/s "
-                "(mgflow modes on the optimal case shows it); set opf.min_damping_per_s to require a margin"
-            )
+        result = _with_stability(result, checker.at(case, result.settings()))
     if result.optimal:
-        result.warnings += _advice(case, problem, result)
+        result = result.warned(*_advice(case, problem, result))
     if check and result.optimal:
-        result.check = check_result(result.to_dict(), case)
-        if not result.check["passed"]:
-            result.status, result.message = (
-                "failed",
-                f"the optimum does not survive the Newton re-check: {result.check['problems']}",
+        report = check_result(result.to_dict(), case)
+        result = replace(result, check=report)
+        if not report["passed"]:
+            result = replace(
+                result,
+                status="failed",
+                message=f"the optimum does not survive the Newton re-check: {report['problems']}",
             )
+    return replace(result, timings_s={"total": time.perf_counter() - start, **result.timings_s})
+
+
+def _with_stability(result: OpfResult, stability: Mapping[str, Any] | None) -> OpfResult:
+    result = replace(result, stability=stability)
+    if stability is not None and not stability["checked"]:
+        return result.warned(f"small-signal stability {stability['message']}")
+    if stability is not None and not stability["stable"]:
+        return result.warned(
+            f"the optimum is small-signal UNSTABLE: rightmost mode {stability['max_real_part']:.4g} 1/s "
+            "(mgflow modes on the optimal case shows it); set opf.min_damping_per_s to require a margin"
+        )
     return result
 
 
@@ -196,7 +211,7 @@ def _advice(case: Case, problem: OpfProblem, result: OpfResult) -> list[str]:
 def solve_once(
     case: Case,
     problem: OpfProblem,
-    warm: dict[str, FloatArray] | None,
+    warm: Mapping[str, FloatArray] | None,
     cuts: FloatArray | None = None,
     decisions: FloatArray | None = None,
 ) -> OpfResult:
@@ -231,16 +246,15 @@ def solve_once(
         status, message = "infeasible", _infeasibility_message(problem, net, violation, status_text)
     else:
         status, message = "failed", f"IPOPT stopped: {status_text}"
-    result = _result(problem, net, x, params, status, message)
-    result.solver = {
+    solver_report = {
         "return_status": status_text,
         "iterations": int(stats["iter_count"]),
         "time_s": solved - built,
         "build_s": 0.0,
         "warm_start": bool(warm),
     }
-    result.warm = {"x": x, "lam_x": np.array(raw["lam_x"]).ravel(), "lam_g": np.array(raw["lam_g"]).ravel()}
-    return result
+    warm_start = {"x": x, "lam_x": np.array(raw["lam_x"]).ravel(), "lam_g": np.array(raw["lam_g"]).ravel()}
+    return _result(problem, net, x, params, status, message, solver_report, warm_start)
 
 
 def _infeasibility_message(problem: OpfProblem, net: Network, violation: FloatArray, status_text: str) -> str:
@@ -258,7 +272,14 @@ def _infeasibility_message(problem: OpfProblem, net: Network, violation: FloatAr
 
 
 def _result(
-    problem: OpfProblem, net: Network, x: FloatArray, params: FloatArray, status: str, message: str
+    problem: OpfProblem,
+    net: Network,
+    x: FloatArray,
+    params: FloatArray,
+    status: str,
+    message: str,
+    solver: Mapping[str, Any],
+    warm: Mapping[str, FloatArray],
 ) -> OpfResult:
     vm, theta, nu, p_unit, q_unit, f_eta, f_v = (np.array(v).ravel() for v in problem.outputs(x, params))
     sl = problem.slices
@@ -296,9 +317,11 @@ def _result(
         f_eta=float(f_eta[0]),
         f_v=float(f_v[0]),
         frequency_hz=float(nu[0] * net.case.base["f_hz"]),
-        dgs=dgs,
-        buses=buses,
-        solver={},
+        dgs=KeyedTable.from_rows(dgs),
+        buses=KeyedTable.from_rows(buses),
+        solver=solver,
+        timings_s={"solve": float(solver["time_s"])},
+        warm=warm,
     )
 
 
@@ -313,11 +336,11 @@ def check_result(reported: dict[str, Any], case: Case, tol_pu: float = CHECK_TOL
     except ConvergenceError as error:
         return {"passed": False, "problems": [f"the Newton power flow with these settings fails: {error}"]}
     s_kva = float(case.base["s_kva"])
-    dv = max(abs(pf.bus(b["id"])["v_pu"] - b["v_pu"]) for b in reported["buses"])
-    da = max(abs(math.radians(pf.bus(b["id"])["angle_deg"] - b["angle_deg"])) for b in reported["buses"])
+    dv = max(abs(pf.buses[b["id"]]["v_pu"] - b["v_pu"]) for b in reported["buses"])
+    da = max(abs(math.radians(pf.buses[b["id"]]["angle_deg"] - b["angle_deg"])) for b in reported["buses"])
     df = abs(pf.frequency_hz - reported["frequency_hz"]) / float(case.base["f_hz"])
     dpq = max(
-        max(abs(pf.dg(d["id"])["p_kw"] - d["p_kw"]), abs(pf.dg(d["id"])["q_kvar"] - d["q_kvar"])) / s_kva
+        max(abs(pf.dgs[d["id"]]["p_kw"] - d["p_kw"]), abs(pf.dgs[d["id"]]["q_kvar"] - d["q_kvar"])) / s_kva
         for d in reported["dgs"]
     )
     for label, value in (("|V|", dv), ("angle", da), ("frequency", df), ("unit P, Q", dpq)):
@@ -326,7 +349,7 @@ def check_result(reported: dict[str, Any], case: Case, tol_pu: float = CHECK_TOL
     capacity_excess = 0.0
     for d in reported["dgs"]:
         if d.get("s_max_kva") is not None:
-            excess = (pf.dg(d["id"])["s_kva"] - d["s_max_kva"]) / s_kva
+            excess = (pf.dgs[d["id"]]["s_kva"] - d["s_max_kva"]) / s_kva
             capacity_excess = max(capacity_excess, excess)
             if excess > tol_pu:
                 problems.append(f"unit {d['id']} exceeds its capacity by {excess:.2e} p.u.")

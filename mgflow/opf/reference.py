@@ -55,7 +55,7 @@ def optimize_slsqp(case: Case, ftol: float = 1e-14) -> ReferenceOptimum:
 
     def capacity(z: FloatArray) -> FloatArray:
         pf = power_flow(z)
-        margin: FloatArray = np.minimum(s_max - np.array([pf.dg(u)["s_kva"] for u in ids]), 1e6)
+        margin: FloatArray = np.minimum(s_max - np.array([pf.dgs[u]["s_kva"] for u in ids]), 1e6)
         return margin
 
     z0 = np.concatenate([nominal[key] / scale[key] for key in KEYS])

@@ -16,19 +16,45 @@ from mgflow.opf.optimize import OpfResult, objective_terms, optimize
 from mgflow.opf.stability import StabilityCheck
 from mgflow.pf.result import PowerFlowResult
 from mgflow.pf.solve import solve
+from mgflow.results import KeyedTable, ResultMethods
 from mgflow.studies.profile import Step, apply_step, columns_of, element_tables, parametrized
 
 # What the NLP takes as parameters; a profile that sets anything else rebuilds it per step.
 PARAMETERS = {("loads", "p_kw"), ("loads", "q_kvar"), ("dgs", "s_max_kva")}
 
 
-@dataclass
-class ProfileRun:
+@dataclass(frozen=True)
+class ProfileRun(ResultMethods):
+    """The EOPF and its baseline along a profile: ``rows`` are the rows of profile.csv
+    (the ``steps`` table, keyed by step label), ``results`` and ``baselines`` the
+    results of each step (None for a step an interrupted run had already finished)."""
+
     rows: list[dict[str, Any]]
-    summary: dict[str, Any]
+    summary: Mapping[str, Any]
     inputs: list[str]  # the profile's columns
     results: list[OpfResult | None] = field(default_factory=list, repr=False)
     baselines: list[PowerFlowResult | None] = field(default_factory=list, repr=False)
+    timings_s: Mapping[str, float] = field(default_factory=dict)
+
+    @property
+    def status(self) -> str:
+        """completed (every step optimal) or some_failed."""
+        return "completed" if self.summary["optimal"] == self.summary["steps"] else "some_failed"
+
+    def tables(self) -> Mapping[str, KeyedTable]:
+        return {"steps": KeyedTable.from_rows(self.rows, key="step")}
+
+    def single(self) -> OpfResult:
+        """The result of a run of one step, solved in this run."""
+        if len(self.results) != 1 or self.results[0] is None:
+            raise ValueError(
+                f"a run of {len(self.results)} steps, or of one read back from a file, has no single result"
+            )
+        return self.results[0]
+
+    def to_dict(self) -> dict[str, Any]:
+        """What ``mgflow opf --profile --json`` prints."""
+        return {"summary": {"status": self.status, **self.summary}, "steps": self.rows}
 
 
 def _operating_columns(
@@ -107,7 +133,7 @@ def _baseline_row(case: Case, pf: PowerFlowResult) -> dict[str, Any]:
         {d["id"]: d["p_kw"] for d in pf.dgs},
         {d["id"]: d["q_kvar"] for d in pf.dgs},
         eta,
-        {b: pf.bus(b)["v_pu"] for b in case.opf_settings["pcc"]},
+        {b: pf.buses[b]["v_pu"] for b in case.opf_settings["pcc"]},
     )
     return row
 
@@ -164,7 +190,8 @@ def run_profile(
             on_row(row)
         if on_step:
             on_step(index, step.label)
-    return ProfileRun(rows, _summary(rows, time.perf_counter() - start), list(columns_of(steps)), results, baselines)
+    elapsed = time.perf_counter() - start
+    return ProfileRun(rows, _summary(rows, elapsed), list(columns_of(steps)), results, baselines, {"total": elapsed})
 
 
 def typed_row(row: Mapping[str, str]) -> dict[str, Any]:

@@ -13,7 +13,8 @@ optimum, until the margin holds or the slots run out.
 
 from __future__ import annotations
 
-from collections.abc import Callable
+from collections.abc import Callable, Mapping
+from dataclasses import replace
 from typing import Any
 
 import numpy as np
@@ -112,7 +113,7 @@ def enforce_damping(
     problem: OpfProblem,
     first: OpfResult,
     margin: float,
-    resolve: Callable[[FloatArray, dict[str, FloatArray]], OpfResult],
+    resolve: Callable[[FloatArray, Mapping[str, FloatArray]], OpfResult],
     pinned: Callable[[FloatArray], OpfResult],
 ) -> OpfResult:
     """The EOPF optimum with the stability margin, by cutting planes from ``first``.
@@ -135,8 +136,7 @@ def enforce_damping(
             return result
         return _fallback(case, model, problem, first, result, margin, pinned)
     except ConvergenceError as error:
-        first.status, first.message = "failed", f"the stability check needs a power flow that failed: {error}"
-        return first
+        return replace(first, status="failed", message=f"the stability check needs a power flow that failed: {error}")
 
 
 def _fallback(
@@ -169,12 +169,12 @@ def _fallback(
         if candidate.optimal and candidate.objective < best.objective:
             best, best_t = candidate, low
             best_sigma = spectral_abscissa(case, model, problem, own + low * (target - own))
-    best.message = (
+    message = (
         f"the cutting planes ended without meeting the margin ({failed.message}); returned the best point on the "
         f"way from the case's own settings (rightmost mode {sigma_own:.4g} 1/s) to the unconstrained optimum, "
         f"{100 * best_t:.1f} % of the way"
     )
-    best.stability = {
+    stability = {
         "min_damping_per_s": margin,
         "max_real_part": best_sigma,
         "met": True,
@@ -182,8 +182,7 @@ def _fallback(
         "fallback": True,
         "fraction_to_optimum": best_t,
     }
-    best.warnings.append(best.message)
-    return best
+    return replace(best, message=message, stability=stability).warned(message)
 
 
 def _own_decisions(problem: OpfProblem) -> FloatArray:
@@ -197,7 +196,7 @@ def _cutting_planes(
     problem: OpfProblem,
     first: OpfResult,
     margin: float,
-    resolve: Callable[[FloatArray, dict[str, FloatArray]], OpfResult],
+    resolve: Callable[[FloatArray, Mapping[str, FloatArray]], OpfResult],
 ) -> OpfResult:
     result = first
     sl = problem.decision_slice
@@ -218,27 +217,30 @@ def _cutting_planes(
         result = resolve(np.array(cuts), result.warm)
         if not result.optimal:
             if result.status == "infeasible":
-                result.message = (
-                    f"no droop settings within the bounds reach the stability margin; the rightmost "
-                    f"mode of the last optimum is at {sigma:.4g} 1/s, -{margin:g} is required"
+                result = replace(
+                    result,
+                    message=f"no droop settings within the bounds reach the stability margin; the rightmost "
+                    f"mode of the last optimum is at {sigma:.4g} 1/s, -{margin:g} is required",
                 )
             break
         d = result.warm["x"][sl]
         sigma = spectral_abscissa(case, model, problem, d)
         history.append(sigma)
     met = sigma <= -margin
-    result.stability = {
+    stability = {
         "min_damping_per_s": margin,
         "max_real_part": sigma,
         "met": bool(met and result.optimal),
         "cuts": len(cuts),
         "max_real_part_history": history,
     }
+    result = replace(result, stability=stability)
     if result.optimal and not met:
-        result.status = "failed"
-        result.message = (
-            f"the stability margin is not met after {len(cuts)} cuts: the rightmost mode has a real part of "
-            f"{sigma:.4g} 1/s, above -{margin:g}"
+        result = replace(
+            result,
+            status="failed",
+            message=f"the stability margin is not met after {len(cuts)} cuts: the rightmost mode has a real part of "
+            f"{sigma:.4g} 1/s, above -{margin:g}",
         )
     return result
 

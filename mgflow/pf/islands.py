@@ -14,7 +14,8 @@ import numpy as np
 
 from mgflow.case.model import Case, thaw
 from mgflow.errors import CaseError
-from mgflow.pf.result import TABLES, PowerFlowResult
+from mgflow.pf.result import CONVERGED, ROUNDING_FLOOR, TABLES, PowerFlowResult
+from mgflow.results import KeyedTable
 
 
 def split_islands(case: Case) -> list[Case]:
@@ -52,7 +53,7 @@ def _shown(part: Sequence[str]) -> str:
 
 def merge(case: Case, parts: Sequence[Case], results: Sequence[PowerFlowResult]) -> PowerFlowResult:
     """The islands' results as one result of ``case``, rows in the case's order."""
-    columns = {name: _concatenate([r.columns[name] for r in results], _order(case, name)) for name in TABLES}
+    columns = {name: _concatenate([r.solution[name].columns for r in results], _order(case, name)) for name in TABLES}
     totals = {key: float(sum(r.totals[key] for r in results)) for key in results[0].totals}
     frequencies = {round(r.frequency_hz, 12) for r in results}
     longest = max(len(r.mismatch_history) for r in results)
@@ -77,12 +78,12 @@ def merge(case: Case, parts: Sequence[Case], results: Sequence[PowerFlowResult])
     ]
     return PowerFlowResult(
         case_name=case.name,
-        converged=True,
+        status=CONVERGED if all(r.converged for r in results) else ROUNDING_FLOOR,
         iterations=max(r.iterations for r in results),
         mismatch_history=history,
         tolerance=results[0].tolerance,
         frequency_hz=results[0].frequency_hz if len(frequencies) == 1 else float("nan"),
-        columns=columns,
+        solution={name: KeyedTable(table) for name, table in columns.items()},
         totals=totals,
         secondary=secondary,
         warnings=warnings,

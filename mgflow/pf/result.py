@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import time
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Any
 
@@ -12,6 +14,7 @@ from mgflow import devices
 from mgflow.errors import CaseError
 from mgflow.network import HIERARCHICAL, FloatArray, branch_admittances
 from mgflow.pf.formulation import Formulation, State
+from mgflow.results import KeyedTable, ResultMethods
 
 if TYPE_CHECKING:
     import pandas as pd
@@ -20,37 +23,43 @@ if TYPE_CHECKING:
 Columns = dict[str, Any]  # column name -> numpy array or sequence, all of one length
 
 TABLES = ("buses", "dgs", "sources", "loads", "lines", "feeders")
-
-
-def records(columns: Columns) -> list[dict[str, Any]]:
-    """Rows from equal-length columns (numpy arrays become plain Python values)."""
-    names = list(columns)
-    values = [c.tolist() if isinstance(c, np.ndarray) else list(c) for c in columns.values()]
-    return [dict(zip(names, row, strict=True)) for row in zip(*values, strict=True)]
+# status: the mismatch met the tolerance, or stopped falling above it at the rounding
+# floor of the network (accepted, with a warning that says why)
+CONVERGED, ROUNDING_FLOOR = "converged", "rounding_floor"
+# Below this |V| a solution is far from any operating point a network is run at: most
+# likely the low-voltage solution of the power-flow equations, reached from a poor start.
+IMPLAUSIBLE_V_PU = 0.5
 
 
 @dataclass(frozen=True)
-class PowerFlowResult:
+class PowerFlowResult(ResultMethods):
     """Everything ``mgflow solve`` reports; ``to_dict`` is the JSON of ``--json``.
 
-    The tables are kept as columns of arrays; ``buses``, ``dgs``, ... give them as lists
-    of row dicts, built on first use (a 10,000-bus result need not pay for dicts it never
-    reads).
+    ``buses``, ``dgs``, ``sources``, ``loads``, ``lines`` and ``feeders`` are tables keyed
+    by element id: ``result.buses["B3"]["v_pu"]``, ``for row in result.dgs``,
+    ``result.buses.column("v_pu")`` for the array. A failed power flow raises
+    ``ConvergenceError`` instead of returning; ``converged`` says whether the mismatch
+    met the tolerance (``status`` "converged") or stopped at the rounding floor above it
+    ("rounding_floor", with a warning).
     """
 
     case_name: str
-    converged: bool
+    status: str
     iterations: int
     mismatch_history: list[float]
     tolerance: float
     frequency_hz: float
-    columns: dict[str, Columns]
+    solution: Mapping[str, KeyedTable]
     totals: dict[str, float]
     secondary: dict[str, Any] | None
     warnings: list[str]
-    timings_s: dict[str, float] = field(default_factory=dict)
+    timings_s: Mapping[str, float] = field(default_factory=dict)
     state: State | None = field(default=None, repr=False, compare=False)
     islands: list[dict[str, Any]] = field(default_factory=list)  # one entry per island, when several
+
+    @property
+    def converged(self) -> bool:
+        return self.status == CONVERGED
 
     def single_state(self) -> State:
         """The Newton state of a one-network result; several islands have one each and
@@ -62,76 +71,60 @@ class PowerFlowResult:
             )
         return self.state
 
-    def table(self, name: str) -> list[dict[str, Any]]:
-        cache = self.__dict__.setdefault("_records", {})
-        if name not in cache:
-            cache[name] = records(self.columns[name])
-        rows: list[dict[str, Any]] = cache[name]
-        return rows
+    def tables(self) -> Mapping[str, KeyedTable]:
+        return self.solution
 
     @property
-    def buses(self) -> list[dict[str, Any]]:
-        return self.table("buses")
+    def buses(self) -> KeyedTable:
+        return self.solution["buses"]
 
     @property
-    def dgs(self) -> list[dict[str, Any]]:
-        return self.table("dgs")
+    def dgs(self) -> KeyedTable:
+        return self.solution["dgs"]
 
     @property
-    def sources(self) -> list[dict[str, Any]]:
-        return self.table("sources")
+    def sources(self) -> KeyedTable:
+        return self.solution["sources"]
 
     @property
-    def loads(self) -> list[dict[str, Any]]:
-        return self.table("loads")
+    def loads(self) -> KeyedTable:
+        return self.solution["loads"]
 
     @property
-    def lines(self) -> list[dict[str, Any]]:
-        return self.table("lines")
+    def lines(self) -> KeyedTable:
+        return self.solution["lines"]
 
     @property
-    def feeders(self) -> list[dict[str, Any]]:
-        return self.table("feeders")
+    def feeders(self) -> KeyedTable:
+        return self.solution["feeders"]
 
     @property
     def loss_kw(self) -> float:
         return self.totals["loss_kw"]
 
-    def _row(self, name: str, element_id: str) -> dict[str, Any]:
-        # An id -> position index per table, built on first use: a lookup is O(1), not a scan.
-        indexes: dict[str, dict[str, int]] = self.__dict__.setdefault("_index", {})
-        if name not in indexes:
-            indexes[name] = {element: k for k, element in enumerate(self.columns[name]["id"])}
-        return self.table(name)[indexes[name][element_id]]
-
-    def bus(self, bus_id: str) -> dict[str, Any]:
-        return self._row("buses", bus_id)
-
-    def dg(self, dg_id: str) -> dict[str, Any]:
-        return self._row("dgs", dg_id)
-
     def to_dict(self) -> dict[str, Any]:
         return {
             "case": self.case_name,
+            "status": self.status,
             "converged": self.converged,
             "iterations": self.iterations,
             "mismatch_history": self.mismatch_history,
             "tolerance": self.tolerance,
             "frequency_hz": self.frequency_hz,
-            **{name: self.table(name) for name in TABLES},
+            **{name: self.solution[name].records() for name in TABLES},
             "totals": self.totals,
             "loss_kw": self.loss_kw,
             "secondary": self.secondary,
             "warnings": self.warnings,
-            "timings_s": self.timings_s,
+            "timings_s": dict(self.timings_s),
             **({"islands": self.islands} if self.islands else {}),
         }
 
     def to_frames(self) -> dict[str, pd.DataFrame]:
-        """One pandas DataFrame per table, indexed by id."""
+        """One pandas DataFrame per table, indexed by id, and the convergence history."""
         import pandas as pd
 
-        frames = {name: pd.DataFrame(self.columns[name]).set_index("id") for name in TABLES}
+        frames = super().to_frames()
         frames["convergence"] = pd.DataFrame(
             {"iteration": range(len(self.mismatch_history)), "mismatch_pu": self.mismatch_history}
         ).set_index("iteration")
@@ -148,12 +141,15 @@ def build_result(
     state: State,
     history: list[float],
     tolerance: float,
-    timings: dict[str, float],
+    timings: Mapping[str, float],
+    floor_pu: float = 0.0,
 ) -> PowerFlowResult:
     """The report of a converged state in the case's units: bus voltages, each unit's and
     source's P and Q (slack and pv sources share what their node leaves over), load
     draws, branch flows and losses, totals, the secondary-control outputs, and a warning
-    for every limit left."""
+    for every limit left, for an implausibly low voltage, and for a mismatch that stopped
+    at the rounding floor ``floor_pu`` above the tolerance."""
+    started = time.perf_counter()
     net = form.net
     kw = net.s_base_va / 1e3  # kW (kvar, kVA) per p.u.
     n = net.n_node
@@ -236,6 +232,21 @@ def build_result(
     feeders = {name: values[br.n_lines :] for name, values in columns.items()}
     for k in np.flatnonzero(line_loading > 100.0 + 1e-9):
         warnings.append(f"line {br.ids[k]}: loading {line_loading[k]:.1f} % of s_max_kva")
+    lowest = int(np.argmin(vmag))
+    if vmag[lowest] < IMPLAUSIBLE_V_PU:
+        warnings.insert(
+            0,
+            f"bus {ids[lowest]}: |V| = {vmag[lowest]:.4f} p.u., far below any plausible operating point "
+            f"(< {IMPLAUSIBLE_V_PU:g}): most likely a low-voltage solution of the power-flow equations; try "
+            "another start (--init file, flat or dc)",
+        )
+    if history[-1] > tolerance:
+        warnings.append(
+            f"converged to {history[-1]:.3g} p.u., not the tolerance {tolerance:g} p.u.: the mismatch stopped "
+            f"falling at the rounding floor of this network ({floor_pu:.3g} p.u.: its largest admittance row sums "
+            f"to {floor_pu / np.finfo(float).eps:.3g} p.u., a near-zero impedance, and Y V cannot be computed "
+            "more exactly than machine precision times that)"
+        )
 
     totals = {
         "generation_kw": float((p_dg.sum() + p_src.sum()) * kw),
@@ -255,17 +266,25 @@ def build_result(
             "frequency_bus": net.node_ids[sec.node],
         }
 
+    tables: dict[str, Columns] = {
+        "buses": buses,
+        "dgs": dgs,
+        "sources": sources,
+        "loads": loads,
+        "lines": lines,
+        "feeders": feeders,
+    }
     return PowerFlowResult(
         case_name=net.case.name,
-        converged=True,
+        status=CONVERGED if history[-1] <= tolerance else ROUNDING_FLOOR,
         iterations=len(history) - 1,
         mismatch_history=history,
         tolerance=tolerance,
         frequency_hz=float(state.nu * net.case.base["f_hz"]),
-        columns={"buses": buses, "dgs": dgs, "sources": sources, "loads": loads, "lines": lines, "feeders": feeders},
+        solution={name: KeyedTable(columns) for name, columns in tables.items()},
         totals=totals,
         secondary=secondary,
         warnings=warnings,
-        timings_s=timings,
+        timings_s={**timings, "report": time.perf_counter() - started},
         state=state,
     )

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import time
 from collections.abc import Callable
+from dataclasses import replace
 from typing import Any
 
 import numpy as np
@@ -19,10 +20,6 @@ from mgflow.pf.linear import DENSE_MAX_SIZE, DenseSolver, OrderedSparseSolver
 from mgflow.pf.newton import newton
 from mgflow.pf.result import PowerFlowResult, build_result
 from mgflow.pf.start import start_state
-
-# Below this |V| a solution is far from any operating point a network is run at: most
-# likely the low-voltage solution of the power-flow equations, reached from a poor start.
-IMPLAUSIBLE_V_PU = 0.5
 
 DEFAULT_TOL_PU = 1e-8
 DEFAULT_MAX_ITER = 30
@@ -109,25 +106,7 @@ def solve(
             worst_mismatch=float(abs(outcome.residual[worst])),
         )
     state = state_at(outcome.x)  # the state of the last residual, with what it computed
-    timings = {"build": built - start, "solve": solved - built}
-    result = build_result(form, state, outcome.history, tol, timings)
-    if outcome.history[-1] > tol:
-        result.warnings.append(
-            f"converged to {outcome.history[-1]:.3g} p.u., not the tolerance {tol:g} p.u.: the mismatch stopped "
-            f"falling at the rounding floor of this network ({floor:.3g} p.u.: its largest admittance row sums "
-            f"to {floor / np.finfo(float).eps:.3g} p.u., a near-zero impedance, and Y V cannot be computed "
-            "more exactly than machine precision times that)"
-        )
-    lowest = int(np.argmin(state.vm_pu))
-    if state.vm_pu[lowest] < IMPLAUSIBLE_V_PU:
-        result.warnings.insert(
-            0,
-            f"bus {form.net.node_ids[lowest]}: |V| = {state.vm_pu[lowest]:.4f} p.u., far below any plausible "
-            f"operating point (< {IMPLAUSIBLE_V_PU:g}): most likely a low-voltage solution of the power-flow "
-            "equations; try another start (--init file, flat or dc)",
-        )
-    timings["report"] = time.perf_counter() - solved
-    return result
+    return build_result(form, state, outcome.history, tol, {"build": built - start, "solve": solved - built}, floor)
 
 
 def solve_with_q_limits(case: Case, **options: Any) -> PowerFlowResult:
@@ -151,8 +130,7 @@ def solve_with_q_limits(case: Case, **options: Any) -> PowerFlowResult:
                 elif low is not None and src["q_kvar"] < low - 1e-9:
                     over[src["id"]] = low
         if not over:
-            result.warnings.extend(held)
-            return result
+            return replace(result, warnings=[*result.warnings, *held])
         data = current.to_dict()
         for src in data["sources"]:
             if src["id"] in over:

@@ -3,35 +3,11 @@
 from __future__ import annotations
 
 import csv
-import json
-import math
 from collections.abc import Callable, Mapping, Sequence
 from typing import IO, Any
 
-import numpy as np
-
 from mgflow.report.output import OutputDir
-
-
-def _plain(value: Any) -> Any:
-    if isinstance(value, np.generic):
-        return value.item()
-    raise TypeError(f"cannot write {type(value).__name__} as JSON")
-
-
-def _null_non_finite(value: Any) -> Any:
-    """JSON has no NaN or infinity (a diverged iteration has them): write null."""
-    if isinstance(value, float | np.floating):
-        return float(value) if math.isfinite(value) else None
-    if isinstance(value, Mapping):
-        return {k: _null_non_finite(v) for k, v in value.items()}
-    if isinstance(value, list | tuple):
-        return [_null_non_finite(v) for v in value]
-    return value
-
-
-def to_json(data: Mapping[str, Any]) -> str:
-    return json.dumps(_null_non_finite(data), indent=2, default=_plain, allow_nan=False)
+from mgflow.results import to_json
 
 
 def csv_writer(rows: Sequence[Mapping[str, Any]]) -> Callable[[IO[Any]], None]:

@@ -126,7 +126,7 @@ def plot_comparison(hier: Sequence[SweepPoint], droop: Sequence[SweepPoint], out
         ("p_kw", "P hierarchical - P droop", "kW", [d["id"] for d in first.dgs]),
         ("q_kvar", "Q hierarchical - Q droop", "kvar", [d["id"] for d in first.dgs]),
     )
-    reference = first.buses[0]["id"]
+    reference = first.buses.ids[0]
     for key, title, unit, elements in figures:
         fig, ax = _figure(title, unit, "lambda")
         offset = _series(rows, f"{reference}.{key}.diff") if key == "angle_deg" else [0.0] * len(rows)
@@ -143,7 +143,7 @@ def plot_sweep(points: Sequence[SweepPoint], buses: Sequence[str], out: OutputDi
     lam = [p.lam for p in converged]
     fig, ax = _figure("Bus voltages along the sweep", "|V| (p.u.)", "lambda")
     for k, bus in enumerate(buses):
-        ax.plot(lam, [p.result.bus(bus)["v_pu"] for p in converged if p.result], **_style(k), label=bus)
+        ax.plot(lam, [p.result.buses[bus]["v_pu"] for p in converged if p.result], **_style(k), label=bus)
     written = [_save(fig, ax, None, out, "sweep_voltages.png")]
     fig, ax = _figure("Frequency along the sweep", "f (Hz)", "lambda")
     ax.plot(lam, [p.result.frequency_hz for p in converged if p.result], color="C0", label="frequency")

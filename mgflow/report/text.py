@@ -394,7 +394,7 @@ def sweep_summary(study: SweepStudy, source: str) -> str:
             if result is None:
                 rows.append((point.lam, "no", None, None, "", None, ""))
                 continue
-            buses = result.columns["buses"]
+            buses = result.buses.columns
             k = min(range(len(buses["id"])), key=lambda i: buses["v_pu"][i])
             units = [d for d in result.dgs if d["loading_pct"] is not None and d["loading_pct"] == d["loading_pct"]]
             top = max(units, key=lambda d: d["loading_pct"]) if units else None

@@ -17,16 +17,20 @@ import re
 import threading
 import time
 import traceback
-from collections.abc import Callable, Iterator, Sequence
+from collections.abc import Callable, Iterator, Mapping, Sequence
 from concurrent.futures import ProcessPoolExecutor, as_completed
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from mgflow.case.model import Case
 from mgflow.errors import CaseError, ConvergenceError, EnvironmentFaultError
 from mgflow.report.stream import locked_csv, read_finished
+from mgflow.results import KeyedTable, ResultMethods
 from mgflow.studies.profile import Step, apply_step
+
+if TYPE_CHECKING:
+    import pandas as pd
 
 CHUNK = 50  # scenarios per task: enough to hide the cost of sending one
 
@@ -138,12 +142,41 @@ def _chunks(steps: Sequence[Step], size: int) -> Iterator[list[Step]]:
 
 
 @dataclass(frozen=True)
-class BatchSummary:
+class BatchSummary(ResultMethods):
+    """What a batch did; its rows are in ``output`` (``to_frames()["scenarios"]`` reads
+    them back, keyed by scenario)."""
+
     total: int
     skipped: int  # already in the output file (resume)
     done: int
-    failed: dict[str, int]  # status -> count in the output file, other than converged/optimal
+    failed: Mapping[str, int]  # status -> count in the output file, other than converged/optimal
     output: Path
+    timings_s: Mapping[str, float] = field(default_factory=dict)
+
+    @property
+    def status(self) -> str:
+        """completed (every scenario solved) or some_failed."""
+        return "some_failed" if sum(self.failed.values()) else "completed"
+
+    def tables(self) -> Mapping[str, KeyedTable]:
+        return {}
+
+    def to_dict(self) -> dict[str, Any]:
+        """What ``mgflow batch --json`` prints."""
+        return {
+            "status": self.status,
+            "scenarios": self.total,
+            "solved_now": self.done,
+            "already_done": self.skipped,
+            "failed": dict(self.failed),
+            "output": str(self.output),
+            "timings_s": dict(self.timings_s),
+        }
+
+    def to_frames(self) -> dict[str, pd.DataFrame]:
+        import pandas as pd
+
+        return {"scenarios": pd.read_csv(self.output, dtype={"scenario": str}).set_index("scenario")}
 
 
 def run_batch(
@@ -158,6 +191,7 @@ def run_batch(
     on_rows: Callable[[int], None] | None = None,
 ) -> BatchSummary:
     """Every scenario's row appended to ``output`` as its chunk finishes."""
+    start = time.perf_counter()
     header = columns(case, opf)
     seen: set[str] = set()
     for step in steps:
@@ -197,7 +231,8 @@ def run_batch(
             handle.flush()
             if on_rows:
                 on_rows(len(rows))
-    return BatchSummary(len(steps), len(steps) - len(todo), len(todo), failed, output)
+    timings = {"total": time.perf_counter() - start}
+    return BatchSummary(len(steps), len(steps) - len(todo), len(todo), failed, output, timings)
 
 
 _ADDRESS = re.compile(r"(tcp|tls|ucx)://[^\s/:]+:\d{1,5}")

@@ -127,11 +127,11 @@ def difference_row(hier: SweepPoint, droop: SweepPoint) -> dict[str, Any]:
     a, b = hier.result, droop.result
     row["frequency_hz.diff"] = a.frequency_hz - b.frequency_hz
     for bus in a.buses:
-        other = b.bus(bus["id"])
+        other = b.buses[bus["id"]]
         row[f"{bus['id']}.v_pu.diff"] = bus["v_pu"] - other["v_pu"]
         row[f"{bus['id']}.angle_deg.diff"] = bus["angle_deg"] - other["angle_deg"]
     for dg in a.dgs:
-        other = b.dg(dg["id"])
+        other = b.dgs[dg["id"]]
         row[f"{dg['id']}.p_kw.diff"] = dg["p_kw"] - other["p_kw"]
         row[f"{dg['id']}.q_kvar.diff"] = dg["q_kvar"] - other["q_kvar"]
     row["loss_kw.diff"] = a.loss_kw - b.loss_kw

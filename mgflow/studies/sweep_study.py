@@ -5,14 +5,24 @@ parses, prints and writes."""
 from __future__ import annotations
 
 import math
-from collections.abc import Callable, Sequence
+import time
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
 from mgflow.case.model import Case
 from mgflow.errors import CaseError, ConvergenceError
+from mgflow.results import KeyedTable, ResultMethods
 from mgflow.studies.continuation import Loadability, loadability_after
-from mgflow.studies.sweep import SweepPoint, Violation, droop_only, first_violations, sweep
+from mgflow.studies.sweep import (
+    SweepPoint,
+    Violation,
+    difference_row,
+    droop_only,
+    first_violations,
+    point_row,
+    sweep,
+)
 
 # More points than this is a typo (a step of 1e-9) that would fill the memory: refused
 # unless asked for.
@@ -43,22 +53,40 @@ def parse_lambdas(text: str, max_points: int = MAX_POINTS) -> list[float]:
     return [start + k * step for k in range(count)]
 
 
-@dataclass
-class SweepStudy:
+@dataclass(frozen=True)
+class SweepStudy(ResultMethods):
+    """A sweep: its points (``points["case"]``, or ``"hierarchical"`` and ``"droop"``), the
+    first limit each kind of element crosses, and the loadability limit where asked for.
+    The ``points`` table (the rows of sweep.csv) is keyed by lambda."""
+
     case: Case
     lambdas: list[float]
-    points: dict[str, list[SweepPoint]]  # "case", or "hierarchical" and "droop"
-    violations: list[Violation]
+    points: Mapping[str, list[SweepPoint]]
+    violations: tuple[Violation, ...]
     limit: Loadability | None = None
     limit_error: str | None = None  # why --to-limit found no nose
-    notes: list[str] = field(default_factory=list)
+    timings_s: Mapping[str, float] = field(default_factory=dict)
 
     @property
     def main(self) -> list[SweepPoint]:
         return next(iter(self.points.values()))
 
+    @property
+    def status(self) -> str:
+        """completed, or limit_not_found when --to-limit found no nose."""
+        return "completed" if self.limit_error is None else "limit_not_found"
+
+    def tables(self) -> Mapping[str, KeyedTable]:
+        tables = {"points": KeyedTable.from_rows([point_row(p) for p in self.main], key="lambda")}
+        if "droop" in self.points:
+            tables["droop_points"] = KeyedTable.from_rows([point_row(p) for p in self.points["droop"]], key="lambda")
+            pairs = zip(self.points["hierarchical"], self.points["droop"], strict=True)
+            tables["compare"] = KeyedTable.from_rows([difference_row(a, b) for a, b in pairs], key="lambda")
+        return tables
+
     def summary(self) -> dict[str, Any]:
         data: dict[str, Any] = {
+            "status": self.status,
             "points": len(self.lambdas),
             "converged": sum(p.converged for p in self.main),
             "violations": [vars(v) for v in self.violations],
@@ -67,7 +95,12 @@ class SweepStudy:
             data["lambda_max"] = self.limit.lambda_max
         if self.limit_error is not None:
             data["limit_not_found"] = self.limit_error
+        data["timings_s"] = dict(self.timings_s)
         return data
+
+    def to_dict(self) -> dict[str, Any]:
+        """What ``mgflow sweep --json`` prints."""
+        return {"summary": self.summary(), "points": self.tables()["points"].records()}
 
 
 def run_sweep_study(
@@ -82,6 +115,7 @@ def run_sweep_study(
 ) -> SweepStudy:
     if load_ids is not None and not load_ids:
         raise CaseError("--load: no load id given (ids separated by commas)", case.source, "loads")
+    start = time.perf_counter()
     cases = {"hierarchical": case, "droop": droop_only(case)} if compare else {"case": case}
     points: dict[str, list[SweepPoint]] = {}
     for label, which in cases.items():
@@ -91,11 +125,20 @@ def run_sweep_study(
                 on_point(label, index, point)
 
         points[label] = sweep(which, list(lambdas), load_ids, tol=tol, on_point=progress)
-    study = SweepStudy(case, list(lambdas), points, [])
-    study.violations = first_violations(case, study.main)
+    swept = time.perf_counter()
+    main = next(iter(points.values()))
+    limit, limit_error = None, None
     if to_limit:
         try:
-            study.limit = loadability_after(case, load_ids, study.main)
+            limit = loadability_after(case, load_ids, main)
         except ConvergenceError as error:
-            study.limit_error = str(error)
-    return study
+            limit_error = str(error)
+    return SweepStudy(
+        case,
+        list(lambdas),
+        points,
+        tuple(first_violations(case, main)),
+        limit,
+        limit_error,
+        {"sweep": swept - start, "limit": time.perf_counter() - swept},
+    )

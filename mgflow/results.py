@@ -1,0 +1,168 @@
+"""The shape every result shares: a status, its timings, and tables of rows keyed by
+element id, with ``to_dict``/``to_json`` (what ``--json`` prints) and ``to_frames``.
+
+Results are frozen: a study that adds to a result (the EOPF's re-check, its stability
+check, the command line's load time) makes a new one with ``dataclasses.replace``.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from collections.abc import Iterator, Mapping, Sequence
+from types import MappingProxyType
+from typing import TYPE_CHECKING, Any, Protocol
+
+import numpy as np
+
+if TYPE_CHECKING:
+    import pandas as pd
+
+
+def _plain(value: Any) -> Any:
+    if isinstance(value, np.generic):
+        return value.item()
+    if isinstance(value, KeyedTable):
+        return value.records()
+    if isinstance(value, MappingProxyType):
+        return dict(value)
+    raise TypeError(f"cannot write {type(value).__name__} as JSON")
+
+
+def _null_non_finite(value: Any) -> Any:
+    """JSON has no NaN or infinity (a diverged iteration has them): write null."""
+    if isinstance(value, float | np.floating):
+        return float(value) if math.isfinite(value) else None
+    if isinstance(value, Mapping):
+        return {k: _null_non_finite(v) for k, v in value.items()}
+    if isinstance(value, list | tuple):
+        return [_null_non_finite(v) for v in value]
+    if isinstance(value, KeyedTable):
+        return _null_non_finite(value.records())
+    return value
+
+
+def to_json(data: Mapping[str, Any]) -> str:
+    return json.dumps(_null_non_finite(data), indent=2, default=_plain, allow_nan=False)
+
+
+def _plain_values(values: Any) -> list[Any]:
+    return values.tolist() if isinstance(values, np.ndarray) else list(values)
+
+
+class KeyedTable:
+    """The rows of one kind of element as equal-length columns, each row found by its id
+    in O(1). Iterating gives the rows as dicts, built on first use (a 10,000-bus result
+    need not pay for dicts it never reads); ``columns`` gives the arrays."""
+
+    __slots__ = ("_columns", "_index", "_records", "key")
+
+    def __init__(self, columns: Mapping[str, Any], key: str = "id") -> None:
+        lengths = {name: len(values) for name, values in columns.items()}
+        if len(set(lengths.values())) > 1:
+            raise ValueError(f"columns of different lengths: {lengths}")
+        if key not in columns:
+            raise ValueError(f"no {key!r} column among {list(columns)}")
+        self._columns = MappingProxyType(dict(columns))
+        self.key = key
+        self._records: list[dict[str, Any]] | None = None
+        self._index: dict[Any, int] | None = None
+
+    @classmethod
+    def from_rows(cls, rows: Sequence[Mapping[str, Any]], key: str = "id", names: Sequence[str] = ()) -> KeyedTable:
+        """A table of row dicts (the columns are the union of their keys, in order; a row
+        without one has None there). ``names`` are the columns of an empty table."""
+        columns: list[str] = list(names)
+        for row in rows:
+            columns += [name for name in row if name not in columns]
+        if key not in columns:
+            columns.insert(0, key)
+        return cls({name: [row.get(name) for row in rows] for name in columns}, key)
+
+    @property
+    def columns(self) -> Mapping[str, Any]:
+        return self._columns
+
+    @property
+    def ids(self) -> list[Any]:
+        return _plain_values(self._columns[self.key])
+
+    def column(self, name: str) -> Any:
+        return self._columns[name]
+
+    def records(self) -> list[dict[str, Any]]:
+        if self._records is None:
+            names = list(self._columns)
+            values = [_plain_values(c) for c in self._columns.values()]
+            self._records = [dict(zip(names, row, strict=True)) for row in zip(*values, strict=True)]
+        return self._records
+
+    def _positions(self) -> dict[Any, int]:
+        if self._index is None:
+            self._index = {element: k for k, element in enumerate(self.ids)}
+        return self._index
+
+    def _position(self, element_id: Any) -> int:
+        try:
+            return self._positions()[element_id]
+        except KeyError:
+            raise KeyError(f"no {element_id!r} among the {self.key}s of this table") from None
+
+    def __getitem__(self, element_id: Any) -> dict[str, Any]:
+        return self.records()[self._position(element_id)]
+
+    def __contains__(self, element_id: object) -> bool:
+        return element_id in self._positions()
+
+    def __iter__(self) -> Iterator[dict[str, Any]]:
+        return iter(self.records())
+
+    def __len__(self) -> int:
+        return len(self._columns[self.key])
+
+    def __bool__(self) -> bool:
+        return len(self) > 0
+
+    def __repr__(self) -> str:
+        return f"KeyedTable({len(self)} rows by {self.key!r}: {', '.join(self._columns)})"
+
+    def to_frame(self) -> pd.DataFrame:
+        import pandas as pd
+
+        return pd.DataFrame({name: _plain_values(v) for name, v in self._columns.items()}).set_index(self.key)
+
+
+class Result(Protocol):
+    """What every result of mgflow has (power flow, EOPF, profile, sweep, batch,
+    simulation, validation, modes)."""
+
+    @property
+    def status(self) -> str: ...
+
+    @property
+    def timings_s(self) -> Mapping[str, float]: ...
+
+    def tables(self) -> Mapping[str, KeyedTable]: ...
+
+    def to_dict(self) -> dict[str, Any]: ...
+
+    def to_json(self) -> str: ...
+
+    def to_frames(self) -> dict[str, pd.DataFrame]: ...
+
+
+class ResultMethods:
+    """``to_json`` and ``to_frames`` from a result's ``to_dict`` and ``tables``."""
+
+    def tables(self) -> Mapping[str, KeyedTable]:
+        raise NotImplementedError
+
+    def to_dict(self) -> dict[str, Any]:
+        raise NotImplementedError
+
+    def to_json(self) -> str:
+        return to_json(self.to_dict())
+
+    def to_frames(self) -> dict[str, pd.DataFrame]:
+        """One pandas DataFrame per table, indexed by its key."""
+        return {name: table.to_frame() for name, table in self.tables().items()}
