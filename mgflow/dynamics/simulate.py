@@ -137,18 +137,37 @@ def initial_point(model: Model, init: str) -> tuple[FloatArray, FloatArray]:
     raise ValueError(f"init must be pf or flat, got {init!r}")
 
 
-def _integrator(model: Model, grid: FloatArray, xdot: FloatArray, rtol: float, atol: float, max_steps: int) -> Any:
-    # The algebraic variables are made consistent beforehand (Model.solve_algebraic), so
-    # IDAS starts from the exact derivatives instead of its own, fragile, IDACalcIC.
-    options: dict[str, Any] = {
-        "abstol": atol,
-        "reltol": rtol,
-        "max_num_steps": max_steps,
-        "calc_ic": False,
-        "max_order": MAX_ORDER,
-        "init_xdot": [float(v) for v in xdot],
-    }
-    return ca.integrator("sim", "idas", model.dae, float(grid[0]), grid, options)
+def _integrator(model: Model, duration_s: float, count: int, rtol: float, atol: float, max_steps: int) -> Any:
+    """IDAS from t = 0 over ``duration_s`` with ``count`` output intervals, built once per
+    model: the model is autonomous, so one integrator serves every segment of that length
+    (building one costs about what integrating a quiet second of the 12-bus model does, and
+    a run's segments, one per second and per event, mostly share their length). The
+    derivatives at the start of a segment differ from call to call and IDAS takes them
+    only as an option of the integrator, so IDACalcIC computes them; the algebraic
+    variables it starts from are already consistent (Model.solve_algebraic), which keeps
+    it to one Newton step. Starting from zero derivatives instead fails the error test at
+    the smallest step after a unit trip."""
+    key = ("idas", round(duration_s, 12), count, rtol, atol, max_steps)
+    cache = model.built
+    if key not in cache:
+        options: dict[str, Any] = {
+            "abstol": atol,
+            "reltol": rtol,
+            "max_num_steps": max_steps,
+            "calc_ic": True,
+            "max_order": MAX_ORDER,
+        }
+        grid = np.linspace(0.0, duration_s, count + 1)
+        cache[key] = ca.integrator("sim", "idas", model.dae, 0.0, grid, options)
+    return cache[key]
+
+
+def _outputs_at(model: Model, points: int) -> Any:
+    """The model's outputs evaluated at ``points`` points at once, built once per count."""
+    key = ("outputs", points)
+    if key not in model.built:
+        model.built[key] = model.outputs.map(points)
+    return model.built[key]
 
 
 MODES_CHECK_MAX_STATES = 2000  # the stability of a power-flow start is checked below this size
@@ -222,7 +241,7 @@ def simulate(
         z = model.solve_algebraic(x, z, p)
         count = max(round((t1 - t0) / dt_out_s), 1)
         grid = np.linspace(t0, t1, count + 1)
-        integrator = _integrator(model, grid, model.derivatives(x, z, p)[0], rtol, atol, max_steps)
+        integrator = _integrator(model, t1 - t0, count, rtol, atol, max_steps)
         try:
             result = integrator(x0=x, z0=z, p=p)
         except RuntimeError as error:
@@ -237,7 +256,7 @@ def simulate(
         zs = np.asarray(result["zf"], dtype=float) if model.n_z else np.zeros((0, count + 1))
         xs = np.hstack([x[:, None], xs[:, 1:]])
         zs = np.hstack([z[:, None], zs[:, 1:]]) if model.n_z else zs
-        outs.append(np.asarray(model.outputs.map(count + 1)(xs, zs, p), dtype=float).T)
+        outs.append(np.asarray(_outputs_at(model, count + 1)(xs, zs, p), dtype=float).T)
         times.append(grid)
         if len(times) > 1 and not any(abs(e.t_s - t0) < 1e-15 for e in ordered):
             # A restart that is no event: its first row repeats the last one.
