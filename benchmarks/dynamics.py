@@ -20,8 +20,8 @@ import numpy as np
 from scipy.integrate import solve_ivp
 
 import mgflow
+from mgflow.dynamics.builder import build_model
 from mgflow.dynamics.events import Event, apply_event
-from mgflow.dynamics.model import build_model
 from mgflow.dynamics.modes import operating_point_modes, state_matrix
 from mgflow.dynamics.simulate import initial_point, simulate
 from mgflow.dynamics.validate import validate

@@ -37,8 +37,9 @@ def main() -> None:
     table = Table()
 
     case = mgflow.load_case(ROOT / "cases" / "lab_3dg.yaml")
-    anchor = median_time(lambda: optimize_slsqp(case), max(1, few // 3))
-    anchor_text = f"SLSQP over Newton {seconds(anchor)}"
+    anchor_runs: list = []
+    anchor = median_time(lambda: anchor_runs.append(optimize_slsqp(case)), max(1, few // 3))
+    anchor_text = f"SLSQP over Newton {seconds(anchor)} ({anchor_runs[-1].evaluations} power flows)"
     cold = median_time(lambda: optimize(case, stability_check=False), few)
     table.add(
         "lab_3dg, one EOPF cold (NLP build + solve + Newton re-check)",

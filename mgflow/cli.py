@@ -612,8 +612,8 @@ def simulate(
     """
 
     from mgflow.case.reader import load_case
+    from mgflow.dynamics.builder import build_model
     from mgflow.dynamics.events import read_events
-    from mgflow.dynamics.model import build_model
     from mgflow.dynamics.simulate import simulate as run_simulation
     from mgflow.dynamics.simulate import simulation_notes
 
@@ -727,7 +727,7 @@ def modes(case_path: Path, count: int, as_json: bool, plot_dir: Path | None, for
     Example: mgflow modes cases/droop_12bus.yaml --count 5 --plot fig
     """
     from mgflow.case.reader import load_case
-    from mgflow.dynamics.model import build_model
+    from mgflow.dynamics.builder import build_model
     from mgflow.dynamics.modes import operating_point_modes
     from mgflow.report.text import modes_summary
     from mgflow.results import to_json

@@ -12,8 +12,8 @@ from conftest import CASES
 
 import mgflow
 from mgflow.cli import main
+from mgflow.dynamics.builder import build_model
 from mgflow.dynamics.events import Event, read_events
-from mgflow.dynamics.model import build_model
 from mgflow.dynamics.modes import modes_at, operating_point_modes, reduction
 from mgflow.dynamics.simulate import initial_point, simulate
 from mgflow.dynamics.validate import TOLERANCES, validate

@@ -15,8 +15,8 @@ from hypothesis import given
 from hypothesis import strategies as st
 
 import mgflow
+from mgflow.dynamics.builder import build_model
 from mgflow.dynamics.events import Event
-from mgflow.dynamics.model import build_model
 from mgflow.dynamics.modes import operating_point_modes
 from mgflow.dynamics.simulate import simulate
 from mgflow.dynamics.validate import validate

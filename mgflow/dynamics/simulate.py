@@ -13,8 +13,9 @@ import casadi as ca
 import numpy as np
 
 from mgflow.case.model import Case
+from mgflow.dynamics.builder import build_model
 from mgflow.dynamics.events import Event, apply_event, check_events
-from mgflow.dynamics.model import Model, build_model
+from mgflow.dynamics.model import Model
 from mgflow.dynamics.operating_point import accurate_power_flow, flat_point, power_flow_point
 from mgflow.errors import ConvergenceError
 from mgflow.network import FloatArray

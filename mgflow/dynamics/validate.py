@@ -14,7 +14,8 @@ from typing import Any
 import numpy as np
 
 from mgflow.case.model import Case
-from mgflow.dynamics.model import Model, build_model
+from mgflow.dynamics.builder import build_model
+from mgflow.dynamics.model import Model
 from mgflow.dynamics.operating_point import accurate_power_flow
 from mgflow.dynamics.simulate import initial_point, simulate
 from mgflow.errors import ConvergenceError

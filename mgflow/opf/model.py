@@ -88,7 +88,6 @@ class OpfProblem:
     kq_ref: FloatArray
     eff_units: IntArray  # unit index of each P_in variable
     eff_coeffs: FloatArray  # (n_eff, 4): a1, a0, b1, b0
-    pcc_nodes: IntArray
     v_ref_pu: float
     weights: tuple[float, float]
     g_labels: list[str]
@@ -288,16 +287,16 @@ def _constraints(
     return g, labels, lbg, np.zeros(n_eq + n_droop + n_cuts)
 
 
-def _objective(case: Case, net: Network, v: _Variables, p_out_kw: Any) -> tuple[Any, Any, Any, IntArray]:
+def _objective(case: Case, net: Network, v: _Variables, p_out_kw: Any) -> tuple[Any, Any, Any]:
     """Eq. 3.8: alpha sum (P_in - P_out)^2 [kW^2] + beta sum_pcc (|V| - v_ref)^2, as
-    (objective, F_eta, F_V, the PCC nodes)."""
+    (objective, F_eta, F_V)."""
     opf = case.opf_settings
     alpha, beta = float(opf["weights"]["efficiency"]), float(opf["weights"]["voltage"])
     pcc_nodes = np.array([net.node_ids.index(b) for b in opf["pcc"]], dtype=np.int64)
     p_in = v.x[v.slices["p_in"]]
     f_eta = ca.sumsqr(p_in - p_out_kw) if len(v.eff_units) else ca.SX(0.0)
     f_v = ca.sumsqr(v.vm[pcc_nodes.tolist()] - float(opf["v_ref_pu"]))
-    return alpha * f_eta + beta * f_v, f_eta, f_v, pcc_nodes
+    return alpha * f_eta + beta * f_v, f_eta, f_v
 
 
 def build(case: Case) -> OpfProblem:
@@ -310,7 +309,7 @@ def build(case: Case) -> OpfProblem:
     kw = net.s_base_va / 1e3
     p_out_kw = p_unit[v.eff_units.tolist()] * kw if len(v.eff_units) else ca.SX(0, 1)
     g, labels, lbg, ubg = _constraints(net, v, p_unit, q_unit, p_out_kw)
-    objective, f_eta, f_v, pcc_nodes = _objective(case, net, v, p_out_kw)
+    objective, f_eta, f_v = _objective(case, net, v, p_out_kw)
     opf = case.opf_settings
     lbx, ubx = _variable_bounds(case, net, v.layout, v.slices, v.kp_ref, v.kq_ref, v.slices["p_in"].stop)
     nlp = {"x": v.x, "p": v.p, "f": objective, "g": g}
@@ -329,7 +328,6 @@ def build(case: Case) -> OpfProblem:
         kq_ref=v.kq_ref,
         eff_units=v.eff_units,
         eff_coeffs=v.eff_coeffs,
-        pcc_nodes=pcc_nodes,
         v_ref_pu=float(opf["v_ref_pu"]),
         weights=(float(opf["weights"]["efficiency"]), float(opf["weights"]["voltage"])),
         g_labels=labels,

@@ -375,7 +375,7 @@ def check_result(reported: dict[str, Any], case: Case, tol_pu: float = CHECK_TOL
     }
     margin = (case.opf or {}).get("min_damping_per_s")
     if margin is not None:
-        from mgflow.dynamics.model import build_model
+        from mgflow.dynamics.builder import build_model
         from mgflow.dynamics.modes import operating_point_modes
 
         sigma = operating_point_modes(build_model(case.with_values(settings))).max_real_part

@@ -26,14 +26,13 @@ PARAMETERS = {("loads", "p_kw"), ("loads", "q_kvar"), ("dgs", "s_max_kva")}
 @dataclass(frozen=True)
 class ProfileRun(ResultMethods):
     """The EOPF and its baseline along a profile: ``rows`` are the rows of profile.csv
-    (the ``steps`` table, keyed by step label), ``results`` and ``baselines`` the
-    results of each step (None for a step an interrupted run had already finished)."""
+    (the ``steps`` table, keyed by step label), ``results`` the EOPF result of each step
+    (None for a step an interrupted run had already finished)."""
 
     rows: list[dict[str, Any]]
     summary: Mapping[str, Any]
     inputs: list[str]  # the profile's columns
     results: list[OpfResult | None] = field(default_factory=list, repr=False)
-    baselines: list[PowerFlowResult | None] = field(default_factory=list, repr=False)
     timings_s: Mapping[str, float] = field(default_factory=dict)
 
     @property
@@ -158,12 +157,10 @@ def run_profile(
     warm = None
     rows: list[dict[str, Any]] = []
     results: list[OpfResult | None] = []
-    baselines: list[PowerFlowResult | None] = []
     for index, step in enumerate(steps):
         if done and step.label in done:
             rows.append(typed_row(done[step.label]))
             results.append(None)
-            baselines.append(None)
             warm = None  # the next solved step starts cold
             if on_step:
                 on_step(index, step.label)
@@ -184,14 +181,13 @@ def run_profile(
             row |= _baseline_row(step_case, pf)
         if result.optimal and pf is not None and row["system_efficiency"] and row["baseline.system_efficiency"]:
             row["efficiency_gain_pct"] = 100.0 * (row["system_efficiency"] - row["baseline.system_efficiency"])
-        baselines.append(pf)
         rows.append(row)
         if on_row:
             on_row(row)
         if on_step:
             on_step(index, step.label)
     elapsed = time.perf_counter() - start
-    return ProfileRun(rows, _summary(rows, elapsed), list(columns_of(steps)), results, baselines, {"total": elapsed})
+    return ProfileRun(rows, _summary(rows, elapsed), list(columns_of(steps)), results, {"total": elapsed})
 
 
 def typed_row(row: Mapping[str, str]) -> dict[str, Any]:

@@ -20,7 +20,8 @@ from typing import Any
 import numpy as np
 
 from mgflow.case.model import Case
-from mgflow.dynamics.model import Model, build_model
+from mgflow.dynamics.builder import build_model
+from mgflow.dynamics.model import Model
 from mgflow.dynamics.modes import modes_at, rightmost_real_part
 from mgflow.dynamics.operating_point import accurate_power_flow, power_flow_point
 from mgflow.dynamics.simulate import MODES_CHECK_MAX_STATES

@@ -60,7 +60,6 @@ class UnknownLayout:
     p_rows: IntArray  # nodes with an active-power equation
     q_rows: IntArray  # nodes with a reactive-power equation
     restore: IntArray  # restored nodes, one equation each
-    reference_node: int | None  # node whose angle is fixed at 0 (droop-only islands)
 
     @property
     def size(self) -> int:
@@ -78,7 +77,6 @@ def _layout(net: Network) -> UnknownLayout:
         p_rows=np.flatnonzero(~roles.slack),
         q_rows=np.flatnonzero(~roles.fixed_v),
         restore=np.zeros(0, dtype=np.int64) if net.secondary is None else net.secondary.restore_node,
-        reference_node=roles.reference,
     )
 
 

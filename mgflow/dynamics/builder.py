@@ -1,0 +1,582 @@
+"""The averaged model's equations, written element by element (see ``mgflow.dynamics.model``
+for the model they make).
+
+Each stamp is a function of two arguments: the tables it writes (``_Tables``: the symbols,
+each state's derivative, the current leaving each node and the current units inject) and
+the context it reads (``_Context``: the network, the node voltages, the unit states, the
+secondary control's outputs, the frame's speed). The context is complete before the first
+stamp runs; ``build_model`` calls the stamps in the one order the data needs (the units
+measure the current that the branches and loads leave at their node).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any
+
+import casadi as ca
+import numpy as np
+
+from mgflow import devices, elements
+from mgflow.case.model import Case
+from mgflow.dynamics.complex_sx import ZERO, Cx
+from mgflow.dynamics.model import Invariant, Model, droop_slopes_pu
+from mgflow.dynamics.parameters import Dynamics, compile_dynamics
+from mgflow.errors import CaseError
+from mgflow.network import HIERARCHICAL, FloatArray, IntArray, Network, compile_network
+
+
+class _Symbols:
+    """Named scalar symbols of one kind (states, algebraic variables or parameters)."""
+
+    def __init__(self, prefix: str) -> None:
+        self.prefix = prefix
+        self.names: list[str] = []
+        self.symbols: list[Any] = []
+
+    def add(self, name: str) -> Any:
+        symbol = ca.SX.sym(f"{self.prefix}{len(self.names)}")
+        self.names.append(name)
+        self.symbols.append(symbol)
+        return symbol
+
+    def add_complex(self, name: str) -> Cx:
+        return Cx(self.add(f"{name}.d"), self.add(f"{name}.q"))
+
+    def vector(self) -> Any:
+        return ca.vertcat(*self.symbols) if self.symbols else ca.SX(0, 1)
+
+    def index(self) -> dict[str, int]:
+        return {name: i for i, name in enumerate(self.names)}
+
+
+@dataclass
+class _Tables:
+    """What the stamps write."""
+
+    n_node: int
+    x: _Symbols = field(default_factory=lambda: _Symbols("x"))
+    z: _Symbols = field(default_factory=lambda: _Symbols("z"))
+    par: _Symbols = field(default_factory=lambda: _Symbols("p"))
+    nominal: list[float] = field(default_factory=list)  # each parameter's value
+    rhs: dict[str, Any] = field(default_factory=dict)  # state name -> its derivative
+    outflow: list[Cx] = field(default_factory=list)  # per node, the current leaving it
+    injection: list[Cx] = field(default_factory=list)  # per node, the current units inject
+    # Per node, the current states that leave it: (column of the .d state, its coefficient
+    # in the current leaving, d(state)/dt).
+    leaving: dict[int, list[tuple[int, complex, Cx]]] = field(default_factory=dict)
+    inductance_of: dict[str, float] = field(default_factory=dict)  # current state -> its reactance
+
+    def __post_init__(self) -> None:
+        self.outflow = [ZERO] * self.n_node
+        self.injection = [ZERO] * self.n_node
+        self.leaving = {k: [] for k in range(self.n_node)}
+
+    def parameter(self, name: str, value: float) -> Any:
+        self.nominal.append(float(value))
+        return self.par.add(name)
+
+    def set_rhs(self, name: str, value: Cx | Any) -> None:
+        if isinstance(value, Cx):
+            self.rhs[f"{name}.d"], self.rhs[f"{name}.q"] = value.re, value.im
+        else:
+            self.rhs[name] = value
+
+    def current_state(self, name: str, reactance_pu: float) -> tuple[Cx, int]:
+        """A complex current state and the column of its .d part."""
+        self.inductance_of[f"{name}.d"] = self.inductance_of[f"{name}.q"] = reactance_pu
+        return self.x.add_complex(name), len(self.x.names) - 2
+
+
+@dataclass(frozen=True)
+class _Parameters:
+    """What events and studies change without rebuilding."""
+
+    load_p: list[Any]
+    load_q: list[Any]
+    imp_scale: list[Any]
+    unit_on: list[Any]
+    unit_mp: list[Any]
+    unit_nq: list[Any]
+    unit_vset: list[Any]
+    sec_on: Any
+
+
+@dataclass(frozen=True)
+class _Context:
+    """What the stamps read."""
+
+    case: Case
+    net: Network
+    dyn: Dynamics
+    kinds: list[str]  # per node: source, capacitive, algebraic, inductive
+    b_node: FloatArray  # per node: the susceptance of its capacitors at f*
+    par: _Parameters
+    v: list[Cx]  # per node: its voltage (a constant, a state or an algebraic variable)
+    unit_x: list[dict[str, Any]]  # per unit: its states
+    u_w: Any  # the frequency restoration's output, rad/s
+    u_v: list[Any]  # per voltage-restoration controller, its output
+    frame: Any  # the frame's speed, p.u.
+
+    @property
+    def omega(self) -> float:
+        return self.net.omega_nom_rad_s
+
+    def unit_nu(self, u: int) -> Any:
+        return _unit_nu(self.net, self.par, self.unit_x, self.u_w, u)
+
+
+def build_model(case: Case, net: Network | None = None) -> Model:
+    """The averaged model of ``case`` (optionally on its already compiled network)."""
+    net = net if net is not None else compile_network(case)
+    dyn = compile_dynamics(net)
+    _check_supported(case, net)
+    b_node = _node_capacitance(net)
+    b_node[net.units.node] += dyn.units.b_f_pu
+    kinds = _node_kinds(case, net)
+    tables = _Tables(net.n_node)
+    par = _parameters(tables, net)
+    v = _node_voltages(tables, net, kinds)
+    unit_x = _unit_states(tables, net, dyn)
+    u_w, u_v = _secondary(tables, net, dyn, v, par)
+    frame = 1.0 if net.frequency_fixed else _unit_nu(net, par, unit_x, u_w, 0)
+    context = _Context(case, net, dyn, kinds, b_node, par, v, unit_x, u_w, u_v, frame)
+    for stamp in (_branches, _impedance_loads, _power_loads, _pq_sources, _shunts):
+        stamp(tables, context)
+    unit_out = _units(tables, context)
+    source_out = _stiff_sources(tables, context)
+    alg = _node_equations(tables, context)
+    return _assemble(tables, context, alg, unit_out, source_out)
+
+
+def _parameters(t: _Tables, net: Network) -> _Parameters:
+    units, pl, il = net.units, net.power_loads, net.impedance_loads
+    mp, nq = droop_slopes_pu(net, units.kp_rad_s_w, units.kq_v_var)
+    return _Parameters(
+        load_p=[t.parameter(f"{i}.p_pu", v) for i, v in zip(pl.ids, pl.p_pu, strict=True)],
+        load_q=[t.parameter(f"{i}.q_pu", v) for i, v in zip(pl.ids, pl.q_pu, strict=True)],
+        imp_scale=[t.parameter(f"{i}.scale", 1.0) for i in il.ids],
+        unit_on=[t.parameter(f"{i}.connected", 1.0) for i in units.ids],
+        unit_mp=[t.parameter(f"{i}.mp_pu", v) for i, v in zip(units.ids, mp, strict=True)],
+        unit_nq=[t.parameter(f"{i}.nq_pu", v) for i, v in zip(units.ids, nq, strict=True)],
+        unit_vset=[t.parameter(f"{i}.v_set_pu", v) for i, v in zip(units.ids, units.v_set_pu, strict=True)],
+        sec_on=t.parameter("secondary.on", 1.0) if net.secondary is not None else 0.0,
+    )
+
+
+def _node_voltages(t: _Tables, net: Network, kinds: list[str]) -> list[Cx]:
+    src = net.sources
+    src_at = {int(node): k for k, node in enumerate(src.node) if src.kind[k] != "pq"}
+    v: list[Cx] = []
+    for k, node_id in enumerate(net.node_ids):
+        if kinds[k] == "source":
+            s = src_at[k]
+            if src.kind[s] == "slack":
+                v.append(Cx.of(src.v_pu[s] * np.exp(1j * src.angle_rad[s])))
+            else:
+                delta = t.x.add(f"{src.ids[s]}.delta")
+                v.append(Cx(src.v_pu[s] * ca.cos(delta), src.v_pu[s] * ca.sin(delta)))
+        elif kinds[k] == "capacitive":
+            v.append(t.x.add_complex(f"{node_id}.v"))
+        else:
+            v.append(t.z.add_complex(f"{node_id}.v"))
+    return v
+
+
+def _unit_states(t: _Tables, net: Network, dyn: Dynamics) -> list[dict[str, Any]]:
+    """The first unit of a droop island turns with the frame: its angle is zero."""
+    frame_unit = not net.frequency_fixed
+    states = []
+    for u, dg_id in enumerate(net.units.ids):
+        x = t.x
+        states.append(
+            {
+                "delta": 0.0 if (frame_unit and u == 0) else x.add(f"{dg_id}.delta"),
+                "p": x.add(f"{dg_id}.p_pu"),
+                "q": x.add(f"{dg_id}.q_pu"),
+                "phi": x.add_complex(f"{dg_id}.phi"),
+                "gamma": x.add_complex(f"{dg_id}.gamma"),
+                "il": t.current_state(f"{dg_id}.i_l", float(dyn.units.x_f_pu[u]))[0],
+            }
+        )
+    return states
+
+
+def _unit_nu(net: Network, par: _Parameters, unit_x: list[dict[str, Any]], u_w: Any, u: int) -> Any:
+    """The unit's frequency (p.u.): droop plus the frequency restoration (eq. 1.9)."""
+    units = net.units
+    nu = devices.droop_frequency_pu(unit_x[u]["p"], units.p_set_pu[u], par.unit_mp[u])
+    if units.control[u] == HIERARCHICAL:
+        nu = nu + u_w / net.omega_nom_rad_s
+    return nu
+
+
+def _secondary(t: _Tables, net: Network, dyn: Dynamics, v: list[Cx], par: _Parameters) -> tuple[Any, list[Any]]:
+    """The SRF-PLL at the frequency-restoration bus and the restoration PIs (eq. 1.7-1.8),
+    as (u_w, u_v per controller); the frame turns at omega* here."""
+    sec, omega = net.secondary, net.omega_nom_rad_s
+    if sec is None:
+        return 0.0, []
+    x = t.x
+    theta, eta, xi_w = x.add("pll.theta"), x.add("pll.eta"), x.add("secondary.xi_w")
+    vm = v[sec.node]
+    v_q = vm.im * ca.cos(theta) - vm.re * ca.sin(theta)
+    omega_pll = omega + dyn.pll_kp * v_q + dyn.pll_ki * eta
+    t.set_rhs("pll.theta", omega_pll - omega)
+    t.set_rhs("pll.eta", v_q)
+    t.set_rhs("secondary.xi_w", par.sec_on * (omega - omega_pll))
+    u_w = par.sec_on * (dyn.kp_w * (omega - omega_pll) + sec.ki * xi_w)
+    u_v = []
+    for c, bus in enumerate(sec.restore_ids):
+        xi_v = x.add(f"secondary.xi_v.{bus}")
+        err = sec.v_ref_pu[c] - v[sec.restore_node[c]].abs()
+        t.set_rhs(f"secondary.xi_v.{bus}", par.sec_on * err)
+        u_v.append(par.sec_on * (dyn.kp_v[c] * err + dyn.ki_v[c] * xi_v))
+    return u_w, u_v
+
+
+def _inductor(c: _Context, i: Cx, drive: Cx, r_pu: float, x_pu: float) -> Cx:
+    """di/dt of an RL branch driven by ``drive``: L di/dt = drive - Z(frame) i, the
+    element's impedance at the frame's speed (its steady state is the phasor law)."""
+    z = Cx(*elements.series_impedance(r_pu, x_pu, c.frame))
+    return (drive - i * z) * (c.omega / x_pu)
+
+
+def _branches(t: _Tables, c: _Context) -> None:
+    """Lines and feeders (MATPOWER's model: the tap at the from end)."""
+    br, v = c.net.branches, c.v
+    feeder_unit = {br.n_lines + k: u for k, u in enumerate(_units_with_feeder(c.case))}
+    for b in range(len(br.ids)):
+        f, to = int(br.f[b]), int(br.t[b])
+        tap = complex(br.tap[b])
+        drive = v[f] * (1.0 / tap) - v[to]
+        on = c.par.unit_on[feeder_unit[b]] if b in feeder_unit else 1.0
+        if br.x_pu[b] > 0.0:
+            i, column = t.current_state(f"{br.ids[b]}.i", float(br.x_pu[b]))
+            di = _inductor(c, i, drive, float(br.r_pu[b]), float(br.x_pu[b])) * on
+            t.set_rhs(f"{br.ids[b]}.i", di)
+            t.leaving[f].append((column, 1.0 / tap.conjugate(), di))
+            t.leaving[to].append((column, -1.0, di))
+        else:
+            i = drive * (on / br.r_pu[b])
+        t.outflow[f] = t.outflow[f] + i * (1.0 / tap.conjugate())
+        t.outflow[to] = t.outflow[to] - i
+
+
+def _impedance_loads(t: _Tables, c: _Context) -> None:
+    il = c.net.impedance_loads
+    for k, load_id in enumerate(il.ids):
+        node = int(il.node[k])
+        s = c.par.imp_scale[k]
+        if il.x_pu[k] > 0.0:
+            i, column = t.current_state(f"{load_id}.i", float(il.x_pu[k]))
+            # The admittance scaled by s: drive s v through r and x.
+            di = _inductor(c, i, c.v[node] * s, float(il.r_pu[k]), float(il.x_pu[k]))
+            t.set_rhs(f"{load_id}.i", di)
+            t.leaving[node].append((column, 1.0, di))
+        else:
+            i = c.v[node] * (s / il.r_pu[k])
+        t.outflow[node] = t.outflow[node] + i
+
+
+def _power_loads(t: _Tables, c: _Context) -> None:
+    """An admittance that follows the power with a lag, so that a power load acts as an
+    impedance to fast changes (a constant-power load fed through inductors alone is
+    unstable) and draws exactly its power in steady state."""
+    pl = c.net.power_loads
+    for k, load_id in enumerate(pl.ids):
+        node = int(pl.node[k])
+        v = c.v[node]
+        p_load, q_load = devices.power_load_pu(
+            v.abs(), c.frame, c.par.load_p[k], c.par.load_q[k], pl.alpha[k], pl.beta[k], pl.kpf[k], pl.kqf[k]
+        )
+        y = Cx(t.x.add(f"{load_id}.g_pu"), t.x.add(f"{load_id}.b_pu"))
+        scale = 1.0 / v.abs2()
+        tau = c.dyn.load_time_constant_s[k]
+        t.set_rhs(f"{load_id}.g_pu", (p_load * scale - y.re) / tau)
+        t.set_rhs(f"{load_id}.b_pu", (-q_load * scale - y.im) / tau)
+        t.outflow[node] = t.outflow[node] + v * y
+
+
+def _pq_sources(t: _Tables, c: _Context) -> None:
+    """A grid-feeding inverter: a current source whose current follows conj(S / V) with a
+    lag (as an admittance it would be a negative resistance)."""
+    src = c.net.sources
+    for s_k, src_id in enumerate(src.ids):
+        if src.kind[s_k] != "pq":
+            continue
+        node = int(src.node[s_k])
+        i = t.x.add_complex(f"{src_id}.i")
+        target = Cx(*elements.power_current(c.v[node].re, c.v[node].im, src.p_pu[s_k], src.q_pu[s_k]))
+        di = (target - i) * (1.0 / c.dyn.source_time_constant_s[s_k])
+        t.set_rhs(f"{src_id}.i", di)
+        t.leaving[node].append((len(t.x.names) - 2, -1.0, di))
+        t.outflow[node] = t.outflow[node] - i
+
+
+def _shunts(t: _Tables, c: _Context) -> None:
+    """Bus conductances and reactors; capacitors are node states, except at a stiff source,
+    which carries them quasi-statically."""
+    net = c.net
+    for k in range(net.n_node):
+        b = min(net.b_shunt_pu[k], 0.0) + (c.b_node[k] if c.kinds[k] == "source" else 0.0)
+        if net.g_shunt_pu[k] != 0 or b != 0:
+            y = Cx(*elements.shunt_admittance(float(net.g_shunt_pu[k]), b, c.frame))
+            t.outflow[k] = t.outflow[k] + c.v[k] * y
+
+
+def _units(t: _Tables, c: _Context) -> tuple[list[Any], list[Any], list[Any]]:
+    """Each unit in its own frame: power filter, droop, voltage and current PI loops with
+    decoupling and feed-forward, averaged inverter, filter inductor (Pogaku et al. 2007);
+    its (P, Q, frequency) outputs."""
+    units, ud, omega, par = c.net.units, c.dyn.units, c.omega, c.par
+    p_out, q_out, nu_out = [], [], []
+    for u, dg_id in enumerate(units.ids):
+        own, on = c.unit_x[u], par.unit_on[u]
+        node = int(units.node[u])
+        delta = own["delta"]
+        v_o = c.v[node].rotated(-delta)
+        i_o = t.outflow[node].rotated(-delta)
+        p_meas, q_meas = c.v[node].power_with(t.outflow[node])
+        nu_u = c.unit_nu(u)
+        p_out.append(p_meas)
+        q_out.append(q_meas)
+        nu_out.append(nu_u)
+        restoring = units.control[u] == HIERARCHICAL and units.controller[u] >= 0
+        u_v = c.u_v[units.controller[u]] if restoring else 0.0
+        v_ref = devices.droop_voltage_reference_pu(own["q"], par.unit_vset[u], units.q_set_pu[u], par.unit_nq[u], u_v)
+        if not isinstance(delta, float):
+            t.set_rhs(f"{dg_id}.delta", on * omega * (nu_u - c.frame))
+        t.set_rhs(f"{dg_id}.p_pu", on * ud.power_filter_rad_s[u] * (p_meas - own["p"]))
+        t.set_rhs(f"{dg_id}.q_pu", on * ud.power_filter_rad_s[u] * (q_meas - own["q"]))
+        e_v = Cx(v_ref - v_o.re, -v_o.im)
+        t.set_rhs(f"{dg_id}.phi", e_v * on)
+        il_ref = i_o * ud.kff[u] + v_o.j() * ud.b_f_pu[u] + e_v * ud.kpv_pu[u] + own["phi"] * ud.kiv_pu_s[u]
+        e_i = il_ref - own["il"]
+        t.set_rhs(f"{dg_id}.gamma", e_i * on)
+        v_inv = own["il"].j() * ud.x_f_pu[u] + e_i * ud.kpc_pu[u] + own["gamma"] * ud.kic_pu_s[u]
+        drive = v_inv - v_o - own["il"] * ud.r_f_pu[u]
+        di_l = drive * (omega / ud.x_f_pu[u]) - own["il"].j() * (nu_u * omega)  # in the unit's frame
+        t.set_rhs(f"{dg_id}.i_l", di_l * on)
+        t.injection[node] = t.injection[node] + own["il"].rotated(delta) * on
+    return p_out, q_out, nu_out
+
+
+def _stiff_sources(t: _Tables, c: _Context) -> tuple[list[Any], list[Any], list[Any]]:
+    """The power of every source, and the frequency (p.u.) of each slack and pv source;
+    a pv source's frequency follows a PI on its P."""
+    src, dyn, omega = c.net.sources, c.dyn, c.omega
+    p_out: list[Any] = []
+    q_out: list[Any] = []
+    nu_out: list[Any] = []
+    for s_k, src_id in enumerate(src.ids):
+        node = int(src.node[s_k])
+        if src.kind[s_k] == "pq":
+            p_out.append(src.p_pu[s_k])
+            q_out.append(src.q_pu[s_k])
+            continue
+        p_s, q_s = c.v[node].power_with(t.outflow[node])
+        p_out.append(p_s)
+        q_out.append(q_s)
+        nu_out.append(ca.SX(1.0))
+        if src.kind[s_k] == "pv":
+            xi_s = t.x.add(f"{src_id}.xi")
+            error = src.p_pu[s_k] - p_s
+            omega_s = omega + dyn.source_kp[s_k] * error + dyn.source_ki[s_k] * xi_s
+            t.set_rhs(f"{src_id}.delta", omega_s - omega * c.frame)
+            t.set_rhs(f"{src_id}.xi", error)
+            nu_out[-1] = omega_s / omega
+    return p_out, q_out, nu_out
+
+
+def _node_equations(t: _Tables, c: _Context) -> list[Any]:
+    """Capacitor voltages as states; Kirchhoff's law where the node has algebraic
+    currents; its derivative where only current states meet."""
+    net, omega = c.net, c.omega
+    alg: list[Any] = []
+    unit_at = {int(node): u for u, node in enumerate(net.units.node)}
+    for k, node_id in enumerate(net.node_ids):
+        kind = c.kinds[k]
+        if kind == "capacitive":
+            net_current = t.injection[k] - t.outflow[k]
+            # C dv/dt = i - Y_C(frame) v: the capacitor's admittance at the frame's speed
+            y_c = Cx(*elements.shunt_admittance(0.0, c.b_node[k], c.frame))
+            dv = (net_current - c.v[k] * y_c) * (omega / c.b_node[k])
+            # The filter capacitor of a disconnected unit (behind its feeder) is frozen too.
+            on = c.par.unit_on[unit_at[k]] if k >= net.n_bus and k in unit_at else 1.0
+            t.set_rhs(f"{node_id}.v", dv * on)
+        elif kind == "algebraic":
+            alg += [t.outflow[k].re, t.outflow[k].im]
+        elif kind == "inductive":
+            total = ZERO
+            for _, coefficient, di in t.leaving[k]:
+                total = total + di * coefficient
+            alg += [total.re, total.im]
+    return alg
+
+
+def _invariants(t: _Tables, c: _Context) -> list[Invariant]:
+    net, index = c.net, t.x.index()
+    found = []
+    for k, node_id in enumerate(net.node_ids):
+        if c.kinds[k] != "inductive":
+            continue
+        cols = np.array([col for col, _, _ in t.leaving[k]], dtype=np.int64)
+        coef = np.array([w for _, w, _ in t.leaving[k]], dtype=complex)
+        both = np.concatenate([cols, cols + 1])
+        # Re(sum a i) = sum Re(a) i_d - Im(a) i_q ; Im(sum a i) = sum Im(a) i_d + Re(a) i_q
+        found.append(Invariant(f"KCL {node_id} d", both, np.concatenate([coef.real, -coef.imag])))
+        found.append(Invariant(f"KCL {node_id} q", both, np.concatenate([coef.imag, coef.real])))
+    if net.secondary is not None:
+        columns = np.array([index["secondary.xi_w"], index["pll.theta"]], dtype=np.int64)
+        found.append(Invariant("secondary angle reference", columns, np.array([1.0, 1.0])))
+    return found
+
+
+def _disconnection_sets(t: _Tables, net: Network) -> tuple[list[IntArray], list[IntArray]]:
+    """Per unit, the states frozen when it is disconnected and the currents set to zero."""
+    index = t.x.index()
+    frozen_sets, current_sets = [], []
+    for u, dg_id in enumerate(net.units.ids):
+        frozen = [i for name, i in index.items() if name.startswith(f"{dg_id}.")]
+        node_id = net.node_ids[net.units.node[u]]
+        currents = [index[f"{dg_id}.i_l.d"], index[f"{dg_id}.i_l.q"]]
+        if net.units.node[u] >= net.n_bus:
+            frozen += [index[f"{node_id}.v.d"], index[f"{node_id}.v.q"]]
+            if f"{dg_id}.feeder.i.d" in index:  # a resistive feeder carries no state
+                currents = [index[f"{dg_id}.feeder.i.d"], index[f"{dg_id}.feeder.i.q"], *currents]
+        frozen_sets.append(np.array(sorted(frozen), dtype=np.int64))
+        current_sets.append(np.array(currents, dtype=np.int64))
+    return frozen_sets, current_sets
+
+
+def _assemble(
+    t: _Tables,
+    c: _Context,
+    alg: list[Any],
+    unit_out: tuple[list[Any], list[Any], list[Any]],
+    source_out: tuple[list[Any], list[Any], list[Any]],
+) -> Model:
+    net, x, units, unit_on = c.net, t.x, c.net.units, c.par.unit_on
+    unit_p, unit_q, unit_nu = unit_out
+    # The system frequency: the mean of the connected units'; once every unit is off,
+    # that of the slack and pv sources that hold the network.
+    source_nu = sum(source_out[2]) / len(source_out[2]) if source_out[2] else ca.SX(1.0)
+    if units.ids:
+        on_sum = sum(unit_on)
+        unit_mean = sum(on * nu for on, nu in zip(unit_on, unit_nu, strict=True)) / ca.fmax(on_sum, 1e-9)
+        mean_nu = ca.if_else(on_sum > 0.5, unit_mean, source_nu)
+    else:
+        mean_nu = source_nu
+    out = [v.re for v in c.v] + [v.im for v in c.v] + unit_p + unit_q + unit_nu + [mean_nu]
+    out += source_out[0] + source_out[1]
+    output_names = (
+        [f"{i}.v_d" for i in net.node_ids]
+        + [f"{i}.v_q" for i in net.node_ids]
+        + [f"{i}.p_pu" for i in units.ids]
+        + [f"{i}.q_pu" for i in units.ids]
+        + [f"{i}.nu" for i in units.ids]
+        + ["nu"]
+        + [f"{i}.p_pu" for i in net.sources.ids]
+        + [f"{i}.q_pu" for i in net.sources.ids]
+    )
+    ode = ca.vertcat(*[t.rhs[name] for name in x.names])
+    dae = {"x": x.vector(), "z": t.z.vector(), "p": t.par.vector(), "ode": ode}
+    dae["alg"] = ca.vertcat(*alg) if alg else ca.SX(0, 1)
+    outputs = ca.Function("outputs", [dae["x"], dae["z"], dae["p"]], [ca.vertcat(*out)])
+    frozen, currents = _disconnection_sets(t, net)
+    return Model(
+        net=net,
+        dynamics=c.dyn,
+        state_names=x.names,
+        algebraic_names=t.z.names,
+        parameter_names=t.par.names,
+        p_nominal=np.array(t.nominal, dtype=float),
+        dae=dae,
+        outputs=outputs,
+        output_names=output_names,
+        invariants=_invariants(t, c),
+        inductance_pu=np.array([t.inductance_of.get(name, 0.0) for name in x.names], dtype=float),
+        node_kind=c.kinds,
+        unit_states=frozen,
+        unit_current_states=currents,
+    )
+
+
+def _check_supported(case: Case, net: Network) -> None:
+    seen: dict[int, str] = {}
+    for src_id, node, kind in zip(net.sources.ids, net.sources.node, net.sources.kind, strict=True):
+        if kind == "pq":
+            continue
+        if int(node) in seen:
+            raise CaseError(
+                f"the time-domain model takes one slack or pv source per bus; {seen[int(node)]} is already "
+                f"at {net.node_ids[node]}",
+                case.source,
+                "sources",
+                src_id,
+                "bus",
+            )
+        seen[int(node)] = src_id
+    control_nodes: dict[int, str] = {}
+    for dg_id, node in zip(net.units.ids, net.units.node, strict=True):
+        if int(node) in control_nodes or int(node) in seen:
+            other = control_nodes.get(int(node)) or seen[int(node)]
+            raise CaseError(
+                f"unit {dg_id} and {other} hold the voltage of the same node {net.node_ids[node]}: give the "
+                "unit a feeder for the time-domain model",
+                case.source,
+                "dgs",
+                dg_id,
+                "feeder",
+            )
+        control_nodes[int(node)] = dg_id
+
+
+def _node_capacitance(net: Network) -> FloatArray:
+    """Susceptance at f* of every node's capacitors: lines (half each end), shunts, filters."""
+    br = net.branches
+    half = 0.5 * br.b_pu
+    ends = np.bincount(br.f, weights=half, minlength=net.n_node) + np.bincount(br.t, weights=half, minlength=net.n_node)
+    return np.asarray(ends + np.maximum(net.b_shunt_pu, 0.0), dtype=float)
+
+
+def _units_with_feeder(case: Case) -> list[int]:
+    return [u for u, dg in enumerate(case.dgs) if dg.get("feeder")]
+
+
+def _node_kinds(case: Case, net: Network) -> list[str]:
+    """source, capacitive, algebraic (Kirchhoff's law solvable for V) or inductive."""
+    kinds = []
+    b_node = _node_capacitance(net)
+    b_node[net.units.node] = 1.0
+    fixed = {int(node) for node, kind in zip(net.sources.node, net.sources.kind, strict=True) if kind != "pq"}
+    br, il, pl = net.branches, net.impedance_loads, net.power_loads
+    for k in range(net.n_node):
+        if k in fixed:
+            kinds.append("source")
+            continue
+        if b_node[k] > 0.0:
+            kinds.append("capacitive")
+            continue
+        linear = (
+            net.g_shunt_pu[k] != 0.0
+            or net.b_shunt_pu[k] < 0.0
+            or bool(np.any((il.node == k) & (il.x_pu == 0.0)))
+            or bool(np.any(((br.f == k) | (br.t == k)) & (br.x_pu == 0.0)))
+        )
+        at = pl.node == k
+        if linear or bool(np.any(np.hypot(pl.p_pu[at], pl.q_pu[at]) > 0.0)):
+            kinds.append("algebraic")
+        elif at.any():
+            raise CaseError(
+                f"bus {net.node_ids[k]}: its loads draw no power and only inductive branches meet there, which "
+                "leaves its voltage undetermined in the time-domain model; give the bus a shunt (bs_kvar) "
+                "or its lines a capacitance (c_uf)",
+                case.source,
+                "buses",
+                net.node_ids[k],
+            )
+        else:
+            kinds.append("inductive")
+    return kinds
