@@ -54,9 +54,18 @@ def droop_voltage_reference_pu(q_pu: Any, v_set_pu: Any, q_set_pu: Any, slope_pu
     return v_set_pu + u_v_pu - slope_pu * (q_pu - q_set_pu)
 
 
+def restoration_pi(error: Any, integral: Any, kp: Any, ki: Any) -> Any:
+    """The secondary control's PI (thesis eq. 1.7-1.8): u = kp e + ki int(e), for the
+    frequency (e = omega* - omega measured, rad/s; u_w in rad/s) and for each voltage
+    controller (e = V_ref - |V|, p.u.; u_v in p.u.)."""
+    return kp * error + ki * integral
+
+
 def secondary_u_w_rad_s(delta_m_rad: Any, angle0_rad: float, ki_w: float) -> Any:
-    """Thesis eq. 2.37: the frequency-restoration integrator output in steady state."""
-    return -ki_w * (delta_m_rad - angle0_rad)
+    """Thesis eq. 2.37: the frequency restoration in steady state, where the error is zero
+    and its integral is the angle the measured bus has fallen behind the frame turning at
+    omega*, delta_m0 - delta_m."""
+    return restoration_pi(0.0, angle0_rad - delta_m_rad, 0.0, ki_w)
 
 
 def power_load_pu(

@@ -47,19 +47,29 @@ class BranchParts(NamedTuple):
     tt: Pair
 
 
+def charging_at_ends(b_pu: Any, tap_re: Any, tap_im: Any) -> Pair:
+    """(from, to) susceptance at omega* of a branch's charging as seen from its two nodes:
+    half of b at each end of the series element, the from half behind the ideal
+    transformer t = tap_re + j tap_im (so b / (2 |t|^2) at the from node)."""
+    return 0.5 * b_pu / (tap_re * tap_re + tap_im * tap_im), 0.5 * b_pu
+
+
 def branch_two_port(r_pu: Any, x_pu: Any, b_pu: Any, tap_re: Any, tap_im: Any, w_pu: Any) -> BranchParts:
     """MATPOWER's branch: a series RL element with half the charging b at each end and an
     ideal transformer t = ratio e^{j shift} = tap_re + j tap_im at the from end;
-    y_tt = y_s + j w b/2, y_ff = y_tt / |t|^2, y_ft = -y_s / conj(t), y_tf = -y_s / t."""
+    y_tt = y_s + j w b/2, y_ff = y_s / |t|^2 + j w b / (2 |t|^2), y_ft = -y_s / conj(t),
+    y_tf = -y_s / t."""
     g_s, b_s = series_admittance(r_pu, x_pu, w_pu)
-    _, b_half = shunt_admittance(0.0, 0.5 * b_pu, w_pu)
+    b_from, b_to = charging_at_ends(b_pu, tap_re, tap_im)
+    _, b_from_w = shunt_admittance(0.0, b_from, w_pu)
+    _, b_to_w = shunt_admittance(0.0, b_to, w_pu)
     tap2 = tap_re * tap_re + tap_im * tap_im
     c, s = tap_re / tap2, tap_im / tap2  # 1 / conj(t) = c + j s
     return BranchParts(
-        ff=(g_s / tap2, (b_s + b_half) / tap2),
+        ff=(g_s / tap2, b_s / tap2 + b_from_w),
         ft=(-(g_s * c - b_s * s), -(g_s * s + b_s * c)),
         tf=(-(g_s * c + b_s * s), -(b_s * c - g_s * s)),
-        tt=(g_s, b_s + b_half),
+        tt=(g_s, b_s + b_to_w),
     )
 
 

@@ -69,6 +69,22 @@ def test_a_grid_connected_case_with_every_source_kind_validates_and_keeps_kirchh
     assert np.max(np.abs(model.invariant_matrix() @ run.x)) <= 1e-10
 
 
+@pytest.mark.parametrize("ratio, shift_deg", [(1.05, 0.0), (0.95, 3.0)])
+def test_a_charged_transformer_branch_is_in_equilibrium_at_the_power_flow(ratio, shift_deg):
+    """A tapped branch with charging: its from half sits behind the ideal transformer (b / 2
+    |t|^2 at the from node, as MATPOWER's y_ff), in the time domain as in the power flow, so
+    the power-flow point is an equilibrium and the flat start settles there."""
+    case = _grid_feeder_with_filter()
+    case = case.with_values([("L01", "tap_ratio", ratio), ("L01", "shift_deg", shift_deg), ("L01", "c_uf", 400.0)])
+    model = build_model(case)
+    x, z = initial_point(model, "pf")
+    f, g = model.derivatives(x, z, model.p_nominal)
+    assert np.max(np.abs(f)) <= 1e-8 and np.max(np.abs(g)) <= 1e-10
+    result = validate(case)
+    for key, tol in TOLERANCES.items():
+        assert result.max_error[key] <= tol, key
+
+
 def _variant(name):
     if name == "mixed control":  # hierarchical_12bus with DG4 and DG5 on plain droop
         data = mgflow.load_case(CASES / "hierarchical_12bus.yaml").to_dict()

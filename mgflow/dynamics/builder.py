@@ -225,13 +225,13 @@ def _secondary(t: _Tables, net: Network, dyn: Dynamics, v: list[Cx], par: _Param
     t.set_rhs("pll.theta", omega_pll - omega)
     t.set_rhs("pll.eta", v_q)
     t.set_rhs("secondary.xi_w", par.sec_on * (omega - omega_pll))
-    u_w = par.sec_on * (dyn.kp_w * (omega - omega_pll) + sec.ki * xi_w)
+    u_w = par.sec_on * devices.restoration_pi(omega - omega_pll, xi_w, dyn.kp_w, sec.ki)
     u_v = []
     for c, bus in enumerate(sec.restore_ids):
         xi_v = x.add(f"secondary.xi_v.{bus}")
         err = sec.v_ref_pu[c] - v[sec.restore_node[c]].abs()
         t.set_rhs(f"secondary.xi_v.{bus}", par.sec_on * err)
-        u_v.append(par.sec_on * (dyn.kp_v[c] * err + dyn.ki_v[c] * xi_v))
+        u_v.append(par.sec_on * devices.restoration_pi(err, xi_v, dyn.kp_v[c], dyn.ki_v[c]))
     return u_w, u_v
 
 
@@ -534,10 +534,13 @@ def _check_supported(case: Case, net: Network) -> None:
 
 
 def _node_capacitance(net: Network) -> FloatArray:
-    """Susceptance at f* of every node's capacitors: lines (half each end), shunts, filters."""
+    """Susceptance at f* of every node's capacitors: the branches' charging as their two
+    ends see it, and capacitive shunts (the filters are added by the caller)."""
     br = net.branches
-    half = 0.5 * br.b_pu
-    ends = np.bincount(br.f, weights=half, minlength=net.n_node) + np.bincount(br.t, weights=half, minlength=net.n_node)
+    b_from, b_to = elements.charging_at_ends(br.b_pu, br.tap.real, br.tap.imag)
+    ends = np.bincount(br.f, weights=b_from, minlength=net.n_node) + np.bincount(
+        br.t, weights=b_to, minlength=net.n_node
+    )
     return np.asarray(ends + np.maximum(net.b_shunt_pu, 0.0), dtype=float)
 
 
