@@ -10,7 +10,7 @@ import numpy as np
 from mgflow.case.model import Case
 
 
-def synthetic(n_bus: int, n_dg: int, seed: int = 0) -> Case:
+def synthetic(n_bus: int, n_dg: int, seed: int = 0, feeder_x_pu: float | None = None) -> Case:
     """An islanded 11 kV droop microgrid: radial feeders with a few meshes, random loads.
 
     Buses join a random one of the buses before them (random recursive tree, so feeders
@@ -21,6 +21,13 @@ def synthetic(n_bus: int, n_dg: int, seed: int = 0) -> Case:
     voltage at full capacity; each has thesis Table 3.3's eta_1 curve scaled to its size, and
     the LC filter and inner-loop gains of thesis Table 2.5 scaled to its rating (the same
     values in per unit of the unit's own impedance base as there, 16 ohm for 10 kVA at 0.4 kV).
+
+    Each feeder is 0.05 + j0.5 ohm, or with ``feeder_x_pu`` a reactance of that share of the
+    unit's own impedance base with r = x / 10: the fixed 0.5 ohm is a fraction of a percent
+    of the base of a unit of several hundred kVA at 11 kV, too stiff a coupling for its
+    droop loop (its power-sharing modes are unstable, about +74 +- 71j 1/s at 300 buses),
+    while 0.05 of the base gives stable units (rightmost modes near -2 1/s, the current
+    loops' integrators).
     """
     if n_bus < 2 or not 1 <= n_dg <= n_bus:
         raise ValueError("synthetic needs n_bus >= 2 and 1 <= n_dg <= n_bus")
@@ -55,9 +62,15 @@ def synthetic(n_bus: int, n_dg: int, seed: int = 0) -> Case:
     # eta(P) = eta_1(P / s) with s = s_max / 2.5 kVA.
     s = s_max_kva / 2.5
     efficiency = {"a1": 7.317 * s, "a0": -0.081 * s**2, "b1": 5.85 * s, "b0": 0.77 * s**2}
-    z = (v_kv * 1e3) ** 2 / (s_max_kva * 1e3) / 16.0  # unit impedance base / Table 2.5's
+    z_unit_ohm = (v_kv * 1e3) ** 2 / (s_max_kva * 1e3)
+    z = z_unit_ohm / 16.0  # unit impedance base / Table 2.5's
     lc_filter = {"r_ohm": 0.1 * z, "l_mh": 1.8 * z, "c_uf": 27.0 / z}
     gains = {"kpc": 20.0 * z, "kic": 40.0 * z, "kpv": 0.024 / z, "kiv": 4.5 / z}
+    feeder = (
+        {"r_ohm": 0.05, "x_ohm": 0.5}
+        if feeder_x_pu is None
+        else {"r_ohm": 0.1 * feeder_x_pu * z_unit_ohm, "x_ohm": feeder_x_pu * z_unit_ohm}
+    )
     dgs = [
         {
             "id": f"DG{k}",
@@ -66,7 +79,7 @@ def synthetic(n_bus: int, n_dg: int, seed: int = 0) -> Case:
             "kp": 2 * math.pi * 0.5 / (s_max_kva * 1e3),
             "kq": 0.05 * v_kv * 1e3 / (s_max_kva * 1e3),
             "s_max_kva": s_max_kva,
-            "feeder": {"r_ohm": 0.05, "x_ohm": 0.5},
+            "feeder": feeder,
             "efficiency": efficiency,
             "filter": lc_filter,
             "gains": gains,

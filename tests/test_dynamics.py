@@ -425,3 +425,17 @@ def test_with_every_unit_off_a_pv_source_holds_the_frequency():
     run = simulate(model, 0.6, events=[Event(0.05 * k, "disconnect", f"DG{k}") for k in range(1, 6)])
     frequency = run.series()["frequency_hz"]
     assert np.all(np.isfinite(frequency))
+
+
+def test_the_synthetic_feeders_as_a_share_of_the_unit_base_give_stable_droop_units():
+    """The docstring of mgflow.cases.synthetic: the fixed 0.5 ohm feeder is too stiff a
+    coupling for units of several hundred kVA at 11 kV (unstable power-sharing modes), 5 %
+    of the unit's impedance base is not; the unstable mode is a droop mode (angle, P, Q)."""
+    from mgflow.cases import synthetic
+
+    stiff = operating_point_modes(build_model(synthetic(40, 4, seed=1)))
+    k = stiff.dominant(1)[0]
+    assert stiff.max_real_part > 10.0
+    assert {name.split(".", 1)[1] for name, _ in stiff.top_states(k, 3)} <= {"delta", "p_pu", "q_pu", "phi.d"}
+    soft = operating_point_modes(build_model(synthetic(40, 4, seed=1, feeder_x_pu=0.05)))
+    assert soft.stable() and soft.max_real_part < -1.0

@@ -29,7 +29,7 @@ DEFAULT_STABILITY_TOL = 1e-6  # 1/s: real parts within this of zero count as mar
 @dataclass(frozen=True)
 class Reduction:
     kept: IntArray  # states that stay
-    basis: FloatArray  # x = basis @ x_kept for states that respect the invariants
+    basis: scipy.sparse.csc_matrix  # x = basis @ x_kept for states that respect the invariants
 
 
 def state_matrix(model: Model, x: FloatArray, z: FloatArray, p: FloatArray) -> FloatArray:
@@ -42,18 +42,36 @@ def state_matrix(model: Model, x: FloatArray, z: FloatArray, p: FloatArray) -> F
 
 
 def reduction(model: Model) -> Reduction:
-    c = model.invariant_matrix()
+    """One state eliminated per invariant. Each invariant involves a few states (the
+    currents meeting at a node), so the pivots are chosen among those columns alone and the
+    basis is sparse: identity on the kept states, -C_p^-1 C_k on the eliminated ones."""
     n = model.n_x
+    c = model.invariant_matrix()
     if not len(c):
-        return Reduction(np.arange(n, dtype=np.int64), np.eye(n))
+        return Reduction(np.arange(n, dtype=np.int64), scipy.sparse.identity(n, format="csc"))
+    touched = np.flatnonzero(np.any(c != 0.0, axis=0))
     # Column-pivoted QR picks, for each invariant, a state it can be solved for.
-    _, _, perm = scipy.linalg.qr(c, pivoting=True)
-    pivots = np.sort(perm[: len(c)])
+    _, _, perm = scipy.linalg.qr(c[:, touched], pivoting=True)
+    pivots = np.sort(touched[perm[: len(c)]])
     kept = np.setdiff1d(np.arange(n), pivots).astype(np.int64)
-    basis = np.zeros((n, len(kept)))
-    basis[kept, np.arange(len(kept))] = 1.0
-    basis[pivots] = -np.linalg.solve(c[:, pivots], c[:, kept])
+    position = np.full(n, -1, dtype=np.int64)
+    position[kept] = np.arange(len(kept))
+    others = np.setdiff1d(touched, pivots)
+    solved = -np.linalg.solve(c[:, pivots], c[:, others])  # (eliminated, kept states they depend on)
+    rows, cols = np.nonzero(solved)
+    basis = scipy.sparse.csc_matrix(
+        (
+            np.concatenate([np.ones(len(kept)), solved[rows, cols]]),
+            (np.concatenate([kept, pivots[rows]]), np.concatenate([np.arange(len(kept)), position[others[cols]]])),
+        ),
+        shape=(n, len(kept)),
+    )
     return Reduction(kept, basis)
+
+
+def reduced_state_matrix(a: FloatArray, red: Reduction) -> FloatArray:
+    """A restricted to the states that respect the invariants: A[kept] @ basis."""
+    return np.asarray((red.basis.T @ a[red.kept].T).T, dtype=float)
 
 
 @dataclass(frozen=True)
@@ -136,7 +154,7 @@ def modes_at(model: Model, x: FloatArray, z: FloatArray, p: FloatArray) -> Modes
     start = time.perf_counter()
     a = state_matrix(model, x, z, p)
     red = reduction(model)
-    a_r = a[red.kept] @ red.basis
+    a_r = reduced_state_matrix(a, red)
     values, left, right = scipy.linalg.eig(a_r, left=True, right=True)  # type: ignore[misc]
     # p_ki = w_ki v_ki / (w_i . v_i) = d lambda_i / d a_kk; each mode's factors sum to one.
     products = left.conj() * right
@@ -157,7 +175,7 @@ def rightmost_real_part(model: Model, x: FloatArray, z: FloatArray, p: FloatArra
     participation factors need."""
     a = state_matrix(model, x, z, p)
     red = reduction(model)
-    return float(np.max(scipy.linalg.eigvals(a[red.kept] @ red.basis).real))
+    return float(np.max(scipy.linalg.eigvals(reduced_state_matrix(a, red)).real))
 
 
 def operating_point_modes(model: Model, p: FloatArray | None = None) -> Modes:
