@@ -57,6 +57,11 @@ def _or_default(value: float | None) -> float:
 
 
 def compile_dynamics(net: Network) -> Dynamics:
+    """What the time-domain model needs beyond the power flow's network, in per unit of
+    each unit's own impedance base: the LC filters and the inner-loop gains, the power
+    filters' cut-off, the PLL and restoration PI gains, the pv sources' P controllers and
+    the lags of power loads and pq sources (schema defaults where the case is silent).
+    Refuses a unit without a filter and a voltage restoration without an integrator."""
     case = net.case
     omega = net.omega_nom_rad_s
     z_base = net.node_v_base_kv[net.units.node] ** 2 / (net.s_base_va * 1e-6)
