@@ -131,3 +131,6 @@ def test_a_near_zero_impedance_converges_at_its_rounding_floor():
     # converged says whether the tolerance was met; the status says where it stopped instead
     assert result.converged == (result.mismatch_history[-1] <= 1e-12)
     assert result.status == ("converged" if result.converged else "rounding_floor")
+    from mgflow.report.text import summary
+
+    assert ("converged in" if result.converged else "stopped at the rounding floor in") in summary(result, "case")

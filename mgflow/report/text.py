@@ -67,8 +67,8 @@ def summary(result: PowerFlowResult, source: str) -> str:
     history = result.mismatch_history
     parts = [
         f"mgflow solve: {result.case_name or source} ({source})",
-        f"converged in {result.iterations} iterations, final mismatch {history[-1]:.3e} p.u. "
-        f"(tolerance {result.tolerance:g})",
+        f"{'converged' if result.converged else 'stopped at the rounding floor'} in {result.iterations} iterations, "
+        f"final mismatch {history[-1]:.3e} p.u. (tolerance {result.tolerance:g})",
         "",
         table(["iteration", "max mismatch p.u."], enumerate(history), ["d", ".3e"]),
         "",
