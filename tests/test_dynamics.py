@@ -315,7 +315,7 @@ def test_participation_factors_are_the_eigenvalue_sensitivities_to_the_diagonal(
             shifted[k, k] += h
             moved = np.linalg.eigvals(shifted)
             sensitivity = (moved[np.argmin(np.abs(moved - lam))] - lam) / h
-            assert abs(sensitivity - modes.participation[k, mode]) <= 1e-4
+            assert abs(sensitivity - modes.participation(mode)[k]) <= 1e-4
 
 
 def _with_margin(margin):

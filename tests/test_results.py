@@ -11,7 +11,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 from conftest import CASES
-from hypothesis import given
+from hypothesis import given, settings
 from hypothesis import strategies as st
 
 import mgflow
@@ -31,6 +31,7 @@ LAB = CASES / "lab_3dg.yaml"
 HIER = CASES / "hierarchical_12bus.yaml"
 
 
+@settings(deadline=None)  # the first example imports pandas
 @given(
     st.lists(st.text(min_size=1, max_size=6), min_size=0, max_size=30, unique=True),
     st.integers(min_value=0, max_value=2**31),

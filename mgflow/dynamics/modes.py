@@ -11,12 +11,13 @@ combinations do not change, by eliminating one state per combination.
 from __future__ import annotations
 
 import time
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
 import scipy.linalg
+import scipy.sparse
 import scipy.sparse.linalg
 
 from mgflow.dynamics.model import Model
@@ -74,17 +75,60 @@ def reduced_state_matrix(a: FloatArray, red: Reduction) -> FloatArray:
     return np.asarray((red.basis.T @ a[red.kept].T).T, dtype=float)
 
 
+class EigenVectors:
+    """The right and left eigenvectors of the reduced A for one eigenvalue, by inverse
+    iteration on the sparse pencil J - lambda E (J = [[P f_x B, P f_z], [g_x B, g_z]],
+    E = diag(I, 0)): one sparse LU per mode, instead of all vectors of the dense A (three
+    times the cost of its eigenvalues)."""
+
+    def __init__(self, model: Model, x: FloatArray, z: FloatArray, p: FloatArray, red: Reduction) -> None:
+        fx, fz, gx, gz = model.jacobian_blocks(x, z, p)
+        blocks = [[fx[red.kept] @ red.basis, fz[red.kept]], [gx @ red.basis, gz]]
+        self.j = scipy.sparse.csc_matrix(scipy.sparse.bmat(blocks, dtype=complex))
+        self.n_kept = len(red.kept)
+        n = self.j.shape[0]
+        self.e = scipy.sparse.csc_matrix(scipy.sparse.diags(np.r_[np.ones(self.n_kept), np.zeros(n - self.n_kept)]))
+
+    def __call__(self, value: complex) -> tuple[np.ndarray, np.ndarray]:
+        """(right v, left w) on the reduced states, A v = lambda v and w A = lambda w."""
+        # a shift a hair off the eigenvalue: the LU stays regular, and two steps from a
+        # fixed start converge to the eigenvector (the error shrinks by 1e-10 / gap each)
+        shift = value + 1e-10 * max(1.0, abs(value))
+        shifted = scipy.sparse.csc_matrix(self.j - self.e * shift)
+        start = np.random.default_rng(0).normal(size=self.j.shape[0]).astype(complex)
+        vectors = []
+        for matrix in (shifted, shifted.T.tocsc()):  # right, then left (y^T (J - s E) = 0)
+            lu = scipy.sparse.linalg.splu(matrix)
+            y = start
+            for _ in range(2):
+                y = lu.solve(self.e @ y)
+                y = y / np.linalg.norm(y)
+            vectors.append(y[: self.n_kept])
+        return vectors[0], vectors[1]
+
+
 @dataclass(frozen=True)
 class Modes(ResultMethods):
-    """The eigenvalues of the reduced state matrix with their participation factors; the
-    ``modes`` table lists one of each conjugate pair, rightmost first, keyed by its rank."""
+    """The eigenvalues of the reduced state matrix with their participation factors,
+    computed for a mode when asked for (``participation``); the ``modes`` table lists one
+    of each conjugate pair, rightmost first, keyed by its rank."""
 
     eigenvalues: np.ndarray  # complex, sorted by real part, largest first
-    participation: np.ndarray  # complex (state, mode): d lambda / d a_kk, each column sums to one
+    vectors: Callable[[complex], tuple[np.ndarray, np.ndarray]] = field(repr=False, compare=False)
     state_names: list[str]
     n_structural: int  # structural zeros removed
     case_name: str = ""
     timings_s: Mapping[str, float] = field(default_factory=dict)
+    _participation: dict[int, np.ndarray] = field(default_factory=dict, repr=False, compare=False)
+
+    def participation(self, mode: int) -> np.ndarray:
+        """p_k = w_k v_k / (w . v) = d lambda / d a_kk of each state k in a mode (summing to
+        one), from the mode's right and left eigenvectors."""
+        if mode not in self._participation:
+            right, left = self.vectors(complex(self.eigenvalues[mode]))
+            products = left * right
+            self._participation[mode] = products / products.sum()
+        return self._participation[mode]
 
     @property
     def status(self) -> str:
@@ -113,7 +157,7 @@ class Modes(ResultMethods):
 
     def top_states(self, mode: int, count: int = 3) -> list[tuple[str, float]]:
         """The states with the largest participation magnitudes |p_ki| in a mode."""
-        magnitude = np.abs(self.participation[:, mode])
+        magnitude = np.abs(self.participation(mode))
         order = np.argsort(-magnitude)[:count]
         return [(self.state_names[i], float(magnitude[i])) for i in order]
 
@@ -154,15 +198,11 @@ def modes_at(model: Model, x: FloatArray, z: FloatArray, p: FloatArray) -> Modes
     start = time.perf_counter()
     a = state_matrix(model, x, z, p)
     red = reduction(model)
-    a_r = reduced_state_matrix(a, red)
-    values, left, right = scipy.linalg.eig(a_r, left=True, right=True)  # type: ignore[misc]
-    # p_ki = w_ki v_ki / (w_i . v_i) = d lambda_i / d a_kk; each mode's factors sum to one.
-    products = left.conj() * right
-    participation = products / products.sum(axis=0)
+    values = np.asarray(scipy.linalg.eigvals(reduced_state_matrix(a, red)), dtype=complex)
     order = np.lexsort((-values.imag, -values.real))
     return Modes(
         eigenvalues=values[order],
-        participation=participation[:, order],
+        vectors=EigenVectors(model, x, z, p, red),
         state_names=[model.state_names[i] for i in red.kept],
         n_structural=model.n_x - len(red.kept),
         case_name=model.net.case.name,

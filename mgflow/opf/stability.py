@@ -22,7 +22,7 @@ import numpy as np
 from mgflow.case.model import Case
 from mgflow.dynamics.builder import build_model
 from mgflow.dynamics.model import Model
-from mgflow.dynamics.modes import modes_at, rightmost_real_part
+from mgflow.dynamics.modes import rightmost_real_part
 from mgflow.dynamics.operating_point import accurate_power_flow, power_flow_point
 from mgflow.dynamics.simulate import MODES_CHECK_MAX_STATES
 from mgflow.errors import CaseError, ConvergenceError
@@ -51,7 +51,7 @@ def spectral_abscissa(case: Case, model: Model, problem: OpfProblem, d: FloatArr
         for i, v in zip(ids, values, strict=True)
     ]
     x, z = power_flow_point(model, accurate_power_flow(case.with_values(settings)))
-    return modes_at(model, x, z, model.with_droop(model.p_nominal, kp, kq, v_set)).max_real_part
+    return rightmost_real_part(model, x, z, model.with_droop(model.p_nominal, kp, kq, v_set))
 
 
 BISECTIONS = 8  # steps of the fallback search between a stable point and the optimum
