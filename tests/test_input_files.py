@@ -4,6 +4,8 @@ file's own line numbers, profiles with a label column."""
 
 from __future__ import annotations
 
+import json
+
 import pytest
 import yaml
 from conftest import CASES
@@ -21,6 +23,19 @@ LAB = CASES / "lab_3dg.yaml"
 
 def _case_text():
     return LAB.read_text()
+
+
+@pytest.mark.parametrize("name", ["bad\x00name.csv", "missing.csv", "."])
+def test_a_table_file_that_cannot_be_read_is_named(tmp_path, name):
+    """A table given as a file name that no file can have (a NUL character), that does not
+    exist, or that is a directory: bad input naming the table, never a traceback."""
+    # JSON's string is YAML's double-quoted one, which reads \u0000 as the NUL character
+    (tmp_path / "case.yaml").write_text(
+        f"mgflow: 1\nbase: {{s_kva: 10, v_kv: 0.4, f_hz: 50}}\nbuses: {json.dumps(name)}\n"
+    )
+    with pytest.raises(CaseError) as caught:
+        mgflow.load_case(tmp_path / "case.yaml")
+    assert caught.value.table == "buses" and "the CSV file" in str(caught.value)
 
 
 @pytest.mark.parametrize(

@@ -14,6 +14,8 @@ def read_text(path: Path, what: str, source: str, table: str | None = None) -> s
         data = path.read_bytes()
     except OSError as exc:
         raise CaseError(f"cannot read {what} {path}: {exc.strerror or exc}", source, table) from None
+    except ValueError:  # a name no file can have: a NUL character in it
+        raise CaseError(f"{what} {str(path)!r} is not a file name (it has a NUL character)", source, table) from None
     try:
         text = data.decode("utf-8")
     except UnicodeDecodeError as exc:
