@@ -303,3 +303,26 @@ def test_a_divergence_says_what_is_implausible(tmp_path, old, new, words):
     result = CliRunner().invoke(main, ["solve", str(path)])
     assert result.exit_code == 1
     assert "implausible: " in result.output and words in result.output
+
+
+def test_a_divergence_without_a_voltage_base_says_what_is_implausible_without_a_warning(tmp_path):
+    """MATPOWER's baseKV 0: no voltage base, impedances in p.u.; a diverging case names the
+    impedance it finds implausible on the power base alone (no NaN kV, no RuntimeWarning)."""
+    import warnings
+
+    from conftest import make_case
+
+    import mgflow
+
+    case = make_case(
+        buses=[{"id": "S"}, {"id": "B"}],
+        lines=[{"id": "L", "from": "S", "to": "B", "r_pu": 30.0, "x_pu": 40.0}],
+        loads=[{"id": "P", "bus": "B", "p_kw": 50.0}],
+        sources=[{"id": "GRID", "bus": "S", "kind": "slack"}],
+    ).to_dict()
+    del case["base"]["v_kv"]
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        with pytest.raises(mgflow.ConvergenceError) as caught:
+            mgflow.solve(mgflow.Case.from_dict(case))
+    assert "median impedance is 50 p.u. on a base of 10 kVA" in str(caught.value)

@@ -21,13 +21,15 @@ def implausible(net: Network) -> list[str]:
     kw = net.s_base_va / 1e3
     br = net.branches
     z = np.abs(br.r_pu + 1j * br.x_pu)
-    v_kv = float(np.nanmedian(net.node_v_base_kv)) if net.n_node else float("nan")
+    bases_kv = net.node_v_base_kv[~np.isnan(net.node_v_base_kv)]
     if len(z):
         median = float(np.median(z))
         if not IMPEDANCE_RANGE_PU[0] <= median <= IMPEDANCE_RANGE_PU[1]:
+            # a case without a voltage base (MATPOWER's baseKV 0) has its impedances in p.u.
+            base = f"{float(np.median(bases_kv)):g} kV and " if len(bases_kv) else ""
             hints.append(
-                f"the lines' median impedance is {median:.3g} p.u. on a base of {v_kv:g} kV and "
-                f"{kw:g} kVA: is base.v_kv in kV (400 V is 0.4) and base.s_kva in kVA?"
+                f"the lines' median impedance is {median:.3g} p.u. on a base of {base}{kw:g} kVA: is base.v_kv "
+                "in kV (400 V is 0.4) and base.s_kva in kVA?"
             )
     pl, il = net.power_loads, net.impedance_loads
     load_pu = float(np.sum(np.abs(pl.p_pu + 1j * pl.q_pu)))
