@@ -73,6 +73,12 @@ def branch_two_port(r_pu: Any, x_pu: Any, b_pu: Any, tap_re: Any, tap_im: Any, w
     )
 
 
+def power_admittance(v_abs2: Any, p_pu: Any, q_pu: Any) -> Pair:
+    """The admittance that draws P + jQ at |v|^2 = v_abs2: conj(S) / |v|^2 (a power load
+    as the time domain carries it; at |v| = 1, P - jQ)."""
+    return p_pu / v_abs2, -q_pu / v_abs2
+
+
 def power_current(v_re: Any, v_im: Any, p_pu: Any, q_pu: Any) -> Pair:
     """The current that carries P + jQ at the voltage v: conj(S / v) = (P - jQ) v / |v|^2
     (a pq source, a constant-power element)."""

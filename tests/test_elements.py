@@ -55,6 +55,17 @@ def test_power_current_carries_its_power(v_re, v_im, p, q):
     assert abs(s - complex(p, q)) <= 1e-9 * (1 + abs(complex(p, q)))
 
 
+@given(real, real, real, real)
+@settings(max_examples=200)
+def test_power_admittance_draws_its_power(v_re, v_im, p, q):
+    """v conj(y v) = P + jQ: the admittance a power load is carried as in the time domain."""
+    v = complex(v_re, v_im)
+    if abs(v) < 1e-3:
+        return
+    y = complex(*elements.power_admittance(abs(v) ** 2, p, q))
+    assert abs(v * np.conj(y * v) - complex(p, q)) <= 1e-9 * (1 + abs(complex(p, q)))
+
+
 def test_numpy_and_casadi_evaluate_one_law_alike():
     w = ca.SX.sym("w")
     r, x, b, ratio, shift = 0.02, 0.08, 0.01, 0.97, 0.1

@@ -291,10 +291,10 @@ def _power_loads(t: _Tables, c: _Context) -> None:
             v.abs(), c.frame, c.par.load_p[k], c.par.load_q[k], pl.alpha[k], pl.beta[k], pl.kpf[k], pl.kqf[k]
         )
         y = Cx(t.x.add(f"{load_id}.g_pu"), t.x.add(f"{load_id}.b_pu"))
-        scale = 1.0 / v.abs2()
+        target = Cx(*elements.power_admittance(v.abs2(), p_load, q_load))
         tau = c.dyn.load_time_constant_s[k]
-        t.set_rhs(f"{load_id}.g_pu", (p_load * scale - y.re) / tau)
-        t.set_rhs(f"{load_id}.b_pu", (-q_load * scale - y.im) / tau)
+        t.set_rhs(f"{load_id}.g_pu", (target.re - y.re) / tau)
+        t.set_rhs(f"{load_id}.b_pu", (target.im - y.im) / tau)
         t.outflow[node] = t.outflow[node] + v * y
 
 

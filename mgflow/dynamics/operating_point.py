@@ -45,13 +45,15 @@ def flat_point(model: Model) -> tuple[FloatArray, FloatArray]:
     y_lil = Admittance(net).at(1.0).tolil()
     pl, src = net.power_loads, net.sources
     for k in range(len(pl.ids)):
-        y_lil[pl.node[k], pl.node[k]] += pl.p_pu[k] - 1j * pl.q_pu[k]
+        g_load, b_load = elements.power_admittance(1.0, pl.p_pu[k], pl.q_pu[k])
+        y_lil[pl.node[k], pl.node[k]] += g_load + 1j * b_load
     fixed = np.zeros(net.n_node, dtype=bool)
     v = np.ones(net.n_node, dtype=complex)
     for s_k, kind in enumerate(src.kind):
         node = src.node[s_k]
         if kind == "pq":
-            y_lil[node, node] -= src.p_pu[s_k] - 1j * src.q_pu[s_k]
+            g_src, b_src = elements.power_admittance(1.0, src.p_pu[s_k], src.q_pu[s_k])
+            y_lil[node, node] -= g_src + 1j * b_src
         else:
             fixed[node] = True
             v[node] = src.v_pu[s_k] * np.exp(1j * (src.angle_rad[s_k] if kind == "slack" else 0.0))
@@ -105,7 +107,8 @@ def phasor_point(model: Model, v: ComplexArray, nu: float, u_v: FloatArray) -> t
             put(f"{name}.i", complex(i_imp[k]))
     pl = net.power_loads
     p_load, q_load = devices.power_load_pu(vmag[pl.node], nu, pl.p_pu, pl.q_pu, pl.alpha, pl.beta, pl.kpf, pl.kqf)
-    y_load = (p_load - 1j * q_load) / vmag[pl.node] ** 2
+    g_load, b_load = elements.power_admittance(vmag[pl.node] ** 2, p_load, q_load)
+    y_load = g_load + 1j * b_load
     outflow += accumulate(pl.node, y_load * v[pl.node], net.n_node)
     src = net.sources
     pq = np.array([kind == "pq" for kind in src.kind], dtype=bool)

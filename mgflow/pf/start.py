@@ -16,6 +16,7 @@ import numpy as np
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
+from mgflow import elements
 from mgflow.errors import CaseError
 from mgflow.network import accumulate
 from mgflow.pf.formulation import Formulation, State
@@ -67,8 +68,8 @@ def dc_state(form: Formulation) -> State:
     p += form.fixed_injection_pu.real
     pl, il = net.power_loads, net.impedance_loads
     p -= accumulate(pl.node, pl.p_pu.astype(complex), n).real
-    z = il.r_pu + 1j * il.x_pu
-    p -= accumulate(il.node, (1.0 / z).conj(), n).real
+    g_load, _ = elements.series_admittance(il.r_pu, il.x_pu, 1.0)
+    p -= accumulate(il.node, g_load.astype(complex), n).real
     p -= net.g_shunt_pu
     units = net.units
     fixed_angle = roles.slack.copy()
