@@ -53,7 +53,10 @@ def _plain_values(values: Any) -> list[Any]:
 class KeyedTable:
     """The rows of one kind of element as equal-length columns, each row found by its id
     in O(1). Iterating gives the rows as dicts, built on first use (a 10,000-bus result
-    need not pay for dicts it never reads); ``columns`` gives the arrays."""
+    need not pay for dicts it never reads); ``columns`` gives the arrays.
+
+    It also reads as the list of rows it replaced: an int that is not an id is a position
+    (``table[0]``, ``table[-1]``), a slice a list of rows, and it equals that list."""
 
     __slots__ = ("_columns", "_index", "_records", "key")
 
@@ -108,8 +111,21 @@ class KeyedTable:
         except KeyError:
             raise KeyError(f"no {element_id!r} among the {self.key}s of this table") from None
 
-    def __getitem__(self, element_id: Any) -> dict[str, Any]:
+    def __getitem__(self, element_id: Any) -> Any:
+        if isinstance(element_id, slice):
+            return self.records()[element_id]
+        if element_id not in self._positions() and isinstance(element_id, int) and not isinstance(element_id, bool):
+            return self.records()[element_id]
         return self.records()[self._position(element_id)]
+
+    def __eq__(self, other: object) -> bool:
+        if isinstance(other, KeyedTable):
+            return self.key == other.key and self.records() == other.records()
+        if isinstance(other, list):
+            return self.records() == other
+        return NotImplemented
+
+    __hash__ = None  # type: ignore[assignment]  # equal to a list, which has none
 
     def __contains__(self, element_id: object) -> bool:
         return element_id in self._positions()

@@ -149,3 +149,16 @@ def test_the_validation_result():
     result = validate(mgflow.load_case(LAB))
     _check_contract(result, {"buses", "dgs"})
     assert result.status == "passed" and result.wall_s == pytest.approx(sum(result.timings_s.values()))
+
+
+def test_a_keyed_table_still_reads_as_the_list_of_rows_it_replaced():
+    """Code written against the lists of rows (and the README's result.bus / result.dg)
+    keeps working: positions, slices, equality with the list."""
+    result = mgflow.solve(mgflow.load_case(HIER))
+    rows = result.to_dict()["buses"]
+    assert result.buses[0] == rows[0] and result.buses[-1] == rows[-1] and result.buses[1:3] == rows[1:3]
+    assert result.buses == rows and result.bus("B4") == result.buses["B4"]
+    opt = optimize(mgflow.load_case(LAB), stability_check=False)
+    assert opt.dg("DG2") == opt.dgs["DG2"] == opt.to_dict()["dgs"][1]
+    modes = operating_point_modes(build_model(mgflow.load_case(HIER))).table(3)
+    assert modes[1]["mode"] == 1  # an int that is an id is the id (ranks start at 1)

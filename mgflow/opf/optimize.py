@@ -52,6 +52,11 @@ class OpfResult(ResultMethods):
     def tables(self) -> Mapping[str, KeyedTable]:
         return {"dgs": self.dgs, "buses": self.buses}
 
+    def dg(self, dg_id: str) -> dict[str, Any]:
+        """``dgs[dg_id]``."""
+        row: dict[str, Any] = self.dgs[dg_id]
+        return row
+
     def settings(self) -> list[tuple[str, str, float]]:
         """The chosen (unit, key, value) triples, ready for ``Case.with_values``."""
         return [(d["id"], key, d[key]) for d in self.dgs for key in ("kp", "kq", "v_set_pu")]

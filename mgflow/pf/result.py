@@ -102,6 +102,16 @@ class PowerFlowResult(ResultMethods):
     def loss_kw(self) -> float:
         return self.totals["loss_kw"]
 
+    def bus(self, bus_id: str) -> dict[str, Any]:
+        """``buses[bus_id]``."""
+        row: dict[str, Any] = self.buses[bus_id]
+        return row
+
+    def dg(self, dg_id: str) -> dict[str, Any]:
+        """``dgs[dg_id]``."""
+        row: dict[str, Any] = self.dgs[dg_id]
+        return row
+
     def to_dict(self) -> dict[str, Any]:
         return {
             "case": self.case_name,
