@@ -636,7 +636,7 @@ def simulate(
             click.echo(f"t = {t:8.3f} s of {t_end:g}  ({steps} steps)", err=True)
 
     sim = run_simulation(model, t_end, events=events, init=init, dt_out_s=dt_out, rtol=rtol, on_progress=progress)
-    columns = sim.series()
+    columns = sim.table()
     summary = sim.to_dict()
     if as_json:
         from mgflow.results import to_json

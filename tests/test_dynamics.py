@@ -207,7 +207,7 @@ def test_a_large_droop_gain_makes_the_case_unstable_and_the_simulation_grows(tmp
 
 def _steady(model, events, t_end):
     run = simulate(model, t_end, events=events, rtol=1e-10, atol=1e-12, dt_out_s=0.5)
-    table = run.series()
+    table = run.table()
     # Settled: magnitudes, powers and frequency no longer move (angles turn in the omega*
     # frame when the frequency is off-nominal).
     for name, values in table.items():
@@ -315,7 +315,8 @@ def test_participation_factors_are_the_eigenvalue_sensitivities_to_the_diagonal(
             shifted[k, k] += h
             moved = np.linalg.eigvals(shifted)
             sensitivity = (moved[np.argmin(np.abs(moved - lam))] - lam) / h
-            assert abs(sensitivity - modes.participation(mode)[k]) <= 1e-4
+            assert abs(sensitivity - modes.participation[k, mode]) <= 1e-4
+            assert modes.participation_of(mode)[k] == modes.participation[k, mode]
 
 
 def _with_margin(margin):
@@ -423,7 +424,7 @@ def test_with_every_unit_off_a_pv_source_holds_the_frequency():
     case = mgflow.load_case(CASES / "hierarchical_12bus.yaml")
     model = build_model(case)
     run = simulate(model, 0.6, events=[Event(0.05 * k, "disconnect", f"DG{k}") for k in range(1, 6)])
-    frequency = run.series()["frequency_hz"]
+    frequency = run.table()["frequency_hz"]
     assert np.all(np.isfinite(frequency))
 
 

@@ -158,7 +158,12 @@ def test_a_keyed_table_still_reads_as_the_list_of_rows_it_replaced():
     rows = result.to_dict()["buses"]
     assert result.buses[0] == rows[0] and result.buses[-1] == rows[-1] and result.buses[1:3] == rows[1:3]
     assert result.buses == rows and result.bus("B4") == result.buses["B4"]
+    assert list(result.columns["buses"]["v_pu"]) == [row["v_pu"] for row in rows]
+    assert result.table("buses") is result.buses
     opt = optimize(mgflow.load_case(LAB), stability_check=False)
     assert opt.dg("DG2") == opt.dgs["DG2"] == opt.to_dict()["dgs"][1]
     modes = operating_point_modes(build_model(mgflow.load_case(HIER))).table(3)
     assert modes[1]["mode"] == 1  # an int that is an id is the id (ranks start at 1)
+    from mgflow.dynamics.model import build_model as old_path
+
+    assert old_path(mgflow.load_case(LAB)).state_names == build_model(mgflow.load_case(LAB)).state_names

@@ -36,6 +36,7 @@ import scipy.sparse
 import scipy.sparse.linalg
 
 from mgflow import devices
+from mgflow.case.model import Case
 from mgflow.dynamics.parameters import Dynamics
 from mgflow.errors import ConvergenceError
 from mgflow.network import (
@@ -168,6 +169,14 @@ class Model:
         for row, inv in enumerate(self.invariants):
             c[row, inv.columns] = inv.weights
         return c
+
+
+def build_model(case: Case, net: Network | None = None) -> Model:
+    """The averaged model of ``case`` (optionally on its already compiled network), as
+    ``mgflow.dynamics.builder`` writes it."""
+    from mgflow.dynamics.builder import build_model as build
+
+    return build(case, net)
 
 
 def droop_slopes_pu(net: Network, kp_rad_s_w: FloatArray, kq_v_var: FloatArray) -> tuple[FloatArray, FloatArray]:

@@ -110,8 +110,9 @@ class EigenVectors:
 @dataclass(frozen=True)
 class Modes(ResultMethods):
     """The eigenvalues of the reduced state matrix with their participation factors,
-    computed for a mode when asked for (``participation``); the ``modes`` table lists one
-    of each conjugate pair, rightmost first, keyed by its rank."""
+    computed for a mode when asked for (``participation_of``; ``participation`` is the
+    whole (state, mode) matrix, every mode's computed); the ``modes`` table lists one of
+    each conjugate pair, rightmost first, keyed by its rank."""
 
     eigenvalues: np.ndarray  # complex, sorted by real part, largest first
     vectors: Callable[[complex], tuple[np.ndarray, np.ndarray]] = field(repr=False, compare=False)
@@ -121,7 +122,13 @@ class Modes(ResultMethods):
     timings_s: Mapping[str, float] = field(default_factory=dict)
     _participation: dict[int, np.ndarray] = field(default_factory=dict, repr=False, compare=False)
 
-    def participation(self, mode: int) -> np.ndarray:
+    @property
+    def participation(self) -> np.ndarray:
+        """p_ki for every state k and mode i, complex; each column sums to one."""
+        columns = [self.participation_of(i) for i in range(len(self.eigenvalues))]
+        return np.column_stack(columns) if columns else np.zeros((len(self.state_names), 0), dtype=complex)
+
+    def participation_of(self, mode: int) -> np.ndarray:
         """p_k = w_k v_k / (w . v) = d lambda / d a_kk of each state k in a mode (summing to
         one), from the mode's right and left eigenvectors."""
         if mode not in self._participation:
@@ -157,7 +164,7 @@ class Modes(ResultMethods):
 
     def top_states(self, mode: int, count: int = 3) -> list[tuple[str, float]]:
         """The states with the largest participation magnitudes |p_ki| in a mode."""
-        magnitude = np.abs(self.participation(mode))
+        magnitude = np.abs(self.participation_of(mode))
         order = np.argsort(-magnitude)[:count]
         return [(self.state_names[i], float(magnitude[i])) for i in order]
 

@@ -38,7 +38,7 @@ MAX_ORDER = 2
 
 @dataclass(frozen=True)
 class Simulation(ResultMethods):
-    """A completed run (a failed one raises ``ConvergenceError``): ``series()`` is the time
+    """A completed run (a failed one raises ``ConvergenceError``): ``table()`` is the time
     series of timeseries.csv, the ``units`` table the final P and Q of every unit and
     source, ``x``, ``z``, ``p`` the last state, algebraic variables and parameters."""
 
@@ -50,7 +50,7 @@ class Simulation(ResultMethods):
     p: FloatArray
     steps: int
     init: str  # pf | flat | given
-    events: tuple[Event, ...] = ()
+    events: list[Event] = field(default_factory=list)
     timings_s: Mapping[str, float] = field(default_factory=dict)
 
     status = "completed"
@@ -66,7 +66,7 @@ class Simulation(ResultMethods):
     def column(self, name: str) -> FloatArray:
         return self.outputs[:, self.model.output_index[name]]
 
-    def series(self) -> dict[str, FloatArray]:
+    def table(self) -> dict[str, FloatArray]:
         """The time series in the units of the case: frequency in Hz, voltages in p.u. and
         degrees (the power flow's reference), unit and source powers in kW and kvar."""
         net = self.model.net
@@ -126,7 +126,7 @@ class Simulation(ResultMethods):
     def to_frames(self) -> dict[str, pd.DataFrame]:
         import pandas as pd
 
-        return {**super().to_frames(), "timeseries": pd.DataFrame(self.series())}
+        return {**super().to_frames(), "timeseries": pd.DataFrame(self.table())}
 
 
 def initial_point(model: Model, init: str) -> tuple[FloatArray, FloatArray]:
@@ -274,6 +274,6 @@ def simulate(
         p=p,
         steps=steps,
         init=init,
-        events=tuple(ordered),
+        events=ordered,
         timings_s={"model_and_start": prepared - start, "integrate": time.perf_counter() - prepared},
     )

@@ -110,7 +110,7 @@ def validate(case: Case, *, t_max_s: float = 120.0, model: Model | None = None) 
             f"the simulation of {case.name or case.source} did not reach a steady state in {t_max_s:g} s "
             f"(max |dx/dt| = {derivative:.2e} p.u./s)"
         )
-    table = run.series()
+    table = run.table()
     kw = model.net.s_base_va / 1e3
     buses = []
     for row in pf.buses:

@@ -41,7 +41,7 @@ class OpfResult(ResultMethods):
     solver: Mapping[str, Any]
     check: Mapping[str, Any] = field(default_factory=dict)
     stability: Mapping[str, Any] | None = None  # the rightmost mode at the optimum, where checked
-    warnings: tuple[str, ...] = ()
+    warnings: list[str] = field(default_factory=list)
     timings_s: Mapping[str, float] = field(default_factory=dict)
     warm: Mapping[str, FloatArray] = field(default_factory=dict, repr=False, compare=False)
 
@@ -62,7 +62,7 @@ class OpfResult(ResultMethods):
         return [(d["id"], key, d[key]) for d in self.dgs for key in ("kp", "kq", "v_set_pu")]
 
     def warned(self, *notes: str) -> OpfResult:
-        return replace(self, warnings=(*self.warnings, *notes))
+        return replace(self, warnings=[*self.warnings, *notes])
 
     def to_dict(self) -> dict[str, Any]:
         return {

@@ -74,6 +74,14 @@ class PowerFlowResult(ResultMethods):
     def tables(self) -> Mapping[str, KeyedTable]:
         return self.solution
 
+    def table(self, name: str) -> KeyedTable:
+        return self.solution[name]
+
+    @property
+    def columns(self) -> dict[str, Mapping[str, Any]]:
+        """Each table's columns (arrays), by table name."""
+        return {name: table.columns for name, table in self.solution.items()}
+
     @property
     def buses(self) -> KeyedTable:
         return self.solution["buses"]

@@ -62,7 +62,7 @@ class SweepStudy(ResultMethods):
     case: Case
     lambdas: list[float]
     points: Mapping[str, list[SweepPoint]]
-    violations: tuple[Violation, ...]
+    violations: list[Violation]
     limit: Loadability | None = None
     limit_error: str | None = None  # why --to-limit found no nose
     timings_s: Mapping[str, float] = field(default_factory=dict)
@@ -137,7 +137,7 @@ def run_sweep_study(
         case,
         list(lambdas),
         points,
-        tuple(first_violations(case, main)),
+        first_violations(case, main),
         limit,
         limit_error,
         {"sweep": swept - start, "limit": time.perf_counter() - swept},
