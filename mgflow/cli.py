@@ -191,6 +191,7 @@ def solve(
             click.echo(
                 to_json(
                     {
+                        "status": "not_converged",
                         "converged": False,
                         "iterations": error.iterations,
                         "mismatch_history": error.mismatch_history,

@@ -84,7 +84,7 @@ def test_non_convergence_in_json_mode_reports_converged_false():
     result = invoke("solve", CASES / "lab_3dg.yaml", "--max-iter", "1", "--json")
     assert result.exit_code == 1
     data = json.loads(result.output.split("\nnot converged")[0])
-    assert data["converged"] is False and data["worst_equation"]
+    assert data["converged"] is False and data["status"] == "not_converged" and data["worst_equation"]
 
 
 def test_an_infeasible_load_does_not_converge_and_is_not_returned(tmp_path):
