@@ -440,3 +440,17 @@ def test_the_synthetic_feeders_as_a_share_of_the_unit_base_give_stable_droop_uni
     assert {name.split(".", 1)[1] for name, _ in stiff.top_states(k, 3)} <= {"delta", "p_pu", "q_pu", "phi.d"}
     soft = operating_point_modes(build_model(synthetic(40, 4, seed=1, feeder_x_pu=0.05)))
     assert soft.stable() and soft.max_real_part < -1.0
+
+
+def test_the_sparse_eigenvectors_give_the_participation_of_the_dense_ones(hierarchical, monkeypatch):
+    """Above DENSE_VECTORS_MAX_STATES a mode's vectors come from inverse iteration on the
+    sparse pencil: on the 12-bus model, forced, the same participation as LAPACK's vectors."""
+    from mgflow.dynamics import modes as modes_module
+
+    x, z = initial_point(hierarchical, "pf")
+    dense = modes_at(hierarchical, x, z, hierarchical.p_nominal)
+    monkeypatch.setattr(modes_module, "DENSE_VECTORS_MAX_STATES", 0)
+    sparse = modes_at(hierarchical, x, z, hierarchical.p_nominal)
+    assert np.array_equal(dense.eigenvalues, sparse.eigenvalues)
+    for mode in dense.dominant(8):
+        assert np.max(np.abs(sparse.participation_of(mode) - dense.participation_of(mode))) <= 1e-8

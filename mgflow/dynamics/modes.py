@@ -75,13 +75,32 @@ def reduced_state_matrix(a: FloatArray, red: Reduction) -> FloatArray:
     return np.asarray((red.basis.T @ a[red.kept].T).T, dtype=float)
 
 
-class EigenVectors:
-    """The right and left eigenvectors of the reduced A for one eigenvalue, by inverse
-    iteration on the sparse pencil J - lambda E (J = [[P f_x B, P f_z], [g_x B, g_z]],
-    E = diag(I, 0)): one sparse LU per mode, instead of all vectors of the dense A (three
-    times the cost of its eigenvalues)."""
+# Up to this many reduced states every eigenvector comes with the eigenvalues (LAPACK, at
+# about three times their cost); above, each listed mode's by one sparse LU.
+DENSE_VECTORS_MAX_STATES = 500
 
-    def __init__(self, model: Model, x: FloatArray, z: FloatArray, p: FloatArray, red: Reduction) -> None:
+Vectors = Callable[[int], tuple[np.ndarray, np.ndarray]]  # mode -> (right v, left row w)
+
+
+class _DenseVectors:
+    """The eigenvectors LAPACK gave with the eigenvalues, in the modes' order."""
+
+    def __init__(self, right: np.ndarray, left_rows: np.ndarray) -> None:
+        self.right, self.left_rows = right, left_rows
+
+    def __call__(self, mode: int) -> tuple[np.ndarray, np.ndarray]:
+        return self.right[:, mode], self.left_rows[:, mode]
+
+
+class _SparseVectors:
+    """The right and left eigenvectors of the reduced A for one mode, by inverse iteration
+    on the sparse pencil J - lambda E (J = [[P f_x B, P f_z], [g_x B, g_z]], E = diag(I, 0)):
+    one sparse LU per mode asked for, instead of every vector of the dense A."""
+
+    def __init__(
+        self, model: Model, x: FloatArray, z: FloatArray, p: FloatArray, red: Reduction, eigenvalues: np.ndarray
+    ) -> None:
+        self.eigenvalues = eigenvalues
         fx, fz, gx, gz = model.jacobian_blocks(x, z, p)
         blocks = [[fx[red.kept] @ red.basis, fz[red.kept]], [gx @ red.basis, gz]]
         self.j = scipy.sparse.csc_matrix(scipy.sparse.bmat(blocks, dtype=complex))
@@ -89,10 +108,11 @@ class EigenVectors:
         n = self.j.shape[0]
         self.e = scipy.sparse.csc_matrix(scipy.sparse.diags(np.r_[np.ones(self.n_kept), np.zeros(n - self.n_kept)]))
 
-    def __call__(self, value: complex) -> tuple[np.ndarray, np.ndarray]:
+    def __call__(self, mode: int) -> tuple[np.ndarray, np.ndarray]:
         """(right v, left w) on the reduced states, A v = lambda v and w A = lambda w."""
         # a shift a hair off the eigenvalue: the LU stays regular, and two steps from a
         # fixed start converge to the eigenvector (the error shrinks by 1e-10 / gap each)
+        value = complex(self.eigenvalues[mode])
         shift = value + 1e-10 * max(1.0, abs(value))
         shifted = scipy.sparse.csc_matrix(self.j - self.e * shift)
         start = np.random.default_rng(0).normal(size=self.j.shape[0]).astype(complex)
@@ -115,7 +135,7 @@ class Modes(ResultMethods):
     each conjugate pair, rightmost first, keyed by its rank."""
 
     eigenvalues: np.ndarray  # complex, sorted by real part, largest first
-    vectors: Callable[[complex], tuple[np.ndarray, np.ndarray]] = field(repr=False, compare=False)
+    vectors: Vectors = field(repr=False, compare=False)
     state_names: list[str]
     n_structural: int  # structural zeros removed
     case_name: str = ""
@@ -132,7 +152,7 @@ class Modes(ResultMethods):
         """p_k = w_k v_k / (w . v) = d lambda / d a_kk of each state k in a mode (summing to
         one), from the mode's right and left eigenvectors."""
         if mode not in self._participation:
-            right, left = self.vectors(complex(self.eigenvalues[mode]))
+            right, left = self.vectors(mode)
             products = left * right
             self._participation[mode] = products / products.sum()
         return self._participation[mode]
@@ -205,11 +225,19 @@ def modes_at(model: Model, x: FloatArray, z: FloatArray, p: FloatArray) -> Modes
     start = time.perf_counter()
     a = state_matrix(model, x, z, p)
     red = reduction(model)
-    values = np.asarray(scipy.linalg.eigvals(reduced_state_matrix(a, red)), dtype=complex)
-    order = np.lexsort((-values.imag, -values.real))
+    a_r = reduced_state_matrix(a, red)
+    vectors: Vectors
+    if len(red.kept) <= DENSE_VECTORS_MAX_STATES:
+        values, left, right = scipy.linalg.eig(a_r, left=True, right=True)  # type: ignore[misc]
+        order = np.lexsort((-values.imag, -values.real))
+        vectors = _DenseVectors(right[:, order], left.conj()[:, order])  # w = v_left^H, a row
+    else:
+        values = np.asarray(scipy.linalg.eigvals(a_r), dtype=complex)
+        order = np.lexsort((-values.imag, -values.real))
+        vectors = _SparseVectors(model, x, z, p, red, values[order])
     return Modes(
         eigenvalues=values[order],
-        vectors=EigenVectors(model, x, z, p, red),
+        vectors=vectors,
         state_names=[model.state_names[i] for i in red.kept],
         n_structural=model.n_x - len(red.kept),
         case_name=model.net.case.name,
