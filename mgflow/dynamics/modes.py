@@ -33,10 +33,17 @@ class Reduction:
     basis: scipy.sparse.csc_matrix  # x = basis @ x_kept for states that respect the invariants
 
 
+Blocks = tuple[scipy.sparse.csc_matrix, scipy.sparse.csc_matrix, scipy.sparse.csc_matrix, scipy.sparse.csc_matrix]
+
+
 def state_matrix(model: Model, x: FloatArray, z: FloatArray, p: FloatArray) -> FloatArray:
     """A = f_x - f_z g_z^-1 g_x, dense."""
-    fx, fz, gx, gz = model.jacobian_blocks(x, z, p)
-    if not model.n_z:
+    return _eliminated(model.jacobian_blocks(x, z, p))
+
+
+def _eliminated(blocks: Blocks) -> FloatArray:
+    fx, fz, gx, gz = blocks
+    if not gz.shape[0]:
         return np.asarray(fx.toarray(), dtype=float)
     eliminated = scipy.sparse.linalg.splu(gz).solve(gx.toarray())
     return np.asarray(fx.toarray() - fz @ eliminated, dtype=float)
@@ -97,11 +104,9 @@ class _SparseVectors:
     on the sparse pencil J - lambda E (J = [[P f_x B, P f_z], [g_x B, g_z]], E = diag(I, 0)):
     one sparse LU per mode asked for, instead of every vector of the dense A."""
 
-    def __init__(
-        self, model: Model, x: FloatArray, z: FloatArray, p: FloatArray, red: Reduction, eigenvalues: np.ndarray
-    ) -> None:
+    def __init__(self, jacobian: Blocks, red: Reduction, eigenvalues: np.ndarray) -> None:
         self.eigenvalues = eigenvalues
-        fx, fz, gx, gz = model.jacobian_blocks(x, z, p)
+        fx, fz, gx, gz = jacobian
         blocks = [[fx[red.kept] @ red.basis, fz[red.kept]], [gx @ red.basis, gz]]
         self.j = scipy.sparse.csc_matrix(scipy.sparse.bmat(blocks, dtype=complex))
         self.n_kept = len(red.kept)
@@ -223,9 +228,9 @@ class Modes(ResultMethods):
 
 def modes_at(model: Model, x: FloatArray, z: FloatArray, p: FloatArray) -> Modes:
     start = time.perf_counter()
-    a = state_matrix(model, x, z, p)
+    jacobian = model.jacobian_blocks(x, z, p)
     red = reduction(model)
-    a_r = reduced_state_matrix(a, red)
+    a_r = reduced_state_matrix(_eliminated(jacobian), red)
     vectors: Vectors
     if len(red.kept) <= DENSE_VECTORS_MAX_STATES:
         values, left, right = scipy.linalg.eig(a_r, left=True, right=True)  # type: ignore[misc]
@@ -234,7 +239,7 @@ def modes_at(model: Model, x: FloatArray, z: FloatArray, p: FloatArray) -> Modes
     else:
         values = np.asarray(scipy.linalg.eigvals(a_r), dtype=complex)
         order = np.lexsort((-values.imag, -values.real))
-        vectors = _SparseVectors(model, x, z, p, red, values[order])
+        vectors = _SparseVectors(jacobian, red, values[order])
     return Modes(
         eigenvalues=values[order],
         vectors=vectors,
