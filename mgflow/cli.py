@@ -747,3 +747,82 @@ def modes(case_path: Path, count: int, as_json: bool, plot_dir: Path | None, for
     _finish(plots)
     if not result.stable():
         raise UnstableError(f"the rightmost mode has a real part of {result.max_real_part:.4g} 1/s")
+
+
+@main.command()
+@click.argument("case_path", metavar="CASE", type=click.Path(exists=True, dir_okay=False, path_type=Path))
+@click.option(
+    "--init", default="pf", show_default=True, help="Start: pf (power flow), flat, or cycles:N (N periods from flat)."
+)
+@click.option("--tol", type=POSITIVE, default=1e-10, show_default=True, help="max |P(x0) - x0|, p.u.")
+@click.option("--max-iter", type=click.IntRange(min=1), default=20, show_default=True, help="Newton iterations.")
+@click.option(
+    "--floquet",
+    "floquet_count",
+    type=click.IntRange(min=1),
+    default=10,
+    show_default=True,
+    help="Floquet multipliers to compute (largest modulus).",
+)
+@click.option("--json", "as_json", is_flag=True, help="Print one JSON object on stdout instead of the summary.")
+@click.option(
+    "--out",
+    "out_dir",
+    type=click.Path(file_okay=False, path_type=Path),
+    help="Write pss.json, waveforms.csv and spectrum.csv here.",
+)
+@click.option(
+    "--plot",
+    "plot_dir",
+    type=click.Path(file_okay=False, path_type=Path),
+    help="Write currents.png, floquet.png, spectrum.png and convergence.png here.",
+)
+@_FORCE
+@_report_errors
+def pss(
+    case_path: Path,
+    init: str,
+    tol: float,
+    max_iter: int,
+    floquet_count: int,
+    as_json: bool,
+    out_dir: Path | None,
+    plot_dir: Path | None,
+    force: bool,
+) -> None:
+    """Periodic steady state of CASE with its converters' switching: Newton shooting on the
+    period map, Floquet multipliers, harmonics.
+
+    Exit codes: 0 stable orbit; 5 unstable orbit (still reported); 1 Newton did not
+    converge; 2 bad input; 6 an output cannot be written or no C compiler.
+
+    Example: mgflow pss cases/pss_3dg.yaml --plot fig
+    """
+    from mgflow.case.reader import load_case
+    from mgflow.pss.result import spectrum_columns
+    from mgflow.pss.run import pss as run_pss
+    from mgflow.report.text import pss_summary
+    from mgflow.results import to_json
+
+    case = load_case(case_path)
+    out, plots = _outputs(out_dir, plot_dir, "pss", force)
+    result = run_pss(case, init=init, tol=tol, max_iter=max_iter, floquet_count=floquet_count)
+    click.echo(to_json(result.to_dict()) if as_json else pss_summary(result, str(case_path)))
+    if out is not None:
+        out.write_text("pss.json", to_json(result.to_dict()))
+        out.write("waveforms.csv", lambda h: _write_columns(h, result.waveforms))
+        out.write("spectrum.csv", lambda h: _write_columns(h, spectrum_columns(result)))
+    if plots is not None:
+        from mgflow.report.plots import plot_pss
+
+        plot_pss(result, plots)
+    _finish(out, plots)
+    if not result.stable:
+        raise UnstableError(f"the orbit's largest Floquet multiplier has |mu| = {result.max_abs_multiplier:.6f}")
+
+
+def _write_columns(handle: Any, columns: Any) -> None:
+    import numpy as np
+
+    names = list(columns)
+    _write_matrix(handle, names, np.column_stack([np.asarray(columns[n], dtype=float) for n in names]))

@@ -106,3 +106,23 @@ def efficiency_from_output(p_out_kw: Any, a1: float, a0: float, b1: float, b0: f
     b = b1 / b0 * p_out_kw - a0 / b0
     c = p_out_kw**2 / b0 - a1 / b0 * p_out_kw
     return (-b + (b**2 - 4.0 * c) ** 0.5) / 2.0
+
+
+def half_dc_pu(v_dc_v: Any, v_base_v: Any) -> Any:
+    """v_dc / 2 in p.u. of the phase peak sqrt(2/3) V_base (V_base line-to-line RMS): the
+    scale of a two-level leg, on which alpha-beta vectors are amplitude-invariant."""
+    return 0.5 * v_dc_v / (v_base_v * (2.0 / 3.0) ** 0.5)
+
+
+def phase_modulation(ref_re: Any, ref_im: Any, half_dc: Any) -> tuple[Any, Any, Any]:
+    """(m_a, m_b, m_c): the three phases of the alpha-beta voltage reference, per v_dc / 2."""
+    b = -0.5 * ref_re + 0.5 * 3.0**0.5 * ref_im
+    c = -0.5 * ref_re - 0.5 * 3.0**0.5 * ref_im
+    return ref_re / half_dc, b / half_dc, c / half_dc
+
+
+def bridge_voltage_pu(leg_a: Any, leg_b: Any, leg_c: Any, half_dc: Any) -> tuple[Any, Any]:
+    """The alpha-beta voltage of a three-wire two-level bridge whose legs are at leg * v_dc / 2
+    (leg = +-1 switched, m averaged); the common mode drops out, so legs at phase_modulation
+    give back the reference."""
+    return (2.0 / 3.0) * half_dc * (leg_a - 0.5 * (leg_b + leg_c)), half_dc * (leg_b - leg_c) / 3.0**0.5

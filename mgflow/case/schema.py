@@ -351,6 +351,42 @@ _GAINS = Key(
     ),
 )
 
+_CONVERTER = Key(
+    "converter",
+    GROUP,
+    "the unit's bridge as a three-leg two-level converter, for the periodic steady state (mgflow pss); "
+    "every other model takes the bridge as its average",
+    keys=(
+        Key("v_dc_v", NUMBER, "DC-link voltage; each leg is at +-v_dc_v/2", "V", REQUIRED, POSITIVE),
+        Key("m_f", NUMBER, "carrier frequency in multiples of f* (an integer)", "1", sign=POSITIVE),
+        Key("f_carrier_hz", NUMBER, "carrier frequency (an integer multiple of f*)", "Hz", sign=POSITIVE),
+        Key(
+            "modulation",
+            STRING,
+            "spwm: sine-triangle PWM, regular-sampled once per carrier period at the carrier's peak",
+            default="spwm",
+            choices=("spwm",),
+        ),
+        Key(
+            "model",
+            STRING,
+            "switched: the legs commute; averaged: each leg makes its modulating signal (the bridge "
+            "of the averaged model, in the same machinery)",
+            default="switched",
+            choices=("switched", "averaged"),
+        ),
+        Key(
+            "steps_per_carrier",
+            NUMBER,
+            "integration steps per carrier period (an integer): no step is longer than 1/steps of it",
+            "1",
+            8.0,
+            POSITIVE,
+        ),
+    ),
+    rules=("Give m_f or f_carrier_hz, not both.",),
+)
+
 DGS = Key(
     "dgs",
     ROWS,
@@ -390,6 +426,7 @@ DGS = Key(
         _FEEDER,
         _EFFICIENCY,
         _GAINS,
+        _CONVERTER,
         Key(
             "power_filter_hz",
             NUMBER,

@@ -20,7 +20,7 @@ import numpy as np
 from mgflow import devices, elements
 from mgflow.case.model import Case
 from mgflow.dynamics.complex_sx import ZERO, Cx
-from mgflow.dynamics.model import Invariant, Model, droop_slopes_pu
+from mgflow.dynamics.model import Invariant, Model, StationaryParts, droop_slopes_pu
 from mgflow.dynamics.parameters import Dynamics, compile_dynamics
 from mgflow.errors import CaseError
 from mgflow.network import HIERARCHICAL, FloatArray, IntArray, Network, compile_network
@@ -58,6 +58,8 @@ class _Tables:
     x: _Symbols = field(default_factory=lambda: _Symbols("x"))
     z: _Symbols = field(default_factory=lambda: _Symbols("z"))
     par: _Symbols = field(default_factory=lambda: _Symbols("p"))
+    bridge: _Symbols = field(default_factory=lambda: _Symbols("u"))  # stationary frame: bridge voltages
+    reference: list[Any] = field(default_factory=list)  # per unit, its modulating voltage (re, im)
     nominal: list[float] = field(default_factory=list)  # each parameter's value
     rhs: dict[str, Any] = field(default_factory=dict)  # state name -> its derivative
     outflow: list[Cx] = field(default_factory=list)  # per node, the current leaving it
@@ -116,31 +118,52 @@ class _Context:
     unit_x: list[dict[str, Any]]  # per unit: its states
     u_w: Any  # the frequency restoration's output, rad/s
     u_v: list[Any]  # per voltage-restoration controller, its output
-    frame: Any  # the frame's speed, p.u.
+    frame: Any  # the frame's speed, p.u. (0 in the stationary frame)
+    nu: Any  # the network's frequency, p.u., as frequency-dependent loads see it
+    time: Any  # the time, s (read only in the stationary frame: the slack turns with it)
 
     @property
     def omega(self) -> float:
         return self.net.omega_nom_rad_s
 
+    @property
+    def stationary(self) -> bool:
+        return isinstance(self.frame, float) and self.frame == 0.0
+
     def unit_nu(self, u: int) -> Any:
         return _unit_nu(self.net, self.par, self.unit_x, self.u_w, u)
 
 
-def build_model(case: Case, net: Network | None = None) -> Model:
-    """The averaged model of ``case`` (optionally on its already compiled network)."""
+def build_model(case: Case, net: Network | None = None, *, stationary: bool = False) -> Model:
+    """The averaged model of ``case`` (optionally on its already compiled network).
+
+    ``stationary``: the network in the stationary (alpha-beta) frame with the angles absolute
+    and each unit's bridge voltage an input (``Model.stationary``), the form the switched model
+    integrates; it needs a fixed frequency (a slack or the secondary control).
+    """
     net = net if net is not None else compile_network(case)
+    if stationary and not net.frequency_fixed:
+        raise CaseError(
+            "the stationary-frame model needs a fixed frequency (a slack source or the secondary control); "
+            "a droop-only island is autonomous",
+            case.source,
+            "dgs",
+        )
     dyn = compile_dynamics(net)
     _check_supported(case, net)
     b_node = _node_capacitance(net)
     b_node[net.units.node] += dyn.units.b_f_pu
     kinds = _node_kinds(case, net)
     tables = _Tables(net.n_node)
+    time = ca.SX.sym("t")
     par = _parameters(tables, net)
-    v = _node_voltages(tables, net, kinds)
+    v = _node_voltages(tables, net, kinds, time if stationary else None)
     unit_x = _unit_states(tables, net, dyn)
-    u_w, u_v = _secondary(tables, net, dyn, v, par)
-    frame = 1.0 if net.frequency_fixed else _unit_nu(net, par, unit_x, u_w, 0)
-    context = _Context(case, net, dyn, kinds, b_node, par, v, unit_x, u_w, u_v, frame)
+    # A droop island (no secondary control, so no u_w) turns with its first unit.
+    frame = 0.0 if stationary else 1.0 if net.frequency_fixed else _unit_nu(net, par, unit_x, 0.0, 0)
+    u_w, u_v = _secondary(tables, net, dyn, v, par, frame)
+    nu = 1.0 if stationary else frame
+    context = _Context(case, net, dyn, kinds, b_node, par, v, unit_x, u_w, u_v, frame, nu, time)
     for stamp in (_branches, _impedance_loads, _power_loads, _pq_sources, _shunts):
         stamp(tables, context)
     unit_out = _units(tables, context)
@@ -164,7 +187,8 @@ def _parameters(t: _Tables, net: Network) -> _Parameters:
     )
 
 
-def _node_voltages(t: _Tables, net: Network, kinds: list[str]) -> list[Cx]:
+def _node_voltages(t: _Tables, net: Network, kinds: list[str], time: Any | None) -> list[Cx]:
+    """``time`` given: the stationary frame, where a slack turns at omega*."""
     src = net.sources
     src_at = {int(node): k for k, node in enumerate(src.node) if src.kind[k] != "pq"}
     v: list[Cx] = []
@@ -172,7 +196,8 @@ def _node_voltages(t: _Tables, net: Network, kinds: list[str]) -> list[Cx]:
         if kinds[k] == "source":
             s = src_at[k]
             if src.kind[s] == "slack":
-                v.append(Cx.of(src.v_pu[s] * np.exp(1j * src.angle_rad[s])))
+                fixed = Cx.of(src.v_pu[s] * np.exp(1j * src.angle_rad[s]))
+                v.append(fixed if time is None else fixed.rotated(net.omega_nom_rad_s * time))
             else:
                 delta = t.x.add(f"{src.ids[s]}.delta")
                 v.append(Cx(src.v_pu[s] * ca.cos(delta), src.v_pu[s] * ca.sin(delta)))
@@ -211,9 +236,11 @@ def _unit_nu(net: Network, par: _Parameters, unit_x: list[dict[str, Any]], u_w: 
     return nu
 
 
-def _secondary(t: _Tables, net: Network, dyn: Dynamics, v: list[Cx], par: _Parameters) -> tuple[Any, list[Any]]:
+def _secondary(
+    t: _Tables, net: Network, dyn: Dynamics, v: list[Cx], par: _Parameters, frame: float
+) -> tuple[Any, list[Any]]:
     """The SRF-PLL at the frequency-restoration bus and the restoration PIs (eq. 1.7-1.8),
-    as (u_w, u_v per controller); the frame turns at omega* here."""
+    as (u_w, u_v per controller); the frame turns at omega* (frame 1) or stands (0)."""
     sec, omega = net.secondary, net.omega_nom_rad_s
     if sec is None:
         return 0.0, []
@@ -222,7 +249,7 @@ def _secondary(t: _Tables, net: Network, dyn: Dynamics, v: list[Cx], par: _Param
     vm = v[sec.node]
     v_q = vm.im * ca.cos(theta) - vm.re * ca.sin(theta)
     omega_pll = omega + dyn.pll_kp * v_q + dyn.pll_ki * eta
-    t.set_rhs("pll.theta", omega_pll - omega)
+    t.set_rhs("pll.theta", omega_pll - omega * frame)
     t.set_rhs("pll.eta", v_q)
     t.set_rhs("secondary.xi_w", par.sec_on * (omega - omega_pll))
     u_w = par.sec_on * devices.restoration_pi(omega - omega_pll, xi_w, dyn.kp_w, sec.ki)
@@ -288,7 +315,7 @@ def _power_loads(t: _Tables, c: _Context) -> None:
         node = int(pl.node[k])
         v = c.v[node]
         p_load, q_load = devices.power_load_pu(
-            v.abs(), c.frame, c.par.load_p[k], c.par.load_q[k], pl.alpha[k], pl.beta[k], pl.kpf[k], pl.kqf[k]
+            v.abs(), c.nu, c.par.load_p[k], c.par.load_q[k], pl.alpha[k], pl.beta[k], pl.kpf[k], pl.kqf[k]
         )
         y = Cx(t.x.add(f"{load_id}.g_pu"), t.x.add(f"{load_id}.b_pu"))
         target = Cx(*elements.power_admittance(v.abs2(), p_load, q_load))
@@ -355,11 +382,23 @@ def _units(t: _Tables, c: _Context) -> tuple[list[Any], list[Any], list[Any]]:
         e_i = il_ref - own["il"]
         t.set_rhs(f"{dg_id}.gamma", e_i * on)
         v_inv = own["il"].j() * ud.x_f_pu[u] + e_i * ud.kpc_pu[u] + own["gamma"] * ud.kic_pu_s[u]
-        drive = v_inv - v_o - own["il"] * ud.r_f_pu[u]
+        drive = _bridge(t, c, u, v_inv) - v_o - own["il"] * ud.r_f_pu[u]
         di_l = drive * (omega / ud.x_f_pu[u]) - own["il"].j() * (nu_u * omega)  # in the unit's frame
         t.set_rhs(f"{dg_id}.i_l", di_l * on)
         t.injection[node] = t.injection[node] + own["il"].rotated(delta) * on
     return p_out, q_out, nu_out
+
+
+def _bridge(t: _Tables, c: _Context, u: int, v_inv: Cx) -> Cx:
+    """The voltage the unit's bridge makes, in its frame: the averaged bridge makes v_inv; in
+    the stationary frame it is an input (the switched or averaged bridge of ``mgflow.pss``)
+    and v_inv, turned to that frame, the reference it is asked to follow."""
+    if not c.stationary:
+        return v_inv
+    delta = c.unit_x[u]["delta"]
+    reference = v_inv.rotated(delta)
+    t.reference += [reference.re, reference.im]
+    return t.bridge.add_complex(f"{c.net.units.ids[u]}.bridge").rotated(-delta)
 
 
 def _stiff_sources(t: _Tables, c: _Context) -> tuple[list[Any], list[Any], list[Any]]:
@@ -483,8 +522,25 @@ def _assemble(
     ode = ca.vertcat(*[t.rhs[name] for name in x.names])
     dae = {"x": x.vector(), "z": t.z.vector(), "p": t.par.vector(), "ode": ode}
     dae["alg"] = ca.vertcat(*alg) if alg else ca.SX(0, 1)
-    outputs = ca.Function("outputs", [dae["x"], dae["z"], dae["p"]], [ca.vertcat(*out)])
+    inputs = [dae["x"], dae["z"], dae["p"]]
+    if c.stationary:
+        # The units' output currents, for the waveforms; a slack's voltage turns with time.
+        for u in range(len(units.ids)):
+            i_o = t.outflow[int(units.node[u])]
+            out += [i_o.re, i_o.im]
+        output_names += [f"{i}.i_o_{part}" for i in units.ids for part in ("d", "q")]
+        inputs.append(c.time)
+    outputs = ca.Function("outputs", inputs, [ca.vertcat(*out)])
     frozen, currents = _disconnection_sets(t, net)
+    stationary = None
+    if c.stationary:
+        angles = [i for i, name in enumerate(x.names) if name.endswith(".delta") or name == "pll.theta"]
+        stationary = StationaryParts(
+            time=c.time,
+            bridge=t.bridge.vector(),
+            reference=ca.vertcat(*t.reference) if t.reference else ca.SX(0, 1),
+            angle_states=np.array(angles, dtype=np.int64),
+        )
     return Model(
         net=net,
         dynamics=c.dyn,
@@ -500,6 +556,7 @@ def _assemble(
         node_kind=c.kinds,
         unit_states=frozen,
         unit_current_states=currents,
+        stationary=stationary,
     )
 
 

@@ -55,6 +55,19 @@ class Invariant:
     weights: FloatArray
 
 
+@dataclass(frozen=True)
+class StationaryParts:
+    """What the stationary-frame model adds: its time symbol (a slack turns with it), the
+    bridge voltages it takes as inputs and the references its units ask of them (per unit
+    alpha, beta in p.u. of the phase peak, in the order of the units), and the angle states,
+    which advance by 2 pi per period at omega*."""
+
+    time: Any
+    bridge: Any
+    reference: Any
+    angle_states: IntArray
+
+
 @dataclass
 class Model:
     """The compiled DAE x' = f(x, z, p), 0 = g(x, z, p) and what reading it needs."""
@@ -66,13 +79,14 @@ class Model:
     parameter_names: list[str]
     p_nominal: FloatArray
     dae: dict[str, Any]
-    outputs: ca.Function  # (x, z, p) -> output vector, see output_names
+    outputs: ca.Function  # (x, z, p) -> output vector, see output_names; (x, z, p, t) when stationary
     output_names: list[str]
     invariants: list[Invariant]  # conserved combinations (KCL at inductive nodes, secondary angle)
     inductance_pu: FloatArray  # per state: the series reactance of a current state (0 elsewhere)
     node_kind: list[str]  # per node: source, capacitive, algebraic, inductive
     unit_states: list[IntArray]  # per unit: the states frozen when it is disconnected
     unit_current_states: list[IntArray]  # per unit: the currents it forces to zero when disconnected
+    stationary: StationaryParts | None = None  # set when built in the stationary frame
     _functions: dict[str, ca.Function] = field(default_factory=dict, repr=False)
     # what studies build from the model once and reuse (simulate's integrators)
     built: dict[tuple[Any, ...], Any] = field(default_factory=dict, repr=False, compare=False)

@@ -244,3 +244,60 @@ def plot_eigenvalues(eigenvalues: Any, title: str, out: OutputDir, zoom_count: i
     fig.suptitle(title)
     fig.tight_layout()
     return _write_png(fig, out, "eigenvalues.png")
+
+
+def plot_pss(result: Any, out: OutputDir) -> list[Path]:
+    """Thesis Fig. 4.2 and 4.3 and what goes with them: three cycles of the first unit's
+    output currents, the Floquet multipliers in the unit circle, each node's voltage
+    spectrum with the m_f +- 2 and 2 m_f +- 1 bands marked, the Newton mismatch history."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    import numpy as np
+
+    written = []
+    waves = result.waveforms
+    unit = next(iter(result.units.ids), None)
+    fig, ax = plt.subplots(figsize=(9, 4), dpi=120)
+    if unit is not None:
+        for phase in "abc":
+            ax.plot(waves["time_s"] * 1e3, waves[f"{unit}.i{phase}_pu"], lw=0.8, label=f"i_{phase}")
+    ax.set(xlabel="time (ms)", ylabel="p.u.", title=f"{unit}: output currents over three periods")
+    ax.legend(loc="upper right")
+    ax.grid(alpha=0.3)
+    written.append(out.write("currents.png", lambda h: fig.savefig(h, format="png", bbox_inches="tight"), "wb"))
+    plt.close(fig)
+
+    fig, ax = plt.subplots(figsize=(5, 5), dpi=120)
+    circle = np.exp(1j * np.linspace(0, 2 * np.pi, 400))
+    ax.plot(circle.real, circle.imag, "k-", lw=0.6)
+    mu = result.multipliers
+    ax.scatter(mu.real, mu.imag, marker="x", color="tab:red" if not result.stable else "tab:blue")
+    ax.set(xlabel="Re mu", ylabel="Im mu", title=f"{len(mu)} largest Floquet multipliers", aspect="equal")
+    ax.grid(alpha=0.3)
+    written.append(out.write("floquet.png", lambda h: fig.savefig(h, format="png", bbox_inches="tight"), "wb"))
+    plt.close(fig)
+
+    rows = list(result.harmonics)
+    fig, axes = plt.subplots(len(rows), 1, figsize=(9, 1.6 * len(rows) + 1), dpi=110, sharex=True, squeeze=False)
+    orders = np.arange(1, len(rows[0]["amplitudes_pu"]) + 1) if rows else np.zeros(0)
+    for ax, row in zip(axes[:, 0], rows, strict=True):
+        ax.bar(orders, row["amplitudes_pu"], width=0.6)
+        for centre, half in ((result.m_f, 2), (2 * result.m_f, 1)):
+            ax.axvspan(centre - half - 0.5, centre + half + 0.5, color="tab:orange", alpha=0.15)
+        ax.set_yscale("log")
+        ax.set_ylim(1e-6, 2)
+        ax.set_ylabel(row["id"], rotation=0, ha="right")
+    axes[-1, 0].set_xlabel("harmonic order (shaded: m_f +- 2 and 2 m_f +- 1)")
+    axes[0, 0].set_title("phase-a voltage spectrum, p.u.")
+    written.append(out.write("spectrum.png", lambda h: fig.savefig(h, format="png", bbox_inches="tight"), "wb"))
+    plt.close(fig)
+
+    fig, ax = plt.subplots(figsize=(6, 4), dpi=120)
+    ax.semilogy(range(len(result.mismatch_history)), result.mismatch_history, "o-")
+    ax.set(xlabel="Newton iteration", ylabel="max |P(x0) - x0| (p.u.)", title="Newton shooting")
+    ax.grid(alpha=0.3, which="both")
+    written.append(out.write("convergence.png", lambda h: fig.savefig(h, format="png", bbox_inches="tight"), "wb"))
+    plt.close(fig)
+    return written

@@ -428,3 +428,36 @@ def sweep_summary(study: SweepStudy, source: str) -> str:
     first = f"; first limit crossed at lambda {study.violations[0].lam:g}" if study.violations else "; no limit crossed"
     lines.append(f"{converged} of {len(study.lambdas)} points converged{first}")
     return "\n".join(lines)
+
+
+def pss_summary(result: Any, source: str) -> str:
+    """Iterations and mismatches (thesis Table 4.3), the Floquet verdict, THD per node, time
+    per phase."""
+    rows = [(k, m) for k, m in enumerate(result.mismatch_history)]
+    mu = result.multipliers
+    verdict = (
+        f"stable: max |mu| = {result.max_abs_multiplier:.6f} < 1"
+        if result.stable
+        else f"UNSTABLE: max |mu| = {result.max_abs_multiplier:.6f} >= 1"
+    )
+    harmonics = [(r["id"], r["h1_pu"], r["thd_pct"]) for r in result.harmonics]
+    timings = ", ".join(f"{k} {v:.3f} s" for k, v in result.timings_s.items())
+    return "\n".join(
+        [
+            f"mgflow pss: {result.case_name or source} ({source})",
+            f"{result.n_states} states, T = {result.period_s * 1e3:.4g} ms, m_f = {result.m_f}, "
+            f"{result.steps_per_period} steps per period, start: {result.init}",
+            table(["iteration", "max |P(x0) - x0| p.u."], rows, ["d", ".3e"]),
+            "",
+            verdict,
+            table(
+                ["#", "|mu|", "re", "im"],
+                [(k + 1, abs(m), m.real, m.imag) for k, m in enumerate(mu)],
+                ["d", ".6f", ".6f", ".6f"],
+            ),
+            "",
+            table(["node", "h1 p.u.", "THD %"], harmonics, ["s", ".5f", ".3f"]),
+            "",
+            f"time: {timings}",
+        ]
+    )

@@ -1,0 +1,66 @@
+"""CasADi functions compiled to a shared library with the machine's C compiler, kept on
+disk by the hash of their C code: the same model compiles once per machine, not once per
+run, and a second solve in one process loads nothing again."""
+
+from __future__ import annotations
+
+import hashlib
+import os
+import shutil
+import subprocess
+import tempfile
+from pathlib import Path
+
+import casadi as ca
+
+from mgflow.errors import EnvironmentFaultError
+
+_LOADED: dict[tuple[str, str], ca.Function] = {}
+FLAGS = ("-O2", "-shared", "-fPIC")
+
+
+def cache_dir() -> Path:
+    """$MGFLOW_CACHE_DIR, else the user's cache directory."""
+    given = os.environ.get("MGFLOW_CACHE_DIR")
+    base = Path(given) if given else Path(os.environ.get("XDG_CACHE_HOME", Path.home() / ".cache")) / "mgflow"
+    return base / "compiled"
+
+
+def compile_functions(functions: list[ca.Function]) -> tuple[dict[str, ca.Function], bool]:
+    """The functions, compiled (name -> function), and whether a compiler ran."""
+    with tempfile.TemporaryDirectory(prefix="mgflow-") as tmp:
+        generator = ca.CodeGenerator("functions.c", {"with_header": False})
+        for function in functions:
+            generator.add(function)
+        generator.generate(tmp + os.sep)
+        source = Path(tmp, "functions.c").read_bytes()
+        digest = hashlib.sha256(source + " ".join(FLAGS).encode()).hexdigest()[:24]
+        target = cache_dir() / f"{digest}.so"
+        compiled = not target.exists()
+        if compiled:
+            _compile(Path(tmp, "functions.c"), target)
+    loaded = {}
+    for function in functions:
+        key = (str(target), function.name())
+        if key not in _LOADED:
+            _LOADED[key] = ca.external(function.name(), str(target))
+        loaded[function.name()] = _LOADED[key]
+    return loaded, compiled
+
+
+def _compile(source: Path, target: Path) -> None:
+    compiler = os.environ.get("CC", "gcc")
+    if shutil.which(compiler) is None:
+        raise EnvironmentFaultError(
+            f"mgflow pss compiles its period map with a C compiler; {compiler!r} is not on PATH"
+        )
+    target.parent.mkdir(parents=True, exist_ok=True)
+    # Written beside the target and renamed, so that a run killed while compiling leaves no
+    # truncated library for the next one to load.
+    partial = target.with_suffix(f".{os.getpid()}.part")
+    result = subprocess.run(
+        [compiler, *FLAGS, "-o", str(partial), str(source), "-lm"], capture_output=True, text=True, check=False
+    )
+    if result.returncode != 0:
+        raise EnvironmentFaultError(f"{compiler} could not compile the period map: {result.stderr.strip()[:2000]}")
+    partial.replace(target)

@@ -1,0 +1,227 @@
+"""The period map x(0) -> x(T) of the stationary-frame model with its bridges, in CasADi.
+
+The integrator is the classical fourth-order Runge-Kutta method on the ODE that is left once
+the algebraic node voltages are eliminated (they are affine in themselves: Kirchhoff's law
+at a node without capacitance is linear in its voltage). It is explicit, so one step is a
+fixed expression that CasADi compiles to C, and it keeps every linear invariant of the
+model (Kirchhoff's law where only inductors meet) exactly.
+
+Switching (symmetric regular-sampled sine-triangle PWM, one sample at each carrier peak, as
+a digital controller does): at the peak each switched leg's reference m is sampled, and the
+leg is at +v_dc/2 from (1 - m) T_c / 4 to T_c - (1 - m) T_c / 4, at -v_dc/2 otherwise. The
+carrier period is split exactly at the sorted switching instants (a sorting network of
+fmin/fmax, so the instants stay differentiable functions of the sampled state) and each
+piece is integrated with the bridge voltage it has; no step is longer than T_c / steps.
+The period map is then a smooth function of x(0) wherever no two instants cross, and
+continuous where they do: Newton on it converges quadratically.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Any
+
+import casadi as ca
+import numpy as np
+import scipy.linalg
+
+from mgflow import devices
+from mgflow.dynamics.model import Model
+from mgflow.errors import CaseError
+from mgflow.network import FloatArray, IntArray
+from mgflow.pss.converter import Bridges
+
+BLOCK = 16  # directions of the block tangent (the Floquet subspace's width)
+
+
+@dataclass(frozen=True)
+class PeriodFunctions:
+    """CasADi functions of (x0, p): the state after one carrier and one period, Phi v, and a
+    period's record (states at every step end, the step end times, and per switched unit the
+    bridge voltage of each step)."""
+
+    carrier: ca.Function
+    period: ca.Function  # (x0, p) -> x(T)
+    tangent: ca.Function  # (x0, p, v) -> (x(T), Phi v)
+    block_tangent: ca.Function  # (x0, p, V) -> Phi V for BLOCK columns at once
+    record: ca.Function  # (x0, p) -> (X (n x steps), t (1 x steps), U (2 n_sw x steps))
+    steps_per_period: int
+
+
+@dataclass(frozen=True)
+class Ode:
+    f: ca.Function  # (t, x, p, u) -> dx/dt
+    reference: ca.Function  # (x, p) -> per switched unit alpha, beta of its reference
+    outputs: ca.Function  # (t, x, p) -> the model's outputs (Model.output_names)
+    n_x: int
+    n_p: int
+    n_u: int
+
+
+def ode_of(model: Model, bridges: Bridges, x_pivot: FloatArray) -> Ode:
+    """dx/dt of the stationary model with the algebraic voltages eliminated, the averaged
+    bridges making their references and the switched bridges' voltages left as inputs; the
+    elimination pivots as it would at ``x_pivot``."""
+    st = model.stationary
+    if st is None:
+        raise ValueError("the period map needs the model built in the stationary frame")
+    x, z, p = model.dae["x"], model.dae["z"], model.dae["p"]
+    ode, reference = model.dae["ode"], st.reference
+    outputs = model.outputs(x, z, p, st.time)
+    if model.n_z:
+        alg = model.dae["alg"]
+        g_z = ca.jacobian(alg, z)
+        if ca.depends_on(g_z, z):
+            raise CaseError("the network's algebraic equations are not linear in its voltages (mgflow pss)")
+        z_of_x = _solve(g_z, -ca.substitute(alg, z, ca.SX.zeros(model.n_z)), pivots_at(model, x_pivot))
+        ode = ca.substitute(ode, z, z_of_x)
+        reference = ca.substitute(reference, z, z_of_x)
+        outputs = ca.substitute(outputs, z, z_of_x)
+    pairs = [(2 * u, 2 * u + 1) for u in range(len(bridges.switched))]
+    averaged = [k for u, pair in enumerate(pairs) if not bridges.switched[u] for k in pair]
+    switched = [k for u, pair in enumerate(pairs) if bridges.switched[u] for k in pair]
+    bridge = st.bridge
+    if averaged:
+        ode = ca.substitute(ode, bridge[averaged], reference[averaged])
+    u = bridge[switched] if switched else ca.SX(0, 1)
+    ref = reference[switched] if switched else ca.SX(0, 1)
+    return Ode(
+        f=ca.Function("f", [st.time, x, p, u], [ode]),
+        reference=ca.Function("reference", [x, p], [ref]),
+        outputs=ca.Function("outputs", [st.time, x, p], [outputs]),
+        n_x=model.n_x,
+        n_p=p.shape[0],
+        n_u=u.shape[0],
+    )
+
+
+def pivots_at(model: Model, x: FloatArray) -> IntArray:
+    """The row order of partial pivoting on g_z at x: CasADi's symbolic solve pivots on
+    nothing, and where a network's voltages couple its pivots cancel to round-off (the
+    voltage then jumps by 1e-4 p.u. for a change of 1e-12 in a state)."""
+    g_z = model.function("gz")(x, np.zeros(model.n_z), model.p_nominal)
+    permutation = scipy.linalg.lu(np.asarray(ca.DM(g_z).full(), dtype=float))[0]
+    return np.asarray(np.argmax(permutation, axis=0), dtype=np.int64)
+
+
+def _solve(a: Any, b: Any, rows: IntArray) -> Any:
+    """a^-1 b by Gaussian elimination in the row order ``rows`` (dense; SX drops the zeros)."""
+    n = a.shape[0]
+    m = [[a[int(r), c] for c in range(n)] + [b[int(r)]] for r in rows]
+    for k in range(n):
+        for i in range(k + 1, n):
+            if ca.is_equal(m[i][k], 0):
+                continue
+            factor = m[i][k] / m[k][k]
+            m[i] = [m[i][c] - factor * m[k][c] if c > k else 0 for c in range(n + 1)]
+    z: list[Any] = [0] * n
+    for k in range(n - 1, -1, -1):
+        z[k] = (m[k][n] - sum((m[k][c] * z[c] for c in range(k + 1, n)), ca.SX(0))) / m[k][k]
+    return ca.vertcat(*z)
+
+
+def build_period_functions(model: Model, bridges: Bridges, ode: Ode, max_step_s: float) -> PeriodFunctions:
+    """The period functions of ``ode`` (``ode_of``); ``max_step_s`` bounds the step
+    (stability of the explicit method on the model's fastest mode) besides T_c / steps."""
+    t_c = bridges.carrier_s
+    steps = max(bridges.steps_per_carrier, math.ceil(t_c / max_step_s))
+    rk4 = _rk4_step(ode)
+    x0, p = ca.MX.sym("x0", ode.n_x), ca.MX.sym("p", ode.n_p)
+    tk = ca.MX.sym("tk")
+    if bridges.any_switched:
+        half_dc = [h for h, s in zip(bridges.half_dc_pu, bridges.switched, strict=True) if s]
+        xs, ts, us, n_steps = _switched_carrier(ode, rk4, x0, tk, p, t_c, steps, half_dc)
+    else:
+        times = tk + t_c / steps * ca.DM(np.arange(steps)).T
+        xs = rk4.mapaccum("steps", steps)(x0, times, t_c / steps, ca.repmat(p, 1, steps), ca.MX(0, steps))
+        ts, us, n_steps = times + t_c / steps, ca.MX(0, steps), steps
+    carrier = ca.Function("carrier", [x0, tk, p], [xs[:, -1]])
+    carrier_record = ca.Function("carrier_record", [x0, tk, p], [xs, ts, us])
+    starts = bridges.carrier_s * ca.DM(np.arange(bridges.m_f)).T
+    states = carrier.mapaccum("carriers", bridges.m_f)(x0, starts, ca.repmat(p, 1, bridges.m_f))
+    x_t = states[:, -1]
+    v = ca.MX.sym("v", ode.n_x)
+    block = ca.MX.sym("V", ode.n_x, BLOCK)
+    return PeriodFunctions(
+        carrier=carrier,
+        period=ca.Function("period", [x0, p], [x_t]),
+        tangent=ca.Function("tangent", [x0, p, v], [x_t, ca.jtimes(x_t, x0, v)]),
+        block_tangent=ca.Function("block_tangent", [x0, p, block], [ca.jtimes(x_t, x0, block)]),
+        record=_record(carrier_record, x0, p, bridges),
+        steps_per_period=n_steps * bridges.m_f,
+    )
+
+
+def _record(carrier_record: ca.Function, x0: Any, p: Any, bridges: Bridges) -> ca.Function:
+    """mapaccum feeds the first output back: the record goes through a step whose first
+    output is the carrier's last state."""
+    tk = ca.MX.sym("tk")
+    xs, ts, us = carrier_record(x0, tk, p)
+    step = ca.Function("record_step", [x0, tk, p], [xs[:, -1], xs, ts, us])
+    starts = bridges.carrier_s * ca.DM(np.arange(bridges.m_f)).T
+    _, xs_all, ts_all, us_all = step.mapaccum("record", bridges.m_f)(x0, starts, ca.repmat(p, 1, bridges.m_f))
+    return ca.Function("record", [x0, p], [xs_all, ts_all, us_all])
+
+
+def _rk4_step(ode: Ode) -> ca.Function:
+    t, h = ca.SX.sym("t"), ca.SX.sym("h")
+    x, p, u = ca.SX.sym("x", ode.n_x), ca.SX.sym("p", ode.n_p), ca.SX.sym("u", ode.n_u)
+    k1 = ode.f(t, x, p, u)
+    k2 = ode.f(t + h / 2, x + h / 2 * k1, p, u)
+    k3 = ode.f(t + h / 2, x + h / 2 * k2, p, u)
+    k4 = ode.f(t + h, x + h * k3, p, u)
+    return ca.Function("rk4", [x, t, h, p, u], [x + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)])
+
+
+def _switched_carrier(
+    ode: Ode, rk4: ca.Function, x0: Any, tk: Any, p: Any, t_c: float, steps: int, half_dc: list[float]
+) -> tuple[Any, Any, Any, int]:
+    """One carrier period split at the switching instants: (states after each step, their
+    times, the bridge voltages of each step, steps)."""
+    durations, levels = _pieces(ode, half_dc, t_c)(x0, p)
+    n_pieces = durations.shape[1]
+    middle = n_pieces // 2
+    # A piece of the first or last half lasts at most T_c / 2, the middle one at most T_c.
+    sub = [math.ceil(steps / 2) if j != middle else steps for j in range(n_pieces)]
+    h = ca.horzcat(*[ca.repmat(durations[0, j] / sub[j], 1, sub[j]) for j in range(n_pieces)])
+    u = ca.horzcat(*[ca.repmat(levels[:, j], 1, sub[j]) for j in range(n_pieces)])
+    n_steps = sum(sub)
+    ends = ca.cumsum(h.T).T
+    starts = ca.horzcat(ca.MX(1, 1), ends[:, :-1])
+    xs = rk4.mapaccum("steps", n_steps)(x0, tk + starts, h, ca.repmat(p, 1, n_steps), u)
+    return xs, tk + ends, u, n_steps
+
+
+def _pieces(ode: Ode, half_dc: list[float], t_c: float) -> ca.Function:
+    """(x0, p) -> (the durations of the 6 n + 1 pieces of a carrier period, the bridge
+    voltages (alpha, beta per switched unit) on each)."""
+    x, p = ca.SX.sym("x", ode.n_x), ca.SX.sym("p", ode.n_p)
+    ref = ode.reference(x, p)
+    on: list[Any] = []
+    for k, scale in enumerate(half_dc):
+        for m in devices.phase_modulation(ref[2 * k], ref[2 * k + 1], scale):
+            on.append((1.0 - ca.fmin(ca.fmax(m, -1.0), 1.0)) * (t_c / 4.0))
+    s = _sorted(on)
+    first = [s[0]] + [s[j + 1] - s[j] for j in range(len(s) - 1)]
+    durations = [*first, t_c - 2.0 * s[-1], *first[::-1]]
+    # Piece j of the first half runs from s[j-1] to s[j]: a leg is up once its instant is past.
+    level_columns = []
+    for j in range(len(s) + 1):
+        legs = [ca.if_else(instant <= s[j - 1], 1.0, -1.0) if j > 0 else -1.0 for instant in on]
+        column = []
+        for k, scale in enumerate(half_dc):
+            leg_a, leg_b, leg_c = legs[3 * k : 3 * k + 3]
+            column += list(devices.bridge_voltage_pu(leg_a, leg_b, leg_c, scale))
+        level_columns.append(ca.vertcat(*column))
+    levels = level_columns + level_columns[-2::-1]
+    return ca.Function("pieces", [x, p], [ca.horzcat(*durations), ca.horzcat(*levels)])
+
+
+def _sorted(values: list[Any]) -> list[Any]:
+    """Odd-even transposition sort with fmin/fmax: n rounds of compare-exchange."""
+    s = list(values)
+    for round_ in range(len(s)):
+        for i in range(round_ % 2, len(s) - 1, 2):
+            s[i], s[i + 1] = ca.fmin(s[i], s[i + 1]), ca.fmax(s[i], s[i + 1])
+    return s

@@ -1,0 +1,183 @@
+"""The periodic steady state's result: the orbit, its Floquet multipliers, its harmonics."""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from mgflow.dynamics.model import Model
+from mgflow.network import FloatArray
+from mgflow.pss.converter import Bridges
+from mgflow.pss.spectrum import constant_amplitudes, linear_amplitudes, thd_pct
+from mgflow.results import KeyedTable, ResultMethods
+
+TOP_HARMONICS = 5
+
+
+@dataclass(frozen=True)
+class Orbit:
+    """Whole periods from the orbit's start: the time of each step end (from 0), the states
+    and the model's outputs there, and each step's bridge voltages (alpha, beta per switched
+    unit; one column fewer than the times)."""
+
+    t_s: FloatArray
+    states: FloatArray
+    outputs: FloatArray
+    bridge: FloatArray
+    period_s: float
+
+    def last_period(self) -> tuple[FloatArray, slice]:
+        """The times (from 0) and the columns of the last recorded period."""
+        first = int(np.searchsorted(self.t_s, self.t_s[-1] - self.period_s * (1 + 1e-12)))
+        return self.t_s[first:] - self.t_s[first], slice(first, None)
+
+
+@dataclass(frozen=True)
+class OrbitTables:
+    harmonics: KeyedTable  # per node: thd_pct, h1_pu, amplitudes by order
+    units: KeyedTable  # per unit: p_kw, q_kvar, modulation_index
+
+
+def harmonic_orders(m_f: int) -> np.ndarray:
+    """Orders 1 to 2 m_f + 5: the carrier's first two sideband groups."""
+    return np.arange(1, 2 * m_f + 6)
+
+
+def orbit_tables(model: Model, bridges: Bridges, orbit: Orbit) -> OrbitTables:
+    net = model.net
+    t, cols = orbit.last_period()
+    index = model.output_index
+    orders = harmonic_orders(bridges.m_f)
+    amplitudes = [
+        np.abs(linear_amplitudes(t, orbit.outputs[index[f"{node}.v_d"], cols], orbit.period_s, orders))
+        for node in net.node_ids
+    ]
+    harmonics = KeyedTable(
+        {
+            "id": list(net.node_ids),
+            "thd_pct": [thd_pct(a) for a in amplitudes],
+            "h1_pu": [float(a[0]) for a in amplitudes],
+            "amplitudes_pu": amplitudes,
+        }
+    )
+    s_kva = net.s_base_va / 1e3
+    p_mean = [_mean(t, orbit.outputs[index[f"{i}.p_pu"], cols]) * s_kva for i in net.units.ids]
+    q_mean = [_mean(t, orbit.outputs[index[f"{i}.q_pu"], cols]) * s_kva for i in net.units.ids]
+    modulation = []
+    sw = 0
+    bridge_cols = slice(cols.start, None)
+    for u in range(len(net.units.ids)):
+        if not bridges.switched[u]:
+            modulation.append(float("nan"))
+            continue
+        # The fundamental of the bridge voltage per v_dc / 2: what the legs made.
+        alpha = orbit.bridge[2 * sw, bridge_cols]
+        h1 = constant_amplitudes(t, alpha, orbit.period_s, np.array([1]))
+        modulation.append(float(np.abs(h1[0]) / bridges.half_dc_pu[u]))
+        sw += 1
+    units = KeyedTable({"id": list(net.units.ids), "p_kw": p_mean, "q_kvar": q_mean, "modulation_index": modulation})
+    return OrbitTables(harmonics, units)
+
+
+def _mean(t: FloatArray, y: FloatArray) -> float:
+    return float(np.trapezoid(y, t) / (t[-1] - t[0]))
+
+
+@dataclass(frozen=True)
+class PssResult(ResultMethods):
+    case_name: str
+    init: str
+    converged: bool
+    mismatch_history: tuple[float, ...]
+    krylov_iterations: tuple[int, ...]
+    products: int  # products Phi v taken (Newton and Floquet)
+    period_s: float
+    m_f: int
+    n_states: int
+    steps_per_period: int
+    x0: FloatArray
+    state_names: tuple[str, ...]
+    multipliers: np.ndarray  # largest modulus first
+    orbit: Orbit
+    waveforms: Mapping[str, FloatArray]  # waveform_columns of the orbit
+    harmonics: KeyedTable
+    units: KeyedTable
+    timings_s: Mapping[str, float] = field(default_factory=dict)
+
+    @property
+    def iterations(self) -> int:
+        return len(self.mismatch_history) - 1
+
+    @property
+    def max_abs_multiplier(self) -> float:
+        return float(np.max(np.abs(self.multipliers))) if len(self.multipliers) else 0.0
+
+    @property
+    def stable(self) -> bool:
+        return self.max_abs_multiplier < 1.0
+
+    @property
+    def status(self) -> str:
+        return "stable" if self.stable else "unstable"
+
+    def tables(self) -> Mapping[str, KeyedTable]:
+        return {"harmonics": self.harmonics, "units": self.units}
+
+    def to_dict(self) -> dict[str, Any]:
+        orders = harmonic_orders(self.m_f)
+        harmonics = {}
+        for row in self.harmonics:
+            a = row["amplitudes_pu"]
+            top = np.argsort(-a[1:])[:TOP_HARMONICS] + 1
+            harmonics[row["id"]] = {
+                "thd_pct": row["thd_pct"],
+                "h1_pu": row["h1_pu"],
+                "top": [[int(orders[k]), float(a[k])] for k in top],
+            }
+        return {
+            "case": self.case_name,
+            "status": self.status,
+            "converged": self.converged,
+            "iterations": self.iterations,
+            "mismatch_history": list(self.mismatch_history),
+            "krylov_iterations": list(self.krylov_iterations),
+            "period_s": self.period_s,
+            "m_f": self.m_f,
+            "n_states": self.n_states,
+            "steps_per_period": self.steps_per_period,
+            "init": self.init,
+            "timings_s": dict(self.timings_s),
+            "floquet": {
+                "max_abs": self.max_abs_multiplier,
+                "stable": self.stable,
+                "multipliers": [[float(m.real), float(m.imag)] for m in self.multipliers],
+            },
+            "harmonics": harmonics,
+            "units": {row["id"]: {k: row[k] for k in ("p_kw", "q_kvar", "modulation_index")} for row in self.units},
+        }
+
+
+def waveform_columns(model: Model, orbit: Orbit) -> dict[str, FloatArray]:
+    """time_s, every node's phase voltages and every unit's output currents (p.u. of the
+    phase peak) at each step end of the recorded periods."""
+    index = model.output_index
+    columns: dict[str, FloatArray] = {"time_s": orbit.t_s}
+    phases = {"a": 0.0, "b": -2.0 * np.pi / 3.0, "c": 2.0 * np.pi / 3.0}
+    pairs = [(f"{node}.v", f"{node}.v_d", f"{node}.v_q") for node in model.net.node_ids]
+    pairs += [(f"{unit}.i", f"{unit}.i_o_d", f"{unit}.i_o_q") for unit in model.net.units.ids]
+    for prefix, re_name, im_name in pairs:
+        vector = orbit.outputs[index[re_name]] + 1j * orbit.outputs[index[im_name]]
+        for phase, shift in phases.items():
+            columns[f"{prefix}{phase}_pu"] = np.real(vector * np.exp(-1j * shift))
+    return columns
+
+
+def spectrum_columns(result: PssResult) -> dict[str, Any]:
+    """Per node, the amplitude of each harmonic order of its phase-a voltage."""
+    columns: dict[str, Any] = {"order": harmonic_orders(result.m_f)}
+    for row in result.harmonics:
+        columns[f"{row['id']}.va_pu"] = row["amplitudes_pu"]
+    return columns

@@ -1,0 +1,199 @@
+"""``mgflow.pss``: the periodic steady state of a case with its converters' switching, from
+the power flow (thesis ch. 4), from N integrated cycles, or from the flat start."""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+import scipy.linalg
+
+from mgflow.case.model import Case
+from mgflow.dynamics.builder import build_model
+from mgflow.dynamics.model import Model
+from mgflow.dynamics.modes import reduced_state_matrix, reduction, state_matrix
+from mgflow.dynamics.operating_point import accurate_power_flow, flat_point, power_flow_point
+from mgflow.errors import CaseError, ConvergenceError
+from mgflow.network import FloatArray, compile_network
+from mgflow.pss.compiled import compile_functions
+from mgflow.pss.converter import Bridges, check_modulation, read_bridges
+from mgflow.pss.period_map import BLOCK, Ode, PeriodFunctions, build_period_functions, ode_of
+from mgflow.pss.result import Orbit, PssResult, orbit_tables, waveform_columns
+from mgflow.pss.shooting import ShootingProblem, floquet, newton
+
+DEFAULT_TOL_PU = 1e-10
+
+
+@dataclass(frozen=True)
+class Prepared:
+    """What a case needs before its first Newton step, built and compiled once."""
+
+    case: Case
+    model: Model
+    bridges: Bridges
+    ode: Ode
+    functions: PeriodFunctions
+    compiled: dict[str, Any]
+    problem: ShootingProblem
+    x_pf: FloatArray
+    x_flat: FloatArray
+    timings_s: dict[str, float]
+
+
+_PREPARED: dict[tuple[int, str], Prepared] = {}
+
+
+def prepare(case: Case) -> Prepared:
+    """The models, the period map compiled to C (once per process and per machine) and the
+    preconditioner, at the case's power-flow point."""
+    key = (id(case), case.source)
+    if key in _PREPARED and _PREPARED[key].case is case:
+        return _PREPARED[key]
+    start = time.perf_counter()
+    net = compile_network(case)
+    bridges = read_bridges(case, net)
+    synchronous = build_model(case, net)
+    model = build_model(case, net, stationary=True)
+    pf = accurate_power_flow(case)
+    x_pf, z_pf = power_flow_point(synchronous, pf)
+    ode = ode_of(model, bridges, x_pf)
+    reference = np.zeros(2 * len(bridges.switched))
+    switched_pairs = [k for u, s in enumerate(bridges.switched) if s for k in (2 * u, 2 * u + 1)]
+    reference[switched_pairs] = np.asarray(ode.reference(x_pf, model.p_nominal), dtype=float).ravel()
+    check_modulation(case, bridges, reference)
+    red = reduction(model)
+    a = reduced_state_matrix(state_matrix(synchronous, x_pf, z_pf, synchronous.p_nominal), red)
+    fastest = float(np.max(np.abs(np.linalg.eigvals(a)))) + net.omega_nom_rad_s
+    functions = build_period_functions(model, bridges, ode, 1.0 / fastest)
+    built = time.perf_counter()
+    compiled, _ = compile_functions([functions.period, functions.tangent, functions.block_tangent, functions.record])
+    compiled_at = time.perf_counter()
+    p = model.p_nominal
+    problem = ShootingProblem(
+        period=lambda x: np.asarray(compiled["period"](x, p), dtype=float).ravel(),
+        tangent=lambda x, v: tuple(np.asarray(out, dtype=float).ravel() for out in compiled["tangent"](x, p, v)),  # type: ignore[arg-type,return-value]
+        block_tangent=lambda x, v: _in_blocks(compiled["block_tangent"], x, p, v),
+        reduction=red,
+        angle_states=model.stationary.angle_states if model.stationary is not None else np.zeros(0, dtype=np.int64),
+        preconditioner=scipy.linalg.expm(a * bridges.period_s),
+    )
+    x_flat, _ = flat_point(synchronous)
+    prepared = Prepared(
+        case,
+        model,
+        bridges,
+        ode,
+        functions,
+        compiled,
+        problem,
+        x_pf,
+        x_flat,
+        {"build": built - start, "compile": compiled_at - built},
+    )
+    _PREPARED[key] = prepared
+    return prepared
+
+
+def pss(
+    case: Case,
+    init: str = "pf",
+    tol: float = DEFAULT_TOL_PU,
+    max_iter: int = 20,
+    floquet_count: int = 10,
+) -> PssResult:
+    """The periodic steady state: Newton shooting to ``tol`` (p.u., infinity norm) from
+    ``init`` (pf, flat or cycles:N), the ``floquet_count`` largest Floquet multipliers, and
+    the orbit's waveforms and harmonics. Raises ConvergenceError (with the mismatch history
+    and the worst state) if Newton does not reach tol."""
+    prep = prepare(case)
+    timings = dict(prep.timings_s)
+    start = time.perf_counter()
+    x0 = _start(prep, init)
+    timings["init"] = time.perf_counter() - start
+    start = time.perf_counter()
+    report = newton(prep.problem, x0, tol, max_iter)
+    timings["solve"] = time.perf_counter() - start
+    if not report.converged:
+        worst = int(np.argmax(np.abs(report.residual)))
+        raise ConvergenceError(
+            f"Newton shooting did not reach {tol:g} p.u. in {max_iter} iterations",
+            iterations=len(report.mismatch_history) - 1,
+            mismatch_history=report.mismatch_history,
+            worst_equation=f"periodicity of {prep.model.state_names[worst]}",
+            worst_mismatch=float(abs(report.residual[worst])),
+        )
+    start = time.perf_counter()
+    multipliers, products = floquet(prep.problem, report.x0, floquet_count)
+    timings["floquet"] = time.perf_counter() - start
+    start = time.perf_counter()
+    orbit = _orbit(prep, report.x0)
+    tables = orbit_tables(prep.model, prep.bridges, orbit)
+    timings["waveforms"] = time.perf_counter() - start
+    return PssResult(
+        case_name=prep.case.name,
+        init=init,
+        converged=True,
+        mismatch_history=tuple(report.mismatch_history),
+        krylov_iterations=tuple(report.krylov_iterations),
+        products=report.products + products,
+        period_s=prep.bridges.period_s,
+        m_f=prep.bridges.m_f,
+        n_states=prep.model.n_x,
+        steps_per_period=prep.functions.steps_per_period,
+        x0=report.x0,
+        state_names=tuple(prep.model.state_names),
+        multipliers=multipliers,
+        orbit=orbit,
+        waveforms=waveform_columns(prep.model, orbit),
+        harmonics=tables.harmonics,
+        units=tables.units,
+        timings_s=timings,
+    )
+
+
+def _in_blocks(function: Any, x: FloatArray, p: FloatArray, v: FloatArray) -> FloatArray:
+    """Phi V for any number of columns, BLOCK at a time (the last block padded with zeros)."""
+    out = []
+    for first in range(0, v.shape[1], BLOCK):
+        chunk = v[:, first : first + BLOCK]
+        padded = np.hstack([chunk, np.zeros((v.shape[0], BLOCK - chunk.shape[1]))])
+        out.append(np.asarray(function(x, p, padded), dtype=float)[:, : chunk.shape[1]])
+    return np.hstack(out)
+
+
+def _start(prep: Prepared, init: str) -> FloatArray:
+    if init == "pf":
+        return prep.x_pf.copy()
+    if init == "flat":
+        return prep.x_flat.copy()
+    if init.startswith("cycles:"):
+        count = init.removeprefix("cycles:")
+        if count.isdigit() and int(count) > 0:
+            x = prep.x_flat.copy()
+            for _ in range(int(count)):
+                x = prep.problem.period(x)
+                x[prep.problem.angle_states] -= 2.0 * math.pi
+            return x
+    raise CaseError(f"--init must be pf, flat or cycles:N with N a positive integer, got {init!r}")
+
+
+def _orbit(prep: Prepared, x0: FloatArray, periods: int = 3) -> Orbit:
+    """``periods`` periods integrated from x0, each step's end recorded."""
+    record = prep.compiled["record"]
+    p = prep.model.p_nominal
+    states, times, bridge = [x0[:, None]], [np.zeros(1)], []
+    x = x0.copy()
+    for k in range(periods):
+        xs, ts, us = (np.asarray(out, dtype=float) for out in record(x, p))
+        states.append(xs)
+        times.append(ts.ravel() + k * prep.bridges.period_s)
+        bridge.append(us)
+        x = xs[:, -1].copy()
+    ode_outputs = prep.ode.outputs
+    t_all = np.concatenate(times)
+    x_all = np.hstack(states)
+    outputs = np.asarray(ode_outputs.map(len(t_all))(t_all[None, :], x_all, p), dtype=float)
+    return Orbit(t_s=t_all, states=x_all, outputs=outputs, bridge=np.hstack(bridge), period_s=prep.bridges.period_s)
