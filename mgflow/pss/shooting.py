@@ -13,11 +13,10 @@ without the switching; the forcing term min(0.1, |r|) keeps the convergence quad
 from __future__ import annotations
 
 from collections.abc import Callable
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 import scipy.linalg
-import scipy.sparse.linalg
 
 from mgflow.dynamics.modes import Reduction
 from mgflow.network import FloatArray
@@ -50,7 +49,6 @@ class NewtonReport:
     krylov_iterations: list[int]
     products: int
     residual: FloatArray  # on the full state (zero on the eliminated ones)
-    timings_s: dict[str, float] = field(default_factory=dict)
 
 
 def newton(problem: ShootingProblem, x0: FloatArray, tol: float, max_iter: int) -> NewtonReport:

@@ -1,0 +1,150 @@
+"""The periodic steady state (mgflow pss) against truths it does not compute itself: the
+bridge law's average, the averaged model's power flow and eigenvalues, central differences
+of the period map, quadratic convergence."""
+
+from __future__ import annotations
+
+import itertools
+import json
+
+import numpy as np
+import pytest
+import yaml
+from click.testing import CliRunner
+from conftest import CASES
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+import mgflow
+from mgflow import devices
+from mgflow.cli import main
+from mgflow.dynamics.builder import build_model
+from mgflow.dynamics.modes import operating_point_modes
+from mgflow.errors import CaseError
+from mgflow.pss.run import prepare, pss
+
+
+@pytest.fixture(scope="module", autouse=True)
+def _cache(tmp_path_factory: pytest.TempPathFactory) -> None:
+    mp = pytest.MonkeyPatch()
+    mp.setenv("MGFLOW_CACHE_DIR", str(tmp_path_factory.mktemp("compiled")))
+    yield
+    mp.undo()
+
+
+@pytest.fixture(scope="module")
+def averaged_12bus():
+    case = mgflow.load_case(CASES / "hierarchical_12bus.yaml")
+    return case, pss(case)
+
+
+@pytest.fixture(scope="module")
+def switched_3dg():
+    case = mgflow.load_case(CASES / "pss_3dg.yaml")
+    return case, pss(case)
+
+
+@settings(max_examples=50, deadline=None)
+@given(st.floats(-1.2, 1.2), st.floats(-1.2, 1.2), st.floats(0.5, 3.0))
+def test_legs_at_their_modulating_signals_make_the_reference(re: float, im: float, half_dc: float) -> None:
+    legs = devices.phase_modulation(re, im, half_dc)
+    assert abs(sum(legs)) < 1e-12  # no common mode asked of the legs
+    alpha, beta = devices.bridge_voltage_pu(*legs, half_dc)
+    assert alpha == pytest.approx(re, abs=1e-12) and beta == pytest.approx(im, abs=1e-12)
+
+
+def test_a_switched_bridge_is_two_levels_whose_alpha_beta_has_the_six_vectors_of_2_3_v_dc() -> None:
+    # (+, -, -): the alpha axis at 2/3 of v_dc (amplitude-invariant Clarke), no beta
+    assert devices.bridge_voltage_pu(1.0, -1.0, -1.0, 1.5) == pytest.approx((2.0 / 3.0 * 2 * 1.5, 0.0))
+    alpha, beta = devices.bridge_voltage_pu(1.0, 1.0, -1.0, 1.5)
+    assert np.hypot(alpha, beta) == pytest.approx(2.0 / 3.0 * 2 * 1.5)
+    assert devices.bridge_voltage_pu(1.0, 1.0, 1.0, 1.5) == pytest.approx((0.0, 0.0))
+
+
+def test_the_averaged_orbit_is_the_power_flow_and_its_multipliers_are_exp_lambda_t(averaged_12bus) -> None:
+    case, result = averaged_12bus
+    prep = prepare(case)
+    angles = prep.problem.angle_states
+    difference = result.x0 - prep.x_pf
+    difference[angles] = np.angle(np.exp(1j * difference[angles]))
+    assert np.max(np.abs(difference)) < 1e-6  # RK4 at 1800 steps a period
+    modes = operating_point_modes(build_model(case))
+    mu = np.exp(np.asarray(modes.eigenvalues) * result.period_s)
+    mu = mu[np.argsort(-np.abs(mu))]
+    for m in result.multipliers:
+        assert np.min(np.abs(mu - m)) < 1e-6
+    assert result.stable and result.converged
+
+
+def test_the_tangent_is_the_central_difference_of_the_period_map(switched_3dg) -> None:
+    case, result = switched_3dg
+    problem = prepare(case).problem
+    v = np.random.default_rng(3).normal(size=len(result.x0))
+    v = prepare(case).problem.reduction.basis @ v[problem.reduction.kept]
+    _, tangent = problem.tangent(result.x0, v)
+    eps = 1e-5
+    central = (problem.period(result.x0 + eps * v) - problem.period(result.x0 - eps * v)) / (2 * eps)
+    assert np.max(np.abs(central - tangent)) <= 1e-6 * np.max(np.abs(tangent))
+
+
+def test_newton_converges_quadratically_on_the_switched_case(switched_3dg) -> None:
+    _, result = switched_3dg
+    e = np.array(result.mismatch_history)
+    assert e[-1] <= 1e-10
+    for before, after in itertools.pairwise(e):
+        if before > 1e-8:
+            assert after <= 20.0 * before**2
+    assert len(e) <= 6
+
+
+def test_the_switched_orbit_repeats_when_integrated_on(switched_3dg) -> None:
+    case, result = switched_3dg
+    problem = prepare(case).problem
+    x = result.x0.copy()
+    for _ in range(3):
+        x = problem.period(x)
+        x[problem.angle_states] -= 2 * np.pi
+    # An unstable orbit (this one) drifts from round-off at rate max |mu| a period.
+    assert np.max(np.abs(x - result.x0)) < 10 * 1e-10 * result.max_abs_multiplier**3
+
+
+def test_the_switched_fundamental_is_near_the_power_flow_and_the_powers_are_shared(switched_3dg) -> None:
+    case, result = switched_3dg
+    pf = mgflow.solve(case)
+    for unit in result.units:
+        assert unit["p_kw"] == pytest.approx(pf.dgs[unit["id"]]["p_kw"], rel=0.25)
+        assert 0.0 < unit["modulation_index"] < 1.0
+    assert all(row["thd_pct"] > 0.1 for row in result.harmonics)  # the switching is there
+
+
+def test_pss_on_the_command_line_reports_an_unstable_orbit_with_exit_5(tmp_path) -> None:
+    out = tmp_path / "out"
+    run = CliRunner().invoke(main, ["pss", str(CASES / "pss_3dg.yaml"), "--json", "--out", str(out)])
+    assert run.exit_code == 5, run.output
+    data = json.loads(run.stdout)
+    assert data["converged"] and not data["floquet"]["stable"]
+    assert len(data["floquet"]["multipliers"]) == 10
+    assert set(data["units"]) == {"DG1", "DG2", "DG3"}
+    header = (out / "waveforms.csv").read_text().splitlines()[0].split(",")
+    assert header[0] == "time_s" and "B1.va_pu" in header and "DG1.ia_pu" in header
+    assert (out / "spectrum.csv").read_text().splitlines()[0].startswith("order")
+
+
+def _with_converter(**changes):
+    data = yaml.safe_load((CASES / "pss_3dg.yaml").read_text())
+    data["dgs"][1]["converter"].update(changes)
+    return data
+
+
+def test_overmodulation_names_the_unit_its_index_and_the_dc_voltage_it_needs() -> None:
+    with pytest.raises(CaseError) as error:
+        prepare(mgflow.Case.from_dict(_with_converter(v_dc_v=400.0)))
+    assert error.value.row == "DG2" and "modulation index is" in str(error.value) and "v_dc_v >=" in str(error.value)
+
+
+def test_a_carrier_that_is_not_a_multiple_of_f_star_names_the_two_nearest() -> None:
+    data = _with_converter(f_carrier_hz=1060.0)
+    del data["dgs"][1]["converter"]["m_f"]
+    with pytest.raises(CaseError) as error:
+        prepare(mgflow.Case.from_dict(data))
+    assert "1050 Hz and 1100 Hz" in str(error.value) and error.value.row == "DG2"
