@@ -112,13 +112,23 @@ def gmres(
     return precondition(q[:, :m] @ y), m
 
 
+# Up to this many reduced states Phi is formed whole, a block of directions at a time (its
+# columns cost less than the iterations of a subspace method on clustered multipliers).
+DENSE_FLOQUET_MAX_STATES = 400
+
+
 def floquet(problem: ShootingProblem, x0: FloatArray, count: int, tol: float = 1e-10) -> tuple[np.ndarray, int]:
     """The ``count`` multipliers of largest modulus of the reduced Phi at the orbit, largest
-    first, and the products Phi v taken. Subspace iteration with Rayleigh-Ritz from the
-    dominant invariant subspace of the averaged exp(A T) (which Phi is without the
-    switching), ``count`` + 6 vectors a block, until the Ritz values move less than tol."""
+    first, and the products Phi v taken. Phi whole for a small model, else subspace
+    iteration with Rayleigh-Ritz from the dominant invariant subspace of the averaged
+    exp(A T) (which Phi is without the switching), ``count`` + 6 vectors a block, until the
+    Ritz values move less than tol."""
     red = problem.reduction
     n = len(red.kept)
+    if n <= DENSE_FLOQUET_MAX_STATES:
+        phi = np.asarray(problem.block_tangent(x0, red.basis.toarray())[red.kept], dtype=float)
+        mu = np.linalg.eigvals(phi)
+        return mu[np.argsort(-np.abs(mu), kind="stable")][:count], n
     width = min(n, count + 6)
     basis = _dominant_subspace(problem.preconditioner, width)
     previous = np.full(count, np.inf, dtype=complex)
