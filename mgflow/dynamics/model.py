@@ -120,13 +120,14 @@ class Model:
         if name not in self._functions:
             x, z, p = self.dae["x"], self.dae["z"], self.dae["p"]
             f, g = self.dae["ode"], self.dae["alg"]
+            # Only the one asked for is differentiated (each Jacobian is a symbolic pass).
             outputs = {
-                "f": [f],
-                "g": [g],
-                "blocks": [ca.jacobian(f, x), ca.jacobian(f, z), ca.jacobian(g, x), ca.jacobian(g, z)],
-                "gz": [ca.jacobian(g, z)],
+                "f": lambda: [f],
+                "g": lambda: [g],
+                "blocks": lambda: [ca.jacobian(f, x), ca.jacobian(f, z), ca.jacobian(g, x), ca.jacobian(g, z)],
+                "gz": lambda: [ca.jacobian(g, z)],
             }
-            self._functions[name] = ca.Function(f"dae_{name}", [x, z, p], outputs[name])
+            self._functions[name] = ca.Function(f"dae_{name}", [x, z, p], outputs[name]())
         return self._functions[name]
 
     def derivatives(self, x: FloatArray, z: FloatArray, p: FloatArray) -> tuple[FloatArray, FloatArray]:

@@ -78,11 +78,12 @@ def read_bridges(case: Case, net: Network) -> Bridges:
 
 
 def check_modulation(case: Case, bridges: Bridges, reference_pu: np.ndarray) -> None:
-    """Refuse a switched bridge asked for more than v_dc / 2 (|m| > 1) at the operating point."""
-    for u, dg in enumerate(case.dgs):
-        if not bridges.switched[u]:
-            continue
-        index = float(np.hypot(*reference_pu[2 * u : 2 * u + 2]) / bridges.half_dc_pu[u])
+    """Refuse a switched bridge asked for more than v_dc / 2 (|m| > 1) at the operating point;
+    reference_pu: alpha, beta of each switched unit's reference, in the order of the units."""
+    switched = [u for u, s in enumerate(bridges.switched) if s]
+    for k, u in enumerate(switched):
+        dg = case.dgs[u]
+        index = float(np.hypot(*reference_pu[2 * k : 2 * k + 2]) / bridges.half_dc_pu[u])
         if index > 1.0:
             needed = bridges.v_dc_v[u] * index
             raise CaseError(

@@ -121,7 +121,7 @@ def _solve(a: Any, b: Any, rows: IntArray) -> Any:
     return ca.vertcat(*z)
 
 
-def build_period_functions(model: Model, bridges: Bridges, ode: Ode, max_step_s: float) -> PeriodFunctions:
+def build_period_functions(bridges: Bridges, ode: Ode, max_step_s: float) -> PeriodFunctions:
     """The period functions of ``ode`` (``ode_of``); ``max_step_s`` bounds the step
     (stability of the explicit method on the model's fastest mode) besides T_c / steps."""
     t_c = bridges.carrier_s

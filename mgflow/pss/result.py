@@ -68,13 +68,12 @@ def orbit_tables(model: Model, bridges: Bridges, orbit: Orbit) -> OrbitTables:
     q_mean = [_mean(t, orbit.outputs[index[f"{i}.q_pu"], cols]) * s_kva for i in net.units.ids]
     modulation = []
     sw = 0
-    bridge_cols = slice(cols.start, None)
     for u in range(len(net.units.ids)):
         if not bridges.switched[u]:
             modulation.append(float("nan"))
             continue
         # The fundamental of the bridge voltage per v_dc / 2: what the legs made.
-        alpha = orbit.bridge[2 * sw, bridge_cols]
+        alpha = orbit.bridge[2 * sw, cols]  # the steps that end in the last period
         h1 = constant_amplitudes(t, alpha, orbit.period_s, np.array([1]))
         modulation.append(float(np.abs(h1[0]) / bridges.half_dc_pu[u]))
         sw += 1

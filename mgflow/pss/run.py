@@ -60,14 +60,11 @@ def prepare(case: Case) -> Prepared:
     pf = accurate_power_flow(case)
     x_pf, z_pf = power_flow_point(synchronous, pf)
     ode = ode_of(model, bridges, x_pf)
-    reference = np.zeros(2 * len(bridges.switched))
-    switched_pairs = [k for u, s in enumerate(bridges.switched) if s for k in (2 * u, 2 * u + 1)]
-    reference[switched_pairs] = np.asarray(ode.reference(x_pf, model.p_nominal), dtype=float).ravel()
-    check_modulation(case, bridges, reference)
+    check_modulation(case, bridges, np.asarray(ode.reference(x_pf, model.p_nominal), dtype=float).ravel())
     red = reduction(model)
     a = reduced_state_matrix(state_matrix(synchronous, x_pf, z_pf, synchronous.p_nominal), red)
     fastest = float(np.max(np.abs(np.linalg.eigvals(a)))) + net.omega_nom_rad_s
-    functions = build_period_functions(model, bridges, ode, 1.0 / fastest)
+    functions = build_period_functions(bridges, ode, 1.0 / fastest)
     built = time.perf_counter()
     compiled, _ = compile_functions([functions.period, functions.tangent, functions.block_tangent, functions.record])
     compiled_at = time.perf_counter()
