@@ -22,6 +22,7 @@ from mgflow.dynamics.builder import build_model
 from mgflow.dynamics.modes import operating_point_modes
 from mgflow.errors import CaseError
 from mgflow.pss.run import prepare, pss
+from mgflow.pss.spectrum import linear_amplitudes
 
 
 @pytest.fixture(scope="module", autouse=True)
@@ -115,6 +116,20 @@ def test_the_switched_fundamental_is_near_the_power_flow_and_the_powers_are_shar
         assert unit["p_kw"] == pytest.approx(pf.dgs[unit["id"]]["p_kw"], rel=0.25)
         assert 0.0 < unit["modulation_index"] < 1.0
     assert all(row["thd_pct"] > 0.1 for row in result.harmonics)  # the switching is there
+
+
+def test_the_waveforms_phases_follow_a_b_c(switched_3dg) -> None:
+    _, result = switched_3dg
+    t, cols = result.orbit.last_period()
+    w = result.waveforms
+    first = {
+        phase: linear_amplitudes(t, w[f"B1.v{phase}_pu"][cols], result.period_s, np.array([1]))[0] for phase in "abc"
+    }
+    # the positive sequence: b lags a by 120 degrees, c by 240
+    assert first["b"] / first["a"] == pytest.approx(np.exp(-2j * np.pi / 3), abs=1e-9)
+    assert first["c"] / first["a"] == pytest.approx(np.exp(2j * np.pi / 3), abs=1e-9)
+    total = w["DG1.ia_pu"] + w["DG1.ib_pu"] + w["DG1.ic_pu"]
+    assert np.max(np.abs(total)) < 1e-12  # three wires: no zero sequence
 
 
 def test_pss_on_the_command_line_reports_an_unstable_orbit_with_exit_5(tmp_path) -> None:

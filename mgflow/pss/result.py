@@ -8,6 +8,7 @@ from typing import Any
 
 import numpy as np
 
+from mgflow import devices
 from mgflow.dynamics.model import Model
 from mgflow.network import FloatArray
 from mgflow.pss.converter import Bridges
@@ -164,13 +165,13 @@ def waveform_columns(model: Model, orbit: Orbit) -> dict[str, FloatArray]:
     phase peak) at each step end of the recorded periods."""
     index = model.output_index
     columns: dict[str, FloatArray] = {"time_s": orbit.t_s}
-    phases = {"a": 0.0, "b": -2.0 * np.pi / 3.0, "c": 2.0 * np.pi / 3.0}
     pairs = [(f"{node}.v", f"{node}.v_d", f"{node}.v_q") for node in model.net.node_ids]
     pairs += [(f"{unit}.i", f"{unit}.i_o_d", f"{unit}.i_o_q") for unit in model.net.units.ids]
     for prefix, re_name, im_name in pairs:
-        vector = orbit.outputs[index[re_name]] + 1j * orbit.outputs[index[im_name]]
-        for phase, shift in phases.items():
-            columns[f"{prefix}{phase}_pu"] = np.real(vector * np.exp(-1j * shift))
+        # The phases of an alpha-beta vector are the bridge's modulation law at unit scale.
+        abc = devices.phase_modulation(orbit.outputs[index[re_name]], orbit.outputs[index[im_name]], 1.0)
+        for phase, values in zip("abc", abc, strict=True):
+            columns[f"{prefix}{phase}_pu"] = np.asarray(values, dtype=float)
     return columns
 
 
