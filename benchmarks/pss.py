@@ -18,7 +18,7 @@ import numpy as np
 from scipy.integrate import solve_ivp
 
 import mgflow
-from mgflow.pss.run import prepare, pss
+from mgflow.periodic.run import prepare, pss
 
 sys.path.insert(0, str(Path(__file__).parent))
 from common import Table, median_time, seconds

@@ -9,6 +9,16 @@ from mgflow.pf.solve import solve, solve_with_q_limits
 
 __version__ = "0.1.0"
 
+
+def __getattr__(name: str) -> object:
+    """``mgflow.pss``, imported on first use: the power flow's import stays light."""
+    if name == "pss":
+        from mgflow.periodic.run import pss
+
+        return pss
+    raise AttributeError(f"module 'mgflow' has no attribute {name!r}")
+
+
 __all__ = [
     "Case",
     "CaseError",
@@ -17,6 +27,7 @@ __all__ = [
     "PowerFlowResult",
     "cases",
     "load_case",
+    "pss",
     "solve",
     "solve_with_q_limits",
 ]

@@ -799,8 +799,8 @@ def pss(
     Example: mgflow pss cases/pss_3dg.yaml --plot fig
     """
     from mgflow.case.reader import load_case
-    from mgflow.pss.result import spectrum_columns
-    from mgflow.pss.run import pss as run_pss
+    from mgflow.periodic.result import spectrum_columns
+    from mgflow.periodic.run import pss as run_pss
     from mgflow.report.text import pss_summary
     from mgflow.results import to_json
 

@@ -21,8 +21,8 @@ from mgflow.cli import main
 from mgflow.dynamics.builder import build_model
 from mgflow.dynamics.modes import operating_point_modes
 from mgflow.errors import CaseError
-from mgflow.pss.run import prepare, pss
-from mgflow.pss.spectrum import linear_amplitudes
+from mgflow.periodic.run import prepare, pss
+from mgflow.periodic.spectrum import linear_amplitudes
 
 
 @pytest.fixture(scope="module", autouse=True)
@@ -36,7 +36,7 @@ def _cache(tmp_path_factory: pytest.TempPathFactory) -> None:
 @pytest.fixture(scope="module")
 def averaged_12bus():
     case = mgflow.load_case(CASES / "hierarchical_12bus.yaml")
-    return case, pss(case)
+    return case, mgflow.pss(case)
 
 
 @pytest.fixture(scope="module")

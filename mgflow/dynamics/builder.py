@@ -391,7 +391,7 @@ def _units(t: _Tables, c: _Context) -> tuple[list[Any], list[Any], list[Any]]:
 
 def _bridge(t: _Tables, c: _Context, u: int, v_inv: Cx) -> Cx:
     """The voltage the unit's bridge makes, in its frame: the averaged bridge makes v_inv; in
-    the stationary frame it is an input (the switched or averaged bridge of ``mgflow.pss``)
+    the stationary frame it is an input (the switched or averaged bridge of ``mgflow.periodic``)
     and v_inv, turned to that frame, the reference it is asked to follow."""
     if not c.stationary:
         return v_inv

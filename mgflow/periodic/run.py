@@ -18,11 +18,11 @@ from mgflow.dynamics.modes import reduced_state_matrix, reduction, state_matrix
 from mgflow.dynamics.operating_point import accurate_power_flow, flat_point, power_flow_point
 from mgflow.errors import CaseError, ConvergenceError
 from mgflow.network import FloatArray, compile_network
-from mgflow.pss.compiled import compile_functions
-from mgflow.pss.converter import Bridges, check_modulation, read_bridges
-from mgflow.pss.period_map import BLOCK, Ode, PeriodFunctions, build_period_functions, ode_of
-from mgflow.pss.result import Orbit, PssResult, orbit_tables, waveform_columns
-from mgflow.pss.shooting import ShootingProblem, floquet, newton
+from mgflow.periodic.compiled import compile_functions
+from mgflow.periodic.converter import Bridges, check_modulation, read_bridges
+from mgflow.periodic.period_map import BLOCK, Ode, PeriodFunctions, build_period_functions, ode_of
+from mgflow.periodic.result import Orbit, PssResult, orbit_tables, waveform_columns
+from mgflow.periodic.shooting import ShootingProblem, floquet, newton
 
 DEFAULT_TOL_PU = 1e-10
 

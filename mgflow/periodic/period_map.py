@@ -30,7 +30,7 @@ from mgflow import devices
 from mgflow.dynamics.model import Model
 from mgflow.errors import CaseError
 from mgflow.network import FloatArray, IntArray
-from mgflow.pss.converter import Bridges
+from mgflow.periodic.converter import Bridges
 
 BLOCK = 16  # directions of the block tangent (the Floquet subspace's width)
 

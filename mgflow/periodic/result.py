@@ -11,8 +11,8 @@ import numpy as np
 from mgflow import devices
 from mgflow.dynamics.model import Model
 from mgflow.network import FloatArray
-from mgflow.pss.converter import Bridges
-from mgflow.pss.spectrum import constant_amplitudes, linear_amplitudes, thd_pct
+from mgflow.periodic.converter import Bridges
+from mgflow.periodic.spectrum import constant_amplitudes, linear_amplitudes, thd_pct
 from mgflow.results import KeyedTable, ResultMethods
 
 TOP_HARMONICS = 5
