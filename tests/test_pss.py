@@ -98,6 +98,32 @@ def test_newton_converges_quadratically_on_the_switched_case(switched_3dg) -> No
     assert len(e) <= 6
 
 
+def test_four_times_the_steps_moves_the_orbit_by_less_than_1e_6(switched_3dg) -> None:
+    case, result = switched_3dg
+    steps = prepare(case).functions.steps_per_carrier
+    data = yaml.safe_load((CASES / "pss_3dg.yaml").read_text())
+    for dg in data["dgs"]:
+        dg["converter"]["steps_per_carrier"] = 4 * steps
+    finer = pss(mgflow.Case.from_dict(data), floquet_count=1)
+    assert finer.steps_per_period >= 3.9 * result.steps_per_period
+    difference = finer.x0 - result.x0
+    assert np.max(np.abs(difference)) < 1e-6
+
+
+def test_the_multipliers_are_the_eigenvalues_of_a_central_difference_phi(switched_3dg) -> None:
+    case, result = switched_3dg
+    problem = prepare(case).problem
+    red = problem.reduction
+    eps = 1e-6
+    columns = []
+    for column in red.basis.T.toarray():
+        plus, minus = problem.period(result.x0 + eps * column), problem.period(result.x0 - eps * column)
+        columns.append((plus - minus)[red.kept] / (2 * eps))
+    mu = np.linalg.eigvals(np.column_stack(columns))
+    for m in result.multipliers:
+        assert np.min(np.abs(mu - m)) < 1e-6
+
+
 def test_the_switched_orbit_repeats_when_integrated_on(switched_3dg) -> None:
     case, result = switched_3dg
     problem = prepare(case).problem

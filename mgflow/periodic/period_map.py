@@ -47,6 +47,7 @@ class PeriodFunctions:
     block_tangent: ca.Function  # (x0, p, V) -> Phi V for BLOCK columns at once
     record: ca.Function  # (x0, p) -> (X (n x steps), t (1 x steps), U (2 n_sw x steps))
     steps_per_period: int
+    steps_per_carrier: int  # the bound T_c / steps on every step
 
 
 @dataclass(frozen=True)
@@ -150,6 +151,7 @@ def build_period_functions(bridges: Bridges, ode: Ode, max_step_s: float) -> Per
         block_tangent=ca.Function("block_tangent", [x0, p, block], [ca.jtimes(x_t, x0, block)]),
         record=_record(carrier_record, x0, p, bridges),
         steps_per_period=n_steps * bridges.m_f,
+        steps_per_carrier=steps,
     )
 
 

@@ -25,6 +25,7 @@ from mgflow.periodic.result import Orbit, PssResult, orbit_tables, waveform_colu
 from mgflow.periodic.shooting import ShootingProblem, floquet, newton
 
 DEFAULT_TOL_PU = 1e-10
+STEP_TIMES_FASTEST_RATE = 0.5
 
 
 @dataclass(frozen=True)
@@ -64,7 +65,9 @@ def prepare(case: Case) -> Prepared:
     red = reduction(model)
     a = reduced_state_matrix(state_matrix(synchronous, x_pf, z_pf, synchronous.p_nominal), red)
     fastest = float(np.max(np.abs(np.linalg.eigvals(a)))) + net.omega_nom_rad_s
-    functions = build_period_functions(bridges, ode, 1.0 / fastest)
+    # h |lambda| <= 1/2 on the fastest mode: stable for RK4 with room, and accurate enough
+    # that four times the steps move the orbit by less than 1e-6 p.u. (tested).
+    functions = build_period_functions(bridges, ode, STEP_TIMES_FASTEST_RATE / fastest)
     built = time.perf_counter()
     compiled, _ = compile_functions([functions.period, functions.tangent, functions.block_tangent, functions.record])
     compiled_at = time.perf_counter()

@@ -1,0 +1,110 @@
+"""The switched period map on an open-loop SPWM bridge into an RL load, against its exact
+periodic solution (exponentials between the switching instants, written here from the
+PWM's definition) and against the Bessel-function sidebands of regular-sampled SPWM."""
+
+from __future__ import annotations
+
+import itertools
+import math
+
+import casadi as ca
+import numpy as np
+import pytest
+from scipy.special import jv
+
+from mgflow.periodic.converter import Bridges
+from mgflow.periodic.period_map import Ode, build_period_functions
+from mgflow.periodic.spectrum import constant_amplitudes
+
+F_HZ, M_F, M, HALF_DC, R, L = 50.0, 21, 0.8, 1.0, 0.5, 2e-3
+W = 2 * math.pi * F_HZ
+T = 1 / F_HZ
+T_C = T / M_F
+A = np.exp(2j * math.pi / 3)
+
+
+def open_loop_bridge() -> tuple[Ode, Bridges]:
+    """x = (theta, i_alpha, i_beta): theta turns at omega*, the reference M e^{j theta}."""
+    t, x, p, u = ca.SX.sym("t"), ca.SX.sym("x", 3), ca.SX.sym("p", 1), ca.SX.sym("u", 2)
+    f = ca.vertcat(W, (u[0] - R * x[1]) / L, (u[1] - R * x[2]) / L)
+    reference = M * HALF_DC * ca.vertcat(ca.cos(x[0]), ca.sin(x[0]))
+    ode = Ode(
+        f=ca.Function("f", [t, x, p, u], [f]),
+        reference=ca.Function("reference", [x, p], [reference]),
+        outputs=ca.Function("outputs", [t, x, p], [x]),
+        n_x=3,
+        n_p=1,
+        n_u=2,
+    )
+    bridges = Bridges((True,), (HALF_DC,), (2.0,), M_F, 8, T)
+    return ode, bridges
+
+
+def exact_pieces() -> list[tuple[float, float, complex]]:
+    """(start, end, bridge voltage) of every piece of the period, from the definition: the
+    leg k is up while the triangle (1 at the carrier's peaks, -1 between) is below its
+    reference sampled at the peak, M cos(theta_k - 2 pi k / 3)."""
+    pieces = []
+    for k in range(M_F):
+        start = k * T_C
+        refs = [M * math.cos(W * start - 2 * math.pi * leg / 3) for leg in range(3)]
+        up = [((1 - m) * T_C / 4, T_C - (1 - m) * T_C / 4) for m in refs]
+        cuts = sorted({0.0, T_C, *(a for a, _ in up), *(b for _, b in up)})
+        for a, b in itertools.pairwise(cuts):
+            mid = 0.5 * (a + b)
+            legs = [1.0 if on <= mid <= off else -1.0 for on, off in up]
+            v = 2 / 3 * HALF_DC * sum(level * A**leg for leg, level in enumerate(legs))
+            pieces.append((start + a, start + b, v))
+    return pieces
+
+
+def exact_periodic_current() -> complex:
+    """i0 of i(T) = i0: the affine maps of the pieces composed, i -> e^{-R d/L} i + (1 - e^{-R d/L}) v / R."""
+    gain, offset = 1.0 + 0j, 0j
+    for a, b, v in exact_pieces():
+        decay = math.exp(-R * (b - a) / L)
+        gain, offset = decay * gain, decay * offset + (1 - decay) * v / R
+    return offset / (1 - gain)
+
+
+def test_the_switched_map_keeps_the_exact_periodic_solution_of_an_open_loop_bridge() -> None:
+    ode, bridges = open_loop_bridge()
+    functions = build_period_functions(bridges, ode, max_step_s=T_C / 8)
+    i0 = exact_periodic_current()
+    x0 = np.array([0.0, i0.real, i0.imag])
+    x_t = np.asarray(functions.period(x0, [0.0]), dtype=float).ravel()
+    assert x_t[0] == pytest.approx(2 * math.pi, abs=1e-12)
+    assert np.max(np.abs(x_t[1:] - x0[1:])) <= 1e-9 * abs(i0)
+    # Phi of the currents is exp(-R T / L), whatever the switching.
+    _, phi_v = functions.tangent(x0, [0.0], [0.0, 1.0, 0.0])
+    assert float(phi_v[1]) == pytest.approx(math.exp(-R * T / L), rel=1e-8)
+
+
+def test_the_bridge_voltage_record_is_the_pwm_of_the_definition() -> None:
+    ode, bridges = open_loop_bridge()
+    functions = build_period_functions(bridges, ode, max_step_s=T_C / 8)
+    _, t_end, levels = (np.asarray(out, dtype=float) for out in functions.record([0.0, 0.0, 0.0], [0.0]))
+    edges = np.concatenate([[0.0], t_end.ravel()])
+    orders = np.arange(1, 2 * M_F + 6)
+    recorded = constant_amplitudes(edges, levels[0], T, orders)
+    pieces = exact_pieces()
+    exact = constant_amplitudes(
+        np.array([pieces[0][0]] + [b for _, b, _ in pieces]), np.array([v.real for *_, v in pieces]), T, orders
+    )
+    assert np.max(np.abs(recorded - exact)) < 1e-12
+
+
+def test_the_sidebands_at_m_f_pm_2_are_the_bessel_closed_form_of_regular_sampled_spwm() -> None:
+    """Holmes and Lipo, symmetric regular sampling: the leg's harmonic of carrier group m and
+    sideband n has amplitude (4 / (q pi)) (v_dc / 2) J_n(q pi M / 2) |sin((m + n) pi / 2)|
+    with q = m + n / m_f; the alpha axis carries leg a's (n = +-2 is no zero sequence)."""
+    pieces = exact_pieces()
+    edges = np.array([pieces[0][0]] + [b for _, b, _ in pieces])
+    alpha = np.array([v.real for *_, v in pieces])
+    for n in (-2, 2):
+        q = 1 + n / M_F
+        closed = 4 / (q * math.pi) * HALF_DC * abs(jv(n, q * math.pi * M / 2))
+        measured = abs(constant_amplitudes(edges, alpha, T, np.array([M_F + n]))[0])
+        assert measured == pytest.approx(closed, rel=0.02)
+    fundamental = abs(constant_amplitudes(edges, alpha, T, np.array([1]))[0])
+    assert fundamental == pytest.approx(M * HALF_DC, rel=0.02)
