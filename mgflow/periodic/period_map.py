@@ -44,8 +44,8 @@ class PeriodFunctions:
     carrier: ca.Function
     period: ca.Function  # (x0, p) -> x(T)
     tangent: ca.Function  # (x0, p, v) -> (x(T), Phi v)
-    block_tangent: ca.Function  # (x0, p, V) -> Phi V for BLOCK columns at once
-    record: ca.Function  # (x0, p) -> (X (n x steps), t (1 x steps), U (2 n_sw x steps))
+    block_tangent: ca.Function  # (x0, p, V) -> (x(T), Phi V) for BLOCK columns at once
+    record: ca.Function  # (x0, p) -> (X (n x steps), t (1 x steps), U (2 n_sw x steps), outputs there)
     steps_per_period: int
     steps_per_carrier: int  # the bound T_c / steps on every step
 
@@ -124,46 +124,96 @@ def _solve(a: Any, b: Any, rows: IntArray) -> Any:
 
 def build_period_functions(bridges: Bridges, ode: Ode, max_step_s: float) -> PeriodFunctions:
     """The period functions of ``ode`` (``ode_of``); ``max_step_s`` bounds the step
-    (stability of the explicit method on the model's fastest mode) besides T_c / steps."""
+    (stability of the explicit method on the model's fastest mode) besides T_c / steps.
+
+    The tangents are forward-mode AD written at the level of one step: each step carries
+    its directions beside the state, with the derivatives of its start and length (the
+    switching instants move with the sampled state), so a product costs a few steps'
+    worth, not a differentiation of the whole loop."""
     t_c = bridges.carrier_s
     steps = max(bridges.steps_per_carrier, math.ceil(t_c / max_step_s))
     rk4 = _rk4_step(ode)
-    x0, p = ca.MX.sym("x0", ode.n_x), ca.MX.sym("p", ode.n_p)
-    tk = ca.MX.sym("tk")
-    if bridges.any_switched:
-        half_dc = [h for h, s in zip(bridges.half_dc_pu, bridges.switched, strict=True) if s]
-        xs, ts, us, n_steps = _switched_carrier(ode, rk4, x0, tk, p, t_c, steps, half_dc)
-    else:
-        times = tk + t_c / steps * ca.DM(np.arange(steps)).T
-        xs = rk4.mapaccum("steps", steps)(x0, times, t_c / steps, ca.repmat(p, 1, steps), ca.MX(0, steps))
-        ts, us, n_steps = times + t_c / steps, ca.MX(0, steps), steps
+    x0, p, tk = ca.MX.sym("x0", ode.n_x), ca.MX.sym("p", ode.n_p), ca.MX.sym("tk")
+    half_dc = [h for h, s in zip(bridges.half_dc_pu, bridges.switched, strict=True) if s]
+    pieces = _pieces(ode, half_dc, t_c) if half_dc else None
+    schedule = _Schedule(pieces, x0, tk, p, t_c, steps)
+    n_steps = schedule.n_steps
+    xs = rk4.mapaccum("steps", n_steps)(x0, schedule.t, schedule.h, ca.repmat(p, 1, n_steps), schedule.u)
     carrier = ca.Function("carrier", [x0, tk, p], [xs[:, -1]])
-    carrier_record = ca.Function("carrier_record", [x0, tk, p], [xs, ts, us])
+    ends = schedule.t + schedule.h
+    outputs = ode.outputs.map(n_steps)(ends, xs, ca.repmat(p, 1, n_steps))
+    carrier_record = ca.Function("carrier_record", [x0, tk, p], [xs, ends, schedule.u, outputs])
     starts = bridges.carrier_s * ca.DM(np.arange(bridges.m_f)).T
     states = carrier.mapaccum("carriers", bridges.m_f)(x0, starts, ca.repmat(p, 1, bridges.m_f))
     x_t = states[:, -1]
-    v = ca.MX.sym("v", ode.n_x)
-    block = ca.MX.sym("V", ode.n_x, BLOCK)
     return PeriodFunctions(
         carrier=carrier,
         period=ca.Function("period", [x0, p], [x_t]),
-        tangent=ca.Function("tangent", [x0, p, v], [x_t, ca.jtimes(x_t, x0, v)]),
-        block_tangent=ca.Function("block_tangent", [x0, p, block], [ca.jtimes(x_t, x0, block)]),
+        tangent=_period_tangent("tangent", rk4, schedule, bridges, 1),
+        block_tangent=_period_tangent("block_tangent", rk4, schedule, bridges, BLOCK),
         record=_record(carrier_record, x0, p, bridges),
         steps_per_period=n_steps * bridges.m_f,
         steps_per_carrier=steps,
     )
 
 
+class _Schedule:
+    """The steps of one carrier period from the state x0 sampled at its start tk: each
+    step's start time, length and bridge voltages (rows and columns by step). With the
+    switching, every piece between two instants gets ceil(steps / 2) steps (a piece of either
+    half lasts at most T_c / 2) and the middle one ``steps`` (at most T_c)."""
+
+    def __init__(self, pieces: ca.Function | None, x0: Any, tk: Any, p: Any, t_c: float, steps: int) -> None:
+        self.x0 = x0
+        self.tk, self.p = tk, p
+        if pieces is None:
+            self.n_steps = steps
+            self.h = ca.MX(ca.DM.ones(1, steps) * (t_c / steps))
+            self.u = ca.MX(0, steps)
+        else:
+            durations, levels = pieces(x0, p)
+            n_pieces = durations.shape[1]
+            sub = [steps if j == n_pieces // 2 else math.ceil(steps / 2) for j in range(n_pieces)]
+            self.n_steps = sum(sub)
+            self.h = ca.horzcat(*[ca.repmat(durations[0, j] / sub[j], 1, sub[j]) for j in range(n_pieces)])
+            self.u = ca.horzcat(*[ca.repmat(levels[:, j], 1, sub[j]) for j in range(n_pieces)])
+        self.t = tk + ca.horzcat(ca.MX(1, 1), ca.cumsum(self.h.T).T[:, :-1])
+
+
+def _period_tangent(name: str, rk4: ca.Function, schedule: _Schedule, bridges: Bridges, k: int) -> ca.Function:
+    """(x0, p, V) -> (x(T), Phi V) for V of k columns (k = 1: (x0, p, v))."""
+    x0, tk, p, n = schedule.x0, schedule.tk, schedule.p, schedule.n_steps
+    v = ca.MX.sym("V", x0.shape[0], k)
+    step = _rk4_tangent(rk4, k)
+    # How the steps' starts and lengths move along each direction: (k, steps), flattened step
+    # by step as mapaccum reads its inputs.
+    dh = ca.jtimes(schedule.h.T, x0, v).T
+    dt = ca.horzcat(ca.MX(k, 1), ca.cumsum(dh.T).T[:, :-1])
+    x_end, v_end = step.mapaccum("steps", n, 2)(
+        x0,
+        v,
+        schedule.t,
+        ca.reshape(dt, 1, k * n),
+        schedule.h,
+        ca.reshape(dh, 1, k * n),
+        ca.repmat(p, 1, n),
+        schedule.u,
+    )
+    carrier = ca.Function(f"{name}_carrier", [x0, v, tk, p], [x_end[:, -1], v_end[:, -k:]])
+    starts = bridges.carrier_s * ca.DM(np.arange(bridges.m_f)).T
+    x_t, v_t = carrier.mapaccum(f"{name}_carriers", bridges.m_f, 2)(x0, v, starts, ca.repmat(p, 1, bridges.m_f))
+    return ca.Function(name, [x0, p, v], [x_t[:, -1], v_t[:, -k:]])
+
+
 def _record(carrier_record: ca.Function, x0: Any, p: Any, bridges: Bridges) -> ca.Function:
     """mapaccum feeds the first output back: the record goes through a step whose first
     output is the carrier's last state."""
     tk = ca.MX.sym("tk")
-    xs, ts, us = carrier_record(x0, tk, p)
-    step = ca.Function("record_step", [x0, tk, p], [xs[:, -1], xs, ts, us])
+    xs, ts, us, ys = carrier_record(x0, tk, p)
+    step = ca.Function("record_step", [x0, tk, p], [xs[:, -1], xs, ts, us, ys])
     starts = bridges.carrier_s * ca.DM(np.arange(bridges.m_f)).T
-    _, xs_all, ts_all, us_all = step.mapaccum("record", bridges.m_f)(x0, starts, ca.repmat(p, 1, bridges.m_f))
-    return ca.Function("record", [x0, p], [xs_all, ts_all, us_all])
+    _, *recorded = step.mapaccum("record", bridges.m_f)(x0, starts, ca.repmat(p, 1, bridges.m_f))
+    return ca.Function("record", [x0, p], recorded)
 
 
 def _rk4_step(ode: Ode) -> ca.Function:
@@ -176,23 +226,15 @@ def _rk4_step(ode: Ode) -> ca.Function:
     return ca.Function("rk4", [x, t, h, p, u], [x + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)])
 
 
-def _switched_carrier(
-    ode: Ode, rk4: ca.Function, x0: Any, tk: Any, p: Any, t_c: float, steps: int, half_dc: list[float]
-) -> tuple[Any, Any, Any, int]:
-    """One carrier period split at the switching instants: (states after each step, their
-    times, the bridge voltages of each step, steps)."""
-    durations, levels = _pieces(ode, half_dc, t_c)(x0, p)
-    n_pieces = durations.shape[1]
-    middle = n_pieces // 2
-    # A piece of the first or last half lasts at most T_c / 2, the middle one at most T_c.
-    sub = [math.ceil(steps / 2) if j != middle else steps for j in range(n_pieces)]
-    h = ca.horzcat(*[ca.repmat(durations[0, j] / sub[j], 1, sub[j]) for j in range(n_pieces)])
-    u = ca.horzcat(*[ca.repmat(levels[:, j], 1, sub[j]) for j in range(n_pieces)])
-    n_steps = sum(sub)
-    ends = ca.cumsum(h.T).T
-    starts = ca.horzcat(ca.MX(1, 1), ends[:, :-1])
-    xs = rk4.mapaccum("steps", n_steps)(x0, tk + starts, h, ca.repmat(p, 1, n_steps), u)
-    return xs, tk + ends, u, n_steps
+def _rk4_tangent(rk4: ca.Function, k: int) -> ca.Function:
+    """(x, V, t, dt, h, dh, p, u) -> (the step, its derivative along (V, dt, dh)): k
+    directions of the state, the step's start and its length."""
+    x, t, h = ca.SX.sym("x", rk4.size1_in(0)), ca.SX.sym("t"), ca.SX.sym("h")
+    p, u = ca.SX.sym("p", rk4.size1_in(3)), ca.SX.sym("u", rk4.size1_in(4))
+    v, dt, dh = ca.SX.sym("V", x.shape[0], k), ca.SX.sym("dt", 1, k), ca.SX.sym("dh", 1, k)
+    y = rk4(x, t, h, p, u)
+    dy = ca.jtimes(y, ca.vertcat(x, t, h), ca.vertcat(v, dt, dh))
+    return ca.Function(f"rk4_tangent_{k}", [x, v, t, dt, h, dh, p, u], [y, dy])
 
 
 def _pieces(ode: Ode, half_dc: list[float], t_c: float) -> ca.Function:

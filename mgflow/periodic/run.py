@@ -160,7 +160,7 @@ def _in_blocks(function: Any, x: FloatArray, p: FloatArray, v: FloatArray) -> Fl
     for first in range(0, v.shape[1], BLOCK):
         chunk = v[:, first : first + BLOCK]
         padded = np.hstack([chunk, np.zeros((v.shape[0], BLOCK - chunk.shape[1]))])
-        out.append(np.asarray(function(x, p, padded), dtype=float)[:, : chunk.shape[1]])
+        out.append(np.asarray(function(x, p, padded)[1], dtype=float)[:, : chunk.shape[1]])
     return np.hstack(out)
 
 
@@ -185,15 +185,19 @@ def _orbit(prep: Prepared, x0: FloatArray, periods: int = 3) -> Orbit:
     record = prep.compiled["record"]
     p = prep.model.p_nominal
     states, times, bridge = [x0[:, None]], [np.zeros(1)], []
+    outputs = [np.asarray(prep.ode.outputs(0.0, x0, p), dtype=float)]
     x = x0.copy()
     for k in range(periods):
-        xs, ts, us = (np.asarray(out, dtype=float) for out in record(x, p))
+        xs, ts, us, ys = (np.asarray(out, dtype=float) for out in record(x, p))
         states.append(xs)
         times.append(ts.ravel() + k * prep.bridges.period_s)
         bridge.append(us)
+        outputs.append(ys)
         x = xs[:, -1].copy()
-    ode_outputs = prep.ode.outputs
-    t_all = np.concatenate(times)
-    x_all = np.hstack(states)
-    outputs = np.asarray(ode_outputs.map(len(t_all))(t_all[None, :], x_all, p), dtype=float)
-    return Orbit(t_s=t_all, states=x_all, outputs=outputs, bridge=np.hstack(bridge), period_s=prep.bridges.period_s)
+    return Orbit(
+        t_s=np.concatenate(times),
+        states=np.hstack(states),
+        outputs=np.hstack(outputs),
+        bridge=np.hstack(bridge),
+        period_s=prep.bridges.period_s,
+    )
