@@ -189,3 +189,38 @@ def test_a_carrier_that_is_not_a_multiple_of_f_star_names_the_two_nearest() -> N
     with pytest.raises(CaseError) as error:
         prepare(mgflow.Case.from_dict(data))
     assert "1050 Hz and 1100 Hz" in str(error.value) and error.value.row == "DG2"
+
+
+def test_newton_that_does_not_converge_exits_1_with_its_history_and_the_worst_state() -> None:
+    run = CliRunner().invoke(main, ["pss", str(CASES / "pss_3dg.yaml"), "--max-iter", "1"])
+    assert run.exit_code == 1, run.output
+    assert "did not reach 1e-10 p.u. in 1 iterations" in run.output and "periodicity of" in run.output
+
+
+@pytest.mark.parametrize(
+    ("args", "expected"),
+    [
+        (["--init", "cycles:x"], "--init must be pf, flat or cycles:N"),
+        (["--init", "cycles:0"], "--init must be pf, flat or cycles:N"),
+    ],
+)
+def test_a_bad_start_is_refused_before_any_work(args: list[str], expected: str) -> None:
+    run = CliRunner().invoke(main, ["pss", str(CASES / "pss_3dg.yaml"), *args])
+    assert run.exit_code == 2 and expected in run.output
+
+
+def test_a_droop_only_island_is_refused_with_why() -> None:
+    run = CliRunner().invoke(main, ["pss", str(CASES / "lab_3dg.yaml")])
+    assert run.exit_code == 2 and "needs a fixed frequency" in run.output
+
+
+def test_a_carrier_given_twice_is_refused() -> None:
+    with pytest.raises(CaseError) as error:
+        prepare(mgflow.Case.from_dict(_with_converter(f_carrier_hz=1050.0)))
+    assert "m_f or as f_carrier_hz" in str(error.value) and error.value.row == "DG2"
+
+
+def test_converters_on_two_carriers_are_refused() -> None:
+    with pytest.raises(CaseError) as error:
+        prepare(mgflow.Case.from_dict(_with_converter(m_f=23)))
+    assert "share one carrier" in str(error.value) and "DG2: m_f 23" in str(error.value)

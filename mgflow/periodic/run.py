@@ -108,10 +108,11 @@ def pss(
     ``init`` (pf, flat or cycles:N), the ``floquet_count`` largest Floquet multipliers, and
     the orbit's waveforms and harmonics. Raises ConvergenceError (with the mismatch history
     and the worst state) if Newton does not reach tol."""
+    cycles = _cycles(init)  # checked before the minutes a build may take
     prep = prepare(case)
     timings = dict(prep.timings_s)
     start = time.perf_counter()
-    x0 = _start(prep, init)
+    x0 = _start(prep, cycles)
     timings["init"] = time.perf_counter() - start
     start = time.perf_counter()
     report = newton(prep.problem, x0, tol, max_iter)
@@ -164,20 +165,26 @@ def _in_blocks(function: Any, x: FloatArray, p: FloatArray, v: FloatArray) -> Fl
     return np.hstack(out)
 
 
-def _start(prep: Prepared, init: str) -> FloatArray:
+def _cycles(init: str) -> int | None:
+    """The periods to integrate from the flat start (0: flat itself), None for the power flow."""
     if init == "pf":
-        return prep.x_pf.copy()
+        return None
     if init == "flat":
-        return prep.x_flat.copy()
-    if init.startswith("cycles:"):
-        count = init.removeprefix("cycles:")
-        if count.isdigit() and int(count) > 0:
-            x = prep.x_flat.copy()
-            for _ in range(int(count)):
-                x = prep.problem.period(x)
-                x[prep.problem.angle_states] -= 2.0 * math.pi
-            return x
+        return 0
+    count = init.removeprefix("cycles:")
+    if init.startswith("cycles:") and count.isdigit() and int(count) > 0:
+        return int(count)
     raise CaseError(f"--init must be pf, flat or cycles:N with N a positive integer, got {init!r}")
+
+
+def _start(prep: Prepared, cycles: int | None) -> FloatArray:
+    if cycles is None:
+        return prep.x_pf.copy()
+    x = prep.x_flat.copy()
+    for _ in range(cycles):
+        x = prep.problem.period(x)
+        x[prep.problem.angle_states] -= 2.0 * math.pi
+    return x
 
 
 def _orbit(prep: Prepared, x0: FloatArray, periods: int = 3) -> Orbit:
