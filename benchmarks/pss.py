@@ -31,7 +31,7 @@ def scipy_period(prep, x0):
     switching instants the compiled map uses (read from its record)."""
     record = prep.compiled["record"]
     p = prep.model.p_nominal
-    _, t_ends, levels, _ = (np.asarray(out, dtype=float) for out in record(x0, p))
+    t_ends, levels, _ = (np.asarray(out, dtype=float) for out in record(x0, p))
     t_ends = t_ends.ravel()
     f = prep.ode.f
     x = x0.copy()

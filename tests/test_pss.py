@@ -146,14 +146,16 @@ def test_the_switched_fundamental_is_near_the_power_flow_and_the_powers_are_shar
 
 def test_the_waveforms_phases_follow_a_b_c(switched_3dg) -> None:
     _, result = switched_3dg
-    t, cols = result.orbit.last_period()
     w = result.waveforms
+    one = w["time_s"] <= result.period_s * (1 + 1e-12)
+    t = w["time_s"][one]
     first = {
-        phase: linear_amplitudes(t, w[f"B1.v{phase}_pu"][cols], result.period_s, np.array([1]))[0] for phase in "abc"
+        phase: linear_amplitudes(t, w[f"B1.v{phase}_pu"][one], result.period_s, np.array([1]))[0] for phase in "abc"
     }
-    # the positive sequence: b lags a by 120 degrees, c by 240
-    assert first["b"] / first["a"] == pytest.approx(np.exp(-2j * np.pi / 3), abs=1e-9)
-    assert first["c"] / first["a"] == pytest.approx(np.exp(2j * np.pi / 3), abs=1e-9)
+    # the positive sequence: b lags a by 120 degrees, c by 240 (to the accuracy of a straight
+    # line through every second step, which is what the file keeps of pss_3dg)
+    assert first["b"] / first["a"] == pytest.approx(np.exp(-2j * np.pi / 3), abs=1e-5)
+    assert first["c"] / first["a"] == pytest.approx(np.exp(2j * np.pi / 3), abs=1e-5)
     total = w["DG1.ia_pu"] + w["DG1.ib_pu"] + w["DG1.ic_pu"]
     assert np.max(np.abs(total)) < 1e-12  # three wires: no zero sequence
 

@@ -83,7 +83,7 @@ def test_the_switched_map_keeps_the_exact_periodic_solution_of_an_open_loop_brid
 def test_the_bridge_voltage_record_is_the_pwm_of_the_definition() -> None:
     ode, bridges = open_loop_bridge()
     functions = build_period_functions(bridges, ode, max_step_s=T_C / 8)
-    _, t_end, levels, _ = (np.asarray(out, dtype=float) for out in functions.record([0.0, 0.0, 0.0], [0.0]))
+    t_end, levels, _ = (np.asarray(out, dtype=float) for out in functions.record([0.0, 0.0, 0.0], [0.0]))
     edges = np.concatenate([[0.0], t_end.ravel()])
     orders = np.arange(1, 2 * M_F + 6)
     recorded = constant_amplitudes(edges, levels[0], T, orders)

@@ -45,7 +45,7 @@ class PeriodFunctions:
     period: ca.Function  # (x0, p) -> x(T)
     tangent: ca.Function  # (x0, p, v) -> (x(T), Phi v)
     block_tangent: ca.Function  # (x0, p, V) -> (x(T), Phi V) for BLOCK columns at once
-    record: ca.Function  # (x0, p) -> (X (n x steps), t (1 x steps), U (2 n_sw x steps), outputs there)
+    record: ca.Function  # (x0, p) -> (t (1 x steps), U (2 n_sw x steps), the outputs at each step's end)
     steps_per_period: int
     steps_per_carrier: int  # the bound T_c / steps on every step
 
@@ -138,14 +138,15 @@ def build_period_functions(bridges: Bridges, ode: Ode, max_step_s: float) -> Per
     pieces = _pieces(ode, half_dc, t_c) if half_dc else None
     schedule = _Schedule(pieces, x0, tk, p, t_c, steps)
     n_steps = schedule.n_steps
-    xs = rk4.mapaccum("steps", n_steps)(x0, schedule.t, schedule.h, ca.repmat(p, 1, n_steps), schedule.u)
-    carrier = ca.Function("carrier", [x0, tk, p], [xs[:, -1]])
+    # fold keeps the last state only: the steps between are never stored.
+    args = (schedule.t, schedule.h, ca.repmat(p, 1, n_steps), schedule.u)
+    carrier = ca.Function("carrier", [x0, tk, p], [rk4.fold(n_steps)(x0, *args)])
+    xs = rk4.mapaccum("steps", n_steps)(x0, *args)
     ends = schedule.t + schedule.h
     outputs = ode.outputs.map(n_steps)(ends, xs, ca.repmat(p, 1, n_steps))
-    carrier_record = ca.Function("carrier_record", [x0, tk, p], [xs, ends, schedule.u, outputs])
+    carrier_record = ca.Function("carrier_record", [x0, tk, p], [xs[:, -1], ends, schedule.u, outputs])
     starts = bridges.carrier_s * ca.DM(np.arange(bridges.m_f)).T
-    states = carrier.mapaccum("carriers", bridges.m_f)(x0, starts, ca.repmat(p, 1, bridges.m_f))
-    x_t = states[:, -1]
+    x_t = carrier.fold(bridges.m_f)(x0, starts, ca.repmat(p, 1, bridges.m_f))
     return PeriodFunctions(
         carrier=carrier,
         period=ca.Function("period", [x0, p], [x_t]),
@@ -181,17 +182,17 @@ class _Schedule:
 
 
 def _period_tangent(name: str, rk4: ca.Function, schedule: _Schedule, bridges: Bridges, k: int) -> ca.Function:
-    """(x0, p, V) -> (x(T), Phi V) for V of k columns (k = 1: (x0, p, v))."""
+    """(x0, p, V) -> (x(T), Phi V) for V of k columns (k = 1: (x0, p, v)). The state and its
+    directions travel together as the columns of one matrix, which fold carries."""
     x0, tk, p, n = schedule.x0, schedule.tk, schedule.p, schedule.n_steps
     v = ca.MX.sym("V", x0.shape[0], k)
     step = _rk4_tangent(rk4, k)
     # How the steps' starts and lengths move along each direction: (k, steps), flattened step
-    # by step as mapaccum reads its inputs.
+    # by step as fold reads its inputs.
     dh = ca.jtimes(schedule.h.T, x0, v).T
     dt = ca.horzcat(ca.MX(k, 1), ca.cumsum(dh.T).T[:, :-1])
-    x_end, v_end = step.mapaccum("steps", n, 2)(
-        x0,
-        v,
+    xv = step.fold(n)(
+        ca.horzcat(x0, v),
         schedule.t,
         ca.reshape(dt, 1, k * n),
         schedule.h,
@@ -199,20 +200,18 @@ def _period_tangent(name: str, rk4: ca.Function, schedule: _Schedule, bridges: B
         ca.repmat(p, 1, n),
         schedule.u,
     )
-    carrier = ca.Function(f"{name}_carrier", [x0, v, tk, p], [x_end[:, -1], v_end[:, -k:]])
+    carrier = ca.Function(f"{name}_carrier", [x0, v, tk, p], [xv])
+    xv0 = ca.MX.sym("XV", x0.shape[0], k + 1)
+    carried = ca.Function(f"{name}_carried", [xv0, tk, p], [carrier(xv0[:, 0], xv0[:, 1:], tk, p)])
     starts = bridges.carrier_s * ca.DM(np.arange(bridges.m_f)).T
-    x_t, v_t = carrier.mapaccum(f"{name}_carriers", bridges.m_f, 2)(x0, v, starts, ca.repmat(p, 1, bridges.m_f))
-    return ca.Function(name, [x0, p, v], [x_t[:, -1], v_t[:, -k:]])
+    xv_t = carried.fold(bridges.m_f)(ca.horzcat(x0, v), starts, ca.repmat(p, 1, bridges.m_f))
+    return ca.Function(name, [x0, p, v], [xv_t[:, 0], xv_t[:, 1:]])
 
 
 def _record(carrier_record: ca.Function, x0: Any, p: Any, bridges: Bridges) -> ca.Function:
-    """mapaccum feeds the first output back: the record goes through a step whose first
-    output is the carrier's last state."""
-    tk = ca.MX.sym("tk")
-    xs, ts, us, ys = carrier_record(x0, tk, p)
-    step = ca.Function("record_step", [x0, tk, p], [xs[:, -1], xs, ts, us, ys])
+    """One period: each step's end time, bridge voltages and the model's outputs there."""
     starts = bridges.carrier_s * ca.DM(np.arange(bridges.m_f)).T
-    _, *recorded = step.mapaccum("record", bridges.m_f)(x0, starts, ca.repmat(p, 1, bridges.m_f))
+    _, *recorded = carrier_record.mapaccum("record", bridges.m_f)(x0, starts, ca.repmat(p, 1, bridges.m_f))
     return ca.Function("record", [x0, p], recorded)
 
 
@@ -227,14 +226,16 @@ def _rk4_step(ode: Ode) -> ca.Function:
 
 
 def _rk4_tangent(rk4: ca.Function, k: int) -> ca.Function:
-    """(x, V, t, dt, h, dh, p, u) -> (the step, its derivative along (V, dt, dh)): k
+    """([x, V], t, dt, h, dh, p, u) -> [the step, its derivative along (V, dt, dh)]: k
     directions of the state, the step's start and its length."""
-    x, t, h = ca.SX.sym("x", rk4.size1_in(0)), ca.SX.sym("t"), ca.SX.sym("h")
+    n = rk4.size1_in(0)
+    xv, t, h = ca.SX.sym("XV", n, k + 1), ca.SX.sym("t"), ca.SX.sym("h")
     p, u = ca.SX.sym("p", rk4.size1_in(3)), ca.SX.sym("u", rk4.size1_in(4))
-    v, dt, dh = ca.SX.sym("V", x.shape[0], k), ca.SX.sym("dt", 1, k), ca.SX.sym("dh", 1, k)
+    dt, dh = ca.SX.sym("dt", 1, k), ca.SX.sym("dh", 1, k)
+    x, v = xv[:, 0], xv[:, 1:]
     y = rk4(x, t, h, p, u)
     dy = ca.jtimes(y, ca.vertcat(x, t, h), ca.vertcat(v, dt, dh))
-    return ca.Function(f"rk4_tangent_{k}", [x, v, t, dt, h, dh, p, u], [y, dy])
+    return ca.Function(f"rk4_tangent_{k}", [xv, t, dt, h, dh, p, u], [ca.horzcat(y, dy)])
 
 
 def _pieces(ode: Ode, half_dc: list[float], t_c: float) -> ca.Function:

@@ -20,20 +20,14 @@ TOP_HARMONICS = 5
 
 @dataclass(frozen=True)
 class Orbit:
-    """Whole periods from the orbit's start: the time of each step end (from 0), the states
-    and the model's outputs there, and each step's bridge voltages (alpha, beta per switched
-    unit; one column fewer than the times)."""
+    """One period from the orbit's start: the time of each step end (from 0), the model's
+    outputs there, and each step's bridge voltages (alpha, beta per switched unit; one
+    column fewer than the times)."""
 
     t_s: FloatArray
-    states: FloatArray
     outputs: FloatArray
     bridge: FloatArray
     period_s: float
-
-    def last_period(self) -> tuple[FloatArray, slice]:
-        """The times (from 0) and the columns of the last recorded period."""
-        first = int(np.searchsorted(self.t_s, self.t_s[-1] - self.period_s * (1 + 1e-12)))
-        return self.t_s[first:] - self.t_s[first], slice(first, None)
 
 
 @dataclass(frozen=True)
@@ -49,11 +43,11 @@ def harmonic_orders(m_f: int) -> np.ndarray:
 
 def orbit_tables(model: Model, bridges: Bridges, orbit: Orbit) -> OrbitTables:
     net = model.net
-    t, cols = orbit.last_period()
+    t = orbit.t_s
     index = model.output_index
     orders = harmonic_orders(bridges.m_f)
     amplitudes = [
-        np.abs(linear_amplitudes(t, orbit.outputs[index[f"{node}.v_d"], cols], orbit.period_s, orders))
+        np.abs(linear_amplitudes(t, orbit.outputs[index[f"{node}.v_d"]], orbit.period_s, orders))
         for node in net.node_ids
     ]
     harmonics = KeyedTable(
@@ -65,8 +59,8 @@ def orbit_tables(model: Model, bridges: Bridges, orbit: Orbit) -> OrbitTables:
         }
     )
     s_kva = net.s_base_va / 1e3
-    p_mean = [_mean(t, orbit.outputs[index[f"{i}.p_pu"], cols]) * s_kva for i in net.units.ids]
-    q_mean = [_mean(t, orbit.outputs[index[f"{i}.q_pu"], cols]) * s_kva for i in net.units.ids]
+    p_mean = [_mean(t, orbit.outputs[index[f"{i}.p_pu"]]) * s_kva for i in net.units.ids]
+    q_mean = [_mean(t, orbit.outputs[index[f"{i}.q_pu"]]) * s_kva for i in net.units.ids]
     modulation = []
     sw = 0
     for u in range(len(net.units.ids)):
@@ -74,8 +68,7 @@ def orbit_tables(model: Model, bridges: Bridges, orbit: Orbit) -> OrbitTables:
             modulation.append(float("nan"))
             continue
         # The fundamental of the bridge voltage per v_dc / 2: what the legs made.
-        alpha = orbit.bridge[2 * sw, cols]  # the steps that end in the last period
-        h1 = constant_amplitudes(t, alpha, orbit.period_s, np.array([1]))
+        h1 = constant_amplitudes(t, orbit.bridge[2 * sw], orbit.period_s, np.array([1]))
         modulation.append(float(np.abs(h1[0]) / bridges.half_dc_pu[u]))
         sw += 1
     units = KeyedTable({"id": list(net.units.ids), "p_kw": p_mean, "q_kvar": q_mean, "modulation_index": modulation})
@@ -160,18 +153,27 @@ class PssResult(ResultMethods):
         }
 
 
+WAVEFORM_PERIODS = 3
+WAVEFORM_ROWS_MAX = 30_000
+
+
 def waveform_columns(model: Model, orbit: Orbit) -> dict[str, FloatArray]:
     """time_s, every node's phase voltages and every unit's output currents (p.u. of the
-    phase peak) at each step end of the recorded periods."""
+    phase peak) over WAVEFORM_PERIODS periods of the orbit, which repeats to the Newton
+    tolerance; every step end, or every k-th when that would pass WAVEFORM_ROWS_MAX rows."""
     index = model.output_index
-    columns: dict[str, FloatArray] = {"time_s": orbit.t_s}
+    every = max(1, -(-WAVEFORM_PERIODS * (len(orbit.t_s) - 1) // WAVEFORM_ROWS_MAX))
+    picked = np.arange(0, len(orbit.t_s) - 1, every)
+    times = np.concatenate([orbit.t_s[picked] + k * orbit.period_s for k in range(WAVEFORM_PERIODS)])
+    columns: dict[str, FloatArray] = {"time_s": np.append(times, WAVEFORM_PERIODS * orbit.period_s)}
     pairs = [(f"{node}.v", f"{node}.v_d", f"{node}.v_q") for node in model.net.node_ids]
     pairs += [(f"{unit}.i", f"{unit}.i_o_d", f"{unit}.i_o_q") for unit in model.net.units.ids]
     for prefix, re_name, im_name in pairs:
         # The phases of an alpha-beta vector are the bridge's modulation law at unit scale.
         abc = devices.phase_modulation(orbit.outputs[index[re_name]], orbit.outputs[index[im_name]], 1.0)
         for phase, values in zip("abc", abc, strict=True):
-            columns[f"{prefix}{phase}_pu"] = np.asarray(values, dtype=float)
+            one = np.asarray(values, dtype=float)
+            columns[f"{prefix}{phase}_pu"] = np.append(np.tile(one[picked], WAVEFORM_PERIODS), one[-1])
     return columns
 
 

@@ -187,24 +187,14 @@ def _start(prep: Prepared, cycles: int | None) -> FloatArray:
     return x
 
 
-def _orbit(prep: Prepared, x0: FloatArray, periods: int = 3) -> Orbit:
-    """``periods`` periods integrated from x0, each step's end recorded."""
-    record = prep.compiled["record"]
+def _orbit(prep: Prepared, x0: FloatArray) -> Orbit:
+    """One period from x0, each step's end recorded (its outputs and its bridge voltages)."""
     p = prep.model.p_nominal
-    states, times, bridge = [x0[:, None]], [np.zeros(1)], []
-    outputs = [np.asarray(prep.ode.outputs(0.0, x0, p), dtype=float)]
-    x = x0.copy()
-    for k in range(periods):
-        xs, ts, us, ys = (np.asarray(out, dtype=float) for out in record(x, p))
-        states.append(xs)
-        times.append(ts.ravel() + k * prep.bridges.period_s)
-        bridge.append(us)
-        outputs.append(ys)
-        x = xs[:, -1].copy()
+    ts, us, ys = (np.asarray(out, dtype=float) for out in prep.compiled["record"](x0, p))
+    start = np.asarray(prep.ode.outputs(0.0, x0, p), dtype=float)
     return Orbit(
-        t_s=np.concatenate(times),
-        states=np.hstack(states),
-        outputs=np.hstack(outputs),
-        bridge=np.hstack(bridge),
+        t_s=np.concatenate([[0.0], ts.ravel()]),
+        outputs=np.hstack([start, ys]),
+        bridge=us,
         period_s=prep.bridges.period_s,
     )
