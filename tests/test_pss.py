@@ -4,6 +4,7 @@ of the period map, quadratic convergence."""
 
 from __future__ import annotations
 
+import dataclasses
 import itertools
 import json
 
@@ -21,6 +22,7 @@ from mgflow.cli import main
 from mgflow.dynamics.builder import build_model
 from mgflow.dynamics.modes import operating_point_modes
 from mgflow.errors import CaseError
+from mgflow.periodic.period_map import build_period_functions
 from mgflow.periodic.run import prepare, pss
 from mgflow.periodic.spectrum import linear_amplitudes
 
@@ -99,15 +101,26 @@ def test_newton_converges_quadratically_on_the_switched_case(switched_3dg) -> No
 
 
 def test_four_times_the_steps_moves_the_orbit_by_less_than_1e_6(switched_3dg) -> None:
+    """The finer map's fixed point by chord iterations on the default map's Phi (the finer
+    one is evaluated uncompiled: its compile would take minutes)."""
     case, result = switched_3dg
-    steps = prepare(case).functions.steps_per_carrier
-    data = yaml.safe_load((CASES / "pss_3dg.yaml").read_text())
-    for dg in data["dgs"]:
-        dg["converter"]["steps_per_carrier"] = 4 * steps
-    finer = pss(mgflow.Case.from_dict(data), floquet_count=1)
-    assert finer.steps_per_period >= 3.9 * result.steps_per_period
-    difference = finer.x0 - result.x0
-    assert np.max(np.abs(difference)) < 1e-6
+    prep = prepare(case)
+    steps = prep.functions.steps_per_carrier
+    finer = build_period_functions(
+        dataclasses.replace(prep.bridges, steps_per_carrier=4 * steps), prep.ode, prep.bridges.carrier_s
+    )
+    assert finer.steps_per_carrier == 4 * steps
+    red, p = prep.problem.reduction, prep.model.p_nominal
+    basis = red.basis.toarray()
+    jacobian = prep.problem.block_tangent(result.x0, basis)[red.kept] - np.eye(len(red.kept))
+    x = result.x0.copy()
+    for _ in range(8):
+        r = prep.problem.residual(x, np.asarray(finer.period(x, p), dtype=float).ravel())
+        if np.max(np.abs(r)) < 1e-11:
+            break
+        x = x - basis @ np.linalg.solve(jacobian, r)
+    assert np.max(np.abs(r)) < 1e-11
+    assert np.max(np.abs(x - result.x0)) < 1e-6
 
 
 def test_the_multipliers_are_the_eigenvalues_of_a_central_difference_phi(switched_3dg) -> None:

@@ -10,10 +10,12 @@ import math
 import casadi as ca
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 from scipy.special import jv
 
-from mgflow.periodic.converter import Bridges
-from mgflow.periodic.period_map import Ode, build_period_functions
+from mgflow.periodic.converter import DEFAULT_STEPS_PER_CARRIER, Bridges
+from mgflow.periodic.period_map import Ode, _merged, _sorted, build_period_functions
 from mgflow.periodic.spectrum import constant_amplitudes
 
 F_HZ, M_F, M, HALF_DC, R, L = 50.0, 21, 0.8, 1.0, 0.5, 2e-3
@@ -36,7 +38,7 @@ def open_loop_bridge() -> tuple[Ode, Bridges]:
         n_p=1,
         n_u=2,
     )
-    bridges = Bridges((True,), (HALF_DC,), (2.0,), M_F, 8, T)
+    bridges = Bridges((True,), (HALF_DC,), (2.0,), M_F, DEFAULT_STEPS_PER_CARRIER, T)
     return ode, bridges
 
 
@@ -69,7 +71,7 @@ def exact_periodic_current() -> complex:
 
 def test_the_switched_map_keeps_the_exact_periodic_solution_of_an_open_loop_bridge() -> None:
     ode, bridges = open_loop_bridge()
-    functions = build_period_functions(bridges, ode, max_step_s=T_C / 8)
+    functions = build_period_functions(bridges, ode, max_step_s=T_C)
     i0 = exact_periodic_current()
     x0 = np.array([0.0, i0.real, i0.imag])
     x_t = np.asarray(functions.period(x0, [0.0]), dtype=float).ravel()
@@ -82,7 +84,7 @@ def test_the_switched_map_keeps_the_exact_periodic_solution_of_an_open_loop_brid
 
 def test_the_bridge_voltage_record_is_the_pwm_of_the_definition() -> None:
     ode, bridges = open_loop_bridge()
-    functions = build_period_functions(bridges, ode, max_step_s=T_C / 8)
+    functions = build_period_functions(bridges, ode, max_step_s=T_C)
     t_end, levels, _ = (np.asarray(out, dtype=float) for out in functions.record([0.0, 0.0, 0.0], [0.0]))
     edges = np.concatenate([[0.0], t_end.ravel()])
     orders = np.arange(1, 2 * M_F + 6)
@@ -108,3 +110,15 @@ def test_the_sidebands_at_m_f_pm_2_are_the_bessel_closed_form_of_regular_sampled
         assert measured == pytest.approx(closed, rel=0.02)
     fundamental = abs(constant_amplitudes(edges, alpha, T, np.array([1]))[0])
     assert fundamental == pytest.approx(M * HALF_DC, rel=0.02)
+
+
+@settings(max_examples=60, deadline=None)
+@given(
+    st.lists(st.floats(0.0, 1.0), min_size=1, max_size=9),
+    st.lists(st.floats(0.0, 1.0), min_size=1, max_size=12),
+)
+def test_the_cuts_of_a_carrier_are_the_instants_and_the_grid_in_order(instants: list[float], grid: list[float]) -> None:
+    symbols = ca.SX.sym("s", len(instants))
+    merged = _merged(_sorted([symbols[i] for i in range(len(instants))]), sorted(grid))
+    values = np.asarray(ca.Function("cuts", [symbols], [ca.vertcat(*merged)])(instants), dtype=float).ravel()
+    assert np.array_equal(values, np.sort(np.concatenate([instants, grid])))

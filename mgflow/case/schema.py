@@ -380,7 +380,7 @@ _CONVERTER = Key(
             NUMBER,
             "integration steps per carrier period (an integer): no step is longer than 1/steps of it",
             "1",
-            8.0,
+            16.0,
             POSITIVE,
         ),
     ),

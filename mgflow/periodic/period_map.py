@@ -32,7 +32,8 @@ from mgflow.errors import CaseError
 from mgflow.network import FloatArray, IntArray
 from mgflow.periodic.converter import Bridges
 
-BLOCK = 16  # directions of the block tangent (the Floquet subspace's width)
+BLOCK = 8  # directions of the block tangent: cheaper a direction than one at a time, and the
+# C code grows with it (16 made 3.4 MB of C and doubled the compile)
 
 
 @dataclass(frozen=True)
@@ -135,7 +136,7 @@ def build_period_functions(bridges: Bridges, ode: Ode, max_step_s: float) -> Per
     rk4 = _rk4_step(ode)
     x0, p, tk = ca.MX.sym("x0", ode.n_x), ca.MX.sym("p", ode.n_p), ca.MX.sym("tk")
     half_dc = [h for h, s in zip(bridges.half_dc_pu, bridges.switched, strict=True) if s]
-    pieces = _pieces(ode, half_dc, t_c) if half_dc else None
+    pieces = _pieces(ode, half_dc, t_c, steps) if half_dc else None
     schedule = _Schedule(pieces, x0, tk, p, t_c, steps)
     n_steps = schedule.n_steps
     # fold keeps the last state only: the steps between are never stored.
@@ -160,24 +161,18 @@ def build_period_functions(bridges: Bridges, ode: Ode, max_step_s: float) -> Per
 
 class _Schedule:
     """The steps of one carrier period from the state x0 sampled at its start tk: each
-    step's start time, length and bridge voltages (rows and columns by step). With the
-    switching, every piece between two instants gets ceil(steps / 2) steps (a piece of either
-    half lasts at most T_c / 2) and the middle one ``steps`` (at most T_c)."""
+    step's start time, length and bridge voltages (rows and columns by step), one RK4 step
+    per piece (``_pieces``), so that no step is longer than T_c / steps."""
 
     def __init__(self, pieces: ca.Function | None, x0: Any, tk: Any, p: Any, t_c: float, steps: int) -> None:
         self.x0 = x0
         self.tk, self.p = tk, p
         if pieces is None:
-            self.n_steps = steps
             self.h = ca.MX(ca.DM.ones(1, steps) * (t_c / steps))
             self.u = ca.MX(0, steps)
         else:
-            durations, levels = pieces(x0, p)
-            n_pieces = durations.shape[1]
-            sub = [steps if j == n_pieces // 2 else math.ceil(steps / 2) for j in range(n_pieces)]
-            self.n_steps = sum(sub)
-            self.h = ca.horzcat(*[ca.repmat(durations[0, j] / sub[j], 1, sub[j]) for j in range(n_pieces)])
-            self.u = ca.horzcat(*[ca.repmat(levels[:, j], 1, sub[j]) for j in range(n_pieces)])
+            self.h, self.u = pieces(x0, p)
+        self.n_steps = self.h.shape[1]
         self.t = tk + ca.horzcat(ca.MX(1, 1), ca.cumsum(self.h.T).T[:, :-1])
 
 
@@ -238,29 +233,54 @@ def _rk4_tangent(rk4: ca.Function, k: int) -> ca.Function:
     return ca.Function(f"rk4_tangent_{k}", [xv, t, dt, h, dh, p, u], [ca.horzcat(y, dy)])
 
 
-def _pieces(ode: Ode, half_dc: list[float], t_c: float) -> ca.Function:
-    """(x0, p) -> (the durations of the 6 n + 1 pieces of a carrier period, the bridge
-    voltages (alpha, beta per switched unit) on each)."""
+def _pieces(ode: Ode, half_dc: list[float], t_c: float, steps: int) -> ca.Function:
+    """(x0, p) -> (the durations of the pieces of a carrier period, the bridge voltages
+    (alpha, beta per switched unit) on each). The first half is cut at every leg's rising
+    instant and at the grid j T_c / steps up to T_c / 2, so that no piece is longer than
+    T_c / steps; the second half is its mirror (the legs fall where they rose)."""
     x, p = ca.SX.sym("x", ode.n_x), ca.SX.sym("p", ode.n_p)
     ref = ode.reference(x, p)
     on: list[Any] = []
     for k, scale in enumerate(half_dc):
         for m in devices.phase_modulation(ref[2 * k], ref[2 * k + 1], scale):
             on.append((1.0 - ca.fmin(ca.fmax(m, -1.0), 1.0)) * (t_c / 4.0))
-    s = _sorted(on)
-    first = [s[0]] + [s[j + 1] - s[j] for j in range(len(s) - 1)]
-    durations = [*first, t_c - 2.0 * s[-1], *first[::-1]]
-    # Piece j of the first half runs from s[j-1] to s[j]: a leg is up once its instant is past.
+    grid = [j * t_c / steps for j in range(1, (steps + 1) // 2)] + [t_c / 2]
+    cuts = _merged(_sorted(on), grid)
+    first = [cuts[0]] + [cuts[j + 1] - cuts[j] for j in range(len(cuts) - 1)]
+    # Piece j of the first half runs from cuts[j-1] to cuts[j]: a leg is up once its instant is past.
     level_columns = []
-    for j in range(len(s) + 1):
-        legs = [ca.if_else(instant <= s[j - 1], 1.0, -1.0) if j > 0 else -1.0 for instant in on]
+    for j in range(len(cuts)):
+        legs = [ca.if_else(instant <= cuts[j - 1], 1.0, -1.0) if j > 0 else -1.0 for instant in on]
         column = []
         for k, scale in enumerate(half_dc):
             leg_a, leg_b, leg_c = legs[3 * k : 3 * k + 3]
             column += list(devices.bridge_voltage_pu(leg_a, leg_b, leg_c, scale))
         level_columns.append(ca.vertcat(*column))
-    levels = level_columns + level_columns[-2::-1]
+    durations = [*first, *first[::-1]]
+    levels = level_columns + level_columns[::-1]
     return ca.Function("pieces", [x, p], [ca.horzcat(*durations), ca.horzcat(*levels)])
+
+
+def _merged(symbolic: list[Any], constants: list[float]) -> list[Any]:
+    """Two sorted lists merged: the k-th is max over i + j = k of min(a_i, b_j) (a_n = b_m =
+    +inf), with fmin/fmax, (n + m) (n + 1) pairs for n symbols (few) and m constants."""
+    a, b = symbolic, constants
+    merged = []
+    for k in range(len(a) + len(b)):
+        pairs = []
+        for i in range(max(0, k - len(b)), min(k, len(a)) + 1):
+            j = k - i
+            if i == len(a):
+                pairs.append(ca.SX(b[j]))
+            elif j == len(b):
+                pairs.append(a[i])
+            else:
+                pairs.append(ca.fmin(a[i], b[j]))
+        value = pairs[0]
+        for pair in pairs[1:]:
+            value = ca.fmax(value, pair)
+        merged.append(value)
+    return merged
 
 
 def _sorted(values: list[Any]) -> list[Any]:

@@ -25,7 +25,7 @@ from mgflow.periodic.result import Orbit, PssResult, orbit_tables, waveform_colu
 from mgflow.periodic.shooting import ShootingProblem, floquet, newton
 
 DEFAULT_TOL_PU = 1e-10
-STEP_TIMES_FASTEST_RATE = 0.5
+STEP_TIMES_FASTEST_RATE = 0.25
 
 
 @dataclass(frozen=True)
@@ -65,7 +65,7 @@ def prepare(case: Case) -> Prepared:
     red = reduction(model)
     a = reduced_state_matrix(state_matrix(synchronous, x_pf, z_pf, synchronous.p_nominal), red)
     fastest = float(np.max(np.abs(np.linalg.eigvals(a)))) + net.omega_nom_rad_s
-    # h |lambda| <= 1/2 on the fastest mode: stable for RK4 with room, and accurate enough
+    # h |lambda| <= 1/4 on the fastest mode: stable for RK4 with room, and accurate enough
     # that four times the steps move the orbit by less than 1e-6 p.u. (tested).
     functions = build_period_functions(bridges, ode, STEP_TIMES_FASTEST_RATE / fastest)
     built = time.perf_counter()

@@ -112,9 +112,9 @@ def gmres(
     return precondition(q[:, :m] @ y), m
 
 
-# Up to this many reduced states Phi is formed whole, a block of directions at a time (its
-# columns cost less than the iterations of a subspace method on clustered multipliers).
-DENSE_FLOQUET_MAX_STATES = 400
+# Up to this many reduced states Phi is formed whole, a block of directions at a time: about
+# the products that three rounds of the subspace iteration take (count + 6 each).
+DENSE_FLOQUET_MAX_STATES = 64
 
 
 def floquet(problem: ShootingProblem, x0: FloatArray, count: int, tol: float = 1e-10) -> tuple[np.ndarray, int]:
