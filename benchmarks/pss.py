@@ -2,10 +2,11 @@
 
     python benchmarks/pss.py
 
-Anchors: the thesis's MATLAB figures (Table 4.3, 714 s from the power flow on its 9-unit
-system) cannot be run here and are quoted; in the same run, one period of pss_3dg by scipy's
-solve_ivp (LSODA) on the same ODE with the same switching pieces, against the compiled
-period map.
+Anchors: the thesis's MATLAB figures (Tables 4.2 and 4.3, 1160 s and 714 s by its fastest
+method on its 9-unit system) cannot be run here and are quoted; in the same run, one period
+of pss_3dg by scipy's solve_ivp (LSODA) on the same ODE with the same switching pieces,
+against the compiled period map. The figure is the solve and Floquet phases with the model
+built and compiled (the median of three runs); the build and compile are reported apart.
 """
 
 from __future__ import annotations
@@ -52,43 +53,62 @@ def scipy_period(prep, x0):
     return x
 
 
-def main() -> None:
-    table = Table()
-    case = mgflow.load_case(ROOT / "cases" / "pss_3dg.yaml")
+def solve_and_floquet(result) -> float:
+    return result.timings_s["solve"] + result.timings_s["floquet"]
+
+
+def thesis_rows(table: Table, name: str, target_pf: str, target_cycles: str, anchor_period: bool) -> None:
+    """From the power flow and from three cycles, to 1e-10 with 10 multipliers (the solve and
+    Floquet phases, built), against the thesis's fastest method on its 9-unit system."""
+    case = mgflow.load_case(ROOT / "cases" / f"{name}.yaml")
     start = time.perf_counter()
     prep = prepare(case)
-    table.add("pss_3dg build + compile (first run on this machine may compile)", time.perf_counter() - start, "<= 20 s")
-    table.add("pss_3dg compile of this process", prep.timings_s["compile"], "<= 20 s")
-
-    def solve_from_pf():
-        return pss(case, init="pf")
-
-    solved = median_time(solve_from_pf, 3)
-    result = solve_from_pf()
+    table.add(f"{name} build + compile (compiles once a machine)", time.perf_counter() - start, "compile <= 20 s")
+    table.add("  of which compile in this process", prep.timings_s["compile"], "-")
+    runs = [pss(case, init="pf") for _ in range(3)]
+    result = sorted(runs, key=solve_and_floquet)[1]
+    figure = solve_and_floquet(result)
     table.add(
-        "pss_3dg from pf to 1e-10, 10 Floquet multipliers (built)",
-        solved,
-        "<= 0.3 s",
-        "thesis Table 4.3 DEE (9 units) 714 s",
-        f"{714.0 / solved:.0f}",
+        f"{name} from pf, solve + Floquet ({result.iterations} iterations, {result.products} products)",
+        figure,
+        target_pf,
+        "thesis Table 4.3 DEE 714 s",
+        f"{714.0 / figure:.0f}",
     )
     table.add("  Newton solve", result.timings_s["solve"], "-")
     table.add("  Floquet", result.timings_s["floquet"], "-")
     table.add("  waveforms and harmonics", result.timings_s["waveforms"], "-")
-    cycles = median_time(lambda: pss(case, init="cycles:3"), 1)
-    table.add("pss_3dg from cycles:3", cycles, "<= 6 s (pss_9dg)", "thesis Table 4.2, 1160 s", f"{1160.0 / cycles:.0f}")
+    cycles = pss(case, init="cycles:3")
+    figure = solve_and_floquet(cycles) + cycles.timings_s["init"]
+    table.add(
+        f"{name} from cycles:3 ({cycles.iterations} iterations)",
+        figure,
+        target_cycles,
+        "thesis Table 4.2 DEE 1160 s",
+        f"{1160.0 / figure:.0f}",
+    )
     one_period = median_time(lambda: prep.problem.period(result.x0), 5)
+    if not anchor_period:
+        table.add(f"one period of {name}, compiled RK4", one_period, "-")
+        return
     start = time.perf_counter()
     reference = scipy_period(prep, result.x0)
     anchor = time.perf_counter() - start
     gap = float(np.max(np.abs(reference - prep.problem.period(result.x0))))
     table.add(
-        f"one period of pss_3dg, compiled RK4 (vs LSODA: max difference {gap:.1e} p.u.)",
+        f"one period of {name}, compiled RK4 (vs LSODA: max difference {gap:.1e} p.u.)",
         one_period,
         "-",
         f"solve_ivp LSODA {seconds(anchor)}",
         f"{anchor / one_period:.0f}",
     )
+
+
+def main() -> None:
+    table = Table()
+    thesis_rows(table, "pss_3dg", "<= 0.3 s", "-", anchor_period=True)
+    # LSODA on pss_9dg's 14 000 pieces a period would take many minutes: pss_3dg carries it.
+    thesis_rows(table, "pss_9dg", "<= 3 s", "<= 6 s", anchor_period=False)
     table.print()
 
 

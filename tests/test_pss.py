@@ -24,6 +24,7 @@ from mgflow.dynamics.modes import operating_point_modes
 from mgflow.errors import CaseError
 from mgflow.periodic.period_map import build_period_functions
 from mgflow.periodic.run import prepare, pss
+from mgflow.periodic.shooting import floquet
 from mgflow.periodic.spectrum import linear_amplitudes
 
 
@@ -239,3 +240,12 @@ def test_converters_on_two_carriers_are_refused() -> None:
     with pytest.raises(CaseError) as error:
         prepare(mgflow.Case.from_dict(_with_converter(m_f=23)))
     assert "share one carrier" in str(error.value) and "DG2: m_f 23" in str(error.value)
+
+
+def test_jacobi_davidson_finds_the_multipliers_of_phi_formed_whole(switched_3dg) -> None:
+    case, result = switched_3dg
+    problem = prepare(case).problem
+    found, products = floquet(problem, result.x0, 10, dense_max=0)
+    for m in result.multipliers:
+        assert np.min(np.abs(found - m)) < 1e-9
+    assert products < len(problem.reduction.kept)  # fewer products than Phi whole

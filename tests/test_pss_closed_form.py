@@ -16,7 +16,7 @@ from scipy.special import jv
 
 from mgflow.periodic.converter import DEFAULT_STEPS_PER_CARRIER, Bridges
 from mgflow.periodic.period_map import Ode, _merged, _sorted, build_period_functions
-from mgflow.periodic.spectrum import constant_amplitudes
+from mgflow.periodic.spectrum import constant_amplitudes, linear_amplitudes
 
 F_HZ, M_F, M, HALF_DC, R, L = 50.0, 21, 0.8, 1.0, 0.5, 2e-3
 W = 2 * math.pi * F_HZ
@@ -122,3 +122,15 @@ def test_the_cuts_of_a_carrier_are_the_instants_and_the_grid_in_order(instants: 
     merged = _merged(_sorted([symbols[i] for i in range(len(instants))]), sorted(grid))
     values = np.asarray(ca.Function("cuts", [symbols], [ca.vertcat(*merged)])(instants), dtype=float).ravel()
     assert np.array_equal(values, np.sort(np.concatenate([instants, grid])))
+
+
+def test_the_exact_fourier_integral_of_a_broken_line_against_a_fine_trapezoid() -> None:
+    rng = np.random.default_rng(0)
+    t = np.sort(np.concatenate([[0.0, T], rng.uniform(0.0, T, 300)]))
+    y = rng.normal(size=(3, len(t)))
+    orders = np.arange(1, 60)
+    fine = np.linspace(0.0, T, 400_001)
+    reference = 2 / T * np.trapezoid(np.interp(fine, t, y[1]) * np.exp(-1j * W * orders[:, None] * fine), fine, axis=1)
+    assert np.max(np.abs(linear_amplitudes(t, y, T, orders)[1] - reference)) < 2e-6
+    one_row = linear_amplitudes(t, y[1], T, orders)
+    assert np.max(np.abs(one_row - linear_amplitudes(t, y, T, orders)[1])) < 1e-14  # a row is its own signal

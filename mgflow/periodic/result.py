@@ -46,10 +46,8 @@ def orbit_tables(model: Model, bridges: Bridges, orbit: Orbit) -> OrbitTables:
     t = orbit.t_s
     index = model.output_index
     orders = harmonic_orders(bridges.m_f)
-    amplitudes = [
-        np.abs(linear_amplitudes(t, orbit.outputs[index[f"{node}.v_d"]], orbit.period_s, orders))
-        for node in net.node_ids
-    ]
+    rows = [index[f"{node}.v_d"] for node in net.node_ids]
+    amplitudes = list(np.abs(linear_amplitudes(t, orbit.outputs[rows], orbit.period_s, orders)))
     harmonics = KeyedTable(
         {
             "id": list(net.node_ids),

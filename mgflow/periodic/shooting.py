@@ -112,38 +112,69 @@ def gmres(
     return precondition(q[:, :m] @ y), m
 
 
-# Up to this many reduced states Phi is formed whole, a block of directions at a time: about
-# the products that three rounds of the subspace iteration take (count + 6 each).
-DENSE_FLOQUET_MAX_STATES = 64
-
-
-def floquet(problem: ShootingProblem, x0: FloatArray, count: int, tol: float = 1e-10) -> tuple[np.ndarray, int]:
+def floquet(
+    problem: ShootingProblem, x0: FloatArray, count: int, tol: float = 1e-10, dense_max: int = 64
+) -> tuple[np.ndarray, int]:
     """The ``count`` multipliers of largest modulus of the reduced Phi at the orbit, largest
-    first, and the products Phi v taken. Phi whole for a small model, else subspace
-    iteration with Rayleigh-Ritz from the dominant invariant subspace of the averaged
-    exp(A T) (which Phi is without the switching), ``count`` + 6 vectors a block, until the
-    Ritz values move less than tol."""
+    first, and the products Phi v taken: Phi whole up to ``dense_max`` reduced states, else
+    by Jacobi-Davidson from the dominant invariant subspace of the averaged exp(A T) = E
+    (what Phi is without the switching), each Ritz pair's correction
+    t = M^-1 r - e M^-1 u with M = E - theta I and e keeping t off u (Olsen's), until every
+    residual |Phi u - theta u| is below tol."""
     red = problem.reduction
     n = len(red.kept)
-    if n <= DENSE_FLOQUET_MAX_STATES:
-        phi = np.asarray(problem.block_tangent(x0, red.basis.toarray())[red.kept], dtype=float)
-        mu = np.linalg.eigvals(phi)
+
+    def images(block: FloatArray) -> FloatArray:
+        return np.asarray(problem.block_tangent(x0, red.basis @ block)[red.kept], dtype=float)
+
+    if n <= dense_max:
+        mu = np.linalg.eigvals(images(np.eye(n)))
         return mu[np.argsort(-np.abs(mu), kind="stable")][:count], n
-    width = min(n, count + 6)
-    basis = _dominant_subspace(problem.preconditioner, width)
-    previous = np.full(count, np.inf, dtype=complex)
-    products = 0
-    mu = previous
-    for _ in range(60):
-        image = np.asarray(problem.block_tangent(x0, red.basis @ basis)[red.kept], dtype=float)
-        products += basis.shape[1]
-        ritz = np.linalg.eigvals(basis.T @ image)
-        mu = ritz[np.argsort(-np.abs(ritz), kind="stable")][:count]
-        if np.max(np.abs(np.sort_complex(mu) - np.sort_complex(previous))) <= tol:
+    e = problem.preconditioner
+    v = _dominant_subspace(e, min(n, count + 6))
+    w = images(v)
+    products = v.shape[1]
+    mu = np.zeros(0, dtype=complex)
+    for _ in range(DAVIDSON_ROUNDS):
+        theta, y = np.linalg.eig(v.T @ w)
+        order = np.argsort(-np.abs(theta), kind="stable")[:count]
+        mu = theta[order]
+        new = []
+        for k in order:
+            u, image = v @ y[:, k], w @ y[:, k]
+            r = image - theta[k] * u
+            if np.linalg.norm(r) <= tol * np.linalg.norm(u) or theta[k].imag < 0.0:
+                continue  # converged, or the conjugate of a pair whose other half expands
+            lu = scipy.linalg.lu_factor(e - theta[k] * np.eye(n))
+            a, b = scipy.linalg.lu_solve(lu, r), scipy.linalg.lu_solve(lu, u)
+            t = a - (np.vdot(u, a) / np.vdot(u, b)) * b
+            new += [t.real, t.imag] if theta[k].imag > 0.0 else [t.real]
+        if not new:
             break
-        previous = mu
-        basis = np.linalg.qr(image)[0]
+        added = _orthonormal_against(v, np.column_stack(new))
+        if not added.shape[1]:
+            break
+        v, w = np.hstack([v, added]), np.hstack([w, images(added)])
+        products += added.shape[1]
     return mu, products
+
+
+DAVIDSON_ROUNDS = 30
+
+
+def _orthonormal_against(basis: FloatArray, block: FloatArray) -> FloatArray:
+    """The part of ``block`` outside span(basis), orthonormal (twice Gram-Schmidt), with the
+    directions that were already inside dropped."""
+    kept: list[FloatArray] = []
+    for column in block.T:
+        for _ in range(2):
+            column = column - basis @ (basis.T @ column)
+            for q in kept:
+                column = column - q * (q @ column)
+        norm = np.linalg.norm(column)
+        if norm > 1e-10:
+            kept.append(column / norm)
+    return np.column_stack(kept) if kept else np.zeros((len(block), 0))
 
 
 def _dominant_subspace(matrix: FloatArray, width: int) -> FloatArray:

@@ -11,15 +11,27 @@ from mgflow.network import FloatArray
 
 
 def linear_amplitudes(t_s: FloatArray, y: FloatArray, period_s: float, orders: np.ndarray) -> np.ndarray:
-    """Complex amplitudes of the piecewise-linear y(t) through (t_s, y), t_s spanning [0, T]."""
-    w = 2.0 * np.pi * orders[:, None] / period_s  # (orders, 1)
-    t0, t1 = t_s[:-1][None, :], t_s[1:][None, :]
-    y0, y1 = y[:-1][None, :], y[1:][None, :]
-    slope = (y1 - y0) / (t1 - t0)
-    a = -1j * w
-    # int y e^{a t} dt over a segment = [e^{a t} (y/a - slope/a^2)] from t0 to t1
-    total = np.sum(np.exp(a * t1) * (y1 / a - slope / a**2) - np.exp(a * t0) * (y0 / a - slope / a**2), axis=1)
-    return np.asarray(2.0 / period_s * total)
+    """Complex amplitudes of the piecewise-linear y(t) through (t_s, y), t_s spanning [0, T];
+    y one signal or one per row (the weights of each sample, shared by the rows, are formed
+    once, a few orders at a time)."""
+    rows = np.atleast_2d(y)
+    out = np.empty((rows.shape[0], len(orders)), dtype=complex)
+    dt = np.diff(t_s)
+    for first in range(0, len(orders), ORDERS_AT_A_TIME):
+        block = orders[first : first + ORDERS_AT_A_TIME]
+        a = -1j * 2.0 * np.pi * block[:, None] / period_s  # (orders, 1)
+        e = np.exp(a * t_s[None, :])
+        # int over a segment of y e^{a t} = y0 w0 + y1 w1, exactly for y linear on it
+        chord = (e[:, 1:] - e[:, :-1]) / (a * a * dt[None, :])
+        weights = np.zeros_like(e)
+        weights[:, :-1] += -e[:, :-1] / a + chord
+        weights[:, 1:] += e[:, 1:] / a - chord
+        out[:, first : first + len(block)] = rows @ weights.T
+    amplitudes = 2.0 / period_s * out
+    return amplitudes[0] if np.ndim(y) == 1 else amplitudes
+
+
+ORDERS_AT_A_TIME = 32
 
 
 def constant_amplitudes(t_edges_s: FloatArray, levels: FloatArray, period_s: float, orders: np.ndarray) -> np.ndarray:
