@@ -38,11 +38,9 @@ BLOCK = 8  # directions of the block tangent: cheaper a direction than one at a 
 
 @dataclass(frozen=True)
 class PeriodFunctions:
-    """CasADi functions of (x0, p): the state after one carrier and one period, Phi v, and a
-    period's record (states at every step end, the step end times, and per switched unit the
-    bridge voltage of each step)."""
+    """CasADi functions of (x0, p): the state after one period, Phi v (one direction or a
+    block), and a period's record (each step's end time, bridge voltages and outputs)."""
 
-    carrier: ca.Function
     period: ca.Function  # (x0, p) -> x(T)
     tangent: ca.Function  # (x0, p, v) -> (x(T), Phi v)
     block_tangent: ca.Function  # (x0, p, V) -> (x(T), Phi V) for BLOCK columns at once
@@ -149,7 +147,6 @@ def build_period_functions(bridges: Bridges, ode: Ode, max_step_s: float) -> Per
     starts = bridges.carrier_s * ca.DM(np.arange(bridges.m_f)).T
     x_t = carrier.fold(bridges.m_f)(x0, starts, ca.repmat(p, 1, bridges.m_f))
     return PeriodFunctions(
-        carrier=carrier,
         period=ca.Function("period", [x0, p], [x_t]),
         tangent=_period_tangent("tangent", rk4, schedule, bridges, 1),
         block_tangent=_period_tangent("block_tangent", rk4, schedule, bridges, BLOCK),
