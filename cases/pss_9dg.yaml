@@ -10,6 +10,9 @@
 # 0.2 ohm / 0.5 mH further out, each with 2 uF of charging (every node a capacitor state),
 # four power loads of 9 to 15 kW and 3 kvar and four 14 ohm / 15 mH loads, droops kp
 # 1e-4 to 2e-4 rad/s/W and kq 1e-3 to 2e-3 V/var, V** = 1 p.u.
+# What mgflow finds: 210 states; from the power flow Newton goes 4.4e-3, 1.8e-6, 4.1e-11
+# (2 iterations) to a stable orbit, max |mu| = 0.977; the bus fundamentals are within
+# 3e-6 p.u. of the power flow.
 mgflow: 1
 name: pss-9dg
 base: {s_kva: 100, v_kv: 0.4, f_hz: 50}
