@@ -37,9 +37,15 @@ def _cache(tmp_path_factory: pytest.TempPathFactory) -> None:
 
 
 @pytest.fixture(scope="module")
-def averaged_12bus():
-    case = mgflow.load_case(CASES / "hierarchical_12bus.yaml")
-    return case, mgflow.pss(case)
+def switched_droop_3dg():
+    """pss_3dg under droop control alone (its frequency an unknown), at m_f = 100."""
+    data = yaml.safe_load((CASES / "pss_3dg.yaml").read_text())
+    del data["secondary"]
+    for dg in data["dgs"]:
+        dg["control"] = "droop"
+        dg["converter"]["m_f"] = 100
+    case = mgflow.Case.from_dict(data)
+    return case, pss(case)
 
 
 @pytest.fixture(scope="module")
@@ -65,13 +71,19 @@ def test_a_switched_bridge_is_two_levels_whose_alpha_beta_has_the_six_vectors_of
     assert devices.bridge_voltage_pu(1.0, 1.0, 1.0, 1.5) == pytest.approx((0.0, 0.0))
 
 
-def test_the_averaged_orbit_is_the_power_flow_and_its_multipliers_are_exp_lambda_t(averaged_12bus) -> None:
-    case, result = averaged_12bus
+@pytest.mark.parametrize("name", ["hierarchical_12bus", "droop_12bus"])
+def test_the_averaged_orbit_is_the_power_flow_and_its_multipliers_are_exp_lambda_t(name: str) -> None:
+    """From three cycles of the flat start (Newton has to find the orbit); in droop_12bus the
+    frequency is an unknown, and the period is one turn of DG1."""
+    case = mgflow.load_case(CASES / f"{name}.yaml")
+    result = pss(case, init="cycles:3")
+    assert result.mismatch_history[0] > 1e-3
     prep = prepare(case)
     angles = prep.problem.angle_states
     difference = result.x0 - prep.x_pf
     difference[angles] = np.angle(np.exp(1j * difference[angles]))
-    assert np.max(np.abs(difference)) < 1e-6  # RK4 at 1800 steps a period
+    assert np.max(np.abs(difference)) < 1e-8
+    assert result.period_s * mgflow.solve(case).frequency_hz == pytest.approx(1.0, abs=1e-10)
     modes = operating_point_modes(build_model(case))
     mu = np.exp(np.asarray(modes.eigenvalues) * result.period_s)
     mu = mu[np.argsort(-np.abs(mu))]
@@ -225,9 +237,19 @@ def test_a_bad_start_is_refused_before_any_work(args: list[str], expected: str) 
     assert run.exit_code == 2 and expected in run.output
 
 
-def test_a_droop_only_island_is_refused_with_why() -> None:
-    run = CliRunner().invoke(main, ["pss", str(CASES / "lab_3dg.yaml")])
-    assert run.exit_code == 2 and "needs a fixed frequency" in run.output
+def test_a_switched_droop_island_finds_its_own_frequency_quadratically(switched_droop_3dg) -> None:
+    case, result = switched_droop_3dg
+    e = np.array(result.mismatch_history)
+    assert e[-1] <= 1e-10 and len(e) <= 6
+    for before, after in itertools.pairwise(e):
+        if before > 1e-8:
+            assert after <= 20.0 * before**2
+    pf = mgflow.solve(case)
+    # the switching ripple moves the mean powers, and so the droop frequency, a little
+    assert 1.0 / result.period_s == pytest.approx(pf.frequency_hz, rel=1e-6)
+    assert 1.0 / result.period_s != pytest.approx(50.0, rel=1e-3)  # droop: not the nominal
+    for unit in result.units:
+        assert unit["p_kw"] == pytest.approx(pf.dgs[unit["id"]]["p_kw"], rel=1e-3)
 
 
 def test_a_carrier_given_twice_is_refused() -> None:

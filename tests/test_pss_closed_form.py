@@ -32,7 +32,7 @@ def open_loop_bridge() -> tuple[Ode, Bridges]:
     reference = M * HALF_DC * ca.vertcat(ca.cos(x[0]), ca.sin(x[0]))
     ode = Ode(
         f=ca.Function("f", [t, x, p, u], [f]),
-        reference=ca.Function("reference", [x, p], [reference]),
+        reference=ca.Function("reference", [t, x, p], [reference]),
         outputs=ca.Function("outputs", [t, x, p], [x]),
         n_x=3,
         n_p=1,

@@ -139,16 +139,11 @@ def build_model(case: Case, net: Network | None = None, *, stationary: bool = Fa
 
     ``stationary``: the network in the stationary (alpha-beta) frame with the angles absolute
     and each unit's bridge voltage an input (``Model.stationary``), the form the switched model
-    integrates; it needs a fixed frequency (a slack or the secondary control).
+    integrates. A droop-only island has no clock: its time symbol is then the first unit's
+    angle over omega*, every rate is divided by that unit's frequency (p.u.), and a period of
+    that "time" is one turn of the unit, whatever the island's frequency.
     """
     net = net if net is not None else compile_network(case)
-    if stationary and not net.frequency_fixed:
-        raise CaseError(
-            "the stationary-frame model needs a fixed frequency (a slack source or the secondary control); "
-            "a droop-only island is autonomous",
-            case.source,
-            "dgs",
-        )
     dyn = compile_dynamics(net)
     _check_supported(case, net)
     b_node = _node_capacitance(net)
@@ -158,11 +153,11 @@ def build_model(case: Case, net: Network | None = None, *, stationary: bool = Fa
     time = ca.SX.sym("t")
     par = _parameters(tables, net)
     v = _node_voltages(tables, net, kinds, time if stationary else None)
-    unit_x = _unit_states(tables, net, dyn)
+    unit_x = _unit_states(tables, net, dyn, net.omega_nom_rad_s * time if stationary else 0.0)
     # A droop island (no secondary control, so no u_w) turns with its first unit.
-    frame = 0.0 if stationary else 1.0 if net.frequency_fixed else _unit_nu(net, par, unit_x, 0.0, 0)
+    nu = 1.0 if net.frequency_fixed else _unit_nu(net, par, unit_x, 0.0, 0)
+    frame = 0.0 if stationary else nu
     u_w, u_v = _secondary(tables, net, dyn, v, par, frame)
-    nu = 1.0 if stationary else frame
     context = _Context(case, net, dyn, kinds, b_node, par, v, unit_x, u_w, u_v, frame, nu, time)
     for stamp in (_branches, _impedance_loads, _power_loads, _pq_sources, _shunts):
         stamp(tables, context)
@@ -208,15 +203,16 @@ def _node_voltages(t: _Tables, net: Network, kinds: list[str], time: Any | None)
     return v
 
 
-def _unit_states(t: _Tables, net: Network, dyn: Dynamics) -> list[dict[str, Any]]:
-    """The first unit of a droop island turns with the frame: its angle is zero."""
+def _unit_states(t: _Tables, net: Network, dyn: Dynamics, first_angle: Any) -> list[dict[str, Any]]:
+    """The first unit of a droop island is the angle reference: ``first_angle`` (zero in
+    its own frame, omega* t in the stationary frame, where t is its angle over omega*)."""
     frame_unit = not net.frequency_fixed
     states = []
     for u, dg_id in enumerate(net.units.ids):
         x = t.x
         states.append(
             {
-                "delta": 0.0 if (frame_unit and u == 0) else x.add(f"{dg_id}.delta"),
+                "delta": first_angle if (frame_unit and u == 0) else x.add(f"{dg_id}.delta"),
                 "p": x.add(f"{dg_id}.p_pu"),
                 "q": x.add(f"{dg_id}.q_pu"),
                 "phi": x.add_complex(f"{dg_id}.phi"),
@@ -520,6 +516,8 @@ def _assemble(
         + [f"{i}.q_pu" for i in net.sources.ids]
     )
     ode = ca.vertcat(*[t.rhs[name] for name in x.names])
+    if c.stationary and not net.frequency_fixed:
+        ode = ode / c.nu  # d/d(theta_1 / omega*) = d/dt / nu_1
     dae = {"x": x.vector(), "z": t.z.vector(), "p": t.par.vector(), "ode": ode}
     dae["alg"] = ca.vertcat(*alg) if alg else ca.SX(0, 1)
     inputs = [dae["x"], dae["z"], dae["p"]]
@@ -540,6 +538,7 @@ def _assemble(
             bridge=t.bridge.vector(),
             reference=ca.vertcat(*t.reference) if t.reference else ca.SX(0, 1),
             angle_states=np.array(angles, dtype=np.int64),
+            clock_unit=None if net.frequency_fixed else units.ids[0],
         )
     return Model(
         net=net,

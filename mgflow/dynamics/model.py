@@ -60,12 +60,14 @@ class StationaryParts:
     """What the stationary-frame model adds: its time symbol (a slack turns with it), the
     bridge voltages it takes as inputs and the references its units ask of them (per unit
     alpha, beta in p.u. of the phase peak, in the order of the units), and the angle states,
-    which advance by 2 pi per period at omega*."""
+    which advance by 2 pi per period at omega*. In a droop-only island the time symbol is
+    ``clock_unit``'s angle over omega* (the real time is its integral of 1 / nu)."""
 
     time: Any
     bridge: Any
     reference: Any
     angle_states: IntArray
+    clock_unit: str | None
 
 
 @dataclass

@@ -52,7 +52,7 @@ class PeriodFunctions:
 @dataclass(frozen=True)
 class Ode:
     f: ca.Function  # (t, x, p, u) -> dx/dt
-    reference: ca.Function  # (x, p) -> per switched unit alpha, beta of its reference
+    reference: ca.Function  # (t, x, p) -> per switched unit alpha, beta of its reference
     outputs: ca.Function  # (t, x, p) -> the model's outputs (Model.output_names)
     n_x: int
     n_p: int
@@ -88,7 +88,7 @@ def ode_of(model: Model, bridges: Bridges, x_pivot: FloatArray) -> Ode:
     ref = reference[switched] if switched else ca.SX(0, 1)
     return Ode(
         f=ca.Function("f", [st.time, x, p, u], [ode]),
-        reference=ca.Function("reference", [x, p], [ref]),
+        reference=ca.Function("reference", [st.time, x, p], [ref]),
         outputs=ca.Function("outputs", [st.time, x, p], [outputs]),
         n_x=model.n_x,
         n_p=p.shape[0],
@@ -168,7 +168,7 @@ class _Schedule:
             self.h = ca.MX(ca.DM.ones(1, steps) * (t_c / steps))
             self.u = ca.MX(0, steps)
         else:
-            self.h, self.u = pieces(x0, p)
+            self.h, self.u = pieces(x0, tk, p)
         self.n_steps = self.h.shape[1]
         self.t = tk + ca.horzcat(ca.MX(1, 1), ca.cumsum(self.h.T).T[:, :-1])
 
@@ -231,12 +231,12 @@ def _rk4_tangent(rk4: ca.Function, k: int) -> ca.Function:
 
 
 def _pieces(ode: Ode, half_dc: list[float], t_c: float, steps: int) -> ca.Function:
-    """(x0, p) -> (the durations of the pieces of a carrier period, the bridge voltages
+    """(x0, tk, p) -> (the durations of the pieces of a carrier period sampled at tk, the bridge voltages
     (alpha, beta per switched unit) on each). The first half is cut at every leg's rising
     instant and at the grid j T_c / steps up to T_c / 2, so that no piece is longer than
     T_c / steps; the second half is its mirror (the legs fall where they rose)."""
-    x, p = ca.SX.sym("x", ode.n_x), ca.SX.sym("p", ode.n_p)
-    ref = ode.reference(x, p)
+    x, tk, p = ca.SX.sym("x", ode.n_x), ca.SX.sym("tk"), ca.SX.sym("p", ode.n_p)
+    ref = ode.reference(tk, x, p)
     on: list[Any] = []
     for k, scale in enumerate(half_dc):
         for m in devices.phase_modulation(ref[2 * k], ref[2 * k + 1], scale):
@@ -255,7 +255,7 @@ def _pieces(ode: Ode, half_dc: list[float], t_c: float, steps: int) -> ca.Functi
         level_columns.append(ca.vertcat(*column))
     durations = [*first, *first[::-1]]
     levels = level_columns + level_columns[::-1]
-    return ca.Function("pieces", [x, p], [ca.horzcat(*durations), ca.horzcat(*levels)])
+    return ca.Function("pieces", [x, tk, p], [ca.horzcat(*durations), ca.horzcat(*levels)])
 
 
 def _merged(symbolic: list[Any], constants: list[float]) -> list[Any]:

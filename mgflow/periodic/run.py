@@ -61,7 +61,7 @@ def prepare(case: Case) -> Prepared:
     pf = accurate_power_flow(case)
     x_pf, z_pf = power_flow_point(synchronous, pf)
     ode = ode_of(model, bridges, x_pf)
-    check_modulation(case, bridges, np.asarray(ode.reference(x_pf, model.p_nominal), dtype=float).ravel())
+    check_modulation(case, bridges, np.asarray(ode.reference(0.0, x_pf, model.p_nominal), dtype=float).ravel())
     red = reduction(model)
     a = reduced_state_matrix(state_matrix(synchronous, x_pf, z_pf, synchronous.p_nominal), red)
     fastest = float(np.max(np.abs(np.linalg.eigvals(a)))) + net.omega_nom_rad_s
@@ -78,7 +78,7 @@ def prepare(case: Case) -> Prepared:
         block_tangent=lambda x, v: _in_blocks(compiled["block_tangent"], x, p, v),
         reduction=red,
         angle_states=model.stationary.angle_states if model.stationary is not None else np.zeros(0, dtype=np.int64),
-        preconditioner=scipy.linalg.expm(a * bridges.period_s),
+        preconditioner=scipy.linalg.expm(a * _period_s(model, bridges, ode, x_pf)),
     )
     x_flat, _ = flat_point(synchronous)
     prepared = Prepared(
@@ -140,7 +140,7 @@ def pss(
         mismatch_history=tuple(report.mismatch_history),
         krylov_iterations=tuple(report.krylov_iterations),
         products=report.products + products,
-        period_s=prep.bridges.period_s,
+        period_s=orbit.period_s,
         m_f=prep.bridges.m_f,
         n_states=prep.model.n_x,
         steps_per_period=prep.functions.steps_per_period,
@@ -192,9 +192,21 @@ def _orbit(prep: Prepared, x0: FloatArray) -> Orbit:
     p = prep.model.p_nominal
     ts, us, ys = (np.asarray(out, dtype=float) for out in prep.compiled["record"](x0, p))
     start = np.asarray(prep.ode.outputs(0.0, x0, p), dtype=float)
-    return Orbit(
-        t_s=np.concatenate([[0.0], ts.ravel()]),
-        outputs=np.hstack([start, ys]),
-        bridge=us,
-        period_s=prep.bridges.period_s,
-    )
+    outputs = np.hstack([start, ys])
+    t_s = np.concatenate([[0.0], ts.ravel()])
+    clock = prep.model.stationary.clock_unit if prep.model.stationary is not None else None
+    if clock is not None:
+        # The map's time is the clock unit's angle over omega*: the real time is the integral of 1 / nu.
+        rate = 1.0 / outputs[prep.model.output_index[f"{clock}.nu"]]
+        t_s = np.concatenate([[0.0], np.cumsum(np.diff(t_s) * (rate[1:] + rate[:-1]) / 2.0)])
+    return Orbit(t_s=t_s, outputs=outputs, bridge=us, period_s=float(t_s[-1]))
+
+
+def _period_s(model: Model, bridges: Bridges, ode: Ode, x: FloatArray) -> float:
+    """The period at x: the clock's (in a droop island, one turn of its first unit at the
+    frequency it has at x)."""
+    clock = model.stationary.clock_unit if model.stationary is not None else None
+    if clock is None:
+        return bridges.period_s
+    outputs = np.asarray(ode.outputs(0.0, x, model.p_nominal), dtype=float).ravel()
+    return bridges.period_s / float(outputs[model.output_index[f"{clock}.nu"]])
