@@ -16,7 +16,9 @@ import casadi as ca
 from mgflow.errors import EnvironmentFaultError
 
 _LOADED: dict[tuple[str, str], ca.Function] = {}
-FLAGS = ("-O2", "-shared", "-fPIC")
+# -O1: half the compile of -O2 on these straight-line functions (pss_3dg 26 -> 14 s), the
+# same speed of a period to within 8 %.
+FLAGS = ("-O1", "-shared", "-fPIC")
 
 
 def cache_dir() -> Path:

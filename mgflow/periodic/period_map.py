@@ -164,6 +164,7 @@ class _Schedule:
     def __init__(self, pieces: ca.Function | None, x0: Any, tk: Any, p: Any, t_c: float, steps: int) -> None:
         self.x0 = x0
         self.tk, self.p = tk, p
+        self.pieces = pieces
         if pieces is None:
             self.h = ca.MX(ca.DM.ones(1, steps) * (t_c / steps))
             self.u = ca.MX(0, steps)
@@ -171,6 +172,19 @@ class _Schedule:
             self.h, self.u = pieces(x0, tk, p)
         self.n_steps = self.h.shape[1]
         self.t = tk + ca.horzcat(ca.MX(1, 1), ca.cumsum(self.h.T).T[:, :-1])
+
+    def h_tangent(self, v: Any) -> Any:
+        """How the step lengths move along the k columns of v: (k, steps). Written as one SX
+        function, its C is a fifth of the forward derivative CasADi derives of ``pieces``
+        (which would differentiate the bridge voltages too)."""
+        k = v.shape[1]
+        if self.pieces is None:
+            return ca.MX(k, self.n_steps)
+        x, tk, p = (ca.SX.sym(name, *self.pieces.size_in(i)) for i, name in enumerate(("x", "tk", "p")))
+        directions = ca.SX.sym("V", x.shape[0], k)
+        h = self.pieces(x, tk, p)[0]
+        tangent = ca.Function(f"h_tangent_{k}", [x, tk, p, directions], [ca.jtimes(h.T, x, directions).T])
+        return tangent(self.x0, self.tk, self.p, v)
 
 
 def _period_tangent(name: str, rk4: ca.Function, schedule: _Schedule, bridges: Bridges, k: int) -> ca.Function:
@@ -181,7 +195,7 @@ def _period_tangent(name: str, rk4: ca.Function, schedule: _Schedule, bridges: B
     step = _rk4_tangent(rk4, k)
     # How the steps' starts and lengths move along each direction: (k, steps), flattened step
     # by step as fold reads its inputs.
-    dh = ca.jtimes(schedule.h.T, x0, v).T
+    dh = schedule.h_tangent(v)
     dt = ca.horzcat(ca.MX(k, 1), ca.cumsum(dh.T).T[:, :-1])
     xv = step.fold(n)(
         ca.horzcat(x0, v),
