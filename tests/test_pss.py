@@ -252,6 +252,55 @@ def test_a_switched_droop_island_finds_its_own_frequency_quadratically(switched_
         assert unit["p_kw"] == pytest.approx(pf.dgs[unit["id"]]["p_kw"], rel=1e-3)
 
 
+def test_a_stable_orbit_repeats_for_100_periods_of_the_plain_map(switched_droop_3dg) -> None:
+    case, result = switched_droop_3dg
+    assert result.stable
+    problem = prepare(case).problem
+    x = result.x0.copy()
+    worst = 0.0
+    for _ in range(100):
+        x = problem.period(x)
+        x[problem.angle_states] -= 2 * np.pi
+        worst = max(worst, float(np.max(np.abs(x - result.x0))))
+    assert worst < 10 * 1e-10
+
+
+def test_a_5_percent_perturbation_decays_as_the_floquet_multipliers_say(switched_droop_3dg) -> None:
+    """Each reduced state moved by 5 % of itself, then the plain map for 300 periods: from
+    period 150 on the deviation is that of Phi^k (Phi's eigenvectors and multipliers), and
+    its decay rate is that of the two dominant pairs (|mu| 0.9765 and 0.9740 here)."""
+    case, result = switched_droop_3dg
+    problem = prepare(case).problem
+    red = problem.reduction
+    signs = np.random.default_rng(1).choice([-1.0, 1.0], len(red.kept))
+    x = result.x0 + red.basis @ (0.05 * np.abs(result.x0[red.kept]) * signs)
+    deviations = []
+    for _ in range(300):
+        x = problem.period(x)
+        x[problem.angle_states] -= 2 * np.pi
+        deviations.append((x - result.x0)[red.kept])
+    mu, vectors = np.linalg.eig(problem.block_tangent(result.x0, red.basis.toarray())[red.kept])
+    start, end = deviations[149], deviations[299]
+    predicted = (vectors @ (mu**150 * np.linalg.solve(vectors, start))).real
+    assert np.linalg.norm(predicted - end) < 1e-3 * np.linalg.norm(end)
+    rate = (np.linalg.norm(end) / np.linalg.norm(start)) ** (1 / 150)
+    leading = np.sort(np.abs(mu))[::-1]
+    assert leading[2] - 1e-3 < rate < leading[0] + 1e-4
+    assert np.linalg.norm(end) < 0.02 * np.linalg.norm(deviations[0])
+
+
+def test_the_thesis_resonance_case_is_stable_averaged_and_unstable_switched() -> None:
+    """Thesis ch. 1, Case I (Fig. 1.13): the fundamental-frequency model is stable, the
+    switched one at m_f = 39 is not."""
+    case = mgflow.load_case(CASES / "resonance_3dg.yaml")
+    assert operating_point_modes(build_model(case)).max_real_part < 0.0
+    run = CliRunner().invoke(main, ["pss", str(CASES / "resonance_3dg.yaml"), "--json"])
+    assert run.exit_code == 5, run.output
+    data = json.loads(run.stdout)
+    assert data["converged"] and data["floquet"]["max_abs"] > 1.0
+    assert data["mismatch_history"][-1] < 1e-10
+
+
 def test_a_carrier_given_twice_is_refused() -> None:
     with pytest.raises(CaseError) as error:
         prepare(mgflow.Case.from_dict(_with_converter(f_carrier_hz=1050.0)))
