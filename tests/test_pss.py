@@ -170,6 +170,30 @@ def test_the_switched_fundamental_is_near_the_power_flow_and_the_powers_are_shar
     assert all(row["thd_pct"] > 0.1 for row in result.harmonics)  # the switching is there
 
 
+def test_the_switched_fundamentals_approach_the_power_flow_as_the_carrier_rises() -> None:
+    """pss_3dg at 5, 10 and 20 kHz: every node's fundamental phasor (order 1 of its alpha
+    voltage) against the averaged model's phasor at the power-flow point."""
+    data = yaml.safe_load((CASES / "pss_3dg.yaml").read_text())
+    errors = []
+    for f_carrier_hz in (5000.0, 10000.0, 20000.0):
+        for dg in data["dgs"]:
+            dg["converter"] = {"v_dc_v": 700, "f_carrier_hz": f_carrier_hz}
+        case = mgflow.Case.from_dict(data)
+        result = pss(case, floquet_count=1)
+        prep, orbit = prepare(case), result.orbit
+        index = prep.model.output_index
+        at_pf = np.asarray(prep.ode.outputs(0.0, prep.x_pf, prep.model.p_nominal), dtype=float).ravel()
+        worst = 0.0
+        for node in prep.model.net.node_ids:
+            alpha = orbit.outputs[index[f"{node}.v_d"]]
+            first = linear_amplitudes(orbit.t_s, alpha, orbit.period_s, np.array([1]))[0]
+            phasor = at_pf[index[f"{node}.v_d"]] + 1j * at_pf[index[f"{node}.v_q"]]
+            worst = max(worst, abs(first - phasor))
+        errors.append(worst)
+    assert errors[0] < 1e-3
+    assert errors[0] > errors[1] > errors[2]
+
+
 def test_the_waveforms_phases_follow_a_b_c(switched_3dg) -> None:
     _, result = switched_3dg
     w = result.waveforms
@@ -223,6 +247,19 @@ def test_newton_that_does_not_converge_exits_1_with_its_history_and_the_worst_st
     run = CliRunner().invoke(main, ["pss", str(CASES / "pss_3dg.yaml"), "--max-iter", "1"])
     assert run.exit_code == 1, run.output
     assert "did not reach 1e-10 p.u. in 1 iterations" in run.output and "periodicity of" in run.output
+
+
+def test_an_orbit_that_overflows_within_a_period_is_reported_not_raised(tmp_path) -> None:
+    """Table 4.1's kpc = 20 V/A against 1.8 mH sampled at 1050 Hz: the current loop's
+    error grows tenfold a carrier period."""
+    data = yaml.safe_load((CASES / "pss_3dg.yaml").read_text())
+    for dg in data["dgs"]:
+        dg["gains"]["kpc"] = 20.0
+    path = tmp_path / "kpc20.yaml"
+    path.write_text(yaml.safe_dump(data))
+    run = CliRunner().invoke(main, ["pss", str(path)])
+    assert run.exit_code == 1, run.output
+    assert "grows without bound within one period" in run.output and "Traceback" not in run.output
 
 
 @pytest.mark.parametrize(

@@ -118,9 +118,18 @@ def pss(
     report = newton(prep.problem, x0, tol, max_iter)
     timings["solve"] = time.perf_counter() - start
     if not report.converged:
-        worst = int(np.argmax(np.abs(report.residual)))
+        magnitude = np.abs(report.residual)
+        finite = bool(np.all(np.isfinite(magnitude)))
+        worst = int(np.argmax(np.where(np.isfinite(magnitude), magnitude, np.inf)))
+        why = (
+            f"Newton shooting did not reach {tol:g} p.u. in {max_iter} iterations"
+            if finite
+            else f"the state grows without bound within one period from iterate {len(report.mismatch_history) - 1} "
+            "(an orbit this unstable cannot be shot; a current loop sampled once a carrier with kpc above "
+            "L f_carrier does this)"
+        )
         raise ConvergenceError(
-            f"Newton shooting did not reach {tol:g} p.u. in {max_iter} iterations",
+            why,
             iterations=len(report.mismatch_history) - 1,
             mismatch_history=report.mismatch_history,
             worst_equation=f"periodicity of {prep.model.state_names[worst]}",

@@ -60,7 +60,7 @@ def newton(problem: ShootingProblem, x0: FloatArray, tol: float, max_iter: int) 
     lu = scipy.linalg.lu_factor(problem.preconditioner - np.eye(len(red.kept)))
     products = 0
     for _ in range(max_iter):
-        if history[-1] <= tol:
+        if history[-1] <= tol or not np.isfinite(history[-1]):
             break
 
         def apply(v: FloatArray, x: FloatArray = x) -> FloatArray:
@@ -98,6 +98,8 @@ def gmres(
     y: np.ndarray = np.zeros(0)
     for j in range(m):
         w = apply(precondition(q[:, j]))
+        if not np.all(np.isfinite(w)):  # the map overflowed along q_j: Newton reports it
+            return np.full_like(b, np.nan), j + 1
         for i in range(j + 1):
             h[i, j] = q[:, i] @ w
             w = w - h[i, j] * q[:, i]
