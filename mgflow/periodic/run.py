@@ -4,6 +4,7 @@ the power flow (thesis ch. 4), from N integrated cycles, or from the flat start.
 from __future__ import annotations
 
 import math
+import os
 import time
 from dataclasses import dataclass
 from typing import Any
@@ -25,6 +26,7 @@ from mgflow.periodic.result import Orbit, PssResult, orbit_tables, waveform_colu
 from mgflow.periodic.shooting import ShootingProblem, floquet, newton
 
 DEFAULT_TOL_PU = 1e-10
+MAX_WORKERS = 8  # threads for blocks of Phi V
 STEP_TIMES_FASTEST_RATE = 0.25
 
 
@@ -75,7 +77,7 @@ def prepare(case: Case) -> Prepared:
     problem = ShootingProblem(
         period=lambda x: np.asarray(compiled["period"](x, p), dtype=float).ravel(),
         tangent=lambda x, v: tuple(np.asarray(out, dtype=float).ravel() for out in compiled["tangent"](x, p, v)),  # type: ignore[arg-type,return-value]
-        block_tangent=lambda x, v: _in_blocks(compiled["block_tangent"], x, p, v),
+        block_tangent=_Blocks(compiled["block_tangent"], p, min(os.cpu_count() or 1, MAX_WORKERS)),
         reduction=red,
         angle_states=model.stationary.angle_states if model.stationary is not None else np.zeros(0, dtype=np.int64),
         preconditioner=scipy.linalg.expm(a * _period_s(model, bridges, ode, x_pf)),
@@ -164,14 +166,30 @@ def pss(
     )
 
 
-def _in_blocks(function: Any, x: FloatArray, p: FloatArray, v: FloatArray) -> FloatArray:
-    """Phi V for any number of columns, BLOCK at a time (the last block padded with zeros)."""
-    out = []
-    for first in range(0, v.shape[1], BLOCK):
-        chunk = v[:, first : first + BLOCK]
-        padded = np.hstack([chunk, np.zeros((v.shape[0], BLOCK - chunk.shape[1]))])
-        out.append(np.asarray(function(x, p, padded)[1], dtype=float)[:, : chunk.shape[1]])
-    return np.hstack(out)
+class _Blocks:
+    """Phi V for any number of columns: BLOCK columns a call, ``workers`` calls at once on
+    threads (CasADi's thread map of the compiled function), the last call padded with zeros."""
+
+    def __init__(self, function: Any, p: FloatArray, workers: int) -> None:
+        self.p = p
+        self.single = function
+        self.workers = max(1, workers)
+        self.parallel = function.map(self.workers, "thread", self.workers) if self.workers > 1 else None
+
+    def __call__(self, x: FloatArray, v: FloatArray) -> FloatArray:
+        blocks = math.ceil(v.shape[1] / BLOCK)
+        calls = 1 if blocks <= 1 or self.parallel is None else self.workers
+        width = calls * BLOCK
+        out = []
+        for first in range(0, v.shape[1], width):
+            chunk = v[:, first : first + width]
+            padded = np.hstack([chunk, np.zeros((v.shape[0], width - chunk.shape[1]))])
+            if calls == 1 or self.parallel is None:
+                images = self.single(x, self.p, padded)[1]
+            else:
+                images = self.parallel(np.tile(x[:, None], calls), np.tile(self.p[:, None], calls), padded)[1]
+            out.append(np.asarray(images, dtype=float)[:, : chunk.shape[1]])
+        return np.hstack(out)
 
 
 def _cycles(init: str) -> int | None:

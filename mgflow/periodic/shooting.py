@@ -119,10 +119,17 @@ def floquet(
 ) -> tuple[np.ndarray, int]:
     """The ``count`` multipliers of largest modulus of the reduced Phi at the orbit, largest
     first, and the products Phi v taken: Phi whole up to ``dense_max`` reduced states, else
-    by Jacobi-Davidson from the dominant invariant subspace of the averaged exp(A T) = E
-    (what Phi is without the switching), each Ritz pair's correction
-    t = M^-1 r - e M^-1 u with M = E - theta I and e keeping t off u (Olsen's), until every
-    residual |Phi u - theta u| is below tol."""
+    by a block Jacobi-Davidson iteration from the dominant invariant subspace of the averaged
+    exp(A T) = E (what Phi is without the switching, to about 1 %).
+
+    The block holds E's dominant multipliers down to the first gap, so that no cluster is
+    cut (pss_9dg has 21 within 2 % below 0.977, its 10th and 11th 2e-5 apart). Each round
+    takes the Schur vectors Q of the largest credible Ritz values (``_ritz_schur``: a
+    multiplier the switching creates, as pss_3dg's -1.21 + 0.46j, is found too), solves the Sylvester
+    equation (I - QQ*) E Z - Z T = -(Phi Q - Q T) with Z orthogonal to Q for the whole
+    block (well posed inside the cluster, where one Ritz pair at a time is not), and adds
+    the corrections of the ``count`` dominant eigenvectors, until their residuals are below
+    tol."""
     red = problem.reduction
     n = len(red.kept)
 
@@ -133,32 +140,86 @@ def floquet(
         mu = np.linalg.eigvals(images(np.eye(n)))
         return mu[np.argsort(-np.abs(mu), kind="stable")][:count], n
     e = problem.preconditioner
-    v = _dominant_subspace(e, min(n, count + 6))
+    averaged = np.linalg.eigvals(e)
+    averaged = averaged[np.argsort(-np.abs(averaged), kind="stable")]
+    width = _block_width(np.abs(averaged), count)
+    v = _dominant_subspace(e, np.abs(averaged), width)
     w = images(v)
     products = v.shape[1]
     mu = np.zeros(0, dtype=complex)
     for _ in range(DAVIDSON_ROUNDS):
-        theta, y = np.linalg.eig(v.T @ w)
-        order = np.argsort(-np.abs(theta), kind="stable")[:count]
-        mu = theta[order]
-        new = []
-        for k in order:
-            u, image = v @ y[:, k], w @ y[:, k]
-            r = image - theta[k] * u
-            if np.linalg.norm(r) <= tol * np.linalg.norm(u) or theta[k].imag < 0.0:
-                continue  # converged, or the conjugate of a pair whose other half expands
-            lu = scipy.linalg.lu_factor(e - theta[k] * np.eye(n))
-            a, b = scipy.linalg.lu_solve(lu, r), scipy.linalg.lu_solve(lu, u)
-            t = a - (np.vdot(u, a) / np.vdot(u, b)) * b
-            new += [t.real, t.imag] if theta[k].imag > 0.0 else [t.real]
-        if not new:
+        q, t, r = _ritz_schur(v, w, width)
+        theta, s_vectors = scipy.linalg.eig(t)
+        top = np.argsort(-np.abs(theta), kind="stable")[:count]
+        mu = theta[top]
+        # Phi (Q s) - theta Q s = R s for each eigenvector s of T
+        residuals = np.linalg.norm(r @ s_vectors[:, top], axis=0) / np.linalg.norm(q @ s_vectors[:, top], axis=0)
+        if np.max(residuals) <= tol:
             break
-        added = _orthonormal_against(v, np.column_stack(new))
+        z = _sylvester_correction(e, q, t, r) @ s_vectors[:, top]
+        added = _orthonormal_against(v, np.hstack([z.real, z.imag]))
         if not added.shape[1]:
             break
         v, w = np.hstack([v, added]), np.hstack([w, images(added)])
         products += added.shape[1]
     return mu, products
+
+
+def _block_width(moduli: FloatArray, count: int) -> int:
+    """At least ``count`` multipliers (moduli largest first), extended down to the first
+    gap (the next below GAP of the last): a block that ends inside a cluster makes its
+    correction singular."""
+    width = min(count, len(moduli))
+    while width < min(len(moduli), 4 * count) and moduli[width] > GAP * moduli[width - 1]:
+        width += 1
+    return width
+
+
+GAP = 0.9
+
+
+def _ritz_schur(v: FloatArray, w: FloatArray, width: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The Schur vectors Q (n x k) of the k >= width Ritz values of span(v) of largest
+    modulus among the credible ones (a conjugate pair kept whole), their triangle T and the
+    residual Phi Q - Q T. A non-normal Phi has spurious Ritz values far outside its spectrum
+    until the basis is nearly invariant; their residuals give them away."""
+    h = v.T @ w
+    theta, y = np.linalg.eig(h)
+    residual = np.linalg.norm(w @ y - v @ (y * theta), axis=0) / np.linalg.norm(y, axis=0)
+    credible = residual <= CREDIBLE * np.abs(theta)
+    ranked = np.where(credible, np.abs(theta), -np.inf)
+    order = np.argsort(-ranked, kind="stable")
+    if np.count_nonzero(credible) < width:  # too few: rank them all by modulus
+        order = np.argsort(-np.abs(theta), kind="stable")
+    chosen = theta[order[: min(width, len(theta))]]
+    chosen = np.concatenate([chosen, chosen.conj()])
+    scale = float(np.max(np.abs(theta)))
+
+    def picked(re: float, im: float) -> bool:
+        return bool(np.min(np.abs(chosen - complex(re, im))) <= 1e-9 * scale)
+
+    t, u, k = scipy.linalg.schur(h, output="real", sort=picked)
+    triangle, vectors = scipy.linalg.rsf2csf(t, u)  # the chosen still leading
+    q = v @ vectors[:, :k]
+    return q, triangle[:k, :k], w @ vectors[:, :k] - q @ triangle[:k, :k]
+
+
+CREDIBLE = 0.01  # a Ritz value whose residual exceeds a tenth of it is not yet one of Phi's
+
+
+def _sylvester_correction(m: FloatArray, q: np.ndarray, t: np.ndarray, r: np.ndarray) -> np.ndarray:
+    """Z orthogonal to Q with (I - QQ*) M Z - Z T = -R, T upper triangular: column by column,
+    each a bordered solve [M - t_jj I, Q; Q*, 0] (no projector formed)."""
+    n, k = q.shape
+    z = np.zeros((n, k), dtype=complex)
+    border = np.zeros((n + k, n + k), dtype=complex)
+    border[:n, n:] = q
+    border[n:, :n] = q.conj().T
+    for j in range(k):
+        border[:n, :n] = m - t[j, j] * np.eye(n)
+        rhs = np.concatenate([-r[:, j] + z[:, :j] @ t[:j, j], np.zeros(k)])
+        z[:, j] = np.linalg.solve(border, rhs)[:n]
+    return z
 
 
 DAVIDSON_ROUNDS = 30
@@ -179,10 +240,9 @@ def _orthonormal_against(basis: FloatArray, block: FloatArray) -> FloatArray:
     return np.column_stack(kept) if kept else np.zeros((len(block), 0))
 
 
-def _dominant_subspace(matrix: FloatArray, width: int) -> FloatArray:
+def _dominant_subspace(matrix: FloatArray, moduli: FloatArray, width: int) -> FloatArray:
     """An orthonormal basis of the invariant subspace of the ``width`` eigenvalues of largest
-    modulus (a complex pair kept whole)."""
-    moduli = np.sort(np.abs(np.linalg.eigvals(matrix)))[::-1]
+    modulus (``moduli``: the matrix's, largest first; a complex pair kept whole)."""
     threshold = moduli[min(width, len(moduli)) - 1] * (1.0 - 1e-9)
     _, vectors, kept = scipy.linalg.schur(matrix, output="real", sort=lambda re, im: np.hypot(re, im) >= threshold)
     return np.asarray(vectors[:, :kept], dtype=float)
