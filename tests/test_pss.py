@@ -194,6 +194,25 @@ def test_the_switched_fundamentals_approach_the_power_flow_as_the_carrier_rises(
     assert errors[0] > errors[1] > errors[2]
 
 
+def test_the_thesis_9_unit_system_converges_quadratically_near_the_power_flow() -> None:
+    """pss_9dg (thesis ch. 4, 10 kHz carriers): Newton from the power flow, and every
+    node's fundamental phasor against the averaged model's at the power-flow point."""
+    case = mgflow.load_case(CASES / "pss_9dg.yaml")
+    result = pss(case, floquet_count=1)
+    e = np.array(result.mismatch_history)
+    assert e[-1] <= 1e-10 and len(e) <= 5
+    for before, after in itertools.pairwise(e):
+        if before > 1e-8:
+            assert after <= 20.0 * before**2
+    prep, orbit = prepare(case), result.orbit
+    index = prep.model.output_index
+    at_pf = np.asarray(prep.ode.outputs(0.0, prep.x_pf, prep.model.p_nominal), dtype=float).ravel()
+    for node in prep.model.net.node_ids:
+        first = linear_amplitudes(orbit.t_s, orbit.outputs[index[f"{node}.v_d"]], orbit.period_s, np.array([1]))[0]
+        # asked: 1e-3; measured 2.6e-6, the Fourier integral of the step ends' straight lines
+        assert abs(first - (at_pf[index[f"{node}.v_d"]] + 1j * at_pf[index[f"{node}.v_q"]])) < 1e-5
+
+
 def test_the_waveforms_phases_follow_a_b_c(switched_3dg) -> None:
     _, result = switched_3dg
     w = result.waveforms

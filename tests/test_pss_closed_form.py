@@ -96,20 +96,33 @@ def test_the_bridge_voltage_record_is_the_pwm_of_the_definition() -> None:
     assert np.max(np.abs(recorded - exact)) < 1e-12
 
 
-def test_the_sidebands_at_m_f_pm_2_are_the_bessel_closed_form_of_regular_sampled_spwm() -> None:
-    """Holmes and Lipo, symmetric regular sampling: the leg's harmonic of carrier group m and
-    sideband n has amplitude (4 / (q pi)) (v_dc / 2) J_n(q pi M / 2) |sin((m + n) pi / 2)|
-    with q = m + n / m_f; the alpha axis carries leg a's (n = +-2 is no zero sequence)."""
+def test_every_harmonic_of_the_bridge_is_the_bessel_closed_form_of_regular_sampled_spwm() -> None:
+    """Symmetric regular sampling, the pulse of carrier period k centred half a carrier
+    after its sample M cos(w t_k): summing each pulse's Fourier integral and expanding
+    sin(eps (1 + M cos psi_k)) by Jacobi-Anger, the leg's harmonic h = m m_f + n has
+    amplitude (4 / (q pi)) (v_dc / 2) J_n(q pi M / 2) |sin eps| (n even) or |cos eps| (n
+    odd), with q = h / m_f and eps = h pi / (2 m_f) (Holmes and Lipo's |sin((m + n) pi / 2)|
+    with the half-carrier delay: the m_f +- 2 sidebands are cos(pi / m_f), 1.1 % below
+    theirs, and the even baseband harmonics are not zero: 0.45 % of the fundamental at
+    order 2 for m_f = 21). The alpha axis carries leg a's, without the zero sequence (n a
+    multiple of 3)."""
     pieces = exact_pieces()
     edges = np.array([pieces[0][0]] + [b for _, b, _ in pieces])
     alpha = np.array([v.real for *_, v in pieces])
-    for n in (-2, 2):
-        q = 1 + n / M_F
-        closed = 4 / (q * math.pi) * HALF_DC * abs(jv(n, q * math.pi * M / 2))
-        measured = abs(constant_amplitudes(edges, alpha, T, np.array([M_F + n]))[0])
-        assert measured == pytest.approx(closed, rel=0.02)
-    fundamental = abs(constant_amplitudes(edges, alpha, T, np.array([1]))[0])
-    assert fundamental == pytest.approx(M * HALF_DC, rel=0.02)
+    orders = np.arange(1, 2 * M_F + 6)
+    measured = np.abs(constant_amplitudes(edges, alpha, T, orders))
+    for h, amplitude in zip(orders, measured, strict=True):
+        n = int(h - M_F * round(h / M_F))
+        q, eps = h / M_F, h * math.pi / (2 * M_F)
+        if n % 3 == 0:
+            assert amplitude < 1e-12
+            continue
+        if abs(n) > 5:  # between the groups the pulse sums alias (J_n and J_{m_f - n} both count)
+            continue
+        delay = abs(math.sin(eps)) if n % 2 == 0 else abs(math.cos(eps))
+        closed = 4 / (q * math.pi) * HALF_DC * abs(jv(n, q * math.pi * M / 2)) * delay
+        assert amplitude == pytest.approx(closed, rel=1e-9)
+    assert measured[1] / measured[0] == pytest.approx(0.00447, abs=1e-5)
 
 
 @settings(max_examples=60, deadline=None)
