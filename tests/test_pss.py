@@ -372,7 +372,8 @@ def test_converters_on_two_carriers_are_refused() -> None:
 def test_jacobi_davidson_finds_the_multipliers_of_phi_formed_whole(switched_3dg) -> None:
     case, result = switched_3dg
     problem = prepare(case).problem
-    found, products = floquet(problem, result.x0, 10, dense_max=0)
+    found, products, residual = floquet(problem, result.x0, 10, dense_max=0)
+    assert residual <= 1e-10
     for m in result.multipliers:
         assert np.min(np.abs(found - m)) < 1e-9
     assert products < len(problem.reduction.kept)  # fewer products than Phi whole

@@ -92,6 +92,7 @@ class PssResult(ResultMethods):
     x0: FloatArray
     state_names: tuple[str, ...]
     multipliers: np.ndarray  # largest modulus first
+    floquet_residual: float  # the largest |Phi y - mu y| / |y| of their eigenvectors
     orbit: Orbit
     waveforms: Mapping[str, FloatArray]  # waveform_columns of the orbit
     harmonics: KeyedTable
@@ -145,6 +146,7 @@ class PssResult(ResultMethods):
                 "max_abs": self.max_abs_multiplier,
                 "stable": self.stable,
                 "multipliers": [[float(m.real), float(m.imag)] for m in self.multipliers],
+                "residual": self.floquet_residual,
             },
             "harmonics": harmonics,
             "units": {row["id"]: {k: row[k] for k in ("p_kw", "q_kvar", "modulation_index")} for row in self.units},

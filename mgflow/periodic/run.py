@@ -138,7 +138,7 @@ def pss(
             worst_mismatch=float(abs(report.residual[worst])),
         )
     start = time.perf_counter()
-    multipliers, products = floquet(prep.problem, report.x0, floquet_count)
+    multipliers, products, floquet_residual = floquet(prep.problem, report.x0, floquet_count)
     timings["floquet"] = time.perf_counter() - start
     start = time.perf_counter()
     orbit = _orbit(prep, report.x0)
@@ -158,6 +158,7 @@ def pss(
         x0=report.x0,
         state_names=tuple(prep.model.state_names),
         multipliers=multipliers,
+        floquet_residual=floquet_residual,
         orbit=orbit,
         waveforms=waveform_columns(prep.model, orbit),
         harmonics=tables.harmonics,
@@ -221,7 +222,7 @@ def _orbit(prep: Prepared, x0: FloatArray) -> Orbit:
     start = np.asarray(prep.ode.outputs(0.0, x0, p), dtype=float)
     outputs = np.hstack([start, ys])
     t_s = np.concatenate([[0.0], ts.ravel()])
-    clock = prep.model.stationary.clock_unit if prep.model.stationary is not None else None
+    clock = _clock_unit(prep.model)
     if clock is not None:
         # The map's time is the clock unit's angle over omega*: the real time is the integral of 1 / nu.
         rate = 1.0 / outputs[prep.model.output_index[f"{clock}.nu"]]
@@ -232,8 +233,13 @@ def _orbit(prep: Prepared, x0: FloatArray) -> Orbit:
 def _period_s(model: Model, bridges: Bridges, ode: Ode, x: FloatArray) -> float:
     """The period at x: the clock's (in a droop island, one turn of its first unit at the
     frequency it has at x)."""
-    clock = model.stationary.clock_unit if model.stationary is not None else None
+    clock = _clock_unit(model)
     if clock is None:
         return bridges.period_s
     outputs = np.asarray(ode.outputs(0.0, x, model.p_nominal), dtype=float).ravel()
     return bridges.period_s / float(outputs[model.output_index[f"{clock}.nu"]])
+
+
+def _clock_unit(model: Model) -> str | None:
+    """The unit whose angle is the map's time (a droop-only island), else None."""
+    return model.stationary.clock_unit if model.stationary is not None else None

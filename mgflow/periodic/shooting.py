@@ -116,9 +116,11 @@ def gmres(
 
 def floquet(
     problem: ShootingProblem, x0: FloatArray, count: int, tol: float = 1e-10, dense_max: int = 64
-) -> tuple[np.ndarray, int]:
+) -> tuple[np.ndarray, int, float]:
     """The ``count`` multipliers of largest modulus of the reduced Phi at the orbit, largest
-    first, and the products Phi v taken: Phi whole up to ``dense_max`` reduced states, else
+    first, the products Phi v taken and the largest relative residual |Phi y - mu y| / |y|
+    of their eigenvectors (0 for Phi whole; above tol when the rounds ran out, which the
+    result reports): Phi whole up to ``dense_max`` reduced states, else
     by a block Jacobi-Davidson iteration from the dominant invariant subspace of the averaged
     exp(A T) = E (what Phi is without the switching, to about 1 %).
 
@@ -138,7 +140,7 @@ def floquet(
 
     if n <= dense_max:
         mu = np.linalg.eigvals(images(np.eye(n)))
-        return mu[np.argsort(-np.abs(mu), kind="stable")][:count], n
+        return mu[np.argsort(-np.abs(mu), kind="stable")][:count], n, 0.0
     e = problem.preconditioner
     averaged = np.linalg.eigvals(e)
     averaged = averaged[np.argsort(-np.abs(averaged), kind="stable")]
@@ -146,7 +148,7 @@ def floquet(
     v = _dominant_subspace(e, np.abs(averaged), width)
     w = images(v)
     products = v.shape[1]
-    mu = np.zeros(0, dtype=complex)
+    mu, worst = np.zeros(0, dtype=complex), np.inf
     for _ in range(DAVIDSON_ROUNDS):
         q, t, r = _ritz_schur(v, w, width)
         theta, s_vectors = scipy.linalg.eig(t)
@@ -154,7 +156,8 @@ def floquet(
         mu = theta[top]
         # Phi (Q s) - theta Q s = R s for each eigenvector s of T
         residuals = np.linalg.norm(r @ s_vectors[:, top], axis=0) / np.linalg.norm(q @ s_vectors[:, top], axis=0)
-        if np.max(residuals) <= tol:
+        worst = float(np.max(residuals))
+        if worst <= tol:
             break
         z = _sylvester_correction(e, q, t, r) @ s_vectors[:, top]
         added = _orthonormal_against(v, np.hstack([z.real, z.imag]))
@@ -162,7 +165,7 @@ def floquet(
             break
         v, w = np.hstack([v, added]), np.hstack([w, images(added)])
         products += added.shape[1]
-    return mu, products
+    return mu, products, worst
 
 
 def _block_width(moduli: FloatArray, count: int) -> int:

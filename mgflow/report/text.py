@@ -440,12 +440,18 @@ def pss_summary(result: Any, source: str) -> str:
         if result.stable
         else f"UNSTABLE: max |mu| = {result.max_abs_multiplier:.6f} >= 1"
     )
+    verdict += (
+        f" (eigenvector residuals up to {result.floquet_residual:.1e})"
+        if result.floquet_residual
+        else " (Phi formed whole)"
+    )
     harmonics = [(r["id"], r["h1_pu"], r["thd_pct"]) for r in result.harmonics]
     timings = ", ".join(f"{k} {v:.3f} s" for k, v in result.timings_s.items())
     return "\n".join(
         [
             f"mgflow pss: {result.case_name or source} ({source})",
-            f"{result.n_states} states, T = {result.period_s * 1e3:.4g} ms, m_f = {result.m_f}, "
+            f"{result.n_states} states, T = {result.period_s * 1e3:.7g} ms (f = {1.0 / result.period_s:.8g} Hz), "
+            f"m_f = {result.m_f}, "
             f"{result.steps_per_period} steps per period, start: {result.init}",
             table(["iteration", "max |P(x0) - x0| p.u."], rows, ["d", ".3e"]),
             "",
