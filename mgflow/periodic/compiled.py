@@ -4,6 +4,7 @@ run, and a second solve in one process loads nothing again."""
 
 from __future__ import annotations
 
+import concurrent.futures
 import hashlib
 import os
 import shutil
@@ -29,25 +30,31 @@ def cache_dir() -> Path:
 
 
 def compile_functions(functions: list[ca.Function]) -> tuple[dict[str, ca.Function], bool]:
-    """The functions, compiled (name -> function), and whether a compiler ran."""
+    """The functions, compiled (name -> function), and whether a compiler ran. Each function
+    is its own library, so that the compiler runs on as many cores as there are (the block
+    tangent, the largest, first) and a change to one recompiles that one alone."""
     with tempfile.TemporaryDirectory(prefix="mgflow-") as tmp:
-        generator = ca.CodeGenerator("functions.c", {"with_header": False})
+        targets, missing = {}, []
         for function in functions:
+            source = Path(tmp, f"{function.name()}.c")
+            generator = ca.CodeGenerator(source.name, {"with_header": False})
             generator.add(function)
-        generator.generate(tmp + os.sep)
-        source = Path(tmp, "functions.c").read_bytes()
-        digest = hashlib.sha256(source + " ".join(FLAGS).encode()).hexdigest()[:24]
-        target = cache_dir() / f"{digest}.so"
-        compiled = not target.exists()
-        if compiled:
-            _compile(Path(tmp, "functions.c"), target)
+            generator.generate(tmp + os.sep)
+            code = source.read_bytes()
+            digest = hashlib.sha256(code + " ".join(FLAGS).encode()).hexdigest()[:24]
+            targets[function.name()] = cache_dir() / f"{digest}.so"
+            if not targets[function.name()].exists():
+                missing.append((len(code), source, targets[function.name()]))
+        missing.sort(key=lambda item: -item[0])
+        with concurrent.futures.ThreadPoolExecutor(max_workers=os.cpu_count() or 1) as pool:
+            list(pool.map(lambda item: _compile(item[1], item[2]), missing))
     loaded = {}
     for function in functions:
-        key = (str(target), function.name())
+        key = (str(targets[function.name()]), function.name())
         if key not in _LOADED:
-            _LOADED[key] = ca.external(function.name(), str(target))
+            _LOADED[key] = ca.external(function.name(), key[0])
         loaded[function.name()] = _LOADED[key]
-    return loaded, compiled
+    return loaded, bool(missing)
 
 
 def _compile(source: Path, target: Path) -> None:
