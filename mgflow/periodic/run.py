@@ -74,13 +74,15 @@ def prepare(case: Case) -> Prepared:
     compiled, _ = compile_functions([functions.period, functions.tangent, functions.block_tangent, functions.record])
     compiled_at = time.perf_counter()
     p = model.p_nominal
+    blocks = _Blocks(compiled["block_tangent"], p, min(os.cpu_count() or 1, MAX_WORKERS))
     problem = ShootingProblem(
         period=lambda x: np.asarray(compiled["period"](x, p), dtype=float).ravel(),
         tangent=lambda x, v: tuple(np.asarray(out, dtype=float).ravel() for out in compiled["tangent"](x, p, v)),  # type: ignore[arg-type,return-value]
-        block_tangent=_Blocks(compiled["block_tangent"], p, min(os.cpu_count() or 1, MAX_WORKERS)),
+        block_tangent=blocks,
         reduction=red,
         angle_states=model.stationary.angle_states if model.stationary is not None else np.zeros(0, dtype=np.int64),
         preconditioner=scipy.linalg.expm(a * _period_s(model, bridges, ode, x_pf)),
+        parallel_columns=BLOCK * blocks.workers,
     )
     x_flat, _ = flat_point(synchronous)
     prepared = Prepared(

@@ -34,6 +34,7 @@ class ShootingProblem:
     reduction: Reduction
     angle_states: np.ndarray
     preconditioner: FloatArray  # reduced exp(A T), the averaged model's monodromy
+    parallel_columns: int = 8  # columns of Phi V that take the time of one (blocks on threads)
 
     def residual(self, x0: FloatArray, x_t: FloatArray) -> FloatArray:
         r = x_t - x0
@@ -130,8 +131,8 @@ def floquet(
     multiplier the switching creates, as pss_3dg's -1.21 + 0.46j, is found too), solves the Sylvester
     equation (I - QQ*) E Z - Z T = -(Phi Q - Q T) with Z orthogonal to Q for the whole
     block (well posed inside the cluster, where one Ritz pair at a time is not), and adds
-    the corrections of the ``count`` dominant eigenvectors, until their residuals are below
-    tol."""
+    the corrections of the ``count`` dominant eigenvectors (and of the next ones, as many as
+    the parallel call of Phi V has room for), until their residuals are below tol."""
     red = problem.reduction
     n = len(red.kept)
 
@@ -159,13 +160,22 @@ def floquet(
         worst = float(np.max(residuals))
         if worst <= tol:
             break
-        z = _sylvester_correction(e, q, t, r) @ s_vectors[:, top]
-        added = _orthonormal_against(v, np.hstack([z.real, z.imag]))
+        # The corrections of every Ritz vector of the block, the dominant first, as many as
+        # the count's need rounded up to what one parallel call of Phi V takes anyway.
+        order = np.argsort(-np.abs(theta), kind="stable")
+        z = _sylvester_correction(e, q, t, r) @ s_vectors[:, order]
+        needed = _orthonormal_against(v, np.hstack([z[:, :count].real, z[:, :count].imag])).shape[1]
+        parts = np.column_stack([part for k in range(z.shape[1]) for part in (z[:, k].real, z[:, k].imag)])
+        added = _orthonormal_against(v, parts)[:, : _rounded_up(needed, problem.parallel_columns)]
         if not added.shape[1]:
             break
         v, w = np.hstack([v, added]), np.hstack([w, images(added)])
         products += added.shape[1]
     return mu, products, worst
+
+
+def _rounded_up(columns: int, step: int) -> int:
+    return -(-columns // step) * step
 
 
 def _block_width(moduli: FloatArray, count: int) -> int:
