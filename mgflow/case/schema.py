@@ -358,8 +358,23 @@ _CONVERTER = Key(
     "every other model takes the bridge as its average",
     keys=(
         Key("v_dc_v", NUMBER, "DC-link voltage; each leg is at +-v_dc_v/2", "V", REQUIRED, POSITIVE),
-        Key("m_f", NUMBER, "carrier frequency in multiples of f* (an integer)", "1", sign=POSITIVE),
-        Key("f_carrier_hz", NUMBER, "carrier frequency (an integer multiple of f*)", "Hz", sign=POSITIVE),
+        Key(
+            "m_f",
+            NUMBER,
+            "carrier frequency in multiples of f* (an integer); in a droop-only island, whose frequency "
+            "is an unknown, carrier periods per fundamental period (synchronous PWM, locked to the angle "
+            "of the island's first unit)",
+            "1",
+            sign=POSITIVE,
+        ),
+        Key(
+            "f_carrier_hz",
+            NUMBER,
+            "carrier frequency (an integer multiple of f*; in a droop-only island it is m_f = f_carrier_hz / f* "
+            "that holds)",
+            "Hz",
+            sign=POSITIVE,
+        ),
         Key(
             "modulation",
             STRING,
