@@ -231,8 +231,13 @@ def test_the_waveforms_phases_follow_a_b_c(switched_3dg) -> None:
 
 def test_pss_on_the_command_line_reports_an_unstable_orbit_with_exit_5(tmp_path) -> None:
     out = tmp_path / "out"
-    run = CliRunner().invoke(main, ["pss", str(CASES / "pss_3dg.yaml"), "--json", "--out", str(out)])
+    figures = tmp_path / "fig"
+    run = CliRunner().invoke(
+        main, ["pss", str(CASES / "pss_3dg.yaml"), "--json", "--out", str(out), "--plot", str(figures)]
+    )
     assert run.exit_code == 5, run.output
+    for name in ("currents", "floquet", "spectrum", "convergence"):
+        assert (figures / f"{name}.png").read_bytes().startswith(b"\x89PNG")
     data = json.loads(run.stdout)
     assert data["converged"] and not data["floquet"]["stable"]
     assert len(data["floquet"]["multipliers"]) == 10

@@ -269,13 +269,20 @@ def plot_pss(result: Any, out: OutputDir) -> list[Path]:
     written.append(out.write("currents.png", lambda h: fig.savefig(h, format="png", bbox_inches="tight"), "wb"))
     plt.close(fig)
 
-    fig, ax = plt.subplots(figsize=(5, 5), dpi=120)
+    # The plane shows where the multipliers lie; the moduli on a log axis stay readable when
+    # one is 60 and the rest crowd the unit circle.
+    fig, (ax, bars) = plt.subplots(1, 2, figsize=(9.5, 4.5), dpi=120)
     circle = np.exp(1j * np.linspace(0, 2 * np.pi, 400))
     ax.plot(circle.real, circle.imag, "k-", lw=0.6)
     mu = result.multipliers
-    ax.scatter(mu.real, mu.imag, marker="x", color="tab:red" if not result.stable else "tab:blue")
+    color = "tab:red" if not result.stable else "tab:blue"
+    ax.scatter(mu.real, mu.imag, marker="x", color=color)
     ax.set(xlabel="Re mu", ylabel="Im mu", title=f"{len(mu)} largest Floquet multipliers", aspect="equal")
     ax.grid(alpha=0.3)
+    bars.semilogy(np.arange(1, len(mu) + 1), np.abs(mu), "x", color=color)
+    bars.axhline(1.0, color="k", lw=0.6)
+    bars.set(xlabel="rank", ylabel="|mu|", title="moduli (stable below the line)")
+    bars.grid(alpha=0.3, which="both")
     written.append(out.write("floquet.png", lambda h: fig.savefig(h, format="png", bbox_inches="tight"), "wb"))
     plt.close(fig)
 
