@@ -213,6 +213,30 @@ def test_the_thesis_9_unit_system_converges_quadratically_near_the_power_flow() 
         assert abs(first - (at_pf[index[f"{node}.v_d"]] + 1j * at_pf[index[f"{node}.v_q"]])) < 1e-5
 
 
+def test_interleaved_carriers_converge_quadratically_near_the_power_flow() -> None:
+    """pss_3dg at m_f = 100 with DG2's carrier at 120 degrees and DG3's at 240: the held
+    samples join the states and Newton still converges quadratically."""
+    data = yaml.safe_load((CASES / "pss_3dg.yaml").read_text())
+    for dg, phase in zip(data["dgs"], (0.0, 120.0, 240.0), strict=True):
+        dg["converter"].update(m_f=100, carrier_phase_deg=phase)
+    case = mgflow.Case.from_dict(data)
+    result = pss(case)
+    e = np.array(result.mismatch_history)
+    assert e[-1] <= 1e-10 and len(e) <= 6
+    for before, after in itertools.pairwise(e):
+        if before > 1e-8:
+            assert after <= 20.0 * before**2
+    assert result.state_names[-2:] == ("DG3.held_alpha", "DG3.held_beta")
+    prep = prepare(case)
+    index = prep.model.output_index
+    at_pf = np.asarray(prep.ode.outputs(0.0, prep.x_pf[: prep.model.n_x], prep.model.p_nominal), dtype=float).ravel()
+    for node in prep.model.net.node_ids:
+        alpha = result.orbit.outputs[index[f"{node}.v_d"]]
+        first = linear_amplitudes(result.orbit.t_s, alpha, result.period_s, np.array([1]))[0]
+        assert abs(first - (at_pf[index[f"{node}.v_d"]] + 1j * at_pf[index[f"{node}.v_q"]])) < 1e-3
+    assert all(np.isfinite(row["thd_pct"]) for row in result.harmonics)
+
+
 def test_the_waveforms_phases_follow_a_b_c(switched_3dg) -> None:
     _, result = switched_3dg
     w = result.waveforms

@@ -4,6 +4,7 @@ PWM's definition) and against the Bessel-function sidebands of regular-sampled S
 
 from __future__ import annotations
 
+import dataclasses
 import itertools
 import math
 
@@ -15,6 +16,7 @@ from hypothesis import strategies as st
 from scipy.special import jv
 
 from mgflow.periodic.converter import DEFAULT_STEPS_PER_CARRIER, Bridges
+from mgflow.periodic.interleaved import build_interleaved_functions
 from mgflow.periodic.period_map import Ode, _merged, _sorted, build_period_functions
 from mgflow.periodic.spectrum import constant_amplitudes, linear_amplitudes
 
@@ -60,10 +62,28 @@ def exact_pieces() -> list[tuple[float, float, complex]]:
     return pieces
 
 
-def exact_periodic_current() -> complex:
+def exact_shifted_pieces(phase: float) -> list[tuple[float, float, complex]]:
+    """As ``exact_pieces`` with the carrier ``phase`` (of a carrier period) late: the leg
+    samples at (k + phase) T_c and is up from a to T_c - a after it, into the next period."""
+    pulses: list[list[tuple[float, float]]] = [[], [], []]
+    for k in range(-1, M_F):
+        sample = (k + phase) * T_C
+        for leg in range(3):
+            m = M * math.cos(W * sample - 2 * math.pi * leg / 3)
+            pulses[leg].append((sample + (1 - m) * T_C / 4, sample + T_C - (1 - m) * T_C / 4))
+    cuts = sorted({0.0, T, *(t for leg in pulses for pulse in leg for t in pulse if 0.0 < t < T)})
+    pieces = []
+    for a, b in itertools.pairwise(cuts):
+        mid = 0.5 * (a + b)
+        legs = [1.0 if any(on <= mid <= off for on, off in leg) else -1.0 for leg in pulses]
+        pieces.append((a, b, 2 / 3 * HALF_DC * sum(level * A**leg for leg, level in enumerate(legs))))
+    return pieces
+
+
+def exact_periodic_current(pieces: list[tuple[float, float, complex]] | None = None) -> complex:
     """i0 of i(T) = i0: the affine maps of the pieces composed, i -> e^{-R d/L} i + (1 - e^{-R d/L}) v / R."""
     gain, offset = 1.0 + 0j, 0j
-    for a, b, v in exact_pieces():
+    for a, b, v in exact_pieces() if pieces is None else pieces:
         decay = math.exp(-R * (b - a) / L)
         gain, offset = decay * gain, decay * offset + (1 - decay) * v / R
     return offset / (1 - gain)
@@ -80,6 +100,38 @@ def test_the_switched_map_keeps_the_exact_periodic_solution_of_an_open_loop_brid
     # Phi of the currents is exp(-R T / L), whatever the switching.
     _, phi_v = functions.tangent(x0, [0.0], [0.0, 1.0, 0.0])
     assert float(phi_v[1]) == pytest.approx(math.exp(-R * T / L), rel=1e-8)
+
+
+@pytest.mark.parametrize("phase", [0.3, 0.5, 0.85])
+def test_a_carrier_with_a_phase_keeps_the_exact_periodic_solution(phase: float) -> None:
+    """The interleaved map (the held sample a state) with the carrier ``phase`` late; its
+    held sample at t = 0 is the reference at the last sampling instant, (phase - 1) T_c."""
+    ode, bridges = open_loop_bridge()
+    bridges = dataclasses.replace(bridges, carrier_offset=(phase,))
+    functions = build_interleaved_functions(bridges, ode, max_step_s=T_C)
+    i0 = exact_periodic_current(exact_shifted_pieces(phase))
+    held = M * HALF_DC * np.exp(1j * W * (phase - 1) * T_C)
+    y0 = np.array([0.0, i0.real, i0.imag, held.real, held.imag])
+    y_t = np.asarray(functions.period(y0, [0.0]), dtype=float).ravel()
+    assert np.max(np.abs(y_t[1:3] - y0[1:3])) <= 1e-9 * abs(i0)
+    assert np.max(np.abs(y_t[3:] - y0[3:])) <= 1e-12
+    t_end, levels, _ = (np.asarray(out, dtype=float) for out in functions.record(y0, [0.0]))
+    exact = exact_shifted_pieces(phase)
+    orders = np.arange(1, 2 * M_F + 6)
+    recorded = constant_amplitudes(np.concatenate([[0.0], t_end.ravel()]), levels[0], T, orders)
+    definition = constant_amplitudes(
+        np.array([exact[0][0]] + [b for _, b, _ in exact]), np.array([v.real for *_, v in exact]), T, orders
+    )
+    assert np.max(np.abs(recorded - definition)) < 1e-12
+
+
+def test_a_segment_of_no_length_adds_nothing_to_the_harmonics() -> None:
+    t = np.linspace(0.0, T, 41)
+    y = np.cos(W * t) + 0.1 * np.sin(7 * W * t)
+    doubled = np.insert(t, 17, t[17])
+    y_doubled = np.insert(y, 17, y[17])
+    orders = np.arange(1, 10)
+    assert np.allclose(linear_amplitudes(doubled, y_doubled, T, orders), linear_amplitudes(t, y, T, orders), atol=1e-15)
 
 
 def test_the_bridge_voltage_record_is_the_pwm_of_the_definition() -> None:

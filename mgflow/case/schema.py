@@ -391,6 +391,14 @@ _CONVERTER = Key(
             choices=("switched", "averaged"),
         ),
         Key(
+            "carrier_phase_deg",
+            NUMBER,
+            "the carrier's phase in degrees of its period: the unit samples, and its pulses are "
+            "centred, that much later than a unit at 0 (interleaved converters)",
+            "deg",
+            0.0,
+        ),
+        Key(
             "steps_per_carrier",
             NUMBER,
             "integration steps per carrier period (an integer): no step is longer than 1/steps of it",

@@ -29,6 +29,7 @@ class Bridges:
     m_f: int  # carrier periods per fundamental period
     steps_per_carrier: int
     period_s: float
+    carrier_offset: tuple[float, ...] = ()  # per unit: its carrier's phase, in carrier periods [0, 1)
 
     @property
     def carrier_s(self) -> float:
@@ -38,11 +39,21 @@ class Bridges:
     def any_switched(self) -> bool:
         return any(self.switched)
 
+    @property
+    def switched_offsets_s(self) -> list[float]:
+        """Each switched unit's sampling instant within a carrier period, s."""
+        offsets = self.carrier_offset or (0.0,) * len(self.switched)
+        return [o * self.carrier_s for o, s in zip(offsets, self.switched, strict=True) if s]
+
+    @property
+    def interleaved(self) -> bool:
+        return any(o > 0.0 for o in self.switched_offsets_s)
+
 
 def read_bridges(case: Case, net: Network) -> Bridges:
     """Every unit's bridge; the switched ones share one carrier, an integer multiple of f*."""
     f_nom = net.omega_nom_rad_s / (2.0 * math.pi)
-    switched, half_dc, v_dc = [], [], []
+    switched, half_dc, v_dc, offsets = [], [], [], []
     carriers: dict[int, str] = {}
     steps: list[int] = []
     for u, dg in enumerate(case.dgs):
@@ -51,10 +62,12 @@ def read_bridges(case: Case, net: Network) -> Bridges:
             switched.append(False)
             half_dc.append(math.inf)
             v_dc.append(math.inf)
+            offsets.append(0.0)
             continue
         dg_id = str(dg["id"])
         switched.append(conv["model"] == "switched")
         v_dc.append(float(conv["v_dc_v"]))
+        offsets.append(float(conv["carrier_phase_deg"]) / 360.0 % 1.0)
         half_dc.append(float(devices.half_dc_pu(conv["v_dc_v"], net.units.v_base_v[u])))
         carriers[_carrier_ratio(case, dg_id, conv, f_nom)] = dg_id
         steps.append(_integer(case, dg_id, "steps_per_carrier", float(conv["steps_per_carrier"])))
@@ -74,6 +87,7 @@ def read_bridges(case: Case, net: Network) -> Bridges:
         m_f=next(iter(carriers), DEFAULT_M_F),
         steps_per_carrier=max(steps, default=DEFAULT_STEPS_PER_CARRIER),
         period_s=1.0 / f_nom,
+        carrier_offset=tuple(offsets),
     )
 
 

@@ -11,16 +11,18 @@ from typing import Any
 
 import numpy as np
 import scipy.linalg
+import scipy.sparse
 
 from mgflow.case.model import Case
 from mgflow.dynamics.builder import build_model
 from mgflow.dynamics.model import Model
-from mgflow.dynamics.modes import reduced_state_matrix, reduction, state_matrix
+from mgflow.dynamics.modes import Reduction, reduced_state_matrix, reduction, state_matrix
 from mgflow.dynamics.operating_point import accurate_power_flow, flat_point, power_flow_point
 from mgflow.errors import CaseError, ConvergenceError
 from mgflow.network import FloatArray, compile_network
 from mgflow.periodic.compiled import compile_functions
 from mgflow.periodic.converter import Bridges, check_modulation, read_bridges
+from mgflow.periodic.interleaved import build_interleaved_functions
 from mgflow.periodic.period_map import BLOCK, Ode, PeriodFunctions, build_period_functions, ode_of
 from mgflow.periodic.result import Orbit, PssResult, orbit_tables, waveform_columns
 from mgflow.periodic.shooting import ShootingProblem, floquet, newton
@@ -41,8 +43,9 @@ class Prepared:
     functions: PeriodFunctions
     compiled: dict[str, Any]
     problem: ShootingProblem
-    x_pf: FloatArray
+    x_pf: FloatArray  # with the held samples when the carriers are interleaved
     x_flat: FloatArray
+    state_names: tuple[str, ...]  # the model's, then the held samples'
     timings_s: dict[str, float]
 
 
@@ -69,22 +72,28 @@ def prepare(case: Case) -> Prepared:
     fastest = float(np.max(np.abs(np.linalg.eigvals(a)))) + net.omega_nom_rad_s
     # h |lambda| <= 1/4 on the fastest mode: stable for RK4 with room, and accurate enough
     # that four times the steps move the orbit by less than 1e-6 p.u. (tested).
-    functions = build_period_functions(bridges, ode, STEP_TIMES_FASTEST_RATE / fastest)
+    build = build_interleaved_functions if bridges.interleaved else build_period_functions
+    functions = build(bridges, ode, STEP_TIMES_FASTEST_RATE / fastest)
     built = time.perf_counter()
     compiled, _ = compile_functions([functions.period, functions.tangent, functions.block_tangent, functions.record])
     compiled_at = time.perf_counter()
     p = model.p_nominal
+    held = _held_names(model, bridges)
     blocks = _Blocks(compiled["block_tangent"], p, min(os.cpu_count() or 1, MAX_WORKERS))
+    monodromy = scipy.linalg.expm(a * _period_s(model, bridges, ode, x_pf))
     problem = ShootingProblem(
         period=lambda x: np.asarray(compiled["period"](x, p), dtype=float).ravel(),
         tangent=lambda x, v: tuple(np.asarray(out, dtype=float).ravel() for out in compiled["tangent"](x, p, v)),  # type: ignore[arg-type,return-value]
         block_tangent=blocks,
-        reduction=red,
+        reduction=_with_held(red, len(held)),
         angle_states=model.stationary.angle_states if model.stationary is not None else np.zeros(0, dtype=np.int64),
-        preconditioner=scipy.linalg.expm(a * _period_s(model, bridges, ode, x_pf)),
+        # a held sample is replaced within a period: it has no dynamics of its own to precondition
+        preconditioner=scipy.linalg.block_diag(monodromy, np.zeros((len(held), len(held)))),
         parallel_columns=BLOCK * blocks.workers,
     )
     x_flat, _ = flat_point(synchronous)
+    if held:
+        x_pf, x_flat = (np.concatenate([x, _held_at(ode, bridges, x, p, net.omega_nom_rad_s)]) for x in (x_pf, x_flat))
     prepared = Prepared(
         case,
         model,
@@ -95,6 +104,7 @@ def prepare(case: Case) -> Prepared:
         problem,
         x_pf,
         x_flat,
+        (*model.state_names, *held),
         {"build": built - start, "compile": compiled_at - built},
     )
     _PREPARED[key] = prepared
@@ -136,7 +146,7 @@ def pss(
             why,
             iterations=len(report.mismatch_history) - 1,
             mismatch_history=report.mismatch_history,
-            worst_equation=f"periodicity of {prep.model.state_names[worst]}",
+            worst_equation=f"periodicity of {prep.state_names[worst]}",
             worst_mismatch=float(abs(report.residual[worst])),
         )
     start = time.perf_counter()
@@ -155,10 +165,10 @@ def pss(
         products=report.products + products,
         period_s=orbit.period_s,
         m_f=prep.bridges.m_f,
-        n_states=prep.model.n_x,
+        n_states=len(prep.state_names),
         steps_per_period=prep.functions.steps_per_period,
         x0=report.x0,
-        state_names=tuple(prep.model.state_names),
+        state_names=prep.state_names,
         multipliers=multipliers,
         floquet_residual=floquet_residual,
         orbit=orbit,
@@ -221,7 +231,7 @@ def _orbit(prep: Prepared, x0: FloatArray) -> Orbit:
     """One period from x0, each step's end recorded (its outputs and its bridge voltages)."""
     p = prep.model.p_nominal
     ts, us, ys = (np.asarray(out, dtype=float) for out in prep.compiled["record"](x0, p))
-    start = np.asarray(prep.ode.outputs(0.0, x0, p), dtype=float)
+    start = np.asarray(prep.ode.outputs(0.0, x0[: prep.ode.n_x], p), dtype=float)
     outputs = np.hstack([start, ys])
     t_s = np.concatenate([[0.0], ts.ravel()])
     clock = _clock_unit(prep.model)
@@ -245,3 +255,33 @@ def _period_s(model: Model, bridges: Bridges, ode: Ode, x: FloatArray) -> float:
 def _clock_unit(model: Model) -> str | None:
     """The unit whose angle is the map's time (a droop-only island), else None."""
     return model.stationary.clock_unit if model.stationary is not None else None
+
+
+def _held_names(model: Model, bridges: Bridges) -> list[str]:
+    """The samples the switched units hold, states of the map when the carriers are interleaved."""
+    if not bridges.interleaved:
+        return []
+    units = [unit for unit, s in zip(model.net.units.ids, bridges.switched, strict=True) if s]
+    return [f"{unit}.held_{part}" for unit in units for part in ("alpha", "beta")]
+
+
+def _held_at(ode: Ode, bridges: Bridges, x: FloatArray, p: FloatArray, omega_rad_s: float) -> FloatArray:
+    """The samples held at t = 0 on the steady rotation through x: each unit's reference
+    turned back to its last sampling instant, offset - T_c."""
+    reference = np.asarray(ode.reference(0.0, x, p), dtype=float).ravel()
+    held = []
+    for i, offset in enumerate(bridges.switched_offsets_s):
+        turned = complex(reference[2 * i], reference[2 * i + 1]) * np.exp(
+            1j * omega_rad_s * (offset - bridges.carrier_s)
+        )
+        held += [turned.real, turned.imag]
+    return np.array(held)
+
+
+def _with_held(red: Reduction, count: int) -> Reduction:
+    """The reduction with ``count`` held samples appended, all kept."""
+    if not count:
+        return red
+    n = red.basis.shape[0]
+    kept = np.concatenate([red.kept, n + np.arange(count)])
+    return Reduction(kept, scipy.sparse.csc_matrix(scipy.sparse.block_diag([red.basis, scipy.sparse.identity(count)])))

@@ -21,8 +21,12 @@ def linear_amplitudes(t_s: FloatArray, y: FloatArray, period_s: float, orders: n
         block = orders[first : first + ORDERS_AT_A_TIME]
         a = -1j * 2.0 * np.pi * block[:, None] / period_s  # (orders, 1)
         e = np.exp(a * t_s[None, :])
-        # int over a segment of y e^{a t} = y0 w0 + y1 w1, exactly for y linear on it
-        chord = (e[:, 1:] - e[:, :-1]) / (a * a * dt[None, :])
+        # int over a segment of y e^{a t} = y0 w0 + y1 w1, exactly for y linear on it; a
+        # segment of no length (two cuts at one instant) takes its limit, where w0 = w1 = 0
+        empty = dt == 0.0
+        chord = np.where(
+            empty[None, :], e[:, :-1] / a, (e[:, 1:] - e[:, :-1]) / (a * a * np.where(empty, 1.0, dt)[None, :])
+        )
         weights = np.zeros_like(e)
         weights[:, :-1] += -e[:, :-1] / a + chord
         weights[:, 1:] += e[:, 1:] / a - chord
