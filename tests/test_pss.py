@@ -22,6 +22,7 @@ from mgflow.cli import main
 from mgflow.dynamics.builder import build_model
 from mgflow.dynamics.modes import operating_point_modes
 from mgflow.errors import CaseError
+from mgflow.periodic.interleaved import build_interleaved_functions
 from mgflow.periodic.period_map import build_period_functions
 from mgflow.periodic.run import prepare, pss
 from mgflow.periodic.shooting import floquet
@@ -211,6 +212,25 @@ def test_the_thesis_9_unit_system_converges_quadratically_near_the_power_flow() 
         first = linear_amplitudes(orbit.t_s, orbit.outputs[index[f"{node}.v_d"]], orbit.period_s, np.array([1]))[0]
         # asked: 1e-3; measured 2.6e-6, the Fourier integral of the step ends' straight lines
         assert abs(first - (at_pf[index[f"{node}.v_d"]] + 1j * at_pf[index[f"{node}.v_q"]])) < 1e-5
+
+
+def test_with_no_phase_the_segmented_map_is_the_one_segment_map(switched_3dg) -> None:
+    """Two formulations of one PWM: the interleaved map (held samples as states, a carrier
+    period cut into segments) with every phase 0, against the mirrored one-segment map."""
+    case, result = switched_3dg
+    prep = prepare(case)
+    steps = prep.functions.steps_per_carrier
+    segmented = build_interleaved_functions(prep.bridges, prep.ode, prep.bridges.carrier_s / steps)
+    assert segmented.steps_per_period == prep.functions.steps_per_period
+    p = prep.model.p_nominal
+    held = np.asarray(prep.ode.reference(0.0, result.x0, p), dtype=float).ravel()  # replaced at t = 0
+    y0 = np.concatenate([result.x0, held])
+    n = len(result.x0)
+    assert np.max(np.abs(np.asarray(segmented.period(y0, p)).ravel()[:n] - prep.problem.period(result.x0))) < 1e-12
+    v = np.random.default_rng(2).normal(size=n)
+    _, phi_v = segmented.tangent(y0, p, np.concatenate([v, np.zeros(len(held))]))
+    _, reference = prep.problem.tangent(result.x0, v)
+    assert np.max(np.abs(np.asarray(phi_v).ravel()[:n] - reference)) < 1e-10 * np.max(np.abs(reference))
 
 
 def test_interleaved_carriers_converge_quadratically_near_the_power_flow() -> None:
