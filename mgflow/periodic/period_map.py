@@ -273,31 +273,39 @@ def _pieces(ode: Ode, half_dc: list[float], t_c: float, steps: int) -> ca.Functi
 
 
 def _merged(symbolic: list[Any], constants: list[float]) -> list[Any]:
-    """Two sorted lists merged: the k-th is max over i + j = k of min(a_i, b_j) (a_n = b_m =
-    +inf), with fmin/fmax, (n + m) (n + 1) pairs for n symbols (few) and m constants."""
-    a, b = symbolic, constants
-    merged = []
-    for k in range(len(a) + len(b)):
-        pairs = []
-        for i in range(max(0, k - len(b)), min(k, len(a)) + 1):
-            j = k - i
-            if i == len(a):
-                pairs.append(ca.SX(b[j]))
-            elif j == len(b):
-                pairs.append(a[i])
-            else:
-                pairs.append(ca.fmin(a[i], b[j]))
-        value = pairs[0]
-        for pair in pairs[1:]:
-            value = ca.fmax(value, pair)
-        merged.append(value)
-    return merged
+    """Two sorted lists merged by Batcher's odd-even merge (fmin/fmax), both padded with
+    +inf to one power of two and the padding dropped: O((n + m) log(n + m)) compare-
+    exchanges, those between constants folded as CasADi builds them."""
+    size = 1
+    while size < max(len(symbolic), len(constants)):
+        size *= 2
+    pad = [ca.SX(math.inf)] * size
+    values = (list(symbolic) + pad)[:size] + ([ca.SX(c) for c in constants] + pad)[:size]
+    _odd_even_merge(values, 0, 2 * size, 1)
+    return values[: len(symbolic) + len(constants)]
 
 
 def _sorted(values: list[Any]) -> list[Any]:
-    """Odd-even transposition sort with fmin/fmax: n rounds of compare-exchange."""
-    s = list(values)
-    for round_ in range(len(s)):
-        for i in range(round_ % 2, len(s) - 1, 2):
-            s[i], s[i + 1] = ca.fmin(s[i], s[i + 1]), ca.fmax(s[i], s[i + 1])
-    return s
+    """Batcher's odd-even merge sort with fmin/fmax, padded with +inf to a power of two."""
+    size = 1
+    while size < len(values):
+        size *= 2
+    s = list(values) + [ca.SX(math.inf)] * (size - len(values))
+    width = 1
+    while width < size:
+        for low in range(0, size, 2 * width):
+            _odd_even_merge(s, low, 2 * width, 1)
+        width *= 2
+    return s[: len(values)]
+
+
+def _odd_even_merge(s: list[Any], low: int, n: int, r: int) -> None:
+    """Merges in place the two sorted halves of s[low : low + n] taken at stride r."""
+    step = 2 * r
+    if step < n:
+        _odd_even_merge(s, low, n, step)
+        _odd_even_merge(s, low + r, n, step)
+        for i in range(low + r, low + n - r, step):
+            s[i], s[i + r] = ca.fmin(s[i], s[i + r]), ca.fmax(s[i], s[i + r])
+    else:
+        s[low], s[low + r] = ca.fmin(s[low], s[low + r]), ca.fmax(s[low], s[low + r])
