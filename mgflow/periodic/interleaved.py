@@ -20,7 +20,6 @@ from typing import Any
 import casadi as ca
 import numpy as np
 
-from mgflow import devices
 from mgflow.periodic.converter import Bridges
 from mgflow.periodic.period_map import (
     BLOCK,
@@ -30,6 +29,8 @@ from mgflow.periodic.period_map import (
     _rk4_step,
     _rk4_tangent,
     _sorted,
+    bridge_column,
+    rise_delays,
 )
 
 
@@ -90,11 +91,11 @@ def _segment_pieces(ode: Ode, bridges: Bridges, j: int, segments: list[tuple[flo
     )
     legs: list[tuple[Any, Any]] = []
     cuts: list[Any] = []
-    for i, scale in enumerate(half_dc):
+    delays = rise_delays(held, half_dc, t_c)
+    for i in range(len(half_dc)):
         # the unit's last sample: at its offset in this carrier period, or in the one before
         sample = offsets[i] if offsets[i] <= start else offsets[i] - t_c
-        for m in devices.phase_modulation(held[2 * i], held[2 * i + 1], scale):
-            a = (1.0 - ca.fmin(ca.fmax(m, -1.0), 1.0)) * (t_c / 4.0)
+        for a in delays[3 * i : 3 * i + 3]:
             rise, fall = sample + a, sample + t_c - a
             legs.append((rise, fall))
             # a rise lies in [sample, sample + T_c / 2], a fall in the half after
@@ -106,14 +107,12 @@ def _segment_pieces(ode: Ode, bridges: Bridges, j: int, segments: list[tuple[flo
     merged = _merged(_sorted(cuts), grid) if cuts else [ca.SX(g) for g in grid]
     piece_starts = [ca.SX(start), *merged[:-1]]
     durations = [b - a for a, b in zip(piece_starts, merged, strict=True)]
-    columns = []
-    for begin in piece_starts:
-        up = [ca.if_else(ca.logic_and(rise <= begin, fall > begin), 1.0, -1.0) for rise, fall in legs]
-        column: list[Any] = []
-        for k, scale in enumerate(half_dc):
-            leg_a, leg_b, leg_c = up[3 * k : 3 * k + 3]
-            column += list(devices.bridge_voltage_pu(leg_a, leg_b, leg_c, scale))
-        columns.append(ca.vertcat(*column))
+    columns = [
+        bridge_column(
+            [ca.if_else(ca.logic_and(rise <= begin, fall > begin), 1.0, -1.0) for rise, fall in legs], half_dc
+        )
+        for begin in piece_starts
+    ]
     return ca.Function(f"segment_{j}", [y, t0, p], [held, ca.horzcat(*durations), ca.horzcat(*columns)])
 
 

@@ -251,10 +251,7 @@ def _pieces(ode: Ode, half_dc: list[float], t_c: float, steps: int) -> ca.Functi
     T_c / steps; the second half is its mirror (the legs fall where they rose)."""
     x, tk, p = ca.SX.sym("x", ode.n_x), ca.SX.sym("tk"), ca.SX.sym("p", ode.n_p)
     ref = ode.reference(tk, x, p)
-    on: list[Any] = []
-    for k, scale in enumerate(half_dc):
-        for m in devices.phase_modulation(ref[2 * k], ref[2 * k + 1], scale):
-            on.append((1.0 - ca.fmin(ca.fmax(m, -1.0), 1.0)) * (t_c / 4.0))
+    on = rise_delays(ref, half_dc, t_c)
     grid = [j * t_c / steps for j in range(1, (steps + 1) // 2)] + [t_c / 2]
     cuts = _merged(_sorted(on), grid)
     first = [cuts[0]] + [cuts[j + 1] - cuts[j] for j in range(len(cuts) - 1)]
@@ -262,14 +259,30 @@ def _pieces(ode: Ode, half_dc: list[float], t_c: float, steps: int) -> ca.Functi
     level_columns = []
     for j in range(len(cuts)):
         legs = [ca.if_else(instant <= cuts[j - 1], 1.0, -1.0) if j > 0 else -1.0 for instant in on]
-        column = []
-        for k, scale in enumerate(half_dc):
-            leg_a, leg_b, leg_c = legs[3 * k : 3 * k + 3]
-            column += list(devices.bridge_voltage_pu(leg_a, leg_b, leg_c, scale))
-        level_columns.append(ca.vertcat(*column))
+        level_columns.append(bridge_column(legs, half_dc))
     durations = [*first, *first[::-1]]
     levels = level_columns + level_columns[::-1]
     return ca.Function("pieces", [x, tk, p], [ca.horzcat(*durations), ca.horzcat(*levels)])
+
+
+def rise_delays(reference: Any, half_dc: list[float], t_c: float) -> list[Any]:
+    """Per leg of each switched unit (alpha, beta of its sampled reference in ``reference``),
+    the time from the sample to its rising instant, (1 - m) T_c / 4 with m clipped to +-1;
+    it falls as long before the next sample."""
+    delays: list[Any] = []
+    for k, scale in enumerate(half_dc):
+        for m in devices.phase_modulation(reference[2 * k], reference[2 * k + 1], scale):
+            delays.append((1.0 - ca.fmin(ca.fmax(m, -1.0), 1.0)) * (t_c / 4.0))
+    return delays
+
+
+def bridge_column(legs: list[Any], half_dc: list[float]) -> Any:
+    """The bridge voltages (alpha, beta per switched unit) of legs at +-1, three a unit."""
+    column: list[Any] = []
+    for k, scale in enumerate(half_dc):
+        leg_a, leg_b, leg_c = legs[3 * k : 3 * k + 3]
+        column += list(devices.bridge_voltage_pu(leg_a, leg_b, leg_c, scale))
+    return ca.vertcat(*column)
 
 
 def _merged(symbolic: list[Any], constants: list[float]) -> list[Any]:
