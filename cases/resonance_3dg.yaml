@@ -18,8 +18,9 @@
 # and 1.5 V/A (DG2), kpv = 0.05 A/V, Table 4.1's kic and kiv, and v_dc = 900 V.
 # What mgflow finds (mgflow modes, mgflow pss): the averaged model is stable (rightmost
 # eigenvalue -4.07 1/s; the LCL resonance of DG1 and DG3 is a mode near 2.1 kHz damped at
-# -208 1/s); the switched model converges quadratically (6 iterations from the power
-# flow) to an orbit that is UNSTABLE, max |mu| = 63.8. Its unstable Floquet mode (the
+# -208 1/s); the switched model converges quadratically (8 iterations from the power
+# flow) to an orbit that is UNSTABLE, max |mu| = 65.8 (carriers locked to their units'
+# angles; 63.8 with every carrier on DG1's). Its unstable Floquet mode (the
 # eigenvector propagated over a period and Fourier-analysed, by hand) is DG2's
 # filter current at 835 Hz with its carrier image at 1505 Hz (2340 - 835): DG2's current
 # loop sampled at 2340 Hz, not the 2160 Hz resonance. The resonance shows in the

@@ -7,6 +7,7 @@ from __future__ import annotations
 import dataclasses
 import itertools
 import json
+from typing import Any
 
 import numpy as np
 import pytest
@@ -24,9 +25,10 @@ from mgflow.dynamics.modes import operating_point_modes
 from mgflow.errors import CaseError
 from mgflow.periodic.interleaved import build_interleaved_functions
 from mgflow.periodic.period_map import build_period_functions
+from mgflow.periodic.result import PssResult
 from mgflow.periodic.run import prepare, pss
 from mgflow.periodic.shooting import floquet
-from mgflow.periodic.spectrum import linear_amplitudes
+from mgflow.periodic.spectrum import constant_amplitudes, linear_amplitudes
 
 
 @pytest.fixture(scope="module", autouse=True)
@@ -37,16 +39,37 @@ def _cache(tmp_path_factory: pytest.TempPathFactory) -> None:
     mp.undo()
 
 
-@pytest.fixture(scope="module")
-def switched_droop_3dg():
+# The mismatch P(x) - x evaluates to no better than this (100 periods of the map from an
+# orbit stay within 7.7e-13 of it): below it, convergence is not quadratic but done.
+ROUND_OFF_PU = 1e-12
+
+
+def assert_quadratic(mismatches: np.ndarray) -> None:
+    """e_{k+1} <= C e_k^2 (C = 20) down to the round-off floor of the map."""
+    for before, after in itertools.pairwise(mismatches):
+        assert after <= max(20.0 * before**2, ROUND_OFF_PU)
+
+
+def droop_3dg_data() -> dict[str, Any]:
     """pss_3dg under droop control alone (its frequency an unknown), at m_f = 100."""
     data = yaml.safe_load((CASES / "pss_3dg.yaml").read_text())
     del data["secondary"]
     for dg in data["dgs"]:
         dg["control"] = "droop"
         dg["converter"]["m_f"] = 100
-    case = mgflow.Case.from_dict(data)
+    return data
+
+
+@pytest.fixture(scope="module")
+def switched_droop_3dg():
+    case = mgflow.Case.from_dict(droop_3dg_data())
     return case, pss(case)
+
+
+@pytest.fixture(scope="module")
+def switched_9dg():
+    case = mgflow.load_case(CASES / "pss_9dg.yaml")
+    return case, pss(case, floquet_count=1)
 
 
 @pytest.fixture(scope="module")
@@ -108,9 +131,7 @@ def test_newton_converges_quadratically_on_the_switched_case(switched_3dg) -> No
     _, result = switched_3dg
     e = np.array(result.mismatch_history)
     assert e[-1] <= 1e-10
-    for before, after in itertools.pairwise(e):
-        if before > 1e-8:
-            assert after <= 20.0 * before**2
+    assert_quadratic(e)
     assert len(e) <= 6
 
 
@@ -195,16 +216,13 @@ def test_the_switched_fundamentals_approach_the_power_flow_as_the_carrier_rises(
     assert errors[0] > errors[1] > errors[2]
 
 
-def test_the_thesis_9_unit_system_converges_quadratically_near_the_power_flow() -> None:
+def test_the_thesis_9_unit_system_converges_quadratically_near_the_power_flow(switched_9dg) -> None:
     """pss_9dg (thesis ch. 4, 10 kHz carriers): Newton from the power flow, and every
     node's fundamental phasor against the averaged model's at the power-flow point."""
-    case = mgflow.load_case(CASES / "pss_9dg.yaml")
-    result = pss(case, floquet_count=1)
+    case, result = switched_9dg
     e = np.array(result.mismatch_history)
     assert e[-1] <= 1e-10 and len(e) <= 5
-    for before, after in itertools.pairwise(e):
-        if before > 1e-8:
-            assert after <= 20.0 * before**2
+    assert_quadratic(e)
     prep, orbit = prepare(case), result.orbit
     index = prep.model.output_index
     at_pf = np.asarray(prep.ode.outputs(0.0, prep.x_pf, prep.model.p_nominal), dtype=float).ravel()
@@ -243,9 +261,7 @@ def test_interleaved_carriers_converge_quadratically_near_the_power_flow() -> No
     result = pss(case)
     e = np.array(result.mismatch_history)
     assert e[-1] <= 1e-10 and len(e) <= 6
-    for before, after in itertools.pairwise(e):
-        if before > 1e-8:
-            assert after <= 20.0 * before**2
+    assert_quadratic(e)
     assert result.state_names[-2:] == ("DG3.held_alpha", "DG3.held_beta")
     prep = prepare(case)
     index = prep.model.output_index
@@ -346,15 +362,91 @@ def test_a_switched_droop_island_finds_its_own_frequency_quadratically(switched_
     case, result = switched_droop_3dg
     e = np.array(result.mismatch_history)
     assert e[-1] <= 1e-10 and len(e) <= 6
-    for before, after in itertools.pairwise(e):
-        if before > 1e-8:
-            assert after <= 20.0 * before**2
+    assert_quadratic(e)
     pf = mgflow.solve(case)
     # the switching ripple moves the mean powers, and so the droop frequency, a little
     assert 1.0 / result.period_s == pytest.approx(pf.frequency_hz, rel=1e-6)
     assert 1.0 / result.period_s != pytest.approx(50.0, rel=1e-3)  # droop: not the nominal
     for unit in result.units:
         assert unit["p_kw"] == pytest.approx(pf.dgs[unit["id"]]["p_kw"], rel=1e-3)
+
+
+def _sideband_phases(result: PssResult, unit_ids: list[str], m_f: int) -> dict[str, float]:
+    """Per unit, arg c(m_f - 2) + 2 arg c(1) - m_f theta(0) of its bridge voltage (alpha + j
+    beta, integrated exactly as the pulses it is): the first carrier band's m = 1, n = -2
+    term, whose phase is m_f times the carrier's angle plus n times the reference's, less
+    what the unit's own angle at t = 0 puts there."""
+    orbit, names = result.orbit, list(result.state_names)
+    phases = {}
+    for k, unit in enumerate(unit_ids):
+        v = orbit.bridge[2 * k] + 1j * orbit.bridge[2 * k + 1]
+        c = constant_amplitudes(orbit.t_s, v, orbit.period_s, np.array([1, m_f - 2]))
+        theta = result.x0[names.index(f"{unit}.delta")] if f"{unit}.delta" in names else 0.0
+        phases[unit] = float(np.angle(np.exp(1j * (np.angle(c[1]) + 2 * np.angle(c[0]) - m_f * theta))))
+    return phases
+
+
+def test_each_droop_units_carrier_is_locked_to_its_own_angle(switched_droop_3dg) -> None:
+    """Synchronous PWM: a unit's pulses are a function of its own angle, so the phase of its
+    carrier sidebands, less m_f times its angle at t = 0 and n times its fundamental's, is
+    the same for every unit. Locked to the first unit's angle instead, it would be m_f delta
+    off (delta the unit's angle from the first's: 0.04 and 0.16 rad here, measured 1e-7)."""
+    case, result = switched_droop_3dg
+    ids = [str(dg["id"]) for dg in case.dgs]
+    phases = _sideband_phases(result, ids, 100)
+    names = list(result.state_names)
+    offsets = [100 * result.x0[names.index(f"{unit}.delta")] for unit in ids[1:]]
+    assert min(abs(o) for o in offsets) > 0.03  # the lock matters here
+    assert max(phases.values()) - min(phases.values()) < 1e-5
+
+
+def test_numbering_the_units_otherwise_changes_nothing_physical(switched_droop_3dg) -> None:
+    """The first unit is the map's clock; with every carrier locked to its own unit's angle,
+    another first unit is another Poincare section of the same orbit: the same period, the
+    same bridge voltages' harmonics (exact Fourier integrals of their pulses) and the same
+    multipliers (measured: 2e-14, 3e-10, 7e-7)."""
+    case, result = switched_droop_3dg
+    data = droop_3dg_data()
+    data["dgs"] = data["dgs"][1:] + data["dgs"][:1]
+    other = pss(mgflow.Case.from_dict(data))
+    assert other.period_s == pytest.approx(result.period_s, rel=1e-12)
+    orders = np.arange(1, 3 * 100)
+
+    def bridge_spectra(r: PssResult, ids: list[str]) -> dict[str, np.ndarray]:
+        o = r.orbit
+        return {u: np.abs(constant_amplitudes(o.t_s, o.bridge[2 * k], o.period_s, orders)) for k, u in enumerate(ids)}
+
+    ours = bridge_spectra(result, [str(dg["id"]) for dg in case.dgs])
+    theirs = bridge_spectra(other, [str(dg["id"]) for dg in data["dgs"]])
+    for unit, amplitudes in ours.items():
+        assert np.max(np.abs(amplitudes - theirs[unit])) < 1e-8
+    leading = np.sort(np.abs(result.multipliers))[::-1][:4]
+    assert np.sort(np.abs(other.multipliers))[::-1][:4] == pytest.approx(leading, abs=1e-5)
+
+
+def test_a_droop_island_from_three_cycles_builds_its_lock_anew_and_finds_the_same_orbit(
+    switched_droop_3dg,
+) -> None:
+    """From the flat start the units' angles, and so their carriers, are far from the power
+    flow's: the map is built anew where they are (several times on the way) and Newton
+    ends on the orbit found from the power flow (measured: period 7e-14, bridge harmonics
+    5e-11, multipliers 1e-6; the maps' cuts differ, and so their round-off and steps)."""
+    _, from_pf = switched_droop_3dg
+    case = mgflow.Case.from_dict(droop_3dg_data())  # its own maps
+    at_pf = prepare(case).sampling
+    result = pss(case, init="cycles:3")
+    assert prepare(case).sampling != at_pf  # built anew
+    assert_quadratic(np.array(result.mismatch_history))
+    assert result.period_s == pytest.approx(from_pf.period_s, rel=1e-12)
+    orders = np.arange(1, 300)
+    for k in range(2 * len(case.dgs)):
+        ours, theirs = (
+            np.abs(constant_amplitudes(r.orbit.t_s, r.orbit.bridge[k], r.orbit.period_s, orders))
+            for r in (from_pf, result)
+        )
+        assert np.max(np.abs(ours - theirs)) < 1e-9
+    leading = np.sort(np.abs(from_pf.multipliers))[::-1][:4]
+    assert np.sort(np.abs(result.multipliers))[::-1][:4] == pytest.approx(leading, abs=1e-5)
 
 
 def test_a_stable_orbit_repeats_for_100_periods_of_the_plain_map(switched_droop_3dg) -> None:
@@ -370,11 +462,11 @@ def test_a_stable_orbit_repeats_for_100_periods_of_the_plain_map(switched_droop_
     assert worst < 10 * 1e-10
 
 
-def test_a_5_percent_perturbation_decays_as_the_floquet_multipliers_say(switched_droop_3dg) -> None:
-    """Each reduced state moved by 5 % of itself, then the plain map for 300 periods: from
-    period 150 on the deviation is that of Phi^k (Phi's eigenvectors and multipliers), and
-    its decay rate is that of the two dominant pairs (|mu| 0.9765 and 0.9740 here)."""
-    case, result = switched_droop_3dg
+def test_a_5_percent_perturbation_decays_as_the_floquet_multipliers_say(switched_9dg) -> None:
+    """pss_9dg: each reduced state moved by 5 % of itself, then the plain map for 300
+    periods: from period 150 on the deviation is that of Phi^k (Phi's eigenvectors and
+    multipliers), and its decay rate is that of the dominant multipliers."""
+    case, result = switched_9dg
     problem = prepare(case).problem
     red = problem.reduction
     signs = np.random.default_rng(1).choice([-1.0, 1.0], len(red.kept))

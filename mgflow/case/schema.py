@@ -362,8 +362,8 @@ _CONVERTER = Key(
             "m_f",
             NUMBER,
             "carrier frequency in multiples of f* (an integer); in a droop-only island, whose frequency "
-            "is an unknown, carrier periods per fundamental period (synchronous PWM, locked to the angle "
-            "of the island's first unit)",
+            "is an unknown, carrier periods per turn of the unit's own angle (synchronous PWM: each "
+            "unit's carrier locked to its own modulating angle)",
             "1",
             sign=POSITIVE,
         ),
@@ -394,7 +394,8 @@ _CONVERTER = Key(
             "carrier_phase_deg",
             NUMBER,
             "the carrier's phase in degrees of its period: the unit samples, and its pulses are "
-            "centred, that much later than a unit at 0 (interleaved converters)",
+            "centred, that much later than a unit at 0 (interleaved converters); in a droop-only "
+            "island, later than the peak its own angle sets",
             "deg",
             0.0,
         ),

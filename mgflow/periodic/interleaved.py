@@ -1,25 +1,38 @@
-"""The period map when the converters' carriers have phases of their own (carrier_phase_deg).
+"""The period map when the converters' carriers have phases of their own (carrier_phase_deg),
+or follow their own units' angles (a droop island: synchronous PWM).
 
 A unit whose carrier is shifted samples inside the common carrier period, and the pulse it
 then makes runs into the next one: the period map needs the sample it holds. The state is
 y = (x, s), s the reference each switched unit last sampled (alpha, beta), and each
-carrier period is split at the units' sampling instants into segments. At a segment's
-start the units that sample there take their reference from x; within it every leg is
-up from its held sample's rising instant to its falling one (the pulse centred half a
-carrier after the sample, as with no phase), and the segment is cut at those instants
-(clipped to it) merged with the grid of T_c / steps, one RK4 step per piece. Without any
-phase the carrier is one segment and this is ``period_map``'s map with s carried along;
-``period_map`` keeps its own, cheaper form for that case.
+carrier period is split at the units' sampling slots into segments. At a segment's start
+the units that sample there take their reference; within it every leg is up from its held
+sample's rising instant to its falling one (the pulse centred half a carrier after the
+sample, as with no phase), and the segment is cut at those instants (clipped to it) merged
+with the grid of T_c / steps, one RK4 step per piece. Without any phase or lock the carrier
+is one segment and this is ``period_map``'s map with s carried along; ``period_map`` keeps
+its own, cheaper form for that case.
+
+In a droop island the map's time is the first unit's angle over omega* and every other
+unit's carrier runs on its own angle over omega*, its own time: its peaks are fixed instants
+of its own time, its edges a rise delay from them. Each segment maps a unit's own time to
+the map's time by the line through the segment's start (its lag and its rate there,
+``Ode.lock``), so its samples and edges move with its angle and its pulses' widths with its
+frequency. The segments stay at slots fixed where the sampling is read (``locked_sampling``)
+and a locked unit samples the state carried from its slot to its own instant by one RK4
+step, exact while no leg switches in between: a unit's legs are down around its own
+sample, and a unit shares another's slot only where every unit's legs are.
 """
 
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
 from typing import Any
 
 import casadi as ca
 import numpy as np
 
+from mgflow.network import FloatArray
 from mgflow.periodic.converter import Bridges
 from mgflow.periodic.period_map import (
     BLOCK,
@@ -33,14 +46,104 @@ from mgflow.periodic.period_map import (
     rise_delays,
 )
 
+QUIET_SHARE = 0.8  # a locked unit samples at another's instant only within this share of the
+# time every unit's legs are down around its sample (the modulation moves it)
+MARGIN = 0.01  # carrier periods a locked unit's sample may move from where the sampling was read
 
-def build_interleaved_functions(bridges: Bridges, ode: Ode, max_step_s: float) -> PeriodFunctions:
-    """The period functions on y = (x, held references); as ``build_period_functions``."""
+
+@dataclass(frozen=True)
+class Sampling:
+    """Where each switched unit samples in a carrier period (s from its start): at its slot,
+    a segment's start; a locked unit's carrier peak is at slot + shift of its own time (so
+    at slot + (shift + lag) / rate of the map's); ``nominal_s`` is where each samples at the
+    point the sampling was read at."""
+
+    slot_s: tuple[float, ...]
+    shift_s: tuple[float, ...]
+    nominal_s: tuple[float, ...]
+    locked: tuple[bool, ...]
+
+
+def fixed_sampling(bridges: Bridges) -> Sampling:
+    """Every unit at its carrier's phase (``carrier_phase_deg``)."""
+    offsets = tuple(bridges.switched_offsets_s)
+    return Sampling(offsets, (0.0,) * len(offsets), offsets, (False,) * len(offsets))
+
+
+def locked_sampling(bridges: Bridges, ode: Ode, x: FloatArray, p: FloatArray) -> Sampling:
+    """The sampling of a droop island whose units lock their carriers to their own angles,
+    read on the steady rotation through x: a locked unit samples where its angle puts it
+    (its carrier's phase, later by its lag), at the slot of another unit if every unit's
+    legs are quiet (down, around its own sample) between the two instants, else at a slot
+    of its own."""
+    fixed = fixed_sampling(bridges)
+    if ode.lock is None:
+        return fixed
+    t_c = bridges.carrier_s
+    lags = np.asarray(ode.lock(0.0, x, p)[0], dtype=float).ravel()
+    reference = np.asarray(ode.reference(0.0, x, p), dtype=float).ravel()
+    half_dc = [h for h, s in zip(bridges.half_dc_pu, bridges.switched, strict=True) if s]
+    # the legs rise (1 - m) T_c / 4 after the sample and fell as long before it
+    quiet = [
+        QUIET_SHARE * (1.0 - min(1.0, math.hypot(*reference[2 * k : 2 * k + 2]) / h)) * t_c / 4.0
+        for k, h in enumerate(half_dc)
+    ]
+    samples = [(o + lag) % t_c for o, lag in zip(fixed.nominal_s, lags, strict=True)]
+    slots = [o if not locked else math.nan for o, locked in zip(fixed.slot_s, ode.locked, strict=True)]
+    # the sample may move by the margin before the map is built anew
+    quiet = [q - MARGIN * t_c for q in quiet]
+    for i, locked in enumerate(ode.locked):
+        if locked:
+            shared = [b for b in dict.fromkeys(slots) if _quiet_between(b, samples[i], samples, quiet, t_c)]
+            slots[i] = shared[0] if shared else samples[i]
+    deviations = [_wrapped(o - b, t_c) for o, b in zip(samples, slots, strict=True)]
+    return Sampling(
+        tuple(slots),
+        tuple(d - lag if locked else 0.0 for d, lag, locked in zip(deviations, lags, ode.locked, strict=True)),
+        tuple(b + d for b, d in zip(slots, deviations, strict=True)),
+        ode.locked,
+    )
+
+
+def lock_drift_s(plan: Sampling, ode: Ode, x: FloatArray, p: FloatArray) -> float:
+    """How far the locked units' samples are at x from where ``plan`` has them (the largest,
+    s): beyond MARGIN carrier periods the map no longer follows their carriers."""
+    if ode.lock is None or not any(plan.locked):
+        return 0.0
+    lag, rate = (np.asarray(v, dtype=float).ravel() for v in ode.lock(0.0, x, p))
+    return max(
+        abs(float((plan.shift_s[i] + lag[i]) / rate[i]) - (plan.nominal_s[i] - plan.slot_s[i]))
+        for i, locked in enumerate(plan.locked)
+        if locked
+    )
+
+
+def _quiet_between(a: float, b: float, samples: list[float], quiet: list[float], t_c: float) -> bool:
+    return not math.isnan(a) and all(
+        max(_circular(a, o, t_c), _circular(b, o, t_c)) < q for o, q in zip(samples, quiet, strict=True)
+    )
+
+
+def _circular(a: float, b: float, t_c: float) -> float:
+    return abs(_wrapped(a - b, t_c))
+
+
+def _wrapped(d: float, t_c: float) -> float:
+    """d to (-T_c / 2, T_c / 2]."""
+    return d - t_c * math.ceil(d / t_c - 0.5)
+
+
+def build_interleaved_functions(
+    bridges: Bridges, ode: Ode, max_step_s: float, sampling: Sampling | None = None
+) -> PeriodFunctions:
+    """The period functions on y = (x, held references); as ``build_period_functions``.
+    ``sampling``: ``fixed_sampling`` unless given."""
+    plan = sampling or fixed_sampling(bridges)
     t_c = bridges.carrier_s
     steps = max(bridges.steps_per_carrier, math.ceil(t_c / max_step_s))
     rk4 = _rk4_step(ode)
-    segments = _segments(bridges)
-    pieces = [_segment_pieces(ode, bridges, j, segments, steps) for j in range(len(segments))]
+    segments = _segments(t_c, plan)
+    pieces = [_segment_pieces(ode, rk4, bridges, plan, segments, j, steps) for j in range(len(segments))]
     n_y = ode.n_x + ode.n_u
     y0, t0, p = ca.MX.sym("y0", n_y), ca.MX.sym("t0"), ca.MX.sym("p", ode.n_p)
     y, ends, levels, outputs = y0, [], [], []
@@ -63,57 +166,110 @@ def build_interleaved_functions(bridges: Bridges, ode: Ode, max_step_s: float) -
     n_steps = int(sum(segment.size2_out(1) for segment in pieces))
     return PeriodFunctions(
         period=ca.Function("period", [y0, p], [window.fold(bridges.m_f)(y0, starts, repeated)]),
-        tangent=_tangent("tangent", rk4, pieces, segments, bridges, n_y, ode, 1),
-        block_tangent=_tangent("block_tangent", rk4, pieces, segments, bridges, n_y, ode, BLOCK),
+        tangent=_tangent("tangent", rk4, pieces, segments, bridges, ode, 1),
+        block_tangent=_tangent("block_tangent", rk4, pieces, segments, bridges, ode, BLOCK),
         record=ca.Function("record", [y0, p], recorded),
         steps_per_period=n_steps * bridges.m_f,
         steps_per_carrier=steps,
     )
 
 
-def _segments(bridges: Bridges) -> list[tuple[float, float]]:
-    """The carrier period split at the switched units' sampling instants (s from its start)."""
-    cuts = sorted({0.0, *bridges.switched_offsets_s})
-    return list(zip(cuts, [*cuts[1:], bridges.carrier_s], strict=True))
+def _segments(t_c: float, plan: Sampling) -> list[tuple[float, float]]:
+    """The carrier period split at the switched units' slots (s from its start)."""
+    cuts = sorted({0.0, *plan.slot_s})
+    return list(zip(cuts, [*cuts[1:], t_c], strict=True))
 
 
-def _segment_pieces(ode: Ode, bridges: Bridges, j: int, segments: list[tuple[float, float]], steps: int) -> ca.Function:
-    """(y, t0, p) -> (the held references after the samples at segment j's start, the
+def _segment_pieces(
+    ode: Ode,
+    rk4: ca.Function,
+    bridges: Bridges,
+    plan: Sampling,
+    segments: list[tuple[float, float]],
+    index: int,
+    steps: int,
+) -> ca.Function:
+    """(y, t0, p) -> (the held references after the samples at the segment's start, the
     durations of its pieces, the bridge voltages on each) for the carrier period from t0."""
-    t_c, (start, end) = bridges.carrier_s, segments[j]
-    offsets = bridges.switched_offsets_s
+    t_c, (start, end) = bridges.carrier_s, segments[index]
     half_dc = [h for h, s in zip(bridges.half_dc_pu, bridges.switched, strict=True) if s]
     y, t0, p = ca.SX.sym("y", ode.n_x + ode.n_u), ca.SX.sym("t0"), ca.SX.sym("p", ode.n_p)
-    x, s = y[: ode.n_x], y[ode.n_x :]
-    reference = ode.reference(t0 + start, x, p)
-    held = ca.vertcat(
-        *[reference[2 * i : 2 * i + 2] if o == start else s[2 * i : 2 * i + 2] for i, o in enumerate(offsets)]
-    )
-    legs: list[tuple[Any, Any]] = []
+    x, held = y[: ode.n_x], y[ode.n_x :]
+    now = [i for i, slot in enumerate(plan.slot_s) if slot == start]
+    clocks = _OwnClocks(ode, plan, t0, start, x, p)
+
+    def legs(values: Any, quiet: list[int]) -> list[tuple[Any, Any]]:
+        """Each leg's rise and fall about its unit's last sample (those of ``quiet``: down)."""
+        delays = rise_delays(values, half_dc, t_c)
+        out = []
+        for i, slot in enumerate(plan.slot_s):
+            # the unit's last peak, in its own time: this carrier period's, or the one before
+            peak = slot + plan.shift_s[i] - (0.0 if slot <= start else t_c)
+            for a in delays[3 * i : 3 * i + 3]:
+                edges = (clocks.at(i, peak + a), clocks.at(i, peak + t_c - a))
+                out.append((ca.SX(math.inf), ca.SX(math.inf)) if i in quiet else edges)
+        return out
+
+    before = bridge_column(_levels(legs(held, now), ca.SX(start)), half_dc)
+    sampled = _sample(ode, rk4, now, clocks, held, before)
+    pulses = legs(sampled, [])
     cuts: list[Any] = []
-    delays = rise_delays(held, half_dc, t_c)
-    for i in range(len(half_dc)):
-        # the unit's last sample: at its offset in this carrier period, or in the one before
-        sample = offsets[i] if offsets[i] <= start else offsets[i] - t_c
-        for a in delays[3 * i : 3 * i + 3]:
-            rise, fall = sample + a, sample + t_c - a
-            legs.append((rise, fall))
+    for i, nominal in enumerate(plan.nominal_s):
+        sample = nominal if plan.slot_s[i] <= start else nominal - t_c
+        margin = MARGIN * t_c if plan.locked[i] else 0.0
+        for rise, fall in pulses[3 * i : 3 * i + 3]:
             # a rise lies in [sample, sample + T_c / 2], a fall in the half after
-            if sample < end and sample + t_c / 2 > start:
+            if sample - margin < end and sample + t_c / 2 + margin > start:
                 cuts.append(ca.fmin(ca.fmax(rise, start), end))
-            if sample + t_c / 2 < end and sample + t_c > start:
+            if sample + t_c / 2 - margin < end and sample + t_c + margin > start:
                 cuts.append(ca.fmin(ca.fmax(fall, start), end))
     grid = [k * t_c / steps for k in range(1, steps) if start < k * t_c / steps < end] + [end]
     merged = _merged(_sorted(cuts), grid) if cuts else [ca.SX(g) for g in grid]
     piece_starts = [ca.SX(start), *merged[:-1]]
     durations = [b - a for a, b in zip(piece_starts, merged, strict=True)]
-    columns = [
-        bridge_column(
-            [ca.if_else(ca.logic_and(rise <= begin, fall > begin), 1.0, -1.0) for rise, fall in legs], half_dc
-        )
-        for begin in piece_starts
-    ]
-    return ca.Function(f"segment_{j}", [y, t0, p], [held, ca.horzcat(*durations), ca.horzcat(*columns)])
+    columns = [bridge_column(_levels(pulses, begin), half_dc) for begin in piece_starts]
+    return ca.Function(f"segment_{index}", [y, t0, p], [sampled, ca.horzcat(*durations), ca.horzcat(*columns)])
+
+
+class _OwnClocks:
+    """Each switched unit's own time (its angle over omega*, counted from the window's start
+    t0) mapped to the map's time within a segment, by the line through the segment's start:
+    its lag and its rate there. The identity for a unit whose carrier is the clock's."""
+
+    def __init__(self, ode: Ode, plan: Sampling, t0: Any, start: float, x: Any, p: Any) -> None:
+        self.plan, self.t0, self.start, self.x, self.p = plan, t0, start, x, p
+        clocks: tuple[Any, Any] = ode.lock(t0 + start, x, p) if ode.lock is not None else (None, None)
+        self.lag, self.rate = clocks
+
+    def at(self, unit: int, own_s: Any) -> Any:
+        """The map's time (from t0) at which the unit's own time is ``own_s``."""
+        if not self.plan.locked[unit]:
+            return own_s
+        assert self.lag is not None and self.rate is not None
+        return self.start + (own_s - self.start + self.lag[unit]) / self.rate[unit]
+
+
+def _levels(legs: list[tuple[Any, Any]], begin: Any) -> list[Any]:
+    return [ca.if_else(ca.logic_and(rise <= begin, fall > begin), 1.0, -1.0) for rise, fall in legs]
+
+
+def _sample(ode: Ode, rk4: ca.Function, now: list[int], clocks: _OwnClocks, held: Any, bridge: Any) -> Any:
+    """The held references with the samples of the units ``now`` taken: at the slot, or a
+    locked unit's at its own peak, the state carried there from the slot by one RK4 step on
+    the bridge voltages at the slot (every leg is quiet in between, ``locked_sampling``)."""
+    updated = ca.SX(held)
+    t = clocks.t0 + clocks.start
+    fixed = [i for i in now if not clocks.plan.locked[i]]
+    if fixed:
+        reference = ode.reference(t, clocks.x, clocks.p)
+        for i in fixed:
+            updated[2 * i : 2 * i + 2] = reference[2 * i : 2 * i + 2]
+    for i in now:
+        if clocks.plan.locked[i]:
+            step = clocks.at(i, clocks.start + clocks.plan.shift_s[i]) - clocks.start
+            x_then = rk4(clocks.x, t, step, clocks.p, bridge)
+            updated[2 * i : 2 * i + 2] = ode.reference(t + step, x_then, clocks.p)[2 * i : 2 * i + 2]
+    return updated
 
 
 def _tangent(
@@ -122,7 +278,6 @@ def _tangent(
     pieces: list[ca.Function],
     segments: list[tuple[float, float]],
     bridges: Bridges,
-    n_y: int,
     ode: Ode,
     k: int,
 ) -> ca.Function:
@@ -130,6 +285,7 @@ def _tangent(
     step as in ``period_map``; each segment's samples and step lengths differentiated as
     one SX function of y."""
     step = _rk4_tangent(rk4, k)
+    n_y = ode.n_x + ode.n_u
     yv0, t0, p = ca.MX.sym("YV", n_y, k + 1), ca.MX.sym("t0"), ca.MX.sym("p", ode.n_p)
     yv = yv0
     for (start, _), segment in zip(segments, pieces, strict=True):

@@ -57,6 +57,10 @@ class Ode:
     n_x: int
     n_p: int
     n_u: int
+    # (t, x, p) -> (lag, rate) per switched unit of a droop island, whose carriers follow
+    # their own angles: t - its angle / omega* and d(angle / omega*)/dt (``own_clocks``)
+    lock: ca.Function | None = None
+    locked: tuple[bool, ...] = ()  # per switched unit: its carrier follows its own angle
 
 
 def ode_of(model: Model, bridges: Bridges, x_pivot: FloatArray) -> Ode:
@@ -86,6 +90,7 @@ def ode_of(model: Model, bridges: Bridges, x_pivot: FloatArray) -> Ode:
         ode = ca.substitute(ode, bridge[averaged], reference[averaged])
     u = bridge[switched] if switched else ca.SX(0, 1)
     ref = reference[switched] if switched else ca.SX(0, 1)
+    locked = _locked(model, bridges)
     return Ode(
         f=ca.Function("f", [st.time, x, p, u], [ode]),
         reference=ca.Function("reference", [st.time, x, p], [ref]),
@@ -93,7 +98,39 @@ def ode_of(model: Model, bridges: Bridges, x_pivot: FloatArray) -> Ode:
         n_x=model.n_x,
         n_p=p.shape[0],
         n_u=u.shape[0],
+        lock=own_clocks(model, bridges, ode, u) if any(locked) else None,
+        locked=locked if any(locked) else (),
     )
+
+
+def _locked(model: Model, bridges: Bridges) -> tuple[bool, ...]:
+    """Per switched unit: its carrier follows its own angle (a droop island's units other
+    than the clock, whose angle is the time itself)."""
+    st = model.stationary
+    units = [unit for unit, s in zip(model.net.units.ids, bridges.switched, strict=True) if s]
+    if st is None or st.clock_unit is None:
+        return (False,) * len(units)
+    return tuple(f"{unit}.delta" in model.state_names for unit in units)
+
+
+def own_clocks(model: Model, bridges: Bridges, ode: Any, u: Any) -> ca.Function:
+    """(t, x, p) -> (lag, rate): per switched unit, t - its angle / omega* (how much later
+    its own carrier runs than the clock's) and the rate of its angle / omega* (its
+    frequency over the clock's, which its pulses' widths follow); 0 and 1 for the clock."""
+    st = model.stationary
+    assert st is not None
+    x, names, omega = model.dae["x"], model.state_names, model.net.omega_nom_rad_s
+    lags, rates = [], []
+    for unit, s in zip(model.net.units.ids, bridges.switched, strict=True):
+        if not s:
+            continue
+        name = f"{unit}.delta"
+        row = names.index(name) if name in names else None
+        lags.append(ca.SX(0.0) if row is None else st.time - x[row] / omega)
+        rates.append(ca.SX(1.0) if row is None else ode[row] / omega)
+    rate = ca.vertcat(*rates)
+    assert not ca.depends_on(rate, u), "a droop unit's frequency follows its filtered power, not its bridge"
+    return ca.Function("lock", [st.time, x, model.dae["p"]], [ca.vertcat(*lags), rate])
 
 
 def pivots_at(model: Model, x: FloatArray) -> IntArray:

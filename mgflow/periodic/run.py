@@ -3,9 +3,11 @@ the power flow (thesis ch. 4), from N integrated cycles, or from the flat start.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import os
 import time
+from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
 
@@ -22,7 +24,7 @@ from mgflow.errors import CaseError, ConvergenceError
 from mgflow.network import FloatArray, compile_network
 from mgflow.periodic.compiled import compile_functions
 from mgflow.periodic.converter import Bridges, check_modulation, read_bridges
-from mgflow.periodic.interleaved import build_interleaved_functions
+from mgflow.periodic.interleaved import MARGIN, Sampling, build_interleaved_functions, lock_drift_s, locked_sampling
 from mgflow.periodic.period_map import BLOCK, Ode, PeriodFunctions, build_period_functions, ode_of
 from mgflow.periodic.result import Orbit, PssResult, orbit_tables, waveform_columns
 from mgflow.periodic.shooting import ShootingProblem, floquet, newton
@@ -30,6 +32,7 @@ from mgflow.periodic.shooting import ShootingProblem, floquet, newton
 DEFAULT_TOL_PU = 1e-10
 MAX_WORKERS = 8  # threads for blocks of Phi V
 STEP_TIMES_FASTEST_RATE = 0.25
+MAX_LOCK_REBUILDS = 4
 
 
 @dataclass(frozen=True)
@@ -43,6 +46,7 @@ class Prepared:
     functions: PeriodFunctions
     compiled: dict[str, Any]
     problem: ShootingProblem
+    sampling: Sampling | None  # where the units sample when the carriers are interleaved or locked
     x_pf: FloatArray  # with the held samples when the carriers are interleaved
     x_flat: FloatArray
     state_names: tuple[str, ...]  # the model's, then the held samples'
@@ -52,11 +56,12 @@ class Prepared:
 _PREPARED: dict[tuple[int, str], Prepared] = {}
 
 
-def prepare(case: Case) -> Prepared:
+def prepare(case: Case, lock_at: FloatArray | None = None) -> Prepared:
     """The models, the period map compiled to C (once per process and per machine) and the
-    preconditioner, at the case's power-flow point."""
+    preconditioner, at the case's power-flow point; a droop island's carriers read where
+    its units' angles put them at ``lock_at`` (the power flow's by default, else built anew)."""
     key = (id(case), case.source)
-    if key in _PREPARED and _PREPARED[key].case is case:
+    if lock_at is None and key in _PREPARED and _PREPARED[key].case is case:
         return _PREPARED[key]
     start = time.perf_counter()
     net = compile_network(case)
@@ -72,13 +77,18 @@ def prepare(case: Case) -> Prepared:
     fastest = float(np.max(np.abs(np.linalg.eigvals(a)))) + net.omega_nom_rad_s
     # h |lambda| <= 1/4 on the fastest mode: stable for RK4 with room, and accurate enough
     # that four times the steps move the orbit by less than 1e-6 p.u. (tested).
-    build = build_interleaved_functions if bridges.interleaved else build_period_functions
-    functions = build(bridges, ode, STEP_TIMES_FASTEST_RATE / fastest)
+    p = model.p_nominal
+    lock_x = x_pf if lock_at is None else lock_at[: model.n_x]
+    sampling = locked_sampling(bridges, ode, lock_x, p) if bridges.interleaved or ode.lock is not None else None
+    max_step_s = STEP_TIMES_FASTEST_RATE / fastest
+    if sampling is None:
+        functions = build_period_functions(bridges, ode, max_step_s)
+    else:
+        functions = build_interleaved_functions(bridges, ode, max_step_s, sampling)
     built = time.perf_counter()
     compiled, _ = compile_functions([functions.period, functions.tangent, functions.block_tangent, functions.record])
     compiled_at = time.perf_counter()
-    p = model.p_nominal
-    held = _held_names(model, bridges)
+    held = _held_names(model, bridges, sampling)
     blocks = _Blocks(compiled["block_tangent"], p, min(os.cpu_count() or 1, MAX_WORKERS))
     monodromy = scipy.linalg.expm(a * _period_s(model, bridges, ode, x_pf))
     problem = ShootingProblem(
@@ -90,10 +100,14 @@ def prepare(case: Case) -> Prepared:
         # a held sample is replaced within a period: it has no dynamics of its own to precondition
         preconditioner=scipy.linalg.block_diag(monodromy, np.zeros((len(held), len(held)))),
         parallel_columns=BLOCK * blocks.workers,
+        within=_lock_holds(ode, sampling, bridges.carrier_s, p),
     )
     x_flat, _ = flat_point(synchronous)
     if held:
-        x_pf, x_flat = (np.concatenate([x, _held_at(ode, bridges, x, p, net.omega_nom_rad_s)]) for x in (x_pf, x_flat))
+        assert sampling is not None
+        x_pf, x_flat = (
+            np.concatenate([x, _held_at(ode, bridges, sampling, x, p, net.omega_nom_rad_s)]) for x in (x_pf, x_flat)
+        )
     prepared = Prepared(
         case,
         model,
@@ -102,6 +116,7 @@ def prepare(case: Case) -> Prepared:
         functions,
         compiled,
         problem,
+        sampling,
         x_pf,
         x_flat,
         (*model.state_names, *held),
@@ -126,11 +141,26 @@ def pss(
     prep = prepare(case)
     timings = dict(prep.timings_s)
     start = time.perf_counter()
-    x0 = _start(prep, cycles)
-    timings["init"] = time.perf_counter() - start
+    prep, x0, rebuilt_s = _start(prep, cycles)
+    timings["init"] = time.perf_counter() - start - rebuilt_s
+    timings["compile"] += rebuilt_s
     start = time.perf_counter()
     report = newton(prep.problem, x0, tol, max_iter)
-    timings["solve"] = time.perf_counter() - start
+    rebuilt_s = 0.0
+    for _ in range(MAX_LOCK_REBUILDS):
+        if not report.outside:
+            break
+        # an iterate took a droop unit's carrier past what the map follows: built anew there
+        prep, rebuilt_s = _following(prep, report.x0, rebuilt_s)
+        more = newton(prep.problem, report.x0, tol, max_iter - len(report.mismatch_history))
+        report = dataclasses.replace(
+            more,
+            mismatch_history=report.mismatch_history + more.mismatch_history,
+            krylov_iterations=report.krylov_iterations + more.krylov_iterations,
+            products=report.products + more.products,
+        )
+    timings["solve"] = time.perf_counter() - start - rebuilt_s
+    timings["compile"] += rebuilt_s
     if not report.converged:
         magnitude = np.abs(report.residual)
         finite = bool(np.all(np.isfinite(magnitude)))
@@ -217,14 +247,34 @@ def _cycles(init: str) -> int | None:
     raise CaseError(f"--init must be pf, flat or cycles:N with N a positive integer, got {init!r}")
 
 
-def _start(prep: Prepared, cycles: int | None) -> FloatArray:
-    if cycles is None:
-        return prep.x_pf.copy()
-    x = prep.x_flat.copy()
-    for _ in range(cycles):
+def _start(prep: Prepared, cycles: int | None) -> tuple[Prepared, FloatArray, float]:
+    """The start, the map built for it (a droop island's carriers where it has them) and the
+    compile time that took."""
+    x = prep.x_pf.copy() if cycles is None else prep.x_flat.copy()
+    compile_s = 0.0
+    for _ in range(cycles or 0):
+        prep, compile_s = _following(prep, x, compile_s)
         x = prep.problem.period(x)
         x[prep.problem.angle_states] -= 2.0 * math.pi
-    return x
+    prep, compile_s = _following(prep, x, compile_s)
+    return prep, x, compile_s
+
+
+def _following(prep: Prepared, x: FloatArray, compile_s: float) -> tuple[Prepared, float]:
+    """The map, built anew where x has taken a droop unit's carrier past what it follows."""
+    if prep.problem.within(x):
+        return prep, compile_s
+    prep = prepare(prep.case, lock_at=x)
+    return prep, compile_s + prep.timings_s["compile"]
+
+
+def _lock_holds(ode: Ode, sampling: Sampling | None, carrier_s: float, p: FloatArray) -> Callable[[FloatArray], bool]:
+    """Whether the map follows a droop island's carriers at x (``lock_drift_s``)."""
+    if sampling is None or not any(sampling.locked):
+        return lambda x: True
+    margin_s = MARGIN * carrier_s
+    n_x = ode.n_x
+    return lambda x: lock_drift_s(sampling, ode, x[:n_x], p) <= margin_s
 
 
 def _orbit(prep: Prepared, x0: FloatArray) -> Orbit:
@@ -257,22 +307,25 @@ def _clock_unit(model: Model) -> str | None:
     return model.stationary.clock_unit if model.stationary is not None else None
 
 
-def _held_names(model: Model, bridges: Bridges) -> list[str]:
-    """The samples the switched units hold, states of the map when the carriers are interleaved."""
-    if not bridges.interleaved:
+def _held_names(model: Model, bridges: Bridges, sampling: Sampling | None) -> list[str]:
+    """The samples the switched units hold, states of the map when the carriers are
+    interleaved or locked."""
+    if sampling is None:
         return []
     units = [unit for unit, s in zip(model.net.units.ids, bridges.switched, strict=True) if s]
     return [f"{unit}.held_{part}" for unit in units for part in ("alpha", "beta")]
 
 
-def _held_at(ode: Ode, bridges: Bridges, x: FloatArray, p: FloatArray, omega_rad_s: float) -> FloatArray:
+def _held_at(
+    ode: Ode, bridges: Bridges, sampling: Sampling, x: FloatArray, p: FloatArray, omega_rad_s: float
+) -> FloatArray:
     """The samples held at t = 0 on the steady rotation through x: each unit's reference
-    turned back to its last sampling instant, offset - T_c."""
+    turned back to its last sampling instant, a carrier period before where x puts it."""
     reference = np.asarray(ode.reference(0.0, x, p), dtype=float).ravel()
     held = []
-    for i, offset in enumerate(bridges.switched_offsets_s):
+    for i, instant in enumerate(sampling.nominal_s):
         turned = complex(reference[2 * i], reference[2 * i + 1]) * np.exp(
-            1j * omega_rad_s * (offset - bridges.carrier_s)
+            1j * omega_rad_s * (instant - bridges.carrier_s)
         )
         held += [turned.real, turned.imag]
     return np.array(held)

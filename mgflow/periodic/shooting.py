@@ -35,6 +35,9 @@ class ShootingProblem:
     angle_states: np.ndarray
     preconditioner: FloatArray  # reduced exp(A T), the averaged model's monodromy
     parallel_columns: int = 8  # columns of Phi V that take the time of one (blocks on threads)
+    # where the map holds: a droop island's map follows its units' carriers only so far
+    # from the angles it was built at (``interleaved.lock_drift_s``)
+    within: Callable[[FloatArray], bool] = lambda x: True
 
     def residual(self, x0: FloatArray, x_t: FloatArray) -> FloatArray:
         r = x_t - x0
@@ -50,10 +53,12 @@ class NewtonReport:
     krylov_iterations: list[int]
     products: int
     residual: FloatArray  # on the full state (zero on the eliminated ones)
+    outside: bool = False  # stopped at x0, an iterate outside the map's domain (not evaluated)
 
 
 def newton(problem: ShootingProblem, x0: FloatArray, tol: float, max_iter: int) -> NewtonReport:
-    """Inexact Newton from x0 until max |P(x0) - x0| <= tol (angles taken mod 2 pi)."""
+    """Inexact Newton from x0 until max |P(x0) - x0| <= tol (angles taken mod 2 pi), or
+    until an iterate leaves ``problem.within`` (returned unevaluated, ``outside``)."""
     red = problem.reduction
     x = x0.copy()
     r = problem.residual(x, problem.period(x))
@@ -73,6 +78,8 @@ def newton(problem: ShootingProblem, x0: FloatArray, tol: float, max_iter: int) 
         products += n_krylov
         krylov.append(n_krylov)
         x = x + red.basis @ step
+        if not problem.within(x):
+            return NewtonReport(x, False, history, krylov, products, np.zeros(len(x)), outside=True)
         r = problem.residual(x, problem.period(x))
         history.append(float(np.max(np.abs(r))))
     full = np.zeros(len(x))
