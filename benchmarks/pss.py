@@ -4,9 +4,10 @@
 
 Anchors: the thesis's MATLAB figures (Tables 4.2 and 4.3, 1160 s and 714 s by its fastest
 method on its 9-unit system) cannot be run here and are quoted; in the same run, one period
-of pss_3dg by scipy's solve_ivp (LSODA) on the same ODE with the same switching pieces,
-against the compiled period map. The figure is the solve and Floquet phases with the model
-built and compiled (the median of three runs); the build and compile are reported apart.
+of each case by scipy's solve_ivp (LSODA) on the same ODE with the same switching pieces
+(pss_9dg's 16 800 take about 30 s), against the compiled period map. The figure is the
+solve and Floquet phases with the model built and compiled (the median of three runs); the
+build and compile are reported apart.
 """
 
 from __future__ import annotations
@@ -57,7 +58,7 @@ def solve_and_floquet(result) -> float:
     return result.timings_s["solve"] + result.timings_s["floquet"]
 
 
-def thesis_rows(table: Table, name: str, target_pf: str, target_cycles: str, anchor_period: bool) -> None:
+def thesis_rows(table: Table, name: str, target_pf: str, target_cycles: str) -> None:
     """From the power flow and from three cycles, to 1e-10 with 10 multipliers (the solve and
     Floquet phases, built), against the thesis's fastest method on its 9-unit system."""
     case = mgflow.load_case(ROOT / "cases" / f"{name}.yaml")
@@ -88,9 +89,6 @@ def thesis_rows(table: Table, name: str, target_pf: str, target_cycles: str, anc
         f"{1160.0 / figure:.0f}",
     )
     one_period = median_time(lambda: prep.problem.period(result.x0), 5)
-    if not anchor_period:
-        table.add(f"one period of {name}, compiled RK4", one_period, "-")
-        return
     start = time.perf_counter()
     reference = scipy_period(prep, result.x0)
     anchor = time.perf_counter() - start
@@ -106,9 +104,8 @@ def thesis_rows(table: Table, name: str, target_pf: str, target_cycles: str, anc
 
 def main() -> None:
     table = Table()
-    thesis_rows(table, "pss_3dg", "<= 0.3 s", "-", anchor_period=True)
-    # LSODA on pss_9dg's 14 000 pieces a period would take many minutes: pss_3dg carries it.
-    thesis_rows(table, "pss_9dg", "<= 3 s", "<= 6 s", anchor_period=False)
+    thesis_rows(table, "pss_3dg", "<= 0.3 s", "-")
+    thesis_rows(table, "pss_9dg", "<= 3 s", "<= 6 s")
     table.print()
 
 
