@@ -31,7 +31,7 @@ ROOT = Path(__file__).resolve().parents[1]
 def scipy_period(prep, x0):
     """One period with solve_ivp (LSODA, rtol 1e-9), piece by piece between the same
     switching instants the compiled map uses (read from its record)."""
-    record = prep.compiled["record"]
+    record = prep.functions.record
     p = prep.model.p_nominal
     t_ends, levels, _ = (np.asarray(out, dtype=float) for out in record(x0, p))
     t_ends = t_ends.ravel()

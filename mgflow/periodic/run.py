@@ -86,7 +86,9 @@ def prepare(case: Case, lock_at: FloatArray | None = None) -> Prepared:
     else:
         functions = build_interleaved_functions(bridges, ode, max_step_s, sampling)
     built = time.perf_counter()
-    compiled, _ = compile_functions([functions.period, functions.tangent, functions.block_tangent, functions.record])
+    # The record runs once a solve, in CasADi's virtual machine: 0.35 s against 0.07 s
+    # compiled on pss_9dg, where its 0.5 MB of C would add 4.7 s of compiler to the first run.
+    compiled, _ = compile_functions([functions.period, functions.tangent, functions.block_tangent])
     compiled_at = time.perf_counter()
     held = _held_names(model, bridges, sampling)
     blocks = _Blocks(compiled["block_tangent"], p, min(os.cpu_count() or 1, MAX_WORKERS))
@@ -280,7 +282,7 @@ def _lock_holds(ode: Ode, sampling: Sampling | None, carrier_s: float, p: FloatA
 def _orbit(prep: Prepared, x0: FloatArray) -> Orbit:
     """One period from x0, each step's end recorded (its outputs and its bridge voltages)."""
     p = prep.model.p_nominal
-    ts, us, ys = (np.asarray(out, dtype=float) for out in prep.compiled["record"](x0, p))
+    ts, us, ys = (np.asarray(out, dtype=float) for out in prep.functions.record(x0, p))
     start = np.asarray(prep.ode.outputs(0.0, x0[: prep.ode.n_x], p), dtype=float)
     outputs = np.hstack([start, ys])
     t_s = np.concatenate([[0.0], ts.ravel()])
