@@ -27,7 +27,7 @@ from mgflow.periodic.interleaved import build_interleaved_functions
 from mgflow.periodic.period_map import build_period_functions
 from mgflow.periodic.result import PssResult
 from mgflow.periodic.run import prepare, pss
-from mgflow.periodic.shooting import floquet
+from mgflow.periodic.shooting import floquet, newton
 from mgflow.periodic.spectrum import constant_amplitudes, linear_amplitudes
 
 
@@ -424,18 +424,30 @@ def test_numbering_the_units_otherwise_changes_nothing_physical(switched_droop_3
     assert np.sort(np.abs(other.multipliers))[::-1][:4] == pytest.approx(leading, abs=1e-5)
 
 
-def test_a_droop_island_from_three_cycles_builds_its_lock_anew_and_finds_the_same_orbit(
-    switched_droop_3dg,
+@pytest.mark.parametrize("init", ["cycles:3", "flat"])
+def test_a_droop_island_from_far_builds_its_lock_anew_and_finds_the_same_orbit(
+    switched_droop_3dg, init: str, monkeypatch: pytest.MonkeyPatch
 ) -> None:
     """From the flat start the units' angles, and so their carriers, are far from the power
-    flow's: the map is built anew where they are (several times on the way) and Newton
-    ends on the orbit found from the power flow (measured: period 7e-14, bridge harmonics
-    5e-11, multipliers 1e-6; the maps' cuts differ, and so their round-off and steps)."""
+    flow's: the map is built anew where they are (on the way of the cycles, and, from flat,
+    where a Newton iterate leaves it) and Newton ends on the orbit found from the power
+    flow (measured: period 7e-14, bridge harmonics 5e-11, multipliers 1e-6; the maps' cuts
+    differ, and so their round-off and steps)."""
     _, from_pf = switched_droop_3dg
     case = mgflow.Case.from_dict(droop_3dg_data())  # its own maps
     at_pf = prepare(case).sampling
-    result = pss(case, init="cycles:3")
+    stops: list[bool] = []
+
+    def spy(*args: Any) -> Any:
+        report = newton(*args)
+        stops.append(report.outside)
+        return report
+
+    monkeypatch.setattr("mgflow.periodic.run.newton", spy)
+    result = pss(case, init=init)
     assert prepare(case).sampling != at_pf  # built anew
+    if init == "flat":  # an iterate left the lock, and Newton went on in a map built there
+        assert stops[0] and not stops[-1]
     assert_quadratic(np.array(result.mismatch_history))
     assert result.period_s == pytest.approx(from_pf.period_s, rel=1e-12)
     orders = np.arange(1, 300)
