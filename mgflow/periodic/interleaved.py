@@ -210,7 +210,9 @@ def _segment_pieces(
                 out.append((ca.SX(math.inf), ca.SX(math.inf)) if i in quiet else edges)
         return out
 
-    before = bridge_column(_levels(legs(held, now), ca.SX(start)), half_dc)
+    # the bridge voltages at the slot carry the state to the locked units' instants
+    locked_now = any(plan.locked[i] for i in now)
+    before = bridge_column(_levels(legs(held, now), ca.SX(start)), half_dc) if locked_now else None
     sampled = _sample(ode, rk4, now, clocks, held, before)
     pulses = legs(sampled, [])
     cuts: list[Any] = []

@@ -21,7 +21,7 @@ from mgflow.dynamics.model import Model
 from mgflow.dynamics.modes import Reduction, reduced_state_matrix, reduction, state_matrix
 from mgflow.dynamics.operating_point import accurate_power_flow, flat_point, power_flow_point
 from mgflow.errors import CaseError, ConvergenceError
-from mgflow.network import FloatArray, compile_network
+from mgflow.network import FloatArray, Network, compile_network
 from mgflow.periodic.compiled import compile_functions
 from mgflow.periodic.converter import Bridges, check_modulation, read_bridges
 from mgflow.periodic.interleaved import MARGIN, Sampling, build_interleaved_functions, lock_drift_s, locked_sampling
@@ -53,38 +53,47 @@ class Prepared:
     timings_s: dict[str, float]
 
 
+@dataclass(frozen=True)
+class _Base:
+    """What does not depend on where the carriers sample: the models at the power flow, the
+    ODE, the reduction, the averaged monodromy and the step bound."""
+
+    net: Network
+    bridges: Bridges
+    synchronous: Model
+    model: Model
+    ode: Ode
+    x_pf: FloatArray
+    reduction: Reduction
+    monodromy: FloatArray
+    max_step_s: float
+    build_s: float
+
+
+_BASES: dict[tuple[int, str], tuple[Case, _Base]] = {}
 _PREPARED: dict[tuple[int, str], Prepared] = {}
 
 
 def prepare(case: Case, lock_at: FloatArray | None = None) -> Prepared:
     """The models, the period map compiled to C (once per process and per machine) and the
     preconditioner, at the case's power-flow point; a droop island's carriers read where
-    its units' angles put them at ``lock_at`` (the power flow's by default, else built anew)."""
+    its units' angles put them at ``lock_at`` (the power flow's by default, else the map
+    alone built anew)."""
     key = (id(case), case.source)
     if lock_at is None and key in _PREPARED and _PREPARED[key].case is case:
         return _PREPARED[key]
+    if key not in _BASES or _BASES[key][0] is not case:
+        _BASES[key] = (case, _base(case))
+    base = _BASES[key][1]
+    bridges, ode, model = base.bridges, base.ode, base.model
     start = time.perf_counter()
-    net = compile_network(case)
-    bridges = read_bridges(case, net)
-    synchronous = build_model(case, net)
-    model = build_model(case, net, stationary=True)
-    pf = accurate_power_flow(case)
-    x_pf, z_pf = power_flow_point(synchronous, pf)
-    ode = ode_of(model, bridges, x_pf)
-    check_modulation(case, bridges, np.asarray(ode.reference(0.0, x_pf, model.p_nominal), dtype=float).ravel())
-    red = reduction(model)
-    a = reduced_state_matrix(state_matrix(synchronous, x_pf, z_pf, synchronous.p_nominal), red)
-    fastest = float(np.max(np.abs(np.linalg.eigvals(a)))) + net.omega_nom_rad_s
-    # h |lambda| <= 1/4 on the fastest mode: stable for RK4 with room, and accurate enough
-    # that four times the steps move the orbit by less than 1e-6 p.u. (tested).
     p = model.p_nominal
-    lock_x = x_pf if lock_at is None else lock_at[: model.n_x]
+    lock_x = base.x_pf if lock_at is None else lock_at[: model.n_x]
     sampling = locked_sampling(bridges, ode, lock_x, p) if bridges.interleaved or ode.lock is not None else None
-    max_step_s = STEP_TIMES_FASTEST_RATE / fastest
     if sampling is None:
-        functions = build_period_functions(bridges, ode, max_step_s)
+        functions = build_period_functions(bridges, ode, base.max_step_s)
     else:
-        functions = build_interleaved_functions(bridges, ode, max_step_s, sampling)
+        functions = build_interleaved_functions(bridges, ode, base.max_step_s, sampling)
     built = time.perf_counter()
     # The record runs once a solve, in CasADi's virtual machine: 0.35 s against 0.07 s
     # compiled on pss_9dg, where its 0.5 MB of C would add 4.7 s of compiler to the first run.
@@ -92,24 +101,23 @@ def prepare(case: Case, lock_at: FloatArray | None = None) -> Prepared:
     compiled_at = time.perf_counter()
     held = _held_names(model, bridges, sampling)
     blocks = _Blocks(compiled["block_tangent"], p, min(os.cpu_count() or 1, MAX_WORKERS))
-    monodromy = scipy.linalg.expm(a * _period_s(model, bridges, ode, x_pf))
     problem = ShootingProblem(
         period=lambda x: np.asarray(compiled["period"](x, p), dtype=float).ravel(),
         tangent=lambda x, v: tuple(np.asarray(out, dtype=float).ravel() for out in compiled["tangent"](x, p, v)),  # type: ignore[arg-type,return-value]
         block_tangent=blocks,
-        reduction=_with_held(red, len(held)),
+        reduction=_with_held(base.reduction, len(held)),
         angle_states=model.stationary.angle_states if model.stationary is not None else np.zeros(0, dtype=np.int64),
         # a held sample is replaced within a period: it has no dynamics of its own to precondition
-        preconditioner=scipy.linalg.block_diag(monodromy, np.zeros((len(held), len(held)))),
+        preconditioner=scipy.linalg.block_diag(base.monodromy, np.zeros((len(held), len(held)))),
         parallel_columns=BLOCK * blocks.workers,
         within=_lock_holds(ode, sampling, bridges.carrier_s, p),
     )
-    x_flat, _ = flat_point(synchronous)
+    x_pf, (x_flat, _) = base.x_pf, flat_point(base.synchronous)
     if held:
         assert sampling is not None
-        x_pf, x_flat = (
-            np.concatenate([x, _held_at(ode, bridges, sampling, x, p, net.omega_nom_rad_s)]) for x in (x_pf, x_flat)
-        )
+        omega = base.net.omega_nom_rad_s
+        x_pf, x_flat = (np.concatenate([x, _held_at(ode, bridges, sampling, x, p, omega)]) for x in (x_pf, x_flat))
+    build_s = (base.build_s if lock_at is None else 0.0) + built - start
     prepared = Prepared(
         case,
         model,
@@ -122,10 +130,29 @@ def prepare(case: Case, lock_at: FloatArray | None = None) -> Prepared:
         x_pf,
         x_flat,
         (*model.state_names, *held),
-        {"build": built - start, "compile": compiled_at - built},
+        {"build": build_s, "compile": compiled_at - built},
     )
     _PREPARED[key] = prepared
     return prepared
+
+
+def _base(case: Case) -> _Base:
+    start = time.perf_counter()
+    net = compile_network(case)
+    bridges = read_bridges(case, net)
+    synchronous = build_model(case, net)
+    model = build_model(case, net, stationary=True)
+    x_pf, z_pf = power_flow_point(synchronous, accurate_power_flow(case))
+    ode = ode_of(model, bridges, x_pf)
+    check_modulation(case, bridges, np.asarray(ode.reference(0.0, x_pf, model.p_nominal), dtype=float).ravel())
+    red = reduction(model)
+    a = reduced_state_matrix(state_matrix(synchronous, x_pf, z_pf, synchronous.p_nominal), red)
+    fastest = float(np.max(np.abs(np.linalg.eigvals(a)))) + net.omega_nom_rad_s
+    monodromy = scipy.linalg.expm(a * _period_s(model, bridges, ode, x_pf))
+    # h |lambda| <= 1/4 on the fastest mode: stable for RK4 with room, and accurate enough
+    # that four times the steps move the orbit by less than 1e-6 p.u. (tested).
+    max_step_s = STEP_TIMES_FASTEST_RATE / fastest
+    return _Base(net, bridges, synchronous, model, ode, x_pf, red, monodromy, max_step_s, time.perf_counter() - start)
 
 
 def pss(

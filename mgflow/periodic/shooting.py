@@ -224,7 +224,7 @@ def _ritz_schur(v: FloatArray, w: FloatArray, width: int) -> tuple[np.ndarray, n
     return q, triangle[:k, :k], w @ vectors[:, :k] - q @ triangle[:k, :k]
 
 
-CREDIBLE = 0.01  # a Ritz value whose residual exceeds a tenth of it is not yet one of Phi's
+CREDIBLE = 0.01  # a Ritz value whose residual exceeds a hundredth of it is not yet one of Phi's
 
 
 def _sylvester_correction(m: FloatArray, q: np.ndarray, t: np.ndarray, r: np.ndarray) -> np.ndarray:
