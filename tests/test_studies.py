@@ -305,23 +305,27 @@ def test_workers_are_capped_at_the_chunks_and_end_with_their_parent(tmp_path):
     import sys
     import time
 
+    # EOPF scenarios keep the pool's workers busy for seconds: a power-flow batch of
+    # this size ends within half a second, a window a poll can miss
     scenarios = _scenarios(tmp_path, n=400, bad=())
     out = tmp_path / "o.csv"
     code = (
         "import sys; from mgflow.cli import main; "
-        f"sys.argv = ['mgflow', 'batch', {str(H12)!r}, '--scenarios', {str(scenarios)!r}, '--out', {str(out)!r}, "
-        "'--workers', '50']; main()"
+        f"sys.argv = ['mgflow', 'batch', {str(CASES / 'droop_12bus.yaml')!r}, '--scenarios', {str(scenarios)!r}, "
+        f"'--out', {str(out)!r}, '--workers', '50', '--opf']; main()"
     )
     parent = subprocess.Popen([sys.executable, "-c", code])
-    children: set[int] = set()
-    for _ in range(200):
-        time.sleep(0.05)
-        children = {int(p) for p in _children(parent.pid)}
-        if out.exists() and out.stat().st_size > 0 and children:
-            break
-    assert 0 < len(children) <= 8  # 400 scenarios are 8 chunks of 50: at most 8 workers, not 50
-    os.kill(parent.pid, signal.SIGKILL)
-    parent.wait()
+    try:
+        children: set[int] = set()
+        deadline = time.monotonic() + 60.0
+        while not children and parent.poll() is None and time.monotonic() < deadline:
+            time.sleep(0.02)
+            children = {int(p) for p in _children(parent.pid)}
+        assert parent.poll() is None, "the batch ended before its workers were seen"
+        assert 0 < len(children) <= 8  # 400 scenarios are 8 chunks of 50: at most 8 workers, not 50
+    finally:
+        os.kill(parent.pid, signal.SIGKILL)
+        parent.wait()
     deadline = time.monotonic() + 10.0
     while time.monotonic() < deadline and any(_alive(pid) for pid in children):
         time.sleep(0.2)
