@@ -686,6 +686,14 @@ def _write_matrix(handle: Any, names: list[str], data: Any) -> None:
     np.savetxt(handle, data, delimiter=",", header=",".join(names), comments="", fmt="%.10g")
 
 
+def _write_rows(handle: Any, names: list[str], rows: list[dict[str, Any]]) -> None:
+    import csv
+
+    writer = csv.DictWriter(handle, fieldnames=names, lineterminator="\n")
+    writer.writeheader()
+    writer.writerows(rows)
+
+
 @main.command()
 @click.argument("case_path", metavar="CASE", type=click.Path(exists=True, dir_okay=False, path_type=Path))
 @click.option("--json", "as_json", is_flag=True, help="Print one JSON object on stdout instead of the table.")
@@ -775,8 +783,31 @@ def modes(case_path: Path, count: int, as_json: bool, plot_dir: Path | None, for
     "--plot",
     "plot_dir",
     type=click.Path(file_okay=False, path_type=Path),
-    help="Write currents.png, floquet.png, spectrum.png and convergence.png here.",
+    help="Write currents.png, floquet.png, spectrum.png and convergence.png here (methods.png with --compare-methods).",
 )
+@click.option(
+    "--method",
+    default="newton-krylov",
+    show_default=True,
+    help="How Newton gets the transition matrix: newton-krylov, at, nd, ad, end, dee, fd, bf, or all "
+    "(as --compare-methods).",
+)
+@click.option(
+    "--compare-methods",
+    is_flag=True,
+    help="Run every method from the same start; print and write (--out) methods.csv and methods.json.",
+)
+@click.option(
+    "--max-cycles",
+    type=click.IntRange(min=1),
+    default=20_000,
+    show_default=True,
+    help="Brute force (bf): the most periods to integrate.",
+)
+@click.option(
+    "--workers", type=click.IntRange(min=1), help="Local worker processes for the methods' independent tasks."
+)
+@click.option("--scheduler", help="Address of a Dask distributed scheduler (tcp://host:port) for those tasks.")
 @_FORCE
 @_report_errors
 def pss(
@@ -788,25 +819,50 @@ def pss(
     as_json: bool,
     out_dir: Path | None,
     plot_dir: Path | None,
+    method: str,
+    compare_methods: bool,
+    max_cycles: int,
+    workers: int | None,
+    scheduler: str | None,
     force: bool,
 ) -> None:
     """Periodic steady state of CASE with its converters' switching: Newton shooting on the
     period map, Floquet multipliers, harmonics.
 
-    Exit codes: 0 stable orbit; 5 unstable orbit (still reported); 1 Newton did not
-    converge; 2 bad input; 6 an output cannot be written or no C compiler.
+    Exit codes: 0 stable orbit (with --compare-methods: every method converged); 5
+    unstable orbit (still reported); 1 Newton did not converge (some method did not); 2
+    bad input (also: end on a case without half-wave symmetry); 6 an output cannot be
+    written, no C compiler, or the scheduler cannot be reached.
 
     Example: mgflow pss cases/pss_3dg.yaml --plot fig
     """
     from mgflow.case.reader import load_case
+    from mgflow.cluster import check_scheduler_address
     from mgflow.periodic.result import spectrum_columns
     from mgflow.periodic.run import pss as run_pss
     from mgflow.report.text import pss_summary
     from mgflow.results import to_json
 
+    if scheduler is not None:
+        check_scheduler_address(scheduler)
     case = load_case(case_path)
+    if compare_methods or method == "all":
+        _compare(
+            case, case_path, init, tol, max_iter, max_cycles, workers, scheduler, as_json, out_dir, plot_dir, force
+        )
+        return
     out, plots = _outputs(out_dir, plot_dir, "pss", force)
-    result = run_pss(case, init=init, tol=tol, max_iter=max_iter, floquet_count=floquet_count)
+    result = run_pss(
+        case,
+        init=init,
+        tol=tol,
+        max_iter=max_iter,
+        floquet_count=floquet_count,
+        method=method,
+        workers=workers,
+        scheduler=scheduler,
+        max_cycles=max_cycles,
+    )
     click.echo(to_json(result.to_dict()) if as_json else pss_summary(result, str(case_path)))
     if out is not None:
         out.write_text("pss.json", to_json(result.to_dict()))
@@ -817,8 +873,43 @@ def pss(
 
         plot_pss(result, plots)
     _finish(out, plots)
-    if not result.stable:
+    if result.stable is False:
         raise UnstableError(f"the orbit's largest Floquet multiplier has |mu| = {result.max_abs_multiplier:.6f}")
+
+
+def _compare(
+    case: Any,
+    case_path: Path,
+    init: str,
+    tol: float,
+    max_iter: int,
+    max_cycles: int,
+    workers: int | None,
+    scheduler: str | None,
+    as_json: bool,
+    out_dir: Path | None,
+    plot_dir: Path | None,
+    force: bool,
+) -> None:
+    from mgflow.periodic.compare import compare_methods
+    from mgflow.report.text import methods_summary
+    from mgflow.results import to_json
+
+    out, plots = _outputs(out_dir, plot_dir, "pss", force)
+    comparison = compare_methods(case, init, tol, max_iter, workers, scheduler, max_cycles)
+    click.echo(to_json(comparison.to_dict()) if as_json else methods_summary(comparison, str(case_path)))
+    if out is not None:
+        out.write_text("methods.json", to_json(comparison.to_dict()))
+        rows = comparison.history_rows()
+        out.write("methods.csv", lambda h: _write_rows(h, ["method", "iteration", "mismatch_pu", "time_s"], rows))
+    if plots is not None:
+        from mgflow.report.plots import plot_methods
+
+        plot_methods(comparison, plots)
+    _finish(out, plots)
+    if comparison.status != "completed":
+        failed = [run.method for run in comparison.runs if not run.converged]
+        raise ConvergenceError(f"methods that did not reach {tol:g}: {', '.join(failed)} (their reasons above)")
 
 
 def _write_columns(handle: Any, columns: Any) -> None:

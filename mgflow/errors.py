@@ -50,6 +50,8 @@ class ConvergenceError(MgflowError):
     mismatch_history: list[float] = field(default_factory=list)
     worst_equation: str | None = None
     worst_mismatch: float | None = None
+    elapsed_s: float = 0.0  # the iteration's time until it stopped
+    times_s: list[float] = field(default_factory=list)  # since its start, at each mismatch
 
     def __post_init__(self) -> None:
         super().__init__(str(self))

@@ -12,6 +12,15 @@ SHIPPED = ["lab_3dg.yaml", "hierarchical_12bus.yaml", "droop_12bus.yaml", "grid_
 sys.path.insert(0, str(Path(__file__).parent))
 
 
+@pytest.fixture(scope="session", autouse=True)
+def _compiled_cache(tmp_path_factory: pytest.TempPathFactory):
+    """The period maps compiled once a run, into a cache of the run's own (not the user's)."""
+    mp = pytest.MonkeyPatch()
+    mp.setenv("MGFLOW_CACHE_DIR", str(tmp_path_factory.mktemp("compiled")))
+    yield
+    mp.undo()
+
+
 @pytest.fixture(params=SHIPPED)
 def shipped_case(request):
     import mgflow

@@ -30,15 +30,6 @@ from mgflow.periodic.run import prepare, pss
 from mgflow.periodic.shooting import floquet, newton
 from mgflow.periodic.spectrum import constant_amplitudes, linear_amplitudes
 
-
-@pytest.fixture(scope="module", autouse=True)
-def _cache(tmp_path_factory: pytest.TempPathFactory) -> None:
-    mp = pytest.MonkeyPatch()
-    mp.setenv("MGFLOW_CACHE_DIR", str(tmp_path_factory.mktemp("compiled")))
-    yield
-    mp.undo()
-
-
 # The mismatch P(x) - x evaluates to no better than this (100 periods of the map from an
 # orbit stay within 7.7e-13 of it): below it, convergence is not quadratic but done.
 ROUND_OFF_PU = 1e-12
@@ -443,7 +434,7 @@ def test_a_droop_island_from_far_builds_its_lock_anew_and_finds_the_same_orbit(
         stops.append(report.outside)
         return report
 
-    monkeypatch.setattr("mgflow.periodic.run.newton", spy)
+    monkeypatch.setattr("mgflow.periodic.methods.nk.newton", spy)
     result = pss(case, init=init)
     assert prepare(case).sampling != at_pf  # built anew
     if init == "flat":  # an iterate left the lock, and Newton went on in a map built there

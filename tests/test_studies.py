@@ -266,9 +266,9 @@ def test_a_port_that_is_not_dask_fails_within_the_bound(tmp_path, monkeypatch):
     import time
 
     pytest.importorskip("dask.distributed")
-    from mgflow.studies import batch
+    from mgflow import cluster
 
-    monkeypatch.setattr(batch, "CONNECT_S", 2.0)
+    monkeypatch.setattr(cluster, "CONNECT_S", 2.0)
 
     class Quiet(http.server.SimpleHTTPRequestHandler):
         def log_message(self, *args):

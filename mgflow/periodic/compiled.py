@@ -29,8 +29,9 @@ def cache_dir() -> Path:
     return base / "compiled"
 
 
-def compile_functions(functions: list[ca.Function]) -> tuple[dict[str, ca.Function], bool]:
-    """The functions, compiled (name -> function), and whether a compiler ran. Each function
+def compile_functions(functions: list[ca.Function]) -> tuple[dict[str, ca.Function], dict[str, Path], bool]:
+    """The functions, compiled (name -> function), their libraries (name -> path, for
+    workers that load them) and whether a compiler ran. Each function
     is its own library, so that the compiler runs on as many cores as there are (the block
     tangent, the largest, first) and a change to one recompiles that one alone."""
     with tempfile.TemporaryDirectory(prefix="mgflow-") as tmp:
@@ -50,11 +51,16 @@ def compile_functions(functions: list[ca.Function]) -> tuple[dict[str, ca.Functi
             list(pool.map(lambda item: _compile(item[1], item[2]), missing))
     loaded = {}
     for function in functions:
-        key = (str(targets[function.name()]), function.name())
-        if key not in _LOADED:
-            _LOADED[key] = ca.external(function.name(), key[0])
-        loaded[function.name()] = _LOADED[key]
-    return loaded, bool(missing)
+        loaded[function.name()] = load_library(function.name(), targets[function.name()])
+    return loaded, targets, bool(missing)
+
+
+def load_library(name: str, path: Path) -> ca.Function:
+    """A compiled function from its library, loaded once a process."""
+    key = (str(path), name)
+    if key not in _LOADED:
+        _LOADED[key] = ca.external(name, key[0])
+    return _LOADED[key]
 
 
 def _compile(source: Path, target: Path) -> None:

@@ -44,6 +44,7 @@ from mgflow.periodic.period_map import (
     _sorted,
     bridge_column,
     rise_delays,
+    step_tangent,
 )
 
 QUIET_SHARE = 0.8  # a locked unit samples at another's instant only within this share of the
@@ -164,13 +165,20 @@ def build_interleaved_functions(
     repeated = ca.repmat(p, 1, bridges.m_f)
     _, *recorded = window_record.mapaccum("record", bridges.m_f)(y0, starts, repeated)
     n_steps = int(sum(segment.size2_out(1) for segment in pieces))
+
+    def carrier_tangent(kind: str) -> ca.Function:
+        step = step_tangent(kind, rk4, ode, BLOCK)
+        return _tangent(f"carrier_{kind}", step, pieces, segments, bridges, ode, BLOCK)[1]
+
     return PeriodFunctions(
         period=ca.Function("period", [y0, p], [window.fold(bridges.m_f)(y0, starts, repeated)]),
-        tangent=_tangent("tangent", rk4, pieces, segments, bridges, ode, 1),
-        block_tangent=_tangent("block_tangent", rk4, pieces, segments, bridges, ode, BLOCK),
+        tangent=_tangent("tangent", _rk4_tangent(rk4, 1), pieces, segments, bridges, ode, 1)[0],
+        block_tangent=_tangent("block_tangent", _rk4_tangent(rk4, BLOCK), pieces, segments, bridges, ode, BLOCK)[0],
         record=ca.Function("record", [y0, p], recorded),
         steps_per_period=n_steps * bridges.m_f,
         steps_per_carrier=steps,
+        carrier=window,
+        carrier_tangent=carrier_tangent,
     )
 
 
@@ -276,17 +284,17 @@ def _sample(ode: Ode, rk4: ca.Function, now: list[int], clocks: _OwnClocks, held
 
 def _tangent(
     name: str,
-    rk4: ca.Function,
+    step: ca.Function,
     pieces: list[ca.Function],
     segments: list[tuple[float, float]],
     bridges: Bridges,
     ode: Ode,
     k: int,
-) -> ca.Function:
-    """(y0, p, V) -> (y(T), Phi V) for V of k columns, forward AD at the level of one RK4
-    step as in ``period_map``; each segment's samples and step lengths differentiated as
-    one SX function of y."""
-    step = _rk4_tangent(rk4, k)
+) -> tuple[ca.Function, ca.Function]:
+    """(y0, p, V) -> (y(T), Phi V) for V of k columns, each step's directions carried by
+    ``step`` as in ``period_map``, and the carrier period it folds ([y, V], t0, p) -> [its
+    end, its transition times V]; each segment's samples and step lengths differentiated
+    as one SX function of y."""
     n_y = ode.n_x + ode.n_u
     yv0, t0, p = ca.MX.sym("YV", n_y, k + 1), ca.MX.sym("t0"), ca.MX.sym("p", ode.n_p)
     yv = yv0
@@ -304,7 +312,7 @@ def _tangent(
     y0, v = ca.MX.sym("y0", n_y), ca.MX.sym("V", n_y, k)
     starts = bridges.carrier_s * ca.DM(np.arange(bridges.m_f)).T
     yv_t = window.fold(bridges.m_f)(ca.horzcat(y0, v), starts, ca.repmat(p, 1, bridges.m_f))
-    return ca.Function(name, [y0, p, v], [yv_t[:, 0], yv_t[:, 1:]])
+    return ca.Function(name, [y0, p, v], [yv_t[:, 0], yv_t[:, 1:]]), window
 
 
 def _segment_tangent(segment: ca.Function, n_y: int, n_p: int, k: int) -> ca.Function:

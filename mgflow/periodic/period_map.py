@@ -19,6 +19,7 @@ continuous where they do: Newton on it converges quadratically.
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
 
@@ -47,6 +48,10 @@ class PeriodFunctions:
     record: ca.Function  # (x0, p) -> (t (1 x steps), U (2 n_sw x steps), the outputs at each step's end)
     steps_per_period: int
     steps_per_carrier: int  # the bound T_c / steps on every step
+    carrier: ca.Function  # (x, tk, p) -> the state a carrier period after x, sampled at tk
+    # kind ("exact" or "dee") -> ([x, V], tk, p) -> [the carrier's end, its transition times V]
+    # for V of BLOCK columns: the step's own derivative (exact) or its exponential expansion
+    carrier_tangent: Callable[[str], ca.Function]
 
 
 @dataclass(frozen=True)
@@ -183,14 +188,33 @@ def build_period_functions(bridges: Bridges, ode: Ode, max_step_s: float) -> Per
     carrier_record = ca.Function("carrier_record", [x0, tk, p], [xs[:, -1], ends, schedule.u, outputs])
     starts = bridges.carrier_s * ca.DM(np.arange(bridges.m_f)).T
     x_t = carrier.fold(bridges.m_f)(x0, starts, ca.repmat(p, 1, bridges.m_f))
+    block_tangent, _ = _period_tangent("block_tangent", _rk4_tangent(rk4, BLOCK), schedule, bridges, BLOCK)
+
+    def carrier_tangent(kind: str) -> ca.Function:
+        step = step_tangent(kind, rk4, ode, BLOCK)
+        carried = _period_tangent(f"carrier_{kind}", step, schedule, bridges, BLOCK)[1]
+        xv, tk = ca.MX.sym("XV", ode.n_x, BLOCK + 1), ca.MX.sym("tk")
+        return ca.Function(f"carrier_{kind}", [xv, tk, p], [carried(xv, tk, p)])
+
     return PeriodFunctions(
         period=ca.Function("period", [x0, p], [x_t]),
-        tangent=_period_tangent("tangent", rk4, schedule, bridges, 1),
-        block_tangent=_period_tangent("block_tangent", rk4, schedule, bridges, BLOCK),
+        tangent=_period_tangent("tangent", _rk4_tangent(rk4, 1), schedule, bridges, 1)[0],
+        block_tangent=block_tangent,
         record=_record(carrier_record, x0, p, bridges),
         steps_per_period=n_steps * bridges.m_f,
         steps_per_carrier=steps,
+        carrier=carrier,
+        carrier_tangent=carrier_tangent,
     )
+
+
+def half_period(functions: PeriodFunctions, bridges: Bridges) -> ca.Function:
+    """(x0, p) -> x(T/2): the first m_f / 2 carrier periods (m_f even)."""
+    carrier = functions.carrier
+    x0, p = ca.MX.sym("x0", carrier.size1_in(0)), ca.MX.sym("p", carrier.size1_in(2))
+    count = bridges.m_f // 2
+    starts = bridges.carrier_s * ca.DM(np.arange(count)).T
+    return ca.Function("half_period", [x0, p], [carrier.fold(count)(x0, starts, ca.repmat(p, 1, count))])
 
 
 class _Schedule:
@@ -224,12 +248,15 @@ class _Schedule:
         return tangent(self.x0, self.tk, self.p, v)
 
 
-def _period_tangent(name: str, rk4: ca.Function, schedule: _Schedule, bridges: Bridges, k: int) -> ca.Function:
-    """(x0, p, V) -> (x(T), Phi V) for V of k columns (k = 1: (x0, p, v)). The state and its
-    directions travel together as the columns of one matrix, which fold carries."""
+def _period_tangent(
+    name: str, step: ca.Function, schedule: _Schedule, bridges: Bridges, k: int
+) -> tuple[ca.Function, ca.Function]:
+    """(x0, p, V) -> (x(T), Phi V) for V of k columns (k = 1: (x0, p, v)), and the carrier
+    period it folds, ([x, V], tk, p) -> [its end, its transition times V]. The state and its
+    directions travel together as the columns of one matrix, which fold carries; ``step``
+    takes them through one step (``step_tangent``)."""
     x0, tk, p, n = schedule.x0, schedule.tk, schedule.p, schedule.n_steps
     v = ca.MX.sym("V", x0.shape[0], k)
-    step = _rk4_tangent(rk4, k)
     # How the steps' starts and lengths move along each direction: (k, steps), flattened step
     # by step as fold reads its inputs.
     dh = schedule.h_tangent(v)
@@ -248,7 +275,7 @@ def _period_tangent(name: str, rk4: ca.Function, schedule: _Schedule, bridges: B
     carried = ca.Function(f"{name}_carried", [xv0, tk, p], [carrier(xv0[:, 0], xv0[:, 1:], tk, p)])
     starts = bridges.carrier_s * ca.DM(np.arange(bridges.m_f)).T
     xv_t = carried.fold(bridges.m_f)(ca.horzcat(x0, v), starts, ca.repmat(p, 1, bridges.m_f))
-    return ca.Function(name, [x0, p, v], [xv_t[:, 0], xv_t[:, 1:]])
+    return ca.Function(name, [x0, p, v], [xv_t[:, 0], xv_t[:, 1:]]), carried
 
 
 def _record(carrier_record: ca.Function, x0: Any, p: Any, bridges: Bridges) -> ca.Function:
@@ -279,6 +306,46 @@ def _rk4_tangent(rk4: ca.Function, k: int) -> ca.Function:
     y = rk4(x, t, h, p, u)
     dy = ca.jtimes(y, ca.vertcat(x, t, h), ca.vertcat(v, dt, dh))
     return ca.Function(f"rk4_tangent_{k}", [xv, t, dt, h, dh, p, u], [ca.horzcat(y, dy)])
+
+
+def step_tangent(kind: str, rk4: ca.Function, ode: Ode, k: int) -> ca.Function:
+    """The step that carries k directions beside the state: "exact", the derivative of the
+    RK4 step (the Jacobian of the discrete map, Aprille & Trick); "dee", the discrete
+    exponential expansion (thesis eq. 2.26-2.27)."""
+    if kind == "exact":
+        return _rk4_tangent(rk4, k)
+    if kind == "dee":
+        return _dee_tangent(rk4, ode, k)
+    raise ValueError(f"no step tangent {kind!r}")
+
+
+DEE_TERMS = 10  # Taylor terms of exp(F h): |F h| <= 1/2 leaves 0.5^11 / 11! = 1e-11
+
+
+def _dee_tangent(rk4: ca.Function, ode: Ode, k: int) -> ca.Function:
+    """([x, V], t, dt, h, dh, p, u) -> [the RK4 step, exp(F_m h) (V - f(t, x) dt) +
+    f(t + h, x_h) (dt + dh)]: F_m, the Jacobian of f at the step's midpoint (t + h/2,
+    (x + x_h)/2) (eq. 2.27), frozen over the step; the f terms are how the flow moves with
+    the step's start and end, which a switching instant that follows the sampled state
+    moves (a saltation where the bridge voltage jumps, telescoping elsewhere)."""
+    n = rk4.size1_in(0)
+    ts, xs = ca.SX.sym("t"), ca.SX.sym("x", n)
+    ps, us = ca.SX.sym("p", rk4.size1_in(3)), ca.SX.sym("u", rk4.size1_in(4))
+    # F formed once a step, sparse, and the series' terms sparse products with it
+    jacobian = ca.Function("f_x", [ts, xs, ps, us], [ca.jacobian(ode.f(ts, xs, ps, us), xs)])
+    xv, t, h = ca.MX.sym("XV", n, k + 1), ca.MX.sym("t"), ca.MX.sym("h")
+    p, u = ca.MX.sym("p", rk4.size1_in(3)), ca.MX.sym("u", rk4.size1_in(4))
+    dt, dh = ca.MX.sym("dt", 1, k), ca.MX.sym("dh", 1, k)
+    x, v = xv[:, 0], xv[:, 1:]
+    y = rk4(x, t, h, p, u)
+    f_h = jacobian(t + h / 2, (x + y) / 2, p, u) * h
+    term = v - ca.mtimes(ode.f(t, x, p, u), dt)
+    total = term
+    for j in range(1, DEE_TERMS + 1):
+        term = ca.mtimes(f_h, term) / j
+        total = total + term
+    dy = total + ca.mtimes(ode.f(t + h, y, p, u), dt + dh)
+    return ca.Function(f"dee_tangent_{k}", [xv, t, dt, h, dh, p, u], [ca.horzcat(y, dy)])
 
 
 def _pieces(ode: Ode, half_dc: list[float], t_c: float, steps: int) -> ca.Function:

@@ -98,22 +98,27 @@ class PssResult(ResultMethods):
     harmonics: KeyedTable
     units: KeyedTable
     timings_s: Mapping[str, float] = field(default_factory=dict)
+    method: str = "newton-krylov"
+    cycles: float = 0.0  # periods of the state integrated (half periods count half)
+    mismatch_times_s: tuple[float, ...] = ()  # since the method's start, at each mismatch
 
     @property
     def iterations(self) -> int:
         return len(self.mismatch_history) - 1
 
     @property
-    def max_abs_multiplier(self) -> float:
-        return float(np.max(np.abs(self.multipliers))) if len(self.multipliers) else 0.0
+    def max_abs_multiplier(self) -> float | None:
+        """None where the method forms no Phi (fd, bf)."""
+        return float(np.max(np.abs(self.multipliers))) if len(self.multipliers) else None
 
     @property
-    def stable(self) -> bool:
-        return self.max_abs_multiplier < 1.0
+    def stable(self) -> bool | None:
+        top = self.max_abs_multiplier
+        return None if top is None else top < 1.0
 
     @property
     def status(self) -> str:
-        return "stable" if self.stable else "unstable"
+        return {True: "stable", False: "unstable", None: "not assessed"}[self.stable]
 
     def tables(self) -> Mapping[str, KeyedTable]:
         return {"harmonics": self.harmonics, "units": self.units}
@@ -141,6 +146,8 @@ class PssResult(ResultMethods):
             "n_states": self.n_states,
             "steps_per_period": self.steps_per_period,
             "init": self.init,
+            "method": self.method,
+            "cycles": self.cycles,
             "timings_s": dict(self.timings_s),
             "floquet": {
                 "max_abs": self.max_abs_multiplier,

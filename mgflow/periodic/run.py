@@ -25,14 +25,19 @@ from mgflow.network import FloatArray, Network, compile_network
 from mgflow.periodic.compiled import compile_functions
 from mgflow.periodic.converter import Bridges, check_modulation, read_bridges
 from mgflow.periodic.interleaved import MARGIN, Sampling, build_interleaved_functions, lock_drift_s, locked_sampling
-from mgflow.periodic.period_map import BLOCK, Ode, PeriodFunctions, build_period_functions, ode_of
+from mgflow.periodic.methods import METHODS, Method
+from mgflow.periodic.methods.base import Machinery
+from mgflow.periodic.methods.end import symmetry as end_symmetry
+from mgflow.periodic.period_map import BLOCK, Ode, PeriodFunctions, build_period_functions, half_period, ode_of
 from mgflow.periodic.result import Orbit, PssResult, orbit_tables, waveform_columns
-from mgflow.periodic.shooting import ShootingProblem, floquet, newton
+from mgflow.periodic.shooting import NewtonReport, ShootingProblem, floquet
+from mgflow.periodic.tasks import Executor, Library, executor
 
 DEFAULT_TOL_PU = 1e-10
 MAX_WORKERS = 8  # threads for blocks of Phi V
 STEP_TIMES_FASTEST_RATE = 0.25
 MAX_LOCK_REBUILDS = 4
+DEFAULT_MAX_CYCLES = 20_000  # brute force's cap
 
 
 @dataclass(frozen=True)
@@ -51,6 +56,7 @@ class Prepared:
     x_flat: FloatArray
     state_names: tuple[str, ...]  # the model's, then the held samples'
     timings_s: dict[str, float]
+    libraries: dict[str, Library]  # compiled functions by role, more added as methods need them
 
 
 @dataclass(frozen=True)
@@ -97,7 +103,7 @@ def prepare(case: Case, lock_at: FloatArray | None = None) -> Prepared:
     built = time.perf_counter()
     # The record runs once a solve, in CasADi's virtual machine: 0.35 s against 0.07 s
     # compiled on pss_9dg, where its 0.5 MB of C would add 4.7 s of compiler to the first run.
-    compiled, _ = compile_functions([functions.period, functions.tangent, functions.block_tangent])
+    compiled, libraries, _ = compile_functions([functions.period, functions.tangent, functions.block_tangent])
     compiled_at = time.perf_counter()
     held = _held_names(model, bridges, sampling)
     blocks = _Blocks(compiled["block_tangent"], p, min(os.cpu_count() or 1, MAX_WORKERS))
@@ -131,6 +137,7 @@ def prepare(case: Case, lock_at: FloatArray | None = None) -> Prepared:
         x_flat,
         (*model.state_names, *held),
         {"build": build_s, "compile": compiled_at - built},
+        {name: Library(name, path) for name, path in libraries.items()},
     )
     _PREPARED[key] = prepared
     return prepared
@@ -161,55 +168,84 @@ def pss(
     tol: float = DEFAULT_TOL_PU,
     max_iter: int = 20,
     floquet_count: int = 10,
+    method: str = "newton-krylov",
+    workers: int | None = None,
+    scheduler: str | None = None,
+    max_cycles: int = DEFAULT_MAX_CYCLES,
 ) -> PssResult:
     """The periodic steady state: Newton shooting to ``tol`` (p.u., infinity norm) from
-    ``init`` (pf, flat or cycles:N), the ``floquet_count`` largest Floquet multipliers, and
-    the orbit's waveforms and harmonics. Raises ConvergenceError (with the mismatch history
-    and the worst state) if Newton does not reach tol."""
+    ``init`` (pf, flat or cycles:N) by ``method`` (``methods.METHODS``), its Floquet
+    multipliers (the ``floquet_count`` largest for newton-krylov, every one where the
+    method forms Phi, none for fd and bf), and the orbit's waveforms and harmonics. The
+    methods' independent tasks run on ``workers`` local processes or on the Dask
+    ``scheduler`` given, else in this process. Raises ConvergenceError (with the mismatch
+    history and the worst state) if the method does not reach tol."""
+    chosen = _method(method)
     cycles = _cycles(init)  # checked before the minutes a build may take
+    tasks = executor(workers, scheduler, min(os.cpu_count() or 1, MAX_WORKERS))
+    try:
+        return _pss(case, init, cycles, tol, max_iter, floquet_count, chosen, tasks, max_cycles)
+    finally:
+        tasks.close()
+
+
+def _method(name: str) -> Method:
+    if name not in METHODS:
+        raise CaseError(f"--method must be one of {', '.join(METHODS)}, got {name!r}")
+    return METHODS[name]
+
+
+def _pss(
+    case: Case,
+    init: str,
+    cycles: int | None,
+    tol: float,
+    max_iter: int,
+    floquet_count: int,
+    method: Method,
+    tasks: Executor,
+    max_cycles: int,
+) -> PssResult:
     prep = prepare(case)
     timings = dict(prep.timings_s)
     start = time.perf_counter()
     prep, x0, rebuilt_s = _start(prep, cycles)
     timings["init"] = time.perf_counter() - start - rebuilt_s
     timings["compile"] += rebuilt_s
+    mach, compile_s = machinery(prep, method, tasks, max_cycles)
+    timings["compile"] += compile_s
     start = time.perf_counter()
-    report = newton(prep.problem, x0, tol, max_iter)
+    report = method.solve(mach, x0, tol, max_iter)
     rebuilt_s = 0.0
     for _ in range(MAX_LOCK_REBUILDS):
         if not report.outside:
             break
         # an iterate took a droop unit's carrier past what the map follows: built anew there
         prep, rebuilt_s = _following(prep, report.x0, rebuilt_s)
-        more = newton(prep.problem, report.x0, tol, max_iter - len(report.mismatch_history))
+        mach, compile_s = machinery(prep, method, tasks, max_cycles)
+        rebuilt_s += compile_s
+        more = method.solve(mach, report.x0, tol, max_iter - len(report.mismatch_history))
+        elapsed = report.times_s[-1] if report.times_s else 0.0
         report = dataclasses.replace(
             more,
             mismatch_history=report.mismatch_history + more.mismatch_history,
             krylov_iterations=report.krylov_iterations + more.krylov_iterations,
             products=report.products + more.products,
+            times_s=report.times_s + [elapsed + t for t in more.times_s],
+            cycles=report.cycles + more.cycles,
         )
     timings["solve"] = time.perf_counter() - start - rebuilt_s
     timings["compile"] += rebuilt_s
     if not report.converged:
-        magnitude = np.abs(report.residual)
-        finite = bool(np.all(np.isfinite(magnitude)))
-        worst = int(np.argmax(np.where(np.isfinite(magnitude), magnitude, np.inf)))
-        why = (
-            f"Newton shooting did not reach {tol:g} p.u. in {max_iter} iterations"
-            if finite
-            else f"the state grows without bound within one period from iterate {len(report.mismatch_history) - 1} "
-            "(an orbit this unstable cannot be shot; a current loop sampled once a carrier with kpc above "
-            "L f_carrier does this)"
-        )
-        raise ConvergenceError(
-            why,
-            iterations=len(report.mismatch_history) - 1,
-            mismatch_history=report.mismatch_history,
-            worst_equation=f"periodicity of {prep.state_names[worst]}",
-            worst_mismatch=float(abs(report.residual[worst])),
-        )
+        raise _failure(report, prep, tol, max_iter)
     start = time.perf_counter()
-    multipliers, products, floquet_residual = floquet(prep.problem, report.x0, floquet_count)
+    floquet_residual, products = 0.0, 0
+    if method.multipliers is not None:
+        multipliers = method.multipliers(mach, report.x0)
+    elif method.name == "newton-krylov":
+        multipliers, products, floquet_residual = floquet(prep.problem, report.x0, floquet_count)
+    else:
+        multipliers = np.zeros(0, dtype=complex)
     timings["floquet"] = time.perf_counter() - start
     start = time.perf_counter()
     orbit = _orbit(prep, report.x0)
@@ -235,7 +271,78 @@ def pss(
         harmonics=tables.harmonics,
         units=tables.units,
         timings_s=timings,
+        method=method.name,
+        cycles=report.cycles,
+        mismatch_times_s=tuple(report.times_s),
     )
+
+
+def _failure(report: NewtonReport, prep: Prepared, tol: float, max_iter: int) -> ConvergenceError:
+    magnitude = np.abs(report.residual)
+    finite = bool(np.all(np.isfinite(magnitude)))
+    worst = int(np.argmax(np.where(np.isfinite(magnitude), magnitude, np.inf)))
+    if report.note:
+        why = report.note
+    elif finite:
+        why = f"Newton shooting did not reach {tol:g} p.u. in {max_iter} iterations"
+    else:
+        why = (
+            f"the state grows without bound within one period from iterate {len(report.mismatch_history) - 1} "
+            "(an orbit this unstable cannot be shot; a current loop sampled once a carrier with kpc above "
+            "L f_carrier does this)"
+        )
+    return ConvergenceError(
+        why,
+        iterations=len(report.mismatch_history) - 1,
+        mismatch_history=report.mismatch_history,
+        worst_equation=f"periodicity of {prep.state_names[worst]}",
+        worst_mismatch=float(abs(report.residual[worst])),
+        elapsed_s=report.times_s[-1] if report.times_s else 0.0,
+        times_s=list(report.times_s),
+    )
+
+
+def machinery(prep: Prepared, method: Method, tasks: Executor, max_cycles: int) -> tuple[Machinery, float]:
+    """The period map as ``method`` uses it, with the functions it needs compiled (and the
+    compile time that took); for end, the case's half-wave symmetry read at the power flow."""
+    start = time.perf_counter()
+    for role in method.needs:
+        library(prep, role)
+    mach = Machinery(
+        prep.problem,
+        prep.model.p_nominal,
+        prep.bridges.carrier_s,
+        prep.bridges.m_f,
+        tasks,
+        lambda role: library(prep, role),
+        max_cycles,
+    )
+    compile_s = time.perf_counter() - start
+    if method.name == "end":
+        symmetry, why = end_symmetry(mach, prep.x_pf, prep.bridges.any_switched)
+        mach = dataclasses.replace(mach, symmetry=symmetry, half_wave=why)
+    return mach, compile_s
+
+
+def library(prep: Prepared, role: str) -> Library:
+    """The compiled function of ``role`` (period, block_tangent, carrier, carrier_exact,
+    carrier_dee, half_period), compiled the first time a method needs it."""
+    if role not in prep.libraries:
+        function = _role_function(prep, role)
+        _, paths, _ = compile_functions([function])
+        prep.libraries[role] = Library(function.name(), paths[function.name()])
+    return prep.libraries[role]
+
+
+def _role_function(prep: Prepared, role: str) -> Any:
+    functions = prep.functions
+    if role == "carrier":
+        return functions.carrier
+    if role in ("carrier_exact", "carrier_dee"):
+        return functions.carrier_tangent(role.removeprefix("carrier_"))
+    if role == "half_period":
+        return half_period(functions, prep.bridges)
+    raise ValueError(f"no compiled function for {role!r}")
 
 
 class _Blocks:

@@ -12,8 +12,9 @@ without the switching; the forcing term min(0.1, |r|) keeps the convergence quad
 
 from __future__ import annotations
 
+import time
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 import scipy.linalg
@@ -54,15 +55,19 @@ class NewtonReport:
     products: int
     residual: FloatArray  # on the full state (zero on the eliminated ones)
     outside: bool = False  # stopped at x0, an iterate outside the map's domain (not evaluated)
+    times_s: list[float] = field(default_factory=list)  # since the start, at each mismatch
+    cycles: float = 0.0  # periods of the state integrated
+    note: str = ""  # what the method adds to a failure's message
 
 
 def newton(problem: ShootingProblem, x0: FloatArray, tol: float, max_iter: int) -> NewtonReport:
     """Inexact Newton from x0 until max |P(x0) - x0| <= tol (angles taken mod 2 pi), or
     until an iterate leaves ``problem.within`` (returned unevaluated, ``outside``)."""
+    start = time.perf_counter()
     red = problem.reduction
     x = x0.copy()
     r = problem.residual(x, problem.period(x))
-    history, krylov = [float(np.max(np.abs(r)))], []
+    history, krylov, times = [float(np.max(np.abs(r)))], [], [time.perf_counter() - start]
     lu = scipy.linalg.lu_factor(problem.preconditioner - np.eye(len(red.kept)))
     products = 0
     for _ in range(max_iter):
@@ -79,12 +84,15 @@ def newton(problem: ShootingProblem, x0: FloatArray, tol: float, max_iter: int) 
         krylov.append(n_krylov)
         x = x + red.basis @ step
         if not problem.within(x):
-            return NewtonReport(x, False, history, krylov, products, np.zeros(len(x)), outside=True)
+            return NewtonReport(
+                x, False, history, krylov, products, np.zeros(len(x)), outside=True, times_s=times, cycles=len(history)
+            )
         r = problem.residual(x, problem.period(x))
         history.append(float(np.max(np.abs(r))))
+        times.append(time.perf_counter() - start)
     full = np.zeros(len(x))
     full[red.kept] = r
-    return NewtonReport(x, history[-1] <= tol, history, krylov, products, full)
+    return NewtonReport(x, history[-1] <= tol, history, krylov, products, full, times_s=times, cycles=len(history))
 
 
 def gmres(

@@ -277,7 +277,10 @@ def plot_pss(result: Any, out: OutputDir) -> list[Path]:
     mu = result.multipliers
     color = "tab:red" if not result.stable else "tab:blue"
     ax.scatter(mu.real, mu.imag, marker="x", color=color)
-    ax.set(xlabel="Re mu", ylabel="Im mu", title=f"{len(mu)} largest Floquet multipliers", aspect="equal")
+    title = (
+        f"{len(mu)} largest Floquet multipliers" if len(mu) else f"no Floquet multipliers: {result.method} forms no Phi"
+    )
+    ax.set(xlabel="Re mu", ylabel="Im mu", title=title, aspect="equal")
     ax.grid(alpha=0.3)
     bars.semilogy(np.arange(1, len(mu) + 1), np.abs(mu), "x", color=color)
     bars.axhline(1.0, color="k", lw=0.6)
@@ -302,9 +305,38 @@ def plot_pss(result: Any, out: OutputDir) -> list[Path]:
     plt.close(fig)
 
     fig, ax = plt.subplots(figsize=(6, 4), dpi=120)
-    ax.semilogy(range(len(result.mismatch_history)), result.mismatch_history, "o-")
-    ax.set(xlabel="Newton iteration", ylabel="max |P(x0) - x0| (p.u.)", title="Newton shooting")
+    ax.semilogy(range(len(result.mismatch_history)), result.mismatch_history, "o-" if result.method != "bf" else "-")
+    step = "cycle" if result.method == "bf" else "Newton iteration"
+    ax.set(xlabel=step, ylabel="max |P(x0) - x0| (p.u.)", title=f"periodic steady state: {result.method}")
     ax.grid(alpha=0.3, which="both")
     written.append(out.write("convergence.png", lambda h: fig.savefig(h, format="png", bbox_inches="tight"), "wb"))
+    plt.close(fig)
+    return written
+
+
+def plot_methods(comparison: Any, out: OutputDir) -> list[Path]:
+    """methods.png: each method's mismatch against its time (thesis Tables 2.1-2.2 and
+    4.2-4.4 as one picture), a marker at each iteration (brute force a line of cycles)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(8, 5), dpi=120)
+    for run in comparison.runs:
+        if not run.times_s:
+            continue
+        style = "-" if run.method == "bf" else "o-"
+        label = run.method if run.converged else f"{run.method} (did not converge)"
+        ax.loglog([max(t, 1e-4) for t in run.times_s], run.mismatch_history, style, ms=4, label=label)
+    ax.axhline(comparison.tol, color="k", lw=0.6, ls="--")
+    ax.set(
+        xlabel="time since the method's start (s)",
+        ylabel="max |P(x0) - x0| (p.u.)",
+        title=f"{comparison.case_name}: mismatch against time, start {comparison.init}",
+    )
+    ax.grid(alpha=0.3, which="both")
+    ax.legend(fontsize=8)
+    written = [out.write("methods.png", lambda h: fig.savefig(h, format="png", bbox_inches="tight"), "wb")]
     plt.close(fig)
     return written

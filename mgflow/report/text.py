@@ -431,39 +431,101 @@ def sweep_summary(study: SweepStudy, source: str) -> str:
 
 
 def pss_summary(result: Any, source: str) -> str:
-    """Iterations and mismatches (thesis Table 4.3), the Floquet verdict, THD per node, time
-    per phase."""
-    rows = [(k, m) for k, m in enumerate(result.mismatch_history)]
+    """Iterations and mismatches (thesis Table 4.3; per cycle for brute force, the first and
+    last ones), the Floquet verdict, THD per node, time per phase."""
+    history = [(str(k), m) for k, m in enumerate(result.mismatch_history)]
+    rows = (
+        history
+        if len(history) <= 2 * SHOWN_CYCLES
+        else [*history[:SHOWN_CYCLES], ("...", None), *history[-SHOWN_CYCLES:]]
+    )
     mu = result.multipliers
-    verdict = (
-        f"stable: max |mu| = {result.max_abs_multiplier:.6f} < 1"
-        if result.stable
-        else f"UNSTABLE: max |mu| = {result.max_abs_multiplier:.6f} >= 1"
-    )
-    verdict += (
-        f" (eigenvector residuals up to {result.floquet_residual:.1e})"
-        if result.floquet_residual
-        else " (Phi formed whole)"
-    )
+    if result.stable is None:
+        verdict = f"stability not assessed: {result.method} forms no transition matrix, so no Floquet multipliers"
+    else:
+        verdict = (
+            f"stable: max |mu| = {result.max_abs_multiplier:.6f} < 1"
+            if result.stable
+            else f"UNSTABLE: max |mu| = {result.max_abs_multiplier:.6f} >= 1"
+        )
+        verdict += (
+            f" (eigenvector residuals up to {result.floquet_residual:.1e})"
+            if result.floquet_residual
+            else f" (Phi formed whole, {len(mu)} multipliers; the {min(len(mu), SHOWN_MULTIPLIERS)} largest below)"
+        )
     harmonics = [(r["id"], r["h1_pu"], r["thd_pct"]) for r in result.harmonics]
     timings = ", ".join(f"{k} {v:.3f} s" for k, v in result.timings_s.items())
+    step = "cycle" if result.method == "bf" else "iteration"
     return "\n".join(
         [
-            f"mgflow pss: {result.case_name or source} ({source})",
+            f"mgflow pss: {result.case_name or source} ({source}), method {result.method}",
             f"{result.n_states} states, T = {result.period_s * 1e3:.7g} ms (f = {1.0 / result.period_s:.8g} Hz), "
             f"m_f = {result.m_f}, "
-            f"{result.steps_per_period} steps per period, start: {result.init}",
-            table(["iteration", "max |P(x0) - x0| p.u."], rows, ["d", ".3e"]),
+            f"{result.steps_per_period} steps per period, start: {result.init}, {result.cycles:g} periods integrated",
+            table([step, "max |P(x0) - x0| p.u."], rows, ["s", ".3e"]),
             "",
             verdict,
             table(
                 ["#", "|mu|", "re", "im"],
-                [(k + 1, abs(m), m.real, m.imag) for k, m in enumerate(mu)],
+                [(k + 1, abs(m), m.real, m.imag) for k, m in enumerate(mu[:SHOWN_MULTIPLIERS])],
                 ["d", ".6f", ".6f", ".6f"],
             ),
             "",
             table(["node", "h1 p.u.", "THD %"], harmonics, ["s", ".5f", ".3f"]),
             "",
             f"time: {timings}",
+        ]
+    )
+
+
+SHOWN_CYCLES = 10
+SHOWN_MULTIPLIERS = 10
+
+
+def methods_summary(comparison: Any, source: str) -> str:
+    """Thesis Tables 2.1-2.2 and 4.2-4.4 for the case: each method's mismatch per iteration
+    (brute force: its first and last cycles), then cycles, time, time relative to brute
+    force and max |mu|."""
+    runs = comparison.runs
+    depth = max((len(r.mismatch_history) for r in runs if r.method != "bf"), default=0)
+    headers = ["iteration", *[r.method for r in runs if r.method != "bf"]]
+    history_rows = [
+        (k, *[r.mismatch_history[k] if k < len(r.mismatch_history) else None for r in runs if r.method != "bf"])
+        for k in range(depth)
+    ]
+    table_rows = comparison.tables()["methods"]
+    summary = [
+        (
+            row["id"],
+            "yes" if row["converged"] else "no",
+            row["iterations"],
+            row["cycles"],
+            row["time_s"],
+            row["relative_to_bf"],
+            row["max_abs_mu"],
+        )
+        for row in table_rows
+    ]
+    notes = [f"{run.method}: {run.message}" for run in runs if run.message]
+    bf = next((r for r in runs if r.method == "bf"), None)
+    if bf is not None and bf.mismatch_history:
+        notes.insert(0, f"bf: {len(bf.mismatch_history) - 1} cycles, last mismatch {bf.mismatch_history[-1]:.3e} p.u.")
+    fastest = comparison.fastest()
+    return "\n".join(
+        [
+            f"mgflow pss --compare-methods: {comparison.case_name or source} ({source}), start {comparison.init}, "
+            f"tol {comparison.tol:g} p.u.",
+            table(headers, history_rows, ["d"] + [".3e"] * (len(headers) - 1)),
+            "",
+            table(
+                ["method", "converged", "iterations", "cycles", "time s", "T_bf / T", "max |mu|"],
+                summary,
+                ["s", "s", "d", "g", ".3f", ".2f", ".6f"],
+            ),
+            "",
+            *notes,
+            f"fastest to {comparison.tol:g} with the Floquet multipliers: {fastest or 'none'}",
+            "time: solve and multipliers, without the build and compile paid once (T_bf: brute force's, "
+            "projected from its contraction where capped)",
         ]
     )

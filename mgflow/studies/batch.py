@@ -13,7 +13,6 @@ from __future__ import annotations
 import csv
 import itertools
 import os
-import re
 import threading
 import time
 import traceback
@@ -24,6 +23,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 from mgflow.case.model import Case
+from mgflow.cluster import check_scheduler_address, connect, exit_with_parent
 from mgflow.errors import CaseError, ConvergenceError, EnvironmentFaultError
 from mgflow.report.stream import locked_csv, read_finished
 from mgflow.results import KeyedTable, ResultMethods
@@ -112,15 +112,7 @@ def _init_worker(case_data: dict[str, Any], source: str, parent_pid: int | None 
     global _WORKER_CASE, _WORKER_DATA
     _WORKER_CASE, _WORKER_DATA = Case.from_dict(case_data, source), case_data
     if parent_pid is not None:
-        threading.Thread(target=_exit_with_parent, args=(parent_pid,), daemon=True).start()
-
-
-def _exit_with_parent(parent_pid: int) -> None:
-    """A worker whose parent was killed (SIGKILL leaves no chance to stop the pool) would
-    otherwise wait on its queue for ever: it ends within a second of the parent."""
-    while os.getppid() == parent_pid:
-        time.sleep(1.0)
-    os._exit(1)
+        threading.Thread(target=exit_with_parent, args=(parent_pid,), daemon=True).start()
 
 
 def _run_chunk(steps: Sequence[Step], opf: bool) -> list[dict[str, Any]]:
@@ -235,15 +227,6 @@ def run_batch(
     return BatchSummary(len(steps), len(steps) - len(todo), len(todo), failed, output, timings)
 
 
-_ADDRESS = re.compile(r"(tcp|tls|ucx)://[^\s/:]+:\d{1,5}")
-CONNECT_S = 15.0  # the longest wait for a scheduler's answer
-
-
-def check_scheduler_address(address: str) -> None:
-    if not _ADDRESS.fullmatch(address):
-        raise CaseError(f"--scheduler: expected tcp://host:port (a Dask scheduler's address), got {address!r}")
-
-
 def _execute(
     case: Case, steps: list[Step], opf: bool, workers: int, scheduler: str | None
 ) -> Iterator[list[dict[str, Any]]]:
@@ -271,7 +254,7 @@ def _execute_dask(
         from dask.distributed import as_completed as dask_completed
     except ImportError:
         raise EnvironmentFaultError("--scheduler needs dask.distributed: pip install 'mgflow[dask]'") from None
-    client = _connect(Client, scheduler)
+    client = connect(Client, scheduler)
     try:
         shared = client.scatter(data, broadcast=True)
         futures = [
@@ -281,24 +264,3 @@ def _execute_dask(
             yield future.result()
     finally:
         client.close()
-
-
-def _connect(client_class: Any, scheduler: str) -> Any:
-    """A Dask client, or an EnvironmentFaultError within CONNECT_S: Dask's own timeout
-    does not bound the handshake, and a port served by something else (an HTTP server)
-    would hang it for ever."""
-    outcome: dict[str, Any] = {}
-
-    def attempt() -> None:
-        try:
-            outcome["client"] = client_class(scheduler, timeout=f"{CONNECT_S:g}s")
-        except Exception as exc:  # whatever the connection raised is reported, not re-raised in a thread
-            outcome["error"] = exc
-
-    thread = threading.Thread(target=attempt, daemon=True)
-    thread.start()
-    thread.join(CONNECT_S + 5.0)
-    if "client" in outcome:
-        return outcome["client"]
-    reason = str(outcome["error"]) if "error" in outcome else f"no Dask handshake within {CONNECT_S + 5.0:g} s"
-    raise EnvironmentFaultError(f"cannot reach the Dask scheduler at {scheduler}: {reason}")

@@ -1,0 +1,49 @@
+"""What the executors of independent tasks share: a local worker that ends with its parent,
+and a Dask client that connects within a bounded time or says why not."""
+
+from __future__ import annotations
+
+import os
+import re
+import threading
+import time
+from typing import Any
+
+from mgflow.errors import CaseError, EnvironmentFaultError
+
+_ADDRESS = re.compile(r"(tcp|tls|ucx)://[^\s/:]+:\d{1,5}")
+CONNECT_S = 15.0  # the longest wait for a scheduler's answer
+
+
+def check_scheduler_address(address: str) -> None:
+    if not _ADDRESS.fullmatch(address):
+        raise CaseError(f"--scheduler: expected tcp://host:port (a Dask scheduler's address), got {address!r}")
+
+
+def exit_with_parent(parent_pid: int) -> None:
+    """A worker whose parent was killed (SIGKILL leaves no chance to stop the pool) would
+    otherwise wait on its queue for ever: it ends within a second of the parent."""
+    while os.getppid() == parent_pid:
+        time.sleep(1.0)
+    os._exit(1)
+
+
+def connect(client_class: Any, scheduler: str) -> Any:
+    """A Dask client, or an EnvironmentFaultError within CONNECT_S: Dask's own timeout
+    does not bound the handshake, and a port served by something else (an HTTP server)
+    would hang it for ever."""
+    outcome: dict[str, Any] = {}
+
+    def attempt() -> None:
+        try:
+            outcome["client"] = client_class(scheduler, timeout=f"{CONNECT_S:g}s")
+        except Exception as exc:  # whatever the connection raised is reported, not re-raised in a thread
+            outcome["error"] = exc
+
+    thread = threading.Thread(target=attempt, daemon=True)
+    thread.start()
+    thread.join(CONNECT_S + 5.0)
+    if "client" in outcome:
+        return outcome["client"]
+    reason = str(outcome["error"]) if "error" in outcome else f"no Dask handshake within {CONNECT_S + 5.0:g} s"
+    raise EnvironmentFaultError(f"cannot reach the Dask scheduler at {scheduler}: {reason}")

@@ -1,0 +1,162 @@
+"""``mgflow pss --compare-methods``: every method from the same start, side by side, as the
+thesis's Tables 2.1-2.2 and 4.2-4.4 are for its own cases.
+
+A method's time is its solve and its multipliers (the build, the compile and the
+waveforms excluded: they are the same for all and paid once); relative to brute force, as
+Table 2.2, with brute force's time projected to the tolerance from its contraction when
+its cycles were capped. A method that refuses the case or fails is a row with its reason.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any
+
+from mgflow.case.model import Case
+from mgflow.errors import CaseError, ConvergenceError
+from mgflow.periodic.methods import METHODS
+from mgflow.periodic.methods.bf import cycles_to
+from mgflow.periodic.run import DEFAULT_MAX_CYCLES, pss
+from mgflow.results import KeyedTable, ResultMethods
+
+
+@dataclass(frozen=True)
+class MethodRun:
+    method: str
+    converged: bool
+    message: str  # why not, when not
+    mismatch_history: tuple[float, ...]
+    times_s: tuple[float, ...]  # since the method's start, at each mismatch
+    cycles: float
+    time_s: float  # solve and multipliers
+    max_abs_multiplier: float | None
+    projected_s: float | None = None  # brute force capped: its time to the tolerance at the rate seen
+
+
+@dataclass(frozen=True)
+class Comparison(ResultMethods):
+    case_name: str
+    init: str
+    tol: float
+    runs: tuple[MethodRun, ...]
+
+    @property
+    def status(self) -> str:
+        return "completed" if all(run.converged for run in self.runs) else "some_failed"
+
+    def brute_force_s(self) -> float | None:
+        """Brute force's time to the tolerance, measured or projected."""
+        run = next((r for r in self.runs if r.method == "bf"), None)
+        if run is None:
+            return None
+        return run.time_s if run.converged else run.projected_s
+
+    def fastest(self) -> str | None:
+        """The fastest method to the tolerance that gives the multipliers."""
+        timed = [r for r in self.runs if r.converged and r.max_abs_multiplier is not None]
+        return min(timed, key=lambda r: r.time_s).method if timed else None
+
+    def tables(self) -> dict[str, KeyedTable]:
+        bf_s = self.brute_force_s()
+        rows: list[dict[str, Any]] = [
+            {
+                "id": run.method,
+                "converged": run.converged,
+                "iterations": len(run.mismatch_history) - 1 if run.mismatch_history else None,
+                "final_mismatch_pu": run.mismatch_history[-1] if run.mismatch_history else float("nan"),
+                "cycles": run.cycles,
+                "time_s": run.time_s,
+                "relative_to_bf": (bf_s / run.time_s) if bf_s and run.time_s > 0 and run.converged else float("nan"),
+                "max_abs_mu": run.max_abs_multiplier if run.max_abs_multiplier is not None else float("nan"),
+                "message": run.message,
+            }
+            for run in self.runs
+        ]
+        return {"methods": KeyedTable.from_rows(rows)}
+
+    def history_rows(self) -> list[dict[str, Any]]:
+        """methods.csv: one row per mismatch of each method."""
+        return [
+            {"method": run.method, "iteration": k, "mismatch_pu": m, "time_s": t}
+            for run in self.runs
+            for k, (m, t) in enumerate(zip(run.mismatch_history, run.times_s, strict=True))
+        ]
+
+    def to_dict(self) -> dict[str, Any]:
+        return {
+            "case": self.case_name,
+            "init": self.init,
+            "tol": self.tol,
+            "status": self.status,
+            "fastest_with_multipliers": self.fastest(),
+            "brute_force_s": self.brute_force_s(),
+            "methods": {
+                run.method: {
+                    "converged": run.converged,
+                    "message": run.message,
+                    "iterations": len(run.mismatch_history) - 1,
+                    "mismatch_history": list(run.mismatch_history),
+                    "times_s": list(run.times_s),
+                    "cycles": run.cycles,
+                    "time_s": run.time_s,
+                    "max_abs_mu": run.max_abs_multiplier,
+                    "projected_s": run.projected_s,
+                }
+                for run in self.runs
+            },
+        }
+
+
+def compare_methods(
+    case: Case,
+    init: str = "pf",
+    tol: float = 1e-8,
+    max_iter: int = 20,
+    workers: int | None = None,
+    scheduler: str | None = None,
+    max_cycles: int = DEFAULT_MAX_CYCLES,
+    methods: tuple[str, ...] = tuple(METHODS),
+) -> Comparison:
+    """Every method of ``methods`` from ``init`` to ``tol``; a failure is a row, not an error."""
+    return Comparison(
+        case.name,
+        init,
+        tol,
+        tuple(_run(case, name, init, tol, max_iter, workers, scheduler, max_cycles) for name in methods),
+    )
+
+
+def _run(
+    case: Case,
+    method: str,
+    init: str,
+    tol: float,
+    max_iter: int,
+    workers: int | None,
+    scheduler: str | None,
+    max_cycles: int,
+) -> MethodRun:
+    try:
+        result = pss(
+            case, init, tol, max_iter, method=method, workers=workers, scheduler=scheduler, max_cycles=max_cycles
+        )
+    except ConvergenceError as exc:
+        history = tuple(exc.mismatch_history)
+        projected = None
+        if method == "bf" and history:
+            more = cycles_to(tol, list(history))
+            projected = None if more is None else exc.elapsed_s * (len(history) + more) / len(history)
+        return MethodRun(method, False, str(exc), history, tuple(exc.times_s), 0.0, exc.elapsed_s, None, projected)
+    except CaseError as exc:  # the method refuses the case (end without half-wave symmetry)
+        return MethodRun(method, False, str(exc), (), (), 0.0, 0.0, None)
+    timings = result.timings_s
+    return MethodRun(
+        method,
+        True,
+        "",
+        result.mismatch_history,
+        result.mismatch_times_s,
+        result.cycles,
+        timings["solve"] + timings["floquet"],
+        result.max_abs_multiplier,
+    )

@@ -1,0 +1,104 @@
+"""What every method of ``mgflow pss --method`` shares: the machinery it is given (the one
+period map, its compiled functions and an executor for independent tasks) and Newton on a
+dense transition matrix, which the methods differ only in how they form."""
+
+from __future__ import annotations
+
+import math
+import time
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+import scipy.linalg
+
+from mgflow.network import FloatArray
+from mgflow.periodic.compiled import load_library
+from mgflow.periodic.shooting import NewtonReport, ShootingProblem
+from mgflow.periodic.tasks import Call, Executor, Library
+
+
+@dataclass(frozen=True)
+class Machinery:
+    """A case's period map as the methods use it."""
+
+    problem: ShootingProblem
+    p: FloatArray
+    carrier_s: float
+    m_f: int
+    tasks: Executor
+    library: Callable[[str], Library]  # a compiled function's library (compiled on first use)
+    max_cycles: int  # brute force's cap
+    symmetry: FloatArray | None = None  # S of x(t + T/2) = S x(t) where the case has half-wave symmetry
+    half_wave: str = ""  # why it has none
+
+    def carrier_starts(self, x: FloatArray) -> list[FloatArray]:
+        """The state at each carrier period's start over one period from x."""
+        library = self.library("carrier")
+        carrier = load_library(library.name, library.path)
+        states = [x]
+        for c in range(self.m_f - 1):
+            states.append(np.asarray(carrier(states[-1], c * self.carrier_s, self.p), dtype=float).ravel())
+        return states
+
+    def run(self, name: str, calls: list[Call]) -> list[list[FloatArray]]:
+        return self.tasks.run(self.library(name), calls)
+
+
+@dataclass(frozen=True)
+class Linearised:
+    """A method's answer at an iterate: the residual's Jacobian on the kept states and what
+    forming it cost."""
+
+    jacobian: FloatArray
+    cycles: float  # periods of the state integrated
+    directions: int  # directions carried through a period beside the state
+
+
+def dense_newton(
+    problem: ShootingProblem,
+    x0: FloatArray,
+    tol: float,
+    max_iter: int,
+    linearise: Callable[[FloatArray], Linearised],
+    residual: Callable[[FloatArray], FloatArray] | None = None,
+    residual_cycles: float = 1.0,
+) -> NewtonReport:
+    """Newton from x0 with the Jacobian ``linearise`` forms, until max |r| <= tol or an
+    iterate leaves ``problem.within``; r is the periodicity residual unless given."""
+    if residual is None:
+
+        def residual(x: FloatArray) -> FloatArray:
+            return problem.residual(x, problem.period(x))
+
+    start = time.perf_counter()
+    red = problem.reduction
+    x = x0.copy()
+    r = residual(x)
+    history, times, cycles, directions = [float(np.max(np.abs(r)))], [time.perf_counter() - start], residual_cycles, 0
+    for _ in range(max_iter):
+        if history[-1] <= tol or not math.isfinite(history[-1]):
+            break
+        lin = linearise(x)
+        cycles, directions = cycles + lin.cycles, directions + lin.directions
+        x = x + red.basis @ scipy.linalg.solve(lin.jacobian, -r)
+        if not problem.within(x):
+            return NewtonReport(x, False, history, [], 0, np.zeros(len(x)), outside=True, times_s=times, cycles=cycles)
+        r = residual(x)
+        cycles += residual_cycles
+        history.append(float(np.max(np.abs(r))))
+        times.append(time.perf_counter() - start)
+    full = np.zeros(len(x))
+    full[red.kept] = r
+    return NewtonReport(x, history[-1] <= tol, history, [], directions, full, times_s=times, cycles=cycles)
+
+
+def periodicity(jacobian_of_map: FloatArray) -> FloatArray:
+    """The Jacobian of P(x) - x from Phi's."""
+    return jacobian_of_map - np.eye(len(jacobian_of_map))
+
+
+def multipliers_of(phi: FloatArray) -> np.ndarray:
+    """Every eigenvalue of Phi, largest modulus first."""
+    mu = np.linalg.eigvals(phi)
+    return mu[np.argsort(-np.abs(mu), kind="stable")]

@@ -1,0 +1,12 @@
+"""Newton-Krylov (``shooting``): GMRES on products Phi v, preconditioned by the averaged
+model's monodromy; the leading multipliers by block Jacobi-Davidson."""
+
+from __future__ import annotations
+
+from mgflow.network import FloatArray
+from mgflow.periodic.methods.base import Machinery
+from mgflow.periodic.shooting import NewtonReport, newton
+
+
+def solve(m: Machinery, x0: FloatArray, tol: float, max_iter: int) -> NewtonReport:
+    return newton(m.problem, x0, tol, max_iter)
