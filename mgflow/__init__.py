@@ -11,11 +11,16 @@ __version__ = "0.1.0"
 
 
 def __getattr__(name: str) -> object:
-    """``mgflow.pss``, imported on first use: the power flow's import stays light."""
+    """``mgflow.pss`` and ``mgflow.compare_methods``, imported on first use: the power
+    flow's import stays light."""
     if name == "pss":
         from mgflow.periodic.run import pss
 
         return pss
+    if name == "compare_methods":
+        from mgflow.periodic.compare import compare_methods
+
+        return compare_methods
     raise AttributeError(f"module 'mgflow' has no attribute {name!r}")
 
 
@@ -26,6 +31,7 @@ __all__ = [
     "MgflowError",
     "PowerFlowResult",
     "cases",
+    "compare_methods",
     "load_case",
     "pss",
     "solve",

@@ -51,9 +51,16 @@ class Comparison(ResultMethods):
             return None
         return run.time_s if run.converged else run.projected_s
 
-    def fastest(self) -> str | None:
-        """The fastest method to the tolerance that gives the multipliers."""
-        timed = [r for r in self.runs if r.converged and r.max_abs_multiplier is not None]
+    def fastest(self, every_multiplier: bool = False) -> str | None:
+        """The fastest method to the tolerance that gives Floquet multipliers (the leading
+        ones, as newton-krylov; or every one, forming Phi)."""
+        timed = [
+            r
+            for r in self.runs
+            if r.converged
+            and r.max_abs_multiplier is not None
+            and not (every_multiplier and r.method == "newton-krylov")
+        ]
         return min(timed, key=lambda r: r.time_s).method if timed else None
 
     def tables(self) -> dict[str, KeyedTable]:
@@ -89,6 +96,7 @@ class Comparison(ResultMethods):
             "tol": self.tol,
             "status": self.status,
             "fastest_with_multipliers": self.fastest(),
+            "fastest_with_every_multiplier": self.fastest(every_multiplier=True),
             "brute_force_s": self.brute_force_s(),
             "methods": {
                 run.method: {

@@ -319,7 +319,9 @@ def step_tangent(kind: str, rk4: ca.Function, ode: Ode, k: int) -> ca.Function:
     raise ValueError(f"no step tangent {kind!r}")
 
 
-DEE_TERMS = 10  # Taylor terms of exp(F h): |F h| <= 1/2 leaves 0.5^11 / 11! = 1e-11
+DEE_TERMS = 6  # Taylor terms of exp(F h): 2.2e-8 relative on pss_9dg's stiffest step (|F h|_1 = 3.2,
+# its spectral radius 0.24), 8 terms 1.9e-11: either far below the midpoint rule's own
+# error (DEE's Phi is 1.6e-4 from the map's on pss_3dg), and each term a sparse product
 
 
 def _dee_tangent(rk4: ca.Function, ode: Ode, k: int) -> ca.Function:
@@ -327,15 +329,14 @@ def _dee_tangent(rk4: ca.Function, ode: Ode, k: int) -> ca.Function:
     f(t + h, x_h) (dt + dh)]: F_m, the Jacobian of f at the step's midpoint (t + h/2,
     (x + x_h)/2) (eq. 2.27), frozen over the step; the f terms are how the flow moves with
     the step's start and end, which a switching instant that follows the sampled state
-    moves (a saltation where the bridge voltage jumps, telescoping elsewhere)."""
+    moves (a saltation where the bridge voltage jumps, telescoping elsewhere). F is sparse
+    (pss_9dg: 1007 of 44100 entries), and the series' terms are products with it."""
     n = rk4.size1_in(0)
-    ts, xs = ca.SX.sym("t"), ca.SX.sym("x", n)
-    ps, us = ca.SX.sym("p", rk4.size1_in(3)), ca.SX.sym("u", rk4.size1_in(4))
-    # F formed once a step, sparse, and the series' terms sparse products with it
-    jacobian = ca.Function("f_x", [ts, xs, ps, us], [ca.jacobian(ode.f(ts, xs, ps, us), xs)])
-    xv, t, h = ca.MX.sym("XV", n, k + 1), ca.MX.sym("t"), ca.MX.sym("h")
-    p, u = ca.MX.sym("p", rk4.size1_in(3)), ca.MX.sym("u", rk4.size1_in(4))
-    dt, dh = ca.MX.sym("dt", 1, k), ca.MX.sym("dh", 1, k)
+    xv, t, h = ca.SX.sym("XV", n, k + 1), ca.SX.sym("t"), ca.SX.sym("h")
+    p, u = ca.SX.sym("p", rk4.size1_in(3)), ca.SX.sym("u", rk4.size1_in(4))
+    dt, dh = ca.SX.sym("dt", 1, k), ca.SX.sym("dh", 1, k)
+    xs = ca.SX.sym("x", n)
+    jacobian = ca.Function("f_x", [t, xs, p, u], [ca.jacobian(ode.f(t, xs, p, u), xs)])
     x, v = xv[:, 0], xv[:, 1:]
     y = rk4(x, t, h, p, u)
     f_h = jacobian(t + h / 2, (x + y) / 2, p, u) * h

@@ -101,6 +101,9 @@ class PssResult(ResultMethods):
     method: str = "newton-krylov"
     cycles: float = 0.0  # periods of the state integrated (half periods count half)
     mismatch_times_s: tuple[float, ...] = ()  # since the method's start, at each mismatch
+    # where a dense method's multipliers come from: the mismatch of the iterate its Phi was
+    # formed at (0: at the orbit); None for newton-krylov and the methods without Phi
+    phi_mismatch_pu: float | None = None
 
     @property
     def iterations(self) -> int:
@@ -154,6 +157,7 @@ class PssResult(ResultMethods):
                 "stable": self.stable,
                 "multipliers": [[float(m.real), float(m.imag)] for m in self.multipliers],
                 "residual": self.floquet_residual,
+                "phi_at_mismatch_pu": self.phi_mismatch_pu,
             },
             "harmonics": harmonics,
             "units": {row["id"]: {k: row[k] for k in ("p_kw", "q_kvar", "modulation_index")} for row in self.units},

@@ -38,6 +38,7 @@ MAX_WORKERS = 8  # threads for blocks of Phi V
 STEP_TIMES_FASTEST_RATE = 0.25
 MAX_LOCK_REBUILDS = 4
 DEFAULT_MAX_CYCLES = 20_000  # brute force's cap
+PHI_REUSE_PU = 1e-5
 
 
 @dataclass(frozen=True)
@@ -240,8 +241,14 @@ def _pss(
         raise _failure(report, prep, tol, max_iter)
     start = time.perf_counter()
     floquet_residual, products = 0.0, 0
+    phi_mismatch: float | None = None
     if method.multipliers is not None:
-        multipliers = method.multipliers(mach, report.x0)
+        # Phi formed at the last Newton iterate serves where that iterate was within
+        # PHI_REUSE_PU of the orbit (thesis Table 4.4, Fig. 4.3: the multipliers of an
+        # iterate at 8e-5 differ from the orbit's by 1e-5), else it is formed at the orbit
+        reused = report.phi is not None and report.phi_mismatch <= PHI_REUSE_PU
+        multipliers = method.multipliers(mach, report.x0, report.phi if reused else None)
+        phi_mismatch = report.phi_mismatch if reused else 0.0
     elif method.name == "newton-krylov":
         multipliers, products, floquet_residual = floquet(prep.problem, report.x0, floquet_count)
     else:
@@ -274,6 +281,7 @@ def _pss(
         method=method.name,
         cycles=report.cycles,
         mismatch_times_s=tuple(report.times_s),
+        phi_mismatch_pu=phi_mismatch,
     )
 
 

@@ -12,6 +12,7 @@ without the switching; the forcing term min(0.1, |r|) keeps the convergence quad
 
 from __future__ import annotations
 
+import math
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -58,6 +59,10 @@ class NewtonReport:
     times_s: list[float] = field(default_factory=list)  # since the start, at each mismatch
     cycles: float = 0.0  # periods of the state integrated
     note: str = ""  # what the method adds to a failure's message
+    # the last transition matrix a dense method formed (of the map, or of the half-period
+    # map for end) and the mismatch of the iterate it was formed at
+    phi: FloatArray | None = None
+    phi_mismatch: float = math.inf
 
 
 def newton(problem: ShootingProblem, x0: FloatArray, tol: float, max_iter: int) -> NewtonReport:

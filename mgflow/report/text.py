@@ -453,6 +453,8 @@ def pss_summary(result: Any, source: str) -> str:
             if result.floquet_residual
             else f" (Phi formed whole, {len(mu)} multipliers; the {min(len(mu), SHOWN_MULTIPLIERS)} largest below)"
         )
+        if result.phi_mismatch_pu:
+            verdict += f"\nPhi of the last Newton iterate, {result.phi_mismatch_pu:.1e} p.u. from periodic"
     harmonics = [(r["id"], r["h1_pu"], r["thd_pct"]) for r in result.harmonics]
     timings = ", ".join(f"{k} {v:.3f} s" for k, v in result.timings_s.items())
     step = "cycle" if result.method == "bf" else "iteration"
@@ -524,7 +526,8 @@ def methods_summary(comparison: Any, source: str) -> str:
             ),
             "",
             *notes,
-            f"fastest to {comparison.tol:g} with the Floquet multipliers: {fastest or 'none'}",
+            f"fastest to {comparison.tol:g} with the leading Floquet multipliers: {fastest or 'none'}; "
+            f"with every one (Phi formed): {comparison.fastest(every_multiplier=True) or 'none'}",
             "time: solve and multipliers, without the build and compile paid once (T_bf: brute force's, "
             "projected from its contraction where capped)",
         ]

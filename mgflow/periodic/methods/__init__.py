@@ -19,14 +19,17 @@ class Method:
     name: str
     title: str
     solve: Callable[[Machinery, FloatArray, float, int], NewtonReport]
-    # every Floquet multiplier at the orbit, largest first; None: the method forms no Phi
-    multipliers: Callable[[Machinery, FloatArray], np.ndarray] | None
+    # every Floquet multiplier at x (from the Phi given, formed near x, else formed there),
+    # largest first; None: the method forms no Phi
+    multipliers: Callable[[Machinery, FloatArray, FloatArray | None], np.ndarray] | None
     # the compiled functions it calls besides the period map's (compiled on first use)
     needs: tuple[str, ...] = ()
 
 
-def _all_of(transition: Callable[[Machinery, FloatArray], FloatArray]) -> Callable[[Machinery, FloatArray], np.ndarray]:
-    return lambda m, x: multipliers_of(transition(m, x))
+def _all_of(
+    transition: Callable[[Machinery, FloatArray], FloatArray],
+) -> Callable[[Machinery, FloatArray, FloatArray | None], np.ndarray]:
+    return lambda m, x, phi: multipliers_of(transition(m, x) if phi is None else phi)
 
 
 METHODS = {

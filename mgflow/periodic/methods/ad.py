@@ -36,6 +36,7 @@ def solve(m: Machinery, x0: FloatArray, tol: float, max_iter: int) -> NewtonRepo
     n_kept = len(m.problem.reduction.kept)
 
     def linearise(x: FloatArray) -> Linearised:
-        return Linearised(periodicity(transition(m, x)), 0, n_kept)
+        phi = transition(m, x)
+        return Linearised(periodicity(phi), phi, 0, n_kept)
 
     return dense_newton(m.problem, x0, tol, max_iter, linearise)

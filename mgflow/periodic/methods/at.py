@@ -18,6 +18,7 @@ def transition(m: Machinery, x: FloatArray) -> FloatArray:
 
 def solve(m: Machinery, x0: FloatArray, tol: float, max_iter: int) -> NewtonReport:
     def linearise(x: FloatArray) -> Linearised:
-        return Linearised(periodicity(transition(m, x)), 1, len(x))
+        phi = transition(m, x)
+        return Linearised(periodicity(phi), phi, 1, len(x))
 
     return dense_newton(m.problem, x0, tol, max_iter, linearise)

@@ -51,6 +51,7 @@ class Linearised:
     forming it cost."""
 
     jacobian: FloatArray
+    phi: FloatArray  # the map's transition matrix it came from
     cycles: float  # periods of the state integrated
     directions: int  # directions carried through a period beside the state
 
@@ -76,10 +77,12 @@ def dense_newton(
     x = x0.copy()
     r = residual(x)
     history, times, cycles, directions = [float(np.max(np.abs(r)))], [time.perf_counter() - start], residual_cycles, 0
+    phi, phi_mismatch = None, math.inf
     for _ in range(max_iter):
         if history[-1] <= tol or not math.isfinite(history[-1]):
             break
         lin = linearise(x)
+        phi, phi_mismatch = lin.phi, history[-1]
         cycles, directions = cycles + lin.cycles, directions + lin.directions
         x = x + red.basis @ scipy.linalg.solve(lin.jacobian, -r)
         if not problem.within(x):
@@ -90,7 +93,18 @@ def dense_newton(
         times.append(time.perf_counter() - start)
     full = np.zeros(len(x))
     full[red.kept] = r
-    return NewtonReport(x, history[-1] <= tol, history, [], directions, full, times_s=times, cycles=cycles)
+    return NewtonReport(
+        x,
+        history[-1] <= tol,
+        history,
+        [],
+        directions,
+        full,
+        times_s=times,
+        cycles=cycles,
+        phi=phi,
+        phi_mismatch=phi_mismatch,
+    )
 
 
 def periodicity(jacobian_of_map: FloatArray) -> FloatArray:

@@ -74,6 +74,8 @@ def solve(m: Machinery, x0: FloatArray, tol: float, max_iter: int) -> NewtonRepo
 def _capped(tol: float, history: list[float], cycles: int) -> str:
     rate = contraction(history)
     more = cycles_to(tol, history)
+    if not math.isfinite(history[-1]):
+        return f"brute force: the state overflowed after {cycles} cycles (the orbit repels: unstable)"
     if rate is None or more is None:
         return (
             f"brute force: no steady decrease of the mismatch in {cycles} cycles (from {history[0]:.3e} to "

@@ -67,7 +67,7 @@ def solve(m: Machinery, x0: FloatArray, tol: float, max_iter: int) -> NewtonRepo
 
     def linearise(x: FloatArray) -> Linearised:
         phi_half, periods = map_jacobian(m, x, "half_period")
-        return Linearised(phi_half - s_kept, periods / 2.0, 0)
+        return Linearised(phi_half - s_kept, phi_half, periods / 2.0, 0)
 
     report = dense_newton(problem, x0, tol, max_iter, linearise, residual, residual_cycles=0.5)
     if report.converged:
@@ -80,8 +80,9 @@ def solve(m: Machinery, x0: FloatArray, tol: float, max_iter: int) -> NewtonRepo
     return report
 
 
-def multipliers(m: Machinery, x: FloatArray) -> np.ndarray:
+def multipliers(m: Machinery, x: FloatArray, phi_half: FloatArray | None) -> np.ndarray:
     assert m.symmetry is not None
-    phi_half, _ = map_jacobian(m, x, "half_period")
+    if phi_half is None:
+        phi_half, _ = map_jacobian(m, x, "half_period")
     mu = np.linalg.eigvals(_reduced(m, m.symmetry) @ phi_half) ** 2
     return mu[np.argsort(-np.abs(mu), kind="stable")]

@@ -29,14 +29,13 @@ def solve(m: Machinery, x0: FloatArray, tol: float, max_iter: int) -> NewtonRepo
     history, times, cycles = [], [], 0.0
     r = np.zeros(0)
     for _ in range(max_iter + 1):
-        images, blocks = _carriers(m, states, basis)
+        r = _residual(m, states, _images(m, states))
         cycles += 1.0
-        r = _residual(m, states, images)
         history.append(float(np.max(np.abs(r))))
         times.append(time.perf_counter() - start)
         if history[-1] <= tol or not math.isfinite(history[-1]) or len(history) > max_iter:
             break
-        step = scipy.sparse.linalg.spsolve(_jacobian(blocks, n_k, k_steps), -r)
+        step = scipy.sparse.linalg.spsolve(_jacobian(_blocks(m, states, basis), n_k, k_steps), -r)
         states = [x + basis @ step[c * n_k : (c + 1) * n_k] for c, x in enumerate(states)]
     full = np.zeros(len(x0))
     full[red.kept] = r.reshape(k_steps, n_k)[np.argmax(np.max(np.abs(r.reshape(k_steps, n_k)), axis=1))]
@@ -45,19 +44,24 @@ def solve(m: Machinery, x0: FloatArray, tol: float, max_iter: int) -> NewtonRepo
     )
 
 
-def _carriers(m: Machinery, states: list[FloatArray], basis: FloatArray) -> tuple[list[FloatArray], list[FloatArray]]:
-    """Each carrier's end and its transition matrix on the kept states (C_c applied to the basis)."""
+def _images(m: Machinery, states: list[FloatArray]) -> list[FloatArray]:
+    """Each carrier's end from its start."""
+    outputs = m.run("carrier", [(x, k * m.carrier_s, m.p) for k, x in enumerate(states)])
+    return [out[0].ravel() for out in outputs]
+
+
+def _blocks(m: Machinery, states: list[FloatArray], basis: FloatArray) -> list[FloatArray]:
+    """Each carrier's transition matrix on the kept states (C_c applied to the basis, kept rows)."""
     n, n_k = basis.shape
     columns = [basis[:, first : first + BLOCK] for first in range(0, n_k, BLOCK)]
     columns = [np.hstack([c, np.zeros((n, BLOCK - c.shape[1]))]) for c in columns]
     calls = [(np.hstack([x[:, None], c]), k * m.carrier_s, m.p) for k, x in enumerate(states) for c in columns]
     outputs = m.run("carrier_exact", calls)
-    images, blocks = [], []
-    for k in range(len(states)):
-        parts = [outputs[k * len(columns) + j][0] for j in range(len(columns))]
-        images.append(parts[0][:, 0])
-        blocks.append(np.hstack([part[:, 1:] for part in parts])[m.problem.reduction.kept, :n_k])
-    return images, blocks
+    kept = m.problem.reduction.kept
+    return [
+        np.hstack([outputs[k * len(columns) + j][0][:, 1:] for j in range(len(columns))])[kept, :n_k]
+        for k in range(len(states))
+    ]
 
 
 def _residual(m: Machinery, states: list[FloatArray], images: list[FloatArray]) -> FloatArray:

@@ -41,7 +41,7 @@ def map_jacobian(m: Machinery, x: FloatArray, period: str = "period") -> tuple[F
 def solve(m: Machinery, x0: FloatArray, tol: float, max_iter: int) -> NewtonReport:
     def linearise(x: FloatArray) -> Linearised:
         phi, periods = map_jacobian(m, x)
-        return Linearised(periodicity(phi), periods, 0)
+        return Linearised(periodicity(phi), phi, periods, 0)
 
     return dense_newton(m.problem, x0, tol, max_iter, linearise)
 
