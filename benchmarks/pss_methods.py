@@ -47,8 +47,10 @@ def methods_rows(table: Table, name: str) -> None:
         anchor = TABLE_4_3_S.get(run.method)
         target = "<= 30 s" if name == "pss_9dg" and run.method in ("at", "dee") else "-"
         mu = "-" if run.max_abs_multiplier is None else f"{run.max_abs_multiplier:.6f}"
+        gap = comparison.gap_to_newton_krylov(run)
         table.add(
-            f"{name} {run.method} ({len(run.mismatch_history) - 1} it, {run.cycles:g} cycles, max |mu| {mu})",
+            f"{name} {run.method} ({len(run.mismatch_history) - 1} it, {run.cycles:g} cycles, max |mu| {mu}, "
+            f"orbit {gap:.0e} from nk)",
             run.time_s,
             target,
             f"Table 4.3 {anchor} s" if anchor and name == "pss_9dg" else "-",

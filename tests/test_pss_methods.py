@@ -67,6 +67,25 @@ def test_the_exact_jacobians_converge_quadratically_with_all_multipliers(pss_3dg
         assert np.min(np.abs(result.multipliers - mu)) < 1e-6
 
 
+@pytest.fixture(scope="module")
+def pss_9dg():
+    case = mgflow.load_case(CASES / "pss_9dg.yaml")
+    return case, pss(case, tol=1e-11, floquet_count=1)
+
+
+@pytest.mark.parametrize("method", ["ad", "nd", "bf"])
+def test_the_methods_reach_the_newton_krylov_orbit_on_pss_9dg(pss_9dg, method):
+    """The thesis's chapter-4 system from its power flow to 1e-8 (AT's Phi is AD's to 1e-11 and
+    FD's blocks AT's, above; their pss_9dg runs are in benchmarks/pss_methods.py)."""
+    case, reference = pss_9dg
+    result = pss(case, method=method, tol=1e-8)
+    # a mismatch of 1e-8 is within 1e-8 / (1 - max |mu|) of the orbit (brute force's is only that)
+    bound = 1e-8 if method != "bf" else 2e-8 / (1.0 - reference.max_abs_multiplier)
+    assert np.max(np.abs(result.x0 - reference.x0)) < bound
+    if method != "bf":
+        assert result.max_abs_multiplier == pytest.approx(reference.max_abs_multiplier, abs=1e-6)
+
+
 def test_at_phi_is_a_central_difference_phi_and_ad_and_nd_agree_within_their_errors(pss_3dg):
     case, reference = pss_3dg
     prep, m = _machinery(case)

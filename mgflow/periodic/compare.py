@@ -12,8 +12,11 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Any
 
+import numpy as np
+
 from mgflow.case.model import Case
 from mgflow.errors import CaseError, ConvergenceError
+from mgflow.network import FloatArray
 from mgflow.periodic.methods import METHODS
 from mgflow.periodic.methods.bf import cycles_to
 from mgflow.periodic.run import DEFAULT_MAX_CYCLES, pss
@@ -31,6 +34,7 @@ class MethodRun:
     time_s: float  # solve and multipliers
     max_abs_multiplier: float | None
     projected_s: float | None = None  # brute force capped: its time to the tolerance at the rate seen
+    x0: FloatArray | None = None  # the orbit's start, where it converged
 
 
 @dataclass(frozen=True)
@@ -63,6 +67,13 @@ class Comparison(ResultMethods):
         ]
         return min(timed, key=lambda r: r.time_s).method if timed else None
 
+    def gap_to_newton_krylov(self, run: MethodRun) -> float | None:
+        """max |x0 - x0 of newton-krylov|, p.u., where both converged."""
+        nk = next((r for r in self.runs if r.method == "newton-krylov"), None)
+        if nk is None or nk.x0 is None or run.x0 is None:
+            return None
+        return float(np.max(np.abs(run.x0 - nk.x0)))
+
     def tables(self) -> dict[str, KeyedTable]:
         bf_s = self.brute_force_s()
         rows: list[dict[str, Any]] = [
@@ -75,6 +86,7 @@ class Comparison(ResultMethods):
                 "time_s": run.time_s,
                 "relative_to_bf": (bf_s / run.time_s) if bf_s and run.time_s > 0 and run.converged else float("nan"),
                 "max_abs_mu": run.max_abs_multiplier if run.max_abs_multiplier is not None else float("nan"),
+                "orbit_gap_pu": self.gap_to_newton_krylov(run),
                 "message": run.message,
             }
             for run in self.runs
@@ -109,6 +121,7 @@ class Comparison(ResultMethods):
                     "time_s": run.time_s,
                     "max_abs_mu": run.max_abs_multiplier,
                     "projected_s": run.projected_s,
+                    "orbit_gap_pu": self.gap_to_newton_krylov(run),
                 }
                 for run in self.runs
             },
@@ -167,4 +180,5 @@ def _run(
         result.cycles,
         timings["solve"] + timings["floquet"],
         result.max_abs_multiplier,
+        x0=result.x0,
     )

@@ -5,8 +5,10 @@ processes or on an existing Dask distributed cluster.
 Every executor runs the same compiled code on the same inputs, one call at a time or side
 by side in CasADi's thread map (each column of a call its own arithmetic), so the results are
 the same to the bit. The calls are cut into CHUNKS_PER_WORKER contiguous chunks a worker: a
-chunk's inputs are a few states (kilobytes) and its outputs a block of Phi, so sending
-them costs a small fraction of a chunk's integration (measured in ``benchmarks/pss.py``).
+chunk's inputs are states (1.7 kB each on pss_9dg) and its outputs a block of Phi, small
+beside a chunk's integration. Measured on pss_9dg's ND on 2 local workers, 1, 2, 4 and 16
+chunks a worker take 8.94, 9.09, 9.13 and 9.28 s: two keep a worker busy when another is
+slower (a cluster's machines differ) at 2 % of the time.
 A worker loads the library once (a Dask worker that lacks the file receives its bytes
 once); a local worker ends with its parent.
 """

@@ -505,6 +505,7 @@ def methods_summary(comparison: Any, source: str) -> str:
             row["time_s"],
             row["relative_to_bf"],
             row["max_abs_mu"],
+            row["orbit_gap_pu"],
         )
         for row in table_rows
     ]
@@ -520,9 +521,9 @@ def methods_summary(comparison: Any, source: str) -> str:
             table(headers, history_rows, ["d"] + [".3e"] * (len(headers) - 1)),
             "",
             table(
-                ["method", "converged", "iterations", "cycles", "time s", "T_bf / T", "max |mu|"],
+                ["method", "converged", "iterations", "cycles", "time s", "T_bf / T", "max |mu|", "|x0 - x0_nk|"],
                 summary,
-                ["s", "s", "d", "g", ".3f", ".2f", ".6f"],
+                ["s", "s", "d", "g", ".3f", ".2f", ".6f", ".1e"],
             ),
             "",
             *notes,
