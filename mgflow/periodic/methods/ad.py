@@ -14,29 +14,16 @@ from __future__ import annotations
 import numpy as np
 
 from mgflow.network import FloatArray
-from mgflow.periodic.methods.base import Linearised, Machinery, dense_newton, periodicity
-from mgflow.periodic.period_map import BLOCK
-from mgflow.periodic.shooting import NewtonReport
+from mgflow.periodic.methods.base import Machinery, padded_blocks, shooting_with
 
 
 def transition(m: Machinery, x: FloatArray) -> FloatArray:
     red = m.problem.reduction
     basis = red.basis.toarray()
     n_kept = basis.shape[1]
-    blocks = []
-    for first in range(0, n_kept, BLOCK):
-        block = basis[:, first : first + BLOCK]
-        blocks.append(np.hstack([block, np.zeros((len(x), BLOCK - block.shape[1]))]))
-    outputs = m.run("block_tangent", [(x, m.p, block) for block in blocks])
+    outputs = m.run("block_tangent", [(x, m.p, block) for block in padded_blocks(basis)])
     images = np.hstack([out[1] for out in outputs])[:, :n_kept]
     return np.asarray(images[red.kept], dtype=float)
 
 
-def solve(m: Machinery, x0: FloatArray, tol: float, max_iter: int) -> NewtonReport:
-    n_kept = len(m.problem.reduction.kept)
-
-    def linearise(x: FloatArray) -> Linearised:
-        phi = transition(m, x)
-        return Linearised(periodicity(phi), phi, 0, n_kept)
-
-    return dense_newton(m.problem, x0, tol, max_iter, linearise)
+solve = shooting_with(transition, lambda m, x: (0.0, len(m.problem.reduction.kept)))

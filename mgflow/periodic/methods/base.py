@@ -14,6 +14,7 @@ import scipy.linalg
 
 from mgflow.network import FloatArray
 from mgflow.periodic.compiled import load_library
+from mgflow.periodic.period_map import BLOCK
 from mgflow.periodic.shooting import NewtonReport, ShootingProblem
 from mgflow.periodic.tasks import Call, Executor, Library
 
@@ -105,6 +106,33 @@ def dense_newton(
         phi=phi,
         phi_mismatch=phi_mismatch,
     )
+
+
+Solve = Callable[[Machinery, FloatArray, float, int], NewtonReport]
+
+
+def shooting_with(
+    transition: Callable[[Machinery, FloatArray], FloatArray],
+    cost: Callable[[Machinery, FloatArray], tuple[float, int]],
+) -> Solve:
+    """Newton on the periodicity with the Phi ``transition`` forms at each iterate, which
+    takes ``cost``: (periods of the state integrated, directions carried through one)."""
+
+    def solve(m: Machinery, x0: FloatArray, tol: float, max_iter: int) -> NewtonReport:
+        def linearise(x: FloatArray) -> Linearised:
+            phi = transition(m, x)
+            return Linearised(periodicity(phi), phi, *cost(m, x))
+
+        return dense_newton(m.problem, x0, tol, max_iter, linearise)
+
+    return solve
+
+
+def padded_blocks(columns: FloatArray) -> list[FloatArray]:
+    """The columns BLOCK at a time, the last padded with zeros (the block tangents' width)."""
+    n, width = columns.shape
+    blocks = [columns[:, first : first + BLOCK] for first in range(0, width, BLOCK)]
+    return [np.hstack([b, np.zeros((n, BLOCK - b.shape[1]))]) for b in blocks]
 
 
 def periodicity(jacobian_of_map: FloatArray) -> FloatArray:

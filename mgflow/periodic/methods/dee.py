@@ -9,18 +9,12 @@ O(dt^2)."""
 from __future__ import annotations
 
 from mgflow.network import FloatArray
-from mgflow.periodic.methods.base import Linearised, Machinery, dense_newton, periodicity
+from mgflow.periodic.methods.base import Machinery, shooting_with
 from mgflow.periodic.methods.carriers import carrier_product
-from mgflow.periodic.shooting import NewtonReport
 
 
 def transition(m: Machinery, x: FloatArray) -> FloatArray:
     return carrier_product(m, x, "dee")
 
 
-def solve(m: Machinery, x0: FloatArray, tol: float, max_iter: int) -> NewtonReport:
-    def linearise(x: FloatArray) -> Linearised:
-        phi = transition(m, x)
-        return Linearised(periodicity(phi), phi, 1, len(x))
-
-    return dense_newton(m.problem, x0, tol, max_iter, linearise)
+solve = shooting_with(transition, lambda m, x: (1.0, len(x)))

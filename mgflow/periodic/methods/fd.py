@@ -16,7 +16,7 @@ import scipy.sparse.linalg
 
 from mgflow.network import FloatArray
 from mgflow.periodic.methods.base import Machinery
-from mgflow.periodic.period_map import BLOCK
+from mgflow.periodic.methods.carriers import carrier_matrices
 from mgflow.periodic.shooting import NewtonReport
 
 
@@ -35,7 +35,8 @@ def solve(m: Machinery, x0: FloatArray, tol: float, max_iter: int) -> NewtonRepo
         times.append(time.perf_counter() - start)
         if history[-1] <= tol or not math.isfinite(history[-1]) or len(history) > max_iter:
             break
-        step = scipy.sparse.linalg.spsolve(_jacobian(_blocks(m, states, basis), n_k, k_steps), -r)
+        blocks = [c[red.kept] for c in carrier_matrices(m, states, "exact", basis)]
+        step = scipy.sparse.linalg.spsolve(_jacobian(blocks, n_k, k_steps), -r)
         states = [x + basis @ step[c * n_k : (c + 1) * n_k] for c, x in enumerate(states)]
     full = np.zeros(len(x0))
     full[red.kept] = r.reshape(k_steps, n_k)[np.argmax(np.max(np.abs(r.reshape(k_steps, n_k)), axis=1))]
@@ -48,20 +49,6 @@ def _images(m: Machinery, states: list[FloatArray]) -> list[FloatArray]:
     """Each carrier's end from its start."""
     outputs = m.run("carrier", [(x, k * m.carrier_s, m.p) for k, x in enumerate(states)])
     return [out[0].ravel() for out in outputs]
-
-
-def _blocks(m: Machinery, states: list[FloatArray], basis: FloatArray) -> list[FloatArray]:
-    """Each carrier's transition matrix on the kept states (C_c applied to the basis, kept rows)."""
-    n, n_k = basis.shape
-    columns = [basis[:, first : first + BLOCK] for first in range(0, n_k, BLOCK)]
-    columns = [np.hstack([c, np.zeros((n, BLOCK - c.shape[1]))]) for c in columns]
-    calls = [(np.hstack([x[:, None], c]), k * m.carrier_s, m.p) for k, x in enumerate(states) for c in columns]
-    outputs = m.run("carrier_exact", calls)
-    kept = m.problem.reduction.kept
-    return [
-        np.hstack([outputs[k * len(columns) + j][0][:, 1:] for j in range(len(columns))])[kept, :n_k]
-        for k in range(len(states))
-    ]
 
 
 def _residual(m: Machinery, states: list[FloatArray], images: list[FloatArray]) -> FloatArray:

@@ -16,8 +16,7 @@ from __future__ import annotations
 import numpy as np
 
 from mgflow.network import FloatArray
-from mgflow.periodic.methods.base import Linearised, Machinery, dense_newton, periodicity
-from mgflow.periodic.shooting import NewtonReport
+from mgflow.periodic.methods.base import Machinery, shooting_with
 
 ND_STEP = 1e-7
 
@@ -38,13 +37,8 @@ def map_jacobian(m: Machinery, x: FloatArray, period: str = "period") -> tuple[F
     return np.column_stack(columns), len(points)
 
 
-def solve(m: Machinery, x0: FloatArray, tol: float, max_iter: int) -> NewtonReport:
-    def linearise(x: FloatArray) -> Linearised:
-        phi, periods = map_jacobian(m, x)
-        return Linearised(periodicity(phi), phi, periods, 0)
-
-    return dense_newton(m.problem, x0, tol, max_iter, linearise)
-
-
 def transition(m: Machinery, x: FloatArray) -> FloatArray:
     return map_jacobian(m, x)[0]
+
+
+solve = shooting_with(transition, lambda m, x: (len(m.problem.reduction.kept) + 1.0, 0))
