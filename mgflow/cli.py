@@ -892,11 +892,21 @@ def _compare(
     force: bool,
 ) -> None:
     from mgflow.periodic.compare import compare_methods
+    from mgflow.report.output import atomic_file
     from mgflow.report.text import methods_summary
     from mgflow.results import to_json
 
     out, plots = _outputs(out_dir, plot_dir, "pss", force)
-    comparison = compare_methods(case, init, tol, max_iter, workers, scheduler, max_cycles)
+
+    def progress(partial: Any) -> None:
+        run = partial.runs[-1]
+        state = f"converged in {run.time_s:.3f} s" if run.converged else "did not converge"
+        click.echo(f"  {run.method}: {state} ({len(partial.pending)} methods to go)", err=True)
+        if out is not None:  # what is done so far survives a run killed in a later method
+            with atomic_file(out.path / "methods.json") as handle:
+                handle.write(to_json(partial.to_dict()))
+
+    comparison = compare_methods(case, init, tol, max_iter, workers, scheduler, max_cycles, on_run=progress)
     click.echo(to_json(comparison.to_dict()) if as_json else methods_summary(comparison, str(case_path)))
     if out is not None:
         out.write_text("methods.json", to_json(comparison.to_dict()))

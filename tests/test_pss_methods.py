@@ -248,3 +248,13 @@ def test_compare_methods_writes_the_tables_and_a_failure_is_a_row(tmp_path):
 def test_an_unknown_method_is_bad_input():
     result = CliRunner().invoke(main, ["pss", str(CASES / "pss_3dg.yaml"), "--method", "shooting"])
     assert result.exit_code == 2 and "newton-krylov, at, nd" in result.output
+
+
+def test_a_comparison_is_handed_over_after_each_method(pss_3dg):
+    from mgflow.periodic.compare import compare_methods
+
+    seen = []
+    final = compare_methods(pss_3dg[0], tol=1e-10, methods=("newton-krylov", "nd"), on_run=seen.append)
+    assert [c.pending for c in seen] == [("nd",), ()]
+    assert seen[0].status == "running" and seen[0].to_dict()["pending"] == ["nd"]
+    assert final.status == "completed" and final.gap_to_newton_krylov(final.runs[1]) < 1e-8

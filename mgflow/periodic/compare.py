@@ -9,6 +9,7 @@ its cycles were capped. A method that refuses the case or fails is a row with it
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
 
@@ -43,9 +44,12 @@ class Comparison(ResultMethods):
     init: str
     tol: float
     runs: tuple[MethodRun, ...]
+    pending: tuple[str, ...] = ()  # methods still to run (a comparison written as it goes)
 
     @property
     def status(self) -> str:
+        if self.pending:
+            return "running"
         return "completed" if all(run.converged for run in self.runs) else "some_failed"
 
     def brute_force_s(self) -> float | None:
@@ -107,6 +111,7 @@ class Comparison(ResultMethods):
             "init": self.init,
             "tol": self.tol,
             "status": self.status,
+            "pending": list(self.pending),
             "fastest_with_multipliers": self.fastest(),
             "fastest_with_every_multiplier": self.fastest(every_multiplier=True),
             "brute_force_s": self.brute_force_s(),
@@ -137,14 +142,16 @@ def compare_methods(
     scheduler: str | None = None,
     max_cycles: int = DEFAULT_MAX_CYCLES,
     methods: tuple[str, ...] = tuple(METHODS),
+    on_run: Callable[[Comparison], None] | None = None,
 ) -> Comparison:
-    """Every method of ``methods`` from ``init`` to ``tol``; a failure is a row, not an error."""
-    return Comparison(
-        case.name,
-        init,
-        tol,
-        tuple(_run(case, name, init, tol, max_iter, workers, scheduler, max_cycles) for name in methods),
-    )
+    """Every method of ``methods`` from ``init`` to ``tol``; a failure is a row, not an
+    error. ``on_run`` sees the comparison so far after each method (the rest pending)."""
+    runs: list[MethodRun] = []
+    for k, name in enumerate(methods):
+        runs.append(_run(case, name, init, tol, max_iter, workers, scheduler, max_cycles))
+        if on_run is not None:
+            on_run(Comparison(case.name, init, tol, tuple(runs), tuple(methods[k + 1 :])))
+    return Comparison(case.name, init, tol, tuple(runs))
 
 
 def _run(
