@@ -464,13 +464,19 @@ def pss_summary(result: Any, source: str) -> str:
             f"{result.n_states} states, T = {result.period_s * 1e3:.7g} ms (f = {1.0 / result.period_s:.8g} Hz), "
             f"m_f = {result.m_f}, "
             f"{result.steps_per_period} steps per period, start: {result.init}, {result.cycles:g} periods integrated",
-            table([step, "max |P(x0) - x0| p.u."], rows, ["s", ".3e"]),
+            table([step, MISMATCH_OF.get(result.method, "max |P(x0) - x0| p.u.")], rows, ["s", ".3e"]),
             "",
             verdict,
-            table(
-                ["#", "|mu|", "re", "im"],
-                [(k + 1, abs(m), m.real, m.imag) for k, m in enumerate(mu[:SHOWN_MULTIPLIERS])],
-                ["d", ".6f", ".6f", ".6f"],
+            *(
+                [
+                    table(
+                        ["#", "|mu|", "re", "im"],
+                        [(k + 1, abs(m), m.real, m.imag) for k, m in enumerate(mu[:SHOWN_MULTIPLIERS])],
+                        ["d", ".6f", ".6f", ".6f"],
+                    )
+                ]
+                if len(mu)
+                else []
             ),
             "",
             table(["node", "h1 p.u.", "THD %"], harmonics, ["s", ".5f", ".3f"]),
@@ -481,6 +487,10 @@ def pss_summary(result: Any, source: str) -> str:
 
 
 SHOWN_CYCLES = 10
+MISMATCH_OF = {  # what a method's mismatch measures, where it is not the period map's
+    "fd": "max |C(x_c) - x_c+1| p.u. (every carrier)",
+    "end": "max |P_T/2(x0) - S x0| p.u.",
+}
 SHOWN_MULTIPLIERS = 10
 
 
