@@ -340,11 +340,10 @@ def _dee_tangent(rk4: ca.Function, ode: Ode, k: int) -> ca.Function:
     x, v = xv[:, 0], xv[:, 1:]
     y = rk4(x, t, h, p, u)
     f_h = jacobian(t + h / 2, (x + y) / 2, p, u) * h
-    term = v - ca.mtimes(ode.f(t, x, p, u), dt)
-    total = term
-    for j in range(1, DEE_TERMS + 1):
-        term = ca.mtimes(f_h, term) / j
-        total = total + term
+    w = v - ca.mtimes(ode.f(t, x, p, u), dt)
+    total = w
+    for j in range(DEE_TERMS, 0, -1):  # Horner: w + F h (w + F h / 2 (w + ...))
+        total = w + ca.mtimes(f_h, total) / j
     dy = total + ca.mtimes(ode.f(t + h, y, p, u), dt + dh)
     return ca.Function(f"dee_tangent_{k}", [xv, t, dt, h, dh, p, u], [ca.horzcat(y, dy)])
 
