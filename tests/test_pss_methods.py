@@ -111,7 +111,7 @@ def test_dee_approximates_the_monodromy_and_its_largest_multiplier_is_at_s(pss_3
     _, m = _machinery(case, "dee")
     phi_at, phi_dee = at.transition(m, reference.x0), dee.transition(m, reference.x0)
     error = _relative(phi_dee, phi_at)
-    assert 1e-9 < error < 1e-2  # an approximation of its own (measured 1.6e-4), not AT's matrix
+    assert 1e-7 < error < 1e-4  # an approximation of its own (measured 3.7e-6), not AT's matrix
     assert abs(runs_3dg["dee"].max_abs_multiplier - runs_3dg["at"].max_abs_multiplier) < 1e-3
 
 

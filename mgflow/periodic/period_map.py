@@ -321,7 +321,7 @@ def step_tangent(kind: str, rk4: ca.Function, ode: Ode, k: int) -> ca.Function:
 
 DEE_TERMS = 6  # Taylor terms of exp(F h): 2.2e-8 relative on pss_9dg's stiffest step (|F h|_1 = 3.2,
 # its spectral radius 0.24), 8 terms 1.9e-11: either far below the midpoint rule's own
-# error (DEE's Phi is 1.6e-4 from the map's on pss_3dg), and each term a sparse product
+# error (DEE's Phi is 3.7e-6 from the map's on pss_3dg, 1.3e-5 on pss_9dg); each term a sparse product
 
 
 def _dee_tangent(rk4: ca.Function, ode: Ode, k: int) -> ca.Function:
