@@ -922,6 +922,81 @@ def _compare(
         raise ConvergenceError(f"methods that did not reach {tol:g}: {', '.join(failed)} (their reasons above)")
 
 
+@main.command()
+@click.argument("case_path", metavar="CASE", type=click.Path(exists=True, dir_okay=False, path_type=Path))
+@click.option("--bus", "buses", help="Buses (or filter nodes, <unit>.c) to scan, comma-separated; default every node.")
+@click.option("--f-min", "f_min_hz", type=POSITIVE, default=10.0, show_default=True, help="Lowest frequency, Hz.")
+@click.option("--f-max", "f_max_hz", type=POSITIVE, default=10_000.0, show_default=True, help="Highest frequency, Hz.")
+@click.option("--points", type=click.IntRange(min=3), default=2000, show_default=True, help="Logarithmic grid points.")
+@click.option(
+    "--units",
+    type=click.Choice(["passive", "closed-loop"]),
+    default="passive",
+    show_default=True,
+    help="The units as their LC filters with the bridge shorted (passive); closed-loop is not built yet.",
+)
+@click.option(
+    "--band-tol-pct",
+    type=POSITIVE,
+    default=5.0,
+    show_default=True,
+    help="Warn for a resonance within this of a switching band's order.",
+)
+@click.option("--json", "as_json", is_flag=True, help="Print one JSON object on stdout instead of the summary.")
+@click.option(
+    "--out",
+    "out_dir",
+    type=click.Path(file_okay=False, path_type=Path),
+    help="Write impedance.csv, resonances.csv and scan.json here.",
+)
+@click.option("--plot", "plot_dir", type=click.Path(file_okay=False, path_type=Path), help="Write impedance.png here.")
+@_FORCE
+@_report_errors
+def scan(
+    case_path: Path,
+    buses: str | None,
+    f_min_hz: float,
+    f_max_hz: float,
+    points: int,
+    units: str,
+    band_tol_pct: float,
+    as_json: bool,
+    out_dir: Path | None,
+    plot_dir: Path | None,
+    force: bool,
+) -> None:
+    """Driving-point impedance scan of CASE: |Z(f)| and phase at its buses, the parallel and
+    series resonances (refined, with their quality factors), and a warning for each near a
+    converter's switching harmonics (m_f +- 2, m_f +- 4, 2 m_f +- 1, ...).
+
+    Exit codes: 0 scanned (warnings included); 2 bad input; 1 the power flow for the loads'
+    impedances did not converge; 6 an output cannot be written.
+
+    Example: mgflow scan cases/resonance_3dg.yaml --bus N1 --plot fig
+    """
+    from mgflow.case.reader import load_case
+    from mgflow.report.text import scan_summary
+    from mgflow.results import to_json
+    from mgflow.scan.run import scan as run_scan
+
+    case = load_case(case_path)
+    out, plots = _outputs(out_dir, plot_dir, "scan", force)
+    chosen = tuple(b.strip() for b in buses.split(",") if b.strip()) if buses else None
+    result = run_scan(case, chosen, f_min_hz, f_max_hz, points, units, band_tol_pct / 100.0)
+    click.echo(to_json(result.to_dict()) if as_json else scan_summary(result, str(case_path)))
+    if out is not None:
+        out.write_text("scan.json", to_json(result.to_dict()))
+        out.write("impedance.csv", lambda h: _write_columns(h, result.impedance_columns()))
+        table = result.tables()["resonances"]
+        names = ["bus", "kind", "f_hz", "order", "z_ohm", "quality"]
+        out.write("resonances.csv", lambda h: _write_rows(h, names, [{k: r[k] for k in names} for r in table]))
+    if plots is not None:
+        from mgflow.report.plots import plot_scan
+
+        plot_scan(result, plots)
+    _finish(out, plots)
+
+
 def _write_columns(handle: Any, columns: Any) -> None:
     import numpy as np
 

@@ -56,6 +56,29 @@ def _or_default(value: float | None) -> float:
     return schema.POWER_LAG_S if value is None else float(value)
 
 
+@dataclass(frozen=True)
+class UnitFilters:
+    """Each unit's LC filter in p.u. of its node's base, nan where the case gives none."""
+
+    r_f_pu: FloatArray
+    x_f_pu: FloatArray  # at f*
+    b_f_pu: FloatArray  # at f*
+
+
+def unit_filters_pu(net: Network) -> UnitFilters:
+    omega = net.omega_nom_rad_s
+    z_base = net.node_v_base_kv[net.units.node] ** 2 / (net.s_base_va * 1e-6)
+    rows = []
+    for dg in net.case.dgs:
+        flt = dg.get("filter") or {}
+        if flt.get("l_mh") is None or flt.get("c_uf") is None:
+            rows.append((math.nan, math.nan, math.nan))
+        else:
+            rows.append((flt.get("r_ohm") or 0.0, omega * 1e-3 * flt["l_mh"], omega * 1e-6 * flt["c_uf"]))
+    r_ohm, x_ohm, b_s = np.array(rows, dtype=float).reshape(-1, 3).T
+    return UnitFilters(r_ohm / z_base, x_ohm / z_base, b_s * z_base)
+
+
 def compile_dynamics(net: Network) -> Dynamics:
     """What the time-domain model needs beyond the power flow's network, in per unit of
     each unit's own impedance base: the LC filters and the inner-loop gains, the power
@@ -63,13 +86,13 @@ def compile_dynamics(net: Network) -> Dynamics:
     the lags of power loads and pq sources (schema defaults where the case is silent).
     Refuses a unit without a filter and a voltage restoration without an integrator."""
     case = net.case
-    omega = net.omega_nom_rad_s
     z_base = net.node_v_base_kv[net.units.node] ** 2 / (net.s_base_va * 1e-6)
-    filters, gains, cutoff = [], [], []
-    for dg in case.dgs:
+    filters = unit_filters_pu(net)
+    gains, cutoff = [], []
+    for k, dg in enumerate(case.dgs):
         flt = dg.get("filter") or {}
         missing = [key for key in ("l_mh", "c_uf") if flt.get(key) is None]
-        if missing:
+        if np.isnan(filters.x_f_pu[k]):
             raise CaseError(
                 f"the time-domain model needs the unit's LC filter: give filter.{' and filter.'.join(missing)}",
                 case.source,
@@ -77,15 +100,13 @@ def compile_dynamics(net: Network) -> Dynamics:
                 dg["id"],
                 f"filter.{missing[0]}",
             )
-        filters.append((flt.get("r_ohm") or 0.0, omega * 1e-3 * flt["l_mh"], omega * 1e-6 * flt["c_uf"]))
         gains.append(group_values(dg, schema.DGS, "gains"))
         cutoff.append(2.0 * math.pi * float(dg["power_filter_hz"]))
-    r_ohm, x_ohm, b_s = np.array(filters, dtype=float).reshape(-1, 3).T
     g = {name: np.array([row[name] for row in gains], dtype=float) for name in ("kpc", "kic", "kpv", "kiv", "kff")}
     units = UnitDynamics(
-        r_f_pu=r_ohm / z_base,
-        x_f_pu=x_ohm / z_base,
-        b_f_pu=b_s * z_base,
+        r_f_pu=filters.r_f_pu,
+        x_f_pu=filters.x_f_pu,
+        b_f_pu=filters.b_f_pu,
         kpc_pu=g["kpc"] / z_base,
         kic_pu_s=g["kic"] / z_base,
         kpv_pu=g["kpv"] * z_base,

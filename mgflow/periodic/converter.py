@@ -69,7 +69,7 @@ def read_bridges(case: Case, net: Network) -> Bridges:
         v_dc.append(float(conv["v_dc_v"]))
         offsets.append(float(conv["carrier_phase_deg"]) / 360.0 % 1.0)
         half_dc.append(float(devices.half_dc_pu(conv["v_dc_v"], net.units.v_base_v[u])))
-        carriers[_carrier_ratio(case, dg_id, conv, f_nom)] = dg_id
+        carriers[carrier_ratio(case, dg_id, conv, f_nom)] = dg_id
         steps.append(_integer(case, dg_id, "steps_per_carrier", float(conv["steps_per_carrier"])))
     if len(carriers) > 1:
         named = ", ".join(f"{unit}: m_f {m}" for m, unit in sorted(carriers.items()))
@@ -110,7 +110,7 @@ def check_modulation(case: Case, bridges: Bridges, reference_pu: np.ndarray) -> 
             )
 
 
-def _carrier_ratio(case: Case, dg_id: str, conv: dict[str, object], f_nom_hz: float) -> int:
+def carrier_ratio(case: Case, dg_id: str, conv: dict[str, object], f_nom_hz: float) -> int:
     m_f, f_c = conv.get("m_f"), conv.get("f_carrier_hz")
     if (m_f is None) == (f_c is None):
         raise CaseError(

@@ -340,3 +340,36 @@ def plot_methods(comparison: Any, out: OutputDir) -> list[Path]:
     written = [out.write("methods.png", lambda h: fig.savefig(h, format="png", bbox_inches="tight"), "wb")]
     plt.close(fig)
     return written
+
+
+def plot_scan(result: Any, out: OutputDir) -> list[Path]:
+    """impedance.png: |Z(f)| and phase per bus on log axes, the resonances marked and the
+    switching bands shaded (thesis Fig. 1.14, 1.18)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    import numpy as np
+
+    fig, (mag, phase) = plt.subplots(2, 1, figsize=(9, 6.5), dpi=120, sharex=True)
+    f1 = result.f_nominal_hz
+    shaded = sorted({h for bands in result.bands.values() for _, h in bands})
+    for h in shaded:
+        for ax in (mag, phase):
+            ax.axvspan(h * f1 * (1 - 0.005), h * f1 * (1 + 0.005), color="tab:orange", alpha=0.25, lw=0)
+    for k, bus in enumerate(result.buses):
+        z = result.z_ohm[:, k]
+        if not np.any(z):
+            continue
+        (line,) = mag.loglog(result.f_hz, np.abs(z), lw=0.9, label=bus)
+        phase.semilogx(result.f_hz, np.degrees(np.angle(z)), lw=0.9, color=line.get_color())
+        marked = [r for r in result.resonances if r.bus == bus]
+        mag.plot([r.f_hz for r in marked], [r.z_ohm for r in marked], "o", ms=3, color=line.get_color())
+    mag.set(ylabel="|Z| (ohm)", title=f"{result.case_name}: driving-point impedances (shaded: switching bands)")
+    phase.set(xlabel="frequency (Hz)", ylabel="phase (deg)")
+    for ax in (mag, phase):
+        ax.grid(alpha=0.3, which="both")
+    mag.legend(fontsize=7, ncol=2)
+    written = [out.write("impedance.png", lambda h: fig.savefig(h, format="png", bbox_inches="tight"), "wb")]
+    plt.close(fig)
+    return written

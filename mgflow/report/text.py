@@ -543,3 +543,22 @@ def methods_summary(comparison: Any, source: str) -> str:
             "projected from its contraction where capped)",
         ]
     )
+
+
+def scan_summary(result: Any, source: str) -> str:
+    """Per bus its resonances (the thesis's Fig. 1.14 in numbers), then the warnings."""
+    rows = [(r.bus, r.kind, r.f_hz, r.f_hz / result.f_nominal_hz, r.z_ohm, r.quality) for r in result.resonances]
+    warnings = [
+        f"WARNING: resonance at {w.bus} {w.f_hz:.1f} Hz "
+        f"(order {w.order:.2f}) within {100 * result.band_tolerance:g} % of {w.unit}'s switching band {w.band_order}"
+        for w in result.warnings
+    ]
+    return "\n".join(
+        [
+            f"mgflow scan: {result.case_name or source} ({source}), {len(result.f_hz)} points "
+            f"{result.f_hz[0]:g}-{result.f_hz[-1]:g} Hz, units passive (LC filters, bridges shorted)",
+            table(["bus", "kind", "f Hz", "order", "|Z| ohm", "Q"], rows, ["s", "s", ".2f", ".3f", ".4g", ".1f"]),
+            "",
+            *(warnings or ["no resonance near a switching band"]),
+        ]
+    )

@@ -1,0 +1,1 @@
+"""Frequency-domain scans of a case: impedances, resonances, switching bands."""

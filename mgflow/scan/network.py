@@ -1,0 +1,125 @@
+"""The network seen at a frequency f: its admittance matrix at nu = f / f* for many
+frequencies at once, with every element by its law in ``mgflow.elements``.
+
+What each element is in the scan (the usual harmonic-scan assumptions, documented in the
+README):
+- lines and feeders: MATPOWER's branch (series RL, half its charging at each end);
+- bus shunts and impedance loads: as in the power flow, at nu;
+- power loads: the impedance that draws their power at the power flow's voltage and
+  frequency (series R with an inductance where Q > 0, with a capacitance where Q < 0);
+- units (``passive``): the LC filter with the bridge a short circuit, the filter inductor
+  from the capacitor node to ground beside the capacitor; a unit without a filter, a
+  slack and a pv source are ideal voltage sources: their nodes are shorted (Z = 0).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import scipy.sparse as sp
+
+from mgflow import devices, elements
+from mgflow.case.model import Case
+from mgflow.dynamics.parameters import unit_filters_pu
+from mgflow.network import ComplexArray, FloatArray, IntArray, Network, compile_network
+from mgflow.pf.solve import solve
+
+
+@dataclass(frozen=True)
+class ScanNetwork:
+    net: Network
+    open_nodes: IntArray  # the nodes that are not shorted, in the order of the scan's matrices
+    load_r_pu: FloatArray  # power loads as impedances at the power flow's point, at f*
+    load_x_pu: FloatArray  # > 0 inductive (x nu), < 0 capacitive (x / nu)
+    filter_node: IntArray  # units with a filter: their capacitor node
+    filter_r_pu: FloatArray
+    filter_x_pu: FloatArray
+    filter_b_pu: FloatArray
+
+    @property
+    def z_base_ohm(self) -> FloatArray:
+        return np.asarray(self.net.node_v_base_kv**2 / (self.net.s_base_va * 1e-6), dtype=float)
+
+
+def scan_network(case: Case) -> ScanNetwork:
+    """The case's network with its loads read at the power flow's operating point."""
+    net = compile_network(case)
+    state = solve(case).single_state()
+    pl = net.power_loads
+    v = state.vm_pu[pl.node]
+    p, q = devices.power_load_pu(v, state.nu, pl.p_pu, pl.q_pu, pl.alpha, pl.beta, pl.kpf, pl.kqf)
+    g, b = elements.power_admittance(v * v, p, q)
+    z = 1.0 / (np.asarray(g) + 1j * np.asarray(b))
+    filters = unit_filters_pu(net)
+    has = ~np.isnan(filters.x_f_pu)
+    shorted = np.zeros(net.n_node, dtype=bool)
+    shorted[net.sources.node[np.isin(net.sources.kind, ("slack", "pv"))]] = True
+    shorted[net.units.node[~has]] = True
+    return ScanNetwork(
+        net=net,
+        open_nodes=np.flatnonzero(~shorted),
+        load_r_pu=z.real,
+        load_x_pu=z.imag,
+        filter_node=net.units.node[has],
+        filter_r_pu=filters.r_f_pu[has],
+        filter_x_pu=filters.x_f_pu[has],
+        filter_b_pu=filters.b_f_pu[has],
+    )
+
+
+def shunts(sn: ScanNetwork, nu: FloatArray) -> ComplexArray:
+    """(frequencies, nodes): every element to ground at each node at each nu."""
+    net, nu_col = sn.net, nu[:, None]
+    g, b = elements.shunt_admittance(net.g_shunt_pu, net.b_shunt_pu, nu_col)
+    total = np.asarray(g + 1j * b, dtype=complex) * np.ones((len(nu), net.n_node))
+    il = net.impedance_loads
+    parts = [(il.node, _series(il.r_pu, il.x_pu, nu_col))]
+    # a power load's reactance is an inductor's or, where it supplies vars, a capacitor's
+    seen = np.where(sn.load_x_pu >= 0.0, nu_col, 1.0 / nu_col)
+    parts.append((net.power_loads.node, _series(sn.load_r_pu, sn.load_x_pu, seen)))
+    g_c, b_c = elements.shunt_admittance(0.0, sn.filter_b_pu, nu_col)
+    parts.append((sn.filter_node, _series(sn.filter_r_pu, sn.filter_x_pu, nu_col) + 1j * b_c + g_c))
+    for node, values in parts:
+        if len(node):
+            total += values @ _scatter(node, net.n_node)
+    return total
+
+
+def _series(r: FloatArray, x: FloatArray, w: FloatArray) -> ComplexArray:
+    g, b = elements.series_admittance(r, x, w)
+    return np.asarray(g + 1j * b, dtype=complex)
+
+
+def _scatter(node: IntArray, n: int) -> sp.csr_matrix:
+    """(elements, nodes): element k adds to node[k]."""
+    return sp.csr_matrix((np.ones(len(node)), (np.arange(len(node)), node)), shape=(len(node), n))
+
+
+def admittance_stack(sn: ScanNetwork, nu: FloatArray) -> ComplexArray:
+    """(frequencies, open, open): the admittance matrix at each nu, shorted nodes removed."""
+    net = sn.net
+    br, n = net.branches, net.n_node
+    parts = elements.branch_two_port(br.r_pu, br.x_pu, br.b_pu, br.tap.real, br.tap.imag, nu[:, None])
+    flat = np.zeros((len(nu), n * n), dtype=complex)
+    for (re, im), rows, cols in zip(parts, (br.f, br.f, br.t, br.t), (br.f, br.t, br.f, br.t), strict=True):
+        flat += (np.asarray(re) + 1j * np.asarray(im)) @ _scatter(rows * n + cols, n * n)
+    diagonal = np.arange(n) * (n + 1)
+    flat[:, diagonal] += shunts(sn, nu)
+    full = flat.reshape(len(nu), n, n)
+    return full[:, sn.open_nodes[:, None], sn.open_nodes[None, :]]
+
+
+def admittance_at(sn: ScanNetwork, nu: float) -> sp.csc_matrix:
+    """The sparse admittance matrix at one nu, shorted nodes removed (large networks)."""
+    net = sn.net
+    br, n = net.branches, net.n_node
+    (ff, ft, tf, tt) = (
+        np.asarray(re) + 1j * np.asarray(im)
+        for re, im in elements.branch_two_port(br.r_pu, br.x_pu, br.b_pu, br.tap.real, br.tap.imag, nu)
+    )
+    rows = np.concatenate([br.f, br.f, br.t, br.t, np.arange(n)])
+    cols = np.concatenate([br.f, br.t, br.f, br.t, np.arange(n)])
+    values = np.concatenate([ff, ft, tf, tt, shunts(sn, np.array([nu]))[0]])
+    matrix = sp.csc_matrix((values, (rows, cols)), shape=(n, n))
+    return sp.csc_matrix(matrix[sn.open_nodes][:, sn.open_nodes])

@@ -1,0 +1,86 @@
+"""Resonances of a driving-point impedance: each local maximum of |Z(f)| on the grid is a
+parallel resonance, each local minimum a series one, refined by Brent's method on |Z| to
+REFINE_RTOL of its frequency; its quality factor is f0 over the width between the two
+frequencies where |Z| is the peak's over sqrt(2) (a valley's times sqrt(2)), found by
+bisection on the grid's bracket (nan where that level is not reached inside the scan)."""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+import scipy.optimize
+
+from mgflow.network import FloatArray
+
+REFINE_RTOL = 1e-11  # of the resonance frequency: far inside the issue's 0.1 %, and cheap
+
+
+@dataclass(frozen=True)
+class Resonance:
+    bus: str
+    kind: str  # parallel (a peak of |Z|) or series (a valley)
+    f_hz: float
+    z_ohm: float
+    quality: float
+
+
+def resonances(bus: str, f_hz: FloatArray, z_abs: FloatArray, magnitude: Callable[[float], float]) -> list[Resonance]:
+    """Every interior extremum of |Z| on the grid, refined with ``magnitude`` (|Z| at f)."""
+    found = []
+    for k in range(1, len(f_hz) - 1):
+        peak = z_abs[k] > z_abs[k - 1] and z_abs[k] >= z_abs[k + 1]
+        valley = z_abs[k] < z_abs[k - 1] and z_abs[k] <= z_abs[k + 1]
+        if not (peak or valley):
+            continue
+
+        def objective(log_f: float, sign: float = -1.0 if peak else 1.0) -> float:
+            return sign * magnitude(math.exp(log_f))
+
+        log_f = _refined(objective, math.log(f_hz[k - 1]), math.log(f_hz[k + 1]))
+        f0 = math.exp(log_f)
+        z0 = magnitude(f0)
+        level = z0 / math.sqrt(2.0) if peak else z0 * math.sqrt(2.0)
+        low = _crossing(f_hz[: k + 1][::-1], z_abs[: k + 1][::-1], level, magnitude)
+        high = _crossing(f_hz[k:], z_abs[k:], level, magnitude)
+        quality = f0 / (high - low) if low is not None and high is not None else math.nan
+        found.append(Resonance(bus, "parallel" if peak else "series", f0, z0, quality))
+    return found
+
+
+def _refined(objective: Callable[[float], float], low: float, high: float) -> float:
+    result = scipy.optimize.minimize_scalar(
+        objective, bounds=(low, high), method="bounded", options={"xatol": REFINE_RTOL}
+    )
+    return float(result.x)
+
+
+def _crossing(f_hz: FloatArray, z_abs: FloatArray, level: float, magnitude: Callable[[float], float]) -> float | None:
+    """The first frequency along f_hz (away from the extremum at f_hz[0]) where |Z| crosses
+    level, by bisection in its bracket."""
+    for j in range(1, len(f_hz)):
+        if (z_abs[j] - level) * (z_abs[0] - level) <= 0.0:
+            return float(scipy.optimize.brentq(lambda f: magnitude(f) - level, f_hz[j - 1], f_hz[j], rtol=1e-12))
+    return None
+
+
+def switching_bands(m_f: int, multiples: int = 3) -> list[tuple[int, int]]:
+    """(carrier multiple, harmonic order) of SPWM's characteristic sidebands: m_f +- 2,
+    m_f +- 4 about odd multiples of the carrier, 2 m_f +- 1, 2 m_f +- 5 about even ones."""
+    bands = []
+    for k in range(1, multiples + 1):
+        offsets = (2, 4) if k % 2 else (1, 5)
+        for offset in offsets:
+            bands += [(k, k * m_f - offset), (k, k * m_f + offset)]
+    return sorted(bands, key=lambda band: band[1])
+
+
+def near(order: float, bands: list[tuple[int, int]], tolerance: float) -> list[int]:
+    """The band orders within ``tolerance`` (relative) of a resonance's order."""
+    return [h for _, h in bands if abs(order - h) <= tolerance * h]
+
+
+def log_grid(f_min_hz: float, f_max_hz: float, points: int) -> FloatArray:
+    return np.asarray(np.geomspace(f_min_hz, f_max_hz, points), dtype=float)

@@ -1,0 +1,179 @@
+"""``mgflow scan``: driving-point impedances Z_kk(f) of a case's buses, their resonances
+and the switching harmonics that land near them (thesis ch. 1.2)."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+import scipy.sparse.linalg
+
+from mgflow.case.model import Case
+from mgflow.errors import CaseError
+from mgflow.network import ComplexArray, FloatArray
+from mgflow.periodic.converter import carrier_ratio
+from mgflow.results import KeyedTable, ResultMethods
+from mgflow.scan.network import ScanNetwork, admittance_at, admittance_stack, scan_network
+from mgflow.scan.resonance import Resonance, log_grid, near, resonances, switching_bands
+
+DENSE_MAX = 300  # open nodes up to which the frequencies are solved together as dense matrices
+UNITS = ("passive", "closed-loop")
+
+
+@dataclass(frozen=True)
+class BandWarning:
+    bus: str
+    unit: str
+    f_hz: float
+    order: float  # the resonance's, f / f*
+    band_order: int
+
+
+@dataclass(frozen=True)
+class ScanResult(ResultMethods):
+    case_name: str
+    buses: tuple[str, ...]
+    f_hz: FloatArray
+    z_ohm: ComplexArray  # (frequencies, buses)
+    resonances: tuple[Resonance, ...]
+    warnings: tuple[BandWarning, ...]
+    f_nominal_hz: float
+    band_tolerance: float
+    bands: dict[str, list[tuple[int, int]]] = field(default_factory=dict)  # per unit with a converter
+
+    @property
+    def status(self) -> str:
+        return "resonance_near_switching" if self.warnings else "clear"
+
+    def tables(self) -> dict[str, KeyedTable]:
+        rows = [
+            {
+                "id": f"{r.bus}@{r.f_hz:.6g}",
+                "bus": r.bus,
+                "kind": r.kind,
+                "f_hz": r.f_hz,
+                "order": r.f_hz / self.f_nominal_hz,
+                "z_ohm": r.z_ohm,
+                "quality": r.quality,
+            }
+            for r in self.resonances
+        ]
+        names = ["id", "bus", "kind", "f_hz", "order", "z_ohm", "quality"]
+        return {"resonances": KeyedTable.from_rows(rows, names=names)}
+
+    def impedance_columns(self) -> dict[str, FloatArray]:
+        columns = {"f_hz": self.f_hz}
+        for k, bus in enumerate(self.buses):
+            columns[f"{bus}.z_ohm"] = np.abs(self.z_ohm[:, k])
+            columns[f"{bus}.phase_deg"] = np.degrees(np.angle(self.z_ohm[:, k]))
+        return columns
+
+    def to_dict(self) -> dict[str, Any]:
+        return {
+            "case": self.case_name,
+            "status": self.status,
+            "buses": list(self.buses),
+            "f_min_hz": float(self.f_hz[0]),
+            "f_max_hz": float(self.f_hz[-1]),
+            "points": len(self.f_hz),
+            "resonances": [
+                {
+                    "bus": r.bus,
+                    "kind": r.kind,
+                    "f_hz": r.f_hz,
+                    "order": r.f_hz / self.f_nominal_hz,
+                    "z_ohm": r.z_ohm,
+                    "quality": r.quality,
+                }
+                for r in self.resonances
+            ],
+            "warnings": [w.__dict__ for w in self.warnings],
+            "bands": {unit: [h for _, h in bands] for unit, bands in self.bands.items()},
+        }
+
+
+def scan(
+    case: Case,
+    buses: tuple[str, ...] | None = None,
+    f_min_hz: float = 10.0,
+    f_max_hz: float = 10_000.0,
+    points: int = 2000,
+    units: str = "passive",
+    band_tolerance: float = 0.05,
+) -> ScanResult:
+    """Z_kk(f) at ``buses`` (default: every node) on a logarithmic grid, its resonances
+    refined, and a warning for each within ``band_tolerance`` of a converter's switching band."""
+    if units not in UNITS:
+        raise CaseError(f"--units must be passive or closed-loop, got {units!r}")
+    if units == "closed-loop":
+        raise CaseError("--units closed-loop is not built yet: the scan models the units as passive filters")
+    if not 0.0 < f_min_hz < f_max_hz:
+        raise CaseError(f"expected 0 < --f-min < --f-max, got {f_min_hz:g} and {f_max_hz:g} Hz")
+    if points < 3:
+        raise CaseError(f"--points must be at least 3, got {points}")
+    sn = scan_network(case)
+    chosen = _chosen(sn, buses)
+    f_nom = sn.net.omega_nom_rad_s / (2.0 * math.pi)
+    f_hz = log_grid(f_min_hz, f_max_hz, points)
+    z = impedances(sn, f_hz / f_nom, chosen)
+    found: list[Resonance] = []
+    names = [sn.net.node_ids[i] for i in chosen]
+    for k, node in enumerate(chosen):
+        if np.all(z[:, k] == 0.0):  # a shorted node
+            continue
+
+        def magnitude(f: float, node: int = node) -> float:
+            return float(abs(impedances(sn, np.array([f / f_nom]), np.array([node]))[0, 0]))
+
+        found += resonances(names[k], f_hz, np.abs(z[:, k]), magnitude)
+    bands = _bands(case, f_nom)
+    warnings = [
+        BandWarning(r.bus, unit, r.f_hz, r.f_hz / f_nom, h)
+        for r in found
+        for unit, unit_bands in bands.items()
+        for h in near(r.f_hz / f_nom, unit_bands, band_tolerance)
+    ]
+    return ScanResult(case.name, tuple(names), f_hz, z, tuple(found), tuple(warnings), f_nom, band_tolerance, bands)
+
+
+def impedances(sn: ScanNetwork, nu: FloatArray, nodes: np.ndarray) -> ComplexArray:
+    """(frequencies, nodes): Z_kk in ohm at each nu (0 at a shorted node)."""
+    position = {int(node): k for k, node in enumerate(sn.open_nodes)}
+    open_chosen = [(j, position[int(node)]) for j, node in enumerate(nodes) if int(node) in position]
+    out = np.zeros((len(nu), len(nodes)), dtype=complex)
+    if not open_chosen:
+        return out
+    columns, rows = (np.array(v) for v in zip(*open_chosen, strict=True))
+    n = len(sn.open_nodes)
+    unit = np.zeros((n, len(rows)), dtype=complex)
+    unit[rows, np.arange(len(rows))] = 1.0
+    if n <= DENSE_MAX:
+        solved = np.linalg.solve(admittance_stack(sn, nu), unit[None, :, :])
+        out[:, columns] = solved[:, rows, np.arange(len(rows))]
+    else:
+        for i, w in enumerate(nu):
+            solved = scipy.sparse.linalg.splu(admittance_at(sn, float(w))).solve(unit)
+            out[i, columns] = solved[rows, np.arange(len(rows))]
+    return np.asarray(out * sn.z_base_ohm[nodes][None, :], dtype=complex)
+
+
+def _chosen(sn: ScanNetwork, buses: tuple[str, ...] | None) -> np.ndarray:
+    ids = list(sn.net.node_ids)
+    if buses is None:
+        return np.arange(len(ids))
+    unknown = [b for b in buses if b not in ids]
+    if unknown:
+        raise CaseError(f"--bus: no node {', '.join(unknown)} (the nodes are {', '.join(ids)})")
+    return np.array([ids.index(b) for b in buses])
+
+
+def _bands(case: Case, f_nom_hz: float) -> dict[str, list[tuple[int, int]]]:
+    """Each unit with a converter: its SPWM bands."""
+    bands = {}
+    for dg in case.dgs:
+        conv = dg.get("converter")
+        if conv is not None:
+            bands[str(dg["id"])] = switching_bands(carrier_ratio(case, str(dg["id"]), conv, f_nom_hz))
+    return bands
