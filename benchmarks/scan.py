@@ -1,0 +1,108 @@
+"""Impedance scan benchmarks (issue: mgflow scan, section 5). Prints a table; asserts nothing.
+
+    python benchmarks/scan.py
+
+The figure is the 2000-point grid (every frequency's Z_kk at the chosen buses) with the
+network built; the refinement of the resonances and the power flow for the loads are
+reported apart. Anchor, in the same run: a dense numpy inverse of the same admittance
+matrix per frequency.
+"""
+
+from __future__ import annotations
+
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+import mgflow
+from mgflow.scan.network import admittance_stack, scan_network
+from mgflow.scan.run import impedances, scan
+
+sys.path.insert(0, str(Path(__file__).parent))
+from common import Table, median_time
+
+ROOT = Path(__file__).resolve().parents[1]
+POINTS = 2000
+
+
+def synthetic(n_bus: int) -> mgflow.Case:
+    """A meshed 1000-bus feeder: a ring of rings, RL lines, a load at every bus, one slack."""
+    rng = np.random.default_rng(7)
+    buses = [{"id": f"B{k}"} for k in range(n_bus)]
+    lines = [
+        {"id": f"L{k}", "from": f"B{k}", "to": f"B{k + 1}", "r_ohm": 0.01, "l_mh": 0.03, "c_uf": 0.5}
+        for k in range(n_bus - 1)
+    ]
+    lines += [
+        {"id": f"T{k}", "from": f"B{k}", "to": f"B{k + 37}", "r_ohm": 0.03, "l_mh": 0.09}
+        for k in range(0, n_bus - 37, 50)
+    ]
+    loads = [
+        {"id": f"D{k}", "bus": f"B{k}", "p_kw": float(rng.uniform(0.5, 2.0)), "q_kvar": 0.3} for k in range(1, n_bus)
+    ]
+    return mgflow.Case.from_dict(
+        {
+            "mgflow": 1,
+            "name": f"synthetic-{n_bus}",
+            "base": {"s_kva": 1000, "v_kv": 11.0, "f_hz": 50},
+            "buses": buses,
+            "lines": lines,
+            "loads": loads,
+            "sources": [{"id": "G", "bus": "B0", "kind": "slack", "v_pu": 1.0}],
+        }
+    )
+
+
+def row(table: Table, label: str, case: mgflow.Case, buses: tuple[str, ...] | None, target: str) -> None:
+    sn = scan_network(case)
+    nodes = np.arange(sn.net.n_node) if buses is None else np.array([sn.net.node_ids.index(b) for b in buses])
+    f_nom = sn.net.omega_nom_rad_s / (2 * np.pi)
+    nu = np.geomspace(10.0, 10_000.0, POINTS) / f_nom
+    figure = median_time(lambda: impedances(sn, nu, nodes), 3)
+    start = time.perf_counter()
+    z = impedances(sn, nu[:50], nodes)
+    if len(sn.open_nodes) <= 300:
+        stack = admittance_stack(sn, nu[:50])
+        dense = np.array([np.linalg.inv(y) for y in stack])
+    else:
+        from mgflow.scan.network import admittance_at
+
+        dense = np.array([np.linalg.inv(admittance_at(sn, float(w)).toarray()) for w in nu[:50]])
+    anchor = (time.perf_counter() - start) * POINTS / 50
+    open_index = {int(n): k for k, n in enumerate(sn.open_nodes)}
+    k = open_index[int(nodes[-1])]
+    gap = float(np.max(np.abs(z[:, -1] / sn.z_base_ohm[nodes[-1]] - dense[:, k, k])))
+    table.add(
+        f"{label}: {POINTS}-point grid at {len(nodes)} nodes (dense-inverse gap {gap:.0e} p.u.)",
+        figure,
+        target,
+        f"numpy inverse a frequency {anchor:.3f} s (from 50)",
+        f"{anchor / figure:.1f}",
+    )
+    start = time.perf_counter()
+    result = scan(case, buses, points=POINTS)
+    table.add(
+        f"{label}: whole scan (power flow, grid, {len(result.resonances)} resonances refined)",
+        time.perf_counter() - start,
+        "-",
+    )
+
+
+def main() -> None:
+    table = Table()
+    row(
+        table,
+        "hierarchical_12bus, passive",
+        mgflow.load_case(ROOT / "cases" / "hierarchical_12bus.yaml"),
+        None,
+        "<= 50 ms",
+    )
+    big = synthetic(1000)
+    row(table, "synthetic 1000-bus", big, tuple(f"B{k}" for k in range(5, 1000, 100)), "<= 2 s")
+    table.print()
+
+
+if __name__ == "__main__":
+    main()

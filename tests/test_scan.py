@@ -1,0 +1,129 @@
+"""``mgflow scan`` against closed forms and an admittance matrix assembled here by hand."""
+
+from __future__ import annotations
+
+import json
+import math
+
+import numpy as np
+import pytest
+from click.testing import CliRunner
+from conftest import CASES
+
+import mgflow
+from mgflow.cli import main
+from mgflow.network import Admittance, compile_network
+from mgflow.scan.resonance import switching_bands
+from mgflow.scan.run import scan
+
+R_OHM, L_MH, Q_KVAR, V_KV, F_HZ = 0.5, 2.0, 40.0, 0.4, 50.0
+
+
+def _tank():
+    """A slack behind a series RL line feeding a bus with a capacitor: RL || C at B1."""
+    return mgflow.Case.from_dict(
+        {
+            "mgflow": 1,
+            "name": "tank",
+            "base": {"s_kva": 100, "v_kv": V_KV, "f_hz": F_HZ},
+            "buses": [{"id": "B0"}, {"id": "B1", "bs_kvar": Q_KVAR}],
+            "lines": [{"id": "L", "from": "B0", "to": "B1", "r_ohm": R_OHM, "l_mh": L_MH}],
+            "sources": [{"id": "G", "bus": "B0", "kind": "slack", "v_pu": 1.0}],
+        }
+    )
+
+
+def test_a_tanks_parallel_resonance_and_peak_are_the_closed_form():
+    r, l = R_OHM, L_MH * 1e-3
+    c = Q_KVAR * 1e3 / ((V_KV * 1e3) ** 2 * 2 * math.pi * F_HZ)  # Q = V_ll^2 omega* C
+    # |Z|^2 = (R^2 + w^2 L^2) / ((1 - w^2 L C)^2 + w^2 R^2 C^2), largest where
+    # w^2 = sqrt(1 + 2 R^2 C / L) / (L C) - R^2 / L^2
+    w = math.sqrt(math.sqrt(1 + 2 * r * r * c / l) / (l * c) - r * r / (l * l))
+    z_peak = abs((r + 1j * w * l) / (1 - w * w * l * c + 1j * w * r * c))
+    result = scan(_tank(), buses=("B1",), f_min_hz=50, f_max_hz=5000, points=400)
+    (peak,) = [res for res in result.resonances if res.kind == "parallel"]
+    assert peak.f_hz == pytest.approx(w / (2 * math.pi), rel=1e-9)
+    assert peak.z_ohm == pytest.approx(z_peak, rel=1e-9)
+    # quality: f0 over the half-power width, against the same closed form solved here
+    omegas = np.linspace(0.5 * w, 1.5 * w, 2_000_001)
+    z = np.abs((r + 1j * omegas * l) / (1 - omegas**2 * l * c + 1j * omegas * r * c))
+    above = omegas[z >= z_peak / math.sqrt(2)]
+    assert peak.quality == pytest.approx(w / (above[-1] - above[0]), rel=1e-4)
+    assert np.all(result.z_ohm[:, 0] != 0)
+
+
+def test_the_scan_at_the_nominal_frequency_is_the_inverse_of_the_admittance_built_by_hand():
+    case = mgflow.load_case(CASES / "hierarchical_12bus.yaml")
+    net = compile_network(case)
+    pf = mgflow.solve(case)
+    y = Admittance(net).at(1.0).toarray()
+    # power loads as the admittance conj(S) / |V|^2 of their power-flow power
+    loads = pf.loads
+    for load_id, node in zip(net.power_loads.ids, net.power_loads.node, strict=True):
+        s_pu = (loads[load_id]["p_kw"] + 1j * loads[load_id]["q_kvar"]) * 1e3 / net.s_base_va
+        y[node, node] += np.conj(s_pu) / pf.buses[net.node_ids[node]]["v_pu"] ** 2
+    # each unit's filter, from the case file: the inductor to ground (bridge shorted) beside C
+    omega = 2 * math.pi * case.base["f_hz"]
+    for dg, node in zip(case.dgs, net.units.node, strict=True):
+        z_base = net.node_v_base_kv[node] ** 2 / (net.s_base_va * 1e-6)
+        flt = dg["filter"]
+        y[node, node] += z_base / (flt["r_ohm"] + 1j * omega * flt["l_mh"] * 1e-3)
+        y[node, node] += 1j * omega * flt["c_uf"] * 1e-6 * z_base
+    # a slack or pv source holds its bus's voltage: that node is shorted
+    held = {net.node_ids.index(src["bus"]) for src in case.sources if src["kind"] in ("slack", "pv")}
+    assert held  # hierarchical_12bus has one: the test covers the shorting
+    kept = [k for k in range(net.n_node) if k not in held]
+    z_base = net.node_v_base_kv**2 / (net.s_base_va * 1e-6)
+    expected = np.zeros(net.n_node, dtype=complex)
+    expected[kept] = np.diag(np.linalg.inv(y[np.ix_(kept, kept)])) * z_base[kept]
+    result = scan(case, f_min_hz=25.0, f_max_hz=100.0, points=3)  # the middle point is f* (geometric)
+    assert result.f_hz[1] == pytest.approx(50.0, rel=1e-14)
+    np.testing.assert_allclose(result.z_ohm[1], expected, rtol=1e-10)
+
+
+def test_spwm_bands_are_the_characteristic_sidebands():
+    orders = [h for _, h in switching_bands(39)]
+    assert orders == [35, 37, 41, 43, 73, 77, 79, 83, 113, 115, 119, 121]
+
+
+def test_resonance_3dg_finds_the_parallel_resonance_near_the_switching_band_at_n1():
+    """The thesis names a parallel resonance at 2160 Hz at N1 with m_f = 39; with this
+    case's numbers (its header says which are mgflow's) the scan finds one at 2060 Hz, order
+    34.3, within 5 % of the 35th band (and a series one at 2194 Hz, between the 35th and
+    37th): both warned of."""
+    result = scan(mgflow.load_case(CASES / "resonance_3dg.yaml"), buses=("N1",))
+    near = [r for r in result.resonances if 1900 < r.f_hz < 2300]
+    kinds = {r.kind: r.f_hz for r in near}
+    assert kinds["parallel"] == pytest.approx(2060.35, rel=1e-5)
+    assert {w.band_order for w in result.warnings if abs(w.f_hz - kinds["parallel"]) < 1} == {35}
+
+
+def test_the_command_writes_its_tables_and_refuses_what_it_cannot_do(tmp_path):
+    runner = CliRunner()
+    out = tmp_path / "out"
+    result = runner.invoke(
+        main,
+        [
+            "scan",
+            str(CASES / "resonance_3dg.yaml"),
+            "--bus",
+            "N1",
+            "--points",
+            "500",
+            "--out",
+            str(out),
+            "--plot",
+            str(out),
+        ],
+    )
+    assert result.exit_code == 0, result.output
+    assert "WARNING: resonance at N1" in result.output
+    header = (out / "impedance.csv").read_text().splitlines()[0]
+    assert header == "f_hz,N1.z_ohm,N1.phase_deg"
+    assert (out / "resonances.csv").read_text().startswith("bus,kind,f_hz,order,z_ohm,quality")
+    assert json.loads((out / "scan.json").read_text())["status"] == "resonance_near_switching"
+    assert (out / "impedance.png").stat().st_size > 10_000
+    bad = runner.invoke(main, ["scan", str(CASES / "resonance_3dg.yaml"), "--bus", "N9"])
+    assert bad.exit_code == 2 and "no node N9" in bad.output
+    loop = runner.invoke(main, ["scan", str(CASES / "resonance_3dg.yaml"), "--units", "closed-loop"])
+    assert loop.exit_code == 2 and "not built yet" in loop.output
