@@ -34,19 +34,19 @@ def _tank():
 
 
 def test_a_tanks_parallel_resonance_and_peak_are_the_closed_form():
-    r, l = R_OHM, L_MH * 1e-3
+    r, ind = R_OHM, L_MH * 1e-3
     c = Q_KVAR * 1e3 / ((V_KV * 1e3) ** 2 * 2 * math.pi * F_HZ)  # Q = V_ll^2 omega* C
     # |Z|^2 = (R^2 + w^2 L^2) / ((1 - w^2 L C)^2 + w^2 R^2 C^2), largest where
     # w^2 = sqrt(1 + 2 R^2 C / L) / (L C) - R^2 / L^2
-    w = math.sqrt(math.sqrt(1 + 2 * r * r * c / l) / (l * c) - r * r / (l * l))
-    z_peak = abs((r + 1j * w * l) / (1 - w * w * l * c + 1j * w * r * c))
+    w = math.sqrt(math.sqrt(1 + 2 * r * r * c / ind) / (ind * c) - r * r / (ind * ind))
+    z_peak = abs((r + 1j * w * ind) / (1 - w * w * ind * c + 1j * w * r * c))
     result = scan(_tank(), buses=("B1",), f_min_hz=50, f_max_hz=5000, points=400)
     (peak,) = [res for res in result.resonances if res.kind == "parallel"]
     assert peak.f_hz == pytest.approx(w / (2 * math.pi), rel=1e-9)
     assert peak.z_ohm == pytest.approx(z_peak, rel=1e-9)
     # quality: f0 over the half-power width, against the same closed form solved here
     omegas = np.linspace(0.5 * w, 1.5 * w, 2_000_001)
-    z = np.abs((r + 1j * omegas * l) / (1 - omegas**2 * l * c + 1j * omegas * r * c))
+    z = np.abs((r + 1j * omegas * ind) / (1 - omegas**2 * ind * c + 1j * omegas * r * c))
     above = omegas[z >= z_peak / math.sqrt(2)]
     assert peak.quality == pytest.approx(w / (above[-1] - above[0]), rel=1e-4)
     assert np.all(result.z_ohm[:, 0] != 0)
@@ -127,3 +127,15 @@ def test_the_command_writes_its_tables_and_refuses_what_it_cannot_do(tmp_path):
     assert bad.exit_code == 2 and "no node N9" in bad.output
     loop = runner.invoke(main, ["scan", str(CASES / "resonance_3dg.yaml"), "--units", "closed-loop"])
     assert loop.exit_code == 2 and "not built yet" in loop.output
+
+
+def test_the_sparse_and_the_dense_assembly_give_one_matrix():
+    """Large networks take the sparse route, small ones the stacked dense one: the two
+    assemblies (a pattern summed into, products with scatter matrices) agree."""
+    from mgflow.scan.network import admittance_at, admittance_stack, scan_network
+
+    sn = scan_network(mgflow.load_case(CASES / "grid_feeder.yaml"))
+    nu = np.array([0.3, 1.0, 7.7, 61.0])
+    stack = admittance_stack(sn, nu)
+    for k, w in enumerate(nu):
+        np.testing.assert_allclose(admittance_at(sn, float(w)).toarray(), stack[k], rtol=1e-13, atol=1e-13)

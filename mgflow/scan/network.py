@@ -111,15 +111,54 @@ def admittance_stack(sn: ScanNetwork, nu: FloatArray) -> ComplexArray:
 
 
 def admittance_at(sn: ScanNetwork, nu: float) -> sp.csc_matrix:
-    """The sparse admittance matrix at one nu, shorted nodes removed (large networks)."""
+    """The sparse admittance matrix at one nu, shorted nodes removed (large networks): the
+    pattern built once, its entries summed into it at each frequency."""
     net = sn.net
-    br, n = net.branches, net.n_node
-    (ff, ft, tf, tt) = (
-        np.asarray(re) + 1j * np.asarray(im)
-        for re, im in elements.branch_two_port(br.r_pu, br.x_pu, br.b_pu, br.tap.real, br.tap.imag, nu)
+    br = net.branches
+    parts = elements.branch_two_port(br.r_pu, br.x_pu, br.b_pu, br.tap.real, br.tap.imag, nu)
+    values = np.concatenate(
+        [np.asarray(re) + 1j * np.asarray(im) for re, im in parts] + [shunts(sn, np.array([nu]))[0]]
     )
+    pattern = _pattern(sn)
+    data = np.bincount(pattern.slot, weights=values.real[pattern.kept], minlength=pattern.nnz) + 1j * np.bincount(
+        pattern.slot, weights=values.imag[pattern.kept], minlength=pattern.nnz
+    )
+    return sp.csc_matrix((data, pattern.indices, pattern.indptr), shape=(pattern.n, pattern.n))
+
+
+@dataclass(frozen=True)
+class _Pattern:
+    kept: IntArray  # the entries (branch parts, then node shunts) between open nodes
+    slot: IntArray  # each kept entry's place in the CSC data
+    indices: IntArray
+    indptr: IntArray
+    nnz: int
+    n: int
+
+
+_PATTERNS: dict[int, tuple[ScanNetwork, _Pattern]] = {}
+
+
+def _pattern(sn: ScanNetwork) -> _Pattern:
+    if id(sn) in _PATTERNS and _PATTERNS[id(sn)][0] is sn:
+        return _PATTERNS[id(sn)][1]
+    br, n = sn.net.branches, sn.net.n_node
     rows = np.concatenate([br.f, br.f, br.t, br.t, np.arange(n)])
     cols = np.concatenate([br.f, br.t, br.f, br.t, np.arange(n)])
-    values = np.concatenate([ff, ft, tf, tt, shunts(sn, np.array([nu]))[0]])
-    matrix = sp.csc_matrix((values, (rows, cols)), shape=(n, n))
-    return sp.csc_matrix(matrix[sn.open_nodes][:, sn.open_nodes])
+    position = np.full(n, -1)
+    position[sn.open_nodes] = np.arange(len(sn.open_nodes))
+    kept = np.flatnonzero((position[rows] >= 0) & (position[cols] >= 0))
+    m = len(sn.open_nodes)
+    linear = position[cols[kept]] * m + position[rows[kept]]  # column-major: CSC order
+    unique, slot = np.unique(linear, return_inverse=True)
+    counts = np.bincount(unique // m, minlength=m)
+    pattern = _Pattern(
+        kept,
+        slot,
+        (unique % m).astype(np.int32),
+        np.concatenate([[0], np.cumsum(counts)]).astype(np.int32),
+        len(unique),
+        m,
+    )
+    _PATTERNS[id(sn)] = (sn, pattern)
+    return pattern
