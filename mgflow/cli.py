@@ -942,12 +942,17 @@ def _compare(
     show_default=True,
     help="Warn for a resonance within this of a switching band's order.",
 )
+@click.option(
+    "--harmonics",
+    is_flag=True,
+    help="Also predict each bus's switching harmonics (each converter's SPWM sidebands behind its filter).",
+)
 @click.option("--json", "as_json", is_flag=True, help="Print one JSON object on stdout instead of the summary.")
 @click.option(
     "--out",
     "out_dir",
     type=click.Path(file_okay=False, path_type=Path),
-    help="Write impedance.csv, resonances.csv and scan.json here.",
+    help="Write impedance.csv, resonances.csv and scan.json here (harmonics.csv with --harmonics).",
 )
 @click.option("--plot", "plot_dir", type=click.Path(file_okay=False, path_type=Path), help="Write impedance.png here.")
 @_FORCE
@@ -960,6 +965,7 @@ def scan(
     points: int,
     units: str,
     band_tol_pct: float,
+    harmonics: bool,
     as_json: bool,
     out_dir: Path | None,
     plot_dir: Path | None,
@@ -982,10 +988,13 @@ def scan(
     case = load_case(case_path)
     out, plots = _outputs(out_dir, plot_dir, "scan", force)
     chosen = tuple(b.strip() for b in buses.split(",") if b.strip()) if buses else None
-    result = run_scan(case, chosen, f_min_hz, f_max_hz, points, units, band_tol_pct / 100.0)
+    result = run_scan(case, chosen, f_min_hz, f_max_hz, points, units, band_tol_pct / 100.0, harmonics)
     click.echo(to_json(result.to_dict()) if as_json else scan_summary(result, str(case_path)))
     if out is not None:
         out.write_text("scan.json", to_json(result.to_dict()))
+        if result.harmonics is not None:
+            rows = result.harmonic_rows()
+            out.write("harmonics.csv", lambda h: _write_rows(h, ["bus", "order", "amplitude_pu", "pct"], rows))
         out.write("impedance.csv", lambda h: _write_columns(h, result.impedance_columns()))
         table = result.tables()["resonances"]
         names = ["bus", "kind", "f_hz", "order", "z_ohm", "quality"]

@@ -12,6 +12,7 @@ Droop gains are turned into per-unit sensitivities:
 
 from __future__ import annotations
 
+import math
 from typing import Any
 
 
@@ -112,6 +113,24 @@ def half_dc_pu(v_dc_v: Any, v_base_v: Any) -> Any:
     """v_dc / 2 in p.u. of the phase peak sqrt(2/3) V_base (V_base line-to-line RMS): the
     scale of a two-level leg, on which alpha-beta vectors are amplitude-invariant."""
     return 0.5 * v_dc_v / (v_base_v * (2.0 / 3.0) ** 0.5)
+
+
+def spwm_harmonic_pu(order: int, m_f: int, m_index: float, half_dc: float) -> float:
+    """The alpha-axis amplitude (signed, its phase n theta of the reference's angle theta
+    left out) of harmonic ``order`` = m m_f + n of a leg with symmetric regular-sampled
+    sine-triangle PWM, the pulse centred half a carrier after its sample (the switched
+    model's law): (4 / (q pi)) (v_dc / 2) J_n(q pi M / 2) sin(eps) for n even, cos(eps) for
+    n odd, q = order / m_f, eps = order pi / (2 m_f); 0 where n is a multiple of 3 (zero
+    sequence: not in alpha-beta). Valid within the sideband groups (|n| <= 5), where the
+    pulse sums do not alias."""
+    from scipy.special import jv
+
+    n = order - m_f * round(order / m_f)
+    if n % 3 == 0:
+        return 0.0
+    q, eps = order / m_f, order * math.pi / (2 * m_f)
+    delay = math.sin(eps) if n % 2 == 0 else math.cos(eps)
+    return float(4.0 / (q * math.pi) * half_dc * jv(n, q * math.pi * m_index / 2.0) * delay)
 
 
 def phase_modulation(ref_re: Any, ref_im: Any, half_dc: Any) -> tuple[Any, Any, Any]:

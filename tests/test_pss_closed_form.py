@@ -13,8 +13,8 @@ import numpy as np
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
-from scipy.special import jv
 
+from mgflow import devices
 from mgflow.periodic.converter import DEFAULT_STEPS_PER_CARRIER, Bridges
 from mgflow.periodic.interleaved import build_interleaved_functions
 from mgflow.periodic.period_map import Ode, _merged, _sorted, build_period_functions
@@ -165,15 +165,12 @@ def test_every_harmonic_of_the_bridge_is_the_bessel_closed_form_of_regular_sampl
     measured = np.abs(constant_amplitudes(edges, alpha, T, orders))
     for h, amplitude in zip(orders, measured, strict=True):
         n = int(h - M_F * round(h / M_F))
-        q, eps = h / M_F, h * math.pi / (2 * M_F)
         if n % 3 == 0:
             assert amplitude < 1e-12
             continue
         if abs(n) > 5:  # between the groups the pulse sums alias (J_n and J_{m_f - n} both count)
             continue
-        delay = abs(math.sin(eps)) if n % 2 == 0 else abs(math.cos(eps))
-        closed = 4 / (q * math.pi) * HALF_DC * abs(jv(n, q * math.pi * M / 2)) * delay
-        assert amplitude == pytest.approx(closed, rel=1e-9)
+        assert amplitude == pytest.approx(abs(devices.spwm_harmonic_pu(int(h), M_F, M, HALF_DC)), rel=1e-9)
     assert measured[1] / measured[0] == pytest.approx(0.00447, abs=1e-5)
 
 

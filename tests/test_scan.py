@@ -139,3 +139,28 @@ def test_the_sparse_and_the_dense_assembly_give_one_matrix():
     stack = admittance_stack(sn, nu)
     for k, w in enumerate(nu):
         np.testing.assert_allclose(admittance_at(sn, float(w)).toarray(), stack[k], rtol=1e-13, atol=1e-13)
+
+
+def test_the_predicted_carrier_sidebands_are_the_switched_orbits_on_pss_3dg(tmp_path):
+    """The frequency domain against the time domain (a second implementation): at every bus
+    the m_f -+ 2 pair's rms equals the switched periodic orbit's to 1 % (measured 0.3 %).
+    One by one they differ by up to 6 %: the current loop samples once a carrier, where the
+    pair aliases to one baseband signal of order 2, and its response moves amplitude
+    between the two; the prediction leaves the controls out."""
+    case = mgflow.load_case(CASES / "pss_3dg.yaml")
+    orbit = mgflow.pss(case, floquet_count=1)
+    predicted = scan(case, f_min_hz=40.0, f_max_hz=60.0, points=3, harmonics=True).harmonics
+    orders = list(predicted.orders)
+    pair = [orders.index(19), orders.index(23)]
+    for row in orbit.harmonics:
+        if not row["id"].startswith("B"):
+            continue
+        ours = predicted.amplitude_pu[pair, predicted.buses.index(row["id"])]
+        theirs = row["amplitudes_pu"][[18, 22]]
+        assert np.hypot(*ours) == pytest.approx(np.hypot(*theirs), rel=1e-2)
+    out = tmp_path / "out"
+    result = CliRunner().invoke(
+        main, ["scan", str(CASES / "pss_3dg.yaml"), "--harmonics", "--points", "50", "--out", str(out)]
+    )
+    assert result.exit_code == 0 and "predicted switching harmonics" in result.output
+    assert (out / "harmonics.csv").read_text().startswith("bus,order,amplitude_pu,pct")

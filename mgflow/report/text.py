@@ -560,5 +560,24 @@ def scan_summary(result: Any, source: str) -> str:
             table(["bus", "kind", "f Hz", "order", "|Z| ohm", "Q"], rows, ["s", "s", ".2f", ".3f", ".4g", ".1f"]),
             "",
             *(warnings or ["no resonance near a switching band"]),
+            *_harmonic_lines(result),
         ]
     )
+
+
+def _harmonic_lines(result: Any) -> list[str]:
+    h = result.harmonics
+    if h is None:
+        return []
+    rows = []
+    for k, bus in enumerate(h.buses):
+        top = sorted(range(len(h.orders)), key=lambda j: -h.amplitude_pu[j, k])[:3]
+        largest = ", ".join(
+            f"{int(h.orders[j])}: {100 * h.amplitude_pu[j, k] / h.fundamental_pu[k]:.3f} %" for j in top
+        )
+        rows.append((bus, float(h.thd_pct[k]), largest))
+    return [
+        "",
+        "predicted switching harmonics (SPWM sidebands behind the filters, the controls not responding):",
+        table(["bus", "THD %", "largest (order: % of the fundamental)"], rows, ["s", ".3f", "s"]),
+    ]

@@ -25,6 +25,8 @@ from mgflow.dynamics.parameters import unit_filters_pu
 from mgflow.network import ComplexArray, FloatArray, IntArray, Network, compile_network
 from mgflow.pf.solve import solve
 
+DENSE_MAX = 300  # open nodes up to which the frequencies are solved together as dense matrices
+
 
 @dataclass(frozen=True)
 class ScanNetwork:

@@ -15,10 +15,10 @@ from mgflow.errors import CaseError
 from mgflow.network import ComplexArray, FloatArray
 from mgflow.periodic.converter import carrier_ratio
 from mgflow.results import KeyedTable, ResultMethods
-from mgflow.scan.network import ScanNetwork, admittance_at, admittance_stack, scan_network
+from mgflow.scan.harmonics import HarmonicPrediction, predict_harmonics
+from mgflow.scan.network import DENSE_MAX, ScanNetwork, admittance_at, admittance_stack, scan_network
 from mgflow.scan.resonance import Resonance, log_grid, near, resonances, switching_bands
 
-DENSE_MAX = 300  # open nodes up to which the frequencies are solved together as dense matrices
 UNITS = ("passive", "closed-loop")
 
 
@@ -42,6 +42,7 @@ class ScanResult(ResultMethods):
     f_nominal_hz: float
     band_tolerance: float
     bands: dict[str, list[tuple[int, int]]] = field(default_factory=dict)  # per unit with a converter
+    harmonics: HarmonicPrediction | None = None
 
     @property
     def status(self) -> str:
@@ -70,8 +71,28 @@ class ScanResult(ResultMethods):
             columns[f"{bus}.phase_deg"] = np.degrees(np.angle(self.z_ohm[:, k]))
         return columns
 
+    def harmonic_rows(self) -> list[dict[str, Any]]:
+        """harmonics.csv: each bus's predicted sideband amplitudes, p.u. and % of its fundamental."""
+        h = self.harmonics
+        if h is None:
+            return []
+        return [
+            {
+                "bus": bus,
+                "order": int(order),
+                "amplitude_pu": float(h.amplitude_pu[j, k]),
+                "pct": float(100.0 * h.amplitude_pu[j, k] / h.fundamental_pu[k]),
+            }
+            for k, bus in enumerate(h.buses)
+            for j, order in enumerate(h.orders)
+        ]
+
     def to_dict(self) -> dict[str, Any]:
+        harmonics = None
+        if self.harmonics is not None:
+            harmonics = {bus: float(thd) for bus, thd in zip(self.harmonics.buses, self.harmonics.thd_pct, strict=True)}
         return {
+            "harmonics_thd_pct": harmonics,
             "case": self.case_name,
             "status": self.status,
             "buses": list(self.buses),
@@ -102,6 +123,7 @@ def scan(
     points: int = 2000,
     units: str = "passive",
     band_tolerance: float = 0.05,
+    harmonics: bool = False,
 ) -> ScanResult:
     """Z_kk(f) at ``buses`` (default: every node) on a logarithmic grid, its resonances
     refined, and a warning for each within ``band_tolerance`` of a converter's switching band."""
@@ -135,7 +157,10 @@ def scan(
         for unit, unit_bands in bands.items()
         for h in near(r.f_hz / f_nom, unit_bands, band_tolerance)
     ]
-    return ScanResult(case.name, tuple(names), f_hz, z, tuple(found), tuple(warnings), f_nom, band_tolerance, bands)
+    predicted = predict_harmonics(case, sn, chosen) if harmonics else None
+    return ScanResult(
+        case.name, tuple(names), f_hz, z, tuple(found), tuple(warnings), f_nom, band_tolerance, bands, predicted
+    )
 
 
 def impedances(sn: ScanNetwork, nu: FloatArray, nodes: np.ndarray) -> ComplexArray:

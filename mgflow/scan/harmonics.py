@@ -1,0 +1,92 @@
+"""``mgflow scan --harmonics``: the harmonic voltages the converters' switching makes at
+every bus, in the frequency domain (the counterpart of ``mgflow pss``).
+
+Each unit with a switched converter is a harmonic voltage source behind its filter
+inductor (a Norton current V_h / z_L(h) at its capacitor node, z_L already in the passive
+network): V_h its bridge's regular-sampled SPWM sideband (``devices.spwm_harmonic_pu``) at
+the modulation index its bridge voltage needs at the power flow's point, with phase
+n theta (theta the bridge voltage's angle, n = h - m m_f; the carriers are common, so the
+sidebands' own phases are the same for every unit). The bus voltages are the network's
+transfer impedances times these currents, superposed. What this leaves out, and
+``mgflow pss`` keeps: the controllers' response to the harmonics (the current loop sees
+them and modulates them back), the sampling's baseband harmonics, the harmonics' effect on
+the fundamental.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import scipy.sparse.linalg
+
+from mgflow import devices, elements
+from mgflow.case.model import Case
+from mgflow.errors import CaseError
+from mgflow.network import FloatArray
+from mgflow.periodic.converter import read_bridges
+from mgflow.pf.solve import solve
+from mgflow.scan.network import DENSE_MAX, ScanNetwork, admittance_at, admittance_stack
+from mgflow.scan.resonance import switching_bands
+
+
+@dataclass(frozen=True)
+class HarmonicPrediction:
+    buses: tuple[str, ...]
+    orders: np.ndarray  # the sideband orders predicted
+    amplitude_pu: FloatArray  # (orders, buses), p.u. of the phase peak
+    fundamental_pu: FloatArray  # per bus, the power flow's
+
+    @property
+    def thd_pct(self) -> FloatArray:
+        return np.asarray(100.0 * np.sqrt(np.sum(self.amplitude_pu**2, axis=0)) / self.fundamental_pu, dtype=float)
+
+
+def predict_harmonics(case: Case, sn: ScanNetwork, nodes: np.ndarray) -> HarmonicPrediction:
+    net = sn.net
+    bridges = read_bridges(case, net)
+    switched = [u for u, s in enumerate(bridges.switched) if s]
+    if not switched:
+        raise CaseError("--harmonics needs a unit with a switched converter (dgs[].converter)")
+    pf = solve(case)
+    state = pf.single_state()
+    v = state.vm_pu * np.exp(1j * state.theta_rad)
+    orders = np.array(sorted({h for _, h in switching_bands(bridges.m_f)}))
+    position = {int(node): k for k, node in enumerate(sn.open_nodes)}
+    filter_of = {int(node): k for k, node in enumerate(sn.filter_node)}
+    currents = np.zeros((len(orders), len(sn.open_nodes)), dtype=complex)
+    for u in switched:
+        node = int(net.units.node[u])
+        if node not in filter_of or node not in position:
+            raise CaseError(f"--harmonics: unit {net.units.ids[u]} has a converter but no filter")
+        k = filter_of[node]
+        row = pf.dgs[net.units.ids[u]]
+        s_out = (row["p_kw"] + 1j * row["q_kvar"]) * 1e3 / net.s_base_va
+        i_out = np.conj(s_out / v[node])
+        i_l = i_out + 1j * sn.filter_b_pu[k] * v[node]
+        bridge = v[node] + (sn.filter_r_pu[k] + 1j * sn.filter_x_pu[k]) * i_l
+        half = bridges.half_dc_pu[u]
+        m_index, theta = abs(bridge) / half, float(np.angle(bridge))
+        for j, h in enumerate(orders):
+            n = int(h - bridges.m_f * round(h / bridges.m_f))
+            source = devices.spwm_harmonic_pu(int(h), bridges.m_f, m_index, half) * np.exp(1j * n * theta)
+            g, b = elements.series_admittance(sn.filter_r_pu[k], sn.filter_x_pu[k], float(h))
+            currents[j, position[node]] += source * (g + 1j * b)
+    voltages = _solved(sn, orders.astype(float), currents)
+    amplitude = np.zeros((len(orders), len(nodes)))
+    for c, node in enumerate(nodes):
+        if int(node) in position:
+            amplitude[:, c] = np.abs(voltages[:, position[int(node)]])
+    return HarmonicPrediction(
+        tuple(net.node_ids[int(n)] for n in nodes), orders, amplitude, np.asarray(state.vm_pu[nodes], dtype=float)
+    )
+
+
+def _solved(sn: ScanNetwork, nu: FloatArray, currents: np.ndarray) -> np.ndarray:
+    """The open nodes' voltages for the injections at each nu (dense together, or a sparse
+    LU each beyond DENSE_MAX nodes, as the scan)."""
+    if len(sn.open_nodes) <= DENSE_MAX:
+        return np.asarray(np.linalg.solve(admittance_stack(sn, nu), currents[:, :, None])[:, :, 0])
+    return np.array(
+        [scipy.sparse.linalg.splu(admittance_at(sn, float(w))).solve(i) for w, i in zip(nu, currents, strict=True)]
+    )
