@@ -48,19 +48,18 @@ class ScanResult(ResultMethods):
     def status(self) -> str:
         return "resonance_near_switching" if self.warnings else "clear"
 
+    def _resonance_row(self, r: Resonance) -> dict[str, Any]:
+        return {
+            "bus": r.bus,
+            "kind": r.kind,
+            "f_hz": r.f_hz,
+            "order": r.f_hz / self.f_nominal_hz,
+            "z_ohm": r.z_ohm,
+            "quality": r.quality,
+        }
+
     def tables(self) -> dict[str, KeyedTable]:
-        rows = [
-            {
-                "id": f"{r.bus}@{r.f_hz:.6g}",
-                "bus": r.bus,
-                "kind": r.kind,
-                "f_hz": r.f_hz,
-                "order": r.f_hz / self.f_nominal_hz,
-                "z_ohm": r.z_ohm,
-                "quality": r.quality,
-            }
-            for r in self.resonances
-        ]
+        rows = [{"id": f"{r.bus}@{r.f_hz:.6g}", **self._resonance_row(r)} for r in self.resonances]
         names = ["id", "bus", "kind", "f_hz", "order", "z_ohm", "quality"]
         return {"resonances": KeyedTable.from_rows(rows, names=names)}
 
@@ -99,17 +98,7 @@ class ScanResult(ResultMethods):
             "f_min_hz": float(self.f_hz[0]),
             "f_max_hz": float(self.f_hz[-1]),
             "points": len(self.f_hz),
-            "resonances": [
-                {
-                    "bus": r.bus,
-                    "kind": r.kind,
-                    "f_hz": r.f_hz,
-                    "order": r.f_hz / self.f_nominal_hz,
-                    "z_ohm": r.z_ohm,
-                    "quality": r.quality,
-                }
-                for r in self.resonances
-            ],
+            "resonances": [self._resonance_row(r) for r in self.resonances],
             "warnings": [w.__dict__ for w in self.warnings],
             "bands": {unit: [h for _, h in bands] for unit, bands in self.bands.items()},
         }
