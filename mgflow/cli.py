@@ -943,6 +943,11 @@ def _compare(
     help="Warn for a resonance within this of a switching band's order.",
 )
 @click.option(
+    "--transfer",
+    "transfer_pairs",
+    help="Transfer impedances too, as FROM:TO pairs comma-separated (the voltage at TO for a current into FROM).",
+)
+@click.option(
     "--harmonics",
     is_flag=True,
     help="Also predict each bus's switching harmonics (each converter's SPWM sidebands behind its filter).",
@@ -965,6 +970,7 @@ def scan(
     points: int,
     units: str,
     band_tol_pct: float,
+    transfer_pairs: str | None,
     harmonics: bool,
     as_json: bool,
     out_dir: Path | None,
@@ -988,7 +994,8 @@ def scan(
     case = load_case(case_path)
     out, plots = _outputs(out_dir, plot_dir, "scan", force)
     chosen = tuple(b.strip() for b in buses.split(",") if b.strip()) if buses else None
-    result = run_scan(case, chosen, f_min_hz, f_max_hz, points, units, band_tol_pct / 100.0, harmonics)
+    transfer = tuple(_pair(item) for item in transfer_pairs.split(",") if item.strip()) if transfer_pairs else ()
+    result = run_scan(case, chosen, f_min_hz, f_max_hz, points, units, band_tol_pct / 100.0, harmonics, transfer)
     click.echo(to_json(result.to_dict()) if as_json else scan_summary(result, str(case_path)))
     if out is not None:
         out.write_text("scan.json", to_json(result.to_dict()))
@@ -1004,6 +1011,13 @@ def scan(
 
         plot_scan(result, plots)
     _finish(out, plots)
+
+
+def _pair(item: str) -> tuple[str, str]:
+    parts = [p.strip() for p in item.split(":")]
+    if len(parts) != 2 or not all(parts):
+        raise click.BadParameter(f"expected FROM:TO, got {item!r}", param_hint="--transfer")
+    return parts[0], parts[1]
 
 
 def _write_columns(handle: Any, columns: Any) -> None:

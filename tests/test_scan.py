@@ -76,9 +76,12 @@ def test_the_scan_at_the_nominal_frequency_is_the_inverse_of_the_admittance_buil
     z_base = net.node_v_base_kv**2 / (net.s_base_va * 1e-6)
     expected = np.zeros(net.n_node, dtype=complex)
     expected[kept] = np.diag(np.linalg.inv(y[np.ix_(kept, kept)])) * z_base[kept]
-    result = scan(case, f_min_hz=25.0, f_max_hz=100.0, points=3)  # the middle point is f* (geometric)
-    assert result.f_hz[1] == pytest.approx(50.0, rel=1e-14)
+    result = scan(case, f_min_hz=25.0, f_max_hz=100.0, points=3, transfer=(("B3", "B9"),))
+    assert result.f_hz[1] == pytest.approx(50.0, rel=1e-14)  # the middle point is f* (geometric)
     np.testing.assert_allclose(result.z_ohm[1], expected, rtol=1e-10)
+    i, j = (kept.index(net.node_ids.index(b)) for b in ("B3", "B9"))
+    transfer = np.linalg.inv(y[np.ix_(kept, kept)])[j, i] * np.sqrt(z_base[kept[i]] * z_base[kept[j]])
+    assert result.z_transfer_ohm[1, 0] == pytest.approx(transfer, rel=1e-10)
 
 
 def test_spwm_bands_are_the_characteristic_sidebands():
@@ -164,3 +167,22 @@ def test_the_predicted_carrier_sidebands_are_the_switched_orbits_on_pss_3dg(tmp_
     )
     assert result.exit_code == 0 and "predicted switching harmonics" in result.output
     assert (out / "harmonics.csv").read_text().startswith("bus,order,amplitude_pu,pct")
+
+
+def test_transfer_impedances_are_reciprocal_and_written(tmp_path):
+    """A network of lines, shunts and loads (no phase shifter) is reciprocal: Z_ij = Z_ji at
+    every frequency."""
+    case = mgflow.load_case(CASES / "resonance_3dg.yaml")
+    result = scan(case, ("N1",), points=200, transfer=(("N1", "N2"), ("N2", "N1")))
+    np.testing.assert_allclose(result.z_transfer_ohm[:, 0], result.z_transfer_ohm[:, 1], rtol=1e-10)
+    assert np.all(np.abs(result.z_transfer_ohm[:, 0]) > 0)
+    out = tmp_path / "out"
+    cli = CliRunner().invoke(
+        main, ["scan", str(CASES / "resonance_3dg.yaml"), "--bus", "N1", "--transfer", "N1:N2", "--out", str(out)]
+    )
+    assert cli.exit_code == 0, cli.output
+    assert (out / "impedance.csv").read_text().splitlines()[0] == (
+        "f_hz,N1.z_ohm,N1.phase_deg,N1~N2.z_ohm,N1~N2.phase_deg"
+    )
+    bad = CliRunner().invoke(main, ["scan", str(CASES / "resonance_3dg.yaml"), "--transfer", "N1-N2"])
+    assert bad.exit_code == 2 and "FROM:TO" in bad.output

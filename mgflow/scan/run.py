@@ -43,6 +43,8 @@ class ScanResult(ResultMethods):
     band_tolerance: float
     bands: dict[str, list[tuple[int, int]]] = field(default_factory=dict)  # per unit with a converter
     harmonics: HarmonicPrediction | None = None
+    transfer: tuple[tuple[str, str], ...] = ()  # (into, seen at) pairs asked for
+    z_transfer_ohm: ComplexArray | None = None  # (frequencies, pairs)
 
     @property
     def status(self) -> str:
@@ -65,9 +67,12 @@ class ScanResult(ResultMethods):
 
     def impedance_columns(self) -> dict[str, FloatArray]:
         columns = {"f_hz": self.f_hz}
-        for k, bus in enumerate(self.buses):
-            columns[f"{bus}.z_ohm"] = np.abs(self.z_ohm[:, k])
-            columns[f"{bus}.phase_deg"] = np.degrees(np.angle(self.z_ohm[:, k]))
+        named = [(bus, self.z_ohm[:, k]) for k, bus in enumerate(self.buses)]
+        if self.z_transfer_ohm is not None:
+            named += [(f"{a}~{b}", self.z_transfer_ohm[:, k]) for k, (a, b) in enumerate(self.transfer)]
+        for name, z in named:
+            columns[f"{name}.z_ohm"] = np.abs(z)
+            columns[f"{name}.phase_deg"] = np.degrees(np.angle(z))
         return columns
 
     def harmonic_rows(self) -> list[dict[str, Any]]:
@@ -113,9 +118,12 @@ def scan(
     units: str = "passive",
     band_tolerance: float = 0.05,
     harmonics: bool = False,
+    transfer: tuple[tuple[str, str], ...] = (),
 ) -> ScanResult:
     """Z_kk(f) at ``buses`` (default: every node) on a logarithmic grid, its resonances
-    refined, and a warning for each within ``band_tolerance`` of a converter's switching band."""
+    refined, a warning for each within ``band_tolerance`` of a converter's switching band,
+    the ``transfer`` impedances (the voltage at b for a unit current into a, per pair (a, b))
+    and, with ``harmonics``, the predicted switching harmonics."""
     if units not in UNITS:
         raise CaseError(f"--units must be passive or closed-loop, got {units!r}")
     if units == "closed-loop":
@@ -147,22 +155,43 @@ def scan(
         for h in near(r.f_hz / f_nom, unit_bands, band_tolerance)
     ]
     predicted = predict_harmonics(case, sn, chosen) if harmonics else None
+    z_transfer = None
+    if transfer:
+        into, seen = (_chosen(sn, tuple(pair[i] for pair in transfer), "--transfer") for i in (0, 1))
+        z_transfer = impedances(sn, f_hz / f_nom, into, seen)
     return ScanResult(
-        case.name, tuple(names), f_hz, z, tuple(found), tuple(warnings), f_nom, band_tolerance, bands, predicted
+        case.name,
+        tuple(names),
+        f_hz,
+        z,
+        tuple(found),
+        tuple(warnings),
+        f_nom,
+        band_tolerance,
+        bands,
+        predicted,
+        tuple(transfer),
+        z_transfer,
     )
 
 
-def impedances(sn: ScanNetwork, nu: FloatArray, nodes: np.ndarray) -> ComplexArray:
-    """(frequencies, nodes): Z_kk in ohm at each nu (0 at a shorted node)."""
+def impedances(sn: ScanNetwork, nu: FloatArray, nodes: np.ndarray, seen_at: np.ndarray | None = None) -> ComplexArray:
+    """(frequencies, nodes): in ohm at each nu, the voltage at ``seen_at[k]`` (default
+    ``nodes[k]``: Z_kk) for a unit current into ``nodes[k]``; 0 where either is shorted."""
+    seen = nodes if seen_at is None else seen_at
     position = {int(node): k for k, node in enumerate(sn.open_nodes)}
-    open_chosen = [(j, position[int(node)]) for j, node in enumerate(nodes) if int(node) in position]
+    both = [
+        (j, position[int(a)], position[int(b)])
+        for j, (a, b) in enumerate(zip(nodes, seen, strict=True))
+        if int(a) in position and int(b) in position
+    ]
     out = np.zeros((len(nu), len(nodes)), dtype=complex)
-    if not open_chosen:
+    if not both:
         return out
-    columns, rows = (np.array(v) for v in zip(*open_chosen, strict=True))
+    columns, into, rows = (np.array(v) for v in zip(*both, strict=True))
     n = len(sn.open_nodes)
-    unit = np.zeros((n, len(rows)), dtype=complex)
-    unit[rows, np.arange(len(rows))] = 1.0
+    unit = np.zeros((n, len(into)), dtype=complex)
+    unit[into, np.arange(len(into))] = 1.0
     if n <= DENSE_MAX:
         solved = np.linalg.solve(admittance_stack(sn, nu), unit[None, :, :])
         out[:, columns] = solved[:, rows, np.arange(len(rows))]
@@ -170,16 +199,18 @@ def impedances(sn: ScanNetwork, nu: FloatArray, nodes: np.ndarray) -> ComplexArr
         for i, w in enumerate(nu):
             solved = scipy.sparse.linalg.splu(admittance_at(sn, float(w))).solve(unit)
             out[i, columns] = solved[rows, np.arange(len(rows))]
-    return np.asarray(out * sn.z_base_ohm[nodes][None, :], dtype=complex)
+    # Z in ohm between two bases: Z_pu V_i V_j / S
+    scale = np.sqrt(sn.z_base_ohm[nodes] * sn.z_base_ohm[seen])
+    return np.asarray(out * scale[None, :], dtype=complex)
 
 
-def _chosen(sn: ScanNetwork, buses: tuple[str, ...] | None) -> np.ndarray:
+def _chosen(sn: ScanNetwork, buses: tuple[str, ...] | None, option: str = "--bus") -> np.ndarray:
     ids = list(sn.net.node_ids)
     if buses is None:
         return np.arange(len(ids))
     unknown = [b for b in buses if b not in ids]
     if unknown:
-        raise CaseError(f"--bus: no node {', '.join(unknown)} (the nodes are {', '.join(ids)})")
+        raise CaseError(f"{option}: no node {', '.join(unknown)} (the nodes are {', '.join(ids)})")
     return np.array([ids.index(b) for b in buses])
 
 
