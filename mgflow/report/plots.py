@@ -275,7 +275,7 @@ def plot_pss(result: Any, out: OutputDir) -> list[Path]:
     circle = np.exp(1j * np.linspace(0, 2 * np.pi, 400))
     ax.plot(circle.real, circle.imag, "k-", lw=0.6)
     mu = result.multipliers
-    color = "tab:red" if not result.stable else "tab:blue"
+    color = "tab:red" if result.stable is False else "tab:blue"
     ax.scatter(mu.real, mu.imag, marker="x", color=color)
     title = (
         f"{len(mu)} largest Floquet multipliers" if len(mu) else f"no Floquet multipliers: {result.method} forms no Phi"

@@ -25,7 +25,6 @@ from mgflow.case.model import Case
 from mgflow.errors import CaseError
 from mgflow.network import FloatArray
 from mgflow.periodic.converter import read_bridges
-from mgflow.pf.solve import solve
 from mgflow.scan.network import DENSE_MAX, ScanNetwork, admittance_at, admittance_stack
 from mgflow.scan.resonance import switching_bands
 
@@ -48,7 +47,7 @@ def predict_harmonics(case: Case, sn: ScanNetwork, nodes: np.ndarray) -> Harmoni
     switched = [u for u, s in enumerate(bridges.switched) if s]
     if not switched:
         raise CaseError("--harmonics needs a unit with a switched converter (dgs[].converter)")
-    pf = solve(case)
+    pf = sn.power_flow
     state = pf.single_state()
     v = state.vm_pu * np.exp(1j * state.theta_rad)
     orders = np.array(sorted({h for _, h in switching_bands(bridges.m_f)}))

@@ -14,6 +14,7 @@ README):
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass
 
 import numpy as np
@@ -23,9 +24,20 @@ from mgflow import devices, elements
 from mgflow.case.model import Case
 from mgflow.dynamics.parameters import unit_filters_pu
 from mgflow.network import ComplexArray, FloatArray, IntArray, Network, compile_network
+from mgflow.pf.result import PowerFlowResult
 from mgflow.pf.solve import solve
 
 DENSE_MAX = 300  # open nodes up to which the frequencies are solved together as dense matrices
+
+
+@dataclass(frozen=True)
+class SparsePattern:
+    kept: IntArray  # the entries (branch parts, then node shunts) between open nodes
+    slot: IntArray  # each kept entry's place in the CSC data
+    indices: IntArray
+    indptr: IntArray
+    nnz: int
+    n: int
 
 
 @dataclass(frozen=True)
@@ -38,6 +50,12 @@ class ScanNetwork:
     filter_r_pu: FloatArray
     filter_x_pu: FloatArray
     filter_b_pu: FloatArray
+    power_flow: PowerFlowResult  # the operating point the loads and the converters are read at
+
+    @functools.cached_property
+    def pattern(self) -> SparsePattern:
+        """Built on the first sparse solve (large networks) and kept with the network."""
+        return sparse_pattern(self)
 
     @property
     def z_base_ohm(self) -> FloatArray:
@@ -47,7 +65,8 @@ class ScanNetwork:
 def scan_network(case: Case) -> ScanNetwork:
     """The case's network with its loads read at the power flow's operating point."""
     net = compile_network(case)
-    state = solve(case).single_state()
+    power_flow = solve(case)
+    state = power_flow.single_state()
     pl = net.power_loads
     v = state.vm_pu[pl.node]
     p, q = devices.power_load_pu(v, state.nu, pl.p_pu, pl.q_pu, pl.alpha, pl.beta, pl.kpf, pl.kqf)
@@ -67,6 +86,7 @@ def scan_network(case: Case) -> ScanNetwork:
         filter_r_pu=filters.r_f_pu[has],
         filter_x_pu=filters.x_f_pu[has],
         filter_b_pu=filters.b_f_pu[has],
+        power_flow=power_flow,
     )
 
 
@@ -121,29 +141,15 @@ def admittance_at(sn: ScanNetwork, nu: float) -> sp.csc_matrix:
     values = np.concatenate(
         [np.asarray(re) + 1j * np.asarray(im) for re, im in parts] + [shunts(sn, np.array([nu]))[0]]
     )
-    pattern = _pattern(sn)
+    pattern = sn.pattern
     data = np.bincount(pattern.slot, weights=values.real[pattern.kept], minlength=pattern.nnz) + 1j * np.bincount(
         pattern.slot, weights=values.imag[pattern.kept], minlength=pattern.nnz
     )
     return sp.csc_matrix((data, pattern.indices, pattern.indptr), shape=(pattern.n, pattern.n))
 
 
-@dataclass(frozen=True)
-class _Pattern:
-    kept: IntArray  # the entries (branch parts, then node shunts) between open nodes
-    slot: IntArray  # each kept entry's place in the CSC data
-    indices: IntArray
-    indptr: IntArray
-    nnz: int
-    n: int
-
-
-_PATTERNS: dict[int, tuple[ScanNetwork, _Pattern]] = {}
-
-
-def _pattern(sn: ScanNetwork) -> _Pattern:
-    if id(sn) in _PATTERNS and _PATTERNS[id(sn)][0] is sn:
-        return _PATTERNS[id(sn)][1]
+def sparse_pattern(sn: ScanNetwork) -> SparsePattern:
+    """The admittance matrix's pattern between the open nodes, and where each entry goes."""
     br, n = sn.net.branches, sn.net.n_node
     rows = np.concatenate([br.f, br.f, br.t, br.t, np.arange(n)])
     cols = np.concatenate([br.f, br.t, br.f, br.t, np.arange(n)])
@@ -154,7 +160,7 @@ def _pattern(sn: ScanNetwork) -> _Pattern:
     linear = position[cols[kept]] * m + position[rows[kept]]  # column-major: CSC order
     unique, slot = np.unique(linear, return_inverse=True)
     counts = np.bincount(unique // m, minlength=m)
-    pattern = _Pattern(
+    pattern = SparsePattern(
         kept,
         slot,
         (unique % m).astype(np.int32),
@@ -162,5 +168,4 @@ def _pattern(sn: ScanNetwork) -> _Pattern:
         len(unique),
         m,
     )
-    _PATTERNS[id(sn)] = (sn, pattern)
     return pattern
