@@ -77,6 +77,7 @@ def test_the_scan_at_the_nominal_frequency_is_the_inverse_of_the_admittance_buil
     expected = np.zeros(net.n_node, dtype=complex)
     expected[kept] = np.diag(np.linalg.inv(y[np.ix_(kept, kept)])) * z_base[kept]
     result = scan(case, f_min_hz=25.0, f_max_hz=100.0, points=3, transfer=(("B3", "B9"),))
+    assert result.shorted == [net.node_ids[k] for k in sorted(held)]
     assert result.f_hz[1] == pytest.approx(50.0, rel=1e-14)  # the middle point is f* (geometric)
     np.testing.assert_allclose(result.z_ohm[1], expected, rtol=1e-10)
     i, j = (kept.index(net.node_ids.index(b)) for b in ("B3", "B9"))

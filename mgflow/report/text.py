@@ -558,6 +558,14 @@ def scan_summary(result: Any, source: str) -> str:
             f"mgflow scan: {result.case_name or source} ({source}), {len(result.f_hz)} points "
             f"{result.f_hz[0]:g}-{result.f_hz[-1]:g} Hz, units passive (LC filters, bridges shorted)",
             table(["bus", "kind", "f Hz", "order", "|Z| ohm", "Q"], rows, ["s", "s", ".2f", ".3f", ".4g", ".1f"]),
+            *(
+                [
+                    f"Z = 0 at {', '.join(result.shorted)}: held by an ideal source (a slack, a pv source or a "
+                    "unit without a filter)"
+                ]
+                if result.shorted
+                else []
+            ),
             "",
             *(warnings or ["no resonance near a switching band"]),
             *_harmonic_lines(result),

@@ -50,6 +50,11 @@ class ScanResult(ResultMethods):
     def status(self) -> str:
         return "resonance_near_switching" if self.warnings else "clear"
 
+    @property
+    def shorted(self) -> list[str]:
+        """The buses asked for that an ideal source holds (Z = 0 at every frequency)."""
+        return [bus for k, bus in enumerate(self.buses) if not np.any(self.z_ohm[:, k])]
+
     def _resonance_row(self, r: Resonance) -> dict[str, Any]:
         return {
             "bus": r.bus,
@@ -100,6 +105,7 @@ class ScanResult(ResultMethods):
             "case": self.case_name,
             "status": self.status,
             "buses": list(self.buses),
+            "shorted": self.shorted,
             "f_min_hz": float(self.f_hz[0]),
             "f_max_hz": float(self.f_hz[-1]),
             "points": len(self.f_hz),
