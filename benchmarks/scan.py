@@ -17,7 +17,7 @@ from pathlib import Path
 import numpy as np
 
 import mgflow
-from mgflow.scan.network import admittance_stack, scan_network
+from mgflow.scan.network import DENSE_MAX, admittance_at, admittance_stack, scan_network
 from mgflow.scan.run import impedances, scan
 
 sys.path.insert(0, str(Path(__file__).parent))
@@ -63,12 +63,10 @@ def row(table: Table, label: str, case: mgflow.Case, buses: tuple[str, ...] | No
     figure = median_time(lambda: impedances(sn, nu, nodes), 3)
     start = time.perf_counter()
     z = impedances(sn, nu[:50], nodes)
-    if len(sn.open_nodes) <= 300:
+    if len(sn.open_nodes) <= DENSE_MAX:
         stack = admittance_stack(sn, nu[:50])
         dense = np.array([np.linalg.inv(y) for y in stack])
     else:
-        from mgflow.scan.network import admittance_at
-
         dense = np.array([np.linalg.inv(admittance_at(sn, float(w)).toarray()) for w in nu[:50]])
     anchor = (time.perf_counter() - start) * POINTS / 50
     open_index = {int(n): k for k, n in enumerate(sn.open_nodes)}

@@ -18,14 +18,13 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-import scipy.sparse.linalg
 
 from mgflow import devices, elements
 from mgflow.case.model import Case
 from mgflow.errors import CaseError
 from mgflow.network import FloatArray
 from mgflow.periodic.converter import read_bridges
-from mgflow.scan.network import DENSE_MAX, ScanNetwork, admittance_at, admittance_stack
+from mgflow.scan.network import ScanNetwork, solved
 from mgflow.scan.resonance import switching_bands
 
 
@@ -71,21 +70,11 @@ def predict_harmonics(case: Case, sn: ScanNetwork, nodes: np.ndarray) -> Harmoni
             source = devices.spwm_harmonic_pu(int(h), bridges.m_f, m_index, half) * np.exp(1j * n * theta)
             g, b = elements.series_admittance(sn.filter_r_pu[k], sn.filter_x_pu[k], float(h))
             currents[j, position[node]] += source * (g + 1j * b)
-    voltages = _solved(sn, orders.astype(float), currents)
+    voltages = solved(sn, orders.astype(float), currents[:, :, None])[:, :, 0]
     amplitude = np.zeros((len(orders), len(nodes)))
     for c, node in enumerate(nodes):
         if int(node) in position:
             amplitude[:, c] = np.abs(voltages[:, position[int(node)]])
     return HarmonicPrediction(
         tuple(net.node_ids[int(n)] for n in nodes), orders, amplitude, np.asarray(state.vm_pu[nodes], dtype=float)
-    )
-
-
-def _solved(sn: ScanNetwork, nu: FloatArray, currents: np.ndarray) -> np.ndarray:
-    """The open nodes' voltages for the injections at each nu (dense together, or a sparse
-    LU each beyond DENSE_MAX nodes, as the scan)."""
-    if len(sn.open_nodes) <= DENSE_MAX:
-        return np.asarray(np.linalg.solve(admittance_stack(sn, nu), currents[:, :, None])[:, :, 0])
-    return np.array(
-        [scipy.sparse.linalg.splu(admittance_at(sn, float(w))).solve(i) for w, i in zip(nu, currents, strict=True)]
     )

@@ -19,6 +19,7 @@ from dataclasses import dataclass
 
 import numpy as np
 import scipy.sparse as sp
+import scipy.sparse.linalg
 
 from mgflow import devices, elements
 from mgflow.case.model import Case
@@ -130,6 +131,18 @@ def admittance_stack(sn: ScanNetwork, nu: FloatArray) -> ComplexArray:
     flat[:, diagonal] += shunts(sn, nu)
     full = flat.reshape(len(nu), n, n)
     return full[:, sn.open_nodes[:, None], sn.open_nodes[None, :]]
+
+
+def solved(sn: ScanNetwork, nu: FloatArray, rhs: ComplexArray) -> ComplexArray:
+    """(frequencies, open, k): Y(nu) X = rhs at each nu, rhs (open, k) for every frequency or
+    (frequencies, open, k); the frequencies at once as dense matrices up to DENSE_MAX open
+    nodes, else a sparse LU a frequency."""
+    per_frequency = rhs if rhs.ndim == 3 else np.broadcast_to(rhs, (len(nu), *rhs.shape))
+    if len(sn.open_nodes) <= DENSE_MAX:
+        return np.asarray(np.linalg.solve(admittance_stack(sn, nu), per_frequency))
+    return np.array(
+        [scipy.sparse.linalg.splu(admittance_at(sn, float(w))).solve(b) for w, b in zip(nu, per_frequency, strict=True)]
+    )
 
 
 def admittance_at(sn: ScanNetwork, nu: float) -> sp.csc_matrix:

@@ -8,7 +8,6 @@ from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
-import scipy.sparse.linalg
 
 from mgflow.case.model import Case
 from mgflow.errors import CaseError
@@ -16,7 +15,7 @@ from mgflow.network import ComplexArray, FloatArray
 from mgflow.periodic.converter import carrier_ratio
 from mgflow.results import KeyedTable, ResultMethods
 from mgflow.scan.harmonics import HarmonicPrediction, predict_harmonics
-from mgflow.scan.network import DENSE_MAX, ScanNetwork, admittance_at, admittance_stack, scan_network
+from mgflow.scan.network import ScanNetwork, scan_network, solved
 from mgflow.scan.resonance import Resonance, log_grid, near, resonances, switching_bands
 
 UNITS = ("passive", "closed-loop")
@@ -195,16 +194,9 @@ def impedances(sn: ScanNetwork, nu: FloatArray, nodes: np.ndarray, seen_at: np.n
     if not both:
         return out
     columns, into, rows = (np.array(v) for v in zip(*both, strict=True))
-    n = len(sn.open_nodes)
-    unit = np.zeros((n, len(into)), dtype=complex)
+    unit = np.zeros((len(sn.open_nodes), len(into)), dtype=complex)
     unit[into, np.arange(len(into))] = 1.0
-    if n <= DENSE_MAX:
-        solved = np.linalg.solve(admittance_stack(sn, nu), unit[None, :, :])
-        out[:, columns] = solved[:, rows, np.arange(len(rows))]
-    else:
-        for i, w in enumerate(nu):
-            solved = scipy.sparse.linalg.splu(admittance_at(sn, float(w))).solve(unit)
-            out[i, columns] = solved[rows, np.arange(len(rows))]
+    out[:, columns] = solved(sn, nu, unit)[:, rows, np.arange(len(rows))]
     # Z in ohm between two bases: Z_pu V_i V_j / S
     scale = np.sqrt(sn.z_base_ohm[nodes] * sn.z_base_ohm[seen])
     return np.asarray(out * scale[None, :], dtype=complex)
