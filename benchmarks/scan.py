@@ -17,6 +17,7 @@ from pathlib import Path
 import numpy as np
 
 import mgflow
+from mgflow.network import compile_network
 from mgflow.scan.network import DENSE_MAX, admittance_at, admittance_stack, scan_network
 from mgflow.scan.run import impedances, scan
 
@@ -88,6 +89,31 @@ def row(table: Table, label: str, case: mgflow.Case, buses: tuple[str, ...] | No
     )
 
 
+def closed_loop_row(table: Table, case: mgflow.Case, target: str) -> None:
+    """The linearised model built (model, power flow, Jacobians, eigendecomposition) and
+    evaluated at every node on the grid; anchor: a dense solve of (s I - A) a frequency."""
+    import dataclasses
+
+    from mgflow.scan.closed_loop import closed_loop
+
+    nodes = compile_network(case).node_ids
+    every = np.arange(len(nodes))
+    f = np.geomspace(10.0, 10_000.0, POINTS)
+    figure = median_time(lambda: closed_loop(case, nodes).impedances_pu(f, every, every), 3)
+    loop = closed_loop(case, nodes)
+    start = time.perf_counter()
+    dataclasses.replace(loop, modal=False).impedances_pu(f[:50], every, every)
+    anchor = (time.perf_counter() - start) * POINTS / 50
+    table.add(
+        f"hierarchical_12bus, closed-loop: build + {POINTS}-point grid at {len(nodes)} nodes "
+        f"({len(loop.eigenvalues)} states, modal {loop.modal})",
+        figure,
+        target,
+        f"dense solve a frequency {anchor:.3f} s (from 50)",
+        f"{anchor / figure:.1f}",
+    )
+
+
 def main() -> None:
     table = Table()
     row(
@@ -97,6 +123,7 @@ def main() -> None:
         None,
         "<= 50 ms",
     )
+    closed_loop_row(table, mgflow.load_case(ROOT / "cases" / "hierarchical_12bus.yaml"), "<= 0.3 s")
     big = synthetic(1000)
     row(table, "synthetic 1000-bus", big, tuple(f"B{k}" for k in range(5, 1000, 100)), "<= 2 s")
     table.print()

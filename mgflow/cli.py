@@ -614,7 +614,7 @@ def simulate(
 
     from mgflow.case.reader import load_case
     from mgflow.dynamics.builder import build_model
-    from mgflow.dynamics.events import read_events
+    from mgflow.dynamics.events import injected_nodes, read_events
     from mgflow.dynamics.simulate import simulate as run_simulation
     from mgflow.dynamics.simulate import simulation_notes
 
@@ -627,7 +627,7 @@ def simulate(
     case = load_case(case_path)
     events = read_events(events_path) if events_path is not None else []
     out, plots = _outputs(out_dir, plot_dir, "simulate", force)
-    model = build_model(case)
+    model = build_model(case, injected=injected_nodes(events))
     net = model.net
     for note in simulation_notes(model, events, t_end, init):
         click.echo(f"note: {note}", err=True)
@@ -933,7 +933,8 @@ def _compare(
     type=click.Choice(["passive", "closed-loop"]),
     default="passive",
     show_default=True,
-    help="The units as their LC filters with the bridge shorted (passive); closed-loop is not built yet.",
+    help="The units as their LC filters with the bridge shorted (passive), or the whole averaged model "
+    "linearised with every loop active (closed-loop: positive- and negative-sequence).",
 )
 @click.option(
     "--band-tol-pct",

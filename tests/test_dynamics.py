@@ -284,6 +284,12 @@ def test_bad_events_and_cases_without_filters_are_named(tmp_path):
     bad.write_text("events:\n  - {t_s: 0.5, load: R1, p_kw: 2}\n")
     out = invoke("simulate", CASES / "lab_3dg.yaml", "--t-end", "1", "--events", bad)
     assert out.exit_code == 2 and "impedance load" in out.output
+    bad.write_text("events:\n  - {t_s: 0.5, inject: PCC1, i_pu: 0.01}\n")
+    with pytest.raises(mgflow.CaseError, match=r"an inject event needs f_hz"):
+        read_events(bad)
+    bad.write_text("events:\n  - {t_s: 0.5, inject: NOPE, i_pu: 0.01, f_hz: 300}\n")
+    out = invoke("simulate", CASES / "lab_3dg.yaml", "--t-end", "1", "--events", bad)
+    assert out.exit_code == 2 and "'NOPE': no such node" in out.output
     out = invoke("modes", CASES / "grid_feeder.yaml")
     assert out.exit_code == 2 and "dgs[DG5].filter.l_mh" in out.output
 

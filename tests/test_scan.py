@@ -129,8 +129,8 @@ def test_the_command_writes_its_tables_and_refuses_what_it_cannot_do(tmp_path):
     assert (out / "impedance.png").stat().st_size > 10_000
     bad = runner.invoke(main, ["scan", str(CASES / "resonance_3dg.yaml"), "--bus", "N9"])
     assert bad.exit_code == 2 and "no node N9" in bad.output
-    loop = runner.invoke(main, ["scan", str(CASES / "resonance_3dg.yaml"), "--units", "closed-loop"])
-    assert loop.exit_code == 2 and "not built yet" in loop.output
+    loop = runner.invoke(main, ["scan", str(CASES / "resonance_3dg.yaml"), "--units", "closed-loop", "--harmonics"])
+    assert loop.exit_code == 2 and "passive units" in loop.output
 
 
 def test_the_sparse_and_the_dense_assembly_give_one_matrix():

@@ -68,6 +68,7 @@ class _Tables:
     # in the current leaving, d(state)/dt).
     leaving: dict[int, list[tuple[int, complex, Cx]]] = field(default_factory=dict)
     inductance_of: dict[str, float] = field(default_factory=dict)  # current state -> its reactance
+    probes: list[tuple[str, Cx]] = field(default_factory=list)  # injected nodes and their currents
 
     def __post_init__(self) -> None:
         self.outflow = [ZERO] * self.n_node
@@ -134,7 +135,9 @@ class _Context:
         return _unit_nu(self.net, self.par, self.unit_x, self.u_w, u)
 
 
-def build_model(case: Case, net: Network | None = None, *, stationary: bool = False) -> Model:
+def build_model(
+    case: Case, net: Network | None = None, *, stationary: bool = False, injected: tuple[str, ...] = ()
+) -> Model:
     """The averaged model of ``case`` (optionally on its already compiled network).
 
     ``stationary``: the network in the stationary (alpha-beta) frame with the angles absolute
@@ -142,6 +145,10 @@ def build_model(case: Case, net: Network | None = None, *, stationary: bool = Fa
     integrates. A droop-only island has no clock: its time symbol is then the first unit's
     angle over omega*, every rate is divided by that unit's frequency (p.u.), and a period of
     that "time" is one turn of the unit, whatever the island's frequency.
+
+    ``injected``: nodes that get a sinusoidal current source each (``_injections``), the
+    small-signal probe of ``mgflow simulate``'s inject event and of the closed-loop scan;
+    without them the model is the case's alone.
     """
     net = net if net is not None else compile_network(case)
     dyn = compile_dynamics(net)
@@ -161,6 +168,7 @@ def build_model(case: Case, net: Network | None = None, *, stationary: bool = Fa
     context = _Context(case, net, dyn, kinds, b_node, par, v, unit_x, u_w, u_v, frame, nu, time)
     for stamp in (_branches, _impedance_loads, _power_loads, _pq_sources, _shunts):
         stamp(tables, context)
+    _injections(tables, context, injected)
     unit_out = _units(tables, context)
     source_out = _stiff_sources(tables, context)
     alg = _node_equations(tables, context)
@@ -337,6 +345,28 @@ def _pq_sources(t: _Tables, c: _Context) -> None:
         t.outflow[node] = t.outflow[node] - i
 
 
+def _injections(t: _Tables, c: _Context, nodes: tuple[str, ...]) -> None:
+    """A current source into each node, i = y: its state y is the current in the frame, and
+    it turns at the source's stationary frequency less the frame's, y' = j (2 pi f - omega*
+    frame) y, so that y rotated by the frame's angle is I e^{j 2 pi f t} exactly, whatever
+    the frame does. f (``<node>.inj.f_hz``, negative for a negative-sequence source) is a
+    parameter; the amplitude and phase are the state's, so a source starts when an event
+    sets y. It enters Kirchhoff's law as a pq source's current does."""
+    index = {node_id: k for k, node_id in enumerate(c.net.node_ids)}
+    for node_id in nodes:
+        if node_id not in index:
+            known = ", ".join(c.net.node_ids)
+            raise CaseError(f"a current source at {node_id!r}: no such node (the nodes are {known})")
+        k = index[node_id]
+        f_hz = t.parameter(f"{node_id}.inj.f_hz", c.omega / (2.0 * np.pi))
+        y = t.x.add_complex(f"{node_id}.inj")
+        dy = y.j() * (2.0 * np.pi * f_hz - c.omega * c.frame)
+        t.set_rhs(f"{node_id}.inj", dy)
+        t.leaving[k].append((len(t.x.names) - 2, -1.0, dy))
+        t.outflow[k] = t.outflow[k] - y
+        t.probes.append((node_id, y))
+
+
 def _shunts(t: _Tables, c: _Context) -> None:
     """Bus conductances and reactors; capacitors are node states, except at a stiff source,
     which carries them quasi-statically."""
@@ -505,6 +535,7 @@ def _assemble(
         mean_nu = source_nu
     out = [v.re for v in c.v] + [v.im for v in c.v] + unit_p + unit_q + unit_nu + [mean_nu]
     out += source_out[0] + source_out[1]
+    out += [part for _, y in t.probes for part in (y.re, y.im)]
     output_names = (
         [f"{i}.v_d" for i in net.node_ids]
         + [f"{i}.v_q" for i in net.node_ids]
@@ -514,6 +545,7 @@ def _assemble(
         + ["nu"]
         + [f"{i}.p_pu" for i in net.sources.ids]
         + [f"{i}.q_pu" for i in net.sources.ids]
+        + [f"{node}.inj_{part}" for node, _ in t.probes for part in ("d", "q")]
     )
     ode = ca.vertcat(*[t.rhs[name] for name in x.names])
     if c.stationary and not net.frequency_fixed:

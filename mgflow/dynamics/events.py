@@ -6,6 +6,10 @@ events:
   - {t_s: 0.5, load: L6, scale: 1.5}             # any load scaled (impedance: its admittance)
   - {t_s: 1.0, disconnect: DG5}                  # the unit trips: its breaker opens
   - {t_s: 1.5, secondary: off}                   # secondary control off (or on)
+  - {t_s: 0.2, inject: B3, i_pu: 0.001, f_hz: 300, phase_deg: 0}
+    # a sinusoidal current source into a node from then on: peak i_pu (p.u. of the node's
+    # base current), stationary frequency f_hz (negative: negative sequence), phase_deg its
+    # angle in the model's frame at t_s; i_pu 0 ends it
 ```
 """
 
@@ -30,14 +34,15 @@ _KEYS = {
     "load": {"t_s", "load", "p_kw", "q_kvar", "scale"},
     "disconnect": {"t_s", "disconnect"},
     "secondary": {"t_s", "secondary"},
+    "inject": {"t_s", "inject", "i_pu", "f_hz", "phase_deg"},
 }
 
 
 @dataclass(frozen=True)
 class Event:
     t_s: float
-    kind: str  # load, disconnect, secondary
-    target: str  # load id, unit id, or "on"/"off"
+    kind: str  # load, disconnect, secondary, inject
+    target: str  # load id, unit id, "on"/"off", or node id
     values: dict[str, float] = field(default_factory=dict)
     source: str = "<memory>"  # the events file, for messages
 
@@ -47,6 +52,12 @@ class Event:
             return f"t = {self.t_s:g} s: load {self.target} -> {what}"
         if self.kind == "disconnect":
             return f"t = {self.t_s:g} s: unit {self.target} disconnected"
+        if self.kind == "inject":
+            v = self.values
+            return (
+                f"t = {self.t_s:g} s: current {v['i_pu']:g} p.u. at {v['f_hz']:g} Hz "
+                f"({v.get('phase_deg', 0.0):g} deg) into {self.target}"
+            )
         return f"t = {self.t_s:g} s: secondary control {self.target}"
 
 
@@ -64,7 +75,7 @@ def _event(row: Any, label: str, source: str) -> Event:
         raise CaseError("expected a mapping such as {t_s: 0.5, load: L4, p_kw: 20}", source, "events", label)
     kinds = [kind for kind in _KEYS if kind in row]
     if len(kinds) != 1:
-        raise CaseError("an event needs exactly one of load, disconnect, secondary", source, "events", label)
+        raise CaseError("an event needs exactly one of load, disconnect, secondary, inject", source, "events", label)
     kind = kinds[0]
     unknown = sorted(set(map(str, row)) - _KEYS[kind])
     if unknown:
@@ -83,6 +94,11 @@ def _event(row: Any, label: str, source: str) -> Event:
             raise CaseError("a load event needs p_kw, q_kvar or scale", source, "events", label)
         if "scale" in values and len(values) > 1:
             raise CaseError("give either scale or p_kw/q_kvar", source, "events", label, "scale")
+    if kind == "inject":
+        missing = [key for key in ("i_pu", "f_hz") if key not in row]
+        if missing:
+            raise CaseError(f"an inject event needs {' and '.join(missing)}", source, "events", label, missing[0])
+        values = {key: _number(row, key, label, source) for key in ("i_pu", "f_hz", "phase_deg") if key in row}
     if kind == "secondary" and target not in ("on", "off"):
         raise CaseError(f"expected on or off, got {target!r}", source, "events", label, "secondary")
     return Event(t, kind, target, values, source)
@@ -128,6 +144,20 @@ def check_events(model: Model, events: Sequence[Event]) -> None:
             raise CaseError(f"no unit {event.target!r} in the case", source, "events", label, "disconnect")
         if event.kind == "secondary" and net.secondary is None:
             raise CaseError("the case has no secondary control", source, "events", label, "secondary")
+        if event.kind == "inject" and f"{event.target}.inj.f_hz" not in model.parameter_index:
+            raise CaseError(
+                f"the model was built without a current source at {event.target}: "
+                "build_model(case, injected=injected_nodes(events))",
+                source,
+                "events",
+                label,
+                "inject",
+            )
+
+
+def injected_nodes(events: Sequence[Event]) -> tuple[str, ...]:
+    """The nodes the events inject into, each once, for ``build_model(..., injected=)``."""
+    return tuple(dict.fromkeys(e.target for e in events if e.kind == "inject"))
 
 
 def apply_event(model: Model, event: Event, x: FloatArray, p: FloatArray) -> tuple[FloatArray, FloatArray]:
@@ -153,6 +183,16 @@ def apply_event(model: Model, event: Event, x: FloatArray, p: FloatArray) -> tup
         off = [k for k, unit in enumerate(units) if p[pi[f"{unit}.connected"]] == 0.0]
         held = np.concatenate([model.unit_states[k] for k in off])
         x = project_invariants(model, x, held)
+    elif event.kind == "inject":
+        v = event.values
+        si = model.state_index
+        y = v["i_pu"] * np.exp(1j * np.radians(v.get("phase_deg", 0.0)))
+        columns = np.array([si[f"{event.target}.inj.d"], si[f"{event.target}.inj.q"]], dtype=np.int64)
+        x[columns] = y.real, y.imag
+        p[pi[f"{event.target}.inj.f_hz"]] = v["f_hz"]
+        # A current source cannot step into a node where only inductors meet: their
+        # currents take the step (the flux redistributes), with the source held.
+        x = project_invariants(model, x, columns)
     else:
         p[pi["secondary.on"]] = 1.0 if event.target == "on" else 0.0
     return x, p

@@ -14,7 +14,7 @@ import numpy as np
 
 from mgflow.case.model import Case
 from mgflow.dynamics.builder import build_model
-from mgflow.dynamics.events import Event, apply_event, check_events
+from mgflow.dynamics.events import Event, apply_event, check_events, injected_nodes
 from mgflow.dynamics.model import Model
 from mgflow.dynamics.operating_point import accurate_power_flow, flat_point, power_flow_point
 from mgflow.errors import ConvergenceError
@@ -220,7 +220,11 @@ def simulate(
     (two rows at the event time). The integration restarts at every event and every
     ``segment_s``, where ``on_progress(t, steps so far)`` is called."""
     start = time.perf_counter()
-    model = case_or_model if isinstance(case_or_model, Model) else build_model(case_or_model)
+    model = (
+        case_or_model
+        if isinstance(case_or_model, Model)
+        else build_model(case_or_model, injected=injected_nodes(events))
+    )
     check_events(model, events)
     if x0 is None:
         x, z = initial_point(model, init)

@@ -545,6 +545,12 @@ def methods_summary(comparison: Any, source: str) -> str:
     )
 
 
+_UNITS_SAID = {
+    "passive": "passive (LC filters, bridges shorted)",
+    "closed-loop": "closed-loop (the averaged model linearised, every loop active; positive sequence)",
+}
+
+
 def scan_summary(result: Any, source: str) -> str:
     """Per bus its resonances (the thesis's Fig. 1.14 in numbers), then the warnings."""
     rows = [(r.bus, r.kind, r.f_hz, r.f_hz / result.f_nominal_hz, r.z_ohm, r.quality) for r in result.resonances]
@@ -556,7 +562,7 @@ def scan_summary(result: Any, source: str) -> str:
     return "\n".join(
         [
             f"mgflow scan: {result.case_name or source} ({source}), {len(result.f_hz)} points "
-            f"{result.f_hz[0]:g}-{result.f_hz[-1]:g} Hz, units passive (LC filters, bridges shorted)",
+            f"{result.f_hz[0]:g}-{result.f_hz[-1]:g} Hz, units {_UNITS_SAID[result.units]}",
             table(["bus", "kind", "f Hz", "order", "|Z| ohm", "Q"], rows, ["s", "s", ".2f", ".3f", ".4g", ".1f"]),
             *(
                 [
@@ -566,6 +572,7 @@ def scan_summary(result: Any, source: str) -> str:
                 if result.shorted
                 else []
             ),
+            *(f"note: {note}" for note in result.notes),
             "",
             *(warnings or ["no resonance near a switching band"]),
             *_harmonic_lines(result),

@@ -4,6 +4,7 @@ and the switching harmonics that land near them (thesis ch. 1.2)."""
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -19,6 +20,7 @@ from mgflow.scan.network import ScanNetwork, scan_network, solved
 from mgflow.scan.resonance import Resonance, log_grid, near, resonances, switching_bands
 
 UNITS = ("passive", "closed-loop")
+POLE_WIDTH = 1e-4  # relative: a resonance this near a droop island's pole at f1 is that pole
 
 
 @dataclass(frozen=True)
@@ -44,6 +46,9 @@ class ScanResult(ResultMethods):
     harmonics: HarmonicPrediction | None = None
     transfer: tuple[tuple[str, str], ...] = ()  # (into, seen at) pairs asked for
     z_transfer_ohm: ComplexArray | None = None  # (frequencies, pairs)
+    units: str = "passive"
+    z_negative_ohm: ComplexArray | None = None  # closed-loop: the negative-sequence Z_kk(f)
+    notes: tuple[str, ...] = ()
 
     @property
     def status(self) -> str:
@@ -77,6 +82,10 @@ class ScanResult(ResultMethods):
         for name, z in named:
             columns[f"{name}.z_ohm"] = np.abs(z)
             columns[f"{name}.phase_deg"] = np.degrees(np.angle(z))
+        if self.z_negative_ohm is not None:
+            for k, bus in enumerate(self.buses):
+                columns[f"{bus}.zn_ohm"] = np.abs(self.z_negative_ohm[:, k])
+                columns[f"{bus}.zn_phase_deg"] = np.degrees(np.angle(self.z_negative_ohm[:, k]))
         return columns
 
     def harmonic_rows(self) -> list[dict[str, Any]]:
@@ -103,6 +112,8 @@ class ScanResult(ResultMethods):
             "harmonics_thd_pct": harmonics,
             "case": self.case_name,
             "status": self.status,
+            "units": self.units,
+            "notes": list(self.notes),
             "buses": list(self.buses),
             "shorted": self.shorted,
             "f_min_hz": float(self.f_hz[0]),
@@ -131,8 +142,11 @@ def scan(
     and, with ``harmonics``, the predicted switching harmonics."""
     if units not in UNITS:
         raise CaseError(f"--units must be passive or closed-loop, got {units!r}")
-    if units == "closed-loop":
-        raise CaseError("--units closed-loop is not built yet: the scan models the units as passive filters")
+    if units == "closed-loop" and harmonics:
+        raise CaseError(
+            "--harmonics predicts with passive units (the bridges' sidebands behind their filters); "
+            "run it without --units closed-loop"
+        )
     if not 0.0 < f_min_hz < f_max_hz:
         raise CaseError(f"expected 0 < --f-min < --f-max, got {f_min_hz:g} and {f_max_hz:g} Hz")
     if points < 3:
@@ -141,7 +155,15 @@ def scan(
     chosen = _chosen(sn, buses)
     f_nom = sn.net.omega_nom_rad_s / (2.0 * math.pi)
     f_hz = log_grid(f_min_hz, f_max_hz, points)
-    z = impedances(sn, f_hz / f_nom, chosen)
+    into, seen = chosen, chosen
+    if transfer:
+        into, seen = (_chosen(sn, tuple(pair[i] for pair in transfer), "--transfer") for i in (0, 1))
+    pole_hz = None
+    if units == "passive":
+        z_of = _passive(sn, f_nom)
+    else:
+        z_of, pole_hz = _closed_loop(case, sn, np.concatenate([chosen, into, seen]))
+    z = z_of(f_hz, chosen, chosen)
     found: list[Resonance] = []
     names = [sn.net.node_ids[i] for i in chosen]
     for k, node in enumerate(chosen):
@@ -149,9 +171,16 @@ def scan(
             continue
 
         def magnitude(f: float, node: int = node) -> float:
-            return float(abs(impedances(sn, np.array([f / f_nom]), np.array([node]))[0, 0]))
+            return float(abs(z_of(np.array([f]), np.array([node]), np.array([node]))[0, 0]))
 
         found += resonances(names[k], f_hz, np.abs(z[:, k]), magnitude)
+    notes = []
+    if pole_hz is not None:
+        found = [r for r in found if abs(r.f_hz / pole_hz - 1.0) > POLE_WIDTH]
+        notes.append(
+            f"Z has a pole at the island's frequency {pole_hz:.6f} Hz, left out of the resonances: a droop "
+            "island's angle is free, and a current at that frequency turns the whole island"
+        )
     bands = _bands(case, f_nom)
     warnings = [
         BandWarning(r.bus, unit, r.f_hz, r.f_hz / f_nom, h)
@@ -160,10 +189,10 @@ def scan(
         for h in near(r.f_hz / f_nom, unit_bands, band_tolerance)
     ]
     predicted = predict_harmonics(case, sn, chosen) if harmonics else None
-    z_transfer = None
-    if transfer:
-        into, seen = (_chosen(sn, tuple(pair[i] for pair in transfer), "--transfer") for i in (0, 1))
-        z_transfer = impedances(sn, f_hz / f_nom, into, seen)
+    z_transfer = z_of(f_hz, into, seen) if transfer else None
+    # A negative-sequence space vector turns at -f: its ratio is Z(-f), and the sequence
+    # phasors' convention (phase a's phasor, the same as the passive scan's) is its conjugate.
+    z_negative = np.conj(z_of(-f_hz, chosen, chosen)) if units == "closed-loop" else None
     return ScanResult(
         case.name,
         tuple(names),
@@ -177,7 +206,40 @@ def scan(
         predicted,
         tuple(transfer),
         z_transfer,
+        units,
+        z_negative,
+        tuple(notes),
     )
+
+
+ImpedanceFunction = Callable[[FloatArray, np.ndarray, np.ndarray], ComplexArray]
+
+
+def _passive(sn: ScanNetwork, f_nom_hz: float) -> ImpedanceFunction:
+    def z_of(f_hz: FloatArray, into: np.ndarray, seen: np.ndarray) -> ComplexArray:
+        return impedances(sn, f_hz / f_nom_hz, into, seen)
+
+    return z_of
+
+
+def _closed_loop(case: Case, sn: ScanNetwork, needed: np.ndarray) -> tuple[ImpedanceFunction, float | None]:
+    """(frequencies, pairs) in ohm from the linearised averaged model, probes at ``needed``
+    (a negative frequency is the negative sequence's), and the frequency of its pole in a
+    droop island (None where the frequency is held)."""
+    from mgflow.scan.closed_loop import closed_loop
+
+    nodes = np.unique(needed)
+    loop = closed_loop(case, tuple(sn.net.node_ids[i] for i in nodes))
+    position = {int(node): k for k, node in enumerate(nodes)}
+
+    def z_of(f_hz: FloatArray, into: np.ndarray, seen: np.ndarray) -> ComplexArray:
+        a = np.array([position[int(i)] for i in into], dtype=np.int64)
+        b = np.array([position[int(i)] for i in seen], dtype=np.int64)
+        scale = np.sqrt(sn.z_base_ohm[into] * sn.z_base_ohm[seen])
+        return np.asarray(loop.impedances_pu(f_hz, a, b) * scale[None, :])
+
+    pole = None if sn.net.frequency_fixed else loop.at_zero.omega_frame_rad_s / (2.0 * math.pi)
+    return z_of, pole
 
 
 def impedances(sn: ScanNetwork, nu: FloatArray, nodes: np.ndarray, seen_at: np.ndarray | None = None) -> ComplexArray:
