@@ -54,23 +54,81 @@ def charging_at_ends(b_pu: Any, tap_re: Any, tap_im: Any) -> Pair:
     return 0.5 * b_pu / (tap_re * tap_re + tap_im * tap_im), 0.5 * b_pu
 
 
-def branch_two_port(r_pu: Any, x_pu: Any, b_pu: Any, tap_re: Any, tap_im: Any, w_pu: Any) -> BranchParts:
-    """MATPOWER's branch: a series RL element with half the charging b at each end and an
-    ideal transformer t = ratio e^{j shift} = tap_re + j tap_im at the from end;
-    y_tt = y_s + j w b/2, y_ff = y_s / |t|^2 + j w b / (2 |t|^2), y_ft = -y_s / conj(t),
-    y_tf = -y_s / t."""
-    g_s, b_s = series_admittance(r_pu, x_pu, w_pu)
-    b_from, b_to = charging_at_ends(b_pu, tap_re, tap_im)
-    _, b_from_w = shunt_admittance(0.0, b_from, w_pu)
-    _, b_to_w = shunt_admittance(0.0, b_to, w_pu)
+def pi_two_port(g_s: Any, b_s: Any, y_from: Pair, y_to: Pair, tap_re: Any, tap_im: Any) -> BranchParts:
+    """A π: the series admittance g_s + j b_s, the shunts y_from and y_to at its two ends
+    (y_from as the from node sees it, behind the transformer) and an ideal transformer
+    t = tap_re + j tap_im at the from end; y_tt = y_s + y_to, y_ff = y_s / |t|^2 + y_from,
+    y_ft = -y_s / conj(t), y_tf = -y_s / t."""
     tap2 = tap_re * tap_re + tap_im * tap_im
     c, s = tap_re / tap2, tap_im / tap2  # 1 / conj(t) = c + j s
     return BranchParts(
-        ff=(g_s / tap2, b_s / tap2 + b_from_w),
+        ff=(g_s / tap2 + y_from[0], b_s / tap2 + y_from[1]),
         ft=(-(g_s * c - b_s * s), -(g_s * s + b_s * c)),
         tf=(-(g_s * c + b_s * s), -(b_s * c - g_s * s)),
-        tt=(g_s, b_s + b_to_w),
+        tt=(g_s + y_to[0], b_s + y_to[1]),
     )
+
+
+def branch_two_port(r_pu: Any, x_pu: Any, b_pu: Any, tap_re: Any, tap_im: Any, w_pu: Any) -> BranchParts:
+    """MATPOWER's branch (a line ``model: pi`` or ``short``, a feeder): a series RL element
+    with half the charging b at each end and an ideal transformer t = ratio e^{j shift} =
+    tap_re + j tap_im at the from end (``pi_two_port``)."""
+    g_s, b_s = series_admittance(r_pu, x_pu, w_pu)
+    b_from, b_to = charging_at_ends(b_pu, tap_re, tap_im)
+    return pi_two_port(g_s, b_s, shunt_admittance(0.0, b_from, w_pu), shunt_admittance(0.0, b_to, w_pu), tap_re, tap_im)
+
+
+class UniformLine(NamedTuple):
+    """A uniform line's exact equivalent π at w and its d/dw (complex arrays)."""
+
+    z_series: Any
+    y_half: Any
+    dz_series: Any
+    dy_half: Any
+
+
+# Below this |theta^2| the hyperbolic ratios are their Taylor series (to theta^8), which
+# the closed forms lose to cancellation; the series' first omitted term is below 1e-17.
+_SERIES_THETA2 = 1e-3
+
+
+def uniform_line(r_pu: Any, x_pu: Any, b_pu: Any, w_pu: Any) -> UniformLine:
+    """The telegrapher's equations solved exactly for a line of total series r + j w x and
+    total shunt j w b (x and b at omega*, spread uniformly along it): with theta^2 = z y,
+    the equivalent π has Z' = z sinh(theta) / theta and, at each end,
+    Y'/2 = (y / 2) tanh(theta / 2) / (theta / 2); at theta -> 0 it is the lumped π.
+    Complex numpy arithmetic (the hyperbolic functions of a complex argument), for the
+    formulations that evaluate numbers: the power flow and the scan."""
+    import numpy as np
+
+    r, x, b, w = (np.asarray(v, dtype=float) for v in (r_pu, x_pu, b_pu, w_pu))
+    z, y = r + 1j * w * x, 1j * w * b
+    u = z * y
+    du = 1j * (x * y + z * b)  # d(z y)/dw
+    small = np.abs(u) < _SERIES_THETA2
+    safe = np.where(small, 1.0, u)
+    theta = np.sqrt(safe)
+    q = theta / 2.0
+    sinh_ratio = np.where(small, 1 + u / 6 + u**2 / 120 + u**3 / 5040, np.sinh(theta) / theta)
+    d_sinh = np.where(small, 1 / 6 + u / 60 + u**2 / 1680, (np.cosh(theta) - sinh_ratio) / (2 * safe))
+    tanh_ratio = np.where(small, 1 - u / 12 + u**2 / 120 - 17 * u**3 / 20160, np.tanh(q) / q)
+    d_tanh = np.where(small, -1 / 12 + u / 60 - 17 * u**2 / 6720, (q / np.cosh(q) ** 2 - np.tanh(q)) / (8 * q**3))
+    return UniformLine(
+        z_series=z * sinh_ratio,
+        y_half=0.5 * y * tanh_ratio,
+        dz_series=1j * x * sinh_ratio + z * d_sinh * du,
+        dy_half=0.5j * b * tanh_ratio + 0.5 * y * d_tanh * du,
+    )
+
+
+def distributed_two_port(r_pu: Any, x_pu: Any, b_pu: Any, tap_re: Any, tap_im: Any, w_pu: Any) -> BranchParts:
+    """A line ``model: distributed``: its exact equivalent π (``uniform_line``) behind the
+    from end's transformer (``pi_two_port``)."""
+    line = uniform_line(r_pu, x_pu, b_pu, w_pu)
+    y_s = 1.0 / line.z_series
+    tap2 = tap_re * tap_re + tap_im * tap_im
+    y_h = line.y_half
+    return pi_two_port(y_s.real, y_s.imag, (y_h.real / tap2, y_h.imag / tap2), (y_h.real, y_h.imag), tap_re, tap_im)
 
 
 def power_admittance(v_abs2: Any, p_pu: Any, q_pu: Any) -> Pair:

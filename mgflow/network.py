@@ -21,6 +21,7 @@ from numpy.typing import NDArray
 from mgflow import elements
 from mgflow.case.model import Case
 from mgflow.case.validate import control_node, internal_node_id, one_network
+from mgflow.errors import CaseError
 
 FloatArray = NDArray[np.float64]
 IntArray = NDArray[np.int64]
@@ -41,6 +42,7 @@ class Branches:
     tap: ComplexArray  # ratio * exp(j shift) at the from end
     s_max_pu: FloatArray  # nan where not given
     n_lines: int  # the first n_lines are lines, the rest feeders
+    distributed: NDArray[np.bool_]  # lines of model distributed: r, x, b are their totals
 
     @property
     def element_ids(self) -> list[str]:
@@ -256,6 +258,13 @@ def _branches_and_impedance_loads(case: Case, nodes: _Nodes, kw: float) -> tuple
     impedance = [load for load in case.loads if not _is_power_load(load)]
     imp_node = np.array([index[load["bus"]] for load in impedance], dtype=np.int64)
     line_cols = _columns(lines, *_IMPEDANCE_KEYS, "tap_ratio", "shift_deg", "s_max_kva")
+    distributed = np.array([line.get("model") == "distributed" for line in lines], dtype=bool)
+    if distributed.any():
+        # A distributed line is carried by its totals (the exact law spreads them again).
+        length, r_km, l_km, c_km = _columns(lines, "length_km", "r_ohm_per_km", "l_mh_per_km", "c_uf_per_km").T
+        for column, per_km in ((_IMPEDANCE_KEYS.index("r_ohm"), _given(r_km)), (_IMPEDANCE_KEYS.index("l_mh"), l_km),
+                               (_IMPEDANCE_KEYS.index("c_uf"), c_km)):  # fmt: skip
+            line_cols[distributed, column] = (per_km * length)[distributed]
     parts = (line_cols[:, :7], _columns(feeders, *_IMPEDANCE_KEYS), _columns(impedance, *_IMPEDANCE_KEYS))
     z_all = _impedances_pu(
         np.vstack(parts), nodes.z_base_ohm[np.concatenate([line_f, feeder_f, imp_node])], case.omega_nom_rad_s
@@ -273,6 +282,7 @@ def _branches_and_impedance_loads(case: Case, nodes: _Nodes, kw: float) -> tuple
         tap=np.concatenate([ratio * np.exp(1j * np.radians(shift_deg)), np.ones(n_feeder)]).astype(complex),
         s_max_pu=np.concatenate([line_s_max * kw, np.full(n_feeder, math.nan)]),
         n_lines=n_line,
+        distributed=np.concatenate([distributed, np.zeros(n_feeder, dtype=bool)]),
     )
     loads = ImpedanceLoads(ids=tuple(load["id"] for load in impedance), node=imp_node, r_pu=imp_z[0], x_pu=imp_z[1])
     return branches, loads
@@ -406,14 +416,58 @@ class BranchAdmittances:
     ytt: ComplexArray
 
 
-def branch_admittances(br: Branches, nu: float) -> tuple[BranchAdmittances, BranchAdmittances]:
-    """MATPOWER's branch model (``mgflow.elements.branch_two_port``) at nu, and its
-    derivative in nu (the Newton Jacobian's, written by hand)."""
+def refuse_distributed(net: Network, study: str) -> None:
+    """A study whose model takes lumped lines (the time domain, the EOPF) names the first
+    distributed line instead of approximating it silently."""
+    br = net.branches
+    if br.distributed.any():
+        line = br.ids[int(np.flatnonzero(br.distributed)[0])]
+        raise CaseError(
+            f"{study} takes lumped lines; {line} is model: distributed (solve, sweep and the passive scan take "
+            "it exactly): give it model: pi with its totals r_ohm, l_mh, c_uf",
+            net.case.source,
+            "lines",
+            line,
+            "model",
+        )
+
+
+def branch_parts(br: Branches, nu: Any) -> elements.BranchParts:
+    """Every branch's two-port at nu (a number or a column of frequencies): MATPOWER's
+    branch (``elements.branch_two_port``), the exact one for the distributed lines."""
     parts = elements.branch_two_port(br.r_pu, br.x_pu, br.b_pu, br.tap.real, br.tap.imag, nu)
-    value = BranchAdmittances(*(re + 1j * im for re, im in parts))
+    if not br.distributed.any():
+        return parts
+    k = br.distributed
+    exact = elements.distributed_two_port(br.r_pu[k], br.x_pu[k], br.b_pu[k], br.tap.real[k], br.tap.imag[k], nu)
+    return elements.BranchParts(
+        *(
+            (_merged(lumped_re, k, line_re), _merged(lumped_im, k, line_im))
+            for (lumped_re, lumped_im), (line_re, line_im) in zip(parts, exact, strict=True)
+        )
+    )
+
+
+def _merged(lumped: Any, k: NDArray[np.bool_], exact: Any) -> FloatArray:
+    """The lumped values with the branches k (the last axis) replaced by ``exact``."""
+    shape = np.broadcast_shapes(np.shape(lumped), (*np.shape(exact)[:-1], len(k)))
+    out = np.array(np.broadcast_to(lumped, shape), dtype=float)
+    out[..., k] = exact
+    return out
+
+
+def branch_admittances(br: Branches, nu: float) -> tuple[BranchAdmittances, BranchAdmittances]:
+    """Every branch's two-port at nu (``branch_parts``) and its derivative in nu (the
+    Newton Jacobian's, written by hand)."""
+    value = BranchAdmittances(*(re + 1j * im for re, im in branch_parts(br, nu)))
     g_s, b_s = elements.series_admittance(br.r_pu, br.x_pu, nu)
     dys = -1j * br.x_pu * (g_s + 1j * b_s) ** 2  # d/dnu of 1 / (r + j nu x)
     dytt = dys + 0.5j * br.b_pu
+    if br.distributed.any():
+        k = br.distributed
+        line = elements.uniform_line(br.r_pu[k], br.x_pu[k], br.b_pu[k], nu)
+        dys[k] = -line.dz_series / line.z_series**2
+        dytt[k] = dys[k] + line.dy_half
     deriv = BranchAdmittances(dytt / np.abs(br.tap) ** 2, -dys / br.tap.conj(), -dys / br.tap, dytt)
     return value, deriv
 

@@ -202,8 +202,32 @@ LINES = Key(
             POSITIVE,
         ),
         Key("shift_deg", NUMBER, "phase shift of the from end (transformer)", "deg", 0.0),
+        Key(
+            "model",
+            STRING,
+            "short: series RL, no charging; pi: series RL with c_uf/b_pu split to the ends; "
+            "distributed: the telegrapher's equations solved exactly from the per-km keys "
+            "(power flow and scan; the time-domain and EOPF models take lumped lines). "
+            "Absent: pi where a charging is given, else short",
+            choices=("short", "pi", "distributed"),
+        ),
+        Key("length_km", NUMBER, "length (model: distributed)", "km", sign=POSITIVE),
+        Key(
+            "r_ohm_per_km",
+            NUMBER,
+            "series resistance per phase per km (model: distributed; absent means 0)",
+            "ohm/km",
+            sign=NONNEGATIVE,
+        ),
+        Key("l_mh_per_km", NUMBER, "series inductance per phase per km (model: distributed)", "mH/km", sign=POSITIVE),
+        Key("c_uf_per_km", NUMBER, "shunt capacitance per phase per km (model: distributed)", "uF/km", sign=POSITIVE),
     ),
-    rules=(*_IMPEDANCE_RULES, "from and to must differ; give c_uf or b_pu, not both."),
+    rules=(
+        *_IMPEDANCE_RULES,
+        "from and to must differ; give c_uf or b_pu, not both.",
+        "model: distributed takes length_km, l_mh_per_km, c_uf_per_km (and r_ohm_per_km, default 0) "
+        "instead of the lumped keys; the per-km keys are for it alone; a short line has no charging.",
+    ),
 )
 
 LOADS = Key(

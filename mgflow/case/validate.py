@@ -94,9 +94,38 @@ def _impedance(row: Mapping[str, Any], source: str, table: str, row_id: str, pre
         yield error("b_pu", "give c_uf or b_pu, not both")
 
 
+_LUMPED_KEYS = ("r_ohm", "r_pu", "l_mh", "x_ohm", "x_pu", "c_uf", "b_pu")
+_PER_KM_KEYS = ("length_km", "r_ohm_per_km", "l_mh_per_km", "c_uf_per_km")
+
+
+def _line_model(line: Mapping[str, Any], source: str) -> Iterator[CaseError]:
+    """The keys each line model takes (the lumped ones are checked by ``_impedance``)."""
+
+    def error(key: str, message: str) -> CaseError:
+        return CaseError(message, source, "lines", line["id"], key)
+
+    model = line.get("model")
+    if model == "distributed":
+        for key in ("length_km", "l_mh_per_km", "c_uf_per_km"):
+            if line.get(key) is None:
+                yield error(key, f"a distributed line needs {key}")
+        lumped = [key for key in _LUMPED_KEYS if line.get(key) is not None]
+        if lumped:
+            yield error(lumped[0], f"a distributed line is given per km: {lumped[0]} is for a lumped line")
+        return
+    per_km = [key for key in _PER_KM_KEYS if line.get(key) is not None]
+    if per_km:
+        yield error(per_km[0], f"{per_km[0]} is for model: distributed (this line is {model or 'lumped'})")
+    if model == "short":
+        charged = [key for key in ("c_uf", "b_pu") if line.get(key) is not None]
+        if charged:
+            yield error(charged[0], "a short line has no charging: give model: pi, or leave the model out")
+    yield from _impedance(line, source, "lines", line["id"])
+
+
 def _lines(data: Data, source: str) -> Iterator[CaseError]:
     for line in rows(data, "lines"):
-        yield from _impedance(line, source, "lines", line["id"])
+        yield from _line_model(line, source)
     for dg in rows(data, "dgs"):
         if dg.get("feeder"):
             yield from _impedance(dg["feeder"], source, "dgs", dg["id"], "feeder.")
@@ -306,7 +335,7 @@ def _hierarchical(data: Data, source: str) -> Iterator[CaseError]:
                 driven[dg_id] = bus
 
 
-_PHYSICAL_KEYS = ("r_ohm", "l_mh", "x_ohm", "c_uf")
+_PHYSICAL_KEYS = ("r_ohm", "l_mh", "x_ohm", "c_uf", "r_ohm_per_km", "l_mh_per_km", "c_uf_per_km")
 
 
 def _voltage_base(data: Data, source: str) -> Iterator[CaseError]:

@@ -23,7 +23,7 @@ from mgflow.dynamics.complex_sx import ZERO, Cx
 from mgflow.dynamics.model import Invariant, Model, StationaryParts, droop_slopes_pu
 from mgflow.dynamics.parameters import Dynamics, compile_dynamics
 from mgflow.errors import CaseError
-from mgflow.network import HIERARCHICAL, FloatArray, IntArray, Network, compile_network
+from mgflow.network import HIERARCHICAL, FloatArray, IntArray, Network, compile_network, refuse_distributed
 
 
 class _Symbols:
@@ -592,6 +592,7 @@ def _assemble(
 
 
 def _check_supported(case: Case, net: Network) -> None:
+    refuse_distributed(net, "the time-domain model")
     seen: dict[int, str] = {}
     for src_id, node, kind in zip(net.sources.ids, net.sources.node, net.sources.kind, strict=True):
         if kind == "pq":

@@ -24,7 +24,7 @@ import numpy as np
 from mgflow import devices, elements
 from mgflow.case.model import Case
 from mgflow.errors import CaseError
-from mgflow.network import DROOP, FloatArray, IntArray, Network, compile_network
+from mgflow.network import DROOP, FloatArray, IntArray, Network, compile_network, refuse_distributed
 
 NO_LIMIT_PU = 1e6  # a capacity that never binds, for units without s_max_kva
 MAX_STABILITY_CUTS = 8
@@ -133,6 +133,7 @@ def decision_box(case: Case, key: str, nominal: FloatArray) -> tuple[FloatArray,
 
 
 def _check_supported(case: Case, net: Network) -> None:
+    refuse_distributed(net, "the EOPF")
     if (net.units.control != DROOP).any():
         bad = [u for u, c in zip(net.units.ids, net.units.control, strict=True) if c != DROOP]
         raise CaseError(

@@ -3,7 +3,8 @@ frequencies at once, with every element by its law in ``mgflow.elements``.
 
 What each element is in the scan (the usual harmonic-scan assumptions, documented in the
 README):
-- lines and feeders: MATPOWER's branch (series RL, half its charging at each end);
+- lines and feeders: MATPOWER's branch (series RL, half its charging at each end), or a
+  distributed line's exact two-port, as in the power flow;
 - bus shunts and impedance loads: as in the power flow, at nu;
 - power loads: the impedance that draws their power at the power flow's voltage and
   frequency (series R with an inductance where Q > 0, with a capacitance where Q < 0);
@@ -24,7 +25,7 @@ import scipy.sparse.linalg
 from mgflow import devices, elements
 from mgflow.case.model import Case
 from mgflow.dynamics.parameters import unit_filters_pu
-from mgflow.network import ComplexArray, FloatArray, IntArray, Network, compile_network
+from mgflow.network import ComplexArray, FloatArray, IntArray, Network, branch_parts, compile_network
 from mgflow.pf.result import PowerFlowResult
 from mgflow.pf.solve import solve
 
@@ -123,7 +124,7 @@ def admittance_stack(sn: ScanNetwork, nu: FloatArray) -> ComplexArray:
     """(frequencies, open, open): the admittance matrix at each nu, shorted nodes removed."""
     net = sn.net
     br, n = net.branches, net.n_node
-    parts = elements.branch_two_port(br.r_pu, br.x_pu, br.b_pu, br.tap.real, br.tap.imag, nu[:, None])
+    parts = branch_parts(br, nu[:, None])
     flat = np.zeros((len(nu), n * n), dtype=complex)
     for (re, im), rows, cols in zip(parts, (br.f, br.f, br.t, br.t), (br.f, br.t, br.f, br.t), strict=True):
         flat += (np.asarray(re) + 1j * np.asarray(im)) @ _scatter(rows * n + cols, n * n)
@@ -150,7 +151,7 @@ def admittance_at(sn: ScanNetwork, nu: float) -> sp.csc_matrix:
     pattern built once, its entries summed into it at each frequency."""
     net = sn.net
     br = net.branches
-    parts = elements.branch_two_port(br.r_pu, br.x_pu, br.b_pu, br.tap.real, br.tap.imag, nu)
+    parts = branch_parts(br, nu)
     values = np.concatenate(
         [np.asarray(re) + 1j * np.asarray(im) for re, im in parts] + [shunts(sn, np.array([nu]))[0]]
     )

@@ -1,6 +1,6 @@
 """Resonances of a driving-point impedance: each local maximum of |Z(f)| on the grid is a
-parallel resonance, each local minimum a series one, refined by Brent's method on |Z| to
-REFINE_RTOL of its frequency; its quality factor is f0 over the width between the two
+parallel resonance, each local minimum a series one, refined by Brent's method on |Z| and
+then on its slope (``_refined``); its quality factor is f0 over the width between the two
 frequencies where |Z| is the peak's over sqrt(2) (a valley's times sqrt(2)), found by
 bisection on the grid's bracket (nan where that level is not reached inside the scan)."""
 
@@ -16,6 +16,8 @@ import scipy.optimize
 from mgflow.network import FloatArray
 
 REFINE_RTOL = 1e-11  # of the resonance frequency: far inside the issue's 0.1 %, and cheap
+SLOPE_STEP = 1e-6  # in log f: the central difference's half-step (truncation ~1e-12, round-off ~1e-10)
+SLOPE_BRACKET = 1e-5  # in log f: around the value search's extremum, far beyond its error
 
 
 @dataclass(frozen=True)
@@ -51,10 +53,22 @@ def resonances(bus: str, f_hz: FloatArray, z_abs: FloatArray, magnitude: Callabl
 
 
 def _refined(objective: Callable[[float], float], low: float, high: float) -> float:
-    result = scipy.optimize.minimize_scalar(
-        objective, bounds=(low, high), method="bounded", options={"xatol": REFINE_RTOL}
+    """The extremum in log f: bracketed by Brent's search on the values, which places it to
+    about sqrt(eps) of the curvature's scale only, then the zero of the slope's central
+    difference, which places it to about eps / SLOPE_STEP."""
+    coarse = float(
+        scipy.optimize.minimize_scalar(
+            objective, bounds=(low, high), method="bounded", options={"xatol": REFINE_RTOL}
+        ).x
     )
-    return float(result.x)
+
+    def slope(log_f: float) -> float:
+        return objective(log_f + SLOPE_STEP) - objective(log_f - SLOPE_STEP)
+
+    a, b = max(low, coarse - SLOPE_BRACKET), min(high, coarse + SLOPE_BRACKET)
+    if slope(a) * slope(b) >= 0.0:
+        return coarse
+    return float(scipy.optimize.brentq(slope, a, b, xtol=1e-15, rtol=4 * np.finfo(float).eps))
 
 
 def _crossing(f_hz: FloatArray, z_abs: FloatArray, level: float, magnitude: Callable[[float], float]) -> float | None:
