@@ -365,7 +365,15 @@ def plot_scan(result: Any, out: OutputDir) -> list[Path]:
         phase.semilogx(result.f_hz, np.degrees(np.angle(z)), lw=0.9, color=line.get_color())
         marked = [r for r in result.resonances if r.bus == bus]
         mag.plot([r.f_hz for r in marked], [r.z_ohm for r in marked], "o", ms=3, color=line.get_color())
-    mag.set(ylabel="|Z| (ohm)", title=f"{result.case_name}: driving-point impedances (shaded: switching bands)")
+        if result.z_negative_ohm is not None:
+            zn = result.z_negative_ohm[:, k]
+            mag.loglog(result.f_hz, np.abs(zn), lw=0.7, ls="--", color=line.get_color())
+            phase.semilogx(result.f_hz, np.degrees(np.angle(zn)), lw=0.7, ls="--", color=line.get_color())
+    what = "passive units" if result.z_negative_ohm is None else "closed-loop units; dashed: negative sequence"
+    mag.set(
+        ylabel="|Z| (ohm)",
+        title=f"{result.case_name}: driving-point impedances\n{what} (shaded: switching bands)",
+    )
     phase.set(xlabel="frequency (Hz)", ylabel="phase (deg)")
     for ax in (mag, phase):
         ax.grid(alpha=0.3, which="both")
