@@ -192,7 +192,10 @@ def pss(
 
 def _method(name: str) -> Method:
     if name not in METHODS:
-        raise CaseError(f"--method must be one of {', '.join(METHODS)}, got {name!r}")
+        raise CaseError(
+            f"--method must be one of {', '.join(METHODS)} (or all, as --compare-methods: mgflow.compare_methods), "
+            f"got {name!r}"
+        )
     return METHODS[name]
 
 
