@@ -937,6 +937,13 @@ def _compare(
     "linearised with every loop active (closed-loop: positive- and negative-sequence).",
 )
 @click.option(
+    "--power-loads",
+    type=click.Choice(["impedance", "admittance"]),
+    help="Power loads as the series R-L (R-C) that draws their power (impedance, the passive default) or as "
+    "conj(S)/|V|^2 on the space vector at every frequency, as the time-domain and switched models carry them "
+    "(admittance, closed-loop's).",
+)
+@click.option(
     "--band-tol-pct",
     type=POSITIVE,
     default=5.0,
@@ -970,6 +977,7 @@ def scan(
     f_max_hz: float,
     points: int,
     units: str,
+    power_loads: str | None,
     band_tol_pct: float,
     transfer_pairs: str | None,
     harmonics: bool,
@@ -996,7 +1004,9 @@ def scan(
     out, plots = _outputs(out_dir, plot_dir, "scan", force)
     chosen = tuple(b.strip() for b in buses.split(",") if b.strip()) if buses else None
     transfer = tuple(_pair(item) for item in transfer_pairs.split(",") if item.strip()) if transfer_pairs else ()
-    result = run_scan(case, chosen, f_min_hz, f_max_hz, points, units, band_tol_pct / 100.0, harmonics, transfer)
+    result = run_scan(
+        case, chosen, f_min_hz, f_max_hz, points, units, band_tol_pct / 100.0, harmonics, transfer, power_loads
+    )
     click.echo(to_json(result.to_dict()) if as_json else scan_summary(result, str(case_path)))
     if out is not None:
         out.write_text("scan.json", to_json(result.to_dict()))

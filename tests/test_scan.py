@@ -83,6 +83,19 @@ def test_the_scan_at_the_nominal_frequency_is_the_inverse_of_the_admittance_buil
     i, j = (kept.index(net.node_ids.index(b)) for b in ("B3", "B9"))
     transfer = np.linalg.inv(y[np.ix_(kept, kept)])[j, i] * np.sqrt(z_base[kept[i]] * z_base[kept[j]])
     assert result.z_transfer_ohm[1, 0] == pytest.approx(transfer, rel=1e-10)
+    # The time domain's law for the power loads: the same at f* to the positive sequence,
+    # its conjugate admittance to the negative one; the other elements are reciprocal.
+    law = scan(case, f_min_hz=25.0, f_max_hz=100.0, points=3, power_loads="admittance")
+    np.testing.assert_allclose(law.z_ohm[1], expected, rtol=1e-10)
+    for load_id, node in zip(net.power_loads.ids, net.power_loads.node, strict=True):
+        s_pu = (loads[load_id]["p_kw"] + 1j * loads[load_id]["q_kvar"]) * 1e3 / net.s_base_va
+        y[node, node] += (
+            s_pu / pf.buses[net.node_ids[node]]["v_pu"] ** 2 - np.conj(s_pu) / pf.buses[net.node_ids[node]]["v_pu"] ** 2
+        )
+    negative = np.zeros(net.n_node, dtype=complex)
+    negative[kept] = np.diag(np.linalg.inv(y[np.ix_(kept, kept)])) * z_base[kept]
+    np.testing.assert_allclose(law.z_negative_ohm[1], negative, rtol=1e-10)
+    assert np.max(np.abs(law.z_negative_ohm[1] - law.z_ohm[1])) > 1e-3 * np.max(np.abs(law.z_ohm[1]))
 
 
 def test_spwm_bands_are_the_characteristic_sidebands():
@@ -145,29 +158,51 @@ def test_the_sparse_and_the_dense_assembly_give_one_matrix():
         np.testing.assert_allclose(admittance_at(sn, float(w)).toarray(), stack[k], rtol=1e-13, atol=1e-13)
 
 
-def test_the_predicted_carrier_sidebands_are_the_switched_orbits_on_pss_3dg(tmp_path):
-    """The frequency domain against the time domain (a second implementation): at every bus
-    the m_f -+ 2 pair's rms equals the switched periodic orbit's to 1 % (measured 0.3 %).
-    One by one they differ by up to 6 %: the current loop samples once a carrier, where the
-    pair aliases to one baseband signal of order 2, and its response moves amplitude
-    between the two; the prediction leaves the controls out."""
+def _ratios(case, orbit, power_loads):
+    """Per node and predicted order: the switched orbit's amplitude over the prediction's."""
+    predicted = scan(case, f_min_hz=40.0, f_max_hz=60.0, points=3, harmonics=True, power_loads=power_loads).harmonics
+    amplitudes = {row["id"]: row["amplitudes_pu"] for row in orbit.harmonics}
+    return {
+        (bus, int(h)): amplitudes[bus][int(h) - 1] / predicted.amplitude_pu[j, k]
+        for k, bus in enumerate(predicted.buses)
+        for j, h in enumerate(predicted.orders)
+        if h <= len(amplitudes[bus])
+    }
+
+
+def test_the_predicted_sidebands_are_the_switched_orbits_with_the_time_domains_power_loads(tmp_path):
+    """The frequency domain against the time domain (a second implementation), pss_3dg. The
+    switched model carries its power load LD2 as conj(S)/|V|^2 on the space vector at every
+    frequency; predicted with that law (--power-loads admittance), every sideband at every
+    node is the orbit's within 5 % (measured 4.6 %, DG1's 17th), the m_f -+ 2 and
+    2 m_f +- 1 pairs within 1.5 % (measured 0.9 %): what is left is the controls' and the
+    sampling's. With LD2 as the R-L that draws its power (the scan's default), the 2 m_f
+    group at the buses is half the prediction (measured 0.45-0.63): the load's law, not the
+    controls, made that gap."""
     case = mgflow.load_case(CASES / "pss_3dg.yaml")
     orbit = mgflow.pss(case, floquet_count=1)
-    predicted = scan(case, f_min_hz=40.0, f_max_hz=60.0, points=3, harmonics=True).harmonics
-    orders = list(predicted.orders)
-    pair = [orders.index(19), orders.index(23)]
-    for row in orbit.harmonics:
-        if not row["id"].startswith("B"):
-            continue
-        ours = predicted.amplitude_pu[pair, predicted.buses.index(row["id"])]
-        theirs = row["amplitudes_pu"][[18, 22]]
-        assert np.hypot(*ours) == pytest.approx(np.hypot(*theirs), rel=1e-2)
+    same_law = _ratios(case, orbit, "admittance")
+    assert all(abs(r - 1) < 0.05 for r in same_law.values())
+    assert all(abs(r - 1) < 0.015 for (_, h), r in same_law.items() if h in (19, 23, 41, 43))
+    impedance = _ratios(case, orbit, "impedance")
+    assert all(r < 0.7 for (bus, h), r in impedance.items() if bus.startswith("B") and h in (37, 41, 43, 47))
     out = tmp_path / "out"
     result = CliRunner().invoke(
         main, ["scan", str(CASES / "pss_3dg.yaml"), "--harmonics", "--points", "50", "--out", str(out)]
     )
     assert result.exit_code == 0 and "predicted switching harmonics" in result.output
     assert (out / "harmonics.csv").read_text().startswith("bus,order,amplitude_pu,pct")
+
+
+def test_the_predicted_carrier_pair_is_the_switched_orbits_on_pss_9dg():
+    """pss_9dg (m_f 200, four power loads): the 198th and 202nd at every node within 1 % of
+    the orbit (measured 0.3 %) with the time domain's power-load law; with the R-L law they
+    were 0.28 and 2.6 times apart at the PCC."""
+    case = mgflow.load_case(CASES / "pss_9dg.yaml")
+    same_law = _ratios(case, mgflow.pss(case, floquet_count=1), "admittance")
+    pair = [r for (_, h), r in same_law.items() if h in (198, 202)]
+    assert len(pair) == 2 * 27
+    assert all(abs(r - 1) < 0.01 for r in pair)
 
 
 def test_transfer_impedances_are_reciprocal_and_written(tmp_path):

@@ -551,6 +551,12 @@ _UNITS_SAID = {
 }
 
 
+_LOADS_SAID = {
+    "impedance": "the series R-L (R-C) that draws their power",
+    "admittance": "conj(S)/|V|^2 on the space vector (the time-domain model's law)",
+}
+
+
 def scan_summary(result: Any, source: str) -> str:
     """Per bus its resonances (the thesis's Fig. 1.14 in numbers), then the warnings."""
     rows = [(r.bus, r.kind, r.f_hz, r.f_hz / result.f_nominal_hz, r.z_ohm, r.quality) for r in result.resonances]
@@ -562,7 +568,8 @@ def scan_summary(result: Any, source: str) -> str:
     return "\n".join(
         [
             f"mgflow scan: {result.case_name or source} ({source}), {len(result.f_hz)} points "
-            f"{result.f_hz[0]:g}-{result.f_hz[-1]:g} Hz, units {_UNITS_SAID[result.units]}",
+            f"{result.f_hz[0]:g}-{result.f_hz[-1]:g} Hz, units {_UNITS_SAID[result.units]}, "
+            f"power loads as {_LOADS_SAID[result.power_loads]}",
             table(["bus", "kind", "f Hz", "order", "|Z| ohm", "Q"], rows, ["s", "s", ".2f", ".3f", ".4g", ".1f"]),
             *(
                 [

@@ -7,10 +7,13 @@ network): V_h its bridge's regular-sampled SPWM sideband (``devices.spwm_harmoni
 the modulation index its bridge voltage needs at the power flow's point, with phase
 n theta (theta the bridge voltage's angle, n = h - m m_f; the carriers are common, so the
 sidebands' own phases are the same for every unit). The bus voltages are the network's
-transfer impedances times these currents, superposed. What this leaves out, and
-``mgflow pss`` keeps: the controllers' response to the harmonics (the current loop sees
-them and modulates them back), the sampling's baseband harmonics, the harmonics' effect on
-the fundamental.
+transfer impedances times these currents, superposed, each order at its sequence (its
+baseband order n's: n = 1 mod 3 positive, 2 negative), which the power loads' admittance
+law tells apart. What this leaves out, and ``mgflow pss`` keeps: the controllers' response
+to the harmonics (the current loop sees them and modulates them back), the sampling's
+baseband harmonics, the harmonics' effect on the fundamental; with the power loads as the
+switched model carries them (``admittance``) those are a few per cent on pss_3dg and
+pss_9dg (tested).
 """
 
 from __future__ import annotations
@@ -70,7 +73,9 @@ def predict_harmonics(case: Case, sn: ScanNetwork, nodes: np.ndarray) -> Harmoni
             source = devices.spwm_harmonic_pu(int(h), bridges.m_f, m_index, half) * np.exp(1j * n * theta)
             g, b = elements.series_admittance(sn.filter_r_pu[k], sn.filter_x_pu[k], float(h))
             currents[j, position[node]] += source * (g + 1j * b)
-    voltages = solved(sn, orders.astype(float), currents[:, :, None])[:, :, 0]
+    # each sideband's sequence is its baseband order n's (the carrier's phase is common to the legs)
+    negative = np.array([int(h - bridges.m_f * round(h / bridges.m_f)) % 3 == 2 for h in orders], dtype=bool)
+    voltages = solved(sn, orders.astype(float), currents[:, :, None], negative)[:, :, 0]
     amplitude = np.zeros((len(orders), len(nodes)))
     for c, node in enumerate(nodes):
         if int(node) in position:

@@ -6,8 +6,11 @@ README):
 - lines and feeders: MATPOWER's branch (series RL, half its charging at each end), or a
   distributed line's exact two-port, as in the power flow;
 - bus shunts and impedance loads: as in the power flow, at nu;
-- power loads: the impedance that draws their power at the power flow's voltage and
-  frequency (series R with an inductance where Q > 0, with a capacitance where Q < 0);
+- power loads (``POWER_LOAD_LAWS``): ``impedance``, the impedance that draws their power at
+  the power flow's voltage and frequency (series R with an inductance where Q > 0, with a
+  capacitance where Q < 0), the usual harmonic-scan assumption; or ``admittance``, the law
+  the time-domain and switched models carry: conj(S) / |V|^2 on the space vector at every
+  frequency (for a negative-sequence phasor its conjugate);
 - units (``passive``): the LC filter with the bridge a short circuit, the filter inductor
   from the capacitor node to ground beside the capacitor; a unit without a filter, a
   slack and a pv source are ideal voltage sources: their nodes are shorted (Z = 0).
@@ -21,6 +24,7 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.sparse as sp
 import scipy.sparse.linalg
+from numpy.typing import NDArray
 
 from mgflow import devices, elements
 from mgflow.case.model import Case
@@ -30,6 +34,7 @@ from mgflow.pf.result import PowerFlowResult
 from mgflow.pf.solve import solve
 
 DENSE_MAX = 300  # open nodes up to which the frequencies are solved together as dense matrices
+POWER_LOAD_LAWS = ("impedance", "admittance")
 
 
 @dataclass(frozen=True)
@@ -53,6 +58,7 @@ class ScanNetwork:
     filter_x_pu: FloatArray
     filter_b_pu: FloatArray
     power_flow: PowerFlowResult  # the operating point the loads and the converters are read at
+    power_loads_as: str = "impedance"  # one of POWER_LOAD_LAWS
 
     @functools.cached_property
     def pattern(self) -> SparsePattern:
@@ -64,7 +70,7 @@ class ScanNetwork:
         return np.asarray(self.net.node_v_base_kv**2 / (self.net.s_base_va * 1e-6), dtype=float)
 
 
-def scan_network(case: Case) -> ScanNetwork:
+def scan_network(case: Case, power_loads_as: str = "impedance") -> ScanNetwork:
     """The case's network with its loads read at the power flow's operating point."""
     net = compile_network(case)
     power_flow = solve(case)
@@ -89,25 +95,35 @@ def scan_network(case: Case) -> ScanNetwork:
         filter_x_pu=filters.x_f_pu[has],
         filter_b_pu=filters.b_f_pu[has],
         power_flow=power_flow,
+        power_loads_as=power_loads_as,
     )
 
 
-def shunts(sn: ScanNetwork, nu: FloatArray) -> ComplexArray:
-    """(frequencies, nodes): every element to ground at each node at each nu."""
+def shunts(sn: ScanNetwork, nu: FloatArray, negative: NDArray[np.bool_] | None = None) -> ComplexArray:
+    """(frequencies, nodes): every element to ground at each node at each nu, as phasors of
+    the positive sequence, or of the negative one where ``negative``."""
     net, nu_col = sn.net, nu[:, None]
     g, b = elements.shunt_admittance(net.g_shunt_pu, net.b_shunt_pu, nu_col)
     total = np.asarray(g + 1j * b, dtype=complex) * np.ones((len(nu), net.n_node))
     il = net.impedance_loads
     parts = [(il.node, _series(il.r_pu, il.x_pu, nu_col))]
-    # a power load's reactance is an inductor's or, where it supplies vars, a capacitor's
-    seen = np.where(sn.load_x_pu >= 0.0, nu_col, 1.0 / nu_col)
-    parts.append((net.power_loads.node, _series(sn.load_r_pu, sn.load_x_pu, seen)))
+    parts.append((net.power_loads.node, _power_loads(sn, nu_col, negative)))
     g_c, b_c = elements.shunt_admittance(0.0, sn.filter_b_pu, nu_col)
     parts.append((sn.filter_node, _series(sn.filter_r_pu, sn.filter_x_pu, nu_col) + 1j * b_c + g_c))
     for node, values in parts:
         if len(node):
             total += values @ _scatter(node, net.n_node)
     return total
+
+
+def _power_loads(sn: ScanNetwork, nu_col: FloatArray, negative: NDArray[np.bool_] | None) -> ComplexArray:
+    if sn.power_loads_as == "admittance":
+        y = 1.0 / (sn.load_r_pu + 1j * sn.load_x_pu)  # conj(S) / |V|^2 at the power flow's point
+        flip = np.zeros(len(nu_col), dtype=bool) if negative is None else negative
+        return np.asarray(np.where(flip[:, None], np.conj(y)[None, :], y[None, :]), dtype=complex)
+    # a power load's reactance is an inductor's or, where it supplies vars, a capacitor's
+    seen = np.where(sn.load_x_pu >= 0.0, nu_col, 1.0 / nu_col)
+    return _series(sn.load_r_pu, sn.load_x_pu, seen)
 
 
 def _series(r: FloatArray, x: FloatArray, w: FloatArray) -> ComplexArray:
@@ -120,7 +136,7 @@ def _scatter(node: IntArray, n: int) -> sp.csr_matrix:
     return sp.csr_matrix((np.ones(len(node)), (np.arange(len(node)), node)), shape=(len(node), n))
 
 
-def admittance_stack(sn: ScanNetwork, nu: FloatArray) -> ComplexArray:
+def admittance_stack(sn: ScanNetwork, nu: FloatArray, negative: NDArray[np.bool_] | None = None) -> ComplexArray:
     """(frequencies, open, open): the admittance matrix at each nu, shorted nodes removed."""
     net = sn.net
     br, n = net.branches, net.n_node
@@ -129,31 +145,39 @@ def admittance_stack(sn: ScanNetwork, nu: FloatArray) -> ComplexArray:
     for (re, im), rows, cols in zip(parts, (br.f, br.f, br.t, br.t), (br.f, br.t, br.f, br.t), strict=True):
         flat += (np.asarray(re) + 1j * np.asarray(im)) @ _scatter(rows * n + cols, n * n)
     diagonal = np.arange(n) * (n + 1)
-    flat[:, diagonal] += shunts(sn, nu)
+    flat[:, diagonal] += shunts(sn, nu, negative)
     full = flat.reshape(len(nu), n, n)
     return full[:, sn.open_nodes[:, None], sn.open_nodes[None, :]]
 
 
-def solved(sn: ScanNetwork, nu: FloatArray, rhs: ComplexArray) -> ComplexArray:
-    """(frequencies, open, k): Y(nu) X = rhs at each nu, rhs (open, k) for every frequency or
-    (frequencies, open, k); the frequencies at once as dense matrices up to DENSE_MAX open
-    nodes, else a sparse LU a frequency."""
+def solved(
+    sn: ScanNetwork, nu: FloatArray, rhs: ComplexArray, negative: NDArray[np.bool_] | None = None
+) -> ComplexArray:
+    """(frequencies, open, k): Y(nu) X = rhs at each nu (of the negative sequence where
+    ``negative``), rhs (open, k) for every frequency or (frequencies, open, k); the
+    frequencies at once as dense matrices up to DENSE_MAX open nodes, else a sparse LU a
+    frequency."""
     per_frequency = rhs if rhs.ndim == 3 else np.broadcast_to(rhs, (len(nu), *rhs.shape))
     if len(sn.open_nodes) <= DENSE_MAX:
-        return np.asarray(np.linalg.solve(admittance_stack(sn, nu), per_frequency))
+        return np.asarray(np.linalg.solve(admittance_stack(sn, nu, negative), per_frequency))
+    flips = np.zeros(len(nu), dtype=bool) if negative is None else negative
     return np.array(
-        [scipy.sparse.linalg.splu(admittance_at(sn, float(w))).solve(b) for w, b in zip(nu, per_frequency, strict=True)]
+        [
+            scipy.sparse.linalg.splu(admittance_at(sn, float(w), bool(flip))).solve(b)
+            for w, b, flip in zip(nu, per_frequency, flips, strict=True)
+        ]
     )
 
 
-def admittance_at(sn: ScanNetwork, nu: float) -> sp.csc_matrix:
+def admittance_at(sn: ScanNetwork, nu: float, negative: bool = False) -> sp.csc_matrix:
     """The sparse admittance matrix at one nu, shorted nodes removed (large networks): the
     pattern built once, its entries summed into it at each frequency."""
     net = sn.net
     br = net.branches
     parts = branch_parts(br, nu)
     values = np.concatenate(
-        [np.asarray(re) + 1j * np.asarray(im) for re, im in parts] + [shunts(sn, np.array([nu]))[0]]
+        [np.asarray(re) + 1j * np.asarray(im) for re, im in parts]
+        + [shunts(sn, np.array([nu]), np.array([negative]))[0]]
     )
     pattern = sn.pattern
     data = np.bincount(pattern.slot, weights=values.real[pattern.kept], minlength=pattern.nnz) + 1j * np.bincount(

@@ -16,7 +16,7 @@ from mgflow.network import ComplexArray, FloatArray
 from mgflow.periodic.converter import carrier_ratio
 from mgflow.results import KeyedTable, ResultMethods
 from mgflow.scan.harmonics import HarmonicPrediction, predict_harmonics
-from mgflow.scan.network import ScanNetwork, scan_network, solved
+from mgflow.scan.network import POWER_LOAD_LAWS, ScanNetwork, scan_network, solved
 from mgflow.scan.resonance import Resonance, log_grid, near, resonances, switching_bands
 
 UNITS = ("passive", "closed-loop")
@@ -47,6 +47,7 @@ class ScanResult(ResultMethods):
     transfer: tuple[tuple[str, str], ...] = ()  # (into, seen at) pairs asked for
     z_transfer_ohm: ComplexArray | None = None  # (frequencies, pairs)
     units: str = "passive"
+    power_loads: str = "impedance"
     z_negative_ohm: ComplexArray | None = None  # closed-loop: the negative-sequence Z_kk(f)
     notes: tuple[str, ...] = ()
 
@@ -113,6 +114,7 @@ class ScanResult(ResultMethods):
             "case": self.case_name,
             "status": self.status,
             "units": self.units,
+            "power_loads": self.power_loads,
             "notes": list(self.notes),
             "buses": list(self.buses),
             "shorted": self.shorted,
@@ -135,13 +137,23 @@ def scan(
     band_tolerance: float = 0.05,
     harmonics: bool = False,
     transfer: tuple[tuple[str, str], ...] = (),
+    power_loads: str | None = None,
 ) -> ScanResult:
     """Z_kk(f) at ``buses`` (default: every node) on a logarithmic grid, its resonances
     refined, a warning for each within ``band_tolerance`` of a converter's switching band,
     the ``transfer`` impedances (the voltage at b for a unit current into a, per pair (a, b))
-    and, with ``harmonics``, the predicted switching harmonics."""
+    and, with ``harmonics``, the predicted switching harmonics. ``power_loads``: the law of
+    the power loads (``scan.network.POWER_LOAD_LAWS``; passive units default to impedance,
+    the closed-loop model carries the admittance)."""
     if units not in UNITS:
         raise CaseError(f"--units must be passive or closed-loop, got {units!r}")
+    power_loads = power_loads or ("impedance" if units == "passive" else "admittance")
+    if power_loads not in POWER_LOAD_LAWS:
+        raise CaseError(f"--power-loads must be impedance or admittance, got {power_loads!r}")
+    if units == "closed-loop" and power_loads != "admittance":
+        raise CaseError(
+            "--units closed-loop carries the power loads as the time-domain model does (--power-loads admittance)"
+        )
     if units == "closed-loop" and harmonics:
         raise CaseError(
             "--harmonics predicts with passive units (the bridges' sidebands behind their filters); "
@@ -151,7 +163,7 @@ def scan(
         raise CaseError(f"expected 0 < --f-min < --f-max, got {f_min_hz:g} and {f_max_hz:g} Hz")
     if points < 3:
         raise CaseError(f"--points must be at least 3, got {points}")
-    sn = scan_network(case)
+    sn = scan_network(case, power_loads)
     chosen = _chosen(sn, buses)
     f_nom = sn.net.omega_nom_rad_s / (2.0 * math.pi)
     f_hz = log_grid(f_min_hz, f_max_hz, points)
@@ -192,7 +204,9 @@ def scan(
     z_transfer = z_of(f_hz, into, seen) if transfer else None
     # A negative-sequence space vector turns at -f: its ratio is Z(-f), and the sequence
     # phasors' convention (phase a's phasor, the same as the passive scan's) is its conjugate.
-    z_negative = np.conj(z_of(-f_hz, chosen, chosen)) if units == "closed-loop" else None
+    # Passive elements and impedance loads are the same to both sequences.
+    both = units == "closed-loop" or power_loads == "admittance"
+    z_negative = np.conj(z_of(-f_hz, chosen, chosen)) if both else None
     return ScanResult(
         case.name,
         tuple(names),
@@ -207,6 +221,7 @@ def scan(
         tuple(transfer),
         z_transfer,
         units,
+        power_loads,
         z_negative,
         tuple(notes),
     )
@@ -216,8 +231,12 @@ ImpedanceFunction = Callable[[FloatArray, np.ndarray, np.ndarray], ComplexArray]
 
 
 def _passive(sn: ScanNetwork, f_nom_hz: float) -> ImpedanceFunction:
+    """As ``_closed_loop``'s: space vectors, a negative frequency the negative sequence's."""
+
     def z_of(f_hz: FloatArray, into: np.ndarray, seen: np.ndarray) -> ComplexArray:
-        return impedances(sn, f_hz / f_nom_hz, into, seen)
+        negative = np.asarray(f_hz) < 0.0
+        z = impedances(sn, np.abs(f_hz) / f_nom_hz, into, seen, negative)
+        return np.asarray(np.where(negative[:, None], np.conj(z), z))
 
     return z_of
 
@@ -242,9 +261,16 @@ def _closed_loop(case: Case, sn: ScanNetwork, needed: np.ndarray) -> tuple[Imped
     return z_of, pole
 
 
-def impedances(sn: ScanNetwork, nu: FloatArray, nodes: np.ndarray, seen_at: np.ndarray | None = None) -> ComplexArray:
+def impedances(
+    sn: ScanNetwork,
+    nu: FloatArray,
+    nodes: np.ndarray,
+    seen_at: np.ndarray | None = None,
+    negative: np.ndarray | None = None,
+) -> ComplexArray:
     """(frequencies, nodes): in ohm at each nu, the voltage at ``seen_at[k]`` (default
-    ``nodes[k]``: Z_kk) for a unit current into ``nodes[k]``; 0 where either is shorted."""
+    ``nodes[k]``: Z_kk) for a unit current into ``nodes[k]``, as positive-sequence phasors
+    (negative-sequence ones where ``negative``); 0 where either is shorted."""
     seen = nodes if seen_at is None else seen_at
     position = {int(node): k for k, node in enumerate(sn.open_nodes)}
     both = [
@@ -258,7 +284,7 @@ def impedances(sn: ScanNetwork, nu: FloatArray, nodes: np.ndarray, seen_at: np.n
     columns, into, rows = (np.array(v) for v in zip(*both, strict=True))
     unit = np.zeros((len(sn.open_nodes), len(into)), dtype=complex)
     unit[into, np.arange(len(into))] = 1.0
-    out[:, columns] = solved(sn, nu, unit)[:, rows, np.arange(len(rows))]
+    out[:, columns] = solved(sn, nu, unit, negative)[:, rows, np.arange(len(rows))]
     # Z in ohm between two bases: Z_pu V_i V_j / S
     scale = np.sqrt(sn.z_base_ohm[nodes] * sn.z_base_ohm[seen])
     return np.asarray(out * scale[None, :], dtype=complex)
