@@ -19,6 +19,7 @@ README):
 from __future__ import annotations
 
 import functools
+from collections.abc import Iterator
 from dataclasses import dataclass
 
 import numpy as np
@@ -39,12 +40,12 @@ POWER_LOAD_LAWS = ("impedance", "admittance")
 
 @dataclass(frozen=True)
 class SparsePattern:
-    kept: IntArray  # the entries (branch parts, then node shunts) between open nodes
-    slot: IntArray  # each kept entry's place in the CSC data
     indices: IntArray
     indptr: IntArray
-    nnz: int
     n: int
+    assembly: (
+        sp.csr_matrix
+    )  # (CSC data, entries): each entry (branch parts, then node shunts) between open nodes summed into its place
 
 
 @dataclass(frozen=True)
@@ -160,30 +161,40 @@ def solved(
     per_frequency = rhs if rhs.ndim == 3 else np.broadcast_to(rhs, (len(nu), *rhs.shape))
     if len(sn.open_nodes) <= DENSE_MAX:
         return np.asarray(np.linalg.solve(admittance_stack(sn, nu, negative), per_frequency))
-    flips = np.zeros(len(nu), dtype=bool) if negative is None else negative
     return np.array(
         [
-            scipy.sparse.linalg.splu(admittance_at(sn, float(w), bool(flip))).solve(b)
-            for w, b, flip in zip(nu, per_frequency, flips, strict=True)
+            scipy.sparse.linalg.splu(y).solve(b)
+            for y, b in zip(sparse_admittances(sn, nu, negative), per_frequency, strict=True)
         ]
     )
 
 
-def admittance_at(sn: ScanNetwork, nu: float, negative: bool = False) -> sp.csc_matrix:
-    """The sparse admittance matrix at one nu, shorted nodes removed (large networks): the
-    pattern built once, its entries summed into it at each frequency."""
-    net = sn.net
-    br = net.branches
-    parts = branch_parts(br, nu)
-    values = np.concatenate(
-        [np.asarray(re) + 1j * np.asarray(im) for re, im in parts]
-        + [shunts(sn, np.array([nu]), np.array([negative]))[0]]
-    )
+SPARSE_CHUNK = 128  # frequencies whose entries are formed at once (about 10 MB at 1000 buses)
+
+
+def sparse_admittances(
+    sn: ScanNetwork, nu: FloatArray, negative: NDArray[np.bool_] | None = None
+) -> Iterator[sp.csc_matrix]:
+    """The sparse admittance matrix at each nu, shorted nodes removed (large networks): the
+    pattern built once, the element laws evaluated for a chunk of frequencies at once and
+    summed into it by one sparse product."""
+    br = sn.net.branches
     pattern = sn.pattern
-    data = np.bincount(pattern.slot, weights=values.real[pattern.kept], minlength=pattern.nnz) + 1j * np.bincount(
-        pattern.slot, weights=values.imag[pattern.kept], minlength=pattern.nnz
-    )
-    return sp.csc_matrix((data, pattern.indices, pattern.indptr), shape=(pattern.n, pattern.n))
+    for start in range(0, len(nu), SPARSE_CHUNK):
+        part = slice(start, start + SPARSE_CHUNK)
+        parts = branch_parts(br, nu[part, None])
+        values = np.hstack(
+            [np.asarray(re) + 1j * np.asarray(im) for re, im in parts]
+            + [shunts(sn, nu[part], None if negative is None else negative[part])]
+        )
+        data = np.asarray((pattern.assembly @ values.T).T)
+        for row in data:
+            yield sp.csc_matrix((row, pattern.indices, pattern.indptr), shape=(pattern.n, pattern.n))
+
+
+def admittance_at(sn: ScanNetwork, nu: float, negative: bool = False) -> sp.csc_matrix:
+    """The sparse admittance matrix at one nu (``sparse_admittances``)."""
+    return next(sparse_admittances(sn, np.array([nu]), np.array([negative])))
 
 
 def sparse_pattern(sn: ScanNetwork) -> SparsePattern:
@@ -198,12 +209,10 @@ def sparse_pattern(sn: ScanNetwork) -> SparsePattern:
     linear = position[cols[kept]] * m + position[rows[kept]]  # column-major: CSC order
     unique, slot = np.unique(linear, return_inverse=True)
     counts = np.bincount(unique // m, minlength=m)
-    pattern = SparsePattern(
-        kept,
-        slot,
+    assembly = sp.csr_matrix((np.ones(len(kept)), (slot, kept)), shape=(len(unique), len(rows)))
+    return SparsePattern(
         (unique % m).astype(np.int32),
         np.concatenate([[0], np.cumsum(counts)]).astype(np.int32),
-        len(unique),
         m,
+        assembly,
     )
-    return pattern
