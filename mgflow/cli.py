@@ -1015,7 +1015,7 @@ def scan(
             out.write("harmonics.csv", lambda h: _write_rows(h, ["bus", "order", "amplitude_pu", "pct"], rows))
         out.write("impedance.csv", lambda h: _write_columns(h, result.impedance_columns()))
         table = result.tables()["resonances"]
-        names = ["bus", "kind", "f_hz", "order", "z_ohm", "quality"]
+        names = ["bus", "kind", "f_hz", "order", f"z_{result.z_unit}", "quality"]
         out.write("resonances.csv", lambda h: _write_rows(h, names, [{k: r[k] for k in names} for r in table]))
     if plots is not None:
         from mgflow.report.plots import plot_scan

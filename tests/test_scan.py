@@ -239,3 +239,23 @@ def test_resonance_3dg_the_switched_orbit_shows_the_harmonics_the_scan_predicts_
         assert orbit["N1"][order - 1] == pytest.approx(at["N1"], rel=1e-2)
         assert orbit["N1"][order - 1] > 2 * orbit["DG1.c"][order - 1]
         assert at["N1"] > 2 * at["DG1.c"]
+
+
+def test_a_case_without_a_voltage_base_is_scanned_in_per_unit_and_says_so(tmp_path):
+    """MATPOWER's case14 gives no baseKV: no ohm can be reported, and NaN must not pass for
+    an impedance (it would hide every resonance). The p.u. scan is the ohm one over the base:
+    the same case with a voltage base given, divided by its Z_base."""
+    case = mgflow.load_case(CASES / "case14.m")
+    result = scan(case, ("4",), 100.0, 3000.0, 300)
+    assert result.z_unit == "pu" and "no voltage base" in result.notes[0]
+    assert np.all(np.isfinite(result.z_ohm)) and result.resonances
+    based = mgflow.Case.from_dict({**case.to_dict(), "base": {**case.base, "v_kv": 11.0}})
+    z_base = 11.0**2 / (case.base["s_kva"] * 1e-3)
+    np.testing.assert_allclose(scan(based, ("4",), 100.0, 3000.0, 300).z_ohm / z_base, result.z_ohm, rtol=1e-12)
+    out = tmp_path / "out"
+    cli = CliRunner().invoke(
+        main, ["scan", str(CASES / "case14.m"), "--bus", "4", "--points", "100", "--out", str(out)]
+    )
+    assert cli.exit_code == 0, cli.output
+    assert (out / "impedance.csv").read_text().splitlines()[0] == "f_hz,4.z_pu,4.phase_deg"
+    assert (out / "resonances.csv").read_text().startswith("bus,kind,f_hz,order,z_pu,quality")

@@ -371,7 +371,7 @@ def plot_scan(result: Any, out: OutputDir) -> list[Path]:
             phase.semilogx(result.f_hz, np.degrees(np.angle(zn)), lw=0.7, ls="--", color=line.get_color())
     what = "passive units" if result.z_negative_ohm is None else "closed-loop units; dashed: negative sequence"
     mag.set(
-        ylabel="|Z| (ohm)",
+        ylabel=f"|Z| ({'p.u.' if result.z_unit == 'pu' else 'ohm'})",
         title=f"{result.case_name}: driving-point impedances\n{what} (shaded: switching bands)",
     )
     phase.set(xlabel="frequency (Hz)", ylabel="phase (deg)")

@@ -570,7 +570,11 @@ def scan_summary(result: Any, source: str) -> str:
             f"mgflow scan: {result.case_name or source} ({source}), {len(result.f_hz)} points "
             f"{result.f_hz[0]:g}-{result.f_hz[-1]:g} Hz, units {_UNITS_SAID[result.units]}, "
             f"power loads as {_LOADS_SAID[result.power_loads]}",
-            table(["bus", "kind", "f Hz", "order", "|Z| ohm", "Q"], rows, ["s", "s", ".2f", ".3f", ".4g", ".1f"]),
+            table(
+                ["bus", "kind", "f Hz", "order", f"|Z| {result.z_unit}", "Q"],
+                rows,
+                ["s", "s", ".2f", ".3f", ".4g", ".1f"],
+            ),
             *(
                 [
                     f"Z = 0 at {', '.join(result.shorted)}: held by an ideal source (a slack, a pv source or a "

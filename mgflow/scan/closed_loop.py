@@ -18,9 +18,10 @@ space vectors, the voltage at f per unit current at f is
 the positive-sequence (or, at -f, negative-sequence) driving-point or transfer impedance of
 the whole linearised model, the coupling to the mirror frequency 2 f_1 - f through the
 controls included. In a droop island the frame turns with the first unit, whose angle moves
-with the probe: that angle's perturbation is a state, and it turns every voltage, v -> v +
-j V0 dtheta. With A = V diag(lambda) V^-1 once, each frequency costs a product over the
-modes, not a solve.
+with the probe: its perturbation dtheta = omega* dnu_1 / s turns every voltage, v -> v +
+j V0 dtheta (kept out of A, where its integrator would make a Jordan block with the modes
+that the invariants hold at zero; it puts a pole at the island's frequency). With
+A = V diag(lambda) V^-1 once, each frequency costs a product over the modes, not a solve.
 """
 
 from __future__ import annotations
@@ -102,9 +103,7 @@ class ClosedLoop:
 
     def _solved(self, f_hz: float) -> ComplexArray:
         lin0, lin1 = self.at_zero, self.slope
-        at_f = Linear(
-            **{**lin0.__dict__, "b": lin0.b + f_hz * lin1.b, "d": lin0.d + f_hz * lin1.d, "f": lin0.f + f_hz * lin1.f}
-        )
+        at_f = dataclasses.replace(lin0, b=lin0.b + f_hz * lin1.b, d=lin0.d + f_hz * lin1.d, f=lin0.f + f_hz * lin1.f)
         return at_f.solved(f_hz)
 
 
@@ -119,9 +118,7 @@ def closed_loop(case: Case, nodes: tuple[str, ...]) -> ClosedLoop:
     at_zero = _linearised(model, x, z, p, nodes)
     p[rate] = 1.0
     at_one = _linearised(model, x, z, p, nodes)
-    slope = Linear(
-        **{**at_zero.__dict__, "b": at_one.b - at_zero.b, "d": at_one.d - at_zero.d, "f": at_one.f - at_zero.f}
-    )
+    slope = dataclasses.replace(at_zero, b=at_one.b - at_zero.b, d=at_one.d - at_zero.d, f=at_one.f - at_zero.f)
     eigenvalues, vectors = scipy.linalg.eig(at_zero.a)
     inverse = np.linalg.solve(vectors, np.eye(len(vectors)))
     loop = ClosedLoop(

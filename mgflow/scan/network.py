@@ -70,6 +70,16 @@ class ScanNetwork:
     def z_base_ohm(self) -> FloatArray:
         return np.asarray(self.net.node_v_base_kv**2 / (self.net.s_base_va * 1e-6), dtype=float)
 
+    @property
+    def per_unit(self) -> bool:
+        """A case without a voltage base (a p.u.-only MATPOWER file) has no ohm to report."""
+        return bool(np.any(np.isnan(self.z_base_ohm)))
+
+    @property
+    def z_reported(self) -> FloatArray:
+        """Each node's impedance base as the scan reports it: ohm, or 1 (p.u.) throughout."""
+        return np.ones(self.net.n_node) if self.per_unit else self.z_base_ohm
+
 
 def scan_network(case: Case, power_loads_as: str = "impedance") -> ScanNetwork:
     """The case's network with its loads read at the power flow's operating point."""

@@ -37,7 +37,7 @@ class ScanResult(ResultMethods):
     case_name: str
     buses: tuple[str, ...]
     f_hz: FloatArray
-    z_ohm: ComplexArray  # (frequencies, buses)
+    z_ohm: ComplexArray  # (frequencies, buses), in z_unit
     resonances: tuple[Resonance, ...]
     warnings: tuple[BandWarning, ...]
     f_nominal_hz: float
@@ -50,6 +50,7 @@ class ScanResult(ResultMethods):
     power_loads: str = "impedance"
     z_negative_ohm: ComplexArray | None = None  # closed-loop: the negative-sequence Z_kk(f)
     notes: tuple[str, ...] = ()
+    z_unit: str = "ohm"  # p.u. (of the case's base) where it has no voltage base
 
     @property
     def status(self) -> str:
@@ -66,13 +67,13 @@ class ScanResult(ResultMethods):
             "kind": r.kind,
             "f_hz": r.f_hz,
             "order": r.f_hz / self.f_nominal_hz,
-            "z_ohm": r.z_ohm,
+            f"z_{self.z_unit}": r.z_ohm,
             "quality": r.quality,
         }
 
     def tables(self) -> dict[str, KeyedTable]:
         rows = [{"id": f"{r.bus}@{r.f_hz:.6g}", **self._resonance_row(r)} for r in self.resonances]
-        names = ["id", "bus", "kind", "f_hz", "order", "z_ohm", "quality"]
+        names = ["id", "bus", "kind", "f_hz", "order", f"z_{self.z_unit}", "quality"]
         return {"resonances": KeyedTable.from_rows(rows, names=names)}
 
     def impedance_columns(self) -> dict[str, FloatArray]:
@@ -81,11 +82,11 @@ class ScanResult(ResultMethods):
         if self.z_transfer_ohm is not None:
             named += [(f"{a}~{b}", self.z_transfer_ohm[:, k]) for k, (a, b) in enumerate(self.transfer)]
         for name, z in named:
-            columns[f"{name}.z_ohm"] = np.abs(z)
+            columns[f"{name}.z_{self.z_unit}"] = np.abs(z)
             columns[f"{name}.phase_deg"] = np.degrees(np.angle(z))
         if self.z_negative_ohm is not None:
             for k, bus in enumerate(self.buses):
-                columns[f"{bus}.zn_ohm"] = np.abs(self.z_negative_ohm[:, k])
+                columns[f"{bus}.zn_{self.z_unit}"] = np.abs(self.z_negative_ohm[:, k])
                 columns[f"{bus}.zn_phase_deg"] = np.degrees(np.angle(self.z_negative_ohm[:, k]))
         return columns
 
@@ -114,6 +115,7 @@ class ScanResult(ResultMethods):
             "case": self.case_name,
             "status": self.status,
             "units": self.units,
+            "z_unit": self.z_unit,
             "power_loads": self.power_loads,
             "notes": list(self.notes),
             "buses": list(self.buses),
@@ -187,6 +189,8 @@ def scan(
 
         found += resonances(names[k], f_hz, np.abs(z[:, k]), magnitude)
     notes = []
+    if sn.per_unit:
+        notes.append("the case has no voltage base (base.v_kv): impedances in p.u. of its base")
     if pole_hz is not None:
         found = [r for r in found if abs(r.f_hz / pole_hz - 1.0) > POLE_WIDTH]
         notes.append(
@@ -224,6 +228,7 @@ def scan(
         power_loads,
         z_negative,
         tuple(notes),
+        "pu" if sn.per_unit else "ohm",
     )
 
 
@@ -242,9 +247,9 @@ def _passive(sn: ScanNetwork, f_nom_hz: float) -> ImpedanceFunction:
 
 
 def _closed_loop(case: Case, sn: ScanNetwork, needed: np.ndarray) -> tuple[ImpedanceFunction, float | None]:
-    """(frequencies, pairs) in ohm from the linearised averaged model, probes at ``needed``
-    (a negative frequency is the negative sequence's), and the frequency of its pole in a
-    droop island (None where the frequency is held)."""
+    """(frequencies, pairs) in ohm (p.u. without a voltage base) from the linearised
+    averaged model, probes at ``needed`` (a negative frequency is the negative sequence's),
+    and the frequency of its pole in a droop island (None where the frequency is held)."""
     from mgflow.scan.closed_loop import closed_loop
 
     nodes = np.unique(needed)
@@ -254,7 +259,7 @@ def _closed_loop(case: Case, sn: ScanNetwork, needed: np.ndarray) -> tuple[Imped
     def z_of(f_hz: FloatArray, into: np.ndarray, seen: np.ndarray) -> ComplexArray:
         a = np.array([position[int(i)] for i in into], dtype=np.int64)
         b = np.array([position[int(i)] for i in seen], dtype=np.int64)
-        scale = np.sqrt(sn.z_base_ohm[into] * sn.z_base_ohm[seen])
+        scale = np.sqrt(sn.z_reported[into] * sn.z_reported[seen])
         return np.asarray(loop.impedances_pu(f_hz, a, b) * scale[None, :])
 
     pole = None if sn.net.frequency_fixed else loop.at_zero.omega_frame_rad_s / (2.0 * math.pi)
@@ -268,9 +273,10 @@ def impedances(
     seen_at: np.ndarray | None = None,
     negative: np.ndarray | None = None,
 ) -> ComplexArray:
-    """(frequencies, nodes): in ohm at each nu, the voltage at ``seen_at[k]`` (default
-    ``nodes[k]``: Z_kk) for a unit current into ``nodes[k]``, as positive-sequence phasors
-    (negative-sequence ones where ``negative``); 0 where either is shorted."""
+    """(frequencies, nodes): in ohm (p.u. without a voltage base) at each nu, the voltage at
+    ``seen_at[k]`` (default ``nodes[k]``: Z_kk) for a unit current into ``nodes[k]``, as
+    positive-sequence phasors (negative-sequence ones where ``negative``); 0 where either
+    is shorted."""
     seen = nodes if seen_at is None else seen_at
     position = {int(node): k for k, node in enumerate(sn.open_nodes)}
     both = [
@@ -286,7 +292,7 @@ def impedances(
     unit[into, np.arange(len(into))] = 1.0
     out[:, columns] = solved(sn, nu, unit, negative)[:, rows, np.arange(len(rows))]
     # Z in ohm between two bases: Z_pu V_i V_j / S
-    scale = np.sqrt(sn.z_base_ohm[nodes] * sn.z_base_ohm[seen])
+    scale = np.sqrt(sn.z_reported[nodes] * sn.z_reported[seen])
     return np.asarray(out * scale[None, :], dtype=complex)
 
 
