@@ -8,7 +8,7 @@ import json
 import numpy as np
 import pytest
 from click.testing import CliRunner
-from conftest import CASES
+from conftest import CASES, make_case
 
 import mgflow
 from mgflow.cli import main
@@ -460,3 +460,17 @@ def test_the_sparse_eigenvectors_give_the_participation_of_the_dense_ones(hierar
     assert np.array_equal(dense.eigenvalues, sparse.eigenvalues)
     for mode in dense.dominant(8):
         assert np.max(np.abs(sparse.participation_of(mode) - dense.participation_of(mode))) <= 1e-8
+
+
+def test_a_branch_of_negative_reactance_is_named_not_divided_by_its_zero_resistance():
+    """MATPOWER's case300 has a series capacitor (BR179, r 0, x -0.3697 p.u.): the model has
+    no element for it, and carried as a resistive branch it made infinities and a traceback."""
+    case = make_case(
+        buses=[{"id": "B0"}, {"id": "B1"}],
+        lines=[{"id": "C", "from": "B0", "to": "B1", "r_pu": 0.0, "x_pu": -0.1}],
+        loads=[{"id": "D", "bus": "B1", "p_kw": 1.0}],
+        sources=[{"id": "G", "bus": "B0", "kind": "slack"}],
+    )
+    with pytest.raises(mgflow.CaseError, match=r"negative reactance") as error:
+        build_model(case)
+    assert error.value.table == "lines" and error.value.row == "C"

@@ -593,6 +593,21 @@ def _assemble(
 
 def _check_supported(case: Case, net: Network) -> None:
     refuse_distributed(net, "the time-domain model")
+    br = net.branches
+    negative = np.flatnonzero(br.x_pu < 0.0)
+    if len(negative):
+        # A negative reactance (a series capacitor, a network equivalent) is not an inductor:
+        # carried as a resistive branch it would divide by its resistance, often zero.
+        k = int(negative[0])
+        table, row = ("lines", br.ids[k]) if k < br.n_lines else ("dgs", br.element_ids[k])
+        raise CaseError(
+            f"the time-domain model takes series inductances; {br.ids[k]} has a negative reactance "
+            f"(x_pu {br.x_pu[k]:.4g}, {len(negative)} such branches in all)",
+            case.source,
+            table,
+            row,
+            "x_pu",
+        )
     seen: dict[int, str] = {}
     for src_id, node, kind in zip(net.sources.ids, net.sources.node, net.sources.kind, strict=True):
         if kind == "pq":

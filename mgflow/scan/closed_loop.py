@@ -39,11 +39,15 @@ from mgflow.case.model import Case
 from mgflow.dynamics.builder import build_model
 from mgflow.dynamics.model import Model
 from mgflow.dynamics.operating_point import accurate_power_flow, power_flow_point
+from mgflow.errors import CaseError
 from mgflow.network import ComplexArray, FloatArray, IntArray
 
 # The modes' form is checked against a direct solve at a few frequencies; a worse agreement
 # means eigenvectors too ill-conditioned for it, and every frequency is solved directly.
 MODAL_CHECK_REL = 1e-9
+# The state matrix is formed dense and decomposed once: O(n^3) time, O(n^2) memory (2000
+# states: about 10 s and 64 MB); larger models are refused, not left to run for minutes.
+DENSE_STATES_MAX = 2000
 
 
 @dataclass(frozen=True)
@@ -111,6 +115,11 @@ def closed_loop(case: Case, nodes: tuple[str, ...]) -> ClosedLoop:
     """The model of ``case`` with a probe at each of ``nodes``, linearised at the power
     flow's point, read at their voltages."""
     model = build_model(case, injected=nodes)
+    if model.n_x - 2 * len(nodes) > DENSE_STATES_MAX:
+        raise CaseError(
+            f"--units closed-loop forms the averaged model's state matrix dense: this case's has "
+            f"{model.n_x - 2 * len(nodes)} states, more than {DENSE_STATES_MAX}; the passive scan takes it"
+        )
     x, z = power_flow_point(model, accurate_power_flow(case))
     p = model.p_nominal.copy()
     rate = np.array([model.parameter_index[f"{node}.inj.f_hz"] for node in nodes], dtype=np.int64)
