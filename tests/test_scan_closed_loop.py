@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import json
 import math
+import re
 
 import numpy as np
 import pytest
@@ -16,7 +17,7 @@ from test_scan import _tank
 import mgflow
 from mgflow.cli import main
 from mgflow.dynamics.events import Event
-from mgflow.dynamics.simulate import simulate
+from mgflow.dynamics.simulate import DEFAULT_ATOL, simulate
 from mgflow.network import compile_network
 from mgflow.scan.closed_loop import closed_loop
 from mgflow.scan.run import scan
@@ -105,3 +106,18 @@ def test_the_command_writes_both_sequences_and_names_a_droop_islands_pole(tmp_pa
     f1 = mgflow.solve(mgflow.load_case(CASES / "resonance_3dg.yaml")).frequency_hz
     assert f"{f1:.6f} Hz" in note
     assert all(abs(r["f_hz"] / f1 - 1) > 1e-4 for r in summary["resonances"])
+
+
+def test_the_shipped_inject_events_run_and_write_the_sources_current(tmp_path):
+    events = CASES / "events" / "inject_12bus.yaml"
+    args = ["simulate", str(CASES / "hierarchical_12bus.yaml"), "--t-end", "0.2", "--dt-out", "1e-4"]
+    result = CliRunner().invoke(main, [*args, "--events", str(events), "--out", str(tmp_path)])
+    assert result.exit_code == 0, result.output
+    assert "current 0.001 p.u. at 300 Hz" in result.output
+    rows = np.genfromtxt(tmp_path / "timeseries.csv", delimiter=",", names=True)
+    steps = int(re.search(r"(\d+) steps", result.output).group(1))
+    after, before = rows["time_s"] > 0.1 + 1e-9, rows["time_s"] < 0.1 - 1e-9
+    # A rotation keeps its magnitude; IDAS keeps it to its tolerance, an error that adds up
+    # a step at a time (measured 1.1e-9 after 0.1 s).
+    np.testing.assert_allclose(rows["B3inj_pu"][after], 1e-3, atol=steps * DEFAULT_ATOL)
+    assert np.all(rows["B3inj_pu"][before] < 1e-20)

@@ -68,7 +68,8 @@ class Simulation(ResultMethods):
 
     def table(self) -> dict[str, FloatArray]:
         """The time series in the units of the case: frequency in Hz, voltages in p.u. and
-        degrees (the power flow's reference), unit and source powers in kW and kvar."""
+        degrees (the power flow's reference), unit and source powers in kW and kvar, and the
+        current of each injected source in p.u. and degrees (in the voltages' frame)."""
         net = self.model.net
         kw = net.s_base_va / 1e3
         f_hz = float(net.case.base["f_hz"])
@@ -80,6 +81,11 @@ class Simulation(ResultMethods):
         for element in (*net.units.ids, *net.sources.ids):
             columns[f"{element}.p_kw"] = self.column(f"{element}.p_pu") * kw
             columns[f"{element}.q_kvar"] = self.column(f"{element}.q_pu") * kw
+        for node in net.node_ids:
+            if f"{node}.inj_d" in self.model.output_index:  # a current source's, in the same frame
+                i = self.column(f"{node}.inj_d") + 1j * self.column(f"{node}.inj_q")
+                columns[f"{node}.inj_pu"] = np.abs(i)
+                columns[f"{node}.inj_angle_deg"] = np.degrees(np.angle(i))
         return columns
 
     def units(self) -> KeyedTable:
