@@ -87,7 +87,7 @@ class UniformLine(NamedTuple):
     dy_half: Any
 
 
-# Below this |theta^2| the hyperbolic ratios are their Taylor series (to theta^8), which
+# Below this |theta^2| the hyperbolic ratios are their Taylor series (to theta^6), which
 # the closed forms lose to cancellation; the series' first omitted term is below 1e-17.
 _SERIES_THETA2 = 1e-3
 

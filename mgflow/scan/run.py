@@ -48,7 +48,7 @@ class ScanResult(ResultMethods):
     z_transfer_ohm: ComplexArray | None = None  # (frequencies, pairs)
     units: str = "passive"
     power_loads: str = "impedance"
-    z_negative_ohm: ComplexArray | None = None  # closed-loop: the negative-sequence Z_kk(f)
+    z_negative_ohm: ComplexArray | None = None  # the negative-sequence Z_kk(f) where it differs
     notes: tuple[str, ...] = ()
     z_unit: str = "ohm"  # p.u. (of the case's base) where it has no voltage base
 
