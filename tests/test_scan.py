@@ -259,3 +259,19 @@ def test_a_case_without_a_voltage_base_is_scanned_in_per_unit_and_says_so(tmp_pa
     assert cli.exit_code == 0, cli.output
     assert (out / "impedance.csv").read_text().splitlines()[0] == "f_hz,4.z_pu,4.phase_deg"
     assert (out / "resonances.csv").read_text().startswith("bus,kind,f_hz,order,z_pu,quality")
+
+
+def test_the_sparse_route_scans_and_refines_as_the_dense_one(monkeypatch):
+    """Large networks take a sparse LU a frequency (the grid in chunks, the refinement one
+    frequency at a time): forced onto a 12-bus case, it gives the dense route's impedances
+    and resonances."""
+    import mgflow.scan.network as network
+
+    case = mgflow.load_case(CASES / "hierarchical_12bus.yaml")
+    dense = scan(case, points=300, transfer=(("B3", "B9"),))
+    monkeypatch.setattr(network, "DENSE_MAX", 0)
+    sparse = scan(case, points=300, transfer=(("B3", "B9"),))
+    np.testing.assert_allclose(sparse.z_ohm, dense.z_ohm, rtol=1e-10, atol=1e-12)
+    np.testing.assert_allclose(sparse.z_transfer_ohm, dense.z_transfer_ohm, rtol=1e-10)
+    assert [(r.bus, r.kind) for r in sparse.resonances] == [(r.bus, r.kind) for r in dense.resonances]
+    assert [r.f_hz for r in sparse.resonances] == pytest.approx([r.f_hz for r in dense.resonances], rel=1e-9)

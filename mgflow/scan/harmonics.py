@@ -53,7 +53,7 @@ def predict_harmonics(case: Case, sn: ScanNetwork, nodes: np.ndarray) -> Harmoni
     state = pf.single_state()
     v = state.vm_pu * np.exp(1j * state.theta_rad)
     orders = np.array(sorted({h for _, h in switching_bands(bridges.m_f)}))
-    position = {int(node): k for k, node in enumerate(sn.open_nodes)}
+    position = {int(node): int(k) for node, k in enumerate(sn.position) if k >= 0}
     filter_of = {int(node): k for k, node in enumerate(sn.filter_node)}
     currents = np.zeros((len(orders), len(sn.open_nodes)), dtype=complex)
     for u in switched:

@@ -62,6 +62,29 @@ class ScanNetwork:
     power_loads_as: str = "impedance"  # one of POWER_LOAD_LAWS
 
     @functools.cached_property
+    def position(self) -> IntArray:
+        """Each node's place among the open nodes, -1 where it is shorted."""
+        position = np.full(self.net.n_node, -1, dtype=np.int64)
+        position[self.open_nodes] = np.arange(len(self.open_nodes))
+        return position
+
+    @functools.cached_property
+    def scatters(self) -> tuple[sp.csr_matrix, sp.csr_matrix, sp.csr_matrix]:
+        """(elements, nodes) for the impedance loads, the power loads and the filters: each
+        element adds to its node (built once: a refinement asks for one frequency at a time)."""
+        net = self.net
+        nodes = (net.impedance_loads.node, net.power_loads.node, self.filter_node)
+        return tuple(_scatter(node, net.n_node) for node in nodes)  # type: ignore[return-value]
+
+    @functools.cached_property
+    def branch_scatters(self) -> tuple[sp.csr_matrix, ...]:
+        """(branches, nodes^2) for each part of the two-port (ff, ft, tf, tt): where it adds
+        in the flattened dense matrix."""
+        br, n = self.net.branches, self.net.n_node
+        ends = ((br.f, br.f), (br.f, br.t), (br.t, br.f), (br.t, br.t))
+        return tuple(_scatter(rows * n + cols, n * n) for rows, cols in ends)
+
+    @functools.cached_property
     def pattern(self) -> SparsePattern:
         """Built on the first sparse solve (large networks) and kept with the network."""
         return sparse_pattern(self)
@@ -117,13 +140,15 @@ def shunts(sn: ScanNetwork, nu: FloatArray, negative: NDArray[np.bool_] | None =
     g, b = elements.shunt_admittance(net.g_shunt_pu, net.b_shunt_pu, nu_col)
     total = np.asarray(g + 1j * b, dtype=complex) * np.ones((len(nu), net.n_node))
     il = net.impedance_loads
-    parts = [(il.node, _series(il.r_pu, il.x_pu, nu_col))]
-    parts.append((net.power_loads.node, _power_loads(sn, nu_col, negative)))
     g_c, b_c = elements.shunt_admittance(0.0, sn.filter_b_pu, nu_col)
-    parts.append((sn.filter_node, _series(sn.filter_r_pu, sn.filter_x_pu, nu_col) + 1j * b_c + g_c))
-    for node, values in parts:
-        if len(node):
-            total += values @ _scatter(node, net.n_node)
+    parts = (
+        _series(il.r_pu, il.x_pu, nu_col),
+        _power_loads(sn, nu_col, negative),
+        _series(sn.filter_r_pu, sn.filter_x_pu, nu_col) + 1j * b_c + g_c,
+    )
+    for values, scatter in zip(parts, sn.scatters, strict=True):
+        if scatter.shape[0]:
+            total += values @ scatter
     return total
 
 
@@ -153,8 +178,8 @@ def admittance_stack(sn: ScanNetwork, nu: FloatArray, negative: NDArray[np.bool_
     br, n = net.branches, net.n_node
     parts = branch_parts(br, nu[:, None])
     flat = np.zeros((len(nu), n * n), dtype=complex)
-    for (re, im), rows, cols in zip(parts, (br.f, br.f, br.t, br.t), (br.f, br.t, br.f, br.t), strict=True):
-        flat += (np.asarray(re) + 1j * np.asarray(im)) @ _scatter(rows * n + cols, n * n)
+    for (re, im), scatter in zip(parts, sn.branch_scatters, strict=True):
+        flat += (np.asarray(re) + 1j * np.asarray(im)) @ scatter
     diagonal = np.arange(n) * (n + 1)
     flat[:, diagonal] += shunts(sn, nu, negative)
     full = flat.reshape(len(nu), n, n)
@@ -197,7 +222,7 @@ def sparse_admittances(
             [np.asarray(re) + 1j * np.asarray(im) for re, im in parts]
             + [shunts(sn, nu[part], None if negative is None else negative[part])]
         )
-        data = np.asarray((pattern.assembly @ values.T).T)
+        data = np.ascontiguousarray((pattern.assembly @ values.T).T)  # rows handed to SuperLU
         for row in data:
             yield sp.csc_matrix((row, pattern.indices, pattern.indptr), shape=(pattern.n, pattern.n))
 
@@ -212,8 +237,7 @@ def sparse_pattern(sn: ScanNetwork) -> SparsePattern:
     br, n = sn.net.branches, sn.net.n_node
     rows = np.concatenate([br.f, br.f, br.t, br.t, np.arange(n)])
     cols = np.concatenate([br.f, br.t, br.f, br.t, np.arange(n)])
-    position = np.full(n, -1)
-    position[sn.open_nodes] = np.arange(len(sn.open_nodes))
+    position = sn.position
     kept = np.flatnonzero((position[rows] >= 0) & (position[cols] >= 0))
     m = len(sn.open_nodes)
     linear = position[cols[kept]] * m + position[rows[kept]]  # column-major: CSC order

@@ -1,6 +1,6 @@
 """Resonances of a driving-point impedance: each local maximum of |Z(f)| on the grid is a
-parallel resonance, each local minimum a series one, refined by Brent's method on |Z| and
-then on its slope (``_refined``); its quality factor is f0 over the width between the two
+parallel resonance, each local minimum a series one, refined to the zero of its slope
+(``_refined``); its quality factor is f0 over the width between the two
 frequencies where |Z| is the peak's over sqrt(2) (a valley's times sqrt(2)), found by
 bisection on the grid's bracket (nan where that level is not reached inside the scan)."""
 
@@ -18,6 +18,7 @@ from mgflow.network import FloatArray
 REFINE_RTOL = 1e-11  # of the resonance frequency: far inside the issue's 0.1 %, and cheap
 SLOPE_STEP = 1e-6  # in log f: the central difference's half-step (truncation ~1e-12, round-off ~1e-10)
 SLOPE_BRACKET = 1e-5  # in log f: around the value search's extremum, far beyond its error
+CROSSING_RTOL = 1e-10  # of the half-power frequencies: Q to about 1e-9 of itself at Q 10
 
 
 @dataclass(frozen=True)
@@ -29,8 +30,15 @@ class Resonance:
     quality: float
 
 
-def resonances(bus: str, f_hz: FloatArray, z_abs: FloatArray, magnitude: Callable[[float], float]) -> list[Resonance]:
-    """Every interior extremum of |Z| on the grid, refined with ``magnitude`` (|Z| at f)."""
+Magnitudes = Callable[[FloatArray], FloatArray]  # |Z| at each of some frequencies
+
+
+def resonances(bus: str, f_hz: FloatArray, z_abs: FloatArray, magnitudes: Magnitudes) -> list[Resonance]:
+    """Every interior extremum of |Z| on the grid, refined with ``magnitudes``."""
+
+    def magnitude(f: float) -> float:
+        return float(magnitudes(np.array([f]))[0])
+
     found = []
     for k in range(1, len(f_hz) - 1):
         peak = z_abs[k] > z_abs[k - 1] and z_abs[k] >= z_abs[k + 1]
@@ -38,8 +46,8 @@ def resonances(bus: str, f_hz: FloatArray, z_abs: FloatArray, magnitude: Callabl
         if not (peak or valley):
             continue
 
-        def objective(log_f: float, sign: float = -1.0 if peak else 1.0) -> float:
-            return sign * magnitude(math.exp(log_f))
+        def objective(log_f: FloatArray, sign: float = -1.0 if peak else 1.0) -> FloatArray:
+            return sign * magnitudes(np.exp(log_f))
 
         log_f = _refined(objective, math.log(f_hz[k - 1]), math.log(f_hz[k + 1]))
         f0 = math.exp(log_f)
@@ -52,22 +60,30 @@ def resonances(bus: str, f_hz: FloatArray, z_abs: FloatArray, magnitude: Callabl
     return found
 
 
-def _refined(objective: Callable[[float], float], low: float, high: float) -> float:
-    """The extremum in log f: bracketed by Brent's search on the values, which places it to
-    about sqrt(eps) of the curvature's scale only, then the zero of the slope's central
-    difference, which places it to about eps / SLOPE_STEP."""
-    coarse = float(
-        scipy.optimize.minimize_scalar(
-            objective, bounds=(low, high), method="bounded", options={"xatol": REFINE_RTOL}
-        ).x
-    )
+def _refined(objective: Magnitudes, low: float, high: float) -> float:
+    """The extremum in log f between two grid points: the zero of the slope's central
+    difference, which places it to about eps / SLOPE_STEP (a search on the values alone
+    places it to about sqrt(eps) of the curvature's scale only). Where the slope does not
+    change sign across the bracket (two extrema in one grid step), Brent's search on the
+    values first narrows it."""
 
     def slope(log_f: float) -> float:
-        return objective(log_f + SLOPE_STEP) - objective(log_f - SLOPE_STEP)
+        ahead, behind = objective(np.array([log_f + SLOPE_STEP, log_f - SLOPE_STEP]))
+        return float(ahead - behind)
 
-    a, b = max(low, coarse - SLOPE_BRACKET), min(high, coarse + SLOPE_BRACKET)
+    a, b = low + SLOPE_STEP, high - SLOPE_STEP
     if slope(a) * slope(b) >= 0.0:
-        return coarse
+        coarse = float(
+            scipy.optimize.minimize_scalar(
+                lambda u: float(objective(np.array([u]))[0]),
+                bounds=(low, high),
+                method="bounded",
+                options={"xatol": REFINE_RTOL},
+            ).x
+        )
+        a, b = max(low, coarse - SLOPE_BRACKET), min(high, coarse + SLOPE_BRACKET)
+        if slope(a) * slope(b) >= 0.0:
+            return coarse
     return float(scipy.optimize.brentq(slope, a, b, xtol=1e-15, rtol=4 * np.finfo(float).eps))
 
 
@@ -76,7 +92,9 @@ def _crossing(f_hz: FloatArray, z_abs: FloatArray, level: float, magnitude: Call
     level, by bisection in its bracket."""
     for j in range(1, len(f_hz)):
         if (z_abs[j] - level) * (z_abs[0] - level) <= 0.0:
-            return float(scipy.optimize.brentq(lambda f: magnitude(f) - level, f_hz[j - 1], f_hz[j], rtol=1e-12))
+            return float(
+                scipy.optimize.brentq(lambda f: magnitude(f) - level, f_hz[j - 1], f_hz[j], rtol=CROSSING_RTOL)
+            )
     return None
 
 

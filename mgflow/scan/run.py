@@ -184,10 +184,10 @@ def scan(
         if np.all(z[:, k] == 0.0):  # a shorted node
             continue
 
-        def magnitude(f: float, node: int = node) -> float:
-            return float(abs(z_of(np.array([f]), np.array([node]), np.array([node]))[0, 0]))
+        def magnitudes(f: FloatArray, node: int = node) -> FloatArray:
+            return np.asarray(np.abs(z_of(f, np.array([node]), np.array([node]))[:, 0]), dtype=float)
 
-        found += resonances(names[k], f_hz, np.abs(z[:, k]), magnitude)
+        found += resonances(names[k], f_hz, np.abs(z[:, k]), magnitudes)
     notes = []
     if sn.per_unit:
         notes.append("the case has no voltage base (base.v_kv): impedances in p.u. of its base")
@@ -278,16 +278,12 @@ def impedances(
     positive-sequence phasors (negative-sequence ones where ``negative``); 0 where either
     is shorted."""
     seen = nodes if seen_at is None else seen_at
-    position = {int(node): k for k, node in enumerate(sn.open_nodes)}
-    both = [
-        (j, position[int(a)], position[int(b)])
-        for j, (a, b) in enumerate(zip(nodes, seen, strict=True))
-        if int(a) in position and int(b) in position
-    ]
+    into, rows = sn.position[nodes], sn.position[seen]
+    columns = np.flatnonzero((into >= 0) & (rows >= 0))
     out = np.zeros((len(nu), len(nodes)), dtype=complex)
-    if not both:
+    if not len(columns):
         return out
-    columns, into, rows = (np.array(v) for v in zip(*both, strict=True))
+    into, rows = into[columns], rows[columns]
     unit = np.zeros((len(sn.open_nodes), len(into)), dtype=complex)
     unit[into, np.arange(len(into))] = 1.0
     out[:, columns] = solved(sn, nu, unit, negative)[:, rows, np.arange(len(rows))]
