@@ -114,6 +114,7 @@ def test_the_shipped_inject_events_run_and_write_the_sources_current(tmp_path):
     result = CliRunner().invoke(main, [*args, "--events", str(events), "--out", str(tmp_path)])
     assert result.exit_code == 0, result.output
     assert "current 0.001 p.u. at 300 Hz" in result.output
+    assert "unstable" not in result.output  # the source's own rotation is no mode of the microgrid
     rows = np.genfromtxt(tmp_path / "timeseries.csv", delimiter=",", names=True)
     steps = int(re.search(r"(\d+) steps", result.output).group(1))
     after, before = rows["time_s"] > 0.1 + 1e-9, rows["time_s"] < 0.1 - 1e-9

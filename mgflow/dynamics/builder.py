@@ -588,6 +588,7 @@ def _assemble(
         unit_states=frozen,
         unit_current_states=currents,
         stationary=stationary,
+        probes=tuple(node for node, _ in t.probes),
     )
 
 

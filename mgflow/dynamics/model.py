@@ -89,6 +89,7 @@ class Model:
     unit_states: list[IntArray]  # per unit: the states frozen when it is disconnected
     unit_current_states: list[IntArray]  # per unit: the currents it forces to zero when disconnected
     stationary: StationaryParts | None = None  # set when built in the stationary frame
+    probes: tuple[str, ...] = ()  # the nodes given a current source (build_model's injected)
     _functions: dict[str, ca.Function] = field(default_factory=dict, repr=False)
     # what studies build from the model once and reuse (simulate's integrators)
     built: dict[tuple[Any, ...], Any] = field(default_factory=dict, repr=False, compare=False)

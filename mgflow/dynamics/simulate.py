@@ -197,7 +197,8 @@ def simulation_notes(model: Model, events: Sequence[Event], t_end_s: float, init
                 "difference of the frequencies"
             )
     if init == "pf" and model.n_x <= MODES_CHECK_MAX_STATES:
-        modes = operating_point_modes(model)
+        # A current source's own rotation is no mode of the microgrid: the case's model alone.
+        modes = operating_point_modes(build_model(net.case, net) if model.probes else model)
         if not modes.stable():
             notes.append(
                 f"the operating point is unstable (rightmost mode {modes.max_real_part:.4g} 1/s): the simulation "
