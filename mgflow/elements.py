@@ -14,6 +14,8 @@ from __future__ import annotations
 
 from typing import Any, NamedTuple
 
+import numpy as np
+
 Pair = tuple[Any, Any]  # (real part, imaginary part)
 
 
@@ -99,8 +101,6 @@ def uniform_line(r_pu: Any, x_pu: Any, b_pu: Any, w_pu: Any) -> UniformLine:
     Y'/2 = (y / 2) tanh(theta / 2) / (theta / 2); at theta -> 0 it is the lumped π.
     Complex numpy arithmetic (the hyperbolic functions of a complex argument), for the
     formulations that evaluate numbers: the power flow and the scan."""
-    import numpy as np
-
     r, x, b, w = (np.asarray(v, dtype=float) for v in (r_pu, x_pu, b_pu, w_pu))
     z, y = r + 1j * w * x, 1j * w * b
     u = z * y

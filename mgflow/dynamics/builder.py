@@ -85,6 +85,13 @@ class _Tables:
         else:
             self.rhs[name] = value
 
+    def current_into(self, node: int, name: str, i: Cx, di: Cx) -> None:
+        """The complex current state ``name``, i (its derivative di), entering ``node``:
+        Kirchhoff's law, and its derivative where only current states meet, see it."""
+        self.set_rhs(name, di)
+        self.leaving[node].append((self.x.names.index(f"{name}.d"), -1.0, di))
+        self.outflow[node] = self.outflow[node] - i
+
     def current_state(self, name: str, reactance_pu: float) -> tuple[Cx, int]:
         """A complex current state and the column of its .d part."""
         self.inductance_of[f"{name}.d"] = self.inductance_of[f"{name}.q"] = reactance_pu
@@ -339,10 +346,7 @@ def _pq_sources(t: _Tables, c: _Context) -> None:
         node = int(src.node[s_k])
         i = t.x.add_complex(f"{src_id}.i")
         target = Cx(*elements.power_current(c.v[node].re, c.v[node].im, src.p_pu[s_k], src.q_pu[s_k]))
-        di = (target - i) * (1.0 / c.dyn.source_time_constant_s[s_k])
-        t.set_rhs(f"{src_id}.i", di)
-        t.leaving[node].append((len(t.x.names) - 2, -1.0, di))
-        t.outflow[node] = t.outflow[node] - i
+        t.current_into(node, f"{src_id}.i", i, (target - i) * (1.0 / c.dyn.source_time_constant_s[s_k]))
 
 
 def _injections(t: _Tables, c: _Context, nodes: tuple[str, ...]) -> None:
@@ -351,7 +355,7 @@ def _injections(t: _Tables, c: _Context, nodes: tuple[str, ...]) -> None:
     frame) y, so that y rotated by the frame's angle is I e^{j 2 pi f t} exactly, whatever
     the frame does. f (``<node>.inj.f_hz``, negative for a negative-sequence source) is a
     parameter; the amplitude and phase are the state's, so a source starts when an event
-    sets y. It enters Kirchhoff's law as a pq source's current does."""
+    sets y. It enters Kirchhoff's law as a pq source's current does (``_Tables.current_into``)."""
     index = {node_id: k for k, node_id in enumerate(c.net.node_ids)}
     for node_id in nodes:
         if node_id not in index:
@@ -360,10 +364,7 @@ def _injections(t: _Tables, c: _Context, nodes: tuple[str, ...]) -> None:
         k = index[node_id]
         f_hz = t.parameter(f"{node_id}.inj.f_hz", c.omega / (2.0 * np.pi))
         y = t.x.add_complex(f"{node_id}.inj")
-        dy = y.j() * (2.0 * np.pi * f_hz - c.omega * c.frame)
-        t.set_rhs(f"{node_id}.inj", dy)
-        t.leaving[k].append((len(t.x.names) - 2, -1.0, dy))
-        t.outflow[k] = t.outflow[k] - y
+        t.current_into(k, f"{node_id}.inj", y, y.j() * (2.0 * np.pi * f_hz - c.omega * c.frame))
         t.probes.append((node_id, y))
 
 

@@ -53,12 +53,13 @@ def predict_harmonics(case: Case, sn: ScanNetwork, nodes: np.ndarray) -> Harmoni
     state = pf.single_state()
     v = state.vm_pu * np.exp(1j * state.theta_rad)
     orders = np.array(sorted({h for _, h in switching_bands(bridges.m_f)}))
-    position = {int(node): int(k) for node, k in enumerate(sn.position) if k >= 0}
+    baseband = (orders - bridges.m_f * np.rint(orders / bridges.m_f)).astype(np.int64)  # n = h - m m_f
+    position = sn.position
     filter_of = {int(node): k for k, node in enumerate(sn.filter_node)}
     currents = np.zeros((len(orders), len(sn.open_nodes)), dtype=complex)
     for u in switched:
         node = int(net.units.node[u])
-        if node not in filter_of or node not in position:
+        if node not in filter_of or position[node] < 0:
             raise CaseError(f"--harmonics: unit {net.units.ids[u]} has a converter but no filter")
         k = filter_of[node]
         row = pf.dgs[net.units.ids[u]]
@@ -68,18 +69,17 @@ def predict_harmonics(case: Case, sn: ScanNetwork, nodes: np.ndarray) -> Harmoni
         bridge = v[node] + (sn.filter_r_pu[k] + 1j * sn.filter_x_pu[k]) * i_l
         half = bridges.half_dc_pu[u]
         m_index, theta = abs(bridge) / half, float(np.angle(bridge))
-        for j, h in enumerate(orders):
-            n = int(h - bridges.m_f * round(h / bridges.m_f))
+        for j, (h, n) in enumerate(zip(orders, baseband, strict=True)):
             source = devices.spwm_harmonic_pu(int(h), bridges.m_f, m_index, half) * np.exp(1j * n * theta)
             g, b = elements.series_admittance(sn.filter_r_pu[k], sn.filter_x_pu[k], float(h))
             currents[j, position[node]] += source * (g + 1j * b)
     # each sideband's sequence is its baseband order n's (the carrier's phase is common to the legs)
-    negative = np.array([int(h - bridges.m_f * round(h / bridges.m_f)) % 3 == 2 for h in orders], dtype=bool)
+    negative = baseband % 3 == 2
     voltages = solved(sn, orders.astype(float), currents[:, :, None], negative)[:, :, 0]
     amplitude = np.zeros((len(orders), len(nodes)))
     for c, node in enumerate(nodes):
-        if int(node) in position:
-            amplitude[:, c] = np.abs(voltages[:, position[int(node)]])
+        if position[node] >= 0:
+            amplitude[:, c] = np.abs(voltages[:, position[node]])
     return HarmonicPrediction(
         tuple(net.node_ids[int(n)] for n in nodes), orders, amplitude, np.asarray(state.vm_pu[nodes], dtype=float)
     )
