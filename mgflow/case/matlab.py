@@ -357,7 +357,7 @@ def _find(args: list[Any], line: int) -> Matrix:
     if len(args) != 1:
         raise _RefusedError(f"find takes one argument here, got {len(args)}", line)
     matrix = _matrix(args[0], line)
-    found = np.flatnonzero(matrix.T.reshape(-1) != 0).astype(float) + 1.0  # column-major, 1-based
+    found: Matrix = np.flatnonzero(matrix.T.reshape(-1) != 0).astype(float) + 1.0  # column-major, 1-based
     return found.reshape(1, -1) if matrix.shape[0] == 1 else found.reshape(-1, 1)
 
 
@@ -701,7 +701,7 @@ class _Interpreter:
             return np.flatnonzero(matrix)
         if matrix.size and (not np.all(np.isfinite(matrix)) or np.any(matrix != np.round(matrix))):
             raise _RefusedError("indices must be whole numbers", line)
-        positions = matrix.astype(int) - 1
+        positions: np.ndarray = matrix.astype(int) - 1
         if positions.size and (positions.min() < 0 or positions.max() >= size):
             raise _RefusedError(
                 f"index {int(matrix.max() if positions.max() >= size else matrix.min())} is outside 1..{size}", line

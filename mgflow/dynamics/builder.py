@@ -527,7 +527,7 @@ def _assemble(
     unit_p, unit_q, unit_nu = unit_out
     # The system frequency: the mean of the connected units'; once every unit is off,
     # that of the slack and pv sources that hold the network.
-    source_nu = sum(source_out[2]) / len(source_out[2]) if source_out[2] else ca.SX(1.0)
+    source_nu: Any = sum(source_out[2]) / len(source_out[2]) if source_out[2] else ca.SX(1.0)
     if units.ids:
         on_sum = sum(unit_on)
         unit_mean = sum(on * nu for on, nu in zip(unit_on, unit_nu, strict=True)) / ca.fmax(on_sum, 1e-9)

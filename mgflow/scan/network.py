@@ -138,7 +138,7 @@ def shunts(sn: ScanNetwork, nu: FloatArray, negative: NDArray[np.bool_] | None =
     the positive sequence, or of the negative one where ``negative``."""
     net, nu_col = sn.net, nu[:, None]
     g, b = elements.shunt_admittance(net.g_shunt_pu, net.b_shunt_pu, nu_col)
-    total = np.asarray(g + 1j * b, dtype=complex) * np.ones((len(nu), net.n_node))
+    total: ComplexArray = np.asarray(g + 1j * b, dtype=complex) * np.ones((len(nu), net.n_node))
     il = net.impedance_loads
     g_c, b_c = elements.shunt_admittance(0.0, sn.filter_b_pu, nu_col)
     parts = (
