@@ -1,5 +1,6 @@
 from __future__ import annotations
 
+import os
 import sys
 from pathlib import Path
 
@@ -14,9 +15,12 @@ sys.path.insert(0, str(Path(__file__).parent))
 
 @pytest.fixture(scope="session", autouse=True)
 def _compiled_cache(tmp_path_factory: pytest.TempPathFactory):
-    """The period maps compiled once a run, into a cache of the run's own (not the user's)."""
+    """The period maps compiled once a run, into a cache of the run's own (not the user's),
+    unless MGFLOW_TEST_CACHE_DIR names one to keep across runs (libraries are named by the
+    hash of their code, so a kept one is never stale)."""
     mp = pytest.MonkeyPatch()
-    mp.setenv("MGFLOW_CACHE_DIR", str(tmp_path_factory.mktemp("compiled")))
+    kept = os.environ.get("MGFLOW_TEST_CACHE_DIR")
+    mp.setenv("MGFLOW_CACHE_DIR", kept or str(tmp_path_factory.mktemp("compiled")))
     yield
     mp.undo()
 
