@@ -3,16 +3,20 @@
 Exit codes (every command's --help lists its own): 0 success; 1 no convergence, a failed
 check or a failed integration; 2 bad input; 3 OPF infeasible; 4 sweep limits crossed;
 5 unstable operating point (modes); 6 an environment fault (an output path that cannot
-be written, a full disk, an unreachable scheduler, a missing optional dependency).
+be written, a full disk, an unreachable scheduler, a missing optional dependency); 70 an
+unexpected exception: a bug of mgflow's, reported in one short block (MGFLOW_DEBUG=1 raises
+it with its traceback).
 """
 
 from __future__ import annotations
 
 import contextlib
 import math
+import os
 import re
 import sys
 import time
+import traceback
 from collections.abc import Callable
 from dataclasses import replace
 from functools import wraps
@@ -34,6 +38,7 @@ from mgflow.errors import (
 )
 
 EXIT_OK, EXIT_NOT_CONVERGED, EXIT_BAD_INPUT, EXIT_INFEASIBLE, EXIT_LIMITS, EXIT_UNSTABLE, EXIT_ENVIRONMENT = range(7)
+EXIT_INTERNAL = 70  # sysexits' EX_SOFTWARE: an unexpected exception, a bug
 
 # Every typed error's exit code and the word its message starts with, most specific first.
 ERROR_TABLE: tuple[tuple[type[MgflowError], int, str], ...] = (
@@ -62,8 +67,23 @@ def _report_errors(command: F) -> F:
             for other in getattr(error, "also", []):
                 click.echo(f"{word}: {other}", err=True)
             sys.exit(code)
+        except Exception as error:  # a bug of mgflow's, never an input's: said as one, not hidden
+            if os.environ.get("MGFLOW_DEBUG"):
+                raise
+            click.echo(internal_error_block(error), err=True)
+            sys.exit(EXIT_INTERNAL)
 
     return wrapper  # type: ignore[return-value]
+
+
+def internal_error_block(error: BaseException) -> str:
+    """An unexpected exception in a few lines: what, where, and how to get the traceback."""
+    frames = traceback.extract_tb(error.__traceback__)
+    where = f" at {Path(frames[-1].filename).name}:{frames[-1].lineno} ({frames[-1].name})" if frames else ""
+    return (
+        f"internal error: {type(error).__name__}: {error}{where}\n"
+        "this is a bug in mgflow, not in the input; MGFLOW_DEBUG=1 shows the traceback for a report"
+    )
 
 
 class Finite(click.ParamType):  # type: ignore[type-arg]

@@ -39,3 +39,18 @@ def make_case(**tables):
     data = {"mgflow": 1, "name": "test", "base": {"s_kva": 10, "v_kv": 0.4, "f_hz": 50}}
     data.update(tables)
     return mgflow.Case.from_dict(data)
+
+
+def local_cluster(n_workers: int = 2, **kwargs):
+    """A Dask cluster on loopback whose every port (scheduler, dashboard, workers) the OS
+    chooses: a test must not depend on what else runs on the machine."""
+    import distributed
+
+    return distributed.LocalCluster(
+        n_workers=n_workers,
+        threads_per_worker=1,
+        host="127.0.0.1",
+        scheduler_port=0,
+        dashboard_address="127.0.0.1:0",
+        **kwargs,
+    )

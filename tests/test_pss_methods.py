@@ -12,7 +12,7 @@ import math
 import numpy as np
 import pytest
 from click.testing import CliRunner
-from conftest import CASES
+from conftest import CASES, local_cluster
 
 import mgflow
 from mgflow.cli import main
@@ -198,8 +198,8 @@ def test_the_tasks_give_the_same_numbers_on_every_executor(pss_3dg):
     local = pss(case, method="nd", tol=1e-10, workers=2)
     assert np.max(np.abs(local.x0 - serial.x0)) <= 1e-12
     assert np.max(np.abs(local.multipliers - serial.multipliers)) <= 1e-12
-    distributed = pytest.importorskip("dask.distributed")
-    with distributed.LocalCluster(n_workers=2, threads_per_worker=1, host="127.0.0.1", dashboard_address=None) as c:
+    pytest.importorskip("dask.distributed")
+    with local_cluster() as c:
         remote = pss(case, method="nd", tol=1e-10, scheduler=c.scheduler_address)
         at_remote = pss(case, method="at", tol=1e-10, scheduler=c.scheduler_address)
     assert np.max(np.abs(remote.x0 - serial.x0)) <= 1e-12

@@ -10,7 +10,7 @@ import os
 import numpy as np
 import pytest
 from click.testing import CliRunner
-from conftest import CASES, make_case
+from conftest import CASES, local_cluster, make_case
 
 import mgflow
 from mgflow.cli import main
@@ -150,16 +150,14 @@ def test_batches_give_identical_results_on_every_executor(tmp_path):
 
 
 def test_dask_local_cluster_gives_the_same_results(tmp_path):
-    distributed = pytest.importorskip("dask.distributed")
+    pytest.importorskip("dask.distributed")
     case = mgflow.load_case(CASES / "lab_3dg.yaml")
     path = tmp_path / "s.csv"
     path.write_text(
         "s,V2.p_kw,V2.q_kvar\n" + "".join(f"{k},{0.5 + 0.05 * k:.3f},{0.2 + 0.01 * k:.3f}\n" for k in range(60))
     )
     steps = read_profile(path, case)
-    with distributed.LocalCluster(
-        n_workers=2, threads_per_worker=1, processes=True, host="127.0.0.1", dashboard_address=None
-    ) as cluster:
+    with local_cluster(processes=True) as cluster:
         run_batch(case, steps, tmp_path / "dask.csv", scheduler=cluster.scheduler_address)
     run_batch(case, steps, tmp_path / "serial.csv")
     assert _rows_by_scenario(tmp_path / "dask.csv") == _rows_by_scenario(tmp_path / "serial.csv")

@@ -78,13 +78,21 @@ class StabilityCheck:
                 "message": f"not checked: {model.n_x} states, above {MODES_CHECK_MAX_STATES}; run mgflow modes on "
                 "the optimal case (--write-case)",
             }
-        chosen = case.with_values(settings)
         try:
-            x, z = power_flow_point(model, accurate_power_flow(chosen))
+            sigma = _rightmost(model, case.with_values(settings))
         except ConvergenceError as error:
             return {"checked": False, "message": f"no power flow to take the modes at: {error}"}
-        sigma = rightmost_real_part(model, x, z, _parameters(model, chosen))
-        return {"checked": True, "max_real_part": sigma, "stable": bool(sigma < 0.0)}
+        try:  # where the case's own settings put it: what the optimum moved
+            own: float | None = _rightmost(model, case)
+        except ConvergenceError:
+            own = None
+        return {"checked": True, "max_real_part": sigma, "stable": bool(sigma < 0.0), "case_max_real_part": own}
+
+
+def _rightmost(model: Model, case: Case) -> float:
+    """The rightmost mode of ``case`` (its loads and droop settings) on ``model``."""
+    x, z = power_flow_point(model, accurate_power_flow(case))
+    return rightmost_real_part(model, x, z, _parameters(model, case))
 
 
 def _parameters(model: Model, case: Case) -> FloatArray:
@@ -133,11 +141,15 @@ def enforce_damping(
         ) from error
     try:
         result = _cutting_planes(case, model, problem, first, margin, resolve)
-        if result.optimal and result.stability and result.stability["met"]:
-            return result
-        return _fallback(case, model, problem, first, result, margin, pinned)
+        if not (result.optimal and result.stability and result.stability["met"]):
+            result = _fallback(case, model, problem, first, result, margin, pinned)
     except ConvergenceError as error:
         return replace(first, status="failed", message=f"the stability check needs a power flow that failed: {error}")
+    try:  # where the case's own settings put it: what the optimum moved
+        own: float | None = _rightmost(model, case)
+    except ConvergenceError:
+        own = None
+    return replace(result, stability={**(result.stability or {}), "case_max_real_part": own})
 
 
 def _fallback(

@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import math
-from collections.abc import Iterable, Sequence
+from collections.abc import Iterable, Mapping, Sequence
 from typing import TYPE_CHECKING, Any
 
 from mgflow.case.model import Case
@@ -202,12 +202,7 @@ def opf_summary(case: Case, result: OpfResult, row: dict[str, Any], source: str)
             f"worst PCC |V| {row['worst_pcc_v_pu']:.4f} (droop {row['baseline.worst_pcc_v_pu']:.4f})",
         ]
     if result.stability is not None:
-        st = result.stability
-        parts += [
-            "",
-            f"small-signal margin: rightmost mode at {st['max_real_part']:.4g} 1/s, required <= "
-            f"-{st['min_damping_per_s']:g} ({'met' if st['met'] else 'NOT met'}, {st['cuts']} stability cuts)",
-        ]
+        parts += ["", stability_line(result.stability)]
     if result.check:
         check = result.check
         err = check.get("max_error", {})
@@ -221,6 +216,20 @@ def opf_summary(case: Case, result: OpfResult, row: dict[str, Any], source: str)
         ]
         parts += [f"  {p}" for p in check["problems"]]
     return "\n".join(parts)
+
+
+def stability_line(st: Mapping[str, Any]) -> str:
+    """The EOPF optimum's small-signal verdict: the rightmost mode where the case's own
+    settings put it and where the optimum does, against the required margin if any."""
+    if "min_damping_per_s" not in st and not st.get("checked"):
+        return f"small-signal stability {st.get('message', 'not checked')}"
+    own = st.get("case_max_real_part")
+    moved = f" (the case's own settings: {own:.4g} 1/s)" if own is not None else ""
+    line = f"small-signal: rightmost mode at {st['max_real_part']:.4g} 1/s{moved}"
+    if "min_damping_per_s" in st:
+        verdict = "met" if st["met"] else "NOT met"
+        return f"{line}, required <= -{st['min_damping_per_s']:g} ({verdict}, {st['cuts']} stability cuts)"
+    return f"{line}: {'stable' if st['stable'] else 'UNSTABLE'}"
 
 
 def profile_summary(run: ProfileRun, source: str, profile: str) -> str:
