@@ -332,37 +332,35 @@ def _result(
 
 def check_result(reported: dict[str, Any], case: Case, tol_pu: float = CHECK_TOL_PU) -> dict[str, Any]:
     """Recompute a reported EOPF optimum independently of the NLP: write its kp, kq and
-    v_set into the case, solve the Newton power flow, and compare the operating point,
-    the capacity and box constraints and the objective."""
-    problems: list[str] = []
+    v_set into the case, solve the Newton power flow, and compare the operating point and
+    the objective. Every constraint of the EOPF (the decision box, each unit's capacity,
+    the buses' voltage limits, the ``opf.f_hz`` band, the damping margin) is taken from the
+    case, never from the result, and checked on both the reported and the recomputed point.
+    Differences and limits are in one unit per quantity: |V| p.u., angle deg, frequency Hz,
+    P kW, Q kvar, S kVA; each tolerance is ``tol_pu`` on the case's base."""
     settings = [(d["id"], key, d[key]) for d in reported["dgs"] for key in ("kp", "kq", "v_set_pu")]
+    problems = _box_problems(reported, case)
     try:
         pf = solve(case.with_values(settings))
     except ConvergenceError as error:
-        return {"passed": False, "problems": [f"the Newton power flow with these settings fails: {error}"]}
-    s_kva = float(case.base["s_kva"])
-    dv = max(abs(pf.buses[b["id"]]["v_pu"] - b["v_pu"]) for b in reported["buses"])
-    da = max(abs(math.radians(pf.buses[b["id"]]["angle_deg"] - b["angle_deg"])) for b in reported["buses"])
-    df = abs(pf.frequency_hz - reported["frequency_hz"]) / float(case.base["f_hz"])
-    dpq = max(
-        max(abs(pf.dgs[d["id"]]["p_kw"] - d["p_kw"]), abs(pf.dgs[d["id"]]["q_kvar"] - d["q_kvar"])) / s_kva
-        for d in reported["dgs"]
-    )
-    for label, value in (("|V|", dv), ("angle", da), ("frequency", df), ("unit P, Q", dpq)):
-        if value > tol_pu:
-            problems.append(f"{label} differs from the Newton solution by {value:.2e} p.u.")
-    capacity_excess = 0.0
-    for d in reported["dgs"]:
-        if d.get("s_max_kva") is not None:
-            excess = (pf.dgs[d["id"]]["s_kva"] - d["s_max_kva"]) / s_kva
-            capacity_excess = max(capacity_excess, excess)
-            if excess > tol_pu:
-                problems.append(f"unit {d['id']} exceeds its capacity by {excess:.2e} p.u.")
-    for key in ("kp", "kq", "v_set_pu"):
-        lo, hi = decision_box(case, key, np.array([dg[key] for dg in case.dgs], dtype=float))
-        for k, d in enumerate(reported["dgs"]):
-            if not lo[k] * (1 - 1e-9) <= d[key] <= hi[k] * (1 + 1e-9):
-                problems.append(f"unit {d['id']}: {key} {d[key]:g} outside [{lo[k]:g}, {hi[k]:g}]")
+        problems.append(f"the Newton power flow with these settings fails: {error}")
+        return {"passed": False, "problems": problems}
+    tolerance = check_tolerances(case, tol_pu)
+    errors = _differences(reported, pf)
+    for label, key in (("|V|", "v_pu"), ("angle", "angle_deg"), ("frequency", "frequency_hz")):
+        if errors[key] > tolerance[key]:
+            problems.append(f"{label} differs from the Newton solution by {errors[key]:.2e} {_UNIT[key]}")
+    for label, key in (("unit P", "p_kw"), ("unit Q", "q_kvar")):
+        if errors[key] > tolerance[key]:
+            problems.append(f"{label} differs from the Newton solution by {errors[key]:.3e} {_UNIT[key]}")
+    capacity_excess_kva = 0.0
+    points = _Point.reported(reported), _Point.recomputed(pf)
+    for limit in _limits(case):
+        worst = max(limit.excess(point) for point in points)
+        if limit.quantity == "s_kva":
+            capacity_excess_kva = max(capacity_excess_kva, worst)
+        if worst > tolerance[limit.quantity]:
+            problems.append(limit.describe(*points))
     f_eta, f_v, _, _ = objective_terms(case, pf)
     weights = case.opf_settings["weights"]
     objective = weights["efficiency"] * f_eta + weights["voltage"] * f_v
@@ -374,8 +372,9 @@ def check_result(reported: dict[str, Any], case: Case, tol_pu: float = CHECK_TOL
     report: dict[str, Any] = {
         "passed": not problems,
         "problems": problems,
-        "max_error": {"v_pu": dv, "angle_deg": math.degrees(da), "frequency_pu": df, "pq_pu": dpq},
-        "capacity_excess_pu": capacity_excess,
+        "max_error": errors,
+        "tolerance": tolerance,
+        "capacity_excess_kva": capacity_excess_kva,
         "objective_recomputed": objective,
     }
     margin = (case.opf or {}).get("min_damping_per_s")
@@ -386,6 +385,132 @@ def check_result(reported: dict[str, Any], case: Case, tol_pu: float = CHECK_TOL
         sigma = operating_point_modes(build_model(case.with_values(settings))).max_real_part
         report["max_real_part"] = sigma
         if sigma > -float(margin) * (1.0 - 1e-6):
-            problems.append(f"the rightmost mode has a real part of {sigma:.4g} 1/s, above -{margin:g}")
+            problems.append(
+                f"opf.min_damping_per_s: the rightmost mode has a real part of {sigma:.4g} 1/s, above -{margin:g}"
+            )
         report["passed"] = not problems
     return report
+
+
+_UNIT = {"v_pu": "p.u.", "angle_deg": "deg", "frequency_hz": "Hz", "p_kw": "kW", "q_kvar": "kvar", "s_kva": "kVA"}
+
+
+def check_tolerances(case: Case, tol_pu: float = CHECK_TOL_PU) -> dict[str, float]:
+    """``tol_pu`` of each checked quantity in its own unit (a p.u. on the case's base)."""
+    s_kva = float(case.base["s_kva"])
+    return {
+        "v_pu": tol_pu,
+        "angle_deg": math.degrees(tol_pu),
+        "frequency_hz": tol_pu * float(case.base["f_hz"]),
+        "p_kw": tol_pu * s_kva,
+        "q_kvar": tol_pu * s_kva,
+        "s_kva": tol_pu * s_kva,
+    }
+
+
+def _differences(reported: dict[str, Any], pf: PowerFlowResult) -> dict[str, float]:
+    """The largest difference of each reported quantity to the Newton solution."""
+    buses, dgs = reported["buses"], reported["dgs"]
+    return {
+        "v_pu": max(abs(pf.buses[b["id"]]["v_pu"] - b["v_pu"]) for b in buses),
+        "angle_deg": max(abs(pf.buses[b["id"]]["angle_deg"] - b["angle_deg"]) for b in buses),
+        "frequency_hz": abs(pf.frequency_hz - reported["frequency_hz"]),
+        "p_kw": max(abs(pf.dgs[d["id"]]["p_kw"] - d["p_kw"]) for d in dgs),
+        "q_kvar": max(abs(pf.dgs[d["id"]]["q_kvar"] - d["q_kvar"]) for d in dgs),
+    }
+
+
+def _box_problems(reported: dict[str, Any], case: Case) -> list[str]:
+    """The decisions outside the case's ``opf.bounds`` box (or its default box)."""
+    chosen = {d["id"]: d for d in reported["dgs"]}
+    problems = []
+    for key in ("kp", "kq", "v_set_pu"):
+        lo, hi = decision_box(case, key, np.array([dg[key] for dg in case.dgs], dtype=float))
+        for k, dg in enumerate(case.dgs):
+            value = chosen[dg["id"]][key]
+            if not lo[k] * (1 - 1e-9) <= value <= hi[k] * (1 + 1e-9):
+                problems.append(f"opf.bounds: unit {dg['id']} {key} {value:g} outside [{lo[k]:g}, {hi[k]:g}]")
+    return problems
+
+
+@dataclass(frozen=True)
+class _Point:
+    """An operating point as the limits read it: |V| of each bus, S of each unit, f."""
+
+    v_pu: dict[str, float]
+    s_kva: dict[str, float]
+    frequency_hz: float
+
+    @classmethod
+    def reported(cls, reported: dict[str, Any]) -> _Point:
+        # S from the reported P and Q: the file's own s_kva is not trusted either
+        return cls(
+            {b["id"]: float(b["v_pu"]) for b in reported["buses"]},
+            {d["id"]: math.hypot(d["p_kw"], d["q_kvar"]) for d in reported["dgs"]},
+            float(reported["frequency_hz"]),
+        )
+
+    @classmethod
+    def recomputed(cls, pf: PowerFlowResult) -> _Point:
+        return cls(
+            {b["id"]: float(b["v_pu"]) for b in pf.buses},
+            {d["id"]: math.hypot(d["p_kw"], d["q_kvar"]) for d in pf.dgs},
+            float(pf.frequency_hz),
+        )
+
+    def value(self, quantity: str, element: str | None) -> float:
+        if quantity == "frequency_hz":
+            return self.frequency_hz
+        values = self.v_pu if quantity == "v_pu" else self.s_kva
+        return values[str(element)]
+
+
+@dataclass(frozen=True)
+class _Limit:
+    """One inequality of the EOPF as the case states it: ``quantity`` of ``element``
+    (a bus's |V|, a unit's S; None: the frequency) within [low, high]."""
+
+    keys: tuple[str, str]  # the case's keys of the lower and the upper bound
+    element: str | None
+    quantity: str  # v_pu, s_kva or frequency_hz
+    low: float
+    high: float
+
+    def excess(self, point: _Point) -> float:
+        value = point.value(self.quantity, self.element)
+        return max(self.low - value, value - self.high, 0.0)
+
+    def describe(self, reported: _Point, recomputed: _Point) -> str:
+        unit = _UNIT[self.quantity]
+        values = [point.value(self.quantity, self.element) for point in (reported, recomputed)]
+        above = max(values) > self.high
+        key, bound = (self.keys[1], self.high) if above else (self.keys[0], self.low)
+        what = {"v_pu": f"bus {self.element} |V|", "s_kva": f"unit {self.element} S", "frequency_hz": "the frequency"}
+        return (
+            f"{key}: {what[self.quantity]} {'above' if above else 'below'} {bound:g} {unit}: "
+            f"{values[0]:.6g} {unit} reported, {values[1]:.6g} {unit} recomputed"
+        )
+
+
+def _limits(case: Case) -> list[_Limit]:
+    """The case's bus voltage limits, unit capacities and frequency band (README: the EOPF)."""
+    limits = [
+        _Limit(
+            ("vmin_pu", "vmax_pu"),
+            bus["id"],
+            "v_pu",
+            float(bus.get("vmin_pu") or -math.inf),
+            float(bus.get("vmax_pu") or math.inf),
+        )
+        for bus in case.buses
+        if bus.get("vmin_pu") is not None or bus.get("vmax_pu") is not None
+    ]
+    limits += [
+        _Limit(("s_max_kva", "s_max_kva"), dg["id"], "s_kva", -math.inf, float(dg["s_max_kva"]))
+        for dg in case.dgs
+        if dg.get("s_max_kva") is not None
+    ]
+    band = (case.opf or {}).get("f_hz")
+    if band is not None:
+        limits.append(_Limit(("opf.f_hz", "opf.f_hz"), None, "frequency_hz", float(band[0]), float(band[1])))
+    return limits

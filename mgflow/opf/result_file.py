@@ -1,6 +1,8 @@
 """An EOPF result file read back for ``mgflow check``: its own shape is checked first, so
 that a tampered or truncated file is blamed on itself (table, row, key), and a result
-of another case is named as such, before anything is recomputed."""
+of another case is named as such, before anything is recomputed. Only what the check
+recomputes is read (settings, operating point, objective); limits such as ``s_max_kva``
+are the case's, so the result's copies are not read at all."""
 
 from __future__ import annotations
 
@@ -32,9 +34,6 @@ def load_result(path: Path, case: Case) -> dict[str, Any]:
         _number(data[key], source, None, None, key)
     units = _rows(data, "dgs", _UNIT_KEYS, source)
     buses = _rows(data, "buses", _BUS_KEYS, source)
-    for row in units:
-        if row.get("s_max_kva") is not None:
-            _number(row["s_max_kva"], source, "dgs", row["id"], "s_max_kva")
     case_units = [dg["id"] for dg in case.dgs]
     case_buses = {bus["id"] for bus in case.buses} | {f"{dg['id']}.c" for dg in case.dgs if dg.get("feeder")}
     unknown = [row["id"] for row in units if row["id"] not in case_units]
@@ -45,9 +44,14 @@ def load_result(path: Path, case: Case) -> dict[str, Any]:
             "a result of another case?",
             source,
         )
-    absent = [unit for unit in case_units if unit not in {row["id"] for row in units}]
-    if absent:
-        raise CaseError(f"the result has no row for the case's units {', '.join(absent)}", source, "dgs")
+    # every node is compared with the Newton solution: a result without some is not checked
+    for table, what, rows, expected in (
+        ("dgs", "units", units, case_units),
+        ("buses", "nodes", buses, sorted(case_buses)),
+    ):
+        absent = [element for element in expected if element not in {row["id"] for row in rows}]
+        if absent:
+            raise CaseError(f"the result has no row for the case's {what} {', '.join(absent)}", source, table)
     return data
 
 

@@ -214,7 +214,7 @@ def opf_summary(case: Case, result: OpfResult, row: dict[str, Any], source: str)
         parts += [
             f"Newton re-check: {'passed' if check['passed'] else 'FAILED'}"
             + (
-                f" (max |dV| {err['v_pu']:.1e} p.u., capacity excess {check['capacity_excess_pu']:.1e} p.u.)"
+                f" (max |dV| {err['v_pu']:.1e} p.u., capacity excess {check['capacity_excess_kva']:.1e} kVA)"
                 if err
                 else ""
             )
@@ -355,30 +355,37 @@ def modes_summary(modes: Modes, case_name: str, source: str, count: int) -> str:
 
 
 def check_summary(report: dict[str, Any], result_path: str, case_path: str) -> str:
+    """The verdict, each quantity's largest difference beside its tolerance in one unit,
+    then the problems (named by the case's key of the constraint)."""
     errors = report.get("max_error") or {}
     lines = [
         f"mgflow check: {result_path} against {case_path}: {'PASSED' if report['passed'] else 'FAILED'}",
     ]
     if errors:
+        tolerance = report["tolerance"]
         lines += [
             "",
             table(
-                ["quantity", "largest difference to the Newton power flow"],
-                [
-                    ("|V| p.u.", f"{errors['v_pu']:.3e}"),
-                    ("angle deg", f"{errors['angle_deg']:.3e}"),
-                    ("frequency p.u.", f"{errors['frequency_pu']:.3e}"),
-                    ("unit P, Q p.u.", f"{errors['pq_pu']:.3e}"),
-                ],
-                ["s", "s"],
+                ["quantity", "largest difference to the Newton power flow", "tolerance"],
+                [(label, errors[key], tolerance[key]) for label, key in _CHECKED],
+                ["s", ".3e", ".1e"],
             ),
-            f"capacity excess {report['capacity_excess_pu']:.3e} p.u.; "
+            f"capacity excess {report['capacity_excess_kva']:.3e} kVA; "
             f"objective recomputed {report['objective_recomputed']:.9g}",
         ]
     if "max_real_part" in report:
         lines.append(f"rightmost mode {report['max_real_part']:.4g} 1/s")
     lines += [f"problem: {p}" for p in report["problems"]]
     return "\n".join(lines)
+
+
+_CHECKED = (
+    ("|V| p.u.", "v_pu"),
+    ("angle deg", "angle_deg"),
+    ("frequency Hz", "frequency_hz"),
+    ("unit P kW", "p_kw"),
+    ("unit Q kvar", "q_kvar"),
+)
 
 
 def sweep_summary(study: SweepStudy, source: str) -> str:
