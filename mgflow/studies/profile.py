@@ -3,6 +3,11 @@
 First column: the step label (any text: an hour, an ISO time). Every other column is
 ``<id>.<key>`` (nested keys with more dots, ``DG1.feeder.r_ohm``) and sets that key of
 that element for that row; an empty cell keeps the case value.
+
+Comments are whole lines starting with ``#`` before the header (where a file says where
+its numbers come from); blank lines are skipped anywhere. After the header every
+non-blank line is a step: a label starting with ``#`` is a label like any other, and a
+comment line there is refused as a row of the wrong width, never dropped.
 """
 
 from __future__ import annotations
@@ -48,13 +53,7 @@ def read_profile(path: str | Path, case: Case, *, check_steps: bool = True) -> l
     scenario (an invalid one is recorded, not fatal)."""
     path = Path(path)
     source = str(path)
-    lines = read_text(path, "the profile", source).splitlines()
-    # one record a line: a profile's cells are numbers and labels, never multi-line text
-    rows = [
-        (number, next(csv.reader([line])))
-        for number, line in enumerate(lines, start=1)
-        if line.strip() and not line.lstrip().startswith("#")
-    ]
+    rows = _records(read_text(path, "the profile", source))
     if len(rows) < 2:
         raise CaseError("a profile needs a header row and at least one step", source)
     header = [cell.strip() for cell in rows[0][1]]
@@ -64,7 +63,10 @@ def read_profile(path: str | Path, case: Case, *, check_steps: bool = True) -> l
     for number, cells in rows[1:]:
         label = cells[0].strip() or f"line {number}"
         if len(cells) != len(header):
-            raise CaseError(f"line {number} has {len(cells)} cells, the header {len(header)}", source, "profile", label)
+            hint = " (a comment line goes before the header)" if label.startswith("#") else ""
+            raise CaseError(
+                f"line {number} has {len(cells)} cells, the header {len(header)}{hint}", source, "profile", label
+            )
         values = []
         for (element, key, table), cell in zip(columns, cells[1:], strict=True):
             column = f"{element}.{key}"
@@ -84,6 +86,17 @@ def read_profile(path: str | Path, case: Case, *, check_steps: bool = True) -> l
         for step in steps:
             apply_step(case, step, source)
     return steps
+
+
+def _records(text: str) -> list[tuple[int, list[str]]]:
+    """(line number, cells) of the header and of every step. One record a line: a
+    profile's cells are numbers and labels, never multi-line text."""
+    rows: list[tuple[int, list[str]]] = []
+    for number, line in enumerate(text.splitlines(), start=1):
+        if not line.strip() or (not rows and line.lstrip().startswith("#")):
+            continue
+        rows.append((number, next(csv.reader([line]))))
+    return rows
 
 
 def check_unique_labels(steps: Sequence[Step], source: str) -> None:
