@@ -204,7 +204,7 @@ def solve(
         raise
     result = replace(result, timings_s={"load": loaded - start, **result.timings_s})
     data = result.to_dict()
-    click.echo(to_json(data) if as_json else summary(result, str(case_path)))
+    click.echo(to_json(data) if as_json else summary(result, str(case_path), case.base))
     if out is not None:
         write_tables(out, data, ("buses", "dgs", "sources", "loads", "lines", "feeders"), "result.json")
     _finish(out)

@@ -133,4 +133,6 @@ def test_a_near_zero_impedance_converges_at_its_rounding_floor():
     assert result.status == ("converged" if result.converged else "rounding_floor")
     from mgflow.report.text import summary
 
-    assert ("converged in" if result.converged else "stopped at the rounding floor in") in summary(result, "case")
+    assert ("converged in" if result.converged else "stopped at the rounding floor in") in summary(
+        result, "case", case.base
+    )

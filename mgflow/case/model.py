@@ -3,9 +3,11 @@
 from __future__ import annotations
 
 import math
+import os
 from collections.abc import Iterable, Mapping
 from dataclasses import dataclass
 from functools import cached_property
+from pathlib import Path
 from types import MappingProxyType
 from typing import Any
 
@@ -53,9 +55,28 @@ def value_problem(table: str, key: str, value: float) -> str | None:
     return None
 
 
-@dataclass(frozen=True)
+def split_name(name: str, ids: Iterable[str]) -> tuple[str, str]:
+    """(element id, key) of a ``<id>.<key>`` name (a profile's column, a key of
+    ``with_values``); the key may be nested (``DG1.feeder.r_ohm``) and an id may hold dots
+    itself: the longest id the name starts with wins, else the text before the first dot."""
+    known = [element for element in ids if name.startswith(f"{element}.")]
+    if known:
+        element = max(known, key=len)
+        return element, name[len(element) + 1 :]
+    element, _, key = name.partition(".")
+    return element, key
+
+
+_WITH_VALUES_TAKES = (
+    "with_values takes (element id, key, value) triples, e.g. [('DG1', 'kp', 2e-5)], or a mapping "
+    "{'<id>.<key>': value}, e.g. {'DG1.kp': 2e-5, 'DG1.feeder.r_ohm': 0.2} (the base: with_base)"
+)
+
+
+@dataclass(frozen=True, repr=False)
 class Case:
-    """A validated case. Build it with ``mgflow.load_case`` or ``Case.from_dict``."""
+    """A validated case. Build it with ``mgflow.load_case`` or ``Case.from_dict``;
+    ``print(case)`` gives its name, size and base."""
 
     data: Row
     source: str = "<memory>"
@@ -138,15 +159,36 @@ class Case:
         result: dict[str, Any] = _prune(thaw(self.data))
         return result
 
-    def with_values(self, values: Iterable[tuple[str, str, Any]]) -> Case:
-        """A new case with ``(element id, key, value)`` set, validated again."""
+    def __str__(self) -> str:
+        counts = ", ".join(
+            f"{len(self.table(table))} {what}"
+            for table, what in (("buses", "buses"), ("lines", "lines"), ("loads", "loads"), ("dgs", "units"))
+        )
+        if self.sources:
+            counts += f", {len(self.sources)} sources"
+        return f"{self.name or 'case'} ({self.source}): {counts}; base {describe_base(self.base)}"
+
+    def __repr__(self) -> str:
+        return f"<Case {self}>"
+
+    def with_base(self, **values: float) -> Case:
+        """A new case with these keys of ``base`` replaced (``with_base(f_hz=60)``: a
+        MATPOWER file, which carries no frequency, is read at 50 Hz), validated again."""
+        data = thaw(self.data)
+        data["base"] = {**data["base"], **values}
+        return Case(Case.from_dict(_prune(data), self.source).data, self.source, self.notes)
+
+    def with_values(self, values: Iterable[tuple[str, str, Any]] | Mapping[str, Any]) -> Case:
+        """A new case with each element's key set, validated again: ``values`` is
+        ``(element id, key, value)`` triples or a mapping ``{"<id>.<key>": value}`` (the
+        names of a profile's columns, ``"DG1.feeder.r_ohm"`` for a nested key)."""
         data = thaw(self.data)
         index = {
             row["id"]: (table, row)
             for table in ("buses", "lines", "loads", "sources", "dgs")
             for row in data.get(table) or []
         }
-        for element_id, key, value in values:
+        for element_id, key, value in _triples(values, index):
             if element_id not in index:
                 raise CaseError(f"no element with id {element_id!r}", self.source, key=key)
             table, target = index[element_id]
@@ -160,3 +202,45 @@ class Case:
                 target = target[group]
             target[last] = value
         return Case.from_dict(_prune(data), self.source)
+
+
+def _triples(values: Any, ids: Iterable[str]) -> list[tuple[str, str, Any]]:
+    """``with_values``'s argument as triples; any other shape is refused saying what it takes."""
+    if isinstance(values, Mapping):
+        if not all(isinstance(name, str) for name in values):
+            raise TypeError(_WITH_VALUES_TAKES)
+        known = list(ids)
+        return [(*split_name(name, known), value) for name, value in values.items()]
+    if isinstance(values, (str, bytes)) or not isinstance(values, Iterable):
+        raise TypeError(_WITH_VALUES_TAKES)
+    triples = list(values)
+    for item in triples:
+        if not isinstance(item, (tuple, list)) or len(item) != 3 or not all(isinstance(x, str) for x in item[:2]):
+            raise TypeError(f"{_WITH_VALUES_TAKES}; got {item!r}")
+    return [(str(a), str(b), c) for a, b, c in triples]
+
+
+def describe_base(base: Row) -> str:
+    """The base as a reader says it: kVA or MVA by its size, the voltage, f*."""
+    s_kva = float(base["s_kva"])
+    power = f"{s_kva / 1e3:g} MVA" if s_kva >= MVA_SIZED_KVA else f"{s_kva:g} kVA"
+    voltage = f", {float(base['v_kv']):g} kV" if base.get("v_kv") is not None else ""
+    return f"{power}{voltage}, f* {float(base['f_hz']):g} Hz"
+
+
+# A base from 1 MVA up is read in MW, Mvar and MVA (a MATPOWER file's baseMVA, a
+# distribution network's), a smaller one in kW.
+MVA_SIZED_KVA = 1e3
+
+CaseLike = Case | str | os.PathLike[str]
+
+
+def as_case(case: CaseLike) -> Case:
+    """A case, or the case a path names (YAML or MATPOWER), for the API's entry points."""
+    if isinstance(case, Case):
+        return case
+    if isinstance(case, (str, os.PathLike)):
+        from mgflow.case.reader import load_case
+
+        return load_case(Path(case))
+    raise TypeError(f"expected a Case or the path of a case file, got {type(case).__name__}")

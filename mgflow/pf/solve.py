@@ -10,7 +10,7 @@ from typing import Any
 import numpy as np
 
 from mgflow import elements
-from mgflow.case.model import Case
+from mgflow.case.model import Case, CaseLike, as_case
 from mgflow.errors import ConvergenceError
 from mgflow.network import branch_admittances, compile_network
 from mgflow.pf.diagnose import implausible
@@ -46,8 +46,16 @@ def rounding_floor_pu(form: Formulation) -> float:
     return float(np.finfo(float).eps * np.max(rows, initial=0.0))
 
 
+def check_settings(tol: float, max_iter: int) -> None:
+    """The Newton settings an API caller passes, refused like the CLI refuses them."""
+    if isinstance(tol, bool) or not isinstance(tol, (int, float)) or not np.isfinite(tol) or tol <= 0:
+        raise ValueError(f"tol must be a finite number > 0 (p.u.), got {tol!r}")
+    if isinstance(max_iter, bool) or not isinstance(max_iter, (int, np.integer)) or max_iter < 1:
+        raise ValueError(f"max_iter must be a whole number >= 1, got {max_iter!r}")
+
+
 def solve(
-    case: Case,
+    case: CaseLike,
     *,
     tol: float = DEFAULT_TOL_PU,
     max_iter: int = DEFAULT_MAX_ITER,
@@ -61,8 +69,12 @@ def solve(
     ``init`` is where the iteration starts (``mgflow.pf.start``: the case's start values,
     flat, or DC angles); ``initial`` warm-starts from an earlier state of the same network
     instead (a sweep's previous point); ``formulation`` reuses an already compiled
-    network. A case of several energised islands is solved island by island.
+    network. A case of several energised islands is solved island by island. ``case`` may
+    be the path of a case file; ``tol`` (> 0) and ``max_iter`` (>= 1) are checked
+    (ValueError).
     """
+    case = as_case(case)
+    check_settings(tol, max_iter)
     if formulation is None and initial is None:
         parts = split_islands(case)
         if len(parts) > 1:
@@ -109,11 +121,12 @@ def solve(
     return build_result(form, state, outcome.history, tol, {"build": built - start, "solve": solved - built}, floor)
 
 
-def solve_with_q_limits(case: Case, **options: Any) -> PowerFlowResult:
+def solve_with_q_limits(case: CaseLike, **options: Any) -> PowerFlowResult:
     """The power flow with the reactive limits of pv sources enforced, as MATPOWER's
     ``enforce_q_lims``: every pv source whose Q leaves [q_min_kvar, q_max_kvar] becomes a
     pq source held at the violated limit, and the case is solved again, until none does.
     The result's warnings name every source so held."""
+    case = as_case(case)
     current = case
     held: list[str] = []
     for _ in range(len(case.sources) + 1):

@@ -3,10 +3,11 @@
 from __future__ import annotations
 
 import math
-from collections.abc import Iterable, Sequence
+from collections.abc import Iterable, Mapping, Sequence
+from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any
 
-from mgflow.case.model import Case
+from mgflow.case.model import MVA_SIZED_KVA, Case
 from mgflow.pf.result import PowerFlowResult
 
 if TYPE_CHECKING:
@@ -39,13 +40,34 @@ def _cell(value: Any, fmt: str) -> str:
     return format(value, fmt)
 
 
-def _frequency_lines(result: PowerFlowResult) -> list[str]:
+@dataclass(frozen=True)
+class PowerUnits:
+    """The units a summary gives powers in, chosen from the case's base: MW, Mvar, MVA
+    from a 1 MVA base up (a MATPOWER file's), else kW, kvar, kVA."""
+
+    per_kw: float
+    p: str
+    q: str
+    s: str
+
+    @classmethod
+    def of(cls, base: Mapping[str, Any]) -> PowerUnits:
+        if float(base["s_kva"]) >= MVA_SIZED_KVA:
+            return cls(1e-3, "MW", "Mvar", "MVA")
+        return cls(1.0, "kW", "kvar", "kVA")
+
+    def __call__(self, value_kw: Any) -> Any:
+        return None if value_kw is None else value_kw * self.per_kw
+
+
+def _frequency_lines(result: PowerFlowResult, base: Mapping[str, Any], units: PowerUnits) -> list[str]:
+    nominal = f"(nominal f* {float(base['f_hz']):g} Hz)"
     if not result.islands:
-        return [f"frequency  {result.frequency_hz:.6f} Hz"]
+        return [f"frequency  {result.frequency_hz:.6f} Hz {nominal}"]
     return [
-        f"{len(result.islands)} islands, each solved as its own synchronous network:",
+        f"{len(result.islands)} islands, each solved as its own synchronous network {nominal}:",
         table(
-            ["island", "buses", "first bus", "frequency Hz", "iterations", "generation kW", "load kW"],
+            ["island", "buses", "first bus", "frequency Hz", "iterations", f"generation {units.p}", f"load {units.p}"],
             (
                 (
                     i["island"],
@@ -53,8 +75,8 @@ def _frequency_lines(result: PowerFlowResult) -> list[str]:
                     i["first_bus"],
                     i["frequency_hz"],
                     i["iterations"],
-                    i["generation_kw"],
-                    i["load_kw"],
+                    units(i["generation_kw"]),
+                    units(i["load_kw"]),
                 )
                 for i in result.islands
             ),
@@ -63,7 +85,10 @@ def _frequency_lines(result: PowerFlowResult) -> list[str]:
     ]
 
 
-def summary(result: PowerFlowResult, source: str) -> str:
+def summary(result: PowerFlowResult, source: str, base: Mapping[str, Any]) -> str:
+    """What ``mgflow solve`` prints: powers in the units of the case's ``base`` size
+    (``PowerUnits``), the solved frequency beside the nominal one."""
+    u = PowerUnits.of(base)
     history = result.mismatch_history
     parts = [
         f"mgflow solve: {result.case_name or source} ({source})",
@@ -72,7 +97,7 @@ def summary(result: PowerFlowResult, source: str) -> str:
         "",
         table(["iteration", "max mismatch p.u."], enumerate(history), ["d", ".3e"]),
         "",
-        *_frequency_lines(result),
+        *_frequency_lines(result, base, u),
         "",
         table(
             ["bus", "|V| p.u.", "angle deg", "|V| kV"],
@@ -84,8 +109,11 @@ def summary(result: PowerFlowResult, source: str) -> str:
         parts += [
             "",
             table(
-                ["unit", "control", "P kW", "Q kvar", "S kVA", "loading %"],
-                ((d["id"], d["control"], d["p_kw"], d["q_kvar"], d["s_kva"], d["loading_pct"]) for d in result.dgs),
+                ["unit", "control", f"P {u.p}", f"Q {u.q}", f"S {u.s}", "loading %"],
+                (
+                    (d["id"], d["control"], u(d["p_kw"]), u(d["q_kvar"]), u(d["s_kva"]), d["loading_pct"])
+                    for d in result.dgs
+                ),
                 ["s", "s", ".4f", ".4f", ".4f", ".1f"],
             ),
         ]
@@ -93,8 +121,8 @@ def summary(result: PowerFlowResult, source: str) -> str:
         parts += [
             "",
             table(
-                ["source", "kind", "bus", "P kW", "Q kvar"],
-                ((s["id"], s["kind"], s["bus"], s["p_kw"], s["q_kvar"]) for s in result.sources),
+                ["source", "kind", "bus", f"P {u.p}", f"Q {u.q}"],
+                ((s["id"], s["kind"], s["bus"], u(s["p_kw"]), u(s["q_kvar"])) for s in result.sources),
                 ["s", "s", "s", ".4f", ".4f"],
             ),
         ]
@@ -102,17 +130,17 @@ def summary(result: PowerFlowResult, source: str) -> str:
         parts += [
             "",
             table(
-                ["line", "from", "to", "P from kW", "Q from kvar", "P to kW", "Q to kvar", "loss kW"],
+                ["line", "from", "to", f"P from {u.p}", f"Q from {u.q}", f"P to {u.p}", f"Q to {u.q}", f"loss {u.p}"],
                 (
                     (
                         ln["id"],
                         ln["from"],
                         ln["to"],
-                        ln["p_from_kw"],
-                        ln["q_from_kvar"],
-                        ln["p_to_kw"],
-                        ln["q_to_kvar"],
-                        ln["loss_kw"],
+                        u(ln["p_from_kw"]),
+                        u(ln["q_from_kvar"]),
+                        u(ln["p_to_kw"]),
+                        u(ln["q_to_kvar"]),
+                        u(ln["loss_kw"]),
                     )
                     for ln in result.lines
                 ),
@@ -125,8 +153,11 @@ def summary(result: PowerFlowResult, source: str) -> str:
         parts += [
             "",
             table(
-                ["feeder", "from", "to", "P from kW", "Q from kvar", "loss kW"],
-                ((f["id"], f["from"], f["to"], f["p_from_kw"], f["q_from_kvar"], f["loss_kw"]) for f in result.feeders),
+                ["feeder", "from", "to", f"P from {u.p}", f"Q from {u.q}", f"loss {u.p}"],
+                (
+                    (f["id"], f["from"], f["to"], u(f["p_from_kw"]), u(f["q_from_kvar"]), u(f["loss_kw"]))
+                    for f in result.feeders
+                ),
                 ["s", "s", "s", ".4f", ".4f", ".4f"],
             ),
         ]
@@ -134,8 +165,8 @@ def summary(result: PowerFlowResult, source: str) -> str:
         parts += [
             "",
             table(
-                ["load", "bus", "P kW", "Q kvar"],
-                ((ld["id"], ld["bus"], ld["p_kw"], ld["q_kvar"]) for ld in result.loads),
+                ["load", "bus", f"P {u.p}", f"Q {u.q}"],
+                ((ld["id"], ld["bus"], u(ld["p_kw"]), u(ld["q_kvar"])) for ld in result.loads),
                 ["s", "s", ".4f", ".4f"],
             ),
         ]
@@ -144,9 +175,9 @@ def summary(result: PowerFlowResult, source: str) -> str:
     totals = result.totals
     parts += [
         "",
-        f"generation {totals['generation_kw']:.4f} kW, loads {totals['load_kw']:.4f} kW, "
-        f"losses {totals['loss_kw']:.4f} kW (lines and feeders)"
-        + (f", shunts {totals['shunt_kw']:.4f} kW" if totals["shunt_kw"] else ""),
+        f"generation {u(totals['generation_kw']):.4f} {u.p}, loads {u(totals['load_kw']):.4f} {u.p}, "
+        f"losses {u(totals['loss_kw']):.4f} {u.p} (lines and feeders)"
+        + (f", shunts {u(totals['shunt_kw']):.4f} {u.p}" if totals["shunt_kw"] else ""),
     ]
     if result.secondary is not None:
         sec = result.secondary

@@ -20,7 +20,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from mgflow.case import schema
-from mgflow.case.model import Case, value_problem
+from mgflow.case.model import Case, split_name, value_problem
 from mgflow.case.reader import parse_number
 from mgflow.case.text import read_text
 from mgflow.errors import CaseError
@@ -135,7 +135,7 @@ def _columns(header: list[str], tables: dict[str, str], case: Case, source: str)
     for k, column in enumerate(header[1:], start=1):
         if column in header[:k]:
             raise CaseError(f"column {column!r} appears twice", source, "profile", None, column)
-        element, _, key = column.rpartition(".")
+        element, key = split_name(column, tables)
         if element not in tables:
             close = difflib.get_close_matches(element, list(tables), n=1)
             hint = f"; did you mean {close[0]!r}?" if close else ""
