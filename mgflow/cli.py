@@ -17,7 +17,7 @@ from collections.abc import Callable
 from dataclasses import replace
 from functools import wraps
 from pathlib import Path
-from typing import Any, TypeVar
+from typing import TYPE_CHECKING, Any, TypeVar
 
 import click
 
@@ -47,6 +47,9 @@ ERROR_TABLE: tuple[tuple[type[MgflowError], int, str], ...] = (
     (EnvironmentFaultError, EXIT_ENVIRONMENT, "error"),
     (MgflowError, EXIT_NOT_CONVERGED, "failed"),
 )
+
+if TYPE_CHECKING:
+    from mgflow.case.model import Case
 
 F = TypeVar("F", bound=Callable[..., Any])
 
@@ -114,6 +117,21 @@ def _finish(*outputs: Any) -> None:
 
 
 _FORCE = click.option("--force", is_flag=True, help="Write into a non-empty --out/--plot directory all the same.")
+_F_HZ = click.option(
+    "--f-hz",
+    "f_hz",
+    type=POSITIVE,
+    help="Nominal frequency f* in Hz, replacing the case's base.f_hz: a MATPOWER file carries none and is read "
+    "at 50 Hz unless this is given (case118, for one, is a 60 Hz system).",
+)
+
+
+def _load(case_path: Path, f_hz: float | None) -> Case:
+    """The case of CASE, at the nominal frequency of --f-hz when given."""
+    from mgflow.case.reader import load_case
+
+    case = load_case(case_path)
+    return case if f_hz is None else case.with_base(f_hz=f_hz)
 
 
 @click.group(context_settings={"help_option_names": ["-h", "--help"]})
@@ -147,6 +165,7 @@ def main() -> None:
     "absent), a flat start, or the DC power flow's angles.",
 )
 @_FORCE
+@_F_HZ
 @_report_errors
 def solve(
     case_path: Path,
@@ -158,6 +177,7 @@ def solve(
     enforce_q_lims: bool,
     init: str,
     force: bool,
+    f_hz: float | None,
 ) -> None:
     """Newton-Raphson power flow of CASE (a YAML case or a MATPOWER .m file).
 
@@ -166,7 +186,6 @@ def solve(
 
     Example: mgflow solve cases/hierarchical_12bus.yaml --out run
     """
-    from mgflow.case.reader import load_case
     from mgflow.pf.solve import solve as plain_solve
     from mgflow.pf.solve import solve_with_q_limits
     from mgflow.report.files import write_tables
@@ -174,7 +193,7 @@ def solve(
     from mgflow.results import to_json
 
     start = time.perf_counter()
-    case = load_case(case_path)
+    case = _load(case_path, f_hz)
     out = _output(out_dir, "--out", "solve", force)
     loaded = time.perf_counter()
     for note in case.notes:
@@ -251,6 +270,7 @@ def format_reference() -> None:
 @click.option("--no-stability-check", is_flag=True, help="Do not compute the rightmost mode of each optimum.")
 @click.option("--resume", is_flag=True, help="With --profile and --out: keep the steps already in profile.csv.")
 @_FORCE
+@_F_HZ
 @_report_errors
 def opf(
     case_path: Path,
@@ -263,6 +283,7 @@ def opf(
     no_stability_check: bool,
     resume: bool,
     force: bool,
+    f_hz: float | None,
 ) -> None:
     """Extended optimal power flow: droop gains and set-points of every droop unit.
 
@@ -276,7 +297,6 @@ def opf(
 
     Example: mgflow opf cases/lab_3dg.yaml --profile cases/profiles/lab_day.csv --out day
     """
-    from mgflow.case.reader import load_case
     from mgflow.opf.run import run_profile
     from mgflow.report.files import write_tables
     from mgflow.report.text import opf_summary, profile_summary
@@ -291,7 +311,7 @@ def opf(
         raise click.UsageError(
             "--resume finishes the profile.csv of an earlier --profile run: give --profile and --out"
         )
-    case = load_case(case_path)
+    case = _load(case_path, f_hz)
     out, plots = _outputs(out_dir, plot_dir, "opf", force)
     written_cases = _output(cases_dir, "--write-cases", "opf", force)
     if case_out is not None:
@@ -356,8 +376,9 @@ def opf(
 @click.argument("result_path", metavar="RESULT.json", type=click.Path(dir_okay=False, path_type=Path))
 @click.argument("case_path", metavar="CASE", type=click.Path(dir_okay=False, path_type=Path))
 @click.option("--json", "as_json", is_flag=True, help="Print one JSON object on stdout instead of the summary.")
+@_F_HZ
 @_report_errors
-def check(result_path: Path, case_path: Path, as_json: bool) -> None:
+def check(result_path: Path, case_path: Path, as_json: bool, f_hz: float | None) -> None:
     """Recompute an EOPF result's operating point, constraints and objective with the
     Newton power flow.
 
@@ -366,13 +387,12 @@ def check(result_path: Path, case_path: Path, as_json: bool) -> None:
 
     Example: mgflow opf cases/lab_3dg.yaml --out r && mgflow check r/result.json cases/lab_3dg.yaml
     """
-    from mgflow.case.reader import load_case
     from mgflow.opf.optimize import check_result
     from mgflow.opf.result_file import load_result
     from mgflow.report.text import check_summary
     from mgflow.results import to_json
 
-    case = load_case(case_path)
+    case = _load(case_path, f_hz)
     reported = load_result(result_path, case)
     report = check_result(reported, case)
     click.echo(to_json(report) if as_json else check_summary(report, str(result_path), str(case_path)))
@@ -399,6 +419,7 @@ def check(result_path: Path, case_path: Path, as_json: bool) -> None:
 )
 @click.option("--json", "as_json", is_flag=True, help="Print one JSON object (summary and points) on stdout.")
 @_FORCE
+@_F_HZ
 @_report_errors
 def sweep(
     case_path: Path,
@@ -415,6 +436,7 @@ def sweep(
     max_points: int,
     as_json: bool,
     force: bool,
+    f_hz: float | None,
 ) -> None:
     """Load sweep, optionally against droop control and up to the loadability limit.
 
@@ -426,7 +448,6 @@ def sweep(
 
     Example: mgflow sweep cases/hierarchical_12bus.yaml --all-loads --lambda 0:1:0.1 --to-limit
     """
-    from mgflow.case.reader import load_case
     from mgflow.report.files import csv_writer
     from mgflow.report.text import sweep_summary
     from mgflow.results import to_json
@@ -435,7 +456,7 @@ def sweep(
     if bool(loads) == all_loads:
         raise click.UsageError("give either --load ID[,ID...] or --all-loads")
     lambdas = parse_lambdas(lam, max_points)
-    case = load_case(case_path)
+    case = _load(case_path, f_hz)
     bus_ids = [b["id"] for b in case.buses]
     pv_plot = [b.strip() for b in pv_buses.split(",")] if pv_buses else bus_ids
     for bus in pv_plot:
@@ -508,6 +529,7 @@ def sweep(
 @click.option("--opf", "use_opf", is_flag=True, help="EOPF per scenario instead of a power flow.")
 @click.option("--resume", is_flag=True, help="Skip the scenarios already in --out.")
 @click.option("--json", "as_json", is_flag=True, help="Print the summary as one JSON object on stdout.")
+@_F_HZ
 @_report_errors
 def batch(
     case_path: Path,
@@ -518,6 +540,7 @@ def batch(
     use_opf: bool,
     resume: bool,
     as_json: bool,
+    f_hz: float | None,
 ) -> None:
     """Power flow (or EOPF) of every scenario of a CSV, locally or on a Dask cluster.
 
@@ -527,11 +550,10 @@ def batch(
 
     Example: mgflow batch cases/lab_3dg.yaml --scenarios cases/profiles/lab_day.csv --out lab.csv --workers 2
     """
-    from mgflow.case.reader import load_case
     from mgflow.studies.batch import run_batch
     from mgflow.studies.profile import read_profile
 
-    case = load_case(case_path)
+    case = _load(case_path, f_hz)
     steps = read_profile(scenarios_path, case, check_steps=False)
     with _progress(len(steps), "batch") as bar:
         summary = run_batch(
@@ -590,6 +612,7 @@ def _simulation_columns(columns: dict[str, Any]) -> tuple[list[str], Any]:
 )
 @click.option("--json", "as_json", is_flag=True, help="Print one JSON object (the summary) on stdout.")
 @_FORCE
+@_F_HZ
 @_report_errors
 def simulate(
     case_path: Path,
@@ -603,6 +626,7 @@ def simulate(
     max_rows: int,
     as_json: bool,
     force: bool,
+    f_hz: float | None,
 ) -> None:
     """Time-domain simulation of the averaged model of CASE (IDAS, BDF with exact Jacobian).
 
@@ -612,7 +636,6 @@ def simulate(
     Example: mgflow simulate cases/hierarchical_12bus.yaml --t-end 2 --events cases/events/load_step.yaml --plot fig
     """
 
-    from mgflow.case.reader import load_case
     from mgflow.dynamics.builder import build_model
     from mgflow.dynamics.events import injected_nodes, read_events
     from mgflow.dynamics.simulate import simulate as run_simulation
@@ -624,7 +647,7 @@ def simulate(
             f"--t-end {t_end:g} s at --dt-out {dt_out:g} s makes {rows:.3g} output rows, more than --max-rows "
             f"{max_rows}: a larger --dt-out, or raise --max-rows"
         )
-    case = load_case(case_path)
+    case = _load(case_path, f_hz)
     events = read_events(events_path) if events_path is not None else []
     out, plots = _outputs(out_dir, plot_dir, "simulate", force)
     model = build_model(case, injected=injected_nodes(events))
@@ -698,20 +721,20 @@ def _write_rows(handle: Any, names: list[str], rows: list[dict[str, Any]]) -> No
 @click.argument("case_path", metavar="CASE", type=click.Path(exists=True, dir_okay=False, path_type=Path))
 @click.option("--json", "as_json", is_flag=True, help="Print one JSON object on stdout instead of the table.")
 @click.option("--t-max", type=POSITIVE, default=120.0, show_default=True, help="Give up after, s.")
+@_F_HZ
 @_report_errors
-def validate(case_path: Path, as_json: bool, t_max: float) -> None:
+def validate(case_path: Path, as_json: bool, t_max: float, f_hz: float | None) -> None:
     """The power flow of CASE against the steady state of its simulated averaged model.
 
     Exit codes: 0 within the tolerances; 1 not within them or no steady state; 2 bad input.
 
     Example: mgflow validate cases/lab_3dg.yaml --json
     """
-    from mgflow.case.reader import load_case
     from mgflow.dynamics.validate import validate as run_validation
     from mgflow.report.text import validation_summary
     from mgflow.results import to_json
 
-    case = load_case(case_path)
+    case = _load(case_path, f_hz)
     result = run_validation(case, t_max_s=t_max)
     click.echo(to_json(result.to_dict()) if as_json else validation_summary(result, str(case_path)))
     if not result.passed:
@@ -726,8 +749,9 @@ def validate(case_path: Path, as_json: bool, t_max: float) -> None:
     "--plot", "plot_dir", type=click.Path(file_okay=False, path_type=Path), help="Write eigenvalues.png here."
 )
 @_FORCE
+@_F_HZ
 @_report_errors
-def modes(case_path: Path, count: int, as_json: bool, plot_dir: Path | None, force: bool) -> None:
+def modes(case_path: Path, count: int, as_json: bool, plot_dir: Path | None, force: bool, f_hz: float | None) -> None:
     """Small-signal modes of CASE at its power-flow operating point.
 
     Exit codes: 0 stable; 5 unstable; 1 no power-flow solution; 2 bad input; 6 --plot
@@ -735,13 +759,12 @@ def modes(case_path: Path, count: int, as_json: bool, plot_dir: Path | None, for
 
     Example: mgflow modes cases/droop_12bus.yaml --count 5 --plot fig
     """
-    from mgflow.case.reader import load_case
     from mgflow.dynamics.builder import build_model
     from mgflow.dynamics.modes import operating_point_modes
     from mgflow.report.text import modes_summary
     from mgflow.results import to_json
 
-    case = load_case(case_path)
+    case = _load(case_path, f_hz)
     plots = _output(plot_dir, "--plot", "modes", force)
     result = operating_point_modes(build_model(case))
     if as_json:
@@ -809,6 +832,7 @@ def modes(case_path: Path, count: int, as_json: bool, plot_dir: Path | None, for
 )
 @click.option("--scheduler", help="Address of a Dask distributed scheduler (tcp://host:port) for those tasks.")
 @_FORCE
+@_F_HZ
 @_report_errors
 def pss(
     case_path: Path,
@@ -825,6 +849,7 @@ def pss(
     workers: int | None,
     scheduler: str | None,
     force: bool,
+    f_hz: float | None,
 ) -> None:
     """Periodic steady state of CASE with its converters' switching: Newton shooting on the
     period map, Floquet multipliers, harmonics.
@@ -836,7 +861,6 @@ def pss(
 
     Example: mgflow pss cases/pss_3dg.yaml --plot fig
     """
-    from mgflow.case.reader import load_case
     from mgflow.cluster import check_scheduler_address
     from mgflow.periodic.result import spectrum_columns
     from mgflow.periodic.run import pss as run_pss
@@ -845,7 +869,7 @@ def pss(
 
     if scheduler is not None:
         check_scheduler_address(scheduler)
-    case = load_case(case_path)
+    case = _load(case_path, f_hz)
     if compare_methods or method == "all":
         _compare(
             case, case_path, init, tol, max_iter, max_cycles, workers, scheduler, as_json, out_dir, plot_dir, force
@@ -969,6 +993,7 @@ def _compare(
 )
 @click.option("--plot", "plot_dir", type=click.Path(file_okay=False, path_type=Path), help="Write impedance.png here.")
 @_FORCE
+@_F_HZ
 @_report_errors
 def scan(
     case_path: Path,
@@ -985,6 +1010,7 @@ def scan(
     out_dir: Path | None,
     plot_dir: Path | None,
     force: bool,
+    f_hz: float | None,
 ) -> None:
     """Driving-point impedance scan of CASE: |Z(f)| and phase at its buses, the parallel and
     series resonances (refined, with their quality factors), and a warning for each near a
@@ -995,12 +1021,11 @@ def scan(
 
     Example: mgflow scan cases/resonance_3dg.yaml --bus N1 --plot fig
     """
-    from mgflow.case.reader import load_case
     from mgflow.report.text import scan_summary
     from mgflow.results import to_json
     from mgflow.scan.run import scan as run_scan
 
-    case = load_case(case_path)
+    case = _load(case_path, f_hz)
     out, plots = _outputs(out_dir, plot_dir, "scan", force)
     chosen = tuple(b.strip() for b in buses.split(",") if b.strip()) if buses else None
     transfer = tuple(_pair(item) for item in transfer_pairs.split(",") if item.strip()) if transfer_pairs else ()

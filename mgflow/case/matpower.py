@@ -9,6 +9,12 @@ with several generators is held at the last one's VG; the start is the file's VM
 with VG at the voltage-controlled buses. Inf limits mean no limit. Out-of-service
 branches and generators, isolated (type 4) buses and islands with no generator are left
 out, and the case's ``notes`` say how many.
+
+A MATPOWER file carries no system frequency: its x and b are p.u. at whatever the system
+runs at. The case is read at 50 Hz unless told otherwise (``mgflow ... --f-hz 60``,
+``Case.with_base(f_hz=60)``, ``case_from_matpower(..., f_hz=60)``); every frequency in Hz
+of ``scan``, ``pss`` and ``simulate`` follows it (case118, a 60 Hz system, read at 50 Hz
+has its resonances 1/6 low).
 """
 
 from __future__ import annotations
@@ -107,8 +113,10 @@ def case_from_matpower(
     *,
     source: str = "<matpower>",
     name: str = "matpower",
+    f_hz: float = 50.0,
 ) -> Case:
-    """A Case from MATPOWER's arrays (also what pandapower's converters give)."""
+    """A Case from MATPOWER's arrays (also what pandapower's converters give), at the
+    nominal frequency ``f_hz``."""
     notes: list[str] = []
     numbers = _bus_numbers(bus[:, BUS_I], source, "bus", "BUS_I")
     seen: dict[int, int] = {}
@@ -191,7 +199,7 @@ def case_from_matpower(
     data = {
         "mgflow": 1,
         "name": name,
-        "base": {"s_kva": base_mva * 1e3, "v_kv": base_kv, "f_hz": 50.0},
+        "base": {"s_kva": base_mva * 1e3, "v_kv": base_kv, "f_hz": f_hz},
         "buses": buses,
         "lines": lines,
         "loads": loads,
