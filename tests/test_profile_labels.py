@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import csv
 import io
+import json
 
 import pytest
 from click.testing import CliRunner
@@ -78,6 +79,12 @@ def test_a_batch_solves_the_row_labelled_with_a_hash(tmp_path):
     with out.open(newline="") as handle:
         solved = [row["scenario"] for row in csv.DictReader(handle)]
     assert sorted(solved) == ["#2", "1", "3"]
+    again = CliRunner().invoke(
+        main, ["batch", str(LAB), "--scenarios", str(scenarios), "--out", str(out), "--resume", "--json"]
+    )
+    assert again.exit_code == 0, again.output
+    summary = json.loads(again.stdout)
+    assert (summary["scenarios"], summary["solved_now"], summary["already_done"]) == (3, 0, 3)
 
 
 def test_an_opf_profile_keeps_the_hash_labelled_step(tmp_path, lab):
