@@ -609,7 +609,8 @@ def simulate(
     Exit codes: 0 done; 1 the integration failed; 2 bad input; 6 --out/--plot cannot be
     written.
 
-    Example: mgflow simulate cases/hierarchical_12bus.yaml --t-end 2 --events cases/events/load_step.yaml --plot fig
+    Example: mgflow simulate cases/hierarchical_12bus.yaml --t-end 2
+    --events cases/events/load_step_12bus.yaml --plot fig
     """
 
     from mgflow.case.reader import load_case
