@@ -1,11 +1,213 @@
-"""The format reference is derived from the schema and kept in step with it."""
+"""The documentation is kept true: the format reference is derived from the schema, every
+shell and Python block of README.md and docs/*.md runs as written with its documented exit
+code, every command has a page naming each of its options, and every link resolves inside
+the repository."""
 
 from __future__ import annotations
 
+import re
+import shlex
+import subprocess
+from dataclasses import dataclass
+from importlib.metadata import metadata
+from pathlib import Path
+
+import pytest
+from click.testing import CliRunner
 from conftest import ROOT
 
 from mgflow.case import schema
 from mgflow.case.docs import reference
+from mgflow.cli import main
+
+PAGES = [ROOT / "README.md", *sorted((ROOT / "docs").glob("*.md"))]
+SHELL_FENCE = re.compile(r"^```(sh|console)\n(.*?)^```", re.S | re.M)
+WORKFLOW_FENCE = re.compile(r"^```yaml\n(# \.github/workflows/.*?)^```", re.S | re.M)
+PYTHON_FENCE = re.compile(r"^```python\n(.*?)^```", re.S | re.M)
+# The studies block is run by its own test below, which also checks the figures it quotes.
+STUDIES_BLOCK = "import mgflow\nfrom mgflow.dynamics.events"
+
+
+@dataclass(frozen=True)
+class Line:
+    """One command line of a fenced block: where it is, what it runs, what it documents."""
+
+    where: str
+    command: str
+    exit_code: int
+    tested_as: str | None
+
+
+def _line_number(text: str, offset: int) -> int:
+    return text.count("\n", 0, offset) + 1
+
+
+def _parse_line(where: str, raw: str) -> Line:
+    """A command and its trailing comment: `# exit N` is the documented exit code (0 when
+    absent), `tested as: CMD` the cheaper variant the test runs in place of a slow one."""
+    commented = re.match(r"(.*?)\s+#\s(.*)$", raw)
+    command, comment = commented.groups() if commented else (raw, "")
+    code = re.search(r"\bexit (\d+)\b", comment)
+    variant = re.search(r"tested as: (mgflow [^;#]*)", comment)
+    return Line(
+        where, command.strip(), int(code.group(1)) if code else 0, variant.group(1).strip() if variant else None
+    )
+
+
+def _shell_blocks() -> list[list[Line]]:
+    """The command lines of every shell block (and of the CI workflow's `run:` steps), a
+    block's lines together: they run in order in one directory, as when pasted."""
+    blocks = []
+    for page in PAGES:
+        text = page.read_text()
+        for block in SHELL_FENCE.finditer(text):
+            start = _line_number(text, block.start(2))
+            body = block.group(2).replace("\\\n", " ")  # continuation lines
+            lines = []
+            for k, raw in enumerate(body.splitlines()):
+                if block.group(1) == "console":
+                    if not raw.startswith("$ "):
+                        continue  # the output shown after a command
+                    raw = raw[2:]
+                if raw.strip() and not raw.lstrip().startswith("#"):
+                    lines.append(_parse_line(f"{page.relative_to(ROOT)}:{start + k}", raw))
+            blocks.append(lines)
+        for block in WORKFLOW_FENCE.finditer(text):
+            start = _line_number(text, block.start(1))
+            runs = [(k, re.match(r"\s*- run: (.*)", raw)) for k, raw in enumerate(block.group(1).splitlines())]
+            blocks.append([_parse_line(f"{page.relative_to(ROOT)}:{start + k}", m.group(1)) for k, m in runs if m])
+    return blocks
+
+
+def _distinct(blocks: list[list[Line]]) -> list[list[Line]]:
+    """A block shown on several pages (the front page repeats the pages' examples) runs once."""
+    seen: dict[tuple[tuple[str, int, str | None], ...], list[Line]] = {}
+    for block in blocks:
+        key = tuple((ln.command, ln.exit_code, ln.tested_as) for ln in block)
+        if any("mgflow " in ln.command for ln in block):
+            seen.setdefault(key, block)
+    return list(seen.values())
+
+
+SHELL_BLOCKS = _shell_blocks()
+SHELL_LINES = [line for block in SHELL_BLOCKS for line in block]
+EXTRAS = set(metadata("mgflow").get_all("Provides-Extra") or [])
+CI_RUN = (ROOT / ".ci" / "run").read_text().splitlines()
+
+
+def _parts(command: str) -> list[str]:
+    return [part.strip() for part in command.split("&&")]
+
+
+def _run_mgflow(part: str, cwd: Path) -> tuple[int, str]:
+    """One mgflow command in-process (CliRunner); a pipe goes through the shell."""
+    if " | " in part:
+        done = subprocess.run(part, shell=True, cwd=cwd, capture_output=True, text=True, check=False)
+        return done.returncode, done.stdout + done.stderr
+    words = shlex.split(part)
+    target = None
+    if len(words) >= 2 and words[-2] == ">":
+        words, target = words[:-2], cwd / words[-1]
+    assert words[0] == "mgflow"
+    result = CliRunner().invoke(main, words[1:], catch_exceptions=True)
+    if result.exception is not None and not isinstance(result.exception, SystemExit):
+        raise result.exception  # an unexpected exception is a bug, whatever the exit code
+    if target is not None:
+        target.write_text(result.stdout)
+    return result.exit_code, result.output
+
+
+@pytest.mark.parametrize("block", _distinct(SHELL_BLOCKS), ids=lambda block: block[0].where)
+def test_every_documented_mgflow_command_runs_with_its_exit_code(block, tmp_path, monkeypatch):
+    """Run in a fresh directory holding the repository's cases/, as a user in a clone does:
+    a block's lines in order, the parts of an && chain stopping at the first failure."""
+    (tmp_path / "cases").symlink_to(ROOT / "cases")
+    monkeypatch.chdir(tmp_path)
+    for line in block:
+        command = line.tested_as or line.command
+        if line.tested_as:
+            assert shlex.split(line.command)[:2] == shlex.split(line.tested_as)[:2], f"{line.where}: another command"
+        code, output = 0, ""
+        for part in _parts(command):
+            if not part.startswith("mgflow "):
+                continue  # pip and the test suite: test_every_install_command_installs_this_checkout
+            code, output = _run_mgflow(part, tmp_path)
+            if code != 0:
+                break
+        assert code == line.exit_code, f"{line.where}: {command}\nexit {code}, documented {line.exit_code}\n{output}"
+
+
+def test_every_shell_line_is_a_command_the_docs_test_knows():
+    """Nothing in a shell block escapes the test: each part is run (mgflow), checked
+    (pip install, the test suite) or a benchmark script said not to be run."""
+    for line in SHELL_LINES:
+        for part in _parts(line.command):
+            if part.startswith("mgflow "):
+                continue
+            if part.startswith("pip install ") or part == "python -m pytest":
+                continue
+            script = re.fullmatch(r"python (benchmarks/\w+\.py)", part)
+            assert script, f"{line.where}: {part!r} is neither run nor checked by the docs test"
+            assert (ROOT / script.group(1)).is_file(), f"{line.where}: {script.group(1)} does not exist"
+
+
+def test_every_install_command_installs_this_checkout():
+    """mgflow is not on a package index: every pip line installs the checked-out repository,
+    with extras that exist, and the front page's two commands are what .ci/run runs."""
+    for line in SHELL_LINES:
+        for part in _parts(line.command):
+            if not part.startswith("pip install"):
+                continue
+            target = shlex.split(part)[-1]
+            match = re.fullmatch(r"\.(?:\[(\w+)\])?", target)
+            assert match, f"{line.where}: {part!r} does not install this checkout"
+            assert match.group(1) is None or match.group(1) in EXTRAS, f"{line.where}: no extra {match.group(1)}"
+    front = (ROOT / "README.md").read_text()
+    two = front.split("## Two commands for a fresh machine", 1)[1].split("\n## ", 1)[0]
+    commands = [block.group(2).strip() for block in SHELL_FENCE.finditer(two)]
+    assert len(commands) == 2
+    for command in commands:
+        assert command in CI_RUN, f".ci/run does not run the front page's {command!r}"
+
+
+@pytest.mark.parametrize("name", sorted(main.commands))
+def test_every_command_has_a_page_with_each_option_and_its_help_example(name):
+    page = ROOT / "docs" / f"{name}.md"
+    text = page.read_text()
+    assert f"(docs/{name}.md)" in (ROOT / "README.md").read_text(), f"the front page does not link {page.name}"
+    for param in main.commands[name].params:
+        for option in param.opts:
+            if option.startswith("--"):
+                assert re.search(re.escape(option) + r"(?![\w-])", text), f"{page.name} does not document {option}"
+    help_text = " ".join((main.commands[name].help or "").split())
+    example = re.search(r"Example: (mgflow .*)$", help_text)
+    assert example, f"mgflow {name} --help gives no example"
+    run_here = [ln.command for ln in SHELL_LINES if ln.where.startswith(f"docs/{name}.md:")]
+    assert example.group(1) in run_here, f"the --help example is not run from {page.name}: {example.group(1)}"
+
+
+def _slug(heading: str) -> str:
+    """GitHub's anchor of a heading."""
+    return re.sub(r"[^\w\- ]", "", heading.strip().lower()).replace(" ", "-")
+
+
+def test_every_link_resolves_inside_the_repository():
+    for page in PAGES:
+        text = page.read_text()
+        assert "case-format.md" not in text, page
+        for target in re.findall(r"\]\(([^)\s]+)\)", text):
+            assert not re.match(r"[a-z]+:", target), f"{page.name} points outside the repository: {target}"
+            path, _, anchor = target.partition("#")
+            linked = (page.parent / path).resolve() if path else page
+            assert linked.is_file(), f"{page.name}: {target} does not exist"
+            assert linked.is_relative_to(ROOT), f"{page.name}: {target} is outside the repository"
+            if anchor:
+                headings = re.findall(r"^#+ (.*)$", linked.read_text(), re.M)
+                assert anchor in {_slug(h) for h in headings}, f"{page.name}: no heading #{anchor} in {path}"
+
+
+def test_the_front_page_is_a_front_page():
+    assert len((ROOT / "README.md").read_text().splitlines()) <= 210
 
 
 def test_committed_reference_equals_the_generated_one():
@@ -26,16 +228,14 @@ def test_every_schema_key_is_documented():
         walk(top, "")
 
 
-def test_the_readme_example_case_solves_as_described():
-    import re
-
+def test_the_example_case_solves_as_described():
     import yaml
 
     import mgflow
 
-    text = (ROOT / "README.md").read_text()
+    text = (ROOT / "docs" / "cases.md").read_text()
     block = re.search(r"```yaml\n(mgflow: 1\n.*?)```", text, re.S)
-    assert block, "the README's example case"
+    assert block, "the example case of docs/cases.md"
     case = mgflow.Case.from_dict(yaml.safe_load(block.group(1)))
     result = mgflow.solve(case)
     assert result.frequency_hz == 50.0  # hierarchical: restored
@@ -46,20 +246,27 @@ def test_the_readme_example_case_solves_as_described():
     assert validate(case, t_max_s=60.0).passed
 
 
-def test_the_docs_point_to_nothing_outside_the_repository():
-    for path in [ROOT / "README.md", *sorted((ROOT / "docs").glob("*.md"))]:
-        assert "case-format.md" not in path.read_text(), path
+PYTHON_BLOCKS = [
+    (f"{page.relative_to(ROOT)}:{_line_number(page.read_text(), block.start(1))}", block.group(1))
+    for page in PAGES
+    for block in PYTHON_FENCE.finditer(page.read_text())
+]
 
 
-def test_the_readme_python_api_runs_as_written(monkeypatch):
-    import re
+@pytest.mark.parametrize(
+    "where, code", [pytest.param(*b, id=b[0]) for b in PYTHON_BLOCKS if not b[1].startswith(STUDIES_BLOCK)]
+)
+def test_every_python_block_runs_as_written(where, code, monkeypatch):
+    monkeypatch.chdir(ROOT)
+    exec(compile(code, where, "exec"), {})
 
-    text = (ROOT / "README.md").read_text()
-    block = re.search(r"```python\n(import mgflow\nfrom mgflow\.dynamics\.events.*?)```", text, re.S)
-    assert block, "the README's Python API of the studies"
+
+def test_the_python_api_of_the_studies_runs_as_written(monkeypatch):
+    blocks = [code for _, code in PYTHON_BLOCKS if code.startswith(STUDIES_BLOCK)]
+    assert len(blocks) == 1, "the Python API of the studies (docs/python-api.md)"
     monkeypatch.chdir(ROOT)
     namespace: dict = {}
-    exec(compile(block.group(1), "README.md", "exec"), namespace)
+    exec(compile(blocks[0], "docs/python-api.md", "exec"), namespace)
     assert namespace["best"].status == "optimal"
-    assert abs(namespace["study"].limit.lambda_max - 9.193) < 1e-3  # the figure the README quotes
+    assert abs(namespace["study"].limit.lambda_max - 9.193) < 1e-3  # the figure the page quotes
     assert abs(namespace["day"].summary["efficiency_gain_pct"] - 3.82) < 5e-3
