@@ -270,3 +270,24 @@ def test_the_python_api_of_the_studies_runs_as_written(monkeypatch):
     assert namespace["best"].status == "optimal"
     assert abs(namespace["study"].limit.lambda_max - 9.193) < 1e-3  # the figure the page quotes
     assert abs(namespace["day"].summary["efficiency_gain_pct"] - 3.82) < 5e-3
+
+
+def test_the_droop_magnitudes_quoted_are_the_shipped_cases():
+    """docs/cases.md's kp and kq rows: the relative frequency drop kp S_max / omega* and
+    voltage drop kq S_max / V_base at full load, recomputed from the cases it names."""
+    import mgflow
+
+    rows = {
+        m.group(1): m.group(0)
+        for m in re.finditer(r"^\| `(kp|kq)` \|.*$", (ROOT / "docs" / "cases.md").read_text(), re.M)
+    }
+    units = [
+        (case, dg)
+        for name in ("lab_3dg.yaml", "hierarchical_12bus.yaml")
+        for case in [mgflow.load_case(ROOT / "cases" / name)]
+        for dg in case.dgs
+    ]
+    kp = [dg["kp"] * dg["s_max_kva"] * 1e3 / case.omega_nom_rad_s for case, dg in units]
+    kq = [dg["kq"] * dg["s_max_kva"] * 1e3 / (case.base["v_kv"] * 1e3) * 100 for case, dg in units]
+    assert all(f"{x:.1e}".replace("e-0", "e-") in rows["kp"] for x in (min(kp), max(kp)))
+    assert f"{min(kq):.1f} %" in rows["kq"] and f"{max(kq):.0f} %" in rows["kq"]
