@@ -474,7 +474,7 @@ def sweep(
     if plots is not None:
         from mgflow.report.plots import plot_comparison, plot_pv, plot_sweep
 
-        plot_sweep(study.main, pv_plot, plots)
+        plot_sweep(study.case, study.main, pv_plot, plots)
         if compare:
             plot_comparison(study.points["hierarchical"], study.points["droop"], plots)
         if study.limit is not None:
@@ -664,7 +664,7 @@ def simulate(
 
         buses = list(case.opf_settings["pcc"])
         marks = [(e.t_s, e.describe().split(": ", 1)[-1]) for e in sim.events]
-        plot_simulation(columns, buses, list(net.units.ids), plots, marks)
+        plot_simulation(columns, buses, list(net.units.ids), plots, marks, net.omega_nom_rad_s / (2 * math.pi))
     _finish(out, plots)
 
 

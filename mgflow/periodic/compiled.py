@@ -10,6 +10,7 @@ import os
 import shutil
 import subprocess
 import tempfile
+from collections.abc import Callable
 from pathlib import Path
 
 import casadi as ca
@@ -29,9 +30,12 @@ def cache_dir() -> Path:
     return base / "compiled"
 
 
-def compile_functions(functions: list[ca.Function]) -> tuple[dict[str, ca.Function], dict[str, Path], bool]:
+def compile_functions(
+    functions: list[ca.Function], on_compile: Callable[[], None] | None = None
+) -> tuple[dict[str, ca.Function], dict[str, Path], bool]:
     """The functions, compiled (name -> function), their libraries (name -> path, for
-    workers that load them) and whether a compiler ran. Each function
+    workers that load them) and whether a compiler ran (``on_compile`` is called before it
+    runs, to say so). Each function
     is its own library, so that the compiler runs on as many cores as there are (the block
     tangent, the largest, first) and a change to one recompiles that one alone."""
     with tempfile.TemporaryDirectory(prefix="mgflow-") as tmp:
@@ -47,6 +51,8 @@ def compile_functions(functions: list[ca.Function]) -> tuple[dict[str, ca.Functi
             if not targets[function.name()].exists():
                 missing.append((len(code), source, targets[function.name()]))
         missing.sort(key=lambda item: -item[0])
+        if missing and on_compile is not None:
+            on_compile()
         with concurrent.futures.ThreadPoolExecutor(max_workers=os.cpu_count() or 1) as pool:
             list(pool.map(lambda item: _compile(item[1], item[2]), missing))
     loaded = {}

@@ -9,6 +9,7 @@ import os
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -22,7 +23,7 @@ from mgflow.dynamics.modes import Reduction, reduced_state_matrix, reduction, st
 from mgflow.dynamics.operating_point import accurate_power_flow, flat_point, power_flow_point
 from mgflow.errors import CaseError, ConvergenceError
 from mgflow.network import FloatArray, Network, compile_network
-from mgflow.periodic.compiled import compile_functions
+from mgflow.periodic.compiled import cache_dir, compile_functions
 from mgflow.periodic.converter import Bridges, check_modulation, read_bridges
 from mgflow.periodic.interleaved import MARGIN, Sampling, build_interleaved_functions, lock_drift_s, locked_sampling
 from mgflow.periodic.methods import METHODS, Method
@@ -32,6 +33,7 @@ from mgflow.periodic.period_map import BLOCK, Ode, PeriodFunctions, build_period
 from mgflow.periodic.result import Orbit, PssResult, orbit_tables, waveform_columns
 from mgflow.periodic.shooting import NewtonReport, ShootingProblem, floquet
 from mgflow.periodic.tasks import Executor, Library, executor
+from mgflow.report.progress import Progress, notice
 
 DEFAULT_TOL_PU = 1e-10
 MAX_WORKERS = 8  # threads for blocks of Phi V
@@ -104,7 +106,7 @@ def prepare(case: Case, lock_at: FloatArray | None = None) -> Prepared:
     built = time.perf_counter()
     # The record runs once a solve, in CasADi's virtual machine: 0.35 s against 0.07 s
     # compiled on pss_9dg, where its 0.5 MB of C would add 4.7 s of compiler to the first run.
-    compiled, libraries, _ = compile_functions([functions.period, functions.tangent, functions.block_tangent])
+    compiled, libraries = compiled_announced([functions.period, functions.tangent, functions.block_tangent])
     compiled_at = time.perf_counter()
     held = _held_names(model, bridges, sampling)
     blocks = _Blocks(compiled["block_tangent"], p, min(os.cpu_count() or 1, MAX_WORKERS))
@@ -340,9 +342,24 @@ def library(prep: Prepared, role: str) -> Library:
     carrier_dee, half_period), compiled the first time a method needs it."""
     if role not in prep.libraries:
         function = _role_function(prep, role)
-        _, paths, _ = compile_functions([function])
+        _, paths = compiled_announced([function], f"the period map's {role} function")
         prep.libraries[role] = Library(function.name(), paths[function.name()])
     return prep.libraries[role]
+
+
+def compiled_announced(functions: list[Any], what: str = "the period map") -> tuple[dict[str, Any], dict[str, Path]]:
+    """``compile_functions``, said on stderr: "compiling <what> (once per case, cached in
+    DIR)" before the compiler runs (a spinner and the seconds on a terminal), else that the
+    cache held it; a user otherwise sees minutes of silence on a case's first run."""
+    directory = cache_dir()
+    progress = Progress(f"compiling {what} (once per case, cached in {directory})")
+    try:
+        compiled, paths, ran = compile_functions(functions, on_compile=progress.start)
+    finally:
+        progress.stop()
+    if not ran:
+        notice(f"{what}: compiled on an earlier run, loaded from the cache in {directory}")
+    return compiled, paths
 
 
 def _role_function(prep: Prepared, role: str) -> Any:

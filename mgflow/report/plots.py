@@ -3,6 +3,7 @@
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
@@ -14,12 +15,19 @@ from mgflow.studies.continuation import Loadability
 from mgflow.studies.sweep import SweepPoint, difference_row
 
 
-def _figure(title: str, ylabel: str, xlabel: str = "step") -> Any:
+def _pyplot() -> Any:
+    """matplotlib's pyplot on the Agg backend (no display needed), imported when first drawn:
+    the power flow's import path stays light."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
+    return plt
+
+
+def _figure(title: str, ylabel: str, xlabel: str = "step") -> Any:
+    plt = _pyplot()
     fig, ax = plt.subplots(figsize=(8, 4), dpi=120)
     ax.set_title(title)
     ax.set_ylabel(ylabel)
@@ -39,21 +47,29 @@ def _style(k: int) -> dict[str, Any]:
 
 
 def _save(fig: Any, ax: Any, labels: list[str] | None, out: OutputDir, name: str) -> Path:
+    _finish_axes(fig, ax, labels)
+    return _write_png(fig, out, name)
+
+
+def _finish_axes(fig: Any, ax: Any, labels: list[str] | None) -> None:
+    """Step labels on the x axis and every line named in a legend beside the axes, never
+    over the data (one line too: the legend says what it is)."""
     if labels is not None:
         step = max(1, len(labels) // 12)
         ax.set_xticks(range(0, len(labels), step), labels[::step], rotation=45, ha="right")
     entries = len(ax.get_legend_handles_labels()[1])
-    if entries > 1:
-        # beside the axes, never over the data
+    if entries:
         ax.legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.01, 1.0), ncol=1 + entries // 18, borderaxespad=0)
     fig.tight_layout()
-    return _write_png(fig, out, name)
+
+
+def _write_all(figures: dict[str, Any], out: OutputDir) -> list[Path]:
+    return [_write_png(fig, out, name) for name, fig in figures.items()]
 
 
 def _write_png(fig: Any, out: OutputDir, name: str) -> Path:
-    import matplotlib.pyplot as plt
-
-    path = out.write(name, lambda handle: fig.savefig(handle, format="png"), "wb")
+    plt = _pyplot()
+    path = out.write(name, lambda handle: fig.savefig(handle, format="png", bbox_inches="tight"), "wb")
     plt.close(fig)
     return path
 
@@ -80,20 +96,45 @@ def plot_profile(case: Case, run: ProfileRun, out: OutputDir) -> list[Path]:
         ax.plot(x, _series(rows, f"{bus}.v_pu"), "-o", ms=3, color=f"C{k % 10}", label=f"{bus} EOPF")
         ax.plot(x, _series(rows, f"baseline.{bus}.v_pu"), "--", color=f"C{k % 10}", label=f"{bus} droop")
     written.append(_save(fig, ax, labels, out, "pcc_voltages.png"))
-    by_unit: dict[str, list[str]] = {}
-    for column in run.inputs:
-        by_unit.setdefault(_unit_of(column), []).append(column)
-    for unit, columns in by_unit.items():
-        fig, ax = _figure(f"Profile inputs in {unit}", unit)
-        for k, column in enumerate(columns):
-            ax.plot(x, _series(rows, column), **_style(k), label=column)
-        name = "inputs.png" if len(by_unit) == 1 else f"inputs_{unit.replace('.', '')}.png"
-        written.append(_save(fig, ax, labels, out, name))
+    written += _write_all(input_figures(case, run), out)
     fig, ax = _figure("System efficiency of the units", "sum P_out / sum P_in")
     ax.plot(x, _series(rows, "system_efficiency"), "-o", ms=3, label="EOPF")
     ax.plot(x, _series(rows, "baseline.system_efficiency"), "--", label="conventional droop")
     written.append(_save(fig, ax, labels, out, "system_efficiency.png"))
     return written
+
+
+def input_figures(case: Case, run: ProfileRun) -> dict[str, Any]:
+    """inputs_<unit>.png (inputs.png where every column has one unit): the profile's
+    columns of each unit against the step, each line named by its element and key."""
+    rows = run.rows
+    labels = [str(r["step"]) for r in rows]
+    x = range(len(rows))
+    by_unit: dict[str, list[str]] = {}
+    for column in run.inputs:
+        by_unit.setdefault(_unit_of(column), []).append(column)
+    kinds = _element_kinds(case)
+    figures = {}
+    for unit, columns in by_unit.items():
+        fig, ax = _figure(f"Profile inputs in {unit}", unit)
+        for k, column in enumerate(columns):
+            ax.plot(x, _series(rows, column), **_style(k), label=_input_label(column, kinds))
+        _finish_axes(fig, ax, labels)
+        figures["inputs.png" if len(by_unit) == 1 else f"inputs_{unit.replace('.', '')}.png"] = fig
+    return figures
+
+
+def _element_kinds(case: Case) -> dict[str, str]:
+    """What each element id of the case is (load, unit, bus, ...), as a legend names it."""
+    tables = (("buses", "bus"), ("lines", "line"), ("loads", "load"), ("dgs", "unit"))
+    return {str(row["id"]): kind for table, kind in tables for row in getattr(case, table, ())}
+
+
+def _input_label(column: str, kinds: dict[str, str]) -> str:
+    """``V2.p_kw`` -> ``load V2 (p_kw)``: what the column sets, of which element."""
+    element, _, key = column.rpartition(".")
+    kind = kinds.get(element)
+    return f"{kind} {element} ({key})" if kind else column
 
 
 _UNITS = {"kw": "kW", "kvar": "kvar", "kva": "kVA", "ohm": "ohm", "mh": "mH", "uf": "uF", "pu": "p.u."}
@@ -137,19 +178,48 @@ def plot_comparison(hier: Sequence[SweepPoint], droop: Sequence[SweepPoint], out
     return written
 
 
-def plot_sweep(points: Sequence[SweepPoint], buses: Sequence[str], out: OutputDir) -> list[Path]:
-    """|V| of the chosen buses and the frequency against the loading factor."""
+def plot_sweep(case: Case, points: Sequence[SweepPoint], buses: Sequence[str], out: OutputDir) -> list[Path]:
+    return _write_all(sweep_figures(case, points, buses), out)
+
+
+def sweep_figures(case: Case, points: Sequence[SweepPoint], buses: Sequence[str]) -> dict[str, Any]:
+    """|V| of the chosen buses against the loading factor, with the case's vmin_pu and
+    vmax_pu of those buses as dashed lines, and the frequency's deviation from nominal in mHz."""
     converged = [p for p in points if p.result is not None]
     lam = [p.lam for p in converged]
-    fig, ax = _figure("Bus voltages along the sweep", "|V| (p.u.)", "lambda")
+    fig, ax = _figure("Bus voltages along the sweep (dashed: the buses' vmin_pu, vmax_pu)", "|V| (p.u.)", "lambda")
     for k, bus in enumerate(buses):
         ax.plot(lam, [p.result.buses[bus]["v_pu"] for p in converged if p.result], **_style(k), label=bus)
-    written = [_save(fig, ax, None, out, "sweep_voltages.png")]
-    fig, ax = _figure("Frequency along the sweep", "f (Hz)", "lambda")
-    ax.plot(lam, [p.result.frequency_hz for p in converged if p.result], color="C0", label="frequency")
-    ax.ticklabel_format(axis="y", useOffset=False)
-    written.append(_save(fig, ax, None, out, "sweep_frequency.png"))
-    return written
+    for value in voltage_limits(case, buses):
+        ax.axhline(value, color="grey", linestyle="--", linewidth=0.9)
+    _finish_axes(fig, ax, None)
+    figures = {"sweep_voltages.png": fig}
+    f_nom_hz = case.omega_nom_rad_s / (2.0 * math.pi)
+    fig, ax = _figure(f"Frequency along the sweep, from {f_nom_hz:g} Hz", "f - f* (mHz)", "lambda")
+    deviation = [_mhz(p.result.frequency_hz, f_nom_hz) for p in converged if p.result]
+    ax.plot(lam, deviation, color="C0", label="frequency deviation")
+    _finish_axes(fig, ax, None)
+    figures["sweep_frequency.png"] = fig
+    return figures
+
+
+def voltage_limits(case: Case, buses: Sequence[str]) -> list[float]:
+    """The distinct vmin_pu and vmax_pu the case gives the buses, sorted."""
+    chosen = set(buses)
+    values = {
+        float(bus[key])
+        for bus in case.buses
+        if bus["id"] in chosen
+        for key in ("vmin_pu", "vmax_pu")
+        if bus.get(key) is not None and not math.isnan(float(bus[key]))
+    }
+    return sorted(values)
+
+
+def _mhz(f_hz: Any, f_nom_hz: float) -> Any:
+    """The deviation from nominal in mHz: a droop grid's 50 Hz +- 0.2 Hz reads as itself, not
+    as an offset axis of 49.99... ."""
+    return (f_hz - f_nom_hz) * 1e3
 
 
 def plot_pv(limit: Loadability, buses: Sequence[str], node_ids: Sequence[str], out: OutputDir) -> Path:
@@ -168,28 +238,47 @@ def plot_simulation(
     buses: Sequence[str],
     units: Sequence[str],
     out: OutputDir,
-    events: Sequence[tuple[float, str]] = (),
+    events: Sequence[tuple[float, str]],
+    f_nom_hz: float,
 ) -> list[Path]:
-    """Frequency, bus voltages and unit P and Q against time (thesis Fig. 1.5), with a
-    dotted line at every event."""
+    return _write_all(simulation_figures(columns, buses, units, events, f_nom_hz), out)
+
+
+def simulation_figures(
+    columns: dict[str, Any],
+    buses: Sequence[str],
+    units: Sequence[str],
+    events: Sequence[tuple[float, str]],
+    f_nom_hz: float,
+) -> dict[str, Any]:
+    """The frequency's deviation from ``f_nom_hz`` in mHz, bus voltages and unit P and Q
+    against time (thesis Fig. 1.5), with a dotted line at every event."""
+    import numpy as np
+
     t = columns["time_s"]
     figures = (
-        ("frequency", "System frequency", "f (Hz)", [("frequency_hz", "f")]),
-        ("voltages", "Bus voltages", "|V| (p.u.)", [(f"{b}.v_pu", b) for b in buses]),
-        ("units_p", "Active power of the units", "P (kW)", [(f"{u}.p_kw", u) for u in units]),
-        ("units_q", "Reactive power of the units", "Q (kvar)", [(f"{u}.q_kvar", u) for u in units]),
+        (
+            "frequency",
+            f"System frequency, from {f_nom_hz:g} Hz",
+            "f - f* (mHz)",
+            [(_mhz(np.asarray(columns["frequency_hz"], dtype=float), f_nom_hz), "frequency deviation")],
+        ),
+        ("voltages", "Bus voltages", "|V| (p.u.)", [(columns[f"{b}.v_pu"], b) for b in buses]),
+        ("units_p", "Active power of the units", "P (kW)", [(columns[f"{u}.p_kw"], u) for u in units]),
+        ("units_q", "Reactive power of the units", "Q (kvar)", [(columns[f"{u}.q_kvar"], u) for u in units]),
     )
-    written = []
+    written = {}
     for name, title, unit, series in figures:
         fig, ax = _figure(title, unit, "time (s)")
-        for k, (column, label) in enumerate(series):
-            ax.plot(t, columns[column], **_style(k), label=label)
+        for k, (values, label) in enumerate(series):
+            ax.plot(t, values, **_style(k), label=label)
         ax.ticklabel_format(axis="y", useOffset=False)
         for when, what in events:
             ax.axvline(when, color="grey", linestyle=":", linewidth=0.8)
             ax.annotate(what, (when, 1.0), xycoords=("data", "axes fraction"), fontsize=6, rotation=90,
                         va="top", ha="right", color="grey")  # fmt: skip
-        written.append(_save(fig, ax, None, out, f"{name}.png"))
+        _finish_axes(fig, ax, None)
+        written[f"{name}.png"] = fig
     return written
 
 
@@ -197,11 +286,9 @@ def plot_eigenvalues(eigenvalues: Any, title: str, out: OutputDir, zoom_count: i
     """The eigenvalues in the complex plane: all of them (symmetric-log real axis) and a
     zoom on the rightmost ``zoom_count`` and the least damped oscillatory pair, with the
     5 % damping lines."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
     import numpy as np
+
+    plt = _pyplot()
 
     fig, axes = plt.subplots(1, 2, figsize=(11, 4.5), dpi=120)
     unstable = eigenvalues.real >= 0.0
@@ -247,81 +334,161 @@ def plot_eigenvalues(eigenvalues: Any, title: str, out: OutputDir, zoom_count: i
 
 
 def plot_pss(result: Any, out: OutputDir) -> list[Path]:
-    """Thesis Fig. 4.2 and 4.3 and what goes with them: three cycles of the first unit's
-    output currents, the Floquet multipliers in the unit circle, each node's voltage
-    spectrum with the m_f +- 2 and 2 m_f +- 1 bands marked, the Newton mismatch history."""
-    import matplotlib
+    """Thesis Fig. 4.2 and 4.3 and what goes with them: currents.png, floquet.png,
+    spectrum.png, convergence.png (``pss_figures``)."""
+    return _write_all(pss_figures(result), out)
 
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-    import numpy as np
 
-    written = []
-    waves = result.waveforms
-    unit = next(iter(result.units.ids), None)
-    fig, ax = plt.subplots(figsize=(9, 4), dpi=120)
-    if unit is not None:
-        for phase in "abc":
-            ax.plot(waves["time_s"] * 1e3, waves[f"{unit}.i{phase}_pu"], lw=0.8, label=f"i_{phase}")
-    ax.set(xlabel="time (ms)", ylabel="p.u.", title=f"{unit}: output currents over three periods")
-    ax.legend(loc="upper right")
-    ax.grid(alpha=0.3)
-    written.append(out.write("currents.png", lambda h: fig.savefig(h, format="png", bbox_inches="tight"), "wb"))
-    plt.close(fig)
-
-    # The plane shows where the multipliers lie; the moduli on a log axis stay readable when
-    # one is 60 and the rest crowd the unit circle.
-    fig, (ax, bars) = plt.subplots(1, 2, figsize=(9.5, 4.5), dpi=120)
-    circle = np.exp(1j * np.linspace(0, 2 * np.pi, 400))
-    ax.plot(circle.real, circle.imag, "k-", lw=0.6)
-    mu = result.multipliers
-    color = "tab:red" if result.stable is False else "tab:blue"
-    ax.scatter(mu.real, mu.imag, marker="x", color=color)
-    title = (
-        f"{len(mu)} largest Floquet multipliers" if len(mu) else f"no Floquet multipliers: {result.method} forms no Phi"
-    )
-    ax.set(xlabel="Re mu", ylabel="Im mu", title=title, aspect="equal")
-    ax.grid(alpha=0.3)
-    bars.semilogy(np.arange(1, len(mu) + 1), np.abs(mu), "x", color=color)
-    bars.axhline(1.0, color="k", lw=0.6)
-    bars.set(xlabel="rank", ylabel="|mu|", title="moduli (stable below the line)")
-    bars.grid(alpha=0.3, which="both")
-    written.append(out.write("floquet.png", lambda h: fig.savefig(h, format="png", bbox_inches="tight"), "wb"))
-    plt.close(fig)
-
-    rows = list(result.harmonics)
-    fig, axes = plt.subplots(len(rows), 1, figsize=(9, 1.6 * len(rows) + 1), dpi=110, sharex=True, squeeze=False)
-    orders = np.arange(1, len(rows[0]["amplitudes_pu"]) + 1) if rows else np.zeros(0)
-    for ax, row in zip(axes[:, 0], rows, strict=True):
-        ax.bar(orders, row["amplitudes_pu"], width=0.6)
-        for centre, half in ((result.m_f, 2), (2 * result.m_f, 1)):
-            ax.axvspan(centre - half - 0.5, centre + half + 0.5, color="tab:orange", alpha=0.15)
-        ax.set_yscale("log")
-        ax.set_ylim(1e-6, 2)
-        ax.set_ylabel(row["id"], rotation=0, ha="right")
-    axes[-1, 0].set_xlabel("harmonic order (shaded: m_f +- 2 and 2 m_f +- 1)")
-    axes[0, 0].set_title("phase-a voltage spectrum, p.u.")
-    written.append(out.write("spectrum.png", lambda h: fig.savefig(h, format="png", bbox_inches="tight"), "wb"))
-    plt.close(fig)
-
+def pss_figures(result: Any) -> dict[str, Any]:
+    """Every unit's output currents over the waveforms' three periods, the Floquet
+    multipliers in the unit circle and their moduli, one heat map of every node's voltage
+    harmonics with the switching bands outlined, the Newton mismatch history."""
+    plt = _pyplot()
+    figures = {
+        "currents.png": _currents_figure(result),
+        "floquet.png": floquet_figure(result),
+        "spectrum.png": _spectrum_figure(result),
+    }
     fig, ax = plt.subplots(figsize=(6, 4), dpi=120)
     ax.semilogy(range(len(result.mismatch_history)), result.mismatch_history, "o-" if result.method != "bf" else "-")
     step = "cycle" if result.method == "bf" else "Newton iteration"
     ax.set(xlabel=step, ylabel="max |P(x0) - x0| (p.u.)", title=f"periodic steady state: {result.method}")
     ax.grid(alpha=0.3, which="both")
-    written.append(out.write("convergence.png", lambda h: fig.savefig(h, format="png", bbox_inches="tight"), "wb"))
-    plt.close(fig)
-    return written
+    fig.tight_layout()
+    figures["convergence.png"] = fig
+    return figures
+
+
+def _currents_figure(result: Any) -> Any:
+    """A panel per unit (its three phases; three panels a row beyond four units), the
+    phases' legend beside the panels, outside the data."""
+    plt = _pyplot()
+    units = list(result.units.ids)
+    waves = result.waveforms
+    cols = 1 if len(units) <= 4 else 3
+    grid_rows = max(1, -(-len(units) // cols))
+    fig, axes = plt.subplots(
+        grid_rows,
+        cols,
+        figsize=(9 if cols == 1 else 14, 1.6 * grid_rows + 1),
+        dpi=110,
+        sharex=True,
+        squeeze=False,
+        layout="constrained",
+    )
+    panels = list(axes.ravel())
+    for ax, unit in zip(panels, units, strict=False):
+        for phase in "abc":
+            ax.plot(waves["time_s"] * 1e3, waves[f"{unit}.i{phase}_pu"], lw=0.7, label=f"i_{phase}")
+        ax.set_title(unit, fontsize=9, loc="left")
+        ax.set_ylabel("p.u.")
+        ax.grid(alpha=0.3)
+    for ax in panels[len(units) :]:
+        ax.set_visible(False)
+    for ax in axes[-1, :]:
+        ax.set_xlabel("time (ms)")
+    fig.suptitle("output currents of every unit over three periods")
+    if units:
+        fig.legend(*panels[0].get_legend_handles_labels(), loc="outside right upper", fontsize=8)
+    return fig
+
+
+def floquet_figure(result: Any) -> Any:
+    """The multipliers in the plane at equal scales, the unit circle whole in view, and
+    their moduli by rank on a linear axis with the stability line at 1."""
+    import numpy as np
+
+    plt = _pyplot()
+    fig, (plane, moduli) = plt.subplots(1, 2, figsize=(11, 4.8), dpi=120, layout="constrained")
+    mu = np.asarray(result.multipliers)
+    circle = np.exp(1j * np.linspace(0, 2 * np.pi, 400))
+    plane.plot(circle.real, circle.imag, "k-", lw=0.6, label="unit circle")
+    color = "tab:red" if result.stable is False else "tab:blue"
+    plane.scatter(mu.real, mu.imag, marker="x", color=color)
+    reach = 1.1 * max(1.0, float(np.abs(mu).max(initial=0.0)))
+    plane.set_xlim(-reach, reach)
+    plane.set_ylim(-reach, reach)
+    plane.set_aspect("equal", adjustable="box")
+    title = (
+        f"{len(mu)} largest Floquet multipliers" if len(mu) else f"no Floquet multipliers: {result.method} forms no Phi"
+    )
+    plane.set(xlabel="Re mu", ylabel="Im mu", title=title)
+    plane.grid(alpha=0.3)
+    moduli.plot(np.arange(1, len(mu) + 1), np.abs(mu), "x", color=color)
+    moduli.axhline(1.0, color="k", lw=0.6)
+    moduli.set(xlabel="rank", ylabel="|mu|", title="moduli (stable below the line)")
+    moduli.grid(alpha=0.3)
+    return fig
+
+
+SPECTRUM_FLOOR_PU = 1e-5  # an order is shown where some node's amplitude reaches this
+
+
+def _spectrum_figure(result: Any) -> Any:
+    """Nodes by harmonic order, the amplitude's colour on a log scale: one map for any number
+    of nodes (pss_9dg's 27 made a strip of 27 bar charts), over the orders where some node
+    reaches SPECTRUM_FLOOR_PU (m_f = 200 leaves some 400 orders of nothing between its
+    bands); a white line where orders are skipped, the switching bands' orders in orange."""
+    import numpy as np
+    from matplotlib.colors import LogNorm
+
+    plt = _pyplot()
+    rows = list(result.harmonics)
+    amplitudes = np.array([row["amplitudes_pu"] for row in rows]) if rows else np.zeros((0, 1))
+    orders = np.arange(1, amplitudes.shape[1] + 1)
+    shown = spectrum_orders(amplitudes)
+    fig, ax = plt.subplots(
+        figsize=(max(6.0, 2.5 + 0.18 * len(shown)), 1.6 + 0.28 * max(1, len(rows))), dpi=110, layout="constrained"
+    )
+    if rows:
+        image = ax.pcolormesh(
+            np.arange(len(shown) + 1) - 0.5,
+            np.arange(len(rows) + 1) - 0.5,
+            np.clip(amplitudes[:, shown], 1e-6, None),
+            norm=LogNorm(vmin=1e-6, vmax=max(1.0, float(amplitudes.max()))),
+            cmap="viridis",
+        )
+        fig.colorbar(image, ax=ax, label="|V_h| phase a (p.u.)", pad=0.01)
+        ax.set_yticks(range(len(rows)), [row["id"] for row in rows], fontsize=7)
+        ax.invert_yaxis()
+    ax.set_xticks(range(len(shown)), [str(orders[k]) for k in shown], fontsize=7, rotation=90)
+    for k in range(1, len(shown)):
+        if shown[k] - shown[k - 1] > 1:
+            ax.axvline(k - 0.5, color="white", lw=2)
+    bands = switching_bands(result.m_f)
+    for label, k in zip(ax.get_xticklabels(), shown, strict=True):
+        if any(low <= orders[k] <= high for low, high in bands):
+            label.set_color("tab:orange")
+    said = "orange: the switching bands m_f +- 2 and 2 m_f +- 1" if bands else "nothing switches"
+    ax.set(
+        xlabel=f"harmonic order ({said}; white line: orders below {SPECTRUM_FLOOR_PU:g} p.u. left out)",
+        title="phase-a voltage spectrum of every node",
+    )
+    return fig
+
+
+def spectrum_orders(amplitudes: Any) -> Any:
+    """The columns (order - 1) where some node reaches SPECTRUM_FLOOR_PU, the fundamental always."""
+    import numpy as np
+
+    if amplitudes.shape[0] == 0:
+        return np.zeros(0, dtype=int)
+    reached = amplitudes.max(axis=0) >= SPECTRUM_FLOOR_PU
+    reached[0] = True
+    return np.flatnonzero(reached)
+
+
+def switching_bands(m_f: Any) -> list[tuple[int, int]]:
+    """The orders m_f +- 2 and 2 m_f +- 1 (lowest, highest), none without a carrier."""
+    if not m_f:
+        return []
+    return [(m_f - 2, m_f + 2), (2 * m_f - 1, 2 * m_f + 1)]
 
 
 def plot_methods(comparison: Any, out: OutputDir) -> list[Path]:
     """methods.png: each method's mismatch against its time (thesis Tables 2.1-2.2 and
     4.2-4.4 as one picture), a marker at each iteration (brute force a line of cycles)."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
+    plt = _pyplot()
     fig, ax = plt.subplots(figsize=(8, 5), dpi=120)
     for run in comparison.runs:
         if not run.times_s:
@@ -343,15 +510,20 @@ def plot_methods(comparison: Any, out: OutputDir) -> list[Path]:
 
 
 def plot_scan(result: Any, out: OutputDir) -> list[Path]:
-    """impedance.png: |Z(f)| and phase per bus on log axes, the resonances marked and the
-    switching bands shaded (thesis Fig. 1.14, 1.18)."""
-    import matplotlib
+    return _write_all({"impedance.png": scan_figure(result)}, out)
 
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+
+LABELLED_PEAKS = 8  # the highest distinct parallel resonances named on impedance.png
+
+
+def scan_figure(result: Any) -> Any:
+    """impedance.png: |Z(f)| and phase per bus on log axes, the resonances marked, the
+    highest peaks labelled with their frequency, the switching bands shaded where a
+    converter has them (thesis Fig. 1.14, 1.18); the title says which model was scanned."""
     import numpy as np
 
-    fig, (mag, phase) = plt.subplots(2, 1, figsize=(9, 6.5), dpi=120, sharex=True)
+    plt = _pyplot()
+    fig, (mag, phase) = plt.subplots(2, 1, figsize=(9, 6.5), dpi=120, sharex=True, layout="constrained")
     f1 = result.f_nominal_hz
     shaded = sorted({h for bands in result.bands.values() for _, h in bands})
     for h in shaded:
@@ -369,15 +541,44 @@ def plot_scan(result: Any, out: OutputDir) -> list[Path]:
             zn = result.z_negative_ohm[:, k]
             mag.loglog(result.f_hz, np.abs(zn), lw=0.7, ls="--", color=line.get_color())
             phase.semilogx(result.f_hz, np.degrees(np.angle(zn)), lw=0.7, ls="--", color=line.get_color())
-    what = "passive units" if result.z_negative_ohm is None else "closed-loop units; dashed: negative sequence"
-    mag.set(
-        ylabel=f"|Z| ({'p.u.' if result.z_unit == 'pu' else 'ohm'})",
-        title=f"{result.case_name}: driving-point impedances\n{what} (shaded: switching bands)",
-    )
+    for peak in labelled_peaks(result.resonances):
+        mag.annotate(
+            f"{peak.f_hz:.0f} Hz",
+            (peak.f_hz, peak.z_ohm),
+            xytext=(0, 4),
+            textcoords="offset points",
+            ha="center",
+            va="bottom",
+            fontsize=7,
+        )
+    mag.set(ylabel=f"|Z| ({'p.u.' if result.z_unit == 'pu' else 'ohm'})", title=scan_title(result))
     phase.set(xlabel="frequency (Hz)", ylabel="phase (deg)")
     for ax in (mag, phase):
         ax.grid(alpha=0.3, which="both")
-    mag.legend(fontsize=7, ncol=2)
-    written = [out.write("impedance.png", lambda h: fig.savefig(h, format="png", bbox_inches="tight"), "wb")]
-    plt.close(fig)
-    return written
+    mag.legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.01, 1.0), borderaxespad=0)
+    return fig
+
+
+def scan_title(result: Any) -> str:
+    """What was scanned: the units' model, the power loads' law, what the dashes and the
+    shading are (each said only where the figure has it)."""
+    units = "closed-loop units (the averaged model linearised)" if result.units == "closed-loop" else "passive units"
+    loads = "power loads as conj(S)/|V|^2" if result.power_loads == "admittance" else "power loads as series R-L"
+    keys = []
+    if result.z_negative_ohm is not None:
+        keys.append("dashed: negative sequence")
+    if any(result.bands.values()):
+        keys.append("shaded: switching bands")
+    else:
+        keys.append("no converter: no switching band")
+    return f"{result.case_name}: driving-point impedances, {units}, {loads}\n{'; '.join(keys)}"
+
+
+def labelled_peaks(resonances: Sequence[Any], count: int = LABELLED_PEAKS) -> list[Any]:
+    """The ``count`` highest parallel resonances, one of those within 1 % of each other's
+    frequency (the same resonance seen from several buses)."""
+    chosen: list[Any] = []
+    for r in sorted((r for r in resonances if r.kind == "parallel"), key=lambda r: -r.z_ohm):
+        if len(chosen) < count and all(abs(r.f_hz / c.f_hz - 1.0) > 0.01 for c in chosen):
+            chosen.append(r)
+    return chosen
