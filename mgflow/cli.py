@@ -780,6 +780,15 @@ def modes(case_path: Path, count: int, as_json: bool, plot_dir: Path | None, for
     help="Write pss.json, waveforms.csv and spectrum.csv here.",
 )
 @click.option(
+    "--waveforms",
+    "waveform_rows",
+    type=click.Choice(["decimated", "full"]),
+    default="decimated",
+    show_default=True,
+    help="waveforms.csv (with --out): decimated, 10 samples a carrier period (at least 200 a period) of the "
+    "orbit's step ends; or full, every step end.",
+)
+@click.option(
     "--plot",
     "plot_dir",
     type=click.Path(file_okay=False, path_type=Path),
@@ -818,6 +827,7 @@ def pss(
     floquet_count: int,
     as_json: bool,
     out_dir: Path | None,
+    waveform_rows: str,
     plot_dir: Path | None,
     method: str,
     compare_methods: bool,
@@ -836,11 +846,12 @@ def pss(
 
     Example: mgflow pss cases/pss_3dg.yaml --plot fig
     """
+    started = time.perf_counter()
     from mgflow.case.reader import load_case
     from mgflow.cluster import check_scheduler_address
-    from mgflow.periodic.result import spectrum_columns
+    from mgflow.periodic.result import decimated_waveforms, spectrum_columns, waveform_samples_per_period
     from mgflow.periodic.run import pss as run_pss
-    from mgflow.report.text import pss_summary
+    from mgflow.report.text import pss_summary, pss_time_line
     from mgflow.results import to_json
 
     if scheduler is not None:
@@ -864,15 +875,22 @@ def pss(
         max_cycles=max_cycles,
     )
     click.echo(to_json(result.to_dict()) if as_json else pss_summary(result, str(case_path)))
+    writing = time.perf_counter()
     if out is not None:
+        waves = result.waveforms
+        if waveform_rows == "decimated":
+            waves = decimated_waveforms(waves, waveform_samples_per_period(result.m_f))
         out.write_text("pss.json", to_json(result.to_dict()))
-        out.write("waveforms.csv", lambda h: _write_columns(h, result.waveforms))
+        out.write("waveforms.csv", lambda h: _write_columns(h, waves))
         out.write("spectrum.csv", lambda h: _write_columns(h, spectrum_columns(result)))
     if plots is not None:
         from mgflow.report.plots import plot_pss
 
         plot_pss(result, plots)
     _finish(out, plots)
+    if not as_json:
+        written_s = time.perf_counter() - writing if out is not None or plots is not None else None
+        click.echo("\n" + pss_time_line(result, written_s, time.perf_counter() - started))
     if result.stable is False:
         raise UnstableError(f"the orbit's largest Floquet multiplier has |mu| = {result.max_abs_multiplier:.6f}")
 

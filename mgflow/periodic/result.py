@@ -165,17 +165,20 @@ class PssResult(ResultMethods):
 
 
 WAVEFORM_PERIODS = 3
-WAVEFORM_ROWS_MAX = 30_000
+# waveforms.csv by default: this many samples a carrier period (at least WAVEFORM_SAMPLES_MIN a
+# period), enough for every order the spectrum reports (2 m_f + 5 < 5 m_f, the Nyquist order);
+# pss_9dg's every step end made a 37 MB file.
+WAVEFORM_SAMPLES_PER_CARRIER = 10
+WAVEFORM_SAMPLES_MIN = 200
 
 
 def waveform_columns(model: Model, orbit: Orbit) -> dict[str, FloatArray]:
     """time_s, every node's phase voltages and every unit's output currents (p.u. of the
-    phase peak) over WAVEFORM_PERIODS periods of the orbit, which repeats to the Newton
-    tolerance; every step end, or every k-th when that would pass WAVEFORM_ROWS_MAX rows."""
+    phase peak) at every step end over WAVEFORM_PERIODS periods of the orbit, which
+    repeats to the Newton tolerance."""
     index = model.output_index
-    every = max(1, -(-WAVEFORM_PERIODS * (len(orbit.t_s) - 1) // WAVEFORM_ROWS_MAX))
-    picked = np.arange(0, len(orbit.t_s) - 1, every)
-    times = np.concatenate([orbit.t_s[picked] + k * orbit.period_s for k in range(WAVEFORM_PERIODS)])
+    steps = len(orbit.t_s) - 1
+    times = np.concatenate([orbit.t_s[:steps] + k * orbit.period_s for k in range(WAVEFORM_PERIODS)])
     columns: dict[str, FloatArray] = {"time_s": np.append(times, WAVEFORM_PERIODS * orbit.period_s)}
     pairs = [(f"{node}.v", f"{node}.v_d", f"{node}.v_q") for node in model.net.node_ids]
     pairs += [(f"{unit}.i", f"{unit}.i_o_d", f"{unit}.i_o_q") for unit in model.net.units.ids]
@@ -184,8 +187,25 @@ def waveform_columns(model: Model, orbit: Orbit) -> dict[str, FloatArray]:
         abc = devices.phase_modulation(orbit.outputs[index[re_name]], orbit.outputs[index[im_name]], 1.0)
         for phase, values in zip("abc", abc, strict=True):
             one = np.asarray(values, dtype=float)
-            columns[f"{prefix}{phase}_pu"] = np.append(np.tile(one[picked], WAVEFORM_PERIODS), one[-1])
+            columns[f"{prefix}{phase}_pu"] = np.append(np.tile(one[:steps], WAVEFORM_PERIODS), one[-1])
     return columns
+
+
+def waveform_samples_per_period(m_f: int | None) -> int:
+    """The decimated waveforms' samples a period: WAVEFORM_SAMPLES_PER_CARRIER a carrier
+    period, at least WAVEFORM_SAMPLES_MIN."""
+    return max(WAVEFORM_SAMPLES_MIN, WAVEFORM_SAMPLES_PER_CARRIER * (m_f or 0))
+
+
+def decimated_waveforms(columns: Mapping[str, FloatArray], samples_per_period: int) -> dict[str, FloatArray]:
+    """The rows of ``waveform_columns`` at ``samples_per_period`` step ends a period, evenly
+    spread over the steps (every step where a period has fewer), the same in each period,
+    and the last row: a subset of the full rows, never an interpolation."""
+    rows = len(columns["time_s"])
+    steps = (rows - 1) // WAVEFORM_PERIODS
+    picked = np.unique(np.round(np.linspace(0, steps, min(steps, samples_per_period), endpoint=False)).astype(int))
+    every = np.append(np.concatenate([picked + k * steps for k in range(WAVEFORM_PERIODS)]), rows - 1)
+    return {name: np.asarray(values)[every] for name, values in columns.items()}
 
 
 def spectrum_columns(result: PssResult) -> dict[str, Any]:

@@ -514,6 +514,7 @@ def plot_scan(result: Any, out: OutputDir) -> list[Path]:
 
 
 LABELLED_PEAKS = 8  # the highest distinct parallel resonances named on impedance.png
+PEAK_SPACING = 1.25  # frequency ratio between two labelled peaks: their labels do not overlap
 
 
 def scan_figure(result: Any) -> Any:
@@ -551,6 +552,8 @@ def scan_figure(result: Any) -> Any:
             va="bottom",
             fontsize=7,
         )
+    low, high = mag.get_ylim()
+    mag.set_ylim(low, high * 3.0)  # room above the highest peak for its label
     mag.set(ylabel=f"|Z| ({'p.u.' if result.z_unit == 'pu' else 'ohm'})", title=scan_title(result))
     phase.set(xlabel="frequency (Hz)", ylabel="phase (deg)")
     for ax in (mag, phase):
@@ -575,10 +578,11 @@ def scan_title(result: Any) -> str:
 
 
 def labelled_peaks(resonances: Sequence[Any], count: int = LABELLED_PEAKS) -> list[Any]:
-    """The ``count`` highest parallel resonances, one of those within 1 % of each other's
-    frequency (the same resonance seen from several buses)."""
+    """The ``count`` highest parallel resonances, the highest of those within PEAK_SPACING
+    of each other in frequency (the same resonance seen from several buses, or labels
+    that would overlap on the log axis)."""
     chosen: list[Any] = []
     for r in sorted((r for r in resonances if r.kind == "parallel"), key=lambda r: -r.z_ohm):
-        if len(chosen) < count and all(abs(r.f_hz / c.f_hz - 1.0) > 0.01 for c in chosen):
+        if len(chosen) < count and all(abs(math.log(r.f_hz / c.f_hz)) > math.log(PEAK_SPACING) for c in chosen):
             chosen.append(r)
     return chosen

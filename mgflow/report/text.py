@@ -432,7 +432,8 @@ def sweep_summary(study: SweepStudy, source: str) -> str:
 
 def pss_summary(result: Any, source: str) -> str:
     """Iterations and mismatches (thesis Table 4.3; per cycle for brute force, the first and
-    last ones), the Floquet verdict, THD per node, time per phase."""
+    last ones), the Floquet verdict, THD per node; the time line follows once the outputs
+    are written (``pss_time_line``)."""
     history = [(str(k), m) for k, m in enumerate(result.mismatch_history)]
     rows = (
         history
@@ -456,7 +457,6 @@ def pss_summary(result: Any, source: str) -> str:
         if result.phi_mismatch_pu:
             verdict += f"\nPhi of the last Newton iterate, {result.phi_mismatch_pu:.1e} p.u. from periodic"
     harmonics = [(r["id"], r["h1_pu"], r["thd_pct"]) for r in result.harmonics]
-    timings = ", ".join(f"{k} {v:.3f} s" for k, v in result.timings_s.items())
     step = "cycle" if result.method == "bf" else "iteration"
     return "\n".join(
         [
@@ -480,10 +480,18 @@ def pss_summary(result: Any, source: str) -> str:
             ),
             "",
             table(["node", "h1 p.u.", "THD %"], harmonics, ["s", ".5f", ".3f"]),
-            "",
-            f"time: {timings}",
         ]
     )
+
+
+def pss_time_line(result: Any, written_s: float | None = None, total_s: float | None = None) -> str:
+    """Each phase's time; the command adds its writing of --out and --plot (which can take
+    longer than the solve) and the wall time from its start, imports and case included."""
+    parts = [f"{k} {v:.3f} s" for k, v in result.timings_s.items()]
+    if written_s is not None:
+        parts.append(f"writing {written_s:.3f} s")
+    line = f"time: {', '.join(parts)}"
+    return line if total_s is None else f"{line}; total {total_s:.3f} s from the command's start"
 
 
 SHOWN_CYCLES = 10
@@ -557,14 +565,25 @@ _LOADS_SAID = {
 }
 
 
+LOOP_ORDERS = 2.0  # below this order a closed-loop Z shows the averaged model's slow modes
+
+
 def scan_summary(result: Any, source: str) -> str:
-    """Per bus its resonances (the thesis's Fig. 1.14 in numbers), then the warnings."""
-    rows = [(r.bus, r.kind, r.f_hz, r.f_hz / result.f_nominal_hz, r.z_ohm, r.quality) for r in result.resonances]
-    warnings = [
-        f"WARNING: resonance at {w.bus} {w.f_hz:.1f} Hz "
-        f"(order {w.order:.2f}) within {100 * result.band_tolerance:g} % of {w.unit}'s switching band {w.band_order}"
-        for w in result.warnings
+    """Per bus its resonances (the thesis's Fig. 1.14 in numbers), then one warning per
+    switching band that a resonance lies near."""
+    loops = result.units == "closed-loop"
+    rows = [
+        (
+            r.bus,
+            f"{r.kind}, loops" if loops and r.f_hz / result.f_nominal_hz < LOOP_ORDERS else r.kind,
+            r.f_hz,
+            r.f_hz / result.f_nominal_hz,
+            r.z_ohm,
+            r.quality,
+        )
+        for r in result.resonances
     ]
+    marked = any(row[1].endswith(", loops") for row in rows)
     return "\n".join(
         [
             f"mgflow scan: {result.case_name or source} ({source}), {len(result.f_hz)} points "
@@ -583,12 +602,40 @@ def scan_summary(result: Any, source: str) -> str:
                 if result.shorted
                 else []
             ),
+            *(
+                [
+                    f"loops: below order {LOOP_ORDERS:g} the closed-loop Z is shaped by the averaged model's modes "
+                    "slower than f1 (the units' droop, power filters and voltage and current loops, the loads' "
+                    "currents): a mode at f_m in the dq frame shows at f1 - f_m and f1 + f_m (mgflow modes lists "
+                    "them). These are the controls' resonances, not the network's filters (compare --units passive)."
+                ]
+                if marked
+                else []
+            ),
             *(f"note: {note}" for note in result.notes),
             "",
-            *(warnings or ["no resonance near a switching band"]),
+            *(band_warnings(result) or ["no resonance near a switching band"]),
             *_harmonic_lines(result),
         ]
     )
+
+
+def band_warnings(result: Any) -> list[str]:
+    """One line per switching band near which resonances lie: the units whose band it is and
+    each resonance (bus and frequency) once, however many units share the band."""
+    by_band: dict[int, tuple[dict[str, None], dict[tuple[str, float, float], None]]] = {}
+    for w in result.warnings:
+        units, found = by_band.setdefault(w.band_order, ({}, {}))
+        units[w.unit] = None
+        found[(w.bus, w.f_hz, w.order)] = None
+    lines = []
+    for band, (units, found) in sorted(by_band.items()):
+        where = ", ".join(f"{bus} {f_hz:.1f} Hz (order {order:.2f})" for bus, f_hz, order in found)
+        lines.append(
+            f"WARNING: resonance at {where} within {100 * result.band_tolerance:g} % of the switching band "
+            f"{band} of {', '.join(units)}"
+        )
+    return lines
 
 
 def _harmonic_lines(result: Any) -> list[str]:
