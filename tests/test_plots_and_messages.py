@@ -202,7 +202,7 @@ def test_closed_loop_rows_below_order_two_are_marked_and_explained() -> None:
         rows = [line.split() for line in text[3:] if line.split()[:1] and line.split()[0] in result.buses]
         for row, r in zip(rows, result.resonances, strict=True):
             assert (row[2] == "loops") == (units == "closed-loop" and r.f_hz / result.f_nominal_hz < LOOP_ORDERS)
-        assert any(line.startswith("loops: below order 2") for line in text) == (units == "closed-loop")
+        assert any(line.startswith("loops: rows below order 2") for line in text) == (units == "closed-loop")
 
 
 def test_compile_notice_on_a_fresh_cache_then_the_cache_hit(tmp_path, monkeypatch, capsys) -> None:
@@ -286,3 +286,14 @@ def _is_number(text: str) -> bool:
         return math.isfinite(float(text))
     except ValueError:
         return False
+
+
+def test_the_rows_below_order_two_come_from_the_loops_not_the_network() -> None:
+    """What the note says, on resonance_3dg: the passive network (the same filters, lines and
+    loads, no controls) has no resonance below order 2, the closed-loop model several."""
+    case = mgflow.load_case(CASES / "resonance_3dg.yaml")
+    low = {}
+    for units in ("passive", "closed-loop"):
+        result = scan(case, points=300, units=units, power_loads="admittance")
+        low[units] = [r for r in result.resonances if r.f_hz / result.f_nominal_hz < LOOP_ORDERS]
+    assert not low["passive"] and low["closed-loop"]

@@ -604,10 +604,10 @@ def scan_summary(result: Any, source: str) -> str:
             ),
             *(
                 [
-                    f"loops: below order {LOOP_ORDERS:g} the closed-loop Z is shaped by the averaged model's modes "
-                    "slower than f1 (the units' droop, power filters and voltage and current loops, the loads' "
-                    "currents): a mode at f_m in the dq frame shows at f1 - f_m and f1 + f_m (mgflow modes lists "
-                    "them). These are the controls' resonances, not the network's filters (compare --units passive)."
+                    f"loops: rows below order {LOOP_ORDERS:g} are the controls', not the network's: there the "
+                    "closed-loop Z is shaped by the averaged model's modes slower than f1 (the units' droop, power "
+                    "filters, voltage and current loops, the loads' currents), which a current at f1 - f_m or "
+                    "f1 + f_m excites (mgflow modes lists them); --units passive has the network's alone."
                 ]
                 if marked
                 else []
