@@ -478,7 +478,7 @@ def sweep(
         if compare:
             plot_comparison(study.points["hierarchical"], study.points["droop"], plots)
         if study.limit is not None:
-            plot_pv(study.limit, pv_plot, bus_ids, plots)
+            plot_pv(study.case, study.limit, pv_plot, bus_ids, plots)
     _finish(out, plots)
     if fail_on == "limits" and study.violations:
         first = study.violations[0]

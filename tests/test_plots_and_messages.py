@@ -16,10 +16,12 @@ import numpy as np
 import pytest
 import yaml
 from click.testing import CliRunner
+from hypothesis import given
+from hypothesis import strategies as st
 
 import mgflow
 from mgflow.cli import main
-from mgflow.periodic.result import WAVEFORM_PERIODS
+from mgflow.periodic.result import WAVEFORM_PERIODS, decimated_waveforms
 from mgflow.periodic.run import compiled_announced, pss
 from mgflow.report import plots
 from mgflow.report.progress import Progress
@@ -297,3 +299,17 @@ def test_the_rows_below_order_two_come_from_the_loops_not_the_network() -> None:
         result = scan(case, points=300, units=units, power_loads="admittance")
         low[units] = [r for r in result.resonances if r.f_hz / result.f_nominal_hz < LOOP_ORDERS]
     assert not low["passive"] and low["closed-loop"]
+
+
+@given(steps=st.integers(1, 4000), samples=st.integers(1, 3000))
+def test_decimation_keeps_that_many_step_ends_a_period_the_same_in_each(steps: int, samples: int) -> None:
+    t = np.arange(WAVEFORM_PERIODS * steps + 1, dtype=float)
+    kept = decimated_waveforms({"time_s": t, "x": -t}, samples)
+    rows = kept["time_s"].astype(int)
+    per_period = min(steps, samples)
+    assert len(rows) == WAVEFORM_PERIODS * per_period + 1 and rows[-1] == WAVEFORM_PERIODS * steps
+    assert np.all(np.diff(rows) > 0) and np.array_equal(kept["x"], -kept["time_s"])
+    first = rows[:per_period]
+    for k in range(1, WAVEFORM_PERIODS):
+        np.testing.assert_array_equal(rows[k * per_period : (k + 1) * per_period], first + k * steps)
+    assert np.diff(np.append(first, steps)).max() <= -(-steps // per_period) + 1  # spread evenly

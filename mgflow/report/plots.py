@@ -222,15 +222,27 @@ def _mhz(f_hz: Any, f_nom_hz: float) -> Any:
     return (f_hz - f_nom_hz) * 1e3
 
 
-def plot_pv(limit: Loadability, buses: Sequence[str], node_ids: Sequence[str], out: OutputDir) -> Path:
-    """P-V curves through the nose point."""
-    fig, ax = _figure(f"P-V curves, loadability limit lambda_max = {limit.lambda_max:.4f}", "|V| (p.u.)", "lambda")
+def plot_pv(case: Case, limit: Loadability, buses: Sequence[str], node_ids: Sequence[str], out: OutputDir) -> Path:
+    (path,) = _write_all({"pv_curves.png": pv_figure(case, limit, buses, node_ids)}, out)
+    return path
+
+
+def pv_figure(case: Case, limit: Loadability, buses: Sequence[str], node_ids: Sequence[str]) -> Any:
+    """P-V curves through the nose point, with the buses' vmin_pu and vmax_pu dashed."""
+    fig, ax = _figure(
+        f"P-V curves, loadability limit lambda_max = {limit.lambda_max:.4f} (dashed: vmin_pu, vmax_pu)",
+        "|V| (p.u.)",
+        "lambda",
+    )
     curve = limit.curve
     for k, bus in enumerate(buses):
         index = list(node_ids).index(bus)
         ax.plot(curve.lam, [s.vm_pu[index] for s in curve.states], **_style(k), label=bus)
     ax.axvline(limit.lambda_max, color="grey", linestyle=":", label="nose")
-    return _save(fig, ax, None, out, "pv_curves.png")
+    for value in voltage_limits(case, buses):
+        ax.axhline(value, color="grey", linestyle="--", linewidth=0.9)
+    _finish_axes(fig, ax, None)
+    return fig
 
 
 def plot_simulation(
