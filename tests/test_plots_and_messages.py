@@ -257,6 +257,7 @@ def test_pss_cli_says_the_cache_decimates_the_waveforms_and_times_the_writing(sw
     # the module's own run compiled (or found) the map: both runs load it
     assert "the period map: compiled on an earlier run, loaded from the cache in" in runs["full"].stderr
     assert "compiling" not in runs["full"].stderr
+    assert runs["full"].stderr.count("period map") == 1  # piped: one line
     header, full = _rows(tmp_path / "full" / "waveforms.csv")
     assert header == list(result.waveforms)
     assert full.shape[0] == WAVEFORM_PERIODS * result.steps_per_period + 1
