@@ -515,11 +515,11 @@ def sweep(
     if plots is not None:
         from mgflow.report.plots import plot_comparison, plot_pv, plot_sweep
 
-        plot_sweep(study.main, pv_plot, plots)
+        plot_sweep(study.case, study.main, pv_plot, plots)
         if compare:
             plot_comparison(study.points["hierarchical"], study.points["droop"], plots)
         if study.limit is not None:
-            plot_pv(study.limit, pv_plot, bus_ids, plots)
+            plot_pv(study.case, study.limit, pv_plot, bus_ids, plots)
     _finish(out, plots)
     if fail_on == "limits" and study.violations:
         first = study.violations[0]
@@ -708,7 +708,7 @@ def simulate(
 
         buses = list(case.opf_settings["pcc"])
         marks = [(e.t_s, e.describe().split(": ", 1)[-1]) for e in sim.events]
-        plot_simulation(columns, buses, list(net.units.ids), plots, marks)
+        plot_simulation(columns, buses, list(net.units.ids), plots, marks, net.omega_nom_rad_s / (2 * math.pi))
     _finish(out, plots)
 
 
@@ -824,6 +824,15 @@ def modes(case_path: Path, count: int, as_json: bool, plot_dir: Path | None, for
     help="Write pss.json, waveforms.csv and spectrum.csv here.",
 )
 @click.option(
+    "--waveforms",
+    "waveform_rows",
+    type=click.Choice(["decimated", "full"]),
+    default="decimated",
+    show_default=True,
+    help="waveforms.csv (with --out): decimated, 10 samples a carrier period (at least 200 a period) of the "
+    "orbit's step ends; or full, every step end.",
+)
+@click.option(
     "--plot",
     "plot_dir",
     type=click.Path(file_okay=False, path_type=Path),
@@ -863,6 +872,7 @@ def pss(
     floquet_count: int,
     as_json: bool,
     out_dir: Path | None,
+    waveform_rows: str,
     plot_dir: Path | None,
     method: str,
     compare_methods: bool,
@@ -882,10 +892,11 @@ def pss(
 
     Example: mgflow pss cases/pss_3dg.yaml --plot fig
     """
+    started = time.perf_counter()
     from mgflow.cluster import check_scheduler_address
-    from mgflow.periodic.result import spectrum_columns
+    from mgflow.periodic.result import decimated_waveforms, spectrum_columns, waveform_samples_per_period
     from mgflow.periodic.run import pss as run_pss
-    from mgflow.report.text import pss_summary
+    from mgflow.report.text import pss_summary, pss_time_line
     from mgflow.results import to_json
 
     if scheduler is not None:
@@ -909,15 +920,22 @@ def pss(
         max_cycles=max_cycles,
     )
     click.echo(to_json(result.to_dict()) if as_json else pss_summary(result, str(case_path)))
+    writing = time.perf_counter()
     if out is not None:
+        waves = result.waveforms
+        if waveform_rows == "decimated":
+            waves = decimated_waveforms(waves, waveform_samples_per_period(result.m_f))
         out.write_text("pss.json", to_json(result.to_dict()))
-        out.write("waveforms.csv", lambda h: _write_columns(h, result.waveforms))
+        out.write("waveforms.csv", lambda h: _write_columns(h, waves))
         out.write("spectrum.csv", lambda h: _write_columns(h, spectrum_columns(result)))
     if plots is not None:
         from mgflow.report.plots import plot_pss
 
         plot_pss(result, plots)
     _finish(out, plots)
+    if not as_json:
+        written_s = time.perf_counter() - writing if out is not None or plots is not None else None
+        click.echo("\n" + pss_time_line(result, written_s, time.perf_counter() - started))
     if result.stable is False:
         raise UnstableError(f"the orbit's largest Floquet multiplier has |mu| = {result.max_abs_multiplier:.6f}")
 
