@@ -95,7 +95,10 @@ def _output(path: Path | None, option: str, command: str, force: bool) -> Any:
     """The checked output directory of ``option``, before any work is done."""
     from mgflow.report.output import OutputDir
 
-    return None if path is None else OutputDir(path, option, command, force=force)
+    context = click.get_current_context(silent=True)
+    case = context.params.get("case_path") if context is not None else None
+    case_name = str(Path(case).resolve()) if case is not None else None  # the manifest tells runs' cases apart
+    return None if path is None else OutputDir(path, option, command, force=force, case=case_name)
 
 
 def _outputs(out_dir: Path | None, plot_dir: Path | None, command: str, force: bool) -> tuple[Any, Any]:
@@ -111,6 +114,8 @@ def _finish(*outputs: Any) -> None:
         if out is not None:
             written = out.finish()
             click.echo(f"wrote {', '.join(str(p) for p in written)}", err=True)
+            if out.replaced:
+                click.echo(f"replaced in {out.path} the files of earlier runs: {out.replaced}", err=True)
 
 
 _FORCE = click.option("--force", is_flag=True, help="Write into a non-empty --out/--plot directory all the same.")
@@ -892,7 +897,6 @@ def _compare(
     force: bool,
 ) -> None:
     from mgflow.periodic.compare import compare_methods
-    from mgflow.report.output import atomic_file
     from mgflow.report.text import methods_summary
     from mgflow.results import to_json
 
@@ -903,8 +907,7 @@ def _compare(
         state = f"converged in {run.time_s:.3f} s" if run.converged else "did not converge"
         click.echo(f"  {run.method}: {state} ({len(partial.pending)} methods to go)", err=True)
         if out is not None:  # what is done so far survives a run killed in a later method
-            with atomic_file(out.path / "methods.json") as handle:
-                handle.write(to_json(partial.to_dict()))
+            out.checkpoint("methods.json", to_json(partial.to_dict()))
 
     comparison = compare_methods(case, init, tol, max_iter, workers, scheduler, max_cycles, on_run=progress)
     click.echo(to_json(comparison.to_dict()) if as_json else methods_summary(comparison, str(case_path)))

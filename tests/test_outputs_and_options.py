@@ -99,21 +99,22 @@ def test_a_full_disk_names_what_was_not_written_and_keeps_the_old_file(tmp_path,
 
     again.write("a.txt", full)
     again.write_text("b.txt", "b")
-    with pytest.raises(EnvironmentFaultError, match=r"not written: a.txt \(No space left on device\); written: b.txt"):
+    with pytest.raises(EnvironmentFaultError, match=r"not written: a.txt \(No space left on device\); nothing else"):
         again.finish()
     assert (tmp_path / "a.txt").read_text() == "old"  # atomic: the old file, not half a new one
+    assert not (tmp_path / "b.txt").exists()  # and the old run alone, not a mix of the two
     assert not [p for p in tmp_path.iterdir() if p.name.endswith(".tmp")]
 
 
 def test_the_summary_is_printed_before_files_fail(tmp_path, monkeypatch):
-    real = output.atomic_file
+    real = output._written_temporary
 
-    def failing(path, mode="w"):
+    def failing(path, writer, mode="w"):
         if path.name == "buses.csv":
             raise OSError(errno.ENOSPC, "No space left on device")
-        return real(path, mode)
+        return real(path, writer, mode)
 
-    monkeypatch.setattr(output, "atomic_file", failing)
+    monkeypatch.setattr(output, "_written_temporary", failing)
     result = invoke("solve", LAB, "--out", tmp_path)
     assert result.exit_code == 6
     assert "converged in" in result.output and "not written: buses.csv" in result.output
