@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import contextlib
 import math
+import os
 import re
 import sys
 import time
@@ -51,11 +52,40 @@ ERROR_TABLE: tuple[tuple[type[MgflowError], int, str], ...] = (
 F = TypeVar("F", bound=Callable[..., Any])
 
 
+def _with_stdout(command: F, *args: Any, **kwargs: Any) -> Any:
+    """The command, its stdout flushed: a stdout that cannot take what is echoed to it (a
+    full disk, a closed pipe) is an EnvironmentFaultError; an OSError of anything else stays
+    what it is."""
+    try:
+        result = command(*args, **kwargs)
+        sys.stdout.flush()
+    except OSError as error:
+        if not _echoed_to_stdout(error):
+            raise
+        # stdout is dropped, so that Python's own flush at exit does not fail again
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        raise EnvironmentFaultError(f"cannot write to stdout: {error.strerror or error}") from None
+    return result
+
+
+def _echoed_to_stdout(error: OSError) -> bool:
+    """Whether ``error`` was raised writing stdout: by click.echo without err, or by the flush above."""
+    innermost = error.__traceback__
+    while innermost is not None and innermost.tb_next is not None:
+        innermost = innermost.tb_next
+    if innermost is None:
+        return False
+    frame = innermost.tb_frame
+    if frame.f_code is click.echo.__code__:
+        return not frame.f_locals.get("err") and frame.f_locals.get("file") is not sys.stderr
+    return frame.f_code is _with_stdout.__code__
+
+
 def _report_errors(command: F) -> F:
     @wraps(command)
     def wrapper(*args: Any, **kwargs: Any) -> Any:
         try:
-            return command(*args, **kwargs)
+            return _with_stdout(command, *args, **kwargs)
         except MgflowError as error:
             code, word = next((code, word) for kind, code, word in ERROR_TABLE if isinstance(error, kind))
             click.echo(f"{word}: {error}", err=True)

@@ -13,6 +13,7 @@ from mgflow.errors import CaseError, EnvironmentFaultError
 
 _ADDRESS = re.compile(r"(tcp|tls|ucx)://[^\s/:]+:\d{1,5}")
 CONNECT_S = 15.0  # the longest wait for a scheduler's answer
+WORKERS_S = 15.0  # the longest wait for a scheduler's first worker (a cluster may be starting)
 
 
 def check_scheduler_address(address: str) -> None:
@@ -44,6 +45,20 @@ def connect(client_class: Any, scheduler: str) -> Any:
     thread.start()
     thread.join(CONNECT_S + 5.0)
     if "client" in outcome:
-        return outcome["client"]
+        return _with_workers(outcome["client"], scheduler)
     reason = str(outcome["error"]) if "error" in outcome else f"no Dask handshake within {CONNECT_S + 5.0:g} s"
     raise EnvironmentFaultError(f"cannot reach the Dask scheduler at {scheduler}: {reason}")
+
+
+def _with_workers(client: Any, scheduler: str) -> Any:
+    """The client once its scheduler has a worker: without one, every task would wait for
+    ever (or a scatter time out with a bare TimeoutError)."""
+    try:
+        client.wait_for_workers(1, timeout=WORKERS_S)
+    except TimeoutError:
+        client.close()
+        raise EnvironmentFaultError(
+            f"the Dask scheduler at {scheduler} has no workers (none joined within {WORKERS_S:g} s): start one "
+            f"(dask worker {scheduler}) or run without --scheduler"
+        ) from None
+    return client

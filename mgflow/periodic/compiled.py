@@ -1,13 +1,19 @@
 """CasADi functions compiled to a shared library with the machine's C compiler, kept on
 disk by the hash of their C code: the same model compiles once per machine, not once per
-run, and a second solve in one process loads nothing again."""
+run, and a second solve in one process loads nothing again.
+
+A library is compiled under ``<hash>.<pid>.part`` and renamed; a part whose process is
+gone (killed while compiling) is removed by the next compile, and a cached library that is
+not whole (cut by a full disk, emptied, overwritten) is compiled again, not loaded."""
 
 from __future__ import annotations
 
 import concurrent.futures
 import hashlib
 import os
+import re
 import shutil
+import struct
 import subprocess
 import tempfile
 from pathlib import Path
@@ -29,13 +35,42 @@ def cache_dir() -> Path:
     return base / "compiled"
 
 
+def ready_cache() -> Path:
+    """The cache directory, made, without the parts of dead compiles; or an
+    EnvironmentFaultError that says which directory and how to choose another."""
+    directory = cache_dir()
+    try:
+        directory.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise EnvironmentFaultError(
+            f"the compile cache {directory} cannot be made ({exc.strerror or exc}): set MGFLOW_CACHE_DIR to a "
+            "writable directory"
+        ) from None
+    for part in directory.glob("*.part"):
+        pid = part.name.split(".")[-2]  # <hash>.<pid>.part
+        if re.fullmatch(r"[0-9]+", pid) and not _alive(int(pid)):
+            part.unlink(missing_ok=True)
+    return directory
+
+
+def _alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:  # another user's process
+        return True
+    return pid > 0
+
+
 def compile_functions(functions: list[ca.Function]) -> tuple[dict[str, ca.Function], dict[str, Path], bool]:
     """The functions, compiled (name -> function), their libraries (name -> path, for
     workers that load them) and whether a compiler ran. Each function
     is its own library, so that the compiler runs on as many cores as there are (the block
     tangent, the largest, first) and a change to one recompiles that one alone."""
+    directory = ready_cache()
     with tempfile.TemporaryDirectory(prefix="mgflow-") as tmp:
-        targets, missing = {}, []
+        targets, sources, missing = {}, {}, []
         for function in functions:
             source = Path(tmp, f"{function.name()}.c")
             generator = ca.CodeGenerator(source.name, {"with_header": False})
@@ -43,16 +78,25 @@ def compile_functions(functions: list[ca.Function]) -> tuple[dict[str, ca.Functi
             generator.generate(tmp + os.sep)
             code = source.read_bytes()
             digest = hashlib.sha256(code + " ".join(FLAGS).encode()).hexdigest()[:24]
-            targets[function.name()] = cache_dir() / f"{digest}.so"
-            if not targets[function.name()].exists():
+            targets[function.name()], sources[function.name()] = directory / f"{digest}.so", source
+            if not _whole(targets[function.name()]):
                 missing.append((len(code), source, targets[function.name()]))
         missing.sort(key=lambda item: -item[0])
         with concurrent.futures.ThreadPoolExecutor(max_workers=os.cpu_count() or 1) as pool:
             list(pool.map(lambda item: _compile(item[1], item[2]), missing))
-    loaded = {}
-    for function in functions:
-        loaded[function.name()] = load_library(function.name(), targets[function.name()])
-    return loaded, targets, bool(missing)
+        compiled = {target for _, _, target in missing}
+        loaded = {}
+        for function in functions:
+            name, target = function.name(), targets[function.name()]
+            try:
+                loaded[name] = load_library(name, target)
+            except RuntimeError as exc:  # a cached file whole in size but not a library
+                if target in compiled:
+                    raise EnvironmentFaultError(f"the compiled period map {target} does not load: {exc}") from None
+                _compile(sources[name], target)
+                compiled.add(target)
+                loaded[name] = load_library(name, target)
+    return loaded, targets, bool(compiled)
 
 
 def load_library(name: str, path: Path) -> ca.Function:
@@ -69,7 +113,6 @@ def _compile(source: Path, target: Path) -> None:
         raise EnvironmentFaultError(
             f"mgflow pss compiles its period map with a C compiler; {compiler!r} is not on PATH"
         )
-    target.parent.mkdir(parents=True, exist_ok=True)
     # Written beside the target and renamed, so that a run killed while compiling leaves no
     # truncated library for the next one to load.
     partial = target.with_suffix(f".{os.getpid()}.part")
@@ -79,3 +122,25 @@ def _compile(source: Path, target: Path) -> None:
     if result.returncode != 0:
         raise EnvironmentFaultError(f"{compiler} could not compile the period map: {result.stderr.strip()[:2000]}")
     partial.replace(target)
+
+
+def _whole(library: Path) -> bool:
+    """Whether a library file is all there. An ELF file ends with its section header table:
+    a file cut short is shorter than where the table ends (and one cut inside its segments
+    would load, then fault when a cut page is touched). Another format is whole when not empty."""
+    try:
+        with library.open("rb") as handle:
+            head = handle.read(64)
+            size = os.fstat(handle.fileno()).st_size
+    except OSError:
+        return False
+    if len(head) < 64:  # shorter than any library's header
+        return False
+    if head[:4] != b"\x7fELF":
+        return True  # another format: its load says
+    order = "<" if head[5] == 1 else ">"
+    # e_shoff, then e_shentsize and e_shnum: where the section header table is (64 or 32 bits)
+    word, at_offset, at_sizes = ("Q", 0x28, 0x3A) if head[4] == 2 else ("I", 0x20, 0x2E)
+    (table,) = struct.unpack_from(order + word, head, at_offset)
+    entry, count = struct.unpack_from(order + "HH", head, at_sizes)
+    return bool(table) and size >= table + entry * count

@@ -29,7 +29,7 @@ import numpy as np
 from mgflow.cluster import connect, exit_with_parent
 from mgflow.errors import EnvironmentFaultError
 from mgflow.network import FloatArray
-from mgflow.periodic.compiled import cache_dir, load_library
+from mgflow.periodic.compiled import load_library, ready_cache
 
 SIDE_BY_SIDE = 256  # calls a map takes in one go: Python's cost a call shared, inputs still small
 CHUNKS_PER_WORKER = 2  # two a worker: one waiting when the other returns, no idle worker at the end
@@ -119,9 +119,8 @@ class LocalProcesses:
 def _run_shipped(blob: bytes, library: Library, calls: Sequence[Call]) -> list[list[FloatArray]]:
     """On a Dask worker: the library where the client has it, else written once from its bytes."""
     if not library.path.exists():
-        local = cache_dir() / library.path.name
+        local = ready_cache() / library.path.name
         if not local.exists():
-            local.parent.mkdir(parents=True, exist_ok=True)
             partial = local.with_suffix(f".{os.getpid()}.part")
             partial.write_bytes(blob)
             partial.replace(local)

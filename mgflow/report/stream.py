@@ -1,9 +1,11 @@
 """CSV output streamed row by row (batches, EOPF profiles): one writer at a time (the
 file is locked), and a run killed at any point resumes exactly: a row cut off is dropped,
-and a file of other columns is refused."""
+and a file of other columns is refused, unchanged. A place that cannot take the file (in
+/proc, a device, a full disk) is an EnvironmentFaultError that says what was kept."""
 
 from __future__ import annotations
 
+import contextlib
 import csv
 import fcntl
 from collections.abc import Callable, Iterator
@@ -11,7 +13,7 @@ from contextlib import ExitStack, contextmanager
 from pathlib import Path
 from typing import IO, Any
 
-from mgflow.errors import CaseError
+from mgflow.errors import CaseError, EnvironmentFaultError
 
 
 def read_finished(handle: IO[str], output: Path, header: list[str], key: str) -> dict[str, dict[str, str]]:
@@ -23,11 +25,13 @@ def read_finished(handle: IO[str], output: Path, header: list[str], key: str) ->
     if not text:
         return {}
     last = text.rfind("\n")
-    if last < len(text) - 1:
-        handle.truncate(last + 1)
-        text = text[: last + 1]
-    lines = text.splitlines()
-    written = next(csv.reader(lines[:1]), [])
+    lines = text[: last + 1].splitlines()
+    if not lines:
+        raise CaseError(
+            f"{output} holds no complete header line (a run killed as it began?): remove it or use another --out",
+            str(output),
+        )
+    written = next(csv.reader(lines[:1]))
     if written != header:
         extra = [c for c in written if c not in header][:3]
         missing = [c for c in header if c not in written][:3]
@@ -36,14 +40,39 @@ def read_finished(handle: IO[str], output: Path, header: list[str], key: str) ->
             f"{', '.join(missing) or '-'}): another case or another kind of study; use another --out",
             str(output),
         )
+    if last < len(text) - 1:  # only once the file is known to be this run's
+        with row_writes(output):
+            handle.truncate(last + 1)
     return {row[key]: row for row in csv.DictReader(lines) if row.get(key)}
+
+
+@contextmanager
+def row_writes(output: Path) -> Iterator[None]:
+    """Writes of rows to ``output``: an OSError (a full disk) says the rows before it stay."""
+    try:
+        yield
+    except OSError as exc:
+        raise EnvironmentFaultError(
+            f"--out {output}: a row could not be written ({exc.strerror or exc}); the rows before it are kept: "
+            "run again with --resume once there is room"
+        ) from None
+
+
+def refuse_special(output: Path) -> None:
+    """A device or a pipe cannot take the rows (and /dev/full, /dev/zero read for ever)."""
+    if output.exists() and not output.is_file():
+        raise EnvironmentFaultError(f"--out {output} is not a regular file: name a file for the rows")
 
 
 @contextmanager
 def locked_csv(output: Path) -> Iterator[IO[str]]:
     """The output file, open for appending and held by this run alone."""
     fresh = not output.exists()
-    handle = output.open("a+", newline="", encoding="utf-8")
+    refuse_special(output)
+    try:
+        handle = output.open("a+", newline="", encoding="utf-8")
+    except OSError as exc:
+        raise EnvironmentFaultError(f"--out {output}: cannot write there: {exc.strerror or exc}") from None
     try:
         try:
             fcntl.flock(handle.fileno(), fcntl.LOCK_EX | fcntl.LOCK_NB)
@@ -51,11 +80,13 @@ def locked_csv(output: Path) -> Iterator[IO[str]]:
             raise CaseError(f"another mgflow run is writing {output}: wait for it or use another --out") from None
         yield handle
     except BaseException:
-        handle.close()
+        with contextlib.suppress(OSError):  # a full disk fails the last flush again: its rows are lost already
+            handle.close()
         if fresh and output.exists() and output.stat().st_size == 0:
             output.unlink()  # nothing was written: leave nothing behind
         raise
-    handle.close()
+    with row_writes(output):
+        handle.close()
 
 
 def append_rows(
@@ -70,10 +101,12 @@ def append_rows(
     done = read_finished(handle, path, header, key) if resume else {}
     writer = csv.DictWriter(handle, fieldnames=header, extrasaction="ignore")
     if handle.tell() == 0:
-        writer.writeheader()
+        with row_writes(path):
+            writer.writeheader()
 
     def append(row: dict[str, Any]) -> None:
-        writer.writerow(row)
-        handle.flush()
+        with row_writes(path):
+            writer.writerow(row)
+            handle.flush()
 
     return done, append

@@ -18,6 +18,7 @@ import time
 import traceback
 from collections.abc import Callable, Iterator, Mapping, Sequence
 from concurrent.futures import ProcessPoolExecutor, as_completed
+from concurrent.futures.process import BrokenProcessPool
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
@@ -25,7 +26,8 @@ from typing import TYPE_CHECKING, Any
 from mgflow.case.model import Case
 from mgflow.cluster import check_scheduler_address, connect, exit_with_parent
 from mgflow.errors import CaseError, ConvergenceError, EnvironmentFaultError
-from mgflow.report.stream import locked_csv, read_finished
+from mgflow.report.output import check_writable
+from mgflow.report.stream import locked_csv, read_finished, refuse_special, row_writes
 from mgflow.results import KeyedTable, ResultMethods
 from mgflow.studies.profile import Step, apply_step
 
@@ -192,6 +194,7 @@ def run_batch(
                 f"scenario labels must be unique; {step.label!r} repeats", "scenarios", "scenarios", step.label
             )
         seen.add(step.label)
+    refuse_special(output)
     if output.exists() and not resume:
         raise CaseError(f"{output} exists: pass --resume to finish it, or remove it", str(output))
     if opf:
@@ -200,7 +203,7 @@ def run_batch(
         build(case)  # a case the EOPF cannot take fails here once, not in every row
     if scheduler is not None:
         check_scheduler_address(scheduler)
-    output.parent.mkdir(parents=True, exist_ok=True)
+    check_writable(output.parent, "--out")
     with locked_csv(output) as handle:
         done = read_finished(handle, output, header, "scenario") if resume else {}
         todo = [s for s in steps if s.label not in done]
@@ -210,21 +213,39 @@ def run_batch(
         for status in (row.get("status") or "" for row in done.values()):
             if status not in ("converged", "optimal"):
                 failed[status] = failed.get(status, 0) + 1
+        unfinished = {s.label for s in todo}
         results = _execute(case, todo, opf, workers, scheduler)
-        first = next(results, [])  # reach the executor (a scheduler may be down) before writing
-        writer = csv.DictWriter(handle, fieldnames=header, extrasaction="ignore")
-        if not done and handle.tell() == 0:
-            writer.writeheader()
-        for rows in itertools.chain([first], results):
-            for row in rows:
-                writer.writerow(row)
-                if row["status"] not in ("converged", "optimal"):
-                    failed[row["status"]] = failed.get(row["status"], 0) + 1
-            handle.flush()
-            if on_rows:
-                on_rows(len(rows))
+        try:
+            first = next(results, [])  # reach the executor (a scheduler may be down) before writing
+            writer = csv.DictWriter(handle, fieldnames=header, extrasaction="ignore")
+            if not done and handle.tell() == 0:
+                with row_writes(output):
+                    writer.writeheader()
+            for rows in itertools.chain([first], results):
+                with row_writes(output):
+                    for row in rows:
+                        writer.writerow(row)
+                    handle.flush()
+                for row in rows:
+                    unfinished.discard(row["scenario"])
+                    if row["status"] not in ("converged", "optimal"):
+                        failed[row["status"]] = failed.get(row["status"], 0) + 1
+                if on_rows:
+                    on_rows(len(rows))
+        except BrokenProcessPool:
+            raise EnvironmentFaultError(_worker_lost(steps, unfinished, output)) from None
     timings = {"total": time.perf_counter() - start}
     return BatchSummary(len(steps), len(steps) - len(todo), len(todo), failed, output, timings)
+
+
+def _worker_lost(steps: Sequence[Step], unfinished: set[str], output: Path) -> str:
+    """What a batch whose worker process died says: which scenarios are left, and how on."""
+    left = [s.label for s in steps if s.label in unfinished]
+    shown = ", ".join(left[:10]) + (f" and {len(left) - 10} more" if len(left) > 10 else "")
+    return (
+        f"a worker process ended without finishing its scenarios (killed, or out of memory): {len(left)} "
+        f"scenarios unfinished ({shown}); the finished rows are in {output}: run again with --resume to finish them"
+    )
 
 
 def _execute(
