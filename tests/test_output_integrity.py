@@ -6,6 +6,7 @@ new run replaces named."""
 from __future__ import annotations
 
 import errno
+import gc
 import json
 import os
 import stat
@@ -204,3 +205,15 @@ def test_a_full_disk_in_a_checkpoint_is_an_environment_fault(tmp_path, monkeypat
     monkeypatch.setattr(output, "atomic_file", failing)
     with pytest.raises(EnvironmentFaultError, match=r"methods\.json: not written: No space left"):
         OutputDir(tmp_path, "--out", "pss").checkpoint("methods.json", "{}")
+
+
+def test_a_run_that_ends_before_its_finish_leaves_no_temporary(tmp_path):
+    def run() -> None:
+        out = OutputDir(tmp_path, "--out", "test")
+        out.write_text("a.json", "{}")
+        raise RuntimeError("the command failed after staging a file")
+
+    with pytest.raises(RuntimeError):
+        run()
+    gc.collect()
+    assert [p.name for p in tmp_path.iterdir()] == []

@@ -20,6 +20,7 @@ import os
 import secrets
 import stat
 import tempfile
+import weakref
 from collections.abc import Callable, Iterator
 from contextlib import contextmanager
 from dataclasses import dataclass, field
@@ -121,6 +122,8 @@ class OutputDir:
         self.reasons: list[str] = []
         self.replaced = ""  # the files of earlier runs of other cases (or commands) this run replaced
         self._said: set[str] = set()
+        # a run that ends in an error before finish (or at exit) leaves no temporary behind
+        weakref.finalize(self, _remove_all, self.staged)
         check_writable(path, option)
         self.previous = read_manifest(path, option)
         self.manifest = Manifest(dict(self.previous.files), dict(self.previous.cases)) if self.previous else Manifest()
@@ -263,9 +266,13 @@ class OutputDir:
         return [self.path / name for name in self.written]
 
     def _discard(self) -> None:
-        for staged in self.staged.values():
-            staged.unlink(missing_ok=True)
-        self.staged.clear()
+        _remove_all(self.staged)
+
+
+def _remove_all(staged: dict[str, Path]) -> None:
+    for path in staged.values():
+        path.unlink(missing_ok=True)
+    staged.clear()
 
 
 def _plain_name(path: Path, name: str) -> bool:
