@@ -59,11 +59,40 @@ if TYPE_CHECKING:
 F = TypeVar("F", bound=Callable[..., Any])
 
 
+def _with_stdout(command: F, *args: Any, **kwargs: Any) -> Any:
+    """The command, its stdout flushed: a stdout that cannot take what is echoed to it (a
+    full disk, a closed pipe) is an EnvironmentFaultError; an OSError of anything else stays
+    what it is."""
+    try:
+        result = command(*args, **kwargs)
+        sys.stdout.flush()
+    except OSError as error:
+        if not _echoed_to_stdout(error):
+            raise
+        # stdout is dropped, so that Python's own flush at exit does not fail again
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        raise EnvironmentFaultError(f"cannot write to stdout: {error.strerror or error}") from None
+    return result
+
+
+def _echoed_to_stdout(error: OSError) -> bool:
+    """Whether ``error`` was raised writing stdout: by click.echo without err, or by the flush above."""
+    innermost = error.__traceback__
+    while innermost is not None and innermost.tb_next is not None:
+        innermost = innermost.tb_next
+    if innermost is None:
+        return False
+    frame = innermost.tb_frame
+    if frame.f_code is click.echo.__code__:
+        return not frame.f_locals.get("err") and frame.f_locals.get("file") is not sys.stderr
+    return frame.f_code is _with_stdout.__code__
+
+
 def _report_errors(command: F) -> F:
     @wraps(command)
     def wrapper(*args: Any, **kwargs: Any) -> Any:
         try:
-            return command(*args, **kwargs)
+            return _with_stdout(command, *args, **kwargs)
         except MgflowError as error:
             code, word = next((code, word) for kind, code, word in ERROR_TABLE if isinstance(error, kind))
             click.echo(f"{word}: {error}", err=True)
@@ -118,7 +147,10 @@ def _output(path: Path | None, option: str, command: str, force: bool) -> Any:
     """The checked output directory of ``option``, before any work is done."""
     from mgflow.report.output import OutputDir
 
-    return None if path is None else OutputDir(path, option, command, force=force)
+    context = click.get_current_context(silent=True)
+    case = context.params.get("case_path") if context is not None else None
+    case_name = str(Path(case).resolve()) if case is not None else None  # the manifest tells runs' cases apart
+    return None if path is None else OutputDir(path, option, command, force=force, case=case_name)
 
 
 def _outputs(out_dir: Path | None, plot_dir: Path | None, command: str, force: bool) -> tuple[Any, Any]:
@@ -134,6 +166,8 @@ def _finish(*outputs: Any) -> None:
         if out is not None:
             written = out.finish()
             click.echo(f"wrote {', '.join(str(p) for p in written)}", err=True)
+            if out.replaced:
+                click.echo(f"replaced in {out.path} the files of earlier runs: {out.replaced}", err=True)
 
 
 _FORCE = click.option("--force", is_flag=True, help="Write into a non-empty --out/--plot directory all the same.")
@@ -955,7 +989,6 @@ def _compare(
     force: bool,
 ) -> None:
     from mgflow.periodic.compare import compare_methods
-    from mgflow.report.output import atomic_file
     from mgflow.report.text import methods_summary
     from mgflow.results import to_json
 
@@ -966,8 +999,7 @@ def _compare(
         state = f"converged in {run.time_s:.3f} s" if run.converged else "did not converge"
         click.echo(f"  {run.method}: {state} ({len(partial.pending)} methods to go)", err=True)
         if out is not None:  # what is done so far survives a run killed in a later method
-            with atomic_file(out.path / "methods.json") as handle:
-                handle.write(to_json(partial.to_dict()))
+            out.checkpoint("methods.json", to_json(partial.to_dict()))
 
     comparison = compare_methods(case, init, tol, max_iter, workers, scheduler, max_cycles, on_run=progress)
     click.echo(to_json(comparison.to_dict()) if as_json else methods_summary(comparison, str(case_path)))
