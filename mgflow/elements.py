@@ -34,9 +34,30 @@ def series_admittance(r_pu: Any, x_pu: Any, w_pu: Any) -> Pair:
     return re / scale / d, -im / scale / d
 
 
+def capacitor_admittance(b_pu: Any, w_pu: Any) -> Pair:
+    """Y = j w b of a capacitance (half of a line's charging, a filter capacitor)."""
+    return 0.0, w_pu * b_pu
+
+
 def shunt_admittance(g_pu: Any, b_pu: Any, w_pu: Any) -> Pair:
-    """Y = g + j w b of a shunt (a bus shunt, half of a line's charging)."""
-    return g_pu, w_pu * b_pu
+    """Y = g + j B(w) of a bus shunt, whose susceptance at omega* b follows its sign: a
+    capacitor's (b > 0) B = w b, a reactor's (b < 0, an inductance: 1 / (j w L) = j b / w)
+    B = b / w. b is data (numbers), w may be a symbol; w > 0 (a reactor has no admittance
+    at w = 0: the stationary frame carries it as a state or not at all)."""
+    capacitive, inductive = _signed_parts(b_pu)
+    return g_pu, w_pu * capacitive + inductive / w_pu
+
+
+def shunt_admittance_derivative(b_pu: Any, w_pu: Any) -> Any:
+    """dB/dw of ``shunt_admittance`` (its conductance does not depend on w)."""
+    capacitive, inductive = _signed_parts(b_pu)
+    return capacitive - inductive / (w_pu * w_pu)
+
+
+def _signed_parts(b_pu: Any) -> Pair:
+    """(max(b, 0), min(b, 0)) by arithmetic, for numbers, numpy arrays and CasADi matrices."""
+    magnitude = abs(b_pu)
+    return 0.5 * (b_pu + magnitude), 0.5 * (b_pu - magnitude)
 
 
 class BranchParts(NamedTuple):
@@ -77,7 +98,7 @@ def branch_two_port(r_pu: Any, x_pu: Any, b_pu: Any, tap_re: Any, tap_im: Any, w
     tap_re + j tap_im at the from end (``pi_two_port``)."""
     g_s, b_s = series_admittance(r_pu, x_pu, w_pu)
     b_from, b_to = charging_at_ends(b_pu, tap_re, tap_im)
-    return pi_two_port(g_s, b_s, shunt_admittance(0.0, b_from, w_pu), shunt_admittance(0.0, b_to, w_pu), tap_re, tap_im)
+    return pi_two_port(g_s, b_s, capacitor_admittance(b_from, w_pu), capacitor_admittance(b_to, w_pu), tap_re, tap_im)
 
 
 class UniformLine(NamedTuple):

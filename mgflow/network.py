@@ -515,7 +515,8 @@ class Admittance:
         il = net.impedance_loads
         if derivative:
             d_load = -1j * il.x_pu * self.impedance_scale / (il.r_pu + 1j * nu * il.x_pu) ** 2
-            return np.asarray(1j * net.b_shunt_pu + accumulate(il.node, d_load, self._n))
+            d_shunt = elements.shunt_admittance_derivative(net.b_shunt_pu, nu)
+            return np.asarray(1j * d_shunt + accumulate(il.node, d_load, self._n))
         g, b = elements.shunt_admittance(net.g_shunt_pu, net.b_shunt_pu, nu)
         return np.asarray(g + 1j * b + accumulate(il.node, self.impedance_load_admittance(nu), self._n))
 

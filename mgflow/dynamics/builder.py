@@ -373,9 +373,21 @@ def _shunts(t: _Tables, c: _Context) -> None:
     which carries them quasi-statically."""
     net = c.net
     for k in range(net.n_node):
-        b = min(net.b_shunt_pu[k], 0.0) + (c.b_node[k] if c.kinds[k] == "source" else 0.0)
-        if net.g_shunt_pu[k] != 0 or b != 0:
-            y = Cx(*elements.shunt_admittance(float(net.g_shunt_pu[k]), b, c.frame))
+        g, reactor = float(net.g_shunt_pu[k]), min(float(net.b_shunt_pu[k]), 0.0)
+        capacitor = c.b_node[k] if c.kinds[k] == "source" else 0.0
+        if reactor < 0.0 and c.stationary:
+            raise CaseError(
+                "a shunt reactor (bs_kvar < 0) is not in the stationary-frame model (mgflow pss) in "
+                "this version: an inductance there is a state, not an admittance",
+                c.case.source,
+                "buses",
+                str(net.node_ids[k]),
+                "bs_kvar",
+            )
+        y = Cx(*elements.shunt_admittance(g, reactor, c.frame)) if reactor < 0.0 else Cx(g, 0.0)
+        if capacitor != 0.0:
+            y = y + Cx(*elements.capacitor_admittance(capacitor, c.frame))
+        if g != 0.0 or reactor != 0.0 or capacitor != 0.0:
             t.outflow[k] = t.outflow[k] + c.v[k] * y
 
 
@@ -466,7 +478,7 @@ def _node_equations(t: _Tables, c: _Context) -> list[Any]:
         if kind == "capacitive":
             net_current = t.injection[k] - t.outflow[k]
             # C dv/dt = i - Y_C(frame) v: the capacitor's admittance at the frame's speed
-            y_c = Cx(*elements.shunt_admittance(0.0, c.b_node[k], c.frame))
+            y_c = Cx(*elements.capacitor_admittance(c.b_node[k], c.frame))
             dv = (net_current - c.v[k] * y_c) * (omega / c.b_node[k])
             # The filter capacitor of a disconnected unit (behind its feeder) is frozen too.
             on = c.par.unit_on[unit_at[k]] if k >= net.n_bus and k in unit_at else 1.0

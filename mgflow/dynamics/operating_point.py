@@ -132,7 +132,7 @@ def phasor_point(model: Model, v: ComplexArray, nu: float, u_v: FloatArray) -> t
         s_out = vc * np.conj(i_o)
         xs[xi[f"{dg_id}.p_pu"]] = s_out.real
         xs[xi[f"{dg_id}.q_pu"]] = s_out.imag
-        g_c, b_c = elements.shunt_admittance(0.0, ud.b_f_pu[u], nu)  # the filter capacitor
+        g_c, b_c = elements.capacitor_admittance(ud.b_f_pu[u], nu)  # the filter capacitor
         i_l = i_o + (g_c + 1j * b_c) * vc
         rot = np.exp(-1j * delta)
         v_o, i_ol, i_ll = vc * rot, i_o * rot, i_l * rot

@@ -140,7 +140,7 @@ def shunts(sn: ScanNetwork, nu: FloatArray, negative: NDArray[np.bool_] | None =
     g, b = elements.shunt_admittance(net.g_shunt_pu, net.b_shunt_pu, nu_col)
     total: ComplexArray = np.asarray(g + 1j * b, dtype=complex) * np.ones((len(nu), net.n_node))
     il = net.impedance_loads
-    g_c, b_c = elements.shunt_admittance(0.0, sn.filter_b_pu, nu_col)
+    g_c, b_c = elements.capacitor_admittance(sn.filter_b_pu, nu_col)
     parts = (
         _series(il.r_pu, il.x_pu, nu_col),
         _power_loads(sn, nu_col, negative),
