@@ -2,7 +2,8 @@
 parallel resonance, each local minimum a series one, refined to the zero of its slope
 (``_refined``); its quality factor is f0 over the width between the two
 frequencies where |Z| is the peak's over sqrt(2) (a valley's times sqrt(2)), found by
-bisection on the grid's bracket (nan where that level is not reached inside the scan)."""
+bisection from the refined extremum outwards along the grid (nan where that level is not
+reached inside the scan)."""
 
 from __future__ import annotations
 
@@ -53,11 +54,21 @@ def resonances(bus: str, f_hz: FloatArray, z_abs: FloatArray, magnitudes: Magnit
         f0 = math.exp(log_f)
         z0 = magnitude(f0)
         level = z0 / math.sqrt(2.0) if peak else z0 * math.sqrt(2.0)
-        low = _crossing(f_hz[: k + 1][::-1], z_abs[: k + 1][::-1], level, magnitude)
-        high = _crossing(f_hz[k:], z_abs[k:], level, magnitude)
-        quality = f0 / (high - low) if low is not None and high is not None else math.nan
-        found.append(Resonance(bus, "parallel" if peak else "series", f0, z0, quality))
+        # from the refined extremum, not its grid point: on a coarse grid a sharp peak's
+        # nearest grid value can lie below the half-power level itself
+        below, above = f_hz < f0, f_hz > f0
+        low = _crossing(np.r_[f0, f_hz[below][::-1]], np.r_[z0, z_abs[below][::-1]], level, magnitude)
+        high = _crossing(np.r_[f0, f_hz[above]], np.r_[z0, z_abs[above]], level, magnitude)
+        found.append(Resonance(bus, "parallel" if peak else "series", f0, z0, _quality(f0, low, high)))
     return found
+
+
+def _quality(f0: float, low: float | None, high: float | None) -> float:
+    """f0 over the half-power width: nan where a crossing is outside the scan, inf where the
+    width is below the crossings' resolution (a pole, such as a droop island's at f1)."""
+    if low is None or high is None:
+        return math.nan
+    return f0 / (high - low) if high > low else math.inf
 
 
 def _refined(objective: Magnitudes, low: float, high: float) -> float:
@@ -92,9 +103,8 @@ def _crossing(f_hz: FloatArray, z_abs: FloatArray, level: float, magnitude: Call
     level, by bisection in its bracket."""
     for j in range(1, len(f_hz)):
         if (z_abs[j] - level) * (z_abs[0] - level) <= 0.0:
-            return float(
-                scipy.optimize.brentq(lambda f: magnitude(f) - level, f_hz[j - 1], f_hz[j], rtol=CROSSING_RTOL)
-            )
+            a, b = sorted((float(f_hz[j - 1]), float(f_hz[j])))
+            return float(scipy.optimize.brentq(lambda f: magnitude(f) - level, a, b, rtol=CROSSING_RTOL))
     return None
 
 
