@@ -86,7 +86,7 @@ class PssResult(ResultMethods):
     krylov_iterations: tuple[int, ...]
     products: int  # products Phi v taken (Newton and Floquet)
     period_s: float
-    m_f: int
+    m_f: int  # carrier periods per period: the switched units' carrier, or the integration's grid
     n_states: int
     steps_per_period: int
     x0: FloatArray
@@ -104,6 +104,12 @@ class PssResult(ResultMethods):
     # where a dense method's multipliers come from: the mismatch of the iterate its Phi was
     # formed at (0: at the orbit); None for newton-krylov and the methods without Phi
     phi_mismatch_pu: float | None = None
+    switched: bool = True  # some unit's legs commute; else the bridges are averaged and nothing has a carrier
+
+    @property
+    def carrier_m_f(self) -> int | None:
+        """The switched units' carrier ratio; None where nothing switches."""
+        return self.m_f if self.switched else None
 
     @property
     def iterations(self) -> int:
@@ -145,7 +151,8 @@ class PssResult(ResultMethods):
             "mismatch_history": list(self.mismatch_history),
             "krylov_iterations": list(self.krylov_iterations),
             "period_s": self.period_s,
-            "m_f": self.m_f,
+            "m_f": self.carrier_m_f,
+            "switched": self.switched,
             "n_states": self.n_states,
             "steps_per_period": self.steps_per_period,
             "init": self.init,

@@ -285,6 +285,7 @@ def _pss(
         cycles=report.cycles,
         mismatch_times_s=tuple(report.times_s),
         phi_mismatch_pu=phi_mismatch,
+        switched=prep.bridges.any_switched,
     )
 
 

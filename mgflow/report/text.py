@@ -458,11 +458,12 @@ def pss_summary(result: Any, source: str) -> str:
     harmonics = [(r["id"], r["h1_pu"], r["thd_pct"]) for r in result.harmonics]
     timings = ", ".join(f"{k} {v:.3f} s" for k, v in result.timings_s.items())
     step = "cycle" if result.method == "bf" else "iteration"
+    carrier = f"m_f = {result.m_f}" if result.switched else "no unit switches (averaged bridges only): no carrier"
     return "\n".join(
         [
             f"mgflow pss: {result.case_name or source} ({source}), method {result.method}",
             f"{result.n_states} states, T = {result.period_s * 1e3:.7g} ms (f = {1.0 / result.period_s:.8g} Hz), "
-            f"m_f = {result.m_f}, "
+            f"{carrier}, "
             f"{result.steps_per_period} steps per period, start: {result.init}, {result.cycles:g} periods integrated",
             table([step, MISMATCH_OF.get(result.method, "max |P(x0) - x0| p.u.")], rows, ["s", ".3e"]),
             "",
