@@ -12,6 +12,7 @@ Droop gains are turned into per-unit sensitivities:
 
 from __future__ import annotations
 
+import cmath
 import math
 from typing import Any
 
@@ -131,6 +132,42 @@ def spwm_harmonic_pu(order: int, m_f: int, m_index: float, half_dc: float) -> fl
     q, eps = order / m_f, order * math.pi / (2 * m_f)
     delay = math.sin(eps) if n % 2 == 0 else math.cos(eps)
     return float(4.0 / (q * math.pi) * half_dc * jv(n, q * math.pi * m_index / 2.0) * delay)
+
+
+def spwm_sideband_pu(
+    order: int, m_f: int, m_index: float, half_dc: float, reference_rad: float, carrier_rad: float
+) -> complex:
+    """The alpha-axis phasor of sideband ``order`` = m m_f + n of a bridge whose reference is
+    at angle reference_rad and whose carrier runs carrier_rad (radians of its own period)
+    late: ``spwm_harmonic_pu`` times e^{j (n reference_rad - m carrier_rad)}. A late carrier
+    is the whole PWM shifted by carrier_rad / omega_c with the reference held back as much,
+    so the carrier's m-th multiple takes -m carrier_rad and the reference's n-th nothing
+    more than n reference_rad. Left out: the half-carrier delay's e^{-j order pi / m_f} and
+    its sign, common to every bridge on one carrier ratio."""
+    m = round(order / m_f)
+    n = order - m * m_f
+    amplitude = spwm_harmonic_pu(order, m_f, m_index, half_dc)
+    return complex(amplitude * cmath.exp(1j * (n * reference_rad - m * carrier_rad)))
+
+
+# (offsets about odd multiples of the carrier, about even ones) of SPWM's characteristic
+# sidebands: m_f +- 2, m_f +- 4; 2 m_f +- 1, 2 m_f +- 5
+SIDEBAND_OFFSETS = ((2, 4), (1, 5))
+# The smallest carrier ratio whose sidebands each lie nearer their own carrier multiple than
+# any other (so that every order above 1 is one group's, and n of spwm_harmonic_pu is the
+# sideband's): the largest offset below m_f / 2. Below it m_f - 4, 2 m_f - 5 reach the
+# fundamental and below (m_f of 1 to 5), or two groups' sidebands fall on one order (7, 9).
+MIN_M_F = 2 * max(max(offsets) for offsets in SIDEBAND_OFFSETS) + 1
+
+
+def switching_bands(m_f: int, multiples: int = 3) -> list[tuple[int, int]]:
+    """(carrier multiple, harmonic order) of SPWM's characteristic sidebands: m_f +- 2,
+    m_f +- 4 about odd multiples of the carrier, 2 m_f +- 1, 2 m_f +- 5 about even ones."""
+    bands = []
+    for k in range(1, multiples + 1):
+        for offset in SIDEBAND_OFFSETS[(k + 1) % 2]:
+            bands += [(k, k * m_f - offset), (k, k * m_f + offset)]
+    return sorted(bands, key=lambda band: band[1])
 
 
 def phase_modulation(ref_re: Any, ref_im: Any, half_dc: Any) -> tuple[Any, Any, Any]:

@@ -7,6 +7,7 @@ from collections.abc import Callable, Iterator, Mapping
 from typing import Any
 
 from mgflow.case.schema import ID_TABLES
+from mgflow.devices import MIN_M_F
 from mgflow.errors import CaseError
 
 Data = Mapping[str, Any]
@@ -438,6 +439,32 @@ def _efficiency(data: Data, source: str) -> Iterator[CaseError]:
                 break
 
 
+def _carriers(data: Data, source: str) -> Iterator[CaseError]:
+    """A converter's carrier ratio at least ``devices.MIN_M_F``, given as m_f or f_carrier_hz."""
+    f_nom = float(data["base"]["f_hz"])
+    for dg in rows(data, "dgs"):
+        conv = dg.get("converter") or {}
+        if conv.get("m_f") is not None:
+            key, m_f = "m_f", float(conv["m_f"])
+            value, smallest = f"{m_f:g}", f"{MIN_M_F}"
+        elif conv.get("f_carrier_hz") is not None:
+            key, m_f = "f_carrier_hz", float(conv["f_carrier_hz"]) / f_nom
+            value = f"{float(conv['f_carrier_hz']):g} Hz (m_f = {m_f:g})"
+            smallest = f"{MIN_M_F * f_nom:g} Hz (m_f = {MIN_M_F})"
+        else:
+            continue
+        if m_f < MIN_M_F:
+            yield CaseError(
+                f"{value} is below the smallest carrier allowed, {smallest}: below it the SPWM sidebands "
+                "m_f - 4 and 2 m_f - 5 reach the fundamental and below, or two carrier groups' sidebands "
+                "fall on one order",
+                source,
+                "dgs",
+                dg["id"],
+                f"converter.{key}",
+            )
+
+
 def _opf_settings(data: Data, source: str) -> Iterator[CaseError]:
     opf = data.get("opf")
     if not opf:
@@ -471,5 +498,6 @@ RULES: tuple[Rule, ...] = (
     _hierarchical,
     _voltage_limits,
     _efficiency,
+    _carriers,
     _opf_settings,
 )

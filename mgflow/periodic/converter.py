@@ -96,18 +96,24 @@ def check_modulation(case: Case, bridges: Bridges, reference_pu: np.ndarray) -> 
     reference_pu: alpha, beta of each switched unit's reference, in the order of the units."""
     switched = [u for u, s in enumerate(bridges.switched) if s]
     for k, u in enumerate(switched):
-        dg = case.dgs[u]
-        index = float(np.hypot(*reference_pu[2 * k : 2 * k + 2]) / bridges.half_dc_pu[u])
-        if index > 1.0:
-            needed = bridges.v_dc_v[u] * index
-            raise CaseError(
-                f"overmodulation: the unit's modulation index is {index:.3f} at the power-flow point; "
-                f"sine-triangle PWM needs |m| <= 1, i.e. v_dc_v >= {math.ceil(needed)} V",
-                case.source,
-                "dgs",
-                str(dg["id"]),
-                "converter.v_dc_v",
-            )
+        check_modulation_index(case, bridges, u, float(np.hypot(*reference_pu[2 * k : 2 * k + 2])))
+
+
+def check_modulation_index(case: Case, bridges: Bridges, u: int, bridge_pu: float) -> float:
+    """The modulation index |m| of unit u's bridge asked for bridge_pu (p.u. of its phase
+    peak), refused above 1: the rule of ``mgflow pss`` and ``mgflow scan --harmonics`` both."""
+    index = bridge_pu / bridges.half_dc_pu[u]
+    if index > 1.0:
+        needed = bridges.v_dc_v[u] * index
+        raise CaseError(
+            f"overmodulation: the unit's modulation index is {index:.3f} at the power-flow point; "
+            f"sine-triangle PWM needs |m| <= 1, i.e. v_dc_v >= {math.ceil(needed)} V",
+            case.source,
+            "dgs",
+            str(case.dgs[u]["id"]),
+            "converter.v_dc_v",
+        )
+    return index
 
 
 def carrier_ratio(case: Case, dg_id: str, conv: dict[str, object], f_nom_hz: float) -> int:

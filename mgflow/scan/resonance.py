@@ -14,6 +14,7 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.optimize
 
+from mgflow.devices import switching_bands as switching_bands  # the scan's, re-exported
 from mgflow.network import FloatArray
 
 REFINE_RTOL = 1e-11  # of the resonance frequency: far inside the issue's 0.1 %, and cheap
@@ -106,17 +107,6 @@ def _crossing(f_hz: FloatArray, z_abs: FloatArray, level: float, magnitude: Call
             a, b = sorted((float(f_hz[j - 1]), float(f_hz[j])))
             return float(scipy.optimize.brentq(lambda f: magnitude(f) - level, a, b, rtol=CROSSING_RTOL))
     return None
-
-
-def switching_bands(m_f: int, multiples: int = 3) -> list[tuple[int, int]]:
-    """(carrier multiple, harmonic order) of SPWM's characteristic sidebands: m_f +- 2,
-    m_f +- 4 about odd multiples of the carrier, 2 m_f +- 1, 2 m_f +- 5 about even ones."""
-    bands = []
-    for k in range(1, multiples + 1):
-        offsets = (2, 4) if k % 2 else (1, 5)
-        for offset in offsets:
-            bands += [(k, k * m_f - offset), (k, k * m_f + offset)]
-    return sorted(bands, key=lambda band: band[1])
 
 
 def near(order: float, bands: list[tuple[int, int]], tolerance: float) -> list[int]:
