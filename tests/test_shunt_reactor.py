@@ -16,6 +16,8 @@ from hypothesis import strategies as st
 import mgflow
 from mgflow import elements
 from mgflow.cli import main
+from mgflow.dynamics.builder import build_model
+from mgflow.dynamics.operating_point import power_flow_point
 from mgflow.errors import CaseError
 from mgflow.network import Admittance, compile_network
 from mgflow.pf.formulation import Formulation
@@ -135,3 +137,13 @@ def test_pss_refuses_a_reactor_with_exit_2(tmp_path) -> None:
     path.write_text(text)
     result = CliRunner().invoke(main, ["pss", str(path)])
     assert result.exit_code == 2 and "bs_kvar" in result.output
+
+
+def test_the_time_domain_model_keeps_the_power_flow_with_a_reactor_off_f_star() -> None:
+    """The synchronous-frame model carries the reactor by the same law (b / nu at the
+    island's nu): the power flow's point is its equilibrium."""
+    case = _droop_island_with_a_reactor()
+    model = build_model(case)
+    x, z = power_flow_point(model, mgflow.solve(case))
+    f, g = model.derivatives(x, z, model.p_nominal)
+    assert np.max(np.abs(f)) < 1e-10 and np.max(np.abs(g), initial=0.0) < 1e-10
