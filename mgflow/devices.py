@@ -156,7 +156,8 @@ SIDEBAND_OFFSETS = ((2, 4), (1, 5))
 # The smallest carrier ratio whose sidebands each lie nearer their own carrier multiple than
 # any other (so that every order above 1 is one group's, and n of spwm_harmonic_pu is the
 # sideband's): the largest offset below m_f / 2. Below it m_f - 4, 2 m_f - 5 reach the
-# fundamental and below (m_f of 1 to 5), or two groups' sidebands fall on one order (7, 9).
+# fundamental and below (m_f of 1 to 5), two groups' sidebands fall on one order (7, 9) or
+# a sideband is nearer the next multiple than its own (6, 8, 10).
 MIN_M_F = 2 * max(max(offsets) for offsets in SIDEBAND_OFFSETS) + 1
 
 
