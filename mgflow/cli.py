@@ -21,6 +21,15 @@ from typing import Any, TypeVar
 
 import click
 
+from mgflow.bounds import (
+    PSS_CARRIER_STEPS,
+    PSS_CYCLES,
+    PSS_STATE_STEPS,
+    SCAN_ENTRIES,
+    SIMULATE_ROWS,
+    SWEEP_POINTS,
+    Cap,
+)
 from mgflow.errors import (
     CaseError,
     CheckFailedError,
@@ -89,6 +98,22 @@ class Finite(click.ParamType):  # type: ignore[type-arg]
 
 
 POSITIVE = Finite(0.0, open_low=True)
+
+
+def _cap_option(cap: Cap, help_text: str) -> Callable[[F], F]:
+    """The option that raises ``cap`` (``mgflow.bounds``), its default the cap's."""
+    return click.option(cap.option, type=click.IntRange(min=1), default=cap.default, show_default=True, help=help_text)
+
+
+def _names(text: str | None, option: str) -> tuple[str, ...] | None:
+    """A comma-separated option's items, stripped; None where the option is not given. An
+    empty item (",", "A,,B", "A,") is refused: it names nothing."""
+    if text is None:
+        return None
+    items = tuple(item.strip() for item in text.split(","))
+    if not all(items):
+        raise click.BadParameter(f"expected names separated by commas, got {text!r} (an empty name)", param_hint=option)
+    return items
 
 
 def _output(path: Path | None, option: str, command: str, force: bool) -> Any:
@@ -394,9 +419,7 @@ def check(result_path: Path, case_path: Path, as_json: bool) -> None:
 )
 @click.option("--plot", "plot_dir", type=click.Path(file_okay=False, path_type=Path), help="Write PNG figures here.")
 @click.option("--tol", type=POSITIVE, default=1e-8, show_default=True, help="Newton tolerance, p.u.")
-@click.option(
-    "--max-points", type=click.IntRange(min=1), default=100_000, show_default=True, help="Refuse longer sweeps."
-)
+@_cap_option(SWEEP_POINTS, "Refuse longer sweeps.")
 @click.option("--json", "as_json", is_flag=True, help="Print one JSON object (summary and points) on stdout.")
 @_FORCE
 @_report_errors
@@ -437,14 +460,14 @@ def sweep(
     lambdas = parse_lambdas(lam, max_points)
     case = load_case(case_path)
     bus_ids = [b["id"] for b in case.buses]
-    pv_plot = [b.strip() for b in pv_buses.split(",")] if pv_buses else bus_ids
+    pv_plot = list(_names(pv_buses, "--pv-buses") or bus_ids)
     for bus in pv_plot:
         if bus not in bus_ids:
             raise CaseError(f"--pv-buses: unknown bus {bus!r}", case.source, "buses", bus)
     if pv_buses and not to_limit:
         click.echo("note: --pv-buses is ignored without --to-limit (it chooses the buses of the P-V plot)", err=True)
     out, plots = _outputs(out_dir, plot_dir, "sweep", force)
-    load_ids = None if all_loads else [s.strip() for s in (loads or "").split(",") if s.strip()]
+    load_ids = None if all_loads else list(_names(loads, "--load") or ())
     labels = ["hierarchical", "droop"] if compare else ["case"]
     with contextlib.ExitStack() as stack:
         bars = {label: stack.enter_context(_progress(len(lambdas), f"sweep ({label})")) for label in labels}
@@ -581,13 +604,7 @@ def _simulation_columns(columns: dict[str, Any]) -> tuple[list[str], Any]:
 )
 @click.option("--out", "out_dir", type=click.Path(file_okay=False, path_type=Path), help="Write timeseries.csv here.")
 @click.option("--plot", "plot_dir", type=click.Path(file_okay=False, path_type=Path), help="Write PNG figures here.")
-@click.option(
-    "--max-rows",
-    type=click.IntRange(min=1),
-    default=10_000_000,
-    show_default=True,
-    help="Refuse runs whose output would have more rows (t-end / dt-out).",
-)
+@_cap_option(SIMULATE_ROWS, "Refuse runs whose output would have more rows (t-end / dt-out).")
 @click.option("--json", "as_json", is_flag=True, help="Print one JSON object (the summary) on stdout.")
 @_FORCE
 @_report_errors
@@ -618,12 +635,7 @@ def simulate(
     from mgflow.dynamics.simulate import simulate as run_simulation
     from mgflow.dynamics.simulate import simulation_notes
 
-    rows = t_end / dt_out
-    if rows > max_rows:
-        raise CaseError(
-            f"--t-end {t_end:g} s at --dt-out {dt_out:g} s makes {rows:.3g} output rows, more than --max-rows "
-            f"{max_rows}: a larger --dt-out, or raise --max-rows"
-        )
+    SIMULATE_ROWS.check(t_end / dt_out, f"--t-end {t_end:g} s at --dt-out {dt_out:g} s", "a larger --dt-out", max_rows)
     case = load_case(case_path)
     events = read_events(events_path) if events_path is not None else []
     out, plots = _outputs(out_dir, plot_dir, "simulate", force)
@@ -797,13 +809,12 @@ def modes(case_path: Path, count: int, as_json: bool, plot_dir: Path | None, for
     is_flag=True,
     help="Run every method from the same start; print and write (--out) methods.csv and methods.json.",
 )
-@click.option(
-    "--max-cycles",
-    type=click.IntRange(min=1),
-    default=20_000,
-    show_default=True,
-    help="Brute force (bf): the most periods to integrate.",
+@_cap_option(PSS_CYCLES, "The most periods to integrate: brute force's (bf) and --init cycles:N's.")
+@_cap_option(
+    PSS_CARRIER_STEPS,
+    "Refuse a switched period map with more RK4 steps a carrier period (each is C code to build and compile).",
 )
+@_cap_option(PSS_STATE_STEPS, "Refuse a period map with more RK4 steps x carriers x states a period.")
 @click.option(
     "--workers", type=click.IntRange(min=1), help="Local worker processes for the methods' independent tasks."
 )
@@ -822,6 +833,8 @@ def pss(
     method: str,
     compare_methods: bool,
     max_cycles: int,
+    max_carrier_steps: int,
+    max_state_steps: int,
     workers: int | None,
     scheduler: str | None,
     force: bool,
@@ -831,38 +844,58 @@ def pss(
 
     Exit codes: 0 stable orbit (with --compare-methods: every method converged); 5
     unstable orbit (still reported); 1 Newton did not converge (some method did not); 2
-    bad input (also: end on a case without half-wave symmetry); 6 an output cannot be
-    written, no C compiler, or the scheduler cannot be reached.
+    bad input (also: end on a case without half-wave symmetry; a period map above
+    --max-carrier-steps or --max-state-steps, or cycles:N above --max-cycles, refused
+    before it is built); 6 an output cannot be written, no C compiler, or the scheduler
+    cannot be reached.
 
     Example: mgflow pss cases/pss_3dg.yaml --plot fig
     """
     from mgflow.case.reader import load_case
     from mgflow.cluster import check_scheduler_address
     from mgflow.periodic.result import spectrum_columns
+    from mgflow.periodic.run import MapCaps, start_cycles
     from mgflow.periodic.run import pss as run_pss
     from mgflow.report.text import pss_summary
     from mgflow.results import to_json
 
     if scheduler is not None:
         check_scheduler_address(scheduler)
+    cycles = start_cycles(init, max_cycles)
+    caps = MapCaps(max_carrier_steps, max_state_steps)
     case = load_case(case_path)
     if compare_methods or method == "all":
         _compare(
-            case, case_path, init, tol, max_iter, max_cycles, workers, scheduler, as_json, out_dir, plot_dir, force
+            case,
+            case_path,
+            init,
+            tol,
+            max_iter,
+            max_cycles,
+            caps,
+            workers,
+            scheduler,
+            as_json,
+            out_dir,
+            plot_dir,
+            force,
         )
         return
     out, plots = _outputs(out_dir, plot_dir, "pss", force)
-    result = run_pss(
-        case,
-        init=init,
-        tol=tol,
-        max_iter=max_iter,
-        floquet_count=floquet_count,
-        method=method,
-        workers=workers,
-        scheduler=scheduler,
-        max_cycles=max_cycles,
-    )
+    with _progress(cycles or 0, "periods from the flat start") as bar:
+        result = run_pss(
+            case,
+            init=init,
+            tol=tol,
+            max_iter=max_iter,
+            floquet_count=floquet_count,
+            method=method,
+            workers=workers,
+            scheduler=scheduler,
+            max_cycles=max_cycles,
+            caps=caps,
+            on_cycle=lambda done, total: bar.update(1),
+        )
     click.echo(to_json(result.to_dict()) if as_json else pss_summary(result, str(case_path)))
     if out is not None:
         out.write_text("pss.json", to_json(result.to_dict()))
@@ -884,6 +917,7 @@ def _compare(
     tol: float,
     max_iter: int,
     max_cycles: int,
+    caps: Any,
     workers: int | None,
     scheduler: str | None,
     as_json: bool,
@@ -906,7 +940,7 @@ def _compare(
             with atomic_file(out.path / "methods.json") as handle:
                 handle.write(to_json(partial.to_dict()))
 
-    comparison = compare_methods(case, init, tol, max_iter, workers, scheduler, max_cycles, on_run=progress)
+    comparison = compare_methods(case, init, tol, max_iter, workers, scheduler, max_cycles, on_run=progress, caps=caps)
     click.echo(to_json(comparison.to_dict()) if as_json else methods_summary(comparison, str(case_path)))
     if out is not None:
         out.write_text("methods.json", to_json(comparison.to_dict()))
@@ -968,6 +1002,7 @@ def _compare(
     help="Write impedance.csv, resonances.csv and scan.json here (harmonics.csv with --harmonics).",
 )
 @click.option("--plot", "plot_dir", type=click.Path(file_okay=False, path_type=Path), help="Write impedance.png here.")
+@_cap_option(SCAN_ENTRIES, "Refuse a scan whose admittance matrices have more entries (points x nodes^2).")
 @_FORCE
 @_report_errors
 def scan(
@@ -984,14 +1019,16 @@ def scan(
     as_json: bool,
     out_dir: Path | None,
     plot_dir: Path | None,
+    max_entries: int,
     force: bool,
 ) -> None:
     """Driving-point impedance scan of CASE: |Z(f)| and phase at its buses, the parallel and
     series resonances (refined, with their quality factors), and a warning for each near a
     converter's switching harmonics (m_f +- 2, m_f +- 4, 2 m_f +- 1, ...).
 
-    Exit codes: 0 scanned (warnings included); 2 bad input; 1 the power flow for the loads'
-    impedances did not converge; 6 an output cannot be written.
+    Exit codes: 0 scanned (warnings included); 2 bad input (also: more than --max-entries
+    matrix entries); 1 the power flow for the loads' impedances did not converge; 6 an
+    output cannot be written.
 
     Example: mgflow scan cases/resonance_3dg.yaml --bus N1 --plot fig
     """
@@ -1002,10 +1039,20 @@ def scan(
 
     case = load_case(case_path)
     out, plots = _outputs(out_dir, plot_dir, "scan", force)
-    chosen = tuple(b.strip() for b in buses.split(",") if b.strip()) if buses else None
-    transfer = tuple(_pair(item) for item in transfer_pairs.split(",") if item.strip()) if transfer_pairs else ()
+    chosen = _names(buses, "--bus")
+    transfer = tuple(_pair(item) for item in _names(transfer_pairs, "--transfer") or ())
     result = run_scan(
-        case, chosen, f_min_hz, f_max_hz, points, units, band_tol_pct / 100.0, harmonics, transfer, power_loads
+        case,
+        chosen,
+        f_min_hz,
+        f_max_hz,
+        points,
+        units,
+        band_tol_pct / 100.0,
+        harmonics,
+        transfer,
+        power_loads,
+        max_entries=max_entries,
     )
     click.echo(to_json(result.to_dict()) if as_json else scan_summary(result, str(case_path)))
     if out is not None:

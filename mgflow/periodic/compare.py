@@ -20,7 +20,7 @@ from mgflow.errors import CaseError, ConvergenceError
 from mgflow.network import FloatArray
 from mgflow.periodic.methods import METHODS
 from mgflow.periodic.methods.bf import cycles_to
-from mgflow.periodic.run import DEFAULT_MAX_CYCLES, pss
+from mgflow.periodic.run import DEFAULT_CAPS, DEFAULT_MAX_CYCLES, MapCaps, prepare, pss, start_cycles
 from mgflow.results import KeyedTable, ResultMethods
 
 
@@ -143,12 +143,17 @@ def compare_methods(
     max_cycles: int = DEFAULT_MAX_CYCLES,
     methods: tuple[str, ...] = tuple(METHODS),
     on_run: Callable[[Comparison], None] | None = None,
+    caps: MapCaps = DEFAULT_CAPS,
 ) -> Comparison:
     """Every method of ``methods`` from ``init`` to ``tol``; a failure is a row, not an
-    error. ``on_run`` sees the comparison so far after each method (the rest pending)."""
+    error. ``on_run`` sees the comparison so far after each method (the rest pending).
+    A start or a case the period map refuses (``pss``'s bounds, overmodulation) raises
+    CaseError before any method runs."""
+    start_cycles(init, max_cycles)
+    prepare(case, caps=caps)
     runs: list[MethodRun] = []
     for k, name in enumerate(methods):
-        runs.append(_run(case, name, init, tol, max_iter, workers, scheduler, max_cycles))
+        runs.append(_run(case, name, init, tol, max_iter, workers, scheduler, max_cycles, caps))
         if on_run is not None:
             on_run(Comparison(case.name, init, tol, tuple(runs), tuple(methods[k + 1 :])))
     return Comparison(case.name, init, tol, tuple(runs))
@@ -163,10 +168,19 @@ def _run(
     workers: int | None,
     scheduler: str | None,
     max_cycles: int,
+    caps: MapCaps,
 ) -> MethodRun:
     try:
         result = pss(
-            case, init, tol, max_iter, method=method, workers=workers, scheduler=scheduler, max_cycles=max_cycles
+            case,
+            init,
+            tol,
+            max_iter,
+            method=method,
+            workers=workers,
+            scheduler=scheduler,
+            max_cycles=max_cycles,
+            caps=caps,
         )
     except ConvergenceError as exc:
         history = tuple(exc.mismatch_history)

@@ -43,6 +43,7 @@ from mgflow.periodic.period_map import (
     _rk4_tangent,
     _sorted,
     bridge_column,
+    carrier_steps,
     rise_delays,
     step_tangent,
 )
@@ -141,7 +142,7 @@ def build_interleaved_functions(
     ``sampling``: ``fixed_sampling`` unless given."""
     plan = sampling or fixed_sampling(bridges)
     t_c = bridges.carrier_s
-    steps = max(bridges.steps_per_carrier, math.ceil(t_c / max_step_s))
+    steps = carrier_steps(bridges, max_step_s)
     rk4 = _rk4_step(ode)
     segments = _segments(t_c, plan)
     pieces = [_segment_pieces(ode, rk4, bridges, plan, segments, j, steps) for j in range(len(segments))]

@@ -172,7 +172,7 @@ def build_period_functions(bridges: Bridges, ode: Ode, max_step_s: float) -> Per
     switching instants move with the sampled state), so a product costs a few steps'
     worth, not a differentiation of the whole loop."""
     t_c = bridges.carrier_s
-    steps = max(bridges.steps_per_carrier, math.ceil(t_c / max_step_s))
+    steps = carrier_steps(bridges, max_step_s)
     rk4 = _rk4_step(ode)
     x0, p, tk = ca.MX.sym("x0", ode.n_x), ca.MX.sym("p", ode.n_p), ca.MX.sym("tk")
     half_dc = [h for h, s in zip(bridges.half_dc_pu, bridges.switched, strict=True) if s]
@@ -206,6 +206,12 @@ def build_period_functions(bridges: Bridges, ode: Ode, max_step_s: float) -> Per
         carrier=carrier,
         carrier_tangent=carrier_tangent,
     )
+
+
+def carrier_steps(bridges: Bridges, max_step_s: float) -> int:
+    """The RK4 steps of one carrier period: its steps_per_carrier, or more where the model's
+    fastest mode bounds the step to ``max_step_s``."""
+    return max(bridges.steps_per_carrier, math.ceil(bridges.carrier_s / max_step_s))
 
 
 def half_period(functions: PeriodFunctions, bridges: Bridges) -> ca.Function:

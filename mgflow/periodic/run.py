@@ -6,6 +6,7 @@ from __future__ import annotations
 import dataclasses
 import math
 import os
+import re
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -15,6 +16,7 @@ import numpy as np
 import scipy.linalg
 import scipy.sparse
 
+from mgflow.bounds import PSS_CARRIER_STEPS, PSS_CYCLES, PSS_STATE_STEPS
 from mgflow.case.model import Case
 from mgflow.dynamics.builder import build_model
 from mgflow.dynamics.model import Model
@@ -28,7 +30,15 @@ from mgflow.periodic.interleaved import MARGIN, Sampling, build_interleaved_func
 from mgflow.periodic.methods import METHODS, Method
 from mgflow.periodic.methods.base import Machinery
 from mgflow.periodic.methods.end import symmetry as end_symmetry
-from mgflow.periodic.period_map import BLOCK, Ode, PeriodFunctions, build_period_functions, half_period, ode_of
+from mgflow.periodic.period_map import (
+    BLOCK,
+    Ode,
+    PeriodFunctions,
+    build_period_functions,
+    carrier_steps,
+    half_period,
+    ode_of,
+)
 from mgflow.periodic.result import Orbit, PssResult, orbit_tables, waveform_columns
 from mgflow.periodic.shooting import NewtonReport, ShootingProblem, floquet
 from mgflow.periodic.tasks import Executor, Library, executor
@@ -37,7 +47,7 @@ DEFAULT_TOL_PU = 1e-10
 MAX_WORKERS = 8  # threads for blocks of Phi V
 STEP_TIMES_FASTEST_RATE = 0.25
 MAX_LOCK_REBUILDS = 4
-DEFAULT_MAX_CYCLES = 20_000  # brute force's cap
+DEFAULT_MAX_CYCLES = PSS_CYCLES.default  # brute force's and --init cycles:N's cap
 PHI_REUSE_PU = 1e-5
 
 
@@ -77,20 +87,35 @@ class _Base:
     build_s: float
 
 
+@dataclass(frozen=True)
+class MapCaps:
+    """The largest period map built (``mgflow.bounds``): RK4 steps of a carrier period
+    where a bridge switches, and a period's steps times its states."""
+
+    carrier_steps: int = PSS_CARRIER_STEPS.default
+    state_steps: int = PSS_STATE_STEPS.default
+
+
+DEFAULT_CAPS = MapCaps()
 _BASES: dict[tuple[int, str], tuple[Case, _Base]] = {}
 _PREPARED: dict[tuple[int, str], Prepared] = {}
 
 
-def prepare(case: Case, lock_at: FloatArray | None = None) -> Prepared:
+def prepare(case: Case, lock_at: FloatArray | None = None, caps: MapCaps = DEFAULT_CAPS) -> Prepared:
     """The models, the period map compiled to C (once per process and per machine) and the
     preconditioner, at the case's power-flow point; a droop island's carriers read where
     its units' angles put them at ``lock_at`` (the power flow's by default, else the map
-    alone built anew)."""
+    alone built anew, of the size already checked). Raises CaseError for a map above
+    ``caps``, before it is built."""
     key = (id(case), case.source)
+    cached = key in _BASES and _BASES[key][0] is case
+    if cached and lock_at is None:
+        base = _BASES[key][1]
+        check_map_size(case, base.model, base.bridges, base.max_step_s, caps)
     if lock_at is None and key in _PREPARED and _PREPARED[key].case is case:
         return _PREPARED[key]
-    if key not in _BASES or _BASES[key][0] is not case:
-        _BASES[key] = (case, _base(case))
+    if not cached:
+        _BASES[key] = (case, _base(case, caps))
     base = _BASES[key][1]
     bridges, ode, model = base.bridges, base.ode, base.model
     start = time.perf_counter()
@@ -144,7 +169,7 @@ def prepare(case: Case, lock_at: FloatArray | None = None) -> Prepared:
     return prepared
 
 
-def _base(case: Case) -> _Base:
+def _base(case: Case, caps: MapCaps) -> _Base:
     start = time.perf_counter()
     net = compile_network(case)
     bridges = read_bridges(case, net)
@@ -156,11 +181,52 @@ def _base(case: Case) -> _Base:
     red = reduction(model)
     a = reduced_state_matrix(state_matrix(synchronous, x_pf, z_pf, synchronous.p_nominal), red)
     fastest = float(np.max(np.abs(np.linalg.eigvals(a)))) + net.omega_nom_rad_s
-    monodromy = scipy.linalg.expm(a * _period_s(model, bridges, ode, x_pf))
     # h |lambda| <= 1/4 on the fastest mode: stable for RK4 with room, and accurate enough
     # that four times the steps move the orbit by less than 1e-6 p.u. (tested).
     max_step_s = STEP_TIMES_FASTEST_RATE / fastest
+    check_map_size(case, model, bridges, max_step_s, caps)  # before the monodromy over its period
+    monodromy = scipy.linalg.expm(a * _period_s(model, bridges, ode, x_pf))
     return _Base(net, bridges, synchronous, model, ode, x_pf, red, monodromy, max_step_s, time.perf_counter() - start)
+
+
+def check_map_size(case: Case, model: Model, bridges: Bridges, max_step_s: float, caps: MapCaps) -> None:
+    """Refuse a period map above ``caps`` (CaseError naming the key that made it)."""
+    steps = carrier_steps(bridges, max_step_s)
+    units = [dg for dg in case.dgs if dg.get("converter") is not None]
+    if steps == bridges.steps_per_carrier:
+        made_by = f"converter.steps_per_carrier {steps}"
+        most = next((dg for dg in units if dg["converter"]["steps_per_carrier"] == steps), None)
+        where = {"table": "dgs", "row": str(most["id"]), "key": "converter.steps_per_carrier"} if most else {}
+    else:
+        made_by = (
+            f"a carrier period of {bridges.carrier_s:.3g} s in steps of at most {max_step_s:.3g} s (a quarter over "
+            "the averaged model's fastest rate: a very small filter or line L or C, or a low base.f_hz, makes it)"
+        )
+        where = {}
+    if bridges.any_switched:
+        PSS_CARRIER_STEPS.check(
+            steps,
+            made_by,
+            "fewer steps_per_carrier, a larger filter, or a higher carrier",
+            caps.carrier_steps,
+            file=case.source,
+            **where,
+        )
+    if units:  # one carrier for all (read_bridges), given as m_f or as f_carrier_hz
+        conv = units[0]["converter"]
+        carrier = {"table": "dgs", "row": str(units[0]["id"]), "key": "converter.m_f"}
+        if conv.get("m_f") is None:
+            carrier["key"] = "converter.f_carrier_hz"
+    else:
+        carrier = {"table": "base", "key": "f_hz"}
+    PSS_STATE_STEPS.check(
+        float(steps) * bridges.m_f * model.n_x,
+        f"m_f {bridges.m_f} carriers x {steps} steps ({made_by}) x {model.n_x} states",
+        "a lower carrier (m_f, f_carrier_hz) or fewer steps_per_carrier",
+        caps.state_steps,
+        file=case.source,
+        **carrier,
+    )
 
 
 def pss(
@@ -173,6 +239,8 @@ def pss(
     workers: int | None = None,
     scheduler: str | None = None,
     max_cycles: int = DEFAULT_MAX_CYCLES,
+    caps: MapCaps = DEFAULT_CAPS,
+    on_cycle: Callable[[int, int], None] | None = None,
 ) -> PssResult:
     """The periodic steady state: Newton shooting to ``tol`` (p.u., infinity norm) from
     ``init`` (pf, flat or cycles:N) by ``method`` (``methods.METHODS``), its Floquet
@@ -180,12 +248,14 @@ def pss(
     method forms Phi, none for fd and bf), and the orbit's waveforms and harmonics. The
     methods' independent tasks run on ``workers`` local processes or on the Dask
     ``scheduler`` given, else in this process. Raises ConvergenceError (with the mismatch
-    history and the worst state) if the method does not reach tol."""
+    history and the worst state) if the method does not reach tol. ``max_cycles`` bounds
+    bf's periods and cycles:N, ``caps`` the period map; CaseError above either, before any
+    build. ``on_cycle(done, N)`` follows the periods of cycles:N."""
     chosen = _method(method)
-    cycles = _cycles(init)  # checked before the minutes a build may take
+    cycles = start_cycles(init, max_cycles)  # checked before the minutes a build may take
     tasks = executor(workers, scheduler, min(os.cpu_count() or 1, MAX_WORKERS))
     try:
-        return _pss(case, init, cycles, tol, max_iter, floquet_count, chosen, tasks, max_cycles)
+        return _pss(case, init, cycles, tol, max_iter, floquet_count, chosen, tasks, max_cycles, caps, on_cycle)
     finally:
         tasks.close()
 
@@ -209,11 +279,13 @@ def _pss(
     method: Method,
     tasks: Executor,
     max_cycles: int,
+    caps: MapCaps,
+    on_cycle: Callable[[int, int], None] | None,
 ) -> PssResult:
-    prep = prepare(case)
+    prep = prepare(case, caps=caps)
     timings = dict(prep.timings_s)
     start = time.perf_counter()
-    prep, x0, rebuilt_s = _start(prep, cycles)
+    prep, x0, rebuilt_s = _start(prep, cycles, on_cycle)
     timings["init"] = time.perf_counter() - start - rebuilt_s
     timings["compile"] += rebuilt_s
     mach, compile_s = machinery(prep, method, tasks, max_cycles)
@@ -382,27 +454,36 @@ class _Blocks:
         return np.hstack(out)
 
 
-def _cycles(init: str) -> int | None:
-    """The periods to integrate from the flat start (0: flat itself), None for the power flow."""
+def start_cycles(init: str, max_cycles: int = DEFAULT_MAX_CYCLES) -> int | None:
+    """The periods to integrate from the flat start (0: flat itself), None for the power
+    flow; N of cycles:N in ASCII digits (str.isdigit and int also take '²' and other
+    scripts' digits), at most ``max_cycles``."""
     if init == "pf":
         return None
     if init == "flat":
         return 0
-    count = init.removeprefix("cycles:")
-    if init.startswith("cycles:") and count.isdigit() and int(count) > 0:
-        return int(count)
-    raise CaseError(f"--init must be pf, flat or cycles:N with N a positive integer, got {init!r}")
+    match = re.fullmatch(r"cycles:([0-9]+)", init)
+    digits = match[1].lstrip("0") if match is not None else ""
+    if not digits:
+        raise CaseError(f"--init must be pf, flat or cycles:N with N a positive integer, got {init!r}")
+    # counted as a float first: int() refuses 4300 digits, which are far above any cap
+    PSS_CYCLES.check(float(digits), f"--init {init}", "fewer cycles (or --init pf: the power flow's start)", max_cycles)
+    return int(digits)
 
 
-def _start(prep: Prepared, cycles: int | None) -> tuple[Prepared, FloatArray, float]:
+def _start(
+    prep: Prepared, cycles: int | None, on_cycle: Callable[[int, int], None] | None = None
+) -> tuple[Prepared, FloatArray, float]:
     """The start, the map built for it (a droop island's carriers where it has them) and the
     compile time that took."""
     x = prep.x_pf.copy() if cycles is None else prep.x_flat.copy()
     compile_s = 0.0
-    for _ in range(cycles or 0):
+    for done in range(1, (cycles or 0) + 1):
         prep, compile_s = _following(prep, x, compile_s)
         x = prep.problem.period(x)
         x[prep.problem.angle_states] -= 2.0 * math.pi
+        if on_cycle is not None:
+            on_cycle(done, cycles or 0)
     prep, compile_s = _following(prep, x, compile_s)
     return prep, x, compile_s
 

@@ -10,6 +10,7 @@ from typing import Any
 
 import numpy as np
 
+from mgflow.bounds import SCAN_ENTRIES
 from mgflow.case.model import Case
 from mgflow.errors import CaseError
 from mgflow.network import ComplexArray, FloatArray
@@ -21,6 +22,7 @@ from mgflow.scan.resonance import Resonance, log_grid, near, resonances, switchi
 
 UNITS = ("passive", "closed-loop")
 POLE_WIDTH = 1e-4  # relative: a resonance this near a droop island's pole at f1 is that pole
+CHUNK_ENTRIES = 4_000_000  # matrix entries formed at once (64 MB complex), whatever --points
 
 
 @dataclass(frozen=True)
@@ -140,13 +142,15 @@ def scan(
     harmonics: bool = False,
     transfer: tuple[tuple[str, str], ...] = (),
     power_loads: str | None = None,
+    max_entries: int = SCAN_ENTRIES.default,
 ) -> ScanResult:
     """Z_kk(f) at ``buses`` (default: every node) on a logarithmic grid, its resonances
     refined, a warning for each within ``band_tolerance`` of a converter's switching band,
     the ``transfer`` impedances (the voltage at b for a unit current into a, per pair (a, b))
     and, with ``harmonics``, the predicted switching harmonics. ``power_loads``: the law of
     the power loads (``scan.network.POWER_LOAD_LAWS``; passive units default to impedance,
-    the closed-loop model carries the admittance)."""
+    the closed-loop model carries the admittance). A grid of more than ``max_entries``
+    matrix entries (points x nodes^2) is refused (CaseError), before any is formed."""
     if units not in UNITS:
         raise CaseError(f"--units must be passive or closed-loop, got {units!r}")
     power_loads = power_loads or ("impedance" if units == "passive" else "admittance")
@@ -166,6 +170,10 @@ def scan(
     if points < 3:
         raise CaseError(f"--points must be at least 3, got {points}")
     sn = scan_network(case, power_loads)
+    nodes = sn.net.n_node
+    SCAN_ENTRIES.check(
+        float(points) * nodes * nodes, f"--points {points} at {nodes} nodes", "fewer --points", max_entries
+    )
     chosen = _chosen(sn, buses)
     f_nom = sn.net.omega_nom_rad_s / (2.0 * math.pi)
     f_hz = log_grid(f_min_hz, f_max_hz, points)
@@ -243,7 +251,21 @@ def _passive(sn: ScanNetwork, f_nom_hz: float) -> ImpedanceFunction:
         z = impedances(sn, np.abs(f_hz) / f_nom_hz, into, seen, negative)
         return np.asarray(np.where(negative[:, None], np.conj(z), z))
 
-    return z_of
+    return _chunked(z_of, sn.net.n_node**2)
+
+
+def _chunked(z_of: ImpedanceFunction, entries_per_frequency: int) -> ImpedanceFunction:
+    """``z_of`` on at most CHUNK_ENTRIES matrix entries a call: the memory of a scan does
+    not grow with its points (each frequency is solved on its own)."""
+    chunk = max(1, CHUNK_ENTRIES // max(1, entries_per_frequency))
+
+    def in_chunks(f_hz: FloatArray, into: np.ndarray, seen: np.ndarray) -> ComplexArray:
+        f = np.asarray(f_hz, dtype=float)
+        if len(f) <= chunk:
+            return z_of(f, into, seen)
+        return np.vstack([z_of(f[first : first + chunk], into, seen) for first in range(0, len(f), chunk)])
+
+    return in_chunks
 
 
 def _closed_loop(case: Case, sn: ScanNetwork, needed: np.ndarray) -> tuple[ImpedanceFunction, float | None]:
@@ -263,7 +285,7 @@ def _closed_loop(case: Case, sn: ScanNetwork, needed: np.ndarray) -> tuple[Imped
         return np.asarray(loop.impedances_pu(f_hz, a, b) * scale[None, :])
 
     pole = None if sn.net.frequency_fixed else loop.at_zero.omega_frame_rad_s / (2.0 * math.pi)
-    return z_of, pole
+    return _chunked(z_of, len(loop.eigenvalues) * len(needed)), pole
 
 
 def impedances(

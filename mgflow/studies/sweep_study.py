@@ -10,6 +10,7 @@ from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
+from mgflow.bounds import SWEEP_POINTS
 from mgflow.case.model import Case
 from mgflow.errors import CaseError, ConvergenceError
 from mgflow.results import KeyedTable, ResultMethods
@@ -24,12 +25,8 @@ from mgflow.studies.sweep import (
     sweep,
 )
 
-# More points than this is a typo (a step of 1e-9) that would fill the memory: refused
-# unless asked for.
-MAX_POINTS = 100_000
 
-
-def parse_lambdas(text: str, max_points: int = MAX_POINTS) -> list[float]:
+def parse_lambdas(text: str, max_points: int = SWEEP_POINTS.default) -> list[float]:
     """START:STOP:STEP as the list of loading factors, every bound checked."""
     parts = text.split(":")
     try:
@@ -44,13 +41,10 @@ def parse_lambdas(text: str, max_points: int = MAX_POINTS) -> list[float]:
         raise CaseError(
             f"--lambda: START {start:g} is below -1: P = P0 (1 + lambda) would turn the loads into generators"
         )
-    count = math.floor((stop - start) / step + 1e-9) + 1
-    if count > max_points:
-        raise CaseError(
-            f"--lambda {text} makes {count} points, more than --max-points {max_points}: a larger STEP, "
-            "or raise --max-points"
-        )
-    return [start + k * step for k in range(count)]
+    span = (stop - start) / step  # inf for a step of 1e-320, which floor refuses
+    count = math.floor(span + 1e-9) + 1 if math.isfinite(span) else math.inf
+    SWEEP_POINTS.check(count, f"--lambda {text}", "a larger STEP", max_points)
+    return [start + k * step for k in range(int(count))]
 
 
 @dataclass(frozen=True)
