@@ -38,7 +38,7 @@ import scipy.sparse.linalg
 from mgflow import devices
 from mgflow.case.model import Case
 from mgflow.dynamics.parameters import Dynamics
-from mgflow.errors import ConvergenceError
+from mgflow.errors import ConvergenceError, SingularMatrixError
 from mgflow.network import (
     FloatArray,
     IntArray,
@@ -157,7 +157,14 @@ class Model:
             if np.max(np.abs(g)) < 1e-14:
                 break
             gz = _to_scipy(self.function("gz")(x, z, p))
-            step = scipy.sparse.linalg.splu(gz).solve(g)
+            try:
+                step = scipy.sparse.linalg.splu(gz).solve(g)
+            except RuntimeError as error:  # SuperLU: "Factor is exactly singular"
+                empty = np.flatnonzero(abs(gz).max(axis=1).toarray().ravel() == 0.0)
+                raise SingularMatrixError(
+                    "the network's algebraic equations do not determine "
+                    + (", ".join(self.algebraic_names[k] for k in empty) or "its voltages")
+                ) from error
             trial = z - step
             g_trial = self.derivatives(x, trial, p)[1]
             if np.max(np.abs(g_trial)) >= np.max(np.abs(g)) and np.max(np.abs(step)) < 1e-12:

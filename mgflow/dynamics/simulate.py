@@ -17,7 +17,7 @@ from mgflow.dynamics.builder import build_model
 from mgflow.dynamics.events import Event, apply_event, check_events, injected_nodes
 from mgflow.dynamics.model import Model
 from mgflow.dynamics.operating_point import accurate_power_flow, flat_point, power_flow_point
-from mgflow.errors import ConvergenceError
+from mgflow.errors import CaseError, ConvergenceError, SingularMatrixError
 from mgflow.network import FloatArray
 from mgflow.results import KeyedTable, ResultMethods
 
@@ -135,6 +135,25 @@ class Simulation(ResultMethods):
         return {**super().to_frames(), "timeseries": pd.DataFrame(self.table())}
 
 
+def _consistent(model: Model, x: FloatArray, z: FloatArray, p: FloatArray, applied: list[Event]) -> FloatArray:
+    """The algebraic variables after the events ``applied``; an event that leaves a node's
+    voltage undetermined (a load removed where only inductors meet, nothing else to
+    ground: the inductors would be in series, which the averaged model does not reduce)
+    is bad input, named."""
+    try:
+        return model.solve_algebraic(x, z, p)
+    except SingularMatrixError as error:
+        if not applied:
+            raise
+        event = applied[-1]
+        raise CaseError(
+            f"{event.describe()}: {error} (a node where only inductors meet needs an element to ground): "
+            "scale the load to a small positive value, or give the node a capacitance (a line's c_uf)",
+            event.source,
+            "events",
+        ) from error
+
+
 def initial_point(model: Model, init: str) -> tuple[FloatArray, FloatArray]:
     if init == "pf":
         return power_flow_point(model, accurate_power_flow(model.net.case))
@@ -248,9 +267,11 @@ def simulate(
     steps = 0
     pending = list(ordered)
     for t0, t1 in itertools.pairwise(bounds):
+        applied = []
         while pending and pending[0].t_s <= t0:
-            x, p = apply_event(model, pending.pop(0), x, p)
-        z = model.solve_algebraic(x, z, p)
+            applied.append(pending.pop(0))
+            x, p = apply_event(model, applied[-1], x, p)
+        z = _consistent(model, x, z, p, applied)
         count = max(round((t1 - t0) / dt_out_s), 1)
         grid = np.linspace(t0, t1, count + 1)
         integrator = _integrator(model, t1 - t0, count, rtol, atol, max_steps)

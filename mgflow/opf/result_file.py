@@ -23,6 +23,8 @@ def load_result(path: Path, case: Case) -> dict[str, Any]:
         data = json.loads(read_text(path, "the result file", source))
     except ValueError as exc:
         raise CaseError(f"not valid JSON: {exc}", source) from None
+    except RecursionError:  # the decoder recurses once a level: [[[[... 100 000 deep
+        raise CaseError("JSON nested too deeply to read (an EOPF result is two levels deep)", source) from None
     if not isinstance(data, dict):
         raise CaseError("an EOPF result is a JSON object (mgflow opf --json or --out result.json)", source)
     missing = [key for key in ("dgs", "buses", "objective", "frequency_hz") if key not in data]

@@ -52,8 +52,7 @@ class SparsePattern:
 class ScanNetwork:
     net: Network
     open_nodes: IntArray  # the nodes that are not shorted, in the order of the scan's matrices
-    load_r_pu: FloatArray  # power loads as impedances at the power flow's point, at f*
-    load_x_pu: FloatArray  # > 0 inductive (x nu), < 0 capacitive (x / nu)
+    load_y_pu: ComplexArray  # power loads' conj(S) / |V|^2 at the power flow's point, at f* (0: draws nothing)
     filter_node: IntArray  # units with a filter: their capacitor node
     filter_r_pu: FloatArray
     filter_x_pu: FloatArray
@@ -113,7 +112,6 @@ def scan_network(case: Case, power_loads_as: str = "impedance") -> ScanNetwork:
     v = state.vm_pu[pl.node]
     p, q = devices.power_load_pu(v, state.nu, pl.p_pu, pl.q_pu, pl.alpha, pl.beta, pl.kpf, pl.kqf)
     g, b = elements.power_admittance(v * v, p, q)
-    z = 1.0 / (np.asarray(g) + 1j * np.asarray(b))
     filters = unit_filters_pu(net)
     has = ~np.isnan(filters.x_f_pu)
     shorted = np.zeros(net.n_node, dtype=bool)
@@ -122,8 +120,7 @@ def scan_network(case: Case, power_loads_as: str = "impedance") -> ScanNetwork:
     return ScanNetwork(
         net=net,
         open_nodes=np.flatnonzero(~shorted),
-        load_r_pu=z.real,
-        load_x_pu=z.imag,
+        load_y_pu=np.asarray(g, dtype=float) + 1j * np.asarray(b, dtype=float),
         filter_node=net.units.node[has],
         filter_r_pu=filters.r_f_pu[has],
         filter_x_pu=filters.x_f_pu[has],
@@ -153,13 +150,17 @@ def shunts(sn: ScanNetwork, nu: FloatArray, negative: NDArray[np.bool_] | None =
 
 
 def _power_loads(sn: ScanNetwork, nu_col: FloatArray, negative: NDArray[np.bool_] | None) -> ComplexArray:
+    y = sn.load_y_pu
     if sn.power_loads_as == "admittance":
-        y = 1.0 / (sn.load_r_pu + 1j * sn.load_x_pu)  # conj(S) / |V|^2 at the power flow's point
         flip = np.zeros(len(nu_col), dtype=bool) if negative is None else negative
         return np.asarray(np.where(flip[:, None], np.conj(y)[None, :], y[None, :]), dtype=complex)
+    # A load of 0 kW and 0 kvar draws nothing at any voltage: no element (an open circuit),
+    # where its impedance 1 / y would be infinite.
+    drawing = y != 0.0
+    z = 1.0 / np.where(drawing, y, 1.0)
     # a power load's reactance is an inductor's or, where it supplies vars, a capacitor's
-    seen = np.where(sn.load_x_pu >= 0.0, nu_col, 1.0 / nu_col)
-    return _series(sn.load_r_pu, sn.load_x_pu, seen)
+    seen = np.where(z.imag >= 0.0, nu_col, 1.0 / nu_col)
+    return np.asarray(np.where(drawing, _series(z.real, z.imag, seen), 0.0), dtype=complex)
 
 
 def _series(r: FloatArray, x: FloatArray, w: FloatArray) -> ComplexArray:
