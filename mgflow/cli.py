@@ -882,7 +882,9 @@ def pss(
         )
         return
     out, plots = _outputs(out_dir, plot_dir, "pss", force)
-    with _progress(cycles or 0, "periods from the flat start") as bar:
+    # the periods integrated one after another: cycles:N's, then brute force's (at most)
+    periods = (cycles or 0) + (max_cycles + 1 if method == "bf" else 0)
+    with _progress(periods, "periods") as bar:
         result = run_pss(
             case,
             init=init,

@@ -182,3 +182,22 @@ def test_a_sweep_step_too_fine_is_refused(step):
     result = invoke("sweep", LAB, "--all-loads", "--lambda", f"0:1:{step}")
     assert result.exit_code == 2, result.output
     assert "--lambda" in result.output and "--max-points 100000" in result.output
+
+
+def test_brute_force_reports_each_period_up_to_its_cap():
+    """x -> x / 2: the mismatch after period k is 2^-k, so 1e-3 is reached in ceil(log2 1e3)
+    = 10 periods, each reported against the cap's 101."""
+    from mgflow.periodic.methods import bf
+    from mgflow.periodic.methods.base import Machinery
+
+    problem = SimpleNamespace(
+        period=lambda x: x / 2.0,
+        residual=lambda x, image: image - x,
+        angle_states=np.zeros(0, dtype=np.int64),
+        reduction=SimpleNamespace(kept=np.arange(2)),
+    )
+    seen = []
+    machinery = Machinery(problem, np.zeros(0), 1.0, 1, None, None, 100, on_cycle=lambda *a: seen.append(a))
+    report = bf.solve(machinery, np.array([1.0, -1.0]), 1e-3, 1)
+    assert report.converged
+    assert seen == [(k, 101) for k in range(1, math.ceil(math.log2(1e3)) + 1)]

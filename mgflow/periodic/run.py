@@ -250,7 +250,7 @@ def pss(
     ``scheduler`` given, else in this process. Raises ConvergenceError (with the mismatch
     history and the worst state) if the method does not reach tol. ``max_cycles`` bounds
     bf's periods and cycles:N, ``caps`` the period map; CaseError above either, before any
-    build. ``on_cycle(done, N)`` follows the periods of cycles:N."""
+    build. ``on_cycle(done, at most)`` follows the periods of cycles:N, then brute force's."""
     chosen = _method(method)
     cycles = start_cycles(init, max_cycles)  # checked before the minutes a build may take
     tasks = executor(workers, scheduler, min(os.cpu_count() or 1, MAX_WORKERS))
@@ -288,7 +288,7 @@ def _pss(
     prep, x0, rebuilt_s = _start(prep, cycles, on_cycle)
     timings["init"] = time.perf_counter() - start - rebuilt_s
     timings["compile"] += rebuilt_s
-    mach, compile_s = machinery(prep, method, tasks, max_cycles)
+    mach, compile_s = machinery(prep, method, tasks, max_cycles, on_cycle)
     timings["compile"] += compile_s
     start = time.perf_counter()
     report = method.solve(mach, x0, tol, max_iter)
@@ -298,7 +298,7 @@ def _pss(
             break
         # an iterate took a droop unit's carrier past what the map follows: built anew there
         prep, rebuilt_s = _following(prep, report.x0, rebuilt_s)
-        mach, compile_s = machinery(prep, method, tasks, max_cycles)
+        mach, compile_s = machinery(prep, method, tasks, max_cycles, on_cycle)
         rebuilt_s += compile_s
         more = method.solve(mach, report.x0, tol, max_iter - len(report.mismatch_history))
         elapsed = report.times_s[-1] if report.times_s else 0.0
@@ -385,9 +385,16 @@ def _failure(report: NewtonReport, prep: Prepared, tol: float, max_iter: int) ->
     )
 
 
-def machinery(prep: Prepared, method: Method, tasks: Executor, max_cycles: int) -> tuple[Machinery, float]:
+def machinery(
+    prep: Prepared,
+    method: Method,
+    tasks: Executor,
+    max_cycles: int,
+    on_cycle: Callable[[int, int], None] | None = None,
+) -> tuple[Machinery, float]:
     """The period map as ``method`` uses it, with the functions it needs compiled (and the
-    compile time that took); for end, the case's half-wave symmetry read at the power flow."""
+    compile time that took); for end, the case's half-wave symmetry read at the power flow.
+    ``on_cycle(done, at most)`` follows brute force's periods."""
     start = time.perf_counter()
     for role in method.needs:
         library(prep, role)
@@ -399,6 +406,7 @@ def machinery(prep: Prepared, method: Method, tasks: Executor, max_cycles: int) 
         tasks,
         lambda role: library(prep, role),
         max_cycles,
+        on_cycle=on_cycle,
     )
     compile_s = time.perf_counter() - start
     if method.name == "end":

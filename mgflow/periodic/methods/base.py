@@ -32,6 +32,7 @@ class Machinery:
     max_cycles: int  # brute force's cap
     symmetry: FloatArray | None = None  # S of x(t + T/2) = S x(t) where the case has half-wave symmetry
     half_wave: str = ""  # why it has none
+    on_cycle: Callable[[int, int], None] | None = None  # (periods done, at most): brute force's progress
 
     def carrier_starts(self, x: FloatArray) -> list[FloatArray]:
         """The state at each carrier period's start over one period from x."""

@@ -60,6 +60,8 @@ def solve(m: Machinery, x0: FloatArray, tol: float, max_iter: int) -> NewtonRepo
         history.append(float(np.max(np.abs(r))))
         times.append(time.perf_counter() - start)
         diverged = not history[-1] <= DIVERGED * history[0]
+        if m.on_cycle is not None:
+            m.on_cycle(cycle + 1, m.max_cycles + 1)
         if history[-1] <= tol or diverged or cycle == m.max_cycles:
             break
         image[problem.angle_states] -= 2.0 * math.pi
