@@ -137,12 +137,19 @@ def test_a_zero_load_scans_on_the_command_line(tmp_path):
     assert result.exit_code == 0, result.output
 
 
-def test_an_event_that_opens_a_nodes_only_path_to_ground_exits_2(tmp_path):
+def test_an_event_that_opens_a_nodes_only_path_to_ground_exits_2_before_integrating(tmp_path, monkeypatch):
     """PCC1 of lab_3dg: R1, the unit's feeder and the line L12; R1 scaled to 0 leaves two
-    inductors in series, a node the averaged model built with R1 cannot carry."""
+    inductors in series, a node the averaged model built with R1 cannot carry. Refused
+    before the 5 s up to the event are integrated."""
+    from mgflow.dynamics import simulate
+
+    def refuse(*args, **kwargs):
+        raise AssertionError("integrated before refusing")
+
+    monkeypatch.setattr(simulate, "_integrator", refuse)
     events = tmp_path / "events.yaml"
-    events.write_text("events:\n  - {t_s: 0.05, load: R1, scale: 0}\n")
-    result = invoke("simulate", LAB, "--t-end", 0.1, "--events", events)
+    events.write_text("events:\n  - {t_s: 5, load: R1, scale: 0}\n")
+    result = invoke("simulate", LAB, "--t-end", 10, "--events", events)
     no_traceback(result)
     assert result.exit_code == 2, result.output
     assert str(events) in result.output and "load R1 -> scale 0" in result.output and "PCC1" in result.output

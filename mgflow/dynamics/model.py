@@ -160,11 +160,8 @@ class Model:
             try:
                 step = scipy.sparse.linalg.splu(gz).solve(g)
             except RuntimeError as error:  # SuperLU: "Factor is exactly singular"
-                empty = np.flatnonzero(abs(gz).max(axis=1).toarray().ravel() == 0.0)
-                raise SingularMatrixError(
-                    "the network's algebraic equations do not determine "
-                    + (", ".join(self.algebraic_names[k] for k in empty) or "its voltages")
-                ) from error
+                lost = ", ".join(self.undetermined(x, z, p)) or "its voltages"
+                raise SingularMatrixError(f"the network's algebraic equations do not determine {lost}") from error
             trial = z - step
             g_trial = self.derivatives(x, trial, p)[1]
             if np.max(np.abs(g_trial)) >= np.max(np.abs(g)) and np.max(np.abs(step)) < 1e-12:
@@ -175,6 +172,14 @@ class Model:
                 f"the network's algebraic equations have no solution at this state (max |g| = {np.max(np.abs(g)):.2e})"
             )
         return z
+
+    def undetermined(self, x: FloatArray, z: FloatArray, p: FloatArray) -> list[str]:
+        """The algebraic variables no equation depends on at (x, z, p): a node voltage whose
+        every element to ground is switched off (g_z's column of it all zero)."""
+        if not self.n_z:
+            return []
+        gz = _to_scipy(self.function("gz")(x, z, p))
+        return [self.algebraic_names[k] for k in np.flatnonzero(abs(gz).max(axis=0).toarray().ravel() == 0.0)]
 
     def with_droop(
         self, p: FloatArray, kp_rad_s_w: FloatArray, kq_v_var: FloatArray, v_set_pu: FloatArray

@@ -17,7 +17,7 @@ from mgflow.dynamics.builder import build_model
 from mgflow.dynamics.events import Event, apply_event, check_events, injected_nodes
 from mgflow.dynamics.model import Model
 from mgflow.dynamics.operating_point import accurate_power_flow, flat_point, power_flow_point
-from mgflow.errors import CaseError, ConvergenceError, SingularMatrixError
+from mgflow.errors import CaseError, ConvergenceError
 from mgflow.network import FloatArray
 from mgflow.results import KeyedTable, ResultMethods
 
@@ -135,23 +135,23 @@ class Simulation(ResultMethods):
         return {**super().to_frames(), "timeseries": pd.DataFrame(self.table())}
 
 
-def _consistent(model: Model, x: FloatArray, z: FloatArray, p: FloatArray, applied: list[Event]) -> FloatArray:
-    """The algebraic variables after the events ``applied``; an event that leaves a node's
-    voltage undetermined (a load removed where only inductors meet, nothing else to
-    ground: the inductors would be in series, which the averaged model does not reduce)
-    is bad input, named."""
-    try:
-        return model.solve_algebraic(x, z, p)
-    except SingularMatrixError as error:
-        if not applied:
-            raise
-        event = applied[-1]
-        raise CaseError(
-            f"{event.describe()}: {error} (a node where only inductors meet needs an element to ground): "
-            "scale the load to a small positive value, or give the node a capacitance (a line's c_uf)",
-            event.source,
-            "events",
-        ) from error
+def check_events_keep_voltages(
+    model: Model, events: Sequence[Event], x: FloatArray, z: FloatArray, p: FloatArray
+) -> None:
+    """Before integrating: refuse an event after which a node's voltage is left to no
+    element (a load removed where only inductors meet: they would be in series, which the
+    model built with the load as a node's element does not reduce), naming it."""
+    for event in events:
+        x, p = apply_event(model, event, x, p)
+        lost = model.undetermined(x, z, p)
+        if lost:
+            raise CaseError(
+                f"{event.describe()}: leaves {', '.join(lost)} to no element (a node where only inductors meet "
+                "needs one to ground): scale the load to a small positive value, or give the node a capacitance "
+                "(a line's c_uf)",
+                event.source,
+                "events",
+            )
 
 
 def initial_point(model: Model, init: str) -> tuple[FloatArray, FloatArray]:
@@ -266,12 +266,11 @@ def simulate(
     outs: list[FloatArray] = []
     steps = 0
     pending = list(ordered)
+    check_events_keep_voltages(model, ordered, x, z, p)
     for t0, t1 in itertools.pairwise(bounds):
-        applied = []
         while pending and pending[0].t_s <= t0:
-            applied.append(pending.pop(0))
-            x, p = apply_event(model, applied[-1], x, p)
-        z = _consistent(model, x, z, p, applied)
+            x, p = apply_event(model, pending.pop(0), x, p)
+        z = model.solve_algebraic(x, z, p)
         count = max(round((t1 - t0) / dt_out_s), 1)
         grid = np.linspace(t0, t1, count + 1)
         integrator = _integrator(model, t1 - t0, count, rtol, atol, max_steps)
