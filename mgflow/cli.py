@@ -884,7 +884,7 @@ def pss(
     out, plots = _outputs(out_dir, plot_dir, "pss", force)
     # the periods integrated one after another: cycles:N's, then brute force's (at most)
     periods = (cycles or 0) + (max_cycles + 1 if method == "bf" else 0)
-    with _progress(periods, "periods") as bar:
+    with _progress(periods, "periods integrated") as bar:
         result = run_pss(
             case,
             init=init,
