@@ -753,7 +753,7 @@ def modes(case_path: Path, count: int, as_json: bool, plot_dir: Path | None, for
 
         plot_eigenvalues(result.eigenvalues, f"Eigenvalues of {case.name or case_path}", plots)
     _finish(plots)
-    if not result.stable():
+    if result.status == "unstable":
         raise UnstableError(f"the rightmost mode has a real part of {result.max_real_part:.4g} 1/s")
 
 
@@ -873,7 +873,7 @@ def pss(
 
         plot_pss(result, plots)
     _finish(out, plots)
-    if result.stable is False:
+    if result.status == "unstable":
         raise UnstableError(f"the orbit's largest Floquet multiplier has |mu| = {result.max_abs_multiplier:.6f}")
 
 

@@ -16,6 +16,7 @@ from typing import Any
 
 import casadi as ca
 import numpy as np
+import scipy.linalg
 
 from mgflow import devices, elements
 from mgflow.case.model import Case
@@ -493,9 +494,46 @@ def _invariants(t: _Tables, c: _Context) -> list[Invariant]:
         # Re(sum a i) = sum Re(a) i_d - Im(a) i_q ; Im(sum a i) = sum Im(a) i_d + Re(a) i_q
         found.append(Invariant(f"KCL {node_id} d", both, np.concatenate([coef.real, -coef.imag])))
         found.append(Invariant(f"KCL {node_id} q", both, np.concatenate([coef.imag, coef.real])))
+    found += _loop_fluxes(net, index)
     if net.secondary is not None:
         columns = np.array([index["secondary.xi_w"], index["pll.theta"]], dtype=np.int64)
         found.append(Invariant("secondary angle reference", columns, np.array([1.0, 1.0])))
+    return found
+
+
+def lossless_loops(f: IntArray, t: IntArray, tap: np.ndarray, n_node: int) -> np.ndarray:
+    """The weights l (one row per loop, complex, over the given branches) for which the sum
+    of l_b (v_f / tap_b - v_t) vanishes whatever the node voltages: the null space of the
+    branches' drive matrix, transposed. With unit taps it is the cycle space (m - n + c
+    loops); a loop whose taps do not multiply to one around it is no such loop (its
+    voltages do not cancel), though two of them joined by a path make one."""
+    if not len(f):
+        return np.zeros((0, 0), dtype=complex)
+    drive = np.zeros((n_node, len(f)), dtype=complex)
+    columns = np.arange(len(f))
+    np.add.at(drive, (f, columns), 1.0 / tap)
+    np.add.at(drive, (t, columns), -1.0)
+    return np.asarray(scipy.linalg.null_space(drive).T, dtype=complex)
+
+
+def _loop_fluxes(net: Network, index: dict[str, int]) -> list[Invariant]:
+    """The flux sum(l_b x_b i_b) of each loop of lossless (r = 0) inductive branches: its
+    derivative is omega* sum(l_b drive_b) - j frame omega* psi = -j frame omega* psi, so psi
+    stays at its start in the stationary frame (a Floquet multiplier of exactly 1) and
+    turns with the frame in the rotating one (modes at +-j omega* nu, real part exactly 0).
+    Every node voltage counts as free, a source's too (a slack's perturbation is zero, but
+    the stationary frame's slack turns): only the loops whose voltages cancel identically."""
+    br = net.branches
+    lossless = np.flatnonzero((br.r_pu == 0.0) & (br.x_pu > 0.0))
+    loops = lossless_loops(br.f[lossless], br.t[lossless], br.tap[lossless].astype(complex), net.n_node)
+    d_cols = np.array([index[f"{br.ids[b]}.i.d"] for b in lossless], dtype=np.int64)
+    both = np.concatenate([d_cols, d_cols + 1])
+    found = []
+    for n, weights in enumerate(loops):
+        psi = weights * br.x_pu[lossless]
+        # psi = sum a i: Re = sum Re(a) i_d - Im(a) i_q ; Im = sum Im(a) i_d + Re(a) i_q
+        found.append(Invariant(f"loop flux {n + 1} d", both, np.concatenate([psi.real, -psi.imag])))
+        found.append(Invariant(f"loop flux {n + 1} q", both, np.concatenate([psi.imag, psi.real])))
     return found
 
 

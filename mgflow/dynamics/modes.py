@@ -3,9 +3,11 @@
 A = f_x - f_z g_z^-1 g_x, with the algebraic network voltages eliminated. The model keeps
 some linear combinations of states constant (Kirchhoff's law at the nodes where only
 inductive branches meet; in an island under secondary control, the sum of the frequency
-integrator and the PLL angle, which fixes the angle reference). Each gives a structural zero
-eigenvalue that says nothing about stability: A is restricted to the subspace where those
-combinations do not change, by eliminating one state per combination.
+integrator and the PLL angle, which fixes the angle reference) and turns others with the
+frame (the flux of a loop of lossless branches). Each gives a structural eigenvalue of real
+part exactly zero (0, or +-j omega* for a loop's flux) that says nothing about stability: A is
+restricted to the subspace where those combinations stay zero, which A maps into itself, by
+eliminating one state per combination. What is left is judged by ``mgflow.dynamics.stability``.
 """
 
 from __future__ import annotations
@@ -21,10 +23,9 @@ import scipy.sparse
 import scipy.sparse.linalg
 
 from mgflow.dynamics.model import Model
+from mgflow.dynamics.stability import Verdict, verdict
 from mgflow.network import FloatArray, IntArray
 from mgflow.results import KeyedTable, ResultMethods
-
-DEFAULT_STABILITY_TOL = 1e-6  # 1/s: real parts within this of zero count as marginal
 
 
 @dataclass(frozen=True)
@@ -78,7 +79,8 @@ def reduction(model: Model) -> Reduction:
 
 
 def reduced_state_matrix(a: FloatArray, red: Reduction) -> FloatArray:
-    """A restricted to the states that respect the invariants: A[kept] @ basis."""
+    """A restricted to the states that respect the invariants: A[kept] @ basis (exact, as A
+    maps the invariants' null space into itself)."""
     return np.asarray((red.basis.T @ a[red.kept].T).T, dtype=float)
 
 
@@ -163,8 +165,9 @@ class Modes(ResultMethods):
         return self._participation[mode]
 
     @property
-    def status(self) -> str:
-        return "stable" if self.stable() else "unstable"
+    def status(self) -> Verdict:
+        """stable, marginal or unstable, by the rightmost real part (``mgflow.dynamics.stability``)."""
+        return verdict(self.max_real_part)
 
     @property
     def damping_ratio(self) -> FloatArray:
@@ -179,8 +182,8 @@ class Modes(ResultMethods):
     def max_real_part(self) -> float:
         return float(self.eigenvalues.real.max())
 
-    def stable(self, tol: float = DEFAULT_STABILITY_TOL) -> bool:
-        return self.max_real_part < -tol
+    def stable(self) -> bool:
+        return self.status == "stable"
 
     def dominant(self, count: int) -> list[int]:
         """The ``count`` rightmost modes, one of each conjugate pair."""

@@ -161,7 +161,8 @@ def project_invariants(model: Model, x: FloatArray, held: IntArray) -> FloatArra
     current states meet, leaving the ``held`` states alone: what the flux of the inductors does
     when a switch opens."""
     c = model.invariant_matrix()
-    kcl = np.array([not inv.label.startswith("secondary") for inv in model.invariants], dtype=bool)
+    # Kirchhoff's law alone: a loop's flux keeps the value it has through the switching.
+    kcl = np.array([inv.label.startswith("KCL") for inv in model.invariants], dtype=bool)
     if not kcl.any():
         return x
     c = c[kcl]

@@ -10,6 +10,7 @@ import numpy as np
 
 from mgflow import devices
 from mgflow.dynamics.model import Model
+from mgflow.dynamics.stability import floquet_rate_per_s, verdict
 from mgflow.network import FloatArray
 from mgflow.periodic.converter import Bridges
 from mgflow.periodic.spectrum import constant_amplitudes, linear_amplitudes, thd_pct
@@ -115,13 +116,22 @@ class PssResult(ResultMethods):
         return float(np.max(np.abs(self.multipliers))) if len(self.multipliers) else None
 
     @property
-    def stable(self) -> bool | None:
+    def floquet_rate_per_s(self) -> float | None:
+        """ln(max |mu|) / T, the growth rate of the least damped disturbance (None: no Phi)."""
         top = self.max_abs_multiplier
-        return None if top is None else top < 1.0
+        return None if top is None else floquet_rate_per_s(top, self.period_s)
 
     @property
     def status(self) -> str:
-        return {True: "stable", False: "unstable", None: "not assessed"}[self.stable]
+        """stable, marginal or unstable by the Floquet rate (``mgflow.dynamics.stability``,
+        the margin ``modes`` applies to its real parts), or not assessed."""
+        rate = self.floquet_rate_per_s
+        return "not assessed" if rate is None else verdict(rate)
+
+    @property
+    def stable(self) -> bool | None:
+        """None where no multipliers were formed; True only outside the marginal band."""
+        return None if self.status == "not assessed" else self.status == "stable"
 
     def tables(self) -> Mapping[str, KeyedTable]:
         return {"harmonics": self.harmonics, "units": self.units}
@@ -155,6 +165,7 @@ class PssResult(ResultMethods):
             "floquet": {
                 "max_abs": self.max_abs_multiplier,
                 "stable": self.stable,
+                "rate_per_s": self.floquet_rate_per_s,
                 "multipliers": [[float(m.real), float(m.imag)] for m in self.multipliers],
                 "residual": self.floquet_residual,
                 "phi_at_mismatch_pu": self.phi_mismatch_pu,

@@ -7,6 +7,7 @@ from collections.abc import Iterable, Sequence
 from typing import TYPE_CHECKING, Any
 
 from mgflow.case.model import Case
+from mgflow.dynamics.stability import MARGINAL_RATE_PER_S
 from mgflow.pf.result import PowerFlowResult
 
 if TYPE_CHECKING:
@@ -330,16 +331,17 @@ def modes_summary(modes: Modes, case_name: str, source: str, count: int) -> str:
         lam = modes.eigenvalues[k]
         states = ", ".join(f"{name} {share:.2f}" for name, share in modes.top_states(k))
         rows.append((len(rows) + 1, lam.real, abs(lam.imag), modes.frequency_hz[k], modes.damping_ratio[k], states))
-    verdict = (
-        f"stable: every eigenvalue has a real part <= {modes.max_real_part:.4g} 1/s"
-        if modes.stable()
-        else f"UNSTABLE: the rightmost eigenvalue has a real part of {modes.max_real_part:.4g} 1/s"
-    )
+    verdict = {
+        "stable": f"stable: every eigenvalue has a real part <= {modes.max_real_part:.4g} 1/s",
+        "marginal": f"marginal: the rightmost eigenvalue has a real part of {modes.max_real_part:.4g} 1/s, "
+        f"within the margin of +-{MARGINAL_RATE_PER_S:g} 1/s",
+        "unstable": f"UNSTABLE: the rightmost eigenvalue has a real part of {modes.max_real_part:.4g} 1/s",
+    }[modes.status]
     worst = min(range(len(modes.eigenvalues)), key=lambda k: modes.damping_ratio[k])
     return "\n".join(
         [
             f"mgflow modes: {case_name or source} ({source})",
-            f"{len(modes.eigenvalues)} modes ({modes.n_structural} structural zeros of the invariants removed)",
+            f"{len(modes.eigenvalues)} modes ({modes.n_structural} structural modes of the invariants removed)",
             verdict,
             f"least damped: {modes.eigenvalues[worst].real:.4g} +- {abs(modes.eigenvalues[worst].imag):.4g}j, "
             f"damping ratio {modes.damping_ratio[worst]:.4f}",
@@ -443,11 +445,13 @@ def pss_summary(result: Any, source: str) -> str:
     if result.stable is None:
         verdict = f"stability not assessed: {result.method} forms no transition matrix, so no Floquet multipliers"
     else:
-        verdict = (
-            f"stable: max |mu| = {result.max_abs_multiplier:.6f} < 1"
-            if result.stable
-            else f"UNSTABLE: max |mu| = {result.max_abs_multiplier:.6f} >= 1"
-        )
+        top, rate = result.max_abs_multiplier, result.floquet_rate_per_s
+        verdict = {
+            "stable": f"stable: max |mu| = {top:.6f} < 1",
+            "marginal": f"marginal: max |mu| = {top:.9f}, ln|mu| / T = {rate:.3g} 1/s within the margin of "
+            f"+-{MARGINAL_RATE_PER_S:g} 1/s",
+            "unstable": f"UNSTABLE: max |mu| = {top:.6f} >= 1 (ln|mu| / T = {rate:.3g} 1/s)",
+        }[result.status]
         verdict += (
             f" (eigenvector residuals up to {result.floquet_residual:.1e})"
             if result.floquet_residual
