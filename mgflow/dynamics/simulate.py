@@ -177,6 +177,41 @@ def _outputs_at(model: Model, points: int) -> Any:
     return model.built[key]
 
 
+def _gave_up(
+    model: Model, p: FloatArray, message: str, span_s: tuple[float, float], rtol: float, max_steps: int
+) -> ConvergenceError:
+    """Why IDAS stopped, and which of its two usual causes the model points to: a solution
+    that grows (an unstable operating point) or steps kept short for accuracy (a fast, lightly
+    damped oscillation resolved at rtol), told apart by the modes where they are the run's
+    (the case's parameters, a model small enough to check)."""
+    from mgflow.dynamics.modes import operating_point_modes
+
+    t0, t1 = span_s
+    flag = re.search(r'returned "(\w+)"', message)
+    reason = _IDAS_FLAGS.get(flag.group(1), flag.group(1)) if flag else message
+    if flag and flag.group(1) == "IDA_TOO_MUCH_WORK":
+        # IDAS prints the time it reached, but does not return it: the budget bounds the step.
+        reason += f", {max_steps} steps averaging under {(t1 - t0) / max_steps:.2g} s"
+    head = f"the integrator gave up between t = {t0:g} s and {t1:g} s ({reason})"
+    accuracy = f"or the steps are short for accuracy, resolving a fast oscillation at rtol {rtol:g}"
+    if model.n_x > MODES_CHECK_MAX_STATES or not np.array_equal(p, model.p_nominal):
+        return ConvergenceError(f"{head}: either the solution grows without bound (see mgflow modes) {accuracy}")
+    modes = operating_point_modes(build_model(model.net.case, model.net) if model.probes else model)
+    if modes.status == "unstable":
+        return ConvergenceError(
+            f"{head}: the operating point is unstable (rightmost mode {modes.max_real_part:.4g} 1/s, see mgflow "
+            "modes), and a solution that grows without bound ends this way"
+        )
+    light = [k for k in range(len(modes.eigenvalues)) if modes.damping_ratio[k] < 0.1]
+    fastest = max(light, key=lambda k: modes.frequency_hz[k], default=None)
+    resonance = "" if fastest is None else f" (its fastest lightly damped mode: {modes.frequency_hz[fastest]:.0f} Hz)"
+    return ConvergenceError(
+        f"{head}: the operating point is {modes.status} (mgflow modes), so the steps are short for accuracy, "
+        f"resolving a fast oscillation that the start excites{resonance} at rtol {rtol:g}: a looser rtol "
+        "(mgflow simulate --rtol) or a larger max_steps (the Python API's simulate) gets through"
+    )
+
+
 MODES_CHECK_MAX_STATES = 2000  # the stability of a power-flow start is checked below this size
 
 
@@ -199,7 +234,7 @@ def simulation_notes(model: Model, events: Sequence[Event], t_end_s: float, init
     if init == "pf" and model.n_x <= MODES_CHECK_MAX_STATES:
         # A current source's own rotation is no mode of the microgrid: the case's model alone.
         modes = operating_point_modes(build_model(net.case, net) if model.probes else model)
-        if not modes.stable():
+        if modes.status == "unstable":
             notes.append(
                 f"the operating point is unstable (rightmost mode {modes.max_real_part:.4g} 1/s): the simulation "
                 "stays there only until an event disturbs it"
@@ -257,12 +292,7 @@ def simulate(
         try:
             result = integrator(x0=x, z0=z, p=p)
         except RuntimeError as error:
-            flag = re.search(r'returned "(\w+)"', str(error))
-            reason = _IDAS_FLAGS.get(flag.group(1), flag.group(1)) if flag else str(error)
-            raise ConvergenceError(
-                f"the integrator gave up between t = {t0:g} s and {t1:g} s ({reason}); a solution that grows "
-                "without bound ends this way: see mgflow modes"
-            ) from error
+            raise _gave_up(model, p, str(error), (t0, t1), rtol, max_steps) from error
         steps += int(integrator.stats()["nsteps"])
         xs = np.asarray(result["xf"], dtype=float)
         zs = np.asarray(result["zf"], dtype=float) if model.n_z else np.zeros((0, count + 1))

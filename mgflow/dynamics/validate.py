@@ -17,7 +17,7 @@ from mgflow.case.model import Case
 from mgflow.dynamics.builder import build_model
 from mgflow.dynamics.model import Model
 from mgflow.dynamics.operating_point import accurate_power_flow
-from mgflow.dynamics.simulate import initial_point, simulate
+from mgflow.dynamics.simulate import DEFAULT_ATOL, DEFAULT_RTOL, initial_point, simulate
 from mgflow.errors import ConvergenceError
 from mgflow.results import KeyedTable, ResultMethods
 
@@ -26,6 +26,12 @@ TOLERANCES = {"v_pu": 1e-5, "angle_deg": 1e-3, "frequency_pu": 1e-6, "pq_pu": 1e
 STEADY_DERIVATIVE = 1e-9  # max |dx/dt| (p.u./s) taken as steady state
 CHUNK_S = 5.0
 VALIDATE_RTOL, VALIDATE_ATOL = 1e-10, 1e-12
+# The flat start excites the network's and filters' resonances (4-11 kHz on pss_9dg, decaying
+# at 250-2000 1/s), which BDF2 at rtol 1e-10 resolves with steps of 6e-8 s: 200 000 steps
+# reached 16 ms. Only the end is compared, not the path to it, so the path is integrated at
+# simulate's tolerances until the derivatives fall below this (p.u./s), the last approach to
+# the equilibrium at the tight ones.
+SETTLE_DERIVATIVE = 1e-6
 
 
 @dataclass(frozen=True)
@@ -97,7 +103,8 @@ def validate(case: Case, *, t_max_s: float = 120.0, model: Model | None = None) 
     elapsed, steps, wall = 0.0, 0, 0.0
     derivative = np.inf
     while elapsed < t_max_s:
-        run = simulate(model, CHUNK_S, x0=x, z0=z, p0=p, dt_out_s=CHUNK_S, rtol=VALIDATE_RTOL, atol=VALIDATE_ATOL)
+        rtol, atol = (VALIDATE_RTOL, VALIDATE_ATOL) if derivative < SETTLE_DERIVATIVE else (DEFAULT_RTOL, DEFAULT_ATOL)
+        run = simulate(model, CHUNK_S, x0=x, z0=z, p0=p, dt_out_s=CHUNK_S, rtol=rtol, atol=atol)
         x, z = run.x, run.z
         elapsed += CHUNK_S
         steps += run.steps
