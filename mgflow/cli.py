@@ -654,8 +654,11 @@ def simulate(
             f"max |dx/dt| at the end: {summary['max_derivative_pu_s']:.2e} p.u./s",
         ]
         for dg, final in summary["units"].items():
-            lines.append(f"{dg}: final P {final['p_kw']:.4f} kW, Q {final['q_kvar']:.4f} kvar")
+            state = f"final P {final['p_kw']:.4f} kW, Q {final['q_kvar']:.4f} kvar"
+            lines.append(f"{dg}: {state if final['connected'] else 'disconnected'}")
         click.echo("\n".join(lines))
+    for warning in summary["warnings"]:
+        click.echo(f"warning: {warning}", err=True)
     if out is not None:
         names, data = _simulation_columns(columns)
         out.write("timeseries.csv", lambda handle: _write_matrix(handle, names, data))

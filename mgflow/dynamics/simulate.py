@@ -19,6 +19,7 @@ from mgflow.dynamics.model import Model
 from mgflow.dynamics.operating_point import accurate_power_flow, flat_point, power_flow_point
 from mgflow.errors import ConvergenceError
 from mgflow.network import FloatArray
+from mgflow.pf.result import rating_warnings
 from mgflow.results import KeyedTable, ResultMethods
 
 if TYPE_CHECKING:
@@ -50,6 +51,7 @@ class Simulation(ResultMethods):
     p: FloatArray
     steps: int
     init: str  # pf | flat | given
+    connected: FloatArray  # (time, unit): 1 while the unit is connected, 0 once tripped
     events: list[Event] = field(default_factory=list)
     timings_s: Mapping[str, float] = field(default_factory=dict)
 
@@ -69,13 +71,17 @@ class Simulation(ResultMethods):
     def table(self) -> dict[str, FloatArray]:
         """The time series in the units of the case: frequency in Hz, voltages in p.u. and
         degrees (the power flow's reference), unit and source powers in kW and kvar, and the
-        current of each injected source in p.u. and degrees (in the voltages' frame)."""
+        current of each injected source in p.u. and degrees (in the voltages' frame). The
+        filter node of a unit behind a feeder has no voltage once the unit is tripped (NaN:
+        the model freezes its capacitor, whose value is no voltage of the network)."""
         net = self.model.net
         kw = net.s_base_va / 1e3
         f_hz = float(net.case.base["f_hz"])
         columns: dict[str, FloatArray] = {"time_s": self.time_s, "frequency_hz": self.column("nu") * f_hz}
-        for node in net.node_ids:
+        off_at = self._disconnected_nodes()
+        for k, node in enumerate(net.node_ids):
             v = self.column(f"{node}.v_d") + 1j * self.column(f"{node}.v_q")
+            v = np.where(off_at.get(k, False), np.nan, v)
             columns[f"{node}.v_pu"] = np.abs(v)
             columns[f"{node}.angle_deg"] = np.degrees(np.angle(v))
         for element in (*net.units.ids, *net.sources.ids):
@@ -88,18 +94,34 @@ class Simulation(ResultMethods):
                 columns[f"{node}.inj_angle_deg"] = np.degrees(np.angle(i))
         return columns
 
+    def _disconnected_nodes(self) -> dict[int, np.ndarray]:
+        """Per filter node of a unit with a feeder, the rows where that unit is tripped."""
+        net = self.model.net
+        return {int(node): self.connected[:, u] == 0.0 for u, node in enumerate(net.units.node) if node >= net.n_bus}
+
     def units(self) -> KeyedTable:
-        """The final P and Q of every unit and source."""
+        """The final P and Q of every unit and source, and whether it is still connected."""
         net = self.model.net
         kw = net.s_base_va / 1e3
         ids = [*net.units.ids, *net.sources.ids]
+        on = [bool(flag) for flag in self.connected[-1]] + [True] * len(net.sources.ids)
         return KeyedTable(
             {
                 "id": ids,
                 "p_kw": [float(self.column(f"{e}.p_pu")[-1] * kw) for e in ids],
                 "q_kvar": [float(self.column(f"{e}.q_pu")[-1] * kw) for e in ids],
+                "connected": on,
             }
         )
+
+    def warnings(self) -> list[str]:
+        """Each connected unit above its rating at the end, as ``solve`` warns."""
+        net = self.model.net
+        kw = net.s_base_va / 1e3
+        ids = net.units.ids
+        s_pu = np.array([np.hypot(self.column(f"{u}.p_pu")[-1], self.column(f"{u}.q_pu")[-1]) for u in ids])
+        on = self.connected[-1] != 0.0
+        return [f"at the end, {w}" for w in rating_warnings(ids, np.where(on, s_pu, 0.0), net.units.s_max_pu, kw)]
 
     def tables(self) -> Mapping[str, KeyedTable]:
         return {"units": self.units()}
@@ -125,7 +147,8 @@ class Simulation(ResultMethods):
                 "final": float(frequency[-1]),
             },
             "max_derivative_pu_s": float(np.max(np.abs(model.derivatives(self.x, self.z, self.p)[0]))),
-            "units": {dg: {"p_kw": final[dg]["p_kw"], "q_kvar": final[dg]["q_kvar"]} for dg in model.net.units.ids},
+            "units": {dg: {k: final[dg][k] for k in ("p_kw", "q_kvar", "connected")} for dg in model.net.units.ids},
+            "warnings": self.warnings(),
             "timings_s": dict(self.timings_s),
         }
 
@@ -212,6 +235,25 @@ def _gave_up(
     )
 
 
+def _trip_step(model: Model, event: Event) -> list[str]:
+    """A unit behind a feeder at a bus without capacitance: its trip is a step of that bus's
+    voltage, physical in the model. The voltage there is algebraic, set by the currents that
+    meet there; the feeder's is cut at once (where only inductors meet, the others take the
+    step, ``project_invariants``), and the lines' currents rebuild the voltage within a
+    fraction of a millisecond (0.1 ms at hierarchical_12bus's B9): one output row shows it."""
+    net = model.net
+    node = int(net.units.node[net.units.ids.index(event.target)])
+    br = net.branches
+    feeder = np.flatnonzero((br.f == node) | (br.t == node))
+    buses = {int(k) for b in feeder for k in (br.f[b], br.t[b]) if k != node}
+    return [
+        f"{net.node_ids[k]} has no capacitance: at {event.target}'s trip its voltage steps with the feeder's current, "
+        "cut at once, and the lines' currents rebuild it within a fraction of a millisecond (one output row shows it)"
+        for k in sorted(buses)
+        if model.node_kind[k] in ("algebraic", "inductive")
+    ]
+
+
 MODES_CHECK_MAX_STATES = 2000  # the stability of a power-flow start is checked below this size
 
 
@@ -226,6 +268,8 @@ def simulation_notes(model: Model, events: Sequence[Event], t_end_s: float, init
     for event in events:
         if event.t_s >= t_end_s:
             notes.append(f"not applied, after --t-end: {event.describe()}")
+        if event.kind == "disconnect" and event.t_s < t_end_s:
+            notes += _trip_step(model, event)
         if event.kind == "disconnect" and not net.frequency_fixed and event.target == net.units.ids[0]:
             notes.append(
                 f"{event.target} carries the frame of this droop island; after it trips the angles turn at the "
@@ -279,6 +323,8 @@ def simulate(
     marks: list[float] = list(np.arange(segment_s, t_end_s, segment_s)) if segment_s > 0 else []
     bounds = sorted({0.0, t_end_s, *(e.t_s for e in ordered), *(float(t) for t in marks)})
     times: list[FloatArray] = []
+    connected: list[FloatArray] = []
+    on_columns = np.array([model.parameter_index[f"{u}.connected"] for u in model.net.units.ids], dtype=np.int64)
     outs: list[FloatArray] = []
     steps = 0
     pending = list(ordered)
@@ -300,9 +346,10 @@ def simulate(
         zs = np.hstack([z[:, None], zs[:, 1:]]) if model.n_z else zs
         outs.append(np.asarray(_outputs_at(model, count + 1)(xs, zs, p), dtype=float).T)
         times.append(grid)
+        connected.append(np.tile(p[on_columns], (count + 1, 1)))
         if len(times) > 1 and not any(abs(e.t_s - t0) < 1e-15 for e in ordered):
             # A restart that is no event: its first row repeats the last one.
-            times[-1], outs[-1] = times[-1][1:], outs[-1][1:]
+            times[-1], outs[-1], connected[-1] = times[-1][1:], outs[-1][1:], connected[-1][1:]
         x, z = xs[:, -1].copy(), zs[:, -1].copy()
         if on_progress is not None:
             on_progress(t1, steps)
@@ -310,6 +357,7 @@ def simulate(
         model=model,
         time_s=np.concatenate(times),
         outputs=np.vstack(outs),
+        connected=np.vstack(connected),
         x=x,
         z=z,
         p=p,

@@ -149,6 +149,16 @@ class PowerFlowResult(ResultMethods):
         return frames
 
 
+def rating_warnings(ids: Any, s_pu: FloatArray, s_max_pu: FloatArray, kw_per_pu: float) -> list[str]:
+    """One warning per unit whose apparent power S exceeds its s_max_kva (none without one)."""
+    loading = 100.0 * s_pu / s_max_pu
+    return [
+        f"unit {ids[k]}: S = {s_pu[k] * kw_per_pu:.3f} kVA exceeds s_max_kva {s_max_pu[k] * kw_per_pu:g} "
+        f"({loading[k]:.1f} %)"
+        for k in np.flatnonzero(s_pu > s_max_pu + 1e-9)
+    ]
+
+
 def _outside(value: FloatArray, low: FloatArray, high: FloatArray) -> NDArray[np.bool_]:
     """Where value leaves [low, high]; a nan limit is no limit (comparisons with nan are False)."""
     return (value < low - 1e-9) | (value > high + 1e-9)
@@ -200,11 +210,7 @@ def build_result(
         "v_pu": vmag[units.node],
         "loading_pct": loading,  # nan without s_max_kva (null in JSON)
     }
-    for k in np.flatnonzero(s_dg > units.s_max_pu + 1e-9):
-        warnings.append(
-            f"unit {units.ids[k]}: S = {s_dg[k] * kw:.3f} kVA exceeds s_max_kva "
-            f"{units.s_max_pu[k] * kw:g} ({loading[k]:.1f} %)"
-        )
+    warnings += rating_warnings(units.ids, s_dg, units.s_max_pu, kw)
 
     p_load, q_load = form.power_loads(state)
     pl, il = net.power_loads, net.impedance_loads
