@@ -194,3 +194,15 @@ def test_the_modes_command_exits_0_on_a_marginal_case(tmp_path, monkeypatch) -> 
     assert result.exit_code == 0 and "marginal" in result.output
     monkeypatch.setattr(modes_module, "operating_point_modes", lambda model: _modes_with_rightmost(5e-6))
     assert CliRunner().invoke(main, ["modes", str(CASES / "lab_3dg.yaml")]).exit_code == 5
+
+
+def test_the_eopf_stability_check_judges_by_the_same_margin(monkeypatch) -> None:
+    import mgflow.opf.stability as opf_stability
+
+    case = mgflow.load_case(CASES / "lab_3dg.yaml")
+    check = opf_stability.StabilityCheck(case)
+    for rate, expected in ((0.5e-6, "marginal"), (-0.5e-6, "marginal"), (-3e-6, "stable"), (3e-6, "unstable")):
+        monkeypatch.setattr(opf_stability, "rightmost_real_part", lambda *args, rate=rate: rate)
+        judged = check.at(case, [])
+        assert judged is not None and judged["status"] == expected == verdict(rate)
+        assert judged["stable"] is (expected == "stable")

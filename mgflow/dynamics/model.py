@@ -48,7 +48,9 @@ from mgflow.network import (
 
 @dataclass(frozen=True)
 class Invariant:
-    """A linear combination of states that the model keeps constant (row of C)."""
+    """A linear combination of states (a row of C) that the model keeps constant, or, for the
+    flux of a loop of lossless branches in the rotating frame, one of a pair that turns with
+    the frame: either way the null space of C is one the model's A maps into itself."""
 
     label: str
     columns: IntArray
@@ -83,7 +85,7 @@ class Model:
     dae: dict[str, Any]
     outputs: ca.Function  # (x, z, p) -> output vector, see output_names; (x, z, p, t) when stationary
     output_names: list[str]
-    invariants: list[Invariant]  # conserved combinations (KCL at inductive nodes, secondary angle)
+    invariants: list[Invariant]  # KCL at inductive nodes, loop fluxes, the secondary's angle reference
     inductance_pu: FloatArray  # per state: the series reactance of a current state (0 elsewhere)
     node_kind: list[str]  # per node: source, capacitive, algebraic, inductive
     unit_states: list[IntArray]  # per unit: the states frozen when it is disconnected

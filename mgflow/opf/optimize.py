@@ -184,8 +184,9 @@ def _with_stability(result: OpfResult, stability: Mapping[str, Any] | None) -> O
     if stability is not None and not stability["checked"]:
         return result.warned(f"small-signal stability {stability['message']}")
     if stability is not None and not stability["stable"]:
+        judged = "UNSTABLE" if stability["status"] == "unstable" else "marginal (mgflow.dynamics.stability)"
         return result.warned(
-            f"the optimum is small-signal UNSTABLE: rightmost mode {stability['max_real_part']:.4g} 1/s "
+            f"the optimum is small-signal {judged}: rightmost mode {stability['max_real_part']:.4g} 1/s "
             "(mgflow modes on the optimal case shows it); set opf.min_damping_per_s to require a margin"
         )
     return result

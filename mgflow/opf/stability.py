@@ -25,6 +25,7 @@ from mgflow.dynamics.model import Model
 from mgflow.dynamics.modes import rightmost_real_part
 from mgflow.dynamics.operating_point import accurate_power_flow, power_flow_point
 from mgflow.dynamics.simulate import MODES_CHECK_MAX_STATES
+from mgflow.dynamics.stability import verdict
 from mgflow.errors import CaseError, ConvergenceError
 from mgflow.network import FloatArray
 from mgflow.opf.model import OpfProblem
@@ -84,7 +85,8 @@ class StabilityCheck:
         except ConvergenceError as error:
             return {"checked": False, "message": f"no power flow to take the modes at: {error}"}
         sigma = rightmost_real_part(model, x, z, _parameters(model, chosen))
-        return {"checked": True, "max_real_part": sigma, "stable": bool(sigma < 0.0)}
+        status = verdict(sigma)
+        return {"checked": True, "max_real_part": sigma, "stable": status == "stable", "status": status}
 
 
 def _parameters(model: Model, case: Case) -> FloatArray:
