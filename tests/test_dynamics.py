@@ -209,9 +209,9 @@ def _steady(model, events, t_end):
     run = simulate(model, t_end, events=events, rtol=1e-10, atol=1e-12, dt_out_s=0.5)
     table = run.table()
     # Settled: magnitudes, powers and frequency no longer move (angles turn in the omega*
-    # frame when the frequency is off-nominal).
+    # frame when the frequency is off-nominal; a tripped unit's filter node has no voltage).
     for name, values in table.items():
-        if name != "time_s" and not name.endswith("angle_deg"):
+        if name != "time_s" and not name.endswith("angle_deg") and not np.isnan(values[-1]):
             assert abs(values[-1] - values[-2]) <= 1e-8, name
     return table
 
