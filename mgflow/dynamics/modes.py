@@ -144,7 +144,7 @@ class Modes(ResultMethods):
     eigenvalues: np.ndarray  # complex, sorted by real part, largest first
     vectors: Vectors = field(repr=False, compare=False)
     state_names: list[str]
-    n_structural: int  # structural zeros removed
+    n_structural: int  # structural modes removed (0, or +-j omega* nu for a loop flux)
     case_name: str = ""
     timings_s: Mapping[str, float] = field(default_factory=dict)
     _participation: dict[int, np.ndarray] = field(default_factory=dict, repr=False, compare=False)
