@@ -744,8 +744,11 @@ def simulate(
             f"max |dx/dt| at the end: {summary['max_derivative_pu_s']:.2e} p.u./s",
         ]
         for dg, final in summary["units"].items():
-            lines.append(f"{dg}: final P {final['p_kw']:.4f} kW, Q {final['q_kvar']:.4f} kvar")
+            state = f"final P {final['p_kw']:.4f} kW, Q {final['q_kvar']:.4f} kvar"
+            lines.append(f"{dg}: {state if final['connected'] else 'disconnected'}")
         click.echo("\n".join(lines))
+    for warning in summary["warnings"]:
+        click.echo(f"warning: {warning}", err=True)
     if out is not None:
         names, data = _simulation_columns(columns)
         out.write("timeseries.csv", lambda handle: _write_matrix(handle, names, data))
@@ -843,7 +846,7 @@ def modes(case_path: Path, count: int, as_json: bool, plot_dir: Path | None, for
 
         plot_eigenvalues(result.eigenvalues, f"Eigenvalues of {case.name or case_path}", plots)
     _finish(plots)
-    if not result.stable():
+    if result.status == "unstable":
         raise UnstableError(f"the rightmost mode has a real part of {result.max_real_part:.4g} 1/s")
 
 
@@ -1005,7 +1008,7 @@ def pss(
     if not as_json:
         written_s = time.perf_counter() - writing if out is not None or plots is not None else None
         click.echo("\n" + pss_time_line(result, written_s, time.perf_counter() - started))
-    if result.stable is False:
+    if result.status == "unstable":
         raise UnstableError(f"the orbit's largest Floquet multiplier has |mu| = {result.max_abs_multiplier:.6f}")
 
 

@@ -25,6 +25,7 @@ from mgflow.dynamics.model import Model
 from mgflow.dynamics.modes import rightmost_real_part
 from mgflow.dynamics.operating_point import accurate_power_flow, power_flow_point
 from mgflow.dynamics.simulate import MODES_CHECK_MAX_STATES
+from mgflow.dynamics.stability import verdict
 from mgflow.errors import CaseError, ConvergenceError
 from mgflow.network import FloatArray
 from mgflow.opf.model import OpfProblem
@@ -82,11 +83,18 @@ class StabilityCheck:
             sigma = _rightmost(model, case.with_values(settings))
         except ConvergenceError as error:
             return {"checked": False, "message": f"no power flow to take the modes at: {error}"}
+        status = verdict(sigma)
         try:  # where the case's own settings put it: what the optimum moved
             own: float | None = _rightmost(model, case)
         except ConvergenceError:
             own = None
-        return {"checked": True, "max_real_part": sigma, "stable": bool(sigma < 0.0), "case_max_real_part": own}
+        return {
+            "checked": True,
+            "max_real_part": sigma,
+            "stable": status == "stable",
+            "status": status,
+            "case_max_real_part": own,
+        }
 
 
 def _rightmost(model: Model, case: Case) -> float:
