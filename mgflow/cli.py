@@ -108,6 +108,8 @@ def _report_errors(command: F) -> F:
             for other in getattr(error, "also", []):
                 click.echo(f"{word}: {other}", err=True)
             sys.exit(code)
+        except (click.ClickException, click.exceptions.Exit, click.Abort):
+            raise  # click's own usage errors and exits: it reports them with their codes
         except Exception as error:  # a bug of mgflow's, never an input's: said as one, not hidden
             if os.environ.get("MGFLOW_DEBUG"):
                 raise

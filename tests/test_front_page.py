@@ -90,6 +90,11 @@ def test_an_unexpected_exception_is_one_block_with_exit_70(monkeypatch):
     assert isinstance(debug.exception, RuntimeError)
 
 
+def test_a_usage_error_raised_inside_a_command_keeps_clicks_exit_2():
+    result = CliRunner().invoke(main, ["sweep", str(CASES / "lab_3dg.yaml"), "--lambda", "0:1:0.5"])
+    assert result.exit_code == 2 and "--all-loads" in result.output and "internal error" not in result.output
+
+
 def test_a_local_dask_cluster_does_not_need_the_dashboard_port():
     """Port 8787 (Dask's default dashboard) held by someone else: no warning, no error."""
     distributed = pytest.importorskip("distributed")
