@@ -20,6 +20,10 @@ def _compiled_cache(tmp_path_factory: pytest.TempPathFactory):
     hash of their code, so a kept one is never stale)."""
     mp = pytest.MonkeyPatch()
     kept = os.environ.get("MGFLOW_TEST_CACHE_DIR")
+    if kept is None and os.environ.get("PYTEST_XDIST_WORKER"):
+        # one cache for the run's workers (their base temps share a parent): a map is
+        # compiled once a run, not once a worker
+        kept = str(tmp_path_factory.getbasetemp().parent / "compiled")
     mp.setenv("MGFLOW_CACHE_DIR", kept or str(tmp_path_factory.mktemp("compiled")))
     yield
     mp.undo()

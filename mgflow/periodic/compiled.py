@@ -9,6 +9,7 @@ not whole (cut by a full disk, emptied, overwritten) is compiled again, not load
 from __future__ import annotations
 
 import concurrent.futures
+import fcntl
 import hashlib
 import os
 import re
@@ -99,7 +100,7 @@ def compile_functions(
             except RuntimeError as exc:  # a cached file whole in size but not a library
                 if target in compiled:
                     raise EnvironmentFaultError(f"the compiled period map {target} does not load: {exc}") from None
-                _compile(sources[name], target)
+                _compile(sources[name], target, again=True)
                 compiled.add(target)
                 loaded[name] = load_library(name, target)
     return loaded, targets, bool(compiled)
@@ -113,21 +114,29 @@ def load_library(name: str, path: Path) -> ca.Function:
     return _LOADED[key]
 
 
-def _compile(source: Path, target: Path) -> None:
+def _compile(source: Path, target: Path, again: bool = False) -> None:
+    """The library ``target`` from ``source``, unless another process made it meanwhile
+    (``again``: even then, the file there being damaged)."""
     compiler = os.environ.get("CC", "gcc")
     if shutil.which(compiler) is None:
         raise EnvironmentFaultError(
             f"mgflow pss compiles its period map with a C compiler; {compiler!r} is not on PATH"
         )
-    # Written beside the target and renamed, so that a run killed while compiling leaves no
-    # truncated library for the next one to load.
-    partial = target.with_suffix(f".{os.getpid()}.part")
-    result = subprocess.run(
-        [compiler, *FLAGS, "-o", str(partial), str(source), "-lm"], capture_output=True, text=True, check=False
-    )
-    if result.returncode != 0:
-        raise EnvironmentFaultError(f"{compiler} could not compile the period map: {result.stderr.strip()[:2000]}")
-    partial.replace(target)
+    # One process compiles a library at a time (two runs, or a test run's workers, wanting the
+    # same map): the others wait for it and take the finished file.
+    with open(target.with_suffix(".lock"), "a") as lock:
+        fcntl.flock(lock, fcntl.LOCK_EX)
+        if not again and _whole(target):
+            return
+        # Written beside the target and renamed, so that a run killed while compiling leaves no
+        # truncated library for the next one to load.
+        partial = target.with_suffix(f".{os.getpid()}.part")
+        result = subprocess.run(
+            [compiler, *FLAGS, "-o", str(partial), str(source), "-lm"], capture_output=True, text=True, check=False
+        )
+        if result.returncode != 0:
+            raise EnvironmentFaultError(f"{compiler} could not compile the period map: {result.stderr.strip()[:2000]}")
+        partial.replace(target)
 
 
 def _whole(library: Path) -> bool:
