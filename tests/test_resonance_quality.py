@@ -11,6 +11,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 import mgflow
+from mgflow.scan.resonance import CROSSING_RTOL
 from mgflow.scan.run import scan
 
 L_MH, Q_KVAR, V_KV, F_HZ = 2.0, 40.0, 0.4, 50.0
@@ -57,4 +58,7 @@ def test_the_coarse_grid_of_the_issue_gives_the_fine_grids_q() -> None:
 def test_q_is_the_closed_form_whatever_the_grid(points: int, r_ohm: float) -> None:
     result = scan(_tank(r_ohm), buses=("B1",), f_min_hz=50.0, f_max_hz=5000.0, points=points)
     (peak,) = [r for r in result.resonances if r.kind == "parallel"]
-    assert peak.quality == pytest.approx(tank_quality(r_ohm), rel=1e-8)
+    # each half-power frequency is found to CROSSING_RTOL of itself, so Q = f0 / width to
+    # about 2 CROSSING_RTOL Q of itself (1e-9 at Q 10, 6e-8 at the 317 of r = 0.005)
+    q = tank_quality(r_ohm)
+    assert peak.quality == pytest.approx(q, rel=max(1e-9, 2 * CROSSING_RTOL * q))
