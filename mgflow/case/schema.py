@@ -174,8 +174,8 @@ BUSES = Key(
         Key(
             "bs_kvar",
             NUMBER,
-            "shunt susceptance, as the reactive power it injects at 1 p.u. and f* "
-            "(> 0 capacitive); follows the frequency",
+            "shunt susceptance, as the reactive power it injects at 1 p.u. and f*: > 0 a capacitor (B "
+            "proportional to the frequency), < 0 a reactor, a fixed inductance (B inversely proportional to it)",
             "kvar",
         ),
     ),
@@ -387,7 +387,8 @@ _CONVERTER = Key(
             NUMBER,
             "carrier frequency in multiples of f* (an integer); in a droop-only island, whose frequency "
             "is an unknown, carrier periods per turn of the unit's own angle (synchronous PWM: each "
-            "unit's carrier locked to its own modulating angle)",
+            "unit's carrier locked to its own modulating angle); at least 11 (below it SPWM's sidebands "
+            "m_f - 4 and 2 m_f - 5 reach the fundamental or another carrier group's orders: refused)",
             "1",
             sign=POSITIVE,
         ),
