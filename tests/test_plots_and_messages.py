@@ -53,7 +53,8 @@ def _drawn(fig: object) -> object:
 
 def _multipliers_result(mu: list[complex]) -> SimpleNamespace:
     values = np.array(mu)
-    return SimpleNamespace(multipliers=values, stable=bool(np.abs(values).max() < 1.0), method="at")
+    stable = bool(np.abs(values).max() < 1.0)
+    return SimpleNamespace(multipliers=values, stable=stable, status="stable" if stable else "unstable", method="at")
 
 
 @pytest.mark.parametrize("mu", [[0.5 + 0.2j, 0.5 - 0.2j, 0.01], [2.5, -1.3 + 0.4j, -1.3 - 0.4j, 0.9]])

@@ -19,6 +19,7 @@ import os
 import threading
 from collections.abc import Sequence
 from concurrent.futures import ProcessPoolExecutor
+from concurrent.futures.process import BrokenProcessPool
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Protocol
@@ -110,7 +111,13 @@ class LocalProcesses:
 
     def run(self, library: Library, calls: Sequence[Call]) -> list[list[FloatArray]]:
         chunks = chunked(calls, self.workers * CHUNKS_PER_WORKER)
-        return [out for part in self._pool.map(run_calls, [library] * len(chunks), chunks) for out in part]
+        try:
+            return [out for part in self._pool.map(run_calls, [library] * len(chunks), chunks) for out in part]
+        except BrokenProcessPool:
+            raise EnvironmentFaultError(
+                "a worker process of --workers ended (killed, or out of memory) before its task was done; "
+                "run again, with fewer --workers or none"
+            ) from None
 
     def close(self) -> None:
         self._pool.shutdown(cancel_futures=True)

@@ -415,7 +415,7 @@ def floquet_figure(result: Any) -> Any:
     mu = np.asarray(result.multipliers)
     circle = np.exp(1j * np.linspace(0, 2 * np.pi, 400))
     plane.plot(circle.real, circle.imag, "k-", lw=0.6, label="unit circle")
-    color = "tab:red" if result.stable is False else "tab:blue"
+    color = "tab:red" if result.status == "unstable" else "tab:blue"
     plane.scatter(mu.real, mu.imag, marker="x", color=color)
     reach = 1.1 * max(1.0, float(np.abs(mu).max(initial=0.0)))
     plane.set_xlim(-reach, reach)
@@ -467,7 +467,7 @@ def _spectrum_figure(result: Any) -> Any:
     for k in range(1, len(shown)):
         if shown[k] - shown[k - 1] > 1:
             ax.axvline(k - 0.5, color="white", lw=2)
-    bands = switching_bands(result.m_f)
+    bands = switching_bands(result.carrier_m_f)
     for label, k in zip(ax.get_xticklabels(), shown, strict=True):
         if any(low <= orders[k] <= high for low, high in bands):
             label.set_color("tab:orange")
