@@ -173,3 +173,22 @@ def test_check_on_json_nested_too_deeply_exits_2(tmp_path, opening):
     result = invoke("check", path, LAB)
     no_traceback(result)
     assert result.exit_code == 2 and str(path) in result.output and "nested too deeply" in result.output
+
+
+def test_an_out_directory_whose_manifest_is_nested_too_deeply_is_refused_not_a_traceback(tmp_path):
+    """Every JSON mgflow reads meets the decoder's depth: the result file (above) and the
+    manifest of an --out directory, which is then one mgflow cannot read."""
+    from click.testing import CliRunner
+
+    from mgflow.cli import main
+    from mgflow.report.output import MANIFEST
+
+    out = tmp_path / "run"
+    out.mkdir()
+    (out / MANIFEST).write_text("[" * 100_000 + "]" * 100_000)
+    (out / "notes.txt").write_text("the user's")
+    result = CliRunner().invoke(main, ["solve", str(CASES / "lab_3dg.yaml"), "--out", str(out)])
+    assert result.exit_code == 2, result.output  # a file of no run mgflow can read: not its to replace
+    assert "internal error" not in result.output and "Traceback" not in result.output
+    assert (out / "notes.txt").read_text() == "the user's"
+    assert (out / MANIFEST).read_text().startswith("[[[")  # nothing replaced

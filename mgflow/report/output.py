@@ -294,7 +294,7 @@ def read_manifest(path: Path, option: str) -> Manifest | None:
         return None
     try:
         data = json.loads(manifest.read_text(encoding="utf-8"))
-    except (OSError, ValueError):
+    except (OSError, ValueError, RecursionError):  # unreadable, or nested past the decoder's depth
         return None
     files = data.get("files") if isinstance(data, dict) else None
     cases = data.get("cases", {}) if isinstance(data, dict) else None
