@@ -58,3 +58,34 @@ def local_cluster(n_workers: int = 2, **kwargs):
         dashboard_address="127.0.0.1:0",
         **kwargs,
     )
+
+
+def rl_shunt_case(r_ohm: float, l_mh: float, bs_kvar: float, v_kv: float = 0.4, f_hz: float = 50.0):
+    """A slack behind a series RL line feeding a bus with one shunt (100 kVA base): the
+    closed forms' circuit, (R + j w L) in series with the shunt's B(w)."""
+    import mgflow
+
+    return mgflow.Case.from_dict(
+        {
+            "mgflow": 1,
+            "name": "rl-shunt",
+            "base": {"s_kva": 100, "v_kv": v_kv, "f_hz": f_hz},
+            "buses": [{"id": "B0"}, {"id": "B1", "bs_kvar": bs_kvar}],
+            "lines": [{"id": "L", "from": "B0", "to": "B1", "r_ohm": r_ohm, "l_mh": l_mh}],
+            "sources": [{"id": "G", "bus": "B0", "kind": "slack", "v_pu": 1.0}],
+        }
+    )
+
+
+def central_jacobian(form, state, x):
+    """The power-flow residual's Jacobian at x by central differences, column by column."""
+    import numpy as np
+
+    columns = []
+    for j in range(len(x)):
+        h = 1e-6 * max(1.0, abs(x[j]))
+        up, down = x.copy(), x.copy()
+        up[j] += h
+        down[j] -= h
+        columns.append((form.residual(form.unpack(up, state)) - form.residual(form.unpack(down, state))) / (2 * h))
+    return np.column_stack(columns)

@@ -6,7 +6,7 @@ import itertools
 
 import numpy as np
 import pytest
-from conftest import CASES
+from conftest import CASES, central_jacobian
 
 import mgflow
 from mgflow.network import compile_network
@@ -54,13 +54,7 @@ def test_jacobian_matches_finite_differences(label, case):
     x = form.pack(state)
     analytic = form.jacobian(state).toarray()
     assert analytic.shape == (form.layout.size, form.layout.size)
-    numeric = np.empty_like(analytic)
-    for j in range(len(x)):
-        h = 1e-6 * max(1.0, abs(x[j]))
-        up, down = x.copy(), x.copy()
-        up[j] += h
-        down[j] -= h
-        numeric[:, j] = (form.residual(form.unpack(up, state)) - form.residual(form.unpack(down, state))) / (2 * h)
+    numeric = central_jacobian(form, state, x)
     scale = np.maximum(1.0, np.abs(analytic).max())
     assert np.max(np.abs(analytic - numeric)) / scale < 1e-7
 

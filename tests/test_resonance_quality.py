@@ -7,6 +7,7 @@ import math
 
 import numpy as np
 import pytest
+from conftest import rl_shunt_case
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
@@ -18,17 +19,8 @@ L_MH, Q_KVAR, V_KV, F_HZ = 2.0, 40.0, 0.4, 50.0
 
 
 def _tank(r_ohm: float) -> mgflow.Case:
-    """A slack behind a series RL line feeding a bus with a capacitor: (R + j w L) || C."""
-    return mgflow.Case.from_dict(
-        {
-            "mgflow": 1,
-            "name": "tank",
-            "base": {"s_kva": 100, "v_kv": V_KV, "f_hz": F_HZ},
-            "buses": [{"id": "B0"}, {"id": "B1", "bs_kvar": Q_KVAR}],
-            "lines": [{"id": "L", "from": "B0", "to": "B1", "r_ohm": r_ohm, "l_mh": L_MH}],
-            "sources": [{"id": "G", "bus": "B0", "kind": "slack", "v_pu": 1.0}],
-        }
-    )
+    """(R + j w L) || C: the RL line into the capacitor."""
+    return rl_shunt_case(r_ohm, L_MH, Q_KVAR, V_KV, F_HZ)
 
 
 def tank_quality(r: float) -> float:

@@ -9,7 +9,7 @@ import math
 import numpy as np
 import pytest
 from click.testing import CliRunner
-from conftest import CASES
+from conftest import CASES, central_jacobian, rl_shunt_case
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
@@ -27,17 +27,7 @@ R_OHM, L_MH, V_KV, F_HZ = 0.5, 2.0, 0.4, 50.0
 
 
 def _feeder(bs_kvar: float) -> mgflow.Case:
-    """A slack behind a series RL line feeding a bus with one shunt."""
-    return mgflow.Case.from_dict(
-        {
-            "mgflow": 1,
-            "name": "shunt",
-            "base": {"s_kva": 100, "v_kv": V_KV, "f_hz": F_HZ},
-            "buses": [{"id": "B0"}, {"id": "B1", "bs_kvar": bs_kvar}],
-            "lines": [{"id": "L", "from": "B0", "to": "B1", "r_ohm": R_OHM, "l_mh": L_MH}],
-            "sources": [{"id": "G", "bus": "B0", "kind": "slack", "v_pu": 1.0}],
-        }
-    )
+    return rl_shunt_case(R_OHM, L_MH, bs_kvar, V_KV, F_HZ)
 
 
 @pytest.mark.parametrize("q_kvar", [-40.0, -3.0, 25.0])
@@ -94,13 +84,7 @@ def test_the_droop_islands_jacobian_is_the_finite_difference_with_a_reactor() ->
     state.nu = 0.991
     x = form.pack(state)
     analytic = form.jacobian(state).toarray()
-    numeric = np.empty_like(analytic)
-    for j in range(len(x)):
-        h = 1e-6 * max(1.0, abs(x[j]))
-        up, down = x.copy(), x.copy()
-        up[j] += h
-        down[j] -= h
-        numeric[:, j] = (form.residual(form.unpack(up, state)) - form.residual(form.unpack(down, state))) / (2 * h)
+    numeric = central_jacobian(form, state, x)
     assert np.max(np.abs(analytic - numeric)) / max(1.0, np.abs(analytic).max()) < 1e-7
 
 
