@@ -14,9 +14,18 @@ from __future__ import annotations
 
 from typing import Any, NamedTuple
 
-import numpy as np
-
 Pair = tuple[Any, Any]  # (real part, imaginary part)
+
+
+def pair_product(a: Pair, b: Pair) -> Pair:
+    """a b of two complex numbers given as (real, imaginary) pairs."""
+    return a[0] * b[0] - a[1] * b[1], a[0] * b[1] + a[1] * b[0]
+
+
+def pair_quotient(a: Pair, b: Pair) -> Pair:
+    """a / b of two complex numbers given as (real, imaginary) pairs."""
+    d = b[0] * b[0] + b[1] * b[1]
+    return (a[0] * b[0] + a[1] * b[1]) / d, (a[1] * b[0] - a[0] * b[1]) / d
 
 
 def series_impedance(r_pu: Any, x_pu: Any, w_pu: Any) -> Pair:
@@ -34,30 +43,20 @@ def series_admittance(r_pu: Any, x_pu: Any, w_pu: Any) -> Pair:
     return re / scale / d, -im / scale / d
 
 
+def series_admittance_derivative(r_pu: Any, x_pu: Any, w_pu: Any) -> Pair:
+    """dY/dw of ``series_admittance``: -j x / Z^2 = -j x Y^2."""
+    g, b = series_admittance(r_pu, x_pu, w_pu)
+    return x_pu * (g * b + b * g), -(x_pu * (g * g - b * b))
+
+
 def capacitor_admittance(b_pu: Any, w_pu: Any) -> Pair:
     """Y = j w b of a capacitance (half of a line's charging, a filter capacitor)."""
     return 0.0, w_pu * b_pu
 
 
-def shunt_admittance(g_pu: Any, b_pu: Any, w_pu: Any) -> Pair:
-    """Y = g + j B(w) of a bus shunt, whose susceptance at omega* b follows its sign: a
-    capacitor's (b > 0) B = w b, a reactor's (b < 0, an inductance: 1 / (j w L) = j b / w)
-    B = b / w. b is data (numbers), w may be a symbol; w > 0 (a reactor has no admittance
-    at w = 0: the stationary frame carries it as a state or not at all)."""
-    capacitive, inductive = _signed_parts(b_pu)
-    return g_pu, w_pu * capacitive + inductive / w_pu
-
-
-def shunt_admittance_derivative(b_pu: Any, w_pu: Any) -> Any:
-    """dB/dw of ``shunt_admittance`` (its conductance does not depend on w)."""
-    capacitive, inductive = _signed_parts(b_pu)
-    return capacitive - inductive / (w_pu * w_pu)
-
-
-def _signed_parts(b_pu: Any) -> Pair:
-    """(max(b, 0), min(b, 0)) by arithmetic, for numbers, numpy arrays and CasADi matrices."""
-    magnitude = abs(b_pu)
-    return 0.5 * (b_pu + magnitude), 0.5 * (b_pu - magnitude)
+def capacitor_admittance_derivative(b_pu: Any) -> Pair:
+    """dY/dw of ``capacitor_admittance``."""
+    return 0.0, b_pu
 
 
 class BranchParts(NamedTuple):
@@ -90,66 +89,6 @@ def pi_two_port(g_s: Any, b_s: Any, y_from: Pair, y_to: Pair, tap_re: Any, tap_i
         tf=(-(g_s * c + b_s * s), -(b_s * c - g_s * s)),
         tt=(g_s + y_to[0], b_s + y_to[1]),
     )
-
-
-def branch_two_port(r_pu: Any, x_pu: Any, b_pu: Any, tap_re: Any, tap_im: Any, w_pu: Any) -> BranchParts:
-    """MATPOWER's branch (a line ``model: pi`` or ``short``, a feeder): a series RL element
-    with half the charging b at each end and an ideal transformer t = ratio e^{j shift} =
-    tap_re + j tap_im at the from end (``pi_two_port``)."""
-    g_s, b_s = series_admittance(r_pu, x_pu, w_pu)
-    b_from, b_to = charging_at_ends(b_pu, tap_re, tap_im)
-    return pi_two_port(g_s, b_s, capacitor_admittance(b_from, w_pu), capacitor_admittance(b_to, w_pu), tap_re, tap_im)
-
-
-class UniformLine(NamedTuple):
-    """A uniform line's exact equivalent π at w and its d/dw (complex arrays)."""
-
-    z_series: Any
-    y_half: Any
-    dz_series: Any
-    dy_half: Any
-
-
-# Below this |theta^2| the hyperbolic ratios are their Taylor series (to theta^6), which
-# the closed forms lose to cancellation; the series' first omitted term is below 1e-17.
-_SERIES_THETA2 = 1e-3
-
-
-def uniform_line(r_pu: Any, x_pu: Any, b_pu: Any, w_pu: Any) -> UniformLine:
-    """The telegrapher's equations solved exactly for a line of total series r + j w x and
-    total shunt j w b (x and b at omega*, spread uniformly along it): with theta^2 = z y,
-    the equivalent π has Z' = z sinh(theta) / theta and, at each end,
-    Y'/2 = (y / 2) tanh(theta / 2) / (theta / 2); at theta -> 0 it is the lumped π.
-    Complex numpy arithmetic (the hyperbolic functions of a complex argument), for the
-    formulations that evaluate numbers: the power flow and the scan."""
-    r, x, b, w = (np.asarray(v, dtype=float) for v in (r_pu, x_pu, b_pu, w_pu))
-    z, y = r + 1j * w * x, 1j * w * b
-    u = z * y
-    du = 1j * (x * y + z * b)  # d(z y)/dw
-    small = np.abs(u) < _SERIES_THETA2
-    safe = np.where(small, 1.0, u)
-    theta = np.sqrt(safe)
-    q = theta / 2.0
-    sinh_ratio = np.where(small, 1 + u / 6 + u**2 / 120 + u**3 / 5040, np.sinh(theta) / theta)
-    d_sinh = np.where(small, 1 / 6 + u / 60 + u**2 / 1680, (np.cosh(theta) - sinh_ratio) / (2 * safe))
-    tanh_ratio = np.where(small, 1 - u / 12 + u**2 / 120 - 17 * u**3 / 20160, np.tanh(q) / q)
-    d_tanh = np.where(small, -1 / 12 + u / 60 - 17 * u**2 / 6720, (q / np.cosh(q) ** 2 - np.tanh(q)) / (8 * q**3))
-    return UniformLine(
-        z_series=z * sinh_ratio,
-        y_half=0.5 * y * tanh_ratio,
-        dz_series=1j * x * sinh_ratio + z * d_sinh * du,
-        dy_half=0.5j * b * tanh_ratio + 0.5 * y * d_tanh * du,
-    )
-
-
-def distributed_two_port(r_pu: Any, x_pu: Any, b_pu: Any, tap_re: Any, tap_im: Any, w_pu: Any) -> BranchParts:
-    """A line ``model: distributed``: its exact equivalent π (``uniform_line``) behind the
-    from end's transformer (``pi_two_port``)."""
-    line = uniform_line(r_pu, x_pu, b_pu, w_pu)
-    y_s = 1.0 / line.z_series
-    tap2 = tap_re * tap_re + tap_im * tap_im
-    y_h = line.y_half
-    return pi_two_port(y_s.real, y_s.imag, (y_h.real / tap2, y_h.imag / tap2), (y_h.real, y_h.imag), tap_re, tap_im)
 
 
 def power_admittance(v_abs2: Any, p_pu: Any, q_pu: Any) -> Pair:

@@ -22,6 +22,7 @@ from mgflow import elements
 from mgflow.case.model import Case
 from mgflow.case.validate import control_node, internal_node_id, one_network
 from mgflow.errors import CaseError
+from mgflow.kinds import impedance_load, line_models, shunt
 
 FloatArray = NDArray[np.float64]
 IntArray = NDArray[np.int64]
@@ -42,7 +43,16 @@ class Branches:
     tap: ComplexArray  # ratio * exp(j shift) at the from end
     s_max_pu: FloatArray  # nan where not given
     n_lines: int  # the first n_lines are lines, the rest feeders
-    distributed: NDArray[np.bool_]  # lines of model distributed: r, x, b are their totals
+    model: IntArray  # the line model's code (``mgflow.kinds.line_models``); distributed: r, x, b are totals
+
+    @cached_property
+    def line_data(self) -> line_models.LineData:
+        return line_models.LineData(self.r_pu, self.x_pu, self.b_pu, self.tap.real, self.tap.imag)
+
+    @cached_property
+    def model_groups(self) -> list[tuple[line_models.LineModel, IntArray]]:
+        """(model, its branches) for each law present, the branches of one law together."""
+        return line_models.groups(self.model)
 
     @property
     def element_ids(self) -> list[str]:
@@ -282,7 +292,11 @@ def _branches_and_impedance_loads(case: Case, nodes: _Nodes, kw: float) -> tuple
         tap=np.concatenate([ratio * np.exp(1j * np.radians(shift_deg)), np.ones(n_feeder)]).astype(complex),
         s_max_pu=np.concatenate([line_s_max * kw, np.full(n_feeder, math.nan)]),
         n_lines=n_line,
-        distributed=np.concatenate([distributed, np.zeros(n_feeder, dtype=bool)]),
+        model=np.array(
+            [line_models.model_code(line.get("model"), b) for line, b in zip(lines, line_imp[2], strict=True)]
+            + [line_models.PI] * n_feeder,
+            dtype=np.int64,
+        ),
     )
     loads = ImpedanceLoads(ids=tuple(load["id"] for load in impedance), node=imp_node, r_pu=imp_z[0], x_pu=imp_z[1])
     return branches, loads
@@ -408,7 +422,7 @@ def compile_network(case: Case) -> Network:
 
 @dataclass(frozen=True)
 class BranchAdmittances:
-    """The four entries of each branch's two-port admittance, and their d/dnu."""
+    """The four entries of each branch's two-port admittance, or their d/dnu."""
 
     yff: ComplexArray
     yft: ComplexArray
@@ -416,84 +430,175 @@ class BranchAdmittances:
     ytt: ComplexArray
 
 
-def refuse_distributed(net: Network, study: str) -> None:
-    """A study whose model takes lumped lines (the time domain, the EOPF) names the first
-    distributed line instead of approximating it silently."""
+def refuse_unsupported(net: Network, study: str) -> None:
+    """A study names the first branch whose line model it does not take (the table in
+    ``mgflow.kinds.line_models``) instead of approximating it silently."""
     br = net.branches
-    if br.distributed.any():
-        line = br.ids[int(np.flatnonzero(br.distributed)[0])]
-        raise CaseError(
-            f"{study} takes lumped lines; {line} is model: distributed (solve, sweep and the passive scan take "
-            "it exactly): give it model: pi with its totals r_ohm, l_mh, c_uf",
-            net.case.source,
-            "lines",
-            line,
-            "model",
-        )
-
-
-def branch_parts(br: Branches, nu: Any) -> elements.BranchParts:
-    """Every branch's two-port at nu (a number or a column of frequencies): MATPOWER's
-    branch (``elements.branch_two_port``), the exact one for the distributed lines."""
-    parts = elements.branch_two_port(br.r_pu, br.x_pu, br.b_pu, br.tap.real, br.tap.imag, nu)
-    if not br.distributed.any():
-        return parts
-    k = br.distributed
-    exact = elements.distributed_two_port(br.r_pu[k], br.x_pu[k], br.b_pu[k], br.tap.real[k], br.tap.imag[k], nu)
-    return elements.BranchParts(
-        *(
-            (_merged(lumped_re, k, line_re), _merged(lumped_im, k, line_im))
-            for (lumped_re, lumped_im), (line_re, line_im) in zip(parts, exact, strict=True)
-        )
+    found = line_models.unsupported(br.model, study)
+    if found is None:
+        return
+    k, model = found
+    takers = [name for name in line_models.ALL_STUDIES if name in model.studies]
+    raise CaseError(
+        f"{study} takes lumped lines; {br.ids[k]} is model: {model.name} (which {', '.join(sorted(takers))} take "
+        "exactly): give it model: pi with its totals r_ohm, l_mh, c_uf",
+        net.case.source,
+        "lines",
+        br.ids[k],
+        "model",
     )
 
 
-def _merged(lumped: Any, k: NDArray[np.bool_], exact: Any) -> FloatArray:
-    """The lumped values with the branches k (the last axis) replaced by ``exact``."""
-    shape = np.broadcast_shapes(np.shape(lumped), (*np.shape(exact)[:-1], len(k)))
-    out = np.array(np.broadcast_to(lumped, shape), dtype=float)
-    out[..., k] = exact
+def branch_parts(br: Branches, nu: Any, derivative: bool = False) -> elements.BranchParts:
+    """Every branch's two-port at nu (a number or a column of frequencies), or its d/dnu,
+    each by its line model (``mgflow.kinds.line_models``)."""
+    groups = br.model_groups
+    if len(groups) == 1:
+        model, _ = groups[0]
+        return model.two_port_dw(br.line_data, nu) if derivative else model.two_port(br.line_data, nu)
+    parts: list[elements.Pair] = [(0.0, 0.0)] * 4
+    for model, k in groups:
+        line = line_models.LineData(*(np.asarray(column)[k] for column in br.line_data))
+        own = model.two_port_dw(line, nu) if derivative else model.two_port(line, nu)
+        parts = [(_merged(re, k, own_re, len(br.ids)), _merged(im, k, own_im, len(br.ids)))
+                 for (re, im), (own_re, own_im) in zip(parts, own, strict=True)]  # fmt: skip
+    return elements.BranchParts(*parts)
+
+
+def _merged(values: Any, k: IntArray, own: Any, n_branch: int) -> FloatArray:
+    """``values`` (broadcast to the branches, the last axis) with the branches k set to ``own``."""
+    shape = np.broadcast_shapes(np.shape(values), (*np.shape(own)[:-1], n_branch))
+    out = np.array(np.broadcast_to(values, shape), dtype=float)
+    out[..., k] = own
     return out
 
 
+def branch_values(br: Branches, nu: Any, derivative: bool = False) -> BranchAdmittances:
+    """``branch_parts`` as complex arrays."""
+    return BranchAdmittances(*(np.asarray(re) + 1j * np.asarray(im) for re, im in branch_parts(br, nu, derivative)))
+
+
 def branch_admittances(br: Branches, nu: float) -> tuple[BranchAdmittances, BranchAdmittances]:
-    """Every branch's two-port at nu (``branch_parts``) and its derivative in nu (the
-    Newton Jacobian's, written by hand)."""
-    value = BranchAdmittances(*(re + 1j * im for re, im in branch_parts(br, nu)))
-    g_s, b_s = elements.series_admittance(br.r_pu, br.x_pu, nu)
-    dys = -1j * br.x_pu * (g_s + 1j * b_s) ** 2  # d/dnu of 1 / (r + j nu x)
-    dytt = dys + 0.5j * br.b_pu
-    if br.distributed.any():
-        k = br.distributed
-        line = elements.uniform_line(br.r_pu[k], br.x_pu[k], br.b_pu[k], nu)
-        dys[k] = -line.dz_series / line.z_series**2
-        dytt[k] = dys[k] + line.dy_half
-    deriv = BranchAdmittances(dytt / np.abs(br.tap) ** 2, -dys / br.tap.conj(), -dys / br.tap, dytt)
-    return value, deriv
+    """Every branch's two-port at nu and its derivative in nu (the Newton Jacobian's)."""
+    return branch_values(br, nu), branch_values(br, nu, derivative=True)
+
+
+@dataclass(frozen=True)
+class SparsePattern:
+    """An admittance matrix's pattern (CSR, or CSC where column-major) over the kept nodes,
+    and where each element entry (``Assembler.entries``) adds into its data."""
+
+    indices: NDArray[np.int32]
+    indptr: NDArray[np.int32]
+    n: int
+    linear: IntArray  # each stored entry's major * n + minor position
+    kept: IntArray  # the entries between kept nodes
+    slot: IntArray  # each kept entry's place in the data
+    n_entries: int
+
+    @cached_property
+    def assembly(self) -> sp.csr_matrix:
+        """(data, entries): the data as one sparse product of the entries, for a batch."""
+        ones = np.ones(len(self.kept))
+        return sp.csr_matrix((ones, (self.slot, self.kept)), shape=(len(self.linear), self.n_entries))
+
+    def fill(self, values: ComplexArray) -> tuple[FloatArray, FloatArray]:
+        """(real, imaginary) data of one matrix from its entries' values."""
+        if len(self.kept) != self.n_entries:
+            values = values[self.kept]
+        n = len(self.linear)
+        re = np.bincount(self.slot, weights=values.real, minlength=n)
+        im = np.bincount(self.slot, weights=values.imag, minlength=n)
+        return re.astype(float, copy=False), im.astype(float, copy=False)
+
+
+class Assembler:
+    """The admittance matrix from the element laws, for the power flow (Y and dY/dnu at one
+    nu, ``Admittance``) and the scan (Y at a batch of frequencies, ``mgflow.scan.network``):
+    its entries are every branch's two-port by its line model (``mgflow.kinds.line_models``),
+    then each node's elements to ground, the bus shunt (``mgflow.kinds.shunt``) and the
+    impedance loads (``mgflow.kinds.impedance_load``); ``pattern`` says where each adds."""
+
+    def __init__(self, net: Network) -> None:
+        self.net = net
+        br, n = net.branches, net.n_node
+        nodes = np.arange(n)
+        self.rows: IntArray = np.concatenate([br.f, br.f, br.t, br.t, nodes])
+        self.cols: IntArray = np.concatenate([br.f, br.t, br.f, br.t, nodes])
+
+    @cached_property
+    def load_scatter(self) -> sp.csr_matrix:
+        """(impedance loads, nodes): each load adds to its node (for a batch of frequencies)."""
+        return scatter(self.net.impedance_loads.node, self.net.n_node)
+
+    def branches(self, nu: Any, derivative: bool = False) -> BranchAdmittances:
+        return branch_values(self.net.branches, nu, derivative)
+
+    def impedance_loads(self, nu: Any, derivative: bool = False) -> ComplexArray:
+        """Each impedance load's admittance at nu (a number or a column), or its d/dnu."""
+        il = self.net.impedance_loads
+        law = impedance_load.admittance_derivative if derivative else impedance_load.admittance
+        g, b = law(il.r_pu, il.x_pu, nu)
+        return np.asarray(g + 1j * b)
+
+    def nodes(self, nu: Any, derivative: bool = False, impedance_scale: FloatArray | None = None) -> ComplexArray:
+        """(nodes,) at a number nu, or (frequencies, nodes) at a column: every element to
+        ground at each node (the bus shunt, the impedance loads times their scale), or d/dnu."""
+        net = self.net
+        if derivative:
+            g, b = shunt.admittance_derivative(net.b_shunt_pu, nu)
+        else:
+            g, b = shunt.admittance(net.g_shunt_pu, net.b_shunt_pu, nu)
+        y_load = self.impedance_loads(nu, derivative)
+        if impedance_scale is not None:
+            y_load = impedance_scale * y_load
+        if np.ndim(nu) == 0:
+            return np.asarray(g + 1j * b + accumulate(net.impedance_loads.node, y_load, net.n_node))
+        total: ComplexArray = np.asarray(g + 1j * b, dtype=complex) * np.ones((len(nu), net.n_node))
+        if len(net.impedance_loads.ids):
+            total += y_load @ self.load_scatter
+        return total
+
+    def entries(self, nu: float, derivative: bool = False, impedance_scale: FloatArray | None = None) -> ComplexArray:
+        """Every entry's value at one nu, in the order of ``rows`` and ``cols``."""
+        parts = self.branches(nu, derivative)
+        return np.concatenate([parts.yff, parts.yft, parts.ytf, parts.ytt, self.nodes(nu, derivative, impedance_scale)])
+
+    def pattern(self, position: IntArray | None = None, column_major: bool = False) -> SparsePattern:
+        """The pattern between the nodes with a ``position`` (>= 0: its row and column), all
+        nodes in their order where None."""
+        position = np.arange(self.net.n_node) if position is None else position
+        m = int(np.count_nonzero(position >= 0))
+        rows, cols = (self.cols, self.rows) if column_major else (self.rows, self.cols)
+        kept = np.flatnonzero((position[rows] >= 0) & (position[cols] >= 0))
+        linear = position[rows[kept]] * m + position[cols[kept]]
+        unique, slot = np.unique(linear, return_inverse=True)
+        counts = np.bincount(unique // m, minlength=m)
+        return SparsePattern(
+            indices=(unique % m).astype(np.int32),
+            indptr=np.concatenate([[0], np.cumsum(counts)]).astype(np.int32),
+            n=m,
+            linear=unique,
+            kept=kept,
+            slot=slot,
+            n_entries=len(rows),
+        )
 
 
 class Admittance:
     """Y(nu) and dY/dnu on a fixed sparsity pattern, refilled in O(nnz) per frequency."""
 
     def __init__(self, net: Network) -> None:
-        br, il = net.branches, net.impedance_loads
+        self.assembler = Assembler(net)
+        pattern = self.assembler.pattern()
         n = net.n_node
-        nodes = np.arange(n)
-        rows = np.concatenate([br.f, br.f, br.t, br.t, nodes])
-        cols = np.concatenate([br.f, br.t, br.f, br.t, nodes])
-        linear = rows * n + cols
-        unique, self._slot = np.unique(linear, return_inverse=True)
-        self._n = n
-        self._nnz = len(unique)
-        self._indices = (unique % n).astype(np.int32)
+        self._pattern = pattern
         # The pattern, in the order of Y.data, for formulations that work entry by entry.
-        self.pattern_rows: IntArray = (unique // n).astype(np.int64)
-        self.pattern_cols: IntArray = (unique % n).astype(np.int64)
-        self.diagonal_slot: IntArray = np.searchsorted(unique, nodes * n + nodes).astype(np.int64)
-        counts = np.bincount(unique // n, minlength=n)
-        self._indptr = np.concatenate([[0], np.cumsum(counts)]).astype(np.int32)
-        self._net = net
-        self._il_node = il.node
+        self.pattern_rows: IntArray = (pattern.linear // n).astype(np.int64)
+        self.pattern_cols: IntArray = (pattern.linear % n).astype(np.int64)
+        nodes = np.arange(n)
+        self.diagonal_slot: IntArray = np.searchsorted(pattern.linear, nodes * n + nodes).astype(np.int64)
+        self._n = n
         self._matrices: dict[bool, sp.csr_matrix] = {}
         self._filled_at: dict[bool, float] = {}
         self.impedance_scale: FloatArray = np.ones(len(net.impedance_loads.ids))
@@ -505,35 +610,22 @@ class Admittance:
 
     def impedance_load_admittance(self, nu: float) -> ComplexArray:
         """The admittance of each impedance load at nu, in p.u."""
-        il = self._net.impedance_loads
-        g, b = elements.series_admittance(il.r_pu, il.x_pu, nu)
-        return np.asarray(self.impedance_scale * (g + 1j * b))
-
-    def _shunt(self, nu: float, derivative: bool) -> ComplexArray:
-        """Bus shunts and impedance loads at each node, or their d/dnu."""
-        net = self._net
-        il = net.impedance_loads
-        if derivative:
-            d_load = -1j * il.x_pu * self.impedance_scale / (il.r_pu + 1j * nu * il.x_pu) ** 2
-            d_shunt = elements.shunt_admittance_derivative(net.b_shunt_pu, nu)
-            return np.asarray(1j * d_shunt + accumulate(il.node, d_load, self._n))
-        g, b = elements.shunt_admittance(net.g_shunt_pu, net.b_shunt_pu, nu)
-        return np.asarray(g + 1j * b + accumulate(il.node, self.impedance_load_admittance(nu), self._n))
+        return np.asarray(self.impedance_scale * self.assembler.impedance_loads(nu))
 
     def _at(self, nu: float, derivative: bool) -> sp.csr_matrix:
         # One matrix object each for Y and dY/dnu, refilled when the frequency changes:
         # building a scipy matrix costs more than a small network's whole iteration.
+        pattern = self._pattern
         if derivative not in self._matrices:
             self._matrices[derivative] = sp.csr_matrix(
-                (np.zeros(self._nnz, dtype=complex), self._indices, self._indptr), shape=(self._n, self._n)
+                (np.zeros(len(pattern.linear), dtype=complex), pattern.indices, pattern.indptr),
+                shape=(self._n, self._n),
             )
         matrix = self._matrices[derivative]
         if self._filled_at.get(derivative) != nu:
-            value, deriv = branch_admittances(self._net.branches, nu)
-            parts = deriv if derivative else value
-            values = np.concatenate([parts.yff, parts.yft, parts.ytf, parts.ytt, self._shunt(nu, derivative)])
-            matrix.data[:] = np.bincount(self._slot, weights=values.real, minlength=self._nnz)
-            matrix.data += 1j * np.bincount(self._slot, weights=values.imag, minlength=self._nnz)
+            re, im = pattern.fill(self.assembler.entries(nu, derivative, self.impedance_scale))
+            matrix.data[:] = re
+            matrix.data += 1j * im
             self._filled_at[derivative] = nu
         return matrix
 
@@ -550,3 +642,8 @@ def accumulate(index: IntArray, values: ComplexArray, n: int) -> ComplexArray:
     return np.bincount(index, weights=values.real, minlength=n) + 1j * np.bincount(
         index, weights=values.imag, minlength=n
     )
+
+
+def scatter(node: IntArray, n: int) -> sp.csr_matrix:
+    """(elements, nodes): element k adds to node[k]."""
+    return sp.csr_matrix((np.ones(len(node)), (np.arange(len(node)), node)), shape=(len(node), n))

@@ -9,6 +9,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from mgflow import elements
+from mgflow.kinds import line_models
 
 positive = st.floats(1e-6, 1e3, allow_nan=False)
 real = st.floats(-1e3, 1e3, allow_nan=False)
@@ -33,7 +34,7 @@ def test_branch_two_port_is_the_pi_model_with_an_ideal_transformer(r, x, b, rati
     # section; the currents into both ends for two independent voltage vectors.
     t = ratio * np.exp(1j * shift)
     ys, yc = 1.0 / complex(r, w * x), 0.5j * w * b
-    parts = elements.branch_two_port(r, x, b, t.real, t.imag, w)
+    parts = _lumped_two_port(r, x, b, t.real, t.imag, w)
     y = {k: complex(*getattr(parts, k)) for k in ("ff", "ft", "tf", "tt")}
     for vf, vt in ((1.0 + 0.2j, 0.9 - 0.1j), (0.3j, 1.1)):
         v_inner = vf / t  # the from voltage seen through the transformer
@@ -66,12 +67,16 @@ def test_power_admittance_draws_its_power(v_re, v_im, p, q):
     assert abs(v * np.conj(y * v) - complex(p, q)) <= 1e-9 * (1 + abs(complex(p, q)))
 
 
+def _lumped_two_port(r, x, b, tap_re, tap_im, w):
+    return line_models.MODELS[line_models.PI].two_port(line_models.LineData(r, x, b, tap_re, tap_im), w)
+
+
 def test_numpy_and_casadi_evaluate_one_law_alike():
     w = ca.SX.sym("w")
     r, x, b, ratio, shift = 0.02, 0.08, 0.01, 0.97, 0.1
     t = ratio * np.exp(1j * shift)
-    symbolic = ca.Function("f", [w], [ca.vertcat(*[v for pair in elements.branch_two_port(
+    symbolic = ca.Function("f", [w], [ca.vertcat(*[v for pair in _lumped_two_port(
         r, x, b, t.real, t.imag, w) for v in pair])])  # fmt: skip
     for speed in (0.0, 0.98, 1.0, 13.0):
-        numeric = [v for pair in elements.branch_two_port(r, x, b, t.real, t.imag, speed) for v in pair]
+        numeric = [v for pair in _lumped_two_port(r, x, b, t.real, t.imag, speed) for v in pair]
         assert np.allclose(np.array(symbolic(speed)).ravel(), numeric, rtol=1e-14, atol=1e-14)

@@ -14,8 +14,8 @@ import yaml
 from click.testing import CliRunner
 
 import mgflow
-from mgflow import elements
 from mgflow.cli import main
+from mgflow.kinds import line_models
 from mgflow.network import branch_admittances, compile_network
 from mgflow.scan.run import scan
 
@@ -115,7 +115,7 @@ def test_the_distributed_lines_frequency_derivative_is_the_difference_quotient(n
     """The Newton Jacobian's d/dnu of the exact two-port (series near theta = 0 and the
     closed forms beyond) against a central difference."""
     net = compile_network(_case([_distributed("L", "B0", "B1")], ["B0", "B1"]))
-    assert net.branches.distributed.all()
+    assert (net.branches.model == line_models.DISTRIBUTED).all()
     _, deriv = branch_admittances(net.branches, nu)
     h = 1e-6 * nu
     up, _ = branch_admittances(net.branches, nu + h)
@@ -131,11 +131,11 @@ def test_the_hyperbolic_ratios_are_the_closed_forms_either_side_of_the_series_th
     r, x, b = 0.3, 1.0, 1e-3
     for theta2 in (0.999e-3, 1.001e-3):
         nu = math.sqrt(theta2 / (x * b))  # |z y| ~ nu^2 x b where r << nu x
-        line = elements.uniform_line(r, x, b, nu)
+        line = line_models.uniform_line(r, x, b, nu)
         z, y = r + 1j * nu * x, 1j * nu * b
         theta = cmath.sqrt(z * y)
-        assert line.z_series == pytest.approx(z * cmath.sinh(theta) / theta, rel=1e-14)
-        assert line.y_half == pytest.approx(y / 2 * cmath.tanh(theta / 2) / (theta / 2), rel=1e-14)
+        assert complex(*line.z_series) == pytest.approx(z * cmath.sinh(theta) / theta, rel=1e-14)
+        assert complex(*line.y_half) == pytest.approx(y / 2 * cmath.tanh(theta / 2) / (theta / 2), rel=1e-14)
 
 
 def test_series_and_parallel_resonances_are_the_closed_forms_minimum_and_maximum():

@@ -14,11 +14,11 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 import mgflow
-from mgflow import elements
 from mgflow.cli import main
 from mgflow.dynamics.builder import build_model
 from mgflow.dynamics.operating_point import power_flow_point
 from mgflow.errors import CaseError
+from mgflow.kinds import shunt
 from mgflow.network import Admittance, compile_network
 from mgflow.pf.formulation import Formulation
 from mgflow.scan.run import scan
@@ -53,12 +53,12 @@ def test_the_scanned_shunt_is_an_inductance_or_a_capacitance_by_its_sign(q_kvar:
     w=st.floats(0.05, 60.0),
 )
 def test_the_shunt_law_is_w_b_or_b_over_w_and_its_derivative_the_finite_difference(b: float, w: float) -> None:
-    g, im = elements.shunt_admittance(0.2, b, w)
+    g, im = shunt.admittance(0.2, b, w)
     assert g == 0.2
     assert im == pytest.approx(w * b if b > 0 else b / w, rel=1e-15)
     h = 1e-6 * w
-    numeric = (elements.shunt_admittance(0.2, b, w + h)[1] - elements.shunt_admittance(0.2, b, w - h)[1]) / (2 * h)
-    assert elements.shunt_admittance_derivative(b, w) == pytest.approx(numeric, rel=1e-7)
+    numeric = (shunt.admittance(0.2, b, w + h)[1] - shunt.admittance(0.2, b, w - h)[1]) / (2 * h)
+    assert shunt.admittance_derivative(b, w)[1] == pytest.approx(numeric, rel=1e-7)
 
 
 def _droop_island_with_a_reactor() -> mgflow.Case:

@@ -24,7 +24,8 @@ from mgflow.dynamics.complex_sx import ZERO, Cx
 from mgflow.dynamics.model import Invariant, Model, StationaryParts, droop_slopes_pu
 from mgflow.dynamics.parameters import Dynamics, compile_dynamics
 from mgflow.errors import CaseError
-from mgflow.network import HIERARCHICAL, FloatArray, IntArray, Network, compile_network, refuse_distributed
+from mgflow.kinds import line_models, shunt
+from mgflow.network import HIERARCHICAL, FloatArray, IntArray, Network, compile_network, refuse_unsupported
 
 
 class _Symbols:
@@ -160,7 +161,7 @@ def build_model(
     """
     net = net if net is not None else compile_network(case)
     dyn = compile_dynamics(net)
-    _check_supported(case, net)
+    _check_supported(case, net, line_models.PSS if stationary else line_models.TIME_DOMAIN)
     b_node = _node_capacitance(net)
     b_node[net.units.node] += dyn.units.b_f_pu
     kinds = _node_kinds(case, net)
@@ -385,7 +386,7 @@ def _shunts(t: _Tables, c: _Context) -> None:
                 str(net.node_ids[k]),
                 "bs_kvar",
             )
-        y = Cx(*elements.shunt_admittance(g, reactor, c.frame)) if reactor < 0.0 else Cx(g, 0.0)
+        y = Cx(*shunt.admittance(g, reactor, c.frame)) if reactor < 0.0 else Cx(g, 0.0)
         if capacitor != 0.0:
             y = y + Cx(*elements.capacitor_admittance(capacitor, c.frame))
         if g != 0.0 or reactor != 0.0 or capacitor != 0.0:
@@ -643,8 +644,8 @@ def _assemble(
     )
 
 
-def _check_supported(case: Case, net: Network) -> None:
-    refuse_distributed(net, "the time-domain model")
+def _check_supported(case: Case, net: Network, study: str) -> None:
+    refuse_unsupported(net, study)
     br = net.branches
     negative = np.flatnonzero(br.x_pu < 0.0)
     if len(negative):

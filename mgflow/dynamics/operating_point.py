@@ -12,7 +12,8 @@ from mgflow import devices, elements
 from mgflow.case.model import Case
 from mgflow.dynamics.model import Model
 from mgflow.errors import ConvergenceError
-from mgflow.network import Admittance, ComplexArray, FloatArray, IntArray, accumulate
+from mgflow.kinds import impedance_load, line_models, shunt
+from mgflow.network import Admittance, Branches, ComplexArray, FloatArray, IntArray, accumulate
 from mgflow.pf.result import PowerFlowResult
 from mgflow.pf.solve import solve
 
@@ -93,14 +94,17 @@ def phasor_point(model: Model, v: ComplexArray, nu: float, u_v: FloatArray) -> t
     vmag = np.abs(v)
     outflow = np.zeros(net.n_node, dtype=complex)
     br = net.branches
-    g_s, b_s = elements.series_admittance(br.r_pu, br.x_pu, nu)
+    # The series element of each branch's π (the time-domain models take the lumped ones,
+    # whose charging is in the node capacitors below).
+    g_s, b_s = _series_admittances(br, nu)
     currents = (v[br.f] / br.tap - v[br.t]) * (g_s + 1j * b_s)
     outflow += accumulate(br.f, currents / br.tap.conj(), net.n_node) - accumulate(br.t, currents, net.n_node)
     for b, name in enumerate(br.ids):
         if f"{name}.i.d" in xi:
             put(f"{name}.i", complex(currents[b]))
     il = net.impedance_loads
-    i_imp = v[il.node] * Admittance(net).impedance_load_admittance(nu)
+    g_il, b_il = impedance_load.admittance(il.r_pu, il.x_pu, nu)
+    i_imp = v[il.node] * (g_il + 1j * b_il)
     outflow += accumulate(il.node, i_imp, net.n_node)
     for k, name in enumerate(il.ids):
         if f"{name}.i.d" in xi:
@@ -117,7 +121,7 @@ def phasor_point(model: Model, v: ComplexArray, nu: float, u_v: FloatArray) -> t
     outflow -= accumulate(src.node[pq], i_src[pq], net.n_node)
     for pq_k in np.flatnonzero(pq):
         put(f"{src.ids[pq_k]}.i", complex(i_src[pq_k]))
-    g_sh, b_sh = elements.shunt_admittance(net.g_shunt_pu, np.minimum(net.b_shunt_pu, 0.0), nu)
+    g_sh, b_sh = shunt.admittance(net.g_shunt_pu, np.minimum(net.b_shunt_pu, 0.0), nu)
     outflow += (g_sh + 1j * b_sh) * v
     for name, y in zip(pl.ids, y_load, strict=True):
         xs[xi[f"{name}.g_pu"]] = y.real
@@ -154,6 +158,15 @@ def phasor_point(model: Model, v: ComplexArray, nu: float, u_v: FloatArray) -> t
             xs[xi[f"{src_id}.delta"]] = float(np.angle(v[src.node[s_k]]))
             xs[xi[f"{src_id}.xi"]] = omega * (nu - 1.0) / dyn.source_ki[s_k]
     return xs, zs
+
+
+def _series_admittances(br: Branches, nu: float) -> tuple[FloatArray, FloatArray]:
+    """Each branch's series admittance at nu by its line model."""
+    g_s, b_s = np.zeros(len(br.ids)), np.zeros(len(br.ids))
+    for model, k in br.model_groups:
+        line = line_models.LineData(*(np.asarray(column)[k] for column in br.line_data))
+        g_s[k], b_s[k] = model.pi(line, nu).series
+    return g_s, b_s
 
 
 def project_invariants(model: Model, x: FloatArray, held: IntArray) -> FloatArray:

@@ -24,7 +24,8 @@ import numpy as np
 from mgflow import devices, elements
 from mgflow.case.model import Case
 from mgflow.errors import CaseError
-from mgflow.network import DROOP, FloatArray, IntArray, Network, compile_network, refuse_distributed
+from mgflow.kinds import impedance_load, line_models, shunt
+from mgflow.network import DROOP, Branches, FloatArray, IntArray, Network, compile_network, refuse_unsupported
 
 NO_LIMIT_PU = 1e6  # a capacity that never binds, for units without s_max_kva
 MAX_STABILITY_CUTS = 8
@@ -133,7 +134,7 @@ def decision_box(case: Case, key: str, nominal: FloatArray) -> tuple[FloatArray,
 
 
 def _check_supported(case: Case, net: Network) -> None:
-    refuse_distributed(net, "the EOPF")
+    refuse_unsupported(net, line_models.EOPF)
     if (net.units.control != DROOP).any():
         bad = [u for u, c in zip(net.units.ids, net.units.control, strict=True) if c != DROOP]
         raise CaseError(
@@ -357,13 +358,11 @@ def _column(values: Any) -> Any:
 
 def _network_injections(net: Network, vm: Any, theta: Any, nu: Any) -> tuple[Any, Any]:
     """P and Q flowing from each node into the network (branches, shunts, impedance loads)
-    by the element laws of ``mgflow.elements``, in real arithmetic:
+    by the element laws (``mgflow.kinds``: line models, shunt, impedance load), in real arithmetic:
     S_f = conj(y_ff) V_f^2 + conj(y_ft) V_f V_t e^{j(theta_f - theta_t)}."""
     br = net.branches
     n = net.n_node
-    (g_ff, b_ff), (g_ft, b_ft), (g_tf, b_tf), (g_tt, b_tt) = elements.branch_two_port(
-        _column(br.r_pu), _column(br.x_pu), _column(br.b_pu), _column(br.tap.real), _column(br.tap.imag), nu
-    )
+    (g_ff, b_ff), (g_ft, b_ft), (g_tf, b_tf), (g_tt, b_tt) = _two_ports(br, nu)
     f, t = br.f.tolist(), br.t.tolist()
     vf, vt = _pick(vm, f), _pick(vm, t)
     dth = _pick(theta, f) - _pick(theta, t)
@@ -374,14 +373,31 @@ def _network_injections(net: Network, vm: Any, theta: Any, nu: Any) -> tuple[Any
     q_t = -b_tt * vt**2 + vf * vt * (-g_tf * sin_d - b_tf * cos_d)
     cf, ct = _incidence(br.f, n), _incidence(br.t, n)
     il = net.impedance_loads
-    g_il, b_il = elements.series_admittance(_column(il.r_pu), _column(il.x_pu), nu)
-    g_bus, b_bus = elements.shunt_admittance(_column(net.g_shunt_pu), _column(net.b_shunt_pu), nu)
+    g_il, b_il = impedance_load.admittance(_column(il.r_pu), _column(il.x_pu), nu)
+    g_bus, b_bus = shunt.admittance(_column(net.g_shunt_pu), _column(net.b_shunt_pu), nu)
     to_node_il = _incidence(il.node, n)
     g_sh = g_bus + ca.mtimes(to_node_il, g_il)
     b_sh = b_bus + ca.mtimes(to_node_il, b_il)
     p_net = ca.mtimes(cf, p_f) + ca.mtimes(ct, p_t) + g_sh * vm**2
     q_net = ca.mtimes(cf, q_f) + ca.mtimes(ct, q_t) - b_sh * vm**2
     return p_net, q_net
+
+
+def _two_ports(br: Branches, nu: Any) -> elements.BranchParts:
+    """Every branch's two-port at the symbol nu by its line model, as columns: the law of
+    the branches' first group for all, then each other group's rows set by its own."""
+    (first, _), *others = br.model_groups
+    columns = line_models.LineData(*(_column(column) for column in br.line_data))
+    parts = [list(pair) for pair in first.two_port(columns, nu)]
+    for model, k in others:
+        own = model.two_port(line_models.LineData(*(_column(np.asarray(c)[k]) for c in br.line_data)), nu)
+        rows = k.tolist()
+        for pair, own_pair in zip(parts, own, strict=True):
+            for i in range(2):
+                value = ca.SX(pair[i]) if not isinstance(pair[i], ca.SX) else pair[i]
+                value[rows] = own_pair[i]
+                pair[i] = value
+    return elements.BranchParts(*(tuple(pair) for pair in parts))
 
 
 def _variable_bounds(

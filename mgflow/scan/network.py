@@ -1,10 +1,12 @@
 """The network seen at a frequency f: its admittance matrix at nu = f / f* for many
-frequencies at once, with every element by its law in ``mgflow.elements``.
+frequencies at once, the power flow's elements assembled by ``mgflow.network.Assembler``
+(each by its law: ``mgflow.kinds.line_models``, ``shunt``, ``impedance_load``) with the
+scan's own (power loads, filters) beside them.
 
 What each element is in the scan (the usual harmonic-scan assumptions, documented in the
 README):
-- lines and feeders: MATPOWER's branch (series RL, half its charging at each end), or a
-  distributed line's exact two-port, as in the power flow;
+- lines and feeders: each by its line model, as in the power flow (MATPOWER's branch:
+  series RL, half its charging at each end; a distributed line's exact two-port);
 - bus shunts and impedance loads: as in the power flow, at nu;
 - power loads (``POWER_LOAD_LAWS``): ``impedance``, the impedance that draws their power at
   the power flow's voltage and frequency (series R with an inductance where Q > 0, with a
@@ -30,22 +32,21 @@ from numpy.typing import NDArray
 from mgflow import devices, elements
 from mgflow.case.model import Case
 from mgflow.dynamics.parameters import unit_filters_pu
-from mgflow.network import ComplexArray, FloatArray, IntArray, Network, branch_parts, compile_network
+from mgflow.network import (
+    Assembler,
+    ComplexArray,
+    FloatArray,
+    IntArray,
+    Network,
+    SparsePattern,
+    compile_network,
+    scatter,
+)
 from mgflow.pf.result import PowerFlowResult
 from mgflow.pf.solve import solve
 
 DENSE_MAX = 300  # open nodes up to which the frequencies are solved together as dense matrices
 POWER_LOAD_LAWS = ("impedance", "admittance")
-
-
-@dataclass(frozen=True)
-class SparsePattern:
-    indices: IntArray
-    indptr: IntArray
-    n: int
-    assembly: (
-        sp.csr_matrix
-    )  # (CSC data, entries): each entry (branch parts, then node shunts) between open nodes summed into its place
 
 
 @dataclass(frozen=True)
@@ -68,12 +69,16 @@ class ScanNetwork:
         return position
 
     @functools.cached_property
-    def scatters(self) -> tuple[sp.csr_matrix, sp.csr_matrix, sp.csr_matrix]:
-        """(elements, nodes) for the impedance loads, the power loads and the filters: each
-        element adds to its node (built once: a refinement asks for one frequency at a time)."""
-        net = self.net
-        nodes = (net.impedance_loads.node, net.power_loads.node, self.filter_node)
-        return tuple(_scatter(node, net.n_node) for node in nodes)  # type: ignore[return-value]
+    def assembler(self) -> Assembler:
+        """The network's elements as the power flow has them (branches, shunts, impedance loads)."""
+        return Assembler(self.net)
+
+    @functools.cached_property
+    def scatters(self) -> tuple[sp.csr_matrix, sp.csr_matrix]:
+        """(elements, nodes) for the power loads and the filters: each element adds to its
+        node (built once: a refinement asks for one frequency at a time)."""
+        n = self.net.n_node
+        return scatter(self.net.power_loads.node, n), scatter(self.filter_node, n)
 
     @functools.cached_property
     def branch_scatters(self) -> tuple[sp.csr_matrix, ...]:
@@ -81,12 +86,13 @@ class ScanNetwork:
         in the flattened dense matrix."""
         br, n = self.net.branches, self.net.n_node
         ends = ((br.f, br.f), (br.f, br.t), (br.t, br.f), (br.t, br.t))
-        return tuple(_scatter(rows * n + cols, n * n) for rows, cols in ends)
+        return tuple(scatter(rows * n + cols, n * n) for rows, cols in ends)
 
     @functools.cached_property
     def pattern(self) -> SparsePattern:
-        """Built on the first sparse solve (large networks) and kept with the network."""
-        return sparse_pattern(self)
+        """The pattern between the open nodes in column-major (CSC) order, built on the first
+        sparse solve (large networks) and kept with the network."""
+        return self.assembler.pattern(self.position, column_major=True)
 
     @property
     def z_base_ohm(self) -> FloatArray:
@@ -132,20 +138,15 @@ def scan_network(case: Case, power_loads_as: str = "impedance") -> ScanNetwork:
 
 def shunts(sn: ScanNetwork, nu: FloatArray, negative: NDArray[np.bool_] | None = None) -> ComplexArray:
     """(frequencies, nodes): every element to ground at each node at each nu, as phasors of
-    the positive sequence, or of the negative one where ``negative``."""
-    net, nu_col = sn.net, nu[:, None]
-    g, b = elements.shunt_admittance(net.g_shunt_pu, net.b_shunt_pu, nu_col)
-    total: ComplexArray = np.asarray(g + 1j * b, dtype=complex) * np.ones((len(nu), net.n_node))
-    il = net.impedance_loads
+    the positive sequence, or of the negative one where ``negative``: the power flow's
+    (``Assembler.nodes``), the power loads and the units' filters."""
+    nu_col = nu[:, None]
+    total = sn.assembler.nodes(nu_col)
     g_c, b_c = elements.capacitor_admittance(sn.filter_b_pu, nu_col)
-    parts = (
-        _series(il.r_pu, il.x_pu, nu_col),
-        _power_loads(sn, nu_col, negative),
-        _series(sn.filter_r_pu, sn.filter_x_pu, nu_col) + 1j * b_c + g_c,
-    )
-    for values, scatter in zip(parts, sn.scatters, strict=True):
-        if scatter.shape[0]:
-            total += values @ scatter
+    parts = (_power_loads(sn, nu_col, negative), _series(sn.filter_r_pu, sn.filter_x_pu, nu_col) + 1j * b_c + g_c)
+    for values, element_scatter in zip(parts, sn.scatters, strict=True):
+        if element_scatter.shape[0]:
+            total += values @ element_scatter
     return total
 
 
@@ -168,19 +169,14 @@ def _series(r: FloatArray, x: FloatArray, w: FloatArray) -> ComplexArray:
     return np.asarray(g + 1j * b, dtype=complex)
 
 
-def _scatter(node: IntArray, n: int) -> sp.csr_matrix:
-    """(elements, nodes): element k adds to node[k]."""
-    return sp.csr_matrix((np.ones(len(node)), (np.arange(len(node)), node)), shape=(len(node), n))
-
-
 def admittance_stack(sn: ScanNetwork, nu: FloatArray, negative: NDArray[np.bool_] | None = None) -> ComplexArray:
     """(frequencies, open, open): the admittance matrix at each nu, shorted nodes removed."""
-    net = sn.net
-    br, n = net.branches, net.n_node
-    parts = branch_parts(br, nu[:, None])
+    n = sn.net.n_node
+    parts = sn.assembler.branches(nu[:, None])
     flat = np.zeros((len(nu), n * n), dtype=complex)
-    for (re, im), scatter in zip(parts, sn.branch_scatters, strict=True):
-        flat += (np.asarray(re) + 1j * np.asarray(im)) @ scatter
+    # Each part's sum, then the parts in turn: the order the scan's figures were made in.
+    for part, part_scatter in zip((parts.yff, parts.yft, parts.ytf, parts.ytt), sn.branch_scatters, strict=True):
+        flat += part @ part_scatter
     diagonal = np.arange(n) * (n + 1)
     flat[:, diagonal] += shunts(sn, nu, negative)
     full = flat.reshape(len(nu), n, n)
@@ -214,14 +210,18 @@ def sparse_admittances(
     """The sparse admittance matrix at each nu, shorted nodes removed (large networks): the
     pattern built once, the element laws evaluated for a chunk of frequencies at once and
     summed into it by one sparse product."""
-    br = sn.net.branches
     pattern = sn.pattern
     for start in range(0, len(nu), SPARSE_CHUNK):
         part = slice(start, start + SPARSE_CHUNK)
-        parts = branch_parts(br, nu[part, None])
+        parts = sn.assembler.branches(nu[part, None])
         values = np.hstack(
-            [np.asarray(re) + 1j * np.asarray(im) for re, im in parts]
-            + [shunts(sn, nu[part], None if negative is None else negative[part])]
+            [
+                parts.yff,
+                parts.yft,
+                parts.ytf,
+                parts.ytt,
+                shunts(sn, nu[part], None if negative is None else negative[part]),
+            ]
         )
         data = np.ascontiguousarray((pattern.assembly @ values.T).T)  # rows handed to SuperLU
         for row in data:
@@ -231,23 +231,3 @@ def sparse_admittances(
 def admittance_at(sn: ScanNetwork, nu: float, negative: bool = False) -> sp.csc_matrix:
     """The sparse admittance matrix at one nu (``sparse_admittances``)."""
     return next(sparse_admittances(sn, np.array([nu]), np.array([negative])))
-
-
-def sparse_pattern(sn: ScanNetwork) -> SparsePattern:
-    """The admittance matrix's pattern between the open nodes, and where each entry goes."""
-    br, n = sn.net.branches, sn.net.n_node
-    rows = np.concatenate([br.f, br.f, br.t, br.t, np.arange(n)])
-    cols = np.concatenate([br.f, br.t, br.f, br.t, np.arange(n)])
-    position = sn.position
-    kept = np.flatnonzero((position[rows] >= 0) & (position[cols] >= 0))
-    m = len(sn.open_nodes)
-    linear = position[cols[kept]] * m + position[rows[kept]]  # column-major: CSC order
-    unique, slot = np.unique(linear, return_inverse=True)
-    counts = np.bincount(unique // m, minlength=m)
-    assembly = sp.csr_matrix((np.ones(len(kept)), (slot, kept)), shape=(len(unique), len(rows)))
-    return SparsePattern(
-        (unique % m).astype(np.int32),
-        np.concatenate([[0], np.cumsum(counts)]).astype(np.int32),
-        m,
-        assembly,
-    )

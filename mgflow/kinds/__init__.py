@@ -1,0 +1,1 @@
+"""The registry of element kinds (the line models, the shunt and the impedance load live here too)."""
