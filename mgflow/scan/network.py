@@ -32,6 +32,7 @@ from numpy.typing import NDArray
 from mgflow import devices, elements
 from mgflow.case.model import Case
 from mgflow.dynamics.parameters import unit_filters_pu
+from mgflow.kinds import line_models
 from mgflow.network import (
     Assembler,
     ComplexArray,
@@ -40,6 +41,7 @@ from mgflow.network import (
     Network,
     SparsePattern,
     compile_network,
+    refuse_unsupported,
     scatter,
 )
 from mgflow.pf.result import PowerFlowResult
@@ -112,6 +114,7 @@ class ScanNetwork:
 def scan_network(case: Case, power_loads_as: str = "impedance") -> ScanNetwork:
     """The case's network with its loads read at the power flow's operating point."""
     net = compile_network(case)
+    refuse_unsupported(net, line_models.SCAN)
     power_flow = solve(case)
     state = power_flow.single_state()
     pl = net.power_loads
