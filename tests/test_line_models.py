@@ -184,6 +184,11 @@ def test_the_eopf_takes_a_distributed_line_and_finds_the_newton_power_flows_opti
     reference = optimize_slsqp(case)
     assert reference.success, reference.message
     assert reference.objective == pytest.approx(eopf.objective, rel=1e-5)
+    # Its stability check needs the time-domain model, which refuses the line: said, not skipped silently.
+    checked = optimize(case)
+    assert checked.stability is not None and checked.stability["checked"] is False
+    assert "L23" in checked.stability["message"]
+    assert any("not checked" in note and "L23" in note for note in checked.warnings), checked.warnings
 
 
 def test_the_scans_dense_and_sparse_assemblies_are_one_matrix():

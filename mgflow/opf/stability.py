@@ -64,15 +64,19 @@ class StabilityCheck:
     droop settings are parameters of the model. None where the units have no filters."""
 
     def __init__(self, case: Case) -> None:
+        self.refused: str | None = None  # why the model cannot be built, where the line table says so
         try:
             self.model: Model | None = build_model(case)
-        except CaseError:
+        except CaseError as error:
             self.model = None
+            if (error.table, error.key) == ("lines", "model"):
+                self.refused = error.message
 
     def at(self, case: Case, settings: list[tuple[str, str, float]]) -> dict[str, Any] | None:
         model = self.model
         if model is None:
-            return None
+            # The EOPF takes line models the time-domain model does not: say so, not silence.
+            return None if self.refused is None else {"checked": False, "message": f"not checked: {self.refused}"}
         if model.n_x > MODES_CHECK_MAX_STATES:
             return {
                 "checked": False,
