@@ -1,4 +1,6 @@
-"""Compile a Case into per-unit arrays and index maps, and the admittance matrix Y(omega).
+"""Compile a Case into per-unit arrays and index maps, and the admittance matrix Y(omega),
+assembled from the element laws (``Assembler``: the power flow's Y and dY/dnu at one nu,
+the scan's Y at a batch of frequencies).
 
 Nodes are the buses in case order, then one internal node ``<dg id>.c`` for each unit with
 a feeder. Branches are the lines, then the feeders. Reactances and susceptances are given
