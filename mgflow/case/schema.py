@@ -375,6 +375,11 @@ _GAINS = Key(
     ),
 )
 
+# The carrier of a case whose units all keep the average bridge (no converter key): the
+# periodic steady state still steps on one. Not the m_f key's default: the reader fills a
+# default into every converter given, where it would stand beside an f_carrier_hz.
+AVERAGED_M_F = 20
+
 _CONVERTER = Key(
     "converter",
     GROUP,
@@ -388,7 +393,8 @@ _CONVERTER = Key(
             "carrier frequency in multiples of f* (an integer); in a droop-only island, whose frequency "
             "is an unknown, carrier periods per turn of the unit's own angle (synchronous PWM: each "
             "unit's carrier locked to its own modulating angle); at least 11 (below it SPWM's sidebands "
-            "m_f - 4 and 2 m_f - 5 reach the fundamental or another carrier group's orders: refused)",
+            "m_f - 4 and 2 m_f - 5 reach the fundamental or another carrier group's orders: refused); a case "
+            f"where no unit has a converter is integrated on a carrier of m_f {AVERAGED_M_F}",
             "1",
             sign=POSITIVE,
         ),

@@ -20,7 +20,7 @@ from mgflow.errors import CaseError, ConvergenceError
 from mgflow.network import FloatArray
 from mgflow.periodic.methods import METHODS
 from mgflow.periodic.methods.bf import cycles_to
-from mgflow.periodic.run import DEFAULT_CAPS, DEFAULT_MAX_CYCLES, MapCaps, prepare, pss, start_cycles
+from mgflow.periodic.run import DEFAULT_CAPS, DEFAULT_MAX_CYCLES, DEFAULT_TOL_PU, MapCaps, prepare, pss, start_cycles
 from mgflow.results import KeyedTable, ResultMethods
 
 
@@ -136,7 +136,7 @@ class Comparison(ResultMethods):
 def compare_methods(
     case: Case,
     init: str = "pf",
-    tol: float = 1e-8,
+    tol: float = DEFAULT_TOL_PU,  # pss's, so that --compare-methods and a plain run meet one tolerance
     max_iter: int = 20,
     workers: int | None = None,
     scheduler: str | None = None,

@@ -10,12 +10,10 @@ import numpy as np
 
 from mgflow import devices
 from mgflow.case.model import Case
-from mgflow.case.schema import DGS
+from mgflow.case.schema import AVERAGED_M_F, DGS
 from mgflow.errors import CaseError
 from mgflow.network import Network
 
-# Without any converter key the bridge is the average one, integrated on this carrier.
-DEFAULT_M_F = 20
 DEFAULT_STEPS_PER_CARRIER = int(DGS.child("converter").child("steps_per_carrier").default)  # type: ignore[call-overload]
 
 
@@ -84,7 +82,7 @@ def read_bridges(case: Case, net: Network) -> Bridges:
         switched=tuple(switched),
         half_dc_pu=tuple(half_dc),
         v_dc_v=tuple(v_dc),
-        m_f=next(iter(carriers), DEFAULT_M_F),
+        m_f=next(iter(carriers), AVERAGED_M_F),
         steps_per_carrier=max(steps, default=DEFAULT_STEPS_PER_CARRIER),
         period_s=1.0 / f_nom,
         carrier_offset=tuple(offsets),
