@@ -269,7 +269,7 @@ def solve(
     """
     from mgflow.pf.solve import solve as plain_solve
     from mgflow.pf.solve import solve_with_q_limits
-    from mgflow.report.files import write_tables
+    from mgflow.report.files import write_files
     from mgflow.report.text import summary
     from mgflow.results import to_json
 
@@ -303,10 +303,8 @@ def solve(
             )
         raise
     result = replace(result, timings_s={"load": loaded - start, **result.timings_s})
-    data = result.to_dict()
-    click.echo(to_json(data) if as_json else summary(result, str(case_path), case.base))
-    if out is not None:
-        write_tables(out, data, ("buses", "dgs", "sources", "loads", "lines", "feeders"), "result.json")
+    click.echo(result.to_json() if as_json else summary(result, str(case_path), case.base))
+    write_files(out, result.files)
     _finish(out)
 
 
@@ -378,11 +376,11 @@ def opf(
 
     Example: mgflow opf cases/lab_3dg.yaml --profile cases/profiles/lab_day.csv --out day
     """
+    from mgflow.case.steps import Step
     from mgflow.opf.run import run_profile
-    from mgflow.report.files import write_tables
+    from mgflow.report.files import write_files
     from mgflow.report.text import opf_summary, profile_summary
-    from mgflow.results import to_json
-    from mgflow.studies.profile import Step, read_profile
+    from mgflow.studies.profile import read_profile
 
     if cases_dir is not None and profile_path is None:
         raise click.UsageError("--write-cases writes one case per step of a --profile; for one case: --write-case")
@@ -396,7 +394,7 @@ def opf(
     out, plots = _outputs(out_dir, plot_dir, "opf", force)
     written_cases = _output(cases_dir, "--write-cases", "opf", force)
     if case_out is not None:
-        from mgflow.report.output import check_writable
+        from mgflow.streamed import check_writable
 
         check_writable(case_out.parent, "--write-case")
     steps = read_profile(profile_path, case) if profile_path else [Step("case", ())]
@@ -407,7 +405,7 @@ def opf(
         on_row = None
         if out is not None and profile_path is not None:
             from mgflow.opf.run import profile_columns
-            from mgflow.report.stream import append_rows
+            from mgflow.streamed import append_rows
 
             done, on_row = append_rows(stack, out.stream("profile.csv"), profile_columns(case, steps), "step", resume)
         run = run_profile(
@@ -416,17 +414,11 @@ def opf(
     ok = run.status == "completed"
     if profile_path is None:
         result = run.single()
-        data = result.to_dict()
-        data["baseline"] = {k.removeprefix("baseline."): v for k, v in run.rows[0].items() if k.startswith("baseline.")}
-        if out is not None:
-            write_tables(out, data, ("dgs", "buses"), "result.json")
-        text = to_json(data) if as_json else opf_summary(case, result, run.rows[0], str(case_path))
+        write_files(out, result.files)
+        click.echo(result.to_json() if as_json else opf_summary(case, result, run.rows[0], str(case_path)))
     else:
-        data = run.to_dict()
-        if out is not None:
-            out.write_text("summary.json", to_json(data["summary"]) + "\n")
-        text = to_json(data) if as_json else profile_summary(run, str(case_path), str(profile_path))
-    click.echo(text)
+        write_files(out, run.files)
+        click.echo(run.to_json() if as_json else profile_summary(run, str(case_path), str(profile_path)))
     for index, step_result in enumerate(run.results):
         for warning in step_result.warnings if step_result is not None else ():
             click.echo(f"warning: {'' if profile_path is None else f'step {steps[index].label}: '}{warning}", err=True)
@@ -527,9 +519,8 @@ def sweep(
 
     Example: mgflow sweep cases/hierarchical_12bus.yaml --all-loads --lambda 0:1:0.1 --to-limit
     """
-    from mgflow.report.files import csv_writer
+    from mgflow.report.files import write_files
     from mgflow.report.text import sweep_summary
-    from mgflow.results import to_json
     from mgflow.studies.sweep_study import parse_lambdas, run_sweep_study
 
     if bool(loads) == all_loads:
@@ -557,20 +548,8 @@ def sweep(
             tol=tol,
             on_point=lambda label, index, point: bars[label].update(1),
         )
-    summary = study.summary()
-    tables = study.tables()
-    if as_json:
-        click.echo(to_json(study.to_dict()))
-    else:
-        click.echo(sweep_summary(study, str(case_path)))
-    if out is not None:
-        out.write("sweep.csv", csv_writer(tables["points"].records()))
-        if compare:
-            out.write("sweep_droop.csv", csv_writer(tables["droop_points"].records()))
-            out.write("compare.csv", csv_writer(tables["compare"].records()))
-        if study.limit is not None:
-            out.write("pv.csv", csv_writer(study.limit.rows(bus_ids)))
-        out.write_text("summary.json", to_json(summary) + "\n")
+    click.echo(study.to_json() if as_json else sweep_summary(study, str(case_path)))
+    write_files(out, study.files)
     if plots is not None:
         from mgflow.report.plots import plot_comparison, plot_pv, plot_sweep
 
@@ -652,13 +631,6 @@ def batch(
         raise CheckFailedError(f"{failed} scenarios did not solve; their rows in {summary.output} say why")
 
 
-def _simulation_columns(columns: dict[str, Any]) -> tuple[list[str], Any]:
-    import numpy as np
-
-    names = list(columns)
-    return names, np.column_stack([columns[name] for name in names])
-
-
 @main.command()
 @click.argument("case_path", metavar="CASE", type=click.Path(exists=True, dir_okay=False, path_type=Path))
 @click.option("--t-end", "t_end", type=POSITIVE, required=True, help="End time, s.")
@@ -714,6 +686,7 @@ def simulate(
     from mgflow.dynamics.events import injected_nodes, read_events
     from mgflow.dynamics.simulate import simulate as run_simulation
     from mgflow.dynamics.simulate import simulation_notes
+    from mgflow.report.files import write_files
 
     SIMULATE_ROWS.check(t_end / dt_out, f"--t-end {t_end:g} s at --dt-out {dt_out:g} s", "a larger --dt-out", max_rows)
     case = _load(case_path, f_hz)
@@ -751,9 +724,7 @@ def simulate(
         click.echo("\n".join(lines))
     for warning in summary["warnings"]:
         click.echo(f"warning: {warning}", err=True)
-    if out is not None:
-        names, data = _simulation_columns(columns)
-        out.write("timeseries.csv", lambda handle: _write_matrix(handle, names, data))
+    write_files(out, sim.files)
     if plots is not None:
         from mgflow.report.plots import plot_simulation
 
@@ -773,20 +744,6 @@ def _progress(length: int, label: str) -> Any:
 class _NoBar:
     def update(self, count: int) -> None:
         """Nothing to show."""
-
-
-def _write_matrix(handle: Any, names: list[str], data: Any) -> None:
-    import numpy as np
-
-    np.savetxt(handle, data, delimiter=",", header=",".join(names), comments="", fmt="%.10g")
-
-
-def _write_rows(handle: Any, names: list[str], rows: list[dict[str, Any]]) -> None:
-    import csv
-
-    writer = csv.DictWriter(handle, fieldnames=names, lineterminator="\n")
-    writer.writeheader()
-    writer.writerows(rows)
 
 
 @main.command()
@@ -948,11 +905,10 @@ def pss(
     """
     started = time.perf_counter()
     from mgflow.cluster import check_scheduler_address
-    from mgflow.periodic.result import decimated_waveforms, spectrum_columns, waveform_samples_per_period
     from mgflow.periodic.run import MapCaps, start_cycles
     from mgflow.periodic.run import pss as run_pss
+    from mgflow.report.files import write_files
     from mgflow.report.text import pss_summary, pss_time_line
-    from mgflow.results import to_json
 
     if scheduler is not None:
         check_scheduler_address(scheduler)
@@ -993,15 +949,9 @@ def pss(
             caps=caps,
             on_cycle=lambda done, total: bar.update(1),
         )
-    click.echo(to_json(result.to_dict()) if as_json else pss_summary(result, str(case_path)))
+    click.echo(result.to_json() if as_json else pss_summary(result, str(case_path)))
     writing = time.perf_counter()
-    if out is not None:
-        waves = result.waveforms
-        if waveform_rows == "decimated":
-            waves = decimated_waveforms(waves, waveform_samples_per_period(result.m_f))
-        out.write_text("pss.json", to_json(result.to_dict()))
-        out.write("waveforms.csv", lambda h: _write_columns(h, waves))
-        out.write("spectrum.csv", lambda h: _write_columns(h, spectrum_columns(result)))
+    write_files(out, lambda: result.files(full_waveforms=waveform_rows == "full"))
     if plots is not None:
         from mgflow.report.plots import plot_pss
 
@@ -1030,6 +980,7 @@ def _compare(
     force: bool,
 ) -> None:
     from mgflow.periodic.compare import compare_methods
+    from mgflow.report.files import write_files
     from mgflow.report.text import methods_summary
     from mgflow.results import to_json
 
@@ -1043,11 +994,8 @@ def _compare(
             out.checkpoint("methods.json", to_json(partial.to_dict()))
 
     comparison = compare_methods(case, init, tol, max_iter, workers, scheduler, max_cycles, on_run=progress, caps=caps)
-    click.echo(to_json(comparison.to_dict()) if as_json else methods_summary(comparison, str(case_path)))
-    if out is not None:
-        out.write_text("methods.json", to_json(comparison.to_dict()))
-        rows = comparison.history_rows()
-        out.write("methods.csv", lambda h: _write_rows(h, ["method", "iteration", "mismatch_pu", "time_s"], rows))
+    click.echo(comparison.to_json() if as_json else methods_summary(comparison, str(case_path)))
+    write_files(out, comparison.files)
     if plots is not None:
         from mgflow.report.plots import plot_methods
 
@@ -1136,8 +1084,8 @@ def scan(
 
     Example: mgflow scan cases/resonance_3dg.yaml --bus N1 --plot fig
     """
+    from mgflow.report.files import write_files
     from mgflow.report.text import scan_summary
-    from mgflow.results import to_json
     from mgflow.scan.run import scan as run_scan
 
     case = _load(case_path, f_hz)
@@ -1157,16 +1105,8 @@ def scan(
         power_loads,
         max_entries=max_entries,
     )
-    click.echo(to_json(result.to_dict()) if as_json else scan_summary(result, str(case_path)))
-    if out is not None:
-        out.write_text("scan.json", to_json(result.to_dict()))
-        if result.harmonics is not None:
-            rows = result.harmonic_rows()
-            out.write("harmonics.csv", lambda h: _write_rows(h, ["bus", "order", "amplitude_pu", "pct"], rows))
-        out.write("impedance.csv", lambda h: _write_columns(h, result.impedance_columns()))
-        table = result.tables()["resonances"]
-        names = ["bus", "kind", "f_hz", "order", f"z_{result.z_unit}", "quality"]
-        out.write("resonances.csv", lambda h: _write_rows(h, names, [{k: r[k] for k in names} for r in table]))
+    click.echo(result.to_json() if as_json else scan_summary(result, str(case_path)))
+    write_files(out, result.files)
     if plots is not None:
         from mgflow.report.plots import plot_scan
 
@@ -1179,10 +1119,3 @@ def _pair(item: str) -> tuple[str, str]:
     if len(parts) != 2 or not all(parts):
         raise click.BadParameter(f"expected FROM:TO, got {item!r}", param_hint="--transfer")
     return parts[0], parts[1]
-
-
-def _write_columns(handle: Any, columns: Any) -> None:
-    import numpy as np
-
-    names = list(columns)
-    _write_matrix(handle, names, np.column_stack([np.asarray(columns[n], dtype=float) for n in names]))

@@ -1,5 +1,6 @@
 """The shape every result shares: a status, its timings, and tables of rows keyed by
-element id, with ``to_dict``/``to_json`` (what ``--json`` prints) and ``to_frames``.
+element id, with ``to_dict``/``to_json`` (what ``--json`` prints), ``to_frames``, and
+``files`` (what ``--out`` writes: each file's name and its content).
 
 Results are frozen: a study that adds to a result (the EOPF's re-check, its stability
 check, the command line's load time) makes a new one with ``dataclasses.replace``.
@@ -7,11 +8,12 @@ check, the command line's load time) makes a new one with ``dataclasses.replace`
 
 from __future__ import annotations
 
+import csv
 import json
 import math
-from collections.abc import Iterator, Mapping, Sequence
+from collections.abc import Callable, Iterator, Mapping, Sequence
 from types import MappingProxyType
-from typing import TYPE_CHECKING, Any, Protocol
+from typing import IO, TYPE_CHECKING, Any, Protocol
 
 import numpy as np
 
@@ -148,6 +150,50 @@ class KeyedTable:
         return pd.DataFrame({name: _plain_values(v) for name, v in self._columns.items()}).set_index(self.key)
 
 
+FileWriter = Callable[[IO[str]], None]
+# A file of a result: its whole text, or what writes it into the open file (newline="").
+FileContent = str | FileWriter
+
+
+def rows_csv(rows: Sequence[Mapping[str, Any]], names: Sequence[str] = (), lineterminator: str = "\r\n") -> FileWriter:
+    """What writes ``rows`` as CSV under the header ``names`` (by default the union of the
+    rows' keys, in order). csv's own line ending (CRLF) by default: the tables of solve,
+    opf and sweep have always been written with it."""
+    columns: list[str] = list(names)
+    if not names:
+        for row in rows:
+            columns += [key for key in row if key not in columns]
+
+    def write(handle: IO[str]) -> None:
+        writer = csv.DictWriter(handle, fieldnames=columns, lineterminator=lineterminator)
+        writer.writeheader()
+        writer.writerows(rows)
+
+    return write
+
+
+def columns_csv(columns: Mapping[str, Any]) -> FileWriter:
+    """What writes equal-length numeric columns as CSV, ten significant digits a value."""
+
+    def write(handle: IO[str]) -> None:
+        names = list(columns)
+        data = np.column_stack([np.asarray(columns[name], dtype=float) for name in names])
+        np.savetxt(handle, data, delimiter=",", header=",".join(names), comments="", fmt="%.10g")
+
+    return write
+
+
+def table_files(data: Mapping[str, Any], tables: Sequence[str], json_name: str) -> dict[str, FileContent]:
+    """``data`` as ``json_name`` plus ``<table>.csv`` for each table named in ``tables``
+    that has rows in ``data``."""
+    files: dict[str, FileContent] = {json_name: to_json(data) + "\n"}
+    for name in tables:
+        rows = data.get(name)
+        if rows:
+            files[f"{name}.csv"] = rows_csv(rows)
+    return files
+
+
 class Result(Protocol):
     """What every result of mgflow has (power flow, EOPF, profile, sweep, batch,
     simulation, validation, modes)."""
@@ -166,9 +212,11 @@ class Result(Protocol):
 
     def to_frames(self) -> dict[str, pd.DataFrame]: ...
 
+    def files(self) -> Mapping[str, FileContent]: ...
+
 
 class ResultMethods:
-    """``to_json`` and ``to_frames`` from a result's ``to_dict`` and ``tables``."""
+    """``to_json`` and ``to_frames`` from a result's ``to_dict`` and ``tables``; no files."""
 
     def tables(self) -> Mapping[str, KeyedTable]:
         raise NotImplementedError
@@ -182,3 +230,8 @@ class ResultMethods:
     def to_frames(self) -> dict[str, pd.DataFrame]:
         """One pandas DataFrame per table, indexed by its key."""
         return {name: table.to_frame() for name, table in self.tables().items()}
+
+    def files(self) -> Mapping[str, FileContent]:
+        """The files of ``--out``, in the order they are written: none for a result whose
+        command has no ``--out`` (validate, modes) or streams its rows there (batch)."""
+        return {}

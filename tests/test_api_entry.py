@@ -97,7 +97,8 @@ def test_with_values_of_an_unknown_element_names_it():
 
 def test_a_profile_column_of_a_nested_key_sets_it(tmp_path):
     """The profile docstring's DG1.feeder.r_ohm: its element was read as 'DG1.feeder'."""
-    from mgflow.studies.profile import apply_step, read_profile
+    from mgflow.case.steps import apply_step
+    from mgflow.studies.profile import read_profile
 
     path = tmp_path / "p.csv"
     path.write_text("hour,DG1.feeder.r_ohm\n0,0.2\n")

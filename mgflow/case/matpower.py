@@ -118,71 +118,16 @@ def case_from_matpower(
     """A Case from MATPOWER's arrays (also what pandapower's converters give), at the
     nominal frequency ``f_hz``."""
     notes: list[str] = []
-    numbers = _bus_numbers(bus[:, BUS_I], source, "bus", "BUS_I")
-    seen: dict[int, int] = {}
-    for row, number in enumerate(numbers, start=1):
-        if number in seen:
-            raise CaseError(f"bus {number} is also row {seen[number]}", source, "bus", str(row), "BUS_I")
-        seen[number] = row
-    gen_bus = _bus_numbers(gen[:, GEN_BUS], source, "gen", "GEN_BUS")
-    f_bus = _bus_numbers(branch[:, F_BUS], source, "branch", "F_BUS")
-    t_bus = _bus_numbers(branch[:, T_BUS], source, "branch", "T_BUS")
-    for table, key, ends in (("gen", "GEN_BUS", gen_bus), ("branch", "F_BUS", f_bus), ("branch", "T_BUS", t_bus)):
-        for row, number in enumerate(ends, start=1):
-            if number not in seen:
-                raise CaseError(f"bus {number} is not in mpc.bus", source, table, str(row), key)
-    for row, values in enumerate(bus, start=1):
-        for column, key in (
-            (BUS_TYPE, "BUS_TYPE"),
-            (PD, "PD"),
-            (QD, "QD"),
-            (GS, "GS"),
-            (BS, "BS"),
-            (VM, "VM"),
-            (VA, "VA"),
-            (BASE_KV, "BASE_KV"),
-        ):
-            if not math.isfinite(values[column]):
-                raise CaseError(f"expected a finite number, got {values[column]:g}", source, "bus", str(row), key)
-        if values[BUS_TYPE] not in (PQ, PV, REF, NONE):
-            raise CaseError(
-                f"bus type must be 1, 2, 3 or 4, got {values[BUS_TYPE]:g}", source, "bus", str(row), "BUS_TYPE"
-            )
-
+    numbers, seen, gen_bus, f_bus, t_bus = _bus_references(bus, gen, branch, source)
+    _check_bus_rows(bus, source)
     on_gen = gen[:, GEN_STATUS] > 0 if len(gen) else np.zeros(0, dtype=bool)
-    bus_type = {number: int(bus[row, BUS_TYPE]) for row, number in enumerate(numbers)}
-    isolated = {number for number, kind in bus_type.items() if kind == NONE}
-    # bustypes: a pv or reference bus needs a generator in service, else it is pq.
     generating = {gen_bus[k] for k in np.flatnonzero(on_gen)}
-    demoted = [n for n, kind in bus_type.items() if kind in (PV, REF) and n not in generating]
-    for number in demoted:
-        bus_type[number] = PQ
-    if demoted:
-        notes.append(f"{len(demoted)} pv or reference buses without a generator in service solved as pq buses")
-
+    bus_type, isolated = _bus_types(bus, numbers, generating, notes)
     branch_on = (branch[:, BR_STATUS] > 0) & np.array(
         [f not in isolated and t not in isolated for f, t in zip(f_bus, t_bus, strict=True)], dtype=bool
     )
-    parts = _islands(
-        [n for n in numbers if n not in isolated], [(f_bus[k], t_bus[k]) for k in np.flatnonzero(branch_on)]
-    )
-    dead: set[int] = set()
-    for part in parts:
-        if not generating & set(part):
-            dead |= set(part)
-            continue
-        if not any(bus_type[n] == REF for n in part):
-            first_pv = next((n for n in part if bus_type[n] == PV), None)
-            if first_pv is not None:
-                bus_type[first_pv] = REF
-                notes.append(
-                    f"island of bus {part[0]}: no reference bus; bus {first_pv} (its first pv bus) is the reference"
-                )
-    if isolated:
-        notes.append(f"{len(isolated)} isolated (type 4) buses left out")
-    if dead:
-        notes.append(f"{len(dead)} buses in islands without a generator in service left out (de-energised)")
-    left_out = isolated | dead
+    edges = [(f_bus[k], t_bus[k]) for k in np.flatnonzero(branch_on)]
+    left_out = isolated | _dead_islands(numbers, isolated, edges, generating, bus_type, notes)
 
     # runpf: V0 = VM at VA, with VG at voltage-controlled buses (the last generator wins).
     vg: dict[int, float] = {}
@@ -207,6 +152,96 @@ def case_from_matpower(
     }
     case = Case.from_dict(data, source)
     return Case(case.data, case.source, tuple(notes))
+
+
+def _bus_references(
+    bus: FloatMatrix, gen: FloatMatrix, branch: FloatMatrix, source: str
+) -> tuple[list[int], dict[int, int], list[int], list[int], list[int]]:
+    """The bus numbers (each once; its row by number) and the buses of the generators and
+    of the branch ends, each one of them."""
+    numbers = _bus_numbers(bus[:, BUS_I], source, "bus", "BUS_I")
+    seen: dict[int, int] = {}
+    for row, number in enumerate(numbers, start=1):
+        if number in seen:
+            raise CaseError(f"bus {number} is also row {seen[number]}", source, "bus", str(row), "BUS_I")
+        seen[number] = row
+    gen_bus = _bus_numbers(gen[:, GEN_BUS], source, "gen", "GEN_BUS")
+    f_bus = _bus_numbers(branch[:, F_BUS], source, "branch", "F_BUS")
+    t_bus = _bus_numbers(branch[:, T_BUS], source, "branch", "T_BUS")
+    for table, key, ends in (("gen", "GEN_BUS", gen_bus), ("branch", "F_BUS", f_bus), ("branch", "T_BUS", t_bus)):
+        for row, number in enumerate(ends, start=1):
+            if number not in seen:
+                raise CaseError(f"bus {number} is not in mpc.bus", source, table, str(row), key)
+    return numbers, seen, gen_bus, f_bus, t_bus
+
+
+# the columns of mpc.bus that are read (BUS_I is checked as a bus number)
+_BUS_COLUMNS = (
+    (BUS_TYPE, "BUS_TYPE"),
+    (PD, "PD"),
+    (QD, "QD"),
+    (GS, "GS"),
+    (BS, "BS"),
+    (VM, "VM"),
+    (VA, "VA"),
+    (BASE_KV, "BASE_KV"),
+)
+
+
+def _check_bus_rows(bus: FloatMatrix, source: str) -> None:
+    """Every number a bus row is read for finite, and its type one of MATPOWER's four."""
+    for row, values in enumerate(bus, start=1):
+        for column, key in _BUS_COLUMNS:
+            if not math.isfinite(values[column]):
+                raise CaseError(f"expected a finite number, got {values[column]:g}", source, "bus", str(row), key)
+        if values[BUS_TYPE] not in (PQ, PV, REF, NONE):
+            raise CaseError(
+                f"bus type must be 1, 2, 3 or 4, got {values[BUS_TYPE]:g}", source, "bus", str(row), "BUS_TYPE"
+            )
+
+
+def _bus_types(
+    bus: FloatMatrix, numbers: list[int], generating: set[int], notes: list[str]
+) -> tuple[dict[int, int], set[int]]:
+    """Each bus's type as solved, and the isolated (type 4) buses. As MATPOWER's bustypes:
+    a pv or reference bus needs a generator in service, else it is pq."""
+    bus_type = {number: int(bus[row, BUS_TYPE]) for row, number in enumerate(numbers)}
+    isolated = {number for number, kind in bus_type.items() if kind == NONE}
+    demoted = [n for n, kind in bus_type.items() if kind in (PV, REF) and n not in generating]
+    for number in demoted:
+        bus_type[number] = PQ
+    if demoted:
+        notes.append(f"{len(demoted)} pv or reference buses without a generator in service solved as pq buses")
+    return bus_type, isolated
+
+
+def _dead_islands(
+    numbers: list[int],
+    isolated: set[int],
+    edges: list[tuple[int, int]],
+    generating: set[int],
+    bus_type: dict[int, int],
+    notes: list[str],
+) -> set[int]:
+    """The buses of islands without a generator in service (de-energised); an island
+    without a reference bus gets its first pv bus as one (``bus_type`` is updated)."""
+    dead: set[int] = set()
+    for part in _islands([n for n in numbers if n not in isolated], edges):
+        if not generating & set(part):
+            dead |= set(part)
+            continue
+        if not any(bus_type[n] == REF for n in part):
+            first_pv = next((n for n in part if bus_type[n] == PV), None)
+            if first_pv is not None:
+                bus_type[first_pv] = REF
+                notes.append(
+                    f"island of bus {part[0]}: no reference bus; bus {first_pv} (its first pv bus) is the reference"
+                )
+    if isolated:
+        notes.append(f"{len(isolated)} isolated (type 4) buses left out")
+    if dead:
+        notes.append(f"{len(dead)} buses in islands without a generator in service left out (de-energised)")
+    return dead
 
 
 def _islands(numbers: list[int], edges: list[tuple[int, int]]) -> list[list[int]]:

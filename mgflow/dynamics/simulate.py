@@ -20,7 +20,7 @@ from mgflow.dynamics.operating_point import accurate_power_flow, flat_point, pow
 from mgflow.errors import CaseError, ConvergenceError
 from mgflow.network import FloatArray
 from mgflow.pf.result import rating_warnings
-from mgflow.results import KeyedTable, ResultMethods
+from mgflow.results import FileContent, KeyedTable, ResultMethods, columns_csv
 
 if TYPE_CHECKING:
     import pandas as pd
@@ -156,6 +156,10 @@ class Simulation(ResultMethods):
         import pandas as pd
 
         return {**super().to_frames(), "timeseries": pd.DataFrame(self.table())}
+
+    def files(self) -> Mapping[str, FileContent]:
+        """timeseries.csv: ``table()``."""
+        return {"timeseries.csv": columns_csv(self.table())}
 
 
 def check_events_keep_voltages(

@@ -26,6 +26,8 @@ from mgflow.case.model import Case
 from mgflow.errors import CaseError
 from mgflow.network import DROOP, FloatArray, IntArray, Network, compile_network, refuse_distributed
 
+# What the NLP takes as parameters; a profile that sets anything else rebuilds it per step.
+PARAMETERS = {("loads", "p_kw"), ("loads", "q_kvar"), ("dgs", "s_max_kva")}
 NO_LIMIT_PU = 1e6  # a capacity that never binds, for units without s_max_kva
 MAX_STABILITY_CUTS = 8
 _IPOPT_OPTIONS: dict[str, Any] = {

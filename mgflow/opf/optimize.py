@@ -17,7 +17,7 @@ from mgflow.network import FloatArray, Network, compile_network
 from mgflow.opf.model import NO_LIMIT_PU, OpfProblem, build, decision_box
 from mgflow.pf.result import PowerFlowResult
 from mgflow.pf.solve import solve
-from mgflow.results import KeyedTable, ResultMethods
+from mgflow.results import FileContent, KeyedTable, ResultMethods, table_files
 
 # IPOPT's statuses that mean the problem has no solution, as opposed to a solver failure.
 _INFEASIBLE = {"Infeasible_Problem_Detected", "Local_Infeasibility"}
@@ -44,6 +44,8 @@ class OpfResult(ResultMethods):
     warnings: list[str] = field(default_factory=list)
     timings_s: Mapping[str, float] = field(default_factory=dict)
     warm: Mapping[str, FloatArray] = field(default_factory=dict, repr=False, compare=False)
+    # the case's own droop settings at the same loads (mgflow opf's comparison), where run
+    baseline: Mapping[str, Any] | None = None
 
     @property
     def optimal(self) -> bool:
@@ -79,7 +81,12 @@ class OpfResult(ResultMethods):
             "stability": None if self.stability is None else dict(self.stability),
             "warnings": list(self.warnings),
             "timings_s": dict(self.timings_s),
+            **({} if self.baseline is None else {"baseline": dict(self.baseline)}),
         }
+
+    def files(self) -> Mapping[str, FileContent]:
+        """result.json (what ``mgflow check`` reads back), dgs.csv and buses.csv."""
+        return table_files(self.to_dict(), ("dgs", "buses"), "result.json")
 
 
 def objective_terms(case: Case, pf: PowerFlowResult) -> tuple[float, float, dict[str, float | None], dict[str, float]]:

@@ -5,22 +5,19 @@ from __future__ import annotations
 
 import time
 from collections.abc import Callable, Mapping, Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Any
 
 from mgflow.case.model import Case
 from mgflow.case.reader import parse_number
+from mgflow.case.steps import Step, apply_step, columns_of, element_tables, parametrized
 from mgflow.errors import ConvergenceError
-from mgflow.opf.model import OpfProblem, build
+from mgflow.opf.model import PARAMETERS, OpfProblem, build
 from mgflow.opf.optimize import OpfResult, objective_terms, optimize
 from mgflow.opf.stability import StabilityCheck
 from mgflow.pf.result import PowerFlowResult
 from mgflow.pf.solve import solve
-from mgflow.results import KeyedTable, ResultMethods
-from mgflow.studies.profile import Step, apply_step, columns_of, element_tables, parametrized
-
-# What the NLP takes as parameters; a profile that sets anything else rebuilds it per step.
-PARAMETERS = {("loads", "p_kw"), ("loads", "q_kvar"), ("dgs", "s_max_kva")}
+from mgflow.results import FileContent, KeyedTable, ResultMethods, to_json
 
 
 @dataclass(frozen=True)
@@ -44,16 +41,26 @@ class ProfileRun(ResultMethods):
         return {"steps": KeyedTable.from_rows(self.rows, key="step")}
 
     def single(self) -> OpfResult:
-        """The result of a run of one step, solved in this run."""
+        """The result of a run of one step, solved in this run, with its baseline (the
+        ``baseline.`` columns of its row)."""
         if len(self.results) != 1 or self.results[0] is None:
             raise ValueError(
                 f"a run of {len(self.results)} steps, or of one read back from a file, has no single result"
             )
-        return self.results[0]
+        row = self.rows[0]
+        return replace(
+            self.results[0],
+            baseline={k.removeprefix("baseline."): v for k, v in row.items() if k.startswith("baseline.")},
+        )
 
     def to_dict(self) -> dict[str, Any]:
         """What ``mgflow opf --profile --json`` prints."""
         return {"summary": {"status": self.status, **self.summary}, "steps": self.rows}
+
+    def files(self) -> Mapping[str, FileContent]:
+        """summary.json; the rows stream to profile.csv as they are solved, which the
+        command opens before the run (to resume it)."""
+        return {"summary.json": to_json(self.to_dict()["summary"]) + "\n"}
 
 
 def _operating_columns(

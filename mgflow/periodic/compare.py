@@ -9,8 +9,9 @@ its cycles were capped. A method that refuses the case or fails is a row with it
 
 from __future__ import annotations
 
-from collections.abc import Callable
-from dataclasses import dataclass
+import time
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
@@ -21,7 +22,7 @@ from mgflow.network import FloatArray
 from mgflow.periodic.methods import METHODS
 from mgflow.periodic.methods.bf import cycles_to
 from mgflow.periodic.run import DEFAULT_CAPS, DEFAULT_MAX_CYCLES, DEFAULT_TOL_PU, MapCaps, prepare, pss, start_cycles
-from mgflow.results import KeyedTable, ResultMethods
+from mgflow.results import FileContent, KeyedTable, ResultMethods, rows_csv, to_json
 
 
 @dataclass(frozen=True)
@@ -45,6 +46,7 @@ class Comparison(ResultMethods):
     tol: float
     runs: tuple[MethodRun, ...]
     pending: tuple[str, ...] = ()  # methods still to run (a comparison written as it goes)
+    timings_s: Mapping[str, float] = field(default_factory=dict)  # total: the comparison's wall time so far
 
     @property
     def status(self) -> str:
@@ -105,6 +107,11 @@ class Comparison(ResultMethods):
             for k, (m, t) in enumerate(zip(run.mismatch_history, run.times_s, strict=True))
         ]
 
+    def files(self) -> Mapping[str, FileContent]:
+        """methods.json and methods.csv (``history_rows``)."""
+        names = ["method", "iteration", "mismatch_pu", "time_s"]
+        return {"methods.json": to_json(self.to_dict()), "methods.csv": rows_csv(self.history_rows(), names, "\n")}
+
     def to_dict(self) -> dict[str, Any]:
         return {
             "case": self.case_name,
@@ -149,14 +156,16 @@ def compare_methods(
     error. ``on_run`` sees the comparison so far after each method (the rest pending).
     A start or a case the period map refuses (``pss``'s bounds, overmodulation) raises
     CaseError before any method runs."""
+    start = time.perf_counter()
     start_cycles(init, max_cycles)
     prepare(case, caps=caps)
     runs: list[MethodRun] = []
     for k, name in enumerate(methods):
         runs.append(_run(case, name, init, tol, max_iter, workers, scheduler, max_cycles, caps))
         if on_run is not None:
-            on_run(Comparison(case.name, init, tol, tuple(runs), tuple(methods[k + 1 :])))
-    return Comparison(case.name, init, tol, tuple(runs))
+            elapsed = {"total": time.perf_counter() - start}
+            on_run(Comparison(case.name, init, tol, tuple(runs), tuple(methods[k + 1 :]), elapsed))
+    return Comparison(case.name, init, tol, tuple(runs), timings_s={"total": time.perf_counter() - start})
 
 
 def _run(

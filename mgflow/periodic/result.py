@@ -14,7 +14,7 @@ from mgflow.dynamics.stability import floquet_rate_per_s, verdict
 from mgflow.network import FloatArray
 from mgflow.periodic.converter import Bridges
 from mgflow.periodic.spectrum import constant_amplitudes, linear_amplitudes, thd_pct
-from mgflow.results import KeyedTable, ResultMethods
+from mgflow.results import FileContent, KeyedTable, ResultMethods, columns_csv, to_json
 
 TOP_HARMONICS = 5
 
@@ -179,6 +179,18 @@ class PssResult(ResultMethods):
             },
             "harmonics": harmonics,
             "units": {row["id"]: {k: row[k] for k in ("p_kw", "q_kvar", "modulation_index")} for row in self.units},
+        }
+
+    def files(self, full_waveforms: bool = False) -> Mapping[str, FileContent]:
+        """pss.json; waveforms.csv, decimated (``decimated_waveforms``) unless
+        ``full_waveforms``; spectrum.csv."""
+        waves = self.waveforms
+        if not full_waveforms:
+            waves = decimated_waveforms(waves, waveform_samples_per_period(self.m_f))
+        return {
+            "pss.json": to_json(self.to_dict()),
+            "waveforms.csv": columns_csv(waves),
+            "spectrum.csv": columns_csv(spectrum_columns(self)),
         }
 
 

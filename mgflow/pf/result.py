@@ -14,7 +14,7 @@ from mgflow import devices
 from mgflow.errors import CaseError
 from mgflow.network import HIERARCHICAL, FloatArray, branch_admittances
 from mgflow.pf.formulation import Formulation, State
-from mgflow.results import KeyedTable, ResultMethods
+from mgflow.results import FileContent, KeyedTable, ResultMethods, table_files
 
 if TYPE_CHECKING:
     import pandas as pd
@@ -137,6 +137,10 @@ class PowerFlowResult(ResultMethods):
             "timings_s": dict(self.timings_s),
             **({"islands": self.islands} if self.islands else {}),
         }
+
+    def files(self) -> Mapping[str, FileContent]:
+        """result.json and a CSV of each kind of element the case has."""
+        return table_files(self.to_dict(), TABLES, "result.json")
 
     def to_frames(self) -> dict[str, pd.DataFrame]:
         """One pandas DataFrame per table, indexed by id, and the convergence history."""

@@ -1,33 +1,20 @@
-"""JSON and CSV output of results."""
+"""A result's files (``result.files()``) written into an output directory."""
 
 from __future__ import annotations
 
-import csv
-from collections.abc import Callable, Mapping, Sequence
-from typing import IO, Any
+from collections.abc import Callable, Mapping
 
 from mgflow.report.output import OutputDir
-from mgflow.results import to_json
+from mgflow.results import FileContent
 
 
-def csv_writer(rows: Sequence[Mapping[str, Any]]) -> Callable[[IO[Any]], None]:
-    """What writes ``rows`` (dicts; the header is the union of their keys) as CSV."""
-    columns: list[str] = []
-    for row in rows:
-        columns += [key for key in row if key not in columns]
-
-    def write(handle: IO[Any]) -> None:
-        writer = csv.DictWriter(handle, fieldnames=columns)
-        writer.writeheader()
-        writer.writerows(rows)
-
-    return write
-
-
-def write_tables(out: OutputDir, data: Mapping[str, Any], tables: Sequence[str], json_name: str) -> None:
-    """``data`` as ``json_name`` plus one CSV per list-of-rows entry named in ``tables``."""
-    out.write_text(json_name, to_json(data) + "\n")
-    for name in tables:
-        rows = data.get(name)
-        if rows:
-            out.write(f"{name}.csv", csv_writer(rows))
+def write_files(out: OutputDir | None, files: Callable[[], Mapping[str, FileContent]]) -> None:
+    """The files of ``files()`` (a result's ``files``) into ``out``; where there is no
+    ``--out``, none, and ``files`` is not called."""
+    if out is None:
+        return
+    for name, content in files().items():
+        if isinstance(content, str):
+            out.write_text(name, content)
+        else:
+            out.write(name, content)

@@ -19,7 +19,6 @@ import json
 import os
 import secrets
 import stat
-import tempfile
 import weakref
 from collections.abc import Callable, Iterator
 from contextlib import contextmanager
@@ -28,21 +27,9 @@ from pathlib import Path
 from typing import IO, Any
 
 from mgflow.errors import CaseError, EnvironmentFaultError
+from mgflow.streamed import check_writable
 
 MANIFEST = "mgflow-manifest.json"
-
-
-def check_writable(path: Path, option: str) -> None:
-    """Make the directory and prove a file can be written there, or say why not."""
-    for parent in (path, *path.parents):
-        if parent.exists() and not parent.is_dir():
-            raise CaseError(f"{option} {path}: {parent} is a file, not a directory", str(path))
-    try:
-        path.mkdir(parents=True, exist_ok=True)
-        with tempfile.NamedTemporaryFile(dir=path, prefix=".mgflow-probe-"):
-            pass
-    except OSError as exc:
-        raise EnvironmentFaultError(f"{option} {path}: cannot write there: {exc.strerror or exc}") from None
 
 
 def _new_temporary(path: Path, mode: str) -> tuple[IO[Any], Path]:

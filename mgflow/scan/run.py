@@ -4,7 +4,7 @@ and the switching harmonics that land near them (thesis ch. 1.2)."""
 from __future__ import annotations
 
 import math
-from collections.abc import Callable
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -15,7 +15,7 @@ from mgflow.case.model import Case
 from mgflow.errors import CaseError
 from mgflow.network import ComplexArray, FloatArray
 from mgflow.periodic.converter import carrier_ratio
-from mgflow.results import KeyedTable, ResultMethods
+from mgflow.results import FileContent, KeyedTable, ResultMethods, columns_csv, rows_csv, to_json
 from mgflow.scan.harmonics import HarmonicPrediction, predict_harmonics
 from mgflow.scan.network import POWER_LOAD_LAWS, ScanNetwork, scan_network, solved
 from mgflow.scan.resonance import Resonance, log_grid, near, resonances, switching_bands
@@ -129,6 +129,17 @@ class ScanResult(ResultMethods):
             "warnings": [w.__dict__ for w in self.warnings],
             "bands": {unit: [h for _, h in bands] for unit, bands in self.bands.items()},
         }
+
+    def files(self) -> Mapping[str, FileContent]:
+        """scan.json; harmonics.csv where predicted; impedance.csv; resonances.csv."""
+        files: dict[str, FileContent] = {"scan.json": to_json(self.to_dict())}
+        if self.harmonics is not None:
+            files["harmonics.csv"] = rows_csv(self.harmonic_rows(), ["bus", "order", "amplitude_pu", "pct"], "\n")
+        files["impedance.csv"] = columns_csv(self.impedance_columns())
+        names = ["bus", "kind", "f_hz", "order", f"z_{self.z_unit}", "quality"]
+        rows = [{k: r[k] for k in names} for r in self.tables()["resonances"]]
+        files["resonances.csv"] = rows_csv(rows, names, "\n")
+        return files
 
 
 def scan(

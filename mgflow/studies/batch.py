@@ -24,12 +24,11 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 from mgflow.case.model import Case
+from mgflow.case.steps import Step, apply_step, element_tables, parametrized
 from mgflow.cluster import check_scheduler_address, connect, exit_with_parent
 from mgflow.errors import CaseError, ConvergenceError, EnvironmentFaultError
-from mgflow.report.output import check_writable
-from mgflow.report.stream import locked_csv, read_finished, refuse_special, row_writes
 from mgflow.results import KeyedTable, ResultMethods
-from mgflow.studies.profile import Step, apply_step
+from mgflow.streamed import check_writable, locked_csv, read_finished, refuse_special, row_writes
 
 if TYPE_CHECKING:
     import pandas as pd
@@ -57,9 +56,7 @@ def _shared_nlp(case: Case, step: Step) -> tuple[Any, Any]:
     """The EOPF's NLP of ``case`` and the stability check of its optima, when the scenario
     sets only what they take as parameters (loads and capacities, as a profile does); else
     (None, None): the scenario builds its own."""
-    from mgflow.opf.model import build
-    from mgflow.opf.run import PARAMETERS
-    from mgflow.studies.profile import element_tables, parametrized
+    from mgflow.opf.model import PARAMETERS, build
 
     if not parametrized([step], PARAMETERS, element_tables(case)):
         return None, None

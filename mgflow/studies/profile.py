@@ -15,25 +15,15 @@ from __future__ import annotations
 import csv
 import difflib
 import math
-from collections.abc import Iterator, Sequence
-from dataclasses import dataclass
+from collections.abc import Sequence
 from pathlib import Path
 
 from mgflow.case import schema
 from mgflow.case.model import Case, split_name, value_problem
 from mgflow.case.reader import parse_number
+from mgflow.case.steps import Step, apply_step, element_tables
 from mgflow.case.text import read_text
 from mgflow.errors import CaseError
-
-
-@dataclass(frozen=True)
-class Step:
-    label: str
-    values: tuple[tuple[str, str, float], ...]  # (element id, key, value)
-
-
-def element_tables(case: Case) -> dict[str, str]:
-    return {row["id"]: table for table in schema.ID_TABLES for row in case.table(table)}
 
 
 def _numeric_key(table: str, key: str) -> bool:
@@ -169,26 +159,3 @@ def _numeric_keys(table: str, node: schema.Key | None = None, prefix: str = "") 
         elif key.kind == schema.GROUP:
             found += _numeric_keys(table, key, f"{prefix}{key.name}.")
     return found
-
-
-def apply_step(case: Case, step: Step, source: str = "profile") -> Case:
-    try:
-        return case.with_values(step.values)
-    except CaseError as error:
-        column = f"{error.row}.{error.key}" if error.row and error.key else error.key
-        raise CaseError(
-            f"this step makes the case invalid: {error.message}", source, "profile", step.label, column
-        ) from None
-
-
-def parametrized(steps: Sequence[Step], keys: set[tuple[str, str]], tables: dict[str, str]) -> bool:
-    """Whether every value of every step sets one of ``keys`` ((table, key) pairs)."""
-    return all((tables[element], key) in keys for step in steps for element, key, _ in step.values)
-
-
-def columns_of(steps: Sequence[Step]) -> Iterator[str]:
-    seen: dict[str, None] = {}
-    for step in steps:
-        for element, key, _ in step.values:
-            seen.setdefault(f"{element}.{key}")
-    yield from seen

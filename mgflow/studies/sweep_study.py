@@ -13,7 +13,7 @@ from typing import Any
 from mgflow.bounds import SWEEP_POINTS
 from mgflow.case.model import Case
 from mgflow.errors import CaseError, ConvergenceError
-from mgflow.results import KeyedTable, ResultMethods
+from mgflow.results import FileContent, KeyedTable, ResultMethods, rows_csv, to_json
 from mgflow.studies.continuation import Loadability, loadability_after
 from mgflow.studies.sweep import (
     SweepPoint,
@@ -95,6 +95,19 @@ class SweepStudy(ResultMethods):
     def to_dict(self) -> dict[str, Any]:
         """What ``mgflow sweep --json`` prints."""
         return {"summary": self.summary(), "points": self.tables()["points"].records()}
+
+    def files(self) -> Mapping[str, FileContent]:
+        """sweep.csv; with the droop comparison sweep_droop.csv and compare.csv; with the
+        loadability limit pv.csv (|V| of every bus); summary.json."""
+        tables = self.tables()
+        files: dict[str, FileContent] = {"sweep.csv": rows_csv(tables["points"].records())}
+        if "droop_points" in tables:
+            files["sweep_droop.csv"] = rows_csv(tables["droop_points"].records())
+            files["compare.csv"] = rows_csv(tables["compare"].records())
+        if self.limit is not None:
+            files["pv.csv"] = rows_csv(self.limit.rows([b["id"] for b in self.case.buses]))
+        files["summary.json"] = to_json(self.summary()) + "\n"
+        return files
 
 
 def run_sweep_study(

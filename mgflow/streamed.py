@@ -1,4 +1,6 @@
-"""CSV output streamed row by row (batches, EOPF profiles): one writer at a time (the
+"""Files written as a run goes, below the output layer so that studies write them without it.
+
+CSV output streamed row by row (batches, EOPF profiles): one writer at a time (the
 file is locked), and a run killed at any point resumes exactly: a row cut off is dropped,
 and a file of other columns is refused, unchanged. A place that cannot take the file (in
 /proc, a device, a full disk) is an EnvironmentFaultError that says what was kept."""
@@ -8,12 +10,26 @@ from __future__ import annotations
 import contextlib
 import csv
 import fcntl
+import tempfile
 from collections.abc import Callable, Iterator
 from contextlib import ExitStack, contextmanager
 from pathlib import Path
 from typing import IO, Any
 
 from mgflow.errors import CaseError, EnvironmentFaultError
+
+
+def check_writable(path: Path, option: str) -> None:
+    """Make the directory and prove a file can be written there, or say why not."""
+    for parent in (path, *path.parents):
+        if parent.exists() and not parent.is_dir():
+            raise CaseError(f"{option} {path}: {parent} is a file, not a directory", str(path))
+    try:
+        path.mkdir(parents=True, exist_ok=True)
+        with tempfile.NamedTemporaryFile(dir=path, prefix=".mgflow-probe-"):
+            pass
+    except OSError as exc:
+        raise EnvironmentFaultError(f"{option} {path}: cannot write there: {exc.strerror or exc}") from None
 
 
 def read_finished(handle: IO[str], output: Path, header: list[str], key: str) -> dict[str, dict[str, str]]:
