@@ -64,6 +64,13 @@ def _json_equal(result):
     return json.loads(result.to_json()) == json.loads(to_json(result.to_dict()))
 
 
+def _same_cell(a, b):
+    """NaN is NaN; a cell holding an array (a spectrum) is compared element by element."""
+    if isinstance(a, np.ndarray) or isinstance(b, np.ndarray):
+        return np.array_equal(a, b)
+    return (isinstance(a, float) and isinstance(b, float) and math.isnan(a) and math.isnan(b)) or a == b
+
+
 def _check_contract(result, tables):
     assert isinstance(result.status, str) and result.status
     assert all(isinstance(v, float) and v >= 0.0 for v in result.timings_s.values())
@@ -77,10 +84,7 @@ def _check_contract(result, tables):
         for column in frame.columns:
             expected = [row[column] for row in table]
             got = frame[column].tolist()
-            assert all(
-                (isinstance(a, float) and isinstance(b, float) and math.isnan(a) and math.isnan(b)) or a == b
-                for a, b in zip(got, expected, strict=True)
-            ), (name, column)
+            assert all(_same_cell(a, b) for a, b in zip(got, expected, strict=True)), (name, column)
     assert _json_equal(result)
     return frames
 
