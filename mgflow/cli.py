@@ -377,19 +377,11 @@ def opf(
     Example: mgflow opf cases/lab_3dg.yaml --profile cases/profiles/lab_day.csv --out day
     """
     from mgflow.case.steps import Step
-    from mgflow.opf.run import run_profile
     from mgflow.report.files import write_files
     from mgflow.report.text import opf_summary, profile_summary
     from mgflow.studies.profile import read_profile
 
-    if cases_dir is not None and profile_path is None:
-        raise click.UsageError("--write-cases writes one case per step of a --profile; for one case: --write-case")
-    if case_out is not None and profile_path is not None:
-        raise click.UsageError("with --profile, --write-cases DIR writes one case per step")
-    if resume and (profile_path is None or out_dir is None):
-        raise click.UsageError(
-            "--resume finishes the profile.csv of an earlier --profile run: give --profile and --out"
-        )
+    _check_opf_options(profile_path, out_dir, case_out, cases_dir, resume)
     case = _load(case_path, f_hz)
     out, plots = _outputs(out_dir, plot_dir, "opf", force)
     written_cases = _output(cases_dir, "--write-cases", "opf", force)
@@ -398,19 +390,7 @@ def opf(
 
         check_writable(case_out.parent, "--write-case")
     steps = read_profile(profile_path, case) if profile_path else [Step("case", ())]
-    check = not no_stability_check
-    with contextlib.ExitStack() as stack:
-        bar = stack.enter_context(_progress(len(steps) if profile_path else 0, "EOPF steps"))
-        done: dict[str, Any] = {}
-        on_row = None
-        if out is not None and profile_path is not None:
-            from mgflow.opf.run import profile_columns
-            from mgflow.streamed import append_rows
-
-            done, on_row = append_rows(stack, out.stream("profile.csv"), profile_columns(case, steps), "step", resume)
-        run = run_profile(
-            case, steps, on_step=lambda i, label: bar.update(1), stability_check=check, done=done, on_row=on_row
-        )
+    run = _run_opf_steps(case, steps, profile_path is not None, out, resume, not no_stability_check)
     ok = run.status == "completed"
     if profile_path is None:
         result = run.single()
@@ -427,15 +407,7 @@ def opf(
 
         plot_profile(case, run, plots)
     if case_out is not None or written_cases is not None:
-        from mgflow.opf.run import optimal_cases
-        from mgflow.report.output import write_file
-
-        for label, text in optimal_cases(case, steps, run.results):
-            if written_cases is not None:
-                written_cases.write_text(re.sub(r"[^A-Za-z0-9_.-]", "_", label) + ".yaml", text)
-            elif case_out is not None:
-                write_file(case_out, text, "--write-case")
-                click.echo(f"wrote {case_out}", err=True)
+        _write_optimal_cases(case, steps, run, case_out, written_cases)
     _finish(out, plots, written_cases)
     if not ok:
         failed = run.summary["failed"]
@@ -443,6 +415,52 @@ def opf(
             "; ".join(f"step {f['step']}: {f['status']}: {f['message']}" for f in failed[:5])
             + (f"; and {len(failed) - 5} more steps" if len(failed) > 5 else "")
         )
+
+
+def _check_opf_options(
+    profile_path: Path | None, out_dir: Path | None, case_out: Path | None, cases_dir: Path | None, resume: bool
+) -> None:
+    """The combinations of opf's options that mean nothing, refused before any work."""
+    if cases_dir is not None and profile_path is None:
+        raise click.UsageError("--write-cases writes one case per step of a --profile; for one case: --write-case")
+    if case_out is not None and profile_path is not None:
+        raise click.UsageError("with --profile, --write-cases DIR writes one case per step")
+    if resume and (profile_path is None or out_dir is None):
+        raise click.UsageError(
+            "--resume finishes the profile.csv of an earlier --profile run: give --profile and --out"
+        )
+
+
+def _run_opf_steps(case: Case, steps: Any, profiled: bool, out: Any, resume: bool, check: bool) -> Any:
+    """The EOPF of every step; a --profile run's rows streamed to profile.csv in ``out`` as
+    they are solved, with the rows of an earlier run kept on resume."""
+    from mgflow.opf.run import profile_columns, run_profile
+
+    with contextlib.ExitStack() as stack:
+        bar = stack.enter_context(_progress(len(steps) if profiled else 0, "EOPF steps"))
+        done: dict[str, Any] = {}
+        on_row = None
+        if out is not None and profiled:
+            from mgflow.streamed import append_rows
+
+            path = out.stream("profile.csv")
+            done, on_row = append_rows(stack, path, profile_columns(case, steps), "step", resume)
+        return run_profile(
+            case, steps, on_step=lambda i, label: bar.update(1), stability_check=check, done=done, on_row=on_row
+        )
+
+
+def _write_optimal_cases(case: Case, steps: Any, run: Any, case_out: Path | None, written_cases: Any) -> None:
+    """--write-case's file, or --write-cases' one per optimal step (named by its label)."""
+    from mgflow.opf.run import optimal_cases
+    from mgflow.report.output import write_file
+
+    for label, text in optimal_cases(case, steps, run.results):
+        if written_cases is not None:
+            written_cases.write_text(re.sub(r"[^A-Za-z0-9_.-]", "_", label) + ".yaml", text)
+        elif case_out is not None:
+            write_file(case_out, text, "--write-case")
+            click.echo(f"wrote {case_out}", err=True)
 
 
 @main.command()
@@ -527,13 +545,7 @@ def sweep(
         raise click.UsageError("give either --load ID[,ID...] or --all-loads")
     lambdas = parse_lambdas(lam, max_points)
     case = _load(case_path, f_hz)
-    bus_ids = [b["id"] for b in case.buses]
-    pv_plot = list(_names(pv_buses, "--pv-buses") or bus_ids)
-    for bus in pv_plot:
-        if bus not in bus_ids:
-            raise CaseError(f"--pv-buses: unknown bus {bus!r}", case.source, "buses", bus)
-    if pv_buses and not to_limit:
-        click.echo("note: --pv-buses is ignored without --to-limit (it chooses the buses of the P-V plot)", err=True)
+    pv_plot = _pv_buses(case, pv_buses, to_limit)
     out, plots = _outputs(out_dir, plot_dir, "sweep", force)
     load_ids = None if all_loads else list(_names(loads, "--load") or ())
     labels = ["hierarchical", "droop"] if compare else ["case"]
@@ -551,19 +563,27 @@ def sweep(
     click.echo(study.to_json() if as_json else sweep_summary(study, str(case_path)))
     write_files(out, study.files)
     if plots is not None:
-        from mgflow.report.plots import plot_comparison, plot_pv, plot_sweep
+        from mgflow.report.plots import plot_sweep_study
 
-        plot_sweep(study.case, study.main, pv_plot, plots)
-        if compare:
-            plot_comparison(study.points["hierarchical"], study.points["droop"], plots)
-        if study.limit is not None:
-            plot_pv(study.case, study.limit, pv_plot, bus_ids, plots)
+        plot_sweep_study(study, pv_plot, plots)
     _finish(out, plots)
     if fail_on == "limits" and study.violations:
         first = study.violations[0]
         raise LimitsCrossedError(f"{len(study.violations)} (first at lambda {first.lam:g})")
     if study.limit_error is not None:
         raise ConvergenceError(f"loadability limit not found: {study.limit_error}")
+
+
+def _pv_buses(case: Case, pv_buses: str | None, to_limit: bool) -> list[str]:
+    """The buses of the P-V plot: --pv-buses' (each a bus of the case), or every bus."""
+    bus_ids = [b["id"] for b in case.buses]
+    chosen = list(_names(pv_buses, "--pv-buses") or bus_ids)
+    for bus in chosen:
+        if bus not in bus_ids:
+            raise CaseError(f"--pv-buses: unknown bus {bus!r}", case.source, "buses", bus)
+    if pv_buses and not to_limit:
+        click.echo("note: --pv-buses is ignored without --to-limit (it chooses the buses of the P-V plot)", err=True)
+    return chosen
 
 
 @main.command()
@@ -709,19 +729,9 @@ def simulate(
 
         click.echo(to_json(summary))
     else:
-        frequency = summary["frequency_hz"]
-        lines = [
-            f"mgflow simulate: {case.name or case_path} ({case_path}), {t_end:g} s from the {init} start",
-            f"{sim.steps} steps, {sim.wall_s:.3f} s wall, {model.n_x} states, {model.n_z} algebraic variables",
-            *(f"event {e}" for e in summary["events"]),
-            f"frequency: min {frequency['min']:.6f} Hz, max {frequency['max']:.6f} Hz, "
-            f"final {frequency['final']:.6f} Hz",
-            f"max |dx/dt| at the end: {summary['max_derivative_pu_s']:.2e} p.u./s",
-        ]
-        for dg, final in summary["units"].items():
-            state = f"final P {final['p_kw']:.4f} kW, Q {final['q_kvar']:.4f} kvar"
-            lines.append(f"{dg}: {state if final['connected'] else 'disconnected'}")
-        click.echo("\n".join(lines))
+        from mgflow.report.text import simulation_summary
+
+        click.echo(simulation_summary(sim, summary, str(case_path), t_end, init))
     for warning in summary["warnings"]:
         click.echo(f"warning: {warning}", err=True)
     write_files(out, sim.files)
@@ -907,8 +917,6 @@ def pss(
     from mgflow.cluster import check_scheduler_address
     from mgflow.periodic.run import MapCaps, start_cycles
     from mgflow.periodic.run import pss as run_pss
-    from mgflow.report.files import write_files
-    from mgflow.report.text import pss_summary, pss_time_line
 
     if scheduler is not None:
         check_scheduler_address(scheduler)
@@ -949,9 +957,20 @@ def pss(
             caps=caps,
             on_cycle=lambda done, total: bar.update(1),
         )
-    click.echo(result.to_json() if as_json else pss_summary(result, str(case_path)))
+    _report_pss(result, str(case_path), out, plots, as_json, waveform_rows == "full", started)
+
+
+def _report_pss(
+    result: Any, source: str, out: Any, plots: Any, as_json: bool, full_waveforms: bool, started: float
+) -> None:
+    """pss's summary or JSON, its files and figures, and last its time line (the writing
+    included, ``started`` at the command's start); an unstable orbit exits 5 after them."""
+    from mgflow.report.files import write_files
+    from mgflow.report.text import pss_summary, pss_time_line
+
+    click.echo(result.to_json() if as_json else pss_summary(result, source))
     writing = time.perf_counter()
-    write_files(out, lambda: result.files(full_waveforms=waveform_rows == "full"))
+    write_files(out, lambda: result.files(full_waveforms=full_waveforms))
     if plots is not None:
         from mgflow.report.plots import plot_pss
 

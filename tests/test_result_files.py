@@ -15,7 +15,10 @@ from conftest import CASES
 from test_results import _check_contract
 
 import mgflow
+from mgflow.case.steps import Step
 from mgflow.cli import main
+from mgflow.opf.optimize import objective_terms
+from mgflow.opf.run import run_profile
 from mgflow.periodic.compare import compare_methods
 from mgflow.periodic.run import pss
 from mgflow.report.output import MANIFEST
@@ -81,6 +84,22 @@ def test_solve_writes_the_power_flow_result_files_and_its_tables(tmp_path: Path)
                     assert float(got) == value, (name, key)  # repr round-trips a float exactly
                 else:
                     assert got == ("" if value is None else str(value)), (name, key)
+
+
+def test_opf_writes_the_optimum_with_its_baseline(tmp_path: Path):
+    lab = CASES / "lab_3dg.yaml"
+    _run("opf", lab, "--out", tmp_path)
+    run = run_profile(mgflow.load_case(lab), [Step("case", ())])
+    result = run.single()
+    _same_files(tmp_path, result.files())
+    written = json.loads((tmp_path / "result.json").read_text(encoding="utf-8"))
+    # the baseline is the case's own droop settings solved by the power flow, as the row has it
+    assert written["baseline"]["status"] == "converged"
+    case = mgflow.load_case(lab)
+    f_eta, f_v, _, _ = objective_terms(case, mgflow.solve(case))
+    assert written["baseline"]["f_eta"] == f_eta == result.baseline["f_eta"]
+    assert written["baseline"]["f_v"] == f_v
+    assert [row["id"] for row in _csv_rows(tmp_path / "dgs.csv")] == result.dgs.ids
 
 
 def test_sweep_writes_the_study_files(tmp_path: Path):

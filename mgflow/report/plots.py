@@ -13,6 +13,7 @@ from mgflow.opf.run import ProfileRun
 from mgflow.report.output import OutputDir
 from mgflow.studies.continuation import Loadability
 from mgflow.studies.sweep import SweepPoint, difference_row
+from mgflow.studies.sweep_study import SweepStudy
 
 
 def _pyplot() -> Any:
@@ -220,6 +221,17 @@ def _mhz(f_hz: Any, f_nom_hz: float) -> Any:
     """The deviation from nominal in mHz: a droop grid's 50 Hz +- 0.2 Hz reads as itself, not
     as an offset axis of 49.99... ."""
     return (f_hz - f_nom_hz) * 1e3
+
+
+def plot_sweep_study(study: SweepStudy, buses: Sequence[str], out: OutputDir) -> list[Path]:
+    """mgflow sweep's figures: the sweep of ``buses``; against droop where compared; the
+    P-V curves of ``buses`` where the loadability limit was found."""
+    written = plot_sweep(study.case, study.main, buses, out)
+    if "droop" in study.points:
+        written += plot_comparison(study.points["hierarchical"], study.points["droop"], out)
+    if study.limit is not None:
+        written.append(plot_pv(study.case, study.limit, buses, [b["id"] for b in study.case.buses], out))
+    return written
 
 
 def plot_pv(case: Case, limit: Loadability, buses: Sequence[str], node_ids: Sequence[str], out: OutputDir) -> Path:

@@ -13,6 +13,7 @@ from mgflow.pf.result import PowerFlowResult
 
 if TYPE_CHECKING:
     from mgflow.dynamics.modes import Modes
+    from mgflow.dynamics.simulate import Simulation
     from mgflow.dynamics.validate import Validation
     from mgflow.opf.optimize import OpfResult
     from mgflow.opf.run import ProfileRun
@@ -106,6 +107,15 @@ def summary(result: PowerFlowResult, source: str, base: Mapping[str, Any]) -> st
             ["s", ".6f", ".6f", ".4f"],
         ),
     ]
+    parts += _unit_and_source_tables(result, u)
+    parts += _flow_and_load_tables(result, u)
+    parts += _balance_lines(result, u)
+    return "\n".join(parts)
+
+
+def _unit_and_source_tables(result: PowerFlowResult, u: PowerUnits) -> list[str]:
+    """The units' and the sources' powers."""
+    parts: list[str] = []
     if result.dgs:
         parts += [
             "",
@@ -127,6 +137,13 @@ def summary(result: PowerFlowResult, source: str, base: Mapping[str, Any]) -> st
                 ["s", "s", "s", ".4f", ".4f"],
             ),
         ]
+    return parts
+
+
+def _flow_and_load_tables(result: PowerFlowResult, u: PowerUnits) -> list[str]:
+    """The lines' and feeders' flows and the loads' powers; a long list of lines or loads
+    is left to --json and --out."""
+    parts: list[str] = []
     if result.lines and len(result.lines) <= 200:
         parts += [
             "",
@@ -173,8 +190,13 @@ def summary(result: PowerFlowResult, source: str, base: Mapping[str, Any]) -> st
         ]
     elif result.loads:
         parts += ["", f"({len(result.loads)} loads: see --json or --out for what each draws)"]
+    return parts
+
+
+def _balance_lines(result: PowerFlowResult, u: PowerUnits) -> list[str]:
+    """Generation against loads and losses, the secondary control's action, the warnings."""
     totals = result.totals
-    parts += [
+    parts = [
         "",
         f"generation {u(totals['generation_kw']):.4f} {u.p}, loads {u(totals['load_kw']):.4f} {u.p}, "
         f"losses {u(totals['loss_kw']):.4f} {u.p} (lines and feeders)"
@@ -186,7 +208,7 @@ def summary(result: PowerFlowResult, source: str, base: Mapping[str, Any]) -> st
         parts += [f"secondary control: u_w {sec['u_w']:.6f} rad/s (at {sec['frequency_bus']}); u_v p.u.: {u_v}"]
     if result.warnings:
         parts += ["", "warnings:", *(f"  {w}" for w in result.warnings)]
-    return "\n".join(parts)
+    return parts
 
 
 def opf_summary(case: Case, result: OpfResult, row: dict[str, Any], source: str) -> str:
@@ -707,3 +729,21 @@ def _harmonic_lines(result: Any) -> list[str]:
         "predicted switching harmonics (SPWM sidebands behind the filters, the controls not responding):",
         table(["bus", "THD %", "largest (order: % of the fundamental)"], rows, ["s", ".3f", "s"]),
     ]
+
+
+def simulation_summary(sim: Simulation, summary: Mapping[str, Any], source: str, t_end_s: float, init: str) -> str:
+    """What ``mgflow simulate`` prints; ``summary`` is ``sim.to_dict()``, ``t_end_s`` and
+    ``init`` as the command was given them."""
+    model = sim.model
+    frequency = summary["frequency_hz"]
+    lines = [
+        f"mgflow simulate: {model.net.case.name or source} ({source}), {t_end_s:g} s from the {init} start",
+        f"{sim.steps} steps, {sim.wall_s:.3f} s wall, {model.n_x} states, {model.n_z} algebraic variables",
+        *(f"event {e}" for e in summary["events"]),
+        f"frequency: min {frequency['min']:.6f} Hz, max {frequency['max']:.6f} Hz, final {frequency['final']:.6f} Hz",
+        f"max |dx/dt| at the end: {summary['max_derivative_pu_s']:.2e} p.u./s",
+    ]
+    for dg, final in summary["units"].items():
+        state = f"final P {final['p_kw']:.4f} kW, Q {final['q_kvar']:.4f} kvar"
+        lines.append(f"{dg}: {state if final['connected'] else 'disconnected'}")
+    return "\n".join(lines)
