@@ -643,10 +643,9 @@ def batch(
 
         click.echo(to_json(summary.to_dict()))
     else:
-        click.echo(
-            f"mgflow batch: {summary.done} scenarios solved now, {summary.skipped} already done, {failed} failed in "
-            f"all ({', '.join(f'{n} {s}' for s, n in summary.failed.items()) or 'none'}); results in {summary.output}"
-        )
+        from mgflow.report.text import batch_summary
+
+        click.echo(batch_summary(summary))
     if failed:
         raise CheckFailedError(f"{failed} scenarios did not solve; their rows in {summary.output} say why")
 

@@ -17,6 +17,7 @@ if TYPE_CHECKING:
     from mgflow.dynamics.validate import Validation
     from mgflow.opf.optimize import OpfResult
     from mgflow.opf.run import ProfileRun
+    from mgflow.studies.batch import BatchSummary
     from mgflow.studies.sweep_study import SweepStudy
 
 
@@ -747,3 +748,13 @@ def simulation_summary(sim: Simulation, summary: Mapping[str, Any], source: str,
         state = f"final P {final['p_kw']:.4f} kW, Q {final['q_kvar']:.4f} kvar"
         lines.append(f"{dg}: {state if final['connected'] else 'disconnected'}")
     return "\n".join(lines)
+
+
+def batch_summary(summary: BatchSummary) -> str:
+    """What ``mgflow batch`` prints: one line, the rows being in its --out."""
+    failed = sum(summary.failed.values())
+    kinds = ", ".join(f"{n} {s}" for s, n in summary.failed.items()) or "none"
+    return (
+        f"mgflow batch: {summary.done} scenarios solved now, {summary.skipped} already done, {failed} failed in "
+        f"all ({kinds}); results in {summary.output}"
+    )
