@@ -269,7 +269,7 @@ def solve(
     """
     from mgflow.pf.solve import solve as plain_solve
     from mgflow.pf.solve import solve_with_q_limits
-    from mgflow.report.files import write_tables
+    from mgflow.report.files import write_files
     from mgflow.report.text import summary
     from mgflow.results import to_json
 
@@ -303,10 +303,8 @@ def solve(
             )
         raise
     result = replace(result, timings_s={"load": loaded - start, **result.timings_s})
-    data = result.to_dict()
-    click.echo(to_json(data) if as_json else summary(result, str(case_path), case.base))
-    if out is not None:
-        write_tables(out, data, ("buses", "dgs", "sources", "loads", "lines", "feeders"), "result.json")
+    click.echo(result.to_json() if as_json else summary(result, str(case_path), case.base))
+    write_files(out, result.files)
     _finish(out)
 
 
@@ -378,55 +376,29 @@ def opf(
 
     Example: mgflow opf cases/lab_3dg.yaml --profile cases/profiles/lab_day.csv --out day
     """
-    from mgflow.opf.run import run_profile
-    from mgflow.report.files import write_tables
+    from mgflow.case.steps import Step
+    from mgflow.report.files import write_files
     from mgflow.report.text import opf_summary, profile_summary
-    from mgflow.results import to_json
-    from mgflow.studies.profile import Step, read_profile
+    from mgflow.studies.profile import read_profile
 
-    if cases_dir is not None and profile_path is None:
-        raise click.UsageError("--write-cases writes one case per step of a --profile; for one case: --write-case")
-    if case_out is not None and profile_path is not None:
-        raise click.UsageError("with --profile, --write-cases DIR writes one case per step")
-    if resume and (profile_path is None or out_dir is None):
-        raise click.UsageError(
-            "--resume finishes the profile.csv of an earlier --profile run: give --profile and --out"
-        )
+    _check_opf_options(profile_path, out_dir, case_out, cases_dir, resume)
     case = _load(case_path, f_hz)
     out, plots = _outputs(out_dir, plot_dir, "opf", force)
     written_cases = _output(cases_dir, "--write-cases", "opf", force)
     if case_out is not None:
-        from mgflow.report.output import check_writable
+        from mgflow.streamed import check_writable
 
         check_writable(case_out.parent, "--write-case")
     steps = read_profile(profile_path, case) if profile_path else [Step("case", ())]
-    check = not no_stability_check
-    with contextlib.ExitStack() as stack:
-        bar = stack.enter_context(_progress(len(steps) if profile_path else 0, "EOPF steps"))
-        done: dict[str, Any] = {}
-        on_row = None
-        if out is not None and profile_path is not None:
-            from mgflow.opf.run import profile_columns
-            from mgflow.report.stream import append_rows
-
-            done, on_row = append_rows(stack, out.stream("profile.csv"), profile_columns(case, steps), "step", resume)
-        run = run_profile(
-            case, steps, on_step=lambda i, label: bar.update(1), stability_check=check, done=done, on_row=on_row
-        )
+    run = _run_opf_steps(case, steps, profile_path is not None, out, resume, not no_stability_check)
     ok = run.status == "completed"
     if profile_path is None:
         result = run.single()
-        data = result.to_dict()
-        data["baseline"] = {k.removeprefix("baseline."): v for k, v in run.rows[0].items() if k.startswith("baseline.")}
-        if out is not None:
-            write_tables(out, data, ("dgs", "buses"), "result.json")
-        text = to_json(data) if as_json else opf_summary(case, result, run.rows[0], str(case_path))
+        write_files(out, result.files)
+        click.echo(result.to_json() if as_json else opf_summary(case, result, run.rows[0], str(case_path)))
     else:
-        data = run.to_dict()
-        if out is not None:
-            out.write_text("summary.json", to_json(data["summary"]) + "\n")
-        text = to_json(data) if as_json else profile_summary(run, str(case_path), str(profile_path))
-    click.echo(text)
+        write_files(out, run.files)
+        click.echo(run.to_json() if as_json else profile_summary(run, str(case_path), str(profile_path)))
     for index, step_result in enumerate(run.results):
         for warning in step_result.warnings if step_result is not None else ():
             click.echo(f"warning: {'' if profile_path is None else f'step {steps[index].label}: '}{warning}", err=True)
@@ -435,15 +407,7 @@ def opf(
 
         plot_profile(case, run, plots)
     if case_out is not None or written_cases is not None:
-        from mgflow.opf.run import optimal_cases
-        from mgflow.report.output import write_file
-
-        for label, text in optimal_cases(case, steps, run.results):
-            if written_cases is not None:
-                written_cases.write_text(re.sub(r"[^A-Za-z0-9_.-]", "_", label) + ".yaml", text)
-            elif case_out is not None:
-                write_file(case_out, text, "--write-case")
-                click.echo(f"wrote {case_out}", err=True)
+        _write_optimal_cases(case, steps, run, case_out, written_cases)
     _finish(out, plots, written_cases)
     if not ok:
         failed = run.summary["failed"]
@@ -451,6 +415,52 @@ def opf(
             "; ".join(f"step {f['step']}: {f['status']}: {f['message']}" for f in failed[:5])
             + (f"; and {len(failed) - 5} more steps" if len(failed) > 5 else "")
         )
+
+
+def _check_opf_options(
+    profile_path: Path | None, out_dir: Path | None, case_out: Path | None, cases_dir: Path | None, resume: bool
+) -> None:
+    """The combinations of opf's options that mean nothing, refused before any work."""
+    if cases_dir is not None and profile_path is None:
+        raise click.UsageError("--write-cases writes one case per step of a --profile; for one case: --write-case")
+    if case_out is not None and profile_path is not None:
+        raise click.UsageError("with --profile, --write-cases DIR writes one case per step")
+    if resume and (profile_path is None or out_dir is None):
+        raise click.UsageError(
+            "--resume finishes the profile.csv of an earlier --profile run: give --profile and --out"
+        )
+
+
+def _run_opf_steps(case: Case, steps: Any, profiled: bool, out: Any, resume: bool, check: bool) -> Any:
+    """The EOPF of every step; a --profile run's rows streamed to profile.csv in ``out`` as
+    they are solved, with the rows of an earlier run kept on resume."""
+    from mgflow.opf.run import profile_columns, run_profile
+
+    with contextlib.ExitStack() as stack:
+        bar = stack.enter_context(_progress(len(steps) if profiled else 0, "EOPF steps"))
+        done: dict[str, Any] = {}
+        on_row = None
+        if out is not None and profiled:
+            from mgflow.streamed import append_rows
+
+            path = out.stream("profile.csv")
+            done, on_row = append_rows(stack, path, profile_columns(case, steps), "step", resume)
+        return run_profile(
+            case, steps, on_step=lambda i, label: bar.update(1), stability_check=check, done=done, on_row=on_row
+        )
+
+
+def _write_optimal_cases(case: Case, steps: Any, run: Any, case_out: Path | None, written_cases: Any) -> None:
+    """--write-case's file, or --write-cases' one per optimal step (named by its label)."""
+    from mgflow.opf.run import optimal_cases
+    from mgflow.report.output import write_file
+
+    for label, text in optimal_cases(case, steps, run.results):
+        if written_cases is not None:
+            written_cases.write_text(re.sub(r"[^A-Za-z0-9_.-]", "_", label) + ".yaml", text)
+        elif case_out is not None:
+            write_file(case_out, text, "--write-case")
+            click.echo(f"wrote {case_out}", err=True)
 
 
 @main.command()
@@ -527,22 +537,15 @@ def sweep(
 
     Example: mgflow sweep cases/hierarchical_12bus.yaml --all-loads --lambda 0:1:0.1 --to-limit
     """
-    from mgflow.report.files import csv_writer
+    from mgflow.report.files import write_files
     from mgflow.report.text import sweep_summary
-    from mgflow.results import to_json
     from mgflow.studies.sweep_study import parse_lambdas, run_sweep_study
 
     if bool(loads) == all_loads:
         raise click.UsageError("give either --load ID[,ID...] or --all-loads")
     lambdas = parse_lambdas(lam, max_points)
     case = _load(case_path, f_hz)
-    bus_ids = [b["id"] for b in case.buses]
-    pv_plot = list(_names(pv_buses, "--pv-buses") or bus_ids)
-    for bus in pv_plot:
-        if bus not in bus_ids:
-            raise CaseError(f"--pv-buses: unknown bus {bus!r}", case.source, "buses", bus)
-    if pv_buses and not to_limit:
-        click.echo("note: --pv-buses is ignored without --to-limit (it chooses the buses of the P-V plot)", err=True)
+    pv_plot = _pv_buses(case, pv_buses, to_limit)
     out, plots = _outputs(out_dir, plot_dir, "sweep", force)
     load_ids = None if all_loads else list(_names(loads, "--load") or ())
     labels = ["hierarchical", "droop"] if compare else ["case"]
@@ -557,34 +560,30 @@ def sweep(
             tol=tol,
             on_point=lambda label, index, point: bars[label].update(1),
         )
-    summary = study.summary()
-    tables = study.tables()
-    if as_json:
-        click.echo(to_json(study.to_dict()))
-    else:
-        click.echo(sweep_summary(study, str(case_path)))
-    if out is not None:
-        out.write("sweep.csv", csv_writer(tables["points"].records()))
-        if compare:
-            out.write("sweep_droop.csv", csv_writer(tables["droop_points"].records()))
-            out.write("compare.csv", csv_writer(tables["compare"].records()))
-        if study.limit is not None:
-            out.write("pv.csv", csv_writer(study.limit.rows(bus_ids)))
-        out.write_text("summary.json", to_json(summary) + "\n")
+    click.echo(study.to_json() if as_json else sweep_summary(study, str(case_path)))
+    write_files(out, study.files)
     if plots is not None:
-        from mgflow.report.plots import plot_comparison, plot_pv, plot_sweep
+        from mgflow.report.plots import plot_sweep_study
 
-        plot_sweep(study.case, study.main, pv_plot, plots)
-        if compare:
-            plot_comparison(study.points["hierarchical"], study.points["droop"], plots)
-        if study.limit is not None:
-            plot_pv(study.case, study.limit, pv_plot, bus_ids, plots)
+        plot_sweep_study(study, pv_plot, plots)
     _finish(out, plots)
     if fail_on == "limits" and study.violations:
         first = study.violations[0]
         raise LimitsCrossedError(f"{len(study.violations)} (first at lambda {first.lam:g})")
     if study.limit_error is not None:
         raise ConvergenceError(f"loadability limit not found: {study.limit_error}")
+
+
+def _pv_buses(case: Case, pv_buses: str | None, to_limit: bool) -> list[str]:
+    """The buses of the P-V plot: --pv-buses' (each a bus of the case), or every bus."""
+    bus_ids = [b["id"] for b in case.buses]
+    chosen = list(_names(pv_buses, "--pv-buses") or bus_ids)
+    for bus in chosen:
+        if bus not in bus_ids:
+            raise CaseError(f"--pv-buses: unknown bus {bus!r}", case.source, "buses", bus)
+    if pv_buses and not to_limit:
+        click.echo("note: --pv-buses is ignored without --to-limit (it chooses the buses of the P-V plot)", err=True)
+    return chosen
 
 
 @main.command()
@@ -644,19 +643,11 @@ def batch(
 
         click.echo(to_json(summary.to_dict()))
     else:
-        click.echo(
-            f"mgflow batch: {summary.done} scenarios solved now, {summary.skipped} already done, {failed} failed in "
-            f"all ({', '.join(f'{n} {s}' for s, n in summary.failed.items()) or 'none'}); results in {summary.output}"
-        )
+        from mgflow.report.text import batch_summary
+
+        click.echo(batch_summary(summary))
     if failed:
         raise CheckFailedError(f"{failed} scenarios did not solve; their rows in {summary.output} say why")
-
-
-def _simulation_columns(columns: dict[str, Any]) -> tuple[list[str], Any]:
-    import numpy as np
-
-    names = list(columns)
-    return names, np.column_stack([columns[name] for name in names])
 
 
 @main.command()
@@ -714,6 +705,7 @@ def simulate(
     from mgflow.dynamics.events import injected_nodes, read_events
     from mgflow.dynamics.simulate import simulate as run_simulation
     from mgflow.dynamics.simulate import simulation_notes
+    from mgflow.report.files import write_files
 
     SIMULATE_ROWS.check(t_end / dt_out, f"--t-end {t_end:g} s at --dt-out {dt_out:g} s", "a larger --dt-out", max_rows)
     case = _load(case_path, f_hz)
@@ -736,24 +728,12 @@ def simulate(
 
         click.echo(to_json(summary))
     else:
-        frequency = summary["frequency_hz"]
-        lines = [
-            f"mgflow simulate: {case.name or case_path} ({case_path}), {t_end:g} s from the {init} start",
-            f"{sim.steps} steps, {sim.wall_s:.3f} s wall, {model.n_x} states, {model.n_z} algebraic variables",
-            *(f"event {e}" for e in summary["events"]),
-            f"frequency: min {frequency['min']:.6f} Hz, max {frequency['max']:.6f} Hz, "
-            f"final {frequency['final']:.6f} Hz",
-            f"max |dx/dt| at the end: {summary['max_derivative_pu_s']:.2e} p.u./s",
-        ]
-        for dg, final in summary["units"].items():
-            state = f"final P {final['p_kw']:.4f} kW, Q {final['q_kvar']:.4f} kvar"
-            lines.append(f"{dg}: {state if final['connected'] else 'disconnected'}")
-        click.echo("\n".join(lines))
+        from mgflow.report.text import simulation_summary
+
+        click.echo(simulation_summary(sim, summary, str(case_path), t_end, init))
     for warning in summary["warnings"]:
         click.echo(f"warning: {warning}", err=True)
-    if out is not None:
-        names, data = _simulation_columns(columns)
-        out.write("timeseries.csv", lambda handle: _write_matrix(handle, names, data))
+    write_files(out, sim.files)
     if plots is not None:
         from mgflow.report.plots import plot_simulation
 
@@ -773,20 +753,6 @@ def _progress(length: int, label: str) -> Any:
 class _NoBar:
     def update(self, count: int) -> None:
         """Nothing to show."""
-
-
-def _write_matrix(handle: Any, names: list[str], data: Any) -> None:
-    import numpy as np
-
-    np.savetxt(handle, data, delimiter=",", header=",".join(names), comments="", fmt="%.10g")
-
-
-def _write_rows(handle: Any, names: list[str], rows: list[dict[str, Any]]) -> None:
-    import csv
-
-    writer = csv.DictWriter(handle, fieldnames=names, lineterminator="\n")
-    writer.writeheader()
-    writer.writerows(rows)
 
 
 @main.command()
@@ -948,11 +914,8 @@ def pss(
     """
     started = time.perf_counter()
     from mgflow.cluster import check_scheduler_address
-    from mgflow.periodic.result import decimated_waveforms, spectrum_columns, waveform_samples_per_period
     from mgflow.periodic.run import MapCaps, start_cycles
     from mgflow.periodic.run import pss as run_pss
-    from mgflow.report.text import pss_summary, pss_time_line
-    from mgflow.results import to_json
 
     if scheduler is not None:
         check_scheduler_address(scheduler)
@@ -993,15 +956,20 @@ def pss(
             caps=caps,
             on_cycle=lambda done, total: bar.update(1),
         )
-    click.echo(to_json(result.to_dict()) if as_json else pss_summary(result, str(case_path)))
+    _report_pss(result, str(case_path), out, plots, as_json, waveform_rows == "full", started)
+
+
+def _report_pss(
+    result: Any, source: str, out: Any, plots: Any, as_json: bool, full_waveforms: bool, started: float
+) -> None:
+    """pss's summary or JSON, its files and figures, and last its time line (the writing
+    included, ``started`` at the command's start); an unstable orbit exits 5 after them."""
+    from mgflow.report.files import write_files
+    from mgflow.report.text import pss_summary, pss_time_line
+
+    click.echo(result.to_json() if as_json else pss_summary(result, source))
     writing = time.perf_counter()
-    if out is not None:
-        waves = result.waveforms
-        if waveform_rows == "decimated":
-            waves = decimated_waveforms(waves, waveform_samples_per_period(result.m_f))
-        out.write_text("pss.json", to_json(result.to_dict()))
-        out.write("waveforms.csv", lambda h: _write_columns(h, waves))
-        out.write("spectrum.csv", lambda h: _write_columns(h, spectrum_columns(result)))
+    write_files(out, lambda: result.files(full_waveforms=full_waveforms))
     if plots is not None:
         from mgflow.report.plots import plot_pss
 
@@ -1030,6 +998,7 @@ def _compare(
     force: bool,
 ) -> None:
     from mgflow.periodic.compare import compare_methods
+    from mgflow.report.files import write_files
     from mgflow.report.text import methods_summary
     from mgflow.results import to_json
 
@@ -1043,11 +1012,8 @@ def _compare(
             out.checkpoint("methods.json", to_json(partial.to_dict()))
 
     comparison = compare_methods(case, init, tol, max_iter, workers, scheduler, max_cycles, on_run=progress, caps=caps)
-    click.echo(to_json(comparison.to_dict()) if as_json else methods_summary(comparison, str(case_path)))
-    if out is not None:
-        out.write_text("methods.json", to_json(comparison.to_dict()))
-        rows = comparison.history_rows()
-        out.write("methods.csv", lambda h: _write_rows(h, ["method", "iteration", "mismatch_pu", "time_s"], rows))
+    click.echo(comparison.to_json() if as_json else methods_summary(comparison, str(case_path)))
+    write_files(out, comparison.files)
     if plots is not None:
         from mgflow.report.plots import plot_methods
 
@@ -1136,8 +1102,8 @@ def scan(
 
     Example: mgflow scan cases/resonance_3dg.yaml --bus N1 --plot fig
     """
+    from mgflow.report.files import write_files
     from mgflow.report.text import scan_summary
-    from mgflow.results import to_json
     from mgflow.scan.run import scan as run_scan
 
     case = _load(case_path, f_hz)
@@ -1157,16 +1123,8 @@ def scan(
         power_loads,
         max_entries=max_entries,
     )
-    click.echo(to_json(result.to_dict()) if as_json else scan_summary(result, str(case_path)))
-    if out is not None:
-        out.write_text("scan.json", to_json(result.to_dict()))
-        if result.harmonics is not None:
-            rows = result.harmonic_rows()
-            out.write("harmonics.csv", lambda h: _write_rows(h, ["bus", "order", "amplitude_pu", "pct"], rows))
-        out.write("impedance.csv", lambda h: _write_columns(h, result.impedance_columns()))
-        table = result.tables()["resonances"]
-        names = ["bus", "kind", "f_hz", "order", f"z_{result.z_unit}", "quality"]
-        out.write("resonances.csv", lambda h: _write_rows(h, names, [{k: r[k] for k in names} for r in table]))
+    click.echo(result.to_json() if as_json else scan_summary(result, str(case_path)))
+    write_files(out, result.files)
     if plots is not None:
         from mgflow.report.plots import plot_scan
 
@@ -1179,10 +1137,3 @@ def _pair(item: str) -> tuple[str, str]:
     if len(parts) != 2 or not all(parts):
         raise click.BadParameter(f"expected FROM:TO, got {item!r}", param_hint="--transfer")
     return parts[0], parts[1]
-
-
-def _write_columns(handle: Any, columns: Any) -> None:
-    import numpy as np
-
-    names = list(columns)
-    _write_matrix(handle, names, np.column_stack([np.asarray(columns[n], dtype=float) for n in names]))

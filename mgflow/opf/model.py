@@ -27,6 +27,8 @@ from mgflow.errors import CaseError
 from mgflow.kinds import impedance_load, line_models, shunt
 from mgflow.network import DROOP, Branches, FloatArray, IntArray, Network, compile_network, refuse_unsupported
 
+# What the NLP takes as parameters; a profile that sets anything else rebuilds it per step.
+PARAMETERS = {("loads", "p_kw"), ("loads", "q_kvar"), ("dgs", "s_max_kva")}
 NO_LIMIT_PU = 1e6  # a capacity that never binds, for units without s_max_kva
 MAX_STABILITY_CUTS = 8
 _IPOPT_OPTIONS: dict[str, Any] = {
