@@ -15,7 +15,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from mgflow import devices
-from mgflow.periodic.converter import DEFAULT_STEPS_PER_CARRIER, Bridges
+from mgflow.converters import DEFAULT_STEPS_PER_CARRIER, Bridges
 from mgflow.periodic.interleaved import build_interleaved_functions
 from mgflow.periodic.period_map import Ode, _merged, _sorted, build_period_functions
 from mgflow.periodic.spectrum import constant_amplitudes, linear_amplitudes

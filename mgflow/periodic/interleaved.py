@@ -32,8 +32,8 @@ from typing import Any
 import casadi as ca
 import numpy as np
 
+from mgflow.converters import Bridges
 from mgflow.network import FloatArray
-from mgflow.periodic.converter import Bridges
 from mgflow.periodic.period_map import (
     BLOCK,
     Ode,

@@ -28,10 +28,10 @@ import numpy as np
 import scipy.linalg
 
 from mgflow import devices
+from mgflow.converters import Bridges
 from mgflow.dynamics.model import Model
 from mgflow.errors import CaseError
 from mgflow.network import FloatArray, IntArray
-from mgflow.periodic.converter import Bridges
 
 BLOCK = 8  # directions of the block tangent: cheaper a direction than one at a time, and the
 # C code grows with it (16 made 3.4 MB of C and doubled the compile)

@@ -9,10 +9,10 @@ from typing import Any
 import numpy as np
 
 from mgflow import devices
+from mgflow.converters import Bridges
 from mgflow.dynamics.model import Model
 from mgflow.dynamics.stability import floquet_rate_per_s, verdict
 from mgflow.network import FloatArray
-from mgflow.periodic.converter import Bridges
 from mgflow.periodic.spectrum import constant_amplitudes, linear_amplitudes, thd_pct
 from mgflow.results import KeyedTable, ResultMethods
 

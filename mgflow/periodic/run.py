@@ -19,6 +19,7 @@ import scipy.sparse
 
 from mgflow.bounds import PSS_CARRIER_STEPS, PSS_CYCLES, PSS_STATE_STEPS
 from mgflow.case.model import Case
+from mgflow.converters import Bridges, check_modulation, read_bridges
 from mgflow.dynamics.builder import build_model
 from mgflow.dynamics.model import Model
 from mgflow.dynamics.modes import Reduction, reduced_state_matrix, reduction, state_matrix
@@ -26,7 +27,6 @@ from mgflow.dynamics.operating_point import accurate_power_flow, flat_point, pow
 from mgflow.errors import CaseError, ConvergenceError
 from mgflow.network import FloatArray, Network, compile_network
 from mgflow.periodic.compiled import cache_dir, compile_functions
-from mgflow.periodic.converter import Bridges, check_modulation, read_bridges
 from mgflow.periodic.interleaved import MARGIN, Sampling, build_interleaved_functions, lock_drift_s, locked_sampling
 from mgflow.periodic.methods import METHODS, Method
 from mgflow.periodic.methods.base import Machinery

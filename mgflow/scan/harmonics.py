@@ -26,9 +26,9 @@ import numpy as np
 
 from mgflow import devices, elements
 from mgflow.case.model import Case
+from mgflow.converters import check_modulation_index, read_bridges
 from mgflow.errors import CaseError
 from mgflow.network import FloatArray
-from mgflow.periodic.converter import check_modulation_index, read_bridges
 from mgflow.scan.network import ScanNetwork, solved
 
 

@@ -12,9 +12,9 @@ import numpy as np
 
 from mgflow.bounds import SCAN_ENTRIES
 from mgflow.case.model import Case
+from mgflow.converters import carrier_ratio
 from mgflow.errors import CaseError
 from mgflow.network import ComplexArray, FloatArray
-from mgflow.periodic.converter import carrier_ratio
 from mgflow.results import KeyedTable, ResultMethods
 from mgflow.scan.harmonics import HarmonicPrediction, predict_harmonics
 from mgflow.scan.network import POWER_LOAD_LAWS, ScanNetwork, scan_network, solved

@@ -1,5 +1,5 @@
-"""The converters of a case as the periodic steady state reads them: which units switch,
-their DC link, the common carrier and the integration step."""
+"""The converters of a case as the periodic steady state and the harmonic scan read them:
+which units switch, their DC link, the common carrier and the integration step."""
 
 from __future__ import annotations
 
