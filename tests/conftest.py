@@ -89,3 +89,19 @@ def central_jacobian(form, state, x):
         down[j] -= h
         columns.append((form.residual(form.unpack(up, state)) - form.residual(form.unpack(down, state))) / (2 * h))
     return np.column_stack(columns)
+
+
+_PREPARED: dict[int, tuple[object, object]] = {}
+
+
+def prepared(case):
+    """The default period map of a case a module keeps (its fixtures'), prepared once: maps
+    are the caller's (``mgflow.periodic.run.prepare`` builds one at each call), and these
+    tests share one per case rather than build it again. Held with its case, so that an id
+    is never reused for another."""
+    from mgflow.periodic.run import prepare
+
+    key = id(case)
+    if key not in _PREPARED or _PREPARED[key][0] is not case:
+        _PREPARED[key] = (case, prepare(case))
+    return _PREPARED[key][1]

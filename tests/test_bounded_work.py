@@ -47,7 +47,6 @@ def no_build(monkeypatch):
         raise AssertionError("the period map was built")
 
     monkeypatch.setattr(run, "build_period_functions", refuse)
-    monkeypatch.setattr(run, "build_interleaved_functions", refuse)
 
 
 def pss_case(tmp_path, converter: str = "m_f: 21", text: str = PSS_3DG) -> str:

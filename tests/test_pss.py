@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 import yaml
 from click.testing import CliRunner
-from conftest import CASES
+from conftest import CASES, prepared
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
@@ -23,7 +23,8 @@ from mgflow.cli import main
 from mgflow.dynamics.builder import build_model
 from mgflow.dynamics.modes import operating_point_modes
 from mgflow.errors import CaseError
-from mgflow.periodic.interleaved import build_interleaved_functions
+from mgflow.periodic import run
+from mgflow.periodic.interleaved import fixed_sampling
 from mgflow.periodic.period_map import build_period_functions
 from mgflow.periodic.result import PssResult
 from mgflow.periodic.run import prepare, pss
@@ -54,19 +55,19 @@ def droop_3dg_data() -> dict[str, Any]:
 @pytest.fixture(scope="module")
 def switched_droop_3dg():
     case = mgflow.Case.from_dict(droop_3dg_data())
-    return case, pss(case)
+    return case, pss(prepared(case))
 
 
 @pytest.fixture(scope="module")
 def switched_9dg():
     case = mgflow.load_case(CASES / "pss_9dg.yaml")
-    return case, pss(case, floquet_count=1)
+    return case, pss(prepared(case), floquet_count=1)
 
 
 @pytest.fixture(scope="module")
 def switched_3dg():
     case = mgflow.load_case(CASES / "pss_3dg.yaml")
-    return case, pss(case)
+    return case, pss(prepared(case))
 
 
 @settings(max_examples=50, deadline=None)
@@ -91,9 +92,9 @@ def test_the_averaged_orbit_is_the_power_flow_and_its_multipliers_are_exp_lambda
     """From three cycles of the flat start (Newton has to find the orbit); in droop_12bus the
     frequency is an unknown, and the period is one turn of DG1."""
     case = mgflow.load_case(CASES / f"{name}.yaml")
-    result = pss(case, init="cycles:3")
-    assert result.mismatch_history[0] > 1e-3
     prep = prepare(case)
+    result = pss(prep, init="cycles:3")
+    assert result.mismatch_history[0] > 1e-3
     angles = prep.problem.angle_states
     difference = result.x0 - prep.x_pf
     difference[angles] = np.angle(np.exp(1j * difference[angles]))
@@ -109,9 +110,9 @@ def test_the_averaged_orbit_is_the_power_flow_and_its_multipliers_are_exp_lambda
 
 def test_the_tangent_is_the_central_difference_of_the_period_map(switched_3dg) -> None:
     case, result = switched_3dg
-    problem = prepare(case).problem
+    problem = prepared(case).problem
     v = np.random.default_rng(3).normal(size=len(result.x0))
-    v = prepare(case).problem.reduction.basis @ v[problem.reduction.kept]
+    v = prepared(case).problem.reduction.basis @ v[problem.reduction.kept]
     _, tangent = problem.tangent(result.x0, v)
     eps = 1e-5
     central = (problem.period(result.x0 + eps * v) - problem.period(result.x0 - eps * v)) / (2 * eps)
@@ -130,7 +131,7 @@ def test_four_times_the_steps_moves_the_orbit_by_less_than_1e_6(switched_3dg) ->
     """The finer map's fixed point by chord iterations on the default map's Phi (the finer
     one is evaluated uncompiled: its compile would take minutes)."""
     case, result = switched_3dg
-    prep = prepare(case)
+    prep = prepared(case)
     steps = prep.functions.steps_per_carrier
     finer = build_period_functions(
         dataclasses.replace(prep.bridges, steps_per_carrier=4 * steps), prep.ode, prep.bridges.carrier_s
@@ -151,7 +152,7 @@ def test_four_times_the_steps_moves_the_orbit_by_less_than_1e_6(switched_3dg) ->
 
 def test_the_multipliers_are_the_eigenvalues_of_a_central_difference_phi(switched_3dg) -> None:
     case, result = switched_3dg
-    problem = prepare(case).problem
+    problem = prepared(case).problem
     red = problem.reduction
     eps = 1e-6
     columns = []
@@ -165,7 +166,7 @@ def test_the_multipliers_are_the_eigenvalues_of_a_central_difference_phi(switche
 
 def test_the_switched_orbit_repeats_when_integrated_on(switched_3dg) -> None:
     case, result = switched_3dg
-    problem = prepare(case).problem
+    problem = prepared(case).problem
     x = result.x0.copy()
     for _ in range(3):
         x = problem.period(x)
@@ -192,8 +193,9 @@ def test_the_switched_fundamentals_approach_the_power_flow_as_the_carrier_rises(
         for dg in data["dgs"]:
             dg["converter"] = {"v_dc_v": 700, "f_carrier_hz": f_carrier_hz}
         case = mgflow.Case.from_dict(data)
-        result = pss(case, floquet_count=1)
-        prep, orbit = prepare(case), result.orbit
+        prep = prepare(case)
+        result = pss(prep, floquet_count=1)
+        orbit = result.orbit
         index = prep.model.output_index
         at_pf = np.asarray(prep.ode.outputs(0.0, prep.x_pf, prep.model.p_nominal), dtype=float).ravel()
         worst = 0.0
@@ -214,7 +216,7 @@ def test_the_thesis_9_unit_system_converges_quadratically_near_the_power_flow(sw
     e = np.array(result.mismatch_history)
     assert e[-1] <= 1e-10 and len(e) <= 5
     assert_quadratic(e)
-    prep, orbit = prepare(case), result.orbit
+    prep, orbit = prepared(case), result.orbit
     index = prep.model.output_index
     at_pf = np.asarray(prep.ode.outputs(0.0, prep.x_pf, prep.model.p_nominal), dtype=float).ravel()
     for node in prep.model.net.node_ids:
@@ -227,9 +229,11 @@ def test_with_no_phase_the_segmented_map_is_the_one_segment_map(switched_3dg) ->
     """Two formulations of one PWM: the interleaved map (held samples as states, a carrier
     period cut into segments) with every phase 0, against the mirrored one-segment map."""
     case, result = switched_3dg
-    prep = prepare(case)
+    prep = prepared(case)
     steps = prep.functions.steps_per_carrier
-    segmented = build_interleaved_functions(prep.bridges, prep.ode, prep.bridges.carrier_s / steps)
+    segmented = build_period_functions(
+        prep.bridges, prep.ode, prep.bridges.carrier_s / steps, fixed_sampling(prep.bridges)
+    )
     assert segmented.steps_per_period == prep.functions.steps_per_period
     p = prep.model.p_nominal
     held = np.asarray(prep.ode.reference(0.0, result.x0, p), dtype=float).ravel()  # replaced at t = 0
@@ -248,13 +252,12 @@ def test_interleaved_carriers_converge_quadratically_near_the_power_flow() -> No
     data = yaml.safe_load((CASES / "pss_3dg.yaml").read_text())
     for dg, phase in zip(data["dgs"], (0.0, 120.0, 240.0), strict=True):
         dg["converter"].update(m_f=100, carrier_phase_deg=phase)
-    case = mgflow.Case.from_dict(data)
-    result = pss(case)
+    prep = prepare(mgflow.Case.from_dict(data))
+    result = pss(prep)
     e = np.array(result.mismatch_history)
     assert e[-1] <= 1e-10 and len(e) <= 6
     assert_quadratic(e)
     assert result.state_names[-2:] == ("DG3.held_alpha", "DG3.held_beta")
-    prep = prepare(case)
     index = prep.model.output_index
     at_pf = np.asarray(prep.ode.outputs(0.0, prep.x_pf[: prep.model.n_x], prep.model.p_nominal), dtype=float).ravel()
     for node in prep.model.net.node_ids:
@@ -426,17 +429,26 @@ def test_a_droop_island_from_far_builds_its_lock_anew_and_finds_the_same_orbit(
     differ, and so their round-off and steps)."""
     _, from_pf = switched_droop_3dg
     case = mgflow.Case.from_dict(droop_3dg_data())  # its own maps
-    at_pf = prepare(case).sampling
+    own = prepare(case)
+    at_pf = own.sampling
     stops: list[bool] = []
+    samplings: list[Any] = []
 
     def spy(*args: Any) -> Any:
         report = newton(*args)
         stops.append(report.outside)
         return report
 
+    def relocked(prep: Any, x: Any) -> Any:
+        built = build_anew(prep, x)
+        samplings.append(built.sampling)
+        return built
+
+    build_anew = run.relocked
     monkeypatch.setattr("mgflow.periodic.methods.nk.newton", spy)
-    result = pss(case, init=init)
-    assert prepare(case).sampling != at_pf  # built anew
+    monkeypatch.setattr(run, "relocked", relocked)
+    result = pss(own, init=init)
+    assert samplings and all(sampling != at_pf for sampling in samplings)  # built anew
     if init == "flat":  # an iterate left the lock, and Newton went on in a map built there
         assert stops[0] and not stops[-1]
     assert_quadratic(np.array(result.mismatch_history))
@@ -455,7 +467,7 @@ def test_a_droop_island_from_far_builds_its_lock_anew_and_finds_the_same_orbit(
 def test_a_stable_orbit_repeats_for_100_periods_of_the_plain_map(switched_droop_3dg) -> None:
     case, result = switched_droop_3dg
     assert result.stable
-    problem = prepare(case).problem
+    problem = prepared(case).problem
     x = result.x0.copy()
     worst = 0.0
     for _ in range(100):
@@ -470,7 +482,7 @@ def test_a_5_percent_perturbation_decays_as_the_floquet_multipliers_say(switched
     periods: from period 150 on the deviation is that of Phi^k (Phi's eigenvectors and
     multipliers), and its decay rate is that of the dominant multipliers."""
     case, result = switched_9dg
-    problem = prepare(case).problem
+    problem = prepared(case).problem
     red = problem.reduction
     signs = np.random.default_rng(1).choice([-1.0, 1.0], len(red.kept))
     x = result.x0 + red.basis @ (0.05 * np.abs(result.x0[red.kept]) * signs)
@@ -515,7 +527,7 @@ def test_converters_on_two_carriers_are_refused() -> None:
 
 def test_jacobi_davidson_finds_the_multipliers_of_phi_formed_whole(switched_3dg) -> None:
     case, result = switched_3dg
-    problem = prepare(case).problem
+    problem = prepared(case).problem
     found, products, residual = floquet(problem, result.x0, 10, dense_max=0)
     assert residual <= 1e-10
     for m in result.multipliers:

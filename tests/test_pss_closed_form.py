@@ -16,9 +16,10 @@ from hypothesis import strategies as st
 
 from mgflow import devices
 from mgflow.converters import DEFAULT_STEPS_PER_CARRIER, Bridges
-from mgflow.periodic.interleaved import build_interleaved_functions
-from mgflow.periodic.period_map import Ode, _merged, _sorted, build_period_functions
+from mgflow.periodic.interleaved import fixed_sampling
+from mgflow.periodic.period_map import Ode, build_period_functions
 from mgflow.periodic.spectrum import constant_amplitudes, linear_amplitudes
+from mgflow.periodic.steps import merged, sorted_network
 
 F_HZ, M_F, M, HALF_DC, R, L = 50.0, 21, 0.8, 1.0, 0.5, 2e-3
 W = 2 * math.pi * F_HZ
@@ -108,7 +109,7 @@ def test_a_carrier_with_a_phase_keeps_the_exact_periodic_solution(phase: float) 
     held sample at t = 0 is the reference at the last sampling instant, (phase - 1) T_c."""
     ode, bridges = open_loop_bridge()
     bridges = dataclasses.replace(bridges, carrier_offset=(phase,))
-    functions = build_interleaved_functions(bridges, ode, max_step_s=T_C)
+    functions = build_period_functions(bridges, ode, T_C, fixed_sampling(bridges))
     i0 = exact_periodic_current(exact_shifted_pieces(phase))
     held = M * HALF_DC * np.exp(1j * W * (phase - 1) * T_C)
     y0 = np.array([0.0, i0.real, i0.imag, held.real, held.imag])
@@ -181,8 +182,8 @@ def test_every_harmonic_of_the_bridge_is_the_bessel_closed_form_of_regular_sampl
 )
 def test_the_cuts_of_a_carrier_are_the_instants_and_the_grid_in_order(instants: list[float], grid: list[float]) -> None:
     symbols = ca.SX.sym("s", len(instants))
-    merged = _merged(_sorted([symbols[i] for i in range(len(instants))]), sorted(grid))
-    values = np.asarray(ca.Function("cuts", [symbols], [ca.vertcat(*merged)])(instants), dtype=float).ravel()
+    cuts = merged(sorted_network([symbols[i] for i in range(len(instants))]), sorted(grid))
+    values = np.asarray(ca.Function("cuts", [symbols], [ca.vertcat(*cuts)])(instants), dtype=float).ravel()
     assert np.array_equal(values, np.sort(np.concatenate([instants, grid])))
 
 

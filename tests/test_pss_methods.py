@@ -12,14 +12,14 @@ import math
 import numpy as np
 import pytest
 from click.testing import CliRunner
-from conftest import CASES, local_cluster
+from conftest import CASES, local_cluster, prepared
 
 import mgflow
 from mgflow.cli import main
 from mgflow.errors import CaseError, ConvergenceError
 from mgflow.periodic.methods import METHODS, ad, at, dee, end, nd
 from mgflow.periodic.methods.bf import cycles_to
-from mgflow.periodic.run import machinery, prepare, pss
+from mgflow.periodic.run import machinery, pss
 from mgflow.periodic.tasks import InProcess, chunked
 
 PHI_METHODS = ("at", "nd", "ad", "dee")
@@ -28,17 +28,17 @@ PHI_METHODS = ("at", "nd", "ad", "dee")
 @pytest.fixture(scope="module")
 def pss_3dg():
     case = mgflow.load_case(CASES / "pss_3dg.yaml")
-    return case, pss(case, tol=1e-12)
+    return case, pss(prepared(case), tol=1e-12)
 
 
 @pytest.fixture(scope="module")
 def runs_3dg(pss_3dg):
     case, _ = pss_3dg
-    return {name: pss(case, method=name, tol=1e-10) for name in (*PHI_METHODS, "fd")}
+    return {name: pss(prepared(case), method=name, tol=1e-10) for name in (*PHI_METHODS, "fd")}
 
 
 def _machinery(case, method="at"):
-    prep = prepare(case)
+    prep = prepared(case)
     return prep, machinery(prep, METHODS[method], InProcess(2), 100)[0]
 
 
@@ -62,7 +62,7 @@ def test_the_exact_jacobians_converge_quadratically_with_all_multipliers(pss_3dg
     history = result.mismatch_history
     for before, after in itertools.pairwise(history):
         assert after <= max(20.0 * before**2, 1e-12)
-    assert len(result.multipliers) == len(prepare(pss_3dg[0]).problem.reduction.kept)  # every one
+    assert len(result.multipliers) == len(prepared(pss_3dg[0]).problem.reduction.kept)  # every one
     for mu in reference.multipliers[:4]:  # the leading ones nk found, by another algorithm
         assert np.min(np.abs(result.multipliers - mu)) < 1e-6
 
@@ -70,7 +70,7 @@ def test_the_exact_jacobians_converge_quadratically_with_all_multipliers(pss_3dg
 @pytest.fixture(scope="module")
 def pss_9dg():
     case = mgflow.load_case(CASES / "pss_9dg.yaml")
-    return case, pss(case, tol=1e-11, floquet_count=1)
+    return case, pss(prepared(case), tol=1e-11, floquet_count=1)
 
 
 @pytest.mark.parametrize("method", ["ad", "nd", "bf"])
@@ -78,7 +78,7 @@ def test_the_methods_reach_the_newton_krylov_orbit_on_pss_9dg(pss_9dg, method):
     """The thesis's chapter-4 system from its power flow to 1e-8 (AT's Phi is AD's to 1e-11 and
     FD's blocks AT's, above; their pss_9dg runs are in benchmarks/pss_methods.py)."""
     case, reference = pss_9dg
-    result = pss(case, method=method, tol=1e-8)
+    result = pss(prepared(case), method=method, tol=1e-8)
     # a mismatch of 1e-8 is within 1e-8 / (1 - max |mu|) of the orbit (brute force's is only that)
     bound = 1e-8 if method != "bf" else 2e-8 / (1.0 - reference.max_abs_multiplier)
     assert np.max(np.abs(result.x0 - reference.x0)) < bound
@@ -119,25 +119,25 @@ def test_fd_steps_are_the_shooting_orbit_at_every_carrier(pss_3dg, runs_3dg):
     case, reference = pss_3dg
     _, m = _machinery(case, "fd")
     ours, theirs = m.carrier_starts(runs_3dg["fd"].x0), m.carrier_starts(reference.x0)
-    assert len(ours) == prepare(case).bridges.m_f
+    assert len(ours) == prepared(case).bridges.m_f
     assert max(np.max(np.abs(a - b)) for a, b in zip(ours, theirs, strict=True)) < 1e-8
     assert runs_3dg["fd"].stable is None and runs_3dg["fd"].status == "not assessed"
 
 
 def test_end_refuses_a_switched_case_and_says_why(pss_3dg):
     with pytest.raises(CaseError, match=r"half-wave symmetry.*regular sampling"):
-        pss(pss_3dg[0], method="end")
+        pss(prepared(pss_3dg[0]), method="end")
 
 
 @pytest.fixture(scope="module")
 def averaged_12bus():
     case = mgflow.load_case(CASES / "hierarchical_12bus.yaml")
-    return case, pss(case, tol=1e-11, init="cycles:2")
+    return case, pss(prepared(case), tol=1e-11, init="cycles:2")
 
 
 def test_end_on_a_half_wave_symmetric_case_finds_the_orbit_in_half_periods(averaged_12bus):
     case, reference = averaged_12bus
-    result = pss(case, method="end", tol=1e-10, init="cycles:2")
+    result = pss(prepared(case), method="end", tol=1e-10, init="cycles:2")
     assert np.max(np.abs(result.x0 - reference.x0)) < 1e-8
     assert result.cycles < len(result.mismatch_history) * (len(reference.x0) + 1) / 2 + 1
     # the full Phi from the half period's, (S Phi_half)^2, is the map's (AD's): Phi_half by
@@ -172,7 +172,7 @@ def test_end_checks_that_its_half_period_orbit_closes(averaged_12bus):
 
 def test_brute_force_reaches_the_orbit_at_the_rate_max_mu_predicts(averaged_12bus):
     case, reference = averaged_12bus
-    result = pss(case, method="bf", tol=1e-9, init="cycles:2")
+    result = pss(prepared(case), method="bf", tol=1e-9, init="cycles:2")
     # a mismatch of tol leaves brute force tol / (1 - max |mu|) from the orbit
     assert np.max(np.abs(result.x0 - reference.x0)) < 2e-9 / (1.0 - reference.max_abs_multiplier)
     history = np.array(result.mismatch_history)
@@ -184,27 +184,27 @@ def test_brute_force_reaches_the_orbit_at_the_rate_max_mu_predicts(averaged_12bu
 def test_brute_force_capped_says_how_many_more_cycles_and_they_suffice(averaged_12bus):
     case, _ = averaged_12bus
     with pytest.raises(ConvergenceError, match="more cycles to 1e-09") as caught:
-        pss(case, method="bf", tol=1e-9, init="cycles:2", max_cycles=150)
+        pss(prepared(case), method="bf", tol=1e-9, init="cycles:2", max_cycles=150)
     history = caught.value.mismatch_history
     more = cycles_to(1e-9, history)
     assert more is not None
-    done = pss(case, method="bf", tol=1e-9, init="cycles:2", max_cycles=len(history) + math.ceil(1.2 * more))
+    done = pss(prepared(case), method="bf", tol=1e-9, init="cycles:2", max_cycles=len(history) + math.ceil(1.2 * more))
     assert len(done.mismatch_history) >= len(history) + 0.8 * more  # the projection was not far short
 
 
 def test_the_tasks_give_the_same_numbers_on_every_executor(pss_3dg):
     case, _ = pss_3dg
-    serial = pss(case, method="nd", tol=1e-10)
-    local = pss(case, method="nd", tol=1e-10, workers=2)
+    serial = pss(prepared(case), method="nd", tol=1e-10)
+    local = pss(prepared(case), method="nd", tol=1e-10, workers=2)
     assert np.max(np.abs(local.x0 - serial.x0)) <= 1e-12
     assert np.max(np.abs(local.multipliers - serial.multipliers)) <= 1e-12
     pytest.importorskip("dask.distributed")
     with local_cluster() as c:
-        remote = pss(case, method="nd", tol=1e-10, scheduler=c.scheduler_address)
-        at_remote = pss(case, method="at", tol=1e-10, scheduler=c.scheduler_address)
+        remote = pss(prepared(case), method="nd", tol=1e-10, scheduler=c.scheduler_address)
+        at_remote = pss(prepared(case), method="at", tol=1e-10, scheduler=c.scheduler_address)
     assert np.max(np.abs(remote.x0 - serial.x0)) <= 1e-12
     assert np.max(np.abs(remote.multipliers - serial.multipliers)) <= 1e-12
-    at_here = pss(case, method="at", tol=1e-10)
+    at_here = pss(prepared(case), method="at", tol=1e-10)
     assert np.max(np.abs(at_remote.multipliers - at_here.multipliers)) <= 1e-12
 
 

@@ -8,9 +8,10 @@ carrier period is split at the units' sampling slots into segments. At a segment
 the units that sample there take their reference; within it every leg is up from its held
 sample's rising instant to its falling one (the pulse centred half a carrier after the
 sample, as with no phase), and the segment is cut at those instants (clipped to it) merged
-with the grid of T_c / steps, one RK4 step per piece. Without any phase or lock the carrier
-is one segment and this is ``period_map``'s map with s carried along; ``period_map`` keeps
-its own, cheaper form for that case.
+with the grid of T_c / steps, one RK4 step per piece (``SegmentedCarrier``, the carrier
+window ``period_map.build_period_functions`` folds over a period). Without any phase or lock
+the carrier is one segment and this is the common carrier's map with s carried along; the
+builder takes its cheaper mirrored window (``period_map.CommonCarrier``) for that case.
 
 In a droop island the map's time is the first unit's angle over omega* and every other
 unit's carrier runs on its own angle over omega*, its own time: its peaks are fixed instants
@@ -27,26 +28,17 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import casadi as ca
 import numpy as np
 
 from mgflow.converters import Bridges
 from mgflow.network import FloatArray
-from mgflow.periodic.period_map import (
-    BLOCK,
-    Ode,
-    PeriodFunctions,
-    _merged,
-    _rk4_step,
-    _rk4_tangent,
-    _sorted,
-    bridge_column,
-    carrier_steps,
-    rise_delays,
-    step_tangent,
-)
+from mgflow.periodic.steps import BLOCK, bridge_column, merged, rise_delays, sorted_network
+
+if TYPE_CHECKING:
+    from mgflow.periodic.period_map import Ode
 
 QUIET_SHARE = 0.8  # a locked unit samples at another's instant only within this share of the
 # time every unit's legs are down around its sample (the modulation moves it)
@@ -135,52 +127,56 @@ def _wrapped(d: float, t_c: float) -> float:
     return d - t_c * math.ceil(d / t_c - 0.5)
 
 
-def build_interleaved_functions(
-    bridges: Bridges, ode: Ode, max_step_s: float, sampling: Sampling | None = None
-) -> PeriodFunctions:
-    """The period functions on y = (x, held references); as ``build_period_functions``.
-    ``sampling``: ``fixed_sampling`` unless given."""
-    plan = sampling or fixed_sampling(bridges)
-    t_c = bridges.carrier_s
-    steps = carrier_steps(bridges, max_step_s)
-    rk4 = _rk4_step(ode)
-    segments = _segments(t_c, plan)
-    pieces = [_segment_pieces(ode, rk4, bridges, plan, segments, j, steps) for j in range(len(segments))]
-    n_y = ode.n_x + ode.n_u
-    y0, t0, p = ca.MX.sym("y0", n_y), ca.MX.sym("t0"), ca.MX.sym("p", ode.n_p)
-    y, ends, levels, outputs = y0, [], [], []
-    for j, ((start, _), segment) in enumerate(zip(segments, pieces, strict=True)):
-        held, h, u = segment(y, t0, p)
-        n = h.shape[1]
-        t = t0 + start + ca.horzcat(ca.MX(1, 1), ca.cumsum(h.T).T[:, :-1])
-        xs = rk4.mapaccum(f"steps_{j}", n)(y[: ode.n_x], t, h, ca.repmat(p, 1, n), u)
-        ends.append(t + h)
-        levels.append(u)
-        outputs.append(ode.outputs.map(n)(t + h, xs, ca.repmat(p, 1, n)))
-        y = ca.vertcat(xs[:, -1], held)
-    window = ca.Function("window", [y0, t0, p], [y])
-    window_record = ca.Function(
-        "window_record", [y0, t0, p], [y, ca.horzcat(*ends), ca.horzcat(*levels), ca.horzcat(*outputs)]
-    )
-    starts = t_c * ca.DM(np.arange(bridges.m_f)).T
-    repeated = ca.repmat(p, 1, bridges.m_f)
-    _, *recorded = window_record.mapaccum("record", bridges.m_f)(y0, starts, repeated)
-    n_steps = int(sum(segment.size2_out(1) for segment in pieces))
+class SegmentedCarrier:
+    """The carrier window on y = (x, held references), cut at the units' slots (``plan``)
+    into segments; each segment's samples taken at its start, its pieces integrated by RK4
+    (``period_map.CarrierWindow``)."""
 
-    def carrier_tangent(kind: str) -> ca.Function:
-        step = step_tangent(kind, rk4, ode, BLOCK)
-        return _tangent(f"carrier_{kind}", step, pieces, segments, bridges, ode, BLOCK)[1]
+    def __init__(self, bridges: Bridges, ode: Ode, rk4: ca.Function, steps: int, plan: Sampling) -> None:
+        t_c = bridges.carrier_s
+        self.segments = segments = _segments(t_c, plan)
+        self.pieces = pieces = [
+            _segment_pieces(ode, rk4, bridges, plan, segments, j, steps) for j in range(len(segments))
+        ]
+        self.ode, self.n_y, self.n_p = ode, ode.n_x + ode.n_u, ode.n_p
+        y0, t0, p = ca.MX.sym("y0", self.n_y), ca.MX.sym("t0"), ca.MX.sym("p", ode.n_p)
+        y, ends, levels, outputs = y0, [], [], []
+        for j, ((start, _), segment) in enumerate(zip(segments, pieces, strict=True)):
+            held, h, u = segment(y, t0, p)
+            n = h.shape[1]
+            t = t0 + start + ca.horzcat(ca.MX(1, 1), ca.cumsum(h.T).T[:, :-1])
+            xs = rk4.mapaccum(f"steps_{j}", n)(y[: ode.n_x], t, h, ca.repmat(p, 1, n), u)
+            ends.append(t + h)
+            levels.append(u)
+            outputs.append(ode.outputs.map(n)(t + h, xs, ca.repmat(p, 1, n)))
+            y = ca.vertcat(xs[:, -1], held)
+        self.carrier = ca.Function("window", [y0, t0, p], [y])
+        self.carrier_record = ca.Function(
+            "window_record", [y0, t0, p], [y, ca.horzcat(*ends), ca.horzcat(*levels), ca.horzcat(*outputs)]
+        )
+        self.n_steps = int(sum(segment.size2_out(1) for segment in pieces))
 
-    return PeriodFunctions(
-        period=ca.Function("period", [y0, p], [window.fold(bridges.m_f)(y0, starts, repeated)]),
-        tangent=_tangent("tangent", _rk4_tangent(rk4, 1), pieces, segments, bridges, ode, 1)[0],
-        block_tangent=_tangent("block_tangent", _rk4_tangent(rk4, BLOCK), pieces, segments, bridges, ode, BLOCK)[0],
-        record=ca.Function("record", [y0, p], recorded),
-        steps_per_period=n_steps * bridges.m_f,
-        steps_per_carrier=steps,
-        carrier=window,
-        carrier_tangent=carrier_tangent,
-    )
+    def carried(self, name: str, step: ca.Function, k: int) -> ca.Function:
+        """([y, V], t0, p) -> [its end, V carried], each step's directions carried by
+        ``step``; each segment's samples and step lengths differentiated as one SX
+        function of y."""
+        ode, n_y = self.ode, self.n_y
+        yv0, t0, p = ca.MX.sym("YV", n_y, k + 1), ca.MX.sym("t0"), ca.MX.sym("p", ode.n_p)
+        yv = yv0
+        for (start, _), segment in zip(self.segments, self.pieces, strict=True):
+            held_and_steps = _segment_tangent(segment, n_y, ode.n_p, k)
+            held, d_held, h, dh, u = held_and_steps(yv[:, 0], t0, p, yv[:, 1:])
+            n = h.shape[1]
+            t = t0 + start + ca.horzcat(ca.MX(1, 1), ca.cumsum(h.T).T[:, :-1])
+            dt = ca.horzcat(ca.MX(k, 1), ca.cumsum(dh.T).T[:, :-1])
+            xv = step.fold(n)(
+                yv[: ode.n_x, :], t, ca.reshape(dt, 1, k * n), h, ca.reshape(dh, 1, k * n), ca.repmat(p, 1, n), u
+            )
+            yv = ca.vertcat(xv, ca.horzcat(held, d_held))
+        return ca.Function(f"{name}_window", [yv0, t0, p], [yv])
+
+    def carrier_tangent(self, name: str, step: ca.Function) -> ca.Function:
+        return self.carried(name, step, BLOCK)
 
 
 def _segments(t_c: float, plan: Sampling) -> list[tuple[float, float]]:
@@ -235,9 +231,9 @@ def _segment_pieces(
             if sample + t_c / 2 - margin < end and sample + t_c + margin > start:
                 cuts.append(ca.fmin(ca.fmax(fall, start), end))
     grid = [k * t_c / steps for k in range(1, steps) if start < k * t_c / steps < end] + [end]
-    merged = _merged(_sorted(cuts), grid) if cuts else [ca.SX(g) for g in grid]
-    piece_starts = [ca.SX(start), *merged[:-1]]
-    durations = [b - a for a, b in zip(piece_starts, merged, strict=True)]
+    merged_cuts = merged(sorted_network(cuts), grid) if cuts else [ca.SX(g) for g in grid]
+    piece_starts = [ca.SX(start), *merged_cuts[:-1]]
+    durations = [b - a for a, b in zip(piece_starts, merged_cuts, strict=True)]
     columns = [bridge_column(_levels(pulses, begin), half_dc) for begin in piece_starts]
     return ca.Function(f"segment_{index}", [y, t0, p], [sampled, ca.horzcat(*durations), ca.horzcat(*columns)])
 
@@ -281,39 +277,6 @@ def _sample(ode: Ode, rk4: ca.Function, now: list[int], clocks: _OwnClocks, held
             x_then = rk4(clocks.x, t, step, clocks.p, bridge)
             updated[2 * i : 2 * i + 2] = ode.reference(t + step, x_then, clocks.p)[2 * i : 2 * i + 2]
     return updated
-
-
-def _tangent(
-    name: str,
-    step: ca.Function,
-    pieces: list[ca.Function],
-    segments: list[tuple[float, float]],
-    bridges: Bridges,
-    ode: Ode,
-    k: int,
-) -> tuple[ca.Function, ca.Function]:
-    """(y0, p, V) -> (y(T), Phi V) for V of k columns, each step's directions carried by
-    ``step`` as in ``period_map``, and the carrier period it folds ([y, V], t0, p) -> [its
-    end, its transition times V]; each segment's samples and step lengths differentiated
-    as one SX function of y."""
-    n_y = ode.n_x + ode.n_u
-    yv0, t0, p = ca.MX.sym("YV", n_y, k + 1), ca.MX.sym("t0"), ca.MX.sym("p", ode.n_p)
-    yv = yv0
-    for (start, _), segment in zip(segments, pieces, strict=True):
-        held_and_steps = _segment_tangent(segment, n_y, ode.n_p, k)
-        held, d_held, h, dh, u = held_and_steps(yv[:, 0], t0, p, yv[:, 1:])
-        n = h.shape[1]
-        t = t0 + start + ca.horzcat(ca.MX(1, 1), ca.cumsum(h.T).T[:, :-1])
-        dt = ca.horzcat(ca.MX(k, 1), ca.cumsum(dh.T).T[:, :-1])
-        xv = step.fold(n)(
-            yv[: ode.n_x, :], t, ca.reshape(dt, 1, k * n), h, ca.reshape(dh, 1, k * n), ca.repmat(p, 1, n), u
-        )
-        yv = ca.vertcat(xv, ca.horzcat(held, d_held))
-    window = ca.Function(f"{name}_window", [yv0, t0, p], [yv])
-    y0, v = ca.MX.sym("y0", n_y), ca.MX.sym("V", n_y, k)
-    starts = bridges.carrier_s * ca.DM(np.arange(bridges.m_f)).T
-    yv_t = window.fold(bridges.m_f)(ca.horzcat(y0, v), starts, ca.repmat(p, 1, bridges.m_f))
-    return ca.Function(name, [y0, p, v], [yv_t[:, 0], yv_t[:, 1:]]), window
 
 
 def _segment_tangent(segment: ca.Function, n_y: int, n_p: int, k: int) -> ca.Function:

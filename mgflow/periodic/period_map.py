@@ -21,20 +21,27 @@ from __future__ import annotations
 import math
 from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, Protocol
 
 import casadi as ca
 import numpy as np
 import scipy.linalg
 
-from mgflow import devices
 from mgflow.converters import Bridges
 from mgflow.dynamics.model import Model
 from mgflow.errors import CaseError
 from mgflow.network import FloatArray, IntArray
-
-BLOCK = 8  # directions of the block tangent: cheaper a direction than one at a time, and the
-# C code grows with it (16 made 3.4 MB of C and doubled the compile)
+from mgflow.periodic.interleaved import Sampling, SegmentedCarrier
+from mgflow.periodic.steps import (
+    BLOCK,
+    bridge_column,
+    merged,
+    rise_delays,
+    rk4_step,
+    rk4_tangent,
+    sorted_network,
+    step_tangent,
+)
 
 
 @dataclass(frozen=True)
@@ -163,47 +170,61 @@ def _solve(a: Any, b: Any, rows: IntArray) -> Any:
     return ca.vertcat(*z)
 
 
-def build_period_functions(bridges: Bridges, ode: Ode, max_step_s: float) -> PeriodFunctions:
+class CarrierWindow(Protocol):
+    """One carrier period of the map, from its state y at the carrier's start tk: the
+    common carrier (``CommonCarrier``: y = x) or the segmented one of interleaved or
+    locked carriers (``interleaved.SegmentedCarrier``: y = x and the held samples)."""
+
+    n_y: int
+    n_p: int
+    n_steps: int  # RK4 steps of one carrier period
+    carrier: ca.Function  # (y, tk, p) -> y a carrier period on
+    carrier_record: ca.Function  # (y, tk, p) -> (y a carrier on, each step's end, bridge voltages, outputs)
+
+    def carried(self, name: str, step: ca.Function, k: int) -> ca.Function:
+        """([y, V], tk, p) -> [y a carrier on, V carried by ``step``] for V of k columns."""
+        ...
+
+    def carrier_tangent(self, name: str, step: ca.Function) -> ca.Function:
+        """``carried`` for BLOCK columns as the compiled function ``name`` of the methods."""
+        ...
+
+
+def build_period_functions(
+    bridges: Bridges, ode: Ode, max_step_s: float, sampling: Sampling | None = None
+) -> PeriodFunctions:
     """The period functions of ``ode`` (``ode_of``); ``max_step_s`` bounds the step
     (stability of the explicit method on the model's fastest mode) besides T_c / steps.
+    ``sampling`` None: every switched unit samples at the common carrier's peak, one
+    segment (``CommonCarrier``, on x); else the units sample where ``sampling`` says, the
+    carrier cut into segments at their slots (``interleaved``, on x and the held samples).
 
-    The tangents are forward-mode AD written at the level of one step: each step carries
+    Each function is the carrier window folded over the m_f carriers of a period. The
+    tangents are forward-mode AD written at the level of one step: each step carries
     its directions beside the state, with the derivatives of its start and length (the
     switching instants move with the sampled state), so a product costs a few steps'
     worth, not a differentiation of the whole loop."""
-    t_c = bridges.carrier_s
     steps = carrier_steps(bridges, max_step_s)
-    rk4 = _rk4_step(ode)
-    x0, p, tk = ca.MX.sym("x0", ode.n_x), ca.MX.sym("p", ode.n_p), ca.MX.sym("tk")
-    half_dc = [h for h, s in zip(bridges.half_dc_pu, bridges.switched, strict=True) if s]
-    pieces = _pieces(ode, half_dc, t_c, steps) if half_dc else None
-    schedule = _Schedule(pieces, x0, tk, p, t_c, steps)
-    n_steps = schedule.n_steps
-    # fold keeps the last state only: the steps between are never stored.
-    args = (schedule.t, schedule.h, ca.repmat(p, 1, n_steps), schedule.u)
-    carrier = ca.Function("carrier", [x0, tk, p], [rk4.fold(n_steps)(x0, *args)])
-    xs = rk4.mapaccum("steps", n_steps)(x0, *args)
-    ends = schedule.t + schedule.h
-    outputs = ode.outputs.map(n_steps)(ends, xs, ca.repmat(p, 1, n_steps))
-    carrier_record = ca.Function("carrier_record", [x0, tk, p], [xs[:, -1], ends, schedule.u, outputs])
-    starts = bridges.carrier_s * ca.DM(np.arange(bridges.m_f)).T
-    x_t = carrier.fold(bridges.m_f)(x0, starts, ca.repmat(p, 1, bridges.m_f))
-    block_tangent, _ = _period_tangent("block_tangent", _rk4_tangent(rk4, BLOCK), schedule, bridges, BLOCK)
+    rk4 = rk4_step(ode)
+    window: CarrierWindow = (
+        CommonCarrier(bridges, ode, rk4, steps)
+        if sampling is None
+        else SegmentedCarrier(bridges, ode, rk4, steps, sampling)
+    )
 
     def carrier_tangent(kind: str) -> ca.Function:
-        step = step_tangent(kind, rk4, ode, BLOCK)
-        carried = _period_tangent(f"carrier_{kind}", step, schedule, bridges, BLOCK)[1]
-        xv, tk = ca.MX.sym("XV", ode.n_x, BLOCK + 1), ca.MX.sym("tk")
-        return ca.Function(f"carrier_{kind}", [xv, tk, p], [carried(xv, tk, p)])
+        return window.carrier_tangent(f"carrier_{kind}", step_tangent(kind, rk4, ode, BLOCK))
 
     return PeriodFunctions(
-        period=ca.Function("period", [x0, p], [x_t]),
-        tangent=_period_tangent("tangent", _rk4_tangent(rk4, 1), schedule, bridges, 1)[0],
-        block_tangent=block_tangent,
-        record=_record(carrier_record, x0, p, bridges),
-        steps_per_period=n_steps * bridges.m_f,
+        period=_period(window, bridges),
+        tangent=_period_tangent("tangent", window.carried("tangent", rk4_tangent(rk4, 1), 1), window, bridges, 1),
+        block_tangent=_period_tangent(
+            "block_tangent", window.carried("block_tangent", rk4_tangent(rk4, BLOCK), BLOCK), window, bridges, BLOCK
+        ),
+        record=_record(window, bridges),
+        steps_per_period=window.n_steps * bridges.m_f,
         steps_per_carrier=steps,
-        carrier=carrier,
+        carrier=window.carrier,
         carrier_tangent=carrier_tangent,
     )
 
@@ -221,6 +242,82 @@ def half_period(functions: PeriodFunctions, bridges: Bridges) -> ca.Function:
     count = bridges.m_f // 2
     starts = bridges.carrier_s * ca.DM(np.arange(count)).T
     return ca.Function("half_period", [x0, p], [carrier.fold(count)(x0, starts, ca.repmat(p, 1, count))])
+
+
+def _carrier_starts(bridges: Bridges) -> Any:
+    return bridges.carrier_s * ca.DM(np.arange(bridges.m_f)).T
+
+
+def _period(window: CarrierWindow, bridges: Bridges) -> ca.Function:
+    """(y0, p) -> y(T): the window folded over the period; fold keeps the last state only."""
+    y0, p = ca.MX.sym("y0", window.n_y), ca.MX.sym("p", window.n_p)
+    y_t = window.carrier.fold(bridges.m_f)(y0, _carrier_starts(bridges), ca.repmat(p, 1, bridges.m_f))
+    return ca.Function("period", [y0, p], [y_t])
+
+
+def _period_tangent(name: str, carried: ca.Function, window: CarrierWindow, bridges: Bridges, k: int) -> ca.Function:
+    """(y0, p, V) -> (y(T), Phi V) for V of k columns (k = 1: (y0, p, v)): the state and its
+    directions travel together as the columns of one matrix, which fold carries."""
+    y0, p, v = ca.MX.sym("y0", window.n_y), ca.MX.sym("p", window.n_p), ca.MX.sym("V", window.n_y, k)
+    yv_t = carried.fold(bridges.m_f)(ca.horzcat(y0, v), _carrier_starts(bridges), ca.repmat(p, 1, bridges.m_f))
+    return ca.Function(name, [y0, p, v], [yv_t[:, 0], yv_t[:, 1:]])
+
+
+def _record(window: CarrierWindow, bridges: Bridges) -> ca.Function:
+    """One period: each step's end time, bridge voltages and the model's outputs there."""
+    y0, p = ca.MX.sym("y0", window.n_y), ca.MX.sym("p", window.n_p)
+    starts, repeated = _carrier_starts(bridges), ca.repmat(p, 1, bridges.m_f)
+    _, *recorded = window.carrier_record.mapaccum("record", bridges.m_f)(y0, starts, repeated)
+    return ca.Function("record", [y0, p], recorded)
+
+
+class CommonCarrier:
+    """The carrier window when every switched unit samples at the common carrier's peak: one
+    segment on x alone, its first half cut at the legs' rising instants and its second half
+    the mirror (``_pieces``); the segmented window's one-segment case without its held
+    samples, which the peak sample makes unneeded (the pulse ends within its carrier)."""
+
+    def __init__(self, bridges: Bridges, ode: Ode, rk4: ca.Function, steps: int) -> None:
+        t_c = bridges.carrier_s
+        x0, p, tk = ca.MX.sym("x0", ode.n_x), ca.MX.sym("p", ode.n_p), ca.MX.sym("tk")
+        half_dc = [h for h, s in zip(bridges.half_dc_pu, bridges.switched, strict=True) if s]
+        pieces = _pieces(ode, half_dc, t_c, steps) if half_dc else None
+        self.schedule = schedule = _Schedule(pieces, x0, tk, p, t_c, steps)
+        self.n_y, self.n_p, self.n_steps = ode.n_x, ode.n_p, schedule.n_steps
+        n_steps = schedule.n_steps
+        # fold keeps the last state only: the steps between are never stored.
+        args = (schedule.t, schedule.h, ca.repmat(p, 1, n_steps), schedule.u)
+        self.carrier = ca.Function("carrier", [x0, tk, p], [rk4.fold(n_steps)(x0, *args)])
+        xs = rk4.mapaccum("steps", n_steps)(x0, *args)
+        ends = schedule.t + schedule.h
+        outputs = ode.outputs.map(n_steps)(ends, xs, ca.repmat(p, 1, n_steps))
+        self.carrier_record = ca.Function("carrier_record", [x0, tk, p], [xs[:, -1], ends, schedule.u, outputs])
+
+    def carried(self, name: str, step: ca.Function, k: int) -> ca.Function:
+        schedule = self.schedule
+        x0, tk, p, n = schedule.x0, schedule.tk, schedule.p, schedule.n_steps
+        v = ca.MX.sym("V", x0.shape[0], k)
+        # How the steps' starts and lengths move along each direction: (k, steps), flattened step
+        # by step as fold reads its inputs.
+        dh = schedule.h_tangent(v)
+        dt = ca.horzcat(ca.MX(k, 1), ca.cumsum(dh.T).T[:, :-1])
+        xv = step.fold(n)(
+            ca.horzcat(x0, v),
+            schedule.t,
+            ca.reshape(dt, 1, k * n),
+            schedule.h,
+            ca.reshape(dh, 1, k * n),
+            ca.repmat(p, 1, n),
+            schedule.u,
+        )
+        carrier = ca.Function(f"{name}_carrier", [x0, v, tk, p], [xv])
+        xv0 = ca.MX.sym("XV", x0.shape[0], k + 1)
+        return ca.Function(f"{name}_carried", [xv0, tk, p], [carrier(xv0[:, 0], xv0[:, 1:], tk, p)])
+
+    def carrier_tangent(self, name: str, step: ca.Function) -> ca.Function:
+        carried = self.carried(name, step, BLOCK)
+        xv, tk = ca.MX.sym("XV", self.n_y, BLOCK + 1), ca.MX.sym("tk")
+        return ca.Function(name, [xv, tk, self.schedule.p], [carried(xv, tk, self.schedule.p)])
 
 
 class _Schedule:
@@ -254,106 +351,6 @@ class _Schedule:
         return tangent(self.x0, self.tk, self.p, v)
 
 
-def _period_tangent(
-    name: str, step: ca.Function, schedule: _Schedule, bridges: Bridges, k: int
-) -> tuple[ca.Function, ca.Function]:
-    """(x0, p, V) -> (x(T), Phi V) for V of k columns (k = 1: (x0, p, v)), and the carrier
-    period it folds, ([x, V], tk, p) -> [its end, its transition times V]. The state and its
-    directions travel together as the columns of one matrix, which fold carries; ``step``
-    takes them through one step (``step_tangent``)."""
-    x0, tk, p, n = schedule.x0, schedule.tk, schedule.p, schedule.n_steps
-    v = ca.MX.sym("V", x0.shape[0], k)
-    # How the steps' starts and lengths move along each direction: (k, steps), flattened step
-    # by step as fold reads its inputs.
-    dh = schedule.h_tangent(v)
-    dt = ca.horzcat(ca.MX(k, 1), ca.cumsum(dh.T).T[:, :-1])
-    xv = step.fold(n)(
-        ca.horzcat(x0, v),
-        schedule.t,
-        ca.reshape(dt, 1, k * n),
-        schedule.h,
-        ca.reshape(dh, 1, k * n),
-        ca.repmat(p, 1, n),
-        schedule.u,
-    )
-    carrier = ca.Function(f"{name}_carrier", [x0, v, tk, p], [xv])
-    xv0 = ca.MX.sym("XV", x0.shape[0], k + 1)
-    carried = ca.Function(f"{name}_carried", [xv0, tk, p], [carrier(xv0[:, 0], xv0[:, 1:], tk, p)])
-    starts = bridges.carrier_s * ca.DM(np.arange(bridges.m_f)).T
-    xv_t = carried.fold(bridges.m_f)(ca.horzcat(x0, v), starts, ca.repmat(p, 1, bridges.m_f))
-    return ca.Function(name, [x0, p, v], [xv_t[:, 0], xv_t[:, 1:]]), carried
-
-
-def _record(carrier_record: ca.Function, x0: Any, p: Any, bridges: Bridges) -> ca.Function:
-    """One period: each step's end time, bridge voltages and the model's outputs there."""
-    starts = bridges.carrier_s * ca.DM(np.arange(bridges.m_f)).T
-    _, *recorded = carrier_record.mapaccum("record", bridges.m_f)(x0, starts, ca.repmat(p, 1, bridges.m_f))
-    return ca.Function("record", [x0, p], recorded)
-
-
-def _rk4_step(ode: Ode) -> ca.Function:
-    t, h = ca.SX.sym("t"), ca.SX.sym("h")
-    x, p, u = ca.SX.sym("x", ode.n_x), ca.SX.sym("p", ode.n_p), ca.SX.sym("u", ode.n_u)
-    k1 = ode.f(t, x, p, u)
-    k2 = ode.f(t + h / 2, x + h / 2 * k1, p, u)
-    k3 = ode.f(t + h / 2, x + h / 2 * k2, p, u)
-    k4 = ode.f(t + h, x + h * k3, p, u)
-    return ca.Function("rk4", [x, t, h, p, u], [x + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)])
-
-
-def _rk4_tangent(rk4: ca.Function, k: int) -> ca.Function:
-    """([x, V], t, dt, h, dh, p, u) -> [the step, its derivative along (V, dt, dh)]: k
-    directions of the state, the step's start and its length."""
-    n = rk4.size1_in(0)
-    xv, t, h = ca.SX.sym("XV", n, k + 1), ca.SX.sym("t"), ca.SX.sym("h")
-    p, u = ca.SX.sym("p", rk4.size1_in(3)), ca.SX.sym("u", rk4.size1_in(4))
-    dt, dh = ca.SX.sym("dt", 1, k), ca.SX.sym("dh", 1, k)
-    x, v = xv[:, 0], xv[:, 1:]
-    y = rk4(x, t, h, p, u)
-    dy = ca.jtimes(y, ca.vertcat(x, t, h), ca.vertcat(v, dt, dh))
-    return ca.Function(f"rk4_tangent_{k}", [xv, t, dt, h, dh, p, u], [ca.horzcat(y, dy)])
-
-
-def step_tangent(kind: str, rk4: ca.Function, ode: Ode, k: int) -> ca.Function:
-    """The step that carries k directions beside the state: "exact", the derivative of the
-    RK4 step (the Jacobian of the discrete map, Aprille & Trick); "dee", the discrete
-    exponential expansion (thesis eq. 2.26-2.27)."""
-    if kind == "exact":
-        return _rk4_tangent(rk4, k)
-    if kind == "dee":
-        return _dee_tangent(rk4, ode, k)
-    raise ValueError(f"no step tangent {kind!r}")
-
-
-DEE_TERMS = 6  # Taylor terms of exp(F h): 2.2e-8 relative on pss_9dg's stiffest step (|F h|_1 = 3.2,
-# its spectral radius 0.24), 8 terms 1.9e-11: either far below the midpoint rule's own
-# error (DEE's Phi is 3.7e-6 from the map's on pss_3dg, 1.3e-5 on pss_9dg); each term a sparse product
-
-
-def _dee_tangent(rk4: ca.Function, ode: Ode, k: int) -> ca.Function:
-    """([x, V], t, dt, h, dh, p, u) -> [the RK4 step, exp(F_m h) (V - f(t, x) dt) +
-    f(t + h, x_h) (dt + dh)]: F_m, the Jacobian of f at the step's midpoint (t + h/2,
-    (x + x_h)/2) (eq. 2.27), frozen over the step; the f terms are how the flow moves with
-    the step's start and end, which a switching instant that follows the sampled state
-    moves (a saltation where the bridge voltage jumps, telescoping elsewhere). F is sparse
-    (pss_9dg: 1007 of 44100 entries), and the series' terms are products with it."""
-    n = rk4.size1_in(0)
-    xv, t, h = ca.SX.sym("XV", n, k + 1), ca.SX.sym("t"), ca.SX.sym("h")
-    p, u = ca.SX.sym("p", rk4.size1_in(3)), ca.SX.sym("u", rk4.size1_in(4))
-    dt, dh = ca.SX.sym("dt", 1, k), ca.SX.sym("dh", 1, k)
-    xs = ca.SX.sym("x", n)
-    jacobian = ca.Function("f_x", [t, xs, p, u], [ca.jacobian(ode.f(t, xs, p, u), xs)])
-    x, v = xv[:, 0], xv[:, 1:]
-    y = rk4(x, t, h, p, u)
-    f_h = jacobian(t + h / 2, (x + y) / 2, p, u) * h
-    w = v - ca.mtimes(ode.f(t, x, p, u), dt)
-    total = w
-    for j in range(DEE_TERMS, 0, -1):  # Horner: w + F h (w + F h / 2 (w + ...))
-        total = w + ca.mtimes(f_h, total) / j
-    dy = total + ca.mtimes(ode.f(t + h, y, p, u), dt + dh)
-    return ca.Function(f"dee_tangent_{k}", [xv, t, dt, h, dh, p, u], [ca.horzcat(y, dy)])
-
-
 def _pieces(ode: Ode, half_dc: list[float], t_c: float, steps: int) -> ca.Function:
     """(x0, tk, p) -> (the durations of the pieces of a carrier period sampled at tk, the bridge voltages
     (alpha, beta per switched unit) on each). The first half is cut at every leg's rising
@@ -363,7 +360,7 @@ def _pieces(ode: Ode, half_dc: list[float], t_c: float, steps: int) -> ca.Functi
     ref = ode.reference(tk, x, p)
     on = rise_delays(ref, half_dc, t_c)
     grid = [j * t_c / steps for j in range(1, (steps + 1) // 2)] + [t_c / 2]
-    cuts = _merged(_sorted(on), grid)
+    cuts = merged(sorted_network(on), grid)
     first = [cuts[0]] + [cuts[j + 1] - cuts[j] for j in range(len(cuts) - 1)]
     # Piece j of the first half runs from cuts[j-1] to cuts[j]: a leg is up once its instant is past.
     level_columns = []
@@ -373,62 +370,3 @@ def _pieces(ode: Ode, half_dc: list[float], t_c: float, steps: int) -> ca.Functi
     durations = [*first, *first[::-1]]
     levels = level_columns + level_columns[::-1]
     return ca.Function("pieces", [x, tk, p], [ca.horzcat(*durations), ca.horzcat(*levels)])
-
-
-def rise_delays(reference: Any, half_dc: list[float], t_c: float) -> list[Any]:
-    """Per leg of each switched unit (alpha, beta of its sampled reference in ``reference``),
-    the time from the sample to its rising instant, (1 - m) T_c / 4 with m clipped to +-1;
-    it falls as long before the next sample."""
-    delays: list[Any] = []
-    for k, scale in enumerate(half_dc):
-        for m in devices.phase_modulation(reference[2 * k], reference[2 * k + 1], scale):
-            delays.append((1.0 - ca.fmin(ca.fmax(m, -1.0), 1.0)) * (t_c / 4.0))
-    return delays
-
-
-def bridge_column(legs: list[Any], half_dc: list[float]) -> Any:
-    """The bridge voltages (alpha, beta per switched unit) of legs at +-1, three a unit."""
-    column: list[Any] = []
-    for k, scale in enumerate(half_dc):
-        leg_a, leg_b, leg_c = legs[3 * k : 3 * k + 3]
-        column += list(devices.bridge_voltage_pu(leg_a, leg_b, leg_c, scale))
-    return ca.vertcat(*column)
-
-
-def _merged(symbolic: list[Any], constants: list[float]) -> list[Any]:
-    """Two sorted lists merged by Batcher's odd-even merge (fmin/fmax), both padded with
-    +inf to one power of two and the padding dropped: O((n + m) log(n + m)) compare-
-    exchanges, those between constants folded as CasADi builds them."""
-    size = 1
-    while size < max(len(symbolic), len(constants)):
-        size *= 2
-    pad = [ca.SX(math.inf)] * size
-    values = (list(symbolic) + pad)[:size] + ([ca.SX(c) for c in constants] + pad)[:size]
-    _odd_even_merge(values, 0, 2 * size, 1)
-    return values[: len(symbolic) + len(constants)]
-
-
-def _sorted(values: list[Any]) -> list[Any]:
-    """Batcher's odd-even merge sort with fmin/fmax, padded with +inf to a power of two."""
-    size = 1
-    while size < len(values):
-        size *= 2
-    s = list(values) + [ca.SX(math.inf)] * (size - len(values))
-    width = 1
-    while width < size:
-        for low in range(0, size, 2 * width):
-            _odd_even_merge(s, low, 2 * width, 1)
-        width *= 2
-    return s[: len(values)]
-
-
-def _odd_even_merge(s: list[Any], low: int, n: int, r: int) -> None:
-    """Merges in place the two sorted halves of s[low : low + n] taken at stride r."""
-    step = 2 * r
-    if step < n:
-        _odd_even_merge(s, low, n, step)
-        _odd_even_merge(s, low + r, n, step)
-        for i in range(low + r, low + n - r, step):
-            s[i], s[i + r] = ca.fmin(s[i], s[i + r]), ca.fmax(s[i], s[i + r])
-    else:
-        s[low], s[low + r] = ca.fmin(s[low], s[low + r]), ca.fmax(s[low], s[low + r])

@@ -27,12 +27,10 @@ from mgflow.dynamics.operating_point import accurate_power_flow, flat_point, pow
 from mgflow.errors import CaseError, ConvergenceError
 from mgflow.network import FloatArray, Network, compile_network
 from mgflow.periodic.compiled import cache_dir, compile_functions
-from mgflow.periodic.interleaved import MARGIN, Sampling, build_interleaved_functions, lock_drift_s, locked_sampling
+from mgflow.periodic.interleaved import MARGIN, Sampling, lock_drift_s, locked_sampling
 from mgflow.periodic.methods import METHODS, Method
 from mgflow.periodic.methods.base import Machinery
-from mgflow.periodic.methods.end import symmetry as end_symmetry
 from mgflow.periodic.period_map import (
-    BLOCK,
     Ode,
     PeriodFunctions,
     build_period_functions,
@@ -41,7 +39,8 @@ from mgflow.periodic.period_map import (
     ode_of,
 )
 from mgflow.periodic.result import Orbit, PssResult, orbit_tables, waveform_columns
-from mgflow.periodic.shooting import NewtonReport, ShootingProblem, floquet
+from mgflow.periodic.shooting import NewtonReport, ShootingProblem
+from mgflow.periodic.steps import BLOCK
 from mgflow.periodic.tasks import Executor, Library, executor
 from mgflow.report.progress import Progress, notice
 
@@ -50,26 +49,6 @@ MAX_WORKERS = 8  # threads for blocks of Phi V
 STEP_TIMES_FASTEST_RATE = 0.25
 MAX_LOCK_REBUILDS = 4
 DEFAULT_MAX_CYCLES = PSS_CYCLES.default  # brute force's and --init cycles:N's cap
-PHI_REUSE_PU = 1e-5
-
-
-@dataclass(frozen=True)
-class Prepared:
-    """What a case needs before its first Newton step, built and compiled once."""
-
-    case: Case
-    model: Model
-    bridges: Bridges
-    ode: Ode
-    functions: PeriodFunctions
-    compiled: dict[str, Any]
-    problem: ShootingProblem
-    sampling: Sampling | None  # where the units sample when the carriers are interleaved or locked
-    x_pf: FloatArray  # with the held samples when the carriers are interleaved
-    x_flat: FloatArray
-    state_names: tuple[str, ...]  # the model's, then the held samples'
-    timings_s: dict[str, float]
-    libraries: dict[str, Library]  # compiled functions by role, more added as methods need them
 
 
 @dataclass(frozen=True)
@@ -90,6 +69,30 @@ class _Base:
 
 
 @dataclass(frozen=True)
+class Prepared:
+    """A case's period map, built and compiled, and what its first Newton step needs. The
+    caller owns it: ``prepare(case)`` makes one, ``pss(prepared)`` solves on it (``pss(case)``
+    makes its own), ``relocked(prepared, x)`` builds the map anew at another lock and leaves
+    this one as it is. Nothing is kept between calls but the compiled libraries (on disk by
+    the hash of their code, and loaded once a process)."""
+
+    case: Case
+    base: _Base
+    model: Model
+    bridges: Bridges
+    ode: Ode
+    functions: PeriodFunctions
+    compiled: dict[str, Any]
+    problem: ShootingProblem
+    sampling: Sampling | None  # where the units sample when the carriers are interleaved or locked
+    x_pf: FloatArray  # with the held samples when the carriers are interleaved
+    x_flat: FloatArray
+    state_names: tuple[str, ...]  # the model's, then the held samples'
+    timings_s: dict[str, float]
+    libraries: dict[str, Library]  # compiled functions by role, more added as methods need them
+
+
+@dataclass(frozen=True)
 class MapCaps:
     """The largest period map built (``mgflow.bounds``): RK4 steps of a carrier period
     where a bridge switches, and a period's steps times its states."""
@@ -99,76 +102,75 @@ class MapCaps:
 
 
 DEFAULT_CAPS = MapCaps()
-_BASES: dict[tuple[int, str], tuple[Case, _Base]] = {}
-_PREPARED: dict[tuple[int, str], Prepared] = {}
 
 
 def prepare(case: Case, lock_at: FloatArray | None = None, caps: MapCaps = DEFAULT_CAPS) -> Prepared:
-    """The models, the period map compiled to C (once per process and per machine) and the
-    preconditioner, at the case's power-flow point; a droop island's carriers read where
-    its units' angles put them at ``lock_at`` (the power flow's by default, else the map
-    alone built anew, of the size already checked). Raises CaseError for a map above
-    ``caps``, before it is built."""
-    key = (id(case), case.source)
-    cached = key in _BASES and _BASES[key][0] is case
-    if cached and lock_at is None:
-        base = _BASES[key][1]
-        check_map_size(case, base.model, base.bridges, base.max_step_s, caps)
-    if lock_at is None and key in _PREPARED and _PREPARED[key].case is case:
-        return _PREPARED[key]
-    if not cached:
-        _BASES[key] = (case, _base(case, caps))
-    base = _BASES[key][1]
+    """The models, the period map compiled to C (once per machine) and the preconditioner,
+    at the case's power-flow point, built anew at each call; a droop island's carriers read
+    where its units' angles put them at ``lock_at`` (the power flow's by default). Raises
+    CaseError for a map above ``caps``, before it is built."""
+    base = _base(case, caps)
+    return _map(case, base, base.x_pf if lock_at is None else lock_at[: base.model.n_x], base.build_s)
+
+
+def relocked(prep: Prepared, x: FloatArray) -> Prepared:
+    """``prep``'s map built anew with a droop island's carriers where x puts them (the
+    base and the size checked kept); ``prep`` itself unchanged."""
+    return _map(prep.case, prep.base, x[: prep.model.n_x], 0.0)
+
+
+def _map(case: Case, base: _Base, lock_x: FloatArray, base_build_s: float) -> Prepared:
+    """The period map on ``base`` with the carriers locked as at ``lock_x``, compiled, and
+    the shooting problem on it."""
     bridges, ode, model = base.bridges, base.ode, base.model
     start = time.perf_counter()
     p = model.p_nominal
-    lock_x = base.x_pf if lock_at is None else lock_at[: model.n_x]
     sampling = locked_sampling(bridges, ode, lock_x, p) if bridges.interleaved or ode.lock is not None else None
-    if sampling is None:
-        functions = build_period_functions(bridges, ode, base.max_step_s)
-    else:
-        functions = build_interleaved_functions(bridges, ode, base.max_step_s, sampling)
+    functions = build_period_functions(bridges, ode, base.max_step_s, sampling)
     built = time.perf_counter()
     # The record runs once a solve, in CasADi's virtual machine: 0.35 s against 0.07 s
     # compiled on pss_9dg, where its 0.5 MB of C would add 4.7 s of compiler to the first run.
     compiled, libraries = compiled_announced([functions.period, functions.tangent, functions.block_tangent])
     compiled_at = time.perf_counter()
     held = _held_names(model, bridges, sampling)
-    blocks = _Blocks(compiled["block_tangent"], p, min(os.cpu_count() or 1, MAX_WORKERS))
-    problem = ShootingProblem(
-        period=lambda x: np.asarray(compiled["period"](x, p), dtype=float).ravel(),
-        tangent=lambda x, v: tuple(np.asarray(out, dtype=float).ravel() for out in compiled["tangent"](x, p, v)),  # type: ignore[arg-type,return-value]
-        block_tangent=blocks,
-        reduction=_with_held(base.reduction, len(held)),
-        angle_states=model.stationary.angle_states if model.stationary is not None else np.zeros(0, dtype=np.int64),
-        # a held sample is replaced within a period: it has no dynamics of its own to precondition
-        preconditioner=scipy.linalg.block_diag(base.monodromy, np.zeros((len(held), len(held)))),
-        parallel_columns=BLOCK * blocks.workers,
-        within=_lock_holds(ode, sampling, bridges.carrier_s, p),
-    )
     x_pf, (x_flat, _) = base.x_pf, flat_point(base.synchronous)
     if held:
         assert sampling is not None
         omega = base.net.omega_nom_rad_s
         x_pf, x_flat = (np.concatenate([x, _held_at(ode, bridges, sampling, x, p, omega)]) for x in (x_pf, x_flat))
-    build_s = (base.build_s if lock_at is None else 0.0) + built - start
-    prepared = Prepared(
+    return Prepared(
         case,
+        base,
         model,
         bridges,
         ode,
         functions,
         compiled,
-        problem,
+        _problem(base, compiled, sampling, len(held)),
         sampling,
         x_pf,
         x_flat,
         (*model.state_names, *held),
-        {"build": build_s, "compile": compiled_at - built},
+        {"build": base_build_s + built - start, "compile": compiled_at - built},
         {name: Library(name, path) for name, path in libraries.items()},
     )
-    _PREPARED[key] = prepared
-    return prepared
+
+
+def _problem(base: _Base, compiled: dict[str, Any], sampling: Sampling | None, n_held: int) -> ShootingProblem:
+    """Newton shooting on the compiled map, preconditioned by the averaged monodromy."""
+    model, p = base.model, base.model.p_nominal
+    blocks = _Blocks(compiled["block_tangent"], p, min(os.cpu_count() or 1, MAX_WORKERS))
+    return ShootingProblem(
+        period=lambda x: np.asarray(compiled["period"](x, p), dtype=float).ravel(),
+        tangent=lambda x, v: tuple(np.asarray(out, dtype=float).ravel() for out in compiled["tangent"](x, p, v)),  # type: ignore[arg-type,return-value]
+        block_tangent=blocks,
+        reduction=_with_held(base.reduction, n_held),
+        angle_states=model.stationary.angle_states if model.stationary is not None else np.zeros(0, dtype=np.int64),
+        # a held sample is replaced within a period: it has no dynamics of its own to precondition
+        preconditioner=scipy.linalg.block_diag(base.monodromy, np.zeros((n_held, n_held))),
+        parallel_columns=BLOCK * blocks.workers,
+        within=_lock_holds(base.ode, sampling, base.bridges.carrier_s, p),
+    )
 
 
 def _base(case: Case, caps: MapCaps) -> _Base:
@@ -232,7 +234,7 @@ def check_map_size(case: Case, model: Model, bridges: Bridges, max_step_s: float
 
 
 def pss(
-    case: Case,
+    case: Case | Prepared,
     init: str = "pf",
     tol: float = DEFAULT_TOL_PU,
     max_iter: int = 20,
@@ -247,17 +249,20 @@ def pss(
     """The periodic steady state: Newton shooting to ``tol`` (p.u., infinity norm) from
     ``init`` (pf, flat or cycles:N) by ``method`` (``methods.METHODS``), its Floquet
     multipliers (the ``floquet_count`` largest for newton-krylov, every one where the
-    method forms Phi, none for fd and bf), and the orbit's waveforms and harmonics. The
-    methods' independent tasks run on ``workers`` local processes or on the Dask
-    ``scheduler`` given, else in this process. Raises ConvergenceError (with the mismatch
-    history and the worst state) if the method does not reach tol. ``max_cycles`` bounds
-    bf's periods and cycles:N, ``caps`` the period map; CaseError above either, before any
-    build. ``on_cycle(done, at most)`` follows the periods of cycles:N, then brute force's."""
+    method forms Phi, none for fd and bf), and the orbit's waveforms and harmonics. On a
+    ``Prepared`` (``prepare``) it solves on that map, left as it is; on a case it prepares
+    its own. The methods' independent tasks run on ``workers`` local processes or on the
+    Dask ``scheduler`` given, else in this process. Raises ConvergenceError (with the
+    mismatch history and the worst state) if the method does not reach tol. ``max_cycles``
+    bounds bf's periods and cycles:N, ``caps`` the period map prepared (a ``Prepared`` was
+    checked against its own); CaseError above either, before any build. ``on_cycle(done, at
+    most)`` follows the periods of cycles:N, then brute force's."""
     chosen = _method(method)
     cycles = start_cycles(init, max_cycles)  # checked before the minutes a build may take
     tasks = executor(workers, scheduler, min(os.cpu_count() or 1, MAX_WORKERS))
     try:
-        return _pss(case, init, cycles, tol, max_iter, floquet_count, chosen, tasks, max_cycles, caps, on_cycle)
+        prep = case if isinstance(case, Prepared) else prepare(case, caps=caps)
+        return _pss(prep, init, cycles, tol, max_iter, floquet_count, chosen, tasks, max_cycles, on_cycle)
     finally:
         tasks.close()
 
@@ -271,8 +276,21 @@ def _method(name: str) -> Method:
     return METHODS[name]
 
 
+@dataclass(frozen=True)
+class _Run:
+    """How a solve runs: its method, executor, brute force's cap and the cycles' progress."""
+
+    method: Method
+    tasks: Executor
+    max_cycles: int
+    on_cycle: Callable[[int, int], None] | None
+
+    def machinery(self, prep: Prepared) -> tuple[Machinery, float]:
+        return machinery(prep, self.method, self.tasks, self.max_cycles, self.on_cycle)
+
+
 def _pss(
-    case: Case,
+    prep: Prepared,
     init: str,
     cycles: int | None,
     tol: float,
@@ -281,55 +299,24 @@ def _pss(
     method: Method,
     tasks: Executor,
     max_cycles: int,
-    caps: MapCaps,
     on_cycle: Callable[[int, int], None] | None,
 ) -> PssResult:
-    prep = prepare(case, caps=caps)
+    run = _Run(method, tasks, max_cycles, on_cycle)
     timings = dict(prep.timings_s)
     start = time.perf_counter()
     prep, x0, rebuilt_s = _start(prep, cycles, on_cycle)
     timings["init"] = time.perf_counter() - start - rebuilt_s
     timings["compile"] += rebuilt_s
-    mach, compile_s = machinery(prep, method, tasks, max_cycles, on_cycle)
+    mach, compile_s = run.machinery(prep)
     timings["compile"] += compile_s
     start = time.perf_counter()
-    report = method.solve(mach, x0, tol, max_iter)
-    rebuilt_s = 0.0
-    for _ in range(MAX_LOCK_REBUILDS):
-        if not report.outside:
-            break
-        # an iterate took a droop unit's carrier past what the map follows: built anew there
-        prep, rebuilt_s = _following(prep, report.x0, rebuilt_s)
-        mach, compile_s = machinery(prep, method, tasks, max_cycles, on_cycle)
-        rebuilt_s += compile_s
-        more = method.solve(mach, report.x0, tol, max_iter - len(report.mismatch_history))
-        elapsed = report.times_s[-1] if report.times_s else 0.0
-        report = dataclasses.replace(
-            more,
-            mismatch_history=report.mismatch_history + more.mismatch_history,
-            krylov_iterations=report.krylov_iterations + more.krylov_iterations,
-            products=report.products + more.products,
-            times_s=report.times_s + [elapsed + t for t in more.times_s],
-            cycles=report.cycles + more.cycles,
-        )
+    prep, mach, report, rebuilt_s = _solve(run, prep, mach, x0, tol, max_iter)
     timings["solve"] = time.perf_counter() - start - rebuilt_s
     timings["compile"] += rebuilt_s
     if not report.converged:
         raise _failure(report, prep, tol, max_iter)
     start = time.perf_counter()
-    floquet_residual, products = 0.0, 0
-    phi_mismatch: float | None = None
-    if method.multipliers is not None:
-        # Phi formed at the last Newton iterate serves where that iterate was within
-        # PHI_REUSE_PU of the orbit (thesis Table 4.4, Fig. 4.3: the multipliers of an
-        # iterate at 8e-5 differ from the orbit's by 1e-5), else it is formed at the orbit
-        reused = report.phi is not None and report.phi_mismatch <= PHI_REUSE_PU
-        multipliers = method.multipliers(mach, report.x0, report.phi if reused else None)
-        phi_mismatch = report.phi_mismatch if reused else 0.0
-    elif method.name == "newton-krylov":
-        multipliers, products, floquet_residual = floquet(prep.problem, report.x0, floquet_count)
-    else:
-        multipliers = np.zeros(0, dtype=complex)
+    spectrum = method.spectrum(mach, report, floquet_count)
     timings["floquet"] = time.perf_counter() - start
     start = time.perf_counter()
     orbit = _orbit(prep, report.x0)
@@ -341,15 +328,15 @@ def _pss(
         converged=True,
         mismatch_history=tuple(report.mismatch_history),
         krylov_iterations=tuple(report.krylov_iterations),
-        products=report.products + products,
+        products=report.products + spectrum.products,
         period_s=orbit.period_s,
         m_f=prep.bridges.m_f,
         n_states=len(prep.state_names),
         steps_per_period=prep.functions.steps_per_period,
         x0=report.x0,
         state_names=prep.state_names,
-        multipliers=multipliers,
-        floquet_residual=floquet_residual,
+        multipliers=spectrum.multipliers,
+        floquet_residual=spectrum.residual,
         orbit=orbit,
         waveforms=waveform_columns(prep.model, orbit),
         harmonics=tables.harmonics,
@@ -358,8 +345,41 @@ def _pss(
         method=method.name,
         cycles=report.cycles,
         mismatch_times_s=tuple(report.times_s),
-        phi_mismatch_pu=phi_mismatch,
+        phi_mismatch_pu=spectrum.phi_mismatch_pu,
         switched=prep.bridges.any_switched,
+    )
+
+
+def _solve(
+    run: _Run, prep: Prepared, mach: Machinery, x0: FloatArray, tol: float, max_iter: int
+) -> tuple[Prepared, Machinery, NewtonReport, float]:
+    """The method's solve from x0; where an iterate takes a droop unit's carrier past what
+    the map follows, the map built anew there and the solve gone on from it (at most
+    MAX_LOCK_REBUILDS times). Returns the map and machinery it ended on, the joined report
+    and the seconds the rebuilds took."""
+    report = run.method.solve(mach, x0, tol, max_iter)
+    rebuilt_s = 0.0
+    for _ in range(MAX_LOCK_REBUILDS):
+        if not report.outside:
+            break
+        prep, rebuilt_s = _following(prep, report.x0, rebuilt_s)
+        mach, compile_s = run.machinery(prep)
+        rebuilt_s += compile_s
+        more = run.method.solve(mach, report.x0, tol, max_iter - len(report.mismatch_history))
+        report = _joined(report, more)
+    return prep, mach, report, rebuilt_s
+
+
+def _joined(report: NewtonReport, more: NewtonReport) -> NewtonReport:
+    """``more`` after ``report``: the histories, counts and times run on."""
+    elapsed = report.times_s[-1] if report.times_s else 0.0
+    return dataclasses.replace(
+        more,
+        mismatch_history=report.mismatch_history + more.mismatch_history,
+        krylov_iterations=report.krylov_iterations + more.krylov_iterations,
+        products=report.products + more.products,
+        times_s=report.times_s + [elapsed + t for t in more.times_s],
+        cycles=report.cycles + more.cycles,
     )
 
 
@@ -396,7 +416,7 @@ def machinery(
     on_cycle: Callable[[int, int], None] | None = None,
 ) -> tuple[Machinery, float]:
     """The period map as ``method`` uses it, with the functions it needs compiled (and the
-    compile time that took); for end, the case's half-wave symmetry read at the power flow.
+    compile time that took) and what its set-up reads of the case (``Method.setup``).
     ``on_cycle(done, at most)`` follows brute force's periods."""
     start = time.perf_counter()
     for role in method.needs:
@@ -410,12 +430,11 @@ def machinery(
         lambda role: library(prep, role),
         max_cycles,
         on_cycle=on_cycle,
+        x_pf=prep.x_pf,
+        switched=prep.bridges.any_switched,
     )
     compile_s = time.perf_counter() - start
-    if method.name == "end":
-        symmetry, why = end_symmetry(mach, prep.x_pf, prep.bridges.any_switched)
-        mach = dataclasses.replace(mach, symmetry=symmetry, half_wave=why)
-    return mach, compile_s
+    return method.setup(mach), compile_s
 
 
 def library(prep: Prepared, role: str) -> Library:
@@ -518,7 +537,7 @@ def _following(prep: Prepared, x: FloatArray, compile_s: float) -> tuple[Prepare
     """The map, built anew where x has taken a droop unit's carrier past what it follows."""
     if prep.problem.within(x):
         return prep, compile_s
-    prep = prepare(prep.case, lock_at=x)
+    prep = relocked(prep, x)
     return prep, compile_s + prep.timings_s["compile"]
 
 

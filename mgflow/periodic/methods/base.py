@@ -7,15 +7,15 @@ from __future__ import annotations
 import math
 import time
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 import scipy.linalg
 
 from mgflow.network import FloatArray
 from mgflow.periodic.compiled import load_library
-from mgflow.periodic.period_map import BLOCK
 from mgflow.periodic.shooting import NewtonReport, ShootingProblem
+from mgflow.periodic.steps import BLOCK
 from mgflow.periodic.tasks import Call, Executor, Library
 
 
@@ -33,6 +33,8 @@ class Machinery:
     symmetry: FloatArray | None = None  # S of x(t + T/2) = S x(t) where the case has half-wave symmetry
     half_wave: str = ""  # why it has none
     on_cycle: Callable[[int, int], None] | None = None  # (periods done, at most): brute force's progress
+    x_pf: FloatArray = field(default_factory=lambda: np.zeros(0))  # the power-flow point (a method's set-up reads it)
+    switched: bool = False  # whether a bridge of the case switches
 
     def carrier_starts(self, x: FloatArray) -> list[FloatArray]:
         """The state at each carrier period's start over one period from x."""
@@ -45,6 +47,43 @@ class Machinery:
 
     def run(self, name: str, calls: list[Call]) -> list[list[FloatArray]]:
         return self.tasks.run(self.library(name), calls)
+
+
+PHI_REUSE_PU = 1e-5  # a Phi formed at an iterate within this of the orbit gives its multipliers
+
+
+@dataclass(frozen=True)
+class Spectrum:
+    """The Floquet multipliers a method gives at the orbit it found, largest first."""
+
+    multipliers: np.ndarray
+    products: int = 0  # products Phi v they took beyond Newton's
+    residual: float = 0.0  # the largest relative residual of their eigenpairs (Krylov)
+    phi_mismatch_pu: float | None = None  # the mismatch of the iterate the Phi was formed at (0: the orbit)
+
+
+SpectrumOf = Callable[[Machinery, NewtonReport, int], Spectrum]
+
+
+def no_spectrum(m: Machinery, report: NewtonReport, count: int) -> Spectrum:
+    """A method that forms no Phi (fd, bf): no multipliers."""
+    del m, report, count
+    return Spectrum(np.zeros(0, dtype=complex))
+
+
+def spectrum_of_phi(multipliers: Callable[[Machinery, FloatArray, FloatArray | None], np.ndarray]) -> SpectrumOf:
+    """Every multiplier of a method that forms Phi (``multipliers(m, x, phi)``: from the Phi
+    given, else formed at x). The Phi formed at Newton's last iterate serves where that
+    iterate was within PHI_REUSE_PU of the orbit (thesis Table 4.4, Fig. 4.3: the multipliers
+    of an iterate at 8e-5 differ from the orbit's by 1e-5), else it is formed at the orbit."""
+
+    def spectrum(m: Machinery, report: NewtonReport, count: int) -> Spectrum:
+        del count  # every multiplier
+        reused = report.phi is not None and report.phi_mismatch <= PHI_REUSE_PU
+        mu = multipliers(m, report.x0, report.phi if reused else None)
+        return Spectrum(mu, phi_mismatch_pu=report.phi_mismatch if reused else 0.0)
+
+    return spectrum
 
 
 @dataclass(frozen=True)

@@ -13,6 +13,7 @@ full period.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import numpy as np
@@ -46,6 +47,12 @@ def symmetry(m: Machinery, x: FloatArray, switched: bool) -> tuple[FloatArray | 
             f"(to {SYMMETRY_TOL:g} of the largest), e.g. state {int(neither[0])}"
         )
     return np.where(flipped & ~kept, -1.0, 1.0), ""
+
+
+def setup(m: Machinery) -> Machinery:
+    """The machinery with the case's half-wave symmetry read at the power flow (or why it has none)."""
+    s, why = symmetry(m, m.x_pf, m.switched)
+    return dataclasses.replace(m, symmetry=s, half_wave=why)
 
 
 def _reduced(m: Machinery, s: FloatArray) -> FloatArray:
