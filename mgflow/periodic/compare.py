@@ -20,7 +20,7 @@ from mgflow.errors import CaseError, ConvergenceError
 from mgflow.network import FloatArray
 from mgflow.periodic.methods import METHODS
 from mgflow.periodic.methods.bf import cycles_to
-from mgflow.periodic.run import DEFAULT_CAPS, DEFAULT_MAX_CYCLES, MapCaps, prepare, pss, start_cycles
+from mgflow.periodic.run import DEFAULT_CAPS, DEFAULT_MAX_CYCLES, MapCaps, Prepared, prepare, pss, start_cycles
 from mgflow.results import KeyedTable, ResultMethods
 
 
@@ -150,17 +150,17 @@ def compare_methods(
     A start or a case the period map refuses (``pss``'s bounds, overmodulation) raises
     CaseError before any method runs."""
     start_cycles(init, max_cycles)
-    prepare(case, caps=caps)
+    prepared = prepare(case, caps=caps)  # one map for every method: a solve leaves it as it was
     runs: list[MethodRun] = []
     for k, name in enumerate(methods):
-        runs.append(_run(case, name, init, tol, max_iter, workers, scheduler, max_cycles, caps))
+        runs.append(_run(prepared, name, init, tol, max_iter, workers, scheduler, max_cycles, caps))
         if on_run is not None:
             on_run(Comparison(case.name, init, tol, tuple(runs), tuple(methods[k + 1 :])))
     return Comparison(case.name, init, tol, tuple(runs))
 
 
 def _run(
-    case: Case,
+    prepared: Prepared,
     method: str,
     init: str,
     tol: float,
@@ -172,7 +172,7 @@ def _run(
 ) -> MethodRun:
     try:
         result = pss(
-            case,
+            prepared,
             init,
             tol,
             max_iter,

@@ -14,6 +14,10 @@ fmin/fmax, so the instants stay differentiable functions of the sampled state) a
 piece is integrated with the bridge voltage it has; no step is longer than T_c / steps.
 The period map is then a smooth function of x(0) wherever no two instants cross, and
 continuous where they do: Newton on it converges quadratically.
+
+One builder (``build_period_functions``) folds a carrier window over the period: this
+common carrier's (``CommonCarrier``), or, where the carriers have phases of their own or
+follow their units' angles, the segmented one of ``interleaved``.
 """
 
 from __future__ import annotations
