@@ -21,7 +21,16 @@ from mgflow.errors import CaseError, ConvergenceError
 from mgflow.network import FloatArray
 from mgflow.periodic.methods import METHODS
 from mgflow.periodic.methods.bf import cycles_to
-from mgflow.periodic.run import DEFAULT_CAPS, DEFAULT_MAX_CYCLES, DEFAULT_TOL_PU, MapCaps, prepare, pss, start_cycles
+from mgflow.periodic.run import (
+    DEFAULT_CAPS,
+    DEFAULT_MAX_CYCLES,
+    DEFAULT_TOL_PU,
+    MapCaps,
+    Prepared,
+    prepare,
+    pss,
+    start_cycles,
+)
 from mgflow.results import FileContent, KeyedTable, ResultMethods, rows_csv, to_json
 
 
@@ -158,10 +167,10 @@ def compare_methods(
     CaseError before any method runs."""
     start = time.perf_counter()
     start_cycles(init, max_cycles)
-    prepare(case, caps=caps)
+    prepared = prepare(case, caps=caps)  # one map for every method: a solve leaves it as it was
     runs: list[MethodRun] = []
     for k, name in enumerate(methods):
-        runs.append(_run(case, name, init, tol, max_iter, workers, scheduler, max_cycles, caps))
+        runs.append(_run(prepared, name, init, tol, max_iter, workers, scheduler, max_cycles, caps))
         if on_run is not None:
             elapsed = {"total": time.perf_counter() - start}
             on_run(Comparison(case.name, init, tol, tuple(runs), tuple(methods[k + 1 :]), elapsed))
@@ -169,7 +178,7 @@ def compare_methods(
 
 
 def _run(
-    case: Case,
+    prepared: Prepared,
     method: str,
     init: str,
     tol: float,
@@ -181,7 +190,7 @@ def _run(
 ) -> MethodRun:
     try:
         result = pss(
-            case,
+            prepared,
             init,
             tol,
             max_iter,
