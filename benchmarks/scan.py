@@ -5,7 +5,8 @@
 The figure is the 2000-point grid (every frequency's Z_kk at the chosen buses) with the
 network built; the refinement of the resonances and the power flow for the loads are
 reported apart. Anchor, in the same run: a dense numpy inverse of the same admittance
-matrix per frequency.
+matrix per frequency. The whole scan's row gives its ratio to the grid's figure (target
+3x) and its own timings (network and power flow, grid, resonances).
 """
 
 from __future__ import annotations
@@ -81,11 +82,15 @@ def row(table: Table, label: str, case: mgflow.Case, buses: tuple[str, ...] | No
         f"{anchor / figure:.1f}",
     )
     start = time.perf_counter()
-    result = scan(case, buses, points=POINTS)
+    result = scan(case, buses, points=POINTS, max_entries=2**62)  # the dense check's cap: not this path's
+    whole = time.perf_counter() - start
+    parts = ", ".join(f"{name} {t:.3f} s" for name, t in result.timings_s.items())
     table.add(
-        f"{label}: whole scan (power flow, grid, {len(result.resonances)} resonances refined)",
-        time.perf_counter() - start,
-        "-",
+        f"{label}: whole scan (power flow, grid, {len(result.resonances)} resonances refined: {parts})",
+        whole,
+        "<= 3x the grid",
+        "the grid above",
+        f"{whole / figure:.1f}x",
     )
 
 

@@ -4,7 +4,8 @@ and the switching harmonics that land near them (thesis ch. 1.2)."""
 from __future__ import annotations
 
 import math
-from collections.abc import Callable
+import time
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -13,7 +14,7 @@ import numpy as np
 from mgflow.bounds import SCAN_ENTRIES
 from mgflow.case.model import Case
 from mgflow.errors import CaseError
-from mgflow.network import ComplexArray, FloatArray
+from mgflow.network import ComplexArray, FloatArray, IntArray
 from mgflow.periodic.converter import carrier_ratio
 from mgflow.results import KeyedTable, ResultMethods
 from mgflow.scan.harmonics import HarmonicPrediction, predict_harmonics
@@ -53,6 +54,7 @@ class ScanResult(ResultMethods):
     z_negative_ohm: ComplexArray | None = None  # the negative-sequence Z_kk(f) where it differs
     notes: tuple[str, ...] = ()
     z_unit: str = "ohm"  # p.u. (of the case's base) where it has no voltage base
+    timings_s: Mapping[str, float] = field(default_factory=dict)  # network, grid, resonances, rest
 
     @property
     def status(self) -> str:
@@ -128,6 +130,7 @@ class ScanResult(ResultMethods):
             "resonances": [self._resonance_row(r) for r in self.resonances],
             "warnings": [w.__dict__ for w in self.warnings],
             "bands": {unit: [h for _, h in bands] for unit, bands in self.bands.items()},
+            "timings_s": dict(self.timings_s),
         }
 
 
@@ -151,6 +154,80 @@ def scan(
     the power loads (``scan.network.POWER_LOAD_LAWS``; passive units default to impedance,
     the closed-loop model carries the admittance). A grid of more than ``max_entries``
     matrix entries (points x nodes^2) is refused (CaseError), before any is formed."""
+    started = time.perf_counter()
+    power_loads = _checked_options(units, power_loads, harmonics, f_min_hz, f_max_hz, points)
+    sn = scan_network(case, power_loads)
+    nodes = sn.net.n_node
+    SCAN_ENTRIES.check(
+        float(points) * nodes * nodes, f"--points {points} at {nodes} nodes", "fewer --points", max_entries
+    )
+    chosen = _chosen(sn, buses)
+    f_nom = sn.net.omega_nom_rad_s / (2.0 * math.pi)
+    f_hz = log_grid(f_min_hz, f_max_hz, points)
+    into, seen = chosen, chosen
+    if transfer:
+        into, seen = (_chosen(sn, tuple(pair[i] for pair in transfer), "--transfer") for i in (0, 1))
+    z_of, z_at, pole_hz = _impedance_functions(case, sn, units, np.concatenate([chosen, into, seen]))
+    built = time.perf_counter()
+    z = z_of(f_hz, chosen, chosen)
+    gridded = time.perf_counter()
+    names = [sn.net.node_ids[i] for i in chosen]
+    found = resonances(names, f_hz, np.abs(z), lambda f, column: np.abs(z_at(f, chosen[column])))
+    refined = time.perf_counter()
+    found, notes = _pole_left_out(found, pole_hz)
+    if sn.per_unit:
+        notes.insert(0, "the case has no voltage base (base.v_kv): impedances in p.u. of its base")
+    bands = _bands(case, f_nom)
+    predicted = predict_harmonics(case, sn, chosen) if harmonics else None
+    z_transfer = z_of(f_hz, into, seen) if transfer else None
+    # A negative-sequence space vector turns at -f: its ratio is Z(-f), and the sequence
+    # phasors' convention (phase a's phasor, the same as the passive scan's) is its conjugate.
+    # Passive elements and impedance loads are the same to both sequences.
+    both = units == "closed-loop" or power_loads == "admittance"
+    z_negative = np.conj(z_of(-f_hz, chosen, chosen)) if both else None
+    return ScanResult(
+        case.name,
+        tuple(names),
+        f_hz,
+        z,
+        tuple(found),
+        tuple(_band_warnings(found, bands, f_nom, band_tolerance)),
+        f_nom,
+        band_tolerance,
+        bands,
+        predicted,
+        tuple(transfer),
+        z_transfer,
+        units,
+        power_loads,
+        z_negative,
+        tuple(notes),
+        "pu" if sn.per_unit else "ohm",
+        {
+            "network": built - started,
+            "grid": gridded - built,
+            "resonances": refined - gridded,
+            "rest": time.perf_counter() - refined,
+        },
+    )
+
+
+def _impedance_functions(
+    case: Case, sn: ScanNetwork, units: str, needed: np.ndarray
+) -> tuple[ImpedanceFunction, PairImpedances, float | None]:
+    """Z on a grid, Z_kk at points a node each (the refinement's), and the pole of a droop
+    island's closed loop (None for passive units or a held frequency)."""
+    f_nom = sn.net.omega_nom_rad_s / (2.0 * math.pi)
+    if units == "passive":
+        return _passive(sn, f_nom), _passive_pairs(sn, f_nom), None
+    z_of, pole_hz = _closed_loop(case, sn, needed)
+    return z_of, _pairs_by_node(z_of), pole_hz
+
+
+def _checked_options(
+    units: str, power_loads: str | None, harmonics: bool, f_min_hz: float, f_max_hz: float, points: int
+) -> str:
+    """The power loads' law the options come to, or CaseError where they disagree."""
     if units not in UNITS:
         raise CaseError(f"--units must be passive or closed-loop, got {units!r}")
     power_loads = power_loads or ("impedance" if units == "passive" else "admittance")
@@ -169,78 +246,33 @@ def scan(
         raise CaseError(f"expected 0 < --f-min < --f-max, got {f_min_hz:g} and {f_max_hz:g} Hz")
     if points < 3:
         raise CaseError(f"--points must be at least 3, got {points}")
-    sn = scan_network(case, power_loads)
-    nodes = sn.net.n_node
-    SCAN_ENTRIES.check(
-        float(points) * nodes * nodes, f"--points {points} at {nodes} nodes", "fewer --points", max_entries
-    )
-    chosen = _chosen(sn, buses)
-    f_nom = sn.net.omega_nom_rad_s / (2.0 * math.pi)
-    f_hz = log_grid(f_min_hz, f_max_hz, points)
-    into, seen = chosen, chosen
-    if transfer:
-        into, seen = (_chosen(sn, tuple(pair[i] for pair in transfer), "--transfer") for i in (0, 1))
-    pole_hz = None
-    if units == "passive":
-        z_of = _passive(sn, f_nom)
-    else:
-        z_of, pole_hz = _closed_loop(case, sn, np.concatenate([chosen, into, seen]))
-    z = z_of(f_hz, chosen, chosen)
-    found: list[Resonance] = []
-    names = [sn.net.node_ids[i] for i in chosen]
-    for k, node in enumerate(chosen):
-        if np.all(z[:, k] == 0.0):  # a shorted node
-            continue
+    return power_loads
 
-        def magnitudes(f: FloatArray, node: int = node) -> FloatArray:
-            return np.asarray(np.abs(z_of(f, np.array([node]), np.array([node]))[:, 0]), dtype=float)
 
-        found += resonances(names[k], f_hz, np.abs(z[:, k]), magnitudes)
-    notes = []
-    if sn.per_unit:
-        notes.append("the case has no voltage base (base.v_kv): impedances in p.u. of its base")
-    if pole_hz is not None:
-        found = [r for r in found if abs(r.f_hz / pole_hz - 1.0) > POLE_WIDTH]
-        notes.append(
-            f"Z has a pole at the island's frequency {pole_hz:.6f} Hz, left out of the resonances: a droop "
-            "island's angle is free, and a current at that frequency turns the whole island"
-        )
-    bands = _bands(case, f_nom)
-    warnings = [
-        BandWarning(r.bus, unit, r.f_hz, r.f_hz / f_nom, h)
+def _pole_left_out(found: list[Resonance], pole_hz: float | None) -> tuple[list[Resonance], list[str]]:
+    """The resonances without the droop island's pole at f1 (where it has one), and the note
+    that says so."""
+    if pole_hz is None:
+        return found, []
+    return [r for r in found if abs(r.f_hz / pole_hz - 1.0) > POLE_WIDTH], [
+        f"Z has a pole at the island's frequency {pole_hz:.6f} Hz, left out of the resonances: a droop "
+        "island's angle is free, and a current at that frequency turns the whole island"
+    ]
+
+
+def _band_warnings(
+    found: list[Resonance], bands: dict[str, list[tuple[int, int]]], f_nom_hz: float, tolerance: float
+) -> list[BandWarning]:
+    return [
+        BandWarning(r.bus, unit, r.f_hz, r.f_hz / f_nom_hz, h)
         for r in found
         for unit, unit_bands in bands.items()
-        for h in near(r.f_hz / f_nom, unit_bands, band_tolerance)
+        for h in near(r.f_hz / f_nom_hz, unit_bands, tolerance)
     ]
-    predicted = predict_harmonics(case, sn, chosen) if harmonics else None
-    z_transfer = z_of(f_hz, into, seen) if transfer else None
-    # A negative-sequence space vector turns at -f: its ratio is Z(-f), and the sequence
-    # phasors' convention (phase a's phasor, the same as the passive scan's) is its conjugate.
-    # Passive elements and impedance loads are the same to both sequences.
-    both = units == "closed-loop" or power_loads == "admittance"
-    z_negative = np.conj(z_of(-f_hz, chosen, chosen)) if both else None
-    return ScanResult(
-        case.name,
-        tuple(names),
-        f_hz,
-        z,
-        tuple(found),
-        tuple(warnings),
-        f_nom,
-        band_tolerance,
-        bands,
-        predicted,
-        tuple(transfer),
-        z_transfer,
-        units,
-        power_loads,
-        z_negative,
-        tuple(notes),
-        "pu" if sn.per_unit else "ohm",
-    )
 
 
 ImpedanceFunction = Callable[[FloatArray, np.ndarray, np.ndarray], ComplexArray]
+PairImpedances = Callable[[FloatArray, IntArray], ComplexArray]  # Z_kk at f[j] of node nodes[j]
 
 
 def _passive(sn: ScanNetwork, f_nom_hz: float) -> ImpedanceFunction:
@@ -254,16 +286,51 @@ def _passive(sn: ScanNetwork, f_nom_hz: float) -> ImpedanceFunction:
     return _chunked(z_of, sn.net.n_node**2)
 
 
+def _passive_pairs(sn: ScanNetwork, f_nom_hz: float) -> PairImpedances:
+    """Z_kk at positive frequencies, a node each (the resonances' refinement): each its own
+    right-hand side, all in one batched solve."""
+    chunk = _chunk(len(sn.open_nodes) ** 2)
+
+    def z_at(f_hz: FloatArray, nodes: IntArray) -> ComplexArray:
+        f = np.asarray(f_hz, dtype=float)
+        return np.concatenate([pair_impedances(sn, f[part] / f_nom_hz, nodes[part]) for part in _pieces(len(f), chunk)])
+
+    return z_at
+
+
+def _pairs_by_node(z_of: ImpedanceFunction) -> PairImpedances:
+    """Z_kk at frequencies a node each, from ``z_of``: one call a node."""
+
+    def z_at(f_hz: FloatArray, nodes: IntArray) -> ComplexArray:
+        out = np.zeros(len(f_hz), dtype=complex)
+        for node in np.unique(nodes):
+            at = nodes == node
+            out[at] = z_of(np.asarray(f_hz)[at], np.array([node]), np.array([node]))[:, 0]
+        return out
+
+    return z_at
+
+
+def _chunk(entries_per_frequency: int) -> int:
+    """Frequencies a call: at most CHUNK_ENTRIES matrix entries formed at once, so that
+    the memory of a scan does not grow with its points (each frequency is solved on its
+    own)."""
+    return max(1, CHUNK_ENTRIES // max(1, entries_per_frequency))
+
+
+def _pieces(n: int, chunk: int) -> list[slice]:
+    return [slice(first, first + chunk) for first in range(0, max(n, 1), chunk)]
+
+
 def _chunked(z_of: ImpedanceFunction, entries_per_frequency: int) -> ImpedanceFunction:
-    """``z_of`` on at most CHUNK_ENTRIES matrix entries a call: the memory of a scan does
-    not grow with its points (each frequency is solved on its own)."""
-    chunk = max(1, CHUNK_ENTRIES // max(1, entries_per_frequency))
+    """``z_of`` on at most CHUNK_ENTRIES matrix entries a call (``_chunk``)."""
+    chunk = _chunk(entries_per_frequency)
 
     def in_chunks(f_hz: FloatArray, into: np.ndarray, seen: np.ndarray) -> ComplexArray:
         f = np.asarray(f_hz, dtype=float)
         if len(f) <= chunk:
             return z_of(f, into, seen)
-        return np.vstack([z_of(f[first : first + chunk], into, seen) for first in range(0, len(f), chunk)])
+        return np.vstack([z_of(f[part], into, seen) for part in _pieces(len(f), chunk)])
 
     return in_chunks
 
@@ -312,6 +379,21 @@ def impedances(
     # Z in ohm between two bases: Z_pu V_i V_j / S
     scale = np.sqrt(sn.z_reported[nodes] * sn.z_reported[seen])
     return np.asarray(out * scale[None, :], dtype=complex)
+
+
+def pair_impedances(sn: ScanNetwork, nu: FloatArray, nodes: IntArray) -> ComplexArray:
+    """(points,): Z_kk of node ``nodes[j]`` at nu[j] (positive sequence), as ``impedances``
+    gives it; 0 where the node is shorted."""
+    at = sn.position[nodes]
+    kept = np.flatnonzero(at >= 0)
+    out = np.zeros(len(nodes), dtype=complex)
+    if not len(kept):
+        return out
+    unit = np.zeros((len(kept), len(sn.open_nodes), 1), dtype=complex)
+    unit[np.arange(len(kept)), at[kept], 0] = 1.0
+    out[kept] = solved(sn, nu[kept], unit)[np.arange(len(kept)), at[kept], 0]
+    scale = np.sqrt(sn.z_reported[nodes] * sn.z_reported[nodes])  # as impedances' Z_ij scale
+    return np.asarray(out * scale, dtype=complex)
 
 
 def _chosen(sn: ScanNetwork, buses: tuple[str, ...] | None, option: str = "--bus") -> np.ndarray:

@@ -1,0 +1,75 @@
+"""Many bracketed roots at once: the ITP method (Oliveira and Takahashi 2020) run in
+lockstep, so that each step asks the function once for every root still open. The scan
+refines all its resonances this way: one batched evaluation a step instead of one call a
+point (a call's fixed cost, the admittance assembly, then serves every resonance)."""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+
+import numpy as np
+
+from mgflow.network import FloatArray, IntArray
+
+Batched = Callable[[FloatArray, IntArray], FloatArray]  # values at x[j] for the roots idx[j]
+
+KAPPA_2 = 2.0  # ITP's superlinear exponent (the secant's order is about 1.62, below it)
+SLACK_STEPS = 1  # ITP's n0: steps allowed beyond bisection's count
+
+
+def roots(
+    function: Batched, low: FloatArray, high: FloatArray, f_low: FloatArray, f_high: FloatArray, half_width: FloatArray
+) -> FloatArray:
+    """For each j, a root of ``function`` in [low[j], high[j]] (f_low and f_high its values
+    there, of opposite signs or zero), to within ``half_width[j]``: the midpoint of a
+    bracket at most 2 half_width wide. At most bisection's steps plus SLACK_STEPS, and
+    superlinear where the function is smooth. ``function(x, idx)`` gives the values at
+    x[k] of the roots idx[k] (the roots still open, in one call)."""
+    a, b = np.array(low, dtype=float), np.array(high, dtype=float)
+    ya, yb = np.array(f_low, dtype=float), np.array(f_high, dtype=float)
+    eps = np.asarray(half_width, dtype=float)
+    flip = ya > 0.0  # orient every bracket as f(a) <= 0 <= f(b)
+    a[flip], b[flip], ya[flip], yb[flip] = b[flip], a[flip], yb[flip], ya[flip]
+    width0 = np.abs(b - a)
+    kappa_1 = 0.2 / np.maximum(width0, np.finfo(float).tiny)
+    n_max = np.ceil(np.log2(np.maximum(width0 / (2.0 * eps), 1.0))) + SLACK_STEPS
+    done = (ya == 0.0) | (yb == 0.0)
+    a[yb == 0.0] = b[yb == 0.0]
+    b[ya == 0.0] = a[ya == 0.0]
+    step = 0
+    while True:
+        open_ = np.flatnonzero(~done & (np.abs(b - a) > 2.0 * eps))
+        if not len(open_):
+            break
+        x = _itp_point(a[open_], b[open_], ya[open_], yb[open_], eps[open_], kappa_1[open_], n_max[open_] - step)
+        y = np.asarray(function(x, open_), dtype=float)
+        lower, upper, hit = y < 0.0, y > 0.0, y == 0.0
+        a[open_[lower]], ya[open_[lower]] = x[lower], y[lower]
+        b[open_[upper]], yb[open_[upper]] = x[upper], y[upper]
+        a[open_[hit]] = b[open_[hit]] = x[hit]
+        done[open_[hit]] = True
+        step += 1
+    return np.asarray(0.5 * (a + b), dtype=float)
+
+
+def _itp_point(
+    a: FloatArray,
+    b: FloatArray,
+    ya: FloatArray,
+    yb: FloatArray,
+    eps: FloatArray,
+    kappa_1: FloatArray,
+    n_left: FloatArray,
+) -> FloatArray:
+    """ITP's next point: regula falsi, truncated towards the midpoint, projected into the
+    ball around it that keeps bisection's worst case; and at least eps inside the bracket,
+    so that once a point lies within eps of the root the next one, eps away on the
+    other side, closes the bracket (regula falsi alone keeps landing on the same end)."""
+    middle = 0.5 * (a + b)
+    radius = np.maximum(eps * np.exp2(n_left) - 0.5 * np.abs(b - a), 0.0)
+    falsi = (yb * a - ya * b) / (yb - ya)
+    delta = kappa_1 * np.abs(b - a) ** KAPPA_2
+    sigma = np.sign(middle - falsi)
+    truncated = np.where(delta <= np.abs(middle - falsi), falsi + sigma * delta, middle)
+    x = np.where(np.abs(truncated - middle) <= radius, truncated, middle - sigma * radius)
+    return np.asarray(np.clip(x, np.minimum(a, b) + eps, np.maximum(a, b) - eps), dtype=float)

@@ -1,0 +1,102 @@
+"""The resonances refined all at once (``scan.roots``, lockstep ITP): each root within its
+tolerance in at most bisection's steps plus one, the tank's peak where the closed form puts
+it, every resonance of a 12-bus network the extremum of a dense brute-force grid around it,
+and the scan's result in the result contract."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from conftest import CASES, rl_shunt_case
+from hypothesis import given, settings
+from hypothesis import strategies as st
+from test_results import _check_contract
+
+import mgflow
+from mgflow.scan.network import scan_network
+from mgflow.scan.resonance import REFINE_RTOL, SLOPE_STEP
+from mgflow.scan.roots import SLACK_STEPS, roots
+from mgflow.scan.run import impedances, scan
+
+L_MH, Q_KVAR, V_KV, F_HZ = 2.0, 40.0, 0.4, 50.0
+
+
+@settings(max_examples=50, deadline=None)
+@given(
+    st.lists(st.floats(0.01, 100.0), min_size=1, max_size=20),
+    st.sampled_from([1, 3, 9, 25]),  # x^p - c: p 25 is the one-sided case regula falsi stalls on
+    st.sampled_from([1e-4, 1e-9, 1e-13]),
+)
+def test_every_root_is_within_its_half_width_in_bisections_steps(cs: list[float], power: int, tol: float) -> None:
+    c = np.array(cs)
+    truth = c ** (1.0 / power)
+    low, high = 0.5 * truth, 3.0 * truth  # brackets of unequal sides: the root nowhere in the middle
+    calls = np.zeros(len(c), dtype=int)
+
+    def function(x: np.ndarray, idx: np.ndarray) -> np.ndarray:
+        calls[idx] += 1
+        return np.asarray((x / truth[idx]) ** power - 1.0)  # scaled: the root exactly at truth
+
+    half_width = tol * truth
+    found = roots(function, low, high, function(low, np.arange(len(c))), function(high, np.arange(len(c))), half_width)
+    calls -= 1  # the two ends' evaluation above counted once
+    assert np.all(np.abs(found - truth) <= half_width * (1.0 + 1e-12))
+    bisections = np.ceil(np.log2((high - low) / (2.0 * half_width)))
+    assert np.all(calls <= bisections + SLACK_STEPS)
+
+
+def _tank_peak(r: float) -> tuple[float, float]:
+    """(R + j w L) || C: the peak of |Z| where d|Z|^2/dw^2 = 0, w0^2 = sqrt(1 + 2 R^2 C / L)
+    / (L C) - R^2 / L^2, and |Z| there."""
+    ind = L_MH * 1e-3
+    c = Q_KVAR * 1e3 / ((V_KV * 1e3) ** 2 * 2 * math.pi * F_HZ)
+    w0 = math.sqrt(math.sqrt(1 + 2 * r * r * c / ind) / (ind * c) - r * r / (ind * ind))
+    z = complex(r, w0 * ind) / (1 - w0 * w0 * ind * c + 1j * w0 * r * c)
+    return w0 / (2 * math.pi), abs(z)
+
+
+@settings(max_examples=12, deadline=None)
+@given(points=st.integers(8, 3000), r_ohm=st.sampled_from([0.005, 0.02, 0.1, 0.5, 2.0]))
+def test_the_tanks_peak_is_the_closed_form_whatever_the_grid(points: int, r_ohm: float) -> None:
+    result = scan(rl_shunt_case(r_ohm, L_MH, Q_KVAR, V_KV, F_HZ), buses=("B1",), f_min_hz=50.0, points=points)
+    (peak,) = [r for r in result.resonances if r.kind == "parallel"]
+    f0, z0 = _tank_peak(r_ohm)
+    # to REFINE_RTOL where the peak is sharp; a broad one's place the slope's central
+    # difference resolves to about 10 eps / (2 SLOPE_STEP Q^2) only (its round-off over its
+    # curvature), Q ~ w0 L / R
+    q = 2 * math.pi * f0 * L_MH * 1e-3 / r_ohm
+    resolved = 10 * np.finfo(float).eps / (2 * SLOPE_STEP * q * q)
+    assert peak.f_hz == pytest.approx(f0, rel=max(10 * REFINE_RTOL, resolved))
+    assert peak.z_ohm == pytest.approx(z0, rel=1e-12)
+
+
+def test_every_resonance_of_the_12_bus_network_is_the_extremum_of_a_dense_grid_around_it() -> None:
+    """A second route: |Z| on 401 points across +-4e-7 of each refined f0 from the
+    frequencies-at-once solve (not the refinement's one-point-a-node one). The refined
+    extremum lies within two of those points of the grid's, and no grid value beats it by
+    more than round-off."""
+    case = mgflow.load_case(CASES / "hierarchical_12bus.yaml")
+    result = scan(case)
+    sn = scan_network(case)
+    f_nom = sn.net.omega_nom_rad_s / (2 * math.pi)
+    offsets = np.linspace(-4e-7, 4e-7, 401)
+    assert len(result.resonances) > 40
+    for r in result.resonances:
+        node = np.array([sn.net.node_ids.index(r.bus)])
+        z = np.abs(impedances(sn, r.f_hz * (1 + offsets) / f_nom, node)[:, 0])
+        sign = 1.0 if r.kind == "series" else -1.0
+        best = int(np.argmin(sign * z))
+        if 0 < best < len(z) - 1:  # an extremum flatter than the span has no brute-force place
+            assert abs(offsets[best]) <= 2 * (offsets[1] - offsets[0]) + 1e-10, r
+        assert sign * (z[best] - r.z_ohm) >= -1e-13 * r.z_ohm, r
+
+
+def test_the_scan_result_keeps_the_result_contract() -> None:
+    result = scan(mgflow.load_case(CASES / "resonance_3dg.yaml"), buses=("N1",), points=300)
+    _check_contract(result, {"resonances"})
+    assert result.status in {"clear", "resonance_near_switching"}
+    assert set(result.timings_s) == {"network", "grid", "resonances", "rest"}
+    assert result.to_dict()["timings_s"] == dict(result.timings_s)
+    assert result.tables()["resonances"].ids == [f"{r.bus}@{r.f_hz:.6g}" for r in result.resonances]
