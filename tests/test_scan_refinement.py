@@ -16,7 +16,7 @@ from test_results import _check_contract
 
 import mgflow
 from mgflow.scan.network import scan_network
-from mgflow.scan.resonance import REFINE_RTOL, SLOPE_STEP
+from mgflow.scan.resonance import CROSSING_RTOL, REFINE_RTOL, SLOPE_STEP
 from mgflow.scan.roots import SLACK_STEPS, roots
 from mgflow.scan.run import impedances, scan
 
@@ -100,3 +100,27 @@ def test_the_scan_result_keeps_the_result_contract() -> None:
     assert set(result.timings_s) == {"network", "grid", "resonances", "rest"}
     assert result.to_dict()["timings_s"] == dict(result.timings_s)
     assert result.tables()["resonances"].ids == [f"{r.bus}@{r.f_hz:.6g}" for r in result.resonances]
+
+
+def test_the_refinement_asks_for_all_resonances_in_one_solve_a_step(monkeypatch: pytest.MonkeyPatch) -> None:
+    """Work, not time: the calls to the solver do not grow with the resonances. Before,
+    each point of each resonance was its own call (1676 for these 61 resonances); now the
+    grid, the slopes' ends, each ITP step of the slopes' zeros (at most bisection's count
+    from a grid step to REFINE_RTOL, plus one), |Z| at the peaks, and each step of the
+    half-power crossings (to CROSSING_RTOL)."""
+    import mgflow.scan.run as run
+
+    calls: list[int] = []
+
+    def counted(*args: object, **kwargs: object) -> np.ndarray:
+        calls.append(1)
+        return solved(*args, **kwargs)  # type: ignore[arg-type]
+
+    solved = run.solved
+    monkeypatch.setattr(run, "solved", counted)
+    result = run.scan(mgflow.load_case(CASES / "hierarchical_12bus.yaml"))
+    step = math.log(10_000.0 / 10.0) / 1999  # the default grid's, in log f
+    bound = 3 + (math.ceil(math.log2(2 * step / REFINE_RTOL)) + SLACK_STEPS)
+    bound += math.ceil(math.log2(2 * step / CROSSING_RTOL)) + SLACK_STEPS
+    assert len(result.resonances) > 40
+    assert len(calls) <= bound  # 62, whatever the count of resonances (the old route: 1676)
