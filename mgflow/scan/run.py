@@ -18,7 +18,7 @@ from mgflow.network import ComplexArray, FloatArray, IntArray
 from mgflow.periodic.converter import carrier_ratio
 from mgflow.results import KeyedTable, ResultMethods
 from mgflow.scan.harmonics import HarmonicPrediction, predict_harmonics
-from mgflow.scan.network import POWER_LOAD_LAWS, ScanNetwork, scan_network, solved
+from mgflow.scan.network import DENSE_MAX, POWER_LOAD_LAWS, ScanNetwork, scan_network, solved
 from mgflow.scan.resonance import Resonance, log_grid, near, resonances, switching_bands
 
 UNITS = ("passive", "closed-loop")
@@ -283,13 +283,13 @@ def _passive(sn: ScanNetwork, f_nom_hz: float) -> ImpedanceFunction:
         z = impedances(sn, np.abs(f_hz) / f_nom_hz, into, seen, negative)
         return np.asarray(np.where(negative[:, None], np.conj(z), z))
 
-    return _chunked(z_of, sn.net.n_node**2)
+    return _chunked(z_of, lambda columns: _entries(sn, columns))
 
 
 def _passive_pairs(sn: ScanNetwork, f_nom_hz: float) -> PairImpedances:
     """Z_kk at positive frequencies, a node each (the resonances' refinement): each its own
     right-hand side, all in one batched solve."""
-    chunk = _chunk(len(sn.open_nodes) ** 2)
+    chunk = _chunk(_entries(sn, 1))
 
     def z_at(f_hz: FloatArray, nodes: IntArray) -> ComplexArray:
         f = np.asarray(f_hz, dtype=float)
@@ -322,17 +322,28 @@ def _pieces(n: int, chunk: int) -> list[slice]:
     return [slice(first, first + chunk) for first in range(0, max(n, 1), chunk)]
 
 
-def _chunked(z_of: ImpedanceFunction, entries_per_frequency: int) -> ImpedanceFunction:
-    """``z_of`` on at most CHUNK_ENTRIES matrix entries a call (``_chunk``)."""
-    chunk = _chunk(entries_per_frequency)
+def _chunked(z_of: ImpedanceFunction, entries_per_frequency: Callable[[int], int]) -> ImpedanceFunction:
+    """``z_of`` on at most CHUNK_ENTRIES matrix entries a call (``_chunk``), the entries a
+    frequency given the columns asked for."""
 
     def in_chunks(f_hz: FloatArray, into: np.ndarray, seen: np.ndarray) -> ComplexArray:
         f = np.asarray(f_hz, dtype=float)
+        chunk = _chunk(entries_per_frequency(len(into)))
         if len(f) <= chunk:
             return z_of(f, into, seen)
         return np.vstack([z_of(f[part], into, seen) for part in _pieces(len(f), chunk)])
 
     return in_chunks
+
+
+def _entries(sn: ScanNetwork, columns: int) -> int:
+    """Entries formed a frequency: the dense matrix's (up to DENSE_MAX open nodes), else
+    the right-hand sides' and solutions' only. The sparse path factors one frequency at a
+    time and never forms a dense matrix; sizing its chunks as dense ones (4 frequencies a
+    call at 1000 nodes) would forfeit its batched assembly."""
+    if len(sn.open_nodes) <= DENSE_MAX:
+        return int(sn.net.n_node**2)
+    return len(sn.open_nodes) * max(1, columns)
 
 
 def _closed_loop(case: Case, sn: ScanNetwork, needed: np.ndarray) -> tuple[ImpedanceFunction, float | None]:
@@ -352,7 +363,7 @@ def _closed_loop(case: Case, sn: ScanNetwork, needed: np.ndarray) -> tuple[Imped
         return np.asarray(loop.impedances_pu(f_hz, a, b) * scale[None, :])
 
     pole = None if sn.net.frequency_fixed else loop.at_zero.omega_frame_rad_s / (2.0 * math.pi)
-    return _chunked(z_of, len(loop.eigenvalues) * len(needed)), pole
+    return _chunked(z_of, lambda columns: len(loop.eigenvalues) * len(needed)), pole
 
 
 def impedances(
