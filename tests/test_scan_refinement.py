@@ -47,6 +47,18 @@ def test_every_root_is_within_its_half_width_in_bisections_steps(cs: list[float]
     assert np.all(calls <= bisections + SLACK_STEPS)
 
 
+def test_a_function_without_values_stops_at_bisections_count() -> None:
+    """nan takes neither side of the bracket: the steps stop at the worst case, not never."""
+    calls: list[int] = []
+
+    def nothing(x: np.ndarray, idx: np.ndarray) -> np.ndarray:
+        calls.append(len(idx))
+        return np.full(len(x), np.nan)
+
+    found = roots(nothing, np.array([0.0]), np.array([1.0]), np.array([-1.0]), np.array([1.0]), np.array([1e-6]))
+    assert len(calls) == math.ceil(math.log2(1.0 / 2e-6)) + SLACK_STEPS and 0.0 <= found[0] <= 1.0
+
+
 def _tank_peak(r: float) -> tuple[float, float]:
     """(R + j w L) || C: the peak of |Z| where d|Z|^2/dw^2 = 0, w0^2 = sqrt(1 + 2 R^2 C / L)
     / (L C) - R^2 / L^2, and |Z| there."""

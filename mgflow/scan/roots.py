@@ -38,7 +38,8 @@ def roots(
     b[ya == 0.0] = a[ya == 0.0]
     step = 0
     while True:
-        open_ = np.flatnonzero(~done & (np.abs(b - a) > 2.0 * eps))
+        # n_max caps it where a value is nan (neither side of the bracket takes it)
+        open_ = np.flatnonzero(~done & (np.abs(b - a) > 2.0 * eps) & (step < n_max))
         if not len(open_):
             break
         x = _itp_point(a[open_], b[open_], ya[open_], yb[open_], eps[open_], kappa_1[open_], n_max[open_] - step)
