@@ -5,8 +5,9 @@
 The figure is the 2000-point grid (every frequency's Z_kk at the chosen buses) with the
 network built; the refinement of the resonances and the power flow for the loads are
 reported apart. Anchor, in the same run: a dense numpy inverse of the same admittance
-matrix per frequency. The whole scan's row gives its ratio to the grid's figure (target
-3x) and its own timings (network and power flow, grid, resonances).
+matrix per frequency. The whole scan's row gives its ratio to the grid's figure and to its
+own grid stage (target 3x; on a loaded machine the second, seconds apart, is the steadier)
+and its own timings (network and power flow, grid, resonances).
 """
 
 from __future__ import annotations
@@ -89,8 +90,8 @@ def row(table: Table, label: str, case: mgflow.Case, buses: tuple[str, ...] | No
         f"{label}: whole scan (power flow, grid, {len(result.resonances)} resonances refined: {parts})",
         whole,
         "<= 3x the grid",
-        "the grid above",
-        f"{whole / figure:.1f}x",
+        f"the grid above {whole / figure:.1f}x",
+        f"{whole / result.timings_s['grid']:.1f}x its own grid",
     )
 
 
