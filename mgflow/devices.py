@@ -70,27 +70,6 @@ def secondary_u_w_rad_s(delta_m_rad: Any, angle0_rad: float, ki_w: float) -> Any
     return restoration_pi(0.0, angle0_rad - delta_m_rad, 0.0, ki_w)
 
 
-def power_load_pu(
-    v_pu: Any, nu: Any, p_pu: Any, q_pu: Any, alpha: Any, beta: Any, kpf: Any, kqf: Any
-) -> tuple[Any, Any]:
-    """Exponential and frequency-dependent loads, thesis eq. 2.50-2.51."""
-    return p_pu * v_pu**alpha * (1.0 + kpf * (nu - 1.0)), q_pu * v_pu**beta * (1.0 + kqf * (nu - 1.0))
-
-
-def power_load_derivatives(
-    v_pu: Any, nu: Any, p_pu: Any, q_pu: Any, alpha: Any, beta: Any, kpf: Any, kqf: Any
-) -> tuple[Any, Any, Any, Any]:
-    """(dP/dV, dQ/dV, dP/dnu, dQ/dnu) of ``power_load_pu``."""
-    fp = 1.0 + kpf * (nu - 1.0)
-    fq = 1.0 + kqf * (nu - 1.0)
-    return (
-        p_pu * alpha * v_pu ** (alpha - 1.0) * fp,
-        q_pu * beta * v_pu ** (beta - 1.0) * fq,
-        p_pu * v_pu**alpha * kpf,
-        q_pu * v_pu**beta * kqf,
-    )
-
-
 def efficiency(p_in_kw: Any, a1: float, a0: float, b1: float, b0: float) -> Any:
     """Thesis eq. 3.3: eta = (a1 P_in + a0) / (P_in^2 + b1 P_in + b0), P_in in kW."""
     return (a1 * p_in_kw + a0) / (p_in_kw**2 + b1 * p_in_kw + b0)

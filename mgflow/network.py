@@ -18,7 +18,7 @@ import numpy as np
 import scipy.sparse as sp
 from numpy.typing import NDArray
 
-from mgflow import elements
+from mgflow import elements, kinds
 from mgflow.case.model import Case
 from mgflow.case.validate import control_node, internal_node_id, one_network
 from mgflow.errors import CaseError
@@ -52,6 +52,8 @@ class Branches:
 
 @dataclass(frozen=True)
 class PowerLoads:
+    """Loads drawing power by a law of |V| and nu (``mgflow.kinds.LOAD_KINDS``), grouped by kind."""
+
     ids: tuple[str, ...]
     node: IntArray
     p_pu: FloatArray
@@ -60,6 +62,7 @@ class PowerLoads:
     beta: FloatArray
     kpf: FloatArray
     kqf: FloatArray
+    groups: tuple[tuple[str, int, int], ...]  # (kind, first row, past the last), in registry order
 
 
 @dataclass(frozen=True)
@@ -199,10 +202,6 @@ def _given(values: FloatArray, default: float = 0.0) -> FloatArray:
     return np.where(np.isnan(values), default, values)
 
 
-def _is_power_load(load: Mapping[str, Any]) -> bool:
-    return load.get("p_kw") is not None or load.get("q_kvar") is not None
-
-
 _IMPEDANCE_KEYS = ("r_pu", "r_ohm", "x_pu", "x_ohm", "l_mh", "b_pu", "c_uf")
 
 
@@ -255,7 +254,7 @@ def _branches_and_impedance_loads(case: Case, nodes: _Nodes, kw: float) -> tuple
     feeder_f = np.array([index[internal_node_id(dg["id"])] for dg in with_feeder], dtype=np.int64)
     feeder_t = np.array([index[dg["bus"]] for dg in with_feeder], dtype=np.int64)
     feeders = [dg["feeder"] for dg in with_feeder]
-    impedance = [load for load in case.loads if not _is_power_load(load)]
+    impedance = [load for load in case.loads if kinds.load_model(load) == kinds.IMPEDANCE_LOAD]
     imp_node = np.array([index[load["bus"]] for load in impedance], dtype=np.int64)
     line_cols = _columns(lines, *_IMPEDANCE_KEYS, "tap_ratio", "shift_deg", "s_max_kva")
     distributed = np.array([line.get("model") == "distributed" for line in lines], dtype=bool)
@@ -289,7 +288,14 @@ def _branches_and_impedance_loads(case: Case, nodes: _Nodes, kw: float) -> tuple
 
 
 def _power_loads(case: Case, index: dict[str, int], kw: float) -> PowerLoads:
-    power = [load for load in case.loads if _is_power_load(load)]
+    by_kind = {name: [load for load in case.loads if kinds.load_model(load) == name] for name in kinds.LOAD_KINDS}
+    power = [load for rows in by_kind.values() for load in rows]
+    stops = np.cumsum([len(rows) for rows in by_kind.values()])
+    groups = tuple(
+        (name, int(stop) - len(rows), int(stop))
+        for (name, rows), stop in zip(by_kind.items(), stops, strict=True)
+        if rows
+    )
     p, q, alpha, beta, kpf, kqf = _columns(power, "p_kw", "q_kvar", "alpha", "beta", "kpf", "kqf").T
     return PowerLoads(
         ids=tuple(load["id"] for load in power),
@@ -300,6 +306,7 @@ def _power_loads(case: Case, index: dict[str, int], kw: float) -> PowerLoads:
         beta=beta,
         kpf=kpf,
         kqf=kqf,
+        groups=groups,
     )
 
 

@@ -8,77 +8,21 @@ stated in ``Key.rules`` (for the docs) and enforced in ``mgflow.case.validate``.
 
 from __future__ import annotations
 
-from collections.abc import Mapping
-from dataclasses import dataclass
 from typing import Final
 
-
-class _Required:
-    def __repr__(self) -> str:
-        return "required"
-
-
-REQUIRED: Final = _Required()
-
-# Kinds of value a key can hold.
-NUMBER = "number"  # finite float
-STRING = "string"
-STRING_LIST = "string list"
-PAIR = "[low, high]"  # two finite floats, low <= high
-GROUP = "group"  # nested mapping of keys
-ROWS = "rows"  # list of mappings, each with an id or a bus
-
-# Sign checks on numbers.
-ANY = "any"
-POSITIVE = "> 0"
-NONNEGATIVE = ">= 0"
-
-
-# The lag of power loads and pq sources in the time-domain models, chosen by mgflow: the
-# default of their time_constant_s (absent there, as it applies to power loads only).
-POWER_LAG_S: Final = 0.02
-
-
-@dataclass(frozen=True)
-class Key:
-    name: str
-    kind: str
-    doc: str
-    unit: str = ""
-    default: object = None  # None: optional and absent; REQUIRED: must be given
-    sign: str = ANY
-    choices: tuple[str, ...] = ()
-    keys: tuple[Key, ...] = ()  # for GROUP and ROWS
-    refers_to: str = ""  # "bus", "dg": the id must name such an element
-    rules: tuple[str, ...] = ()  # cross-key rules, for the docs
-
-    @property
-    def required(self) -> bool:
-        return self.default is REQUIRED
-
-    def sub(self, name: str) -> Key | None:
-        for key in self.keys:
-            if key.name == name:
-                return key
-        return None
-
-    def filled(self, given: object) -> dict[str, object]:
-        """A group's values with the schema's defaults wherever a key or a sub-group is
-        absent (the settings a study reads, whether the case wrote them or not)."""
-        values = dict(given) if isinstance(given, Mapping) else {}
-        for key in self.keys:
-            if key.kind == GROUP:
-                values[key.name] = key.filled(values.get(key.name))
-            elif values.get(key.name) is None and key.default is not REQUIRED:
-                values[key.name] = key.default
-        return values
-
-    def child(self, name: str) -> Key:
-        """The sub-key the code knows is there (a KeyError names a schema that lost it)."""
-        key = self.sub(name)
-        if key is None:
-            raise KeyError(f"{self.name}.{name} is not in the schema")
-        return key
+from mgflow.case.keys import ANY as ANY
+from mgflow.case.keys import GROUP as GROUP
+from mgflow.case.keys import NONNEGATIVE as NONNEGATIVE
+from mgflow.case.keys import NUMBER as NUMBER
+from mgflow.case.keys import PAIR as PAIR
+from mgflow.case.keys import POSITIVE as POSITIVE
+from mgflow.case.keys import REQUIRED as REQUIRED
+from mgflow.case.keys import ROWS as ROWS
+from mgflow.case.keys import STRING as STRING
+from mgflow.case.keys import STRING_LIST as STRING_LIST
+from mgflow.case.keys import Key as Key
+from mgflow.kinds import IMPEDANCE_LOAD, LOAD_KINDS, merged_keys
+from mgflow.kinds.base import POWER_LAG_S as POWER_LAG_S
 
 
 def _impedance_keys(what: str) -> tuple[Key, ...]:
@@ -237,20 +181,17 @@ LOADS = Key(
     keys=(
         Key("id", STRING, "unique id", default=REQUIRED),
         Key("bus", STRING, "bus the load is on", default=REQUIRED, refers_to="bus"),
-        Key("p_kw", NUMBER, "active power at 1 p.u. and f*", "kW"),
-        Key("q_kvar", NUMBER, "reactive power at 1 p.u. and f*", "kvar"),
-        Key("alpha", NUMBER, "voltage exponent of P: P = p_kw V^alpha (1 + kpf df)", "", 0.0),
-        Key("beta", NUMBER, "voltage exponent of Q: Q = q_kvar V^beta (1 + kqf df)", "", 0.0),
-        Key("kpf", NUMBER, "frequency sensitivity of P, per p.u. of (f - f*)/f*", "", 0.0),
-        Key("kqf", NUMBER, "frequency sensitivity of Q, per p.u. of (f - f*)/f*", "", 0.0),
         Key(
-            "time_constant_s",
-            NUMBER,
-            "power loads, time-domain models: the load is an admittance that follows P and Q with "
-            f"this lag, an impedance to fast changes (default {POWER_LAG_S:g}, chosen by mgflow)",
-            "s",
-            sign=POSITIVE,
+            "model",
+            STRING,
+            "the load's law: "
+            + "; ".join(f"{kind.name}: {kind.doc}" for kind in LOAD_KINDS.values())
+            + f"; {IMPEDANCE_LOAD}: r_ohm, l_mh/x_ohm in series. Absent: power where p_kw/q_kvar is given, "
+            "else impedance",
+            choices=(*LOAD_KINDS, IMPEDANCE_LOAD),
         ),
+        # The law-driven kinds' keys (mgflow.kinds), then the impedance load's.
+        *merged_keys(LOAD_KINDS.values()),
         Key("r_ohm", NUMBER, "impedance load: resistance per phase, wye", "ohm", sign=NONNEGATIVE),
         Key(
             "l_mh",
@@ -271,6 +212,9 @@ LOADS = Key(
         "A load is either a power load (p_kw and/or q_kvar, with alpha, beta, kpf, kqf) or an "
         "impedance load (r_ohm and/or one of l_mh, x_ohm), never both; its impedance must "
         "not be zero.",
+        "model: current takes p_kw and/or q_kvar (drawn at 1 p.u.; time_constant_s as a power load's) "
+        "and none of alpha, beta, kpf, kqf; a model given must match the keys (power or current: "
+        "p_kw/q_kvar; impedance: r_ohm/l_mh/x_ohm).",
     ),
 )
 

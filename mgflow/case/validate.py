@@ -6,6 +6,7 @@ from collections import defaultdict
 from collections.abc import Callable, Iterator, Mapping
 from typing import Any
 
+from mgflow import kinds
 from mgflow.case.schema import ID_TABLES
 from mgflow.devices import MIN_M_F
 from mgflow.errors import CaseError
@@ -136,7 +137,14 @@ def _loads(data: Data, source: str) -> Iterator[CaseError]:
     for load in rows(data, "loads"):
         power = [k for k in ("p_kw", "q_kvar") if load.get(k) is not None]
         impedance = [k for k in ("r_ohm", "l_mh", "x_ohm") if load.get(k) is not None]
-        if power and impedance:
+        model = kinds.load_model(load)
+        if model in kinds.LOAD_KINDS:
+            yield from kinds.LOAD_KINDS[model].validate(load, source)
+        if model == kinds.IMPEDANCE_LOAD and power and not impedance:
+            yield CaseError(
+                "model: impedance takes r_ohm/l_mh/x_ohm, not p_kw/q_kvar", source, "loads", load["id"], power[0]
+            )
+        elif power and impedance:
             yield CaseError(
                 f"a load is a power load or an impedance load, not both ({power[0]} and {impedance[0]} given)",
                 source,

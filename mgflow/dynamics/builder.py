@@ -18,7 +18,7 @@ import casadi as ca
 import numpy as np
 import scipy.linalg
 
-from mgflow import devices, elements
+from mgflow import devices, elements, kinds
 from mgflow.case.model import Case
 from mgflow.dynamics.complex_sx import ZERO, Cx
 from mgflow.dynamics.model import Invariant, Model, StationaryParts, droop_slopes_pu
@@ -326,11 +326,10 @@ def _power_loads(t: _Tables, c: _Context) -> None:
     for k, load_id in enumerate(pl.ids):
         node = int(pl.node[k])
         v = c.v[node]
-        p_load, q_load = devices.power_load_pu(
-            v.abs(), c.nu, c.par.load_p[k], c.par.load_q[k], pl.alpha[k], pl.beta[k], pl.kpf[k], pl.kqf[k]
-        )
+        kind = kinds.load_kind_at(pl, k)
+        parameters = (getattr(pl, column)[k] for column in kind.parameters)
         y = Cx(t.x.add(f"{load_id}.g_pu"), t.x.add(f"{load_id}.b_pu"))
-        target = Cx(*elements.power_admittance(v.abs2(), p_load, q_load))
+        target = Cx(*kind.admittance(v.abs(), v.abs2(), c.nu, c.par.load_p[k], c.par.load_q[k], *parameters))
         tau = c.dyn.load_time_constant_s[k]
         t.set_rhs(f"{load_id}.g_pu", (target.re - y.re) / tau)
         t.set_rhs(f"{load_id}.b_pu", (target.im - y.im) / tau)

@@ -8,7 +8,7 @@ import numpy as np
 import scipy.sparse
 import scipy.sparse.linalg
 
-from mgflow import devices, elements
+from mgflow import elements, kinds
 from mgflow.case.model import Case
 from mgflow.dynamics.model import Model
 from mgflow.errors import ConvergenceError
@@ -106,8 +106,7 @@ def phasor_point(model: Model, v: ComplexArray, nu: float, u_v: FloatArray) -> t
         if f"{name}.i.d" in xi:
             put(f"{name}.i", complex(i_imp[k]))
     pl = net.power_loads
-    p_load, q_load = devices.power_load_pu(vmag[pl.node], nu, pl.p_pu, pl.q_pu, pl.alpha, pl.beta, pl.kpf, pl.kqf)
-    g_load, b_load = elements.power_admittance(vmag[pl.node] ** 2, p_load, q_load)
+    g_load, b_load = kinds.load_admittances(pl, vmag[pl.node], vmag[pl.node] ** 2, nu, pl.p_pu, pl.q_pu)
     y_load = g_load + 1j * b_load
     outflow += accumulate(pl.node, y_load * v[pl.node], net.n_node)
     src = net.sources

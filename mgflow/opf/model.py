@@ -21,7 +21,7 @@ from typing import Any
 import casadi as ca
 import numpy as np
 
-from mgflow import devices, elements
+from mgflow import devices, elements, kinds
 from mgflow.case.model import Case
 from mgflow.errors import CaseError
 from mgflow.network import DROOP, FloatArray, IntArray, Network, compile_network, refuse_distributed
@@ -238,15 +238,8 @@ def _balance(net: Network, v: _Variables, p_unit: Any, q_unit: Any) -> tuple[Any
     what the units and the fixed sources inject."""
     n, src, pl, units = net.n_node, net.sources, net.power_loads, net.units
     p_net, q_net = _network_injections(net, v.vm, v.theta, v.nu)
-    p_load, q_load = devices.power_load_pu(
-        v.vm[pl.node.tolist()],
-        v.nu,
-        v.p[: v.n_pl],
-        v.p[v.n_pl : 2 * v.n_pl],
-        ca.DM(pl.alpha),
-        ca.DM(pl.beta),
-        ca.DM(pl.kpf),
-        ca.DM(pl.kqf),
+    p_load, q_load = kinds.load_powers(
+        pl, v.vm[pl.node.tolist()], v.nu, v.p[: v.n_pl], v.p[v.n_pl : 2 * v.n_pl], ca.DM, ca.vertcat
     )
     fixed_p = np.where([k in ("pv", "pq") for k in src.kind], src.p_pu, 0.0)
     fixed_q = np.where([k == "pq" for k in src.kind], src.q_pu, 0.0)

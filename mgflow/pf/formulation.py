@@ -25,7 +25,7 @@ from typing import Any
 import numpy as np
 import scipy.sparse as sp
 
-from mgflow import devices
+from mgflow import devices, kinds
 from mgflow.network import DROOP, HIERARCHICAL, Admittance, ComplexArray, FloatArray, IntArray, Network
 from mgflow.network import accumulate as _accumulate
 from mgflow.pf.linear import graph_order
@@ -114,6 +114,7 @@ class Formulation:
         self._load_and_unit_nodes = np.concatenate([net.power_loads.node, units.node])
         self.p_load_pu = net.power_loads.p_pu
         self.q_load_pu = net.power_loads.q_pu
+        self._load_laws = kinds.LoadLaws(net.power_loads)
         # The units' share of the Jacobian is constant.
         self._unit_dvm = _accumulate(units.node, 1j * self.g_q, n)
         self._unit_dnu = _accumulate(units.node[self._droop], self.g_f[self._droop].astype(complex), n)
@@ -188,7 +189,7 @@ class Formulation:
     def _power_loads(self, state: State) -> tuple[FloatArray, FloatArray]:
         pl = self.net.power_loads
         v = state.vm_pu[pl.node]
-        return devices.power_load_pu(v, state.nu, self.p_load_pu, self.q_load_pu, pl.alpha, pl.beta, pl.kpf, pl.kqf)
+        return self._load_laws.powers(v, state.nu, self.p_load_pu, self.q_load_pu)
 
     # ---- equations ------------------------------------------------------------------
     def _voltages_and_currents(self, state: State) -> tuple[ComplexArray, ComplexArray]:
@@ -246,8 +247,8 @@ class Formulation:
         # Loads and units on the diagonal; mismatch = ... - generation, so a unit's gain
         # enters with the sign of -dGen.
         pl, units = net.power_loads, net.units
-        dp_dv, dq_dv, dp_dnu, dq_dnu = devices.power_load_derivatives(
-            state.vm_pu[pl.node], state.nu, self.p_load_pu, self.q_load_pu, pl.alpha, pl.beta, pl.kpf, pl.kqf
+        dp_dv, dq_dv, dp_dnu, dq_dnu = self._load_laws.derivatives(
+            state.vm_pu[pl.node], state.nu, self.p_load_pu, self.q_load_pu
         )
         ds_dvm[diag] += _accumulate(pl.node, dp_dv + 1j * dq_dv, n) + self._unit_dvm
         if has_nu:

@@ -27,7 +27,7 @@ import scipy.sparse as sp
 import scipy.sparse.linalg
 from numpy.typing import NDArray
 
-from mgflow import devices, elements
+from mgflow import elements, kinds
 from mgflow.case.model import Case
 from mgflow.dynamics.parameters import unit_filters_pu
 from mgflow.network import ComplexArray, FloatArray, IntArray, Network, branch_parts, compile_network
@@ -110,8 +110,7 @@ def scan_network(case: Case, power_loads_as: str = "impedance") -> ScanNetwork:
     state = power_flow.single_state()
     pl = net.power_loads
     v = state.vm_pu[pl.node]
-    p, q = devices.power_load_pu(v, state.nu, pl.p_pu, pl.q_pu, pl.alpha, pl.beta, pl.kpf, pl.kqf)
-    g, b = elements.power_admittance(v * v, p, q)
+    g, b = kinds.load_admittances(pl, v, v * v, state.nu, pl.p_pu, pl.q_pu)
     filters = unit_filters_pu(net)
     has = ~np.isnan(filters.x_f_pu)
     shorted = np.zeros(net.n_node, dtype=bool)

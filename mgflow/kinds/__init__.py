@@ -1,0 +1,142 @@
+"""The registry of element kinds: each kind written once, with a face per study.
+
+A kind is one module holding a module-level ``KIND``: its ``name`` (the value that selects it
+in the case, e.g. ``loads[].model``), its ``keys`` (the schema entries it reads: the schema
+takes them from here rather than restating them), its steady-state law (plain arithmetic, so
+one function serves numpy in Newton, the operating point and the scan, and CasADi in the EOPF
+and the time domain), one written derivative of that law (Newton's Jacobian share, checked
+against central differences of the law in tests/test_kinds.py) and its cross-key validation.
+The faces that follow from the law are methods of the family's class (``base.LoadKind``:
+the time-domain stamp's target admittance, the equilibrium's, the scan's). The formulations
+loop over a table's kinds (``groups``) instead of naming them.
+
+Adding a kind: one module with its ``KIND``, and its line in the family's registry below.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Iterable, Mapping
+from typing import Any, Protocol
+
+import numpy as np
+
+from mgflow import elements
+from mgflow.case.keys import Key
+from mgflow.kinds import current_load, power_load
+from mgflow.kinds.base import LoadKind
+
+# The impedance load's model: a linear element in the admittance matrix, not a law of |V| (its
+# kind belongs with the admittance assembler's elements).
+IMPEDANCE_LOAD = "impedance"
+
+
+class Kind(Protocol):
+    """What every registered kind has."""
+
+    @property
+    def name(self) -> str: ...
+
+    @property
+    def keys(self) -> tuple[Key, ...]: ...
+
+
+class KindTable(Protocol):
+    """A compiled table of elements of several kinds: rows of one kind are contiguous."""
+
+    @property
+    def groups(self) -> tuple[tuple[str, int, int], ...]: ...  # (kind name, first row, past the last)
+
+
+# Loads drawing power by a law of |V| and nu, in the order their rows are compiled.
+LOAD_KINDS: dict[str, LoadKind] = {kind.name: kind for kind in (power_load.KIND, current_load.KIND)}
+DEFAULT_LOAD = power_load.NAME  # a load with p_kw/q_kvar and no model
+
+
+def load_model(load: Mapping[str, Any]) -> str:
+    """A load row's model: as given, else power where p_kw/q_kvar is given, else impedance."""
+    model = load.get("model")
+    if model is not None:
+        return str(model)
+    return DEFAULT_LOAD if load.get("p_kw") is not None or load.get("q_kvar") is not None else IMPEDANCE_LOAD
+
+
+def merged_keys(kinds: Iterable[Kind]) -> tuple[Key, ...]:
+    """Every key the kinds read, once, in their order; kinds sharing a key share its meaning."""
+    keys: dict[str, Key] = {}
+    for kind in kinds:
+        for key in kind.keys:
+            if keys.setdefault(key.name, key) != key:
+                raise ValueError(f"kind {kind.name} restates key {key.name} differently")
+    return tuple(keys.values())
+
+
+def groups(table: KindTable, registry: Mapping[str, LoadKind]) -> list[tuple[LoadKind, slice]]:
+    """(kind, rows) of every kind present in the table."""
+    return [(registry[name], slice(start, stop)) for name, start, stop in table.groups]
+
+
+class LoadLaws:
+    """The laws of a PowerLoads table's kinds, bound once to its parameter columns (a
+    formulation that evaluates them every iteration builds this once). ``column`` wraps the
+    columns and ``join`` stacks the kinds' parts (``ca.DM`` and ``ca.vertcat`` for CasADi)."""
+
+    def __init__(
+        self,
+        table: KindTable,
+        column: Callable[[Any], Any] = np.asarray,
+        join: Callable[[list[Any]], Any] = np.concatenate,
+    ) -> None:
+        # A table without loads takes the default kind's law on its empty columns.
+        present = groups(table, LOAD_KINDS) or [(LOAD_KINDS[DEFAULT_LOAD], slice(0, 0))]
+        self._parts = [
+            (kind, rows, tuple(column(getattr(table, name)[rows]) for name in kind.parameters))
+            for kind, rows in present
+        ]
+        self._join = join
+
+    def _faces(
+        self, face: Callable[[LoadKind], Callable[..., tuple[Any, ...]]], v_pu: Any, nu: Any, p_pu: Any, q_pu: Any
+    ) -> tuple[Any, ...]:
+        if len(self._parts) == 1:
+            # One kind holds every row: no slicing, no joining.
+            kind, _, parameters = self._parts[0]
+            return face(kind)(v_pu, nu, p_pu, q_pu, *parameters)
+        parts = [face(kind)(v_pu[rows], nu, p_pu[rows], q_pu[rows], *par) for kind, rows, par in self._parts]
+        return tuple(self._join(list(values)) for values in zip(*parts, strict=True))
+
+    def powers(self, v_pu: Any, nu: Any, p_pu: Any, q_pu: Any) -> tuple[Any, Any]:
+        """(P, Q) drawn by every load, each by its kind's law."""
+        p, q = self._faces(lambda kind: kind.law, v_pu, nu, p_pu, q_pu)
+        return p, q
+
+    def derivatives(self, v_pu: Any, nu: Any, p_pu: Any, q_pu: Any) -> tuple[Any, Any, Any, Any]:
+        """(dP/d|V|, dQ/d|V|, dP/dnu, dQ/dnu) of every load, by its kind's written derivative."""
+        dp_dv, dq_dv, dp_dnu, dq_dnu = self._faces(lambda kind: kind.derivative, v_pu, nu, p_pu, q_pu)
+        return dp_dv, dq_dv, dp_dnu, dq_dnu
+
+
+def load_powers(
+    table: KindTable,
+    v_pu: Any,
+    nu: Any,
+    p_pu: Any,
+    q_pu: Any,
+    column: Callable[[Any], Any] = np.asarray,
+    join: Callable[[list[Any]], Any] = np.concatenate,
+) -> tuple[Any, Any]:
+    """(P, Q) drawn by every load of a PowerLoads table (``LoadLaws.powers``, once)."""
+    return LoadLaws(table, column, join).powers(v_pu, nu, p_pu, q_pu)
+
+
+def load_admittances(table: KindTable, v_pu: Any, v_pu2: Any, nu: Any, p_pu: Any, q_pu: Any) -> tuple[Any, Any]:
+    """(G, B) drawing every load's power at |V| = v_pu (|V|^2 = v_pu2): the loads of the
+    equilibrium and of the scan (``base.LoadKind.admittance``), numpy."""
+    return elements.power_admittance(v_pu2, *load_powers(table, v_pu, nu, p_pu, q_pu))
+
+
+def load_kind_at(table: KindTable, row: int) -> LoadKind:
+    """The kind of one row (the time-domain stamp works element by element)."""
+    for kind, rows in groups(table, LOAD_KINDS):
+        if rows.start <= row < rows.stop:
+            return kind
+    raise IndexError(row)
