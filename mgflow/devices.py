@@ -4,7 +4,8 @@ Each law is plain arithmetic on its arguments, so the same function evaluates nu
 (Newton power flow, where the derivatives are the gains below) and symbolic CasADi
 expressions (optimal power flow, where CasADi differentiates it).
 
-Droop gains are turned into per-unit sensitivities:
+The units' and loads' steady-state laws live with their kinds (``mgflow.kinds``). Droop gains
+are turned into per-unit sensitivities:
   frequency gain  g_f = omega* / (kp S_base)      p.u. power per p.u. frequency
   angle gain      g_a = ki_w / (kp S_base)        p.u. power per radian of delta_m
   voltage gain    g_q = V_base / (kq S_base)      p.u. reactive power per p.u. voltage
@@ -27,21 +28,6 @@ def angle_gain_pu(kp_rad_s_w: Any, ki_w: float, s_base_va: float) -> Any:
 
 def voltage_gain_pu(kq_v_var: Any, v_base_v: Any, s_base_va: float) -> Any:
     return v_base_v / (kq_v_var * s_base_va)
-
-
-def droop_p_pu(nu: Any, p_set_pu: Any, g_f: Any) -> Any:
-    """Thesis eq. 2.30: P = p_set + (omega* - omega) / kp."""
-    return p_set_pu + g_f * (1.0 - nu)
-
-
-def hierarchical_p_pu(delta_m_rad: Any, angle0_rad: float, p_set_pu: Any, g_a: Any) -> Any:
-    """Thesis eq. 2.39: P = p_set + u_w / kp with u_w = -ki_w (delta_m - delta_m0)."""
-    return p_set_pu - g_a * (delta_m_rad - angle0_rad)
-
-
-def droop_q_pu(v_pu: Any, v_set_pu: Any, u_v_pu: Any, q_set_pu: Any, g_q: Any) -> Any:
-    """Thesis eq. 2.31 / 2.41: Q = q_set + (V* - |V| + u_v) V_base / kq (u_v = 0 for droop)."""
-    return q_set_pu + g_q * (v_set_pu - v_pu + u_v_pu)
 
 
 def droop_frequency_pu(p_pu: Any, p_set_pu: Any, slope_pu: Any) -> Any:

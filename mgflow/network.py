@@ -28,7 +28,7 @@ IntArray = NDArray[np.int64]
 # numpy's stubs lose complex dtypes through arithmetic (1 / z is "float64" to mypy).
 ComplexArray = NDArray[Any]
 
-DROOP, HIERARCHICAL = 0, 1
+DROOP, HIERARCHICAL = kinds.UNIT_KINDS["droop"].code, kinds.UNIT_KINDS["hierarchical"].code
 
 
 @dataclass(frozen=True)
@@ -92,7 +92,7 @@ class Units:
 
     ids: tuple[str, ...]
     node: IntArray  # the controlled (filter capacitor) node
-    control: IntArray  # DROOP or HIERARCHICAL
+    control: IntArray  # the code of its kind (mgflow.kinds.UNIT_KINDS)
     kp_rad_s_w: FloatArray
     kq_v_var: FloatArray
     v_set_pu: FloatArray
@@ -343,7 +343,7 @@ def _units(case: Case, nodes: _Nodes, kw: float) -> Units:
     return Units(
         ids=tuple(dg["id"] for dg in dgs),
         node=np.array([index[control_node(dg)] for dg in dgs], dtype=np.int64),
-        control=np.array([HIERARCHICAL if dg["control"] == "hierarchical" else DROOP for dg in dgs], dtype=np.int64),
+        control=np.array([kinds.UNIT_KINDS[dg["control"]].code for dg in dgs], dtype=np.int64),
         kp_rad_s_w=kp,
         kq_v_var=kq,
         v_set_pu=v_set,

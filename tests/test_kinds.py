@@ -212,3 +212,28 @@ def test_a_load_whose_model_and_keys_disagree_is_refused_by_key(load, key):
             loads=[{"id": "X1", "bus": "B1", **load}],
         )
     assert f"'{key}'" in str(error.value) or key in {e.key for e in getattr(error.value, "errors", [error.value])}
+
+
+@pytest.mark.parametrize("name", list(kinds.UNIT_KINDS))
+@settings(max_examples=40, deadline=None)
+@given(x=st.floats(-0.5, 1.5), ref=st.floats(-0.5, 1.5), p_set=st.floats(-1.0, 1.0), gain=st.floats(0.0, 50.0))
+def test_each_unit_kinds_written_derivative_is_the_central_difference_of_its_p_law(name, x, ref, p_set, gain):
+    kind = kinds.UNIT_KINDS[name]
+    written = kind.p_derivative(x, ref, p_set, gain)
+    assert written == pytest.approx(_central(lambda y: kind.p_law(y, ref, p_set, gain), x), rel=1e-6, abs=1e-6)
+
+
+@settings(max_examples=40, deadline=None)
+@given(v=st.floats(0.8, 1.2), u=st.floats(-0.1, 0.1), g_q=st.floats(0.0, 50.0))
+def test_the_units_q_law_has_its_written_derivative(v, u, g_q):
+    from mgflow.kinds.unit_base import q_derivative, q_law
+
+    dq_dv, dq_du = q_derivative(g_q)
+    assert dq_dv == pytest.approx(_central(lambda y: q_law(y, 1.0, u, 0.1, g_q), v), rel=1e-6, abs=1e-6)
+    assert dq_du == pytest.approx(_central(lambda y: q_law(v, 1.0, y, 0.1, g_q), u), rel=1e-6, abs=1e-6)
+
+
+def test_the_schema_takes_the_unit_controls_from_the_registry():
+    control = schema.table("dgs").child("control")
+    assert control.choices == tuple(kinds.UNIT_KINDS)
+    assert sorted(kind.code for kind in kinds.UNIT_KINDS.values()) == list(range(len(kinds.UNIT_KINDS)))

@@ -21,7 +21,7 @@ from mgflow.case.keys import ROWS as ROWS
 from mgflow.case.keys import STRING as STRING
 from mgflow.case.keys import STRING_LIST as STRING_LIST
 from mgflow.case.keys import Key as Key
-from mgflow.kinds import IMPEDANCE_LOAD, LOAD_KINDS, merged_keys
+from mgflow.kinds import IMPEDANCE_LOAD, LOAD_KINDS, UNIT_KINDS, merged_keys
 from mgflow.kinds.base import POWER_LAG_S as POWER_LAG_S
 
 
@@ -393,7 +393,7 @@ DGS = Key(
             "droop: P-omega and Q-V droop, frequency free; hierarchical: droop plus "
             "secondary frequency and voltage restoration",
             default=REQUIRED,
-            choices=("droop", "hierarchical"),
+            choices=tuple(UNIT_KINDS),
         ),
         Key(
             "kp",

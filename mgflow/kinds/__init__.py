@@ -22,8 +22,9 @@ import numpy as np
 
 from mgflow import elements
 from mgflow.case.keys import Key
-from mgflow.kinds import current_load, power_load
+from mgflow.kinds import current_load, droop, hierarchical, power_load
 from mgflow.kinds.base import LoadKind
+from mgflow.kinds.unit_base import UnitKind
 
 # The impedance load's model: a linear element in the admittance matrix, not a law of |V| (its
 # kind belongs with the admittance assembler's elements).
@@ -46,6 +47,10 @@ class KindTable(Protocol):
     @property
     def groups(self) -> tuple[tuple[str, int, int], ...]: ...  # (kind name, first row, past the last)
 
+
+# Grid-forming units by control, in the order of their codes (network.Units.control).
+UNIT_KINDS: dict[str, UnitKind] = {kind.name: kind for kind in (droop.KIND, hierarchical.KIND)}
+UNIT_CODES: dict[int, UnitKind] = {kind.code: kind for kind in UNIT_KINDS.values()}
 
 # Loads drawing power by a law of |V| and nu, in the order their rows are compiled.
 LOAD_KINDS: dict[str, LoadKind] = {kind.name: kind for kind in (power_load.KIND, current_load.KIND)}

@@ -24,6 +24,7 @@ import numpy as np
 from mgflow import devices, elements, kinds
 from mgflow.case.model import Case
 from mgflow.errors import CaseError
+from mgflow.kinds.unit_base import q_law
 from mgflow.network import DROOP, FloatArray, IntArray, Network, compile_network, refuse_distributed
 
 NO_LIMIT_PU = 1e6  # a capacity that never binds, for units without s_max_kva
@@ -224,12 +225,14 @@ def _variables(case: Case, net: Network) -> _Variables:
 
 
 def _unit_powers(net: Network, v: _Variables) -> tuple[Any, Any]:
-    """Each droop unit's P and Q (p.u.) by the laws of ``mgflow.devices``."""
+    """Each droop unit's P and Q (p.u.) by the laws of its kind (``mgflow.kinds.droop``; the
+    EOPF takes droop units only)."""
     units = net.units
-    g_f = devices.frequency_gain_pu(v.kp, net.omega_nom_rad_s, net.s_base_va)
+    droop = kinds.UNIT_KINDS["droop"]
+    g_f = droop.gain(v.kp, net.omega_nom_rad_s, 0.0, net.s_base_va)
     g_q = devices.voltage_gain_pu(v.kq, ca.DM(units.v_base_v), net.s_base_va)
-    p_unit = devices.droop_p_pu(v.nu, ca.DM(units.p_set_pu), g_f)
-    q_unit = devices.droop_q_pu(v.vm[units.node.tolist()], v.v_set, 0.0, ca.DM(units.q_set_pu), g_q)
+    p_unit = droop.p_law(v.nu, 1.0, ca.DM(units.p_set_pu), g_f)
+    q_unit = q_law(v.vm[units.node.tolist()], v.v_set, 0.0, ca.DM(units.q_set_pu), g_q)
     return p_unit, q_unit
 
 

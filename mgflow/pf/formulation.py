@@ -26,7 +26,8 @@ import numpy as np
 import scipy.sparse as sp
 
 from mgflow import devices, kinds
-from mgflow.network import DROOP, HIERARCHICAL, Admittance, ComplexArray, FloatArray, IntArray, Network
+from mgflow.kinds.unit_base import DELTA_M, NU, q_derivative, q_law
+from mgflow.network import Admittance, ComplexArray, FloatArray, IntArray, Network
 from mgflow.network import accumulate as _accumulate
 from mgflow.pf.linear import graph_order
 
@@ -91,12 +92,21 @@ class Formulation:
         s_base = net.s_base_va
         self.g_f = devices.frequency_gain_pu(units.kp_rad_s_w, net.omega_nom_rad_s, s_base)
         ki = net.secondary.ki if net.secondary else 0.0
-        self.g_a = devices.angle_gain_pu(units.kp_rad_s_w, ki, s_base)
         self.g_q = devices.voltage_gain_pu(units.kq_v_var, units.v_base_v, s_base)
-        self._droop = units.control == DROOP
-        self._hier = units.control == HIERARCHICAL
         self._m = net.secondary.node if net.secondary else 0
         self._angle0 = net.secondary.angle0_rad if net.secondary else 0.0
+        # The unit kinds of the case (mgflow.kinds.UNIT_KINDS): which units, and each one's gain.
+        present = [kind for kind in kinds.UNIT_KINDS.values() if (units.control == kind.code).any()]
+        self._unit_kinds = [
+            (kind, units.control == kind.code, kind.gain(units.kp_rad_s_w, net.omega_nom_rad_s, ki, s_base))
+            for kind in present or [kinds.UNIT_CODES[0]]
+        ]
+        # Each unit's P law reads nu or delta_m; its dP/d(that unknown), by its kind's written
+        # derivative (the laws are linear in their unknowns: constant; a kind whose law is not
+        # evaluates it per state instead).
+        self._unit_reads_angle = self._unit_select(lambda kind, gain: np.full(len(units.ids), kind.variable == DELTA_M))
+        dp_dx = self._unit_select(lambda kind, gain: kind.p_derivative(1.0, 1.0, units.p_set_pu, gain))
+        self._unit_dp_dangle = -dp_dx[self._unit_reads_angle]
         src = net.sources
         self._pq = np.array([k == "pq" for k in src.kind], dtype=bool)
         self._pv = np.array([k == "pv" for k in src.kind], dtype=bool)
@@ -115,9 +125,12 @@ class Formulation:
         self.p_load_pu = net.power_loads.p_pu
         self.q_load_pu = net.power_loads.q_pu
         self._load_laws = kinds.LoadLaws(net.power_loads)
-        # The units' share of the Jacobian is constant.
-        self._unit_dvm = _accumulate(units.node, 1j * self.g_q, n)
-        self._unit_dnu = _accumulate(units.node[self._droop], self.g_f[self._droop].astype(complex), n)
+        # The units' share of the Jacobian is constant (mismatch = ... - generation: -dGen).
+        dq_dv, dq_du = q_derivative(self.g_q)
+        self._unit_dvm = _accumulate(units.node, 1j * -dq_dv, n)
+        reads_nu = ~self._unit_reads_angle
+        self._unit_dnu = _accumulate(units.node[reads_nu], (-dp_dx[reads_nu]).astype(complex), n)
+        self._unit_dq_du = -dq_du[units.controller >= 0]
         self._order: tuple[IntArray, IntArray] | None = None
 
     def scale_loads(self, power: FloatArray, impedance: FloatArray) -> None:
@@ -168,17 +181,21 @@ class Formulation:
         injection: tuple[FloatArray, FloatArray] = state.derived("units", self._unit_injection)
         return injection
 
+    def _unit_select(self, value: Callable[[Any, Any], Any]) -> Any:
+        """Each unit's entry of ``value(kind, gain)``, evaluated per kind of the case."""
+        selected = None
+        for kind, rows, gain in self._unit_kinds:
+            part = value(kind, gain)
+            selected = part if selected is None else np.where(rows, part, selected)
+        return selected
+
     def _unit_injection(self, state: State) -> tuple[FloatArray, FloatArray]:
         units = self.net.units
-        delta_m = state.theta_rad[self._m]
-        p = np.where(
-            self._hier,
-            devices.hierarchical_p_pu(delta_m, self._angle0, units.p_set_pu, self.g_a),
-            devices.droop_p_pu(state.nu, units.p_set_pu, self.g_f),
-        )
+        unknowns = {NU: (state.nu, 1.0), DELTA_M: (state.theta_rad[self._m], self._angle0)}
+        p = self._unit_select(lambda kind, gain: kind.p_law(*unknowns[kind.variable], units.p_set_pu, gain))
         # u_v of each unit's controller; a unit in none takes the appended 0.
         u = np.append(state.u_v_pu, 0.0)[units.controller]
-        q = devices.droop_q_pu(state.vm_pu[units.node], units.v_set_pu, u, units.q_set_pu, self.g_q)
+        q = q_law(state.vm_pu[units.node], units.v_set_pu, u, units.q_set_pu, self.g_q)
         return p, q
 
     def power_loads(self, state: State) -> tuple[FloatArray, FloatArray]:
@@ -246,14 +263,14 @@ class Formulation:
 
         # Loads and units on the diagonal; mismatch = ... - generation, so a unit's gain
         # enters with the sign of -dGen.
-        pl, units = net.power_loads, net.units
+        pl = net.power_loads
         dp_dv, dq_dv, dp_dnu, dq_dnu = self._load_laws.derivatives(
             state.vm_pu[pl.node], state.nu, self.p_load_pu, self.q_load_pu
         )
         ds_dvm[diag] += _accumulate(pl.node, dp_dv + 1j * dq_dv, n) + self._unit_dvm
         if has_nu:
             ds_dnu += _accumulate(pl.node, dp_dnu + 1j * dq_dnu, n) + self._unit_dnu
-        return self.pattern.values(ds_dth, ds_dvm, ds_dnu, self.g_a[self._hier], -self.g_q[units.controller >= 0])
+        return self.pattern.values(ds_dth, ds_dvm, ds_dnu, self._unit_dp_dangle, self._unit_dq_du)
 
     def elimination_order(self) -> tuple[IntArray, IntArray]:
         """(rows, columns) of the Jacobian in a fill-reducing order: node by node in the
@@ -328,7 +345,7 @@ class JacobianPattern:
         all_rows.append(n_p + n_q + np.arange(n_restore))
         all_cols.append(form._restore_cols + n_th)
         units = net.units
-        hier = units.control == HIERARCHICAL
+        hier = form._unit_reads_angle
         driven = units.controller >= 0
         extra_rows = np.concatenate([p_row[units.node[hier]], q_row[units.node[driven]]])
         extra_cols = np.concatenate([np.full(int(hier.sum()), th_col[form._m]), uv_col + units.controller[driven]])
