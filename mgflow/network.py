@@ -146,7 +146,7 @@ class Network:
     @property
     def frequency_fixed(self) -> bool:
         """A slack (stiff grid) or the secondary frequency control holds omega = omega*."""
-        return self.secondary is not None or "slack" in self.sources.kind
+        return self.secondary is not None or any(kinds.SOURCE_KINDS[k].fixes_angle for k in self.sources.kind)
 
     @cached_property
     def roles(self) -> NodeRoles:
@@ -155,8 +155,8 @@ class Network:
         slack = np.zeros(self.n_node, dtype=bool)
         fixed_v = np.zeros(self.n_node, dtype=bool)
         for node, kind in zip(src.node, src.kind, strict=True):
-            slack[node] |= kind == "slack"
-            fixed_v[node] |= kind in ("slack", "pv")
+            slack[node] |= kinds.SOURCE_KINDS[kind].fixes_angle
+            fixed_v[node] |= kinds.SOURCE_KINDS[kind].fixes_v
         # Droop units alone leave the frequency free and fix the first unit's angle (eq. 2.33).
         reference = None if self.frequency_fixed else int(self.units.node[0])
         free_angle = ~slack
@@ -166,7 +166,7 @@ class Network:
         given = ~np.isnan(src.v_pu)
         vm[src.node[given]] = src.v_pu[given]
         theta = np.zeros(self.n_node)
-        is_slack = np.array([k == "slack" for k in src.kind], dtype=bool)
+        is_slack = np.array([kinds.SOURCE_KINDS[k].fixes_angle for k in src.kind], dtype=bool)
         theta[src.node[is_slack]] = src.angle_rad[is_slack]
         return NodeRoles(slack, fixed_v, free_angle, reference, vm, theta)
 
@@ -312,16 +312,16 @@ def _power_loads(case: Case, index: dict[str, int], kw: float) -> PowerLoads:
 
 def _sources(case: Case, index: dict[str, int], kw: float) -> Sources:
     srcs = case.sources
-    kinds = tuple(src["kind"] for src in srcs)
-    is_slack = np.array([k == "slack" for k in kinds], dtype=bool)
-    is_pq = np.array([k == "pq" for k in kinds], dtype=bool)
+    names = tuple(src["kind"] for src in srcs)
+    is_slack = np.array([kinds.SOURCE_KINDS[k].fixes_angle for k in names], dtype=bool)
+    is_pq = np.array([not kinds.SOURCE_KINDS[k].fixes_v for k in names], dtype=bool)
     v_src, angle_deg, p_src, q_src, q_min, q_max = _columns(
         srcs, "v_pu", "angle_deg", "p_kw", "q_kvar", "q_min_kvar", "q_max_kvar"
     ).T
     return Sources(
         ids=tuple(src["id"] for src in srcs),
         node=np.array([index[src["bus"]] for src in srcs], dtype=np.int64),
-        kind=kinds,
+        kind=names,
         p_pu=p_src * kw,
         q_pu=q_src * kw,
         v_pu=np.where(is_pq, math.nan, _given(v_src, 1.0)),

@@ -237,3 +237,31 @@ def test_the_schema_takes_the_unit_controls_from_the_registry():
     control = schema.table("dgs").child("control")
     assert control.choices == tuple(kinds.UNIT_KINDS)
     assert sorted(kind.code for kind in kinds.UNIT_KINDS.values()) == list(range(len(kinds.UNIT_KINDS)))
+
+
+def test_the_sources_fixed_injections_follow_their_kinds():
+    """A pq source injects P + jQ, a pv source P (its Q an outcome), a slack nothing fixed."""
+    from mgflow.pf.formulation import Formulation
+
+    case = make_case(
+        buses=[{"id": "B0"}, {"id": "B1"}, {"id": "B2"}],
+        lines=[
+            {"id": "L1", "from": "B0", "to": "B1", "r_ohm": 0.5, "x_ohm": 0.3},
+            {"id": "L2", "from": "B1", "to": "B2", "r_ohm": 0.5, "x_ohm": 0.3},
+        ],
+        sources=[
+            {"id": "GRID", "bus": "B0", "kind": "slack"},
+            {"id": "G1", "bus": "B1", "kind": "pv", "p_kw": 2.0, "v_pu": 1.01},
+            {"id": "S2", "bus": "B2", "kind": "pq", "p_kw": 1.0, "q_kvar": -0.5},
+        ],
+        loads=[{"id": "P2", "bus": "B2", "p_kw": 4.0, "q_kvar": 1.0}],
+    )
+    form = Formulation(compile_network(case))
+    np.testing.assert_array_equal(form.fixed_injection_pu, [0.0, 0.2, 0.1 - 0.05j])
+    roles = form.net.roles
+    assert roles.slack.tolist() == [True, False, False]
+    assert roles.fixed_v.tolist() == [True, True, False]
+    assert form.net.frequency_fixed
+    result = mgflow.solve(case)
+    assert result.buses["B1"]["v_pu"] == pytest.approx(1.01, abs=1e-12)
+    assert result.sources["S2"]["q_kvar"] == pytest.approx(-0.5, abs=1e-12)

@@ -21,7 +21,7 @@ from mgflow.case.keys import ROWS as ROWS
 from mgflow.case.keys import STRING as STRING
 from mgflow.case.keys import STRING_LIST as STRING_LIST
 from mgflow.case.keys import Key as Key
-from mgflow.kinds import IMPEDANCE_LOAD, LOAD_KINDS, UNIT_KINDS, merged_keys
+from mgflow.kinds import IMPEDANCE_LOAD, LOAD_KINDS, SOURCE_KINDS, UNIT_KINDS, merged_keys
 from mgflow.kinds.base import POWER_LAG_S as POWER_LAG_S
 
 
@@ -230,7 +230,7 @@ SOURCES = Key(
             STRING,
             "slack fixes |V| and angle; pv fixes P and |V|; pq injects fixed P and Q",
             default=REQUIRED,
-            choices=("slack", "pv", "pq"),
+            choices=tuple(SOURCE_KINDS),
         ),
         Key("v_pu", NUMBER, "voltage magnitude (slack: default 1; pv: required)", "p.u.", sign=POSITIVE),
         Key("angle_deg", NUMBER, "voltage angle (slack only; default 0)", "deg"),

@@ -10,6 +10,7 @@ from mgflow import kinds
 from mgflow.case.schema import ID_TABLES
 from mgflow.devices import MIN_M_F
 from mgflow.errors import CaseError
+from mgflow.kinds.unit_base import DELTA_M
 
 Data = Mapping[str, Any]
 Rule = Callable[[Data, str], Iterator[CaseError]]
@@ -176,17 +177,11 @@ def _loads(data: Data, source: str) -> Iterator[CaseError]:
                     yield CaseError(f"{key} applies to power loads only", source, "loads", load["id"], key)
 
 
-_SOURCE_KEYS = {
-    "slack": ({"v_pu", "angle_deg"}, set()),
-    "pv": ({"p_kw", "v_pu", "q_min_kvar", "q_max_kvar", "p_control"}, {"p_kw", "v_pu"}),
-    "pq": ({"p_kw", "q_kvar", "time_constant_s"}, {"p_kw", "q_kvar"}),
-}
-
-
 def _sources(data: Data, source: str) -> Iterator[CaseError]:
     fixed_v: dict[str, tuple[float, float | None, str]] = {}
     for src in rows(data, "sources"):
-        allowed, required = _SOURCE_KEYS[src["kind"]]
+        kind = kinds.SOURCE_KINDS[src["kind"]]
+        allowed, required = kind.keys, kind.required
         for key in ("v_pu", "angle_deg", "p_kw", "q_kvar", "q_min_kvar", "q_max_kvar", "p_control", "time_constant_s"):
             if src.get(key) is not None and key not in allowed:
                 yield CaseError(f"{key} does not apply to a {src['kind']} source", source, "sources", src["id"], key)
@@ -197,9 +192,9 @@ def _sources(data: Data, source: str) -> Iterator[CaseError]:
             yield CaseError(
                 f"q_min_kvar {q_min:g} is above q_max_kvar {q_max:g}", source, "sources", src["id"], "q_min_kvar"
             )
-        if src["kind"] in ("slack", "pv"):
+        if kind.fixes_v:
             v = src.get("v_pu") or 1.0
-            angle = (src.get("angle_deg") or 0.0) if src["kind"] == "slack" else None
+            angle = (src.get("angle_deg") or 0.0) if kind.fixes_angle else None
             other = fixed_v.get(src["bus"])
             if other is not None and (
                 other[0] != v or (angle is not None and other[1] is not None and other[1] != angle)
@@ -257,7 +252,7 @@ def islands(data: Data) -> list[list[str]]:
 
 def _islands(data: Data, source: str) -> Iterator[CaseError]:
     forming = {dg["bus"] for dg in rows(data, "dgs")}
-    forming |= {src["bus"] for src in rows(data, "sources") if src["kind"] == "slack"}
+    forming |= {src["bus"] for src in rows(data, "sources") if kinds.SOURCE_KINDS[src["kind"]].fixes_angle}
     parts = islands(data)
     for part in parts:
         if not forming & set(part):
@@ -273,9 +268,9 @@ def _islands(data: Data, source: str) -> Iterator[CaseError]:
 
 def _hierarchical(data: Data, source: str) -> Iterator[CaseError]:
     dgs = {dg["id"]: dg for dg in rows(data, "dgs")}
-    hierarchical = [dg["id"] for dg in dgs.values() if dg["control"] == "hierarchical"]
+    hierarchical = [dg["id"] for dg in dgs.values() if kinds.UNIT_KINDS[dg["control"]].variable == DELTA_M]
     secondary = data.get("secondary")
-    slacks = [src["id"] for src in rows(data, "sources") if src["kind"] == "slack"]
+    slacks = [src["id"] for src in rows(data, "sources") if kinds.SOURCE_KINDS[src["kind"]].fixes_angle]
     if hierarchical and slacks:
         yield CaseError(
             f"a slack source cannot be combined with hierarchical units ({', '.join(hierarchical)}): "
@@ -301,7 +296,7 @@ def _hierarchical(data: Data, source: str) -> Iterator[CaseError]:
     frequency = secondary["frequency"]
     if frequency["bus"] not in buses:
         yield CaseError(f"unknown bus {frequency['bus']!r}", source, "secondary", "frequency", "bus")
-    fixed = {src["bus"] for src in rows(data, "sources") if src["kind"] in ("slack", "pv")}
+    fixed = {src["bus"] for src in rows(data, "sources") if kinds.SOURCE_KINDS[src["kind"]].fixes_v}
     driven: dict[str, str] = {}
     restored: set[str] = set()
     for controller in secondary.get("voltage") or []:

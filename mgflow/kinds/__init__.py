@@ -22,8 +22,9 @@ import numpy as np
 
 from mgflow import elements
 from mgflow.case.keys import Key
-from mgflow.kinds import current_load, droop, hierarchical, power_load
+from mgflow.kinds import current_load, droop, hierarchical, power_load, pq, pv, slack
 from mgflow.kinds.base import LoadKind
+from mgflow.kinds.source_base import SourceKind
 from mgflow.kinds.unit_base import UnitKind
 
 # The impedance load's model: a linear element in the admittance matrix, not a law of |V| (its
@@ -51,6 +52,31 @@ class KindTable(Protocol):
 # Grid-forming units by control, in the order of their codes (network.Units.control).
 UNIT_KINDS: dict[str, UnitKind] = {kind.name: kind for kind in (droop.KIND, hierarchical.KIND)}
 UNIT_CODES: dict[int, UnitKind] = {kind.code: kind for kind in UNIT_KINDS.values()}
+
+# Sources that are not grid-forming units.
+SOURCE_KINDS: dict[str, SourceKind] = {kind.name: kind for kind in (slack.KIND, pv.KIND, pq.KIND)}
+
+
+class SourceTable(Protocol):
+    @property
+    def kind(self) -> tuple[str, ...]: ...
+
+    @property
+    def p_pu(self) -> Any: ...
+
+    @property
+    def q_pu(self) -> Any: ...
+
+
+def source_injections(table: SourceTable) -> tuple[Any, Any]:
+    """(P, Q) in p.u. that every source of a Sources table injects whatever the network does,
+    by its kind (0 where it holds |V| or the angle instead)."""
+    p, q = np.zeros(len(table.kind)), np.zeros(len(table.kind))
+    for name, kind in SOURCE_KINDS.items():
+        rows = np.array([k == name for k in table.kind], dtype=bool)
+        p[rows], q[rows] = kind.injection(table.p_pu[rows], table.q_pu[rows])
+    return p, q
+
 
 # Loads drawing power by a law of |V| and nu, in the order their rows are compiled.
 LOAD_KINDS: dict[str, LoadKind] = {kind.name: kind for kind in (power_load.KIND, current_load.KIND)}

@@ -244,8 +244,7 @@ def _balance(net: Network, v: _Variables, p_unit: Any, q_unit: Any) -> tuple[Any
     p_load, q_load = kinds.load_powers(
         pl, v.vm[pl.node.tolist()], v.nu, v.p[: v.n_pl], v.p[v.n_pl : 2 * v.n_pl], ca.DM, ca.vertcat
     )
-    fixed_p = np.where([k in ("pv", "pq") for k in src.kind], src.p_pu, 0.0)
-    fixed_q = np.where([k == "pq" for k in src.kind], src.q_pu, 0.0)
+    fixed_p, fixed_q = kinds.source_injections(src)
     to_pl, to_units, to_src = _incidence(pl.node, n), _incidence(units.node, n), _incidence(src.node, n)
     p_mis = p_net + ca.mtimes(to_pl, p_load) - ca.mtimes(to_units, p_unit) - ca.mtimes(to_src, ca.DM(fixed_p))
     q_mis = q_net + ca.mtimes(to_pl, q_load) - ca.mtimes(to_units, q_unit) - ca.mtimes(to_src, ca.DM(fixed_q))

@@ -107,12 +107,9 @@ class Formulation:
         self._unit_reads_angle = self._unit_select(lambda kind, gain: np.full(len(units.ids), kind.variable == DELTA_M))
         dp_dx = self._unit_select(lambda kind, gain: kind.p_derivative(1.0, 1.0, units.p_set_pu, gain))
         self._unit_dp_dangle = -dp_dx[self._unit_reads_angle]
-        src = net.sources
-        self._pq = np.array([k == "pq" for k in src.kind], dtype=bool)
-        self._pv = np.array([k == "pv" for k in src.kind], dtype=bool)
         n = net.n_node
-        fixed = np.where(self._pq, src.p_pu + 1j * src.q_pu, np.where(self._pv, src.p_pu, 0.0))
-        self.fixed_injection_pu = _accumulate(src.node, fixed, n)
+        p_fixed, q_fixed = kinds.source_injections(net.sources)
+        self.fixed_injection_pu = _accumulate(net.sources.node, p_fixed + 1j * q_fixed, n)
         self._restore_ref = net.secondary.v_ref_pu if net.secondary else np.zeros(0)
         n_th, n_vm = len(self.layout.theta), len(self.layout.vm)
         self._slices = (slice(0, n_th), slice(n_th, n_th + n_vm))
