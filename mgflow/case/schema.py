@@ -212,9 +212,8 @@ LOADS = Key(
         "A load is either a power load (p_kw and/or q_kvar, with alpha, beta, kpf, kqf) or an "
         "impedance load (r_ohm and/or one of l_mh, x_ohm), never both; its impedance must "
         "not be zero.",
-        "model: current takes p_kw and/or q_kvar (drawn at 1 p.u.; time_constant_s as a power load's) "
-        "and none of alpha, beta, kpf, kqf; a model given must match the keys (power or current: "
-        "p_kw/q_kvar; impedance: r_ohm/l_mh/x_ohm).",
+        *(rule for kind in LOAD_KINDS.values() for rule in kind.rules),
+        "A model given must match the keys (power or current: p_kw/q_kvar; impedance: r_ohm/l_mh/x_ohm).",
     ),
 )
 

@@ -37,6 +37,7 @@ class LoadKind:
     law: Callable[..., tuple[Any, Any]]  # (P, Q) drawn, p.u.
     derivative: Callable[..., tuple[Any, Any, Any, Any]]  # (dP/d|V|, dQ/d|V|, dP/dnu, dQ/dnu)
     validate: Callable[[Mapping[str, Any], str], Iterator[CaseError]]  # its rows' cross-key rules
+    rules: tuple[str, ...] = ()  # those rules in words, for the schema's docs
 
     def admittance(self, v_abs: Any, v_abs2: Any, nu: Any, p_pu: Any, q_pu: Any, *parameters: Any) -> elements.Pair:
         """(G, B) drawing the law's power at |V| = v_abs (v_abs2 = |V|^2 as the caller has it):

@@ -43,5 +43,15 @@ def validate(load: Mapping[str, Any], source: str) -> Iterator[CaseError]:
 
 
 KIND = LoadKind(
-    NAME, "constant current, P = p_kw V, Q = q_kvar V", (*DRAWN_KEYS, LAG_KEY), (), law, derivative, validate
+    NAME,
+    "constant current, P = p_kw V, Q = q_kvar V",
+    (*DRAWN_KEYS, LAG_KEY),
+    (),
+    law,
+    derivative,
+    validate,
+    (
+        "model: current takes p_kw and/or q_kvar (drawn at 1 p.u.; time_constant_s as a power load's) "
+        "and none of alpha, beta, kpf, kqf.",
+    ),
 )
