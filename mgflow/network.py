@@ -20,7 +20,7 @@ import numpy as np
 import scipy.sparse as sp
 from numpy.typing import NDArray
 
-from mgflow import elements
+from mgflow import elements, kinds
 from mgflow.case.model import Case
 from mgflow.case.validate import control_node, internal_node_id, one_network
 from mgflow.errors import CaseError
@@ -31,7 +31,7 @@ IntArray = NDArray[np.int64]
 # numpy's stubs lose complex dtypes through arithmetic (1 / z is "float64" to mypy).
 ComplexArray = NDArray[Any]
 
-DROOP, HIERARCHICAL = 0, 1
+DROOP, HIERARCHICAL = kinds.UNIT_KINDS["droop"].code, kinds.UNIT_KINDS["hierarchical"].code
 
 
 @dataclass(frozen=True)
@@ -64,6 +64,8 @@ class Branches:
 
 @dataclass(frozen=True)
 class PowerLoads:
+    """Loads drawing power by a law of |V| and nu (``mgflow.kinds.LOAD_KINDS``), grouped by kind."""
+
     ids: tuple[str, ...]
     node: IntArray
     p_pu: FloatArray
@@ -72,6 +74,7 @@ class PowerLoads:
     beta: FloatArray
     kpf: FloatArray
     kqf: FloatArray
+    groups: tuple[tuple[str, int, int], ...]  # (kind, first row, past the last), in registry order
 
 
 @dataclass(frozen=True)
@@ -101,7 +104,7 @@ class Units:
 
     ids: tuple[str, ...]
     node: IntArray  # the controlled (filter capacitor) node
-    control: IntArray  # DROOP or HIERARCHICAL
+    control: IntArray  # the code of its kind (mgflow.kinds.UNIT_KINDS)
     kp_rad_s_w: FloatArray
     kq_v_var: FloatArray
     v_set_pu: FloatArray
@@ -155,7 +158,7 @@ class Network:
     @property
     def frequency_fixed(self) -> bool:
         """A slack (stiff grid) or the secondary frequency control holds omega = omega*."""
-        return self.secondary is not None or "slack" in self.sources.kind
+        return self.secondary is not None or any(kinds.SOURCE_KINDS[k].fixes_angle for k in self.sources.kind)
 
     @cached_property
     def roles(self) -> NodeRoles:
@@ -164,8 +167,8 @@ class Network:
         slack = np.zeros(self.n_node, dtype=bool)
         fixed_v = np.zeros(self.n_node, dtype=bool)
         for node, kind in zip(src.node, src.kind, strict=True):
-            slack[node] |= kind == "slack"
-            fixed_v[node] |= kind in ("slack", "pv")
+            slack[node] |= kinds.SOURCE_KINDS[kind].fixes_angle
+            fixed_v[node] |= kinds.SOURCE_KINDS[kind].fixes_v
         # Droop units alone leave the frequency free and fix the first unit's angle (eq. 2.33).
         reference = None if self.frequency_fixed else int(self.units.node[0])
         free_angle = ~slack
@@ -175,7 +178,7 @@ class Network:
         given = ~np.isnan(src.v_pu)
         vm[src.node[given]] = src.v_pu[given]
         theta = np.zeros(self.n_node)
-        is_slack = np.array([k == "slack" for k in src.kind], dtype=bool)
+        is_slack = np.array([kinds.SOURCE_KINDS[k].fixes_angle for k in src.kind], dtype=bool)
         theta[src.node[is_slack]] = src.angle_rad[is_slack]
         return NodeRoles(slack, fixed_v, free_angle, reference, vm, theta)
 
@@ -209,10 +212,6 @@ def _columns(rows: Sequence[Mapping[str, Any]], *keys: str) -> FloatArray:
 
 def _given(values: FloatArray, default: float = 0.0) -> FloatArray:
     return np.where(np.isnan(values), default, values)
-
-
-def _is_power_load(load: Mapping[str, Any]) -> bool:
-    return load.get("p_kw") is not None or load.get("q_kvar") is not None
 
 
 _IMPEDANCE_KEYS = ("r_pu", "r_ohm", "x_pu", "x_ohm", "l_mh", "b_pu", "c_uf")
@@ -267,7 +266,7 @@ def _branches_and_impedance_loads(case: Case, nodes: _Nodes, kw: float) -> tuple
     feeder_f = np.array([index[internal_node_id(dg["id"])] for dg in with_feeder], dtype=np.int64)
     feeder_t = np.array([index[dg["bus"]] for dg in with_feeder], dtype=np.int64)
     feeders = [dg["feeder"] for dg in with_feeder]
-    impedance = [load for load in case.loads if not _is_power_load(load)]
+    impedance = [load for load in case.loads if kinds.load_model(load) == kinds.IMPEDANCE_LOAD]
     imp_node = np.array([index[load["bus"]] for load in impedance], dtype=np.int64)
     line_cols = _columns(lines, *_IMPEDANCE_KEYS, "tap_ratio", "shift_deg", "s_max_kva")
     distributed = np.array([line.get("model") == "distributed" for line in lines], dtype=bool)
@@ -305,7 +304,14 @@ def _branches_and_impedance_loads(case: Case, nodes: _Nodes, kw: float) -> tuple
 
 
 def _power_loads(case: Case, index: dict[str, int], kw: float) -> PowerLoads:
-    power = [load for load in case.loads if _is_power_load(load)]
+    by_kind = {name: [load for load in case.loads if kinds.load_model(load) == name] for name in kinds.LOAD_KINDS}
+    power = [load for rows in by_kind.values() for load in rows]
+    stops = np.cumsum([len(rows) for rows in by_kind.values()])
+    groups = tuple(
+        (name, int(stop) - len(rows), int(stop))
+        for (name, rows), stop in zip(by_kind.items(), stops, strict=True)
+        if rows
+    )
     p, q, alpha, beta, kpf, kqf = _columns(power, "p_kw", "q_kvar", "alpha", "beta", "kpf", "kqf").T
     return PowerLoads(
         ids=tuple(load["id"] for load in power),
@@ -316,21 +322,22 @@ def _power_loads(case: Case, index: dict[str, int], kw: float) -> PowerLoads:
         beta=beta,
         kpf=kpf,
         kqf=kqf,
+        groups=groups,
     )
 
 
 def _sources(case: Case, index: dict[str, int], kw: float) -> Sources:
     srcs = case.sources
-    kinds = tuple(src["kind"] for src in srcs)
-    is_slack = np.array([k == "slack" for k in kinds], dtype=bool)
-    is_pq = np.array([k == "pq" for k in kinds], dtype=bool)
+    names = tuple(src["kind"] for src in srcs)
+    is_slack = np.array([kinds.SOURCE_KINDS[k].fixes_angle for k in names], dtype=bool)
+    is_pq = np.array([not kinds.SOURCE_KINDS[k].fixes_v for k in names], dtype=bool)
     v_src, angle_deg, p_src, q_src, q_min, q_max = _columns(
         srcs, "v_pu", "angle_deg", "p_kw", "q_kvar", "q_min_kvar", "q_max_kvar"
     ).T
     return Sources(
         ids=tuple(src["id"] for src in srcs),
         node=np.array([index[src["bus"]] for src in srcs], dtype=np.int64),
-        kind=kinds,
+        kind=names,
         p_pu=p_src * kw,
         q_pu=q_src * kw,
         v_pu=np.where(is_pq, math.nan, _given(v_src, 1.0)),
@@ -352,7 +359,7 @@ def _units(case: Case, nodes: _Nodes, kw: float) -> Units:
     return Units(
         ids=tuple(dg["id"] for dg in dgs),
         node=np.array([index[control_node(dg)] for dg in dgs], dtype=np.int64),
-        control=np.array([HIERARCHICAL if dg["control"] == "hierarchical" else DROOP for dg in dgs], dtype=np.int64),
+        control=np.array([kinds.UNIT_KINDS[dg["control"]].code for dg in dgs], dtype=np.int64),
         kp_rad_s_w=kp,
         kq_v_var=kq,
         v_set_pu=v_set,

@@ -21,10 +21,11 @@ from typing import Any
 import casadi as ca
 import numpy as np
 
-from mgflow import devices, elements
+from mgflow import devices, elements, kinds
 from mgflow.case.model import Case
 from mgflow.errors import CaseError
 from mgflow.kinds import impedance_load, line_models, shunt
+from mgflow.kinds.unit_base import q_law
 from mgflow.network import DROOP, Branches, FloatArray, IntArray, Network, compile_network, refuse_unsupported
 
 # What the NLP takes as parameters; a profile that sets anything else rebuilds it per step.
@@ -227,12 +228,14 @@ def _variables(case: Case, net: Network) -> _Variables:
 
 
 def _unit_powers(net: Network, v: _Variables) -> tuple[Any, Any]:
-    """Each droop unit's P and Q (p.u.) by the laws of ``mgflow.devices``."""
+    """Each droop unit's P and Q (p.u.) by the laws of its kind (``mgflow.kinds.droop``; the
+    EOPF takes droop units only)."""
     units = net.units
-    g_f = devices.frequency_gain_pu(v.kp, net.omega_nom_rad_s, net.s_base_va)
+    droop = kinds.UNIT_KINDS["droop"]
+    g_f = droop.gain(v.kp, net.omega_nom_rad_s, 0.0, net.s_base_va)
     g_q = devices.voltage_gain_pu(v.kq, ca.DM(units.v_base_v), net.s_base_va)
-    p_unit = devices.droop_p_pu(v.nu, ca.DM(units.p_set_pu), g_f)
-    q_unit = devices.droop_q_pu(v.vm[units.node.tolist()], v.v_set, 0.0, ca.DM(units.q_set_pu), g_q)
+    p_unit = droop.p_law(v.nu, 1.0, ca.DM(units.p_set_pu), g_f)
+    q_unit = q_law(v.vm[units.node.tolist()], v.v_set, 0.0, ca.DM(units.q_set_pu), g_q)
     return p_unit, q_unit
 
 
@@ -241,18 +244,10 @@ def _balance(net: Network, v: _Variables, p_unit: Any, q_unit: Any) -> tuple[Any
     what the units and the fixed sources inject."""
     n, src, pl, units = net.n_node, net.sources, net.power_loads, net.units
     p_net, q_net = _network_injections(net, v.vm, v.theta, v.nu)
-    p_load, q_load = devices.power_load_pu(
-        v.vm[pl.node.tolist()],
-        v.nu,
-        v.p[: v.n_pl],
-        v.p[v.n_pl : 2 * v.n_pl],
-        ca.DM(pl.alpha),
-        ca.DM(pl.beta),
-        ca.DM(pl.kpf),
-        ca.DM(pl.kqf),
+    p_load, q_load = kinds.load_powers(
+        pl, v.vm[pl.node.tolist()], v.nu, v.p[: v.n_pl], v.p[v.n_pl : 2 * v.n_pl], ca.DM, ca.vertcat
     )
-    fixed_p = np.where([k in ("pv", "pq") for k in src.kind], src.p_pu, 0.0)
-    fixed_q = np.where([k == "pq" for k in src.kind], src.q_pu, 0.0)
+    fixed_p, fixed_q = kinds.source_injections(src)
     to_pl, to_units, to_src = _incidence(pl.node, n), _incidence(units.node, n), _incidence(src.node, n)
     p_mis = p_net + ca.mtimes(to_pl, p_load) - ca.mtimes(to_units, p_unit) - ca.mtimes(to_src, ca.DM(fixed_p))
     q_mis = q_net + ca.mtimes(to_pl, q_load) - ca.mtimes(to_units, q_unit) - ca.mtimes(to_src, ca.DM(fixed_q))
