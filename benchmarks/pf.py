@@ -28,17 +28,25 @@ TABLE = Table()
 row = TABLE.add
 
 
+def numpy_reference() -> None:
+    """The anchor: a fixed amount of small-array numpy work, the kind a 12-bus Newton
+    iteration is made of (ufuncs on arrays of 24, each a microsecond or two), so that the
+    ratio says how fast the power flow is on this machine at this moment."""
+    angle = np.linspace(0.0, 1.0, 24)
+    for _ in range(250):
+        voltage = np.exp(1j * angle)
+        angle = 0.5 * (angle + voltage.real)
+
+
 def bench_12bus(repeat: int) -> None:
     case = mgflow.load_case(ROOT / "cases" / "hierarchical_12bus.yaml")
+    anchor = median_time(numpy_reference, repeat)
+    anchor_text = f"numpy reference (250 x 3 ufuncs on 24 values) {seconds(anchor)}"
     measured = median_time(lambda: mgflow.solve(case), repeat)
+    # The case's network and equations are compiled at its first solve and kept with it.
+    row("hierarchical_12bus, loaded case -> result", measured, "<= 1 ms", anchor_text, f"{measured / anchor:.3f}")
     # The thesis's MATLAB figure (0.145 s) is a published anchor, not run here.
-    row(
-        "hierarchical_12bus, loaded case -> result",
-        measured,
-        "<= 1 ms",
-        "thesis MATLAB 145 ms",
-        f"{measured / 0.145:.4f}",
-    )
+    row("hierarchical_12bus vs the thesis", measured, "-", "thesis MATLAB 145 ms", f"{measured / 0.145:.4f}")
 
 
 def bench_cli(repeat: int) -> None:
@@ -127,9 +135,13 @@ def bench_pegase(repeat: int) -> None:
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__)
     parser.add_argument("--quick", action="store_true", help="fewer repetitions")
+    parser.add_argument("--only-12bus", action="store_true", help="the in-process 12-bus rows alone")
     args = parser.parse_args()
     many, few = (50, 5) if args.quick else (500, 15)
     bench_12bus(many)
+    if args.only_12bus:
+        TABLE.print()
+        return
     bench_cli(few)
     bench_synthetic(few)
     bench_pegase(few)

@@ -4,16 +4,17 @@ from __future__ import annotations
 
 import math
 import os
-from collections.abc import Iterable, Mapping
+from collections.abc import Callable, Iterable, Mapping
 from dataclasses import dataclass
 from functools import cached_property
 from pathlib import Path
 from types import MappingProxyType
-from typing import Any
+from typing import Any, TypeVar
 
 from mgflow.errors import CaseError
 
 Row = Mapping[str, Any]
+T = TypeVar("T")
 
 
 def freeze(value: Any) -> Any:
@@ -97,6 +98,16 @@ class Case:
         from mgflow.case.validate import islands
 
         return islands(self.data)
+
+    def derived(self, key: str, compute: Callable[[Case], T]) -> T:
+        """``compute(self)``, once per case and kept with it (a case never changes): what a
+        study compiles from the case and takes again at its next call on the same case
+        (the power flow's equations, ``mgflow.pf.solve``)."""
+        memo: dict[str, Any] = self.__dict__.setdefault("_derived", {})
+        if key not in memo:
+            memo[key] = compute(self)
+        value: T = memo[key]
+        return value
 
     @property
     def name(self) -> str:

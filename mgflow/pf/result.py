@@ -12,7 +12,7 @@ from numpy.typing import NDArray
 
 from mgflow import devices
 from mgflow.errors import CaseError
-from mgflow.network import HIERARCHICAL, FloatArray, branch_admittances
+from mgflow.network import HIERARCHICAL, ComplexArray, FloatArray, Network, branch_parts
 from mgflow.pf.formulation import Formulation, State
 from mgflow.results import KeyedTable, ResultMethods
 
@@ -180,116 +180,29 @@ def build_result(
     started = time.perf_counter()
     net = form.net
     kw = net.s_base_va / 1e3  # kW (kvar, kVA) per p.u.
-    n = net.n_node
     # At slack and pv nodes the mismatch is what those sources must inject.
     leftover, v, _ = form._complex_mismatch(state)
-    vmag = state.vm_pu
-    ids = net.node_id_array
-    warnings: list[str] = []
-
-    buses = {
-        "id": net.node_ids,
-        "v_pu": vmag,
-        "angle_deg": np.degrees(state.theta_rad),
-        "v_kv": vmag * net.node_v_base_kv,
-    }
-    for i in np.flatnonzero(_outside(vmag, net.vmin_pu, net.vmax_pu)):
-        warnings.append(f"bus {ids[i]}: |V| = {vmag[i]:.4f} p.u. outside [{net.vmin_pu[i]:g}, {net.vmax_pu[i]:g}]")
-
-    p_dg, q_dg = form.unit_injection(state)
-    units = net.units
-    s_dg = np.hypot(p_dg, q_dg)
-    loading = 100.0 * s_dg / units.s_max_pu
-    dgs = {
-        "id": units.ids,
-        "control": np.where(units.control == HIERARCHICAL, "hierarchical", "droop"),
-        "node": ids[units.node],
-        "p_kw": p_dg * kw,
-        "q_kvar": q_dg * kw,
-        "s_kva": s_dg * kw,
-        "v_pu": vmag[units.node],
-        "loading_pct": loading,  # nan without s_max_kva (null in JSON)
-    }
-    warnings += rating_warnings(units.ids, s_dg, units.s_max_pu, kw)
-
-    p_load, q_load = form.power_loads(state)
-    pl, il = net.power_loads, net.impedance_loads
-    s_imp = vmag[il.node] ** 2 * form.admittance.impedance_load_admittance(state.nu).conj()
-    order = net.load_order
-    loads = {
-        "id": np.array(pl.ids + il.ids, dtype=object)[order],
-        "bus": np.concatenate([ids[pl.node], ids[il.node]])[order],
-        "p_kw": np.concatenate([p_load, s_imp.real])[order] * kw,
-        "q_kvar": np.concatenate([q_load, s_imp.imag])[order] * kw,
-    }
-
-    # The slack and pv sources of a node share what it leaves over equally.
-    src = net.sources
-    kind = np.array(src.kind, dtype=object)
-    sharers = np.bincount(src.node[(kind == "slack") | (kind == "pv")], minlength=n)
-    share = leftover[src.node] / np.maximum(sharers[src.node], 1)
-    p_src = np.where(kind == "slack", share.real, src.p_pu)
-    q_src = np.where(kind == "pq", src.q_pu, share.imag)
-    sources = {"id": src.ids, "kind": src.kind, "bus": ids[src.node], "p_kw": p_src * kw, "q_kvar": q_src * kw}
-    for k in np.flatnonzero((kind == "pv") & _outside(q_src, src.q_min_pu, src.q_max_pu)):
-        warnings.append(f"source {src.ids[k]}: Q = {q_src[k] * kw:.3f} kvar outside its limits")
-
-    br = net.branches
-    parts, _ = branch_admittances(br, state.nu)
-    vf, vt = v[br.f], v[br.t]
-    s_from = vf * (parts.yff * vf + parts.yft * vt).conj()
-    s_to = vt * (parts.ytf * vf + parts.ytt * vt).conj()
-    line_loading = 100.0 * np.maximum(np.abs(s_from), np.abs(s_to)) / br.s_max_pu
-    columns: Columns = {
-        "id": br.element_ids,
-        "from": ids[br.f],
-        "to": ids[br.t],
-        "p_from_kw": s_from.real * kw,
-        "q_from_kvar": s_from.imag * kw,
-        "p_to_kw": s_to.real * kw,
-        "q_to_kvar": s_to.imag * kw,
-        "loss_kw": (s_from.real + s_to.real) * kw,
-    }
-    if not np.isnan(br.s_max_pu).all():
-        columns["loading_pct"] = line_loading
-    lines = {name: values[: br.n_lines] for name, values in columns.items()}
-    feeders = {name: values[br.n_lines :] for name, values in columns.items()}
-    for k in np.flatnonzero(line_loading > 100.0 + 1e-9):
-        warnings.append(f"line {br.ids[k]}: loading {line_loading[k]:.1f} % of s_max_kva")
-    lowest = int(np.argmin(vmag))
-    if vmag[lowest] < IMPLAUSIBLE_V_PU:
-        warnings.insert(
-            0,
-            f"bus {ids[lowest]}: |V| = {vmag[lowest]:.4f} p.u., far below any plausible operating point "
-            f"(< {IMPLAUSIBLE_V_PU:g}): most likely a low-voltage solution of the power-flow equations; try "
-            "another start (--init file, flat or dc)",
-        )
-    if history[-1] > tolerance:
-        warnings.append(
-            f"converged to {history[-1]:.3g} p.u., not the tolerance {tolerance:g} p.u.: the mismatch stopped "
-            f"falling at the rounding floor of this network ({floor_pu:.3g} p.u.: its largest admittance row sums "
-            f"to {floor_pu / np.finfo(float).eps:.3g} p.u., a near-zero impedance, and Y V cannot be computed "
-            "more exactly than machine precision times that)"
-        )
-
+    buses, bus_warnings = _bus_table(net, state)
+    dgs, unit_warnings, p_dg, q_dg = _unit_table(form, state, kw)
+    loads, load_p_pu, load_q_pu = _load_table(form, state, kw)
+    sources, source_warnings, p_src, q_src = _source_table(net, leftover, kw)
+    lines, feeders, branch_warnings, loss_pu = _branch_tables(net, v, state.nu, kw)
+    warnings = [
+        *_implausible_voltage(net, state.vm_pu),
+        *bus_warnings,
+        *unit_warnings,
+        *source_warnings,
+        *branch_warnings,
+        *_floor_warning(history[-1], tolerance, floor_pu),
+    ]
     totals = {
         "generation_kw": float((p_dg.sum() + p_src.sum()) * kw),
-        "load_kw": float((p_load.sum() + s_imp.real.sum()) * kw),
-        "shunt_kw": float(np.sum(net.g_shunt_pu * vmag**2) * kw),
-        "loss_kw": float(np.sum(s_from.real + s_to.real) * kw),
+        "load_kw": float(load_p_pu * kw),
+        "shunt_kw": float(np.sum(net.g_shunt_pu * state.vm_pu**2) * kw),
+        "loss_kw": float(np.sum(loss_pu) * kw),
         "generation_kvar": float((q_dg.sum() + q_src.sum()) * kw),
-        "load_kvar": float((q_load.sum() + s_imp.imag.sum()) * kw),
+        "load_kvar": float(load_q_pu * kw),
     }
-
-    secondary = None
-    if net.secondary is not None:
-        sec = net.secondary
-        secondary = {
-            "u_w": float(devices.secondary_u_w_rad_s(state.theta_rad[sec.node], sec.angle0_rad, sec.ki)),
-            "u_v": {bus: float(state.u_v_pu[k]) for k, bus in enumerate(sec.restore_ids)},
-            "frequency_bus": net.node_ids[sec.node],
-        }
-
     tables: dict[str, Columns] = {
         "buses": buses,
         "dgs": dgs,
@@ -307,8 +220,150 @@ def build_result(
         frequency_hz=float(state.nu * net.case.base["f_hz"]),
         solution={name: KeyedTable(columns) for name, columns in tables.items()},
         totals=totals,
-        secondary=secondary,
+        secondary=_secondary_outputs(net, state),
         warnings=warnings,
         timings_s={**timings, "report": time.perf_counter() - started},
         state=state,
     )
+
+
+def _bus_table(net: Network, state: State) -> tuple[Columns, list[str]]:
+    """Every node's voltage, and a warning for each outside its [vmin_pu, vmax_pu]."""
+    vmag, ids = state.vm_pu, net.node_id_array
+    buses = {
+        "id": net.node_ids,
+        "v_pu": vmag,
+        "angle_deg": np.degrees(state.theta_rad),
+        "v_kv": vmag * net.node_v_base_kv,
+    }
+    warnings = [
+        f"bus {ids[i]}: |V| = {vmag[i]:.4f} p.u. outside [{net.vmin_pu[i]:g}, {net.vmax_pu[i]:g}]"
+        for i in np.flatnonzero(_outside(vmag, net.vmin_pu, net.vmax_pu))
+    ]
+    return buses, warnings
+
+
+def _unit_table(form: Formulation, state: State, kw: float) -> tuple[Columns, list[str], FloatArray, FloatArray]:
+    """Each grid-forming unit's output and loading, its rating warnings, and its (P, Q) in p.u."""
+    net, units = form.net, form.net.units
+    p_dg, q_dg = form.unit_injection(state)
+    s_dg = np.hypot(p_dg, q_dg)
+    dgs = {
+        "id": units.ids,
+        "control": np.where(units.control == HIERARCHICAL, "hierarchical", "droop"),
+        "node": net.node_id_array[units.node],
+        "p_kw": p_dg * kw,
+        "q_kvar": q_dg * kw,
+        "s_kva": s_dg * kw,
+        "v_pu": state.vm_pu[units.node],
+        "loading_pct": 100.0 * s_dg / units.s_max_pu,  # nan without s_max_kva (null in JSON)
+    }
+    return dgs, rating_warnings(units.ids, s_dg, units.s_max_pu, kw), p_dg, q_dg
+
+
+def _load_table(form: Formulation, state: State, kw: float) -> tuple[Columns, float, float]:
+    """Every load's draw in the case's order, and the total (P, Q) in p.u. they draw."""
+    net = form.net
+    ids, pl, il = net.node_id_array, net.power_loads, net.impedance_loads
+    p_load, q_load = form.power_loads(state)
+    s_imp = state.vm_pu[il.node] ** 2 * form.admittance.impedance_load_admittance(state.nu).conj()
+    order = net.load_order
+    loads = {
+        "id": np.array(pl.ids + il.ids, dtype=object)[order],
+        "bus": np.concatenate([ids[pl.node], ids[il.node]])[order],
+        "p_kw": np.concatenate([p_load, s_imp.real])[order] * kw,
+        "q_kvar": np.concatenate([q_load, s_imp.imag])[order] * kw,
+    }
+    return loads, p_load.sum() + s_imp.real.sum(), q_load.sum() + s_imp.imag.sum()
+
+
+def _source_table(net: Network, leftover: ComplexArray, kw: float) -> tuple[Columns, list[str], FloatArray, FloatArray]:
+    """Each source's output (the slack and pv sources of a node share what it leaves over
+    equally), a warning for each pv source outside its reactive limits, and (P, Q) in p.u."""
+    src = net.sources
+    kind = np.array(src.kind, dtype=object)
+    sharers = np.bincount(src.node[(kind == "slack") | (kind == "pv")], minlength=net.n_node)
+    share = leftover[src.node] / np.maximum(sharers[src.node], 1)
+    p_src = np.where(kind == "slack", share.real, src.p_pu)
+    q_src = np.where(kind == "pq", src.q_pu, share.imag)
+    sources = {
+        "id": src.ids,
+        "kind": src.kind,
+        "bus": net.node_id_array[src.node],
+        "p_kw": p_src * kw,
+        "q_kvar": q_src * kw,
+    }
+    warnings = [
+        f"source {src.ids[k]}: Q = {q_src[k] * kw:.3f} kvar outside its limits"
+        for k in np.flatnonzero((kind == "pv") & _outside(q_src, src.q_min_pu, src.q_max_pu))
+    ]
+    return sources, warnings, p_src, q_src
+
+
+def _branch_tables(
+    net: Network, v: ComplexArray, nu: float, kw: float
+) -> tuple[Columns, Columns, list[str], FloatArray]:
+    """The flows at both ends of every line and feeder, a warning for each line over its
+    s_max_kva, and every branch's loss in p.u."""
+    br, ids = net.branches, net.node_id_array
+    yff, yft, ytf, ytt = (re + 1j * im for re, im in branch_parts(br, nu))
+    vf, vt = v[br.f], v[br.t]
+    s_from = vf * (yff * vf + yft * vt).conj()
+    s_to = vt * (ytf * vf + ytt * vt).conj()
+    loss_pu = s_from.real + s_to.real
+    line_loading = 100.0 * np.maximum(np.abs(s_from), np.abs(s_to)) / br.s_max_pu
+    columns: Columns = {
+        "id": br.element_ids,
+        "from": ids[br.f],
+        "to": ids[br.t],
+        "p_from_kw": s_from.real * kw,
+        "q_from_kvar": s_from.imag * kw,
+        "p_to_kw": s_to.real * kw,
+        "q_to_kvar": s_to.imag * kw,
+        "loss_kw": loss_pu * kw,
+    }
+    if not np.isnan(br.s_max_pu).all():
+        columns["loading_pct"] = line_loading
+    lines = {name: values[: br.n_lines] for name, values in columns.items()}
+    feeders = {name: values[br.n_lines :] for name, values in columns.items()}
+    warnings = [
+        f"line {br.ids[k]}: loading {line_loading[k]:.1f} % of s_max_kva"
+        for k in np.flatnonzero(line_loading > 100.0 + 1e-9)
+    ]
+    return lines, feeders, warnings, loss_pu
+
+
+def _implausible_voltage(net: Network, vmag: FloatArray) -> list[str]:
+    """A warning (listed first) when the lowest |V| is far below any operating point."""
+    lowest = int(np.argmin(vmag))
+    if vmag[lowest] >= IMPLAUSIBLE_V_PU:
+        return []
+    return [
+        f"bus {net.node_id_array[lowest]}: |V| = {vmag[lowest]:.4f} p.u., far below any plausible operating point "
+        f"(< {IMPLAUSIBLE_V_PU:g}): most likely a low-voltage solution of the power-flow equations; try "
+        "another start (--init file, flat or dc)"
+    ]
+
+
+def _floor_warning(mismatch_pu: float, tolerance: float, floor_pu: float) -> list[str]:
+    """Why a mismatch above the tolerance was accepted: it stopped at the rounding floor."""
+    if mismatch_pu <= tolerance:
+        return []
+    return [
+        f"converged to {mismatch_pu:.3g} p.u., not the tolerance {tolerance:g} p.u.: the mismatch stopped "
+        f"falling at the rounding floor of this network ({floor_pu:.3g} p.u.: its largest admittance row sums "
+        f"to {floor_pu / np.finfo(float).eps:.3g} p.u., a near-zero impedance, and Y V cannot be computed "
+        "more exactly than machine precision times that)"
+    ]
+
+
+def _secondary_outputs(net: Network, state: State) -> dict[str, Any] | None:
+    """The secondary control's outputs: u_w of the frequency restoration, each u_v."""
+    sec = net.secondary
+    if sec is None:
+        return None
+    return {
+        "u_w": float(devices.secondary_u_w_rad_s(state.theta_rad[sec.node], sec.angle0_rad, sec.ki)),
+        "u_v": {bus: float(state.u_v_pu[k]) for k, bus in enumerate(sec.restore_ids)},
+        "frequency_bus": net.node_ids[sec.node],
+    }

@@ -2,9 +2,10 @@
 
 from __future__ import annotations
 
+import threading
 import time
 from collections.abc import Callable
-from dataclasses import replace
+from dataclasses import dataclass, replace
 from typing import Any
 
 import numpy as np
@@ -81,10 +82,53 @@ def solve(
             results = [solve(part, tol=tol, max_iter=max_iter, on_iteration=on_iteration, init=init) for part in parts]
             return merge(case, parts, results)
     start = time.perf_counter()
-    form = formulation if formulation is not None else Formulation(compile_network(case))
+    if formulation is not None:
+        floor = rounding_floor_pu(formulation)
+        return _solve_on(case, formulation, floor, tol, max_iter, initial, on_iteration, init, start)
+    compiled = case.derived("power_flow", _compile)
+    if not compiled.in_use.acquire(blocking=False):
+        # Another thread solves this case now: Y(nu) is refilled in place, so this one
+        # takes equations of its own.
+        compiled = _compile(case)
+        compiled.in_use.acquire()
+    try:
+        return _solve_on(case, compiled.form, compiled.floor_pu, tol, max_iter, initial, on_iteration, init, start)
+    finally:
+        compiled.in_use.release()
+
+
+@dataclass(frozen=True)
+class _Compiled:
+    """A case's power-flow equations and its rounding floor: per-network constants (the
+    network arrays, Y's and the Jacobian's sparsity patterns), compiled once per case and
+    kept with it (``Case.derived``), so that solving it again only iterates. Solves never
+    change them (load scaling is a sweep's, on its own Formulation); Y(nu) is refilled in
+    place when the frequency changes, which ``in_use`` keeps to one solve at a time."""
+
+    form: Formulation
+    floor_pu: float
+    in_use: threading.Lock
+
+
+def _compile(case: Case) -> _Compiled:
+    form = Formulation(compile_network(case))
+    return _Compiled(form, rounding_floor_pu(form), threading.Lock())
+
+
+def _solve_on(
+    case: Case,
+    form: Formulation,
+    floor: float,
+    tol: float,
+    max_iter: int,
+    initial: State | None,
+    on_iteration: Callable[[int, float], None] | None,
+    init: str,
+    start: float,
+) -> PowerFlowResult:
+    """The Newton iteration on compiled equations, and its result or ConvergenceError."""
     built = time.perf_counter()
     guess = initial.copy() if initial is not None else start_state(form, init)
-    floor = rounding_floor_pu(form)
 
     last: list[tuple[np.ndarray, State]] = []
 
@@ -118,7 +162,8 @@ def solve(
             worst_mismatch=float(abs(outcome.residual[worst])),
         )
     state = state_at(outcome.x)  # the state of the last residual, with what it computed
-    return build_result(form, state, outcome.history, tol, {"build": built - start, "solve": solved - built}, floor)
+    timings = {"build": built - start, "solve": solved - built}
+    return build_result(form, state, outcome.history, tol, timings, floor)
 
 
 def solve_with_q_limits(case: CaseLike, **options: Any) -> PowerFlowResult:
