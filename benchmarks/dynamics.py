@@ -14,15 +14,19 @@ import argparse
 import subprocess
 import sys
 import time
+from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
+import scipy.linalg
 from scipy.integrate import solve_ivp
 
 import mgflow
+from mgflow.cases import synthetic
 from mgflow.dynamics.builder import build_model
 from mgflow.dynamics.events import Event, apply_event
-from mgflow.dynamics.modes import operating_point_modes, state_matrix
+from mgflow.dynamics.modes import operating_point_modes, reduced_state_matrix, reduction, state_matrix
+from mgflow.dynamics.operating_point import accurate_power_flow, power_flow_point
 from mgflow.dynamics.simulate import initial_point, simulate
 from mgflow.dynamics.validate import validate
 from mgflow.opf.optimize import optimize
@@ -51,12 +55,54 @@ def scipy_bdf(model, x0, z0, p, t_end_s):
     return solve_ivp(rhs, (0.0, t_end_s), x0, method="BDF", jac=jac, rtol=1e-8, atol=1e-10)
 
 
+def large_modes(table: Table, sizes: tuple[int, ...], repeat: int) -> None:
+    """``mgflow modes`` in process (power flow, linearisation, reduction, every eigenvalue,
+    the ten listed modes' participation factors: what ``--json`` prints) on synthetic
+    droop islands of n buses and n / 10 units, against its anchor in the same run: LAPACK's
+    eigenvalues alone (scipy.linalg.eigvals, no vectors) of the very reduced dense A it
+    works on. The two are timed in turn, so that a load on the machine hits both alike;
+    the ratio of their CPU seconds (every thread's) is shown too, as a shared machine
+    stretches wall times unevenly."""
+    for n_bus in sizes:
+        model = build_model(synthetic(n_bus, n_bus // 10, seed=1))
+        x, z = power_flow_point(model, accurate_power_flow(model.net.case))
+        a_r = reduced_state_matrix(state_matrix(model, x, z, model.p_nominal), reduction(model))
+        runs: dict[str, Callable[[], object]] = {
+            "modes": lambda model=model: operating_point_modes(model).to_dict(10),
+            "lapack": lambda a_r=a_r: scipy.linalg.eigvals(a_r),
+        }
+        walls: dict[str, list[float]] = {name: [] for name in runs}
+        cpus: dict[str, list[float]] = {name: [] for name in runs}
+        for _ in range(repeat):
+            for name, run in runs.items():
+                wall, cpu = time.perf_counter(), time.process_time()
+                run()
+                walls[name].append(time.perf_counter() - wall)
+                cpus[name].append(time.process_time() - cpu)
+        modes_s, lapack_s = (float(np.median(walls[name])) for name in runs)
+        modes_cpu, lapack_cpu = (float(np.median(cpus[name])) for name in runs)
+        table.add(
+            f"modes in process, synthetic {n_bus} buses / {n_bus // 10} units ({len(a_r)} reduced states; "
+            f"CPU {modes_cpu:.2f} s)",
+            modes_s,
+            "<= 1.5 x anchor" if n_bus >= 1000 else "-",
+            f"LAPACK eigvals of A_r {seconds(lapack_s)} (CPU {lapack_cpu:.2f} s, ratio {modes_cpu / lapack_cpu:.2f})",
+            f"{modes_s / lapack_s:.2f}",
+        )
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__)
     parser.add_argument("--quick", action="store_true", help="fewer repetitions")
+    parser.add_argument("--only-modes", action="store_true", help="the synthetic modes rows alone")
     args = parser.parse_args()
     few = 3 if args.quick else 7
     table = Table()
+    sizes = (100, 300, 1000)
+    if args.only_modes:
+        large_modes(table, sizes, 1 if args.quick else 3)
+        table.print()
+        return
 
     case_path = ROOT / "cases" / "hierarchical_12bus.yaml"
     case = mgflow.load_case(case_path)
@@ -119,6 +165,7 @@ def main() -> None:
         f"plain EOPF {seconds(plain)}",
         f"{with_margin / plain:.1f}",
     )
+    large_modes(table, sizes, 1 if args.quick else 3)
     table.print()
 
 
