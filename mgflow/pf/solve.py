@@ -70,9 +70,10 @@ def solve(
     ``init`` is where the iteration starts (``mgflow.pf.start``: the case's start values,
     flat, or DC angles); ``initial`` warm-starts from an earlier state of the same network
     instead (a sweep's previous point); ``formulation`` reuses an already compiled
-    network. A case of several energised islands is solved island by island. ``case`` may
-    be the path of a case file; ``tol`` (> 0) and ``max_iter`` (>= 1) are checked
-    (ValueError).
+    network; without it the case keeps the equations compiled at its first solve, so that
+    solving it again only iterates. A case of several energised islands is solved island
+    by island. ``case`` may be the path of a case file; ``tol`` (> 0) and ``max_iter``
+    (>= 1) are checked (ValueError).
     """
     case = as_case(case)
     check_settings(tol, max_iter)
