@@ -62,7 +62,9 @@ def large_modes(table: Table, sizes: tuple[int, ...], repeat: int) -> None:
     eigenvalues alone (scipy.linalg.eigvals, no vectors) of the very reduced dense A it
     works on. The two are timed in turn, so that a load on the machine hits both alike;
     the ratio of their CPU seconds (every thread's) is shown too, as a shared machine
-    stretches wall times unevenly."""
+    stretches wall times unevenly. On a machine shared with other work, run it with
+    OPENBLAS_NUM_THREADS=1: OpenBLAS's threads spin waiting for a core and both figures
+    then measure the contention (on 2 loaded cores, 300 buses took 58 s against 1.3 s)."""
     for n_bus in sizes:
         model = build_model(synthetic(n_bus, n_bus // 10, seed=1))
         x, z = power_flow_point(model, accurate_power_flow(model.net.case))
