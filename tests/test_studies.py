@@ -259,9 +259,11 @@ def test_a_scheduler_address_is_checked(tmp_path, address):
 
 
 def test_a_port_that_is_not_dask_fails_within_the_bound(tmp_path, monkeypatch):
+    """An HTTP server where a scheduler should be: exit 6, not a hang. The bound itself is
+    the handshake thread's join (no wall clock here: a loaded machine would fail a clock),
+    shown below with a client that never answers."""
     import http.server
     import threading
-    import time
 
     pytest.importorskip("dask.distributed")
     from mgflow import cluster
@@ -278,14 +280,36 @@ def test_a_port_that_is_not_dask_fails_within_the_bound(tmp_path, monkeypatch):
         path = tmp_path / "s.csv"
         path.write_text("s,V2.p_kw\n0,1.0\n")
         out = tmp_path / "o.csv"
-        start = time.monotonic()
         address = f"tcp://127.0.0.1:{server.server_address[1]}"
         result = cli("batch", CASES / "lab_3dg.yaml", "--scenarios", path, "--out", out, "--scheduler", address)
-        assert time.monotonic() - start < 15.0
         assert result.exit_code == 6 and "cannot reach the Dask scheduler" in result.output
         assert not out.exists()
     finally:
         server.shutdown()
+
+
+def test_a_handshake_that_never_answers_ends_at_the_bound(monkeypatch):
+    """A client that blocks for ever: connect gives up at its join bound with an
+    EnvironmentFaultError that says the bound, and the client is left to its daemon thread."""
+    import threading
+
+    from mgflow import cluster
+    from mgflow.errors import EnvironmentFaultError
+
+    monkeypatch.setattr(cluster, "CONNECT_S", 0.0)
+    never = threading.Event()
+    calls: list[str] = []
+
+    def silent(address: str, timeout: str) -> None:
+        calls.append(timeout)
+        never.wait()
+
+    try:
+        with pytest.raises(EnvironmentFaultError, match=r"at tcp://h:1: no Dask handshake within 5 s"):
+            cluster.connect(silent, "tcp://h:1")
+        assert calls == ["0s"]  # asked once, with Dask's own timeout (which does not bound a handshake)
+    finally:
+        never.set()
 
 
 def test_batch_opf_on_a_case_the_eopf_cannot_take_fails_once(tmp_path):

@@ -28,6 +28,10 @@ _LOADED: dict[tuple[str, str], ca.Function] = {}
 # -O1: half the compile of -O2 on these straight-line functions (pss_3dg 26 -> 14 s), the
 # same speed of a period to within 8 %.
 FLAGS = ("-O1", "-shared", "-fPIC")
+# $MGFLOW_COMPILE_OPT replaces -O1 for a caller whose runs are short (the tests): -O0 compiles
+# the block tangent about 4x faster and evaluates it about 3.5x slower. IEEE arithmetic either
+# way (no -ffast-math), so the values are the same; the flags are part of a library's hash.
+OPT_LEVELS = ("-O0", "-O1", "-O2")
 
 
 def cache_dir() -> Path:
@@ -35,6 +39,15 @@ def cache_dir() -> Path:
     given = os.environ.get("MGFLOW_CACHE_DIR")
     base = Path(given) if given else Path(os.environ.get("XDG_CACHE_HOME", Path.home() / ".cache")) / "mgflow"
     return base / "compiled"
+
+
+def compiler_flags() -> tuple[str, ...]:
+    """FLAGS, with $MGFLOW_COMPILE_OPT's level in place of -O1 when it names one of
+    OPT_LEVELS; an EnvironmentFaultError for any other value."""
+    level = os.environ.get("MGFLOW_COMPILE_OPT", FLAGS[0])
+    if level not in OPT_LEVELS:
+        raise EnvironmentFaultError(f"MGFLOW_COMPILE_OPT: expected one of {', '.join(OPT_LEVELS)}, got {level!r}")
+    return (level, *FLAGS[1:])
 
 
 def ready_cache() -> Path:
@@ -73,7 +86,7 @@ def compile_functions(
     runs, to say so). Each function
     is its own library, so that the compiler runs on as many cores as there are (the block
     tangent, the largest, first) and a change to one recompiles that one alone."""
-    directory = ready_cache()
+    directory, flags = ready_cache(), compiler_flags()
     with tempfile.TemporaryDirectory(prefix="mgflow-") as tmp:
         targets, sources, missing = {}, {}, []
         for function in functions:
@@ -82,7 +95,7 @@ def compile_functions(
             generator.add(function)
             generator.generate(tmp + os.sep)
             code = source.read_bytes()
-            digest = hashlib.sha256(code + " ".join(FLAGS).encode()).hexdigest()[:24]
+            digest = hashlib.sha256(code + " ".join(flags).encode()).hexdigest()[:24]
             targets[function.name()], sources[function.name()] = directory / f"{digest}.so", source
             if not _whole(targets[function.name()]):
                 missing.append((len(code), source, targets[function.name()]))
@@ -90,7 +103,7 @@ def compile_functions(
         if missing and on_compile is not None:
             on_compile()
         with concurrent.futures.ThreadPoolExecutor(max_workers=os.cpu_count() or 1) as pool:
-            list(pool.map(lambda item: _compile(item[1], item[2]), missing))
+            list(pool.map(lambda item: _compile(item[1], item[2], flags), missing))
         compiled = {target for _, _, target in missing}
         loaded = {}
         for function in functions:
@@ -100,7 +113,7 @@ def compile_functions(
             except RuntimeError as exc:  # a cached file whole in size but not a library
                 if target in compiled:
                     raise EnvironmentFaultError(f"the compiled period map {target} does not load: {exc}") from None
-                _compile(sources[name], target, again=True)
+                _compile(sources[name], target, flags, again=True)
                 compiled.add(target)
                 loaded[name] = load_library(name, target)
     return loaded, targets, bool(compiled)
@@ -114,7 +127,7 @@ def load_library(name: str, path: Path) -> ca.Function:
     return _LOADED[key]
 
 
-def _compile(source: Path, target: Path, again: bool = False) -> None:
+def _compile(source: Path, target: Path, flags: tuple[str, ...], again: bool = False) -> None:
     """The library ``target`` from ``source``, unless another process made it meanwhile
     (``again``: even then, the file there being damaged)."""
     compiler = os.environ.get("CC", "gcc")
@@ -132,7 +145,7 @@ def _compile(source: Path, target: Path, again: bool = False) -> None:
         # truncated library for the next one to load.
         partial = target.with_suffix(f".{os.getpid()}.part")
         result = subprocess.run(
-            [compiler, *FLAGS, "-o", str(partial), str(source), "-lm"], capture_output=True, text=True, check=False
+            [compiler, *flags, "-o", str(partial), str(source), "-lm"], capture_output=True, text=True, check=False
         )
         if result.returncode != 0:
             raise EnvironmentFaultError(f"{compiler} could not compile the period map: {result.stderr.strip()[:2000]}")
