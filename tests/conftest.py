@@ -29,6 +29,115 @@ def _compiled_cache(tmp_path_factory: pytest.TempPathFactory):
     mp.undo()
 
 
+# The tests that take longest from an empty cache (seconds per test, measured on 2 workers; most
+# of it their period maps' compiles), by node id prefix, with the case whose map they compile.
+LONG: tuple[tuple[str, float, str], ...] = (
+    ("tests/test_scan.py::test_resonance_3dg_the_switched_orbit", 116.0, "resonance_3dg"),
+    ("tests/test_pss.py::test_the_thesis_resonance_case", 61.0, "resonance_3dg"),
+    ("tests/test_pss.py::test_a_droop_island_from_far", 58.0, "droop_3dg"),
+    ("tests/test_pss.py::test_numbering_the_units_otherwise", 27.0, "droop_3dg"),
+    ("tests/test_pss.py::test_the_thesis_9_unit_system", 43.0, "pss_9dg"),
+    ("tests/test_pss.py::test_a_5_percent_perturbation", 48.0, "pss_9dg"),
+    ("tests/test_pss_methods.py::test_the_methods_reach_the_newton_krylov_orbit_on_pss_9dg", 30.0, "pss_9dg"),
+    ("tests/test_scan.py::test_the_predicted_carrier_pair_is_the_switched_orbits_on_pss_9dg", 6.0, "pss_9dg"),
+    ("tests/test_pss.py::test_the_tangent_is_the_central_difference", 10.0, "pss_3dg"),
+    ("tests/test_pss.py::test_the_switched_fundamentals_approach", 38.0, "pss_3dg carriers"),
+    ("tests/test_pss_methods.py::test_the_tasks_give_the_same_numbers", 37.0, "pss_3dg"),
+    ("tests/test_pss_methods.py::test_compare_methods_writes", 28.0, "pss_3dg"),
+    ("tests/test_pss_methods.py::test_brute_force", 25.0, "pss_3dg"),
+    ("tests/test_pss_methods.py::test_every_method_reaches", 6.0, "pss_3dg"),
+    ("tests/test_harmonics_prediction.py::test_a_droop_islands_carriers", 30.0, "harmonics droop"),
+    ("tests/test_harmonics_prediction.py::test_interleaved_carriers", 19.0, "harmonics interleaved"),
+    ("tests/test_matpower_library.py::test_library_case_solves_matpowers_equations[case_SyntheticUSA.m]", 28.0, ""),
+    ("tests/test_matpower_library.py::test_library_case_solves_matpowers_equations[case_ACTIVSg70k.m]", 20.0, ""),
+    ("tests/test_pss_no_carrier.py::test_pss_without_a_converter", 23.0, "no carrier"),
+    ("tests/test_loop_flux.py::test_a_mode_at_the_margin", 19.0, "loop flux"),
+    ("tests/test_fuzz_cases.py::test_every_number_at_the_edges", 19.0, ""),
+    ("tests/test_docs.py::test_every_documented_mgflow_command_runs_with_its_exit_code[README.md:156]", 18.0, ""),
+    ("tests/test_pss.py::test_an_orbit_that_overflows", 17.0, ""),
+    ("tests/test_pss.py::test_the_averaged_orbit_is_the_power_flow", 6.0, ""),
+    ("tests/test_docs.py::test_every_documented_mgflow_command_runs_with_its_exit_code[docs/pss.md:172]", 11.0, ""),
+)
+# The level the tests compile their period maps at (MGFLOW_COMPILE_OPT, read by
+# mgflow.periodic.compiled): -O0 compiles in about a third of -O1's CPU time and evaluates
+# about 3.5x slower, the values the same to the bit (tests/test_compile_opt.py). A test's run is
+# a few Newton steps and a Floquet block, where the compile dominates; pss_9dg's tests run its
+# map for hundreds of periods and many Phi columns (the perturbation's 300 periods, AD's and
+# ND's Phi, brute force), where -O1's evaluation pays. Every test of one map takes one level, so
+# that the map compiles once.
+SHORT_RUNS_OPT = "-O0"
+OPT_BY_MAP = {"pss_9dg": "-O1"}
+_MAP_OF: dict[str, str] = {}  # node id -> the map of its dealing group, filled at collection
+
+
+@pytest.hookimpl(hookwrapper=True)
+def pytest_runtest_protocol(item: pytest.Item, nextitem: pytest.Item | None):
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setenv("MGFLOW_COMPILE_OPT", OPT_BY_MAP.get(_MAP_OF.get(item.nodeid, ""), SHORT_RUNS_OPT))
+        yield
+
+
+def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item]) -> None:
+    groups = _groups(items)
+    _MAP_OF.update({item.nodeid: key for key, group in groups.items() for item in group})
+    workers = int(os.environ.get("PYTEST_XDIST_WORKER_COUNT", "1"))
+    if workers > 1:
+        items[:] = _dealt(groups, len(items), workers)
+
+
+def _dealt(groups: dict[str, list[pytest.Item]], count: int, workers: int) -> list[pytest.Item]:
+    """The groups as ``workers`` shares in a row, of equal counts: work stealing hands each
+    worker a contiguous share of the collection and steals from the ends of the queues. The
+    long groups are spread over the shares longest first (to the least loaded), so each worker
+    starts on a long test and the short ones are left at the ends for stealing."""
+    cost = {key: sum(_cost_s(item.nodeid) for item in group) for key, group in groups.items()}
+    shares: list[list[pytest.Item]] = [[] for _ in range(workers)]
+    loads = [0.0] * workers
+    size = count // workers
+    for key in sorted(groups, key=lambda k: -cost[k]):
+        room = [k for k in range(workers) if len(shares[k]) + len(groups[key]) <= size] or list(range(workers))
+        k = min(room, key=lambda k: (loads[k], len(shares[k])))
+        shares[k].extend(groups[key])
+        loads[k] += cost[key]
+    return [item for share in shares for item in share]
+
+
+def _cost_s(nodeid: str) -> float:
+    return next((s for prefix, s, _ in LONG if nodeid.startswith(prefix)), 0.0)
+
+
+def _groups(items: list[pytest.Item]) -> dict[str, list[pytest.Item]]:
+    """The items that must run on one worker, in collection order within each group: those of
+    one module sharing a module-scoped fixture (apart, each worker would set it up) and those
+    compiling one map of LONG (apart, one worker would wait for the other's compile). A group
+    is keyed by its map, else by its first item."""
+    parent: dict[str, str] = {}
+
+    def root(key: str) -> str:
+        while parent.setdefault(key, key) != key:
+            key = parent[key]
+        return key
+
+    def join(a: str, b: str) -> None:
+        a, b = root(a), root(b)
+        if a != b:  # a map's name stays the root, so it keys the group
+            parent[b if a.startswith("map:") else a] = a if a.startswith("map:") else b
+
+    for item in items:
+        info = getattr(item, "_fixtureinfo", None)  # a test function's fixtures (none for other items)
+        for name, defs in info.name2fixturedefs.items() if info is not None else ():
+            if defs and defs[-1].scope == "module":
+                join(f"{item.nodeid.split('::')[0]}::{name}", item.nodeid)
+        label = next((m for prefix, _, m in LONG if item.nodeid.startswith(prefix)), "")
+        if label:
+            join(f"map:{label}", item.nodeid)
+    groups: dict[str, list[pytest.Item]] = {}
+    for item in items:
+        key = root(item.nodeid)
+        groups.setdefault(key.removeprefix("map:") if key.startswith("map:") else key, []).append(item)
+    return groups
+
+
 @pytest.fixture(params=SHIPPED)
 def shipped_case(request):
     import mgflow
