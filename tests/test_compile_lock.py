@@ -31,7 +31,9 @@ def test_two_processes_wanting_one_library_run_the_compiler_once(tmp_path):
     runs = [
         subprocess.Popen([sys.executable, "-c", PROGRAM], env=env, stdout=subprocess.PIPE, text=True) for _ in range(2)
     ]
-    outputs = [run.communicate(timeout=120)[0] for run in runs]
+    # a guard against a hang, not a bound on the time: on a loaded machine two imports of casadi
+    # and a compile take minutes
+    outputs = [run.communicate(timeout=900)[0] for run in runs]
     assert [run.returncode for run in runs] == [0, 0]
     expected = 2.0 * __import__("math").sin(0.3) + 0.3**3
     assert all(abs(float(out) - expected) <= 1e-15 for out in outputs)

@@ -348,7 +348,9 @@ def test_workers_are_capped_at_the_chunks_and_end_with_their_parent(tmp_path):
     finally:
         os.kill(parent.pid, signal.SIGKILL)
         parent.wait()
-    deadline = time.monotonic() + 10.0
+    # each worker looks for its parent once a second: the wait ends when they are gone, its
+    # bound only a guard (a loaded machine runs a second's poll late)
+    deadline = time.monotonic() + 120.0
     while time.monotonic() < deadline and any(_alive(pid) for pid in children):
         time.sleep(0.2)
     assert not any(_alive(pid) for pid in children)
