@@ -5,6 +5,12 @@ import sys
 from pathlib import Path
 
 import pytest
+from hypothesis import settings
+
+# No test depends on timing: Hypothesis's per-example deadline (200 ms by default) fails on a
+# loaded machine, so it is off for every property test.
+settings.register_profile("untimed", deadline=None)
+settings.load_profile("untimed")
 
 ROOT = Path(__file__).resolve().parents[1]
 CASES = ROOT / "cases"
@@ -36,6 +42,7 @@ LONG: tuple[tuple[str, float, str], ...] = (
     ("tests/test_pss.py::test_the_thesis_resonance_case", 61.0, "resonance_3dg"),
     ("tests/test_pss.py::test_a_droop_island_from_far", 58.0, "droop_3dg"),
     ("tests/test_pss.py::test_numbering_the_units_otherwise", 27.0, "droop_3dg"),
+    ("tests/test_periodic_model.py::", 60.0, "droop_3dg"),
     ("tests/test_pss.py::test_the_thesis_9_unit_system", 43.0, "pss_9dg"),
     ("tests/test_pss.py::test_a_5_percent_perturbation", 48.0, "pss_9dg"),
     ("tests/test_pss_methods.py::test_the_methods_reach_the_newton_krylov_orbit_on_pss_9dg", 30.0, "pss_9dg"),

@@ -14,7 +14,7 @@ from typing import Any
 import numpy as np
 import pytest
 import yaml
-from conftest import CASES
+from test_pss import droop_3dg_data
 
 import mgflow
 from mgflow.periodic.run import prepare, pss
@@ -29,16 +29,6 @@ print(json.dumps({"x0": result.x0.tobytes().hex(), "mu": result.multipliers.toby
 """
 
 
-def _droop_island() -> dict[str, Any]:
-    """pss_3dg under droop alone at m_f = 100: the units' carriers follow their own angles."""
-    data = yaml.safe_load((CASES / "pss_3dg.yaml").read_text())
-    del data["secondary"]
-    for dg in data["dgs"]:
-        dg["control"] = "droop"
-        dg["converter"]["m_f"] = 100
-    return data
-
-
 def _bits(result: Any) -> dict[str, str]:
     return {"x0": result.x0.tobytes().hex(), "mu": result.multipliers.tobytes().hex()}
 
@@ -47,7 +37,7 @@ def _bits(result: Any) -> dict[str, str]:
 def island(tmp_path_factory: pytest.TempPathFactory) -> tuple[mgflow.Case, dict[str, str]]:
     """The case, and its orbit and multipliers from a process that ran nothing else."""
     path = Path(tmp_path_factory.mktemp("island")) / "island.yaml"
-    path.write_text(yaml.safe_dump(_droop_island()), encoding="utf-8")
+    path.write_text(yaml.safe_dump(droop_3dg_data()), encoding="utf-8")
     out = subprocess.run([sys.executable, "-c", FRESH, str(path)], capture_output=True, text=True, check=True)
     return mgflow.load_case(path), json.loads(out.stdout.splitlines()[-1])
 
