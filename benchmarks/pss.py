@@ -12,6 +12,7 @@ build and compile are reported apart.
 
 from __future__ import annotations
 
+import resource
 import sys
 import time
 from pathlib import Path
@@ -54,6 +55,11 @@ def scipy_period(prep, x0):
     return x
 
 
+def _children_cpu_s() -> float:
+    usage = resource.getrusage(resource.RUSAGE_CHILDREN)
+    return usage.ru_utime + usage.ru_stime
+
+
 def solve_and_floquet(result) -> float:
     return result.timings_s["solve"] + result.timings_s["floquet"]
 
@@ -62,10 +68,13 @@ def thesis_rows(table: Table, name: str, target_pf: str, target_cycles: str) -> 
     """From the power flow and from three cycles, to 1e-10 with 10 multipliers (the solve and
     Floquet phases, built), against the thesis's fastest method on its 9-unit system."""
     case = mgflow.load_case(ROOT / "cases" / f"{name}.yaml")
-    start = time.perf_counter()
+    start, compiler_s = time.perf_counter(), _children_cpu_s()
     prep = prepare(case)
     table.add(f"{name} build + compile (compiles once a machine)", time.perf_counter() - start, "compile <= 20 s")
     table.add("  of which compile in this process", prep.timings_s["compile"], "-")
+    # the compiler's CPU time, the work of the compile: a shared machine's load inflates it far less than the wall time
+    compiler = _children_cpu_s() - compiler_s
+    table.add("  compiler CPU-seconds, all libraries (the compile: at least this over the cores)", compiler, "-")
     runs = [pss(case, init="pf") for _ in range(3)]
     result = sorted(runs, key=solve_and_floquet)[1]
     figure = solve_and_floquet(result)
@@ -76,8 +85,9 @@ def thesis_rows(table: Table, name: str, target_pf: str, target_cycles: str) -> 
         "thesis Table 4.3 DEE 714 s",
         f"{714.0 / figure:.0f}",
     )
-    table.add("  Newton solve", result.timings_s["solve"], "-")
-    table.add("  Floquet", result.timings_s["floquet"], "-")
+    newton_products = sum(result.krylov_iterations)
+    table.add(f"  Newton solve ({newton_products} products in GMRES)", result.timings_s["solve"], "-")
+    table.add(f"  Floquet ({result.products - newton_products} products)", result.timings_s["floquet"], "-")
     table.add("  waveforms and harmonics", result.timings_s["waveforms"], "-")
     cycles = pss(case, init="cycles:3")
     figure = solve_and_floquet(cycles) + cycles.timings_s["init"]
