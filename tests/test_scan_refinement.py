@@ -6,6 +6,8 @@ and the scan's result in the result contract."""
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
+from typing import Any
 
 import numpy as np
 import pytest
@@ -16,11 +18,12 @@ from test_results import _check_contract
 
 import mgflow
 from mgflow.scan.network import scan_network
-from mgflow.scan.resonance import CROSSING_RTOL, REFINE_RTOL, SLOPE_STEP
+from mgflow.scan.resonance import CROSSING_RTOL, MODEL_STEPS, REFINE_RTOL
 from mgflow.scan.roots import SLACK_STEPS, roots
 from mgflow.scan.run import impedances, scan
 
 L_MH, Q_KVAR, V_KV, F_HZ = 2.0, 40.0, 0.4, 50.0
+POINTS_A_RESONANCE = 17  # Z and dZ/df at once: the slope's zero, |Z| there, the two crossings
 
 
 @settings(max_examples=50, deadline=None)
@@ -75,12 +78,9 @@ def test_the_tanks_peak_is_the_closed_form_whatever_the_grid(points: int, r_ohm:
     result = scan(rl_shunt_case(r_ohm, L_MH, Q_KVAR, V_KV, F_HZ), buses=("B1",), f_min_hz=50.0, points=points)
     (peak,) = [r for r in result.resonances if r.kind == "parallel"]
     f0, z0 = _tank_peak(r_ohm)
-    # to REFINE_RTOL where the peak is sharp; a broad one's place the slope's central
-    # difference resolves to about 10 eps / (2 SLOPE_STEP Q^2) only (its round-off over its
-    # curvature), Q ~ w0 L / R
-    q = 2 * math.pi * f0 * L_MH * 1e-3 / r_ohm
-    resolved = 10 * np.finfo(float).eps / (2 * SLOPE_STEP * q * q)
-    assert peak.f_hz == pytest.approx(f0, rel=max(10 * REFINE_RTOL, resolved))
+    # to REFINE_RTOL, broad peaks too: the exact slope's zero is resolved to its round-off
+    # over its curvature, about eps / Q^2 (Q ~ w0 L / R), far below it
+    assert peak.f_hz == pytest.approx(f0, rel=REFINE_RTOL)
     assert peak.z_ohm == pytest.approx(z0, rel=1e-12)
 
 
@@ -117,22 +117,28 @@ def test_the_scan_result_keeps_the_result_contract() -> None:
 def test_the_refinement_asks_for_all_resonances_in_one_solve_a_step(monkeypatch: pytest.MonkeyPatch) -> None:
     """Work, not time: the calls to the solver do not grow with the resonances. Before,
     each point of each resonance was its own call (1676 for these 61 resonances); now the
-    grid, the slopes' ends, each ITP step of the slopes' zeros (at most bisection's count
-    from a grid step to REFINE_RTOL, plus one), |Z| at the peaks, and each step of the
-    half-power crossings (to CROSSING_RTOL)."""
+    grid, each model step of the slopes' zeros (Z and its exact dZ/df from one solve a
+    point, at most MODEL_STEPS), |Z| at the peaks, and each model step of the half-power
+    crossings; and where a model does not settle, ITP's steps (at most bisection's count
+    from a grid step to the tolerance, plus one). The points a resonance asks for: about
+    37 factorizations each with central differences of |Z| (two solves a slope)."""
     import mgflow.scan.run as run
 
     calls: list[int] = []
 
-    def counted(*args: object, **kwargs: object) -> np.ndarray:
-        calls.append(1)
-        return solved(*args, **kwargs)  # type: ignore[arg-type]
+    def counted(function: Callable[..., Any]) -> Callable[..., Any]:
+        def call(sn: Any, nu: np.ndarray, *args: Any, **kwargs: Any) -> Any:
+            calls.append(len(nu))
+            return function(sn, nu, *args, **kwargs)
 
-    solved = run.solved
-    monkeypatch.setattr(run, "solved", counted)
+        return call
+
+    monkeypatch.setattr(run, "solved", counted(run.solved))
+    monkeypatch.setattr(run, "driving_points", counted(run.driving_points))
     result = run.scan(mgflow.load_case(CASES / "hierarchical_12bus.yaml"))
     step = math.log(10_000.0 / 10.0) / 1999  # the default grid's, in log f
-    bound = 3 + (math.ceil(math.log2(2 * step / REFINE_RTOL)) + SLACK_STEPS)
+    bound = 3 + 2 * MODEL_STEPS + (math.ceil(math.log2(2 * step / REFINE_RTOL)) + SLACK_STEPS)
     bound += math.ceil(math.log2(2 * step / CROSSING_RTOL)) + SLACK_STEPS
     assert len(result.resonances) > 40
-    assert len(calls) <= bound  # 62, whatever the count of resonances (the old route: 1676)
+    assert len(calls) <= bound  # whatever the count of resonances (the old route: 1676)
+    assert (sum(calls) - 2000) / len(result.resonances) <= POINTS_A_RESONANCE

@@ -76,6 +76,19 @@ class ScanNetwork:
         return Assembler(self.net)
 
     @functools.cached_property
+    def symmetric(self) -> bool:
+        """Y = Y^T: every element is reciprocal, but a phase shifter (a complex tap) is not."""
+        return bool(np.all(np.imag(self.net.branches.tap) == 0.0))
+
+    @functools.cached_property
+    def open_entries(self) -> tuple[IntArray, IntArray, IntArray]:
+        """The assembler's entries between open nodes (``Assembler.entries``' order) and
+        their row and column among the open nodes."""
+        rows, cols = self.position[self.assembler.rows], self.position[self.assembler.cols]
+        kept = np.flatnonzero((rows >= 0) & (cols >= 0))
+        return kept, rows[kept], cols[kept]
+
+    @functools.cached_property
     def scatters(self) -> tuple[sp.csr_matrix, sp.csr_matrix]:
         """(elements, nodes) for the power loads and the filters: each element adds to its
         node (built once: a refinement asks for one frequency at a time)."""
@@ -151,6 +164,39 @@ def shunts(sn: ScanNetwork, nu: FloatArray, negative: NDArray[np.bool_] | None =
         if element_scatter.shape[0]:
             total += values @ element_scatter
     return total
+
+
+def shunt_derivatives(sn: ScanNetwork, nu: FloatArray) -> ComplexArray:
+    """(frequencies, nodes): d/dnu of ``shunts`` (positive sequence): the power flow's
+    elements' (``Assembler.nodes``), the power loads' and the filters'."""
+    nu_col = nu[:, None]
+    total = sn.assembler.nodes(nu_col, derivative=True)
+    _, db_c = elements.capacitor_admittance_derivative(sn.filter_b_pu)
+    filters = _series_derivative(sn.filter_r_pu, sn.filter_x_pu, nu_col) + 1j * db_c
+    parts = (_power_load_derivatives(sn, nu_col), filters)
+    for values, element_scatter in zip(parts, sn.scatters, strict=True):
+        if element_scatter.shape[0]:
+            total += values @ element_scatter
+    return total
+
+
+def _power_load_derivatives(sn: ScanNetwork, nu_col: FloatArray) -> ComplexArray:
+    """d/dnu of ``_power_loads`` (positive sequence): 0 for the admittance law (no frequency
+    in it); the impedance law's series element seen at nu or, as a capacitor, at 1 / nu."""
+    y = sn.load_y_pu
+    if sn.power_loads_as == "admittance":
+        return np.zeros((len(nu_col), len(y)), dtype=complex)
+    drawing = y != 0.0
+    z = 1.0 / np.where(drawing, y, 1.0)
+    inductive = z.imag >= 0.0
+    seen = np.where(inductive, nu_col, 1.0 / nu_col)
+    chain = np.where(inductive, 1.0, -1.0 / (nu_col * nu_col))  # d(seen)/dnu
+    return np.asarray(np.where(drawing, _series_derivative(z.real, z.imag, seen) * chain, 0.0), dtype=complex)
+
+
+def _series_derivative(r: FloatArray, x: FloatArray, w: FloatArray) -> ComplexArray:
+    g, b = elements.series_admittance_derivative(r, x, w)
+    return np.asarray(g + 1j * b, dtype=complex)
 
 
 def _power_loads(sn: ScanNetwork, nu_col: FloatArray, negative: NDArray[np.bool_] | None) -> ComplexArray:
@@ -234,3 +280,28 @@ def sparse_admittances(
 def admittance_at(sn: ScanNetwork, nu: float, negative: bool = False) -> sp.csc_matrix:
     """The sparse admittance matrix at one nu (``sparse_admittances``)."""
     return next(sparse_admittances(sn, np.array([nu]), np.array([negative])))
+
+
+def driving_points(sn: ScanNetwork, nu: FloatArray, at: IntArray) -> tuple[ComplexArray, ComplexArray]:
+    """(Z, dZ/dnu) in p.u. at nu[j] of the open node at place ``at[j]`` (positive sequence),
+    from one factorization a point: with z = Y^-1 e_k and w = Y^-T e_k (z itself where Y
+    is symmetric), Z_kk = z_k and dZ_kk/dnu = -w^T (dY/dnu) z, summed entry by entry of
+    the element laws' d/dnu (no matrix of dY/dnu is formed)."""
+    m, points = len(sn.open_nodes), np.arange(len(nu))
+    unit = np.zeros((len(nu), m), dtype=complex)
+    unit[points, at] = 1.0
+    if m <= DENSE_MAX:
+        y = admittance_stack(sn, nu)
+        z = np.linalg.solve(y, unit[:, :, None])[:, :, 0]
+        w = z if sn.symmetric else np.linalg.solve(np.swapaxes(y, 1, 2), unit[:, :, None])[:, :, 0]
+    else:
+        z, w = np.empty_like(unit), np.empty_like(unit)
+        for j, matrix in enumerate(sparse_admittances(sn, nu)):
+            lu = scipy.sparse.linalg.splu(matrix)
+            z[j] = lu.solve(unit[j])
+            # Y^T's solve from the same factors (scipy's stubs leave out its trans argument)
+            w[j] = z[j] if sn.symmetric else lu.solve(unit[j], trans="T")  # type: ignore[call-overload]
+    kept, rows, cols = sn.open_entries
+    parts = sn.assembler.branches(nu[:, None], derivative=True)
+    dy = np.hstack([parts.yff, parts.yft, parts.ytf, parts.ytt, shunt_derivatives(sn, nu)])[:, kept]
+    return z[points, at], -np.einsum("pe,pe,pe->p", w[:, rows], dy, z[:, cols])

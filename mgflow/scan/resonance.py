@@ -9,7 +9,7 @@ not reached inside the scan). Every resonance of every bus is refined at once
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -17,13 +17,13 @@ import scipy.optimize
 from numpy.typing import NDArray
 
 from mgflow.devices import switching_bands as switching_bands  # the scan's, re-exported
-from mgflow.network import FloatArray, IntArray
-from mgflow.scan.roots import Batched, roots
+from mgflow.network import ComplexArray, FloatArray, IntArray
+from mgflow.scan.roots import Batched, polished, roots
 
 REFINE_RTOL = 1e-11  # of the resonance frequency: far inside the issue's 0.1 %, and cheap
-SLOPE_STEP = 1e-6  # in log f: the central difference's half-step (truncation ~1e-12, round-off ~1e-10)
 SLOPE_BRACKET = 1e-5  # in log f: around the value search's extremum, far beyond its error
 CROSSING_RTOL = 1e-10  # of the half-power frequencies: Q to about 1e-9 of itself at Q 10
+MODEL_STEPS = 8  # evaluations of the model's steps before a root falls back to the bracketed search
 
 
 @dataclass(frozen=True)
@@ -35,7 +35,8 @@ class Resonance:
     quality: float
 
 
-PairMagnitudes = Batched  # |Z| at f[j] of the grid's column c[j], for every j in one call
+# (Z, dZ/df) at f[j] of the grid's column c[j], for every j in one call
+PairSlopes = Callable[[FloatArray, IntArray], tuple[ComplexArray, ComplexArray]]
 
 
 @dataclass(frozen=True)
@@ -47,19 +48,19 @@ class _Candidates:
     peak: NDArray[np.bool_]
 
 
-def resonances(
-    buses: Sequence[str], f_hz: FloatArray, z_abs: FloatArray, magnitudes: PairMagnitudes
-) -> list[Resonance]:
-    """Every interior extremum of |Z| on the grid (``z_abs``: frequencies by columns, one a
-    bus), refined with ``magnitudes``, bus by bus in grid order. All the resonances are
-    refined together: each step of the refinement is one call for all of them."""
+def resonances(buses: Sequence[str], f_hz: FloatArray, z: ComplexArray, slopes: PairSlopes) -> list[Resonance]:
+    """Every interior extremum of |Z| on the grid (``z``: frequencies by columns, one a
+    bus), refined with ``slopes``, bus by bus in grid order. All the resonances are refined
+    together: each step of the refinement is one call for all of them."""
+    z_abs = np.abs(z)
     found = _candidates(z_abs)
     if not len(found.column):
         return []
-    f0 = _refined(found, f_hz, magnitudes)
-    z0 = magnitudes(f0, found.column)
+    f0 = _refined(found, f_hz, z, slopes)
+    at_peak = slopes(f0, found.column)
+    z0 = np.abs(at_peak[0])
     level = np.where(found.peak, z0 / math.sqrt(2.0), z0 * math.sqrt(2.0))
-    low, high = _crossings(found, f_hz, z_abs, f0, z0, level, magnitudes)
+    low, high = _crossings(found, f_hz, z_abs, f0, at_peak, level, slopes)
     return [
         Resonance(
             buses[found.column[j]],
@@ -88,38 +89,79 @@ def _quality(f0: float, low: float | None, high: float | None) -> float:
     return f0 / (high - low) if high > low else math.inf
 
 
-def _refined(found: _Candidates, f_hz: FloatArray, magnitudes: PairMagnitudes) -> FloatArray:
-    """Each extremum in log f between its two grid neighbours: the zero of the slope's
-    central difference, which places it to about eps / SLOPE_STEP (a search on the values
-    alone places it to about sqrt(eps) of the curvature's scale only), to REFINE_RTOL.
-    Where the slope does not change sign across the bracket (two extrema in one grid step),
-    Brent's search on the values first narrows it."""
+def _smooth(z: ComplexArray, dz: ComplexArray, peak: NDArray[np.bool_]) -> tuple[ComplexArray, ComplexArray]:
+    """(W, dW/df) of the function that is smooth through the resonance, |W| at its minimum
+    there: 1 / Z at a peak of |Z| (a zero of the driving-point admittance's magnitude's
+    slope), Z itself at a valley."""
+    w = np.where(peak, 1.0 / np.where(peak, z, 1.0), z)
+    return w, np.where(peak, -dz * w * w, dz)
+
+
+def _refined(found: _Candidates, f_hz: FloatArray, z: ComplexArray, slopes: PairSlopes) -> FloatArray:
+    """Each extremum between its two grid neighbours: the zero of the exact slope of |W|^2
+    (``_smooth``; the same zero as the slope of |Z|), to REFINE_RTOL, by the secant on that
+    slope from a Gauss-Newton step (W linear: its values on the grid say where to start).
+    Each step is one solve a resonance, Z and its exact dZ/df together. Those the model's
+    steps do not settle fall back to ITP on the slope of |Z| (``_bracketed``)."""
+    i, column, peak = found.index, found.column, found.peak
+    w_before, w_at, w_after = (_smooth(z[k, column], np.zeros(len(k)), peak)[0] for k in (i - 1, i, i + 1))
+    dw_grid = (w_after - w_before) / (f_hz[i + 1] - f_hz[i - 1])
+    start = f_hz[i] - _gauss_newton(w_at, dw_grid)
+
+    def step(f: FloatArray, k: IntArray) -> tuple[FloatArray, FloatArray]:
+        w, dw = _smooth(*slopes(f, column[k]), peak[k])
+        return np.real(np.conj(w) * dw), -_gauss_newton(w, dw)
+
+    half_width = 0.5 * REFINE_RTOL * f_hz[i - 1]
+    f0, _, _, settled = polished(step, start, f_hz[i - 1], f_hz[i + 1], half_width, MODEL_STEPS, secant=True)
+    rest = np.flatnonzero(~settled)
+    if len(rest):
+        f0[rest] = _bracketed(found, rest, f_hz, slopes)
+    return f0
+
+
+def _gauss_newton(w: ComplexArray, dw: ComplexArray) -> FloatArray:
+    """The step to the minimum of |W + dW d| over real d: W taken as linear."""
+    return np.asarray(np.real(np.conj(w) * dw) / (np.abs(dw) ** 2), dtype=float)
+
+
+def _bracketed(found: _Candidates, rows: IntArray, f_hz: FloatArray, slopes: PairSlopes) -> FloatArray:
+    """The extrema ``rows`` between their grid neighbours in log f: the zero of the exact
+    slope of |Z| by ITP (``roots``), to REFINE_RTOL. Where the slope does not change sign
+    across the bracket (two extrema in one grid step), Brent's search on the values first
+    narrows it."""
     sign = np.where(found.peak, -1.0, 1.0)  # the objective sign |Z|: a minimum at each
 
     def objective(log_f: FloatArray, which: IntArray) -> FloatArray:
-        return np.asarray(sign[which] * magnitudes(np.exp(log_f), found.column[which]), dtype=float)
+        return np.asarray(sign[which] * np.abs(slopes(np.exp(log_f), found.column[which])[0]), dtype=float)
 
     def slope(log_f: FloatArray, which: IntArray) -> FloatArray:
-        ahead, behind = np.split(objective(np.r_[log_f + SLOPE_STEP, log_f - SLOPE_STEP], np.r_[which, which]), 2)
-        return np.asarray(ahead - behind, dtype=float)
+        f = np.exp(log_f)
+        z, dz = slopes(f, found.column[which])
+        return np.asarray(sign[which] * f * np.real(np.conj(z) * dz) / np.abs(z), dtype=float)
 
-    everyone = np.arange(len(found.column))
-    low, high = np.log(f_hz[found.index - 1]), np.log(f_hz[found.index + 1])
-    a, b = low + SLOPE_STEP, high - SLOPE_STEP
-    s_a, s_b = np.split(slope(np.r_[a, b], np.r_[everyone, everyone]), 2)
+    index = found.index[rows]
+    low, high = np.log(f_hz[index - 1]), np.log(f_hz[index + 1])
+    a, b = low.copy(), high.copy()
+    s_a, s_b = np.split(slope(np.r_[a, b], np.r_[rows, rows]), 2)
     log_f = np.full(len(a), np.nan)
     for j in np.flatnonzero(s_a * s_b >= 0.0):
-        a[j], b[j], s_a[j], s_b[j], log_f[j] = _narrowed(low[j], high[j], int(j), objective, slope)
-    rows = np.flatnonzero(np.isnan(log_f))
-    if len(rows):
-        log_f[rows] = roots(
-            lambda u, k: slope(u, rows[k]), a[rows], b[rows], s_a[rows], s_b[rows], np.full(len(rows), REFINE_RTOL / 2)
+        a[j], b[j], s_a[j], s_b[j], log_f[j] = _narrowed(low[j], high[j], int(rows[j]), objective, slope)
+    left = np.flatnonzero(np.isnan(log_f))
+    if len(left):
+        log_f[left] = roots(
+            lambda u, k: slope(u, rows[left[k]]),
+            a[left],
+            b[left],
+            s_a[left],
+            s_b[left],
+            np.full(len(left), REFINE_RTOL / 2),
         )
     return np.asarray(np.exp(log_f), dtype=float)
 
 
 def _narrowed(
-    low: float, high: float, j: int, objective: PairMagnitudes, slope: PairMagnitudes
+    low: float, high: float, j: int, objective: Batched, slope: Batched
 ) -> tuple[float, float, float, float, float]:
     """Two extrema in one grid step: the bracket of SLOPE_BRACKET around the values'
     minimum (Brent's search), the slope at its ends and nan; or, where the slope still does
@@ -143,14 +185,15 @@ def _crossings(
     f_hz: FloatArray,
     z_abs: FloatArray,
     f0: FloatArray,
-    z0: FloatArray,
+    at_peak: tuple[ComplexArray, ComplexArray],
     level: FloatArray,
-    magnitudes: PairMagnitudes,
+    slopes: PairSlopes,
 ) -> tuple[list[float | None], list[float | None]]:
     """Each resonance's half-power frequencies below and above it (None where |Z| does not
     reach the level inside the scan): the first crossing along the grid away from the
     refined extremum (not its grid point: on a coarse grid a sharp peak's nearest grid
     value can lie below the half-power level itself), to CROSSING_RTOL of itself."""
+    z0 = np.abs(at_peak[0])
     brackets: list[tuple[int, int, float, float, float, float]] = []  # (side, j, a, b, |Z|(a), |Z|(b))
     for j, column in enumerate(found.column):
         below, above = f_hz < f0[j], f_hz > f0[j]
@@ -168,17 +211,56 @@ def _crossings(
         return found_at
     side_of, rows = (np.array([bracket[i] for bracket in brackets], dtype=np.int64) for i in (0, 1))
     a, b, z_a, z_b = (np.array([bracket[i] for bracket in brackets]) for i in (2, 3, 4, 5))
-    at = roots(
-        lambda f, k: magnitudes(f, found.column[rows[k]]) - level[rows[k]],
-        a,
-        b,
-        z_a - level[rows],
-        z_b - level[rows],
-        0.5 * CROSSING_RTOL * np.minimum(a, b),
-    )
+    at = _crossed(side_of, rows, found, f0, at_peak, level, slopes, (a, b))
+    rest = np.flatnonzero(np.isnan(at))
+    if len(rest):
+        at[rest] = roots(
+            lambda f, k: np.abs(slopes(f, found.column[rows[rest[k]]])[0]) - level[rows[rest[k]]],
+            a[rest],
+            b[rest],
+            z_a[rest] - level[rows[rest]],
+            z_b[rest] - level[rows[rest]],
+            0.5 * CROSSING_RTOL * np.minimum(a[rest], b[rest]),
+        )
     for side, row, f in zip(side_of, rows, at, strict=True):
         found_at[side][row] = float(f)
     return found_at
+
+
+def _crossed(
+    side_of: IntArray,
+    rows: IntArray,
+    found: _Candidates,
+    f0: FloatArray,
+    at_peak: tuple[ComplexArray, ComplexArray],
+    level: FloatArray,
+    slopes: PairSlopes,
+    ends: tuple[FloatArray, FloatArray],
+) -> FloatArray:
+    """The crossings of |Z| with ``level`` in their brackets ``ends``, a resonance's side
+    each (0 below f0): the steps of |W + dW d|^2 = |W|'s level (``_smooth``: W nearly
+    linear, the quadratic's root nearest, where it has one, else Newton's on |W|^2), from
+    the extremum's own W and dW/df; nan where they do not settle (``polished``)."""
+    peak, column = found.peak[rows], found.column[rows]
+    target = np.where(peak, 1.0 / level[rows] ** 2, level[rows] ** 2)  # |W|^2 at the crossing
+    below = side_of == 0
+    w0, dw0 = (v[rows] for v in _smooth(*at_peak, found.peak))
+    alpha, beta = np.abs(dw0) ** 2, np.real(np.conj(w0) * dw0)
+    root = np.sqrt(np.maximum(beta * beta - alpha * (np.abs(w0) ** 2 - target), 0.0))
+    start = f0[rows] + (-beta + np.where(below, -root, root)) / alpha
+
+    def step(f: FloatArray, k: IntArray) -> tuple[FloatArray, FloatArray]:
+        w, dw = _smooth(*slopes(f, column[k]), peak[k])
+        gap = np.abs(w) ** 2 - target[k]
+        a2, b1 = np.abs(dw) ** 2, np.real(np.conj(w) * dw)
+        disc = b1 * b1 - a2 * gap
+        nearest = -gap / (b1 + np.copysign(np.sqrt(np.maximum(disc, 0.0)), b1))
+        d = np.where(disc >= 0.0, nearest, -gap / (2.0 * b1))
+        return np.where(below[k], -gap, gap), d  # negative below the crossing: |W| rises away from f0
+
+    low, high = np.minimum(*ends), np.maximum(*ends)
+    at, _, _, _ = polished(step, start, low, high, 0.5 * CROSSING_RTOL * low, MODEL_STEPS)
+    return at
 
 
 def near(order: float, bands: list[tuple[int, int]], tolerance: float) -> list[int]:

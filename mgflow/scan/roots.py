@@ -8,6 +8,7 @@ from __future__ import annotations
 from collections.abc import Callable
 
 import numpy as np
+from numpy.typing import NDArray
 
 from mgflow.network import FloatArray, IntArray
 
@@ -74,3 +75,51 @@ def _itp_point(
     truncated = np.where(delta <= np.abs(middle - falsi), falsi + sigma * delta, middle)
     x = np.where(np.abs(truncated - middle) <= radius, truncated, middle - sigma * radius)
     return np.asarray(np.clip(x, np.minimum(a, b) + eps, np.maximum(a, b) - eps), dtype=float)
+
+
+Steps = Callable[[FloatArray, IntArray], tuple[FloatArray, FloatArray]]  # (residual, model step) at x[j] of idx[j]
+
+
+def polished(
+    step: Steps,
+    start: FloatArray,
+    low: FloatArray,
+    high: FloatArray,
+    half_width: FloatArray,
+    max_steps: int,
+    secant: bool = False,
+) -> tuple[FloatArray, FloatArray, FloatArray, NDArray[np.bool_]]:
+    """For each j, a root of a residual in [low[j], high[j]] (negative below the root,
+    positive above) by a model's steps from ``start[j]``, all in lockstep: ``step(x, idx)``
+    gives the residual at x[k] of the roots idx[k] and the step its model takes from there
+    (a Newton step); with ``secant``, every step after the first is the secant's through
+    the last two residuals instead. A step that leaves the bracket the values keep is a
+    bisection. Done where a step is at most half_width[j]: the root is x plus that step
+    (superlinear steps: the step is the error's measure). Returns (root, the bracket's
+    ends, and which converged within ``max_steps`` evaluations: the others keep nan and
+    their bracket, for a method with a guarantee)."""
+    a, b = np.array(low, dtype=float), np.array(high, dtype=float)
+    x = np.asarray(start, dtype=float)
+    x = np.where(np.isfinite(x), np.clip(x, a, b), 0.5 * (a + b))  # no start: the middle
+    root = np.full(len(x), np.nan)
+    last_x, last_r = np.full(len(x), np.nan), np.full(len(x), np.nan)
+    open_ = np.arange(len(x))
+    for _ in range(max_steps):
+        if not len(open_):
+            break
+        at = x[open_]
+        r, d = (np.asarray(v, dtype=float) for v in step(at, open_))
+        a[open_[r < 0.0]] = at[r < 0.0]
+        b[open_[r > 0.0]] = at[r > 0.0]
+        if secant:
+            with np.errstate(divide="ignore", invalid="ignore"):  # no last point yet: nan
+                slope = (r - last_r[open_]) / (at - last_x[open_])
+            d = np.where(np.isfinite(slope) & (slope > 0.0), -r / slope, d)
+            last_x[open_], last_r[open_] = at, r
+        ahead = at + d
+        inside = np.isfinite(ahead) & (ahead >= a[open_]) & (ahead <= b[open_])
+        done = (r == 0.0) | (inside & (np.abs(d) <= half_width[open_]))
+        root[open_[done]] = np.where(r[done] == 0.0, at[done], ahead[done])
+        x[open_] = np.where(inside, ahead, 0.5 * (a[open_] + b[open_]))
+        open_ = open_[~done]
+    return root, a, b, np.isfinite(root)

@@ -18,7 +18,7 @@ from mgflow.errors import CaseError
 from mgflow.network import ComplexArray, FloatArray, IntArray
 from mgflow.results import FileContent, KeyedTable, ResultMethods, columns_csv, rows_csv, to_json
 from mgflow.scan.harmonics import HarmonicPrediction, predict_harmonics
-from mgflow.scan.network import DENSE_MAX, POWER_LOAD_LAWS, ScanNetwork, scan_network, solved
+from mgflow.scan.network import DENSE_MAX, POWER_LOAD_LAWS, ScanNetwork, driving_points, scan_network, solved
 from mgflow.scan.resonance import Resonance, log_grid, near, resonances, switching_bands
 
 UNITS = ("passive", "closed-loop")
@@ -183,7 +183,7 @@ def scan(
     z = z_of(f_hz, chosen, chosen)
     gridded = time.perf_counter()
     names = [sn.net.node_ids[i] for i in chosen]
-    found = resonances(names, f_hz, np.abs(z), lambda f, column: np.abs(z_at(f, chosen[column])))
+    found = resonances(names, f_hz, z, lambda f, column: z_at(f, chosen[column]))
     refined = time.perf_counter()
     found, notes = _pole_left_out(found, pole_hz)
     if sn.per_unit:
@@ -283,7 +283,9 @@ def _band_warnings(
 
 
 ImpedanceFunction = Callable[[FloatArray, np.ndarray, np.ndarray], ComplexArray]
-PairImpedances = Callable[[FloatArray, IntArray], ComplexArray]  # Z_kk at f[j] of node nodes[j]
+# (Z_kk, dZ_kk/df) at f[j] of node nodes[j]
+PairImpedances = Callable[[FloatArray, IntArray], tuple[ComplexArray, ComplexArray]]
+DIFFERENCE_STEP = 1e-7  # relative: dZ/df by a central difference where no exact one is written
 
 
 def _passive(sn: ScanNetwork, f_nom_hz: float) -> ImpedanceFunction:
@@ -298,26 +300,33 @@ def _passive(sn: ScanNetwork, f_nom_hz: float) -> ImpedanceFunction:
 
 
 def _passive_pairs(sn: ScanNetwork, f_nom_hz: float) -> PairImpedances:
-    """Z_kk at positive frequencies, a node each (the resonances' refinement): each its own
-    right-hand side, all in one batched solve."""
+    """Z_kk and its exact dZ_kk/df at positive frequencies, a node each (the resonances'
+    refinement): one factorization a point, the points in one batched call."""
     chunk = _chunk(_entries(sn, 1))
 
-    def z_at(f_hz: FloatArray, nodes: IntArray) -> ComplexArray:
+    def z_at(f_hz: FloatArray, nodes: IntArray) -> tuple[ComplexArray, ComplexArray]:
         f = np.asarray(f_hz, dtype=float)
-        return np.concatenate([pair_impedances(sn, f[part] / f_nom_hz, nodes[part]) for part in _pieces(len(f), chunk)])
+        parts = [pair_impedances(sn, f[part] / f_nom_hz, nodes[part]) for part in _pieces(len(f), chunk)]
+        z, dz_dnu = (np.concatenate([part[i] for part in parts]) for i in (0, 1))
+        return z, dz_dnu / f_nom_hz
 
     return z_at
 
 
 def _pairs_by_node(z_of: ImpedanceFunction) -> PairImpedances:
-    """Z_kk at frequencies a node each, from ``z_of``: one call a node."""
+    """Z_kk at frequencies a node each, from ``z_of``, one call a node, and dZ_kk/df by a
+    central difference of DIFFERENCE_STEP (the closed loop has no written derivative)."""
 
-    def z_at(f_hz: FloatArray, nodes: IntArray) -> ComplexArray:
-        out = np.zeros(len(f_hz), dtype=complex)
+    def z_at(f_hz: FloatArray, nodes: IntArray) -> tuple[ComplexArray, ComplexArray]:
+        f = np.asarray(f_hz, dtype=float)
+        steps = (1.0, 1.0 + DIFFERENCE_STEP, 1.0 - DIFFERENCE_STEP)
+        out = np.zeros((3, len(f)), dtype=complex)
         for node in np.unique(nodes):
             at = nodes == node
-            out[at] = z_of(np.asarray(f_hz)[at], np.array([node]), np.array([node]))[:, 0]
-        return out
+            out[:, at] = z_of(np.concatenate([f[at] * s for s in steps]), np.array([node]), np.array([node]))[
+                :, 0
+            ].reshape(3, -1)
+        return out[0], (out[1] - out[2]) / (2.0 * DIFFERENCE_STEP * f)
 
     return z_at
 
@@ -403,19 +412,17 @@ def impedances(
     return np.asarray(out * scale[None, :], dtype=complex)
 
 
-def pair_impedances(sn: ScanNetwork, nu: FloatArray, nodes: IntArray) -> ComplexArray:
-    """(points,): Z_kk of node ``nodes[j]`` at nu[j] (positive sequence), as ``impedances``
-    gives it; 0 where the node is shorted."""
+def pair_impedances(sn: ScanNetwork, nu: FloatArray, nodes: IntArray) -> tuple[ComplexArray, ComplexArray]:
+    """(points,) each: Z_kk of node ``nodes[j]`` at nu[j] (positive sequence), as
+    ``impedances`` gives it, and its exact dZ_kk/dnu (``driving_points``); 0 where the node
+    is shorted."""
     at = sn.position[nodes]
     kept = np.flatnonzero(at >= 0)
-    out = np.zeros(len(nodes), dtype=complex)
-    if not len(kept):
-        return out
-    unit = np.zeros((len(kept), len(sn.open_nodes), 1), dtype=complex)
-    unit[np.arange(len(kept)), at[kept], 0] = 1.0
-    out[kept] = solved(sn, nu[kept], unit)[np.arange(len(kept)), at[kept], 0]
+    z, dz = np.zeros(len(nodes), dtype=complex), np.zeros(len(nodes), dtype=complex)
+    if len(kept):
+        z[kept], dz[kept] = driving_points(sn, nu[kept], at[kept])
     scale = np.sqrt(sn.z_reported[nodes] * sn.z_reported[nodes])  # as impedances' Z_ij scale
-    return np.asarray(out * scale, dtype=complex)
+    return np.asarray(z * scale, dtype=complex), np.asarray(dz * scale, dtype=complex)
 
 
 def _chosen(sn: ScanNetwork, buses: tuple[str, ...] | None, option: str = "--bus") -> np.ndarray:
