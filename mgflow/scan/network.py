@@ -21,6 +21,7 @@ README):
 from __future__ import annotations
 
 import functools
+import itertools
 from collections.abc import Iterator
 from dataclasses import dataclass
 
@@ -81,12 +82,15 @@ class ScanNetwork:
         return bool(np.all(np.imag(self.net.branches.tap) == 0.0))
 
     @functools.cached_property
-    def open_entries(self) -> tuple[IntArray, IntArray, IntArray]:
-        """The assembler's entries between open nodes (``Assembler.entries``' order) and
-        their row and column among the open nodes."""
-        rows, cols = self.position[self.assembler.rows], self.position[self.assembler.cols]
-        kept = np.flatnonzero((rows >= 0) & (cols >= 0))
-        return kept, rows[kept], cols[kept]
+    def fill_order(self) -> tuple[IntArray, SparsePattern]:
+        """Each open node's place in a fill-reducing order (SuperLU's column order for the
+        pattern, COLAMD's, which depends on the pattern only) and the pattern in it: the
+        refinement's one-point factorizations then skip the ordering (about 40 % of each)."""
+        first = scipy.sparse.linalg.splu(next(sparse_admittances(self, np.ones(1))))
+        place = np.empty(len(self.open_nodes), dtype=np.int64)
+        place[first.perm_c] = np.arange(len(place))
+        position = np.where(self.position >= 0, place[np.maximum(self.position, 0)], -1)
+        return place, self.assembler.pattern(position, column_major=True)
 
     @functools.cached_property
     def scatters(self) -> tuple[sp.csr_matrix, sp.csr_matrix]:
@@ -254,12 +258,12 @@ SPARSE_CHUNK = 128  # frequencies whose entries are formed at once (about 10 MB 
 
 
 def sparse_admittances(
-    sn: ScanNetwork, nu: FloatArray, negative: NDArray[np.bool_] | None = None
+    sn: ScanNetwork, nu: FloatArray, negative: NDArray[np.bool_] | None = None, pattern: SparsePattern | None = None
 ) -> Iterator[sp.csc_matrix]:
     """The sparse admittance matrix at each nu, shorted nodes removed (large networks): the
-    pattern built once, the element laws evaluated for a chunk of frequencies at once and
-    summed into it by one sparse product."""
-    pattern = sn.pattern
+    pattern (default: the open nodes in their order) built once, the element laws evaluated
+    for a chunk of frequencies at once and summed into it by one sparse product."""
+    pattern = sn.pattern if pattern is None else pattern
     for start in range(0, len(nu), SPARSE_CHUNK):
         part = slice(start, start + SPARSE_CHUNK)
         parts = sn.assembler.branches(nu[part, None])
@@ -285,23 +289,45 @@ def admittance_at(sn: ScanNetwork, nu: float, negative: bool = False) -> sp.csc_
 def driving_points(sn: ScanNetwork, nu: FloatArray, at: IntArray) -> tuple[ComplexArray, ComplexArray]:
     """(Z, dZ/dnu) in p.u. at nu[j] of the open node at place ``at[j]`` (positive sequence),
     from one factorization a point: with z = Y^-1 e_k and w = Y^-T e_k (z itself where Y
-    is symmetric), Z_kk = z_k and dZ_kk/dnu = -w^T (dY/dnu) z, summed entry by entry of
-    the element laws' d/dnu (no matrix of dY/dnu is formed)."""
+    is symmetric), Z_kk = z_k and dZ_kk/dnu = -w^T (dY/dnu) z (``_quadratic``); SPARSE_CHUNK
+    points at a time, so that their solutions stay in cache for the sums."""
+    if len(nu) > SPARSE_CHUNK:
+        parts = [
+            driving_points(sn, nu[k : k + SPARSE_CHUNK], at[k : k + SPARSE_CHUNK])
+            for k in range(0, len(nu), SPARSE_CHUNK)
+        ]
+        return np.concatenate([p[0] for p in parts]), np.concatenate([p[1] for p in parts])
     m, points = len(sn.open_nodes), np.arange(len(nu))
-    unit = np.zeros((len(nu), m), dtype=complex)
-    unit[points, at] = 1.0
     if m <= DENSE_MAX:
+        unit = np.zeros((len(nu), m, 1), dtype=complex)
+        unit[points, at, 0] = 1.0
         y = admittance_stack(sn, nu)
-        z = np.linalg.solve(y, unit[:, :, None])[:, :, 0]
-        w = z if sn.symmetric else np.linalg.solve(np.swapaxes(y, 1, 2), unit[:, :, None])[:, :, 0]
+        z = np.linalg.solve(y, unit)[:, :, 0]
+        w = z if sn.symmetric else np.linalg.solve(np.swapaxes(y, 1, 2), unit)[:, :, 0]
     else:
-        z, w = np.empty_like(unit), np.empty_like(unit)
-        for j, matrix in enumerate(sparse_admittances(sn, nu)):
-            lu = scipy.sparse.linalg.splu(matrix)
-            z[j] = lu.solve(unit[j])
+        place, pattern = sn.fill_order
+        z, w = np.empty((len(nu), m), dtype=complex), np.empty((len(nu), m), dtype=complex)
+        for j, matrix in enumerate(sparse_admittances(sn, nu, pattern=pattern)):
+            lu = scipy.sparse.linalg.splu(matrix, permc_spec="NATURAL")  # already in fill order
+            rhs = np.zeros(m, dtype=complex)
+            rhs[place[at[j]]] = 1.0
+            z[j] = lu.solve(rhs)[place]
             # Y^T's solve from the same factors (scipy's stubs leave out its trans argument)
-            w[j] = z[j] if sn.symmetric else lu.solve(unit[j], trans="T")  # type: ignore[call-overload]
-    kept, rows, cols = sn.open_entries
+            w[j] = z[j] if sn.symmetric else lu.solve(rhs, trans="T")[place]  # type: ignore[call-overload]
+    return z[points, at], -_quadratic(sn, nu, w, z)
+
+
+def _quadratic(sn: ScanNetwork, nu: FloatArray, w: ComplexArray, z: ComplexArray) -> ComplexArray:
+    """w^T (dY/dnu) z at each nu, summed element by element of their laws' d/dnu (no matrix
+    of dY/dnu is formed): each branch's two-port between its ends, each node's elements to
+    ground."""
+    br, position = sn.net.branches, sn.position
+    ends = position[br.f], position[br.t]
     parts = sn.assembler.branches(nu[:, None], derivative=True)
-    dy = np.hstack([parts.yff, parts.yft, parts.ytf, parts.ytt, shunt_derivatives(sn, nu)])[:, kept]
-    return z[points, at], -np.einsum("pe,pe,pe->p", w[:, rows], dy, z[:, cols])
+    total = np.einsum("pn,pn,pn->p", w, shunt_derivatives(sn, nu)[:, sn.open_nodes], z)
+    pairs = itertools.product(ends, ends)  # ff, ft, tf, tt
+    for part, (rows, cols) in zip((parts.yff, parts.yft, parts.ytf, parts.ytt), pairs, strict=True):
+        k = np.flatnonzero((rows >= 0) & (cols >= 0))
+        values = np.broadcast_to(part, (len(nu), len(br.ids)))[:, k]
+        total += np.einsum("pe,pe,pe->p", w[:, rows[k]], values, z[:, cols[k]])
+    return np.asarray(total, dtype=complex)

@@ -106,14 +106,16 @@ def _refined(found: _Candidates, f_hz: FloatArray, z: ComplexArray, slopes: Pair
     i, column, peak = found.index, found.column, found.peak
     w_before, w_at, w_after = (_smooth(z[k, column], np.zeros(len(k)), peak)[0] for k in (i - 1, i, i + 1))
     dw_grid = (w_after - w_before) / (f_hz[i + 1] - f_hz[i - 1])
-    start = f_hz[i] - _gauss_newton(w_at, dw_grid)
+    first = -_gauss_newton(w_at, dw_grid)
+    inside = np.abs(first) < np.minimum(f_hz[i] - f_hz[i - 1], f_hz[i + 1] - f_hz[i])
+    start = np.where(inside, f_hz[i] + first, f_hz[i])  # else the grid's extremum itself
 
     def step(f: FloatArray, k: IntArray) -> tuple[FloatArray, FloatArray]:
         w, dw = _smooth(*slopes(f, column[k]), peak[k])
         return np.real(np.conj(w) * dw), -_gauss_newton(w, dw)
 
     half_width = 0.5 * REFINE_RTOL * f_hz[i - 1]
-    f0, _, _, settled = polished(step, start, f_hz[i - 1], f_hz[i + 1], half_width, MODEL_STEPS, secant=True)
+    f0, settled = polished(step, start, f_hz[i - 1], f_hz[i + 1], half_width, MODEL_STEPS, secant=True)
     rest = np.flatnonzero(~settled)
     if len(rest):
         f0[rest] = _bracketed(found, rest, f_hz, slopes)
@@ -259,7 +261,7 @@ def _crossed(
         return np.where(below[k], -gap, gap), d  # negative below the crossing: |W| rises away from f0
 
     low, high = np.minimum(*ends), np.maximum(*ends)
-    at, _, _, _ = polished(step, start, low, high, 0.5 * CROSSING_RTOL * low, MODEL_STEPS)
+    at, _ = polished(step, start, low, high, 0.5 * CROSSING_RTOL * low, MODEL_STEPS, order=2.0)
     return at
 
 
