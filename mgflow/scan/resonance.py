@@ -56,11 +56,12 @@ def resonances(buses: Sequence[str], f_hz: FloatArray, z: ComplexArray, slopes: 
     found = _candidates(z_abs)
     if not len(found.column):
         return []
-    f0 = _refined(found, f_hz, z, slopes)
+    curvature = _curvature(found, f_hz, z)
+    f0 = _refined(found, f_hz, z, slopes, curvature)
     at_peak = slopes(f0, found.column)
     z0 = np.abs(at_peak[0])
     level = np.where(found.peak, z0 / math.sqrt(2.0), z0 * math.sqrt(2.0))
-    low, high = _crossings(found, f_hz, z_abs, f0, at_peak, level, slopes)
+    low, high = _crossings(found, f_hz, z_abs, f0, at_peak, level, slopes, curvature)
     return [
         Resonance(
             buses[found.column[j]],
@@ -97,22 +98,26 @@ def _smooth(z: ComplexArray, dz: ComplexArray, peak: NDArray[np.bool_]) -> tuple
     return w, np.where(peak, -dz * w * w, dz)
 
 
-def _refined(found: _Candidates, f_hz: FloatArray, z: ComplexArray, slopes: PairSlopes) -> FloatArray:
+def _refined(
+    found: _Candidates, f_hz: FloatArray, z: ComplexArray, slopes: PairSlopes, curvature: ComplexArray
+) -> FloatArray:
     """Each extremum between its two grid neighbours: the zero of the exact slope of |W|^2
     (``_smooth``; the same zero as the slope of |Z|), to REFINE_RTOL, by the secant on that
-    slope from a Gauss-Newton step (W linear: its values on the grid say where to start).
-    Each step is one solve a resonance, Z and its exact dZ/df together. Those the model's
-    steps do not settle fall back to ITP on the slope of |Z| (``_bracketed``)."""
+    slope after a Newton step (its second derivative from the grid's ``curvature``), from
+    the minimum of |W| on the grid's parabola through three points. Each step is one solve a
+    resonance, Z and its exact dZ/df together. Those the model's steps do not settle fall
+    back to ITP on the slope of |Z| (``_bracketed``)."""
     i, column, peak = found.index, found.column, found.peak
-    w_before, w_at, w_after = (_smooth(z[k, column], np.zeros(len(k)), peak)[0] for k in (i - 1, i, i + 1))
-    dw_grid = (w_after - w_before) / (f_hz[i + 1] - f_hz[i - 1])
-    first = -_gauss_newton(w_at, dw_grid)
-    inside = np.abs(first) < np.minimum(f_hz[i] - f_hz[i - 1], f_hz[i + 1] - f_hz[i])
-    start = np.where(inside, f_hz[i] + first, f_hz[i])  # else the grid's extremum itself
+    w_at, dw_at = _grid_parabola(found, f_hz, z, curvature)
+    t = -_gauss_newton(w_at, dw_at)
+    for _ in range(PARABOLA_STEPS):  # Newton's on the parabola's slope of |W|^2: no solves
+        t -= _newton(w_at + (dw_at + curvature * t) * t, dw_at + 2.0 * curvature * t, curvature)
+    inside = np.isfinite(t) & (f_hz[i - 1] < f_hz[i] + t) & (f_hz[i] + t < f_hz[i + 1])
+    start = np.where(inside, f_hz[i] + t, f_hz[i])  # else the grid's extremum itself
 
     def step(f: FloatArray, k: IntArray) -> tuple[FloatArray, FloatArray]:
         w, dw = _smooth(*slopes(f, column[k]), peak[k])
-        return np.real(np.conj(w) * dw), -_gauss_newton(w, dw)
+        return np.real(np.conj(w) * dw), -_newton(w, dw, curvature[k])
 
     half_width = 0.5 * REFINE_RTOL * f_hz[i - 1]
     f0, settled = polished(step, start, f_hz[i - 1], f_hz[i + 1], half_width, MODEL_STEPS, secant=True)
@@ -120,6 +125,36 @@ def _refined(found: _Candidates, f_hz: FloatArray, z: ComplexArray, slopes: Pair
     if len(rest):
         f0[rest] = _bracketed(found, rest, f_hz, slopes)
     return f0
+
+
+PARABOLA_STEPS = 4  # Newton's on the grid's parabola (no solves): from its Gauss-Newton point
+
+
+def _grid_parabola(
+    found: _Candidates, f_hz: FloatArray, z: ComplexArray, curvature: ComplexArray
+) -> tuple[ComplexArray, ComplexArray]:
+    """W and dW/df at each candidate's grid point from the parabola through its three."""
+    i, column = found.index, found.column
+    w_at, w_after = (_smooth(z[k, column], np.zeros(len(k)), found.peak)[0] for k in (i, i + 1))
+    h_after = f_hz[i + 1] - f_hz[i]
+    return w_at, (w_after - w_at) / h_after - curvature * h_after
+
+
+def _curvature(found: _Candidates, f_hz: FloatArray, z: ComplexArray) -> ComplexArray:
+    """Half W's second derivative (``_smooth``) at each candidate, from the parabola
+    through its three grid points: the models' second-order term."""
+    i, column = found.index, found.column
+    w_before, w_at, w_after = (_smooth(z[k, column], np.zeros(len(k)), found.peak)[0] for k in (i - 1, i, i + 1))
+    h_before, h_after = f_hz[i] - f_hz[i - 1], f_hz[i + 1] - f_hz[i]
+    return np.asarray(((w_after - w_at) / h_after - (w_at - w_before) / h_before) / (h_before + h_after))
+
+
+def _newton(w: ComplexArray, dw: ComplexArray, curvature: ComplexArray) -> FloatArray:
+    """Newton's step on the slope of |W|^2 / 2, Re(conj(W) dW), its derivative |dW|^2 +
+    Re(conj(W) d2W) with d2W = 2 ``curvature``; Gauss-Newton's where that is not positive."""
+    second = np.abs(dw) ** 2 + np.real(np.conj(w) * 2.0 * curvature)
+    second = np.where(second > 0.0, second, np.abs(dw) ** 2)
+    return np.asarray(np.real(np.conj(w) * dw) / second, dtype=float)
 
 
 def _gauss_newton(w: ComplexArray, dw: ComplexArray) -> FloatArray:
@@ -190,6 +225,7 @@ def _crossings(
     at_peak: tuple[ComplexArray, ComplexArray],
     level: FloatArray,
     slopes: PairSlopes,
+    curvature: ComplexArray,
 ) -> tuple[list[float | None], list[float | None]]:
     """Each resonance's half-power frequencies below and above it (None where |Z| does not
     reach the level inside the scan): the first crossing along the grid away from the
@@ -213,7 +249,7 @@ def _crossings(
         return found_at
     side_of, rows = (np.array([bracket[i] for bracket in brackets], dtype=np.int64) for i in (0, 1))
     a, b, z_a, z_b = (np.array([bracket[i] for bracket in brackets]) for i in (2, 3, 4, 5))
-    at = _crossed(side_of, rows, found, f0, at_peak, level, slopes, (a, b))
+    at = _crossed(side_of, rows, found, f0, at_peak, level, slopes, curvature[rows], (a, b))
     rest = np.flatnonzero(np.isnan(at))
     if len(rest):
         at[rest] = roots(
@@ -237,19 +273,22 @@ def _crossed(
     at_peak: tuple[ComplexArray, ComplexArray],
     level: FloatArray,
     slopes: PairSlopes,
+    curvature: ComplexArray,
     ends: tuple[FloatArray, FloatArray],
 ) -> FloatArray:
     """The crossings of |Z| with ``level`` in their brackets ``ends``, a resonance's side
-    each (0 below f0): the steps of |W + dW d|^2 = |W|'s level (``_smooth``: W nearly
-    linear, the quadratic's root nearest, where it has one, else Newton's on |W|^2), from
-    the extremum's own W and dW/df; nan where they do not settle (``polished``)."""
+    each (0 below f0): the steps to |W + dW d + c d^2|^2 = |W|'s level (``_smooth``: W
+    nearly linear, c its grid ``curvature``; the linear model's root nearest, then Newton's
+    on the parabola's), from the extremum's own W and dW/df; nan where they do not settle
+    (``polished``)."""
     peak, column = found.peak[rows], found.column[rows]
     target = np.where(peak, 1.0 / level[rows] ** 2, level[rows] ** 2)  # |W|^2 at the crossing
     below = side_of == 0
     w0, dw0 = (v[rows] for v in _smooth(*at_peak, found.peak))
     alpha, beta = np.abs(dw0) ** 2, np.real(np.conj(w0) * dw0)
     root = np.sqrt(np.maximum(beta * beta - alpha * (np.abs(w0) ** 2 - target), 0.0))
-    start = f0[rows] + (-beta + np.where(below, -root, root)) / alpha
+    linear = (-beta + np.where(below, -root, root)) / alpha
+    start = f0[rows] + _on_parabola(w0, dw0, curvature, target, linear)
 
     def step(f: FloatArray, k: IntArray) -> tuple[FloatArray, FloatArray]:
         w, dw = _smooth(*slopes(f, column[k]), peak[k])
@@ -257,12 +296,24 @@ def _crossed(
         a2, b1 = np.abs(dw) ** 2, np.real(np.conj(w) * dw)
         disc = b1 * b1 - a2 * gap
         nearest = -gap / (b1 + np.copysign(np.sqrt(np.maximum(disc, 0.0)), b1))
-        d = np.where(disc >= 0.0, nearest, -gap / (2.0 * b1))
+        d = _on_parabola(w, dw, curvature[k], target[k], np.where(disc >= 0.0, nearest, -gap / (2.0 * b1)))
         return np.where(below[k], -gap, gap), d  # negative below the crossing: |W| rises away from f0
 
     low, high = np.minimum(*ends), np.maximum(*ends)
     at, _ = polished(step, start, low, high, 0.5 * CROSSING_RTOL * low, MODEL_STEPS, order=2.0)
     return at
+
+
+def _on_parabola(
+    w: ComplexArray, dw: ComplexArray, curvature: ComplexArray, target: FloatArray, d: FloatArray
+) -> FloatArray:
+    """The step d where |W + dW d + c d^2|^2 = target, by Newton's from ``d`` (no solves);
+    ``d`` itself where that does not stay finite."""
+    out = np.array(d, dtype=float)
+    for _ in range(PARABOLA_STEPS):
+        m, dm = w + (dw + curvature * out) * out, dw + 2.0 * curvature * out
+        out = out - (np.abs(m) ** 2 - target) / (2.0 * np.real(np.conj(m) * dm))
+    return np.where(np.isfinite(out), out, d)
 
 
 def near(order: float, bands: list[tuple[int, int]], tolerance: float) -> list[int]:
