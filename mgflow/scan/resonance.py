@@ -102,9 +102,10 @@ def _refined(
     found: _Candidates, f_hz: FloatArray, z: ComplexArray, slopes: PairSlopes, curvature: ComplexArray
 ) -> FloatArray:
     """Each extremum between its two grid neighbours: the zero of the exact slope of |W|^2
-    (``_smooth``; the same zero as the slope of |Z|), to REFINE_RTOL, by the secant on that
-    slope after a Newton step (its second derivative from the grid's ``curvature``), from
-    the minimum of |W| on the grid's parabola through three points. Each step is one solve a
+    (``_smooth``; the same zero as the slope of |Z|), to REFINE_RTOL, by Newton's steps on
+    it, W's curvature in them the grid's ``curvature``, then the secant's of the exact dW/df
+    at the last two points (near the extremum |W| is small: the curvature's error slows
+    them little), from the minimum of |W| on the grid's parabola through three points. Each step is one solve a
     resonance, Z and its exact dZ/df together. Those the model's steps do not settle fall
     back to ITP on the slope of |Z| (``_bracketed``)."""
     i, column, peak = found.index, found.column, found.peak
@@ -115,12 +116,19 @@ def _refined(
     inside = np.isfinite(t) & (f_hz[i - 1] < f_hz[i] + t) & (f_hz[i] + t < f_hz[i + 1])
     start = np.where(inside, f_hz[i] + t, f_hz[i])  # else the grid's extremum itself
 
+    last_f, last_dw, bent = np.full(len(i), np.nan), np.zeros(len(i), dtype=complex), curvature.copy()
+
     def step(f: FloatArray, k: IntArray) -> tuple[FloatArray, FloatArray]:
         w, dw = _smooth(*slopes(f, column[k]), peak[k])
-        return np.real(np.conj(w) * dw), -_newton(w, dw, curvature[k])
+        # W's curvature from its exact slopes at the last two points, once there are two
+        with np.errstate(divide="ignore", invalid="ignore"):
+            secant = 0.5 * (dw - last_dw[k]) / (f - last_f[k])
+        bent[k] = np.where(np.isfinite(secant), secant, bent[k])
+        last_f[k], last_dw[k] = f, dw
+        return np.real(np.conj(w) * dw), -_newton(w, dw, bent[k])
 
     half_width = 0.5 * REFINE_RTOL * f_hz[i - 1]
-    f0, settled = polished(step, start, f_hz[i - 1], f_hz[i + 1], half_width, MODEL_STEPS, secant=True)
+    f0, settled = polished(step, start, f_hz[i - 1], f_hz[i + 1], half_width, MODEL_STEPS)
     rest = np.flatnonzero(~settled)
     if len(rest):
         f0[rest] = _bracketed(found, rest, f_hz, slopes)
