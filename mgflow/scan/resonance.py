@@ -57,8 +57,7 @@ def resonances(buses: Sequence[str], f_hz: FloatArray, z: ComplexArray, slopes: 
     if not len(found.column):
         return []
     curvature = _curvature(found, f_hz, z)
-    f0 = _refined(found, f_hz, z, slopes, curvature)
-    at_peak = slopes(f0, found.column)
+    f0, at_peak = _refined(found, f_hz, z, slopes, curvature)
     z0 = np.abs(at_peak[0])
     level = np.where(found.peak, z0 / math.sqrt(2.0), z0 * math.sqrt(2.0))
     low, high = _crossings(found, f_hz, z_abs, f0, at_peak, level, slopes, curvature)
@@ -100,12 +99,13 @@ def _smooth(z: ComplexArray, dz: ComplexArray, peak: NDArray[np.bool_]) -> tuple
 
 def _refined(
     found: _Candidates, f_hz: FloatArray, z: ComplexArray, slopes: PairSlopes, curvature: ComplexArray
-) -> FloatArray:
+) -> tuple[FloatArray, tuple[ComplexArray, ComplexArray]]:
     """Each extremum between its two grid neighbours: the zero of the exact slope of |W|^2
     (``_smooth``; the same zero as the slope of |Z|), to REFINE_RTOL, by Newton's steps on
     it, W's curvature in them the grid's ``curvature``, then the secant's of the exact dW/df
     at the last two points (near the extremum |W| is small: the curvature's error slows
-    them little), from the minimum of |W| on the grid's parabola through three points. Each step is one solve a
+    them little), from the minimum of |W| on the grid's parabola through three points; f0 is
+    the last point solved (its step at most REFINE_RTOL / 2), and (Z, dZ/df) there. Each step is one solve a
     resonance, Z and its exact dZ/df together. Those the model's steps do not settle fall
     back to ITP on the slope of |Z| (``_bracketed``)."""
     i, column, peak = found.index, found.column, found.peak
@@ -117,9 +117,11 @@ def _refined(
     start = np.where(inside, f_hz[i] + t, f_hz[i])  # else the grid's extremum itself
 
     last_f, last_dw, bent = np.full(len(i), np.nan), np.zeros(len(i), dtype=complex), curvature.copy()
+    last_z, last_dz = np.zeros(len(i), dtype=complex), np.zeros(len(i), dtype=complex)
 
     def step(f: FloatArray, k: IntArray) -> tuple[FloatArray, FloatArray]:
-        w, dw = _smooth(*slopes(f, column[k]), peak[k])
+        last_z[k], last_dz[k] = slopes(f, column[k])
+        w, dw = _smooth(last_z[k], last_dz[k], peak[k])
         # W's curvature from its exact slopes at the last two points, once there are two
         with np.errstate(divide="ignore", invalid="ignore"):
             secant = 0.5 * (dw - last_dw[k]) / (f - last_f[k])
@@ -128,11 +130,12 @@ def _refined(
         return np.real(np.conj(w) * dw), -_newton(w, dw, bent[k])
 
     half_width = 0.5 * REFINE_RTOL * f_hz[i - 1]
-    f0, settled = polished(step, start, f_hz[i - 1], f_hz[i + 1], half_width, MODEL_STEPS)
+    f0, settled = polished(step, start, f_hz[i - 1], f_hz[i + 1], half_width, MODEL_STEPS, evaluated=True)
     rest = np.flatnonzero(~settled)
     if len(rest):
         f0[rest] = _bracketed(found, rest, f_hz, slopes)
-    return f0
+        last_z[rest], last_dz[rest] = slopes(f0[rest], column[rest])
+    return f0, (last_z, last_dz)
 
 
 PARABOLA_STEPS = 4  # Newton's on the grid's parabola (no solves): from its Gauss-Newton point

@@ -89,6 +89,7 @@ def polished(
     max_steps: int,
     secant: bool = False,
     order: float | None = None,
+    evaluated: bool = False,
 ) -> tuple[FloatArray, NDArray[np.bool_]]:
     """For each j, a root of a residual in [low[j], high[j]] (negative below the root,
     positive above) by a model's steps from ``start[j]``, all in lockstep: ``step(x, idx)``
@@ -101,7 +102,8 @@ def polished(
     the step before, |d| (|d| / d_before)^order within half_width). Returns (root, which
     settled within ``max_steps`` evaluations: the others are nan, for a method with a
     guarantee, as are those whose bracket closes on one of its ends, the root beyond it).
-    The secant's steps go by |d| alone: their rate depends on the step before the last."""
+    The secant's steps go by |d| alone: their rate depends on the step before the last.
+    ``evaluated``: the root is x itself (the last point evaluated, within |d| of it)."""
     a, b = np.array(low, dtype=float), np.array(high, dtype=float)
     x = np.asarray(start, dtype=float)
     x = np.where(np.isfinite(x), np.clip(x, a, b), 0.5 * (a + b))  # no start: the middle
@@ -126,7 +128,7 @@ def polished(
         shrink = np.abs(d) / before[open_]  # nan after a bisection: no rate to go by
         predicted = np.inf if order is None else np.where(shrink <= FAST, np.abs(d) * shrink**order, np.inf)
         done = (r == 0.0) | (inside & (np.minimum(np.abs(d), predicted) <= half_width[open_]))
-        root[open_[done]] = np.where(r[done] == 0.0, at[done], ahead[done])
+        root[open_[done]] = np.where((r[done] == 0.0) | evaluated, at[done], ahead[done])
         before[open_] = np.where(inside, np.abs(d), np.nan)
         x[open_] = np.where(inside, ahead, 0.5 * (a[open_] + b[open_]))
         closed = ~done & (a[open_] >= b[open_])  # a residual of one sign across the bracket
