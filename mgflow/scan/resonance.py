@@ -60,7 +60,7 @@ def resonances(buses: Sequence[str], f_hz: FloatArray, z: ComplexArray, slopes: 
     f0, at_peak = _refined(found, f_hz, z, slopes, curvature)
     z0 = np.abs(at_peak[0])
     level = np.where(found.peak, z0 / math.sqrt(2.0), z0 * math.sqrt(2.0))
-    low, high = _crossings(found, f_hz, z_abs, f0, at_peak, level, slopes, curvature)
+    low, high = _crossings(found, f_hz, z, f0, at_peak, level, slopes, curvature)
     return [
         Resonance(
             buses[found.column[j]],
@@ -231,7 +231,7 @@ def _narrowed(
 def _crossings(
     found: _Candidates,
     f_hz: FloatArray,
-    z_abs: FloatArray,
+    z_grid: ComplexArray,
     f0: FloatArray,
     at_peak: tuple[ComplexArray, ComplexArray],
     level: FloatArray,
@@ -242,25 +242,26 @@ def _crossings(
     reach the level inside the scan): the first crossing along the grid away from the
     refined extremum (not its grid point: on a coarse grid a sharp peak's nearest grid
     value can lie below the half-power level itself), to CROSSING_RTOL of itself."""
-    z0 = np.abs(at_peak[0])
-    brackets: list[tuple[int, int, float, float, float, float]] = []  # (side, j, a, b, |Z|(a), |Z|(b))
+    z0, z_abs = np.abs(at_peak[0]), np.abs(z_grid)
+    # (side, j, a, b, |Z|(a), |Z|(b), the grid index of a (-1: a is f0), of b)
+    brackets: list[tuple[int, int, float, float, float, float, int, int]] = []
     for j, column in enumerate(found.column):
-        below, above = f_hz < f0[j], f_hz > f0[j]
-        sides = (
-            (np.r_[f0[j], f_hz[below][::-1]], np.r_[z0[j], z_abs[below, column][::-1]]),
-            (np.r_[f0[j], f_hz[above]], np.r_[z0[j], z_abs[above, column]]),
-        )
-        for side, (f, z) in enumerate(sides):
+        below, above = np.flatnonzero(f_hz < f0[j])[::-1], np.flatnonzero(f_hz > f0[j])
+        for side, grid in enumerate((below, above)):
+            f, z, index = np.r_[f0[j], f_hz[grid]], np.r_[z0[j], z_abs[grid, column]], np.r_[-1, grid]
             crossed = np.flatnonzero((z[1:] - level[j]) * (z[0] - level[j]) <= 0.0)
             if len(crossed):
                 k = int(crossed[0]) + 1
-                brackets.append((side, j, float(f[k - 1]), float(f[k]), float(z[k - 1]), float(z[k])))
+                ends = (float(f[k - 1]), float(f[k]), float(z[k - 1]), float(z[k]))
+                brackets.append((side, j, *ends, int(index[k - 1]), int(index[k])))
     found_at: tuple[list[float | None], list[float | None]] = ([None] * len(f0), [None] * len(f0))
     if not brackets:
         return found_at
-    side_of, rows = (np.array([bracket[i] for bracket in brackets], dtype=np.int64) for i in (0, 1))
+    side_of, rows, near, far = (np.array([bracket[i] for bracket in brackets], dtype=np.int64) for i in (0, 1, 6, 7))
     a, b, z_a, z_b = (np.array([bracket[i] for bracket in brackets]) for i in (2, 3, 4, 5))
-    at = _crossed(side_of, rows, found, f0, at_peak, level, slopes, curvature[rows], (a, b))
+    target = np.where(found.peak[rows], 1.0 / level[rows] ** 2, level[rows] ** 2)  # |W|^2 at the crossing
+    from_grid = _grid_start(f_hz, z_grid, found.column[rows], found.peak[rows], (near, far), target)
+    at = _crossed(side_of, rows, found, f0, at_peak, target, slopes, curvature[rows], (a, b), from_grid)
     rest = np.flatnonzero(np.isnan(at))
     if len(rest):
         at[rest] = roots(
@@ -282,24 +283,27 @@ def _crossed(
     found: _Candidates,
     f0: FloatArray,
     at_peak: tuple[ComplexArray, ComplexArray],
-    level: FloatArray,
+    target: FloatArray,
     slopes: PairSlopes,
     curvature: ComplexArray,
     ends: tuple[FloatArray, FloatArray],
+    from_grid: FloatArray,
 ) -> FloatArray:
     """The crossings of |Z| with ``level`` in their brackets ``ends``, a resonance's side
     each (0 below f0): the steps to |W + dW d + c d^2|^2 = |W|'s level (``_smooth``: W
     nearly linear, c its grid ``curvature``; the linear model's root nearest, then Newton's
-    on the parabola's), from the extremum's own W and dW/df; nan where they do not settle
-    (``polished``)."""
+    on the parabola's), from the extremum's own W and dW/df, or where the crossing is a
+    grid step or more away, from the grid's parabola around it (``from_grid``); nan where
+    they do not settle (``polished``)."""
     peak, column = found.peak[rows], found.column[rows]
-    target = np.where(peak, 1.0 / level[rows] ** 2, level[rows] ** 2)  # |W|^2 at the crossing
     below = side_of == 0
     w0, dw0 = (v[rows] for v in _smooth(*at_peak, found.peak))
     alpha, beta = np.abs(dw0) ** 2, np.real(np.conj(w0) * dw0)
     root = np.sqrt(np.maximum(beta * beta - alpha * (np.abs(w0) ** 2 - target), 0.0))
     linear = (-beta + np.where(below, -root, root)) / alpha
     start = f0[rows] + _on_parabola(w0, dw0, curvature, target, linear)
+    low, high = np.minimum(*ends), np.maximum(*ends)
+    start = np.where((from_grid > low) & (from_grid < high), from_grid, start)  # nan is neither
 
     def step(f: FloatArray, k: IntArray) -> tuple[FloatArray, FloatArray]:
         w, dw = _smooth(*slopes(f, column[k]), peak[k])
@@ -310,9 +314,37 @@ def _crossed(
         d = _on_parabola(w, dw, curvature[k], target[k], np.where(disc >= 0.0, nearest, -gap / (2.0 * b1)))
         return np.where(below[k], -gap, gap), d  # negative below the crossing: |W| rises away from f0
 
-    low, high = np.minimum(*ends), np.maximum(*ends)
     at, _ = polished(step, start, low, high, 0.5 * CROSSING_RTOL * low, MODEL_STEPS, order=2.0)
     return at
+
+
+def _grid_start(
+    f_hz: FloatArray,
+    z: ComplexArray,
+    column: IntArray,
+    peak: NDArray[np.bool_],
+    ends: tuple[IntArray, IntArray],
+    target: FloatArray,
+) -> FloatArray:
+    """Where |W|^2 (``_smooth`` of the grid's Z in ``column``, a crossing each) reaches
+    ``target`` between the grid points ``ends`` (near, far), on the parabola of W through
+    them and the point beyond far (before near at the grid's end); nan where near is -1
+    (the bracket starts at f0)."""
+    near, far = ends
+    out = np.full(len(near), np.nan)
+    rows = np.flatnonzero(near >= 0)
+    if not len(rows):
+        return out
+    n, f = near[rows], far[rows]
+    beyond = np.where((2 * f - n >= 0) & (2 * f - n < len(f_hz)), 2 * f - n, 2 * n - f)
+    x0, x1, x2 = f_hz[n], f_hz[f], f_hz[beyond]
+    w0, w1, w2 = (_smooth(z[k, column[rows]], np.zeros(len(rows)), peak[rows])[0] for k in (n, f, beyond))
+    c = ((w2 - w0) / (x2 - x0) - (w1 - w0) / (x1 - x0)) / (x2 - x1)
+    dw = (w1 - w0) / (x1 - x0) - c * (x1 - x0)
+    a0, a1 = np.abs(w0) ** 2, np.abs(w1) ** 2
+    linear = (x1 - x0) * (target[rows] - a0) / (a1 - a0)  # |W|^2 linear between the two
+    out[rows] = x0 + _on_parabola(w0, dw, c, target[rows], linear)
+    return out
 
 
 def _on_parabola(
