@@ -23,7 +23,7 @@ from mgflow.scan.roots import SLACK_STEPS, roots
 from mgflow.scan.run import impedances, scan
 
 L_MH, Q_KVAR, V_KV, F_HZ = 2.0, 40.0, 0.4, 50.0
-POINTS_A_RESONANCE = 17  # Z and dZ/df at once: the slope's zero, |Z| there, the two crossings
+POINTS_A_RESONANCE = 9  # Z and dZ/df at once a point: the slope's zero (|Z| there) and the two crossings
 
 
 @settings(max_examples=50, deadline=None)
@@ -118,10 +118,10 @@ def test_the_refinement_asks_for_all_resonances_in_one_solve_a_step(monkeypatch:
     """Work, not time: the calls to the solver do not grow with the resonances. Before,
     each point of each resonance was its own call (1676 for these 61 resonances); now the
     grid, each model step of the slopes' zeros (Z and its exact dZ/df from one solve a
-    point, at most MODEL_STEPS), |Z| at the peaks, and each model step of the half-power
-    crossings; and where a model does not settle, ITP's steps (at most bisection's count
-    from a grid step to the tolerance, plus one). The points a resonance asks for: about
-    37 factorizations each with central differences of |Z| (two solves a slope)."""
+    point, at most MODEL_STEPS) and of the half-power crossings; and where a model does not
+    settle, ITP's steps (at most bisection's count from a grid step to the tolerance, plus
+    one) and |Z| at its f0. The points a resonance asks for: about 37 factorizations each
+    with ITP on central differences of |Z| (two solves a slope), about 7 now."""
     import mgflow.scan.run as run
 
     calls: list[int] = []
@@ -137,7 +137,7 @@ def test_the_refinement_asks_for_all_resonances_in_one_solve_a_step(monkeypatch:
     monkeypatch.setattr(run, "driving_points", counted(run.driving_points))
     result = run.scan(mgflow.load_case(CASES / "hierarchical_12bus.yaml"))
     step = math.log(10_000.0 / 10.0) / 1999  # the default grid's, in log f
-    bound = 3 + 2 * MODEL_STEPS + (math.ceil(math.log2(2 * step / REFINE_RTOL)) + SLACK_STEPS)
+    bound = 4 + 2 * MODEL_STEPS + (math.ceil(math.log2(2 * step / REFINE_RTOL)) + SLACK_STEPS)
     bound += math.ceil(math.log2(2 * step / CROSSING_RTOL)) + SLACK_STEPS
     assert len(result.resonances) > 40
     assert len(calls) <= bound  # whatever the count of resonances (the old route: 1676)

@@ -104,8 +104,11 @@ def _refined(
     (``_smooth``; the same zero as the slope of |Z|), to REFINE_RTOL, by Newton's steps on
     it, W's curvature in them the grid's ``curvature``, then the secant's of the exact dW/df
     at the last two points (near the extremum |W| is small: the curvature's error slows
-    them little), from the minimum of |W| on the grid's parabola through three points; f0 is
-    the last point solved (its step at most REFINE_RTOL / 2), and (Z, dZ/df) there. Each step is one solve a
+    them little), from the minimum of |W| on the grid's parabola through three points; the
+    steps' rate taken as linear (the error after a step |d| times its ratio to the step
+    before: superlinear steps only shrink faster). Returns f0 and (Z, dZ/df) at the last
+    point solved, within the last step of it: |Z| there is |Z(f0)| to that step squared
+    (the slope is zero at f0). Each step is one solve a
     resonance, Z and its exact dZ/df together. Those the model's steps do not settle fall
     back to ITP on the slope of |Z| (``_bracketed``)."""
     i, column, peak = found.index, found.column, found.peak
@@ -130,7 +133,7 @@ def _refined(
         return np.real(np.conj(w) * dw), -_newton(w, dw, bent[k])
 
     half_width = 0.5 * REFINE_RTOL * f_hz[i - 1]
-    f0, settled = polished(step, start, f_hz[i - 1], f_hz[i + 1], half_width, MODEL_STEPS, evaluated=True)
+    f0, settled = polished(step, start, f_hz[i - 1], f_hz[i + 1], half_width, MODEL_STEPS, order=1.0)
     rest = np.flatnonzero(~settled)
     if len(rest):
         f0[rest] = _bracketed(found, rest, f_hz, slopes)

@@ -87,29 +87,24 @@ def polished(
     high: FloatArray,
     half_width: FloatArray,
     max_steps: int,
-    secant: bool = False,
     order: float | None = None,
-    evaluated: bool = False,
 ) -> tuple[FloatArray, NDArray[np.bool_]]:
     """For each j, a root of a residual in [low[j], high[j]] (negative below the root,
     positive above) by a model's steps from ``start[j]``, all in lockstep: ``step(x, idx)``
     gives the residual at x[k] of the roots idx[k] and the step its model takes from there
-    (a Newton step); with ``secant``, every step after the first is the secant's through
-    the last two residuals instead. A step that leaves the bracket the values keep is a
-    bisection. Done where the root is x plus the step d to within half_width[j]: where
-    |d| is at most half_width, or, given the steps' ``order`` (Newton's 2: the error after
-    a step C d^2, C from the last two), where the steps shrink at it (d at most ``FAST`` of
-    the step before, |d| (|d| / d_before)^order within half_width). Returns (root, which
+    (a Newton step). A step that leaves the bracket the values keep is a bisection. Done
+    where the root is x plus the step d to within half_width[j]: where |d| is at most
+    half_width, or, given the steps' ``order`` (Newton's 2: the error after a step C d^2,
+    C from the last two; 1, a linear rate, bounds every superlinear one), where the steps
+    shrink at it (d at most ``FAST`` of the step before, |d| (|d| / d_before)^order within
+    half_width). Returns (root, which
     settled within ``max_steps`` evaluations: the others are nan, for a method with a
-    guarantee, as are those whose bracket closes on one of its ends, the root beyond it).
-    The secant's steps go by |d| alone: their rate depends on the step before the last.
-    ``evaluated``: the root is x itself (the last point evaluated, within |d| of it)."""
+    guarantee, as are those whose bracket closes on one of its ends, the root beyond it)."""
     a, b = np.array(low, dtype=float), np.array(high, dtype=float)
     x = np.asarray(start, dtype=float)
     x = np.where(np.isfinite(x), np.clip(x, a, b), 0.5 * (a + b))  # no start: the middle
     before = np.full(len(x), np.nan)  # the step that gave x, where a model's
     root = np.full(len(x), np.nan)
-    last_x, last_r = np.full(len(x), np.nan), np.full(len(x), np.nan)
     open_ = np.arange(len(x))
     for _ in range(max_steps):
         if not len(open_):
@@ -118,17 +113,12 @@ def polished(
         r, d = (np.asarray(v, dtype=float) for v in step(at, open_))
         a[open_[r < 0.0]] = at[r < 0.0]
         b[open_[r > 0.0]] = at[r > 0.0]
-        if secant:
-            with np.errstate(divide="ignore", invalid="ignore"):  # no last point yet: nan
-                slope = (r - last_r[open_]) / (at - last_x[open_])
-            d = np.where(np.isfinite(slope) & (slope > 0.0), -r / slope, d)
-            last_x[open_], last_r[open_] = at, r
         ahead = at + d
         inside = np.isfinite(ahead) & (ahead >= a[open_]) & (ahead <= b[open_])
         shrink = np.abs(d) / before[open_]  # nan after a bisection: no rate to go by
         predicted = np.inf if order is None else np.where(shrink <= FAST, np.abs(d) * shrink**order, np.inf)
         done = (r == 0.0) | (inside & (np.minimum(np.abs(d), predicted) <= half_width[open_]))
-        root[open_[done]] = np.where((r[done] == 0.0) | evaluated, at[done], ahead[done])
+        root[open_[done]] = np.where(r[done] == 0.0, at[done], ahead[done])
         before[open_] = np.where(inside, np.abs(d), np.nan)
         x[open_] = np.where(inside, ahead, 0.5 * (a[open_] + b[open_]))
         closed = ~done & (a[open_] >= b[open_])  # a residual of one sign across the bracket
