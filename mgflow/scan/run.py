@@ -285,7 +285,7 @@ def _band_warnings(
 ImpedanceFunction = Callable[[FloatArray, np.ndarray, np.ndarray], ComplexArray]
 # (Z_kk, dZ_kk/df) at f[j] of node nodes[j]
 PairImpedances = Callable[[FloatArray, IntArray], tuple[ComplexArray, ComplexArray]]
-DIFFERENCE_STEP = 1e-7  # relative: dZ/df by a central difference where no exact one is written
+DIFFERENCE_STEP = 1e-6  # relative: dZ/df by a central difference where no exact one is written (the old slope's step)
 
 
 def _passive(sn: ScanNetwork, f_nom_hz: float) -> ImpedanceFunction:
