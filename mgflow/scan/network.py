@@ -258,12 +258,19 @@ SPARSE_CHUNK = 128  # frequencies whose entries are formed at once (about 10 MB 
 
 
 def sparse_admittances(
-    sn: ScanNetwork, nu: FloatArray, negative: NDArray[np.bool_] | None = None, pattern: SparsePattern | None = None
+    sn: ScanNetwork,
+    nu: FloatArray,
+    negative: NDArray[np.bool_] | None = None,
+    pattern: SparsePattern | None = None,
+    reused: bool = False,
 ) -> Iterator[sp.csc_matrix]:
     """The sparse admittance matrix at each nu, shorted nodes removed (large networks): the
     pattern (default: the open nodes in their order) built once, the element laws evaluated
-    for a chunk of frequencies at once and summed into it by one sparse product."""
+    for a chunk of frequencies at once and summed into it by one sparse product. ``reused``:
+    one matrix whose data each frequency replaces (valid until the next; a matrix built a
+    point costs a tenth of a one-RHS factorization)."""
     pattern = sn.pattern if pattern is None else pattern
+    matrix: sp.csc_matrix | None = None
     for start in range(0, len(nu), SPARSE_CHUNK):
         part = slice(start, start + SPARSE_CHUNK)
         parts = sn.assembler.branches(nu[part, None])
@@ -278,7 +285,11 @@ def sparse_admittances(
         )
         data = np.ascontiguousarray((pattern.assembly @ values.T).T)  # rows handed to SuperLU
         for row in data:
-            yield sp.csc_matrix((row, pattern.indices, pattern.indptr), shape=(pattern.n, pattern.n))
+            if matrix is None or not reused:
+                matrix = sp.csc_matrix((row, pattern.indices, pattern.indptr), shape=(pattern.n, pattern.n))
+            else:
+                matrix.data = row
+            yield matrix
 
 
 def admittance_at(sn: ScanNetwork, nu: float, negative: bool = False) -> sp.csc_matrix:
@@ -307,7 +318,7 @@ def driving_points(sn: ScanNetwork, nu: FloatArray, at: IntArray) -> tuple[Compl
     else:
         place, pattern = sn.fill_order
         z, w = np.empty((len(nu), m), dtype=complex), np.empty((len(nu), m), dtype=complex)
-        for j, matrix in enumerate(sparse_admittances(sn, nu, pattern=pattern)):
+        for j, matrix in enumerate(sparse_admittances(sn, nu, pattern=pattern, reused=True)):
             lu = scipy.sparse.linalg.splu(matrix, permc_spec="NATURAL")  # already in fill order
             rhs = np.zeros(m, dtype=complex)
             rhs[place[at[j]]] = 1.0
