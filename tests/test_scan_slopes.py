@@ -3,7 +3,8 @@ element laws' written derivatives, one factorization a point) against a second r
 central difference of Z_kk from the grid's solve (``impedances``, many right-hand sides,
 Richardson-extrapolated: its error h^4, far below the tolerance), on the 12-bus network and
 on lab_3dg with a distributed line, a shunt reactor and a phase shifter (Y not symmetric:
-the transposed solve), by the dense path and the sparse one."""
+the transposed solve), by the dense path and the sparse one; and the lockstep model steps
+(``roots.polished``) the refinement takes them in."""
 
 from __future__ import annotations
 
@@ -12,11 +13,14 @@ import math
 import numpy as np
 import pytest
 from conftest import CASES
+from hypothesis import given, settings
+from hypothesis import strategies as st
 from test_line_models import _lab_with_a_distributed_line
 
 import mgflow
 import mgflow.scan.network as scan_network_module
 from mgflow.scan.network import ScanNetwork, scan_network
+from mgflow.scan.roots import polished
 from mgflow.scan.run import _passive_pairs, impedances
 
 STEP = 1e-4  # relative: the central difference's, Richardson-extrapolated from it and twice it
@@ -59,3 +63,41 @@ def test_the_exact_slope_of_z_is_the_central_difference(case, sparse: bool, monk
         checked += 1
     assert checked >= 3
     assert sn.symmetric == (not np.any(np.imag(sn.net.branches.tap)))
+
+
+@settings(max_examples=50, deadline=None)
+@given(
+    st.lists(st.floats(0.01, 100.0), min_size=1, max_size=20),
+    st.sampled_from([1, 3, 9]),
+    st.sampled_from([1e-4, 1e-9, 1e-13]),
+    st.sampled_from([None, 1.0, 2.0]),
+)
+def test_the_model_steps_settle_within_their_half_width(cs: list[float], power: int, tol: float, order) -> None:
+    """Newton's steps on (x / r)^p - 1 from a start far off the root r (its closed form),
+    the bracket unequal: every root they settle is within its half width of r, by the step
+    (order None) or by the rate of the steps (linear, 1, or Newton's, 2)."""
+    truth = np.array(cs)
+
+    def step(x: np.ndarray, idx: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        u = x / truth[idx]
+        return u**power - 1.0, -(u**power - 1.0) / (power * u ** (power - 1) / truth[idx])
+
+    found, settled = polished(step, 2.5 * truth, 0.5 * truth, 3.0 * truth, tol * truth, 60, order=order)
+    assert np.all(settled)
+    assert np.all(np.abs(found - truth) <= tol * truth)
+
+
+def test_a_bracket_without_its_root_is_left_to_the_guaranteed_method() -> None:
+    """A residual of one sign across the bracket: the model's steps leave the root
+    unsettled (nan) for ITP, at once where they stand on the end it lies beyond (the
+    bracket closes there), else after their count."""
+    calls: list[int] = []
+
+    def step(x: np.ndarray, idx: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        calls.append(len(idx))
+        return x - 5.0, -(x - 5.0)  # its root, 5, outside [1, 2]
+
+    low, high, half_width = np.array([1.0, 1.0]), np.array([2.0, 2.0]), np.array([1e-9, 1e-9])
+    found, settled = polished(step, np.array([2.0, 1.5]), low, high, half_width, 12)
+    assert not np.any(settled) and np.all(np.isnan(found))
+    assert calls == [2] + [1] * 11  # the one on the end: a single evaluation

@@ -3,8 +3,10 @@ parallel resonance, each local minimum a series one, refined to the zero of its 
 (``_refined``); its quality factor is f0 over the width between the two
 frequencies where |Z| is the peak's over sqrt(2) (a valley's times sqrt(2)), found in
 their brackets from the refined extremum outwards along the grid (nan where that level is
-not reached inside the scan). Every resonance of every bus is refined at once
-(``roots``): each step evaluates |Z| at all their next points in one call."""
+not reached inside the scan). Every resonance of every bus is refined at once: each step
+asks for Z and its exact dZ/df (one factorization a point) at all their next points in one
+call, Newton-type steps on W (1 / Z at a peak, Z at a valley, smooth through the
+resonance: ``roots.polished``), and ITP (``roots.roots``) where those do not settle."""
 
 from __future__ import annotations
 

@@ -1,7 +1,9 @@
-"""Many bracketed roots at once: the ITP method (Oliveira and Takahashi 2020) run in
-lockstep, so that each step asks the function once for every root still open. The scan
-refines all its resonances this way: one batched evaluation a step instead of one call a
-point (a call's fixed cost, the admittance assembly, then serves every resonance)."""
+"""Many bracketed roots at once, in lockstep, so that each step asks the function once for
+every root still open: the ITP method (Oliveira and Takahashi 2020; ``roots``), with
+bisection's worst case, and a model's Newton-type steps safeguarded by the bracket
+(``polished``), fast where the function's derivative is known. The scan refines all its
+resonances this way: one batched evaluation a step instead of one call a point (a call's
+fixed cost, the admittance assembly, then serves every resonance)."""
 
 from __future__ import annotations
 
