@@ -21,6 +21,7 @@ README):
 from __future__ import annotations
 
 import functools
+import itertools
 from collections.abc import Iterator
 from dataclasses import dataclass
 
@@ -74,6 +75,22 @@ class ScanNetwork:
     def assembler(self) -> Assembler:
         """The network's elements as the power flow has them (branches, shunts, impedance loads)."""
         return Assembler(self.net)
+
+    @functools.cached_property
+    def symmetric(self) -> bool:
+        """Y = Y^T: every element is reciprocal, but a phase shifter (a complex tap) is not."""
+        return bool(np.all(np.imag(self.net.branches.tap) == 0.0))
+
+    @functools.cached_property
+    def fill_order(self) -> tuple[IntArray, SparsePattern]:
+        """Each open node's place in a fill-reducing order (SuperLU's column order for the
+        pattern, COLAMD's, which depends on the pattern only) and the pattern in it: the
+        refinement's one-point factorizations then skip the ordering (about 40 % of each)."""
+        first = scipy.sparse.linalg.splu(next(sparse_admittances(self, np.ones(1))))
+        place = np.empty(len(self.open_nodes), dtype=np.int64)
+        place[first.perm_c] = np.arange(len(place))
+        position = np.where(self.position >= 0, place[np.maximum(self.position, 0)], -1)
+        return place, self.assembler.pattern(position, column_major=True)
 
     @functools.cached_property
     def scatters(self) -> tuple[sp.csr_matrix, sp.csr_matrix]:
@@ -152,6 +169,39 @@ def shunts(sn: ScanNetwork, nu: FloatArray, negative: NDArray[np.bool_] | None =
     return total
 
 
+def shunt_derivatives(sn: ScanNetwork, nu: FloatArray) -> ComplexArray:
+    """(frequencies, nodes): d/dnu of ``shunts`` (positive sequence): the power flow's
+    elements' (``Assembler.nodes``), the power loads' and the filters'."""
+    nu_col = nu[:, None]
+    total = sn.assembler.nodes(nu_col, derivative=True)
+    _, db_c = elements.capacitor_admittance_derivative(sn.filter_b_pu)
+    filters = _series_derivative(sn.filter_r_pu, sn.filter_x_pu, nu_col) + 1j * db_c
+    parts = (_power_load_derivatives(sn, nu_col), filters)
+    for values, element_scatter in zip(parts, sn.scatters, strict=True):
+        if element_scatter.shape[0]:
+            total += values @ element_scatter
+    return total
+
+
+def _power_load_derivatives(sn: ScanNetwork, nu_col: FloatArray) -> ComplexArray:
+    """d/dnu of ``_power_loads`` (positive sequence): 0 for the admittance law (no frequency
+    in it); the impedance law's series element seen at nu or, as a capacitor, at 1 / nu."""
+    y = sn.load_y_pu
+    if sn.power_loads_as == "admittance":
+        return np.zeros((len(nu_col), len(y)), dtype=complex)
+    drawing = y != 0.0
+    z = 1.0 / np.where(drawing, y, 1.0)
+    inductive = z.imag >= 0.0
+    seen = np.where(inductive, nu_col, 1.0 / nu_col)
+    chain = np.where(inductive, 1.0, -1.0 / (nu_col * nu_col))  # d(seen)/dnu
+    return np.asarray(np.where(drawing, _series_derivative(z.real, z.imag, seen) * chain, 0.0), dtype=complex)
+
+
+def _series_derivative(r: FloatArray, x: FloatArray, w: FloatArray) -> ComplexArray:
+    g, b = elements.series_admittance_derivative(r, x, w)
+    return np.asarray(g + 1j * b, dtype=complex)
+
+
 def _power_loads(sn: ScanNetwork, nu_col: FloatArray, negative: NDArray[np.bool_] | None) -> ComplexArray:
     y = sn.load_y_pu
     if sn.power_loads_as == "admittance":
@@ -207,12 +257,19 @@ SPARSE_CHUNK = 128  # frequencies whose entries are formed at once (about 10 MB 
 
 
 def sparse_admittances(
-    sn: ScanNetwork, nu: FloatArray, negative: NDArray[np.bool_] | None = None
+    sn: ScanNetwork,
+    nu: FloatArray,
+    negative: NDArray[np.bool_] | None = None,
+    pattern: SparsePattern | None = None,
+    reused: bool = False,
 ) -> Iterator[sp.csc_matrix]:
     """The sparse admittance matrix at each nu, shorted nodes removed (large networks): the
-    pattern built once, the element laws evaluated for a chunk of frequencies at once and
-    summed into it by one sparse product."""
-    pattern = sn.pattern
+    pattern (default: the open nodes in their order) built once, the element laws evaluated
+    for a chunk of frequencies at once and summed into it by one sparse product. ``reused``:
+    one matrix whose data each frequency replaces (valid until the next; a matrix built a
+    point costs a tenth of a one-RHS factorization)."""
+    pattern = sn.pattern if pattern is None else pattern
+    matrix: sp.csc_matrix | None = None
     for start in range(0, len(nu), SPARSE_CHUNK):
         part = slice(start, start + SPARSE_CHUNK)
         parts = sn.assembler.branches(nu[part, None])
@@ -227,9 +284,60 @@ def sparse_admittances(
         )
         data = np.ascontiguousarray((pattern.assembly @ values.T).T)  # rows handed to SuperLU
         for row in data:
-            yield sp.csc_matrix((row, pattern.indices, pattern.indptr), shape=(pattern.n, pattern.n))
+            if matrix is None or not reused:
+                matrix = sp.csc_matrix((row, pattern.indices, pattern.indptr), shape=(pattern.n, pattern.n))
+            else:
+                matrix.data = row
+            yield matrix
 
 
 def admittance_at(sn: ScanNetwork, nu: float, negative: bool = False) -> sp.csc_matrix:
     """The sparse admittance matrix at one nu (``sparse_admittances``)."""
     return next(sparse_admittances(sn, np.array([nu]), np.array([negative])))
+
+
+def driving_points(sn: ScanNetwork, nu: FloatArray, at: IntArray) -> tuple[ComplexArray, ComplexArray]:
+    """(Z, dZ/dnu) in p.u. at nu[j] of the open node at place ``at[j]`` (positive sequence),
+    from one factorization a point: with z = Y^-1 e_k and w = Y^-T e_k (z itself where Y
+    is symmetric), Z_kk = z_k and dZ_kk/dnu = -w^T (dY/dnu) z (``_quadratic``); SPARSE_CHUNK
+    points at a time, so that their solutions stay in cache for the sums."""
+    if len(nu) > SPARSE_CHUNK:
+        parts = [
+            driving_points(sn, nu[k : k + SPARSE_CHUNK], at[k : k + SPARSE_CHUNK])
+            for k in range(0, len(nu), SPARSE_CHUNK)
+        ]
+        return np.concatenate([p[0] for p in parts]), np.concatenate([p[1] for p in parts])
+    m, points = len(sn.open_nodes), np.arange(len(nu))
+    if m <= DENSE_MAX:
+        unit = np.zeros((len(nu), m, 1), dtype=complex)
+        unit[points, at, 0] = 1.0
+        y = admittance_stack(sn, nu)
+        z = np.linalg.solve(y, unit)[:, :, 0]
+        w = z if sn.symmetric else np.linalg.solve(np.swapaxes(y, 1, 2), unit)[:, :, 0]
+    else:
+        place, pattern = sn.fill_order
+        z, w = np.empty((len(nu), m), dtype=complex), np.empty((len(nu), m), dtype=complex)
+        for j, matrix in enumerate(sparse_admittances(sn, nu, pattern=pattern, reused=True)):
+            lu = scipy.sparse.linalg.splu(matrix, permc_spec="NATURAL")  # already in fill order
+            rhs = np.zeros(m, dtype=complex)
+            rhs[place[at[j]]] = 1.0
+            z[j] = lu.solve(rhs)[place]
+            # Y^T's solve from the same factors (scipy's stubs leave out its trans argument)
+            w[j] = z[j] if sn.symmetric else lu.solve(rhs, trans="T")[place]  # type: ignore[call-overload]
+    return z[points, at], -_quadratic(sn, nu, w, z)
+
+
+def _quadratic(sn: ScanNetwork, nu: FloatArray, w: ComplexArray, z: ComplexArray) -> ComplexArray:
+    """w^T (dY/dnu) z at each nu, summed element by element of their laws' d/dnu (no matrix
+    of dY/dnu is formed): each branch's two-port between its ends, each node's elements to
+    ground."""
+    br, position = sn.net.branches, sn.position
+    ends = position[br.f], position[br.t]
+    parts = sn.assembler.branches(nu[:, None], derivative=True)
+    total = np.einsum("pn,pn,pn->p", w, shunt_derivatives(sn, nu)[:, sn.open_nodes], z)
+    pairs = itertools.product(ends, ends)  # ff, ft, tf, tt
+    for part, (rows, cols) in zip((parts.yff, parts.yft, parts.ytf, parts.ytt), pairs, strict=True):
+        k = np.flatnonzero((rows >= 0) & (cols >= 0))
+        values = np.broadcast_to(part, (len(nu), len(br.ids)))[:, k]
+        total += np.einsum("pe,pe,pe->p", w[:, rows[k]], values, z[:, cols[k]])
+    return np.asarray(total, dtype=complex)

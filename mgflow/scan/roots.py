@@ -1,13 +1,16 @@
-"""Many bracketed roots at once: the ITP method (Oliveira and Takahashi 2020) run in
-lockstep, so that each step asks the function once for every root still open. The scan
-refines all its resonances this way: one batched evaluation a step instead of one call a
-point (a call's fixed cost, the admittance assembly, then serves every resonance)."""
+"""Many bracketed roots at once, in lockstep, so that each step asks the function once for
+every root still open: the ITP method (Oliveira and Takahashi 2020; ``roots``), with
+bisection's worst case, and a model's Newton-type steps safeguarded by the bracket
+(``polished``), fast where the function's derivative is known. The scan refines all its
+resonances this way: one batched evaluation a step instead of one call a point (a call's
+fixed cost, the admittance assembly, then serves every resonance)."""
 
 from __future__ import annotations
 
 from collections.abc import Callable
 
 import numpy as np
+from numpy.typing import NDArray
 
 from mgflow.network import FloatArray, IntArray
 
@@ -74,3 +77,55 @@ def _itp_point(
     truncated = np.where(delta <= np.abs(middle - falsi), falsi + sigma * delta, middle)
     x = np.where(np.abs(truncated - middle) <= radius, truncated, middle - sigma * radius)
     return np.asarray(np.clip(x, np.minimum(a, b) + eps, np.maximum(a, b) - eps), dtype=float)
+
+
+Steps = Callable[[FloatArray, IntArray], tuple[FloatArray, FloatArray]]  # (residual, model step) at x[j] of idx[j]
+
+
+def polished(
+    step: Steps,
+    start: FloatArray,
+    low: FloatArray,
+    high: FloatArray,
+    half_width: FloatArray,
+    max_steps: int,
+    order: float | None = None,
+) -> tuple[FloatArray, NDArray[np.bool_]]:
+    """For each j, a root of a residual in [low[j], high[j]] (negative below the root,
+    positive above) by a model's steps from ``start[j]``, all in lockstep: ``step(x, idx)``
+    gives the residual at x[k] of the roots idx[k] and the step its model takes from there
+    (a Newton step). A step that leaves the bracket the values keep is a bisection. Done
+    where the root is x plus the step d to within half_width[j]: where |d| is at most
+    half_width, or, given the steps' ``order`` (Newton's 2: the error after a step C d^2,
+    C from the last two; 1, a linear rate, bounds every superlinear one), where the steps
+    shrink at it (d at most ``FAST`` of the step before, |d| (|d| / d_before)^order within
+    half_width). Returns (root, which
+    settled within ``max_steps`` evaluations: the others are nan, for a method with a
+    guarantee, as are those whose bracket closes on one of its ends, the root beyond it)."""
+    a, b = np.array(low, dtype=float), np.array(high, dtype=float)
+    x = np.asarray(start, dtype=float)
+    x = np.where(np.isfinite(x), np.clip(x, a, b), 0.5 * (a + b))  # no start: the middle
+    before = np.full(len(x), np.nan)  # the step that gave x, where a model's
+    root = np.full(len(x), np.nan)
+    open_ = np.arange(len(x))
+    for _ in range(max_steps):
+        if not len(open_):
+            break
+        at = x[open_]
+        r, d = (np.asarray(v, dtype=float) for v in step(at, open_))
+        a[open_[r < 0.0]] = at[r < 0.0]
+        b[open_[r > 0.0]] = at[r > 0.0]
+        ahead = at + d
+        inside = np.isfinite(ahead) & (ahead >= a[open_]) & (ahead <= b[open_])
+        shrink = np.abs(d) / before[open_]  # nan after a bisection: no rate to go by
+        predicted = np.inf if order is None else np.where(shrink <= FAST, np.abs(d) * shrink**order, np.inf)
+        done = (r == 0.0) | (inside & (np.minimum(np.abs(d), predicted) <= half_width[open_]))
+        root[open_[done]] = np.where(r[done] == 0.0, at[done], ahead[done])
+        before[open_] = np.where(inside, np.abs(d), np.nan)
+        x[open_] = np.where(inside, ahead, 0.5 * (a[open_] + b[open_]))
+        closed = ~done & (a[open_] >= b[open_])  # a residual of one sign across the bracket
+        open_ = open_[~done & ~closed]
+    return root, np.isfinite(root)
+
+
+FAST = 0.1  # a step at most this of the one before: the steps converge, at their order
