@@ -25,6 +25,7 @@ from typing import TYPE_CHECKING, Any, TypeVar
 
 import click
 
+from mgflow import defaults
 from mgflow.bounds import (
     PSS_CARRIER_STEPS,
     PSS_CYCLES,
@@ -230,17 +231,23 @@ def main() -> None:
 @click.option(
     "--tol",
     type=POSITIVE,
-    default=1e-8,
+    default=defaults.PF_TOL_PU,
     show_default=True,
     help="Tolerance on max |mismatch|, p.u.",
 )
-@click.option("--max-iter", type=click.IntRange(min=1), default=30, show_default=True, help="Newton iteration limit.")
+@click.option(
+    "--max-iter",
+    type=click.IntRange(min=1),
+    default=defaults.PF_MAX_ITER,
+    show_default=True,
+    help="Newton iteration limit.",
+)
 @click.option("-v", "--verbose", is_flag=True, help="Print the mismatch of each iteration as it is computed (stderr).")
 @click.option("--enforce-q-lims", is_flag=True, help="Hold pv sources at q_min/q_max_kvar when they would leave them.")
 @click.option(
     "--init",
     type=click.Choice(["file", "flat", "dc"]),
-    default="file",
+    default=defaults.PF_INIT,
     show_default=True,
     help="Start of the iteration: the buses' v_start_pu/angle_start_deg (a MATPOWER file's VM, VA; flat where "
     "absent), a flat start, or the DC power flow's angles.",
@@ -504,7 +511,7 @@ def check(result_path: Path, case_path: Path, as_json: bool, f_hz: float | None)
     "--out", "out_dir", type=click.Path(file_okay=False, path_type=Path), help="Write sweep.csv and friends here."
 )
 @click.option("--plot", "plot_dir", type=click.Path(file_okay=False, path_type=Path), help="Write PNG figures here.")
-@click.option("--tol", type=POSITIVE, default=1e-8, show_default=True, help="Newton tolerance, p.u.")
+@click.option("--tol", type=POSITIVE, default=defaults.PF_TOL_PU, show_default=True, help="Newton tolerance, p.u.")
 @_cap_option(SWEEP_POINTS, "Refuse longer sweeps.")
 @click.option("--json", "as_json", is_flag=True, help="Print one JSON object (summary and points) on stdout.")
 @_FORCE
@@ -602,7 +609,13 @@ def _pv_buses(case: Case, pv_buses: str | None, to_limit: bool) -> list[str]:
     type=click.Path(dir_okay=False, path_type=Path),
     help="Results CSV: a file, not a directory (rows appended as they finish).",
 )
-@click.option("--workers", type=click.IntRange(min=1), default=1, show_default=True, help="Local worker processes.")
+@click.option(
+    "--workers",
+    type=click.IntRange(min=1),
+    default=defaults.BATCH_WORKERS,
+    show_default=True,
+    help="Local worker processes.",
+)
 @click.option("--scheduler", help="Address of a Dask distributed scheduler (tcp://host:port).")
 @click.option("--opf", "use_opf", is_flag=True, help="EOPF per scenario instead of a power flow.")
 @click.option("--resume", is_flag=True, help="Skip the scenarios already in --out.")
@@ -659,15 +672,15 @@ def batch(
 @click.option(
     "--init",
     type=click.Choice(["pf", "flat"]),
-    default="pf",
+    default=defaults.SIMULATE_INIT,
     show_default=True,
     help="Start at the power-flow solution (an equilibrium) or at the energised flat point.",
 )
-@click.option("--dt-out", type=POSITIVE, default=1e-3, show_default=True, help="Output step, s.")
+@click.option("--dt-out", type=POSITIVE, default=defaults.SIMULATE_DT_OUT_S, show_default=True, help="Output step, s.")
 @click.option(
     "--rtol",
     type=POSITIVE,
-    default=1e-8,
+    default=defaults.SIMULATE_RTOL,
     show_default=True,
     help="Relative tolerance of the integrator (IDAS); the absolute one is 1e-10 p.u.",
 )
@@ -758,7 +771,7 @@ class _NoBar:
 @main.command()
 @click.argument("case_path", metavar="CASE", type=click.Path(exists=True, dir_okay=False, path_type=Path))
 @click.option("--json", "as_json", is_flag=True, help="Print one JSON object on stdout instead of the table.")
-@click.option("--t-max", type=POSITIVE, default=120.0, show_default=True, help="Give up after, s.")
+@click.option("--t-max", type=POSITIVE, default=defaults.VALIDATE_T_MAX_S, show_default=True, help="Give up after, s.")
 @_F_HZ
 @_report_errors
 def validate(case_path: Path, as_json: bool, t_max: float, f_hz: float | None) -> None:
@@ -821,15 +834,24 @@ def modes(case_path: Path, count: int, as_json: bool, plot_dir: Path | None, for
 @main.command()
 @click.argument("case_path", metavar="CASE", type=click.Path(exists=True, dir_okay=False, path_type=Path))
 @click.option(
-    "--init", default="pf", show_default=True, help="Start: pf (power flow), flat, or cycles:N (N periods from flat)."
+    "--init",
+    default=defaults.PSS_INIT,
+    show_default=True,
+    help="Start: pf (power flow), flat, or cycles:N (N periods from flat).",
 )
-@click.option("--tol", type=POSITIVE, default=1e-10, show_default=True, help="max |P(x0) - x0|, p.u.")
-@click.option("--max-iter", type=click.IntRange(min=1), default=20, show_default=True, help="Newton iterations.")
+@click.option("--tol", type=POSITIVE, default=defaults.PSS_TOL_PU, show_default=True, help="max |P(x0) - x0|, p.u.")
+@click.option(
+    "--max-iter",
+    type=click.IntRange(min=1),
+    default=defaults.PSS_MAX_ITER,
+    show_default=True,
+    help="Newton iterations.",
+)
 @click.option(
     "--floquet",
     "floquet_count",
     type=click.IntRange(min=1),
-    default=10,
+    default=defaults.FLOQUET_COUNT,
     show_default=True,
     help="Floquet multipliers to compute (largest modulus).",
 )
@@ -857,7 +879,7 @@ def modes(case_path: Path, count: int, as_json: bool, plot_dir: Path | None, for
 )
 @click.option(
     "--method",
-    default="newton-krylov",
+    default=defaults.PSS_METHOD,
     show_default=True,
     help="How Newton gets the transition matrix: newton-krylov, at, nd, ad, end, dee, fd, bf, or all "
     "(as --compare-methods).",
@@ -1027,13 +1049,33 @@ def _compare(
 @main.command()
 @click.argument("case_path", metavar="CASE", type=click.Path(exists=True, dir_okay=False, path_type=Path))
 @click.option("--bus", "buses", help="Buses (or filter nodes, <unit>.c) to scan, comma-separated; default every node.")
-@click.option("--f-min", "f_min_hz", type=POSITIVE, default=10.0, show_default=True, help="Lowest frequency, Hz.")
-@click.option("--f-max", "f_max_hz", type=POSITIVE, default=10_000.0, show_default=True, help="Highest frequency, Hz.")
-@click.option("--points", type=click.IntRange(min=3), default=2000, show_default=True, help="Logarithmic grid points.")
+@click.option(
+    "--f-min",
+    "f_min_hz",
+    type=POSITIVE,
+    default=defaults.SCAN_F_MIN_HZ,
+    show_default=True,
+    help="Lowest frequency, Hz.",
+)
+@click.option(
+    "--f-max",
+    "f_max_hz",
+    type=POSITIVE,
+    default=defaults.SCAN_F_MAX_HZ,
+    show_default=True,
+    help="Highest frequency, Hz.",
+)
+@click.option(
+    "--points",
+    type=click.IntRange(min=3),
+    default=defaults.SCAN_POINTS,
+    show_default=True,
+    help="Logarithmic grid points.",
+)
 @click.option(
     "--units",
     type=click.Choice(["passive", "closed-loop"]),
-    default="passive",
+    default=defaults.SCAN_UNITS,
     show_default=True,
     help="The units as their LC filters with the bridge shorted (passive), or the whole averaged model "
     "linearised with every loop active (closed-loop: positive- and negative-sequence).",
@@ -1048,7 +1090,7 @@ def _compare(
 @click.option(
     "--band-tol-pct",
     type=POSITIVE,
-    default=5.0,
+    default=100.0 * defaults.SCAN_BAND_TOLERANCE,
     show_default=True,
     help="Warn for a resonance within this of a switching band's order.",
 )

@@ -1,9 +1,10 @@
 """Every default of a command-line option is the library's default it stands for.
 
-The command line cannot import the studies to read their defaults (``mgflow solve`` and
-``--help`` stay light), so each option's default is compared here with the signature of the
-function it is passed to: a default changed on one side only fails, and an option given a
-default that stands for no library parameter must be listed as the command's own.
+The command line and the studies' signatures read their defaults from ``mgflow.defaults``
+(the command line cannot import the studies: ``mgflow solve`` and ``--help`` stay light); each
+option's default is compared here with the signature of the function it is passed to, so an
+option that shows another constant than its parameter's fails, and an option given a default
+that stands for no library parameter must be listed as the command's own.
 """
 
 from __future__ import annotations

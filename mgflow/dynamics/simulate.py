@@ -12,6 +12,7 @@ from typing import TYPE_CHECKING, Any
 import casadi as ca
 import numpy as np
 
+from mgflow import defaults
 from mgflow.case.model import Case
 from mgflow.dynamics.builder import build_model
 from mgflow.dynamics.events import Event, apply_event, check_events, injected_nodes
@@ -30,7 +31,7 @@ _IDAS_FLAGS = {
     "IDA_ERR_FAIL": "IDA_ERR_FAIL: the error test failed at the smallest step",
     "IDA_TOO_MUCH_WORK": "IDA_TOO_MUCH_WORK: max_steps reached",
 }
-DEFAULT_RTOL = 1e-8
+DEFAULT_RTOL = defaults.SIMULATE_RTOL
 DEFAULT_ATOL = 1e-10
 # BDF2 is A-stable; at orders 3-5 lightly damped fast modes went numerically unstable once
 # the steps grew at steady state (seen after 30 s of hierarchical_12bus).
@@ -314,11 +315,11 @@ def simulate(
     t_end_s: float,
     *,
     events: Sequence[Event] = (),
-    init: str = "pf",
+    init: str = defaults.SIMULATE_INIT,
     x0: FloatArray | None = None,
     z0: FloatArray | None = None,
     p0: FloatArray | None = None,
-    dt_out_s: float = 1e-3,
+    dt_out_s: float = defaults.SIMULATE_DT_OUT_S,
     rtol: float = DEFAULT_RTOL,
     atol: float = DEFAULT_ATOL,
     max_steps: int = 200_000,

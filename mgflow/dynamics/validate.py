@@ -13,6 +13,7 @@ from typing import Any
 
 import numpy as np
 
+from mgflow import defaults
 from mgflow.case.model import Case
 from mgflow.dynamics.builder import build_model
 from mgflow.dynamics.model import Model
@@ -93,7 +94,7 @@ def _angle_difference_deg(a: float, b: float) -> float:
     return float((a - b + 180.0) % 360.0 - 180.0)
 
 
-def validate(case: Case, *, t_max_s: float = 120.0, model: Model | None = None) -> Validation:
+def validate(case: Case, *, t_max_s: float = defaults.VALIDATE_T_MAX_S, model: Model | None = None) -> Validation:
     start = time.perf_counter()
     model = model if model is not None else build_model(case)
     pf = accurate_power_flow(case)

@@ -16,6 +16,7 @@ from typing import Any
 
 import numpy as np
 
+from mgflow import defaults
 from mgflow.case.model import Case
 from mgflow.errors import CaseError, ConvergenceError
 from mgflow.network import FloatArray
@@ -151,9 +152,9 @@ class Comparison(ResultMethods):
 
 def compare_methods(
     case: Case,
-    init: str = "pf",
+    init: str = defaults.PSS_INIT,
     tol: float = DEFAULT_TOL_PU,  # pss's, so that --compare-methods and a plain run meet one tolerance
-    max_iter: int = 20,
+    max_iter: int = defaults.PSS_MAX_ITER,
     workers: int | None = None,
     scheduler: str | None = None,
     max_cycles: int = DEFAULT_MAX_CYCLES,

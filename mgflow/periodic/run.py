@@ -17,6 +17,7 @@ import numpy as np
 import scipy.linalg
 import scipy.sparse
 
+from mgflow import defaults
 from mgflow.bounds import PSS_CARRIER_STEPS, PSS_CYCLES, PSS_STATE_STEPS
 from mgflow.case.model import Case
 from mgflow.converters import Bridges, check_modulation, read_bridges
@@ -44,7 +45,7 @@ from mgflow.periodic.steps import BLOCK
 from mgflow.periodic.tasks import Executor, Library, executor
 from mgflow.report.progress import Progress, notice
 
-DEFAULT_TOL_PU = 1e-10
+DEFAULT_TOL_PU = defaults.PSS_TOL_PU
 MAX_WORKERS = 8  # threads for blocks of Phi V
 STEP_TIMES_FASTEST_RATE = 0.25
 MAX_LOCK_REBUILDS = 4
@@ -235,11 +236,11 @@ def check_map_size(case: Case, model: Model, bridges: Bridges, max_step_s: float
 
 def pss(
     case: Case | Prepared,
-    init: str = "pf",
+    init: str = defaults.PSS_INIT,
     tol: float = DEFAULT_TOL_PU,
-    max_iter: int = 20,
-    floquet_count: int = 10,
-    method: str = "newton-krylov",
+    max_iter: int = defaults.PSS_MAX_ITER,
+    floquet_count: int = defaults.FLOQUET_COUNT,
+    method: str = defaults.PSS_METHOD,
     workers: int | None = None,
     scheduler: str | None = None,
     max_cycles: int = DEFAULT_MAX_CYCLES,

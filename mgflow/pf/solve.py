@@ -10,7 +10,7 @@ from typing import Any
 
 import numpy as np
 
-from mgflow import elements
+from mgflow import defaults, elements
 from mgflow.case.model import Case, CaseLike, as_case
 from mgflow.errors import ConvergenceError
 from mgflow.network import branch_admittances, compile_network
@@ -22,8 +22,8 @@ from mgflow.pf.newton import newton
 from mgflow.pf.result import PowerFlowResult, build_result
 from mgflow.pf.start import start_state
 
-DEFAULT_TOL_PU = 1e-8
-DEFAULT_MAX_ITER = 30
+DEFAULT_TOL_PU = defaults.PF_TOL_PU
+DEFAULT_MAX_ITER = defaults.PF_MAX_ITER
 
 
 def linear_solver(form: Formulation) -> DenseSolver | OrderedSparseSolver:
@@ -63,7 +63,7 @@ def solve(
     initial: State | None = None,
     on_iteration: Callable[[int, float], None] | None = None,
     formulation: Formulation | None = None,
-    init: str = "file",
+    init: str = defaults.PF_INIT,
 ) -> PowerFlowResult:
     """Newton-Raphson power flow of ``case``; raises ConvergenceError when it fails.
 

@@ -11,6 +11,7 @@ from typing import Any
 
 import numpy as np
 
+from mgflow import defaults
 from mgflow.bounds import SCAN_ENTRIES
 from mgflow.case.model import Case
 from mgflow.converters import carrier_ratio
@@ -148,11 +149,11 @@ class ScanResult(ResultMethods):
 def scan(
     case: Case,
     buses: tuple[str, ...] | None = None,
-    f_min_hz: float = 10.0,
-    f_max_hz: float = 10_000.0,
-    points: int = 2000,
-    units: str = "passive",
-    band_tolerance: float = 0.05,
+    f_min_hz: float = defaults.SCAN_F_MIN_HZ,
+    f_max_hz: float = defaults.SCAN_F_MAX_HZ,
+    points: int = defaults.SCAN_POINTS,
+    units: str = defaults.SCAN_UNITS,
+    band_tolerance: float = defaults.SCAN_BAND_TOLERANCE,
     harmonics: bool = False,
     transfer: tuple[tuple[str, str], ...] = (),
     power_loads: str | None = None,

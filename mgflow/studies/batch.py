@@ -23,6 +23,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
+from mgflow import defaults
 from mgflow.case.model import Case
 from mgflow.case.steps import Step, apply_step, element_tables, parametrized
 from mgflow.cluster import check_scheduler_address, connect, exit_with_parent
@@ -176,7 +177,7 @@ def run_batch(
     output: Path,
     *,
     opf: bool = False,
-    workers: int = 1,
+    workers: int = defaults.BATCH_WORKERS,
     scheduler: str | None = None,
     resume: bool = False,
     on_rows: Callable[[int], None] | None = None,

@@ -9,6 +9,7 @@ from typing import Any
 
 import numpy as np
 
+from mgflow import defaults
 from mgflow.case.model import Case
 from mgflow.errors import CaseError, ConvergenceError
 from mgflow.network import FloatArray, compile_network
@@ -69,7 +70,7 @@ def sweep(
     lambdas: FloatArray | Sequence[float],
     load_ids: Sequence[str] | None = None,
     *,
-    tol: float = 1e-8,
+    tol: float = defaults.PF_TOL_PU,
     on_point: Callable[[int, SweepPoint], None] | None = None,
 ) -> list[SweepPoint]:
     """Solve the case at every lambda; a point that fails is recorded and the next one

@@ -10,6 +10,7 @@ from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
+from mgflow import defaults
 from mgflow.bounds import SWEEP_POINTS
 from mgflow.case.model import Case
 from mgflow.errors import CaseError, ConvergenceError
@@ -117,7 +118,7 @@ def run_sweep_study(
     *,
     compare: bool = False,
     to_limit: bool = False,
-    tol: float = 1e-8,
+    tol: float = defaults.PF_TOL_PU,
     on_point: Callable[[str, int, SweepPoint], None] | None = None,
 ) -> SweepStudy:
     if load_ids is not None and not load_ids:
