@@ -73,7 +73,9 @@ LONG: tuple[tuple[str, float, str], ...] = (
 # ND's Phi, brute force), where -O1's evaluation pays. Every test of one map takes one level, so
 # that the map compiles once.
 SHORT_RUNS_OPT = "-O0"
-OPT_BY_MAP = {"pss_9dg": "-O1"}
+# pss_3dg's tests run brute force for hundreds of periods too (its two tests took 25 s each
+# at -O1 and 67 s at -O0 from an empty cache on 2 workers), against some 30 CPU-s more compile.
+OPT_BY_MAP = {"pss_9dg": "-O1", "pss_3dg": "-O1"}
 _MAP_OF: dict[str, str] = {}  # node id -> the map of its dealing group, filled at collection
 
 
