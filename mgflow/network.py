@@ -487,11 +487,6 @@ def branch_values(br: Branches, nu: Any, derivative: bool = False) -> BranchAdmi
     return BranchAdmittances(*(np.asarray(re) + 1j * np.asarray(im) for re, im in branch_parts(br, nu, derivative)))
 
 
-def branch_admittances(br: Branches, nu: float) -> tuple[BranchAdmittances, BranchAdmittances]:
-    """Every branch's two-port at nu and its derivative in nu (the Newton Jacobian's)."""
-    return branch_values(br, nu), branch_values(br, nu, derivative=True)
-
-
 @dataclass(frozen=True)
 class SparsePattern:
     """An admittance matrix's pattern (CSR, or CSC where column-major) over the kept nodes,

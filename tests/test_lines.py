@@ -16,7 +16,7 @@ from click.testing import CliRunner
 import mgflow
 from mgflow.cli import main
 from mgflow.kinds import line_models
-from mgflow.network import branch_admittances, compile_network
+from mgflow.network import branch_values, compile_network
 from mgflow.scan.run import scan
 
 V_KV, F_HZ, S_KVA = 0.4, 50.0, 100.0
@@ -116,10 +116,10 @@ def test_the_distributed_lines_frequency_derivative_is_the_difference_quotient(n
     closed forms beyond) against a central difference."""
     net = compile_network(_case([_distributed("L", "B0", "B1")], ["B0", "B1"]))
     assert (net.branches.model == line_models.DISTRIBUTED).all()
-    _, deriv = branch_admittances(net.branches, nu)
+    deriv = branch_values(net.branches, nu, derivative=True)
     h = 1e-6 * nu
-    up, _ = branch_admittances(net.branches, nu + h)
-    down, _ = branch_admittances(net.branches, nu - h)
+    up = branch_values(net.branches, nu + h)
+    down = branch_values(net.branches, nu - h)
     for name in ("yff", "yft", "ytf", "ytt"):
         quotient = (getattr(up, name) - getattr(down, name)) / (2 * h)
         np.testing.assert_allclose(getattr(deriv, name), quotient, rtol=1e-6)

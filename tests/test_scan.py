@@ -8,7 +8,7 @@ import math
 import numpy as np
 import pytest
 from click.testing import CliRunner
-from conftest import CASES
+from conftest import CASES, rl_shunt_case
 
 import mgflow
 from mgflow.cli import main
@@ -21,16 +21,7 @@ R_OHM, L_MH, Q_KVAR, V_KV, F_HZ = 0.5, 2.0, 40.0, 0.4, 50.0
 
 def _tank():
     """A slack behind a series RL line feeding a bus with a capacitor: RL || C at B1."""
-    return mgflow.Case.from_dict(
-        {
-            "mgflow": 1,
-            "name": "tank",
-            "base": {"s_kva": 100, "v_kv": V_KV, "f_hz": F_HZ},
-            "buses": [{"id": "B0"}, {"id": "B1", "bs_kvar": Q_KVAR}],
-            "lines": [{"id": "L", "from": "B0", "to": "B1", "r_ohm": R_OHM, "l_mh": L_MH}],
-            "sources": [{"id": "G", "bus": "B0", "kind": "slack", "v_pu": 1.0}],
-        }
-    )
+    return rl_shunt_case(R_OHM, L_MH, Q_KVAR, V_KV, F_HZ)
 
 
 def test_a_tanks_parallel_resonance_and_peak_are_the_closed_form():

@@ -10,10 +10,11 @@ from typing import Any
 
 import numpy as np
 
-from mgflow import defaults, elements
+from mgflow import defaults
 from mgflow.case.model import Case, CaseLike, as_case
 from mgflow.errors import ConvergenceError
-from mgflow.network import branch_admittances, compile_network
+from mgflow.kinds import impedance_load
+from mgflow.network import branch_values, compile_network
 from mgflow.pf.diagnose import implausible
 from mgflow.pf.formulation import Formulation, State
 from mgflow.pf.islands import merge, split_islands
@@ -38,12 +39,12 @@ def rounding_floor_pu(form: Formulation) -> float:
     Machine epsilon times the largest row sum of |Y| (bounded by its parts' sums)."""
     net = form.net
     br, il = net.branches, net.impedance_loads
-    parts, _ = branch_admittances(br, 1.0)
+    parts = branch_values(br, 1.0)
     n = net.n_node
     rows = np.abs(net.g_shunt_pu + 1j * net.b_shunt_pu)  # float even with no branch at all
     rows += np.bincount(br.f, np.abs(parts.yff) + np.abs(parts.yft), n)
     rows += np.bincount(br.t, np.abs(parts.ytf) + np.abs(parts.ytt), n)
-    rows += np.bincount(il.node, np.hypot(*elements.series_admittance(il.r_pu, il.x_pu, 1.0)), n)
+    rows += np.bincount(il.node, np.hypot(*impedance_load.admittance(il.r_pu, il.x_pu, 1.0)), n)
     return float(np.finfo(float).eps * np.max(rows, initial=0.0))
 
 
