@@ -441,7 +441,9 @@ class BranchAdmittances:
 
 def refuse_unsupported(net: Network, study: str) -> None:
     """A study names the first branch whose line model it does not take (the table in
-    ``mgflow.kinds.line_models``) instead of approximating it silently."""
+    ``mgflow.kinds.line_models``), or the first unit or source whose kind it does not take
+    (``mgflow.kinds.refuse_kinds``), instead of approximating it silently."""
+    kinds.refuse_kinds(net, study)
     br = net.branches
     found = line_models.unsupported(br.model, study)
     if found is None:

@@ -26,6 +26,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from mgflow import kinds
 from mgflow.case.matlab import evaluate
 from mgflow.case.model import Case
 from mgflow.case.text import read_text
@@ -38,6 +39,8 @@ BUS_I, BUS_TYPE, PD, QD, GS, BS, VM, VA, BASE_KV, VMAX, VMIN = 0, 1, 2, 3, 4, 5,
 GEN_BUS, PG, QG, QMAX, QMIN, VG, GEN_STATUS = 0, 1, 2, 3, 4, 5, 7
 F_BUS, T_BUS, BR_R, BR_X, BR_B, RATE_A, TAP, SHIFT, BR_STATUS = 0, 1, 2, 3, 4, 5, 8, 9, 10
 PQ, PV, REF, NONE = 1, 2, 3, 4
+# The source kind (mgflow.kinds.SOURCE_KINDS) a generator on a bus of each type becomes.
+_SOURCE_KIND_OF_BUS_TYPE = {REF: "slack", PV: "pv", PQ: "pq"}
 _MIN_COLUMNS = {"bus": 13, "gen": 8, "branch": 11}
 
 
@@ -314,21 +317,22 @@ def _sources(
         for column, key in ((PG, "PG"), (QG, "QG"), (VG, "VG")):
             if not math.isfinite(row[column]):
                 raise CaseError(f"expected a finite number, got {row[column]:g}", source, "gen", str(k + 1), key)
-        kind = {REF: "slack", PV: "pv"}.get(bus_type[at], "pq")
-        src: dict[str, Any] = {"id": f"G{k + 1}", "bus": str(at), "kind": kind}
-        if kind in ("slack", "pv"):
+        # A generator's source kind is its bus type's; the kind says which of its columns it takes.
+        kind = kinds.SOURCE_KINDS[_SOURCE_KIND_OF_BUS_TYPE.get(bus_type[at], "pq")]
+        src: dict[str, Any] = {"id": f"G{k + 1}", "bus": str(at), "kind": kind.name}
+        if kind.fixes_v:
             src["v_pu"] = vg[at]
-        if kind == "slack":
+        if kind.fixes_angle:
             src["angle_deg"] = float(bus[row_of[at] - 1, VA])
         else:
             src["p_kw"] = float(row[PG]) * 1e3
-        if kind == "pv":
+        if kind.q_limited:
             low, high = _limit(float(row[QMIN])), _limit(float(row[QMAX]))
             if low is not None and high is not None and high < low:
                 high = low
             src["q_min_kvar"] = None if low is None else low * 1e3
             src["q_max_kvar"] = None if high is None else high * 1e3
-        if kind == "pq":
+        if "q_kvar" in kind.keys:
             src["q_kvar"] = float(row[QG]) * 1e3
         sources.append(src)
     return sources

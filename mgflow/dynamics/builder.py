@@ -25,7 +25,7 @@ from mgflow.dynamics.model import Invariant, Model, StationaryParts, droop_slope
 from mgflow.dynamics.parameters import Dynamics, compile_dynamics
 from mgflow.errors import CaseError
 from mgflow.kinds import line_models, shunt
-from mgflow.network import HIERARCHICAL, FloatArray, IntArray, Network, compile_network, refuse_unsupported
+from mgflow.network import FloatArray, IntArray, Network, compile_network, refuse_unsupported
 
 
 class _Symbols:
@@ -93,6 +93,13 @@ class _Tables:
         self.set_rhs(name, di)
         self.leaving[node].append((self.x.names.index(f"{name}.d"), -1.0, di))
         self.outflow[node] = self.outflow[node] - i
+
+    def complex(self, re: Any, im: Any) -> Cx:
+        """A phasor from its parts (the kinds build theirs here: they do not import CasADi)."""
+        return Cx(re, im)
+
+    def polar(self, magnitude: Any, angle_rad: Any) -> Cx:
+        return Cx(magnitude * ca.cos(angle_rad), magnitude * ca.sin(angle_rad))
 
     def current_state(self, name: str, reactance_pu: float) -> tuple[Cx, int]:
         """A complex current state and the column of its .d part."""
@@ -175,11 +182,11 @@ def build_model(
     frame = 0.0 if stationary else nu
     u_w, u_v = _secondary(tables, net, dyn, v, par, frame)
     context = _Context(case, net, dyn, kinds, b_node, par, v, unit_x, u_w, u_v, frame, nu, time)
-    for stamp in (_branches, _impedance_loads, _power_loads, _pq_sources, _shunts):
+    for stamp in (_branches, _impedance_loads, _power_loads, _source_currents, _shunts):
         stamp(tables, context)
     _injections(tables, context, injected)
     unit_out = _units(tables, context)
-    source_out = _stiff_sources(tables, context)
+    source_out = _source_controls(tables, context)
     alg = _node_equations(tables, context)
     return _assemble(tables, context, alg, unit_out, source_out)
 
@@ -199,21 +206,20 @@ def _parameters(t: _Tables, net: Network) -> _Parameters:
     )
 
 
-def _node_voltages(t: _Tables, net: Network, kinds: list[str], time: Any | None) -> list[Cx]:
-    """``time`` given: the stationary frame, where a slack turns at omega*."""
-    src = net.sources
-    src_at = {int(node): k for k, node in enumerate(src.node) if src.kind[k] != "pq"}
+def _node_voltages(t: _Tables, net: Network, node_kinds: list[str], time: Any | None) -> list[Cx]:
+    """``time`` given: the stationary frame, where a source's fixed phasor turns at omega*.
+    A node held by a source has the voltage its kind holds (``SourceKind.voltage``)."""
+    source_kinds = kinds.source_kinds(net.sources.kind)
+    src_at = {int(node): s for s, node in enumerate(net.sources.node) if source_kinds[s].fixes_v}
     v: list[Cx] = []
     for k, node_id in enumerate(net.node_ids):
-        if kinds[k] == "source":
+        if node_kinds[k] == "source":
             s = src_at[k]
-            if src.kind[s] == "slack":
-                fixed = Cx.of(src.v_pu[s] * np.exp(1j * src.angle_rad[s]))
-                v.append(fixed if time is None else fixed.rotated(net.omega_nom_rad_s * time))
-            else:
-                delta = t.x.add(f"{src.ids[s]}.delta")
-                v.append(Cx(src.v_pu[s] * ca.cos(delta), src.v_pu[s] * ca.sin(delta)))
-        elif kinds[k] == "capacitive":
+            held = source_kinds[s].voltage(t, net, s, time)
+            if held is None:
+                raise TypeError(f"source kind {source_kinds[s].name} holds |V| but its voltage face gives none")
+            v.append(held)
+        elif node_kinds[k] == "capacitive":
             v.append(t.x.add_complex(f"{node_id}.v"))
         else:
             v.append(t.z.add_complex(f"{node_id}.v"))
@@ -241,12 +247,10 @@ def _unit_states(t: _Tables, net: Network, dyn: Dynamics, first_angle: Any) -> l
 
 
 def _unit_nu(net: Network, par: _Parameters, unit_x: list[dict[str, Any]], u_w: Any, u: int) -> Any:
-    """The unit's frequency (p.u.): droop plus the frequency restoration (eq. 1.9)."""
+    """The unit's frequency (p.u.): its droop's, as its kind takes the frequency restoration."""
     units = net.units
     nu = devices.droop_frequency_pu(unit_x[u]["p"], units.p_set_pu[u], par.unit_mp[u])
-    if units.control[u] == HIERARCHICAL:
-        nu = nu + u_w / net.omega_nom_rad_s
-    return nu
+    return kinds.UNIT_CODES[int(units.control[u])].frequency(nu, u_w, net.omega_nom_rad_s)
 
 
 def _secondary(
@@ -337,17 +341,10 @@ def _power_loads(t: _Tables, c: _Context) -> None:
         t.outflow[node] = t.outflow[node] + v * y
 
 
-def _pq_sources(t: _Tables, c: _Context) -> None:
-    """A grid-feeding inverter: a current source whose current follows conj(S / V) with a
-    lag (as an admittance it would be a negative resistance)."""
-    src = c.net.sources
-    for s_k, src_id in enumerate(src.ids):
-        if src.kind[s_k] != "pq":
-            continue
-        node = int(src.node[s_k])
-        i = t.x.add_complex(f"{src_id}.i")
-        target = Cx(*elements.power_current(c.v[node].re, c.v[node].im, src.p_pu[s_k], src.q_pu[s_k]))
-        t.current_into(node, f"{src_id}.i", i, (target - i) * (1.0 / c.dyn.source_time_constant_s[s_k]))
+def _source_currents(t: _Tables, c: _Context) -> None:
+    """The current every source drives into the network, by its kind (``SourceKind.current``)."""
+    for s, kind in enumerate(kinds.source_kinds(c.net.sources.kind)):
+        kind.current(t, c, s)
 
 
 def _injections(t: _Tables, c: _Context, nodes: tuple[str, ...]) -> None:
@@ -409,8 +406,9 @@ def _units(t: _Tables, c: _Context) -> tuple[list[Any], list[Any], list[Any]]:
         p_out.append(p_meas)
         q_out.append(q_meas)
         nu_out.append(nu_u)
-        restoring = units.control[u] == HIERARCHICAL and units.controller[u] >= 0
-        u_v = c.u_v[units.controller[u]] if restoring else 0.0
+        u_v = kinds.UNIT_CODES[int(units.control[u])].restoration(
+            c.u_v[units.controller[u]] if units.controller[u] >= 0 else None
+        )
         v_ref = devices.droop_voltage_reference_pu(own["q"], par.unit_vset[u], units.q_set_pu[u], par.unit_nq[u], u_v)
         if not isinstance(delta, float):
             t.set_rhs(f"{dg_id}.delta", on * omega * (nu_u - c.frame))
@@ -441,30 +439,18 @@ def _bridge(t: _Tables, c: _Context, u: int, v_inv: Cx) -> Cx:
     return t.bridge.add_complex(f"{c.net.units.ids[u]}.bridge").rotated(-delta)
 
 
-def _stiff_sources(t: _Tables, c: _Context) -> tuple[list[Any], list[Any], list[Any]]:
-    """The power of every source, and the frequency (p.u.) of each slack and pv source;
-    a pv source's frequency follows a PI on its P."""
-    src, dyn, omega = c.net.sources, c.dyn, c.omega
+def _source_controls(t: _Tables, c: _Context) -> tuple[list[Any], list[Any], list[Any]]:
+    """The power of every source and the frequency (p.u.) of each that sets one, with the
+    states of its control, by its kind (``SourceKind.control``)."""
     p_out: list[Any] = []
     q_out: list[Any] = []
     nu_out: list[Any] = []
-    for s_k, src_id in enumerate(src.ids):
-        node = int(src.node[s_k])
-        if src.kind[s_k] == "pq":
-            p_out.append(src.p_pu[s_k])
-            q_out.append(src.q_pu[s_k])
-            continue
-        p_s, q_s = c.v[node].power_with(t.outflow[node])
+    for s, kind in enumerate(kinds.source_kinds(c.net.sources.kind)):
+        p_s, q_s, nu_s = kind.control(t, c, s)
         p_out.append(p_s)
         q_out.append(q_s)
-        nu_out.append(ca.SX(1.0))
-        if src.kind[s_k] == "pv":
-            xi_s = t.x.add(f"{src_id}.xi")
-            error = src.p_pu[s_k] - p_s
-            omega_s = omega + dyn.source_kp[s_k] * error + dyn.source_ki[s_k] * xi_s
-            t.set_rhs(f"{src_id}.delta", omega_s - omega * c.frame)
-            t.set_rhs(f"{src_id}.xi", error)
-            nu_out[-1] = omega_s / omega
+        if nu_s is not None:
+            nu_out.append(nu_s if isinstance(nu_s, ca.SX) else ca.SX(nu_s))
     return p_out, q_out, nu_out
 
 
@@ -661,13 +647,14 @@ def _check_supported(case: Case, net: Network, study: str) -> None:
             "x_pu",
         )
     seen: dict[int, str] = {}
-    for src_id, node, kind in zip(net.sources.ids, net.sources.node, net.sources.kind, strict=True):
-        if kind == "pq":
+    source_kinds = kinds.source_kinds(net.sources.kind)
+    for src_id, node, kind in zip(net.sources.ids, net.sources.node, source_kinds, strict=True):
+        if not kind.fixes_v:
             continue
         if int(node) in seen:
             raise CaseError(
-                f"the time-domain model takes one slack or pv source per bus; {seen[int(node)]} is already "
-                f"at {net.node_ids[node]}",
+                f"the time-domain model takes one {' or '.join(kinds.voltage_holders())} source per bus; "
+                f"{seen[int(node)]} is already at {net.node_ids[node]}",
                 case.source,
                 "sources",
                 src_id,
@@ -706,17 +693,18 @@ def _units_with_feeder(case: Case) -> list[int]:
 
 def _node_kinds(case: Case, net: Network) -> list[str]:
     """source, capacitive, algebraic (Kirchhoff's law solvable for V) or inductive."""
-    kinds = []
+    node_kinds: list[str] = []
     b_node = _node_capacitance(net)
     b_node[net.units.node] = 1.0
-    fixed = {int(node) for node, kind in zip(net.sources.node, net.sources.kind, strict=True) if kind != "pq"}
+    source_kinds = kinds.source_kinds(net.sources.kind)
+    fixed = {int(node) for node, kind in zip(net.sources.node, source_kinds, strict=True) if kind.fixes_v}
     br, il, pl = net.branches, net.impedance_loads, net.power_loads
     for k in range(net.n_node):
         if k in fixed:
-            kinds.append("source")
+            node_kinds.append("source")
             continue
         if b_node[k] > 0.0:
-            kinds.append("capacitive")
+            node_kinds.append("capacitive")
             continue
         linear = (
             net.g_shunt_pu[k] != 0.0
@@ -726,7 +714,7 @@ def _node_kinds(case: Case, net: Network) -> list[str]:
         )
         at = pl.node == k
         if linear or bool(np.any(np.hypot(pl.p_pu[at], pl.q_pu[at]) > 0.0)):
-            kinds.append("algebraic")
+            node_kinds.append("algebraic")
         elif at.any():
             raise CaseError(
                 f"bus {net.node_ids[k]}: its loads draw no power and only inductive branches meet there, which "
@@ -737,5 +725,5 @@ def _node_kinds(case: Case, net: Network) -> list[str]:
                 net.node_ids[k],
             )
         else:
-            kinds.append("inductive")
-    return kinds
+            node_kinds.append("inductive")
+    return node_kinds

@@ -23,6 +23,7 @@ from typing import Any
 
 import numpy as np
 
+from mgflow import kinds
 from mgflow.case.reader import parse_number
 from mgflow.case.yamlfile import load_yaml
 from mgflow.dynamics.model import Model
@@ -115,15 +116,16 @@ def check_events(model: Model, events: Sequence[Event]) -> None:
     """Every event names an element the model has, with a change that applies to it, and
     something is left to set the voltage and frequency after the last trip."""
     net = model.net
-    forming = {k for k, kind in zip(net.sources.ids, net.sources.kind, strict=True) if kind in ("slack", "pv")}
+    forming = any(kind.fixes_v for kind in kinds.source_kinds(net.sources.kind))
+    holders = "/".join(kinds.voltage_holders())
     tripped: set[str] = set()
     for event in sorted(events, key=lambda e: e.t_s):
         if event.kind == "disconnect":
             tripped.add(event.target)
             if not forming and set(net.units.ids) <= tripped:
                 raise CaseError(
-                    f"t = {event.t_s:g} s: with {event.target} disconnected no grid-forming unit or slack/pv source "
-                    "is left: nothing would set the network's voltage and frequency",
+                    f"t = {event.t_s:g} s: with {event.target} disconnected no grid-forming unit or {holders} "
+                    "source is left: nothing would set the network's voltage and frequency",
                     event.source,
                     "events",
                     None,

@@ -13,6 +13,7 @@ from typing import Any
 
 import numpy as np
 
+from mgflow import kinds
 from mgflow.case import schema
 from mgflow.errors import CaseError
 from mgflow.network import FloatArray, Network
@@ -130,14 +131,19 @@ def compile_dynamics(net: Network) -> Dynamics:
                 c["bus"],
                 "ki",
             )
+    # Each source's P controller and lag where its kind reads them (its keys), nan elsewhere.
+    src_keys = [kinds.SOURCE_KINDS[src["kind"]].keys for src in case.sources]
     src_kp, src_ki = [], []
-    for src in case.sources:
-        control = group_values(src, schema.SOURCES, "p_control") if src["kind"] == "pv" else {}
+    for src, keys in zip(case.sources, src_keys, strict=True):
+        control = group_values(src, schema.SOURCES, "p_control") if "p_control" in keys else {}
         src_kp.append(control.get("kp", math.nan))
         src_ki.append(control.get("ki", math.nan))
     by_id = {load["id"]: load for load in case.loads}
     load_tau = [_or_default(by_id[i].get("time_constant_s")) for i in net.power_loads.ids]
-    source_tau = [_or_default(src.get("time_constant_s")) if src["kind"] == "pq" else math.nan for src in case.sources]
+    source_tau = [
+        _or_default(src.get("time_constant_s")) if "time_constant_s" in keys else math.nan
+        for src, keys in zip(case.sources, src_keys, strict=True)
+    ]
     return Dynamics(
         units=units,
         pll_kp=pll.get("kp", 0.0),

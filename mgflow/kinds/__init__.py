@@ -7,8 +7,11 @@ one function serves numpy in Newton, the operating point and the scan, and CasAD
 and the time domain), one written derivative of that law (Newton's Jacobian share, checked
 against central differences of the law in tests/test_kinds.py) and its cross-key validation.
 The faces that follow from the law are methods of the family's class (``base.LoadKind``:
-the time-domain stamp's target admittance, the equilibrium's, the scan's). The formulations
-loop over a table's kinds (``groups``) instead of naming them.
+the time-domain stamp's target admittance, the equilibrium's, the scan's). Unit and source
+kinds hold their time-domain stamps and their equilibria as faces (``unit_base.UnitKind``,
+``source_base.SourceKind``) and say which studies take them (``studies``: a study refuses a
+kind it does not take, ``refuse_kinds``). The formulations loop over a table's kinds
+(``groups``, ``unit_kinds``, ``source_kinds``) instead of naming them.
 
 Adding a kind: one module with its ``KIND``, and its line in the family's registry below.
 """
@@ -22,6 +25,7 @@ import numpy as np
 
 from mgflow import elements
 from mgflow.case.keys import Key
+from mgflow.errors import CaseError
 from mgflow.kinds import current_load, droop, hierarchical, line_models, power_load, pq, pv, slack
 from mgflow.kinds.base import LoadKind
 from mgflow.kinds.source_base import SourceKind
@@ -80,6 +84,41 @@ class SourceTable(Protocol):
 
     @property
     def q_pu(self) -> Any: ...
+
+
+def voltage_holders() -> list[str]:
+    """The names of the source kinds that hold their node's |V|, for messages."""
+    return [kind.name for kind in SOURCE_KINDS.values() if kind.fixes_v]
+
+
+def source_kinds(kind_names: Iterable[str]) -> list[SourceKind]:
+    """The kind of every row of a Sources table (its ``kind`` column), in row order."""
+    return [SOURCE_KINDS[name] for name in kind_names]
+
+
+def unit_kinds(codes: Iterable[int]) -> list[UnitKind]:
+    """The kind of every row of a Units table (its ``control`` column), in row order."""
+    return [UNIT_CODES[int(code)] for code in codes]
+
+
+def refuse_kinds(net: Any, study: str) -> None:
+    """A study names the first unit or source whose kind it does not take (the kind's
+    ``studies``) instead of approximating it."""
+    units = zip(net.units.ids, unit_kinds(net.units.control), strict=True)
+    sources = zip(net.sources.ids, source_kinds(net.sources.kind), strict=True)
+    rows: list[tuple[str, str, str, UnitKind | SourceKind]] = [
+        *(("dgs", dg_id, "control", kind) for dg_id, kind in units),
+        *(("sources", src_id, "kind", kind) for src_id, kind in sources),
+    ]
+    for table, row_id, key, kind in rows:
+        if study not in kind.studies:
+            raise CaseError(
+                f"{study} does not take {key}: {kind.name} (taken by {', '.join(sorted(kind.studies))})",
+                net.case.source,
+                table,
+                row_id,
+                key,
+            )
 
 
 def source_injections(table: SourceTable) -> tuple[Any, Any]:

@@ -8,6 +8,7 @@ from __future__ import annotations
 from typing import Any
 
 from mgflow import devices
+from mgflow.kinds import line_models
 from mgflow.kinds.unit_base import NU, UnitKind
 
 
@@ -25,4 +26,25 @@ def gain(kp_rad_s_w: Any, omega_nom_rad_s: float, ki_w: float, s_base_va: float)
     return devices.frequency_gain_pu(kp_rad_s_w, omega_nom_rad_s, s_base_va)
 
 
-KIND = UnitKind("droop", 0, "P = p_set + (omega* - omega) / kp", (), NU, p_law, p_derivative, gain)
+def frequency(nu_droop: Any, u_w_rad_s: Any, omega_rad_s: float) -> Any:
+    """Its droop's alone: no restoration acts on it."""
+    return nu_droop
+
+
+def restoration(u_v_pu: Any) -> Any:
+    return 0.0
+
+
+KIND = UnitKind(
+    "droop",
+    0,
+    "P = p_set + (omega* - omega) / kp",
+    (),
+    NU,
+    p_law,
+    p_derivative,
+    gain,
+    studies=line_models.ALL_STUDIES,
+    frequency=frequency,
+    restoration=restoration,
+)

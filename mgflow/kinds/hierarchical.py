@@ -10,6 +10,7 @@ from __future__ import annotations
 from typing import Any
 
 from mgflow import devices
+from mgflow.kinds import line_models
 from mgflow.kinds.unit_base import DELTA_M, UnitKind
 
 
@@ -27,4 +28,26 @@ def gain(kp_rad_s_w: Any, omega_nom_rad_s: float, ki_w: float, s_base_va: float)
     return devices.angle_gain_pu(kp_rad_s_w, ki_w, s_base_va)
 
 
-KIND = UnitKind("hierarchical", 1, "droop with the secondary's restoration", (), DELTA_M, p_law, p_derivative, gain)
+def frequency(nu_droop: Any, u_w_rad_s: Any, omega_rad_s: float) -> Any:
+    """Thesis eq. 1.9: the droop's frequency plus the frequency restoration's output."""
+    return nu_droop + u_w_rad_s / omega_rad_s
+
+
+def restoration(u_v_pu: Any) -> Any:
+    """Its voltage controller's output (eq. 2.41), 0 where no controller drives it."""
+    return 0.0 if u_v_pu is None else u_v_pu
+
+
+KIND = UnitKind(
+    "hierarchical",
+    1,
+    "droop with the secondary's restoration",
+    (),
+    DELTA_M,
+    p_law,
+    p_derivative,
+    gain,
+    studies=line_models.ALL_STUDIES,
+    frequency=frequency,
+    restoration=restoration,
+)

@@ -7,6 +7,14 @@ restoration's u_v, is every unit's (thesis eq. 2.31 / 2.41). Both are plain arit
 the power flow (numpy) and the EOPF (CasADi) evaluate the same functions; Newton's share of
 the Jacobian is the written derivatives (checked against central differences of the laws in
 tests/test_kinds.py).
+
+Its time-domain faces (``mgflow.dynamics.builder``) are its outer control, on the grid-forming
+inverter every unit shares (power filter, voltage and current loops, LC filter; Pogaku et al.
+2007): ``frequency``, the frequency its angle turns at, from its droop's and the secondary's
+frequency restoration output u_w; ``restoration``, what the secondary's voltage restoration
+adds to its voltage reference. Its equilibrium is the inverter's at the power flow's
+solution (``mgflow.dynamics.operating_point``): a control with states of its own would add
+them there.
 """
 
 from __future__ import annotations
@@ -32,6 +40,11 @@ class UnitKind:
     p_law: Callable[[Any, Any, Any, Any], Any]
     p_derivative: Callable[[Any, Any, Any, Any], Any]
     gain: Callable[[Any, float, float, float], Any]  # from (kp rad/s/W, omega* rad/s, ki_w, S_base VA)
+    studies: frozenset[str]  # the studies that take it (mgflow.kinds.line_models' names)
+    # The time domain's frequency (p.u.) from its droop's (p.u.), u_w (rad/s) and omega* (rad/s)
+    frequency: Callable[[Any, Any, float], Any]
+    # What it adds to its voltage reference from its voltage controller's u_v (None: it has none)
+    restoration: Callable[[Any], Any]
 
 
 def q_law(v_pu: Any, v_set_pu: Any, u_v_pu: Any, q_set_pu: Any, g_q: Any) -> Any:

@@ -10,9 +10,9 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 from numpy.typing import NDArray
 
-from mgflow import devices
+from mgflow import devices, kinds
 from mgflow.errors import CaseError
-from mgflow.network import HIERARCHICAL, ComplexArray, FloatArray, Network, branch_parts
+from mgflow.network import ComplexArray, FloatArray, Network, branch_parts
 from mgflow.pf.formulation import Formulation, State
 from mgflow.results import FileContent, KeyedTable, ResultMethods, table_files
 
@@ -254,7 +254,7 @@ def _unit_table(form: Formulation, state: State, kw: float) -> tuple[Columns, li
     s_dg = np.hypot(p_dg, q_dg)
     dgs = {
         "id": units.ids,
-        "control": np.where(units.control == HIERARCHICAL, "hierarchical", "droop"),
+        "control": np.array([kind.name for kind in kinds.unit_kinds(units.control)], dtype=str),
         "node": net.node_id_array[units.node],
         "p_kw": p_dg * kw,
         "q_kvar": q_dg * kw,
@@ -282,14 +282,18 @@ def _load_table(form: Formulation, state: State, kw: float) -> tuple[Columns, fl
 
 
 def _source_table(net: Network, leftover: ComplexArray, kw: float) -> tuple[Columns, list[str], FloatArray, FloatArray]:
-    """Each source's output (the slack and pv sources of a node share what it leaves over
-    equally), a warning for each pv source outside its reactive limits, and (P, Q) in p.u."""
+    """Each source's output (the sources holding a node's |V| share what it leaves over
+    equally: its Q, and its P where they hold the angle too), a warning for each source
+    outside its reactive limits, and (P, Q) in p.u."""
     src = net.sources
-    kind = np.array(src.kind, dtype=object)
-    sharers = np.bincount(src.node[(kind == "slack") | (kind == "pv")], minlength=net.n_node)
+    source_kinds = kinds.source_kinds(src.kind)
+    holds_v = np.array([kind.fixes_v for kind in source_kinds], dtype=bool)
+    holds_angle = np.array([kind.fixes_angle for kind in source_kinds], dtype=bool)
+    limited = np.array([kind.q_limited for kind in source_kinds], dtype=bool)
+    sharers = np.bincount(src.node[holds_v], minlength=net.n_node)
     share = leftover[src.node] / np.maximum(sharers[src.node], 1)
-    p_src = np.where(kind == "slack", share.real, src.p_pu)
-    q_src = np.where(kind == "pq", src.q_pu, share.imag)
+    p_src = np.where(holds_angle, share.real, src.p_pu)
+    q_src = np.where(holds_v, share.imag, src.q_pu)
     sources = {
         "id": src.ids,
         "kind": src.kind,
@@ -299,7 +303,7 @@ def _source_table(net: Network, leftover: ComplexArray, kw: float) -> tuple[Colu
     }
     warnings = [
         f"source {src.ids[k]}: Q = {q_src[k] * kw:.3f} kvar outside its limits"
-        for k in np.flatnonzero((kind == "pv") & _outside(q_src, src.q_min_pu, src.q_max_pu))
+        for k in np.flatnonzero(limited & _outside(q_src, src.q_min_pu, src.q_max_pu))
     ]
     return sources, warnings, p_src, q_src
 

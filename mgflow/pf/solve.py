@@ -10,7 +10,7 @@ from typing import Any
 
 import numpy as np
 
-from mgflow import defaults
+from mgflow import defaults, kinds
 from mgflow.case.model import Case, CaseLike, as_case
 from mgflow.errors import ConvergenceError
 from mgflow.kinds import impedance_load
@@ -168,6 +168,18 @@ def _solve_on(
     return build_result(form, state, outcome.history, tol, timings, floor)
 
 
+def _hold_at_limit(src: dict[str, Any], q_kvar: float) -> str:
+    """Turn the source row ``src`` into the kind its kind becomes held at a reactive limit
+    (``SourceKind.held_at_q_limit``), injecting q_kvar; the keys the new kind does not read
+    go. Says so, for the result's warnings."""
+    old = kinds.SOURCE_KINDS[src["kind"]]
+    new = kinds.SOURCE_KINDS[str(old.held_at_q_limit)]
+    for key in set(old.keys) - set(new.keys):
+        src.pop(key, None)
+    src.update(kind=new.name, q_kvar=q_kvar)
+    return f"source {src['id']}: held at its reactive limit {q_kvar:g} kvar ({old.name} -> {new.name})"
+
+
 def solve_with_q_limits(case: CaseLike, **options: Any) -> PowerFlowResult:
     """The power flow with the reactive limits of pv sources enforced, as MATPOWER's
     ``enforce_q_lims``: every pv source whose Q leaves [q_min_kvar, q_max_kvar] becomes a
@@ -179,7 +191,9 @@ def solve_with_q_limits(case: CaseLike, **options: Any) -> PowerFlowResult:
     for _ in range(len(case.sources) + 1):
         result = solve(current, **options)
         limits = {
-            src["id"]: (src.get("q_min_kvar"), src.get("q_max_kvar")) for src in current.sources if src["kind"] == "pv"
+            src["id"]: (src.get("q_min_kvar"), src.get("q_max_kvar"))
+            for src in current.sources
+            if kinds.SOURCE_KINDS[src["kind"]].held_at_q_limit is not None
         }
         over: dict[str, float] = {}
         for src in result.sources:
@@ -194,11 +208,7 @@ def solve_with_q_limits(case: CaseLike, **options: Any) -> PowerFlowResult:
         data = current.to_dict()
         for src in data["sources"]:
             if src["id"] in over:
-                q = over[src["id"]]
-                held.append(f"source {src['id']}: held at its reactive limit {q:g} kvar (pv -> pq)")
-                for key in ("v_pu", "q_min_kvar", "q_max_kvar"):
-                    src.pop(key, None)
-                src.update(kind="pq", q_kvar=q)
+                held.append(_hold_at_limit(src, over[src["id"]]))
         current = Case.from_dict(data, case.source)
     raise ConvergenceError(
         f"the reactive limits of {case.name or case.source} did not settle: every pv source was held at a limit "
