@@ -31,8 +31,6 @@ IntArray = NDArray[np.int64]
 # numpy's stubs lose complex dtypes through arithmetic (1 / z is "float64" to mypy).
 ComplexArray = NDArray[Any]
 
-DROOP, HIERARCHICAL = kinds.UNIT_KINDS["droop"].code, kinds.UNIT_KINDS["hierarchical"].code
-
 
 @dataclass(frozen=True)
 class Branches:

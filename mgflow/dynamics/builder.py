@@ -247,10 +247,10 @@ def _unit_states(t: _Tables, net: Network, dyn: Dynamics, first_angle: Any) -> l
 
 
 def _unit_nu(net: Network, par: _Parameters, unit_x: list[dict[str, Any]], u_w: Any, u: int) -> Any:
-    """The unit's frequency (p.u.): its droop's, as its kind takes the frequency restoration."""
+    """The unit's frequency (p.u.) by its kind's law (``UnitKind.frequency``)."""
     units = net.units
-    nu = devices.droop_frequency_pu(unit_x[u]["p"], units.p_set_pu[u], par.unit_mp[u])
-    return kinds.UNIT_CODES[int(units.control[u])].frequency(nu, u_w, net.omega_nom_rad_s)
+    kind = kinds.UNIT_CODES[int(units.control[u])]
+    return kind.frequency(unit_x[u]["p"], units.p_set_pu[u], par.unit_mp[u], u_w, net.omega_nom_rad_s)
 
 
 def _secondary(
@@ -390,9 +390,10 @@ def _shunts(t: _Tables, c: _Context) -> None:
 
 
 def _units(t: _Tables, c: _Context) -> tuple[list[Any], list[Any], list[Any]]:
-    """Each unit in its own frame: power filter, droop, voltage and current PI loops with
-    decoupling and feed-forward, averaged inverter, filter inductor (Pogaku et al. 2007);
-    its (P, Q, frequency) outputs."""
+    """Each unit in its own frame: power filter, its kind's outer control (``UnitKind``'s
+    frequency and voltage reference), voltage and current PI loops with decoupling and
+    feed-forward, averaged inverter, filter inductor (Pogaku et al. 2007); its (P, Q,
+    frequency) outputs."""
     units, ud, omega, par = c.net.units, c.dyn.units, c.omega, c.par
     p_out, q_out, nu_out = [], [], []
     for u, dg_id in enumerate(units.ids):
@@ -406,10 +407,9 @@ def _units(t: _Tables, c: _Context) -> tuple[list[Any], list[Any], list[Any]]:
         p_out.append(p_meas)
         q_out.append(q_meas)
         nu_out.append(nu_u)
-        u_v = kinds.UNIT_CODES[int(units.control[u])].restoration(
-            c.u_v[units.controller[u]] if units.controller[u] >= 0 else None
-        )
-        v_ref = devices.droop_voltage_reference_pu(own["q"], par.unit_vset[u], units.q_set_pu[u], par.unit_nq[u], u_v)
+        u_v = c.u_v[units.controller[u]] if units.controller[u] >= 0 else None
+        kind = kinds.UNIT_CODES[int(units.control[u])]
+        v_ref = kind.voltage_reference(own["q"], par.unit_vset[u], units.q_set_pu[u], par.unit_nq[u], u_v)
         if not isinstance(delta, float):
             t.set_rhs(f"{dg_id}.delta", on * omega * (nu_u - c.frame))
         t.set_rhs(f"{dg_id}.p_pu", on * ud.power_filter_rad_s[u] * (p_meas - own["p"]))

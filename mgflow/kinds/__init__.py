@@ -18,7 +18,7 @@ Adding a kind: one module with its ``KIND``, and its line in the family's regist
 
 from __future__ import annotations
 
-from collections.abc import Callable, Iterable, Mapping
+from collections.abc import Callable, Iterable, Mapping, Sequence
 from typing import Any, Protocol
 
 import numpy as np
@@ -101,24 +101,32 @@ def unit_kinds(codes: Iterable[int]) -> list[UnitKind]:
     return [UNIT_CODES[int(code)] for code in codes]
 
 
+_Kind = UnitKind | SourceKind
+
+
 def refuse_kinds(net: Any, study: str) -> None:
-    """A study names the first unit or source whose kind it does not take (the kind's
-    ``studies``) instead of approximating it."""
-    units = zip(net.units.ids, unit_kinds(net.units.control), strict=True)
-    sources = zip(net.sources.ids, source_kinds(net.sources.kind), strict=True)
-    rows: list[tuple[str, str, str, UnitKind | SourceKind]] = [
-        *(("dgs", dg_id, "control", kind) for dg_id, kind in units),
-        *(("sources", src_id, "kind", kind) for src_id, kind in sources),
-    ]
-    for table, row_id, key, kind in rows:
-        if study not in kind.studies:
-            raise CaseError(
-                f"{study} does not take {key}: {kind.name} (taken by {', '.join(sorted(kind.studies))})",
-                net.case.source,
-                table,
-                row_id,
-                key,
-            )
+    """A study refuses the units and sources whose kind it does not take (the kind's
+    ``studies``) instead of approximating them: a CaseError naming the first such row, the
+    others of its kind and the kinds the study takes."""
+    families: tuple[tuple[str, str, tuple[str, ...], Sequence[_Kind], Mapping[str, _Kind]], ...] = (
+        ("dgs", "control", net.units.ids, unit_kinds(net.units.control), UNIT_KINDS),
+        ("sources", "kind", net.sources.ids, source_kinds(net.sources.kind), SOURCE_KINDS),
+    )
+    for table, key, ids, row_kinds, registry in families:
+        refused = [(row_id, kind) for row_id, kind in zip(ids, row_kinds, strict=True) if study not in kind.studies]
+        if not refused:
+            continue
+        first_id, kind = refused[0]
+        rows = [row_id for row_id, other in refused if other is kind]
+        takers = [name for name, other in registry.items() if study in other.studies]
+        raise CaseError(
+            f"{study} does not take {key}: {kind.name} ({', '.join(rows)}); it takes {key}: "
+            f"{' or '.join(takers) or 'none'}",
+            net.case.source,
+            table,
+            first_id,
+            key,
+        )
 
 
 def source_injections(table: SourceTable) -> tuple[Any, Any]:

@@ -26,13 +26,14 @@ def gain(kp_rad_s_w: Any, omega_nom_rad_s: float, ki_w: float, s_base_va: float)
     return devices.frequency_gain_pu(kp_rad_s_w, omega_nom_rad_s, s_base_va)
 
 
-def frequency(nu_droop: Any, u_w_rad_s: Any, omega_rad_s: float) -> Any:
-    """Its droop's alone: no restoration acts on it."""
-    return nu_droop
+def frequency(p_pu: Any, p_set_pu: Any, mp_pu: Any, u_w_rad_s: Any, omega_rad_s: float) -> Any:
+    """Eq. 2.30 solved for the frequency; no restoration acts on it."""
+    return devices.droop_frequency_pu(p_pu, p_set_pu, mp_pu)
 
 
-def restoration(u_v_pu: Any) -> Any:
-    return 0.0
+def voltage_reference(q_pu: Any, v_set_pu: Any, q_set_pu: Any, nq_pu: Any, u_v_pu: Any) -> Any:
+    """Eq. 2.31 solved for the voltage; no restoration acts on it."""
+    return devices.droop_voltage_reference_pu(q_pu, v_set_pu, q_set_pu, nq_pu, 0.0)
 
 
 KIND = UnitKind(
@@ -46,5 +47,5 @@ KIND = UnitKind(
     gain,
     studies=line_models.ALL_STUDIES,
     frequency=frequency,
-    restoration=restoration,
+    voltage_reference=voltage_reference,
 )

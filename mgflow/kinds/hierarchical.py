@@ -28,14 +28,15 @@ def gain(kp_rad_s_w: Any, omega_nom_rad_s: float, ki_w: float, s_base_va: float)
     return devices.angle_gain_pu(kp_rad_s_w, ki_w, s_base_va)
 
 
-def frequency(nu_droop: Any, u_w_rad_s: Any, omega_rad_s: float) -> Any:
+def frequency(p_pu: Any, p_set_pu: Any, mp_pu: Any, u_w_rad_s: Any, omega_rad_s: float) -> Any:
     """Thesis eq. 1.9: the droop's frequency plus the frequency restoration's output."""
-    return nu_droop + u_w_rad_s / omega_rad_s
+    return devices.droop_frequency_pu(p_pu, p_set_pu, mp_pu) + u_w_rad_s / omega_rad_s
 
 
-def restoration(u_v_pu: Any) -> Any:
-    """Its voltage controller's output (eq. 2.41), 0 where no controller drives it."""
-    return 0.0 if u_v_pu is None else u_v_pu
+def voltage_reference(q_pu: Any, v_set_pu: Any, q_set_pu: Any, nq_pu: Any, u_v_pu: Any) -> Any:
+    """Eq. 2.41 solved for the voltage: the droop's plus its voltage controller's output (0
+    where none drives it)."""
+    return devices.droop_voltage_reference_pu(q_pu, v_set_pu, q_set_pu, nq_pu, 0.0 if u_v_pu is None else u_v_pu)
 
 
 KIND = UnitKind(
@@ -47,7 +48,8 @@ KIND = UnitKind(
     p_law,
     p_derivative,
     gain,
-    studies=line_models.ALL_STUDIES,
+    # The EOPF chooses droop settings: the restoration would undo them.
+    studies=line_models.ALL_STUDIES - {line_models.EOPF},
     frequency=frequency,
-    restoration=restoration,
+    voltage_reference=voltage_reference,
 )

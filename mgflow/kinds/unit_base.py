@@ -10,11 +10,12 @@ tests/test_kinds.py).
 
 Its time-domain faces (``mgflow.dynamics.builder``) are its outer control, on the grid-forming
 inverter every unit shares (power filter, voltage and current loops, LC filter; Pogaku et al.
-2007): ``frequency``, the frequency its angle turns at, from its droop's and the secondary's
-frequency restoration output u_w; ``restoration``, what the secondary's voltage restoration
-adds to its voltage reference. Its equilibrium is the inverter's at the power flow's
-solution (``mgflow.dynamics.operating_point``): a control with states of its own would add
-them there.
+2007): ``frequency``, the frequency its angle turns at, from the filtered P and the
+secondary's frequency-restoration output u_w; ``voltage_reference``, the voltage its loops
+hold, from the filtered Q and its voltage controller's output u_v. Its equilibrium is the
+inverter's at the power flow's solution (``mgflow.dynamics.operating_point``), where these
+laws give the power flow's frequency and voltage because they are its P and Q laws solved
+for them: a control with states of its own would add them there.
 """
 
 from __future__ import annotations
@@ -41,10 +42,12 @@ class UnitKind:
     p_derivative: Callable[[Any, Any, Any, Any], Any]
     gain: Callable[[Any, float, float, float], Any]  # from (kp rad/s/W, omega* rad/s, ki_w, S_base VA)
     studies: frozenset[str]  # the studies that take it (mgflow.kinds.line_models' names)
-    # The time domain's frequency (p.u.) from its droop's (p.u.), u_w (rad/s) and omega* (rad/s)
-    frequency: Callable[[Any, Any, float], Any]
-    # What it adds to its voltage reference from its voltage controller's u_v (None: it has none)
-    restoration: Callable[[Any], Any]
+    # The time domain's frequency (p.u.) from (filtered P, p_set, droop slope mp, all p.u.;
+    # u_w rad/s, omega* rad/s)
+    frequency: Callable[[Any, Any, Any, Any, float], Any]
+    # Its voltage reference (p.u.) from (filtered Q, v_set, q_set, droop slope nq; its voltage
+    # controller's u_v, None where none drives it)
+    voltage_reference: Callable[[Any, Any, Any, Any, Any], Any]
 
 
 def q_law(v_pu: Any, v_set_pu: Any, u_v_pu: Any, q_set_pu: Any, g_q: Any) -> Any:

@@ -26,7 +26,7 @@ from mgflow.case.model import Case
 from mgflow.errors import CaseError
 from mgflow.kinds import impedance_load, line_models, shunt
 from mgflow.kinds.unit_base import q_law
-from mgflow.network import DROOP, Branches, FloatArray, IntArray, Network, compile_network, refuse_unsupported
+from mgflow.network import Branches, FloatArray, IntArray, Network, compile_network, refuse_unsupported
 
 # What the NLP takes as parameters; a profile that sets anything else rebuilds it per step.
 PARAMETERS = {("loads", "p_kw"), ("loads", "q_kvar"), ("dgs", "s_max_kva")}
@@ -137,16 +137,7 @@ def decision_box(case: Case, key: str, nominal: FloatArray) -> tuple[FloatArray,
 
 
 def _check_supported(case: Case, net: Network) -> None:
-    refuse_unsupported(net, line_models.EOPF)
-    if (net.units.control != DROOP).any():
-        bad = [u for u, c in zip(net.units.ids, net.units.control, strict=True) if c != DROOP]
-        raise CaseError(
-            f"the EOPF chooses droop settings; units {', '.join(bad)} are hierarchical (switch them to droop)",
-            case.source,
-            "dgs",
-            bad[0],
-            "control",
-        )
+    refuse_unsupported(net, line_models.EOPF)  # the unit kinds too: the EOPF takes droop units only
     if not len(net.units.ids):
         raise CaseError("the EOPF needs at least one droop unit", case.source, "dgs")
     opf = case.opf or {}
