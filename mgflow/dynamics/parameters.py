@@ -15,6 +15,7 @@ import numpy as np
 
 from mgflow import kinds
 from mgflow.case import schema
+from mgflow.case.model import Case
 from mgflow.errors import CaseError
 from mgflow.network import FloatArray, Network
 
@@ -131,19 +132,9 @@ def compile_dynamics(net: Network) -> Dynamics:
                 c["bus"],
                 "ki",
             )
-    # Each source's P controller and lag where its kind reads them (its keys), nan elsewhere.
-    src_keys = [kinds.SOURCE_KINDS[src["kind"]].keys for src in case.sources]
-    src_kp, src_ki = [], []
-    for src, keys in zip(case.sources, src_keys, strict=True):
-        control = group_values(src, schema.SOURCES, "p_control") if "p_control" in keys else {}
-        src_kp.append(control.get("kp", math.nan))
-        src_ki.append(control.get("ki", math.nan))
+    src_kp, src_ki, source_tau = _source_dynamics(case)
     by_id = {load["id"]: load for load in case.loads}
     load_tau = [_or_default(by_id[i].get("time_constant_s")) for i in net.power_loads.ids]
-    source_tau = [
-        _or_default(src.get("time_constant_s")) if "time_constant_s" in keys else math.nan
-        for src, keys in zip(case.sources, src_keys, strict=True)
-    ]
     return Dynamics(
         units=units,
         pll_kp=pll.get("kp", 0.0),
@@ -151,8 +142,21 @@ def compile_dynamics(net: Network) -> Dynamics:
         kp_w=float(freq.get("kp", 0.0)),
         kp_v=np.array([c["kp"] for c in controllers], dtype=float),
         ki_v=np.array([c["ki"] for c in controllers], dtype=float),
-        source_kp=np.array(src_kp, dtype=float),
-        source_ki=np.array(src_ki, dtype=float),
+        source_kp=src_kp,
+        source_ki=src_ki,
         load_time_constant_s=np.array(load_tau, dtype=float),
-        source_time_constant_s=np.array(source_tau, dtype=float),
+        source_time_constant_s=source_tau,
     )
+
+
+def _source_dynamics(case: Case) -> tuple[FloatArray, FloatArray, FloatArray]:
+    """Each source's P controller (kp, ki) and lag (s) where its kind reads them (its keys:
+    p_control, time_constant_s), with the schema's defaults; nan elsewhere."""
+    kp, ki, tau = [], [], []
+    for src in case.sources:
+        keys = kinds.SOURCE_KINDS[src["kind"]].keys
+        control = group_values(src, schema.SOURCES, "p_control") if "p_control" in keys else {}
+        kp.append(control.get("kp", math.nan))
+        ki.append(control.get("ki", math.nan))
+        tau.append(_or_default(src.get("time_constant_s")) if "time_constant_s" in keys else math.nan)
+    return np.array(kp, dtype=float), np.array(ki, dtype=float), np.array(tau, dtype=float)
