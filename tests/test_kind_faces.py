@@ -226,9 +226,24 @@ def _without(monkeypatch: pytest.MonkeyPatch, registry: dict[str, Any], name: st
         monkeypatch.setitem(kinds.UNIT_CODES, kind.code, lacking)
 
 
+def _eopf(case: Case) -> object:
+    from mgflow.opf.model import build
+
+    return build(case)
+
+
+def _scan(case: Case) -> object:
+    from mgflow.scan.network import scan_network
+
+    return scan_network(case)
+
+
+# Every study that takes a subset of the kinds, by its entry point.
 REFUSERS: dict[str, Callable[[Case], object]] = {
     line_models.TIME_DOMAIN: build_model,
     line_models.PSS: lambda case: build_model(case, stationary=True),
+    line_models.EOPF: _eopf,
+    line_models.SCAN: _scan,
 }
 
 
@@ -245,11 +260,12 @@ def test_a_study_refuses_a_source_kind_it_does_not_take(monkeypatch, study, name
 
 
 @pytest.mark.parametrize("name", sorted(UNIT_CASES))
-def test_a_study_refuses_a_unit_kind_it_does_not_take(monkeypatch, name):
+@pytest.mark.parametrize("study", [line_models.TIME_DOMAIN, line_models.SCAN])
+def test_a_study_refuses_a_unit_kind_it_does_not_take(monkeypatch, name, study):
     case = UNIT_CASES[name]()
-    _without(monkeypatch, kinds.UNIT_KINDS, name, line_models.TIME_DOMAIN)
+    _without(monkeypatch, kinds.UNIT_KINDS, name, study)
     with pytest.raises(CaseError) as info:
-        build_model(case)
+        REFUSERS[study](case)
     assert (info.value.table, info.value.row, info.value.key) == ("dgs", "DG1", "control")
     assert "DG1, DG2" in info.value.message  # every unit of the refused kind
 
@@ -257,10 +273,8 @@ def test_a_study_refuses_a_unit_kind_it_does_not_take(monkeypatch, name):
 def test_the_eopf_refuses_hierarchical_units_by_the_registry():
     """The registry's own refusal: the EOPF chooses droop settings."""
     assert line_models.EOPF not in kinds.UNIT_KINDS["hierarchical"].studies
-    from mgflow.opf.model import build
-
     with pytest.raises(CaseError, match="it takes control: droop") as info:
-        build(_hierarchical())
+        _eopf(_hierarchical())
     assert (info.value.table, info.value.row) == ("dgs", "DG1")
 
 

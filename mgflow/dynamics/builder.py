@@ -171,17 +171,17 @@ def build_model(
     _check_supported(case, net, line_models.PSS if stationary else line_models.TIME_DOMAIN)
     b_node = _node_capacitance(net)
     b_node[net.units.node] += dyn.units.b_f_pu
-    kinds = _node_kinds(case, net)
+    node_kinds = _node_kinds(case, net)
     tables = _Tables(net.n_node)
     time = ca.SX.sym("t")
     par = _parameters(tables, net)
-    v = _node_voltages(tables, net, kinds, time if stationary else None)
+    v = _node_voltages(tables, net, node_kinds, time if stationary else None)
     unit_x = _unit_states(tables, net, dyn, net.omega_nom_rad_s * time if stationary else 0.0)
     # A droop island (no secondary control, so no u_w) turns with its first unit.
     nu = 1.0 if net.frequency_fixed else _unit_nu(net, par, unit_x, 0.0, 0)
     frame = 0.0 if stationary else nu
     u_w, u_v = _secondary(tables, net, dyn, v, par, frame)
-    context = _Context(case, net, dyn, kinds, b_node, par, v, unit_x, u_w, u_v, frame, nu, time)
+    context = _Context(case, net, dyn, node_kinds, b_node, par, v, unit_x, u_w, u_v, frame, nu, time)
     for stamp in (_branches, _impedance_loads, _power_loads, _source_currents, _shunts):
         stamp(tables, context)
     _injections(tables, context, injected)

@@ -13,7 +13,9 @@ kinds hold their time-domain stamps and their equilibria as faces (``unit_base.U
 kind it does not take, ``refuse_kinds``). The formulations loop over a table's kinds
 (``groups``, ``unit_kinds``, ``source_kinds``) instead of naming them.
 
-Adding a kind: one module with its ``KIND``, and its line in the family's registry below.
+Adding a kind: one module with its ``KIND``, and its line in the family's registry below
+(tests/test_kind_faces.py then asks for a small case holding it, on which its time-domain
+model must be at rest at its equilibrium).
 """
 
 from __future__ import annotations
