@@ -27,7 +27,7 @@ from mgflow.errors import CaseError
 from mgflow.kinds import line_models, source_base
 from mgflow.kinds.base import LoadKind
 from mgflow.kinds.source_base import SourceKind
-from mgflow.kinds.unit_base import UnitKind
+from mgflow.kinds.unit_base import NU, UnitKind
 from tests.conftest import make_case
 
 # Round-off of the power flow (tol 1e-12 p.u.) through each state's equation: a derivative is
@@ -140,10 +140,10 @@ def test_a_unit_kind_is_at_rest_at_its_equilibrium(name):
     assert {dg["control"] for dg in case.dgs} == {name}
     (f, g), _, _ = _scaled_derivatives(case)
     assert np.abs(f).max() < ROUND_OFF and (not len(g) or np.abs(g).max() < ROUND_OFF)
-    # The island settles off f*: the frequency faces carry the equilibrium (droop's by the
-    # load's kpf; the hierarchical's restoration brings it back to f*, with its PI's states).
+    # A kind whose P law reads the frequency lets the island settle off f* (the load's kpf):
+    # its frequency face then carries the equilibrium; the restoration brings it back to f*.
     nu = mgflow.solve(case).frequency_hz / 50.0
-    assert (abs(nu - 1.0) > 1e-5) == (name == "droop")
+    assert (abs(nu - 1.0) > 1e-5) == (kinds.UNIT_KINDS[name].variable == NU)
 
 
 @pytest.mark.parametrize("name", sorted(SOURCE_CASES))
