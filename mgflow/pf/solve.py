@@ -48,6 +48,14 @@ def rounding_floor_pu(form: Formulation) -> float:
     return float(np.finfo(float).eps * np.max(rows, initial=0.0))
 
 
+def worst_equation(residual: np.ndarray) -> int:
+    """The equation of the largest mismatch: the first non-finite one where the iterate left
+    the numbers (a NaN is no small mismatch), so that the error's worst mismatch is the last
+    mismatch of its history."""
+    bad = np.flatnonzero(~np.isfinite(residual))
+    return int(bad[0]) if bad.size else int(np.argmax(np.abs(residual)))
+
+
 def check_settings(tol: float, max_iter: int) -> None:
     """The Newton settings an API caller passes, refused like the CLI refuses them."""
     if isinstance(tol, bool) or not isinstance(tol, (int, float)) or not np.isfinite(tol) or tol <= 0:
@@ -153,7 +161,7 @@ def _solve_on(
         outcome = newton(residual, jacobian, form.pack(guess), solver.solve, tol, max_iter, on_iteration, floor)
     solved = time.perf_counter()
     if not outcome.converged:
-        worst = int(np.nanargmax(np.abs(outcome.residual))) if np.isfinite(outcome.residual).any() else 0
+        worst = worst_equation(outcome.residual)
         hints = implausible(form.net)
         raise ConvergenceError(
             f"the power flow of {case.name or case.source} did not converge: {outcome.reason}"
