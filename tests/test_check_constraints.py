@@ -60,7 +60,12 @@ def _limited(case: Case, optimum: dict[str, Any], kind: str, index: int, share: 
         if bus["id"] not in {b["id"] for b in case.buses}:
             bus = optimum["buses"][0]
         sign = 1 if kind == "vmax_pu" else -1
-        return case.with_values([(bus["id"], kind, bus["v_pu"] * (1 + sign * share))])
+        # The bus's other limit is set 10 % clear of its |V|: the moved one may cross where it
+        # was (vmax 0.9498 below vmin 0.95 made the case invalid), and the check of it passes.
+        other = "vmin_pu" if kind == "vmax_pu" else "vmax_pu"
+        return case.with_values(
+            [(bus["id"], kind, bus["v_pu"] * (1 + sign * share)), (bus["id"], other, bus["v_pu"] * (1 - sign * 0.1))]
+        )
     f_hz = optimum["frequency_hz"]
     # an odd index moves the band's upper end, an even one its lower end
     low, high = (0.9 * f_hz, f_hz * (1 + share)) if index % 2 else (f_hz * (1 - share), 1.1 * f_hz)
