@@ -4,8 +4,9 @@ from __future__ import annotations
 
 import math
 import os
+import weakref
 from collections.abc import Callable, Iterable, Mapping
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from functools import cached_property
 from pathlib import Path
 from types import MappingProxyType
@@ -100,14 +101,32 @@ class Case:
         return islands(self.data)
 
     def derived(self, key: str, compute: Callable[[Case], T]) -> T:
-        """``compute(self)``, once per case and kept with it (a case never changes): what a
+        """``compute(case)``, once per case and kept with it (a case never changes): what a
         study compiles from the case and takes again at its next call on the same case
-        (the power flow's equations, ``mgflow.pf.solve``)."""
+        (the power flow's equations, ``mgflow.pf.solve``).
+
+        ``compute`` is given a twin of the case (every field the same) that points back to
+        it by a weak reference only: what a value holds of its case (a compiled network
+        keeps its case) then leads back to no memo, so a dropped case is freed by its
+        reference count at once, not at the cyclic collector's next pass. A twin takes its
+        case's values while the case lives, and keeps its own after."""
+        origin: weakref.ref[Case] | None = self.__dict__.get("_origin")
+        owner = origin() if origin is not None else None
+        if owner is not None:
+            return owner.derived(key, compute)
         memo: dict[str, Any] = self.__dict__.setdefault("_derived", {})
         if key not in memo:
-            memo[key] = compute(self)
+            memo[key] = compute(self._twin())
         value: T = memo[key]
         return value
+
+    def _twin(self) -> Case:
+        twin = replace(self)
+        twin.__dict__["_origin"] = weakref.ref(self)
+        for computed in ("islands", "opf_settings"):  # cached properties, not computed twice
+            if computed in self.__dict__:
+                twin.__dict__[computed] = self.__dict__[computed]
+        return twin
 
     @property
     def name(self) -> str:
@@ -187,7 +206,7 @@ class Case:
         MATPOWER file, which carries no frequency, is read at 50 Hz), validated again."""
         data = thaw(self.data)
         data["base"] = {**data["base"], **values}
-        return Case(Case.from_dict(_prune(data), self.source).data, self.source, self.notes)
+        return self.edited(data)
 
     def with_values(self, values: Iterable[tuple[str, str, Any]] | Mapping[str, Any]) -> Case:
         """A new case with each element's key set, validated again: ``values`` is
@@ -212,7 +231,14 @@ class Case:
                     target[group] = {}
                 target = target[group]
             target[last] = value
-        return Case.from_dict(_prune(data), self.source)
+        return self.edited(data)
+
+    def edited(self, data: Mapping[str, Any]) -> Case:
+        """The case of ``data``, an edited copy of this one's (``to_dict`` or ``thaw``),
+        validated again, with every other field of this case (its source, its notes): each
+        case made from a case is made here, so that none of them loses what the case says
+        besides its data."""
+        return replace(self, data=Case.from_dict(_prune(data), self.source).data)
 
 
 def _triples(values: Any, ids: Iterable[str]) -> list[tuple[str, str, Any]]:

@@ -43,7 +43,7 @@ def split_islands(case: Case) -> list[Case]:
                 case.source,
                 "secondary",
             )
-        cases.append(Case.from_dict(sub, case.source))
+        cases.append(case.edited(sub))
     return cases
 
 

@@ -199,7 +199,7 @@ def solve_with_q_limits(case: CaseLike, **options: Any) -> PowerFlowResult:
                 for key in ("v_pu", "q_min_kvar", "q_max_kvar"):
                     src.pop(key, None)
                 src.update(kind="pq", q_kvar=q)
-        current = Case.from_dict(data, case.source)
+        current = case.edited(data)
     raise ConvergenceError(
         f"the reactive limits of {case.name or case.source} did not settle: every pv source was held at a limit "
         "and one is still violated"

@@ -98,7 +98,7 @@ def droop_only(case: Case) -> Case:
     for dg in data.get("dgs") or []:
         dg["control"] = "droop"
     data.pop("secondary", None)
-    return Case.from_dict(data, case.source)
+    return case.edited(data)
 
 
 def point_row(point: SweepPoint) -> dict[str, Any]:
