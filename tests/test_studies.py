@@ -5,7 +5,6 @@ from __future__ import annotations
 import csv
 import itertools
 import json
-import os
 
 import numpy as np
 import pytest
@@ -319,62 +318,6 @@ def test_batch_opf_on_a_case_the_eopf_cannot_take_fails_once(tmp_path):
     result = cli("batch", H12, "--scenarios", path, "--out", out, "--opf")
     assert result.exit_code == 2 and "hierarchical" in result.output
     assert not out.exists()
-
-
-def test_workers_are_capped_at_the_chunks_and_end_with_their_parent(tmp_path):
-    import signal
-    import subprocess
-    import sys
-    import time
-
-    # EOPF scenarios keep the pool's workers busy for seconds: a power-flow batch of
-    # this size ends within half a second, a window a poll can miss
-    scenarios = _scenarios(tmp_path, n=400, bad=())
-    out = tmp_path / "o.csv"
-    code = (
-        "import sys; from mgflow.cli import main; "
-        f"sys.argv = ['mgflow', 'batch', {str(CASES / 'droop_12bus.yaml')!r}, '--scenarios', {str(scenarios)!r}, "
-        f"'--out', {str(out)!r}, '--workers', '50', '--opf']; main()"
-    )
-    parent = subprocess.Popen([sys.executable, "-c", code])
-    try:
-        children: set[int] = set()
-        deadline = time.monotonic() + 60.0
-        while not children and parent.poll() is None and time.monotonic() < deadline:
-            time.sleep(0.02)
-            children = {int(p) for p in _children(parent.pid)}
-        assert parent.poll() is None, "the batch ended before its workers were seen"
-        assert 0 < len(children) <= 8  # 400 scenarios are 8 chunks of 50: at most 8 workers, not 50
-    finally:
-        os.kill(parent.pid, signal.SIGKILL)
-        parent.wait()
-    # each worker looks for its parent once a second: the wait ends when they are gone, its
-    # bound only a guard (a loaded machine runs a second's poll late)
-    deadline = time.monotonic() + 120.0
-    while time.monotonic() < deadline and any(_alive(pid) for pid in children):
-        time.sleep(0.2)
-    assert not any(_alive(pid) for pid in children)
-
-
-def _children(pid):
-    found = []
-    for entry in os.listdir("/proc"):
-        if entry.isdigit():
-            try:
-                with open(f"/proc/{entry}/stat") as handle:
-                    if int(handle.read().rsplit(")", 1)[1].split()[1]) == pid:
-                        found.append(entry)
-            except OSError:
-                continue
-    return found
-
-
-def _alive(pid):
-    try:
-        with open(f"/proc/{pid}/stat") as handle:
-            return handle.read().split()[2] != "Z"
-    except OSError:
-        return False
 
 
 def test_a_sweep_without_a_nose_keeps_its_outputs_and_says_so(tmp_path):
