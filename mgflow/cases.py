@@ -33,15 +33,32 @@ def synthetic(n_bus: int, n_dg: int, seed: int = 0, feeder_x_pu: float | None = 
         raise ValueError("synthetic needs n_bus >= 2 and 1 <= n_dg <= n_bus")
     rng = np.random.default_rng(seed)
     v_kv, s_kva, f_hz = 11.0, 1000.0, 50.0
-    buses: list[dict[str, Any]] = [{"id": f"N{i}"} for i in range(n_bus)]
-    lines: list[dict[str, Any]] = []
+    lines = _lines(n_bus, rng)
+    loads, total_kw = _loads(n_bus, v_kv, rng)
+    data = {
+        "mgflow": 1,
+        "name": f"synthetic-{n_bus}bus-{n_dg}dg-seed{seed}",
+        "base": {"s_kva": s_kva, "v_kv": v_kv, "f_hz": f_hz},
+        "buses": [{"id": f"N{i}"} for i in range(n_bus)],
+        "lines": lines,
+        "loads": loads,
+        "dgs": _units(n_bus, n_dg, 1.4 * max(total_kw, 1.0) / n_dg, v_kv, feeder_x_pu, rng),
+    }
+    return Case.from_dict(data, f"<synthetic {n_bus} buses>")
+
+
+def _lines(n_bus: int, rng: np.random.Generator) -> list[dict[str, Any]]:
+    """A random recursive tree of cables, and one cable more per 50 buses closing a mesh."""
     parents = [int(rng.integers(0, i)) for i in range(1, n_bus)]
-    for i, parent in enumerate(parents, start=1):
-        lines.append(_cable(f"L{i}", parent, i, rng))
+    lines = [_cable(f"L{i}", parent, i, rng) for i, parent in enumerate(parents, start=1)]
     for k in range(n_bus // 50):
         a, b = (int(v) for v in rng.choice(n_bus, size=2, replace=False))
         lines.append(_cable(f"M{k}", a, b, rng))
+    return lines
 
+
+def _loads(n_bus: int, v_kv: float, rng: np.random.Generator) -> tuple[list[dict[str, Any]], float]:
+    """The loads of about 70 % of the buses (one in five an impedance), and their kW."""
     loads: list[dict[str, Any]] = []
     total_kw = 0.0
     for i in np.flatnonzero(rng.random(n_bus) < 0.7).tolist():
@@ -56,8 +73,13 @@ def synthetic(n_bus: int, n_dg: int, seed: int = 0, feeder_x_pu: float | None = 
             loads.append({"id": f"Z{i}", "bus": f"N{i}", "r_ohm": z_ohm.real, "x_ohm": z_ohm.imag})
         else:
             loads.append({"id": f"P{i}", "bus": f"N{i}", "p_kw": p_kw, "q_kvar": q_kvar})
+    return loads, total_kw
 
-    s_max_kva = 1.4 * max(total_kw, 1.0) / n_dg
+
+def _units(
+    n_bus: int, n_dg: int, s_max_kva: float, v_kv: float, feeder_x_pu: float | None, rng: np.random.Generator
+) -> list[dict[str, Any]]:
+    """``n_dg`` droop units of ``s_max_kva`` each on distinct random buses (see ``synthetic``)."""
     # The efficiency curve eta_1 of thesis Table 3.3 (a 2.5 kVA unit) stretched to this size:
     # eta(P) = eta_1(P / s) with s = s_max / 2.5 kVA.
     s = s_max_kva / 2.5
@@ -71,7 +93,7 @@ def synthetic(n_bus: int, n_dg: int, seed: int = 0, feeder_x_pu: float | None = 
         if feeder_x_pu is None
         else {"r_ohm": 0.1 * feeder_x_pu * z_unit_ohm, "x_ohm": feeder_x_pu * z_unit_ohm}
     )
-    dgs = [
+    return [
         {
             "id": f"DG{k}",
             "bus": f"N{int(at)}",
@@ -86,16 +108,6 @@ def synthetic(n_bus: int, n_dg: int, seed: int = 0, feeder_x_pu: float | None = 
         }
         for k, at in enumerate(rng.choice(n_bus, size=n_dg, replace=False))
     ]
-    data = {
-        "mgflow": 1,
-        "name": f"synthetic-{n_bus}bus-{n_dg}dg-seed{seed}",
-        "base": {"s_kva": s_kva, "v_kv": v_kv, "f_hz": f_hz},
-        "buses": buses,
-        "lines": lines,
-        "loads": loads,
-        "dgs": dgs,
-    }
-    return Case.from_dict(data, f"<synthetic {n_bus} buses>")
 
 
 def _cable(line_id: str, a: int, b: int, rng: np.random.Generator) -> dict[str, Any]:

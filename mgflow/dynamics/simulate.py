@@ -344,8 +344,6 @@ def simulate(
     prepared = time.perf_counter()
     p = (p0 if p0 is not None else model.p_nominal).copy()
     ordered = sorted((e for e in events if e.t_s < t_end_s), key=lambda e: e.t_s)
-    marks: list[float] = list(np.arange(segment_s, t_end_s, segment_s)) if segment_s > 0 else []
-    bounds = sorted({0.0, t_end_s, *(e.t_s for e in ordered), *(float(t) for t in marks)})
     times: list[FloatArray] = []
     connected: list[FloatArray] = []
     on_columns = np.array([model.parameter_index[f"{u}.connected"] for u in model.net.units.ids], dtype=np.int64)
@@ -353,29 +351,18 @@ def simulate(
     steps = 0
     pending = list(ordered)
     check_events_keep_voltages(model, ordered, x, z, p)
-    for t0, t1 in itertools.pairwise(bounds):
+    for t0, t1 in itertools.pairwise(_restarts(t_end_s, ordered, segment_s)):
         while pending and pending[0].t_s <= t0:
             x, p = apply_event(model, pending.pop(0), x, p)
         z = model.solve_algebraic(x, z, p)
-        count = max(round((t1 - t0) / dt_out_s), 1)
-        grid = np.linspace(t0, t1, count + 1)
-        integrator = _integrator(model, t1 - t0, count, rtol, atol, max_steps)
-        try:
-            result = integrator(x0=x, z0=z, p=p)
-        except RuntimeError as error:
-            raise _gave_up(model, p, str(error), (t0, t1), rtol, max_steps) from error
-        steps += int(integrator.stats()["nsteps"])
-        xs = np.asarray(result["xf"], dtype=float)
-        zs = np.asarray(result["zf"], dtype=float) if model.n_z else np.zeros((0, count + 1))
-        xs = np.hstack([x[:, None], xs[:, 1:]])
-        zs = np.hstack([z[:, None], zs[:, 1:]]) if model.n_z else zs
-        outs.append(np.asarray(_outputs_at(model, count + 1)(xs, zs, p), dtype=float).T)
-        times.append(grid)
-        connected.append(np.tile(p[on_columns], (count + 1, 1)))
-        if len(times) > 1 and not any(abs(e.t_s - t0) < 1e-15 for e in ordered):
-            # A restart that is no event: its first row repeats the last one.
-            times[-1], outs[-1], connected[-1] = times[-1][1:], outs[-1][1:], connected[-1][1:]
-        x, z = xs[:, -1].copy(), zs[:, -1].copy()
+        segment = _segment(model, x, z, p, (t0, t1), dt_out_s, (rtol, atol, max_steps))
+        steps += segment.steps
+        # A restart that is no event: its first row repeats the last one.
+        rows = slice(1 if times and not any(abs(e.t_s - t0) < 1e-15 for e in ordered) else 0, None)
+        times.append(segment.time_s[rows])
+        outs.append(segment.outputs[rows])
+        connected.append(np.tile(p[on_columns], (len(times[-1]), 1)))
+        x, z = segment.x, segment.z
         if on_progress is not None:
             on_progress(t1, steps)
     return Simulation(
@@ -391,3 +378,46 @@ def simulate(
         events=ordered,
         timings_s={"model_and_start": prepared - start, "integrate": time.perf_counter() - prepared},
     )
+
+
+def _restarts(t_end_s: float, ordered: Sequence[Event], segment_s: float) -> list[float]:
+    """Where the integration starts again: 0, every event, every ``segment_s``, the end."""
+    marks: list[float] = list(np.arange(segment_s, t_end_s, segment_s)) if segment_s > 0 else []
+    return sorted({0.0, t_end_s, *(e.t_s for e in ordered), *(float(t) for t in marks)})
+
+
+@dataclass(frozen=True)
+class _Segment:
+    """One integration between two restarts: its output rows, its end state, its steps."""
+
+    time_s: FloatArray
+    outputs: FloatArray  # (time, output)
+    x: FloatArray
+    z: FloatArray
+    steps: int
+
+
+def _segment(
+    model: Model,
+    x: FloatArray,
+    z: FloatArray,
+    p: FloatArray,
+    span_s: tuple[float, float],
+    dt_out_s: float,
+    solver: tuple[float, float, int],
+) -> _Segment:
+    """IDAS from (x, z) over ``span_s`` with ``solver`` = (rtol, atol, max_steps)."""
+    (t0, t1), (rtol, atol, max_steps) = span_s, solver
+    count = max(round((t1 - t0) / dt_out_s), 1)
+    integrator = _integrator(model, t1 - t0, count, rtol, atol, max_steps)
+    try:
+        result = integrator(x0=x, z0=z, p=p)
+    except RuntimeError as error:
+        raise _gave_up(model, p, str(error), (t0, t1), rtol, max_steps) from error
+    xs = np.asarray(result["xf"], dtype=float)
+    zs = np.asarray(result["zf"], dtype=float) if model.n_z else np.zeros((0, count + 1))
+    xs = np.hstack([x[:, None], xs[:, 1:]])
+    zs = np.hstack([z[:, None], zs[:, 1:]]) if model.n_z else zs
+    outputs = np.asarray(_outputs_at(model, count + 1)(xs, zs, p), dtype=float).T
+    steps = int(integrator.stats()["nsteps"])
+    return _Segment(np.linspace(t0, t1, count + 1), outputs, xs[:, -1].copy(), zs[:, -1].copy(), steps)
