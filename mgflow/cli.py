@@ -811,13 +811,14 @@ def modes(case_path: Path, count: int, as_json: bool, plot_dir: Path | None, for
     Example: mgflow modes cases/droop_12bus.yaml --count 5 --plot fig
     """
     from mgflow.dynamics.builder import build_model
-    from mgflow.dynamics.modes import operating_point_modes
+    from mgflow.dynamics.modes import operating_point_modes, why_unstable
     from mgflow.report.text import modes_summary
     from mgflow.results import to_json
 
     case = _load(case_path, f_hz)
     plots = _output(plot_dir, "--plot", "modes", force)
-    result = operating_point_modes(build_model(case))
+    model = build_model(case)
+    result = operating_point_modes(model)
     if as_json:
         click.echo(to_json(result.to_dict(count)))
     else:
@@ -828,7 +829,7 @@ def modes(case_path: Path, count: int, as_json: bool, plot_dir: Path | None, for
         plot_eigenvalues(result.eigenvalues, f"Eigenvalues of {case.name or case_path}", plots)
     _finish(plots)
     if result.status == "unstable":
-        raise UnstableError(f"the rightmost mode has a real part of {result.max_real_part:.4g} 1/s")
+        raise UnstableError(why_unstable(result, model))
 
 
 @main.command()
@@ -1001,7 +1002,12 @@ def _report_pss(
         written_s = time.perf_counter() - writing if out is not None or plots is not None else None
         click.echo("\n" + pss_time_line(result, written_s, time.perf_counter() - started))
     if result.status == "unstable":
-        raise UnstableError(f"the orbit's largest Floquet multiplier has |mu| = {result.max_abs_multiplier:.6f}")
+        from mgflow.dynamics.stability import growing_multipliers
+
+        raise UnstableError(
+            f"the orbit's largest Floquet multiplier has |mu| = {result.max_abs_multiplier:.6f} "
+            f"({growing_multipliers(result.multipliers, result.period_s)})"
+        )
 
 
 def _compare(

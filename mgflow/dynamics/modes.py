@@ -12,6 +12,7 @@ eliminating one state per combination. What is left is judged by ``mgflow.dynami
 
 from __future__ import annotations
 
+import math
 import time
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
@@ -22,8 +23,9 @@ import scipy.linalg
 import scipy.sparse
 import scipy.sparse.linalg
 
+from mgflow.dynamics.builder import lossless_loops
 from mgflow.dynamics.model import Model
-from mgflow.dynamics.stability import Verdict, verdict
+from mgflow.dynamics.stability import Verdict, growth, verdict
 from mgflow.network import FloatArray, IntArray
 from mgflow.results import KeyedTable, ResultMethods
 
@@ -227,6 +229,44 @@ class Modes(ResultMethods):
             "modes": self.table(count).records(),
             "timings_s": dict(self.timings_s),
         }
+
+
+def why_unstable(modes: Modes, model: Model, shown: int = 3) -> str:
+    """What an unstable verdict says: each growing mode (one of each pair, rightmost first)
+    with its rate, the time it takes to grow by a factor e and its largest participations;
+    and, for a mode at +-j omega* carried by the currents of lossless (r = 0) branches, what
+    it is: a dc current circulating in their loop (a loop whose taps multiply to one keeps it
+    as an invariant, removed before the verdict; otherwise it is a mode of its own, damped or
+    driven only by what the loop's nodes connect, and any resistance in the loop damps it)."""
+    growing = [k for k in modes.dominant(len(modes.eigenvalues)) if verdict(modes.eigenvalues[k].real) == "unstable"]
+    described = [
+        f"{lam.real:.4g} +- {abs(lam.imag):.4g}j 1/s ({abs(lam.imag) / (2 * math.pi):.3f} Hz, "
+        f"{growth(lam.real)}) in {', '.join(f'{name} {share:.2f}' for name, share in modes.top_states(k))}"
+        for k, lam in ((k, modes.eigenvalues[k]) for k in growing[:shown])
+    ]
+    more = f" and {len(growing) - shown} more" if len(growing) > shown else ""
+    message = (
+        f"the rightmost mode has a real part of {modes.max_real_part:.4g} 1/s; "
+        f"{len(growing)} {'modes grow' if len(growing) != 1 else 'mode grows'}: {'; '.join(described)}{more}"
+    )
+    return message + "".join(_loop_current(modes, model, k) for k in growing[:1])
+
+
+def _loop_current(modes: Modes, model: Model, mode: int) -> str:
+    lam, branches = modes.eigenvalues[mode], model.net.branches
+    omega = model.net.omega_nom_rad_s
+    lossless = np.flatnonzero((branches.r_pu == 0.0) & (branches.x_pu > 0.0))
+    carried = {name.removesuffix(".i.d").removesuffix(".i.q") for name, _ in modes.top_states(mode)}
+    cycles = lossless_loops(branches.f[lossless], branches.t[lossless], np.ones(len(lossless)), model.net.n_node)
+    supports = [[branches.ids[b] for b in lossless[np.abs(c) > 1e-9 * np.abs(c).max()]] for c in cycles]
+    loop = next((ids for ids in supports if carried & set(ids)), None)
+    if abs(abs(lam.imag) - omega) > 0.01 * omega or loop is None:
+        return ""
+    return (
+        f". At +-j omega*, in the currents of the loop of lossless (r = 0) branches {', '.join(loop)}, it is a dc "
+        "current circulating in the loop: not the loop's invariant flux (its taps do not multiply to one), it is "
+        "damped or driven only by what the loop's nodes connect; a resistance in these branches damps it"
+    )
 
 
 def modes_at(model: Model, x: FloatArray, z: FloatArray, p: FloatArray) -> Modes:

@@ -17,6 +17,8 @@ from __future__ import annotations
 import math
 from typing import Literal
 
+import numpy as np
+
 MARGINAL_RATE_PER_S = 1e-6
 
 Verdict = Literal["stable", "marginal", "unstable"]
@@ -32,3 +34,22 @@ def verdict(rate_per_s: float, margin_per_s: float = MARGINAL_RATE_PER_S) -> Ver
 def floquet_rate_per_s(abs_multiplier: float, period_s: float) -> float:
     """The growth rate of a Floquet multiplier of modulus |mu| over a period T: ln|mu| / T."""
     return math.log(abs_multiplier) / period_s if abs_multiplier > 0.0 else -math.inf
+
+
+def growth(rate_per_s: float) -> str:
+    """How long a disturbance growing at this rate takes to grow by a factor e."""
+    seconds = 1.0 / rate_per_s
+    for unit, size in (("d", 86400.0), ("h", 3600.0), ("min", 60.0)):
+        if seconds >= 2 * size:
+            return f"a factor e in {seconds / size:.3g} {unit}"
+    return f"a factor e in {seconds:.3g} s"
+
+
+def growing_multipliers(multipliers: np.ndarray, period_s: float) -> str:
+    """Which Floquet multipliers an unstable verdict is about: those whose rate is above
+    the margin, by their rank in the table (largest modulus first)."""
+    rates = [floquet_rate_per_s(float(abs(mu)), period_s) for mu in multipliers]
+    ranks = [k + 1 for k, rate in enumerate(rates) if verdict(rate) == "unstable"]
+    shown = ", ".join(f"#{k}" for k in ranks[:10]) + (f" and {len(ranks) - 10} more" if len(ranks) > 10 else "")
+    grow = f"{len(ranks)} of the {len(rates)} multipliers computed grow: {shown}"
+    return f"ln|mu| / T = {rates[0]:.4g} 1/s, {growth(rates[0])}; {grow}"
