@@ -107,9 +107,13 @@ def test_the_pastes_are_found() -> None:
 def test_each_pasted_output_is_what_its_commands_print(paste: Paste, tmp_path: Path, monkeypatch) -> None:
     (tmp_path / "cases").symlink_to(ROOT / "cases")
     monkeypatch.chdir(tmp_path)
-    printed = "".join(f"$ {command}\n{_run_mgflow(command, tmp_path)[1]}" for command in paste.commands)
-    miss = unmatched(paste.shown, printed.splitlines())
-    assert miss is None, f"{paste.where}: not printed by {paste.lines}: {miss!r}\n{_indented(printed)}"
+    printed, miss = "", None
+    for command in paste.commands:  # in order, until what they printed holds the paste
+        printed += f"$ {command}\n{_run_mgflow(command, tmp_path)[1]}"
+        miss = unmatched(paste.shown, printed.splitlines())
+        if miss is None:
+            return
+    pytest.fail(f"{paste.where}: not printed by {paste.lines}: {miss!r}\n{_indented(printed)}")
 
 
 def _indented(output: str) -> str:
