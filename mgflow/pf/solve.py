@@ -217,7 +217,7 @@ def solve_with_q_limits(case: CaseLike, **options: Any) -> PowerFlowResult:
         for src in data["sources"]:
             if src["id"] in over:
                 held.append(_hold_at_limit(src, over[src["id"]]))
-        current = Case.from_dict(data, case.source)
+        current = case.edited(data)
     raise ConvergenceError(
         f"the reactive limits of {case.name or case.source} did not settle: every pv source was held at a limit "
         "and one is still violated"
