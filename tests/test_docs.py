@@ -7,51 +7,22 @@ from __future__ import annotations
 
 import re
 import shlex
-import subprocess
-from dataclasses import dataclass
 from importlib.metadata import metadata
-from pathlib import Path
 
 import pytest
-from click.testing import CliRunner
 from conftest import ROOT
+from doc_pages import PAGES, Line, line_number, parse_line, parts, run_mgflow
+from doc_pastes import PASTES, Paste, indented, unmatched
 
 from mgflow.case import schema
 from mgflow.case.docs import reference
 from mgflow.cli import main
 
-PAGES = [ROOT / "README.md", *sorted((ROOT / "docs").glob("*.md"))]
 SHELL_FENCE = re.compile(r"^```(sh|console)\n(.*?)^```", re.S | re.M)
 WORKFLOW_FENCE = re.compile(r"^```yaml\n(# \.github/workflows/.*?)^```", re.S | re.M)
 PYTHON_FENCE = re.compile(r"^```python\n(.*?)^```", re.S | re.M)
 # The studies block is run by its own test below, which also checks the figures it quotes.
 STUDIES_BLOCK = "import mgflow\nfrom mgflow.dynamics.events"
-
-
-@dataclass(frozen=True)
-class Line:
-    """One command line of a fenced block: where it is, what it runs, what it documents."""
-
-    where: str
-    command: str
-    exit_code: int
-    tested_as: str | None
-
-
-def _line_number(text: str, offset: int) -> int:
-    return text.count("\n", 0, offset) + 1
-
-
-def _parse_line(where: str, raw: str) -> Line:
-    """A command and its trailing comment: `# exit N` is the documented exit code (0 when
-    absent), `tested as: CMD` the cheaper variant the test runs in place of a slow one."""
-    commented = re.match(r"(.*?)\s+#\s(.*)$", raw)
-    command, comment = commented.groups() if commented else (raw, "")
-    code = re.search(r"\bexit (\d+)\b", comment)
-    variant = re.search(r"tested as: (mgflow [^;#]*)", comment)
-    return Line(
-        where, command.strip(), int(code.group(1)) if code else 0, variant.group(1).strip() if variant else None
-    )
 
 
 def _shell_blocks() -> list[list[Line]]:
@@ -61,7 +32,7 @@ def _shell_blocks() -> list[list[Line]]:
     for page in PAGES:
         text = page.read_text()
         for block in SHELL_FENCE.finditer(text):
-            start = _line_number(text, block.start(2))
+            start = line_number(text, block.start(2))
             body = block.group(2).replace("\\\n", " ")  # continuation lines
             lines = []
             for k, raw in enumerate(body.splitlines()):
@@ -70,12 +41,12 @@ def _shell_blocks() -> list[list[Line]]:
                         continue  # the output shown after a command
                     raw = raw[2:]
                 if raw.strip() and not raw.lstrip().startswith("#"):
-                    lines.append(_parse_line(f"{page.relative_to(ROOT)}:{start + k}", raw))
+                    lines.append(parse_line(f"{page.relative_to(ROOT)}:{start + k}", raw))
             blocks.append(lines)
         for block in WORKFLOW_FENCE.finditer(text):
-            start = _line_number(text, block.start(1))
+            start = line_number(text, block.start(1))
             runs = [(k, re.match(r"\s*- run: (.*)", raw)) for k, raw in enumerate(block.group(1).splitlines())]
-            blocks.append([_parse_line(f"{page.relative_to(ROOT)}:{start + k}", m.group(1)) for k, m in runs if m])
+            blocks.append([parse_line(f"{page.relative_to(ROOT)}:{start + k}", m.group(1)) for k, m in runs if m])
     return blocks
 
 
@@ -95,53 +66,62 @@ EXTRAS = set(metadata("mgflow").get_all("Provides-Extra") or [])
 CI_RUN = (ROOT / ".ci" / "run").read_text().splitlines()
 
 
-def _parts(command: str) -> list[str]:
-    return [part.strip() for part in command.split("&&")]
+DOC_BLOCKS = _distinct(SHELL_BLOCKS)
 
 
-def _run_mgflow(part: str, cwd: Path) -> tuple[int, str]:
-    """One mgflow command in-process (CliRunner); a pipe goes through the shell."""
-    if " | " in part:
-        done = subprocess.run(part, shell=True, cwd=cwd, capture_output=True, text=True, check=False)
-        return done.returncode, done.stdout + done.stderr
-    words = shlex.split(part)
-    target = None
-    if len(words) >= 2 and words[-2] == ">":
-        words, target = words[:-2], cwd / words[-1]
-    assert words[0] == "mgflow"
-    result = CliRunner().invoke(main, words[1:], catch_exceptions=True)
-    if result.exception is not None and not isinstance(result.exception, SystemExit):
-        raise result.exception  # an unexpected exception is a bug, whatever the exit code
-    if target is not None:
-        target.write_text(result.stdout)
-    return result.exit_code, result.output
+def _output_commands(block: list[Line]) -> list[str]:
+    """The mgflow commands of a block whose output a paste may show (a slow one runs only as
+    its cheaper variant, whose output is not the documented one)."""
+    return [p for line in block if line.tested_as is None for p in parts(line.command) if p.startswith("mgflow ")]
 
 
-@pytest.mark.parametrize("block", _distinct(SHELL_BLOCKS), ids=lambda block: block[0].where)
+def pastes_of(block: list[Line]) -> list[Paste]:
+    """The pastes this block's run is checked against: those whose first command is its own
+    (a paste shows what the commands above it print, from the first until it is found)."""
+    own = set(_output_commands(block))
+    return [paste for paste in PASTES if paste.commands and paste.commands[0] in own]
+
+
+@pytest.mark.parametrize("block", DOC_BLOCKS, ids=lambda block: block[0].where)
 def test_every_documented_mgflow_command_runs_with_its_exit_code(block, tmp_path, monkeypatch):
     """Run in a fresh directory holding the repository's cases/, as a user in a clone does:
-    a block's lines in order, the parts of an && chain stopping at the first failure."""
+    a block's lines in order, the parts of an && chain stopping at the first failure; then
+    each paste of its output (``doc_pastes``) is found in what the lines printed."""
     (tmp_path / "cases").symlink_to(ROOT / "cases")
     monkeypatch.chdir(tmp_path)
+    printed = ""
     for line in block:
         command = line.tested_as or line.command
         if line.tested_as:
             assert shlex.split(line.command)[:2] == shlex.split(line.tested_as)[:2], f"{line.where}: another command"
         code, output = 0, ""
-        for part in _parts(command):
+        for part in parts(command):
             if not part.startswith("mgflow "):
                 continue  # pip and the test suite: test_every_install_command_installs_this_checkout
-            code, output = _run_mgflow(part, tmp_path)
+            code, output = run_mgflow(part, tmp_path)
+            if line.tested_as is None:
+                printed += f"$ {part}\n{output}"
             if code != 0:
                 break
         assert code == line.exit_code, f"{line.where}: {command}\nexit {code}, documented {line.exit_code}\n{output}"
+    own = set(_output_commands(block))
+    for paste in pastes_of(block):
+        shown = printed
+        miss = unmatched(paste.shown, shown.splitlines())
+        # A paste may show what the next blocks above it print too: those run after this one.
+        for command in (c for c in paste.commands if c not in own):
+            if miss is None:
+                break
+            shown += f"$ {command}\n{run_mgflow(command, tmp_path)[1]}"
+            miss = unmatched(paste.shown, shown.splitlines())
+        assert miss is None, f"{paste.where}: not printed by {paste.lines}: {miss!r}\n{indented(shown)}"
 
 
 def test_every_shell_line_is_a_command_the_docs_test_knows():
     """Nothing in a shell block escapes the test: each part is run (mgflow), checked
     (pip install, the test suite) or a benchmark script said not to be run."""
     for line in SHELL_LINES:
-        for part in _parts(line.command):
+        for part in parts(line.command):
             if part.startswith("mgflow "):
                 continue
             if part.startswith("pip install ") or part == "python -m pytest":
@@ -155,7 +135,7 @@ def test_every_install_command_installs_this_checkout():
     """mgflow is not on a package index: every pip line installs the checked-out repository,
     with extras that exist, and the front page's two commands are what .ci/run runs."""
     for line in SHELL_LINES:
-        for part in _parts(line.command):
+        for part in parts(line.command):
             if not part.startswith("pip install"):
                 continue
             target = shlex.split(part)[-1]
@@ -247,7 +227,7 @@ def test_the_example_case_solves_as_described():
 
 
 PYTHON_BLOCKS = [
-    (f"{page.relative_to(ROOT)}:{_line_number(page.read_text(), block.start(1))}", block.group(1))
+    (f"{page.relative_to(ROOT)}:{line_number(page.read_text(), block.start(1))}", block.group(1))
     for page in PAGES
     for block in PYTHON_FENCE.finditer(page.read_text())
 ]
