@@ -21,7 +21,6 @@ README):
 from __future__ import annotations
 
 import functools
-import itertools
 from collections.abc import Iterator
 from dataclasses import dataclass
 
@@ -47,6 +46,7 @@ from mgflow.network import (
 )
 from mgflow.pf.result import PowerFlowResult
 from mgflow.pf.solve import solve
+from mgflow.scan.elimination import Elimination, dissection_order, elimination
 
 DENSE_MAX = 300  # open nodes up to which the frequencies are solved together as dense matrices
 POWER_LOAD_LAWS = ("impedance", "admittance")
@@ -91,6 +91,19 @@ class ScanNetwork:
         place[first.perm_c] = np.arange(len(place))
         position = np.where(self.position >= 0, place[np.maximum(self.position, 0)], -1)
         return place, self.assembler.pattern(position, column_major=True)
+
+    @functools.cached_property
+    def dissection(self) -> tuple[IntArray, SparsePattern, Elimination]:
+        """Each open node's place in a nested-dissection order, the pattern in it and its
+        symbolic L D L^T (``mgflow.scan.elimination``): the refinement's batches of points
+        are factored together on it where Y is symmetric."""
+        graph = self.pattern
+        order = dissection_order(sp.csr_matrix((np.ones(len(graph.indices)), graph.indices, graph.indptr)))
+        place = np.empty(len(self.open_nodes), dtype=np.int64)
+        place[order] = np.arange(len(place))
+        position = np.where(self.position >= 0, place[np.maximum(self.position, 0)], -1)
+        pattern = self.assembler.pattern(position, column_major=True)
+        return place, pattern, elimination(pattern.indptr, pattern.indices, pattern.n)
 
     @functools.cached_property
     def scatters(self) -> tuple[sp.csr_matrix, sp.csr_matrix]:
@@ -263,13 +276,26 @@ def sparse_admittances(
     pattern: SparsePattern | None = None,
     reused: bool = False,
 ) -> Iterator[sp.csc_matrix]:
-    """The sparse admittance matrix at each nu, shorted nodes removed (large networks): the
-    pattern (default: the open nodes in their order) built once, the element laws evaluated
-    for a chunk of frequencies at once and summed into it by one sparse product. ``reused``:
-    one matrix whose data each frequency replaces (valid until the next; a matrix built a
-    point costs a tenth of a one-RHS factorization)."""
+    """The sparse admittance matrix at each nu, shorted nodes removed (large networks), its
+    data by ``admittance_data``. ``reused``: one matrix whose data each frequency replaces
+    (valid until the next; a matrix built a point costs a tenth of a one-RHS factorization)."""
     pattern = sn.pattern if pattern is None else pattern
     matrix: sp.csc_matrix | None = None
+    for data in admittance_data(sn, nu, negative, pattern):
+        for row in data:
+            if matrix is None or not reused:
+                matrix = sp.csc_matrix((row, pattern.indices, pattern.indptr), shape=(pattern.n, pattern.n))
+            else:
+                matrix.data = row
+            yield matrix
+
+
+def admittance_data(
+    sn: ScanNetwork, nu: FloatArray, negative: NDArray[np.bool_] | None, pattern: SparsePattern
+) -> Iterator[ComplexArray]:
+    """(frequencies, stored entries): the pattern's data at each nu, SPARSE_CHUNK
+    frequencies a piece: the element laws evaluated for the piece at once and summed into
+    the pattern by one sparse product."""
     for start in range(0, len(nu), SPARSE_CHUNK):
         part = slice(start, start + SPARSE_CHUNK)
         parts = sn.assembler.branches(nu[part, None])
@@ -282,13 +308,7 @@ def sparse_admittances(
                 shunts(sn, nu[part], None if negative is None else negative[part]),
             ]
         )
-        data = np.ascontiguousarray((pattern.assembly @ values.T).T)  # rows handed to SuperLU
-        for row in data:
-            if matrix is None or not reused:
-                matrix = sp.csc_matrix((row, pattern.indices, pattern.indptr), shape=(pattern.n, pattern.n))
-            else:
-                matrix.data = row
-            yield matrix
+        yield np.ascontiguousarray((pattern.assembly @ values.T).T)  # rows handed to SuperLU
 
 
 def admittance_at(sn: ScanNetwork, nu: float, negative: bool = False) -> sp.csc_matrix:
@@ -314,30 +334,55 @@ def driving_points(sn: ScanNetwork, nu: FloatArray, at: IntArray) -> tuple[Compl
         y = admittance_stack(sn, nu)
         z = np.linalg.solve(y, unit)[:, :, 0]
         w = z if sn.symmetric else np.linalg.solve(np.swapaxes(y, 1, 2), unit)[:, :, 0]
+    elif sn.symmetric:
+        z = w = _eliminated(sn, nu, at)
     else:
-        place, pattern = sn.fill_order
-        z, w = np.empty((len(nu), m), dtype=complex), np.empty((len(nu), m), dtype=complex)
-        for j, matrix in enumerate(sparse_admittances(sn, nu, pattern=pattern, reused=True)):
-            lu = scipy.sparse.linalg.splu(matrix, permc_spec="NATURAL")  # already in fill order
-            rhs = np.zeros(m, dtype=complex)
-            rhs[place[at[j]]] = 1.0
-            z[j] = lu.solve(rhs)[place]
-            # Y^T's solve from the same factors (scipy's stubs leave out its trans argument)
-            w[j] = z[j] if sn.symmetric else lu.solve(rhs, trans="T")[place]  # type: ignore[call-overload]
+        z, w = _pivoted(sn, nu, at)
     return z[points, at], -_quadratic(sn, nu, w, z)
+
+
+def _eliminated(sn: ScanNetwork, nu: FloatArray, at: IntArray) -> ComplexArray:
+    """(points, open): z = Y^-1 e_k at each point, Y symmetric, the points factored together
+    (``ScanNetwork.dissection``); those whose elimination without pivoting is not stable
+    by SuperLU's pivoted LU instead."""
+    place, pattern, plan = sn.dissection
+    factors = plan.factor(np.vstack(list(admittance_data(sn, nu, None, pattern))))
+    rhs = np.zeros((len(place), len(nu)), dtype=complex)
+    rhs[place[at], np.arange(len(nu))] = 1.0
+    z = np.ascontiguousarray(plan.solve(factors, rhs)[place].T)
+    unstable = np.flatnonzero(~factors.stable)
+    if len(unstable):
+        z[unstable] = _pivoted(sn, nu[unstable], at[unstable])[0]
+    return z
+
+
+def _pivoted(sn: ScanNetwork, nu: FloatArray, at: IntArray) -> tuple[ComplexArray, ComplexArray]:
+    """(points, open) each: z = Y^-1 e_k and w = Y^-T e_k at each point by SuperLU, one
+    point at a time on the pattern in its fill-reducing order (``ScanNetwork.fill_order``)."""
+    m = len(sn.open_nodes)
+    place, pattern = sn.fill_order
+    z, w = np.empty((len(nu), m), dtype=complex), np.empty((len(nu), m), dtype=complex)
+    for j, matrix in enumerate(sparse_admittances(sn, nu, pattern=pattern, reused=True)):
+        lu = scipy.sparse.linalg.splu(matrix, permc_spec="NATURAL")  # already in fill order
+        rhs = np.zeros(m, dtype=complex)
+        rhs[place[at[j]]] = 1.0
+        z[j] = lu.solve(rhs)[place]
+        # Y^T's solve from the same factors (scipy's stubs leave out its trans argument)
+        w[j] = z[j] if sn.symmetric else lu.solve(rhs, trans="T")[place]  # type: ignore[call-overload]
+    return z, w
 
 
 def _quadratic(sn: ScanNetwork, nu: FloatArray, w: ComplexArray, z: ComplexArray) -> ComplexArray:
     """w^T (dY/dnu) z at each nu, summed element by element of their laws' d/dnu (no matrix
     of dY/dnu is formed): each branch's two-port between its ends, each node's elements to
-    ground."""
+    ground. A shorted end reads a zero appended to w and z (place -1), so every branch
+    takes part; where Y is symmetric (w is z) the ends are gathered once."""
     br, position = sn.net.branches, sn.position
-    ends = position[br.f], position[br.t]
     parts = sn.assembler.branches(nu[:, None], derivative=True)
     total = np.einsum("pn,pn,pn->p", w, shunt_derivatives(sn, nu)[:, sn.open_nodes], z)
-    pairs = itertools.product(ends, ends)  # ff, ft, tf, tt
-    for part, (rows, cols) in zip((parts.yff, parts.yft, parts.ytf, parts.ytt), pairs, strict=True):
-        k = np.flatnonzero((rows >= 0) & (cols >= 0))
-        values = np.broadcast_to(part, (len(nu), len(br.ids)))[:, k]
-        total += np.einsum("pe,pe,pe->p", w[:, rows[k]], values, z[:, cols[k]])
-    return np.asarray(total, dtype=complex)
+    zero = np.zeros((len(nu), 1), dtype=complex)
+    z_ends = np.hstack([z, zero])
+    z_f, z_t = z_ends[:, position[br.f]], z_ends[:, position[br.t]]
+    w_f, w_t = (z_f, z_t) if w is z else (np.hstack([w, zero])[:, position[end]] for end in (br.f, br.t))
+    branches = w_f * (parts.yff * z_f + parts.yft * z_t) + w_t * (parts.ytf * z_f + parts.ytt * z_t)
+    return np.asarray(total + np.sum(branches, axis=1), dtype=complex)
