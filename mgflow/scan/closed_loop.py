@@ -105,6 +105,39 @@ class ClosedLoop:
             total += (f[:, None] if k else 1.0) * (through + frame + lin.d[seen, into][None, :])
         return total
 
+    def slopes_pu(self, f_hz: FloatArray, into: IntArray, seen: IntArray) -> ComplexArray:
+        """(frequencies, pairs): d/df of ``impedances_pu`` (per Hz), exact: each term's
+        chain rule through s = j (2 pi f - omega_1) (ds/df = 2 pi j; the modes' weights
+        1 / (s - lambda) give -2 pi j / (s - lambda)^2, the frame's 1 / s its -2 pi j / s^2)
+        and through B, D and F, affine in f (their slope the model's own d/df)."""
+        f = np.asarray(f_hz, dtype=float)
+        if not self.modal:
+            return np.array([self._solved_slope(float(w))[seen, into] for w in f])
+        lin0, ds = self.at_zero, 2j * math.pi
+        s = (1j * (2.0 * math.pi * f - lin0.omega_frame_rad_s))[:, None]
+        weights = 1.0 / (s - self.eigenvalues[None, :])
+        squared = weights * weights
+        values, slopes = [], []
+        for right, lin in zip(self.right, (lin0, self.slope), strict=True):
+            modes = self.left[seen].T * right[:, into]
+            frame_modes = self.left_frame[seen].T * right[:, into]
+            frame = weights @ frame_modes + (lin0.turn[seen] * lin.f[into])[None, :]
+            values.append(weights @ modes + frame / s + lin.d[seen, into][None, :])
+            slopes.append(-ds * (squared @ modes + (squared @ frame_modes) / s + frame / (s * s)))
+        return np.asarray(values[1] + slopes[0] + f[:, None] * slopes[1])
+
+    def _solved_slope(self, f_hz: float) -> ComplexArray:
+        """(seen, into): d/df of ``_solved`` by two solves of (s I - A): x = (s I - A)^-1 B(f)
+        and its dx/df = (s I - A)^-1 (dB/df - 2 pi j x)."""
+        lin0, lin1 = self.at_zero, self.slope
+        s, ds = 1j * (2.0 * math.pi * f_hz - lin0.omega_frame_rad_s), 2j * math.pi
+        m = s * np.eye(len(lin0.a)) - lin0.a
+        x = np.linalg.solve(m, lin0.b + f_hz * lin1.b)
+        dx = np.linalg.solve(m, lin1.b - ds * x)
+        nu = (lin0.e @ x + lin0.f + f_hz * lin1.f) / s
+        dnu = (lin0.e @ dx + lin1.f) / s - ds * nu / s
+        return np.asarray(lin0.c @ dx + lin1.d + lin0.turn[:, None] * dnu[None, :])
+
     def _solved(self, f_hz: float) -> ComplexArray:
         lin0, lin1 = self.at_zero, self.slope
         at_f = dataclasses.replace(lin0, b=lin0.b + f_hz * lin1.b, d=lin0.d + f_hz * lin1.d, f=lin0.f + f_hz * lin1.f)

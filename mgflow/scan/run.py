@@ -232,8 +232,7 @@ def _impedance_functions(
     f_nom = sn.net.omega_nom_rad_s / (2.0 * math.pi)
     if units == "passive":
         return _passive(sn, f_nom), _passive_pairs(sn, f_nom), None
-    z_of, pole_hz = _closed_loop(case, sn, needed)
-    return z_of, _pairs_by_node(z_of), pole_hz
+    return _closed_loop(case, sn, needed)
 
 
 def _checked_options(
@@ -286,7 +285,6 @@ def _band_warnings(
 ImpedanceFunction = Callable[[FloatArray, np.ndarray, np.ndarray], ComplexArray]
 # (Z_kk, dZ_kk/df) at f[j] of node nodes[j]
 PairImpedances = Callable[[FloatArray, IntArray], tuple[ComplexArray, ComplexArray]]
-DIFFERENCE_STEP = 1e-6  # relative: dZ/df by a central difference where no exact one is written (the old slope's step)
 
 
 def _passive(sn: ScanNetwork, f_nom_hz: float) -> ImpedanceFunction:
@@ -314,20 +312,17 @@ def _passive_pairs(sn: ScanNetwork, f_nom_hz: float) -> PairImpedances:
     return z_at
 
 
-def _pairs_by_node(z_of: ImpedanceFunction) -> PairImpedances:
-    """Z_kk at frequencies a node each, from ``z_of``, one call a node, and dZ_kk/df by a
-    central difference of DIFFERENCE_STEP (the closed loop has no written derivative)."""
+def _pairs_by_node(z_of: ImpedanceFunction, slope_of: ImpedanceFunction) -> PairImpedances:
+    """Z_kk and dZ_kk/df at frequencies a node each, from ``z_of`` and its exact d/df
+    ``slope_of`` (the closed loop's), one call each a node."""
 
     def z_at(f_hz: FloatArray, nodes: IntArray) -> tuple[ComplexArray, ComplexArray]:
         f = np.asarray(f_hz, dtype=float)
-        steps = (1.0, 1.0 + DIFFERENCE_STEP, 1.0 - DIFFERENCE_STEP)
-        out = np.zeros((3, len(f)), dtype=complex)
+        out = np.zeros((2, len(f)), dtype=complex)
         for node in np.unique(nodes):
-            at = nodes == node
-            out[:, at] = z_of(np.concatenate([f[at] * s for s in steps]), np.array([node]), np.array([node]))[
-                :, 0
-            ].reshape(3, -1)
-        return out[0], (out[1] - out[2]) / (2.0 * DIFFERENCE_STEP * f)
+            at, node_only = nodes == node, np.array([node])
+            out[0, at], out[1, at] = (function(f[at], node_only, node_only)[:, 0] for function in (z_of, slope_of))
+        return out[0], out[1]
 
     return z_at
 
@@ -367,24 +362,31 @@ def _entries(sn: ScanNetwork, columns: int) -> int:
     return len(sn.open_nodes) * max(1, columns)
 
 
-def _closed_loop(case: Case, sn: ScanNetwork, needed: np.ndarray) -> tuple[ImpedanceFunction, float | None]:
+def _closed_loop(
+    case: Case, sn: ScanNetwork, needed: np.ndarray
+) -> tuple[ImpedanceFunction, PairImpedances, float | None]:
     """(frequencies, pairs) in ohm (p.u. without a voltage base) from the linearised
     averaged model, probes at ``needed`` (a negative frequency is the negative sequence's),
-    and the frequency of its pole in a droop island (None where the frequency is held)."""
+    Z_kk with its exact dZ_kk/df at points a node each (the refinement's), and the
+    frequency of its pole in a droop island (None where the frequency is held)."""
     from mgflow.scan.closed_loop import closed_loop
 
     nodes = np.unique(needed)
     loop = closed_loop(case, tuple(sn.net.node_ids[i] for i in nodes))
     position = {int(node): k for k, node in enumerate(nodes)}
 
-    def z_of(f_hz: FloatArray, into: np.ndarray, seen: np.ndarray) -> ComplexArray:
-        a = np.array([position[int(i)] for i in into], dtype=np.int64)
-        b = np.array([position[int(i)] for i in seen], dtype=np.int64)
-        scale = np.sqrt(sn.z_reported[into] * sn.z_reported[seen])
-        return np.asarray(loop.impedances_pu(f_hz, a, b) * scale[None, :])
+    def in_ohm(law: Callable[[FloatArray, IntArray, IntArray], ComplexArray]) -> ImpedanceFunction:
+        def z_of(f_hz: FloatArray, into: np.ndarray, seen: np.ndarray) -> ComplexArray:
+            a = np.array([position[int(i)] for i in into], dtype=np.int64)
+            b = np.array([position[int(i)] for i in seen], dtype=np.int64)
+            scale = np.sqrt(sn.z_reported[into] * sn.z_reported[seen])
+            return np.asarray(law(f_hz, a, b) * scale[None, :])
 
+        return _chunked(z_of, lambda columns: len(loop.eigenvalues) * len(needed))
+
+    z_of, slope_of = in_ohm(loop.impedances_pu), in_ohm(loop.slopes_pu)
     pole = None if sn.net.frequency_fixed else loop.at_zero.omega_frame_rad_s / (2.0 * math.pi)
-    return _chunked(z_of, lambda columns: len(loop.eigenvalues) * len(needed)), pole
+    return z_of, _pairs_by_node(z_of, slope_of), pole
 
 
 def impedances(
