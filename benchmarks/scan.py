@@ -5,13 +5,16 @@
 The figure is the 2000-point grid (every frequency's Z_kk at the chosen buses) with the
 network built; the refinement of the resonances and the power flow for the loads are
 reported apart. Anchor, in the same run: a dense numpy inverse of the same admittance
-matrix per frequency. The whole scan's row gives its ratio to the grid's figure and to its
-own grid stage (target 3x; on a loaded machine the second, seconds apart, is the steadier)
-and its own timings (network and power flow, grid, resonances).
+matrix per frequency. The whole scan's row (target 3x its grid) gives its ratio to the
+grid alone run just before it (the same kind of work: one sparse factorization a
+frequency, single-threaded), RUNS times interleaved, in wall and CPU time, the
+refinement's points a resonance counted, and its own timings (network and power flow,
+grid, resonances).
 """
 
 from __future__ import annotations
 
+import statistics
 import sys
 import time
 from pathlib import Path
@@ -19,8 +22,9 @@ from pathlib import Path
 import numpy as np
 
 import mgflow
+import mgflow.scan.run as run_module
 from mgflow.network import compile_network
-from mgflow.scan.network import DENSE_MAX, admittance_at, admittance_stack, scan_network
+from mgflow.scan.network import DENSE_MAX, ScanNetwork, admittance_at, admittance_stack, driving_points, scan_network
 from mgflow.scan.run import impedances, scan
 
 sys.path.insert(0, str(Path(__file__).parent))
@@ -82,16 +86,56 @@ def row(table: Table, label: str, case: mgflow.Case, buses: tuple[str, ...] | No
         f"numpy inverse a frequency {anchor:.3f} s (from 50)",
         f"{anchor / figure:.1f}",
     )
-    start = time.perf_counter()
-    result = scan(case, buses, points=POINTS, max_entries=2**62)  # the dense check's cap: not this path's
-    whole = time.perf_counter() - start
+    whole_row(table, label, case, buses, sn, nu, nodes)
+
+
+RUNS = 3  # the whole scan and its grid, interleaved: a load that comes and goes meets both
+
+
+def whole_row(
+    table: Table,
+    label: str,
+    case: mgflow.Case,
+    buses: tuple[str, ...] | None,
+    sn: ScanNetwork,
+    nu: np.ndarray,
+    nodes: np.ndarray,
+) -> None:
+    """The whole scan against its anchor, the grid alone (the same sparse factorizations,
+    one a frequency) run just before each of RUNS scans: medians of the ratios, in wall
+    time and in CPU time (which the other processes on the machine inflate less), and the
+    work counted (the refinement's points: one factorization each)."""
+    points = [0]
+
+    def counted(sn: ScanNetwork, nu: np.ndarray, at: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        points[0] += len(nu)
+        return driving_points(sn, nu, at)
+
+    wall, cpu, own = [], [], []
+    run_module.driving_points = counted
+    try:
+        for _ in range(RUNS):
+            grid_wall, grid_cpu = time.perf_counter(), time.process_time()
+            impedances(sn, nu, nodes)
+            grid_wall, grid_cpu = time.perf_counter() - grid_wall, time.process_time() - grid_cpu
+            points[0] = 0
+            start_wall, start_cpu = time.perf_counter(), time.process_time()
+            result = scan(case, buses, points=POINTS, max_entries=2**62)  # the dense check's cap: not this path's
+            wall.append((time.perf_counter() - start_wall) / grid_wall)
+            cpu.append((time.process_time() - start_cpu) / grid_cpu)
+            own.append((time.perf_counter() - start_wall) / result.timings_s["grid"])
+    finally:
+        run_module.driving_points = driving_points
     parts = ", ".join(f"{name} {t:.3f} s" for name, t in result.timings_s.items())
+    found = len(result.resonances)
     table.add(
-        f"{label}: whole scan (power flow, grid, {len(result.resonances)} resonances refined: {parts})",
-        whole,
+        f"{label}: whole scan (power flow, grid, {found} resonances refined at {points[0] / max(found, 1):.1f} "
+        f"points each: {parts})",
+        f"{statistics.median(wall):.2f}x",
         "<= 3x the grid",
-        f"the grid above {whole / figure:.1f}x",
-        f"{whole / result.timings_s['grid']:.1f}x its own grid",
+        f"the grid alone before each of {RUNS} runs: wall {', '.join(f'{r:.2f}' for r in wall)}x",
+        f"CPU {statistics.median(cpu):.2f}x ({', '.join(f'{r:.2f}' for r in cpu)}); "
+        f"its own grid stage {statistics.median(own):.2f}x",
     )
 
 
