@@ -7,7 +7,8 @@ network built; the refinement of the resonances and the power flow for the loads
 reported apart. Anchor, in the same run: a dense numpy inverse of the same admittance
 matrix per frequency. The whole scan's row (target 3x its grid) gives its ratio to the
 grid alone run just before it (the same kind of work: one sparse factorization a
-frequency, single-threaded), RUNS times interleaved, in wall and CPU time, the
+frequency, single-threaded), RUNS times interleaved: the best of each in wall and in CPU
+time (the least disturbed by the machine's other work), each run's CPU ratio, the
 refinement's points a resonance counted, and its own timings (network and power flow,
 grid, resonances).
 """
@@ -89,7 +90,7 @@ def row(table: Table, label: str, case: mgflow.Case, buses: tuple[str, ...] | No
     whole_row(table, label, case, buses, sn, nu, nodes)
 
 
-RUNS = 3  # the whole scan and its grid, interleaved: a load that comes and goes meets both
+RUNS = 5  # the whole scan and its grid, interleaved: a load that comes and goes meets both
 
 
 def whole_row(
@@ -102,40 +103,42 @@ def whole_row(
     nodes: np.ndarray,
 ) -> None:
     """The whole scan against its anchor, the grid alone (the same sparse factorizations,
-    one a frequency) run just before each of RUNS scans: medians of the ratios, in wall
-    time and in CPU time (which the other processes on the machine inflate less), and the
-    work counted (the refinement's points: one factorization each)."""
+    one a frequency) run just before each of RUNS scans: the best of each, in wall time
+    and in CPU time (which the other processes on the machine inflate less), and the work
+    counted (the refinement's points: one factorization each)."""
     points = [0]
 
     def counted(sn: ScanNetwork, nu: np.ndarray, at: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         points[0] += len(nu)
         return driving_points(sn, nu, at)
 
-    wall, cpu, own = [], [], []
+    grid_wall, grid_cpu, whole_wall, whole_cpu, own = [], [], [], [], []
     run_module.driving_points = counted
     try:
         for _ in range(RUNS):
-            grid_wall, grid_cpu = time.perf_counter(), time.process_time()
+            wall, cpu = time.perf_counter(), time.process_time()
             impedances(sn, nu, nodes)
-            grid_wall, grid_cpu = time.perf_counter() - grid_wall, time.process_time() - grid_cpu
+            grid_wall.append(time.perf_counter() - wall)
+            grid_cpu.append(time.process_time() - cpu)
             points[0] = 0
-            start_wall, start_cpu = time.perf_counter(), time.process_time()
+            wall, cpu = time.perf_counter(), time.process_time()
             result = scan(case, buses, points=POINTS, max_entries=2**62)  # the dense check's cap: not this path's
-            wall.append((time.perf_counter() - start_wall) / grid_wall)
-            cpu.append((time.process_time() - start_cpu) / grid_cpu)
-            own.append((time.perf_counter() - start_wall) / result.timings_s["grid"])
+            whole_wall.append(time.perf_counter() - wall)
+            whole_cpu.append(time.process_time() - cpu)
+            own.append(whole_wall[-1] / result.timings_s["grid"])
     finally:
         run_module.driving_points = driving_points
     parts = ", ".join(f"{name} {t:.3f} s" for name, t in result.timings_s.items())
     found = len(result.resonances)
+    each = ", ".join(f"{w / g:.2f}" for w, g in zip(whole_cpu, grid_cpu, strict=True))
     table.add(
         f"{label}: whole scan (power flow, grid, {found} resonances refined at {points[0] / max(found, 1):.1f} "
         f"points each: {parts})",
-        f"{statistics.median(wall):.2f}x",
+        f"{min(whole_wall) / min(grid_wall):.2f}x",
         "<= 3x the grid",
-        f"the grid alone before each of {RUNS} runs: wall {', '.join(f'{r:.2f}' for r in wall)}x",
-        f"CPU {statistics.median(cpu):.2f}x ({', '.join(f'{r:.2f}' for r in cpu)}); "
-        f"its own grid stage {statistics.median(own):.2f}x",
+        f"the grid alone before each of {RUNS} runs, best of each: wall {min(whole_wall):.2f} / {min(grid_wall):.2f} s",
+        f"CPU best {min(whole_cpu) / min(grid_cpu):.2f}x (each run {each}); "
+        f"wall over its own grid stage, median {statistics.median(own):.2f}x",
     )
 
 

@@ -63,7 +63,7 @@ def test_the_batched_elimination_solves_as_a_dense_pivoted_solve(n: int, density
         matrices.append(values)
     data = np.array([m[rows, cols] for m in matrices])
     rhs = rng.normal(size=(n, batch)) + 1j * rng.normal(size=(n, batch))
-    factors = plan.factor(data)
+    factors = plan.factor(data[:, plan.lower].T)
     assert np.all(factors.stable)
     solved = plan.solve(factors, rhs)
     truth = np.array([np.linalg.solve(m, rhs[:, k]) for k, m in enumerate(matrices)]).T
@@ -77,7 +77,7 @@ def test_a_vanishing_pivot_is_reported_and_the_refinement_pivots_instead(monkeyp
     swap = np.array([[0.0, 1.0], [1.0, 0.0]], dtype=complex)
     pattern = sp.csc_matrix(np.ones((2, 2)))
     plan = elimination(pattern.indptr, pattern.indices, 2)
-    assert not plan.factor(sp.csc_matrix(swap + 1e-300 * np.ones((2, 2))).data[None, :]).stable[0]
+    assert not plan.factor(sp.csc_matrix(swap + 1e-300 * np.ones((2, 2))).data[plan.lower, None]).stable[0]
 
     monkeypatch.setattr(scan_network_module, "DENSE_MAX", 0)  # the sparse route
     sn = scan_network(mgflow.load_case(CASES / "hierarchical_12bus.yaml"))

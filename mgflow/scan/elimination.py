@@ -99,10 +99,11 @@ class Elimination:
     into: IntArray  # their slots
     levels: tuple[_Level, ...]
 
-    def factor(self, data: ComplexArray) -> Factors:
-        """L D L^T of each matrix, ``data`` (matrices, stored entries) in the pattern's order."""
-        v = np.zeros((self.n_slots, len(data)), dtype=complex)
-        v[self.into] = data[:, self.lower].T
+    def factor(self, lower: ComplexArray) -> Factors:
+        """L D L^T of each matrix: ``lower`` (entries, matrices), the pattern's stored
+        entries on or below the diagonal (``Elimination.lower``), a column a matrix."""
+        v = np.zeros((self.n_slots, lower.shape[1]), dtype=complex)
+        v[self.into] = lower
         for level in self.levels:
             if len(level.multiplier):
                 m = v[level.multiplier]

@@ -93,17 +93,19 @@ class ScanNetwork:
         return place, self.assembler.pattern(position, column_major=True)
 
     @functools.cached_property
-    def dissection(self) -> tuple[IntArray, SparsePattern, Elimination]:
-        """Each open node's place in a nested-dissection order, the pattern in it and its
-        symbolic L D L^T (``mgflow.scan.elimination``): the refinement's batches of points
-        are factored together on it where Y is symmetric."""
+    def dissection(self) -> tuple[IntArray, sp.csr_matrix, Elimination]:
+        """Each open node's place in a nested-dissection order, the sparse product that sums
+        the element entries into the pattern's lower triangle in it (``Pattern.assembly``'s
+        rows there) and its symbolic L D L^T (``mgflow.scan.elimination``): the
+        refinement's batches of points are factored together on it where Y is symmetric."""
         graph = self.pattern
         order = dissection_order(sp.csr_matrix((np.ones(len(graph.indices)), graph.indices, graph.indptr)))
         place = np.empty(len(self.open_nodes), dtype=np.int64)
         place[order] = np.arange(len(place))
         position = np.where(self.position >= 0, place[np.maximum(self.position, 0)], -1)
         pattern = self.assembler.pattern(position, column_major=True)
-        return place, pattern, elimination(pattern.indptr, pattern.indices, pattern.n)
+        plan = elimination(pattern.indptr, pattern.indices, pattern.n)
+        return place, sp.csr_matrix(pattern.assembly[plan.lower]), plan
 
     @functools.cached_property
     def scatters(self) -> tuple[sp.csr_matrix, sp.csr_matrix]:
@@ -343,10 +345,13 @@ def driving_points(sn: ScanNetwork, nu: FloatArray, at: IntArray) -> tuple[Compl
 
 def _eliminated(sn: ScanNetwork, nu: FloatArray, at: IntArray) -> ComplexArray:
     """(points, open): z = Y^-1 e_k at each point, Y symmetric, the points factored together
-    (``ScanNetwork.dissection``); those whose elimination without pivoting is not stable
-    by SuperLU's pivoted LU instead."""
-    place, pattern, plan = sn.dissection
-    factors = plan.factor(np.vstack(list(admittance_data(sn, nu, None, pattern))))
+    (``ScanNetwork.dissection``; the entries summed straight into the lower triangle, one
+    column a point, as the factorization takes them); those whose elimination without
+    pivoting is not stable by SuperLU's pivoted LU instead."""
+    place, assembly, plan = sn.dissection
+    parts = sn.assembler.branches(nu[:, None])
+    values = np.vstack([parts.yff.T, parts.yft.T, parts.ytf.T, parts.ytt.T, shunts(sn, nu).T])
+    factors = plan.factor(assembly @ values)
     rhs = np.zeros((len(place), len(nu)), dtype=complex)
     rhs[place[at], np.arange(len(nu))] = 1.0
     z = np.ascontiguousarray(plan.solve(factors, rhs)[place].T)
