@@ -117,14 +117,18 @@ class ClosedLoop:
         s = (1j * (2.0 * math.pi * f - lin0.omega_frame_rad_s))[:, None]
         weights = 1.0 / (s - self.eigenvalues[None, :])
         squared = weights * weights
-        values, slopes = [], []
-        for right, lin in zip(self.right, (lin0, self.slope), strict=True):
+
+        def parts(k: int) -> tuple[ComplexArray, ComplexArray]:
+            """The law's term k (the f^k one) at f, and its d/df at fixed f^k."""
+            lin, right = (lin0, self.slope)[k], self.right[k]
             modes = self.left[seen].T * right[:, into]
             frame_modes = self.left_frame[seen].T * right[:, into]
             frame = weights @ frame_modes + (lin0.turn[seen] * lin.f[into])[None, :]
-            values.append(weights @ modes + frame / s + lin.d[seen, into][None, :])
-            slopes.append(-ds * (squared @ modes + (squared @ frame_modes) / s + frame / (s * s)))
-        return np.asarray(values[1] + slopes[0] + f[:, None] * slopes[1])
+            value = weights @ modes + frame / s + lin.d[seen, into][None, :]
+            return value, -ds * (squared @ modes + (squared @ frame_modes) / s + frame / (s * s))
+
+        (_, slope_0), (value_1, slope_1) = parts(0), parts(1)
+        return np.asarray(value_1 + slope_0 + f[:, None] * slope_1)
 
     def _solved_slope(self, f_hz: float) -> ComplexArray:
         """(seen, into): d/df of ``_solved`` by two solves of (s I - A): x = (s I - A)^-1 B(f)
