@@ -73,7 +73,8 @@ def test_the_batched_elimination_solves_as_a_dense_pivoted_solve(n: int, density
 def test_a_vanishing_pivot_is_reported_and_the_refinement_pivots_instead(monkeypatch: pytest.MonkeyPatch) -> None:
     """[[0, 1], [1, 0]] has no L D L^T: its factors are marked unstable. In the scan's
     driving points, every point marked so (GROWTH_MAX below every multiplier) takes
-    SuperLU's pivoted route and gives the batched route's Z and dZ/dnu."""
+    SuperLU's pivoted route and gives the batched route's Z and dZ/dnu; and a batch of
+    one point gives the batch's figures to the bit (each point's arithmetic its own)."""
     swap = np.array([[0.0, 1.0], [1.0, 0.0]], dtype=complex)
     pattern = sp.csc_matrix(np.ones((2, 2)))
     plan = elimination(pattern.indptr, pattern.indices, 2)
@@ -84,6 +85,10 @@ def test_a_vanishing_pivot_is_reported_and_the_refinement_pivots_instead(monkeyp
     nu = np.geomspace(0.3, 150.0, 40)
     at = np.arange(40) % len(sn.open_nodes)
     batched = scan_network_module.driving_points(sn, nu, at)
+    with monkeypatch.context() as one_by_one:
+        one_by_one.setattr(scan_network_module, "ELIMINATION_ENTRIES", 1)  # a point a batch: the same figures
+        for mine, alone in zip(batched, scan_network_module.driving_points(sn, nu, at), strict=True):
+            np.testing.assert_array_equal(mine, alone)
     monkeypatch.setattr(elimination_module, "GROWTH_MAX", -1.0)
     pivoted = scan_network_module.driving_points(sn, nu, at)
     for mine, theirs in zip(batched, pivoted, strict=True):

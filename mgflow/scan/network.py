@@ -343,12 +343,19 @@ def driving_points(sn: ScanNetwork, nu: FloatArray, at: IntArray) -> tuple[Compl
     return z[points, at], -_quadratic(sn, nu, w, z)
 
 
+ELIMINATION_ENTRIES = 4_000_000  # factor entries held at once (64 MB complex): the points a batch
+
+
 def _eliminated(sn: ScanNetwork, nu: FloatArray, at: IntArray) -> ComplexArray:
     """(points, open): z = Y^-1 e_k at each point, Y symmetric, the points factored together
     (``ScanNetwork.dissection``; the entries summed straight into the lower triangle, one
-    column a point, as the factorization takes them); those whose elimination without
-    pivoting is not stable by SuperLU's pivoted LU instead."""
+    column a point, as the factorization takes them), as many at once as ELIMINATION_ENTRIES
+    allows; those whose elimination without pivoting is not stable by SuperLU's pivoted LU
+    instead."""
     place, assembly, plan = sn.dissection
+    batch = max(1, ELIMINATION_ENTRIES // plan.n_slots)
+    if len(nu) > batch:
+        return np.vstack([_eliminated(sn, nu[k : k + batch], at[k : k + batch]) for k in range(0, len(nu), batch)])
     parts = sn.assembler.branches(nu[:, None])
     values = np.vstack([parts.yff.T, parts.yft.T, parts.ytf.T, parts.ytt.T, shunts(sn, nu).T])
     factors = plan.factor(assembly @ values)
