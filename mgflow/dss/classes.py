@@ -101,6 +101,8 @@ _XFMR_COMMON = {
     "MinTap": 0.9,
     "NumTaps": 32,
 }
+# OpenDSS's default line impedances: ohms and nF per unit length
+_SEQUENCE = {"R1": 0.058, "X1": 0.1206, "R0": 0.1784, "X0": 0.4047, "C1": 3.4, "C0": 1.6}
 _XFMR_SYNONYMS = {"X12": "XHL", "X13": "XHT", "X23": "XLT"}
 
 CLASSES: Mapping[str, DssClass] = MappingProxyType(
@@ -121,7 +123,7 @@ CLASSES: Mapping[str, DssClass] = MappingProxyType(
                 "C0:real RMatrix:matrix XMatrix:matrix CMatrix:matrix Switch:bool Rg:real Xg:real rho:real "
                 "Geometry Units:units Spacing Wires:strs EarthModel CNCables:strs TSCables:strs B1:real "
                 "B0:real Seasons:int Ratings:reals LineType " + _PD_TAIL,
-                {"Length": 1.0, "Phases": 3, "Units": "none", "Switch": False},
+                {"Length": 1.0, "Phases": 3, "Units": "none", "Switch": False, **_SEQUENCE},
             ),
             _cls(
                 "LineCode",
@@ -129,7 +131,7 @@ CLASSES: Mapping[str, DssClass] = MappingProxyType(
                 "XMatrix:matrix CMatrix:matrix BaseFreq:real NormAmps:real EmergAmps:real FaultRate:real "
                 "PctPerm:real Repair:real Kron:bool Rg:real Xg:real rho:real Neutral:int B1:real B0:real "
                 "Seasons:int Ratings:reals LineType Like",
-                {"NPhases": 3, "Units": "none"},
+                {"NPhases": 3, "Units": "none", **_SEQUENCE},
                 is_element=False,
             ),
             _cls(
@@ -220,7 +222,9 @@ CLASSES: Mapping[str, DssClass] = MappingProxyType(
                 "Seasons:int Ratings:reals Like",
                 _XFMR_COMMON,
                 synonyms=_XFMR_SYNONYMS,
-                indexed=Indexed("Windings", "Wdg", MappingProxyType(dict(_WINDING)), MappingProxyType(_WINDING_PLURALS)),
+                indexed=Indexed(
+                    "Windings", "Wdg", MappingProxyType(dict(_WINDING)), MappingProxyType(_WINDING_PLURALS)
+                ),
                 is_element=False,
             ),
             _cls(
@@ -256,8 +260,7 @@ CLASSES: Mapping[str, DssClass] = MappingProxyType(
                 "Yearly Daily Duty DispMode DispValue:real Conn:conn Status Class:int Vpu:real Maxkvar:real "
                 "Minkvar:real PVFactor:real ForceOn:bool kVA:real MVA:real Xd:real Xdp:real Xdpp:real H:real "
                 "D:real UserModel UserData ShaftModel ShaftData DutyStart:real DebugTrace:bool Balanced:bool "
-                "XRdp:real UseFuel:bool FuelkWh:real %Fuel:real %Reserve:real Refuel:bool DynamicEq DynOut "
-                + _PC_TAIL,
+                "XRdp:real UseFuel:bool FuelkWh:real %Fuel:real %Reserve:real Refuel:bool DynamicEq DynOut " + _PC_TAIL,
                 {"Phases": 3, "kV": 12.47, "kW": 1000.0, "PF": 0.88, "Model": 1, "Conn": "wye"},
             ),
             _cls(
@@ -284,8 +287,7 @@ CLASSES: Mapping[str, DssClass] = MappingProxyType(
                 "Element Terminal:int Action Option:strs kVANormal:real kVAEmerg:real PeakCurrent:reals "
                 "ZoneList:strs LocalOnly:bool Mask:reals Losses:bool LineLosses:bool XfmrLosses:bool "
                 "SeqLosses:bool 3PhaseLosses:bool VBaseLosses:bool PhaseVoltageReport:bool Int_Rate:real "
-                "Int_Duration:real SAIFI:real SAIFIkW:real SAIDI:real CAIDI:real CustInterrupts:real "
-                + _CTRL_TAIL,
+                "Int_Duration:real SAIFI:real SAIFIkW:real SAIDI:real CAIDI:real CustInterrupts:real " + _CTRL_TAIL,
             ),
             _cls(
                 "Monitor",

@@ -10,53 +10,265 @@ with its file and line.
 from __future__ import annotations
 
 import re
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 
 from mgflow.dss import tokens as tk
-from mgflow.dss.classes import DssClass, Value, find_class
+from mgflow.dss.classes import CLASSES, DssClass, Value, find_class
 from mgflow.dss.model import BusSpec, DssCircuit, DssObject, Note, ShapeFile, Where
 from mgflow.errors import CaseError
 
 # OpenDSS's commands in its order: an abbreviation means the first of these it begins.
-_COMMANDS = (
-    "New Edit More M ~ Select Save Show Solve Enable Disable Plot Reset Compile Set Dump Open Close // "
-    "Redirect Help Quit ? Next Panel Sample Clear About Calcvoltagebases SetkVBase BuildY Get Init Export "
-    "Fileedit Voltages Currents Powers Seqvoltages Seqcurrents Seqpowers Losses Phaselosses Cktlosses "
-    "Allocateloads Formedit Totals Capacity Classes Userclasses Zsc Zsc10 ZscRefresh Ysc puvoltages "
-    "VarValues Varnames Buscoords MakeBusList MakePosSeq Reduce Interpolate AlignFile TOP Rotate Vdiff "
-    "Summary Distribute DI_plot Comparecases YearlyCurves CD Visualize CloseDI DOScmd Estimate Reconductor "
-    "_InitSnap _SolveNoControl _SampleControls _DoControlActions _ShowControlQueue _SolveDirect _SolvePFlow "
-    "AddBusMarker Guids SetLoadAndGenKV CvrtLoadshapes NodeDiff Rephase SetBusXY UpdateStorage Obfuscate "
-    "LatLongCoords BatchEdit Pstcalc Variable ReprocessBuses ClearBusMarkers RelCalc var Cleanup "
-    "FinishTimeStep NodeList Connect Disconnect"
-).split()
+_COMMANDS = [
+    "New",
+    "Edit",
+    "More",
+    "M",
+    "~",
+    "Select",
+    "Save",
+    "Show",
+    "Solve",
+    "Enable",
+    "Disable",
+    "Plot",
+    "Reset",
+    "Compile",
+    "Set",
+    "Dump",
+    "Open",
+    "Close",
+    "//",
+    "Redirect",
+    "Help",
+    "Quit",
+    "?",
+    "Next",
+    "Panel",
+    "Sample",
+    "Clear",
+    "About",
+    "Calcvoltagebases",
+    "SetkVBase",
+    "BuildY",
+    "Get",
+    "Init",
+    "Export",
+    "Fileedit",
+    "Voltages",
+    "Currents",
+    "Powers",
+    "Seqvoltages",
+    "Seqcurrents",
+    "Seqpowers",
+    "Losses",
+    "Phaselosses",
+    "Cktlosses",
+    "Allocateloads",
+    "Formedit",
+    "Totals",
+    "Capacity",
+    "Classes",
+    "Userclasses",
+    "Zsc",
+    "Zsc10",
+    "ZscRefresh",
+    "Ysc",
+    "puvoltages",
+    "VarValues",
+    "Varnames",
+    "Buscoords",
+    "MakeBusList",
+    "MakePosSeq",
+    "Reduce",
+    "Interpolate",
+    "AlignFile",
+    "TOP",
+    "Rotate",
+    "Vdiff",
+    "Summary",
+    "Distribute",
+    "DI_plot",
+    "Comparecases",
+    "YearlyCurves",
+    "CD",
+    "Visualize",
+    "CloseDI",
+    "DOScmd",
+    "Estimate",
+    "Reconductor",
+    "_InitSnap",
+    "_SolveNoControl",
+    "_SampleControls",
+    "_DoControlActions",
+    "_ShowControlQueue",
+    "_SolveDirect",
+    "_SolvePFlow",
+    "AddBusMarker",
+    "Guids",
+    "SetLoadAndGenKV",
+    "CvrtLoadshapes",
+    "NodeDiff",
+    "Rephase",
+    "SetBusXY",
+    "UpdateStorage",
+    "Obfuscate",
+    "LatLongCoords",
+    "BatchEdit",
+    "Pstcalc",
+    "Variable",
+    "ReprocessBuses",
+    "ClearBusMarkers",
+    "RelCalc",
+    "var",
+    "Cleanup",
+    "FinishTimeStep",
+    "NodeList",
+    "Connect",
+    "Disconnect",
+]
 
 # Commands that would change the circuit in a way the reader does not carry out.
 _REFUSED = frozenset(
     c.lower()
-    for c in (
-        "Open Close SetkVBase Allocateloads MakePosSeq Reduce Distribute CD DOScmd Reconductor "
-        "SetLoadAndGenKV Rephase SetBusXY UpdateStorage Obfuscate Variable var Connect Disconnect"
-    ).split()
+    for c in [
+        "Open",
+        "Close",
+        "SetkVBase",
+        "Allocateloads",
+        "MakePosSeq",
+        "Reduce",
+        "Distribute",
+        "CD",
+        "DOScmd",
+        "Reconductor",
+        "SetLoadAndGenKV",
+        "Rephase",
+        "SetBusXY",
+        "UpdateStorage",
+        "Obfuscate",
+        "Variable",
+        "var",
+        "Connect",
+        "Disconnect",
+    ]
 )
 
 # OpenDSS's Set options in its order (abbreviations resolve against this order).
-_OPTIONS = (
-    "type element hour sec year frequency stepsize mode random number time class object circuit editor "
-    "tolerance maxiterations h Loadmodel Loadmult normvminpu normvmaxpu emergvminpu emergvmaxpu %mean "
-    "%stddev LDCurve %growth Genkw Genpf CapkVAR Addtype Allowduplicates Zonelock UEweight Lossweight "
-    "UEregs Lossregs Voltagebases Algorithm Trapezoidal Autobuslist Controlmode Tracecontrol Genmult "
-    "Defaultdaily Defaultyearly Allocationfactors Cktmodel Pricesignal Pricecurve Terminal Basefrequency "
-    "Harmonics Maxcontroliter Bus Datapath KeepList ReduceOption DemandInterval %Normal DIVerbose Casename "
-    "Markercode Nodewidth Log Recorder Overloadreport Voltexceptionreport Cfactors Showexport "
-    "Numallociterations DefaultBaseFrequency Markswitches Switchmarkercode Daisysize Marktransformers "
-    "TransMarkerCode TransMarkerSize LoadShapeClass EarthModel QueryLog MarkCapacitors MarkRegulators "
-    "MarkPVSystems MarkStorage CapMarkerCode RegMarkerCode PVMarkerCode StoreMarkerCode CapMarkerSize "
-    "RegMarkerSize PVMarkerSize StoreMarkerSize NeglectLoadY MarkFuses FuseMarkerCode FuseMarkerSize "
-    "MarkReclosers RecloserMarkerCode RecloserMarkerSize RegistryUpdate MarkRelays RelayMarkerCode "
-    "RelayMarkerSize ProcessTime TotalTime StepTime SampleEnergyMeters MinIterations DSSVisualizationTool"
-).split()
+_OPTIONS = [
+    "type",
+    "element",
+    "hour",
+    "sec",
+    "year",
+    "frequency",
+    "stepsize",
+    "mode",
+    "random",
+    "number",
+    "time",
+    "class",
+    "object",
+    "circuit",
+    "editor",
+    "tolerance",
+    "maxiterations",
+    "h",
+    "Loadmodel",
+    "Loadmult",
+    "normvminpu",
+    "normvmaxpu",
+    "emergvminpu",
+    "emergvmaxpu",
+    "%mean",
+    "%stddev",
+    "LDCurve",
+    "%growth",
+    "Genkw",
+    "Genpf",
+    "CapkVAR",
+    "Addtype",
+    "Allowduplicates",
+    "Zonelock",
+    "UEweight",
+    "Lossweight",
+    "UEregs",
+    "Lossregs",
+    "Voltagebases",
+    "Algorithm",
+    "Trapezoidal",
+    "Autobuslist",
+    "Controlmode",
+    "Tracecontrol",
+    "Genmult",
+    "Defaultdaily",
+    "Defaultyearly",
+    "Allocationfactors",
+    "Cktmodel",
+    "Pricesignal",
+    "Pricecurve",
+    "Terminal",
+    "Basefrequency",
+    "Harmonics",
+    "Maxcontroliter",
+    "Bus",
+    "Datapath",
+    "KeepList",
+    "ReduceOption",
+    "DemandInterval",
+    "%Normal",
+    "DIVerbose",
+    "Casename",
+    "Markercode",
+    "Nodewidth",
+    "Log",
+    "Recorder",
+    "Overloadreport",
+    "Voltexceptionreport",
+    "Cfactors",
+    "Showexport",
+    "Numallociterations",
+    "DefaultBaseFrequency",
+    "Markswitches",
+    "Switchmarkercode",
+    "Daisysize",
+    "Marktransformers",
+    "TransMarkerCode",
+    "TransMarkerSize",
+    "LoadShapeClass",
+    "EarthModel",
+    "QueryLog",
+    "MarkCapacitors",
+    "MarkRegulators",
+    "MarkPVSystems",
+    "MarkStorage",
+    "CapMarkerCode",
+    "RegMarkerCode",
+    "PVMarkerCode",
+    "StoreMarkerCode",
+    "CapMarkerSize",
+    "RegMarkerSize",
+    "PVMarkerSize",
+    "StoreMarkerSize",
+    "NeglectLoadY",
+    "MarkFuses",
+    "FuseMarkerCode",
+    "FuseMarkerSize",
+    "MarkReclosers",
+    "RecloserMarkerCode",
+    "RecloserMarkerSize",
+    "RegistryUpdate",
+    "MarkRelays",
+    "RelayMarkerCode",
+    "RelayMarkerSize",
+    "ProcessTime",
+    "TotalTime",
+    "StepTime",
+    "SampleEnergyMeters",
+    "MinIterations",
+    "DSSVisualizationTool",
+]
 # Options that rescale or rebuild elements; the reader does not carry them out.
 _REFUSED_OPTIONS = frozenset(("allocationfactors", "cfactors"))
 
@@ -66,6 +278,11 @@ _UNITS.update({"cm": "cm", "mm": "mm"})
 _SHAPE_FILE = re.compile(r"\s*(file|sngfile|dblfile)\s*=\s*(.+?)\s*$", re.IGNORECASE)
 _BUS_PROPS = frozenset(("Bus1", "Bus2", "Bus", "Buses"))
 _DEFAULT_FREQUENCY_HZ = 60.0
+_LINE_IMPEDANCES = frozenset(["R1", "X1", "R0", "X0", "C1", "C0", "RMatrix", "XMatrix", "CMatrix", "B1", "B0"])
+_SWITCH: dict[str, Value] = {"R1": 1.0, "X1": 1.0, "R0": 1.0, "X0": 1.0, "C1": 1.1, "C0": 1.0, "Length": 0.001}
+_SWITCH["Units"] = "none"
+# OpenDSS stamps an object's base frequency from the circuit's at creation; a monitor keeps 60 Hz.
+_UNSTAMPED = frozenset(("Monitor",))
 
 
 @dataclass
@@ -212,7 +429,7 @@ class _Reader:
         self.dispatch(verb.lower(), params[1:], line)
 
     def dispatch(self, verb: str, rest: list[tk.Token], line: str) -> None:
-        handlers = {
+        handlers: dict[str, Callable[[list[tk.Token]], None]] = {
             "new": self.new,
             "edit": self.edit_command,
             "more": self.more,
@@ -272,7 +489,7 @@ class _Reader:
         obj = self.objects.get(_key(spec.name, name))
         if obj is None:
             obj = _Obj(spec, name, self.where)
-            if "BaseFreq" in spec.props:
+            if "BaseFreq" in spec.props and spec.name not in _UNSTAMPED:
                 obj.put("BaseFreq", self.frequency_hz)  # OpenDSS stamps the circuit's frequency at creation
             self.objects[_key(spec.name, name)] = obj
         else:
@@ -297,7 +514,7 @@ class _Reader:
     def existing(self, spec: DssClass, name: str) -> _Obj:
         obj = self.objects.get(_key(spec.name, name))
         if obj is None:
-            raise self.error(f'{spec.name}.{name} is not defined', key=None)
+            raise self.error(f"{spec.name}.{name} is not defined", key=None)
         return obj
 
     def more(self, rest: list[tk.Token]) -> None:
@@ -332,9 +549,7 @@ class _Reader:
         spec, name, _ = self.class_and_name(rest)
         if spec is _CIRCUIT or not spec.is_element:
             return
-        targets = (
-            [o for o in self.objects.values() if o.spec is spec] if name == "*" else [self.existing(spec, name)]
-        )
+        targets = [o for o in self.objects.values() if o.spec is spec] if name == "*" else [self.existing(spec, name)]
         for obj in targets:
             obj.enabled = on
 
@@ -361,7 +576,7 @@ class _Reader:
 
     def clear(self) -> None:
         keep = (self.source, self.where, self.depth, self.default_frequency_hz)
-        self.__init__(self.source)  # type: ignore[misc]
+        self.__init__(self.source)  # type: ignore[misc]  # Clear: everything as at the start
         self.source, self.where, self.depth, self.default_frequency_hz = keep
         self.frequency_hz = self.default_frequency_hz
 
@@ -437,7 +652,7 @@ class _Reader:
         assert ix is not None
         if prop == ix.index:
             index = tk.integer(tok)
-            count = int(obj.get(ix.count))  # type: ignore[call-overload]
+            count = _int(obj.get(ix.count))
             if not 1 <= index <= count:
                 raise tk.TokenError(f"{prop}={index} is outside 1..{count}")
             obj.active_index = index - 1
@@ -448,22 +663,22 @@ class _Reader:
             return True
         self.size_indexed(obj)
         if prop in ix.defaults:
-            values = list(obj.props[prop])  # type: ignore[call-overload]
+            values = list(_tuple(obj.props[prop]))
             values[obj.active_index] = self.parse(obj, prop, tok)
             obj.put(prop, tuple(values))
             return True
         if prop in ix.plurals:
             single = ix.plurals[prop]
-            given = self.parse(obj, prop, tok)
-            values = list(obj.props[single])  # type: ignore[call-overload]
-            for i, v in enumerate(given[: len(values)]):  # type: ignore[index]
+            given = _tuple(self.parse(obj, prop, tok))
+            values = list(_tuple(obj.props[single]))
+            for i, v in enumerate(given[: len(values)]):
                 values[i] = v
             obj.put(single, tuple(values))
             return True
         if prop == "%LoadLoss":
             # OpenDSS splits the load loss evenly between the first two windings' %R.
             loss = tk.real(tok)
-            values = list(obj.props["%R"])  # type: ignore[call-overload]
+            values = list(_tuple(obj.props["%R"]))
             values[0] = values[1] = loss / 2.0
             obj.put("%R", tuple(values))
             obj.put(prop, loss)
@@ -473,9 +688,9 @@ class _Reader:
     def size_indexed(self, obj: _Obj) -> None:
         ix = obj.spec.indexed
         assert ix is not None
-        count = int(obj.get(ix.count))  # type: ignore[call-overload]
+        count = _int(obj.get(ix.count))
         for prop, default in ix.defaults.items():
-            old = tuple(obj.props.get(prop, ()))  # type: ignore[call-overload]
+            old = _tuple(obj.props.get(prop, ()))
             if len(old) != count:
                 obj.props[prop] = (old + (default,) * count)[:count]
 
@@ -503,7 +718,7 @@ class _Reader:
             return tk.strings(tok)
         if kind == "matrix":
             order_prop = "NPhases" if "NPhases" in obj.spec.props else "Phases"
-            return tk.symmetric(tk.matrix_rows(tok), int(obj.get(order_prop)))  # type: ignore[call-overload]
+            return tk.symmetric(tk.matrix_rows(tok), _int(obj.get(order_prop)))
         return tok.text
 
     def reals_or_file(self, tok: tk.Token) -> Value:
@@ -520,14 +735,20 @@ class _Reader:
         if prop == "Bus1" and name in ("Capacitor", "Reactor", "Vsource") and not obj.bus2_given:
             # OpenDSS: the second terminal defaults to the first's bus, every conductor grounded.
             assert isinstance(value, BusSpec)
-            obj.props["Bus2"] = BusSpec(value.name, (0,) * int(obj.get("Phases")))  # type: ignore[call-overload]
+            obj.props["Bus2"] = BusSpec(value.name, (0,) * _int(obj.get("Phases")))
         elif prop == "Bus2":
             obj.bus2_given = True
+        elif name == "Line" and prop in _LINE_IMPEDANCES:
+            obj.props["Units"] = "none"  # OpenDSS: impedances given on the line are per its length as written
+        elif name == "Line" and prop == "Switch" and value:
+            # OpenDSS's switch: a short line (0.001) of unit sequence impedances
+            for p, v in _SWITCH.items():
+                obj.put(p, v)
         elif name == "Line" and prop in ("LineCode", "Geometry"):
-            library = self.existing(find_class(prop) or find_class("LineGeometry"), str(value))  # type: ignore[arg-type]
+            library = self.existing(_LIBRARY[prop], str(value))
             obj.put("Phases", library.get("NPhases"))
         elif name == "Transformer" and prop == "XfmrCode":
-            self.copy_from(obj, self.existing(find_class("XfmrCode"), str(value)))  # type: ignore[arg-type]
+            self.copy_from(obj, self.existing(_LIBRARY[prop], str(value)))
             obj.put(prop, value)
 
     def copy_from(self, obj: _Obj, other: _Obj) -> None:
@@ -560,6 +781,18 @@ class _Reader:
 
 
 _CIRCUIT = DssClass("Circuit", (), {})
+# The library classes a Line or Transformer property names an object of.
+_LIBRARY = {"LineCode": CLASSES["linecode"], "Geometry": CLASSES["linegeometry"], "XfmrCode": CLASSES["xfmrcode"]}
+
+
+def _int(value: Value) -> int:
+    assert isinstance(value, int), value
+    return value
+
+
+def _tuple(value: Value) -> tuple[Value, ...]:
+    assert isinstance(value, tuple), value
+    return value
 
 
 def parse_bus(text: str) -> BusSpec:

@@ -12,12 +12,13 @@ from __future__ import annotations
 
 import math
 import re
+from collections.abc import Callable
 from dataclasses import dataclass
 
 _DELIMS = ",="
 _WHITE = " \t"
 _BEGIN_QUOTES = "(\"'[{"
-_END_QUOTES = ')"\']}'
+_END_QUOTES = ")\"']}"
 _ROW_END = "|"
 _COMMENT = "!"
 
@@ -149,7 +150,7 @@ def integer(tok: Token) -> int:
 
 
 def _rpn_unary(name: str, x: float) -> float | None:
-    unary = {
+    unary: dict[str, Callable[[float], float]] = {
         "sqrt": math.sqrt,
         "sqr": lambda v: v * v,
         "sin": lambda v: math.sin(_DEG_TO_RAD * v),
@@ -168,7 +169,7 @@ def _rpn_unary(name: str, x: float) -> float | None:
 
 
 def _rpn_binary(name: str, y: float, x: float) -> float | None:
-    binary = {
+    binary: dict[str, Callable[[], float]] = {
         "+": lambda: y + x,
         "-": lambda: y - x,
         "*": lambda: y * x,

@@ -1,0 +1,215 @@
+"""The shipped OpenDSS feeders read as OpenDSS reads them: the same objects, the same bus
+connections and node lists, the same property values (OpenDSS through dss-python, a second
+implementation, compiled from the same files up to the same first Solve)."""
+
+from __future__ import annotations
+
+import math
+import re
+from pathlib import Path
+
+import pytest
+from dss_opendss import engine, run_until_solve, windows_copy
+
+from mgflow.dss import BusSpec, DssCircuit, DssObject, ShapeFile, read_dss
+from mgflow.dss.classes import CLASSES
+
+CASES = Path(__file__).resolve().parent.parent / "cases" / "opendss"
+FEEDERS = [
+    "4Bus-DY-Bal/4Bus-DY-Bal.DSS",
+    "4Bus-GrdYD-Bal/4Bus-GrdYD-Bal.DSS",
+    "4Bus-OYOD-Bal/4Bus-OYOD-Bal.DSS",
+    "4Bus-OYOD-UnBal/4bus-OYOD-UnBal.dss",
+    "4Bus-YD-Bal/4Bus-YD-Bal.DSS",
+    "4Bus-YY-Bal/4Bus-YY-Bal.DSS",
+    "13Bus/IEEE13Nodeckt.dss",
+    "34Bus/ieee34Mod1.dss",
+    "34Bus/Run_IEEE34Mod1.dss",
+    "37Bus/ieee37.dss",
+    "123Bus/IEEE123Master.dss",
+    "LVTestCase/Master.dss",
+    "8500-Node/Master.dss",
+    "8500-Node/Master-unbal.dss",
+]
+# Properties OpenDSS derives from others as it stores them (a source's short-circuit figures
+# from each other, a load's PF from its kvar); their defaults are compared only where the script set them.
+_DERIVED_DEFAULTS = {
+    "Vsource": {"MVASC3", "MVASC1", "BasekV"},
+    "Load": {"PF"},
+    "Generator": {"PF"},
+    "Reactor": {"kvar"},  # from its R and X where those are given
+}
+_PLURAL = {"kV": "kVs", "kVA": "kVAs", "Tap": "Taps", "%R": "%Rs", "Conn": "Conns"}
+
+
+@pytest.fixture(scope="module")
+def compiled(tmp_path_factory):
+    """Each feeder read by mgflow and by OpenDSS, once per module."""
+    done: dict[str, tuple[DssCircuit, object]] = {}
+
+    def get(feeder: str):
+        if feeder not in done:
+            script = CASES / feeder
+            folder = windows_copy(script.parent, tmp_path_factory.mktemp("opendss"))
+            done.clear()  # one engine: only the last feeder stays compiled
+            _builtin_objects()  # before the feeder: it uses the same engine
+            DSS = engine()
+            run_until_solve(DSS, folder / script.name)
+            done[feeder] = (read_dss(script), DSS)
+        return done[feeder]
+
+    return get
+
+
+def _numbers(text: str) -> list[float]:
+    return [float(x) for x in re.split(r"[\s,\[\]\(\)\|\"']+", text) if x]
+
+
+def _rows(text: str) -> list[list[float]]:
+    return [_numbers(row) for row in text.strip().strip("[]").split("|") if _numbers(row)]
+
+
+def _same(kind: str, mine: object, theirs: str) -> bool:
+    if kind == "real":
+        return math.isclose(float(mine), float(theirs), rel_tol=1e-12, abs_tol=1e-15)
+    if kind == "int":
+        return int(mine) == round(float(theirs))
+    if kind == "bool":
+        return bool(mine) == (theirs[:1].lower() in "yt")
+    if kind == "reals":
+        return len(_numbers(theirs)) >= len(mine) and all(
+            math.isclose(a, b, rel_tol=1e-12, abs_tol=1e-15) for a, b in zip(mine, _numbers(theirs), strict=False)
+        )
+    if kind == "matrix":
+        rows = _rows(theirs)
+        return all(
+            math.isclose(mine[i][j], rows[i][j], rel_tol=1e-12, abs_tol=1e-15)
+            for i in range(len(rows))
+            for j in range(len(rows[i]))
+        )
+    if kind == "strs":
+        return [s.lower() for s in mine] == [s.lower() for s in re.split(r"[\s,\[\]]+", theirs) if s][: len(mine)]
+    return str(mine).lower() == theirs.strip().lower()
+
+
+def _activate(DSS, obj: DssObject):
+    DSS.ActiveCircuit.SetActiveClass(obj.cls)
+    DSS.ActiveClass.Name = obj.name
+    return DSS.ActiveCircuit.ActiveDSSElement
+
+
+_SEQUENCE = {"R1", "X1", "R0", "X0", "C1", "C0"}
+# Where one of these is set, the sequence impedances come from it, not from their defaults.
+_SEQUENCE_SOURCES = {"LineCode", "Geometry", "Spacing", "Wires", "RMatrix", "XMatrix"}
+
+
+def _derived(obj: DssObject) -> set[str]:
+    derived = set(_DERIVED_DEFAULTS.get(obj.cls, ()))
+    if obj.cls in ("Line", "LineCode") and _SEQUENCE_SOURCES & set(obj.props):
+        derived |= _SEQUENCE
+    if obj.cls == "Line" and obj.value("Phases") == 1:
+        # A single-phase line uses its positive sequence alone; OpenDSS overwrites the zero
+        # sequence with it whenever it recomputes the line (Calcvoltagebases does).
+        derived |= {"R0", "X0", "C0"}
+    return derived
+
+
+def _checked_properties(obj: DssObject):
+    spec = CLASSES[obj.cls.lower()]
+    names = dict.fromkeys(obj.props)
+    for prop in spec.defaults:
+        if prop not in _derived(obj):
+            names.setdefault(prop)
+    for prop in names:
+        value = obj.value(prop)
+        if prop in _derived(obj) - set(_DERIVED_DEFAULTS.get(obj.cls, ())):
+            continue
+        if prop in ("Bus1", "Bus2", "Bus", "Like") or isinstance(value, ShapeFile) or value is None:
+            continue
+        yield prop, value
+
+
+@pytest.mark.parametrize("feeder", FEEDERS)
+def test_feeder_objects_equal_opendss(compiled, feeder):
+    circuit, DSS = compiled(feeder)
+    ours = {o.full_name.lower() for o in circuit.objects}
+    theirs = _all_objects(DSS)
+    # OpenDSS's built-in library (spectrum.default, loadshape.default, curves) counts only
+    # where the script defines or edits one of its names.
+    builtin = _builtin_objects()
+    assert ours == theirs - (builtin - ours)
+    assert circuit.name.lower() == DSS.ActiveCircuit.Name.lower()
+    bases = list(DSS.ActiveCircuit.Settings.VoltageBases)
+    assert list(circuit.voltage_bases_kv) == bases
+    assert circuit.base_frequency_hz == DSS.ActiveCircuit.Solution.Frequency
+
+
+def _all_objects(DSS) -> set[str]:
+    names: set[str] = set()
+    for cls in DSS.Classes:
+        DSS.ActiveCircuit.SetActiveClass(cls)
+        if DSS.ActiveClass.NumElements:
+            names |= {f"{cls}.{n}".lower() for n in DSS.ActiveClass.AllNames}
+    return names
+
+
+_BUILTIN: set[str] = set()
+
+
+def _builtin_objects() -> set[str]:
+    if not _BUILTIN:
+        DSS = engine()
+        DSS.Text.Command = "new circuit.probe"
+        _BUILTIN.update(_all_objects(DSS) - {"vsource.source"})
+    return _BUILTIN
+
+
+def _buses(obj: DssObject) -> list[BusSpec]:
+    if obj.cls in ("Transformer",):
+        return list(obj.props["Bus"])
+    return [obj.props[p] for p in ("Bus1", "Bus2") if p in obj.props]
+
+
+@pytest.mark.parametrize("feeder", FEEDERS)
+def test_feeder_bus_connections_equal_opendss(compiled, feeder):
+    circuit, DSS = compiled(feeder)
+    checked = 0
+    for obj in circuit.objects:
+        kinds = CLASSES[obj.cls.lower()].kinds
+        if "bus" not in (kinds.get("Bus1"), kinds.get("Bus")):
+            continue
+        DSS.ActiveCircuit.SetActiveElement(obj.full_name)
+        assert [str(b).lower() for b in _buses(obj)] == [
+            b.lower() for b in DSS.ActiveCircuit.ActiveCktElement.BusNames
+        ], obj.full_name
+        checked += 1
+    assert checked > 0
+
+
+@pytest.mark.parametrize("feeder", FEEDERS)
+def test_feeder_properties_equal_opendss(compiled, feeder):
+    circuit, DSS = compiled(feeder)
+    checked = 0
+    for obj in circuit.objects:
+        spec = CLASSES[obj.cls.lower()]
+        element = _activate(DSS, obj)
+        for prop, value in _checked_properties(obj):
+            kind = spec.kinds[prop]
+            if spec.indexed is not None and prop in spec.indexed.defaults:
+                if prop in _PLURAL:
+                    kind = {"Conn": "strs"}.get(prop, "reals")
+                    theirs = element.Properties(_PLURAL[prop]).Val
+                    assert _same(kind, value, theirs), (obj.full_name, prop, value, theirs)
+                else:
+                    for i, v in enumerate(value):
+                        if v == "":
+                            continue  # Wire, CNCable and TSCable share one conductor name in OpenDSS
+                        element.Properties(spec.indexed.index).Val = str(i + 1)
+                        theirs = element.Properties(prop).Val
+                        assert _same(kind, v, theirs), (obj.full_name, prop, i + 1, v, theirs)
+                checked += 1
+                continue
+            theirs = element.Properties(prop).Val
+            assert _same(kind, value, theirs), (obj.full_name, prop, value, theirs)
+            checked += 1
+    assert checked > 0
