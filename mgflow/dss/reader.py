@@ -300,10 +300,11 @@ class _Reader:
         self.active = self.existing(spec, name)
         self.edit(self.active, params)
 
-    def existing(self, spec: DssClass, name: str) -> _Obj:
+    def existing(self, spec: DssClass, name: str, user: _Obj | None = None, key: str | None = None) -> _Obj:
+        """An object already defined; else the error names the object and property referring to it."""
         obj = self.objects.get(_key(spec.name, name))
         if obj is None:
-            raise self.error(f"{spec.name}.{name} is not defined", key=None)
+            raise self.error(f"{spec.name}.{name} is not defined", user, key)
         return obj
 
     def more(self, rest: list[tk.Token]) -> None:
@@ -534,10 +535,10 @@ class _Reader:
             for p, v in _SWITCH.items():
                 obj.put(p, v)
         elif name == "Line" and prop in ("LineCode", "Geometry"):
-            library = self.existing(_LIBRARY[prop], str(value))
+            library = self.existing(_LIBRARY[prop], str(value), obj, prop)
             obj.put("Phases", library.get("NPhases"))
         elif name == "Transformer" and prop == "XfmrCode":
-            self.copy_from(obj, self.existing(_LIBRARY[prop], str(value)))
+            self.copy_from(obj, self.existing(_LIBRARY[prop], str(value), obj, prop))
             obj.put(prop, value)
 
     def copy_from(self, obj: _Obj, other: _Obj) -> None:
@@ -548,7 +549,7 @@ class _Reader:
             self.size_indexed(obj)
 
     def like(self, obj: _Obj, name: str) -> None:
-        self.copy_from(obj, self.existing(obj.spec, name))
+        self.copy_from(obj, self.existing(obj.spec, name, obj, "Like"))
 
     # ---- the result ---------------------------------------------------------------------------
     def circuit(self) -> DssCircuit:
