@@ -171,7 +171,7 @@ def _buses(obj: DssObject) -> list[BusSpec]:
 
 
 @pytest.mark.parametrize("feeder", FEEDERS)
-def test_feeder_bus_connections_equal_opendss(compiled, feeder):
+def test_feeder_bus_connections_and_enabled_equal_opendss(compiled, feeder):
     circuit, DSS = compiled(feeder)
     checked = 0
     for obj in circuit.objects:
@@ -179,6 +179,7 @@ def test_feeder_bus_connections_equal_opendss(compiled, feeder):
         if "bus" not in (kinds.get("Bus1"), kinds.get("Bus")):
             continue
         DSS.ActiveCircuit.SetActiveElement(obj.full_name)
+        assert obj.enabled == bool(DSS.ActiveCircuit.ActiveCktElement.Enabled), obj.full_name
         assert [str(b).lower() for b in _buses(obj)] == [
             b.lower() for b in DSS.ActiveCircuit.ActiveCktElement.BusNames
         ], obj.full_name

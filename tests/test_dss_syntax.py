@@ -5,6 +5,8 @@ RPN math, comments dropping text) the value is also checked against it."""
 from __future__ import annotations
 
 import math
+import subprocess
+import sys
 from pathlib import Path
 
 import pytest
@@ -256,3 +258,9 @@ def test_property_reference_and_the_first_solve_ends_the_circuit(tmp_path):
     assert names(circuit, "Load") == set()
     assert [n.text.lower() for n in circuit.notes] == ["classes", "solve"]
     assert [n.where.line for n in circuit.notes] == [5, 6]
+
+
+def test_the_reader_stays_off_the_solve_import_path():
+    code = "import sys, mgflow.cli; print('mgflow.dss' in sys.modules)"
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert out.stdout.strip() == "False"
