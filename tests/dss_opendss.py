@@ -42,8 +42,8 @@ def windows_copy(folder: Path, into: Path) -> Path:
 
 
 def engine():
-    """A fresh OpenDSS engine."""
-    DSS = dss.DSS
+    """A fresh OpenDSS engine of its own (a new context: other tests' engines do not touch it)."""
+    DSS = dss.DSS.NewContext()
     DSS.AllowChangeDir = True
     DSS.Text.Command = "clear"
     DSS.Text.Command = "set DefaultBaseFrequency=60"  # it outlives a clear

@@ -34,6 +34,17 @@ BAD = [
     ("New Transformer.t windings=2\n~ wdg=3 kv=1\n", 4, "Transformer", "t", "Wdg", "outside", None),
     ("Set nosuchoption=1\n", 3, None, None, "nosuchoption", "unknown option", None),
     ("Frobnicate everything\n", 3, None, None, None, "unknown command", None),
+    ("New Load.x bus1=a\nNew Circuit.again\n", 4, None, None, None, "second circuit", None),
+    # after Enabled comes Like (the last property): the next value has nowhere to go
+    (
+        "New Load.x bus1=a\nNew Load.y bus1=b enabled=yes x 5\n",
+        4,
+        "Load",
+        "y",
+        None,
+        "too many values",
+        "it ignores it",
+    ),
 ]
 _FIELDS = ("body", "line", "cls", "name", "key", "word", "opendss_goes_on")
 

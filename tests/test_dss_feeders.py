@@ -11,7 +11,7 @@ from pathlib import Path
 import pytest
 from dss_opendss import engine, run_until_solve, windows_copy
 
-from mgflow.dss import BusSpec, DssCircuit, DssObject, ShapeFile, read_dss
+from mgflow.dss import DssCircuit, DssObject, ShapeFile, read_dss
 from mgflow.dss.classes import CLASSES
 
 CASES = Path(__file__).resolve().parent.parent / "cases" / "opendss"
@@ -51,8 +51,7 @@ def compiled(tmp_path_factory):
         if feeder not in done:
             script = CASES / feeder
             folder = windows_copy(script.parent, tmp_path_factory.mktemp("opendss"))
-            done.clear()  # one engine: only the last feeder stays compiled
-            _builtin_objects()  # before the feeder: it uses the same engine
+            done.clear()  # keep one feeder's engine at a time
             DSS = engine()
             run_until_solve(DSS, folder / script.name)
             done[feeder] = (read_dss(script), DSS)
@@ -164,12 +163,6 @@ def _builtin_objects() -> set[str]:
     return _BUILTIN
 
 
-def _buses(obj: DssObject) -> list[BusSpec]:
-    if obj.cls in ("Transformer",):
-        return list(obj.props["Bus"])
-    return [obj.props[p] for p in ("Bus1", "Bus2") if p in obj.props]
-
-
 @pytest.mark.parametrize("feeder", FEEDERS)
 def test_feeder_bus_connections_and_enabled_equal_opendss(compiled, feeder):
     circuit, DSS = compiled(feeder)
@@ -180,7 +173,7 @@ def test_feeder_bus_connections_and_enabled_equal_opendss(compiled, feeder):
             continue
         DSS.ActiveCircuit.SetActiveElement(obj.full_name)
         assert obj.enabled == bool(DSS.ActiveCircuit.ActiveCktElement.Enabled), obj.full_name
-        assert [str(b).lower() for b in _buses(obj)] == [
+        assert [str(b).lower() for b in obj.terminals] == [
             b.lower() for b in DSS.ActiveCircuit.ActiveCktElement.BusNames
         ], obj.full_name
         checked += 1

@@ -67,6 +67,16 @@ class DssObject:
     def full_name(self) -> str:
         return f"{self.cls}.{self.name}"
 
+    @property
+    def terminals(self) -> tuple[BusSpec, ...]:
+        """The buses of the object's terminals in order (a transformer's windings; a shunt
+        capacitor's second terminal is its first bus grounded, as OpenDSS defaults it)."""
+        if "Bus" in self.props:
+            buses = self.props["Bus"]
+            assert isinstance(buses, tuple)
+            return tuple(b for b in buses if isinstance(b, BusSpec))
+        return tuple(b for p in ("Bus1", "Bus2") if isinstance(b := self.props.get(p), BusSpec))
+
     def value(self, prop: str) -> Value:
         """The property's value, set or default; KeyError where neither is known."""
         spec = CLASSES[self.cls.lower()]

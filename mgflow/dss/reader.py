@@ -72,6 +72,7 @@ _SWITCH: dict[str, Value] = {"R1": 1.0, "X1": 1.0, "R0": 1.0, "X0": 1.0, "C1": 1
 _SWITCH["Units"] = "none"
 # OpenDSS stamps an object's base frequency from the circuit's at creation; a monitor keeps 60 Hz.
 _UNSTAMPED = frozenset(("Monitor",))
+_STAMPED = frozenset(("BaseFreq", "Frequency"))  # a source's frequency too
 
 
 @dataclass
@@ -278,8 +279,8 @@ class _Reader:
         obj = self.objects.get(_key(spec.name, name))
         if obj is None:
             obj = _Obj(spec, name, self.where)
-            if "BaseFreq" in spec.props and spec.name not in _UNSTAMPED:
-                obj.put("BaseFreq", self.frequency_hz)  # OpenDSS stamps the circuit's frequency at creation
+            for prop in _STAMPED & set(spec.props) if spec.name not in _UNSTAMPED else ():
+                obj.put(prop, self.frequency_hz)  # OpenDSS stamps the circuit's frequency at creation
             self.objects[_key(spec.name, name)] = obj
         else:
             self.notes.append(Note(self.where, f"New {obj.spec.name}.{name}: already defined, edited"))
@@ -287,8 +288,9 @@ class _Reader:
         self.edit(obj, params)
 
     def new_circuit(self, name: str, params: list[tk.Token]) -> None:
-        # A new circuit keeps the library (line codes, wire data, ...) and starts its elements anew.
-        self.objects = {k: o for k, o in self.objects.items() if not o.spec.is_element}
+        if self.circuit_name is not None:
+            # OpenDSS holds one circuit: a second one without a Clear redefines the first's source.
+            raise self.error(f'a second circuit "{name}" without a Clear before it')
         self.circuit_name = name
         self.frequency_hz = self.default_frequency_hz
         self.new([tk.Token("", "vsource.source", False), tk.Token("Bus1", "SourceBus", False), *params])
@@ -333,7 +335,8 @@ class _Reader:
         else:
             raise self.error(f'unknown command "{first.name}={first.text}"')
         self.active = obj
-        self.edit(obj, [tk.Token(parts[-1], first.text, True if first.quoted else first.quoted), *rest])
+        # OpenDSS rebuilds the line as prop="value": the value is read as a quoted token.
+        self.edit(obj, [tk.Token(parts[-1], first.text, True), *rest])
 
     def enable(self, rest: list[tk.Token], on: bool) -> None:
         spec, name, _ = self.class_and_name(rest)
