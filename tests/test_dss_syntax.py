@@ -11,6 +11,8 @@ from pathlib import Path
 
 import pytest
 from dss_opendss import engine, run_until_solve
+from hypothesis import assume, given, settings
+from hypothesis import strategies as st
 
 from mgflow.dss import BusSpec, DssCircuit, read_dss
 
@@ -55,14 +57,16 @@ def test_inline_rpn_math_equals_opendss_and_its_closed_form(tmp_path):
     circuit, DSS = both(
         tmp_path,
         HEAD + "New Line.l bus1=a bus2=b length=(8 1000 /) r1=(2 sqrt) x1=(3 4 ^) c1=(30 sin 1 +) "
-        "r0=(1 2 swap -) x0=(2 inv pi *) c0=(100 log10 1 exp ln +)\n",
+        "r0=(1 2 swap -) x0=(2 inv pi *) c0=(100 log10 1 exp ln +) rg=(45 tan)\n",
     )
     line = circuit.get("Line", "l")
     expected = {"Length": 0.008, "R1": math.sqrt(2), "X1": 81.0, "R0": 1.0, "X0": math.pi / 2, "C0": 3.0}
     for prop, value in expected.items():
         assert line.props[prop] == pytest.approx(value, rel=1e-15)
-    assert line.props["C1"] == pytest.approx(1.5, rel=1e-10)  # OpenDSS's degree uses pi rounded to 12 digits
-    for prop in [*expected, "C1"]:
+    # OpenDSS's degree uses pi rounded to 12 digits
+    assert line.props["C1"] == pytest.approx(1.5, rel=1e-10)
+    assert line.props["Rg"] == pytest.approx(1.0, rel=1e-10)
+    for prop in [*expected, "C1", "Rg"]:
         assert line.props[prop] == pytest.approx(number(DSS, "Line.l", prop), rel=1e-14)
 
 
@@ -264,3 +268,35 @@ def test_the_reader_stays_off_the_solve_import_path():
     code = "import sys, mgflow.cli; print('mgflow.dss' in sys.modules)"
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     assert out.stdout.strip() == "False"
+
+
+_NUMBERS = st.sampled_from(["0.5", "2", "3", "1e1", "-4", ".25", "7.5"])
+_ARITHMETIC = st.sampled_from(["+", "-", "*", "/", "^", "sqr", "sqrt", "inv", "pi", "ln", "log10", "exp"])
+_STACK = st.sampled_from(["swap", "rollup", "rolldn"])
+# Trigonometry only on modest numbers: OpenDSS's runs in the x87's extended precision, whose
+# digits differ from IEEE double's where the problem is ill-conditioned (tan near 90 degrees,
+# sin of exp(30) degrees); the closed-form test covers tan.
+_TRIG = st.sampled_from(["+", "-", "*", "sin", "cos", "asin", "acos", "atan", "atan2"])
+_RPN_LINES = st.one_of(
+    st.lists(st.one_of(_NUMBERS, _ARITHMETIC, _STACK), min_size=1, max_size=8),
+    st.lists(st.one_of(_NUMBERS, _TRIG, _STACK), min_size=1, max_size=6),
+)
+
+
+@settings(max_examples=150, deadline=None)
+@given(items=_RPN_LINES, quote=st.sampled_from(["()", '""', "''"]))
+def test_random_rpn_equals_opendss(tmp_path_factory, items, quote):
+    """Any RPN line OpenDSS evaluates to a finite number, mgflow evaluates to the same number."""
+    tmp = tmp_path_factory.mktemp("rpn")
+    expression = quote[0] + " ".join(items) + quote[1]
+    script = tmp / "rpn.dss"
+    script.write_text(HEAD + f"New Line.l bus1=a bus2=b length={expression}\n")
+    DSS = engine()
+    run_until_solve(DSS, script)
+    text = theirs(DSS, "Line.l", "Length")
+    assume(text != "----")  # OpenDSS's word for a value it cannot show (0/0)
+    value = float(text)
+    assume(math.isfinite(value))
+    # Round-off only: OpenDSS's trigonometry runs in the x87's extended precision, so a result
+    # that cancels to ~1e-16 (tan of 180 degrees) differs in its last digits.
+    assert read_dss(script).get("Line", "l").props["Length"] == pytest.approx(value, rel=1e-12, abs=1e-12)

@@ -28,6 +28,7 @@ _REAL = re.compile(r"[+-]?(\d+\.?\d*|\.\d+)([eE][+-]?\d+)?")
 _RPN_STACK = 10
 # OpenDSS's RPN calculator converts degrees with this rounded pi, not math.pi.
 _DEG_TO_RAD = 3.14159265359 / 180.0
+_RAD_TO_DEG = 1.0 / _DEG_TO_RAD  # a rounding of its own, as OpenDSS's
 
 
 class TokenError(ValueError):
@@ -149,48 +150,58 @@ def integer(tok: Token) -> int:
     return round(value)
 
 
-def _rpn_unary(name: str, x: float) -> float | None:
-    unary: dict[str, Callable[[float], float]] = {
-        "sqrt": math.sqrt,
-        "sqr": lambda v: v * v,
-        "sin": lambda v: math.sin(_DEG_TO_RAD * v),
-        "cos": lambda v: math.cos(_DEG_TO_RAD * v),
-        "tan": lambda v: math.tan(_DEG_TO_RAD * v),
-        "asin": lambda v: math.asin(v) / _DEG_TO_RAD,
-        "acos": lambda v: math.acos(v) / _DEG_TO_RAD,
-        "atan": lambda v: math.atan(v) / _DEG_TO_RAD,
-        "ln": math.log,
-        "log10": math.log10,
-        "exp": math.exp,
-        "inv": lambda v: 1.0 / v,
-    }
-    f = unary.get(name)
-    return None if f is None else f(x)
-
-
-def _rpn_binary(name: str, y: float, x: float) -> float | None:
-    binary: dict[str, Callable[[], float]] = {
-        "+": lambda: y + x,
-        "-": lambda: y - x,
-        "*": lambda: y * x,
-        "/": lambda: y / x,
-        "^": lambda: y**x,
-        "atan2": lambda: math.atan2(y, x) / _DEG_TO_RAD,
-    }
-    f = binary.get(name)
-    return None if f is None else f()
+_UNARY: dict[str, Callable[[float], float]] = {
+    "sqrt": math.sqrt,
+    "sqr": lambda v: v * v,
+    "sin": lambda v: math.sin(_DEG_TO_RAD * v),
+    "cos": lambda v: math.cos(_DEG_TO_RAD * v),
+    "tan": lambda v: math.tan(_DEG_TO_RAD * v),
+    "asin": lambda v: _RAD_TO_DEG * math.asin(v),
+    "acos": lambda v: _RAD_TO_DEG * math.acos(v),
+    "atan": lambda v: _RAD_TO_DEG * math.atan(v),
+    "ln": lambda v: -math.inf if v == 0 else math.log(v),
+    "log10": lambda v: -math.inf if v == 0 else math.log10(v),
+    "exp": math.exp,
+    "inv": lambda v: 1.0 / v,
+}
+_BINARY: dict[str, Callable[[float, float], float]] = {
+    "+": lambda y, x: y + x,
+    "-": lambda y, x: y - x,
+    "*": lambda y, x: y * x,
+    "/": lambda y, x: y / x,
+    "^": lambda y, x: math.inf if y == 0 and x < 0 else math.pow(y, x),
+    "atan2": lambda y, x: _RAD_TO_DEG * math.atan2(y, x),
+}
 
 
 def rpn(text: str) -> float:
     """OpenDSS's in-line RPN calculator: numbers are pushed, operators act on X (and Y); the
-    result is X. A fixed stack of ten registers, zero-filled, as OpenDSS's."""
+    result is X. A fixed stack of ten registers, zero-filled, as OpenDSS's. Steps follow IEEE
+    arithmetic as OpenDSS's do (0/0 is NaN and a later number may push it away); a result that
+    is not finite is refused."""
     stack = [0.0] * _RPN_STACK
     scan = _Scanner(text)
     while True:
         item, _ = scan.token()
         if item == "":
-            return stack[0]
+            break
         _rpn_step(stack, item)
+    if not math.isfinite(stack[0]):
+        raise TokenError(f'in-line math "{text}" gives {stack[0]}')
+    return stack[0]
+
+
+def _ieee(f: Callable[[], float], y: float, x: float) -> float:
+    """f() where it is defined; else IEEE's answer: NaN, or an infinity for a division by zero
+    or an overflow."""
+    try:
+        return f()
+    except ZeroDivisionError:
+        return math.nan if y == 0 or math.isnan(y) else math.copysign(math.inf, y) * math.copysign(1.0, x)
+    except OverflowError:
+        return math.inf
+    except ValueError:
+        return math.nan
 
 
 def _rpn_step(stack: list[float], item: str) -> None:
@@ -199,27 +210,23 @@ def _rpn_step(stack: list[float], item: str) -> None:
         stack[0] = float(item)
         return
     op = item.lower()
-    try:
-        if op == "pi":
-            stack[1:] = stack[:-1]
-            stack[0] = math.pi
-        elif op == "swap":
-            stack[0], stack[1] = stack[1], stack[0]
-        elif op == "rollup":
-            stack[1:] = stack[:-1]
-        elif op == "rolldn":
-            stack[:-1] = stack[1:]
-        elif (u := _rpn_unary(op, stack[0])) is not None:
-            stack[0] = u
-        elif (b := _rpn_binary(op, stack[1], stack[0])) is not None:
-            stack[1] = b
-            stack[:-1] = stack[1:]
-        else:
-            raise TokenError(f'invalid in-line math entry "{item}"')
-    except (ZeroDivisionError, ValueError, OverflowError) as exc:
-        if isinstance(exc, TokenError):
-            raise
-        raise TokenError(f'in-line math "{item}" failed: {exc}') from exc
+    x, y = stack[0], stack[1]
+    if op == "pi":
+        stack[1:] = stack[:-1]
+        stack[0] = math.pi
+    elif op == "swap":
+        stack[0], stack[1] = y, x
+    elif op == "rollup":
+        stack[1:] = stack[:-1]
+    elif op == "rolldn":
+        stack[:-1] = stack[1:]
+    elif op in _UNARY:
+        stack[0] = _ieee(lambda: _UNARY[op](x), 1.0, x)
+    elif op in _BINARY:
+        stack[1] = _ieee(lambda: _BINARY[op](y, x), y, x)
+        stack[:-1] = stack[1:]
+    else:
+        raise TokenError(f'invalid in-line math entry "{item}"')
 
 
 def _items(text: str) -> list[tuple[str, bool, bool]]:
