@@ -15,6 +15,7 @@ from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 
 from mgflow.dss import BusSpec, DssCircuit, read_dss
+from mgflow.dss.classes import CLASSES
 
 
 def both(tmp_path: Path, text: str, name: str = "case.dss"):
@@ -300,3 +301,33 @@ def test_random_rpn_equals_opendss(tmp_path_factory, items, quote):
     # Round-off only: OpenDSS's trigonometry runs in the x87's extended precision, so a result
     # that cancels to ~1e-16 (tan of 180 degrees) differs in its last digits.
     assert read_dss(script).get("Line", "l").props["Length"] == pytest.approx(value, rel=1e-12, abs=1e-12)
+
+
+_ABBREVIABLE = [
+    (cls, prop)
+    for cls in ("Line", "LineCode", "Load", "Generator", "Vsource", "Capacitor", "Reactor")
+    for prop in CLASSES[cls.lower()].props
+    if CLASSES[cls.lower()].kinds[prop] == "real" and prop not in ("BaseFreq",)
+]
+
+
+@settings(max_examples=60, deadline=None)
+@given(target=st.sampled_from(_ABBREVIABLE), cut=st.integers(1, 12))
+def test_random_property_prefixes_resolve_as_opendss_resolves_them(tmp_path_factory, target, cut):
+    """A property written as any prefix of its name lands where OpenDSS puts it."""
+    cls, prop = target
+    prefix = prop[:cut]
+    spec = CLASSES[cls.lower()]
+    resolved = spec.resolve(prefix)
+    assume(spec.kinds[resolved] == "real")
+    # A source's short-circuit level of 0.375 MVA (or kA) leaves OpenDSS no real R0: it refuses it.
+    assume((cls, resolved) not in {("Vsource", p) for p in ("MVASC3", "MVASC1", "Isc3", "Isc1")})
+    tmp = tmp_path_factory.mktemp("abbrev")
+    script = tmp / "abbrev.dss"
+    name = "source" if cls == "Vsource" else "x"
+    verb = "Edit" if cls == "Vsource" else "New"
+    script.write_text(HEAD + f"{verb} {cls}.{name} {prefix}=0.375\n")
+    DSS = engine()
+    run_until_solve(DSS, script)
+    assert read_dss(script).get(cls, name).props[resolved] == 0.375
+    assert number(DSS, f"{cls}.{name}", resolved) == 0.375, (prefix, resolved)
