@@ -117,6 +117,7 @@ def test_positional_values_follow_the_class_property_order(tmp_path):
     meter = circuit.get("EnergyMeter", "m")
     assert meter.props["Element"].lower() == theirs(DSS, "EnergyMeter.m", "Element").lower()
     assert meter.props["Terminal"] == number(DSS, "EnergyMeter.m", "Terminal") == 1
+    assert circuit.find(meter.props["Element"]) is line  # class.name, any case
     source = circuit.vsource
     assert source.props["MVASC1"] == number(DSS, "Vsource.source", "MVASC1") == 21000.0
     load = circuit.get("Load", "x")

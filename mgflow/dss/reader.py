@@ -13,6 +13,7 @@ import re
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
+from types import MappingProxyType
 
 from mgflow.dss import tokens as tk
 from mgflow.dss.classes import CLASSES, DssClass, Value, find_class
@@ -566,9 +567,10 @@ class _Reader:
             earth_model=self.earth_model,
             calc_voltage_bases=self.calc_voltage_bases,
             objects=tuple(
-                DssObject(o.spec.name, o.name, dict(o.props), o.where, o.enabled) for o in self.objects.values()
+                DssObject(o.spec.name, o.name, MappingProxyType(dict(o.props)), o.where, o.enabled)
+                for o in self.objects.values()
             ),
-            options=dict(self.options),
+            options=MappingProxyType(dict(self.options)),
             notes=tuple(self.notes),
         )
 
