@@ -11,7 +11,7 @@ from pathlib import Path
 import pytest
 from dss_opendss import engine, run_until_solve, windows_copy
 
-from mgflow.dss import DssCircuit, DssObject, ShapeFile, read_dss
+from mgflow.dss import DssObject, ShapeFile, read_dss
 from mgflow.dss.classes import CLASSES
 
 CASES = Path(__file__).resolve().parent.parent / "cases" / "opendss"
@@ -42,22 +42,14 @@ _DERIVED_DEFAULTS = {
 _PLURAL = {"kV": "kVs", "kVA": "kVAs", "Tap": "Taps", "%R": "%Rs", "Conn": "Conns"}
 
 
-@pytest.fixture(scope="module")
-def compiled(tmp_path_factory):
-    """Each feeder read by mgflow and by OpenDSS, once per module."""
-    done: dict[str, tuple[DssCircuit, object]] = {}
-
-    def get(feeder: str):
-        if feeder not in done:
-            script = CASES / feeder
-            folder = windows_copy(script.parent, tmp_path_factory.mktemp("opendss"))
-            done.clear()  # keep one feeder's engine at a time
-            DSS = engine()
-            run_until_solve(DSS, folder / script.name)
-            done[feeder] = (read_dss(script), DSS)
-        return done[feeder]
-
-    return get
+@pytest.fixture(scope="module", params=FEEDERS)
+def compiled(request, tmp_path_factory):
+    """A feeder read by mgflow and by OpenDSS; module scope groups its tests to compile it once."""
+    script = CASES / request.param
+    folder = windows_copy(script.parent, tmp_path_factory.mktemp("opendss"))
+    DSS = engine()
+    run_until_solve(DSS, folder / script.name)
+    return read_dss(script), DSS
 
 
 def _numbers(text: str) -> list[float]:
@@ -128,9 +120,8 @@ def _checked_properties(obj: DssObject):
         yield prop, value
 
 
-@pytest.mark.parametrize("feeder", FEEDERS)
-def test_feeder_objects_equal_opendss(compiled, feeder):
-    circuit, DSS = compiled(feeder)
+def test_feeder_objects_equal_opendss(compiled):
+    circuit, DSS = compiled
     ours = {o.full_name.lower() for o in circuit.objects}
     theirs = _all_objects(DSS)
     # OpenDSS's built-in library (spectrum.default, loadshape.default, curves) counts only
@@ -163,9 +154,8 @@ def _builtin_objects() -> set[str]:
     return _BUILTIN
 
 
-@pytest.mark.parametrize("feeder", FEEDERS)
-def test_feeder_bus_connections_and_enabled_equal_opendss(compiled, feeder):
-    circuit, DSS = compiled(feeder)
+def test_feeder_bus_connections_and_enabled_equal_opendss(compiled):
+    circuit, DSS = compiled
     checked = 0
     for obj in circuit.objects:
         kinds = CLASSES[obj.cls.lower()].kinds
@@ -180,9 +170,8 @@ def test_feeder_bus_connections_and_enabled_equal_opendss(compiled, feeder):
     assert checked > 0
 
 
-@pytest.mark.parametrize("feeder", FEEDERS)
-def test_feeder_properties_equal_opendss(compiled, feeder):
-    circuit, DSS = compiled(feeder)
+def test_feeder_properties_equal_opendss(compiled):
+    circuit, DSS = compiled
     checked = 0
     for obj in circuit.objects:
         spec = CLASSES[obj.cls.lower()]
