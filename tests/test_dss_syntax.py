@@ -250,6 +250,21 @@ def test_redirect_and_compile_find_files_relative_with_backslashes_and_any_case(
     assert read_dss(script).get("LineCode", "c").props["R1"] == number(DSS, "LineCode.c", "R1")
 
 
+def test_compile_moves_the_current_folder_and_redirect_returns(tmp_path):
+    sub = tmp_path / "sub"
+    sub.mkdir()
+    (sub / "a.dss").write_text("New Linecode.a nphases=1\nRedirect deeper/c.dss\nNew Linecode.a2 nphases=1\n")
+    (sub / "deeper").mkdir()
+    (sub / "deeper" / "c.dss").write_text("New Linecode.c nphases=1\n")
+    (sub / "b.dss").write_text("New Linecode.b nphases=2\n")
+    (tmp_path / "b.dss").write_text("New Linecode.wrong nphases=3\n")
+    # After the Compile, "b.dss" is sub/b.dss (OpenDSS stays in the compiled file's folder).
+    circuit, DSS = both(tmp_path, HEAD + "Compile sub/a.dss\nRedirect b.dss\n")
+    assert names(circuit, "LineCode") == {"a", "a2", "b", "c"}
+    DSS.ActiveCircuit.SetActiveClass("LineCode")
+    assert {n.lower() for n in DSS.ActiveClass.AllNames} == names(circuit, "LineCode")
+
+
 def test_property_reference_and_the_first_solve_ends_the_circuit(tmp_path):
     script = tmp_path / "case.dss"
     script.write_text(

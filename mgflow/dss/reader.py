@@ -168,6 +168,7 @@ class _Reader:
         self.notes: list[Note] = []
         self.solved = False
         self.where = Where(source, 0)
+        self.folder = source.parent  # OpenDSS's current folder: relative file names start here
         self.depth = 0
 
     # ---- errors -------------------------------------------------------------------------------
@@ -232,7 +233,7 @@ class _Reader:
             "disable": lambda r: self.enable(r, False),
             "batchedit": self.batchedit,
             "redirect": self.redirect,
-            "compile": self.redirect,
+            "compile": lambda r: self.redirect(r, compile_=True),
             "clear": lambda r: self.clear(),
             "calcvoltagebases": lambda r: self.calcv(),
             "//": lambda r: None,
@@ -358,20 +359,25 @@ class _Reader:
         for obj in [o for o in self.objects.values() if o.spec is spec and regex.search(o.name)]:
             self.edit(obj, params)
 
-    def redirect(self, rest: list[tk.Token]) -> None:
+    def redirect(self, rest: list[tk.Token], compile_: bool = False) -> None:
+        # OpenDSS reads a redirected file from its own folder, then returns to the folder it was
+        # in; a compiled file's folder stays the current one after it.
         if not rest:
             return
-        path = find_file(self.where.file.parent, rest[0].text)
+        path = find_file(self.folder, rest[0].text)
         if path is None:
-            raise self.error(f'redirect file "{rest[0].text}" not found (from {self.where.file.parent})')
-        saved = self.where
+            raise self.error(f'redirect file "{rest[0].text}" not found (from {self.folder})')
+        saved = (self.where, self.folder)
+        self.folder = path.parent
         self.run_file(path)
-        self.where = saved
+        self.where = saved[0]
+        if not compile_:
+            self.folder = saved[1]
 
     def clear(self) -> None:
-        keep = (self.source, self.where, self.depth, self.default_frequency_hz)
+        keep = (self.source, self.where, self.folder, self.depth, self.default_frequency_hz)
         self.__init__(self.source)  # type: ignore[misc]  # Clear: everything as at the start
-        self.source, self.where, self.depth, self.default_frequency_hz = keep
+        self.source, self.where, self.folder, self.depth, self.default_frequency_hz = keep
         self.frequency_hz = self.default_frequency_hz
 
     def calcv(self) -> None:
@@ -519,7 +525,7 @@ class _Reader:
         m = _SHAPE_FILE.match(tok.text)
         if m is None:
             return tk.reals(tok)
-        path = find_file(self.where.file.parent, m.group(2))
+        path = find_file(self.folder, m.group(2))
         if path is None:
             raise tk.TokenError(f'the file "{m.group(2)}" was not found')
         return ShapeFile(path, m.group(1).lower())
