@@ -1,0 +1,113 @@
+"""Phase-coordinate element models: each kind's parameters and its primitive admittance matrix.
+
+Every ``*_yprim`` function returns the element's Yprim in siemens (complex numpy), its rows and
+columns in OpenDSS's terminal-conductor order: terminal 1's conductors, then terminal 2's. Where
+Yprim depends on frequency, ``*_yprim_dfreq`` returns d Yprim / d f (S/Hz) at the same point.
+The models follow OpenDSS's documented conventions (and its constants, where a bit-level match
+with it needs them), so that a feeder read from a ``.dss`` file gives OpenDSS's network.
+"""
+
+from __future__ import annotations
+
+from mgflow.phase.geometry import (
+    EarthModel,
+    LineGeometry,
+    WireData,
+    geometry_line_yprim,
+    geometry_line_yprim_dfreq,
+    geometry_z_yc_per_m,
+)
+from mgflow.phase.lines import (
+    EarthReturn,
+    LineMatrices,
+    LineSequence,
+    line_yprim,
+    line_yprim_dfreq,
+    matrix_from_lower_triangle,
+    sequence_line_matrices,
+    switch_line_matrices,
+)
+from mgflow.phase.load import LoadConnection, LoadImpedance, load_yprim, load_yprim_dfreq
+from mgflow.phase.shunts import (
+    Capacitor,
+    Reactor,
+    ShuntConnection,
+    capacitor_yprim,
+    capacitor_yprim_dfreq,
+    reactor_yprim,
+    reactor_yprim_dfreq,
+)
+from mgflow.phase.transformer import (
+    Transformer,
+    Winding,
+    WindingConnection,
+    transformer_yprim,
+    transformer_yprim_dfreq,
+)
+from mgflow.phase.transforms import (
+    delta_stamp,
+    fortescue,
+    inverse_fortescue,
+    kron_reduce,
+    kron_reduce_dfreq,
+    sequence_impedances,
+    symmetric_from_sequence,
+    two_terminal_series,
+    vuf,
+)
+from mgflow.phase.vsource import (
+    Vsource,
+    sequence_impedances_ohm,
+    vsource_emf,
+    vsource_impedance_matrix,
+    vsource_yprim,
+    vsource_yprim_dfreq,
+)
+
+__all__ = [
+    "Capacitor",
+    "EarthModel",
+    "EarthReturn",
+    "LineGeometry",
+    "LineMatrices",
+    "LineSequence",
+    "LoadConnection",
+    "LoadImpedance",
+    "Reactor",
+    "ShuntConnection",
+    "Transformer",
+    "Vsource",
+    "Winding",
+    "WindingConnection",
+    "WireData",
+    "capacitor_yprim",
+    "capacitor_yprim_dfreq",
+    "delta_stamp",
+    "fortescue",
+    "geometry_line_yprim",
+    "geometry_line_yprim_dfreq",
+    "geometry_z_yc_per_m",
+    "inverse_fortescue",
+    "kron_reduce",
+    "kron_reduce_dfreq",
+    "line_yprim",
+    "line_yprim_dfreq",
+    "load_yprim",
+    "load_yprim_dfreq",
+    "matrix_from_lower_triangle",
+    "reactor_yprim",
+    "reactor_yprim_dfreq",
+    "sequence_impedances",
+    "sequence_impedances_ohm",
+    "sequence_line_matrices",
+    "switch_line_matrices",
+    "symmetric_from_sequence",
+    "transformer_yprim",
+    "transformer_yprim_dfreq",
+    "two_terminal_series",
+    "vsource_emf",
+    "vsource_impedance_matrix",
+    "vsource_yprim",
+    "vsource_yprim_dfreq",
+    "vuf",
+]

@@ -1,0 +1,95 @@
+"""A load's linear (constant-impedance) Yprim, wye or delta (OpenDSS's Load.pas, CalcYPrimMatrix).
+
+OpenDSS puts a load's admittance at its rated voltage, Yeq = (P - jQ) / V^2 per unit, into the
+system Y matrix whatever its model (the nonlinear part is then a compensating injection); this is
+that Yeq and also the whole law of a constant-impedance load (model 2). Off the base frequency
+(outside a harmonics solution) its susceptance scales as 1/m, m = f / f_base: the reactive part
+is taken as an inductance. A wye load has n + 1 conductors (its phases, then its neutral); a
+delta load has n (n + 1 for one or two phases: a line-line load, an open delta).
+"""
+
+from __future__ import annotations
+
+import enum
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from mgflow.phase.transforms import CMatrix, delta_stamp
+
+SOLID_NEUTRAL_S = 1.0e6  # OpenDSS's 1 micro-ohm for rneut = xneut = 0
+OPEN_NEUTRAL_SCALE = 1.000001  # OpenDSS's nudge of a floating neutral's diagonal
+
+
+class LoadConnection(enum.Enum):
+    WYE = "wye"
+    DELTA = "delta"
+
+
+@dataclass(frozen=True)
+class LoadImpedance:
+    """A load's total P and Q at its rated voltage; OpenDSS's defaults (10 kW at pf 0.88, 12.47 kV).
+
+    ``rneut_ohm`` None leaves a wye's neutral open (OpenDSS's rneut = -1); 0 with ``xneut_ohm`` 0
+    grounds it solidly. OpenDSS's default kV is 12.47, but until ``kV`` is set its base voltage
+    stays 7200 V: a reader passes kv = 7.2 sqrt 3 for a load that does not set it.
+    """
+
+    kw: float = 10.0
+    kvar: float = 10.0 * math.sqrt(1.0 / 0.88**2 - 1.0)
+    kv: float = 12.47
+    n_phases: int = 3
+    conn: LoadConnection = LoadConnection.WYE
+    rneut_ohm: float | None = None
+    xneut_ohm: float = 0.0
+    base_frequency_hz: float = 60.0
+
+    def unit_voltage_v(self) -> float:
+        """Voltage across one unit: kV line-line for delta, kV/sqrt 3 for a 2- or 3-phase wye."""
+        if self.conn is LoadConnection.WYE and self.n_phases in (2, 3):
+            return self.kv * 1000.0 / math.sqrt(3.0)
+        return self.kv * 1000.0
+
+    def yeq_s(self) -> complex:
+        """Admittance of one unit at rated voltage and base frequency."""
+        return complex(self.kw, -self.kvar) * 1000.0 / self.n_phases / self.unit_voltage_v() ** 2
+
+
+def _neutral_s(p: LoadImpedance) -> complex:
+    if p.rneut_ohm is None:
+        return 0j
+    if p.rneut_ohm == 0.0 and p.xneut_ohm == 0.0:
+        return complex(SOLID_NEUTRAL_S)
+    return 1.0 / complex(p.rneut_ohm, p.xneut_ohm)
+
+
+def _stamp(p: LoadImpedance, y: complex, neutral_s: complex) -> CMatrix:
+    n = p.n_phases
+    if p.conn is LoadConnection.WYE:
+        out = np.zeros((n + 1, n + 1), dtype=complex)
+        for i in range(n):
+            out[i, i] = y
+            out[i, n] = out[n, i] = -y
+        out[n, n] = n * y + neutral_s
+        return out
+    return delta_stamp(y, n)
+
+
+def load_yprim(p: LoadImpedance, f_hz: float) -> CMatrix:
+    """Yprim (S) of the load's impedance at f."""
+    yeq = p.yeq_s()
+    y = complex(yeq.real, yeq.imag * p.base_frequency_hz / f_hz)
+    out = _stamp(p, y, _neutral_s(p))
+    if p.conn is LoadConnection.WYE and p.rneut_ohm is None:
+        out[-1, -1] *= OPEN_NEUTRAL_SCALE
+    return out
+
+
+def load_yprim_dfreq(p: LoadImpedance, f_hz: float) -> CMatrix:
+    """d Yprim / d f (S/Hz) of ``load_yprim``."""
+    dy = complex(0.0, -p.yeq_s().imag * p.base_frequency_hz / f_hz**2)
+    out = _stamp(p, dy, 0j)
+    if p.conn is LoadConnection.WYE and p.rneut_ohm is None:
+        out[-1, -1] *= OPEN_NEUTRAL_SCALE
+    return out
