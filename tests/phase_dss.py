@@ -21,6 +21,8 @@ def opendss_yprim(commands: Sequence[str], element: str, f_hz: float | None = No
     engine.AllowForms = False
     text = engine.Text
     text.Command = "clear"
+    # it outlives a clear (so does the earth model, which needs a circuit: geometry tests set theirs)
+    text.Command = "set defaultbasefrequency=60"
     for command in commands:
         text.Command = command
     solution = engine.ActiveCircuit.Solution
