@@ -7,18 +7,21 @@ import numpy as np
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
-from phase_dss import central_difference, opendss_yprim, rel_diff
+from phase_dss import central_difference, dss_matrix, opendss_yprim, rel_diff
 
 from mgflow.phase import (
     Capacitor,
     LoadConnection,
     LoadImpedance,
     Reactor,
+    ReactorMatrix,
     ShuntConnection,
     capacitor_yprim,
     capacitor_yprim_dfreq,
     load_yprim,
     load_yprim_dfreq,
+    reactor_matrix_yprim,
+    reactor_matrix_yprim_dfreq,
     reactor_yprim,
     reactor_yprim_dfreq,
 )
@@ -88,6 +91,32 @@ def test_series_reactor_by_ohms_equals_opendss(f_hz):
     assert rel_diff(reactor_yprim(Reactor(r_ohm=0.2, x_ohm=2.0), f_hz), theirs) < TOL
 
 
+REACTOR_R = np.array([[1.0, 0.2, 0.1], [0.2, 1.1, 0.2], [0.1, 0.2, 1.2]])
+REACTOR_X = np.array([[5.0, 1.0, 0.8], [1.0, 5.5, 1.1], [0.8, 1.1, 6.0]])
+
+
+@pytest.mark.parametrize("parallel", [False, True])
+@pytest.mark.parametrize("f_hz", [60.0, 120.0, 50.0])
+def test_reactor_by_matrices_equals_opendss(parallel, f_hz):
+    commands = [
+        CIRCUIT,
+        f"new reactor.r1 bus1=src bus2=b2 rmatrix={dss_matrix(REACTOR_R)} xmatrix={dss_matrix(REACTOR_X)} "
+        f"parallel={'yes' if parallel else 'no'}",
+    ]
+    mine = reactor_matrix_yprim(ReactorMatrix(REACTOR_R, REACTOR_X, parallel), f_hz)
+    assert rel_diff(mine, opendss_yprim(commands, "reactor.r1", f_hz)) < TOL
+
+
+@pytest.mark.parametrize("z2", [None, 0.6 + 2.5j])
+@pytest.mark.parametrize("n", [1, 3])
+@pytest.mark.parametrize("f_hz", [60.0, 120.0])
+def test_reactor_by_sequence_impedances_equals_opendss(z2, n, f_hz):
+    z2_text = "" if z2 is None else f" z2=[{z2.real!r}, {z2.imag!r}]"
+    commands = [CIRCUIT, f"new reactor.r1 phases={n} bus1=src bus2=b2 z1=[0.5, 2] z0=[1, 5]{z2_text}"]
+    mine = reactor_matrix_yprim(ReactorMatrix.from_sequence(0.5 + 2j, 1 + 5j, z2, n), f_hz)
+    assert rel_diff(mine, opendss_yprim(commands, "reactor.r1", f_hz)) < TOL
+
+
 def _three_phase_power(y, v_nodes):
     """Complex power drawn: sum of V conj(Y V)."""
     return complex(np.sum(v_nodes * np.conj(y @ v_nodes)))
@@ -149,6 +178,12 @@ DERIVATIVE_CASES = {
     "capacitor wye": (capacitor_yprim, capacitor_yprim_dfreq, Capacitor(600.0)),
     "capacitor filter": (capacitor_yprim, capacitor_yprim_dfreq, Capacitor(c_uf=20.0, r_ohm=0.5, xl_ohm=3.0)),
     "reactor delta": (reactor_yprim, reactor_yprim_dfreq, Reactor(300.0, conn=ShuntConnection.DELTA, r_ohm=1.0)),
+    "reactor series matrix": (reactor_matrix_yprim, reactor_matrix_yprim_dfreq, ReactorMatrix(REACTOR_R, REACTOR_X)),
+    "reactor parallel matrix": (
+        reactor_matrix_yprim,
+        reactor_matrix_yprim_dfreq,
+        ReactorMatrix(REACTOR_R, REACTOR_X, parallel=True),
+    ),
     "load wye": (load_yprim, load_yprim_dfreq, LoadImpedance(100.0, 40.0, rneut_ohm=3.0, xneut_ohm=2.0)),
     "load delta": (load_yprim, load_yprim_dfreq, LoadImpedance(100.0, 40.0, conn=LoadConnection.DELTA)),
 }

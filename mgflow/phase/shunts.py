@@ -14,8 +14,9 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
+from numpy.typing import NDArray
 
-from mgflow.phase.transforms import CMatrix, delta_stamp
+from mgflow.phase.transforms import CMatrix, delta_stamp, opendss_matrix_from_sequence, two_terminal_series
 
 
 class ShuntConnection(enum.Enum):
@@ -137,3 +138,57 @@ def reactor_yprim(r: Reactor, f_hz: float) -> CMatrix:
 def reactor_yprim_dfreq(r: Reactor, f_hz: float) -> CMatrix:
     """d Yprim / d f (S/Hz) of ``reactor_yprim``."""
     return _stamp(_reactor_unit(r, f_hz)[1], r.n_phases, r.conn)
+
+
+@dataclass(frozen=True, eq=False)
+class ReactorMatrix:
+    """A reactor by its n x n R and X matrices (ohm, X at the base frequency), series or parallel.
+
+    Series: Y = (R + j X m)^-1 between terminal i and i', m = f / f_base. Parallel (OpenDSS's
+    ``parallel=yes``): Y = R^-1 + (j X m)^-1, the R and X branches side by side.
+    """
+
+    r_ohm: NDArray[np.float64]
+    x_ohm: NDArray[np.float64]
+    parallel: bool = False
+    base_frequency_hz: float = 60.0
+
+    @classmethod
+    def from_sequence(
+        cls,
+        z1_ohm: complex,
+        z0_ohm: complex,
+        z2_ohm: complex | None = None,
+        n_phases: int = 3,
+        base_frequency_hz: float = 60.0,
+    ) -> ReactorMatrix:
+        """OpenDSS's reactor by Z1, Z0 (Z2 = Z1 unless given): its phase matrix, series."""
+        if n_phases == 1:
+            # Reactor.pas divides the single-phase Z1 by 3 as it does the sum Z0 + Z1 + Z2: kept,
+            # since the published feeders are solved with it
+            z = np.array([[z1_ohm / 3.0]], dtype=complex)
+        else:
+            z = opendss_matrix_from_sequence(z1_ohm, z1_ohm if z2_ohm is None else z2_ohm, z0_ohm, n_phases)
+        return cls(z.real, z.imag, False, base_frequency_hz)
+
+
+def _reactor_matrix_y(r: ReactorMatrix, f_hz: float) -> tuple[CMatrix, CMatrix]:
+    m = f_hz / r.base_frequency_hz
+    rm, xm = np.asarray(r.r_ohm, dtype=float), np.asarray(r.x_ohm, dtype=float)
+    if r.parallel:
+        b = np.linalg.inv(-xm)  # (j X)^-1 = j (-X)^-1
+        return np.asarray(np.linalg.inv(rm) + 1j * b / m, dtype=complex), np.asarray(
+            -1j * b / (m * m * r.base_frequency_hz), dtype=complex
+        )
+    y = np.linalg.inv(rm + 1j * xm * m)
+    return np.asarray(y, dtype=complex), np.asarray(-y @ (1j * xm / r.base_frequency_hz) @ y, dtype=complex)
+
+
+def reactor_matrix_yprim(r: ReactorMatrix, f_hz: float) -> CMatrix:
+    """Yprim (2n x 2n, S) of a reactor given by matrices or sequence impedances, at f."""
+    return two_terminal_series(_reactor_matrix_y(r, f_hz)[0])
+
+
+def reactor_matrix_yprim_dfreq(r: ReactorMatrix, f_hz: float) -> CMatrix:
+    """d Yprim / d f (S/Hz) of ``reactor_matrix_yprim``."""
+    return two_terminal_series(_reactor_matrix_y(r, f_hz)[1])

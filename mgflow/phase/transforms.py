@@ -50,6 +50,30 @@ def symmetric_from_sequence(z1: complex, z0: complex, n_phases: int) -> CMatrix:
     return np.asarray(np.full((n_phases, n_phases), z_mutual) + np.eye(n_phases) * (z_self - z_mutual), dtype=complex)
 
 
+# OpenDSS's a (DSSGlobals.pas: CALPHA conjugated), truncated to six digits; kept where OpenDSS uses
+# it so that its matrices are matched to round-off (the exact a moves the mutuals by ~7e-7 relative).
+A_OPENDSS = complex(-0.5, 0.866025)
+
+
+def opendss_matrix_from_sequence(z1: complex, z2: complex, z0: complex, n_phases: int) -> CMatrix:
+    """The phase matrix OpenDSS builds from Z1, Z2, Z0 when Z2 may differ from Z1 (Vsource, Reactor).
+
+    Self (Z0 + Z1 + Z2) / 3 (Z1 for one phase); for three phases the two mutuals
+    (Z0 + a^2 Z1 + a Z2) / 3 below the diagonal (b-a, c-b, a-c) and (Z0 + a Z1 + a^2 Z2) / 3 above,
+    with OpenDSS's truncated a; two phases get no mutuals (OpenDSS leaves them undefined: zero).
+    """
+    if n_phases == 1:
+        return np.array([[z1]], dtype=complex)
+    z = np.eye(n_phases, dtype=complex) * ((z2 + z1 + z0) / 3.0)
+    if n_phases == 3:
+        a, a2 = A_OPENDSS, A_OPENDSS * A_OPENDSS
+        below = (a2 * z1 + a * z2 + z0) / 3.0
+        above = (a2 * z2 + a * z1 + z0) / 3.0
+        z[1, 0] = z[2, 1] = z[0, 2] = below
+        z[0, 1] = z[1, 2] = z[2, 0] = above
+    return z
+
+
 def _split(n: int, keep: Sequence[int]) -> tuple[list[int], list[int]]:
     kept = list(keep)
     if len(set(kept)) != len(kept) or any(k < 0 or k >= n for k in kept):

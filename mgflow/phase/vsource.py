@@ -6,7 +6,8 @@ The source impedance comes from one of three forms, as OpenDSS resolves them:
 - sequence impedances Z1, Z0 (Z2 = Z1 unless given), in ohms or in per unit of kV^2 / baseMVA.
 Z1 follows from the three-phase short circuit, Z0 from the single-phase one, |V / (2 Z1 + Z0) / 3|
 = Isc1, solved for R0 with X0 = R0 (X0/R0). The phase matrix has self (Z0 + Z1 + Z2) / 3 and, with
-Z2 != Z1, the two mutuals of the symmetrical-component transform. Its reactances scale with f.
+Z2 != Z1, the two mutuals of the symmetrical-component transform (with OpenDSS's a, truncated to six
+digits). Its reactances scale with f.
 Terminal 1 is the source's bus, terminal 2 its other end (ground by default): Yprim 2n x 2n.
 """
 
@@ -17,11 +18,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from mgflow.phase.transforms import CMatrix, two_terminal_series
-
-# OpenDSS's a (DSSGlobals.pas: CALPHA conjugated), truncated to six digits; kept so that a source
-# with Z2 != Z1 matches OpenDSS's to round-off (the exact a moves its mutuals by ~4e-7 relative).
-_A_OPENDSS = complex(-0.5, 0.866025)
+from mgflow.phase.transforms import CMatrix, opendss_matrix_from_sequence, two_terminal_series
 
 
 @dataclass(frozen=True)
@@ -109,14 +106,7 @@ def vsource_impedance_matrix(v: Vsource) -> CMatrix:
         z_self = complex((2.0 * z1.real + z0.real) / 3.0, (2.0 * z1.imag + z0.imag) / 3.0)
         z_mutual = complex((z0.real - z1.real) / 3.0, (z0.imag - z1.imag) / 3.0)
         return np.asarray(np.full((n, n), z_mutual) + np.eye(n) * (z_self - z_mutual), dtype=complex)
-    z = np.eye(n, dtype=complex) * ((z2 + z1 + z0) / 3.0)
-    if n == 3:
-        a, a2 = _A_OPENDSS, _A_OPENDSS * _A_OPENDSS
-        below = (a2 * z1 + a * z2 + z0) / 3.0  # Z[b, a], Z[c, b], Z[a, c]
-        above = (a2 * z2 + a * z1 + z0) / 3.0  # Z[a, b], Z[b, c], Z[c, a]
-        z[1, 0] = z[2, 1] = z[0, 2] = below
-        z[0, 1] = z[1, 2] = z[2, 0] = above
-    return z
+    return opendss_matrix_from_sequence(z1, z2, z0, n)
 
 
 def _impedance_at(v: Vsource, f_hz: float) -> tuple[CMatrix, CMatrix]:
