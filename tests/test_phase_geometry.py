@@ -105,3 +105,20 @@ def test_wire_data_completion_follows_opendss():
     assert w.radius_m == pytest.approx(0.01) and w.rdc_ohm_per_km == pytest.approx(0.3)
     with pytest.raises(ValueError, match="GMR or its radius"):
         WireData.completed(rdc_ohm_per_km=0.3)
+
+
+@pytest.mark.parametrize("model", list(EarthModel))
+@pytest.mark.parametrize("f_hz", [60.0, 120.0])
+def test_spacing_and_wires_equal_opendss_and_reduce_their_neutrals(model, f_hz):
+    # A line by LineSpacing + wires= is a geometry whose extra conductors OpenDSS always reduces
+    g = _geometry(*FOUR_WIRE, 3, 2.0, 120.0, model, True)
+    x, h = FOUR_WIRE
+    commands = [
+        "new circuit.c basekv=12.47 bus1=src",
+        f"set earthmodel={model.value}",
+        _wire_command("wp", PHASE_WIRE),
+        _wire_command("wn", NEUTRAL_WIRE),
+        f"new linespacing.s1 nconds=4 nphases=3 units=m x=[{' '.join(map(repr, x))}] h=[{' '.join(map(repr, h))}]",
+        "new line.l1 bus1=src bus2=b2 spacing=s1 wires=[wp wp wp wn] length=2 units=km rho=120",
+    ]
+    assert rel_diff(geometry_line_yprim(g, f_hz), opendss_yprim(commands, "line.l1", f_hz)) < TOL

@@ -11,6 +11,7 @@ from mgflow.phase import (
     EarthReturn,
     LineMatrices,
     LineSequence,
+    kron_line_matrices,
     line_yprim,
     line_yprim_dfreq,
     matrix_from_lower_triangle,
@@ -18,6 +19,7 @@ from mgflow.phase import (
     sequence_line_matrices,
     switch_line_matrices,
 )
+from mgflow.phase.lines import NO_EARTH_CORRECTION as NO_EARTH
 from mgflow.phase.lines import OPENDSS_RG_OHM_PER_UNIT, OPENDSS_XG_OHM_PER_UNIT
 
 TOL = 1e-9
@@ -149,3 +151,28 @@ def test_line_derivative_in_frequency_against_a_central_difference(f_hz, earth):
     p = LineMatrices(r, x, c, 3.0, earth=earth)
     fd = central_difference(lambda f: line_yprim(p, f), f_hz, 1e-4 * f_hz)
     assert rel_diff(line_yprim_dfreq(p, f_hz), fd) < 1e-7
+
+
+@pytest.mark.parametrize("neutral", [None, 2])
+@pytest.mark.parametrize("f_hz", [60.0, 120.0])
+def test_four_wire_linecode_kron_reduced_equals_opendss(neutral, f_hz):
+    r, x, c = _phase_matrices(np.random.default_rng(5), 4)
+    neutral_text = "" if neutral is None else f" neutral={neutral + 1}"
+    commands = [
+        CIRCUIT,
+        f"new linecode.lc nphases=4 rmatrix={dss_matrix(r)} xmatrix={dss_matrix(x)} cmatrix={dss_matrix(c)} "
+        f"units=km{neutral_text} kron=yes",
+        "new line.l1 bus1=src bus2=b2 linecode=lc length=1.5 units=km",
+    ]
+    earth = EarthReturn(OPENDSS_RG_OHM_PER_UNIT, OPENDSS_XG_OHM_PER_UNIT)
+    reduced = kron_line_matrices(LineMatrices(r, x, c, 1.5, earth=earth), neutral)
+    assert reduced.n_conductors == 3
+    assert rel_diff(line_yprim(reduced, f_hz), opendss_yprim(commands, "line.l1", f_hz)) < TOL
+
+
+def test_kron_reduced_line_equals_the_four_wire_line_with_its_neutral_grounded_at_both_ends():
+    r, x, c = _phase_matrices(np.random.default_rng(6), 4)
+    full = line_yprim(LineMatrices(r, x, c, 2.0, earth=NO_EARTH), 60.0)
+    reduced = line_yprim(kron_line_matrices(LineMatrices(r, x, c, 2.0, earth=NO_EARTH)), 60.0)
+    phases = [0, 1, 2, 4, 5, 6]
+    assert rel_diff(reduced, full[np.ix_(phases, phases)]) < 1e-12

@@ -20,7 +20,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from numpy.typing import NDArray
 
-from mgflow.phase.transforms import CMatrix, symmetric_from_sequence, two_terminal_series
+from mgflow.phase.transforms import CMatrix, kron_reduce, symmetric_from_sequence, two_terminal_series
 
 KM_PER_KFT = 0.3048
 
@@ -101,6 +101,22 @@ def sequence_line_matrices(s: LineSequence) -> LineMatrices:
     z = symmetric_from_sequence(z1, z0, s.n_phases)
     c = symmetric_from_sequence(complex(s.c1_nf_per_km), complex(s.c0_nf_per_km), s.n_phases).real
     return LineMatrices(z.real, z.imag, c, s.length_km, s.base_frequency_hz, s.earth)
+
+
+def kron_line_matrices(p: LineMatrices, neutral: int | None = None) -> LineMatrices:
+    """The matrices with one conductor (default the last; OpenDSS's linecode ``kron=yes``,
+    ``neutral=``) folded in: Z Kron-reduced (the neutral's drop is zero, bonded at both ends), C's
+    block of the other conductors (its voltage is zero). The earth-return law then applies to the
+    reduced matrices, as OpenDSS applies it to a reduced linecode.
+    """
+    n = p.n_conductors
+    eliminated = n - 1 if neutral is None else neutral
+    if n < 2 or not 0 <= eliminated < n:
+        raise ValueError(f"cannot eliminate conductor {eliminated} of a {n}-conductor line")
+    keep = [k for k in range(n) if k != eliminated]
+    z = kron_reduce(np.asarray(p.r_ohm_per_km) + 1j * np.asarray(p.x_ohm_per_km), keep)
+    c = np.asarray(p.c_nf_per_km, dtype=float)[np.ix_(keep, keep)]
+    return LineMatrices(z.real, z.imag, c, p.length_km, p.base_frequency_hz, p.earth)
 
 
 def switch_line_matrices(n_phases: int = 3, base_frequency_hz: float = 60.0) -> LineMatrices:
