@@ -8,7 +8,14 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from phase_dss import central_difference, opendss_yprim, rel_diff
 
-from mgflow.phase import EarthModel, LineGeometry, WireData, geometry_line_yprim, geometry_line_yprim_dfreq
+from mgflow.phase import (
+    ConcentricNeutral,
+    EarthModel,
+    LineGeometry,
+    WireData,
+    geometry_line_yprim,
+    geometry_line_yprim_dfreq,
+)
 
 TOL = 1e-9
 PHASE_WIRE = WireData(gmr_m=0.0081, radius_m=0.0107, rdc_ohm_per_km=0.19, rac_ohm_per_km=0.2)
@@ -122,3 +129,59 @@ def test_spacing_and_wires_equal_opendss_and_reduce_their_neutrals(model, f_hz):
         "new line.l1 bus1=src bus2=b2 spacing=s1 wires=[wp wp wp wn] length=2 units=km rho=120",
     ]
     assert rel_diff(geometry_line_yprim(g, f_hz), opendss_yprim(commands, "line.l1", f_hz)) < TOL
+
+
+CABLE_CORE = WireData(gmr_m=0.004, radius_m=0.005, rdc_ohm_per_km=0.25, rac_ohm_per_km=0.26)
+CABLE_NEUTRAL = ConcentricNeutral(
+    k_strands=13,
+    dia_strand_m=0.0016,
+    gmr_strand_m=0.0006,
+    r_strand_ohm_per_km=14.8,
+    dia_cable_m=0.03,
+    dia_ins_m=0.025,
+    ins_layer_m=0.0055,
+    eps_r=2.3,
+)
+CN_COMMAND = (
+    "new cndata.cn1 runits=km rdc=0.25 rac=0.26 gmrac=0.004 gmrunits=m radius=0.005 radunits=m inslayer=0.0055 "
+    "diains=0.025 diacable=0.03 k=13 diastrand=0.0016 gmrstrand=0.0006 rstrand=14.8 epsr=2.3"
+)
+CABLE_LAYOUTS = {
+    "three cables and a bare neutral": ((-0.1, 0.0, 0.1, 0.3), (-1.0, -1.0, -1.0, -1.2), 3),
+    "one cable and a bare neutral": ((0.0, 0.25), (-1.0, -1.1), 1),
+}
+
+
+def _cable_geometry(layout, model, reduce):
+    x, h, n_phases = CABLE_LAYOUTS[layout]
+    wires = (CABLE_CORE,) * n_phases + (NEUTRAL_WIRE,) * (len(x) - n_phases)
+    return LineGeometry(wires, x, h, n_phases, 0.5, 100.0, model, reduce, (CABLE_NEUTRAL,) * n_phases)
+
+
+@pytest.mark.parametrize("layout", list(CABLE_LAYOUTS))
+@pytest.mark.parametrize("model", list(EarthModel))
+@pytest.mark.parametrize("reduce", [True, False])
+@pytest.mark.parametrize("f_hz", [60.0, 120.0, 1500.0])
+def test_concentric_neutral_cables_equal_opendss(layout, model, reduce, f_hz):
+    g = _cable_geometry(layout, model, reduce)
+    conds = " ".join(
+        f"cond={k + 1} {'cncable=cn1' if k < g.n_phases else 'wire=wn'} x={g.x_m[k]!r} h={g.h_m[k]!r} units=m"
+        for k in range(len(g.wires))
+    )
+    commands = [
+        "new circuit.c basekv=12.47 bus1=src",
+        f"set earthmodel={model.value}",
+        CN_COMMAND,
+        _wire_command("wn", NEUTRAL_WIRE),
+        f"new linegeometry.g1 nconds={len(g.wires)} nphases={g.n_phases} reduce={'yes' if reduce else 'no'} {conds}",
+        "new line.l1 bus1=src bus2=b2 geometry=g1 length=0.5 units=km",
+    ]
+    assert rel_diff(geometry_line_yprim(g, f_hz), opendss_yprim(commands, "line.l1", f_hz)) < TOL
+
+
+@pytest.mark.parametrize("model", list(EarthModel))
+@pytest.mark.parametrize("f_hz", [60.0, 2500.0])
+def test_cable_derivative_in_frequency_against_a_central_difference(model, f_hz):
+    g = _cable_geometry("three cables and a bare neutral", model, True)
+    fd = central_difference(lambda f: geometry_line_yprim(g, f), f_hz, 1e-5 * f_hz)
+    assert rel_diff(geometry_line_yprim_dfreq(g, f_hz), fd) < 1e-7

@@ -10,6 +10,7 @@ with it needs them), so that a feeder read from a ``.dss`` file gives OpenDSS's 
 from __future__ import annotations
 
 from mgflow.phase.geometry import (
+    ConcentricNeutral,
     EarthModel,
     LineGeometry,
     WireData,
@@ -71,6 +72,7 @@ from mgflow.phase.vsource import (
 
 __all__ = [
     "Capacitor",
+    "ConcentricNeutral",
     "EarthModel",
     "EarthReturn",
     "LineGeometry",

@@ -87,12 +87,30 @@ class WireData:
 
 
 @dataclass(frozen=True)
+class ConcentricNeutral:
+    """A concentric-neutral cable beyond its core's WireData (OpenDSS's CNData): k strands of the given
+    diameter, GMR and resistance on a circle of diameter ``dia_cable_m - dia_strand_m``, and the
+    insulation (outer diameter ``dia_ins_m``, thickness ``ins_layer_m``, relative permittivity)."""
+
+    k_strands: int
+    dia_strand_m: float
+    gmr_strand_m: float
+    r_strand_ohm_per_km: float
+    dia_cable_m: float
+    dia_ins_m: float
+    ins_layer_m: float
+    eps_r: float = 2.3
+
+
+@dataclass(frozen=True)
 class LineGeometry:
     """Conductors at (x_m, h_m) above earth; the first ``n_phases`` are the phases.
 
     ``kron_neutrals`` (OpenDSS's ``reduce=yes``) folds the remaining conductors into the phases;
-    otherwise every conductor stays a terminal conductor of the line. Yprim order: terminal 1's
-    conductors (phases, then the neutrals kept) then terminal 2's.
+    otherwise every conductor stays a terminal conductor of the line. With ``cables`` the phases are
+    concentric-neutral cables (buried: heights may be negative, only their depth |h| counts): their
+    neutrals are always reduced, and the shunt is each cable's own insulation (bare neutrals: none).
+    Yprim order: terminal 1's conductors (phases, then the neutrals kept) then terminal 2's.
     """
 
     wires: tuple[WireData, ...]
@@ -103,13 +121,16 @@ class LineGeometry:
     rho_ohm_m: float = 100.0
     earth_model: EarthModel = EarthModel.DERI
     kron_neutrals: bool = False
+    cables: tuple[ConcentricNeutral, ...] = ()
 
     def __post_init__(self) -> None:
         n = len(self.wires)
         if not (len(self.x_m) == len(self.h_m) == n) or not 1 <= self.n_phases <= n:
             raise ValueError("a geometry needs one x, h and wire per conductor and 1..n phases")
-        if any(h <= 0.0 for h in self.h_m):
-            raise ValueError("conductor heights must be > 0")
+        if self.cables and len(self.cables) != self.n_phases:
+            raise ValueError("a cable geometry needs one concentric neutral per phase")
+        if not self.cables and any(h <= 0.0 for h in self.h_m):
+            raise ValueError("overhead conductor heights must be > 0")
 
 
 def _bessel_i0_i1(z: complex) -> tuple[complex, complex]:
@@ -212,40 +233,88 @@ def _z_earth(g: LineGeometry, i: int, j: int, f_hz: float) -> tuple[complex, com
     return factor * log_arg, dfactor * log_arg + factor * dlog
 
 
-def geometry_z_yc_per_m(g: LineGeometry, f_hz: float) -> tuple[CMatrix, CMatrix, CMatrix, CMatrix]:
-    """Full (unreduced) Z and jwC per metre at f, and their f-derivatives: (Z, dZ, Yc, dYc)."""
+def _self_term(g: LineGeometry, i: int, f_hz: float) -> tuple[complex, complex]:
+    """Z_ii per metre (internal + spacing to the GMR or radius + earth) and its f-derivative."""
+    w = g.wires[i]
+    lfactor = complex(0.0, _TWOPI * f_hz * MU0_H_PER_M / _TWOPI)
+    zi, dzi = _z_internal(w, f_hz, g.earth_model)
+    if 40.0 < f_hz < 1000.0:
+        zi, dzi = complex(zi.real, 0.0), complex(dzi.real, 0.0)
+        spacing = lfactor * math.log(1.0 / w.gmr_m)
+    else:
+        spacing = lfactor * math.log(1.0 / w.radius_m)
+    ze, dze = _z_earth(g, i, i, f_hz)
+    return zi + spacing + ze, dzi + spacing / f_hz + dze
+
+
+def _mutual_term(g: LineGeometry, i: int, j: int, d_m: float, f_hz: float) -> tuple[complex, complex]:
+    """j w mu0 / 2 pi ln(1 / d) + Ze_ij per metre, with the earth term of positions i, j, and its derivative."""
+    term = complex(0.0, _TWOPI * f_hz * MU0_H_PER_M / _TWOPI) * math.log(1.0 / d_m)
+    ze, dze = _z_earth(g, i, j, f_hz)
+    return term + ze, term / f_hz + dze
+
+
+def _distance(g: LineGeometry, i: int, j: int) -> float:
+    return math.hypot(g.x_m[i] - g.x_m[j], g.h_m[i] - g.h_m[j])
+
+
+def _overhead_yc(g: LineGeometry, f_hz: float) -> CMatrix:
     n = len(g.wires)
-    omega = _TWOPI * f_hz
-    lfactor = complex(0.0, omega * MU0_H_PER_M / _TWOPI)
-    power_frequency = 40.0 < f_hz < 1000.0
-    z = np.zeros((n, n), dtype=complex)
-    dz = np.zeros((n, n), dtype=complex)
-    for i, w in enumerate(g.wires):
-        zi, dzi = _z_internal(w, f_hz, g.earth_model)
-        if power_frequency:
-            zi, dzi = complex(zi.real, 0.0), complex(dzi.real, 0.0)
-            spacing = lfactor * math.log(1.0 / w.gmr_m)
-        else:
-            spacing = lfactor * math.log(1.0 / w.radius_m)
-        ze, dze = _z_earth(g, i, i, f_hz)
-        z[i, i] = zi + spacing + ze
-        dz[i, i] = dzi + spacing / f_hz + dze
-        for j in range(i):
-            d_ij = math.hypot(g.x_m[i] - g.x_m[j], g.h_m[i] - g.h_m[j])
-            ze, dze = _z_earth(g, i, j, f_hz)
-            mutual = lfactor * math.log(1.0 / d_ij)
-            z[i, j] = z[j, i] = mutual + ze
-            dz[i, j] = dz[j, i] = mutual / f_hz + dze
     potential = np.zeros((n, n))
     for i, w in enumerate(g.wires):
         r_cap = w.capradius_m if w.capradius_m is not None else w.radius_m
         potential[i, i] = math.log(2.0 * g.h_m[i] / r_cap)
         for j in range(i):
-            d_ij = math.hypot(g.x_m[i] - g.x_m[j], g.h_m[i] - g.h_m[j])
             d_image = math.hypot(g.x_m[i] - g.x_m[j], g.h_m[i] + g.h_m[j])
-            potential[i, j] = potential[j, i] = math.log(d_image / d_ij)
-    yc = np.linalg.inv(complex(0.0, -1.0 / (_TWOPI * E0_F_PER_M * omega)) * potential)
-    return z, dz, np.asarray(yc, dtype=complex), np.asarray(yc / f_hz, dtype=complex)
+            potential[i, j] = potential[j, i] = math.log(d_image / _distance(g, i, j))
+    omega = _TWOPI * f_hz
+    return np.asarray(np.linalg.inv(complex(0.0, -1.0 / (_TWOPI * E0_F_PER_M * omega)) * potential), dtype=complex)
+
+
+def _cable_neutral_terms(g: LineGeometry, f_hz: float, z: CMatrix, dz: CMatrix) -> None:
+    """Fill the rows of the concentric neutrals (after the n wires) of the extended Z (CNLineConstants.pas)."""
+    n = len(g.wires)
+    lfactor_per_hz = complex(0.0, MU0_H_PER_M)  # j w mu0 / 2 pi per Hz
+    for i, cn in enumerate(g.cables):
+        k = float(cn.k_strands)
+        rad_cn = 0.5 * (cn.dia_cable_m - cn.dia_strand_m)
+        gmr_cn = (cn.gmr_strand_m * k * rad_cn ** (k - 1.0)) ** (1.0 / k)
+        ze, dze = _z_earth(g, i, i, f_hz)
+        spacing = lfactor_per_hz * f_hz * math.log(1.0 / gmr_cn)
+        z[n + i, n + i] = cn.r_strand_ohm_per_km / 1000.0 / k + spacing + ze
+        dz[n + i, n + i] = spacing / f_hz + dze
+        for j in range(i):  # neutral to neutral
+            z[n + i, n + j], dz[n + i, n + j] = _mutual_term(g, i, j, _distance(g, i, j), f_hz)
+            z[n + j, n + i], dz[n + j, n + i] = z[n + i, n + j], dz[n + i, n + j]
+        for j in range(n):  # neutral to its own core, to the other cores and to bare neutrals
+            d = rad_cn if i == j else (_distance(g, i, j) ** k - rad_cn**k) ** (1.0 / k)
+            z[n + i, j], dz[n + i, j] = _mutual_term(g, i, j, d, f_hz)
+            z[j, n + i], dz[j, n + i] = z[n + i, j], dz[n + i, j]
+
+
+def geometry_z_yc_per_m(g: LineGeometry, f_hz: float) -> tuple[CMatrix, CMatrix, CMatrix, CMatrix]:
+    """Z and jwC per metre of the n wires at f (cables' neutrals folded in, bare neutrals kept), and
+    their f-derivatives: (Z, dZ, Yc, dYc)."""
+    n = len(g.wires)
+    size = n + len(g.cables)
+    z = np.zeros((size, size), dtype=complex)
+    dz = np.zeros((size, size), dtype=complex)
+    for i in range(n):
+        z[i, i], dz[i, i] = _self_term(g, i, f_hz)
+        for j in range(i):
+            z[i, j], dz[i, j] = _mutual_term(g, i, j, _distance(g, i, j), f_hz)
+            z[j, i], dz[j, i] = z[i, j], dz[i, j]
+    if g.cables:
+        _cable_neutral_terms(g, f_hz, z, dz)
+        keep = range(n)
+        z, dz = kron_reduce(z, keep), kron_reduce_dfreq(z, dz, keep)
+        yc = np.zeros((n, n), dtype=complex)
+        for i, cn in enumerate(g.cables):
+            r_out = 0.5 * cn.dia_ins_m
+            yc[i, i] = 1j * _TWOPI * E0_F_PER_M * cn.eps_r * _TWOPI * f_hz / math.log(r_out / (r_out - cn.ins_layer_m))
+    else:
+        yc = _overhead_yc(g, f_hz)
+    return z, dz, yc, np.asarray(yc / f_hz, dtype=complex)
 
 
 def _terminal_matrices(g: LineGeometry, f_hz: float) -> tuple[CMatrix, CMatrix, CMatrix, CMatrix]:
