@@ -7,18 +7,28 @@ next Y build recomputes them there) and returns the named element's Yprim.
 
 from __future__ import annotations
 
+import atexit
+import shutil
+import tempfile
 from collections.abc import Sequence
 
 import numpy as np
 import pytest
 
 dss_module = pytest.importorskip("dss")
+# A harmonics solution saves the snapshot's voltages to a file in the data path: one per process
+_DATA_PATH = tempfile.mkdtemp(prefix="phase_dss_")
+atexit.register(shutil.rmtree, _DATA_PATH, ignore_errors=True)
 
 
-def opendss_yprim(commands: Sequence[str], element: str, f_hz: float | None = None) -> np.ndarray:
-    """The Yprim (complex, S) OpenDSS computes for ``element`` after ``commands``, at ``f_hz``."""
+def opendss_yprim(
+    commands: Sequence[str], element: str, f_hz: float | None = None, harmonic: float | None = None
+) -> np.ndarray:
+    """The Yprim (complex, S) OpenDSS computes for ``element`` after ``commands``, at ``f_hz``, or
+    after a harmonics solution at ``harmonic`` times the base frequency (after a snapshot)."""
     engine = dss_module.DSS
     engine.AllowForms = False
+    engine.DataPath = _DATA_PATH
     text = engine.Text
     text.Command = "clear"
     # it outlives a clear (so does the earth model, which needs a circuit: geometry tests set theirs)
@@ -26,9 +36,13 @@ def opendss_yprim(commands: Sequence[str], element: str, f_hz: float | None = No
     for command in commands:
         text.Command = command
     solution = engine.ActiveCircuit.Solution
-    if f_hz is not None:
-        text.Command = f"set frequency={f_hz!r}"
-    solution.BuildYMatrix(1, 0)  # 1: the whole system Y, every Yprim recomputed where invalid
+    if harmonic is not None:
+        text.Command = "solve"
+        text.Command = f"solve mode=harmonics harmonics=[{harmonic!r}]"
+    else:
+        if f_hz is not None:
+            text.Command = f"set frequency={f_hz!r}"
+        solution.BuildYMatrix(1, 0)  # 1: the whole system Y, every Yprim recomputed where invalid
     engine.ActiveCircuit.SetActiveElement(element)
     flat = np.asarray(engine.ActiveCircuit.ActiveCktElement.Yprim, dtype=float)
     y = flat[0::2] + 1j * flat[1::2]

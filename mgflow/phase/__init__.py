@@ -29,7 +29,14 @@ from mgflow.phase.lines import (
     sequence_line_matrices,
     switch_line_matrices,
 )
-from mgflow.phase.load import LoadConnection, LoadImpedance, load_yprim, load_yprim_dfreq
+from mgflow.phase.load import (
+    LoadConnection,
+    LoadImpedance,
+    load_yprim,
+    load_yprim_dfreq,
+    load_yprim_harmonic,
+    load_yprim_harmonic_dfreq,
+)
 from mgflow.phase.shunts import (
     Capacitor,
     Reactor,
@@ -103,6 +110,8 @@ __all__ = [
     "line_yprim_dfreq",
     "load_yprim",
     "load_yprim_dfreq",
+    "load_yprim_harmonic",
+    "load_yprim_harmonic_dfreq",
     "matrix_from_lower_triangle",
     "opendss_matrix_from_sequence",
     "reactor_matrix_yprim",

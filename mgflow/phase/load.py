@@ -4,7 +4,9 @@ OpenDSS puts a load's admittance at its rated voltage, Yeq = (P - jQ) / V^2 per 
 system Y matrix whatever its model (the nonlinear part is then a compensating injection); this is
 that Yeq and also the whole law of a constant-impedance load (model 2). Off the base frequency
 (outside a harmonics solution) its susceptance scales as 1/m, m = f / f_base: the reactive part
-is taken as an inductance. A wye load has n + 1 conductors (its phases, then its neutral); a
+is taken as an inductance. A harmonics solution (``load_yprim_harmonic``) splits it instead: a part
+%SeriesRL as a series R-L branch (its reactance as m, or puXharm with X/R = XRharm on the load's kVA,
+a motor's), the rest as parallel R and L. A wye load has n + 1 conductors (its phases, then its neutral); a
 delta load has n (n + 1 for one or two phases: a line-line load, an open delta).
 """
 
@@ -32,8 +34,10 @@ class LoadImpedance:
     """A load's total P and Q at its rated voltage; OpenDSS's defaults (10 kW at pf 0.88, 12.47 kV).
 
     ``rneut_ohm`` None leaves a wye's neutral open (OpenDSS's rneut = -1); 0 with ``xneut_ohm`` 0
-    grounds it solidly. OpenDSS's default kV is 12.47, but until ``kV`` is set its base voltage
-    stays 7200 V: a reader passes kv = 7.2 sqrt 3 for a load that does not set it.
+    grounds it solidly. ``pct_series_rl``, ``pu_xharm`` and ``xr_harm`` are OpenDSS's %SeriesRL,
+    puXharm and XRharm: its harmonics-solution model (``load_yprim_harmonic``). OpenDSS's default kV
+    is 12.47, but until ``kV`` is set its base voltage stays 7200 V: a reader passes kv = 7.2 sqrt 3
+    for a load that does not set it.
     """
 
     kw: float = 10.0
@@ -44,6 +48,9 @@ class LoadImpedance:
     rneut_ohm: float | None = None
     xneut_ohm: float = 0.0
     base_frequency_hz: float = 60.0
+    pct_series_rl: float = 50.0
+    pu_xharm: float = 0.0
+    xr_harm: float = 6.0
 
     def unit_voltage_v(self) -> float:
         """Voltage across one unit: kV line-line for delta, kV/sqrt 3 for a 2- or 3-phase wye."""
@@ -90,6 +97,45 @@ def load_yprim_dfreq(p: LoadImpedance, f_hz: float) -> CMatrix:
     """d Yprim / d f (S/Hz) of ``load_yprim``."""
     dy = complex(0.0, -p.yeq_s().imag * p.base_frequency_hz / f_hz**2)
     out = _stamp(p, dy, 0j)
+    if p.conn is LoadConnection.WYE and p.rneut_ohm is None:
+        out[-1, -1] *= OPEN_NEUTRAL_SCALE
+    return out
+
+
+def _harmonic_unit(p: LoadImpedance, f_hz: float) -> tuple[complex, complex]:
+    """One unit's admittance in a harmonics solution at f and its f-derivative."""
+    m = f_hz / p.base_frequency_hz
+    yeq = p.yeq_s()
+    series_share = p.pct_series_rl / 100.0
+    parallel = yeq * (1.0 - series_share)
+    y = complex(parallel.real, parallel.imag / m)
+    dy = complex(0.0, -parallel.imag / (m * m * p.base_frequency_hz))
+    if series_share != 0.0:
+        if p.pu_xharm > 0.0:
+            kva = math.hypot(p.kw, p.kvar)
+            x_ohm = p.kv**2 * 1000.0 / (kva * series_share) * p.pu_xharm
+            z0 = complex(x_ohm / p.xr_harm, x_ohm)
+        else:
+            z0 = 1.0 / (yeq * series_share)
+        z = complex(z0.real, z0.imag * m)
+        y += 1.0 / z
+        dy += -complex(0.0, z0.imag / p.base_frequency_hz) / z**2
+    return y, dy
+
+
+def load_yprim_harmonic(p: LoadImpedance, f_hz: float) -> CMatrix:
+    """Yprim (S) of the load in a harmonics solution at f; at the base frequency, ``load_yprim``."""
+    if f_hz == p.base_frequency_hz:
+        return load_yprim(p, f_hz)
+    out = _stamp(p, _harmonic_unit(p, f_hz)[0], _neutral_s(p))
+    if p.conn is LoadConnection.WYE and p.rneut_ohm is None:
+        out[-1, -1] *= OPEN_NEUTRAL_SCALE
+    return out
+
+
+def load_yprim_harmonic_dfreq(p: LoadImpedance, f_hz: float) -> CMatrix:
+    """d Yprim / d f (S/Hz) of ``load_yprim_harmonic`` off the base frequency."""
+    out = _stamp(p, _harmonic_unit(p, f_hz)[1], 0j)
     if p.conn is LoadConnection.WYE and p.rneut_ohm is None:
         out[-1, -1] *= OPEN_NEUTRAL_SCALE
     return out
