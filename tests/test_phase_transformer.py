@@ -179,3 +179,15 @@ def test_transformer_derivative_in_frequency_against_a_central_difference(case, 
     t = CASES[case][0]
     fd = central_difference(lambda f: transformer_yprim(t, f), f_hz, 1e-4 * f_hz)
     assert rel_diff(transformer_yprim_dfreq(t, f_hz), fd) < 1e-7
+
+
+@pytest.mark.parametrize(("c1", "c2"), [(W, W), (W, D), (D, W), (D, D)])
+@pytest.mark.parametrize("f_hz", [60.0, 120.0])
+def test_two_phase_transformers_equal_opendss(c1, c2, f_hz):
+    # two phases: a wye's units to its neutral, a delta's an open delta (OpenDSS's 2-phase rotation)
+    t = Transformer((Winding(c1, 12.47, 500.0, 0.5), Winding(c2, 4.16, 500.0, 0.6)), n_phases=2)
+    command = (
+        f"new transformer.t1 phases=2 windings=2 buses=[src.1.2, b2.1.2] conns=[{c1.value}, {c2.value}] "
+        "kvs=[12.47, 4.16] kvas=[500, 500] %rs=[0.5, 0.6]"
+    )
+    assert rel_diff(transformer_yprim(t, f_hz), opendss_yprim([CIRCUIT, command], "transformer.t1", f_hz)) < TOL
