@@ -5,6 +5,20 @@ columns in OpenDSS's terminal-conductor order: terminal 1's conductors, then ter
 Yprim depends on frequency, ``*_yprim_dfreq`` returns d Yprim / d f (S/Hz) at the same point.
 The models follow OpenDSS's documented conventions (and its constants, where a bit-level match
 with it needs them), so that a feeder read from a ``.dss`` file gives OpenDSS's network.
+
+Kinds (module: parameters -> function):
+- lines: ``LineMatrices`` (phase R, X per km, C in nF per km, length, ``EarthReturn``) ->
+  ``line_yprim``; ``LineSequence`` -> ``sequence_line_matrices``; ``switch_line_matrices``;
+  ``kron_line_matrices`` (a linecode's kron=yes); ``matrix_from_lower_triangle``;
+- geometry: ``WireData``, ``ConcentricNeutral``, ``LineGeometry`` (positions in m, ``EarthModel``)
+  -> ``geometry_line_yprim``;
+- transformer: ``Winding``, ``Transformer`` -> ``transformer_yprim``;
+- shunts: ``Capacitor``, ``Reactor``, ``ReactorMatrix`` -> ``capacitor_yprim``, ``reactor_yprim``,
+  ``reactor_matrix_yprim``;
+- vsource: ``Vsource`` -> ``vsource_yprim``, ``vsource_emf``;
+- load: ``LoadImpedance`` -> ``load_yprim`` (power flow), ``load_yprim_harmonic``;
+- transforms: ``fortescue``, ``vuf``, ``kron_reduce``, ``symmetric_from_sequence``, ...
+Nothing here imports more than numpy.
 """
 
 from __future__ import annotations

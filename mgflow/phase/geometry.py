@@ -106,8 +106,9 @@ class ConcentricNeutral:
 class LineGeometry:
     """Conductors at (x_m, h_m) above earth; the first ``n_phases`` are the phases.
 
-    ``kron_neutrals`` (OpenDSS's ``reduce=yes``) folds the remaining conductors into the phases;
-    otherwise every conductor stays a terminal conductor of the line. With ``cables`` the phases are
+    ``kron_neutrals`` (OpenDSS's ``reduce=yes``; a line by LineSpacing + wires always reduces)
+    folds the remaining conductors into the phases; otherwise every conductor stays a terminal
+    conductor of the line. With ``cables`` the phases are
     concentric-neutral cables (buried: heights may be negative, only their depth |h| counts): their
     neutrals are always reduced, and the shunt is each cable's own insulation (bare neutrals: none).
     Yprim order: terminal 1's conductors (phases, then the neutrals kept) then terminal 2's.

@@ -8,9 +8,10 @@ closest to the core. Each winding's two ends get 1 / (V_base tap) on the turns r
 2N x 2N terminal matrix of one phase, stamped once per phase between the conductors the winding
 connects: wye, phase i to the winding's neutral conductor; delta, phase i to phase i +- 1.
 
-Phase shift (OpenDSS's convention, ANSI): if windings 1 and 2 differ, a delta winding on the high-
-voltage side connects i to i-1 (HV delta leads), on the low-voltage side i to i+1; so in both
-Dy and Yd the low-voltage side lags the high-voltage side by 30 degrees. ``hv_leads_lv`` reverses it.
+Phase shift (OpenDSS's convention, ANSI): if windings 1 and 2 differ in connection, a delta winding
+connects phase i to i-1 when the higher-voltage of the two is the delta, to i+1 when it is the wye;
+so in both Dy and Yd the low-voltage side lags the high-voltage side by 30 degrees. Where windings 1
+and 2 are alike, every delta connects i to i+1. ``hv_leads_lv`` (OpenDSS's leadlag=euro) reverses it.
 
 Every terminal has n + 1 conductors (the phases, then the neutral; a delta winding's fourth is
 unused): Yprim order terminal 1's n + 1, terminal 2's n + 1, ... A single-phase winding has two
