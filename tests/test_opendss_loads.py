@@ -254,3 +254,11 @@ def test_each_model_draws_its_rated_power_at_1_pu(model, p, q, band):
     zipv = (0.2, 0.5, 0.3, 0.6, -0.1, 0.5, 0.8)  # each axis's shares sum to 1; drop-out below
     drawn = kind.law(1.0, 1.0, p, q, *_parameters(model, band, (0.8, 3.2), zipv))
     np.testing.assert_allclose(np.asarray(drawn, dtype=float), (p, q), rtol=1e-14, atol=1e-12)
+
+
+def test_a_zipv_load_without_its_seven_values_is_refused_naming_each_missing_key():
+    kind = KINDS[8]
+    load = {"id": "L1", "model": kind.name, "p_kw": 1.0, **dict.fromkeys(opendss_loads.ZIPV[:5], 0.2)}
+    errors = list(kind.validate(load, "case.yaml"))
+    assert [error.key for error in errors] == list(opendss_loads.ZIPV[5:])
+    assert list(kind.validate({**load, "zipv_p_q": 1.0, "zipv_vcutoff_pu": 0.0}, "case.yaml")) == []

@@ -274,7 +274,7 @@ def _validate_of(name: str, required: tuple[str, ...]) -> Callable[[Mapping[str,
         for key in required:
             if load.get(key) is None:
                 yield CaseError(
-                    f"model: {name} takes {key} (OpenDSS refuses a ZIPV load without it)",
+                    f"model: {name} takes {key} (OpenDSS refuses a ZIPV load without its seven values)",
                     source,
                     "loads",
                     load["id"],
@@ -294,7 +294,7 @@ def _kind(name: str, doc: str, factors: Factors, keys: tuple[Key, ...], required
         _law_of(factors),
         _derivative_of(factors),
         _validate_of(name, required),
-        tuple(f"model: {name} takes {key} (all seven ZIPV values)" for key in required[:1]),
+        (f"model: {name} takes {', '.join(required)}.",) if required else (),
     )
 
 
