@@ -23,14 +23,17 @@ DEFAULT_BAND = (opendss_loads.VMINPU, opendss_loads.VMAXPU, opendss_loads.VLOWPU
 DEFAULT_CVR = (opendss_loads.CVRWATTS, opendss_loads.CVRVARS)
 DEFAULT_ZIPV = (0.3, 0.3, 0.4, 0.5, 0.2, 0.3, 0.0)  # OpenDSS has none: ZIPV must be given
 
-# (connection, phases, kV, bus): the load's kV is OpenDSS's base of its |V| (Load.pas's VBase:
-# line-to-neutral kV / sqrt 3 for 2- and 3-phase wye, kV itself for 1-phase wye and delta).
+# (connection, phases, kV, bus): the load's kV sets OpenDSS's base of its |V| (Load.pas's VBase):
+# kV / sqrt 3 for 2- and 3-phase wye (kV line-to-line, |V| phase-to-neutral), kV itself for
+# 1-phase wye (kV and |V| phase-to-neutral) and for every delta (line-to-line).
 SOURCE_KV = 12.47
 CONNECTIONS = {
     "wye1": ("wye", 1, SOURCE_KV / math.sqrt(3.0), "b.1"),
+    "wye2": ("wye", 2, SOURCE_KV, "b.1.2"),
     "wye3": ("wye", 3, SOURCE_KV, "b.1.2.3"),
-    "delta3": ("delta", 3, SOURCE_KV, "b.1.2.3"),
     "delta1": ("delta", 1, SOURCE_KV, "b.1.2"),
+    "delta2": ("delta", 2, SOURCE_KV, "b.1.2.3"),  # open delta: 1-2 and 2-3
+    "delta3": ("delta", 3, SOURCE_KV, "b.1.2.3"),
 }
 P_KW, Q_KVAR = 120.0, 45.0
 
@@ -52,9 +55,9 @@ def _properties(model: int, parameters: tuple[float, ...]) -> str:
     """The OpenDSS load properties that set those parameters."""
     names = KINDS[model].parameters
     given = dict(zip(names, parameters, strict=True))
-    text = " ".join(f"{name}={given[name]!r}" for name in names if not name.startswith("zipv_"))
+    text = " ".join(f"{name}={float(given[name])!r}" for name in names if not name.startswith("zipv_"))
     if model == 8:
-        text += " zipv=[" + " ".join(repr(given[name]) for name in opendss_loads.ZIPV) + "]"
+        text += " zipv=[" + " ".join(repr(float(given[name])) for name in opendss_loads.ZIPV) + "]"
     return text
 
 
@@ -89,7 +92,7 @@ def opendss_sweep(
     circuit = engine.ActiveCircuit
     points = []
     for target in targets_pu:
-        text.Command = f"vsource.source.pu={target!r}"
+        text.Command = f"vsource.source.pu={float(target)!r}"
         circuit.Solution.Solve()
         circuit.SetActiveElement("Load.ld")
         element = circuit.ActiveCktElement
