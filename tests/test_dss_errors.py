@@ -26,7 +26,7 @@ BAD = [
     ("New Load.x bus1=a\n~ kW=(1 0 /)\n", 4, "Load", "x", "kW", "math", "it takes 1/0 as infinity"),
     ("New Load.x bus1=a model=two\n", 3, "Load", "x", "Model", "number", None),
     ("New Load.x bus1=a.1.b\n", 3, "Load", "x", "Bus1", "node", "it reads a bad node as node -1"),
-    ("New Load.x bus1=a conn=star\n", 3, "Load", "x", "Conn", "connection", "it keeps the connection it had"),
+    ("New Load.x bus1=a conn=star\n", 3, "Load", "x", "Conn", "connection", None),  # OpenDSS: an unmatched enum
     ("Redirect nowhere.dss\n", 3, None, None, None, "not found", None),
     ("New Line.l1 bus1=a linecode=nocode\n", 3, "Line", "l1", "LineCode", "not defined", None),
     ("Edit Load.ghost kW=3\n", 3, None, None, None, "not defined", "it edits nothing"),
@@ -43,7 +43,7 @@ BAD = [
         "y",
         None,
         "too many values",
-        "it ignores it",
+        None,  # OpenDSS refuses it too (#110, unknown parameter for the extra value)
     ),
 ]
 _FIELDS = ("body", "line", "cls", "name", "key", "word", "opendss_goes_on")
@@ -64,11 +64,16 @@ def test_bad_input_names_file_line_class_object_property(tmp_path, body, line, c
 
 
 @pytest.mark.parametrize(_FIELDS, BAD)
-def test_opendss_refuses_the_same_scripts(tmp_path, body, line, cls, name, key, word, opendss_goes_on):
+def test_opendss_refuses_the_same_scripts_or_goes_on_as_said(
+    tmp_path, body, line, cls, name, key, word, opendss_goes_on
+):
+    """Where OpenDSS goes on (``opendss_goes_on`` says what it does instead), the reader
+    refuses on purpose: that OpenDSS then really goes on is asserted too."""
     script = tmp_path / "bad.dss"
     script.write_text(HEAD + body)
     if opendss_goes_on:
-        pytest.skip(f"OpenDSS does not refuse this one: {opendss_goes_on}; the reader does")
+        run_until_solve(engine(), script)
+        return
     with pytest.raises(dss.DSSException):
         run_until_solve(engine(), script)
 
