@@ -1,0 +1,1 @@
+"""Unbalanced networks in phase coordinates: the node equations and their solution."""
