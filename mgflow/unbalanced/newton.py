@@ -59,7 +59,7 @@ class PhaseEquations:
 class PhaseSolution:
     v: np.ndarray  # complex node voltages to ground, V
     iterations: int
-    mismatch_pu: float  # the largest |V_k conj(F_k)| / s_base at the solution
+    mismatch_pu: float  # the largest |F_k| v_base_k / s_base at the solution
     history_pu: tuple[float, ...]
     elapsed_s: float
 
@@ -133,13 +133,15 @@ def _real_jacobian(a: sp.csr_array, b: sp.csr_array) -> sp.csc_array:
     return sp.block_array([[plus.real, -minus.imag], [plus.imag, minus.real]], format="csc")
 
 
-def _mismatch_pu(eq: PhaseEquations, v: np.ndarray, f: np.ndarray) -> float:
-    return float(np.max(np.abs(v * np.conj(f)), initial=0.0) / eq.s_base_va)
+def _mismatch_pu(eq: PhaseEquations, f: np.ndarray) -> float:
+    """The largest current mismatch in p.u. of its node's base current, s_base / v_base (not
+    |V conj(F)|, which vanishes at V = 0 however wrong the currents are)."""
+    return float(np.max(np.abs(f) * eq.v_base_v, initial=0.0) / eq.s_base_va)
 
 
 def solve(eq: PhaseEquations, v0: np.ndarray, tol_pu: float, max_iter: int) -> PhaseSolution:
-    """Newton from ``v0`` until every node's power mismatch |V conj(F)| is below tol_pu of
-    the power base; raises ConvergenceError with the history otherwise."""
+    """Newton from ``v0`` until every node's current mismatch is below tol_pu of its base
+    current; raises ConvergenceError with the history otherwise."""
     start = time.perf_counter()
     v = v0.astype(complex)
     n = v.size
@@ -147,14 +149,14 @@ def solve(eq: PhaseEquations, v0: np.ndarray, tol_pu: float, max_iter: int) -> P
     for iteration in range(max_iter + 1):
         injected, a, b = _loads(eq, v)
         f = eq.y @ v + injected - eq.i_source_a
-        history.append(_mismatch_pu(eq, v, f))
+        history.append(_mismatch_pu(eq, f))
         if history[-1] <= tol_pu:
             return PhaseSolution(v, iteration, history[-1], tuple(history), time.perf_counter() - start)
         if iteration == max_iter or not np.isfinite(history[-1]):
             break
         step = spla.spsolve(_real_jacobian(eq.y + a, b), -np.concatenate([f.real, f.imag]))
         v = v + step[:n] + 1j * step[n:]
-    worst = int(np.argmax(np.abs(v * np.conj(f))))
+    worst = int(np.argmax(np.abs(f) * eq.v_base_v))
     raise ConvergenceError(
         f"the phase-coordinate Newton did not converge in {max_iter} iterations",
         iterations=max_iter,

@@ -1,0 +1,103 @@
+"""The phase-coordinate network: nodes named ``<bus>.<k>`` and the elements stamped on them.
+
+Each element is its primitive admittance matrix over its terminals' conductors (in the order
+the element lists them) and the node each conductor lands on; conductor 0 is the earth, not
+a node. A source is an element with an internal voltage behind its primitive admittance: its
+Norton current is Yprim e, with e its internal voltages on its conductors (zero on the
+conductors it shares with the network's side, e.g. a Vsource's grounded second terminal).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterable, Sequence
+from dataclasses import dataclass, field
+
+import numpy as np
+import scipy.sparse as sp
+
+from mgflow.unbalanced.newton import GROUND, LoadGroup, PhaseEquations
+
+EARTH = 0  # the conductor number OpenDSS gives the earth: ``bus.1.0`` grounds a winding's end
+
+
+@dataclass
+class Nodes:
+    """Node indices in the order the nodes are first named."""
+
+    names: list[str] = field(default_factory=list)
+    index: dict[str, int] = field(default_factory=dict)
+    bus_of: list[str] = field(default_factory=list)
+    conductor_of: list[int] = field(default_factory=list)
+
+    def node(self, bus: str, conductor: int) -> int:
+        if conductor == EARTH:
+            return GROUND
+        name = f"{bus}.{conductor}"
+        found = self.index.get(name)
+        if found is None:
+            found = self.index[name] = len(self.names)
+            self.names.append(name)
+            self.bus_of.append(bus)
+            self.conductor_of.append(conductor)
+        return found
+
+    def nodes(self, bus: str, conductors: Sequence[int]) -> list[int]:
+        return [self.node(bus, k) for k in conductors]
+
+
+@dataclass(frozen=True)
+class Stamp:
+    """An element's primitive admittance (siemens) and the node of each of its conductors."""
+
+    yprim_s: np.ndarray
+    nodes: tuple[int, ...]
+    emf_v: np.ndarray | None = None  # a source's internal voltage on each conductor
+
+    def __post_init__(self) -> None:
+        m = len(self.nodes)
+        if self.yprim_s.shape != (m, m):
+            raise ValueError(f"a primitive admittance of shape {self.yprim_s.shape} on {m} conductors")
+        if self.emf_v is not None and self.emf_v.shape != (m,):
+            raise ValueError(f"an internal voltage of shape {self.emf_v.shape} on {m} conductors")
+
+
+def admittance(stamps: Iterable[Stamp], n_node: int) -> sp.csr_array:
+    """Y = sum of the primitives, earth rows and columns dropped (duplicates summed)."""
+    rows: list[np.ndarray] = []
+    cols: list[np.ndarray] = []
+    values: list[np.ndarray] = []
+    for stamp in stamps:
+        nodes = np.asarray(stamp.nodes, dtype=np.int64)
+        rows.append(np.repeat(nodes, nodes.size))
+        cols.append(np.tile(nodes, nodes.size))
+        values.append(stamp.yprim_s.ravel())
+    if not rows:
+        return sp.csr_array((n_node, n_node), dtype=complex)
+    r, c, x = np.concatenate(rows), np.concatenate(cols), np.concatenate(values).astype(complex)
+    keep = (r != GROUND) & (c != GROUND)
+    return sp.csr_array((x[keep], (r[keep], c[keep])), shape=(n_node, n_node))
+
+
+def norton_currents(stamps: Iterable[Stamp], n_node: int) -> np.ndarray:
+    """The sources' Norton currents Yprim e into the nodes, A."""
+    current = np.zeros(n_node, dtype=complex)
+    for stamp in stamps:
+        if stamp.emf_v is None:
+            continue
+        nodes = np.asarray(stamp.nodes, dtype=np.int64)
+        injected = stamp.yprim_s @ stamp.emf_v
+        on = nodes != GROUND
+        np.add.at(current, nodes[on], injected[on])
+    return current
+
+
+def equations(
+    stamps: Sequence[Stamp],
+    loads: Sequence[LoadGroup],
+    n_node: int,
+    v_base_v: np.ndarray,
+    s_base_va: float,
+) -> PhaseEquations:
+    return PhaseEquations(
+        admittance(stamps, n_node), norton_currents(stamps, n_node), v_base_v, s_base_va, tuple(loads)
+    )
