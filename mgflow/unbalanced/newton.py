@@ -1,8 +1,9 @@
 """Newton's method on the phase-coordinate node equations, current-injection form.
 
-Every conductor of every bus is a node whose voltage to ground is an unknown (no slack: the
-sources are Thevenin equivalents whose Norton currents the caller gives), and the equations
-are Kirchhoff's current law at each node,
+Every conductor of every bus is a node whose voltage to ground is an unknown, except those an
+ideal source holds (``fixed``; a source with an impedance is a Thevenin equivalent whose
+Norton current the caller gives), and the equations are Kirchhoff's current law at each free
+node,
 
     F(V) = Y V + I_load(V) - I_source = 0,
 
@@ -17,7 +18,7 @@ from __future__ import annotations
 
 import time
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 import scipy.sparse as sp
@@ -53,6 +54,8 @@ class PhaseEquations:
     v_base_v: np.ndarray  # n: each node's base voltage, V (mismatches are scaled by it)
     s_base_va: float  # the power base of the mismatch, VA
     loads: Sequence[LoadGroup] = ()
+    fixed: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=np.int64))  # ideal sources' nodes
+    v_fixed: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=complex))  # their voltages, V
 
 
 @dataclass(frozen=True)
@@ -121,7 +124,8 @@ def _loads(eq: PhaseEquations, v: np.ndarray) -> tuple[np.ndarray, sp.csr_array,
 
 
 def residual(eq: PhaseEquations, v: np.ndarray) -> np.ndarray:
-    """F(V): the current leaving each node that nothing supplies, A."""
+    """F(V): the current leaving each node that nothing supplies, A (at a fixed node: the
+    current its ideal source supplies)."""
     injected, _, _ = _loads(eq, v)
     result: np.ndarray = eq.y @ v + injected - eq.i_source_a
     return result
@@ -133,10 +137,10 @@ def _real_jacobian(a: sp.csr_array, b: sp.csr_array) -> sp.csc_array:
     return sp.block_array([[plus.real, -minus.imag], [plus.imag, minus.real]], format="csc")
 
 
-def _mismatch_pu(eq: PhaseEquations, f: np.ndarray) -> float:
-    """The largest current mismatch in p.u. of its node's base current, s_base / v_base (not
-    |V conj(F)|, which vanishes at V = 0 however wrong the currents are)."""
-    return float(np.max(np.abs(f) * eq.v_base_v, initial=0.0) / eq.s_base_va)
+def _mismatch_pu(eq: PhaseEquations, f: np.ndarray, free: np.ndarray) -> float:
+    """The largest current mismatch of the free nodes in p.u. of each one's base current,
+    s_base / v_base (not |V conj(F)|, which vanishes at V = 0 however wrong the currents are)."""
+    return float(np.max(np.abs(f) * eq.v_base_v[free], initial=0.0) / eq.s_base_va)
 
 
 def solve(eq: PhaseEquations, v0: np.ndarray, tol_pu: float, max_iter: int) -> PhaseSolution:
@@ -144,19 +148,23 @@ def solve(eq: PhaseEquations, v0: np.ndarray, tol_pu: float, max_iter: int) -> P
     current; raises ConvergenceError with the history otherwise."""
     start = time.perf_counter()
     v = v0.astype(complex)
-    n = v.size
+    v[eq.fixed] = eq.v_fixed
+    free = np.setdiff1d(np.arange(v.size), eq.fixed)
+    rows = np.concatenate([free, free + v.size])  # the free nodes' (Re, Im) in the real system
     history: list[float] = []
+    f = np.zeros(0, dtype=complex)
     for iteration in range(max_iter + 1):
         injected, a, b = _loads(eq, v)
-        f = eq.y @ v + injected - eq.i_source_a
-        history.append(_mismatch_pu(eq, f))
+        f = (eq.y @ v + injected - eq.i_source_a)[free]
+        history.append(_mismatch_pu(eq, f, free))
         if history[-1] <= tol_pu:
             return PhaseSolution(v, iteration, history[-1], tuple(history), time.perf_counter() - start)
         if iteration == max_iter or not np.isfinite(history[-1]):
             break
-        step = spla.spsolve(_real_jacobian(eq.y + a, b), -np.concatenate([f.real, f.imag]))
-        v = v + step[:n] + 1j * step[n:]
-    worst = int(np.argmax(np.abs(f) * eq.v_base_v))
+        jac = _real_jacobian(eq.y + a, b)[rows][:, rows]
+        step = spla.spsolve(jac.tocsc(), -np.concatenate([f.real, f.imag]))
+        v[free] += step[: free.size] + 1j * step[free.size :]
+    worst = int(free[np.argmax(np.abs(f) * eq.v_base_v[free])])
     raise ConvergenceError(
         f"the phase-coordinate Newton did not converge in {max_iter} iterations",
         iterations=max_iter,
