@@ -1,0 +1,152 @@
+"""OpenDSS lines as phase elements: by linecode, by their own matrices or sequence data, by
+geometry and wire data, and switches (OpenDSS's Line.pas, LineCode.pas, ConductorData.pas).
+
+Length units follow Line.pas: a line's impedances are per unit of whatever length unit they were
+given in, and its length is divided by ``FUnitsConvert`` to be in that unit. With a linecode,
+``FUnitsConvert`` is ConvertLineUnits(linecode's units, line's units) (1 where either is none);
+impedances written on the line itself reset the line's units to none (the reader carries that),
+so they are per unit of its length as written. A geometry's impedances are per metre, and the
+line's length is in its own units (none: metres). The earth-return terms Rg, Xg are per the
+impedances' own unit, as OpenDSS applies them.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from mgflow.dss import DssCircuit, DssObject
+from mgflow.errors import CaseError
+from mgflow.phase import (
+    EarthModel,
+    EarthReturn,
+    LineGeometry,
+    LineMatrices,
+    WireData,
+    geometry_line_yprim,
+    kron_line_matrices,
+    line_yprim,
+    sequence_line_matrices,
+    switch_line_matrices,
+)
+from mgflow.phase.lines import LineSequence
+from mgflow.phase.transforms import CMatrix, symmetric_from_sequence
+from mgflow.unbalanced.dss_values import METRES_PER_UNIT, integer, last_set, real, text, units_ratio, value_of
+
+_SEQUENCE = ("R1", "X1", "R0", "X0", "C1", "C0", "B1", "B0")
+_MATRICES = ("RMatrix", "XMatrix", "CMatrix")
+
+
+def _matrix(obj: DssObject, prop: str) -> np.ndarray:
+    value = value_of(obj, prop)
+    return np.array(value, dtype=float)
+
+
+def _sequence_c_nf(obj: DssObject, f_base_hz: float) -> tuple[float, float]:
+    """C1, C0 (nF per unit), from B1, B0 (micro-siemens per unit) where those were set last."""
+    c = []
+    for c_prop, b_prop in (("C1", "B1"), ("C0", "B0")):
+        if last_set(obj, (c_prop, b_prop)) == b_prop:
+            c.append(real(obj, b_prop) * 1e3 / (2.0 * math.pi * f_base_hz))
+        else:
+            c.append(real(obj, c_prop))
+    return c[0], c[1]
+
+
+def _per_unit_matrices(obj: DssObject, n: int, f_base_hz: float) -> tuple[CMatrix, np.ndarray]:
+    """Z (ohm) and C (nF) per unit of length of a linecode or line: its matrices where they were
+    set after its sequence data, else the matrices of its sequence data (for a single phase: Z1, C1)."""
+    c1, c0 = _sequence_c_nf(obj, f_base_hz)
+    z = symmetric_from_sequence(complex(real(obj, "R1"), real(obj, "X1")), complex(real(obj, "R0"), real(obj, "X0")), n)
+    c = symmetric_from_sequence(complex(c1), complex(c0), n).real
+    if last_set(obj, _SEQUENCE + _MATRICES) in _MATRICES:
+        if "RMatrix" in obj.props:
+            z = _matrix(obj, "RMatrix") + 1j * z.imag
+        if "XMatrix" in obj.props:
+            z = z.real + 1j * _matrix(obj, "XMatrix")
+        if "CMatrix" in obj.props:
+            c = _matrix(obj, "CMatrix")
+    return np.asarray(z, dtype=complex), np.asarray(c, dtype=float)
+
+
+def _earth(obj: DssObject, f_base_hz: float) -> EarthReturn:
+    """The earth-return terms as OpenDSS holds them (per unit of the impedances' length unit)."""
+    return EarthReturn(real(obj, "Rg", 0.01805), real(obj, "Xg", 0.155081), real(obj, "rho", 100.0))
+
+
+def _linecode_matrices(line: DssObject, code: DssObject, f_base_hz: float) -> LineMatrices:
+    n = integer(code, "NPhases")
+    z, c = _per_unit_matrices(code, n, f_base_hz)
+    length = real(line, "Length") / units_ratio(text(code, "Units", "none"), text(line, "Units", "none"))
+    m = LineMatrices(z.real, z.imag, c, length, f_base_hz, _earth(code, f_base_hz))
+    if code.props.get("Kron") is True and n > 1:
+        neutral = int(real(code, "Neutral", float(n))) - 1
+        m = kron_line_matrices(m, neutral)
+    return m
+
+
+def _own_matrices(line: DssObject, f_base_hz: float) -> LineMatrices:
+    n = integer(line, "Phases")
+    if last_set(line, _SEQUENCE + _MATRICES) in _MATRICES:
+        z, c = _per_unit_matrices(line, n, f_base_hz)
+        return LineMatrices(z.real, z.imag, c, real(line, "Length"), f_base_hz, _earth(line, f_base_hz))
+    # the default C1, C0 are per unit of the line's length whatever its units (DSS C-API 0.14's
+    # Line.pas no longer rescales them from kft, as OpenDSS's older Line.pas did): checked on its Yprim
+    c1, c0 = _sequence_c_nf(line, f_base_hz)
+    s = LineSequence(
+        real(line, "R1"), real(line, "X1"), real(line, "R0"), real(line, "X0"), c1, c0,
+        real(line, "Length"), n, f_base_hz, _earth(line, f_base_hz),
+    )  # fmt: skip
+    return sequence_line_matrices(s)
+
+
+def _metres(value: float, units: str) -> float:
+    return value * METRES_PER_UNIT.get(units, 1.0)
+
+
+def _wire(circuit: DssCircuit, name: str) -> WireData:
+    w = circuit.get("WireData", name)
+    r_units, gmr_units, rad_units = (text(w, p, "none") for p in ("RUnits", "GMRUnits", "RadUnits"))
+    radius = None
+    if "Radius" in w.props or "Diam" in w.props:
+        radius = real(w, "Radius") if last_set(w, ("Radius", "Diam")) == "Radius" else real(w, "Diam") / 2.0
+        radius = _metres(radius, rad_units)
+    gmr = _metres(real(w, "GMRAC"), gmr_units) if "GMRAC" in w.props else None
+    per_km = 1000.0 / METRES_PER_UNIT.get(r_units, 1.0)
+    rdc = real(w, "RDC") * per_km if "RDC" in w.props else None
+    rac = real(w, "RAC") * per_km if "RAC" in w.props else None
+    cap = _metres(real(w, "CapRadius"), rad_units) if "CapRadius" in w.props else None
+    return WireData.completed(gmr_m=gmr, radius_m=radius, rdc_ohm_per_km=rdc, rac_ohm_per_km=rac, capradius_m=cap)
+
+
+def _geometry(line: DssObject, circuit: DssCircuit) -> LineGeometry:
+    g = circuit.get("LineGeometry", text(line, "Geometry"))
+    n = integer(g, "NConds")
+    units = g.props.get("Units", ("none",) * n)
+    assert isinstance(units, tuple)
+    x = tuple(_metres(float(v), str(u)) for v, u in zip(value_of(g, "X"), units, strict=True))  # type: ignore[call-overload]
+    h = tuple(_metres(float(v), str(u)) for v, u in zip(value_of(g, "H"), units, strict=True))  # type: ignore[call-overload]
+    wires = tuple(_wire(circuit, str(w)) for w in value_of(g, "Wire"))  # type: ignore[attr-defined]
+    length_km = _metres(real(line, "Length"), text(line, "Units", "none")) / 1000.0
+    model = text(line, "EarthModel", circuit.earth_model).lower()
+    return LineGeometry(
+        wires, x, h, integer(g, "NPhases"), length_km, real(line, "rho", 100.0), EarthModel(model),
+        bool(g.props.get("Reduce", False)),
+    )  # fmt: skip
+
+
+def line_yprim_at_base(line: DssObject, circuit: DssCircuit) -> CMatrix:
+    """The line's Yprim (S) at the circuit's base frequency, in OpenDSS's conductor order."""
+    f_hz = real(line, "BaseFreq", circuit.base_frequency_hz)
+    mode = last_set(line, ("LineCode", "Geometry", "Spacing", "Switch", *_SEQUENCE, *_MATRICES))
+    if mode == "Switch" and line.props.get("Switch") is True:
+        return line_yprim(switch_line_matrices(integer(line, "Phases"), f_hz), f_hz)
+    if mode == "Geometry":
+        return geometry_line_yprim(_geometry(line, circuit), f_hz)
+    if mode == "Spacing":
+        raise CaseError(f"{line.full_name}: lines by spacing and wires are not mapped yet", str(line.defined))
+    if mode == "LineCode":
+        code = circuit.get("LineCode", text(line, "LineCode"))
+        return line_yprim(_linecode_matrices(line, code, f_hz), f_hz)
+    return line_yprim(_own_matrices(line, f_hz), f_hz)

@@ -1,0 +1,178 @@
+"""OpenDSS loads and generators as load groups on the phase network.
+
+A load of n phases is n units, each drawing its model's law (``OPENDSS_LOAD_KINDS[model]``) of
+|V| across it on the load's own base (Load.pas's VBase): wye, phase i to the load's neutral
+conductor (the earth unless its bus names one), kV / sqrt 3 for 2 or 3 phases and kV for one;
+delta, conductor i to i + 1 (the ring closed for 3 phases), kV line to line. Its rated powers
+(kW, and kvar or PF, whichever the script set last; kVA with PF) are split evenly, scaled by the
+circuit's ``loadmult`` unless its status is fixed.
+
+A Generator of model 1 feeds constant P and Q inside vminpu < v <= vmaxpu and is the admittance
+of that power at vminpu (below) or vmaxpu (above), with no vlowpu ramp (Generator.pas,
+DoConstantPQGen): a load of minus its power under that law.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Iterable
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from mgflow.dss import DssCircuit, DssObject
+from mgflow.errors import CaseError
+from mgflow.kinds.base import LoadKind
+from mgflow.kinds.opendss_loads import OPENDSS_LOAD_KINDS, Regions, banded
+from mgflow.unbalanced.dss_values import bus_of, integer, last_set, real, reals, terminal_nodes, text
+from mgflow.unbalanced.network import Nodes
+from mgflow.unbalanced.newton import LoadGroup
+
+# a kind's parameter -> the Load property holding it (ZIPV's seven values by index)
+_PARAMETER_PROPS = {"vminpu": "VMinpu", "vmaxpu": "VMaxpu", "vlowpu": "VLowpu", "cvrwatts": "CVRWatts"}
+_PARAMETER_PROPS["cvrvars"] = "CVRVars"
+_ZIPV = ("zipv_z_p", "zipv_i_p", "zipv_p_p", "zipv_z_q", "zipv_i_q", "zipv_p_q", "zipv_vcutoff_pu")
+_PARAMETER_DEFAULTS = {"vminpu": 0.95, "vmaxpu": 1.05, "vlowpu": 0.5, "cvrwatts": 1.0, "cvrvars": 2.0}
+
+
+def _admittance_piece(v: Any, scale: Any) -> tuple[Any, Any]:
+    return scale * v * v, 2.0 * scale * v
+
+
+def _generator_factors(v: Any, vmin: Any, vmax: Any) -> tuple[tuple[Any, Any], tuple[Any, Any]]:
+    low, high = _admittance_piece(v, 1.0 / (vmin * vmin)), _admittance_piece(v, 1.0 / (vmax * vmax))
+    # vlowpu 0: the switch's first branch (v <= 0) is never taken, the ramp region is the admittance
+    axis = Regions(low, (1.0 + 0.0 * v, 0.0 * v), high)
+    piece = banded(v, 0.0, vmin, vmax, axis)
+    return piece, piece
+
+
+def _generator_law(v_pu: Any, nu: Any, p_pu: Any, q_pu: Any, vmin: Any, vmax: Any) -> tuple[Any, Any]:
+    (fp, _), (fq, _) = _generator_factors(v_pu, vmin, vmax)
+    return p_pu * fp, q_pu * fq
+
+
+def _generator_derivative(v_pu: Any, nu: Any, p_pu: Any, q_pu: Any, vmin: Any, vmax: Any) -> tuple[Any, ...]:
+    (_, dp), (_, dq) = _generator_factors(v_pu, vmin, vmax)
+    return p_pu * dp, q_pu * dq, 0.0 * p_pu, 0.0 * q_pu
+
+
+GENERATOR_PQ = LoadKind(
+    "opendss_generator_pq",
+    "OpenDSS generator model 1 as a load of minus its power: constant P, Q in the band, the admittance "
+    "at vminpu below it and at vmaxpu above it",
+    (),
+    ("vminpu", "vmaxpu"),
+    _generator_law,
+    _generator_derivative,
+    lambda load, source: iter(()),
+)
+
+
+@dataclass(frozen=True)
+class Unit:
+    """One load unit: its nodes, base, rated powers (W, var) and its kind's parameters."""
+
+    kind: LoadKind
+    node_from: int
+    node_to: int
+    v_base_v: float
+    p_w: float
+    q_var: float
+    parameters: tuple[float, ...]
+
+
+def _powers_kw(obj: DssObject) -> tuple[float, float]:
+    """(kW, kvar) as OpenDSS resolves them: kVA with PF where kVA was set after kW, else kW with
+    kvar or PF, whichever was set last (a negative PF: leading, kvar < 0)."""
+    pf = real(obj, "PF", 0.88)
+    kvar_of_pf = math.copysign(math.sqrt(max(1.0 / (pf * pf) - 1.0, 0.0)), pf) if pf != 0.0 else 0.0
+    if "kVA" in obj.props and last_set(obj, ("kW", "kVA")) == "kVA":
+        kw = real(obj, "kVA") * abs(pf)
+        return kw, kw * kvar_of_pf
+    kw = real(obj, "kW")
+    if last_set(obj, ("kvar", "PF")) == "kvar":
+        return kw, real(obj, "kvar")
+    return kw, kw * kvar_of_pf
+
+
+def _unit_ends(obj: DssObject, nodes: Nodes, n: int, conn: str) -> list[tuple[int, int]]:
+    """Each unit's (from, to) nodes: wye, phase i to the neutral conductor; delta, i to i + 1."""
+    bus = bus_of(obj, "Bus1")
+    if conn == "wye":
+        on = terminal_nodes(nodes, bus, n + 1, n)
+        return [(on[i], on[n]) for i in range(n)]
+    n_cond = n if n > 2 else n + 1
+    on = terminal_nodes(nodes, bus, n_cond, n)
+    return [(on[i], on[(i + 1) % n_cond]) for i in range(n)]
+
+
+def _v_base_v(kv: float, n: int, conn: str) -> float:
+    return kv * 1000.0 / math.sqrt(3.0) if conn == "wye" and n in (2, 3) else kv * 1000.0
+
+
+def _load_parameters(obj: DssObject, kind: LoadKind) -> tuple[float, ...]:
+    values = []
+    for name in kind.parameters:
+        if name in _ZIPV:
+            values.append(reals(obj, "ZIPV")[_ZIPV.index(name)])
+        else:
+            values.append(real(obj, _PARAMETER_PROPS[name], _PARAMETER_DEFAULTS[name]))
+    return tuple(values)
+
+
+def _loadmult(circuit: DssCircuit) -> float:
+    return float(circuit.options.get("Loadmult", "1").strip("[]() "))
+
+
+def load_units(obj: DssObject, circuit: DssCircuit, nodes: Nodes) -> list[Unit]:
+    model = integer(obj, "Model")
+    kind = OPENDSS_LOAD_KINDS.get(model)
+    if kind is None:
+        raise CaseError(f"{obj.full_name}: load model {model} is not one of OpenDSS's 1-8", str(obj.defined))
+    n, conn = integer(obj, "Phases"), text(obj, "Conn", "wye")
+    kw, kvar = _powers_kw(obj)
+    mult = 1.0 if text(obj, "Status", "variable").lower().startswith("f") else _loadmult(circuit)
+    v_base, parameters = _v_base_v(real(obj, "kV"), n, conn), _load_parameters(obj, kind)
+    return [
+        Unit(kind, f, t, v_base, kw * 1000.0 * mult / n, kvar * 1000.0 * mult / n, parameters)
+        for f, t in _unit_ends(obj, nodes, n, conn)
+    ]
+
+
+def generator_units(obj: DssObject, circuit: DssCircuit, nodes: Nodes) -> list[Unit]:
+    model = integer(obj, "Model")
+    if model != 1:
+        raise CaseError(f"{obj.full_name}: generator model {model} (only model 1, constant P, Q) is mapped",
+                        str(obj.defined))  # fmt: skip
+    n, conn = integer(obj, "Phases"), text(obj, "Conn", "wye")
+    kw, kvar = _powers_kw(obj)
+    v_base = _v_base_v(real(obj, "kV"), n, conn)
+    band = (real(obj, "VMinpu", 0.90), real(obj, "VMaxpu", 1.10))
+    return [
+        Unit(GENERATOR_PQ, f, t, v_base, -kw * 1000.0 / n, -kvar * 1000.0 / n, band)
+        for f, t in _unit_ends(obj, nodes, n, conn)
+    ]
+
+
+def load_groups(units: Iterable[Unit]) -> list[LoadGroup]:
+    """The units gathered by kind, one LoadGroup each."""
+    by_kind: dict[str, list[Unit]] = {}
+    for u in units:
+        by_kind.setdefault(u.kind.name, []).append(u)
+    groups = []
+    for rows in by_kind.values():
+        kind = rows[0].kind
+        groups.append(
+            LoadGroup(
+                kind,
+                np.array([u.node_from for u in rows], dtype=np.int64),
+                np.array([u.node_to for u in rows], dtype=np.int64),
+                np.array([u.v_base_v for u in rows]),
+                np.array([u.p_w for u in rows]),
+                np.array([u.q_var for u in rows]),
+                tuple(np.array([u.parameters[k] for u in rows]) for k in range(len(kind.parameters))),
+            )
+        )
+    return groups

@@ -1,0 +1,135 @@
+"""The shipped OpenDSS feeders solved in phase coordinates (``mgflow.unbalanced.from_dss``) against
+OpenDSS itself (dss-python, a second implementation: the same files compiled and solved to a
+1e-12 tolerance): every node's complex voltage within 1e-6 p.u. of its bus's base, at OpenDSS's
+final taps where regulators act. Also the rules the feeders lean on, on small circuits: the nodes
+a terminal's conductors land on, and a generator's law in and out of its band.
+"""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+import scipy.sparse.linalg as spla
+from hypothesis import given, settings
+from hypothesis import strategies as st
+from unbalanced_opendss import OpenDssSolution, opendss_solve
+
+from mgflow.dss import read_dss
+from mgflow.unbalanced.from_dss import DssSolution, solve_dss
+
+CASES = Path(__file__).resolve().parent.parent / "cases" / "opendss"
+FEEDERS = [
+    "4Bus-DY-Bal/4Bus-DY-Bal.DSS",
+    "4Bus-GrdYD-Bal/4Bus-GrdYD-Bal.DSS",
+    "4Bus-OYOD-Bal/4Bus-OYOD-Bal.DSS",
+    "4Bus-OYOD-UnBal/4bus-OYOD-UnBal.dss",
+    "4Bus-YD-Bal/4Bus-YD-Bal.DSS",
+    "4Bus-YY-Bal/4Bus-YY-Bal.DSS",
+    "13Bus/IEEE13Nodeckt.dss",
+    "34Bus/ieee34Mod1.dss",
+    "37Bus/ieee37.dss",
+    "123Bus/IEEE123Master.dss",
+    "LVTestCase/Master.dss",
+]
+TOL_PU = 1e-6
+
+
+def _differences_pu(mine: DssSolution, truth: OpenDssSolution) -> dict[str, float]:
+    v = mine.voltages()
+    assert set(v) == set(truth.voltages_v), "the node sets differ"
+    return {name: abs(v[name] - vt) / truth.base_v[name] for name, vt in truth.voltages_v.items()}
+
+
+def _solved(feeder: str, tmp_path: Path) -> tuple[DssSolution, OpenDssSolution]:
+    script = CASES / feeder
+    truth = opendss_solve(script, tmp_path)
+    assert truth.converged or feeder.startswith("4Bus"), f"OpenDSS did not converge on {feeder}"
+    return solve_dss(read_dss(script), taps=truth.taps), truth
+
+
+@pytest.mark.parametrize("feeder", FEEDERS)
+def test_feeder_node_voltages_equal_opendss(feeder: str, tmp_path: Path) -> None:
+    mine, truth = _solved(feeder, tmp_path)
+    diff = _differences_pu(mine, truth)
+    worst = max(diff, key=diff.__getitem__)
+    assert diff[worst] <= TOL_PU, f"{feeder}: node {worst} differs by {diff[worst]:.3e} p.u."
+
+
+def _round_off_sensitivity_pu(mine: DssSolution) -> np.ndarray:
+    """How far round-off alone can move each node's voltage (p.u.): Y^-1 of a current error of one
+    ulp of sum |Y_kj| |V_j| at every node, the largest of a few random phasings of it."""
+    eq, v = mine.network.equations, mine.solution.v
+    noise = np.finfo(float).eps * (abs(eq.y) @ abs(v))
+    lu = spla.splu(eq.y.tocsc())
+    rng = np.random.default_rng(0)
+    shifts = [abs(lu.solve(noise * np.exp(2j * np.pi * rng.random(v.size)))) for _ in range(4)]
+    return np.asarray(np.max(shifts, axis=0) / mine.network.v_base_v)
+
+
+def test_8500_node_voltages_equal_opendss(tmp_path: Path) -> None:
+    """The 8500-node feeder (balanced loads) at OpenDSS's taps. Ten conductors of its switches
+    float (a three-phase switch on ``bus.2`` puts its third conductor on a node nothing else
+    reaches but the switch's own capacitance): round-off alone moves them by ~1e-4 p.u. in
+    either program; they are held to that bound, every other node to 1e-6."""
+    mine, truth = _solved("8500-Node/Master.dss", tmp_path)
+    diff = _differences_pu(mine, truth)
+    sensitivity = dict(zip(mine.network.nodes.names, _round_off_sensitivity_pu(mine), strict=True))
+    well = {n: d for n, d in diff.items() if sensitivity[n] <= 1e-2 * TOL_PU}
+    worst = max(well, key=well.__getitem__)
+    assert well[worst] <= TOL_PU, f"node {worst} differs by {well[worst]:.3e} p.u."
+    for name in set(diff) - set(well):
+        assert diff[name] <= sensitivity[name], (name, diff[name], sensitivity[name])
+    assert len(well) > 0.99 * len(diff)
+
+
+_NODE_LISTS = st.lists(st.integers(1, 3), min_size=0, max_size=3)
+
+
+@settings(max_examples=12, deadline=None)
+@given(ends=st.tuples(_NODE_LISTS, _NODE_LISTS))
+def test_terminal_nodes_as_opendss_names_them(ends: tuple[list[int], list[int]], tmp_path_factory) -> None:  # type: ignore[no-untyped-def]
+    """A three-phase switch between buses that list any few nodes, a capacitor behind it: the nodes
+    named and their voltages equal OpenDSS's (the listed nodes replace the first of the defaults)."""
+    folder = tmp_path_factory.mktemp("nodes")
+    buses = ["b2" + "".join(f".{k}" for k in ends[0]), "b3" + "".join(f".{k}" for k in ends[1])]
+    script = (
+        "clear\nnew circuit.t basekv=12.47 mvasc3=2000 mvasc1=2100\n"
+        "new line.l1 bus1=sourcebus bus2=b2 length=1 units=km\n"
+        f"new line.sw bus1={buses[0]} bus2={buses[1]} switch=yes\n"
+        "new load.l bus1=b2.1.2.3 kw=500 kvar=200 kv=12.47\n"
+        "new capacitor.c bus1=b3.1.2.3 kvar=300 kv=12.47\n"
+        "set voltagebases=[12.47]\ncalcvoltagebases\nsolve\n"
+    )
+    path = folder / "nodes.dss"
+    path.write_text(script)
+    truth = opendss_solve(path, folder / "run")
+    mine = solve_dss(read_dss(path))
+    diff = _differences_pu(mine, truth)
+    # the switch's unlisted conductors may float: compare where round-off cannot move them
+    sensitivity = dict(zip(mine.network.nodes.names, _round_off_sensitivity_pu(mine), strict=True))
+    assert all(d <= TOL_PU for n, d in diff.items() if sensitivity[n] <= 1e-2 * TOL_PU)
+
+
+@pytest.mark.parametrize("vminpu", [0.8, 1.02])  # the generator in its band, then below it
+@pytest.mark.parametrize("conn", ["wye", "delta"])
+def test_generator_model_1_equals_opendss(vminpu: float, conn: str, tmp_path: Path) -> None:
+    """A generator feeding constant P, Q in its band and the admittance at vminpu below it."""
+    script = (
+        "clear\nnew circuit.g basekv=12.47 pu=1.0 mvasc3=200 mvasc1=210\n"
+        "new line.l1 bus1=sourcebus bus2=b2 length=3 units=km\n"
+        "new load.l bus1=b2 kw=3000 kvar=1500 kv=12.47 model=1\n"
+        f"new generator.g1 bus1=b2 kw=1200 kvar=300 kv=12.47 model=1 conn={conn} vminpu={vminpu} vmaxpu=1.1\n"
+        "set voltagebases=[12.47]\ncalcvoltagebases\nsolve\n"
+    )
+    path = tmp_path / "gen.dss"
+    path.write_text(script)
+    truth = opendss_solve(path, tmp_path / "run")
+    mine = solve_dss(read_dss(path))
+    diff = _differences_pu(mine, truth)
+    v_b2 = abs(mine.voltages()["b2.1"]) / truth.base_v["b2.1"]
+    assert (v_b2 < vminpu) == (vminpu > 1.0)  # each case is on the side of the band it means
+    assert max(diff.values()) <= TOL_PU
+    assert math.isfinite(v_b2)
