@@ -19,6 +19,7 @@ from unbalanced_opendss import OpenDssSolution, opendss_solve
 
 from mgflow.dss import read_dss
 from mgflow.unbalanced.from_dss import DssSolution, solve_dss
+from mgflow.unbalanced.regcontrol import regulator, solve_regulated
 
 CASES = Path(__file__).resolve().parent.parent / "cases" / "opendss"
 FEEDERS = [
@@ -83,6 +84,25 @@ def test_8500_node_voltages_equal_opendss(tmp_path: Path) -> None:
     for name in set(diff) - set(well):
         assert diff[name] <= sensitivity[name], (name, diff[name], sensitivity[name])
     assert len(well) > 0.99 * len(diff)
+
+
+@pytest.mark.parametrize("feeder", ["13Bus/IEEE13Nodeckt.dss", "34Bus/ieee34Mod1.dss", "123Bus/IEEE123Master.dss"])
+def test_regulator_loop_settles_on_opendss_taps(feeder: str, tmp_path: Path) -> None:
+    """RegControl's static loop from the script's taps: every regulator ends on OpenDSS's tap
+    (to the step), in its band or at a tap limit, and the network then equals OpenDSS's."""
+    script = CASES / feeder
+    truth = opendss_solve(script, tmp_path)
+    mine = solve_regulated(read_dss(script))
+    for state in mine.regulators:
+        theirs = truth.taps[state.transformer.lower()]
+        assert mine.taps[state.transformer.lower()] == pytest.approx(theirs, abs=1e-9), state.name
+    circuit = read_dss(script)
+    for state in mine.regulators:
+        reg = regulator(circuit.get("RegControl", state.name), circuit)
+        in_band = abs(reg.vreg_v - state.v_control_v) <= reg.band_v / 2
+        assert in_band or state.tap_pu in (reg.min_tap_pu, reg.max_tap_pu), state
+    diff = _differences_pu(mine.solution, truth)
+    assert max(diff.values()) <= TOL_PU
 
 
 _NODE_LISTS = st.lists(st.integers(1, 3), min_size=0, max_size=3)

@@ -25,7 +25,16 @@ from mgflow.dss import DssCircuit, DssObject
 from mgflow.errors import CaseError
 from mgflow.kinds.base import LoadKind
 from mgflow.kinds.opendss_loads import OPENDSS_LOAD_KINDS, Regions, banded
-from mgflow.unbalanced.dss_values import bus_of, integer, last_set, real, reals, terminal_nodes, text
+from mgflow.unbalanced.dss_values import (
+    bus_of,
+    integer,
+    last_set,
+    real,
+    reals,
+    terminal_nodes,
+    text,
+    unit_voltage_v,
+)
 from mgflow.unbalanced.network import Nodes
 from mgflow.unbalanced.newton import LoadGroup
 
@@ -108,10 +117,6 @@ def _unit_ends(obj: DssObject, nodes: Nodes, n: int, conn: str) -> list[tuple[in
     return [(on[i], on[(i + 1) % n_cond]) for i in range(n)]
 
 
-def _v_base_v(kv: float, n: int, conn: str) -> float:
-    return kv * 1000.0 / math.sqrt(3.0) if conn == "wye" and n in (2, 3) else kv * 1000.0
-
-
 def _load_parameters(obj: DssObject, kind: LoadKind) -> tuple[float, ...]:
     values = []
     for name in kind.parameters:
@@ -134,7 +139,7 @@ def load_units(obj: DssObject, circuit: DssCircuit, nodes: Nodes) -> list[Unit]:
     n, conn = integer(obj, "Phases"), text(obj, "Conn", "wye")
     kw, kvar = _powers_kw(obj)
     mult = 1.0 if text(obj, "Status", "variable").lower().startswith("f") else _loadmult(circuit)
-    v_base, parameters = _v_base_v(real(obj, "kV"), n, conn), _load_parameters(obj, kind)
+    v_base, parameters = unit_voltage_v(real(obj, "kV"), n, conn), _load_parameters(obj, kind)
     return [
         Unit(kind, f, t, v_base, kw * 1000.0 * mult / n, kvar * 1000.0 * mult / n, parameters)
         for f, t in _unit_ends(obj, nodes, n, conn)
@@ -148,7 +153,7 @@ def generator_units(obj: DssObject, circuit: DssCircuit, nodes: Nodes) -> list[U
                         str(obj.defined))  # fmt: skip
     n, conn = integer(obj, "Phases"), text(obj, "Conn", "wye")
     kw, kvar = _powers_kw(obj)
-    v_base = _v_base_v(real(obj, "kV"), n, conn)
+    v_base = unit_voltage_v(real(obj, "kV"), n, conn)
     band = (real(obj, "VMinpu", 0.90), real(obj, "VMaxpu", 1.10))
     return [
         Unit(GENERATOR_PQ, f, t, v_base, -kw * 1000.0 / n, -kvar * 1000.0 / n, band)

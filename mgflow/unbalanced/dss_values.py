@@ -10,6 +10,8 @@ lower-case, as OpenDSS reports them.
 
 from __future__ import annotations
 
+import math
+
 from mgflow.dss import BusSpec, DssObject
 from mgflow.dss.classes import CLASSES, Value
 from mgflow.unbalanced.network import Nodes
@@ -33,6 +35,12 @@ def value_of(obj: DssObject, prop: str) -> Value:
         return obj.props[prop]
     defaults = CLASSES[obj.cls.lower()].defaults
     return defaults[prop] if prop in defaults else obj.value(prop)
+
+
+def unit_voltage_v(kv: float, n_phases: int, conn: str) -> float:
+    """The voltage across one unit of a load, generator or winding (OpenDSS's VBase): kV / sqrt 3
+    for a wye of 2 or 3 phases, else kV (line to line for delta)."""
+    return kv * 1000.0 / math.sqrt(3.0) if conn == "wye" and n_phases in (2, 3) else kv * 1000.0
 
 
 def real(obj: DssObject, prop: str, default: float | None = None) -> float:
