@@ -7,7 +7,6 @@ a terminal's conductors land on, and a generator's law in and out of its band.
 
 from __future__ import annotations
 
-import math
 from pathlib import Path
 
 import numpy as np
@@ -105,6 +104,38 @@ def test_regulator_loop_settles_on_opendss_taps(feeder: str, tmp_path: Path) -> 
     assert max(diff.values()) <= TOL_PU
 
 
+def _two_bus_error_pu(source: str, tmp_path: Path) -> tuple[float, float]:
+    """(worst difference from OpenDSS, |V| at b2 in p.u.) of a source and a load at b2."""
+    script = (
+        "clear\nnew circuit.g basekv=12.47 pu=1.0 mvasc3=200 mvasc1=210\n"
+        "new line.l1 bus1=sourcebus bus2=b2 length=3 units=km\n"
+        "new load.l bus1=b2 kw=3000 kvar=1500 kv=12.47 model=1\n"
+        f"{source}\nset voltagebases=[12.47]\ncalcvoltagebases\nsolve\n"
+    )
+    path = tmp_path / "two_bus.dss"
+    path.write_text(script)
+    truth = opendss_solve(path, tmp_path / "run")
+    mine = solve_dss(read_dss(path))
+    return max(_differences_pu(mine, truth).values()), abs(mine.voltages()["b2.1"]) / truth.base_v["b2.1"]
+
+
+@pytest.mark.parametrize(
+    "pv",
+    [
+        "pmpp=500 kva=600 irradiance=0.8 pf=0.95",  # Q from PF
+        "pmpp=500 kva=450 irradiance=1 kvar=300",  # P cut back to the kVA rating
+        "pmpp=500 kva=600 irradiance=1 %pmpp=50 kvar=-200",  # P capped at %Pmpp
+        "pmpp=500 kva=600 irradiance=0.1",  # below the cut-in: off
+        "pmpp=500 kva=600 irradiance=1 vminpu=1.02",  # below its band: an admittance
+        "phases=1 bus1=b2.2 kv=7.2 pmpp=50 kva=60 irradiance=1 kvar=20",
+    ],
+)
+def test_pvsystem_equals_opendss(pv: str, tmp_path: Path) -> None:
+    """A PVSystem (model 1) feeding its panel's power within its ratings, by the generator's law."""
+    worst, _ = _two_bus_error_pu(f"new pvsystem.p1 bus1=b2 kv=12.47 {pv}", tmp_path)
+    assert worst <= TOL_PU
+
+
 _NODE_LISTS = st.lists(st.integers(1, 3), min_size=0, max_size=3)
 
 
@@ -137,19 +168,7 @@ def test_terminal_nodes_as_opendss_names_them(ends: tuple[list[int], list[int]],
 @pytest.mark.parametrize("conn", ["wye", "delta"])
 def test_generator_model_1_equals_opendss(vminpu: float, conn: str, tmp_path: Path) -> None:
     """A generator feeding constant P, Q in its band and the admittance at vminpu below it."""
-    script = (
-        "clear\nnew circuit.g basekv=12.47 pu=1.0 mvasc3=200 mvasc1=210\n"
-        "new line.l1 bus1=sourcebus bus2=b2 length=3 units=km\n"
-        "new load.l bus1=b2 kw=3000 kvar=1500 kv=12.47 model=1\n"
-        f"new generator.g1 bus1=b2 kw=1200 kvar=300 kv=12.47 model=1 conn={conn} vminpu={vminpu} vmaxpu=1.1\n"
-        "set voltagebases=[12.47]\ncalcvoltagebases\nsolve\n"
-    )
-    path = tmp_path / "gen.dss"
-    path.write_text(script)
-    truth = opendss_solve(path, tmp_path / "run")
-    mine = solve_dss(read_dss(path))
-    diff = _differences_pu(mine, truth)
-    v_b2 = abs(mine.voltages()["b2.1"]) / truth.base_v["b2.1"]
+    generator = f"new generator.g1 bus1=b2 kw=1200 kvar=300 kv=12.47 model=1 conn={conn} vminpu={vminpu} vmaxpu=1.1"
+    worst, v_b2 = _two_bus_error_pu(generator, tmp_path)
     assert (v_b2 < vminpu) == (vminpu > 1.0)  # each case is on the side of the band it means
-    assert max(diff.values()) <= TOL_PU
-    assert math.isfinite(v_b2)
+    assert worst <= TOL_PU

@@ -161,6 +161,42 @@ def generator_units(obj: DssObject, circuit: DssCircuit, nodes: Nodes) -> list[U
     ]
 
 
+def _pv_powers_kw(obj: DssObject) -> tuple[float, float]:
+    """A PVSystem's (kW, kvar) at its first solve (no shapes): the panel's Pmpp irradiance, capped
+    at %Pmpp, off below %cutin of kVA; kvar or PF's (whichever was set last) within kvarMax; then
+    P cut back to the kVA rating (OpenDSS's default var priority)."""
+    kva = real(obj, "kVA")
+    kw = min(real(obj, "Pmpp") * real(obj, "Irradiance"), real(obj, "Pmpp") * real(obj, "%Pmpp", 100.0) / 100.0)
+    if kw < real(obj, "%CutIn", 20.0) / 100.0 * kva:
+        return 0.0, 0.0
+    if last_set(obj, ("kvar", "PF")) == "kvar":
+        kvar = real(obj, "kvar")
+    else:
+        pf = real(obj, "PF")
+        kvar = math.copysign(kw * math.sqrt(max(1.0 / (pf * pf) - 1.0, 0.0)), pf)
+    kvar_max = real(obj, "kvarMax", kva)
+    kvar = max(min(kvar, kvar_max), -kvar_max)
+    if kw * kw + kvar * kvar > kva * kva:
+        kw = math.sqrt(max(kva * kva - kvar * kvar, 0.0))
+    return kw, kvar
+
+
+def pv_units(obj: DssObject, circuit: DssCircuit, nodes: Nodes) -> list[Unit]:
+    """A PVSystem of model 1 as a generator of model 1 (PVSystem.pas: the same band law)."""
+    model = integer(obj, "Model") if "Model" in obj.props else 1
+    if model != 1:
+        raise CaseError(f"{obj.full_name}: PVSystem model {model} (only model 1, constant P, Q) is mapped",
+                        str(obj.defined))  # fmt: skip
+    n, conn = integer(obj, "Phases"), text(obj, "Conn", "wye")
+    kw, kvar = _pv_powers_kw(obj)
+    v_base = unit_voltage_v(real(obj, "kV"), n, conn)
+    band = (real(obj, "VMinpu", 0.90), real(obj, "VMaxpu", 1.10))
+    return [
+        Unit(GENERATOR_PQ, f, t, v_base, -kw * 1000.0 / n, -kvar * 1000.0 / n, band)
+        for f, t in _unit_ends(obj, nodes, n, conn)
+    ]
+
+
 def load_groups(units: Iterable[Unit]) -> list[LoadGroup]:
     """The units gathered by kind, one LoadGroup each."""
     by_kind: dict[str, list[Unit]] = {}

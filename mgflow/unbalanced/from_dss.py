@@ -2,10 +2,11 @@
 
 Every enabled element lands on nodes named ``<bus>.<k>`` as OpenDSS names them (bus lower-case,
 k its conductor's node number; 0, the earth, is no node): Vsource (Thevenin: its impedance and
-its Norton current), Line, Transformer, Capacitor, Reactor as admittance stamps; Load and
-Generator as load groups by their laws of |V|. Controls (RegControl, CapControl) do not act
-here: a transformer's taps are its script's unless ``taps`` gives them (by transformer name,
-one per winding), e.g. the taps a control loop settled on.
+its Norton current), Line, Transformer, Capacitor, Reactor as admittance stamps; Load, Generator
+and PVSystem as load groups by their laws of |V|. Controls do not act here (``regcontrol`` runs
+RegControl's loop; CapControl is not modelled: capacitors stay as the script leaves them): a
+transformer's taps are its script's unless ``taps`` gives them (by transformer name, one per
+winding), e.g. the taps a control loop settled on.
 
 The start is the no-load solution with each load's admittance at its rated voltage in the
 network (OpenDSS's own first guess); each node's base is its bus's voltage base as OpenDSS's
@@ -26,7 +27,7 @@ import scipy.sparse.linalg as spla
 from mgflow.dss import DssCircuit, DssObject
 from mgflow.errors import CaseError
 from mgflow.unbalanced import dss_branches as br
-from mgflow.unbalanced.dss_loads import Unit, generator_units, load_groups, load_units
+from mgflow.unbalanced.dss_loads import Unit, generator_units, load_groups, load_units, pv_units
 from mgflow.unbalanced.network import Nodes, Stamp, admittance, equations
 from mgflow.unbalanced.newton import GROUND, PhaseEquations, PhaseSolution, solve
 
@@ -76,6 +77,8 @@ def _element(
         return [], load_units(obj, circuit, nodes)
     if cls == "generator":
         return [], generator_units(obj, circuit, nodes)
+    if cls == "pvsystem":
+        return [], pv_units(obj, circuit, nodes)
     raise CaseError(f"{obj.full_name}: OpenDSS class {obj.cls} is not mapped to the phase network", str(obj.defined))
 
 
