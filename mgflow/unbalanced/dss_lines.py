@@ -56,17 +56,23 @@ def _sequence_c_nf(obj: DssObject, f_base_hz: float) -> tuple[float, float]:
 
 def _per_unit_matrices(obj: DssObject, n: int, f_base_hz: float) -> tuple[CMatrix, np.ndarray]:
     """Z (ohm) and C (nF) per unit of length of a linecode or line: its matrices where they were
-    set after its sequence data, else the matrices of its sequence data (for a single phase: Z1, C1)."""
-    c1, c0 = _sequence_c_nf(obj, f_base_hz)
-    z = symmetric_from_sequence(complex(real(obj, "R1"), real(obj, "X1")), complex(real(obj, "R0"), real(obj, "X0")), n)
-    c = symmetric_from_sequence(complex(c1), complex(c0), n).real
-    if last_set(obj, _SEQUENCE + _MATRICES) in _MATRICES:
-        if "RMatrix" in obj.props:
-            z = _matrix(obj, "RMatrix") + 1j * z.imag
-        if "XMatrix" in obj.props:
-            z = z.real + 1j * _matrix(obj, "XMatrix")
-        if "CMatrix" in obj.props:
-            c = _matrix(obj, "CMatrix")
+    set after its sequence data (a matrix not given: its sequence data's), else the matrices of
+    its sequence data (for a single phase: Z1, C1)."""
+    matrices = last_set(obj, _SEQUENCE + _MATRICES) in _MATRICES
+    if matrices and "RMatrix" in obj.props and "XMatrix" in obj.props:
+        z = _matrix(obj, "RMatrix") + 1j * _matrix(obj, "XMatrix")
+    else:
+        z1, z0 = complex(real(obj, "R1"), real(obj, "X1")), complex(real(obj, "R0"), real(obj, "X0"))
+        z = symmetric_from_sequence(z1, z0, n)
+        if matrices:
+            z = (_matrix(obj, "RMatrix") if "RMatrix" in obj.props else z.real) + 1j * (
+                _matrix(obj, "XMatrix") if "XMatrix" in obj.props else z.imag
+            )
+    if matrices and "CMatrix" in obj.props:
+        c = _matrix(obj, "CMatrix")
+    else:
+        c1, c0 = _sequence_c_nf(obj, f_base_hz)
+        c = symmetric_from_sequence(complex(c1), complex(c0), n).real
     return np.asarray(z, dtype=complex), np.asarray(c, dtype=float)
 
 

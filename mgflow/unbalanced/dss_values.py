@@ -33,8 +33,12 @@ def value_of(obj: DssObject, prop: str) -> Value:
     resolves abbreviations first, which costs more than the whole element model here)."""
     if prop in obj.props:
         return obj.props[prop]
-    defaults = CLASSES[obj.cls.lower()].defaults
-    return defaults[prop] if prop in defaults else obj.value(prop)
+    spec = CLASSES[obj.cls.lower()]
+    if prop in spec.defaults:
+        return spec.defaults[prop]
+    if prop in spec.kinds:
+        raise KeyError(f"{obj.full_name}.{prop}")  # canonical, unset, no default known
+    return obj.value(prop)
 
 
 def unit_voltage_v(kv: float, n_phases: int, conn: str) -> float:
