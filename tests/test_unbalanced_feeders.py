@@ -12,12 +12,15 @@ from pathlib import Path
 import numpy as np
 import pytest
 import scipy.sparse.linalg as spla
+from dss_opendss import engine, run_until_solve, windows_copy
 from hypothesis import given, settings
 from hypothesis import strategies as st
 from unbalanced_opendss import OpenDssSolution, opendss_solve
 
-from mgflow.dss import read_dss
+from mgflow.dss import DssCircuit, read_dss
+from mgflow.unbalanced import dss_branches
 from mgflow.unbalanced.from_dss import DssSolution, solve_dss
+from mgflow.unbalanced.network import Nodes, Stamp
 from mgflow.unbalanced.regcontrol import regulator, solve_regulated
 
 CASES = Path(__file__).resolve().parent.parent / "cases" / "opendss"
@@ -56,6 +59,46 @@ def test_feeder_node_voltages_equal_opendss(feeder: str, tmp_path: Path) -> None
     diff = _differences_pu(mine, truth)
     worst = max(diff, key=diff.__getitem__)
     assert diff[worst] <= TOL_PU, f"{feeder}: node {worst} differs by {diff[worst]:.3e} p.u."
+
+
+def _stamp_of(cls: str, circuit: DssCircuit, name: str, nodes: Nodes) -> Stamp | None:
+    obj = circuit.get(cls, name)
+    if cls == "Transformer":
+        return dss_branches.transformer_stamp(obj, circuit, nodes, {})
+    build = {"Line": dss_branches.line_stamp, "Vsource": dss_branches.vsource_stamp}
+    build |= {"Capacitor": dss_branches.capacitor_stamp, "Reactor": dss_branches.reactor_stamp}
+    return build[cls](obj, circuit, nodes)
+
+
+@pytest.mark.parametrize("feeder", [*FEEDERS, "8500-Node/Master.dss"])
+def test_every_element_yprim_and_nodes_equal_opendss(feeder: str, tmp_path: Path) -> None:
+    """Each Vsource, Line, Transformer, Capacitor and Reactor: its Yprim equals OpenDSS's
+    CktElement.Yprim to 1e-9 of its largest entry, on the nodes OpenDSS connects it to."""
+    script = CASES / feeder
+    dss = engine()
+    run_until_solve(dss, windows_copy(script.parent, tmp_path) / script.name)
+    dss.ActiveCircuit.Solution.BuildYMatrix(1, 0)
+    circuit, nodes = read_dss(script), Nodes()
+    checked = 0
+    for full_name in dss.ActiveCircuit.AllElementNames:
+        cls, _, name = full_name.partition(".")
+        if cls not in ("Vsource", "Line", "Transformer", "Capacitor", "Reactor"):
+            continue
+        dss.ActiveCircuit.SetActiveElement(full_name)
+        element = dss.ActiveCircuit.ActiveCktElement
+        if not element.Enabled:
+            continue
+        stamp = _stamp_of(cls, circuit, name, nodes)
+        assert stamp is not None, full_name
+        flat = np.asarray(element.Yprim, dtype=float)
+        theirs = (flat[0::2] + 1j * flat[1::2]).reshape(stamp.yprim_s.shape).T
+        assert np.max(abs(stamp.yprim_s - theirs)) <= 1e-9 * np.max(abs(theirs)), full_name
+        per_terminal = len(element.NodeOrder) // len(element.BusNames)
+        ends = [b.split(".")[0].lower() for b in element.BusNames for _ in range(per_terminal)]
+        named = [f"{bus}.{k}" for bus, k in zip(ends, element.NodeOrder, strict=True) if k != 0]
+        assert [nodes.names[k] for k in stamp.nodes if k >= 0] == named, full_name
+        checked += 1
+    assert checked > 0
 
 
 def _round_off_sensitivity_pu(mine: DssSolution) -> np.ndarray:
