@@ -18,6 +18,7 @@ from hypothesis import strategies as st
 from unbalanced_opendss import OpenDssSolution, opendss_solve
 
 from mgflow.dss import DssCircuit, read_dss
+from mgflow.errors import CaseError
 from mgflow.unbalanced import dss_branches
 from mgflow.unbalanced.from_dss import DssSolution, solve_dss
 from mgflow.unbalanced.network import Nodes, Stamp
@@ -215,3 +216,40 @@ def test_generator_model_1_equals_opendss(vminpu: float, conn: str, tmp_path: Pa
     worst, v_b2 = _two_bus_error_pu(generator, tmp_path)
     assert (v_b2 < vminpu) == (vminpu > 1.0)  # each case is on the side of the band it means
     assert worst <= TOL_PU
+
+
+_HEAD = "clear\nnew circuit.r basekv=12.47\nnew line.l1 bus1=sourcebus bus2=b2 length=1 units=km\n"
+_WIRES = (
+    "new linespacing.s1 nconds=3 nphases=3 units=m x=[-1 0 1] h=[10 10 10]\n"
+    "new wiredata.w1 gmrac=0.01 radius=0.012 rac=0.3 runits=km gmrunits=m radunits=m\n"
+)
+_SPACED_LINE = "new line.l2 bus1=b2 bus2=b3 spacing=s1 wires=[w1 w1 w1] length=1 units=km\n"
+_XFMR = "new transformer.t1 phases=1 buses=[b2.1 b3.1] kvs=[7.2 7.2] kvas=[1000 1000]\n"
+
+
+@pytest.mark.parametrize(
+    ("lines", "cls", "name", "key"),
+    [
+        ("new generator.g1 bus1=b2 kw=100 model=3\n", "Generator", "g1", "Model"),
+        ("new pvsystem.p1 bus1=b2 pmpp=100 kva=100 model=2\n", "PVSystem", "p1", "Model"),
+        ("new capacitor.c1 bus1=b2 cuf=[5 5 5]\n", "Capacitor", "c1", "Cuf"),
+        (
+            _WIRES + "new line.l2 bus1=b2 bus2=b3 spacing=s1 wires=[w1 w1 w1] length=1 units=km\n",
+            "Line",
+            "l2",
+            "Spacing",
+        ),
+        ("new reactor.x1 bus1=b2 lmh=10\n", "Reactor", "x1", "LmH"),
+        (_XFMR + "new regcontrol.r1 transformer=t1 winding=2 vlimit=125\n", "RegControl", "r1", "VLimit"),
+    ],
+)
+def test_unmapped_objects_are_refused_by_name(lines: str, cls: str, name: str, key: str, tmp_path: Path) -> None:
+    """What the phase network does not model is a CaseError naming the file and line of the
+    object, its class, its name and the property (exit 2), never skipped."""
+    path = tmp_path / "refused.dss"
+    path.write_text(_HEAD + lines + "solve\n")
+    line_no = next(k for k, text in enumerate(path.read_text().splitlines(), 1) if f".{name} " in text)
+    with pytest.raises(CaseError) as caught:
+        solve_regulated(read_dss(path)) if cls == "RegControl" else solve_dss(read_dss(path))
+    error = caught.value
+    assert (error.file, error.table, error.row, error.key) == (f"{path}:{line_no}", cls, name, key)

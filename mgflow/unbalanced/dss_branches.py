@@ -13,7 +13,6 @@ from collections.abc import Mapping
 import numpy as np
 
 from mgflow.dss import DssCircuit, DssObject
-from mgflow.errors import CaseError
 from mgflow.phase import (
     Capacitor,
     Reactor,
@@ -31,7 +30,17 @@ from mgflow.phase import (
     vsource_yprim,
 )
 from mgflow.unbalanced.dss_lines import line_yprim_at_base
-from mgflow.unbalanced.dss_values import bus_of, integer, last_set, real, reals, terminal_nodes, text, value_of
+from mgflow.unbalanced.dss_values import (
+    bus_of,
+    integer,
+    last_set,
+    real,
+    reals,
+    terminal_nodes,
+    text,
+    unmapped,
+    value_of,
+)
 from mgflow.unbalanced.network import Nodes, Stamp
 
 
@@ -93,7 +102,7 @@ def _winding(obj: DssObject, k: int, tap: float | None) -> Winding:
 def transformer_model(obj: DssObject, circuit: DssCircuit, taps: tuple[float, ...] | None = None) -> Transformer:
     n_w = integer(obj, "Windings")
     if n_w not in (2, 3):
-        raise CaseError(f"{obj.full_name}: {n_w} windings (2 or 3 are modelled)", str(obj.defined))
+        raise unmapped(obj, f"{n_w} windings (2 or 3 are modelled)", "Windings")
     lead = text(obj, "LeadLag", "lag").lower().startswith(("lead", "euro"))  # else lag, ANSI
     return Transformer(
         tuple(_winding(obj, k, None if taps is None else taps[k]) for k in range(n_w)),
@@ -131,7 +140,11 @@ def capacitor_stamp(obj: DssObject, circuit: DssCircuit, nodes: Nodes) -> Stamp 
     states = reals(obj, "States") if "States" in obj.props else (1.0,) * len(kvar)
     on_kvar = sum(k for k, s in zip(kvar, states, strict=False) if s > 0)
     if any(p in obj.props for p in ("CMatrix", "Cuf", "R", "XL")):
-        raise CaseError(f"{obj.full_name}: capacitors by Cuf, CMatrix, R or XL are not mapped yet", str(obj.defined))
+        raise unmapped(
+            obj,
+            "capacitors by Cuf, CMatrix, R or XL are not mapped yet",
+            next(p for p in ("CMatrix", "Cuf", "R", "XL") if p in obj.props),
+        )
     if on_kvar == 0.0:
         return None
     c = Capacitor(on_kvar, real(obj, "kV"), n, conn, base_frequency_hz=f_hz)
@@ -142,7 +155,7 @@ def reactor_stamp(obj: DssObject, circuit: DssCircuit, nodes: Nodes) -> Stamp:
     n, conn, f_hz = integer(obj, "Phases"), _shunt_conn(obj), _f_base(obj, circuit)
     form = last_set(obj, ("kvar", "X", "R", "RMatrix", "XMatrix", "Z1", "Z0", "Z2", "Z", "LmH"))
     if form in ("RMatrix", "XMatrix", "Z", "LmH"):
-        raise CaseError(f"{obj.full_name}: reactors by {form} are not mapped yet", str(obj.defined))
+        raise unmapped(obj, f"reactors by {form} are not mapped yet", form)
     if form in ("Z1", "Z0", "Z2"):
         z1 = _pair(obj, "Z1") or 0j
         m = ReactorMatrix.from_sequence(z1, _pair(obj, "Z0") or z1, _pair(obj, "Z2"), n, f_hz)

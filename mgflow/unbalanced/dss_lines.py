@@ -17,7 +17,6 @@ import math
 import numpy as np
 
 from mgflow.dss import DssCircuit, DssObject
-from mgflow.errors import CaseError
 from mgflow.phase import (
     EarthModel,
     EarthReturn,
@@ -32,7 +31,7 @@ from mgflow.phase import (
 )
 from mgflow.phase.lines import LineSequence
 from mgflow.phase.transforms import CMatrix, symmetric_from_sequence
-from mgflow.unbalanced.dss_values import METRES_PER_UNIT, integer, last_set, real, text, units_ratio, value_of
+from mgflow.unbalanced.dss_values import METRES_PER_UNIT, integer, last_set, real, text, units_ratio, unmapped, value_of
 
 _SEQUENCE = ("R1", "X1", "R0", "X0", "C1", "C0", "B1", "B0")
 _MATRICES = ("RMatrix", "XMatrix", "CMatrix")
@@ -151,7 +150,7 @@ def line_yprim_at_base(line: DssObject, circuit: DssCircuit) -> CMatrix:
     if mode == "Geometry":
         return geometry_line_yprim(_geometry(line, circuit), f_hz)
     if mode == "Spacing":
-        raise CaseError(f"{line.full_name}: lines by spacing and wires are not mapped yet", str(line.defined))
+        raise unmapped(line, "lines by spacing and wires are not mapped yet", "Spacing")
     if mode == "LineCode":
         code = circuit.get("LineCode", text(line, "LineCode"))
         return line_yprim(_linecode_matrices(line, code, f_hz), f_hz)

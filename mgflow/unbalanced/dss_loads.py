@@ -22,7 +22,6 @@ from typing import Any
 import numpy as np
 
 from mgflow.dss import DssCircuit, DssObject
-from mgflow.errors import CaseError
 from mgflow.kinds.base import LoadKind
 from mgflow.kinds.opendss_loads import OPENDSS_LOAD_KINDS, Regions, banded
 from mgflow.unbalanced.dss_values import (
@@ -34,6 +33,7 @@ from mgflow.unbalanced.dss_values import (
     terminal_nodes,
     text,
     unit_voltage_v,
+    unmapped,
 )
 from mgflow.unbalanced.network import Nodes
 from mgflow.unbalanced.newton import LoadGroup
@@ -135,7 +135,7 @@ def load_units(obj: DssObject, circuit: DssCircuit, nodes: Nodes) -> list[Unit]:
     model = integer(obj, "Model")
     kind = OPENDSS_LOAD_KINDS.get(model)
     if kind is None:
-        raise CaseError(f"{obj.full_name}: load model {model} is not one of OpenDSS's 1-8", str(obj.defined))
+        raise unmapped(obj, f"load model {model} is not one of OpenDSS's 1-8", "Model")
     n, conn = integer(obj, "Phases"), text(obj, "Conn", "wye")
     kw, kvar = _powers_kw(obj)
     mult = 1.0 if text(obj, "Status", "variable").lower().startswith("f") else _loadmult(circuit)
@@ -149,8 +149,7 @@ def load_units(obj: DssObject, circuit: DssCircuit, nodes: Nodes) -> list[Unit]:
 def generator_units(obj: DssObject, circuit: DssCircuit, nodes: Nodes) -> list[Unit]:
     model = integer(obj, "Model")
     if model != 1:
-        raise CaseError(f"{obj.full_name}: generator model {model} (only model 1, constant P, Q) is mapped",
-                        str(obj.defined))  # fmt: skip
+        raise unmapped(obj, f"generator model {model} (only model 1, constant P, Q, is mapped)", "Model")
     n, conn = integer(obj, "Phases"), text(obj, "Conn", "wye")
     kw, kvar = _powers_kw(obj)
     v_base = unit_voltage_v(real(obj, "kV"), n, conn)
@@ -185,8 +184,7 @@ def pv_units(obj: DssObject, circuit: DssCircuit, nodes: Nodes) -> list[Unit]:
     """A PVSystem of model 1 as a generator of model 1 (PVSystem.pas: the same band law)."""
     model = integer(obj, "Model") if "Model" in obj.props else 1
     if model != 1:
-        raise CaseError(f"{obj.full_name}: PVSystem model {model} (only model 1, constant P, Q) is mapped",
-                        str(obj.defined))  # fmt: skip
+        raise unmapped(obj, f"PVSystem model {model} (only model 1, constant P, Q, is mapped)", "Model")
     n, conn = integer(obj, "Phases"), text(obj, "Conn", "wye")
     kw, kvar = _pv_powers_kw(obj)
     v_base = unit_voltage_v(real(obj, "kV"), n, conn)

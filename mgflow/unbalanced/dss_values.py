@@ -14,6 +14,7 @@ import math
 
 from mgflow.dss import BusSpec, DssObject
 from mgflow.dss.classes import CLASSES, Value
+from mgflow.errors import CaseError
 from mgflow.unbalanced.network import Nodes
 
 # OpenDSS's length units in metres (LineUnits.pas); "none" converts to nothing.
@@ -39,6 +40,12 @@ def value_of(obj: DssObject, prop: str) -> Value:
     if prop in spec.kinds:
         raise KeyError(f"{obj.full_name}.{prop}")  # canonical, unset, no default known
     return obj.value(prop)
+
+
+def unmapped(obj: DssObject, what: str, key: str | None = None) -> CaseError:
+    """The error for an object the phase network does not model: its file and line, class,
+    name and the property that makes it so."""
+    return CaseError(f"{obj.full_name}: {what}", str(obj.defined), obj.cls, obj.name, key)
 
 
 def unit_voltage_v(kv: float, n_phases: int, conn: str) -> float:

@@ -25,9 +25,9 @@ import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
 from mgflow.dss import DssCircuit, DssObject
-from mgflow.errors import CaseError
 from mgflow.unbalanced import dss_branches as br
 from mgflow.unbalanced.dss_loads import Unit, generator_units, load_groups, load_units, pv_units
+from mgflow.unbalanced.dss_values import unmapped
 from mgflow.unbalanced.network import Nodes, Stamp, admittance, equations
 from mgflow.unbalanced.newton import GROUND, PhaseEquations, PhaseSolution, solve
 
@@ -79,7 +79,7 @@ def _element(
         return [], generator_units(obj, circuit, nodes)
     if cls == "pvsystem":
         return [], pv_units(obj, circuit, nodes)
-    raise CaseError(f"{obj.full_name}: OpenDSS class {obj.cls} is not mapped to the phase network", str(obj.defined))
+    raise unmapped(obj, f"OpenDSS class {obj.cls} is not mapped to the phase network")
 
 
 def _unit_admittance(units: list[Unit], n_node: int) -> sp.csr_array:

@@ -22,10 +22,10 @@ from dataclasses import dataclass
 import numpy as np
 
 from mgflow.dss import DssCircuit, DssObject
-from mgflow.errors import CaseError, ConvergenceError
+from mgflow.errors import ConvergenceError
 from mgflow.phase.transformer import _terminal_refs
 from mgflow.unbalanced.dss_branches import transformer_model, transformer_stamp
-from mgflow.unbalanced.dss_values import integer, real, text, unit_voltage_v, value_of
+from mgflow.unbalanced.dss_values import integer, real, text, unit_voltage_v, unmapped, value_of
 from mgflow.unbalanced.from_dss import DssSolution, solve_dss
 from mgflow.unbalanced.newton import GROUND
 
@@ -82,9 +82,9 @@ def _pt_phase(obj: DssObject) -> int | str:
 
 
 def regulator(obj: DssObject, circuit: DssCircuit) -> Regulator:
-    if obj.props.get("Reversible") is True or "Bus" in obj.props or "VLimit" in obj.props:
-        raise CaseError(f"{obj.full_name}: reversible, remote-bus and vlimit regulators are not modelled",
-                        str(obj.defined))  # fmt: skip
+    key = next((k for k in ("Reversible", "Bus", "VLimit") if obj.props.get(k) not in (None, False)), None)
+    if key is not None:
+        raise unmapped(obj, "reversible, remote-bus and vlimit regulators are not modelled", key)
     xf = circuit.get("Transformer", text(obj, "Transformer"))
     winding = integer(obj, "Winding") - 1
     tap_winding = int(real(obj, "TapWinding", float(winding + 1))) - 1
