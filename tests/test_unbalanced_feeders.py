@@ -60,6 +60,8 @@ def test_feeder_node_voltages_equal_opendss(feeder: str, tmp_path: Path) -> None
     diff = _differences_pu(mine, truth)
     worst = max(diff, key=diff.__getitem__)
     assert diff[worst] <= TOL_PU, f"{feeder}: node {worst} differs by {diff[worst]:.3e} p.u."
+    bases = dict(zip(mine.network.nodes.names, mine.network.v_base_v, strict=True))  # Calcvoltagebases'
+    assert all(bases[n] == pytest.approx(truth.base_v[n], rel=1e-12) for n in bases)
 
 
 def _stamp_of(cls: str, circuit: DssCircuit, name: str, nodes: Nodes) -> Stamp | None:
