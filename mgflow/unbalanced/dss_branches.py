@@ -29,7 +29,7 @@ from mgflow.phase import (
     vsource_emf,
     vsource_yprim,
 )
-from mgflow.unbalanced.dss_lines import line_yprim_at_base
+from mgflow.unbalanced.dss_lines import LineCodes, line_yprim_at_base
 from mgflow.unbalanced.dss_values import (
     bus_of,
     integer,
@@ -170,8 +170,8 @@ def reactor_stamp(obj: DssObject, circuit: DssCircuit, nodes: Nodes) -> Stamp:
     return Stamp(y, tuple(_shunt_nodes(obj, nodes, n, conn)))
 
 
-def line_stamp(obj: DssObject, circuit: DssCircuit, nodes: Nodes) -> Stamp:
-    y = line_yprim_at_base(obj, circuit)
+def line_stamp(obj: DssObject, circuit: DssCircuit, nodes: Nodes, codes: LineCodes | None = None) -> Stamp:
+    y = line_yprim_at_base(obj, circuit, codes)
     n = y.shape[0] // 2
     n_phases = integer(obj, "Phases")
     ends = (terminal_nodes(nodes, bus_of(obj, b), n, n_phases) for b in ("Bus1", "Bus2"))

@@ -13,6 +13,7 @@ impedances' own unit, as OpenDSS applies them.
 from __future__ import annotations
 
 import math
+from dataclasses import replace
 
 import numpy as np
 
@@ -80,15 +81,27 @@ def _earth(obj: DssObject, f_base_hz: float) -> EarthReturn:
     return EarthReturn(real(obj, "Rg", 0.01805), real(obj, "Xg", 0.155081), real(obj, "rho", 100.0))
 
 
-def _linecode_matrices(line: DssObject, code: DssObject, f_base_hz: float) -> LineMatrices:
+# A linecode's matrices per unit of its length (Kron-reduced where it says so), by its name and
+# base frequency: lines that share a linecode share them (a feeder has few linecodes, many lines).
+LineCodes = dict[tuple[str, float], LineMatrices]
+
+
+def _per_unit_linecode(code: DssObject, f_base_hz: float) -> LineMatrices:
     n = integer(code, "NPhases")
     z, c = _per_unit_matrices(code, n, f_base_hz)
-    length = real(line, "Length") / units_ratio(text(code, "Units", "none"), text(line, "Units", "none"))
-    m = LineMatrices(z.real, z.imag, c, length, f_base_hz, _earth(code, f_base_hz))
+    m = LineMatrices(z.real, z.imag, c, 1.0, f_base_hz, _earth(code, f_base_hz))
     if code.props.get("Kron") is True and n > 1:
         neutral = int(real(code, "Neutral", float(n))) - 1
         m = kron_line_matrices(m, neutral)
     return m
+
+
+def _linecode_matrices(line: DssObject, code: DssObject, f_base_hz: float, codes: LineCodes) -> LineMatrices:
+    key = (code.name.lower(), f_base_hz)
+    if key not in codes:
+        codes[key] = _per_unit_linecode(code, f_base_hz)
+    length = real(line, "Length") / units_ratio(text(code, "Units", "none"), text(line, "Units", "none"))
+    return replace(codes[key], length_km=length)
 
 
 def _own_matrices(line: DssObject, f_base_hz: float) -> LineMatrices:
@@ -141,8 +154,9 @@ def _geometry(line: DssObject, circuit: DssCircuit) -> LineGeometry:
     )  # fmt: skip
 
 
-def line_yprim_at_base(line: DssObject, circuit: DssCircuit) -> CMatrix:
-    """The line's Yprim (S) at the circuit's base frequency, in OpenDSS's conductor order."""
+def line_yprim_at_base(line: DssObject, circuit: DssCircuit, codes: LineCodes | None = None) -> CMatrix:
+    """The line's Yprim (S) at the circuit's base frequency, in OpenDSS's conductor order
+    (``codes``: the linecodes' matrices met so far, filled as they are met)."""
     f_hz = real(line, "BaseFreq", circuit.base_frequency_hz)
     mode = last_set(line, ("LineCode", "Geometry", "Spacing", "Switch", *_SEQUENCE, *_MATRICES))
     if mode == "Switch" and line.props.get("Switch") is True:
@@ -153,5 +167,5 @@ def line_yprim_at_base(line: DssObject, circuit: DssCircuit) -> CMatrix:
         raise unmapped(line, "lines by spacing and wires are not mapped yet", "Spacing")
     if mode == "LineCode":
         code = circuit.get("LineCode", text(line, "LineCode"))
-        return line_yprim(_linecode_matrices(line, code, f_hz), f_hz)
+        return line_yprim(_linecode_matrices(line, code, f_hz, {} if codes is None else codes), f_hz)
     return line_yprim(_own_matrices(line, f_hz), f_hz)

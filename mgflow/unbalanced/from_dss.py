@@ -26,6 +26,7 @@ import scipy.sparse.linalg as spla
 
 from mgflow.dss import DssCircuit, DssObject
 from mgflow.unbalanced import dss_branches as br
+from mgflow.unbalanced.dss_lines import LineCodes
 from mgflow.unbalanced.dss_loads import Unit, generator_units, load_groups, load_units, pv_units
 from mgflow.unbalanced.dss_values import unmapped
 from mgflow.unbalanced.network import Nodes, Stamp, admittance, equations
@@ -59,13 +60,13 @@ class DssSolution:
 
 
 def _element(
-    obj: DssObject, circuit: DssCircuit, nodes: Nodes, taps: Mapping[str, tuple[float, ...]]
+    obj: DssObject, circuit: DssCircuit, nodes: Nodes, taps: Mapping[str, tuple[float, ...]], codes: LineCodes
 ) -> tuple[list[Stamp], list[Unit]]:
     cls = obj.cls.lower()
     if cls == "vsource":
         return [br.vsource_stamp(obj, circuit, nodes)], []
     if cls == "line":
-        return [br.line_stamp(obj, circuit, nodes)], []
+        return [br.line_stamp(obj, circuit, nodes, codes)], []
     if cls == "transformer":
         return [br.transformer_stamp(obj, circuit, nodes, taps)], []
     if cls == "capacitor":
@@ -113,9 +114,10 @@ def dss_network(circuit: DssCircuit, taps: Mapping[str, tuple[float, ...]] | Non
     stamps: list[Stamp] = []
     units: list[Unit] = []
     lower_taps = {name.lower(): t for name, t in (taps or {}).items()}
+    codes: LineCodes = {}
     for obj in circuit.objects:
         if obj.enabled and obj.cls.lower() not in _PASSIVE:
-            s, u = _element(obj, circuit, nodes, lower_taps)
+            s, u = _element(obj, circuit, nodes, lower_taps, codes)
             stamps += s
             units += u
     n = len(nodes.names)
