@@ -182,6 +182,34 @@ def test_pvsystem_equals_opendss(pv: str, tmp_path: Path) -> None:
     assert worst <= TOL_PU
 
 
+_LOAD_BUSES = {
+    ("wye", 1): "b2.2 kv=7.2",
+    ("wye", 2): "b2.1.3 kv=12.47",
+    ("wye", 3): "b2 kv=12.47",
+    ("delta", 1): "b2.1.2 kv=12.47",
+    ("delta", 2): "b2.1.2.3 kv=12.47",
+    ("delta", 3): "b2 kv=12.47",
+}
+
+
+@pytest.mark.parametrize("model", range(1, 9))
+@pytest.mark.parametrize(("conn", "phases"), list(_LOAD_BUSES))
+@pytest.mark.parametrize("vminpu", [0.9, 0.995])  # in the band; on its ramp below vminpu
+def test_load_models_and_connections_equal_opendss(
+    model: int, conn: str, phases: int, vminpu: float, tmp_path: Path
+) -> None:
+    """Each OpenDSS load model on each connection (wye to the earth, 1-phase delta, open delta,
+    delta), its |V| on the base OpenDSS gives it, in its band and below it."""
+    zipv = " zipv=[0.3 0.3 0.4 0.2 0.3 0.5 0.6]" if model == 8 else ""
+    load = (
+        f"new load.x phases={phases} conn={conn} bus1={_LOAD_BUSES[conn, phases]} kw=900 kvar=400 "
+        f"model={model} vminpu={vminpu}{zipv}"
+    )
+    worst, v_b2 = _two_bus_error_pu(load, tmp_path)
+    assert worst <= TOL_PU
+    assert (v_b2 < vminpu) == (vminpu > 0.99)  # each case on the side of the band it means (at b2.1)
+
+
 _NODE_LISTS = st.lists(st.integers(1, 3), min_size=0, max_size=3)
 
 
