@@ -129,6 +129,8 @@ def test_8500_node_voltages_equal_opendss(tmp_path: Path) -> None:
     for name in set(diff) - set(well):
         assert diff[name] <= sensitivity[name], (name, diff[name], sensitivity[name])
     assert len(well) > 0.99 * len(diff)
+    capcontrols = {o.name for o in read_dss(CASES / "8500-Node/Master.dss").of_class("CapControl") if o.enabled}
+    assert len(mine.network.notes) == len(capcontrols) > 0  # each one noted: its capacitor as the script has it
 
 
 @pytest.mark.parametrize("feeder", ["13Bus/IEEE13Nodeckt.dss", "34Bus/ieee34Mod1.dss", "123Bus/IEEE123Master.dss"])

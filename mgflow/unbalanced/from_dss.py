@@ -46,6 +46,7 @@ class DssNetwork:
     nodes: Nodes
     v_start: np.ndarray
     v_base_v: np.ndarray
+    notes: tuple[str, ...] = ()  # what the network leaves as the script has it (CapControl)
 
 
 @dataclass(frozen=True)
@@ -124,7 +125,13 @@ def dss_network(circuit: DssCircuit, taps: Mapping[str, tuple[float, ...]] | Non
     eq = equations(stamps, load_groups(units), n, np.ones(n), S_BASE_VA)
     v_start = spla.spsolve((eq.y + _unit_admittance(units, n)).tocsc(), eq.i_source_a)
     v_base = _bus_bases_v(circuit, nodes, v_start)
-    return DssNetwork(replace(eq, v_base_v=v_base), nodes, np.asarray(v_start, dtype=complex), v_base)
+    notes = tuple(
+        f"{o.full_name} ({o.defined}): capacitor controls are not modelled; "
+        f"Capacitor.{o.value('Capacitor')} stays as the script leaves it"
+        for o in circuit.of_class("CapControl")
+        if o.enabled
+    )
+    return DssNetwork(replace(eq, v_base_v=v_base), nodes, np.asarray(v_start, dtype=complex), v_base, notes)
 
 
 def round_off_floor_pu(eq: PhaseEquations, v: np.ndarray) -> float:
