@@ -149,37 +149,53 @@ def _state(reg: Regulator, taps: Mapping[str, tuple[float, ...]], v_control_v: f
     )
 
 
+Taps = dict[str, tuple[float, ...]]  # transformer (lower-case) -> each winding's tap
+
+
+def _sample(regs: list[Regulator], circuit: DssCircuit, v_control: Mapping[str, float], taps: Taps,
+            queued: dict[str, float]) -> dict[str, float]:  # fmt: skip
+    """Each regulator out of band: the change it asks for, its action queued ``delay`` ahead where
+    none is and its tap can move that way; one back in band withdraws its action (Sample)."""
+    asked: dict[str, float] = {}
+    for r in regs:
+        change = _asked_change_pu(r, circuit, v_control[r.name])
+        if change is None:
+            queued.pop(r.name, None)
+            continue
+        asked[r.name] = change
+        tap = taps[r.transformer.name.lower()][r.tap_winding]
+        if change != 0.0 and r.name not in queued and _can_move(r, tap, change):
+            queued[r.name] = r.delay_s
+    return asked
+
+
+def _act(regs: list[Regulator], asked: Mapping[str, float], taps: Taps, queued: dict[str, float]) -> None:
+    """The actions due first, each regulator's tap moved by AtLeastOneTap (DoNearestActions)."""
+    due = min(queued.values())
+    for r in regs:
+        if queued.get(r.name) != due:
+            continue
+        del queued[r.name]
+        change = asked.get(r.name, 0.0)
+        if change != 0.0:
+            key = r.transformer.name.lower()
+            old = taps[key]
+            taps[key] = (*old[: r.tap_winding], _moved_tap(r, old[r.tap_winding], change), *old[r.tap_winding + 1 :])
+
+
 def solve_regulated(circuit: DssCircuit, max_control_iter: int = 30) -> RegulatedSolution:
     """The power flow with every enabled RegControl's static loop run to its end."""
-    regs = [
-        regulator(o, circuit) for o in circuit.of_class("RegControl") if o.enabled and integer(o, "MaxTapChange") > 0
-    ]
-    taps = {r.transformer.name.lower(): _script_taps(r) for r in regs}
+    enabled = (o for o in circuit.of_class("RegControl") if o.enabled and integer(o, "MaxTapChange") > 0)
+    regs = [regulator(o, circuit) for o in enabled]
+    taps: Taps = {r.transformer.name.lower(): _script_taps(r) for r in regs}
     queued: dict[str, float] = {}  # regulator -> the time its action is due
     for iteration in range(1, max_control_iter + 1):
         sol = solve_dss(circuit, taps)
         v_control = {r.name: _control_voltage_v(r, circuit, sol, taps) for r in regs}
-        asked: dict[str, float] = {}
-        for r in regs:
-            tap = taps[r.transformer.name.lower()][r.tap_winding]
-            change = _asked_change_pu(r, circuit, v_control[r.name])
-            if change is None:
-                queued.pop(r.name, None)
-                continue
-            asked[r.name] = change
-            if change != 0.0 and r.name not in queued and _can_move(r, tap, change):
-                queued[r.name] = r.delay_s
+        asked = _sample(regs, circuit, v_control, taps, queued)
         if not queued:
             states = tuple(_state(r, taps, v_control[r.name]) for r in regs)
             return RegulatedSolution(sol, dict(taps), states, iteration)
-        due = min(queued.values())
-        for r in regs:
-            if queued.get(r.name) == due:
-                del queued[r.name]
-                key = r.transformer.name.lower()
-                old = taps[key]
-                if asked.get(r.name, 0.0) != 0.0:
-                    new = _moved_tap(r, old[r.tap_winding], asked[r.name])
-                    taps[key] = (*old[: r.tap_winding], new, *old[r.tap_winding + 1 :])
+        _act(regs, asked, taps, queued)
     raise ConvergenceError(f"the regulators' control loop did not settle in {max_control_iter} iterations",
                            iterations=max_control_iter)  # fmt: skip
