@@ -1,0 +1,287 @@
+"""The shipped OpenDSS feeders solved in phase coordinates (``mgflow.unbalanced.from_dss``) against
+OpenDSS itself (dss-python, a second implementation: the same files compiled and solved to a
+1e-12 tolerance): every node's complex voltage within 1e-6 p.u. of its bus's base, at OpenDSS's
+final taps where regulators act. Also the rules the feeders lean on, on small circuits: the nodes
+a terminal's conductors land on, and a generator's law in and out of its band.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+import scipy.sparse.linalg as spla
+from dss_opendss import engine, run_until_solve, windows_copy
+from hypothesis import given, settings
+from hypothesis import strategies as st
+from unbalanced_opendss import OpenDssSolution, opendss_solve
+
+from mgflow.dss import DssCircuit, read_dss
+from mgflow.errors import CaseError
+from mgflow.unbalanced import dss_branches
+from mgflow.unbalanced.from_dss import DssSolution, solve_dss
+from mgflow.unbalanced.network import Nodes, Stamp
+from mgflow.unbalanced.regcontrol import regulator, solve_regulated
+
+CASES = Path(__file__).resolve().parent.parent / "cases" / "opendss"
+FEEDERS = [
+    "4Bus-DY-Bal/4Bus-DY-Bal.DSS",
+    "4Bus-GrdYD-Bal/4Bus-GrdYD-Bal.DSS",
+    "4Bus-OYOD-Bal/4Bus-OYOD-Bal.DSS",
+    "4Bus-OYOD-UnBal/4bus-OYOD-UnBal.dss",
+    "4Bus-YD-Bal/4Bus-YD-Bal.DSS",
+    "4Bus-YY-Bal/4Bus-YY-Bal.DSS",
+    "13Bus/IEEE13Nodeckt.dss",
+    "34Bus/ieee34Mod1.dss",
+    "37Bus/ieee37.dss",
+    "123Bus/IEEE123Master.dss",
+    "LVTestCase/Master.dss",
+]
+TOL_PU = 1e-6
+
+
+def _differences_pu(mine: DssSolution, truth: OpenDssSolution) -> dict[str, float]:
+    v = mine.voltages()
+    assert set(v) == set(truth.voltages_v), "the node sets differ"
+    return {name: abs(v[name] - vt) / truth.base_v[name] for name, vt in truth.voltages_v.items()}
+
+
+def _solved(feeder: str, tmp_path: Path) -> tuple[DssSolution, OpenDssSolution]:
+    script = CASES / feeder
+    truth = opendss_solve(script, tmp_path)
+    assert truth.converged or feeder.startswith("4Bus"), f"OpenDSS did not converge on {feeder}"
+    return solve_dss(read_dss(script), taps=truth.taps), truth
+
+
+@pytest.mark.parametrize("feeder", FEEDERS)
+def test_feeder_node_voltages_equal_opendss(feeder: str, tmp_path: Path) -> None:
+    mine, truth = _solved(feeder, tmp_path)
+    diff = _differences_pu(mine, truth)
+    worst = max(diff, key=diff.__getitem__)
+    assert diff[worst] <= TOL_PU, f"{feeder}: node {worst} differs by {diff[worst]:.3e} p.u."
+    bases = dict(zip(mine.network.nodes.names, mine.network.v_base_v, strict=True))  # Calcvoltagebases'
+    assert all(bases[n] == pytest.approx(truth.base_v[n], rel=1e-12) for n in bases)
+
+
+def _stamp_of(cls: str, circuit: DssCircuit, name: str, nodes: Nodes) -> Stamp | None:
+    obj = circuit.get(cls, name)
+    if cls == "Transformer":
+        return dss_branches.transformer_stamp(obj, circuit, nodes, {})
+    build = {"Line": dss_branches.line_stamp, "Vsource": dss_branches.vsource_stamp}
+    build |= {"Capacitor": dss_branches.capacitor_stamp, "Reactor": dss_branches.reactor_stamp}
+    return build[cls](obj, circuit, nodes)
+
+
+@pytest.mark.parametrize("feeder", [*FEEDERS, "8500-Node/Master.dss"])
+def test_every_element_yprim_and_nodes_equal_opendss(feeder: str, tmp_path: Path) -> None:
+    """Each Vsource, Line, Transformer, Capacitor and Reactor: its Yprim equals OpenDSS's
+    CktElement.Yprim to 1e-9 of its largest entry, on the nodes OpenDSS connects it to."""
+    script = CASES / feeder
+    dss = engine()
+    run_until_solve(dss, windows_copy(script.parent, tmp_path) / script.name)
+    dss.ActiveCircuit.Solution.BuildYMatrix(1, 0)
+    circuit, nodes = read_dss(script), Nodes()
+    checked = 0
+    for full_name in dss.ActiveCircuit.AllElementNames:
+        cls, _, name = full_name.partition(".")
+        if cls not in ("Vsource", "Line", "Transformer", "Capacitor", "Reactor"):
+            continue
+        dss.ActiveCircuit.SetActiveElement(full_name)
+        element = dss.ActiveCircuit.ActiveCktElement
+        if not element.Enabled:
+            continue
+        stamp = _stamp_of(cls, circuit, name, nodes)
+        assert stamp is not None, full_name
+        flat = np.asarray(element.Yprim, dtype=float)
+        theirs = (flat[0::2] + 1j * flat[1::2]).reshape(stamp.yprim_s.shape).T
+        assert np.max(abs(stamp.yprim_s - theirs)) <= 1e-9 * np.max(abs(theirs)), full_name
+        per_terminal = len(element.NodeOrder) // len(element.BusNames)
+        ends = [b.split(".")[0].lower() for b in element.BusNames for _ in range(per_terminal)]
+        named = [f"{bus}.{k}" for bus, k in zip(ends, element.NodeOrder, strict=True) if k != 0]
+        assert [nodes.names[k] for k in stamp.nodes if k >= 0] == named, full_name
+        checked += 1
+    assert checked > 0
+
+
+def _round_off_sensitivity_pu(mine: DssSolution) -> np.ndarray:
+    """How far round-off alone can move each node's voltage (p.u.): Y^-1 of a current error of one
+    ulp of sum |Y_kj| |V_j| at every node, the largest of a few random phasings of it."""
+    eq, v = mine.network.equations, mine.solution.v
+    noise = np.finfo(float).eps * (abs(eq.y) @ abs(v))
+    lu = spla.splu(eq.y.tocsc())
+    rng = np.random.default_rng(0)
+    shifts = [abs(lu.solve(noise * np.exp(2j * np.pi * rng.random(v.size)))) for _ in range(4)]
+    return np.asarray(np.max(shifts, axis=0) / mine.network.v_base_v)
+
+
+def test_8500_node_voltages_equal_opendss(tmp_path: Path) -> None:
+    """The 8500-node feeder (balanced loads) at OpenDSS's taps. Ten conductors of its switches
+    float (a three-phase switch on ``bus.2`` puts its third conductor on a node nothing else
+    reaches but the switch's own capacitance): round-off alone moves them by ~1e-4 p.u. in
+    either program; they are held to that bound, every other node to 1e-6."""
+    mine, truth = _solved("8500-Node/Master.dss", tmp_path)
+    diff = _differences_pu(mine, truth)
+    sensitivity = dict(zip(mine.network.nodes.names, _round_off_sensitivity_pu(mine), strict=True))
+    well = {n: d for n, d in diff.items() if sensitivity[n] <= 1e-2 * TOL_PU}
+    worst = max(well, key=well.__getitem__)
+    assert well[worst] <= TOL_PU, f"node {worst} differs by {well[worst]:.3e} p.u."
+    for name in set(diff) - set(well):
+        assert diff[name] <= sensitivity[name], (name, diff[name], sensitivity[name])
+    assert len(well) > 0.99 * len(diff)
+    capcontrols = {o.name for o in read_dss(CASES / "8500-Node/Master.dss").of_class("CapControl") if o.enabled}
+    assert len(mine.network.notes) == len(capcontrols) > 0  # each one noted: its capacitor as the script has it
+
+
+@pytest.mark.parametrize("feeder", ["13Bus/IEEE13Nodeckt.dss", "34Bus/ieee34Mod1.dss", "123Bus/IEEE123Master.dss"])
+def test_regulator_loop_settles_on_opendss_taps(feeder: str, tmp_path: Path) -> None:
+    """RegControl's static loop from the script's taps: every regulator ends on OpenDSS's tap
+    (to the step), in its band or at a tap limit, and the network then equals OpenDSS's."""
+    script = CASES / feeder
+    truth = opendss_solve(script, tmp_path)
+    mine = solve_regulated(read_dss(script))
+    for state in mine.regulators:
+        theirs = truth.taps[state.transformer.lower()]
+        assert mine.taps[state.transformer.lower()] == pytest.approx(theirs, abs=1e-9), state.name
+    circuit = read_dss(script)
+    for state in mine.regulators:
+        reg = regulator(circuit.get("RegControl", state.name), circuit)
+        in_band = abs(reg.vreg_v - state.v_control_v) <= reg.band_v / 2
+        assert in_band or state.tap_pu in (reg.min_tap_pu, reg.max_tap_pu), state
+    diff = _differences_pu(mine.solution, truth)
+    assert max(diff.values()) <= TOL_PU
+
+
+def _two_bus_error_pu(source: str, tmp_path: Path) -> tuple[float, float]:
+    """(worst difference from OpenDSS, |V| at b2 in p.u.) of a source and a load at b2."""
+    script = (
+        "clear\nnew circuit.g basekv=12.47 pu=1.0 mvasc3=200 mvasc1=210\n"
+        "new line.l1 bus1=sourcebus bus2=b2 length=3 units=km\n"
+        "new load.l bus1=b2 kw=3000 kvar=1500 kv=12.47 model=1\n"
+        f"{source}\nset voltagebases=[12.47]\ncalcvoltagebases\nsolve\n"
+    )
+    path = tmp_path / "two_bus.dss"
+    path.write_text(script)
+    truth = opendss_solve(path, tmp_path / "run")
+    mine = solve_dss(read_dss(path))
+    return max(_differences_pu(mine, truth).values()), abs(mine.voltages()["b2.1"]) / truth.base_v["b2.1"]
+
+
+@pytest.mark.parametrize(
+    "pv",
+    [
+        "pmpp=500 kva=600 irradiance=0.8 pf=0.95",  # Q from PF
+        "pmpp=500 kva=450 irradiance=1 kvar=300",  # P cut back to the kVA rating
+        "pmpp=500 kva=600 irradiance=1 %pmpp=50 kvar=-200",  # P capped at %Pmpp
+        "pmpp=500 kva=600 irradiance=0.1",  # below the cut-in: off
+        "pmpp=500 kva=600 irradiance=1 vminpu=1.02",  # below its band: an admittance
+        "phases=1 bus1=b2.2 kv=7.2 pmpp=50 kva=60 irradiance=1 kvar=20",
+    ],
+)
+def test_pvsystem_equals_opendss(pv: str, tmp_path: Path) -> None:
+    """A PVSystem (model 1) feeding its panel's power within its ratings, by the generator's law."""
+    worst, _ = _two_bus_error_pu(f"new pvsystem.p1 bus1=b2 kv=12.47 {pv}", tmp_path)
+    assert worst <= TOL_PU
+
+
+_LOAD_BUSES = {
+    ("wye", 1): "b2.2 kv=7.2",
+    ("wye", 2): "b2.1.3 kv=12.47",
+    ("wye", 3): "b2 kv=12.47",
+    ("delta", 1): "b2.1.2 kv=12.47",
+    ("delta", 2): "b2.1.2.3 kv=12.47",
+    ("delta", 3): "b2 kv=12.47",
+}
+
+
+@pytest.mark.parametrize("model", range(1, 9))
+@pytest.mark.parametrize(("conn", "phases"), list(_LOAD_BUSES))
+@pytest.mark.parametrize("vminpu", [0.9, 0.995])  # in the band; on its ramp below vminpu
+def test_load_models_and_connections_equal_opendss(
+    model: int, conn: str, phases: int, vminpu: float, tmp_path: Path
+) -> None:
+    """Each OpenDSS load model on each connection (wye to the earth, 1-phase delta, open delta,
+    delta), its |V| on the base OpenDSS gives it, in its band and below it."""
+    zipv = " zipv=[0.3 0.3 0.4 0.2 0.3 0.5 0.6]" if model == 8 else ""
+    load = (
+        f"new load.x phases={phases} conn={conn} bus1={_LOAD_BUSES[conn, phases]} kw=900 kvar=400 "
+        f"model={model} vminpu={vminpu}{zipv}"
+    )
+    worst, v_b2 = _two_bus_error_pu(load, tmp_path)
+    assert worst <= TOL_PU
+    assert (v_b2 < vminpu) == (vminpu > 0.99)  # each case on the side of the band it means (at b2.1)
+
+
+_NODE_LISTS = st.lists(st.integers(1, 3), min_size=0, max_size=3)
+
+
+@settings(max_examples=12, deadline=None)
+@given(ends=st.tuples(_NODE_LISTS, _NODE_LISTS))
+def test_terminal_nodes_as_opendss_names_them(ends: tuple[list[int], list[int]], tmp_path_factory) -> None:  # type: ignore[no-untyped-def]
+    """A three-phase switch between buses that list any few nodes, a capacitor behind it: the nodes
+    named and their voltages equal OpenDSS's (the listed nodes replace the first of the defaults)."""
+    folder = tmp_path_factory.mktemp("nodes")
+    buses = ["b2" + "".join(f".{k}" for k in ends[0]), "b3" + "".join(f".{k}" for k in ends[1])]
+    script = (
+        "clear\nnew circuit.t basekv=12.47 mvasc3=2000 mvasc1=2100\n"
+        "new line.l1 bus1=sourcebus bus2=b2 length=1 units=km\n"
+        f"new line.sw bus1={buses[0]} bus2={buses[1]} switch=yes\n"
+        "new load.l bus1=b2.1.2.3 kw=500 kvar=200 kv=12.47\n"
+        "new capacitor.c bus1=b3.1.2.3 kvar=300 kv=12.47\n"
+        "set voltagebases=[12.47]\ncalcvoltagebases\nsolve\n"
+    )
+    path = folder / "nodes.dss"
+    path.write_text(script)
+    truth = opendss_solve(path, folder / "run")
+    mine = solve_dss(read_dss(path))
+    diff = _differences_pu(mine, truth)
+    # the switch's unlisted conductors may float: compare where round-off cannot move them
+    sensitivity = dict(zip(mine.network.nodes.names, _round_off_sensitivity_pu(mine), strict=True))
+    assert all(d <= TOL_PU for n, d in diff.items() if sensitivity[n] <= 1e-2 * TOL_PU)
+
+
+@pytest.mark.parametrize("vminpu", [0.8, 1.02])  # the generator in its band, then below it
+@pytest.mark.parametrize("conn", ["wye", "delta"])
+def test_generator_model_1_equals_opendss(vminpu: float, conn: str, tmp_path: Path) -> None:
+    """A generator feeding constant P, Q in its band and the admittance at vminpu below it."""
+    generator = f"new generator.g1 bus1=b2 kw=1200 kvar=300 kv=12.47 model=1 conn={conn} vminpu={vminpu} vmaxpu=1.1"
+    worst, v_b2 = _two_bus_error_pu(generator, tmp_path)
+    assert (v_b2 < vminpu) == (vminpu > 1.0)  # each case is on the side of the band it means
+    assert worst <= TOL_PU
+
+
+_HEAD = "clear\nnew circuit.r basekv=12.47\nnew line.l1 bus1=sourcebus bus2=b2 length=1 units=km\n"
+_WIRES = (
+    "new linespacing.s1 nconds=3 nphases=3 units=m x=[-1 0 1] h=[10 10 10]\n"
+    "new wiredata.w1 gmrac=0.01 radius=0.012 rac=0.3 runits=km gmrunits=m radunits=m\n"
+)
+_SPACED_LINE = "new line.l2 bus1=b2 bus2=b3 spacing=s1 wires=[w1 w1 w1] length=1 units=km\n"
+_XFMR = "new transformer.t1 phases=1 buses=[b2.1 b3.1] kvs=[7.2 7.2] kvas=[1000 1000]\n"
+
+
+@pytest.mark.parametrize(
+    ("lines", "cls", "name", "key"),
+    [
+        ("new generator.g1 bus1=b2 kw=100 model=3\n", "Generator", "g1", "Model"),
+        ("new pvsystem.p1 bus1=b2 pmpp=100 kva=100 model=2\n", "PVSystem", "p1", "Model"),
+        ("new capacitor.c1 bus1=b2 cuf=[5 5 5]\n", "Capacitor", "c1", "Cuf"),
+        (
+            _WIRES + "new line.l2 bus1=b2 bus2=b3 spacing=s1 wires=[w1 w1 w1] length=1 units=km\n",
+            "Line",
+            "l2",
+            "Spacing",
+        ),
+        ("new reactor.x1 bus1=b2 lmh=10\n", "Reactor", "x1", "LmH"),
+        (_XFMR + "new regcontrol.r1 transformer=t1 winding=2 vlimit=125\n", "RegControl", "r1", "VLimit"),
+    ],
+)
+def test_unmapped_objects_are_refused_by_name(lines: str, cls: str, name: str, key: str, tmp_path: Path) -> None:
+    """What the phase network does not model is a CaseError naming the file and line of the
+    object, its class, its name and the property (exit 2), never skipped."""
+    path = tmp_path / "refused.dss"
+    path.write_text(_HEAD + lines + "solve\n")
+    line_no = next(k for k, text in enumerate(path.read_text().splitlines(), 1) if f".{name} " in text)
+    with pytest.raises(CaseError) as caught:
+        solve_regulated(read_dss(path)) if cls == "RegControl" else solve_dss(read_dss(path))
+    error = caught.value
+    assert (error.file, error.table, error.row, error.key) == (f"{path}:{line_no}", cls, name, key)
