@@ -252,6 +252,14 @@ def main() -> None:
     help="Start of the iteration: the buses' v_start_pu/angle_start_deg (a MATPOWER file's VM, VA; flat where "
     "absent), a flat start, or the DC power flow's angles.",
 )
+@click.option(
+    "--vuf-limit",
+    "vuf_limit_pct",
+    type=POSITIVE,
+    default=defaults.VUF_LIMIT_PCT,
+    show_default=True,
+    help="OpenDSS scripts: warn where a bus's voltage unbalance factor |V2|/|V1| exceeds this, %.",
+)
 @_FORCE
 @_F_HZ
 @_report_errors
@@ -264,16 +272,27 @@ def solve(
     verbose: bool,
     enforce_q_lims: bool,
     init: str,
+    vuf_limit_pct: float,
     force: bool,
     f_hz: float | None,
 ) -> None:
-    """Newton-Raphson power flow of CASE (a YAML case or a MATPOWER .m file).
+    """Newton-Raphson power flow of CASE (a YAML case, a MATPOWER .m file or an OpenDSS .dss
+    script, solved in phase coordinates).
 
     Exit codes: 0 converged; 1 not converged (the worst equation named); 2 bad input;
     6 --out cannot be written.
 
     Example: mgflow solve cases/hierarchical_12bus.yaml --out run
     """
+    if case_path.suffix.lower() == ".dss":
+        balanced_only = {"--tol": tol != defaults.PF_TOL_PU, "--max-iter": max_iter != defaults.PF_MAX_ITER,
+                         "-v": verbose, "--enforce-q-lims": enforce_q_lims, "--init": init != defaults.PF_INIT,
+                         "--f-hz": f_hz is not None}  # fmt: skip
+        given = [name for name, set_ in balanced_only.items() if set_]
+        if given:
+            raise click.UsageError(f"{', '.join(given)}: for YAML and MATPOWER cases, not OpenDSS scripts")
+        _solve_feeder(case_path, as_json, out_dir, vuf_limit_pct, force)
+        return
     from mgflow.pf.solve import solve as plain_solve
     from mgflow.pf.solve import solve_with_q_limits
     from mgflow.report.files import write_files
@@ -311,6 +330,18 @@ def solve(
         raise
     result = replace(result, timings_s={"load": loaded - start, **result.timings_s})
     click.echo(result.to_json() if as_json else summary(result, str(case_path), case.base))
+    write_files(out, result.files)
+    _finish(out)
+
+
+def _solve_feeder(case_path: Path, as_json: bool, out_dir: Path | None, vuf_limit_pct: float, force: bool) -> None:
+    from mgflow.report.files import write_files
+    from mgflow.report.unbalanced_text import unbalanced_summary
+    from mgflow.unbalanced.feeder import solve_feeder
+
+    out = _output(out_dir, "--out", "solve", force)
+    result = solve_feeder(case_path, vuf_limit_pct)
+    click.echo(result.to_json() if as_json else unbalanced_summary(result, str(case_path)))
     write_files(out, result.files)
     _finish(out)
 

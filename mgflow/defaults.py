@@ -11,6 +11,8 @@ from typing import Final
 PF_TOL_PU: Final = 1e-8  # max |mismatch| of the power flow (solve, sweep)
 PF_MAX_ITER: Final = 30
 PF_INIT: Final = "file"  # the buses' start values, flat where absent
+# EN 50160: the ten-minute voltage unbalance factor stays below 2 % for 95 % of a week.
+VUF_LIMIT_PCT: Final = 2.0
 BATCH_WORKERS: Final = 1
 SIMULATE_INIT: Final = "pf"
 SIMULATE_DT_OUT_S: Final = 1e-3
