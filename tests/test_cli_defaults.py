@@ -26,6 +26,7 @@ from mgflow.pf.solve import solve  # solve_with_q_limits passes its options to s
 from mgflow.scan.run import scan
 from mgflow.studies.batch import run_batch
 from mgflow.studies.sweep_study import parse_lambdas, run_sweep_study
+from mgflow.unbalanced.feeder import solve_feeder
 
 
 def _identity(value: Any) -> Any:
@@ -46,6 +47,7 @@ STANDS_FOR: dict[tuple[str, str], list[tuple[Callable[..., Any], str, Callable[[
     ("solve", "tol"): [(solve, "tol", _identity)],
     ("solve", "max_iter"): [(solve, "max_iter", _identity)],
     ("solve", "init"): [(solve, "init", _identity)],
+    ("solve", "vuf_limit_pct"): [(solve_feeder, "vuf_limit_pct", _identity)],
     ("sweep", "tol"): [(run_sweep_study, "tol", _identity)],
     ("sweep", "max_points"): [(parse_lambdas, "max_points", _identity)],
     ("batch", "workers"): [(run_batch, "workers", _identity)],
