@@ -212,6 +212,17 @@ def test_load_models_and_connections_equal_opendss(
     assert (v_b2 < vminpu) == (vminpu > 0.99)  # each case on the side of the band it means (at b2.1)
 
 
+@pytest.mark.parametrize("model", range(1, 9))
+@pytest.mark.parametrize("status", ["variable", "fixed"])
+def test_load_multiplier_scales_as_opendss(model: int, status: str, tmp_path: Path) -> None:
+    """``Set loadmult``: a variable load's rated powers scaled (models 6 and 7: P alone, their Q
+    is the rated kvar's), a fixed one's not."""
+    zipv = " zipv=[0.3 0.3 0.4 0.2 0.3 0.5 0.6]" if model == 8 else ""
+    load = f"new load.x bus1=b2 kw=2000 kvar=900 kv=12.47 model={model} status={status}{zipv}\nset loadmult=0.7"
+    worst, _ = _two_bus_error_pu(load, tmp_path)
+    assert worst <= TOL_PU
+
+
 _NODE_LISTS = st.lists(st.integers(1, 3), min_size=0, max_size=3)
 
 

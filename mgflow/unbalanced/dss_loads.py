@@ -5,7 +5,7 @@ A load of n phases is n units, each drawing its model's law (``OPENDSS_LOAD_KIND
 conductor (the earth unless its bus names one), kV / sqrt 3 for 2 or 3 phases and kV for one;
 delta, conductor i to i + 1 (the ring closed for 3 phases), kV line to line. Its rated powers
 (kW, and kvar or PF, whichever the script set last; kVA with PF) are split evenly, scaled by the
-circuit's ``loadmult`` unless its status is fixed.
+circuit's ``loadmult`` unless its status is fixed (models 6 and 7: their P only).
 
 A Generator of model 1 feeds constant P and Q inside vminpu < v <= vmaxpu and is the admittance
 of that power at vminpu (below) or vmaxpu (above), with no vlowpu ramp (Generator.pas,
@@ -42,6 +42,9 @@ from mgflow.unbalanced.newton import LoadGroup
 _PARAMETER_PROPS = {"vminpu": "VMinpu", "vmaxpu": "VMaxpu", "vlowpu": "VLowpu", "cvrwatts": "CVRWatts"}
 _PARAMETER_PROPS["cvrvars"] = "CVRVars"
 _ZIPV = ("zipv_z_p", "zipv_i_p", "zipv_p_p", "zipv_z_q", "zipv_i_q", "zipv_p_q", "zipv_vcutoff_pu")
+# Models whose Q is the rated kvar's whatever the load multiplier (Load.pas: DoFixedQ, DoFixedQZ
+# take varBase, unscaled; their P scales).
+_FIXED_Q_MODELS = (6, 7)
 _PARAMETER_DEFAULTS = {"vminpu": 0.95, "vmaxpu": 1.05, "vlowpu": 0.5, "cvrwatts": 1.0, "cvrvars": 2.0}
 
 
@@ -139,9 +142,10 @@ def load_units(obj: DssObject, circuit: DssCircuit, nodes: Nodes) -> list[Unit]:
     n, conn = integer(obj, "Phases"), text(obj, "Conn", "wye")
     kw, kvar = _powers_kw(obj)
     mult = 1.0 if text(obj, "Status", "variable").lower().startswith("f") else _loadmult(circuit)
+    q_mult = 1.0 if model in _FIXED_Q_MODELS else mult
     v_base, parameters = unit_voltage_v(real(obj, "kV"), n, conn), _load_parameters(obj, kind)
     return [
-        Unit(kind, f, t, v_base, kw * 1000.0 * mult / n, kvar * 1000.0 * mult / n, parameters)
+        Unit(kind, f, t, v_base, kw * 1000.0 * mult / n, kvar * 1000.0 * q_mult / n, parameters)
         for f, t in _unit_ends(obj, nodes, n, conn)
     ]
 
