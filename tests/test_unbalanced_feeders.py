@@ -73,11 +73,10 @@ def _stamp_of(cls: str, circuit: DssCircuit, name: str, nodes: Nodes) -> Stamp |
     return build[cls](obj, circuit, nodes)
 
 
-@pytest.mark.parametrize("feeder", [*FEEDERS, "8500-Node/Master.dss"])
-def test_every_element_yprim_and_nodes_equal_opendss(feeder: str, tmp_path: Path) -> None:
-    """Each Vsource, Line, Transformer, Capacitor and Reactor: its Yprim equals OpenDSS's
-    CktElement.Yprim to 1e-9 of its largest entry, on the nodes OpenDSS connects it to."""
-    script = CASES / feeder
+def _check_every_element(script: Path, tmp_path: Path) -> int:
+    """Each enabled Vsource, Line, Transformer, Capacitor and Reactor of the script at its first
+    Solve: its Yprim equals OpenDSS's CktElement.Yprim to 1e-9 of its largest entry, on the nodes
+    OpenDSS connects it to. Returns how many were checked."""
     dss = engine()
     run_until_solve(dss, windows_copy(script.parent, tmp_path) / script.name)
     dss.ActiveCircuit.Solution.BuildYMatrix(1, 0)
@@ -85,11 +84,9 @@ def test_every_element_yprim_and_nodes_equal_opendss(feeder: str, tmp_path: Path
     checked = 0
     for full_name in dss.ActiveCircuit.AllElementNames:
         cls, _, name = full_name.partition(".")
-        if cls not in ("Vsource", "Line", "Transformer", "Capacitor", "Reactor"):
-            continue
         dss.ActiveCircuit.SetActiveElement(full_name)
         element = dss.ActiveCircuit.ActiveCktElement
-        if not element.Enabled:
+        if cls not in ("Vsource", "Line", "Transformer", "Capacitor", "Reactor") or not element.Enabled:
             continue
         stamp = _stamp_of(cls, circuit, name, nodes)
         assert stamp is not None, full_name
@@ -101,7 +98,62 @@ def test_every_element_yprim_and_nodes_equal_opendss(feeder: str, tmp_path: Path
         named = [f"{bus}.{k}" for bus, k in zip(ends, element.NodeOrder, strict=True) if k != 0]
         assert [nodes.names[k] for k in stamp.nodes if k >= 0] == named, full_name
         checked += 1
-    assert checked > 0
+    return checked
+
+
+@pytest.mark.parametrize("feeder", [*FEEDERS, "8500-Node/Master.dss"])
+def test_every_element_yprim_and_nodes_equal_opendss(feeder: str, tmp_path: Path) -> None:
+    assert _check_every_element(CASES / feeder, tmp_path) > 0
+
+
+# Elements the feeders use little or not at all, each form of their data.
+_ELEMENTS = """clear
+new circuit.e basekv=12.47 isc3=8000 isc1=7000
+new linecode.mi3 nphases=3 r1=0.3 x1=0.6 r0=0.7 x0=1.9 c1=12 c0=5 units=mi
+new linecode.b4 nphases=4 rmatrix=[0.3 | 0.1 0.3 | 0.1 0.1 0.3 | 0.1 0.1 0.1 0.5] units=km
+~ xmatrix=[0.8 | 0.3 0.8 | 0.3 0.3 0.8 | 0.3 0.3 0.3 0.9] cmatrix=[9 | -2 9 | -2 -2 9 | -1 -1 -1 8] kron=yes
+new linecode.bseq nphases=3 r1=0.1 x1=0.3 r0=0.4 x0=1.1 b1=3.2 b0=1.4 units=kft
+new line.a bus1=sourcebus bus2=b2 linecode=mi3 length=2000 units=ft
+new line.b bus1=b2 bus2=b3 units=km linecode=b4 length=0.4
+new line.c bus1=b3 bus2=b4 linecode=bseq length=1.5 units=km
+new line.d bus1=b4.1 bus2=b5.1 phases=1 r1=0.2 x1=0.4 c1=3 length=2
+new line.e bus1=b4 bus2=b6 rmatrix=[0.2 | 0.05 0.2 | 0.05 0.05 0.2] xmatrix=[0.6 | 0.2 0.6 | 0.2 0.2 0.6] length=0.7
+new line.f bus1=b6 bus2=b7 switch=yes
+new transformer.dy phases=3 windings=2 buses=[b7 b8] conns=[delta wye] kvs=[12.47 0.48] kvas=[500 500]
+~ %rs=[0.6 0.6] xhl=5 %noloadloss=0.2 %imag=0.5 taps=[1.0125 0.975]
+new transformer.yd phases=3 windings=2 buses=[b7 b9] conns=[wye delta] kvs=[12.47 4.16] kvas=[800 800] xhl=6
+~ leadlag=lead wdg=1 rneut=5 xneut=2
+new transformer.t3 phases=3 windings=3 buses=[b7 b10 b11] conns=[wye wye delta] kvs=[12.47 4.16 0.48]
+~ kvas=[1000 600 400] %rs=[0.4 0.5 0.6] xhl=7 xht=9 xlt=4
+new transformer.ct phases=1 windings=3 buses=[b7.2 b12.1.0 b12.0.2] kvs=[7.2 0.12 0.12] kvas=[50 50 50]
+~ %loadloss=1.2 xhl=2.04 xht=2.04 xlt=1.36
+new xfmrcode.c1 phases=3 windings=2 conns=[wye wye] kvs=[12.47 4.16] kvas=[300 300] xhl=4 %rs=[0.7 0.7]
+new transformer.bycode buses=[b7 b13] xfmrcode=c1
+new capacitor.cw bus1=b7 kvar=600 kv=12.47
+new capacitor.cd bus1=b8 kvar=[100 150] kv=0.48 conn=delta states=[1 0]
+new capacitor.c1 bus1=b10.3 phases=1 kvar=50 kv=2.4
+new capacitor.cdd bus1=b10.1.2 phases=1 kvar=60 kv=4.16 conn=delta
+new reactor.rk bus1=b9 kvar=300 kv=4.16
+new reactor.rx bus1=b10 bus2=b14 x=1.5 r=0.2
+new reactor.rz bus1=b11 z1=[0.1 0.4] z0=[0.3 1.2]
+new reactor.rd bus1=b13 kvar=200 kv=4.16 conn=delta
+set voltagebases=[12.47 4.16 0.48 0.208]
+calcvoltagebases
+solve
+"""
+
+
+def test_every_element_form_equals_opendss(tmp_path: Path) -> None:
+    """Linecodes in miles on a line in feet, Kron-reduced four-wire codes, B1/B0, lines by their
+    own sequence data or matrices, switches; Dy, Yd (lead, neutral impedance), three-winding and
+    centre-tapped transformers, %loadloss, taps, XfmrCode; capacitors wye, delta, stepped,
+    one-phase; reactors by kvar, R+jX, sequence data and delta: each Yprim and its nodes as OpenDSS's,
+    and the node voltages."""
+    path = tmp_path / "elements.dss"
+    path.write_text(_ELEMENTS)
+    assert _check_every_element(path, tmp_path / "run") == 20  # the source, 6 lines, 5 transformers, 4 + 4 shunts
+    truth = opendss_solve(path, tmp_path / "solve")
+    assert max(_differences_pu(solve_dss(read_dss(path)), truth).values()) <= TOL_PU
 
 
 def _round_off_sensitivity_pu(mine: DssSolution) -> np.ndarray:
