@@ -275,6 +275,28 @@ def test_load_multiplier_scales_as_opendss(model: int, status: str, tmp_path: Pa
     assert worst <= TOL_PU
 
 
+_POWER_SPECS = [
+    "kw=900 pf=-0.9",
+    "kw=900 kvar=300 pf=0.8",
+    "kw=900 pf=0.8 kvar=300",
+    "kvar=300 kw=900",
+    "kvar=300 pf=0.8 kw=900",
+    "kw=900 kva=1000 pf=0.85",
+    "kva=1000 pf=0.85 kw=500",
+    "kw=900 kvar=300 kva=800",
+    "kva=800 kvar=300",
+]
+
+
+@pytest.mark.parametrize("spec", _POWER_SPECS)
+@pytest.mark.parametrize("cls", ["load", "generator"])
+def test_rated_powers_resolve_as_opendss(cls: str, spec: str, tmp_path: Path) -> None:
+    """kW, kvar, PF and kVA in any order: a load's last of kW, kvar, kVA decides; a generator's
+    kvar sets its PF, which its kW keeps (the powers OpenDSS then draws or feeds)."""
+    worst, _ = _two_bus_error_pu(f"new {cls}.x bus1=b2 kv=12.47 {spec}", tmp_path)
+    assert worst <= TOL_PU
+
+
 _NODE_LISTS = st.lists(st.integers(1, 3), min_size=0, max_size=3)
 
 

@@ -4,7 +4,7 @@ A load of n phases is n units, each drawing its model's law (``OPENDSS_LOAD_KIND
 |V| across it on the load's own base (Load.pas's VBase): wye, phase i to the load's neutral
 conductor (the earth unless its bus names one), kV / sqrt 3 for 2 or 3 phases and kV for one;
 delta, conductor i to i + 1 (the ring closed for 3 phases), kV line to line. Its rated powers
-(kW, and kvar or PF, whichever the script set last; kVA with PF) are split evenly, scaled by the
+(kW with PF, kW with kvar or kVA with PF: the last of kW, kvar, kVA set decides) are split evenly, scaled by the
 circuit's ``loadmult`` unless its status is fixed (models 6 and 7: their P only).
 
 A Generator of model 1 feeds constant P and Q inside vminpu < v <= vmaxpu and is the admittance
@@ -95,18 +95,37 @@ class Unit:
     parameters: tuple[float, ...]
 
 
-def _powers_kw(obj: DssObject) -> tuple[float, float]:
-    """(kW, kvar) as OpenDSS resolves them: kVA with PF where kVA was set after kW, else kW with
-    kvar or PF, whichever was set last (a negative PF: leading, kvar < 0)."""
+def _kvar_of_pf(kw: float, pf: float) -> float:
+    """kW tan(acos |PF|), negative for a negative (leading) PF."""
+    return math.copysign(kw * math.sqrt(max(1.0 / (pf * pf) - 1.0, 0.0)), pf) if pf != 0.0 else 0.0
+
+
+def _load_powers_kw(obj: DssObject) -> tuple[float, float]:
+    """A load's (kW, kvar) as DSS C-API 0.14's Load.pas resolves them: the last of kW, kvar and
+    kVA the script set decides (LoadSpecType): kW with PF, kW with kvar, or kVA with PF."""
     pf = real(obj, "PF", 0.88)
-    kvar_of_pf = math.copysign(math.sqrt(max(1.0 / (pf * pf) - 1.0, 0.0)), pf) if pf != 0.0 else 0.0
-    if "kVA" in obj.props and last_set(obj, ("kW", "kVA")) == "kVA":
+    spec = last_set(obj, ("kW", "kvar", "kVA"))
+    if spec == "kVA":
         kw = real(obj, "kVA") * abs(pf)
-        return kw, kw * kvar_of_pf
+        return kw, _kvar_of_pf(kw, pf)
     kw = real(obj, "kW")
-    if last_set(obj, ("kvar", "PF")) == "kvar":
-        return kw, real(obj, "kvar")
-    return kw, kw * kvar_of_pf
+    return (kw, real(obj, "kvar")) if spec == "kvar" else (kw, _kvar_of_pf(kw, pf))
+
+
+def _generator_powers_kw(obj: DssObject) -> tuple[float, float]:
+    """A generator's (kW, kvar) as Generator.pas resolves them, in the order they were set: kvar
+    sets the PF of the kW at that moment, kW keeps the PF, PF sets it; kVA does not enter."""
+    kw, pf = 1000.0, 0.88  # Generator.pas's defaults
+    for prop in obj.props:
+        if prop == "kW":
+            kw = real(obj, "kW")
+        elif prop == "PF":
+            pf = real(obj, "PF")
+        elif prop == "kvar":
+            kvar = real(obj, "kvar")
+            s = math.hypot(kw, kvar)
+            pf = math.copysign(kw / s, kvar) if s > 0.0 else 1.0
+    return kw, _kvar_of_pf(kw, pf)
 
 
 def _unit_ends(obj: DssObject, nodes: Nodes, n: int, conn: str) -> list[tuple[int, int]]:
@@ -140,7 +159,7 @@ def load_units(obj: DssObject, circuit: DssCircuit, nodes: Nodes) -> list[Unit]:
     if kind is None:
         raise unmapped(obj, f"load model {model} is not one of OpenDSS's 1-8", "Model")
     n, conn = integer(obj, "Phases"), text(obj, "Conn", "wye")
-    kw, kvar = _powers_kw(obj)
+    kw, kvar = _load_powers_kw(obj)
     mult = 1.0 if text(obj, "Status", "variable").lower().startswith("f") else _loadmult(circuit)
     q_mult = 1.0 if model in _FIXED_Q_MODELS else mult
     v_base, parameters = unit_voltage_v(real(obj, "kV"), n, conn), _load_parameters(obj, kind)
@@ -155,7 +174,7 @@ def generator_units(obj: DssObject, circuit: DssCircuit, nodes: Nodes) -> list[U
     if model != 1:
         raise unmapped(obj, f"generator model {model} (only model 1, constant P, Q, is mapped)", "Model")
     n, conn = integer(obj, "Phases"), text(obj, "Conn", "wye")
-    kw, kvar = _powers_kw(obj)
+    kw, kvar = _generator_powers_kw(obj)
     v_base = unit_voltage_v(real(obj, "kV"), n, conn)
     band = (real(obj, "VMinpu", 0.90), real(obj, "VMaxpu", 1.10))
     return [
@@ -172,11 +191,8 @@ def _pv_powers_kw(obj: DssObject) -> tuple[float, float]:
     kw = min(real(obj, "Pmpp") * real(obj, "Irradiance"), real(obj, "Pmpp") * real(obj, "%Pmpp", 100.0) / 100.0)
     if kw < real(obj, "%CutIn", 20.0) / 100.0 * kva:
         return 0.0, 0.0
-    if last_set(obj, ("kvar", "PF")) == "kvar":
-        kvar = real(obj, "kvar")
-    else:
-        pf = real(obj, "PF")
-        kvar = math.copysign(kw * math.sqrt(max(1.0 / (pf * pf) - 1.0, 0.0)), pf)
+    by_kvar = last_set(obj, ("kvar", "PF")) == "kvar"
+    kvar = real(obj, "kvar") if by_kvar else _kvar_of_pf(kw, real(obj, "PF"))
     kvar_max = real(obj, "kvarMax", kva)
     kvar = max(min(kvar, kvar_max), -kvar_max)
     if kw * kw + kvar * kvar > kva * kva:
