@@ -275,6 +275,31 @@ def test_load_multiplier_scales_as_opendss(model: int, status: str, tmp_path: Pa
     assert worst <= TOL_PU
 
 
+@pytest.mark.parametrize(
+    "source",
+    [
+        "basekv=12.47 pu=1.03 angle=15 mvasc3=150 mvasc1=120 x1r1=6 x0r0=2",
+        "basekv=12.47 isc3=5000 isc1=4000",
+        "basekv=12.47 r1=0.2 x1=1.1 r0=0.5 x0=3.3",
+        "basekv=12.47 z1=[0.2 1.1] z0=[0.5 3.3] z2=[0.25 1.0]",
+        "basekv=12.47 puz1=[0.01 0.06] puz0=[0.03 0.15] basemva=50",
+    ],
+)
+def test_vsource_forms_equal_opendss(source: str, tmp_path: Path) -> None:
+    """The circuit's source by short-circuit powers, currents, ohms (Z2 apart) or per unit, and
+    a second Vsource behind a line: Yprims, nodes and node voltages as OpenDSS's."""
+    path = tmp_path / "sources.dss"
+    path.write_text(
+        f"clear\nnew circuit.s {source}\nnew line.l1 bus1=sourcebus bus2=b2 length=2 units=km\n"
+        "new vsource.v2 bus1=b3 basekv=12.47 pu=0.98 angle=-5 mvasc3=80 mvasc1=60\n"
+        "new line.l2 bus1=b2 bus2=b3 length=4 units=km\nnew load.x bus1=b2 kw=2000 kvar=800 kv=12.47\n"
+        "set voltagebases=[12.47]\ncalcvoltagebases\nsolve\n"
+    )
+    assert _check_every_element(path, tmp_path / "run") == 4
+    truth = opendss_solve(path, tmp_path / "solve")
+    assert max(_differences_pu(solve_dss(read_dss(path)), truth).values()) <= TOL_PU
+
+
 _POWER_SPECS = [
     "kw=900 pf=-0.9",
     "kw=900 kvar=300 pf=0.8",
