@@ -300,6 +300,42 @@ def test_vsource_forms_equal_opendss(source: str, tmp_path: Path) -> None:
     assert max(_differences_pu(solve_dss(read_dss(path)), truth).values()) <= TOL_PU
 
 
+_GEOMETRY = """clear
+new circuit.g basekv=12.47
+new wiredata.ph runits=mi rac=0.306 gmrunits=ft gmrac=0.0244 radunits=in diam=0.721
+new wiredata.nt rdc=0.5 runits=km gmrunits=cm radius=0.4 radunits=cm
+new linegeometry.kept nconds=4 nphases=3 reduce=no
+~ cond=1 wire=ph units=ft x=-4 h=28
+~ cond=2 wire=ph units=ft x=-1.5 h=28
+~ cond=3 wire=ph units=ft x=3 h=28
+~ cond=4 wire=nt units=m x=0 h=7.3
+new linegeometry.reduced nconds=4 nphases=3 reduce=yes
+~ cond=1 wire=ph units=ft x=-4 h=28
+~ cond=2 wire=ph units=ft x=-1.5 h=28
+~ cond=3 wire=ph units=ft x=3 h=28
+~ cond=4 wire=nt units=ft x=0 h=24
+new line.g1 bus1=sourcebus.1.2.3.4 bus2=b2.1.2.3.4 geometry=kept length=0.6 units=km earthmodel={model}
+new line.g2 bus1=sourcebus bus2=b3 geometry=reduced length=1800 units=ft earthmodel={model}
+new reactor.gn bus1=b2.4 phases=1 x=0.5 r=0.1
+new load.x bus1=b2.1.2.3.4 kw=1500 kvar=500 kv=12.47
+new load.y bus1=b3 kw=900 kvar=300 kv=12.47
+set voltagebases=[12.47]
+calcvoltagebases
+solve
+"""
+
+
+@pytest.mark.parametrize("model", ["carson", "fullcarson", "deri"])
+def test_geometry_lines_equal_opendss(model: str, tmp_path: Path) -> None:
+    """Lines by geometry and wire data in mixed units, the neutral kept as a fourth conductor (a
+    wye load on it, grounded through a reactor) or Kron-reduced, under each earth model."""
+    path = tmp_path / "geometry.dss"
+    path.write_text(_GEOMETRY.format(model=model))
+    assert _check_every_element(path, tmp_path / "run") == 4
+    truth = opendss_solve(path, tmp_path / "solve")
+    assert max(_differences_pu(solve_dss(read_dss(path)), truth).values()) <= TOL_PU
+
+
 _POWER_SPECS = [
     "kw=900 pf=-0.9",
     "kw=900 kvar=300 pf=0.8",
