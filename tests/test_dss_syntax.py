@@ -11,8 +11,11 @@ from pathlib import Path
 
 import pytest
 from dss_opendss import engine, run_until_solve
+from hypothesis import assume, given, settings
+from hypothesis import strategies as st
 
 from mgflow.dss import BusSpec, DssCircuit, read_dss
+from mgflow.dss.classes import CLASSES
 
 
 def both(tmp_path: Path, text: str, name: str = "case.dss"):
@@ -55,14 +58,16 @@ def test_inline_rpn_math_equals_opendss_and_its_closed_form(tmp_path):
     circuit, DSS = both(
         tmp_path,
         HEAD + "New Line.l bus1=a bus2=b length=(8 1000 /) r1=(2 sqrt) x1=(3 4 ^) c1=(30 sin 1 +) "
-        "r0=(1 2 swap -) x0=(2 inv pi *) c0=(100 log10 1 exp ln +)\n",
+        "r0=(1 2 swap -) x0=(2 inv pi *) c0=(100 log10 1 exp ln +) rg=(45 tan)\n",
     )
     line = circuit.get("Line", "l")
     expected = {"Length": 0.008, "R1": math.sqrt(2), "X1": 81.0, "R0": 1.0, "X0": math.pi / 2, "C0": 3.0}
     for prop, value in expected.items():
         assert line.props[prop] == pytest.approx(value, rel=1e-15)
-    assert line.props["C1"] == pytest.approx(1.5, rel=1e-10)  # OpenDSS's degree uses pi rounded to 12 digits
-    for prop in [*expected, "C1"]:
+    # OpenDSS's degree uses pi rounded to 12 digits
+    assert line.props["C1"] == pytest.approx(1.5, rel=1e-10)
+    assert line.props["Rg"] == pytest.approx(1.0, rel=1e-10)
+    for prop in [*expected, "C1", "Rg"]:
         assert line.props[prop] == pytest.approx(number(DSS, "Line.l", prop), rel=1e-14)
 
 
@@ -112,6 +117,7 @@ def test_positional_values_follow_the_class_property_order(tmp_path):
     meter = circuit.get("EnergyMeter", "m")
     assert meter.props["Element"].lower() == theirs(DSS, "EnergyMeter.m", "Element").lower()
     assert meter.props["Terminal"] == number(DSS, "EnergyMeter.m", "Terminal") == 1
+    assert circuit.find(meter.props["Element"]) is line  # class.name, any case
     source = circuit.vsource
     assert source.props["MVASC1"] == number(DSS, "Vsource.source", "MVASC1") == 21000.0
     load = circuit.get("Load", "x")
@@ -244,6 +250,21 @@ def test_redirect_and_compile_find_files_relative_with_backslashes_and_any_case(
     assert read_dss(script).get("LineCode", "c").props["R1"] == number(DSS, "LineCode.c", "R1")
 
 
+def test_compile_moves_the_current_folder_and_redirect_returns(tmp_path):
+    sub = tmp_path / "sub"
+    sub.mkdir()
+    (sub / "a.dss").write_text("New Linecode.a nphases=1\nRedirect deeper/c.dss\nNew Linecode.a2 nphases=1\n")
+    (sub / "deeper").mkdir()
+    (sub / "deeper" / "c.dss").write_text("New Linecode.c nphases=1\n")
+    (sub / "b.dss").write_text("New Linecode.b nphases=2\n")
+    (tmp_path / "b.dss").write_text("New Linecode.wrong nphases=3\n")
+    # After the Compile, "b.dss" is sub/b.dss (OpenDSS stays in the compiled file's folder).
+    circuit, DSS = both(tmp_path, HEAD + "Compile sub/a.dss\nRedirect b.dss\n")
+    assert names(circuit, "LineCode") == {"a", "a2", "b", "c"}
+    DSS.ActiveCircuit.SetActiveClass("LineCode")
+    assert {n.lower() for n in DSS.ActiveClass.AllNames} == names(circuit, "LineCode")
+
+
 def test_property_reference_and_the_first_solve_ends_the_circuit(tmp_path):
     script = tmp_path / "case.dss"
     script.write_text(
@@ -264,3 +285,65 @@ def test_the_reader_stays_off_the_solve_import_path():
     code = "import sys, mgflow.cli; print('mgflow.dss' in sys.modules)"
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     assert out.stdout.strip() == "False"
+
+
+_NUMBERS = st.sampled_from(["0.5", "2", "3", "1e1", "-4", ".25", "7.5"])
+_ARITHMETIC = st.sampled_from(["+", "-", "*", "/", "^", "sqr", "sqrt", "inv", "pi", "ln", "log10", "exp"])
+_STACK = st.sampled_from(["swap", "rollup", "rolldn"])
+# Trigonometry only on modest numbers: OpenDSS's runs in the x87's extended precision, whose
+# digits differ from IEEE double's where the problem is ill-conditioned (tan near 90 degrees,
+# sin of exp(30) degrees); the closed-form test covers tan.
+_TRIG = st.sampled_from(["+", "-", "*", "sin", "cos", "asin", "acos", "atan", "atan2"])
+_RPN_LINES = st.one_of(
+    st.lists(st.one_of(_NUMBERS, _ARITHMETIC, _STACK), min_size=1, max_size=8),
+    st.lists(st.one_of(_NUMBERS, _TRIG, _STACK), min_size=1, max_size=6),
+)
+
+
+@settings(max_examples=150, deadline=None)
+@given(items=_RPN_LINES, quote=st.sampled_from(["()", '""', "''"]))
+def test_random_rpn_equals_opendss(tmp_path_factory, items, quote):
+    """Any RPN line OpenDSS evaluates to a finite number, mgflow evaluates to the same number."""
+    tmp = tmp_path_factory.mktemp("rpn")
+    expression = quote[0] + " ".join(items) + quote[1]
+    script = tmp / "rpn.dss"
+    script.write_text(HEAD + f"New Line.l bus1=a bus2=b length={expression}\n")
+    DSS = engine()
+    run_until_solve(DSS, script)
+    text = theirs(DSS, "Line.l", "Length")
+    assume(text != "----")  # OpenDSS's word for a value it cannot show (0/0)
+    value = float(text)
+    assume(math.isfinite(value))
+    # Round-off only: OpenDSS's trigonometry runs in the x87's extended precision, so a result
+    # that cancels to ~1e-16 (tan of 180 degrees) differs in its last digits.
+    assert read_dss(script).get("Line", "l").props["Length"] == pytest.approx(value, rel=1e-12, abs=1e-12)
+
+
+_ABBREVIABLE = [
+    (cls, prop)
+    for cls in ("Line", "LineCode", "Load", "Generator", "Vsource", "Capacitor", "Reactor")
+    for prop in CLASSES[cls.lower()].props
+    if CLASSES[cls.lower()].kinds[prop] == "real" and prop not in ("BaseFreq",)
+]
+
+
+@settings(max_examples=60, deadline=None)
+@given(target=st.sampled_from(_ABBREVIABLE), cut=st.integers(1, 12))
+def test_random_property_prefixes_resolve_as_opendss_resolves_them(tmp_path_factory, target, cut):
+    """A property written as any prefix of its name lands where OpenDSS puts it."""
+    cls, prop = target
+    prefix = prop[:cut]
+    spec = CLASSES[cls.lower()]
+    resolved = spec.resolve(prefix)
+    assume(spec.kinds[resolved] == "real")
+    # A source's short-circuit level of 0.375 MVA (or kA) leaves OpenDSS no real R0: it refuses it.
+    assume((cls, resolved) not in {("Vsource", p) for p in ("MVASC3", "MVASC1", "Isc3", "Isc1")})
+    tmp = tmp_path_factory.mktemp("abbrev")
+    script = tmp / "abbrev.dss"
+    name = "source" if cls == "Vsource" else "x"
+    verb = "Edit" if cls == "Vsource" else "New"
+    script.write_text(HEAD + f"{verb} {cls}.{name} {prefix}=0.375\n")
+    DSS = engine()
+    run_until_solve(DSS, script)
+    assert read_dss(script).get(cls, name).props[resolved] == 0.375
+    assert number(DSS, f"{cls}.{name}", resolved) == 0.375, (prefix, resolved)
