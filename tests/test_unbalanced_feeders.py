@@ -73,11 +73,10 @@ def _stamp_of(cls: str, circuit: DssCircuit, name: str, nodes: Nodes) -> Stamp |
     return build[cls](obj, circuit, nodes)
 
 
-@pytest.mark.parametrize("feeder", [*FEEDERS, "8500-Node/Master.dss"])
-def test_every_element_yprim_and_nodes_equal_opendss(feeder: str, tmp_path: Path) -> None:
-    """Each Vsource, Line, Transformer, Capacitor and Reactor: its Yprim equals OpenDSS's
-    CktElement.Yprim to 1e-9 of its largest entry, on the nodes OpenDSS connects it to."""
-    script = CASES / feeder
+def _check_every_element(script: Path, tmp_path: Path) -> int:
+    """Each enabled Vsource, Line, Transformer, Capacitor and Reactor of the script at its first
+    Solve: its Yprim equals OpenDSS's CktElement.Yprim to 1e-9 of its largest entry, on the nodes
+    OpenDSS connects it to. Returns how many were checked."""
     dss = engine()
     run_until_solve(dss, windows_copy(script.parent, tmp_path) / script.name)
     dss.ActiveCircuit.Solution.BuildYMatrix(1, 0)
@@ -85,11 +84,9 @@ def test_every_element_yprim_and_nodes_equal_opendss(feeder: str, tmp_path: Path
     checked = 0
     for full_name in dss.ActiveCircuit.AllElementNames:
         cls, _, name = full_name.partition(".")
-        if cls not in ("Vsource", "Line", "Transformer", "Capacitor", "Reactor"):
-            continue
         dss.ActiveCircuit.SetActiveElement(full_name)
         element = dss.ActiveCircuit.ActiveCktElement
-        if not element.Enabled:
+        if cls not in ("Vsource", "Line", "Transformer", "Capacitor", "Reactor") or not element.Enabled:
             continue
         stamp = _stamp_of(cls, circuit, name, nodes)
         assert stamp is not None, full_name
@@ -101,7 +98,62 @@ def test_every_element_yprim_and_nodes_equal_opendss(feeder: str, tmp_path: Path
         named = [f"{bus}.{k}" for bus, k in zip(ends, element.NodeOrder, strict=True) if k != 0]
         assert [nodes.names[k] for k in stamp.nodes if k >= 0] == named, full_name
         checked += 1
-    assert checked > 0
+    return checked
+
+
+@pytest.mark.parametrize("feeder", [*FEEDERS, "8500-Node/Master.dss"])
+def test_every_element_yprim_and_nodes_equal_opendss(feeder: str, tmp_path: Path) -> None:
+    assert _check_every_element(CASES / feeder, tmp_path) > 0
+
+
+# Elements the feeders use little or not at all, each form of their data.
+_ELEMENTS = """clear
+new circuit.e basekv=12.47 isc3=8000 isc1=7000
+new linecode.mi3 nphases=3 r1=0.3 x1=0.6 r0=0.7 x0=1.9 c1=12 c0=5 units=mi
+new linecode.b4 nphases=4 rmatrix=[0.3 | 0.1 0.3 | 0.1 0.1 0.3 | 0.1 0.1 0.1 0.5] units=km
+~ xmatrix=[0.8 | 0.3 0.8 | 0.3 0.3 0.8 | 0.3 0.3 0.3 0.9] cmatrix=[9 | -2 9 | -2 -2 9 | -1 -1 -1 8] kron=yes
+new linecode.bseq nphases=3 r1=0.1 x1=0.3 r0=0.4 x0=1.1 b1=3.2 b0=1.4 units=kft
+new line.a bus1=sourcebus bus2=b2 linecode=mi3 length=2000 units=ft
+new line.b bus1=b2 bus2=b3 units=km linecode=b4 length=0.4
+new line.c bus1=b3 bus2=b4 linecode=bseq length=1.5 units=km
+new line.d bus1=b4.1 bus2=b5.1 phases=1 r1=0.2 x1=0.4 c1=3 length=2
+new line.e bus1=b4 bus2=b6 rmatrix=[0.2 | 0.05 0.2 | 0.05 0.05 0.2] xmatrix=[0.6 | 0.2 0.6 | 0.2 0.2 0.6] length=0.7
+new line.f bus1=b6 bus2=b7 switch=yes
+new transformer.dy phases=3 windings=2 buses=[b7 b8] conns=[delta wye] kvs=[12.47 0.48] kvas=[500 500]
+~ %rs=[0.6 0.6] xhl=5 %noloadloss=0.2 %imag=0.5 taps=[1.0125 0.975]
+new transformer.yd phases=3 windings=2 buses=[b7 b9] conns=[wye delta] kvs=[12.47 4.16] kvas=[800 800] xhl=6
+~ leadlag=lead wdg=1 rneut=5 xneut=2
+new transformer.t3 phases=3 windings=3 buses=[b7 b10 b11] conns=[wye wye delta] kvs=[12.47 4.16 0.48]
+~ kvas=[1000 600 400] %rs=[0.4 0.5 0.6] xhl=7 xht=9 xlt=4
+new transformer.ct phases=1 windings=3 buses=[b7.2 b12.1.0 b12.0.2] kvs=[7.2 0.12 0.12] kvas=[50 50 50]
+~ %loadloss=1.2 xhl=2.04 xht=2.04 xlt=1.36
+new xfmrcode.c1 phases=3 windings=2 conns=[wye wye] kvs=[12.47 4.16] kvas=[300 300] xhl=4 %rs=[0.7 0.7]
+new transformer.bycode buses=[b7 b13] xfmrcode=c1
+new capacitor.cw bus1=b7 kvar=600 kv=12.47
+new capacitor.cd bus1=b8 kvar=[100 150] kv=0.48 conn=delta states=[1 0]
+new capacitor.c1 bus1=b10.3 phases=1 kvar=50 kv=2.4
+new capacitor.cdd bus1=b10.1.2 phases=1 kvar=60 kv=4.16 conn=delta
+new reactor.rk bus1=b9 kvar=300 kv=4.16
+new reactor.rx bus1=b10 bus2=b14 x=1.5 r=0.2
+new reactor.rz bus1=b11 z1=[0.1 0.4] z0=[0.3 1.2]
+new reactor.rd bus1=b13 kvar=200 kv=4.16 conn=delta
+set voltagebases=[12.47 4.16 0.48 0.208]
+calcvoltagebases
+solve
+"""
+
+
+def test_every_element_form_equals_opendss(tmp_path: Path) -> None:
+    """Linecodes in miles on a line in feet, Kron-reduced four-wire codes, B1/B0, lines by their
+    own sequence data or matrices, switches; Dy, Yd (lead, neutral impedance), three-winding and
+    centre-tapped transformers, %loadloss, taps, XfmrCode; capacitors wye, delta, stepped,
+    one-phase; reactors by kvar, R+jX, sequence data and delta: each Yprim and its nodes as OpenDSS's,
+    and the node voltages."""
+    path = tmp_path / "elements.dss"
+    path.write_text(_ELEMENTS)
+    assert _check_every_element(path, tmp_path / "run") == 20  # the source, 6 lines, 5 transformers, 4 + 4 shunts
+    truth = opendss_solve(path, tmp_path / "solve")
+    assert max(_differences_pu(solve_dss(read_dss(path)), truth).values()) <= TOL_PU
 
 
 def _round_off_sensitivity_pu(mine: DssSolution) -> np.ndarray:
@@ -210,6 +262,100 @@ def test_load_models_and_connections_equal_opendss(
     worst, v_b2 = _two_bus_error_pu(load, tmp_path)
     assert worst <= TOL_PU
     assert (v_b2 < vminpu) == (vminpu > 0.99)  # each case on the side of the band it means (at b2.1)
+
+
+@pytest.mark.parametrize("model", range(1, 9))
+@pytest.mark.parametrize("status", ["variable", "fixed"])
+def test_load_multiplier_scales_as_opendss(model: int, status: str, tmp_path: Path) -> None:
+    """``Set loadmult``: a variable load's rated powers scaled (models 6 and 7: P alone, their Q
+    is the rated kvar's), a fixed one's not."""
+    zipv = " zipv=[0.3 0.3 0.4 0.2 0.3 0.5 0.6]" if model == 8 else ""
+    load = f"new load.x bus1=b2 kw=2000 kvar=900 kv=12.47 model={model} status={status}{zipv}\nset loadmult=0.7"
+    worst, _ = _two_bus_error_pu(load, tmp_path)
+    assert worst <= TOL_PU
+
+
+@pytest.mark.parametrize(
+    "source",
+    [
+        "basekv=12.47 pu=1.03 angle=15 mvasc3=150 mvasc1=120 x1r1=6 x0r0=2",
+        "basekv=12.47 isc3=5000 isc1=4000",
+        "basekv=12.47 r1=0.2 x1=1.1 r0=0.5 x0=3.3",
+        "basekv=12.47 z1=[0.2 1.1] z0=[0.5 3.3] z2=[0.25 1.0]",
+        "basekv=12.47 puz1=[0.01 0.06] puz0=[0.03 0.15] basemva=50",
+    ],
+)
+def test_vsource_forms_equal_opendss(source: str, tmp_path: Path) -> None:
+    """The circuit's source by short-circuit powers, currents, ohms (Z2 apart) or per unit, and
+    a second Vsource behind a line: Yprims, nodes and node voltages as OpenDSS's."""
+    path = tmp_path / "sources.dss"
+    path.write_text(
+        f"clear\nnew circuit.s {source}\nnew line.l1 bus1=sourcebus bus2=b2 length=2 units=km\n"
+        "new vsource.v2 bus1=b3 basekv=12.47 pu=0.98 angle=-5 mvasc3=80 mvasc1=60\n"
+        "new line.l2 bus1=b2 bus2=b3 length=4 units=km\nnew load.x bus1=b2 kw=2000 kvar=800 kv=12.47\n"
+        "set voltagebases=[12.47]\ncalcvoltagebases\nsolve\n"
+    )
+    assert _check_every_element(path, tmp_path / "run") == 4
+    truth = opendss_solve(path, tmp_path / "solve")
+    assert max(_differences_pu(solve_dss(read_dss(path)), truth).values()) <= TOL_PU
+
+
+_GEOMETRY = """clear
+new circuit.g basekv=12.47
+new wiredata.ph runits=mi rac=0.306 gmrunits=ft gmrac=0.0244 radunits=in diam=0.721
+new wiredata.nt rdc=0.5 runits=km gmrunits=cm radius=0.4 radunits=cm
+new linegeometry.kept nconds=4 nphases=3 reduce=no
+~ cond=1 wire=ph units=ft x=-4 h=28
+~ cond=2 wire=ph units=ft x=-1.5 h=28
+~ cond=3 wire=ph units=ft x=3 h=28
+~ cond=4 wire=nt units=m x=0 h=7.3
+new linegeometry.reduced nconds=4 nphases=3 reduce=yes
+~ cond=1 wire=ph units=ft x=-4 h=28
+~ cond=2 wire=ph units=ft x=-1.5 h=28
+~ cond=3 wire=ph units=ft x=3 h=28
+~ cond=4 wire=nt units=ft x=0 h=24
+new line.g1 bus1=sourcebus.1.2.3.4 bus2=b2.1.2.3.4 geometry=kept length=0.6 units=km earthmodel={model}
+new line.g2 bus1=sourcebus bus2=b3 geometry=reduced length=1800 units=ft earthmodel={model}
+new reactor.gn bus1=b2.4 phases=1 x=0.5 r=0.1
+new load.x bus1=b2.1.2.3.4 kw=1500 kvar=500 kv=12.47
+new load.y bus1=b3 kw=900 kvar=300 kv=12.47
+set voltagebases=[12.47]
+calcvoltagebases
+solve
+"""
+
+
+@pytest.mark.parametrize("model", ["carson", "fullcarson", "deri"])
+def test_geometry_lines_equal_opendss(model: str, tmp_path: Path) -> None:
+    """Lines by geometry and wire data in mixed units, the neutral kept as a fourth conductor (a
+    wye load on it, grounded through a reactor) or Kron-reduced, under each earth model."""
+    path = tmp_path / "geometry.dss"
+    path.write_text(_GEOMETRY.format(model=model))
+    assert _check_every_element(path, tmp_path / "run") == 4
+    truth = opendss_solve(path, tmp_path / "solve")
+    assert max(_differences_pu(solve_dss(read_dss(path)), truth).values()) <= TOL_PU
+
+
+_POWER_SPECS = [
+    "kw=900 pf=-0.9",
+    "kw=900 kvar=300 pf=0.8",
+    "kw=900 pf=0.8 kvar=300",
+    "kvar=300 kw=900",
+    "kvar=300 pf=0.8 kw=900",
+    "kw=900 kva=1000 pf=0.85",
+    "kva=1000 pf=0.85 kw=500",
+    "kw=900 kvar=300 kva=800",
+    "kva=800 kvar=300",
+]
+
+
+@pytest.mark.parametrize("spec", _POWER_SPECS)
+@pytest.mark.parametrize("cls", ["load", "generator"])
+def test_rated_powers_resolve_as_opendss(cls: str, spec: str, tmp_path: Path) -> None:
+    """kW, kvar, PF and kVA in any order: a load's last of kW, kvar, kVA decides; a generator's
+    kvar sets its PF, which its kW keeps (the powers OpenDSS then draws or feeds)."""
+    worst, _ = _two_bus_error_pu(f"new {cls}.x bus1=b2 kv=12.47 {spec}", tmp_path)
+    assert worst <= TOL_PU
 
 
 _NODE_LISTS = st.lists(st.integers(1, 3), min_size=0, max_size=3)
