@@ -17,17 +17,20 @@ import shutil
 import struct
 import subprocess
 import tempfile
-from collections.abc import Callable
+from collections.abc import Callable, Mapping
 from pathlib import Path
 
 import casadi as ca
 
 from mgflow.errors import EnvironmentFaultError
+from mgflow.periodic import lanes
 
 _LOADED: dict[tuple[str, str], ca.Function] = {}
 # -O1: half the compile of -O2 on these straight-line functions (pss_3dg 26 -> 14 s), the
-# same speed of a period to within 8 %.
-FLAGS = ("-O1", "-shared", "-fPIC")
+# same speed of a period to within 8 %. -ffp-contract=off: no a * b + c fused into one
+# rounding where the target has FMA (the lanes' vector code, ``lanes``), so that every
+# function rounds as CasADi's virtual machine does.
+FLAGS = ("-O1", "-ffp-contract=off", "-shared", "-fPIC")
 # $MGFLOW_COMPILE_OPT replaces -O1 for a caller whose runs are short (the tests): -O0 compiles
 # the block tangent about 4x faster and evaluates it about 3.5x slower. IEEE arithmetic either
 # way (no -ffast-math), so the values are the same; the flags are part of a library's hash.
@@ -79,11 +82,14 @@ def _alive(pid: int) -> bool:
 
 
 def compile_functions(
-    functions: list[ca.Function], on_compile: Callable[[], None] | None = None
+    functions: list[ca.Function],
+    on_compile: Callable[[], None] | None = None,
+    bodies: Mapping[str, str] | None = None,
 ) -> tuple[dict[str, ca.Function], dict[str, Path], bool]:
     """The functions, compiled (name -> function), their libraries (name -> path, for
     workers that load them) and whether a compiler ran (``on_compile`` is called before it
-    runs, to say so). Each function
+    runs, to say so). ``bodies``: C bodies written in place of CasADi's for the functions
+    they name wherever the code calls them (``lanes.replaced``). Each function
     is its own library, so that the compiler runs on as many cores as there are (the block
     tangent, the largest, first) and a change to one recompiles that one alone."""
     directory, flags = ready_cache(), compiler_flags()
@@ -95,6 +101,9 @@ def compile_functions(
             generator.add(function)
             generator.generate(tmp + os.sep)
             code = source.read_bytes()
+            for name, body in (bodies or {}).items():
+                code = lanes.replaced(code.decode(), name, body).encode()
+            source.write_bytes(code)
             digest = hashlib.sha256(code + " ".join(flags).encode()).hexdigest()[:24]
             targets[function.name()], sources[function.name()] = directory / f"{digest}.so", source
             if not _whole(targets[function.name()]):

@@ -43,6 +43,7 @@ from mgflow.periodic.steps import (
     rise_delays,
     rk4_step,
     rk4_tangent,
+    rk4_tangent_lanes,
     sorted_network,
     step_tangent,
 )
@@ -63,6 +64,9 @@ class PeriodFunctions:
     # kind ("exact" or "dee") -> ([x, V], tk, p) -> [the carrier's end, its transition times V]
     # for V of BLOCK columns: the step's own derivative (exact) or its exponential expansion
     carrier_tangent: Callable[[str], ca.Function]
+    # C in place of CasADi's for the functions named (the block step's lanes), wherever
+    # these functions are compiled
+    bodies: dict[str, str]
 
 
 @dataclass(frozen=True)
@@ -230,6 +234,7 @@ def build_period_functions(
         steps_per_carrier=steps,
         carrier=window.carrier,
         carrier_tangent=carrier_tangent,
+        bodies=rk4_tangent_lanes(rk4, BLOCK),
     )
 
 

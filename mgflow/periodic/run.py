@@ -8,7 +8,7 @@ import math
 import os
 import re
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -131,7 +131,9 @@ def _map(case: Case, base: _Base, lock_x: FloatArray, base_build_s: float) -> Pr
     built = time.perf_counter()
     # The record runs once a solve, in CasADi's virtual machine: 0.35 s against 0.07 s
     # compiled on pss_9dg, where its 0.5 MB of C would add 4.7 s of compiler to the first run.
-    compiled, libraries = compiled_announced([functions.period, functions.tangent, functions.block_tangent])
+    compiled, libraries = compiled_announced(
+        [functions.period, functions.tangent, functions.block_tangent], bodies=functions.bodies
+    )
     compiled_at = time.perf_counter()
     held = _held_names(model, bridges, sampling)
     x_pf, (x_flat, _) = base.x_pf, flat_point(base.synchronous)
@@ -443,19 +445,21 @@ def library(prep: Prepared, role: str) -> Library:
     carrier_dee, half_period), compiled the first time a method needs it."""
     if role not in prep.libraries:
         function = _role_function(prep, role)
-        _, paths = compiled_announced([function], f"the period map's {role} function")
+        _, paths = compiled_announced([function], f"the period map's {role} function", prep.functions.bodies)
         prep.libraries[role] = Library(function.name(), paths[function.name()])
     return prep.libraries[role]
 
 
-def compiled_announced(functions: list[Any], what: str = "the period map") -> tuple[dict[str, Any], dict[str, Path]]:
+def compiled_announced(
+    functions: list[Any], what: str = "the period map", bodies: Mapping[str, str] | None = None
+) -> tuple[dict[str, Any], dict[str, Path]]:
     """``compile_functions``, said on stderr: "compiling <what> (once per case, cached in
     DIR)" before the compiler runs (a spinner and the seconds on a terminal), else that the
     cache held it; a user otherwise sees minutes of silence on a case's first run."""
     directory = cache_dir()
     progress = Progress(f"compiling {what} (once per case, cached in {directory})")
     try:
-        compiled, paths, ran = compile_functions(functions, on_compile=progress.start)
+        compiled, paths, ran = compile_functions(functions, on_compile=progress.start, bodies=bodies)
     finally:
         progress.stop()
     if not ran:

@@ -11,6 +11,7 @@ from typing import TYPE_CHECKING, Any
 import casadi as ca
 
 from mgflow import devices
+from mgflow.periodic import lanes
 
 if TYPE_CHECKING:
     from mgflow.periodic.period_map import Ode
@@ -40,6 +41,21 @@ def rk4_tangent(rk4: ca.Function, k: int) -> ca.Function:
     y = rk4(x, t, h, p, u)
     dy = ca.jtimes(y, ca.vertcat(x, t, h), ca.vertcat(v, dt, dh))
     return ca.Function(f"rk4_tangent_{k}", [xv, t, dt, h, dh, p, u], [ca.horzcat(y, dy)])
+
+
+# rk4_tangent's one-direction function: the direction is XV's second column, dt and dh;
+# the step's is its output's second column
+_TANGENT_SEEDS = lanes.Seeds(input_columns=(1, None, 0, None, 0, None, None), output_columns=(1,))
+
+
+def rk4_tangent_lanes(rk4: ca.Function, k: int) -> dict[str, str]:
+    """The C body of ``rk4_tangent(rk4, k)`` with its k directions as vector lanes, by the
+    function's name (``lanes``); none where the step has an operation the lanes lack."""
+    many = rk4_tangent(rk4, k)
+    try:
+        return {many.name(): lanes.lane_body(rk4_tangent(rk4, 1), many, _TANGENT_SEEDS)}
+    except lanes.NotLanedError:
+        return {}
 
 
 def step_tangent(kind: str, rk4: ca.Function, ode: Ode, k: int) -> ca.Function:
