@@ -184,14 +184,24 @@ def floquet(
         # the count's need rounded up to what one parallel call of Phi V takes anyway.
         order = np.argsort(-np.abs(theta), kind="stable")
         z = _sylvester_correction(e, q, t, r) @ s_vectors[:, order]
-        needed = _orthonormal_against(v, np.hstack([z[:, :count].real, z[:, :count].imag])).shape[1]
-        parts = np.column_stack([part for k in range(z.shape[1]) for part in (z[:, k].real, z[:, k].imag)])
-        added = _orthonormal_against(v, parts)[:, : _rounded_up(needed, problem.parallel_columns)]
+        needed = _orthonormal_against(v, _parts(z[:, :count][:, residuals > tol])).shape[1]
+        added = _orthonormal_against(v, _parts(z))[:, : _rounded_up(needed, problem.parallel_columns)]
         if not added.shape[1]:
             break
         v, w = np.hstack([v, added]), np.hstack([w, images(added)])
         products += added.shape[1]
     return mu, products, worst
+
+
+def _parts(z: np.ndarray) -> FloatArray:
+    """The real and imaginary parts of each column of z over the column's length: a
+    correction is as small as the residual it corrects, and its parts are new directions
+    or not by their share of it (by their absolute size the last corrections were taken
+    for directions already there, and the iteration stopped above tol), the imaginary
+    part of a real vector's (its rounding) not."""
+    lengths = np.linalg.norm(z, axis=0)
+    scaled = z / np.where(lengths > 0.0, lengths, 1.0)
+    return np.column_stack([part for k in range(z.shape[1]) for part in (scaled[:, k].real, scaled[:, k].imag)])
 
 
 def _rounded_up(columns: int, step: int) -> int:
