@@ -131,9 +131,10 @@ def _map(case: Case, base: _Base, lock_x: FloatArray, base_build_s: float) -> Pr
     built = time.perf_counter()
     # The record runs once a solve, in CasADi's virtual machine: 0.35 s against 0.07 s
     # compiled on pss_9dg, where its 0.5 MB of C would add 4.7 s of compiler to the first run.
-    compiled, libraries = compiled_announced(
-        [functions.period, functions.tangent, functions.block_tangent], bodies=functions.bodies
-    )
+    # Newton's products Phi v take the block tangent's first lane (the same arithmetic, the
+    # lanes being the one-direction step's): the one-direction tangent's 17 CPU-s of compile
+    # on pss_9dg went to save 30 % of a product 5 times a solve.
+    compiled, libraries = compiled_announced([functions.period, functions.block_tangent], bodies=functions.bodies)
     compiled_at = time.perf_counter()
     held = _held_names(model, bridges, sampling)
     x_pf, (x_flat, _) = base.x_pf, flat_point(base.synchronous)
@@ -165,7 +166,7 @@ def _problem(base: _Base, compiled: dict[str, Any], sampling: Sampling | None, n
     blocks = _Blocks(compiled["block_tangent"], p, min(os.cpu_count() or 1, MAX_WORKERS))
     return ShootingProblem(
         period=lambda x: np.asarray(compiled["period"](x, p), dtype=float).ravel(),
-        tangent=lambda x, v: tuple(np.asarray(out, dtype=float).ravel() for out in compiled["tangent"](x, p, v)),  # type: ignore[arg-type,return-value]
+        tangent=blocks.one,
         block_tangent=blocks,
         reduction=_with_held(base.reduction, n_held),
         angle_states=model.stationary.angle_states if model.stationary is not None else np.zeros(0, dtype=np.int64),
@@ -487,6 +488,13 @@ class _Blocks:
         self.single = function
         self.workers = max(1, workers)
         self.parallel = function.map(self.workers, "thread", self.workers) if self.workers > 1 else None
+
+    def one(self, x: FloatArray, v: FloatArray) -> tuple[FloatArray, FloatArray]:
+        """(P(x), Phi v) for one direction v, the first column of one call."""
+        padded = np.zeros((len(v), BLOCK))
+        padded[:, 0] = v
+        x_t, images = self.single(x, self.p, padded)
+        return np.asarray(x_t, dtype=float).ravel(), np.asarray(images, dtype=float)[:, 0]
 
     def __call__(self, x: FloatArray, v: FloatArray) -> FloatArray:
         blocks = math.ceil(v.shape[1] / BLOCK)
