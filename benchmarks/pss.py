@@ -89,6 +89,12 @@ def thesis_rows(table: Table, name: str, target_pf: str, target_cycles: str) -> 
     table.add(f"  Newton solve ({newton_products} products in GMRES)", result.timings_s["solve"], "-")
     table.add(f"  Floquet ({result.products - newton_products} products)", result.timings_s["floquet"], "-")
     table.add("  waveforms and harmonics", result.timings_s["waveforms"], "-")
+    # the work, which a shared machine's load inflates far less than the wall time (the
+    # blocks of Phi V run on threads: their CPU-seconds are those of every core)
+    cpu_s = time.process_time()
+    pss(prep, init="pf")
+    cpu_s = time.process_time() - cpu_s
+    table.add("  process CPU-seconds of pss on the prepared map (solve, Floquet, waveforms)", cpu_s, "-")
     cycles = pss(case, init="cycles:3")
     figure = solve_and_floquet(cycles) + cycles.timings_s["init"]
     table.add(
