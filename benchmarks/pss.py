@@ -7,7 +7,10 @@ method on its 9-unit system) cannot be run here and are quoted; in the same run,
 of each case by scipy's solve_ivp (LSODA) on the same ODE with the same switching pieces
 (pss_9dg's 16 800 take about 30 s), against the compiled period map. The figure is the
 solve and Floquet phases with the model built and compiled (the median of three runs); the
-build and compile are reported apart.
+build and compile are reported apart. On a machine shared with other work, run it with
+OPENBLAS_NUM_THREADS=1: OpenBLAS's threads spin waiting for a busy core in Floquet's small
+dense solves (pss_9dg's Floquet took 23-31 s so on a loaded 2-core machine, 2.5 s with
+one BLAS thread; the blocks of Phi V run on CasADi's threads either way).
 """
 
 from __future__ import annotations
