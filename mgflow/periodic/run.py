@@ -8,7 +8,7 @@ import math
 import os
 import re
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -131,7 +131,10 @@ def _map(case: Case, base: _Base, lock_x: FloatArray, base_build_s: float) -> Pr
     built = time.perf_counter()
     # The record runs once a solve, in CasADi's virtual machine: 0.35 s against 0.07 s
     # compiled on pss_9dg, where its 0.5 MB of C would add 4.7 s of compiler to the first run.
-    compiled, libraries = compiled_announced([functions.period, functions.tangent, functions.block_tangent])
+    # Newton's products Phi v take the block tangent's first lane (the same arithmetic, the
+    # lanes being the one-direction step's): the one-direction tangent's 17 CPU-s of compile
+    # on pss_9dg went to save 30 % of a product 5 times a solve.
+    compiled, libraries = compiled_announced([functions.period, functions.block_tangent], bodies=functions.bodies)
     compiled_at = time.perf_counter()
     held = _held_names(model, bridges, sampling)
     x_pf, (x_flat, _) = base.x_pf, flat_point(base.synchronous)
@@ -163,7 +166,7 @@ def _problem(base: _Base, compiled: dict[str, Any], sampling: Sampling | None, n
     blocks = _Blocks(compiled["block_tangent"], p, min(os.cpu_count() or 1, MAX_WORKERS))
     return ShootingProblem(
         period=lambda x: np.asarray(compiled["period"](x, p), dtype=float).ravel(),
-        tangent=lambda x, v: tuple(np.asarray(out, dtype=float).ravel() for out in compiled["tangent"](x, p, v)),  # type: ignore[arg-type,return-value]
+        tangent=blocks.one,
         block_tangent=blocks,
         reduction=_with_held(base.reduction, n_held),
         angle_states=model.stationary.angle_states if model.stationary is not None else np.zeros(0, dtype=np.int64),
@@ -443,19 +446,21 @@ def library(prep: Prepared, role: str) -> Library:
     carrier_dee, half_period), compiled the first time a method needs it."""
     if role not in prep.libraries:
         function = _role_function(prep, role)
-        _, paths = compiled_announced([function], f"the period map's {role} function")
+        _, paths = compiled_announced([function], f"the period map's {role} function", prep.functions.bodies)
         prep.libraries[role] = Library(function.name(), paths[function.name()])
     return prep.libraries[role]
 
 
-def compiled_announced(functions: list[Any], what: str = "the period map") -> tuple[dict[str, Any], dict[str, Path]]:
+def compiled_announced(
+    functions: list[Any], what: str = "the period map", bodies: Mapping[str, str] | None = None
+) -> tuple[dict[str, Any], dict[str, Path]]:
     """``compile_functions``, said on stderr: "compiling <what> (once per case, cached in
     DIR)" before the compiler runs (a spinner and the seconds on a terminal), else that the
     cache held it; a user otherwise sees minutes of silence on a case's first run."""
     directory = cache_dir()
     progress = Progress(f"compiling {what} (once per case, cached in {directory})")
     try:
-        compiled, paths, ran = compile_functions(functions, on_compile=progress.start)
+        compiled, paths, ran = compile_functions(functions, on_compile=progress.start, bodies=bodies)
     finally:
         progress.stop()
     if not ran:
@@ -483,6 +488,13 @@ class _Blocks:
         self.single = function
         self.workers = max(1, workers)
         self.parallel = function.map(self.workers, "thread", self.workers) if self.workers > 1 else None
+
+    def one(self, x: FloatArray, v: FloatArray) -> tuple[FloatArray, FloatArray]:
+        """(P(x), Phi v) for one direction v, the first column of one call."""
+        padded = np.zeros((len(v), BLOCK))
+        padded[:, 0] = v
+        x_t, images = self.single(x, self.p, padded)
+        return np.asarray(x_t, dtype=float).ravel(), np.asarray(images, dtype=float)[:, 0]
 
     def __call__(self, x: FloatArray, v: FloatArray) -> FloatArray:
         blocks = math.ceil(v.shape[1] / BLOCK)
