@@ -32,6 +32,12 @@ FLAGS = ("-O1", "-shared", "-fPIC")
 # the block tangent about 4x faster and evaluates it about 3.5x slower. IEEE arithmetic either
 # way (no -ffast-math), so the values are the same; the flags are part of a library's hash.
 OPT_LEVELS = ("-O0", "-O1", "-O2")
+# $MGFLOW_COMPILE_OPT=vm: no compiler at all, for a caller that evaluates a map a few times
+# (the tests of maps built for one solve): each function is evaluated by CasADi's virtual
+# machine, about 2-3.5x slower than -O0's library and the same values (its operations in the
+# generated C's order), and saved as CasADi's serialization (Function.save) under the hash of
+# that text, for the worker processes that load it as they load a library.
+VM = "vm"
 
 
 def cache_dir() -> Path:
@@ -43,10 +49,14 @@ def cache_dir() -> Path:
 
 def compiler_flags() -> tuple[str, ...]:
     """FLAGS, with $MGFLOW_COMPILE_OPT's level in place of -O1 when it names one of
-    OPT_LEVELS; an EnvironmentFaultError for any other value."""
+    OPT_LEVELS, (VM,) when it names VM; an EnvironmentFaultError for any other value."""
     level = os.environ.get("MGFLOW_COMPILE_OPT", FLAGS[0])
+    if level == VM:
+        return (VM,)
     if level not in OPT_LEVELS:
-        raise EnvironmentFaultError(f"MGFLOW_COMPILE_OPT: expected one of {', '.join(OPT_LEVELS)}, got {level!r}")
+        raise EnvironmentFaultError(
+            f"MGFLOW_COMPILE_OPT: expected one of {', '.join((*OPT_LEVELS, VM))}, got {level!r}"
+        )
     return (level, *FLAGS[1:])
 
 
@@ -87,6 +97,8 @@ def compile_functions(
     is its own library, so that the compiler runs on as many cores as there are (the block
     tangent, the largest, first) and a change to one recompiles that one alone."""
     directory, flags = ready_cache(), compiler_flags()
+    if flags == (VM,):
+        return _saved(functions, directory)
     with tempfile.TemporaryDirectory(prefix="mgflow-") as tmp:
         targets, sources, missing = {}, {}, []
         for function in functions:
@@ -119,11 +131,27 @@ def compile_functions(
     return loaded, targets, bool(compiled)
 
 
+def _saved(functions: list[ca.Function], directory: Path) -> tuple[dict[str, ca.Function], dict[str, Path], bool]:
+    """``compile_functions`` for the VM: the functions themselves, and their serializations
+    saved in ``directory``; True, as nothing came from an earlier run."""
+    paths = {}
+    for function in functions:
+        digest = hashlib.sha256(function.serialize().encode()).hexdigest()[:24]
+        target = directory / f"{digest}.casadi"
+        if not _whole(target):
+            partial = target.with_suffix(f".{os.getpid()}.part")
+            function.save(str(partial))
+            partial.replace(target)
+        paths[function.name()] = target
+    return {function.name(): function for function in functions}, paths, True
+
+
 def load_library(name: str, path: Path) -> ca.Function:
-    """A compiled function from its library, loaded once a process."""
+    """A compiled function from its library (a VM's function from its serialization),
+    loaded once a process."""
     key = (str(path), name)
     if key not in _LOADED:
-        _LOADED[key] = ca.external(name, key[0])
+        _LOADED[key] = ca.Function.load(key[0]) if path.suffix == ".casadi" else ca.external(name, key[0])
     return _LOADED[key]
 
 
