@@ -38,8 +38,9 @@ def _compiled_cache(tmp_path_factory: pytest.TempPathFactory):
 # The tests that take longest from an empty cache (seconds per test, measured on 2 workers; most
 # of it their period maps' compiles), by node id prefix, with the case whose map they compile.
 LONG: tuple[tuple[str, float, str], ...] = (
-    ("tests/test_scan.py::test_resonance_3dg_the_switched_orbit", 116.0, "resonance_3dg"),
-    ("tests/test_pss.py::test_the_thesis_resonance_case", 61.0, "resonance_3dg"),
+    # in the VM (OPT_BY_MAP): 116 and 61 s compiled at -O0; now their serial CPU-s
+    ("tests/test_scan.py::test_resonance_3dg_the_switched_orbit", 20.0, "resonance_3dg"),
+    ("tests/test_pss.py::test_the_thesis_resonance_case", 15.0, "resonance_3dg"),
     ("tests/test_pss.py::test_a_droop_island_from_far", 58.0, "droop_3dg"),
     ("tests/test_pss.py::test_numbering_the_units_otherwise", 27.0, "droop_3dg"),
     ("tests/test_periodic_model.py::", 60.0, "droop_3dg"),
@@ -51,10 +52,11 @@ LONG: tuple[tuple[str, float, str], ...] = (
     ("tests/test_pss.py::test_the_switched_fundamentals_approach", 38.0, "pss_3dg carriers"),
     ("tests/test_pss_methods.py::test_the_tasks_give_the_same_numbers", 37.0, "pss_3dg"),
     ("tests/test_pss_methods.py::test_compare_methods_writes", 28.0, "pss_3dg"),
-    ("tests/test_pss_methods.py::test_brute_force", 25.0, "pss_3dg"),
+    ("tests/test_pss_methods.py::test_brute_force", 25.0, "hierarchical_12bus"),  # averaged_12bus's
     ("tests/test_pss_methods.py::test_every_method_reaches", 6.0, "pss_3dg"),
     ("tests/test_harmonics_prediction.py::test_a_droop_islands_carriers", 30.0, "harmonics droop"),
     ("tests/test_harmonics_prediction.py::test_interleaved_carriers", 19.0, "harmonics interleaved"),
+    ("tests/test_pss.py::test_interleaved_carriers", 8.0, "harmonics interleaved"),
     ("tests/test_matpower_library.py::test_library_case_solves_matpowers_equations[case_SyntheticUSA.m]", 28.0, ""),
     ("tests/test_matpower_library.py::test_library_case_solves_matpowers_equations[case_ACTIVSg70k.m]", 20.0, ""),
     ("tests/test_pss_no_carrier.py::test_pss_without_a_converter", 23.0, "no carrier"),
@@ -62,6 +64,11 @@ LONG: tuple[tuple[str, float, str], ...] = (
     ("tests/test_fuzz_cases.py::test_every_number_at_the_edges", 19.0, ""),
     ("tests/test_docs.py::test_every_documented_mgflow_command_runs_with_its_exit_code[README.md:156]", 18.0, ""),
     ("tests/test_pss.py::test_an_orbit_that_overflows", 17.0, ""),
+    (
+        "tests/test_pss.py::test_the_averaged_orbit_is_the_power_flow_and_its_multipliers_are_exp_lambda_t[hierarchical_12bus]",
+        8.0,
+        "hierarchical_12bus",
+    ),
     ("tests/test_pss.py::test_the_averaged_orbit_is_the_power_flow", 6.0, ""),
     ("tests/test_docs.py::test_every_documented_mgflow_command_runs_with_its_exit_code[docs/pss.md:172]", 11.0, ""),
 )
@@ -73,9 +80,21 @@ LONG: tuple[tuple[str, float, str], ...] = (
 # ND's Phi, brute force), where -O1's evaluation pays. Every test of one map takes one level, so
 # that the map compiles once.
 SHORT_RUNS_OPT = "-O0"
-# pss_3dg's tests run brute force for hundreds of periods too (its two tests took 25 s each
-# at -O1 and 67 s at -O0 from an empty cache on 2 workers), against some 30 CPU-s more compile.
-OPT_BY_MAP = {"pss_9dg": "-O1", "pss_3dg": "-O1"}
+# pss_3dg's tests form Phi by five methods and central differences, at -O1 too; so do the
+# 12-bus's, brute force's hundreds of periods (test_pss_methods' averaged_12bus: its two tests
+# took 25 s each at -O1 and 67 s at -O0 from an empty cache on 2 workers), with test_pss's
+# orbit of the same map, which would otherwise compile it a second time at -O0.
+# A map built for a solve or two whose -O0 compile is large beside its evaluation is evaluated
+# by CasADi's VM instead ("vm": no compiler, 2-3.5x -O0's evaluation time, the values the same
+# to the bit, tests/test_compile_vm.py). Measured serially from an empty cache: resonance_3dg's
+# prepare and two solves take 30 CPU-s in the VM against 69 at -O0 (its three locks' maps are
+# 52 CPU-s of compile). The maps that stay compiled are those evaluated long: lab_3dg's
+# averaged map (22320 steps) and the carriers' sweep to m_f 400 compile in 2-7 CPU-s at -O0
+# and evaluate 2.2x slower in the VM; their -O1 compile is 5x -O0's, more than it saves.
+OPT_BY_MAP = {
+    **dict.fromkeys(("pss_9dg", "pss_3dg", "hierarchical_12bus"), "-O1"),
+    **dict.fromkeys(("resonance_3dg", "droop_3dg", "harmonics droop"), "vm"),
+}
 _MAP_OF: dict[str, str] = {}  # node id -> the map of its dealing group, filled at collection
 
 
