@@ -43,7 +43,8 @@ LONG: tuple[tuple[str, float, str], ...] = (
     ("tests/test_pss.py::test_the_thesis_resonance_case", 15.0, "resonance_3dg"),
     ("tests/test_pss.py::test_a_droop_island_from_far", 58.0, "droop_3dg"),
     ("tests/test_pss.py::test_numbering_the_units_otherwise", 27.0, "droop_3dg"),
-    ("tests/test_periodic_model.py::", 60.0, "droop_3dg"),
+    # compiled at -O0: seven solves on one map (79 CPU-s serially from an empty cache; 87 in the VM)
+    ("tests/test_periodic_model.py::", 60.0, "droop_3dg maps"),
     ("tests/test_pss.py::test_the_thesis_9_unit_system", 43.0, "pss_9dg"),
     ("tests/test_pss.py::test_a_5_percent_perturbation", 48.0, "pss_9dg"),
     ("tests/test_pss_methods.py::test_the_methods_reach_the_newton_krylov_orbit_on_pss_9dg", 30.0, "pss_9dg"),
