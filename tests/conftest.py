@@ -49,6 +49,7 @@ LONG: tuple[tuple[str, float, str], ...] = (
     ("tests/test_pss.py::test_a_5_percent_perturbation", 48.0, "pss_9dg"),
     ("tests/test_pss_methods.py::test_the_methods_reach_the_newton_krylov_orbit_on_pss_9dg", 30.0, "pss_9dg"),
     ("tests/test_scan.py::test_the_predicted_carrier_pair_is_the_switched_orbits_on_pss_9dg", 6.0, "pss_9dg"),
+    ("tests/test_floquet_stop.py::test_pss_9dg_multipliers_are_phis_formed_whole", 10.0, "pss_9dg"),
     ("tests/test_pss.py::test_the_tangent_is_the_central_difference", 10.0, "pss_3dg"),
     ("tests/test_pss.py::test_the_switched_fundamentals_approach", 38.0, "pss_3dg carriers"),
     ("tests/test_pss_methods.py::test_the_tasks_give_the_same_numbers", 37.0, "pss_3dg"),
