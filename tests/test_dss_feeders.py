@@ -6,31 +6,13 @@ from __future__ import annotations
 
 import math
 import re
-from pathlib import Path
 
 import pytest
-from dss_opendss import engine, run_until_solve, windows_copy
+from dss_opendss import CASES, ENTRY_SCRIPTS, engine, run_until_solve, windows_copy
 
 from mgflow.dss import DssObject, ShapeFile, read_dss
 from mgflow.dss.classes import CLASSES
 
-CASES = Path(__file__).resolve().parent.parent / "cases" / "opendss"
-FEEDERS = [
-    "4Bus-DY-Bal/4Bus-DY-Bal.DSS",
-    "4Bus-GrdYD-Bal/4Bus-GrdYD-Bal.DSS",
-    "4Bus-OYOD-Bal/4Bus-OYOD-Bal.DSS",
-    "4Bus-OYOD-UnBal/4bus-OYOD-UnBal.dss",
-    "4Bus-YD-Bal/4Bus-YD-Bal.DSS",
-    "4Bus-YY-Bal/4Bus-YY-Bal.DSS",
-    "13Bus/IEEE13Nodeckt.dss",
-    "34Bus/ieee34Mod1.dss",
-    "34Bus/Run_IEEE34Mod1.dss",
-    "37Bus/ieee37.dss",
-    "123Bus/IEEE123Master.dss",
-    "LVTestCase/Master.dss",
-    "8500-Node/Master.dss",
-    "8500-Node/Master-unbal.dss",
-]
 # Properties OpenDSS derives from others as it stores them (a source's short-circuit figures
 # from each other, a load's PF from its kvar); their defaults are compared only where the script set them.
 _DERIVED_DEFAULTS = {
@@ -42,7 +24,7 @@ _DERIVED_DEFAULTS = {
 _PLURAL = {"kV": "kVs", "kVA": "kVAs", "Tap": "Taps", "%R": "%Rs", "Conn": "Conns"}
 
 
-@pytest.fixture(scope="module", params=FEEDERS)
+@pytest.fixture(scope="module", params=ENTRY_SCRIPTS)
 def compiled(request, tmp_path_factory):
     """A feeder read by mgflow and by OpenDSS; module scope groups its tests to compile it once."""
     script = CASES / request.param

@@ -12,7 +12,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 import scipy.sparse.linalg as spla
-from dss_opendss import engine, run_until_solve, windows_copy
+from dss_opendss import CASES, FEEDERS, engine, run_until_solve, windows_copy
 from hypothesis import given, settings
 from hypothesis import strategies as st
 from unbalanced_opendss import OpenDssSolution, opendss_solve
@@ -24,20 +24,6 @@ from mgflow.unbalanced.from_dss import DssSolution, solve_dss
 from mgflow.unbalanced.network import Nodes, Stamp
 from mgflow.unbalanced.regcontrol import regulator, solve_regulated
 
-CASES = Path(__file__).resolve().parent.parent / "cases" / "opendss"
-FEEDERS = [
-    "4Bus-DY-Bal/4Bus-DY-Bal.DSS",
-    "4Bus-GrdYD-Bal/4Bus-GrdYD-Bal.DSS",
-    "4Bus-OYOD-Bal/4Bus-OYOD-Bal.DSS",
-    "4Bus-OYOD-UnBal/4bus-OYOD-UnBal.dss",
-    "4Bus-YD-Bal/4Bus-YD-Bal.DSS",
-    "4Bus-YY-Bal/4Bus-YY-Bal.DSS",
-    "13Bus/IEEE13Nodeckt.dss",
-    "34Bus/ieee34Mod1.dss",
-    "37Bus/ieee37.dss",
-    "123Bus/IEEE123Master.dss",
-    "LVTestCase/Master.dss",
-]
 TOL_PU = 1e-6
 
 
