@@ -35,6 +35,17 @@ def _compiled_cache(tmp_path_factory: pytest.TempPathFactory):
     mp.undo()
 
 
+@pytest.fixture(autouse=True)
+def _working_directory_kept():
+    """Each test starts where the run started: OpenDSS (dss-python, the unbalanced tests'
+    second implementation) moves the process's working directory on its cd, Compile and
+    Redirect and when its DataPath is set, and a later test of the worker that names a
+    relative path (cases/...) then fails."""
+    cwd = os.getcwd()
+    yield
+    os.chdir(cwd)
+
+
 # The tests that take longest from an empty cache (seconds per test, measured on 2 workers; most
 # of it their period maps' compiles), by node id prefix, with the case whose map they compile.
 LONG: tuple[tuple[str, float, str], ...] = (

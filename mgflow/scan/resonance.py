@@ -59,8 +59,7 @@ def resonances(buses: Sequence[str], f_hz: FloatArray, z: ComplexArray, slopes: 
     if not len(found.column):
         return []
     curvature = _curvature(found, f_hz, z)
-    f0, at_peak = _refined(found, f_hz, z, slopes, curvature)
-    z0 = np.abs(at_peak[0])
+    f0, at_peak, z0 = _refined(found, f_hz, z, slopes, curvature)
     level = np.where(found.peak, z0 / math.sqrt(2.0), z0 * math.sqrt(2.0))
     low, high = _crossings(found, f_hz, z, f0, at_peak, level, slopes, curvature)
     return [
@@ -101,16 +100,18 @@ def _smooth(z: ComplexArray, dz: ComplexArray, peak: NDArray[np.bool_]) -> tuple
 
 def _refined(
     found: _Candidates, f_hz: FloatArray, z: ComplexArray, slopes: PairSlopes, curvature: ComplexArray
-) -> tuple[FloatArray, tuple[ComplexArray, ComplexArray]]:
+) -> tuple[FloatArray, tuple[ComplexArray, ComplexArray], FloatArray]:
     """Each extremum between its two grid neighbours: the zero of the exact slope of |W|^2
     (``_smooth``; the same zero as the slope of |Z|), to REFINE_RTOL, by Newton's steps on
     it, W's curvature in them the grid's ``curvature``, then the secant's of the exact dW/df
     at the last two points (near the extremum |W| is small: the curvature's error slows
     them little), from the minimum of |W| on the grid's parabola through three points; the
     steps' rate taken as linear (the error after a step |d| times its ratio to the step
-    before: superlinear steps only shrink faster). Returns f0 and (Z, dZ/df) at the last
-    point solved, within the last step of it: |Z| there is |Z(f0)| to that step squared
-    (the slope is zero at f0). Each step is one solve a
+    before: superlinear steps only shrink faster). Returns f0, (Z, dZ/df) at the last
+    point solved, within the last step d of it, and |Z(f0)|: the last point's |Z| plus half
+    its slope times d (the quadratic through that slope, zero at f0), to d cubed; |Z| at the
+    last point alone is off by d squared times the curvature, 2e-11 of |Z| for a last Newton
+    step of 1.5e-8 f0 at Q 317. Each step is one solve a
     resonance, Z and its exact dZ/df together. Those the model's steps do not settle fall
     back to ITP on the slope of |Z| (``_bracketed``)."""
     i, column, peak = found.index, found.column, found.peak
@@ -140,7 +141,16 @@ def _refined(
     if len(rest):
         f0[rest] = _bracketed(found, rest, f_hz, slopes)
         last_z[rest], last_dz[rest] = slopes(f0[rest], column[rest])
-    return f0, (last_z, last_dz)
+        last_f[rest] = f0[rest]
+    return f0, (last_z, last_dz), _magnitude_at(f0, last_f, last_z, last_dz)
+
+
+def _magnitude_at(f0: FloatArray, f: FloatArray, z: ComplexArray, dz: ComplexArray) -> FloatArray:
+    """|Z(f0)| from |Z| and its slope at f near the zero f0 of that slope: |Z| + s (f0 - f) / 2."""
+    magnitude = np.abs(z)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        slope = np.where(magnitude > 0, np.real(np.conj(z) * dz) / magnitude, 0.0)
+    return np.asarray(magnitude + 0.5 * slope * (f0 - f))
 
 
 PARABOLA_STEPS = 4  # Newton's on the grid's parabola (no solves): from its Gauss-Newton point
