@@ -35,15 +35,18 @@ def _compiled_cache(tmp_path_factory: pytest.TempPathFactory):
     mp.undo()
 
 
+RUN_DIRECTORY = os.getcwd()
+
+
 @pytest.fixture(autouse=True)
 def _working_directory_kept():
-    """Each test starts where the run started: OpenDSS (dss-python, the unbalanced tests'
-    second implementation) moves the process's working directory on its cd, Compile and
-    Redirect and when its DataPath is set, and a later test of the worker that names a
-    relative path (cases/...) then fails."""
-    cwd = os.getcwd()
+    """Each test runs and ends where the run started: OpenDSS (dss-python, the unbalanced
+    tests' second implementation) moves the process's working directory on its cd, Compile
+    and Redirect and when its DataPath is set, in a test or in a module fixture set up before
+    the test, and a later test of the worker that names a relative path (cases/...) failed."""
+    os.chdir(RUN_DIRECTORY)
     yield
-    os.chdir(cwd)
+    os.chdir(RUN_DIRECTORY)
 
 
 # The tests that take longest from an empty cache (seconds per test, measured on 2 workers; most

@@ -7,6 +7,7 @@ folder and adds a link under each spelling its scripts use, so that OpenDSS read
 
 from __future__ import annotations
 
+import os
 import re
 import shutil
 from pathlib import Path
@@ -70,18 +71,22 @@ def engine():
 
 def run_until_solve(DSS, script: Path) -> None:
     """OpenDSS runs the script's lines up to its first Solve, from the script's folder."""
-    DSS.Text.Command = f'cd "{script.parent}"'
-    in_block = False
-    for line in script.read_text(encoding="latin-1").splitlines():
-        if not in_block and line.startswith("/*"):
-            in_block = True
-        if in_block:
-            in_block = "*/" not in line
-            continue
-        if _SOLVE.match(line):
-            return
-        if line.strip():
-            DSS.Text.Command = line
+    cwd = os.getcwd()  # OpenDSS's cd, Compile and Redirect move the process's: put it back
+    try:
+        DSS.Text.Command = f'cd "{script.parent}"'
+        in_block = False
+        for line in script.read_text(encoding="latin-1").splitlines():
+            if not in_block and line.startswith("/*"):
+                in_block = True
+            if in_block:
+                in_block = "*/" not in line
+                continue
+            if _SOLVE.match(line):
+                return
+            if line.strip():
+                DSS.Text.Command = line
+    finally:
+        os.chdir(cwd)
 
 
 def run_text(DSS, text: str, folder: Path) -> None:
