@@ -6,7 +6,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from mgflow import elements
+from mgflow import elements, kinds
 from mgflow.network import Network
 
 # A load times the line impedance it flows through, in p.u.: the voltage drop. Past about
@@ -41,7 +41,8 @@ def implausible(net: Network) -> list[str]:
             "(loads in kW? impedances in ohm?)"
         )
     capacity = net.units.s_max_pu
-    if len(capacity) and not np.isnan(capacity).any() and "slack" not in net.sources.kind:
+    stiff = any(kind.fixes_angle for kind in kinds.source_kinds(net.sources.kind))  # a slack carries the rest
+    if len(capacity) and not np.isnan(capacity).any() and not stiff:
         total = float(capacity.sum())
         if load_pu > 2.0 * total:
             hints.append(

@@ -155,7 +155,7 @@ def scan_network(case: Case, power_loads_as: str = "impedance") -> ScanNetwork:
     filters = unit_filters_pu(net)
     has = ~np.isnan(filters.x_f_pu)
     shorted = np.zeros(net.n_node, dtype=bool)
-    shorted[net.sources.node[np.isin(net.sources.kind, ("slack", "pv"))]] = True
+    shorted[net.sources.node[np.isin(net.sources.kind, kinds.voltage_holders())]] = True
     shorted[net.units.node[~has]] = True
     return ScanNetwork(
         net=net,
