@@ -87,3 +87,12 @@ def test_a_bad_script_names_its_file_and_line(tmp_path: Path) -> None:
     run = CliRunner().invoke(main, ["solve", str(script)])
     assert run.exit_code == 2
     assert f"{script}:2" in run.output
+
+
+def test_a_bus_no_element_joins_to_the_source_is_named(tmp_path: Path) -> None:
+    """A load on a bus nothing connects: its node's admittance is singular (Newton met NaN)."""
+    script = tmp_path / "isolated.dss"
+    script.write_text("New Circuit.c basekv=12.47\nNew Load.x bus1=island kw=10 kv=12.47\nSolve\n")
+    run = CliRunner().invoke(main, ["solve", str(script)])
+    assert run.exit_code == 2, run.output
+    assert "bus(es) island to a source" in run.output and "Traceback" not in run.output

@@ -625,7 +625,7 @@ def read_dss(path: str | Path) -> DssCircuit:
     """The circuit an OpenDSS script defines at its first Solve (or its end)."""
     source = Path(path)
     if not source.is_file():
-        raise DssError(f"{source}: no such file", file=str(source))
+        raise DssError("no such file", file=str(source))
     reader = _Reader(source)
     reader.run_file(source)
     return reader.circuit()

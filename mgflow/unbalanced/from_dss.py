@@ -23,8 +23,10 @@ from dataclasses import dataclass, replace
 import numpy as np
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
+from scipy.sparse.csgraph import connected_components
 
 from mgflow.dss import DssCircuit, DssObject
+from mgflow.errors import CaseError
 from mgflow.unbalanced import dss_branches as br
 from mgflow.unbalanced.dss_lines import LineCodes
 from mgflow.unbalanced.dss_loads import Unit, generator_units, load_groups, load_units, pv_units
@@ -123,6 +125,7 @@ def dss_network(circuit: DssCircuit, taps: Mapping[str, tuple[float, ...]] | Non
             units += u
     n = len(nodes.names)
     eq = equations(stamps, load_groups(units), n, np.ones(n), S_BASE_VA)
+    _refuse_unreached(eq, nodes, circuit)
     v_start = spla.spsolve((eq.y + _unit_admittance(units, n)).tocsc(), eq.i_source_a)
     v_base = _bus_bases_v(circuit, nodes, v_start)
     notes = tuple(
@@ -132,6 +135,20 @@ def dss_network(circuit: DssCircuit, taps: Mapping[str, tuple[float, ...]] | Non
         if o.enabled
     )
     return DssNetwork(replace(eq, v_base_v=v_base), nodes, np.asarray(v_start, dtype=complex), v_base, notes)
+
+
+def _refuse_unreached(eq: PhaseEquations, nodes: Nodes, circuit: DssCircuit) -> None:
+    """Nodes that no element joins to a source have no voltage (their admittance is singular,
+    or they are de-energised): named, instead of a Newton that meets NaN."""
+    _, component = connected_components(abs(eq.y), directed=False)
+    fed = np.unique(component[np.abs(eq.i_source_a) > 0])
+    unreached = sorted({nodes.bus_of[k] for k in np.flatnonzero(~np.isin(component, fed))})
+    if unreached:
+        shown = ", ".join(unreached[:10]) + (f" and {len(unreached) - 10} more" if len(unreached) > 10 else "")
+        raise CaseError(
+            f"no element joins bus(es) {shown} to a source: isolated parts of a circuit are not solved",
+            str(circuit.source),
+        )
 
 
 def round_off_floor_pu(eq: PhaseEquations, v: np.ndarray) -> float:
