@@ -18,7 +18,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from mgflow.phase.transforms import CMatrix, delta_stamp
+from mgflow.phase.transforms import CMatrix, delta_stamp, unit_voltage_v
 
 SOLID_NEUTRAL_S = 1.0e6  # OpenDSS's 1 micro-ohm for rneut = xneut = 0
 OPEN_NEUTRAL_SCALE = 1.000001  # OpenDSS's nudge of a floating neutral's diagonal
@@ -54,9 +54,7 @@ class LoadImpedance:
 
     def unit_voltage_v(self) -> float:
         """Voltage across one unit: kV line-line for delta, kV/sqrt 3 for a 2- or 3-phase wye."""
-        if self.conn is LoadConnection.WYE and self.n_phases in (2, 3):
-            return self.kv * 1000.0 / math.sqrt(3.0)
-        return self.kv * 1000.0
+        return unit_voltage_v(self.kv, self.n_phases, self.conn is LoadConnection.WYE)
 
     def yeq_s(self) -> complex:
         """Admittance of one unit at rated voltage and base frequency."""

@@ -25,12 +25,11 @@ part of the Yprim OpenDSS solves with.
 from __future__ import annotations
 
 import enum
-import math
 from dataclasses import dataclass
 
 import numpy as np
 
-from mgflow.phase.transforms import CMatrix
+from mgflow.phase.transforms import CMatrix, unit_voltage_v
 
 SOLID_NEUTRAL_S = 1.0e6
 
@@ -82,9 +81,7 @@ class Transformer:
 
 def _vbase_v(t: Transformer, w: Winding) -> float:
     """Voltage across one winding unit: line-neutral of a 2- or 3-phase wye, else kV."""
-    if w.conn is WindingConnection.WYE and t.n_phases in (2, 3):
-        return w.kv * 1000.0 / math.sqrt(3.0)
-    return w.kv * 1000.0
+    return unit_voltage_v(w.kv, t.n_phases, w.conn is WindingConnection.WYE)
 
 
 def _delta_direction(t: Transformer) -> int:
@@ -97,7 +94,7 @@ def _delta_direction(t: Transformer) -> int:
     return 1 if t.hv_leads_lv else -1
 
 
-def _terminal_refs(t: Transformer) -> list[list[int]]:
+def winding_ends(t: Transformer) -> list[list[int]]:
     """Per phase, the Yprim row of each winding end (2N of them: winding k's ends at 2k, 2k+1)."""
     n, nc = t.n_phases, t.n_conductors
     if n == 1:
@@ -181,7 +178,7 @@ def _antifloat_s(t: Transformer, w: Winding, va_base: float) -> complex:
 def _assemble(t: Transformer, y_term: CMatrix) -> CMatrix:
     size = len(t.windings) * t.n_conductors
     out = np.zeros((size, size), dtype=complex)
-    for refs in _terminal_refs(t):
+    for refs in winding_ends(t):
         rows = np.asarray(refs)
         np.add.at(out, (rows[:, None], rows[None, :]), y_term)
     return out

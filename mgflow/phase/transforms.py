@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 from typing import Any
 
@@ -138,3 +139,9 @@ def delta_stamp(y_unit: complex, n_phases: int) -> CMatrix:
         out[i, j] -= y_unit
         out[j, i] -= y_unit
     return out
+
+
+def unit_voltage_v(kv: float, n_phases: int, wye: bool) -> float:
+    """The voltage across one unit of a load, generator or winding (OpenDSS's VBase): kV / sqrt 3
+    for a wye of 2 or 3 phases, else kV (line to line for delta, the unit's own for 1 phase)."""
+    return kv * 1000.0 / math.sqrt(3.0) if wye and n_phases in (2, 3) else kv * 1000.0

@@ -173,8 +173,13 @@ def generator_units(obj: DssObject, circuit: DssCircuit, nodes: Nodes) -> list[U
     model = integer(obj, "Model")
     if model != 1:
         raise unmapped(obj, f"generator model {model} (only model 1, constant P, Q, is mapped)", "Model")
+    return _grid_feeding(obj, nodes, *_generator_powers_kw(obj))
+
+
+def _grid_feeding(obj: DssObject, nodes: Nodes, kw: float, kvar: float) -> list[Unit]:
+    """A model-1 Generator or PVSystem injecting (kw, kvar), shared evenly by its phases, by
+    the generator's band law (vminpu 0.90, vmaxpu 1.10 by default)."""
     n, conn = integer(obj, "Phases"), text(obj, "Conn", "wye")
-    kw, kvar = _generator_powers_kw(obj)
     v_base = unit_voltage_v(real(obj, "kV"), n, conn)
     band = (real(obj, "VMinpu", 0.90), real(obj, "VMaxpu", 1.10))
     return [
@@ -205,14 +210,7 @@ def pv_units(obj: DssObject, circuit: DssCircuit, nodes: Nodes) -> list[Unit]:
     model = integer(obj, "Model") if "Model" in obj.props else 1
     if model != 1:
         raise unmapped(obj, f"PVSystem model {model} (only model 1, constant P, Q, is mapped)", "Model")
-    n, conn = integer(obj, "Phases"), text(obj, "Conn", "wye")
-    kw, kvar = _pv_powers_kw(obj)
-    v_base = unit_voltage_v(real(obj, "kV"), n, conn)
-    band = (real(obj, "VMinpu", 0.90), real(obj, "VMaxpu", 1.10))
-    return [
-        Unit(GENERATOR_PQ, f, t, v_base, -kw * 1000.0 / n, -kvar * 1000.0 / n, band)
-        for f, t in _unit_ends(obj, nodes, n, conn)
-    ]
+    return _grid_feeding(obj, nodes, *_pv_powers_kw(obj))
 
 
 def load_groups(units: Iterable[Unit]) -> list[LoadGroup]:

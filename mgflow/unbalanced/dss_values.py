@@ -10,11 +10,10 @@ lower-case, as OpenDSS reports them.
 
 from __future__ import annotations
 
-import math
-
 from mgflow.dss import BusSpec, DssObject
 from mgflow.dss.classes import CLASSES, Value
 from mgflow.errors import CaseError
+from mgflow.phase.transforms import unit_voltage_v as phase_unit_voltage_v
 from mgflow.unbalanced.network import Nodes
 
 # OpenDSS's length units in metres (LineUnits.pas); "none" converts to nothing.
@@ -51,7 +50,7 @@ def unmapped(obj: DssObject, what: str, key: str | None = None) -> CaseError:
 def unit_voltage_v(kv: float, n_phases: int, conn: str) -> float:
     """The voltage across one unit of a load, generator or winding (OpenDSS's VBase): kV / sqrt 3
     for a wye of 2 or 3 phases, else kV (line to line for delta)."""
-    return kv * 1000.0 / math.sqrt(3.0) if conn == "wye" and n_phases in (2, 3) else kv * 1000.0
+    return phase_unit_voltage_v(kv, n_phases, conn == "wye")
 
 
 def real(obj: DssObject, prop: str, default: float | None = None) -> float:

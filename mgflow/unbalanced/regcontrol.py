@@ -23,7 +23,7 @@ import numpy as np
 
 from mgflow.dss import DssCircuit, DssObject
 from mgflow.errors import ConvergenceError
-from mgflow.phase.transformer import _terminal_refs
+from mgflow.phase.transformer import winding_ends
 from mgflow.unbalanced.dss_branches import transformer_model, transformer_stamp
 from mgflow.unbalanced.dss_values import integer, real, text, unit_voltage_v, unmapped, value_of
 from mgflow.unbalanced.from_dss import DssSolution, solve_dss
@@ -104,7 +104,7 @@ def _control_voltage_v(
     stamp = transformer_stamp(reg.transformer, circuit, sol.network.nodes, taps)
     nodes = np.asarray(stamp.nodes)
     v_cond = np.where(nodes == GROUND, 0.0, sol.solution.v[np.maximum(nodes, 0)])
-    refs = _terminal_refs(t)
+    refs = winding_ends(t)
     across = np.array([v_cond[r[2 * reg.winding]] - v_cond[r[2 * reg.winding + 1]] for r in refs])
     if reg.pt_phase == "max":
         phase = int(np.argmax(np.abs(across)))
