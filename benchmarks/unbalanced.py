@@ -17,6 +17,7 @@ import time
 from pathlib import Path
 
 from mgflow.dss import read_dss
+from mgflow.unbalanced.from_dss import phase_circuit
 from mgflow.unbalanced.regcontrol import solve_regulated
 
 sys.path.insert(0, str(Path(__file__).parent))
@@ -51,7 +52,7 @@ def opendss_solve_time(script: Path, repeat: int) -> float:
 
 def bench(name: str, script: Path, target: str, repeat: int) -> None:
     circuit = read_dss(script)
-    measured = median_time(lambda: solve_regulated(circuit), repeat)
+    measured = median_time(lambda: solve_regulated(phase_circuit(circuit)), repeat)
     anchor = opendss_solve_time(script, repeat)
     TABLE.add(f"{name}, read circuit -> result", measured, target, f"OpenDSS Solve {seconds(anchor)}",
               f"{measured / anchor:.1f}")  # fmt: skip

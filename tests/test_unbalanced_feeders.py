@@ -20,20 +20,21 @@ from unbalanced_opendss import OpenDssSolution, opendss_solve
 from mgflow.dss import DssCircuit, read_dss
 from mgflow.errors import CaseError
 from mgflow.unbalanced import dss_branches
-from mgflow.unbalanced.from_dss import DssSolution, solve_dss
+from mgflow.unbalanced.build import NetworkSolution, branch_stamp
+from mgflow.unbalanced.from_dss import phase_circuit, solve_dss
 from mgflow.unbalanced.network import Nodes, Stamp
-from mgflow.unbalanced.regcontrol import regulator, solve_regulated
+from mgflow.unbalanced.regcontrol import solve_regulated
 
 TOL_PU = 1e-6
 
 
-def _differences_pu(mine: DssSolution, truth: OpenDssSolution) -> dict[str, float]:
+def _differences_pu(mine: NetworkSolution, truth: OpenDssSolution) -> dict[str, float]:
     v = mine.voltages()
     assert set(v) == set(truth.voltages_v), "the node sets differ"
     return {name: abs(v[name] - vt) / truth.base_v[name] for name, vt in truth.voltages_v.items()}
 
 
-def _solved(feeder: str, tmp_path: Path) -> tuple[DssSolution, OpenDssSolution]:
+def _solved(feeder: str, tmp_path: Path) -> tuple[NetworkSolution, OpenDssSolution]:
     script = CASES / feeder
     truth = opendss_solve(script, tmp_path)
     assert truth.converged or feeder.startswith("4Bus"), f"OpenDSS did not converge on {feeder}"
@@ -52,11 +53,11 @@ def test_feeder_node_voltages_equal_opendss(feeder: str, tmp_path: Path) -> None
 
 def _stamp_of(cls: str, circuit: DssCircuit, name: str, nodes: Nodes) -> Stamp | None:
     obj = circuit.get(cls, name)
-    if cls == "Transformer":
-        return dss_branches.transformer_stamp(obj, circuit, nodes, {})
-    build = {"Line": dss_branches.line_stamp, "Vsource": dss_branches.vsource_stamp}
-    build |= {"Capacitor": dss_branches.capacitor_stamp, "Reactor": dss_branches.reactor_stamp}
-    return build[cls](obj, circuit, nodes)
+    mapped = {"Line": dss_branches.line_branch, "Vsource": dss_branches.vsource_branch}
+    mapped |= {"Capacitor": dss_branches.capacitor_branch, "Reactor": dss_branches.reactor_branch}
+    mapped |= {"Transformer": dss_branches.transformer_branch}
+    branch = mapped[cls](obj, circuit)
+    return None if branch is None else branch_stamp(branch, nodes, circuit.base_frequency_hz)
 
 
 def _check_every_element(script: Path, tmp_path: Path) -> int:
@@ -142,7 +143,7 @@ def test_every_element_form_equals_opendss(tmp_path: Path) -> None:
     assert max(_differences_pu(solve_dss(read_dss(path)), truth).values()) <= TOL_PU
 
 
-def _round_off_sensitivity_pu(mine: DssSolution) -> np.ndarray:
+def _round_off_sensitivity_pu(mine: NetworkSolution) -> np.ndarray:
     """How far round-off alone can move each node's voltage (p.u.): Y^-1 of a current error of one
     ulp of sum |Y_kj| |V_j| at every node, the largest of a few random phasings of it."""
     eq, v = mine.network.equations, mine.solution.v
@@ -177,13 +178,13 @@ def test_regulator_loop_settles_on_opendss_taps(feeder: str, tmp_path: Path) -> 
     (to the step), in its band or at a tap limit, and the network then equals OpenDSS's."""
     script = CASES / feeder
     truth = opendss_solve(script, tmp_path)
-    mine = solve_regulated(read_dss(script))
+    mine = solve_regulated(phase_circuit(read_dss(script)))
     for state in mine.regulators:
         theirs = truth.taps[state.transformer.lower()]
         assert mine.taps[state.transformer.lower()] == pytest.approx(theirs, abs=1e-9), state.name
     circuit = read_dss(script)
     for state in mine.regulators:
-        reg = regulator(circuit.get("RegControl", state.name), circuit)
+        reg = dss_branches.regulator(circuit.get("RegControl", state.name), circuit)
         in_band = abs(reg.vreg_v - state.v_control_v) <= reg.band_v / 2
         assert in_band or state.tap_pu in (reg.min_tap_pu, reg.max_tap_pu), state
     diff = _differences_pu(mine.solution, truth)
@@ -414,6 +415,6 @@ def test_unmapped_objects_are_refused_by_name(lines: str, cls: str, name: str, k
     path.write_text(_HEAD + lines + "solve\n")
     line_no = next(k for k, text in enumerate(path.read_text().splitlines(), 1) if f".{name} " in text)
     with pytest.raises(CaseError) as caught:
-        solve_regulated(read_dss(path)) if cls == "RegControl" else solve_dss(read_dss(path))
+        solve_regulated(phase_circuit(read_dss(path))) if cls == "RegControl" else solve_dss(read_dss(path))
     error = caught.value
     assert (error.file, error.table, error.row, error.key) == (f"{path}:{line_no}", cls, name, key)

@@ -133,6 +133,11 @@ class LineGeometry:
         if not self.cables and any(h <= 0.0 for h in self.h_m):
             raise ValueError("overhead conductor heights must be > 0")
 
+    @property
+    def n_conductors(self) -> int:
+        """Conductors per terminal: the phases, and the neutrals unless reduced."""
+        return self.n_phases if self.kron_neutrals else len(self.wires)
+
 
 def _bessel_i0_i1(z: complex) -> tuple[complex, complex]:
     """I0(z), I1(z) by their power series (|z| <= 35 here, where the series converges quickly)."""

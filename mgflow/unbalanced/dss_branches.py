@@ -1,16 +1,13 @@
-"""OpenDSS's Vsource, Transformer, Capacitor and Reactor as stamps on the phase network.
+"""OpenDSS's Vsource, Line, Transformer, Capacitor and Reactor as the circuit's branches, and
+RegControl as its regulators.
 
-Each maps the object's properties (set or OpenDSS's default) onto ``mgflow.phase``'s models and
-lands its terminals' conductors on the named nodes (``dss_values.terminal_nodes``). The Vsource
+Each maps the object's properties (set or OpenDSS's default) onto ``mgflow.phase``'s models,
+with the node each of its terminals' conductors lands on (``dss_values.terminal``). The Vsource
 is a Thevenin source: its impedance between its two terminals and its EMFs on terminal 1's
-conductors (its second terminal, the earth by default, at zero), a Norton current Yprim e.
+conductors (its second terminal, the earth by default, at zero).
 """
 
 from __future__ import annotations
-
-from collections.abc import Mapping
-
-import numpy as np
 
 from mgflow.dss import DssCircuit, DssObject
 from mgflow.phase import (
@@ -22,26 +19,20 @@ from mgflow.phase import (
     Vsource,
     Winding,
     WindingConnection,
-    capacitor_yprim,
-    reactor_matrix_yprim,
-    reactor_yprim,
-    transformer_yprim,
-    vsource_emf,
-    vsource_yprim,
 )
-from mgflow.unbalanced.dss_lines import LineCodes, line_yprim_at_base
+from mgflow.unbalanced.circuit import Branch, Regulator, Terminal
+from mgflow.unbalanced.dss_lines import LineCodes, line_length_km, line_model
 from mgflow.unbalanced.dss_values import (
     bus_of,
     integer,
     last_set,
     real,
     reals,
-    terminal_nodes,
+    terminal,
     text,
     unmapped,
     value_of,
 )
-from mgflow.unbalanced.network import Nodes, Stamp
 
 
 def _f_base(obj: DssObject, circuit: DssCircuit) -> float:
@@ -76,12 +67,16 @@ def _vsource(obj: DssObject, circuit: DssCircuit) -> Vsource:
     )  # fmt: skip
 
 
-def vsource_stamp(obj: DssObject, circuit: DssCircuit, nodes: Nodes) -> Stamp:
+def _two_ends(obj: DssObject, n_conductors: int, n_phases: int) -> tuple[Terminal, Terminal]:
+    return (
+        terminal(bus_of(obj, "Bus1"), n_conductors, n_phases),
+        terminal(bus_of(obj, "Bus2"), n_conductors, n_phases),
+    )
+
+
+def vsource_branch(obj: DssObject, circuit: DssCircuit) -> Branch:
     v = _vsource(obj, circuit)
-    n = v.n_phases
-    on = terminal_nodes(nodes, bus_of(obj, "Bus1"), n, n) + terminal_nodes(nodes, bus_of(obj, "Bus2"), n, n)
-    emf = np.concatenate([vsource_emf(v), np.zeros(n, dtype=complex)])
-    return Stamp(vsource_yprim(v, v.base_frequency_hz), tuple(on), emf)
+    return Branch(obj.full_name, v, _two_ends(obj, v.n_phases, v.n_phases))
 
 
 def _winding(obj: DssObject, k: int, tap: float | None) -> Winding:
@@ -112,28 +107,23 @@ def transformer_model(obj: DssObject, circuit: DssCircuit, taps: tuple[float, ..
     )  # fmt: skip
 
 
-def transformer_stamp(
-    obj: DssObject, circuit: DssCircuit, nodes: Nodes, taps: Mapping[str, tuple[float, ...]]
-) -> Stamp:
-    t = transformer_model(obj, circuit, taps.get(obj.name.lower()))
-    on: list[int] = []
-    for bus in obj.terminals:
-        on += terminal_nodes(nodes, bus, t.n_conductors, t.n_phases)
-    return Stamp(transformer_yprim(t, t.base_frequency_hz), tuple(on))
+def transformer_branch(obj: DssObject, circuit: DssCircuit) -> Branch:
+    t = transformer_model(obj, circuit)
+    return Branch(obj.full_name, t, tuple(terminal(bus, t.n_conductors, t.n_phases) for bus in obj.terminals))
 
 
 def _shunt_conn(obj: DssObject) -> ShuntConnection:
     return ShuntConnection(text(obj, "Conn", "wye"))
 
 
-def _shunt_nodes(obj: DssObject, nodes: Nodes, n: int, conn: ShuntConnection) -> list[int]:
+def _shunt_terminals(obj: DssObject, n: int, conn: ShuntConnection) -> tuple[Terminal, ...]:
     """A wye bank's two terminals of n conductors; a delta bank's one (n + 1 for 1 or 2 phases)."""
     if conn is ShuntConnection.DELTA:
-        return terminal_nodes(nodes, bus_of(obj, "Bus1"), n if n > 2 else n + 1, n)
-    return terminal_nodes(nodes, bus_of(obj, "Bus1"), n, n) + terminal_nodes(nodes, bus_of(obj, "Bus2"), n, n)
+        return (terminal(bus_of(obj, "Bus1"), n if n > 2 else n + 1, n),)
+    return _two_ends(obj, n, n)
 
 
-def capacitor_stamp(obj: DssObject, circuit: DssCircuit, nodes: Nodes) -> Stamp | None:
+def capacitor_branch(obj: DssObject, circuit: DssCircuit) -> Branch | None:
     """The bank's steps that are on (OpenDSS's ``states``, all on by default) as one bank."""
     n, conn, f_hz = integer(obj, "Phases"), _shunt_conn(obj), _f_base(obj, circuit)
     kvar = reals(obj, "kvar")
@@ -148,31 +138,56 @@ def capacitor_stamp(obj: DssObject, circuit: DssCircuit, nodes: Nodes) -> Stamp 
     if on_kvar == 0.0:
         return None
     c = Capacitor(on_kvar, real(obj, "kV"), n, conn, base_frequency_hz=f_hz)
-    return Stamp(capacitor_yprim(c, f_hz), tuple(_shunt_nodes(obj, nodes, n, conn)))
+    return Branch(obj.full_name, c, _shunt_terminals(obj, n, conn))
 
 
-def reactor_stamp(obj: DssObject, circuit: DssCircuit, nodes: Nodes) -> Stamp:
+def reactor_branch(obj: DssObject, circuit: DssCircuit) -> Branch:
     n, conn, f_hz = integer(obj, "Phases"), _shunt_conn(obj), _f_base(obj, circuit)
     form = last_set(obj, ("kvar", "X", "R", "RMatrix", "XMatrix", "Z1", "Z0", "Z2", "Z", "LmH"))
     if form in ("RMatrix", "XMatrix", "Z", "LmH"):
         raise unmapped(obj, f"reactors by {form} are not mapped yet", form)
     if form in ("Z1", "Z0", "Z2"):
         z1 = _pair(obj, "Z1") or 0j
-        m = ReactorMatrix.from_sequence(z1, _pair(obj, "Z0") or z1, _pair(obj, "Z2"), n, f_hz)
-        y = reactor_matrix_yprim(m, f_hz)
+        model: Reactor | ReactorMatrix = ReactorMatrix.from_sequence(
+            z1, _pair(obj, "Z0") or z1, _pair(obj, "Z2"), n, f_hz
+        )
     else:
-        r = Reactor(
+        model = Reactor(
             real(obj, "kvar"), real(obj, "kV"), n, conn, real(obj, "R", 0.0),
             real(obj, "X") if form in ("X", "R") and "X" in obj.props else None,
             real(obj, "Rp") if "Rp" in obj.props else None, f_hz,
         )  # fmt: skip
-        y = reactor_yprim(r, f_hz)
-    return Stamp(y, tuple(_shunt_nodes(obj, nodes, n, conn)))
+    return Branch(obj.full_name, model, _shunt_terminals(obj, n, conn))
 
 
-def line_stamp(obj: DssObject, circuit: DssCircuit, nodes: Nodes, codes: LineCodes | None = None) -> Stamp:
-    y = line_yprim_at_base(obj, circuit, codes)
-    n = y.shape[0] // 2
-    n_phases = integer(obj, "Phases")
-    ends = (terminal_nodes(nodes, bus_of(obj, b), n, n_phases) for b in ("Bus1", "Bus2"))
-    return Stamp(y, tuple(node for end in ends for node in end))
+def line_branch(obj: DssObject, circuit: DssCircuit, codes: LineCodes | None = None) -> Branch:
+    model = line_model(obj, circuit, codes)
+    n = model.n_conductors
+    return Branch(obj.full_name, model, _two_ends(obj, n, integer(obj, "Phases")), line_length_km(obj))
+
+
+def _per_winding(obj: DssObject, prop: str, k: int) -> float:
+    value = value_of(obj, prop)
+    picked = value[k] if isinstance(value, tuple) else value
+    assert isinstance(picked, (int, float)), (obj.full_name, prop, picked)
+    return float(picked)
+
+
+def _pt_phase(obj: DssObject) -> int | str:
+    raw = text(obj, "PTPhase", "1").lower()
+    return raw if raw in ("max", "min") else int(raw) - 1
+
+
+def regulator(obj: DssObject, circuit: DssCircuit) -> Regulator:
+    key = next((k for k in ("Reversible", "Bus", "VLimit") if obj.props.get(k) not in (None, False)), None)
+    if key is not None:
+        raise unmapped(obj, "reversible, remote-bus and vlimit regulators are not modelled", key)
+    xf = circuit.get("Transformer", text(obj, "Transformer"))
+    winding = integer(obj, "Winding") - 1
+    tap_winding = int(real(obj, "TapWinding", float(winding + 1))) - 1
+    lo, hi = _per_winding(xf, "MinTap", tap_winding), _per_winding(xf, "MaxTap", tap_winding)
+    return Regulator(
+        obj.name, xf.name.lower(), winding, tap_winding, real(obj, "VReg"), real(obj, "Band"), real(obj, "PTRatio"),
+        real(obj, "CTPrim"), complex(real(obj, "R"), real(obj, "X")), real(obj, "Delay"),
+        integer(obj, "MaxTapChange"), _pt_phase(obj), (hi - lo) / _per_winding(xf, "NumTaps", tap_winding), lo, hi,
+    )  # fmt: skip

@@ -24,9 +24,7 @@ from mgflow.phase import (
     LineGeometry,
     LineMatrices,
     WireData,
-    geometry_line_yprim,
     kron_line_matrices,
-    line_yprim,
     sequence_line_matrices,
     switch_line_matrices,
 )
@@ -154,18 +152,23 @@ def _geometry(line: DssObject, circuit: DssCircuit) -> LineGeometry:
     )  # fmt: skip
 
 
-def line_yprim_at_base(line: DssObject, circuit: DssCircuit, codes: LineCodes | None = None) -> CMatrix:
-    """The line's Yprim (S) at the circuit's base frequency, in OpenDSS's conductor order
+def line_model(line: DssObject, circuit: DssCircuit, codes: LineCodes | None = None) -> LineMatrices | LineGeometry:
+    """The line's model, its data at the base frequency, in OpenDSS's conductor order
     (``codes``: the linecodes' matrices met so far, filled as they are met)."""
     f_hz = real(line, "BaseFreq", circuit.base_frequency_hz)
     mode = last_set(line, ("LineCode", "Geometry", "Spacing", "Switch", *_SEQUENCE, *_MATRICES))
     if mode == "Switch" and line.props.get("Switch") is True:
-        return line_yprim(switch_line_matrices(integer(line, "Phases"), f_hz), f_hz)
+        return switch_line_matrices(integer(line, "Phases"), f_hz)
     if mode == "Geometry":
-        return geometry_line_yprim(_geometry(line, circuit), f_hz)
+        return _geometry(line, circuit)
     if mode == "Spacing":
         raise unmapped(line, "lines by spacing and wires are not mapped yet", "Spacing")
     if mode == "LineCode":
         code = circuit.get("LineCode", text(line, "LineCode"))
-        return line_yprim(_linecode_matrices(line, code, f_hz, {} if codes is None else codes), f_hz)
-    return line_yprim(_own_matrices(line, f_hz), f_hz)
+        return _linecode_matrices(line, code, f_hz, {} if codes is None else codes)
+    return _own_matrices(line, f_hz)
+
+
+def line_length_km(line: DssObject) -> float:
+    """The line's length in km where its units are known, else as written."""
+    return real(line, "Length") * METRES_PER_UNIT.get(text(line, "Units", "none"), 1000.0) / 1000.0

@@ -1,4 +1,4 @@
-"""OpenDSS loads and generators as load groups on the phase network.
+"""OpenDSS loads, generators and PV systems as the circuit's injections.
 
 A load of n phases is n units, each drawing its model's law (``OPENDSS_LOAD_KINDS[model]``) of
 |V| across it on the load's own base (Load.pas's VBase): wye, phase i to the load's neutral
@@ -15,28 +15,23 @@ DoConstantPQGen): a load of minus its power under that law.
 from __future__ import annotations
 
 import math
-from collections.abc import Iterable
-from dataclasses import dataclass
 from typing import Any
-
-import numpy as np
 
 from mgflow.dss import DssCircuit, DssObject
 from mgflow.kinds.base import LoadKind
 from mgflow.kinds.opendss_loads import OPENDSS_LOAD_KINDS, Regions, banded
+from mgflow.unbalanced.circuit import Injection, Node, Piece
 from mgflow.unbalanced.dss_values import (
     bus_of,
+    conductors,
     integer,
     last_set,
     real,
     reals,
-    terminal_nodes,
     text,
     unit_voltage_v,
     unmapped,
 )
-from mgflow.unbalanced.network import Nodes
-from mgflow.unbalanced.newton import LoadGroup
 
 # a kind's parameter -> the Load property holding it (ZIPV's seven values by index)
 _PARAMETER_PROPS = {"vminpu": "VMinpu", "vmaxpu": "VMaxpu", "vlowpu": "VLowpu", "cvrwatts": "CVRWatts"}
@@ -82,19 +77,6 @@ GENERATOR_PQ = LoadKind(
 )
 
 
-@dataclass(frozen=True)
-class Unit:
-    """One load unit: its nodes, base, rated powers (W, var) and its kind's parameters."""
-
-    kind: LoadKind
-    node_from: int
-    node_to: int
-    v_base_v: float
-    p_w: float
-    q_var: float
-    parameters: tuple[float, ...]
-
-
 def _kvar_of_pf(kw: float, pf: float) -> float:
     """kW tan(acos |PF|), negative for a negative (leading) PF."""
     return math.copysign(kw * math.sqrt(max(1.0 / (pf * pf) - 1.0, 0.0)), pf) if pf != 0.0 else 0.0
@@ -128,15 +110,16 @@ def _generator_powers_kw(obj: DssObject) -> tuple[float, float]:
     return kw, _kvar_of_pf(kw, pf)
 
 
-def _unit_ends(obj: DssObject, nodes: Nodes, n: int, conn: str) -> list[tuple[int, int]]:
+def _unit_ends(obj: DssObject, n: int, conn: str) -> list[tuple[Node, Node]]:
     """Each unit's (from, to) nodes: wye, phase i to the neutral conductor; delta, i to i + 1."""
-    bus = bus_of(obj, "Bus1")
+    spec = bus_of(obj, "Bus1")
+    bus = spec.name.lower()
     if conn == "wye":
-        on = terminal_nodes(nodes, bus, n + 1, n)
-        return [(on[i], on[n]) for i in range(n)]
+        on = conductors(spec, n + 1, n)
+        return [((bus, on[i]), (bus, on[n])) for i in range(n)]
     n_cond = n if n > 2 else n + 1
-    on = terminal_nodes(nodes, bus, n_cond, n)
-    return [(on[i], on[(i + 1) % n_cond]) for i in range(n)]
+    on = conductors(spec, n_cond, n)
+    return [((bus, on[i]), (bus, on[(i + 1) % n_cond])) for i in range(n)]
 
 
 def _load_parameters(obj: DssObject, kind: LoadKind) -> tuple[float, ...]:
@@ -153,7 +136,7 @@ def _loadmult(circuit: DssCircuit) -> float:
     return float(circuit.options.get("Loadmult", "1").strip("[]() "))
 
 
-def load_units(obj: DssObject, circuit: DssCircuit, nodes: Nodes) -> list[Unit]:
+def load_injection(obj: DssObject, circuit: DssCircuit) -> Injection:
     model = integer(obj, "Model")
     kind = OPENDSS_LOAD_KINDS.get(model)
     if kind is None:
@@ -162,30 +145,26 @@ def load_units(obj: DssObject, circuit: DssCircuit, nodes: Nodes) -> list[Unit]:
     kw, kvar = _load_powers_kw(obj)
     mult = 1.0 if text(obj, "Status", "variable").lower().startswith("f") else _loadmult(circuit)
     q_mult = 1.0 if model in _FIXED_Q_MODELS else mult
-    v_base, parameters = unit_voltage_v(real(obj, "kV"), n, conn), _load_parameters(obj, kind)
-    return [
-        Unit(kind, f, t, v_base, kw * 1000.0 * mult / n, kvar * 1000.0 * q_mult / n, parameters)
-        for f, t in _unit_ends(obj, nodes, n, conn)
-    ]
+    p_w, q_var = kw * 1000.0 * mult / n, kvar * 1000.0 * q_mult / n
+    pieces = tuple(Piece(f, t, p_w, q_var) for f, t in _unit_ends(obj, n, conn))
+    return Injection(obj.full_name, kind, unit_voltage_v(real(obj, "kV"), n, conn), _load_parameters(obj, kind), pieces)
 
 
-def generator_units(obj: DssObject, circuit: DssCircuit, nodes: Nodes) -> list[Unit]:
+def generator_injection(obj: DssObject, circuit: DssCircuit) -> Injection:
     model = integer(obj, "Model")
     if model != 1:
         raise unmapped(obj, f"generator model {model} (only model 1, constant P, Q, is mapped)", "Model")
-    return _grid_feeding(obj, nodes, *_generator_powers_kw(obj))
+    return _grid_feeding(obj, *_generator_powers_kw(obj))
 
 
-def _grid_feeding(obj: DssObject, nodes: Nodes, kw: float, kvar: float) -> list[Unit]:
+def _grid_feeding(obj: DssObject, kw: float, kvar: float) -> Injection:
     """A model-1 Generator or PVSystem injecting (kw, kvar), shared evenly by its phases, by
     the generator's band law (vminpu 0.90, vmaxpu 1.10 by default)."""
     n, conn = integer(obj, "Phases"), text(obj, "Conn", "wye")
     v_base = unit_voltage_v(real(obj, "kV"), n, conn)
     band = (real(obj, "VMinpu", 0.90), real(obj, "VMaxpu", 1.10))
-    return [
-        Unit(GENERATOR_PQ, f, t, v_base, -kw * 1000.0 / n, -kvar * 1000.0 / n, band)
-        for f, t in _unit_ends(obj, nodes, n, conn)
-    ]
+    pieces = tuple(Piece(f, t, -kw * 1000.0 / n, -kvar * 1000.0 / n) for f, t in _unit_ends(obj, n, conn))
+    return Injection(obj.full_name, GENERATOR_PQ, v_base, band, pieces)
 
 
 def _pv_powers_kw(obj: DssObject) -> tuple[float, float]:
@@ -205,31 +184,9 @@ def _pv_powers_kw(obj: DssObject) -> tuple[float, float]:
     return kw, kvar
 
 
-def pv_units(obj: DssObject, circuit: DssCircuit, nodes: Nodes) -> list[Unit]:
+def pv_injection(obj: DssObject, circuit: DssCircuit) -> Injection:
     """A PVSystem of model 1 as a generator of model 1 (PVSystem.pas: the same band law)."""
     model = integer(obj, "Model") if "Model" in obj.props else 1
     if model != 1:
         raise unmapped(obj, f"PVSystem model {model} (only model 1, constant P, Q, is mapped)", "Model")
-    return _grid_feeding(obj, nodes, *_pv_powers_kw(obj))
-
-
-def load_groups(units: Iterable[Unit]) -> list[LoadGroup]:
-    """The units gathered by kind, one LoadGroup each."""
-    by_kind: dict[str, list[Unit]] = {}
-    for u in units:
-        by_kind.setdefault(u.kind.name, []).append(u)
-    groups = []
-    for rows in by_kind.values():
-        kind = rows[0].kind
-        groups.append(
-            LoadGroup(
-                kind,
-                np.array([u.node_from for u in rows], dtype=np.int64),
-                np.array([u.node_to for u in rows], dtype=np.int64),
-                np.array([u.v_base_v for u in rows]),
-                np.array([u.p_w for u in rows]),
-                np.array([u.q_var for u in rows]),
-                tuple(np.array([u.parameters[k] for u in rows]) for k in range(len(kind.parameters))),
-            )
-        )
-    return groups
+    return _grid_feeding(obj, *_pv_powers_kw(obj))

@@ -14,7 +14,7 @@ from mgflow.dss import BusSpec, DssObject
 from mgflow.dss.classes import CLASSES, Value
 from mgflow.errors import CaseError
 from mgflow.phase.transforms import unit_voltage_v as phase_unit_voltage_v
-from mgflow.unbalanced.network import Nodes
+from mgflow.unbalanced.circuit import Terminal
 
 # OpenDSS's length units in metres (LineUnits.pas); "none" converts to nothing.
 METRES_PER_UNIT = {"mi": 1609.344, "kft": 304.8, "km": 1000.0, "m": 1.0, "ft": 0.3048, "in": 0.0254}
@@ -103,9 +103,9 @@ def conductors(bus: BusSpec, n_conductors: int, n_phases: int) -> list[int]:
     return given + default[len(given) :]
 
 
-def terminal_nodes(nodes: Nodes, bus: BusSpec, n_conductors: int, n_phases: int) -> list[int]:
-    """The network node of each conductor of a terminal (GROUND for the earth)."""
-    return nodes.nodes(bus.name.lower(), conductors(bus, n_conductors, n_phases))
+def terminal(bus: BusSpec, n_conductors: int, n_phases: int) -> Terminal:
+    """A terminal's bus (lower-case) and the node number of each of its conductors."""
+    return Terminal(bus.name.lower(), tuple(conductors(bus, n_conductors, n_phases)))
 
 
 def bus_of(obj: DssObject, prop: str) -> BusSpec:

@@ -9,6 +9,7 @@ from pathlib import Path
 
 from mgflow import defaults
 from mgflow.dss import read_dss
+from mgflow.unbalanced.from_dss import phase_circuit
 from mgflow.unbalanced.regcontrol import solve_regulated
 from mgflow.unbalanced.result import UnbalancedResult, build_result
 
@@ -18,7 +19,7 @@ def solve_feeder(path: str | Path, vuf_limit_pct: float = defaults.VUF_LIMIT_PCT
     start = time.perf_counter()
     circuit = read_dss(path)
     read = time.perf_counter()
-    regulated = solve_regulated(circuit)
+    regulated = solve_regulated(phase_circuit(circuit))
     notes = [f"{note.where}: {note.text}" for note in circuit.notes] + list(regulated.solution.network.notes)
     result = build_result(circuit.name, regulated, circuit.base_frequency_hz, vuf_limit_pct, notes)
     return replace(result, timings_s={"read": read - start, "solve": time.perf_counter() - read})

@@ -155,5 +155,5 @@ def build_result(
         },
         _unbalance_warnings(buses, vuf_limit_pct),
         notes,
-        {"solve": regulated.solution.elapsed_s},
+        {"solve": sol.elapsed_s},
     )

@@ -1,0 +1,127 @@
+"""A phase-coordinate circuit as typed elements, before any node is numbered.
+
+What an OpenDSS script (``from_dss.phase_circuit``) or a YAML case describes: each branch is a
+``mgflow.phase`` model (its laws: Yprim at a frequency and its d/df) with the conductors of each
+of its terminals; each load or grid-feeding unit is a load kind (``mgflow.kinds``) drawn over
+pieces between two nodes; each regulator names the transformer whose tap it moves. The circuit
+is read once; ``build.build_network`` numbers its nodes and stamps it, and a control loop
+changes taps on the circuit (``with_taps``) and re-stamps only the transformers it moved.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from dataclasses import dataclass, replace
+
+from mgflow.kinds.base import LoadKind
+from mgflow.phase import Capacitor, LineGeometry, LineMatrices, Reactor, ReactorMatrix, Transformer, Vsource
+
+BranchModel = Vsource | LineMatrices | LineGeometry | Transformer | Capacitor | Reactor | ReactorMatrix
+Node = tuple[str, int]  # (bus, conductor number); conductor 0 is the earth
+Taps = Mapping[str, tuple[float, ...]]  # transformer name (lower-case) -> each winding's tap
+
+
+@dataclass(frozen=True)
+class Terminal:
+    """The node number each of a terminal's conductors lands on (0: the earth), in the order of
+    the element's model's conductors."""
+
+    bus: str
+    conductors: tuple[int, ...]
+
+
+@dataclass(frozen=True)
+class Branch:
+    """An element stamped by its primitive admittance: ``name`` as OpenDSS names it
+    (``Line.650632``), the model, the terminals in the model's order; a line's length (km, as
+    the script's units give it) places its buses along the feeder."""
+
+    name: str
+    model: BranchModel
+    terminals: tuple[Terminal, ...]
+    length_km: float | None = None
+
+
+@dataclass(frozen=True)
+class Piece:
+    """One unit of a load or a grid-feeding source: its kind's law of |V_from - V_to| with the
+    power (W, var; a source's negative) it draws at its base voltage."""
+
+    node_from: Node
+    node_to: Node
+    p_w: float
+    q_var: float
+
+
+@dataclass(frozen=True)
+class Injection:
+    """A load, generator or PV system: its pieces (one per phase or pair of phases), each drawing
+    ``kind``'s law on ``v_base_v`` with the kind's ``parameters``."""
+
+    name: str
+    kind: LoadKind
+    v_base_v: float
+    parameters: tuple[float, ...]
+    pieces: tuple[Piece, ...]
+
+
+@dataclass(frozen=True)
+class Regulator:
+    """A step-voltage regulator's control (OpenDSS's RegControl): the transformer it taps, the
+    winding it watches and the one it taps (0-based), and its settings."""
+
+    name: str
+    transformer: str  # the branch's name without its class, lower-case
+    winding: int
+    tap_winding: int
+    vreg_v: float
+    band_v: float
+    pt_ratio: float
+    ct_primary_a: float
+    ldc_ohm: complex  # R + jX of the compensator, in volts per CT-secondary ampere as OpenDSS reads them
+    delay_s: float
+    max_tap_change: int
+    pt_phase: int | str  # 0-based phase, or "max" / "min"
+    step_pu: float
+    min_tap_pu: float
+    max_tap_pu: float
+
+
+@dataclass(frozen=True)
+class PhaseCircuit:
+    """A circuit's elements, its frequency and its listed voltage bases (kV line to line).
+    ``source`` is the file errors name; ``notes`` what the circuit leaves as written."""
+
+    name: str
+    source: str
+    base_frequency_hz: float
+    voltage_bases_kv: tuple[float, ...]
+    branches: tuple[Branch, ...]
+    injections: tuple[Injection, ...] = ()
+    regulators: tuple[Regulator, ...] = ()
+    notes: tuple[str, ...] = ()
+
+    def transformer(self, name: str) -> tuple[int, Transformer]:
+        """The index and model of the branch ``Transformer.<name>`` (any case)."""
+        wanted = f"transformer.{name.lower()}"
+        for k, b in enumerate(self.branches):
+            if b.name.lower() == wanted and isinstance(b.model, Transformer):
+                return k, b.model
+        raise KeyError(name)
+
+    def taps(self) -> dict[str, tuple[float, ...]]:
+        """Each regulated transformer's present taps, by its lower-case name."""
+        return {
+            r.transformer: tuple(w.tap_pu for w in self.transformer(r.transformer)[1].windings) for r in self.regulators
+        }
+
+    def with_taps(self, taps: Taps) -> PhaseCircuit:
+        """The circuit with the named transformers' windings at ``taps`` (one per winding)."""
+        branches = list(self.branches)
+        for name, tap in taps.items():
+            k, t = self.transformer(name)
+            if tuple(tap) == tuple(w.tap_pu for w in t.windings):
+                continue
+            windings = tuple(replace(w, tap_pu=x) for w, x in zip(t.windings, tap, strict=True))
+            branches[k] = replace(branches[k], model=replace(t, windings=windings))
+        return replace(self, branches=tuple(branches))
