@@ -23,7 +23,7 @@ from mgflow.unbalanced import dss_branches
 from mgflow.unbalanced.build import NetworkSolution, branch_stamp
 from mgflow.unbalanced.from_dss import phase_circuit, solve_dss
 from mgflow.unbalanced.network import Nodes, Stamp
-from mgflow.unbalanced.regcontrol import solve_regulated
+from mgflow.unbalanced.regcontrol import RegulatedSolution, solve_regulated
 
 TOL_PU = 1e-6
 
@@ -154,12 +154,16 @@ def _round_off_sensitivity_pu(mine: NetworkSolution) -> np.ndarray:
     return np.asarray(np.max(shifts, axis=0) / mine.network.v_base_v)
 
 
-def test_8500_node_voltages_equal_opendss(tmp_path: Path) -> None:
-    """The 8500-node feeder (balanced loads) at OpenDSS's taps. Ten conductors of its switches
-    float (a three-phase switch on ``bus.2`` puts its third conductor on a node nothing else
-    reaches but the switch's own capacitance): round-off alone moves them by ~1e-4 p.u. in
-    either program; they are held to that bound, every other node to 1e-6."""
-    mine, truth = _solved("8500-Node/Master.dss", tmp_path)
+def test_8500_node_voltages_and_taps_equal_opendss(tmp_path: Path) -> None:
+    """The 8500-node feeder (balanced loads), its twelve regulators' loop run from the script's
+    taps: it ends on OpenDSS's taps, and every node's voltage equals OpenDSS's. Ten conductors
+    of its switches float (a three-phase switch on ``bus.2`` puts its third conductor on a node
+    nothing else reaches but the switch's own capacitance): round-off alone moves them by
+    ~1e-4 p.u. in either program; they are held to that bound, every other node to 1e-6."""
+    script = CASES / "8500-Node/Master.dss"
+    truth = opendss_solve(script, tmp_path)
+    regulated = _settled_on_opendss_taps(script, truth)
+    mine = regulated.solution
     diff = _differences_pu(mine, truth)
     sensitivity = dict(zip(mine.network.nodes.names, _round_off_sensitivity_pu(mine), strict=True))
     well = {n: d for n, d in diff.items() if sensitivity[n] <= 1e-2 * TOL_PU}
@@ -168,17 +172,15 @@ def test_8500_node_voltages_equal_opendss(tmp_path: Path) -> None:
     for name in set(diff) - set(well):
         assert diff[name] <= sensitivity[name], (name, diff[name], sensitivity[name])
     assert len(well) > 0.99 * len(diff)
-    capcontrols = {o.name for o in read_dss(CASES / "8500-Node/Master.dss").of_class("CapControl") if o.enabled}
+    capcontrols = {o.name for o in read_dss(script).of_class("CapControl") if o.enabled}
     assert len(mine.network.notes) == len(capcontrols) > 0  # each one noted: its capacitor as the script has it
 
 
-@pytest.mark.parametrize("feeder", ["13Bus/IEEE13Nodeckt.dss", "34Bus/ieee34Mod1.dss", "123Bus/IEEE123Master.dss"])
-def test_regulator_loop_settles_on_opendss_taps(feeder: str, tmp_path: Path) -> None:
+def _settled_on_opendss_taps(script: Path, truth: OpenDssSolution) -> RegulatedSolution:
     """RegControl's static loop from the script's taps: every regulator ends on OpenDSS's tap
-    (to the step), in its band or at a tap limit, and the network then equals OpenDSS's."""
-    script = CASES / feeder
-    truth = opendss_solve(script, tmp_path)
+    (to the step), in its band or at a tap limit."""
     mine = solve_regulated(phase_circuit(read_dss(script)))
+    assert len(mine.regulators) > 0
     for state in mine.regulators:
         theirs = truth.taps[state.transformer.lower()]
         assert mine.taps[state.transformer.lower()] == pytest.approx(theirs, abs=1e-9), state.name
@@ -187,6 +189,15 @@ def test_regulator_loop_settles_on_opendss_taps(feeder: str, tmp_path: Path) -> 
         reg = dss_branches.regulator(circuit.get("RegControl", state.name), circuit)
         in_band = abs(reg.vreg_v - state.v_control_v) <= reg.band_v / 2
         assert in_band or state.tap_pu in (reg.min_tap_pu, reg.max_tap_pu), state
+    return mine
+
+
+@pytest.mark.parametrize("feeder", ["13Bus/IEEE13Nodeckt.dss", "34Bus/ieee34Mod1.dss", "123Bus/IEEE123Master.dss"])
+def test_regulator_loop_settles_on_opendss_taps(feeder: str, tmp_path: Path) -> None:
+    """From the script's taps the loop ends on OpenDSS's taps, and the network then equals OpenDSS's."""
+    script = CASES / feeder
+    truth = opendss_solve(script, tmp_path)
+    mine = _settled_on_opendss_taps(script, truth)
     diff = _differences_pu(mine.solution, truth)
     assert max(diff.values()) <= TOL_PU
 
