@@ -95,4 +95,5 @@ def test_a_bus_no_element_joins_to_the_source_is_named(tmp_path: Path) -> None:
     script.write_text("New Circuit.c basekv=12.47\nNew Load.x bus1=island kw=10 kv=12.47\nSolve\n")
     run = CliRunner().invoke(main, ["solve", str(script)])
     assert run.exit_code == 2, run.output
-    assert "bus(es) island to a source" in run.output and "Traceback" not in run.output
+    assert "bus(es) island (nodes island.1, island.2, island.3; on them: Load.x" in run.output
+    assert f"{script}:2" in run.output and "Traceback" not in run.output

@@ -144,17 +144,39 @@ def _bus_bases_v(voltage_bases_kv: tuple[float, ...], nodes: Nodes, v: np.ndarra
     return out
 
 
-def _refuse_unreached(eq: PhaseEquations, nodes: Nodes, source: str) -> None:
+def _elements_on(circuit: PhaseCircuit, nodes: set[str]) -> list[str]:
+    """The elements with a conductor on one of ``nodes``, each with where it is defined."""
+    found = [
+        (b.name, b.defined)
+        for b in circuit.branches
+        if any(f"{t.bus}.{k}" in nodes for t in b.terminals for k in t.conductors)
+    ]
+    found += [
+        (i.name, i.defined)
+        for i in circuit.injections
+        if any(f"{bus}.{k}" in nodes for p in i.pieces for bus, k in (p.node_from, p.node_to))
+    ]
+    return [f"{name} ({defined})" if defined else name for name, defined in found]
+
+
+def _shown(names: list[str], most: int = 10) -> str:
+    return ", ".join(names[:most]) + (f" and {len(names) - most} more" if len(names) > most else "")
+
+
+def _refuse_unreached(eq: PhaseEquations, nodes: Nodes, circuit: PhaseCircuit) -> None:
     """Nodes that no element joins to a source have no voltage (their admittance is singular,
-    or they are de-energised): named, instead of a Newton that meets NaN."""
+    or they are de-energised): named with the elements on them, instead of a Newton that
+    meets NaN."""
     _, component = connected_components(abs(eq.y), directed=False)
     fed = np.unique(component[np.abs(eq.i_source_a) > 0])
-    unreached = sorted({nodes.bus_of[k] for k in np.flatnonzero(~np.isin(component, fed))})
+    unreached = [nodes.names[k] for k in np.flatnonzero(~np.isin(component, fed))]
     if unreached:
-        shown = ", ".join(unreached[:10]) + (f" and {len(unreached) - 10} more" if len(unreached) > 10 else "")
-        raise CaseError(
-            f"no element joins bus(es) {shown} to a source: isolated parts of a circuit are not solved", source
+        buses = sorted({name.rsplit(".", 1)[0] for name in unreached})
+        what = (
+            f"no element joins bus(es) {_shown(buses)} (nodes {_shown(unreached)}; on them: "
+            f"{_shown(_elements_on(circuit, set(unreached)))}) to a source: isolated parts of a circuit are not solved"
         )
+        raise CaseError(what, circuit.source)
 
 
 def build_network(circuit: PhaseCircuit, f_hz: float | None = None) -> PhaseNetwork:
@@ -166,7 +188,7 @@ def build_network(circuit: PhaseCircuit, f_hz: float | None = None) -> PhaseNetw
     groups = _load_groups(circuit.injections, nodes)
     n = len(nodes.names)
     eq = equations(stamps, groups, n, np.ones(n), S_BASE_VA)
-    _refuse_unreached(eq, nodes, circuit.source)
+    _refuse_unreached(eq, nodes, circuit)
     v_start = np.asarray(spla.spsolve((eq.y + _rated_admittance(groups, n)).tocsc(), eq.i_source_a), dtype=complex)
     v_base = _bus_bases_v(circuit.voltage_bases_kv, nodes, v_start)
     return PhaseNetwork(circuit, nodes, stamps, replace(eq, v_base_v=v_base), v_start, v_base, f)

@@ -34,12 +34,13 @@ class Terminal:
 class Branch:
     """An element stamped by its primitive admittance: ``name`` as OpenDSS names it
     (``Line.650632``), the model, the terminals in the model's order; a line's length (km, as
-    the script's units give it) places its buses along the feeder."""
+    the script's units give it) places its buses along the feeder; ``defined`` is named in errors."""
 
     name: str
     model: BranchModel
     terminals: tuple[Terminal, ...]
     length_km: float | None = None
+    defined: str = ""  # where: a script's file and line, a case's table and row
 
 
 @dataclass(frozen=True)
@@ -63,6 +64,7 @@ class Injection:
     v_base_v: float
     parameters: tuple[float, ...]
     pieces: tuple[Piece, ...]
+    defined: str = ""  # where: a script's file and line, a case's table and row
 
 
 @dataclass(frozen=True)

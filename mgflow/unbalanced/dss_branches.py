@@ -76,7 +76,7 @@ def _two_ends(obj: DssObject, n_conductors: int, n_phases: int) -> tuple[Termina
 
 def vsource_branch(obj: DssObject, circuit: DssCircuit) -> Branch:
     v = _vsource(obj, circuit)
-    return Branch(obj.full_name, v, _two_ends(obj, v.n_phases, v.n_phases))
+    return Branch(obj.full_name, v, _two_ends(obj, v.n_phases, v.n_phases), defined=str(obj.defined))
 
 
 def _winding(obj: DssObject, k: int, tap: float | None) -> Winding:
@@ -109,7 +109,8 @@ def transformer_model(obj: DssObject, circuit: DssCircuit, taps: tuple[float, ..
 
 def transformer_branch(obj: DssObject, circuit: DssCircuit) -> Branch:
     t = transformer_model(obj, circuit)
-    return Branch(obj.full_name, t, tuple(terminal(bus, t.n_conductors, t.n_phases) for bus in obj.terminals))
+    ends = tuple(terminal(bus, t.n_conductors, t.n_phases) for bus in obj.terminals)
+    return Branch(obj.full_name, t, ends, defined=str(obj.defined))
 
 
 def _shunt_conn(obj: DssObject) -> ShuntConnection:
@@ -138,7 +139,7 @@ def capacitor_branch(obj: DssObject, circuit: DssCircuit) -> Branch | None:
     if on_kvar == 0.0:
         return None
     c = Capacitor(on_kvar, real(obj, "kV"), n, conn, base_frequency_hz=f_hz)
-    return Branch(obj.full_name, c, _shunt_terminals(obj, n, conn))
+    return Branch(obj.full_name, c, _shunt_terminals(obj, n, conn), defined=str(obj.defined))
 
 
 def reactor_branch(obj: DssObject, circuit: DssCircuit) -> Branch:
@@ -157,13 +158,14 @@ def reactor_branch(obj: DssObject, circuit: DssCircuit) -> Branch:
             real(obj, "X") if form in ("X", "R") and "X" in obj.props else None,
             real(obj, "Rp") if "Rp" in obj.props else None, f_hz,
         )  # fmt: skip
-    return Branch(obj.full_name, model, _shunt_terminals(obj, n, conn))
+    return Branch(obj.full_name, model, _shunt_terminals(obj, n, conn), defined=str(obj.defined))
 
 
 def line_branch(obj: DssObject, circuit: DssCircuit, codes: LineCodes | None = None) -> Branch:
     model = line_model(obj, circuit, codes)
     n = model.n_conductors
-    return Branch(obj.full_name, model, _two_ends(obj, n, integer(obj, "Phases")), line_length_km(obj))
+    ends = _two_ends(obj, n, integer(obj, "Phases"))
+    return Branch(obj.full_name, model, ends, line_length_km(obj), str(obj.defined))
 
 
 def _per_winding(obj: DssObject, prop: str, k: int) -> float:
