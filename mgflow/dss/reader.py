@@ -266,7 +266,7 @@ class _Reader:
             return self.last_class, head.text, rest[1:]
         spec = find_class(cls_name)
         if spec is None and cls_name.lower() != "circuit":
-            raise self.error(f'unknown class "{cls_name}"', key=None)
+            raise self.error(_unknown_class(cls_name), key=None)
         if spec is None:
             return _CIRCUIT, name, rest[1:]
         self.last_class = spec
@@ -326,7 +326,7 @@ class _Reader:
         if len(parts) >= 3:
             spec = find_class(parts[0])
             if spec is None:
-                raise self.error(f'unknown class "{parts[0]}"')
+                raise self.error(_unknown_class(parts[0]))
             obj = self.existing(spec, ".".join(parts[1:-1]))
         elif len(parts) == 2:
             if self.last_class is None:
@@ -619,6 +619,13 @@ def connection(text: str) -> str:
     if low[:1] == "d" or low[:2] == "ll":
         return "delta"
     raise tk.TokenError(f'a connection (wye or delta) was expected, not "{text}"')
+
+
+def _unknown_class(name: str) -> str:
+    """OpenDSS has classes mgflow does not read (Storage, InvControl, ...): the message lists
+    those it does, so that a misspelt one and an unread one are both plain."""
+    known = ", ".join(sorted(spec.name for spec in CLASSES.values()))
+    return f'unknown class "{name}" (the classes read: Circuit, {known})'
 
 
 def read_dss(path: str | Path) -> DssCircuit:
