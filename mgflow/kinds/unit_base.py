@@ -49,6 +49,12 @@ class UnitKind:
     # controller's u_v, None where none drives it)
     voltage_reference: Callable[[Any, Any, Any, Any, Any], Any]
 
+    @property
+    def restored(self) -> bool:
+        """Its P reads the secondary control's angle (delta_m): it needs the case's secondary
+        section, and its island the secondary's frequency bus."""
+        return self.variable == DELTA_M
+
 
 def q_law(v_pu: Any, v_set_pu: Any, u_v_pu: Any, q_set_pu: Any, g_q: Any) -> Any:
     """Thesis eq. 2.31 / 2.41: Q = q_set + (V* - |V| + u_v) V_base / kq (u_v = 0 for droop)."""

@@ -14,6 +14,7 @@ import numpy as np
 
 from mgflow.case.model import Case, thaw
 from mgflow.errors import CaseError
+from mgflow.kinds import UNIT_KINDS
 from mgflow.pf.result import CONVERGED, ROUNDING_FLOOR, TABLES, PowerFlowResult
 from mgflow.results import KeyedTable
 
@@ -36,9 +37,9 @@ def split_islands(case: Case) -> list[Case]:
             sub[table] = [row for row in data.get(table) or [] if row["bus"] in buses]
         if secondary is not None and secondary["frequency"]["bus"] in buses:
             sub["secondary"] = secondary
-        elif any(dg["control"] == "hierarchical" for dg in sub["dgs"]):
+        elif any(UNIT_KINDS[dg["control"]].restored for dg in sub["dgs"]):
             raise CaseError(
-                f"island {number} (buses {_shown(part)}) has hierarchical units but the secondary control's "
+                f"island {number} (buses {_shown(part)}) has units under secondary control but the secondary's "
                 f"frequency bus {secondary['frequency']['bus'] if secondary else '?'} is in another island",
                 case.source,
                 "secondary",
