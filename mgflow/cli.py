@@ -260,6 +260,12 @@ def main() -> None:
     show_default=True,
     help="OpenDSS scripts: warn where a bus's voltage unbalance factor |V2|/|V1| exceeds this, %.",
 )
+@click.option(
+    "--plot",
+    "plot_dir",
+    type=click.Path(file_okay=False, path_type=Path),
+    help="OpenDSS scripts: write voltage_profile.png (the phase voltages along the feeder) here.",
+)
 @_FORCE
 @_F_HZ
 @_report_errors
@@ -273,6 +279,7 @@ def solve(
     enforce_q_lims: bool,
     init: str,
     vuf_limit_pct: float,
+    plot_dir: Path | None,
     force: bool,
     f_hz: float | None,
 ) -> None:
@@ -280,10 +287,14 @@ def solve(
     script, solved in phase coordinates).
 
     Exit codes: 0 converged; 1 not converged (the worst equation named); 2 bad input;
-    6 --out cannot be written.
+    6 --out/--plot cannot be written.
 
     Example: mgflow solve cases/hierarchical_12bus.yaml --out run
     """
+    if case_path.suffix.lower() != ".dss" and plot_dir is not None:
+        raise click.UsageError(
+            "--plot: for OpenDSS scripts (the voltage profile along a feeder), not YAML or MATPOWER cases"
+        )
     if case_path.suffix.lower() == ".dss":
         balanced_only = {"--tol": tol != defaults.PF_TOL_PU, "--max-iter": max_iter != defaults.PF_MAX_ITER,
                          "-v": verbose, "--enforce-q-lims": enforce_q_lims, "--init": init != defaults.PF_INIT,
@@ -291,7 +302,7 @@ def solve(
         given = [name for name, set_ in balanced_only.items() if set_]
         if given:
             raise click.UsageError(f"{', '.join(given)}: for YAML and MATPOWER cases, not OpenDSS scripts")
-        _solve_feeder(case_path, as_json, out_dir, vuf_limit_pct, force)
+        _solve_feeder(case_path, as_json, out_dir, plot_dir, vuf_limit_pct, force)
         return
     from mgflow.pf.solve import solve as plain_solve
     from mgflow.pf.solve import solve_with_q_limits
@@ -334,16 +345,22 @@ def solve(
     _finish(out)
 
 
-def _solve_feeder(case_path: Path, as_json: bool, out_dir: Path | None, vuf_limit_pct: float, force: bool) -> None:
+def _solve_feeder(
+    case_path: Path, as_json: bool, out_dir: Path | None, plot_dir: Path | None, vuf_limit_pct: float, force: bool
+) -> None:
     from mgflow.report.files import write_files
     from mgflow.report.unbalanced_text import unbalanced_summary
     from mgflow.unbalanced.feeder import solve_feeder
 
-    out = _output(out_dir, "--out", "solve", force)
+    out, plots = _outputs(out_dir, plot_dir, "solve", force)
     result = solve_feeder(case_path, vuf_limit_pct)
     click.echo(result.to_json() if as_json else unbalanced_summary(result, str(case_path)))
     write_files(out, result.files)
-    _finish(out)
+    if plots is not None:
+        from mgflow.report.feeder_plot import plot_feeder_profile
+
+        plot_feeder_profile(result, plots)
+    _finish(out, plots)
 
 
 @main.command("format")

@@ -66,7 +66,8 @@ def test_out_writes_the_tables_and_a_low_limit_warns(tmp_path: Path) -> None:
     run = CliRunner().invoke(main, ["solve", str(IEEE13), "--out", str(tmp_path / "r"), "--vuf-limit", "1"])
     assert run.exit_code == 0, run.output
     assert sorted(p.name for p in (tmp_path / "r").iterdir()) == [
-        "buses.csv", "mgflow-manifest.json", "nodes.csv", "regulators.csv", "result.json"
+        "buses.csv", "currents.csv", "injections.csv", "losses.csv", "mgflow-manifest.json", "nodes.csv",
+        "profile.csv", "regulators.csv", "result.json",
     ]  # fmt: skip
     with (tmp_path / "r" / "buses.csv").open() as handle:
         over = sorted(row["id"] for row in csv.DictReader(handle) if row["vuf_pct"] and float(row["vuf_pct"]) > 1)

@@ -1,11 +1,62 @@
-"""The text report of an unbalanced power flow: convergence, regulators, the buses most
-unbalanced and the extreme node voltages."""
+"""The text report of an unbalanced power flow: convergence, the power balance, regulators,
+the buses most unbalanced, the extreme node voltages, the elements losing most and the largest
+neutral and earth currents."""
 
 from __future__ import annotations
 
+from collections import Counter
+from collections.abc import Mapping, Sequence
+
 from mgflow.unbalanced.result import UnbalancedResult
 
-SHOWN = 10  # rows of the unbalance and extreme-voltage lists
+SHOWN = 10  # rows of the unbalance, losses and neutral-current lists
+PHASES = ("a", "b", "c")
+
+
+def _balance(totals: Mapping[str, float]) -> str:
+    return (
+        f"sources {totals['source_p_kw']:.2f} kW {totals['source_q_kvar']:.2f} kvar; "
+        f"loads {totals['load_p_kw']:.2f} kW {totals['load_q_kvar']:.2f} kvar; "
+        f"losses {totals['loss_kw']:.2f} kW {totals['loss_kvar']:.2f} kvar; "
+        f"shunts {totals['shunt_q_kvar']:.2f} kvar"
+    )
+
+
+def _table(title: str, header: Sequence[str], align: str, rows: Sequence[Sequence[str]]) -> list[str]:
+    """A titled table, each column as wide as its widest entry, aligned by ``align`` (< or >)."""
+    widths = [max(len(h), *(len(r[k]) for r in rows)) for k, h in enumerate(header)]
+
+    def line(cells: Sequence[str]) -> str:
+        return "  ".join(f"{c:{a}{w}}" for c, a, w in zip(cells, align, widths, strict=True)).rstrip()
+
+    return ["", title, line(header), line(["-" * w for w in widths]), *(line(r) for r in rows)]
+
+
+def _flow_sections(result: UnbalancedResult) -> list[str]:
+    losses = sorted((r for r in result.solution["losses"].records() if r["role"] == "series"),
+                    key=lambda r: -r["loss_kw"])[:SHOWN]  # fmt: skip
+    lines = []
+    if losses:
+        lines += _table(
+            "largest losses",
+            ("element", "loss kW", "loss kvar"),
+            "<>>",
+            [(r["id"], f"{r['loss_kw']:.3f}", f"{r['loss_kvar']:.3f}") for r in losses],
+        )
+    currents = result.solution["currents"].records()
+    phases = Counter((r["element"], r["terminal"]) for r in currents if r["phase"] in PHASES)
+    # a single-phase element's return carries its phase current: only a multi-phase terminal's
+    # neutral tells of unbalance
+    neutral = [r for r in currents if r["phase"] not in PHASES and phases[r["element"], r["terminal"]] > 1]
+    neutral = sorted((r for r in neutral if r["i_a"] > 0.0), key=lambda r: -r["i_a"])[:SHOWN]
+    if neutral:
+        lines += _table(
+            "largest neutral and earth currents of multi-phase terminals",
+            ("element", "terminal", "bus", "conductor", "|I| A"),
+            "<><<>",
+            [(r["element"], str(r["terminal"]), r["bus"], r["phase"], f"{r['i_a']:.3f}") for r in neutral],
+        )
+    return lines
 
 
 def unbalanced_summary(result: UnbalancedResult, source: str) -> str:
@@ -15,6 +66,7 @@ def unbalanced_summary(result: UnbalancedResult, source: str) -> str:
         f"mgflow solve: {result.case_name} ({source}), phase coordinates",
         f"converged in {result.iterations} Newton iterations, {result.control_iterations} control iteration(s); "
         f"max mismatch {result.mismatch_pu:.2e} p.u.; {len(nodes)} nodes, f = {result.frequency_hz:g} Hz",
+        _balance(result.totals),
     ]
     regulators = result.solution["regulators"].records()
     if regulators:
@@ -37,6 +89,7 @@ def unbalanced_summary(result: UnbalancedResult, source: str) -> str:
     if phase_nodes:
         low, high = phase_nodes[0], phase_nodes[-1]
         lines += ["", f"lowest node {low['id']} {low['v_pu']:.5f} p.u., highest {high['id']} {high['v_pu']:.5f} p.u."]
+    lines += _flow_sections(result)
     lines += [f"warning: {w}" for w in result.warnings]
     lines += [f"note: {n}" for n in result.notes]
     return "\n".join(lines)

@@ -21,5 +21,6 @@ def solve_feeder(path: str | Path, vuf_limit_pct: float = defaults.VUF_LIMIT_PCT
     read = time.perf_counter()
     regulated = solve_regulated(phase_circuit(circuit))
     notes = [f"{note.where}: {note.text}" for note in circuit.notes] + list(regulated.solution.network.notes)
-    result = build_result(circuit.name, regulated, circuit.base_frequency_hz, vuf_limit_pct, notes)
+    switches = frozenset(o.full_name.lower() for o in circuit.of_class("Line") if o.props.get("Switch") is True)
+    result = build_result(circuit.name, regulated, circuit.base_frequency_hz, vuf_limit_pct, notes, switches)
     return replace(result, timings_s={"read": read - start, "solve": time.perf_counter() - read})

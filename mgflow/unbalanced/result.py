@@ -7,6 +7,19 @@ on its bus's phase base. ``buses`` holds positive-sequence values (``v_pu``, ``a
 ``v_kv`` line to line, as a balanced result's ``buses``) and ``v0_pu``, ``v2_pu`` and the
 voltage unbalance factor ``vuf_pct`` = 100 |V2| / |V1| where the bus has phases a, b and c
 (null elsewhere).
+
+What flows (``flows``, as OpenDSS's CktElement.Currents and Powers): ``currents`` holds a row per
+element, terminal and conductor, ``{id: "<element>.<terminal>.<conductor>", element, terminal,
+conductor, bus, node, phase, i_a, angle_deg, p_kw, q_kvar}``: the current into the element
+there, V conj(I) with V to ground; ``node`` the conductor's node number (0, phase ``earth``:
+the current the element sends to earth; 4, phase ``n``: a neutral's). ``losses`` holds each
+branch's losses ``{id, role, loss_kw, loss_kvar}`` (role ``series``, or ``shunt`` for a
+capacitor or reactor to earth, whose "losses" are what it draws); ``injections`` each unit of a
+load, generator or PV system ``{id: "<element>.<phases>", element, bus, phases, v_pu, p_kw,
+q_kvar, i_a, angle_deg}`` (the power it draws, a source's negative; ``phases`` ``a`` to earth,
+``an`` to the neutral, ``ab`` across two phases); ``profile`` each line conductor's segment of
+the voltage profile (``mgflow.unbalanced.profile``). ``totals``: what the sources deliver, the
+loads draw, the series elements lose and the shunts draw (kW, kvar).
 """
 
 from __future__ import annotations
@@ -20,10 +33,23 @@ import numpy as np
 
 from mgflow.phase.transforms import fortescue
 from mgflow.results import FileContent, KeyedTable, ResultMethods, table_files
+from mgflow.unbalanced.circuit import Node
+from mgflow.unbalanced.flows import Flows, network_flows
+from mgflow.unbalanced.profile import PHASE_LETTERS, profile_rows
 from mgflow.unbalanced.regcontrol import RegulatedSolution
 
-PHASE_LETTERS = {1: "a", 2: "b", 3: "c", 4: "n"}
-TABLES = ("nodes", "buses", "regulators")
+TABLES = ("nodes", "buses", "regulators", "currents", "losses", "injections", "profile")
+_COLUMNS = {
+    "nodes": ("id", "bus", "phase", "v_kv", "angle_deg", "v_pu"),
+    "buses": ("id", "v_pu", "angle_deg", "v_kv", "v0_pu", "v2_pu", "vuf_pct"),
+    "regulators": ("id", "transformer", "tap_pu", "v_regulated_v"),
+    "currents": ("id", "element", "terminal", "conductor", "bus", "node", "phase", "i_a", "angle_deg", "p_kw",
+                 "q_kvar"),
+    "losses": ("id", "role", "loss_kw", "loss_kvar"),
+    "injections": ("id", "element", "bus", "phases", "v_pu", "p_kw", "q_kvar", "i_a", "angle_deg"),
+    "profile": ("id", "line", "phase", "bus_from", "bus_to", "distance_from_km", "distance_to_km", "v_from_pu",
+                "v_to_pu"),
+}  # fmt: skip
 
 
 def _node_rows(regulated: RegulatedSolution) -> list[dict[str, Any]]:
@@ -71,6 +97,83 @@ def _regulator_rows(regulated: RegulatedSolution) -> list[dict[str, Any]]:
     ]
 
 
+def _letter(k: int) -> str:
+    return "earth" if k == 0 else PHASE_LETTERS.get(k, str(k))
+
+
+def _degrees(z: complex) -> float:
+    return math.degrees(math.atan2(z.imag, z.real))
+
+
+def _current_rows(flows: Flows) -> list[dict[str, Any]]:
+    rows = []
+    for e in (*flows.branches, *flows.injections):
+        position = 0
+        for k, (terminal, (bus, node), i, s) in enumerate(
+            zip(e.terminal, e.node, e.current_a.tolist(), e.power_va.tolist(), strict=True)
+        ):
+            position = 1 if k == 0 or terminal != e.terminal[k - 1] else position + 1
+            rows.append(
+                {
+                    "id": f"{e.name}.{terminal}.{position}",
+                    "element": e.name,
+                    "terminal": terminal,
+                    "conductor": position,
+                    "bus": bus,
+                    "node": node,
+                    "phase": _letter(node),
+                    "i_a": abs(i),
+                    "angle_deg": _degrees(i),
+                    "p_kw": s.real / 1e3,
+                    "q_kvar": s.imag / 1e3,
+                }
+            )
+    return rows
+
+
+def _loss_rows(flows: Flows) -> list[dict[str, Any]]:
+    return [
+        {"id": b.name, "role": b.role, "loss_kw": b.losses_va.real / 1e3, "loss_kvar": b.losses_va.imag / 1e3}
+        for b in flows.branches
+        if b.role != "source"
+    ]
+
+
+def _phases(node_from: Node, node_to: Node) -> str:
+    return _letter(node_from[1]) + ("" if node_to[1] == 0 else _letter(node_to[1]))
+
+
+def _injection_rows(flows: Flows) -> list[dict[str, Any]]:
+    return [
+        {
+            "id": f"{u.name}.{_phases(u.node_from, u.node_to)}",
+            "element": u.name,
+            "bus": u.node_from[0],
+            "phases": _phases(u.node_from, u.node_to),
+            "v_pu": u.v_pu,
+            "p_kw": u.power_va.real / 1e3,
+            "q_kvar": u.power_va.imag / 1e3,
+            "i_a": abs(u.current_a),
+            "angle_deg": _degrees(u.current_a),
+        }
+        for u in flows.units
+    ]
+
+
+def _kw_kvar(prefix: str, s_va: complex) -> dict[str, float]:
+    return {f"{prefix}_p_kw": s_va.real / 1e3, f"{prefix}_q_kvar": s_va.imag / 1e3}
+
+
+def _totals(flows: Flows) -> dict[str, float]:
+    losses = flows.losses_va()
+    return (
+        _kw_kvar("source", flows.source_power_va())
+        | _kw_kvar("load", flows.load_power_va())
+        | {"loss_kw": losses.real / 1e3, "loss_kvar": losses.imag / 1e3}
+        | _kw_kvar("shunt", flows.shunt_power_va())
+    )
+
+
 @dataclass(frozen=True)
 class UnbalancedResult(ResultMethods):
     """The phase-coordinate power flow of an OpenDSS circuit; ``to_dict`` is ``--json``."""
@@ -86,6 +189,7 @@ class UnbalancedResult(ResultMethods):
     warnings: list[str]
     notes: list[str]
     timings_s: Mapping[str, float] = field(default_factory=dict)
+    totals: Mapping[str, float] = field(default_factory=dict)
 
     @property
     def status(self) -> str:
@@ -106,13 +210,15 @@ class UnbalancedResult(ResultMethods):
             "frequency_hz": self.frequency_hz,
             "vuf_limit_pct": self.vuf_limit_pct,
             **{name: self.solution[name].records() for name in TABLES},
+            "totals": dict(self.totals),
             "warnings": self.warnings,
             "notes": self.notes,
             "timings_s": dict(self.timings_s),
         }
 
     def files(self) -> Mapping[str, FileContent]:
-        """result.json and nodes.csv, buses.csv, regulators.csv (where there are any)."""
+        """result.json and a CSV per table that has rows (nodes.csv, buses.csv, regulators.csv,
+        currents.csv, losses.csv, injections.csv, profile.csv)."""
         return table_files(self.to_dict(), TABLES, "result.json")
 
 
@@ -130,12 +236,30 @@ def _unbalance_warnings(buses: list[dict[str, Any]], limit_pct: float) -> list[s
 
 
 def build_result(
-    name: str, regulated: RegulatedSolution, frequency_hz: float, vuf_limit_pct: float, notes: list[str]
+    name: str,
+    regulated: RegulatedSolution,
+    frequency_hz: float,
+    vuf_limit_pct: float,
+    notes: list[str],
+    switches: frozenset[str] = frozenset(),
 ) -> UnbalancedResult:
+    """The result's tables; ``switches`` (lower-case line names) count as zero length in the
+    voltage profile."""
     net = regulated.solution.network
     nodes = _node_rows(regulated)
     buses = [_bus_row(bus, regulated) for bus in dict.fromkeys(net.nodes.bus_of)]
     sol = regulated.solution.solution
+    flows = network_flows(regulated.solution)
+    v_pu = {row["id"]: row["v_pu"] for row in nodes}
+    rows = {
+        "nodes": nodes,
+        "buses": buses,
+        "regulators": _regulator_rows(regulated),
+        "currents": _current_rows(flows),
+        "losses": _loss_rows(flows),
+        "injections": _injection_rows(flows),
+        "profile": profile_rows(net.circuit, v_pu, switches),
+    }
     return UnbalancedResult(
         name,
         sol.iterations,
@@ -144,16 +268,9 @@ def build_result(
         sol.mismatch_pu,
         frequency_hz,
         vuf_limit_pct,
-        {
-            "nodes": KeyedTable.from_rows(nodes, names=("id", "bus", "phase", "v_kv", "angle_deg", "v_pu")),
-            "buses": KeyedTable.from_rows(
-                buses, names=("id", "v_pu", "angle_deg", "v_kv", "v0_pu", "v2_pu", "vuf_pct")
-            ),
-            "regulators": KeyedTable.from_rows(
-                _regulator_rows(regulated), names=("id", "transformer", "tap_pu", "v_regulated_v")
-            ),
-        },
+        {table: KeyedTable.from_rows(rows[table], names=_COLUMNS[table]) for table in TABLES},
         _unbalance_warnings(buses, vuf_limit_pct),
         notes,
         {"solve": sol.elapsed_s},
+        _totals(flows),
     )
