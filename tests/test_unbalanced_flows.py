@@ -282,3 +282,24 @@ def test_plot_is_refused_for_a_balanced_case(tmp_path: Path) -> None:
     )  # fmt: skip
     assert result.exit_code == 2
     assert "--plot" in result.output and "OpenDSS" in result.output
+
+
+def test_the_plot_draws_the_profile_table() -> None:
+    """Each phase's line in the figure passes through its rows' (distance, |V|) at both ends, one
+    segment apart from the next; the phases are a, b, c, each named in the legend."""
+    pytest.importorskip("matplotlib")
+    from mgflow.report.feeder_plot import PHASE_COLOURS, profile_figure
+
+    result = solve_feeder(CASES / "13Bus/IEEE13Nodeckt.dss")
+    rows = result.solution["profile"].records()
+    fig = profile_figure(result)
+    drawn = {line.get_label(): line for line in fig.axes[0].get_lines() if line.get_label().startswith("phase")}
+    assert sorted(drawn) == ["phase a", "phase b", "phase c"]
+    for label, line in drawn.items():
+        phase = label.split()[1]
+        mine = [r for r in rows if r["phase"] == phase]
+        xs, ys = np.asarray(line.get_xdata(), dtype=float), np.asarray(line.get_ydata(), dtype=float)
+        assert np.array_equal(xs.reshape(-1, 3)[:, :2], [[r["distance_from_km"], r["distance_to_km"]] for r in mine])
+        assert np.array_equal(ys.reshape(-1, 3)[:, :2], [[r["v_from_pu"], r["v_to_pu"]] for r in mine])
+        assert np.all(np.isnan(xs[2::3]))
+        assert line.get_color() == PHASE_COLOURS[phase]
