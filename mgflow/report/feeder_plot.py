@@ -15,6 +15,7 @@ from mgflow.unbalanced.result import UnbalancedResult
 
 PHASE_COLOURS = {"a": "C0", "b": "C1", "c": "C2", "n": "C7"}
 LIMITS_PU = (0.95, 1.05)
+MARKED_SEGMENTS = 1000  # above this many, the nodes' markers would hide the lines
 
 
 def profile_figure(result: UnbalancedResult) -> Any:
@@ -24,6 +25,7 @@ def profile_figure(result: UnbalancedResult) -> Any:
         "|V| (p.u. of the node's base)",
         "distance from the source (km)",
     )
+    style = "-o" if len(rows) <= MARKED_SEGMENTS else "-"
     phases = sorted({r["phase"] for r in rows}, key=lambda p: (p not in PHASE_COLOURS, p))
     for k, phase in enumerate(phases):
         colour = PHASE_COLOURS.get(phase, f"C{3 + k % 7}")
@@ -33,7 +35,7 @@ def profile_figure(result: UnbalancedResult) -> Any:
             if r["phase"] == phase:  # one polyline per phase, each segment apart (NaN between)
                 xs += [r["distance_from_km"], r["distance_to_km"], float("nan")]
                 ys += [r["v_from_pu"], r["v_to_pu"], float("nan")]
-        ax.plot(xs, ys, "-o", color=colour, ms=2.5, lw=1.2, label=f"phase {phase}")
+        ax.plot(xs, ys, style, color=colour, ms=2.5, lw=1.2, label=f"phase {phase}")
     for value in LIMITS_PU:
         ax.axhline(value, color="grey", linestyle="--", linewidth=0.9)
     _finish_axes(fig, ax, None)
