@@ -11,7 +11,7 @@ transformers whose taps moved and keeps the bases.
 from __future__ import annotations
 
 import math
-from collections.abc import Callable, Mapping
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, replace
 from typing import Any
 
@@ -118,14 +118,23 @@ def _load_groups(injections: tuple[Injection, ...], nodes: Nodes) -> list[LoadGr
     return groups
 
 
-def _rated_admittance(groups: list[LoadGroup], n_node: int) -> sp.csr_array:
+def _rated_admittance(groups: Sequence[LoadGroup], n_node: int) -> sp.csr_array:
     """Each load unit's admittance at its rated voltage, (p - jq) / V_base^2, between its nodes."""
-    stamps = []
-    for g in groups:
-        for f, t, vb, p, q in zip(g.node_from, g.node_to, g.v_base_v, g.p_w, g.q_var, strict=True):
-            y = complex(p, -q) / vb**2
-            stamps.append(Stamp(np.array([[y, -y], [-y, y]]), (int(f), int(t))))
-    return admittance(stamps, n_node)
+    if not groups:
+        return sp.csr_array((n_node, n_node), dtype=complex)
+    f = np.concatenate([g.node_from for g in groups])
+    t = np.concatenate([g.node_to for g in groups])
+    y = np.concatenate([(g.p_w - 1j * g.q_var) / g.v_base_v**2 for g in groups])
+    rows, cols = np.concatenate([f, t, f, t]), np.concatenate([f, t, t, f])
+    values = np.concatenate([y, y, -y, -y])
+    keep = (rows != GROUND) & (cols != GROUND)
+    return sp.csr_array((values[keep], (rows[keep], cols[keep])), shape=(n_node, n_node))
+
+
+def _no_load_start(eq: PhaseEquations) -> np.ndarray:
+    """The voltages with each load its admittance at its rated voltage: OpenDSS's first guess."""
+    y = (eq.y + _rated_admittance(eq.loads, eq.y.shape[0])).tocsc()
+    return np.asarray(spla.spsolve(y, eq.i_source_a), dtype=complex)
 
 
 def _bus_bases_v(voltage_bases_kv: tuple[float, ...], nodes: Nodes, v: np.ndarray) -> np.ndarray:
@@ -189,14 +198,16 @@ def build_network(circuit: PhaseCircuit, f_hz: float | None = None) -> PhaseNetw
     n = len(nodes.names)
     eq = equations(stamps, groups, n, np.ones(n), S_BASE_VA)
     _refuse_unreached(eq, nodes, circuit)
-    v_start = np.asarray(spla.spsolve((eq.y + _rated_admittance(groups, n)).tocsc(), eq.i_source_a), dtype=complex)
+    v_start = _no_load_start(eq)
     v_base = _bus_bases_v(circuit.voltage_bases_kv, nodes, v_start)
     return PhaseNetwork(circuit, nodes, stamps, replace(eq, v_base_v=v_base), v_start, v_base, f)
 
 
 def with_taps(network: PhaseNetwork, taps: Taps) -> PhaseNetwork:
     """The network with the named transformers at ``taps``: only their stamps are rebuilt, and
-    Y changes by their difference; nodes, bases and start stay."""
+    Y changes by their difference; nodes and bases stay, the no-load start is taken anew (from
+    it Newton needs fewer iterations than from the last taps' solution: IEEE 13's three control
+    iterations 2, 2, 2 against 2, 3, 3; the 8500-node feeder's six 16 against 20)."""
     circuit = network.circuit.with_taps(taps)
     stamps = list(network.stamps)
     old: list[Stamp] = []
@@ -209,8 +220,8 @@ def with_taps(network: PhaseNetwork, taps: Taps) -> PhaseNetwork:
         stamps[k] = branch_stamp(circuit.branches[k], network.nodes, network.f_hz)
         new.append(stamps[k])
     n = len(network.nodes.names)
-    y = network.equations.y + admittance(new, n) - admittance(old, n)
-    return replace(network, circuit=circuit, stamps=tuple(stamps), equations=replace(network.equations, y=y))
+    eq = replace(network.equations, y=network.equations.y + admittance(new, n) - admittance(old, n))
+    return replace(network, circuit=circuit, stamps=tuple(stamps), equations=eq, v_start=_no_load_start(eq))
 
 
 def round_off_floor_pu(eq: PhaseEquations, v: np.ndarray) -> float:
@@ -221,14 +232,11 @@ def round_off_floor_pu(eq: PhaseEquations, v: np.ndarray) -> float:
     return float(8.0 * np.finfo(float).eps * np.max(scale * eq.v_base_v) / eq.s_base_va)
 
 
-def solve_network(
-    network: PhaseNetwork, tol_pu: float = 1e-10, max_iter: int = 30, start: np.ndarray | None = None
-) -> NetworkSolution:
-    """The network's power flow by Newton from ``start`` (the no-load start by default), to
-    ``tol_pu`` or the mismatch round-off leaves, whichever is larger; ConvergenceError otherwise."""
-    v0 = network.v_start if start is None else start
-    tol = max(tol_pu, round_off_floor_pu(network.equations, v0))
-    return NetworkSolution(network, solve(network.equations, v0, tol, max_iter))
+def solve_network(network: PhaseNetwork, tol_pu: float = 1e-10, max_iter: int = 30) -> NetworkSolution:
+    """The network's power flow by Newton from its no-load start, to ``tol_pu`` or the mismatch
+    round-off leaves, whichever is larger; ConvergenceError otherwise."""
+    tol = max(tol_pu, round_off_floor_pu(network.equations, network.v_start))
+    return NetworkSolution(network, solve(network.equations, network.v_start, tol, max_iter))
 
 
 __all__ = [

@@ -10,8 +10,7 @@ an action ``delay`` seconds ahead unless one is queued already or its tap is at 
 direction; back in band it withdraws it. Then only the actions due first are carried out, each
 moving its tap by 70 % of the change asked for (at least one step, at most ``maxtapchange``),
 clamped to [mintap, maxtap]. The loop ends when nothing is queued; the last power flow is at the
-final taps. Each iteration re-stamps only the transformers whose taps moved and starts Newton
-from the last iteration's solution, as OpenDSS does.
+final taps. Each iteration re-stamps only the transformers whose taps moved.
 """
 
 from __future__ import annotations
@@ -143,6 +142,6 @@ def solve_regulated(circuit: PhaseCircuit, max_control_iter: int = 30) -> Regula
             return RegulatedSolution(sol, dict(taps), states, iteration)
         _act(regs, asked, taps, queued)
         network = with_taps(network, taps)
-        sol = solve_network(network, start=sol.solution.v)
+        sol = solve_network(network)
     raise ConvergenceError(f"the regulators' control loop did not settle in {max_control_iter} iterations",
                            iterations=max_control_iter)  # fmt: skip
