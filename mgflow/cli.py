@@ -284,13 +284,15 @@ def solve(
 
     Example: mgflow solve cases/hierarchical_12bus.yaml --out run
     """
-    if case_path.suffix.lower() == ".dss":
+    if _is_phase_case(case_path):
         balanced_only = {"--tol": tol != defaults.PF_TOL_PU, "--max-iter": max_iter != defaults.PF_MAX_ITER,
                          "-v": verbose, "--enforce-q-lims": enforce_q_lims, "--init": init != defaults.PF_INIT,
                          "--f-hz": f_hz is not None}  # fmt: skip
         given = [name for name, set_ in balanced_only.items() if set_]
         if given:
-            raise click.UsageError(f"{', '.join(given)}: for YAML and MATPOWER cases, not OpenDSS scripts")
+            raise click.UsageError(
+                f"{', '.join(given)}: for balanced YAML and MATPOWER cases, not OpenDSS scripts or unbalanced cases"
+            )
         _solve_feeder(case_path, as_json, out_dir, vuf_limit_pct, force)
         return
     from mgflow.pf.solve import solve as plain_solve
@@ -332,6 +334,18 @@ def solve(
     click.echo(result.to_json() if as_json else summary(result, str(case_path), case.base))
     write_files(out, result.files)
     _finish(out)
+
+
+def _is_phase_case(case_path: Path) -> bool:
+    """An OpenDSS script, or a YAML case with unbalanced keys: solved in phase coordinates."""
+    suffix = case_path.suffix.lower()
+    if suffix == ".dss":
+        return True
+    if suffix not in (".yaml", ".yml") or not case_path.is_file():
+        return False
+    from mgflow.case.unbalanced import is_unbalanced_case
+
+    return is_unbalanced_case(case_path)
 
 
 def _solve_feeder(case_path: Path, as_json: bool, out_dir: Path | None, vuf_limit_pct: float, force: bool) -> None:

@@ -17,6 +17,17 @@ whose columns are the keys, nested keys flattened with a dot (`feeder.r_ohm`); e
 cells are absent keys; lines starting with `#` are comments.
 """
 
+UNBALANCED_HEADER = """# Unbalanced cases (phase coordinates)
+
+A case holding any key below that the balanced tables lack (a table `linecodes`, `transformers`,
+`capacitors`, `reactors` or `regulators`, `base.v_bases_kv`, `buses[].phases`, `lines[].phases`,
+`loads[].conn`, a per-phase `p_kw`, ...) is an unbalanced case: it is read by these tables instead,
+solved in phase coordinates by `mgflow solve` (the result and report of an OpenDSS script), and
+refused by the balanced studies. Every other case reads as above. `mgflow convert FEEDER.dss --to
+case.yaml` writes one. Conductors are letters of a bus's phases (a, b, c; n its neutral), as OpenDSS's
+nodes 1, 2, 3, 4; a wye element without n has its neutral on the earth. Ids are unique per table.
+"""
+
 # Keys of the original contract beside those the docs mark as mgflow's; every other key is an addition.
 _CONTRACT_EXTRA = {
     "buses.v_base_kv",
@@ -62,8 +73,8 @@ def _rows(key: Key, path: str, table: str) -> list[str]:
     return lines
 
 
-def _section(key: Key, title: str, path: str) -> list[str]:
-    csv_note = " (CSV)" if key.name in schema.CSV_TABLES else ""
+def _section(key: Key, title: str, path: str, csv_tables: tuple[str, ...] = schema.CSV_TABLES) -> list[str]:
+    csv_note = " (CSV)" if key.name in csv_tables else ""
     kind = "list of rows" if key.kind == ROWS else "mapping"
     out = [f"## `{title}`{csv_note}", "", f"{key.doc.capitalize()}; {kind}, {_default(key) or 'optional'}.", ""]
     out += ["| key | type | unit | default | meaning |", "|---|---|---|---|---|"]
@@ -86,6 +97,15 @@ def reference() -> str:
     out.append("")
     for key in sections:
         out += _section(key, key.name, "")
+    out += [UNBALANCED_HEADER, "## unbalanced: top level", ""]
+    out += ["| key | type | unit | default | meaning |", "|---|---|---|---|---|"]
+    tables = [key for key in schema.UNBALANCED_CASE.keys if key.kind in (GROUP, ROWS)]
+    out += [f"| `{key.name}` | {_type(key)} | {key.unit} | {_default(key)} | {key.doc} |" for key in
+            schema.UNBALANCED_CASE.keys if key not in tables]  # fmt: skip
+    out += [f"| `{key.name}` | {key.kind} | | {_default(key)} | {key.doc} (below) |" for key in tables]
+    out.append("")
+    for key in tables:
+        out += _section(key, f"unbalanced: {key.name}", "", schema.UNBALANCED_CSV_TABLES)
     return "\n".join(out).rstrip() + "\n"
 
 

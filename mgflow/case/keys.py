@@ -25,6 +25,8 @@ STRING_LIST = "string list"
 PAIR = "[low, high]"  # two finite floats, low <= high
 GROUP = "group"  # nested mapping of keys
 ROWS = "rows"  # list of mappings, each with an id or a bus
+NUMBER_LIST = "number list"  # finite floats: a list, a list of rows (flattened), or "1 | 2 3" text
+PHASE_NUMBER = "number or per-phase mapping"  # a finite float, or {a: .., b: ..} / {ab: .., ..}
 
 # Sign checks on numbers.
 ANY = "any"

@@ -11,6 +11,7 @@ from pathlib import Path
 from typing import Any
 
 from mgflow.case import schema
+from mgflow.case.keys import NUMBER_LIST, PHASE_NUMBER
 from mgflow.case.model import Case
 from mgflow.case.schema import GROUP, NUMBER, PAIR, ROWS, STRING, STRING_LIST, Key
 from mgflow.case.text import read_text
@@ -33,6 +34,16 @@ def load_case(path: str | Path) -> Case:
     for name in schema.CSV_TABLES:
         if isinstance(data.get(name), str):
             data[name] = read_csv_table(path.parent / data[name], name, source)
+    from mgflow.case.unbalanced import unbalanced_key
+
+    key = unbalanced_key(data)
+    if key is not None:
+        raise CaseError(
+            f"an unbalanced case (it has {key}): mgflow solve takes it, in phase coordinates; "
+            "the balanced studies do not",
+            source,
+            key=key,
+        )
     return Case.from_dict(data, source)
 
 
@@ -122,10 +133,11 @@ class _Context:
         return _Context(self.source, self.table, label, "", self.errors)
 
 
-def coerce_case(data: Mapping[str, Any], source: str) -> dict[str, Any]:
-    """Check every key of the case against the schema and fill defaults."""
+def coerce_case(data: Mapping[str, Any], source: str, root: Key = schema.CASE) -> dict[str, Any]:
+    """Check every key of the case against the schema (``root``: an unbalanced case's is
+    ``schema.UNBALANCED_CASE``) and fill defaults."""
     ctx = _Context(source)
-    checked = _coerce_group(data, schema.CASE, ctx)
+    checked = _coerce_group(data, root, ctx)
     if ctx.errors:
         first, *others = ctx.errors
         first.also = others
@@ -198,7 +210,25 @@ def _coerce_value(value: Any, key: Key, ctx: _Context) -> Any:
         if low > high:
             raise ctx.error(key.name, f"low {low} is above high {high}")
         return [low, high]
+    if key.kind == NUMBER_LIST:
+        return _number_list(value, key, ctx)
+    if key.kind == PHASE_NUMBER:
+        if isinstance(value, Mapping):
+            return {str(phase): _number(v, key, ctx) for phase, v in value.items()}
+        return _number(value, key, ctx)
     raise KeyError(f"schema kind {key.kind!r} has no reader")
+
+
+def _number_list(value: Any, key: Key, ctx: _Context) -> list[float]:
+    """A list of numbers: as written, row lists flattened in order, or CSV text ``1 | 2 3``."""
+    if isinstance(value, str):
+        value = value.replace("|", " ").split()
+    if not isinstance(value, (list, tuple)):
+        raise ctx.error(key.name, f"expected a list of numbers, got {_describe(value)}")
+    flat: list[Any] = []
+    for item in value:
+        flat.extend(item if isinstance(item, (list, tuple)) else [item])
+    return [_number(v, key, ctx) for v in flat]
 
 
 def _coerce_rows(value: Any, table: Key, ctx: _Context) -> list[dict[str, Any]]:

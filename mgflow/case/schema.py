@@ -14,7 +14,9 @@ from mgflow.case.keys import ANY as ANY
 from mgflow.case.keys import GROUP as GROUP
 from mgflow.case.keys import NONNEGATIVE as NONNEGATIVE
 from mgflow.case.keys import NUMBER as NUMBER
+from mgflow.case.keys import NUMBER_LIST as NUMBER_LIST
 from mgflow.case.keys import PAIR as PAIR
+from mgflow.case.keys import PHASE_NUMBER as PHASE_NUMBER
 from mgflow.case.keys import POSITIVE as POSITIVE
 from mgflow.case.keys import REQUIRED as REQUIRED
 from mgflow.case.keys import ROWS as ROWS
@@ -22,7 +24,13 @@ from mgflow.case.keys import STRING as STRING
 from mgflow.case.keys import STRING_LIST as STRING_LIST
 from mgflow.case.keys import Key as Key
 from mgflow.kinds import IMPEDANCE_LOAD, LINE_MODELS, LOAD_KINDS, SOURCE_KINDS, UNIT_KINDS, line_model_text, merged_keys
+from mgflow.kinds import current_load as _current_load
+from mgflow.kinds import power_load as _power_load
 from mgflow.kinds.base import POWER_LAG_S as POWER_LAG_S
+from mgflow.kinds.opendss_loads import OPENDSS_LOAD_KINDS as _OPENDSS_LOAD_KINDS
+from mgflow.phase.lines import KM_PER_KFT as _KM_PER_KFT
+from mgflow.phase.lines import OPENDSS_RG_OHM_PER_UNIT as _RG
+from mgflow.phase.lines import OPENDSS_XG_OHM_PER_UNIT as _XG
 
 
 def _impedance_keys(what: str) -> tuple[Key, ...]:
@@ -570,3 +578,302 @@ def table(name: str) -> Key:
     if key is None or key.kind != ROWS:
         raise KeyError(name)
     return key
+
+
+# --- Unbalanced (phase-coordinate) cases -------------------------------------------------------
+# A case holding any key below that the balanced tables lack (``mgflow.case.unbalanced``
+# tells) is read by these tables instead and solved in phase coordinates, as an OpenDSS script
+# is; the balanced tables above read every other case exactly as before.
+
+_PHASES_DOC = (
+    "the conductors it connects, in its own order, as letters of its bus's phases (a, b, c; n the "
+    "bus's neutral): e.g. a, bc, abc, abcn; absent: the bus's phases"
+)
+_PHASE_POWER_DOC = (
+    "a number: the total over its phases, split evenly; or per phase, a mapping {a: .., b: .., c: ..} "
+    "(wye) or {ab: .., bc: .., ca: ..} (delta; the units are the pairs named); CSV columns p_kw.a"
+)
+
+UNBALANCED_BASE = Key(
+    "base",
+    GROUP,
+    "bases of an unbalanced case",
+    default=REQUIRED,
+    keys=(
+        Key("f_hz", NUMBER, "nominal frequency f*: the lines', transformers' and sources' data are at it", "Hz",
+            50.0, POSITIVE),
+        Key("v_kv", NUMBER, "line-to-line voltage of loads, capacitors and sources that give no v_kv", "kV",
+            sign=POSITIVE),
+        Key("s_kva", NUMBER, "three-phase power base (reported; the phase power flow works in SI units)", "kVA",
+            sign=POSITIVE),
+        Key("v_bases_kv", NUMBER_LIST,
+            "the voltage bases (line to line) a bus's p.u. values are on: each bus takes the one nearest its "
+            "no-load voltage (OpenDSS's Set voltagebases and Calcvoltagebases); absent: its no-load voltage", "kV"),
+    ),
+)  # fmt: skip
+
+UNBALANCED_BUSES = Key(
+    "buses",
+    ROWS,
+    "buses of an unbalanced network",
+    default=REQUIRED,
+    keys=(
+        Key("id", STRING, "unique id among the buses", default=REQUIRED),
+        Key("phases", STRING, "its conductors: a subset of a b c n (n an explicit neutral, four-wire)", default="abc"),
+    ),
+)
+
+_EARTH_KEYS = (
+    Key("rg_ohm_per_km", NUMBER, "earth-return resistance Rg of Carson's law, the frequency law of R (OpenDSS's "
+        "default 0.01805 ohm per kft)", "ohm/km", _RG / _KM_PER_KFT, NONNEGATIVE),
+    Key("xg_ohm_per_km", NUMBER, "earth-return reactance Xg at f*, the frequency law of X (OpenDSS's default "
+        "0.155081 ohm per kft)", "ohm/km", _XG / _KM_PER_KFT, NONNEGATIVE),
+    Key("rho_ohm_m", NUMBER, "earth resistivity of that law", "ohm m", 100.0, POSITIVE),
+)  # fmt: skip
+
+_LINE_DATA_KEYS = (
+    Key("r_matrix_ohm_per_km", NUMBER_LIST, "phase resistance matrix: its lower triangle row by row (OpenDSS's "
+        "rmatrix) or all n^2 values, as a flat list or a list of rows", "ohm/km"),
+    Key("x_matrix_ohm_per_km", NUMBER_LIST, "phase reactance matrix at f*, as r_matrix_ohm_per_km", "ohm/km"),
+    Key("c_matrix_nf_per_km", NUMBER_LIST, "phase shunt capacitance matrix, as r_matrix_ohm_per_km; absent: 0",
+        "nF/km"),
+    Key("r1_ohm_per_km", NUMBER, "positive-sequence resistance", "ohm/km", sign=NONNEGATIVE),
+    Key("x1_ohm_per_km", NUMBER, "positive-sequence reactance at f*", "ohm/km"),
+    Key("r0_ohm_per_km", NUMBER, "zero-sequence resistance; absent: r1_ohm_per_km", "ohm/km", sign=NONNEGATIVE),
+    Key("x0_ohm_per_km", NUMBER, "zero-sequence reactance at f*; absent: x1_ohm_per_km", "ohm/km"),
+    Key("c1_nf_per_km", NUMBER, "positive-sequence capacitance; absent: 0", "nF/km", sign=NONNEGATIVE),
+    Key("c0_nf_per_km", NUMBER, "zero-sequence capacitance; absent: c1_nf_per_km", "nF/km", sign=NONNEGATIVE),
+    *_EARTH_KEYS,
+)  # fmt: skip
+
+_LINE_DATA_RULES = (
+    "Give the phase matrices (r_matrix_ohm_per_km and x_matrix_ohm_per_km, c_matrix_nf_per_km optional) or the "
+    "sequence data (r1_ohm_per_km and x1_ohm_per_km, the others optional), not both; the matrices' size is the "
+    "conductors of the line using them.",
+)
+
+LINECODES = Key(
+    "linecodes",
+    ROWS,
+    "line impedance data per km, referenced by lines[].linecode (OpenDSS's LineCode)",
+    keys=(Key("id", STRING, "unique id among the linecodes", default=REQUIRED), *_LINE_DATA_KEYS),
+    rules=_LINE_DATA_RULES,
+)
+
+UNBALANCED_LINES = Key(
+    "lines",
+    ROWS,
+    "lines of an unbalanced network: by a linecode, or by their own matrices or sequence data",
+    keys=(
+        Key("id", STRING, "unique id among the lines", default=REQUIRED),
+        Key("from", STRING, "from bus", default=REQUIRED, refers_to="bus"),
+        Key("to", STRING, "to bus", default=REQUIRED, refers_to="bus"),
+        Key("phases", STRING, _PHASES_DOC + " (the from bus's)"),
+        Key("to_phases", STRING, "the conductors at the to end, where they differ from phases"),
+        Key("length_km", NUMBER, "length", "km", REQUIRED, NONNEGATIVE),
+        Key("linecode", STRING, "the linecodes row holding its data", refers_to="linecode"),
+        *_LINE_DATA_KEYS,
+    ),
+    rules=("Give a linecode or the line's own data, not both.", *_LINE_DATA_RULES),
+)
+
+_WINDING = tuple(
+    Key(
+        f"w{k}",
+        GROUP,
+        f"winding {k}" + (" (a three-winding transformer)" if k == 3 else ""),
+        default=REQUIRED if k < 3 else None,
+        keys=(
+            Key("bus", STRING, "bus of the winding", default=REQUIRED, refers_to="bus"),
+            Key("phases", STRING, "its phase conductors, then (wye) its neutral's or (one phase) its other end's: "
+                "abc a grounded wye, abcn a wye on the bus's neutral, a one phase to earth, ab one phase a to b; "
+                "absent: the bus's phases"),
+            Key("conn", STRING, "wye or delta (OpenDSS's phase shift: the low-voltage side lags by 30 degrees in "
+                "Dy and Yd)", default="wye", choices=("wye", "delta")),
+            Key("kv", NUMBER, "rated voltage: line to line for two and three phases, across the winding for one",
+                "kV", REQUIRED, POSITIVE),
+            Key("kva", NUMBER, "rating", "kVA", 1000.0, POSITIVE),
+            Key("pct_r", NUMBER, "resistance on the rating", "%", 0.2, NONNEGATIVE),
+            Key("tap_pu", NUMBER, "tap", "p.u.", 1.0, POSITIVE),
+            Key("rneut_ohm", NUMBER, "wye: neutral-to-earth resistance inside the transformer (0 with xneut_ohm 0: "
+                "solid); absent: none", "ohm", sign=NONNEGATIVE),
+            Key("xneut_ohm", NUMBER, "wye: neutral-to-earth reactance at f*", "ohm", 0.0),
+        ),
+    )
+    for k in (1, 2, 3)
+)  # fmt: skip
+
+TRANSFORMERS = Key(
+    "transformers",
+    ROWS,
+    "two- and three-winding transformers, three- or single-phase (OpenDSS's Transformer)",
+    keys=(
+        Key("id", STRING, "unique id among the transformers", default=REQUIRED),
+        Key("n_phases", NUMBER, "phases of each winding (1, 2 or 3)", "", 3.0, POSITIVE),
+        *_WINDING,
+        Key("xhl_pct", NUMBER, "reactance between windings 1 and 2 on winding 1's kVA", "%", 7.0, POSITIVE),
+        Key("xht_pct", NUMBER, "reactance between windings 1 and 3", "%", 35.0, POSITIVE),
+        Key("xlt_pct", NUMBER, "reactance between windings 2 and 3", "%", 30.0, POSITIVE),
+        Key("noloadloss_pct", NUMBER, "no-load loss on winding 1's kVA", "%", 0.0, NONNEGATIVE),
+        Key("imag_pct", NUMBER, "magnetising current on winding 1's kVA", "%", 0.0, NONNEGATIVE),
+        Key("ppm_antifloat", NUMBER, "OpenDSS's small shunt to earth at each winding, ppm of its base admittance",
+            "ppm", 1.0, NONNEGATIVE),
+        Key("lead_lag", STRING, "lag: ANSI (the low-voltage side lags); lead: the high-voltage side lags "
+            "(OpenDSS's leadlag=euro)", default="lag", choices=("lag", "lead")),
+    ),
+    rules=("Every winding has n_phases phase letters (one more for its neutral or other end); a delta winding of "
+           "three phases needs three distinct phases of its bus.",),
+)  # fmt: skip
+
+_LOAD_MODELS = {kind.name: kind for kind in (_power_load.KIND, _current_load.KIND, *_OPENDSS_LOAD_KINDS.values())}
+_LAW_KEYS = tuple(
+    key for key in merged_keys(_LOAD_MODELS.values()) if key.name not in ("p_kw", "q_kvar", "time_constant_s")
+)
+
+UNBALANCED_LOADS = Key(
+    "loads",
+    ROWS,
+    "loads of an unbalanced network, wye or delta, per phase",
+    keys=(
+        Key("id", STRING, "unique id among the loads", default=REQUIRED),
+        Key("bus", STRING, "bus the load is on", default=REQUIRED, refers_to="bus"),
+        Key("phases", STRING, _PHASES_DOC + "; wye: n puts its neutral on the bus's (else earth)"),
+        Key("conn", STRING, "wye: each unit phase to neutral; delta: phase to phase", default="wye",
+            choices=("wye", "delta")),
+        Key("model", STRING, "the law each unit draws, of |V| across it on its rated voltage: "
+            + "; ".join(f"{kind.name}: {kind.doc}" for kind in _LOAD_MODELS.values())
+            + ". YAML loads (power, current) keep their laws at every voltage, no band; the opendss_ models are "
+            "OpenDSS's load models 1-8 with their band keys (loads converted from a .dss)",
+            default=_power_load.NAME, choices=tuple(_LOAD_MODELS)),
+        Key("v_kv", NUMBER, "rated voltage (OpenDSS's kV): line to line, or across the unit for a one-phase wye "
+            "load; absent: base.v_kv (line to line)", "kV", sign=POSITIVE),
+        Key("p_kw", PHASE_NUMBER, "active power drawn at the rated voltage: " + _PHASE_POWER_DOC, "kW"),
+        Key("q_kvar", PHASE_NUMBER, "reactive power drawn at the rated voltage, as p_kw", "kvar"),
+        *_LAW_KEYS,
+    ),
+)  # fmt: skip
+
+_SHUNT_KEYS = (
+    Key("id", STRING, "unique id among its table", default=REQUIRED),
+    Key("bus", STRING, "bus", default=REQUIRED, refers_to="bus"),
+    Key("phases", STRING, _PHASES_DOC + "; wye: n puts its neutral on the bus's (else earth)"),
+    Key("conn", STRING, "wye: each unit phase to neutral; delta: phase to phase (two letters: one unit)",
+        default="wye", choices=("wye", "delta")),
+    Key("kvar", NUMBER, "rating, the total of its phases", "kvar", REQUIRED, POSITIVE),
+    Key("v_kv", NUMBER, "rated voltage (as loads[].v_kv); absent: base.v_kv", "kV", sign=POSITIVE),
+)  # fmt: skip
+
+CAPACITORS = Key(
+    "capacitors",
+    ROWS,
+    "capacitor banks, wye or delta (OpenDSS's Capacitor, one step)",
+    keys=(
+        *_SHUNT_KEYS,
+        Key("r_ohm", NUMBER, "wye: series resistance of each unit (a filter bank)", "ohm", 0.0, NONNEGATIVE),
+        Key("xl_ohm", NUMBER, "wye: series reactance of each unit at f*", "ohm", 0.0, NONNEGATIVE),
+    ),
+)
+
+REACTORS = Key(
+    "reactors",
+    ROWS,
+    "reactors, shunt or series (OpenDSS's Reactor by its rating or R, X)",
+    keys=(
+        *_SHUNT_KEYS,
+        Key("to", STRING, "wye: the bus of its other end, a series reactor; absent: earth (a shunt)",
+            refers_to="bus"),
+        Key("r_ohm", NUMBER, "series resistance of each unit", "ohm", 0.0, NONNEGATIVE),
+        Key("x_ohm", NUMBER, "reactance of each unit at f*; absent: from kvar and v_kv", "ohm", sign=POSITIVE),
+        Key("rp_ohm", NUMBER, "resistance in parallel with each unit", "ohm", sign=POSITIVE),
+    ),
+)  # fmt: skip
+
+UNBALANCED_SOURCES = Key(
+    "sources",
+    ROWS,
+    "the slack source (a Thevenin equivalent, OpenDSS's Vsource) and grid-feeding units",
+    keys=(
+        Key("id", STRING, "unique id among the sources", default=REQUIRED),
+        Key("bus", STRING, "bus", default=REQUIRED, refers_to="bus"),
+        Key("phases", STRING, _PHASES_DOC),
+        Key("kind", STRING, "slack: EMFs behind the sequence impedances; pq: a grid-feeding unit injecting P, Q",
+            default=REQUIRED, choices=("slack", "pq")),
+        Key("v_kv", NUMBER, "rated voltage, line to line (one phase: across it); absent: base.v_kv", "kV",
+            sign=POSITIVE),
+        Key("v_pu", NUMBER, "slack: EMF on v_kv", "p.u.", sign=POSITIVE),
+        Key("angle_deg", NUMBER, "slack: angle of phase a's EMF", "deg"),
+        Key("mvasc3_mva", NUMBER, "slack: three-phase short-circuit power (the form used where no Isc or Z is "
+            "given; OpenDSS's default 2000)", "MVA", sign=POSITIVE),
+        Key("mvasc1_mva", NUMBER, "slack: single-phase short-circuit power (default 2100)", "MVA", sign=POSITIVE),
+        Key("x1_r1", NUMBER, "slack: X1/R1 of the short-circuit forms (default 4)", "", sign=POSITIVE),
+        Key("x0_r0", NUMBER, "slack: X0/R0 of the short-circuit forms (default 3)", "", sign=POSITIVE),
+        Key("isc3_a", NUMBER, "slack: three-phase short-circuit current, instead of mvasc3_mva", "A", sign=POSITIVE),
+        Key("isc1_a", NUMBER, "slack: single-phase short-circuit current, instead of mvasc1_mva", "A",
+            sign=POSITIVE),
+        Key("r1_ohm", NUMBER, "slack: positive-sequence resistance (the Z form: wins over the others)", "ohm"),
+        Key("x1_ohm", NUMBER, "slack: positive-sequence reactance at f*", "ohm"),
+        Key("r0_ohm", NUMBER, "slack: zero-sequence resistance; absent: r1_ohm", "ohm"),
+        Key("x0_ohm", NUMBER, "slack: zero-sequence reactance at f*; absent: x1_ohm", "ohm"),
+        Key("r2_ohm", NUMBER, "slack: negative-sequence resistance; absent: r1_ohm", "ohm"),
+        Key("x2_ohm", NUMBER, "slack: negative-sequence reactance at f*; absent: x1_ohm", "ohm"),
+        Key("conn", STRING, "pq: wye or delta", default="wye", choices=("wye", "delta")),
+        Key("p_kw", PHASE_NUMBER, "pq: active power injected: " + _PHASE_POWER_DOC, "kW"),
+        Key("q_kvar", PHASE_NUMBER, "pq: reactive power injected, as p_kw", "kvar"),
+        Key("model", STRING, "pq: constant: P and Q at every voltage; opendss_generator: OpenDSS's Generator "
+            "model 1, the admittance of its power below vminpu and above vmaxpu", default="constant",
+            choices=("constant", "opendss_generator")),
+        Key("vminpu", NUMBER, "pq, opendss_generator: lower edge of its band (default 0.90)", "p.u.",
+            sign=POSITIVE),
+        Key("vmaxpu", NUMBER, "pq, opendss_generator: upper edge of its band (default 1.10)", "p.u.",
+            sign=POSITIVE),
+    ),
+    rules=("Exactly one slack source. The impedance form of a slack is Z (r1_ohm/x1_ohm given), else Isc "
+           "(isc3_a or isc1_a given), else MVAsc, as OpenDSS resolves them.",),
+)  # fmt: skip
+
+REGULATORS = Key(
+    "regulators",
+    ROWS,
+    "step-voltage regulators' controls on transformers (OpenDSS's RegControl, its static control loop)",
+    keys=(
+        Key("id", STRING, "unique id among the regulators", default=REQUIRED),
+        Key("transformer", STRING, "the transformer it taps", default=REQUIRED, refers_to="transformer"),
+        Key("winding", NUMBER, "the winding it watches (1-based)", "", 1.0, POSITIVE),
+        Key("tap_winding", NUMBER, "the winding it taps; absent: winding", "", sign=POSITIVE),
+        Key("vreg_v", NUMBER, "the voltage it holds on the PT's secondary", "V", 120.0, POSITIVE),
+        Key("band_v", NUMBER, "its band, centred on vreg_v", "V", 3.0, POSITIVE),
+        Key("pt_ratio", NUMBER, "PT ratio", "", 60.0, POSITIVE),
+        Key("ct_primary_a", NUMBER, "CT primary rating (the compensator's current base)", "A", 300.0, POSITIVE),
+        Key("ldc_r_ohm", NUMBER, "line-drop compensator R, volts per CT-secondary ampere", "ohm", 0.0),
+        Key("ldc_x_ohm", NUMBER, "line-drop compensator X", "ohm", 0.0),
+        Key("delay_s", NUMBER, "delay: regulators act in its order", "s", 15.0, NONNEGATIVE),
+        Key("max_tap_change", NUMBER, "taps per control iteration at most", "", 16.0, POSITIVE),
+        Key("pt_phase", STRING, "the winding's phase it watches (1-based), or max / min of them", default="1",
+            choices=("1", "2", "3", "max", "min")),
+        Key("tap_step_pu", NUMBER, "one tap step", "p.u.", 0.00625, POSITIVE),
+        Key("min_tap_pu", NUMBER, "lowest tap", "p.u.", 0.9, POSITIVE),
+        Key("max_tap_pu", NUMBER, "highest tap", "p.u.", 1.1, POSITIVE),
+    ),
+)  # fmt: skip
+
+UNBALANCED_CASE = Key(
+    "case",
+    GROUP,
+    "an unbalanced case file",
+    keys=(
+        Key("mgflow", NUMBER, "format version; must be 1", default=REQUIRED),
+        Key("name", STRING, "free text", default=""),
+        UNBALANCED_BASE,
+        UNBALANCED_BUSES,
+        LINECODES,
+        UNBALANCED_LINES,
+        TRANSFORMERS,
+        UNBALANCED_LOADS,
+        CAPACITORS,
+        REACTORS,
+        UNBALANCED_SOURCES,
+        REGULATORS,
+    ),
+)
+# Tables of an unbalanced case that may be CSV files.
+UNBALANCED_CSV_TABLES: Final = ("buses", "lines", "transformers", "loads", "capacitors", "reactors", "sources")

@@ -1,0 +1,463 @@
+"""Unbalanced YAML cases (``schema.UNBALANCED_CASE``) as a ``PhaseCircuit``, the typed circuit an
+OpenDSS script also becomes (``mgflow.unbalanced.from_dss``), so that both are solved, reported
+and regulated by the same code.
+
+Terminals name their conductors by the letters of their bus's phases, in the element's own
+order (a, b, c; n the bus's explicit neutral), which land on OpenDSS's node numbers 1, 2, 3, 4;
+a wye element without an ``n`` has its neutral on the earth (node 0), as OpenDSS's ``bus.1.2.3``.
+Elements are named ``<Class>.<id>`` as OpenDSS names them (``Line.L1``, ``Transformer.reg1``),
+ids being unique per table as OpenDSS's names are per class.
+
+A case is unbalanced when it holds a key the balanced tables lack (``unbalanced_key``); every
+other case is read by ``mgflow.case.reader`` exactly as before.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from mgflow.case import schema
+from mgflow.case.reader import coerce_case, read_csv_table
+from mgflow.case.yamlfile import load_yaml
+from mgflow.errors import CaseError
+from mgflow.kinds.base import LoadKind
+from mgflow.phase import (
+    Capacitor,
+    EarthReturn,
+    LineMatrices,
+    LineSequence,
+    Reactor,
+    ShuntConnection,
+    Transformer,
+    Vsource,
+    Winding,
+    WindingConnection,
+    matrix_from_lower_triangle,
+    sequence_line_matrices,
+)
+from mgflow.phase.transforms import unit_voltage_v
+from mgflow.unbalanced.circuit import Branch, Injection, Node, PhaseCircuit, Piece, Regulator, Terminal
+
+CONDUCTOR_OF = {"a": 1, "b": 2, "c": 3, "n": 4}  # OpenDSS's node numbers of a bus's conductors
+LETTER_OF = {number: letter for letter, number in CONDUCTOR_OF.items()}
+EARTH = 0
+LOAD_MODELS: Mapping[str, LoadKind] = schema._LOAD_MODELS
+
+_NEW_TABLES = ("linecodes", "transformers", "capacitors", "reactors", "regulators")
+_SHARED_TABLES = ("buses", "lines", "loads", "sources")
+_MATRIX_KEYS = ("r_matrix_ohm_per_km", "x_matrix_ohm_per_km", "c_matrix_nf_per_km")
+_SEQUENCE_KEYS = ("r1_ohm_per_km", "x1_ohm_per_km", "r0_ohm_per_km", "x0_ohm_per_km", "c1_nf_per_km", "c0_nf_per_km")
+_EARTH_KEYS = ("rg_ohm_per_km", "xg_ohm_per_km", "rho_ohm_m")
+
+
+def _new_keys(table: str) -> frozenset[str]:
+    """The keys of an unbalanced table that its balanced namesake lacks."""
+    return frozenset(k.name for k in schema.UNBALANCED_CASE.child(table).keys) - {
+        k.name for k in schema.table(table).keys
+    }
+
+
+def unbalanced_key(data: Mapping[str, Any]) -> str | None:
+    """The first key that makes a case's data unbalanced (``transformers``, ``buses[].phases``,
+    ``loads[].p_kw`` as a per-phase mapping, ...), or None for a balanced case."""
+    for name in _NEW_TABLES:
+        if data.get(name) is not None:
+            return name
+    base = data.get("base")
+    if isinstance(base, Mapping) and "v_bases_kv" in base:
+        return "base.v_bases_kv"
+    for table in _SHARED_TABLES:
+        rows = data.get(table)
+        if not isinstance(rows, (list, tuple)):
+            continue
+        new = _new_keys(table)
+        for row in rows:
+            if not isinstance(row, Mapping):
+                continue
+            found = sorted(new & set(row))
+            if found:
+                return f"{table}[].{found[0]}"
+            mapped = [k for k in ("p_kw", "q_kvar") if isinstance(row.get(k), Mapping)]
+            if mapped:
+                return f"{table}[].{mapped[0]}"
+    return None
+
+
+def load_case_data(path: Path, source: str) -> dict[str, Any]:
+    """A case file's data with every table given as a CSV file read in."""
+    data = load_yaml(path, "the case file", source)
+    if not isinstance(data, Mapping):
+        raise CaseError("a case file must be a YAML mapping (key: value) at the top level", source)
+    data = dict(data)
+    for name in (*schema.CSV_TABLES, *schema.UNBALANCED_CSV_TABLES):
+        if isinstance(data.get(name), str):
+            data[name] = read_csv_table(path.parent / data[name], name, source)
+    return data
+
+
+def is_unbalanced_case(path: str | Path) -> bool:
+    """Whether a YAML case file is an unbalanced one (``unbalanced_key``)."""
+    path = Path(path)
+    return unbalanced_key(load_case_data(path, str(path))) is not None
+
+
+def read_unbalanced(path: str | Path) -> PhaseCircuit:
+    """The phase circuit of an unbalanced YAML case file."""
+    path = Path(path)
+    source = str(path)
+    return circuit_from_data(load_case_data(path, source), source)
+
+
+def circuit_from_data(data: Mapping[str, Any], source: str) -> PhaseCircuit:
+    """The phase circuit of an unbalanced case's data (CSV tables read in)."""
+    checked = coerce_case(data, source, schema.UNBALANCED_CASE)
+    return _Reader(checked, data, source).circuit()
+
+
+class _Reader:
+    """One case's tables as typed elements; errors name the file, table, row and key."""
+
+    def __init__(self, checked: Mapping[str, Any], raw: Mapping[str, Any], source: str) -> None:
+        self.checked, self.raw, self.source = checked, raw, source
+        base = checked["base"]
+        self.f_hz: float = base["f_hz"]
+        self.v_kv: float | None = base["v_kv"]
+        self.buses: dict[str, str] = {}
+        for row in self._rows("buses"):
+            self._check_letters(row["phases"], "abcn", "buses", row["id"], "phases", distinct=True)
+            self.buses[row["id"]] = row["phases"]
+        self.linecodes = {row["id"]: row for row in self._rows("linecodes")}
+
+    def error(self, message: str, table: str, row: str | None = None, key: str | None = None) -> CaseError:
+        return CaseError(message, self.source, table, row, key)
+
+    def _rows(self, table: str) -> list[dict[str, Any]]:
+        rows: list[dict[str, Any]] = self.checked.get(table) or []
+        seen: set[str] = set()
+        for row in rows:
+            folded = str(row["id"]).lower()
+            if folded in seen:
+                raise self.error(f"id {row['id']!r} is given twice in {table}", table, row["id"], "id")
+            seen.add(folded)
+        return rows
+
+    def _raw_row(self, table: str, row_id: str) -> Mapping[str, Any]:
+        """The row as written (before defaults), to tell a key given from a default."""
+        row: Mapping[str, Any] = next(r for r in self.raw.get(table) or [] if str(r.get("id")) == row_id)
+        return row
+
+    def _check_letters(self, letters: str, allowed: str, table: str, row: str, key: str, distinct: bool) -> None:
+        bad = sorted(set(letters) - set(allowed))
+        if bad or not letters or (distinct and len(set(letters)) != len(letters)):
+            raise self.error(
+                f"{letters!r}: expected {'distinct ' if distinct else ''}letters of {allowed!r}", table, row, key
+            )
+
+    def _bus(self, bus: str, table: str, row: str, key: str) -> str:
+        if bus not in self.buses:
+            raise self.error(f"bus {bus!r} is not in buses", table, row, key)
+        return self.buses[bus]
+
+    def _letters(self, row: Mapping[str, Any], table: str, bus_key: str, key: str, given: str | None) -> str:
+        """An element's conductor letters at one terminal: as given (each one of its bus's
+        phases), else its bus's."""
+        row_id = row["id"]
+        bus_phases = self._bus(row[bus_key], table, row_id, bus_key)
+        letters = bus_phases if given is None else given
+        self._check_letters(letters, "abcn", table, row_id, key, distinct=False)
+        missing = sorted(set(letters) - set(bus_phases))
+        if missing:
+            raise self.error(
+                f"phase {', '.join(missing)} is not one of bus {row[bus_key]!r}'s phases ({bus_phases})",
+                table,
+                row_id,
+                key,
+            )
+        return letters
+
+    def _kv(self, row: Mapping[str, Any], table: str, key: str = "v_kv") -> float:
+        kv = row[key] if row[key] is not None else self.v_kv
+        if kv is None:
+            raise self.error("no rated voltage: give v_kv here or base.v_kv", table, row["id"], key)
+        return float(kv)
+
+    # --- branches ---------------------------------------------------------------------------
+
+    def _line_model(self, data: Mapping[str, Any], n: int, length_km: float, table: str, row_id: str) -> LineMatrices:
+        earth = EarthReturn(data["rg_ohm_per_km"], data["xg_ohm_per_km"], data["rho_ohm_m"])
+        by_matrix = [k for k in _MATRIX_KEYS if data.get(k) is not None]
+        by_sequence = [k for k in _SEQUENCE_KEYS if data.get(k) is not None]
+        if by_matrix and by_sequence:
+            raise self.error("give phase matrices or sequence data, not both", table, row_id, by_sequence[0])
+        if by_matrix:
+            mats = []
+            for key in _MATRIX_KEYS:
+                if data.get(key) is None:
+                    if key != "c_matrix_nf_per_km":
+                        raise self.error(f"{key} is required beside {by_matrix[0]}", table, row_id, key)
+                    mats.append(np.zeros((n, n)))
+                    continue
+                try:
+                    mats.append(matrix_from_lower_triangle(data[key], n))
+                except ValueError as exc:
+                    raise self.error(f"{exc} (the line's {n} conductors)", table, row_id, key) from None
+            return LineMatrices(mats[0], mats[1], mats[2], length_km, self.f_hz, earth)
+        for key in ("r1_ohm_per_km", "x1_ohm_per_km"):
+            if data.get(key) is None:
+                raise self.error("give phase matrices or sequence data (r1, x1 at least)", table, row_id, key)
+        r1, x1 = data["r1_ohm_per_km"], data["x1_ohm_per_km"]
+        r0 = r1 if data["r0_ohm_per_km"] is None else data["r0_ohm_per_km"]
+        x0 = x1 if data["x0_ohm_per_km"] is None else data["x0_ohm_per_km"]
+        c1 = 0.0 if data["c1_nf_per_km"] is None else data["c1_nf_per_km"]
+        c0 = c1 if data["c0_nf_per_km"] is None else data["c0_nf_per_km"]
+        return sequence_line_matrices(LineSequence(r1, x1, r0, x0, c1, c0, length_km, n, self.f_hz, earth))
+
+    def _lines(self) -> list[Branch]:
+        out = []
+        for row in self._rows("lines"):
+            row_id = row["id"]
+            letters = self._letters(row, "lines", "from", "phases", row["phases"])
+            to_letters = self._letters(row, "lines", "to", "to_phases", row["to_phases"] or letters)
+            if len(to_letters) != len(letters):
+                raise self.error(
+                    f"{len(to_letters)} conductors at the to end, {len(letters)} at the from end",
+                    "lines",
+                    row_id,
+                    "to_phases",
+                )
+            data: Mapping[str, Any] = row
+            if row["linecode"] is not None:
+                raw = self._raw_row("lines", row_id)
+                own = [k for k in (*_MATRIX_KEYS, *_SEQUENCE_KEYS, *_EARTH_KEYS) if raw.get(k) is not None]
+                if own:
+                    raise self.error("give a linecode or the line's own data, not both", "lines", row_id, own[0])
+                if row["linecode"] not in self.linecodes:
+                    raise self.error(f"linecode {row['linecode']!r} is not in linecodes", "lines", row_id, "linecode")
+                data = self.linecodes[row["linecode"]]
+            model = self._line_model(data, len(letters), row["length_km"], "lines", row_id)
+            ends = (
+                Terminal(row["from"], tuple(CONDUCTOR_OF[x] for x in letters)),
+                Terminal(row["to"], tuple(CONDUCTOR_OF[x] for x in to_letters)),
+            )
+            out.append(Branch(f"Line.{row_id}", model, ends, row["length_km"]))
+        return out
+
+    def _winding(self, row: Mapping[str, Any], k: int, n: int) -> tuple[Winding, Terminal]:
+        w = row[f"w{k}"]
+        key = f"w{k}.phases"
+        wrapped = {"id": row["id"], "bus": w["bus"]}
+        bus_phases = self._bus(w["bus"], "transformers", row["id"], f"w{k}.bus")
+        default = bus_phases if w["conn"] == "wye" else bus_phases.replace("n", "")
+        letters = self._letters(wrapped, "transformers", "bus", key, w["phases"] or default)
+        if len(letters) not in (n, n + 1):
+            raise self.error(
+                f"{letters!r}: a winding of {n} phase(s) has {n} phase letters (and one for its neutral or other end)",
+                "transformers",
+                row["id"],
+                key,
+            )
+        if w["conn"] == "delta" and n == 3 and (len(set(letters[:3])) != 3 or "n" in letters[:3]):
+            raise self.error(
+                f"a delta winding needs three distinct phases of its bus, got {letters[:3]!r}",
+                "transformers",
+                row["id"],
+                key,
+            )
+        conductors = tuple(CONDUCTOR_OF[x] for x in letters) + ((EARTH,) if len(letters) == n else ())
+        winding = Winding(
+            WindingConnection(w["conn"]), w["kv"], w["kva"], w["pct_r"], w["tap_pu"], w["rneut_ohm"], w["xneut_ohm"]
+        )
+        return winding, Terminal(w["bus"], conductors)
+
+    def _transformers(self) -> list[Branch]:
+        out = []
+        for row in self._rows("transformers"):
+            n = row["n_phases"]
+            if n not in (1.0, 2.0, 3.0):
+                raise self.error(f"{n:g} phases: 1, 2 or 3", "transformers", row["id"], "n_phases")
+            ends = [self._winding(row, k, int(n)) for k in (1, 2, 3) if row[f"w{k}"] is not None]
+            t = Transformer(
+                tuple(w for w, _ in ends), int(n), row["xhl_pct"], row["xht_pct"], row["xlt_pct"],
+                row["noloadloss_pct"], row["imag_pct"], row["ppm_antifloat"], row["lead_lag"] == "lead", False,
+                self.f_hz,
+            )  # fmt: skip
+            out.append(Branch(f"Transformer.{row['id']}", t, tuple(t for _, t in ends)))
+        return out
+
+    def _wye_or_delta(self, row: Mapping[str, Any], table: str) -> tuple[str, str, str]:
+        """(phase letters, neutral letter or "" for the earth, conn) of a wye or delta element."""
+        bus_phases = self._bus(row["bus"], table, row["id"], "bus")
+        conn = row["conn"]
+        default = bus_phases if conn == "wye" else bus_phases.replace("n", "")
+        letters = self._letters(row, table, "bus", "phases", row["phases"] or default)
+        if conn == "wye":
+            phases, neutral = (letters[:-1], "n") if letters.endswith("n") and len(letters) > 1 else (letters, "")
+            if "n" in phases or len(set(phases)) != len(phases):
+                raise self.error(f"{letters!r}: distinct phases, then n for the neutral", table, row["id"], "phases")
+            return phases, neutral, conn
+        if len(letters) not in (2, 3) or "n" in letters or len(set(letters)) != len(letters):
+            raise self.error(
+                f"{letters!r}: a delta element spans two or three distinct phases", table, row["id"], "phases"
+            )
+        return letters, "", conn
+
+    def _shunt(self, row: Mapping[str, Any], table: str) -> tuple[int, ShuntConnection, tuple[Terminal, ...]]:
+        phases, neutral, conn = self._wye_or_delta(row, table)
+        on = tuple(CONDUCTOR_OF[x] for x in phases)
+        if conn == "delta":
+            return (1 if len(phases) == 2 else 3), ShuntConnection.DELTA, (Terminal(row["bus"], on),)
+        other_bus = row.get("to")
+        if other_bus is not None:
+            self._letters({"id": row["id"], "bus": other_bus}, table, "bus", "to", phases)
+            return len(on), ShuntConnection.WYE, (Terminal(row["bus"], on), Terminal(other_bus, on))
+        star = CONDUCTOR_OF[neutral] if neutral else EARTH
+        return len(on), ShuntConnection.WYE, (Terminal(row["bus"], on), Terminal(row["bus"], (star,) * len(on)))
+
+    def _capacitors(self) -> list[Branch]:
+        out = []
+        for row in self._rows("capacitors"):
+            n, conn, ends = self._shunt(row, "capacitors")
+            if conn is ShuntConnection.DELTA and row["r_ohm"] + row["xl_ohm"] > 0.0:
+                raise self.error("a delta bank has no series reactor", "capacitors", row["id"], "r_ohm")
+            kv = self._kv(row, "capacitors")
+            c = Capacitor(row["kvar"], kv, n, conn, None, row["r_ohm"], row["xl_ohm"], self.f_hz)
+            out.append(Branch(f"Capacitor.{row['id']}", c, ends))
+        return out
+
+    def _reactors(self) -> list[Branch]:
+        out = []
+        for row in self._rows("reactors"):
+            n, conn, ends = self._shunt(row, "reactors")
+            kv = self._kv(row, "reactors")
+            r = Reactor(row["kvar"], kv, n, conn, row["r_ohm"], row["x_ohm"], row["rp_ohm"], self.f_hz)
+            out.append(Branch(f"Reactor.{row['id']}", r, ends))
+        return out
+
+    def _slack(self, row: Mapping[str, Any]) -> Branch:
+        bus_phases = self._bus(row["bus"], "sources", row["id"], "bus")
+        letters = self._letters(row, "sources", "bus", "phases", row["phases"] or bus_phases.replace("n", ""))
+
+        def pair(r_key: str, x_key: str, default: complex | None) -> complex | None:
+            if row[r_key] is None and row[x_key] is None:
+                return default
+            fallback = default if default is not None else 0j
+            r = fallback.real if row[r_key] is None else row[r_key]
+            x = fallback.imag if row[x_key] is None else row[x_key]
+            return complex(r, x)
+
+        z1 = pair("r1_ohm", "x1_ohm", None)
+        v = Vsource(
+            basekv=self._kv(row, "sources"), pu=row["v_pu"] or 1.0, angle_deg=row["angle_deg"] or 0.0,
+            n_phases=len(letters), mvasc3=row["mvasc3_mva"] or 2000.0, mvasc1=row["mvasc1_mva"] or 2100.0,
+            x1r1=row["x1_r1"] or 4.0, x0r0=row["x0_r0"] or 3.0, isc3_a=row["isc3_a"], isc1_a=row["isc1_a"],
+            z1_ohm=z1, z0_ohm=pair("r0_ohm", "x0_ohm", z1) if z1 is not None else None,
+            z2_ohm=pair("r2_ohm", "x2_ohm", None) if z1 is not None else None, base_frequency_hz=self.f_hz,
+        )  # fmt: skip
+        on = tuple(CONDUCTOR_OF[x] for x in letters)
+        return Branch(f"Vsource.{row['id']}", v, (Terminal(row["bus"], on), Terminal(row["bus"], (EARTH,) * len(on))))
+
+    # --- injections -------------------------------------------------------------------------
+
+    def _units(self, row: Mapping[str, Any], table: str) -> tuple[str, list[tuple[str, Node, Node]]]:
+        """(conn, each unit's (name, from node, to node)): wye, phase to neutral (or earth);
+        delta, the ring's pairs (two letters: one), or those its per-phase powers name."""
+        phases, neutral, conn = self._wye_or_delta(row, table)
+        bus = row["bus"]
+        if conn == "wye":
+            star: Node = (bus, CONDUCTOR_OF[neutral] if neutral else EARTH)
+            return conn, [(x, (bus, CONDUCTOR_OF[x]), star) for x in phases]
+        ring = [phases] if len(phases) == 2 else [phases[k] + phases[(k + 1) % 3] for k in range(3)]
+        named = {k for key in ("p_kw", "q_kvar") if isinstance(row[key], Mapping) for k in row[key]}
+        pairs = [p for p in ring if p in named] if named else ring
+        return conn, [(p, (bus, CONDUCTOR_OF[p[0]]), (bus, CONDUCTOR_OF[p[1]])) for p in pairs]
+
+    def _unit_powers(self, row: Mapping[str, Any], table: str, key: str, names: Sequence[str]) -> list[float]:
+        """Each unit's power (W or var) from a total or a per-phase mapping (kW or kvar)."""
+        value = row[key]
+        if value is None:
+            return [0.0] * len(names)
+        if not isinstance(value, Mapping):
+            return [value * 1000.0 / len(names)] * len(names)
+        unknown = sorted(set(value) - set(names))
+        if unknown:
+            message = f"{', '.join(unknown)}: not a unit of this element (its units: {', '.join(names)})"
+            raise self.error(message, table, row["id"], key)
+        return [value.get(name, 0.0) * 1000.0 for name in names]
+
+    def _injection(
+        self, row: Mapping[str, Any], table: str, name: str, kind: LoadKind, parameters: tuple[float, ...], sign: float
+    ) -> Injection:
+        conn, units = self._units(row, table)
+        names = [u[0] for u in units]
+        p_w = self._unit_powers(row, table, "p_kw", names)
+        q_var = self._unit_powers(row, table, "q_kvar", names)
+        pieces = tuple(Piece(f, t, sign * p, sign * q) for (_, f, t), p, q in zip(units, p_w, q_var, strict=True))
+        v_base = unit_voltage_v(self._kv(row, table), len(units), conn == "wye")
+        return Injection(name, kind, v_base, parameters, pieces)
+
+    def _loads(self) -> list[Injection]:
+        out = []
+        law_keys = {key.name for key in schema._LAW_KEYS}
+        for row in self._rows("loads"):
+            kind = LOAD_MODELS[row["model"]]
+            raw = self._raw_row("loads", row["id"])
+            foreign = sorted(k for k in law_keys - set(kind.parameters) if raw.get(k) is not None)
+            if foreign:
+                raise self.error(f"model {kind.name} does not take {foreign[0]}", "loads", row["id"], foreign[0])
+            parameters = tuple(float(row[p]) for p in kind.parameters)
+            out.append(self._injection(row, "loads", f"Load.{row['id']}", kind, parameters, 1.0))
+        return out
+
+    def _pq(self, row: Mapping[str, Any]) -> Injection:
+        if row["model"] == "opendss_generator":
+            from mgflow.unbalanced.dss_loads import GENERATOR_PQ
+
+            band = (row["vminpu"] or 0.90, row["vmaxpu"] or 1.10)
+            return self._injection(row, "sources", f"Generator.{row['id']}", GENERATOR_PQ, band, -1.0)
+        for key in ("vminpu", "vmaxpu"):
+            if row[key] is not None:
+                raise self.error(f"{key} is the opendss_generator model's", "sources", row["id"], key)
+        constant = LOAD_MODELS["power"]
+        return self._injection(row, "sources", f"Generator.{row['id']}", constant, (0.0, 0.0, 0.0, 0.0), -1.0)
+
+    def _regulators(self, transformers: Mapping[str, Transformer]) -> list[Regulator]:
+        out = []
+        for row in self._rows("regulators"):
+            t = transformers.get(row["transformer"].lower())
+            if t is None:
+                raise self.error(
+                    f"transformer {row['transformer']!r} is not in transformers", "regulators", row["id"], "transformer"
+                )
+            winding = int(row["winding"]) - 1
+            tap_winding = winding if row["tap_winding"] is None else int(row["tap_winding"]) - 1
+            for key, k in (("winding", winding), ("tap_winding", tap_winding)):
+                if not 0 <= k < len(t.windings):
+                    raise self.error(f"the transformer has {len(t.windings)} windings", "regulators", row["id"], key)
+            pt = row["pt_phase"]
+            regulator = Regulator(
+                row["id"], row["transformer"].lower(), winding, tap_winding, row["vreg_v"], row["band_v"],
+                row["pt_ratio"], row["ct_primary_a"], complex(row["ldc_r_ohm"], row["ldc_x_ohm"]),
+                row["delay_s"], int(row["max_tap_change"]), pt if pt in ("max", "min") else int(pt) - 1,
+                row["tap_step_pu"], row["min_tap_pu"], row["max_tap_pu"],
+            )  # fmt: skip
+            out.append(regulator)
+        return out
+
+    def circuit(self) -> PhaseCircuit:
+        sources = self._rows("sources")
+        slacks = [self._slack(row) for row in sources if row["kind"] == "slack"]
+        if not slacks:
+            raise self.error("an unbalanced case needs a slack source", "sources", None, "kind")
+        transformers = self._transformers()
+        branches = (*slacks, *self._lines(), *transformers, *self._capacitors(), *self._reactors())
+        injections = (*self._loads(), *(self._pq(row) for row in sources if row["kind"] == "pq"))
+        by_name = {b.name.partition(".")[2].lower(): b.model for b in transformers}
+        regulators = self._regulators({k: m for k, m in by_name.items() if isinstance(m, Transformer)})
+        bases = tuple(self.checked["base"]["v_bases_kv"] or ())
+        return PhaseCircuit(
+            self.checked["name"], self.source, self.f_hz, bases, branches, injections, tuple(regulators)
+        )
