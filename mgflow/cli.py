@@ -360,6 +360,44 @@ def _solve_feeder(case_path: Path, as_json: bool, out_dir: Path | None, vuf_limi
     _finish(out)
 
 
+@main.command()
+@click.argument("feeder_path", metavar="FEEDER", type=click.Path(dir_okay=False, path_type=Path))
+@click.option(
+    "--to",
+    "to_path",
+    required=True,
+    type=click.Path(dir_okay=False, path_type=Path),
+    help="The YAML case to write; tables of more than 40 rows go to <stem>.<table>.csv beside it.",
+)
+@click.option("--force", is_flag=True, help="Replace the files of an earlier conversion.")
+@_report_errors
+def convert(feeder_path: Path, to_path: Path, force: bool) -> None:
+    """Write the circuit of an OpenDSS script (FEEDER.dss, as mgflow solve reads it) as an
+    unbalanced YAML case, self-contained, that solves to the same answer. An element the YAML
+    case cannot hold yet is refused by name (exit 2), never dropped.
+
+    Exit codes: 0 written; 2 bad input (the script, or an element that cannot be written);
+    6 the files cannot be written.
+
+    Example: mgflow convert cases/opendss/13Bus/IEEE13Nodeckt.dss --to ieee13/case.yaml
+    """
+    from mgflow.case.unbalanced_writer import planned_files, write_case
+    from mgflow.unbalanced.feeder import read_circuit
+
+    if feeder_path.suffix.lower() != ".dss":
+        raise CaseError("mgflow convert reads an OpenDSS script (.dss)", str(feeder_path))
+    if to_path.suffix.lower() not in (".yaml", ".yml"):
+        raise click.BadParameter(f"{to_path}: the case to write is a .yaml file", param_hint="--to")
+    circuit, notes = read_circuit(feeder_path)
+    existing = [p for p in planned_files(circuit, to_path) if p.exists()]
+    if existing and not force:
+        raise click.UsageError(f"{', '.join(map(str, existing))} exist(s); --force replaces them")
+    for note in notes:
+        click.echo(f"note: {note}", err=True)
+    written = write_case(circuit, to_path)
+    click.echo(f"wrote {', '.join(str(p) for p in written)}", err=True)
+
+
 @main.command("format")
 def format_reference() -> None:
     """Print the case-format reference (derived from the schema).
