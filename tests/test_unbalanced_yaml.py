@@ -1,0 +1,297 @@
+"""Unbalanced YAML cases (``mgflow.case.unbalanced``) and ``mgflow convert FEEDER.dss --to
+case.yaml`` (``mgflow.case.unbalanced_writer``).
+
+The round trip: every shipped feeder either converts, and the YAML case read back is the .dss's
+circuit element by element (each branch's Yprim, each load unit, each regulator) and solves to its
+answer (same nodes, bases and taps), or is refused by name. Closed forms for the YAML-only keys: a
+two-bus line by sequence data against the symmetrical-component solution, a single-phase load
+behind a delta-wye transformer (no zero sequence on the delta side, ampere-turn balance), per-phase
+loads drawing what was asked at the solved voltages (measured by Kirchhoff's law on the network).
+"""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pytest
+import yaml
+from click.testing import CliRunner
+from conftest import ROOT
+
+from mgflow.case.reader import load_case
+from mgflow.case.unbalanced import circuit_from_data, read_unbalanced
+from mgflow.case.unbalanced_writer import write_case
+from mgflow.cli import main
+from mgflow.dss import read_dss
+from mgflow.errors import CaseError
+from mgflow.unbalanced.build import GROUND, NetworkSolution, branch_stamp
+from mgflow.unbalanced.circuit import PhaseCircuit
+from mgflow.unbalanced.from_dss import phase_circuit
+from mgflow.unbalanced.network import Nodes
+from mgflow.unbalanced.regcontrol import RegulatedSolution, solve_regulated
+
+CASES = ROOT / "cases" / "opendss"
+CONVERTED = (
+    "4Bus-OYOD-UnBal/4bus-OYOD-UnBal.dss",
+    "13Bus/IEEE13Nodeckt.dss",
+    "34Bus/ieee34Mod1.dss",
+    "37Bus/ieee37.dss",
+    "123Bus/IEEE123Master.dss",
+    "LVTestCase/Master.dss",
+)
+# Lines by geometry and wire data have no YAML keys yet: refused, by the element's name.
+BY_GEOMETRY = (
+    "4Bus-DY-Bal/4Bus-DY-Bal.DSS",
+    "4Bus-GrdYD-Bal/4Bus-GrdYD-Bal.DSS",
+    "4Bus-OYOD-Bal/4Bus-OYOD-Bal.DSS",
+    "4Bus-YD-Bal/4Bus-YD-Bal.DSS",
+    "4Bus-YY-Bal/4Bus-YY-Bal.DSS",
+)
+# The .dss path itself is reproducible only to the round-off its stiff sources leave (Newton
+# stops at 8 ulps of the largest |Y||V|, 2e-8 p.u. of current on the IEEE 13-node feeder): the
+# same circuit with its elements stamped in another order moves IEEE 13's nodes by 1.6e-9 p.u.,
+# and the per-km rescaling of per-mile data changes Yprim at 4e-16. The circuit itself is
+# compared to 1e-13 (test_converted_feeder_is_the_same_circuit); its voltages to this.
+V_TOL_PU = 1e-7
+Y_TOL = 1e-13
+
+
+def _write(feeder: str, into: Path) -> tuple[PhaseCircuit, PhaseCircuit, list[Path]]:
+    circuit = phase_circuit(read_dss(CASES / feeder))
+    written = write_case(circuit, into / "case.yaml")
+    return circuit, read_unbalanced(written[0]), written
+
+
+@pytest.mark.parametrize("feeder", CONVERTED)
+def test_converted_feeder_is_the_same_circuit(feeder: str, tmp_path: Path) -> None:
+    dss, yml, written = _write(feeder, tmp_path)
+    assert all(p.parent == tmp_path for p in written), "the case is self-contained"
+    by_name = {b.name.lower(): b for b in yml.branches}
+    assert sorted(by_name) == sorted(b.name.lower() for b in dss.branches)
+    f = dss.base_frequency_hz
+    for b in dss.branches:
+        other = by_name[b.name.lower()]
+        assert other.terminals == b.terminals, b.name
+        y_dss, y_yml = branch_stamp(b, Nodes(), f).yprim_s, branch_stamp(other, Nodes(), f).yprim_s
+        assert np.max(np.abs(y_dss - y_yml)) <= Y_TOL * np.max(np.abs(y_dss)), b.name
+    injections = {i.name.lower(): i for i in yml.injections}
+    for inj in dss.injections:
+        other = injections[inj.name.lower()]
+        assert other.kind is inj.kind and other.parameters == inj.parameters, inj.name
+        assert other.v_base_v == pytest.approx(inj.v_base_v, rel=Y_TOL), inj.name
+        for mine, theirs in zip(other.pieces, inj.pieces, strict=True):
+            assert (mine.node_from, mine.node_to) == (theirs.node_from, theirs.node_to), inj.name
+            assert complex(mine.p_w, mine.q_var) == pytest.approx(complex(theirs.p_w, theirs.q_var), rel=Y_TOL)
+    assert yml.regulators == dss.regulators
+    assert yml.voltage_bases_kv == dss.voltage_bases_kv and yml.base_frequency_hz == f
+
+
+def _voltages_pu(sol: NetworkSolution) -> dict[str, complex]:
+    base = sol.network.v_base_v
+    return {name: v / base[k] for k, (name, v) in enumerate(sol.voltages().items())}
+
+
+@pytest.mark.parametrize("feeder", CONVERTED)
+def test_converted_feeder_solves_to_the_dss_answer(feeder: str, tmp_path: Path) -> None:
+    dss, yml, _ = _write(feeder, tmp_path)
+    mine, theirs = solve_regulated(yml), solve_regulated(dss)
+    assert dict(mine.taps) == dict(theirs.taps), "the regulators settle on the same taps"
+    v_mine, v_theirs = _voltages_pu(mine.solution), _voltages_pu(theirs.solution)
+    assert set(v_mine) == set(v_theirs)
+    bases = dict(zip(mine.solution.network.nodes.names, mine.solution.network.v_base_v, strict=True))
+    bases_dss = dict(zip(theirs.solution.network.nodes.names, theirs.solution.network.v_base_v, strict=True))
+    assert bases == pytest.approx(bases_dss, rel=1e-12)
+    worst = max(v_mine, key=lambda n: abs(v_mine[n] - v_theirs[n]))
+    assert abs(v_mine[worst] - v_theirs[worst]) <= V_TOL_PU, worst
+
+
+@pytest.mark.parametrize("feeder", BY_GEOMETRY)
+def test_feeder_with_lines_by_geometry_is_refused_by_name(feeder: str, tmp_path: Path) -> None:
+    with pytest.raises(CaseError, match=r"Line\.\w+: a LineGeometry element; it cannot be written") as err:
+        _write(feeder, tmp_path)
+    assert err.value.table == "lines" and err.value.key == "model"
+    assert not (tmp_path / "case.yaml").exists(), "nothing is written"
+
+
+def test_split_phase_secondaries_are_refused_by_name(tmp_path: Path) -> None:
+    """The 8500-node feeder's service transformers end a winding on the earth first (bus.0.2):
+    no letters name that yet."""
+    with pytest.raises(CaseError, match=r"Transformer\.\w+: a winding with a phase conductor on the earth") as err:
+        _write("8500-Node/Master.dss", tmp_path)
+    assert (err.value.table, err.value.key) == ("transformers", "w3.phases")
+
+
+def test_convert_command_writes_a_case_that_mgflow_solve_solves(tmp_path: Path) -> None:
+    feeder = CASES / "13Bus" / "IEEE13Nodeckt.dss"
+    target = tmp_path / "ieee13" / "case.yaml"
+    run = CliRunner().invoke(main, ["convert", str(feeder), "--to", str(target)])
+    assert run.exit_code == 0, run.output
+    again = CliRunner().invoke(main, ["convert", str(feeder), "--to", str(target)])
+    assert again.exit_code == 2 and "--force" in again.output
+    solved = CliRunner().invoke(main, ["solve", str(target), "--json"])
+    assert solved.exit_code == 0, solved.output
+    refused = CliRunner().invoke(main, ["convert", str(CASES / BY_GEOMETRY[0]), "--to", str(tmp_path / "x.yaml")])
+    assert refused.exit_code == 2 and "Line.line1" in refused.output
+
+
+# --- closed forms -------------------------------------------------------------------------------
+
+A = np.exp(2j * np.pi / 3)
+E_LL_KV = 12.47
+
+
+def _case(**tables: Any) -> dict[str, Any]:
+    return {"mgflow": 1, "name": "closed form", "base": {"f_hz": 60, "v_kv": E_LL_KV}, **tables}
+
+
+def _solve(data: dict[str, Any]) -> RegulatedSolution:
+    return solve_regulated(circuit_from_data(data, "<test>"))
+
+
+def test_two_bus_line_by_sequence_data_equals_the_symmetrical_component_solution() -> None:
+    """A single-phase constant-impedance load at the end of a line by sequence data, fed by a
+    source of given Z1, Z0: the three sequence networks in series with 3 Z_load."""
+    zs1, zs0 = complex(0.5, 3.0), complex(1.5, 9.0)
+    zl1_km, zl0_km, length_km = complex(0.19, 0.40), complex(0.59, 1.33), 2.5
+    p_w, q_var, v_unit_v = 500e3, 200e3, 7200.0
+    data = _case(
+        buses=[{"id": "s"}, {"id": "r"}],
+        sources=[{"id": "grid", "bus": "s", "kind": "slack", "r1_ohm": zs1.real, "x1_ohm": zs1.imag,
+                  "r0_ohm": zs0.real, "x0_ohm": zs0.imag}],
+        lines=[{"id": "l1", "from": "s", "to": "r", "length_km": length_km, "r1_ohm_per_km": zl1_km.real,
+                "x1_ohm_per_km": zl1_km.imag, "r0_ohm_per_km": zl0_km.real, "x0_ohm_per_km": zl0_km.imag}],
+        loads=[{"id": "ld", "bus": "r", "phases": "a", "v_kv": v_unit_v / 1e3, "p_kw": p_w / 1e3,
+                "q_kvar": q_var / 1e3, "alpha": 2, "beta": 2}],
+    )  # fmt: skip
+    v = _solve(data).solution.voltages()
+    e = E_LL_KV * 1e3 / math.sqrt(3.0)
+    z1, z0 = zs1 + zl1_km * length_km, zs0 + zl0_km * length_km
+    z_load = v_unit_v**2 / complex(p_w, -q_var)
+    i0 = e / (2.0 * z1 + z0 + 3.0 * z_load)
+    v0, v1, v2 = -z0 * i0, e - z1 * i0, -z1 * i0
+    expected = {"r.1": v0 + v1 + v2, "r.2": v0 + A**2 * v1 + A * v2, "r.3": v0 + A * v1 + A**2 * v2}
+    for node, want in expected.items():
+        assert abs(v[node] - want) <= 1e-9 * e, node
+
+
+def test_single_phase_load_behind_delta_wye_blocks_the_zero_sequence() -> None:
+    """A Dyn transformer feeding one phase-to-earth load: on the delta side no zero-sequence
+    current, and the two line currents of the loaded winding carry the load's current by the
+    turns ratio (ampere-turn balance: no magnetising or anti-float shunt)."""
+    kv_hv, kv_lv = 12.47, 0.416
+    data = _case(
+        buses=[{"id": "hv"}, {"id": "lv"}],
+        sources=[{"id": "grid", "bus": "hv", "kind": "slack", "mvasc3_mva": 500, "mvasc1_mva": 400}],
+        transformers=[{"id": "t1", "w1": {"bus": "hv", "conn": "delta", "kv": kv_hv, "kva": 500},
+                       "w2": {"bus": "lv", "conn": "wye", "kv": kv_lv, "kva": 500}, "xhl_pct": 4,
+                       "ppm_antifloat": 0}],
+        loads=[{"id": "ld", "bus": "lv", "phases": "a", "v_kv": kv_lv / math.sqrt(3), "p_kw": 60, "q_kvar": 20}],
+    )  # fmt: skip
+    sol = _solve(data).solution
+    net, v = sol.network, sol.solution.v
+    k = next(i for i, b in enumerate(net.circuit.branches) if b.name == "Transformer.t1")
+    stamp = net.stamps[k]
+    nodes = np.asarray(stamp.nodes)
+    v_cond = np.where(nodes == GROUND, 0.0, v[np.maximum(nodes, 0)])
+    i_cond = stamp.yprim_s @ v_cond
+    i_hv, i_lv = i_cond[:3], i_cond[4:7]
+    assert abs(i_hv.sum()) <= 1e-12 * np.max(np.abs(i_hv)), "no zero sequence on the delta side"
+    assert np.max(np.abs(i_lv[1:])) <= 1e-9 * abs(i_lv[0]), "only phase a is loaded"
+    ratio = (kv_lv / math.sqrt(3.0)) / kv_hv
+    loaded = np.sort(np.abs(i_hv))
+    assert loaded[0] <= 1e-9 * loaded[2], "the delta's third line carries nothing"
+    assert loaded[1:] == pytest.approx([abs(i_lv[0]) * ratio] * 2, rel=1e-12)
+
+
+def test_per_phase_loads_draw_what_was_asked_at_the_solved_voltages() -> None:
+    """The shipped example's loads: each unit's power, from the network's own currents at its
+    node (Kirchhoff: what the elements do not take there, the load does), equals its per-phase
+    p_kw, q_kvar under its law at the solved voltage."""
+    case = ROOT / "cases" / "unbalanced_4bus.yaml"
+    data = yaml.safe_load(case.read_text())
+    sol = solve_regulated(read_unbalanced(case)).solution
+    net, v = sol.network, sol.solution.v
+    drawn = -(net.equations.y @ v)  # the current the loads take out of each node
+    index = net.nodes.index
+    rows = {row["id"]: row for row in data["loads"]}
+    four = rows["load4"]
+    for phase, k in (("a", 1), ("b", 2), ("c", 3)):
+        node, neutral = index[f"n4.{k}"], index["n4.4"]
+        s = (v[node] - v[neutral]) * np.conj(drawn[node])
+        want = complex(four["p_kw"][phase], four["q_kvar"][phase]) * 1e3  # constant power
+        assert s == pytest.approx(want, rel=1e-9), phase
+    lamp = rows["lamp"]
+    node = index["n3.2"]
+    # n3.2 also feeds the line and the transformer: the lamp's current is the rest at that node
+    v_pu = abs(v[node]) / (lamp["v_kv"] * 1e3)
+    s = v[node] * np.conj(drawn[node])
+    assert s == pytest.approx(complex(lamp["p_kw"], lamp["q_kvar"]) * 1e3 * v_pu, rel=1e-9)
+
+
+# --- errors -------------------------------------------------------------------------------------
+
+
+def _small(**changes: Any) -> dict[str, Any]:
+    data = _case(
+        buses=[{"id": "s"}, {"id": "r", "phases": "ab"}],
+        sources=[{"id": "grid", "bus": "s", "kind": "slack"}],
+        lines=[{"id": "l1", "from": "s", "to": "r", "phases": "ab", "length_km": 1, "r1_ohm_per_km": 0.2,
+                "x1_ohm_per_km": 0.4}],
+        loads=[{"id": "ld", "bus": "r", "phases": "ab", "conn": "delta", "p_kw": 10}],
+    )  # fmt: skip
+    for table, row in changes.items():
+        data.setdefault(table, []).append(row)
+    return data
+
+
+@pytest.mark.parametrize(
+    ("table", "row", "row_id", "key", "words"),
+    [
+        ("transformers", {"id": "t", "w1": {"bus": "s", "kv": 12.47}, "w2": {"bus": "r", "conn": "delta", "kv": 0.4}},
+         "t", "w2.phases", "a winding of 3 phase"),
+        ("transformers", {"id": "t", "w1": {"bus": "s", "kv": 12.47},
+                          "w2": {"bus": "s", "conn": "delta", "phases": "aab", "kv": 0.4}},
+         "t", "w2.phases", "a delta winding needs three distinct phases"),
+        ("loads", {"id": "x", "bus": "r", "phases": "c", "p_kw": 1}, "x", "phases", "not one of bus 'r''s phases"),
+        ("loads", {"id": "x", "bus": "s", "p_kw": {"a": 1, "d": 2}}, "x", "p_kw", "not a unit of this element"),
+        ("loads", {"id": "x", "bus": "s", "model": "current", "p_kw": 1, "alpha": 2}, "x", "alpha",
+         "model current does not take alpha"),
+        ("lines", {"id": "l2", "from": "s", "to": "r", "phases": "ab", "length_km": 1, "linecode": "lc",
+                   "r1_ohm_per_km": 1}, "l2", "r1_ohm_per_km", "a linecode or the line's own data"),
+        ("lines", {"id": "l2", "from": "s", "to": "r", "phases": "ab", "length_km": 1,
+                   "r_matrix_ohm_per_km": [1, 2, 3, 4, 5], "x_matrix_ohm_per_km": [1, 0, 1]},
+         "l2", "r_matrix_ohm_per_km", "needs 3 or 4 values"),
+        ("capacitors", {"id": "c", "bus": "s", "conn": "delta", "phases": "a", "kvar": 10}, "c", "phases",
+         "a delta element spans"),
+    ],
+)  # fmt: skip
+def test_errors_name_table_row_and_key(table: str, row: dict[str, Any], row_id: str, key: str, words: str) -> None:
+    data = _small(**{table: row})
+    data["linecodes"] = [{"id": "lc", "r1_ohm_per_km": 1, "x1_ohm_per_km": 1}]
+    with pytest.raises(CaseError, match=words) as err:
+        circuit_from_data(data, "case.yaml")
+    assert (err.value.file, err.value.table, err.value.row, err.value.key) == ("case.yaml", table, row_id, key)
+
+
+def test_bad_unbalanced_case_exits_2_from_mgflow_solve(tmp_path: Path) -> None:
+    data = _small(loads={"id": "x", "bus": "r", "phases": "c", "p_kw": 1})
+    case = tmp_path / "case.yaml"
+    case.write_text(yaml.safe_dump(data))
+    run = CliRunner().invoke(main, ["solve", str(case)])
+    assert run.exit_code == 2 and "loads[x].phases" in run.output
+
+
+def test_balanced_studies_refuse_an_unbalanced_case_naming_its_key(tmp_path: Path) -> None:
+    case = tmp_path / "case.yaml"
+    case.write_text(yaml.safe_dump(_small()))
+    with pytest.raises(CaseError, match="an unbalanced case") as err:
+        load_case(case)
+    assert err.value.key == "buses[].phases"
+
+
+def test_shipped_unbalanced_example_solves() -> None:
+    run = CliRunner().invoke(main, ["solve", str(ROOT / "cases" / "unbalanced_4bus.yaml"), "--json"])
+    assert run.exit_code == 0, run.output
