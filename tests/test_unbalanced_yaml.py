@@ -295,3 +295,44 @@ def test_balanced_studies_refuse_an_unbalanced_case_naming_its_key(tmp_path: Pat
 def test_shipped_unbalanced_example_solves() -> None:
     run = CliRunner().invoke(main, ["solve", str(ROOT / "cases" / "unbalanced_4bus.yaml"), "--json"])
     assert run.exit_code == 0, run.output
+
+
+def test_grid_feeding_unit_injects_its_per_phase_powers() -> None:
+    """A pq source (constant P, Q at every voltage) injects exactly its per-phase p_kw, q_kvar:
+    measured by Kirchhoff's law at its nodes, where nothing else draws."""
+    asked = {"a": (30.0, 5.0), "b": (10.0, -4.0), "c": (0.0, 8.0)}
+    data = _case(
+        buses=[{"id": "s"}, {"id": "r"}],
+        sources=[{"id": "grid", "bus": "s", "kind": "slack"},
+                 {"id": "pv", "bus": "r", "kind": "pq", "p_kw": {k: p for k, (p, _) in asked.items()},
+                  "q_kvar": {k: q for k, (_, q) in asked.items()}}],
+        lines=[{"id": "l1", "from": "s", "to": "r", "length_km": 3, "r1_ohm_per_km": 0.3, "x1_ohm_per_km": 0.4}],
+    )  # fmt: skip
+    sol = _solve(data).solution
+    v = sol.solution.v
+    drawn = -(sol.network.equations.y @ v)
+    for phase, k in (("a", 1), ("b", 2), ("c", 3)):
+        node = sol.network.nodes.index[f"r.{k}"]
+        injected = -v[node] * np.conj(drawn[node])
+        assert injected == pytest.approx(complex(*asked[phase]) * 1e3, rel=1e-9, abs=1e-6), phase
+
+
+def test_csv_tables_with_per_phase_columns_read_as_their_yaml(tmp_path: Path) -> None:
+    """loads as a CSV file with p_kw.a ... columns (and a delta load's p_kw.ab) is the same
+    circuit as the inline table."""
+    loads = [
+        {"id": "w", "bus": "s", "p_kw": {"a": 10, "c": 3}, "q_kvar": 2},
+        {"id": "d", "bus": "s", "conn": "delta", "p_kw": {"ab": 4, "bc": 5}, "q_kvar": {"bc": 1}},
+    ]
+    inline = _case(buses=[{"id": "s"}], sources=[{"id": "grid", "bus": "s", "kind": "slack"}], loads=loads)
+    (tmp_path / "loads.csv").write_text("id,bus,conn,p_kw.a,p_kw.c,p_kw.ab,p_kw.bc,q_kvar,q_kvar.bc\n"
+                                        "w,s,,10,3,,,2,\nd,s,delta,,,4,5,,1\n")  # fmt: skip
+    case = tmp_path / "case.yaml"
+    case.write_text(yaml.safe_dump({**inline, "loads": "loads.csv"}))
+    from_csv, from_yaml = read_unbalanced(case), circuit_from_data(inline, "<test>")
+    assert [(i.name, i.v_base_v, i.pieces) for i in from_csv.injections] == [
+        (i.name, i.v_base_v, i.pieces) for i in from_yaml.injections
+    ]
+    delta = from_yaml.injections[1]
+    units = [(p.node_from[1], p.node_to[1], p.p_w, p.q_var) for p in delta.pieces]
+    assert units == [(1, 2, 4e3, 0.0), (2, 3, 5e3, 1e3)]

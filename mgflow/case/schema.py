@@ -725,9 +725,11 @@ TRANSFORMERS = Key(
            "three phases needs three distinct phases of its bus.",),
 )  # fmt: skip
 
-_LOAD_MODELS = {kind.name: kind for kind in (_power_load.KIND, _current_load.KIND, *_OPENDSS_LOAD_KINDS.values())}
-_LAW_KEYS = tuple(
-    key for key in merged_keys(_LOAD_MODELS.values()) if key.name not in ("p_kw", "q_kvar", "time_constant_s")
+UNBALANCED_LOAD_MODELS = {
+    kind.name: kind for kind in (_power_load.KIND, _current_load.KIND, *_OPENDSS_LOAD_KINDS.values())
+}
+UNBALANCED_LAW_KEYS = tuple(
+    key for key in merged_keys(UNBALANCED_LOAD_MODELS.values()) if key.name not in ("p_kw", "q_kvar", "time_constant_s")
 )
 
 UNBALANCED_LOADS = Key(
@@ -741,15 +743,15 @@ UNBALANCED_LOADS = Key(
         Key("conn", STRING, "wye: each unit phase to neutral; delta: phase to phase", default="wye",
             choices=("wye", "delta")),
         Key("model", STRING, "the law each unit draws, of |V| across it on its rated voltage: "
-            + "; ".join(f"{kind.name}: {kind.doc}" for kind in _LOAD_MODELS.values())
+            + "; ".join(f"{kind.name}: {kind.doc}" for kind in UNBALANCED_LOAD_MODELS.values())
             + ". YAML loads (power, current) keep their laws at every voltage, no band; the opendss_ models are "
             "OpenDSS's load models 1-8 with their band keys (loads converted from a .dss)",
-            default=_power_load.NAME, choices=tuple(_LOAD_MODELS)),
+            default=_power_load.NAME, choices=tuple(UNBALANCED_LOAD_MODELS)),
         Key("v_kv", NUMBER, "rated voltage (OpenDSS's kV): line to line, or across the unit for a one-phase wye "
             "load; absent: base.v_kv (line to line)", "kV", sign=POSITIVE),
         Key("p_kw", PHASE_NUMBER, "active power drawn at the rated voltage: " + _PHASE_POWER_DOC, "kW"),
         Key("q_kvar", PHASE_NUMBER, "reactive power drawn at the rated voltage, as p_kw", "kvar"),
-        *_LAW_KEYS,
+        *UNBALANCED_LAW_KEYS,
     ),
 )  # fmt: skip
 

@@ -45,7 +45,7 @@ from mgflow.unbalanced.circuit import Branch, Injection, Node, PhaseCircuit, Pie
 CONDUCTOR_OF = {"a": 1, "b": 2, "c": 3, "n": 4}  # OpenDSS's node numbers of a bus's conductors
 LETTER_OF = {number: letter for letter, number in CONDUCTOR_OF.items()}
 EARTH = 0
-LOAD_MODELS: Mapping[str, LoadKind] = schema._LOAD_MODELS
+LOAD_MODELS: Mapping[str, LoadKind] = schema.UNBALANCED_LOAD_MODELS
 
 _NEW_TABLES = ("linecodes", "transformers", "capacitors", "reactors", "regulators")
 _SHARED_TABLES = ("buses", "lines", "loads", "sources")
@@ -401,7 +401,7 @@ class _Reader:
 
     def _loads(self) -> list[Injection]:
         out = []
-        law_keys = {key.name for key in schema._LAW_KEYS}
+        law_keys = {key.name for key in schema.UNBALANCED_LAW_KEYS}
         for row in self._rows("loads"):
             kind = LOAD_MODELS[row["model"]]
             raw = self._raw_row("loads", row["id"])
