@@ -42,6 +42,7 @@ CONVERTED = (
     "123Bus/IEEE123Master.dss",
     "LVTestCase/Master.dss",
 )
+LARGE = "8500-Node/Master.dss"  # its own voltage test: its switches leave floating nodes
 # Lines by geometry and wire data have no YAML keys yet: refused, by the element's name.
 BY_GEOMETRY = (
     "4Bus-DY-Bal/4Bus-DY-Bal.DSS",
@@ -65,7 +66,7 @@ def _write(feeder: str, into: Path) -> tuple[PhaseCircuit, PhaseCircuit, list[Pa
     return circuit, read_unbalanced(written[0]), written
 
 
-@pytest.mark.parametrize("feeder", CONVERTED)
+@pytest.mark.parametrize("feeder", [*CONVERTED, LARGE])
 def test_converted_feeder_is_the_same_circuit(feeder: str, tmp_path: Path) -> None:
     dss, yml, written = _write(feeder, tmp_path)
     assert all(p.parent == tmp_path for p in written), "the case is self-contained"
@@ -116,12 +117,22 @@ def test_feeder_with_lines_by_geometry_is_refused_by_name(feeder: str, tmp_path:
     assert not (tmp_path / "case.yaml").exists(), "nothing is written"
 
 
-def test_split_phase_secondaries_are_refused_by_name(tmp_path: Path) -> None:
-    """The 8500-node feeder's service transformers end a winding on the earth first (bus.0.2):
-    no letters name that yet."""
-    with pytest.raises(CaseError, match=r"Transformer\.\w+: a winding with a phase conductor on the earth") as err:
-        _write("8500-Node/Master.dss", tmp_path)
-    assert (err.value.table, err.value.key) == ("transformers", "w3.phases")
+def test_8500_node_feeder_solves_to_the_dss_answer(tmp_path: Path) -> None:
+    """The 8500-node feeder (split-phase secondaries: windings from the earth to a phase, 0b;
+    switches on bus.2): the same taps, and every node within V_TOL_PU of the .dss path's but the
+    switches' floating third conductors (joined by the switch's capacitance alone), which round-off
+    alone moves by ~1e-4 p.u. (test_unbalanced_feeders' bound): held to that sensitivity."""
+    feeders = pytest.importorskip("test_unbalanced_feeders")
+    dss, yml, _ = _write(LARGE, tmp_path)
+    mine, theirs = solve_regulated(yml), solve_regulated(dss)
+    assert dict(mine.taps) == dict(theirs.taps)
+    v_mine, v_theirs = _voltages_pu(mine.solution), _voltages_pu(theirs.solution)
+    names = theirs.solution.network.nodes.names
+    sensitivity = dict(zip(names, feeders._round_off_sensitivity_pu(theirs.solution), strict=True))
+    diff = {n: abs(v_mine[n] - v_theirs[n]) for n in names}
+    well = {n: d for n, d in diff.items() if sensitivity[n] <= 1e-2 * V_TOL_PU}
+    assert max(well.values()) <= V_TOL_PU and len(well) > 0.99 * len(diff)
+    assert all(diff[n] <= sensitivity[n] for n in set(diff) - set(well))
 
 
 def test_convert_command_writes_a_case_that_mgflow_solve_solves(tmp_path: Path) -> None:

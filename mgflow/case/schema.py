@@ -686,7 +686,8 @@ _WINDING = tuple(
         keys=(
             Key("bus", STRING, "bus of the winding", default=REQUIRED, refers_to="bus"),
             Key("phases", STRING, "its phase conductors, then (wye) its neutral's or (one phase) its other end's: "
-                "abc a grounded wye, abcn a wye on the bus's neutral, a one phase to earth, ab one phase a to b; "
+                "abc a grounded wye, abcn a wye on the bus's neutral, a one phase to earth, ab one phase a to b, "
+                "0b one phase from the earth to b (a split-phase secondary's second half, OpenDSS's bus.0.2); "
                 "absent: the bus's phases"),
             Key("conn", STRING, "wye or delta (OpenDSS's phase shift: the low-voltage side lags by 30 degrees in "
                 "Dy and Yd)", default="wye", choices=("wye", "delta")),

@@ -45,6 +45,7 @@ from mgflow.unbalanced.circuit import Branch, Injection, Node, PhaseCircuit, Pie
 CONDUCTOR_OF = {"a": 1, "b": 2, "c": 3, "n": 4}  # OpenDSS's node numbers of a bus's conductors
 LETTER_OF = {number: letter for letter, number in CONDUCTOR_OF.items()}
 EARTH = 0
+EARTH_LETTER = "0"  # a winding's end on the earth, written where it comes first (OpenDSS's bus.0.2)
 LOAD_MODELS: Mapping[str, LoadKind] = schema.UNBALANCED_LOAD_MODELS
 
 _NEW_TABLES = ("linecodes", "transformers", "capacitors", "reactors", "regulators")
@@ -162,14 +163,16 @@ class _Reader:
             raise self.error(f"bus {bus!r} is not in buses", table, row, key)
         return self.buses[bus]
 
-    def _letters(self, row: Mapping[str, Any], table: str, bus_key: str, key: str, given: str | None) -> str:
+    def _letters(
+        self, row: Mapping[str, Any], table: str, bus_key: str, key: str, given: str | None, earth: bool = False
+    ) -> str:
         """An element's conductor letters at one terminal: as given (each one of its bus's
-        phases), else its bus's."""
+        phases, or with ``earth`` also 0 for the earth), else its bus's."""
         row_id = row["id"]
         bus_phases = self._bus(row[bus_key], table, row_id, bus_key)
         letters = bus_phases if given is None else given
-        self._check_letters(letters, "abcn", table, row_id, key, distinct=False)
-        missing = sorted(set(letters) - set(bus_phases))
+        self._check_letters(letters, "abcn" + (EARTH_LETTER if earth else ""), table, row_id, key, distinct=False)
+        missing = sorted(set(letters) - set(bus_phases) - {EARTH_LETTER})
         if missing:
             raise self.error(
                 f"phase {', '.join(missing)} is not one of bus {row[bus_key]!r}'s phases ({bus_phases})",
@@ -252,7 +255,7 @@ class _Reader:
         wrapped = {"id": row["id"], "bus": w["bus"]}
         bus_phases = self._bus(w["bus"], "transformers", row["id"], f"w{k}.bus")
         default = bus_phases if w["conn"] == "wye" else bus_phases.replace("n", "")
-        letters = self._letters(wrapped, "transformers", "bus", key, w["phases"] or default)
+        letters = self._letters(wrapped, "transformers", "bus", key, w["phases"] or default, earth=True)
         if len(letters) not in (n, n + 1):
             raise self.error(
                 f"{letters!r}: a winding of {n} phase(s) has {n} phase letters (and one for its neutral or other end)",
@@ -260,14 +263,14 @@ class _Reader:
                 row["id"],
                 key,
             )
-        if w["conn"] == "delta" and n == 3 and (len(set(letters[:3])) != 3 or "n" in letters[:3]):
+        if w["conn"] == "delta" and n == 3 and (len(set(letters[:3])) != 3 or set(letters[:3]) - set("abc")):
             raise self.error(
                 f"a delta winding needs three distinct phases of its bus, got {letters[:3]!r}",
                 "transformers",
                 row["id"],
                 key,
             )
-        conductors = tuple(CONDUCTOR_OF[x] for x in letters) + ((EARTH,) if len(letters) == n else ())
+        conductors = tuple(CONDUCTOR_OF.get(x, EARTH) for x in letters) + ((EARTH,) if len(letters) == n else ())
         winding = Winding(
             WindingConnection(w["conn"]), w["kv"], w["kva"], w["pct_r"], w["tap_pu"], w["rneut_ohm"], w["xneut_ohm"]
         )

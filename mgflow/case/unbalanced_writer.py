@@ -22,7 +22,7 @@ import numpy as np
 import yaml
 
 from mgflow.case import schema
-from mgflow.case.unbalanced import EARTH, LETTER_OF, LOAD_MODELS
+from mgflow.case.unbalanced import EARTH, EARTH_LETTER, LETTER_OF, LOAD_MODELS
 from mgflow.errors import CaseError, EnvironmentFaultError
 from mgflow.phase import (
     Capacitor,
@@ -131,10 +131,12 @@ class _Writer:
         for k, (w, end) in enumerate(zip(t.windings, b.terminals, strict=True), start=1):
             key = f"w{k}.phases"
             phases, other = end.conductors[: t.n_phases], end.conductors[t.n_phases]
-            if EARTH in phases:
+            if EARTH in phases and (t.n_phases > 1 or other == EARTH):
                 raise self.refuse(f"a winding with a phase conductor on the earth ({end.conductors})", "transformers",
                                   b.name, key)  # fmt: skip
-            letters = self._letters(end.bus, phases, "transformers", b.name, key)
+            # a one-phase winding from the earth to a phase (a split-phase secondary's second half)
+            letters = "".join(EARTH_LETTER if k == EARTH else self._letters(end.bus, (k,), "transformers", b.name, key)
+                              for k in phases)  # fmt: skip
             if other != EARTH:
                 letters += self._letters(end.bus, (other,), "transformers", b.name, key)
             winding: Row = {"bus": end.bus, "phases": letters, "conn": w.conn.value, "kv": w.kv, "kva": w.kva}
