@@ -1,12 +1,13 @@
 """Unbalanced YAML cases (``mgflow.case.unbalanced``) and ``mgflow convert FEEDER.dss --to
 case.yaml`` (``mgflow.case.unbalanced_writer``).
 
-The round trip: every shipped feeder either converts, and the YAML case read back is the .dss's
-circuit element by element (each branch's Yprim, each load unit, each regulator) and solves to its
-answer (same nodes, bases and taps), or is refused by name. Closed forms for the YAML-only keys: a
-two-bus line by sequence data against the symmetrical-component solution, a single-phase load
-behind a delta-wye transformer (no zero sequence on the delta side, ampere-turn balance), per-phase
-loads drawing what was asked at the solved voltages (measured by Kirchhoff's law on the network).
+The round trip: every shipped feeder converts, and the YAML case read back is the .dss's circuit
+element by element (each branch's Yprim, each load unit, each regulator) and solves to its answer
+(same nodes, bases and taps); an element the case cannot hold is refused by name. Closed forms for
+the YAML-only keys: a two-bus line by sequence data against the symmetrical-component solution, a
+single-phase load behind a delta-wye transformer (no zero sequence on the delta side, ampere-turn
+balance), per-phase loads and units drawing or injecting what was asked at the solved voltages
+(measured by Kirchhoff's law on the network).
 """
 
 from __future__ import annotations
@@ -35,7 +36,12 @@ from mgflow.unbalanced.regcontrol import RegulatedSolution, solve_regulated
 
 CASES = ROOT / "cases" / "opendss"
 CONVERTED = (
+    "4Bus-DY-Bal/4Bus-DY-Bal.DSS",
+    "4Bus-GrdYD-Bal/4Bus-GrdYD-Bal.DSS",
+    "4Bus-OYOD-Bal/4Bus-OYOD-Bal.DSS",
     "4Bus-OYOD-UnBal/4bus-OYOD-UnBal.dss",
+    "4Bus-YD-Bal/4Bus-YD-Bal.DSS",
+    "4Bus-YY-Bal/4Bus-YY-Bal.DSS",
     "13Bus/IEEE13Nodeckt.dss",
     "34Bus/ieee34Mod1.dss",
     "37Bus/ieee37.dss",
@@ -43,14 +49,13 @@ CONVERTED = (
     "LVTestCase/Master.dss",
 )
 LARGE = "8500-Node/Master.dss"  # its own voltage test: its switches leave floating nodes
-# Lines by geometry and wire data have no YAML keys yet: refused, by the element's name.
-BY_GEOMETRY = (
-    "4Bus-DY-Bal/4Bus-DY-Bal.DSS",
-    "4Bus-GrdYD-Bal/4Bus-GrdYD-Bal.DSS",
-    "4Bus-OYOD-Bal/4Bus-OYOD-Bal.DSS",
-    "4Bus-YD-Bal/4Bus-YD-Bal.DSS",
-    "4Bus-YY-Bal/4Bus-YY-Bal.DSS",
-)
+# A reactor by its sequence impedances (a ReactorMatrix) has no YAML keys yet: refused by name.
+UNWRITABLE = """Clear
+New Circuit.t basekv=12.47 phases=3
+New Reactor.rm bus1=sourcebus bus2=b2 phases=3 Z1=[1 2] Z0=[3 4]
+New Load.l bus1=b2 kv=12.47 kw=100
+Solve
+"""
 # The .dss path itself is reproducible only to the round-off its stiff sources leave (Newton
 # stops at 8 ulps of the largest |Y||V|, 2e-8 p.u. of current on the IEEE 13-node feeder): the
 # same circuit with its elements stamped in another order moves IEEE 13's nodes by 1.6e-9 p.u.,
@@ -109,12 +114,15 @@ def test_converted_feeder_solves_to_the_dss_answer(feeder: str, tmp_path: Path) 
     assert abs(v_mine[worst] - v_theirs[worst]) <= V_TOL_PU, worst
 
 
-@pytest.mark.parametrize("feeder", BY_GEOMETRY)
-def test_feeder_with_lines_by_geometry_is_refused_by_name(feeder: str, tmp_path: Path) -> None:
-    with pytest.raises(CaseError, match=r"Line\.\w+: a LineGeometry element; it cannot be written") as err:
-        _write(feeder, tmp_path)
-    assert err.value.table == "lines" and err.value.key == "model"
+def test_an_element_the_case_cannot_hold_is_refused_by_name(tmp_path: Path) -> None:
+    script = tmp_path / "reactor.dss"
+    script.write_text(UNWRITABLE)
+    with pytest.raises(CaseError, match=r"Reactor\.rm: a ReactorMatrix element; it cannot be written") as err:
+        write_case(phase_circuit(read_dss(script)), tmp_path / "case.yaml")
+    assert (err.value.table, err.value.key) == ("reactors", "model")
     assert not (tmp_path / "case.yaml").exists(), "nothing is written"
+    run = CliRunner().invoke(main, ["convert", str(script), "--to", str(tmp_path / "case.yaml")])
+    assert run.exit_code == 2 and "Reactor.rm" in run.output
 
 
 def test_8500_node_feeder_solves_to_the_dss_answer(tmp_path: Path) -> None:
@@ -144,8 +152,6 @@ def test_convert_command_writes_a_case_that_mgflow_solve_solves(tmp_path: Path) 
     assert again.exit_code == 2 and "--force" in again.output
     solved = CliRunner().invoke(main, ["solve", str(target), "--json"])
     assert solved.exit_code == 0, solved.output
-    refused = CliRunner().invoke(main, ["convert", str(CASES / BY_GEOMETRY[0]), "--to", str(tmp_path / "x.yaml")])
-    assert refused.exit_code == 2 and "Line.line1" in refused.output
 
 
 # --- closed forms -------------------------------------------------------------------------------

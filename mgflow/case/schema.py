@@ -660,6 +660,38 @@ LINECODES = Key(
     rules=_LINE_DATA_RULES,
 )
 
+WIRES = Key(
+    "wires",
+    ROWS,
+    "conductors of line geometries (OpenDSS's WireData): what is not given is filled as OpenDSS fills it "
+    "(Rac = 1.02 Rdc, GMR = 0.7788 radius)",
+    keys=(
+        Key("id", STRING, "unique id among the wires", default=REQUIRED),
+        Key("gmr_m", NUMBER, "geometric mean radius (at power frequency)", "m", sign=POSITIVE),
+        Key("radius_m", NUMBER, "radius", "m", sign=POSITIVE),
+        Key("rdc_ohm_per_km", NUMBER, "DC resistance", "ohm/km", sign=POSITIVE),
+        Key("rac_ohm_per_km", NUMBER, "resistance at power frequency", "ohm/km", sign=POSITIVE),
+        Key("capradius_m", NUMBER, "radius for the capacitance (bundles); absent: radius_m", "m", sign=POSITIVE),
+    ),
+    rules=("Give gmr_m or radius_m, and rdc_ohm_per_km or rac_ohm_per_km.",),
+)
+
+LINE_GEOMETRIES = Key(
+    "line_geometries",
+    ROWS,
+    "overhead conductor arrangements (OpenDSS's LineGeometry): a line by geometry has its impedance and "
+    "capacitance computed from them at every frequency, by its earth model",
+    keys=(
+        Key("id", STRING, "unique id among the geometries", default=REQUIRED),
+        Key("wires", STRING_LIST, "each conductor's wire, phases first", default=REQUIRED, refers_to="wire"),
+        Key("x_m", NUMBER_LIST, "each conductor's horizontal position", "m", REQUIRED),
+        Key("h_m", NUMBER_LIST, "each conductor's height above earth", "m", REQUIRED),
+        Key("n_phases", NUMBER, "how many of the conductors are phases; absent: all", "", sign=POSITIVE),
+        Key("kron_neutrals", STRING, "yes: the conductors after the phases are folded into them (OpenDSS's "
+            "reduce=yes); no: each stays a conductor of the line", default="no", choices=("yes", "no")),
+    ),
+)  # fmt: skip
+
 UNBALANCED_LINES = Key(
     "lines",
     ROWS,
@@ -672,9 +704,20 @@ UNBALANCED_LINES = Key(
         Key("to_phases", STRING, "the conductors at the to end, where they differ from phases"),
         Key("length_km", NUMBER, "length", "km", REQUIRED, NONNEGATIVE),
         Key("linecode", STRING, "the linecodes row holding its data", refers_to="linecode"),
+        Key("geometry", STRING, "the line_geometries row it is strung on", refers_to="geometry"),
+        Key(
+            "earth_model",
+            STRING,
+            "a line by geometry: the earth-return model (OpenDSS's Set EarthModel)",
+            default="deri",
+            choices=("deri", "carson", "fullcarson"),
+        ),
         *_LINE_DATA_KEYS,
     ),
-    rules=("Give a linecode or the line's own data, not both.", *_LINE_DATA_RULES),
+    rules=(
+        "Give a linecode, a geometry (with rho_ohm_m, earth_model) or the line's own data: one of them.",
+        *_LINE_DATA_RULES,
+    ),
 )
 
 _WINDING = tuple(
@@ -869,6 +912,8 @@ UNBALANCED_CASE = Key(
         UNBALANCED_BASE,
         UNBALANCED_BUSES,
         LINECODES,
+        WIRES,
+        LINE_GEOMETRIES,
         UNBALANCED_LINES,
         TRANSFORMERS,
         UNBALANCED_LOADS,

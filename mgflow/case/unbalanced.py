@@ -27,7 +27,9 @@ from mgflow.errors import CaseError
 from mgflow.kinds.base import LoadKind
 from mgflow.phase import (
     Capacitor,
+    EarthModel,
     EarthReturn,
+    LineGeometry,
     LineMatrices,
     LineSequence,
     Reactor,
@@ -36,6 +38,7 @@ from mgflow.phase import (
     Vsource,
     Winding,
     WindingConnection,
+    WireData,
     matrix_from_lower_triangle,
     sequence_line_matrices,
 )
@@ -48,7 +51,7 @@ EARTH = 0
 EARTH_LETTER = "0"  # a winding's end on the earth, written where it comes first (OpenDSS's bus.0.2)
 LOAD_MODELS: Mapping[str, LoadKind] = schema.UNBALANCED_LOAD_MODELS
 
-_NEW_TABLES = ("linecodes", "transformers", "capacitors", "reactors", "regulators")
+_NEW_TABLES = ("linecodes", "wires", "line_geometries", "transformers", "capacitors", "reactors", "regulators")
 _SHARED_TABLES = ("buses", "lines", "loads", "sources")
 _MATRIX_KEYS = ("r_matrix_ohm_per_km", "x_matrix_ohm_per_km", "c_matrix_nf_per_km")
 _SEQUENCE_KEYS = ("r1_ohm_per_km", "x1_ohm_per_km", "r0_ohm_per_km", "x0_ohm_per_km", "c1_nf_per_km", "c0_nf_per_km")
@@ -132,6 +135,8 @@ class _Reader:
             self._check_letters(row["phases"], "abcn", "buses", row["id"], "phases", distinct=True)
             self.buses[row["id"]] = row["phases"]
         self.linecodes = {row["id"]: row for row in self._rows("linecodes")}
+        self.wires = {row["id"]: self._wire(row) for row in self._rows("wires")}
+        self.geometries = {row["id"]: row for row in self._rows("line_geometries")}
 
     def error(self, message: str, table: str, row: str | None = None, key: str | None = None) -> CaseError:
         return CaseError(message, self.source, table, row, key)
@@ -219,6 +224,35 @@ class _Reader:
         c0 = c1 if data["c0_nf_per_km"] is None else data["c0_nf_per_km"]
         return sequence_line_matrices(LineSequence(r1, x1, r0, x0, c1, c0, length_km, n, self.f_hz, earth))
 
+    def _wire(self, row: Mapping[str, Any]) -> WireData:
+        given = {k: row[k] for k in ("gmr_m", "radius_m", "rdc_ohm_per_km", "rac_ohm_per_km", "capradius_m")}
+        try:
+            return WireData.completed(**given)
+        except ValueError as exc:
+            raise self.error(str(exc), "wires", row["id"], "gmr_m" if "GMR" in str(exc) else "rdc_ohm_per_km") from None
+
+    def _geometry(self, line: Mapping[str, Any], n: int) -> LineGeometry:
+        row_id = line["id"]
+        g = self.geometries.get(line["geometry"])
+        if g is None:
+            raise self.error(f"geometry {line['geometry']!r} is not in line_geometries", "lines", row_id, "geometry")
+        missing = [w for w in g["wires"] if w not in self.wires]
+        if missing:
+            raise self.error(f"wire {missing[0]!r} is not in wires", "line_geometries", g["id"], "wires")
+        n_phases = len(g["wires"]) if g["n_phases"] is None else int(g["n_phases"])
+        try:
+            model = LineGeometry(
+                tuple(self.wires[w] for w in g["wires"]), tuple(g["x_m"]), tuple(g["h_m"]), n_phases,
+                line["length_km"], line["rho_ohm_m"], EarthModel(line["earth_model"]), g["kron_neutrals"] == "yes",
+            )  # fmt: skip
+        except ValueError as exc:
+            raise self.error(str(exc), "line_geometries", g["id"], "x_m") from None
+        if model.n_conductors != n:
+            raise self.error(
+                f"the geometry has {model.n_conductors} conductors, the line {n}", "lines", row_id, "phases"
+            )
+        return model
+
     def _lines(self) -> list[Branch]:
         out = []
         for row in self._rows("lines"):
@@ -233,15 +267,25 @@ class _Reader:
                     "to_phases",
                 )
             data: Mapping[str, Any] = row
-            if row["linecode"] is not None:
-                raw = self._raw_row("lines", row_id)
-                own = [k for k in (*_MATRIX_KEYS, *_SEQUENCE_KEYS, *_EARTH_KEYS) if raw.get(k) is not None]
+            raw = self._raw_row("lines", row_id)
+            if row["linecode"] is not None and row["geometry"] is not None:
+                raise self.error("give a linecode or a geometry, not both", "lines", row_id, "geometry")
+            if row["linecode"] is not None or row["geometry"] is not None:
+                earth = _EARTH_KEYS if row["linecode"] is not None else _EARTH_KEYS[:2]
+                own = [k for k in (*_MATRIX_KEYS, *_SEQUENCE_KEYS, *earth) if raw.get(k) is not None]
                 if own:
                     raise self.error("give a linecode or the line's own data, not both", "lines", row_id, own[0])
+            if row["geometry"] is None and raw.get("earth_model") is not None:
+                raise self.error("earth_model is a line by geometry's", "lines", row_id, "earth_model")
+            if row["linecode"] is not None:
                 if row["linecode"] not in self.linecodes:
                     raise self.error(f"linecode {row['linecode']!r} is not in linecodes", "lines", row_id, "linecode")
                 data = self.linecodes[row["linecode"]]
-            model = self._line_model(data, len(letters), row["length_km"], "lines", row_id)
+            model: LineMatrices | LineGeometry
+            if row["geometry"] is not None:
+                model = self._geometry(row, len(letters))
+            else:
+                model = self._line_model(data, len(letters), row["length_km"], "lines", row_id)
             ends = (
                 Terminal(row["from"], tuple(CONDUCTOR_OF[x] for x in letters)),
                 Terminal(row["to"], tuple(CONDUCTOR_OF[x] for x in to_letters)),

@@ -26,11 +26,13 @@ from mgflow.case.unbalanced import EARTH, EARTH_LETTER, LETTER_OF, LOAD_MODELS
 from mgflow.errors import CaseError, EnvironmentFaultError
 from mgflow.phase import (
     Capacitor,
+    LineGeometry,
     LineMatrices,
     Reactor,
     ShuntConnection,
     Transformer,
     Vsource,
+    WireData,
 )
 from mgflow.unbalanced.circuit import Branch, Injection, PhaseCircuit, Regulator
 
@@ -43,6 +45,8 @@ class _Writer:
         self.circuit = circuit
         self.buses: dict[str, set[int]] = {}
         self.linecodes: dict[tuple[Any, ...], Row] = {}
+        self.wires: dict[WireData, Row] = {}
+        self.geometries: dict[tuple[Any, ...], Row] = {}
 
     def refuse(self, what: str, table: str, name: str, key: str | None = None) -> CaseError:
         """The error for an element the YAML case cannot hold: named by its class and name."""
@@ -122,6 +126,32 @@ class _Writer:
         if to_phases != phases:
             row["to_phases"] = to_phases
         return row | {"length_km": m.length_km * scale, "linecode": self._linecode(m, scale)}
+
+    def _wire(self, w: WireData) -> str:
+        if w not in self.wires:
+            self.wires[w] = {"id": f"wire{len(self.wires) + 1}", "gmr_m": w.gmr_m, "radius_m": w.radius_m,
+                             "rdc_ohm_per_km": w.rdc_ohm_per_km, "rac_ohm_per_km": w.rac_ohm_per_km,
+                             "capradius_m": w.capradius_m}  # fmt: skip
+        return str(self.wires[w]["id"])
+
+    def geometry_line(self, b: Branch, g: LineGeometry) -> Row:
+        if g.cables:
+            raise self.refuse("a line of concentric-neutral cables", "lines", b.name, "geometry")
+        key = (g.wires, g.x_m, g.h_m, g.n_phases, g.kron_neutrals)
+        if key not in self.geometries:
+            self.geometries[key] = {
+                "id": f"geometry{len(self.geometries) + 1}", "wires": [self._wire(w) for w in g.wires],
+                "x_m": list(g.x_m), "h_m": list(g.h_m), "n_phases": g.n_phases,
+                "kron_neutrals": "yes" if g.kron_neutrals else "no",
+            }  # fmt: skip
+        one, two = b.terminals
+        phases = self._letters(one.bus, one.conductors, "lines", b.name)
+        to_phases = self._letters(two.bus, two.conductors, "lines", b.name, "to_phases")
+        row: Row = {"id": self._id(b.name, "lines"), "from": one.bus, "to": two.bus, "phases": phases}
+        if to_phases != phases:
+            row["to_phases"] = to_phases
+        row |= {"length_km": g.length_km, "geometry": self.geometries[key]["id"], "rho_ohm_m": g.rho_ohm_m}
+        return row | {"earth_model": g.earth_model.value}
 
     def transformer(self, b: Branch, t: Transformer) -> Row:
         self._f_base(t.base_frequency_hz, "transformers", b.name)
@@ -252,6 +282,8 @@ class _Writer:
                 tables["sources"].append(self.vsource(b, m))
             elif isinstance(m, LineMatrices):
                 tables["lines"].append(self.line(b, m))
+            elif isinstance(m, LineGeometry):
+                tables["lines"].append(self.geometry_line(b, m))
             elif isinstance(m, Transformer):
                 tables["transformers"].append(self.transformer(b, m))
             elif isinstance(m, Capacitor):
@@ -274,6 +306,8 @@ class _Writer:
             base["v_bases_kv"] = list(self.circuit.voltage_bases_kv)
         data: dict[str, Any] = {"mgflow": 1, "name": self.circuit.name, "base": base, "buses": buses}
         data["linecodes"] = list(self.linecodes.values())
+        data["wires"] = list(self.wires.values())
+        data["line_geometries"] = list(self.geometries.values())
         data |= tables
         data["regulators"] = regulators
         return {k: _pruned(v) for k, v in data.items() if v != []}
