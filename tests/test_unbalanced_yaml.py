@@ -21,15 +21,20 @@ import pytest
 import yaml
 from click.testing import CliRunner
 from conftest import ROOT
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from mgflow.case.reader import load_case
-from mgflow.case.unbalanced import circuit_from_data, read_unbalanced
-from mgflow.case.unbalanced_writer import write_case
+from mgflow.case.unbalanced import LOAD_MODELS, circuit_from_data, read_unbalanced
+from mgflow.case.unbalanced_writer import case_data, write_case
+from mgflow.case.yamlfile import parse_yaml
 from mgflow.cli import main
 from mgflow.dss import read_dss
 from mgflow.errors import CaseError
+from mgflow.phase import Vsource
 from mgflow.unbalanced.build import GROUND, NetworkSolution, branch_stamp
-from mgflow.unbalanced.circuit import PhaseCircuit
+from mgflow.unbalanced.circuit import Branch, Injection, PhaseCircuit, Piece, Terminal
+from mgflow.unbalanced.dss_loads import GENERATOR_PQ
 from mgflow.unbalanced.from_dss import phase_circuit
 from mgflow.unbalanced.network import Nodes
 from mgflow.unbalanced.regcontrol import RegulatedSolution, solve_regulated
@@ -353,3 +358,52 @@ def test_csv_tables_with_per_phase_columns_read_as_their_yaml(tmp_path: Path) ->
     delta = from_yaml.injections[1]
     units = [(p.node_from[1], p.node_to[1], p.p_w, p.q_var) for p in delta.pieces]
     assert units == [(1, 2, 4e3, 0.0), (2, 3, 5e3, 1e3)]
+
+
+# --- the writer and the reader, over the class of load and unit shapes --------------------------
+
+_ANY_KIND = st.sampled_from([*LOAD_MODELS.values(), GENERATOR_PQ])
+
+
+@st.composite
+def _injections(draw: st.DrawFn) -> Injection:
+    """A load or grid-feeding unit of any kind on bus b: wye on 1-3 phases in any order with its
+    neutral on the earth or on n, or delta one-phase, three-phase (a ring) or open."""
+    kind = draw(_ANY_KIND)
+    order = draw(st.permutations([1, 2, 3]))
+    shape = draw(st.sampled_from(["wye", "delta1", "delta3", "open"]))
+    if shape == "wye":
+        n = draw(st.integers(1, 3))
+        star = draw(st.sampled_from([0, 4]))
+        ends = [(k, star) for k in order[:n]]
+    elif shape == "delta1":
+        ends = [(order[0], order[1])]
+    else:
+        ends = [(order[k], order[(k + 1) % 3]) for k in range(3 if shape == "delta3" else 2)]
+    power = st.floats(-1e6, 1e6, allow_nan=False).filter(lambda x: x == 0.0 or abs(x) > 1e-3)
+    same = draw(st.booleans())
+    first = (draw(power), draw(power))
+    powers = [first if same else (draw(power), draw(power)) for _ in ends]
+    parameters = tuple(draw(st.floats(0.1, 3.0)) for _ in kind.parameters)
+    if kind is GENERATOR_PQ:
+        parameters = (draw(st.floats(0.5, 0.95)), draw(st.floats(1.05, 1.5)))
+    pieces = tuple(Piece(("b", f), ("b", t), p, q) for (f, t), (p, q) in zip(ends, powers, strict=True))
+    return Injection("Load.x" if kind is not GENERATOR_PQ else "Generator.x", kind, draw(st.floats(100.0, 2e4)),
+                     parameters, pieces)  # fmt: skip
+
+
+@settings(max_examples=150, deadline=None)
+@given(inj=_injections())
+def test_every_load_shape_reads_back_as_written(inj: Injection) -> None:
+    """Written (through YAML text) and read back, a load or unit is the same units on the same
+    nodes with the same powers, law and voltage base: wye or delta, per phase or a total."""
+    source = Branch("Vsource.grid", Vsource(n_phases=3), (Terminal("b", (1, 2, 3)), Terminal("b", (0, 0, 0))))
+    circuit = PhaseCircuit("shapes", "<test>", 60.0, (), (source,), (inj,))
+    text = yaml.safe_dump(case_data(circuit), sort_keys=False)
+    (back,) = circuit_from_data(parse_yaml(text, "<test>"), "<test>").injections
+    assert back.kind is inj.kind and back.parameters == inj.parameters
+    assert back.v_base_v == pytest.approx(inj.v_base_v, rel=1e-15)
+    assert [(p.node_from, p.node_to) for p in back.pieces] == [(p.node_from, p.node_to) for p in inj.pieces]
+    for mine, theirs in zip(back.pieces, inj.pieces, strict=True):
+        assert mine.p_w == pytest.approx(theirs.p_w, rel=1e-14, abs=1e-9)
+        assert mine.q_var == pytest.approx(theirs.q_var, rel=1e-14, abs=1e-9)

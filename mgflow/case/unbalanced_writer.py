@@ -226,7 +226,8 @@ class _Writer:
         wye = len(set(tos)) == 1 and star not in froms and (star in (EARTH, 4) or n > 1)
         if wye and star in (EARTH, 4) and len(set(froms)) == n and EARTH not in froms:
             letters = self._letters(bus, froms, table, inj.name)
-            row |= {"phases": letters + ("n" if star == 4 else ""), "conn": "wye"}
+            neutral = self._letters(bus, (star,), table, inj.name) if star != EARTH else ""
+            row |= {"phases": letters + neutral, "conn": "wye"}
             kv = inj.v_base_v / 1000.0 * (math.sqrt(3.0) if n in (2, 3) else 1.0)
             return row | {"v_kv": kv}, list(letters)
         ring = [*froms, tos[-1]] if tos[-1] != froms[0] else froms
