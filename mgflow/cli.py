@@ -258,7 +258,7 @@ def main() -> None:
     type=POSITIVE,
     default=defaults.VUF_LIMIT_PCT,
     show_default=True,
-    help="OpenDSS scripts: warn where a bus's voltage unbalance factor |V2|/|V1| exceeds this, %.",
+    help="OpenDSS scripts and unbalanced cases: warn where a bus's voltage unbalance factor |V2|/|V1| exceeds this, %.",
 )
 @_FORCE
 @_F_HZ
@@ -276,8 +276,8 @@ def solve(
     force: bool,
     f_hz: float | None,
 ) -> None:
-    """Newton-Raphson power flow of CASE (a YAML case, a MATPOWER .m file or an OpenDSS .dss
-    script, solved in phase coordinates).
+    """Newton-Raphson power flow of CASE (a YAML case, a MATPOWER .m file, or an OpenDSS .dss
+    script or unbalanced YAML case, both solved in phase coordinates).
 
     Exit codes: 0 converged; 1 not converged (the worst equation named); 2 bad input;
     6 --out cannot be written.
