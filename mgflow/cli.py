@@ -258,13 +258,13 @@ def main() -> None:
     type=POSITIVE,
     default=defaults.VUF_LIMIT_PCT,
     show_default=True,
-    help="OpenDSS scripts: warn where a bus's voltage unbalance factor |V2|/|V1| exceeds this, %.",
+    help="OpenDSS scripts and unbalanced cases: warn where a bus's voltage unbalance factor |V2|/|V1| exceeds this, %.",
 )
 @click.option(
     "--plot",
     "plot_dir",
     type=click.Path(file_okay=False, path_type=Path),
-    help="OpenDSS scripts: write voltage_profile.png (the phase voltages along the feeder) here.",
+    help="OpenDSS scripts and unbalanced cases: write voltage_profile.png (the phase voltages along the feeder) here.",
 )
 @_FORCE
 @_F_HZ
@@ -283,25 +283,29 @@ def solve(
     force: bool,
     f_hz: float | None,
 ) -> None:
-    """Newton-Raphson power flow of CASE (a YAML case, a MATPOWER .m file or an OpenDSS .dss
-    script, solved in phase coordinates).
+    """Newton-Raphson power flow of CASE (a YAML case, a MATPOWER .m file, or an OpenDSS .dss
+    script or unbalanced YAML case, both solved in phase coordinates).
 
     Exit codes: 0 converged; 1 not converged (the worst equation named); 2 bad input;
     6 --out/--plot cannot be written.
 
     Example: mgflow solve cases/hierarchical_12bus.yaml --out run
     """
-    if case_path.suffix.lower() != ".dss" and plot_dir is not None:
+    phase_case = _is_phase_case(case_path)
+    if not phase_case and plot_dir is not None:
         raise click.UsageError(
-            "--plot: for OpenDSS scripts (the voltage profile along a feeder), not YAML or MATPOWER cases"
+            "--plot: for OpenDSS scripts and unbalanced cases (the voltage profile along a feeder), "
+            "not balanced YAML or MATPOWER cases"
         )
-    if case_path.suffix.lower() == ".dss":
+    if phase_case:
         balanced_only = {"--tol": tol != defaults.PF_TOL_PU, "--max-iter": max_iter != defaults.PF_MAX_ITER,
                          "-v": verbose, "--enforce-q-lims": enforce_q_lims, "--init": init != defaults.PF_INIT,
                          "--f-hz": f_hz is not None}  # fmt: skip
         given = [name for name, set_ in balanced_only.items() if set_]
         if given:
-            raise click.UsageError(f"{', '.join(given)}: for YAML and MATPOWER cases, not OpenDSS scripts")
+            raise click.UsageError(
+                f"{', '.join(given)}: for balanced YAML and MATPOWER cases, not OpenDSS scripts or unbalanced cases"
+            )
         _solve_feeder(case_path, as_json, out_dir, plot_dir, vuf_limit_pct, force)
         return
     from mgflow.pf.solve import solve as plain_solve
@@ -345,6 +349,18 @@ def solve(
     _finish(out)
 
 
+def _is_phase_case(case_path: Path) -> bool:
+    """An OpenDSS script, or a YAML case with unbalanced keys: solved in phase coordinates."""
+    suffix = case_path.suffix.lower()
+    if suffix == ".dss":
+        return True
+    if suffix not in (".yaml", ".yml") or not case_path.is_file():
+        return False
+    from mgflow.case.unbalanced import is_unbalanced_case
+
+    return is_unbalanced_case(case_path)
+
+
 def _solve_feeder(
     case_path: Path, as_json: bool, out_dir: Path | None, plot_dir: Path | None, vuf_limit_pct: float, force: bool
 ) -> None:
@@ -361,6 +377,44 @@ def _solve_feeder(
 
         plot_feeder_profile(result, plots)
     _finish(out, plots)
+
+
+@main.command()
+@click.argument("feeder_path", metavar="FEEDER", type=click.Path(dir_okay=False, path_type=Path))
+@click.option(
+    "--to",
+    "to_path",
+    required=True,
+    type=click.Path(dir_okay=False, path_type=Path),
+    help="The YAML case to write; tables of more than 40 rows go to <stem>.<table>.csv beside it.",
+)
+@click.option("--force", is_flag=True, help="Replace the files of an earlier conversion.")
+@_report_errors
+def convert(feeder_path: Path, to_path: Path, force: bool) -> None:
+    """Write the circuit of an OpenDSS script (FEEDER.dss, as mgflow solve reads it) as an
+    unbalanced YAML case, self-contained, that solves to the same answer. An element the YAML
+    case cannot hold yet is refused by name (exit 2), never dropped.
+
+    Exit codes: 0 written; 2 bad input (the script, or an element that cannot be written);
+    6 the files cannot be written.
+
+    Example: mgflow convert cases/opendss/13Bus/IEEE13Nodeckt.dss --to ieee13/case.yaml
+    """
+    from mgflow.case.unbalanced_writer import planned_files, write_case
+    from mgflow.unbalanced.feeder import read_circuit
+
+    if feeder_path.suffix.lower() != ".dss":
+        raise CaseError("mgflow convert reads an OpenDSS script (.dss)", str(feeder_path))
+    if to_path.suffix.lower() not in (".yaml", ".yml"):
+        raise click.BadParameter(f"{to_path}: the case to write is a .yaml file", param_hint="--to")
+    circuit, notes = read_circuit(feeder_path)
+    existing = [p for p in planned_files(circuit, to_path) if p.exists()]
+    if existing and not force:
+        raise click.UsageError(f"{', '.join(map(str, existing))} exist(s); --force replaces them")
+    for note in notes:
+        click.echo(f"note: {note}", err=True)
+    written = write_case(circuit, to_path)
+    click.echo(f"wrote {', '.join(str(p) for p in written)}", err=True)
 
 
 @main.command("format")

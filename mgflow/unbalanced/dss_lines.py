@@ -170,5 +170,8 @@ def line_model(line: DssObject, circuit: DssCircuit, codes: LineCodes | None = N
 
 
 def line_length_km(line: DssObject) -> float:
-    """The line's length in km where its units are known, else as written."""
+    """The line's length in km where its units are known, else as written; a switch's zero (it
+    joins its buses at one place along the feeder)."""
+    if line.props.get("Switch") is True:
+        return 0.0
     return real(line, "Length") * METRES_PER_UNIT.get(text(line, "Units", "none"), 1000.0) / 1000.0

@@ -9,7 +9,7 @@ series reactor or capacitor and a switch nothing.
 from __future__ import annotations
 
 from collections import deque
-from collections.abc import Collection, Mapping
+from collections.abc import Mapping
 from typing import Any
 
 from mgflow.phase import Vsource
@@ -18,22 +18,19 @@ from mgflow.unbalanced.circuit import Branch, PhaseCircuit
 PHASE_LETTERS = {1: "a", 2: "b", 3: "c", 4: "n"}
 
 
-def _length_km(branch: Branch, switches: Collection[str]) -> float:
-    if branch.length_km is None or branch.name.lower() in switches:
-        return 0.0
-    return branch.length_km
+def _length_km(branch: Branch) -> float:
+    return 0.0 if branch.length_km is None else branch.length_km
 
 
-def distances_km(circuit: PhaseCircuit, switches: Collection[str] = ()) -> dict[str, float]:
-    """Each bus reached from a source: its distance along the feeder (km). ``switches``: the
-    lower-case names of the lines that count as zero length."""
+def distances_km(circuit: PhaseCircuit) -> dict[str, float]:
+    """Each bus reached from a source: its distance along the feeder (km)."""
     joined: dict[str, list[tuple[str, float]]] = {}
     starts: list[str] = []
     for b in circuit.branches:
         if isinstance(b.model, Vsource):
             starts.append(b.terminals[0].bus)
             continue
-        length = _length_km(b, switches)
+        length = _length_km(b)
         first = b.terminals[0].bus
         for t in b.terminals[1:]:
             if t.bus != first:
@@ -50,13 +47,11 @@ def distances_km(circuit: PhaseCircuit, switches: Collection[str] = ()) -> dict[
     return distance
 
 
-def profile_rows(
-    circuit: PhaseCircuit, v_pu: Mapping[str, float], switches: Collection[str] = ()
-) -> list[dict[str, Any]]:
+def profile_rows(circuit: PhaseCircuit, v_pu: Mapping[str, float]) -> list[dict[str, Any]]:
     """One row per line conductor on a phase or neutral at both ends: ``{id: "<line>.<k>", line,
     phase, bus_from, bus_to, distance_from_km, distance_to_km, v_from_pu, v_to_pu}`` (k the
     conductor, 1-based; ``v_pu`` each node's |V| on its base, by ``<bus>.<k>``)."""
-    distance = distances_km(circuit, switches)
+    distance = distances_km(circuit)
     rows = []
     for b in circuit.branches:
         if b.length_km is None or len(b.terminals) != 2:

@@ -241,10 +241,8 @@ def build_result(
     frequency_hz: float,
     vuf_limit_pct: float,
     notes: list[str],
-    switches: frozenset[str] = frozenset(),
 ) -> UnbalancedResult:
-    """The result's tables; ``switches`` (lower-case line names) count as zero length in the
-    voltage profile."""
+    """The result's tables."""
     net = regulated.solution.network
     nodes = _node_rows(regulated)
     buses = [_bus_row(bus, regulated) for bus in dict.fromkeys(net.nodes.bus_of)]
@@ -258,7 +256,7 @@ def build_result(
         "currents": _current_rows(flows),
         "losses": _loss_rows(flows),
         "injections": _injection_rows(flows),
-        "profile": profile_rows(net.circuit, v_pu, switches),
+        "profile": profile_rows(net.circuit, v_pu),
     }
     return UnbalancedResult(
         name,
