@@ -4,6 +4,7 @@ tuples of those, and square matrices as tuples of row tuples."""
 
 from __future__ import annotations
 
+import functools
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -80,13 +81,21 @@ class DssObject:
     def value(self, prop: str) -> Value:
         """The property's value, set or default; KeyError where neither is known."""
         spec = CLASSES[self.cls.lower()]
-        canonical = spec.resolve(prop) or prop
-        canonical = spec.synonyms.get(canonical, canonical)
+        canonical = _canonical(spec.name, prop)
         if canonical in self.props:
             return self.props[canonical]
         if canonical in spec.defaults:
             return spec.defaults[canonical]
         raise KeyError(f"{self.full_name}.{prop}")
+
+
+@functools.lru_cache(maxsize=4096)
+def _canonical(cls: str, prop: str) -> str:
+    """The canonical name a property name, abbreviation or synonym means in a class: resolved once
+    per (class, name) as written (DssClass.resolve scans the class's names, dozens a call)."""
+    spec = CLASSES[cls.lower()]
+    canonical = spec.resolve(prop) or prop
+    return spec.synonyms.get(canonical, canonical)
 
 
 def _key(cls: str, name: str) -> str:

@@ -137,33 +137,51 @@ def switch_line_matrices(n_phases: int = 3, base_frequency_hz: float = 60.0) -> 
     return sequence_line_matrices(s)
 
 
-def _series_z(p: LineMatrices, f_hz: float) -> tuple[CMatrix, CMatrix]:
-    """Total series impedance at f and its derivative in f."""
+def _series_z_per_km(p: LineMatrices, f_hz: float) -> CMatrix:
+    """Series impedance per km at f (the length scales it last)."""
     m = f_hz / p.base_frequency_hz
     r = np.asarray(p.r_ohm_per_km, dtype=float)
     x = np.asarray(p.x_ohm_per_km, dtype=float)
     kxg = p.earth.kxg_ohm_per_km(p.base_frequency_hz) if p.earth.xg_ohm_per_km != 0.0 else 0.0
     xg_mod = 0.5 * kxg * math.log(m)
-    z = ((r + p.earth.rg_ohm_per_km * (m - 1.0)) + 1j * (x - xg_mod) * m) * p.length_km
+    z: CMatrix = (r + p.earth.rg_ohm_per_km * (m - 1.0)) + 1j * (x - xg_mod) * m
+    return z
+
+
+def _series_z(p: LineMatrices, f_hz: float) -> tuple[CMatrix, CMatrix]:
+    """Total series impedance at f and its derivative in f."""
+    m = f_hz / p.base_frequency_hz
+    x = np.asarray(p.x_ohm_per_km, dtype=float)
+    kxg = p.earth.kxg_ohm_per_km(p.base_frequency_hz) if p.earth.xg_ohm_per_km != 0.0 else 0.0
+    xg_mod = 0.5 * kxg * math.log(m)
     dz = (p.earth.rg_ohm_per_km + 1j * (x - xg_mod - 0.5 * kxg)) * (p.length_km / p.base_frequency_hz)
-    return np.asarray(z, dtype=complex), np.asarray(dz * np.ones_like(r), dtype=complex)
+    return _series_z_per_km(p, f_hz) * p.length_km, np.asarray(dz * np.ones_like(x), dtype=complex)
 
 
-def _shunt_half(p: LineMatrices, f_hz: float) -> CMatrix:
+def _shunt_half(p: LineMatrices, f_hz: float, length_km: float | NDArray[np.float64]) -> CMatrix:
     """Half the line's shunt admittance (at each end) at f; linear in f."""
     c = np.asarray(p.c_nf_per_km, dtype=float)
-    b_per_hz = 2.0 * math.pi * c * 1e-9 * p.length_km  # the susceptance j 2 pi f C, C given at f_base
+    b_per_hz = 2.0 * math.pi * c * 1e-9 * length_km  # the susceptance j 2 pi f C, C given at f_base
     return np.asarray(1j * b_per_hz * f_hz / 2.0, dtype=complex)
 
 
 def line_yprim(p: LineMatrices, f_hz: float) -> CMatrix:
     """Yprim (2n x 2n, S) of a line at f: series Z(f)^-1 between the ends, half the shunt at each."""
-    z, _ = _series_z(p, f_hz)
-    return two_terminal_series(np.linalg.inv(z), _shunt_half(p, f_hz))
+    z = _series_z_per_km(p, f_hz) * p.length_km
+    return two_terminal_series(np.linalg.inv(z), _shunt_half(p, f_hz, p.length_km))
+
+
+def line_yprims(p: LineMatrices, lengths_km: NDArray[np.float64], f_hz: float) -> CMatrix:
+    """The Yprims (k x 2n x 2n, S) at f of k lines that share ``p``'s matrices per km (a linecode's;
+    ``p.length_km`` is not used) at the given lengths: each one equal to ``line_yprim`` of ``p`` at its
+    length to the bit, the per-km terms formed once and the k inverses taken in one call."""
+    length = np.asarray(lengths_km, dtype=float)[:, None, None]
+    z = _series_z_per_km(p, f_hz)[None, :, :] * length
+    return two_terminal_series(np.linalg.inv(z), _shunt_half(p, f_hz, length))
 
 
 def line_yprim_dfreq(p: LineMatrices, f_hz: float) -> CMatrix:
     """d Yprim / d f (S/Hz) of ``line_yprim``: d(Z^-1) = -Z^-1 dZ Z^-1; the shunt is linear in f."""
     z, dz = _series_z(p, f_hz)
     y = np.linalg.inv(z)
-    return two_terminal_series(-y @ dz @ y, _shunt_half(p, f_hz) / f_hz)
+    return two_terminal_series(-y @ dz @ y, _shunt_half(p, f_hz, p.length_km) / f_hz)

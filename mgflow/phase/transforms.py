@@ -114,14 +114,19 @@ def kron_reduce_dfreq(m: CMatrix, dm: CMatrix, keep: Sequence[int]) -> CMatrix:
 
 
 def two_terminal_series(y_series: NDArray[Any], y_shunt_each_end: NDArray[Any] | None = None) -> CMatrix:
-    """[[Y, -Y], [-Y, Y]] plus a shunt at each end: a series element between two terminals."""
+    """[[Y, -Y], [-Y, Y]] plus a shunt at each end: a series element between two terminals. On a
+    stack of Y (..., n, n), with shunts of that shape or one for all, the stack of Yprims."""
     y = np.asarray(y_series, dtype=complex)
-    out = np.block([[y, -y], [-y, y]])
-    if y_shunt_each_end is not None:
-        n = y.shape[0]
-        out[:n, :n] += y_shunt_each_end
-        out[n:, n:] += y_shunt_each_end
-    return np.asarray(out, dtype=complex)
+    n = y.shape[-1]
+    # filled block by block (np.block costs ~20x the arithmetic on an element's 3 x 3 blocks)
+    out = np.empty((*y.shape[:-2], 2 * n, 2 * n), dtype=complex)
+    minus = -y
+    out[..., :n, n:] = minus
+    out[..., n:, :n] = minus
+    own = y if y_shunt_each_end is None else y + y_shunt_each_end
+    out[..., :n, :n] = own
+    out[..., n:, n:] = own
+    return out
 
 
 def delta_stamp(y_unit: complex, n_phases: int) -> CMatrix:
