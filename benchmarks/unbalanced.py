@@ -5,7 +5,9 @@
 
 Each row: mgflow from the read circuit to the result (the phase Newton with the regulators'
 loop), its target, and OpenDSS's Solve after its compile in the same process (its Y build,
-iterations and control loop) as the anchor, with the ratio mgflow / OpenDSS (goal <= 1).
+iterations and control loop) as the anchor, with the ratio mgflow / OpenDSS (goal <= 1). Each
+time is the median of the repetitions, wall clock and (in brackets) the process's CPU time: on a
+shared machine the CPU time is the steadier figure, and the ratio is taken on it.
 """
 
 from __future__ import annotations
@@ -14,6 +16,7 @@ import argparse
 import sys
 import tempfile
 import time
+from collections.abc import Callable
 from pathlib import Path
 
 from mgflow.dss import read_dss
@@ -21,7 +24,7 @@ from mgflow.unbalanced.regcontrol import solve_regulated
 
 sys.path.insert(0, str(Path(__file__).parent))
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))  # OpenDSS run as the tests run it
-from common import Table, median_time, seconds
+from common import Table, seconds
 from dss_opendss import engine, run_until_solve, windows_copy
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -35,7 +38,19 @@ FEEDERS = (  # (name, entry script, target)
 TABLE = Table()
 
 
-def opendss_solve_time(script: Path, repeat: int) -> float:
+def _median(times: list[tuple[float, float]]) -> tuple[float, float]:
+    """The median (wall, CPU) of the repetitions, each taken by its own order."""
+    walls, cpus = sorted(t[0] for t in times), sorted(t[1] for t in times)
+    return walls[len(walls) // 2], cpus[len(cpus) // 2]
+
+
+def _timed(fn: Callable[[], object]) -> tuple[float, float]:
+    wall, cpu = time.perf_counter(), time.process_time()
+    fn()
+    return time.perf_counter() - wall, time.process_time() - cpu
+
+
+def opendss_solve_time(script: Path, repeat: int) -> tuple[float, float]:
     """OpenDSS's Solve of the compiled script, from its own start each time (a compile between)."""
     with tempfile.TemporaryDirectory() as tmp:
         copy = windows_copy(script.parent, Path(tmp)) / script.name
@@ -43,18 +58,22 @@ def opendss_solve_time(script: Path, repeat: int) -> float:
         for _ in range(repeat):
             dss = engine()
             run_until_solve(dss, copy)
-            start = time.perf_counter()  # once: a second Solve starts from the first's solution
-            dss.ActiveCircuit.Solution.Solve()
-            times.append(time.perf_counter() - start)
-        return sorted(times)[len(times) // 2]
+            # once: a second Solve starts from the first's solution
+            times.append(_timed(dss.ActiveCircuit.Solution.Solve))
+        return _median(times)
+
+
+def _shown(wall_cpu: tuple[float, float]) -> str:
+    return f"{seconds(wall_cpu[0])} ({seconds(wall_cpu[1])} CPU)"
 
 
 def bench(name: str, script: Path, target: str, repeat: int) -> None:
     circuit = read_dss(script)
-    measured = median_time(lambda: solve_regulated(circuit), repeat)
+    solve_regulated(circuit)  # warm caches and imports
+    measured = _median([_timed(lambda: solve_regulated(circuit)) for _ in range(repeat)])
     anchor = opendss_solve_time(script, repeat)
-    TABLE.add(f"{name}, read circuit -> result", measured, target, f"OpenDSS Solve {seconds(anchor)}",
-              f"{measured / anchor:.1f}")  # fmt: skip
+    TABLE.add(f"{name}, read circuit -> result", _shown(measured), target, f"OpenDSS Solve {_shown(anchor)}",
+              f"{measured[1] / anchor[1]:.1f}")  # fmt: skip
 
 
 def main() -> None:

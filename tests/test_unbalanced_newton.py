@@ -86,8 +86,7 @@ def test_jacobian_matches_finite_differences_of_the_residual(
     y = sp.csr_array(np.array([[2.0 - 1.0j, -1.0 + 0.5j], [-1.0 + 0.5j, 1.5 - 1.0j]]))
     eq = PhaseEquations(y, np.zeros(2, dtype=complex), np.full(2, E_V), 1e4, (group,))
     v = E_V * v_pu * np.exp(1j * (angle_rad + np.array([0.0, -2.1])))
-    _, a, b = newton._loads(eq, v)
-    jac = newton._real_jacobian(eq.y + a, b).toarray()
+    jac = newton.jacobian(eq, v).toarray()
     h = 1e-6 * E_V
     for k in range(4):
         dx = np.zeros(4)

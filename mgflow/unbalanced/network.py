@@ -9,6 +9,7 @@ conductors it shares with the network's side, e.g. a Vsource's grounded second t
 
 from __future__ import annotations
 
+import itertools
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass, field
 
@@ -63,17 +64,19 @@ class Stamp:
 
 def admittance(stamps: Iterable[Stamp], n_node: int) -> sp.csr_array:
     """Y = sum of the primitives, earth rows and columns dropped (duplicates summed)."""
-    rows: list[np.ndarray] = []
-    cols: list[np.ndarray] = []
-    values: list[np.ndarray] = []
-    for stamp in stamps:
-        nodes = np.asarray(stamp.nodes, dtype=np.int64)
-        rows.append(np.repeat(nodes, nodes.size))
-        cols.append(np.tile(nodes, nodes.size))
-        values.append(stamp.yprim_s.ravel())
-    if not rows:
+    stamps = list(stamps)
+    if not stamps:
         return sp.csr_array((n_node, n_node), dtype=complex)
-    r, c, x = np.concatenate(rows), np.concatenate(cols), np.concatenate(values).astype(complex)
+    # each stamp's entries row by row, stamps in turn (so duplicates sum in the order they always did),
+    # their nodes found in one gather instead of a repeat and a tile per stamp
+    size = np.fromiter((len(s.nodes) for s in stamps), dtype=np.int64, count=len(stamps))
+    nodes = np.fromiter(itertools.chain.from_iterable(s.nodes for s in stamps), dtype=np.int64, count=int(size.sum()))
+    x = np.concatenate([s.yprim_s.ravel() for s in stamps]).astype(complex)
+    entries = size * size
+    first_node = np.repeat(np.cumsum(size) - size, entries)
+    local = np.arange(x.size) - np.repeat(np.cumsum(entries) - entries, entries)
+    width = np.repeat(size, entries)
+    r, c = nodes[first_node + local // width], nodes[first_node + local % width]
     keep = (r != GROUND) & (c != GROUND)
     return sp.csr_array((x[keep], (r[keep], c[keep])), shape=(n_node, n_node))
 

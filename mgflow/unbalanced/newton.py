@@ -65,6 +65,7 @@ class PhaseSolution:
     mismatch_pu: float  # the largest |F_k| v_base_k / s_base at the solution
     history_pu: tuple[float, ...]
     elapsed_s: float
+    pattern: JacobianPattern | None = None  # the Jacobian's, for a next solve of the same structure
 
 
 def _drop(v: np.ndarray, group: LoadGroup) -> np.ndarray:
@@ -93,48 +94,24 @@ def load_currents(v: np.ndarray, group: LoadGroup) -> tuple[np.ndarray, np.ndarr
     return current, di_dv, di_dvc
 
 
-def _stamp(n: int, rows: list[np.ndarray], cols: list[np.ndarray], values: list[np.ndarray]) -> sp.csr_array:
-    if not rows:
-        return sp.csr_array((n, n), dtype=complex)
-    r, c, x = np.concatenate(rows), np.concatenate(cols), np.concatenate(values)
-    keep = (r != GROUND) & (c != GROUND)
-    return sp.csr_array((x[keep], (r[keep], c[keep])), shape=(n, n))
+# d I_f / d V_f = d, d I_f / d V_t = -d, d I_t / d V_f = -d, d I_t / d V_t = d, for a load from f to t.
+_LOAD_STAMP = ((0, 0, 1.0), (0, 1, -1.0), (1, 0, -1.0), (1, 1, 1.0))
 
 
-def _loads(eq: PhaseEquations, v: np.ndarray) -> tuple[np.ndarray, sp.csr_array, sp.csr_array]:
-    """I_load(V) and its two Wirtinger Jacobians, stamped on the nodes."""
-    n = v.size
-    injected = np.zeros(n, dtype=complex)
-    rows: list[np.ndarray] = []
-    cols: list[np.ndarray] = []
-    a_values: list[np.ndarray] = []
-    b_values: list[np.ndarray] = []
-    for group in eq.loads:
-        current, di_dv, di_dvc = load_currents(v, group)
-        f, t = group.node_from, group.node_to
-        np.add.at(injected, f, current)
-        np.add.at(injected, t[t != GROUND], -current[t != GROUND])
-        # d I_f / d V_f = d, d I_f / d V_t = -d, d I_t / d V_f = -d, d I_t / d V_t = d.
-        for rr, cc, sign in ((f, f, 1.0), (f, t, -1.0), (t, f, -1.0), (t, t, 1.0)):
-            rows.append(rr)
-            cols.append(cc)
-            a_values.append(sign * di_dv)
-            b_values.append(sign * di_dvc)
-    return injected, _stamp(n, rows, cols, a_values), _stamp(n, rows, cols, b_values)
+def _inject(injected: np.ndarray, group: LoadGroup, current: np.ndarray) -> None:
+    f, t = group.node_from, group.node_to
+    np.add.at(injected, f, current)
+    np.add.at(injected, t[t != GROUND], -current[t != GROUND])
 
 
 def residual(eq: PhaseEquations, v: np.ndarray) -> np.ndarray:
     """F(V): the current leaving each node that nothing supplies, A (at a fixed node: the
     current its ideal source supplies)."""
-    injected, _, _ = _loads(eq, v)
+    injected = np.zeros(v.size, dtype=complex)
+    for group in eq.loads:
+        _inject(injected, group, load_currents(v, group)[0])
     result: np.ndarray = eq.y @ v + injected - eq.i_source_a
     return result
-
-
-def _real_jacobian(a: sp.csr_array, b: sp.csr_array) -> sp.csc_array:
-    """d(Re F, Im F)/d(Re V, Im V) from A = dF/dV and B = dF/dconj(V)."""
-    plus, minus = a + b, a - b
-    return sp.block_array([[plus.real, -minus.imag], [plus.imag, minus.real]], format="csc")
 
 
 def _mismatch_pu(eq: PhaseEquations, f: np.ndarray, free: np.ndarray) -> float:
@@ -143,26 +120,195 @@ def _mismatch_pu(eq: PhaseEquations, f: np.ndarray, free: np.ndarray) -> float:
     return float(np.max(np.abs(f) * eq.v_base_v[free], initial=0.0) / eq.s_base_va)
 
 
-def solve(eq: PhaseEquations, v0: np.ndarray, tol_pu: float, max_iter: int) -> PhaseSolution:
+# Up to this many real unknowns a dense LU beats SuperLU's set-up (the IEEE 13-node feeder has 82).
+DENSE_MAX_UNKNOWNS = 160
+
+
+def _real_entries(row: np.ndarray, col: np.ndarray, n_free: int) -> tuple[np.ndarray, np.ndarray]:
+    """Where the four real entries d(Re F, Im F)/d(Re V, Im V) of complex entries at free (row, col)
+    land in the real system, in ``_real_values``'s order."""
+    rows = np.concatenate([row, row, row + n_free, row + n_free])
+    cols = np.concatenate([col, col + n_free, col, col + n_free])
+    return rows, cols
+
+
+def _real_values(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """The real Jacobian's entries from A = dF/dV and B = dF/dconj(V): ReRe, ReIm, ImRe, ImIm."""
+    plus, minus = a + b, a - b
+    return np.concatenate([plus.real, -minus.imag, plus.imag, minus.real])
+
+
+class _ColumnOrder:
+    """SuperLU's fill-reducing column order of a pattern, found by its first factorization and kept
+    for the next ones (ordering is a third of the factorization's time on the 8500-node feeder):
+    the columns are gathered into that order and SuperLU told to keep it (NATURAL)."""
+
+    def __init__(self) -> None:
+        self.columns: np.ndarray | None = None  # column k of the ordered matrix is column columns[k]
+        self.gather = np.zeros(0, dtype=np.int64)  # the values' order in the ordered matrix
+        self.indptr = np.zeros(0, dtype=np.int32)
+        self.indices = np.zeros(0, dtype=np.int32)
+
+    def solve(self, indptr: np.ndarray, indices: np.ndarray, values: np.ndarray, rhs: np.ndarray) -> np.ndarray:
+        size = rhs.size
+        if self.columns is None:
+            lu = spla.splu(sp.csc_array((values, indices, indptr), shape=(size, size)), permc_spec="MMD_AT_PLUS_A")
+            self._keep(np.argsort(lu.perm_c), indptr, indices)
+            return np.asarray(lu.solve(rhs))
+        ordered = sp.csc_array((values[self.gather], self.indices, self.indptr), shape=(size, size))
+        x = np.empty(size)
+        x[self.columns] = spla.splu(ordered, permc_spec="NATURAL").solve(rhs)
+        return x
+
+    def _keep(self, columns: np.ndarray, indptr: np.ndarray, indices: np.ndarray) -> None:
+        counts = np.diff(indptr)[columns]
+        self.indptr = np.concatenate([[0], np.cumsum(counts)]).astype(np.int32)
+        self.gather = np.repeat(indptr[columns] - self.indptr[:-1], counts) + np.arange(int(self.indptr[-1]))
+        self.indices = indices[self.gather]
+        self.columns = columns
+
+
+@dataclass(frozen=True, eq=False)
+class JacobianPattern:
+    """The real Jacobian's sparsity over the free nodes (CSC) for one structure of equations (Y's
+    sparsity, the fixed nodes, the loads' nodes), with the slot of each of Y's entries and of each
+    load derivative in it: a Newton iteration only sums values into slots (no sparse matrix is
+    built, added or sliced), and equations of the same structure (other taps, other powers) reuse it."""
+
+    free: np.ndarray  # the free nodes, in the order of the unknowns
+    indptr: np.ndarray
+    indices: np.ndarray
+    y_keep: np.ndarray  # which of Y's stored entries join two free nodes
+    y_slot: np.ndarray  # the slots of their real values (``_real_values`` order)
+    load_unit: tuple[np.ndarray, ...]  # per load group: the unit of each derivative kept (both ends free)
+    load_sign: tuple[np.ndarray, ...]  # per load group: its sign
+    load_slot: np.ndarray  # the slots of every group's real values, groups in turn
+    dense_slot: np.ndarray | None  # a small system's: each slot's place in the dense row-major matrix
+    structure: tuple[np.ndarray, ...]  # what it was built from: Y's indptr, indices, the fixed and load nodes
+    order: _ColumnOrder = field(default_factory=_ColumnOrder)
+
+    @property
+    def n_unknowns(self) -> int:
+        return 2 * self.free.size
+
+    def fits(self, eq: PhaseEquations) -> bool:
+        """Whether ``eq`` has the structure the pattern was built from."""
+        mine = _structure(eq)
+        return len(mine) == len(self.structure) and all(
+            np.array_equal(a, b) for a, b in zip(mine, self.structure, strict=True)
+        )
+
+
+def _structure(eq: PhaseEquations) -> tuple[np.ndarray, ...]:
+    ends = [end for g in eq.loads for end in (g.node_from, g.node_to)]
+    return (eq.y.indptr, eq.y.indices, np.asarray(eq.fixed), *ends)
+
+
+def jacobian_pattern(eq: PhaseEquations) -> JacobianPattern:
+    """The Jacobian's pattern for ``eq``'s structure (fixed nodes are no unknowns)."""
+    n = eq.y.shape[0]
+    free = np.setdiff1d(np.arange(n), eq.fixed)
+    position = np.full(n + 1, -1, dtype=np.int64)  # node -> unknown; the last entry is GROUND's
+    position[free] = np.arange(free.size)
+    y = eq.y.tocoo()  # its entries in the order of eq.y.data
+    y_row, y_col = position[y.row], position[y.col]
+    y_keep = (y_row >= 0) & (y_col >= 0)
+    entries = [_real_entries(y_row[y_keep], y_col[y_keep], free.size)]
+    units, signs = [], []
+    for group in eq.loads:
+        ends = (position[group.node_from], position[group.node_to])
+        kept = [(np.flatnonzero((ends[rr] >= 0) & (ends[cc] >= 0)), rr, cc, sign) for rr, cc, sign in _LOAD_STAMP]
+        units.append(np.concatenate([unit for unit, *_ in kept]))
+        signs.append(np.concatenate([np.full(unit.size, sign) for unit, _, _, sign in kept]))
+        rows = np.concatenate([ends[rr][unit] for unit, rr, _, _ in kept])
+        cols = np.concatenate([ends[cc][unit] for unit, _, cc, _ in kept])
+        entries.append(_real_entries(rows, cols, free.size))
+    size = 2 * free.size
+    keys, slot = np.unique(np.concatenate([c * size + r for r, c in entries]), return_inverse=True)
+    n_y = entries[0][0].size
+    rows_of_keys, cols_of_keys = keys % size, keys // size
+    return JacobianPattern(
+        free,
+        np.searchsorted(cols_of_keys, np.arange(size + 1)).astype(np.int32),
+        rows_of_keys.astype(np.int32),
+        y_keep,
+        slot[:n_y],
+        tuple(units),
+        tuple(signs),
+        slot[n_y:],
+        rows_of_keys * size + cols_of_keys if size <= DENSE_MAX_UNKNOWNS else None,
+        tuple(a.copy() for a in _structure(eq)),
+    )
+
+
+def _load_terms(eq: PhaseEquations, pattern: JacobianPattern, v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """I_load(V) on the nodes, and the loads' real Jacobian values in ``pattern.load_slot``'s order."""
+    injected = np.zeros(v.size, dtype=complex)
+    values = [np.zeros(0)]
+    for group, unit, sign in zip(eq.loads, pattern.load_unit, pattern.load_sign, strict=True):
+        current, di_dv, di_dvc = load_currents(v, group)
+        _inject(injected, group, current)
+        values.append(_real_values(sign * di_dv[unit], sign * di_dvc[unit]))
+    return injected, np.concatenate(values)
+
+
+def _y_values(eq: PhaseEquations, pattern: JacobianPattern) -> np.ndarray:
+    """Y's part of the Jacobian's values (the same at every iteration)."""
+    y = eq.y.data[pattern.y_keep]
+    return np.bincount(pattern.y_slot, _real_values(y, np.zeros_like(y)), pattern.indices.size)
+
+
+def _values(pattern: JacobianPattern, y_values: np.ndarray, load_values: np.ndarray) -> np.ndarray:
+    result: np.ndarray = y_values + np.bincount(pattern.load_slot, load_values, y_values.size)
+    return result
+
+
+def jacobian(eq: PhaseEquations, v: np.ndarray, pattern: JacobianPattern | None = None) -> sp.csc_array:
+    """d(Re F, Im F)/d(Re V, Im V) over the free nodes at V (the unknowns: Re V of the free nodes
+    in ``pattern.free``'s order, then their Im V)."""
+    pattern = jacobian_pattern(eq) if pattern is None else pattern
+    values = _values(pattern, _y_values(eq, pattern), _load_terms(eq, pattern, v)[1])
+    return sp.csc_array((values, pattern.indices, pattern.indptr), shape=(pattern.n_unknowns,) * 2)
+
+
+def _step(pattern: JacobianPattern, values: np.ndarray, rhs: np.ndarray) -> np.ndarray:
+    """J^-1 rhs: a dense LU for a small system, else SuperLU's; NaN where J is singular (the
+    Newton then stops as not converged, as it did on spsolve's NaN)."""
+    size = pattern.n_unknowns
+    try:
+        if pattern.dense_slot is not None:
+            dense = np.zeros(size * size)
+            dense[pattern.dense_slot] = values
+            return np.asarray(np.linalg.solve(dense.reshape(size, size), rhs))
+        return pattern.order.solve(pattern.indptr, pattern.indices, values, rhs)
+    except (np.linalg.LinAlgError, RuntimeError):  # singular: LAPACK's and SuperLU's words for it
+        return np.full(size, np.nan)
+
+
+def solve(
+    eq: PhaseEquations, v0: np.ndarray, tol_pu: float, max_iter: int, pattern: JacobianPattern | None = None
+) -> PhaseSolution:
     """Newton from ``v0`` until every node's current mismatch is below tol_pu of its base
-    current; raises ConvergenceError with the history otherwise."""
+    current; raises ConvergenceError with the history otherwise. ``pattern``: the Jacobian's
+    pattern of equations of the same structure, e.g. the previous control iteration's (rebuilt
+    where it does not fit)."""
     start = time.perf_counter()
     v = v0.astype(complex)
     v[eq.fixed] = eq.v_fixed
-    free = np.setdiff1d(np.arange(v.size), eq.fixed)
-    rows = np.concatenate([free, free + v.size])  # the free nodes' (Re, Im) in the real system
+    if pattern is None or not pattern.fits(eq):
+        pattern = jacobian_pattern(eq)
+    free, y_values = pattern.free, _y_values(eq, pattern)
     history: list[float] = []
     f = np.zeros(0, dtype=complex)
     for iteration in range(max_iter + 1):
-        injected, a, b = _loads(eq, v)
+        injected, load_values = _load_terms(eq, pattern, v)
         f = (eq.y @ v + injected - eq.i_source_a)[free]
         history.append(_mismatch_pu(eq, f, free))
         if history[-1] <= tol_pu:
-            return PhaseSolution(v, iteration, history[-1], tuple(history), time.perf_counter() - start)
+            return PhaseSolution(v, iteration, history[-1], tuple(history), time.perf_counter() - start, pattern)
         if iteration == max_iter or not np.isfinite(history[-1]):
             break
-        jac = _real_jacobian(eq.y + a, b)[rows][:, rows]
-        step = spla.spsolve(jac.tocsc(), -np.concatenate([f.real, f.imag]))
+        step = _step(pattern, _values(pattern, y_values, load_values), -np.concatenate([f.real, f.imag]))
         v[free] += step[: free.size] + 1j * step[free.size :]
     worst = int(free[np.argmax(np.abs(f) * eq.v_base_v[free])])
     raise ConvergenceError(
