@@ -79,6 +79,8 @@ def test_a_kept_transformer_yprim_is_a_fresh_one_and_the_callers_own() -> None:
     assert not np.array_equal(transformer_yprim(other, 60.0), again)  # a tap is part of the key
     # the same design spelled anew is found by value, and equals the first computation
     np.testing.assert_array_equal(transformer_yprim(replace(t), 60.0), again)
+    # windings in a list (no key): formed afresh, the same matrix
+    np.testing.assert_array_equal(transformer_yprim(replace(t, windings=list(t.windings)), 60.0), again)  # type: ignore[arg-type]
 
 
 @pytest.mark.parametrize("cls", sorted(CLASSES))

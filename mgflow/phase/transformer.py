@@ -207,17 +207,26 @@ def _neutral_adders(t: Transformer, f_hz: float) -> list[tuple[int, complex, com
 
 def transformer_yprim(t: Transformer, f_hz: float) -> CMatrix:
     """Yprim (N (n+1) square, S) of the transformer at f (reactances scale with f, %imag as 1/f)."""
-    return _transformer_yprim(t, f_hz).copy()
+    try:
+        kept = _kept_yprim(t, f_hz)
+    except TypeError:  # parameters that cannot be a key (windings in a list): formed afresh
+        return _yprim(t, f_hz)
+    return kept.copy()
 
 
-@functools.lru_cache(maxsize=1024)
-def _transformer_yprim(t: Transformer, f_hz: float) -> CMatrix:
-    # by value: a feeder's transformers are a few designs (the 8500-node feeder: 1190 of 12), and
-    # a control loop asks again for every one whose taps did not move
+def _yprim(t: Transformer, f_hz: float) -> CMatrix:
     y_term, _ = _one_phase_terminal(t, f_hz)
     out = _assemble(t, y_term)
     for row, y, _ in _neutral_adders(t, f_hz):
         out[row, row] += y
+    return out
+
+
+@functools.lru_cache(maxsize=1024)
+def _kept_yprim(t: Transformer, f_hz: float) -> CMatrix:
+    # by value: a feeder's transformers are a few designs (the 8500-node feeder: 1190 of 12), and
+    # a control loop asks again for every one whose taps did not move
+    out = _yprim(t, f_hz)
     out.setflags(write=False)
     return out
 
