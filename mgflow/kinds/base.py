@@ -38,6 +38,17 @@ class LoadKind:
     derivative: Callable[..., tuple[Any, Any, Any, Any]]  # (dP/d|V|, dQ/d|V|, dP/dnu, dQ/dnu)
     validate: Callable[[Mapping[str, Any], str], Iterator[CaseError]]  # its rows' cross-key rules
     rules: tuple[str, ...] = ()  # those rules in words, for the schema's docs
+    # (P, Q, dP/d|V|, dQ/d|V|) in one evaluation, for a law whose value and slope share their
+    # work (OpenDSS's banded models: the band's switch once, not twice); None: law and derivative
+    law_and_slope: Callable[..., tuple[Any, Any, Any, Any]] | None = None
+
+    def drawn(self, v_abs: Any, nu: Any, p_pu: Any, q_pu: Any, *parameters: Any) -> tuple[Any, Any, Any, Any]:
+        """(P, Q, dP/d|V|, dQ/d|V|) at |V| = v_abs: what Newton needs of the law."""
+        if self.law_and_slope is not None:
+            return self.law_and_slope(v_abs, nu, p_pu, q_pu, *parameters)
+        p, q = self.law(v_abs, nu, p_pu, q_pu, *parameters)
+        dp, dq, _, _ = self.derivative(v_abs, nu, p_pu, q_pu, *parameters)
+        return p, q, dp, dq
 
     def admittance(self, v_abs: Any, v_abs2: Any, nu: Any, p_pu: Any, q_pu: Any, *parameters: Any) -> elements.Pair:
         """(G, B) drawing the law's power at |V| = v_abs (v_abs2 = |V|^2 as the caller has it):

@@ -237,6 +237,14 @@ def _derivative_of(factors: Factors) -> Callable[..., tuple[Any, Any, Any, Any]]
     return derivative
 
 
+def _law_and_slope_of(factors: Factors) -> Callable[..., tuple[Any, Any, Any, Any]]:
+    def law_and_slope(v_pu: Any, nu: Any, p_pu: Any, q_pu: Any, *parameters: Any) -> tuple[Any, Any, Any, Any]:
+        (fp, dp), (fq, dq) = factors(v_pu, *parameters)
+        return p_pu * fp, q_pu * fq, p_pu * dp, q_pu * dq
+
+    return law_and_slope
+
+
 # OpenDSS's defaults (Load.pas, TLoadObj.Create).
 VMINPU: Final = 0.95
 VMAXPU: Final = 1.05
@@ -295,6 +303,7 @@ def _kind(name: str, doc: str, factors: Factors, keys: tuple[Key, ...], required
         _derivative_of(factors),
         _validate_of(name, required),
         (f"model: {name} takes {', '.join(required)}.",) if required else (),
+        _law_and_slope_of(factors),
     )
 
 

@@ -38,10 +38,11 @@ from mgflow.phase import (
     vsource_emf,
     vsource_yprim,
 )
+from mgflow.phase.lines import line_yprims
 from mgflow.phase.transforms import CMatrix
 from mgflow.unbalanced.circuit import Branch, Injection, PhaseCircuit, Taps
 from mgflow.unbalanced.network import Nodes, Stamp, admittance, equations
-from mgflow.unbalanced.newton import GROUND, LoadGroup, PhaseEquations, PhaseSolution, solve
+from mgflow.unbalanced.newton import GROUND, JacobianPattern, LoadGroup, PhaseEquations, PhaseSolution, solve
 
 S_BASE_VA = 1.0e6  # the mismatch's power base (a scale for the tolerance only)
 
@@ -56,14 +57,46 @@ _YPRIM: Mapping[type, Callable[[Any, float], CMatrix]] = {
 }
 
 
+def _emf(branch: Branch) -> np.ndarray | None:
+    """A Vsource's EMFs on its first terminal's conductors, zero on its second's."""
+    if not isinstance(branch.model, Vsource):
+        return None
+    return np.concatenate([vsource_emf(branch.model), np.zeros(branch.model.n_phases, dtype=complex)])
+
+
+def _on(branch: Branch, nodes: Nodes) -> tuple[int, ...]:
+    return tuple(k for t in branch.terminals for k in nodes.nodes(t.bus, t.conductors))
+
+
 def branch_stamp(branch: Branch, nodes: Nodes, f_hz: float) -> Stamp:
-    """The branch's Yprim at ``f_hz`` on its terminals' nodes (a Vsource with its EMFs on its
-    first terminal's conductors, zero on its second's)."""
-    on = tuple(k for t in branch.terminals for k in nodes.nodes(t.bus, t.conductors))
-    emf = None
-    if isinstance(branch.model, Vsource):
-        emf = np.concatenate([vsource_emf(branch.model), np.zeros(branch.model.n_phases, dtype=complex)])
-    return Stamp(_YPRIM[type(branch.model)](branch.model, f_hz), on, emf)
+    """The branch's Yprim at ``f_hz`` on its terminals' nodes."""
+    return Stamp(_YPRIM[type(branch.model)](branch.model, f_hz), _on(branch, nodes), _emf(branch))
+
+
+def _per_km_groups(branches: tuple[Branch, ...]) -> list[list[int]]:
+    """The lines given by one set of matrices per km (a linecode's, shared), by branch index."""
+    groups: dict[tuple[int, int, int, float, object], list[int]] = {}
+    for k, b in enumerate(branches):
+        m = b.model
+        if isinstance(m, LineMatrices):
+            key = (id(m.r_ohm_per_km), id(m.x_ohm_per_km), id(m.c_nf_per_km), m.base_frequency_hz, m.earth)
+            groups.setdefault(key, []).append(k)
+    return list(groups.values())
+
+
+def _stamps(branches: tuple[Branch, ...], nodes: Nodes, f_hz: float) -> tuple[Stamp, ...]:
+    """Every branch's stamp, in order (their nodes numbered in that order); the lines of one
+    linecode batched (``line_yprims``: equal to one at a time to the bit)."""
+    yprims: dict[int, CMatrix] = {}
+    for group in _per_km_groups(branches):
+        first = branches[group[0]].model
+        assert isinstance(first, LineMatrices)
+        lengths = np.array([branches[k].model.length_km for k in group])  # type: ignore[union-attr]
+        yprims.update(zip(group, line_yprims(first, lengths, f_hz), strict=True))
+    return tuple(
+        Stamp(yprims[k] if k in yprims else _YPRIM[type(b.model)](b.model, f_hz), _on(b, nodes), _emf(b))
+        for k, b in enumerate(branches)
+    )
 
 
 @dataclass(frozen=True)
@@ -140,17 +173,16 @@ def _no_load_start(eq: PhaseEquations) -> np.ndarray:
 def _bus_bases_v(voltage_bases_kv: tuple[float, ...], nodes: Nodes, v: np.ndarray) -> np.ndarray:
     """Each node's base (V, to ground): its bus's listed base (kV line to line) nearest the
     no-load line-to-line voltage of the bus's first node; without listed bases, that voltage."""
+    first: dict[str, int] = {}
+    for k, bus in enumerate(nodes.bus_of):
+        first.setdefault(bus, k)
+    order = {bus: i for i, bus in enumerate(first)}
+    of_node = np.fromiter((order[bus] for bus in nodes.bus_of), dtype=np.int64, count=len(nodes.bus_of))
+    kv = np.abs(v[np.fromiter(first.values(), dtype=np.int64, count=len(first))]) * math.sqrt(3.0) / 1000.0
     bases = np.asarray(voltage_bases_kv, dtype=float)
-    first: dict[str, float] = {}
-    for k, bus in enumerate(nodes.bus_of):
-        first.setdefault(bus, abs(v[k]) * math.sqrt(3.0) / 1000.0)
-    out = np.empty(len(nodes.names))
-    for k, bus in enumerate(nodes.bus_of):
-        kv = first[bus]
-        if bases.size:
-            kv = float(bases[np.argmin(np.abs(bases - kv))])
-        out[k] = kv * 1000.0 / math.sqrt(3.0)
-    return out
+    if bases.size:
+        kv = bases[np.argmin(np.abs(bases[None, :] - kv[:, None]), axis=1)]
+    return np.asarray(kv[of_node] * 1000.0 / math.sqrt(3.0))
 
 
 def _elements_on(circuit: PhaseCircuit, nodes: set[str]) -> list[str]:
@@ -193,7 +225,7 @@ def build_network(circuit: PhaseCircuit, f_hz: float | None = None) -> PhaseNetw
     start and the node bases."""
     f = circuit.base_frequency_hz if f_hz is None else f_hz
     nodes = Nodes()
-    stamps = tuple(branch_stamp(b, nodes, f) for b in circuit.branches)
+    stamps = _stamps(circuit.branches, nodes, f)
     groups = _load_groups(circuit.injections, nodes)
     n = len(nodes.names)
     eq = equations(stamps, groups, n, np.ones(n), S_BASE_VA)
@@ -232,11 +264,14 @@ def round_off_floor_pu(eq: PhaseEquations, v: np.ndarray) -> float:
     return float(8.0 * np.finfo(float).eps * np.max(scale * eq.v_base_v) / eq.s_base_va)
 
 
-def solve_network(network: PhaseNetwork, tol_pu: float = 1e-10, max_iter: int = 30) -> NetworkSolution:
+def solve_network(
+    network: PhaseNetwork, tol_pu: float = 1e-10, max_iter: int = 30, pattern: JacobianPattern | None = None
+) -> NetworkSolution:
     """The network's power flow by Newton from its no-load start, to ``tol_pu`` or the mismatch
-    round-off leaves, whichever is larger; ConvergenceError otherwise."""
+    round-off leaves, whichever is larger; ConvergenceError otherwise. ``pattern``: the Jacobian's
+    of an earlier solve of the same structure (another taps' network), kept where it fits."""
     tol = max(tol_pu, round_off_floor_pu(network.equations, network.v_start))
-    return NetworkSolution(network, solve(network.equations, network.v_start, tol, max_iter))
+    return NetworkSolution(network, solve(network.equations, network.v_start, tol, max_iter, pattern))
 
 
 __all__ = [

@@ -29,14 +29,15 @@ class Nodes:
     index: dict[str, int] = field(default_factory=dict)
     bus_of: list[str] = field(default_factory=list)
     conductor_of: list[int] = field(default_factory=list)
+    _at: dict[tuple[str, int], int] = field(default_factory=dict)  # (bus, conductor): its name unbuilt
 
     def node(self, bus: str, conductor: int) -> int:
         if conductor == EARTH:
             return GROUND
-        name = f"{bus}.{conductor}"
-        found = self.index.get(name)
+        found = self._at.get((bus, conductor))
         if found is None:
-            found = self.index[name] = len(self.names)
+            name = f"{bus}.{conductor}"
+            found = self._at[bus, conductor] = self.index[name] = len(self.names)
             self.names.append(name)
             self.bus_of.append(bus)
             self.conductor_of.append(conductor)

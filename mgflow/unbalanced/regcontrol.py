@@ -142,6 +142,6 @@ def solve_regulated(circuit: PhaseCircuit, max_control_iter: int = 30) -> Regula
             return RegulatedSolution(sol, dict(taps), states, iteration)
         _act(regs, asked, taps, queued)
         network = with_taps(network, taps)
-        sol = solve_network(network)
+        sol = solve_network(network, pattern=sol.solution.pattern)
     raise ConvergenceError(f"the regulators' control loop did not settle in {max_control_iter} iterations",
                            iterations=max_control_iter)  # fmt: skip
