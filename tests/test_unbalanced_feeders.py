@@ -408,14 +408,17 @@ _XFMR = "new transformer.t1 phases=1 buses=[b2.1 b3.1] kvs=[7.2 7.2] kvas=[1000 
     [
         ("new generator.g1 bus1=b2 kw=100 model=3\n", "Generator", "g1", "Model"),
         ("new pvsystem.p1 bus1=b2 pmpp=100 kva=100 model=2\n", "PVSystem", "p1", "Model"),
-        ("new capacitor.c1 bus1=b2 cuf=[5 5 5]\n", "Capacitor", "c1", "Cuf"),
+        ("new capacitor.c1 bus1=b2 cmatrix=[10 | -2 10 | -1 -2 10] xl=3\n", "Capacitor", "c1", "XL"),
+        ("new capacitor.c1 bus1=b2 conn=delta cmatrix=[10 | -2 10 | -1 -2 10]\n", "Capacitor", "c1", "Conn"),
         (
-            _WIRES + "new line.l2 bus1=b2 bus2=b3 spacing=s1 wires=[w1 w1 w1] length=1 units=km\n",
+            _WIRES + "new line.l2 bus1=b2 bus2=b3 wires=[w1 w1 w1] spacing=s1 length=1 units=km\n",
             "Line",
             "l2",
-            "Spacing",
+            "Wires",
         ),
-        ("new reactor.x1 bus1=b2 lmh=10\n", "Reactor", "x1", "LmH"),
+        ("new reactor.x1 bus1=b2 xmatrix=[5 | 1 5 | 1 1 5]\n", "Reactor", "x1", "RMatrix"),
+        ("new reactor.x1 bus1=b2 conn=delta z1=[1 5]\n", "Reactor", "x1", "Conn"),
+        ("new reactor.x1 bus1=b2 lmh=10 lcurve=c1\n", "Reactor", "x1", "LCurve"),
         (_XFMR + "new regcontrol.r1 transformer=t1 winding=2 vlimit=125\n", "RegControl", "r1", "VLimit"),
     ],
 )

@@ -192,7 +192,7 @@ CLASSES: Mapping[str, DssClass] = MappingProxyType(
                 "Bus1:bus Bus2:bus Phases:int kvar:real kV:real Conn:conn RMatrix:matrix XMatrix:matrix "
                 "Parallel:bool R:real X:real Rp:real Z1:reals Z2:reals Z0:reals Z:reals RCurve LCurve "
                 "LmH:real " + _PD_TAIL,
-                {"Phases": 3, "kvar": 1200.0, "kV": 12.47, "Conn": "wye", "Parallel": False},
+                {"Phases": 3, "kvar": 100.0, "kV": 12.47, "Conn": "wye", "Parallel": False},
             ),
             _cls(
                 "Transformer",

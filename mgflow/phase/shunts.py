@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import enum
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -49,7 +50,8 @@ def _stamp(y_unit: complex, n_phases: int, conn: ShuntConnection) -> CMatrix:
 class Capacitor:
     """A capacitor bank (one step) by its rating, or by its capacitance per unit when ``c_uf`` is set.
 
-    ``r_ohm`` and ``xl_ohm`` (at the base frequency) are a series reactor of a wye filter bank.
+    ``r_ohm`` and ``xl_ohm`` (at the base frequency) are the series reactor of a filter bank (wye:
+    in series with each unit; delta: on each phase conductor, as Capacitor.pas puts it).
     Defaults are OpenDSS's: 1200 kvar at 12.47 kV, three phases, wye.
     """
 
@@ -77,22 +79,117 @@ def _capacitor_unit(c: Capacitor, f_hz: float) -> tuple[complex, complex]:
     y_c, dy_c = complex(0.0, b_per_hz * f_hz), complex(0.0, b_per_hz)
     if c.r_ohm + abs(c.xl_ohm) == 0.0:
         return y_c, dy_c
-    if c.conn is ShuntConnection.DELTA:
-        raise ValueError("a delta capacitor with a series reactor is not modelled")
     m = f_hz / c.base_frequency_hz
     z = complex(c.r_ohm, c.xl_ohm * m) + 1.0 / y_c
     dz = complex(0.0, c.xl_ohm / c.base_frequency_hz) - dy_c / y_c**2
     return 1.0 / z, -dz / z**2
 
 
+def _has_series_reactor(c: Capacitor) -> bool:
+    return c.r_ohm + abs(c.xl_ohm) > 0.0
+
+
 def capacitor_yprim(c: Capacitor, f_hz: float) -> CMatrix:
     """Yprim (2n x 2n, S) of a capacitor bank at f."""
+    if c.conn is ShuntConnection.DELTA and _has_series_reactor(c):
+        return _delta_steps_y((c,), f_hz)[0]
     return _stamp(_capacitor_unit(c, f_hz)[0], c.n_phases, c.conn)
 
 
 def capacitor_yprim_dfreq(c: Capacitor, f_hz: float) -> CMatrix:
     """d Yprim / d f (S/Hz) of ``capacitor_yprim``."""
+    if c.conn is ShuntConnection.DELTA and _has_series_reactor(c):
+        return _delta_steps_y((c,), f_hz)[1]
     return _stamp(_capacitor_unit(c, f_hz)[1], c.n_phases, c.conn)
+
+
+# Capacitor.pas makes a delta stamp invertible by this factor on its phases' diagonal before it
+# puts the series reactor in (so a delta filter's Yprim has a small real part OpenDSS keeps)
+_DELTA_INVERTIBLE = 1.000001
+
+
+def _delta_steps_y(steps: Sequence[Capacitor], f_hz: float) -> tuple[CMatrix, CMatrix]:
+    """The delta steps that are on, as Capacitor.pas (DSS C-API 0.14) stamps them, and the
+    f-derivative. Its work matrix W is not cleared between steps (a delta step is added into it,
+    a wye step overwrites it), and Yprim is the sum of W after each step: steps 1..k each count
+    k - j + 1 times. A step with a series reactor then replaces W by the filter: W's phases'
+    diagonal times 1.000001, inverted, R + jXL m added to each phase conductor's diagonal,
+    inverted back."""
+    w = dw = total = dtotal = np.zeros((0, 0), dtype=complex)
+    for k, c in enumerate(steps):
+        n = c.n_phases
+        b_per_hz = 2.0 * math.pi * c.capacitance_f()
+        step, dstep = delta_stamp(complex(0.0, b_per_hz * f_hz), n), delta_stamp(complex(0.0, b_per_hz), n)
+        w, dw = (step, dstep) if k == 0 else (w + step, dw + dstep)
+        if _has_series_reactor(c):
+            scale = np.ones(w.shape[0])
+            scale[:n] = _DELTA_INVERTIBLE
+            a, da = w * 1.0, dw * 1.0
+            a[np.diag_indices_from(a)] *= scale
+            da[np.diag_indices_from(da)] *= scale
+            z = np.linalg.inv(a)
+            z_l = np.zeros(a.shape[0], dtype=complex)
+            z_l[:n] = complex(c.r_ohm, c.xl_ohm * f_hz / c.base_frequency_hz)
+            dz_l = np.zeros(a.shape[0], dtype=complex)
+            dz_l[:n] = complex(0.0, c.xl_ohm / c.base_frequency_hz)
+            w = np.linalg.inv(z + np.diag(z_l))
+            dw = -w @ (-z @ da @ z + np.diag(dz_l)) @ w
+        total, dtotal = (w, dw) if k == 0 else (total + w, dtotal + dw)
+    return np.asarray(total, dtype=complex), np.asarray(dtotal, dtype=complex)
+
+
+@dataclass(frozen=True, eq=False)
+class CapacitorMatrix:
+    """A wye capacitor by its nodal capacitance matrix (n x n, microfarads; OpenDSS's ``cmatrix``):
+    Y = j w C between terminal i and i'."""
+
+    c_uf: NDArray[np.float64]
+    base_frequency_hz: float = 60.0
+
+
+def capacitor_matrix_yprim(c: CapacitorMatrix, f_hz: float) -> CMatrix:
+    """Yprim (2n x 2n, S) of a capacitor by its C matrix at f."""
+    return two_terminal_series(2j * math.pi * f_hz * 1e-6 * np.asarray(c.c_uf, dtype=float))
+
+
+def capacitor_matrix_yprim_dfreq(c: CapacitorMatrix, f_hz: float) -> CMatrix:
+    """d Yprim / d f (S/Hz) of ``capacitor_matrix_yprim`` (linear in f)."""
+    return two_terminal_series(2j * math.pi * 1e-6 * np.asarray(c.c_uf, dtype=float))
+
+
+@dataclass(frozen=True)
+class CapacitorBank:
+    """The steps of a multi-step capacitor that are on (OpenDSS's ``numsteps``, ``states``), each a
+    ``Capacitor`` or a ``CapacitorMatrix`` on the same terminals: Yprim is their sum (a delta
+    bank's, as OpenDSS accumulates it: ``_delta_steps_y``)."""
+
+    steps: tuple[Capacitor | CapacitorMatrix, ...]
+
+
+def _step_y(step: Capacitor | CapacitorMatrix, f_hz: float, dfreq: bool) -> CMatrix:
+    if isinstance(step, CapacitorMatrix):
+        return capacitor_matrix_yprim_dfreq(step, f_hz) if dfreq else capacitor_matrix_yprim(step, f_hz)
+    return capacitor_yprim_dfreq(step, f_hz) if dfreq else capacitor_yprim(step, f_hz)
+
+
+def _bank_y(b: CapacitorBank, f_hz: float, dfreq: bool) -> CMatrix:
+    first = b.steps[0]
+    if isinstance(first, Capacitor) and first.conn is ShuntConnection.DELTA:
+        return _delta_steps_y([s for s in b.steps if isinstance(s, Capacitor)], f_hz)[1 if dfreq else 0]
+    y = _step_y(first, f_hz, dfreq)
+    for step in b.steps[1:]:  # added in OpenDSS's order, for its round-off
+        y = y + _step_y(step, f_hz, dfreq)
+    return y
+
+
+def capacitor_bank_yprim(b: CapacitorBank, f_hz: float) -> CMatrix:
+    """Yprim (S) of a multi-step capacitor at f: the sum of its steps'."""
+    return _bank_y(b, f_hz, False)
+
+
+def capacitor_bank_yprim_dfreq(b: CapacitorBank, f_hz: float) -> CMatrix:
+    """d Yprim / d f (S/Hz) of ``capacitor_bank_yprim``."""
+    return _bank_y(b, f_hz, True)
 
 
 @dataclass(frozen=True)

@@ -38,6 +38,12 @@ from mgflow.phase import (
     vsource_emf,
     vsource_yprim,
 )
+from mgflow.phase.shunts import (
+    CapacitorBank,
+    CapacitorMatrix,
+    capacitor_bank_yprim,
+    capacitor_matrix_yprim,
+)
 from mgflow.phase.transforms import CMatrix
 from mgflow.unbalanced.circuit import Branch, Injection, PhaseCircuit, Taps
 from mgflow.unbalanced.network import Nodes, Stamp, admittance, equations
@@ -53,6 +59,8 @@ _YPRIM: Mapping[type, Callable[[Any, float], CMatrix]] = {
     Capacitor: capacitor_yprim,
     Reactor: reactor_yprim,
     ReactorMatrix: reactor_matrix_yprim,
+    CapacitorBank: capacitor_bank_yprim,
+    CapacitorMatrix: capacitor_matrix_yprim,
 }
 
 

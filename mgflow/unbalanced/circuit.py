@@ -15,8 +15,12 @@ from dataclasses import dataclass, replace
 
 from mgflow.kinds.base import LoadKind
 from mgflow.phase import Capacitor, LineGeometry, LineMatrices, Reactor, ReactorMatrix, Transformer, Vsource
+from mgflow.phase.shunts import CapacitorBank, CapacitorMatrix
 
-BranchModel = Vsource | LineMatrices | LineGeometry | Transformer | Capacitor | Reactor | ReactorMatrix
+BranchModel = (
+    Vsource | LineMatrices | LineGeometry | Transformer | Capacitor | CapacitorBank | CapacitorMatrix
+    | Reactor | ReactorMatrix
+)  # fmt: skip
 Node = tuple[str, int]  # (bus, conductor number); conductor 0 is the earth
 Taps = Mapping[str, tuple[float, ...]]  # transformer name (lower-case) -> each winding's tap
 

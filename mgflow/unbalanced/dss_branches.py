@@ -9,9 +9,15 @@ conductors (its second terminal, the earth by default, at zero).
 
 from __future__ import annotations
 
+import math
+from dataclasses import dataclass, field, replace
+
+import numpy as np
+
 from mgflow.dss import DssCircuit, DssObject
 from mgflow.phase import (
     Capacitor,
+    LineGeometry,
     Reactor,
     ReactorMatrix,
     ShuntConnection,
@@ -20,6 +26,7 @@ from mgflow.phase import (
     Winding,
     WindingConnection,
 )
+from mgflow.phase.shunts import CapacitorBank, CapacitorMatrix
 from mgflow.unbalanced.circuit import Branch, Regulator, Terminal
 from mgflow.unbalanced.dss_lines import LineCodes, line_length_km, line_model
 from mgflow.unbalanced.dss_values import (
@@ -124,47 +131,159 @@ def _shunt_terminals(obj: DssObject, n: int, conn: ShuntConnection) -> tuple[Ter
     return _two_ends(obj, n, n)
 
 
-def capacitor_branch(obj: DssObject, circuit: DssCircuit) -> Branch | None:
-    """The bank's steps that are on (OpenDSS's ``states``, all on by default) as one bank."""
+_CAPACITOR_STEP_PROPS = frozenset(("NumSteps", "kvar", "Cuf", "CMatrix", "R", "XL", "Harm", "States"))
+
+
+@dataclass
+class _CapacitorSteps:
+    """A capacitor's per-step data as Capacitor.pas holds it while its properties are set: spec
+    1 kvar, 2 Cuf, 3 CMatrix; R, XL, harmonic and state per step."""
+
+    spec: int = 1
+    kvar: list[float] = field(default_factory=lambda: [1200.0])
+    cuf: list[float] = field(default_factory=lambda: [0.0])
+    r: list[float] = field(default_factory=lambda: [0.0])
+    xl: list[float] = field(default_factory=lambda: [0.0])
+    harm: list[float] = field(default_factory=lambda: [0.0])
+    states: list[float] = field(default_factory=lambda: [1.0])
+    harm_sets_xl: bool = False
+
+    def sized(self, obj: DssObject, prop: str) -> list[float]:
+        """The array as OpenDSS stores it: the step count's first values, zeros after the given."""
+        n = len(self.states)
+        return (list(reals(obj, prop)) + [0.0] * n)[:n]
+
+    def set(self, obj: DssObject, prop: str) -> None:
+        if prop == "NumSteps":
+            self.set_num_steps(integer(obj, prop))
+        elif prop in ("kvar", "Cuf", "CMatrix"):
+            self.spec = {"kvar": 1, "Cuf": 2, "CMatrix": 3}[prop]
+            if prop != "CMatrix":
+                setattr(self, prop.lower(), self.sized(obj, prop))
+        elif prop == "R":
+            self.r = self.sized(obj, prop)
+        elif prop == "XL":
+            self.xl = self.sized(obj, prop)
+            # Capacitor.pas: "put in something so it doesn't fail"
+            self.r = [abs(x) / 1000.0 if x != 0.0 and r == 0.0 else r for r, x in zip(self.r, self.xl, strict=True)]
+            self.harm_sets_xl = False
+        elif prop == "Harm":
+            self.harm = self.sized(obj, prop)
+            self.harm_sets_xl = True
+        else:
+            self.states = self.sized(obj, prop)
+
+    def set_num_steps(self, n: int) -> None:
+        """Capacitor.pas going from one step to n: a kvar bank keeps its size (kvar / n, R and XL
+        times n per step), a Cuf or CMatrix bank repeats its step; every step on."""
+        if n == len(self.states):
+            return
+        split = n if self.spec == 1 else 1
+        self.kvar = [self.kvar[0] / split] * n
+        self.cuf = [self.cuf[0]] * n
+        self.r, self.xl = [self.r[0] * split] * n, [self.xl[0] * split] * n
+        self.harm, self.states = [self.harm[0]] * n, [1.0] * n
+
+
+def _capacitor_steps(obj: DssObject, circuit: DssCircuit) -> list[Capacitor | CapacitorMatrix]:
+    """Every step of the bank (on or off) as Capacitor.pas computes them: a kvar bank's steps all
+    take the capacitance of the first step's kvar (RecalcElementData), a Cuf bank's each its own;
+    a harmonic sets the step's XL to tune it, with R = XL / 1000 where R is zero."""
     n, conn, f_hz = integer(obj, "Phases"), _shunt_conn(obj), _f_base(obj, circuit)
-    kvar = reals(obj, "kvar")
-    states = reals(obj, "States") if "States" in obj.props else (1.0,) * len(kvar)
-    on_kvar = sum(k for k, s in zip(kvar, states, strict=False) if s > 0)
-    if any(p in obj.props for p in ("CMatrix", "Cuf", "R", "XL")):
-        raise unmapped(
-            obj,
-            "capacitors by Cuf, CMatrix, R or XL are not mapped yet",
-            next(p for p in ("CMatrix", "Cuf", "R", "XL") if p in obj.props),
-        )
-    if on_kvar == 0.0:
+    data = _CapacitorSteps()
+    for prop in obj.props:
+        if prop in _CAPACITOR_STEP_PROPS:
+            data.set(obj, prop)
+    if data.spec == 3:
+        key = next((p for p in ("R", "XL", "Harm") if p in obj.props), None)
+        if key is not None or conn is ShuntConnection.DELTA:
+            # OpenDSS 0.14 inverts a singular matrix there (R, XL) or overruns it (delta)
+            raise unmapped(obj, "a capacitor by CMatrix with R, XL, Harm or conn=delta", key or "Conn")
+        c_matrix = np.array(value_of(obj, "CMatrix"), dtype=float)
+        return [CapacitorMatrix(c_matrix, f_hz)] * len(data.states)
+    kv = real(obj, "kV")
+    steps = [
+        Capacitor(data.kvar[0], kv, n, conn, c_uf=data.cuf[k] if data.spec == 2 else None, base_frequency_hz=f_hz)
+        for k in range(len(data.states))
+    ]
+    for k, step in enumerate(steps):
+        xl = data.xl[k]
+        if data.harm_sets_xl:
+            h = data.harm[k]
+            xl = 1.0 / (2.0 * math.pi * f_hz * step.capacitance_f()) / h**2 if h != 0.0 else 0.0
+        r = data.r[k] if not data.harm_sets_xl or data.r[k] != 0.0 else xl / 1000.0
+        steps[k] = replace(step, r_ohm=r, xl_ohm=xl)
+    return [s for s, state in zip(steps, data.states, strict=True) if state == 1.0]
+
+
+def capacitor_branch(obj: DssObject, circuit: DssCircuit) -> Branch | None:
+    """The bank's steps that are on (OpenDSS's ``states``, all on by default): one step as its
+    model, several as a CapacitorBank; none, no branch."""
+    n, conn = integer(obj, "Phases"), _shunt_conn(obj)
+    on = _capacitor_steps(obj, circuit)
+    if not on:
         return None
-    c = Capacitor(on_kvar, real(obj, "kV"), n, conn, base_frequency_hz=f_hz)
-    return Branch(obj.full_name, c, _shunt_terminals(obj, n, conn), defined=str(obj.defined))
+    model = on[0] if len(on) == 1 else CapacitorBank(tuple(on))
+    return Branch(obj.full_name, model, _shunt_terminals(obj, n, conn), defined=str(obj.defined))
+
+
+# Reactor.pas's SpecType: which property, set last, gives the reactor's impedance
+_REACTOR_SPEC = {"kvar": 1, "X": 2, "Z": 2, "LmH": 2, "RMatrix": 3, "XMatrix": 3, "Z1": 4}
+
+
+def _reactor_z_ohm(obj: DssObject, f_hz: float) -> complex:
+    """Reactor.pas's Z = R + jX as the script leaves it: R and Z write its real part, X, Z and LmH
+    its imaginary part (LmH as 2 pi f_base L), the last written wins."""
+    r = x = 0.0
+    for prop in obj.props:
+        if prop in ("R", "Z"):
+            r = real(obj, "R") if prop == "R" else (_pair(obj, "Z") or 0j).real
+        if prop in ("X", "Z", "LmH"):
+            if prop == "LmH":
+                x = real(obj, "LmH") * 1e-3 * 2.0 * math.pi * f_hz
+            else:
+                x = real(obj, "X") if prop == "X" else (_pair(obj, "Z") or 0j).imag
+    return complex(r, x)
+
+
+def reactor_model(obj: DssObject, circuit: DssCircuit) -> Reactor | ReactorMatrix:
+    """A reactor by rating (kvar, kV: X from them, R as written), by R + jX (``x``, ``z``, ``lmh``),
+    by matrices or by sequence impedances, whichever was set last (Reactor.pas's SpecType)."""
+    n, conn, f_hz = integer(obj, "Phases"), _shunt_conn(obj), _f_base(obj, circuit)
+    key = next((p for p in ("RCurve", "LCurve") if p in obj.props), None)
+    if key is not None:
+        raise unmapped(obj, "reactors with an R or L curve (XYCurve) are not modelled", key)
+    spec = _REACTOR_SPEC[last_set(obj, tuple(_REACTOR_SPEC)) or "kvar"]
+    if spec in (3, 4) and conn is ShuntConnection.DELTA:
+        raise unmapped(obj, "a delta reactor by matrices or sequence impedances", "Conn")
+    if spec == 3:
+        missing = next((p for p in ("RMatrix", "XMatrix") if p not in obj.props), None)
+        if missing is not None:  # OpenDSS 0.14 reads an unallocated matrix there
+            raise unmapped(obj, "a reactor by matrices needs both RMatrix and XMatrix", missing)
+        r_m, x_m = (np.array(value_of(obj, p), dtype=float) for p in ("RMatrix", "XMatrix"))
+        return ReactorMatrix(r_m, x_m, bool(obj.props.get("Parallel", False)), f_hz)
+    if spec == 4:
+        z1 = _pair(obj, "Z1") or 0j
+        return ReactorMatrix.from_sequence(z1, _pair(obj, "Z0") or z1, _pair(obj, "Z2"), n, f_hz)
+    z = _reactor_z_ohm(obj, f_hz)
+    return Reactor(
+        real(obj, "kvar"), real(obj, "kV"), n, conn, z.real, z.imag if spec == 2 else None,
+        real(obj, "Rp") if "Rp" in obj.props else None, f_hz,
+    )  # fmt: skip
 
 
 def reactor_branch(obj: DssObject, circuit: DssCircuit) -> Branch:
-    n, conn, f_hz = integer(obj, "Phases"), _shunt_conn(obj), _f_base(obj, circuit)
-    form = last_set(obj, ("kvar", "X", "R", "RMatrix", "XMatrix", "Z1", "Z0", "Z2", "Z", "LmH"))
-    if form in ("RMatrix", "XMatrix", "Z", "LmH"):
-        raise unmapped(obj, f"reactors by {form} are not mapped yet", form)
-    if form in ("Z1", "Z0", "Z2"):
-        z1 = _pair(obj, "Z1") or 0j
-        model: Reactor | ReactorMatrix = ReactorMatrix.from_sequence(
-            z1, _pair(obj, "Z0") or z1, _pair(obj, "Z2"), n, f_hz
-        )
-    else:
-        model = Reactor(
-            real(obj, "kvar"), real(obj, "kV"), n, conn, real(obj, "R", 0.0),
-            real(obj, "X") if form in ("X", "R") and "X" in obj.props else None,
-            real(obj, "Rp") if "Rp" in obj.props else None, f_hz,
-        )  # fmt: skip
+    model = reactor_model(obj, circuit)
+    n, conn = integer(obj, "Phases"), _shunt_conn(obj)
     return Branch(obj.full_name, model, _shunt_terminals(obj, n, conn), defined=str(obj.defined))
 
 
 def line_branch(obj: DssObject, circuit: DssCircuit, codes: LineCodes | None = None) -> Branch:
     model = line_model(obj, circuit, codes)
     n = model.n_conductors
-    ends = _two_ends(obj, n, integer(obj, "Phases"))
+    # a line by geometry or spacing has as many phases as its terminals have conductors
+    # (Line.pas's FetchGeometryCode, FetchLineSpacing): a kept neutral defaults to node 4
+    ends = _two_ends(obj, n, n if isinstance(model, LineGeometry) else integer(obj, "Phases"))
     return Branch(obj.full_name, model, ends, line_length_km(obj), str(obj.defined))
 
 

@@ -30,7 +30,17 @@ from mgflow.phase import (
 )
 from mgflow.phase.lines import LineSequence
 from mgflow.phase.transforms import CMatrix, symmetric_from_sequence
-from mgflow.unbalanced.dss_values import METRES_PER_UNIT, integer, last_set, real, text, units_ratio, unmapped, value_of
+from mgflow.unbalanced.dss_values import (
+    METRES_PER_UNIT,
+    integer,
+    last_set,
+    real,
+    reals,
+    text,
+    units_ratio,
+    unmapped,
+    value_of,
+)
 
 _SEQUENCE = ("R1", "X1", "R0", "X0", "C1", "C0", "B1", "B0")
 _MATRICES = ("RMatrix", "XMatrix", "CMatrix")
@@ -136,6 +146,15 @@ def _wire(circuit: DssCircuit, name: str) -> WireData:
     return WireData.completed(gmr_m=gmr, radius_m=radius, rdc_ohm_per_km=rdc, rac_ohm_per_km=rac, capradius_m=cap)
 
 
+def _line_length_km(line: DssObject) -> float:
+    """A geometry's line length: in the line's units, metres where it has none."""
+    return _metres(real(line, "Length"), text(line, "Units", "none")) / 1000.0
+
+
+def _earth_model(line: DssObject, circuit: DssCircuit) -> EarthModel:
+    return EarthModel(text(line, "EarthModel", circuit.earth_model).lower())
+
+
 def _geometry(line: DssObject, circuit: DssCircuit) -> LineGeometry:
     g = circuit.get("LineGeometry", text(line, "Geometry"))
     n = integer(g, "NConds")
@@ -144,11 +163,41 @@ def _geometry(line: DssObject, circuit: DssCircuit) -> LineGeometry:
     x = tuple(_metres(float(v), str(u)) for v, u in zip(value_of(g, "X"), units, strict=True))  # type: ignore[call-overload]
     h = tuple(_metres(float(v), str(u)) for v, u in zip(value_of(g, "H"), units, strict=True))  # type: ignore[call-overload]
     wires = tuple(_wire(circuit, str(w)) for w in value_of(g, "Wire"))  # type: ignore[attr-defined]
-    length_km = _metres(real(line, "Length"), text(line, "Units", "none")) / 1000.0
-    model = text(line, "EarthModel", circuit.earth_model).lower()
     return LineGeometry(
-        wires, x, h, integer(g, "NPhases"), length_km, real(line, "rho", 100.0), EarthModel(model),
-        bool(g.props.get("Reduce", False)),
+        wires, x, h, integer(g, "NPhases"), _line_length_km(line), real(line, "rho", 100.0),
+        _earth_model(line, circuit), bool(g.props.get("Reduce", False)),
+    )  # fmt: skip
+
+
+def _spacing_units(spacing: DssObject) -> str:
+    """LineSpacing.pas: its units (feet unless written), reset to feet by a later NConds."""
+    order = [p for p in spacing.props if p in ("Units", "NConds")]
+    return text(spacing, "Units") if order and order[-1] == "Units" else "ft"
+
+
+def _spacing(line: DssObject, circuit: DssCircuit) -> LineGeometry:
+    """A line by LineSpacing and wires (Line.pas's FMakeZFromSpacing): a geometry of the spacing's
+    positions, all in its units, with the line's wires; it always Kron-reduces the conductors
+    beyond the phases (LineGeometry.pas's LoadSpacingAndWires)."""
+    key = next((p for p in ("CNCables", "TSCables") if p in line.props), None)
+    if key is not None:
+        raise unmapped(line, "lines by spacing with cables (CNCables, TSCables) are not mapped", key)
+    order = [p for p in line.props if p in ("Spacing", "Wires")]
+    if order != ["Spacing", "Wires"]:  # Line.pas takes wires only once it has the spacing
+        raise unmapped(line, "a line by spacing needs its spacing, then its wires", "Wires")
+    spacing = circuit.get("LineSpacing", text(line, "Spacing"))
+    n, n_phases = (int(spacing.props.get(p, 3)) for p in ("NConds", "NPhases"))  # type: ignore[call-overload]
+    x, h = (reals(spacing, p) if p in spacing.props else () for p in ("X", "H"))
+    names = value_of(line, "Wires")
+    assert isinstance(names, tuple), names
+    if not len(x) == len(h) == len(names) == n:
+        what = f"LineSpacing.{spacing.name} has {n} conductors: X, H and the wires need one each"
+        raise unmapped(line, what, "Wires")
+    units = _spacing_units(spacing)
+    return LineGeometry(
+        tuple(_wire(circuit, str(w)) for w in names), tuple(_metres(float(v), units) for v in x),
+        tuple(_metres(float(v), units) for v in h), n_phases, _line_length_km(line), real(line, "rho", 100.0),
+        _earth_model(line, circuit), n > n_phases,
     )  # fmt: skip
 
 
@@ -156,13 +205,13 @@ def line_model(line: DssObject, circuit: DssCircuit, codes: LineCodes | None = N
     """The line's model, its data at the base frequency, in OpenDSS's conductor order
     (``codes``: the linecodes' matrices met so far, filled as they are met)."""
     f_hz = real(line, "BaseFreq", circuit.base_frequency_hz)
-    mode = last_set(line, ("LineCode", "Geometry", "Spacing", "Switch", *_SEQUENCE, *_MATRICES))
+    mode = last_set(line, ("LineCode", "Geometry", "Spacing", "Wires", "Switch", *_SEQUENCE, *_MATRICES))
     if mode == "Switch" and line.props.get("Switch") is True:
         return switch_line_matrices(integer(line, "Phases"), f_hz)
     if mode == "Geometry":
         return _geometry(line, circuit)
-    if mode == "Spacing":
-        raise unmapped(line, "lines by spacing and wires are not mapped yet", "Spacing")
+    if mode in ("Spacing", "Wires"):
+        return _spacing(line, circuit)
     if mode == "LineCode":
         code = circuit.get("LineCode", text(line, "LineCode"))
         return _linecode_matrices(line, code, f_hz, {} if codes is None else codes)
