@@ -414,3 +414,47 @@ def test_spacing_units_written_before_nconds_are_reset_to_feet(tmp_path):
 )
 def test_lines_by_spacing_solve_to_opendss(lines, tmp_path):
     assert _power_flow_error_pu("\n".join(_WIRES) + "\n" + lines, tmp_path) <= TOL_PU
+
+
+# ---- line geometries made like another ------------------------------------------------------------
+
+_KEPT = (
+    "new linegeometry.kept nconds=4 nphases=3 reduce=no",
+    "~ cond=1 wire=ph units=ft x=-4 h=28",
+    "~ cond=2 wire=ph units=ft x=-1.5 h=28",
+    "~ cond=3 wire=ph units=ft x=3 h=28",
+    "~ cond=4 wire=nt units=m x=0 h=7.3",
+)
+
+
+@pytest.mark.parametrize("model", ["carson", "deri"])
+@pytest.mark.parametrize("f_hz", [60.0, 150.0])
+def test_geometry_like_another_reduced_with_a_conductor_after_equals_opendss(model, f_hz, tmp_path):
+    """``like=`` then ``reduce=yes`` and a conductor written after the like: OpenDSS recomputes
+    the constants (DataChanged), reduced, under the line's earth model."""
+    commands = [
+        CIRCUIT,
+        *_WIRES,
+        *_KEPT,
+        "new linegeometry.b like=kept reduce=yes cond=4 wire=nt units=ft x=0 h=24",
+        f"new line.l1 bus1=src bus2=b2 geometry=b length=1 units=km earthmodel={model}",
+    ]
+    theirs = opendss_yprim(commands, "line.l1", None if f_hz == 60.0 else f_hz)
+    branch = _branch(commands, "line.l1", tmp_path)
+    assert _worst(_yprim(branch, f_hz), theirs) <= TOL_REL
+
+
+def test_geometry_like_another_solves_to_opendss(tmp_path):
+    """A geometry ``like`` another, as it is (OpenDSS computes its constants at the like, under
+    the earth model then active: Deri in a fresh engine, the line's own here)."""
+    lines = "\n".join(
+        [
+            *_WIRES,
+            *_KEPT,
+            "new linegeometry.b like=kept",
+            "new line.l2 bus1=b2.1.2.3.4 bus2=b3.1.2.3.4 geometry=b length=1 units=km",
+            "new load.l3 bus1=b3.1.2.3.4 kw=800 kvar=300 kv=12.47",
+            "new reactor.gn bus1=b3.4 phases=1 x=0.5 r=0.1",
+        ]
+    )
+    assert _power_flow_error_pu(lines, tmp_path) <= TOL_PU

@@ -416,6 +416,14 @@ _XFMR = "new transformer.t1 phases=1 buses=[b2.1 b3.1] kvs=[7.2 7.2] kvas=[1000 
             "l2",
             "Wires",
         ),
+        (
+            _WIRES + "new linegeometry.g1 nconds=3 nphases=2 reduce=no\n"
+            "~ cond=1 wire=w1 x=-1 h=10\n~ cond=2 wire=w1 x=0 h=10\n~ cond=3 wire=w1 x=1 h=9\n"
+            "new linegeometry.g2 like=g1 reduce=yes\n" + "new line.l2 bus1=b2 bus2=b3 geometry=g2 length=1 units=km\n",
+            "LineGeometry",
+            "g2",
+            "Reduce",
+        ),
         ("new reactor.x1 bus1=b2 xmatrix=[5 | 1 5 | 1 1 5]\n", "Reactor", "x1", "RMatrix"),
         ("new reactor.x1 bus1=b2 conn=delta z1=[1 5]\n", "Reactor", "x1", "Conn"),
         ("new reactor.x1 bus1=b2 lmh=10 lcurve=c1\n", "Reactor", "x1", "LCurve"),

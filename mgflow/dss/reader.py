@@ -438,6 +438,7 @@ class _Reader:
         prop = spec.synonyms.get(prop, prop)
         if prop == "Like":
             self.like(obj, tok.text)
+            obj.put(prop, tok.text)  # where it came in the order matters (a LineGeometry's reduce)
             return
         if prop == "Enabled":
             obj.enabled = tk.yes(tok.text)

@@ -155,8 +155,36 @@ def _earth_model(line: DssObject, circuit: DssCircuit) -> EarthModel:
     return EarthModel(text(line, "EarthModel", circuit.earth_model).lower())
 
 
+# LineGeometry.pas marks its line constants stale (DataChanged) on these, not on Reduce
+_GEOMETRY_DATA = frozenset(
+    ("NConds", "Wire", "X", "H", "Units", "Spacing", "Wires", "CNCable", "CNCables", "TSCable", "TSCables")
+)
+
+
+def _refuse_stale_reduce(g: DssObject, circuit: DssCircuit) -> None:
+    """OpenDSS 0.14 computes a geometry's line constants as ``like=`` copies it, and ``reduce``
+    written after does not make them stale: unless a conductor is written after the like, the
+    line takes them unreduced (the phases' block of the inverse of the full Z is still the
+    reduced one's inverse, but Line.pas reads the first nphases^2 values of the full shunt
+    matrix by columns as if it were nphases x nphases: a misaligned shunt) or, for reduce=no
+    after a reduced one, reads past the reduced matrices. Refused with that cause."""
+    after = list(g.props)[list(g.props).index("Like") + 1 :] if "Like" in g.props else []
+    if "Reduce" not in after or any(p in _GEOMETRY_DATA for p in after):
+        return
+    source = circuit.get("LineGeometry", text(g, "Like"))
+    if bool(g.props["Reduce"]) != bool(source.props.get("Reduce", False)):
+        raise unmapped(
+            g,
+            f"reduce= written after like={source.name} is not applied by OpenDSS (its line constants were "
+            "computed at the like; it reads them unreduced, its shunt misaligned): write reduce on "
+            f"{source.full_name} or write the conductors after the like",
+            "Reduce",
+        )
+
+
 def _geometry(line: DssObject, circuit: DssCircuit) -> LineGeometry:
     g = circuit.get("LineGeometry", text(line, "Geometry"))
+    _refuse_stale_reduce(g, circuit)
     n = integer(g, "NConds")
     units = g.props.get("Units", ("none",) * n)
     assert isinstance(units, tuple)
