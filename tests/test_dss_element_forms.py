@@ -46,6 +46,10 @@ from mgflow.unbalanced.network import Nodes
 
 TOL_REL = 1e-12  # of the largest entry of OpenDSS's Yprim
 TOL_PU = 1e-9
+# A delta filter is stamped through two inversions of the delta's nodal Y made invertible by a
+# factor 1.000001 on its diagonal (Capacitor.pas): a conditioning of ~4e6, so OpenDSS's inversions
+# and numpy's each carry ~4e6 ulps (1e-9) of round-off
+DELTA_FILTER_TOL = 1e-8
 CIRCUIT = "new circuit.c basekv=12.47 bus1=src"
 F_HZ = st.sampled_from([60.0, 120.0, 300.0, 50.0])
 
@@ -111,8 +115,8 @@ def _check_dfreq(branch: Branch, f_hz: float) -> None:
     delta_filter = any(
         isinstance(s, Capacitor) and s.conn is ShuntConnection.DELTA and s.r_ohm + abs(s.xl_ohm) > 0 for s in steps
     )
-    # a delta filter's Yprim carries ~1e-10 of round-off (a 1e6-conditioned inversion): its differences less
-    tol = 1e-6 if delta_filter else 1e-7
+    # a delta filter's Yprim carries ~1e-9 of round-off (DELTA_FILTER_TOL): its differences less
+    tol = 1e-5 if delta_filter else 1e-7
     assert _worst(_dfreq(branch, f_hz), _numerical_dfreq(branch, f_hz)) < tol
 
 
@@ -162,9 +166,7 @@ def test_capacitor_by_cuf_r_xl_per_step_equals_opendss(n, conn, steps, f_hz, tmp
         f"new capacitor.c1 bus1={bus} phases={n} conn={conn} kv=12.47 numsteps={len(steps)} cuf={_arr(cuf)} "
         f"r={_arr(r)} xl={_arr(xl)} states={_arr([float(s) for s in states])}"
     )
-    # a delta filter's nodal Y is inverted at a conditioning of ~1e6 (its 1.000001): OpenDSS's and
-    # numpy's inversions then agree to about 1e6 ulps
-    tol = 1e-9 if conn == "delta" and any(ri + xi > 0 for ri, xi in zip(r, xl, strict=True)) else TOL_REL
+    tol = DELTA_FILTER_TOL if conn == "delta" and any(ri + xi > 0 for ri, xi in zip(r, xl, strict=True)) else TOL_REL
     branch = _check_yprim(line, "capacitor.c1", f_hz, tmp_path_factory.mktemp("c"), tol)
     _check_dfreq(branch, f_hz)
 
@@ -219,11 +221,13 @@ def test_capacitor_tuned_by_harmonic_equals_opendss(n, spec, harm, r, f_hz, tmp_
         "new capacitor.c1 bus1=src kvar=600 xl=3 harm=5",  # the harmonic, set last, sets XL
         "new capacitor.c1 bus1=src kvar=600 harm=5 xl=3",  # XL, set last, wins
         "new capacitor.c1 bus1=src phases=2 conn=delta kvar=600 xl=3",
+        "new capacitor.c1 bus1=src numsteps=3 cmatrix=[10 | -1 10 | -0.5 -1 10] states=[1 0 1]",
+        "new capacitor.c1 bus1=src phases=3 conn=delta numsteps=3 kvar=[300 300 300] states=[1 0 1] r=0.5 xl=2",
     ],
 )
 @pytest.mark.parametrize("f_hz", [60.0, 180.0])
 def test_capacitor_property_orders_equal_opendss(line, f_hz, tmp_path):
-    tol = 1e-9 if "delta" in line else TOL_REL
+    tol = DELTA_FILTER_TOL if "delta" in line else TOL_REL
     _check_dfreq(_check_yprim(line, "capacitor.c1", f_hz, tmp_path, tol), f_hz)
 
 
@@ -364,7 +368,7 @@ def test_line_by_spacing_and_wires_equals_opendss(
     same model, computed first, makes that the line's own, as mgflow maps it."""
     n = n_phases + neutrals
     x = [spread * (k - n / 2.0) for k in range(n)]
-    h = [height + (0.0 if k < n_phases else -2.0 - k) for k in range(n)]
+    h = [height - (0.0 if k < n_phases else 1.0 + 0.5 * k) for k in range(n)]  # neutrals lower, above 3 m
     units_text = "" if units is None else f" units={units}"
     wires = " ".join(["ph"] * n_phases + ["nt"] * neutrals)
     commands = [

@@ -424,6 +424,7 @@ _XFMR = "new transformer.t1 phases=1 buses=[b2.1 b3.1] kvs=[7.2 7.2] kvas=[1000 
             "g2",
             "Reduce",
         ),
+        ("new capacitor.c1 bus1=b2 numsteps=2 cuf=[1] xl=[3 3]\n", "Capacitor", "c1", "Cuf"),
         ("new reactor.x1 bus1=b2 xmatrix=[5 | 1 5 | 1 1 5]\n", "Reactor", "x1", "RMatrix"),
         ("new reactor.x1 bus1=b2 conn=delta z1=[1 5]\n", "Reactor", "x1", "Conn"),
         ("new reactor.x1 bus1=b2 lmh=10 lcurve=c1\n", "Reactor", "x1", "LCurve"),

@@ -186,7 +186,7 @@ class _CapacitorSteps:
 
 
 def _capacitor_steps(obj: DssObject, circuit: DssCircuit) -> list[Capacitor | CapacitorMatrix]:
-    """Every step of the bank (on or off) as Capacitor.pas computes them: a kvar bank's steps all
+    """The bank's steps that are on, as Capacitor.pas computes them: a kvar bank's steps all
     take the capacitance of the first step's kvar (RecalcElementData), a Cuf bank's each its own;
     a harmonic sets the step's XL to tune it, with R = XL / 1000 where R is zero."""
     n, conn, f_hz = integer(obj, "Phases"), _shunt_conn(obj), _f_base(obj, circuit)
@@ -200,7 +200,7 @@ def _capacitor_steps(obj: DssObject, circuit: DssCircuit) -> list[Capacitor | Ca
             # OpenDSS 0.14 inverts a singular matrix there (R, XL) or overruns it (delta)
             raise unmapped(obj, "a capacitor by CMatrix with R, XL, Harm or conn=delta", key or "Conn")
         c_matrix = np.array(value_of(obj, "CMatrix"), dtype=float)
-        return [CapacitorMatrix(c_matrix, f_hz)] * len(data.states)
+        return [CapacitorMatrix(c_matrix, f_hz) for state in data.states if state == 1.0]
     kv = real(obj, "kV")
     steps = [
         Capacitor(data.kvar[0], kv, n, conn, c_uf=data.cuf[k] if data.spec == 2 else None, base_frequency_hz=f_hz)
@@ -208,6 +208,10 @@ def _capacitor_steps(obj: DssObject, circuit: DssCircuit) -> list[Capacitor | Ca
     ]
     for k, step in enumerate(steps):
         xl = data.xl[k]
+        filtered = data.r[k] + abs(xl) > 0.0 or (data.harm_sets_xl and data.harm[k] != 0.0)
+        if filtered and step.capacitance_f() == 0.0 and data.states[k] == 1.0:
+            # a missing Cuf is zero: OpenDSS's Yprim is then NaN
+            raise unmapped(obj, f"step {k + 1} has no capacitance and a series reactor", "Cuf")
         if data.harm_sets_xl:
             h = data.harm[k]
             xl = 1.0 / (2.0 * math.pi * f_hz * step.capacitance_f()) / h**2 if h != 0.0 else 0.0
