@@ -111,10 +111,10 @@ _DELTA_INVERTIBLE = 1.000001
 def _delta_steps_y(steps: Sequence[Capacitor], f_hz: float) -> tuple[CMatrix, CMatrix]:
     """The delta steps that are on, as Capacitor.pas (DSS C-API 0.14) stamps them, and the
     f-derivative. Its work matrix W is not cleared between steps (a delta step is added into it,
-    a wye step overwrites it), and Yprim is the sum of W after each step: steps 1..k each count
-    k - j + 1 times. A step with a series reactor then replaces W by the filter: W's phases'
-    diagonal times 1.000001, inverted, R + jXL m added to each phase conductor's diagonal,
-    inverted back."""
+    a wye step overwrites it), and Yprim is the sum of W after each step: of N plain steps on,
+    step j counts N - j + 1 times. A step with a series reactor then replaces W by the filter:
+    W's phases' diagonal times 1.000001, inverted, R + jXL m added to each phase conductor's
+    diagonal, inverted back."""
     w = dw = total = dtotal = np.zeros((0, 0), dtype=complex)
     for k, c in enumerate(steps):
         n = c.n_phases
