@@ -462,3 +462,28 @@ def test_geometry_like_another_solves_to_opendss(tmp_path):
         ]
     )
     assert _power_flow_error_pu(lines, tmp_path) <= TOL_PU
+
+
+@pytest.mark.parametrize(
+    "lines",
+    [
+        # Set EarthModel sets the model new lines take, not the active one: the first line by
+        # spacing is computed under Deri, the second under the first's Carson
+        "set earthmodel=carson\n"
+        "new linespacing.s1 nconds=4 nphases=3 units=ft x=[-4 -1.5 3 0] h=[28 28 28 24]\n"
+        "new line.l2 bus1=b2 bus2=b3 spacing=s1 wires=[ph ph ph nt] length=3 units=km\n"
+        "new line.l3 bus1=b3 bus2=b4 spacing=s1 wires=[ph ph ph nt] length=3 units=km\n"
+        "new load.l4 bus1=b4 kw=800 kvar=300 kv=12.47",
+        # a geometry shared by lines of two earth models is computed once, under the first's
+        "new linegeometry.g3 nconds=4 nphases=3 reduce=yes\n"
+        "~ cond=1 wire=ph units=ft x=-4 h=28\n~ cond=2 wire=ph units=ft x=-1.5 h=28\n"
+        "~ cond=3 wire=ph units=ft x=3 h=28\n~ cond=4 wire=nt units=ft x=0 h=24\n"
+        "new line.l2 bus1=b2 bus2=b3 geometry=g3 length=3 units=km earthmodel=fullcarson\n"
+        "new line.l3 bus1=b3 bus2=b4 geometry=g3 length=3 units=km earthmodel=deri\n"
+        "new load.l4 bus1=b4 kw=800 kvar=300 kv=12.47",
+    ],
+)
+def test_earth_models_as_opendss_computes_them_solve_to_opendss(lines, tmp_path):
+    """OpenDSS 0.14 caches line constants: a line by spacing takes the earth model active before
+    it, a geometry keeps the model of the first line that asked for it (``earth_model_computed``)."""
+    assert _power_flow_error_pu("\n".join(_WIRES) + "\n" + lines, tmp_path) <= TOL_PU

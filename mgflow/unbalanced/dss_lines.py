@@ -193,7 +193,7 @@ def _geometry(line: DssObject, circuit: DssCircuit) -> LineGeometry:
     wires = tuple(_wire(circuit, str(w)) for w in value_of(g, "Wire"))  # type: ignore[attr-defined]
     return LineGeometry(
         wires, x, h, integer(g, "NPhases"), _line_length_km(line), real(line, "rho", 100.0),
-        _earth_model(line, circuit), bool(g.props.get("Reduce", False)),
+        earth_model_computed(line, circuit), bool(g.props.get("Reduce", False)),
     )  # fmt: skip
 
 
@@ -225,15 +225,59 @@ def _spacing(line: DssObject, circuit: DssCircuit) -> LineGeometry:
     return LineGeometry(
         tuple(_wire(circuit, str(w)) for w in names), tuple(_metres(float(v), units) for v in x),
         tuple(_metres(float(v), units) for v in h), n_phases, _line_length_km(line), real(line, "rho", 100.0),
-        _earth_model(line, circuit), n > n_phases,
+        earth_model_computed(line, circuit), n > n_phases,
     )  # fmt: skip
+
+
+def _line_mode(line: DssObject) -> str | None:
+    """Which of its forms defines the line: the one set last (Line.pas kills the others)."""
+    return last_set(line, ("LineCode", "Geometry", "Spacing", "Wires", "Switch", *_SEQUENCE, *_MATRICES))
+
+
+def _earth_models_computed(circuit: DssCircuit) -> dict[str, EarthModel]:
+    """The earth model OpenDSS 0.14 computes each line by geometry or spacing under, by the line's
+    lower-case name, in a fresh engine (its active earth model starts as Deri; ``Set EarthModel``
+    sets the default new lines take, not the active one). The lines' Yprims are computed in the
+    circuit's order. A line by geometry makes its own model active, then asks the geometry's
+    constants: the geometry computes them once, under the model of the first line that asks
+    (DataChanged and the frequency unchanged, it does not recompute them for the others). A
+    line by spacing builds a geometry that computes its constants as it loads them, under the
+    model then active (the one of the line computed before it), and makes its own active after."""
+    active = EarthModel.DERI
+    first: dict[str, EarthModel] = {}
+    out: dict[str, EarthModel] = {}
+    for obj in circuit.of_class("Line"):
+        mode = _line_mode(obj) if obj.enabled else None
+        if mode not in ("Geometry", "Spacing", "Wires"):
+            continue
+        own = _earth_model(obj, circuit)
+        if mode == "Geometry":
+            out[obj.name.lower()] = first.setdefault(text(obj, "Geometry").lower(), own)
+        else:
+            out[obj.name.lower()] = active
+        active = own
+    return out
+
+
+# The models above, by circuit (an immutable DssCircuit is not hashable: by id, its identity checked)
+_COMPUTED: dict[int, tuple[DssCircuit, dict[str, EarthModel]]] = {}
+
+
+def earth_model_computed(line: DssObject, circuit: DssCircuit) -> EarthModel:
+    """The earth model OpenDSS computes the line by geometry or spacing under
+    (``_earth_models_computed``); the last circuit's are kept."""
+    held = _COMPUTED.get(id(circuit))
+    if held is None or held[0] is not circuit:
+        _COMPUTED.clear()
+        held = _COMPUTED[id(circuit)] = (circuit, _earth_models_computed(circuit))
+    return held[1][line.name.lower()]
 
 
 def line_model(line: DssObject, circuit: DssCircuit, codes: LineCodes | None = None) -> LineMatrices | LineGeometry:
     """The line's model, its data at the base frequency, in OpenDSS's conductor order
     (``codes``: the linecodes' matrices met so far, filled as they are met)."""
     f_hz = real(line, "BaseFreq", circuit.base_frequency_hz)
-    mode = last_set(line, ("LineCode", "Geometry", "Spacing", "Wires", "Switch", *_SEQUENCE, *_MATRICES))
+    mode = _line_mode(line)
     if mode == "Switch" and line.props.get("Switch") is True:
         return switch_line_matrices(integer(line, "Phases"), f_hz)
     if mode == "Geometry":
