@@ -39,6 +39,12 @@ from mgflow.phase import (
     vsource_yprim,
 )
 from mgflow.phase.lines import line_yprims
+from mgflow.phase.shunts import (
+    CapacitorBank,
+    CapacitorMatrix,
+    capacitor_bank_yprim,
+    capacitor_matrix_yprim,
+)
 from mgflow.phase.transforms import CMatrix
 from mgflow.unbalanced.circuit import Branch, Injection, PhaseCircuit, Taps
 from mgflow.unbalanced.network import Nodes, Stamp, admittance, equations
@@ -54,6 +60,8 @@ _YPRIM: Mapping[type, Callable[[Any, float], CMatrix]] = {
     Capacitor: capacitor_yprim,
     Reactor: reactor_yprim,
     ReactorMatrix: reactor_matrix_yprim,
+    CapacitorBank: capacitor_bank_yprim,
+    CapacitorMatrix: capacitor_matrix_yprim,
 }
 
 

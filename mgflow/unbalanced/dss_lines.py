@@ -30,7 +30,17 @@ from mgflow.phase import (
 )
 from mgflow.phase.lines import LineSequence
 from mgflow.phase.transforms import CMatrix, symmetric_from_sequence
-from mgflow.unbalanced.dss_values import METRES_PER_UNIT, integer, last_set, real, text, units_ratio, unmapped, value_of
+from mgflow.unbalanced.dss_values import (
+    METRES_PER_UNIT,
+    integer,
+    last_set,
+    real,
+    reals,
+    text,
+    units_ratio,
+    unmapped,
+    value_of,
+)
 
 _SEQUENCE = ("R1", "X1", "R0", "X0", "C1", "C0", "B1", "B0")
 _MATRICES = ("RMatrix", "XMatrix", "CMatrix")
@@ -136,33 +146,144 @@ def _wire(circuit: DssCircuit, name: str) -> WireData:
     return WireData.completed(gmr_m=gmr, radius_m=radius, rdc_ohm_per_km=rdc, rac_ohm_per_km=rac, capradius_m=cap)
 
 
+def _line_length_km(line: DssObject) -> float:
+    """A geometry's line length: in the line's units, metres where it has none."""
+    return _metres(real(line, "Length"), text(line, "Units", "none")) / 1000.0
+
+
+def _earth_model(line: DssObject, circuit: DssCircuit) -> EarthModel:
+    return EarthModel(text(line, "EarthModel", circuit.earth_model).lower())
+
+
+# LineGeometry.pas marks its line constants stale (DataChanged) on these, not on Reduce
+_GEOMETRY_DATA = frozenset(
+    ("NConds", "Wire", "X", "H", "Units", "Spacing", "Wires", "CNCable", "CNCables", "TSCable", "TSCables")
+)
+
+
+def _refuse_stale_reduce(g: DssObject, circuit: DssCircuit) -> None:
+    """OpenDSS 0.14 computes a geometry's line constants as ``like=`` copies it, and ``reduce``
+    written after does not make them stale: unless a conductor is written after the like, the
+    line takes them unreduced (the phases' block of the inverse of the full Z is still the
+    reduced one's inverse, but Line.pas reads the first nphases^2 values of the full shunt
+    matrix by columns as if it were nphases x nphases: a misaligned shunt) or, for reduce=no
+    after a reduced one, reads past the reduced matrices. Refused with that cause."""
+    after = list(g.props)[list(g.props).index("Like") + 1 :] if "Like" in g.props else []
+    if "Reduce" not in after or any(p in _GEOMETRY_DATA for p in after):
+        return
+    source = circuit.get("LineGeometry", text(g, "Like"))
+    if bool(g.props["Reduce"]) != bool(source.props.get("Reduce", False)):
+        raise unmapped(
+            g,
+            f"reduce= written after like={source.name} is not applied by OpenDSS (its line constants were "
+            "computed at the like; it reads them unreduced, its shunt misaligned): write reduce on "
+            f"{source.full_name} or write the conductors after the like",
+            "Reduce",
+        )
+
+
 def _geometry(line: DssObject, circuit: DssCircuit) -> LineGeometry:
     g = circuit.get("LineGeometry", text(line, "Geometry"))
+    _refuse_stale_reduce(g, circuit)
     n = integer(g, "NConds")
     units = g.props.get("Units", ("none",) * n)
     assert isinstance(units, tuple)
     x = tuple(_metres(float(v), str(u)) for v, u in zip(value_of(g, "X"), units, strict=True))  # type: ignore[call-overload]
     h = tuple(_metres(float(v), str(u)) for v, u in zip(value_of(g, "H"), units, strict=True))  # type: ignore[call-overload]
     wires = tuple(_wire(circuit, str(w)) for w in value_of(g, "Wire"))  # type: ignore[attr-defined]
-    length_km = _metres(real(line, "Length"), text(line, "Units", "none")) / 1000.0
-    model = text(line, "EarthModel", circuit.earth_model).lower()
     return LineGeometry(
-        wires, x, h, integer(g, "NPhases"), length_km, real(line, "rho", 100.0), EarthModel(model),
-        bool(g.props.get("Reduce", False)),
+        wires, x, h, integer(g, "NPhases"), _line_length_km(line), real(line, "rho", 100.0),
+        earth_model_computed(line, circuit), bool(g.props.get("Reduce", False)),
     )  # fmt: skip
+
+
+def _spacing_units(spacing: DssObject) -> str:
+    """LineSpacing.pas: its units (feet unless written), reset to feet by a later NConds."""
+    order = [p for p in spacing.props if p in ("Units", "NConds")]
+    return text(spacing, "Units") if order and order[-1] == "Units" else "ft"
+
+
+def _spacing(line: DssObject, circuit: DssCircuit) -> LineGeometry:
+    """A line by LineSpacing and wires (Line.pas's FMakeZFromSpacing): a geometry of the spacing's
+    positions, all in its units, with the line's wires; it always Kron-reduces the conductors
+    beyond the phases (LineGeometry.pas's LoadSpacingAndWires)."""
+    key = next((p for p in ("CNCables", "TSCables") if p in line.props), None)
+    if key is not None:
+        raise unmapped(line, "lines by spacing with cables (CNCables, TSCables) are not mapped", key)
+    order = [p for p in line.props if p in ("Spacing", "Wires")]
+    if order != ["Spacing", "Wires"]:  # Line.pas takes wires only once it has the spacing
+        raise unmapped(line, "a line by spacing needs its spacing, then its wires", "Wires")
+    spacing = circuit.get("LineSpacing", text(line, "Spacing"))
+    n, n_phases = (int(spacing.props.get(p, 3)) for p in ("NConds", "NPhases"))  # type: ignore[call-overload]
+    x, h = (reals(spacing, p) if p in spacing.props else () for p in ("X", "H"))
+    names = value_of(line, "Wires")
+    assert isinstance(names, tuple), names
+    if not len(x) == len(h) == len(names) == n:
+        what = f"LineSpacing.{spacing.name} has {n} conductors: X, H and the wires need one each"
+        raise unmapped(line, what, "Wires")
+    units = _spacing_units(spacing)
+    return LineGeometry(
+        tuple(_wire(circuit, str(w)) for w in names), tuple(_metres(float(v), units) for v in x),
+        tuple(_metres(float(v), units) for v in h), n_phases, _line_length_km(line), real(line, "rho", 100.0),
+        earth_model_computed(line, circuit), n > n_phases,
+    )  # fmt: skip
+
+
+def _line_mode(line: DssObject) -> str | None:
+    """Which of its forms defines the line: the one set last (Line.pas kills the others)."""
+    return last_set(line, ("LineCode", "Geometry", "Spacing", "Wires", "Switch", *_SEQUENCE, *_MATRICES))
+
+
+def _earth_models_computed(circuit: DssCircuit) -> dict[str, EarthModel]:
+    """The earth model OpenDSS 0.14 computes each line by geometry or spacing under, by the line's
+    lower-case name, in a fresh engine (its active earth model starts as Deri; ``Set EarthModel``
+    sets the default new lines take, not the active one). The lines' Yprims are computed in the
+    circuit's order. A line by geometry makes its own model active, then asks the geometry's
+    constants: the geometry computes them once, under the model of the first line that asks
+    (DataChanged and the frequency unchanged, it does not recompute them for the others). A
+    line by spacing builds a geometry that computes its constants as it loads them, under the
+    model then active (the one of the line computed before it), and makes its own active after."""
+    active = EarthModel.DERI
+    first: dict[str, EarthModel] = {}
+    out: dict[str, EarthModel] = {}
+    for obj in circuit.of_class("Line"):
+        mode = _line_mode(obj) if obj.enabled else None
+        if mode not in ("Geometry", "Spacing", "Wires"):
+            continue
+        own = _earth_model(obj, circuit)
+        if mode == "Geometry":
+            out[obj.name.lower()] = first.setdefault(text(obj, "Geometry").lower(), own)
+        else:
+            out[obj.name.lower()] = active
+        active = own
+    return out
+
+
+# The models above, by circuit (an immutable DssCircuit is not hashable: by id, its identity checked)
+_COMPUTED: dict[int, tuple[DssCircuit, dict[str, EarthModel]]] = {}
+
+
+def earth_model_computed(line: DssObject, circuit: DssCircuit) -> EarthModel:
+    """The earth model OpenDSS computes the line by geometry or spacing under
+    (``_earth_models_computed``); the last circuit's are kept."""
+    held = _COMPUTED.get(id(circuit))
+    if held is None or held[0] is not circuit:
+        _COMPUTED.clear()
+        held = _COMPUTED[id(circuit)] = (circuit, _earth_models_computed(circuit))
+    return held[1][line.name.lower()]
 
 
 def line_model(line: DssObject, circuit: DssCircuit, codes: LineCodes | None = None) -> LineMatrices | LineGeometry:
     """The line's model, its data at the base frequency, in OpenDSS's conductor order
     (``codes``: the linecodes' matrices met so far, filled as they are met)."""
     f_hz = real(line, "BaseFreq", circuit.base_frequency_hz)
-    mode = last_set(line, ("LineCode", "Geometry", "Spacing", "Switch", *_SEQUENCE, *_MATRICES))
+    mode = _line_mode(line)
     if mode == "Switch" and line.props.get("Switch") is True:
         return switch_line_matrices(integer(line, "Phases"), f_hz)
     if mode == "Geometry":
         return _geometry(line, circuit)
-    if mode == "Spacing":
-        raise unmapped(line, "lines by spacing and wires are not mapped yet", "Spacing")
+    if mode in ("Spacing", "Wires"):
+        return _spacing(line, circuit)
     if mode == "LineCode":
         code = circuit.get("LineCode", text(line, "LineCode"))
         return _linecode_matrices(line, code, f_hz, {} if codes is None else codes)
