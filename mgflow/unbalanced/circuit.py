@@ -12,6 +12,7 @@ from __future__ import annotations
 
 from collections.abc import Mapping
 from dataclasses import dataclass, replace
+from functools import cached_property
 
 from mgflow.kinds.base import LoadKind
 from mgflow.phase import Capacitor, LineGeometry, LineMatrices, Reactor, ReactorMatrix, Transformer, Vsource
@@ -107,13 +108,19 @@ class PhaseCircuit:
     regulators: tuple[Regulator, ...] = ()
     notes: tuple[str, ...] = ()
 
+    @cached_property
+    def _transformers(self) -> dict[str, int]:
+        """Each transformer branch's index by its lower-case name without the class."""
+        return {
+            b.name.partition(".")[2].lower(): k for k, b in enumerate(self.branches) if isinstance(b.model, Transformer)
+        }
+
     def transformer(self, name: str) -> tuple[int, Transformer]:
-        """The index and model of the branch ``Transformer.<name>`` (any case)."""
-        wanted = f"transformer.{name.lower()}"
-        for k, b in enumerate(self.branches):
-            if b.name.lower() == wanted and isinstance(b.model, Transformer):
-                return k, b.model
-        raise KeyError(name)
+        """The index and model of the transformer branch ``name`` (any case)."""
+        k = self._transformers[name.lower()]
+        model = self.branches[k].model
+        assert isinstance(model, Transformer)
+        return k, model
 
     def taps(self) -> dict[str, tuple[float, ...]]:
         """Each regulated transformer's present taps, by its lower-case name."""

@@ -14,6 +14,7 @@ from collections.abc import Mapping
 
 from mgflow.dss import DssCircuit, DssObject
 from mgflow.unbalanced import dss_branches as br
+from mgflow.unbalanced.allocation import collector_paused
 from mgflow.unbalanced.build import NetworkSolution, build_network, solve_network
 from mgflow.unbalanced.circuit import Branch, Injection, PhaseCircuit
 from mgflow.unbalanced.dss_lines import LineCodes
@@ -52,6 +53,11 @@ def _capcontrol_notes(circuit: DssCircuit) -> tuple[str, ...]:
 
 def phase_circuit(circuit: DssCircuit) -> PhaseCircuit:
     """The circuit's enabled elements and regulators as typed models."""
+    with collector_paused():
+        return _phase_circuit(circuit)
+
+
+def _phase_circuit(circuit: DssCircuit) -> PhaseCircuit:
     branches: list[Branch] = []
     injections: list[Injection] = []
     codes: LineCodes = {}

@@ -24,6 +24,7 @@ import numpy as np
 from mgflow.errors import ConvergenceError
 from mgflow.phase.transformer import WindingConnection, winding_ends
 from mgflow.phase.transforms import unit_voltage_v
+from mgflow.unbalanced.allocation import collector_paused
 from mgflow.unbalanced.build import GROUND, NetworkSolution, PhaseNetwork, build_network, solve_network, with_taps
 from mgflow.unbalanced.circuit import PhaseCircuit, Regulator
 
@@ -129,6 +130,11 @@ def _act(regs: tuple[Regulator, ...], asked: Mapping[str, float], taps: Taps, qu
 
 def solve_regulated(circuit: PhaseCircuit, max_control_iter: int = 30) -> RegulatedSolution:
     """The power flow with every regulator's static loop run to its end."""
+    with collector_paused():
+        return _solve_regulated(circuit, max_control_iter)
+
+
+def _solve_regulated(circuit: PhaseCircuit, max_control_iter: int) -> RegulatedSolution:
     regs = circuit.regulators
     taps: Taps = circuit.taps()
     queued: dict[str, float] = {}  # regulator -> the time its action is due
