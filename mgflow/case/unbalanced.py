@@ -112,9 +112,16 @@ def _csv_header_row(path: Path, table: str, source: str) -> list[dict[str, Any]]
         header = next(csv.reader(lines), [])
     except (OSError, UnicodeDecodeError):
         return read_csv_table(path, table, source)  # its own message
+    columns = [column.strip() for column in header]
+    for column in columns:
+        nested = next((c for c in columns if c.startswith(column + ".")), None)
+        if nested is not None:
+            raise CaseError(
+                f"{path}: columns {column!r} and {nested!r}: give the value or its parts, not both", source, table
+            )
     row: dict[str, Any] = {}
-    for column in header:
-        *groups, last = column.strip().split(".")
+    for column in columns:
+        *groups, last = column.split(".")
         target = row
         for group in groups:
             target = target.setdefault(group, {})
@@ -147,6 +154,11 @@ def circuit_from_data(data: Mapping[str, Any], source: str) -> PhaseCircuit:
     """The phase circuit of an unbalanced case's data (CSV tables read in)."""
     checked = coerce_case(data, source, schema.UNBALANCED_CASE)
     return _Reader(checked, data, source).circuit()
+
+
+def _delta_ring(phases: str) -> list[str]:
+    """A delta element's units: the pair of two phases, or the ring's three pairs."""
+    return [phases] if len(phases) == 2 else [phases[k] + phases[(k + 1) % 3] for k in range(3)]
 
 
 class _Reader:
@@ -222,28 +234,35 @@ class _Reader:
 
     # --- branches ---------------------------------------------------------------------------
 
-    def _line_model(self, data: Mapping[str, Any], n: int, length_km: float, table: str, row_id: str) -> LineMatrices:
+    def _line_model(
+        self, data: Mapping[str, Any], n: int, length_km: float, table: str, row_id: str, line_id: str
+    ) -> LineMatrices:
+        """The line's matrices from ``data``, the row ``table[row_id]`` (the line's own, or its
+        linecode's: errors name the row holding the data, and the line using it)."""
+        used_by = "" if table == "lines" else f", used by line {line_id!r}"
         earth = EarthReturn(data["rg_ohm_per_km"], data["xg_ohm_per_km"], data["rho_ohm_m"])
         by_matrix = [k for k in _MATRIX_KEYS if data.get(k) is not None]
         by_sequence = [k for k in _SEQUENCE_KEYS if data.get(k) is not None]
         if by_matrix and by_sequence:
-            raise self.error("give phase matrices or sequence data, not both", table, row_id, by_sequence[0])
+            message = f"give phase matrices or sequence data, not both{used_by}"
+            raise self.error(message, table, row_id, by_sequence[0])
         if by_matrix:
             mats = []
             for key in _MATRIX_KEYS:
                 if data.get(key) is None:
                     if key != "c_matrix_nf_per_km":
-                        raise self.error(f"{key} is required beside {by_matrix[0]}", table, row_id, key)
+                        raise self.error(f"{key} is required beside {by_matrix[0]}{used_by}", table, row_id, key)
                     mats.append(np.zeros((n, n)))
                     continue
                 try:
                     mats.append(matrix_from_lower_triangle(data[key], n))
                 except ValueError as exc:
-                    raise self.error(f"{exc} (the line's {n} conductors)", table, row_id, key) from None
+                    raise self.error(f"{exc}: line {line_id!r} has {n} conductor(s)", table, row_id, key) from None
             return LineMatrices(mats[0], mats[1], mats[2], length_km, self.f_hz, earth)
         for key in ("r1_ohm_per_km", "x1_ohm_per_km"):
             if data.get(key) is None:
-                raise self.error("give phase matrices or sequence data (r1, x1 at least)", table, row_id, key)
+                message = f"give phase matrices or sequence data (r1, x1 at least){used_by}"
+                raise self.error(message, table, row_id, key)
         r1, x1 = data["r1_ohm_per_km"], data["x1_ohm_per_km"]
         r0 = r1 if data["r0_ohm_per_km"] is None else data["r0_ohm_per_km"]
         x0 = x1 if data["x0_ohm_per_km"] is None else data["x0_ohm_per_km"]
@@ -294,6 +313,7 @@ class _Reader:
                     "to_phases",
                 )
             data: Mapping[str, Any] = row
+            data_table, data_id = "lines", row_id
             raw = self._raw_row("lines", row_id)
             if row["linecode"] is not None and row["geometry"] is not None:
                 raise self.error("give a linecode or a geometry, not both", "lines", row_id, "geometry")
@@ -308,11 +328,12 @@ class _Reader:
                 if row["linecode"] not in self.linecodes:
                     raise self.error(f"linecode {row['linecode']!r} is not in linecodes", "lines", row_id, "linecode")
                 data = self.linecodes[row["linecode"]]
+                data_table, data_id = "linecodes", row["linecode"]
             model: LineMatrices | LineGeometry
             if row["geometry"] is not None:
                 model = self._geometry(row, len(letters))
             else:
-                model = self._line_model(data, len(letters), row["length_km"], "lines", row_id)
+                model = self._line_model(data, len(letters), row["length_km"], data_table, data_id, row_id)
             ends = (
                 Terminal(row["from"], tuple(CONDUCTOR_OF[x] for x in letters)),
                 Terminal(row["to"], tuple(CONDUCTOR_OF[x] for x in to_letters)),
@@ -441,25 +462,34 @@ class _Reader:
         delta, the ring's pairs (two letters: one), or those its per-phase powers name."""
         phases, neutral, conn = self._wye_or_delta(row, table)
         bus = row["bus"]
+        units = list(phases) if conn == "wye" else _delta_ring(phases)
+        named = self._named_units(row, table, units)
         if conn == "wye":
             star: Node = (bus, CONDUCTOR_OF[neutral] if neutral else EARTH)
             return conn, [(x, (bus, CONDUCTOR_OF[x]), star) for x in phases]
-        ring = [phases] if len(phases) == 2 else [phases[k] + phases[(k + 1) % 3] for k in range(3)]
-        named = {k for key in ("p_kw", "q_kvar") if isinstance(row[key], Mapping) for k in row[key]}
-        pairs = [p for p in ring if p in named] if named else ring
+        pairs = [p for p in units if p in named] if named else units
         return conn, [(p, (bus, CONDUCTOR_OF[p[0]]), (bus, CONDUCTOR_OF[p[1]])) for p in pairs]
 
-    def _unit_powers(self, row: Mapping[str, Any], table: str, key: str, names: Sequence[str]) -> list[float]:
+    def _named_units(self, row: Mapping[str, Any], table: str, units: Sequence[str]) -> set[str]:
+        """The units its per-phase mappings name, each one of ``units`` (all the element can have)."""
+        named: set[str] = set()
+        for key in ("p_kw", "q_kvar"):
+            if not isinstance(row[key], Mapping):
+                continue
+            unknown = sorted(set(row[key]) - set(units))
+            if unknown:
+                message = f"{', '.join(unknown)}: not a unit of this element (its units: {', '.join(units)})"
+                raise self.error(message, table, row["id"], key)
+            named |= set(row[key])
+        return named
+
+    def _unit_powers(self, row: Mapping[str, Any], key: str, names: Sequence[str]) -> list[float]:
         """Each unit's power (W or var) from a total or a per-phase mapping (kW or kvar)."""
         value = row[key]
         if value is None:
             return [0.0] * len(names)
         if not isinstance(value, Mapping):
             return [value * 1000.0 / len(names)] * len(names)
-        unknown = sorted(set(value) - set(names))
-        if unknown:
-            message = f"{', '.join(unknown)}: not a unit of this element (its units: {', '.join(names)})"
-            raise self.error(message, table, row["id"], key)
         return [value.get(name, 0.0) * 1000.0 for name in names]
 
     def _injection(
@@ -467,8 +497,8 @@ class _Reader:
     ) -> Injection:
         conn, units = self._units(row, table)
         names = [u[0] for u in units]
-        p_w = self._unit_powers(row, table, "p_kw", names)
-        q_var = self._unit_powers(row, table, "q_kvar", names)
+        p_w = self._unit_powers(row, "p_kw", names)
+        q_var = self._unit_powers(row, "q_kvar", names)
         pieces = tuple(Piece(f, t, sign * p, sign * q) for (_, f, t), p, q in zip(units, p_w, q_var, strict=True))
         v_base = unit_voltage_v(self._kv(row, table), len(units), conn == "wye")
         return Injection(name, kind, v_base, parameters, pieces)

@@ -1,0 +1,180 @@
+"""Bad inputs a user writes into an unbalanced YAML case or an OpenDSS script: each class is
+refused with a CaseError naming the file, the table (or script line), the row and the key, and
+``mgflow solve`` exits 2 with that message and no traceback (never 70, a bug)."""
+
+from __future__ import annotations
+
+import copy
+from pathlib import Path
+from typing import Any
+
+import pytest
+import yaml
+from click.testing import CliRunner
+
+from mgflow.case.unbalanced import circuit_from_data, read_unbalanced
+from mgflow.cli import main
+from mgflow.errors import CaseError
+
+# A 4-bus LV feeder: a Dyn transformer with a regulator, a four-wire line, single-phase loads
+# on each phase and a delta load across a-b.
+CASE: dict[str, Any] = {
+    "mgflow": 1,
+    "name": "bad-inputs",
+    "base": {"f_hz": 50, "v_kv": 11, "v_bases_kv": [11, 0.4]},
+    "buses": [{"id": "src"}, {"id": "mv"}, {"id": "lv", "phases": "abcn"}, {"id": "lv2", "phases": "abcn"}],
+    "sources": [{"id": "grid", "bus": "src", "kind": "slack", "v_pu": 1.0}],
+    "lines": [
+        {"id": "mvline", "from": "src", "to": "mv", "length_km": 2.0, "r1_ohm_per_km": 0.3, "x1_ohm_per_km": 0.35},
+        {"id": "lvline", "from": "lv", "to": "lv2", "phases": "abcn", "length_km": 0.3, "linecode": "lv4w"},
+    ],
+    "linecodes": [
+        {
+            "id": "lv4w",
+            "r_matrix_ohm_per_km": [[0.32], [0.0, 0.32], [0.0, 0.0, 0.32], [0.0, 0.0, 0.0, 0.32]],
+            "x_matrix_ohm_per_km": [[0.08], [0.02, 0.08], [0.02, 0.02, 0.08], [0.02, 0.02, 0.02, 0.08]],
+        }
+    ],
+    "transformers": [
+        {
+            "id": "tx",
+            "w1": {"bus": "mv", "conn": "delta", "kv": 11, "kva": 400},
+            "w2": {"bus": "lv", "phases": "abcn", "conn": "wye", "kv": 0.4, "kva": 400, "rneut_ohm": 0},
+        }
+    ],
+    "regulators": [{"id": "reg", "transformer": "tx", "winding": 2, "pt_ratio": 1.925}],
+    "loads": [
+        {"id": "la", "bus": "lv2", "phases": "an", "v_kv": 0.231, "p_kw": 40, "q_kvar": 10},
+        {"id": "lb", "bus": "lv2", "phases": "bn", "v_kv": 0.231, "p_kw": 15, "q_kvar": 5},
+        {"id": "lab", "bus": "lv", "phases": "ab", "conn": "delta", "v_kv": 0.4, "p_kw": 20, "q_kvar": 5},
+        {"id": "l3", "bus": "lv2", "phases": "abc", "conn": "delta", "v_kv": 0.4, "p_kw": 9},
+    ],
+}
+
+
+def _case(**rows: dict[str, Any]) -> dict[str, Any]:
+    """The case with the named loads' keys replaced (a key set to None is removed)."""
+    data = copy.deepcopy(CASE)
+    for row in data["loads"]:
+        for key, value in rows.get(row["id"], {}).items():
+            if value is None:
+                row.pop(key, None)
+            else:
+                row[key] = value
+    return data
+
+
+def _solve_exit(path: Path) -> tuple[int, str]:
+    run = CliRunner().invoke(main, ["solve", str(path)])
+    assert "Traceback" not in run.output
+    return run.exit_code, run.output
+
+
+def test_the_base_case_solves() -> None:
+    circuit_from_data(CASE, "base.yaml")  # every case below differs from it by one mistake
+
+
+# --- a CSV table holding a value and its parts (p_kw and p_kw.a) --------------------------------
+
+
+@pytest.mark.parametrize(
+    ("header", "cells", "whole", "part"),
+    [
+        ("id,bus,phases,v_kv,p_kw,p_kw.a", "la,lv2,an,0.231,10,5", "p_kw", "p_kw.a"),
+        ("id,bus,phases,v_kv,p_kw.a,p_kw", "la,lv2,an,0.231,5,10", "p_kw", "p_kw.a"),
+        ("id,bus,phases,v_kv,p_kw,q_kvar.b,q_kvar", "la,lv2,bn,0.231,10,5,", "q_kvar", "q_kvar.b"),
+        ("id,bus,phases,v_kv,p_kw,p_kw.ab.x", "la,lv2,ab,0.4,10,", "p_kw", "p_kw.ab.x"),
+    ],
+)
+def test_a_csv_column_beside_its_parts_is_refused_naming_both(
+    tmp_path: Path, header: str, cells: str, whole: str, part: str
+) -> None:
+    data = copy.deepcopy(CASE)
+    data["loads"] = "loads.csv"
+    (tmp_path / "loads.csv").write_text(f"{header}\n{cells}\n")
+    path = tmp_path / "case.yaml"
+    path.write_text(yaml.safe_dump(data))
+    code, output = _solve_exit(path)
+    assert code == 2, output
+    assert "loads.csv" in output and repr(whole) in output and repr(part) in output
+
+
+# --- a per-phase mapping naming a unit the element does not have --------------------------------
+
+_UNITS = {"la": ["a"], "lb": ["b"], "lab": ["ab"], "l3": ["ab", "bc", "ca"]}
+
+
+@pytest.mark.parametrize(
+    ("load", "key", "mapping"),
+    [
+        ("la", "p_kw", {"a": 30, "d": 5}),  # no such phase
+        ("la", "q_kvar", {"b": 3}),  # a phase of the bus, not of the load
+        ("lb", "p_kw", {"bc": 3}),  # a delta pair on a wye load
+        ("lab", "p_kw", {"a": 20}),  # a wye letter on a delta load: nothing else named
+        ("lab", "q_kvar", {"bc": 5}),  # a pair of the ring, not of this open pair
+        ("l3", "p_kw", {"ab": 3, "ba": 3}),  # a pair in the other order
+        ("l3", "q_kvar", {"n": 1}),
+    ],
+)
+def test_a_per_phase_mapping_naming_a_unit_the_element_lacks_names_its_units(
+    load: str, key: str, mapping: dict[str, float]
+) -> None:
+    data = _case(**{load: {key: mapping}})
+    with pytest.raises(CaseError) as caught:
+        circuit_from_data(data, "case.yaml")
+    error = caught.value
+    assert (error.file, error.table, error.row, error.key) == ("case.yaml", "loads", load, key)
+    unknown = sorted(set(mapping) - set(_UNITS[load]))
+    assert error.message == (f"{', '.join(unknown)}: not a unit of this element (its units: {', '.join(_UNITS[load])})")
+
+
+def test_a_per_phase_mapping_of_a_pq_source_is_checked_the_same_way() -> None:
+    data = copy.deepcopy(CASE)
+    data["sources"].append({"id": "pv", "bus": "lv2", "phases": "abc", "conn": "delta", "kind": "pq",
+                            "v_kv": 0.4, "p_kw": {"ab": 3, "a": 1}})  # fmt: skip
+    with pytest.raises(CaseError) as caught:
+        circuit_from_data(data, "case.yaml")
+    assert (caught.value.table, caught.value.row, caught.value.key) == ("sources", "pv", "p_kw")
+    assert "its units: ab, bc, ca" in caught.value.message
+
+
+# --- a linecode's data wrong for the line using it: the linecode's row is named -----------------
+
+
+@pytest.mark.parametrize(
+    ("change", "key"),
+    [
+        ({"r_matrix_ohm_per_km": [[0.3], [0.0, 0.3], [0.0, 0.0, 0.3]]}, "r_matrix_ohm_per_km"),  # 3x3 on 4 wires
+        ({"x_matrix_ohm_per_km": None}, "x_matrix_ohm_per_km"),  # r without x
+        ({"r1_ohm_per_km": 0.3}, "r1_ohm_per_km"),  # matrices and sequence data
+    ],
+)
+def test_a_linecode_wrong_for_its_line_names_the_linecode_and_the_line(change: dict[str, Any], key: str) -> None:
+    data = copy.deepcopy(CASE)
+    code = data["linecodes"][0]
+    for k, v in change.items():
+        if v is None:
+            code.pop(k)
+        else:
+            code[k] = v
+    with pytest.raises(CaseError) as caught:
+        circuit_from_data(data, "case.yaml")
+    error = caught.value
+    assert (error.table, error.row, error.key) == ("linecodes", "lv4w", key)
+    assert "'lvline'" in error.message
+
+
+def test_a_line_s_own_data_wrong_names_the_line() -> None:
+    data = copy.deepcopy(CASE)
+    data["lines"][0]["x1_ohm_per_km"] = None
+    with pytest.raises(CaseError) as caught:
+        circuit_from_data(data, "case.yaml")
+    assert (caught.value.table, caught.value.row, caught.value.key) == ("lines", "mvline", "x1_ohm_per_km")
+
+
+def test_the_yaml_file_solves_by_the_command(tmp_path: Path) -> None:
+    path = tmp_path / "case.yaml"
+    path.write_text(yaml.safe_dump(CASE))
+    assert read_unbalanced(path).name == "bad-inputs"
+    code, output = _solve_exit(path)
+    assert code == 0, output
