@@ -178,3 +178,54 @@ def test_the_yaml_file_solves_by_the_command(tmp_path: Path) -> None:
     assert read_unbalanced(path).name == "bad-inputs"
     code, output = _solve_exit(path)
     assert code == 0, output
+
+
+# --- OpenDSS scripts: a connection OpenDSS checks only when it builds the circuit ---------------
+
+SCRIPT = """clear
+new circuit.t basekV=12.47 phases=3 bus1=src
+new linecode.lc nphases=3 r1=0.1 x1=0.3 r0=0.3 x0=0.9 units=km
+new line.l1 bus1=src bus2=b2 linecode=lc length=1 units=km
+new transformer.t1 phases=3 windings=2 buses=[b2 b3] conns=[delta wye] kvs=[12.47 0.4] kvas=[500 500] xhl=4
+new load.ld1 bus1=b3.1 phases=1 kV=0.23 kW=50 kvar=10
+new regcontrol.r1 transformer=t1 winding=2 vreg=120 ptratio=2
+solve
+"""
+
+
+@pytest.mark.parametrize(
+    ("old", "new", "line", "table", "row", "key", "says"),
+    [
+        ("windings=2 buses=[b2 b3]", "windings=3 buses=[b2 b3]", 5, "Transformer", "t1", "Bus", "winding 3"),
+        ("buses=[b2 b3] ", "buses=[b2] ", 5, "Transformer", "t1", "Bus", "winding 2"),
+        ("windings=2 buses=[b2 b3] ", "", 5, "Transformer", "t1", "Bus", "winding 1"),
+        ("transformer=t1 winding=2", "transformer=t9 winding=2", 7, "RegControl", "r1", "Transformer", "t9"),
+        ("transformer=t1 winding=2", "winding=2", 7, "RegControl", "r1", "Transformer", "transformer"),
+        ("winding=2 vreg", "winding=3 vreg", 7, "RegControl", "r1", "Winding", "windings 1-2"),
+        ("winding=2 vreg", "winding=0 vreg", 7, "RegControl", "r1", "Winding", "windings 1-2"),
+        ("winding=2 vreg", "winding=2 tapwinding=4 vreg", 7, "RegControl", "r1", "TapWinding", "windings 1-2"),
+    ],
+)
+def test_a_script_s_broken_connection_names_the_object_s_line(
+    tmp_path: Path, old: str, new: str, line: int, table: str, row: str, key: str, says: str
+) -> None:
+    assert old in SCRIPT
+    path = tmp_path / "feeder.dss"
+    path.write_text(SCRIPT.replace(old, new, 1))
+    code, output = _solve_exit(path)
+    assert code == 2, output
+    assert f"{path}:{line}: {table}[{row}].{key}: " in output and says in output
+
+
+def test_the_base_script_solves(tmp_path: Path) -> None:
+    path = tmp_path / "feeder.dss"
+    path.write_text(SCRIPT)
+    code, output = _solve_exit(path)
+    assert code == 0, output
+
+
+def test_a_script_without_a_circuit_is_named_once(tmp_path: Path) -> None:
+    path = tmp_path / "empty.dss"
+    path.write_text("clear\n! nothing here\n")
+    code, output = _solve_exit(path)
+    assert code == 2 and output.count(str(path)) == 1 and "defines no circuit" in output, output

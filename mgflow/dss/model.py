@@ -10,6 +10,7 @@ from pathlib import Path
 from types import MappingProxyType
 
 from mgflow.dss.classes import CLASSES, Value
+from mgflow.errors import CaseError
 
 
 @dataclass(frozen=True)
@@ -74,6 +75,10 @@ class DssObject:
         if "Bus" in self.props:
             buses = self.props["Bus"]
             assert isinstance(buses, tuple)
+            bare = next((k for k, bus in enumerate(buses) if not isinstance(bus, BusSpec)), None)
+            if bare is not None:
+                message = f"winding {bare + 1} of its {len(buses)} has no bus (give one bus a winding: buses=[...])"
+                raise CaseError(message, str(self.defined), self.cls, self.name, "Bus")
             return tuple(b for b in buses if isinstance(b, BusSpec))
         return tuple(b for p in ("Bus1", "Bus2") if isinstance(b := self.props.get(p), BusSpec))
 

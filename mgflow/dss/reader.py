@@ -562,9 +562,25 @@ class _Reader:
         self.copy_from(obj, self.existing(obj.spec, name, obj, "Like"))
 
     # ---- the result ---------------------------------------------------------------------------
+    def check_regcontrols(self) -> None:
+        """A RegControl on a transformer or winding that is not there, named at its own line (as
+        OpenDSS's RegControl refuses it once the script is read)."""
+        for obj in self.objects.values():
+            self.where = obj.where
+            if obj.spec.name == "RegControl":
+                name = obj.get("Transformer")
+                if name is None:
+                    raise self.error("no transformer= given", obj, "Transformer")
+                windings = _int(self.existing(CLASSES["transformer"], str(name), obj, "Transformer").get("Windings"))
+                for key in ("Winding", "TapWinding"):
+                    k = obj.get(key)
+                    if isinstance(k, int) and not 1 <= k <= windings:
+                        raise self.error(f"winding {k}: Transformer.{name} has windings 1-{windings}", obj, key)
+
     def circuit(self) -> DssCircuit:
         if self.circuit_name is None:
-            raise DssError(f"{self.source}: the script defines no circuit", file=str(self.source))
+            raise DssError("the script defines no circuit", file=str(self.source))
+        self.check_regcontrols()
         return DssCircuit(
             name=self.circuit_name,
             source=self.source,
