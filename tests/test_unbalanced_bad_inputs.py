@@ -5,6 +5,8 @@ refused with a CaseError naming the file, the table (or script line), the row an
 from __future__ import annotations
 
 import copy
+import errno
+import os
 from pathlib import Path
 from typing import Any
 
@@ -229,3 +231,24 @@ def test_a_script_without_a_circuit_is_named_once(tmp_path: Path) -> None:
     path.write_text("clear\n! nothing here\n")
     code, output = _solve_exit(path)
     assert code == 2 and output.count(str(path)) == 1 and "defines no circuit" in output, output
+
+
+# --- mgflow convert: a target that cannot be written is exit 6, naming it and what is in the way -
+
+
+@pytest.mark.parametrize(
+    ("target", "blocked_at", "reason"),
+    [
+        ("feeder.dss/case.yaml", "feeder.dss", "a file is there, not a folder"),
+        ("feeder.dss/sub/case.yaml", "feeder.dss/sub", os.strerror(errno.ENOTDIR)),
+    ],
+)
+def test_convert_to_a_place_a_file_blocks_is_exit_6_naming_it(
+    tmp_path: Path, target: str, blocked_at: str, reason: str
+) -> None:
+    script = tmp_path / "feeder.dss"
+    script.write_text(SCRIPT)
+    run = CliRunner().invoke(main, ["convert", str(script), "--to", str(tmp_path / target)])
+    assert run.exit_code == 6, run.output
+    assert f"cannot write {tmp_path / target}: {tmp_path / blocked_at}: {reason}" in run.output
+    assert "Traceback" not in run.output

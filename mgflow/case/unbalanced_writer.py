@@ -380,6 +380,13 @@ def planned_files(circuit: PhaseCircuit, path: str | Path, csv_rows: int = CSV_R
     return [path, *_split(case_data(circuit), path, csv_rows)]
 
 
+def _why(error: OSError, path: Path) -> str:
+    """What stopped the writing, naming the file or folder it happened at where that is another."""
+    reason = "a file is there, not a folder" if isinstance(error, FileExistsError) else error.strerror or str(error)
+    at = error.filename
+    return reason if at is None or Path(at) == path else f"{at}: {reason}"
+
+
 def write_case(circuit: PhaseCircuit, path: str | Path, csv_rows: int = CSV_ROWS) -> list[Path]:
     """Write the circuit as an unbalanced YAML case at ``path``, its tables longer than
     ``csv_rows`` as CSV files beside it; the files written, the YAML file first."""
@@ -395,5 +402,5 @@ def write_case(circuit: PhaseCircuit, path: str | Path, csv_rows: int = CSV_ROWS
             _write_csv(csv_path, rows)
         path.write_text("\n".join(head) + "\n" + text, encoding="utf-8")
     except OSError as error:
-        raise EnvironmentFaultError(f"cannot write {error.filename or path}: {error.strerror or error}") from None
+        raise EnvironmentFaultError(f"cannot write {path}: {_why(error, path)}") from None
     return [path, *to_csv]
