@@ -76,29 +76,37 @@ def test_the_base_case_solves() -> None:
     circuit_from_data(CASE, "base.yaml")  # every case below differs from it by one mistake
 
 
-# --- a CSV table holding a value and its parts (p_kw and p_kw.a) --------------------------------
+# --- a CSV table holding a value and its parts (p_kw and p_kw.a), each row filling one -----------
 
 
 @pytest.mark.parametrize(
-    ("header", "cells", "whole", "part"),
+    "header",
     [
-        ("id,bus,phases,v_kv,p_kw,p_kw.a", "la,lv2,an,0.231,10,5", "p_kw", "p_kw.a"),
-        ("id,bus,phases,v_kv,p_kw.a,p_kw", "la,lv2,an,0.231,5,10", "p_kw", "p_kw.a"),
-        ("id,bus,phases,v_kv,p_kw,q_kvar.b,q_kvar", "la,lv2,bn,0.231,10,5,", "q_kvar", "q_kvar.b"),
-        ("id,bus,phases,v_kv,p_kw,p_kw.ab.x", "la,lv2,ab,0.4,10,", "p_kw", "p_kw.ab.x"),
+        "id,bus,phases,conn,v_kv,p_kw,p_kw.a,p_kw.b,q_kvar,q_kvar.ab",
+        "id,bus,phases,conn,v_kv,p_kw.a,p_kw.b,p_kw,q_kvar.ab,q_kvar",  # the parts first
     ],
 )
-def test_a_csv_column_beside_its_parts_is_refused_naming_both(
-    tmp_path: Path, header: str, cells: str, whole: str, part: str
-) -> None:
+def test_a_csv_table_may_give_some_rows_totals_and_others_parts(tmp_path: Path, header: str) -> None:
+    rows = {  # the column -> cell of each load; the same loads as YAML rows are the reference
+        "la": {"id": "la", "bus": "lv2", "phases": "abn", "conn": "wye", "v_kv": 0.4, "p_kw.a": 30, "p_kw.b": 12},
+        "lab": {"id": "lab", "bus": "lv", "phases": "ab", "conn": "delta", "v_kv": 0.4, "p_kw": 20, "q_kvar.ab": 5},
+        "l3": {"id": "l3", "bus": "lv2", "phases": "abc", "conn": "delta", "v_kv": 0.4, "p_kw": 9, "q_kvar": 3},
+    }
+    columns = header.split(",")
+    lines = [header] + [",".join(str(r.get(c, "")) for c in columns) for r in rows.values()]
+    (tmp_path / "loads.csv").write_text("\n".join(lines) + "\n")
     data = copy.deepcopy(CASE)
     data["loads"] = "loads.csv"
-    (tmp_path / "loads.csv").write_text(f"{header}\n{cells}\n")
-    path = tmp_path / "case.yaml"
-    path.write_text(yaml.safe_dump(data))
-    code, output = _solve_exit(path)
-    assert code == 2, output
-    assert "loads.csv" in output and repr(whole) in output and repr(part) in output
+    (tmp_path / "csv.yaml").write_text(yaml.safe_dump(data))
+    data["loads"] = [
+        {"id": "la", "bus": "lv2", "phases": "abn", "v_kv": 0.4, "p_kw": {"a": 30, "b": 12}},
+        {"id": "lab", "bus": "lv", "phases": "ab", "conn": "delta", "v_kv": 0.4, "p_kw": 20, "q_kvar": {"ab": 5}},
+        {"id": "l3", "bus": "lv2", "phases": "abc", "conn": "delta", "v_kv": 0.4, "p_kw": 9, "q_kvar": 3},
+    ]
+    (tmp_path / "rows.yaml").write_text(yaml.safe_dump(data))
+    assert read_unbalanced(tmp_path / "csv.yaml").injections == read_unbalanced(tmp_path / "rows.yaml").injections
+    code, output = _solve_exit(tmp_path / "csv.yaml")
+    assert code == 0, output
 
 
 # --- a per-phase mapping naming a unit the element does not have --------------------------------

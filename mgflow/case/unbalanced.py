@@ -112,19 +112,16 @@ def _csv_header_row(path: Path, table: str, source: str) -> list[dict[str, Any]]
         header = next(csv.reader(lines), [])
     except (OSError, UnicodeDecodeError):
         return read_csv_table(path, table, source)  # its own message
-    columns = [column.strip() for column in header]
-    for column in columns:
-        nested = next((c for c in columns if c.startswith(column + ".")), None)
-        if nested is not None:
-            raise CaseError(
-                f"{path}: columns {column!r} and {nested!r}: give the value or its parts, not both", source, table
-            )
     row: dict[str, Any] = {}
-    for column in columns:
+    # A value and its parts may both be columns (p_kw and p_kw.a: each row fills one of them);
+    # the parts are what marks the table unbalanced, so they win here.
+    for column in sorted((c.strip() for c in header), key=lambda c: c.count(".")):
         *groups, last = column.split(".")
         target = row
         for group in groups:
-            target = target.setdefault(group, {})
+            if not isinstance(target.get(group), dict):
+                target[group] = {}
+            target = target[group]
         target[last] = ""
     return [row]
 
