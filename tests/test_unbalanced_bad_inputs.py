@@ -260,3 +260,43 @@ def test_convert_to_a_place_a_file_blocks_is_exit_6_naming_it(
     assert run.exit_code == 6, run.output
     assert f"cannot write {tmp_path / target}: {tmp_path / blocked_at}: {reason}" in run.output
     assert "Traceback" not in run.output
+
+
+@pytest.mark.parametrize(
+    ("old", "new", "line", "element", "key"),
+    [
+        ("kvas=[500 500]", "kvas=[500 500", 5, "Transformer[t1]", "kVAs"),  # bracket left open
+        ("kvs=[12.47 0.4]", 'kvs="12.47 0.4', 5, "Transformer[t1]", "kVs"),  # quote left open
+        ("kvs=[12.47 0.4]", "kvs=(12.47 0.4", 5, "Transformer[t1]", "kVs"),
+        ("r1=0.1 x1=0.3 r0", "r1=0.1 x1=0.3 rmatrix=[0.1 | 0.01 0.1 | 0.01 0.01 0.1 r0", 3, "LineCode[lc]", "RMatrix"),
+    ],
+)
+def test_a_bracket_or_quote_left_open_is_said(
+    tmp_path: Path, old: str, new: str, line: int, element: str, key: str
+) -> None:
+    assert old in SCRIPT
+    path = tmp_path / "feeder.dss"
+    path.write_text(SCRIPT.replace(old, new, 1))
+    code, output = _solve_exit(path)
+    assert code == 2, output
+    assert f"{path}:{line}: {element}.{key}: " in output and "a bracket or quote left open?" in output
+
+
+@pytest.mark.parametrize(
+    ("old", "new", "line", "element"),
+    [
+        ("phases=3 bus1=src", "phases=0 bus1=src", 2, "Vsource[source]"),
+        ("linecode=lc length=1", "linecode=lc phases=-1 length=1", 4, "Line[l1]"),
+        ("phases=3 windings=2", "phases=0 windings=2", 5, "Transformer[t1]"),
+        ("bus1=b3.1 phases=1", "bus1=b3.1 phases=0", 6, "Load[ld1]"),
+    ],
+)
+def test_an_element_of_no_phases_is_refused_at_its_line(
+    tmp_path: Path, old: str, new: str, line: int, element: str
+) -> None:
+    assert old in SCRIPT
+    path = tmp_path / "feeder.dss"
+    path.write_text(SCRIPT.replace(old, new, 1))
+    code, output = _solve_exit(path)
+    assert code == 2, output
+    assert f"{path}:{line}: {element}.Phases: " in output and "at least one" in output

@@ -431,7 +431,7 @@ class _Reader:
             try:
                 self.set_property(obj, prop, tok)
             except tk.TokenError as exc:
-                raise self.error(f"{exc} (a {obj.spec.kinds[prop]} value)", obj, prop) from exc
+                raise self.error(_value_error(exc, tok, obj.spec.kinds[prop]), obj, prop) from exc
 
     def set_property(self, obj: _Obj, prop: str, tok: tk.Token) -> None:
         spec = obj.spec
@@ -532,6 +532,8 @@ class _Reader:
 
     def after_set(self, obj: _Obj, prop: str, value: Value) -> None:
         name = obj.spec.name
+        if prop == "Phases" and isinstance(value, int) and value < 1:
+            raise self.error(f"{value} phases: an element has at least one", obj, prop)
         if prop == "Bus1" and name in ("Capacitor", "Reactor", "Vsource") and not obj.bus2_given:
             # OpenDSS: the second terminal defaults to the first's bus, every conductor grounded.
             assert isinstance(value, BusSpec)
@@ -600,6 +602,21 @@ class _Reader:
 _CIRCUIT = DssClass("Circuit", (), {})
 # The library classes a Line or Transformer property names an object of.
 _LIBRARY = {"LineCode": CLASSES["linecode"], "Geometry": CLASSES["linegeometry"], "XfmrCode": CLASSES["xfmrcode"]}
+
+
+# The array kinds of property (classes.py names the kinds), in a message's words.
+_ARRAY_WORDS = {"reals": "numbers", "strs": "names", "buses": "buses", "conns": "connections", "matrix": "a matrix"}
+
+
+def _value_error(exc: tk.TokenError, tok: tk.Token, kind: str) -> str:
+    """A value's error, saying where the value swallowed the properties after it (a bracket or
+    quote left open: OpenDSS reads on to its close)."""
+    message = str(exc)
+    if kind in _ARRAY_WORDS:
+        message += f" in {'an array of ' if kind != 'matrix' else ''}{_ARRAY_WORDS[kind]}"
+    if "=" in tok.text:
+        message += f" (the value {tok.text!r} runs on over the next property: a bracket or quote left open?)"
+    return message
 
 
 def _int(value: Value) -> int:
