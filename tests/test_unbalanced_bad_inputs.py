@@ -190,6 +190,48 @@ def test_the_yaml_file_solves_by_the_command(tmp_path: Path) -> None:
     assert code == 0, output
 
 
+# --- a line with no series impedance (it would be a division by zero, exit 70) ------------------
+
+_ZERO_4X4 = [[0.0], [0.0, 0.0], [0.0, 0.0, 0.0], [0.0, 0.0, 0.0, 0.0]]
+
+
+@pytest.mark.parametrize(
+    ("line", "change", "key"),
+    [
+        ("lvline", {"length_km": 0}, "length_km"),  # by a linecode
+        ("mvline", {"length_km": 0}, "length_km"),  # by sequence data
+        ("mvline", {"r1_ohm_per_km": 0, "x1_ohm_per_km": 0}, "r1_ohm_per_km"),
+        ("lvline", {"linecode": None, "r_matrix_ohm_per_km": _ZERO_4X4, "x_matrix_ohm_per_km": _ZERO_4X4},
+         "r_matrix_ohm_per_km"),
+    ],
+)  # fmt: skip
+def test_a_line_without_series_impedance_is_refused(
+    tmp_path: Path, line: str, change: dict[str, Any], key: str
+) -> None:
+    data = copy.deepcopy(CASE)
+    row = next(r for r in data["lines"] if r["id"] == line)
+    for k, v in change.items():
+        if v is None:
+            row.pop(k)
+        else:
+            row[k] = v
+    with pytest.raises(CaseError) as caught:
+        circuit_from_data(data, "case.yaml")
+    assert (caught.value.table, caught.value.row, caught.value.key) == ("lines", line, key)
+    assert "singular" in caught.value.message
+    path = tmp_path / "case.yaml"
+    path.write_text(yaml.safe_dump(data))
+    assert _solve_exit(path)[0] == 2
+
+
+def test_a_linecode_of_zero_impedance_is_refused_at_the_line_using_it() -> None:
+    data = copy.deepcopy(CASE)
+    data["linecodes"][0].update(r_matrix_ohm_per_km=_ZERO_4X4, x_matrix_ohm_per_km=_ZERO_4X4)
+    with pytest.raises(CaseError) as caught:
+        circuit_from_data(data, "case.yaml")
+    assert (caught.value.table, caught.value.row, caught.value.key) == ("lines", "lvline", "linecode")
+
+
 # --- OpenDSS scripts: a connection OpenDSS checks only when it builds the circuit ---------------
 
 SCRIPT = """clear

@@ -40,6 +40,8 @@ from mgflow.phase import (
     Winding,
     WindingConnection,
     WireData,
+    geometry_line_yprim,
+    line_yprim,
     matrix_from_lower_triangle,
     sequence_line_matrices,
 )
@@ -331,12 +333,27 @@ class _Reader:
                 model = self._geometry(row, len(letters))
             else:
                 model = self._line_model(data, len(letters), row["length_km"], data_table, data_id, row_id)
+            self._check_series_impedance(model, row)
             ends = (
                 Terminal(row["from"], tuple(CONDUCTOR_OF[x] for x in letters)),
                 Terminal(row["to"], tuple(CONDUCTOR_OF[x] for x in to_letters)),
             )
             out.append(Branch(f"Line.{row_id}", model, ends, row["length_km"]))
         return out
+
+    def _check_series_impedance(self, model: LineMatrices | LineGeometry, row: Mapping[str, Any]) -> None:
+        """A line's series impedance matrix must be invertible at f*: a zero length or zero r and
+        x leave none (OpenDSS puts a tiny conductance in and reports its error 183)."""
+        try:
+            if isinstance(model, LineGeometry):
+                geometry_line_yprim(model, self.f_hz)
+            else:
+                line_yprim(model, self.f_hz)
+        except np.linalg.LinAlgError:
+            given = ("linecode", "geometry", *_MATRIX_KEYS, *_SEQUENCE_KEYS)
+            key = "length_km" if model.length_km == 0.0 else next(k for k in given if row.get(k) is not None)
+            message = f"its series impedance is singular at {self.f_hz:g} Hz (a zero length, or zero r and x)"
+            raise self.error(message, "lines", row["id"], key) from None
 
     def _winding(self, row: Mapping[str, Any], k: int, n: int) -> tuple[Winding, Terminal]:
         w = row[f"w{k}"]
