@@ -232,6 +232,65 @@ def test_a_linecode_of_zero_impedance_is_refused_at_the_line_using_it() -> None:
     assert (caught.value.table, caught.value.row, caught.value.key) == ("lines", "lvline", "linecode")
 
 
+# --- conductors of a geometry at one place (a division by zero, exit 70) ------------------------
+
+_GEOMETRY = {
+    "wires": [{"id": "w", "gmr_m": 0.005, "radius_m": 0.008, "rac_ohm_per_km": 0.3}],
+    "line_geometries": [{"id": "g", "wires": ["w"] * 4, "x_m": [-1.0, 0.0, 1.0, 0.0], "h_m": [8.0, 8.0, 8.0, 7.0]}],
+}
+
+
+@pytest.mark.parametrize(("i", "j"), [(1, 2), (2, 4), (1, 4), (3, 4)])
+def test_two_conductors_of_a_geometry_at_one_place_are_named(tmp_path: Path, i: int, j: int) -> None:
+    data = copy.deepcopy(CASE) | copy.deepcopy(_GEOMETRY)
+    line = data["lines"][1]
+    line.pop("linecode")
+    line["geometry"] = "g"
+    circuit_from_data(data, "case.yaml")  # the geometry as given solves
+    g = data["line_geometries"][0]
+    g["x_m"][j - 1], g["h_m"][j - 1] = g["x_m"][i - 1], g["h_m"][i - 1]
+    with pytest.raises(CaseError) as caught:
+        circuit_from_data(data, "case.yaml")
+    assert (caught.value.table, caught.value.row, caught.value.key) == ("line_geometries", "g", "x_m")
+    assert caught.value.message.startswith(f"conductors {i} and {j} are at the same place")
+    path = tmp_path / "case.yaml"
+    path.write_text(yaml.safe_dump(data))
+    assert _solve_exit(path)[0] == 2
+
+
+# --- a source's key of the other kind (a slack's p_kw was silently unused) ----------------------
+
+_SLACK_ONLY = {"v_pu": 1.0, "angle_deg": 0.0, "mvasc3_mva": 100, "mvasc1_mva": 100, "x1_r1": 4, "x0_r0": 3,
+               "isc3_a": 1000, "isc1_a": 1000, "r1_ohm": 0.1, "x1_ohm": 0.3, "r0_ohm": 0.1, "x0_ohm": 0.3,
+               "r2_ohm": 0.1, "x2_ohm": 0.3}  # fmt: skip
+_PQ_ONLY = {"conn": "wye", "p_kw": 3, "q_kvar": 1, "model": "constant", "vminpu": 0.9, "vmaxpu": 1.1}
+
+
+@pytest.mark.parametrize(
+    ("kind", "key", "value"),
+    [("slack", k, v) for k, v in _PQ_ONLY.items()] + [("pq", k, v) for k, v in _SLACK_ONLY.items()],
+)
+def test_a_source_key_of_the_other_kind_is_refused(kind: str, key: str, value: Any) -> None:
+    data = copy.deepcopy(CASE)
+    if kind == "pq":
+        data["sources"].append({"id": "s", "bus": "lv2", "phases": "abcn", "kind": "pq", "v_kv": 0.4, "p_kw": 3})
+    else:
+        data["sources"][0]["id"] = "s"
+    data["sources"][-1 if kind == "pq" else 0][key] = value
+    with pytest.raises(CaseError) as caught:
+        circuit_from_data(data, "case.yaml")
+    assert (caught.value.table, caught.value.row, caught.value.key) == ("sources", "s", key)
+    assert f"not a {kind}'s" in caught.value.message
+
+
+def test_a_regulator_s_tap_range_upside_down_is_refused() -> None:
+    data = copy.deepcopy(CASE)
+    data["regulators"][0].update(min_tap_pu=1.1, max_tap_pu=0.9)
+    with pytest.raises(CaseError) as caught:
+        circuit_from_data(data, "case.yaml")
+    assert (caught.value.table, caught.value.row, caught.value.key) == ("regulators", "reg", "min_tap_pu")
+
+
 # --- OpenDSS scripts: a connection OpenDSS checks only when it builds the circuit ---------------
 
 SCRIPT = """clear

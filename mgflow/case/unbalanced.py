@@ -61,6 +61,17 @@ _SEQUENCE_KEYS = ("r1_ohm_per_km", "x1_ohm_per_km", "r0_ohm_per_km", "x0_ohm_per
 _EARTH_KEYS = ("rg_ohm_per_km", "xg_ohm_per_km", "rho_ohm_m")
 
 
+def _keys_of_kind(kind: str) -> frozenset[str]:
+    """The sources' keys of one kind, as the schema says them ("slack: ...", "pq: ..." docs)."""
+    keys = schema.UNBALANCED_CASE.child("sources").keys
+    own = (k.name for k in keys if k.doc.startswith((f"{kind}:", f"{kind},")))
+    return frozenset(own) - {"kind"}
+
+
+# Each kind's own keys (a key of neither is every source's: id, bus, phases, kind, v_kv).
+_KIND_KEYS: Mapping[str, frozenset[str]] = {kind: _keys_of_kind(kind) for kind in ("slack", "pq")}
+
+
 def _new_keys(table: str) -> frozenset[str]:
     """The keys of an unbalanced table that its balanced namesake lacks."""
     return frozenset(k.name for k in schema.UNBALANCED_CASE.child(table).keys) - {
@@ -284,6 +295,14 @@ class _Reader:
         missing = [w for w in g["wires"] if w not in self.wires]
         if missing:
             raise self.error(f"wire {missing[0]!r} is not in wires", "line_geometries", g["id"], "wires")
+        places = list(zip(g["x_m"], g["h_m"], strict=False))
+        same = next(((i, j) for j in range(len(places)) for i in range(j) if places[i] == places[j]), None)
+        if same is not None:
+            i, j = same
+            message = (
+                f"conductors {i + 1} and {j + 1} are at the same place (x {places[i][0]:g} m, h {places[i][1]:g} m)"
+            )
+            raise self.error(message, "line_geometries", g["id"], "x_m")
         n_phases = len(g["wires"]) if g["n_phases"] is None else int(g["n_phases"])
         try:
             model = LineGeometry(
@@ -555,6 +574,9 @@ class _Reader:
             for key, k in (("winding", winding), ("tap_winding", tap_winding)):
                 if not 0 <= k < len(t.windings):
                     raise self.error(f"the transformer has {len(t.windings)} windings", "regulators", row["id"], key)
+            if row["min_tap_pu"] > row["max_tap_pu"]:
+                message = f"min_tap_pu {row['min_tap_pu']:g} is above max_tap_pu {row['max_tap_pu']:g}"
+                raise self.error(message, "regulators", row["id"], "min_tap_pu")
             pt = row["pt_phase"]
             regulator = Regulator(
                 row["id"], row["transformer"].lower(), winding, tap_winding, row["vreg_v"], row["band_v"],
@@ -565,8 +587,20 @@ class _Reader:
             out.append(regulator)
         return out
 
+    def _check_kind_keys(self, row: Mapping[str, Any]) -> None:
+        """A source row gives only its kind's keys (a slack's p_kw would be silently unused)."""
+        raw = self._raw_row("sources", row["id"])
+        other = "slack" if row["kind"] == "pq" else "pq"
+        foreign = next((k for k in sorted(_KIND_KEYS[other]) if raw.get(k) is not None), None)
+        if foreign is not None:
+            raise self.error(
+                f"{foreign} is a {other} source's key, not a {row['kind']}'s", "sources", row["id"], foreign
+            )
+
     def circuit(self) -> PhaseCircuit:
         sources = self._rows("sources")
+        for row in sources:
+            self._check_kind_keys(row)
         slacks = [self._slack(row) for row in sources if row["kind"] == "slack"]
         if not slacks:
             raise self.error("an unbalanced case needs a slack source", "sources", None, "kind")
