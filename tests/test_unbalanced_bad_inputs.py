@@ -401,3 +401,12 @@ def test_an_element_of_no_phases_is_refused_at_its_line(
     code, output = _solve_exit(path)
     assert code == 2, output
     assert f"{path}:{line}: {element}.Phases: " in output and "at least one" in output
+
+
+def test_a_case_whose_slack_was_turned_pq_says_it_needs_a_slack() -> None:
+    data = copy.deepcopy(CASE)
+    data["sources"][0].update(kind="pq", mvasc3_mva=100)  # the slack's keys stay: the kind is the mistake
+    with pytest.raises(CaseError) as caught:
+        circuit_from_data(data, "case.yaml")
+    assert (caught.value.table, caught.value.key) == ("sources", "kind")
+    assert caught.value.message == "an unbalanced case needs a slack source"

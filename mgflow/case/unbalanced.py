@@ -599,11 +599,11 @@ class _Reader:
 
     def circuit(self) -> PhaseCircuit:
         sources = self._rows("sources")
+        if not any(row["kind"] == "slack" for row in sources):
+            raise self.error("an unbalanced case needs a slack source", "sources", None, "kind")
         for row in sources:
             self._check_kind_keys(row)
         slacks = [self._slack(row) for row in sources if row["kind"] == "slack"]
-        if not slacks:
-            raise self.error("an unbalanced case needs a slack source", "sources", None, "kind")
         transformers = self._transformers()
         branches = (*slacks, *self._lines(), *transformers, *self._capacitors(), *self._reactors())
         injections = (*self._loads(), *(self._pq(row) for row in sources if row["kind"] == "pq"))
