@@ -40,6 +40,8 @@ from mgflow.phase import (
     Winding,
     WindingConnection,
     WireData,
+    geometry_line_yprim,
+    line_yprim,
     matrix_from_lower_triangle,
     sequence_line_matrices,
 )
@@ -57,6 +59,17 @@ _SHARED_TABLES = ("buses", "lines", "loads", "sources")
 _MATRIX_KEYS = ("r_matrix_ohm_per_km", "x_matrix_ohm_per_km", "c_matrix_nf_per_km")
 _SEQUENCE_KEYS = ("r1_ohm_per_km", "x1_ohm_per_km", "r0_ohm_per_km", "x0_ohm_per_km", "c1_nf_per_km", "c0_nf_per_km")
 _EARTH_KEYS = ("rg_ohm_per_km", "xg_ohm_per_km", "rho_ohm_m")
+
+
+def _keys_of_kind(kind: str) -> frozenset[str]:
+    """The sources' keys of one kind, as the schema says them ("slack: ...", "pq: ..." docs)."""
+    keys = schema.UNBALANCED_CASE.child("sources").keys
+    own = (k.name for k in keys if k.doc.startswith((f"{kind}:", f"{kind},")))
+    return frozenset(own) - {"kind"}
+
+
+# Each kind's own keys (a key of neither is every source's: id, bus, phases, kind, v_kv).
+_KIND_KEYS: Mapping[str, frozenset[str]] = {kind: _keys_of_kind(kind) for kind in ("slack", "pq")}
 
 
 def _new_keys(table: str) -> frozenset[str]:
@@ -113,11 +126,15 @@ def _csv_header_row(path: Path, table: str, source: str) -> list[dict[str, Any]]
     except (OSError, UnicodeDecodeError):
         return read_csv_table(path, table, source)  # its own message
     row: dict[str, Any] = {}
-    for column in header:
-        *groups, last = column.strip().split(".")
+    # A value and its parts may both be columns (p_kw and p_kw.a: each row fills one of them);
+    # the parts are what marks the table unbalanced, so they win here.
+    for column in sorted((c.strip() for c in header), key=lambda c: c.count(".")):
+        *groups, last = column.split(".")
         target = row
         for group in groups:
-            target = target.setdefault(group, {})
+            if not isinstance(target.get(group), dict):
+                target[group] = {}
+            target = target[group]
         target[last] = ""
     return [row]
 
@@ -147,6 +164,11 @@ def circuit_from_data(data: Mapping[str, Any], source: str) -> PhaseCircuit:
     """The phase circuit of an unbalanced case's data (CSV tables read in)."""
     checked = coerce_case(data, source, schema.UNBALANCED_CASE)
     return _Reader(checked, data, source).circuit()
+
+
+def _delta_ring(phases: str) -> list[str]:
+    """A delta element's units: the pair of two phases, or the ring's three pairs."""
+    return [phases] if len(phases) == 2 else [phases[k] + phases[(k + 1) % 3] for k in range(3)]
 
 
 class _Reader:
@@ -222,28 +244,35 @@ class _Reader:
 
     # --- branches ---------------------------------------------------------------------------
 
-    def _line_model(self, data: Mapping[str, Any], n: int, length_km: float, table: str, row_id: str) -> LineMatrices:
+    def _line_model(
+        self, data: Mapping[str, Any], n: int, length_km: float, table: str, row_id: str, line_id: str
+    ) -> LineMatrices:
+        """The line's matrices from ``data``, the row ``table[row_id]`` (the line's own, or its
+        linecode's: errors name the row holding the data, and the line using it)."""
+        used_by = "" if table == "lines" else f", used by line {line_id!r}"
         earth = EarthReturn(data["rg_ohm_per_km"], data["xg_ohm_per_km"], data["rho_ohm_m"])
         by_matrix = [k for k in _MATRIX_KEYS if data.get(k) is not None]
         by_sequence = [k for k in _SEQUENCE_KEYS if data.get(k) is not None]
         if by_matrix and by_sequence:
-            raise self.error("give phase matrices or sequence data, not both", table, row_id, by_sequence[0])
+            message = f"give phase matrices or sequence data, not both{used_by}"
+            raise self.error(message, table, row_id, by_sequence[0])
         if by_matrix:
             mats = []
             for key in _MATRIX_KEYS:
                 if data.get(key) is None:
                     if key != "c_matrix_nf_per_km":
-                        raise self.error(f"{key} is required beside {by_matrix[0]}", table, row_id, key)
+                        raise self.error(f"{key} is required beside {by_matrix[0]}{used_by}", table, row_id, key)
                     mats.append(np.zeros((n, n)))
                     continue
                 try:
                     mats.append(matrix_from_lower_triangle(data[key], n))
                 except ValueError as exc:
-                    raise self.error(f"{exc} (the line's {n} conductors)", table, row_id, key) from None
+                    raise self.error(f"{exc}: line {line_id!r} has {n} conductor(s)", table, row_id, key) from None
             return LineMatrices(mats[0], mats[1], mats[2], length_km, self.f_hz, earth)
         for key in ("r1_ohm_per_km", "x1_ohm_per_km"):
             if data.get(key) is None:
-                raise self.error("give phase matrices or sequence data (r1, x1 at least)", table, row_id, key)
+                message = f"give phase matrices or sequence data (r1, x1 at least){used_by}"
+                raise self.error(message, table, row_id, key)
         r1, x1 = data["r1_ohm_per_km"], data["x1_ohm_per_km"]
         r0 = r1 if data["r0_ohm_per_km"] is None else data["r0_ohm_per_km"]
         x0 = x1 if data["x0_ohm_per_km"] is None else data["x0_ohm_per_km"]
@@ -266,6 +295,14 @@ class _Reader:
         missing = [w for w in g["wires"] if w not in self.wires]
         if missing:
             raise self.error(f"wire {missing[0]!r} is not in wires", "line_geometries", g["id"], "wires")
+        places = list(zip(g["x_m"], g["h_m"], strict=False))
+        same = next(((i, j) for j in range(len(places)) for i in range(j) if places[i] == places[j]), None)
+        if same is not None:
+            i, j = same
+            message = (
+                f"conductors {i + 1} and {j + 1} are at the same place (x {places[i][0]:g} m, h {places[i][1]:g} m)"
+            )
+            raise self.error(message, "line_geometries", g["id"], "x_m")
         n_phases = len(g["wires"]) if g["n_phases"] is None else int(g["n_phases"])
         try:
             model = LineGeometry(
@@ -294,6 +331,7 @@ class _Reader:
                     "to_phases",
                 )
             data: Mapping[str, Any] = row
+            data_table, data_id = "lines", row_id
             raw = self._raw_row("lines", row_id)
             if row["linecode"] is not None and row["geometry"] is not None:
                 raise self.error("give a linecode or a geometry, not both", "lines", row_id, "geometry")
@@ -308,17 +346,33 @@ class _Reader:
                 if row["linecode"] not in self.linecodes:
                     raise self.error(f"linecode {row['linecode']!r} is not in linecodes", "lines", row_id, "linecode")
                 data = self.linecodes[row["linecode"]]
+                data_table, data_id = "linecodes", row["linecode"]
             model: LineMatrices | LineGeometry
             if row["geometry"] is not None:
                 model = self._geometry(row, len(letters))
             else:
-                model = self._line_model(data, len(letters), row["length_km"], "lines", row_id)
+                model = self._line_model(data, len(letters), row["length_km"], data_table, data_id, row_id)
+            self._check_series_impedance(model, row)
             ends = (
                 Terminal(row["from"], tuple(CONDUCTOR_OF[x] for x in letters)),
                 Terminal(row["to"], tuple(CONDUCTOR_OF[x] for x in to_letters)),
             )
             out.append(Branch(f"Line.{row_id}", model, ends, row["length_km"]))
         return out
+
+    def _check_series_impedance(self, model: LineMatrices | LineGeometry, row: Mapping[str, Any]) -> None:
+        """A line's series impedance matrix must be invertible at f*: a zero length or zero r and
+        x leave none (OpenDSS puts a tiny conductance in and reports its error 183)."""
+        try:
+            if isinstance(model, LineGeometry):
+                geometry_line_yprim(model, self.f_hz)
+            else:
+                line_yprim(model, self.f_hz)
+        except np.linalg.LinAlgError:
+            given = ("linecode", "geometry", *_MATRIX_KEYS, *_SEQUENCE_KEYS)
+            key = "length_km" if model.length_km == 0.0 else next(k for k in given if row.get(k) is not None)
+            message = f"its series impedance is singular at {self.f_hz:g} Hz (a zero length, or zero r and x)"
+            raise self.error(message, "lines", row["id"], key) from None
 
     def _winding(self, row: Mapping[str, Any], k: int, n: int) -> tuple[Winding, Terminal]:
         w = row[f"w{k}"]
@@ -441,25 +495,34 @@ class _Reader:
         delta, the ring's pairs (two letters: one), or those its per-phase powers name."""
         phases, neutral, conn = self._wye_or_delta(row, table)
         bus = row["bus"]
+        units = list(phases) if conn == "wye" else _delta_ring(phases)
+        named = self._named_units(row, table, units)
         if conn == "wye":
             star: Node = (bus, CONDUCTOR_OF[neutral] if neutral else EARTH)
             return conn, [(x, (bus, CONDUCTOR_OF[x]), star) for x in phases]
-        ring = [phases] if len(phases) == 2 else [phases[k] + phases[(k + 1) % 3] for k in range(3)]
-        named = {k for key in ("p_kw", "q_kvar") if isinstance(row[key], Mapping) for k in row[key]}
-        pairs = [p for p in ring if p in named] if named else ring
+        pairs = [p for p in units if p in named] if named else units
         return conn, [(p, (bus, CONDUCTOR_OF[p[0]]), (bus, CONDUCTOR_OF[p[1]])) for p in pairs]
 
-    def _unit_powers(self, row: Mapping[str, Any], table: str, key: str, names: Sequence[str]) -> list[float]:
+    def _named_units(self, row: Mapping[str, Any], table: str, units: Sequence[str]) -> set[str]:
+        """The units its per-phase mappings name, each one of ``units`` (all the element can have)."""
+        named: set[str] = set()
+        for key in ("p_kw", "q_kvar"):
+            if not isinstance(row[key], Mapping):
+                continue
+            unknown = sorted(set(row[key]) - set(units))
+            if unknown:
+                message = f"{', '.join(unknown)}: not a unit of this element (its units: {', '.join(units)})"
+                raise self.error(message, table, row["id"], key)
+            named |= set(row[key])
+        return named
+
+    def _unit_powers(self, row: Mapping[str, Any], key: str, names: Sequence[str]) -> list[float]:
         """Each unit's power (W or var) from a total or a per-phase mapping (kW or kvar)."""
         value = row[key]
         if value is None:
             return [0.0] * len(names)
         if not isinstance(value, Mapping):
             return [value * 1000.0 / len(names)] * len(names)
-        unknown = sorted(set(value) - set(names))
-        if unknown:
-            message = f"{', '.join(unknown)}: not a unit of this element (its units: {', '.join(names)})"
-            raise self.error(message, table, row["id"], key)
         return [value.get(name, 0.0) * 1000.0 for name in names]
 
     def _injection(
@@ -467,8 +530,8 @@ class _Reader:
     ) -> Injection:
         conn, units = self._units(row, table)
         names = [u[0] for u in units]
-        p_w = self._unit_powers(row, table, "p_kw", names)
-        q_var = self._unit_powers(row, table, "q_kvar", names)
+        p_w = self._unit_powers(row, "p_kw", names)
+        q_var = self._unit_powers(row, "q_kvar", names)
         pieces = tuple(Piece(f, t, sign * p, sign * q) for (_, f, t), p, q in zip(units, p_w, q_var, strict=True))
         v_base = unit_voltage_v(self._kv(row, table), len(units), conn == "wye")
         return Injection(name, kind, v_base, parameters, pieces)
@@ -511,6 +574,9 @@ class _Reader:
             for key, k in (("winding", winding), ("tap_winding", tap_winding)):
                 if not 0 <= k < len(t.windings):
                     raise self.error(f"the transformer has {len(t.windings)} windings", "regulators", row["id"], key)
+            if row["min_tap_pu"] > row["max_tap_pu"]:
+                message = f"min_tap_pu {row['min_tap_pu']:g} is above max_tap_pu {row['max_tap_pu']:g}"
+                raise self.error(message, "regulators", row["id"], "min_tap_pu")
             pt = row["pt_phase"]
             regulator = Regulator(
                 row["id"], row["transformer"].lower(), winding, tap_winding, row["vreg_v"], row["band_v"],
@@ -521,11 +587,23 @@ class _Reader:
             out.append(regulator)
         return out
 
+    def _check_kind_keys(self, row: Mapping[str, Any]) -> None:
+        """A source row gives only its kind's keys (a slack's p_kw would be silently unused)."""
+        raw = self._raw_row("sources", row["id"])
+        other = "slack" if row["kind"] == "pq" else "pq"
+        foreign = next((k for k in sorted(_KIND_KEYS[other]) if raw.get(k) is not None), None)
+        if foreign is not None:
+            raise self.error(
+                f"{foreign} is a {other} source's key, not a {row['kind']}'s", "sources", row["id"], foreign
+            )
+
     def circuit(self) -> PhaseCircuit:
         sources = self._rows("sources")
-        slacks = [self._slack(row) for row in sources if row["kind"] == "slack"]
-        if not slacks:
+        if not any(row["kind"] == "slack" for row in sources):
             raise self.error("an unbalanced case needs a slack source", "sources", None, "kind")
+        for row in sources:
+            self._check_kind_keys(row)
+        slacks = [self._slack(row) for row in sources if row["kind"] == "slack"]
         transformers = self._transformers()
         branches = (*slacks, *self._lines(), *transformers, *self._capacitors(), *self._reactors())
         injections = (*self._loads(), *(self._pq(row) for row in sources if row["kind"] == "pq"))

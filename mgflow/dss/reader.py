@@ -431,7 +431,7 @@ class _Reader:
             try:
                 self.set_property(obj, prop, tok)
             except tk.TokenError as exc:
-                raise self.error(f"{exc} (a {obj.spec.kinds[prop]} value)", obj, prop) from exc
+                raise self.error(_value_error(exc, tok, obj.spec.kinds[prop]), obj, prop) from exc
 
     def set_property(self, obj: _Obj, prop: str, tok: tk.Token) -> None:
         spec = obj.spec
@@ -533,6 +533,8 @@ class _Reader:
 
     def after_set(self, obj: _Obj, prop: str, value: Value) -> None:
         name = obj.spec.name
+        if prop == "Phases" and isinstance(value, int) and value < 1:
+            raise self.error(f"{value} phases: an element has at least one", obj, prop)
         if prop == "Bus1" and name in ("Capacitor", "Reactor", "Vsource") and not obj.bus2_given:
             # OpenDSS: the second terminal defaults to the first's bus, every conductor grounded.
             assert isinstance(value, BusSpec)
@@ -563,9 +565,25 @@ class _Reader:
         self.copy_from(obj, self.existing(obj.spec, name, obj, "Like"))
 
     # ---- the result ---------------------------------------------------------------------------
+    def check_regcontrols(self) -> None:
+        """A RegControl on a transformer or winding that is not there, named at its own line (as
+        OpenDSS's RegControl refuses it once the script is read)."""
+        for obj in self.objects.values():
+            self.where = obj.where
+            if obj.spec.name == "RegControl":
+                name = obj.get("Transformer")
+                if name is None:
+                    raise self.error("no transformer= given", obj, "Transformer")
+                windings = _int(self.existing(CLASSES["transformer"], str(name), obj, "Transformer").get("Windings"))
+                for key in ("Winding", "TapWinding"):
+                    k = obj.get(key)
+                    if isinstance(k, int) and not 1 <= k <= windings:
+                        raise self.error(f"winding {k}: Transformer.{name} has windings 1-{windings}", obj, key)
+
     def circuit(self) -> DssCircuit:
         if self.circuit_name is None:
-            raise DssError(f"{self.source}: the script defines no circuit", file=str(self.source))
+            raise DssError("the script defines no circuit", file=str(self.source))
+        self.check_regcontrols()
         return DssCircuit(
             name=self.circuit_name,
             source=self.source,
@@ -585,6 +603,21 @@ class _Reader:
 _CIRCUIT = DssClass("Circuit", (), {})
 # The library classes a Line or Transformer property names an object of.
 _LIBRARY = {"LineCode": CLASSES["linecode"], "Geometry": CLASSES["linegeometry"], "XfmrCode": CLASSES["xfmrcode"]}
+
+
+# The array kinds of property (classes.py names the kinds), in a message's words.
+_ARRAY_WORDS = {"reals": "numbers", "strs": "names", "buses": "buses", "conns": "connections", "matrix": "a matrix"}
+
+
+def _value_error(exc: tk.TokenError, tok: tk.Token, kind: str) -> str:
+    """A value's error, saying where the value swallowed the properties after it (a bracket or
+    quote left open: OpenDSS reads on to its close)."""
+    message = str(exc)
+    if kind in _ARRAY_WORDS:
+        message += f" in {'an array of ' if kind != 'matrix' else ''}{_ARRAY_WORDS[kind]}"
+    if "=" in tok.text:
+        message += f" (the value {tok.text!r} runs on over the next property: a bracket or quote left open?)"
+    return message
 
 
 def _int(value: Value) -> int:
