@@ -16,7 +16,9 @@ from click.testing import CliRunner
 
 from mgflow.case.unbalanced import circuit_from_data, read_unbalanced
 from mgflow.cli import main
+from mgflow.dss import read_dss
 from mgflow.errors import CaseError
+from mgflow.unbalanced.from_dss import solve_dss
 
 # A 4-bus LV feeder: a Dyn transformer with a regulator, a four-wire line, single-phase loads
 # on each phase and a delta load across a-b.
@@ -410,3 +412,44 @@ def test_a_case_whose_slack_was_turned_pq_says_it_needs_a_slack() -> None:
         circuit_from_data(data, "case.yaml")
     assert (caught.value.table, caught.value.key) == ("sources", "kind")
     assert caught.value.message == "an unbalanced case needs a slack source"
+
+
+_POSITIVE_HEAD = "clear\nnew circuit.c basekv=12.47 pu=1.0\n"
+
+
+@pytest.mark.parametrize(
+    ("lines", "cls", "name", "key"),
+    [
+        ("new line.l1 bus1=sourcebus bus2=b2 length=0\nnew load.ld bus1=b2 kv=12.47 kw=10\n", "Line", "l1", "Length"),
+        ("new line.l1 bus1=sourcebus bus2=b2 length=-1\nnew load.ld bus1=b2 kv=12.47 kw=10\n", "Line", "l1", "Length"),
+        ("new line.l1 bus1=sourcebus bus2=b2\nnew load.ld bus1=b2 kv=0 kw=10\n", "Load", "ld", "kV"),
+        ("new line.l1 bus1=sourcebus bus2=b2\nnew load.ld bus1=b2 kv=-0.23 kw=10\n", "Load", "ld", "kV"),
+        ("new line.l1 bus1=sourcebus bus2=b2\nnew generator.g bus1=b2 kv=0 kw=10\n", "Generator", "g", "kV"),
+        ("new transformer.t buses=[sourcebus b2] kvs=[12.47 0] kvas=[500 500]\n", "Transformer", "t", "kV"),
+        ("new transformer.t buses=[sourcebus b2] kvs=[12.47 0.48] kvas=[500 -5]\n", "Transformer", "t", "kVA"),
+        ("new capacitor.c1 bus1=sourcebus kvar=100 kv=0\n", "Capacitor", "c1", "kV"),
+        ("new reactor.r1 bus1=sourcebus kvar=100 kv=-1\n", "Reactor", "r1", "kV"),
+    ],
+)
+def test_a_zero_or_negative_rating_or_length_is_named(
+    lines: str, cls: str, name: str, key: str, tmp_path: Path
+) -> None:
+    """A kV, kVA or length the element's law divides by or scales with, at zero or below, is a
+    CaseError naming the object's line, class, name and property (exit 2): OpenDSS reads it,
+    and the phase network met a division by zero, a singular line or a negative impedance."""
+    path = tmp_path / "rating.dss"
+    path.write_text(_POSITIVE_HEAD + lines + "solve\n")
+    line_no = next(k for k, text in enumerate(path.read_text().splitlines(), 1) if f".{name} " in text)
+    with pytest.raises(CaseError) as caught:
+        solve_dss(read_dss(path))
+    error = caught.value
+    assert (error.file, error.table, error.row, error.key) == (f"{path}:{line_no}", cls, name, key)
+    assert "must be positive" in str(error)
+
+
+def test_a_basekv_of_zero_is_named(tmp_path: Path) -> None:
+    path = tmp_path / "base.dss"
+    path.write_text("clear\nnew circuit.c basekv=0 pu=1.0\nnew load.ld bus1=sourcebus kv=12.47 kw=10\nsolve\n")
+    with pytest.raises(CaseError) as caught:
+        solve_dss(read_dss(path))
+    assert (caught.value.table, caught.value.key) == ("Vsource", "BasekV")

@@ -33,6 +33,7 @@ from mgflow.unbalanced.dss_values import (
     bus_of,
     integer,
     last_set,
+    positive,
     real,
     reals,
     terminal,
@@ -62,7 +63,8 @@ def _vsource(obj: DssObject, circuit: DssCircuit) -> Vsource:
         z0 = complex(real(obj, "R0", 1.9), real(obj, "X0", 5.7))
     isc = z_form in ("Isc3", "Isc1")
     return Vsource(
-        basekv=real(obj, "BasekV"), pu=real(obj, "pu"), angle_deg=real(obj, "Angle"), n_phases=integer(obj, "Phases"),
+        basekv=positive(obj, "BasekV"), pu=real(obj, "pu"), angle_deg=real(obj, "Angle"),
+        n_phases=integer(obj, "Phases"),
         mvasc3=real(obj, "MVASC3"), mvasc1=real(obj, "MVASC1"), x1r1=real(obj, "X1R1", 4.0),
         x0r0=real(obj, "X0R0", 3.0),
         isc3_a=real(obj, "Isc3", 10000.0) if isc else None, isc1_a=real(obj, "Isc1", 10540.0) if isc else None,
@@ -95,8 +97,10 @@ def _winding(obj: DssObject, k: int, tap: float | None) -> Winding:
     pct_r = float(per("%R"))  # type: ignore[arg-type]
     if k < 2 and last_set(obj, ("%R", "%Rs", "%LoadLoss")) == "%LoadLoss":
         pct_r = real(obj, "%LoadLoss") / 2.0  # Transformer.pas: %loadloss splits over windings 1 and 2
+    kv = positive(obj, "kV", float(per("kV")), f"winding {k + 1}'s kV")  # type: ignore[arg-type]
+    kva = positive(obj, "kVA", float(per("kVA")), f"winding {k + 1}'s kVA")  # type: ignore[arg-type]
     return Winding(
-        WindingConnection(str(per("Conn"))), float(per("kV")), float(per("kVA")), pct_r,  # type: ignore[arg-type]
+        WindingConnection(str(per("Conn"))), kv, kva, pct_r,
         float(per("Tap")) if tap is None else tap, None if rneut < 0.0 else rneut, float(per("XNeut")),  # type: ignore[arg-type]
     )  # fmt: skip
 
@@ -201,7 +205,7 @@ def _capacitor_steps(obj: DssObject, circuit: DssCircuit) -> list[Capacitor | Ca
             raise unmapped(obj, "a capacitor by CMatrix with R, XL, Harm or conn=delta", key or "Conn")
         c_matrix = np.array(value_of(obj, "CMatrix"), dtype=float)
         return [CapacitorMatrix(c_matrix, f_hz) for state in data.states if state == 1.0]
-    kv = real(obj, "kV")
+    kv = positive(obj, "kV")
     steps = [
         Capacitor(data.kvar[0], kv, n, conn, c_uf=data.cuf[k] if data.spec == 2 else None, base_frequency_hz=f_hz)
         for k in range(len(data.states))
@@ -271,7 +275,7 @@ def reactor_model(obj: DssObject, circuit: DssCircuit) -> Reactor | ReactorMatri
         return ReactorMatrix.from_sequence(z1, _pair(obj, "Z0") or z1, _pair(obj, "Z2"), n, f_hz)
     z = _reactor_z_ohm(obj, f_hz)
     return Reactor(
-        real(obj, "kvar"), real(obj, "kV"), n, conn, z.real, z.imag if spec == 2 else None,
+        real(obj, "kvar"), positive(obj, "kV"), n, conn, z.real, z.imag if spec == 2 else None,
         real(obj, "Rp") if "Rp" in obj.props else None, f_hz,
     )  # fmt: skip
 
@@ -283,6 +287,7 @@ def reactor_branch(obj: DssObject, circuit: DssCircuit) -> Branch:
 
 
 def line_branch(obj: DssObject, circuit: DssCircuit, codes: LineCodes | None = None) -> Branch:
+    positive(obj, "Length")  # its impedance scales with it: zero is a short, negative no line
     model = line_model(obj, circuit, codes)
     n = model.n_conductors
     # a line by geometry or spacing has as many phases as its terminals have conductors

@@ -26,6 +26,7 @@ from mgflow.unbalanced.dss_values import (
     conductors,
     integer,
     last_set,
+    positive,
     real,
     reals,
     text,
@@ -147,7 +148,7 @@ def load_injection(obj: DssObject, circuit: DssCircuit) -> Injection:
     q_mult = 1.0 if model in _FIXED_Q_MODELS else mult
     p_w, q_var = kw * 1000.0 * mult / n, kvar * 1000.0 * q_mult / n
     pieces = tuple(Piece(f, t, p_w, q_var) for f, t in _unit_ends(obj, n, conn))
-    v_base = unit_voltage_v(real(obj, "kV"), n, conn)
+    v_base = unit_voltage_v(positive(obj, "kV"), n, conn)
     return Injection(obj.full_name, kind, v_base, _load_parameters(obj, kind), pieces, str(obj.defined))
 
 
@@ -162,7 +163,7 @@ def _grid_feeding(obj: DssObject, kw: float, kvar: float) -> Injection:
     """A model-1 Generator or PVSystem injecting (kw, kvar), shared evenly by its phases, by
     the generator's band law (vminpu 0.90, vmaxpu 1.10 by default)."""
     n, conn = integer(obj, "Phases"), text(obj, "Conn", "wye")
-    v_base = unit_voltage_v(real(obj, "kV"), n, conn)
+    v_base = unit_voltage_v(positive(obj, "kV"), n, conn)
     band = (real(obj, "VMinpu", 0.90), real(obj, "VMaxpu", 1.10))
     pieces = tuple(Piece(f, t, -kw * 1000.0 / n, -kvar * 1000.0 / n) for f, t in _unit_ends(obj, n, conn))
     return Injection(obj.full_name, GENERATOR_PQ, v_base, band, pieces, str(obj.defined))

@@ -65,6 +65,16 @@ def real(obj: DssObject, prop: str, default: float | None = None) -> float:
     return float(value)
 
 
+def positive(obj: DssObject, prop: str, value: float | None = None, what: str = "") -> float:
+    """A rating or length that the element's law divides by or scales with (a kV, kVA, basekV,
+    a line's length): ``value`` (the property's own by default) if above zero, else the
+    CaseError naming it. OpenDSS reads zero and negative ones and divides by them."""
+    found = real(obj, prop) if value is None else value
+    if not found > 0.0:
+        raise unmapped(obj, f"{what or prop} = {found:g}: it must be positive", prop)
+    return found
+
+
 def integer(obj: DssObject, prop: str) -> int:
     value = value_of(obj, prop)
     assert isinstance(value, int), (obj.full_name, prop, value)
