@@ -453,3 +453,22 @@ def test_a_basekv_of_zero_is_named(tmp_path: Path) -> None:
     with pytest.raises(CaseError) as caught:
         solve_dss(read_dss(path))
     assert (caught.value.table, caught.value.key) == ("Vsource", "BasekV")
+
+
+@pytest.mark.parametrize(
+    "placed",
+    [
+        "new linegeometry.g nconds=3 nphases=3 cond=1 wire=w x=0 h=9 cond=2 wire=w x=0 h=9 cond=3 wire=w x=1 h=9\n"
+        "new line.l1 bus1=sourcebus bus2=b2 geometry=g length=1 units=km\n",
+        "new linespacing.s nconds=3 nphases=3 x=[0 1 1] h=[9 9 9] units=m\n"
+        "new line.l1 bus1=sourcebus bus2=b2 spacing=s wires=[w w w] length=1 units=km\n",
+    ],
+)
+def test_two_conductors_of_a_script_s_geometry_at_one_place_are_named(placed: str, tmp_path: Path) -> None:
+    path = tmp_path / "placed.dss"
+    wire = "new wiredata.w gmr=0.01 radius=0.02 rac=0.3 runits=km gmrunits=m radunits=m\n"
+    path.write_text(_POSITIVE_HEAD + wire + placed + "new load.ld bus1=b2 kv=12.47 kw=10\nsolve\n")
+    with pytest.raises(CaseError) as caught:
+        solve_dss(read_dss(path))
+    assert (caught.value.table, caught.value.row) == ("Line", "l1")
+    assert "are at the same place" in str(caught.value)

@@ -79,8 +79,23 @@ def read_csv_table(path: Path, table: str, case_source: str) -> list[dict[str, A
                 continue
             target = row
             *groups, last = column.split(".")
-            for group in groups:
+            for depth, group in enumerate(groups):
                 target = target.setdefault(group, {})
+                if not isinstance(target, dict):
+                    whole = ".".join(groups[: depth + 1])
+                    raise CaseError(
+                        f"{path} line {number}: columns {whole!r} and {column!r} both fill {whole} (give one)",
+                        case_source,
+                        table,
+                        key=column,
+                    )
+            if isinstance(target.get(last), dict):
+                raise CaseError(
+                    f"{path} line {number}: columns {column!r} and {column}.* both fill {column} (give one)",
+                    case_source,
+                    table,
+                    key=column,
+                )
             target[last] = cell.strip()
         result.append(row)
     return result

@@ -873,7 +873,8 @@ UNBALANCED_SOURCES = Key(
         Key("vmaxpu", NUMBER, "pq, opendss_generator: upper edge of its band (default 1.10)", "p.u.",
             sign=POSITIVE),
     ),
-    rules=("Exactly one slack source. The impedance form of a slack is Z (r1_ohm/x1_ohm given), else Isc "
+    rules=("At least one slack source (several are several Vsources, as OpenDSS allows). The impedance form "
+           "of a slack is Z (r1_ohm/x1_ohm given), else Isc "
            "(isc3_a or isc1_a given), else MVAsc, as OpenDSS resolves them.",),
 )  # fmt: skip
 

@@ -191,10 +191,22 @@ def _geometry(line: DssObject, circuit: DssCircuit) -> LineGeometry:
     x = tuple(_metres(float(v), str(u)) for v, u in zip(value_of(g, "X"), units, strict=True))  # type: ignore[call-overload]
     h = tuple(_metres(float(v), str(u)) for v, u in zip(value_of(g, "H"), units, strict=True))  # type: ignore[call-overload]
     wires = tuple(_wire(circuit, str(w)) for w in value_of(g, "Wire"))  # type: ignore[attr-defined]
+    _refuse_coincident(line, g, x, h)
     return LineGeometry(
         wires, x, h, integer(g, "NPhases"), _line_length_km(line), real(line, "rho", 100.0),
         earth_model_computed(line, circuit), bool(g.props.get("Reduce", False)),
     )  # fmt: skip
+
+
+def _refuse_coincident(line: DssObject, placed: DssObject, x_m: tuple[float, ...], h_m: tuple[float, ...]) -> None:
+    """Two conductors at one place have no distance between them: their mutual term is the
+    log of zero (OpenDSS reads it and divides by zero)."""
+    places = list(zip(x_m, h_m, strict=True))
+    same = next(((i, j) for j in range(len(places)) for i in range(j) if places[i] == places[j]), None)
+    if same is not None:
+        i, j = same
+        where = f"{placed.full_name} ({placed.defined})"
+        raise unmapped(line, f"conductors {i + 1} and {j + 1} of {where} are at the same place", "X")
 
 
 def _spacing_units(spacing: DssObject) -> str:
@@ -222,6 +234,9 @@ def _spacing(line: DssObject, circuit: DssCircuit) -> LineGeometry:
         what = f"LineSpacing.{spacing.name} has {n} conductors: X, H and the wires need one each"
         raise unmapped(line, what, "Wires")
     units = _spacing_units(spacing)
+    _refuse_coincident(
+        line, spacing, tuple(_metres(float(v), units) for v in x), tuple(_metres(float(v), units) for v in h)
+    )
     return LineGeometry(
         tuple(_wire(circuit, str(w)) for w in names), tuple(_metres(float(v), units) for v in x),
         tuple(_metres(float(v), units) for v in h), n_phases, _line_length_km(line), real(line, "rho", 100.0),
