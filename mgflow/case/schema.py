@@ -620,6 +620,16 @@ UNBALANCED_BUSES = Key(
     keys=(
         Key("id", STRING, "unique id among the buses", default=REQUIRED),
         Key("phases", STRING, "its conductors: a subset of a b c n (n an explicit neutral, four-wire)", default="abc"),
+        Key(
+            "ground",
+            GROUP,
+            "the impedance from its neutral n to earth (a grounding resistor or reactor; without it the "
+            "neutral is earthed only through what the elements connect)",
+            keys=(
+                Key("r_ohm", NUMBER, "resistance", "ohm", 0.0, NONNEGATIVE),
+                Key("x_ohm", NUMBER, "reactance at f_hz (it follows the frequency)", "ohm", 0.0, NONNEGATIVE),
+            ),
+        ),
     ),
 )
 

@@ -465,6 +465,29 @@ class _Reader:
             out.append(Branch(f"Reactor.{row['id']}", r, ends))
         return out
 
+    def _grounds(self) -> list[Branch]:
+        """Each ``buses[].ground``: R + jX from the bus's neutral to earth, the reactance
+        following the frequency (a one-phase reactor between n and the earth)."""
+        out = []
+        for row in self._rows("buses"):
+            ground = row.get("ground")
+            if ground is None:
+                continue
+            if "n" not in row["phases"]:
+                raise self.error("a ground is the neutral's: the bus's phases need n", "buses", row["id"], "ground")
+            if ground["r_ohm"] == 0.0 and ground["x_ohm"] == 0.0:
+                raise self.error(
+                    "a ground of zero impedance: a solidly earthed neutral is no explicit n (leave n out of "
+                    "the bus's phases) or r_ohm/x_ohm above zero",
+                    "buses",
+                    row["id"],
+                    "ground",
+                )
+            model = Reactor(0.0, 1.0, 1, ShuntConnection.WYE, ground["r_ohm"], ground["x_ohm"], None, self.f_hz)
+            ends = (Terminal(row["id"], (CONDUCTOR_OF["n"],)), Terminal(row["id"], (EARTH,)))
+            out.append(Branch(f"Ground.{row['id']}", model, ends, defined=f"{self.source}: buses[{row['id']}].ground"))
+        return out
+
     def _slack(self, row: Mapping[str, Any]) -> Branch:
         bus_phases = self._bus(row["bus"], "sources", row["id"], "bus")
         letters = self._letters(row, "sources", "bus", "phases", row["phases"] or bus_phases.replace("n", ""))
@@ -605,7 +628,7 @@ class _Reader:
             self._check_kind_keys(row)
         slacks = [self._slack(row) for row in sources if row["kind"] == "slack"]
         transformers = self._transformers()
-        branches = (*slacks, *self._lines(), *transformers, *self._capacitors(), *self._reactors())
+        branches = (*slacks, *self._lines(), *transformers, *self._capacitors(), *self._reactors(), *self._grounds())
         injections = (*self._loads(), *(self._pq(row) for row in sources if row["kind"] == "pq"))
         by_name = {b.name.partition(".")[2].lower(): b.model for b in transformers}
         regulators = self._regulators({k: m for k, m in by_name.items() if isinstance(m, Transformer)})

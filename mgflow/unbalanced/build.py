@@ -213,12 +213,19 @@ def _shown(names: list[str], most: int = 10) -> str:
 
 
 def _refuse_unreached(eq: PhaseEquations, nodes: Nodes, circuit: PhaseCircuit) -> None:
-    """Nodes that no element joins to a source have no voltage (their admittance is singular,
-    or they are de-energised): named with the elements on them, instead of a Newton that
-    meets NaN."""
-    _, component = connected_components(abs(eq.y), directed=False)
-    fed = np.unique(component[np.abs(eq.i_source_a) > 0])
-    unreached = [nodes.names[k] for k in np.flatnonzero(~np.isin(component, fed))]
+    """Parts of the network that no element (branch or load) joins to a source have no voltage
+    for their loads, or none at all where nothing joins them to earth either (their admittance
+    is singular): named with the elements on them, instead of a Newton that meets NaN. A part
+    with no source and no load but a shunt to earth (a capacitor behind an open switch's
+    unconnected conductor) is de-energised: it solves to zero, as OpenDSS's does."""
+    n = eq.y.shape[0]
+    loads = abs(_rated_admittance(eq.loads, n))
+    _, component = connected_components(abs(eq.y) + loads, directed=False)
+    fed = np.isin(component, component[np.abs(eq.i_source_a) > 0])
+    loaded = np.isin(component, component[np.asarray(loads.sum(axis=1)).ravel() > 0])
+    row_sum = np.abs(np.asarray(eq.y.sum(axis=1)).ravel())
+    earthed = np.isin(component, component[row_sum > 1e-9 * np.asarray(abs(eq.y).sum(axis=1)).ravel()])
+    unreached = [nodes.names[k] for k in np.flatnonzero(~fed & (loaded | ~earthed))]
     if unreached:
         buses = sorted({name.rsplit(".", 1)[0] for name in unreached})
         what = (
