@@ -119,6 +119,7 @@ class PhaseNetwork:
     v_start: np.ndarray
     v_base_v: np.ndarray
     f_hz: float
+    y_rated: sp.csr_array  # the loads' admittances at their rated voltages (the start's), taps apart
 
     @property
     def notes(self) -> tuple[str, ...]:
@@ -172,9 +173,9 @@ def _rated_admittance(groups: Sequence[LoadGroup], n_node: int) -> sp.csr_array:
     return sp.csr_array((values[keep], (rows[keep], cols[keep])), shape=(n_node, n_node))
 
 
-def _no_load_start(eq: PhaseEquations) -> np.ndarray:
+def _no_load_start(eq: PhaseEquations, y_rated: sp.csr_array) -> np.ndarray:
     """The voltages with each load its admittance at its rated voltage: OpenDSS's first guess."""
-    y = (eq.y + _rated_admittance(eq.loads, eq.y.shape[0])).tocsc()
+    y = (eq.y + y_rated).tocsc()
     return np.asarray(spla.spsolve(y, eq.i_source_a), dtype=complex)
 
 
@@ -212,14 +213,13 @@ def _shown(names: list[str], most: int = 10) -> str:
     return ", ".join(names[:most]) + (f" and {len(names) - most} more" if len(names) > most else "")
 
 
-def _refuse_unreached(eq: PhaseEquations, nodes: Nodes, circuit: PhaseCircuit) -> None:
+def _refuse_unreached(eq: PhaseEquations, y_rated: sp.csr_array, nodes: Nodes, circuit: PhaseCircuit) -> None:
     """Parts of the network that no element (branch or load) joins to a source have no voltage
     for their loads, or none at all where nothing joins them to earth either (their admittance
     is singular): named with the elements on them, instead of a Newton that meets NaN. A part
     with no source and no load but a shunt to earth (a capacitor behind an open switch's
     unconnected conductor) is de-energised: it solves to zero, as OpenDSS's does."""
-    n = eq.y.shape[0]
-    loads = abs(_rated_admittance(eq.loads, n))
+    loads = abs(y_rated)
     _, component = connected_components(abs(eq.y) + loads, directed=False)
     fed = np.isin(component, component[np.abs(eq.i_source_a) > 0])
     loaded = np.isin(component, component[np.asarray(loads.sum(axis=1)).ravel() > 0])
@@ -244,10 +244,11 @@ def build_network(circuit: PhaseCircuit, f_hz: float | None = None) -> PhaseNetw
     groups = _load_groups(circuit.injections, nodes)
     n = len(nodes.names)
     eq = equations(stamps, groups, n, np.ones(n), S_BASE_VA)
-    _refuse_unreached(eq, nodes, circuit)
-    v_start = _no_load_start(eq)
+    y_rated = _rated_admittance(groups, n)
+    _refuse_unreached(eq, y_rated, nodes, circuit)
+    v_start = _no_load_start(eq, y_rated)
     v_base = _bus_bases_v(circuit.voltage_bases_kv, nodes, v_start)
-    return PhaseNetwork(circuit, nodes, stamps, replace(eq, v_base_v=v_base), v_start, v_base, f)
+    return PhaseNetwork(circuit, nodes, stamps, replace(eq, v_base_v=v_base), v_start, v_base, f, y_rated)
 
 
 def with_taps(network: PhaseNetwork, taps: Taps) -> PhaseNetwork:
@@ -268,7 +269,8 @@ def with_taps(network: PhaseNetwork, taps: Taps) -> PhaseNetwork:
         new.append(stamps[k])
     n = len(network.nodes.names)
     eq = replace(network.equations, y=network.equations.y + admittance(new, n) - admittance(old, n))
-    return replace(network, circuit=circuit, stamps=tuple(stamps), equations=eq, v_start=_no_load_start(eq))
+    start = _no_load_start(eq, network.y_rated)
+    return replace(network, circuit=circuit, stamps=tuple(stamps), equations=eq, v_start=start)
 
 
 def round_off_floor_pu(eq: PhaseEquations, v: np.ndarray) -> float:
