@@ -52,9 +52,10 @@ def _working_directory_kept():
 # The tests that take longest from an empty cache (seconds per test, measured on 2 workers; most
 # of it their period maps' compiles), by node id prefix, with the case whose map they compile.
 LONG: tuple[tuple[str, float, str], ...] = (
-    # in the VM (OPT_BY_MAP): 116 and 61 s compiled at -O0; now their serial CPU-s
-    ("tests/test_scan.py::test_resonance_3dg_the_switched_orbit", 20.0, "resonance_3dg"),
-    ("tests/test_pss.py::test_the_thesis_resonance_case", 15.0, "resonance_3dg"),
+    # in the VM (OPT_BY_MAP): one solve of resonance_3dg a run (resonance_orbit), 36 CPU-s
+    # serially from an empty cache (68 when each test solved it)
+    ("tests/test_scan.py::test_resonance_3dg_the_switched_orbit", 18.0, "resonance_3dg"),
+    ("tests/test_pss.py::test_the_thesis_resonance_case", 18.0, "resonance_3dg"),
     ("tests/test_pss.py::test_a_droop_island_from_far", 58.0, "droop_3dg"),
     ("tests/test_pss.py::test_numbering_the_units_otherwise", 27.0, "droop_3dg"),
     # compiled at -O0: seven solves on one map (79 CPU-s serially from an empty cache; 87 in the VM)
@@ -180,6 +181,18 @@ def _groups(items: list[pytest.Item]) -> dict[str, list[pytest.Item]]:
         key = root(item.nodeid)
         groups.setdefault(key.removeprefix("map:") if key.startswith("map:") else key, []).append(item)
     return groups
+
+
+@pytest.fixture(scope="session")
+def resonance_orbit():
+    """The thesis's Case I (resonance_3dg) switched orbit from its power flow, with its largest
+    Floquet multiplier: one solve a run for the tests that read it (test_pss's exit 5 and
+    test_scan's harmonics; about 40 CPU-s each in the VM, its 67 products Phi v of Newton's
+    GMRES the most of it). They are dealt to one worker by LONG's map label."""
+    import mgflow
+
+    case = mgflow.load_case(CASES / "resonance_3dg.yaml")
+    return case, mgflow.pss(case, floquet_count=1)
 
 
 @pytest.fixture(params=SHIPPED)

@@ -501,14 +501,26 @@ def test_a_5_percent_perturbation_decays_as_the_floquet_multipliers_say(switched
     assert np.linalg.norm(end) < 0.02 * np.linalg.norm(deviations[0])
 
 
-def test_the_thesis_resonance_case_is_stable_averaged_and_unstable_switched() -> None:
+def test_the_thesis_resonance_case_is_stable_averaged_and_unstable_switched(
+    resonance_orbit, monkeypatch: pytest.MonkeyPatch
+) -> None:
     """Thesis ch. 1, Case I (Fig. 1.13): the fundamental-frequency model is stable, the
-    switched one at m_f = 39 is not."""
-    case = mgflow.load_case(CASES / "resonance_3dg.yaml")
+    switched one at m_f = 39 is not. The command reads the file and reports the orbit with
+    its exit code; the orbit it reports is the run's one solve of the case (conftest's
+    resonance_orbit, the largest multiplier among those it computes), not a second."""
+    case, orbit = resonance_orbit
     assert operating_point_modes(build_model(case)).max_real_part < 0.0
-    run = CliRunner().invoke(main, ["pss", str(CASES / "resonance_3dg.yaml"), "--json"])
-    assert run.exit_code == 5, run.output
-    data = json.loads(run.stdout)
+    asked: list[mgflow.Case] = []
+
+    def solved(read: mgflow.Case, **options: Any) -> PssResult:
+        asked.append(read)
+        return orbit
+
+    monkeypatch.setattr(run, "pss", solved)
+    command = CliRunner().invoke(main, ["pss", str(CASES / "resonance_3dg.yaml"), "--json"])
+    assert [c.to_dict() for c in asked] == [case.to_dict()]  # the command's case is the file's
+    assert command.exit_code == 5, command.output
+    data = json.loads(command.stdout)
     assert data["converged"] and data["floquet"]["max_abs"] > 1.0
     assert data["mismatch_history"][-1] < 1e-10
 

@@ -215,14 +215,16 @@ def test_transfer_impedances_are_reciprocal_and_written(tmp_path):
     assert bad.exit_code == 2 and "FROM:TO" in bad.output
 
 
-def test_resonance_3dg_the_switched_orbit_shows_the_harmonics_the_scan_predicts_near_its_resonance():
+def test_resonance_3dg_the_switched_orbit_shows_the_harmonics_the_scan_predicts_near_its_resonance(
+    resonance_orbit,
+):
     """The m_f -+ 2 pair (37th, 41st) around N1's resonances (34.3 parallel, 36.6 series):
     predicted from the scan (the sidebands behind the filters, through Z(f)) and taken from
     the switched periodic orbit of ``mgflow pss`` (a second implementation, in the time
     domain), each within 1 % (measured 0.3 % and 0.1 %); at N1 both are more than twice their
     value at DG1's capacitor, where the converter makes them: the network amplifies them."""
-    case = mgflow.load_case(CASES / "resonance_3dg.yaml")
-    orbit = {row["id"]: row["amplitudes_pu"] for row in mgflow.pss(case, floquet_count=1).harmonics}
+    case, switched = resonance_orbit  # mgflow.pss(case, floquet_count=1), shared with test_pss
+    orbit = {row["id"]: row["amplitudes_pu"] for row in switched.harmonics}
     predicted = scan(case, f_min_hz=50.0, f_max_hz=70.0, points=3, harmonics=True).harmonics
     for order in (37, 41):
         j = list(predicted.orders).index(order)
