@@ -3,6 +3,7 @@ from __future__ import annotations
 import os
 import sys
 from pathlib import Path
+from typing import Any
 
 import pytest
 from hypothesis import settings
@@ -56,10 +57,14 @@ LONG: tuple[tuple[str, float, str], ...] = (
     # serially from an empty cache (68 when each test solved it)
     ("tests/test_scan.py::test_resonance_3dg_the_switched_orbit", 18.0, "resonance_3dg"),
     ("tests/test_pss.py::test_the_thesis_resonance_case", 18.0, "resonance_3dg"),
-    ("tests/test_pss.py::test_a_droop_island_from_far", 58.0, "droop_3dg"),
-    ("tests/test_pss.py::test_numbering_the_units_otherwise", 27.0, "droop_3dg"),
-    # compiled at -O0: seven solves on one map (79 CPU-s serially from an empty cache; 87 in the VM)
-    ("tests/test_periodic_model.py::", 60.0, "droop_3dg maps"),
+    # droop_3dg's orbit (droop_3dg_orbit) and the two solves from far: 46 CPU-s serially
+    ("tests/test_pss.py::test_a_droop_island_from_far", 46.0, "droop_3dg"),
+    ("tests/test_harmonics_prediction.py::test_a_droop_islands_carriers", 1.0, "droop_3dg"),
+    # droop_2dg's orbit, the renumbered one and 100 periods: 15 CPU-s serially
+    ("tests/test_pss.py::test_numbering_the_units_otherwise", 15.0, "droop_2dg"),
+    # compiled at -O0: seven solves on droop_2dg's map (20 CPU-s serially from an empty cache;
+    # 34 on droop_3dg's)
+    ("tests/test_periodic_model.py::", 20.0, "droop_2dg maps"),
     ("tests/test_pss.py::test_the_thesis_9_unit_system", 43.0, "pss_9dg"),
     ("tests/test_pss.py::test_a_5_percent_perturbation", 48.0, "pss_9dg"),
     ("tests/test_pss_methods.py::test_the_methods_reach_the_newton_krylov_orbit_on_pss_9dg", 30.0, "pss_9dg"),
@@ -71,7 +76,6 @@ LONG: tuple[tuple[str, float, str], ...] = (
     ("tests/test_pss_methods.py::test_compare_methods_writes", 28.0, "pss_3dg"),
     ("tests/test_pss_methods.py::test_brute_force", 25.0, "hierarchical_12bus"),  # averaged_12bus's
     ("tests/test_pss_methods.py::test_every_method_reaches", 6.0, "pss_3dg"),
-    ("tests/test_harmonics_prediction.py::test_a_droop_islands_carriers", 30.0, "harmonics droop"),
     ("tests/test_harmonics_prediction.py::test_interleaved_carriers", 19.0, "harmonics interleaved"),
     ("tests/test_pss.py::test_interleaved_carriers", 8.0, "harmonics interleaved"),
     ("tests/test_matpower_library.py::test_library_case_solves_matpowers_equations[case_SyntheticUSA.m]", 28.0, ""),
@@ -110,7 +114,7 @@ SHORT_RUNS_OPT = "-O0"
 # and evaluate 2.2x slower in the VM; their -O1 compile is 5x -O0's, more than it saves.
 OPT_BY_MAP = {
     **dict.fromkeys(("pss_9dg", "pss_3dg", "hierarchical_12bus"), "-O1"),
-    **dict.fromkeys(("resonance_3dg", "droop_3dg", "harmonics droop"), "vm"),
+    **dict.fromkeys(("resonance_3dg", "droop_3dg", "droop_2dg"), "vm"),
 }
 _MAP_OF: dict[str, str] = {}  # node id -> the map of its dealing group, filled at collection
 
@@ -181,6 +185,48 @@ def _groups(items: list[pytest.Item]) -> dict[str, list[pytest.Item]]:
         key = root(item.nodeid)
         groups.setdefault(key.removeprefix("map:") if key.startswith("map:") else key, []).append(item)
     return groups
+
+
+def droop_3dg_data() -> dict[str, Any]:
+    """pss_3dg under droop control alone (its frequency an unknown), at m_f = 100."""
+    import yaml
+
+    data = yaml.safe_load((CASES / "pss_3dg.yaml").read_text())
+    del data["secondary"]
+    for dg in data["dgs"]:
+        dg["control"] = "droop"
+        dg["converter"]["m_f"] = 100
+    return data
+
+
+def droop_2dg_data() -> dict[str, Any]:
+    """droop_3dg without DG2, its loads scaled to the two units' 20 kVA: the smallest such
+    island whose carriers' lock matters (m_f times DG3's angle from DG1's is 0.11 rad),
+    stable (max |mu| 0.977); its prepare and solve take 6 CPU-s in the VM against 15."""
+    data = droop_3dg_data()
+    data["dgs"] = [dg for dg in data["dgs"] if dg["id"] != "DG2"]
+    share = len(data["dgs"]) / 3
+    for load in data["loads"]:
+        for key in ("p_kw", "q_kvar"):
+            if key in load:
+                load[key] *= share
+        for key in ("r_ohm", "l_mh"):
+            if key in load:
+                load[key] /= share
+    return data
+
+
+@pytest.fixture(scope="session")
+def droop_3dg_orbit():
+    """The droop_3dg island's orbit from its power flow (10 multipliers), solved once a run
+    for test_pss's from-far tests (their reference) and test_harmonics_prediction's droop
+    island (the orbit its prediction is checked against): 15 CPU-s in the VM. Dealt to one
+    worker by LONG's map label."""
+    import mgflow
+    from mgflow.periodic.run import pss
+
+    case = mgflow.Case.from_dict(droop_3dg_data())
+    return case, pss(prepared(case))
 
 
 @pytest.fixture(scope="session")

@@ -14,13 +14,13 @@ from click.testing import CliRunner
 from conftest import CASES
 from hypothesis import given, settings
 from hypothesis import strategies as st
-from test_pss import droop_3dg_data
 from test_pss_closed_form import HALF_DC, M_F, M, T, exact_pieces, exact_shifted_pieces
 
 import mgflow
 from mgflow import devices
 from mgflow.cli import main
 from mgflow.errors import CaseError
+from mgflow.periodic.result import PssResult
 from mgflow.periodic.run import prepare
 from mgflow.periodic.spectrum import constant_amplitudes
 from mgflow.scan.run import scan
@@ -64,10 +64,14 @@ def _predicted(case: mgflow.Case) -> mgflow.scan.harmonics.HarmonicPrediction:
     return prediction.harmonics
 
 
-def _ratios(case: mgflow.Case, orbit_case: mgflow.Case | None = None) -> dict[tuple[str, int], float]:
+def _ratios(
+    case: mgflow.Case, orbit_case: mgflow.Case | None = None, solved: PssResult | None = None
+) -> dict[tuple[str, int], float]:
     """Per node and predicted order: the switched orbit's amplitude (of ``orbit_case``,
-    default ``case``) over the prediction's for ``case``."""
-    orbit = {row["id"]: row["amplitudes_pu"] for row in mgflow.pss(orbit_case or case, floquet_count=1).harmonics}
+    default ``case``; ``solved``, the orbit of ``case`` already found, where given) over the
+    prediction's for ``case``."""
+    switched = solved or mgflow.pss(orbit_case or case, floquet_count=1)
+    orbit = {row["id"]: row["amplitudes_pu"] for row in switched.harmonics}
     predicted = _predicted(case)
     return {
         (bus, int(h)): orbit[bus][h - 1] / predicted.amplitude_pu[j, k]
@@ -98,12 +102,13 @@ def test_interleaved_carriers_move_the_prediction_as_the_switched_orbit() -> Non
     assert max(r for (bus, _), r in blind.items() if bus.startswith("B")) > 3.0
 
 
-def test_a_droop_islands_carriers_locked_to_their_own_angles_are_predicted() -> None:
+def test_a_droop_islands_carriers_locked_to_their_own_angles_are_predicted(droop_3dg_orbit) -> None:
     """test_pss's switched droop island (m_f = 100, nu = 0.998): each carrier follows its
     own unit's angle, so its phase is m_f times that angle and the sidebands are at
     h nu f*; within 5 % (measured 2.3 %), 2 m_f +- 5 within 15 % (measured 12.4 %). With the
     carriers taken as common (the earlier prediction) B1's 98th was 6.5 times too large."""
-    _assert_within(_ratios(mgflow.Case.from_dict(droop_3dg_data())), 100, 0.15)
+    case, orbit = droop_3dg_orbit  # test_pss's from-far tests' reference, solved once a run
+    _assert_within(_ratios(case, solved=orbit), 100, 0.15)
 
 
 def test_overmodulation_is_refused_by_scan_as_by_pss() -> None:

@@ -14,7 +14,7 @@ from typing import Any
 import numpy as np
 import pytest
 import yaml
-from test_pss import droop_3dg_data
+from conftest import droop_2dg_data
 
 import mgflow
 from mgflow.periodic.run import prepare, pss
@@ -37,7 +37,7 @@ def _bits(result: Any) -> dict[str, str]:
 def island(tmp_path_factory: pytest.TempPathFactory) -> tuple[mgflow.Case, dict[str, str]]:
     """The case, and its orbit and multipliers from a process that ran nothing else."""
     path = Path(tmp_path_factory.mktemp("island")) / "island.yaml"
-    path.write_text(yaml.safe_dump(droop_3dg_data()), encoding="utf-8")
+    path.write_text(yaml.safe_dump(droop_2dg_data()), encoding="utf-8")
     out = subprocess.run([sys.executable, "-c", FRESH, str(path)], capture_output=True, text=True, check=True)
     return mgflow.load_case(path), json.loads(out.stdout.splitlines()[-1])
 

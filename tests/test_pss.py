@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 import yaml
 from click.testing import CliRunner
-from conftest import CASES, prepared
+from conftest import CASES, droop_2dg_data, droop_3dg_data, prepared
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
@@ -42,19 +42,9 @@ def assert_quadratic(mismatches: np.ndarray) -> None:
         assert after <= max(20.0 * before**2, ROUND_OFF_PU)
 
 
-def droop_3dg_data() -> dict[str, Any]:
-    """pss_3dg under droop control alone (its frequency an unknown), at m_f = 100."""
-    data = yaml.safe_load((CASES / "pss_3dg.yaml").read_text())
-    del data["secondary"]
-    for dg in data["dgs"]:
-        dg["control"] = "droop"
-        dg["converter"]["m_f"] = 100
-    return data
-
-
 @pytest.fixture(scope="module")
-def switched_droop_3dg():
-    case = mgflow.Case.from_dict(droop_3dg_data())
+def switched_droop_2dg():
+    case = mgflow.Case.from_dict(droop_2dg_data())
     return case, pss(prepared(case))
 
 
@@ -352,8 +342,8 @@ def test_a_bad_start_is_refused_before_any_work(args: list[str], expected: str) 
     assert run.exit_code == 2 and expected in run.output
 
 
-def test_a_switched_droop_island_finds_its_own_frequency_quadratically(switched_droop_3dg) -> None:
-    case, result = switched_droop_3dg
+def test_a_switched_droop_island_finds_its_own_frequency_quadratically(switched_droop_2dg) -> None:
+    case, result = switched_droop_2dg
     e = np.array(result.mismatch_history)
     assert e[-1] <= 1e-10 and len(e) <= 6
     assert_quadratic(e)
@@ -380,12 +370,12 @@ def _sideband_phases(result: PssResult, unit_ids: list[str], m_f: int) -> dict[s
     return phases
 
 
-def test_each_droop_units_carrier_is_locked_to_its_own_angle(switched_droop_3dg) -> None:
+def test_each_droop_units_carrier_is_locked_to_its_own_angle(switched_droop_2dg) -> None:
     """Synchronous PWM: a unit's pulses are a function of its own angle, so the phase of its
     carrier sidebands, less m_f times its angle at t = 0 and n times its fundamental's, is
     the same for every unit. Locked to the first unit's angle instead, it would be m_f delta
-    off (delta the unit's angle from the first's: 0.04 and 0.16 rad here, measured 1e-7)."""
-    case, result = switched_droop_3dg
+    off (m_f delta, DG3's from DG1's, is 0.11 rad on droop_2dg; measured 1.2e-6)."""
+    case, result = switched_droop_2dg
     ids = [str(dg["id"]) for dg in case.dgs]
     phases = _sideband_phases(result, ids, 100)
     names = list(result.state_names)
@@ -394,13 +384,13 @@ def test_each_droop_units_carrier_is_locked_to_its_own_angle(switched_droop_3dg)
     assert max(phases.values()) - min(phases.values()) < 1e-5
 
 
-def test_numbering_the_units_otherwise_changes_nothing_physical(switched_droop_3dg) -> None:
+def test_numbering_the_units_otherwise_changes_nothing_physical(switched_droop_2dg) -> None:
     """The first unit is the map's clock; with every carrier locked to its own unit's angle,
     another first unit is another Poincare section of the same orbit: the same period, the
     same bridge voltages' harmonics (exact Fourier integrals of their pulses) and the same
-    multipliers (measured: 2e-14, 3e-10, 7e-7)."""
-    case, result = switched_droop_3dg
-    data = droop_3dg_data()
+    multipliers (measured on droop_2dg: 4e-13, 4e-9, 2e-7)."""
+    case, result = switched_droop_2dg
+    data = droop_2dg_data()
     data["dgs"] = data["dgs"][1:] + data["dgs"][:1]
     other = pss(mgflow.Case.from_dict(data))
     assert other.period_s == pytest.approx(result.period_s, rel=1e-12)
@@ -420,14 +410,14 @@ def test_numbering_the_units_otherwise_changes_nothing_physical(switched_droop_3
 
 @pytest.mark.parametrize("init", ["cycles:3", "flat"])
 def test_a_droop_island_from_far_builds_its_lock_anew_and_finds_the_same_orbit(
-    switched_droop_3dg, init: str, monkeypatch: pytest.MonkeyPatch
+    droop_3dg_orbit, init: str, monkeypatch: pytest.MonkeyPatch
 ) -> None:
     """From the flat start the units' angles, and so their carriers, are far from the power
     flow's: the map is built anew where they are (on the way of the cycles, and, from flat,
     where a Newton iterate leaves it) and Newton ends on the orbit found from the power
     flow (measured: period 7e-14, bridge harmonics 5e-11, multipliers 1e-6; the maps' cuts
     differ, and so their round-off and steps)."""
-    _, from_pf = switched_droop_3dg
+    _, from_pf = droop_3dg_orbit  # conftest's: this island from its power flow, once a run
     case = mgflow.Case.from_dict(droop_3dg_data())  # its own maps
     own = prepare(case)
     at_pf = own.sampling
@@ -464,8 +454,8 @@ def test_a_droop_island_from_far_builds_its_lock_anew_and_finds_the_same_orbit(
     assert np.sort(np.abs(result.multipliers))[::-1][:4] == pytest.approx(leading, abs=1e-5)
 
 
-def test_a_stable_orbit_repeats_for_100_periods_of_the_plain_map(switched_droop_3dg) -> None:
-    case, result = switched_droop_3dg
+def test_a_stable_orbit_repeats_for_100_periods_of_the_plain_map(switched_droop_2dg) -> None:
+    case, result = switched_droop_2dg
     assert result.stable
     problem = prepared(case).problem
     x = result.x0.copy()
