@@ -170,9 +170,17 @@ def test_end_checks_that_its_half_period_orbit_closes(averaged_12bus):
         assert not report.converged
 
 
-def test_brute_force_reaches_the_orbit_at_the_rate_max_mu_predicts(averaged_12bus):
-    case, reference = averaged_12bus
-    result = pss(prepared(case), method="bf", tol=1e-9, init="cycles:2")
+@pytest.fixture(scope="module")
+def brute_force_12bus(averaged_12bus):
+    """Brute force on the 12-bus to 1e-9 from cycles:2, uncapped (max_cycles only stops its
+    periods, so a capped run's are the first of these)."""
+    case, _ = averaged_12bus
+    return pss(prepared(case), method="bf", tol=1e-9, init="cycles:2")
+
+
+def test_brute_force_reaches_the_orbit_at_the_rate_max_mu_predicts(averaged_12bus, brute_force_12bus):
+    _, reference = averaged_12bus
+    result = brute_force_12bus
     # a mismatch of tol leaves brute force tol / (1 - max |mu|) from the orbit
     assert np.max(np.abs(result.x0 - reference.x0)) < 2e-9 / (1.0 - reference.max_abs_multiplier)
     history = np.array(result.mismatch_history)
@@ -181,20 +189,25 @@ def test_brute_force_reaches_the_orbit_at_the_rate_max_mu_predicts(averaged_12bu
     assert rate == pytest.approx(reference.max_abs_multiplier, abs=2e-3)
 
 
-def test_brute_force_capped_says_how_many_more_cycles_and_they_suffice(averaged_12bus):
+def test_brute_force_capped_says_how_many_more_cycles_and_they_suffice(averaged_12bus, brute_force_12bus):
+    """The cycles the capped run projects suffice: the uncapped run (the same periods, not
+    stopped) reaches tol within them, as a run capped there would."""
     case, _ = averaged_12bus
     with pytest.raises(ConvergenceError, match="more cycles to 1e-09") as caught:
         pss(prepared(case), method="bf", tol=1e-9, init="cycles:2", max_cycles=150)
     history = caught.value.mismatch_history
+    assert tuple(history) == brute_force_12bus.mismatch_history[: len(history)]  # the same periods
     more = cycles_to(1e-9, history)
     assert more is not None
-    done = pss(prepared(case), method="bf", tol=1e-9, init="cycles:2", max_cycles=len(history) + math.ceil(1.2 * more))
-    assert len(done.mismatch_history) >= len(history) + 0.8 * more  # the projection was not far short
+    needed = len(brute_force_12bus.mismatch_history)
+    cap = len(history) + math.ceil(1.2 * more)
+    assert needed <= cap + 1  # they suffice: a run capped at cap evaluates cap + 1 periods
+    assert needed >= len(history) + 0.8 * more  # the projection was not far short
 
 
-def test_the_tasks_give_the_same_numbers_on_every_executor(pss_3dg):
+def test_the_tasks_give_the_same_numbers_on_every_executor(pss_3dg, runs_3dg):
     case, _ = pss_3dg
-    serial = pss(prepared(case), method="nd", tol=1e-10)
+    serial = runs_3dg["nd"]  # pss(prepared(case), method="nd", tol=1e-10), in this process
     local = pss(prepared(case), method="nd", tol=1e-10, workers=2)
     assert np.max(np.abs(local.x0 - serial.x0)) <= 1e-12
     assert np.max(np.abs(local.multipliers - serial.multipliers)) <= 1e-12
@@ -204,7 +217,7 @@ def test_the_tasks_give_the_same_numbers_on_every_executor(pss_3dg):
         at_remote = pss(prepared(case), method="at", tol=1e-10, scheduler=c.scheduler_address)
     assert np.max(np.abs(remote.x0 - serial.x0)) <= 1e-12
     assert np.max(np.abs(remote.multipliers - serial.multipliers)) <= 1e-12
-    at_here = pss(prepared(case), method="at", tol=1e-10)
+    at_here = runs_3dg["at"]  # pss(prepared(case), method="at", tol=1e-10)
     assert np.max(np.abs(at_remote.multipliers - at_here.multipliers)) <= 1e-12
 
 
