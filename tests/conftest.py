@@ -65,16 +65,18 @@ LONG: tuple[tuple[str, float, str], ...] = (
     # compiled at -O0: seven solves on droop_2dg's map (20 CPU-s serially from an empty cache;
     # 34 on droop_3dg's)
     ("tests/test_periodic_model.py::", 20.0, "droop_2dg maps"),
-    ("tests/test_pss.py::test_the_thesis_9_unit_system", 43.0, "pss_9dg"),
-    ("tests/test_pss.py::test_a_5_percent_perturbation", 48.0, "pss_9dg"),
+    # pss_9dg_orbit (its -O1 compile and one solve) where the first of these runs: 30 CPU-s
+    ("tests/test_pss.py::test_the_thesis_9_unit_system", 30.0, "pss_9dg"),
+    ("tests/test_pss.py::test_a_5_percent_perturbation", 16.0, "pss_9dg"),
     ("tests/test_pss_methods.py::test_the_methods_reach_the_newton_krylov_orbit_on_pss_9dg", 30.0, "pss_9dg"),
-    ("tests/test_scan.py::test_the_predicted_carrier_pair_is_the_switched_orbits_on_pss_9dg", 6.0, "pss_9dg"),
-    ("tests/test_floquet_stop.py::test_pss_9dg_multipliers_are_phis_formed_whole", 10.0, "pss_9dg"),
+    ("tests/test_scan.py::test_the_predicted_carrier_pair_is_the_switched_orbits_on_pss_9dg", 1.0, "pss_9dg"),
+    ("tests/test_floquet_stop.py::test_pss_9dg_multipliers_are_phis_formed_whole", 3.0, "pss_9dg"),
     ("tests/test_pss.py::test_the_tangent_is_the_central_difference", 10.0, "pss_3dg"),
     ("tests/test_pss.py::test_the_switched_fundamentals_approach", 38.0, "pss_3dg carriers"),
-    ("tests/test_pss_methods.py::test_the_tasks_give_the_same_numbers", 37.0, "pss_3dg"),
+    ("tests/test_pss_methods.py::test_the_tasks_give_the_same_numbers", 5.0, "pss_3dg"),
     ("tests/test_pss_methods.py::test_compare_methods_writes", 28.0, "pss_3dg"),
-    ("tests/test_pss_methods.py::test_brute_force", 25.0, "hierarchical_12bus"),  # averaged_12bus's
+    # averaged_12bus's: brute force to 1e-9 once (brute_force_12bus), 25 CPU-s, and capped at 150
+    ("tests/test_pss_methods.py::test_brute_force", 14.0, "hierarchical_12bus"),
     ("tests/test_pss_methods.py::test_every_method_reaches", 6.0, "pss_3dg"),
     ("tests/test_harmonics_prediction.py::test_interleaved_carriers", 19.0, "harmonics interleaved"),
     ("tests/test_pss.py::test_interleaved_carriers", 8.0, "harmonics interleaved"),
@@ -226,6 +228,19 @@ def droop_3dg_orbit():
     from mgflow.periodic.run import pss
 
     case = mgflow.Case.from_dict(droop_3dg_data())
+    return case, pss(prepared(case))
+
+
+@pytest.fixture(scope="session")
+def pss_9dg_orbit():
+    """pss_9dg (the thesis's chapter-4 system) from its power flow to 1e-10, its 10 largest
+    multipliers, on its default map (``prepared``): one solve a run for test_pss's,
+    test_scan's and test_floquet_stop's tests (9 CPU-s at -O1; each solved it, 4.8 CPU-s
+    with one multiplier, 9 with ten). Dealt to one worker by LONG's map label."""
+    import mgflow
+    from mgflow.periodic.run import pss
+
+    case = mgflow.load_case(CASES / "pss_9dg.yaml")
     return case, pss(prepared(case))
 
 

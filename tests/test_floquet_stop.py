@@ -5,18 +5,12 @@ size, pss_9dg's last ones were dropped and the iteration ended at 1.16e-10 again
 
 from __future__ import annotations
 
-from pathlib import Path
-
 import numpy as np
-import pytest
+from conftest import prepared
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-import mgflow
 from mgflow.periodic import shooting
-from mgflow.periodic.run import prepare, pss
-
-CASES = Path(__file__).resolve().parents[1] / "cases"
 
 
 @settings(max_examples=40, deadline=None)
@@ -41,12 +35,12 @@ def test_a_correction_is_new_by_its_share_of_its_length_at_any_size(seed: int, e
     assert np.allclose(basis.T @ scaled, 0.0, atol=1e-12)
 
 
-def test_pss_9dg_multipliers_are_phis_formed_whole_and_the_residual_is_at_tol(monkeypatch: pytest.MonkeyPatch) -> None:
+def test_pss_9dg_multipliers_are_phis_formed_whole_and_the_residual_is_at_tol(pss_9dg_orbit) -> None:
     """The 10 largest multipliers by the block iteration against LAPACK's eigenvalues of Phi
-    formed whole (210 products), to 1e-8; the residual it reports is at its tol 1e-10."""
-    monkeypatch.setenv("MGFLOW_COMPILE_OPT", "-O1")  # pss_9dg's tests' level: the one map compiles once
-    prep = prepare(mgflow.load_case(CASES / "pss_9dg.yaml"))
-    result = pss(prep)
+    formed whole (210 products), to 1e-8; the residual it reports is at its tol 1e-10. The
+    orbit is conftest's pss_9dg_orbit: pss(prepared(case)), the run's one solve of it."""
+    case, result = pss_9dg_orbit
+    prep = prepared(case)
     assert result.floquet_residual <= 1e-10
     kept = len(prep.problem.reduction.kept)
     whole, products, _ = shooting.floquet(prep.problem, result.x0, 10, dense_max=kept)

@@ -49,12 +49,6 @@ def switched_droop_2dg():
 
 
 @pytest.fixture(scope="module")
-def switched_9dg():
-    case = mgflow.load_case(CASES / "pss_9dg.yaml")
-    return case, pss(prepared(case), floquet_count=1)
-
-
-@pytest.fixture(scope="module")
 def switched_3dg():
     case = mgflow.load_case(CASES / "pss_3dg.yaml")
     return case, pss(prepared(case))
@@ -199,10 +193,10 @@ def test_the_switched_fundamentals_approach_the_power_flow_as_the_carrier_rises(
     assert errors[0] > errors[1] > errors[2]
 
 
-def test_the_thesis_9_unit_system_converges_quadratically_near_the_power_flow(switched_9dg) -> None:
+def test_the_thesis_9_unit_system_converges_quadratically_near_the_power_flow(pss_9dg_orbit) -> None:
     """pss_9dg (thesis ch. 4, 10 kHz carriers): Newton from the power flow, and every
     node's fundamental phasor against the averaged model's at the power-flow point."""
-    case, result = switched_9dg
+    case, result = pss_9dg_orbit
     e = np.array(result.mismatch_history)
     assert e[-1] <= 1e-10 and len(e) <= 5
     assert_quadratic(e)
@@ -467,11 +461,11 @@ def test_a_stable_orbit_repeats_for_100_periods_of_the_plain_map(switched_droop_
     assert worst < 10 * 1e-10
 
 
-def test_a_5_percent_perturbation_decays_as_the_floquet_multipliers_say(switched_9dg) -> None:
+def test_a_5_percent_perturbation_decays_as_the_floquet_multipliers_say(pss_9dg_orbit) -> None:
     """pss_9dg: each reduced state moved by 5 % of itself, then the plain map for 300
     periods: from period 150 on the deviation is that of Phi^k (Phi's eigenvectors and
     multipliers), and its decay rate is that of the dominant multipliers."""
-    case, result = switched_9dg
+    case, result = pss_9dg_orbit
     problem = prepared(case).problem
     red = problem.reduction
     signs = np.random.default_rng(1).choice([-1.0, 1.0], len(red.kept))

@@ -185,12 +185,12 @@ def test_the_predicted_sidebands_are_the_switched_orbits_with_the_time_domains_p
     assert (out / "harmonics.csv").read_text().startswith("bus,order,amplitude_pu,pct")
 
 
-def test_the_predicted_carrier_pair_is_the_switched_orbits_on_pss_9dg():
+def test_the_predicted_carrier_pair_is_the_switched_orbits_on_pss_9dg(pss_9dg_orbit):
     """pss_9dg (m_f 200, four power loads): the 198th and 202nd at every node within 1 % of
     the orbit (measured 0.3 %) with the time domain's power-load law; with the R-L law they
     were 0.28 and 2.6 times apart at the PCC."""
-    case = mgflow.load_case(CASES / "pss_9dg.yaml")
-    same_law = _ratios(case, mgflow.pss(case, floquet_count=1), "admittance")
+    case, orbit = pss_9dg_orbit  # mgflow.pss(case) from its power flow, shared with test_pss
+    same_law = _ratios(case, orbit, "admittance")
     pair = [r for (_, h), r in same_law.items() if h in (198, 202)]
     assert len(pair) == 2 * 27
     assert all(abs(r - 1) < 0.01 for r in pair)
