@@ -274,17 +274,27 @@ def make_case(**tables):
 
 def local_cluster(n_workers: int = 2, **kwargs):
     """A Dask cluster on loopback whose every port (scheduler, dashboard, workers) the OS
-    chooses: a test must not depend on what else runs on the machine."""
+    chooses: a test must not depend on what else runs on the machine. Its nannies write
+    their workers' environment (distributed.nanny.pre-spawn-environ: OMP_NUM_THREADS=1,
+    OPENBLAS_NUM_THREADS=1, ...) into this process's os.environ and leave it there; it is
+    put back once the cluster is up, so that a later test's subprocess starts as this
+    process did (test_periodic_model's fresh process, its BLAS then on one thread, found
+    other bits than the worker's two)."""
     import distributed
 
-    return distributed.LocalCluster(
-        n_workers=n_workers,
-        threads_per_worker=1,
-        host="127.0.0.1",
-        scheduler_port=0,
-        dashboard_address="127.0.0.1:0",
-        **kwargs,
-    )
+    kept = dict(os.environ)
+    try:
+        return distributed.LocalCluster(
+            n_workers=n_workers,
+            threads_per_worker=1,
+            host="127.0.0.1",
+            scheduler_port=0,
+            dashboard_address="127.0.0.1:0",
+            **kwargs,
+        )
+    finally:
+        os.environ.clear()
+        os.environ.update(kept)
 
 
 def rl_shunt_case(r_ohm: float, l_mh: float, bs_kvar: float, v_kv: float = 0.4, f_hz: float = 50.0):
