@@ -16,7 +16,7 @@ the law:
 from __future__ import annotations
 
 from collections.abc import Callable, Iterator, Mapping
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any, Final
 
 from mgflow import elements
@@ -38,22 +38,28 @@ class LoadKind:
     derivative: Callable[..., tuple[Any, Any, Any, Any]]  # (dP/d|V|, dQ/d|V|, dP/dnu, dQ/dnu)
     validate: Callable[[Mapping[str, Any], str], Iterator[CaseError]]  # its rows' cross-key rules
     rules: tuple[str, ...] = ()  # those rules in words, for the schema's docs
-    # (P, Q, dP/d|V|, dQ/d|V|) in one evaluation, for a law whose value and slope share their
-    # work (OpenDSS's banded models: the band's switch once, not twice); None: law and derivative
-    law_and_slope: Callable[..., tuple[Any, Any, Any, Any]] | None = None
-
-    def drawn(self, v_abs: Any, nu: Any, p_pu: Any, q_pu: Any, *parameters: Any) -> tuple[Any, Any, Any, Any]:
-        """(P, Q, dP/d|V|, dQ/d|V|) at |V| = v_abs: what Newton needs of the law."""
-        if self.law_and_slope is not None:
-            return self.law_and_slope(v_abs, nu, p_pu, q_pu, *parameters)
-        p, q = self.law(v_abs, nu, p_pu, q_pu, *parameters)
-        dp, dq, _, _ = self.derivative(v_abs, nu, p_pu, q_pu, *parameters)
-        return p, q, dp, dq
+    # (P, Q, dP/d|V|, dQ/d|V|) in one evaluation, what the phase Newton needs of the law: a
+    # law whose value and slope share their work evaluates it once (OpenDSS's banded models:
+    # the band's switch once, not twice), the others are ``apart``
+    law_and_slope: Callable[..., tuple[Any, Any, Any, Any]] = field(kw_only=True)
 
     def admittance(self, v_abs: Any, v_abs2: Any, nu: Any, p_pu: Any, q_pu: Any, *parameters: Any) -> elements.Pair:
         """(G, B) drawing the law's power at |V| = v_abs (v_abs2 = |V|^2 as the caller has it):
         the time-domain stamp's target, the equilibrium's state and the scan's load."""
         return elements.power_admittance(v_abs2, *self.law(v_abs, nu, p_pu, q_pu, *parameters))
+
+
+def apart(
+    law: Callable[..., tuple[Any, Any]], derivative: Callable[..., tuple[Any, Any, Any, Any]]
+) -> Callable[..., tuple[Any, Any, Any, Any]]:
+    """A kind's law_and_slope from its law and its derivative, evaluated one after the other."""
+
+    def law_and_slope(v_abs: Any, nu: Any, p_pu: Any, q_pu: Any, *parameters: Any) -> tuple[Any, Any, Any, Any]:
+        p, q = law(v_abs, nu, p_pu, q_pu, *parameters)
+        dp, dq, _, _ = derivative(v_abs, nu, p_pu, q_pu, *parameters)
+        return p, q, dp, dq
+
+    return law_and_slope
 
 
 # The keys of a load drawing p_kw, q_kvar at 1 p.u. and f*, and its lag in the time domain.

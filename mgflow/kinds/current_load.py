@@ -12,7 +12,7 @@ from collections.abc import Iterator, Mapping
 from typing import Any
 
 from mgflow.errors import CaseError
-from mgflow.kinds.base import DRAWN_KEYS, LAG_KEY, LoadKind, power_keys_given
+from mgflow.kinds.base import DRAWN_KEYS, LAG_KEY, LoadKind, apart, power_keys_given
 
 NAME = "current"
 # The exponential load's keys, which a current load's law does not read.
@@ -54,4 +54,5 @@ KIND = LoadKind(
         "model: current takes p_kw and/or q_kvar (drawn at 1 p.u.; time_constant_s as a power load's) "
         "and none of alpha, beta, kpf, kqf.",
     ),
+    law_and_slope=apart(law, derivative),
 )

@@ -303,7 +303,7 @@ def _kind(name: str, doc: str, factors: Factors, keys: tuple[Key, ...], required
         _derivative_of(factors),
         _validate_of(name, required),
         (f"model: {name} takes {', '.join(required)}.",) if required else (),
-        _law_and_slope_of(factors),
+        law_and_slope=_law_and_slope_of(factors),
     )
 
 

@@ -11,7 +11,7 @@ from typing import Any
 
 from mgflow.case.keys import NUMBER, Key
 from mgflow.errors import CaseError
-from mgflow.kinds.base import DRAWN_KEYS, LAG_KEY, LoadKind, power_keys_given
+from mgflow.kinds.base import DRAWN_KEYS, LAG_KEY, LoadKind, apart, power_keys_given
 
 NAME = "power"
 
@@ -51,5 +51,12 @@ def validate(load: Mapping[str, Any], source: str) -> Iterator[CaseError]:
 
 
 KIND = LoadKind(
-    NAME, "P = p_kw V^alpha (1 + kpf df), Q likewise with beta, kqf", KEYS, PARAMETERS, law, derivative, validate
+    NAME,
+    "P = p_kw V^alpha (1 + kpf df), Q likewise with beta, kqf",
+    KEYS,
+    PARAMETERS,
+    law,
+    derivative,
+    validate,
+    law_and_slope=apart(law, derivative),
 )

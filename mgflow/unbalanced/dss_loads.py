@@ -18,7 +18,7 @@ import math
 from typing import Any
 
 from mgflow.dss import DssCircuit, DssObject
-from mgflow.kinds.base import LoadKind
+from mgflow.kinds.base import LoadKind, apart
 from mgflow.kinds.opendss_loads import OPENDSS_LOAD_KINDS, Regions, banded
 from mgflow.unbalanced.circuit import Injection, Node, Piece
 from mgflow.unbalanced.dss_values import (
@@ -75,6 +75,7 @@ GENERATOR_PQ = LoadKind(
     _generator_law,
     _generator_derivative,
     lambda load, source: iter(()),
+    law_and_slope=apart(_generator_law, _generator_derivative),
 )
 
 

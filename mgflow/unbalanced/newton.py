@@ -80,7 +80,7 @@ def load_currents(v: np.ndarray, group: LoadGroup) -> tuple[np.ndarray, np.ndarr
     drop = _drop(v, group)
     mag = np.abs(drop)
     v_pu = mag / group.v_base_v
-    p_pu, q_pu, dp_dv, dq_dv = group.kind.drawn(v_pu, group.nu, 1.0, 1.0, *group.parameters)
+    p_pu, q_pu, dp_dv, dq_dv = group.kind.law_and_slope(v_pu, group.nu, 1.0, 1.0, *group.parameters)
     # The laws are linear in (p, q): evaluated at unit powers and scaled, a row with p = 0 and
     # q != 0 draws its own law's Q.
     s_va = group.p_w * p_pu + 1j * group.q_var * q_pu
