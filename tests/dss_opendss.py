@@ -13,25 +13,11 @@ import shutil
 from pathlib import Path
 
 import pytest
+from feeders import FEEDERS
 
 dss = pytest.importorskip("dss")
 
-CASES = Path(__file__).resolve().parent.parent / "cases" / "opendss"
-# The shipped feeders the phase power flow is checked on node by node, and every entry script
-# the reader is checked on (the 8500-node feeder's two are solved by their own tests).
-FEEDERS = (
-    "4Bus-DY-Bal/4Bus-DY-Bal.DSS",
-    "4Bus-GrdYD-Bal/4Bus-GrdYD-Bal.DSS",
-    "4Bus-OYOD-Bal/4Bus-OYOD-Bal.DSS",
-    "4Bus-OYOD-UnBal/4bus-OYOD-UnBal.dss",
-    "4Bus-YD-Bal/4Bus-YD-Bal.DSS",
-    "4Bus-YY-Bal/4Bus-YY-Bal.DSS",
-    "13Bus/IEEE13Nodeckt.dss",
-    "34Bus/ieee34Mod1.dss",
-    "37Bus/ieee37.dss",
-    "123Bus/IEEE123Master.dss",
-    "LVTestCase/Master.dss",
-)
+# Every entry script the reader is checked on: the feeders (feeders.py) and the others.
 ENTRY_SCRIPTS = (*FEEDERS, "34Bus/Run_IEEE34Mod1.dss", "8500-Node/Master.dss", "8500-Node/Master-unbal.dss")
 
 _NAMED_FILE = re.compile(

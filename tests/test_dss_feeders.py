@@ -8,7 +8,8 @@ import math
 import re
 
 import pytest
-from dss_opendss import CASES, ENTRY_SCRIPTS, engine, run_until_solve, windows_copy
+from dss_opendss import ENTRY_SCRIPTS, engine, run_until_solve, windows_copy
+from feeders import CASES
 
 from mgflow.dss import DssObject, ShapeFile, read_dss
 from mgflow.dss.classes import CLASSES

@@ -12,7 +12,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 import scipy.sparse.linalg as spla
-from dss_opendss import CASES, FEEDERS, engine, run_until_solve, windows_copy
+from dss_opendss import engine, run_until_solve, windows_copy
+from feeders import CASES, FEEDERS
 from hypothesis import given, settings
 from hypothesis import strategies as st
 from unbalanced_opendss import OpenDssSolution, opendss_solve

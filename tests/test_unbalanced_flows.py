@@ -17,7 +17,8 @@ import numpy as np
 import pytest
 import scipy.sparse as sp
 from click.testing import CliRunner
-from dss_opendss import CASES, engine, run_until_solve, windows_copy
+from dss_opendss import engine, run_until_solve, windows_copy
+from feeders import CASES, FEEDERS
 from scipy.sparse.csgraph import connected_components, dijkstra
 from unbalanced_opendss import _taps
 
@@ -29,16 +30,8 @@ from mgflow.unbalanced.flows import ElementFlow, Flows, network_flows
 from mgflow.unbalanced.from_dss import solve_dss
 
 REL = 1e-6  # of the element's largest current (power: of its largest |V| |I|)
-FLOW_FEEDERS = (
-    "4Bus-DY-Bal/4Bus-DY-Bal.DSS",
-    "4Bus-GrdYD-Bal/4Bus-GrdYD-Bal.DSS",
-    "4Bus-OYOD-Bal/4Bus-OYOD-Bal.DSS",
-    "4Bus-OYOD-UnBal/4bus-OYOD-UnBal.dss",
-    "4Bus-YD-Bal/4Bus-YD-Bal.DSS",
-    "4Bus-YY-Bal/4Bus-YY-Bal.DSS",
-    "13Bus/IEEE13Nodeckt.dss",
-    "LVTestCase/Master.dss",
-)
+# element by element: the 4-bus cases, IEEE 13 and the LV feeder (34, 37 and 123 by Kirchhoff's law)
+FLOW_FEEDERS = tuple(f for f in FEEDERS if f.startswith(("4Bus", "13Bus", "LVTestCase")))
 
 _CONTROLS = ("regcontrol", "capcontrol", "energymeter", "monitor")  # they sense; they carry nothing
 

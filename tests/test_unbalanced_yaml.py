@@ -21,6 +21,7 @@ import pytest
 import yaml
 from click.testing import CliRunner
 from conftest import ROOT
+from feeders import CASES, FEEDERS
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
@@ -39,20 +40,7 @@ from mgflow.unbalanced.from_dss import phase_circuit
 from mgflow.unbalanced.network import Nodes
 from mgflow.unbalanced.regcontrol import RegulatedSolution, solve_regulated
 
-CASES = ROOT / "cases" / "opendss"
-CONVERTED = (
-    "4Bus-DY-Bal/4Bus-DY-Bal.DSS",
-    "4Bus-GrdYD-Bal/4Bus-GrdYD-Bal.DSS",
-    "4Bus-OYOD-Bal/4Bus-OYOD-Bal.DSS",
-    "4Bus-OYOD-UnBal/4bus-OYOD-UnBal.dss",
-    "4Bus-YD-Bal/4Bus-YD-Bal.DSS",
-    "4Bus-YY-Bal/4Bus-YY-Bal.DSS",
-    "13Bus/IEEE13Nodeckt.dss",
-    "34Bus/ieee34Mod1.dss",
-    "37Bus/ieee37.dss",
-    "123Bus/IEEE123Master.dss",
-    "LVTestCase/Master.dss",
-)
+CONVERTED = FEEDERS
 LARGE = "8500-Node/Master.dss"  # its own voltage test: its switches leave floating nodes
 # A reactor by its sequence impedances (a ReactorMatrix) has no YAML keys yet: refused by name.
 UNWRITABLE = """Clear

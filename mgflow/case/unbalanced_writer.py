@@ -119,13 +119,17 @@ class _Writer:
         self._f_base(m.base_frequency_hz, "lines", b.name)
         # km per unit of the line's data: its length as written in km over its length in that unit
         scale = b.length_km / m.length_km if b.length_km and m.length_km > 0.0 else 1.0
+        return self._line_ends(b) | {"length_km": m.length_km * scale, "linecode": self._linecode(m, scale)}
+
+    def _line_ends(self, b: Branch) -> Row:
+        """A line row's id, buses and the phases at each end (to_phases where they differ)."""
         one, two = b.terminals
         phases = self._letters(one.bus, one.conductors, "lines", b.name)
         to_phases = self._letters(two.bus, two.conductors, "lines", b.name, "to_phases")
         row: Row = {"id": self._id(b.name, "lines"), "from": one.bus, "to": two.bus, "phases": phases}
         if to_phases != phases:
             row["to_phases"] = to_phases
-        return row | {"length_km": m.length_km * scale, "linecode": self._linecode(m, scale)}
+        return row
 
     def _wire(self, w: WireData) -> str:
         if w not in self.wires:
@@ -144,14 +148,8 @@ class _Writer:
                 "x_m": list(g.x_m), "h_m": list(g.h_m), "n_phases": g.n_phases,
                 "kron_neutrals": "yes" if g.kron_neutrals else "no",
             }  # fmt: skip
-        one, two = b.terminals
-        phases = self._letters(one.bus, one.conductors, "lines", b.name)
-        to_phases = self._letters(two.bus, two.conductors, "lines", b.name, "to_phases")
-        row: Row = {"id": self._id(b.name, "lines"), "from": one.bus, "to": two.bus, "phases": phases}
-        if to_phases != phases:
-            row["to_phases"] = to_phases
-        row |= {"length_km": g.length_km, "geometry": self.geometries[key]["id"], "rho_ohm_m": g.rho_ohm_m}
-        return row | {"earth_model": g.earth_model.value}
+        row = self._line_ends(b) | {"length_km": g.length_km, "geometry": self.geometries[key]["id"]}
+        return row | {"rho_ohm_m": g.rho_ohm_m, "earth_model": g.earth_model.value}
 
     def transformer(self, b: Branch, t: Transformer) -> Row:
         self._f_base(t.base_frequency_hz, "transformers", b.name)
