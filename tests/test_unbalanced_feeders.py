@@ -193,7 +193,9 @@ def _settled_on_opendss_taps(script: Path, truth: OpenDssSolution) -> RegulatedS
     return mine
 
 
-@pytest.mark.parametrize("feeder", ["13Bus/IEEE13Nodeckt.dss", "34Bus/ieee34Mod1.dss", "123Bus/IEEE123Master.dss"])
+@pytest.mark.parametrize(
+    "feeder", ["13Bus/IEEE13Nodeckt.dss", "34Bus/ieee34Mod1.dss", "37Bus/ieee37.dss", "123Bus/IEEE123Master.dss"]
+)
 def test_regulator_loop_settles_on_opendss_taps(feeder: str, tmp_path: Path) -> None:
     """From the script's taps the loop ends on OpenDSS's taps, and the network then equals OpenDSS's."""
     script = CASES / feeder
