@@ -174,7 +174,8 @@ def test_8500_node_voltages_and_taps_equal_opendss(tmp_path: Path) -> None:
         assert diff[name] <= sensitivity[name], (name, diff[name], sensitivity[name])
     assert len(well) > 0.99 * len(diff)
     capcontrols = {o.name for o in read_dss(script).of_class("CapControl") if o.enabled}
-    assert len(mine.network.notes) == len(capcontrols) > 0  # each one noted: its capacitor as the script has it
+    noted = [n for n in mine.network.notes if n.startswith("CapControl.")]
+    assert len(noted) == len(capcontrols) > 0  # each one noted: its capacitor as the script has it
 
 
 def _settled_on_opendss_taps(script: Path, truth: OpenDssSolution) -> RegulatedSolution:

@@ -296,3 +296,23 @@ def test_the_plot_draws_the_profile_table() -> None:
         assert np.array_equal(ys.reshape(-1, 3)[:, :2], [[r["v_from_pu"], r["v_to_pu"]] for r in mine])
         assert np.all(np.isnan(xs[2::3]))
         assert line.get_color() == PHASE_COLOURS[phase]
+
+
+@pytest.mark.parametrize(("feeder", "unitless"), [("123Bus/IEEE123Master.dss", 126), ("13Bus/IEEE13Nodeckt.dss", 0)])
+def test_a_feeder_whose_lines_give_no_length_units_says_so(feeder: str, unitless: int) -> None:
+    """IEEE 123's lines and linecodes name no units (its lengths are kft): the result notes how
+    many, since its profile's km axis then holds kft; IEEE 13's lines all give theirs (its one
+    switch has no length along the feeder)."""
+    circuit = read_dss(CASES / feeder)
+    counted = sum(
+        1
+        for o in circuit.of_class("Line")
+        if o.props.get("Switch") is not True
+        and o.props.get("Units", "none") == "none"  # impedances written on a line reset its units to none
+        and ("LineCode" not in o.props or "Units" not in circuit.get("LineCode", str(o.props["LineCode"])).props)
+    )
+    assert counted == unitless
+    notes = [n for n in solve_feeder(CASES / feeder).notes if "no length units" in n]
+    assert len(notes) == (1 if unitless else 0)
+    if unitless:
+        assert notes[0].startswith(f"{unitless} line(s)")

@@ -19,7 +19,7 @@ from mgflow.unbalanced.build import NetworkSolution, build_network, solve_networ
 from mgflow.unbalanced.circuit import Branch, Injection, PhaseCircuit
 from mgflow.unbalanced.dss_lines import LineCodes
 from mgflow.unbalanced.dss_loads import generator_injection, load_injection, pv_injection
-from mgflow.unbalanced.dss_values import integer, unmapped
+from mgflow.unbalanced.dss_values import integer, text, unmapped
 
 # Classes that hold data, measure, or control (controls act through the regulators), not elements.
 _LIBRARY = ("linecode", "linegeometry", "linespacing", "wiredata", "cndata", "tsdata", "xfmrcode", "loadshape")
@@ -48,6 +48,29 @@ def _capcontrol_notes(circuit: DssCircuit) -> tuple[str, ...]:
         f"Capacitor.{o.value('Capacitor')} stays as the script leaves it"
         for o in circuit.of_class("CapControl")
         if o.enabled
+    )
+
+
+def _unitless_lines_note(circuit: DssCircuit) -> tuple[str, ...]:
+    """Lines whose length and data carry no units (neither the line's nor its linecode's): their
+    impedances are right (data per unit of the length as written), but no km is known; the
+    profile's distances and a converted case's length_km hold that unit (IEEE 123's kft)."""
+    unitless = [
+        o
+        for o in circuit.of_class("Line")
+        if o.enabled
+        and o.props.get("Switch") is not True  # a switch has no length along the feeder
+        and "Geometry" not in o.props
+        and "Spacing" not in o.props
+        and text(o, "Units", "none") == "none"
+        and ("LineCode" not in o.props or text(circuit.get("LineCode", text(o, "LineCode")), "Units", "none") == "none")
+    ]
+    if not unitless:
+        return ()
+    first = unitless[0]
+    return (
+        f"{len(unitless)} line(s), {first.full_name} ({first.defined}) the first, give no length units: "
+        "their lengths are as written, and the profile's km and a converted case's length_km are that unit",
     )
 
 
@@ -80,7 +103,7 @@ def _phase_circuit(circuit: DssCircuit) -> PhaseCircuit:
         tuple(branches),
         tuple(injections),
         tuple(br.regulator(o, circuit) for o in enabled),
-        _capcontrol_notes(circuit),
+        _capcontrol_notes(circuit) + _unitless_lines_note(circuit),
     )
 
 
