@@ -18,12 +18,19 @@ Row = Mapping[str, Any]
 T = TypeVar("T")
 
 
+# Values that are immutable as they are: taken by an exact type test, which is a tenth of
+# the abstract Mapping check's cost (a 70k-bus case holds a million of them).
+_ATOMS = frozenset({str, float, int, bool, type(None)})
+
+
 def freeze(value: Any) -> Any:
     """Deep read-only copy: dicts become mapping proxies, lists become tuples."""
+    if type(value) in _ATOMS:
+        return value
     if isinstance(value, Mapping):
-        return MappingProxyType({k: freeze(v) for k, v in value.items()})
+        return MappingProxyType({k: v if type(v) in _ATOMS else freeze(v) for k, v in value.items()})
     if isinstance(value, (list, tuple)):
-        return tuple(freeze(v) for v in value)
+        return tuple(v if type(v) in _ATOMS else freeze(v) for v in value)
     return value
 
 

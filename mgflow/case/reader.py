@@ -10,6 +10,9 @@ from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
+import numpy as np
+from numpy.typing import NDArray
+
 from mgflow.case import schema
 from mgflow.case.keys import NUMBER_LIST, PHASE_NUMBER
 from mgflow.case.model import Case
@@ -249,6 +252,9 @@ def _number_list(value: Any, key: Key, ctx: _Context) -> list[float]:
 def _coerce_rows(value: Any, table: Key, ctx: _Context) -> list[dict[str, Any]]:
     if not isinstance(value, (list, tuple)):
         raise CaseError(f"expected a list of rows (or a CSV file name), got {_describe(value)}", ctx.source, ctx.table)
+    written = _rows_as_written(value, table)
+    if written is not None:
+        return written
     rows = []
     for position, raw in enumerate(value, start=1):
         label = f"#{position}"
@@ -262,6 +268,63 @@ def _coerce_rows(value: Any, table: Key, ctx: _Context) -> list[dict[str, Any]]:
             raise CaseError(f"expected a mapping of keys, got {_describe(raw)}", ctx.source, ctx.table, label)
         rows.append(_coerce_group(raw, table, row_ctx))
     return rows
+
+
+def _rows_as_written(rows: list[Any] | tuple[Any, ...], table: Key) -> list[dict[str, Any]] | None:
+    """The table's rows coerced, when every row is a dict of known keys whose values are
+    already what the reading makes of them (floats that pass their key's checks, text that
+    does, None where the key's default is None): each row is then the defaults updated by
+    the row, in the schema's order. Else None, and the rows are read one by one, which says
+    what is wrong where (so no message is written twice). A MATPOWER case's tables are
+    read here: its 70k buses cost a few array operations per column instead of a call per value."""
+    if not all(type(raw) is dict for raw in rows):
+        return None
+    written: set[Any] = set().union(*rows)
+    allowed = {key.name: key for key in table.keys}
+    if not written.issubset(allowed):
+        return None
+    for key in table.keys:
+        if key.required and key.name not in written:
+            return None
+    for name in written:
+        values = [raw[name] for raw in rows if name in raw]
+        if not _as_written(values, allowed[name], len(rows)):
+            return None
+    defaults = {key.name: None if key.kind in (GROUP, ROWS) else key.default for key in table.keys}
+    return [{**defaults, **raw} for raw in rows]
+
+
+def _as_written(values: list[Any], key: Key, count: int) -> bool:
+    """Whether ``values`` (of ``count`` rows) are the key's values as ``_coerce_value``
+    would give them, none refused."""
+    given = [value for value in values if value is not None]
+    if len(given) < len(values) and key.default is not None:
+        return False  # an explicit None is replaced by the default
+    if key.required and len(given) < count:
+        return False
+    if not given:
+        return True
+    types = set(map(type, given))
+    if key.kind in (NUMBER, PHASE_NUMBER):
+        return types == {float} and _plain_numbers(np.array(given, dtype=float), key.sign)
+    if key.kind == STRING:
+        if types != {str}:
+            return False
+        if key.choices and not set(given).issubset(key.choices):
+            return False
+        return key.name != "id" or all(text.strip() and "." not in text for text in given)
+    return False
+
+
+def _plain_numbers(numbers: NDArray[np.float64], sign: str) -> bool:
+    """Whether every number passes ``_number``'s checks (finite, in range, its sign)."""
+    size = np.abs(numbers)
+    fine = np.isfinite(numbers) & (size <= MAX_MAGNITUDE) & ((size == 0.0) | (size >= 1.0 / MAX_MAGNITUDE))
+    if sign == schema.POSITIVE:
+        fine &= numbers > 0
+    elif sign == schema.NONNEGATIVE:
+        fine &= numbers >= 0
+    return bool(fine.all())
 
 
 def _number(value: Any, key: Key, ctx: _Context) -> float:
