@@ -34,6 +34,20 @@ def freeze(value: Any) -> Any:
     return value
 
 
+def _seal(checked: dict[str, Any]) -> Row:
+    """``freeze(checked)`` without copying its dicts: ``coerce_case``'s result is built of
+    dicts of its own that nothing else holds, so each is wrapped where it is (a 70k-bus
+    case's 200k rows are not copied a second time)."""
+    for name, value in checked.items():
+        if type(value) is dict:
+            checked[name] = _seal(value)
+        elif type(value) is list and all(type(row) is dict for row in value):
+            checked[name] = tuple(_seal(row) for row in value)
+        elif type(value) not in _ATOMS:
+            checked[name] = freeze(value)
+    return MappingProxyType(checked)
+
+
 def thaw(value: Any) -> Any:
     """Plain dicts and lists again, for writing or editing a copy."""
     if isinstance(value, Mapping):
@@ -98,7 +112,7 @@ class Case:
 
         checked = coerce_case(data, source)
         validate(checked, source)
-        return cls(freeze(checked), source)
+        return cls(_seal(checked), source)
 
     @cached_property
     def islands(self) -> list[list[str]]:
