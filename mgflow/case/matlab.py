@@ -99,7 +99,7 @@ def _strip_comment(line: str) -> str:
 
 @dataclass(frozen=True)
 class _Token:
-    kind: str  # num, name, str, op, sep (',' ';' or newline), matrix (pre-read numbers), end
+    kind: str  # num, name, str, op, sep (',' ';' or newline), matrix (pre-read numbers), cells (pre-read texts), end
     text: str
     line: int
     space_before: bool
@@ -119,7 +119,7 @@ def _tokens(lines: list[tuple[int, str]]) -> list[_Token]:
     out: list[_Token] = []
     at = 0
     while at < len(lines):
-        fast = _numeric_matrix(lines, at)
+        fast = _numeric_matrix(lines, at) or _string_cells(lines, at)
         if fast is not None:
             tokens, at = fast
             out.extend(tokens)
@@ -226,16 +226,42 @@ def _numeric_matrix(lines: list[tuple[int, str]], first: int) -> tuple[list[_Tok
             opening.group(2) or opening.group(1),
         )
     value = np.array(rows, dtype=float) if rows else np.zeros((0, 0))
-    start = lines[first][0]
+    return _assigned(opening, lines[first][0], line, _Token("matrix", "[...]", lines[first][0], True, value)), last + 1
+
+
+def _assigned(opening: re.Match[str], start: int, end: int, value: _Token) -> list[_Token]:
+    """The tokens of ``name = <value>;`` (or ``name.field = ...``), the value pre-read."""
     tokens = [_Token("name", opening.group(1), start, False)]
     if opening.group(2):
         tokens += [_Token("op", ".", start, False), _Token("name", opening.group(2), start, False)]
-    tokens += [
-        _Token("op", "=", start, True),
-        _Token("matrix", "[...]", start, True, value),
-        _Token("sep", ";", line, False),
-    ]
-    return tokens, last + 1
+    return [*tokens, _Token("op", "=", start, True), value, _Token("sep", ";", end, False)]
+
+
+_CELLS_OPENING = re.compile(r"\s*([A-Za-z_]\w*)(?:\.([A-Za-z_]\w*))?\s*=\s*\{\s*$")
+_CELL_LINE = re.compile(r"\s*'((?:[^']|'')*)'\s*;?\s*")
+_CELLS_CLOSING = re.compile(r"\s*\}\s*;?\s*")
+
+
+def _string_cells(lines: list[tuple[int, str]], first: int) -> tuple[list[_Token], int] | None:
+    """``name = {`` then one quoted text a line, then ``};``, read in one pass: a large
+    case's bus names, generator types and fuels (210k lines of case_ACTIVSg70k) would
+    otherwise each go through the tokenizer and the expression parser to make a list of
+    texts the power flow never reads. Any other line returns None: tokenized as usual."""
+    opening = _CELLS_OPENING.match(lines[first][1])
+    if opening is None:
+        return None
+    texts: list[str] = []
+    for last in range(first + 1, len(lines)):
+        line, code = lines[last]
+        if _CELLS_CLOSING.fullmatch(code):
+            cells = _Token("cells", "{...}", lines[first][0], True, texts)
+            return _assigned(opening, lines[first][0], line, cells), last + 1
+        cell = _CELL_LINE.fullmatch(code)
+        if cell is not None:
+            texts.append(cell.group(1).replace("''", "'"))
+        elif code.strip():
+            return None
+    return None
 
 
 # ---------------------------------------------------------------------------------------
@@ -838,7 +864,7 @@ class _Interpreter:
 
     def primary(self) -> Any:
         token = self.take()
-        if token.kind == "matrix":
+        if token.kind in ("matrix", "cells"):
             return token.value
         if token.kind == "num":
             return _number(float(token.text.replace("d", "e").replace("D", "e")))
