@@ -18,13 +18,34 @@ Row = Mapping[str, Any]
 T = TypeVar("T")
 
 
+# Values that are immutable as they are: taken by an exact type test, which is a tenth of
+# the abstract Mapping check's cost (a 70k-bus case holds a million of them).
+_ATOMS = frozenset({str, float, int, bool, type(None)})
+
+
 def freeze(value: Any) -> Any:
     """Deep read-only copy: dicts become mapping proxies, lists become tuples."""
+    if type(value) in _ATOMS:
+        return value
     if isinstance(value, Mapping):
-        return MappingProxyType({k: freeze(v) for k, v in value.items()})
+        return MappingProxyType({k: v if type(v) in _ATOMS else freeze(v) for k, v in value.items()})
     if isinstance(value, (list, tuple)):
-        return tuple(freeze(v) for v in value)
+        return tuple(v if type(v) in _ATOMS else freeze(v) for v in value)
     return value
+
+
+def _seal(checked: dict[str, Any]) -> Row:
+    """``freeze(checked)`` without copying its dicts: ``coerce_case``'s result is built of
+    dicts of its own that nothing else holds, so each is wrapped where it is (a 70k-bus
+    case's 200k rows are not copied a second time)."""
+    for name, value in checked.items():
+        if type(value) is dict:
+            checked[name] = _seal(value)
+        elif type(value) is list and all(type(row) is dict for row in value):
+            checked[name] = tuple(_seal(row) for row in value)
+        elif type(value) not in _ATOMS:
+            checked[name] = freeze(value)
+    return MappingProxyType(checked)
 
 
 def thaw(value: Any) -> Any:
@@ -91,7 +112,7 @@ class Case:
 
         checked = coerce_case(data, source)
         validate(checked, source)
-        return cls(freeze(checked), source)
+        return cls(_seal(checked), source)
 
     @cached_property
     def islands(self) -> list[list[str]]:
