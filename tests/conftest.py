@@ -53,8 +53,8 @@ def _working_directory_kept():
 # The tests that take longest from an empty cache (seconds per test, measured on 2 workers; most
 # of it their period maps' compiles), by node id prefix, with the case whose map they compile.
 LONG: tuple[tuple[str, float, str], ...] = (
-    # in the VM (OPT_BY_MAP): one solve of resonance_3dg a run (resonance_orbit), 36 CPU-s
-    # serially from an empty cache (68 when each test solved it)
+    # at -O0: one solve of resonance_3dg a run (resonance_orbit), 37 CPU-s serially from an
+    # empty cache (42 in the VM; 68 there when each test solved it)
     ("tests/test_scan.py::test_resonance_3dg_the_switched_orbit", 18.0, "resonance_3dg"),
     ("tests/test_pss.py::test_the_thesis_resonance_case", 18.0, "resonance_3dg"),
     # droop_3dg's orbit (droop_3dg_orbit) and the two solves from far: 46 CPU-s serially
@@ -109,14 +109,17 @@ SHORT_RUNS_OPT = "-O0"
 # orbit of the same map, which would otherwise compile it a second time at -O0.
 # A map built for a solve or two whose -O0 compile is large beside its evaluation is evaluated
 # by CasADi's VM instead ("vm": no compiler, 2-3.5x -O0's evaluation time, the values the same
-# to the bit, tests/test_compile_vm.py). Measured serially from an empty cache: resonance_3dg's
-# prepare and two solves take 30 CPU-s in the VM against 69 at -O0 (its three locks' maps are
-# 52 CPU-s of compile). The maps that stay compiled are those evaluated long: lab_3dg's
+# to the bit, tests/test_compile_vm.py). droop_3dg's and droop_2dg's tests build maps anew at
+# other locks, each a compile of its own. resonance_3dg went to the VM when three tests solved
+# it (prepare and two solves: 30 CPU-s in the VM against 69 at -O0); solved once a run
+# (resonance_orbit), its one solve takes 42.2 CPU-s in the VM (67 products Phi v of Newton's
+# GMRES) against 37.4 at -O0 (10.3 in process, 27.1 the compiles of its three locks' maps),
+# so it is compiled again. The maps that stay compiled are those evaluated long: lab_3dg's
 # averaged map (22320 steps) and the carriers' sweep to m_f 400 compile in 2-7 CPU-s at -O0
 # and evaluate 2.2x slower in the VM; their -O1 compile is 5x -O0's, more than it saves.
 OPT_BY_MAP = {
     **dict.fromkeys(("pss_9dg", "pss_3dg", "hierarchical_12bus"), "-O1"),
-    **dict.fromkeys(("resonance_3dg", "droop_3dg", "droop_2dg"), "vm"),
+    **dict.fromkeys(("droop_3dg", "droop_2dg"), "vm"),
 }
 _MAP_OF: dict[str, str] = {}  # node id -> the map of its dealing group, filled at collection
 
@@ -248,8 +251,8 @@ def pss_9dg_orbit():
 def resonance_orbit():
     """The thesis's Case I (resonance_3dg) switched orbit from its power flow, with its largest
     Floquet multiplier: one solve a run for the tests that read it (test_pss's exit 5 and
-    test_scan's harmonics; about 40 CPU-s each in the VM, its 67 products Phi v of Newton's
-    GMRES the most of it). They are dealt to one worker by LONG's map label."""
+    test_scan's harmonics; 37 CPU-s at -O0, its three maps' compiles and Newton's GMRES's
+    67 products Phi v). They are dealt to one worker by LONG's map label."""
     import mgflow
 
     case = mgflow.load_case(CASES / "resonance_3dg.yaml")
