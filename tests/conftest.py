@@ -50,50 +50,65 @@ def _working_directory_kept():
     os.chdir(RUN_DIRECTORY)
 
 
-# The tests that take longest from an empty cache (seconds per test, measured on 2 workers; most
-# of it their period maps' compiles), by node id prefix, with the case whose map they compile.
+# The tests that take longest from an empty cache (seconds per test, setup and call, measured on
+# 2 workers from an empty cache: the durations of the last fresh-clone run, whose slowest 25 took
+# 7 s and more; those below it are taken as 5), by node id prefix, with the case whose map they
+# compile. A session or module fixture's solve is counted on the group's first test (collection
+# order), which sets it up.
 LONG: tuple[tuple[str, float, str], ...] = (
     # at -O0: one solve of resonance_3dg a run (resonance_orbit), 37 CPU-s serially from an
-    # empty cache (42 in the VM; 68 there when each test solved it)
-    ("tests/test_scan.py::test_resonance_3dg_the_switched_orbit", 18.0, "resonance_3dg"),
-    ("tests/test_pss.py::test_the_thesis_resonance_case", 18.0, "resonance_3dg"),
-    # droop_3dg's orbit (droop_3dg_orbit) and the two solves from far: 46 CPU-s serially
-    ("tests/test_pss.py::test_a_droop_island_from_far", 46.0, "droop_3dg"),
-    ("tests/test_harmonics_prediction.py::test_a_droop_islands_carriers", 1.0, "droop_3dg"),
-    # droop_2dg's orbit, the renumbered one and 100 periods: 15 CPU-s serially
-    ("tests/test_pss.py::test_numbering_the_units_otherwise", 15.0, "droop_2dg"),
-    # compiled at -O0: seven solves on droop_2dg's map (20 CPU-s serially from an empty cache;
-    # 34 on droop_3dg's)
-    ("tests/test_periodic_model.py::", 20.0, "droop_2dg maps"),
-    # pss_9dg_orbit (its -O1 compile and one solve) where the first of these runs: 30 CPU-s
-    ("tests/test_pss.py::test_the_thesis_9_unit_system", 30.0, "pss_9dg"),
-    ("tests/test_pss.py::test_a_5_percent_perturbation", 16.0, "pss_9dg"),
-    ("tests/test_pss_methods.py::test_the_methods_reach_the_newton_krylov_orbit_on_pss_9dg", 30.0, "pss_9dg"),
+    # empty cache (42 in the VM; 68 there when each test solved it); measured 42 s in the VM
+    ("tests/test_pss.py::test_the_thesis_resonance_case", 34.0, "resonance_3dg"),
+    ("tests/test_scan.py::test_resonance_3dg_the_switched_orbit", 1.0, "resonance_3dg"),
+    # droop_3dg's orbit (droop_3dg_orbit, set up by the harmonics test) and the two solves from far
+    ("tests/test_harmonics_prediction.py::test_a_droop_islands_carriers", 15.0, "droop_3dg"),
+    ("tests/test_pss.py::test_a_droop_island_from_far", 20.0, "droop_3dg"),
+    # droop_2dg's orbit, the renumbered one and 100 periods
+    ("tests/test_pss.py::test_numbering_the_units_otherwise", 5.0, "droop_2dg"),
+    # compiled at -O0: seven solves on droop_2dg's map
+    ("tests/test_periodic_model.py::test_a_map_built_at_another_lock", 13.0, "droop_2dg maps"),
+    ("tests/test_periodic_model.py::", 5.0, "droop_2dg maps"),
+    # pss_9dg_orbit (its -O1 compile and one solve) set up by test_floquet_stop's
+    ("tests/test_floquet_stop.py::test_pss_9dg_multipliers_are_phis_formed_whole", 21.0, "pss_9dg"),
+    ("tests/test_pss.py::test_the_thesis_9_unit_system", 5.0, "pss_9dg"),
+    ("tests/test_pss.py::test_a_5_percent_perturbation", 18.0, "pss_9dg"),
+    ("tests/test_pss_methods.py::test_the_methods_reach_the_newton_krylov_orbit_on_pss_9dg[bf]", 11.0, "pss_9dg"),
+    ("tests/test_pss_methods.py::test_the_methods_reach_the_newton_krylov_orbit_on_pss_9dg", 19.0, "pss_9dg"),
     ("tests/test_scan.py::test_the_predicted_carrier_pair_is_the_switched_orbits_on_pss_9dg", 1.0, "pss_9dg"),
-    ("tests/test_floquet_stop.py::test_pss_9dg_multipliers_are_phis_formed_whole", 3.0, "pss_9dg"),
-    ("tests/test_pss.py::test_the_tangent_is_the_central_difference", 10.0, "pss_3dg"),
-    ("tests/test_pss.py::test_the_switched_fundamentals_approach", 38.0, "pss_3dg carriers"),
+    # pss_3dg's orbit and its five methods' runs (test_pss_methods' module fixtures) set up by [at]
+    ("tests/test_pss_methods.py::test_every_method_reaches_the_newton_krylov_orbit[at]", 29.0, "pss_3dg"),
+    ("tests/test_pss_methods.py::test_every_method_reaches", 1.0, "pss_3dg"),
+    ("tests/test_pss.py::test_the_tangent_is_the_central_difference", 16.0, "pss_3dg"),
     ("tests/test_pss_methods.py::test_the_tasks_give_the_same_numbers", 5.0, "pss_3dg"),
-    ("tests/test_pss_methods.py::test_compare_methods_writes", 28.0, "pss_3dg"),
-    # averaged_12bus's: brute force to 1e-9 once (brute_force_12bus), 25 CPU-s, and capped at 150
-    ("tests/test_pss_methods.py::test_brute_force", 14.0, "hierarchical_12bus"),
-    ("tests/test_pss_methods.py::test_every_method_reaches", 6.0, "pss_3dg"),
-    ("tests/test_harmonics_prediction.py::test_interleaved_carriers", 19.0, "harmonics interleaved"),
-    ("tests/test_pss.py::test_interleaved_carriers", 8.0, "harmonics interleaved"),
-    ("tests/test_matpower_library.py::test_library_case_solves_matpowers_equations[case_SyntheticUSA.m]", 28.0, ""),
-    ("tests/test_matpower_library.py::test_library_case_solves_matpowers_equations[case_ACTIVSg70k.m]", 20.0, ""),
-    ("tests/test_pss_no_carrier.py::test_pss_without_a_converter", 23.0, "no carrier"),
-    ("tests/test_loop_flux.py::test_a_mode_at_the_margin", 19.0, "loop flux"),
-    ("tests/test_fuzz_cases.py::test_every_number_at_the_edges", 19.0, ""),
-    ("tests/test_docs.py::test_every_documented_mgflow_command_runs_with_its_exit_code[README.md:156]", 18.0, ""),
-    ("tests/test_pss.py::test_an_orbit_that_overflows", 17.0, ""),
+    ("tests/test_pss_methods.py::test_compare_methods_writes", 5.0, "pss_3dg"),
+    ("tests/test_pss.py::test_the_switched_fundamentals_approach", 9.0, "pss_3dg carriers"),
+    # averaged_12bus's orbit (module fixture) and brute force to 1e-9 once (brute_force_12bus)
     (
         "tests/test_pss.py::test_the_averaged_orbit_is_the_power_flow_and_its_multipliers_are_exp_lambda_t[hierarchical_12bus]",
-        8.0,
+        11.0,
         "hierarchical_12bus",
     ),
-    ("tests/test_pss.py::test_the_averaged_orbit_is_the_power_flow", 6.0, ""),
-    ("tests/test_docs.py::test_every_documented_mgflow_command_runs_with_its_exit_code[docs/pss.md:172]", 11.0, ""),
+    ("tests/test_pss_methods.py::test_brute_force_reaches", 16.0, "hierarchical_12bus"),
+    ("tests/test_pss_methods.py::test_brute_force_capped", 3.0, "hierarchical_12bus"),
+    ("tests/test_pss_methods.py::test_end_on_a_half_wave", 7.0, "hierarchical_12bus"),
+    ("tests/test_harmonics_prediction.py::test_interleaved_carriers", 5.0, "harmonics interleaved"),
+    ("tests/test_pss.py::test_interleaved_carriers", 5.0, "harmonics interleaved"),
+    ("tests/test_matpower_library.py::test_library_case_solves_matpowers_equations[case_SyntheticUSA.m]", 18.0, ""),
+    ("tests/test_matpower_library.py::test_library_case_solves_matpowers_equations[case_ACTIVSg70k.m]", 13.0, ""),
+    ("tests/test_pss_no_carrier.py::test_pss_without_a_converter", 8.0, "no carrier"),
+    ("tests/test_loop_flux.py::test_a_mode_at_the_margin", 5.0, "loop flux"),
+    ("tests/test_fuzz_cases.py::test_every_number_at_the_edges", 19.0, ""),
+    ("tests/test_fuzz_cases.py::test_mutated_cases_never_give_a_traceback_in_the_time_domain", 0.0, ""),
+    ("tests/test_fuzz_cases.py::test_mutated_cases_never_give_a_traceback", 8.0, ""),
+    ("tests/test_docs.py::test_every_documented_mgflow_command_runs_with_its_exit_code[docs/pss.md:183]", 9.0, ""),
+    (
+        "tests/test_scan_closed_loop.py::test_the_closed_loop_impedance_is_the_time_domains_response_to_an_injected_current[hierarchical_12bus-B3-1100.0]",
+        8.0,
+        "",
+    ),
+    ("tests/test_studies.py::test_a_port_that_is_not_dask_fails_within_the_bound", 7.0, ""),
+    ("tests/test_pss.py::test_an_orbit_that_overflows", 5.0, ""),
+    ("tests/test_pss.py::test_the_averaged_orbit_is_the_power_flow", 5.0, ""),
 )
 # The level the tests compile their period maps at (MGFLOW_COMPILE_OPT, read by
 # mgflow.periodic.compiled): -O0 compiles in about a third of -O1's CPU time and evaluates
