@@ -18,7 +18,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 from phase_dss import central_difference, dss_matrix, opendss_yprim
-from unbalanced_opendss import opendss_solve
+from unbalanced_opendss import opendss_solve, two_bus_script
 
 from mgflow.dss import read_dss
 from mgflow.phase import (
@@ -123,12 +123,7 @@ def _check_dfreq(branch: Branch, f_hz: float) -> None:
 
 def _power_flow_error_pu(element_lines: str, tmp_path: Path) -> float:
     """Worst node-voltage difference (p.u.) from OpenDSS of a source, a line, a load and the element(s)."""
-    script = (
-        "clear\nnew circuit.g basekv=12.47 pu=1.0 mvasc3=200 mvasc1=210\n"
-        "new line.l1 bus1=sourcebus bus2=b2 length=3 units=km\n"
-        "new load.l bus1=b2 kw=3000 kvar=1500 kv=12.47 model=1\n"
-        f"{element_lines}\nset voltagebases=[12.47]\ncalcvoltagebases\nsolve\n"
-    )
+    script = two_bus_script(element_lines)
     path = tmp_path / "circuit.dss"
     path.write_text(script)
     truth = opendss_solve(path, tmp_path / "run")

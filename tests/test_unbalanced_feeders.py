@@ -16,7 +16,7 @@ from dss_opendss import engine, run_until_solve, windows_copy
 from feeders import CASES, FEEDERS
 from hypothesis import given, settings
 from hypothesis import strategies as st
-from unbalanced_opendss import OpenDssSolution, opendss_solve
+from unbalanced_opendss import OpenDssSolution, opendss_solve, two_bus_script
 
 from mgflow.dss import DssCircuit, read_dss
 from mgflow.errors import CaseError
@@ -208,12 +208,7 @@ def test_regulator_loop_settles_on_opendss_taps(feeder: str, tmp_path: Path) -> 
 
 def _two_bus_error_pu(source: str, tmp_path: Path) -> tuple[float, float]:
     """(worst difference from OpenDSS, |V| at b2 in p.u.) of a source and a load at b2."""
-    script = (
-        "clear\nnew circuit.g basekv=12.47 pu=1.0 mvasc3=200 mvasc1=210\n"
-        "new line.l1 bus1=sourcebus bus2=b2 length=3 units=km\n"
-        "new load.l bus1=b2 kw=3000 kvar=1500 kv=12.47 model=1\n"
-        f"{source}\nset voltagebases=[12.47]\ncalcvoltagebases\nsolve\n"
-    )
+    script = two_bus_script(source)
     path = tmp_path / "two_bus.dss"
     path.write_text(script)
     truth = opendss_solve(path, tmp_path / "run")

@@ -66,3 +66,14 @@ def opendss_solve(script: Path, tmp: Path, extra: tuple[str, ...] = ()) -> OpenD
         solve_s,
         bool(circuit.Solution.Converged),
     )
+
+
+def two_bus_script(element_lines: str) -> str:
+    """A 12.47 kV source, a 3 km line to b2 and a 3 MW load there, with ``element_lines`` added:
+    the small circuit an element form or a source form is solved in against OpenDSS."""
+    return (
+        "clear\nnew circuit.g basekv=12.47 pu=1.0 mvasc3=200 mvasc1=210\n"
+        "new line.l1 bus1=sourcebus bus2=b2 length=3 units=km\n"
+        "new load.l bus1=b2 kw=3000 kvar=1500 kv=12.47 model=1\n"
+        f"{element_lines}\nset voltagebases=[12.47]\ncalcvoltagebases\nsolve\n"
+    )
