@@ -44,6 +44,7 @@ from mgflow.errors import (
     LimitsCrossedError,
     MgflowError,
     SingularMatrixError,
+    UnbalancedCaseError,
     UnstableError,
 )
 
@@ -53,6 +54,7 @@ EXIT_INTERNAL = 70  # sysexits' EX_SOFTWARE: an unexpected exception, a bug
 # Every typed error's exit code and the word its message starts with, most specific first.
 ERROR_TABLE: tuple[tuple[type[MgflowError], int, str], ...] = (
     (CaseError, EXIT_BAD_INPUT, "error"),
+    (UnbalancedCaseError, EXIT_BAD_INPUT, "error"),  # where a balanced study is given one
     (ConvergenceError, EXIT_NOT_CONVERGED, "not converged"),
     (SingularMatrixError, EXIT_NOT_CONVERGED, "not converged"),
     (InfeasibleError, EXIT_INFEASIBLE, "infeasible"),
@@ -291,13 +293,9 @@ def solve(
 
     Example: mgflow solve cases/hierarchical_12bus.yaml --out run
     """
-    phase_case = _is_phase_case(case_path)
-    if not phase_case and plot_dir is not None:
-        raise click.UsageError(
-            "--plot: for OpenDSS scripts and unbalanced cases (the voltage profile along a feeder), "
-            "not balanced YAML or MATPOWER cases"
-        )
-    if phase_case:
+    start = time.perf_counter()
+    case = _balanced_case(case_path, f_hz)
+    if case is None:
         balanced_only = {"--tol": tol != defaults.PF_TOL_PU, "--max-iter": max_iter != defaults.PF_MAX_ITER,
                          "-v": verbose, "--enforce-q-lims": enforce_q_lims, "--init": init != defaults.PF_INIT,
                          "--f-hz": f_hz is not None}  # fmt: skip
@@ -308,14 +306,17 @@ def solve(
             )
         _solve_feeder(case_path, as_json, out_dir, plot_dir, vuf_limit_pct, force)
         return
+    if plot_dir is not None:
+        raise click.UsageError(
+            "--plot: for OpenDSS scripts and unbalanced cases (the voltage profile along a feeder), "
+            "not balanced YAML or MATPOWER cases"
+        )
     from mgflow.pf.solve import solve as plain_solve
     from mgflow.pf.solve import solve_with_q_limits
     from mgflow.report.files import write_files
     from mgflow.report.text import summary
     from mgflow.results import to_json
 
-    start = time.perf_counter()
-    case = _load(case_path, f_hz)
     out = _output(out_dir, "--out", "solve", force)
     loaded = time.perf_counter()
     for note in case.notes:
@@ -349,16 +350,15 @@ def solve(
     _finish(out)
 
 
-def _is_phase_case(case_path: Path) -> bool:
-    """An OpenDSS script, or a YAML case with unbalanced keys: solved in phase coordinates."""
-    suffix = case_path.suffix.lower()
-    if suffix == ".dss":
-        return True
-    if suffix not in (".yaml", ".yml") or not case_path.is_file():
-        return False
-    from mgflow.case.unbalanced import is_unbalanced_case
-
-    return is_unbalanced_case(case_path)
+def _balanced_case(case_path: Path, f_hz: float | None) -> Case | None:
+    """The balanced case of CASE; None for an OpenDSS script or a YAML case with unbalanced keys
+    (the balanced reader's own refusal, so the file is read once), solved in phase coordinates."""
+    if case_path.suffix.lower() == ".dss":
+        return None
+    try:
+        return _load(case_path, f_hz)
+    except UnbalancedCaseError:
+        return None
 
 
 def _solve_feeder(

@@ -41,6 +41,11 @@ class CaseError(MgflowError):
         return f"{where}: {self.message}" if where else self.message
 
 
+class UnbalancedCaseError(CaseError):
+    """A case the balanced reader refuses because it holds unbalanced keys: bad input to the
+    balanced studies (exit 2, as any CaseError), the phase-coordinate path's case to ``solve``."""
+
+
 @dataclass
 class ConvergenceError(MgflowError):
     """The Newton iteration did not reach the tolerance; no solution is returned."""

@@ -19,7 +19,7 @@ from mgflow.case.model import Case
 from mgflow.case.schema import GROUP, NUMBER, PAIR, ROWS, STRING, STRING_LIST, Key
 from mgflow.case.text import read_text
 from mgflow.case.yamlfile import load_yaml
-from mgflow.errors import CaseError
+from mgflow.errors import CaseError, UnbalancedCaseError
 
 
 def load_case(path: str | Path) -> Case:
@@ -41,7 +41,7 @@ def load_case(path: str | Path) -> Case:
 
     key = unbalanced_key(data)
     if key is not None:
-        raise CaseError(
+        raise UnbalancedCaseError(
             f"an unbalanced case (it has {key}): mgflow solve takes it, in phase coordinates; "
             "the balanced studies do not",
             source,

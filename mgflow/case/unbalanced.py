@@ -14,7 +14,6 @@ other case is read by ``mgflow.case.reader`` exactly as before.
 
 from __future__ import annotations
 
-import csv
 from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
@@ -115,42 +114,6 @@ def load_case_data(path: Path, source: str) -> dict[str, Any]:
         if isinstance(data.get(name), str):
             data[name] = read_csv_table(path.parent / data[name], name, source)
     return data
-
-
-def _csv_header_row(path: Path, table: str, source: str) -> list[dict[str, Any]]:
-    """A CSV table's columns as one row of its keys (dotted columns nested): what
-    ``unbalanced_key`` looks at, without reading the rows."""
-    try:
-        lines = (line for line in path.read_text(encoding="utf-8").splitlines() if not line.lstrip().startswith("#"))
-        header = next(csv.reader(lines), [])
-    except (OSError, UnicodeDecodeError):
-        return read_csv_table(path, table, source)  # its own message
-    row: dict[str, Any] = {}
-    # A value and its parts may both be columns (p_kw and p_kw.a: each row fills one of them);
-    # the parts are what marks the table unbalanced, so they win here.
-    for column in sorted((c.strip() for c in header), key=lambda c: c.count(".")):
-        *groups, last = column.split(".")
-        target = row
-        for group in groups:
-            if not isinstance(target.get(group), dict):
-                target[group] = {}
-            target = target[group]
-        target[last] = ""
-    return [row]
-
-
-def is_unbalanced_case(path: str | Path) -> bool:
-    """Whether a YAML case file is an unbalanced one (``unbalanced_key``), from its YAML and its
-    CSV tables' headers."""
-    path = Path(path)
-    data = load_yaml(path, "the case file", str(path))
-    if not isinstance(data, Mapping):
-        return False  # the balanced reader says what is wrong
-    data = dict(data)
-    for name in (*schema.CSV_TABLES, *schema.UNBALANCED_CSV_TABLES):
-        if isinstance(data.get(name), str):
-            data[name] = _csv_header_row(path.parent / data[name], name, str(path))
-    return unbalanced_key(data) is not None
 
 
 def read_unbalanced(path: str | Path) -> PhaseCircuit:
