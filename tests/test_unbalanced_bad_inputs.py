@@ -153,6 +153,15 @@ def test_a_per_phase_mapping_of_a_pq_source_is_checked_the_same_way() -> None:
 # --- a linecode's data wrong for the line using it: the linecode's row is named -----------------
 
 
+def _edit(row: dict[str, Any], change: dict[str, Any]) -> None:
+    """Set each key of ``change`` on the row; None removes the key."""
+    for key, value in change.items():
+        if value is None:
+            row.pop(key)
+        else:
+            row[key] = value
+
+
 @pytest.mark.parametrize(
     ("change", "key"),
     [
@@ -163,12 +172,7 @@ def test_a_per_phase_mapping_of_a_pq_source_is_checked_the_same_way() -> None:
 )
 def test_a_linecode_wrong_for_its_line_names_the_linecode_and_the_line(change: dict[str, Any], key: str) -> None:
     data = copy.deepcopy(CASE)
-    code = data["linecodes"][0]
-    for k, v in change.items():
-        if v is None:
-            code.pop(k)
-        else:
-            code[k] = v
+    _edit(data["linecodes"][0], change)
     with pytest.raises(CaseError) as caught:
         circuit_from_data(data, "case.yaml")
     error = caught.value
@@ -211,12 +215,7 @@ def test_a_line_without_series_impedance_is_refused(
     tmp_path: Path, line: str, change: dict[str, Any], key: str
 ) -> None:
     data = copy.deepcopy(CASE)
-    row = next(r for r in data["lines"] if r["id"] == line)
-    for k, v in change.items():
-        if v is None:
-            row.pop(k)
-        else:
-            row[k] = v
+    _edit(next(r for r in data["lines"] if r["id"] == line), change)
     with pytest.raises(CaseError) as caught:
         circuit_from_data(data, "case.yaml")
     assert (caught.value.table, caught.value.row, caught.value.key) == ("lines", line, key)
