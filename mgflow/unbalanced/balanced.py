@@ -13,32 +13,26 @@ from __future__ import annotations
 from dataclasses import replace
 
 import numpy as np
+import scipy.sparse as sp
 
-from mgflow import kinds
+from mgflow import devices, kinds
 from mgflow.errors import CaseError
-from mgflow.kinds import impedance_load, power_load
+from mgflow.kinds import power_load
 from mgflow.kinds.base import LoadKind
-from mgflow.network import Network, branch_values
-from mgflow.unbalanced.network import Nodes, Stamp, equations
+from mgflow.network import Admittance, Network
+from mgflow.unbalanced.island import HeldSources, IslandEquations, PhaseSecondary, UnitTable
+from mgflow.unbalanced.network import Nodes
 from mgflow.unbalanced.newton import GROUND, LoadGroup, PhaseEquations
 
 PHASES = (1, 2, 3)
 ROTATION = np.exp(-2j * np.pi / 3 * np.arange(3))  # a, b, c of a positive-sequence set
 
 
-def _refuse_unsupported(net: Network) -> None:
-    if len(net.units.ids):
-        raise CaseError(
-            "the phase-coordinate power flow takes grid-connected networks: droop and hierarchical "
-            "units in phase coordinates are not built yet",
-            net.case.source,
-            "dgs",
-            net.units.ids[0],
-        )
+def _refuse_unsupported(net: Network, taken: tuple[str, ...]) -> None:
     for sid, kind in zip(net.sources.ids, net.sources.kind, strict=True):
-        if kind not in ("slack", "pq"):
+        if kind not in taken:
             raise CaseError(
-                f"the phase-coordinate power flow takes slack and pq sources, not {kind}",
+                f"the phase-coordinate power flow takes {' and '.join(taken)} sources here, not {kind}",
                 net.case.source,
                 "sources",
                 sid,
@@ -46,31 +40,12 @@ def _refuse_unsupported(net: Network) -> None:
             )
 
 
-def _per_phase(y_pu: np.ndarray, scale_s: np.ndarray) -> np.ndarray:
-    """A per-unit two-port or one-port on each phase: y (m x m) -> (3m x 3m), the phases of
-    terminal k at rows 3k..3k+2, in siemens (``scale_s`` the m x m factors S / (3 V_i V_j))."""
-    return np.kron(y_pu * scale_s, np.eye(3))
-
-
-def _stamps(net: Network, nodes: Nodes, v_phase_v: np.ndarray) -> list[Stamp]:
-    s_va = net.s_base_va
-    three = [nodes.nodes(bus, PHASES) for bus in net.node_ids]
-    stamps: list[Stamp] = []
-    br = net.branches
-    parts = branch_values(br, 1.0)
-    for k in range(len(br.ids)):
-        f, t = int(br.f[k]), int(br.t[k])
-        y = np.array([[parts.yff[k], parts.yft[k]], [parts.ytf[k], parts.ytt[k]]])
-        v_ends = v_phase_v[[f, t]]
-        stamps.append(Stamp(_per_phase(y, s_va / (3 * np.outer(v_ends, v_ends))), (*three[f], *three[t])))
-    shunt = net.g_shunt_pu + 1j * net.b_shunt_pu
-    il = net.impedance_loads
-    g, b = impedance_load.admittance(il.r_pu, il.x_pu, 1.0)
-    np.add.at(shunt, il.node, np.asarray(g) + 1j * np.asarray(b))
-    for node in np.flatnonzero(shunt):
-        scale = np.array([[s_va / (3 * v_phase_v[node] ** 2)]])
-        stamps.append(Stamp(_per_phase(np.array([[shunt[node]]]), scale), tuple(three[node])))
-    return stamps
+def phase_admittance(y_pu: sp.csr_matrix, v_phase_v: np.ndarray, s_base_va: float) -> sp.csr_array:
+    """The balanced network's Y (p.u., ``mgflow.network.Admittance``) on each phase, in
+    siemens: y_ij S / (3 V_i V_j) between the same phases of nodes i and j (phases of node k
+    at 3k..3k+2), so that the phase path takes every element by the balanced path's own laws."""
+    d = sp.diags_array(np.sqrt(s_base_va / 3.0) / v_phase_v)
+    return sp.csr_array(sp.kron(d @ y_pu @ d, sp.eye_array(3), format="csr"))
 
 
 def _loads(net: Network, nodes: Nodes, v_phase_v: np.ndarray) -> list[LoadGroup]:
@@ -114,10 +89,13 @@ def _group(
     )
 
 
-def phase_equations(net: Network) -> tuple[PhaseEquations, Nodes]:
+GRID_SOURCES = ("slack", "pq")
+
+
+def phase_equations(net: Network, taken: tuple[str, ...] = GRID_SOURCES) -> tuple[PhaseEquations, Nodes]:
     """The network's node equations in phase coordinates, its slack buses' phases held; the
-    nodes of bus k are 3k, 3k + 1, 3k + 2."""
-    _refuse_unsupported(net)
+    nodes of bus k are 3k, 3k + 1, 3k + 2. Sources of kinds not ``taken`` are refused."""
+    _refuse_unsupported(net, taken)
     v_phase_v = net.node_v_base_kv * 1e3 / np.sqrt(3)
     nodes = Nodes()
     for bus in net.node_ids:
@@ -133,6 +111,80 @@ def phase_equations(net: Network) -> tuple[PhaseEquations, Nodes]:
         ],
         dtype=complex,
     )
-    eq = equations(_stamps(net, nodes, v_phase_v), _loads(net, nodes, v_phase_v), len(nodes.names),
-                   np.repeat(v_phase_v, 3), net.s_base_va / 3)  # fmt: skip
+    eq = PhaseEquations(
+        phase_admittance(Admittance(net).at(1.0), v_phase_v, net.s_base_va),
+        np.zeros(3 * net.n_node, dtype=complex),
+        np.repeat(v_phase_v, 3),
+        net.s_base_va / 3,
+        tuple(_loads(net, nodes, v_phase_v)),
+    )
     return replace(eq, fixed=fixed, v_fixed=v_fixed), nodes
+
+
+def _units(net: Network, v_phase_v: np.ndarray, y2_s: np.ndarray | None) -> UnitTable:
+    units = net.units
+    s_base, w_nom = net.s_base_va, net.omega_nom_rad_s
+    ki = net.secondary.ki if net.secondary is not None else 0.0
+    kind = tuple(kinds.UNIT_CODES[int(code)] for code in units.control)
+    gain = np.array([k.gain(kp, w_nom, ki, s_base) for k, kp in zip(kind, units.kp_rad_s_w, strict=True)], dtype=float)
+    m = len(units.ids)
+    return UnitTable(
+        units.ids,
+        3 * units.node[:, None] + np.arange(3)[None, :],
+        v_phase_v[units.node],
+        kind,
+        units.p_set_pu,
+        units.q_set_pu,
+        units.v_set_pu,
+        gain,
+        np.asarray(devices.voltage_gain_pu(units.kq_v_var, units.v_base_v, s_base), dtype=float),
+        units.controller,
+        np.zeros(m, dtype=complex) if y2_s is None else y2_s,
+        np.zeros(m, dtype=complex),
+        s_base,
+    )
+
+
+def _secondary(net: Network, v_phase_v: np.ndarray) -> PhaseSecondary | None:
+    sec = net.secondary
+    if sec is None:
+        return None
+    restore = np.asarray(sec.restore_node, dtype=np.int64)
+    return PhaseSecondary(
+        3 * sec.node + np.arange(3),
+        sec.angle0_rad,
+        3 * restore[:, None] + np.arange(3)[None, :],
+        v_phase_v[restore],
+        np.asarray(sec.v_ref_pu, dtype=float),
+    )
+
+
+def island_equations(net: Network, y2_s: np.ndarray | None = None) -> tuple[IslandEquations, Nodes]:
+    """The network with its grid-forming units in phase coordinates, its admittance at every
+    frequency by the balanced path's laws; each unit's negative-sequence admittance ``y2_s``
+    (siemens; open where None), its zero sequence open (a three-leg bridge)."""
+    eq, nodes = phase_equations(net, (*GRID_SOURCES, "pv"))
+    v_phase_v = net.node_v_base_kv * 1e3 / np.sqrt(3)
+    admittance = Admittance(net)
+
+    def at(nu: float) -> tuple[sp.csr_array, sp.csr_array]:
+        return (
+            phase_admittance(admittance.at(nu), v_phase_v, net.s_base_va),
+            phase_admittance(admittance.derivative_at(nu), v_phase_v, net.s_base_va),
+        )
+
+    units, secondary = _units(net, v_phase_v, y2_s), _secondary(net, v_phase_v)
+    return IslandEquations(eq, at, units, secondary, _held(net, v_phase_v), net.frequency_fixed), nodes
+
+
+def _held(net: Network, v_phase_v: np.ndarray) -> HeldSources:
+    src = net.sources
+    pv = np.array([kind == "pv" for kind in src.kind], dtype=bool)
+    node = src.node[pv]
+    return HeldSources(
+        tuple(i for i, k in zip(src.ids, pv, strict=True) if k),
+        3 * node[:, None] + np.arange(3)[None, :],
+        v_phase_v[node],
+        src.p_pu[pv] * net.s_base_va,
+        src.v_pu[pv],
+    )

@@ -68,7 +68,7 @@ class PhaseSolution:
     pattern: JacobianPattern | None = None  # the Jacobian's, for a next solve of the same structure
 
 
-def _drop(v: np.ndarray, group: LoadGroup) -> np.ndarray:
+def voltage_drop(v: np.ndarray, group: LoadGroup) -> np.ndarray:
     to = np.where(group.node_to == GROUND, 0.0, v[np.maximum(group.node_to, 0)])
     result: np.ndarray = v[group.node_from] - to
     return result
@@ -77,7 +77,7 @@ def _drop(v: np.ndarray, group: LoadGroup) -> np.ndarray:
 def load_currents(v: np.ndarray, group: LoadGroup) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """The current each load draws (from ``node_from`` to ``node_to``, A) and its Wirtinger
     derivatives dI/dV and dI/dconj(V) with respect to its voltage drop V."""
-    drop = _drop(v, group)
+    drop = voltage_drop(v, group)
     mag = np.abs(drop)
     v_pu = mag / group.v_base_v
     p_pu, q_pu, dp_dv, dq_dv = group.kind.law_and_slope(v_pu, group.nu, 1.0, 1.0, *group.parameters)
@@ -113,7 +113,7 @@ def residual(eq: PhaseEquations, v: np.ndarray) -> np.ndarray:
     return result
 
 
-def _mismatch_pu(eq: PhaseEquations, f: np.ndarray, free: np.ndarray) -> float:
+def mismatch_pu(eq: PhaseEquations, f: np.ndarray, free: np.ndarray) -> float:
     """The largest current mismatch of the free nodes in p.u. of each one's base current,
     s_base / v_base (not |V conj(F)|, which vanishes at V = 0 however wrong the currents are)."""
     return float(np.max(np.abs(f) * eq.v_base_v[free], initial=0.0) / eq.s_base_va)
@@ -123,15 +123,15 @@ def _mismatch_pu(eq: PhaseEquations, f: np.ndarray, free: np.ndarray) -> float:
 DENSE_MAX_UNKNOWNS = 160
 
 
-def _real_entries(row: np.ndarray, col: np.ndarray, n_free: int) -> tuple[np.ndarray, np.ndarray]:
+def real_entries(row: np.ndarray, col: np.ndarray, n_free: int) -> tuple[np.ndarray, np.ndarray]:
     """Where the four real entries d(Re F, Im F)/d(Re V, Im V) of complex entries at free (row, col)
-    land in the real system, in ``_real_values``'s order."""
+    land in the real system, in ``real_values``'s order."""
     rows = np.concatenate([row, row, row + n_free, row + n_free])
     cols = np.concatenate([col, col + n_free, col, col + n_free])
     return rows, cols
 
 
-def _real_values(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+def real_values(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     """The real Jacobian's entries from A = dF/dV and B = dF/dconj(V): ReRe, ReIm, ImRe, ImIm."""
     plus, minus = a + b, a - b
     return np.concatenate([plus.real, -minus.imag, plus.imag, minus.real])
@@ -178,7 +178,7 @@ class JacobianPattern:
     indptr: np.ndarray
     indices: np.ndarray
     y_keep: np.ndarray  # which of Y's stored entries join two free nodes
-    y_slot: np.ndarray  # the slots of their real values (``_real_values`` order)
+    y_slot: np.ndarray  # the slots of their real values (``real_values`` order)
     load_unit: tuple[np.ndarray, ...]  # per load group: the unit of each derivative kept (both ends free)
     load_sign: tuple[np.ndarray, ...]  # per load group: its sign
     load_slot: np.ndarray  # the slots of every group's real values, groups in turn
@@ -212,7 +212,7 @@ def jacobian_pattern(eq: PhaseEquations) -> JacobianPattern:
     y = eq.y.tocoo()  # its entries in the order of eq.y.data
     y_row, y_col = position[y.row], position[y.col]
     y_keep = (y_row >= 0) & (y_col >= 0)
-    entries = [_real_entries(y_row[y_keep], y_col[y_keep], free.size)]
+    entries = [real_entries(y_row[y_keep], y_col[y_keep], free.size)]
     units, signs = [], []
     for group in eq.loads:
         ends = (position[group.node_from], position[group.node_to])
@@ -221,7 +221,7 @@ def jacobian_pattern(eq: PhaseEquations) -> JacobianPattern:
         signs.append(np.concatenate([np.full(unit.size, sign) for unit, _, _, sign in kept]))
         rows = np.concatenate([ends[rr][unit] for unit, rr, _, _ in kept])
         cols = np.concatenate([ends[cc][unit] for unit, _, cc, _ in kept])
-        entries.append(_real_entries(rows, cols, free.size))
+        entries.append(real_entries(rows, cols, free.size))
     size = 2 * free.size
     keys, slot = np.unique(np.concatenate([c * size + r for r, c in entries]), return_inverse=True)
     n_y = entries[0][0].size
@@ -247,14 +247,14 @@ def _load_terms(eq: PhaseEquations, pattern: JacobianPattern, v: np.ndarray) -> 
     for group, unit, sign in zip(eq.loads, pattern.load_unit, pattern.load_sign, strict=True):
         current, di_dv, di_dvc = load_currents(v, group)
         _inject(injected, group, current)
-        values.append(_real_values(sign * di_dv[unit], sign * di_dvc[unit]))
+        values.append(real_values(sign * di_dv[unit], sign * di_dvc[unit]))
     return injected, np.concatenate(values)
 
 
 def _y_values(eq: PhaseEquations, pattern: JacobianPattern) -> np.ndarray:
     """Y's part of the Jacobian's values (the same at every iteration)."""
     y = eq.y.data[pattern.y_keep]
-    return np.bincount(pattern.y_slot, _real_values(y, np.zeros_like(y)), pattern.indices.size)
+    return np.bincount(pattern.y_slot, real_values(y, np.zeros_like(y)), pattern.indices.size)
 
 
 def _values(pattern: JacobianPattern, y_values: np.ndarray, load_values: np.ndarray) -> np.ndarray:
@@ -302,7 +302,7 @@ def solve(
     for iteration in range(max_iter + 1):
         injected, load_values = _load_terms(eq, pattern, v)
         f = (eq.y @ v + injected - eq.i_source_a)[free]
-        history.append(_mismatch_pu(eq, f, free))
+        history.append(mismatch_pu(eq, f, free))
         if history[-1] <= tol_pu:
             return PhaseSolution(v, iteration, history[-1], tuple(history), time.perf_counter() - start, pattern)
         if iteration == max_iter or not np.isfinite(history[-1]):

@@ -1,0 +1,163 @@
+"""Islands in phase coordinates (issue 24): a balanced island equals the positive-sequence
+power flow, the units' currents and the Newton's Jacobian equal their central differences,
+and a two-unit island with one phase-to-phase load equals its symmetrical-component solution
+written here."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import scipy.sparse as sp
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+import mgflow
+from mgflow.kinds import UNIT_KINDS, power_load
+from mgflow.network import compile_network
+from mgflow.unbalanced import island, newton
+from mgflow.unbalanced.balanced import ROTATION, island_equations
+from mgflow.unbalanced.island import HeldSources, IslandEquations, UnitTable, solve_island
+from mgflow.unbalanced.newton import LoadGroup, PhaseEquations
+from mgflow.unbalanced.units import W1, W2, unit_currents
+
+A = np.exp(2j * np.pi / 3)
+
+
+def _flat(isl: IslandEquations) -> np.ndarray:
+    angle0 = isl.secondary.angle0_rad if isl.secondary is not None else 0.0
+    return np.tile(ROTATION, isl.eq.v_base_v.size // 3) * isl.eq.v_base_v * np.exp(1j * angle0)
+
+
+@pytest.mark.parametrize("name", ["droop_12bus.yaml", "hierarchical_12bus.yaml", "lab_3dg.yaml", "pss_9dg.yaml"])
+def test_a_balanced_island_through_phase_coordinates_is_its_positive_sequence(name: str) -> None:
+    case = mgflow.load_case(f"cases/{name}")
+    balanced = mgflow.solve(case, tol=1e-12)
+    isl, nodes = island_equations(compile_network(case))
+    sol = solve_island(isl, _flat(isl), 1e-12, 20)
+    for bus in balanced.buses:
+        v_pu = bus["v_pu"] * np.exp(1j * np.deg2rad(bus["angle_deg"]))
+        k = nodes.index[f"{bus['id']}.1"]
+        np.testing.assert_allclose(sol.v[k : k + 3] / isl.eq.v_base_v[k : k + 3], v_pu * ROTATION, rtol=0, atol=1e-10)
+    assert sol.nu * case.base["f_hz"] == pytest.approx(balanced.frequency_hz, rel=1e-12)
+
+
+@settings(max_examples=40)
+@given(st.integers(0, 2**31 - 1))
+def test_the_units_currents_derivatives_are_their_central_differences(seed: int) -> None:
+    rng = np.random.default_rng(seed)
+    m, v_base = 3, 230.0
+    v = v_base * ROTATION[None, :] * (1 + 0.1 * (rng.normal(size=(m, 3)) + 1j * rng.normal(size=(m, 3))))
+    y2, y0 = rng.normal(size=m) - 1j * rng.uniform(0, 1, m), rng.normal(size=m) * 0.1 + 0j
+    g = rng.uniform(5, 50, m)
+
+    def currents(v: np.ndarray) -> island.UnitCurrents:
+        v1 = np.abs(v @ W1)
+        return unit_currents(v, 1e3 * rng_p + 1j * (500 - g * (v1 - v_base)), -1j * g, y2, y0)
+
+    rng_p = rng.uniform(-2, 2, m)
+    at = currents(v)
+    h = 1e-5 * v_base
+    for k in range(3):
+        e = np.zeros((m, 3), dtype=complex)
+        e[:, k] = h
+        d_re = (currents(v + e).current_a - currents(v - e).current_a) / (2 * h)
+        d_im = (currents(v + 1j * e).current_a - currents(v - 1j * e).current_a) / (2 * h)
+        a, b = at.di_dv[:, :, k], at.di_dvc[:, :, k]
+        np.testing.assert_allclose(d_re, a + b, rtol=0, atol=1e-7 * np.abs(a + b).max())
+        np.testing.assert_allclose(d_im, 1j * (a - b), rtol=0, atol=1e-7 * np.abs(a - b).max())
+    # their laws act on the total power
+    s_law = 1e3 * rng_p + 1j * (500 - g * (np.abs(v @ W1) - v_base))
+    np.testing.assert_allclose((v * np.conj(at.current_a)).sum(axis=1), s_law, rtol=1e-12, atol=1e-9)
+
+
+def _state_vector(v: np.ndarray, lay: island._Layout, nu: float, u: np.ndarray, q: np.ndarray) -> np.ndarray:
+    parts = [v[lay.free].real, v[lay.free].imag, [nu] if lay.has_nu else [], u, q]
+    return np.concatenate([np.asarray(p, dtype=float) for p in parts])
+
+
+def _full_residual(isl: IslandEquations, lay: island._Layout, x: np.ndarray, v_fixed: np.ndarray) -> np.ndarray:
+    v = v_fixed.copy()
+    v[lay.free] = x[: lay.n_free] + 1j * x[lay.n_free : 2 * lay.n_free]
+    nu = float(x[lay.nu_col]) if lay.has_nu else 1.0
+    u, q = x[lay.uv_col : lay.q_col], x[lay.q_col :]
+    eq, _ = island._at_frequency(isl, nu)
+    laws = island._laws(isl, v, nu, u)
+    f, extra = island._residual(isl, lay, eq, v, island._units_injected(isl, v, laws), island._held_injected(isl, v, q))
+    return np.concatenate([f.real, f.imag, extra])
+
+
+@pytest.mark.parametrize("name", ["droop_12bus.yaml", "hierarchical_12bus.yaml"])
+def test_the_island_jacobian_is_the_central_difference_of_its_equations(name: str) -> None:
+    """Away from the solution, unbalanced (a random state): every block, the frequency's,
+    the restoration angle's, u_v's and the held sources' Q columns included."""
+    case = mgflow.load_case(f"cases/{name}")
+    isl, _ = island_equations(compile_network(case), y2_s=np.full(len(case.dgs), 0.05 - 0.2j))
+    lay = island._Layout(isl)
+    rng = np.random.default_rng(7)
+    v = _flat(isl) * (1 + 0.05 * (rng.normal(size=isl.eq.v_base_v.size) + 1j * rng.normal(size=isl.eq.v_base_v.size)))
+    nu = 0.998 if lay.has_nu else 1.0  # the secondary control holds nu = 1
+    u, q = rng.normal(size=lay.n_uv) * 0.01, rng.normal(size=len(isl.held.ids)) * 1e3
+    x = _state_vector(v, lay, nu, u, q)
+    eq, dy = island._at_frequency(isl, nu)
+    laws = island._laws(isl, v, nu, u)
+    uc, hc = island._units_injected(isl, v, laws), island._held_injected(isl, v, q)
+    jac = island._jacobian(isl, lay, eq, dy, v, laws, uc, hc, newton.jacobian_pattern(isl.eq)).toarray()
+    numeric = np.zeros_like(jac)
+    for col in range(lay.size):
+        h = 1e-6 * max(1.0, abs(x[col]))
+        up, down = x.copy(), x.copy()
+        up[col] += h
+        down[col] -= h
+        numeric[:, col] = (_full_residual(isl, lay, up, v) - _full_residual(isl, lay, down, v)) / (2 * h)
+    scale = np.abs(jac).max(axis=1, keepdims=True)
+    assert np.max(np.abs(jac - numeric) / scale) < 1e-6
+
+
+def _two_unit_island(y2_s: np.ndarray, load_kva: complex) -> IslandEquations:
+    """Two droop units on one bus (nodes 0, 1, 2), a constant-impedance load from a to b."""
+    v_base, s_base = 230.0, 100e3
+    v_ll = v_base * np.sqrt(3)
+    load = LoadGroup(power_load.KIND, np.array([0]), np.array([1]), np.array([v_ll]), np.array([load_kva.real * 1e3]),
+                     np.array([load_kva.imag * 1e3]), tuple(np.array([x]) for x in (2.0, 2.0, 0.0, 0.0)))  # fmt: skip
+    zero = sp.csr_array((3, 3), dtype=complex)
+    eq = PhaseEquations(zero, np.zeros(3, dtype=complex), np.full(3, v_base), s_base / 3, (load,))
+    droop = UNIT_KINDS["droop"]
+    units = UnitTable(("G1", "G2"), np.array([[0, 1, 2], [0, 1, 2]]), np.full(2, v_base), (droop, droop),
+                      np.array([0.1, 0.05]), np.array([0.0, 0.02]), np.array([1.02, 1.01]), np.array([40.0, 25.0]),
+                      np.array([8.0, 12.0]), np.array([-1, -1]), y2_s, np.full(2, 0.3 + 0j), s_base)  # fmt: skip
+    held = HeldSources((), np.zeros((0, 3), dtype=np.int64), np.zeros(0), np.zeros(0), np.zeros(0))
+    return IslandEquations(eq, lambda nu: (zero, zero), units, None, held, False)
+
+
+def test_two_units_and_a_phase_to_phase_load_are_their_symmetrical_component_solution() -> None:
+    """Sequence networks: the load J = Y (Va - Vb) draws I1 = J (1 - a) / 3, I2 = J (1 - a^2) / 3;
+    the units take I2 = -y2 V2, so V2 = c V1; their total power is the load's, P = sum of
+    p_law(nu) gives nu, Q = sum of q_law(|V1|) against Im S_L = -b |V1|^2 a quadratic in |V1|."""
+    y2 = np.array([0.4 - 1.5j, 0.2 - 0.9j])
+    load_kva = 30 + 12j
+    isl = _two_unit_island(y2, load_kva)
+    sol = solve_island(isl, _flat(isl), 1e-13, 20)
+    units, v_base, s_base = isl.units, 230.0, 100e3
+    y_load = np.conj(load_kva * 1e3) / (3 * v_base**2)  # at |Va - Vb| = sqrt(3) v_base
+    c = -y_load * (1 - A * A) ** 2 / (3 * y2.sum() + y_load * (1 - A) * (1 - A * A))
+    # Va - Vb per unit V1 (V1 real, the first unit's angle 0)
+    drop = (1 - A * A) + c * (1 - A)
+    s_per_v1sq = abs(drop) ** 2 * np.conj(y_load)  # S_L / |V1|^2
+    g_f, g_q = units.gain, units.g_q
+    # Q: sum(q_set + g_q (v_set - x)) s_base = Im(s) v_base^2 x^2, x = |V1| / v_base
+    qa = s_per_v1sq.imag * v_base**2
+    qb = g_q.sum() * s_base
+    qc = -(units.q_set_pu.sum() + (g_q * units.v_set_pu).sum()) * s_base
+    x = (-qb + np.sqrt(qb * qb - 4 * qa * qc)) / (2 * qa)
+    v1 = x * v_base
+    p_load = s_per_v1sq.real * v1**2
+    nu = 1.0 - (p_load / s_base - units.p_set_pu.sum()) / g_f.sum()
+    v_abc = v1 * np.array([1, A * A, A]) + c * v1 * np.array([1, A, A * A])
+    assert sol.nu == pytest.approx(nu, rel=1e-12)
+    np.testing.assert_allclose(sol.v, v_abc, rtol=0, atol=1e-10 * v_base)
+    # each unit its own laws and its own negative-sequence admittance
+    v2 = c * v1
+    i2 = sol.unit_currents_a @ W2
+    np.testing.assert_allclose(i2, -y2 * v2, rtol=1e-10)
+    p_each = (sol.v[None, :] * np.conj(sol.unit_currents_a)).sum(axis=1).real / s_base
+    np.testing.assert_allclose(p_each, units.p_set_pu + g_f * (1 - nu), rtol=0, atol=1e-12)
