@@ -30,20 +30,29 @@ from mgflow.phase import (
     Transformer,
     Vsource,
     capacitor_yprim,
+    capacitor_yprim_dfreq,
     geometry_line_yprim,
+    geometry_line_yprim_dfreq,
     line_yprim,
+    line_yprim_dfreq,
     reactor_matrix_yprim,
+    reactor_matrix_yprim_dfreq,
     reactor_yprim,
+    reactor_yprim_dfreq,
     transformer_yprim,
+    transformer_yprim_dfreq,
     vsource_emf,
     vsource_yprim,
+    vsource_yprim_dfreq,
 )
 from mgflow.phase.lines import line_yprims
 from mgflow.phase.shunts import (
     CapacitorBank,
     CapacitorMatrix,
     capacitor_bank_yprim,
+    capacitor_bank_yprim_dfreq,
     capacitor_matrix_yprim,
+    capacitor_matrix_yprim_dfreq,
 )
 from mgflow.phase.transforms import CMatrix
 from mgflow.unbalanced.circuit import Branch, Injection, PhaseCircuit, Taps
@@ -62,6 +71,18 @@ _YPRIM: Mapping[type, Callable[[Any, float], CMatrix]] = {
     ReactorMatrix: reactor_matrix_yprim,
     CapacitorBank: capacitor_bank_yprim,
     CapacitorMatrix: capacitor_matrix_yprim,
+}
+# Each model's d Yprim / d f (S/Hz), beside its law: an island's frequency is an unknown.
+_DYPRIM: Mapping[type, Callable[[Any, float], CMatrix]] = {
+    Vsource: vsource_yprim_dfreq,
+    LineMatrices: line_yprim_dfreq,
+    LineGeometry: geometry_line_yprim_dfreq,
+    Transformer: transformer_yprim_dfreq,
+    Capacitor: capacitor_yprim_dfreq,
+    Reactor: reactor_yprim_dfreq,
+    ReactorMatrix: reactor_matrix_yprim_dfreq,
+    CapacitorBank: capacitor_bank_yprim_dfreq,
+    CapacitorMatrix: capacitor_matrix_yprim_dfreq,
 }
 
 
@@ -273,6 +294,26 @@ def with_taps(network: PhaseNetwork, taps: Taps) -> PhaseNetwork:
     return replace(network, circuit=circuit, stamps=tuple(stamps), equations=eq, v_start=start)
 
 
+def frequency_admittance(network: PhaseNetwork) -> Callable[[float], tuple[sp.csr_array, sp.csr_array]]:
+    """Y and dY/dnu (S) at nu = f / ``network.f_hz``, every branch by its model's law at f (an
+    island's frequency follows its droop units); the last frequency's pair is kept."""
+    branches, nodes, n, f0 = network.circuit.branches, network.nodes, len(network.nodes.names), network.f_hz
+    kept: dict[float, tuple[sp.csr_array, sp.csr_array]] = {}
+
+    def at(nu: float) -> tuple[sp.csr_array, sp.csr_array]:
+        if nu not in kept:
+            f = f0 * nu
+            stamps = _stamps(branches, nodes, f)
+            slopes = [
+                Stamp(_DYPRIM[type(b.model)](b.model, f) * f0, s.nodes) for b, s in zip(branches, stamps, strict=True)
+            ]
+            kept.clear()
+            kept[nu] = (admittance(stamps, n), admittance(slopes, n))
+        return kept[nu]
+
+    return at
+
+
 def round_off_floor_pu(eq: PhaseEquations, v: np.ndarray) -> float:
     """The current mismatch (p.u., as ``newton.solve`` measures it) that round-off alone leaves:
     8 ulps of the largest sum |Y_kj| |V_j| at a node. A stiff source or a transformer of tiny
@@ -297,6 +338,7 @@ __all__ = [
     "PhaseNetwork",
     "branch_stamp",
     "build_network",
+    "frequency_admittance",
     "round_off_floor_pu",
     "solve_network",
     "with_taps",

@@ -1,0 +1,38 @@
+"""The phase network's admittance at another frequency (an island's frequency is an unknown):
+at the network's own frequency it is the network's Y to the bit, and its d/dnu, assembled from
+each model's written d Yprim / d f, is the central difference of Y(nu), on feeders holding
+lines by matrices and by geometry, transformers and regulators, capacitors and sources."""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+
+import numpy as np
+import pytest
+import scipy.sparse as sp
+from feeders import CASES, FEEDERS
+
+from mgflow.unbalanced.build import build_network, frequency_admittance
+from mgflow.unbalanced.feeder import read_circuit
+
+
+def _difference(at: Callable[[float], tuple[sp.csr_array, sp.csr_array]], nu: float) -> np.ndarray:
+    """The five-point central difference of Y at nu: a switch's Y (a resistance of 1e-4 ohm
+    whose earth-return reactance grows off the base frequency) is a resonance of width ~1e-2
+    in nu, whose curvature defeats the three-point difference at any step."""
+    h = 1e-5
+    y = [at(nu + k * h)[0].toarray() for k in (-2, -1, 1, 2)]
+    result: np.ndarray = (8.0 * (y[2] - y[1]) - (y[3] - y[0])) / (12.0 * h)
+    return result
+
+
+@pytest.mark.parametrize("feeder", [f for f in FEEDERS if f.startswith(("13Bus", "34Bus", "37Bus", "4Bus-YD"))])
+def test_the_admittance_slope_is_the_central_difference(feeder: str) -> None:
+    circuit, _ = read_circuit(CASES / feeder)
+    network = build_network(circuit)
+    at = frequency_admittance(network)
+    y1, _ = at(1.0)
+    assert (y1 != network.equations.y).nnz == 0
+    for nu in (1.0, 0.98):  # off the base frequency too
+        slope = at(nu)[1].toarray()
+        np.testing.assert_allclose(slope, _difference(at, nu), rtol=0, atol=1e-8 * np.abs(slope).max())
