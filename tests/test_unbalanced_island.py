@@ -5,18 +5,25 @@ written here."""
 
 from __future__ import annotations
 
+from dataclasses import replace
+
 import numpy as np
 import pytest
 import scipy.sparse as sp
+from feeders import CASES
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
 import mgflow
 from mgflow.kinds import UNIT_KINDS, power_load
 from mgflow.network import compile_network
+from mgflow.phase import Transformer, Vsource
 from mgflow.unbalanced import island, newton
 from mgflow.unbalanced.balanced import ROTATION, island_equations
-from mgflow.unbalanced.island import HeldSources, IslandEquations, UnitTable, solve_island
+from mgflow.unbalanced.build import build_network
+from mgflow.unbalanced.circuit import GridFormingUnit, PhaseCircuit, Terminal
+from mgflow.unbalanced.feeder import read_circuit
+from mgflow.unbalanced.island import HeldSources, IslandEquations, UnitTable, circuit_island, solve_island
 from mgflow.unbalanced.newton import LoadGroup, PhaseEquations
 from mgflow.unbalanced.units import W1, W2, unit_currents
 
@@ -161,3 +168,61 @@ def test_two_units_and_a_phase_to_phase_load_are_their_symmetrical_component_sol
     np.testing.assert_allclose(i2, -y2 * v2, rtol=1e-10)
     p_each = (sol.v[None, :] * np.conj(sol.unit_currents_a)).sum(axis=1).real / s_base
     np.testing.assert_allclose(p_each, units.p_set_pu + g_f * (1 - nu), rtol=0, atol=1e-12)
+
+
+def _lv_island(kind: str = "droop") -> tuple[PhaseCircuit, np.ndarray]:
+    """The European LV test feeder with its source and transformer taken out and three
+    grid-forming units (30 kVA-class droop gains) at its head, its middle and its end."""
+    circuit, _ = read_circuit(CASES / "LVTestCase/Master.dss")
+    kept = tuple(b for b in circuit.branches if not isinstance(b.model, (Vsource, Transformer)))
+    buses = ("1", kept[400].terminals[1].bus, kept[-1].terminals[1].bus)
+    y2 = np.array([1 / (0.05 + 0.3j), 1 / (0.08 + 0.4j), 1 / (0.06 + 0.35j)])
+    units = tuple(
+        GridFormingUnit(
+            f"DG{k}",
+            Terminal(bus, (1, 2, 3)),
+            UNIT_KINDS[kind],
+            416.0,
+            kp_rad_s_w=2 * np.pi * 0.5 / (30e3 * (1 + k)),
+            kq_v_var=0.05 * 416 / 30e3,
+            p_set_w=5e3 * k,
+            q_set_var=1e3,
+            v_set_pu=1.0 + 0.01 * k,
+            y2_s=y2[k],
+        )
+        for k, bus in enumerate(buses)
+    )
+    return replace(circuit, branches=kept, units=units, regulators=()), y2
+
+
+def test_an_unbalanced_islands_units_follow_their_laws() -> None:
+    """The LV feeder's single-phase loads unbalance the island: each unit's total P is its droop
+    law of the island's frequency, its positive-sequence |V| its Q law, its negative-sequence
+    current its admittance's response to its negative-sequence voltage, to 1e-10; the units
+    deliver what the loads draw and the lines lose."""
+    circuit, y2 = _lv_island()
+    network = build_network(circuit)
+    isl = circuit_island(network)
+    sol = solve_island(isl, network.v_start, 1e-10, 30)
+    units = isl.units
+    v_units = sol.v[units.nodes]
+    s_units = (v_units * np.conj(sol.unit_currents_a)).sum(axis=1)
+    w_nom = 2 * np.pi * network.f_hz
+    kp = np.array([u.kp_rad_s_w for u in circuit.units])
+    p_law = np.array([u.p_set_w for u in circuit.units]) + w_nom * (1 - sol.nu) / kp
+    np.testing.assert_allclose(s_units.real, p_law, rtol=1e-10)
+    v1_ll = np.abs(v_units @ W1) * np.sqrt(3)
+    kq = np.array([u.kq_v_var for u in circuit.units])
+    v_law = np.array([u.v_set_pu * u.v_base_v for u in circuit.units]) - kq * (s_units.imag - 1e3)
+    np.testing.assert_allclose(v1_ll, v_law, rtol=1e-10)
+    v2 = v_units @ W2
+    assert np.abs(v2).min() > 1e-3 * np.abs(v_units @ W1).min()  # unbalanced indeed
+    np.testing.assert_allclose(sol.unit_currents_a @ W2, -y2 * v2, rtol=1e-10)
+    y, _ = isl.admittance_at(sol.nu)
+    lost = complex(np.sum(sol.v * np.conj(y @ sol.v)))
+    drawn = sum(
+        complex(np.sum(drop * np.conj(newton.load_currents(sol.v, replace(g, nu=sol.nu))[0])))
+        for g in isl.eq.loads
+        for drop in [newton.voltage_drop(sol.v, g)]
+    )
+    assert abs(s_units.sum() - lost - drawn) < 1e-8 * abs(s_units.sum())

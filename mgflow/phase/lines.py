@@ -148,16 +148,6 @@ def _series_z_per_km(p: LineMatrices, f_hz: float) -> CMatrix:
     return z
 
 
-def _series_z(p: LineMatrices, f_hz: float) -> tuple[CMatrix, CMatrix]:
-    """Total series impedance at f and its derivative in f."""
-    m = f_hz / p.base_frequency_hz
-    x = np.asarray(p.x_ohm_per_km, dtype=float)
-    kxg = p.earth.kxg_ohm_per_km(p.base_frequency_hz) if p.earth.xg_ohm_per_km != 0.0 else 0.0
-    xg_mod = 0.5 * kxg * math.log(m)
-    dz = (p.earth.rg_ohm_per_km + 1j * (x - xg_mod - 0.5 * kxg)) * (p.length_km / p.base_frequency_hz)
-    return _series_z_per_km(p, f_hz) * p.length_km, np.asarray(dz * np.ones_like(x), dtype=complex)
-
-
 def _shunt_half(p: LineMatrices, f_hz: float, length_km: float | NDArray[np.float64]) -> CMatrix:
     """Half the line's shunt admittance (at each end) at f; linear in f."""
     c = np.asarray(p.c_nf_per_km, dtype=float)
@@ -182,6 +172,18 @@ def line_yprims(p: LineMatrices, lengths_km: NDArray[np.float64], f_hz: float) -
 
 def line_yprim_dfreq(p: LineMatrices, f_hz: float) -> CMatrix:
     """d Yprim / d f (S/Hz) of ``line_yprim``: d(Z^-1) = -Z^-1 dZ Z^-1; the shunt is linear in f."""
-    z, dz = _series_z(p, f_hz)
-    y = np.linalg.inv(z)
-    return two_terminal_series(-y @ dz @ y, _shunt_half(p, f_hz, p.length_km) / f_hz)
+    result: CMatrix = line_yprims_dfreq(p, np.array([p.length_km]), f_hz)[0]
+    return result
+
+
+def line_yprims_dfreq(p: LineMatrices, lengths_km: NDArray[np.float64], f_hz: float) -> CMatrix:
+    """``line_yprim_dfreq`` of k lines sharing ``p``'s matrices per km at the given lengths (as
+    ``line_yprims``), the k inverses taken in one call."""
+    length = np.asarray(lengths_km, dtype=float)[:, None, None]
+    m = f_hz / p.base_frequency_hz
+    x = np.asarray(p.x_ohm_per_km, dtype=float)
+    kxg = p.earth.kxg_ohm_per_km(p.base_frequency_hz) if p.earth.xg_ohm_per_km != 0.0 else 0.0
+    xg_mod = 0.5 * kxg * math.log(m)
+    dz = (p.earth.rg_ohm_per_km + 1j * (x - xg_mod - 0.5 * kxg)) * (length / p.base_frequency_hz)
+    y = np.linalg.inv(_series_z_per_km(p, f_hz)[None, :, :] * length)
+    return two_terminal_series(-y @ dz @ y, _shunt_half(p, f_hz, length) / f_hz)

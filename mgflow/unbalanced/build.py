@@ -45,7 +45,7 @@ from mgflow.phase import (
     vsource_yprim,
     vsource_yprim_dfreq,
 )
-from mgflow.phase.lines import line_yprims
+from mgflow.phase.lines import line_yprims, line_yprims_dfreq
 from mgflow.phase.shunts import (
     CapacitorBank,
     CapacitorMatrix,
@@ -113,19 +113,22 @@ def _per_km_groups(branches: tuple[Branch, ...]) -> list[list[int]]:
     return list(groups.values())
 
 
-def _stamps(branches: tuple[Branch, ...], nodes: Nodes, f_hz: float) -> tuple[Stamp, ...]:
-    """Every branch's stamp, in order (their nodes numbered in that order); the lines of one
-    linecode batched (``line_yprims``: equal to one at a time to the bit)."""
+def _yprims(branches: tuple[Branch, ...], f_hz: float, slope: bool = False) -> list[CMatrix]:
+    """Every branch's Yprim at f (``slope``: its d/df), in order; the lines of one linecode
+    batched (``line_yprims``: equal to one at a time to the bit)."""
+    batched, single = (line_yprims_dfreq, _DYPRIM) if slope else (line_yprims, _YPRIM)
     yprims: dict[int, CMatrix] = {}
     for group in _per_km_groups(branches):
         first = branches[group[0]].model
         assert isinstance(first, LineMatrices)
         lengths = np.array([branches[k].model.length_km for k in group])  # type: ignore[union-attr]
-        yprims.update(zip(group, line_yprims(first, lengths, f_hz), strict=True))
-    return tuple(
-        Stamp(yprims[k] if k in yprims else _YPRIM[type(b.model)](b.model, f_hz), _on(b, nodes), _emf(b))
-        for k, b in enumerate(branches)
-    )
+        yprims.update(zip(group, batched(first, lengths, f_hz), strict=True))
+    return [yprims[k] if k in yprims else single[type(b.model)](b.model, f_hz) for k, b in enumerate(branches)]
+
+
+def _stamps(branches: tuple[Branch, ...], nodes: Nodes, f_hz: float) -> tuple[Stamp, ...]:
+    """Every branch's stamp, in order (their nodes numbered in that order)."""
+    return tuple(Stamp(y, _on(b, nodes), _emf(b)) for y, b in zip(_yprims(branches, f_hz), branches, strict=True))
 
 
 @dataclass(frozen=True)
@@ -194,10 +197,38 @@ def _rated_admittance(groups: Sequence[LoadGroup], n_node: int) -> sp.csr_array:
     return sp.csr_array((values[keep], (rows[keep], cols[keep])), shape=(n_node, n_node))
 
 
-def _no_load_start(eq: PhaseEquations, y_rated: sp.csr_array) -> np.ndarray:
-    """The voltages with each load its admittance at its rated voltage: OpenDSS's first guess."""
+def _no_load_start(
+    eq: PhaseEquations, y_rated: sp.csr_array, held: np.ndarray | None = None, v_held: np.ndarray | None = None
+) -> np.ndarray:
+    """The voltages with each load its admittance at its rated voltage: OpenDSS's first guess;
+    with the nodes ``held`` at ``v_held`` (an island's units at their set-points)."""
     y = (eq.y + y_rated).tocsc()
-    return np.asarray(spla.spsolve(y, eq.i_source_a), dtype=complex)
+    if held is None or v_held is None:
+        return np.asarray(spla.spsolve(y, eq.i_source_a), dtype=complex)
+    free = np.setdiff1d(np.arange(y.shape[0]), held)
+    v = np.zeros(y.shape[0], dtype=complex)
+    v[held] = v_held
+    rhs = eq.i_source_a[free] - y[free][:, held] @ v_held
+    v[free] = spla.spsolve(y[free][:, free].tocsc(), rhs)
+    return v
+
+
+ROTATION = np.exp(-2j * np.pi / 3 * np.arange(3))  # a, b, c of a positive-sequence set
+
+
+def unit_nodes(circuit: PhaseCircuit, nodes: Nodes) -> np.ndarray:
+    """(m, 3): each grid-forming unit's a, b, c nodes."""
+    return np.array(
+        [nodes.nodes(u.terminal.bus, u.terminal.conductors) for u in circuit.units], dtype=np.int64
+    ).reshape(-1, 3)
+
+
+def _unit_set_points(circuit: PhaseCircuit) -> np.ndarray:
+    """(m, 3): each unit's v_set as a positive-sequence set (V to ground), turned to the
+    secondary's reference angle."""
+    angle0 = circuit.secondary.angle0_rad if circuit.secondary is not None else 0.0
+    magnitude = np.array([u.v_set_pu * u.v_base_v / math.sqrt(3.0) for u in circuit.units])
+    return np.asarray(magnitude[:, None] * ROTATION[None, :] * np.exp(1j * angle0))
 
 
 def _bus_bases_v(voltage_bases_kv: tuple[float, ...], nodes: Nodes, v: np.ndarray) -> np.ndarray:
@@ -234,7 +265,9 @@ def _shown(names: list[str], most: int = 10) -> str:
     return ", ".join(names[:most]) + (f" and {len(names) - most} more" if len(names) > most else "")
 
 
-def _refuse_unreached(eq: PhaseEquations, y_rated: sp.csr_array, nodes: Nodes, circuit: PhaseCircuit) -> None:
+def _refuse_unreached(
+    eq: PhaseEquations, y_rated: sp.csr_array, nodes: Nodes, circuit: PhaseCircuit, units: np.ndarray
+) -> None:
     """Parts of the network that no element (branch or load) joins to a source have no voltage
     for their loads, or none at all where nothing joins them to earth either (their admittance
     is singular): named with the elements on them, instead of a Newton that meets NaN. A part
@@ -242,7 +275,7 @@ def _refuse_unreached(eq: PhaseEquations, y_rated: sp.csr_array, nodes: Nodes, c
     unconnected conductor) is de-energised: it solves to zero, as OpenDSS's does."""
     loads = abs(y_rated)
     _, component = connected_components(abs(eq.y) + loads, directed=False)
-    fed = np.isin(component, component[np.abs(eq.i_source_a) > 0])
+    fed = np.isin(component, np.concatenate([component[np.abs(eq.i_source_a) > 0], component[units.ravel()]]))
     loaded = np.isin(component, component[np.asarray(loads.sum(axis=1)).ravel() > 0])
     row_sum = np.abs(np.asarray(eq.y.sum(axis=1)).ravel())
     earthed = np.isin(component, component[row_sum > 1e-9 * np.asarray(abs(eq.y).sum(axis=1)).ravel()])
@@ -251,7 +284,8 @@ def _refuse_unreached(eq: PhaseEquations, y_rated: sp.csr_array, nodes: Nodes, c
         buses = sorted({name.rsplit(".", 1)[0] for name in unreached})
         what = (
             f"no element joins bus(es) {_shown(buses)} (nodes {_shown(unreached)}; on them: "
-            f"{_shown(_elements_on(circuit, set(unreached)))}) to a source: isolated parts of a circuit are not solved"
+            f"{_shown(_elements_on(circuit, set(unreached)))}) to a source or a grid-forming unit: isolated parts of a "
+            "circuit are not solved"
         )
         raise CaseError(what, circuit.source)
 
@@ -263,11 +297,13 @@ def build_network(circuit: PhaseCircuit, f_hz: float | None = None) -> PhaseNetw
     nodes = Nodes()
     stamps = _stamps(circuit.branches, nodes, f)
     groups = _load_groups(circuit.injections, nodes)
+    units = unit_nodes(circuit, nodes)
     n = len(nodes.names)
     eq = equations(stamps, groups, n, np.ones(n), S_BASE_VA)
     y_rated = _rated_admittance(groups, n)
-    _refuse_unreached(eq, y_rated, nodes, circuit)
-    v_start = _no_load_start(eq, y_rated)
+    _refuse_unreached(eq, y_rated, nodes, circuit, units)
+    held = (units.ravel(), _unit_set_points(circuit).ravel()) if circuit.units else (None, None)
+    v_start = _no_load_start(eq, y_rated, *held)
     v_base = _bus_bases_v(circuit.voltage_bases_kv, nodes, v_start)
     return PhaseNetwork(circuit, nodes, stamps, replace(eq, v_base_v=v_base), v_start, v_base, f, y_rated)
 
@@ -297,18 +333,19 @@ def with_taps(network: PhaseNetwork, taps: Taps) -> PhaseNetwork:
 def frequency_admittance(network: PhaseNetwork) -> Callable[[float], tuple[sp.csr_array, sp.csr_array]]:
     """Y and dY/dnu (S) at nu = f / ``network.f_hz``, every branch by its model's law at f (an
     island's frequency follows its droop units); the last frequency's pair is kept."""
-    branches, nodes, n, f0 = network.circuit.branches, network.nodes, len(network.nodes.names), network.f_hz
+    branches, n, f0 = network.circuit.branches, len(network.nodes.names), network.f_hz
+    on = [stamp.nodes for stamp in network.stamps]
     kept: dict[float, tuple[sp.csr_array, sp.csr_array]] = {}
+
+    def assembled(yprims: list[CMatrix]) -> sp.csr_array:
+        return admittance((Stamp(y, nodes) for y, nodes in zip(yprims, on, strict=True)), n)
 
     def at(nu: float) -> tuple[sp.csr_array, sp.csr_array]:
         if nu not in kept:
             f = f0 * nu
-            stamps = _stamps(branches, nodes, f)
-            slopes = [
-                Stamp(_DYPRIM[type(b.model)](b.model, f) * f0, s.nodes) for b, s in zip(branches, stamps, strict=True)
-            ]
+            slopes = [y * f0 for y in _yprims(branches, f, slope=True)]
             kept.clear()
-            kept[nu] = (admittance(stamps, n), admittance(slopes, n))
+            kept[nu] = (assembled(_yprims(branches, f)), assembled(slopes))
         return kept[nu]
 
     return at

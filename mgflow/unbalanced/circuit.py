@@ -15,6 +15,7 @@ from dataclasses import dataclass, replace
 from functools import cached_property
 
 from mgflow.kinds.base import LoadKind
+from mgflow.kinds.unit_base import UnitKind
 from mgflow.phase import Capacitor, LineGeometry, LineMatrices, Reactor, ReactorMatrix, Transformer, Vsource
 from mgflow.phase.shunts import CapacitorBank, CapacitorMatrix
 
@@ -95,6 +96,43 @@ class Regulator:
 
 
 @dataclass(frozen=True)
+class GridFormingUnit:
+    """A grid-forming inverter on a bus's three phase conductors (a, b, c in its terminal's
+    order), controlled by a unit kind (``mgflow.kinds``: droop, hierarchical) on its total
+    three-phase P and on the positive-sequence magnitude of its node, as the balanced dgs table
+    gives them (``v_base_v`` line to line, the base of v_set and of kq); to the negative and zero
+    sequences it presents ``y2_s`` and ``y0_s``."""
+
+    name: str
+    terminal: Terminal
+    kind: UnitKind
+    v_base_v: float
+    kp_rad_s_w: float
+    kq_v_var: float
+    p_set_w: float = 0.0
+    q_set_var: float = 0.0
+    v_set_pu: float = 1.0
+    controller: int = -1  # the secondary's voltage controller driving it, -1 for none
+    y2_s: complex = 0j
+    y0_s: complex = 0j
+    defined: str = ""
+
+
+@dataclass(frozen=True)
+class SecondaryControl:
+    """The secondary control of an island of hierarchical units: frequency restoration on the
+    positive-sequence angle of ``frequency_bus`` (gain ``ki_w``, its reference angle), voltage
+    restoration holding each restored bus's positive-sequence magnitude at its v_ref (one
+    voltage controller a bus, driving the units that name it)."""
+
+    frequency_bus: tuple[str, tuple[int, int, int]]
+    ki_w: float
+    angle0_rad: float
+    restored: tuple[tuple[str, tuple[int, int, int]], ...] = ()
+    v_ref_pu: tuple[float, ...] = ()
+
+
+@dataclass(frozen=True)
 class PhaseCircuit:
     """A circuit's elements, its frequency and its listed voltage bases (kV line to line).
     ``source`` is the file errors name; ``notes`` what the circuit leaves as written."""
@@ -107,6 +145,8 @@ class PhaseCircuit:
     injections: tuple[Injection, ...] = ()
     regulators: tuple[Regulator, ...] = ()
     notes: tuple[str, ...] = ()
+    units: tuple[GridFormingUnit, ...] = ()
+    secondary: SecondaryControl | None = None
 
     @cached_property
     def _transformers(self) -> dict[str, int]:

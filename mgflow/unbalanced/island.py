@@ -24,9 +24,12 @@ import numpy as np
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
-from mgflow.errors import ConvergenceError
+from mgflow import devices
+from mgflow.errors import CaseError, ConvergenceError
 from mgflow.kinds.unit_base import NU, UnitKind, q_derivative, q_law
+from mgflow.phase import Vsource
 from mgflow.unbalanced import newton
+from mgflow.unbalanced.build import PhaseNetwork, frequency_admittance, unit_nodes
 from mgflow.unbalanced.newton import GROUND, LoadGroup, PhaseEquations
 from mgflow.unbalanced.units import W0, W1, W2, UnitCurrents, sequence_voltage, unit_currents
 
@@ -360,3 +363,50 @@ def sequence_currents(sol: IslandSolution) -> tuple[np.ndarray, np.ndarray, np.n
     """Each unit's (I0, I1, I2) injected, A."""
     i0, i1, i2 = (sequence_voltage(sol.unit_currents_a, w) for w in (W0, W1, W2))
     return i0, i1, i2
+
+
+def _no_held_sources() -> HeldSources:
+    return HeldSources((), np.zeros((0, 3), dtype=np.int64), np.zeros(0), np.zeros(0), np.zeros(0))
+
+
+def circuit_island(network: PhaseNetwork) -> IslandEquations:
+    """A built circuit's island equations: its grid-forming units (``PhaseCircuit.units``) by
+    their kinds' laws, its secondary control, its admittance at every frequency; a Vsource or
+    the secondary holds the frequency, else it is an unknown."""
+    circuit, nodes = network.circuit, network.nodes
+    if circuit.regulators:
+        raise CaseError("regulators in a circuit with grid-forming units are not modelled yet", circuit.source,
+                        "regulators", circuit.regulators[0].name)  # fmt: skip
+    s_base, w_nom = network.equations.s_base_va, 2.0 * np.pi * network.f_hz
+    sec = circuit.secondary
+    ki = sec.ki_w if sec is not None else 0.0
+    us = circuit.units
+    v_base_ll = np.array([u.v_base_v for u in us])
+    units = UnitTable(
+        tuple(u.name for u in us),
+        unit_nodes(circuit, nodes),
+        v_base_ll / np.sqrt(3.0),
+        tuple(u.kind for u in us),
+        np.array([u.p_set_w for u in us]) / s_base,
+        np.array([u.q_set_var for u in us]) / s_base,
+        np.array([u.v_set_pu for u in us]),
+        np.array([u.kind.gain(u.kp_rad_s_w, w_nom, ki, s_base) for u in us], dtype=float),
+        np.asarray(devices.voltage_gain_pu(np.array([u.kq_v_var for u in us]), v_base_ll, s_base), dtype=float),
+        np.array([u.controller for u in us], dtype=np.int64),
+        np.array([u.y2_s for u in us], dtype=complex),
+        np.array([u.y0_s for u in us], dtype=complex),
+        s_base,
+    )
+    secondary = None
+    if sec is not None:
+        restore = np.array([nodes.nodes(bus, k) for bus, k in sec.restored], dtype=np.int64).reshape(-1, 3)
+        secondary = PhaseSecondary(
+            np.array(nodes.nodes(*sec.frequency_bus), dtype=np.int64),
+            sec.angle0_rad,
+            restore,
+            network.v_base_v[restore[:, 0]] if len(restore) else np.zeros(0),
+            np.array(sec.v_ref_pu, dtype=float),
+        )
+    held_frequency = sec is not None or any(isinstance(b.model, Vsource) for b in circuit.branches)
+    admittance_at = frequency_admittance(network)
+    return IslandEquations(network.equations, admittance_at, units, secondary, _no_held_sources(), held_frequency)
