@@ -15,6 +15,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 import mgflow
+from mgflow.errors import CaseError
 from mgflow.kinds import UNIT_KINDS, power_load
 from mgflow.network import compile_network
 from mgflow.phase import Transformer, Vsource
@@ -170,9 +171,10 @@ def test_two_units_and_a_phase_to_phase_load_are_their_symmetrical_component_sol
     np.testing.assert_allclose(p_each, units.p_set_pu + g_f * (1 - nu), rtol=0, atol=1e-12)
 
 
-def _lv_island(kind: str = "droop") -> tuple[PhaseCircuit, np.ndarray]:
+def _lv_island(y0_s: complex = 0.5 - 2.0j) -> tuple[PhaseCircuit, np.ndarray]:
     """The European LV test feeder with its source and transformer taken out and three
-    grid-forming units (30 kVA-class droop gains) at its head, its middle and its end."""
+    four-leg grid-forming units (30 kVA-class droop gains, ``y0_s`` to the zero sequence) at
+    its head, its middle and its end."""
     circuit, _ = read_circuit(CASES / "LVTestCase/Master.dss")
     kept = tuple(b for b in circuit.branches if not isinstance(b.model, (Vsource, Transformer)))
     buses = ("1", kept[400].terminals[1].bus, kept[-1].terminals[1].bus)
@@ -181,7 +183,7 @@ def _lv_island(kind: str = "droop") -> tuple[PhaseCircuit, np.ndarray]:
         GridFormingUnit(
             f"DG{k}",
             Terminal(bus, (1, 2, 3)),
-            UNIT_KINDS[kind],
+            UNIT_KINDS["droop"],
             416.0,
             kp_rad_s_w=2 * np.pi * 0.5 / (30e3 * (1 + k)),
             kq_v_var=0.05 * 416 / 30e3,
@@ -189,6 +191,7 @@ def _lv_island(kind: str = "droop") -> tuple[PhaseCircuit, np.ndarray]:
             q_set_var=1e3,
             v_set_pu=1.0 + 0.01 * k,
             y2_s=y2[k],
+            y0_s=y0_s,
         )
         for k, bus in enumerate(buses)
     )
@@ -226,3 +229,10 @@ def test_an_unbalanced_islands_units_follow_their_laws() -> None:
         for drop in [newton.voltage_drop(sol.v, g)]
     )
     assert abs(s_units.sum() - lost - drawn) < 1e-8 * abs(s_units.sum())
+
+
+def test_an_island_whose_loads_to_earth_find_no_return_is_refused() -> None:
+    """Three-leg units (no zero-sequence path) and the feeder's loads phase to earth: refused."""
+    circuit, _ = _lv_island(y0_s=0j)
+    with pytest.raises(CaseError, match="no return path"):
+        circuit_island(build_network(circuit))

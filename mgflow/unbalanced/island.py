@@ -23,6 +23,7 @@ from dataclasses import dataclass, replace
 import numpy as np
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
+from scipy.sparse.csgraph import connected_components
 
 from mgflow import devices
 from mgflow.errors import CaseError, ConvergenceError
@@ -369,6 +370,30 @@ def _no_held_sources() -> HeldSources:
     return HeldSources((), np.zeros((0, 3), dtype=np.int64), np.zeros(0), np.zeros(0), np.zeros(0))
 
 
+def _refuse_floating_loads(network: PhaseNetwork, units: UnitTable) -> None:
+    """A load to earth needs a path back from the earth: a grounded element (a shunt, a
+    grounded winding, the feeder's earthed neutral) or a unit with a zero-sequence admittance
+    (a four-leg bridge, a grounded-wye winding) in its part of the network; without one its
+    currents have no return and the island is refused, naming the loads and the remedy."""
+    eq = network.equations
+    y = abs(eq.y)
+    _, component = connected_components(y, directed=False)
+    row_sum = np.abs(np.asarray(eq.y.sum(axis=1)).ravel())
+    earthed_nodes = row_sum > 1e-9 * np.asarray(y.sum(axis=1)).ravel()
+    earthed = set(component[earthed_nodes].tolist())
+    earthed |= set(component[units.nodes[np.abs(units.y0_s) > 0].ravel()].tolist())
+    floating = [k for g in eq.loads for k in g.node_from[g.node_to == GROUND].tolist() if component[k] not in earthed]
+    if floating:
+        names = sorted({network.nodes.bus_of[k] for k in floating})
+        shown = ", ".join(names[:10]) + (f" and {len(names) - 10} more" if len(names) > 10 else "")
+        raise CaseError(
+            f"loads to earth at bus(es) {shown} find no return path in the island: nothing in their part of the "
+            "network is grounded (give a unit a zero-sequence admittance, four-leg or grounded-wye, or ground the "
+            "neutral)",
+            network.circuit.source,
+        )
+
+
 def circuit_island(network: PhaseNetwork) -> IslandEquations:
     """A built circuit's island equations: its grid-forming units (``PhaseCircuit.units``) by
     their kinds' laws, its secondary control, its admittance at every frequency; a Vsource or
@@ -397,6 +422,7 @@ def circuit_island(network: PhaseNetwork) -> IslandEquations:
         np.array([u.y0_s for u in us], dtype=complex),
         s_base,
     )
+    _refuse_floating_loads(network, units)
     secondary = None
     if sec is not None:
         restore = np.array([nodes.nodes(bus, k) for bus, k in sec.restored], dtype=np.int64).reshape(-1, 3)
