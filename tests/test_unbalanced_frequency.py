@@ -32,7 +32,10 @@ def test_the_admittance_slope_is_the_central_difference(feeder: str) -> None:
     network = build_network(circuit)
     at = frequency_admittance(network)
     y1, _ = at(1.0)
-    assert (y1 != network.equations.y).nnz == 0
+    # the same sums of primitives, their duplicates added in another order: a few ulps apart
+    own = network.equations.y
+    assert np.array_equal(y1.indptr, own.indptr) and np.array_equal(y1.indices, own.indices)
+    np.testing.assert_allclose(y1.data, own.data, rtol=4 * np.finfo(float).eps, atol=0)
     for nu in (1.0, 0.98):  # off the base frequency too
         slope = at(nu)[1].toarray()
         np.testing.assert_allclose(slope, _difference(at, nu), rtol=0, atol=1e-8 * np.abs(slope).max())

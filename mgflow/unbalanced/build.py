@@ -56,7 +56,7 @@ from mgflow.phase.shunts import (
 )
 from mgflow.phase.transforms import CMatrix
 from mgflow.unbalanced.circuit import Branch, Injection, PhaseCircuit, Taps
-from mgflow.unbalanced.network import Nodes, Stamp, admittance, equations
+from mgflow.unbalanced.network import Nodes, Stamp, admittance, assembly, equations
 from mgflow.unbalanced.newton import GROUND, JacobianPattern, LoadGroup, PhaseEquations, PhaseSolution, solve
 
 S_BASE_VA = 1.0e6  # the mismatch's power base (a scale for the tolerance only)
@@ -113,12 +113,14 @@ def _per_km_groups(branches: tuple[Branch, ...]) -> list[list[int]]:
     return list(groups.values())
 
 
-def _yprims(branches: tuple[Branch, ...], f_hz: float, slope: bool = False) -> list[CMatrix]:
+def _yprims(
+    branches: tuple[Branch, ...], f_hz: float, slope: bool = False, groups: list[list[int]] | None = None
+) -> list[CMatrix]:
     """Every branch's Yprim at f (``slope``: its d/df), in order; the lines of one linecode
-    batched (``line_yprims``: equal to one at a time to the bit)."""
+    (``groups``, found where not given) batched (``line_yprims``: equal to one at a time to the bit)."""
     batched, single = (line_yprims_dfreq, _DYPRIM) if slope else (line_yprims, _YPRIM)
     yprims: dict[int, CMatrix] = {}
-    for group in _per_km_groups(branches):
+    for group in _per_km_groups(branches) if groups is None else groups:
         first = branches[group[0]].model
         assert isinstance(first, LineMatrices)
         lengths = np.array([branches[k].model.length_km for k in group])  # type: ignore[union-attr]
@@ -332,20 +334,19 @@ def with_taps(network: PhaseNetwork, taps: Taps) -> PhaseNetwork:
 
 def frequency_admittance(network: PhaseNetwork) -> Callable[[float], tuple[sp.csr_array, sp.csr_array]]:
     """Y and dY/dnu (S) at nu = f / ``network.f_hz``, every branch by its model's law at f (an
-    island's frequency follows its droop units); the last frequency's pair is kept."""
-    branches, n, f0 = network.circuit.branches, len(network.nodes.names), network.f_hz
-    on = [stamp.nodes for stamp in network.stamps]
+    island's frequency follows its droop units); the last frequency's pair is kept. Y at nu = 1
+    is the network's, its duplicates summed in another order (equal to round-off)."""
+    branches, f0 = network.circuit.branches, network.f_hz
+    on = assembly([stamp.nodes for stamp in network.stamps], len(network.nodes.names))
+    groups = _per_km_groups(branches)
     kept: dict[float, tuple[sp.csr_array, sp.csr_array]] = {}
-
-    def assembled(yprims: list[CMatrix]) -> sp.csr_array:
-        return admittance((Stamp(y, nodes) for y, nodes in zip(yprims, on, strict=True)), n)
 
     def at(nu: float) -> tuple[sp.csr_array, sp.csr_array]:
         if nu not in kept:
             f = f0 * nu
-            slopes = [y * f0 for y in _yprims(branches, f, slope=True)]
+            slopes = [y * f0 for y in _yprims(branches, f, slope=True, groups=groups)]
             kept.clear()
-            kept[nu] = (assembled(_yprims(branches, f)), assembled(slopes))
+            kept[nu] = (on.matrix(_yprims(branches, f, groups=groups)), on.matrix(slopes))
         return kept[nu]
 
     return at

@@ -82,6 +82,35 @@ def admittance(stamps: Iterable[Stamp], n_node: int) -> sp.csr_array:
     return sp.csr_array((x[keep], (r[keep], c[keep])), shape=(n_node, n_node))
 
 
+@dataclass(frozen=True)
+class Assembly:
+    """Where each entry of primitives on fixed nodes lands in Y (CSR): Y at another frequency
+    (an island's Newton) is refilled by one sum per entry instead of being built anew."""
+
+    indptr: np.ndarray
+    indices: np.ndarray
+    slot: np.ndarray  # the kept entries' places in Y's data
+    keep: np.ndarray  # the entries off the earth, in stamps' row-by-row order
+    n_node: int
+
+    def matrix(self, yprims: Sequence[np.ndarray]) -> sp.csr_array:
+        x = np.concatenate([y.ravel() for y in yprims])[self.keep]
+        size = self.indices.size
+        data = np.bincount(self.slot, x.real, size) + 1j * np.bincount(self.slot, x.imag, size)
+        return sp.csr_array((data, self.indices, self.indptr), shape=(self.n_node, self.n_node))
+
+
+def assembly(on: Sequence[Sequence[int]], n_node: int) -> Assembly:
+    """The assembly of primitives on the nodes ``on`` (one tuple a stamp)."""
+    rows = np.concatenate([np.repeat(np.asarray(t, dtype=np.int64), len(t)) for t in on])
+    cols = np.concatenate([np.tile(np.asarray(t, dtype=np.int64), len(t)) for t in on])
+    keep = (rows != GROUND) & (cols != GROUND)
+    linear = rows[keep] * n_node + cols[keep]
+    unique, slot = np.unique(linear, return_inverse=True)
+    indptr = np.searchsorted(unique // n_node, np.arange(n_node + 1)).astype(np.int32)
+    return Assembly(indptr, (unique % n_node).astype(np.int32), slot, keep, n_node)
+
+
 def norton_currents(stamps: Iterable[Stamp], n_node: int) -> np.ndarray:
     """The sources' Norton currents Yprim e into the nodes, A."""
     current = np.zeros(n_node, dtype=complex)
