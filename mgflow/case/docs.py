@@ -46,6 +46,8 @@ def _default(key: Key) -> str:
         return ""
     if key.default == "":
         return '""'
+    if isinstance(key.default, bool):
+        return str(key.default).lower()
     return f"{key.default:g}" if isinstance(key.default, float) else str(key.default)
 
 

@@ -27,6 +27,7 @@ GROUP = "group"  # nested mapping of keys
 ROWS = "rows"  # list of mappings, each with an id or a bus
 NUMBER_LIST = "number list"  # finite floats: a list, a list of rows (flattened), or "1 | 2 3" text
 PHASE_NUMBER = "number or per-phase mapping"  # a finite float, or {a: .., b: ..} / {ab: .., ..}
+FLAG = "true or false"  # YAML's true or false (the strict loader keeps it as text), or a Python bool
 
 # Sign checks on numbers.
 ANY = "any"

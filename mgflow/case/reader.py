@@ -14,7 +14,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from mgflow.case import schema
-from mgflow.case.keys import NUMBER_LIST, PHASE_NUMBER
+from mgflow.case.keys import FLAG, NUMBER_LIST, PHASE_NUMBER
 from mgflow.case.model import Case
 from mgflow.case.schema import GROUP, NUMBER, PAIR, ROWS, STRING, STRING_LIST, Key
 from mgflow.case.text import read_text
@@ -234,7 +234,19 @@ def _coerce_value(value: Any, key: Key, ctx: _Context) -> Any:
         if isinstance(value, Mapping):
             return {str(phase): _number(v, key, ctx) for phase, v in value.items()}
         return _number(value, key, ctx)
+    if key.kind == FLAG:
+        return _flag(value, key, ctx)
     raise KeyError(f"schema kind {key.kind!r} has no reader")
+
+
+def _flag(value: Any, key: Key, ctx: _Context) -> bool:
+    """true or false as YAML 1.2 writes them (any case; a CSV cell's text too), or a bool."""
+    if isinstance(value, bool):
+        return value
+    text = value.strip().lower() if isinstance(value, str) else None
+    if text not in ("true", "false"):
+        raise ctx.error(key.name, f"expected true or false, got {_describe(value)}")
+    return text == "true"
 
 
 def _number_list(value: Any, key: Key, ctx: _Context) -> list[float]:

@@ -11,6 +11,7 @@ from __future__ import annotations
 from typing import Final
 
 from mgflow.case.keys import ANY as ANY
+from mgflow.case.keys import FLAG as FLAG
 from mgflow.case.keys import GROUP as GROUP
 from mgflow.case.keys import NONNEGATIVE as NONNEGATIVE
 from mgflow.case.keys import NUMBER as NUMBER
@@ -587,11 +588,13 @@ def table(name: str) -> Key:
 
 _PHASES_DOC = (
     "the conductors it connects, in its own order, as letters of its bus's phases (a, b, c; n the "
-    "bus's neutral): e.g. a, bc, abc, abcn; absent: the bus's phases"
+    "bus's neutral; s1, s2 a split-phase service's legs): e.g. a, bc, abc, abcn, s1, s1s2, s1 s2 n; "
+    "absent: the bus's phases"
 )
 _PHASE_POWER_DOC = (
     "a number: the total over its phases, split evenly; or per phase, a mapping {a: .., b: .., c: ..} "
-    "(wye) or {ab: .., bc: .., ca: ..} (delta; the units are the pairs named); CSV columns p_kw.a"
+    "(wye) or {ab: .., bc: .., ca: ..} (delta; the units are the pairs named), {s1: .., s2: ..} or "
+    "{s1s2: ..} on a split-phase service; CSV columns p_kw.a"
 )
 
 UNBALANCED_BASE = Key(
@@ -619,7 +622,14 @@ UNBALANCED_BUSES = Key(
     default=REQUIRED,
     keys=(
         Key("id", STRING, "unique id among the buses", default=REQUIRED),
-        Key("phases", STRING, "its conductors: a subset of a b c n (n an explicit neutral, four-wire)", default="abc"),
+        Key(
+            "phases",
+            STRING,
+            "its conductors: a subset of a b c n (n an explicit neutral, four-wire), or of s1 s2 n "
+            "for a split-phase service (the legs of a centre-tapped transformer's secondary, OpenDSS's nodes 1 "
+            "and 2; n its centre tap made explicit); not a b c with s1 s2",
+            default="abc",
+        ),
         Key(
             "ground",
             GROUP,
@@ -712,7 +722,14 @@ UNBALANCED_LINES = Key(
         Key("to", STRING, "to bus", default=REQUIRED, refers_to="bus"),
         Key("phases", STRING, _PHASES_DOC + " (the from bus's)"),
         Key("to_phases", STRING, "the conductors at the to end, where they differ from phases"),
-        Key("length_km", NUMBER, "length", "km", REQUIRED, NONNEGATIVE),
+        Key(
+            "switch",
+            FLAG,
+            "true: a closed switch, OpenDSS's switch=yes (its stub of 1 ohm sequence impedances "
+            "over 0.001 units, 1.1 and 1 nF: no length nor impedance keys)",
+            default=False,
+        ),
+        Key("length_km", NUMBER, "length (required but for a switch)", "km", sign=NONNEGATIVE),
         Key("linecode", STRING, "the linecodes row holding its data", refers_to="linecode"),
         Key("geometry", STRING, "the line_geometries row it is strung on", refers_to="geometry"),
         Key(
@@ -725,7 +742,7 @@ UNBALANCED_LINES = Key(
         *_LINE_DATA_KEYS,
     ),
     rules=(
-        "Give a linecode, a geometry (with rho_ohm_m, earth_model) or the line's own data: one of them.",
+        "Give a linecode, a geometry (with rho_ohm_m, earth_model) or the line's own data: one of them; a switch none.",
         *_LINE_DATA_RULES,
     ),
 )
@@ -741,6 +758,7 @@ _WINDING = tuple(
             Key("phases", STRING, "its phase conductors, then (wye) its neutral's or (one phase) its other end's: "
                 "abc a grounded wye, abcn a wye on the bus's neutral, a one phase to earth, ab one phase a to b, "
                 "0b one phase from the earth to b (a split-phase secondary's second half, OpenDSS's bus.0.2); "
+                "a centre-tapped secondary's halves: s1 and 0s2 (centre on the earth), s1n and ns2 (on n); "
                 "absent: the bus's phases"),
             Key("conn", STRING, "wye or delta (OpenDSS's phase shift: the low-voltage side lags by 30 degrees in "
                 "Dy and Yd)", default="wye", choices=("wye", "delta")),
@@ -802,7 +820,8 @@ UNBALANCED_LOADS = Key(
             "OpenDSS's load models 1-8 with their band keys (loads converted from a .dss)",
             default=_power_load.NAME, choices=tuple(UNBALANCED_LOAD_MODELS)),
         Key("v_kv", NUMBER, "rated voltage (OpenDSS's kV): line to line, or across the unit for a one-phase wye "
-            "load; absent: base.v_kv (line to line)", "kV", sign=POSITIVE),
+            "load (a wye on both legs s1 s2: across both, each unit on half of it); absent: base.v_kv (line to "
+            "line)", "kV", sign=POSITIVE),
         Key("p_kw", PHASE_NUMBER, "active power drawn at the rated voltage: " + _PHASE_POWER_DOC, "kW"),
         Key("q_kvar", PHASE_NUMBER, "reactive power drawn at the rated voltage, as p_kw", "kvar"),
         *UNBALANCED_LAW_KEYS,

@@ -2,9 +2,12 @@
 OpenDSS script also becomes (``mgflow.unbalanced.from_dss``), so that both are solved, reported
 and regulated by the same code.
 
-Terminals name their conductors by the letters of their bus's phases, in the element's own
+Terminals name their conductors by the tokens of their bus's phases, in the element's own
 order (a, b, c; n the bus's explicit neutral), which land on OpenDSS's node numbers 1, 2, 3, 4;
 a wye element without an ``n`` has its neutral on the earth (node 0), as OpenDSS's ``bus.1.2.3``.
+A split-phase service's bus has the legs s1, s2 of its centre-tapped transformer instead of
+a b c (nodes 1 and 2, as OpenDSS's 8500-node feeder numbers them; n its explicit centre tap):
+its two legs are in antiphase, so a wye element on both of them has half their voltage per unit.
 Elements are named ``<Class>.<id>`` as OpenDSS names them (``Line.L1``, ``Transformer.reg1``),
 ids being unique per table as OpenDSS's names are per class.
 
@@ -14,6 +17,7 @@ other case is read by ``mgflow.case.reader`` exactly as before.
 
 from __future__ import annotations
 
+import re
 from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
@@ -43,14 +47,20 @@ from mgflow.phase import (
     line_yprim,
     matrix_from_lower_triangle,
     sequence_line_matrices,
+    switch_line_matrices,
 )
 from mgflow.phase.transforms import unit_voltage_v
 from mgflow.unbalanced.circuit import Branch, Injection, Node, PhaseCircuit, Piece, Regulator, Terminal
 
-CONDUCTOR_OF = {"a": 1, "b": 2, "c": 3, "n": 4}  # OpenDSS's node numbers of a bus's conductors
-LETTER_OF = {number: letter for letter, number in CONDUCTOR_OF.items()}
+LETTER_OF = {1: "a", 2: "b", 3: "c", 4: "n"}  # a bus's conductors by OpenDSS's node numbers
+LEGS = ("s1", "s2")  # a split-phase service's legs, nodes 1 and 2 (OpenDSS's y.1.0 y.0.2)
+CONDUCTOR_OF = {letter: number for number, letter in LETTER_OF.items()} | dict(zip(LEGS, (1, 2), strict=True))
 EARTH = 0
 EARTH_LETTER = "0"  # a winding's end on the earth, written where it comes first (OpenDSS's bus.0.2)
+_THREE_PHASE = ("a", "b", "c")
+_BUS_TOKENS = (*_THREE_PHASE, "n", *LEGS)
+_TOKEN = re.compile(r"\s*(s1|s2|[abcn0])")
+Phases = tuple[str, ...]  # a phase string's tokens: "s1s2n" -> ("s1", "s2", "n")
 LOAD_MODELS: Mapping[str, LoadKind] = schema.UNBALANCED_LOAD_MODELS
 
 _NEW_TABLES = ("linecodes", "wires", "line_geometries", "transformers", "capacitors", "reactors", "regulators")
@@ -129,9 +139,37 @@ def circuit_from_data(data: Mapping[str, Any], source: str) -> PhaseCircuit:
     return _Reader(checked, data, source).circuit()
 
 
-def _delta_ring(phases: str) -> list[str]:
+def phase_tokens(text: str) -> Phases | None:
+    """The conductors a phase string names, each a token of a b c n s1 s2 or 0 (the earth),
+    spaces between them optional ("abcn", "s1s2", "s1 s2 n"); None where it holds anything else."""
+    tokens, at, end = [], 0, len(text.rstrip())
+    while at < end:
+        match = _TOKEN.match(text, at)
+        if match is None:
+            return None
+        tokens.append(match.group(1))
+        at = match.end()
+    return tuple(tokens)
+
+
+def _text(phases: Phases) -> str:
+    """Tokens as a phase string ("aab", "s1s2"), for messages and per-phase mapping keys."""
+    return "".join(phases)
+
+
+def _without_n(phases: Phases) -> Phases:
+    return tuple(x for x in phases if x != "n")
+
+
+def _on_both_legs(phases: Phases) -> bool:
+    """A wye element whose units are on both legs of a split-phase service: in antiphase, the
+    voltage between them is twice each unit's (three-phase's sqrt 3 does not apply)."""
+    return set(phases) == set(LEGS)
+
+
+def _delta_ring(phases: Phases) -> list[Phases]:
     """A delta element's units: the pair of two phases, or the ring's three pairs."""
-    return [phases] if len(phases) == 2 else [phases[k] + phases[(k + 1) % 3] for k in range(3)]
+    return [phases] if len(phases) == 2 else [(phases[k], phases[(k + 1) % 3]) for k in range(3)]
 
 
 class _Reader:
@@ -142,10 +180,11 @@ class _Reader:
         base = checked["base"]
         self.f_hz: float = base["f_hz"]
         self.v_kv: float | None = base["v_kv"]
-        self.buses: dict[str, str] = {}
+        self.buses: dict[str, Phases] = {}
         for row in self._rows("buses"):
-            self._check_letters(row["phases"], "abcn", "buses", row["id"], "phases", distinct=True)
-            self.buses[row["id"]] = row["phases"]
+            phases = self._check_letters(row["phases"], _BUS_TOKENS, "buses", row["id"], "phases", distinct=True)
+            self._refuse_mixed(phases, "buses", row["id"], "phases", "a bus holds")
+            self.buses[row["id"]] = phases
         self.linecodes = {row["id"]: row for row in self._rows("linecodes")}
         self.wires = {row["id"]: self._wire(row) for row in self._rows("wires")}
         self.geometries = {row["id"]: row for row in self._rows("line_geometries")}
@@ -168,31 +207,53 @@ class _Reader:
         row: Mapping[str, Any] = next(r for r in self.raw.get(table) or [] if str(r.get("id")) == row_id)
         return row
 
-    def _check_letters(self, letters: str, allowed: str, table: str, row: str, key: str, distinct: bool) -> None:
-        bad = sorted(set(letters) - set(allowed))
-        if bad or not letters or (distinct and len(set(letters)) != len(letters)):
+    def _check_letters(
+        self, letters: str | Phases, allowed: Phases, table: str, row: str, key: str, distinct: bool
+    ) -> Phases:
+        """The tokens of a phase string (or tokens already), each one of ``allowed``."""
+        tokens = phase_tokens(letters) if isinstance(letters, str) else letters
+        if tokens is None or set(tokens) - set(allowed) or not tokens or (distinct and len(set(tokens)) != len(tokens)):
+            shown = letters if isinstance(letters, str) else _text(letters)
             raise self.error(
-                f"{letters!r}: expected {'distinct ' if distinct else ''}letters of {allowed!r}", table, row, key
+                f"{shown!r}: expected {'distinct ' if distinct else ''}conductors of {' '.join(allowed)}",
+                table,
+                row,
+                key,
             )
+        return tokens
 
-    def _bus(self, bus: str, table: str, row: str, key: str) -> str:
+    def _refuse_mixed(self, phases: Phases, table: str, row: str, key: str, what: str) -> None:
+        """Phases a b c and a split-phase service's legs s1 s2 are not conductors of one bus
+        (both are nodes 1 and 2), nor the two ends of one conductor."""
+        if set(phases) & set(_THREE_PHASE) and set(phases) & set(LEGS):
+            message = f"{_text(phases)!r}: {what} phases a b c or the legs s1 s2 of a split-phase service, not both"
+            raise self.error(message, table, row, key)
+
+    def _bus(self, bus: str, table: str, row: str, key: str) -> Phases:
         if bus not in self.buses:
             raise self.error(f"bus {bus!r} is not in buses", table, row, key)
         return self.buses[bus]
 
     def _letters(
-        self, row: Mapping[str, Any], table: str, bus_key: str, key: str, given: str | None, earth: bool = False
-    ) -> str:
-        """An element's conductor letters at one terminal: as given (each one of its bus's
-        phases, or with ``earth`` also 0 for the earth), else its bus's."""
+        self,
+        row: Mapping[str, Any],
+        table: str,
+        bus_key: str,
+        key: str,
+        given: str | Phases | None,
+        earth: bool = False,
+    ) -> Phases:
+        """An element's conductors at one terminal: as given (each one of its bus's phases, or
+        with ``earth`` also 0 for the earth), else its bus's."""
         row_id = row["id"]
         bus_phases = self._bus(row[bus_key], table, row_id, bus_key)
-        letters = bus_phases if given is None else given
-        self._check_letters(letters, "abcn" + (EARTH_LETTER if earth else ""), table, row_id, key, distinct=False)
+        given = bus_phases if given is None else given
+        allowed = (*_BUS_TOKENS, EARTH_LETTER) if earth else _BUS_TOKENS
+        letters = self._check_letters(given, allowed, table, row_id, key, distinct=False)
         missing = sorted(set(letters) - set(bus_phases) - {EARTH_LETTER})
         if missing:
             raise self.error(
-                f"phase {', '.join(missing)} is not one of bus {row[bus_key]!r}'s phases ({bus_phases})",
+                f"phase {', '.join(missing)} is not one of bus {row[bus_key]!r}'s phases ({_text(bus_phases)})",
                 table,
                 row_id,
                 key,
@@ -293,9 +354,19 @@ class _Reader:
                     row_id,
                     "to_phases",
                 )
+            self._refuse_mixed((*letters, *to_letters), "lines", row_id, "to_phases", "a line's ends hold")
+            ends = (
+                Terminal(row["from"], tuple(CONDUCTOR_OF[x] for x in letters)),
+                Terminal(row["to"], tuple(CONDUCTOR_OF[x] for x in to_letters)),
+            )
+            raw = self._raw_row("lines", row_id)
+            if row["switch"]:
+                out.append(Branch(f"Line.{row_id}", self._switch(raw, row_id, len(letters)), ends, 0.0))
+                continue
+            if row["length_km"] is None:
+                raise self.error("required key missing (length; only a switch has none)", "lines", row_id, "length_km")
             data: Mapping[str, Any] = row
             data_table, data_id = "lines", row_id
-            raw = self._raw_row("lines", row_id)
             if row["linecode"] is not None and row["geometry"] is not None:
                 raise self.error("give a linecode or a geometry, not both", "lines", row_id, "geometry")
             if row["linecode"] is not None or row["geometry"] is not None:
@@ -316,12 +387,18 @@ class _Reader:
             else:
                 model = self._line_model(data, len(letters), row["length_km"], data_table, data_id, row_id)
             self._check_series_impedance(model, row)
-            ends = (
-                Terminal(row["from"], tuple(CONDUCTOR_OF[x] for x in letters)),
-                Terminal(row["to"], tuple(CONDUCTOR_OF[x] for x in to_letters)),
-            )
             out.append(Branch(f"Line.{row_id}", model, ends, row["length_km"]))
         return out
+
+    def _switch(self, raw: Mapping[str, Any], row_id: str, n: int) -> LineMatrices:
+        """OpenDSS's switch=yes: its own stub impedance and no length, so a key giving either is
+        refused (it would be silently unused)."""
+        data_keys = ("length_km", "linecode", "geometry", "earth_model", *_MATRIX_KEYS, *_SEQUENCE_KEYS, *_EARTH_KEYS)
+        given = next((k for k in data_keys if raw.get(k) is not None), None)
+        if given is not None:
+            message = f"a switch has OpenDSS's switch impedance and no length: {given} is not a switch's key"
+            raise self.error(message, "lines", row_id, given)
+        return switch_line_matrices(n, self.f_hz)
 
     def _check_series_impedance(self, model: LineMatrices | LineGeometry, row: Mapping[str, Any]) -> None:
         """A line's series impedance matrix must be invertible at f*: a zero length or zero r and
@@ -342,18 +419,19 @@ class _Reader:
         key = f"w{k}.phases"
         wrapped = {"id": row["id"], "bus": w["bus"]}
         bus_phases = self._bus(w["bus"], "transformers", row["id"], f"w{k}.bus")
-        default = bus_phases if w["conn"] == "wye" else bus_phases.replace("n", "")
+        default = bus_phases if w["conn"] == "wye" else _without_n(bus_phases)
         letters = self._letters(wrapped, "transformers", "bus", key, w["phases"] or default, earth=True)
         if len(letters) not in (n, n + 1):
             raise self.error(
-                f"{letters!r}: a winding of {n} phase(s) has {n} phase letters (and one for its neutral or other end)",
+                f"{_text(letters)!r}: a winding of {n} phase(s) has {n} phase letters (and one for its neutral or "
+                "other end)",
                 "transformers",
                 row["id"],
                 key,
             )
         if w["conn"] == "delta" and n == 3 and (len(set(letters[:3])) != 3 or set(letters[:3]) - set("abc")):
             raise self.error(
-                f"a delta winding needs three distinct phases of its bus, got {letters[:3]!r}",
+                f"a delta winding needs three distinct phases of its bus, got {_text(letters[:3])!r}",
                 "transformers",
                 row["id"],
                 key,
@@ -379,25 +457,34 @@ class _Reader:
             out.append(Branch(f"Transformer.{row['id']}", t, tuple(t for _, t in ends)))
         return out
 
-    def _wye_or_delta(self, row: Mapping[str, Any], table: str) -> tuple[str, str, str]:
-        """(phase letters, neutral letter or "" for the earth, conn) of a wye or delta element."""
+    def _wye_or_delta(self, row: Mapping[str, Any], table: str) -> tuple[Phases, str, str]:
+        """(phases, neutral letter or "" for the earth, conn) of a wye or delta element."""
         bus_phases = self._bus(row["bus"], table, row["id"], "bus")
         conn = row["conn"]
-        default = bus_phases if conn == "wye" else bus_phases.replace("n", "")
+        default = bus_phases if conn == "wye" else _without_n(bus_phases)
         letters = self._letters(row, table, "bus", "phases", row["phases"] or default)
         if conn == "wye":
-            phases, neutral = (letters[:-1], "n") if letters.endswith("n") and len(letters) > 1 else (letters, "")
+            phases, neutral = (letters[:-1], "n") if letters[-1] == "n" and len(letters) > 1 else (letters, "")
             if "n" in phases or len(set(phases)) != len(phases):
-                raise self.error(f"{letters!r}: distinct phases, then n for the neutral", table, row["id"], "phases")
+                message = f"{_text(letters)!r}: distinct phases, then n for the neutral"
+                raise self.error(message, table, row["id"], "phases")
             return phases, neutral, conn
         if len(letters) not in (2, 3) or "n" in letters or len(set(letters)) != len(letters):
             raise self.error(
-                f"{letters!r}: a delta element spans two or three distinct phases", table, row["id"], "phases"
+                f"{_text(letters)!r}: a delta element spans two or three distinct phases", table, row["id"], "phases"
             )
         return letters, "", conn
 
+    def _refuse_both_legs(self, phases: Phases, conn: str, table: str, row_id: str) -> None:
+        """A multi-phase wye bank or source takes OpenDSS's three-phase law (a unit's voltage the
+        line-to-line / sqrt 3), wrong for a split-phase service's antiphase legs."""
+        if conn == "wye" and _on_both_legs(phases):
+            message = "a wye bank or source on both legs s1 s2: give one per leg, or the pair s1s2 (conn delta)"
+            raise self.error(message, table, row_id, "phases")
+
     def _shunt(self, row: Mapping[str, Any], table: str) -> tuple[int, ShuntConnection, tuple[Terminal, ...]]:
         phases, neutral, conn = self._wye_or_delta(row, table)
+        self._refuse_both_legs(phases, conn, table, row["id"])
         on = tuple(CONDUCTOR_OF[x] for x in phases)
         if conn == "delta":
             return (1 if len(phases) == 2 else 3), ShuntConnection.DELTA, (Terminal(row["bus"], on),)
@@ -436,7 +523,7 @@ class _Reader:
             ground = row.get("ground")
             if ground is None:
                 continue
-            if "n" not in row["phases"]:
+            if "n" not in self.buses[row["id"]]:
                 raise self.error("a ground is the neutral's: the bus's phases need n", "buses", row["id"], "ground")
             if ground["r_ohm"] == 0.0 and ground["x_ohm"] == 0.0:
                 raise self.error(
@@ -453,7 +540,8 @@ class _Reader:
 
     def _slack(self, row: Mapping[str, Any]) -> Branch:
         bus_phases = self._bus(row["bus"], "sources", row["id"], "bus")
-        letters = self._letters(row, "sources", "bus", "phases", row["phases"] or bus_phases.replace("n", ""))
+        letters = self._letters(row, "sources", "bus", "phases", row["phases"] or _without_n(bus_phases))
+        self._refuse_both_legs(letters, "wye", "sources", row["id"])
 
         def pair(r_key: str, x_key: str, default: complex | None) -> complex | None:
             if row[r_key] is None and row[x_key] is None:
@@ -481,13 +569,13 @@ class _Reader:
         delta, the ring's pairs (two letters: one), or those its per-phase powers name."""
         phases, neutral, conn = self._wye_or_delta(row, table)
         bus = row["bus"]
-        units = list(phases) if conn == "wye" else _delta_ring(phases)
+        units = list(phases) if conn == "wye" else [_text(pair) for pair in _delta_ring(phases)]
         named = self._named_units(row, table, units)
         if conn == "wye":
             star: Node = (bus, CONDUCTOR_OF[neutral] if neutral else EARTH)
             return conn, [(x, (bus, CONDUCTOR_OF[x]), star) for x in phases]
-        pairs = [p for p in units if p in named] if named else units
-        return conn, [(p, (bus, CONDUCTOR_OF[p[0]]), (bus, CONDUCTOR_OF[p[1]])) for p in pairs]
+        pairs = [p for p in _delta_ring(phases) if _text(p) in named] if named else _delta_ring(phases)
+        return conn, [(_text(p), (bus, CONDUCTOR_OF[p[0]]), (bus, CONDUCTOR_OF[p[1]])) for p in pairs]
 
     def _named_units(self, row: Mapping[str, Any], table: str, units: Sequence[str]) -> set[str]:
         """The units its per-phase mappings name, each one of ``units`` (all the element can have)."""
@@ -520,6 +608,8 @@ class _Reader:
         q_var = self._unit_powers(row, "q_kvar", names)
         pieces = tuple(Piece(f, t, sign * p, sign * q) for (_, f, t), p, q in zip(units, p_w, q_var, strict=True))
         v_base = unit_voltage_v(self._kv(row, table), len(units), conn == "wye")
+        if conn == "wye" and _on_both_legs(tuple(names)):
+            v_base = self._kv(row, table) * 1000.0 / 2.0  # each leg half the voltage across both
         return Injection(name, kind, v_base, parameters, pieces)
 
     def _loads(self) -> list[Injection]:

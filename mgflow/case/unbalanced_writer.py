@@ -33,6 +33,7 @@ from mgflow.phase import (
     Transformer,
     Vsource,
     WireData,
+    switch_line_matrices,
 )
 from mgflow.unbalanced.circuit import Branch, Injection, PhaseCircuit, Regulator
 
@@ -117,6 +118,8 @@ class _Writer:
 
     def line(self, b: Branch, m: LineMatrices) -> Row:
         self._f_base(m.base_frequency_hz, "lines", b.name)
+        if _is_switch(b, m):
+            return self._line_ends(b) | {"switch": True}
         # km per unit of the line's data: its length as written in km over its length in that unit
         scale = b.length_km / m.length_km if b.length_km and m.length_km > 0.0 else 1.0
         return self._line_ends(b) | {"length_km": m.length_km * scale, "linecode": self._linecode(m, scale)}
@@ -310,6 +313,20 @@ class _Writer:
         data |= tables
         data["regulators"] = regulators
         return {k: _pruned(v) for k, v in data.items() if v != []}
+
+
+def _is_switch(b: Branch, m: LineMatrices) -> bool:
+    """OpenDSS's switch (switch=yes: no length along the feeder) whose data are still its stub
+    (no impedance written after it but the stub's own): the model ``switch: true`` reads, to the bit."""
+    if b.length_km != 0.0:
+        return False
+    stub = switch_line_matrices(m.n_conductors, m.base_frequency_hz)
+    pairs = (
+        (m.r_ohm_per_km, stub.r_ohm_per_km),
+        (m.x_ohm_per_km, stub.x_ohm_per_km),
+        (m.c_nf_per_km, stub.c_nf_per_km),
+    )
+    return m.length_km == stub.length_km and m.earth == stub.earth and all(np.array_equal(a, s) for a, s in pairs)
 
 
 def _refuse_clashes(source: str, table: str, rows: list[Row]) -> None:
