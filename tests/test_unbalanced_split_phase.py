@@ -17,14 +17,18 @@ from typing import Any
 
 import numpy as np
 import pytest
+from feeders import CASES
 from hypothesis import given
 from hypothesis import strategies as st
 from unbalanced_opendss import opendss_solve
 
-from mgflow.case.unbalanced import circuit_from_data, phase_tokens
+from mgflow.case.unbalanced import circuit_from_data, phase_tokens, read_unbalanced
+from mgflow.case.unbalanced_writer import case_data, write_case
+from mgflow.dss import read_dss
 from mgflow.errors import CaseError
 from mgflow.unbalanced.build import GROUND, NetworkSolution, build_network, solve_network
 from mgflow.unbalanced.circuit import PhaseCircuit
+from mgflow.unbalanced.from_dss import phase_circuit
 
 TOL_PU = 1e-6
 KV_LEG = 0.12
@@ -57,7 +61,7 @@ def _script(neutral: bool, loads: dict[str, tuple[str, float, float]]) -> str:
     if neutral:
         lines += [
             "new reactor.gy phases=1 bus1=y.4 bus2=y.0 r=0.5 x=0.1",
-            "new reactor.gh phases=1 bus1=h.4 bus2=h.0 r=20 x=0",
+            "new reactor.gh phases=1 bus1=h.4 bus2=h.0 r=20 x=0.05",
         ]
     star = ".4" if neutral else ".0"
     for name, (on, kw, kvar) in loads.items():
@@ -100,7 +104,7 @@ def _case(neutral: bool, loads: dict[str, tuple[str, float, float]], core: bool 
     buses = [{"id": "sourcebus"}, {"id": "p", "phases": "a"}, {"id": "y", "phases": legs}, {"id": "h", "phases": legs}]
     if neutral:
         buses[2]["ground"] = {"r_ohm": 0.5, "x_ohm": 0.1}
-        buses[3]["ground"] = {"r_ohm": 20.0}
+        buses[3]["ground"] = {"r_ohm": 20.0, "x_ohm": 0.05}
     winding = {"kva": 25, "pct_r": 1.2, "kv": KV_LEG, "bus": "y"}
     return {
         "mgflow": 1,
@@ -236,3 +240,67 @@ def test_a_bad_split_phase_row_is_named(table: str, row_id: str, key: str, chang
     with pytest.raises(CaseError, match=re.escape(words)) as err:
         circuit_from_data(data, "case.yaml")
     assert (err.value.file, err.value.table, err.value.row, err.value.key) == ("case.yaml", table, row_id, key)
+
+
+# --- mgflow convert: a centre-tapped secondary's buses written with the legs s1 s2 --------------
+
+
+def _converted(script: str, tmp_path: Path) -> tuple[dict[str, Any], PhaseCircuit, PhaseCircuit]:
+    path = tmp_path / "service.dss"
+    path.write_text(script)
+    dss = phase_circuit(read_dss(path))
+    return case_data(dss), dss, read_unbalanced(write_case(dss, tmp_path / "case.yaml")[0])
+
+
+def test_a_converted_service_is_written_on_legs_and_solves_to_opendss(tmp_path: Path) -> None:
+    """The earthed centre tap (y.1.0 y.0.2) converted: its buses on legs, the windings, loads and
+    triplex named by them, the same terminals, and OpenDSS's answer. (The explicit centre tap's
+    ground reactors, y.4 to y.0, have no reactors row yet: a reactor from n alone to earth.)"""
+    data, dss, yml = _converted(_script(False, LOADS), tmp_path)
+    phases = {row["id"]: row["phases"] for row in data["buses"]}
+    assert (phases["y"], phases["h"], phases["p"], phases["sourcebus"]) == ("s1s2", "s1s2", "a", "abc")
+    (ct,) = data["transformers"]
+    assert (ct["w2"]["phases"], ct["w3"]["phases"]) == ("s1", "0s2")
+    loads = {row["id"]: row for row in data["loads"]}
+    assert (loads["l1"]["phases"], loads["l2"]["phases"], loads["pair"]["phases"]) == ("s1", "s2", "s1s2")
+    assert loads["pair"]["v_kv"] == pytest.approx(2 * KV_LEG, rel=1e-15), "a wye on both legs: across both"
+    assert (loads["dryer"]["phases"], loads["dryer"]["conn"]) == ("s1s2", "delta")
+    assert {b.name: b.terminals for b in yml.branches} == {b.name: b.terminals for b in dss.branches}
+    truth = opendss_solve(tmp_path / "service.dss", tmp_path / "run")
+    v = solve_network(build_network(yml), 1e-12).voltages()
+    assert set(v) == set(truth.voltages_v)
+    assert max(abs(v[k] - vt) / truth.base_v[k] for k, vt in truth.voltages_v.items()) <= TOL_PU
+
+
+def test_a_service_the_legs_cannot_hold_keeps_its_node_letters(tmp_path: Path) -> None:
+    """A two-phase wye capacitor on the legs (OpenDSS's kV / sqrt 3 per unit, which a bank on
+    both legs s1 s2 is refused for): the service's buses stay a b, and the case still solves to
+    the script's answer."""
+    script = _script(False, LOADS).replace(
+        "set voltagebases", "new capacitor.c bus1=h.1.2 phases=2 kvar=2 kv=0.208\nset voltagebases"
+    )
+    data, dss, yml = _converted(script, tmp_path)
+    phases = {row["id"]: row["phases"] for row in data["buses"]}
+    assert (phases["y"], phases["h"]) == ("ab", "ab")
+    v, v_dss = (solve_network(build_network(c), 1e-12).voltages() for c in (yml, dss))
+    assert max(abs(v[k] - v_dss[k]) for k in v_dss) <= 1e-9 * KV_LEG * 1e3
+
+
+def test_the_8500_node_feeder_s_secondaries_are_written_on_legs() -> None:
+    """Its 1177 centre-tapped transformers (buses=[x.1 y.1.0 y.0.2]) and the triplex-fed buses
+    behind them: on legs s1 s2; no other bus (test_unbalanced_yaml's round trip solves the case)."""
+    data = case_data(phase_circuit(read_dss(CASES / "8500-Node" / "Master.dss")))
+    on_legs = {row["id"] for row in data["buses"] if row["phases"] == "s1s2"}
+    centre = [r for r in data["transformers"] if r.get("w3") and r["n_phases"] == 1]
+    assert len(centre) == 1177 and all((r["w2"]["phases"], r["w3"]["phases"]) == ("s1", "0s2") for r in centre)
+    assert {r["w2"]["bus"] for r in centre} <= on_legs
+    assert all(
+        set(phase_tokens(row["phases"]) or ()) <= {"a", "b", "c", "n"}
+        for row in data["buses"]
+        if row["id"] not in on_legs
+    )
+    two_leg = [row for row in data["loads"] if row["bus"] in on_legs]
+    assert len(two_leg) == 1177 and all(row["phases"] == "s1s2" for row in two_leg)
+    assert {row["to"] for row in data["lines"] if row.get("phases") == "s1s2"} | {
+        r["w2"]["bus"] for r in centre
+    } == on_legs

@@ -873,7 +873,8 @@ UNBALANCED_SOURCES = Key(
         Key("phases", STRING, _PHASES_DOC),
         Key("kind", STRING, "slack: EMFs behind the sequence impedances; pq: a grid-feeding unit injecting P, Q",
             default=REQUIRED, choices=("slack", "pq")),
-        Key("v_kv", NUMBER, "rated voltage, line to line (one phase: across it); absent: base.v_kv", "kV",
+        Key("v_kv", NUMBER, "rated voltage, line to line (one phase: across it; a pq wye on both legs s1 s2: across "
+            "both, each unit on half of it); absent: base.v_kv", "kV",
             sign=POSITIVE),
         Key("v_pu", NUMBER, "slack: EMF on v_kv", "p.u.", sign=POSITIVE),
         Key("angle_deg", NUMBER, "slack: angle of phase a's EMF", "deg"),

@@ -7,7 +7,9 @@ the written directory holds the whole case. Lines' matrices become linecodes, on
 set (per km: where a line's length unit is known, its data per that unit are rescaled to km). An
 element the YAML case cannot hold yet (lines by geometry, reactors by matrices, a terminal whose
 conductors the letters a b c n cannot name, ...) is refused with a CaseError naming it, never
-dropped.
+dropped. OpenDSS's switches (their stub impedance unchanged) are written as ``switch: true``. The
+buses of a centre-tapped secondary (``buses=[x.1 y.1.0 y.0.2]``) and those its lines reach are
+written with the legs s1 s2 where every element on them reads the same on legs (else a b).
 """
 
 from __future__ import annotations
@@ -22,7 +24,7 @@ import numpy as np
 import yaml
 
 from mgflow.case import schema
-from mgflow.case.unbalanced import EARTH, EARTH_LETTER, LETTER_OF, LOAD_MODELS
+from mgflow.case.unbalanced import EARTH, EARTH_LETTER, LEGS, LETTER_OF, LOAD_MODELS
 from mgflow.errors import CaseError, EnvironmentFaultError
 from mgflow.phase import (
     Capacitor,
@@ -39,6 +41,57 @@ from mgflow.unbalanced.circuit import Branch, Injection, PhaseCircuit, Regulator
 
 CSV_ROWS = 40  # a table longer than this goes to a CSV file
 Row = dict[str, Any]
+LEG_OF = {1: LEGS[0], 2: LEGS[1], 4: "n"}  # a split-phase service bus's conductors by node number
+_ON_LEGS = frozenset((EARTH, *LEG_OF))
+
+
+def _split_components(circuit: PhaseCircuit) -> tuple[dict[str, str], set[str]]:
+    """Each bus's group (buses joined by a branch other than a transformer share one, by its
+    first bus) and the buses a centre-tapped secondary is on: one winding of a one-phase
+    transformer from node 1 to the earth or n, another from there to node 2, on one bus."""
+    group: dict[str, str] = {}
+
+    def root(bus: str) -> str:
+        while group.setdefault(bus, bus) != bus:
+            group[bus] = group[group[bus]]  # path halving: a long feeder's chains stay short
+            bus = group[bus]
+        return bus
+
+    centre_tapped: set[str] = set()
+    for b in circuit.branches:
+        first = root(b.terminals[0].bus)
+        for t in b.terminals[1:]:
+            other = root(t.bus)
+            if not isinstance(b.model, Transformer):
+                group[other] = first
+        if isinstance(b.model, Transformer) and b.model.n_phases == 1:
+            ends = {(t.bus, t.conductors) for t in b.terminals}
+            centre_tapped |= {bus for bus, (k, m) in ends if k == 1 and m in (EARTH, 4) and (bus, (m, 2)) in ends}
+    return {bus: root(bus) for bus in group}, centre_tapped
+
+
+def _on_both_legs(b: Branch) -> bool:
+    """A source, or a wye bank on nodes 1 and 2, the reader refuses on a split-phase service."""
+    m = b.model
+    wye = isinstance(m, (Capacitor, Reactor)) and m.conn is ShuntConnection.WYE
+    return isinstance(m, Vsource) or (wye and {1, 2} <= set(b.terminals[0].conductors))
+
+
+def split_buses(circuit: PhaseCircuit) -> frozenset[str]:
+    """The buses written with the legs s1 s2: those of a group (``_split_components``) holding a
+    centre-tapped secondary whose elements all read on legs as they were (nodes 1, 2, 4 and the
+    earth alone, no source, no wye bank on both legs); every other bus keeps a b c n."""
+    group, centre_tapped = _split_components(circuit)
+    wanted = {group[bus] for bus in centre_tapped}
+    for b in circuit.branches:
+        on = [t for t in b.terminals if group[t.bus] in wanted]
+        if on and (_on_both_legs(b) or any(set(t.conductors) - _ON_LEGS for t in on)):
+            wanted -= {group[t.bus] for t in on}
+    for inj in circuit.injections:
+        for node in (n for p in inj.pieces for n in (p.node_from, p.node_to)):
+            if node[1] not in _ON_LEGS:
+                wanted.discard(group.get(node[0], node[0]))
+    return frozenset(bus for bus, g in group.items() if g in wanted)
 
 
 class _Writer:
@@ -48,6 +101,7 @@ class _Writer:
         self.linecodes: dict[tuple[Any, ...], Row] = {}
         self.wires: dict[WireData, Row] = {}
         self.geometries: dict[tuple[Any, ...], Row] = {}
+        self.split = split_buses(circuit)
 
     def refuse(self, what: str, table: str, name: str, key: str | None = None) -> CaseError:
         """The error for an element the YAML case cannot hold: named by its class and name."""
@@ -60,14 +114,21 @@ class _Writer:
             raise self.refuse(f"the id {row_id!r} is not a case id (no '.')", table, name, "id")
         return row_id
 
-    def _letters(self, bus: str, conductors: Iterable[int], table: str, name: str, key: str = "phases") -> str:
+    def _names(self, bus: str) -> Mapping[int, str]:
+        return LEG_OF if bus in self.split else LETTER_OF
+
+    def _tokens(self, bus: str, conductors: Iterable[int], table: str, name: str, key: str = "phases") -> list[str]:
+        names = self._names(bus)
         out = []
         for k in conductors:
-            if k not in LETTER_OF:
+            if k not in names:
                 raise self.refuse(f"conductor {k} of bus {bus} is not one of a b c n (nodes 1-4)", table, name, key)
             self.buses.setdefault(bus, set()).add(k)
-            out.append(LETTER_OF[k])
-        return "".join(out)
+            out.append(names[k])
+        return out
+
+    def _letters(self, bus: str, conductors: Iterable[int], table: str, name: str, key: str = "phases") -> str:
+        return "".join(self._tokens(bus, conductors, table, name, key))
 
     def _f_base(self, f_hz: float, table: str, name: str) -> None:
         if f_hz != self.circuit.base_frequency_hz:
@@ -226,17 +287,18 @@ class _Writer:
         star = tos[0]
         wye = len(set(tos)) == 1 and star not in froms and (star in (EARTH, 4) or n > 1)
         if wye and star in (EARTH, 4) and len(set(froms)) == n and EARTH not in froms:
-            letters = self._letters(bus, froms, table, inj.name)
+            tokens = self._tokens(bus, froms, table, inj.name)
             neutral = self._letters(bus, (star,), table, inj.name) if star != EARTH else ""
-            row |= {"phases": letters + neutral, "conn": "wye"}
-            kv = inj.v_base_v / 1000.0 * (math.sqrt(3.0) if n in (2, 3) else 1.0)
-            return row | {"v_kv": kv}, list(letters)
+            row |= {"phases": "".join(tokens) + neutral, "conn": "wye"}
+            # the reader's unit voltage: half of v_kv on both legs (antiphase), else OpenDSS's
+            per_unit = 2.0 if set(tokens) == set(LEGS) else math.sqrt(3.0) if n in (2, 3) else 1.0
+            return row | {"v_kv": inj.v_base_v / 1000.0 * per_unit}, tokens
         ring = [*froms, tos[-1]] if tos[-1] != froms[0] else froms
         chained = all(tos[k] == froms[k + 1] for k in range(n - 1))
         if not chained or EARTH in ring or len(set(ring)) != len(ring) or len(ring) > 3:
             raise self.refuse(f"units between nodes {list(zip(froms, tos, strict=True))}", table, inj.name, "phases")
         letters = self._letters(bus, ring, table, inj.name)
-        units = [LETTER_OF[f] + LETTER_OF[t] for f, t in zip(froms, tos, strict=True)]
+        units = [self._letters(bus, (f, t), table, inj.name) for f, t in zip(froms, tos, strict=True)]
         return row | {"phases": letters, "conn": "delta", "v_kv": inj.v_base_v / 1000.0}, units
 
     @staticmethod
@@ -302,7 +364,9 @@ class _Writer:
         regulators = [self.regulator(r, ids) for r in self.circuit.regulators]
         for name, rows in tables.items():
             _refuse_clashes(self.circuit.source, name, rows)
-        buses = [{"id": bus, "phases": "".join(LETTER_OF[k] for k in sorted(ks))} for bus, ks in self.buses.items()]
+        buses = [
+            {"id": bus, "phases": "".join(self._names(bus)[k] for k in sorted(ks))} for bus, ks in self.buses.items()
+        ]
         base: Row = {"f_hz": self.circuit.base_frequency_hz}
         if self.circuit.voltage_bases_kv:
             base["v_bases_kv"] = list(self.circuit.voltage_bases_kv)
