@@ -8,6 +8,7 @@ stated in ``Key.rules`` (for the docs) and enforced in ``mgflow.case.validate``.
 
 from __future__ import annotations
 
+from dataclasses import replace
 from typing import Final
 
 from mgflow.case.keys import ANY as ANY
@@ -744,8 +745,8 @@ _WINDING = tuple(
                 "absent: the bus's phases"),
             Key("conn", STRING, "wye or delta (OpenDSS's phase shift: the low-voltage side lags by 30 degrees in "
                 "Dy and Yd)", default="wye", choices=("wye", "delta")),
-            Key("kv", NUMBER, "rated voltage: line to line for two and three phases, across the winding for one",
-                "kV", REQUIRED, POSITIVE),
+            Key("kv", NUMBER, "rated voltage: line to line for two and three phases, across the winding for one; "
+                "required, here or in the row's xfmrcode", "kV", sign=POSITIVE),
             Key("kva", NUMBER, "rating", "kVA", 1000.0, POSITIVE),
             Key("pct_r", NUMBER, "resistance on the rating", "%", 0.2, NONNEGATIVE),
             Key("tap_pu", NUMBER, "tap", "p.u.", 1.0, POSITIVE),
@@ -763,6 +764,8 @@ TRANSFORMERS = Key(
     "two- and three-winding transformers, three- or single-phase (OpenDSS's Transformer)",
     keys=(
         Key("id", STRING, "unique id among the transformers", default=REQUIRED),
+        Key("xfmrcode", STRING, "the xfmrcodes row giving its data: the row's own keys override the code's",
+            refers_to="xfmrcode"),
         Key("n_phases", NUMBER, "phases of each winding (1, 2 or 3)", "", 3.0, POSITIVE),
         *_WINDING,
         Key("xhl_pct", NUMBER, "reactance between windings 1 and 2 on winding 1's kVA", "%", 7.0, POSITIVE),
@@ -776,8 +779,40 @@ TRANSFORMERS = Key(
             "(OpenDSS's leadlag=euro)", default="lag", choices=("lag", "lead")),
     ),
     rules=("Every winding has n_phases phase letters (one more for its neutral or other end); a delta winding of "
-           "three phases needs three distinct phases of its bus.",),
+           "three phases needs three distinct phases of its bus.",
+           "With an xfmrcode, each key the row leaves out (n_phases, a winding's conn, kv, ..., xhl_pct, ...) is "
+           "the code's, default or given, as OpenDSS's XfmrCode= fills a transformer before its own properties; "
+           "the row gives each of the code's windings a bus (w3 for a three-winding code) and no other winding.",),
 )  # fmt: skip
+
+# OpenDSS's XfmrCode: a transformers row's data without its buses (lead_lag stays the row's, as
+# OpenDSS's XfmrCode has no LeadLag).
+_CODE_KEYS = ("n_phases", "xhl_pct", "xht_pct", "xlt_pct", "noloadloss_pct", "imag_pct", "ppm_antifloat")
+
+
+def _code_winding(winding: Key) -> Key:
+    """A transformers row's winding group as an xfmrcodes row holds it: no bus, no phases, kv required."""
+    keys = tuple(
+        replace(k, doc=k.doc.split("; required")[0], default=REQUIRED) if k.name == "kv" else k
+        for k in winding.keys
+        if k.name not in ("bus", "phases")
+    )
+    return replace(winding, keys=keys, default=REQUIRED if winding.name != "w3" else None)
+
+
+XFMRCODES = Key(
+    "xfmrcodes",
+    ROWS,
+    "transformer data referenced by transformers[].xfmrcode (OpenDSS's XfmrCode): its windings' ratings and "
+    "the reactances and losses, without buses",
+    keys=(
+        Key("id", STRING, "unique id among the xfmrcodes", default=REQUIRED),
+        TRANSFORMERS.child("n_phases"),
+        *(_code_winding(k) for k in _WINDING),
+        *(TRANSFORMERS.child(name) for name in _CODE_KEYS[1:]),
+    ),
+    rules=("A code's windings are w1, w2 and, for a three-winding transformer, w3.",),
+)
 
 UNBALANCED_LOAD_MODELS = {
     kind.name: kind for kind in (_power_load.KIND, _current_load.KIND, *_OPENDSS_LOAD_KINDS.values())
@@ -926,6 +961,7 @@ UNBALANCED_CASE = Key(
         WIRES,
         LINE_GEOMETRIES,
         UNBALANCED_LINES,
+        XFMRCODES,
         TRANSFORMERS,
         UNBALANCED_LOADS,
         CAPACITORS,
@@ -935,4 +971,6 @@ UNBALANCED_CASE = Key(
     ),
 )
 # Tables of an unbalanced case that may be CSV files.
-UNBALANCED_CSV_TABLES: Final = ("buses", "lines", "transformers", "loads", "capacitors", "reactors", "sources")
+UNBALANCED_CSV_TABLES: Final = (
+    "buses", "lines", "xfmrcodes", "transformers", "loads", "capacitors", "reactors", "sources"
+)  # fmt: skip

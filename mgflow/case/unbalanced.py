@@ -45,7 +45,7 @@ from mgflow.phase import (
     sequence_line_matrices,
 )
 from mgflow.phase.transforms import unit_voltage_v
-from mgflow.unbalanced.circuit import Branch, Injection, Node, PhaseCircuit, Piece, Regulator, Terminal
+from mgflow.unbalanced.circuit import Branch, Injection, Node, PhaseCircuit, Piece, Regulator, Terminal, XfmrCode
 
 CONDUCTOR_OF = {"a": 1, "b": 2, "c": 3, "n": 4}  # OpenDSS's node numbers of a bus's conductors
 LETTER_OF = {number: letter for letter, number in CONDUCTOR_OF.items()}
@@ -53,11 +53,16 @@ EARTH = 0
 EARTH_LETTER = "0"  # a winding's end on the earth, written where it comes first (OpenDSS's bus.0.2)
 LOAD_MODELS: Mapping[str, LoadKind] = schema.UNBALANCED_LOAD_MODELS
 
-_NEW_TABLES = ("linecodes", "wires", "line_geometries", "transformers", "capacitors", "reactors", "regulators")
+_NEW_TABLES = (
+    "linecodes", "wires", "line_geometries", "xfmrcodes", "transformers", "capacitors", "reactors", "regulators"
+)  # fmt: skip
 _SHARED_TABLES = ("buses", "lines", "loads", "sources")
 _MATRIX_KEYS = ("r_matrix_ohm_per_km", "x_matrix_ohm_per_km", "c_matrix_nf_per_km")
 _SEQUENCE_KEYS = ("r1_ohm_per_km", "x1_ohm_per_km", "r0_ohm_per_km", "x0_ohm_per_km", "c1_nf_per_km", "c0_nf_per_km")
 _EARTH_KEYS = ("rg_ohm_per_km", "xg_ohm_per_km", "rho_ohm_m")
+# An xfmrcodes row's keys outside its windings, each a transformers row's key of the same meaning.
+_CODE_KEYS = tuple(k.name for k in schema.XFMRCODES.keys if k.kind != schema.GROUP and k.name != "id")
+_WINDING_KEYS = tuple(k.name for k in schema.XFMRCODES.child("w1").keys)
 
 
 def _keys_of_kind(kind: str) -> frozenset[str]:
@@ -129,6 +134,20 @@ def circuit_from_data(data: Mapping[str, Any], source: str) -> PhaseCircuit:
     return _Reader(checked, data, source).circuit()
 
 
+def _winding_model(w: Mapping[str, Any]) -> Winding:
+    """A winding group's data (a transformers row's, an xfmrcodes row's) as its model."""
+    conn = WindingConnection(w["conn"])
+    return Winding(conn, w["kv"], w["kva"], w["pct_r"], w["tap_pu"], w["rneut_ohm"], w["xneut_ohm"])
+
+
+def _transformer_model(row: Mapping[str, Any], windings: tuple[Winding, ...], lead: bool, f_hz: float) -> Transformer:
+    """A transformers (or xfmrcodes) row's data as its model, on its windings."""
+    return Transformer(
+        windings, int(row["n_phases"]), row["xhl_pct"], row["xht_pct"], row["xlt_pct"], row["noloadloss_pct"],
+        row["imag_pct"], row["ppm_antifloat"], lead, False, f_hz,
+    )  # fmt: skip
+
+
 def _delta_ring(phases: str) -> list[str]:
     """A delta element's units: the pair of two phases, or the ring's three pairs."""
     return [phases] if len(phases) == 2 else [phases[k] + phases[(k + 1) % 3] for k in range(3)]
@@ -149,6 +168,8 @@ class _Reader:
         self.linecodes = {row["id"]: row for row in self._rows("linecodes")}
         self.wires = {row["id"]: self._wire(row) for row in self._rows("wires")}
         self.geometries = {row["id"]: row for row in self._rows("line_geometries")}
+        self.xfmrcodes = {row["id"]: row for row in self._rows("xfmrcodes")}
+        self.coded: dict[str, XfmrCode] = {}  # each code used, modelled once
 
     def error(self, message: str, table: str, row: str | None = None, key: str | None = None) -> CaseError:
         return CaseError(message, self.source, table, row, key)
@@ -359,25 +380,77 @@ class _Reader:
                 key,
             )
         conductors = tuple(CONDUCTOR_OF.get(x, EARTH) for x in letters) + ((EARTH,) if len(letters) == n else ())
-        winding = Winding(
-            WindingConnection(w["conn"]), w["kv"], w["kva"], w["pct_r"], w["tap_pu"], w["rneut_ohm"], w["xneut_ohm"]
-        )
-        return winding, Terminal(w["bus"], conductors)
+        return _winding_model(w), Terminal(w["bus"], conductors)
 
     def _transformers(self) -> list[Branch]:
         out = []
-        for row in self._rows("transformers"):
+        for checked in self._rows("transformers"):
+            row, code = self._with_xfmrcode(checked)
             n = row["n_phases"]
             if n not in (1.0, 2.0, 3.0):
                 raise self.error(f"{n:g} phases: 1, 2 or 3", "transformers", row["id"], "n_phases")
-            ends = [self._winding(row, k, int(n)) for k in (1, 2, 3) if row[f"w{k}"] is not None]
-            t = Transformer(
-                tuple(w for w, _ in ends), int(n), row["xhl_pct"], row["xht_pct"], row["xlt_pct"],
-                row["noloadloss_pct"], row["imag_pct"], row["ppm_antifloat"], row["lead_lag"] == "lead", False,
-                self.f_hz,
-            )  # fmt: skip
-            out.append(Branch(f"Transformer.{row['id']}", t, tuple(t for _, t in ends)))
+            ends = self._coded_windings(row, code, int(n))
+            t = _transformer_model(row, tuple(w for w, _ in ends), row["lead_lag"] == "lead", self.f_hz)
+            out.append(Branch(f"Transformer.{row['id']}", t, tuple(t for _, t in ends), xfmrcode=code))
         return out
+
+    def _with_xfmrcode(self, row: Mapping[str, Any]) -> tuple[Mapping[str, Any], XfmrCode | None]:
+        """The transformers row with its xfmrcode's values wherever the row gives none (OpenDSS's
+        XfmrCode= fills the transformer, then its own properties override), and the code."""
+        name = row["xfmrcode"]
+        if name is None:
+            self._check_kv(row)
+            return row, None
+        code = self.xfmrcodes.get(name)
+        if code is None:
+            raise self.error(f"xfmrcode {name!r} is not in xfmrcodes", "transformers", row["id"], "xfmrcode")
+        ks = [k for k in (1, 2, 3) if code[f"w{k}"] is not None]
+        given = [k for k in (1, 2, 3) if row[f"w{k}"] is not None]
+        if given != ks:
+            odd = min(set(ks) ^ set(given))
+            message = (
+                f"xfmrcode {name!r} has {len(ks)} windings, the row gives {len(given)}: one bus for each of the "
+                f"code's windings (w{odd} {'missing' if odd in ks else 'is not one of them'})"
+            )
+            raise self.error(message, "transformers", row["id"], f"w{odd}")
+        raw = self._raw_row("transformers", row["id"])
+        merged = dict(row)
+        merged |= {key: code[key] for key in _CODE_KEYS if raw.get(key) is None}
+        for k in ks:
+            own = raw.get(f"w{k}") or {}
+            fill = {key: code[f"w{k}"][key] for key in _WINDING_KEYS if own.get(key) is None}
+            merged[f"w{k}"] = {**row[f"w{k}"], **fill}
+        if name not in self.coded:
+            self.coded[name] = XfmrCode(name, self._code_model(code))
+        return merged, self.coded[name]
+
+    def _check_kv(self, row: Mapping[str, Any]) -> None:
+        """A row without a code gives each winding's kv (the reading's words for a key missing)."""
+        for k in (1, 2, 3):
+            w = row[f"w{k}"]
+            if w is not None and w["kv"] is None:
+                key = schema.XFMRCODES.child("w1").child("kv")
+                raise self.error(f"required key missing ({key.doc})", "transformers", row["id"], f"w{k}.kv")
+
+    def _code_model(self, code: Mapping[str, Any]) -> Transformer:
+        """An xfmrcodes row's data as a transformer of its own (no buses; lag, as OpenDSS's XfmrCode)."""
+        n = code["n_phases"]
+        if n not in (1.0, 2.0, 3.0):
+            raise self.error(f"{n:g} phases: 1, 2 or 3", "xfmrcodes", code["id"], "n_phases")
+        windings = tuple(_winding_model(code[f"w{k}"]) for k in (1, 2, 3) if code[f"w{k}"] is not None)
+        return _transformer_model(code, windings, False, self.f_hz)
+
+    def _coded_windings(self, row: Mapping[str, Any], code: XfmrCode | None, n: int) -> list[tuple[Winding, Terminal]]:
+        """Each winding's model and terminal; a misfit between a code's windings and the row's
+        buses names the code too."""
+        try:
+            return [self._winding(row, k, n) for k in (1, 2, 3) if row[f"w{k}"] is not None]
+        except CaseError as error:
+            if code is None:
+                raise
+            own = self._raw_row("transformers", row["id"]).get("n_phases") is not None
+            note = f" (xfmrcode {code.name!r})" if own else f" (n_phases {n} from xfmrcode {code.name!r})"
+            raise CaseError(error.message + note, error.file, error.table, error.row, error.key) from None
 
     def _wye_or_delta(self, row: Mapping[str, Any], table: str) -> tuple[str, str, str]:
         """(phase letters, neutral letter or "" for the earth, conn) of a wye or delta element."""

@@ -32,6 +32,7 @@ from mgflow.phase import (
     ShuntConnection,
     Transformer,
     Vsource,
+    Winding,
     WireData,
 )
 from mgflow.unbalanced.circuit import Branch, Injection, PhaseCircuit, Regulator
@@ -47,6 +48,7 @@ class _Writer:
         self.linecodes: dict[tuple[Any, ...], Row] = {}
         self.wires: dict[WireData, Row] = {}
         self.geometries: dict[tuple[Any, ...], Row] = {}
+        self.xfmrcodes: dict[str, Row] = {}
 
     def refuse(self, what: str, table: str, name: str, key: str | None = None) -> CaseError:
         """The error for an element the YAML case cannot hold: named by its class and name."""
@@ -167,12 +169,24 @@ class _Writer:
                               for k in phases)  # fmt: skip
             if other != EARTH:
                 letters += self._letters(end.bus, (other,), "transformers", b.name, key)
-            winding: Row = {"bus": end.bus, "phases": letters, "conn": w.conn.value, "kv": w.kv, "kva": w.kva}
-            winding |= {"pct_r": w.pct_r, "tap_pu": w.tap_pu, "rneut_ohm": w.rneut_ohm, "xneut_ohm": w.xneut_ohm}
-            row[f"w{k}"] = winding
-        row |= {"xhl_pct": t.xhl_pct, "xht_pct": t.xht_pct, "xlt_pct": t.xlt_pct}
-        row |= {"noloadloss_pct": t.pct_noloadloss, "imag_pct": t.pct_imag, "ppm_antifloat": t.ppm_antifloat}
-        return row | {"lead_lag": "lead" if t.hv_leads_lv else "lag"}
+            row[f"w{k}"] = {"bus": end.bus, "phases": letters} | _winding_data(w)
+        return row | _transformer_data(t) | {"lead_lag": "lead" if t.hv_leads_lv else "lag"}
+
+    def coded_transformer(self, b: Branch, t: Transformer) -> Row:
+        """A transformer's row naming its xfmrcode and giving only what differs from the code
+        (the full row where its windings are not the code's or a key cannot say the difference)."""
+        row = self.transformer(b, t)
+        code = b.xfmrcode
+        if code is None or len(code.model.windings) != len(t.windings):
+            return row
+        self._f_base(code.model.base_frequency_hz, "xfmrcodes", f"XfmrCode.{code.name}")
+        code_id = self._id(f"XfmrCode.{code.name}", "xfmrcodes")
+        if code_id not in self.xfmrcodes:
+            windings = {f"w{k}": _winding_data(w) for k, w in enumerate(code.model.windings, start=1)}
+            data = {"id": code_id, "n_phases": code.model.n_phases} | windings | _transformer_data(code.model)
+            self.xfmrcodes[code_id] = data
+        own = _overrides(row, self.xfmrcodes[code_id])
+        return row if own is None else {"id": row["id"], "xfmrcode": code_id} | own
 
     def _shunt(self, b: Branch, table: str, n: int, conn: ShuntConnection, kv: float, kvar: float) -> Row:
         one = b.terminals[0]
@@ -284,7 +298,7 @@ class _Writer:
             elif isinstance(m, LineGeometry):
                 tables["lines"].append(self.geometry_line(b, m))
             elif isinstance(m, Transformer):
-                tables["transformers"].append(self.transformer(b, m))
+                tables["transformers"].append(self.coded_transformer(b, m))
             elif isinstance(m, Capacitor):
                 tables["capacitors"].append(self.capacitor(b, m))
             elif isinstance(m, Reactor):
@@ -307,9 +321,41 @@ class _Writer:
         data["linecodes"] = list(self.linecodes.values())
         data["wires"] = list(self.wires.values())
         data["line_geometries"] = list(self.geometries.values())
+        data["xfmrcodes"] = list(self.xfmrcodes.values())
         data |= tables
         data["regulators"] = regulators
         return {k: _pruned(v) for k, v in data.items() if v != []}
+
+
+def _winding_data(w: Winding) -> Row:
+    """A winding's data, as a transformers row's and an xfmrcodes row's winding holds them."""
+    return {"conn": w.conn.value, "kv": w.kv, "kva": w.kva, "pct_r": w.pct_r, "tap_pu": w.tap_pu,
+            "rneut_ohm": w.rneut_ohm, "xneut_ohm": w.xneut_ohm}  # fmt: skip
+
+
+def _transformer_data(t: Transformer) -> Row:
+    """A transformer's reactances and losses, as a transformers row and an xfmrcodes row hold them."""
+    return {"xhl_pct": t.xhl_pct, "xht_pct": t.xht_pct, "xlt_pct": t.xlt_pct, "noloadloss_pct": t.pct_noloadloss,
+            "imag_pct": t.pct_imag, "ppm_antifloat": t.ppm_antifloat}  # fmt: skip
+
+
+def _overrides(row: Mapping[str, Any], code: Mapping[str, Any]) -> Row | None:
+    """The row's keys that differ from its code's (each of its windings' bus and phases kept);
+    None where the row leaves a key absent that the code gives (no key says 'absent')."""
+    out: Row = {}
+    for key, value in row.items():
+        if key == "id":
+            continue
+        if isinstance(value, Mapping):
+            inner = _overrides(value, code[key])
+            if inner is None:
+                return None
+            out[key] = {"bus": value["bus"], "phases": value["phases"]} | inner
+        elif key not in code or value != code[key]:
+            if value is None:
+                return None
+            out[key] = value
+    return out
 
 
 def _refuse_clashes(source: str, table: str, rows: list[Row]) -> None:

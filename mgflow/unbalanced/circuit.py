@@ -36,6 +36,16 @@ class Terminal:
 
 
 @dataclass(frozen=True)
+class XfmrCode:
+    """The code a transformer took its data from (OpenDSS's XfmrCode, a case's xfmrcodes row):
+    its name and its data as a transformer of its own, so that a case written from the circuit
+    names the code and gives on the row only what differs from it."""
+
+    name: str
+    model: Transformer
+
+
+@dataclass(frozen=True)
 class Branch:
     """An element stamped by its primitive admittance: ``name`` as OpenDSS names it
     (``Line.650632``), the model, the terminals in the model's order; a line's length (km, as
@@ -46,6 +56,7 @@ class Branch:
     terminals: tuple[Terminal, ...]
     length_km: float | None = None
     defined: str = ""  # where: a script's file and line, a case's table and row
+    xfmrcode: XfmrCode | None = None  # a transformer's code, where it named one
 
 
 @dataclass(frozen=True)

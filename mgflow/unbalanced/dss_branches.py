@@ -27,7 +27,7 @@ from mgflow.phase import (
     WindingConnection,
 )
 from mgflow.phase.shunts import CapacitorBank, CapacitorMatrix
-from mgflow.unbalanced.circuit import Branch, Regulator, Terminal
+from mgflow.unbalanced.circuit import Branch, Regulator, Terminal, XfmrCode
 from mgflow.unbalanced.dss_lines import LineCodes, line_length_km, line_model
 from mgflow.unbalanced.dss_values import (
     bus_of,
@@ -121,7 +121,16 @@ def transformer_model(obj: DssObject, circuit: DssCircuit, taps: tuple[float, ..
 def transformer_branch(obj: DssObject, circuit: DssCircuit) -> Branch:
     t = transformer_model(obj, circuit)
     ends = tuple(terminal(bus, t.n_conductors, t.n_phases) for bus in obj.terminals)
-    return Branch(obj.full_name, t, ends, defined=str(obj.defined))
+    return Branch(obj.full_name, t, ends, defined=str(obj.defined), xfmrcode=_xfmrcode(obj, circuit))
+
+
+def _xfmrcode(obj: DssObject, circuit: DssCircuit) -> XfmrCode | None:
+    """The XfmrCode the transformer named, as the transformer its data alone make (the reader
+    copied them in where it was named; what the transformer set after overrides them)."""
+    if "XfmrCode" not in obj.props:
+        return None
+    code = circuit.get("XfmrCode", text(obj, "XfmrCode"))
+    return XfmrCode(code.name, transformer_model(code, circuit))
 
 
 def _shunt_conn(obj: DssObject) -> ShuntConnection:
