@@ -19,6 +19,7 @@ from click.testing import CliRunner
 
 import mgflow
 from mgflow import kinds
+from mgflow.case import schema
 from mgflow.case.model import Case
 from mgflow.cli import main
 from mgflow.dynamics.builder import build_model
@@ -200,6 +201,7 @@ def _kind_modules() -> dict[str, object]:
 
 def test_every_kind_module_is_registered():
     registered = [*kinds.UNIT_KINDS.values(), *kinds.SOURCE_KINDS.values(), *kinds.LOAD_KINDS.values()]
+    registered += schema.UNBALANCED_LOAD_MODELS.values()  # the phase power flow's loads (zip: there alone)
     modules = _kind_modules()
     assert modules, "no kind module found"
     for module, kind in modules.items():

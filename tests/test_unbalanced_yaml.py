@@ -375,6 +375,8 @@ def _injections(draw: st.DrawFn) -> Injection:
     parameters = tuple(draw(st.floats(0.1, 3.0)) for _ in kind.parameters)
     if kind is GENERATOR_PQ:
         parameters = (draw(st.floats(0.5, 0.95)), draw(st.floats(1.05, 1.5)))
+    if kind is LOAD_MODELS["zip"]:  # each axis's shares sum to 1: z, i and the rest
+        parameters = tuple(x for a, b in (parameters[:2], parameters[3:5]) for x in (a, b, 1.0 - a - b))
     pieces = tuple(Piece(("b", f), ("b", t), p, q) for (f, t), (p, q) in zip(ends, powers, strict=True))
     return Injection("Load.x" if kind is not GENERATOR_PQ else "Generator.x", kind, draw(st.floats(100.0, 2e4)),
                      parameters, pieces)  # fmt: skip

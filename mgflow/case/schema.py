@@ -27,6 +27,7 @@ from mgflow.case.keys import Key as Key
 from mgflow.kinds import IMPEDANCE_LOAD, LINE_MODELS, LOAD_KINDS, SOURCE_KINDS, UNIT_KINDS, line_model_text, merged_keys
 from mgflow.kinds import current_load as _current_load
 from mgflow.kinds import power_load as _power_load
+from mgflow.kinds import zip_load as _zip_load
 from mgflow.kinds.base import POWER_LAG_S as POWER_LAG_S
 from mgflow.kinds.opendss_loads import OPENDSS_LOAD_KINDS as _OPENDSS_LOAD_KINDS
 from mgflow.phase.lines import KM_PER_KFT as _KM_PER_KFT
@@ -815,7 +816,7 @@ XFMRCODES = Key(
 )
 
 UNBALANCED_LOAD_MODELS = {
-    kind.name: kind for kind in (_power_load.KIND, _current_load.KIND, *_OPENDSS_LOAD_KINDS.values())
+    kind.name: kind for kind in (_power_load.KIND, _current_load.KIND, _zip_load.KIND, *_OPENDSS_LOAD_KINDS.values())
 }
 UNBALANCED_LAW_KEYS = tuple(
     key for key in merged_keys(UNBALANCED_LOAD_MODELS.values()) if key.name not in ("p_kw", "q_kvar", "time_constant_s")
@@ -833,7 +834,7 @@ UNBALANCED_LOADS = Key(
             choices=("wye", "delta")),
         Key("model", STRING, "the law each unit draws, of |V| across it on its rated voltage: "
             + "; ".join(f"{kind.name}: {kind.doc}" for kind in UNBALANCED_LOAD_MODELS.values())
-            + ". YAML loads (power, current) keep their laws at every voltage, no band; the opendss_ models are "
+            + ". YAML loads (power, current, zip) keep their laws at every voltage, no band; the opendss_ models are "
             "OpenDSS's load models 1-8 with their band keys (loads converted from a .dss)",
             default=_power_load.NAME, choices=tuple(UNBALANCED_LOAD_MODELS)),
         Key("v_kv", NUMBER, "rated voltage (OpenDSS's kV): line to line, or across the unit for a one-phase wye "

@@ -604,9 +604,16 @@ class _Reader:
             foreign = sorted(k for k in law_keys - set(kind.parameters) if raw.get(k) is not None)
             if foreign:
                 raise self.error(f"model {kind.name} does not take {foreign[0]}", "loads", row["id"], foreign[0])
+            self._check_law(row, raw, kind)
             parameters = tuple(float(row[p]) for p in kind.parameters)
             out.append(self._injection(row, "loads", f"Load.{row['id']}", kind, parameters, 1.0))
         return out
+
+    def _check_law(self, row: Mapping[str, Any], raw: Mapping[str, Any], kind: LoadKind) -> None:
+        """The kind's own rules on the row, its model as written (a ZIP load's shares summing to
+        1, the seven values of OpenDSS's ZIPV: none of them has a default)."""
+        for error in kind.validate({**row, "model": raw.get("model")}, self.source):
+            raise error
 
     def _pq(self, row: Mapping[str, Any]) -> Injection:
         if row["model"] == "opendss_generator":
