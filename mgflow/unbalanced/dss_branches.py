@@ -118,19 +118,26 @@ def transformer_model(obj: DssObject, circuit: DssCircuit, taps: tuple[float, ..
     )  # fmt: skip
 
 
-def transformer_branch(obj: DssObject, circuit: DssCircuit) -> Branch:
+XfmrCodes = dict[str, XfmrCode]  # each XfmrCode used, by its lower-case name, modelled once per circuit
+
+
+def transformer_branch(obj: DssObject, circuit: DssCircuit, codes: XfmrCodes | None = None) -> Branch:
     t = transformer_model(obj, circuit)
     ends = tuple(terminal(bus, t.n_conductors, t.n_phases) for bus in obj.terminals)
-    return Branch(obj.full_name, t, ends, defined=str(obj.defined), xfmrcode=_xfmrcode(obj, circuit))
+    code = _xfmrcode(obj, circuit, {} if codes is None else codes)
+    return Branch(obj.full_name, t, ends, defined=str(obj.defined), xfmrcode=code)
 
 
-def _xfmrcode(obj: DssObject, circuit: DssCircuit) -> XfmrCode | None:
+def _xfmrcode(obj: DssObject, circuit: DssCircuit, codes: XfmrCodes) -> XfmrCode | None:
     """The XfmrCode the transformer named, as the transformer its data alone make (the reader
     copied them in where it was named; what the transformer set after overrides them)."""
     if "XfmrCode" not in obj.props:
         return None
-    code = circuit.get("XfmrCode", text(obj, "XfmrCode"))
-    return XfmrCode(code.name, transformer_model(code, circuit))
+    name = text(obj, "XfmrCode").lower()
+    if name not in codes:
+        code = circuit.get("XfmrCode", name)
+        codes[name] = XfmrCode(code.name, transformer_model(code, circuit))
+    return codes[name]
 
 
 def _shunt_conn(obj: DssObject) -> ShuntConnection:

@@ -27,14 +27,14 @@ _PASSIVE = frozenset((*_LIBRARY, "energymeter", "monitor", "regcontrol", "capcon
 _INJECTIONS = {"load": load_injection, "generator": generator_injection, "pvsystem": pv_injection}
 
 
-def _branch(obj: DssObject, circuit: DssCircuit, codes: LineCodes) -> Branch | None:
+def _branch(obj: DssObject, circuit: DssCircuit, codes: LineCodes, xfmrcodes: br.XfmrCodes) -> Branch | None:
     cls = obj.cls.lower()
     if cls == "vsource":
         return br.vsource_branch(obj, circuit)
     if cls == "line":
         return br.line_branch(obj, circuit, codes)
     if cls == "transformer":
-        return br.transformer_branch(obj, circuit)
+        return br.transformer_branch(obj, circuit, xfmrcodes)
     if cls == "capacitor":
         return br.capacitor_branch(obj, circuit)
     if cls == "reactor":
@@ -84,6 +84,7 @@ def _phase_circuit(circuit: DssCircuit) -> PhaseCircuit:
     branches: list[Branch] = []
     injections: list[Injection] = []
     codes: LineCodes = {}
+    xfmrcodes: br.XfmrCodes = {}
     for obj in circuit.objects:
         cls = obj.cls.lower()
         if not obj.enabled or cls in _PASSIVE:
@@ -91,7 +92,7 @@ def _phase_circuit(circuit: DssCircuit) -> PhaseCircuit:
         if cls in _INJECTIONS:
             injections.append(_INJECTIONS[cls](obj, circuit))
             continue
-        branch = _branch(obj, circuit, codes)
+        branch = _branch(obj, circuit, codes, xfmrcodes)
         if branch is not None:
             branches.append(branch)
     enabled = (o for o in circuit.of_class("RegControl") if o.enabled and integer(o, "MaxTapChange") > 0)
