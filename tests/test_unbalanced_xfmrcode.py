@@ -30,7 +30,10 @@ from mgflow.errors import CaseError
 from mgflow.phase import Transformer
 from mgflow.unbalanced.build import build_network, solve_network
 from mgflow.unbalanced.circuit import PhaseCircuit
+from mgflow.unbalanced.dss_values import value_of
 from mgflow.unbalanced.from_dss import phase_circuit
+
+dss = pytest.importorskip("dss")
 
 TOL_PU = 1e-6
 
@@ -128,6 +131,44 @@ def test_a_case_by_xfmrcodes_solves_to_opendss_node_by_node(tmp_path: Path) -> N
     worst = max(abs(v[node] - vt) / truth.base_v[node] for node, vt in truth.voltages_v.items())
     print(f"worst {worst:.2e} p.u.")
     assert worst <= TOL_PU, worst
+
+
+def test_a_script_setting_values_before_its_xfmrcode_takes_the_codes_as_opendss_does(tmp_path: Path) -> None:
+    """Transformer.pas's FetchXfmrCode overwrites every value, the code's defaults included: what
+    a transformer set before ``XfmrCode=`` is lost (its xhl 10 becomes the code's 4.5, its %imag
+    2 the code's 0.4, its xht the code's default 35), what it sets after wins."""
+    lines = SCRIPT.splitlines()
+    k = next(i for i, line in enumerate(lines) if line.startswith("new transformer.t1"))
+    lines[k] = "new transformer.t1 buses=[sourcebus lv1] xhl=10 %imag=2 xht=20 kvas=[300 300] xfmrcode=c3 %r=0.9"
+    script = tmp_path / "dss" / "before.dss"
+    script.parent.mkdir()
+    script.write_text("\n".join(lines) + "\n")
+    t1 = _transformers(phase_circuit(read_dss(script)))["Transformer.t1"]
+    assert (t1.xhl_pct, t1.pct_imag, t1.xht_pct, [w.kva for w in t1.windings]) == (4.5, 0.4, 35.0, [500.0, 500.0])
+    # %r after the code is winding 2's: buses=[...] left it active (the code does not move it)
+    assert [w.pct_r for w in t1.windings] == [0.6, 0.9]
+    truth = opendss_solve(script, tmp_path / "run")
+    v = solve_network(build_network(phase_circuit(read_dss(script))), 1e-12).voltages()
+    assert max(abs(v[node] - vt) / truth.base_v[node] for node, vt in truth.voltages_v.items()) <= TOL_PU
+
+
+@pytest.mark.parametrize(
+    "array", ["buses=[sourcebus b]", "kvs=[12.47 0.48]", "conns=[delta wye]", "kvas=[500 500]", "taps=[1 1]",
+              "%rs=[0.3 0.4]", "wdg=1 kvs=[12.47 0.48]", "windings=3 kvs=[12.47 0.48 0.24]", "wdg=2 %r=0.5 wdg=1"],
+)  # fmt: skip
+def test_a_singular_winding_value_after_an_array_lands_where_opendss_puts_it(array: str, tmp_path: Path) -> None:
+    """An array property walks every winding and leaves the last one active (Transformer.pas), so
+    a %r after it is the last winding's; wdg= chooses again."""
+    script = f"clear\nnew circuit.x basekv=12.47\nnew transformer.t {array} %r=0.9\n"
+    engine = dss.DSS.NewContext()
+    for line in script.splitlines():
+        engine.Text.Command = line
+    engine.Text.Command = "? transformer.t.%rs"
+    theirs = [float(x) for x in engine.Text.Result.strip("[], ").split(",") if x.strip()]
+    path = tmp_path / "t.dss"
+    path.write_text(script)
+    mine = value_of(read_dss(path).get("Transformer", "t"), "%R")
+    assert isinstance(mine, tuple) and [float(x) for x in mine] == pytest.approx(theirs, abs=1e-12)
 
 
 def test_a_row_by_its_code_is_the_row_with_the_codes_values_written_out_bit_for_bit() -> None:

@@ -475,6 +475,8 @@ class _Reader:
             for i, v in enumerate(given[: len(values)]):
                 values[i] = v
             obj.put(single, tuple(values))
+            # OpenDSS walks every winding (conductor) setting an array: the last stays active
+            obj.active_index = len(values) - 1
             return True
         if prop == "%LoadLoss":
             # OpenDSS splits the load loss evenly between the first two windings' %R.
@@ -551,7 +553,7 @@ class _Reader:
             library = self.existing(_LIBRARY[prop], str(value), obj, prop)
             obj.put("Phases", library.get("NPhases"))
         elif name == "Transformer" and prop == "XfmrCode":
-            self.copy_from(obj, self.existing(_LIBRARY[prop], str(value), obj, prop))
+            self.fetch_xfmrcode(obj, self.existing(_LIBRARY[prop], str(value), obj, prop))
             obj.put(prop, value)
 
     def copy_from(self, obj: _Obj, other: _Obj) -> None:
@@ -560,6 +562,16 @@ class _Reader:
                 obj.put(prop, value)
         if obj.spec.indexed is not None:
             self.size_indexed(obj)
+
+    def fetch_xfmrcode(self, obj: _Obj, code: _Obj) -> None:
+        """Transformer.pas's FetchXfmrCode: every value of the code, those it left at their
+        defaults included, replaces the transformer's (a property the transformer set before
+        XfmrCode= is overwritten, as dss-python shows); the code's own, in its order, last."""
+        self.size_indexed(code)  # its windings' values, set or not
+        for prop, value in code.spec.defaults.items():
+            if prop not in code.props and prop in obj.spec.kinds:
+                obj.put(prop, value)
+        self.copy_from(obj, code)
 
     def like(self, obj: _Obj, name: str) -> None:
         self.copy_from(obj, self.existing(obj.spec, name, obj, "Like"))
