@@ -732,6 +732,7 @@ UNBALANCED_LINES = Key(
     ),
 )
 
+_KV_DOC = "rated voltage: line to line for two and three phases, across the winding for one"
 _WINDING = tuple(
     Key(
         f"w{k}",
@@ -746,8 +747,7 @@ _WINDING = tuple(
                 "absent: the bus's phases"),
             Key("conn", STRING, "wye or delta (OpenDSS's phase shift: the low-voltage side lags by 30 degrees in "
                 "Dy and Yd)", default="wye", choices=("wye", "delta")),
-            Key("kv", NUMBER, "rated voltage: line to line for two and three phases, across the winding for one; "
-                "required, here or in the row's xfmrcode", "kV", sign=POSITIVE),
+            Key("kv", NUMBER, _KV_DOC + "; required, here or in the row's xfmrcode", "kV", sign=POSITIVE),
             Key("kva", NUMBER, "rating", "kVA", 1000.0, POSITIVE),
             Key("pct_r", NUMBER, "resistance on the rating", "%", 0.2, NONNEGATIVE),
             Key("tap_pu", NUMBER, "tap", "p.u.", 1.0, POSITIVE),
@@ -794,7 +794,7 @@ _CODE_KEYS = ("n_phases", "xhl_pct", "xht_pct", "xlt_pct", "noloadloss_pct", "im
 def _code_winding(winding: Key) -> Key:
     """A transformers row's winding group as an xfmrcodes row holds it: no bus, no phases, kv required."""
     keys = tuple(
-        replace(k, doc=k.doc.split("; required")[0], default=REQUIRED) if k.name == "kv" else k
+        replace(k, doc=_KV_DOC, default=REQUIRED) if k.name == "kv" else k
         for k in winding.keys
         if k.name not in ("bus", "phases")
     )
