@@ -13,12 +13,14 @@ from __future__ import annotations
 
 import copy
 import csv
+import re
 from pathlib import Path
 from typing import Any
 
 import pytest
 import yaml
 from click.testing import CliRunner
+from feeders import CASES
 from unbalanced_opendss import opendss_solve
 
 from mgflow.case import schema
@@ -316,3 +318,15 @@ def test_a_case_read_back_writes_its_codes_again() -> None:
     data = case_data(circuit_from_data(_case(), "case.yaml"))
     assert [code["id"] for code in data["xfmrcodes"]] == ["c3", "ct"]
     assert [row["xfmrcode"] for row in data["transformers"]] == ["c3", "c3", "ct"]
+
+
+def test_the_8500_node_feeder_converts_with_its_xfmrcodes() -> None:
+    """IEEE 8500's service transformers name XfmrCodes (LoadXfmrCodes.dss): the converted case
+    holds each code used and names it on each such row, found in the script's text."""
+    folder = CASES / "8500-Node"
+    text = (folder / "LoadXfmrCodes.dss").read_text(encoding="latin-1")
+    named = dict(re.findall(r"(?im)^new\s+transformer\.(\S+)\s+xfmrcode=(\S+)", text))
+    data = case_data(phase_circuit(read_dss(folder / "Master.dss")))
+    rows = {row["id"].lower(): row for row in data["transformers"]}
+    assert {name: rows[name.lower()].get("xfmrcode") for name in named} == named
+    assert sorted(code["id"] for code in data["xfmrcodes"]) == sorted(set(named.values()))
