@@ -291,7 +291,12 @@ def test_the_8500_node_feeder_s_secondaries_are_written_on_legs() -> None:
     behind them: on legs s1 s2; no other bus (test_unbalanced_yaml's round trip solves the case)."""
     data = case_data(phase_circuit(read_dss(CASES / "8500-Node" / "Master.dss")))
     on_legs = {row["id"] for row in data["buses"] if row["phases"] == "s1s2"}
-    centre = [r for r in data["transformers"] if r.get("w3") and r["n_phases"] == 1]
+    codes = {c["id"]: c for c in data.get("xfmrcodes", [])}
+
+    def n_phases(row: dict[str, Any]) -> Any:  # the row's own, else its xfmrcode's
+        return row["n_phases"] if "n_phases" in row else codes[row["xfmrcode"]]["n_phases"]
+
+    centre = [r for r in data["transformers"] if r.get("w3") and n_phases(r) == 1]
     assert len(centre) == 1177 and all((r["w2"]["phases"], r["w3"]["phases"]) == ("s1", "0s2") for r in centre)
     assert {r["w2"]["bus"] for r in centre} <= on_legs
     assert all(
