@@ -14,6 +14,7 @@ import pytest
 from conftest import CASES, make_case
 from hypothesis import given, settings
 from hypothesis import strategies as st
+from kind_differences import central, law_differences
 
 import mgflow
 from mgflow import kinds
@@ -26,10 +27,6 @@ _STATE = st.tuples(st.floats(0.7, 1.3), st.floats(0.95, 1.05), st.floats(-2.0, 2
 _EXPONENTS = st.tuples(st.floats(0.0, 3.0), st.floats(0.0, 6.0), st.floats(-2.0, 2.0), st.floats(-2.0, 2.0))
 
 
-def _central(f, x: float, h: float = 1e-6) -> float:
-    return (f(x + h) - f(x - h)) / (2.0 * h)
-
-
 @pytest.mark.parametrize("name", list(kinds.LOAD_KINDS))
 @settings(max_examples=60, deadline=None)
 @given(state=_STATE, exponents=_EXPONENTS)
@@ -38,12 +35,7 @@ def test_each_load_kinds_written_derivative_is_the_central_difference_of_its_law
     v, nu, p, q = state
     par = exponents[: len(kind.parameters)]
     written = kind.derivative(v, nu, p, q, *par)
-    by_difference = (
-        _central(lambda x: kind.law(x, nu, p, q, *par)[0], v),
-        _central(lambda x: kind.law(x, nu, p, q, *par)[1], v),
-        _central(lambda x: kind.law(v, x, p, q, *par)[0], nu),
-        _central(lambda x: kind.law(v, x, p, q, *par)[1], nu),
-    )
+    by_difference = law_differences(kind, v, nu, p, q, par)
     np.testing.assert_allclose(np.asarray(written, dtype=float), by_difference, rtol=1e-6, atol=1e-7)
 
 
@@ -220,7 +212,7 @@ def test_a_load_whose_model_and_keys_disagree_is_refused_by_key(load, key):
 def test_each_unit_kinds_written_derivative_is_the_central_difference_of_its_p_law(name, x, ref, p_set, gain):
     kind = kinds.UNIT_KINDS[name]
     written = kind.p_derivative(x, ref, p_set, gain)
-    assert written == pytest.approx(_central(lambda y: kind.p_law(y, ref, p_set, gain), x), rel=1e-6, abs=1e-6)
+    assert written == pytest.approx(central(lambda y: kind.p_law(y, ref, p_set, gain), x, 1e-6), rel=1e-6, abs=1e-6)
 
 
 @settings(max_examples=40, deadline=None)
@@ -229,8 +221,8 @@ def test_the_units_q_law_has_its_written_derivative(v, u, g_q):
     from mgflow.kinds.unit_base import q_derivative, q_law
 
     dq_dv, dq_du = q_derivative(g_q)
-    assert dq_dv == pytest.approx(_central(lambda y: q_law(y, 1.0, u, 0.1, g_q), v), rel=1e-6, abs=1e-6)
-    assert dq_du == pytest.approx(_central(lambda y: q_law(v, 1.0, y, 0.1, g_q), u), rel=1e-6, abs=1e-6)
+    assert dq_dv == pytest.approx(central(lambda y: q_law(y, 1.0, u, 0.1, g_q), v, 1e-6), rel=1e-6, abs=1e-6)
+    assert dq_du == pytest.approx(central(lambda y: q_law(v, 1.0, y, 0.1, g_q), u, 1e-6), rel=1e-6, abs=1e-6)
 
 
 def test_the_schema_takes_the_unit_controls_from_the_registry():

@@ -12,6 +12,7 @@ import numpy as np
 import pytest
 from hypothesis import assume, given, settings
 from hypothesis import strategies as st
+from kind_differences import law_differences
 
 from mgflow.kinds import opendss_loads
 from mgflow.kinds.base import LoadKind
@@ -175,10 +176,6 @@ def test_each_model_with_its_parameters_drawn_draws_what_opendss_draws(model, da
     _assert_as_opendss(model, connection, band, data.draw(_CVR), data.draw(_zipv(band)))
 
 
-def _central(f: Any, x: float, h: float = 1e-7) -> float:
-    return float((f(x + h) - f(x - h)) / (2.0 * h))
-
-
 @pytest.mark.parametrize("model", list(KINDS))
 @settings(max_examples=60, deadline=None)
 @given(data=st.data(), p=st.floats(-2.0, 2.0), q=st.floats(-2.0, 2.0))
@@ -195,12 +192,7 @@ def test_each_models_written_derivative_is_the_central_difference_of_its_law_off
     kind = KINDS[model]
     parameters = _parameters(model, band, data.draw(_CVR), zipv)
     written = kind.derivative(v, 1.0, p, q, *parameters)
-    by_difference = (
-        _central(lambda x: kind.law(x, 1.0, p, q, *parameters)[0], v),
-        _central(lambda x: kind.law(x, 1.0, p, q, *parameters)[1], v),
-        _central(lambda x: kind.law(v, x, p, q, *parameters)[0], 1.0),
-        _central(lambda x: kind.law(v, x, p, q, *parameters)[1], 1.0),
-    )
+    by_difference = law_differences(kind, v, 1.0, p, q, parameters, h=1e-7)
     scale = 1.0 + float(np.max(np.abs(np.asarray(written, dtype=float))))
     np.testing.assert_allclose(np.asarray(written, dtype=float), by_difference, rtol=1e-5, atol=1e-6 * scale)
 

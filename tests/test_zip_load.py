@@ -21,6 +21,7 @@ import yaml
 from click.testing import CliRunner
 from hypothesis import given, settings
 from hypothesis import strategies as st
+from kind_differences import law_differences
 from unbalanced_opendss import opendss_solve
 
 from mgflow.case import schema
@@ -47,20 +48,11 @@ def _shares(draw: st.DrawFn) -> tuple[float, ...]:
     return tuple(out)
 
 
-def _central(f: Any, x: float, h: float = 1e-6) -> float:
-    return float((f(x + h) - f(x - h)) / (2.0 * h))
-
-
 @settings(max_examples=100, deadline=None)
 @given(v=st.floats(0.3, 1.5), p=st.floats(-2.0, 2.0), q=st.floats(-2.0, 2.0), shares=_shares())
 def test_the_written_derivative_is_the_central_difference_of_the_law(v, p, q, shares):
     written = KIND.derivative(v, 1.0, p, q, *shares)
-    by_difference = (
-        _central(lambda x: KIND.law(x, 1.0, p, q, *shares)[0], v),
-        _central(lambda x: KIND.law(x, 1.0, p, q, *shares)[1], v),
-        _central(lambda x: KIND.law(v, x, p, q, *shares)[0], 1.0),
-        _central(lambda x: KIND.law(v, x, p, q, *shares)[1], 1.0),
-    )
+    by_difference = law_differences(KIND, v, 1.0, p, q, shares)
     np.testing.assert_allclose(np.asarray(written, dtype=float), by_difference, rtol=1e-6, atol=1e-7)
     value_and_slope = KIND.law_and_slope(v, 1.0, p, q, *shares)
     assert value_and_slope == (*KIND.law(v, 1.0, p, q, *shares), *written[:2])
