@@ -8,9 +8,11 @@ stated in ``Key.rules`` (for the docs) and enforced in ``mgflow.case.validate``.
 
 from __future__ import annotations
 
+from dataclasses import replace
 from typing import Final
 
 from mgflow.case.keys import ANY as ANY
+from mgflow.case.keys import FLAG as FLAG
 from mgflow.case.keys import GROUP as GROUP
 from mgflow.case.keys import NONNEGATIVE as NONNEGATIVE
 from mgflow.case.keys import NUMBER as NUMBER
@@ -26,6 +28,7 @@ from mgflow.case.keys import Key as Key
 from mgflow.kinds import IMPEDANCE_LOAD, LINE_MODELS, LOAD_KINDS, SOURCE_KINDS, UNIT_KINDS, line_model_text, merged_keys
 from mgflow.kinds import current_load as _current_load
 from mgflow.kinds import power_load as _power_load
+from mgflow.kinds import zip_load as _zip_load
 from mgflow.kinds.base import POWER_LAG_S as POWER_LAG_S
 from mgflow.kinds.opendss_loads import OPENDSS_LOAD_KINDS as _OPENDSS_LOAD_KINDS
 from mgflow.phase.lines import KM_PER_KFT as _KM_PER_KFT
@@ -587,11 +590,13 @@ def table(name: str) -> Key:
 
 _PHASES_DOC = (
     "the conductors it connects, in its own order, as letters of its bus's phases (a, b, c; n the "
-    "bus's neutral): e.g. a, bc, abc, abcn; absent: the bus's phases"
+    "bus's neutral; s1, s2 a split-phase service's legs): e.g. a, bc, abc, abcn, s1, s1s2, s1 s2 n; "
+    "absent: the bus's phases"
 )
 _PHASE_POWER_DOC = (
     "a number: the total over its phases, split evenly; or per phase, a mapping {a: .., b: .., c: ..} "
-    "(wye) or {ab: .., bc: .., ca: ..} (delta; the units are the pairs named); CSV columns p_kw.a"
+    "(wye) or {ab: .., bc: .., ca: ..} (delta; the units are the pairs named), {s1: .., s2: ..} or "
+    "{s1s2: ..} on a split-phase service; CSV columns p_kw.a"
 )
 
 UNBALANCED_BASE = Key(
@@ -619,7 +624,14 @@ UNBALANCED_BUSES = Key(
     default=REQUIRED,
     keys=(
         Key("id", STRING, "unique id among the buses", default=REQUIRED),
-        Key("phases", STRING, "its conductors: a subset of a b c n (n an explicit neutral, four-wire)", default="abc"),
+        Key(
+            "phases",
+            STRING,
+            "its conductors: a subset of a b c n (n an explicit neutral, four-wire), or of s1 s2 n "
+            "for a split-phase service (the legs of a centre-tapped transformer's secondary, OpenDSS's nodes 1 "
+            "and 2; n its centre tap made explicit); not a b c with s1 s2",
+            default="abc",
+        ),
         Key(
             "ground",
             GROUP,
@@ -712,7 +724,14 @@ UNBALANCED_LINES = Key(
         Key("to", STRING, "to bus", default=REQUIRED, refers_to="bus"),
         Key("phases", STRING, _PHASES_DOC + " (the from bus's)"),
         Key("to_phases", STRING, "the conductors at the to end, where they differ from phases"),
-        Key("length_km", NUMBER, "length", "km", REQUIRED, NONNEGATIVE),
+        Key(
+            "switch",
+            FLAG,
+            "true: a closed switch, OpenDSS's switch=yes (its stub of 1 ohm sequence impedances "
+            "over 0.001 units, 1.1 and 1 nF: no length nor impedance keys)",
+            default=False,
+        ),
+        Key("length_km", NUMBER, "length (required but for a switch)", "km", sign=NONNEGATIVE),
         Key("linecode", STRING, "the linecodes row holding its data", refers_to="linecode"),
         Key("geometry", STRING, "the line_geometries row it is strung on", refers_to="geometry"),
         Key(
@@ -725,11 +744,12 @@ UNBALANCED_LINES = Key(
         *_LINE_DATA_KEYS,
     ),
     rules=(
-        "Give a linecode, a geometry (with rho_ohm_m, earth_model) or the line's own data: one of them.",
+        "Give a linecode, a geometry (with rho_ohm_m, earth_model) or the line's own data: one of them; a switch none.",
         *_LINE_DATA_RULES,
     ),
 )
 
+_KV_DOC = "rated voltage: line to line for two and three phases, across the winding for one"
 _WINDING = tuple(
     Key(
         f"w{k}",
@@ -741,11 +761,11 @@ _WINDING = tuple(
             Key("phases", STRING, "its phase conductors, then (wye) its neutral's or (one phase) its other end's: "
                 "abc a grounded wye, abcn a wye on the bus's neutral, a one phase to earth, ab one phase a to b, "
                 "0b one phase from the earth to b (a split-phase secondary's second half, OpenDSS's bus.0.2); "
+                "a centre-tapped secondary's halves: s1 and 0s2 (centre on the earth), s1n and ns2 (on n); "
                 "absent: the bus's phases"),
             Key("conn", STRING, "wye or delta (OpenDSS's phase shift: the low-voltage side lags by 30 degrees in "
                 "Dy and Yd)", default="wye", choices=("wye", "delta")),
-            Key("kv", NUMBER, "rated voltage: line to line for two and three phases, across the winding for one",
-                "kV", REQUIRED, POSITIVE),
+            Key("kv", NUMBER, _KV_DOC + "; required, here or in the row's xfmrcode", "kV", sign=POSITIVE),
             Key("kva", NUMBER, "rating", "kVA", 1000.0, POSITIVE),
             Key("pct_r", NUMBER, "resistance on the rating", "%", 0.2, NONNEGATIVE),
             Key("tap_pu", NUMBER, "tap", "p.u.", 1.0, POSITIVE),
@@ -763,6 +783,8 @@ TRANSFORMERS = Key(
     "two- and three-winding transformers, three- or single-phase (OpenDSS's Transformer)",
     keys=(
         Key("id", STRING, "unique id among the transformers", default=REQUIRED),
+        Key("xfmrcode", STRING, "the xfmrcodes row giving its data: the row's own keys override the code's",
+            refers_to="xfmrcode"),
         Key("n_phases", NUMBER, "phases of each winding (1, 2 or 3)", "", 3.0, POSITIVE),
         *_WINDING,
         Key("xhl_pct", NUMBER, "reactance between windings 1 and 2 on winding 1's kVA", "%", 7.0, POSITIVE),
@@ -776,11 +798,43 @@ TRANSFORMERS = Key(
             "(OpenDSS's leadlag=euro)", default="lag", choices=("lag", "lead")),
     ),
     rules=("Every winding has n_phases phase letters (one more for its neutral or other end); a delta winding of "
-           "three phases needs three distinct phases of its bus.",),
+           "three phases needs three distinct phases of its bus.",
+           "With an xfmrcode, each key the row leaves out (n_phases, a winding's conn, kv, ..., xhl_pct, ...) is "
+           "the code's, default or given, as OpenDSS's XfmrCode= fills a transformer before its own properties; "
+           "the row gives each of the code's windings a bus (w3 for a three-winding code) and no other winding.",),
 )  # fmt: skip
 
+# OpenDSS's XfmrCode: a transformers row's data without its buses (lead_lag stays the row's, as
+# OpenDSS's XfmrCode has no LeadLag).
+_CODE_KEYS = ("n_phases", "xhl_pct", "xht_pct", "xlt_pct", "noloadloss_pct", "imag_pct", "ppm_antifloat")
+
+
+def _code_winding(winding: Key) -> Key:
+    """A transformers row's winding group as an xfmrcodes row holds it: no bus, no phases, kv required."""
+    keys = tuple(
+        replace(k, doc=_KV_DOC, default=REQUIRED) if k.name == "kv" else k
+        for k in winding.keys
+        if k.name not in ("bus", "phases")
+    )
+    return replace(winding, keys=keys, default=REQUIRED if winding.name != "w3" else None)
+
+
+XFMRCODES = Key(
+    "xfmrcodes",
+    ROWS,
+    "transformer data referenced by transformers[].xfmrcode (OpenDSS's XfmrCode): its windings' ratings and "
+    "the reactances and losses, without buses",
+    keys=(
+        Key("id", STRING, "unique id among the xfmrcodes", default=REQUIRED),
+        TRANSFORMERS.child("n_phases"),
+        *(_code_winding(k) for k in _WINDING),
+        *(TRANSFORMERS.child(name) for name in _CODE_KEYS[1:]),
+    ),
+    rules=("A code's windings are w1, w2 and, for a three-winding transformer, w3.",),
+)
+
 UNBALANCED_LOAD_MODELS = {
-    kind.name: kind for kind in (_power_load.KIND, _current_load.KIND, *_OPENDSS_LOAD_KINDS.values())
+    kind.name: kind for kind in (_power_load.KIND, _current_load.KIND, _zip_load.KIND, *_OPENDSS_LOAD_KINDS.values())
 }
 UNBALANCED_LAW_KEYS = tuple(
     key for key in merged_keys(UNBALANCED_LOAD_MODELS.values()) if key.name not in ("p_kw", "q_kvar", "time_constant_s")
@@ -798,11 +852,12 @@ UNBALANCED_LOADS = Key(
             choices=("wye", "delta")),
         Key("model", STRING, "the law each unit draws, of |V| across it on its rated voltage: "
             + "; ".join(f"{kind.name}: {kind.doc}" for kind in UNBALANCED_LOAD_MODELS.values())
-            + ". YAML loads (power, current) keep their laws at every voltage, no band; the opendss_ models are "
+            + ". YAML loads (power, current, zip) keep their laws at every voltage, no band; the opendss_ models are "
             "OpenDSS's load models 1-8 with their band keys (loads converted from a .dss)",
             default=_power_load.NAME, choices=tuple(UNBALANCED_LOAD_MODELS)),
         Key("v_kv", NUMBER, "rated voltage (OpenDSS's kV): line to line, or across the unit for a one-phase wye "
-            "load; absent: base.v_kv (line to line)", "kV", sign=POSITIVE),
+            "load (a wye on both legs s1 s2: across both, each unit on half of it); absent: base.v_kv (line to "
+            "line)", "kV", sign=POSITIVE),
         Key("p_kw", PHASE_NUMBER, "active power drawn at the rated voltage: " + _PHASE_POWER_DOC, "kW"),
         Key("q_kvar", PHASE_NUMBER, "reactive power drawn at the rated voltage, as p_kw", "kvar"),
         *UNBALANCED_LAW_KEYS,
@@ -854,7 +909,8 @@ UNBALANCED_SOURCES = Key(
         Key("phases", STRING, _PHASES_DOC),
         Key("kind", STRING, "slack: EMFs behind the sequence impedances; pq: a grid-feeding unit injecting P, Q",
             default=REQUIRED, choices=("slack", "pq")),
-        Key("v_kv", NUMBER, "rated voltage, line to line (one phase: across it); absent: base.v_kv", "kV",
+        Key("v_kv", NUMBER, "rated voltage, line to line (one phase: across it; a pq wye on both legs s1 s2: across "
+            "both, each unit on half of it); absent: base.v_kv", "kV",
             sign=POSITIVE),
         Key("v_pu", NUMBER, "slack: EMF on v_kv", "p.u.", sign=POSITIVE),
         Key("angle_deg", NUMBER, "slack: angle of phase a's EMF", "deg"),
@@ -926,6 +982,7 @@ UNBALANCED_CASE = Key(
         WIRES,
         LINE_GEOMETRIES,
         UNBALANCED_LINES,
+        XFMRCODES,
         TRANSFORMERS,
         UNBALANCED_LOADS,
         CAPACITORS,
@@ -935,4 +992,6 @@ UNBALANCED_CASE = Key(
     ),
 )
 # Tables of an unbalanced case that may be CSV files.
-UNBALANCED_CSV_TABLES: Final = ("buses", "lines", "transformers", "loads", "capacitors", "reactors", "sources")
+UNBALANCED_CSV_TABLES: Final = (
+    "buses", "lines", "xfmrcodes", "transformers", "loads", "capacitors", "reactors", "sources"
+)  # fmt: skip
