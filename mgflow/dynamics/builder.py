@@ -22,7 +22,7 @@ from mgflow import devices, elements, kinds
 from mgflow.case.model import Case
 from mgflow.dynamics.complex_sx import ZERO, Cx
 from mgflow.dynamics.model import Invariant, Model, StationaryParts, droop_slopes_pu
-from mgflow.dynamics.parameters import Dynamics, compile_dynamics
+from mgflow.dynamics.parameters import Dynamics, compile_dynamics, node_capacitance_pu
 from mgflow.errors import CaseError
 from mgflow.kinds import line_models, shunt
 from mgflow.network import FloatArray, IntArray, Network, compile_network, refuse_unsupported
@@ -169,7 +169,7 @@ def build_model(
     net = net if net is not None else compile_network(case)
     dyn = compile_dynamics(net)
     _check_supported(case, net, line_models.PSS if stationary else line_models.TIME_DOMAIN)
-    b_node = _node_capacitance(net)
+    b_node = node_capacitance_pu(net)
     b_node[net.units.node] += dyn.units.b_f_pu
     node_kinds = _node_kinds(case, net)
     tables = _Tables(net.n_node)
@@ -676,17 +676,6 @@ def _check_supported(case: Case, net: Network, study: str) -> None:
         control_nodes[int(node)] = dg_id
 
 
-def _node_capacitance(net: Network) -> FloatArray:
-    """Susceptance at f* of every node's capacitors: the branches' charging as their two
-    ends see it, and capacitive shunts (the filters are added by the caller)."""
-    br = net.branches
-    b_from, b_to = elements.charging_at_ends(br.b_pu, br.tap.real, br.tap.imag)
-    ends = np.bincount(br.f, weights=b_from, minlength=net.n_node) + np.bincount(
-        br.t, weights=b_to, minlength=net.n_node
-    )
-    return np.asarray(ends + np.maximum(net.b_shunt_pu, 0.0), dtype=float)
-
-
 def _units_with_feeder(case: Case) -> list[int]:
     return [u for u, dg in enumerate(case.dgs) if dg.get("feeder")]
 
@@ -694,7 +683,7 @@ def _units_with_feeder(case: Case) -> list[int]:
 def _node_kinds(case: Case, net: Network) -> list[str]:
     """source, capacitive, algebraic (Kirchhoff's law solvable for V) or inductive."""
     node_kinds: list[str] = []
-    b_node = _node_capacitance(net)
+    b_node = node_capacitance_pu(net)
     b_node[net.units.node] = 1.0
     source_kinds = kinds.source_kinds(net.sources.kind)
     fixed = {int(node) for node, kind in zip(net.sources.node, source_kinds, strict=True) if kind.fixes_v}

@@ -13,7 +13,7 @@ from typing import Any
 
 import numpy as np
 
-from mgflow import kinds
+from mgflow import elements, kinds
 from mgflow.case import schema
 from mgflow.case.model import Case
 from mgflow.errors import CaseError
@@ -79,6 +79,18 @@ def unit_filters_pu(net: Network) -> UnitFilters:
             rows.append((flt.get("r_ohm") or 0.0, omega * 1e-3 * flt["l_mh"], omega * 1e-6 * flt["c_uf"]))
     r_ohm, x_ohm, b_s = np.array(rows, dtype=float).reshape(-1, 3).T
     return UnitFilters(r_ohm / z_base, x_ohm / z_base, b_s * z_base)
+
+
+def node_capacitance_pu(net: Network) -> FloatArray:
+    """Susceptance at f* of every node's capacitors: the branches' charging as their two
+    ends see it, and capacitive shunts (the filters are added by the caller). The time-domain
+    model makes them the node's capacitance, so a unit measures its current past them."""
+    br = net.branches
+    b_from, b_to = elements.charging_at_ends(br.b_pu, br.tap.real, br.tap.imag)
+    ends = np.bincount(br.f, weights=b_from, minlength=net.n_node) + np.bincount(
+        br.t, weights=b_to, minlength=net.n_node
+    )
+    return np.asarray(ends + np.maximum(net.b_shunt_pu, 0.0), dtype=float)
 
 
 def compile_dynamics(net: Network) -> Dynamics:
