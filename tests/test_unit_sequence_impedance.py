@@ -10,6 +10,8 @@ import math
 import numpy as np
 import pytest
 import scipy.integrate
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 import mgflow
 from mgflow.dynamics.events import Event
@@ -27,11 +29,17 @@ LOAD = {"r_ohm": 50.0, "l_mh": 30.0}
 # term of the formula counts; the inner loops' slowest mode at -182 1/s, so that the time
 # domain settles in 0.2 s.
 GAINS = {"kpc": 10.0, "kic": 5000.0, "kpv": 0.05, "kiv": 40.0, "kff": 0.75}
-HELD_HZ = 1e-6  # a power filter that holds the outer loops' references (the model's assumption)
+FILTER = {"r_ohm": 0.1, "l_mh": 1.25, "c_uf": 27.0}
+HELD_HZ = 1e-8  # a power filter that holds the outer loops' references (the model's assumption)
 
 
 def _island(
-    power_filter_hz: float, control: str = "droop", secondary: dict | None = None, kp_rad_s_w: float = 1.25e-5
+    power_filter_hz: float,
+    control: str = "droop",
+    secondary: dict | None = None,
+    kp_rad_s_w: float = 1.25e-5,
+    gains: dict | None = None,
+    filter_: dict | None = None,
 ) -> mgflow.Case:
     """One unit at B1 (its filter capacitor there, beside the line's charging), a pi line to
     B2 and an RL load there."""
@@ -50,9 +58,9 @@ def _island(
                 "kp": kp_rad_s_w,
                 "kq": 1.0e-3,
                 "v_set_pu": 1.0,
-                "filter": {"r_ohm": 0.1, "l_mh": 1.25, "c_uf": 27.0},
+                "filter": filter_ or FILTER,
                 "power_filter_hz": power_filter_hz,
-                "gains": GAINS,
+                "gains": gains or GAINS,
             }
         ],
     }
@@ -92,9 +100,29 @@ MULTIPLES = np.array([-1.0, -3.0, 2.0, 3.0, 20.0])
 
 
 def test_a_droop_units_impedance_is_the_closed_loop_scans_with_its_references_held():
-    """Measured 7e-10 at -f1, 2.4e-9 at worst (+2 f1): the filter at 1e-6 Hz passes 1e-8 of
+    """Measured 7e-12 at -f1, 2.4e-11 at worst (+2 f1): the filter at 1e-8 Hz passes 1e-10 of
     the P and Q ripple."""
     formula, scanned = _formula_and_scan(_island(HELD_HZ), MULTIPLES)
+    np.testing.assert_allclose(formula, scanned, rtol=1e-9)
+
+
+@settings(max_examples=12)
+@given(
+    kpc=st.floats(0.5, 50.0),
+    kic=st.floats(1.0, 1e4),
+    kpv=st.floats(1e-3, 0.5),
+    kiv=st.floats(0.1, 200.0),
+    kff=st.floats(0.0, 1.0).map(lambda k: round(k, 6)),
+    r_ohm=st.sampled_from([0.0, 0.01, 0.1, 1.0]),
+    l_mh=st.floats(0.2, 10.0),
+    c_uf=st.floats(2.0, 200.0),
+)
+def test_the_formula_holds_for_any_gains_and_filter(kpc, kic, kpv, kiv, kff, r_ohm, l_mh, c_uf):
+    """The same truth over the gains' and the filter's ranges (stable or not: the scan's
+    linear response is defined either way); measured 3.7e-10 at worst over 30 draws."""
+    gains = {"kpc": kpc, "kic": kic, "kpv": kpv, "kiv": kiv, "kff": kff}
+    filter_ = {"r_ohm": r_ohm, "l_mh": l_mh, "c_uf": c_uf}
+    formula, scanned = _formula_and_scan(_island(HELD_HZ, gains=gains, filter_=filter_), MULTIPLES)
     np.testing.assert_allclose(formula, scanned, rtol=1e-8)
 
 
@@ -116,8 +144,9 @@ def test_the_held_references_error_is_first_order_in_the_power_filters_cut_off()
 def test_a_hierarchical_unit_has_the_same_inner_loops():
     """The kind changes the outer control only. The secondary's voltage restoration acts on
     the bus's unfiltered magnitude, so its gains pass the double-frequency ripple; with them
-    small (kp 0, ki 1e-6 1/s: mgflow's default frequency kp is 0 already) the unit is the
-    formula's."""
+    small (voltage kp 0, ki 1e-6 1/s; frequency ki 4e-6 1/s with the unit's kp scaled as
+    much, so that its P law's gain stays; mgflow's default frequency kp is 0) the unit is
+    the formula's (measured 3.7e-9 at worst, what the integrators left pass)."""
     secondary = {
         "frequency": {"bus": "B2", "ki": 4e-6},
         "voltage": [{"bus": "B2", "v_ref_pu": 1.0, "kp": 0.0, "ki": 1e-6, "dgs": ["DG1"]}],
@@ -129,9 +158,9 @@ def test_a_hierarchical_unit_has_the_same_inner_loops():
 def test_the_voltage_restorations_proportional_gain_is_what_the_static_model_leaves_out():
     """The restoration's kp acts on the restored bus's magnitude unfiltered: a
     negative-sequence V2 there ripples |V| at 2 f1 by |V2|, the reference by kp |V2|, and the
-    unit's voltage with it, so the static model's error is linear in kp (7.2e-2 of |Z| at -f1
-    with the thesis's kp 0.2 in this island, measured; the frequency restoration's ki of 4 adds
-    4.5e-3)."""
+    unit's voltage with it, so the static model's error is linear in kp (6.8e-2 of |Z| at -f1
+    with the thesis's kp 0.2 in this island, measured; the thesis's other secondary gains,
+    kp_w 0.02, ki_w 4, ki_v 4, add 1.4e-3, 4.6e-4 and 2.2e-3 each)."""
     errors = []
     for kp in (0.02, 0.2):
         secondary = {
@@ -158,7 +187,7 @@ def test_the_negative_sequence_admittance_is_the_time_domains_in_phase_coordinat
     waveforms rebuilt from the space vectors, their phasors at f1 fitted over the last 0.1 s,
     and V2, I2 by symmetrical components. The unit's y2 is the probe's I2 / V2 less the
     network's sequence admittance (a passive network's at +f1), in siemens. Measured
-    agreement 5e-9 (the inner loops are linear, the outer ones held; what is left is the
+    agreement 1.3e-9 (the inner loops are linear, the outer ones held; what is left is the
     integrator's tolerance)."""
     case = _island(HELD_HZ)
     net = compile_network(case)
@@ -182,4 +211,4 @@ def test_the_negative_sequence_admittance_is_the_time_domains_in_phase_coordinat
     # I2 into the node = (y2 unit + y2 network) V2
     measured_s = (i2 / v2 - _network_admittance_pu(np.array([f1]))[0]) / Z_BASE_OHM
     (y2_s,) = sequence_admittances(net, compile_dynamics(net).units, nu).y2_s
-    assert y2_s == pytest.approx(measured_s, rel=1e-6)
+    assert y2_s == pytest.approx(measured_s, rel=1e-7)
