@@ -19,7 +19,7 @@ from mgflow.errors import CaseError
 from mgflow.kinds import UNIT_KINDS, power_load
 from mgflow.network import compile_network
 from mgflow.phase import Transformer, Vsource
-from mgflow.unbalanced import island, newton
+from mgflow.unbalanced import island, newton, units
 from mgflow.unbalanced.balanced import ROTATION, island_equations
 from mgflow.unbalanced.build import build_network
 from mgflow.unbalanced.circuit import GridFormingUnit, PhaseCircuit, Terminal
@@ -231,8 +231,20 @@ def test_an_unbalanced_islands_units_follow_their_laws() -> None:
     assert abs(s_units.sum() - lost - drawn) < 1e-8 * abs(s_units.sum())
 
 
-def test_an_island_whose_loads_to_earth_find_no_return_is_refused() -> None:
-    """Three-leg units (no zero-sequence path) and the feeder's loads phase to earth: refused."""
+def test_an_island_of_three_leg_units_floats_its_neutral_and_says_so() -> None:
+    """Three-leg units (no zero-sequence path): the feeder's loads to earth return their currents
+    through one another; the island solves, its neutral shifted, with a note."""
+    circuit, _ = _lv_island(y0_s=0j)
+    network = build_network(circuit)
+    isl = circuit_island(network)
+    assert any("neutral floats" in note for note in isl.notes)
+    sol = solve_island(isl, network.v_start, 1e-10, 30)
+    v0 = np.abs(sol.v[isl.units.nodes] @ units.W0)
+    assert v0.max() > 1.0  # volts: the floating neutral's shift at the units
+
+
+def test_a_single_load_to_earth_with_no_return_is_refused() -> None:
+    """One single-phase load to earth is the island's only earth connection: refused."""
     circuit, _ = _lv_island(y0_s=0j)
     with pytest.raises(CaseError, match="no return path"):
-        circuit_island(build_network(circuit))
+        circuit_island(build_network(replace(circuit, injections=circuit.injections[:1])))

@@ -969,6 +969,25 @@ REGULATORS = Key(
     ),
 )  # fmt: skip
 
+_UNIT_KEYS = ("id", "bus", "control", "kp", "kq", "v_set_pu", "p_set_kw", "q_set_kvar", "s_max_kva", "filter",
+              "gains", "power_filter_hz")  # fmt: skip
+UNBALANCED_DGS = Key(
+    "dgs",
+    ROWS,
+    "grid-forming units of an unbalanced network (an island's, or beside its slack): each acts by its control's "
+    "laws on its total three-phase P and on the positive-sequence |V| of its bus, and presents to the negative "
+    "sequence the closed-loop impedance of its inner loops (mgflow.kinds.sequence_impedance), to the zero "
+    "sequence none (a three-leg bridge)",
+    keys=(
+        *(DGS.child(name) for name in _UNIT_KEYS),
+        Key("phases", STRING, "its three phase conductors, letters of its bus's a b c in the order a, b, c of its "
+            "own (a three-leg bridge: no neutral)", default="abc"),
+        Key("v_kv", NUMBER, "rated line-to-line voltage: the base of v_set_pu and of kq; absent: base.v_kv", "kV",
+            sign=POSITIVE),
+    ),
+    rules=("Its filter is required: the negative-sequence impedance is its loops' with it.",),
+)  # fmt: skip
+
 UNBALANCED_CASE = Key(
     "case",
     GROUP,
@@ -989,6 +1008,8 @@ UNBALANCED_CASE = Key(
         REACTORS,
         UNBALANCED_SOURCES,
         REGULATORS,
+        UNBALANCED_DGS,
+        SECONDARY,
     ),
 )
 # Tables of an unbalanced case that may be CSV files.

@@ -17,6 +17,7 @@ other case is read by ``mgflow.case.reader`` exactly as before.
 
 from __future__ import annotations
 
+import math
 import re
 from collections.abc import Mapping, Sequence
 from pathlib import Path
@@ -27,8 +28,11 @@ import numpy as np
 from mgflow.case import schema
 from mgflow.case.reader import coerce_case, read_csv_table
 from mgflow.case.yamlfile import load_yaml
+from mgflow.dynamics.parameters import unit_dynamics
 from mgflow.errors import CaseError
+from mgflow.kinds import UNIT_KINDS
 from mgflow.kinds.base import LoadKind
+from mgflow.kinds.sequence_impedance import unit_admittance_pu
 from mgflow.phase import (
     Capacitor,
     EarthModel,
@@ -50,7 +54,18 @@ from mgflow.phase import (
     switch_line_matrices,
 )
 from mgflow.phase.transforms import unit_voltage_v
-from mgflow.unbalanced.circuit import Branch, Injection, Node, PhaseCircuit, Piece, Regulator, Terminal, XfmrCode
+from mgflow.unbalanced.circuit import (
+    Branch,
+    GridFormingUnit,
+    Injection,
+    Node,
+    PhaseCircuit,
+    Piece,
+    Regulator,
+    SecondaryControl,
+    Terminal,
+    XfmrCode,
+)
 
 LETTER_OF = {1: "a", 2: "b", 3: "c", 4: "n"}  # a bus's conductors by OpenDSS's node numbers
 LEGS = ("s1", "s2")  # a split-phase service's legs, nodes 1 and 2 (OpenDSS's y.1.0 y.0.2)
@@ -66,7 +81,7 @@ LOAD_MODELS: Mapping[str, LoadKind] = schema.UNBALANCED_LOAD_MODELS
 _NEW_TABLES = (
     "linecodes", "wires", "line_geometries", "xfmrcodes", "transformers", "capacitors", "reactors", "regulators"
 )  # fmt: skip
-_SHARED_TABLES = ("buses", "lines", "loads", "sources")
+_SHARED_TABLES = ("buses", "lines", "loads", "sources", "dgs")
 _MATRIX_KEYS = ("r_matrix_ohm_per_km", "x_matrix_ohm_per_km", "c_matrix_nf_per_km")
 _SEQUENCE_KEYS = ("r1_ohm_per_km", "x1_ohm_per_km", "r0_ohm_per_km", "x0_ohm_per_km", "c1_nf_per_km", "c0_nf_per_km")
 _EARTH_KEYS = ("rg_ohm_per_km", "xg_ohm_per_km", "rho_ohm_m")
@@ -753,10 +768,82 @@ class _Reader:
                 f"{foreign} is a {other} source's key, not a {row['kind']}'s", "sources", row["id"], foreign
             )
 
+    def _grid_forming(self) -> list[GridFormingUnit]:
+        """The dgs rows as grid-forming units on three phase conductors of their buses, each
+        with its inner loops' negative-sequence admittance."""
+        rows = self._rows("dgs")
+        controllers = {dg: k for k, c in enumerate(self._voltage_controllers()) for dg in c["dgs"]}
+        units = []
+        for row, y2 in zip(rows, self._negative_sequence_admittances(rows), strict=True):
+            letters = self._letters(row, "dgs", "bus", "phases", row["phases"])
+            if len(letters) != 3 or "n" in letters:
+                raise self.error(f"{_text(letters)}: a unit takes three phase conductors (a three-leg bridge)",
+                                 "dgs", row["id"], "phases")  # fmt: skip
+            kind = UNIT_KINDS[row["control"]]
+            units.append(
+                GridFormingUnit(
+                    f"DG.{row['id']}",
+                    Terminal(row["bus"], tuple(CONDUCTOR_OF[x] for x in letters)),
+                    kind,
+                    self._kv(row, "dgs") * 1e3,
+                    row["kp"],
+                    row["kq"],
+                    row["p_set_kw"] * 1e3,
+                    row["q_set_kvar"] * 1e3,
+                    row["v_set_pu"],
+                    controllers.get(row["id"], -1),
+                    y2_s=complex(y2),
+                    defined=f"dgs[{row['id']}]",
+                )
+            )
+        return units
+
+    def _negative_sequence_admittances(self, rows: Sequence[Mapping[str, Any]]) -> np.ndarray:
+        """Each unit's y2 (S) at -f*: its inner loops' closed-loop admittance there
+        (``mgflow.kinds.sequence_impedance``), on an impedance base of its own (v_kv^2 / 1 MVA)."""
+        if not rows:
+            return np.zeros(0, dtype=complex)
+        z_base_ohm = np.array([self._kv(row, "dgs") ** 2 for row in rows])
+        loops = unit_dynamics(rows, z_base_ohm, 2.0 * math.pi * self.f_hz, self.source,
+                              "the unbalanced power flow (the unit's negative-sequence impedance)")  # fmt: skip
+        y_pu = unit_admittance_pu(loops, np.array([-self.f_hz]), self.f_hz)[0]
+        return np.asarray(np.conj(y_pu) / z_base_ohm, dtype=complex)
+
+    def _voltage_controllers(self) -> list[dict[str, Any]]:
+        secondary = self.checked.get("secondary") or {}
+        return list(secondary.get("voltage") or [])
+
+    def _secondary(self, units: Sequence[GridFormingUnit]) -> SecondaryControl | None:
+        secondary = self.checked.get("secondary")
+        if secondary is None:
+            if any(u.kind.restored for u in units):
+                name = next(u.name for u in units if u.kind.restored).partition(".")[2]
+                raise self.error("a hierarchical unit needs the case's secondary section", "dgs", name, "control")
+            return None
+
+        def three(bus: str, where: str, row: str) -> tuple[str, tuple[int, int, int]]:
+            phases = _without_n(self._bus(bus, where, row, "bus"))
+            if tuple(phases) != _THREE_PHASE:
+                raise self.error(f"the restored bus {bus!r} needs phases a, b and c (its sequence voltages)",
+                                 where, row, "bus")  # fmt: skip
+            return bus, (1, 2, 3)
+
+        frequency = secondary["frequency"]
+        controllers = self._voltage_controllers()
+        return SecondaryControl(
+            three(frequency["bus"], "secondary.frequency", frequency["bus"]),
+            frequency["ki"],
+            math.radians(frequency["angle0_deg"]),
+            tuple(three(c["bus"], "secondary.voltage", c["bus"]) for c in controllers),
+            tuple(c["v_ref_pu"] for c in controllers),
+        )
+
     def circuit(self) -> PhaseCircuit:
         sources = self._rows("sources")
-        if not any(row["kind"] == "slack" for row in sources):
-            raise self.error("an unbalanced case needs a slack source", "sources", None, "kind")
+        units = self._grid_forming()
+        if not units and not any(row["kind"] == "slack" for row in sources):
+            raise self.error("an unbalanced case needs a slack source or grid-forming units (dgs)", "sources", None,
+                             "kind")  # fmt: skip
         for row in sources:
             self._check_kind_keys(row)
         slacks = [self._slack(row) for row in sources if row["kind"] == "slack"]
@@ -767,5 +854,6 @@ class _Reader:
         regulators = self._regulators({k: m for k, m in by_name.items() if isinstance(m, Transformer)})
         bases = tuple(self.checked["base"]["v_bases_kv"] or ())
         return PhaseCircuit(
-            self.checked["name"], self.source, self.f_hz, bases, branches, injections, tuple(regulators)
-        )
+            self.checked["name"], self.source, self.f_hz, bases, branches, injections, tuple(regulators),
+            units=tuple(units), secondary=self._secondary(units),
+        )  # fmt: skip

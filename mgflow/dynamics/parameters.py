@@ -7,7 +7,7 @@ base impedance of the unit's bus; times stay in seconds.
 from __future__ import annotations
 
 import math
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any
 
@@ -68,17 +68,62 @@ class UnitFilters:
 
 
 def unit_filters_pu(net: Network) -> UnitFilters:
-    omega = net.omega_nom_rad_s
-    z_base = net.node_v_base_kv[net.units.node] ** 2 / (net.s_base_va * 1e-6)
+    return filters_pu(net.case.dgs, unit_z_base_ohm(net), net.omega_nom_rad_s)
+
+
+def unit_z_base_ohm(net: Network) -> FloatArray:
+    """Each unit's impedance base, its node's."""
+    z: FloatArray = net.node_v_base_kv[net.units.node] ** 2 / (net.s_base_va * 1e-6)
+    return z
+
+
+def filters_pu(dgs: Sequence[Mapping[str, Any]], z_base_ohm: FloatArray, omega_nom_rad_s: float) -> UnitFilters:
+    """The dgs rows' LC filters in p.u. of each one's ``z_base_ohm``, nan where a row gives none."""
     rows = []
-    for dg in net.case.dgs:
+    for dg in dgs:
         flt = dg.get("filter") or {}
         if flt.get("l_mh") is None or flt.get("c_uf") is None:
             rows.append((math.nan, math.nan, math.nan))
         else:
-            rows.append((flt.get("r_ohm") or 0.0, omega * 1e-3 * flt["l_mh"], omega * 1e-6 * flt["c_uf"]))
+            rows.append(
+                (flt.get("r_ohm") or 0.0, omega_nom_rad_s * 1e-3 * flt["l_mh"], omega_nom_rad_s * 1e-6 * flt["c_uf"])
+            )
     r_ohm, x_ohm, b_s = np.array(rows, dtype=float).reshape(-1, 3).T
-    return UnitFilters(r_ohm / z_base, x_ohm / z_base, b_s * z_base)
+    return UnitFilters(r_ohm / z_base_ohm, x_ohm / z_base_ohm, b_s * z_base_ohm)
+
+
+def unit_dynamics(
+    dgs: Sequence[Mapping[str, Any]], z_base_ohm: FloatArray, omega_nom_rad_s: float, source: str, needed_by: str
+) -> UnitDynamics:
+    """The dgs rows' LC filters, inner-loop gains and power filters in p.u. of each one's
+    ``z_base_ohm``; a row without a filter is refused, saying what needs it (``needed_by``)."""
+    filters = filters_pu(dgs, z_base_ohm, omega_nom_rad_s)
+    gains, cutoff = [], []
+    for k, dg in enumerate(dgs):
+        flt = dg.get("filter") or {}
+        missing = [key for key in ("l_mh", "c_uf") if flt.get(key) is None]
+        if np.isnan(filters.x_f_pu[k]):
+            raise CaseError(
+                f"{needed_by} needs the unit's LC filter: give filter.{' and filter.'.join(missing)}",
+                source,
+                "dgs",
+                dg["id"],
+                f"filter.{missing[0]}",
+            )
+        gains.append(group_values(dg, schema.DGS, "gains"))
+        cutoff.append(2.0 * math.pi * float(dg["power_filter_hz"]))
+    g = {name: np.array([row[name] for row in gains], dtype=float) for name in ("kpc", "kic", "kpv", "kiv", "kff")}
+    return UnitDynamics(
+        r_f_pu=filters.r_f_pu,
+        x_f_pu=filters.x_f_pu,
+        b_f_pu=filters.b_f_pu,
+        kpc_pu=g["kpc"] / z_base_ohm,
+        kic_pu_s=g["kic"] / z_base_ohm,
+        kpv_pu=g["kpv"] * z_base_ohm,
+        kiv_pu_s=g["kiv"] * z_base_ohm,
+        kff=g["kff"],
+        power_filter_rad_s=np.array(cutoff, dtype=float),
+    )
 
 
 def node_capacitance_pu(net: Network) -> FloatArray:
@@ -100,34 +145,7 @@ def compile_dynamics(net: Network) -> Dynamics:
     the lags of power loads and pq sources (schema defaults where the case is silent).
     Refuses a unit without a filter and a voltage restoration without an integrator."""
     case = net.case
-    z_base = net.node_v_base_kv[net.units.node] ** 2 / (net.s_base_va * 1e-6)
-    filters = unit_filters_pu(net)
-    gains, cutoff = [], []
-    for k, dg in enumerate(case.dgs):
-        flt = dg.get("filter") or {}
-        missing = [key for key in ("l_mh", "c_uf") if flt.get(key) is None]
-        if np.isnan(filters.x_f_pu[k]):
-            raise CaseError(
-                f"the time-domain model needs the unit's LC filter: give filter.{' and filter.'.join(missing)}",
-                case.source,
-                "dgs",
-                dg["id"],
-                f"filter.{missing[0]}",
-            )
-        gains.append(group_values(dg, schema.DGS, "gains"))
-        cutoff.append(2.0 * math.pi * float(dg["power_filter_hz"]))
-    g = {name: np.array([row[name] for row in gains], dtype=float) for name in ("kpc", "kic", "kpv", "kiv", "kff")}
-    units = UnitDynamics(
-        r_f_pu=filters.r_f_pu,
-        x_f_pu=filters.x_f_pu,
-        b_f_pu=filters.b_f_pu,
-        kpc_pu=g["kpc"] / z_base,
-        kic_pu_s=g["kic"] / z_base,
-        kpv_pu=g["kpv"] * z_base,
-        kiv_pu_s=g["kiv"] * z_base,
-        kff=g["kff"],
-        power_filter_rad_s=np.array(cutoff, dtype=float),
-    )
+    units = unit_dynamics(case.dgs, unit_z_base_ohm(net), net.omega_nom_rad_s, case.source, "the time-domain model")
 
     secondary = case.secondary or {}
     freq = secondary.get("frequency") or {}

@@ -50,7 +50,7 @@ from dataclasses import dataclass
 import numpy as np
 
 # Not imported by mgflow.kinds itself, which mgflow.dynamics.parameters imports: no cycle.
-from mgflow.dynamics.parameters import UnitDynamics, node_capacitance_pu
+from mgflow.dynamics.parameters import UnitDynamics, node_capacitance_pu, unit_z_base_ohm
 from mgflow.network import ComplexArray, FloatArray, Network
 
 
@@ -116,6 +116,6 @@ def sequence_admittances(net: Network, loops: UnitDynamics, nu: float = 1.0) -> 
     f_nom_hz = net.omega_nom_rad_s / (2.0 * math.pi)
     b_other = node_capacitance_pu(net)[net.units.node]
     y_pu = unit_admittance_pu(loops, np.array([-nu * f_nom_hz]), f_nom_hz, nu, b_other)[0]
-    z_base_ohm = net.node_v_base_kv[net.units.node] ** 2 / (net.s_base_va * 1e-6)
+    z_base_ohm = unit_z_base_ohm(net)
     y2 = np.conj(y_pu) / z_base_ohm
     return SequenceAdmittances(np.asarray(y2, dtype=complex), np.zeros(len(y2), dtype=complex))

@@ -13,18 +13,18 @@ CMatrix = NDArray[np.complex128]
 
 # a = exp(j 2 pi / 3): V1 is the sequence a, b, c lagging by 120 degrees each.
 A_OP = np.exp(2j * np.pi / 3)
-_FORTESCUE = np.array([[1, 1, 1], [1, A_OP**2, A_OP], [1, A_OP, A_OP**2]], dtype=complex)  # V_abc = F V_012
-_FORTESCUE_INV = np.conj(_FORTESCUE).T / 3.0
+FORTESCUE = np.array([[1, 1, 1], [1, A_OP**2, A_OP], [1, A_OP, A_OP**2]], dtype=complex)  # V_abc = F V_012
+FORTESCUE_INV = np.conj(FORTESCUE).T / 3.0
 
 
 def inverse_fortescue(v012: NDArray[np.complex128]) -> CMatrix:
     """Phase quantities (a, b, c) from sequence ones (0, 1, 2); works on the first axis."""
-    return np.asarray(np.tensordot(_FORTESCUE, np.asarray(v012, dtype=complex), axes=1), dtype=complex)
+    return np.asarray(np.tensordot(FORTESCUE, np.asarray(v012, dtype=complex), axes=1), dtype=complex)
 
 
 def fortescue(v_abc: NDArray[np.complex128]) -> CMatrix:
     """Sequence quantities V0, V1, V2 of phase quantities Va, Vb, Vc (first axis of length 3)."""
-    return np.asarray(np.tensordot(_FORTESCUE_INV, np.asarray(v_abc, dtype=complex), axes=1), dtype=complex)
+    return np.asarray(np.tensordot(FORTESCUE_INV, np.asarray(v_abc, dtype=complex), axes=1), dtype=complex)
 
 
 def vuf(v_abc: NDArray[np.complex128]) -> float:
@@ -36,7 +36,7 @@ def vuf(v_abc: NDArray[np.complex128]) -> float:
 
 def sequence_impedances(z_abc: CMatrix) -> CMatrix:
     """F^-1 Z F of a 3x3 phase matrix: diagonal (Z0, Z1, Z2) when Z is symmetric circulant."""
-    return np.asarray(_FORTESCUE_INV @ np.asarray(z_abc, dtype=complex) @ _FORTESCUE, dtype=complex)
+    return np.asarray(FORTESCUE_INV @ np.asarray(z_abc, dtype=complex) @ FORTESCUE, dtype=complex)
 
 
 def symmetric_from_sequence(z1: complex, z0: complex, n_phases: int) -> CMatrix:

@@ -332,6 +332,16 @@ def with_taps(network: PhaseNetwork, taps: Taps) -> PhaseNetwork:
     return replace(network, circuit=circuit, stamps=tuple(stamps), equations=eq, v_start=start)
 
 
+def at_frequency(network: PhaseNetwork, f_hz: float) -> PhaseNetwork:
+    """The network with every branch stamped at ``f_hz`` and its loads' laws read there (an
+    island's solved frequency): nodes, bases and start kept."""
+    stamps = _stamps(network.circuit.branches, network.nodes, f_hz)
+    nu = f_hz / network.f_hz
+    eq = network.equations
+    eq = replace(eq, y=admittance(stamps, len(network.nodes.names)), loads=tuple(replace(g, nu=nu) for g in eq.loads))
+    return replace(network, stamps=stamps, equations=eq, f_hz=f_hz)
+
+
 def frequency_admittance(network: PhaseNetwork) -> Callable[[float], tuple[sp.csr_array, sp.csr_array]]:
     """Y and dY/dnu (S) at nu = f / ``network.f_hz``, every branch by its model's law at f (an
     island's frequency follows its droop units); the last frequency's pair is kept. Y at nu = 1
@@ -374,6 +384,7 @@ __all__ = [
     "GROUND",
     "NetworkSolution",
     "PhaseNetwork",
+    "at_frequency",
     "branch_stamp",
     "build_network",
     "frequency_admittance",

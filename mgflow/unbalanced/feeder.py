@@ -8,9 +8,12 @@ from dataclasses import replace
 from pathlib import Path
 
 from mgflow import defaults
+from mgflow.unbalanced.build import NetworkSolution
 from mgflow.unbalanced.circuit import PhaseCircuit
-from mgflow.unbalanced.regcontrol import solve_regulated
-from mgflow.unbalanced.result import UnbalancedResult, build_result
+from mgflow.unbalanced.island import solve_circuit_island
+from mgflow.unbalanced.newton import PhaseSolution
+from mgflow.unbalanced.regcontrol import RegulatedSolution, solve_regulated
+from mgflow.unbalanced.result import UnbalancedResult, build_result, unit_rows
 
 
 def read_circuit(path: str | Path) -> tuple[PhaseCircuit, list[str]]:
@@ -27,12 +30,31 @@ def read_circuit(path: str | Path) -> tuple[PhaseCircuit, list[str]]:
     return read_unbalanced(path), []
 
 
+def _island_result(circuit: PhaseCircuit, vuf_limit_pct: float, notes: list[str]) -> UnbalancedResult:
+    """A circuit with grid-forming units, solved as an island (its frequency an unknown unless a
+    slack or the secondary holds it), reported at its frequency with its units' rows."""
+    solved = solve_circuit_island(circuit)
+    sol, isl, net = solved.solution, solved.equations, solved.network
+    as_network = NetworkSolution(
+        net, PhaseSolution(sol.v, sol.iterations, sol.mismatch_pu, sol.history_pu, sol.elapsed_s)
+    )
+    regulated = RegulatedSolution(as_network, {}, (), 0)
+    units = unit_rows(isl.units.ids, [u.terminal.bus for u in circuit.units], sol.v[isl.units.nodes],
+                      sol.unit_currents_a, isl.units.v_base_v)  # fmt: skip
+    return build_result(
+        circuit.name, regulated, net.f_hz, vuf_limit_pct, notes + list(net.notes) + list(isl.notes), units
+    )
+
+
 def solve_feeder(path: str | Path, vuf_limit_pct: float = defaults.VUF_LIMIT_PCT) -> UnbalancedResult:
     """The power flow of the circuit an OpenDSS script builds (up to its first Solve) or an
-    unbalanced YAML case describes."""
+    unbalanced YAML case describes; with grid-forming units, of its island."""
     start = time.perf_counter()
     circuit, notes = read_circuit(path)
     read = time.perf_counter()
+    if circuit.units:
+        result = _island_result(circuit, vuf_limit_pct, notes)
+        return replace(result, timings_s={"read": read - start, "solve": time.perf_counter() - read})
     regulated = solve_regulated(circuit)
     notes += list(regulated.solution.network.notes)
     result = build_result(circuit.name, regulated, circuit.base_frequency_hz, vuf_limit_pct, notes)

@@ -30,7 +30,15 @@ from mgflow.errors import CaseError, ConvergenceError
 from mgflow.kinds.unit_base import NU, UnitKind, q_derivative, q_law
 from mgflow.phase import Vsource
 from mgflow.unbalanced import newton
-from mgflow.unbalanced.build import PhaseNetwork, frequency_admittance, unit_nodes
+from mgflow.unbalanced.build import (
+    PhaseNetwork,
+    at_frequency,
+    build_network,
+    frequency_admittance,
+    round_off_floor_pu,
+    unit_nodes,
+)
+from mgflow.unbalanced.circuit import PhaseCircuit
 from mgflow.unbalanced.newton import GROUND, LoadGroup, PhaseEquations
 from mgflow.unbalanced.units import W0, W1, W2, UnitCurrents, sequence_voltage, unit_currents
 
@@ -90,6 +98,7 @@ class IslandEquations:
     secondary: PhaseSecondary | None
     held: HeldSources
     frequency_fixed: bool  # a slack or the secondary control holds nu = 1
+    notes: tuple[str, ...] = ()
 
 
 @dataclass(frozen=True)
@@ -370,28 +379,35 @@ def _no_held_sources() -> HeldSources:
     return HeldSources((), np.zeros((0, 3), dtype=np.int64), np.zeros(0), np.zeros(0), np.zeros(0))
 
 
-def _refuse_floating_loads(network: PhaseNetwork, units: UnitTable) -> None:
-    """A load to earth needs a path back from the earth: a grounded element (a shunt, a
-    grounded winding, the feeder's earthed neutral) or a unit with a zero-sequence admittance
-    (a four-leg bridge, a grounded-wye winding) in its part of the network; without one its
-    currents have no return and the island is refused, naming the loads and the remedy."""
+def _earth_returns(network: PhaseNetwork, units: UnitTable) -> list[str]:
+    """A load to earth returns its current through the island's other earth connections: a
+    grounded element (a shunt, a grounded winding, an earthed neutral), a unit with a
+    zero-sequence admittance, or other loads to earth (then the island's neutral floats: a
+    note). A part whose only earth connection is one load gives that load's current no return:
+    refused, naming its bus and the remedy."""
     eq = network.equations
     y = abs(eq.y)
     _, component = connected_components(y, directed=False)
     row_sum = np.abs(np.asarray(eq.y.sum(axis=1)).ravel())
-    earthed_nodes = row_sum > 1e-9 * np.asarray(y.sum(axis=1)).ravel()
-    earthed = set(component[earthed_nodes].tolist())
-    earthed |= set(component[units.nodes[np.abs(units.y0_s) > 0].ravel()].tolist())
-    floating = [k for g in eq.loads for k in g.node_from[g.node_to == GROUND].tolist() if component[k] not in earthed]
-    if floating:
-        names = sorted({network.nodes.bus_of[k] for k in floating})
-        shown = ", ".join(names[:10]) + (f" and {len(names) - 10} more" if len(names) > 10 else "")
+    held = set(component[row_sum > 1e-9 * np.asarray(y.sum(axis=1)).ravel()].tolist())
+    held |= set(component[units.nodes[np.abs(units.y0_s) > 0].ravel()].tolist())
+    to_earth = [k for g in eq.loads for k in g.node_from[g.node_to == GROUND].tolist() if component[k] not in held]
+    by_part: dict[int, list[int]] = {}
+    for k in to_earth:
+        by_part.setdefault(int(component[k]), []).append(k)
+    alone = [ks[0] for ks in by_part.values() if len(ks) == 1]
+    if alone:
+        buses = sorted({network.nodes.names[k] for k in alone})
         raise CaseError(
-            f"loads to earth at bus(es) {shown} find no return path in the island: nothing in their part of the "
-            "network is grounded (give a unit a zero-sequence admittance, four-leg or grounded-wye, or ground the "
-            "neutral)",
+            f"the load to earth at node(s) {', '.join(buses)} finds no return path in the island: nothing else in "
+            "its part of the network is grounded (give a unit a zero-sequence path, ground a neutral, or connect "
+            "the load phase to phase)",
             network.circuit.source,
         )
+    if by_part:
+        return ["the island's neutral floats: no unit or grounded element holds it, so its loads to earth return "
+                "their currents through one another and their voltages shift with the unbalance"]  # fmt: skip
+    return []
 
 
 def circuit_island(network: PhaseNetwork) -> IslandEquations:
@@ -422,7 +438,7 @@ def circuit_island(network: PhaseNetwork) -> IslandEquations:
         np.array([u.y0_s for u in us], dtype=complex),
         s_base,
     )
-    _refuse_floating_loads(network, units)
+    notes = _earth_returns(network, units)
     secondary = None
     if sec is not None:
         restore = np.array([nodes.nodes(bus, k) for bus, k in sec.restored], dtype=np.int64).reshape(-1, 3)
@@ -435,4 +451,25 @@ def circuit_island(network: PhaseNetwork) -> IslandEquations:
         )
     held_frequency = sec is not None or any(isinstance(b.model, Vsource) for b in circuit.branches)
     admittance_at = frequency_admittance(network)
-    return IslandEquations(network.equations, admittance_at, units, secondary, _no_held_sources(), held_frequency)
+    return IslandEquations(
+        network.equations, admittance_at, units, secondary, _no_held_sources(), held_frequency, tuple(notes)
+    )
+
+
+@dataclass(frozen=True)
+class SolvedIsland:
+    """An island's solution on its network rebuilt at the solved frequency (for its flows)."""
+
+    equations: IslandEquations
+    solution: IslandSolution
+    network: PhaseNetwork  # at the island's frequency
+
+
+def solve_circuit_island(circuit: PhaseCircuit, tol_pu: float = 1e-10, max_iter: int = 30) -> SolvedIsland:
+    """A circuit with grid-forming units: built, its island equations solved from the no-load
+    start (the units held at their set-points) to ``tol_pu`` or what round-off leaves."""
+    network = build_network(circuit)
+    isl = circuit_island(network)
+    tol = max(tol_pu, round_off_floor_pu(network.equations, network.v_start))
+    sol = solve_island(isl, network.v_start, tol, max_iter)
+    return SolvedIsland(isl, sol, at_frequency(network, network.f_hz * sol.nu))

@@ -38,7 +38,7 @@ from mgflow.unbalanced.flows import Flows, network_flows
 from mgflow.unbalanced.profile import PHASE_LETTERS, profile_rows
 from mgflow.unbalanced.regcontrol import RegulatedSolution
 
-TABLES = ("nodes", "buses", "regulators", "currents", "losses", "injections", "profile")
+TABLES = ("nodes", "buses", "regulators", "currents", "losses", "injections", "profile", "units")
 _COLUMNS = {
     "nodes": ("id", "bus", "phase", "v_kv", "angle_deg", "v_pu"),
     "buses": ("id", "v_pu", "angle_deg", "v_kv", "v0_pu", "v2_pu", "vuf_pct"),
@@ -49,6 +49,8 @@ _COLUMNS = {
     "injections": ("id", "element", "bus", "phases", "v_pu", "p_kw", "q_kvar", "i_a", "angle_deg"),
     "profile": ("id", "line", "phase", "bus_from", "bus_to", "distance_from_km", "distance_to_km", "v_from_pu",
                 "v_to_pu"),
+    "units": ("id", "bus", "p_kw", "q_kvar", "p1_kw", "q1_kvar", "p2_kw", "q2_kvar", "i1_a", "i2_a", "i0_a",
+              "v1_pu", "v2_pu"),
 }  # fmt: skip
 
 
@@ -161,7 +163,13 @@ def _injection_rows(flows: Flows) -> list[dict[str, Any]]:
 
 
 def _kw_kvar(prefix: str, s_va: complex) -> dict[str, float]:
-    return {f"{prefix}_p_kw": s_va.real / 1e3, f"{prefix}_q_kvar": s_va.imag / 1e3}
+    """{prefix_p_kw, prefix_q_kvar}; with prefix "" {p_kw, q_kvar}, with "1" {p1_kw, q1_kvar}."""
+    if prefix.isdigit():
+        return {f"p{prefix}_kw": s_va.real / 1e3, f"q{prefix}_kvar": s_va.imag / 1e3}
+    return {
+        f"{prefix}_p_kw" if prefix else "p_kw": s_va.real / 1e3,
+        f"{prefix}_q_kvar" if prefix else "q_kvar": s_va.imag / 1e3,
+    }
 
 
 def _totals(flows: Flows) -> dict[str, float]:
@@ -235,14 +243,33 @@ def _unbalance_warnings(buses: list[dict[str, Any]], limit_pct: float) -> list[s
     ]
 
 
+def unit_rows(
+    names: tuple[str, ...], buses: list[str], v_abc: np.ndarray, i_abc: np.ndarray, v_base_v: np.ndarray
+) -> list[dict[str, Any]]:
+    """Each grid-forming unit's delivered power, total and by sequence (S_k = 3 V_k conj(I_k)),
+    its sequence currents and voltages (p.u. of its phase base)."""
+    rows = []
+    for name, bus, v, i, base in zip(names, buses, v_abc, i_abc, v_base_v, strict=True):
+        _, v1, v2 = fortescue(v)
+        i0, i1, i2 = fortescue(i)
+        total = complex(np.sum(v * np.conj(i)))
+        s1, s2 = 3 * v1 * np.conj(i1), 3 * v2 * np.conj(i2)
+        rows.append(
+            {"id": name, "bus": bus, **_kw_kvar("", total), **_kw_kvar("1", s1), **_kw_kvar("2", s2),
+             "i1_a": abs(i1), "i2_a": abs(i2), "i0_a": abs(i0), "v1_pu": abs(v1) / base, "v2_pu": abs(v2) / base}
+        )  # fmt: skip
+    return rows
+
+
 def build_result(
     name: str,
     regulated: RegulatedSolution,
     frequency_hz: float,
     vuf_limit_pct: float,
     notes: list[str],
+    units: list[dict[str, Any]] | None = None,
 ) -> UnbalancedResult:
-    """The result's tables."""
+    """The result's tables; ``units``: an island's grid-forming units' rows (``unit_rows``)."""
     net = regulated.solution.network
     nodes = _node_rows(regulated)
     buses = [_bus_row(bus, regulated) for bus in dict.fromkeys(net.nodes.bus_of)]
@@ -257,6 +284,7 @@ def build_result(
         "losses": _loss_rows(flows),
         "injections": _injection_rows(flows),
         "profile": profile_rows(net.circuit, v_pu),
+        "units": units or [],
     }
     return UnbalancedResult(
         name,

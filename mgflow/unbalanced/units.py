@@ -25,13 +25,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
-A = np.exp(2j * np.pi / 3)
-W0 = np.full(3, 1.0 / 3.0, dtype=complex)
-W1 = np.array([1.0, A, A * A]) / 3.0  # V1 = W1 . V
-W2 = np.array([1.0, A * A, A]) / 3.0
-B0 = np.ones(3, dtype=complex)
-B1 = np.array([1.0, A * A, A])  # the phase currents of a unit positive-sequence current
-B2 = np.array([1.0, A, A * A])
+from mgflow.phase.transforms import FORTESCUE, FORTESCUE_INV
+
+# V_k = W_k . V and the phase currents of a unit sequence current B_k (mgflow.phase.transforms)
+W0, W1, W2 = FORTESCUE_INV
+B0, B1, B2 = FORTESCUE.T
 
 
 @dataclass(frozen=True)
