@@ -969,7 +969,7 @@ REGULATORS = Key(
     ),
 )  # fmt: skip
 
-_UNIT_KEYS = ("id", "bus", "control", "kp", "kq", "v_set_pu", "p_set_kw", "q_set_kvar", "s_max_kva", "filter",
+_UNIT_KEYS = ("id", "bus", "control", "kp", "kq", "v_set_pu", "p_set_kw", "q_set_kvar", "s_max_kva", "filter", "feeder",
               "gains", "power_filter_hz")  # fmt: skip
 UNBALANCED_DGS = Key(
     "dgs",

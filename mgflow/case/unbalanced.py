@@ -780,10 +780,15 @@ class _Reader:
                 raise self.error(f"{_text(letters)}: a unit takes three phase conductors (a three-leg bridge)",
                                  "dgs", row["id"], "phases")  # fmt: skip
             kind = UNIT_KINDS[row["control"]]
+            at_bus = Terminal(row["bus"], tuple(CONDUCTOR_OF[x] for x in letters))
+            held = at_bus
+            if row["feeder"] is not None:
+                held = Terminal(f"{row['id']}.c", (1, 2, 3))
+                self.feeders.append(self._feeder(row, held, at_bus))
             units.append(
                 GridFormingUnit(
                     f"DG.{row['id']}",
-                    Terminal(row["bus"], tuple(CONDUCTOR_OF[x] for x in letters)),
+                    held,
                     kind,
                     self._kv(row, "dgs") * 1e3,
                     row["kp"],
@@ -797,6 +802,22 @@ class _Reader:
                 )
             )
         return units
+
+    def _feeder(self, row: Mapping[str, Any], node: Terminal, bus: Terminal) -> Branch:
+        """A unit's feeder from its filter-capacitor node ``<id>.c`` to its bus: a series R + jX
+        on each phase, no coupling nor earth return, its reactance following the frequency."""
+        feeder = row["feeder"]
+        for key in ("r_pu", "x_pu"):
+            if feeder.get(key) is not None:
+                raise self.error("an unbalanced case's feeder takes r_ohm and x_ohm or l_mh", "dgs", row["id"],
+                                 f"feeder.{key}")  # fmt: skip
+        x_ohm = (
+            feeder["x_ohm"] if feeder.get("x_ohm") is not None else 2e-3 * math.pi * self.f_hz * (feeder["l_mh"] or 0.0)
+        )
+        eye = np.eye(3)
+        model = LineMatrices(eye * (feeder["r_ohm"] or 0.0), eye * x_ohm, np.zeros((3, 3)), 1.0, self.f_hz,
+                             EarthReturn(0.0, 0.0))  # fmt: skip
+        return Branch(f"Line.{row['id']}.feeder", model, (node, bus), None, f"dgs[{row['id']}].feeder")
 
     def _negative_sequence_admittances(self, rows: Sequence[Mapping[str, Any]]) -> np.ndarray:
         """Each unit's y2 (S) at -f*: its inner loops' closed-loop admittance there
@@ -840,6 +861,7 @@ class _Reader:
 
     def circuit(self) -> PhaseCircuit:
         sources = self._rows("sources")
+        self.feeders: list[Branch] = []
         units = self._grid_forming()
         if not units and not any(row["kind"] == "slack" for row in sources):
             raise self.error("an unbalanced case needs a slack source or grid-forming units (dgs)", "sources", None,
@@ -848,7 +870,15 @@ class _Reader:
             self._check_kind_keys(row)
         slacks = [self._slack(row) for row in sources if row["kind"] == "slack"]
         transformers = self._transformers()
-        branches = (*slacks, *self._lines(), *transformers, *self._capacitors(), *self._reactors(), *self._grounds())
+        branches = (
+            *slacks,
+            *self._lines(),
+            *transformers,
+            *self._capacitors(),
+            *self._reactors(),
+            *self._grounds(),
+            *self.feeders,
+        )
         injections = (*self._loads(), *(self._pq(row) for row in sources if row["kind"] == "pq"))
         by_name = {b.name.partition(".")[2].lower(): b.model for b in transformers}
         regulators = self._regulators({k: m for k, m in by_name.items() if isinstance(m, Transformer)})
