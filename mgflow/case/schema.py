@@ -620,8 +620,7 @@ UNBALANCED_BASE = Key(
 UNBALANCED_BUSES = Key(
     "buses",
     ROWS,
-    "buses of an unbalanced network",
-    default=REQUIRED,
+    "buses of an unbalanced network (required, but for those its network script gives)",
     keys=(
         Key("id", STRING, "unique id among the buses", default=REQUIRED),
         Key(
@@ -995,6 +994,18 @@ UNBALANCED_CASE = Key(
     keys=(
         Key("mgflow", NUMBER, "format version; must be 1", default=REQUIRED),
         Key("name", STRING, "free text", default=""),
+        Key(
+            "network",
+            STRING,
+            "an OpenDSS script (its path relative to this file) whose circuit, up to its first "
+            "Solve, is the case's network: the tables add to it, their buses may be its",
+        ),
+        Key(
+            "disable",
+            STRING_LIST,
+            "elements of the network script taken out, named as OpenDSS names them "
+            "(Vsource.source, Transformer.tr1, Load.l1, RegControl.reg1)",
+        ),
         UNBALANCED_BASE,
         UNBALANCED_BUSES,
         LINECODES,

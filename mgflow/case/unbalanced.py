@@ -20,6 +20,7 @@ from __future__ import annotations
 import math
 import re
 from collections.abc import Mapping, Sequence
+from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
@@ -154,9 +155,39 @@ def read_unbalanced(path: str | Path) -> PhaseCircuit:
 
 
 def circuit_from_data(data: Mapping[str, Any], source: str) -> PhaseCircuit:
-    """The phase circuit of an unbalanced case's data (CSV tables read in)."""
+    """The phase circuit of an unbalanced case's data (CSV tables read in), on its network
+    script's circuit where it names one."""
     checked = coerce_case(data, source, schema.UNBALANCED_CASE)
-    return _Reader(checked, data, source).circuit()
+    network = None if checked.get("network") is None else _network(checked, data, source)
+    return _Reader(checked, data, source, network).circuit()
+
+
+def _network(checked: Mapping[str, Any], raw: Mapping[str, Any], source: str) -> PhaseCircuit:
+    """The network script's circuit with the disabled elements taken out; a base frequency the
+    case gives must be the script's."""
+    from mgflow.dss import read_dss
+    from mgflow.unbalanced.from_dss import phase_circuit
+
+    circuit = phase_circuit(read_dss(Path(source).parent / checked["network"]))
+    given_f = (raw.get("base") or {}).get("f_hz")
+    if given_f is not None and float(checked["base"]["f_hz"]) != circuit.base_frequency_hz:
+        raise CaseError(f"{checked['base']['f_hz']:g} Hz: the network script's base frequency is "
+                        f"{circuit.base_frequency_hz:g} Hz", source, "base", None, "f_hz")  # fmt: skip
+    wanted = {name.lower(): name for name in checked.get("disable") or []}
+    names = {b.name.lower() for b in circuit.branches} | {i.name.lower() for i in circuit.injections}
+    names |= {f"regcontrol.{r.name.lower()}" for r in circuit.regulators}
+    unknown = [name for folded, name in wanted.items() if folded not in names]
+    if unknown:
+        raise CaseError(f"{unknown[0]!r} is not an element of the network script", source, "disable", None, unknown[0])
+    branches = tuple(b for b in circuit.branches if b.name.lower() not in wanted)
+    regulators = tuple(r for r in circuit.regulators if f"regcontrol.{r.name.lower()}" not in wanted)
+    kept = {b.name.partition(".")[2].lower() for b in branches}
+    orphan = next((r for r in regulators if r.transformer not in kept), None)
+    if orphan is not None:
+        raise CaseError(f"RegControl.{orphan.name} taps a disabled transformer ({orphan.transformer}): disable it "
+                        "too", source, "disable")  # fmt: skip
+    injections = tuple(i for i in circuit.injections if i.name.lower() not in wanted)
+    return replace(circuit, branches=branches, injections=injections, regulators=regulators)
 
 
 def phase_tokens(text: str) -> Phases | None:
@@ -201,6 +232,18 @@ def _transformer_model(row: Mapping[str, Any], windings: tuple[Winding, ...], le
     )  # fmt: skip
 
 
+def _network_buses(circuit: PhaseCircuit) -> dict[str, Phases]:
+    """Each bus of a network script by the conductors its elements land on (1, 2, 3 as a, b, c;
+    4 as n), for the case's own elements to name."""
+    conductors: dict[str, set[int]] = {}
+    for terminal in (t for b in circuit.branches for t in b.terminals):
+        conductors.setdefault(terminal.bus, set()).update(terminal.conductors)
+    for piece in (p for i in circuit.injections for p in i.pieces):
+        for bus, k in (piece.node_from, piece.node_to):
+            conductors.setdefault(bus, set()).add(k)
+    return {bus: tuple(LETTER_OF[k] for k in sorted(ks) if k in LETTER_OF) for bus, ks in conductors.items()}
+
+
 def _delta_ring(phases: Phases) -> list[Phases]:
     """A delta element's units: the pair of two phases, or the ring's three pairs."""
     return [phases] if len(phases) == 2 else [(phases[k], phases[(k + 1) % 3]) for k in range(3)]
@@ -209,12 +252,17 @@ def _delta_ring(phases: Phases) -> list[Phases]:
 class _Reader:
     """One case's tables as typed elements; errors name the file, table, row and key."""
 
-    def __init__(self, checked: Mapping[str, Any], raw: Mapping[str, Any], source: str) -> None:
-        self.checked, self.raw, self.source = checked, raw, source
+    def __init__(
+        self, checked: Mapping[str, Any], raw: Mapping[str, Any], source: str, network: PhaseCircuit | None = None
+    ) -> None:
+        self.checked, self.raw, self.source, self.network = checked, raw, source, network
         base = checked["base"]
-        self.f_hz: float = base["f_hz"]
+        self.f_hz: float = base["f_hz"] if network is None else network.base_frequency_hz
         self.v_kv: float | None = base["v_kv"]
-        self.buses: dict[str, Phases] = {}
+        self.buses: dict[str, Phases] = {} if network is None else _network_buses(network)
+        if network is None and not self._rows("buses"):
+            raise self.error("required key missing (an unbalanced case's buses, unless a network gives them)",
+                             "buses")  # fmt: skip
         for row in self._rows("buses"):
             phases = self._check_letters(row["phases"], _BUS_TOKENS, "buses", row["id"], "phases", distinct=True)
             self._refuse_mixed(phases, "buses", row["id"], "phases", "a bus holds")
@@ -863,7 +911,9 @@ class _Reader:
         sources = self._rows("sources")
         self.feeders: list[Branch] = []
         units = self._grid_forming()
-        if not units and not any(row["kind"] == "slack" for row in sources):
+        network = self.network
+        sourced = network is not None and any(isinstance(b.model, Vsource) for b in network.branches)
+        if not units and not sourced and not any(row["kind"] == "slack" for row in sources):
             raise self.error("an unbalanced case needs a slack source or grid-forming units (dgs)", "sources", None,
                              "kind")  # fmt: skip
         for row in sources:
@@ -883,7 +933,26 @@ class _Reader:
         by_name = {b.name.partition(".")[2].lower(): b.model for b in transformers}
         regulators = self._regulators({k: m for k, m in by_name.items() if isinstance(m, Transformer)})
         bases = tuple(self.checked["base"]["v_bases_kv"] or ())
-        return PhaseCircuit(
+        own = PhaseCircuit(
             self.checked["name"], self.source, self.f_hz, bases, branches, injections, tuple(regulators),
             units=tuple(units), secondary=self._secondary(units),
         )  # fmt: skip
+        return own if network is None else self._on_network(own, network)
+
+    def _on_network(self, own: PhaseCircuit, network: PhaseCircuit) -> PhaseCircuit:
+        """The case's elements added to its network script's; a name both hold is refused."""
+        theirs = {name.lower() for name in (*(b.name for b in network.branches), *(i.name for i in network.injections))}
+        ours = [(b.name, b.defined) for b in own.branches] + [(i.name, i.defined) for i in own.injections]
+        clash = next(((name, defined) for name, defined in ours if name.lower() in theirs), None)
+        if clash is not None:
+            raise self.error(f"{clash[0]} is also an element of the network script (disable it there, or rename)",
+                             clash[1].partition("[")[0] or "network")  # fmt: skip
+        bases = tuple(dict.fromkeys((*network.voltage_bases_kv, *own.voltage_bases_kv)))
+        return replace(
+            own,
+            voltage_bases_kv=bases,
+            branches=(*network.branches, *own.branches),
+            injections=(*network.injections, *own.injections),
+            regulators=(*network.regulators, *own.regulators),
+            notes=network.notes,
+        )

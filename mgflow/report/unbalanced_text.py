@@ -14,8 +14,9 @@ PHASES = ("a", "b", "c")
 
 
 def _balance(totals: Mapping[str, float]) -> str:
+    units = f"units {totals['unit_p_kw']:.2f} kW {totals['unit_q_kvar']:.2f} kvar; " if "unit_p_kw" in totals else ""
     return (
-        f"sources {totals['source_p_kw']:.2f} kW {totals['source_q_kvar']:.2f} kvar; "
+        units + f"sources {totals['source_p_kw']:.2f} kW {totals['source_q_kvar']:.2f} kvar; "
         f"loads {totals['load_p_kw']:.2f} kW {totals['load_q_kvar']:.2f} kvar; "
         f"losses {totals['loss_kw']:.2f} kW {totals['loss_kvar']:.2f} kvar; "
         f"shunts {totals['shunt_q_kvar']:.2f} kvar"
@@ -68,6 +69,15 @@ def unbalanced_summary(result: UnbalancedResult, source: str) -> str:
         f"max mismatch {result.mismatch_pu:.2e} p.u.; {len(nodes)} nodes, f = {result.frequency_hz:g} Hz",
         _balance(result.totals),
     ]
+    units = result.solution["units"].records()
+    if units:
+        lines += _table(
+            "grid-forming units (total and sequence powers, sequence currents)",
+            ("unit", "bus", "P kW", "Q kvar", "P2 kW", "Q2 kvar", "|I1| A", "|I2| A", "|I0| A", "V2 p.u."),
+            "<<>>>>>>>>",
+            [(u["id"], u["bus"], f"{u['p_kw']:.2f}", f"{u['q_kvar']:.2f}", f"{u['p2_kw']:.3f}", f"{u['q2_kvar']:.3f}",
+              f"{u['i1_a']:.2f}", f"{u['i2_a']:.2f}", f"{u['i0_a']:.2f}", f"{u['v2_pu']:.4f}") for u in units],
+        )  # fmt: skip
     regulators = result.solution["regulators"].records()
     if regulators:
         lines += [

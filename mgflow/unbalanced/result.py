@@ -298,5 +298,12 @@ def build_result(
         _unbalance_warnings(buses, vuf_limit_pct),
         notes,
         {"solve": sol.elapsed_s},
-        _totals(flows),
+        _totals(flows) | _unit_totals(rows["units"]),
     )
+
+
+def _unit_totals(units: list[dict[str, Any]]) -> dict[str, float]:
+    """What an island's grid-forming units deliver, where it has any."""
+    if not units:
+        return {}
+    return {"unit_p_kw": sum(u["p_kw"] for u in units), "unit_q_kvar": sum(u["q_kvar"] for u in units)}
