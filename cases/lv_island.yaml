@@ -3,7 +3,8 @@
 # microgrid: its 11 kV source and its 800 kVA transformer taken out, three grid-forming droop
 # units at its head (bus 1), its middle (bus 402) and its far end (bus 906), each behind a
 # delta / grounded-wye interface transformer that gives the feeder's single-phase loads their
-# return path, and rooftop PV on ten of its 55 customers.
+# return path, and rooftop PV on six of its 55 customers (cases/lv_island_hierarchical.yaml:
+# the same under secondary control).
 # Where the numbers come from:
 #   network, loads (the feeder's snapshot, 58 kW and 19 kvar): the published feeder as it is;
 #   units: 30 kVA each (the feeder's load shared three ways with margin), droop of 0.5 Hz and
