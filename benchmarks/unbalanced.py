@@ -4,7 +4,8 @@
     python benchmarks/unbalanced.py --quick    # without the 8500-node feeder
 
 Each row: mgflow from the read circuit to the result (the phase Newton with the regulators'
-loop), its target, and OpenDSS's Solve after its compile in the same process (its Y build,
+loop; for the shipped LV island, issue 24, its island Newton with the frequency an unknown), its
+target, and OpenDSS's Solve after its compile in the same process (its Y build,
 iterations and control loop) as the anchor, with the ratio mgflow / OpenDSS (goal <= 1). Each
 time is the median of the repetitions, wall clock and (in brackets) the process's CPU time: on a
 shared machine the CPU time is the steadier figure, and the ratio is taken on it.
@@ -20,7 +21,9 @@ from collections.abc import Callable
 from pathlib import Path
 
 from mgflow.dss import read_dss
+from mgflow.unbalanced.feeder import read_circuit
 from mgflow.unbalanced.from_dss import phase_circuit
+from mgflow.unbalanced.island import solve_circuit_island
 from mgflow.unbalanced.regcontrol import solve_regulated
 
 sys.path.insert(0, str(Path(__file__).parent))
@@ -77,6 +80,21 @@ def bench(name: str, script: Path, target: str, repeat: int) -> None:
               f"{measured[1] / anchor[1]:.1f}")  # fmt: skip
 
 
+ISLANDS = (  # (name, case, target, the grid-connected feeder whose OpenDSS Solve anchors it)
+    ("European LV island (droop)", "lv_island.yaml", "<= 50 ms", "LVTestCase/Master.dss"),
+    ("European LV island (hierarchical)", "lv_island_hierarchical.yaml", "<= 50 ms", "LVTestCase/Master.dss"),
+)
+
+
+def bench_island(name: str, case: Path, target: str, anchor_script: Path, repeat: int) -> None:
+    circuit, _ = read_circuit(case)
+    solve_circuit_island(circuit)  # warm caches and imports
+    measured = _median([_timed(lambda: solve_circuit_island(circuit)) for _ in range(repeat)])
+    anchor = opendss_solve_time(anchor_script, repeat)
+    TABLE.add(f"{name}, read circuit -> solution", _shown(measured), target,
+              f"OpenDSS Solve of the feeder {_shown(anchor)}", f"{measured[1] / anchor[1]:.1f}")  # fmt: skip
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__)
     parser.add_argument("--quick", action="store_true", help="fewer repetitions, no 8500-node feeder")
@@ -84,6 +102,8 @@ def main() -> None:
     for name, entry, target in FEEDERS[:-1] if args.quick else FEEDERS:
         big = "8500" in entry
         bench(name, ROOT / "cases" / "opendss" / entry, target, 1 if big else (3 if args.quick else 9))
+    for name, case, target, anchor in ISLANDS:
+        bench_island(name, ROOT / "cases" / case, target, ROOT / "cases" / "opendss" / anchor, 3 if args.quick else 9)
     TABLE.print()
 
 

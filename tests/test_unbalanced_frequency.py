@@ -5,23 +5,20 @@ lines by matrices and by geometry, transformers and regulators, capacitors and s
 
 from __future__ import annotations
 
-from collections.abc import Callable
-
 import numpy as np
 import pytest
-import scipy.sparse as sp
 from feeders import CASES, FEEDERS
 
-from mgflow.unbalanced.build import build_network, frequency_admittance
+from mgflow.unbalanced.build import FrequencyNetwork, build_network
 from mgflow.unbalanced.feeder import read_circuit
 
 
-def _difference(at: Callable[[float], tuple[sp.csr_array, sp.csr_array]], nu: float) -> np.ndarray:
+def _difference(frequency: FrequencyNetwork, nu: float) -> np.ndarray:
     """The five-point central difference of Y at nu: a switch's Y (a resistance of 1e-4 ohm
     whose earth-return reactance grows off the base frequency) is a resonance of width ~1e-2
     in nu, whose curvature defeats the three-point difference at any step."""
     h = 1e-5
-    y = [at(nu + k * h)[0].toarray() for k in (-2, -1, 1, 2)]
+    y = [frequency.admittance(nu + k * h).toarray() for k in (-2, -1, 1, 2)]
     result: np.ndarray = (8.0 * (y[2] - y[1]) - (y[3] - y[0])) / (12.0 * h)
     return result
 
@@ -30,12 +27,14 @@ def _difference(at: Callable[[float], tuple[sp.csr_array, sp.csr_array]], nu: fl
 def test_the_admittance_slope_is_the_central_difference(feeder: str) -> None:
     circuit, _ = read_circuit(CASES / feeder)
     network = build_network(circuit)
-    at = frequency_admittance(network)
-    y1, _ = at(1.0)
-    # the same sums of primitives, their duplicates added in another order: a few ulps apart
+    frequency = FrequencyNetwork(network)
+    # away and back: Y refilled at the base frequency is the network's, its duplicates summed in
+    # another order (a few ulps apart)
+    frequency.admittance(1.01)
+    y1 = frequency.admittance(1.0)
     own = network.equations.y
     assert np.array_equal(y1.indptr, own.indptr) and np.array_equal(y1.indices, own.indices)
     np.testing.assert_allclose(y1.data, own.data, rtol=4 * np.finfo(float).eps, atol=0)
     for nu in (1.0, 0.98):  # off the base frequency too
-        slope = at(nu)[1].toarray()
-        np.testing.assert_allclose(slope, _difference(at, nu), rtol=0, atol=1e-8 * np.abs(slope).max())
+        slope = frequency.slope(nu).toarray()
+        np.testing.assert_allclose(slope, _difference(frequency, nu), rtol=0, atol=1e-8 * np.abs(slope).max())

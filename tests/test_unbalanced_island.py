@@ -6,6 +6,7 @@ written here."""
 from __future__ import annotations
 
 from dataclasses import replace
+from types import SimpleNamespace
 
 import numpy as np
 import pytest
@@ -88,7 +89,7 @@ def _full_residual(isl: IslandEquations, lay: island._Layout, x: np.ndarray, v_f
     v[lay.free] = x[: lay.n_free] + 1j * x[lay.n_free : 2 * lay.n_free]
     nu = float(x[lay.nu_col]) if lay.has_nu else 1.0
     u, q = x[lay.uv_col : lay.q_col], x[lay.q_col :]
-    eq, _ = island._at_frequency(isl, nu)
+    eq = island._at_frequency(isl, nu)
     laws = island._laws(isl, v, nu, u)
     f, extra = island._residual(isl, lay, eq, v, island._units_injected(isl, v, laws), island._held_injected(isl, v, q))
     return np.concatenate([f.real, f.imag, extra])
@@ -106,10 +107,12 @@ def test_the_island_jacobian_is_the_central_difference_of_its_equations(name: st
     nu = 0.998 if lay.has_nu else 1.0  # the secondary control holds nu = 1
     u, q = rng.normal(size=lay.n_uv) * 0.01, rng.normal(size=len(isl.held.ids)) * 1e3
     x = _state_vector(v, lay, nu, u, q)
-    eq, dy = island._at_frequency(isl, nu)
+    eq, dy = island._at_frequency(isl, nu), isl.frequency.slope(nu)
     laws = island._laws(isl, v, nu, u)
     uc, hc = island._units_injected(isl, v, laws), island._held_injected(isl, v, q)
-    jac = island._jacobian(isl, lay, eq, dy, v, laws, uc, hc, newton.jacobian_pattern(isl.eq)).toarray()
+    jac = (
+        island._jacobian(isl, lay, eq, dy, v, laws, uc, hc, newton.jacobian_pattern(isl.eq)).matrix(lay.size).toarray()
+    )
     numeric = np.zeros_like(jac)
     for col in range(lay.size):
         h = 1e-6 * max(1.0, abs(x[col]))
@@ -134,7 +137,8 @@ def _two_unit_island(y2_s: np.ndarray, load_kva: complex) -> IslandEquations:
                       np.array([0.1, 0.05]), np.array([0.0, 0.02]), np.array([1.02, 1.01]), np.array([40.0, 25.0]),
                       np.array([8.0, 12.0]), np.array([-1, -1]), y2_s, np.full(2, 0.3 + 0j), s_base)  # fmt: skip
     held = HeldSources((), np.zeros((0, 3), dtype=np.int64), np.zeros(0), np.zeros(0), np.zeros(0))
-    return IslandEquations(eq, lambda nu: (zero, zero), units, None, held, False)
+    unchanging = SimpleNamespace(admittance=lambda nu: zero, slope=lambda nu: zero)  # no branch: Y = 0 at every nu
+    return IslandEquations(eq, unchanging, units, None, held, False)
 
 
 def test_two_units_and_a_phase_to_phase_load_are_their_symmetrical_component_solution() -> None:
@@ -221,7 +225,7 @@ def test_an_unbalanced_islands_units_follow_their_laws() -> None:
     v2 = v_units @ W2
     assert np.abs(v2).min() > 1e-3 * np.abs(v_units @ W1).min()  # unbalanced indeed
     np.testing.assert_allclose(sol.unit_currents_a @ W2, -y2 * v2, rtol=1e-10)
-    y, _ = isl.admittance_at(sol.nu)
+    y = isl.frequency.admittance(sol.nu)
     lost = complex(np.sum(sol.v * np.conj(y @ sol.v)))
     drawn = sum(
         complex(np.sum(drop * np.conj(newton.load_currents(sol.v, replace(g, nu=sol.nu))[0])))

@@ -159,20 +159,26 @@ def _secondary(net: Network, v_phase_v: np.ndarray) -> PhaseSecondary | None:
     )
 
 
+class _BalancedFrequency:
+    """The balanced Y(nu) and dY/dnu (``mgflow.network.Admittance``) on each phase."""
+
+    def __init__(self, admittance: Admittance, v_phase_v: np.ndarray, s_base_va: float) -> None:
+        self._admittance, self._v, self._s = admittance, v_phase_v, s_base_va
+
+    def admittance(self, nu: float) -> sp.csr_array:
+        return phase_admittance(self._admittance.at(nu), self._v, self._s)
+
+    def slope(self, nu: float) -> sp.csr_array:
+        return phase_admittance(self._admittance.derivative_at(nu), self._v, self._s)
+
+
 def island_equations(net: Network, y2_s: np.ndarray | None = None) -> tuple[IslandEquations, Nodes]:
     """The network with its grid-forming units in phase coordinates, its admittance at every
     frequency by the balanced path's laws; each unit's negative-sequence admittance ``y2_s``
     (siemens; open where None), its zero sequence open (a three-leg bridge)."""
     eq, nodes = phase_equations(net, (*GRID_SOURCES, "pv"))
     v_phase_v = net.node_v_base_kv * 1e3 / np.sqrt(3)
-    admittance = Admittance(net)
-
-    def at(nu: float) -> tuple[sp.csr_array, sp.csr_array]:
-        return (
-            phase_admittance(admittance.at(nu), v_phase_v, net.s_base_va),
-            phase_admittance(admittance.derivative_at(nu), v_phase_v, net.s_base_va),
-        )
-
+    at = _BalancedFrequency(Admittance(net), v_phase_v, net.s_base_va)
     units, secondary = _units(net, v_phase_v, y2_s), _secondary(net, v_phase_v)
     return IslandEquations(eq, at, units, secondary, _held(net, v_phase_v), net.frequency_fixed), nodes
 

@@ -332,34 +332,48 @@ def with_taps(network: PhaseNetwork, taps: Taps) -> PhaseNetwork:
     return replace(network, circuit=circuit, stamps=tuple(stamps), equations=eq, v_start=start)
 
 
-def at_frequency(network: PhaseNetwork, f_hz: float) -> PhaseNetwork:
-    """The network with every branch stamped at ``f_hz`` and its loads' laws read there (an
-    island's solved frequency): nodes, bases and start kept."""
-    stamps = _stamps(network.circuit.branches, network.nodes, f_hz)
-    nu = f_hz / network.f_hz
-    eq = network.equations
-    eq = replace(eq, y=admittance(stamps, len(network.nodes.names)), loads=tuple(replace(g, nu=nu) for g in eq.loads))
-    return replace(network, stamps=stamps, equations=eq, f_hz=f_hz)
+class FrequencyNetwork:
+    """A network's branches at any frequency nu f (an island's frequency follows its droop
+    units): Y and dY/dnu (S), every branch by its model's law at that frequency, refilled on
+    the network's structure; and the network itself there, for its flows. At nu = 1 they are
+    the network's own; the last frequency's are kept."""
 
+    def __init__(self, network: PhaseNetwork) -> None:
+        self.base = network
+        self._on = assembly([stamp.nodes for stamp in network.stamps], len(network.nodes.names))
+        self._groups = _per_km_groups(network.circuit.branches)
+        self._nu = 1.0
+        self._yprims: list[CMatrix] = [stamp.yprim_s for stamp in network.stamps]
+        self._y: sp.csr_array = network.equations.y
+        self._slope: sp.csr_array | None = None
 
-def frequency_admittance(network: PhaseNetwork) -> Callable[[float], tuple[sp.csr_array, sp.csr_array]]:
-    """Y and dY/dnu (S) at nu = f / ``network.f_hz``, every branch by its model's law at f (an
-    island's frequency follows its droop units); the last frequency's pair is kept. Y at nu = 1
-    is the network's, its duplicates summed in another order (equal to round-off)."""
-    branches, f0 = network.circuit.branches, network.f_hz
-    on = assembly([stamp.nodes for stamp in network.stamps], len(network.nodes.names))
-    groups = _per_km_groups(branches)
-    kept: dict[float, tuple[sp.csr_array, sp.csr_array]] = {}
+    def _move(self, nu: float) -> None:
+        if nu != self._nu:
+            self._nu, self._slope = nu, None
+            self._yprims = _yprims(self.base.circuit.branches, self.base.f_hz * nu, groups=self._groups)
+            self._y = self._on.matrix(self._yprims)
 
-    def at(nu: float) -> tuple[sp.csr_array, sp.csr_array]:
-        if nu not in kept:
-            f = f0 * nu
-            slopes = [y * f0 for y in _yprims(branches, f, slope=True, groups=groups)]
-            kept.clear()
-            kept[nu] = (on.matrix(_yprims(branches, f, groups=groups)), on.matrix(slopes))
-        return kept[nu]
+    def admittance(self, nu: float) -> sp.csr_array:
+        self._move(nu)
+        return self._y
 
-    return at
+    def slope(self, nu: float) -> sp.csr_array:
+        """dY/dnu at nu."""
+        self._move(nu)
+        if self._slope is None:
+            f0 = self.base.f_hz
+            slopes = _yprims(self.base.circuit.branches, f0 * nu, slope=True, groups=self._groups)
+            self._slope = self._on.matrix([y * f0 for y in slopes])
+        return self._slope
+
+    def network(self, nu: float) -> PhaseNetwork:
+        """The network at nu: its branches stamped there, its loads' laws read there; nodes,
+        bases and start kept."""
+        self._move(nu)
+        net = self.base
+        stamps = tuple(Stamp(y, s.nodes, s.emf_v) for y, s in zip(self._yprims, net.stamps, strict=True))
+        eq = replace(net.equations, y=self._y, loads=tuple(replace(g, nu=nu) for g in net.equations.loads))
+        return replace(net, stamps=stamps, equations=eq, f_hz=net.f_hz * nu)
 
 
 def round_off_floor_pu(eq: PhaseEquations, v: np.ndarray) -> float:
@@ -382,12 +396,11 @@ def solve_network(
 
 __all__ = [
     "GROUND",
+    "FrequencyNetwork",
     "NetworkSolution",
     "PhaseNetwork",
-    "at_frequency",
     "branch_stamp",
     "build_network",
-    "frequency_admittance",
     "round_off_floor_pu",
     "solve_network",
     "with_taps",

@@ -17,8 +17,8 @@ the secondary control holds nu = 1.
 from __future__ import annotations
 
 import time
-from collections.abc import Callable
 from dataclasses import dataclass, replace
+from typing import Protocol
 
 import numpy as np
 import scipy.sparse as sp
@@ -31,10 +31,9 @@ from mgflow.kinds.unit_base import NU, UnitKind, q_derivative, q_law
 from mgflow.phase import Vsource
 from mgflow.unbalanced import newton
 from mgflow.unbalanced.build import (
+    FrequencyNetwork,
     PhaseNetwork,
-    at_frequency,
     build_network,
-    frequency_admittance,
     round_off_floor_pu,
     unit_nodes,
 )
@@ -42,8 +41,13 @@ from mgflow.unbalanced.circuit import PhaseCircuit
 from mgflow.unbalanced.newton import GROUND, LoadGroup, PhaseEquations
 from mgflow.unbalanced.units import W0, W1, W2, UnitCurrents, sequence_voltage, unit_currents
 
-# Y(nu) and dY/dnu in siemens, on the equations' nodes
-AdmittanceAt = Callable[[float], tuple[sp.csr_array, sp.csr_array]]
+
+class FrequencyAdmittance(Protocol):
+    """Y(nu) and dY/dnu in siemens, on the equations' nodes."""
+
+    def admittance(self, nu: float) -> sp.csr_array: ...
+
+    def slope(self, nu: float) -> sp.csr_array: ...
 
 
 @dataclass(frozen=True)
@@ -93,7 +97,7 @@ class HeldSources:
 @dataclass(frozen=True)
 class IslandEquations:
     eq: PhaseEquations  # Y at nu = 1, the loads, sources and fixed nodes
-    admittance_at: AdmittanceAt
+    frequency: FrequencyAdmittance
     units: UnitTable
     secondary: PhaseSecondary | None
     held: HeldSources
@@ -213,10 +217,22 @@ class _Entries:
             (np.concatenate(self.values), (np.concatenate(self.rows), np.concatenate(self.cols))), shape=(size, size)
         )
 
+    def blocks(self, m: int, size: int) -> tuple[sp.csc_array, np.ndarray, np.ndarray, np.ndarray]:
+        """[[A, B], [C, D]] with A the first m rows and columns (sparse), the border dense."""
+        rows, cols, values = (np.concatenate(x) for x in (self.rows, self.cols, self.values))
+        inner = (rows < m) & (cols < m)
+        a = sp.csc_array((values[inner], (rows[inner], cols[inner])), shape=(m, m))
+        k = size - m
+        b, c, d = np.zeros((m, k)), np.zeros((k, m)), np.zeros((k, k))
+        for block, where, r0, c0 in ((b, (rows < m) & (cols >= m), 0, m), (c, (rows >= m) & (cols < m), m, 0),
+                                     (d, (rows >= m) & (cols >= m), m, m)):  # fmt: skip
+            np.add.at(block, (rows[where] - r0, cols[where] - c0), values[where])
+        return a, b, c, d
 
-def _at_frequency(isl: IslandEquations, nu: float) -> tuple[PhaseEquations, sp.csr_array]:
-    y, dy = isl.admittance_at(nu)
-    return replace(isl.eq, y=y, loads=tuple(replace(g, nu=nu) for g in isl.eq.loads)), dy
+
+def _at_frequency(isl: IslandEquations, nu: float) -> PhaseEquations:
+    y = isl.frequency.admittance(nu)
+    return replace(isl.eq, y=y, loads=tuple(replace(g, nu=nu) for g in isl.eq.loads))
 
 
 def _units_injected(isl: IslandEquations, v: np.ndarray, laws: _Laws) -> UnitCurrents:
@@ -263,7 +279,7 @@ def _jacobian(
     uc: UnitCurrents,
     hc: UnitCurrents,
     pattern: newton.JacobianPattern,
-) -> sp.csc_array:
+) -> _Entries:
     units, held = isl.units, isl.held
     grid = newton.jacobian(eq, v, pattern).tocoo()
     entries = _Entries()
@@ -293,7 +309,7 @@ def _jacobian(
     sec = isl.secondary
     if sec is not None:
         _secondary_entries(isl, lay, entries, v, laws, uc)
-    return entries.matrix(lay.size)
+    return entries
 
 
 def _angle_row(v_base_v: float) -> np.ndarray:
@@ -331,6 +347,23 @@ def _secondary_entries(
         )
 
 
+def _bordered_step(blocks: tuple[sp.csc_array, np.ndarray, np.ndarray, np.ndarray], rhs: np.ndarray) -> np.ndarray:
+    """J^-1 rhs with J = [[A, B], [C, D]], A the node equations' (sparse, factorized in a
+    fill-reducing order) and the border the few of nu, u_v and the held sources' Q with their
+    equations: the border's column of every node (nu's: each node's current follows the
+    frequency) would fill A's factors, so it is eliminated by the Schur complement
+    D - C A^-1 B instead."""
+    a, b, c, d = blocks
+    m = a.shape[0]
+    lu = spla.splu(a, permc_spec="MMD_AT_PLUS_A")
+    if rhs.size == m:
+        return np.asarray(lu.solve(rhs))
+    solved = lu.solve(np.column_stack([rhs[:m], b]))
+    x_r, x_b = solved[:, 0], solved[:, 1:]
+    border = np.linalg.solve(d - c @ x_b, rhs[m:] - c @ x_r)
+    return np.concatenate([x_r - x_b @ border, border])
+
+
 def solve_island(isl: IslandEquations, v0: np.ndarray, tol_pu: float, max_iter: int) -> IslandSolution:
     """Newton from ``v0`` (nu = 1, u_v = 0, the held sources' Q 0) until every equation's
     mismatch is below tol_pu (currents in p.u. of each node's base current, voltages in p.u.)."""
@@ -342,7 +375,7 @@ def solve_island(isl: IslandEquations, v0: np.ndarray, tol_pu: float, max_iter: 
     pattern = newton.jacobian_pattern(isl.eq)
     history: list[float] = []
     for iteration in range(max_iter + 1):
-        eq, dy = _at_frequency(isl, nu)
+        eq = _at_frequency(isl, nu)
         laws = _laws(isl, v, nu, u_v)
         uc, hc = _units_injected(isl, v, laws), _held_injected(isl, v, q_var)
         f, extra = _residual(isl, lay, eq, v, uc, hc)
@@ -352,8 +385,10 @@ def solve_island(isl: IslandEquations, v0: np.ndarray, tol_pu: float, max_iter: 
                                   time.perf_counter() - start, uc.current_a)  # fmt: skip
         if iteration == max_iter or not np.isfinite(history[-1]):
             break
-        jac = _jacobian(isl, lay, eq, dy, v, laws, uc, hc, pattern)
-        step = spla.spsolve(jac, -np.concatenate([f.real, f.imag, extra]))
+        blocks = _jacobian(isl, lay, eq, isl.frequency.slope(nu), v, laws, uc, hc, pattern).blocks(
+            2 * lay.n_free, lay.size
+        )
+        step = _bordered_step(blocks, -np.concatenate([f.real, f.imag, extra]))
         v[lay.free] += step[: lay.n_free] + 1j * step[lay.n_free : 2 * lay.n_free]
         if lay.has_nu:
             nu += float(step[lay.nu_col])
@@ -410,7 +445,7 @@ def _earth_returns(network: PhaseNetwork, units: UnitTable) -> list[str]:
     return []
 
 
-def circuit_island(network: PhaseNetwork) -> IslandEquations:
+def circuit_island(network: PhaseNetwork, frequency: FrequencyNetwork | None = None) -> IslandEquations:
     """A built circuit's island equations: its grid-forming units (``PhaseCircuit.units``) by
     their kinds' laws, its secondary control, its admittance at every frequency; a Vsource or
     the secondary holds the frequency, else it is an unknown."""
@@ -450,10 +485,8 @@ def circuit_island(network: PhaseNetwork) -> IslandEquations:
             np.array(sec.v_ref_pu, dtype=float),
         )
     held_frequency = sec is not None or any(isinstance(b.model, Vsource) for b in circuit.branches)
-    admittance_at = frequency_admittance(network)
-    return IslandEquations(
-        network.equations, admittance_at, units, secondary, _no_held_sources(), held_frequency, tuple(notes)
-    )
+    at = FrequencyNetwork(network) if frequency is None else frequency
+    return IslandEquations(network.equations, at, units, secondary, _no_held_sources(), held_frequency, tuple(notes))
 
 
 @dataclass(frozen=True)
@@ -469,7 +502,8 @@ def solve_circuit_island(circuit: PhaseCircuit, tol_pu: float = 1e-10, max_iter:
     """A circuit with grid-forming units: built, its island equations solved from the no-load
     start (the units held at their set-points) to ``tol_pu`` or what round-off leaves."""
     network = build_network(circuit)
-    isl = circuit_island(network)
+    frequency = FrequencyNetwork(network)
+    isl = circuit_island(network, frequency)
     tol = max(tol_pu, round_off_floor_pu(network.equations, network.v_start))
     sol = solve_island(isl, network.v_start, tol, max_iter)
-    return SolvedIsland(isl, sol, at_frequency(network, network.f_hz * sol.nu))
+    return SolvedIsland(isl, sol, frequency.network(sol.nu))

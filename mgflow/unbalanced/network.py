@@ -63,21 +63,26 @@ class Stamp:
             raise ValueError(f"an internal voltage of shape {self.emf_v.shape} on {m} conductors")
 
 
+def _entries(on: Sequence[Sequence[int]]) -> tuple[np.ndarray, np.ndarray]:
+    """The (row, column) nodes of every primitive's entries on the nodes ``on``, row by row,
+    primitives in turn (so duplicates sum in the order they always did), their nodes found in
+    one gather instead of a repeat and a tile per primitive."""
+    size = np.fromiter((len(t) for t in on), dtype=np.int64, count=len(on))
+    nodes = np.fromiter(itertools.chain.from_iterable(on), dtype=np.int64, count=int(size.sum()))
+    entries = size * size
+    first_node = np.repeat(np.cumsum(size) - size, entries)
+    local = np.arange(int(entries.sum())) - np.repeat(np.cumsum(entries) - entries, entries)
+    width = np.repeat(size, entries)
+    return nodes[first_node + local // width], nodes[first_node + local % width]
+
+
 def admittance(stamps: Iterable[Stamp], n_node: int) -> sp.csr_array:
     """Y = sum of the primitives, earth rows and columns dropped (duplicates summed)."""
     stamps = list(stamps)
     if not stamps:
         return sp.csr_array((n_node, n_node), dtype=complex)
-    # each stamp's entries row by row, stamps in turn (so duplicates sum in the order they always did),
-    # their nodes found in one gather instead of a repeat and a tile per stamp
-    size = np.fromiter((len(s.nodes) for s in stamps), dtype=np.int64, count=len(stamps))
-    nodes = np.fromiter(itertools.chain.from_iterable(s.nodes for s in stamps), dtype=np.int64, count=int(size.sum()))
+    r, c = _entries([s.nodes for s in stamps])
     x = np.concatenate([s.yprim_s.ravel() for s in stamps]).astype(complex)
-    entries = size * size
-    first_node = np.repeat(np.cumsum(size) - size, entries)
-    local = np.arange(x.size) - np.repeat(np.cumsum(entries) - entries, entries)
-    width = np.repeat(size, entries)
-    r, c = nodes[first_node + local // width], nodes[first_node + local % width]
     keep = (r != GROUND) & (c != GROUND)
     return sp.csr_array((x[keep], (r[keep], c[keep])), shape=(n_node, n_node))
 
@@ -102,8 +107,7 @@ class Assembly:
 
 def assembly(on: Sequence[Sequence[int]], n_node: int) -> Assembly:
     """The assembly of primitives on the nodes ``on`` (one tuple a stamp)."""
-    rows = np.concatenate([np.repeat(np.asarray(t, dtype=np.int64), len(t)) for t in on])
-    cols = np.concatenate([np.tile(np.asarray(t, dtype=np.int64), len(t)) for t in on])
+    rows, cols = _entries(on)
     keep = (rows != GROUND) & (cols != GROUND)
     linear = rows[keep] * n_node + cols[keep]
     unique, slot = np.unique(linear, return_inverse=True)
