@@ -14,10 +14,12 @@ PHASES = ("a", "b", "c")
 
 
 def _balance(totals: Mapping[str, float]) -> str:
-    units = f"units {totals['unit_p_kw']:.2f} kW {totals['unit_q_kvar']:.2f} kvar; " if "unit_p_kw" in totals else ""
+    island = "unit_p_kw" in totals
+    units = f"units {totals['unit_p_kw']:.2f} kW {totals['unit_q_kvar']:.2f} kvar; " if island else ""
+    sourced = not island or totals["source_p_kw"] != 0.0 or totals["source_q_kvar"] != 0.0
+    sources = f"sources {totals['source_p_kw']:.2f} kW {totals['source_q_kvar']:.2f} kvar; " if sourced else ""
     return (
-        units + f"sources {totals['source_p_kw']:.2f} kW {totals['source_q_kvar']:.2f} kvar; "
-        f"loads {totals['load_p_kw']:.2f} kW {totals['load_q_kvar']:.2f} kvar; "
+        units + sources + f"loads {totals['load_p_kw']:.2f} kW {totals['load_q_kvar']:.2f} kvar; "
         f"losses {totals['loss_kw']:.2f} kW {totals['loss_kvar']:.2f} kvar; "
         f"shunts {totals['shunt_q_kvar']:.2f} kvar"
     )
@@ -72,7 +74,7 @@ def unbalanced_summary(result: UnbalancedResult, source: str) -> str:
     units = result.solution["units"].records()
     if units:
         lines += _table(
-            "grid-forming units (total and sequence powers, sequence currents)",
+            f"grid-forming units at {result.frequency_hz:.4f} Hz: total and sequence powers, sequence currents",
             ("unit", "bus", "P kW", "Q kvar", "P2 kW", "Q2 kvar", "|I1| A", "|I2| A", "|I0| A", "V2 p.u."),
             "<<>>>>>>>>",
             [(u["id"], u["bus"], f"{u['p_kw']:.2f}", f"{u['q_kvar']:.2f}", f"{u['p2_kw']:.3f}", f"{u['q2_kvar']:.3f}",
