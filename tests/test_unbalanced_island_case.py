@@ -80,3 +80,42 @@ def test_a_balanced_island_written_unbalanced_is_its_positive_sequence(tmp_path:
         assert row["p_kw"] == pytest.approx(dg["p_kw"], rel=1e-9)
         assert row["q_kvar"] == pytest.approx(dg["q_kvar"], rel=1e-9, abs=1e-9)
         assert row["i2_a"] < 1e-9 and row["p2_kw"] == pytest.approx(0.0, abs=1e-12)
+
+
+def _renamed(data: dict[str, Any], suffix: str) -> dict[str, Any]:
+    """A copy of a case's buses and elements with every id and bus named apart."""
+
+    def row(r: dict[str, Any]) -> dict[str, Any]:
+        out = dict(r)
+        for key in ("id", "bus", "from", "to"):
+            if key in out:
+                out[key] = f"{out[key]}{suffix}"
+        return out
+
+    return {t: [row(r) for r in data[t]] for t in ("buses", "lines", "loads", "dgs")}
+
+
+def test_two_islands_each_solve_at_their_own_frequency_as_the_balanced_path_does(tmp_path: Path) -> None:
+    """lab_3dg twice, the second with heavier loads, in one case and no branch between: each
+    island's frequency and voltages equal the balanced power flow's islands' (it solves them one
+    by one too)."""
+    data = yaml.safe_load((CASES / "lab_3dg.yaml").read_text())
+    data.pop("opf", None)
+    heavy = _renamed(data, "_2")
+    for load in heavy["loads"]:
+        load.update({"p_kw": 2.0 * load["p_kw"], "q_kvar": 1.2 * load["q_kvar"]} if "p_kw" in load else
+                    {"r_ohm": 0.7 * load["r_ohm"]})  # fmt: skip
+    both = data | {t: data[t] + heavy[t] for t in ("buses", "lines", "loads", "dgs")}
+    balanced = mgflow.solve(mgflow.Case.from_dict(both), tol=1e-12)
+    path = tmp_path / "two.yaml"
+    path.write_text(yaml.safe_dump(_as_unbalanced(both)))
+    result = solve_feeder(path).to_dict()
+    assert [i["frequency_hz"] for i in result["islands"]] == pytest.approx(
+        [i["frequency_hz"] for i in balanced.islands], rel=1e-12
+    )
+    assert result["islands"][0]["frequency_hz"] != pytest.approx(result["islands"][1]["frequency_hz"], rel=1e-6)
+    nodes = {row["id"]: row for row in result["nodes"]}
+    v_phase_kv = data["base"]["v_kv"] / math.sqrt(3)
+    for bus in balanced.buses:
+        node = nodes[f"{bus['id']}.1"]
+        assert node["v_kv"] == pytest.approx(bus["v_pu"] * v_phase_kv, rel=1e-10)

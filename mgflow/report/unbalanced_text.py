@@ -25,6 +25,17 @@ def _balance(totals: Mapping[str, float]) -> str:
     )
 
 
+def _frequencies(result: UnbalancedResult, decimals: int | None = None) -> str:
+    """The frequency, or each island's where the circuit has several."""
+
+    def shown(f: float) -> str:
+        return f"{f:g} Hz" if decimals is None else f"{f:.{decimals}f} Hz"
+
+    if not result.islands:
+        return shown(result.frequency_hz)
+    return ", ".join(f"{shown(i['frequency_hz'])} (island {i['island']})" for i in result.islands)
+
+
 def _table(title: str, header: Sequence[str], align: str, rows: Sequence[Sequence[str]]) -> list[str]:
     """A titled table, each column as wide as its widest entry, aligned by ``align`` (< or >)."""
     widths = [max(len(h), *(len(r[k]) for r in rows)) for k, h in enumerate(header)]
@@ -68,13 +79,13 @@ def unbalanced_summary(result: UnbalancedResult, source: str) -> str:
     lines = [
         f"mgflow solve: {result.case_name} ({source}), phase coordinates",
         f"converged in {result.iterations} Newton iterations, {result.control_iterations} control iteration(s); "
-        f"max mismatch {result.mismatch_pu:.2e} p.u.; {len(nodes)} nodes, f = {result.frequency_hz:g} Hz",
+        f"max mismatch {result.mismatch_pu:.2e} p.u.; {len(nodes)} nodes, f = {_frequencies(result)}",
         _balance(result.totals),
     ]
     units = result.solution["units"].records()
     if units:
         lines += _table(
-            f"grid-forming units at {result.frequency_hz:.4f} Hz: total and sequence powers, sequence currents",
+            f"grid-forming units at {_frequencies(result, 4)}: total and sequence powers, sequence currents",
             ("unit", "bus", "P kW", "Q kvar", "P2 kW", "Q2 kvar", "|I1| A", "|I2| A", "|I0| A", "V2 p.u."),
             "<<>>>>>>>>",
             [(u["id"], u["bus"], f"{u['p_kw']:.2f}", f"{u['q_kvar']:.2f}", f"{u['p2_kw']:.3f}", f"{u['q2_kvar']:.3f}",

@@ -12,8 +12,9 @@ from mgflow.unbalanced.build import NetworkSolution
 from mgflow.unbalanced.circuit import PhaseCircuit
 from mgflow.unbalanced.island import solve_circuit_island
 from mgflow.unbalanced.newton import PhaseSolution
+from mgflow.unbalanced.parts import circuit_parts
 from mgflow.unbalanced.regcontrol import RegulatedSolution, solve_regulated
-from mgflow.unbalanced.result import UnbalancedResult, build_result, unit_rows
+from mgflow.unbalanced.result import UnbalancedResult, build_result, merge_results, unit_rows
 
 
 def read_circuit(path: str | Path) -> tuple[PhaseCircuit, list[str]]:
@@ -46,16 +47,25 @@ def _island_result(circuit: PhaseCircuit, vuf_limit_pct: float, notes: list[str]
     )
 
 
+def _part_result(circuit: PhaseCircuit, vuf_limit_pct: float, notes: list[str]) -> UnbalancedResult:
+    if circuit.units:
+        return _island_result(circuit, vuf_limit_pct, notes)
+    regulated = solve_regulated(circuit)
+    notes = notes + list(regulated.solution.network.notes)
+    return build_result(circuit.name, regulated, circuit.base_frequency_hz, vuf_limit_pct, notes)
+
+
 def solve_feeder(path: str | Path, vuf_limit_pct: float = defaults.VUF_LIMIT_PCT) -> UnbalancedResult:
     """The power flow of the circuit an OpenDSS script builds (up to its first Solve) or an
-    unbalanced YAML case describes; with grid-forming units, of its island."""
+    unbalanced YAML case describes; with grid-forming units, of its island; a circuit of parts no
+    branch joins, part by part, each island at its own frequency."""
     start = time.perf_counter()
     circuit, notes = read_circuit(path)
     read = time.perf_counter()
-    if circuit.units:
-        result = _island_result(circuit, vuf_limit_pct, notes)
-        return replace(result, timings_s={"read": read - start, "solve": time.perf_counter() - read})
-    regulated = solve_regulated(circuit)
-    notes += list(regulated.solution.network.notes)
-    result = build_result(circuit.name, regulated, circuit.base_frequency_hz, vuf_limit_pct, notes)
+    parts = circuit_parts(circuit)
+    if len(parts) == 1:
+        result = _part_result(circuit, vuf_limit_pct, notes)
+    else:
+        results = [_part_result(part, vuf_limit_pct, notes if k == 0 else []) for k, part in enumerate(parts)]
+        result = merge_results(circuit.name, results)
     return replace(result, timings_s={"read": read - start, "solve": time.perf_counter() - read})

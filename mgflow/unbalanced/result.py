@@ -198,6 +198,7 @@ class UnbalancedResult(ResultMethods):
     notes: list[str]
     timings_s: Mapping[str, float] = field(default_factory=dict)
     totals: Mapping[str, float] = field(default_factory=dict)
+    islands: list[dict[str, Any]] = field(default_factory=list)  # a circuit of several parts: each one's
 
     @property
     def status(self) -> str:
@@ -219,6 +220,7 @@ class UnbalancedResult(ResultMethods):
             "vuf_limit_pct": self.vuf_limit_pct,
             **{name: self.solution[name].records() for name in TABLES},
             "totals": dict(self.totals),
+            "islands": self.islands,
             "warnings": self.warnings,
             "notes": self.notes,
             "timings_s": dict(self.timings_s),
@@ -307,3 +309,37 @@ def _unit_totals(units: list[dict[str, Any]]) -> dict[str, float]:
     if not units:
         return {}
     return {"unit_p_kw": sum(u["p_kw"] for u in units), "unit_q_kvar": sum(u["q_kvar"] for u in units)}
+
+
+def merge_results(name: str, results: list[UnbalancedResult]) -> UnbalancedResult:
+    """The parts' results as one: tables joined in the parts' order, totals summed, the
+    frequency the parts' where they share it (NaN otherwise), each part summed up in ``islands``."""
+    tables = {t: KeyedTable.from_rows([row for r in results for row in r.solution[t].records()], names=_COLUMNS[t])
+              for t in TABLES}  # fmt: skip
+    totals: dict[str, float] = {}
+    for r in results:
+        for key, value in r.totals.items():
+            totals[key] = totals.get(key, 0.0) + value
+    frequencies = {r.frequency_hz for r in results}
+    longest = max(len(r.mismatch_history) for r in results)
+    history = [max(r.mismatch_history[min(k, len(r.mismatch_history) - 1)] for r in results) for k in range(longest)]
+    islands = [
+        {"island": k, "nodes": len(r.solution["nodes"].records()), "frequency_hz": r.frequency_hz,
+         "iterations": r.iterations, "units": [u["id"] for u in r.solution["units"].records()]}
+        for k, r in enumerate(results, start=1)
+    ]  # fmt: skip
+    return UnbalancedResult(
+        name,
+        max(r.iterations for r in results),
+        max(r.control_iterations for r in results),
+        history,
+        max(r.mismatch_pu for r in results),
+        frequencies.pop() if len(frequencies) == 1 else math.nan,
+        results[0].vuf_limit_pct,
+        tables,
+        [f"island {k}: {w}" for k, r in enumerate(results, start=1) for w in r.warnings],
+        list(dict.fromkeys(note for r in results for note in r.notes)),
+        {"solve": sum(r.timings_s.get("solve", 0.0) for r in results)},
+        totals,
+        islands,
+    )
