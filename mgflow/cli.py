@@ -391,9 +391,10 @@ def _solve_feeder(
 @click.option("--force", is_flag=True, help="Replace the files of an earlier conversion.")
 @_report_errors
 def convert(feeder_path: Path, to_path: Path, force: bool) -> None:
-    """Write the circuit of an OpenDSS script (FEEDER.dss, as mgflow solve reads it) as an
-    unbalanced YAML case, self-contained, that solves to the same answer. An element the YAML
-    case cannot hold yet is refused by name (exit 2), never dropped.
+    """Write the circuit of an OpenDSS script (FEEDER.dss, as mgflow solve reads it), or of an
+    unbalanced YAML case composed on one (network:, disable:, units), as one unbalanced YAML
+    case, self-contained, that solves to the same answer. An element the YAML case cannot hold
+    yet is refused by name (exit 2), never dropped.
 
     Exit codes: 0 written; 2 bad input (the script, or an element that cannot be written);
     6 the files cannot be written.
@@ -403,8 +404,8 @@ def convert(feeder_path: Path, to_path: Path, force: bool) -> None:
     from mgflow.case.unbalanced_writer import planned_files, write_case
     from mgflow.unbalanced.feeder import read_circuit
 
-    if feeder_path.suffix.lower() != ".dss":
-        raise CaseError("mgflow convert reads an OpenDSS script (.dss)", str(feeder_path))
+    if feeder_path.suffix.lower() not in (".dss", ".yaml", ".yml"):
+        raise CaseError("mgflow convert reads an OpenDSS script (.dss) or an unbalanced YAML case", str(feeder_path))
     if to_path.suffix.lower() not in (".yaml", ".yml"):
         raise click.BadParameter(f"{to_path}: the case to write is a .yaml file", param_hint="--to")
     circuit, notes = read_circuit(feeder_path)

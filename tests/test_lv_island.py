@@ -86,3 +86,21 @@ def test_a_regulator_whose_transformer_is_disabled_is_named(tmp_path: Path) -> N
     path.write_text(yaml.safe_dump(data))
     with pytest.raises(CaseError, match=r"RegControl\.Reg1 taps a disabled transformer"):
         solve_feeder(path)
+
+
+@pytest.mark.parametrize("name", ["lv_island.yaml", "lv_island_hierarchical.yaml"])
+def test_a_composed_island_converts_to_one_case_that_solves_the_same(tmp_path: Path, name: str) -> None:
+    """mgflow convert writes the island (network script, disabled elements, units, secondary)
+    as one self-contained case: the same frequency, every node's voltage to 1e-12."""
+    from mgflow.case.unbalanced_writer import write_case
+    from mgflow.unbalanced.feeder import read_circuit
+
+    circuit, _ = read_circuit(CASES / name)
+    written = write_case(circuit, tmp_path / "case.yaml")
+    assert "network" not in yaml.safe_load(written[0].read_text())
+    original, again = solve_feeder(CASES / name).to_dict(), solve_feeder(written[0]).to_dict()
+    assert again["frequency_hz"] == pytest.approx(original["frequency_hz"], rel=1e-13)
+    v_original = {n["id"]: n["v_kv"] for n in original["nodes"]}
+    assert {n["id"] for n in again["nodes"]} == set(v_original)
+    worst = max(abs(n["v_kv"] - v_original[n["id"]]) for n in again["nodes"])
+    assert worst < 1e-12 * 0.416

@@ -79,6 +79,7 @@ _TOKEN = re.compile(r"\s*(s1|s2|[abcn0])")
 Phases = tuple[str, ...]  # a phase string's tokens: "s1s2n" -> ("s1", "s2", "n")
 LOAD_MODELS: Mapping[str, LoadKind] = schema.UNBALANCED_LOAD_MODELS
 
+_UNIT_KEPT = ("filter", "gains", "power_filter_hz", "s_max_kva")  # a unit's keys the power flow reads no law of
 _NEW_TABLES = (
     "linecodes", "wires", "line_geometries", "xfmrcodes", "transformers", "capacitors", "reactors", "regulators"
 )  # fmt: skip
@@ -847,6 +848,7 @@ class _Reader:
                     controllers.get(row["id"], -1),
                     y2_s=complex(y2),
                     defined=f"dgs[{row['id']}]",
+                    kept={k: row[k] for k in _UNIT_KEPT if row.get(k) is not None},
                 )
             )
         return units
@@ -865,7 +867,7 @@ class _Reader:
         eye = np.eye(3)
         model = LineMatrices(eye * (feeder["r_ohm"] or 0.0), eye * x_ohm, np.zeros((3, 3)), 1.0, self.f_hz,
                              EarthReturn(0.0, 0.0))  # fmt: skip
-        return Branch(f"Line.{row['id']}.feeder", model, (node, bus), None, f"dgs[{row['id']}].feeder")
+        return Branch(f"Line.{row['id']}_feeder", model, (node, bus), None, f"dgs[{row['id']}].feeder")
 
     def _negative_sequence_admittances(self, rows: Sequence[Mapping[str, Any]]) -> np.ndarray:
         """Each unit's y2 (S) at -f*: its inner loops' closed-loop admittance there
@@ -905,6 +907,7 @@ class _Reader:
             math.radians(frequency["angle0_deg"]),
             tuple(three(c["bus"], "secondary.voltage", c["bus"]) for c in controllers),
             tuple(c["v_ref_pu"] for c in controllers),
+            self.raw["secondary"],
         )
 
     def circuit(self) -> PhaseCircuit:

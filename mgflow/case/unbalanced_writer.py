@@ -38,7 +38,7 @@ from mgflow.phase import (
     WireData,
     switch_line_matrices,
 )
-from mgflow.unbalanced.circuit import Branch, Injection, PhaseCircuit, Regulator
+from mgflow.unbalanced.circuit import Branch, GridFormingUnit, Injection, PhaseCircuit, Regulator
 
 CSV_ROWS = 40  # a table longer than this goes to a CSV file
 Row = dict[str, Any]
@@ -351,6 +351,14 @@ class _Writer:
         row |= {"ldc_x_ohm": r.ldc_ohm.imag, "delay_s": r.delay_s, "max_tap_change": r.max_tap_change}
         return row | {"pt_phase": pt, "tap_step_pu": r.step_pu, "min_tap_pu": r.min_tap_pu, "max_tap_pu": r.max_tap_pu}
 
+    def unit(self, u: GridFormingUnit) -> Row:
+        """A dgs row: its laws' settings, on its three phases, and the keys it kept as written."""
+        row: Row = {"id": self._id(u.name, "dgs"), "bus": u.terminal.bus,
+                    "phases": self._letters(u.terminal.bus, u.terminal.conductors, "dgs", u.name),
+                    "control": u.kind.name, "kp": u.kp_rad_s_w, "kq": u.kq_v_var, "v_set_pu": u.v_set_pu,
+                    "p_set_kw": u.p_set_w / 1e3, "q_set_kvar": u.q_set_var / 1e3, "v_kv": u.v_base_v / 1e3}  # fmt: skip
+        return row | dict(u.kept)
+
     def data(self) -> dict[str, Any]:
         tables: dict[str, list[Row]] = {name: [] for name in ("sources", "lines", "transformers", "loads")}
         tables |= {"capacitors": [], "reactors": []}
@@ -391,6 +399,9 @@ class _Writer:
         data["xfmrcodes"] = list(self.xfmrcodes.values())
         data |= tables
         data["regulators"] = regulators
+        data["dgs"] = [self.unit(u) for u in self.circuit.units]
+        if self.circuit.secondary is not None:
+            data["secondary"] = dict(self.circuit.secondary.written)
         return {k: _pruned(v) for k, v in data.items() if v != []}
 
 

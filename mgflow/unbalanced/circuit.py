@@ -11,8 +11,9 @@ changes taps on the circuit (``with_taps``) and re-stamps only the transformers 
 from __future__ import annotations
 
 from collections.abc import Mapping
-from dataclasses import dataclass, replace
+from dataclasses import dataclass, field, replace
 from functools import cached_property
+from typing import Any
 
 from mgflow.kinds.base import LoadKind
 from mgflow.kinds.unit_base import UnitKind
@@ -127,6 +128,9 @@ class GridFormingUnit:
     y2_s: complex = 0j
     y0_s: complex = 0j
     defined: str = ""
+    # what the case gives beyond the power flow's laws (its filter, gains, capacity), as written,
+    # for a case written back (y2_s is their face here)
+    kept: Mapping[str, Any] = field(default_factory=dict)
 
 
 @dataclass(frozen=True)
@@ -141,6 +145,7 @@ class SecondaryControl:
     angle0_rad: float
     restored: tuple[tuple[str, tuple[int, int, int]], ...] = ()
     v_ref_pu: tuple[float, ...] = ()
+    written: Mapping[str, Any] = field(default_factory=dict)  # the section as the case gives it
 
 
 @dataclass(frozen=True)
