@@ -257,6 +257,7 @@ class _Reader:
         self, checked: Mapping[str, Any], raw: Mapping[str, Any], source: str, network: PhaseCircuit | None = None
     ) -> None:
         self.checked, self.raw, self.source, self.network = checked, raw, source, network
+        self._raw_by_id: dict[str, dict[str, Mapping[str, Any]]] = {}
         base = checked["base"]
         self.f_hz: float = base["f_hz"] if network is None else network.base_frequency_hz
         self.v_kv: float | None = base["v_kv"]
@@ -288,9 +289,14 @@ class _Reader:
         return rows
 
     def _raw_row(self, table: str, row_id: str) -> Mapping[str, Any]:
-        """The row as written (before defaults), to tell a key given from a default."""
-        row: Mapping[str, Any] = next(r for r in self.raw.get(table) or [] if str(r.get("id")) == row_id)
-        return row
+        """The row as written (before defaults), to tell a key given from a default: the
+        table's rows by id gathered once (a search per row was quadratic: 1.9 s of the 8500-node
+        conversion's read back)."""
+        if table not in self._raw_by_id:
+            self._raw_by_id[table] = {}
+            for r in self.raw.get(table) or []:
+                self._raw_by_id[table].setdefault(str(r.get("id")), r)
+        return self._raw_by_id[table][row_id]
 
     def _check_letters(
         self, letters: str | Phases, allowed: Phases, table: str, row: str, key: str, distinct: bool
