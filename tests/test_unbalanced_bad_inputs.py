@@ -410,7 +410,7 @@ def test_a_case_whose_slack_was_turned_pq_says_it_needs_a_slack() -> None:
     with pytest.raises(CaseError) as caught:
         circuit_from_data(data, "case.yaml")
     assert (caught.value.table, caught.value.key) == ("sources", "kind")
-    assert caught.value.message == "an unbalanced case needs a slack source"
+    assert caught.value.message == "an unbalanced case needs a slack source or grid-forming units (dgs)"
 
 
 _POSITIVE_HEAD = "clear\nnew circuit.c basekv=12.47 pu=1.0\n"
