@@ -124,17 +124,17 @@ SHORT_RUNS_OPT = "-O0"
 # orbit of the same map, which would otherwise compile it a second time at -O0.
 # A map built for a solve or two whose -O0 compile is large beside its evaluation is evaluated
 # by CasADi's VM instead ("vm": no compiler, 2-3.5x -O0's evaluation time, the values the same
-# to the bit, tests/test_compile_vm.py). droop_3dg's and droop_2dg's tests build maps anew at
-# other locks, each a compile of its own. resonance_3dg went to the VM when three tests solved
-# it (prepare and two solves: 30 CPU-s in the VM against 69 at -O0); solved once a run
-# (resonance_orbit), its one solve takes 42.2 CPU-s in the VM (67 products Phi v of Newton's
-# GMRES) against 37.4 at -O0 (10.3 in process, 27.1 the compiles of its three locks' maps),
-# so it is compiled again. The maps that stay compiled are those evaluated long: lab_3dg's
+# to the bit, tests/test_compile_vm.py; Newton's products there take the one-direction
+# tangent, a quarter of the block's time). droop_3dg's and droop_2dg's tests build maps anew
+# at other locks, each a compile of its own. resonance_3dg's one solve a run
+# (resonance_orbit), on its power flow's map alone, takes 14.6 CPU-s in the VM against 17.1
+# at -O0 (8.2 of them the compile); it took 37.4 at -O0 and 42.2 in the VM when Newton's
+# first steps built two maps more. The maps that stay compiled are those evaluated long: lab_3dg's
 # averaged map (22320 steps) and the carriers' sweep to m_f 400 compile in 2-7 CPU-s at -O0
 # and evaluate 2.2x slower in the VM; their -O1 compile is 5x -O0's, more than it saves.
 OPT_BY_MAP = {
     **dict.fromkeys(("pss_9dg", "pss_3dg", "hierarchical_12bus"), "-O1"),
-    **dict.fromkeys(("droop_3dg", "droop_2dg"), "vm"),
+    **dict.fromkeys(("droop_3dg", "droop_2dg", "resonance_3dg"), "vm"),
 }
 _MAP_OF: dict[str, str] = {}  # node id -> the map of its dealing group, filled at collection
 
@@ -266,12 +266,26 @@ def pss_9dg_orbit():
 def resonance_orbit():
     """The thesis's Case I (resonance_3dg) switched orbit from its power flow, with its largest
     Floquet multiplier: one solve a run for the tests that read it (test_pss's exit 5 and
-    test_scan's harmonics; 37 CPU-s at -O0, its three maps' compiles and Newton's GMRES's
-    67 products Phi v). They are dealt to one worker by LONG's map label."""
+    test_scan's harmonics). They are dealt to one worker by LONG's map label.
+
+    Solved on the map of the power flow's lock alone: the orbit being unstable, Newton's
+    first steps (mismatch 9.4 p.u.) take DG2's carrier past what that map follows, and pss
+    builds the map anew there, twice (three compiles, 27 of the solve's 37 CPU-s at -O0),
+    though the orbit lies 4e-5 carrier periods from the power flow's lock (the map follows
+    0.01). With the iterates kept on the first map the same Newton steps reach the orbit
+    (the same mismatches to 1e-9), and the map follows its carriers there: it is the
+    switched system's orbit, not an artefact of a map held past its lock."""
+    import dataclasses
+
     import mgflow
+    from mgflow.periodic.run import prepare, pss
 
     case = mgflow.load_case(CASES / "resonance_3dg.yaml")
-    return case, mgflow.pss(case, floquet_count=1)
+    prep = prepare(case)
+    held = dataclasses.replace(prep, problem=dataclasses.replace(prep.problem, within=lambda x: True))
+    orbit = pss(held, floquet_count=1)
+    assert prep.problem.within(orbit.x0)  # the orbit is where the map follows the carriers
+    return case, orbit
 
 
 @pytest.fixture(params=SHIPPED)

@@ -27,7 +27,7 @@ from mgflow.dynamics.modes import Reduction, reduced_state_matrix, reduction, st
 from mgflow.dynamics.operating_point import accurate_power_flow, flat_point, power_flow_point
 from mgflow.errors import CaseError, ConvergenceError
 from mgflow.network import FloatArray, Network, compile_network
-from mgflow.periodic.compiled import cache_dir, compile_functions
+from mgflow.periodic.compiled import VM, cache_dir, compile_functions, compiler_flags
 from mgflow.periodic.interleaved import MARGIN, Sampling, lock_drift_s, locked_sampling
 from mgflow.periodic.methods import METHODS, Method
 from mgflow.periodic.methods.base import Machinery
@@ -40,7 +40,7 @@ from mgflow.periodic.period_map import (
     ode_of,
 )
 from mgflow.periodic.result import Orbit, PssResult, orbit_tables, waveform_columns
-from mgflow.periodic.shooting import NewtonReport, ShootingProblem
+from mgflow.periodic.shooting import NewtonReport, ShootingProblem, Tangent
 from mgflow.periodic.steps import BLOCK
 from mgflow.periodic.tasks import Executor, Library, executor
 from mgflow.report.progress import Progress, notice
@@ -150,7 +150,7 @@ def _map(case: Case, base: _Base, lock_x: FloatArray, base_build_s: float) -> Pr
         ode,
         functions,
         compiled,
-        _problem(base, compiled, sampling, len(held)),
+        _problem(base, compiled, sampling, len(held), functions.tangent),
         sampling,
         x_pf,
         x_flat,
@@ -160,13 +160,19 @@ def _map(case: Case, base: _Base, lock_x: FloatArray, base_build_s: float) -> Pr
     )
 
 
-def _problem(base: _Base, compiled: dict[str, Any], sampling: Sampling | None, n_held: int) -> ShootingProblem:
-    """Newton shooting on the compiled map, preconditioned by the averaged monodromy."""
+def _problem(
+    base: _Base, compiled: dict[str, Any], sampling: Sampling | None, n_held: int, tangent: Any
+) -> ShootingProblem:
+    """Newton shooting on the compiled map, preconditioned by the averaged monodromy.
+    Newton's products Phi v take the block tangent's first lane where it is compiled (its
+    lanes are vector code: a lane costs about one direction); CasADi's VM evaluates every
+    lane, and there they take ``tangent``, the one-direction function, whose operations are
+    the first lane's (the same bits) at a quarter of the block's time on droop_3dg."""
     model, p = base.model, base.model.p_nominal
     blocks = _Blocks(compiled["block_tangent"], p, min(os.cpu_count() or 1, MAX_WORKERS))
     return ShootingProblem(
         period=lambda x: np.asarray(compiled["period"](x, p), dtype=float).ravel(),
-        tangent=blocks.one,
+        tangent=_one_direction(tangent, p) if compiler_flags() == (VM,) else blocks.one,
         block_tangent=blocks,
         reduction=_with_held(base.reduction, n_held),
         angle_states=model.stationary.angle_states if model.stationary is not None else np.zeros(0, dtype=np.int64),
@@ -175,6 +181,16 @@ def _problem(base: _Base, compiled: dict[str, Any], sampling: Sampling | None, n
         parallel_columns=BLOCK * blocks.workers,
         within=_lock_holds(base.ode, sampling, base.bridges.carrier_s, p),
     )
+
+
+def _one_direction(tangent: Any, p: FloatArray) -> Tangent:
+    """(P(x), Phi v) by the one-direction tangent, evaluated as it is (CasADi's VM)."""
+
+    def product(x: FloatArray, v: FloatArray) -> tuple[FloatArray, FloatArray]:
+        x_t, image = tangent(x, p, v)
+        return np.asarray(x_t, dtype=float).ravel(), np.asarray(image, dtype=float).ravel()
+
+    return product
 
 
 def _base(case: Case, caps: MapCaps) -> _Base:
