@@ -56,16 +56,26 @@ def _working_directory_kept():
 # compile. A session or module fixture's solve is counted on the group's first test (collection
 # order), which sets it up.
 LONG: tuple[tuple[str, float, str], ...] = (
-    # at -O0: one solve of resonance_3dg a run (resonance_orbit), 37 CPU-s serially from an
-    # empty cache (42 in the VM; 68 there when each test solved it); measured 42 s in the VM
-    ("tests/test_pss.py::test_the_thesis_resonance_case", 34.0, "resonance_3dg"),
+    # in the VM: one solve of resonance_3dg a run (resonance_orbit) on one map, 14 CPU-s
+    # serially from an empty cache (37 at -O0 when it built three maps; measured 42 s then)
+    ("tests/test_pss.py::test_the_thesis_resonance_case", 13.0, "resonance_3dg"),
     ("tests/test_scan.py::test_resonance_3dg_the_switched_orbit", 1.0, "resonance_3dg"),
-    # droop_3dg's orbit (droop_3dg_orbit, set up by the harmonics test) and the two solves from far
-    ("tests/test_harmonics_prediction.py::test_a_droop_islands_carriers", 15.0, "droop_3dg"),
-    ("tests/test_pss.py::test_a_droop_island_from_far", 20.0, "droop_3dg"),
-    # droop_2dg's orbit, the renumbered one and 100 periods
-    ("tests/test_pss.py::test_numbering_the_units_otherwise", 5.0, "droop_2dg"),
-    # compiled at -O0: seven solves on droop_2dg's map
+    # droop_3dg's orbit (droop_3dg_orbit, set up by the harmonics test) and the two solves from
+    # far, in the VM: 10.5, 14.6 and 11.1 CPU-s serially (the last fresh-clone run took 15-20,
+    # 18.5 and 20.8 s, before the VM's products took the one-direction tangent)
+    ("tests/test_harmonics_prediction.py::test_a_droop_islands_carriers", 10.0, "droop_3dg"),
+    (
+        "tests/test_pss.py::test_a_droop_island_from_far_builds_its_lock_anew_and_finds_the_same_orbit[cycles:3]",
+        13.0,
+        "droop_3dg",
+    ),
+    ("tests/test_pss.py::test_a_droop_island_from_far", 10.0, "droop_3dg"),
+    # droop_2dg's orbit (switched_droop_2dg, set up by the first), the renumbered one and 100
+    # periods, in the VM: 4.5, 6.5 and 1.3 CPU-s serially
+    ("tests/test_pss.py::test_a_switched_droop_island_finds_its_own_frequency", 5.0, "droop_2dg"),
+    ("tests/test_pss.py::test_numbering_the_units_otherwise", 6.0, "droop_2dg"),
+    # compiled at -O0 (in the VM, 40 CPU-s against 32: seven solves and a fresh process's on
+    # droop_2dg's maps, four of them compiled): the first sets the island up, 26 CPU-s serially
     ("tests/test_periodic_model.py::test_a_map_built_at_another_lock", 13.0, "droop_2dg maps"),
     ("tests/test_periodic_model.py::", 5.0, "droop_2dg maps"),
     # pss_9dg_orbit (its -O1 compile and one solve) set up by test_floquet_stop's
