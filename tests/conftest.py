@@ -249,9 +249,9 @@ def droop_2dg_data() -> dict[str, Any]:
 @pytest.fixture(scope="session")
 def droop_3dg_orbit():
     """The droop_3dg island's orbit from its power flow (10 multipliers), solved once a run
-    for test_pss's from-far tests (their reference) and test_harmonics_prediction's droop
-    island (the orbit its prediction is checked against): 15 CPU-s in the VM. Dealt to one
-    worker by LONG's map label."""
+    for test_pss's from-far tests (their reference, whose map, ``prepared``, they start on)
+    and test_harmonics_prediction's droop island (the orbit its prediction is checked
+    against): 10.5 CPU-s in the VM. Dealt to one worker by LONG's map label."""
     import mgflow
     from mgflow.periodic.run import pss
 

@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 import yaml
 from click.testing import CliRunner
-from conftest import CASES, droop_2dg_data, droop_3dg_data, prepared
+from conftest import CASES, droop_2dg_data, prepared
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
@@ -411,9 +411,8 @@ def test_a_droop_island_from_far_builds_its_lock_anew_and_finds_the_same_orbit(
     where a Newton iterate leaves it) and Newton ends on the orbit found from the power
     flow (measured: period 7e-14, bridge harmonics 5e-11, multipliers 1e-6; the maps' cuts
     differ, and so their round-off and steps)."""
-    _, from_pf = droop_3dg_orbit  # conftest's: this island from its power flow, once a run
-    case = mgflow.Case.from_dict(droop_3dg_data())  # its own maps
-    own = prepare(case)
+    case, from_pf = droop_3dg_orbit  # conftest's: this island from its power flow, once a run
+    own = prepared(case)  # the map that orbit was found on: a solve on it leaves it as it was
     at_pf = own.sampling
     stops: list[bool] = []
     samplings: list[Any] = []

@@ -23,7 +23,7 @@ follow their units' angles, the segmented one of ``interleaved``.
 from __future__ import annotations
 
 import math
-from collections.abc import Callable
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 from typing import Any, Protocol
 
@@ -38,12 +38,12 @@ from mgflow.network import FloatArray, IntArray
 from mgflow.periodic.interleaved import Sampling, SegmentedCarrier
 from mgflow.periodic.steps import (
     BLOCK,
+    LaneBodies,
     bridge_column,
     merged,
     rise_delays,
     rk4_step,
     rk4_tangent,
-    rk4_tangent_lanes,
     sorted_network,
     step_tangent,
 )
@@ -65,8 +65,8 @@ class PeriodFunctions:
     # for V of BLOCK columns: the step's own derivative (exact) or its exponential expansion
     carrier_tangent: Callable[[str], ca.Function]
     # C in place of CasADi's for the functions named (the block step's lanes), wherever
-    # these functions are compiled
-    bodies: dict[str, str]
+    # these functions are compiled (written then)
+    bodies: Mapping[str, str]
 
 
 @dataclass(frozen=True)
@@ -234,7 +234,7 @@ def build_period_functions(
         steps_per_carrier=steps,
         carrier=window.carrier,
         carrier_tangent=carrier_tangent,
-        bodies=rk4_tangent_lanes(rk4, BLOCK),
+        bodies=LaneBodies(rk4, BLOCK),
     )
 
 

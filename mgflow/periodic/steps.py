@@ -6,6 +6,7 @@ instants (fmin/fmax, so that they stay differentiable functions of the sampled s
 from __future__ import annotations
 
 import math
+from collections.abc import Iterator, Mapping
 from typing import TYPE_CHECKING, Any
 
 import casadi as ca
@@ -56,6 +57,29 @@ def rk4_tangent_lanes(rk4: ca.Function, k: int) -> dict[str, str]:
         return {many.name(): lanes.lane_body(rk4_tangent(rk4, 1), many, _TANGENT_SEEDS)}
     except lanes.NotLanedError:
         return {}
+
+
+class LaneBodies(Mapping[str, str]):
+    """``rk4_tangent_lanes(rk4, k)``, written when first read: a compile reads it, CasADi's
+    VM evaluates CasADi's own operations and never does (0.3 CPU-s a map on droop_3dg)."""
+
+    def __init__(self, rk4: ca.Function, k: int) -> None:
+        self._rk4, self._k = rk4, k
+        self._bodies: dict[str, str] | None = None
+
+    def _written(self) -> dict[str, str]:
+        if self._bodies is None:
+            self._bodies = rk4_tangent_lanes(self._rk4, self._k)
+        return self._bodies
+
+    def __getitem__(self, name: str) -> str:
+        return self._written()[name]
+
+    def __iter__(self) -> Iterator[str]:
+        return iter(self._written())
+
+    def __len__(self) -> int:
+        return len(self._written())
 
 
 def step_tangent(kind: str, rk4: ca.Function, ode: Ode, k: int) -> ca.Function:
