@@ -56,16 +56,26 @@ def _working_directory_kept():
 # compile. A session or module fixture's solve is counted on the group's first test (collection
 # order), which sets it up.
 LONG: tuple[tuple[str, float, str], ...] = (
-    # at -O0: one solve of resonance_3dg a run (resonance_orbit), 37 CPU-s serially from an
-    # empty cache (42 in the VM; 68 there when each test solved it); measured 42 s in the VM
-    ("tests/test_pss.py::test_the_thesis_resonance_case", 34.0, "resonance_3dg"),
+    # in the VM: one solve of resonance_3dg a run (resonance_orbit) on one map, 14 CPU-s
+    # serially from an empty cache (37 at -O0 when it built three maps; measured 42 s then)
+    ("tests/test_pss.py::test_the_thesis_resonance_case", 13.0, "resonance_3dg"),
     ("tests/test_scan.py::test_resonance_3dg_the_switched_orbit", 1.0, "resonance_3dg"),
-    # droop_3dg's orbit (droop_3dg_orbit, set up by the harmonics test) and the two solves from far
-    ("tests/test_harmonics_prediction.py::test_a_droop_islands_carriers", 15.0, "droop_3dg"),
-    ("tests/test_pss.py::test_a_droop_island_from_far", 20.0, "droop_3dg"),
-    # droop_2dg's orbit, the renumbered one and 100 periods
-    ("tests/test_pss.py::test_numbering_the_units_otherwise", 5.0, "droop_2dg"),
-    # compiled at -O0: seven solves on droop_2dg's map
+    # droop_3dg's orbit (droop_3dg_orbit, set up by the harmonics test) and the two solves from
+    # far, in the VM: 10.5, 14.6 and 11.1 CPU-s serially (the last fresh-clone run took 15-20,
+    # 18.5 and 20.8 s, before the VM's products took the one-direction tangent)
+    ("tests/test_harmonics_prediction.py::test_a_droop_islands_carriers", 10.0, "droop_3dg"),
+    (
+        "tests/test_pss.py::test_a_droop_island_from_far_builds_its_lock_anew_and_finds_the_same_orbit[cycles:3]",
+        13.0,
+        "droop_3dg",
+    ),
+    ("tests/test_pss.py::test_a_droop_island_from_far", 10.0, "droop_3dg"),
+    # droop_2dg's orbit (switched_droop_2dg, set up by the first), the renumbered one and 100
+    # periods, in the VM: 4.5, 6.5 and 1.3 CPU-s serially
+    ("tests/test_pss.py::test_a_switched_droop_island_finds_its_own_frequency", 5.0, "droop_2dg"),
+    ("tests/test_pss.py::test_numbering_the_units_otherwise", 6.0, "droop_2dg"),
+    # compiled at -O0 (in the VM, 40 CPU-s against 32: seven solves and a fresh process's on
+    # droop_2dg's maps, four of them compiled): the first sets the island up, 26 CPU-s serially
     ("tests/test_periodic_model.py::test_a_map_built_at_another_lock", 13.0, "droop_2dg maps"),
     ("tests/test_periodic_model.py::", 5.0, "droop_2dg maps"),
     # pss_9dg_orbit (its -O1 compile and one solve) set up by test_floquet_stop's
@@ -124,17 +134,17 @@ SHORT_RUNS_OPT = "-O0"
 # orbit of the same map, which would otherwise compile it a second time at -O0.
 # A map built for a solve or two whose -O0 compile is large beside its evaluation is evaluated
 # by CasADi's VM instead ("vm": no compiler, 2-3.5x -O0's evaluation time, the values the same
-# to the bit, tests/test_compile_vm.py). droop_3dg's and droop_2dg's tests build maps anew at
-# other locks, each a compile of its own. resonance_3dg went to the VM when three tests solved
-# it (prepare and two solves: 30 CPU-s in the VM against 69 at -O0); solved once a run
-# (resonance_orbit), its one solve takes 42.2 CPU-s in the VM (67 products Phi v of Newton's
-# GMRES) against 37.4 at -O0 (10.3 in process, 27.1 the compiles of its three locks' maps),
-# so it is compiled again. The maps that stay compiled are those evaluated long: lab_3dg's
+# to the bit, tests/test_compile_vm.py; Newton's products there take the one-direction
+# tangent, a quarter of the block's time). droop_3dg's and droop_2dg's tests build maps anew
+# at other locks, each a compile of its own. resonance_3dg's one solve a run
+# (resonance_orbit), on its power flow's map alone, takes 14.6 CPU-s in the VM against 17.1
+# at -O0 (8.2 of them the compile); it took 37.4 at -O0 and 42.2 in the VM when Newton's
+# first steps built two maps more. The maps that stay compiled are those evaluated long: lab_3dg's
 # averaged map (22320 steps) and the carriers' sweep to m_f 400 compile in 2-7 CPU-s at -O0
 # and evaluate 2.2x slower in the VM; their -O1 compile is 5x -O0's, more than it saves.
 OPT_BY_MAP = {
     **dict.fromkeys(("pss_9dg", "pss_3dg", "hierarchical_12bus"), "-O1"),
-    **dict.fromkeys(("droop_3dg", "droop_2dg"), "vm"),
+    **dict.fromkeys(("droop_3dg", "droop_2dg", "resonance_3dg"), "vm"),
 }
 _MAP_OF: dict[str, str] = {}  # node id -> the map of its dealing group, filled at collection
 
@@ -239,9 +249,9 @@ def droop_2dg_data() -> dict[str, Any]:
 @pytest.fixture(scope="session")
 def droop_3dg_orbit():
     """The droop_3dg island's orbit from its power flow (10 multipliers), solved once a run
-    for test_pss's from-far tests (their reference) and test_harmonics_prediction's droop
-    island (the orbit its prediction is checked against): 15 CPU-s in the VM. Dealt to one
-    worker by LONG's map label."""
+    for test_pss's from-far tests (their reference, whose map, ``prepared``, they start on)
+    and test_harmonics_prediction's droop island (the orbit its prediction is checked
+    against): 10.5 CPU-s in the VM. Dealt to one worker by LONG's map label."""
     import mgflow
     from mgflow.periodic.run import pss
 
@@ -266,12 +276,26 @@ def pss_9dg_orbit():
 def resonance_orbit():
     """The thesis's Case I (resonance_3dg) switched orbit from its power flow, with its largest
     Floquet multiplier: one solve a run for the tests that read it (test_pss's exit 5 and
-    test_scan's harmonics; 37 CPU-s at -O0, its three maps' compiles and Newton's GMRES's
-    67 products Phi v). They are dealt to one worker by LONG's map label."""
+    test_scan's harmonics). They are dealt to one worker by LONG's map label.
+
+    Solved on the map of the power flow's lock alone: the orbit being unstable, Newton's
+    first steps (mismatch 9.4 p.u.) take DG2's carrier past what that map follows, and pss
+    builds the map anew there, twice (three compiles, 27 of the solve's 37 CPU-s at -O0),
+    though the orbit lies 4e-5 carrier periods from the power flow's lock (the map follows
+    0.01). With the iterates kept on the first map the same Newton steps reach the orbit
+    (the same mismatches to 1e-9), and the map follows its carriers there: it is the
+    switched system's orbit, not an artefact of a map held past its lock."""
+    import dataclasses
+
     import mgflow
+    from mgflow.periodic.run import prepare, pss
 
     case = mgflow.load_case(CASES / "resonance_3dg.yaml")
-    return case, mgflow.pss(case, floquet_count=1)
+    prep = prepare(case)
+    held = dataclasses.replace(prep, problem=dataclasses.replace(prep.problem, within=lambda x: True))
+    orbit = pss(held, floquet_count=1)
+    assert prep.problem.within(orbit.x0)  # the orbit is where the map follows the carriers
+    return case, orbit
 
 
 @pytest.fixture(params=SHIPPED)
