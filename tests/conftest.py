@@ -68,19 +68,23 @@ LONG: tuple[tuple[str, float, str], ...] = (
     # compiled at -O0: seven solves on droop_2dg's map
     ("tests/test_periodic_model.py::test_a_map_built_at_another_lock", 13.0, "droop_2dg maps"),
     ("tests/test_periodic_model.py::", 5.0, "droop_2dg maps"),
-    # pss_9dg_orbit (its -O1 compile and one solve) set up by test_floquet_stop's
-    ("tests/test_floquet_stop.py::test_pss_9dg_multipliers_are_phis_formed_whole", 21.0, "pss_9dg"),
+    # pss_9dg_orbit (its -O1 compile and one solve) and pss_9dg_phi (Phi whole at it) set up by
+    # test_floquet_stop's; the perturbation's 150 periods; AD's and ND's Phi from the power flow
+    ("tests/test_floquet_stop.py::test_pss_9dg_multipliers_are_phis_formed_whole", 24.0, "pss_9dg"),
     ("tests/test_pss.py::test_the_thesis_9_unit_system", 5.0, "pss_9dg"),
-    ("tests/test_pss.py::test_a_5_percent_perturbation", 18.0, "pss_9dg"),
+    ("tests/test_pss.py::test_a_5_percent_perturbation", 9.0, "pss_9dg"),
     ("tests/test_pss_methods.py::test_the_methods_reach_the_newton_krylov_orbit_on_pss_9dg[bf]", 11.0, "pss_9dg"),
+    ("tests/test_pss_methods.py::test_the_methods_reach_the_newton_krylov_orbit_on_pss_9dg[ad]", 9.0, "pss_9dg"),
     ("tests/test_pss_methods.py::test_the_methods_reach_the_newton_krylov_orbit_on_pss_9dg", 19.0, "pss_9dg"),
     ("tests/test_scan.py::test_the_predicted_carrier_pair_is_the_switched_orbits_on_pss_9dg", 1.0, "pss_9dg"),
-    # pss_3dg's orbit and its five methods' runs (test_pss_methods' module fixtures) set up by [at]
-    ("tests/test_pss_methods.py::test_every_method_reaches_the_newton_krylov_orbit[at]", 29.0, "pss_3dg"),
+    # at -O0: pss_3dg's orbit and its five methods' runs (test_pss_methods' module fixtures, the
+    # carrier functions' compiles) set up by [at]; test_pss's orbit (switched_3dg) and the map's
+    # compile by the tangent's, first in collection order
+    ("tests/test_pss_methods.py::test_every_method_reaches_the_newton_krylov_orbit[at]", 20.0, "pss_3dg"),
     ("tests/test_pss_methods.py::test_every_method_reaches", 1.0, "pss_3dg"),
-    ("tests/test_pss.py::test_the_tangent_is_the_central_difference", 16.0, "pss_3dg"),
-    ("tests/test_pss_methods.py::test_the_tasks_give_the_same_numbers", 5.0, "pss_3dg"),
-    ("tests/test_pss_methods.py::test_compare_methods_writes", 5.0, "pss_3dg"),
+    ("tests/test_pss.py::test_the_tangent_is_the_central_difference", 6.0, "pss_3dg"),
+    ("tests/test_pss_methods.py::test_the_tasks_give_the_same_numbers", 8.0, "pss_3dg"),
+    ("tests/test_pss_methods.py::test_compare_methods_writes", 4.0, "pss_3dg"),
     ("tests/test_pss.py::test_the_switched_fundamentals_approach", 9.0, "pss_3dg carriers"),
     # averaged_12bus's orbit (module fixture) and brute force to 1e-9 once (brute_force_12bus)
     (
@@ -114,14 +118,18 @@ LONG: tuple[tuple[str, float, str], ...] = (
 # mgflow.periodic.compiled): -O0 compiles in about a third of -O1's CPU time and evaluates
 # about 3.5x slower, the values the same to the bit (tests/test_compile_opt.py). A test's run is
 # a few Newton steps and a Floquet block, where the compile dominates; pss_9dg's tests run its
-# map for hundreds of periods and many Phi columns (the perturbation's 300 periods, AD's and
+# map for hundreds of periods and many Phi columns (the perturbation's 150 periods, AD's and
 # ND's Phi, brute force), where -O1's evaluation pays. Every test of one map takes one level, so
 # that the map compiles once.
 SHORT_RUNS_OPT = "-O0"
-# pss_3dg's tests form Phi by five methods and central differences, at -O1 too; so do the
-# 12-bus's, brute force's hundreds of periods (test_pss_methods' averaged_12bus: its two tests
-# took 25 s each at -O1 and 67 s at -O0 from an empty cache on 2 workers), with test_pss's
-# orbit of the same map, which would otherwise compile it a second time at -O0.
+# The 12-bus's tests run brute force's hundreds of periods, at -O1 too (test_pss_methods'
+# averaged_12bus: its two tests took 25 s each at -O1 and 67 s at -O0 from an empty cache on 2
+# workers), with test_pss's orbit of the same map, which would otherwise compile it a second
+# time at -O0. pss_3dg's, which form Phi by five methods and central differences, are at -O0:
+# its five functions (the period, the block tangent and the three carrier functions) compile
+# in 10 CPU-s against 37 at -O1 (the DEE carrier's alone 3.3 against 15.6), and its tests'
+# evaluation takes 20 CPU-s more (62 CPU-s in all against 71, test_pss's command-line runs
+# included, which compiled it again at -O0).
 # A map built for a solve or two whose -O0 compile is large beside its evaluation is evaluated
 # by CasADi's VM instead ("vm": no compiler, 2-3.5x -O0's evaluation time, the values the same
 # to the bit, tests/test_compile_vm.py). droop_3dg's and droop_2dg's tests build maps anew at
@@ -133,7 +141,7 @@ SHORT_RUNS_OPT = "-O0"
 # averaged map (22320 steps) and the carriers' sweep to m_f 400 compile in 2-7 CPU-s at -O0
 # and evaluate 2.2x slower in the VM; their -O1 compile is 5x -O0's, more than it saves.
 OPT_BY_MAP = {
-    **dict.fromkeys(("pss_9dg", "pss_3dg", "hierarchical_12bus"), "-O1"),
+    **dict.fromkeys(("pss_9dg", "hierarchical_12bus"), "-O1"),
     **dict.fromkeys(("droop_3dg", "droop_2dg"), "vm"),
 }
 _MAP_OF: dict[str, str] = {}  # node id -> the map of its dealing group, filled at collection
@@ -253,13 +261,24 @@ def droop_3dg_orbit():
 def pss_9dg_orbit():
     """pss_9dg (the thesis's chapter-4 system) from its power flow to 1e-10, its 10 largest
     multipliers, on its default map (``prepared``): one solve a run for test_pss's,
-    test_scan's and test_floquet_stop's tests (9 CPU-s at -O1; each solved it, 4.8 CPU-s
-    with one multiplier, 9 with ten). Dealt to one worker by LONG's map label."""
+    test_scan's, test_floquet_stop's and test_pss_methods' tests (9 CPU-s at -O1; each solved
+    it, 4.8 CPU-s with one multiplier, 9 with ten; test_pss_methods' own to 1e-11 is 8.8e-11
+    from it). Dealt to one worker by LONG's map label."""
     import mgflow
     from mgflow.periodic.run import pss
 
     case = mgflow.load_case(CASES / "pss_9dg.yaml")
     return case, pss(prepared(case))
+
+
+@pytest.fixture(scope="session")
+def pss_9dg_phi(pss_9dg_orbit):
+    """Phi formed whole at pss_9dg's orbit: the block tangent's images of the reduction's
+    basis, on every state (209 products, 4.2 CPU-s at -O1), once a run for the tests that
+    read it (test_floquet_stop's dense multipliers, test_pss's perturbation)."""
+    case, result = pss_9dg_orbit
+    problem = prepared(case).problem
+    return problem.block_tangent(result.x0, problem.reduction.basis.toarray())
 
 
 @pytest.fixture(scope="session")

@@ -5,6 +5,8 @@ size, pss_9dg's last ones were dropped and the iteration ended at 1.16e-10 again
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 from conftest import prepared
 from hypothesis import given, settings
@@ -35,14 +37,25 @@ def test_a_correction_is_new_by_its_share_of_its_length_at_any_size(seed: int, e
     assert np.allclose(basis.T @ scaled, 0.0, atol=1e-12)
 
 
-def test_pss_9dg_multipliers_are_phis_formed_whole_and_the_residual_is_at_tol(pss_9dg_orbit) -> None:
+def test_pss_9dg_multipliers_are_phis_formed_whole_and_the_residual_is_at_tol(pss_9dg_orbit, pss_9dg_phi) -> None:
     """The 10 largest multipliers by the block iteration against LAPACK's eigenvalues of Phi
-    formed whole (210 products), to 1e-8; the residual it reports is at its tol 1e-10. The
-    orbit is conftest's pss_9dg_orbit: pss(prepared(case)), the run's one solve of it."""
+    formed whole (209 products), to 1e-8; the residual it reports is at its tol 1e-10. The
+    orbit is conftest's pss_9dg_orbit: pss(prepared(case)), the run's one solve of it; the
+    Phi the dense path forms is the run's too (pss_9dg_phi: the block tangent on the basis at
+    the orbit, which the dense path asks for and is handed)."""
     case, result = pss_9dg_orbit
-    prep = prepared(case)
+    problem = prepared(case).problem
     assert result.floquet_residual <= 1e-10
-    kept = len(prep.problem.reduction.kept)
-    whole, products, _ = shooting.floquet(prep.problem, result.x0, 10, dense_max=kept)
+    kept = len(problem.reduction.kept)
+    asked: list[bool] = []
+
+    def formed(x0: np.ndarray, directions: np.ndarray) -> np.ndarray:
+        asked.append(np.array_equal(x0, result.x0) and np.array_equal(directions, problem.reduction.basis.toarray()))
+        return np.asarray(pss_9dg_phi)
+
+    whole, products, _ = shooting.floquet(
+        dataclasses.replace(problem, block_tangent=formed), result.x0, 10, dense_max=kept
+    )
+    assert asked == [True]  # Phi on the basis, at the orbit, once
     assert products == kept
     assert np.max(np.abs(np.asarray(result.multipliers) - whole)) < 1e-8

@@ -461,25 +461,28 @@ def test_a_stable_orbit_repeats_for_100_periods_of_the_plain_map(switched_droop_
     assert worst < 10 * 1e-10
 
 
-def test_a_5_percent_perturbation_decays_as_the_floquet_multipliers_say(pss_9dg_orbit) -> None:
-    """pss_9dg: each reduced state moved by 5 % of itself, then the plain map for 300
-    periods: from period 150 on the deviation is that of Phi^k (Phi's eigenvectors and
-    multipliers), and its decay rate is that of the dominant multipliers."""
+def test_a_5_percent_perturbation_decays_as_the_floquet_multipliers_say(pss_9dg_orbit, pss_9dg_phi) -> None:
+    """pss_9dg: each reduced state moved by 5 % of itself, then the plain map for 150
+    periods: from period 75 on the deviation is that of Phi^k (Phi's eigenvectors and
+    multipliers; conftest's pss_9dg_phi, Phi formed whole at the orbit), and its decay rate
+    is that of the dominant multipliers. Measured: Phi^75 gives period 150's deviation from
+    period 75's to 7.4e-5 (8.9e-5 for 150 to 300; 1.4e-4 from period 50), the rate 0.97561
+    a period, period 150's deviation 8e-4 of the first."""
     case, result = pss_9dg_orbit
     problem = prepared(case).problem
     red = problem.reduction
     signs = np.random.default_rng(1).choice([-1.0, 1.0], len(red.kept))
     x = result.x0 + red.basis @ (0.05 * np.abs(result.x0[red.kept]) * signs)
     deviations = []
-    for _ in range(300):
+    for _ in range(150):
         x = problem.period(x)
         x[problem.angle_states] -= 2 * np.pi
         deviations.append((x - result.x0)[red.kept])
-    mu, vectors = np.linalg.eig(problem.block_tangent(result.x0, red.basis.toarray())[red.kept])
-    start, end = deviations[149], deviations[299]
-    predicted = (vectors @ (mu**150 * np.linalg.solve(vectors, start))).real
+    mu, vectors = np.linalg.eig(np.asarray(pss_9dg_phi)[red.kept])
+    start, end = deviations[74], deviations[149]
+    predicted = (vectors @ (mu**75 * np.linalg.solve(vectors, start))).real
     assert np.linalg.norm(predicted - end) < 1e-3 * np.linalg.norm(end)
-    rate = (np.linalg.norm(end) / np.linalg.norm(start)) ** (1 / 150)
+    rate = (np.linalg.norm(end) / np.linalg.norm(start)) ** (1 / 75)
     leading = np.sort(np.abs(mu))[::-1]
     assert leading[2] - 1e-3 < rate < leading[0] + 1e-4
     assert np.linalg.norm(end) < 0.02 * np.linalg.norm(deviations[0])

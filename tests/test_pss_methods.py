@@ -15,8 +15,10 @@ from click.testing import CliRunner
 from conftest import CASES, local_cluster, prepared
 
 import mgflow
+from mgflow import defaults
 from mgflow.cli import main
 from mgflow.errors import CaseError, ConvergenceError
+from mgflow.periodic import compare
 from mgflow.periodic.methods import METHODS, ad, at, dee, end, nd
 from mgflow.periodic.methods.bf import cycles_to
 from mgflow.periodic.run import machinery, pss
@@ -67,17 +69,13 @@ def test_the_exact_jacobians_converge_quadratically_with_all_multipliers(pss_3dg
         assert np.min(np.abs(result.multipliers - mu)) < 1e-6
 
 
-@pytest.fixture(scope="module")
-def pss_9dg():
-    case = mgflow.load_case(CASES / "pss_9dg.yaml")
-    return case, pss(prepared(case), tol=1e-11, floquet_count=1)
-
-
 @pytest.mark.parametrize("method", ["ad", "nd", "bf"])
-def test_the_methods_reach_the_newton_krylov_orbit_on_pss_9dg(pss_9dg, method):
+def test_the_methods_reach_the_newton_krylov_orbit_on_pss_9dg(pss_9dg_orbit, method):
     """The thesis's chapter-4 system from its power flow to 1e-8 (AT's Phi is AD's to 1e-11 and
-    FD's blocks AT's, above; their pss_9dg runs are in benchmarks/pss_methods.py)."""
-    case, reference = pss_9dg
+    FD's blocks AT's, above; their pss_9dg runs are in benchmarks/pss_methods.py). The
+    reference is conftest's pss_9dg_orbit, the run's one Newton-Krylov solve of it (to 1e-10:
+    4.1e-11, which one more step to 5.7e-14 moves by 8.8e-11 and its max |mu| by 1e-11)."""
+    case, reference = pss_9dg_orbit
     result = pss(prepared(case), method=method, tol=1e-8)
     # a mismatch of 1e-8 is within 1e-8 / (1 - max |mu|) of the orbit (brute force's is only that)
     bound = 1e-8 if method != "bf" else 2e-8 / (1.0 - reference.max_abs_multiplier)
@@ -229,7 +227,30 @@ def test_chunks_cover_the_calls_in_order_and_balance():
         assert max(map(len, chunks)) - min(map(len, chunks)) <= 1
 
 
-def test_compare_methods_writes_the_tables_and_a_failure_is_a_row(tmp_path):
+def _served_from(runs, case, monkeypatch):
+    """compare_methods' solves of ``case`` by the methods in ``runs`` answered with those runs
+    (pss on the same case with the default start, tolerance and iterations, in this process),
+    the other methods solved; returns the methods served, in order."""
+    solved, served = compare.pss, []
+    defaults_asked = ("pf", defaults.PSS_TOL_PU, defaults.PSS_MAX_ITER, None, None)
+
+    def pss_once(prep, init, tol, max_iter, method, **options):
+        asked = (init, tol, max_iter, options["workers"], options["scheduler"])
+        if method in runs and asked == defaults_asked and prep.case.to_dict() == case.to_dict():
+            served.append(method)
+            return runs[method]
+        return solved(prep, init, tol, max_iter, method=method, **options)
+
+    monkeypatch.setattr(compare, "pss", pss_once)
+    return served
+
+
+def test_compare_methods_writes_the_tables_and_a_failure_is_a_row(tmp_path, pss_3dg, runs_3dg, monkeypatch):
+    """The command's comparison of pss_3dg, its runs of at, nd, ad, dee and fd those of this
+    module (runs_3dg: pss with the start, tolerance and iterations the command gives them, on
+    the same case), handed to it rather than solved a second time; newton-krylov, end's
+    refusal and brute force's 40 cycles are run."""
+    served = _served_from(runs_3dg, pss_3dg[0], monkeypatch)
     out = tmp_path / "out"
     result = CliRunner().invoke(
         main,
@@ -247,8 +268,11 @@ def test_compare_methods_writes_the_tables_and_a_failure_is_a_row(tmp_path):
     )
     assert result.exit_code == 1, result.output  # end refuses, brute force runs away from an unstable orbit
     assert "regular sampling" in result.output and "no steady decrease" in result.output
+    assert sorted(served) == sorted(runs_3dg)
     data = json.loads((out / "methods.json").read_text())
     assert set(data["methods"]) == set(METHODS)
+    for name, run in runs_3dg.items():
+        assert data["methods"][name]["max_abs_mu"] == run.max_abs_multiplier
     for name in ("newton-krylov", *PHI_METHODS, "fd"):
         assert data["methods"][name]["converged"]
     mu = [data["methods"][name]["max_abs_mu"] for name in ("newton-krylov", "at", "nd", "ad")]
@@ -263,11 +287,12 @@ def test_an_unknown_method_is_bad_input():
     assert result.exit_code == 2 and "newton-krylov, at, nd" in result.output
 
 
-def test_a_comparison_is_handed_over_after_each_method(pss_3dg):
-    from mgflow.periodic.compare import compare_methods
-
+def test_a_comparison_is_handed_over_after_each_method(pss_3dg, runs_3dg, monkeypatch):
+    """nd's run is this module's (runs_3dg, ``_served_from``), newton-krylov's solved."""
+    served = _served_from(runs_3dg, pss_3dg[0], monkeypatch)
     seen = []
-    final = compare_methods(pss_3dg[0], tol=1e-10, methods=("newton-krylov", "nd"), on_run=seen.append)
+    final = compare.compare_methods(pss_3dg[0], tol=1e-10, methods=("newton-krylov", "nd"), on_run=seen.append)
+    assert served == ["nd"]
     assert [c.pending for c in seen] == [("nd",), ()]
     assert seen[0].status == "running" and seen[0].to_dict()["pending"] == ["nd"]
     assert final.status == "completed" and final.gap_to_newton_krylov(final.runs[1]) < 1e-8
