@@ -5,6 +5,13 @@ import sys
 from pathlib import Path
 from typing import Any
 
+# Each process's BLAS on one thread: two xdist workers on two cores, each spinning two OpenBLAS
+# threads, oversubscribe them (pss_9dg's tests: 69.7 -> 56.1 CPU-s and 164 -> 124 s with one).
+# Set before numpy is first imported (no plugin imports it before this file), inherited by the
+# tests' subprocesses, so that a fresh process computes the bits a worker does; a value the
+# environment gives is kept.
+os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+
 import pytest
 from hypothesis import settings
 
