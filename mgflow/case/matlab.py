@@ -10,8 +10,10 @@ is refused with its line number: a statement that is not understood is never ski
 
 from __future__ import annotations
 
+import io
 import math
 import re
+import warnings
 from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
@@ -176,6 +178,7 @@ def _is_transpose(out: list[_Token], line: int, space: bool) -> bool:
 
 _OPENING = re.compile(r"\s*([A-Za-z_]\w*)(?:\.([A-Za-z_]\w*))?\s*=\s*\[([^\]\['{}]*)$")
 _CLOSING = re.compile(r"([^\]\['{}]*)\]\s*;?\s*$")
+_BRACKET = re.compile(r"[\]\['{}]")
 
 
 def _numeric_matrix(lines: list[tuple[int, str]], first: int) -> tuple[list[_Token], int] | None:
@@ -199,15 +202,46 @@ def _numeric_matrix(lines: list[tuple[int, str]], first: int) -> tuple[list[_Tok
         line, code = lines[last]
         closing = _CLOSING.match(code)
         if closing is None:
-            if re.search(r"[\]\['{}]", code):
+            if _BRACKET.search(code):
                 return None
             pieces.append((line, code))
     pieces.append((line, closing.group(1)))
+    if not all(_NUMBERS_ONLY.fullmatch(piece) for _, piece in pieces):
+        return None
+    value = _matrix_at_once(pieces)
+    if value is None:
+        value = _matrix_cell_by_cell(pieces, opening.group(2) or opening.group(1))
+    if value is None:
+        return None
+    return _assigned(opening, lines[first][0], line, _Token("matrix", "[...]", lines[first][0], True, value)), last + 1
+
+
+def _matrix_at_once(pieces: list[tuple[int, str]]) -> Matrix | None:
+    """The numbers of a matrix body (rows split by ';' or a line end, cells by ',' or
+    spaces) in numpy's one C pass, or None where it cannot take them (a ragged row, a cell
+    that is not one number, no rows): ``_matrix_cell_by_cell`` then reads them and says
+    what is wrong where. Each cell is parsed as ``float()`` parses it (both call
+    ``PyOS_string_to_double`` on the cell's text), so the result is the same to the bit; a
+    70k-bus case's 3.4M cells take 0.3 s here against 1.5 s cell by cell."""
+    body = "\n".join(piece for _, piece in pieces).replace(";", "\n").replace(",", " ")
+    if not body.strip():
+        return None
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("error")  # numpy warns of an empty input: the exact path decides
+            value: Matrix = np.loadtxt(io.StringIO(body), dtype=float, ndmin=2, comments=None)
+    except (ValueError, UserWarning):
+        return None
+    return value
+
+
+def _matrix_cell_by_cell(pieces: list[tuple[int, str]], table: str) -> Matrix | None:
+    """The numbers of a matrix body, each cell by ``float()``; None if a cell is not a
+    number (the tokenizer then reads the body as expressions), a ragged row refused with its
+    line."""
     rows: list[list[float]] = []
     row_lines: list[int] = []
     for piece_line, piece in pieces:
-        if not _NUMBERS_ONLY.fullmatch(piece):
-            return None
         for fragment in piece.split(";"):
             cells = fragment.replace(",", " ").split()
             if cells:
@@ -220,13 +254,9 @@ def _numeric_matrix(lines: list[tuple[int, str]], first: int) -> tuple[list[_Tok
     if len(widths) > 1:
         bad = next(k for k, row in enumerate(rows) if len(row) != len(rows[0]))
         raise _RaggedRowError(
-            f"row {bad + 1} has {len(rows[bad])} columns, the first row {len(rows[0])}",
-            row_lines[bad],
-            bad + 1,
-            opening.group(2) or opening.group(1),
+            f"row {bad + 1} has {len(rows[bad])} columns, the first row {len(rows[0])}", row_lines[bad], bad + 1, table
         )
-    value = np.array(rows, dtype=float) if rows else np.zeros((0, 0))
-    return _assigned(opening, lines[first][0], line, _Token("matrix", "[...]", lines[first][0], True, value)), last + 1
+    return np.array(rows, dtype=float) if rows else np.zeros((0, 0))
 
 
 def _assigned(opening: re.Match[str], start: int, end: int, value: _Token) -> list[_Token]:

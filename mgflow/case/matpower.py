@@ -92,9 +92,14 @@ def _table(mpc: dict[str, Any], name: str, source: str) -> FloatMatrix:
 
 
 def _bus_numbers(column: FloatMatrix, source: str, table: str, key: str) -> list[int]:
-    """Bus numbers as MATPOWER needs them: positive whole numbers."""
+    """Bus numbers as MATPOWER needs them: positive whole numbers (checked as one array;
+    row by row only to name the first that is not)."""
+    with np.errstate(invalid="ignore"):
+        whole = np.isfinite(column) & (column == np.round(column)) & (column >= 1)
+    if whole.all():
+        return [int(value) for value in column.tolist()]
     numbers: list[int] = []
-    for row, value in enumerate(column, start=1):
+    for row, value in enumerate(column.tolist(), start=1):
         if not math.isfinite(value) or value != round(value) or value < 1:
             raise CaseError(
                 f"a bus number must be a positive whole number, got {value:g}", source, table, str(row), key
@@ -192,8 +197,12 @@ _BUS_COLUMNS = (
 
 
 def _check_bus_rows(bus: FloatMatrix, source: str) -> None:
-    """Every number a bus row is read for finite, and its type one of MATPOWER's four."""
-    for row, values in enumerate(bus, start=1):
+    """Every number a bus row is read for finite, and its type one of MATPOWER's four
+    (checked as one array; row by row only to name the first row that is not)."""
+    read = [column for column, _ in _BUS_COLUMNS]
+    if np.isfinite(bus[:, read]).all() and np.isin(bus[:, BUS_TYPE], (PQ, PV, REF, NONE)).all():
+        return
+    for row, values in enumerate(bus.tolist(), start=1):
         for column, key in _BUS_COLUMNS:
             if not math.isfinite(values[column]):
                 raise CaseError(f"expected a finite number, got {values[column]:g}", source, "bus", str(row), key)
@@ -269,7 +278,7 @@ def _buses(
 ) -> tuple[list[dict[str, Any]], list[dict[str, Any]]]:
     buses: list[dict[str, Any]] = []
     loads: list[dict[str, Any]] = []
-    for row, number in zip(bus, numbers, strict=True):
+    for row, number in zip(bus.tolist(), numbers, strict=True):  # Python floats: a numpy row's items cost more
         if number in left_out:
             continue
         bid = str(number)
@@ -294,6 +303,25 @@ def _buses(
     return buses, loads
 
 
+# the columns of mpc.gen and mpc.branch that must be finite where a row is read
+Read = tuple[tuple[int, str], ...]
+_GEN_READ: Read = ((PG, "PG"), (QG, "QG"), (VG, "VG"))
+_BRANCH_READ: Read = ((BR_R, "BR_R"), (BR_X, "BR_X"), (BR_B, "BR_B"), (TAP, "TAP"), (SHIFT, "SHIFT"))
+
+
+def _finite_rows(matrix: FloatMatrix, read: Read) -> list[bool]:
+    """Whether each row's read columns are all finite, in one array operation."""
+    finite = np.all(np.isfinite(matrix[:, [column for column, _ in read]]), axis=1)
+    return [bool(x) for x in np.asarray(finite).tolist()]
+
+
+def _refuse_not_finite(row: list[float], read: Read, source: str, table: str, number: int) -> None:
+    """The first of the row's read columns that is not finite, refused by name."""
+    for column, key in read:
+        if not math.isfinite(row[column]):
+            raise CaseError(f"expected a finite number, got {row[column]:g}", source, table, str(number), key)
+
+
 def _sources(
     gen: FloatMatrix,
     gen_bus: list[int],
@@ -310,13 +338,13 @@ def _sources(
     if off:
         notes.append(f"{off} out-of-service generators left out")
     sources: list[dict[str, Any]] = []
-    for k, row in enumerate(gen):
+    finite = _finite_rows(gen, _GEN_READ)
+    for k, row in enumerate(gen.tolist()):
         at = gen_bus[k]
         if not on_gen[k] or at in left_out:
             continue
-        for column, key in ((PG, "PG"), (QG, "QG"), (VG, "VG")):
-            if not math.isfinite(row[column]):
-                raise CaseError(f"expected a finite number, got {row[column]:g}", source, "gen", str(k + 1), key)
+        if not finite[k]:
+            _refuse_not_finite(row, _GEN_READ, source, "gen", k + 1)
         # A generator's source kind is its bus type's; the kind says which of its columns it takes.
         kind = kinds.SOURCE_KINDS[_SOURCE_KIND_OF_BUS_TYPE.get(bus_type[at], "pq")]
         src: dict[str, Any] = {"id": f"G{k + 1}", "bus": str(at), "kind": kind.name}
@@ -349,13 +377,13 @@ def _branches(
 ) -> list[dict[str, Any]]:
     lines: list[dict[str, Any]] = []
     off = 0
-    for k, row in enumerate(branch):
+    finite = _finite_rows(branch, _BRANCH_READ)
+    for k, row in enumerate(branch.tolist()):
         if not branch_on[k] or f_bus[k] in left_out or t_bus[k] in left_out:
             off += int(not branch_on[k])
             continue
-        for column, key in ((BR_R, "BR_R"), (BR_X, "BR_X"), (BR_B, "BR_B"), (TAP, "TAP"), (SHIFT, "SHIFT")):
-            if not math.isfinite(row[column]):
-                raise CaseError(f"expected a finite number, got {row[column]:g}", source, "branch", str(k + 1), key)
+        if not finite[k]:
+            _refuse_not_finite(row, _BRANCH_READ, source, "branch", k + 1)
         line: dict[str, Any] = {
             "id": f"BR{k + 1}",
             "from": str(f_bus[k]),

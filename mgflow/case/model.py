@@ -38,6 +38,8 @@ def _seal(checked: dict[str, Any]) -> Row:
     """``freeze(checked)`` without copying its dicts: ``coerce_case``'s result is built of
     dicts of its own that nothing else holds, so each is wrapped where it is (a 70k-bus
     case's 200k rows are not copied a second time)."""
+    if _ATOMS.issuperset(map(type, checked.values())):  # a row of numbers and text: most of them
+        return MappingProxyType(checked)
     for name, value in checked.items():
         if type(value) is dict:
             checked[name] = _seal(value)
@@ -49,20 +51,21 @@ def _seal(checked: dict[str, Any]) -> Row:
 
 
 def thaw(value: Any) -> Any:
-    """Plain dicts and lists again, for writing or editing a copy."""
-    if isinstance(value, Mapping):
-        return {k: thaw(v) for k, v in value.items()}
+    """Plain dicts and lists again, for writing or editing a copy (atoms by the exact type
+    test, as in ``freeze``: splitting a 70k-bus case into its islands thaws it whole)."""
+    if type(value) is MappingProxyType or isinstance(value, Mapping):
+        return {k: v if type(v) in _ATOMS else thaw(v) for k, v in value.items()}
     if isinstance(value, tuple):
-        return [thaw(v) for v in value]
+        return [v if type(v) in _ATOMS else thaw(v) for v in value]
     return value
 
 
 def _prune(value: Any) -> Any:
     """Drop absent (None) keys so that a written case reads back the same."""
-    if isinstance(value, Mapping):
-        return {k: _prune(v) for k, v in value.items() if v is not None}
+    if type(value) is dict or isinstance(value, Mapping):
+        return {k: v if type(v) in _ATOMS else _prune(v) for k, v in value.items() if v is not None}
     if isinstance(value, (list, tuple)):
-        return [_prune(v) for v in value]
+        return [v if type(v) in _ATOMS else _prune(v) for v in value]
     return value
 
 
