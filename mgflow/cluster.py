@@ -14,6 +14,7 @@ from mgflow.errors import CaseError, EnvironmentFaultError
 _ADDRESS = re.compile(r"(tcp|tls|ucx)://[^\s/:]+:\d{1,5}")
 CONNECT_S = 15.0  # the longest wait for a scheduler's answer
 WORKERS_S = 15.0  # the longest wait for a scheduler's first worker (a cluster may be starting)
+HANDSHAKE_GRACE_S = 5.0  # past CONNECT_S, how long Dask's own timeout error is waited for
 
 
 def check_scheduler_address(address: str) -> None:
@@ -43,10 +44,11 @@ def connect(client_class: Any, scheduler: str) -> Any:
 
     thread = threading.Thread(target=attempt, daemon=True)
     thread.start()
-    thread.join(CONNECT_S + 5.0)
+    bound_s = CONNECT_S + HANDSHAKE_GRACE_S
+    thread.join(bound_s)
     if "client" in outcome:
         return _with_workers(outcome["client"], scheduler)
-    reason = str(outcome["error"]) if "error" in outcome else f"no Dask handshake within {CONNECT_S + 5.0:g} s"
+    reason = str(outcome["error"]) if "error" in outcome else f"no Dask handshake within {bound_s:g} s"
     raise EnvironmentFaultError(f"cannot reach the Dask scheduler at {scheduler}: {reason}")
 
 

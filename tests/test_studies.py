@@ -267,7 +267,8 @@ def test_a_port_that_is_not_dask_fails_within_the_bound(tmp_path, monkeypatch):
     pytest.importorskip("dask.distributed")
     from mgflow import cluster
 
-    monkeypatch.setattr(cluster, "CONNECT_S", 2.0)
+    monkeypatch.setattr(cluster, "CONNECT_S", 0.5)  # the library's own bounds, set small: no answer ends the wait
+    monkeypatch.setattr(cluster, "HANDSHAKE_GRACE_S", 0.5)
 
     class Quiet(http.server.SimpleHTTPRequestHandler):
         def log_message(self, *args):
@@ -296,6 +297,7 @@ def test_a_handshake_that_never_answers_ends_at_the_bound(monkeypatch):
     from mgflow.errors import EnvironmentFaultError
 
     monkeypatch.setattr(cluster, "CONNECT_S", 0.0)
+    monkeypatch.setattr(cluster, "HANDSHAKE_GRACE_S", 0.25)  # the bound is CONNECT_S + this
     never = threading.Event()
     calls: list[str] = []
 
@@ -304,7 +306,7 @@ def test_a_handshake_that_never_answers_ends_at_the_bound(monkeypatch):
         never.wait()
 
     try:
-        with pytest.raises(EnvironmentFaultError, match=r"at tcp://h:1: no Dask handshake within 5 s"):
+        with pytest.raises(EnvironmentFaultError, match=r"at tcp://h:1: no Dask handshake within 0.25 s"):
             cluster.connect(silent, "tcp://h:1")
         assert calls == ["0s"]  # asked once, with Dask's own timeout (which does not bound a handshake)
     finally:
