@@ -7,6 +7,7 @@ import difflib
 import math
 import re
 from collections.abc import Mapping
+from operator import itemgetter
 from pathlib import Path
 from typing import Any
 
@@ -287,11 +288,19 @@ def _rows_as_written(rows: list[Any] | tuple[Any, ...], table: Key) -> list[dict
         if key.required and key.name not in written:
             return None
     for name in written:
-        values = [raw[name] for raw in rows if name in raw]
+        values = _column(rows, name)
         if not _as_written(values, allowed[name], len(rows)):
             return None
     defaults = {key.name: None if key.kind in (GROUP, ROWS) else key.default for key in table.keys}
     return [{**defaults, **raw} for raw in rows]
+
+
+def _column(rows: list[Any] | tuple[Any, ...], name: str) -> list[Any]:
+    """The values of ``name`` in the rows that have it (a C loop where every row has it)."""
+    try:
+        return list(map(itemgetter(name), rows))
+    except KeyError:
+        return [raw[name] for raw in rows if name in raw]
 
 
 def _as_written(values: list[Any], key: Key, count: int) -> bool:
