@@ -90,9 +90,14 @@ def test_mutated_cases_never_give_a_traceback(tmp_path, data):
     _assert_clean_exit(tmp_path, data, ["solve", "--json"], (0, 1, 2))
 
 
+# libyaml's emitter where PyYAML has it: safe_dump's representer, so the same text (byte for
+# byte on 1500 mutated cases), at a fraction of the pure emitter's time (a fifth of the test's)
+_DUMPER = getattr(yaml, "CSafeDumper", yaml.SafeDumper)
+
+
 def _assert_clean_exit(tmp_path, data, command, codes):
     path = tmp_path / "case.yaml"
-    path.write_text(yaml.safe_dump(data, sort_keys=False))
+    path.write_text(yaml.dump(data, Dumper=_DUMPER, sort_keys=False))
     result = CliRunner().invoke(main, [command[0], str(path), *command[1:]])
     assert result.exception is None or isinstance(result.exception, SystemExit), result.output
     assert result.exit_code in codes
