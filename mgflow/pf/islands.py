@@ -12,7 +12,7 @@ from typing import Any
 
 import numpy as np
 
-from mgflow.case.model import Case, thaw
+from mgflow.case.model import Case
 from mgflow.errors import CaseError
 from mgflow.kinds import UNIT_KINDS
 from mgflow.pf.result import CONVERGED, ROUNDING_FLOOR, TABLES, PowerFlowResult
@@ -24,7 +24,7 @@ def split_islands(case: Case) -> list[Case]:
     parts = case.islands
     if len(parts) < 2:
         return [case]
-    data = thaw(case.data)
+    data = case.data  # read only: ``edited`` copies each island's rows (a thawed copy first: 0.3 s on 82k buses)
     secondary = data.get("secondary")
     cases = []
     for number, part in enumerate(parts, start=1):
