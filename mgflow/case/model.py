@@ -112,10 +112,14 @@ class Case:
     def from_dict(cls, data: Mapping[str, Any], source: str = "<memory>") -> Case:
         from mgflow.case.reader import coerce_case
         from mgflow.case.validate import validate
+        from mgflow.unbalanced.allocation import collector_paused
 
-        checked = coerce_case(data, source)
-        validate(checked, source)
-        return cls(_seal(checked), source)
+        # a case's rows hold no reference cycles: the collector's passes over them while they
+        # are made were a quarter of a 70k-bus case's read
+        with collector_paused():
+            checked = coerce_case(data, source)
+            validate(checked, source)
+            return cls(_seal(checked), source)
 
     @cached_property
     def islands(self) -> list[list[str]]:

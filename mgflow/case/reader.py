@@ -21,6 +21,7 @@ from mgflow.case.schema import GROUP, NUMBER, PAIR, ROWS, STRING, STRING_LIST, K
 from mgflow.case.text import read_text
 from mgflow.case.yamlfile import load_yaml
 from mgflow.errors import CaseError, UnbalancedCaseError
+from mgflow.unbalanced.allocation import collector_paused
 
 
 def load_case(path: str | Path) -> Case:
@@ -29,7 +30,8 @@ def load_case(path: str | Path) -> Case:
     if path.suffix.lower() == ".m":
         from mgflow.case.matpower import read_matpower
 
-        return read_matpower(path)
+        with collector_paused():  # as Case.from_dict: the matrices and rows made hold no cycles
+            return read_matpower(path)
     source = str(path)
     data = load_yaml(path, "the case file", source)
     if not isinstance(data, Mapping):
