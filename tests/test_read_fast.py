@@ -18,7 +18,7 @@ from hypothesis import event, given, settings
 from hypothesis import strategies as st
 
 import mgflow
-from mgflow.case import matlab, yamlfile
+from mgflow.case import matlab, validate, yamlfile
 from mgflow.errors import CaseError
 
 CASE14 = (ROOT / "cases" / "case14.m").read_text()
@@ -178,3 +178,36 @@ def test_libyaml_reads_a_mutated_case_as_the_pure_reader_does(text: str, edits: 
 def test_a_key_given_twice_is_refused_with_both_lines() -> None:
     with pytest.raises(CaseError, match=r"key 'p_kw' given twice \(line 4, first at line 2\)"):
         yamlfile.parse_yaml("loads:\n  - p_kw: 1\n    id: L1\n    p_kw: 2\n", "case.yaml")
+
+
+# --- islands: scipy's connected components against a union-find written here -------------
+
+
+def _islands_by_union_find(buses: list[str], lines: list[tuple[str, str]]) -> list[list[str]]:
+    """The parts as a union-find gives them: each part in bus order, in the order of its first bus."""
+    parent = {bus: bus for bus in buses}
+
+    def root(bus: str) -> str:
+        while parent[bus] != bus:
+            bus = parent[bus]
+        return bus
+
+    for a, b in lines:
+        if a in parent and b in parent:
+            parent[root(a)] = root(b)
+    parts: dict[str, list[str]] = {}
+    for bus in parent:
+        parts.setdefault(root(bus), []).append(bus)
+    return list(parts.values())
+
+
+@settings(max_examples=200, deadline=None)
+@given(
+    st.lists(st.sampled_from([f"B{k}" for k in range(12)]), max_size=14),
+    st.lists(st.tuples(st.sampled_from([f"B{k}" for k in range(14)]), st.sampled_from([f"B{k}" for k in range(14)]))),
+)
+def test_the_islands_are_the_connected_parts_in_bus_order(buses: list[str], lines: list[tuple[str, str]]) -> None:
+    """Ids given twice, lines to buses that do not exist, lines from a bus to itself: the
+    parts as a union-find finds them, in the same order."""
+    data = {"buses": [{"id": b} for b in buses], "lines": [{"from": a, "to": b} for a, b in lines]}
+    assert validate.islands(data) == _islands_by_union_find(buses, lines)

@@ -62,7 +62,7 @@ def thaw(value: Any) -> Any:
 
 def _prune(value: Any) -> Any:
     """Drop absent (None) keys so that a written case reads back the same."""
-    if type(value) is dict or isinstance(value, Mapping):
+    if type(value) in (dict, MappingProxyType) or isinstance(value, Mapping):
         return {k: v if type(v) in _ATOMS else _prune(v) for k, v in value.items() if v is not None}
     if isinstance(value, (list, tuple)):
         return [v if type(v) in _ATOMS else _prune(v) for v in value]

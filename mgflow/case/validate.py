@@ -2,9 +2,10 @@
 
 from __future__ import annotations
 
-from collections import defaultdict
 from collections.abc import Callable, Iterator, Mapping
 from typing import Any
+
+import numpy as np
 
 from mgflow import kinds
 from mgflow.case.schema import ID_TABLES
@@ -232,21 +233,28 @@ def one_network(parts: list[list[str]], source: str, what: str) -> None:
 
 
 def islands(data: Data) -> list[list[str]]:
-    """Bus ids of each connected part of the network, in bus order."""
-    parent = {bus["id"]: bus["id"] for bus in rows(data, "buses")}
+    """Bus ids of each connected part of the network, in bus order (the parts in the order
+    of their first bus). Lines with an end that is not a bus join nothing here (``_references``
+    refuses them). Found by scipy's connected components: a union-find in Python was a
+    fifth of validating an 82k-bus case."""
+    from scipy.sparse import coo_matrix
+    from scipy.sparse.csgraph import connected_components
 
-    def find(node: str) -> str:
-        while parent[node] != node:
-            parent[node] = parent[parent[node]]
-            node = parent[node]
-        return node
-
-    for line in rows(data, "lines"):
-        if line["from"] in parent and line["to"] in parent:
-            parent[find(line["from"])] = find(line["to"])
-    groups: dict[str, list[str]] = defaultdict(list)
-    for bus in parent:
-        groups[find(bus)].append(bus)
+    order = list(dict.fromkeys(bus["id"] for bus in rows(data, "buses")))
+    if not order:
+        return []
+    index = {bus: k for k, bus in enumerate(order)}
+    ends = [
+        (index[line["from"]], index[line["to"]])
+        for line in rows(data, "lines")
+        if line["from"] in index and line["to"] in index
+    ]
+    joined = np.array(ends, dtype=np.int64).reshape(-1, 2)
+    graph = coo_matrix((np.ones(len(joined)), (joined[:, 0], joined[:, 1])), shape=(len(order), len(order)))
+    _, labels = connected_components(graph, directed=False)
+    groups: dict[int, list[str]] = {}
+    for bus, label in zip(order, labels.tolist(), strict=True):
+        groups.setdefault(label, []).append(bus)
     return list(groups.values())
 
 

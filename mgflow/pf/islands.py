@@ -123,7 +123,8 @@ def _concatenate(parts: Sequence[Mapping[str, Any]], order: Callable[[Sequence[A
 
 
 def _typed(values: np.ndarray) -> np.ndarray:
-    """Numeric columns back to floats (they were joined as objects); ids stay text."""
-    if all(isinstance(v, (int, float, np.number)) and not isinstance(v, bool) for v in values):
+    """Numeric columns back to floats (they were joined as objects); ids stay text. Tested
+    by the types present, not value by value (an 82k-bus result's columns)."""
+    if all(issubclass(t, (int, float, np.number)) and not issubclass(t, bool) for t in set(map(type, values))):
         return values.astype(float)
     return values
