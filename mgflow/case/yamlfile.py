@@ -22,9 +22,26 @@ class _DuplicateKeyError(yaml.YAMLError):
 
 class _Strict:
     """Only null resolved implicitly: no YAML 1.1 booleans, octal, sexagesimal or
-    underscore numbers, no timestamps; a key given twice refused with both lines."""
+    underscore numbers, no timestamps; a key given twice refused with both lines; a value
+    whose explicit tag cannot take it (``!!float x``, ``!!map [1]``) refused at its line."""
+
+    def construct_object(self, node: yaml.Node, deep: bool = False) -> Any:
+        try:
+            return super().construct_object(node, deep=deep)  # type: ignore[misc]
+        except (yaml.YAMLError, RecursionError):
+            raise
+        except Exception as exc:
+            # PyYAML's constructors for the standard tags raise what Python raises on a value
+            # the tag cannot read (ValueError, IndexError, KeyError, AttributeError, ...):
+            # said as the reader's own error, at the node
+            message = f"a value tagged {node.tag.rsplit(':', 1)[-1]} cannot be read as one ({exc})"
+            raise yaml.constructor.ConstructorError(None, None, message, node.start_mark) from None
 
     def construct_mapping(self, node: yaml.MappingNode, deep: bool = False) -> dict[Any, Any]:
+        if not isinstance(node, yaml.MappingNode):  # a !!map or !!set tag on another node
+            raise yaml.constructor.ConstructorError(
+                None, None, f"expected a mapping, found a {node.id}", node.start_mark
+            )
         seen: dict[Any, int] = {}
         for key_node, _ in node.value:
             key = self.construct_object(key_node, deep=deep)  # type: ignore[attr-defined]
