@@ -7,6 +7,7 @@ import difflib
 import math
 import re
 from collections.abc import Mapping
+from operator import itemgetter
 from pathlib import Path
 from typing import Any
 
@@ -20,6 +21,7 @@ from mgflow.case.schema import GROUP, NUMBER, PAIR, ROWS, STRING, STRING_LIST, K
 from mgflow.case.text import read_text
 from mgflow.case.yamlfile import load_yaml
 from mgflow.errors import CaseError, UnbalancedCaseError
+from mgflow.unbalanced.allocation import collector_paused
 
 
 def load_case(path: str | Path) -> Case:
@@ -28,7 +30,8 @@ def load_case(path: str | Path) -> Case:
     if path.suffix.lower() == ".m":
         from mgflow.case.matpower import read_matpower
 
-        return read_matpower(path)
+        with collector_paused():  # as Case.from_dict: the matrices and rows made hold no cycles
+            return read_matpower(path)
     source = str(path)
     data = load_yaml(path, "the case file", source)
     if not isinstance(data, Mapping):
@@ -299,11 +302,19 @@ def _rows_as_written(rows: list[Any] | tuple[Any, ...], table: Key) -> list[dict
         if key.required and key.name not in written:
             return None
     for name in written:
-        values = [raw[name] for raw in rows if name in raw]
+        values = _column(rows, name)
         if not _as_written(values, allowed[name], len(rows)):
             return None
     defaults = {key.name: None if key.kind in (GROUP, ROWS) else key.default for key in table.keys}
     return [{**defaults, **raw} for raw in rows]
+
+
+def _column(rows: list[Any] | tuple[Any, ...], name: str) -> list[Any]:
+    """The values of ``name`` in the rows that have it (a C loop where every row has it)."""
+    try:
+        return list(map(itemgetter(name), rows))
+    except KeyError:
+        return [raw[name] for raw in rows if name in raw]
 
 
 def _as_written(values: list[Any], key: Key, count: int) -> bool:
