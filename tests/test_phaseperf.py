@@ -155,7 +155,9 @@ def test_the_dense_step_and_superlus_reach_the_same_feeder_solution(
     ieee13: DssCircuit, monkeypatch: pytest.MonkeyPatch
 ) -> None:
     """The IEEE 13-node feeder (82 unknowns: dense) solved again with SuperLU: the same iterations
-    and the same voltages to the round-off the feeder's conditioning leaves."""
+    and the same voltages to the round-off the feeder's conditioning leaves (SuperLU's Newton
+    refactoring at every step, as the dense one does, not keeping factorizations)."""
+    monkeypatch.setattr(newton, "CHORD_RATE", 0.0)
     net = build_network(phase_circuit(ieee13))
     tol = max(1e-10, round_off_floor_pu(net.equations, net.v_start))
     dense = newton.solve(net.equations, net.v_start, tol, 30)

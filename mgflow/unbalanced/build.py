@@ -47,7 +47,7 @@ from mgflow.phase.shunts import (
 )
 from mgflow.phase.transforms import CMatrix
 from mgflow.unbalanced.circuit import Branch, Injection, PhaseCircuit, Taps
-from mgflow.unbalanced.network import Nodes, Stamp, admittance, equations
+from mgflow.unbalanced.network import Nodes, Stamp, equations
 from mgflow.unbalanced.newton import GROUND, JacobianPattern, LoadGroup, PhaseEquations, PhaseSolution, solve
 
 S_BASE_VA = 1.0e6  # the mismatch's power base (a scale for the tolerance only)
@@ -251,25 +251,47 @@ def build_network(circuit: PhaseCircuit, f_hz: float | None = None) -> PhaseNetw
     return PhaseNetwork(circuit, nodes, stamps, replace(eq, v_base_v=v_base), v_start, v_base, f, y_rated)
 
 
-def with_taps(network: PhaseNetwork, taps: Taps) -> PhaseNetwork:
+def _stamp_entries(stamp: Stamp, n_node: int) -> tuple[np.ndarray, np.ndarray]:
+    """Where a stamp's Yprim entries land in Y (row * n + column, earth's dropped), and which
+    entries of the raveled Yprim those are."""
+    nodes = np.asarray(stamp.nodes, dtype=np.int64)
+    rows, cols = np.repeat(nodes, nodes.size), np.tile(nodes, nodes.size)
+    kept = np.flatnonzero((rows != GROUND) & (cols != GROUND))
+    return rows[kept] * n_node + cols[kept], kept
+
+
+def _restamped(y: sp.csr_array, changes: Sequence[tuple[Stamp, Stamp]]) -> sp.csr_array:
+    """Y with each (old, new) stamp's difference added to the entries it has: Y's structure (its
+    explicit zeros included) stays, so the Jacobian's pattern and column order still fit."""
+    n = y.shape[0]
+    keys = np.repeat(np.arange(n, dtype=np.int64), np.diff(y.indptr)) * n + y.indices  # ascending: canonical CSR
+    data = y.data.copy()
+    for old, new in changes:
+        where, kept = _stamp_entries(new, n)
+        slot = np.searchsorted(keys, where)
+        assert np.array_equal(keys[np.minimum(slot, keys.size - 1)], where), "a restamped entry outside Y's structure"
+        np.add.at(data, slot, (new.yprim_s - old.yprim_s).ravel()[kept])
+    return sp.csr_array((data, y.indices, y.indptr), shape=y.shape)
+
+
+def with_taps(network: PhaseNetwork, taps: Taps, v_start: np.ndarray | None = None) -> PhaseNetwork:
     """The network with the named transformers at ``taps``: only their stamps are rebuilt, and
-    Y changes by their difference; nodes and bases stay, the no-load start is taken anew (from
-    it Newton needs fewer iterations than from the last taps' solution: IEEE 13's three control
-    iterations 2, 2, 2 against 2, 3, 3; the 8500-node feeder's six 16 against 20)."""
+    Y changes by their difference in place (its structure kept); nodes and bases stay. The start
+    is ``v_start`` (a control loop's last solution, where the Newton keeps factorizations) or the
+    no-load start taken anew (a dense Newton's best: from it IEEE 13's three control iterations
+    take 2, 2, 2 iterations against 2, 3, 3 from the last taps' solution)."""
     circuit = network.circuit.with_taps(taps)
     stamps = list(network.stamps)
-    old: list[Stamp] = []
-    new: list[Stamp] = []
+    changes: list[tuple[Stamp, Stamp]] = []
     for name in taps:
         k, _ = circuit.transformer(name)
         if circuit.branches[k] is network.circuit.branches[k]:
             continue
-        old.append(stamps[k])
+        old = stamps[k]
         stamps[k] = branch_stamp(circuit.branches[k], network.nodes, network.f_hz)
-        new.append(stamps[k])
-    n = len(network.nodes.names)
-    eq = replace(network.equations, y=network.equations.y + admittance(new, n) - admittance(old, n))
-    start = _no_load_start(eq, network.y_rated)
+        changes.append((old, stamps[k]))
+    eq = replace(network.equations, y=_restamped(network.equations.y, changes))
+    start = _no_load_start(eq, network.y_rated) if v_start is None else v_start
     return replace(network, circuit=circuit, stamps=tuple(stamps), equations=eq, v_start=start)
 
 

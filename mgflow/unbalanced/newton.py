@@ -17,7 +17,7 @@ in (Re V, Im V).
 from __future__ import annotations
 
 import time
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -66,50 +66,123 @@ class PhaseSolution:
     history_pu: tuple[float, ...]
     elapsed_s: float
     pattern: JacobianPattern | None = None  # the Jacobian's, for a next solve of the same structure
+    factorizations: int = 0  # of the Jacobian (fewer than the iterations where chord steps reuse one)
 
 
-def _drop(v: np.ndarray, group: LoadGroup) -> np.ndarray:
-    to = np.where(group.node_to == GROUND, 0.0, v[np.maximum(group.node_to, 0)])
-    result: np.ndarray = v[group.node_from] - to
-    return result
+@dataclass(frozen=True, eq=False)
+class _LoadTable:
+    """Every load group's units end to end (the groups in turn), so that one evaluation serves
+    them all: only each kind's law is called per group; the drops, currents, derivatives and
+    injections are one array operation each (on IEEE 123's three groups they were a third of
+    an evaluation's time, done per group)."""
+
+    groups: tuple[LoadGroup, ...]
+    bounds: tuple[int, ...]  # group k's units are bounds[k]:bounds[k + 1]
+    node_from: np.ndarray
+    node_to: np.ndarray  # GROUND (-1) picks the zero appended to V
+    v_base_v: np.ndarray
+    p_w: np.ndarray
+    q_var: np.ndarray
+    into: np.ndarray  # the node each unit's current enters (from) or leaves (to, where not GROUND),
+    taken: np.ndarray  # its unit and sign, per group from-ends then to-ends (np.add.at's order)
+    sign: np.ndarray
+
+    @property
+    def size(self) -> int:
+        return self.bounds[-1]
+
+
+def _load_table(loads: Sequence[LoadGroup]) -> _LoadTable:
+    groups = tuple(loads)
+    bounds = tuple(int(b) for b in np.cumsum([0, *(g.node_from.size for g in groups)]))
+    into, taken, sign = [np.zeros(0, dtype=np.int64)], [np.zeros(0, dtype=np.int64)], [np.zeros(0)]
+    for g, first in zip(groups, bounds, strict=False):
+        grounded = g.node_to == GROUND
+        to = np.flatnonzero(~grounded)
+        into += [g.node_from, g.node_to[to]]
+        taken += [first + np.arange(g.node_from.size), first + to]
+        sign += [np.ones(g.node_from.size), -np.ones(to.size)]
+
+    def joined(arrays: list[np.ndarray], dtype: type) -> np.ndarray:
+        return np.concatenate([np.zeros(0, dtype=dtype), *arrays]).astype(dtype)
+
+    return _LoadTable(
+        groups,
+        bounds,
+        joined([g.node_from for g in groups], np.int64),
+        joined([g.node_to for g in groups], np.int64),
+        joined([g.v_base_v for g in groups], float),
+        joined([g.p_w for g in groups], float),
+        joined([g.q_var for g in groups], float),
+        joined(into, np.int64),
+        joined(taken, np.int64),
+        joined(sign, float),
+    )
+
+
+@dataclass(frozen=True)
+class _LoadPoint:
+    """The loads at one V: each unit's voltage drop, its magnitude, the law's power and its slope
+    d S / d|V| (per volt), and the current drawn."""
+
+    drop: np.ndarray
+    mag: np.ndarray
+    s_va: np.ndarray
+    ds_dv: np.ndarray
+    current: np.ndarray
+
+
+def _load_point(table: _LoadTable, v: np.ndarray) -> _LoadPoint:
+    v_ground = np.append(v, 0.0)  # index -1 (GROUND) is the earth's zero
+    drop = v_ground[table.node_from] - v_ground[table.node_to]
+    mag = np.abs(drop)
+    v_pu = mag / table.v_base_v
+    laws = np.empty((4, table.size))
+    for g, first, last in zip(table.groups, table.bounds, table.bounds[1:], strict=False):
+        # The laws are linear in (p, q): evaluated at unit powers and scaled, a row with p = 0 and
+        # q != 0 draws its own law's Q.
+        for row, law in zip(laws, g.kind.law_and_slope(v_pu[first:last], g.nu, 1.0, 1.0, *g.parameters), strict=True):
+            row[first:last] = law
+    p_pu, q_pu, dp_dv, dq_dv = laws
+    s_va = table.p_w * p_pu + 1j * table.q_var * q_pu
+    ds_dv = (table.p_w * dp_dv + 1j * table.q_var * dq_dv) / table.v_base_v
+    return _LoadPoint(drop, mag, s_va, ds_dv, np.conj(s_va / drop))
+
+
+def _load_derivatives(point: _LoadPoint) -> tuple[np.ndarray, np.ndarray]:
+    """dI/dV and dI/dconj(V) of each unit's current with respect to its voltage drop V."""
+    drop, mag = point.drop, point.mag
+    # d|V|/dV = conj(V) / (2|V|), d|V|/dconj(V) = V / (2|V|); I = conj(S(|V|)) / conj(V).
+    di_dmag = np.conj(point.ds_dv) / np.conj(drop)
+    di_dv = di_dmag * np.conj(drop) / (2.0 * mag)
+    di_dvc = di_dmag * drop / (2.0 * mag) - np.conj(point.s_va) / np.conj(drop) ** 2
+    return di_dv, di_dvc
 
 
 def load_currents(v: np.ndarray, group: LoadGroup) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """The current each load draws (from ``node_from`` to ``node_to``, A) and its Wirtinger
     derivatives dI/dV and dI/dconj(V) with respect to its voltage drop V."""
-    drop = _drop(v, group)
-    mag = np.abs(drop)
-    v_pu = mag / group.v_base_v
-    p_pu, q_pu, dp_dv, dq_dv = group.kind.law_and_slope(v_pu, group.nu, 1.0, 1.0, *group.parameters)
-    # The laws are linear in (p, q): evaluated at unit powers and scaled, a row with p = 0 and
-    # q != 0 draws its own law's Q.
-    s_va = group.p_w * p_pu + 1j * group.q_var * q_pu
-    ds_dv = (group.p_w * dp_dv + 1j * group.q_var * dq_dv) / group.v_base_v  # d S / d|V|, per volt
-    current = np.conj(s_va / drop)
-    # d|V|/dV = conj(V) / (2|V|), d|V|/dconj(V) = V / (2|V|); I = conj(S(|V|)) / conj(V).
-    di_dmag = np.conj(ds_dv) / np.conj(drop)
-    di_dv = di_dmag * np.conj(drop) / (2.0 * mag)
-    di_dvc = di_dmag * drop / (2.0 * mag) - np.conj(s_va) / np.conj(drop) ** 2
-    return current, di_dv, di_dvc
+    point = _load_point(_load_table((group,)), v)
+    return point.current, *_load_derivatives(point)
 
 
 # d I_f / d V_f = d, d I_f / d V_t = -d, d I_t / d V_f = -d, d I_t / d V_t = d, for a load from f to t.
 _LOAD_STAMP = ((0, 0, 1.0), (0, 1, -1.0), (1, 0, -1.0), (1, 1, 1.0))
 
 
-def _inject(injected: np.ndarray, group: LoadGroup, current: np.ndarray) -> None:
-    f, t = group.node_from, group.node_to
-    np.add.at(injected, f, current)
-    np.add.at(injected, t[t != GROUND], -current[t != GROUND])
+def _injected(table: _LoadTable, current: np.ndarray, n_node: int) -> np.ndarray:
+    """The loads' currents summed into their nodes (in np.add.at's order: the same sums)."""
+    injected = np.empty(n_node, dtype=complex)
+    injected.real = np.bincount(table.into, current.real[table.taken] * table.sign, n_node)
+    injected.imag = np.bincount(table.into, current.imag[table.taken] * table.sign, n_node)
+    return injected
 
 
 def residual(eq: PhaseEquations, v: np.ndarray) -> np.ndarray:
     """F(V): the current leaving each node that nothing supplies, A (at a fixed node: the
     current its ideal source supplies)."""
-    injected = np.zeros(v.size, dtype=complex)
-    for group in eq.loads:
-        _inject(injected, group, load_currents(v, group)[0])
-    result: np.ndarray = eq.y @ v + injected - eq.i_source_a
+    table = _load_table(eq.loads)
+    result: np.ndarray = eq.y @ v + _injected(table, _load_point(table, v).current, v.size) - eq.i_source_a
     return result
 
 
@@ -137,6 +210,9 @@ def _real_values(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     return np.concatenate([plus.real, -minus.imag, plus.imag, minus.real])
 
 
+Solver = Callable[[np.ndarray], np.ndarray]  # J^-1 rhs by a factorization of J
+
+
 class _ColumnOrder:
     """SuperLU's fill-reducing column order of a pattern, found by its first factorization and kept
     for the next ones (ordering is a third of the factorization's time on the 8500-node feeder):
@@ -148,16 +224,23 @@ class _ColumnOrder:
         self.indptr = np.zeros(0, dtype=np.int32)
         self.indices = np.zeros(0, dtype=np.int32)
 
-    def solve(self, indptr: np.ndarray, indices: np.ndarray, values: np.ndarray, rhs: np.ndarray) -> np.ndarray:
-        size = rhs.size
+    def factor(self, indptr: np.ndarray, indices: np.ndarray, values: np.ndarray) -> Solver:
+        size = indptr.size - 1
         if self.columns is None:
             lu = spla.splu(sp.csc_array((values, indices, indptr), shape=(size, size)), permc_spec="MMD_AT_PLUS_A")
             self._keep(np.argsort(lu.perm_c), indptr, indices)
-            return np.asarray(lu.solve(rhs))
-        ordered = sp.csc_array((values[self.gather], self.indices, self.indptr), shape=(size, size))
-        x = np.empty(size)
-        x[self.columns] = spla.splu(ordered, permc_spec="NATURAL").solve(rhs)
-        return x
+            return lambda rhs: np.asarray(lu.solve(rhs))
+        ordered = spla.splu(
+            sp.csc_array((values[self.gather], self.indices, self.indptr), shape=(size, size)), permc_spec="NATURAL"
+        )
+        columns = self.columns
+
+        def solved(rhs: np.ndarray) -> np.ndarray:
+            x = np.empty(size)
+            x[columns] = ordered.solve(rhs)
+            return x
+
+        return solved
 
     def _keep(self, columns: np.ndarray, indptr: np.ndarray, indices: np.ndarray) -> None:
         counts = np.diff(indptr)[columns]
@@ -179,8 +262,9 @@ class JacobianPattern:
     indices: np.ndarray
     y_keep: np.ndarray  # which of Y's stored entries join two free nodes
     y_slot: np.ndarray  # the slots of their real values (``_real_values`` order)
-    load_unit: tuple[np.ndarray, ...]  # per load group: the unit of each derivative kept (both ends free)
-    load_sign: tuple[np.ndarray, ...]  # per load group: its sign
+    load_unit: np.ndarray  # the load unit (in ``_LoadTable`` order) of each derivative kept (both ends free)
+    load_sign: np.ndarray  # its sign
+    load_order: np.ndarray  # the real values of all (``_real_values`` order) gathered group by group
     load_slot: np.ndarray  # the slots of every group's real values, groups in turn
     dense_slot: np.ndarray | None  # a small system's: each slot's place in the dense row-major matrix
     structure: tuple[np.ndarray, ...]  # what it was built from: Y's indptr, indices, the fixed and load nodes
@@ -189,6 +273,11 @@ class JacobianPattern:
     @property
     def n_unknowns(self) -> int:
         return 2 * self.free.size
+
+    @property
+    def chords(self) -> bool:
+        """Whether a Newton on it keeps factorizations (chord steps): a sparse one's, see CHORD_RATE."""
+        return self.dense_slot is None
 
     def fits(self, eq: PhaseEquations) -> bool:
         """Whether ``eq`` has the structure the pattern was built from."""
@@ -213,12 +302,14 @@ def jacobian_pattern(eq: PhaseEquations) -> JacobianPattern:
     y_row, y_col = position[y.row], position[y.col]
     y_keep = (y_row >= 0) & (y_col >= 0)
     entries = [_real_entries(y_row[y_keep], y_col[y_keep], free.size)]
-    units, signs = [], []
+    units, signs, counts, first = [], [], [], 0
     for group in eq.loads:
         ends = (position[group.node_from], position[group.node_to])
         kept = [(np.flatnonzero((ends[rr] >= 0) & (ends[cc] >= 0)), rr, cc, sign) for rr, cc, sign in _LOAD_STAMP]
-        units.append(np.concatenate([unit for unit, *_ in kept]))
+        units.append(first + np.concatenate([unit for unit, *_ in kept]))
         signs.append(np.concatenate([np.full(unit.size, sign) for unit, _, _, sign in kept]))
+        counts.append(units[-1].size)
+        first += group.node_from.size
         rows = np.concatenate([ends[rr][unit] for unit, rr, _, _ in kept])
         cols = np.concatenate([ends[cc][unit] for unit, _, cc, _ in kept])
         entries.append(_real_entries(rows, cols, free.size))
@@ -232,23 +323,31 @@ def jacobian_pattern(eq: PhaseEquations) -> JacobianPattern:
         rows_of_keys.astype(np.int32),
         y_keep,
         slot[:n_y],
-        tuple(units),
-        tuple(signs),
+        np.concatenate([np.zeros(0, dtype=np.int64), *units]),
+        np.concatenate([np.zeros(0), *signs]),
+        _group_by_group(counts),
         slot[n_y:],
         rows_of_keys * size + cols_of_keys if size <= DENSE_MAX_UNKNOWNS else None,
         tuple(a.copy() for a in _structure(eq)),
     )
 
 
-def _load_terms(eq: PhaseEquations, pattern: JacobianPattern, v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """I_load(V) on the nodes, and the loads' real Jacobian values in ``pattern.load_slot``'s order."""
-    injected = np.zeros(v.size, dtype=complex)
-    values = [np.zeros(0)]
-    for group, unit, sign in zip(eq.loads, pattern.load_unit, pattern.load_sign, strict=True):
-        current, di_dv, di_dvc = load_currents(v, group)
-        _inject(injected, group, current)
-        values.append(_real_values(sign * di_dv[unit], sign * di_dvc[unit]))
-    return injected, np.concatenate(values)
+def _group_by_group(counts: list[int]) -> np.ndarray:
+    """The gather from ``_real_values`` of every group's derivatives at once (four blocks, each all
+    groups' in turn) to each group's four blocks in turn, the order of the pattern's load slots."""
+    total, starts = sum(counts), np.cumsum([0, *counts])
+    return np.concatenate(
+        [np.zeros(0, dtype=np.int64)]
+        + [block * total + start + np.arange(n) for start, n in zip(starts, counts, strict=False) for block in range(4)]
+    )
+
+
+def _load_values(pattern: JacobianPattern, point: _LoadPoint) -> np.ndarray:
+    """The loads' real Jacobian values at ``point`` in ``pattern.load_slot``'s order."""
+    di_dv, di_dvc = _load_derivatives(point)
+    unit, sign = pattern.load_unit, pattern.load_sign
+    values: np.ndarray = _real_values(sign * di_dv[unit], sign * di_dvc[unit])[pattern.load_order]
+    return values
 
 
 def _y_values(eq: PhaseEquations, pattern: JacobianPattern) -> np.ndarray:
@@ -266,29 +365,56 @@ def jacobian(eq: PhaseEquations, v: np.ndarray, pattern: JacobianPattern | None 
     """d(Re F, Im F)/d(Re V, Im V) over the free nodes at V (the unknowns: Re V of the free nodes
     in ``pattern.free``'s order, then their Im V)."""
     pattern = jacobian_pattern(eq) if pattern is None else pattern
-    values = _values(pattern, _y_values(eq, pattern), _load_terms(eq, pattern, v)[1])
+    values = _values(pattern, _y_values(eq, pattern), _load_values(pattern, _load_point(_load_table(eq.loads), v)))
     return sp.csc_array((values, pattern.indices, pattern.indptr), shape=(pattern.n_unknowns,) * 2)
 
 
-def _step(pattern: JacobianPattern, values: np.ndarray, rhs: np.ndarray) -> np.ndarray:
-    """J^-1 rhs: a dense LU for a small system, else SuperLU's; NaN where J is singular (the
+def _singular(size: int) -> Solver:
+    def solved(rhs: np.ndarray) -> np.ndarray:
+        return np.full(size, np.nan)
+
+    return solved
+
+
+def _factor(pattern: JacobianPattern, values: np.ndarray) -> Solver:
+    """J's solver: a dense LU for a small system, else SuperLU's; NaN where J is singular (the
     Newton then stops as not converged, as it did on spsolve's NaN)."""
     size = pattern.n_unknowns
+    if pattern.dense_slot is not None:
+        dense = np.zeros(size * size)
+        dense[pattern.dense_slot] = values
+        matrix = dense.reshape(size, size)
+
+        def solved(rhs: np.ndarray) -> np.ndarray:
+            try:
+                return np.asarray(np.linalg.solve(matrix, rhs))
+            except np.linalg.LinAlgError:  # singular: LAPACK's word for it
+                return _singular(size)(rhs)
+
+        return solved
     try:
-        if pattern.dense_slot is not None:
-            dense = np.zeros(size * size)
-            dense[pattern.dense_slot] = values
-            return np.asarray(np.linalg.solve(dense.reshape(size, size), rhs))
-        return pattern.order.solve(pattern.indptr, pattern.indices, values, rhs)
-    except (np.linalg.LinAlgError, RuntimeError):  # singular: LAPACK's and SuperLU's words for it
-        return np.full(size, np.nan)
+        return pattern.order.factor(pattern.indptr, pattern.indices, values)
+    except RuntimeError:  # singular: SuperLU's word for it
+        return _singular(size)
+
+
+# A sparse Jacobian's factorization is kept (chord steps) while each step cuts the mismatch by at least
+# this factor, and made anew at the present V where one does not: on IEEE 123 a factorization costs some
+# three load evaluations, and the regulators' later control iterations then take one factorization in
+# place of two. A small system's dense LU costs less than an evaluation: it is made at every step.
+CHORD_RATE = 0.5
+
+
+def _refactor(pattern: JacobianPattern, history: list[float]) -> bool:
+    return not pattern.chords or len(history) < 2 or history[-1] > CHORD_RATE * history[-2]
 
 
 def solve(
     eq: PhaseEquations, v0: np.ndarray, tol_pu: float, max_iter: int, pattern: JacobianPattern | None = None
 ) -> PhaseSolution:
     """Newton from ``v0`` until every node's current mismatch is below tol_pu of its base
-    current; raises ConvergenceError with the history otherwise. ``pattern``: the Jacobian's
+    current, the mismatch always that of the true residual F(V) (a chord step only reuses an
+    earlier J); raises ConvergenceError with the history otherwise. ``pattern``: the Jacobian's
     pattern of equations of the same structure, e.g. the previous control iteration's (rebuilt
     where it does not fit)."""
     start = time.perf_counter()
@@ -296,18 +422,25 @@ def solve(
     v[eq.fixed] = eq.v_fixed
     if pattern is None or not pattern.fits(eq):
         pattern = jacobian_pattern(eq)
-    free, y_values = pattern.free, _y_values(eq, pattern)
+    free, y_values, table = pattern.free, _y_values(eq, pattern), _load_table(eq.loads)
     history: list[float] = []
     f = np.zeros(0, dtype=complex)
+    solver = _singular(pattern.n_unknowns)
+    factorizations = 0
     for iteration in range(max_iter + 1):
-        injected, load_values = _load_terms(eq, pattern, v)
-        f = (eq.y @ v + injected - eq.i_source_a)[free]
+        point = _load_point(table, v)
+        f = (eq.y @ v + _injected(table, point.current, v.size) - eq.i_source_a)[free]
         history.append(_mismatch_pu(eq, f, free))
         if history[-1] <= tol_pu:
-            return PhaseSolution(v, iteration, history[-1], tuple(history), time.perf_counter() - start, pattern)
+            return PhaseSolution(
+                v, iteration, history[-1], tuple(history), time.perf_counter() - start, pattern, factorizations
+            )
         if iteration == max_iter or not np.isfinite(history[-1]):
             break
-        step = _step(pattern, _values(pattern, y_values, load_values), -np.concatenate([f.real, f.imag]))
+        if _refactor(pattern, history):
+            solver = _factor(pattern, _values(pattern, y_values, _load_values(pattern, point)))
+            factorizations += 1
+        step = solver(-np.concatenate([f.real, f.imag]))
         v[free] += step[: free.size] + 1j * step[free.size :]
     worst = int(free[np.argmax(np.abs(f) * eq.v_base_v[free])])
     raise ConvergenceError(

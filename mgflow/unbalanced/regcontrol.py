@@ -128,6 +128,14 @@ def _act(regs: tuple[Regulator, ...], asked: Mapping[str, float], taps: Taps, qu
             )
 
 
+def _next_start(sol: NetworkSolution) -> np.ndarray | None:
+    """The next control iteration's start: this solution where the Newton keeps factorizations
+    (from it, IEEE 123's later iterations take one factorization and the no-load solve is saved);
+    else None, the no-load start."""
+    pattern = sol.solution.pattern
+    return sol.solution.v if pattern is not None and pattern.chords else None
+
+
 def solve_regulated(circuit: PhaseCircuit, max_control_iter: int = 30) -> RegulatedSolution:
     """The power flow with every regulator's static loop run to its end."""
     with collector_paused():
@@ -147,7 +155,7 @@ def _solve_regulated(circuit: PhaseCircuit, max_control_iter: int) -> RegulatedS
             states = tuple(_state(r, taps, v_control[r.name]) for r in regs)
             return RegulatedSolution(sol, dict(taps), states, iteration)
         _act(regs, asked, taps, queued)
-        network = with_taps(network, taps)
+        network = with_taps(network, taps, _next_start(sol))
         sol = solve_network(network, pattern=sol.solution.pattern)
     raise ConvergenceError(f"the regulators' control loop did not settle in {max_control_iter} iterations",
                            iterations=max_control_iter)  # fmt: skip
