@@ -126,7 +126,8 @@ Factors = Callable[..., tuple[Piece, Piece]]
 def _constant_pq(v: Any, vmin: Any, vmax: Any, vlow: Any) -> tuple[Piece, Piece]:
     """Model 1: constant P and Q in the band."""
     axis = Regions(_ramp(v, vlow, vmin, 1.0 / vmin), _constant(v), _admittance(v, 1.0 / (vmax * vmax)))
-    return banded(v, vlow, vmin, vmax, axis), banded(v, vlow, vmin, vmax, axis)
+    both = banded(v, vlow, vmin, vmax, axis)  # P's and Q's factors are one
+    return both, both
 
 
 def _constant_z(v: Any) -> tuple[Piece, Piece]:
@@ -155,7 +156,8 @@ def _cvr(v: Any, vmin: Any, vmax: Any, vlow: Any, cvrwatts: Any, cvrvars: Any) -
 def _constant_i(v: Any, vmin: Any, vmax: Any, vlow: Any) -> tuple[Piece, Piece]:
     """Model 5: constant current magnitude in the band, S = (p + jq) v."""
     axis = Regions(_ramp(v, vlow, vmin, 1.0), _current(v), _admittance(v, 1.0 / vmax))
-    return banded(v, vlow, vmin, vmax, axis), banded(v, vlow, vmin, vmax, axis)
+    both = banded(v, vlow, vmin, vmax, axis)  # P's and Q's factors are one
+    return both, both
 
 
 def _fixed_p(v: Any, vmin: Any, vmax: Any, vlow: Any) -> Piece:

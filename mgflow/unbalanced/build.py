@@ -46,6 +46,7 @@ from mgflow.phase.shunts import (
     capacitor_matrix_yprim,
 )
 from mgflow.phase.transforms import CMatrix
+from mgflow.unbalanced import newton
 from mgflow.unbalanced.circuit import Branch, Injection, PhaseCircuit, Taps
 from mgflow.unbalanced.network import Nodes, Stamp, equations
 from mgflow.unbalanced.newton import GROUND, JacobianPattern, LoadGroup, PhaseEquations, PhaseSolution, solve
@@ -174,9 +175,16 @@ def _rated_admittance(groups: Sequence[LoadGroup], n_node: int) -> sp.csr_array:
 
 
 def _no_load_start(eq: PhaseEquations, y_rated: sp.csr_array) -> np.ndarray:
-    """The voltages with each load its admittance at its rated voltage: OpenDSS's first guess."""
-    y = (eq.y + y_rated).tocsc()
-    return np.asarray(spla.spsolve(y, eq.i_source_a), dtype=complex)
+    """The voltages with each load its admittance at its rated voltage: OpenDSS's first guess
+    (by a dense LU where the Newton's is dense too: SuperLU's set-up costs more there; NaN where
+    Y is singular, as spsolve gives, and the Newton then reports not converged)."""
+    y = eq.y + y_rated
+    if 2 * y.shape[0] > newton.DENSE_MAX_UNKNOWNS:
+        return np.asarray(spla.spsolve(y.tocsc(), eq.i_source_a), dtype=complex)
+    try:
+        return np.asarray(np.linalg.solve(y.toarray(), eq.i_source_a), dtype=complex)
+    except np.linalg.LinAlgError:
+        return np.full(y.shape[0], np.nan, dtype=complex)
 
 
 def _bus_bases_v(voltage_bases_kv: tuple[float, ...], nodes: Nodes, v: np.ndarray) -> np.ndarray:
@@ -219,12 +227,12 @@ def _refuse_unreached(eq: PhaseEquations, y_rated: sp.csr_array, nodes: Nodes, c
     is singular): named with the elements on them, instead of a Newton that meets NaN. A part
     with no source and no load but a shunt to earth (a capacitor behind an open switch's
     unconnected conductor) is de-energised: it solves to zero, as OpenDSS's does."""
-    loads = abs(y_rated)
-    _, component = connected_components(abs(eq.y) + loads, directed=False)
+    loads, y_abs = abs(y_rated), abs(eq.y)
+    _, component = connected_components(y_abs + loads, directed=False)
     fed = np.isin(component, component[np.abs(eq.i_source_a) > 0])
     loaded = np.isin(component, component[np.asarray(loads.sum(axis=1)).ravel() > 0])
     row_sum = np.abs(np.asarray(eq.y.sum(axis=1)).ravel())
-    earthed = np.isin(component, component[row_sum > 1e-9 * np.asarray(abs(eq.y).sum(axis=1)).ravel()])
+    earthed = np.isin(component, component[row_sum > 1e-9 * np.asarray(y_abs.sum(axis=1)).ravel()])
     unreached = [nodes.names[k] for k in np.flatnonzero(~fed & (loaded | ~earthed))]
     if unreached:
         buses = sorted({name.rsplit(".", 1)[0] for name in unreached})

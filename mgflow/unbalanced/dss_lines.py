@@ -13,7 +13,6 @@ impedances' own unit, as OpenDSS applies them.
 from __future__ import annotations
 
 import math
-from dataclasses import replace
 
 import numpy as np
 
@@ -109,7 +108,8 @@ def _linecode_matrices(line: DssObject, code: DssObject, f_base_hz: float, codes
     if key not in codes:
         codes[key] = _per_unit_linecode(code, f_base_hz)
     length = real(line, "Length") / units_ratio(text(code, "Units", "none"), text(line, "Units", "none"))
-    return replace(codes[key], length_km=length)
+    m = codes[key]  # built field by field: dataclasses.replace costs more than the rest of the line
+    return LineMatrices(m.r_ohm_per_km, m.x_ohm_per_km, m.c_nf_per_km, length, m.base_frequency_hz, m.earth)
 
 
 def _own_matrices(line: DssObject, f_base_hz: float) -> LineMatrices:

@@ -10,8 +10,10 @@ lower-case, as OpenDSS reports them.
 
 from __future__ import annotations
 
+from functools import cache, lru_cache
+
 from mgflow.dss import BusSpec, DssObject
-from mgflow.dss.classes import CLASSES, Value
+from mgflow.dss.classes import CLASSES, DssClass, Value
 from mgflow.errors import CaseError
 from mgflow.phase.transforms import unit_voltage_v as phase_unit_voltage_v
 from mgflow.unbalanced.circuit import Terminal
@@ -33,12 +35,18 @@ def value_of(obj: DssObject, prop: str) -> Value:
     resolves abbreviations first, which costs more than the whole element model here)."""
     if prop in obj.props:
         return obj.props[prop]
-    spec = CLASSES[obj.cls.lower()]
+    spec = _spec(obj.cls)
     if prop in spec.defaults:
         return spec.defaults[prop]
     if prop in spec.kinds:
         raise KeyError(f"{obj.full_name}.{prop}")  # canonical, unset, no default known
     return obj.value(prop)
+
+
+@cache
+def _spec(cls: str) -> DssClass:
+    """A class's spec by its name as written (a few spellings each): no lower() per value read."""
+    return CLASSES[cls.lower()]
 
 
 def unmapped(obj: DssObject, what: str, key: str | None = None) -> CaseError:
@@ -113,8 +121,10 @@ def conductors(bus: BusSpec, n_conductors: int, n_phases: int) -> list[int]:
     return given + default[len(given) :]
 
 
+@lru_cache(maxsize=1 << 16)
 def terminal(bus: BusSpec, n_conductors: int, n_phases: int) -> Terminal:
-    """A terminal's bus (lower-case) and the node number of each of its conductors."""
+    """A terminal's bus (lower-case) and the node number of each of its conductors (kept: a
+    feeder's lines meet at its buses, each bus spelled alike by several elements)."""
     return Terminal(bus.name.lower(), tuple(conductors(bus, n_conductors, n_phases)))
 
 
