@@ -178,13 +178,24 @@ def _no_load_start(eq: PhaseEquations, y_rated: sp.csr_array) -> np.ndarray:
     """The voltages with each load its admittance at its rated voltage: OpenDSS's first guess
     (by a dense LU where the Newton's is dense too: SuperLU's set-up costs more there; NaN where
     Y is singular, as spsolve gives, and the Newton then reports not converged)."""
-    y = eq.y + y_rated
-    if 2 * y.shape[0] > newton.DENSE_MAX_UNKNOWNS:
-        return np.asarray(spla.spsolve(y.tocsc(), eq.i_source_a), dtype=complex)
+    n = eq.y.shape[0]
+    if 2 * n > newton.DENSE_MAX_UNKNOWNS:
+        return np.asarray(spla.spsolve((eq.y + y_rated).tocsc(), eq.i_source_a), dtype=complex)
     try:
-        return np.asarray(np.linalg.solve(y.toarray(), eq.i_source_a), dtype=complex)
+        return np.asarray(np.linalg.solve(eq.y.toarray() + y_rated.toarray(), eq.i_source_a), dtype=complex)
     except np.linalg.LinAlgError:
-        return np.full(y.shape[0], np.nan, dtype=complex)
+        return np.full(n, np.nan, dtype=complex)
+
+
+def _rows(y: sp.csr_array) -> np.ndarray:
+    """The row of each of Y's stored entries (CSR order)."""
+    return np.repeat(np.arange(y.shape[0]), np.diff(y.indptr))
+
+
+def _row_sums(y: sp.csr_array, values: np.ndarray) -> np.ndarray:
+    """Per row, the sum of ``values`` (one per stored entry of y), in CSR order: y's own @ and
+    sum(axis=1) without a sparse matrix built for them."""
+    return np.bincount(_rows(y), values, y.shape[0])
 
 
 def _bus_bases_v(voltage_bases_kv: tuple[float, ...], nodes: Nodes, v: np.ndarray) -> np.ndarray:
@@ -227,12 +238,17 @@ def _refuse_unreached(eq: PhaseEquations, y_rated: sp.csr_array, nodes: Nodes, c
     is singular): named with the elements on them, instead of a Newton that meets NaN. A part
     with no source and no load but a shunt to earth (a capacitor behind an open switch's
     unconnected conductor) is de-energised: it solves to zero, as OpenDSS's does."""
-    loads, y_abs = abs(y_rated), abs(eq.y)
-    _, component = connected_components(y_abs + loads, directed=False)
+    n = eq.y.shape[0]
+    y_abs, load_abs = np.abs(eq.y.data), np.abs(y_rated.data)
+    weight = np.concatenate([y_abs, load_abs])
+    joined = weight > 0.0  # an element's or a load's admittance joins its nodes; an exact zero does not
+    rows, cols = np.concatenate([_rows(eq.y), _rows(y_rated)]), np.concatenate([eq.y.indices, y_rated.indices])
+    graph = sp.csr_array((weight[joined], (rows[joined], cols[joined])), shape=(n, n))
+    _, component = connected_components(graph, directed=False)
     fed = np.isin(component, component[np.abs(eq.i_source_a) > 0])
-    loaded = np.isin(component, component[np.asarray(loads.sum(axis=1)).ravel() > 0])
-    row_sum = np.abs(np.asarray(eq.y.sum(axis=1)).ravel())
-    earthed = np.isin(component, component[row_sum > 1e-9 * np.asarray(y_abs.sum(axis=1)).ravel()])
+    loaded = np.isin(component, component[_row_sums(y_rated, load_abs) > 0])
+    row_sum = np.abs(_row_sums(eq.y, eq.y.data.real) + 1j * _row_sums(eq.y, eq.y.data.imag))
+    earthed = np.isin(component, component[row_sum > 1e-9 * _row_sums(eq.y, y_abs)])
     unreached = [nodes.names[k] for k in np.flatnonzero(~fed & (loaded | ~earthed))]
     if unreached:
         buses = sorted({name.rsplit(".", 1)[0] for name in unreached})
@@ -307,7 +323,7 @@ def round_off_floor_pu(eq: PhaseEquations, v: np.ndarray) -> float:
     """The current mismatch (p.u., as ``newton.solve`` measures it) that round-off alone leaves:
     8 ulps of the largest sum |Y_kj| |V_j| at a node. A stiff source or a transformer of tiny
     impedance makes it far larger than 1e-12 (1e-8 on the IEEE 13-node feeder's substation)."""
-    scale = abs(eq.y) @ np.abs(v)
+    scale = _row_sums(eq.y, np.abs(eq.y.data) * np.abs(v)[eq.y.indices])
     return float(8.0 * np.finfo(float).eps * np.max(scale * eq.v_base_v) / eq.s_base_va)
 
 

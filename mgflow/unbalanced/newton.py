@@ -269,6 +269,13 @@ class JacobianPattern:
     dense_slot: np.ndarray | None  # a small system's: each slot's place in the dense row-major matrix
     structure: tuple[np.ndarray, ...]  # what it was built from: Y's indptr, indices, the fixed and load nodes
     order: _ColumnOrder = field(default_factory=_ColumnOrder)
+    _table: list[tuple[Sequence[LoadGroup], _LoadTable]] = field(default_factory=list)  # the last loads'
+
+    def load_table(self, loads: Sequence[LoadGroup]) -> _LoadTable:
+        """The loads' table, kept for the same loads (a control loop's equations share theirs)."""
+        if not self._table or self._table[0][0] is not loads:
+            self._table[:] = [(loads, _load_table(loads))]
+        return self._table[0][1]
 
     @property
     def n_unknowns(self) -> int:
@@ -422,7 +429,7 @@ def solve(
     v[eq.fixed] = eq.v_fixed
     if pattern is None or not pattern.fits(eq):
         pattern = jacobian_pattern(eq)
-    free, y_values, table = pattern.free, _y_values(eq, pattern), _load_table(eq.loads)
+    free, y_values, table = pattern.free, _y_values(eq, pattern), pattern.load_table(eq.loads)
     history: list[float] = []
     f = np.zeros(0, dtype=complex)
     solver = _singular(pattern.n_unknowns)
