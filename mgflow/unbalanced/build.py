@@ -74,7 +74,10 @@ def _emf(branch: Branch) -> np.ndarray | None:
 
 
 def _on(branch: Branch, nodes: Nodes) -> tuple[int, ...]:
-    return tuple(k for t in branch.terminals for k in nodes.nodes(t.bus, t.conductors))
+    on: list[int] = []
+    for t in branch.terminals:
+        on += nodes.nodes(t.bus, t.conductors)
+    return tuple(on)
 
 
 def branch_stamp(branch: Branch, nodes: Nodes, f_hz: float) -> Stamp:

@@ -42,22 +42,22 @@ def _branch(obj: DssObject, circuit: DssCircuit, codes: LineCodes) -> Branch | N
     raise unmapped(obj, f"OpenDSS class {obj.cls} is not mapped to the phase network")
 
 
-def _capcontrol_notes(circuit: DssCircuit) -> tuple[str, ...]:
+def _capcontrol_notes(capcontrols: list[DssObject]) -> tuple[str, ...]:
     return tuple(
         f"{o.full_name} ({o.defined}): capacitor controls are not modelled; "
         f"Capacitor.{o.value('Capacitor')} stays as the script leaves it"
-        for o in circuit.of_class("CapControl")
+        for o in capcontrols
         if o.enabled
     )
 
 
-def _unitless_lines_note(circuit: DssCircuit) -> tuple[str, ...]:
+def _unitless_lines_note(lines: list[DssObject], circuit: DssCircuit) -> tuple[str, ...]:
     """Lines whose length and data carry no units (neither the line's nor its linecode's): their
     impedances are right (data per unit of the length as written), but no km is known; the
     profile's distances and a converted case's length_km hold that unit (IEEE 123's kft)."""
     unitless = [
         o
-        for o in circuit.of_class("Line")
+        for o in lines
         if o.enabled
         and o.props.get("Switch") is not True  # a switch has no length along the feeder
         and "Geometry" not in o.props
@@ -84,8 +84,11 @@ def _phase_circuit(circuit: DssCircuit) -> PhaseCircuit:
     branches: list[Branch] = []
     injections: list[Injection] = []
     codes: LineCodes = {}
+    of_class: dict[str, list[DssObject]] = {"line": [], "regcontrol": [], "capcontrol": []}  # one pass, not three
     for obj in circuit.objects:
         cls = obj.cls.lower()
+        if cls in of_class:
+            of_class[cls].append(obj)
         if not obj.enabled or cls in _PASSIVE:
             continue
         if cls in _INJECTIONS:
@@ -94,7 +97,7 @@ def _phase_circuit(circuit: DssCircuit) -> PhaseCircuit:
         branch = _branch(obj, circuit, codes)
         if branch is not None:
             branches.append(branch)
-    enabled = (o for o in circuit.of_class("RegControl") if o.enabled and integer(o, "MaxTapChange") > 0)
+    enabled = (o for o in of_class["regcontrol"] if o.enabled and integer(o, "MaxTapChange") > 0)
     return PhaseCircuit(
         circuit.name,
         str(circuit.source),
@@ -103,7 +106,7 @@ def _phase_circuit(circuit: DssCircuit) -> PhaseCircuit:
         tuple(branches),
         tuple(injections),
         tuple(br.regulator(o, circuit) for o in enabled),
-        _capcontrol_notes(circuit) + _unitless_lines_note(circuit),
+        _capcontrol_notes(of_class["capcontrol"]) + _unitless_lines_note(of_class["line"], circuit),
     )
 
 

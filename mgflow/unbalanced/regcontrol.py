@@ -25,7 +25,7 @@ from mgflow.errors import ConvergenceError
 from mgflow.phase.transformer import WindingConnection, winding_ends
 from mgflow.phase.transforms import unit_voltage_v
 from mgflow.unbalanced.allocation import collector_paused
-from mgflow.unbalanced.build import GROUND, NetworkSolution, PhaseNetwork, build_network, solve_network, with_taps
+from mgflow.unbalanced.build import NetworkSolution, PhaseNetwork, build_network, solve_network, with_taps
 from mgflow.unbalanced.circuit import PhaseCircuit, Regulator
 
 
@@ -47,22 +47,39 @@ class RegulatedSolution:
     control_iterations: int
 
 
-def _control_voltage_v(reg: Regulator, network: PhaseNetwork, v: np.ndarray) -> float:
-    """|V_winding / PT + (R + jX) I / CTprim| at the regulator's phase (RegControl.Sample)."""
+@dataclass(frozen=True)
+class _Sensor:
+    """What a regulator reads, fixed through its loop (taps change the Yprim, not the wiring): its
+    transformer's branch, the node of each of its conductors (GROUND: index -1, the earth's zero
+    appended to V) and, per phase, the conductors of the monitored winding's two ends."""
+
+    reg: Regulator
+    branch: int
+    nodes: np.ndarray
+    ends: np.ndarray  # (phases, 2)
+    n_conductors: int
+
+
+def _sensor(reg: Regulator, network: PhaseNetwork) -> _Sensor:
     k, t = network.circuit.transformer(reg.transformer)
-    stamp = network.stamps[k]
-    nodes = np.asarray(stamp.nodes)
-    v_cond = np.where(nodes == GROUND, 0.0, v[np.maximum(nodes, 0)])
-    refs = winding_ends(t)
-    across = np.array([v_cond[r[2 * reg.winding]] - v_cond[r[2 * reg.winding + 1]] for r in refs])
+    ends = [(r[2 * reg.winding], r[2 * reg.winding + 1]) for r in winding_ends(t)]
+    return _Sensor(reg, k, np.asarray(network.stamps[k].nodes), np.array(ends, dtype=np.int64), t.n_conductors)
+
+
+def _control_voltage_v(sensor: _Sensor, network: PhaseNetwork, v_ground: np.ndarray) -> float:
+    """|V_winding / PT + (R + jX) I / CTprim| at the regulator's phase (RegControl.Sample);
+    ``v_ground``: the node voltages with the earth's zero appended."""
+    reg = sensor.reg
+    v_cond = v_ground[sensor.nodes]
+    across = v_cond[sensor.ends[:, 0]] - v_cond[sensor.ends[:, 1]]
     if reg.pt_phase == "max":
         phase = int(np.argmax(np.abs(across)))
     elif reg.pt_phase == "min":
         phase = int(np.argmin(np.abs(across)))
     else:
         assert isinstance(reg.pt_phase, int)
-        phase = min(reg.pt_phase, len(refs) - 1)
-    current_a = (stamp.yprim_s @ v_cond)[reg.winding * t.n_conductors + phase]
+        phase = min(reg.pt_phase, len(across) - 1)
+    current_a = (network.stamps[sensor.branch].yprim_s @ v_cond)[reg.winding * sensor.n_conductors + phase]
     return float(abs(across[phase] / reg.pt_ratio + reg.ldc_ohm * current_a / reg.ct_primary_a))
 
 
@@ -147,9 +164,11 @@ def _solve_regulated(circuit: PhaseCircuit, max_control_iter: int) -> RegulatedS
     taps: Taps = circuit.taps()
     queued: dict[str, float] = {}  # regulator -> the time its action is due
     network = build_network(circuit)
+    sensors = [_sensor(r, network) for r in regs]
     sol = solve_network(network)
     for iteration in range(1, max_control_iter + 1):
-        v_control = {r.name: _control_voltage_v(r, sol.network, sol.solution.v) for r in regs}
+        v_ground = np.append(sol.solution.v, 0.0)
+        v_control = {s.reg.name: _control_voltage_v(s, sol.network, v_ground) for s in sensors}
         asked = _sample(regs, circuit, v_control, taps, queued)
         if not queued:
             states = tuple(_state(r, taps, v_control[r.name]) for r in regs)
