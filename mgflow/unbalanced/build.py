@@ -12,7 +12,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable, Mapping, Sequence
-from dataclasses import dataclass, replace
+from dataclasses import dataclass, field, replace
 from typing import Any
 
 import numpy as np
@@ -124,6 +124,8 @@ class PhaseNetwork:
     v_base_v: np.ndarray
     f_hz: float
     y_rated: sp.csr_array  # the loads' admittances at their rated voltages (the start's), taps apart
+    # per restamped branch, where its Yprim's entries land in Y.data (Y's structure stays: see with_taps)
+    y_slots: dict[int, tuple[np.ndarray, np.ndarray]] = field(default_factory=dict, compare=False, repr=False)
 
     @property
     def notes(self) -> tuple[str, ...]:
@@ -278,26 +280,30 @@ def build_network(circuit: PhaseCircuit, f_hz: float | None = None) -> PhaseNetw
     return PhaseNetwork(circuit, nodes, stamps, replace(eq, v_base_v=v_base), v_start, v_base, f, y_rated)
 
 
-def _stamp_entries(stamp: Stamp, n_node: int) -> tuple[np.ndarray, np.ndarray]:
-    """Where a stamp's Yprim entries land in Y (row * n + column, earth's dropped), and which
-    entries of the raveled Yprim those are."""
+def _y_slots(y: sp.csr_array, stamp: Stamp) -> tuple[np.ndarray, np.ndarray]:
+    """Which entries of a stamp's raveled Yprim land in Y (earth's dropped), and where in Y.data."""
+    n = y.shape[0]
     nodes = np.asarray(stamp.nodes, dtype=np.int64)
     rows, cols = np.repeat(nodes, nodes.size), np.tile(nodes, nodes.size)
     kept = np.flatnonzero((rows != GROUND) & (cols != GROUND))
-    return rows[kept] * n_node + cols[kept], kept
+    keys = _rows(y) * n + y.indices  # ascending: canonical CSR
+    where = rows[kept] * n + cols[kept]
+    slot = np.searchsorted(keys, where)
+    assert np.array_equal(keys[np.minimum(slot, keys.size - 1)], where), "a restamped entry outside Y's structure"
+    return kept, slot
 
 
-def _restamped(y: sp.csr_array, changes: Sequence[tuple[Stamp, Stamp]]) -> sp.csr_array:
-    """Y with each (old, new) stamp's difference added to the entries it has: Y's structure (its
-    explicit zeros included) stays, so the Jacobian's pattern and column order still fit."""
-    n = y.shape[0]
-    keys = np.repeat(np.arange(n, dtype=np.int64), np.diff(y.indptr)) * n + y.indices  # ascending: canonical CSR
+def _restamped(network: PhaseNetwork, changes: Sequence[tuple[int, Stamp]]) -> sp.csr_array:
+    """Y with each changed branch's (index, new stamp) difference from its old stamp added to the
+    entries it has: Y's structure (its explicit zeros included) stays, so the Jacobian's pattern
+    and column order still fit, and each branch's slots in Y.data, found once, serve every change."""
+    y = network.equations.y
     data = y.data.copy()
-    for old, new in changes:
-        where, kept = _stamp_entries(new, n)
-        slot = np.searchsorted(keys, where)
-        assert np.array_equal(keys[np.minimum(slot, keys.size - 1)], where), "a restamped entry outside Y's structure"
-        np.add.at(data, slot, (new.yprim_s - old.yprim_s).ravel()[kept])
+    for k, new in changes:
+        if k not in network.y_slots:
+            network.y_slots[k] = _y_slots(y, new)
+        kept, slot = network.y_slots[k]
+        np.add.at(data, slot, (new.yprim_s - network.stamps[k].yprim_s).ravel()[kept])
     return sp.csr_array((data, y.indices, y.indptr), shape=y.shape)
 
 
@@ -309,15 +315,14 @@ def with_taps(network: PhaseNetwork, taps: Taps, v_start: np.ndarray | None = No
     take 2, 2, 2 iterations against 2, 3, 3 from the last taps' solution)."""
     circuit = network.circuit.with_taps(taps)
     stamps = list(network.stamps)
-    changes: list[tuple[Stamp, Stamp]] = []
+    changes: list[tuple[int, Stamp]] = []
     for name in taps:
         k, _ = circuit.transformer(name)
         if circuit.branches[k] is network.circuit.branches[k]:
             continue
-        old = stamps[k]
         stamps[k] = branch_stamp(circuit.branches[k], network.nodes, network.f_hz)
-        changes.append((old, stamps[k]))
-    eq = replace(network.equations, y=_restamped(network.equations.y, changes))
+        changes.append((k, stamps[k]))
+    eq = replace(network.equations, y=_restamped(network, changes))
     start = _no_load_start(eq, network.y_rated) if v_start is None else v_start
     return replace(network, circuit=circuit, stamps=tuple(stamps), equations=eq, v_start=start)
 
