@@ -247,13 +247,27 @@ def _refuse_unreached(eq: PhaseEquations, y_rated: sp.csr_array, nodes: Nodes, c
     y_abs, load_abs = np.abs(eq.y.data), np.abs(y_rated.data)
     weight = np.concatenate([y_abs, load_abs])
     joined = weight > 0.0  # an element's or a load's admittance joins its nodes; an exact zero does not
-    rows, cols = np.concatenate([_rows(eq.y), _rows(y_rated)]), np.concatenate([eq.y.indices, y_rated.indices])
-    graph = sp.csr_array((weight[joined], (rows[joined], cols[joined])), shape=(n, n))
-    _, component = connected_components(graph, directed=False)
-    fed = np.isin(component, component[np.abs(eq.i_source_a) > 0])
-    loaded = np.isin(component, component[_row_sums(y_rated, load_abs) > 0])
+    rows, cols = (
+        np.concatenate([_rows(eq.y), _rows(y_rated)])[joined],
+        np.concatenate([eq.y.indices, y_rated.indices])[joined],
+    )
+    # each edge both ways: on a symmetric graph the strong components are the undirected ones, and
+    # scipy finds them without the transpose its undirected search builds (a sixth of the build's time)
+    graph = sp.csr_array(
+        (np.tile(weight[joined], 2), (np.concatenate([rows, cols]), np.concatenate([cols, rows]))), shape=(n, n)
+    )
+    n_parts, component = connected_components(graph, directed=True, connection="strong")
+
+    def part_has(node: np.ndarray) -> np.ndarray:
+        """Whether each node's part holds a node where ``node`` is true."""
+        has = np.zeros(n_parts, dtype=bool)
+        has[component[node]] = True
+        return np.asarray(has[component])
+
+    fed = part_has(np.abs(eq.i_source_a) > 0)
+    loaded = part_has(_row_sums(y_rated, load_abs) > 0)
     row_sum = np.abs(_row_sums(eq.y, eq.y.data.real) + 1j * _row_sums(eq.y, eq.y.data.imag))
-    earthed = np.isin(component, component[row_sum > 1e-9 * _row_sums(eq.y, y_abs)])
+    earthed = part_has(row_sum > 1e-9 * _row_sums(eq.y, y_abs))
     unreached = [nodes.names[k] for k in np.flatnonzero(~fed & (loaded | ~earthed))]
     if unreached:
         buses = sorted({name.rsplit(".", 1)[0] for name in unreached})
