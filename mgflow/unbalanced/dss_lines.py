@@ -43,6 +43,7 @@ from mgflow.unbalanced.dss_values import (
 
 _SEQUENCE = ("R1", "X1", "R0", "X0", "C1", "C0", "B1", "B0")
 _MATRICES = ("RMatrix", "XMatrix", "CMatrix")
+_FORMS = frozenset(("LineCode", "Geometry", "Spacing", "Wires", "Switch", *_SEQUENCE, *_MATRICES))  # a line's forms
 
 
 def _matrix(obj: DssObject, prop: str) -> np.ndarray:
@@ -246,7 +247,7 @@ def _spacing(line: DssObject, circuit: DssCircuit) -> LineGeometry:
 
 def _line_mode(line: DssObject) -> str | None:
     """Which of its forms defines the line: the one set last (Line.pas kills the others)."""
-    return last_set(line, ("LineCode", "Geometry", "Spacing", "Wires", "Switch", *_SEQUENCE, *_MATRICES))
+    return last_set(line, _FORMS)
 
 
 def _earth_models_computed(circuit: DssCircuit) -> dict[str, EarthModel]:

@@ -10,6 +10,7 @@ lower-case, as OpenDSS reports them.
 
 from __future__ import annotations
 
+from collections.abc import Collection
 from functools import cache, lru_cache
 
 from mgflow.dss import BusSpec, DssObject
@@ -63,8 +64,9 @@ def unit_voltage_v(kv: float, n_phases: int, conn: str) -> float:
 
 def real(obj: DssObject, prop: str, default: float | None = None) -> float:
     """A real property, set or OpenDSS's default (``default`` where the reader knows none)."""
+    props = obj.props
     try:
-        value = value_of(obj, prop)
+        value = props[prop] if prop in props else value_of(obj, prop)  # the set ones without a call
     except KeyError:
         if default is None:
             raise
@@ -105,7 +107,7 @@ def reals(obj: DssObject, prop: str) -> tuple[float, ...]:
     return tuple(float(x) for x in value)  # type: ignore[arg-type]
 
 
-def last_set(obj: DssObject, props: tuple[str, ...]) -> str | None:
+def last_set(obj: DssObject, props: Collection[str]) -> str | None:
     """Of ``props``, the one the script set last (OpenDSS's meaning follows the order)."""
     found = None
     for prop in obj.props:
