@@ -5,7 +5,8 @@ The start is the no-load solution with each load's admittance at its rated volta
 network (OpenDSS's own first guess); each node's base is its bus's voltage base as OpenDSS's
 Calcvoltagebases picks it (the listed base nearest the bus's no-load line-to-line voltage), taken
 once, at the circuit's first taps, as OpenDSS takes it. ``with_taps`` re-stamps only the
-transformers whose taps moved and keeps the bases.
+transformers whose taps moved, in place in Y (its structure kept), and keeps the bases; a control
+loop's later solves start from its last solution where the Newton keeps factorizations (sparse).
 """
 
 from __future__ import annotations

@@ -407,8 +407,10 @@ def _factor(pattern: JacobianPattern, values: np.ndarray) -> Solver:
 
 # A sparse Jacobian's factorization is kept (chord steps) while each step cuts the mismatch by at least
 # this factor, and made anew at the present V where one does not: on IEEE 123 a factorization costs some
-# three load evaluations, and the regulators' later control iterations then take one factorization in
-# place of two. A small system's dense LU costs less than an evaluation: it is made at every step.
+# three load evaluations, and the regulators' loop takes 6 factorizations in place of 12 (8500-node: 9 in
+# place of 16). The feeders' chord steps contract steadily by 0.07-0.2 each; a threshold near those
+# rates would flip between the two behaviours on small changes. A small system's dense LU costs less
+# than an evaluation: it is made at every step.
 CHORD_RATE = 0.5
 
 
