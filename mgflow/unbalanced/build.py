@@ -48,7 +48,7 @@ from mgflow.phase.shunts import (
 )
 from mgflow.phase.transforms import CMatrix
 from mgflow.unbalanced import newton
-from mgflow.unbalanced.circuit import Branch, Injection, PhaseCircuit, Taps
+from mgflow.unbalanced.circuit import Branch, Injection, PhaseCircuit, Taps, Terminal
 from mgflow.unbalanced.network import Nodes, Stamp, equations
 from mgflow.unbalanced.newton import GROUND, JacobianPattern, LoadGroup, PhaseEquations, PhaseSolution, solve
 
@@ -74,10 +74,22 @@ def _emf(branch: Branch) -> np.ndarray | None:
     return np.concatenate([vsource_emf(branch.model), np.zeros(branch.model.n_phases, dtype=complex)])
 
 
-def _on(branch: Branch, nodes: Nodes) -> tuple[int, ...]:
+Met = dict[Terminal, list[int]]  # the nodes of the terminals met so far in a build
+
+
+def _on(branch: Branch, nodes: Nodes, met: Met | None = None) -> tuple[int, ...]:
+    """The node of each of the branch's conductors, numbered where first named; ``met``: the
+    terminals already met (a feeder's lines share their buses' terminals: the European LV
+    feeder's 906 lines name 5554 conductors)."""
     on: list[int] = []
     for t in branch.terminals:
-        on += nodes.nodes(t.bus, t.conductors)
+        if met is None:
+            on += nodes.nodes(t.bus, t.conductors)
+            continue
+        found = met.get(t)
+        if found is None:
+            found = met[t] = nodes.nodes(t.bus, t.conductors)
+        on += found
     return tuple(on)
 
 
@@ -106,8 +118,9 @@ def _stamps(branches: tuple[Branch, ...], nodes: Nodes, f_hz: float) -> tuple[St
         assert isinstance(first, LineMatrices)
         lengths = np.array([branches[k].model.length_km for k in group])  # type: ignore[union-attr]
         yprims.update(zip(group, line_yprims(first, lengths, f_hz), strict=True))
+    met: Met = {}
     return tuple(
-        Stamp(yprims[k] if k in yprims else _YPRIM[type(b.model)](b.model, f_hz), _on(b, nodes), _emf(b))
+        Stamp(yprims[k] if k in yprims else _YPRIM[type(b.model)](b.model, f_hz), _on(b, nodes, met), _emf(b))
         for k, b in enumerate(branches)
     )
 
