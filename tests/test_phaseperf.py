@@ -169,10 +169,12 @@ def test_the_dense_step_and_superlus_reach_the_same_feeder_solution(
     assert np.max(np.abs(sparse.v - dense.v) / net.v_base_v) < _SAME_ROOT_PU
 
 
-def test_a_pattern_kept_from_a_solve_serves_equations_of_the_same_structure() -> None:
+def test_a_pattern_kept_from_a_solve_serves_equations_of_the_same_structure(monkeypatch: pytest.MonkeyPatch) -> None:
     """The IEEE 123-node feeder (sparse) at other load powers (the same nodes): the kept pattern and
     its SuperLU column order fit and give the fresh pattern's solution; another structure does not
-    fit (a fresh pattern is built)."""
+    fit (a fresh pattern is built). Both Newtons refactor at every step: chord steps repeat each
+    LU's round-off, and two column orders' chord iterates part by ~1e-8 p.u. on this conditioning."""
+    monkeypatch.setattr(newton, "CHORD_RATE", 0.0)
     net = build_network(phase_circuit(read_dss(CASES / "123Bus" / "IEEE123Master.dss")))
     tol = max(1e-10, round_off_floor_pu(net.equations, net.v_start))
     big = replace(net.equations, loads=tuple(replace(g, p_w=1.3 * g.p_w) for g in net.equations.loads))

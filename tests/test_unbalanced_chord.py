@@ -52,6 +52,7 @@ def _run(entry: str, monkeypatch: pytest.MonkeyPatch, chord_rate: float) -> tupl
 def test_the_kept_factorizations_reach_the_full_newtons_taps_and_voltages(
     entry: str, monkeypatch: pytest.MonkeyPatch
 ) -> None:
+    """Every node within SAME_ROOT_PU of the full Newton's."""
     full, full_made = _run(entry, monkeypatch, 0.0)
     kept, kept_made = _run(entry, monkeypatch, newton.CHORD_RATE)
     assert dict(kept.taps) == dict(full.taps)

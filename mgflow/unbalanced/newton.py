@@ -412,6 +412,12 @@ def _factor(pattern: JacobianPattern, values: np.ndarray) -> Solver:
 # rates would flip between the two behaviours on small changes. A small system's dense LU costs less
 # than an evaluation: it is made at every step.
 CHORD_RATE = 0.5
+# A chord step cuts the error by its rate where a Newton step squares it, and what it leaves can lie where
+# the mismatch shows it least: on the 8500-node feeder (1 MVA mismatch base), a chord iterate below the
+# tolerance (6e-9) stood 7e-7 p.u. from the Newton's root on its 120 V secondaries; one more chord step
+# left 1e-8 (two: 3e-9, but 13 % more work on IEEE 123). A chord iterate below the tolerance takes this
+# many more chord steps (an evaluation and a solve each), its mismatch checked after each.
+CHORD_EXTRA = 1
 
 
 def _refactor(pattern: JacobianPattern, history: list[float]) -> bool:
@@ -435,18 +441,23 @@ def solve(
     history: list[float] = []
     f = np.zeros(0, dtype=complex)
     solver = _singular(pattern.n_unknowns)
-    factorizations = 0
+    factorizations, extra = 0, 0
+    chorded = False  # whether the last step reused an earlier factorization
     for iteration in range(max_iter + 1):
         point = _load_point(table, v)
         f = (eq.y @ v + _injected(table, point.current, v.size) - eq.i_source_a)[free]
         history.append(_mismatch_pu(eq, f, free))
-        if history[-1] <= tol_pu:
+        converged = history[-1] <= tol_pu
+        if converged and (not chorded or extra == CHORD_EXTRA or iteration == max_iter):
             return PhaseSolution(
                 v, iteration, history[-1], tuple(history), time.perf_counter() - start, pattern, factorizations
             )
         if iteration == max_iter or not np.isfinite(history[-1]):
             break
-        if _refactor(pattern, history):
+        chorded = converged or not _refactor(pattern, history)
+        if converged:  # below the tolerance by a chord step: CHORD_EXTRA more before it is accepted
+            extra += 1
+        elif not chorded:
             solver = _factor(pattern, _values(pattern, y_values, _load_values(pattern, point)))
             factorizations += 1
         step = solver(-np.concatenate([f.real, f.imag]))
