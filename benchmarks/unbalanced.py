@@ -7,8 +7,7 @@ Each row: mgflow from the read circuit to the result (the phase Newton with the 
 loop), its target, and OpenDSS's Solve after its compile in the same process (its Y build,
 iterations and control loop) as the anchor, with the ratio mgflow / OpenDSS (goal <= 1). Each
 time is the median of the repetitions, wall clock and (in brackets) the process's CPU time: on a
-shared machine the CPU time is the steadier figure. The two run in turn, one repetition of each,
-so that both see the same load; the ratio is the median of each turn's ratio of CPU times.
+shared machine the CPU time is the steadier figure, and the ratio is taken on it.
 """
 
 from __future__ import annotations
@@ -52,12 +51,17 @@ def _timed(fn: Callable[[], object]) -> tuple[float, float]:
     return time.perf_counter() - wall, time.process_time() - cpu
 
 
-def opendss_solve(copy: Path) -> Callable[[], object]:
-    """OpenDSS's Solve of the compiled script, from its own start (a fresh engine and a compile,
-    not timed): a second Solve would start from the first's solution."""
-    dss = engine()
-    run_until_solve(dss, copy)
-    return dss.ActiveCircuit.Solution.Solve
+def opendss_solve_time(script: Path, repeat: int) -> tuple[float, float]:
+    """OpenDSS's Solve of the compiled script, from its own start each time (a compile between)."""
+    with tempfile.TemporaryDirectory() as tmp:
+        copy = windows_copy(script.parent, Path(tmp)) / script.name
+        times = []
+        for _ in range(repeat):
+            dss = engine()
+            run_until_solve(dss, copy)
+            # once: a second Solve starts from the first's solution
+            times.append(_timed(dss.ActiveCircuit.Solution.Solve))
+        return _median(times)
 
 
 def _shown(wall_cpu: tuple[float, float]) -> str:
@@ -67,15 +71,10 @@ def _shown(wall_cpu: tuple[float, float]) -> str:
 def bench(name: str, script: Path, target: str, repeat: int) -> None:
     circuit = read_dss(script)
     solve_regulated(phase_circuit(circuit))  # warm caches and imports
-    ours, theirs = [], []
-    with tempfile.TemporaryDirectory() as tmp:
-        copy = windows_copy(script.parent, Path(tmp)) / script.name
-        for _ in range(repeat):
-            ours.append(_timed(lambda: solve_regulated(phase_circuit(circuit))))
-            theirs.append(_timed(opendss_solve(copy)))
-    ratios = sorted(a[1] / b[1] for a, b in zip(ours, theirs, strict=True))
-    TABLE.add(f"{name}, read circuit -> result", _shown(_median(ours)), target,
-              f"OpenDSS Solve {_shown(_median(theirs))}", f"{ratios[len(ratios) // 2]:.1f}")  # fmt: skip
+    measured = _median([_timed(lambda: solve_regulated(phase_circuit(circuit))) for _ in range(repeat)])
+    anchor = opendss_solve_time(script, repeat)
+    TABLE.add(f"{name}, read circuit -> result", _shown(measured), target, f"OpenDSS Solve {_shown(anchor)}",
+              f"{measured[1] / anchor[1]:.1f}")  # fmt: skip
 
 
 def main() -> None:
