@@ -5,14 +5,15 @@ The start is the no-load solution with each load's admittance at its rated volta
 network (OpenDSS's own first guess); each node's base is its bus's voltage base as OpenDSS's
 Calcvoltagebases picks it (the listed base nearest the bus's no-load line-to-line voltage), taken
 once, at the circuit's first taps, as OpenDSS takes it. ``with_taps`` re-stamps only the
-transformers whose taps moved and keeps the bases.
+transformers whose taps moved, in place in Y (its structure kept), and keeps the bases; a control
+loop's later solves start from its last solution where the Newton keeps factorizations (sparse).
 """
 
 from __future__ import annotations
 
 import math
 from collections.abc import Callable, Mapping, Sequence
-from dataclasses import dataclass, replace
+from dataclasses import dataclass, field, replace
 from typing import Any
 
 import numpy as np
@@ -46,8 +47,9 @@ from mgflow.phase.shunts import (
     capacitor_matrix_yprim,
 )
 from mgflow.phase.transforms import CMatrix
-from mgflow.unbalanced.circuit import Branch, Injection, PhaseCircuit, Taps
-from mgflow.unbalanced.network import Nodes, Stamp, admittance, equations
+from mgflow.unbalanced import newton
+from mgflow.unbalanced.circuit import Branch, Injection, PhaseCircuit, Taps, Terminal
+from mgflow.unbalanced.network import Nodes, Stamp, equations
 from mgflow.unbalanced.newton import GROUND, JacobianPattern, LoadGroup, PhaseEquations, PhaseSolution, solve
 
 S_BASE_VA = 1.0e6  # the mismatch's power base (a scale for the tolerance only)
@@ -72,8 +74,23 @@ def _emf(branch: Branch) -> np.ndarray | None:
     return np.concatenate([vsource_emf(branch.model), np.zeros(branch.model.n_phases, dtype=complex)])
 
 
-def _on(branch: Branch, nodes: Nodes) -> tuple[int, ...]:
-    return tuple(k for t in branch.terminals for k in nodes.nodes(t.bus, t.conductors))
+Met = dict[Terminal, list[int]]  # the nodes of the terminals met so far in a build
+
+
+def _on(branch: Branch, nodes: Nodes, met: Met | None = None) -> tuple[int, ...]:
+    """The node of each of the branch's conductors, numbered where first named; ``met``: the
+    terminals already met (a feeder's lines share their buses' terminals: the European LV
+    feeder's 906 lines name 5554 conductors)."""
+    on: list[int] = []
+    for t in branch.terminals:
+        if met is None:
+            on += nodes.nodes(t.bus, t.conductors)
+            continue
+        found = met.get(t)
+        if found is None:
+            found = met[t] = nodes.nodes(t.bus, t.conductors)
+        on += found
+    return tuple(on)
 
 
 def branch_stamp(branch: Branch, nodes: Nodes, f_hz: float) -> Stamp:
@@ -101,8 +118,9 @@ def _stamps(branches: tuple[Branch, ...], nodes: Nodes, f_hz: float) -> tuple[St
         assert isinstance(first, LineMatrices)
         lengths = np.array([branches[k].model.length_km for k in group])  # type: ignore[union-attr]
         yprims.update(zip(group, line_yprims(first, lengths, f_hz), strict=True))
+    met: Met = {}
     return tuple(
-        Stamp(yprims[k] if k in yprims else _YPRIM[type(b.model)](b.model, f_hz), _on(b, nodes), _emf(b))
+        Stamp(yprims[k] if k in yprims else _YPRIM[type(b.model)](b.model, f_hz), _on(b, nodes, met), _emf(b))
         for k, b in enumerate(branches)
     )
 
@@ -120,6 +138,8 @@ class PhaseNetwork:
     v_base_v: np.ndarray
     f_hz: float
     y_rated: sp.csr_array  # the loads' admittances at their rated voltages (the start's), taps apart
+    # per restamped branch, where its Yprim's entries land in Y.data (Y's structure stays: see with_taps)
+    y_slots: dict[int, tuple[np.ndarray, np.ndarray]] = field(default_factory=dict, compare=False, repr=False)
 
     @property
     def notes(self) -> tuple[str, ...]:
@@ -174,9 +194,27 @@ def _rated_admittance(groups: Sequence[LoadGroup], n_node: int) -> sp.csr_array:
 
 
 def _no_load_start(eq: PhaseEquations, y_rated: sp.csr_array) -> np.ndarray:
-    """The voltages with each load its admittance at its rated voltage: OpenDSS's first guess."""
-    y = (eq.y + y_rated).tocsc()
-    return np.asarray(spla.spsolve(y, eq.i_source_a), dtype=complex)
+    """The voltages with each load its admittance at its rated voltage: OpenDSS's first guess
+    (by a dense LU where the Newton's is dense too: SuperLU's set-up costs more there; NaN where
+    Y is singular, as spsolve gives, and the Newton then reports not converged)."""
+    n = eq.y.shape[0]
+    if 2 * n > newton.DENSE_MAX_UNKNOWNS:
+        return np.asarray(spla.spsolve((eq.y + y_rated).tocsc(), eq.i_source_a), dtype=complex)
+    try:
+        return np.asarray(np.linalg.solve(eq.y.toarray() + y_rated.toarray(), eq.i_source_a), dtype=complex)
+    except np.linalg.LinAlgError:
+        return np.full(n, np.nan, dtype=complex)
+
+
+def _rows(y: sp.csr_array) -> np.ndarray:
+    """The row of each of Y's stored entries (CSR order)."""
+    return np.repeat(np.arange(y.shape[0]), np.diff(y.indptr))
+
+
+def _row_sums(y: sp.csr_array, values: np.ndarray) -> np.ndarray:
+    """Per row, the sum of ``values`` (one per stored entry of y), in CSR order: y's own @ and
+    sum(axis=1) without a sparse matrix built for them."""
+    return np.bincount(_rows(y), values, y.shape[0])
 
 
 def _bus_bases_v(voltage_bases_kv: tuple[float, ...], nodes: Nodes, v: np.ndarray) -> np.ndarray:
@@ -219,12 +257,31 @@ def _refuse_unreached(eq: PhaseEquations, y_rated: sp.csr_array, nodes: Nodes, c
     is singular): named with the elements on them, instead of a Newton that meets NaN. A part
     with no source and no load but a shunt to earth (a capacitor behind an open switch's
     unconnected conductor) is de-energised: it solves to zero, as OpenDSS's does."""
-    loads = abs(y_rated)
-    _, component = connected_components(abs(eq.y) + loads, directed=False)
-    fed = np.isin(component, component[np.abs(eq.i_source_a) > 0])
-    loaded = np.isin(component, component[np.asarray(loads.sum(axis=1)).ravel() > 0])
-    row_sum = np.abs(np.asarray(eq.y.sum(axis=1)).ravel())
-    earthed = np.isin(component, component[row_sum > 1e-9 * np.asarray(abs(eq.y).sum(axis=1)).ravel()])
+    n = eq.y.shape[0]
+    y_abs, load_abs = np.abs(eq.y.data), np.abs(y_rated.data)
+    weight = np.concatenate([y_abs, load_abs])
+    joined = weight > 0.0  # an element's or a load's admittance joins its nodes; an exact zero does not
+    rows, cols = (
+        np.concatenate([_rows(eq.y), _rows(y_rated)])[joined],
+        np.concatenate([eq.y.indices, y_rated.indices])[joined],
+    )
+    # each edge both ways: on a symmetric graph the strong components are the undirected ones, and
+    # scipy finds them without the transpose its undirected search builds (a sixth of the build's time)
+    graph = sp.csr_array(
+        (np.tile(weight[joined], 2), (np.concatenate([rows, cols]), np.concatenate([cols, rows]))), shape=(n, n)
+    )
+    n_parts, component = connected_components(graph, directed=True, connection="strong")
+
+    def part_has(node: np.ndarray) -> np.ndarray:
+        """Whether each node's part holds a node where ``node`` is true."""
+        has = np.zeros(n_parts, dtype=bool)
+        has[component[node]] = True
+        return np.asarray(has[component])
+
+    fed = part_has(np.abs(eq.i_source_a) > 0)
+    loaded = part_has(_row_sums(y_rated, load_abs) > 0)
+    row_sum = np.abs(_row_sums(eq.y, eq.y.data.real) + 1j * _row_sums(eq.y, eq.y.data.imag))
+    earthed = part_has(row_sum > 1e-9 * _row_sums(eq.y, y_abs))
     unreached = [nodes.names[k] for k in np.flatnonzero(~fed & (loaded | ~earthed))]
     if unreached:
         buses = sorted({name.rsplit(".", 1)[0] for name in unreached})
@@ -251,25 +308,50 @@ def build_network(circuit: PhaseCircuit, f_hz: float | None = None) -> PhaseNetw
     return PhaseNetwork(circuit, nodes, stamps, replace(eq, v_base_v=v_base), v_start, v_base, f, y_rated)
 
 
-def with_taps(network: PhaseNetwork, taps: Taps) -> PhaseNetwork:
+def _y_slots(y: sp.csr_array, stamp: Stamp) -> tuple[np.ndarray, np.ndarray]:
+    """Which entries of a stamp's raveled Yprim land in Y (earth's dropped), and where in Y.data."""
+    n = y.shape[0]
+    nodes = np.asarray(stamp.nodes, dtype=np.int64)
+    rows, cols = np.repeat(nodes, nodes.size), np.tile(nodes, nodes.size)
+    kept = np.flatnonzero((rows != GROUND) & (cols != GROUND))
+    keys = _rows(y) * n + y.indices  # ascending: canonical CSR
+    where = rows[kept] * n + cols[kept]
+    slot = np.searchsorted(keys, where)
+    assert np.array_equal(keys[np.minimum(slot, keys.size - 1)], where), "a restamped entry outside Y's structure"
+    return kept, slot
+
+
+def _restamped(network: PhaseNetwork, changes: Sequence[tuple[int, Stamp]]) -> sp.csr_array:
+    """Y with each changed branch's (index, new stamp) difference from its old stamp added to the
+    entries it has: Y's structure (its explicit zeros included) stays, so the Jacobian's pattern
+    and column order still fit, and each branch's slots in Y.data, found once, serve every change."""
+    y = network.equations.y
+    data = y.data.copy()
+    for k, new in changes:
+        if k not in network.y_slots:
+            network.y_slots[k] = _y_slots(y, new)
+        kept, slot = network.y_slots[k]
+        np.add.at(data, slot, (new.yprim_s - network.stamps[k].yprim_s).ravel()[kept])
+    return sp.csr_array((data, y.indices, y.indptr), shape=y.shape)
+
+
+def with_taps(network: PhaseNetwork, taps: Taps, v_start: np.ndarray | None = None) -> PhaseNetwork:
     """The network with the named transformers at ``taps``: only their stamps are rebuilt, and
-    Y changes by their difference; nodes and bases stay, the no-load start is taken anew (from
-    it Newton needs fewer iterations than from the last taps' solution: IEEE 13's three control
-    iterations 2, 2, 2 against 2, 3, 3; the 8500-node feeder's six 16 against 20)."""
+    Y changes by their difference in place (its structure kept); nodes and bases stay. The start
+    is ``v_start`` (a control loop's last solution, where the Newton keeps factorizations) or the
+    no-load start taken anew (a dense Newton's best: from it IEEE 13's three control iterations
+    take 2, 2, 2 iterations against 2, 3, 3 from the last taps' solution)."""
     circuit = network.circuit.with_taps(taps)
     stamps = list(network.stamps)
-    old: list[Stamp] = []
-    new: list[Stamp] = []
+    changes: list[tuple[int, Stamp]] = []
     for name in taps:
         k, _ = circuit.transformer(name)
         if circuit.branches[k] is network.circuit.branches[k]:
             continue
-        old.append(stamps[k])
         stamps[k] = branch_stamp(circuit.branches[k], network.nodes, network.f_hz)
-        new.append(stamps[k])
-    n = len(network.nodes.names)
-    eq = replace(network.equations, y=network.equations.y + admittance(new, n) - admittance(old, n))
-    start = _no_load_start(eq, network.y_rated)
+        changes.append((k, stamps[k]))
+    eq = replace(network.equations, y=_restamped(network, changes))
+    start = _no_load_start(eq, network.y_rated) if v_start is None else v_start
     return replace(network, circuit=circuit, stamps=tuple(stamps), equations=eq, v_start=start)
 
 
@@ -277,7 +359,7 @@ def round_off_floor_pu(eq: PhaseEquations, v: np.ndarray) -> float:
     """The current mismatch (p.u., as ``newton.solve`` measures it) that round-off alone leaves:
     8 ulps of the largest sum |Y_kj| |V_j| at a node. A stiff source or a transformer of tiny
     impedance makes it far larger than 1e-12 (1e-8 on the IEEE 13-node feeder's substation)."""
-    scale = abs(eq.y) @ np.abs(v)
+    scale = _row_sums(eq.y, np.abs(eq.y.data) * np.abs(v)[eq.y.indices])
     return float(8.0 * np.finfo(float).eps * np.max(scale * eq.v_base_v) / eq.s_base_va)
 
 
