@@ -13,7 +13,6 @@ impedances' own unit, as OpenDSS applies them.
 from __future__ import annotations
 
 import math
-from dataclasses import replace
 
 import numpy as np
 
@@ -44,6 +43,7 @@ from mgflow.unbalanced.dss_values import (
 
 _SEQUENCE = ("R1", "X1", "R0", "X0", "C1", "C0", "B1", "B0")
 _MATRICES = ("RMatrix", "XMatrix", "CMatrix")
+_FORMS = frozenset(("LineCode", "Geometry", "Spacing", "Wires", "Switch", *_SEQUENCE, *_MATRICES))  # a line's forms
 
 
 def _matrix(obj: DssObject, prop: str) -> np.ndarray:
@@ -109,7 +109,8 @@ def _linecode_matrices(line: DssObject, code: DssObject, f_base_hz: float, codes
     if key not in codes:
         codes[key] = _per_unit_linecode(code, f_base_hz)
     length = real(line, "Length") / units_ratio(text(code, "Units", "none"), text(line, "Units", "none"))
-    return replace(codes[key], length_km=length)
+    m = codes[key]  # built field by field: dataclasses.replace costs more than the rest of the line
+    return LineMatrices(m.r_ohm_per_km, m.x_ohm_per_km, m.c_nf_per_km, length, m.base_frequency_hz, m.earth)
 
 
 def _own_matrices(line: DssObject, f_base_hz: float) -> LineMatrices:
@@ -246,7 +247,7 @@ def _spacing(line: DssObject, circuit: DssCircuit) -> LineGeometry:
 
 def _line_mode(line: DssObject) -> str | None:
     """Which of its forms defines the line: the one set last (Line.pas kills the others)."""
-    return last_set(line, ("LineCode", "Geometry", "Spacing", "Wires", "Switch", *_SEQUENCE, *_MATRICES))
+    return last_set(line, _FORMS)
 
 
 def _earth_models_computed(circuit: DssCircuit) -> dict[str, EarthModel]:

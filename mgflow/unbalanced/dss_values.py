@@ -10,8 +10,11 @@ lower-case, as OpenDSS reports them.
 
 from __future__ import annotations
 
+from collections.abc import Collection
+from functools import cache, lru_cache
+
 from mgflow.dss import BusSpec, DssObject
-from mgflow.dss.classes import CLASSES, Value
+from mgflow.dss.classes import CLASSES, DssClass, Value
 from mgflow.errors import CaseError
 from mgflow.phase.transforms import unit_voltage_v as phase_unit_voltage_v
 from mgflow.unbalanced.circuit import Terminal
@@ -33,12 +36,18 @@ def value_of(obj: DssObject, prop: str) -> Value:
     resolves abbreviations first, which costs more than the whole element model here)."""
     if prop in obj.props:
         return obj.props[prop]
-    spec = CLASSES[obj.cls.lower()]
+    spec = _spec(obj.cls)
     if prop in spec.defaults:
         return spec.defaults[prop]
     if prop in spec.kinds:
         raise KeyError(f"{obj.full_name}.{prop}")  # canonical, unset, no default known
     return obj.value(prop)
+
+
+@cache
+def _spec(cls: str) -> DssClass:
+    """A class's spec by its name as written (a few spellings each): no lower() per value read."""
+    return CLASSES[cls.lower()]
 
 
 def unmapped(obj: DssObject, what: str, key: str | None = None) -> CaseError:
@@ -55,8 +64,9 @@ def unit_voltage_v(kv: float, n_phases: int, conn: str) -> float:
 
 def real(obj: DssObject, prop: str, default: float | None = None) -> float:
     """A real property, set or OpenDSS's default (``default`` where the reader knows none)."""
+    props = obj.props
     try:
-        value = value_of(obj, prop)
+        value = props[prop] if prop in props else value_of(obj, prop)  # the set ones without a call
     except KeyError:
         if default is None:
             raise
@@ -97,7 +107,7 @@ def reals(obj: DssObject, prop: str) -> tuple[float, ...]:
     return tuple(float(x) for x in value)  # type: ignore[arg-type]
 
 
-def last_set(obj: DssObject, props: tuple[str, ...]) -> str | None:
+def last_set(obj: DssObject, props: Collection[str]) -> str | None:
     """Of ``props``, the one the script set last (OpenDSS's meaning follows the order)."""
     found = None
     for prop in obj.props:
@@ -113,8 +123,10 @@ def conductors(bus: BusSpec, n_conductors: int, n_phases: int) -> list[int]:
     return given + default[len(given) :]
 
 
+@lru_cache(maxsize=1 << 16)
 def terminal(bus: BusSpec, n_conductors: int, n_phases: int) -> Terminal:
-    """A terminal's bus (lower-case) and the node number of each of its conductors."""
+    """A terminal's bus (lower-case) and the node number of each of its conductors (kept: a
+    feeder's lines meet at its buses, each bus spelled alike by several elements)."""
     return Terminal(bus.name.lower(), tuple(conductors(bus, n_conductors, n_phases)))
 
 
