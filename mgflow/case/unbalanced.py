@@ -17,8 +17,10 @@ other case is read by ``mgflow.case.reader`` exactly as before.
 
 from __future__ import annotations
 
+import math
 import re
 from collections.abc import Mapping, Sequence
+from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
@@ -27,8 +29,11 @@ import numpy as np
 from mgflow.case import schema
 from mgflow.case.reader import coerce_case, read_csv_table
 from mgflow.case.yamlfile import load_yaml
+from mgflow.dynamics.parameters import unit_dynamics
 from mgflow.errors import CaseError
+from mgflow.kinds import UNIT_KINDS
 from mgflow.kinds.base import LoadKind
+from mgflow.kinds.sequence_impedance import unit_admittance_pu
 from mgflow.phase import (
     Capacitor,
     EarthModel,
@@ -50,7 +55,18 @@ from mgflow.phase import (
     switch_line_matrices,
 )
 from mgflow.phase.transforms import unit_voltage_v
-from mgflow.unbalanced.circuit import Branch, Injection, Node, PhaseCircuit, Piece, Regulator, Terminal, XfmrCode
+from mgflow.unbalanced.circuit import (
+    Branch,
+    GridFormingUnit,
+    Injection,
+    Node,
+    PhaseCircuit,
+    Piece,
+    Regulator,
+    SecondaryControl,
+    Terminal,
+    XfmrCode,
+)
 
 LETTER_OF = {1: "a", 2: "b", 3: "c", 4: "n"}  # a bus's conductors by OpenDSS's node numbers
 LEGS = ("s1", "s2")  # a split-phase service's legs, nodes 1 and 2 (OpenDSS's y.1.0 y.0.2)
@@ -63,10 +79,11 @@ _TOKEN = re.compile(r"\s*(s1|s2|[abcn0])")
 Phases = tuple[str, ...]  # a phase string's tokens: "s1s2n" -> ("s1", "s2", "n")
 LOAD_MODELS: Mapping[str, LoadKind] = schema.UNBALANCED_LOAD_MODELS
 
+_UNIT_KEPT = ("filter", "gains", "power_filter_hz", "s_max_kva")  # a unit's keys the power flow reads no law of
 _NEW_TABLES = (
     "linecodes", "wires", "line_geometries", "xfmrcodes", "transformers", "capacitors", "reactors", "regulators"
 )  # fmt: skip
-_SHARED_TABLES = ("buses", "lines", "loads", "sources")
+_SHARED_TABLES = ("buses", "lines", "loads", "sources", "dgs")
 _MATRIX_KEYS = ("r_matrix_ohm_per_km", "x_matrix_ohm_per_km", "c_matrix_nf_per_km")
 _SEQUENCE_KEYS = ("r1_ohm_per_km", "x1_ohm_per_km", "r0_ohm_per_km", "x0_ohm_per_km", "c1_nf_per_km", "c0_nf_per_km")
 _EARTH_KEYS = ("rg_ohm_per_km", "xg_ohm_per_km", "rho_ohm_m")
@@ -139,9 +156,39 @@ def read_unbalanced(path: str | Path) -> PhaseCircuit:
 
 
 def circuit_from_data(data: Mapping[str, Any], source: str) -> PhaseCircuit:
-    """The phase circuit of an unbalanced case's data (CSV tables read in)."""
+    """The phase circuit of an unbalanced case's data (CSV tables read in), on its network
+    script's circuit where it names one."""
     checked = coerce_case(data, source, schema.UNBALANCED_CASE)
-    return _Reader(checked, data, source).circuit()
+    network = None if checked.get("network") is None else _network(checked, data, source)
+    return _Reader(checked, data, source, network).circuit()
+
+
+def _network(checked: Mapping[str, Any], raw: Mapping[str, Any], source: str) -> PhaseCircuit:
+    """The network script's circuit with the disabled elements taken out; a base frequency the
+    case gives must be the script's."""
+    from mgflow.dss import read_dss
+    from mgflow.unbalanced.from_dss import phase_circuit
+
+    circuit = phase_circuit(read_dss(Path(source).parent / checked["network"]))
+    given_f = (raw.get("base") or {}).get("f_hz")
+    if given_f is not None and float(checked["base"]["f_hz"]) != circuit.base_frequency_hz:
+        raise CaseError(f"{checked['base']['f_hz']:g} Hz: the network script's base frequency is "
+                        f"{circuit.base_frequency_hz:g} Hz", source, "base", None, "f_hz")  # fmt: skip
+    wanted = {name.lower(): name for name in checked.get("disable") or []}
+    names = {b.name.lower() for b in circuit.branches} | {i.name.lower() for i in circuit.injections}
+    names |= {f"regcontrol.{r.name.lower()}" for r in circuit.regulators}
+    unknown = [name for folded, name in wanted.items() if folded not in names]
+    if unknown:
+        raise CaseError(f"{unknown[0]!r} is not an element of the network script", source, "disable", None, unknown[0])
+    branches = tuple(b for b in circuit.branches if b.name.lower() not in wanted)
+    regulators = tuple(r for r in circuit.regulators if f"regcontrol.{r.name.lower()}" not in wanted)
+    kept = {b.name.partition(".")[2].lower() for b in branches}
+    orphan = next((r for r in regulators if r.transformer not in kept), None)
+    if orphan is not None:
+        raise CaseError(f"RegControl.{orphan.name} taps a disabled transformer ({orphan.transformer}): disable it "
+                        "too", source, "disable")  # fmt: skip
+    injections = tuple(i for i in circuit.injections if i.name.lower() not in wanted)
+    return replace(circuit, branches=branches, injections=injections, regulators=regulators)
 
 
 def phase_tokens(text: str) -> Phases | None:
@@ -186,6 +233,18 @@ def _transformer_model(row: Mapping[str, Any], windings: tuple[Winding, ...], le
     )  # fmt: skip
 
 
+def _network_buses(circuit: PhaseCircuit) -> dict[str, Phases]:
+    """Each bus of a network script by the conductors its elements land on (1, 2, 3 as a, b, c;
+    4 as n), for the case's own elements to name."""
+    conductors: dict[str, set[int]] = {}
+    for terminal in (t for b in circuit.branches for t in b.terminals):
+        conductors.setdefault(terminal.bus, set()).update(terminal.conductors)
+    for piece in (p for i in circuit.injections for p in i.pieces):
+        for bus, k in (piece.node_from, piece.node_to):
+            conductors.setdefault(bus, set()).add(k)
+    return {bus: tuple(LETTER_OF[k] for k in sorted(ks) if k in LETTER_OF) for bus, ks in conductors.items()}
+
+
 def _delta_ring(phases: Phases) -> list[Phases]:
     """A delta element's units: the pair of two phases, or the ring's three pairs."""
     return [phases] if len(phases) == 2 else [(phases[k], phases[(k + 1) % 3]) for k in range(3)]
@@ -194,12 +253,18 @@ def _delta_ring(phases: Phases) -> list[Phases]:
 class _Reader:
     """One case's tables as typed elements; errors name the file, table, row and key."""
 
-    def __init__(self, checked: Mapping[str, Any], raw: Mapping[str, Any], source: str) -> None:
-        self.checked, self.raw, self.source = checked, raw, source
+    def __init__(
+        self, checked: Mapping[str, Any], raw: Mapping[str, Any], source: str, network: PhaseCircuit | None = None
+    ) -> None:
+        self.checked, self.raw, self.source, self.network = checked, raw, source, network
+        self._raw_by_id: dict[str, dict[str, Mapping[str, Any]]] = {}
         base = checked["base"]
-        self.f_hz: float = base["f_hz"]
+        self.f_hz: float = base["f_hz"] if network is None else network.base_frequency_hz
         self.v_kv: float | None = base["v_kv"]
-        self.buses: dict[str, Phases] = {}
+        self.buses: dict[str, Phases] = {} if network is None else _network_buses(network)
+        if network is None and not self._rows("buses"):
+            raise self.error("required key missing (an unbalanced case's buses, unless a network gives them)",
+                             "buses")  # fmt: skip
         for row in self._rows("buses"):
             phases = self._check_letters(row["phases"], _BUS_TOKENS, "buses", row["id"], "phases", distinct=True)
             self._refuse_mixed(phases, "buses", row["id"], "phases", "a bus holds")
@@ -224,9 +289,14 @@ class _Reader:
         return rows
 
     def _raw_row(self, table: str, row_id: str) -> Mapping[str, Any]:
-        """The row as written (before defaults), to tell a key given from a default."""
-        row: Mapping[str, Any] = next(r for r in self.raw.get(table) or [] if str(r.get("id")) == row_id)
-        return row
+        """The row as written (before defaults), to tell a key given from a default: the
+        table's rows by id gathered once (a search per row was quadratic: 1.9 s of the 8500-node
+        conversion's read back)."""
+        if table not in self._raw_by_id:
+            self._raw_by_id[table] = {}
+            for r in self.raw.get(table) or []:
+                self._raw_by_id[table].setdefault(str(r.get("id")), r)
+        return self._raw_by_id[table][row_id]
 
     def _check_letters(
         self, letters: str | Phases, allowed: Phases, table: str, row: str, key: str, distinct: bool
@@ -753,19 +823,145 @@ class _Reader:
                 f"{foreign} is a {other} source's key, not a {row['kind']}'s", "sources", row["id"], foreign
             )
 
+    def _grid_forming(self) -> list[GridFormingUnit]:
+        """The dgs rows as grid-forming units on three phase conductors of their buses, each
+        with its inner loops' negative-sequence admittance."""
+        rows = self._rows("dgs")
+        controllers = {dg: k for k, c in enumerate(self._voltage_controllers()) for dg in c["dgs"]}
+        units = []
+        for row, y2 in zip(rows, self._negative_sequence_admittances(rows), strict=True):
+            letters = self._letters(row, "dgs", "bus", "phases", row["phases"])
+            if len(letters) != 3 or "n" in letters:
+                raise self.error(f"{_text(letters)}: a unit takes three phase conductors (a three-leg bridge)",
+                                 "dgs", row["id"], "phases")  # fmt: skip
+            kind = UNIT_KINDS[row["control"]]
+            at_bus = Terminal(row["bus"], tuple(CONDUCTOR_OF[x] for x in letters))
+            held = at_bus
+            if row["feeder"] is not None:
+                held = Terminal(f"{row['id']}.c", (1, 2, 3))
+                self.feeders.append(self._feeder(row, held, at_bus))
+            units.append(
+                GridFormingUnit(
+                    f"DG.{row['id']}",
+                    held,
+                    kind,
+                    self._kv(row, "dgs") * 1e3,
+                    row["kp"],
+                    row["kq"],
+                    row["p_set_kw"] * 1e3,
+                    row["q_set_kvar"] * 1e3,
+                    row["v_set_pu"],
+                    controllers.get(row["id"], -1),
+                    y2_s=complex(y2),
+                    defined=f"dgs[{row['id']}]",
+                    kept={k: row[k] for k in _UNIT_KEPT if row.get(k) is not None},
+                )
+            )
+        return units
+
+    def _feeder(self, row: Mapping[str, Any], node: Terminal, bus: Terminal) -> Branch:
+        """A unit's feeder from its filter-capacitor node ``<id>.c`` to its bus: a series R + jX
+        on each phase, no coupling nor earth return, its reactance following the frequency."""
+        feeder = row["feeder"]
+        for key in ("r_pu", "x_pu"):
+            if feeder.get(key) is not None:
+                raise self.error("an unbalanced case's feeder takes r_ohm and x_ohm or l_mh", "dgs", row["id"],
+                                 f"feeder.{key}")  # fmt: skip
+        x_ohm = (
+            feeder["x_ohm"] if feeder.get("x_ohm") is not None else 2e-3 * math.pi * self.f_hz * (feeder["l_mh"] or 0.0)
+        )
+        eye = np.eye(3)
+        model = LineMatrices(eye * (feeder["r_ohm"] or 0.0), eye * x_ohm, np.zeros((3, 3)), 1.0, self.f_hz,
+                             EarthReturn(0.0, 0.0))  # fmt: skip
+        return Branch(f"Line.{row['id']}_feeder", model, (node, bus), None, f"dgs[{row['id']}].feeder")
+
+    def _negative_sequence_admittances(self, rows: Sequence[Mapping[str, Any]]) -> np.ndarray:
+        """Each unit's y2 (S) at -f*: its inner loops' closed-loop admittance there
+        (``mgflow.kinds.sequence_impedance``), on an impedance base of its own (v_kv^2 / 1 MVA)."""
+        if not rows:
+            return np.zeros(0, dtype=complex)
+        z_base_ohm = np.array([self._kv(row, "dgs") ** 2 for row in rows])
+        loops = unit_dynamics(rows, z_base_ohm, 2.0 * math.pi * self.f_hz, self.source,
+                              "the unbalanced power flow (the unit's negative-sequence impedance)")  # fmt: skip
+        y_pu = unit_admittance_pu(loops, np.array([-self.f_hz]), self.f_hz)[0]
+        return np.asarray(np.conj(y_pu) / z_base_ohm, dtype=complex)
+
+    def _voltage_controllers(self) -> list[dict[str, Any]]:
+        secondary = self.checked.get("secondary") or {}
+        return list(secondary.get("voltage") or [])
+
+    def _secondary(self, units: Sequence[GridFormingUnit]) -> SecondaryControl | None:
+        secondary = self.checked.get("secondary")
+        if secondary is None:
+            if any(u.kind.restored for u in units):
+                name = next(u.name for u in units if u.kind.restored).partition(".")[2]
+                raise self.error("a hierarchical unit needs the case's secondary section", "dgs", name, "control")
+            return None
+
+        def three(bus: str, where: str, row: str) -> tuple[str, tuple[int, int, int]]:
+            phases = _without_n(self._bus(bus, where, row, "bus"))
+            if tuple(phases) != _THREE_PHASE:
+                raise self.error(f"the restored bus {bus!r} needs phases a, b and c (its sequence voltages)",
+                                 where, row, "bus")  # fmt: skip
+            return bus, (1, 2, 3)
+
+        frequency = secondary["frequency"]
+        controllers = self._voltage_controllers()
+        return SecondaryControl(
+            three(frequency["bus"], "secondary.frequency", frequency["bus"]),
+            frequency["ki"],
+            math.radians(frequency["angle0_deg"]),
+            tuple(three(c["bus"], "secondary.voltage", c["bus"]) for c in controllers),
+            tuple(c["v_ref_pu"] for c in controllers),
+            self.raw["secondary"],
+        )
+
     def circuit(self) -> PhaseCircuit:
         sources = self._rows("sources")
-        if not any(row["kind"] == "slack" for row in sources):
-            raise self.error("an unbalanced case needs a slack source", "sources", None, "kind")
+        self.feeders: list[Branch] = []
+        units = self._grid_forming()
+        network = self.network
+        sourced = network is not None and any(isinstance(b.model, Vsource) for b in network.branches)
+        if not units and not sourced and not any(row["kind"] == "slack" for row in sources):
+            raise self.error("an unbalanced case needs a slack source or grid-forming units (dgs)", "sources", None,
+                             "kind")  # fmt: skip
         for row in sources:
             self._check_kind_keys(row)
         slacks = [self._slack(row) for row in sources if row["kind"] == "slack"]
         transformers = self._transformers()
-        branches = (*slacks, *self._lines(), *transformers, *self._capacitors(), *self._reactors(), *self._grounds())
+        branches = (
+            *slacks,
+            *self._lines(),
+            *transformers,
+            *self._capacitors(),
+            *self._reactors(),
+            *self._grounds(),
+            *self.feeders,
+        )
         injections = (*self._loads(), *(self._pq(row) for row in sources if row["kind"] == "pq"))
         by_name = {b.name.partition(".")[2].lower(): b.model for b in transformers}
         regulators = self._regulators({k: m for k, m in by_name.items() if isinstance(m, Transformer)})
         bases = tuple(self.checked["base"]["v_bases_kv"] or ())
-        return PhaseCircuit(
-            self.checked["name"], self.source, self.f_hz, bases, branches, injections, tuple(regulators)
+        own = PhaseCircuit(
+            self.checked["name"], self.source, self.f_hz, bases, branches, injections, tuple(regulators),
+            units=tuple(units), secondary=self._secondary(units),
+        )  # fmt: skip
+        return own if network is None else self._on_network(own, network)
+
+    def _on_network(self, own: PhaseCircuit, network: PhaseCircuit) -> PhaseCircuit:
+        """The case's elements added to its network script's; a name both hold is refused."""
+        theirs = {name.lower() for name in (*(b.name for b in network.branches), *(i.name for i in network.injections))}
+        ours = [(b.name, b.defined) for b in own.branches] + [(i.name, i.defined) for i in own.injections]
+        clash = next(((name, defined) for name, defined in ours if name.lower() in theirs), None)
+        if clash is not None:
+            raise self.error(f"{clash[0]} is also an element of the network script (disable it there, or rename)",
+                             clash[1].partition("[")[0] or "network")  # fmt: skip
+        bases = tuple(dict.fromkeys((*network.voltage_bases_kv, *own.voltage_bases_kv)))
+        return replace(
+            own,
+            voltage_bases_kv=bases,
+            branches=(*network.branches, *own.branches),
+            injections=(*network.injections, *own.injections),
+            regulators=(*network.regulators, *own.regulators),
+            notes=network.notes,
         )

@@ -14,12 +14,26 @@ PHASES = ("a", "b", "c")
 
 
 def _balance(totals: Mapping[str, float]) -> str:
+    island = "unit_p_kw" in totals
+    units = f"units {totals['unit_p_kw']:.2f} kW {totals['unit_q_kvar']:.2f} kvar; " if island else ""
+    sourced = not island or totals["source_p_kw"] != 0.0 or totals["source_q_kvar"] != 0.0
+    sources = f"sources {totals['source_p_kw']:.2f} kW {totals['source_q_kvar']:.2f} kvar; " if sourced else ""
     return (
-        f"sources {totals['source_p_kw']:.2f} kW {totals['source_q_kvar']:.2f} kvar; "
-        f"loads {totals['load_p_kw']:.2f} kW {totals['load_q_kvar']:.2f} kvar; "
+        units + sources + f"loads {totals['load_p_kw']:.2f} kW {totals['load_q_kvar']:.2f} kvar; "
         f"losses {totals['loss_kw']:.2f} kW {totals['loss_kvar']:.2f} kvar; "
         f"shunts {totals['shunt_q_kvar']:.2f} kvar"
     )
+
+
+def _frequencies(result: UnbalancedResult, decimals: int | None = None) -> str:
+    """The frequency, or each island's where the circuit has several."""
+
+    def shown(f: float) -> str:
+        return f"{f:g} Hz" if decimals is None else f"{f:.{decimals}f} Hz"
+
+    if not result.islands:
+        return shown(result.frequency_hz)
+    return ", ".join(f"{shown(i['frequency_hz'])} (island {i['island']})" for i in result.islands)
 
 
 def _table(title: str, header: Sequence[str], align: str, rows: Sequence[Sequence[str]]) -> list[str]:
@@ -65,9 +79,18 @@ def unbalanced_summary(result: UnbalancedResult, source: str) -> str:
     lines = [
         f"mgflow solve: {result.case_name} ({source}), phase coordinates",
         f"converged in {result.iterations} Newton iterations, {result.control_iterations} control iteration(s); "
-        f"max mismatch {result.mismatch_pu:.2e} p.u.; {len(nodes)} nodes, f = {result.frequency_hz:g} Hz",
+        f"max mismatch {result.mismatch_pu:.2e} p.u.; {len(nodes)} nodes, f = {_frequencies(result)}",
         _balance(result.totals),
     ]
+    units = result.solution["units"].records()
+    if units:
+        lines += _table(
+            f"grid-forming units at {_frequencies(result, 4)}: total and sequence powers, sequence currents",
+            ("unit", "bus", "P kW", "Q kvar", "P2 kW", "Q2 kvar", "|I1| A", "|I2| A", "|I0| A", "V2 p.u."),
+            "<<>>>>>>>>",
+            [(u["id"], u["bus"], f"{u['p_kw']:.2f}", f"{u['q_kvar']:.2f}", f"{u['p2_kw']:.3f}", f"{u['q2_kvar']:.3f}",
+              f"{u['i1_a']:.2f}", f"{u['i2_a']:.2f}", f"{u['i0_a']:.2f}", f"{u['v2_pu']:.4f}") for u in units],
+        )  # fmt: skip
     regulators = result.solution["regulators"].records()
     if regulators:
         lines += [

@@ -31,25 +31,34 @@ from mgflow.phase import (
     Transformer,
     Vsource,
     capacitor_yprim,
+    capacitor_yprim_dfreq,
     geometry_line_yprim,
+    geometry_line_yprim_dfreq,
     line_yprim,
+    line_yprim_dfreq,
     reactor_matrix_yprim,
+    reactor_matrix_yprim_dfreq,
     reactor_yprim,
+    reactor_yprim_dfreq,
     transformer_yprim,
+    transformer_yprim_dfreq,
     vsource_emf,
     vsource_yprim,
+    vsource_yprim_dfreq,
 )
-from mgflow.phase.lines import line_yprims
+from mgflow.phase.lines import line_yprims, line_yprims_dfreq
 from mgflow.phase.shunts import (
     CapacitorBank,
     CapacitorMatrix,
     capacitor_bank_yprim,
+    capacitor_bank_yprim_dfreq,
     capacitor_matrix_yprim,
+    capacitor_matrix_yprim_dfreq,
 )
 from mgflow.phase.transforms import CMatrix
 from mgflow.unbalanced import newton
 from mgflow.unbalanced.circuit import Branch, Injection, PhaseCircuit, Taps, Terminal
-from mgflow.unbalanced.network import Nodes, Stamp, equations
+from mgflow.unbalanced.network import Nodes, Stamp, assembly, equations
 from mgflow.unbalanced.newton import GROUND, JacobianPattern, LoadGroup, PhaseEquations, PhaseSolution, solve
 
 S_BASE_VA = 1.0e6  # the mismatch's power base (a scale for the tolerance only)
@@ -64,6 +73,18 @@ _YPRIM: Mapping[type, Callable[[Any, float], CMatrix]] = {
     ReactorMatrix: reactor_matrix_yprim,
     CapacitorBank: capacitor_bank_yprim,
     CapacitorMatrix: capacitor_matrix_yprim,
+}
+# Each model's d Yprim / d f (S/Hz), beside its law: an island's frequency is an unknown.
+_DYPRIM: Mapping[type, Callable[[Any, float], CMatrix]] = {
+    Vsource: vsource_yprim_dfreq,
+    LineMatrices: line_yprim_dfreq,
+    LineGeometry: geometry_line_yprim_dfreq,
+    Transformer: transformer_yprim_dfreq,
+    Capacitor: capacitor_yprim_dfreq,
+    Reactor: reactor_yprim_dfreq,
+    ReactorMatrix: reactor_matrix_yprim_dfreq,
+    CapacitorBank: capacitor_bank_yprim_dfreq,
+    CapacitorMatrix: capacitor_matrix_yprim_dfreq,
 }
 
 
@@ -109,20 +130,25 @@ def _per_km_groups(branches: tuple[Branch, ...]) -> list[list[int]]:
     return list(groups.values())
 
 
-def _stamps(branches: tuple[Branch, ...], nodes: Nodes, f_hz: float) -> tuple[Stamp, ...]:
-    """Every branch's stamp, in order (their nodes numbered in that order); the lines of one
-    linecode batched (``line_yprims``: equal to one at a time to the bit)."""
+def _yprims(
+    branches: tuple[Branch, ...], f_hz: float, slope: bool = False, groups: list[list[int]] | None = None
+) -> list[CMatrix]:
+    """Every branch's Yprim at f (``slope``: its d/df), in order; the lines of one linecode
+    (``groups``, found where not given) batched (``line_yprims``: equal to one at a time to the bit)."""
+    batched, single = (line_yprims_dfreq, _DYPRIM) if slope else (line_yprims, _YPRIM)
     yprims: dict[int, CMatrix] = {}
-    for group in _per_km_groups(branches):
+    for group in _per_km_groups(branches) if groups is None else groups:
         first = branches[group[0]].model
         assert isinstance(first, LineMatrices)
         lengths = np.array([branches[k].model.length_km for k in group])  # type: ignore[union-attr]
-        yprims.update(zip(group, line_yprims(first, lengths, f_hz), strict=True))
+        yprims.update(zip(group, batched(first, lengths, f_hz), strict=True))
+    return [yprims[k] if k in yprims else single[type(b.model)](b.model, f_hz) for k, b in enumerate(branches)]
+
+
+def _stamps(branches: tuple[Branch, ...], nodes: Nodes, f_hz: float) -> tuple[Stamp, ...]:
+    """Every branch's stamp, in order (their nodes numbered in that order)."""
     met: Met = {}
-    return tuple(
-        Stamp(yprims[k] if k in yprims else _YPRIM[type(b.model)](b.model, f_hz), _on(b, nodes, met), _emf(b))
-        for k, b in enumerate(branches)
-    )
+    return tuple(Stamp(y, _on(b, nodes, met), _emf(b)) for y, b in zip(_yprims(branches, f_hz), branches, strict=True))
 
 
 @dataclass(frozen=True)
@@ -193,10 +219,15 @@ def _rated_admittance(groups: Sequence[LoadGroup], n_node: int) -> sp.csr_array:
     return sp.csr_array((values[keep], (rows[keep], cols[keep])), shape=(n_node, n_node))
 
 
-def _no_load_start(eq: PhaseEquations, y_rated: sp.csr_array) -> np.ndarray:
+def _no_load_start(
+    eq: PhaseEquations, y_rated: sp.csr_array, held: np.ndarray | None = None, v_held: np.ndarray | None = None
+) -> np.ndarray:
     """The voltages with each load its admittance at its rated voltage: OpenDSS's first guess
     (by a dense LU where the Newton's is dense too: SuperLU's set-up costs more there; NaN where
-    Y is singular, as spsolve gives, and the Newton then reports not converged)."""
+    Y is singular, as spsolve gives, and the Newton then reports not converged); with the nodes
+    ``held`` at ``v_held`` (an island's units at their set-points)."""
+    if held is not None and v_held is not None:
+        return _held_start(eq, y_rated, held, v_held)
     n = eq.y.shape[0]
     if 2 * n > newton.DENSE_MAX_UNKNOWNS:
         return np.asarray(spla.spsolve((eq.y + y_rated).tocsc(), eq.i_source_a), dtype=complex)
@@ -204,6 +235,34 @@ def _no_load_start(eq: PhaseEquations, y_rated: sp.csr_array) -> np.ndarray:
         return np.asarray(np.linalg.solve(eq.y.toarray() + y_rated.toarray(), eq.i_source_a), dtype=complex)
     except np.linalg.LinAlgError:
         return np.full(n, np.nan, dtype=complex)
+
+
+def _held_start(eq: PhaseEquations, y_rated: sp.csr_array, held: np.ndarray, v_held: np.ndarray) -> np.ndarray:
+    y = (eq.y + y_rated).tocsc()
+    free = np.setdiff1d(np.arange(y.shape[0]), held)
+    v = np.zeros(y.shape[0], dtype=complex)
+    v[held] = v_held
+    rhs = eq.i_source_a[free] - y[free][:, held] @ v_held
+    v[free] = spla.spsolve(y[free][:, free].tocsc(), rhs)
+    return v
+
+
+ROTATION = np.exp(-2j * np.pi / 3 * np.arange(3))  # a, b, c of a positive-sequence set
+
+
+def unit_nodes(circuit: PhaseCircuit, nodes: Nodes) -> np.ndarray:
+    """(m, 3): each grid-forming unit's a, b, c nodes."""
+    return np.array(
+        [nodes.nodes(u.terminal.bus, u.terminal.conductors) for u in circuit.units], dtype=np.int64
+    ).reshape(-1, 3)
+
+
+def _unit_set_points(circuit: PhaseCircuit) -> np.ndarray:
+    """(m, 3): each unit's v_set as a positive-sequence set (V to ground), turned to the
+    secondary's reference angle."""
+    angle0 = circuit.secondary.angle0_rad if circuit.secondary is not None else 0.0
+    magnitude = np.array([u.v_set_pu * u.v_base_v / math.sqrt(3.0) for u in circuit.units])
+    return np.asarray(magnitude[:, None] * ROTATION[None, :] * np.exp(1j * angle0))
 
 
 def _rows(y: sp.csr_array) -> np.ndarray:
@@ -251,7 +310,9 @@ def _shown(names: list[str], most: int = 10) -> str:
     return ", ".join(names[:most]) + (f" and {len(names) - most} more" if len(names) > most else "")
 
 
-def _refuse_unreached(eq: PhaseEquations, y_rated: sp.csr_array, nodes: Nodes, circuit: PhaseCircuit) -> None:
+def _refuse_unreached(
+    eq: PhaseEquations, y_rated: sp.csr_array, nodes: Nodes, circuit: PhaseCircuit, units: np.ndarray
+) -> None:
     """Parts of the network that no element (branch or load) joins to a source have no voltage
     for their loads, or none at all where nothing joins them to earth either (their admittance
     is singular): named with the elements on them, instead of a Newton that meets NaN. A part
@@ -278,7 +339,9 @@ def _refuse_unreached(eq: PhaseEquations, y_rated: sp.csr_array, nodes: Nodes, c
         has[component[node]] = True
         return np.asarray(has[component])
 
-    fed = part_has(np.abs(eq.i_source_a) > 0)
+    sourced = np.abs(eq.i_source_a) > 0
+    sourced[units.ravel()] = True  # a grid-forming unit feeds its part too
+    fed = part_has(sourced)
     loaded = part_has(_row_sums(y_rated, load_abs) > 0)
     row_sum = np.abs(_row_sums(eq.y, eq.y.data.real) + 1j * _row_sums(eq.y, eq.y.data.imag))
     earthed = part_has(row_sum > 1e-9 * _row_sums(eq.y, y_abs))
@@ -287,7 +350,8 @@ def _refuse_unreached(eq: PhaseEquations, y_rated: sp.csr_array, nodes: Nodes, c
         buses = sorted({name.rsplit(".", 1)[0] for name in unreached})
         what = (
             f"no element joins bus(es) {_shown(buses)} (nodes {_shown(unreached)}; on them: "
-            f"{_shown(_elements_on(circuit, set(unreached)))}) to a source: isolated parts of a circuit are not solved"
+            f"{_shown(_elements_on(circuit, set(unreached)))}) to a source or a grid-forming unit: isolated parts of a "
+            "circuit are not solved"
         )
         raise CaseError(what, circuit.source)
 
@@ -299,11 +363,13 @@ def build_network(circuit: PhaseCircuit, f_hz: float | None = None) -> PhaseNetw
     nodes = Nodes()
     stamps = _stamps(circuit.branches, nodes, f)
     groups = _load_groups(circuit.injections, nodes)
+    units = unit_nodes(circuit, nodes)
     n = len(nodes.names)
     eq = equations(stamps, groups, n, np.ones(n), S_BASE_VA)
     y_rated = _rated_admittance(groups, n)
-    _refuse_unreached(eq, y_rated, nodes, circuit)
-    v_start = _no_load_start(eq, y_rated)
+    _refuse_unreached(eq, y_rated, nodes, circuit, units)
+    held = (units.ravel(), _unit_set_points(circuit).ravel()) if circuit.units else (None, None)
+    v_start = _no_load_start(eq, y_rated, *held)
     v_base = _bus_bases_v(circuit.voltage_bases_kv, nodes, v_start)
     return PhaseNetwork(circuit, nodes, stamps, replace(eq, v_base_v=v_base), v_start, v_base, f, y_rated)
 
@@ -355,6 +421,50 @@ def with_taps(network: PhaseNetwork, taps: Taps, v_start: np.ndarray | None = No
     return replace(network, circuit=circuit, stamps=tuple(stamps), equations=eq, v_start=start)
 
 
+class FrequencyNetwork:
+    """A network's branches at any frequency nu f (an island's frequency follows its droop
+    units): Y and dY/dnu (S), every branch by its model's law at that frequency, refilled on
+    the network's structure; and the network itself there, for its flows. At nu = 1 they are
+    the network's own; the last frequency's are kept."""
+
+    def __init__(self, network: PhaseNetwork) -> None:
+        self.base = network
+        self._on = assembly([stamp.nodes for stamp in network.stamps], len(network.nodes.names))
+        self._groups = _per_km_groups(network.circuit.branches)
+        self._nu = 1.0
+        self._yprims: list[CMatrix] = [stamp.yprim_s for stamp in network.stamps]
+        self._y: sp.csr_array = network.equations.y
+        self._slope: sp.csr_array | None = None
+
+    def _move(self, nu: float) -> None:
+        if nu != self._nu:
+            self._nu, self._slope = nu, None
+            self._yprims = _yprims(self.base.circuit.branches, self.base.f_hz * nu, groups=self._groups)
+            self._y = self._on.matrix(self._yprims)
+
+    def admittance(self, nu: float) -> sp.csr_array:
+        self._move(nu)
+        return self._y
+
+    def slope(self, nu: float) -> sp.csr_array:
+        """dY/dnu at nu."""
+        self._move(nu)
+        if self._slope is None:
+            f0 = self.base.f_hz
+            slopes = _yprims(self.base.circuit.branches, f0 * nu, slope=True, groups=self._groups)
+            self._slope = self._on.matrix([y * f0 for y in slopes])
+        return self._slope
+
+    def network(self, nu: float) -> PhaseNetwork:
+        """The network at nu: its branches stamped there, its loads' laws read there; nodes,
+        bases and start kept."""
+        self._move(nu)
+        net = self.base
+        stamps = tuple(Stamp(y, s.nodes, s.emf_v) for y, s in zip(self._yprims, net.stamps, strict=True))
+        eq = replace(net.equations, y=self._y, loads=tuple(replace(g, nu=nu) for g in net.equations.loads))
+        return replace(net, stamps=stamps, equations=eq, f_hz=net.f_hz * nu)
+
+
 def round_off_floor_pu(eq: PhaseEquations, v: np.ndarray) -> float:
     """The current mismatch (p.u., as ``newton.solve`` measures it) that round-off alone leaves:
     8 ulps of the largest sum |Y_kj| |V_j| at a node. A stiff source or a transformer of tiny
@@ -375,6 +485,7 @@ def solve_network(
 
 __all__ = [
     "GROUND",
+    "FrequencyNetwork",
     "NetworkSolution",
     "PhaseNetwork",
     "branch_stamp",

@@ -63,23 +63,56 @@ class Stamp:
             raise ValueError(f"an internal voltage of shape {self.emf_v.shape} on {m} conductors")
 
 
+def _entries(on: Sequence[Sequence[int]]) -> tuple[np.ndarray, np.ndarray]:
+    """The (row, column) nodes of every primitive's entries on the nodes ``on``, row by row,
+    primitives in turn (so duplicates sum in the order they always did), their nodes found in
+    one gather instead of a repeat and a tile per primitive."""
+    size = np.fromiter((len(t) for t in on), dtype=np.int64, count=len(on))
+    nodes = np.fromiter(itertools.chain.from_iterable(on), dtype=np.int64, count=int(size.sum()))
+    entries = size * size
+    first_node = np.repeat(np.cumsum(size) - size, entries)
+    local = np.arange(int(entries.sum())) - np.repeat(np.cumsum(entries) - entries, entries)
+    width = np.repeat(size, entries)
+    return nodes[first_node + local // width], nodes[first_node + local % width]
+
+
 def admittance(stamps: Iterable[Stamp], n_node: int) -> sp.csr_array:
     """Y = sum of the primitives, earth rows and columns dropped (duplicates summed)."""
     stamps = list(stamps)
     if not stamps:
         return sp.csr_array((n_node, n_node), dtype=complex)
-    # each stamp's entries row by row, stamps in turn (so duplicates sum in the order they always did),
-    # their nodes found in one gather instead of a repeat and a tile per stamp
-    size = np.fromiter((len(s.nodes) for s in stamps), dtype=np.int64, count=len(stamps))
-    nodes = np.fromiter(itertools.chain.from_iterable(s.nodes for s in stamps), dtype=np.int64, count=int(size.sum()))
+    r, c = _entries([s.nodes for s in stamps])
     x = np.concatenate([s.yprim_s.ravel() for s in stamps]).astype(complex)
-    entries = size * size
-    first_node = np.repeat(np.cumsum(size) - size, entries)
-    local = np.arange(x.size) - np.repeat(np.cumsum(entries) - entries, entries)
-    width = np.repeat(size, entries)
-    r, c = nodes[first_node + local // width], nodes[first_node + local % width]
     keep = (r != GROUND) & (c != GROUND)
     return sp.csr_array((x[keep], (r[keep], c[keep])), shape=(n_node, n_node))
+
+
+@dataclass(frozen=True)
+class Assembly:
+    """Where each entry of primitives on fixed nodes lands in Y (CSR): Y at another frequency
+    (an island's Newton) is refilled by one sum per entry instead of being built anew."""
+
+    indptr: np.ndarray
+    indices: np.ndarray
+    slot: np.ndarray  # the kept entries' places in Y's data
+    keep: np.ndarray  # the entries off the earth, in stamps' row-by-row order
+    n_node: int
+
+    def matrix(self, yprims: Sequence[np.ndarray]) -> sp.csr_array:
+        x = np.concatenate([y.ravel() for y in yprims])[self.keep]
+        size = self.indices.size
+        data = np.bincount(self.slot, x.real, size) + 1j * np.bincount(self.slot, x.imag, size)
+        return sp.csr_array((data, self.indices, self.indptr), shape=(self.n_node, self.n_node))
+
+
+def assembly(on: Sequence[Sequence[int]], n_node: int) -> Assembly:
+    """The assembly of primitives on the nodes ``on`` (one tuple a stamp)."""
+    rows, cols = _entries(on)
+    keep = (rows != GROUND) & (cols != GROUND)
+    linear = rows[keep] * n_node + cols[keep]
+    unique, slot = np.unique(linear, return_inverse=True)
+    indptr = np.searchsorted(unique // n_node, np.arange(n_node + 1)).astype(np.int32)
+    return Assembly(indptr, (unique % n_node).astype(np.int32), slot, keep, n_node)
 
 
 def norton_currents(stamps: Iterable[Stamp], n_node: int) -> np.ndarray:

@@ -132,9 +132,19 @@ class _LoadPoint:
     current: np.ndarray
 
 
-def _load_point(table: _LoadTable, v: np.ndarray) -> _LoadPoint:
+def _drops(v: np.ndarray, node_from: np.ndarray, node_to: np.ndarray) -> np.ndarray:
     v_ground = np.append(v, 0.0)  # index -1 (GROUND) is the earth's zero
-    drop = v_ground[table.node_from] - v_ground[table.node_to]
+    result: np.ndarray = v_ground[node_from] - v_ground[node_to]
+    return result
+
+
+def voltage_drop(v: np.ndarray, group: LoadGroup) -> np.ndarray:
+    """Each load's voltage across it, V_from - V_to."""
+    return _drops(v, group.node_from, group.node_to)
+
+
+def _load_point(table: _LoadTable, v: np.ndarray) -> _LoadPoint:
+    drop = _drops(v, table.node_from, table.node_to)
     mag = np.abs(drop)
     v_pu = mag / table.v_base_v
     laws = np.empty((4, table.size))
@@ -186,7 +196,7 @@ def residual(eq: PhaseEquations, v: np.ndarray) -> np.ndarray:
     return result
 
 
-def _mismatch_pu(eq: PhaseEquations, f: np.ndarray, free: np.ndarray) -> float:
+def mismatch_pu(eq: PhaseEquations, f: np.ndarray, free: np.ndarray) -> float:
     """The largest current mismatch of the free nodes in p.u. of each one's base current,
     s_base / v_base (not |V conj(F)|, which vanishes at V = 0 however wrong the currents are)."""
     return float(np.max(np.abs(f) * eq.v_base_v[free], initial=0.0) / eq.s_base_va)
@@ -196,15 +206,15 @@ def _mismatch_pu(eq: PhaseEquations, f: np.ndarray, free: np.ndarray) -> float:
 DENSE_MAX_UNKNOWNS = 160
 
 
-def _real_entries(row: np.ndarray, col: np.ndarray, n_free: int) -> tuple[np.ndarray, np.ndarray]:
+def real_entries(row: np.ndarray, col: np.ndarray, n_free: int) -> tuple[np.ndarray, np.ndarray]:
     """Where the four real entries d(Re F, Im F)/d(Re V, Im V) of complex entries at free (row, col)
-    land in the real system, in ``_real_values``'s order."""
+    land in the real system, in ``real_values``'s order."""
     rows = np.concatenate([row, row, row + n_free, row + n_free])
     cols = np.concatenate([col, col + n_free, col, col + n_free])
     return rows, cols
 
 
-def _real_values(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+def real_values(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     """The real Jacobian's entries from A = dF/dV and B = dF/dconj(V): ReRe, ReIm, ImRe, ImIm."""
     plus, minus = a + b, a - b
     return np.concatenate([plus.real, -minus.imag, plus.imag, minus.real])
@@ -261,10 +271,10 @@ class JacobianPattern:
     indptr: np.ndarray
     indices: np.ndarray
     y_keep: np.ndarray  # which of Y's stored entries join two free nodes
-    y_slot: np.ndarray  # the slots of their real values (``_real_values`` order)
+    y_slot: np.ndarray  # the slots of their real values (``real_values`` order)
     load_unit: np.ndarray  # the load unit (in ``_LoadTable`` order) of each derivative kept (both ends free)
     load_sign: np.ndarray  # its sign
-    load_order: np.ndarray  # the real values of all (``_real_values`` order) gathered group by group
+    load_order: np.ndarray  # the real values of all (``real_values`` order) gathered group by group
     load_slot: np.ndarray  # the slots of every group's real values, groups in turn
     dense_slot: np.ndarray | None  # a small system's: each slot's place in the dense row-major matrix
     structure: tuple[np.ndarray, ...]  # what it was built from: Y's indptr, indices, the fixed and load nodes
@@ -308,7 +318,7 @@ def jacobian_pattern(eq: PhaseEquations) -> JacobianPattern:
     y = eq.y.tocoo()  # its entries in the order of eq.y.data
     y_row, y_col = position[y.row], position[y.col]
     y_keep = (y_row >= 0) & (y_col >= 0)
-    entries = [_real_entries(y_row[y_keep], y_col[y_keep], free.size)]
+    entries = [real_entries(y_row[y_keep], y_col[y_keep], free.size)]
     units, signs, counts, first = [], [], [], 0
     for group in eq.loads:
         ends = (position[group.node_from], position[group.node_to])
@@ -319,7 +329,7 @@ def jacobian_pattern(eq: PhaseEquations) -> JacobianPattern:
         first += group.node_from.size
         rows = np.concatenate([ends[rr][unit] for unit, rr, _, _ in kept])
         cols = np.concatenate([ends[cc][unit] for unit, _, cc, _ in kept])
-        entries.append(_real_entries(rows, cols, free.size))
+        entries.append(real_entries(rows, cols, free.size))
     size = 2 * free.size
     keys, slot = np.unique(np.concatenate([c * size + r for r, c in entries]), return_inverse=True)
     n_y = entries[0][0].size
@@ -340,7 +350,7 @@ def jacobian_pattern(eq: PhaseEquations) -> JacobianPattern:
 
 
 def _group_by_group(counts: list[int]) -> np.ndarray:
-    """The gather from ``_real_values`` of every group's derivatives at once (four blocks, each all
+    """The gather from ``real_values`` of every group's derivatives at once (four blocks, each all
     groups' in turn) to each group's four blocks in turn, the order of the pattern's load slots."""
     total, starts = sum(counts), np.cumsum([0, *counts])
     return np.concatenate(
@@ -353,14 +363,14 @@ def _load_values(pattern: JacobianPattern, point: _LoadPoint) -> np.ndarray:
     """The loads' real Jacobian values at ``point`` in ``pattern.load_slot``'s order."""
     di_dv, di_dvc = _load_derivatives(point)
     unit, sign = pattern.load_unit, pattern.load_sign
-    values: np.ndarray = _real_values(sign * di_dv[unit], sign * di_dvc[unit])[pattern.load_order]
+    values: np.ndarray = real_values(sign * di_dv[unit], sign * di_dvc[unit])[pattern.load_order]
     return values
 
 
 def _y_values(eq: PhaseEquations, pattern: JacobianPattern) -> np.ndarray:
     """Y's part of the Jacobian's values (the same at every iteration)."""
     y = eq.y.data[pattern.y_keep]
-    return np.bincount(pattern.y_slot, _real_values(y, np.zeros_like(y)), pattern.indices.size)
+    return np.bincount(pattern.y_slot, real_values(y, np.zeros_like(y)), pattern.indices.size)
 
 
 def _values(pattern: JacobianPattern, y_values: np.ndarray, load_values: np.ndarray) -> np.ndarray:
@@ -446,7 +456,7 @@ def solve(
     for iteration in range(max_iter + 1):
         point = _load_point(table, v)
         f = (eq.y @ v + _injected(table, point.current, v.size) - eq.i_source_a)[free]
-        history.append(_mismatch_pu(eq, f, free))
+        history.append(mismatch_pu(eq, f, free))
         converged = history[-1] <= tol_pu
         if converged and (not chorded or extra == CHORD_EXTRA or iteration == max_iter):
             return PhaseSolution(
