@@ -119,28 +119,34 @@ def branch_stamp(branch: Branch, nodes: Nodes, f_hz: float) -> Stamp:
     return Stamp(_YPRIM[type(branch.model)](branch.model, f_hz), _on(branch, nodes), _emf(branch))
 
 
-def _per_km_groups(branches: tuple[Branch, ...]) -> list[list[int]]:
-    """The lines given by one set of matrices per km (a linecode's, shared), by branch index."""
+LineGroup = tuple[list[int], np.ndarray]  # the branch indices of lines sharing their matrices per km, their lengths
+
+
+def _per_km_groups(branches: tuple[Branch, ...]) -> list[LineGroup]:
+    """The lines given by one set of matrices per km (a linecode's, shared), by branch index,
+    with their lengths (km)."""
     groups: dict[tuple[int, int, int, float, object], list[int]] = {}
     for k, b in enumerate(branches):
         m = b.model
         if isinstance(m, LineMatrices):
             key = (id(m.r_ohm_per_km), id(m.x_ohm_per_km), id(m.c_nf_per_km), m.base_frequency_hz, m.earth)
             groups.setdefault(key, []).append(k)
-    return list(groups.values())
+    return [
+        (group, np.array([branches[k].model.length_km for k in group]))  # type: ignore[union-attr]
+        for group in groups.values()
+    ]
 
 
 def _yprims(
-    branches: tuple[Branch, ...], f_hz: float, slope: bool = False, groups: list[list[int]] | None = None
+    branches: tuple[Branch, ...], f_hz: float, slope: bool = False, groups: list[LineGroup] | None = None
 ) -> list[CMatrix]:
     """Every branch's Yprim at f (``slope``: its d/df), in order; the lines of one linecode
     (``groups``, found where not given) batched (``line_yprims``: equal to one at a time to the bit)."""
     batched, single = (line_yprims_dfreq, _DYPRIM) if slope else (line_yprims, _YPRIM)
     yprims: dict[int, CMatrix] = {}
-    for group in _per_km_groups(branches) if groups is None else groups:
+    for group, lengths in _per_km_groups(branches) if groups is None else groups:
         first = branches[group[0]].model
         assert isinstance(first, LineMatrices)
-        lengths = np.array([branches[k].model.length_km for k in group])  # type: ignore[union-attr]
         yprims.update(zip(group, batched(first, lengths, f_hz), strict=True))
     return [yprims[k] if k in yprims else single[type(b.model)](b.model, f_hz) for k, b in enumerate(branches)]
 
@@ -452,7 +458,7 @@ class FrequencyNetwork:
         if self._slope is None:
             f0 = self.base.f_hz
             slopes = _yprims(self.base.circuit.branches, f0 * nu, slope=True, groups=self._groups)
-            self._slope = self._on.matrix([y * f0 for y in slopes])
+            self._slope = self._on.matrix(slopes) * f0
         return self._slope
 
     def network(self, nu: float) -> PhaseNetwork:

@@ -17,6 +17,7 @@ the secondary control holds nu = 1.
 from __future__ import annotations
 
 import time
+from collections.abc import Callable
 from dataclasses import dataclass, replace
 from typing import Protocol
 
@@ -347,26 +348,37 @@ def _secondary_entries(
         )
 
 
-def _bordered_step(blocks: tuple[sp.csc_array, np.ndarray, np.ndarray, np.ndarray], rhs: np.ndarray) -> np.ndarray:
-    """J^-1 rhs with J = [[A, B], [C, D]], A the node equations' (sparse, factorized in a
+Step = Callable[[np.ndarray], np.ndarray]
+
+
+def _bordered_solver(blocks: tuple[sp.csc_array, np.ndarray, np.ndarray, np.ndarray]) -> Step:
+    """rhs -> J^-1 rhs with J = [[A, B], [C, D]], A the node equations' (sparse, factorized in a
     fill-reducing order) and the border the few of nu, u_v and the held sources' Q with their
     equations: the border's column of every node (nu's: each node's current follows the
     frequency) would fill A's factors, so it is eliminated by the Schur complement
-    D - C A^-1 B instead."""
+    D - C A^-1 B instead, formed with the factorization."""
     a, b, c, d = blocks
     m = a.shape[0]
     lu = spla.splu(a, permc_spec="MMD_AT_PLUS_A")
-    if rhs.size == m:
-        return np.asarray(lu.solve(rhs))
-    solved = lu.solve(np.column_stack([rhs[:m], b]))
-    x_r, x_b = solved[:, 0], solved[:, 1:]
-    border = np.linalg.solve(d - c @ x_b, rhs[m:] - c @ x_r)
-    return np.concatenate([x_r - x_b @ border, border])
+    if not b.shape[1]:
+        return lambda rhs: np.asarray(lu.solve(rhs))
+    x_b = lu.solve(b)
+    schur = d - c @ x_b
+
+    def step(rhs: np.ndarray) -> np.ndarray:
+        x_r = lu.solve(rhs[:m])
+        border = np.linalg.solve(schur, rhs[m:] - c @ x_r)
+        return np.concatenate([x_r - x_b @ border, border])
+
+    return step
 
 
 def solve_island(isl: IslandEquations, v0: np.ndarray, tol_pu: float, max_iter: int) -> IslandSolution:
     """Newton from ``v0`` (nu = 1, u_v = 0, the held sources' Q 0) until every equation's
-    mismatch is below tol_pu (currents in p.u. of each node's base current, voltages in p.u.)."""
+    mismatch is below tol_pu (currents in p.u. of each node's base current, voltages in p.u.),
+    judged on the true residual; a Jacobian's factorization is kept while each step at least
+    halves the mismatch (chord steps, with the grid-connected Newton's rule and its extra step
+    below the tolerance, ``newton.CHORD_RATE`` and ``CHORD_EXTRA``)."""
     start = time.perf_counter()
     lay = _Layout(isl)
     v = v0.astype(complex)
@@ -374,21 +386,29 @@ def solve_island(isl: IslandEquations, v0: np.ndarray, tol_pu: float, max_iter: 
     nu, u_v, q_var = 1.0, np.zeros(lay.n_uv), np.zeros(len(isl.held.ids))
     pattern = newton.jacobian_pattern(isl.eq)
     history: list[float] = []
+    solver: Step | None = None
+    chorded, extra_steps = False, 0
     for iteration in range(max_iter + 1):
         eq = _at_frequency(isl, nu)
         laws = _laws(isl, v, nu, u_v)
         uc, hc = _units_injected(isl, v, laws), _held_injected(isl, v, q_var)
         f, extra = _residual(isl, lay, eq, v, uc, hc)
         history.append(max(newton.mismatch_pu(eq, f, lay.free), float(np.max(np.abs(extra), initial=0.0))))
-        if history[-1] <= tol_pu:
+        converged = history[-1] <= tol_pu
+        if converged and (not chorded or extra_steps == newton.CHORD_EXTRA or iteration == max_iter):
             return IslandSolution(v, nu, u_v, q_var, iteration, history[-1], tuple(history),
                                   time.perf_counter() - start, uc.current_a)  # fmt: skip
         if iteration == max_iter or not np.isfinite(history[-1]):
             break
-        blocks = _jacobian(isl, lay, eq, isl.frequency.slope(nu), v, laws, uc, hc, pattern).blocks(
-            2 * lay.n_free, lay.size
-        )
-        step = _bordered_step(blocks, -np.concatenate([f.real, f.imag, extra]))
+        halved = len(history) >= 2 and history[-1] <= newton.CHORD_RATE * history[-2]
+        chorded = solver is not None and (converged or halved)
+        if converged:
+            extra_steps += 1
+        if not chorded:
+            jacobian = _jacobian(isl, lay, eq, isl.frequency.slope(nu), v, laws, uc, hc, pattern)
+            solver = _bordered_solver(jacobian.blocks(2 * lay.n_free, lay.size))
+        assert solver is not None
+        step = solver(-np.concatenate([f.real, f.imag, extra]))
         v[lay.free] += step[: lay.n_free] + 1j * step[lay.n_free : 2 * lay.n_free]
         if lay.has_nu:
             nu += float(step[lay.nu_col])
