@@ -59,24 +59,24 @@ def _working_directory_kept():
 
 # The tests that take longest from an empty cache (seconds per test, setup and call, measured on
 # 2 workers from an empty cache: the durations of the last fresh-clone run, whose slowest 25 took
-# 7 s and more; those below it are taken as 5), by node id prefix, with the case whose map they
+# 5.5 s and more; those below it are taken as 5), by node id prefix, with the case whose map they
 # compile. A session or module fixture's solve is counted on the group's first test (collection
 # order), which sets it up.
 LONG: tuple[tuple[str, float, str], ...] = (
     # in the VM: one solve of resonance_3dg a run (resonance_orbit) on one map, 14 CPU-s
     # serially from an empty cache (37 at -O0 when it built three maps; measured 42 s then)
-    ("tests/test_pss.py::test_the_thesis_resonance_case", 13.0, "resonance_3dg"),
+    ("tests/test_pss.py::test_the_thesis_resonance_case", 16.0, "resonance_3dg"),
     ("tests/test_scan.py::test_resonance_3dg_the_switched_orbit", 1.0, "resonance_3dg"),
     # droop_3dg's orbit (droop_3dg_orbit, set up by the harmonics test) and the two solves from
     # far, in the VM: 10.5, 14.6 and 11.1 CPU-s serially (the last fresh-clone run took 15-20,
     # 18.5 and 20.8 s, before the VM's products took the one-direction tangent)
-    ("tests/test_harmonics_prediction.py::test_a_droop_islands_carriers", 10.0, "droop_3dg"),
+    ("tests/test_harmonics_prediction.py::test_a_droop_islands_carriers", 8.0, "droop_3dg"),
     (
         "tests/test_pss.py::test_a_droop_island_from_far_builds_its_lock_anew_and_finds_the_same_orbit[cycles:3]",
         13.0,
         "droop_3dg",
     ),
-    ("tests/test_pss.py::test_a_droop_island_from_far", 10.0, "droop_3dg"),
+    ("tests/test_pss.py::test_a_droop_island_from_far", 8.0, "droop_3dg"),
     # droop_2dg's orbit (switched_droop_2dg, set up by the first), the renumbered one and 100
     # periods, in the VM: 4.5, 6.5 and 1.3 CPU-s serially
     ("tests/test_pss.py::test_a_switched_droop_island_finds_its_own_frequency", 5.0, "droop_2dg"),
@@ -87,41 +87,41 @@ LONG: tuple[tuple[str, float, str], ...] = (
     ("tests/test_periodic_model.py::", 5.0, "droop_2dg maps"),
     # pss_9dg_orbit (its -O1 compile and one solve) and pss_9dg_phi (Phi whole at it) set up by
     # test_floquet_stop's; the perturbation's 150 periods; AD's and ND's Phi from the power flow
-    ("tests/test_floquet_stop.py::test_pss_9dg_multipliers_are_phis_formed_whole", 24.0, "pss_9dg"),
+    ("tests/test_floquet_stop.py::test_pss_9dg_multipliers_are_phis_formed_whole", 34.0, "pss_9dg"),
     ("tests/test_pss.py::test_the_thesis_9_unit_system", 5.0, "pss_9dg"),
     ("tests/test_pss.py::test_a_5_percent_perturbation", 9.0, "pss_9dg"),
-    ("tests/test_pss_methods.py::test_the_methods_reach_the_newton_krylov_orbit_on_pss_9dg[bf]", 11.0, "pss_9dg"),
-    ("tests/test_pss_methods.py::test_the_methods_reach_the_newton_krylov_orbit_on_pss_9dg[ad]", 9.0, "pss_9dg"),
-    ("tests/test_pss_methods.py::test_the_methods_reach_the_newton_krylov_orbit_on_pss_9dg", 19.0, "pss_9dg"),
+    ("tests/test_pss_methods.py::test_the_methods_reach_the_newton_krylov_orbit_on_pss_9dg[bf]", 13.0, "pss_9dg"),
+    ("tests/test_pss_methods.py::test_the_methods_reach_the_newton_krylov_orbit_on_pss_9dg[ad]", 6.0, "pss_9dg"),
+    ("tests/test_pss_methods.py::test_the_methods_reach_the_newton_krylov_orbit_on_pss_9dg", 16.0, "pss_9dg"),
     ("tests/test_scan.py::test_the_predicted_carrier_pair_is_the_switched_orbits_on_pss_9dg", 1.0, "pss_9dg"),
     # at -O0: pss_3dg's orbit and its five methods' runs (test_pss_methods' module fixtures, the
     # carrier functions' compiles) set up by [at]; test_pss's orbit (switched_3dg) and the map's
     # compile by the tangent's, first in collection order
-    ("tests/test_pss_methods.py::test_every_method_reaches_the_newton_krylov_orbit[at]", 20.0, "pss_3dg"),
+    ("tests/test_pss_methods.py::test_every_method_reaches_the_newton_krylov_orbit[at]", 21.0, "pss_3dg"),
     ("tests/test_pss_methods.py::test_every_method_reaches", 1.0, "pss_3dg"),
     ("tests/test_pss.py::test_the_tangent_is_the_central_difference", 6.0, "pss_3dg"),
-    ("tests/test_pss_methods.py::test_the_tasks_give_the_same_numbers", 8.0, "pss_3dg"),
+    ("tests/test_pss_methods.py::test_the_tasks_give_the_same_numbers", 7.5, "pss_3dg"),
     ("tests/test_pss_methods.py::test_compare_methods_writes", 4.0, "pss_3dg"),
-    ("tests/test_pss.py::test_the_switched_fundamentals_approach", 9.0, "pss_3dg carriers"),
+    ("tests/test_pss.py::test_the_switched_fundamentals_approach", 14.0, "pss_3dg carriers"),
     # averaged_12bus's orbit (module fixture) and brute force to 1e-9 once (brute_force_12bus)
     (
         "tests/test_pss.py::test_the_averaged_orbit_is_the_power_flow_and_its_multipliers_are_exp_lambda_t[hierarchical_12bus]",
         11.0,
         "hierarchical_12bus",
     ),
-    ("tests/test_pss_methods.py::test_brute_force_reaches", 16.0, "hierarchical_12bus"),
+    ("tests/test_pss_methods.py::test_brute_force_reaches", 19.0, "hierarchical_12bus"),
     ("tests/test_pss_methods.py::test_brute_force_capped", 3.0, "hierarchical_12bus"),
     ("tests/test_pss_methods.py::test_end_on_a_half_wave", 7.0, "hierarchical_12bus"),
-    ("tests/test_harmonics_prediction.py::test_interleaved_carriers", 5.0, "harmonics interleaved"),
+    ("tests/test_harmonics_prediction.py::test_interleaved_carriers", 8.0, "harmonics interleaved"),
     ("tests/test_pss.py::test_interleaved_carriers", 5.0, "harmonics interleaved"),
-    ("tests/test_matpower_library.py::test_library_case_solves_matpowers_equations[case_SyntheticUSA.m]", 18.0, ""),
-    ("tests/test_matpower_library.py::test_library_case_solves_matpowers_equations[case_ACTIVSg70k.m]", 13.0, ""),
+    ("tests/test_matpower_library.py::test_library_case_solves_matpowers_equations[case_SyntheticUSA.m]", 9.0, ""),
+    ("tests/test_matpower_library.py::test_library_case_solves_matpowers_equations[case_ACTIVSg70k.m]", 6.0, ""),
     ("tests/test_pss_no_carrier.py::test_pss_without_a_converter", 8.0, "no carrier"),
     ("tests/test_loop_flux.py::test_a_mode_at_the_margin", 5.0, "loop flux"),
-    ("tests/test_fuzz_cases.py::test_every_number_at_the_edges", 19.0, ""),
+    ("tests/test_fuzz_cases.py::test_every_number_at_the_edges", 12.0, ""),
     ("tests/test_fuzz_cases.py::test_mutated_cases_never_give_a_traceback_in_the_time_domain", 0.0, ""),
     ("tests/test_fuzz_cases.py::test_mutated_cases_never_give_a_traceback", 8.0, ""),
-    ("tests/test_docs.py::test_every_documented_mgflow_command_runs_with_its_exit_code[docs/pss.md:183]", 9.0, ""),
+    ("tests/test_docs.py::test_every_documented_mgflow_command_runs_with_its_exit_code[docs/pss.md:183]", 10.0, ""),
     (
         "tests/test_scan_closed_loop.py::test_the_closed_loop_impedance_is_the_time_domains_response_to_an_injected_current[hierarchical_12bus-B3-1100.0]",
         8.0,
@@ -129,6 +129,11 @@ LONG: tuple[tuple[str, float, str], ...] = (
     ),
     ("tests/test_studies.py::test_a_port_that_is_not_dask_fails_within_the_bound", 7.0, ""),
     ("tests/test_pss.py::test_an_orbit_that_overflows", 5.0, ""),
+    (
+        "tests/test_pss.py::test_the_averaged_orbit_is_the_power_flow_and_its_multipliers_are_exp_lambda_t[droop_12bus]",
+        7.5,
+        "",
+    ),
     ("tests/test_pss.py::test_the_averaged_orbit_is_the_power_flow", 5.0, ""),
 )
 # The level the tests compile their period maps at (MGFLOW_COMPILE_OPT, read by
