@@ -25,7 +25,6 @@ from mgflow.phase import (
     WireData,
     kron_line_matrices,
     sequence_line_matrices,
-    switch_line_matrices,
 )
 from mgflow.phase.lines import LineSequence
 from mgflow.phase.transforms import CMatrix, symmetric_from_sequence
@@ -43,7 +42,8 @@ from mgflow.unbalanced.dss_values import (
 
 _SEQUENCE = ("R1", "X1", "R0", "X0", "C1", "C0", "B1", "B0")
 _MATRICES = ("RMatrix", "XMatrix", "CMatrix")
-_FORMS = frozenset(("LineCode", "Geometry", "Spacing", "Wires", "Switch", *_SEQUENCE, *_MATRICES))  # a line's forms
+# (a switch is its sequence data: the reader writes OpenDSS's stub after switch=yes)
+_FORMS = frozenset(("LineCode", "Geometry", "Spacing", "Wires", *_SEQUENCE, *_MATRICES))  # a line's forms
 
 
 def _matrix(obj: DssObject, prop: str) -> np.ndarray:
@@ -294,8 +294,6 @@ def line_model(line: DssObject, circuit: DssCircuit, codes: LineCodes | None = N
     (``codes``: the linecodes' matrices met so far, filled as they are met)."""
     f_hz = real(line, "BaseFreq", circuit.base_frequency_hz)
     mode = _line_mode(line)
-    if mode == "Switch" and line.props.get("Switch") is True:
-        return switch_line_matrices(integer(line, "Phases"), f_hz)
     if mode == "Geometry":
         return _geometry(line, circuit)
     if mode in ("Spacing", "Wires"):
