@@ -51,8 +51,8 @@ def test_the_hierarchical_island_restores_frequency_and_the_middle_buses_voltage
 
 def _composed(tmp_path: Path, **changes: Any) -> Path:
     data = yaml.safe_load((CASES / "lv_island.yaml").read_text())
-    data.update(changes)
     data["network"] = str(CASES / data["network"])
+    data.update(changes)
     path = tmp_path / "case.yaml"
     path.write_text(yaml.safe_dump(data))
     return path
@@ -63,10 +63,11 @@ def _composed(tmp_path: Path, **changes: Any) -> Path:
     [
         ({"disable": ["Vsource.source", "Transformer.TR9"]}, "disable", "Transformer.TR9"),
         ({"base": {"f_hz": 60, "v_kv": 0.416}}, "base", "f_hz"),
+        ({"network": "nowhere.dss"}, "network", None),
     ],
 )
 def test_a_composed_case_that_cannot_mean_its_network_is_named(tmp_path: Path, changes: dict[str, Any],
-                                                                table: str, key: str) -> None:  # fmt: skip
+                                                                table: str, key: str | None) -> None:  # fmt: skip
     with pytest.raises(CaseError) as raised:
         solve_feeder(_composed(tmp_path, **changes))
     assert (raised.value.table, raised.value.key) == (table, key)
@@ -104,3 +105,16 @@ def test_a_composed_island_converts_to_one_case_that_solves_the_same(tmp_path: P
     assert {n["id"] for n in again["nodes"]} == set(v_original)
     worst = max(abs(n["v_kv"] - v_original[n["id"]]) for n in again["nodes"])
     assert worst < 1e-12 * 0.416
+
+
+def test_a_case_of_a_network_script_and_units_alone_is_an_unbalanced_case(tmp_path: Path) -> None:
+    """network: and dgs with no table of the unbalanced ones: read as unbalanced, not refused by the
+    balanced reader's keys."""
+    data = yaml.safe_load((CASES / "lv_island.yaml").read_text())
+    data["network"] = str(CASES / data["network"])
+    units = [dict(dg, bus="1", phases="abc") for dg in data["dgs"][:1]]
+    case = {"mgflow": 1, "network": data["network"], "base": {"v_kv": 0.416}, "dgs": units}
+    path = tmp_path / "case.yaml"
+    path.write_text(yaml.safe_dump(case))
+    result = solve_feeder(path).to_dict()  # the transformer's source kept: the unit beside a slack
+    assert result["frequency_hz"] == 50.0 and result["units"][0]["id"] == "DG.DG1"

@@ -74,6 +74,16 @@ def _solve_exit(path: Path) -> tuple[int, str]:
     return run.exit_code, run.output
 
 
+def _refused_edit(tmp_path: Path, old: str, new: str) -> tuple[Path, str]:
+    """SCRIPT with ``old`` edited to ``new``, solved: exit 2, its path and what it printed."""
+    assert old in SCRIPT
+    path = tmp_path / "feeder.dss"
+    path.write_text(SCRIPT.replace(old, new, 1))
+    code, output = _solve_exit(path)
+    assert code == 2, output
+    return path, output
+
+
 def test_the_base_case_solves() -> None:
     circuit_from_data(CASE, "base.yaml")  # every case below differs from it by one mistake
 
@@ -321,11 +331,7 @@ solve
 def test_a_script_s_broken_connection_names_the_object_s_line(
     tmp_path: Path, old: str, new: str, line: int, table: str, row: str, key: str, says: str
 ) -> None:
-    assert old in SCRIPT
-    path = tmp_path / "feeder.dss"
-    path.write_text(SCRIPT.replace(old, new, 1))
-    code, output = _solve_exit(path)
-    assert code == 2, output
+    path, output = _refused_edit(tmp_path, old, new)
     assert f"{path}:{line}: {table}[{row}].{key}: " in output and says in output
 
 
@@ -376,11 +382,7 @@ def test_convert_to_a_place_a_file_blocks_is_exit_6_naming_it(
 def test_a_bracket_or_quote_left_open_is_said(
     tmp_path: Path, old: str, new: str, line: int, element: str, key: str
 ) -> None:
-    assert old in SCRIPT
-    path = tmp_path / "feeder.dss"
-    path.write_text(SCRIPT.replace(old, new, 1))
-    code, output = _solve_exit(path)
-    assert code == 2, output
+    path, output = _refused_edit(tmp_path, old, new)
     assert f"{path}:{line}: {element}.{key}: " in output and "a bracket or quote left open?" in output
 
 
@@ -396,11 +398,7 @@ def test_a_bracket_or_quote_left_open_is_said(
 def test_an_element_of_no_phases_is_refused_at_its_line(
     tmp_path: Path, old: str, new: str, line: int, element: str
 ) -> None:
-    assert old in SCRIPT
-    path = tmp_path / "feeder.dss"
-    path.write_text(SCRIPT.replace(old, new, 1))
-    code, output = _solve_exit(path)
-    assert code == 2, output
+    path, output = _refused_edit(tmp_path, old, new)
     assert f"{path}:{line}: {element}.Phases: " in output and "at least one" in output
 
 

@@ -81,7 +81,8 @@ LOAD_MODELS: Mapping[str, LoadKind] = schema.UNBALANCED_LOAD_MODELS
 
 _UNIT_KEPT = ("filter", "gains", "power_filter_hz", "s_max_kva")  # a unit's keys the power flow reads no law of
 _NEW_TABLES = (
-    "linecodes", "wires", "line_geometries", "xfmrcodes", "transformers", "capacitors", "reactors", "regulators"
+    "network", "disable", "linecodes", "wires", "line_geometries", "xfmrcodes", "transformers", "capacitors",
+    "reactors", "regulators",
 )  # fmt: skip
 _SHARED_TABLES = ("buses", "lines", "loads", "sources", "dgs")
 _MATRIX_KEYS = ("r_matrix_ohm_per_km", "x_matrix_ohm_per_km", "c_matrix_nf_per_km")
@@ -169,7 +170,10 @@ def _network(checked: Mapping[str, Any], raw: Mapping[str, Any], source: str) ->
     from mgflow.dss import read_dss
     from mgflow.unbalanced.from_dss import phase_circuit
 
-    circuit = phase_circuit(read_dss(Path(source).parent / checked["network"]))
+    script = Path(source).parent / checked["network"]
+    if not script.is_file():
+        raise CaseError(f"{checked['network']!r} (read as {script}): no such OpenDSS script", source, "network")
+    circuit = phase_circuit(read_dss(script))
     given_f = (raw.get("base") or {}).get("f_hz")
     if given_f is not None and float(checked["base"]["f_hz"]) != circuit.base_frequency_hz:
         raise CaseError(f"{checked['base']['f_hz']:g} Hz: the network script's base frequency is "

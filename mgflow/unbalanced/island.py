@@ -28,7 +28,7 @@ from scipy.sparse.csgraph import connected_components
 
 from mgflow import devices
 from mgflow.errors import CaseError, ConvergenceError
-from mgflow.kinds.unit_base import NU, UnitKind, q_derivative, q_law
+from mgflow.kinds.unit_base import DELTA_M, NU, UnitKind, q_derivative, q_law
 from mgflow.phase import Vsource
 from mgflow.unbalanced import newton
 from mgflow.unbalanced.build import (
@@ -40,7 +40,7 @@ from mgflow.unbalanced.build import (
 )
 from mgflow.unbalanced.circuit import PhaseCircuit
 from mgflow.unbalanced.newton import GROUND, LoadGroup, PhaseEquations
-from mgflow.unbalanced.units import W0, W1, W2, UnitCurrents, sequence_voltage, unit_currents
+from mgflow.unbalanced.units import W1, UnitCurrents, sequence_voltage, unit_currents
 
 
 class FrequencyAdmittance(Protocol):
@@ -139,12 +139,12 @@ def _laws(isl: IslandEquations, v: np.ndarray, nu: float, u_v: np.ndarray) -> _L
     units = isl.units
     v1_pu = np.abs(sequence_voltage(v[units.nodes], W1)) / units.v_base_v
     angle0 = isl.secondary.angle0_rad if isl.secondary is not None else 0.0
-    unknown = {NU: (nu, 1.0)}
+    unknown = {NU: (nu, 1.0), DELTA_M: (_delta_m(isl, v), angle0)}
     p = np.zeros(len(units.ids))
     dp = np.zeros(len(units.ids))
     for kind in set(units.kind):
         rows = np.array([k is kind for k in units.kind])
-        x, ref = unknown.get(kind.variable, (_delta_m(isl, v), angle0))
+        x, ref = unknown[kind.variable]
         p[rows] = kind.p_law(x, ref, units.p_set_pu[rows], units.gain[rows])
         dp[rows] = kind.p_derivative(x, ref, units.p_set_pu[rows], units.gain[rows])
     u = np.append(u_v, 0.0)[units.controller]
@@ -422,12 +422,6 @@ def solve_island(isl: IslandEquations, v0: np.ndarray, tol_pu: float, max_iter: 
         worst_mismatch=history[-1],
         elapsed_s=time.perf_counter() - start,
     )
-
-
-def sequence_currents(sol: IslandSolution) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Each unit's (I0, I1, I2) injected, A."""
-    i0, i1, i2 = (sequence_voltage(sol.unit_currents_a, w) for w in (W0, W1, W2))
-    return i0, i1, i2
 
 
 def _no_held_sources() -> HeldSources:

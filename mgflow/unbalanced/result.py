@@ -257,7 +257,8 @@ def unit_rows(
         total = complex(np.sum(v * np.conj(i)))
         s1, s2 = 3 * v1 * np.conj(i1), 3 * v2 * np.conj(i2)
         rows.append(
-            {"id": name, "bus": bus, **_kw_kvar("", total), **_kw_kvar("1", s1), **_kw_kvar("2", s2),
+            {"id": name, "bus": bus, "p_kw": total.real / 1e3, "q_kvar": total.imag / 1e3, "p1_kw": s1.real / 1e3,
+             "q1_kvar": s1.imag / 1e3, "p2_kw": s2.real / 1e3, "q2_kvar": s2.imag / 1e3,
              "i1_a": abs(i1), "i2_a": abs(i2), "i0_a": abs(i0), "v1_pu": abs(v1) / base, "v2_pu": abs(v2) / base}
         )  # fmt: skip
     return rows
