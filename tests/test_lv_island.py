@@ -118,3 +118,13 @@ def test_a_case_of_a_network_script_and_units_alone_is_an_unbalanced_case(tmp_pa
     path.write_text(yaml.safe_dump(case))
     result = solve_feeder(path).to_dict()  # the transformer's source kept: the unit beside a slack
     assert result["frequency_hz"] == 50.0 and result["units"][0]["id"] == "DG.DG1"
+
+
+def test_the_islands_profile_runs_from_its_units() -> None:
+    """No Vsource: every line conductor is on the profile, its distance from the nearest unit's
+    bus (bus 1, a unit's, at 0)."""
+    result = solve_feeder(CASES / "lv_island.yaml").to_dict()
+    profile = result["profile"]
+    lines = {row["line"] for row in profile}
+    assert len(lines) == 905  # every line of the feeder
+    assert min(row["distance_from_km"] for row in profile if row["bus_from"] == "1") == 0.0

@@ -23,7 +23,9 @@ def profile_figure(result: UnbalancedResult) -> Any:
     fig, ax = _figure(
         f"Voltage profile of {result.case_name} (dashed: {LIMITS_PU[0]:g} and {LIMITS_PU[1]:g} p.u.)",
         "|V| (p.u. of the node's base)",
-        "distance from the source (km)",
+        "distance from the nearest grid-forming unit (km)"
+        if result.solution["units"].records()
+        else "distance from the source (km)",
     )
     style = "-o" if len(rows) <= MARKED_SEGMENTS else "-"
     phases = sorted({r["phase"] for r in rows}, key=lambda p: (p not in PHASE_COLOURS, p))

@@ -1,9 +1,9 @@
 """The voltage profile of a feeder: each bus's distance from the source and, per line and
 conductor, the segment OpenDSS's ``plot profile`` draws from the line's first bus to its second.
 
-Distances run breadth first from the sources' buses along the branches that join buses: a
-line counts its length (km, as ``Branch.length_km`` reads the script's units), a transformer, a
-series reactor or capacitor and a switch nothing.
+Distances run breadth first from the sources' buses (an island's: its grid-forming units') along
+the branches that join buses: a line counts its length (km, as ``Branch.length_km`` reads the
+script's units), a transformer, a series reactor or capacitor and a switch nothing.
 """
 
 from __future__ import annotations
@@ -23,9 +23,9 @@ def _length_km(branch: Branch) -> float:
 
 
 def distances_km(circuit: PhaseCircuit) -> dict[str, float]:
-    """Each bus reached from a source: its distance along the feeder (km)."""
+    """Each bus reached from a source or a grid-forming unit: its distance along the feeder (km)."""
     joined: dict[str, list[tuple[str, float]]] = {}
-    starts: list[str] = []
+    starts: list[str] = [u.terminal.bus for u in circuit.units]
     for b in circuit.branches:
         if isinstance(b.model, Vsource):
             starts.append(b.terminals[0].bus)
